@@ -1,0 +1,9 @@
+//! prt-core: spherical-harmonic (SH) math and precomputed radiance transfer (PRT).
+//!
+//! - [`sh`]: the real orthonormal SH basis (Condon-Shortley phase, index `l(l+1)+m`, z polar axis),
+//!   projection, reconstruction, zonal harmonics, windowing and rotation.
+//! - [`tracer`]: the `Tracer` trait the bake traces through, and its obvhs implementation.
+#![forbid(unsafe_code)]
+
+pub mod sh;
+pub mod tracer;
