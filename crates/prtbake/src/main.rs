@@ -1,3 +1,46 @@
+//! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `demo`
+//! (the main job on embedded defaults).
+
+mod error;
+mod output;
+mod probe;
+mod project;
+
+use clap::{Parser, Subcommand};
+use error::{exit, CliError};
+
+#[derive(Parser)]
+#[command(
+    name = "prtbake",
+    version,
+    about = "Bake spherical-harmonic lighting and precomputed radiance transfer",
+    long_about = "Bake spherical-harmonic lighting and precomputed radiance transfer.\n\n\
+        SH convention: real orthonormal with Condon-Shortley phase, index l(l+1)+m, z polar axis.\n\
+        Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data,\n\
+        5 output not writable."
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    Project(project::ProjectArgs),
+    Demo(project::DemoArgs),
+}
+
 fn main() {
-    println!("prtbake");
+    let cli = Cli::parse();
+    let res: Result<(), CliError> = match cli.cmd {
+        Cmd::Project(a) => project::run(&a),
+        Cmd::Demo(a) => project::demo(&a),
+    };
+    match res {
+        Ok(()) => std::process::exit(exit::OK),
+        Err(e) => {
+            eprintln!("prtbake: error: {e}");
+            std::process::exit(e.exit_code());
+        }
+    }
 }

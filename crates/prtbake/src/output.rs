@@ -1,0 +1,53 @@
+//! Atomic output: write a temporary file next to the target, fsync, then rename over it, so a
+//! reader (or a crash, or Ctrl-C) never sees a half-written file and an existing file is replaced
+//! only by a complete one.
+
+use crate::error::CliError;
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically. The target's folder must exist; a target that is a
+/// directory is an error (and is left untouched).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    if path.is_dir() {
+        return Err(CliError::output(path, "the path is a directory"));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(CliError::output(path, format!("folder {} does not exist", dir.display())));
+    }
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".prtbake-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| CliError::output(path, e))?;
+    tmp.write_all(bytes).map_err(|e| CliError::output(path, e))?;
+    tmp.as_file().sync_all().map_err(|e| CliError::output(path, e))?;
+    // On failure the temporary file is removed when `tmp` drops.
+    tmp.persist(path).map_err(|e| CliError::output(path, e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replaces_whole_file_and_rejects_directories() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.json");
+        write_atomic(&p, b"first").unwrap();
+        write_atomic(&p, b"second").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"second");
+        let e = write_atomic(dir.path(), b"x").unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        let e = write_atomic(&dir.path().join("missing/out.json"), b"x").unwrap_err();
+        assert!(e.to_string().contains("does not exist"), "{e}");
+        // Only the one output is left: no temporaries.
+        let n = std::fs::read_dir(dir.path()).unwrap().count();
+        assert_eq!(n, 1);
+    }
+}
