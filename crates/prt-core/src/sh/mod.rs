@@ -18,7 +18,10 @@
 //! mpmath-generated reference values.
 
 mod eval;
+pub mod expansion;
 pub mod legendre;
+pub mod window;
+pub mod zonal;
 
 pub use eval::{
     eval_basis_f32, eval_basis_f64, try_eval_basis_f32, try_eval_basis_f64, Evaluator, Evaluator32,
