@@ -1,0 +1,1001 @@
+//! Windowing (band-wise attenuation) of SH expansions, and automatic deringing.
+//!
+//! A window multiplies band `l` by a factor `w_l` with `w_0 = 1`, so the mean (DC term) is left
+//! unchanged: it is a convolution with a zonal kernel whose band factors are `w_l` (see
+//! [`crate::sh::zonal`]). Every family takes a **width** `w` in band units (Sloan 2017,
+//! "Deringing Spherical Harmonics"; Sloan 2008, "Stupid Spherical Harmonics Tricks"; Filament's
+//! `CubemapSH::windowSH`):
+//!
+//! - Hann: `(1 + cos(πl/w))/2` for `l < w`, else 0,
+//! - Lanczos: `sinc(πl/w) = sin(πl/w)/(πl/w)` for `l < w`, else 0,
+//! - sinc⁴ (Filament's choice): `sinc(πl/w)⁴` for `l < w`, else 0,
+//! - Gaussian (heat kernel): `exp(-l(l+1)/w²)`. Not one of the classic windows, but the one the
+//!   automatic deringing uses by default: the heat kernel `Σ_l e^{-l(l+1)τ} (2l+1)/4π P_l` is a
+//!   *positive* function on the sphere, while the compact windows' kernels have negative side
+//!   lobes. For a sun's irradiance, which is exactly zero on half the sphere, any negative lobe
+//!   shows as a negative value just past the terminator, so Hann/Lanczos/sinc⁴ only become
+//!   non-negative once they cut everything above band 1 (measured: ~50% loss of the peak at every
+//!   band count), whereas the Gaussian loses 21% at 3 bands and 7% at 17 (tests below).
+//!
+//! Every family is continuous in `w`, tends to the identity as `w → ∞`, and keeps only the DC term
+//! at `w = 0` (and for the compact ones already at `w <= 1`).
+//!
+//! # Automatic deringing
+//!
+//! Truncated SH of a bright small source ring: the reconstruction goes negative (for 3 bands of a
+//! sun, irradiance dips to -0.0396 at `x = -8/15`). [`dering`] / [`dering_rgb`] find the *widest*
+//! window of a family that makes the reconstruction non-negative over the whole sphere, for any
+//! band count (Filament's auto window only supports 3 bands):
+//!
+//! - The set of feasible widths need not be an interval, so plain bisection on `[0, ∞)` could lock
+//!   onto a much stronger branch. The width is scanned from weak to strong in geometric steps of
+//!   5%, from `64 n` (factors within ~1e-3 of the identity; wider if that is already feasible)
+//!   down to the DC-only end, which is non-negative whenever the mean is; the first
+//!   infeasible/feasible bracket is then bisected to `width_rel_tol`.
+//! - Each step asks "is `min_ω f_w(ω) >= 1e-10 · mean`?" (the small margin keeps the answer
+//!   robust to rounding in any later evaluation), answered by [`SphereMinFinder`]:
+//!   1. a spherical Fibonacci grid (Keinert et al. 2015) of `24 n²` points (spacing ≈ `0.72/n`
+//!      rad, several points per half-wavelength `π/(n-1)` of the highest band), with per-band
+//!      partial sums cached so that each step costs `O(N n)` instead of `O(N n²)`;
+//!   2. if the grid already shows a value below the margin the answer is "no"; otherwise the 12
+//!      lowest grid points at least two grid spacings apart are refined by a trust-region Newton
+//!      iteration on the sphere (finite-difference gradient and Hessian in a gnomonic chart;
+//!      monotone, so the result is a value `f` attains).
+//!
+//! Probes whose reconstruction is already non-negative are returned bit-identical. RGB probes
+//! get one window for all channels (keeps hue) and every channel must be non-negative. The
+//! [`DeringReport`] states what the window cost.
+
+use super::expansion::{check_rgb, check_scalar, dot_unchecked};
+use super::zonal::{apply_band_factors_rgb_unchecked, apply_band_factors_unchecked, clamped_cosine_band_factors};
+use super::{Evaluator64, ShError};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// A band window. Widths are in band units (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Window {
+    /// No attenuation (`w_l = 1`).
+    Identity,
+    /// `(1 + cos(πl/w))/2` for `l < w`, else 0.
+    Hann { width: f64 },
+    /// `sinc(πl/w)` for `l < w`, else 0.
+    Lanczos { width: f64 },
+    /// `sinc(πl/w)⁴` for `l < w`, else 0 (Filament).
+    Sinc4 { width: f64 },
+    /// `exp(-l(l+1)/w²)` (heat kernel; `w = 0` keeps only the DC term).
+    Gaussian { width: f64 },
+}
+
+/// The window families the automatic deringing can search over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WindowFamily {
+    /// Gaussian / heat kernel: the smallest loss when deringing a sun (module docs), the default.
+    #[default]
+    Gaussian,
+    /// Hann.
+    Hann,
+    /// Lanczos.
+    Lanczos,
+    /// sinc⁴ (Filament's auto window).
+    Sinc4,
+}
+
+impl WindowFamily {
+    /// The window of this family with the given width.
+    pub fn with_width(self, width: f64) -> Window {
+        match self {
+            WindowFamily::Hann => Window::Hann { width },
+            WindowFamily::Lanczos => Window::Lanczos { width },
+            WindowFamily::Sinc4 => Window::Sinc4 { width },
+            WindowFamily::Gaussian => Window::Gaussian { width },
+        }
+    }
+
+    /// The largest width at which only the DC term survives (1 for the compact families, whose
+    /// factors vanish for `l >= w`; 0 for the Gaussian).
+    fn dc_only_width(self) -> f64 {
+        match self {
+            WindowFamily::Gaussian => 0.0,
+            _ => 1.0,
+        }
+    }
+}
+
+impl Window {
+    /// The width, `None` for [`Window::Identity`].
+    pub fn width(&self) -> Option<f64> {
+        match *self {
+            Window::Identity => None,
+            Window::Hann { width }
+            | Window::Lanczos { width }
+            | Window::Sinc4 { width }
+            | Window::Gaussian { width } => Some(width),
+        }
+    }
+
+    fn check(&self) -> Result<(), ShError> {
+        match self.width() {
+            Some(w) if !(w >= 0.0) => {
+                Err(ShError::Invalid(format!("window width {w} must be >= 0 (+inf for none)")))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The factor `w_l` for band `l` (`w_0 = 1` for every window). Assumes a valid width
+    /// (>= 0; 0 keeps only the DC term, `+inf` gives 1 for every band).
+    pub fn factor(&self, l: usize) -> f64 {
+        let Some(w) = self.width() else { return 1.0 };
+        let lf = l as f64;
+        if l == 0 {
+            return 1.0;
+        }
+        if let Window::Gaussian { .. } = self {
+            return (-lf * (lf + 1.0) / (w * w)).exp();
+        }
+        if lf >= w {
+            return 0.0;
+        }
+        let x = PI * lf / w;
+        let sinc = if x == 0.0 { 1.0 } else { x.sin() / x };
+        match self {
+            Window::Identity | Window::Gaussian { .. } => 1.0,
+            Window::Hann { .. } => 0.5 * (1.0 + x.cos()),
+            Window::Lanczos { .. } => sinc,
+            Window::Sinc4 { .. } => sinc.powi(4),
+        }
+    }
+
+    /// Factors `w_0 .. w_{bands-1}`. An invalid width (negative, NaN) is an error.
+    pub fn factors(&self, bands: usize) -> Result<Vec<f64>, ShError> {
+        self.check()?;
+        Ok((0..bands).map(|l| self.factor(l)).collect())
+    }
+}
+
+/// Applies `window` in place: `c_lm *= w_l`. [`Window::Identity`] leaves the data untouched.
+pub fn apply_window(window: Window, coeffs: &mut [f64]) -> Result<(), ShError> {
+    let bands = check_scalar("SH coefficients", coeffs)?;
+    let f = window.factors(bands)?;
+    if window != Window::Identity {
+        apply_band_factors_unchecked(&f, coeffs);
+    }
+    Ok(())
+}
+
+/// RGB twin of [`apply_window`].
+pub fn apply_window_rgb(window: Window, coeffs: &mut [[f64; 3]]) -> Result<(), ShError> {
+    let bands = check_rgb("RGB SH coefficients", coeffs)?;
+    let f = window.factors(bands)?;
+    if window != Window::Identity {
+        apply_band_factors_rgb_unchecked(&f, coeffs);
+    }
+    Ok(())
+}
+
+/// A minimum of a reconstruction over the sphere: its value and where it is attained.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SphereMin {
+    /// `f(dir)`, a value the expansion attains (an upper bound of the true minimum, equal to it
+    /// up to rounding when the search found the right basin).
+    pub value: f64,
+    /// Unit direction of the minimum.
+    pub dir: [f64; 3],
+}
+
+/// Minimum over the sphere of `Σ c_lm y_lm` (grid scan + Newton refinement, module docs).
+pub fn sphere_min(coeffs: &[f64]) -> Result<SphereMin, ShError> {
+    let bands = check_scalar("SH coefficients", coeffs)?;
+    let chans = vec![coeffs.to_vec()];
+    let finder = SphereMinFinder::new(bands, &chans)?;
+    Ok(finder.minimum(&vec![1.0; bands], None)[0])
+}
+
+/// Per-channel minima of an RGB expansion (see [`sphere_min`]).
+pub fn sphere_min_rgb(coeffs: &[[f64; 3]]) -> Result<[SphereMin; 3], ShError> {
+    let bands = check_rgb("RGB SH coefficients", coeffs)?;
+    let chans = split_rgb(coeffs);
+    let finder = SphereMinFinder::new(bands, &chans)?;
+    let m = finder.minimum(&vec![1.0; bands], None);
+    Ok([m[0], m[1], m[2]])
+}
+
+fn split_rgb(coeffs: &[[f64; 3]]) -> Vec<Vec<f64>> {
+    (0..3).map(|k| coeffs.iter().map(|c| c[k]).collect()).collect()
+}
+
+/// Options of the automatic deringing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeringOptions {
+    /// Window family searched.
+    pub family: WindowFamily,
+    /// Relative precision of the width found by bisection (default 1e-4).
+    pub width_rel_tol: f64,
+}
+
+impl Default for DeringOptions {
+    fn default() -> Self {
+        DeringOptions { family: WindowFamily::default(), width_rel_tol: 1e-4 }
+    }
+}
+
+/// What [`dering`] did and what it cost. `V` is `f64` for scalar, `[f64; 3]` for RGB expansions.
+///
+/// "Irradiance" treats the expansion as radiance: `E(d) = Σ A_l c_lm y_lm(d)` at normal incidence
+/// along the dominant direction `d` (Ramamoorthi-Hanrahan factors `A_l`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeringReport<V> {
+    /// The window applied; [`Window::Identity`] if the input did not ring (then it is untouched).
+    pub window: Window,
+    /// Minimum over the sphere before / after (per channel).
+    pub min_before: V,
+    pub min_after: V,
+    /// Dominant direction: the optimal linear direction `(-c_11, -c_1,-1, c_10)` normalised
+    /// (Sloan 2008, "Stupid Spherical Harmonics Tricks"; of the Rec. 709 luminance for RGB), or
+    /// the direction of the grid maximum if band 1 is zero.
+    pub dominant_dir: [f64; 3],
+    /// The reconstruction itself at `dominant_dir`, before / after (for an expansion that already
+    /// is an irradiance, this is the normal-incidence irradiance).
+    pub value_before: V,
+    pub value_after: V,
+    /// Irradiance at normal incidence along `dominant_dir` treating the expansion as radiance,
+    /// before / after.
+    pub irradiance_before: V,
+    pub irradiance_after: V,
+    /// Change of the DC coefficient `c_00` (the mean): zero by construction, reported as a check.
+    pub dc_change: V,
+    /// `∫ f² dω = Σ c²`, before / after.
+    pub energy_before: V,
+    pub energy_after: V,
+    /// `‖f_after - f_before‖_L² = √(Σ (Δc)²)`.
+    pub l2_change: V,
+    /// Bisection steps taken (0 when nothing was done).
+    pub iterations: usize,
+}
+
+impl DeringReport<f64> {
+    /// Relative loss of the reconstruction's value along the dominant direction,
+    /// `1 - value_after/value_before` (0 if `value_before` is 0).
+    pub fn value_loss(&self) -> f64 {
+        rel_loss(self.value_before, self.value_after)
+    }
+
+    /// Relative loss of normal-incidence irradiance along the dominant direction,
+    /// `1 - E_after/E_before` (0 if `E_before` is 0).
+    pub fn irradiance_loss(&self) -> f64 {
+        rel_loss(self.irradiance_before, self.irradiance_after)
+    }
+}
+
+impl DeringReport<[f64; 3]> {
+    /// Per-channel [`DeringReport::value_loss`].
+    pub fn value_loss(&self) -> [f64; 3] {
+        std::array::from_fn(|k| rel_loss(self.value_before[k], self.value_after[k]))
+    }
+
+    /// Per-channel [`DeringReport::irradiance_loss`].
+    pub fn irradiance_loss(&self) -> [f64; 3] {
+        std::array::from_fn(|k| rel_loss(self.irradiance_before[k], self.irradiance_after[k]))
+    }
+}
+
+fn rel_loss(before: f64, after: f64) -> f64 {
+    if before == 0.0 {
+        0.0
+    } else {
+        1.0 - after / before
+    }
+}
+
+/// Automatic deringing of a scalar expansion in place (module docs). Errors if the mean
+/// (`c_00`) is negative: no DC-preserving window can make such a function non-negative.
+pub fn dering(coeffs: &mut [f64], opts: &DeringOptions) -> Result<DeringReport<f64>, ShError> {
+    check_scalar("SH coefficients", coeffs)?;
+    let mut chans = vec![coeffs.to_vec()];
+    let r = dering_channels(&mut chans, &[1.0], opts)?;
+    coeffs.copy_from_slice(&chans[0]);
+    Ok(DeringReport {
+        window: r.window,
+        min_before: r.min_before[0],
+        min_after: r.min_after[0],
+        dominant_dir: r.dominant_dir,
+        value_before: r.value_before[0],
+        value_after: r.value_after[0],
+        irradiance_before: r.irradiance_before[0],
+        irradiance_after: r.irradiance_after[0],
+        dc_change: r.dc_change[0],
+        energy_before: r.energy_before[0],
+        energy_after: r.energy_after[0],
+        l2_change: r.l2_change[0],
+        iterations: r.iterations,
+    })
+}
+
+/// Automatic deringing of an RGB expansion in place: one window for all channels, every channel
+/// non-negative afterwards. Errors if any channel's mean is negative.
+pub fn dering_rgb(
+    coeffs: &mut [[f64; 3]],
+    opts: &DeringOptions,
+) -> Result<DeringReport<[f64; 3]>, ShError> {
+    check_rgb("RGB SH coefficients", coeffs)?;
+    let mut chans = split_rgb(coeffs);
+    // Rec. 709 luminance weights for the dominant direction.
+    let r = dering_channels(&mut chans, &[0.2126, 0.7152, 0.0722], opts)?;
+    if r.window != Window::Identity {
+        for (i, c) in coeffs.iter_mut().enumerate() {
+            *c = [chans[0][i], chans[1][i], chans[2][i]];
+        }
+    }
+    let a = |v: &Vec<f64>| [v[0], v[1], v[2]];
+    Ok(DeringReport {
+        window: r.window,
+        min_before: a(&r.min_before),
+        min_after: a(&r.min_after),
+        dominant_dir: r.dominant_dir,
+        value_before: a(&r.value_before),
+        value_after: a(&r.value_after),
+        irradiance_before: a(&r.irradiance_before),
+        irradiance_after: a(&r.irradiance_after),
+        dc_change: a(&r.dc_change),
+        energy_before: a(&r.energy_before),
+        energy_after: a(&r.energy_after),
+        l2_change: a(&r.l2_change),
+        iterations: r.iterations,
+    })
+}
+
+/// Channel-generic deringing; `weights` combine channels for the dominant direction.
+fn dering_channels(
+    chans: &mut [Vec<f64>],
+    weights: &[f64],
+    opts: &DeringOptions,
+) -> Result<DeringReport<Vec<f64>>, ShError> {
+    if !(opts.width_rel_tol > 0.0 && opts.width_rel_tol < 1.0) {
+        return Err(ShError::Invalid(format!(
+            "dering width_rel_tol {} must be in (0, 1)",
+            opts.width_rel_tol
+        )));
+    }
+    let bands = super::bands_of_len(chans[0].len()).expect("checked by the caller");
+    let k = chans.len();
+    let finder = SphereMinFinder::new(bands, chans)?;
+    let ones = vec![1.0; bands];
+    let min_before = finder.minimum(&ones, None);
+    let dominant_dir = dominant_direction(chans, weights, &finder);
+    let a = clamped_cosine_band_factors(bands);
+    let y_dom = super::eval_basis_f64(bands, dominant_dir);
+    let irradiance = |c: &[f64]| -> f64 {
+        let mut e = c.to_vec();
+        apply_band_factors_unchecked(&a, &mut e);
+        dot_unchecked(&e, &y_dom)
+    };
+    let irradiance_before: Vec<f64> = chans.iter().map(|c| irradiance(c)).collect();
+    let value_before: Vec<f64> = chans.iter().map(|c| dot_unchecked(c, &y_dom)).collect();
+    let energy = |c: &[f64]| c.iter().map(|v| v * v).sum::<f64>();
+    let energy_before: Vec<f64> = chans.iter().map(|c| energy(c)).collect();
+
+    if min_before.iter().all(|m| m.value >= 0.0) {
+        // Does not ring: leave it bit-identical.
+        return Ok(DeringReport {
+            window: Window::Identity,
+            min_before: min_before.iter().map(|m| m.value).collect(),
+            min_after: min_before.iter().map(|m| m.value).collect(),
+            dominant_dir,
+            value_before: value_before.clone(),
+            value_after: value_before,
+            irradiance_before: irradiance_before.clone(),
+            irradiance_after: irradiance_before,
+            dc_change: vec![0.0; k],
+            energy_before: energy_before.clone(),
+            energy_after: energy_before,
+            l2_change: vec![0.0; k],
+            iterations: 0,
+        });
+    }
+    if let Some(c) = chans.iter().position(|c| c[0] < 0.0) {
+        return Err(ShError::Invalid(format!(
+            "cannot dering: channel {c} has a negative mean (c_00 = {}); no DC-preserving window \
+             makes it non-negative",
+            chans[c][0]
+        )));
+    }
+
+    // Accept a window only if its minimum clears a margin of 1e-10 of the channel's mean: the
+    // search ends strictly inside the feasible set, so no rounding in a later evaluation can
+    // show a negative value. The DC-only window (value = mean >= 0) is feasible by construction.
+    let y00 = 0.5 / PI.sqrt();
+    let margins: Vec<f64> = chans.iter().map(|c| 1e-10 * c[0] * y00).collect();
+    let feasible = |w: f64| -> Option<Vec<SphereMin>> {
+        let f = opts.family.with_width(w).factors(bands).expect("width >= 0");
+        let m = finder.minimum(&f, Some(&margins));
+        m.iter().zip(&margins).all(|(m, &g)| m.value >= g).then_some(m)
+    };
+    // Invariant: `w_bad` (wider) is infeasible, `w_good` (narrower) is feasible, `min_good` its
+    // minima (`None` for the DC-only end, feasible by construction).
+    let mut iterations = 0;
+    let w_dc = opts.family.dc_only_width();
+    let (mut w_bad, mut w_good, mut min_good) = (f64::INFINITY, w_dc, None);
+    let mut w = 64.0 * bands as f64;
+    // Scan down to the DC end (for the Gaussian, to a width where w_1 = e^-800 ~ 0).
+    let w_stop = w_dc.max(0.05);
+    while w > w_stop {
+        iterations += 1;
+        if let Some(m) = feasible(w) {
+            (w_good, min_good) = (w, Some(m));
+            break;
+        }
+        w_bad = w;
+        w /= 1.05;
+    }
+    if w_bad == f64::INFINITY {
+        // Already the widest scanned window works: widen until one fails (or give up at a width
+        // whose factors equal 1 to rounding, ~1e8 n).
+        let mut w = 2.0 * w_good;
+        while w < 1e8 * bands as f64 {
+            iterations += 1;
+            match feasible(w) {
+                Some(m) => (w_good, min_good) = (w, Some(m)),
+                None => {
+                    w_bad = w;
+                    break;
+                }
+            }
+            w *= 2.0;
+        }
+    }
+    while w_bad.is_finite() && w_bad - w_good > opts.width_rel_tol * w_bad && iterations < 1000 {
+        let w = 0.5 * (w_bad + w_good);
+        iterations += 1;
+        match feasible(w) {
+            Some(m) => (w_good, min_good) = (w, Some(m)),
+            None => w_bad = w,
+        }
+    }
+    let window = opts.family.with_width(w_good);
+    let factors = window.factors(bands)?;
+    let before: Vec<Vec<f64>> = chans.to_vec();
+    for c in chans.iter_mut() {
+        apply_band_factors_unchecked(&factors, c);
+    }
+    let min_after = match min_good {
+        Some(m) => m.iter().map(|m| m.value).collect(),
+        // Only the DC term survives: the function is the constant mean.
+        None => chans.iter().map(|c| c[0] * y00).collect(),
+    };
+    Ok(DeringReport {
+        window,
+        min_before: min_before.iter().map(|m| m.value).collect(),
+        min_after,
+        dominant_dir,
+        value_before,
+        value_after: chans.iter().map(|c| dot_unchecked(c, &y_dom)).collect(),
+        irradiance_before,
+        irradiance_after: chans.iter().map(|c| irradiance(c)).collect(),
+        dc_change: chans.iter().zip(&before).map(|(a, b)| a[0] - b[0]).collect(),
+        energy_before,
+        energy_after: chans.iter().map(|c| energy(c)).collect(),
+        l2_change: chans
+            .iter()
+            .zip(&before)
+            .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt())
+            .collect(),
+        iterations,
+    })
+}
+
+/// Optimal linear direction of the weighted channel sum, or the grid maximum if band 1 is zero.
+fn dominant_direction(chans: &[Vec<f64>], weights: &[f64], finder: &SphereMinFinder) -> [f64; 3] {
+    let bands = finder.bands;
+    if bands >= 2 {
+        // y_1,-1 ∝ -y, y_10 ∝ z, y_11 ∝ -x (Condon-Shortley phase).
+        let mut d = [0.0; 3];
+        for (c, w) in chans.iter().zip(weights) {
+            d[0] -= w * c[3];
+            d[1] -= w * c[1];
+            d[2] += w * c[2];
+        }
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n > 0.0 && n.is_finite() {
+            return [d[0] / n, d[1] / n, d[2] / n];
+        }
+    }
+    let neg: Vec<Vec<f64>> =
+        chans.iter().zip(weights).map(|(c, w)| c.iter().map(|v| -w * v).collect()).collect();
+    let lum: Vec<f64> = (0..chans[0].len()).map(|i| neg.iter().map(|c| c[i]).sum()).collect();
+    let values = finder.grid_values_of(&lum);
+    let i = values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, _)| i)
+        .unwrap_or(0);
+    finder.grid[i]
+}
+
+/// Robust minimum of (windowed) reconstructions over the sphere, for one or more channels that
+/// share a band count (module docs). Built once, queried for many band-factor vectors.
+pub struct SphereMinFinder {
+    bands: usize,
+    chans: Vec<Vec<f64>>,
+    ev: Evaluator64,
+    grid: Vec<[f64; 3]>,
+    /// Grid spacing (rad): trust radius and candidate separation scale.
+    spacing: f64,
+    /// `partials[(i k + c) n + l] = Σ_m c_lm y_lm(grid_i)` for channel `c`, if it fits in memory.
+    partials: Option<Vec<f64>>,
+}
+
+/// Cached partial sums are kept below this many f64 (32 MiB); above, the grid is re-evaluated.
+const MAX_PARTIALS: usize = 1 << 22;
+/// Candidates refined per channel.
+const CANDIDATES: usize = 12;
+
+impl SphereMinFinder {
+    /// Prepares the grid for `chans` (each `bands²` coefficients).
+    pub fn new(bands: usize, chans: &[Vec<f64>]) -> Result<Self, ShError> {
+        if chans.is_empty() || chans.iter().any(|c| c.len() != bands * bands) {
+            return Err(ShError::Invalid("SphereMinFinder: channels must have bands² coefficients".into()));
+        }
+        let ev = Evaluator64::new(bands)?;
+        let npts = (24 * bands * bands).max(512);
+        let grid = fibonacci_sphere(npts);
+        let spacing = (4.0 * PI / npts as f64).sqrt();
+        let k = chans.len();
+        let partials = (npts * k * bands <= MAX_PARTIALS).then(|| {
+            let mut p = vec![0.0; npts * k * bands];
+            p.par_chunks_mut(k * bands).zip(&grid).for_each_init(
+                || vec![0.0; bands * bands],
+                |y, (out, d)| {
+                    ev.eval_unit_unchecked(*d, y);
+                    for (c, ch) in chans.iter().enumerate() {
+                        for l in 0..bands {
+                            let r = l * l..(l + 1) * (l + 1);
+                            out[c * bands + l] = dot_unchecked(&ch[r.clone()], &y[r]);
+                        }
+                    }
+                },
+            );
+            p
+        });
+        Ok(SphereMinFinder { bands, chans: chans.to_vec(), ev, grid, spacing, partials })
+    }
+
+    /// Values of an arbitrary expansion (same band count) on the grid.
+    fn grid_values_of(&self, c: &[f64]) -> Vec<f64> {
+        let n2 = self.bands * self.bands;
+        self.grid
+            .par_iter()
+            .map_init(
+                || vec![0.0; n2],
+                |y, d| {
+                    self.ev.eval_unit_unchecked(*d, y);
+                    dot_unchecked(c, y)
+                },
+            )
+            .collect()
+    }
+
+    /// Grid values `v[i k + c]` of every channel windowed by `factors`.
+    fn grid_values(&self, factors: &[f64], windowed: &[Vec<f64>]) -> Vec<f64> {
+        let (n, k) = (self.bands, self.chans.len());
+        match &self.partials {
+            Some(p) => p.par_chunks(n).map(|g| dot_unchecked(g, factors)).collect(),
+            None => {
+                let n2 = n * n;
+                let mut v = vec![0.0; self.grid.len() * k];
+                v.par_chunks_mut(k).zip(&self.grid).for_each_init(
+                    || vec![0.0; n2],
+                    |y, (out, d)| {
+                        self.ev.eval_unit_unchecked(*d, y);
+                        for (o, c) in out.iter_mut().zip(windowed) {
+                            *o = dot_unchecked(c, y);
+                        }
+                    },
+                );
+                v
+            }
+        }
+    }
+
+    /// Per-channel minimum of the expansions windowed by `factors` (length `bands`). With
+    /// `early_exit = Some(thresholds)`, a channel whose grid minimum is already below its
+    /// threshold is not refined (its grid minimum is returned): enough to decide feasibility.
+    pub fn minimum(&self, factors: &[f64], early_exit: Option<&[f64]>) -> Vec<SphereMin> {
+        let k = self.chans.len();
+        let windowed: Vec<Vec<f64>> = self
+            .chans
+            .iter()
+            .map(|c| {
+                let mut w = c.clone();
+                apply_band_factors_unchecked(factors, &mut w);
+                w
+            })
+            .collect();
+        let values = self.grid_values(factors, &windowed);
+        let mut out = Vec::with_capacity(k);
+        for c in 0..k {
+            let mut order: Vec<usize> = (0..self.grid.len()).collect();
+            order.sort_unstable_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
+            let best = order[0];
+            let grid_min = SphereMin { value: values[best * k + c], dir: self.grid[best] };
+            if let Some(th) = early_exit {
+                if grid_min.value < th[c] {
+                    out.push(grid_min);
+                    // Infeasible already: skip the remaining channels' refinement too.
+                    for c2 in c + 1..k {
+                        let i = (0..self.grid.len())
+                            .min_by(|&a, &b| values[a * k + c2].total_cmp(&values[b * k + c2]))
+                            .unwrap_or(0);
+                        out.push(SphereMin { value: values[i * k + c2], dir: self.grid[i] });
+                    }
+                    return out;
+                }
+            }
+            // Lowest grid points at least two spacings apart: one start per basin.
+            let sep = (2.0 * self.spacing).cos();
+            let mut starts: Vec<usize> = Vec::with_capacity(CANDIDATES);
+            for &i in &order {
+                if starts.len() == CANDIDATES {
+                    break;
+                }
+                let p = self.grid[i];
+                if starts.iter().all(|&j| dot3(self.grid[j], p) < sep) {
+                    starts.push(i);
+                }
+            }
+            let best = starts
+                .par_iter()
+                .map(|&i| self.refine(&windowed[c], self.grid[i], values[i * k + c]))
+                .min_by(|a, b| a.value.total_cmp(&b.value))
+                .unwrap_or(grid_min);
+            out.push(best);
+        }
+        out
+    }
+
+    /// Trust-region Newton descent on the sphere from `p0` (where `f = f0`), in the gnomonic
+    /// chart `p(u, v) = normalise(p + u e1 + v e2)` of the current point.
+    fn refine(&self, c: &[f64], p0: [f64; 3], f0: f64) -> SphereMin {
+        let n = self.bands;
+        let mut y = vec![0.0; n * n];
+        let mut f = |p: [f64; 3]| -> f64 {
+            self.ev.eval_unit_unchecked(p, &mut y);
+            dot_unchecked(c, &y)
+        };
+        let (mut p, mut fp) = (p0, f0);
+        let mut r = self.spacing;
+        // Finite-difference step: small against the shortest wavelength 2π/n, large enough
+        // that rounding (ε|f|/h²) stays far below the Hessian (~n²|f|).
+        let h = 1e-4 / n.max(1) as f64;
+        for _ in 0..100 {
+            let (e1, e2) = tangent_frame(p);
+            let base = p;
+            let at = move |u: f64, v: f64| {
+                normalize3(std::array::from_fn(|i| base[i] + u * e1[i] + v * e2[i]))
+            };
+            let (fpu, fmu, fpv, fmv) = (f(at(h, 0.0)), f(at(-h, 0.0)), f(at(0.0, h)), f(at(0.0, -h)));
+            let (fpp, fpm, fmp, fmm) = (f(at(h, h)), f(at(h, -h)), f(at(-h, h)), f(at(-h, -h)));
+            let g = [(fpu - fmu) / (2.0 * h), (fpv - fmv) / (2.0 * h)];
+            let huu = (fpu - 2.0 * fp + fmu) / (h * h);
+            let hvv = (fpv - 2.0 * fp + fmv) / (h * h);
+            let huv = (fpp - fpm - fmp + fmm) / (4.0 * h * h);
+            let det = huu * hvv - huv * huv;
+            let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
+            let convex = huu > 0.0 && det > 0.0;
+            let mut s = if convex {
+                [-(hvv * g[0] - huv * g[1]) / det, -(huu * g[1] - huv * g[0]) / det]
+            } else if gn > 0.0 {
+                [-g[0] / gn * r, -g[1] / gn * r]
+            } else {
+                // Flat and not convex (a saddle or maximum with zero gradient): probe a step.
+                [r, 0.0]
+            };
+            let newton_len = (s[0] * s[0] + s[1] * s[1]).sqrt();
+            if convex && newton_len < 1e-10 {
+                // Converged: the remaining step is below the chart's resolution of interest
+                // (the value error is ~ Hessian × step², far below rounding).
+                break;
+            }
+            let mut improved = false;
+            while r > 1e-12 {
+                let sn = (s[0] * s[0] + s[1] * s[1]).sqrt();
+                if sn > r {
+                    s = [s[0] * r / sn, s[1] * r / sn];
+                }
+                let fq = f(at(s[0], s[1]));
+                if fq < fp {
+                    p = at(s[0], s[1]);
+                    fp = fq;
+                    improved = true;
+                    if sn >= r {
+                        // The step was clipped: allow longer steps again.
+                        r = (2.0 * r).min(2.0 * self.spacing);
+                    }
+                    break;
+                }
+                r *= 0.25;
+                s = [s[0] * 0.25, s[1] * 0.25];
+            }
+            if !improved {
+                break;
+            }
+        }
+        SphereMin { value: fp, dir: p }
+    }
+}
+
+#[inline]
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn normalize3(p: [f64; 3]) -> [f64; 3] {
+    let n = dot3(p, p).sqrt();
+    [p[0] / n, p[1] / n, p[2] / n]
+}
+
+/// Orthonormal tangent vectors at the unit vector `p`.
+fn tangent_frame(p: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    // Cross with the axis least aligned with p.
+    let a = if p[0].abs() <= p[1].abs() && p[0].abs() <= p[2].abs() {
+        [1.0, 0.0, 0.0]
+    } else if p[1].abs() <= p[2].abs() {
+        [0.0, 1.0, 0.0]
+    } else {
+        [0.0, 0.0, 1.0]
+    };
+    let e1 = normalize3(cross(p, a));
+    (e1, cross(p, e1))
+}
+
+#[inline]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Spherical Fibonacci points (Keinert et al. 2015): `z_i = 1 - (2i+1)/N`,
+/// `φ_i = 2π frac(i (√5-1)/2)`, the fraction computed exactly in integers (64-bit fixed point).
+pub(crate) fn fibonacci_sphere(n: usize) -> Vec<[f64; 3]> {
+    // (√5-1)/2 in 0.64 fixed point; i·g mod 2^64 is then exact.
+    const G: u64 = 0x9E37_79B9_7F4A_7C15;
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - (2 * i + 1) as f64 / n as f64;
+            let frac = (i as u64).wrapping_mul(G) as f64 / 18_446_744_073_709_551_616.0;
+            let phi = 2.0 * PI * frac;
+            let r = ((1.0 - z) * (1.0 + z)).sqrt();
+            [r * phi.cos(), r * phi.sin(), z]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sh::expansion::tests::{sphere_quadrature, Rng};
+    use crate::sh::expansion::{reconstruct, reconstruct_batch, reconstruct_rgb_batch};
+    use crate::sh::legendre::legendre_all;
+    use crate::sh::zonal::{directional_light, directional_light_rgb, irradiance, irradiance_rgb};
+    use crate::sh::eval_basis_f64;
+
+    const SUN: [f64; 3] = [0.48, -0.6, 0.64];
+
+    /// Independent check grid: equiangular lat-long cell centres (not the Fibonacci grid the
+    /// algorithm scans), `h × 2h` points.
+    fn latlong(h: usize) -> Vec<[f64; 3]> {
+        let mut v = Vec::with_capacity(2 * h * h);
+        for i in 0..h {
+            let th = PI * (i as f64 + 0.5) / h as f64;
+            for j in 0..2 * h {
+                let ph = PI * (j as f64 + 0.5) / h as f64;
+                v.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
+            }
+        }
+        v
+    }
+
+    fn grid_min(c: &[f64], dirs: &[[f64; 3]]) -> f64 {
+        let mut out = vec![0.0; dirs.len()];
+        reconstruct_batch(c, dirs, &mut out).unwrap();
+        out.into_iter().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Minimum over x ∈ [-1, 1] (20001 points) of a function zonal about `axis`, reconstructed
+    /// from its own coefficients: `f(x) = Σ_l √(4π/(2l+1)) f_l0(axis frame) ...` is awkward, so use
+    /// the 1D profile directly: a zonal expansion with band factors `b_l` about the axis is
+    /// `Σ_l b_l (2l+1)/4π P_l(x)`.
+    fn zonal_profile_min(band_factors: &[f64]) -> f64 {
+        (0..=20000)
+            .map(|i| {
+                let x = -1.0 + i as f64 / 10000.0;
+                legendre_all(band_factors.len(), x)
+                    .iter()
+                    .enumerate()
+                    .map(|(l, p)| band_factors[l] * (2 * l + 1) as f64 / (4.0 * PI) * p)
+                    .sum::<f64>()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn window_factors() {
+        let w = 4.0;
+        let h = Window::Hann { width: w }.factors(6).unwrap();
+        let expect = [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
+        for (a, b) in h.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-16);
+        }
+        let s = |x: f64| x.sin() / x;
+        let l = Window::Lanczos { width: w }.factors(5).unwrap();
+        let s4 = Window::Sinc4 { width: w }.factors(5).unwrap();
+        for i in 1..4 {
+            let x = PI * i as f64 / w;
+            // Same formula; `powi` may round differently once inlined: a few ulps.
+            assert!((l[i] - s(x)).abs() < 1e-15 && (s4[i] - s(x).powi(4)).abs() < 1e-15);
+        }
+        assert_eq!((l[0], l[4], s4[0], s4[4]), (1.0, 0.0, 1.0, 0.0));
+        assert_eq!(Window::Hann { width: f64::INFINITY }.factors(4).unwrap(), vec![1.0; 4]);
+        assert_eq!(Window::Identity.factors(3).unwrap(), vec![1.0; 3]);
+        assert_eq!(Window::Hann { width: 0.0 }.factors(3).unwrap(), vec![1.0, 0.0, 0.0]);
+        assert_eq!(Window::Gaussian { width: 0.0 }.factors(3).unwrap(), vec![1.0, 0.0, 0.0]);
+        let g = Window::Gaussian { width: 2.0 }.factors(3).unwrap();
+        assert_eq!(g, vec![1.0, (-0.5f64).exp(), (-1.5f64).exp()]);
+        assert!(Window::Lanczos { width: -1.0 }.factors(3).is_err());
+        assert!(Window::Sinc4 { width: f64::NAN }.factors(3).is_err());
+
+        let mut rng = Rng(5);
+        let c0 = rng.vec(16);
+        let mut c = c0.clone();
+        apply_window(Window::Lanczos { width: w }, &mut c).unwrap();
+        for b in 0..4usize {
+            for i in b * b..(b + 1) * (b + 1) {
+                assert_eq!(c[i], c0[i] * l[b]);
+            }
+        }
+        assert_eq!(c[0].to_bits(), c0[0].to_bits(), "DC is untouched");
+        let mut rgb: Vec<[f64; 3]> = c0.iter().map(|&v| [v, 2.0 * v, -v]).collect();
+        apply_window_rgb(Window::Lanczos { width: w }, &mut rgb).unwrap();
+        for i in 0..16 {
+            // Scaling by 2 and negation are exact, so the channels window identically.
+            assert_eq!(rgb[i], [c[i], 2.0 * c[i], -c[i]]);
+        }
+        let mut id = c0.clone();
+        apply_window(Window::Identity, &mut id).unwrap();
+        assert_eq!(id, c0);
+        assert!(apply_window(Window::Hann { width: -1.0 }, &mut id).is_err());
+        assert!(apply_window(Window::Hann { width: 2.0 }, &mut id[..3]).is_err());
+    }
+
+    #[test]
+    fn sphere_min_finds_the_3_band_sun_minimum() {
+        // E(x) = 1/4 + x/2 + (5/32)(3x²-1) has its minimum -19/480 at x = -8/15 (REFERENCE §2).
+        let e = irradiance(&directional_light(3, SUN, 1.0).unwrap()).unwrap();
+        let m = sphere_min(&e).unwrap();
+        assert!((m.value + 19.0 / 480.0).abs() < 1e-14, "min {}", m.value);
+        // The minimum is a circle x = -8/15 around the sun; the value is quadratic in the
+        // position error, so 1e-14 in value is ~1e-7 in x.
+        let x = dot3(m.dir, SUN);
+        assert!((x + 8.0 / 15.0).abs() < 1e-6, "x = {x}");
+        assert_eq!(reconstruct(&e, m.dir).unwrap(), m.value);
+        // A random 12-band expansion: the found minimum is attained and no point of an
+        // independent 720 × 1440 grid is lower (the grid's own error is O(spacing²) above).
+        let mut rng = Rng(9);
+        let c = rng.vec(144);
+        let m = sphere_min(&c).unwrap();
+        assert!((reconstruct(&c, m.dir).unwrap() - m.value).abs() < 1e-14);
+        let g = grid_min(&c, &latlong(360));
+        assert!(m.value <= g + 1e-12 && g - m.value < 1e-3 * g.abs(), "found {} grid {g}", m.value);
+    }
+
+    /// Dering `e`, then verify: non-negative on an independent lat-long grid and (for a sun, a
+    /// function zonal about SUN) on the exact 1D profile; DC bit-identical; the width is minimal
+    /// (2% wider goes negative on the profile). Returns the report.
+    fn check_sun_dering(e: &[f64], bands: usize, family: WindowFamily) -> DeringReport<f64> {
+        let mut c = e.to_vec();
+        let opts = DeringOptions { family, ..Default::default() };
+        let r = dering(&mut c, &opts).unwrap();
+        assert!(r.min_before < 0.0 && r.window != Window::Identity);
+        assert!(r.min_after >= 0.0);
+        assert_eq!(c[0].to_bits(), e[0].to_bits());
+        assert_eq!(r.dc_change, 0.0);
+        let g = grid_min(&c, &latlong(200));
+        assert!(g >= 0.0, "{bands} bands: independent grid min {g}");
+        // Band factors about the sun axis: b_l = (windowed c_l0 in the sun frame) — recover them
+        // as w_l × (irradiance band factor), since e is A_l y_lm(SUN) or y_lm(SUN).
+        let y = eval_basis_f64(bands, SUN);
+        let w = r.window.factors(bands).unwrap();
+        let b0: Vec<f64> = (0..bands)
+            .map(|l| {
+                // e_lm = b_l y_lm(SUN) for every m; pick the largest |y| for conditioning.
+                let i = (l * l..(l + 1) * (l + 1)).max_by(|&a, &b| y[a].abs().total_cmp(&y[b].abs())).unwrap();
+                e[i] / y[i]
+            })
+            .collect();
+        let b: Vec<f64> = b0.iter().zip(&w).map(|(b, w)| b * w).collect();
+        let pmin = zonal_profile_min(&b);
+        assert!(pmin >= 0.0, "{bands} bands: profile min {pmin}");
+        let wider = family.with_width(r.window.width().unwrap() * 1.02).factors(bands).unwrap();
+        let bw: Vec<f64> = b0.iter().zip(&wider).map(|(b, w)| b * w).collect();
+        assert!(zonal_profile_min(&bw) < 0.0, "{bands} bands: window not minimal");
+        r
+    }
+
+    #[test]
+    fn dering_3_band_sun() {
+        let e = irradiance(&directional_light(3, SUN, 1.0).unwrap()).unwrap();
+        let r = check_sun_dering(&e, 3, WindowFamily::Gaussian);
+        assert!((r.min_before + 19.0 / 480.0).abs() < 1e-14);
+        // Dominant direction is the sun; E_before(sun) = 1/4 + 1/2 + 5/16 = 17/16.
+        assert!((dot3(r.dominant_dir, SUN) - 1.0).abs() < 1e-15);
+        assert!((r.value_before - 17.0 / 16.0).abs() < 1e-14);
+        eprintln!("3-band sun, Gaussian: {r:?}, loss {}", r.value_loss());
+        for fam in [WindowFamily::Hann, WindowFamily::Lanczos, WindowFamily::Sinc4] {
+            let r2 = check_sun_dering(&e, 3, fam);
+            eprintln!("3-band sun, {fam:?}: width {:?} loss {} min {}", r2.window.width(), r2.value_loss(), r2.min_after);
+        }
+    }
+
+    #[test]
+    fn dering_suns_at_higher_bands() {
+        for bands in [5, 9, 17] {
+            let l = directional_light(bands, SUN, 1.0).unwrap();
+            let e = irradiance(&l).unwrap();
+            let r = check_sun_dering(&e, bands, WindowFamily::Gaussian);
+            eprintln!("{bands}-band sun irradiance: width {:?} min {} loss {} l2 {} it {}", r.window.width(), r.min_before, r.value_loss(), r.l2_change, r.iterations);
+            // Radiance of a sun (a truncated delta) rings much harder.
+            let r = check_sun_dering(&l, bands, WindowFamily::Gaussian);
+            eprintln!("{bands}-band sun radiance: width {:?} min {} loss(irr) {} it {}", r.window.width(), r.min_before, r.irradiance_loss(), r.iterations);
+        }
+    }
+
+    #[test]
+    fn rgb_dering_and_untouched_probes() {
+        // Sun (coloured) plus a dim sky: one window, every channel non-negative.
+        let bands = 7;
+        let mut p = irradiance_rgb(&directional_light_rgb(bands, SUN, [1.0, 0.8, 0.3]).unwrap()).unwrap();
+        p[0][2] += 0.05;
+        let before = p.clone();
+        let r = dering_rgb(&mut p, &DeringOptions::default()).unwrap();
+        assert!(r.window != Window::Identity);
+        let dirs = latlong(150);
+        let mut out = vec![[0.0; 3]; dirs.len()];
+        reconstruct_rgb_batch(&p, &dirs, &mut out).unwrap();
+        for k in 0..3 {
+            let m = out.iter().map(|v| v[k]).fold(f64::INFINITY, f64::min);
+            assert!(m >= 0.0 && r.min_after[k] >= 0.0, "channel {k}: {m}");
+            assert_eq!(p[0][k].to_bits(), before[0][k].to_bits());
+        }
+        // The blue channel alone (sky lifts it) would need less; red rings most and drives it.
+        assert!(r.min_before[0] < r.min_before[2]);
+
+        // A non-ringing probe: (1.1 + ω·d)², non-negative degree 2, projected exactly.
+        let q = sphere_quadrature(4);
+        let mut c = vec![0.0; 9];
+        for (d, w) in &q {
+            let y = eval_basis_f64(3, *d);
+            let f = (1.1 + dot3(*d, SUN)).powi(2);
+            for i in 0..9 {
+                c[i] += w * f * y[i];
+            }
+        }
+        let c0 = c.clone();
+        let r = dering(&mut c, &DeringOptions::default()).unwrap();
+        assert_eq!(r.window, Window::Identity);
+        assert!((r.min_before - 0.01).abs() < 1e-12, "min {}", r.min_before);
+        assert!(c.iter().zip(&c0).all(|(a, b)| a.to_bits() == b.to_bits()));
+        let mut rgb: Vec<[f64; 3]> = c0.iter().map(|&v| [v, 0.5 * v, 2.0 * v]).collect();
+        let rgb0 = rgb.clone();
+        let r = dering_rgb(&mut rgb, &DeringOptions::default()).unwrap();
+        assert_eq!(r.window, Window::Identity);
+        assert!(rgb.iter().zip(&rgb0).all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)));
+
+        // Negative mean cannot be deringed; bad options are errors.
+        let mut neg: Vec<f64> = c0.iter().map(|v| -v).collect();
+        assert!(dering(&mut neg, &DeringOptions::default()).is_err());
+        let bad = DeringOptions { width_rel_tol: 0.0, ..Default::default() };
+        assert!(dering(&mut c, &bad).is_err());
+        assert!(dering(&mut [f64::NAN; 4], &DeringOptions::default()).is_err());
+    }
+}
