@@ -19,11 +19,13 @@
 
 mod eval;
 pub mod legendre;
+pub mod rotation;
 
 pub use eval::{
     eval_basis_f32, eval_basis_f64, try_eval_basis_f32, try_eval_basis_f64, Evaluator, Evaluator32,
     Evaluator64,
 };
+pub use rotation::{rotate_z, rotate_z_in_place, ShRotation};
 
 use std::fmt::Debug;
 
