@@ -96,34 +96,28 @@ impl ShRotation {
             return Err(ShError::BadBands(0));
         }
         let r = nearest_rotation(mat)?;
+        let q = DQuat::from_mat3(&mat3_of_rows(&r));
+        Ok(Self::build(bands, q, r))
+    }
+
+    /// Blocks for the unit quaternion `q` and its matrix `r` (rows).
+    fn build(bands: usize, q: DQuat, r: [[f64; 3]; 3]) -> Self {
         if r[2][2] == 1.0 && r[0][2] == 0.0 && r[1][2] == 0.0 && r[2][0] == 0.0 && r[2][1] == 0.0
         {
-            // An exact z rotation: the cheap path is also exact for signed permutations.
-            return Ok(Self::from_z_cos_sin(bands, r[0][0], r[1][0], r));
+            // An exact z rotation: the cheap path, also exact for signed permutations.
+            return Self::from_z_cos_sin(bands, r[0][0], r[1][0], r);
         }
-        let mut data = vec![0.0; block_offset(bands)];
-        data[0] = 1.0;
+        let mut data = wigner_blocks(bands, q);
         if bands > 1 {
-            let b1 = band1_block(&r);
-            data[1..10].copy_from_slice(&b1.concat());
-            for l in 2..bands {
-                let (head, tail) = data.split_at_mut(block_offset(l));
-                let prev = &head[block_offset(l - 1)..];
-                ivanic_ruedenberg_band(l, &b1, prev, &mut tail[..(2 * l + 1) * (2 * l + 1)]);
-            }
+            // Band 1 straight from the matrix entries: exact for signed permutations.
+            data[1..10].copy_from_slice(&band1_block(&r).concat());
         }
-        Ok(ShRotation { bands, mat: r, data })
+        ShRotation { bands, mat: r, data }
     }
 
     /// Rotation by a glam matrix (column-major storage; it maps `w` to `m * w`).
     pub fn from_mat3(bands: usize, m: &DMat3) -> Result<Self, ShError> {
-        let c = m.to_cols_array_2d();
-        let rows = [
-            [c[0][0], c[1][0], c[2][0]],
-            [c[0][1], c[1][1], c[2][1]],
-            [c[0][2], c[1][2], c[2][2]],
-        ];
-        Self::new(bands, &rows)
+        Self::new(bands, &rows_of_mat3(m))
     }
 
     /// Rotation by a unit quaternion (it maps `w` to `q * w`). Its norm must be 1 within
@@ -139,8 +133,11 @@ impl ShRotation {
                 "rotation quaternion {v:?} has norm {n}, expected 1 within {ROTATION_TOLERANCE}"
             )));
         }
+        if bands == 0 {
+            return Err(ShError::BadBands(0));
+        }
         let q = q / n;
-        Self::from_mat3(bands, &DMat3::from_quat(q))
+        Ok(Self::build(bands, q, rows_of_mat3(&DMat3::from_quat(q))))
     }
 
     /// Rotation by `alpha` radians about +z (counter-clockwise seen from +z: +x turns towards
@@ -438,63 +435,169 @@ fn band1_block(r: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     b
 }
 
-/// Band `l >= 2` from band 1 (`r`, 3×3, indices m+1) and band `l-1` (`prev`, row-major
-/// `(2l-1)²`) into `out` (`(2l+1)²`), by Ivanic & Ruedenberg (1996) eq. 8.1 with Tables 1-2 and
-/// the 1998 corrections (see the module docs for the `V`, `m < 0` case).
-fn ivanic_ruedenberg_band(l: usize, r: &[[f64; 3]; 3], prev: &[f64], out: &mut [f64]) {
-    let li = l as i64;
-    let pw = 2 * l - 1;
-    let w = 2 * l + 1;
-    let rr = |i: i64, j: i64| r[(i + 1) as usize][(j + 1) as usize];
-    let pv = |a: i64, b: i64| prev[(a + li - 1) as usize * pw + (b + li - 1) as usize];
-    // Table 2, function P: column n of band l from band-1 column j = ±1 (edge columns) or 0.
-    let p = |i: i64, a: i64, n: i64| -> f64 {
-        if n == li {
-            rr(i, 1) * pv(a, li - 1) - rr(i, -1) * pv(a, 1 - li)
-        } else if n == -li {
-            rr(i, 1) * pv(a, 1 - li) + rr(i, -1) * pv(a, li - 1)
-        } else {
-            rr(i, 0) * pv(a, n)
-        }
-    };
-    let sqrt2 = std::f64::consts::SQRT_2;
-    for m in -li..=li {
-        let am = m.abs();
-        let d0 = m == 0;
-        for n in -li..=li {
-            // Table 1 coefficients; each is a square root of a ratio of exact small integers.
-            let denom = if n.abs() == li { 2 * li * (2 * li - 1) } else { (li + n) * (li - n) } as f64;
-            let mut val = 0.0;
-            if am < li {
-                let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
-                val += u * p(0, m, n);
-            }
-            // v: (1/2) √((1+δ_m0)(l+|m|-1)(l+|m|)/denom) (1 - 2δ_m0).
-            let v = 0.5 * (((1 + d0 as i64) * (li + am - 1) * (li + am)) as f64 / denom).sqrt();
-            let vv = if m == 0 {
-                -(p(1, 1, n) + p(-1, -1, n))
-            } else if m == 1 {
-                sqrt2 * p(1, 0, n)
-            } else if m == -1 {
-                sqrt2 * p(-1, 0, n)
-            } else if m > 0 {
-                p(1, m - 1, n) - p(-1, 1 - m, n)
-            } else {
-                p(1, m + 1, n) + p(-1, -m - 1, n)
-            };
-            val += v * vv;
-            if !d0 && am + 1 < li {
-                // w: -(1/2) √((l-|m|-1)(l-|m|)/denom), zero for m = 0 and |m| >= l-1.
-                let wc = -0.5 * (((li - am - 1) * (li - am)) as f64 / denom).sqrt();
-                let ww = if m > 0 {
-                    p(1, m + 1, n) + p(-1, -m - 1, n)
-                } else {
-                    p(1, m - 1, n) - p(-1, 1 - m, n)
-                };
-                val += wc * ww;
-            }
-            out[(m + li) as usize * w + (n + li) as usize] = val;
-        }
+
+fn rows_of_mat3(m: &DMat3) -> [[f64; 3]; 3] {
+    let c = m.to_cols_array_2d();
+    [[c[0][0], c[1][0], c[2][0]], [c[0][1], c[1][1], c[2][1]], [c[0][2], c[1][2], c[2][2]]]
+}
+
+fn mat3_of_rows(r: &[[f64; 3]; 3]) -> DMat3 {
+    DMat3::from_cols_array_2d(&transpose3(r))
+}
+
+/// `sgn` of Gumerov & Duraiswami (2015), eq. 44: `+1` for `m >= 0` (including 0), else `-1`.
+#[inline]
+fn sgn(m: i64) -> f64 {
+    if m >= 0 {
+        1.0
+    } else {
+        -1.0
     }
 }
 
+/// All blocks of the rotation `q` (unit quaternion), concatenated as in [`ShRotation`].
+///
+/// `R = R_z(α) R_y(β) R_z(γ)` (ZYZ, active), so `B_l = Z_l(α) Y_l(β) Z_l(γ)`: the z factors are
+/// the cheap `(m, -m)` pair rotations and `Y_l(β)` is the real form of Wigner's `d^l(β)`,
+/// computed by the recursion of Gumerov & Duraiswami (2015) for `H^{m',m}_l(β)`.
+///
+/// The angles come from the Cayley-Klein parameters of `q = (w, x, y, z)` (Boyle's convention):
+/// `R_a = w + i z = cos(β/2) e^{i(α+γ)/2}`, `R_b = y - i x = sin(β/2) e^{i(α-γ)/2}` (expand
+/// `q_z(α) q_y(β) q_z(γ)`). So `cos β = |R_a|² - |R_b|²`, `sin β = 2|R_a||R_b|`,
+/// `(1 ∓ cos β)/2 = |R_b|², |R_a|²` without cancellation, and `α = arg R_a + arg R_b`,
+/// `γ = arg R_a - arg R_b`. Near `β = 0` (or `π`) only `α + γ` (or `α - γ`) is meaningful, and it
+/// is exactly what `arg R_a` (or `arg R_b`) carries: the other phase multiplies `|R_b|` (or
+/// `|R_a|`) and is set to 0 when that vanishes. No gimbal problem, no `acos`.
+fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
+    let (a_re, a_im, b_re, b_im) = (q.w, q.z, q.y, -q.x);
+    let (ra, rb) = (a_re.hypot(a_im), b_re.hypot(b_im));
+    let norm = ra.hypot(rb);
+    let (ra, rb) = (ra / norm, rb / norm);
+    let cos_b = (ra - rb) * (ra + rb);
+    let sin_b = 2.0 * ra * rb;
+    let (cos2, sin2) = (ra * ra, rb * rb); // (1 + cos β)/2, (1 - cos β)/2
+    let phase_a = if ra > 0.0 { a_im.atan2(a_re) } else { 0.0 };
+    let phase_b = if rb > 0.0 { b_im.atan2(b_re) } else { 0.0 };
+    let (alpha, gamma) = (phase_a + phase_b, phase_a - phase_b);
+
+    // H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
+    // Condon-Shortley phase), from this crate's stable basis evaluator at (sin β, 0, cos β):
+    // there y_lm = √2 N_lm P_l^m and N_lm √(4π/(2l+1)) = √((l-m)!/(l+m)!). One extra band: the
+    // recursion for H^{1,m}_l reads H^{0,m}_{l+1}.
+    let ev = super::Evaluator64::new(bands + 1).expect("bands + 1 >= 1");
+    let mut y = vec![0.0; (bands + 1) * (bands + 1)];
+    ev.eval_unit_unchecked([sin_b, 0.0, cos_b], &mut y);
+    let h0 = |l: i64, m: i64| -> f64 {
+        let scale = (4.0 * std::f64::consts::PI / (2 * l + 1) as f64).sqrt();
+        let base = (l * (l + 1)) as usize;
+        if m == 0 {
+            y[base] * scale
+        } else {
+            let s = if m % 2 == 0 { 1.0 } else { -1.0 };
+            s * y[base + m as usize] * scale * std::f64::consts::FRAC_1_SQRT_2
+        }
+    };
+
+    let mut data = vec![0.0; block_offset(bands)];
+    data[0] = 1.0;
+    let mut h = Vec::new();
+    let mut yb = Vec::new();
+    for l in 1..bands {
+        let n = l as i64;
+        let w = 2 * l + 1;
+        let at = |mp: i64, m: i64| ((mp + n) as usize) * w + (m + n) as usize;
+        h.clear();
+        h.resize(w * w, 0.0);
+        // GD eqs. 38-46 coefficients.
+        let a = |n: i64, m: i64| {
+            (((n + m + 1) * (n - m + 1)) as f64 / ((2 * n + 1) * (2 * n + 3)) as f64).sqrt()
+        };
+        let b = |n: i64, m: i64| {
+            sgn(m) * (((n - m - 1) * (n - m)) as f64 / ((2 * n - 1) * (2 * n + 1)) as f64).sqrt()
+        };
+        let d = |m: i64| 0.5 * sgn(m) * (((n - m) * (n + m + 1)) as f64).sqrt();
+        // Step 1: the m' = 0 row.
+        for m in 0..=n {
+            h[at(0, m)] = h0(n, m);
+        }
+        // Step 2, GD eq. 41: the m' = 1 row from degree l+1.
+        let b0 = b(n + 1, 0);
+        for m in 1..=n {
+            h[at(1, m)] = (b(n + 1, -m - 1) * sin2 * h0(n + 1, m + 1)
+                - b(n + 1, m - 1) * cos2 * h0(n + 1, m - 1)
+                - a(n, m) * sin_b * h0(n + 1, m))
+                / b0;
+        }
+        // Step 3, GD eq. 50 upwards in m' (the wedge m >= m' >= 0); H^{m', l+1} = 0 (d(l) = 0).
+        for mp in 1..n {
+            for m in (mp + 1)..=n {
+                let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
+                h[at(mp + 1, m)] =
+                    (d(mp - 1) * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / d(mp);
+            }
+        }
+        // Step 4, GD eq. 50 downwards in m' (the wedge m >= -m' > 0).
+        for mp in (-(n - 1)..=0).rev() {
+            for m in (1 - mp)..=n {
+                let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
+                h[at(mp - 1, m)] =
+                    (d(mp) * h[at(mp + 1, m)] + d(m - 1) * h[at(mp, m - 1)] - up) / d(mp - 1);
+            }
+        }
+        // The rest by H^{m',m} = H^{m,m'} = H^{-m',-m} (GD eq. 34).
+        let hh = |mp: i64, m: i64| -> f64 {
+            if m >= mp.abs() {
+                h[at(mp, m)]
+            } else if mp >= m.abs() {
+                h[at(m, mp)]
+            } else if -m >= mp.abs() {
+                h[at(-mp, -m)]
+            } else {
+                h[at(-m, -mp)]
+            }
+        };
+        // d^l_{m'm} = ε_{m'} ε_{-m} H^{m',m}, ε_k = (-1)^k for k > 0, else 1 (GD eq. 7).
+        let eps = |k: i64| if k > 0 && k % 2 == 1 { -1.0 } else { 1.0 };
+        let dd = |mp: i64, m: i64| eps(mp) * eps(-m) * hh(mp, m);
+
+        // Real form of the y rotation: from y_lm = √2 Re Y_l^m, y_l,-m = √2 Im Y_l^m (m > 0) and
+        // Y_l^{-m} = (-1)^m conj(Y_l^m), a y rotation keeps cos-type (m >= 0) and sin-type
+        // (m < 0) functions apart:
+        //   Y[m][m'] = d_{mm'} + (-1)^{m'} d_{m,-m'}, Y[-m][-m'] = d_{mm'} - (-1)^{m'} d_{m,-m'},
+        //   Y[m][0] = √2 d_{m0}, Y[0][m'] = √2 d_{0m'}, Y[0][0] = d_00   (m, m' > 0).
+        yb.clear();
+        yb.resize(w * w, 0.0);
+        let sqrt2 = std::f64::consts::SQRT_2;
+        yb[at(0, 0)] = dd(0, 0);
+        for m in 1..=n {
+            yb[at(m, 0)] = sqrt2 * dd(m, 0);
+            yb[at(0, m)] = sqrt2 * dd(0, m);
+            for mp in 1..=n {
+                let sign = if mp % 2 == 0 { 1.0 } else { -1.0 };
+                let (p, q) = (dd(m, mp), sign * dd(m, -mp));
+                yb[at(m, mp)] = p + q;
+                yb[at(-m, -mp)] = p - q;
+            }
+        }
+        // B = Z(α) Y Z(γ): Z mixes each (m, -m) pair by (cos mα, sin mα), see `from_z_cos_sin`.
+        let out = &mut data[block_offset(l)..][..w * w];
+        out.copy_from_slice(&yb);
+        for m in 1..=n {
+            let (s, c) = (m as f64 * alpha).sin_cos();
+            for k in 0..w {
+                let (p, q) = (out[at(m, 0) - n as usize + k], out[at(-m, 0) - n as usize + k]);
+                out[at(m, 0) - n as usize + k] = c * p - s * q;
+                out[at(-m, 0) - n as usize + k] = s * p + c * q;
+            }
+        }
+        for m in 1..=n {
+            let (s, c) = (m as f64 * gamma).sin_cos();
+            for row in out.chunks_exact_mut(w) {
+                let (p, q) = (row[(n + m) as usize], row[(n - m) as usize]);
+                row[(n + m) as usize] = c * p + s * q;
+                row[(n - m) as usize] = -s * p + c * q;
+            }
+        }
+    }
+    data
+}
