@@ -20,6 +20,7 @@
 mod eval;
 pub mod expansion;
 pub mod legendre;
+pub mod rotation;
 pub mod window;
 pub mod zonal;
 
@@ -27,6 +28,7 @@ pub use eval::{
     eval_basis_f32, eval_basis_f64, try_eval_basis_f32, try_eval_basis_f64, Evaluator, Evaluator32,
     Evaluator64,
 };
+pub use rotation::{rotate_z, rotate_z_in_place, ShRotation};
 
 use std::fmt::Debug;
 
