@@ -18,7 +18,10 @@
 //! mpmath-generated reference values.
 
 mod eval;
+pub mod layout;
 pub mod legendre;
+pub mod project;
+pub mod quadrature;
 
 pub use eval::{
     eval_basis_f32, eval_basis_f64, try_eval_basis_f32, try_eval_basis_f64, Evaluator, Evaluator32,
