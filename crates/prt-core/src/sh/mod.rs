@@ -45,6 +45,10 @@ pub enum ShError {
     /// `bands == 0` or another invalid band count.
     #[error("invalid band count {0}: need at least 1")]
     BadBands(usize),
+    /// A non-finite input value (pixel, texel or sample); `at` names it, e.g.
+    /// `lat-long pixel (x=3, y=7) channel 1`. Callers decide a policy (clamp, zero) before projecting.
+    #[error("{at} is not finite ({value})")]
+    NonFinite { at: String, value: f64 },
     /// Any other invalid argument, described.
     #[error("{0}")]
     Invalid(String),
