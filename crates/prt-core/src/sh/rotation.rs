@@ -13,31 +13,32 @@
 //!
 //! # Algorithm
 //!
-//! Ivanic & Ruedenberg, "Rotation matrices for real spherical harmonics. Direct determination by
-//! recursion", J. Phys. Chem. 100 (1996) 6342, Tables 1-2, with the corrections of
-//! J. Phys. Chem. A 102 (1998) 9099: band `l` is built from band `l-1` and band 1 entry by entry,
-//! `B_l[m][n] = u U + v V + w W` (eq. 8.1 of the paper, coefficients of Table 1, `U`, `V`, `W`
-//! of Table 2). One further correction, found independently by several implementations
-//! (google/spherical-harmonics, the Julia PointsetRegistration notes) and confirmed here by the
-//! group-homomorphism and basis-identity tests: for `m < 0` the `V` term is
-//! `P(1, m+1, n) (1-δ_{m,-1}) + P(-1, -m-1, n) √(1+δ_{m,-1})`.
+//! Euler decomposition plus Wigner's small `d`, computed stably (Gumerov & Duraiswami,
+//! "Recursive computation of spherical harmonic rotation coefficients of large degree", 2015,
+//! arXiv:1403.7698, Sections 4-5):
 //!
-//! Why this and not a Wigner-d route (ZYZ Euler angles with a Wigner-d recursion such as
-//! Gumerov & Duraiswami 2015, or the `d(π/2)` factorisation of Risbo 1996 / Pinchon & Hoggan
-//! 2007):
-//! - It works on the matrix entries directly: no Euler angles, so nothing degenerates at
-//!   `β ≈ 0, π` (where `α` and `γ` are individually ill-defined and `acos` loses half the digits).
-//! - Each entry costs O(1) from the previous band, O(L³) in total for `L` bands (the `d(π/2)`
-//!   factorisation costs O(L⁴) in matrix products), and the coefficients `u, v, w` are square
-//!   roots of ratios of small integers: no factorials, nothing overflows at any band.
-//! - Measured accuracy (tests below) at `l = 100`: orthogonality error of every block
-//!   ~1e-14, basis identity `y_l(R w) = B_l y_l(w)` ~1e-14 relative to the band scale; this
-//!   meets the targets with margin, so the costlier Wigner-d machinery buys nothing here.
+//! 1. `R = R_z(α) R_y(β) R_z(γ)` (ZYZ, active), so `B_l = Z_l(α) Y_l(β) Z_l(γ)`. The angles are
+//!    taken from the quaternion's Cayley-Klein parameters, not from matrix entries with `acos`:
+//!    `cos β`, `sin β`, `sin²(β/2)` and `cos²(β/2)` come out without cancellation, and at the
+//!    gimbal points `β ≈ 0, π`, where `α` and `γ` are individually undefined, the phases that
+//!    remain meaningful (`α + γ`, resp. `α - γ`) are exactly what the parameters carry (see
+//!    `wigner_blocks`).
+//! 2. `Z_l` only mixes each `(m, -m)` pair by `cos mα, sin mα` (cost O(l) per band and row).
+//! 3. `Y_l(β)` is the real form of `d^l(β)`. `d^l_{m'm} = ε_{m'} ε_{-m} H^{m',m}_l` (GD eq. 7),
+//!    with `H^{0,m}_l` from this crate's normalised Legendre recurrence (GD eq. 32), the
+//!    `H^{1,m}_l` row from degree `l+1` (GD eq. 41), then the three-term recursion in `m'`
+//!    (GD eq. 50) over the wedge `m >= |m'|` and symmetries for the rest (GD eq. 34).
+//!    Every coefficient is a square root of a ratio of small integers: no factorials, no
+//!    overflow, O(l²) per band, O(L³) for `L` bands.
 //!
-//! The Condon-Shortley phase needs no extra work: the recursion is linear in band 1 and
-//! commutes with the sign change `(-1)^m` of the basis, so feeding it the band-1 block of
-//! *this* basis yields the blocks of this basis at every band (checked by the basis identity).
-//!
+//! Why not Ivanic & Ruedenberg (J. Phys. Chem. 100 (1996) 6342, with the corrections of
+//! J. Phys. Chem. A 102 (1998) 9099)? It was implemented first (and is kept as an independent
+//! cross-check in the unit tests for `l <= 20`, where the two agree to ~1e-15), but in f64 its
+//! error grows geometrically with `l`, about ×8 per 10 bands from `l ≈ 25`: the orthogonality
+//! error of a random rotation's block was 2e-15 at `l = 20`, 5e-13 at `l = 50` and 2e-8 at
+//! `l = 100`, which fails the 1e-13 target. The GD recursion's error grows about linearly:
+//! ~3e-14 at `l = 100` (figures in the tests of `tests/sh_rotation.rs`).
+
 //! # Input validation
 //!
 //! Matrices and quaternions must be finite. A matrix must be orthonormal within
@@ -45,7 +46,7 @@
 //! error, not silently a rotation); a quaternion must have unit norm within the same tolerance.
 //! Accepted inputs are then replaced by the nearest rotation (polar factor, Newton-Schulz
 //! iteration) so that a matrix that came through f32 does not feed its non-orthogonality into
-//! the recursion, where it would grow with `l`.
+//! the blocks, where it would be amplified with `l`.
 //!
 //! Pure rotations about z (matrices whose third row and column are exactly `(0, 0, 1)`, and
 //! [`ShRotation::about_z`]) take a cheap exact path: band `l` only mixes `(m, -m)` pairs by
@@ -475,28 +476,73 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let (ra, rb) = (ra / norm, rb / norm);
     let cos_b = (ra - rb) * (ra + rb);
     let sin_b = 2.0 * ra * rb;
-    let (cos2, sin2) = (ra * ra, rb * rb); // (1 + cos β)/2, (1 - cos β)/2
-    let phase_a = if ra > 0.0 { a_im.atan2(a_re) } else { 0.0 };
-    let phase_b = if rb > 0.0 { b_im.atan2(b_re) } else { 0.0 };
-    let (alpha, gamma) = (phase_a + phase_b, phase_a - phase_b);
-
-    // H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
-    // Condon-Shortley phase), from this crate's stable basis evaluator at (sin β, 0, cos β):
-    // there y_lm = √2 N_lm P_l^m and N_lm √(4π/(2l+1)) = √((l-m)!/(l+m)!). One extra band: the
-    // recursion for H^{1,m}_l reads H^{0,m}_{l+1}.
-    let ev = super::Evaluator64::new(bands + 1).expect("bands + 1 >= 1");
-    let mut y = vec![0.0; (bands + 1) * (bands + 1)];
-    ev.eval_unit_unchecked([sin_b, 0.0, cos_b], &mut y);
-    let h0 = |l: i64, m: i64| -> f64 {
-        let scale = (4.0 * std::f64::consts::PI / (2 * l + 1) as f64).sqrt();
-        let base = (l * (l + 1)) as usize;
-        if m == 0 {
-            y[base] * scale
+    let cs = cos_b.hypot(sin_b);
+    let (cos_b, sin_b) = (cos_b / cs, sin_b / cs);
+    let t = ra * ra + rb * rb;
+    let (cos2, sin2) = (ra * ra / t, rb * rb / t); // (1 + cos β)/2, (1 - cos β)/2
+    // Unit phases e^{i arg R_a}, e^{i arg R_b} (1 where the modulus vanishes), then
+    // e^{iα} = e^{i arg R_a} e^{i arg R_b}, e^{iγ} = e^{i arg R_a} e^{-i arg R_b}.
+    let unit = |re: f64, im: f64| {
+        let r = re.hypot(im);
+        if r > 0.0 {
+            (re / r, im / r)
         } else {
-            let s = if m % 2 == 0 { 1.0 } else { -1.0 };
-            s * y[base + m as usize] * scale * std::f64::consts::FRAC_1_SQRT_2
+            (1.0, 0.0)
         }
     };
+    let (ua, ub) = (unit(a_re, a_im), unit(b_re, b_im));
+    let e_alpha = unit(ua.0 * ub.0 - ua.1 * ub.1, ua.1 * ub.0 + ua.0 * ub.1);
+    let e_gamma = unit(ua.0 * ub.0 + ua.1 * ub.1, ua.1 * ub.0 - ua.0 * ub.1);
+    // cos mα + i sin mα, m = 0..bands-1. For quarter turns (e^{iα} = ±1, ±i exactly) by complex
+    // multiplication, which is then exact; otherwise as sin_cos(mα): a repeated product would
+    // let |e^{imα}| drift by m ulps in a consistent direction, and a long chain of rotations
+    // accumulates that drift as a norm change (measured: 2.6e-12 vs 1.1e-12 after 10^4).
+    let powers = |e: (f64, f64)| {
+        let quarter = (e.0 == 0.0 || e.1 == 0.0) && e.0.abs() + e.1.abs() == 1.0;
+        let angle = e.1.atan2(e.0);
+        let mut p = Vec::with_capacity(bands);
+        let (mut c, mut s) = (1.0, 0.0);
+        for m in 0..bands {
+            if quarter {
+                p.push((c, s));
+                (c, s) = (e.0 * c - e.1 * s, e.1 * c + e.0 * s);
+            } else {
+                let (sm, cm) = (m as f64 * angle).sin_cos();
+                p.push((cm, sm));
+            }
+        }
+        p
+    };
+    let (cs_alpha, cs_gamma) = (powers(e_alpha), powers(e_gamma));
+
+    // H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
+    // Condon-Shortley phase) is the unit-normalised Legendre function Q_l^m without that phase,
+    // by its standard recurrence from Q_0^0 = 1 (Schmidt normalisation without the √2):
+    // Q_m^m = √((2m-1)/(2m)) sin β Q_{m-1}^{m-1}, Q_{m+1}^m = √(2m+1) cos β Q_m^m,
+    // √(l²-m²) Q_l^m = (2l-1) cos β Q_{l-1}^m - √((l-1)²-m²) Q_{l-2}^m.
+    // Starting from an exact 1 (rather than from 1/√(4π) and rescaling) keeps the rounding of
+    // normalisation constants from biasing every block's norm, which a long chain of rotations
+    // would accumulate. One extra degree: the H^{1,m}_l row reads H^{0,m}_{l+1}.
+    // Sectoral values ~sin^m β underflow only where they are negligible for l below ~1900.
+    let nq = bands + 1;
+    let mut q0 = vec![0.0; nq * (nq + 1) / 2]; // Q_l^m at l(l+1)/2 + m
+    let tri = |l: usize, m: usize| l * (l + 1) / 2 + m;
+    let mut qmm = 1.0;
+    for m in 0..nq {
+        if m > 0 {
+            qmm *= ((2 * m - 1) as f64 / (2 * m) as f64).sqrt() * sin_b;
+        }
+        q0[tri(m, m)] = qmm;
+        if m + 1 < nq {
+            q0[tri(m + 1, m)] = ((2 * m + 1) as f64).sqrt() * cos_b * qmm;
+        }
+        for l in (m + 2)..nq {
+            let a = (2 * l - 1) as f64 * cos_b;
+            let b = (((l - 1) * (l - 1) - m * m) as f64).sqrt();
+            q0[tri(l, m)] = (a * q0[tri(l - 1, m)] - b * q0[tri(l - 2, m)]) / ((l * l - m * m) as f64).sqrt();
+        }
+    }
+    let h0 = |l: i64, m: i64| q0[tri(l as usize, m as usize)];
 
     let mut data = vec![0.0; block_offset(bands)];
     data[0] = 1.0;
@@ -583,7 +629,7 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
         let out = &mut data[block_offset(l)..][..w * w];
         out.copy_from_slice(&yb);
         for m in 1..=n {
-            let (s, c) = (m as f64 * alpha).sin_cos();
+            let (c, s) = cs_alpha[m as usize];
             for k in 0..w {
                 let (p, q) = (out[at(m, 0) - n as usize + k], out[at(-m, 0) - n as usize + k]);
                 out[at(m, 0) - n as usize + k] = c * p - s * q;
@@ -591,7 +637,7 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
             }
         }
         for m in 1..=n {
-            let (s, c) = (m as f64 * gamma).sin_cos();
+            let (c, s) = cs_gamma[m as usize];
             for row in out.chunks_exact_mut(w) {
                 let (p, q) = (row[(n + m) as usize], row[(n - m) as usize]);
                 row[(n + m) as usize] = c * p + s * q;
