@@ -341,17 +341,19 @@ fn ninety_degree_rotations() {
     for l in 0..BANDS {
         let w = 2 * l + 1;
         let (bx, by, zb) = (rots[0].2.band_matrix(l), rots[1].2.band_matrix(l), zm.band_matrix(l));
+        // Z is a signed permutation (checked): row i has its one non-zero, ±1, at column k_i.
+        let perm: Vec<(usize, f64)> = (0..w)
+            .map(|i| {
+                let nz: Vec<usize> = (0..w).filter(|&k| zb[i * w + k] != 0.0).collect();
+                assert_eq!(nz.len(), 1);
+                assert_eq!(zb[i * w + nz[0]].abs(), 1.0);
+                (nz[0], zb[i * w + nz[0]])
+            })
+            .collect();
         for i in 0..w {
             for j in 0..w {
-                // Z is a signed permutation: each sum has exactly one non-zero term.
-                let mut p = 0.0;
-                for k in 0..w {
-                    for q in 0..w {
-                        if zb[i * w + k] != 0.0 && zb[j * w + q] != 0.0 {
-                            p += zb[i * w + k] * by[k * w + q] * zb[j * w + q];
-                        }
-                    }
-                }
+                let ((ki, si), (kj, sj)) = (perm[i], perm[j]);
+                let p = si * sj * by[ki * w + kj];
                 worst_conj = worst_conj.max((p - bx[i * w + j]).abs());
             }
         }
@@ -548,4 +550,32 @@ fn bad_input_is_an_error() {
     assert!(max_of(m.iter().flatten().zip(r32.iter().flatten()).map(|(a, b)| (a - b).abs())) < 1e-6);
     assert!(max_of(ortho_errors(&rot)) <= 1e-13);
     assert!(ROTATION_TOLERANCE < 1e-5);
+}
+
+/// Orthogonality across the whole range of the Euler angle β, which is where the Wigner-d
+/// recursion's accuracy depends on the rotation: 40 rotations about y, including
+/// β -> 0 and β -> π (whose |cos β| ≈ 1 needs the cancellation-free Legendre start, see
+/// `legendre_q_table`), checked at the highest bands l = 99, 100 where errors are largest,
+/// against the 1e-13 target.
+#[test]
+fn orthogonality_across_beta() {
+    let mut betas: Vec<f64> = (1..32).map(|k| PI * k as f64 / 32.0).collect();
+    betas.extend([1e-12, 1e-6, 1e-4, 1e-2, PI - 1e-2, PI - 1e-4, PI - 1e-6, PI - 1e-12, PI]);
+    let mut worst: f64 = 0.0;
+    for beta in betas {
+        let rot = ShRotation::new(BANDS, &axis_angle([0.0, 1.0, 0.0], beta)).unwrap();
+        for l in [99, 100] {
+            let w = 2 * l + 1;
+            let b = rot.band_matrix(l);
+            for i in 0..w {
+                for j in 0..=i {
+                    let d: f64 = (0..w).map(|k| b[i * w + k] * b[j * w + k]).sum();
+                    let e = (d - (i == j) as u8 as f64).abs();
+                    assert!(e <= 1e-13, "beta {beta}: l {l} ({i}, {j}) error {e:e}");
+                    worst = worst.max(e);
+                }
+            }
+        }
+    }
+    eprintln!("orthogonality across beta: worst {worst:.2e}");
 }

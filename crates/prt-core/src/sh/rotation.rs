@@ -474,12 +474,16 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let (ra, rb) = (a_re.hypot(a_im), b_re.hypot(b_im));
     let norm = ra.hypot(rb);
     let (ra, rb) = (ra / norm, rb / norm);
-    let cos_b = (ra - rb) * (ra + rb);
-    let sin_b = 2.0 * ra * rb;
-    let cs = cos_b.hypot(sin_b);
-    let (cos_b, sin_b) = (cos_b / cs, sin_b / cs);
-    let t = ra * ra + rb * rb;
-    let (cos2, sin2) = (ra * ra / t, rb * rb / t); // (1 + cos β)/2, (1 - cos β)/2
+    // Every trigonometric quantity comes from (cos β/2, sin β/2) with full *relative*
+    // precision: (1 ± cos β)/2, sin β, and |cos β| only as 1 - t with t = 1 - |cos β| kept
+    // separately (see `legendre_q_table`). A float cos β near ±1 carries an absolute error
+    // ~1e-16, i.e. an angle error ~1e-16/sin β that a Legendre recurrence in cos β applies
+    // coherently while the other quantities use the exact angle: measured, that inconsistency
+    // raised the orthogonality error at small β to 5e-13.
+    let s2 = ra * ra + rb * rb;
+    let (cos2, sin2) = (ra * ra / s2, rb * rb / s2); // (1 + cos β)/2, (1 - cos β)/2
+    let sin_b = 2.0 * ra * rb / s2;
+    let (x_sign, x_t) = if cos2 >= sin2 { (1.0, 2.0 * sin2) } else { (-1.0, 2.0 * cos2) };
     // Unit phases e^{i arg R_a}, e^{i arg R_b} (1 where the modulus vanishes), then
     // e^{iα} = e^{i arg R_a} e^{i arg R_b}, e^{iγ} = e^{i arg R_a} e^{-i arg R_b}.
     let unit = |re: f64, im: f64| {
@@ -527,19 +531,15 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let nq = bands + 1;
     let mut q0 = vec![0.0; nq * (nq + 1) / 2]; // Q_l^m at l(l+1)/2 + m
     let tri = |l: usize, m: usize| l * (l + 1) / 2 + m;
-    let mut qmm = 1.0;
-    for m in 0..nq {
-        if m > 0 {
-            qmm *= ((2 * m - 1) as f64 / (2 * m) as f64).sqrt() * sin_b;
-        }
-        q0[tri(m, m)] = qmm;
-        if m + 1 < nq {
-            q0[tri(m + 1, m)] = ((2 * m + 1) as f64).sqrt() * cos_b * qmm;
-        }
-        for l in (m + 2)..nq {
-            let a = (2 * l - 1) as f64 * cos_b;
-            let b = (((l - 1) * (l - 1) - m * m) as f64).sqrt();
-            q0[tri(l, m)] = (a * q0[tri(l - 1, m)] - b * q0[tri(l - 2, m)]) / ((l * l - m * m) as f64).sqrt();
+    legendre_q_table(nq, sin_b, x_t, &mut q0);
+    if x_sign < 0.0 {
+        // Q_l^m(-x) = (-1)^{l+m} Q_l^m(x).
+        for l in 0..nq {
+            for m in 0..=l {
+                if (l + m) % 2 == 1 {
+                    q0[tri(l, m)] = -q0[tri(l, m)];
+                }
+            }
         }
     }
     let h0 = |l: i64, m: i64| q0[tri(l as usize, m as usize)];
@@ -547,21 +547,25 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let mut data = vec![0.0; block_offset(bands)];
     data[0] = 1.0;
     let mut h = Vec::new();
-    let mut yb = Vec::new();
+    let mut dv = Vec::new();
+    let sqrt2 = std::f64::consts::SQRT_2;
     for l in 1..bands {
         let n = l as i64;
         let w = 2 * l + 1;
+        // h[(m' + l) w + (m + l)] = H^{m',m}_l, filled on the wedge m >= |m'| only.
         let at = |mp: i64, m: i64| ((mp + n) as usize) * w + (m + n) as usize;
         h.clear();
         h.resize(w * w, 0.0);
-        // GD eqs. 38-46 coefficients.
+        // GD eqs. 38-46 coefficients; d_l^m for m = -l..=l at dv[m + l] (d_l^l = 0).
         let a = |n: i64, m: i64| {
             (((n + m + 1) * (n - m + 1)) as f64 / ((2 * n + 1) * (2 * n + 3)) as f64).sqrt()
         };
         let b = |n: i64, m: i64| {
             sgn(m) * (((n - m - 1) * (n - m)) as f64 / ((2 * n - 1) * (2 * n + 1)) as f64).sqrt()
         };
-        let d = |m: i64| 0.5 * sgn(m) * (((n - m) * (n + m + 1)) as f64).sqrt();
+        dv.clear();
+        dv.extend((-n..=n).map(|m| 0.5 * sgn(m) * (((n - m) * (n + m + 1)) as f64).sqrt()));
+        let d = |m: i64| dv[(m + n) as usize];
         // Step 1: the m' = 0 row.
         for m in 0..=n {
             h[at(0, m)] = h0(n, m);
@@ -576,74 +580,115 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
         }
         // Step 3, GD eq. 50 upwards in m' (the wedge m >= m' >= 0); H^{m', l+1} = 0 (d(l) = 0).
         for mp in 1..n {
+            let (dm1, div) = (d(mp - 1), d(mp));
             for m in (mp + 1)..=n {
                 let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
-                h[at(mp + 1, m)] =
-                    (d(mp - 1) * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / d(mp);
+                h[at(mp + 1, m)] = (dm1 * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / div;
             }
         }
         // Step 4, GD eq. 50 downwards in m' (the wedge m >= -m' > 0).
         for mp in (-(n - 1)..=0).rev() {
+            let (d0, div) = (d(mp), d(mp - 1));
             for m in (1 - mp)..=n {
                 let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
-                h[at(mp - 1, m)] =
-                    (d(mp) * h[at(mp + 1, m)] + d(m - 1) * h[at(mp, m - 1)] - up) / d(mp - 1);
+                h[at(mp - 1, m)] = (d0 * h[at(mp + 1, m)] + d(m - 1) * h[at(mp, m - 1)] - up) / div;
             }
         }
-        // The rest by H^{m',m} = H^{m,m'} = H^{-m',-m} (GD eq. 34).
-        let hh = |mp: i64, m: i64| -> f64 {
-            if m >= mp.abs() {
-                h[at(mp, m)]
-            } else if mp >= m.abs() {
-                h[at(m, mp)]
-            } else if -m >= mp.abs() {
-                h[at(-mp, -m)]
-            } else {
-                h[at(-m, -mp)]
-            }
-        };
-        // d^l_{m'm} = ε_{m'} ε_{-m} H^{m',m}, ε_k = (-1)^k for k > 0, else 1 (GD eq. 7).
-        let eps = |k: i64| if k > 0 && k % 2 == 1 { -1.0 } else { 1.0 };
-        let dd = |mp: i64, m: i64| eps(mp) * eps(-m) * hh(mp, m);
 
-        // Real form of the y rotation: from y_lm = √2 Re Y_l^m, y_l,-m = √2 Im Y_l^m (m > 0) and
+        // Real form of the y rotation. With y_lm = √2 Re Y_l^m, y_l,-m = √2 Im Y_l^m (m > 0) and
         // Y_l^{-m} = (-1)^m conj(Y_l^m), a y rotation keeps cos-type (m >= 0) and sin-type
-        // (m < 0) functions apart:
-        //   Y[m][m'] = d_{mm'} + (-1)^{m'} d_{m,-m'}, Y[-m][-m'] = d_{mm'} - (-1)^{m'} d_{m,-m'},
-        //   Y[m][0] = √2 d_{m0}, Y[0][m'] = √2 d_{0m'}, Y[0][0] = d_00   (m, m' > 0).
-        yb.clear();
-        yb.resize(w * w, 0.0);
-        let sqrt2 = std::f64::consts::SQRT_2;
-        yb[at(0, 0)] = dd(0, 0);
+        // (m < 0) functions apart; for m, m' > 0:
+        //   Y[m][m'] = d_{mm'} + (-1)^{m'} d_{m,-m'},  Y[-m][-m'] = d_{mm'} - (-1)^{m'} d_{m,-m'},
+        //   Y[m][0] = √2 d_{m0},  Y[0][m'] = √2 d_{0m'},  Y[0][0] = d_00.
+        // With d_{m'm} = ε_{m'} ε_{-m} H^{m',m} (GD eq. 7; ε_k = (-1)^k for k > 0, else 1) this is
+        //   Y[±m][±m'] = (-1)^m (H^{m,m'} ± H^{m,-m'}),  Y[m][0] = (-1)^m √2 H^{m,0},
+        //   Y[0][m'] = √2 H^{0,m'},
+        // and the symmetries H^{m',m} = H^{m,m'} = H^{-m',-m} (GD eq. 34) map every H needed
+        // into the wedge.
+        let wedge = |mp: i64, m: i64| h[at(mp, m)];
+        let out = &mut data[block_offset(l)..][..w * w];
+        out[at(0, 0)] = wedge(0, 0);
         for m in 1..=n {
-            yb[at(m, 0)] = sqrt2 * dd(m, 0);
-            yb[at(0, m)] = sqrt2 * dd(0, m);
+            let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+            out[at(m, 0)] = sign * sqrt2 * wedge(0, m);
+            out[at(0, m)] = sqrt2 * wedge(0, m);
             for mp in 1..=n {
-                let sign = if mp % 2 == 0 { 1.0 } else { -1.0 };
-                let (p, q) = (dd(m, mp), sign * dd(m, -mp));
-                yb[at(m, mp)] = p + q;
-                yb[at(-m, -mp)] = p - q;
+                // H^{m,m'} and H^{m,-m'} = H^{-m,m'} = H^{-m',m}.
+                let (pp, pm) = if mp >= m {
+                    (wedge(m, mp), wedge(-m, mp))
+                } else {
+                    (wedge(mp, m), wedge(-mp, m))
+                };
+                out[at(m, mp)] = sign * (pp + pm);
+                out[at(-m, -mp)] = sign * (pp - pm);
             }
         }
         // B = Z(α) Y Z(γ): Z mixes each (m, -m) pair by (cos mα, sin mα), see `from_z_cos_sin`.
-        let out = &mut data[block_offset(l)..][..w * w];
-        out.copy_from_slice(&yb);
-        for m in 1..=n {
-            let (c, s) = cs_alpha[m as usize];
-            for k in 0..w {
-                let (p, q) = (out[at(m, 0) - n as usize + k], out[at(-m, 0) - n as usize + k]);
-                out[at(m, 0) - n as usize + k] = c * p - s * q;
-                out[at(-m, 0) - n as usize + k] = s * p + c * q;
+        for m in 1..=l {
+            let (c, s) = cs_alpha[m];
+            let (lo, hi) = out.split_at_mut((l + m) * w);
+            let (rp, rn) = (&mut hi[..w], &mut lo[(l - m) * w..][..w]);
+            for (p, q) in rp.iter_mut().zip(rn.iter_mut()) {
+                (*p, *q) = (c * *p - s * *q, s * *p + c * *q);
             }
         }
-        for m in 1..=n {
-            let (c, s) = cs_gamma[m as usize];
-            for row in out.chunks_exact_mut(w) {
-                let (p, q) = (row[(n + m) as usize], row[(n - m) as usize]);
-                row[(n + m) as usize] = c * p + s * q;
-                row[(n - m) as usize] = -s * p + c * q;
+        for row in out.chunks_exact_mut(w) {
+            for m in 1..=l {
+                let (c, s) = cs_gamma[m];
+                let (p, q) = (row[l + m], row[l - m]);
+                row[l + m] = c * p + s * q;
+                row[l - m] = c * q - s * p;
             }
         }
     }
     data
+}
+
+/// Unit-normalised associated Legendre functions `Q_l^m(x)`, `0 <= m <= l < n`, at
+/// `x = 1 - t` (`0 <= t <= 1`, so `x >= 0`), `s = √(1-x²)`, into `q[l(l+1)/2 + m]`.
+///
+/// `Q_m^m = √((2m-1)/(2m)) s Q_{m-1}^{m-1}`, `Q_{m+1}^m = √(2m+1) x Q_m^m`,
+/// `c_l Q_l^m = a_l x Q_{l-1}^m - b_l Q_{l-2}^m` with `a_l = 2l-1`, `b_l = √((l-1)²-m²)`,
+/// `c_l = √(l²-m²)`. Near `x = 1` the three-term form subtracts terms ~2l times larger than the
+/// result and loses `t` below the rounding of `x`; there (`t < 1/2`) the recurrence carries the
+/// differences `Δ_l = Q_l - Q_{l-1}` instead (Reinsch's modification, known from Chebyshev sums
+/// near ±1; Oliver, "An error analysis of the modified Clenshaw method for evaluating Chebyshev
+/// and Fourier series", J. Inst. Maths Applics 20 (1977) 379):
+/// `Δ_l = (b_l/c_l) Δ_{l-1} + g_l Q_{l-1}`,
+/// `g_l = (m²/(l + c_l) + m²/(l - 1 + b_l) - a_l t) / c_l`, which uses `a_l - b_l - c_l` in the
+/// cancellation-free form `(l - c_l) + (l - 1 - b_l)`.
+fn legendre_q_table(n: usize, s: f64, t: f64, q: &mut [f64]) {
+    let tri = |l: usize, m: usize| l * (l + 1) / 2 + m;
+    let x = 1.0 - t;
+    let reinsch = t < 0.5;
+    let mut qmm = 1.0;
+    for m in 0..n {
+        if m > 0 {
+            qmm *= ((2 * m - 1) as f64 / (2 * m) as f64).sqrt() * s;
+        }
+        q[tri(m, m)] = qmm;
+        if m + 1 >= n {
+            continue;
+        }
+        let q1 = ((2 * m + 1) as f64).sqrt() * (qmm - t * qmm);
+        q[tri(m + 1, m)] = q1;
+        let mf = (m * m) as f64;
+        let (mut p2, mut p1) = (qmm, q1);
+        let mut delta = q1 - qmm;
+        for l in (m + 2)..n {
+            let a = (2 * l - 1) as f64;
+            let b = (((l - 1) * (l - 1) - m * m) as f64).sqrt();
+            let c = ((l * l - m * m) as f64).sqrt();
+            let p = if reinsch {
+                let g = (mf / (l as f64 + c) + mf / ((l - 1) as f64 + b) - a * t) / c;
+                delta = (b / c) * delta + g * p1;
+                p1 + delta
+            } else {
+                (a * x * p1 - b * p2) / c
+            };
+            q[tri(l, m)] = p;
+            p2 = p1;
+            p1 = p;
+        }
+    }
 }
