@@ -307,9 +307,17 @@ fn ninety_degree_rotations() {
                 let expect = if m == 0 {
                     (col == l) as u8 as f64
                 } else if col == l + am {
-                    if m > 0 { c } else { s }
+                    if m > 0 {
+                        c
+                    } else {
+                        s
+                    }
                 } else if col == l - am {
-                    if m > 0 { -s } else { c }
+                    if m > 0 {
+                        -s
+                    } else {
+                        c
+                    }
                 } else {
                     0.0
                 };
@@ -423,7 +431,9 @@ fn rotated_function_agrees_at_rotated_directions() {
             worst_b = worst_b.max(basis_identity_error(&rot, &r, w));
         }
     }
-    eprintln!("invariance: function {worst_f:.2e} of S, basis identity {worst_b:.2e} of band scale");
+    eprintln!(
+        "invariance: function {worst_f:.2e} of S, basis identity {worst_b:.2e} of band scale"
+    );
     assert!(worst_f <= 1e-13, "function invariance {worst_f:e}");
     assert!(worst_b <= 1e-13, "basis identity {worst_b:e}");
 }
@@ -486,7 +496,8 @@ fn variants_agree() {
     let rot = ShRotation::new(9, &random_rot(&mut rng)).unwrap();
     for bands in [1, 4, 9] {
         let n = bands * bands;
-        let rgb: Vec<[f64; 3]> = (0..n).map(|_| [rng.normal(), rng.normal(), rng.normal()]).collect();
+        let rgb: Vec<[f64; 3]> =
+            (0..n).map(|_| [rng.normal(), rng.normal(), rng.normal()]).collect();
         let mut out = vec![[0.0; 3]; n];
         rot.apply_rgb(&rgb, &mut out).unwrap();
         let mut inplace = rgb.clone();
@@ -527,7 +538,7 @@ fn bad_input_is_an_error() {
     assert!(ShRotation::about_z(5, f64::NAN).is_err());
     assert!(ShRotation::about_z(0, 1.0).is_err());
     let rot = ShRotation::identity(3).unwrap();
-    let mut out = vec![0.0; 9];
+    let mut out = [0.0; 9];
     assert!(rot.apply(&[0.0; 5], &mut out[..5]).is_err(), "not a square length");
     assert!(rot.apply(&[0.0; 16], &mut [0.0; 16]).is_err(), "more bands than the rotation");
     assert!(rot.apply(&[0.0; 9], &mut out[..4]).is_err(), "output length");
@@ -547,9 +558,12 @@ fn bad_input_is_an_error() {
         })
     }));
     assert!(ortho <= 4e-16, "re-orthonormalised matrix: {ortho:e}");
-    assert!(max_of(m.iter().flatten().zip(r32.iter().flatten()).map(|(a, b)| (a - b).abs())) < 1e-6);
+    assert!(
+        max_of(m.iter().flatten().zip(r32.iter().flatten()).map(|(a, b)| (a - b).abs())) < 1e-6
+    );
     assert!(max_of(ortho_errors(&rot)) <= 1e-13);
-    assert!(ROTATION_TOLERANCE < 1e-5);
+    // Loose enough for the f32-rounded matrix above (~1e-7), far below a 1e-3 scaling.
+    const { assert!(ROTATION_TOLERANCE >= 1e-7 && ROTATION_TOLERANCE < 1e-3) };
 }
 
 /// Orthogonality across the whole range of the Euler angle β, which is where the Wigner-d

@@ -15,30 +15,40 @@
 //!
 //! Euler decomposition plus Wigner's small `d`, computed stably (Gumerov & Duraiswami,
 //! "Recursive computation of spherical harmonic rotation coefficients of large degree", 2015,
-//! arXiv:1403.7698, Sections 4-5):
+//! arXiv:1403.7698, Sections 4-5; "GD" below):
 //!
 //! 1. `R = R_z(α) R_y(β) R_z(γ)` (ZYZ, active), so `B_l = Z_l(α) Y_l(β) Z_l(γ)`. The angles are
-//!    taken from the quaternion's Cayley-Klein parameters, not from matrix entries with `acos`:
-//!    `cos β`, `sin β`, `sin²(β/2)` and `cos²(β/2)` come out without cancellation, and at the
-//!    gimbal points `β ≈ 0, π`, where `α` and `γ` are individually undefined, the phases that
-//!    remain meaningful (`α + γ`, resp. `α - γ`) are exactly what the parameters carry (see
+//!    taken from the quaternion's Cayley-Klein parameters, never from matrix entries with
+//!    `acos`: `sin β`, `(1 ± cos β)/2` come out with full relative precision, and at the gimbal
+//!    points `β ≈ 0, π`, where `α` and `γ` are individually undefined, the phases that remain
+//!    meaningful (`α + γ`, resp. `α - γ`) are exactly what the parameters carry (see
 //!    `wigner_blocks`).
-//! 2. `Z_l` only mixes each `(m, -m)` pair by `cos mα, sin mα` (cost O(l) per band and row).
-//! 3. `Y_l(β)` is the real form of `d^l(β)`. `d^l_{m'm} = ε_{m'} ε_{-m} H^{m',m}_l` (GD eq. 7),
-//!    with `H^{0,m}_l` from this crate's normalised Legendre recurrence (GD eq. 32), the
-//!    `H^{1,m}_l` row from degree `l+1` (GD eq. 41), then the three-term recursion in `m'`
-//!    (GD eq. 50) over the wedge `m >= |m'|` and symmetries for the rest (GD eq. 34).
-//!    Every coefficient is a square root of a ratio of small integers: no factorials, no
-//!    overflow, O(l²) per band, O(L³) for `L` bands.
+//! 2. `Z_l` only mixes each `(m, -m)` pair by `cos mα, sin mα` (O(l) per row).
+//! 3. `Y_l(β)` is the real form of `d^l(β)`, `d^l_{m'm} = ε_{m'} ε_{-m} H^{m',m}_l` (GD eq. 7):
+//!    the `m' = 0` row `H^{0,m}_l` is a unit-normalised associated Legendre function (GD
+//!    eq. 32), the `m' = 1` row comes from degree `l+1` (GD eq. 41), then a three-term
+//!    recursion in `m'` (GD eq. 50) fills the wedge `m >= |m'|`, and symmetries the rest
+//!    (GD eq. 34). Every coefficient is a square root of a ratio of small integers: no
+//!    factorials, no overflow; O(l²) per band, O(L³) for `L` bands.
+//!
+//! Two details matter for accuracy at `l ~ 100`. The Legendre row is recurred from an exact
+//! `Q_0^0 = 1` in terms of `t = 1 - |cos β|` (Reinsch's difference form near `|cos β| = 1`, see
+//! `legendre_q_table`): a float `cos β` near ±1 is off by up to an ulp, an angle error of
+//! `1e-16 / sin β` that the recurrence would apply coherently, inconsistently with the rest,
+//! which raised the orthogonality error to 5e-13 at `β = 1e-6`. And the band-1 block is
+//! written straight from the matrix entries, exact for signed permutations.
 //!
 //! Why not Ivanic & Ruedenberg (J. Phys. Chem. 100 (1996) 6342, with the corrections of
-//! J. Phys. Chem. A 102 (1998) 9099)? It was implemented first (and is kept as an independent
-//! cross-check in the unit tests for `l <= 20`, where the two agree to ~1e-15), but in f64 its
-//! error grows geometrically with `l`, about ×8 per 10 bands from `l ≈ 25`: the orthogonality
-//! error of a random rotation's block was 2e-15 at `l = 20`, 5e-13 at `l = 50` and 2e-8 at
-//! `l = 100`, which fails the 1e-13 target. The GD recursion's error grows about linearly:
-//! ~3e-14 at `l = 100` (figures in the tests of `tests/sh_rotation.rs`).
-
+//! J. Phys. Chem. A 102 (1998) 9099)? It works on the matrix directly and was implemented
+//! first (it is kept as an independent cross-check in the unit tests, `l <= 20`, where the two
+//! agree within 1e-14), but in f64 its error grows geometrically with `l`, about ×8 per 10 bands
+//! from `l ≈ 25`: the orthogonality error of a random rotation's block measured 2e-15 at
+//! `l = 20`, 5e-13 at `l = 50` and 2e-8 at `l = 100`, failing the 1e-13 target. The GD route
+//! grows about linearly: at most 3.3e-14 at `l = 100` over a sweep of `β` (`tests/sh_rotation.rs`).
+//!
+//! Cost (one core, 101 bands): building takes ~6 ms, applying ~1 ms; at 9 bands ~5 µs and
+//! 0.3 µs.
+//!
 //! # Input validation
 //!
 //! Matrices and quaternions must be finite. A matrix must be orthonormal within
@@ -103,8 +113,7 @@ impl ShRotation {
 
     /// Blocks for the unit quaternion `q` and its matrix `r` (rows).
     fn build(bands: usize, q: DQuat, r: [[f64; 3]; 3]) -> Self {
-        if r[2][2] == 1.0 && r[0][2] == 0.0 && r[1][2] == 0.0 && r[2][0] == 0.0 && r[2][1] == 0.0
-        {
+        if r[2][2] == 1.0 && r[0][2] == 0.0 && r[1][2] == 0.0 && r[2][0] == 0.0 && r[2][1] == 0.0 {
             // An exact z rotation: the cheap path, also exact for signed permutations.
             return Self::from_z_cos_sin(bands, r[0][0], r[1][0], r);
         }
@@ -154,16 +163,13 @@ impl ShRotation {
         Ok(Self::from_z_cos_sin(bands, c, s, [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
     }
 
-    /// Blocks of a z rotation with `(cos α, sin α) = (c, s)`, `c² + s² = 1`.
+    /// Blocks of a z rotation with `(cos α, sin α) = (c, s)`, `c² + s² = 1` (see [`multiples`]).
     fn from_z_cos_sin(bands: usize, c: f64, s: f64, mat: [[f64; 3]; 3]) -> Self {
         let mut data = vec![0.0; block_offset(bands)];
-        let (mut cm, mut sm) = (1.0, 0.0);
         for l in 0..bands {
             data[block_offset(l) + l * (2 * l + 1) + l] = 1.0;
         }
-        for m in 1..bands {
-            // cos mα + i sin mα by complex multiplication: exact when (c, s) is 0/±1.
-            (cm, sm) = (c * cm - s * sm, s * cm + c * sm);
+        for (m, &(cm, sm)) in multiples((c, s), bands).iter().enumerate().skip(1) {
             for l in m..bands {
                 let w = 2 * l + 1;
                 let blk = &mut data[block_offset(l)..][..w * w];
@@ -214,7 +220,8 @@ impl ShRotation {
             }
         }
         let m = self.mat;
-        let mat = [[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]];
+        let mat =
+            [[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]];
         ShRotation { bands: self.bands, mat, data }
     }
 
@@ -436,7 +443,6 @@ fn band1_block(r: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     b
 }
 
-
 fn rows_of_mat3(m: &DMat3) -> [[f64; 3]; 3] {
     let c = m.to_cols_array_2d();
     [[c[0][0], c[1][0], c[2][0]], [c[0][1], c[1][1], c[2][1]], [c[0][2], c[1][2], c[2][2]]]
@@ -497,27 +503,7 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let (ua, ub) = (unit(a_re, a_im), unit(b_re, b_im));
     let e_alpha = unit(ua.0 * ub.0 - ua.1 * ub.1, ua.1 * ub.0 + ua.0 * ub.1);
     let e_gamma = unit(ua.0 * ub.0 + ua.1 * ub.1, ua.1 * ub.0 - ua.0 * ub.1);
-    // cos mα + i sin mα, m = 0..bands-1. For quarter turns (e^{iα} = ±1, ±i exactly) by complex
-    // multiplication, which is then exact; otherwise as sin_cos(mα): a repeated product would
-    // let |e^{imα}| drift by m ulps in a consistent direction, and a long chain of rotations
-    // accumulates that drift as a norm change (measured: 2.6e-12 vs 1.1e-12 after 10^4).
-    let powers = |e: (f64, f64)| {
-        let quarter = (e.0 == 0.0 || e.1 == 0.0) && e.0.abs() + e.1.abs() == 1.0;
-        let angle = e.1.atan2(e.0);
-        let mut p = Vec::with_capacity(bands);
-        let (mut c, mut s) = (1.0, 0.0);
-        for m in 0..bands {
-            if quarter {
-                p.push((c, s));
-                (c, s) = (e.0 * c - e.1 * s, e.1 * c + e.0 * s);
-            } else {
-                let (sm, cm) = (m as f64 * angle).sin_cos();
-                p.push((cm, sm));
-            }
-        }
-        p
-    };
-    let (cs_alpha, cs_gamma) = (powers(e_alpha), powers(e_gamma));
+    let (cs_alpha, cs_gamma) = (multiples(e_alpha, bands), multiples(e_gamma, bands));
 
     // H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
     // Condon-Shortley phase) is the unit-normalised Legendre function Q_l^m without that phase,
@@ -583,7 +569,8 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
             let (dm1, div) = (d(mp - 1), d(mp));
             for m in (mp + 1)..=n {
                 let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
-                h[at(mp + 1, m)] = (dm1 * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / div;
+                h[at(mp + 1, m)] =
+                    (dm1 * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / div;
             }
         }
         // Step 4, GD eq. 50 downwards in m' (the wedge m >= -m' > 0).
@@ -644,6 +631,30 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     data
 }
 
+/// `(cos mα, sin mα)` for `m = 0..n` from the unit complex number `e = (cos α, sin α)`.
+///
+/// For quarter turns (`e` exactly ±1 or ±i) by complex multiplication, which is then exact;
+/// otherwise as `sin_cos(mα)`: a repeated product would let `|e^{imα}|` drift by ~m ulps in a
+/// consistent direction, and a long chain of rotations accumulates that as a norm change
+/// (measured after 10^4 chained 17-band rotations: 2.6e-12 with the product, 1.1e-12 without).
+fn multiples(e: (f64, f64), n: usize) -> Vec<(f64, f64)> {
+    let quarter = (e.0 == 0.0 || e.1 == 0.0) && e.0.abs() + e.1.abs() == 1.0;
+    let angle = e.1.atan2(e.0);
+    let (mut c, mut s) = (1.0, 0.0);
+    (0..n)
+        .map(|m| {
+            if quarter {
+                let cs = (c, s);
+                (c, s) = (e.0 * c - e.1 * s, e.1 * c + e.0 * s);
+                cs
+            } else {
+                let (sm, cm) = (m as f64 * angle).sin_cos();
+                (cm, sm)
+            }
+        })
+        .collect()
+}
+
 /// Unit-normalised associated Legendre functions `Q_l^m(x)`, `0 <= m <= l < n`, at
 /// `x = 1 - t` (`0 <= t <= 1`, so `x >= 0`), `s = √(1-x²)`, into `q[l(l+1)/2 + m]`.
 ///
@@ -690,5 +701,197 @@ fn legendre_q_table(n: usize, s: f64, t: f64, q: &mut [f64]) {
             p2 = p1;
             p1 = p;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ivanic & Ruedenberg's recursion, kept as an independent reference for low bands (see the
+    /// module docs for why it is not the production algorithm).
+    fn ivanic_ruedenberg(bands: usize, r: &[[f64; 3]; 3]) -> Vec<f64> {
+        let mut data = vec![0.0; block_offset(bands)];
+        data[0] = 1.0;
+        let b1 = band1_block(r);
+        data[1..10].copy_from_slice(&b1.concat());
+        for l in 2..bands {
+            let (head, tail) = data.split_at_mut(block_offset(l));
+            let prev = &head[block_offset(l - 1)..];
+            ivanic_ruedenberg_band(l, &b1, prev, &mut tail[..(2 * l + 1) * (2 * l + 1)]);
+        }
+        data
+    }
+
+    /// Band `l >= 2` from band 1 (`r`, 3×3, indices m+1) and band `l-1` (`prev`, row-major
+    /// `(2l-1)²`) into `out` (`(2l+1)²`), by Ivanic & Ruedenberg (1996) eq. 8.1 with Tables 1-2 and
+    /// the 1998 corrections (see the module docs for the `V`, `m < 0` case).
+    fn ivanic_ruedenberg_band(l: usize, r: &[[f64; 3]; 3], prev: &[f64], out: &mut [f64]) {
+        let li = l as i64;
+        let pw = 2 * l - 1;
+        let w = 2 * l + 1;
+        let rr = |i: i64, j: i64| r[(i + 1) as usize][(j + 1) as usize];
+        let pv = |a: i64, b: i64| prev[(a + li - 1) as usize * pw + (b + li - 1) as usize];
+        // Table 2, function P: column n of band l from band-1 column j = ±1 (edge columns) or 0.
+        let p = |i: i64, a: i64, n: i64| -> f64 {
+            if n == li {
+                rr(i, 1) * pv(a, li - 1) - rr(i, -1) * pv(a, 1 - li)
+            } else if n == -li {
+                rr(i, 1) * pv(a, 1 - li) + rr(i, -1) * pv(a, li - 1)
+            } else {
+                rr(i, 0) * pv(a, n)
+            }
+        };
+        let sqrt2 = std::f64::consts::SQRT_2;
+        for m in -li..=li {
+            let am = m.abs();
+            let d0 = m == 0;
+            for n in -li..=li {
+                // Table 1 coefficients; each is a square root of a ratio of exact small integers.
+                let denom =
+                    if n.abs() == li { 2 * li * (2 * li - 1) } else { (li + n) * (li - n) } as f64;
+                let mut val = 0.0;
+                if am < li {
+                    let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
+                    val += u * p(0, m, n);
+                }
+                // v: (1/2) √((1+δ_m0)(l+|m|-1)(l+|m|)/denom) (1 - 2δ_m0).
+                let v = 0.5 * (((1 + d0 as i64) * (li + am - 1) * (li + am)) as f64 / denom).sqrt();
+                let vv = if m == 0 {
+                    -(p(1, 1, n) + p(-1, -1, n))
+                } else if m == 1 {
+                    sqrt2 * p(1, 0, n)
+                } else if m == -1 {
+                    sqrt2 * p(-1, 0, n)
+                } else if m > 0 {
+                    p(1, m - 1, n) - p(-1, 1 - m, n)
+                } else {
+                    p(1, m + 1, n) + p(-1, -m - 1, n)
+                };
+                val += v * vv;
+                if !d0 && am + 1 < li {
+                    // w: -(1/2) √((l-|m|-1)(l-|m|)/denom), zero for m = 0 and |m| >= l-1.
+                    let wc = -0.5 * (((li - am - 1) * (li - am)) as f64 / denom).sqrt();
+                    let ww = if m > 0 {
+                        p(1, m + 1, n) + p(-1, -m - 1, n)
+                    } else {
+                        p(1, m - 1, n) - p(-1, 1 - m, n)
+                    };
+                    val += wc * ww;
+                }
+                out[(m + li) as usize * w + (n + li) as usize] = val;
+            }
+        }
+    }
+
+    /// Two independent algorithms agree for l <= 20, where Ivanic-Ruedenberg is still accurate
+    /// (its error is ~2e-15 there): within 1e-14 per entry, for random-ish rotations and one
+    /// near each gimbal point.
+    #[test]
+    fn matches_ivanic_ruedenberg_at_low_bands() {
+        let axes = [[0.3, -0.8, 0.5], [1.0, 2.0, -0.5], [0.0, 1.0, 0.01], [1.0, 1.0, 1.0]];
+        let angles = [0.7, 2.9, 1e-7, std::f64::consts::PI - 1e-7];
+        for (axis, angle) in axes.iter().zip(angles) {
+            let m = DMat3::from_axis_angle(glam::DVec3::from_array(*axis).normalize(), angle);
+            let rot = ShRotation::from_mat3(21, &m).unwrap();
+            let reference = ivanic_ruedenberg(21, &rot.matrix());
+            let e = rot.data.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(e <= 1e-14, "axis {axis:?} angle {angle}: {e:e}");
+        }
+    }
+
+    /// `legendre_q_table` against two independent references, |Q| <= 1 so absolute errors:
+    /// - the crate's basis evaluator (another recurrence): `Q_l^0 = √(4π/(2l+1)) y_l0`,
+    ///   `Q_l^m = (-1)^m √(4π/(2l+1)) y_lm / √2` at azimuth 0, within 1e-14, l < 120, for
+    ///   β in [0.2, π/2] (closer to the pole the evaluator's own input conditioning, ~l² ulps
+    ///   of cos β, exceeds that);
+    /// - near the pole (β = 1e-8, 1e-3), the hypergeometric series
+    ///   `Q_l^m = √((l+m)!/(l-m)!) / (2^m m!) sin^m β ₂F₁(m-l, l+m+1; m+1; sin²(β/2))`, whose
+    ///   terms shrink by ~l² sin²(β/2) <= 4e-3: no cancellation. Within 2e-15 (~10 ulps; the
+    ///   evaluator is off by 5e-15 already at l = 16 there), m <= 3.
+    #[test]
+    fn legendre_table_matches_references() {
+        let n = 120;
+        let ev = crate::sh::Evaluator64::new(n).unwrap();
+        let mut y = vec![0.0; n * n];
+        let mut q = vec![0.0; n * (n + 1) / 2];
+        let table = |beta: f64, q: &mut [f64]| {
+            let t = 2.0 * (beta / 2.0).sin().powi(2);
+            legendre_q_table(n, beta.sin(), t, q);
+        };
+        for beta in [0.2, 0.9, 1.2, std::f64::consts::FRAC_PI_2] {
+            table(beta, &mut q);
+            ev.eval([beta.sin(), 0.0, beta.cos()], &mut y).unwrap();
+            for l in 0..n {
+                let k = (4.0 * std::f64::consts::PI / (2 * l + 1) as f64).sqrt();
+                for m in 0..=l {
+                    let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+                    let expect = if m == 0 {
+                        k * y[l * (l + 1)]
+                    } else {
+                        sign * k * y[l * (l + 1) + m] * std::f64::consts::FRAC_1_SQRT_2
+                    };
+                    let got = q[l * (l + 1) / 2 + m];
+                    assert!(
+                        (got - expect).abs() <= 1e-14,
+                        "beta {beta} l {l} m {m}: {got} vs {expect}"
+                    );
+                }
+            }
+        }
+        let mut worst: f64 = 0.0;
+        for beta in [1e-8, 1e-3] {
+            table(beta, &mut q);
+            let z = (beta / 2.0).sin().powi(2);
+            for l in 0..n {
+                for m in 0..=l.min(3) {
+                    let (lf, mf) = (l as f64, m as f64);
+                    let mut pref = beta.sin().powi(m as i32);
+                    for j in 0..m {
+                        pref *= ((lf + mf - j as f64) * (lf - mf + 1.0 + j as f64)).sqrt()
+                            / (2.0 * (j + 1) as f64);
+                    }
+                    let (mut term, mut sum) = (1.0, 1.0);
+                    for k in 0..(l - m) {
+                        let kf = k as f64;
+                        term *= (mf - lf + kf) * (lf + mf + 1.0 + kf)
+                            / ((mf + 1.0 + kf) * (kf + 1.0))
+                            * z;
+                        sum += term;
+                    }
+                    let (got, expect) = (q[l * (l + 1) / 2 + m], pref * sum);
+                    worst = worst.max((got - expect).abs());
+                    assert!(
+                        (got - expect).abs() <= 2e-15,
+                        "beta {beta} l {l} m {m}: {got} vs {expect}"
+                    );
+                }
+            }
+        }
+        eprintln!("Legendre table near the pole: max error {worst:.2e}");
+    }
+
+    #[test]
+    fn block_offsets_are_cumulative() {
+        let mut off = 0;
+        for l in 0..50 {
+            assert_eq!(block_offset(l), off);
+            off += (2 * l + 1) * (2 * l + 1);
+        }
+    }
+
+    /// The polar projection leaves exactly orthonormal input untouched and moves a slightly
+    /// perturbed one (within tolerance) to orthonormal within a few ulps.
+    #[test]
+    fn nearest_rotation_projects() {
+        let p = [[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]];
+        assert_eq!(nearest_rotation(&p).unwrap(), p);
+        let mut r =
+            rows_of_mat3(&DMat3::from_axis_angle(glam::DVec3::new(1.0, 2.0, 2.0) / 3.0, 1.1));
+        r[0][1] += 3e-7;
+        r[2][2] -= 2e-7;
+        let x = nearest_rotation(&r).unwrap();
+        assert!(ortho_error(&x) <= 4.0 * f64::EPSILON, "{:e}", ortho_error(&x));
+        assert!((det3(&x) - 1.0).abs() <= 4.0 * f64::EPSILON);
     }
 }
