@@ -74,7 +74,7 @@ const RX90: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]
 const RY90: [[f64; 3]; 3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]];
 const RZ90: [[f64; 3]; 3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
 
-/// max over entries of |B Bᵀ - I| for each band.
+/// Max over entries of |B Bᵀ - I| for each band (symmetric: the lower triangle suffices).
 fn ortho_errors(rot: &ShRotation) -> Vec<f64> {
     (0..rot.bands())
         .map(|l| {
@@ -82,7 +82,7 @@ fn ortho_errors(rot: &ShRotation) -> Vec<f64> {
             let b = rot.band_matrix(l);
             let mut e: f64 = 0.0;
             for i in 0..w {
-                for j in 0..w {
+                for j in 0..=i {
                     let d: f64 = (0..w).map(|k| b[i * w + k] * b[j * w + k]).sum();
                     e = e.max((d - if i == j { 1.0 } else { 0.0 }).abs());
                 }
