@@ -39,8 +39,15 @@ pub struct PixelReport {
 
 /// Reads the RGB channels of the first layer of an EXR file (largest mip level).
 pub fn read_exr(path: &Path) -> Result<Image, CliError> {
-    use exr::prelude::*;
-    let meta = exr::meta::MetaData::read_from_file(path, false)
+    let bytes = std::fs::read(path).map_err(|e| CliError::input(path, e))?;
+    read_exr_bytes(path, &bytes)
+}
+
+/// As [`read_exr`] from bytes in memory; `path` names the source in messages.
+pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, CliError> {
+    use exr::prelude::{read, ReadChannels, ReadLayers};
+    use std::io::Cursor;
+    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
         .map_err(|e| CliError::input(path, format!("not a readable OpenEXR file: {e}")))?;
     let header = meta
         .headers
@@ -56,16 +63,20 @@ pub fn read_exr(path: &Path) -> Result<Image, CliError> {
     }
     // The exr crate has no unsafe code but may panic on some malformed files: turn that into an
     // input error too.
-    let p = path.to_path_buf();
-    let res = std::panic::catch_unwind(move || {
-        read_first_rgba_layer_from_file(
-            &p,
-            |res, _| Image { width: res.0, height: res.1, pixels: vec![[0.0; 3]; res.0 * res.1] },
-            |img: &mut Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-                let w = img.width;
-                img.pixels[pos.1 * w + pos.0] = [r, g, b];
-            },
-        )
+    let res = std::panic::catch_unwind(|| {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .rgba_channels(
+                |res, _| self::Image { width: res.0, height: res.1, pixels: vec![[0.0; 3]; res.0 * res.1] },
+                |img: &mut self::Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                    let w = img.width;
+                    img.pixels[pos.1 * w + pos.0] = [r, g, b];
+                },
+            )
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
     });
     match res {
         Ok(Ok(img)) => Ok(img.layer_data.channel_data.pixels),

@@ -1,0 +1,227 @@
+//! Mesh input for the bake until the USD reader (prt-io) lands: Wavefront OBJ (through `tobj`:
+//! negative/relative indices, groups, n-gons) and OFF (Geomview; n-gons, optional colours).
+//!
+//! Every reader validates what the bake relies on and names the file and the fault: non-finite
+//! coordinates, out-of-range indices, faces with fewer than 3 vertices, empty meshes. Degenerate
+//! (zero-area) triangles are kept here and dropped, counted, by the tracer.
+
+use crate::error::CliError;
+use std::path::Path;
+
+/// A triangle mesh as read from a file.
+#[derive(Debug, Clone, Default)]
+pub struct MeshData {
+    pub positions: Vec<[f32; 3]>,
+    pub indices: Vec<[u32; 3]>,
+    /// Normals authored per face corner (3 per triangle), if the file has normals.
+    pub corner_normals: Option<Vec<[f32; 3]>>,
+}
+
+/// Reads a mesh by extension (`.obj`, `.off`).
+pub fn read_mesh(path: &Path) -> Result<MeshData, CliError> {
+    if !path.is_file() {
+        return Err(CliError::input(path, "no such file"));
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let mesh = match ext.as_str() {
+        "obj" => read_obj(path)?,
+        "off" => {
+            let text = std::fs::read(path).map_err(|e| CliError::input(path, e))?;
+            parse_off(&String::from_utf8_lossy(&text)).map_err(|m| CliError::input(path, m))?
+        }
+        _ => {
+            return Err(CliError::input(
+                path,
+                format!("unsupported mesh format '.{ext}': this build reads .obj and .off"),
+            ))
+        }
+    };
+    validate(&mesh).map_err(|m| CliError::data(path, m))?;
+    Ok(mesh)
+}
+
+fn read_obj(path: &Path) -> Result<MeshData, CliError> {
+    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let (models, _materials) = tobj::load_obj(path, &opts)
+        .map_err(|e| CliError::input(path, format!("cannot parse OBJ: {e}")))?;
+    let mut out = MeshData::default();
+    let mut corner_normals = Vec::new();
+    let mut all_have_normals = true;
+    for model in &models {
+        let m = &model.mesh;
+        let base = out.positions.len() as u64;
+        for p in m.positions.chunks_exact(3) {
+            out.positions.push([p[0], p[1], p[2]]);
+        }
+        let has_n = !m.normal_indices.is_empty() && m.normal_indices.len() == m.indices.len();
+        all_have_normals &= has_n;
+        for (f, tri) in m.indices.chunks_exact(3).enumerate() {
+            let idx = [0, 1, 2].map(|k| base + tri[k] as u64);
+            if idx.iter().any(|&i| i > u32::MAX as u64) {
+                return Err(CliError::data(path, "more than 2^32 vertices"));
+            }
+            out.indices.push(idx.map(|i| i as u32));
+            if has_n {
+                for k in 0..3 {
+                    let ni = m.normal_indices[3 * f + k] as usize;
+                    let n = m.normals.get(3 * ni..3 * ni + 3).ok_or_else(|| {
+                        CliError::data(path, format!("face {f} uses normal {ni}, which does not exist"))
+                    })?;
+                    corner_normals.push([n[0], n[1], n[2]]);
+                }
+            }
+        }
+    }
+    if all_have_normals && !corner_normals.is_empty() {
+        out.corner_normals = Some(corner_normals);
+    }
+    Ok(out)
+}
+
+/// Parses OFF text (`OFF`, `COFF`, `NOFF`, `CNOFF` headers; counts may share the header line;
+/// one face per line, optional face colours after the indices are ignored).
+pub fn parse_off(text: &str) -> Result<MeshData, String> {
+    // Non-empty lines with their numbers, comments stripped.
+    let lines: Vec<(usize, Vec<&str>)> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.split('#').next().unwrap_or("").split_whitespace().collect::<Vec<_>>()))
+        .filter(|(_, t)| !t.is_empty())
+        .collect();
+    let (_, first) = lines.first().ok_or("empty file")?;
+    let head = first[0];
+    if !head.ends_with("OFF") {
+        return Err(format!("not an OFF file: header is '{head}'"));
+    }
+    let has_normals = head.contains('N');
+    let has_colours = head.starts_with('C');
+    let mut cur = Cursor { lines: &lines, li: 0, ti: 1 };
+    let next = |cur: &mut Cursor, what: &str| cur.next(what);
+    let count = |v: (usize, f64), what: &str, limit: usize| -> Result<usize, String> {
+        if v.1 < 0.0 || v.1.fract() != 0.0 || v.1 > limit as f64 {
+            return Err(format!("line {}: {what} count {} is invalid or larger than the file allows", v.0, v.1));
+        }
+        Ok(v.1 as usize)
+    };
+    // Each vertex takes at least 6 bytes and each face 8: bound the counts by the file size
+    // before allocating, so a forged header cannot exhaust memory.
+    let nv = count(next(&mut cur, "vertex count")?, "vertex", text.len() / 6 + 1)?;
+    let nf = count(next(&mut cur, "face count")?, "face", text.len() / 8 + 1)?;
+    next(&mut cur, "edge count")?;
+    let per_vertex = 3 + if has_normals { 3 } else { 0 };
+    let mut out = MeshData { positions: Vec::with_capacity(nv), ..Default::default() };
+    for v in 0..nv {
+        let mut p = [0f32; 3];
+        for c in &mut p {
+            *c = next(&mut cur, &format!("vertex {v} coordinate"))?.1 as f32;
+        }
+        for _ in 3..per_vertex {
+            next(&mut cur, &format!("vertex {v} normal"))?;
+        }
+        if has_colours {
+            // Vertex colours (3 or 4 values) end the vertex's line.
+            cur.ti = usize::MAX;
+        }
+        out.positions.push(p);
+    }
+    // Faces start on the line after the last vertex (or after the counts for nv = 0).
+    let face_lines = lines.get(cur.li + 1..).unwrap_or(&[]);
+    if face_lines.len() < nf {
+        return Err(format!("truncated: {nf} faces announced, {} face lines found", face_lines.len()));
+    }
+    out.indices.reserve(nf);
+    for (f, (line, toks)) in face_lines.iter().take(nf).enumerate() {
+        let parse = |t: &str| t.parse::<u64>().map_err(|_| format!("line {line}: face {f}: '{t}' is not an index"));
+        let k = parse(toks[0])? as usize;
+        if k < 3 || toks.len() < 1 + k {
+            return Err(format!("line {line}: face {f} needs at least 3 indices, has {}", k.min(toks.len() - 1)));
+        }
+        let ids = toks[1..=k]
+            .iter()
+            .map(|t| {
+                let i = parse(t)?;
+                if i >= nv as u64 {
+                    return Err(format!("line {line}: face {f} index {i} is out of range (0..{nv})"));
+                }
+                Ok(i as u32)
+            })
+            .collect::<Result<Vec<u32>, String>>()?;
+        // Fan triangulation (OFF faces are planar convex polygons).
+        for j in 1..k - 1 {
+            out.indices.push([ids[0], ids[j], ids[j + 1]]);
+        }
+    }
+    Ok(out)
+}
+
+/// A token cursor over comment-stripped lines.
+struct Cursor<'a, 'b> {
+    lines: &'a [(usize, Vec<&'b str>)],
+    li: usize,
+    ti: usize,
+}
+
+impl Cursor<'_, '_> {
+    fn next(&mut self, what: &str) -> Result<(usize, f64), String> {
+        while self.li < self.lines.len() && self.ti >= self.lines[self.li].1.len() {
+            self.li += 1;
+            self.ti = 0;
+        }
+        let (line, toks) = self.lines.get(self.li).ok_or_else(|| format!("truncated: expected {what}"))?;
+        let t = toks[self.ti];
+        self.ti += 1;
+        t.parse::<f64>().map(|v| (*line, v)).map_err(|_| format!("line {line}: '{t}' is not a number ({what})"))
+    }
+}
+
+/// Checks what every reader must guarantee.
+pub fn validate(m: &MeshData) -> Result<(), String> {
+    if m.positions.is_empty() || m.indices.is_empty() {
+        return Err(format!(
+            "the mesh is empty ({} vertices, {} triangles)",
+            m.positions.len(),
+            m.indices.len()
+        ));
+    }
+    if let Some((i, p)) = m.positions.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
+        return Err(format!("vertex {i} has a non-finite coordinate {p:?}"));
+    }
+    let n = m.positions.len() as u32;
+    if let Some((f, t)) = m.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= n)) {
+        return Err(format!("triangle {f} {t:?} indexes past the {n} vertices"));
+    }
+    if let Some(cn) = &m.corner_normals {
+        if let Some(i) = cn.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(format!("face corner {i} has a non-finite normal"));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn off_quads_colours_and_header_counts() {
+        let m = parse_off("OFF 4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n").unwrap();
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.indices, vec![[0, 1, 2], [0, 2, 3]]);
+        let m = parse_off("# c\nCOFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2\n").unwrap();
+        assert_eq!(m.indices, vec![[0, 1, 2]]);
+    }
+
+    #[test]
+    fn off_errors_name_the_fault() {
+        let e = parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap_err();
+        assert!(e.contains("out of range"), "{e}");
+        let e = parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n").unwrap_err();
+        assert!(e.contains("truncated"), "{e}");
+        let e = parse_off("OFF\n1000000000 1 0\n").unwrap_err();
+        assert!(e.contains("larger than the file allows"), "{e}");
+        let e = parse_off("PLY\n").unwrap_err();
+        assert!(e.contains("not an OFF"), "{e}");
+        let m = parse_off("OFF\n3 1 0\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
+        assert!(validate(&m).unwrap_err().contains("non-finite"));
+    }
+}

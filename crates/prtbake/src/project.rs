@@ -1,0 +1,328 @@
+//! `prtbake project`: a probe's SH coefficients, and `prtbake demo` on the embedded probe.
+
+use crate::error::CliError;
+use crate::output::write_atomic;
+use crate::probe::{self, BadPixels, Image, PixelReport};
+use clap::{Args, ValueEnum};
+use prt_core::sh::layout::{CubeConvention, LatLongConvention};
+use prt_core::sh::{self, expansion, project, window, zonal};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// How the probe image maps to directions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    /// Equirectangular (latitude-longitude), see --convention.
+    Latlong,
+    /// Cube map in one image, told apart by its shape: OIIO 3x2 (px nx py / ny pz nz) or 6x1
+    /// (px nx py ny pz nz) strips, or a 1x6 vertical strip of OpenGL/KTX faces (+X -X +Y -Y +Z -Z).
+    Cube,
+}
+
+/// Lat-long conventions (README, "Probe layouts").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LatLongArg {
+    /// OpenEXR/OIIO, y up: +z at the centre column, +x at s = 0.25, +y on the top row.
+    Openexr,
+    /// RenderMan/OIIO z-up: s = atan2(y, x)/2π + 0.5, +z on the top row.
+    Renderman,
+    /// Blender/Cycles world textures (z up, centre column faces +x; Blender's studio lights).
+    Blender,
+}
+
+/// Windows for `--window`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WindowArg {
+    None,
+    Hann,
+    Lanczos,
+    Sinc4,
+    /// The widest Gaussian window that makes the reconstruction non-negative everywhere
+    /// (untouched if it already is).
+    Auto,
+}
+
+/// Arguments of `prtbake project`.
+#[derive(Debug, Args)]
+#[command(
+    about = "Project a light probe onto SH and print the coefficients (RGB) with per-band energy",
+    after_help = "Examples:\n  prtbake project probe.exr --bands 3\n  \
+        prtbake project studio.exr --bands 9 --convention blender --window auto --json -o sh.json\n  \
+        prtbake project cube.exr --layout cube --bands 5 --irradiance"
+)]
+pub struct ProjectArgs {
+    /// The probe image (OpenEXR).
+    pub probe: PathBuf,
+    /// Number of SH bands n (l = 0..n-1, n² coefficients).
+    #[arg(long, default_value_t = 3)]
+    pub bands: usize,
+    #[arg(long, value_enum, default_value = "latlong")]
+    pub layout: Layout,
+    /// Lat-long convention.
+    #[arg(long, value_enum, default_value = "openexr")]
+    pub convention: LatLongArg,
+    /// Window applied to the coefficients.
+    #[arg(long, value_enum, default_value = "none")]
+    pub window: WindowArg,
+    /// Window width in bands for hann/lanczos/sinc4 (default: bands + 1, which keeps every band
+    /// partly).
+    #[arg(long)]
+    pub window_width: Option<f64>,
+    /// Output irradiance E_lm = A_l L_lm (Ramamoorthi-Hanrahan) instead of radiance.
+    #[arg(long)]
+    pub irradiance: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the JSON result to this file (atomically) as well.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.
+    #[arg(long, value_enum, default_value = "reject")]
+    pub bad_pixels: BadPixels,
+}
+
+/// Arguments of `prtbake demo`.
+#[derive(Debug, Args)]
+#[command(
+    about = "The main job on embedded defaults: project the shipped CC0 probe and write the result",
+    after_help = "Example:\n  prtbake demo            # writes prtbake-demo/probe_sh.json"
+)]
+pub struct DemoArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "prtbake-demo")]
+    pub out_dir: PathBuf,
+    /// Number of SH bands.
+    #[arg(long, default_value_t = 3)]
+    pub bands: usize,
+}
+
+/// The CC0 probe embedded in the binary (Blender studio light "courtyard", Greg Zaal, CC0).
+const DEMO_PROBE: &[u8] = include_bytes!("../../../tests/assets/probes/courtyard.exr");
+
+#[derive(Serialize)]
+struct Coefficient {
+    index: usize,
+    l: usize,
+    m: i64,
+    rgb: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct WindowInfo {
+    kind: WindowArg,
+    width: Option<f64>,
+    /// For `auto`: minimum of the reconstruction per channel before and after, and what it cost.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    min_before: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    min_after: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    irradiance_loss: Option<[f64; 3]>,
+}
+
+#[derive(Serialize)]
+struct ProjectResult {
+    tool: &'static str,
+    version: &'static str,
+    probe: String,
+    width: usize,
+    height: usize,
+    layout: Layout,
+    convention: String,
+    bands: usize,
+    basis: &'static str,
+    frame: &'static str,
+    quantity: &'static str,
+    window: WindowInfo,
+    pixels: PixelReport,
+    seconds: f64,
+    coefficients: Vec<Coefficient>,
+    band_energy: Vec<[f64; 3]>,
+}
+
+pub const BASIS: &str = "real orthonormal SH, Condon-Shortley phase, index l(l+1)+m";
+pub const FRAME: &str = "asset space, z is the polar axis of the basis";
+
+/// `prtbake project`.
+pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
+    let mut img = probe::read_probe(&a.probe)?;
+    let res = project_image(&a.probe, &mut img, a)?;
+    emit(&res, a.json, a.output.as_deref())
+}
+
+/// `prtbake demo`.
+pub fn demo(a: &DemoArgs) -> Result<(), CliError> {
+    let name = Path::new("embedded:courtyard.exr");
+    let mut img = probe::read_exr_bytes(name, DEMO_PROBE)?;
+    let args = ProjectArgs {
+        probe: name.to_path_buf(),
+        bands: a.bands,
+        layout: Layout::Latlong,
+        convention: LatLongArg::Blender,
+        window: WindowArg::Auto,
+        window_width: None,
+        irradiance: false,
+        json: false,
+        output: None,
+        bad_pixels: BadPixels::Reject,
+    };
+    let res = project_image(name, &mut img, &args)?;
+    std::fs::create_dir_all(&a.out_dir).map_err(|e| CliError::output(&a.out_dir, e))?;
+    let out = a.out_dir.join("probe_sh.json");
+    emit(&res, false, Some(&out))?;
+    println!("\nwrote {}", out.display());
+    Ok(())
+}
+
+fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<ProjectResult, CliError> {
+    if a.bands == 0 || a.bands > 1000 {
+        return Err(CliError::Usage(format!("--bands {} must be in 1..=1000", a.bands)));
+    }
+    let t0 = std::time::Instant::now();
+    let pixels = probe::sanitize(path, img, a.bad_pixels)?;
+    let sh_err = |e: sh::ShError| CliError::data(path, e);
+    let (mut coeffs, convention) = match a.layout {
+        Layout::Latlong => {
+            let conv = match a.convention {
+                LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+                LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+                LatLongArg::Blender => LatLongConvention::BlenderZUp,
+            };
+            let c = project::project_latlong(a.bands, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
+            (c, format!("{:?}", a.convention).to_lowercase())
+        }
+        Layout::Cube => {
+            let (conv, n) = cube_layout(path, img.width, img.height)?;
+            let c = project::project_cube(a.bands, &img.pixels, n, conv).map_err(sh_err)?;
+            (c, format!("{conv:?}"))
+        }
+    };
+    let mut info = WindowInfo { kind: a.window, width: None, min_before: None, min_after: None, irradiance_loss: None };
+    let width = a.window_width.unwrap_or(a.bands as f64 + 1.0);
+    let fixed = |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
+    match a.window {
+        WindowArg::None => {}
+        WindowArg::Hann => {
+            fixed(window::Window::Hann { width }, &mut coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Lanczos => {
+            fixed(window::Window::Lanczos { width }, &mut coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Sinc4 => {
+            fixed(window::Window::Sinc4 { width }, &mut coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Auto => {
+            // Dering the quantity that is output: irradiance rings far less than radiance.
+            if a.irradiance {
+                coeffs = zonal::irradiance_rgb(&coeffs).map_err(sh_err)?;
+            }
+            let r = window::dering_rgb(&mut coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
+            info.width = r.window.width();
+            info.min_before = Some(r.min_before);
+            info.min_after = Some(r.min_after);
+            info.irradiance_loss = Some(r.irradiance_loss());
+        }
+    }
+    if a.irradiance && a.window != WindowArg::Auto {
+        coeffs = zonal::irradiance_rgb(&coeffs).map_err(sh_err)?;
+    }
+    let band_energy = expansion::band_energy_rgb(&coeffs).map_err(sh_err)?;
+    let coefficients = coeffs
+        .iter()
+        .enumerate()
+        .map(|(i, &rgb)| {
+            let (l, m) = sh::lm_of_index(i);
+            Coefficient { index: i, l, m, rgb }
+        })
+        .collect();
+    Ok(ProjectResult {
+        tool: "prtbake",
+        version: env!("CARGO_PKG_VERSION"),
+        probe: path.display().to_string(),
+        width: img.width,
+        height: img.height,
+        layout: a.layout,
+        convention,
+        bands: a.bands,
+        basis: BASIS,
+        frame: FRAME,
+        quantity: if a.irradiance { "irradiance" } else { "radiance" },
+        window: info,
+        pixels,
+        seconds: t0.elapsed().as_secs_f64(),
+        coefficients,
+        band_energy,
+    })
+}
+
+/// The cube-map storage of a single image, from its shape.
+fn cube_layout(path: &Path, w: usize, h: usize) -> Result<(CubeConvention, usize), CliError> {
+    if w * 2 == h * 3 && w % 3 == 0 {
+        Ok((CubeConvention::Oiio3x2, w / 3))
+    } else if w == 6 * h {
+        Ok((CubeConvention::Oiio6x1, h))
+    } else if h == 6 * w {
+        Ok((CubeConvention::OpenGl, w))
+    } else {
+        Err(CliError::data(
+            path,
+            format!("a {w}x{h} image is not a cube map: expected a 3x2 or 6x1 (OIIO) or 1x6 (OpenGL) face strip"),
+        ))
+    }
+}
+
+fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliError> {
+    let text = serde_json::to_string_pretty(res).map_err(|e| CliError::Internal(e.to_string()))?;
+    if let Some(p) = out {
+        write_atomic(p, format!("{text}\n").as_bytes())?;
+    }
+    if json {
+        println!("{text}");
+        return Ok(());
+    }
+    println!(
+        "{}: {}x{} {:?} ({}), {} bands, {}{}",
+        res.probe,
+        res.width,
+        res.height,
+        res.layout,
+        res.convention,
+        res.bands,
+        res.quantity,
+        match res.window.width {
+            Some(w) => format!(", window {:?} width {w:.4}", res.window.kind),
+            None if res.window.kind == WindowArg::Auto => ", window auto: none needed (no ringing)".into(),
+            None => String::new(),
+        }
+    );
+    println!("basis: {BASIS}; frame: {FRAME}");
+    if res.pixels.non_finite + res.pixels.negative > 0 {
+        println!(
+            "bad texel channels: {} non-finite, {} negative (set to 0)",
+            res.pixels.non_finite, res.pixels.negative
+        );
+    }
+    if let (Some(b), Some(a), Some(loss)) = (res.window.min_before, res.window.min_after, res.window.irradiance_loss) {
+        println!(
+            "dering: min before {:.4e} {:.4e} {:.4e}, after {:.4e} {:.4e} {:.4e}; irradiance loss along the dominant direction {:.2}% {:.2}% {:.2}%",
+            b[0], b[1], b[2], a[0], a[1], a[2], 100.0 * loss[0], 100.0 * loss[1], 100.0 * loss[2]
+        );
+    }
+    println!("{:>5} {:>4} {:>5} {:>14} {:>14} {:>14}", "index", "l", "m", "R", "G", "B");
+    for c in &res.coefficients {
+        println!("{:>5} {:>4} {:>5} {:>14.6e} {:>14.6e} {:>14.6e}", c.index, c.l, c.m, c.rgb[0], c.rgb[1], c.rgb[2]);
+    }
+    println!("per-band energy (sum over m of c_lm^2):");
+    for (l, e) in res.band_energy.iter().enumerate() {
+        println!("{:>5} {:>14.6e} {:>14.6e} {:>14.6e}", l, e[0], e[1], e[2]);
+    }
+    println!("projected in {:.3} s", res.seconds);
+    Ok(())
+}
