@@ -4,6 +4,7 @@
 mod error;
 mod output;
 mod probe;
+mod mesh_io;
 mod project;
 
 use clap::{Parser, Subcommand};

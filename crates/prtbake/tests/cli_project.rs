@@ -1,0 +1,166 @@
+//! End-to-end tests of `prtbake project` / `demo`: real files in, exit codes and JSON out.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_prtbake"))
+}
+
+fn asset(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(p)
+}
+
+/// Writes a lat-long RGB EXR with the given pixels (row 0 on top).
+fn write_exr(path: &Path, w: usize, h: usize, px: impl Fn(usize, usize) -> [f32; 3] + Sync) {
+    use exr::prelude::*;
+    write_rgb_file(path, w, h, |x, y| {
+        let p = px(x, y);
+        (p[0], p[1], p[2])
+    })
+    .unwrap();
+}
+
+fn json_of(out: &std::process::Output) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("valid JSON on stdout")
+}
+
+fn rgb(v: &serde_json::Value, i: usize) -> [f64; 3] {
+    let c = &v["coefficients"][i]["rgb"];
+    [0, 1, 2].map(|k| c[k].as_f64().unwrap())
+}
+
+#[test]
+fn constant_probe_projects_to_dc_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("white.exr");
+    write_exr(&p, 64, 32, |_, _| [1.0, 2.0, 0.5]);
+    let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "4", "--json"]).output().unwrap());
+    // Constant radiance L projects to c00 = L sqrt(4 pi) (exact per-pixel solid angles, so the
+    // only error is f64 rounding: 1e-12), every other coefficient 0 (to the same rounding).
+    let s = (4.0 * std::f64::consts::PI).sqrt();
+    let c0 = rgb(&v, 0);
+    for (k, want) in [1.0, 2.0, 0.5].iter().enumerate() {
+        assert!((c0[k] - want * s).abs() < 1e-12, "{c0:?}");
+    }
+    for i in 1..16 {
+        assert!(rgb(&v, i).iter().all(|c| c.abs() < 1e-12), "coefficient {i}: {:?}", rgb(&v, i));
+    }
+    assert_eq!(v["bands"], 4);
+    assert_eq!(v["coefficients"].as_array().unwrap().len(), 16);
+    // With --irradiance the DC term is scaled by A_0 = pi.
+    let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "2", "--json", "--irradiance"]).output().unwrap());
+    assert!((rgb(&v, 0)[0] - std::f64::consts::PI * s).abs() < 1e-11);
+}
+
+#[test]
+fn bright_texel_lands_in_the_documented_direction() {
+    // A bright texel on the middle row at s = 1/2 and at s = 3/4 of a lat-long map, in each
+    // convention (README "Probe layouts"). Band 1 of a delta at d is proportional to
+    // (y_1,-1, y_10, y_11) = 0.4886 (-d_y, d_z, -d_x), and y_1(d)/y_0 = sqrt(3).
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (256, 128);
+    let cases = [
+        ("openexr", w / 2, [0.0, 0.0, 1.0]),
+        ("openexr", 3 * w / 4, [-1.0, 0.0, 0.0]),
+        ("renderman", w / 2, [1.0, 0.0, 0.0]),
+        ("renderman", 3 * w / 4, [0.0, 1.0, 0.0]),
+        ("blender", w / 2, [1.0, 0.0, 0.0]),
+        ("blender", 3 * w / 4, [0.0, -1.0, 0.0]),
+    ];
+    for (conv, col, want) in cases {
+        let p = dir.path().join(format!("dot{col}.exr"));
+        write_exr(&p, w, h, |x, y| if x == col && y == h / 2 { [1000.0; 3] } else { [0.0; 3] });
+        let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "2", "--json", "--convention", conv]).output().unwrap());
+        let c0 = rgb(&v, 0)[0];
+        let d = [-rgb(&v, 3)[0], -rgb(&v, 1)[0], rgb(&v, 2)[0]];
+        let k = 3.0f64.sqrt();
+        for a in 0..3 {
+            // The texel centre is half a texel (0.7 degrees) off the axis: 0.02 tolerance.
+            assert!((d[a] / (k * c0) - want[a]).abs() < 0.02, "{conv} column {col}: {d:?} vs {want:?}");
+        }
+    }
+}
+
+#[test]
+fn real_probe_text_and_json_output_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sh.json");
+    let o = bin()
+        .arg("project")
+        .arg(asset("probes/studio.exr"))
+        .args(["--bands", "3", "--convention", "blender", "--window", "auto", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("per-band energy"), "{text}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(v["width"], 1024);
+    // A studio probe is positive: its DC term is positive in every channel.
+    assert!(rgb(&v, 0).iter().all(|&c| c > 0.0));
+    // After automatic deringing the reconstruction is non-negative (as found by the window search).
+    for k in 0..3 {
+        assert!(v["window"]["min_after"][k].as_f64().unwrap() >= 0.0);
+    }
+}
+
+#[test]
+fn demo_writes_its_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = bin().arg("demo").arg("--out-dir").arg(dir.path()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("probe_sh.json")).unwrap()).unwrap();
+    assert_eq!(v["coefficients"].as_array().unwrap().len(), 9);
+}
+
+fn fails_with(args: &[&std::ffi::OsStr], code: i32, needle: &str) {
+    let o = bin().args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
+    assert!(err.contains(needle), "expected '{needle}' in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_inputs_give_clear_errors_and_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let os = |s: &str| std::ffi::OsString::from(s);
+    // Missing file.
+    let missing = d.join("nope.exr");
+    fails_with(&[&os("project"), missing.as_os_str()], 3, "no such file");
+    // Truncated EXR: the first half of a real file.
+    let real = std::fs::read(asset("probes/studio.exr")).unwrap();
+    let trunc = d.join("trunc.exr");
+    std::fs::write(&trunc, &real[..real.len() / 2]).unwrap();
+    fails_with(&[&os("project"), trunc.as_os_str()], 3, "trunc.exr");
+    // Garbage.
+    let junk = d.join("junk.exr");
+    std::fs::write(&junk, b"this is not an image").unwrap();
+    fails_with(&[&os("project"), junk.as_os_str()], 3, "not a readable OpenEXR");
+    // Unsupported extension in the default build.
+    let hdr = d.join("probe.hdr");
+    std::fs::write(&hdr, b"#?RADIANCE\n").unwrap();
+    fails_with(&[&os("project"), hdr.as_os_str()], 3, "OpenEXR (.exr) only");
+    // NaN texels are rejected by default, accepted with --bad-pixels zero.
+    let nan = d.join("nan.exr");
+    write_exr(&nan, 16, 8, |x, y| if (x, y) == (3, 2) { [f32::NAN, 0.0, 0.0] } else { [1.0; 3] });
+    fails_with(&[&os("project"), nan.as_os_str()], 4, "texel (3, 2)");
+    let o = bin().arg("project").arg(&nan).args(["--bad-pixels", "zero", "--json"]).output().unwrap();
+    assert_eq!(json_of(&o)["pixels"]["non_finite"], 1);
+    // Output path that is a directory: error, directory untouched.
+    let good = d.join("good.exr");
+    write_exr(&good, 16, 8, |_, _| [1.0; 3]);
+    fails_with(&[&os("project"), good.as_os_str(), &os("-o"), d.as_os_str()], 5, "is a directory");
+    // Output into a missing folder.
+    let nowhere = d.join("no/such/dir/out.json");
+    fails_with(&[&os("project"), good.as_os_str(), &os("-o"), nowhere.as_os_str()], 5, "does not exist");
+    // A lat-long image that is not a cube map.
+    fails_with(&[&os("project"), good.as_os_str(), &os("--layout"), &os("cube")], 4, "not a cube map");
+    // Band count out of range.
+    fails_with(&[&os("project"), good.as_os_str(), &os("--bands"), &os("0")], 2, "--bands");
+}
