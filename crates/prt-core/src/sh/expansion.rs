@@ -21,7 +21,10 @@ use rayon::prelude::*;
 pub(crate) fn check_rgb(what: &'static str, coeffs: &[[f64; 3]]) -> Result<usize, ShError> {
     let bands = bands_of_len(coeffs.len()).ok_or_else(|| bad_len(what, coeffs.len()))?;
     if let Some(i) = coeffs.iter().position(|c| !c.iter().all(|v| v.is_finite())) {
-        return Err(ShError::Invalid(format!("{what}: coefficient #{i} {:?} is not finite", coeffs[i])));
+        return Err(ShError::Invalid(format!(
+            "{what}: coefficient #{i} {:?} is not finite",
+            coeffs[i]
+        )));
     }
     Ok(bands)
 }
@@ -30,7 +33,10 @@ pub(crate) fn check_rgb(what: &'static str, coeffs: &[[f64; 3]]) -> Result<usize
 pub(crate) fn check_scalar(what: &'static str, coeffs: &[f64]) -> Result<usize, ShError> {
     let bands = bands_of_len(coeffs.len()).ok_or_else(|| bad_len(what, coeffs.len()))?;
     if let Some(i) = coeffs.iter().position(|v| !v.is_finite()) {
-        return Err(ShError::Invalid(format!("{what}: coefficient #{i} ({}) is not finite", coeffs[i])));
+        return Err(ShError::Invalid(format!(
+            "{what}: coefficient #{i} ({}) is not finite",
+            coeffs[i]
+        )));
     }
     Ok(bands)
 }
@@ -81,7 +87,11 @@ pub fn reconstruct_rgb(coeffs: &[[f64; 3]], dir: [f64; 3]) -> Result<[f64; 3], S
 /// Reconstructs at every direction of `dirs` into `out` (same length). Parallel for large
 /// batches; the result does not depend on the thread count. A bad direction is reported with
 /// its index ([`ShError::BadDirectionAt`]).
-pub fn reconstruct_batch(coeffs: &[f64], dirs: &[[f64; 3]], out: &mut [f64]) -> Result<(), ShError> {
+pub fn reconstruct_batch(
+    coeffs: &[f64],
+    dirs: &[[f64; 3]],
+    out: &mut [f64],
+) -> Result<(), ShError> {
     let bands = check_scalar("SH coefficients", coeffs)?;
     check_out(dirs.len(), out.len())?;
     batch(bands, dirs, out, |y| dot_unchecked(coeffs, y))
@@ -264,7 +274,8 @@ pub(crate) mod tests {
         // Same arithmetic, same order: equal to the last bit.
         assert_eq!(reconstruct(&c, d).unwrap(), direct);
         // Batch (large enough to run in parallel) equals one-at-a-time.
-        let dirs: Vec<[f64; 3]> = (0..2000).map(|_| [rng.next(), rng.next(), rng.next() + 1.5]).collect();
+        let dirs: Vec<[f64; 3]> =
+            (0..2000).map(|_| [rng.next(), rng.next(), rng.next() + 1.5]).collect();
         let mut out = vec![0.0; dirs.len()];
         reconstruct_batch(&c, &dirs, &mut out).unwrap();
         for (d, o) in dirs.iter().zip(&out) {
@@ -310,7 +321,8 @@ pub(crate) mod tests {
         unit[crate::sh::index(2, -1)] = 1.0;
         assert_eq!(band_energy(&unit).unwrap(), vec![0.0, 0.0, 1.0, 0.0]);
         // RGB dot and energy are per channel.
-        let rgb = rgb_from_channels(&a, &a.iter().map(|x| 2.0 * x).collect::<Vec<_>>(), &a).unwrap();
+        let rgb =
+            rgb_from_channels(&a, &a.iter().map(|x| 2.0 * x).collect::<Vec<_>>(), &a).unwrap();
         let de = dot_rgb(&rgb, &rgb).unwrap();
         assert!((de[1] - 4.0 * de[0]).abs() < 1e-12 && de[0] == de[2]);
         let be = band_energy_rgb(&rgb).unwrap();

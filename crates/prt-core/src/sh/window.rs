@@ -47,7 +47,9 @@
 //! [`DeringReport`] states what the window cost.
 
 use super::expansion::{check_rgb, check_scalar, dot_unchecked};
-use super::zonal::{apply_band_factors_rgb_unchecked, apply_band_factors_unchecked, clamped_cosine_band_factors};
+use super::zonal::{
+    apply_band_factors_rgb_unchecked, apply_band_factors_unchecked, clamped_cosine_band_factors,
+};
 use super::{Evaluator64, ShError};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -116,7 +118,7 @@ impl Window {
 
     fn check(&self) -> Result<(), ShError> {
         match self.width() {
-            Some(w) if !(w >= 0.0) => {
+            Some(w) if w.is_nan() || w < 0.0 => {
                 Err(ShError::Invalid(format!("window width {w} must be >= 0 (+inf for none)")))
             }
             _ => Ok(()),
@@ -504,12 +506,8 @@ fn dominant_direction(chans: &[Vec<f64>], weights: &[f64], finder: &SphereMinFin
         chans.iter().zip(weights).map(|(c, w)| c.iter().map(|v| -w * v).collect()).collect();
     let lum: Vec<f64> = (0..chans[0].len()).map(|i| neg.iter().map(|c| c[i]).sum()).collect();
     let values = finder.grid_values_of(&lum);
-    let i = values
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(i, _)| i)
-        .unwrap_or(0);
+    let i =
+        values.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0);
     finder.grid[i]
 }
 
@@ -534,15 +532,26 @@ const CANDIDATES: usize = 12;
 impl SphereMinFinder {
     /// Prepares the grid for `chans` (each `bands²` coefficients).
     pub fn new(bands: usize, chans: &[Vec<f64>]) -> Result<Self, ShError> {
+        Self::with_cache_limit(bands, chans, MAX_PARTIALS)
+    }
+
+    /// As [`SphereMinFinder::new`], caching partial sums only if they take <= `max_partials` f64.
+    fn with_cache_limit(
+        bands: usize,
+        chans: &[Vec<f64>],
+        max_partials: usize,
+    ) -> Result<Self, ShError> {
         if chans.is_empty() || chans.iter().any(|c| c.len() != bands * bands) {
-            return Err(ShError::Invalid("SphereMinFinder: channels must have bands² coefficients".into()));
+            return Err(ShError::Invalid(
+                "SphereMinFinder: channels must have bands² coefficients".into(),
+            ));
         }
         let ev = Evaluator64::new(bands)?;
         let npts = (24 * bands * bands).max(512);
         let grid = fibonacci_sphere(npts);
         let spacing = (4.0 * PI / npts as f64).sqrt();
         let k = chans.len();
-        let partials = (npts * k * bands <= MAX_PARTIALS).then(|| {
+        let partials = (npts * k * bands <= max_partials).then(|| {
             let mut p = vec![0.0; npts * k * bands];
             p.par_chunks_mut(k * bands).zip(&grid).for_each_init(
                 || vec![0.0; bands * bands],
@@ -674,7 +683,8 @@ impl SphereMinFinder {
             let at = move |u: f64, v: f64| {
                 normalize3(std::array::from_fn(|i| base[i] + u * e1[i] + v * e2[i]))
             };
-            let (fpu, fmu, fpv, fmv) = (f(at(h, 0.0)), f(at(-h, 0.0)), f(at(0.0, h)), f(at(0.0, -h)));
+            let (fpu, fmu, fpv, fmv) =
+                (f(at(h, 0.0)), f(at(-h, 0.0)), f(at(0.0, h)), f(at(0.0, -h)));
             let (fpp, fpm, fmp, fmm) = (f(at(h, h)), f(at(h, -h)), f(at(-h, h)), f(at(-h, -h)));
             let g = [(fpu - fmu) / (2.0 * h), (fpv - fmv) / (2.0 * h)];
             let huu = (fpu - 2.0 * fp + fmu) / (h * h);
@@ -772,13 +782,14 @@ pub(crate) fn fibonacci_sphere(n: usize) -> Vec<[f64; 3]> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops mirror the formulas
 mod tests {
     use super::*;
+    use crate::sh::eval_basis_f64;
     use crate::sh::expansion::tests::{sphere_quadrature, Rng};
     use crate::sh::expansion::{reconstruct, reconstruct_batch, reconstruct_rgb_batch};
     use crate::sh::legendre::legendre_all;
     use crate::sh::zonal::{directional_light, directional_light_rgb, irradiance, irradiance_rgb};
-    use crate::sh::eval_basis_f64;
 
     const SUN: [f64; 3] = [0.48, -0.6, 0.64];
 
@@ -802,10 +813,9 @@ mod tests {
         out.into_iter().fold(f64::INFINITY, f64::min)
     }
 
-    /// Minimum over x ∈ [-1, 1] (20001 points) of a function zonal about `axis`, reconstructed
-    /// from its own coefficients: `f(x) = Σ_l √(4π/(2l+1)) f_l0(axis frame) ...` is awkward, so use
-    /// the 1D profile directly: a zonal expansion with band factors `b_l` about the axis is
-    /// `Σ_l b_l (2l+1)/4π P_l(x)`.
+    /// Minimum over x = cos γ ∈ [-1, 1] (20001 points) of the function with band factors `b_l`
+    /// about an axis, `Σ_l b_l (2l+1)/4π P_l(x)` (addition theorem): an exact 1D reduction of a
+    /// zonal function, independent of the sphere search.
     fn zonal_profile_min(band_factors: &[f64]) -> f64 {
         (0..=20000)
             .map(|i| {
@@ -823,7 +833,8 @@ mod tests {
     fn window_factors() {
         let w = 4.0;
         let h = Window::Hann { width: w }.factors(6).unwrap();
-        let expect = [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
+        let expect =
+            [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
         for (a, b) in h.iter().zip(expect) {
             assert!((a - b).abs() < 1e-16);
         }
@@ -889,10 +900,30 @@ mod tests {
         assert!(m.value <= g + 1e-12 && g - m.value < 1e-3 * g.abs(), "found {} grid {g}", m.value);
     }
 
+    #[test]
+    fn cached_and_streamed_grids_agree() {
+        // The partial-sum cache is an optimisation only: forcing the streamed path must give the
+        // same minima (same grid, same refinement; sums regrouped, so to rounding).
+        let mut rng = Rng(21);
+        let bands = 10;
+        let chans = vec![rng.vec(100), rng.vec(100)];
+        let cached = SphereMinFinder::new(bands, &chans).unwrap();
+        let streamed = SphereMinFinder::with_cache_limit(bands, &chans, 0).unwrap();
+        assert!(cached.partials.is_some() && streamed.partials.is_none());
+        let w = Window::Gaussian { width: 6.0 }.factors(bands).unwrap();
+        for (a, b) in cached.minimum(&w, None).iter().zip(streamed.minimum(&w, None)) {
+            assert!((a.value - b.value).abs() < 1e-13, "{} vs {}", a.value, b.value);
+        }
+    }
+
     /// Dering `e`, then verify: non-negative on an independent lat-long grid and (for a sun, a
     /// function zonal about SUN) on the exact 1D profile; DC bit-identical; the width is minimal
-    /// (2% wider goes negative on the profile). Returns the report.
-    fn check_sun_dering(e: &[f64], bands: usize, family: WindowFamily) -> DeringReport<f64> {
+    /// (2% wider goes negative on the profile). Returns the report and the deringed coefficients.
+    fn check_sun_dering(
+        e: &[f64],
+        bands: usize,
+        family: WindowFamily,
+    ) -> (DeringReport<f64>, Vec<f64>) {
         let mut c = e.to_vec();
         let opts = DeringOptions { family, ..Default::default() };
         let r = dering(&mut c, &opts).unwrap();
@@ -902,14 +933,16 @@ mod tests {
         assert_eq!(r.dc_change, 0.0);
         let g = grid_min(&c, &latlong(200));
         assert!(g >= 0.0, "{bands} bands: independent grid min {g}");
-        // Band factors about the sun axis: b_l = (windowed c_l0 in the sun frame) — recover them
-        // as w_l × (irradiance band factor), since e is A_l y_lm(SUN) or y_lm(SUN).
+        // `e` is zonal about SUN, e_lm = b_l y_lm(SUN) (b_l = A_l for irradiance, 1 for
+        // radiance): recover b_l, window it, and check the exact 1D profile.
         let y = eval_basis_f64(bands, SUN);
         let w = r.window.factors(bands).unwrap();
         let b0: Vec<f64> = (0..bands)
             .map(|l| {
                 // e_lm = b_l y_lm(SUN) for every m; pick the largest |y| for conditioning.
-                let i = (l * l..(l + 1) * (l + 1)).max_by(|&a, &b| y[a].abs().total_cmp(&y[b].abs())).unwrap();
+                let i = (l * l..(l + 1) * (l + 1))
+                    .max_by(|&a, &b| y[a].abs().total_cmp(&y[b].abs()))
+                    .unwrap();
                 e[i] / y[i]
             })
             .collect();
@@ -919,42 +952,94 @@ mod tests {
         let wider = family.with_width(r.window.width().unwrap() * 1.02).factors(bands).unwrap();
         let bw: Vec<f64> = b0.iter().zip(&wider).map(|(b, w)| b * w).collect();
         assert!(zonal_profile_min(&bw) < 0.0, "{bands} bands: window not minimal");
-        r
+        (r, c)
     }
 
     #[test]
     fn dering_3_band_sun() {
         let e = irradiance(&directional_light(3, SUN, 1.0).unwrap()).unwrap();
-        let r = check_sun_dering(&e, 3, WindowFamily::Gaussian);
+        let (r, c) = check_sun_dering(&e, 3, WindowFamily::Gaussian);
         assert!((r.min_before + 19.0 / 480.0).abs() < 1e-14);
+        assert!(r.min_after >= 0.0 && r.min_after < 1e-4, "min after {}", r.min_after);
         // Dominant direction is the sun; E_before(sun) = 1/4 + 1/2 + 5/16 = 17/16.
         assert!((dot3(r.dominant_dir, SUN) - 1.0).abs() < 1e-15);
         assert!((r.value_before - 17.0 / 16.0).abs() < 1e-14);
-        eprintln!("3-band sun, Gaussian: {r:?}, loss {}", r.value_loss());
-        for fam in [WindowFamily::Hann, WindowFamily::Lanczos, WindowFamily::Sinc4] {
-            let r2 = check_sun_dering(&e, 3, fam);
-            eprintln!("3-band sun, {fam:?}: width {:?} loss {} min {}", r2.window.width(), r2.value_loss(), r2.min_after);
+        check_report(&e, &c, &r);
+        // Peak loss per family. The widths are pinned to 2% by check_sun_dering; the losses agree
+        // to 1e-3 with an independent 1D bisection on the 2001-point profile (scratch script).
+        // Measured: Gaussian 0.2058 (w 3.277), Hann 0.5294 (w 2.000), Lanczos 0.5294 (w 1.657),
+        // sinc⁴ 0.4927 (w 3.314): the compact windows must cut band 2 almost entirely.
+        assert!((r.value_loss() - 0.2058).abs() < 1e-3, "Gaussian loss {}", r.value_loss());
+        for (fam, loss) in [
+            (WindowFamily::Hann, 0.5294),
+            (WindowFamily::Lanczos, 0.5294),
+            (WindowFamily::Sinc4, 0.4927),
+        ] {
+            let (r2, c2) = check_sun_dering(&e, 3, fam);
+            check_report(&e, &c2, &r2);
+            assert!((r2.value_loss() - loss).abs() < 2e-3, "{fam:?}: loss {}", r2.value_loss());
+            assert!(r2.value_loss() > r.value_loss());
         }
     }
 
     #[test]
     fn dering_suns_at_higher_bands() {
-        for bands in [5, 9, 17] {
+        // Measured peak losses of the Gaussian window on the sun's irradiance: 5 bands 0.1769,
+        // 9 bands 0.1192, 17 bands 0.0727 (same independent 1D check as above).
+        for (bands, loss) in [(5, 0.1769), (9, 0.1192), (17, 0.0727)] {
             let l = directional_light(bands, SUN, 1.0).unwrap();
             let e = irradiance(&l).unwrap();
-            let r = check_sun_dering(&e, bands, WindowFamily::Gaussian);
-            eprintln!("{bands}-band sun irradiance: width {:?} min {} loss {} l2 {} it {}", r.window.width(), r.min_before, r.value_loss(), r.l2_change, r.iterations);
-            // Radiance of a sun (a truncated delta) rings much harder.
-            let r = check_sun_dering(&l, bands, WindowFamily::Gaussian);
-            eprintln!("{bands}-band sun radiance: width {:?} min {} loss(irr) {} it {}", r.window.width(), r.min_before, r.irradiance_loss(), r.iterations);
+            let (r, c) = check_sun_dering(&e, bands, WindowFamily::Gaussian);
+            check_report(&e, &c, &r);
+            assert!((r.value_loss() - loss).abs() < 1e-3, "{bands} bands: loss {}", r.value_loss());
+            // Radiance of a sun (a truncated delta) rings much harder; once it is non-negative,
+            // its irradiance is the exact irradiance of a non-negative function, so >= 0 too.
+            let (r, c) = check_sun_dering(&l, bands, WindowFamily::Gaussian);
+            check_report(&l, &c, &r);
+            let g = grid_min(&irradiance(&c).unwrap(), &latlong(100));
+            assert!(g >= 0.0, "{bands} bands: irradiance of deringed radiance {g}");
         }
+        // Tiny ringing: a 9-band sun irradiance lifted so its minimum is -1e-7. The window is
+        // barely there (the search widens beyond 64 n if needed) and costs little.
+        let mut e = irradiance(&directional_light(9, SUN, 1.0).unwrap()).unwrap();
+        let m = sphere_min(&e).unwrap().value;
+        e[0] += (-m - 1e-7) * (4.0 * PI).sqrt();
+        let (r, c) = check_sun_dering(&e, 9, WindowFamily::Gaussian);
+        check_report(&e, &c, &r);
+        assert!((r.min_before + 1e-7).abs() < 1e-12, "min before {}", r.min_before);
+        // Measured: width 3546 (> 64 n, so the widening branch ran), loss 5.9e-8.
+        assert!(r.window.width().unwrap() > 64.0 * 9.0, "{:?}", r.window);
+        assert!(r.value_loss() < 1e-6, "loss {}", r.value_loss());
+    }
+
+    /// The report's costs against their definitions: DC untouched, energy Σ w_l² E_l, L² change
+    /// √(Σ (1-w_l)² E_l) (Parseval), and the values at the dominant direction.
+    fn check_report(before: &[f64], after: &[f64], r: &DeringReport<f64>) {
+        let bands = bands_of(before);
+        let w = r.window.factors(bands).unwrap();
+        let eb = crate::sh::expansion::band_energy(before).unwrap();
+        let energy: f64 = eb.iter().zip(&w).map(|(e, w)| e * w * w).sum();
+        let l2: f64 = eb.iter().zip(&w).map(|(e, w)| e * (1.0 - w) * (1.0 - w)).sum::<f64>().sqrt();
+        assert!((r.energy_before - eb.iter().sum::<f64>()).abs() < 1e-13 * r.energy_before);
+        assert!((r.energy_after - energy).abs() < 1e-13 * r.energy_before);
+        assert!((r.l2_change - l2).abs() < 1e-13 * r.energy_before.sqrt());
+        assert_eq!(r.dc_change, 0.0);
+        let va = reconstruct(after, r.dominant_dir).unwrap();
+        assert!((r.value_after - va).abs() < 1e-14 * r.value_before.abs().max(1.0));
+        let ia = reconstruct(&irradiance(after).unwrap(), r.dominant_dir).unwrap();
+        assert!((r.irradiance_after - ia).abs() < 1e-14 * r.irradiance_before.abs().max(1.0));
+    }
+
+    fn bands_of(c: &[f64]) -> usize {
+        crate::sh::bands_of_len(c.len()).unwrap()
     }
 
     #[test]
     fn rgb_dering_and_untouched_probes() {
         // Sun (coloured) plus a dim sky: one window, every channel non-negative.
         let bands = 7;
-        let mut p = irradiance_rgb(&directional_light_rgb(bands, SUN, [1.0, 0.8, 0.3]).unwrap()).unwrap();
+        let mut p =
+            irradiance_rgb(&directional_light_rgb(bands, SUN, [1.0, 0.8, 0.3]).unwrap()).unwrap();
         p[0][2] += 0.05;
         let before = p.clone();
         let r = dering_rgb(&mut p, &DeringOptions::default()).unwrap();
@@ -967,8 +1052,15 @@ mod tests {
             assert!(m >= 0.0 && r.min_after[k] >= 0.0, "channel {k}: {m}");
             assert_eq!(p[0][k].to_bits(), before[0][k].to_bits());
         }
-        // The blue channel alone (sky lifts it) would need less; red rings most and drives it.
-        assert!(r.min_before[0] < r.min_before[2]);
+        // Green is 0.8 × red and rings the same; the sky lifts blue. The common window is the
+        // one red needs alone (up to the bisection tolerance): the worst channel decides.
+        assert!(r.min_before[0] < 0.0 && r.min_before[0] < r.min_before[2]);
+        let mut red: Vec<f64> = before.iter().map(|c| c[0]).collect();
+        let rr = dering(&mut red, &DeringOptions::default()).unwrap();
+        let (wr, w) = (rr.window.width().unwrap(), r.window.width().unwrap());
+        assert!((wr - w).abs() <= 2e-4 * w, "red alone {wr}, rgb {w}");
+        assert!(r.dc_change == [0.0; 3] && r.value_loss()[0] > 0.0);
+        assert!((r.value_loss()[0] - rr.value_loss()).abs() < 1e-3);
 
         // A non-ringing probe: (1.1 + ω·d)², non-negative degree 2, projected exactly.
         let q = sphere_quadrature(4);

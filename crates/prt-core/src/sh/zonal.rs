@@ -61,8 +61,8 @@ pub fn rotate_zonal(zh: &[f64], axis: [f64; 3]) -> Result<Vec<f64>, ShError> {
     let ev = Evaluator64::new(bands)?;
     let mut y = vec![0.0; ev.len()];
     ev.eval(axis, &mut y)?;
-    for l in 0..bands {
-        let s = zh_scale(l) * zh[l];
+    for (l, &z) in zh.iter().enumerate() {
+        let s = zh_scale(l) * z;
         for v in &mut y[l * l..(l + 1) * (l + 1)] {
             *v *= s;
         }
@@ -83,10 +83,10 @@ pub fn rotate_zonal_rgb(zh: &[[f64; 3]], axis: [f64; 3]) -> Result<Vec<[f64; 3]>
     let mut y = vec![0.0; ev.len()];
     ev.eval(axis, &mut y)?;
     let mut out = vec![[0.0; 3]; ev.len()];
-    for l in 0..bands {
+    for (l, z) in zh.iter().enumerate() {
         let s = zh_scale(l);
         for i in l * l..(l + 1) * (l + 1) {
-            out[i] = [s * zh[l][0] * y[i], s * zh[l][1] * y[i], s * zh[l][2] * y[i]];
+            out[i] = [s * z[0] * y[i], s * z[1] * y[i], s * z[2] * y[i]];
         }
     }
     Ok(out)
@@ -112,7 +112,11 @@ pub fn convolve_rgb(kernel: &[f64], coeffs: &mut [[f64; 3]]) -> Result<(), ShErr
 fn kernel_factors(kernel: &[f64], bands: usize) -> Result<Vec<f64>, ShError> {
     check_zh("ZH kernel", kernel)?;
     if kernel.len() < bands {
-        return Err(ShError::BadLength { what: "ZH kernel (bands)", expected: bands, got: kernel.len() });
+        return Err(ShError::BadLength {
+            what: "ZH kernel (bands)",
+            expected: bands,
+            got: kernel.len(),
+        });
     }
     Ok(zh_to_band_factors(&kernel[..bands]))
 }
@@ -330,6 +334,7 @@ pub fn eval_zonal(zh: &[f64], t: f64) -> Result<f64, ShError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops mirror the formulas
 mod tests {
     use super::*;
     use crate::sh::expansion::tests::{gauss_legendre, Rng};
@@ -357,7 +362,8 @@ mod tests {
             let binom = (1..=l as u64).product::<u64>() as f64
                 / ((1..=(l / 2) as u64).product::<u64>() as f64).powi(2);
             let sign = if (l / 2) % 2 == 1 { 1.0 } else { -1.0 };
-            let closed = 2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * binom / 2f64.powi(l as i32);
+            let closed =
+                2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * binom / 2f64.powi(l as i32);
             // ~l roundings in the recurrence and a few in the closed form: 1e-14 relative.
             assert!((a[l] - closed).abs() <= 1e-14 * closed.abs(), "l={l}: {} vs {closed}", a[l]);
         }
@@ -365,8 +371,7 @@ mod tests {
         // a product (no factorials), 1e-12 relative up to l = 2000 (~2000 roundings each side).
         for l in (22..=2000usize).step_by(2) {
             let sign = if (l / 2) % 2 == 1 { 1.0 } else { -1.0 };
-            let closed =
-                2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * central_binomial_ratio(l);
+            let closed = 2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * central_binomial_ratio(l);
             assert!(a[l].is_finite() && a[l] != 0.0);
             assert!((a[l] - closed).abs() <= 1e-12 * closed.abs(), "l={l}");
         }
@@ -562,9 +567,13 @@ mod tests {
         let omega = 4.0 * PI * (0.5 * a).sin().powi(2);
         for (l, zl) in z.iter().enumerate() {
             let lf = l as f64;
-            let expect = omega * ((2.0 * lf + 1.0) / (4.0 * PI)).sqrt() * (1.0 - lf * (lf + 1.0) * a * a / 8.0);
+            let expect = omega
+                * ((2.0 * lf + 1.0) / (4.0 * PI)).sqrt()
+                * (1.0 - lf * (lf + 1.0) * a * a / 8.0);
             assert!((zl / expect - 1.0).abs() < 1e-12, "l={l}: {zl} vs {expect}");
         }
-        assert!(cap_zh(4, -0.1).is_err() && cap_zh(4, f64::NAN).is_err() && cap_zh(0, 1.0).is_err());
+        assert!(
+            cap_zh(4, -0.1).is_err() && cap_zh(4, f64::NAN).is_err() && cap_zh(0, 1.0).is_err()
+        );
     }
 }
