@@ -27,20 +27,25 @@
 //! window of a family that makes the reconstruction non-negative over the whole sphere, for any
 //! band count (Filament's auto window only supports 3 bands):
 //!
-//! - The set of feasible widths need not be an interval, so plain bisection on `[0, ∞)` could lock
-//!   onto a much stronger branch. The width is scanned from weak to strong in geometric steps of
-//!   5%, from `64 n` (factors within ~1e-3 of the identity; wider if that is already feasible)
-//!   down to the DC-only end, which is non-negative whenever the mean is; the first
-//!   infeasible/feasible bracket is then bisected to `width_rel_tol`.
-//! - Each step asks "is `min_ω f_w(ω) >= 1e-10 · mean`?" (the small margin keeps the answer
-//!   robust to rounding in any later evaluation), answered by [`SphereMinFinder`]:
-//!   1. a spherical Fibonacci grid (Keinert et al. 2015) of `24 n²` points (spacing ≈ `0.72/n`
-//!      rad, several points per half-wavelength `π/(n-1)` of the highest band), with per-band
-//!      partial sums cached so that each step costs `O(N n)` instead of `O(N n²)`;
-//!   2. if the grid already shows a value below the margin the answer is "no"; otherwise the 12
-//!      lowest grid points at least two grid spacings apart are refined by a trust-region Newton
-//!      iteration on the sphere (finite-difference gradient and Hessian in a gnomonic chart;
-//!      monotone, so the result is a value `f` attains).
+//! 1. **Search.** The set of feasible widths need not be an interval, so plain bisection on
+//!    `[0, ∞)` could lock onto a much stronger branch. The width is scanned from weak to strong
+//!    in geometric steps of 5%, from `64 n` (factors within ~1e-3 of the identity; wider if that
+//!    is already feasible) down to the DC-only end, which is non-negative whenever the mean is;
+//!    the first infeasible/feasible bracket is then bisected to `width_rel_tol`.
+//! 2. **Feasibility.** Each step asks "is `min_ω f_w(ω) >= 1e-10 · mean`?" (the small margin
+//!    keeps the answer robust to rounding in any later evaluation). It is first tried at the
+//!    directions where earlier, weaker windows were negative ("witnesses": a negative value there
+//!    decides the step at `O(n²)` cost, which is most steps of the scan).
+//! 3. **Sphere minimum** ([`SphereMinFinder`]): a spherical Fibonacci grid (Keinert et al. 2015)
+//!    of `16 n²` points (spacing ≈ `0.89/n` rad, 3.5 points per half-wavelength `π/n` of the
+//!    highest band), with per-band partial sums cached so that each step costs `O(N n)` instead
+//!    of `O(N n²)`. If the grid already shows a value below the margin the answer is "no";
+//!    otherwise the 12 lowest grid points at least two grid spacings apart are refined by a
+//!    trust-region Newton iteration on the sphere (finite-difference gradient and Hessian in a
+//!    gnomonic chart; monotone, so the result is a value `f` attains).
+//!
+//! Measured (RGB sun irradiance, 2 cores): 1.4 ms at 3 bands, 8 ms at 9, 43 ms at 17, 0.37 s at
+//! 33, 2.4 s at 64.
 //!
 //! Probes whose reconstruction is already non-negative are returned bit-identical. RGB probes
 //! get one window for all channels (keeps hue) and every channel must be non-negative. The
@@ -408,10 +413,37 @@ fn dering_channels(
     // show a negative value. The DC-only window (value = mean >= 0) is feasible by construction.
     let y00 = 0.5 / PI.sqrt();
     let margins: Vec<f64> = chans.iter().map(|c| 1e-10 * c[0] * y00).collect();
-    let feasible = |w: f64| -> Option<Vec<SphereMin>> {
+    // Witnesses: (channel, direction) pairs where an earlier, weaker window was negative. Most
+    // steps of the scan are decided by one of them at O(n²) cost instead of a grid pass.
+    let mut witnesses: Vec<(usize, [f64; 3])> = Vec::new();
+    let mut y = vec![0.0; bands * bands];
+    let mut feasible = |w: f64| -> Option<Vec<SphereMin>> {
         let f = opts.family.with_width(w).factors(bands).expect("width >= 0");
+        for (j, &(c, d)) in witnesses.iter().enumerate() {
+            finder.ev.eval_unit_unchecked(d, &mut y);
+            let v: f64 = (0..bands)
+                .map(|l| {
+                    f[l] * dot_unchecked(
+                        &chans[c][l * l..(l + 1) * (l + 1)],
+                        &y[l * l..(l + 1) * (l + 1)],
+                    )
+                })
+                .sum();
+            if v < margins[c] {
+                witnesses[..=j].rotate_right(1); // most recent success first
+                return None;
+            }
+        }
         let m = finder.minimum(&f, Some(&margins));
-        m.iter().zip(&margins).all(|(m, &g)| m.value >= g).then_some(m)
+        let mut ok = true;
+        for (c, (m, &g)) in m.iter().zip(&margins).enumerate() {
+            if m.value < g {
+                ok = false;
+                witnesses.insert(0, (c, m.dir));
+            }
+        }
+        witnesses.truncate(8);
+        ok.then_some(m)
     };
     // Invariant: `w_bad` (wider) is infeasible, `w_good` (narrower) is feasible, `min_good` its
     // minima (`None` for the DC-only end, feasible by construction).
@@ -524,8 +556,9 @@ pub struct SphereMinFinder {
     partials: Option<Vec<f64>>,
 }
 
-/// Cached partial sums are kept below this many f64 (32 MiB); above, the grid is re-evaluated.
-const MAX_PARTIALS: usize = 1 << 22;
+/// Cached partial sums are kept below this many f64 (128 MiB, reached at 101 bands scalar or
+/// 70 bands RGB); above, the grid is re-evaluated at every search step (`O(N n²)` instead of `O(N n)`).
+const MAX_PARTIALS: usize = 1 << 24;
 /// Candidates refined per channel.
 const CANDIDATES: usize = 12;
 
@@ -547,7 +580,7 @@ impl SphereMinFinder {
             ));
         }
         let ev = Evaluator64::new(bands)?;
-        let npts = (24 * bands * bands).max(512);
+        let npts = (16 * bands * bands).max(512);
         let grid = fibonacci_sphere(npts);
         let spacing = (4.0 * PI / npts as f64).sqrt();
         let k = chans.len();
@@ -622,25 +655,24 @@ impl SphereMinFinder {
             })
             .collect();
         let values = self.grid_values(factors, &windowed);
+        let npts = self.grid.len();
+        let grid_min = |c: usize| {
+            let i = (0..npts).min_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
+            let i = i.unwrap_or(0);
+            SphereMin { value: values[i * k + c], dir: self.grid[i] }
+        };
+        if let Some(th) = early_exit {
+            let mins: Vec<SphereMin> = (0..k).map(grid_min).collect();
+            if mins.iter().zip(th).any(|(m, &t)| m.value < t) {
+                // Infeasible already: no refinement needed to decide.
+                return mins;
+            }
+        }
         let mut out = Vec::with_capacity(k);
         for c in 0..k {
-            let mut order: Vec<usize> = (0..self.grid.len()).collect();
+            let mut order: Vec<usize> = (0..npts).collect();
             order.sort_unstable_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
-            let best = order[0];
-            let grid_min = SphereMin { value: values[best * k + c], dir: self.grid[best] };
-            if let Some(th) = early_exit {
-                if grid_min.value < th[c] {
-                    out.push(grid_min);
-                    // Infeasible already: skip the remaining channels' refinement too.
-                    for c2 in c + 1..k {
-                        let i = (0..self.grid.len())
-                            .min_by(|&a, &b| values[a * k + c2].total_cmp(&values[b * k + c2]))
-                            .unwrap_or(0);
-                        out.push(SphereMin { value: values[i * k + c2], dir: self.grid[i] });
-                    }
-                    return out;
-                }
-            }
+            let grid_min = SphereMin { value: values[order[0] * k + c], dir: self.grid[order[0]] };
             // Lowest grid points at least two spacings apart: one start per basin.
             let sep = (2.0 * self.spacing).cos();
             let mut starts: Vec<usize> = Vec::with_capacity(CANDIDATES);
