@@ -235,29 +235,33 @@ impl Default for DeringOptions {
 pub struct DeringReport<V> {
     /// The window applied; [`Window::Identity`] if the input did not ring (then it is untouched).
     pub window: Window,
-    /// Minimum over the sphere before / after (per channel).
+    /// Minimum over the sphere before (per channel).
     pub min_before: V,
+    /// Minimum over the sphere after (`>= 0`; equal to `min_before` if nothing was done).
     pub min_after: V,
     /// Dominant direction: the optimal linear direction `(-c_11, -c_1,-1, c_10)` normalised
     /// (Sloan 2008, "Stupid Spherical Harmonics Tricks"; of the Rec. 709 luminance for RGB), or
     /// the direction of the grid maximum if band 1 is zero.
     pub dominant_dir: [f64; 3],
-    /// The reconstruction itself at `dominant_dir`, before / after (for an expansion that already
-    /// is an irradiance, this is the normal-incidence irradiance).
+    /// The reconstruction itself at `dominant_dir` before (for an expansion that already is an
+    /// irradiance, this is the normal-incidence irradiance).
     pub value_before: V,
+    /// As `value_before`, after.
     pub value_after: V,
-    /// Irradiance at normal incidence along `dominant_dir` treating the expansion as radiance,
-    /// before / after.
+    /// Irradiance at normal incidence along `dominant_dir`, treating the expansion as radiance,
+    /// before.
     pub irradiance_before: V,
+    /// As `irradiance_before`, after.
     pub irradiance_after: V,
     /// Change of the DC coefficient `c_00` (the mean): zero by construction, reported as a check.
     pub dc_change: V,
-    /// `∫ f² dω = Σ c²`, before / after.
+    /// `∫ f² dω = Σ c²` before.
     pub energy_before: V,
+    /// `∫ f² dω` after (`Σ_l w_l² E_l`).
     pub energy_after: V,
     /// `‖f_after - f_before‖_L² = √(Σ (Δc)²)`.
     pub l2_change: V,
-    /// Bisection steps taken (0 when nothing was done).
+    /// Search steps taken, scan plus bisection (0 when nothing was done).
     pub iterations: usize,
 }
 
@@ -451,8 +455,10 @@ fn dering_channels(
     let w_dc = opts.family.dc_only_width();
     let (mut w_bad, mut w_good, mut min_good) = (f64::INFINITY, w_dc, None);
     let mut w = 64.0 * bands as f64;
-    // Scan down to the DC end (for the Gaussian, to a width where w_1 = e^-800 ~ 0).
-    let w_stop = w_dc.max(0.05);
+    // Scan down to the DC end. The Gaussian only reaches it at w = 0; stop at 0.06, where
+    // w_1 = e^-555, and fall back to exactly DC-only if nothing wider was feasible (no bisection
+    // below: it could only find factors of ~1e-241 and subnormals).
+    let w_stop = w_dc.max(0.06);
     while w > w_stop {
         iterations += 1;
         if let Some(m) = feasible(w) {
@@ -478,7 +484,11 @@ fn dering_channels(
             w *= 2.0;
         }
     }
-    while w_bad.is_finite() && w_bad - w_good > opts.width_rel_tol * w_bad && iterations < 1000 {
+    while w_bad.is_finite()
+        && w_good > 0.0
+        && w_bad - w_good > opts.width_rel_tol * w_bad
+        && iterations < 1000
+    {
         let w = 0.5 * (w_bad + w_good);
         iterations += 1;
         match feasible(w) {
@@ -559,11 +569,14 @@ pub struct SphereMinFinder {
 /// Cached partial sums are kept below this many f64 (128 MiB, reached at 101 bands scalar or
 /// 70 bands RGB); above, the grid is re-evaluated at every search step (`O(N n²)` instead of `O(N n)`).
 const MAX_PARTIALS: usize = 1 << 24;
+/// Largest band count [`SphereMinFinder`] (and so [`sphere_min`], [`dering`]) accepts.
+pub const MAX_MIN_BANDS: usize = 256;
 /// Candidates refined per channel.
 const CANDIDATES: usize = 12;
 
 impl SphereMinFinder {
-    /// Prepares the grid for `chans` (each `bands²` coefficients).
+    /// Prepares the grid for `chans` (each `bands²` coefficients). At most [`MAX_MIN_BANDS`]
+    /// bands: the grid has `16 n²` points and a search step costs up to `O(n⁴)`.
     pub fn new(bands: usize, chans: &[Vec<f64>]) -> Result<Self, ShError> {
         Self::with_cache_limit(bands, chans, MAX_PARTIALS)
     }
@@ -574,6 +587,11 @@ impl SphereMinFinder {
         chans: &[Vec<f64>],
         max_partials: usize,
     ) -> Result<Self, ShError> {
+        if bands > MAX_MIN_BANDS {
+            return Err(ShError::Invalid(format!(
+                "sphere minimum / deringing supports at most {MAX_MIN_BANDS} bands, got {bands}"
+            )));
+        }
         if chans.is_empty() || chans.iter().any(|c| c.len() != bands * bands) {
             return Err(ShError::Invalid(
                 "SphereMinFinder: channels must have bands² coefficients".into(),
@@ -1121,5 +1139,21 @@ mod tests {
         let bad = DeringOptions { width_rel_tol: 0.0, ..Default::default() };
         assert!(dering(&mut c, &bad).is_err());
         assert!(dering(&mut [f64::NAN; 4], &DeringOptions::default()).is_err());
+        assert!(sphere_min(&vec![0.0; 257 * 257]).is_err());
+        // Degenerate inputs: one band (a constant), all zeros. Untouched, min = c_00 y_00.
+        let mut one = [2.0];
+        let r = dering(&mut one, &DeringOptions::default()).unwrap();
+        assert!(r.window == Window::Identity && one == [2.0]);
+        assert!((r.min_before - 1.0 / PI.sqrt()).abs() < 1e-15);
+        assert!(dering(&mut [-1.0], &DeringOptions::default()).is_err());
+        let mut zeros = [0.0; 9];
+        let r = dering(&mut zeros, &DeringOptions::default()).unwrap();
+        assert!(r.window == Window::Identity && r.min_after == 0.0);
+        // Zero mean but not zero: only the DC-only end (f = 0) is non-negative.
+        for family in [WindowFamily::Gaussian, WindowFamily::Hann] {
+            let mut z = [0.0, 0.0, 1.0, 0.0];
+            let r = dering(&mut z, &DeringOptions { family, ..Default::default() }).unwrap();
+            assert!(r.min_after >= 0.0 && z == [0.0; 4], "{family:?}: {z:?} {r:?}");
+        }
     }
 }
