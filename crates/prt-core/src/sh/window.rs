@@ -14,8 +14,9 @@
 //!   *positive* function on the sphere, while the compact windows' kernels have negative side
 //!   lobes. For a sun's irradiance, which is exactly zero on half the sphere, any negative lobe
 //!   shows as a negative value just past the terminator, so Hann/Lanczos/sinc⁴ only become
-//!   non-negative once they cut everything above band 1 (measured: ~50% loss of the peak at every
-//!   band count), whereas the Gaussian loses 21% at 3 bands and 7% at 17 (tests below).
+//!   non-negative once they (almost) cut everything above band 1. Measured loss of the peak when
+//!   deringing a sun's irradiance, bands 3/5/9/17: Hann and Lanczos 53/48/49/50%, sinc⁴
+//!   49/44/45/46%, Gaussian 21/18/12/7% (tests below).
 //!
 //! Every family is continuous in `w`, tends to the identity as `w → ∞`, and keeps only the DC term
 //! at `w = 0` (and for the compact ones already at `w <= 1`).
@@ -1042,6 +1043,13 @@ mod tests {
             let (r, c) = check_sun_dering(&e, bands, WindowFamily::Gaussian);
             check_report(&e, &c, &r);
             assert!((r.value_loss() - loss).abs() < 1e-3, "{bands} bands: loss {}", r.value_loss());
+            if bands == 9 {
+                // The compact windows cost ~4x more (module docs): Hann 0.4931, sinc⁴ 0.4535.
+                for (fam, l2) in [(WindowFamily::Hann, 0.4931), (WindowFamily::Sinc4, 0.4535)] {
+                    let (r2, _) = check_sun_dering(&e, bands, fam);
+                    assert!((r2.value_loss() - l2).abs() < 2e-3, "{fam:?}: {}", r2.value_loss());
+                }
+            }
             // Radiance of a sun (a truncated delta) rings much harder; once it is non-negative,
             // its irradiance is the exact irradiance of a non-negative function, so >= 0 too.
             let (r, c) = check_sun_dering(&l, bands, WindowFamily::Gaussian);
