@@ -266,7 +266,8 @@ pub fn cap_zh(bands: usize, half_angle: f64) -> Result<Vec<f64>, ShError> {
 
 /// `I_l(s) = ∫_0^1 t^s P_l(t) dt`, `l = 0..bands-1`, for real `s >= 0`.
 ///
-/// Closed form (the Mellin transform of `P_l` on `[0, 1]`, Gradshteyn & Ryzhik 7.126.2):
+/// Closed form (the Mellin transform of `P_l` on `[0, 1]`, DLMF §14.17, the `μ = 0` case of
+/// `∫_0^1 x^σ (1-x²)^{μ/2} P_ν^{-μ}(x) dx`; with Legendre's duplication formula):
 /// `I_l(s) = √π 2^{-s-1} Γ(s+1) / (Γ(1 + (s-l)/2) Γ((s+l+3)/2))`, whose ratio gives the
 /// recurrence used here, `I_0 = 1/(s+1)`, `I_1 = 1/(s+2)`,
 /// `I_{l+2} = I_l (s-l)/(s+l+3)`. For integer `s` it terminates (`I_l = 0` for `l > s`,
