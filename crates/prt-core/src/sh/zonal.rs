@@ -12,8 +12,9 @@
 //!
 //! - Rotation of a lobe to the unit axis `d`: `f_lm = √(4π/(2l+1)) z_l y_lm(d)`.
 //! - Irradiance from radiance (Ramamoorthi & Hanrahan 2001, "An efficient representation for
-//!   irradiance environment maps", eq. 7-9): `E_lm = A_l L_lm` with the clamped-cosine factors
-//!   `A_l` ([`clamped_cosine_band_factors`]), `E(n) = ∫ L(ω) max(n·ω, 0) dω`.
+//!   irradiance environment maps"): `E_lm = A_l L_lm` with the clamped-cosine factors `A_l`
+//!   ([`clamped_cosine_band_factors`]; the paper's `Â_l`, its `A_l` being our ZH coefficients),
+//!   `E(n) = ∫ L(ω) max(n·ω, 0) dω`.
 //! - A directional light ("sun") of intensity `I` (irradiance `I` at normal incidence) is
 //!   `I δ(ω - d)` with coefficients `I y_lm(d)` ([`directional_light`]).
 
@@ -150,7 +151,7 @@ pub(crate) fn apply_band_factors_rgb_unchecked(factors: &[f64], coeffs: &mut [[f
 }
 
 /// Clamped-cosine band factors `A_l`, `l = 0..bands-1`, for any band count (Ramamoorthi &
-/// Hanrahan 2001, eq. 8-9): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd `l >= 3`, `A_2 = π/4` and
+/// Hanrahan 2001, their `Â_l`): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd `l >= 3`, `A_2 = π/4` and
 /// `A_{l+2} = -A_l (l-1)/(l+4)` for even `l`.
 ///
 /// The ratio recurrence is equivalent to the closed form
