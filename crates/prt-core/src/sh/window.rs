@@ -197,7 +197,7 @@ pub fn sphere_min(coeffs: &[f64]) -> Result<SphereMin, ShError> {
     let bands = check_scalar("SH coefficients", coeffs)?;
     let chans = vec![coeffs.to_vec()];
     let finder = SphereMinFinder::new(bands, &chans)?;
-    Ok(finder.minimum(&vec![1.0; bands], None)[0])
+    Ok(finder.minimum_unchecked(&vec![1.0; bands], None)[0])
 }
 
 /// Per-channel minima of an RGB expansion (see [`sphere_min`]).
@@ -205,7 +205,7 @@ pub fn sphere_min_rgb(coeffs: &[[f64; 3]]) -> Result<[SphereMin; 3], ShError> {
     let bands = check_rgb("RGB SH coefficients", coeffs)?;
     let chans = split_rgb(coeffs);
     let finder = SphereMinFinder::new(bands, &chans)?;
-    let m = finder.minimum(&vec![1.0; bands], None);
+    let m = finder.minimum_unchecked(&vec![1.0; bands], None);
     Ok([m[0], m[1], m[2]])
 }
 
@@ -373,7 +373,7 @@ fn dering_channels(
     let k = chans.len();
     let finder = SphereMinFinder::new(bands, chans)?;
     let ones = vec![1.0; bands];
-    let min_before = finder.minimum(&ones, None);
+    let min_before = finder.minimum_unchecked(&ones, None);
     let dominant_dir = dominant_direction(chans, weights, &finder);
     let a = clamped_cosine_band_factors(bands);
     let y_dom = super::eval_basis_f64(bands, dominant_dir);
@@ -439,7 +439,7 @@ fn dering_channels(
                 return None;
             }
         }
-        let m = finder.minimum(&f, Some(&margins));
+        let m = finder.minimum_unchecked(&f, Some(&margins));
         let mut ok = true;
         for (c, (m, &g)) in m.iter().zip(&margins).enumerate() {
             if m.value < g {
@@ -598,6 +598,9 @@ impl SphereMinFinder {
                 "SphereMinFinder: channels must have bands² coefficients".into(),
             ));
         }
+        for c in chans {
+            check_scalar("SphereMinFinder channel", c)?;
+        }
         let ev = Evaluator64::new(bands)?;
         let npts = (16 * bands * bands).max(512);
         let grid = fibonacci_sphere(npts);
@@ -660,9 +663,36 @@ impl SphereMinFinder {
     }
 
     /// Per-channel minimum of the expansions windowed by `factors` (length `bands`). With
-    /// `early_exit = Some(thresholds)`, a channel whose grid minimum is already below its
-    /// threshold is not refined (its grid minimum is returned): enough to decide feasibility.
-    pub fn minimum(&self, factors: &[f64], early_exit: Option<&[f64]>) -> Vec<SphereMin> {
+    /// `early_exit = Some(thresholds)` (one per channel), if some channel's grid minimum is already
+    /// below its threshold, the grid minima are returned unrefined: enough to decide feasibility.
+    pub fn minimum(
+        &self,
+        factors: &[f64],
+        early_exit: Option<&[f64]>,
+    ) -> Result<Vec<SphereMin>, ShError> {
+        if factors.len() != self.bands {
+            return Err(ShError::BadLength {
+                what: "window factors",
+                expected: self.bands,
+                got: factors.len(),
+            });
+        }
+        if let Some(t) = early_exit {
+            if t.len() != self.chans.len() {
+                return Err(ShError::BadLength {
+                    what: "early-exit thresholds",
+                    expected: self.chans.len(),
+                    got: t.len(),
+                });
+            }
+        }
+        if factors.iter().chain(early_exit.unwrap_or(&[])).any(|v| v.is_nan()) {
+            return Err(ShError::Invalid("window factors / thresholds must not be NaN".into()));
+        }
+        Ok(self.minimum_unchecked(factors, early_exit))
+    }
+
+    fn minimum_unchecked(&self, factors: &[f64], early_exit: Option<&[f64]>) -> Vec<SphereMin> {
         let k = self.chans.len();
         let windowed: Vec<Vec<f64>> = self
             .chans
@@ -961,8 +991,12 @@ mod tests {
         let cached = SphereMinFinder::new(bands, &chans).unwrap();
         let streamed = SphereMinFinder::with_cache_limit(bands, &chans, 0).unwrap();
         assert!(cached.partials.is_some() && streamed.partials.is_none());
+        assert!(cached.minimum(&[1.0; 9], None).is_err());
+        assert!(cached.minimum(&[1.0; 10], Some(&[0.0])).is_err());
         let w = Window::Gaussian { width: 6.0 }.factors(bands).unwrap();
-        for (a, b) in cached.minimum(&w, None).iter().zip(streamed.minimum(&w, None)) {
+        for (a, b) in
+            cached.minimum(&w, None).unwrap().iter().zip(streamed.minimum(&w, None).unwrap())
+        {
             assert!((a.value - b.value).abs() < 1e-13, "{} vs {}", a.value, b.value);
         }
     }
