@@ -14,8 +14,9 @@
 //!   *positive* function on the sphere, while the compact windows' kernels have negative side
 //!   lobes. For a sun's irradiance, which is exactly zero on half the sphere, any negative lobe
 //!   shows as a negative value just past the terminator, so Hann/Lanczos/sinc⁴ only become
-//!   non-negative once they cut everything above band 1 (measured: ~50% loss of the peak at every
-//!   band count), whereas the Gaussian loses 21% at 3 bands and 7% at 17 (tests below).
+//!   non-negative once they (almost) cut everything above band 1. Measured loss of the peak when
+//!   deringing a sun's irradiance, bands 3/5/9/17: Hann and Lanczos 53/48/49/50%, sinc⁴
+//!   49/44/45/46%, Gaussian 21/18/12/7% (tests below).
 //!
 //! Every family is continuous in `w`, tends to the identity as `w → ∞`, and keeps only the DC term
 //! at `w = 0` (and for the compact ones already at `w <= 1`).
@@ -27,27 +28,34 @@
 //! window of a family that makes the reconstruction non-negative over the whole sphere, for any
 //! band count (Filament's auto window only supports 3 bands):
 //!
-//! - The set of feasible widths need not be an interval, so plain bisection on `[0, ∞)` could lock
-//!   onto a much stronger branch. The width is scanned from weak to strong in geometric steps of
-//!   5%, from `64 n` (factors within ~1e-3 of the identity; wider if that is already feasible)
-//!   down to the DC-only end, which is non-negative whenever the mean is; the first
-//!   infeasible/feasible bracket is then bisected to `width_rel_tol`.
-//! - Each step asks "is `min_ω f_w(ω) >= 1e-10 · mean`?" (the small margin keeps the answer
-//!   robust to rounding in any later evaluation), answered by [`SphereMinFinder`]:
-//!   1. a spherical Fibonacci grid (Keinert et al. 2015) of `24 n²` points (spacing ≈ `0.72/n`
-//!      rad, several points per half-wavelength `π/(n-1)` of the highest band), with per-band
-//!      partial sums cached so that each step costs `O(N n)` instead of `O(N n²)`;
-//!   2. if the grid already shows a value below the margin the answer is "no"; otherwise the 12
-//!      lowest grid points at least two grid spacings apart are refined by a trust-region Newton
-//!      iteration on the sphere (finite-difference gradient and Hessian in a gnomonic chart;
-//!      monotone, so the result is a value `f` attains).
+//! 1. **Search.** The set of feasible widths need not be an interval, so plain bisection on
+//!    `[0, ∞)` could lock onto a much stronger branch. The width is scanned from weak to strong
+//!    in geometric steps of 5%, from `64 n` (factors within ~1e-3 of the identity; wider if that
+//!    is already feasible) down to the DC-only end, which is non-negative whenever the mean is;
+//!    the first infeasible/feasible bracket is then bisected to `width_rel_tol`.
+//! 2. **Feasibility.** Each step asks "is `min_ω f_w(ω) >= 1e-10 · mean`?" (the small margin
+//!    keeps the answer robust to rounding in any later evaluation). It is first tried at the
+//!    directions where earlier, weaker windows were negative ("witnesses": a negative value there
+//!    decides the step at `O(n²)` cost, which is most steps of the scan).
+//! 3. **Sphere minimum** ([`SphereMinFinder`]): a spherical Fibonacci grid (Keinert et al. 2015)
+//!    of `16 n²` points (spacing ≈ `0.89/n` rad, 3.5 points per half-wavelength `π/n` of the
+//!    highest band), with per-band partial sums cached so that each step costs `O(N n)` instead
+//!    of `O(N n²)`. If the grid already shows a value below the margin the answer is "no";
+//!    otherwise the 12 lowest grid points at least two grid spacings apart are refined by a
+//!    trust-region Newton iteration on the sphere (finite-difference gradient and Hessian in a
+//!    gnomonic chart; monotone, so the result is a value `f` attains).
+//!
+//! Measured (RGB sun irradiance, 2 cores): 1.4 ms at 3 bands, 8 ms at 9, 43 ms at 17, 0.37 s at
+//! 33, 2.4 s at 64.
 //!
 //! Probes whose reconstruction is already non-negative are returned bit-identical. RGB probes
 //! get one window for all channels (keeps hue) and every channel must be non-negative. The
 //! [`DeringReport`] states what the window cost.
 
 use super::expansion::{check_rgb, check_scalar, dot_unchecked};
-use super::zonal::{apply_band_factors_rgb_unchecked, apply_band_factors_unchecked, clamped_cosine_band_factors};
+use super::zonal::{
+    apply_band_factors_rgb_unchecked, apply_band_factors_unchecked, clamped_cosine_band_factors,
+};
 use super::{Evaluator64, ShError};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -116,7 +124,7 @@ impl Window {
 
     fn check(&self) -> Result<(), ShError> {
         match self.width() {
-            Some(w) if !(w >= 0.0) => {
+            Some(w) if w.is_nan() || w < 0.0 => {
                 Err(ShError::Invalid(format!("window width {w} must be >= 0 (+inf for none)")))
             }
             _ => Ok(()),
@@ -189,7 +197,7 @@ pub fn sphere_min(coeffs: &[f64]) -> Result<SphereMin, ShError> {
     let bands = check_scalar("SH coefficients", coeffs)?;
     let chans = vec![coeffs.to_vec()];
     let finder = SphereMinFinder::new(bands, &chans)?;
-    Ok(finder.minimum(&vec![1.0; bands], None)[0])
+    Ok(finder.minimum_unchecked(&vec![1.0; bands], None)[0])
 }
 
 /// Per-channel minima of an RGB expansion (see [`sphere_min`]).
@@ -197,7 +205,7 @@ pub fn sphere_min_rgb(coeffs: &[[f64; 3]]) -> Result<[SphereMin; 3], ShError> {
     let bands = check_rgb("RGB SH coefficients", coeffs)?;
     let chans = split_rgb(coeffs);
     let finder = SphereMinFinder::new(bands, &chans)?;
-    let m = finder.minimum(&vec![1.0; bands], None);
+    let m = finder.minimum_unchecked(&vec![1.0; bands], None);
     Ok([m[0], m[1], m[2]])
 }
 
@@ -228,29 +236,33 @@ impl Default for DeringOptions {
 pub struct DeringReport<V> {
     /// The window applied; [`Window::Identity`] if the input did not ring (then it is untouched).
     pub window: Window,
-    /// Minimum over the sphere before / after (per channel).
+    /// Minimum over the sphere before (per channel).
     pub min_before: V,
+    /// Minimum over the sphere after (`>= 0`; equal to `min_before` if nothing was done).
     pub min_after: V,
     /// Dominant direction: the optimal linear direction `(-c_11, -c_1,-1, c_10)` normalised
     /// (Sloan 2008, "Stupid Spherical Harmonics Tricks"; of the Rec. 709 luminance for RGB), or
     /// the direction of the grid maximum if band 1 is zero.
     pub dominant_dir: [f64; 3],
-    /// The reconstruction itself at `dominant_dir`, before / after (for an expansion that already
-    /// is an irradiance, this is the normal-incidence irradiance).
+    /// The reconstruction itself at `dominant_dir` before (for an expansion that already is an
+    /// irradiance, this is the normal-incidence irradiance).
     pub value_before: V,
+    /// As `value_before`, after.
     pub value_after: V,
-    /// Irradiance at normal incidence along `dominant_dir` treating the expansion as radiance,
-    /// before / after.
+    /// Irradiance at normal incidence along `dominant_dir`, treating the expansion as radiance,
+    /// before.
     pub irradiance_before: V,
+    /// As `irradiance_before`, after.
     pub irradiance_after: V,
     /// Change of the DC coefficient `c_00` (the mean): zero by construction, reported as a check.
     pub dc_change: V,
-    /// `∫ f² dω = Σ c²`, before / after.
+    /// `∫ f² dω = Σ c²` before.
     pub energy_before: V,
+    /// `∫ f² dω` after (`Σ_l w_l² E_l`).
     pub energy_after: V,
     /// `‖f_after - f_before‖_L² = √(Σ (Δc)²)`.
     pub l2_change: V,
-    /// Bisection steps taken (0 when nothing was done).
+    /// Search steps taken, scan plus bisection (0 when nothing was done).
     pub iterations: usize,
 }
 
@@ -361,7 +373,7 @@ fn dering_channels(
     let k = chans.len();
     let finder = SphereMinFinder::new(bands, chans)?;
     let ones = vec![1.0; bands];
-    let min_before = finder.minimum(&ones, None);
+    let min_before = finder.minimum_unchecked(&ones, None);
     let dominant_dir = dominant_direction(chans, weights, &finder);
     let a = clamped_cosine_band_factors(bands);
     let y_dom = super::eval_basis_f64(bands, dominant_dir);
@@ -406,10 +418,37 @@ fn dering_channels(
     // show a negative value. The DC-only window (value = mean >= 0) is feasible by construction.
     let y00 = 0.5 / PI.sqrt();
     let margins: Vec<f64> = chans.iter().map(|c| 1e-10 * c[0] * y00).collect();
-    let feasible = |w: f64| -> Option<Vec<SphereMin>> {
+    // Witnesses: (channel, direction) pairs where an earlier, weaker window was negative. Most
+    // steps of the scan are decided by one of them at O(n²) cost instead of a grid pass.
+    let mut witnesses: Vec<(usize, [f64; 3])> = Vec::new();
+    let mut y = vec![0.0; bands * bands];
+    let mut feasible = |w: f64| -> Option<Vec<SphereMin>> {
         let f = opts.family.with_width(w).factors(bands).expect("width >= 0");
-        let m = finder.minimum(&f, Some(&margins));
-        m.iter().zip(&margins).all(|(m, &g)| m.value >= g).then_some(m)
+        for (j, &(c, d)) in witnesses.iter().enumerate() {
+            finder.ev.eval_unit_unchecked(d, &mut y);
+            let v: f64 = (0..bands)
+                .map(|l| {
+                    f[l] * dot_unchecked(
+                        &chans[c][l * l..(l + 1) * (l + 1)],
+                        &y[l * l..(l + 1) * (l + 1)],
+                    )
+                })
+                .sum();
+            if v < margins[c] {
+                witnesses[..=j].rotate_right(1); // most recent success first
+                return None;
+            }
+        }
+        let m = finder.minimum_unchecked(&f, Some(&margins));
+        let mut ok = true;
+        for (c, (m, &g)) in m.iter().zip(&margins).enumerate() {
+            if m.value < g {
+                ok = false;
+                witnesses.insert(0, (c, m.dir));
+            }
+        }
+        witnesses.truncate(8);
+        ok.then_some(m)
     };
     // Invariant: `w_bad` (wider) is infeasible, `w_good` (narrower) is feasible, `min_good` its
     // minima (`None` for the DC-only end, feasible by construction).
@@ -417,8 +456,10 @@ fn dering_channels(
     let w_dc = opts.family.dc_only_width();
     let (mut w_bad, mut w_good, mut min_good) = (f64::INFINITY, w_dc, None);
     let mut w = 64.0 * bands as f64;
-    // Scan down to the DC end (for the Gaussian, to a width where w_1 = e^-800 ~ 0).
-    let w_stop = w_dc.max(0.05);
+    // Scan down to the DC end. The Gaussian only reaches it at w = 0; stop at 0.06, where
+    // w_1 = e^-555, and fall back to exactly DC-only if nothing wider was feasible (no bisection
+    // below: it could only find factors of ~1e-241 and subnormals).
+    let w_stop = w_dc.max(0.06);
     while w > w_stop {
         iterations += 1;
         if let Some(m) = feasible(w) {
@@ -444,7 +485,11 @@ fn dering_channels(
             w *= 2.0;
         }
     }
-    while w_bad.is_finite() && w_bad - w_good > opts.width_rel_tol * w_bad && iterations < 1000 {
+    while w_bad.is_finite()
+        && w_good > 0.0
+        && w_bad - w_good > opts.width_rel_tol * w_bad
+        && iterations < 1000
+    {
         let w = 0.5 * (w_bad + w_good);
         iterations += 1;
         match feasible(w) {
@@ -504,12 +549,8 @@ fn dominant_direction(chans: &[Vec<f64>], weights: &[f64], finder: &SphereMinFin
         chans.iter().zip(weights).map(|(c, w)| c.iter().map(|v| -w * v).collect()).collect();
     let lum: Vec<f64> = (0..chans[0].len()).map(|i| neg.iter().map(|c| c[i]).sum()).collect();
     let values = finder.grid_values_of(&lum);
-    let i = values
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(i, _)| i)
-        .unwrap_or(0);
+    let i =
+        values.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0);
     finder.grid[i]
 }
 
@@ -526,23 +567,46 @@ pub struct SphereMinFinder {
     partials: Option<Vec<f64>>,
 }
 
-/// Cached partial sums are kept below this many f64 (32 MiB); above, the grid is re-evaluated.
-const MAX_PARTIALS: usize = 1 << 22;
+/// Cached partial sums are kept below this many f64 (128 MiB, reached at 101 bands scalar or
+/// 70 bands RGB); above, the grid is re-evaluated at every search step (`O(N n²)` instead of `O(N n)`).
+const MAX_PARTIALS: usize = 1 << 24;
+/// Largest band count [`SphereMinFinder`] (and so [`sphere_min`], [`dering`]) accepts.
+pub const MAX_MIN_BANDS: usize = 256;
 /// Candidates refined per channel.
 const CANDIDATES: usize = 12;
 
 impl SphereMinFinder {
-    /// Prepares the grid for `chans` (each `bands²` coefficients).
+    /// Prepares the grid for `chans` (each `bands²` coefficients). At most [`MAX_MIN_BANDS`]
+    /// bands: the grid has `16 n²` points and a search step costs up to `O(n⁴)`.
     pub fn new(bands: usize, chans: &[Vec<f64>]) -> Result<Self, ShError> {
+        Self::with_cache_limit(bands, chans, MAX_PARTIALS)
+    }
+
+    /// As [`SphereMinFinder::new`], caching partial sums only if they take <= `max_partials` f64.
+    fn with_cache_limit(
+        bands: usize,
+        chans: &[Vec<f64>],
+        max_partials: usize,
+    ) -> Result<Self, ShError> {
+        if bands > MAX_MIN_BANDS {
+            return Err(ShError::Invalid(format!(
+                "sphere minimum / deringing supports at most {MAX_MIN_BANDS} bands, got {bands}"
+            )));
+        }
         if chans.is_empty() || chans.iter().any(|c| c.len() != bands * bands) {
-            return Err(ShError::Invalid("SphereMinFinder: channels must have bands² coefficients".into()));
+            return Err(ShError::Invalid(
+                "SphereMinFinder: channels must have bands² coefficients".into(),
+            ));
+        }
+        for c in chans {
+            check_scalar("SphereMinFinder channel", c)?;
         }
         let ev = Evaluator64::new(bands)?;
-        let npts = (24 * bands * bands).max(512);
+        let npts = (16 * bands * bands).max(512);
         let grid = fibonacci_sphere(npts);
         let spacing = (4.0 * PI / npts as f64).sqrt();
         let k = chans.len();
-        let partials = (npts * k * bands <= MAX_PARTIALS).then(|| {
+        let partials = (npts * k * bands <= max_partials).then(|| {
             let mut p = vec![0.0; npts * k * bands];
             p.par_chunks_mut(k * bands).zip(&grid).for_each_init(
                 || vec![0.0; bands * bands],
@@ -599,9 +663,36 @@ impl SphereMinFinder {
     }
 
     /// Per-channel minimum of the expansions windowed by `factors` (length `bands`). With
-    /// `early_exit = Some(thresholds)`, a channel whose grid minimum is already below its
-    /// threshold is not refined (its grid minimum is returned): enough to decide feasibility.
-    pub fn minimum(&self, factors: &[f64], early_exit: Option<&[f64]>) -> Vec<SphereMin> {
+    /// `early_exit = Some(thresholds)` (one per channel), if some channel's grid minimum is already
+    /// below its threshold, the grid minima are returned unrefined: enough to decide feasibility.
+    pub fn minimum(
+        &self,
+        factors: &[f64],
+        early_exit: Option<&[f64]>,
+    ) -> Result<Vec<SphereMin>, ShError> {
+        if factors.len() != self.bands {
+            return Err(ShError::BadLength {
+                what: "window factors",
+                expected: self.bands,
+                got: factors.len(),
+            });
+        }
+        if let Some(t) = early_exit {
+            if t.len() != self.chans.len() {
+                return Err(ShError::BadLength {
+                    what: "early-exit thresholds",
+                    expected: self.chans.len(),
+                    got: t.len(),
+                });
+            }
+        }
+        if factors.iter().chain(early_exit.unwrap_or(&[])).any(|v| v.is_nan()) {
+            return Err(ShError::Invalid("window factors / thresholds must not be NaN".into()));
+        }
+        Ok(self.minimum_unchecked(factors, early_exit))
+    }
+
+    fn minimum_unchecked(&self, factors: &[f64], early_exit: Option<&[f64]>) -> Vec<SphereMin> {
         let k = self.chans.len();
         let windowed: Vec<Vec<f64>> = self
             .chans
@@ -613,25 +704,24 @@ impl SphereMinFinder {
             })
             .collect();
         let values = self.grid_values(factors, &windowed);
+        let npts = self.grid.len();
+        let grid_min = |c: usize| {
+            let i = (0..npts).min_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
+            let i = i.unwrap_or(0);
+            SphereMin { value: values[i * k + c], dir: self.grid[i] }
+        };
+        if let Some(th) = early_exit {
+            let mins: Vec<SphereMin> = (0..k).map(grid_min).collect();
+            if mins.iter().zip(th).any(|(m, &t)| m.value < t) {
+                // Infeasible already: no refinement needed to decide.
+                return mins;
+            }
+        }
         let mut out = Vec::with_capacity(k);
         for c in 0..k {
-            let mut order: Vec<usize> = (0..self.grid.len()).collect();
+            let mut order: Vec<usize> = (0..npts).collect();
             order.sort_unstable_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
-            let best = order[0];
-            let grid_min = SphereMin { value: values[best * k + c], dir: self.grid[best] };
-            if let Some(th) = early_exit {
-                if grid_min.value < th[c] {
-                    out.push(grid_min);
-                    // Infeasible already: skip the remaining channels' refinement too.
-                    for c2 in c + 1..k {
-                        let i = (0..self.grid.len())
-                            .min_by(|&a, &b| values[a * k + c2].total_cmp(&values[b * k + c2]))
-                            .unwrap_or(0);
-                        out.push(SphereMin { value: values[i * k + c2], dir: self.grid[i] });
-                    }
-                    return out;
-                }
-            }
+            let grid_min = SphereMin { value: values[order[0] * k + c], dir: self.grid[order[0]] };
             // Lowest grid points at least two spacings apart: one start per basin.
             let sep = (2.0 * self.spacing).cos();
             let mut starts: Vec<usize> = Vec::with_capacity(CANDIDATES);
@@ -674,7 +764,8 @@ impl SphereMinFinder {
             let at = move |u: f64, v: f64| {
                 normalize3(std::array::from_fn(|i| base[i] + u * e1[i] + v * e2[i]))
             };
-            let (fpu, fmu, fpv, fmv) = (f(at(h, 0.0)), f(at(-h, 0.0)), f(at(0.0, h)), f(at(0.0, -h)));
+            let (fpu, fmu, fpv, fmv) =
+                (f(at(h, 0.0)), f(at(-h, 0.0)), f(at(0.0, h)), f(at(0.0, -h)));
             let (fpp, fpm, fmp, fmm) = (f(at(h, h)), f(at(h, -h)), f(at(-h, h)), f(at(-h, -h)));
             let g = [(fpu - fmu) / (2.0 * h), (fpv - fmv) / (2.0 * h)];
             let huu = (fpu - 2.0 * fp + fmu) / (h * h);
@@ -772,13 +863,14 @@ pub(crate) fn fibonacci_sphere(n: usize) -> Vec<[f64; 3]> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops mirror the formulas
 mod tests {
     use super::*;
+    use crate::sh::eval_basis_f64;
     use crate::sh::expansion::tests::{sphere_quadrature, Rng};
     use crate::sh::expansion::{reconstruct, reconstruct_batch, reconstruct_rgb_batch};
     use crate::sh::legendre::legendre_all;
     use crate::sh::zonal::{directional_light, directional_light_rgb, irradiance, irradiance_rgb};
-    use crate::sh::eval_basis_f64;
 
     const SUN: [f64; 3] = [0.48, -0.6, 0.64];
 
@@ -802,10 +894,9 @@ mod tests {
         out.into_iter().fold(f64::INFINITY, f64::min)
     }
 
-    /// Minimum over x ∈ [-1, 1] (20001 points) of a function zonal about `axis`, reconstructed
-    /// from its own coefficients: `f(x) = Σ_l √(4π/(2l+1)) f_l0(axis frame) ...` is awkward, so use
-    /// the 1D profile directly: a zonal expansion with band factors `b_l` about the axis is
-    /// `Σ_l b_l (2l+1)/4π P_l(x)`.
+    /// Minimum over x = cos γ ∈ [-1, 1] (20001 points) of the function with band factors `b_l`
+    /// about an axis, `Σ_l b_l (2l+1)/4π P_l(x)` (addition theorem): an exact 1D reduction of a
+    /// zonal function, independent of the sphere search.
     fn zonal_profile_min(band_factors: &[f64]) -> f64 {
         (0..=20000)
             .map(|i| {
@@ -823,7 +914,8 @@ mod tests {
     fn window_factors() {
         let w = 4.0;
         let h = Window::Hann { width: w }.factors(6).unwrap();
-        let expect = [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
+        let expect =
+            [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
         for (a, b) in h.iter().zip(expect) {
             assert!((a - b).abs() < 1e-16);
         }
@@ -889,10 +981,34 @@ mod tests {
         assert!(m.value <= g + 1e-12 && g - m.value < 1e-3 * g.abs(), "found {} grid {g}", m.value);
     }
 
+    #[test]
+    fn cached_and_streamed_grids_agree() {
+        // The partial-sum cache is an optimisation only: forcing the streamed path must give the
+        // same minima (same grid, same refinement; sums regrouped, so to rounding).
+        let mut rng = Rng(21);
+        let bands = 10;
+        let chans = vec![rng.vec(100), rng.vec(100)];
+        let cached = SphereMinFinder::new(bands, &chans).unwrap();
+        let streamed = SphereMinFinder::with_cache_limit(bands, &chans, 0).unwrap();
+        assert!(cached.partials.is_some() && streamed.partials.is_none());
+        assert!(cached.minimum(&[1.0; 9], None).is_err());
+        assert!(cached.minimum(&[1.0; 10], Some(&[0.0])).is_err());
+        let w = Window::Gaussian { width: 6.0 }.factors(bands).unwrap();
+        for (a, b) in
+            cached.minimum(&w, None).unwrap().iter().zip(streamed.minimum(&w, None).unwrap())
+        {
+            assert!((a.value - b.value).abs() < 1e-13, "{} vs {}", a.value, b.value);
+        }
+    }
+
     /// Dering `e`, then verify: non-negative on an independent lat-long grid and (for a sun, a
     /// function zonal about SUN) on the exact 1D profile; DC bit-identical; the width is minimal
-    /// (2% wider goes negative on the profile). Returns the report.
-    fn check_sun_dering(e: &[f64], bands: usize, family: WindowFamily) -> DeringReport<f64> {
+    /// (2% wider goes negative on the profile). Returns the report and the deringed coefficients.
+    fn check_sun_dering(
+        e: &[f64],
+        bands: usize,
+        family: WindowFamily,
+    ) -> (DeringReport<f64>, Vec<f64>) {
         let mut c = e.to_vec();
         let opts = DeringOptions { family, ..Default::default() };
         let r = dering(&mut c, &opts).unwrap();
@@ -902,14 +1018,16 @@ mod tests {
         assert_eq!(r.dc_change, 0.0);
         let g = grid_min(&c, &latlong(200));
         assert!(g >= 0.0, "{bands} bands: independent grid min {g}");
-        // Band factors about the sun axis: b_l = (windowed c_l0 in the sun frame) — recover them
-        // as w_l × (irradiance band factor), since e is A_l y_lm(SUN) or y_lm(SUN).
+        // `e` is zonal about SUN, e_lm = b_l y_lm(SUN) (b_l = A_l for irradiance, 1 for
+        // radiance): recover b_l, window it, and check the exact 1D profile.
         let y = eval_basis_f64(bands, SUN);
         let w = r.window.factors(bands).unwrap();
         let b0: Vec<f64> = (0..bands)
             .map(|l| {
                 // e_lm = b_l y_lm(SUN) for every m; pick the largest |y| for conditioning.
-                let i = (l * l..(l + 1) * (l + 1)).max_by(|&a, &b| y[a].abs().total_cmp(&y[b].abs())).unwrap();
+                let i = (l * l..(l + 1) * (l + 1))
+                    .max_by(|&a, &b| y[a].abs().total_cmp(&y[b].abs()))
+                    .unwrap();
                 e[i] / y[i]
             })
             .collect();
@@ -919,42 +1037,101 @@ mod tests {
         let wider = family.with_width(r.window.width().unwrap() * 1.02).factors(bands).unwrap();
         let bw: Vec<f64> = b0.iter().zip(&wider).map(|(b, w)| b * w).collect();
         assert!(zonal_profile_min(&bw) < 0.0, "{bands} bands: window not minimal");
-        r
+        (r, c)
     }
 
     #[test]
     fn dering_3_band_sun() {
         let e = irradiance(&directional_light(3, SUN, 1.0).unwrap()).unwrap();
-        let r = check_sun_dering(&e, 3, WindowFamily::Gaussian);
+        let (r, c) = check_sun_dering(&e, 3, WindowFamily::Gaussian);
         assert!((r.min_before + 19.0 / 480.0).abs() < 1e-14);
+        assert!(r.min_after >= 0.0 && r.min_after < 1e-4, "min after {}", r.min_after);
         // Dominant direction is the sun; E_before(sun) = 1/4 + 1/2 + 5/16 = 17/16.
         assert!((dot3(r.dominant_dir, SUN) - 1.0).abs() < 1e-15);
         assert!((r.value_before - 17.0 / 16.0).abs() < 1e-14);
-        eprintln!("3-band sun, Gaussian: {r:?}, loss {}", r.value_loss());
-        for fam in [WindowFamily::Hann, WindowFamily::Lanczos, WindowFamily::Sinc4] {
-            let r2 = check_sun_dering(&e, 3, fam);
-            eprintln!("3-band sun, {fam:?}: width {:?} loss {} min {}", r2.window.width(), r2.value_loss(), r2.min_after);
+        check_report(&e, &c, &r);
+        // Peak loss per family. The widths are pinned to 2% by check_sun_dering; the losses agree
+        // to 1e-3 with an independent 1D bisection on the 2001-point profile (scratch script).
+        // Measured: Gaussian 0.2058 (w 3.277), Hann 0.5294 (w 2.000), Lanczos 0.5294 (w 1.657),
+        // sinc⁴ 0.4927 (w 3.314): the compact windows must cut band 2 almost entirely.
+        assert!((r.value_loss() - 0.2058).abs() < 1e-3, "Gaussian loss {}", r.value_loss());
+        for (fam, loss) in [
+            (WindowFamily::Hann, 0.5294),
+            (WindowFamily::Lanczos, 0.5294),
+            (WindowFamily::Sinc4, 0.4927),
+        ] {
+            let (r2, c2) = check_sun_dering(&e, 3, fam);
+            check_report(&e, &c2, &r2);
+            assert!((r2.value_loss() - loss).abs() < 2e-3, "{fam:?}: loss {}", r2.value_loss());
+            assert!(r2.value_loss() > r.value_loss());
         }
     }
 
     #[test]
     fn dering_suns_at_higher_bands() {
-        for bands in [5, 9, 17] {
+        // Measured peak losses of the Gaussian window on the sun's irradiance: 5 bands 0.1769,
+        // 9 bands 0.1192, 17 bands 0.0727 (same independent 1D check as above).
+        for (bands, loss) in [(5, 0.1769), (9, 0.1192), (17, 0.0727)] {
             let l = directional_light(bands, SUN, 1.0).unwrap();
             let e = irradiance(&l).unwrap();
-            let r = check_sun_dering(&e, bands, WindowFamily::Gaussian);
-            eprintln!("{bands}-band sun irradiance: width {:?} min {} loss {} l2 {} it {}", r.window.width(), r.min_before, r.value_loss(), r.l2_change, r.iterations);
-            // Radiance of a sun (a truncated delta) rings much harder.
-            let r = check_sun_dering(&l, bands, WindowFamily::Gaussian);
-            eprintln!("{bands}-band sun radiance: width {:?} min {} loss(irr) {} it {}", r.window.width(), r.min_before, r.irradiance_loss(), r.iterations);
+            let (r, c) = check_sun_dering(&e, bands, WindowFamily::Gaussian);
+            check_report(&e, &c, &r);
+            assert!((r.value_loss() - loss).abs() < 1e-3, "{bands} bands: loss {}", r.value_loss());
+            if bands == 9 {
+                // The compact windows cost ~4x more (module docs): Hann 0.4931, sinc⁴ 0.4535.
+                for (fam, l2) in [(WindowFamily::Hann, 0.4931), (WindowFamily::Sinc4, 0.4535)] {
+                    let (r2, _) = check_sun_dering(&e, bands, fam);
+                    assert!((r2.value_loss() - l2).abs() < 2e-3, "{fam:?}: {}", r2.value_loss());
+                }
+            }
+            // Radiance of a sun (a truncated delta) rings much harder; once it is non-negative,
+            // its irradiance is the exact irradiance of a non-negative function, so >= 0 too.
+            let (r, c) = check_sun_dering(&l, bands, WindowFamily::Gaussian);
+            check_report(&l, &c, &r);
+            let g = grid_min(&irradiance(&c).unwrap(), &latlong(100));
+            assert!(g >= 0.0, "{bands} bands: irradiance of deringed radiance {g}");
         }
+        // Tiny ringing: a 9-band sun irradiance lifted so its minimum is -1e-7. The window is
+        // barely there (the search widens beyond 64 n if needed) and costs little.
+        let mut e = irradiance(&directional_light(9, SUN, 1.0).unwrap()).unwrap();
+        let m = sphere_min(&e).unwrap().value;
+        e[0] += (-m - 1e-7) * (4.0 * PI).sqrt();
+        let (r, c) = check_sun_dering(&e, 9, WindowFamily::Gaussian);
+        check_report(&e, &c, &r);
+        assert!((r.min_before + 1e-7).abs() < 1e-12, "min before {}", r.min_before);
+        // Measured: width 3546 (> 64 n, so the widening branch ran), loss 5.9e-8.
+        assert!(r.window.width().unwrap() > 64.0 * 9.0, "{:?}", r.window);
+        assert!(r.value_loss() < 1e-6, "loss {}", r.value_loss());
+    }
+
+    /// The report's costs against their definitions: DC untouched, energy Σ w_l² E_l, L² change
+    /// √(Σ (1-w_l)² E_l) (Parseval), and the values at the dominant direction.
+    fn check_report(before: &[f64], after: &[f64], r: &DeringReport<f64>) {
+        let bands = bands_of(before);
+        let w = r.window.factors(bands).unwrap();
+        let eb = crate::sh::expansion::band_energy(before).unwrap();
+        let energy: f64 = eb.iter().zip(&w).map(|(e, w)| e * w * w).sum();
+        let l2: f64 = eb.iter().zip(&w).map(|(e, w)| e * (1.0 - w) * (1.0 - w)).sum::<f64>().sqrt();
+        assert!((r.energy_before - eb.iter().sum::<f64>()).abs() < 1e-13 * r.energy_before);
+        assert!((r.energy_after - energy).abs() < 1e-13 * r.energy_before);
+        assert!((r.l2_change - l2).abs() < 1e-13 * r.energy_before.sqrt());
+        assert_eq!(r.dc_change, 0.0);
+        let va = reconstruct(after, r.dominant_dir).unwrap();
+        assert!((r.value_after - va).abs() < 1e-14 * r.value_before.abs().max(1.0));
+        let ia = reconstruct(&irradiance(after).unwrap(), r.dominant_dir).unwrap();
+        assert!((r.irradiance_after - ia).abs() < 1e-14 * r.irradiance_before.abs().max(1.0));
+    }
+
+    fn bands_of(c: &[f64]) -> usize {
+        crate::sh::bands_of_len(c.len()).unwrap()
     }
 
     #[test]
     fn rgb_dering_and_untouched_probes() {
         // Sun (coloured) plus a dim sky: one window, every channel non-negative.
         let bands = 7;
-        let mut p = irradiance_rgb(&directional_light_rgb(bands, SUN, [1.0, 0.8, 0.3]).unwrap()).unwrap();
+        let mut p =
+            irradiance_rgb(&directional_light_rgb(bands, SUN, [1.0, 0.8, 0.3]).unwrap()).unwrap();
         p[0][2] += 0.05;
         let before = p.clone();
         let r = dering_rgb(&mut p, &DeringOptions::default()).unwrap();
@@ -967,8 +1144,15 @@ mod tests {
             assert!(m >= 0.0 && r.min_after[k] >= 0.0, "channel {k}: {m}");
             assert_eq!(p[0][k].to_bits(), before[0][k].to_bits());
         }
-        // The blue channel alone (sky lifts it) would need less; red rings most and drives it.
-        assert!(r.min_before[0] < r.min_before[2]);
+        // Green is 0.8 × red and rings the same; the sky lifts blue. The common window is the
+        // one red needs alone (up to the bisection tolerance): the worst channel decides.
+        assert!(r.min_before[0] < 0.0 && r.min_before[0] < r.min_before[2]);
+        let mut red: Vec<f64> = before.iter().map(|c| c[0]).collect();
+        let rr = dering(&mut red, &DeringOptions::default()).unwrap();
+        let (wr, w) = (rr.window.width().unwrap(), r.window.width().unwrap());
+        assert!((wr - w).abs() <= 2e-4 * w, "red alone {wr}, rgb {w}");
+        assert!(r.dc_change == [0.0; 3] && r.value_loss()[0] > 0.0);
+        assert!((r.value_loss()[0] - rr.value_loss()).abs() < 1e-3);
 
         // A non-ringing probe: (1.1 + ω·d)², non-negative degree 2, projected exactly.
         let q = sphere_quadrature(4);
@@ -997,5 +1181,21 @@ mod tests {
         let bad = DeringOptions { width_rel_tol: 0.0, ..Default::default() };
         assert!(dering(&mut c, &bad).is_err());
         assert!(dering(&mut [f64::NAN; 4], &DeringOptions::default()).is_err());
+        assert!(sphere_min(&vec![0.0; 257 * 257]).is_err());
+        // Degenerate inputs: one band (a constant), all zeros. Untouched, min = c_00 y_00.
+        let mut one = [2.0];
+        let r = dering(&mut one, &DeringOptions::default()).unwrap();
+        assert!(r.window == Window::Identity && one == [2.0]);
+        assert!((r.min_before - 1.0 / PI.sqrt()).abs() < 1e-15);
+        assert!(dering(&mut [-1.0], &DeringOptions::default()).is_err());
+        let mut zeros = [0.0; 9];
+        let r = dering(&mut zeros, &DeringOptions::default()).unwrap();
+        assert!(r.window == Window::Identity && r.min_after == 0.0);
+        // Zero mean but not zero: only the DC-only end (f = 0) is non-negative.
+        for family in [WindowFamily::Gaussian, WindowFamily::Hann] {
+            let mut z = [0.0, 0.0, 1.0, 0.0];
+            let r = dering(&mut z, &DeringOptions { family, ..Default::default() }).unwrap();
+            assert!(r.min_after >= 0.0 && z == [0.0; 4], "{family:?}: {z:?} {r:?}");
+        }
     }
 }

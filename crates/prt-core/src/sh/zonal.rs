@@ -12,8 +12,9 @@
 //!
 //! - Rotation of a lobe to the unit axis `d`: `f_lm = √(4π/(2l+1)) z_l y_lm(d)`.
 //! - Irradiance from radiance (Ramamoorthi & Hanrahan 2001, "An efficient representation for
-//!   irradiance environment maps", eq. 7-9): `E_lm = A_l L_lm` with the clamped-cosine factors
-//!   `A_l` ([`clamped_cosine_band_factors`]), `E(n) = ∫ L(ω) max(n·ω, 0) dω`.
+//!   irradiance environment maps"): `E_lm = A_l L_lm` with the clamped-cosine factors `A_l`
+//!   ([`clamped_cosine_band_factors`]; the paper's `Â_l`, its `A_l` being our ZH coefficients),
+//!   `E(n) = ∫ L(ω) max(n·ω, 0) dω`.
 //! - A directional light ("sun") of intensity `I` (irradiance `I` at normal incidence) is
 //!   `I δ(ω - d)` with coefficients `I y_lm(d)` ([`directional_light`]).
 
@@ -61,8 +62,8 @@ pub fn rotate_zonal(zh: &[f64], axis: [f64; 3]) -> Result<Vec<f64>, ShError> {
     let ev = Evaluator64::new(bands)?;
     let mut y = vec![0.0; ev.len()];
     ev.eval(axis, &mut y)?;
-    for l in 0..bands {
-        let s = zh_scale(l) * zh[l];
+    for (l, &z) in zh.iter().enumerate() {
+        let s = zh_scale(l) * z;
         for v in &mut y[l * l..(l + 1) * (l + 1)] {
             *v *= s;
         }
@@ -83,10 +84,10 @@ pub fn rotate_zonal_rgb(zh: &[[f64; 3]], axis: [f64; 3]) -> Result<Vec<[f64; 3]>
     let mut y = vec![0.0; ev.len()];
     ev.eval(axis, &mut y)?;
     let mut out = vec![[0.0; 3]; ev.len()];
-    for l in 0..bands {
+    for (l, z) in zh.iter().enumerate() {
         let s = zh_scale(l);
         for i in l * l..(l + 1) * (l + 1) {
-            out[i] = [s * zh[l][0] * y[i], s * zh[l][1] * y[i], s * zh[l][2] * y[i]];
+            out[i] = [s * z[0] * y[i], s * z[1] * y[i], s * z[2] * y[i]];
         }
     }
     Ok(out)
@@ -112,7 +113,11 @@ pub fn convolve_rgb(kernel: &[f64], coeffs: &mut [[f64; 3]]) -> Result<(), ShErr
 fn kernel_factors(kernel: &[f64], bands: usize) -> Result<Vec<f64>, ShError> {
     check_zh("ZH kernel", kernel)?;
     if kernel.len() < bands {
-        return Err(ShError::BadLength { what: "ZH kernel (bands)", expected: bands, got: kernel.len() });
+        return Err(ShError::BadLength {
+            what: "ZH kernel (bands)",
+            expected: bands,
+            got: kernel.len(),
+        });
     }
     Ok(zh_to_band_factors(&kernel[..bands]))
 }
@@ -146,7 +151,7 @@ pub(crate) fn apply_band_factors_rgb_unchecked(factors: &[f64], coeffs: &mut [[f
 }
 
 /// Clamped-cosine band factors `A_l`, `l = 0..bands-1`, for any band count (Ramamoorthi &
-/// Hanrahan 2001, eq. 8-9): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd `l >= 3`, `A_2 = π/4` and
+/// Hanrahan 2001, their `Â_l`): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd `l >= 3`, `A_2 = π/4` and
 /// `A_{l+2} = -A_l (l-1)/(l+4)` for even `l`.
 ///
 /// The ratio recurrence is equivalent to the closed form
@@ -262,7 +267,8 @@ pub fn cap_zh(bands: usize, half_angle: f64) -> Result<Vec<f64>, ShError> {
 
 /// `I_l(s) = ∫_0^1 t^s P_l(t) dt`, `l = 0..bands-1`, for real `s >= 0`.
 ///
-/// Closed form (the Mellin transform of `P_l` on `[0, 1]`, Gradshteyn & Ryzhik 7.126.2):
+/// Closed form (the Mellin transform of `P_l` on `[0, 1]`, DLMF §14.17, the `μ = 0` case of
+/// `∫_0^1 x^σ (1-x²)^{μ/2} P_ν^{-μ}(x) dx`; with Legendre's duplication formula):
 /// `I_l(s) = √π 2^{-s-1} Γ(s+1) / (Γ(1 + (s-l)/2) Γ((s+l+3)/2))`, whose ratio gives the
 /// recurrence used here, `I_0 = 1/(s+1)`, `I_1 = 1/(s+2)`,
 /// `I_{l+2} = I_l (s-l)/(s+l+3)`. For integer `s` it terminates (`I_l = 0` for `l > s`,
@@ -330,6 +336,7 @@ pub fn eval_zonal(zh: &[f64], t: f64) -> Result<f64, ShError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops mirror the formulas
 mod tests {
     use super::*;
     use crate::sh::expansion::tests::{gauss_legendre, Rng};
@@ -357,7 +364,8 @@ mod tests {
             let binom = (1..=l as u64).product::<u64>() as f64
                 / ((1..=(l / 2) as u64).product::<u64>() as f64).powi(2);
             let sign = if (l / 2) % 2 == 1 { 1.0 } else { -1.0 };
-            let closed = 2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * binom / 2f64.powi(l as i32);
+            let closed =
+                2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * binom / 2f64.powi(l as i32);
             // ~l roundings in the recurrence and a few in the closed form: 1e-14 relative.
             assert!((a[l] - closed).abs() <= 1e-14 * closed.abs(), "l={l}: {} vs {closed}", a[l]);
         }
@@ -365,8 +373,7 @@ mod tests {
         // a product (no factorials), 1e-12 relative up to l = 2000 (~2000 roundings each side).
         for l in (22..=2000usize).step_by(2) {
             let sign = if (l / 2) % 2 == 1 { 1.0 } else { -1.0 };
-            let closed =
-                2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * central_binomial_ratio(l);
+            let closed = 2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * central_binomial_ratio(l);
             assert!(a[l].is_finite() && a[l] != 0.0);
             assert!((a[l] - closed).abs() <= 1e-12 * closed.abs(), "l={l}");
         }
@@ -562,9 +569,13 @@ mod tests {
         let omega = 4.0 * PI * (0.5 * a).sin().powi(2);
         for (l, zl) in z.iter().enumerate() {
             let lf = l as f64;
-            let expect = omega * ((2.0 * lf + 1.0) / (4.0 * PI)).sqrt() * (1.0 - lf * (lf + 1.0) * a * a / 8.0);
+            let expect = omega
+                * ((2.0 * lf + 1.0) / (4.0 * PI)).sqrt()
+                * (1.0 - lf * (lf + 1.0) * a * a / 8.0);
             assert!((zl / expect - 1.0).abs() < 1e-12, "l={l}: {zl} vs {expect}");
         }
-        assert!(cap_zh(4, -0.1).is_err() && cap_zh(4, f64::NAN).is_err() && cap_zh(0, 1.0).is_err());
+        assert!(
+            cap_zh(4, -0.1).is_err() && cap_zh(4, f64::NAN).is_err() && cap_zh(0, 1.0).is_err()
+        );
     }
 }
