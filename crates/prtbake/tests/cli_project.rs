@@ -35,17 +35,18 @@ fn rgb(v: &serde_json::Value, i: usize) -> [f64; 3] {
 fn constant_probe_projects_to_dc_only() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("white.exr");
-    write_exr(&p, 64, 32, |_, _| [1.0, 2.0, 0.5]);
+    write_exr(&p, 512, 256, |_, _| [1.0, 2.0, 0.5]);
     let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "4", "--json"]).output().unwrap());
-    // Constant radiance L projects to c00 = L sqrt(4 pi) (exact per-pixel solid angles, so the
-    // only error is f64 rounding: 1e-12), every other coefficient 0 (to the same rounding).
+    // Constant radiance L projects to c00 = L sqrt(4 pi): texel solid angles are exact, so the
+    // only error is f64 rounding (1e-12). Other coefficients vanish up to the midpoint rule's
+    // O(h^2) error of point-sampling the basis at texel centres: c_20 ~ 2.5e-5 L at 256 rows.
     let s = (4.0 * std::f64::consts::PI).sqrt();
     let c0 = rgb(&v, 0);
     for (k, want) in [1.0, 2.0, 0.5].iter().enumerate() {
         assert!((c0[k] - want * s).abs() < 1e-12, "{c0:?}");
     }
     for i in 1..16 {
-        assert!(rgb(&v, i).iter().all(|c| c.abs() < 1e-12), "coefficient {i}: {:?}", rgb(&v, i));
+        assert!(rgb(&v, i).iter().all(|c| c.abs() < 1e-4), "coefficient {i}: {:?}", rgb(&v, i));
     }
     assert_eq!(v["bands"], 4);
     assert_eq!(v["coefficients"].as_array().unwrap().len(), 16);
