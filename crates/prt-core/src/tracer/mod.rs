@@ -5,9 +5,24 @@
 //! - Geometry is f32 (as both backends store it); the SH math stays f64.
 //! - Triangle ids in a [`Hit`] index the *input* index array, whatever the backend reorders.
 //! - Barycentrics `(u, v)`: the hit point is `(1-u-v) p0 + u p1 + v p2` for triangle `[i0, i1, i2]`.
-//! - A ray covers `t` in `[tmin, tmax]` along `dir` (not necessarily unit length).
+//! - A ray covers `t` in `[tmin, tmax]` along `dir` (not necessarily unit length); a negative
+//!   `tmin` counts as 0. Rays with a non-finite origin or direction, a zero direction, a NaN bound
+//!   or an empty interval miss everything.
+//! - Hits on shared edges and vertices are never lost (watertight test, [`watertight`]); when two
+//!   triangles are hit at the same `t` the smaller id is reported.
+//! - Degenerate and invalid triangles are dropped at build time by the same rule in every backend
+//!   ([`robust`]) and counted in the [`BuildReport`].
+//! - Rays leaving a surface should start at [`robust::offset_ray_origin`] (or [`robust::spawn_ray`]).
 
 use glam::Vec3;
+
+pub mod brute;
+pub mod obvhs;
+pub mod robust;
+pub mod watertight;
+
+pub use self::brute::BruteForceTracer;
+pub use self::obvhs::ObvhsTracer;
 
 /// A ray segment `origin + t dir`, `t ∈ [tmin, tmax]`.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,243 @@
+//! Robust geometry shared by every tracer backend: triangle validation (which triangles a build
+//! keeps), geometric normals, hit points, and ray origins offset against self-intersection.
+//!
+//! # Degeneracy criterion
+//! A triangle with a non-finite vertex or an out-of-range index is *invalid*. A valid triangle is
+//! *degenerate* (zero area) when
+//!
+//! ```text
+//! |e1 x e2| <= EPS_F32 * L_max^2        (e1 = p1 - p0, e2 = p2 - p0, L_max the longest edge)
+//! ```
+//!
+//! evaluated in f64 from the f32 positions (edge differences of f32 values are exact in f64 except
+//! for wildly different exponents, and the f64 cross product then has relative error ~1e-16, far
+//! below the threshold). `|e1 x e2| = L_max h` with `h` the height over the longest edge, so the
+//! test reads `h <= EPS_F32 L_max`: the third vertex lies within one f32 rounding unit (relative
+//! to the triangle's own size) of the line through the other two. Such a triangle has no plane at
+//! f32 precision: its f32 intersection determinant is rounding noise (spurious hits at arbitrary
+//! `t`) and its normal is meaningless, so it is dropped. Repeated vertices give `|e1 x e2| = 0`
+//! and are caught by the same test (`<=`, so a triangle collapsed to a point is degenerate too).
+//! The criterion is scale-invariant: a valid mesh shrunk or grown by any factor keeps the same
+//! triangles.
+
+use glam::{DVec3, Vec3};
+
+use super::{BuildReport, Triangles};
+
+/// f32 machine epsilon (2^-23): the relative height below which a triangle is degenerate.
+pub const DEGENERATE_REL_HEIGHT: f64 = f32::EPSILON as f64;
+
+/// What validation makes of one input triangle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TriangleStatus {
+    /// Kept: finite vertices, in-range indices, non-zero area.
+    Valid,
+    /// Dropped: zero area by the criterion in the module docs (including repeated vertices).
+    Degenerate,
+    /// Dropped: an index out of range or a non-finite vertex.
+    Invalid,
+}
+
+/// The three vertices of triangle `i` if its indices are in range (vertices may be non-finite).
+#[inline]
+pub fn triangle_vertices(tris: &Triangles, i: usize) -> Option<[Vec3; 3]> {
+    let idx = tris.indices.get(i)?;
+    let mut p = [Vec3::ZERO; 3];
+    for (k, &j) in idx.iter().enumerate() {
+        p[k] = Vec3::from_array(*tris.positions.get(j as usize)?);
+    }
+    Some(p)
+}
+
+/// `e1 x e2` and the longest edge squared, in f64.
+#[inline]
+fn cross_and_longest_sq(p: &[Vec3; 3]) -> (DVec3, f64) {
+    let q = p.map(|v| v.as_dvec3());
+    let e1 = q[1] - q[0];
+    let e2 = q[2] - q[0];
+    let e3 = q[2] - q[1];
+    let l2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
+    (e1.cross(e2), l2)
+}
+
+/// True if the triangle has zero area by the criterion in the module docs. Non-finite input
+/// counts as degenerate (validation reports it as invalid before asking).
+pub fn is_degenerate(p: &[Vec3; 3]) -> bool {
+    let (n, l2) = cross_and_longest_sq(p);
+    // !(a > b) so that NaN is degenerate.
+    !(n.length() > DEGENERATE_REL_HEIGHT * l2)
+}
+
+/// Classifies input triangle `i` (see [`TriangleStatus`]). Every backend drops what is not
+/// [`TriangleStatus::Valid`], so all of them see the same triangles.
+pub fn classify_triangle(tris: &Triangles, i: usize) -> TriangleStatus {
+    match triangle_vertices(tris, i) {
+        None => TriangleStatus::Invalid,
+        Some(p) if !p.iter().all(|v| v.is_finite()) => TriangleStatus::Invalid,
+        Some(p) if is_degenerate(&p) => TriangleStatus::Degenerate,
+        Some(_) => TriangleStatus::Valid,
+    }
+}
+
+/// Validates all input triangles: the ids of the valid ones (ascending) and the build report.
+pub fn validate_triangles(tris: &Triangles) -> (Vec<u32>, BuildReport) {
+    let mut report = BuildReport::default();
+    let mut valid = Vec::with_capacity(tris.indices.len());
+    for i in 0..tris.indices.len() {
+        match classify_triangle(tris, i) {
+            TriangleStatus::Valid => valid.push(i as u32),
+            TriangleStatus::Degenerate => report.dropped_degenerate += 1,
+            TriangleStatus::Invalid => report.dropped_invalid += 1,
+        }
+    }
+    report.triangles = valid.len();
+    (valid, report)
+}
+
+/// Unit geometric normal `normalize((p1 - p0) x (p2 - p0))` (counter-clockwise front), computed
+/// in f64 and rounded; `None` for a degenerate or non-finite triangle.
+pub fn geometric_normal(p: &[Vec3; 3]) -> Option<Vec3> {
+    if !p.iter().all(|v| v.is_finite()) || is_degenerate(p) {
+        return None;
+    }
+    let (n, _) = cross_and_longest_sq(p);
+    Some((n / n.length()).as_vec3())
+}
+
+/// The point with barycentrics `(u, v)`: `(1-u-v) p0 + u p1 + v p2`, evaluated in f64 and rounded
+/// once. Computing the hit point from barycentrics rather than `o + t d` keeps its error relative
+/// to `|p|` (Waechter & Binder, section 6.2.1), which is what [`offset_ray_origin`] assumes.
+pub fn hit_point(p: &[Vec3; 3], u: f32, v: f32) -> Vec3 {
+    let (u, v) = (u as f64, v as f64);
+    let q = p.map(|x| x.as_dvec3());
+    ((1.0 - u - v) * q[0] + u * q[1] + v * q[2]).as_vec3()
+}
+
+// Waechter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems
+// (2019), chapter 6, listing 6-1.
+/// Below this magnitude a coordinate is offset by a fixed amount instead of in ulps.
+const ORIGIN: f32 = 1.0 / 32.0;
+/// Fixed offset per unit normal component near the origin.
+const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+/// Offset in ulps per unit normal component.
+const INT_SCALE: f32 = 256.0;
+
+/// Moves `p` off its surface along the geometric normal `n_geom` (unit length, pointing to the side
+/// the new ray leaves on), so that a ray from the result does not re-hit the surface it starts on.
+///
+/// Each coordinate moves by `256 n_i` ulps of itself (an integer add on the bit pattern), which
+/// scales the offset with the f32 spacing at `|p|` instead of a fixed epsilon that fails at large
+/// coordinates; coordinates below 1/32 in magnitude, where ulps vanish, move by `n_i / 65536`
+/// instead (Waechter & Binder 2019, listing 6-1). The fixed near-origin offset assumes the triangle
+/// itself is not much larger than ~100 units there (its intersection error grows with vertex
+/// magnitude); the bake's meshes are far from that limit.
+///
+/// Non-finite input is returned unchanged (its ray is untraceable anyway).
+pub fn offset_ray_origin(p: Vec3, n_geom: Vec3) -> Vec3 {
+    let off = |p: f32, n: f32| -> f32 {
+        if !(p.is_finite() && n.is_finite()) {
+            return p;
+        }
+        if p.abs() < ORIGIN {
+            return p + FLOAT_SCALE * n;
+        }
+        // Truncation toward zero as in the paper's int(); |of_i| <= 256.
+        let of_i = (INT_SCALE * n) as i32;
+        // Moving the bit pattern of a negative number up moves it towards -inf: flip the step.
+        let step = if p < 0.0 { -of_i } else { of_i };
+        // |p| >= 1/32 keeps the bit pattern far from the i32 limits, so this cannot wrap except
+        // at the top of the f32 range, where the result would be inf/NaN: keep p there.
+        let q = f32::from_bits((p.to_bits() as i32).wrapping_add(step) as u32);
+        if q.is_finite() {
+            q
+        } else {
+            p
+        }
+    };
+    Vec3::new(off(p.x, n_geom.x), off(p.y, n_geom.y), off(p.z, n_geom.z))
+}
+
+/// A ray leaving the surface point `p` (of a triangle with unit geometric normal `n_geom`) in
+/// direction `dir`: the origin is offset by [`offset_ray_origin`] to the side `dir` points to, so
+/// rays can leave either face. `tmin = 0`, `tmax = +inf`.
+pub fn spawn_ray(p: Vec3, n_geom: Vec3, dir: Vec3) -> super::Ray {
+    let n = if n_geom.dot(dir) < 0.0 { -n_geom } else { n_geom };
+    super::Ray::new(offset_ray_origin(p, n), dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offset_moves_along_normal_by_ulps() {
+        // At |p| = 1e5 the f32 spacing is 2^-7; n = +x moves x by exactly 256 ulps.
+        let p = Vec3::new(1.0e5, -1.0e5, 3.0);
+        let q = offset_ray_origin(p, Vec3::X);
+        assert_eq!(q.x.to_bits() - p.x.to_bits(), 256);
+        assert_eq!((q.y, q.z), (p.y, p.z));
+        // Negative coordinate, positive normal component: moves towards +inf.
+        let q = offset_ray_origin(p, Vec3::Y);
+        assert!(q.y > p.y);
+        assert_eq!(p.y.to_bits() - q.y.to_bits(), 256);
+        // Near the origin: fixed offset 1/65536 per unit normal.
+        let q = offset_ray_origin(Vec3::ZERO, -Vec3::Z);
+        assert_eq!(q, Vec3::new(0.0, 0.0, -1.0 / 65536.0));
+    }
+
+    #[test]
+    fn offset_never_produces_non_finite() {
+        let q = offset_ray_origin(Vec3::splat(f32::MAX), Vec3::ONE.normalize());
+        assert!(q.is_finite());
+        let q = offset_ray_origin(Vec3::new(f32::NAN, 1.0, 1.0), Vec3::Z);
+        assert!(q.x.is_nan() && q.y == 1.0 && q.z > 1.0);
+    }
+
+    #[test]
+    fn degeneracy_criterion() {
+        let p0 = Vec3::ZERO;
+        let p1 = Vec3::new(1.0, 0.0, 0.0);
+        // Height 1e-6 of a unit edge: above 2^-23 ~ 1.19e-7, kept.
+        assert!(!is_degenerate(&[p0, p1, Vec3::new(0.5, 1e-6, 0.0)]));
+        // Height 1e-8: below, dropped.
+        assert!(is_degenerate(&[p0, p1, Vec3::new(0.5, 1e-8, 0.0)]));
+        // Repeated vertex, collinear, a point.
+        assert!(is_degenerate(&[p0, p1, p1]));
+        assert!(is_degenerate(&[p0, p1, Vec3::new(7.0, 0.0, 0.0)]));
+        assert!(is_degenerate(&[p1, p1, p1]));
+        // Scale invariance: a tiny but well-shaped triangle is kept.
+        let s = 1e-20;
+        assert!(!is_degenerate(&[p0, p1 * s, Vec3::new(0.0, 1.0, 0.0) * s]));
+        assert!(is_degenerate(&[Vec3::NAN, p1, p1]));
+    }
+
+    #[test]
+    fn classify_and_report() {
+        let positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [f32::NAN, 0.0, 0.0]];
+        let indices = [[0, 1, 2], [0, 1, 1], [0, 1, 3], [0, 1, 4], [2, 1, 0]];
+        let tris = Triangles { positions: &positions, indices: &indices };
+        let (valid, report) = validate_triangles(&tris);
+        assert_eq!(valid, vec![0, 4]);
+        assert_eq!(
+            report,
+            BuildReport { triangles: 2, dropped_degenerate: 1, dropped_invalid: 2 }
+        );
+    }
+
+    #[test]
+    fn normal_and_hit_point() {
+        let p = [Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0)];
+        assert_eq!(geometric_normal(&p), Some(Vec3::Z));
+        assert_eq!(geometric_normal(&[p[0], p[2], p[1]]), Some(-Vec3::Z));
+        assert_eq!(geometric_normal(&[p[0], p[1], p[1]]), None);
+        assert_eq!(hit_point(&p, 0.25, 0.5), Vec3::new(0.5, 1.0, 0.0));
+    }
+
+    #[test]
+    fn spawn_ray_leaves_on_the_side_of_dir() {
+        let r = spawn_ray(Vec3::new(1.0, 1.0, 1.0), Vec3::Z, -Vec3::Z);
+        assert!(r.origin.z < 1.0);
+        let r = spawn_ray(Vec3::new(1.0, 1.0, 1.0), Vec3::Z, Vec3::new(1.0, 0.0, 0.1));
+        assert!(r.origin.z > 1.0);
+    }
+}
