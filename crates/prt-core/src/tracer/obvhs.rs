@@ -16,6 +16,14 @@
 //! - `Ray::new` computes `1/d` with `signum`, which is `-1` for `-0.0`, while the child ordering and
 //!   box selection use `d < 0`: a `-0.0` component makes every box miss. We build the obvhs ray by
 //!   hand with `-0.0` mapped to `+0.0` and a consistent, finite inverse.
+//! - obvhs's slab test has no conservative rounding: a ray through a box corner (a ray aimed at a
+//!   mesh vertex that is extreme in its triangles' boxes) enters and leaves at the same `t` and can
+//!   be culled, which leaks rays through vertices. We build from triangle boxes padded by
+//!   `2^-18 L` (`L` the scene's largest coordinate magnitude), which beats the slab rounding error
+//!   (~4 eps (|box - origin| + box size)) for ray origins within a few `L` of the scene. Hence
+//!   `build_cwbvh` on boxes rather than `build_cwbvh_from_tris` (the same PLOC + reinsertion +
+//!   collapse pipeline; the latter only adds optional pre-splitting, which `medium_build` does not
+//!   use).
 //! - Degenerate and invalid triangles are dropped before the build ([`super::robust`]), so they are
 //!   never hit. With no valid triangle no BVH is built and everything misses.
 //! - The traversal stack has 32 entries and silently overwrites its top when full; builds deeper
@@ -26,9 +34,9 @@
 use std::time::{Duration, Instant};
 
 use glam::{Vec3, Vec3A};
-use ::obvhs::cwbvh::{builder::build_cwbvh_from_tris, CwBvh};
+use ::obvhs::aabb::Aabb;
+use ::obvhs::cwbvh::{builder::build_cwbvh, CwBvh};
 use ::obvhs::ray::RayHit;
-use ::obvhs::triangle::Triangle;
 use ::obvhs::BvhBuildParams;
 
 use super::robust::{triangle_vertices, validate_triangles};
@@ -42,6 +50,8 @@ const CUTOFF_REL: f64 = 1.0 / (1u64 << 40) as f64;
 /// Direction components below this fraction of the largest one get a clamped inverse (keeps
 /// products with box extents finite; a grazing error below f32 resolution).
 const TINY_DIR_REL: f32 = 1.0e-12;
+/// Triangle boxes are padded by this fraction of the scene's largest coordinate magnitude.
+const BOX_PAD_REL: f32 = 1.0 / (1u32 << 18) as f32;
 /// Max traversal depth obvhs's fixed stack holds.
 const OBVHS_STACK: u32 = 32;
 
@@ -95,14 +105,23 @@ impl ObvhsTracer {
                 build_time: start.elapsed(),
             });
         }
-        let prims: Vec<Triangle> = verts
+        let l = verts
             .iter()
-            .map(|p| Triangle { v0: p[0].into(), v1: p[1].into(), v2: p[2].into() })
+            .flatten()
+            .fold(0.0f32, |m, v| m.max(v.abs().max_element()))
+            .max(f32::MIN_POSITIVE);
+        let pad = Vec3A::splat(BOX_PAD_REL * l);
+        let boxes: Vec<Aabb> = verts
+            .iter()
+            .map(|p| {
+                let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+                Aabb::new(Vec3A::from(lo) - pad, Vec3A::from(hi) + pad)
+            })
             .collect();
         // obvhs asserts internally on inputs it does not expect; turn any panic into an error so a
         // bad mesh never takes the process down.
         let bvh = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            build_cwbvh_from_tris(&prims, params, &mut Duration::default())
+            build_cwbvh(&boxes, params, &mut Duration::default())
         }))
         .map_err(|_| err("BVH build panicked".into()))?;
         let depth = max_depth(&bvh);
@@ -115,14 +134,12 @@ impl ObvhsTracer {
             .iter()
             .map(|&k| (verts[k as usize], valid[k as usize]))
             .unzip();
-        let b = bvh.total_aabb;
-        let l = b.min.abs().max(b.max.abs()).max_element().max(f32::MIN_POSITIVE) as f64;
         Ok(ObvhsTracer {
             bvh: Some(bvh),
             tris: tris_bvh,
             ids,
             report,
-            scale_base: OBVHS_NODE_TMIN as f64 / (CUTOFF_REL * l),
+            scale_base: OBVHS_NODE_TMIN as f64 / (CUTOFF_REL * l as f64),
             build_time: start.elapsed(),
         })
     }
