@@ -1,1 +1,86 @@
-fn main() {}
+//! Tracer throughput: BVH build time, closest-hit and occlusion rays per second on a displaced
+//! icosphere (81,920 triangles, concave bumps so that rays leaving the surface do hit it).
+//!
+//! Two ray sets of 2^17 rays each:
+//! - `surface`: bake-like rays leaving random surface points (offset origins, cosine-distributed
+//!   about the geometric normal, outward side);
+//! - `random`: random origins in the bounding box, uniform directions.
+//!
+//! Run: `cargo bench -p prt-core --bench tracer`. Throughput is single-threaded (one ray at a
+//! time); `*_par` runs the same set on the rayon pool.
+
+#[path = "../tests/common/mesh.rs"]
+mod mesh;
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use glam::Vec3;
+use mesh::{icosphere_with, Mesh, Rng};
+use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray};
+use prt_core::tracer::{ObvhsTracer, Ray, Tracer};
+use rayon::prelude::*;
+
+const RAYS: usize = 1 << 17;
+
+fn scene() -> Mesh {
+    icosphere_with(6, Vec3::ZERO, 1.0, &|u| {
+        1.0 + 0.25 * (11.0 * u.x).sin() * (13.0 * u.y).sin() * (7.0 * u.z + 1.0).sin()
+    })
+}
+
+fn surface_rays(m: &Mesh, n: usize) -> Vec<Ray> {
+    let mut rng = Rng::new(1);
+    (0..n)
+        .map(|_| {
+            let tri = m.triangle(rng.below(m.indices.len()));
+            let (u, v) = rng.barycentric();
+            let nrm = geometric_normal(&tri).unwrap();
+            spawn_ray(hit_point(&tri, u, v), nrm, rng.cosine(nrm))
+        })
+        .collect()
+}
+
+fn random_rays(n: usize) -> Vec<Ray> {
+    let mut rng = Rng::new(2);
+    (0..n)
+        .map(|_| {
+            let o = Vec3::new(rng.range(-1.2, 1.2) as f32, rng.range(-1.2, 1.2) as f32, rng.range(-1.2, 1.2) as f32);
+            Ray::new(o, rng.unit())
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let m = scene();
+    let mut g = c.benchmark_group("build");
+    g.sample_size(10);
+    g.bench_function("obvhs_81920_tris", |b| {
+        b.iter_batched(|| (), |_| ObvhsTracer::build(m.tris()).unwrap(), BatchSize::PerIteration)
+    });
+    g.finish();
+
+    let tr = ObvhsTracer::build(m.tris()).unwrap();
+    let sets = [("surface", surface_rays(&m, RAYS)), ("random", random_rays(RAYS))];
+    for (name, rays) in &sets {
+        let hits = rays.iter().filter(|r| tr.occluded(r)).count();
+        eprintln!("{name}: {:.1}% of rays hit", 100.0 * hits as f64 / rays.len() as f64);
+        let mut g = c.benchmark_group(format!("rays_{name}"));
+        g.throughput(Throughput::Elements(rays.len() as u64));
+        g.sample_size(10);
+        g.bench_function("closest", |b| {
+            b.iter(|| rays.iter().filter(|r| black_box(tr.intersect(r)).is_some()).count())
+        });
+        g.bench_function("occluded", |b| b.iter(|| rays.iter().filter(|r| tr.occluded(r)).count()));
+        g.bench_function("closest_par", |b| {
+            b.iter(|| rays.par_iter().filter(|r| black_box(tr.intersect(r)).is_some()).count())
+        });
+        g.bench_function("occluded_par", |b| {
+            b.iter(|| rays.par_iter().filter(|r| tr.occluded(r)).count())
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -429,6 +429,18 @@ fn no_self_intersection_on_planes_far_from_the_origin() {
             assert_eq!(hits, 0, "offset {offset}, {cells}x{cells} grid: {hits} self-hits");
         }
     }
+    // The test has teeth: a fixed offset of 1e-4 along the normal re-hits the plane at 1e5
+    // (about half of 1e5 rays here; the f32 spacing there is 78x that offset).
+    let m = plane(dir * 1e5, n, 10.0, 1);
+    let tr = obvhs(&m);
+    let fixed = par_count(100_000, 40, |_, rng| {
+        let tri = m.triangle(rng.below(2));
+        let (u, v) = rng.barycentric();
+        let n = geometric_normal(&tri).unwrap();
+        let r = Ray::new(hit_point(&tri, u, v) + 1e-4 * n, rng.cosine(n));
+        usize::from(tr.occluded(&r))
+    });
+    assert!(fixed > 10_000, "fixed epsilon: {fixed} self-hits");
 }
 
 #[test]

@@ -301,6 +301,30 @@ mod tests {
     }
 
     #[test]
+    fn build_is_deterministic() {
+        let mut positions = Vec::new();
+        let mut indices = Vec::new();
+        let mut x = 1u32;
+        for i in 0..3000u32 {
+            for _ in 0..3 {
+                // LCG: arbitrary but fixed coordinates.
+                let mut c = [0.0f32; 3];
+                for v in &mut c {
+                    x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    *v = (x >> 8) as f32 / (1u32 << 24) as f32;
+                }
+                positions.push(c);
+            }
+            indices.push([3 * i, 3 * i + 1, 3 * i + 2]);
+        }
+        let tris = Triangles { positions: &positions, indices: &indices };
+        let (a, b) = (ObvhsTracer::build(tris).unwrap(), ObvhsTracer::build(tris).unwrap());
+        assert_eq!(a.bvh, b.bvh);
+        assert_eq!(a.ids, b.ids);
+        assert!(max_depth(a.bvh.as_ref().unwrap()) < OBVHS_STACK);
+    }
+
+    #[test]
     fn depth_of_a_small_bvh_is_small() {
         let (p, i) = quad();
         let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();

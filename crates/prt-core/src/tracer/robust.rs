@@ -64,8 +64,9 @@ fn cross_and_longest_sq(p: &[Vec3; 3]) -> (DVec3, f64) {
 /// counts as degenerate (validation reports it as invalid before asking).
 pub fn is_degenerate(p: &[Vec3; 3]) -> bool {
     let (n, l2) = cross_and_longest_sq(p);
-    // !(a > b) so that NaN is degenerate.
-    !(n.length() > DEGENERATE_REL_HEIGHT * l2)
+    let (area2, bound) = (n.length(), DEGENERATE_REL_HEIGHT * l2);
+    // NaN compares false: degenerate.
+    area2.is_nan() || area2 <= bound
 }
 
 /// Classifies input triangle `i` (see [`TriangleStatus`]). Every backend drops what is not
