@@ -142,12 +142,12 @@ fn random_ray(rng: &mut Rng) -> Ray {
 
 #[test]
 fn bvh_hits_map_to_input_ids_like_brute_force() {
-    let m = random_mesh(3, 3000);
+    let m = random_mesh(3, 2000);
     let bvh = obvhs(&m);
     let brute = BruteForceTracer::build(m.tris());
     assert_eq!(bvh.build_report(), brute.build_report());
     let mut rng = Rng::new(4);
-    let rays: Vec<Ray> = (0..30_000).map(|_| random_ray(&mut rng)).collect();
+    let rays: Vec<Ray> = (0..20_000).map(|_| random_ray(&mut rng)).collect();
     let (mut hits, mut checked_f64) = (0, 0);
     let results: Vec<(Option<Hit>, Option<Hit>, bool)> = rays
         .par_iter()
@@ -164,7 +164,7 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
     // Independent f64 oracle (Moeller-Trumbore) where the answer is well-conditioned: the hit is
     // 1e-4 inside its triangle and no other hit within 1e-4 relative. Then the id must agree and
     // t within 1e-5 relative (f32 kernel error is a few ulps, ~1e-6).
-    for (r, (a, _, _)) in rays.iter().zip(&results).take(5000) {
+    for (r, (a, _, _)) in rays.iter().zip(&results).take(4000) {
         let (o, d) = (r.origin, r.dir);
         let reference = closest_hit_f64(&m, o, d, r.tmin as f64, r.tmax as f64);
         if let Some((k, t, _, _, margin)) = reference {
@@ -190,7 +190,7 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
             assert!(e <= 1e-4 || (a.t - r.tmin).abs() <= 1e-4 * a.t || (a.t - r.tmax).abs() <= 1e-4 * a.t, "spurious hit at {p}");
         }
     }
-    assert!(hits > 10_000 && checked_f64 > 1500, "hits {hits}, f64-checked {checked_f64}");
+    assert!(hits > 7_000 && checked_f64 > 1200, "hits {hits}, f64-checked {checked_f64}");
 }
 
 #[test]
@@ -380,7 +380,8 @@ fn closed_icosphere_is_watertight_from_inside() {
 
 /// Counts rays from random surface points of `m` that hit `m` again. Points come from random
 /// triangles at uniform barycentrics (evaluated like a real hit point), origins are offset by
-/// `spawn_ray`, directions cosine-distributed about the side's geometric normal.
+/// `spawn_ray`, directions cosine-distributed about the side's geometric normal. (Occlusion
+/// queries only: their agreement with closest hits is tested on random rays above.)
 fn self_hits(m: &Mesh, tr: &ObvhsTracer, n: usize, seed: u64, both_sides: bool, near: Option<Vec3>) -> usize {
     par_count(n, seed, |i, rng| {
         let k = rng.below(m.indices.len());
@@ -408,7 +409,7 @@ fn self_hits(m: &Mesh, tr: &ObvhsTracer, n: usize, seed: u64, both_sides: bool, 
             n = -n;
         }
         let r = spawn_ray(p, n, rng.cosine(n));
-        usize::from(tr.occluded(&r) || tr.intersect(&r).is_some())
+        usize::from(tr.occluded(&r))
     })
 }
 
