@@ -5,7 +5,7 @@ mod common;
 
 use common::mesh::{closest_hit_f64, icosphere, plane, Mesh, Rng};
 use glam::Vec3;
-use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray};
+use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray, spawn_ray_from_triangle};
 use prt_core::tracer::{BruteForceTracer, BuildReport, Hit, ObvhsTracer, Ray, Tracer, Triangles};
 use rayon::prelude::*;
 
@@ -442,6 +442,48 @@ fn no_self_intersection_on_planes_far_from_the_origin() {
         usize::from(tr.occluded(&r))
     });
     assert!(fixed > 10_000, "fixed epsilon: {fixed} self-hits");
+}
+
+#[test]
+fn no_self_intersection_on_huge_triangles_with_the_scaled_offset() {
+    // Two triangles of half-size 1e3 / 1e4 (a ground plane) through the origin, points near the
+    // origin (|p| < 0.03) and anywhere on them. Waechter & Binder's offset scales with |p| only and
+    // fails here (the contrast below); `spawn_ray_from_triangle` scales with the triangle.
+    let n = Vec3::new(0.3, -0.5, 0.8).normalize();
+    for h in [1e3, 1e4] {
+        let m = plane(Vec3::ZERO, n, h, 1);
+        let tr = obvhs(&m);
+        let sample = |rng: &mut Rng, near: bool| -> ([Vec3; 3], f32, f32) {
+            // Which triangle holds the point: barycentrics in the square's (0,0)-(1,1) diagonal.
+            let (x, y) = if near {
+                (rng.range(-0.03, 0.03) / (2.0 * h) + 0.5, rng.range(-0.03, 0.03) / (2.0 * h) + 0.5)
+            } else {
+                (rng.f64(), rng.f64())
+            };
+            // plane(): vertex k = (i, j) at (-h + 2h i, -h + 2h j); triangles [0,1,3] and [0,3,2].
+            if x >= y {
+                (m.triangle(0), (x - y) as f32, y as f32)
+            } else {
+                (m.triangle(1), x as f32, (y - x) as f32)
+            }
+        };
+        let hits = par_count(500_000, 50, |i, rng| {
+            let (tri, u, v) = sample(rng, i % 2 == 0);
+            let mut nn = geometric_normal(&tri).unwrap();
+            if rng.f64() < 0.5 {
+                nn = -nn;
+            }
+            let r = spawn_ray_from_triangle(&tri, u, v, rng.cosine(nn)).unwrap();
+            usize::from(tr.occluded(&r))
+        });
+        assert_eq!(hits, 0, "half-size {h}: {hits} self-hits");
+        let plain = par_count(100_000, 51, |i, rng| {
+            let (tri, u, v) = sample(rng, i % 2 == 0);
+            let nn = geometric_normal(&tri).unwrap();
+            usize::from(tr.occluded(&spawn_ray(hit_point(&tri, u, v), nn, rng.cosine(nn))))
+        });
+        assert!(plain > 1000, "half-size {h}: W&B alone gave only {plain} self-hits");
+    }
 }
 
 #[test]
