@@ -11,7 +11,7 @@
 //!   `cwbvh/node.rs`) and ignores `ray.tmin`: boxes whose exit lies closer than `1e-4` in units of
 //!   the ray parameter are culled, which would lose short rays and small-scale scenes. We hand
 //!   obvhs a rescaled ray parameter `t' = s t` with `s` a power of two chosen per ray so that the
-//!   cut-off sits at ~2^-40 of the scene's size (see [`ObvhsRay`]); our test works in the caller's
+//!   cut-off sits at ~2^-40 of the scene's size; our test works in the caller's
 //!   `t`, so results do not depend on `s`.
 //! - `Ray::new` computes `1/d` with `signum`, which is `-1` for `-0.0`, while the child ordering and
 //!   box selection use `d < 0`: a `-0.0` component makes every box miss. We build the obvhs ray by
@@ -280,6 +280,20 @@ mod tests {
             let h = t.intersect(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)).unwrap();
             assert_eq!((h.tri, h.t, h.u, h.v), (0, 2.0, 0.5, 0.25));
             assert!(t.occluded(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)));
+        }
+    }
+
+    #[test]
+    fn ties_on_a_shared_edge_go_to_the_smaller_id() {
+        // (0.5, 0.5) lies on the diagonal both triangles share: equal t, the smaller id wins,
+        // whichever geometric triangle that is.
+        let (p, mut i) = quad();
+        let r = Ray::new(Vec3::new(0.5, 0.5, 1.0), -Vec3::Z);
+        for _ in 0..2 {
+            let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+            let h = t.intersect(&r).unwrap();
+            assert_eq!((h.tri, h.t), (0, 1.0));
+            i.swap(0, 1);
         }
     }
 
