@@ -12,7 +12,12 @@
 //!   triangles are hit at the same `t` the smaller id is reported.
 //! - Degenerate and invalid triangles are dropped at build time by the same rule in every backend
 //!   ([`robust`]) and counted in the [`BuildReport`].
-//! - Rays leaving a surface should start at [`robust::offset_ray_origin`] (or [`robust::spawn_ray`]).
+//! - Rays leaving a surface should start at an offset origin: [`robust::spawn_ray_from_triangle`]
+//!   (scaled to the triangle, robust for any triangle size) or [`robust::spawn_ray`] (Waechter &
+//!   Binder, scaled to `|p|` only).
+//!
+//! Modules: [`robust`] (validation, normals, hit points, origin offsets), [`watertight`] (the
+//! ray/triangle kernel), [`obvhs`] (the CWBVH backend), [`brute`] (the O(n) reference).
 
 use glam::Vec3;
 
