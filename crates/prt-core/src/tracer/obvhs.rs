@@ -28,8 +28,10 @@
 //!   never hit. With no valid triangle no BVH is built and everything misses.
 //! - The traversal stack has 32 entries and silently overwrites its top when full; builds deeper
 //!   than that are refused with an error rather than traced with holes.
-//! - obvhs's `parallel` feature is not enabled: it parallelises the radix sort, which we have not
-//!   verified to keep builds (and so tie-breaking-free hit ids) bit-identical across thread counts.
+//! - obvhs's `parallel` feature is not enabled: it parallelises the build's radix sort, which we
+//!   have not verified to give bit-identical BVHs across thread counts. Hits would not change (the
+//!   kernel and the tie-break do not depend on the BVH), but build determinism is cheap to keep:
+//!   the single-threaded build takes ~50-70 ms CPU for 82k triangles.
 
 use std::time::{Duration, Instant};
 
