@@ -374,6 +374,14 @@ fn closed_icosphere_is_watertight_from_inside() {
             .sum();
         assert_eq!(escapes, 0, "centre {c}: {escapes} escapes of {}", targets.len());
         total += targets.len();
+        // Off-centre origins (within half the radius) aimed at the same targets: other angles
+        // through the same vertices and edges.
+        let off = par_count(200_000, 60, |_, rng| {
+            let o = c + rng.unit() * (0.5 * radius * rng.f32());
+            let r = Ray::new(o, targets[rng.below(targets.len())] - o);
+            usize::from(tr.intersect(&r).is_none() || !tr.occluded(&r))
+        });
+        assert_eq!(off, 0, "centre {c}: {off} off-centre escapes");
     }
     assert!(total >= 1_000_000);
 }

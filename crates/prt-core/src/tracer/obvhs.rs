@@ -19,8 +19,9 @@
 //! - obvhs's slab test has no conservative rounding: a ray through a box corner (a ray aimed at a
 //!   mesh vertex that is extreme in its triangles' boxes) enters and leaves at the same `t` and can
 //!   be culled, which leaks rays through vertices. We build from triangle boxes padded by
-//!   `2^-18 L` (`L` the scene's largest coordinate magnitude), which beats the slab rounding error
-//!   (~4 eps (|box - origin| + box size)) for ray origins within a few `L` of the scene. Hence
+//!   `2^-18 S` (`S` the scene's span) plus one ulp of each coordinate, which beats the slab
+//!   rounding error (~4 eps (|box - origin| + box size)) for ray origins within a few `S` of the
+//!   scene (the bake's rays start on it). Hence
 //!   `build_cwbvh` on boxes rather than `build_cwbvh_from_tris` (the same PLOC + reinsertion +
 //!   collapse pipeline; the latter only adds optional pre-splitting, which `medium_build` does not
 //!   use).
@@ -52,7 +53,7 @@ const CUTOFF_REL: f64 = 1.0 / (1u64 << 40) as f64;
 /// Direction components below this fraction of the largest one get a clamped inverse (keeps
 /// products with box extents finite; a grazing error below f32 resolution).
 const TINY_DIR_REL: f32 = 1.0e-12;
-/// Triangle boxes are padded by this fraction of the scene's largest coordinate magnitude.
+/// Triangle boxes are padded by this fraction of the scene's span.
 const BOX_PAD_REL: f32 = 1.0 / (1u32 << 18) as f32;
 /// Max traversal depth obvhs's fixed stack holds.
 const OBVHS_STACK: u32 = 32;
@@ -107,17 +108,23 @@ impl ObvhsTracer {
                 build_time: start.elapsed(),
             });
         }
-        let l = verts
-            .iter()
-            .flatten()
-            .fold(0.0f32, |m, v| m.max(v.abs().max_element()))
-            .max(f32::MIN_POSITIVE);
-        let pad = Vec3A::splat(BOX_PAD_REL * l);
+        let (lo, hi) = verts.iter().flatten().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+        );
+        // L: largest coordinate magnitude (sets the t' scale); S: the scene's span (sets the box
+        // padding, since the slab test's rounding is relative to |box - origin|).
+        let l = lo.abs().max(hi.abs()).max_element().max(f32::MIN_POSITIVE);
+        let span = (hi - lo).max_element().max(f32::MIN_POSITIVE);
+        let pad = BOX_PAD_REL * span;
+        // Plus one ulp of the coordinate itself (|x| eps >= ulp(x)), so the padding survives
+        // rounding far from the origin.
+        let grow = |x: Vec3, sign: f32| x + sign * (Vec3::splat(pad) + x.abs() * f32::EPSILON);
         let boxes: Vec<Aabb> = verts
             .iter()
             .map(|p| {
                 let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
-                Aabb::new(Vec3A::from(lo) - pad, Vec3A::from(hi) + pad)
+                Aabb::new(grow(lo, -1.0).into(), grow(hi, 1.0).into())
             })
             .collect();
         // obvhs asserts internally on inputs it does not expect; turn any panic into an error so a
