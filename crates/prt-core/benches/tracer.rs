@@ -7,7 +7,8 @@
 //! - `random`: random origins in the bounding box, uniform directions.
 //!
 //! Run: `cargo bench -p prt-core --bench tracer`. Throughput is single-threaded (one ray at a
-//! time); `*_par` runs the same set on the rayon pool.
+//! time); `*_par` runs the same set on the rayon pool. On Linux it also prints per-core figures
+//! from the thread's CPU time, which stay meaningful on a shared, loaded machine.
 
 #[path = "../tests/common/mesh.rs"]
 mod mesh;
@@ -51,6 +52,24 @@ fn random_rays(n: usize) -> Vec<Ray> {
         .collect()
 }
 
+/// CPU time of this thread in seconds (Linux `schedstat`), to quote per-core figures that hold on
+/// a loaded machine; `None` elsewhere.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
+}
+
+/// Best-of-5 per-core throughput (Mrays/s) by thread CPU time.
+fn cpu_mrays(rays: &[Ray], f: impl Fn(&Ray) -> bool) -> Option<f64> {
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t0 = thread_cpu_seconds()?;
+        black_box(rays.iter().filter(|r| f(r)).count());
+        best = best.min(thread_cpu_seconds()? - t0);
+    }
+    Some(rays.len() as f64 / best * 1e-6)
+}
+
 fn bench(c: &mut Criterion) {
     let m = scene();
     let mut g = c.benchmark_group("build");
@@ -61,10 +80,19 @@ fn bench(c: &mut Criterion) {
     g.finish();
 
     let tr = ObvhsTracer::build(m.tris()).unwrap();
+    if let Some(t0) = thread_cpu_seconds() {
+        let _ = black_box(ObvhsTracer::build(m.tris()));
+        eprintln!("build: {:.1} ms CPU", (thread_cpu_seconds().unwrap_or(t0) - t0) * 1e3);
+    }
     let sets = [("surface", surface_rays(&m, RAYS)), ("random", random_rays(RAYS))];
     for (name, rays) in &sets {
         let hits = rays.iter().filter(|r| tr.occluded(r)).count();
         eprintln!("{name}: {:.1}% of rays hit", 100.0 * hits as f64 / rays.len() as f64);
+        if let (Some(ch), Some(oc)) =
+            (cpu_mrays(rays, |r| tr.intersect(r).is_some()), cpu_mrays(rays, |r| tr.occluded(r)))
+        {
+            eprintln!("{name}: per core by CPU time: closest {ch:.2} Mrays/s, occluded {oc:.2} Mrays/s");
+        }
         let mut g = c.benchmark_group(format!("rays_{name}"));
         g.throughput(Throughput::Elements(rays.len() as u64));
         g.sample_size(10);
