@@ -2,8 +2,10 @@
 //!
 //! - [`sh`]: the real orthonormal SH basis (Condon-Shortley phase, index `l(l+1)+m`, z polar axis),
 //!   projection, reconstruction, zonal harmonics, windowing and rotation.
+//! - [`bake`]: per-vertex diffuse and glossy transfer (shadows, interreflections), its plan and report.
 //! - [`tracer`]: the `Tracer` trait the bake traces through, and its obvhs implementation.
 #![forbid(unsafe_code)]
 
+pub mod bake;
 pub mod sh;
 pub mod tracer;

@@ -1,0 +1,240 @@
+//! What a bake will do ([`BakePlan`], decided before any ray is traced) and what it did
+//! ([`BakeReport`]). Both serialise to JSON (serde) and print as text.
+
+use super::solver::{Method, SolveStats};
+use super::{SampleCount, TransferKind};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The plan: what is computed, what is skipped and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BakePlan {
+    pub bands: usize,
+    pub coefficients: usize,
+    pub kind: TransferKind,
+    pub glossy: bool,
+    /// 1 (grey albedo: scalar transfer) or 3 (RGB).
+    pub channels: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+    /// Bake points (vertices, plus extra points where a vertex is split).
+    pub points: usize,
+    /// Vertices split into several points by split normals or per-face albedo.
+    pub split_vertices: usize,
+    /// Points with no defined normal (isolated vertices): zero transfer.
+    pub points_without_normal: usize,
+    /// Points of zero albedo: zero diffuse transfer, no diffuse rays.
+    pub points_zero_albedo: usize,
+    /// Points whose tangent half-space holds no geometry: shadowed = unshadowed, no rays.
+    pub points_unoccluded: usize,
+    /// Points that trace diffuse (cosine-weighted) rays.
+    pub points_traced: usize,
+    /// Points that trace glossy (uniform hemisphere) rays.
+    pub points_traced_glossy: usize,
+    pub samples: SampleCount,
+    pub replicates: usize,
+    pub sampling: String,
+    /// Upper bound on the rays the bake traces.
+    pub max_rays: u64,
+    pub bounces: BouncePlan,
+    pub seed: u64,
+    /// One line per decision, for people.
+    pub notes: Vec<String>,
+}
+
+/// How interreflection is handled.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "mode")]
+pub enum BouncePlan {
+    /// No bounces, with the reason.
+    None { reason: String },
+    /// Exactly this many bounces (plain iteration).
+    Fixed { bounces: usize },
+    /// Solve to tolerance.
+    Solve { method: Method, tolerance: f64, max_iterations: usize },
+}
+
+impl BakePlan {
+    /// The plan as pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plan serialises")
+    }
+
+    pub(crate) fn build_notes(&mut self) {
+        let mut n = Vec::new();
+        let kind = match self.kind {
+            TransferKind::Unshadowed => "unshadowed (analytic clamped-cosine ZH, no rays)",
+            TransferKind::Shadowed => "shadowed",
+            TransferKind::Interreflected => "interreflected",
+        };
+        n.push(format!("diffuse transfer: {kind}, {} bands ({} coefficients)", self.bands, self.coefficients));
+        n.push(if self.channels == 1 {
+            "albedo is grey: scalar transfer (one vector per point)".into()
+        } else {
+            "albedo is RGB: three transfer vectors per point".into()
+        });
+        n.push(if self.glossy {
+            "glossy transfer matrices: on".into()
+        } else {
+            "glossy transfer matrices: off (not requested)".into()
+        });
+        if self.split_vertices > 0 {
+            n.push(format!(
+                "{} vertices split into {} extra points (split normals or per-face albedo): transfer per face corner there",
+                self.split_vertices,
+                self.points - self.vertices
+            ));
+        } else {
+            n.push("no split vertices: transfer per vertex".into());
+        }
+        if self.points_without_normal > 0 {
+            n.push(format!("{} points without a normal (isolated vertices): zero transfer", self.points_without_normal));
+        }
+        if self.kind != TransferKind::Unshadowed {
+            n.push(format!(
+                "{} of {} points have no geometry above their tangent plane: no rays, shadowed = unshadowed",
+                self.points_unoccluded, self.points
+            ));
+            if self.points_zero_albedo > 0 {
+                n.push(format!("{} points have zero albedo: zero diffuse transfer, no diffuse rays", self.points_zero_albedo));
+            }
+            let s = match self.samples {
+                SampleCount::Fixed(k) => format!("{k} samples per point"),
+                SampleCount::Adaptive { target, min, max } => {
+                    format!("adaptive: standard error <= {target:e}, {min}..{max} samples per point")
+                }
+            };
+            let glossy = if self.glossy { format!(", {} trace glossy rays", self.points_traced_glossy) } else { String::new() };
+            n.push(format!(
+                "{} points trace diffuse rays{glossy} ({s}, {} independent scrambles for the error estimate); at most {} rays",
+                self.points_traced, self.replicates, self.max_rays
+            ));
+        }
+        n.push(match &self.bounces {
+            BouncePlan::None { reason } => format!("interreflection: none ({reason})"),
+            BouncePlan::Fixed { bounces } => format!("interreflection: exactly {bounces} bounces"),
+            BouncePlan::Solve { method, tolerance, max_iterations } => format!(
+                "interreflection: solve (I - K) T = T_direct by {method:?} to {tolerance:e} relative, at most {max_iterations} iterations"
+            ),
+        });
+        self.notes = n;
+    }
+}
+
+impl fmt::Display for BakePlan {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "bake plan: {} vertices, {} triangles, {} points", self.vertices, self.triangles, self.points)?;
+        for n in &self.notes {
+            writeln!(f, "  - {n}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Aggregate of a per-point error figure.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ErrorStats {
+    /// Root mean square over the points that were estimated (traced).
+    pub rms: f64,
+    pub max: f64,
+    /// Points aggregated.
+    pub points: usize,
+}
+
+impl ErrorStats {
+    pub(crate) fn of(values: impl Iterator<Item = f64>) -> Self {
+        let (mut s2, mut mx, mut n) = (0.0, 0.0f64, 0);
+        for v in values {
+            s2 += v * v;
+            mx = mx.max(v);
+            n += 1;
+        }
+        ErrorStats { rms: if n > 0 { (s2 / n as f64).sqrt() } else { 0.0 }, max: mx, points: n }
+    }
+}
+
+/// Wall time per phase, seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Point set, normals, half-space tests.
+    pub plan: f64,
+    /// Direct (shadowed) transfer, including the rays recording bounce hits.
+    pub direct: f64,
+    /// Interreflection solve.
+    pub solve: f64,
+    /// Glossy matrices.
+    pub glossy: f64,
+    pub total: f64,
+}
+
+/// What the tracer kept (a serialisable copy of [`crate::tracer::BuildReport`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TracerSummary {
+    pub triangles: usize,
+    pub dropped_degenerate: usize,
+    pub dropped_invalid: usize,
+}
+
+/// What the bake did.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BakeReport {
+    pub tracer: String,
+    pub tracer_build: TracerSummary,
+    pub timings: Timings,
+    /// Rays traced in total, and split by pass.
+    pub rays: u64,
+    pub rays_diffuse: u64,
+    pub rays_glossy: u64,
+    /// Diffuse samples per traced point: min, mean, max.
+    pub samples_min: usize,
+    pub samples_mean: f64,
+    pub samples_max: usize,
+    /// Standard error of the direct diffuse transfer per traced point: the L2 norm over the
+    /// coefficients of the per-coefficient standard errors, times the point's largest albedo
+    /// channel (so it bounds the exit-radiance error for unit-norm lighting, in RMS).
+    pub stderr: ErrorStats,
+    /// Standard error of the glossy matrices (Frobenius norm), per traced point.
+    pub glossy_stderr: Option<ErrorStats>,
+    /// Interreflection solve, if one ran.
+    pub solver: Option<SolveStats>,
+}
+
+impl BakeReport {
+    /// The report as pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("report serialises")
+    }
+}
+
+impl fmt::Display for BakeReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let t = &self.timings;
+        writeln!(
+            f,
+            "bake: {:.3} s (plan {:.3}, direct {:.3}, solve {:.3}, glossy {:.3}); tracer {} ({} triangles, {} degenerate and {} invalid dropped)",
+            t.total, t.plan, t.direct, t.solve, t.glossy, self.tracer, self.tracer_build.triangles,
+            self.tracer_build.dropped_degenerate, self.tracer_build.dropped_invalid
+        )?;
+        let rps = if t.direct + t.glossy > 0.0 { self.rays as f64 / (t.direct + t.glossy) } else { 0.0 };
+        writeln!(f, "  rays: {} ({} diffuse, {} glossy), {:.3e} rays/s", self.rays, self.rays_diffuse, self.rays_glossy, rps)?;
+        if self.stderr.points > 0 {
+            writeln!(
+                f,
+                "  samples per traced point {}..{} (mean {:.1}); standard error RMS {:.3e}, max {:.3e} over {} points",
+                self.samples_min, self.samples_max, self.samples_mean, self.stderr.rms, self.stderr.max, self.stderr.points
+            )?;
+        }
+        if let Some(g) = &self.glossy_stderr {
+            writeln!(f, "  glossy standard error RMS {:.3e}, max {:.3e}", g.rms, g.max)?;
+        }
+        if let Some(s) = &self.solver {
+            let eb = s.error_bound.map_or("n/a (q >= 1)".to_string(), |e| format!("{e:.3e}"));
+            writeln!(
+                f,
+                "  interreflection: {} iterations, residual {:.3e}, error bound {eb}, q = {:.6}, converged {}",
+                s.iterations, s.residual, s.contraction, s.converged
+            )?;
+        }
+        Ok(())
+    }
+}

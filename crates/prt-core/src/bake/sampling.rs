@@ -1,0 +1,181 @@
+//! Deterministic low-discrepancy hemisphere samples.
+//!
+//! Points are the first two dimensions of the Sobol sequence (van der Corput and the
+//! Pascal-matrix dimension), Owen-scrambled with the hash-based nested uniform scramble of Burley,
+//! "Practical Hash-based Owen Scrambling", JCGT 9(4), 2020. Each bake point and each *replicate*
+//! gets independent scramble seeds from a hash of `(seed, point id, replicate, stream)`, so
+//! - the samples of a point depend only on those numbers: the bake is bit-identical whatever the
+//!   thread count or scheduling;
+//! - the replicates are independent randomised QMC estimates, and their spread gives an honest
+//!   standard error (Owen 1997: a scrambled net's estimate is unbiased; the variance across
+//!   independent scrambles estimates its variance, which the spread within one net would not);
+//! - the first `2^k` points of each replicate form a (0, k, 2)-net, so doubling the count in the
+//!   adaptive mode keeps the stratification.
+//!
+//! The unit square maps to the hemisphere around +z by the concentric disk map (Shirley & Chiu
+//! 1997, which keeps the strata compact) followed by Malley's method (lift the disk point to
+//! `z = sqrt(1 - r²)`): the directions have density `cos θ / π`. [`uniform_hemisphere`] gives
+//! density `1 / 2π` for the glossy matrices.
+
+use glam::DVec3;
+
+/// Stream ids keep the diffuse and glossy sample sets of a point independent.
+pub const STREAM_DIFFUSE: u32 = 0;
+/// See [`STREAM_DIFFUSE`].
+pub const STREAM_GLOSSY: u32 = 1;
+
+/// 64-bit finaliser of SplitMix64 (Steele, Lea & Flood 2014): a well-mixed hash of one word.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Scramble seeds of one `(seed, point, replicate, stream)`: one 32-bit seed per dimension.
+#[inline]
+pub fn scramble_seeds(seed: u64, point: u32, replicate: u32, stream: u32) -> [u32; 2] {
+    let h = mix64(mix64(mix64(seed ^ 0x9e37_79b9_7f4a_7c15) ^ point as u64) ^ ((replicate as u64) << 32 | stream as u64));
+    [h as u32, (h >> 32) as u32]
+}
+
+/// Laine-Karras style permutation with Burley's improved constants (JCGT 2020, listing 2): a
+/// bijection where bit `b` of the output depends only on bits `0..=b` of the input.
+#[inline]
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Nested uniform (Owen) scramble of a 32-bit fixed-point coordinate (JCGT 2020, listing 3).
+#[inline]
+pub fn owen_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// Sobol point `i` in 32-bit fixed point, dimensions 0 and 1. Dimension 1's direction numbers are
+/// `v_0 = 2^31`, `v_k = v_{k-1} ^ (v_{k-1} >> 1)` (primitive polynomial `x + 1`).
+#[inline]
+pub fn sobol2(mut i: u32) -> [u32; 2] {
+    let x = i.reverse_bits();
+    let mut y = 0u32;
+    let mut v = 1u32 << 31;
+    while i != 0 {
+        if i & 1 != 0 {
+            y ^= v;
+        }
+        i >>= 1;
+        v ^= v >> 1;
+    }
+    [x, y]
+}
+
+/// Owen-scrambled Sobol point `i` in `[0, 1)²` with the given per-dimension seeds.
+#[inline]
+pub fn scrambled_point(i: u32, seeds: [u32; 2]) -> [f64; 2] {
+    let [x, y] = sobol2(i);
+    // 2^-32 keeps every value strictly below 1.
+    let s = 1.0 / 4_294_967_296.0;
+    [(owen_scramble(x, seeds[0]) as f64 + 0.5) * s, (owen_scramble(y, seeds[1]) as f64 + 0.5) * s]
+}
+
+/// Concentric map of `[0,1)²` onto the unit disk (Shirley & Chiu 1997).
+#[inline]
+pub fn concentric_disk(u: [f64; 2]) -> [f64; 2] {
+    let a = 2.0 * u[0] - 1.0;
+    let b = 2.0 * u[1] - 1.0;
+    if a == 0.0 && b == 0.0 {
+        return [0.0, 0.0];
+    }
+    let q = std::f64::consts::FRAC_PI_4;
+    let (r, phi) = if a.abs() > b.abs() { (a, q * (b / a)) } else { (b, 2.0 * q - q * (a / b)) };
+    [r * phi.cos(), r * phi.sin()]
+}
+
+/// Cosine-weighted direction around +z (density `cos θ / π`), by Malley's method.
+#[inline]
+pub fn cosine_hemisphere(u: [f64; 2]) -> DVec3 {
+    let [x, y] = concentric_disk(u);
+    let z = (1.0 - x * x - y * y).max(0.0).sqrt();
+    DVec3::new(x, y, z)
+}
+
+/// Uniform direction on the hemisphere around +z (density `1 / 2π`).
+#[inline]
+pub fn uniform_hemisphere(u: [f64; 2]) -> DVec3 {
+    let z = u[0];
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * std::f64::consts::PI * u[1];
+    DVec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// Orthonormal basis `(t, b)` completing the unit normal `n` (Duff et al., "Building an
+/// Orthonormal Basis, Revisited", JCGT 6(1), 2017): continuous except at `n.z = -0`.
+#[inline]
+pub fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
+    let s = 1f64.copysign(n.z);
+    let a = -1.0 / (s + n.z);
+    let b = n.x * n.y * a;
+    (DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x), DVec3::new(b, s + n.y * n.y * a, -n.y))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sobol_first_points_are_a_net() {
+        // The first 2^k points of (scrambled) Sobol 2D put exactly one point in each
+        // elementary interval of shape 2^-a x 2^-(k-a).
+        for seeds in [[0u32, 0u32], scramble_seeds(7, 3, 1, 0)] {
+            let k = 6;
+            let n = 1u32 << k;
+            for a in 0..=k {
+                let mut seen = vec![0u32; n as usize];
+                for i in 0..n {
+                    let p = scrambled_point(i, seeds);
+                    let cx = (p[0] * (1u32 << a) as f64) as u32;
+                    let cy = (p[1] * (1u32 << (k - a)) as f64) as u32;
+                    seen[(cx * (1 << (k - a)) + cy) as usize] += 1;
+                }
+                assert!(seen.iter().all(|&c| c == 1), "a = {a}, seeds {seeds:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn cosine_directions_have_the_right_moments() {
+        // E[z] = 2/3 and E[z^2] = 1/2 under cos/pi; a 4096-point scrambled net integrates these
+        // smooth functions to well below 1e-4.
+        let seeds = scramble_seeds(1, 2, 3, 0);
+        let n = 4096;
+        let (mut m1, mut m2, mut mx) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            let d = cosine_hemisphere(scrambled_point(i, seeds));
+            assert!((d.length() - 1.0).abs() < 1e-14 && d.z >= 0.0);
+            m1 += d.z;
+            m2 += d.z * d.z;
+            mx += d.x;
+        }
+        let n = n as f64;
+        assert!((m1 / n - 2.0 / 3.0).abs() < 1e-4, "{}", m1 / n);
+        assert!((m2 / n - 0.5).abs() < 1e-4, "{}", m2 / n);
+        assert!((mx / n).abs() < 1e-4);
+    }
+
+    #[test]
+    fn frame_is_orthonormal() {
+        for n in [DVec3::Z, -DVec3::Z, DVec3::new(0.3, -0.4, 0.2).normalize(), DVec3::new(1e-9, 0.0, -1.0).normalize()] {
+            let (t, b) = tangent_frame(n);
+            for (x, y) in [(t, b), (t, n), (b, n)] {
+                assert!(x.dot(y).abs() < 1e-14);
+            }
+            assert!((t.length() - 1.0).abs() < 1e-14 && (b.length() - 1.0).abs() < 1e-14);
+            assert!((t.cross(b) - n).length() < 1e-14, "right-handed");
+        }
+    }
+}
