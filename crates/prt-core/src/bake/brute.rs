@@ -5,9 +5,10 @@
 //! - the watertight ray/triangle test of Woop, Benthin & Wald, "Watertight Ray/Triangle
 //!   Intersection", JCGT 2(1), 2013, evaluated in f64 on the f32 input (shared edges are computed
 //!   by the same expression from both sides, so no ray slips through an edge or a vertex);
-//! - the only speed-up is culling consecutive runs of [`CHUNK`] triangles by their bounding box
-//!   (padded, so the cull can never reject a true hit); it pays on meshes whose triangle order is
-//!   spatially coherent, as generated and most exported meshes are;
+//! - the only speed-up is culling: the triangles are ordered along a Morton curve of their
+//!   centroids, cut into runs of [`CHUNK`], and a complete binary tree of (padded) bounding boxes
+//!   is built over the runs in that fixed order, with no heuristics. A run is skipped only when
+//!   the ray misses a box containing it, and the padding means a cull can never reject a true hit;
 //! - ties in `t` go to the lowest triangle id, so results do not depend on anything but the input.
 //!
 //! Degenerate (zero-area) and invalid (non-finite or out-of-range) triangles are dropped at build
@@ -15,16 +16,18 @@
 
 use crate::tracer::{BuildReport, Hit, Ray, Tracer, Triangles};
 
-/// Triangles per culling box.
-pub const CHUNK: usize = 16;
+/// Triangles per leaf culling box.
+pub const CHUNK: usize = 4;
 
 /// The reference tracer (see the module docs).
 #[derive(Debug, Clone)]
 pub struct BruteForceTracer {
     /// Kept triangles: input id and vertices (f64 copies of the f32 input).
     tris: Vec<(u32, [[f64; 3]; 3])>,
-    /// Padded bounds of `tris[k*CHUNK .. (k+1)*CHUNK]`.
-    boxes: Vec<([f64; 3], [f64; 3])>,
+    /// Implicit complete binary tree of padded boxes in heap order (children of `i` at `2i+1`,
+    /// `2i+2`); leaf `k` (node `leaves - 1 + k`) bounds `tris[k*CHUNK .. (k+1)*CHUNK]`.
+    nodes: Vec<([f64; 3], [f64; 3])>,
+    leaves: usize,
     report: BuildReport,
 }
 
@@ -54,29 +57,37 @@ impl BruteForceTracer {
             tris.push((t as u32, [v[0], v[1], v[2]]));
         }
         report.triangles = tris.len();
-        let boxes = tris
-            .chunks(CHUNK)
-            .map(|c| {
-                let mut lo = [f64::INFINITY; 3];
-                let mut hi = [f64::NEG_INFINITY; 3];
-                for (_, v) in c {
-                    for p in v {
-                        for a in 0..3 {
-                            lo[a] = lo[a].min(p[a]);
-                            hi[a] = hi[a].max(p[a]);
-                        }
-                    }
+        // Morton order of the centroids (10 bits per axis) makes the runs spatially compact.
+        let (lo, hi) = bounds(tris.iter().flat_map(|(_, v)| v.iter()));
+        let key = |v: &[[f64; 3]; 3]| -> u32 {
+            let mut k = 0u32;
+            for a in 0..3 {
+                let c = (v[0][a] + v[1][a] + v[2][a]) / 3.0;
+                let ext = hi[a] - lo[a];
+                let q = if ext > 0.0 { ((c - lo[a]) / ext * 1023.0).clamp(0.0, 1023.0) as u32 } else { 0 };
+                for b in 0..10 {
+                    k |= ((q >> b) & 1) << (3 * b + a);
                 }
-                // Pad far beyond the f64 rounding of the slab test below.
-                for a in 0..3 {
-                    let pad = 1e-9 * (lo[a].abs().max(hi[a].abs()) + (hi[a] - lo[a]) + 1e-30);
-                    lo[a] -= pad;
-                    hi[a] += pad;
-                }
-                (lo, hi)
-            })
-            .collect();
-        BruteForceTracer { tris, boxes, report }
+            }
+            k
+        };
+        // Stable sort: equal keys keep the input order, so the build is deterministic.
+        tris.sort_by_key(|(_, v)| key(v));
+        let runs = tris.len().div_ceil(CHUNK);
+        let leaves = runs.next_power_of_two().max(1);
+        let empty = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        let mut nodes = vec![empty; 2 * leaves - 1];
+        for (k, c) in tris.chunks(CHUNK).enumerate() {
+            nodes[leaves - 1 + k] = pad(bounds(c.iter().flat_map(|(_, v)| v.iter())));
+        }
+        for i in (0..leaves - 1).rev() {
+            let (a, b) = (nodes[2 * i + 1], nodes[2 * i + 2]);
+            nodes[i] = (
+                [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+                [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+            );
+        }
+        BruteForceTracer { tris, nodes, leaves, report }
     }
 
     /// Closest hit with `t` in `[tmin, tmax]`, or (with `any`) the first hit found.
@@ -92,27 +103,61 @@ impl BruteForceTracer {
         let pre = Precomputed::new(d);
         let tmin = ray.tmin as f64;
         let mut tmax = ray.tmax as f64;
-        let mut best: Option<Hit> = None;
-        for (k, b) in self.boxes.iter().enumerate() {
-            if !slab(o, d, b, tmin, tmax) {
+        let mut best: Option<(f64, u32, f64, f64)> = None;
+        // Near child first, so that tmax shrinks early; the result does not depend on the order.
+        // The stack keeps each node's entry parameter: a node entered beyond the current tmax
+        // is skipped without a second box test.
+        let inv = d.map(|x| 1.0 / x);
+        // At most two entries per tree level are live (depth <= 58 for any usize count).
+        let mut stack = [(0usize, 0f64); 128];
+        let mut sp = 0;
+        if let Some(t) = slab(o, inv, &self.nodes[0], tmin, tmax) {
+            stack[0] = (0, t);
+            sp = 1;
+        }
+        while sp > 0 {
+            sp -= 1;
+            let (i, entry) = stack[sp];
+            if entry > tmax {
                 continue;
             }
-            let start = k * CHUNK;
+            if i < self.leaves - 1 {
+                let (l, r) = (2 * i + 1, 2 * i + 2);
+                match (slab(o, inv, &self.nodes[l], tmin, tmax), slab(o, inv, &self.nodes[r], tmin, tmax)) {
+                    (Some(tl), Some(tr)) => {
+                        let (near, far) = if tl <= tr { ((l, tl), (r, tr)) } else { ((r, tr), (l, tl)) };
+                        stack[sp] = far;
+                        stack[sp + 1] = near;
+                        sp += 2;
+                    }
+                    (Some(tl), None) => {
+                        stack[sp] = (l, tl);
+                        sp += 1;
+                    }
+                    (None, Some(tr)) => {
+                        stack[sp] = (r, tr);
+                        sp += 1;
+                    }
+                    (None, None) => {}
+                }
+                continue;
+            }
+            let start = (i - (self.leaves - 1)) * CHUNK;
             let end = (start + CHUNK).min(self.tris.len());
             for (id, v) in &self.tris[start..end] {
-                if let Some((t, u, w)) = pre.intersect(o, v) {
-                    // Strictly closer wins: the earlier (lower) id keeps ties.
-                    if t >= tmin && t <= tmax && best.as_ref().is_none_or(|h| (t as f32) < h.t || (t as f32 == h.t && *id < h.tri)) {
-                        best = Some(Hit { tri: *id, t: t as f32, u: u as f32, v: w as f32 });
-                        tmax = t;
-                        if any {
-                            return best;
-                        }
+                let Some((t, u, w)) = pre.intersect(o, v) else { continue };
+                // The lower id keeps ties in t, whatever order the triangles are visited in.
+                let closer = best.is_none_or(|(bt, bid, _, _)| t < bt || (t == bt && *id < bid));
+                if t >= tmin && t <= tmax && closer {
+                    best = Some((t, *id, u, w));
+                    tmax = t;
+                    if any {
+                        return Some(Hit { tri: *id, t: t as f32, u: u as f32, v: w as f32 });
                     }
                 }
             }
         }
-        best
+        best.map(|(t, tri, u, v)| Hit { tri, t: t as f32, u: u as f32, v: v as f32 })
     }
 }
 
@@ -187,29 +232,46 @@ impl Precomputed {
     }
 }
 
-/// Ray/box overlap on `[tmin, tmax]`, exact for zero direction components.
-#[inline]
-fn slab(o: [f64; 3], d: [f64; 3], b: &([f64; 3], [f64; 3]), tmin: f64, tmax: f64) -> bool {
+/// Entry parameter of the ray into the box on `[tmin, tmax]`, if it overlaps; `None` for an
+/// empty box. `inv` holds `1/d` (±inf for zero components). The one NaN case, `0 * inf` for an
+/// origin exactly on a slab plane of a zero direction component, is dropped by `max`/`min`,
+/// which only ever keeps a box (conservative).
+#[inline(always)]
+fn slab(o: [f64; 3], inv: [f64; 3], b: &([f64; 3], [f64; 3]), tmin: f64, tmax: f64) -> Option<f64> {
+    if b.0[0] > b.1[0] {
+        return None;
+    }
     let (mut t0, mut t1) = (tmin, tmax);
     for a in 0..3 {
-        if d[a] == 0.0 {
-            if o[a] < b.0[a] || o[a] > b.1[a] {
-                return false;
-            }
-            continue;
-        }
-        let inv = 1.0 / d[a];
-        let (mut n, mut f) = ((b.0[a] - o[a]) * inv, (b.1[a] - o[a]) * inv);
-        if n > f {
-            std::mem::swap(&mut n, &mut f);
-        }
-        t0 = t0.max(n);
-        t1 = t1.min(f);
-        if t0 > t1 {
-            return false;
+        let n = (b.0[a] - o[a]) * inv[a];
+        let f = (b.1[a] - o[a]) * inv[a];
+        t0 = t0.max(n.min(f));
+        t1 = t1.min(n.max(f));
+    }
+    (t0 <= t1).then_some(t0)
+}
+
+/// Bounds of points (infinite-empty for none).
+fn bounds<'a>(pts: impl Iterator<Item = &'a [f64; 3]>) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in pts {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
         }
     }
-    true
+    (lo, hi)
+}
+
+/// Pads a box far beyond the f64 rounding of the slab test, so culling is conservative.
+fn pad((mut lo, mut hi): ([f64; 3], [f64; 3])) -> ([f64; 3], [f64; 3]) {
+    for a in 0..3 {
+        let p = 1e-9 * (lo[a].abs().max(hi[a].abs()) + (hi[a] - lo[a]) + 1e-30);
+        lo[a] -= p;
+        hi[a] += p;
+    }
+    (lo, hi)
 }
 
 #[inline]
