@@ -1,23 +1,287 @@
 //! Bake accuracy on analytic scenes (closed-form oracles), through the brute-force tracer.
+//!
+//! `tracer()` is the single place to switch backends. Sizes are chosen to keep the whole file
+//! at a few seconds of CPU; the open sphere is the long one (3.9 M rays).
 
+use glam::DVec3;
 use prt_core::bake::scenes::{self, polygon_form_factor};
-use prt_core::bake::transfer::{clamped_cosine_band, unshadowed};
+use prt_core::bake::transfer::{gauss_legendre, unshadowed_glossy};
 use prt_core::bake::*;
+use prt_core::sh::legendre::legendre_p;
 use prt_core::sh::{eval_basis_f64, Evaluator64};
 use prt_core::tracer::Tracer;
 use std::f64::consts::PI;
 
+fn tracer(mesh: &BakeMesh) -> Box<dyn Tracer> {
+    Box::new(BruteForceTracer::new(mesh.triangles()))
+}
+
+const SQRT_4PI: f64 = 3.5449077018110318;
+
 /// Uniform incident radiance 1: only `c_00 = sqrt(4π)` (since `y_00 = 1/sqrt(4π)`).
 fn uniform_light(bands: usize) -> Vec<f64> {
     let mut l = vec![0.0; bands * bands];
-    l[0] = (4.0 * PI).sqrt();
+    l[0] = SQRT_4PI;
     l
 }
 
 fn bake(mesh: &BakeMesh, settings: BakeSettings) -> BakeOutput {
-    let tracer = BruteForceTracer::new(mesh.triangles());
+    let tr = tracer(mesh);
     let b = Bake::new(mesh, settings).expect("settings are valid");
-    b.run(&tracer).expect("bake runs")
+    b.run(tr.as_ref()).expect("bake runs")
+}
+
+/// Independent oracle for unshadowed transfer: the clamped cosine's ZH coefficients
+/// `z_l = 2π ∫_0^1 t sqrt((2l+1)/4π) P_l(t) dt` by Gauss-Legendre (exact: the integrand is a
+/// polynomial), rotated to `n` by `f_lm = sqrt(4π/(2l+1)) z_l y_lm(n)`, times `ρ/π`.
+fn zh_oracle(bands: usize, n: DVec3, rho: f64) -> Vec<f64> {
+    let (x, w) = gauss_legendre(bands + 2);
+    let y = eval_basis_f64(bands, n.to_array());
+    let mut out = vec![0.0; bands * bands];
+    for l in 0..bands {
+        let k = ((2 * l + 1) as f64 / (4.0 * PI)).sqrt();
+        let z: f64 = x
+            .iter()
+            .zip(&w)
+            .map(|(xi, wi)| {
+                let t = 0.5 * (xi + 1.0);
+                0.5 * wi * 2.0 * PI * t * k * legendre_p(l, t)
+            })
+            .sum();
+        for m in 0..2 * l + 1 {
+            let i = l * l + m;
+            out[i] = rho / PI * (4.0 * PI / (2 * l + 1) as f64).sqrt() * z * y[i];
+        }
+    }
+    out
+}
+
+#[test]
+fn unshadowed_is_the_rotated_clamped_cosine() {
+    // RGB per-face albedo on the open box: every point is exact (no rays), per channel.
+    let faces = vec![[0.2, 0.5, 0.9], [1.0, 0.0, 0.3], [0.7, 0.7, 0.7], [0.1, 0.2, 0.3], [0.5, 0.5, 0.0]];
+    let mesh = scenes::open_box(3, Albedo::PerFace(faces));
+    let settings = BakeSettings { bands: 6, kind: TransferKind::Unshadowed, ..Default::default() };
+    let out = bake(&mesh, settings);
+    assert_eq!(out.report.rays, 0);
+    assert_eq!(out.channels, 3);
+    for p in 0..out.points.len() {
+        let n = out.points.normal[p].unwrap();
+        for c in 0..3 {
+            let want = zh_oracle(6, n, out.points.albedo[p][c]);
+            for (a, b) in out.transfer_of(p, c).iter().zip(&want) {
+                // Rounding only: both sides are sums of a few O(1) terms.
+                assert!((a - b).abs() < 1e-14, "point {p} channel {c}: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn convex_mesh_traces_no_rays_and_reflects_rho() {
+    let rho = 0.7;
+    let mesh = scenes::convex_sphere(24, 12, rho);
+    let settings = BakeSettings { bands: 4, glossy: true, ..Default::default() };
+    let b = Bake::new(&mesh, settings.clone()).unwrap();
+    let plan = b.plan().clone();
+    assert_eq!(plan.points_unoccluded, plan.points);
+    assert_eq!((plan.points_traced, plan.points_traced_glossy, plan.max_rays), (0, 0, 0));
+    assert!(matches!(plan.bounces, BouncePlan::None { .. }), "{:?}", plan.bounces);
+    let tr = tracer(&mesh);
+    let out = b.run(tr.as_ref()).unwrap();
+    assert_eq!(out.report.rays, 0);
+    assert!(out.report.solver.is_none());
+    let unsh = bake(&mesh, BakeSettings { kind: TransferKind::Unshadowed, ..settings });
+    // Bit-identical to the unshadowed bake, and exit radiance under uniform light 1 is rho.
+    assert_eq!(out.transfer, unsh.transfer);
+    let ev = Evaluator64::new(4).unwrap();
+    let mut g = vec![0.0; 256];
+    for p in 0..out.points.len() {
+        let e = out.exit_radiance(p, &uniform_light(4));
+        assert!((e[0] - rho).abs() < 1e-14, "{}", e[0]);
+        unshadowed_glossy(&ev, out.points.normal[p].unwrap(), &mut g);
+        assert_eq!(out.glossy_of(p, 0).unwrap(), &g[..]);
+    }
+}
+
+#[test]
+fn split_normals_give_per_corner_transfer() {
+    // A cube with faceVarying flat normals: each of the 8 corners splits into 3 points, every
+    // point's tangent plane is a face plane (convex: no rays), transfer per corner is exact.
+    let pos: Vec<[f32; 3]> = (0..8).map(|k| [(k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32]).collect();
+    let quads: [([u32; 4], [f32; 3]); 6] = [
+        ([0, 2, 3, 1], [0., 0., -1.]),
+        ([4, 5, 7, 6], [0., 0., 1.]),
+        ([0, 1, 5, 4], [0., -1., 0.]),
+        ([2, 6, 7, 3], [0., 1., 0.]),
+        ([0, 4, 6, 2], [-1., 0., 0.]),
+        ([1, 3, 7, 5], [1., 0., 0.]),
+    ];
+    let mut idx = Vec::new();
+    let mut nrm = Vec::new();
+    for (q, n) in quads {
+        idx.push([q[0], q[1], q[2]]);
+        idx.push([q[0], q[2], q[3]]);
+        nrm.push([n; 3]);
+        nrm.push([n; 3]);
+    }
+    let mesh = BakeMesh::from_parts(pos, idx, Normals::PerCorner(nrm.clone()), Albedo::grey(0.5)).unwrap();
+    let b = Bake::new(&mesh, BakeSettings { bands: 3, ..Default::default() }).unwrap();
+    let plan = b.plan();
+    assert_eq!((plan.vertices, plan.points, plan.split_vertices, plan.points_traced), (8, 24, 8, 0));
+    let tr = tracer(&mesh);
+    let out = b.run(tr.as_ref()).unwrap();
+    assert_eq!(out.report.rays, 0);
+    for (t, corners) in out.points.corner_points.iter().enumerate() {
+        for (k, &p) in corners.iter().enumerate() {
+            let n = DVec3::from_array(nrm[t][k].map(|x| x as f64));
+            let want = zh_oracle(3, n, 0.5);
+            for (a, b) in out.transfer_of(p as usize, 0).iter().zip(&want) {
+                assert!((a - b).abs() < 1e-14);
+            }
+        }
+    }
+}
+
+/// Top rim polygon of `scenes::well`, as the mesh stores it (f32).
+fn well_rim(r: f64, h: f64, segments: usize) -> Vec<[f64; 3]> {
+    (0..segments)
+        .map(|s| {
+            let a = 2.0 * PI * s as f64 / segments as f64;
+            [(r * a.cos()) as f32 as f64, (r * a.sin()) as f32 as f64, h as f32 as f64]
+        })
+        .collect()
+}
+
+#[test]
+fn well_bottom_sees_sin2_alpha() {
+    // r = 1, h = 2: alpha = atan(1/2), sin^2 alpha = 0.2. The 64-gon opening is smaller than the
+    // disk: its exact (Lambert) form factor is the tight oracle; sin^2 alpha differs by ~3e-4.
+    // 193 points x 4096 samples: ~0.8 M rays.
+    let (r, h, segs) = (1.0, 2.0, 64);
+    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let s = BakeSettings { bands: 3, kind: TransferKind::Shadowed, samples: SampleCount::Fixed(4096), ..Default::default() };
+    let out = bake(&mesh, s);
+    let sin2 = (r * r) / (r * r + h * h);
+    let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
+    let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
+    let sigma = out.stderr[0] * SQRT_4PI;
+    println!("well: visible {vis} sigma {sigma:e} polygon {fpoly} sin2 {sin2} rays {}", out.report.rays);
+    assert!(sigma > 0.0 && sigma < 1e-3, "sigma {sigma}");
+    assert!((vis - fpoly).abs() <= 3.0 * sigma, "{vis} vs polygon {fpoly} (3 sigma = {})", 3.0 * sigma);
+    assert!((fpoly - sin2).abs() < 5e-4 && (vis - sin2).abs() <= 3.0 * sigma + (fpoly - sin2).abs());
+    // Coefficients odd in x or y vanish by the 64-gon's symmetry: within 4 of their own sigma.
+    for i in [1, 3, 4, 5, 7] {
+        let t = out.transfer_of(0, 0)[i];
+        assert!(t.abs() <= 4.0 * out.stderr[i], "coefficient {i}: {t} vs sigma {}", out.stderr[i]);
+    }
+}
+
+#[test]
+fn adaptive_sampling_meets_its_target() {
+    // Target 5e-3 on the norm of the transfer's standard error (3 bands). ~0.5 M rays.
+    let (r, h, segs) = (1.0, 2.0, 64);
+    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let target = 5e-3;
+    let s = BakeSettings {
+        bands: 3,
+        kind: TransferKind::Shadowed,
+        samples: SampleCount::Adaptive { target, min: 64, max: 8192 },
+        ..Default::default()
+    };
+    let out = bake(&mesh, s);
+    println!("{}", out.report);
+    assert!(out.report.stderr.max <= target, "{:?}", out.report.stderr);
+    assert!(out.report.samples_min >= 64 && out.report.samples_max <= 8192);
+    assert!(out.report.samples_min < out.report.samples_max, "counts adapt per point: {:?}", out.report);
+    let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
+    let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
+    assert!((vis - fpoly).abs() <= 3.0 * out.stderr[0] * SQRT_4PI, "{vis} vs {fpoly}");
+}
+
+#[test]
+fn white_furnace_open_box() {
+    // Albedo 1, uniform light 1: exit radiance 1 everywhere (exact for the discrete transport:
+    // each sample either sees the sky or a point of radiance 1). 125 points x 64 samples.
+    let mesh = scenes::open_box(4, Albedo::grey(1.0));
+    let s = BakeSettings { bands: 3, samples: SampleCount::Fixed(64), glossy: true, ..Default::default() };
+    let out = bake(&mesh, s.clone());
+    let st = out.report.solver.unwrap();
+    println!("furnace: {st:?}");
+    assert!(st.converged);
+    let l = uniform_light(3);
+    let mut worst = 0.0f64;
+    for p in 0..out.points.len() {
+        worst = worst.max((out.exit_radiance(p, &l)[0] - 1.0).abs());
+        // Transferred incident radiance is 1 over the whole hemisphere: M_00 = 2π y_00² = 1/2.
+        let m = out.glossy_of(p, 0).unwrap();
+        assert!((m[0] - 0.5).abs() < 1e-5, "glossy M_00 = {}", m[0]);
+    }
+    // Solver tolerance 1e-6 relative; the bound it reports must cover the true error.
+    assert!(worst < 1e-5, "worst {worst}");
+    assert!(worst <= st.error_bound.unwrap() * SQRT_4PI + 1e-12, "worst {worst} > bound {:?}", st.error_bound);
+    // Plain bounces reach the same answer, with more iterations.
+    let js = BakeSettings { glossy: false, solver: SolveSettings { method: Method::Jacobi, ..s.solver }, ..s.clone() };
+    let j = bake(&mesh, js);
+    let sj = j.report.solver.unwrap();
+    assert!(sj.converged && sj.iterations > st.iterations, "jacobi {sj:?} vs gmres {st:?}");
+    for p in 0..out.points.len() {
+        assert!((j.exit_radiance(p, &l)[0] - 1.0).abs() < 1e-5);
+    }
+    // RGB albedo (1, 0.5, 0): red stays 1, blue is 0; green is at least its direct part and
+    // at most 0.5 (radiance never exceeds albedo times the sky's 1). Three channels.
+    let rgb = scenes::open_box(4, Albedo::Constant([1.0, 0.5, 0.0]));
+    let o = bake(&rgb, BakeSettings { glossy: false, ..s });
+    assert_eq!(o.channels, 3);
+    let d = o.direct.as_ref().unwrap();
+    for p in 0..o.points.len() {
+        let e = o.exit_radiance(p, &l);
+        let direct_green = d[(p * 3 + 1) * 9] * SQRT_4PI;
+        assert!((e[0] - 1.0).abs() < 1e-5 && e[2] == 0.0, "{e:?}");
+        assert!(e[1] >= direct_green - 1e-12 && e[1] <= 0.5 + 1e-9 && e[1] > direct_green, "{e:?} direct {direct_green}");
+    }
+}
+
+#[test]
+fn zero_albedo_skips_everything_diffuse() {
+    let mesh = scenes::open_box(3, Albedo::grey(0.0));
+    let b = Bake::new(&mesh, BakeSettings::default()).unwrap();
+    assert_eq!(b.plan().points_traced, 0);
+    assert_eq!(b.plan().bounces, BouncePlan::None { reason: "albedo is zero everywhere".into() });
+    let tr = tracer(&mesh);
+    let out = b.run(tr.as_ref()).unwrap();
+    assert_eq!(out.report.rays, 0);
+    assert!(out.transfer.iter().all(|&x| x == 0.0));
+    println!("{}", b.plan());
+    let back: BakePlan = serde_json::from_str(&b.plan().to_json()).unwrap();
+    assert_eq!(&back, b.plan());
+}
+
+#[test]
+fn deterministic_across_thread_counts() {
+    // Interreflected + glossy + adaptive on a small well: bit-identical with 1 and 2 threads.
+    let mesh = scenes::well(1.0, 1.0, 16, 2, 0.8);
+    let s = BakeSettings {
+        bands: 3,
+        glossy: true,
+        samples: SampleCount::Adaptive { target: 5e-3, min: 32, max: 512 },
+        seed: 42,
+        ..Default::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| bake(&mesh, s.clone()))
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.report.rays > 0 && a.report.solver.is_some());
+    assert_eq!(a.report.rays, b.report.rays);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.transfer), bits(&b.transfer));
+    assert_eq!(bits(&a.stderr), bits(&b.stderr));
+    assert_eq!(bits(a.glossy.as_ref().unwrap()), bits(b.glossy.as_ref().unwrap()));
+    // A different seed gives different samples.
+    let c = bake(&mesh, BakeSettings { seed: 43, ..s });
+    assert_ne!(bits(&a.transfer), bits(&c.transfer));
 }
 
 /// Exact escape fraction of every point of `scenes::open_sphere`: the form factor to the rim
@@ -48,27 +312,50 @@ fn open_sphere_oracle(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>)
     (f, w)
 }
 
+
+/// Area-weighted mean and its standard error (independent per-point errors).
+fn weighted_mean(v: &[f64], sigma: &[f64], w: &[f64]) -> (f64, f64) {
+    let ws: f64 = w.iter().sum();
+    let m = v.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() / ws;
+    let s = sigma.iter().zip(w).map(|(s, b)| (s * b).powi(2)).sum::<f64>().sqrt() / ws;
+    (m, s)
+}
+
 #[test]
-fn open_sphere_probe() {
-    let t0 = std::time::Instant::now();
-    let segs: usize = std::env::var("SEGS").map(|s| s.parse().unwrap()).unwrap_or(16);
-    let rings: usize = std::env::var("RINGS").map(|s| s.parse().unwrap()).unwrap_or(16);
-    let n: usize = std::env::var("N").map(|s| s.parse().unwrap()).unwrap_or(16384);
-    let seed: u64 = std::env::var("SEED").map(|s| s.parse().unwrap()).unwrap_or(0);
+fn open_sphere_stiff_interreflection() {
+    // Inside a unit sphere (16 x 16 UV mesh, the polar cap of one ring removed: a 16-gon opening
+    // with escape fraction f = 0.0094; the ideal spherical cap would be 0.0096), albedo 0.99,
+    // uniform sky 1: wall radiance rho f / (1 - rho (1 - f)) = 0.481, q = rho (1 - f) = 0.981.
+    // dB/df = 24 here, so 1e-3 in B needs f to 4e-5: 241 points x 16384 samples = 3.9 M rays
+    // (~4 s of CPU with the brute-force tracer; the solve takes a few GMRES iterations).
     let rho = 0.99;
-    let (mesh, f) = scenes::open_sphere(segs, rings, 1, rho);
-    let settings = BakeSettings { bands: 1, samples: SampleCount::Fixed(n), seed, ..Default::default() };
-    let out = bake(&mesh, settings);
+    let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
+    let out = bake(&mesh, BakeSettings { bands: 1, samples: SampleCount::Fixed(16384), ..Default::default() });
+    let st = out.report.solver.unwrap();
     println!("{}", out.report);
+    assert!(st.converged && st.iterations <= 20, "{st:?}");
     let b = |f: f64| rho * f / (1.0 - rho * (1.0 - f));
-    let l = uniform_light(1);
+    let np = out.points.len();
     let (fi, wi) = open_sphere_oracle(&mesh, &out.points);
-    let wsum: f64 = wi.iter().sum();
-    let fbar = fi.iter().zip(&wi).map(|(a, b)| a * b).sum::<f64>() / wsum;
-    let bbar = b(fbar);
-    let vals: Vec<f64> = (0..out.points.len()).map(|p| out.exit_radiance(p, &l)[0]).collect();
-    let mean = vals.iter().zip(&wi).map(|(a, b)| a * b).sum::<f64>() / wsum;
-    let maxdev = (0..vals.len()).map(|p| (vals[p] - (rho * fi[p] + rho * (1.0 - fi[p]) * bbar)).abs()).fold(0.0, f64::max);
-    let sig = (out.stderr.iter().map(|x| x * x).sum::<f64>()).sqrt() / out.points.len() as f64 * (4.0 * PI).sqrt() / rho;
-    println!("f_cap {f} b_cap {} fbar {fbar} bbar {bbar} mean {mean} err {} maxdev {maxdev} sigma_vbar {sig} sigma_B {} time {:?}", b(f), mean - bbar, sig * rho * (1.0 - rho) / (1.0 - rho + rho * fbar).powi(2), t0.elapsed());
+    let (fbar, _) = weighted_mean(&fi, &vec![0.0; np], &wi);
+    // (1) Sampling: the bake's escape fractions match the exact ones within 3 reported sigma.
+    let direct = out.direct.as_ref().unwrap();
+    let v: Vec<f64> = (0..np).map(|p| direct[p] * SQRT_4PI / rho).collect();
+    let sv: Vec<f64> = (0..np).map(|p| out.stderr[p] * SQRT_4PI / rho).collect();
+    let (vbar, svbar) = weighted_mean(&v, &sv, &wi);
+    // (2) Transport: given its own escape fractions, the discrete answer is B(vbar) (the
+    // sphere's uniform form factors; second-order terms are ~1e-6).
+    let e: Vec<f64> = (0..np).map(|p| out.exit_radiance(p, &uniform_light(1))[0]).collect();
+    let (ebar, _) = weighted_mean(&e, &vec![0.0; np], &wi);
+    println!("f_cap {f_cap} f_mesh {fbar} f_bake {vbar} +- {svbar:e}; B {ebar} vs B(f_bake) {} vs B(f_mesh) {}", b(vbar), b(fbar));
+    assert!((vbar - fbar).abs() <= 3.0 * svbar, "escape {vbar} vs {fbar} (sigma {svbar:e})");
+    assert!((ebar - b(vbar)).abs() < 1e-4, "transport: {ebar} vs {}", b(vbar));
+    // (3) End to end: within 1e-3 of the closed form (sigma of B from sampling: 24 svbar).
+    assert!((ebar - b(fbar)).abs() < 1e-3, "{ebar} vs {}", b(fbar));
+    // Every point: its own escape fraction plus the common bounce term, within 2e-3 (1e-3
+    // common error plus ~4 sigma of the point's own escape estimate).
+    for p in 0..np {
+        let want = rho * fi[p] + rho * (1.0 - fi[p]) * b(fbar);
+        assert!((e[p] - want).abs() < 2e-3, "point {p}: {} vs {want}", e[p]);
+    }
 }

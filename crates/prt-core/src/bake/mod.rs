@@ -146,6 +146,8 @@ pub struct BakeOutput {
     pub points: BakePoints,
     /// Diffuse transfer, `[point][channel][coefficient]`.
     pub transfer: Vec<f64>,
+    /// Direct (shadowed, no bounce) transfer in the layout of `transfer`, kept when bounces ran.
+    pub direct: Option<Vec<f64>>,
     /// Standard error of the direct diffuse transfer, `[point][coefficient]`, scaled by the
     /// point's largest albedo channel (0 where computed exactly).
     pub stderr: Vec<f64>,
@@ -353,7 +355,9 @@ impl<'m> Bake<'m> {
         // Phase 2: interreflection.
         let t2 = Instant::now();
         let mut solver_stats = None;
+        let mut direct = None;
         if interreflect {
+            direct = Some(transfer.clone());
             let h = solver::HitMatrix::from_rows(results.iter().map(|r| r.hits.clone()).collect());
             let fixed = match self.plan.bounces {
                 BouncePlan::Fixed { bounces } => Some(bounces),
@@ -383,6 +387,7 @@ impl<'m> Bake<'m> {
                             residual: a.residual.max(st.residual),
                             error_bound: a.error_bound.zip(st.error_bound).map(|(x, y)| x.max(y)),
                             contraction: a.contraction.max(st.contraction),
+                            inverse_bound: a.inverse_bound.zip(st.inverse_bound).map(|(x, y)| x.max(y)),
                             converged: a.converged && st.converged,
                         },
                     });
@@ -448,6 +453,7 @@ impl<'m> Bake<'m> {
             channels,
             points: self.points.clone(),
             transfer,
+            direct,
             stderr,
             glossy,
             glossy_channels,
@@ -641,7 +647,7 @@ struct DirectResult {
     /// Its per-coefficient standard error (empty when exact).
     se: Vec<f64>,
     /// Bounce row: (point, weight), sorted by point.
-    hits: Vec<(u32, f32)>,
+    hits: Vec<(u32, f64)>,
     samples: usize,
     rays: u64,
 }
@@ -693,7 +699,7 @@ fn bary(u: f32, v: f32) -> [f64; 3] {
 }
 
 /// Bounce row of a point: each hit spreads `1/total` over the hit triangle's points.
-fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64) -> Vec<(u32, f32)> {
+fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64) -> Vec<(u32, f64)> {
     let mut row: Vec<(u32, f64)> = Vec::with_capacity(hits.len() * 3);
     for &(tri, u, v) in hits {
         let cp = corner_points[tri as usize];
@@ -704,7 +710,7 @@ fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64) 
         }
     }
     row.sort_by_key(|e| e.0);
-    let mut out: Vec<(u32, f32)> = Vec::new();
+    let mut out: Vec<(u32, f64)> = Vec::new();
     let mut i = 0;
     while i < row.len() {
         let q = row[i].0;
@@ -713,7 +719,7 @@ fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64) 
             w += row[i].1;
             i += 1;
         }
-        out.push((q, w as f32));
+        out.push((q, w));
     }
     out
 }

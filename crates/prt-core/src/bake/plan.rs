@@ -228,7 +228,7 @@ impl fmt::Display for BakeReport {
             writeln!(f, "  glossy standard error RMS {:.3e}, max {:.3e}", g.rms, g.max)?;
         }
         if let Some(s) = &self.solver {
-            let eb = s.error_bound.map_or("n/a (q >= 1)".to_string(), |e| format!("{e:.3e}"));
+            let eb = s.error_bound.map_or("n/a (light never escapes)".to_string(), |e| format!("{e:.3e}"));
             writeln!(
                 f,
                 "  interreflection: {} iterations, residual {:.3e}, error bound {eb}, q = {:.6}, converged {}",

@@ -10,8 +10,11 @@
 //! solver is restarted GMRES (Saad & Schultz 1986) on `I - K`, run in lockstep on every
 //! right-hand side (one per SH coefficient and colour channel): it resolves the few slowly
 //! decaying modes of stiff cavities in a handful of iterations. The error bound reported is
-//! rigorous in the `∞`-norm: `‖T - T*‖_∞ <= ‖r‖_∞ / (1 - q)` with the true residual
-//! `r = T_direct - (I - K) T`, since `‖(I - K)⁻¹‖_∞ <= 1/(1 - q)`.
+//! rigorous in the `∞`-norm: `‖T - T*‖_∞ <= β ‖r‖_∞` with the true residual
+//! `r = T_direct - (I - K) T` and `β >= ‖(I - K)⁻¹‖_∞`. Since `K >= 0`, `‖K^j‖_∞ = max(K^j 1)`
+//! is computable, and `‖(I - K)⁻¹‖ <= (Σ_{j<m} ‖K^j‖) / (1 - ‖K^m‖)` for any `m` with
+//! `‖K^m‖ < 1`; we take the best `m <= 32`. This stays finite where single rows sum to 1 (a
+//! point that sees only geometry) as long as light escapes within a few bounces.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -28,12 +31,12 @@ use serde::{Deserialize, Serialize};
 pub struct HitMatrix {
     offsets: Vec<usize>,
     cols: Vec<u32>,
-    weights: Vec<f32>,
+    weights: Vec<f64>,
 }
 
 impl HitMatrix {
     /// Builds from per-row `(column, weight)` lists (already merged and sorted by column).
-    pub fn from_rows(rows: Vec<Vec<(u32, f32)>>) -> Self {
+    pub fn from_rows(rows: Vec<Vec<(u32, f64)>>) -> Self {
         let mut m = HitMatrix { offsets: Vec::with_capacity(rows.len() + 1), ..Default::default() };
         m.offsets.push(0);
         for r in rows {
@@ -58,7 +61,7 @@ impl HitMatrix {
 
     /// Row sum (the occluded fraction of the point's samples).
     pub fn row_sum(&self, p: usize) -> f64 {
-        self.weights[self.offsets[p]..self.offsets[p + 1]].iter().map(|&w| w as f64).sum()
+        self.weights[self.offsets[p]..self.offsets[p + 1]].iter().sum()
     }
 
     /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
@@ -70,7 +73,7 @@ impl HitMatrix {
             if s != 0.0 {
                 for k in self.offsets[p]..self.offsets[p + 1] {
                     let j = self.cols[k] as usize;
-                    let w = self.weights[k] as f64;
+                    let w = self.weights[k];
                     for (oc, xc) in o.iter_mut().zip(&x[j * ncols..(j + 1) * ncols]) {
                         *oc += w * xc;
                     }
@@ -127,11 +130,14 @@ pub struct SolveStats {
     pub iterations: usize,
     /// `‖T_direct - (I - K) T‖_∞` of the returned solution.
     pub residual: f64,
-    /// Bound on the max error of the returned solution, `residual / (1 - q)` (GMRES), or the tail
-    /// estimate (Jacobi); `None` when `q >= 1` (a closed cavity of albedo 1) or not estimable.
+    /// Bound on the max error of the returned solution, `β residual` (GMRES), or the tail
+    /// estimate (Jacobi); `None` when no power `K^m`, `m <= 32`, has norm below 1 (a closed
+    /// cavity of albedo 1).
     pub error_bound: Option<f64>,
     /// `q = ‖K‖_∞`, the largest row sum of the bounce operator.
     pub contraction: f64,
+    /// `β`, the bound on `‖(I - K)⁻¹‖_∞` (see the module docs).
+    pub inverse_bound: Option<f64>,
     /// True if the tolerance was met within the iteration cap.
     pub converged: bool,
 }
@@ -151,18 +157,21 @@ pub fn solve(
     let q = (0..np).map(|p| scale[p] * h.row_sum(p)).fold(0.0, f64::max);
     let bmax = b.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
     let tol = settings.tolerance * bmax;
+    let inverse_bound = inverse_norm_bound(h, scale, 32);
     let (x, iterations, converged, tail) = match (fixed_bounces, settings.method) {
         (Some(n), _) => jacobi(h, scale, b, ncols, 0.0, n),
         (None, Method::Jacobi) => jacobi(h, scale, b, ncols, tol, settings.max_iterations),
         (None, Method::Gmres) => {
-            let (x, it, conv) = gmres(h, scale, b, ncols, tol * (1.0 - q).max(1e-6), settings);
+            // ‖r‖_∞ <= ‖r‖_2 per column, so ‖r‖_2 <= tol/β bounds the error by tol.
+            let tol2 = inverse_bound.map_or(tol * 1e-6, |beta| tol / beta);
+            let (x, it, conv) = gmres(h, scale, b, ncols, tol2, settings);
             (x, it, conv, None)
         }
     };
     let mut r = vec![0.0; b.len()];
     h.apply(scale, &x, ncols, true, &mut r);
     let residual = r.iter().zip(b).fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()));
-    let bound = if q < 1.0 { Some(residual / (1.0 - q)) } else { None };
+    let bound = inverse_bound.map(|beta| beta * residual);
     let error_bound = match (settings.method, fixed_bounces) {
         (Method::Gmres, None) => bound,
         _ => tail.or(bound),
@@ -171,7 +180,31 @@ pub fn solve(
         Some(_) => error_bound.is_some_and(|e| e <= tol.max(f64::MIN_POSITIVE)) || bmax == 0.0,
         None => converged,
     };
-    (x, SolveStats { iterations, residual, error_bound, contraction: q, converged })
+    (x, SolveStats { iterations, residual, error_bound, contraction: q, inverse_bound, converged })
+}
+
+/// `min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`, where
+/// `‖K^j‖_∞ = max(K^j 1)` because `K >= 0`.
+fn inverse_norm_bound(h: &HitMatrix, scale: &[f64], max_power: usize) -> Option<f64> {
+    let np = h.rows();
+    let mut u = vec![1.0; np];
+    let mut next = vec![0.0; np];
+    let mut partial = 1.0; // Σ_{j<m} ‖K^j‖, starting with ‖K^0‖ = 1
+    let mut best: Option<f64> = None;
+    for _ in 0..max_power {
+        h.apply(scale, &u, 1, false, &mut next);
+        std::mem::swap(&mut u, &mut next);
+        let norm = u.iter().fold(0.0f64, |a, &v| a.max(v));
+        if norm < 1.0 {
+            let b = partial / (1.0 - norm);
+            best = Some(best.map_or(b, |x: f64| x.min(b)));
+        }
+        if norm == 0.0 {
+            break;
+        }
+        partial += norm;
+    }
+    best
 }
 
 /// Plain bounces. Returns `(x, bounces, converged, tail estimate)`.
@@ -333,19 +366,19 @@ mod tests {
 
     /// A stiff "sphere" operator: every row sends occluded fraction `1 - f` uniformly to all points.
     fn uniform(np: usize, f: f64) -> HitMatrix {
-        let w = ((1.0 - f) / np as f64) as f32;
+        let w = (1.0 - f) / np as f64;
         HitMatrix::from_rows((0..np).map(|_| (0..np as u32).map(|j| (j, w)).collect()).collect())
     }
 
     #[test]
     fn gmres_solves_the_stiff_cavity_in_few_iterations() {
-        // x = b + ρ(1-f) mean(x) with b = ρ f: x = ρ f / (1 - ρ (1 - f)) (f32 weights: 1e-7).
+        // x = b + ρ(1-f) mean(x) with b = ρ f: x = ρ f / (1 - ρ (1 - f)).
         let (np, rho, f) = (200, 0.99, 0.01);
         let h = uniform(np, f);
         let scale = vec![rho; np];
         let b = vec![rho * f; np];
         let (x, st) = solve(&h, &scale, &b, 1, &SolveSettings::default(), None);
-        let exact = rho * f / (1.0 - rho * (1.0 - (1.0 - (((1.0 - f) / np as f64) as f32) as f64 * np as f64)));
+        let exact = rho * f / (1.0 - rho * (1.0 - f));
         for xi in &x {
             assert!((xi - exact).abs() < 1e-9, "{xi} vs {exact}");
         }
