@@ -359,3 +359,56 @@ fn open_sphere_stiff_interreflection() {
         assert!((e[p] - want).abs() < 2e-3, "point {p}: {} vs {want}", e[p]);
     }
 }
+
+/// Solid angle of a planar convex polygon seen from the origin (fan from its centroid, Van
+/// Oosterom & Strackee 1983 per triangle).
+fn polygon_solid_angle(verts: &[[f64; 3]]) -> f64 {
+    let c = verts.iter().fold(DVec3::ZERO, |a, v| a + DVec3::from_array(*v)) / verts.len() as f64;
+    (0..verts.len())
+        .map(|i| {
+            let (a, b) = (DVec3::from_array(verts[i]), DVec3::from_array(verts[(i + 1) % verts.len()]));
+            let num = c.dot(a.cross(b)).abs();
+            let (lc, la, lb) = (c.length(), a.length(), b.length());
+            let den = lc * la * lb + c.dot(a) * lb + c.dot(b) * la + a.dot(b) * lc;
+            2.0 * num.atan2(den)
+        })
+        .sum()
+}
+
+#[test]
+fn glossy_matrix_of_the_well_bottom() {
+    // M_00 = ∫_H V y_00² dω = Ω_visible / 4π at the bottom centre, within 3 of its reported
+    // standard errors. 97 points x 1024 samples, twice (diffuse and glossy).
+    let (r, h, segs) = (1.0, 2.0, 32);
+    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let s = BakeSettings { bands: 2, kind: TransferKind::Shadowed, glossy: true, samples: SampleCount::Fixed(1024), ..Default::default() };
+    let out = bake(&mesh, s);
+    let m = out.glossy_of(0, 0).unwrap();
+    let want = polygon_solid_angle(&well_rim(r, h, segs)) / (4.0 * PI);
+    let sigma = out.glossy_stderr.as_ref().unwrap()[0];
+    println!("glossy M_00 {} vs {want}, sigma {sigma:e}", m[0]);
+    assert!(sigma > 0.0 && (m[0] - want).abs() <= 3.0 * sigma, "{} vs {want}", m[0]);
+    // Symmetric: M_ij = M_ji up to rounding (the estimator sums y_i y_j).
+    for i in 0..4 {
+        for j in 0..4 {
+            assert!((m[i * 4 + j] - m[j * 4 + i]).abs() < 1e-15);
+        }
+    }
+    assert_eq!(out.report.rays_glossy, out.report.rays_diffuse);
+}
+
+#[test]
+fn bad_settings_are_errors() {
+    let mesh = scenes::open_box(2, Albedo::grey(0.5));
+    let bad = [
+        BakeSettings { bands: 0, ..Default::default() },
+        BakeSettings { samples: SampleCount::Fixed(1), ..Default::default() },
+        BakeSettings { replicates: 1, ..Default::default() },
+        BakeSettings { samples: SampleCount::Adaptive { target: f64::NAN, min: 8, max: 64 }, ..Default::default() },
+        BakeSettings { samples: SampleCount::Adaptive { target: 1e-3, min: 64, max: 8 }, ..Default::default() },
+        BakeSettings { solver: SolveSettings { tolerance: 0.0, ..Default::default() }, ..Default::default() },
+    ];
+    for s in bad {
+        assert!(Bake::new(&mesh, s.clone()).is_err(), "{s:?}");
+    }
+}

@@ -271,13 +271,13 @@ impl BakeMesh {
             }
         }
         // Unreferenced vertices keep a point each so that per-vertex output stays complete.
-        for v in 0..nv {
-            if per_vertex[v].is_empty() {
+        for (v, pv) in per_vertex.iter_mut().enumerate() {
+            if pv.is_empty() {
                 let p = pts.vertex.len() as u32;
                 pts.vertex.push(v as u32);
                 pts.normal.push(vertex_normals.get(v).copied().flatten());
                 pts.albedo.push(if face_albedo { [0.0; 3] } else { vertex_albedo(v) });
-                per_vertex[v].push(p);
+                pv.push(p);
             }
         }
         pts.split_vertices = per_vertex.iter().filter(|p| p.len() > 1).count();

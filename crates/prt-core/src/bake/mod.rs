@@ -153,6 +153,8 @@ pub struct BakeOutput {
     pub stderr: Vec<f64>,
     /// Glossy matrices `[point][channel][row][column]`, if requested.
     pub glossy: Option<Vec<f64>>,
+    /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
+    pub glossy_stderr: Option<Vec<f64>>,
     /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
     pub glossy_channels: usize,
     pub plan: BakePlan,
@@ -341,10 +343,10 @@ impl<'m> Bake<'m> {
         for (p, r) in results.iter().enumerate() {
             let a = self.points.albedo[p];
             let amax = a.iter().copied().fold(0.0, f64::max);
-            for c in 0..channels {
+            for (c, &ac) in a.iter().enumerate().take(channels) {
                 let o = (p * channels + c) * nc;
-                for i in 0..nc {
-                    transfer[o + i] = a[c] * r.u[i];
+                for (t, u) in transfer[o..o + nc].iter_mut().zip(&r.u) {
+                    *t = ac * u;
                 }
             }
             for i in 0..nc {
@@ -400,10 +402,11 @@ impl<'m> Bake<'m> {
         // Phase 3: glossy matrices.
         let t3 = Instant::now();
         let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) = (None, 1, None, 0u64);
+        let mut glossy_se = None;
         if s.glossy {
             glossy_channels = if interreflect { channels } else { 1 };
             let done = AtomicUsize::new(0);
-            let per: Vec<(Vec<f64>, f64, u64)> = (0..np)
+            let per: Vec<(Vec<f64>, Vec<f64>, u64)> = (0..np)
                 .into_par_iter()
                 .map(|p| {
                     let r = self.glossy_point(tracer, &ev, p, &results, &transfer, channels, glossy_channels, interreflect);
@@ -413,12 +416,16 @@ impl<'m> Bake<'m> {
                 })
                 .collect();
             let mut g = Vec::with_capacity(np * glossy_channels * nc * nc);
-            for (m, _, rays) in &per {
+            let mut gse = Vec::with_capacity(np * glossy_channels * nc * nc);
+            for (m, se, rays) in &per {
                 g.extend_from_slice(m);
+                gse.extend_from_slice(se);
                 rays_glossy += rays;
             }
-            glossy_stderr = Some(ErrorStats::of((0..np).filter(|&p| self.traced_glossy[p]).map(|p| per[p].1)));
+            let frobenius = |p: usize| per[p].1.iter().map(|x| x * x).sum::<f64>().sqrt();
+            glossy_stderr = Some(ErrorStats::of((0..np).filter(|&p| self.traced_glossy[p]).map(frobenius)));
             glossy = Some(g);
+            glossy_se = Some(gse);
         }
         let glossy_seconds = t3.elapsed().as_secs_f64();
 
@@ -456,6 +463,7 @@ impl<'m> Bake<'m> {
             direct,
             stderr,
             glossy,
+            glossy_stderr: glossy_se,
             glossy_channels,
             plan: self.plan.clone(),
             report,
@@ -544,7 +552,7 @@ impl<'m> Bake<'m> {
         DirectResult { u, se, hits: merge_hits(&hits_raw, &self.points.corner_points, total), samples: m * reps, rays: ray_count }
     }
 
-    /// Glossy matrices of one point: `(matrices, Frobenius standard error, rays)`.
+    /// Glossy matrices of one point: `(matrices, their standard errors, rays)`.
     #[allow(clippy::too_many_arguments)]
     fn glossy_point(
         &self,
@@ -556,19 +564,19 @@ impl<'m> Bake<'m> {
         channels: usize,
         gch: usize,
         interreflect: bool,
-    ) -> (Vec<f64>, f64, u64) {
+    ) -> (Vec<f64>, Vec<f64>, u64) {
         let nc = ev.len();
         let n2 = nc * nc;
         let mut out = vec![0.0; gch * n2];
         let Some(n) = self.points.normal[p] else {
-            return (out, 0.0, 0);
+            return (out, vec![0.0; gch * n2], 0);
         };
         if !self.traced_glossy[p] {
             transfer::unshadowed_glossy(ev, n, &mut out[..n2]);
             for c in 1..gch {
                 out.copy_within(0..n2, c * n2);
             }
-            return (out, 0.0, 0);
+            return (out, vec![0.0; gch * n2], 0);
         }
         let s = &self.settings;
         let reps = s.replicates;
@@ -629,8 +637,7 @@ impl<'m> Bake<'m> {
         for (o, v) in out.iter_mut().zip(&mean) {
             *o = 2.0 * PI * v;
         }
-        let se_norm = 2.0 * PI * se.iter().map(|x| x * x).sum::<f64>().sqrt();
-        (out, se_norm, (m * reps) as u64)
+        (out, se.into_iter().map(|x| 2.0 * PI * x).collect(), (m * reps) as u64)
     }
 
     fn origin(&self, p: usize, n: DVec3) -> Vec3 {

@@ -47,3 +47,40 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod self_intersection {
+    use super::*;
+    use crate::bake::brute::BruteForceTracer;
+    use crate::bake::sampling::{cosine_hemisphere, scrambled_point, scramble_seeds, tangent_frame};
+    use crate::tracer::{Ray, Tracer, Triangles};
+    use glam::DVec3;
+
+    #[test]
+    fn no_self_hits_on_a_tilted_plane_far_from_the_origin() {
+        // A 20 x 20 square in a tilted plane through c = (d, d, d); origins on the plane (rounded
+        // to f32, so up to half an ulp off it), cosine-weighted directions above it: no ray may
+        // hit the plane. 2 x 10^5 rays per offset.
+        for d in [0.0f64, 1e3, 1e5] {
+            let n = DVec3::new(1.0, 2.0, 3.0).normalize();
+            let (t, b) = tangent_frame(n);
+            let c = DVec3::splat(d);
+            let corner = |s: f64, u: f64| (c + t * s + b * u).as_vec3().to_array();
+            let positions = [corner(-10., -10.), corner(10., -10.), corner(10., 10.), corner(-10., 10.)];
+            let indices = [[0, 1, 2], [0, 2, 3]];
+            let tr = BruteForceTracer::new(Triangles { positions: &positions, indices: &indices });
+            let mut hits = 0;
+            for i in 0..200_000u32 {
+                let [u1, u2] = scrambled_point(i, scramble_seeds(1, 0, 0, 0));
+                let p = (c + t * (16.0 * u1 - 8.0) + b * (16.0 * u2 - 8.0)).as_vec3();
+                let l = cosine_hemisphere(scrambled_point(i, scramble_seeds(2, 0, 0, 0)));
+                let dir = t * l.x + b * l.y + n * l.z;
+                let o = offset_ray_origin(p, n.as_vec3());
+                if tr.occluded(&Ray::new(o, dir.as_vec3())) {
+                    hits += 1;
+                }
+            }
+            assert_eq!(hits, 0, "offset {d}");
+        }
+    }
+}
