@@ -231,14 +231,17 @@ fn white_furnace_open_box() {
     // RGB albedo (1, 0.5, 0): red stays 1, blue is 0; green is at least its direct part and
     // at most 0.5 (radiance never exceeds albedo times the sky's 1). Three channels.
     let rgb = scenes::open_box(4, Albedo::Constant([1.0, 0.5, 0.0]));
-    let o = bake(&rgb, BakeSettings { glossy: false, ..s });
-    assert_eq!(o.channels, 3);
+    let o = bake(&rgb, s);
+    assert_eq!((o.channels, o.glossy_channels), (3, 3));
     let d = o.direct.as_ref().unwrap();
     for p in 0..o.points.len() {
         let e = o.exit_radiance(p, &l);
         let direct_green = d[(p * 3 + 1) * 9] * SQRT_4PI;
         assert!((e[0] - 1.0).abs() < 1e-5 && e[2] == 0.0, "{e:?}");
         assert!(e[1] >= direct_green - 1e-12 && e[1] <= 0.5 + 1e-9 && e[1] > direct_green, "{e:?} direct {direct_green}");
+        // Red glossy: incident radiance 1 over the hemisphere again; blue sees only the sky.
+        let (mr, mb) = (o.glossy_of(p, 0).unwrap()[0], o.glossy_of(p, 2).unwrap()[0]);
+        assert!((mr - 0.5).abs() < 1e-5 && mb < mr, "red {mr} blue {mb}");
     }
 }
 

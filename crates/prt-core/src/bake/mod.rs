@@ -326,10 +326,15 @@ impl<'m> Bake<'m> {
         // Phase 1: direct transfer for unit albedo, and hits.
         let t1 = Instant::now();
         let done = AtomicUsize::new(0);
+        // `map_init` gives each worker a dense scratch row for merging hits; it is zeroed after
+        // every use, so results do not depend on which worker ran which point.
         let results: Vec<DirectResult> = (0..np)
             .into_par_iter()
-            .map(|p| {
-                let r = self.direct_point(tracer, &ev, p, interreflect, ntri);
+            .map_init(Vec::new, |scratch: &mut Vec<f64>, p| {
+                if interreflect && scratch.len() != np {
+                    *scratch = vec![0.0; np];
+                }
+                let r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                 progress(Progress { phase: "direct", done: d, total: np });
                 r
@@ -471,7 +476,15 @@ impl<'m> Bake<'m> {
     }
 
     /// Direct transfer (unit albedo) of one point, its standard error and its bounce hits.
-    fn direct_point(&self, tracer: &dyn Tracer, ev: &Evaluator64, p: usize, record_hits: bool, ntri: usize) -> DirectResult {
+    fn direct_point(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        p: usize,
+        record_hits: bool,
+        ntri: usize,
+        scratch: &mut [f64],
+    ) -> DirectResult {
         let nc = ev.len();
         let Some(n) = self.points.normal[p] else {
             return DirectResult { u: vec![0.0; nc], ..Default::default() };
@@ -549,7 +562,8 @@ impl<'m> Bake<'m> {
             m *= 2;
         };
         let total = (m * reps) as f64;
-        DirectResult { u, se, hits: merge_hits(&hits_raw, &self.points.corner_points, total), samples: m * reps, rays: ray_count }
+        let hits = merge_hits(&hits_raw, &self.points.corner_points, total, scratch);
+        DirectResult { u, se, hits, samples: m * reps, rays: ray_count }
     }
 
     /// Glossy matrices of one point: `(matrices, their standard errors, rays)`.
@@ -705,30 +719,31 @@ fn bary(u: f32, v: f32) -> [f64; 3] {
     }
 }
 
-/// Bounce row of a point: each hit spreads `1/total` over the hit triangle's points.
-fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64) -> Vec<(u32, f64)> {
-    let mut row: Vec<(u32, f64)> = Vec::with_capacity(hits.len() * 3);
+/// Bounce row of a point: each hit spreads `1/total` over the hit triangle's points. Summed in
+/// the dense `scratch` (all zeros on entry and on return) in sample order, then emitted sorted by
+/// point: linear in the hits, no sort of the hits themselves.
+fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64, scratch: &mut [f64]) -> Vec<(u32, f64)> {
+    let mut touched: Vec<u32> = Vec::new();
     for &(tri, u, v) in hits {
         let cp = corner_points[tri as usize];
         for (q, w) in cp.iter().zip(bary(u, v)) {
             if w > 0.0 {
-                row.push((*q, w / total));
+                let s = &mut scratch[*q as usize];
+                if *s == 0.0 {
+                    touched.push(*q);
+                }
+                *s += w / total;
             }
         }
     }
-    row.sort_by_key(|e| e.0);
-    let mut out: Vec<(u32, f64)> = Vec::new();
-    let mut i = 0;
-    while i < row.len() {
-        let q = row[i].0;
-        let mut w = 0.0;
-        while i < row.len() && row[i].0 == q {
-            w += row[i].1;
-            i += 1;
-        }
-        out.push((q, w));
-    }
-    out
+    touched.sort_unstable();
+    touched
+        .into_iter()
+        .map(|q| {
+            let w = std::mem::take(&mut scratch[q as usize]);
+            (q, w)
+        })
+        .collect()
 }
 
 /// `(diffuse, glossy)` samples per point the settings can use at most.

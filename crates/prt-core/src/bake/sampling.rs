@@ -57,21 +57,45 @@ pub fn owen_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
-/// Sobol point `i` in 32-bit fixed point, dimensions 0 and 1. Dimension 1's direction numbers are
-/// `v_0 = 2^31`, `v_k = v_{k-1} ^ (v_{k-1} >> 1)` (primitive polynomial `x + 1`).
-#[inline]
-pub fn sobol2(mut i: u32) -> [u32; 2] {
-    let x = i.reverse_bits();
-    let mut y = 0u32;
-    let mut v = 1u32 << 31;
-    while i != 0 {
-        if i & 1 != 0 {
-            y ^= v;
-        }
-        i >>= 1;
-        v ^= v >> 1;
+/// Sobol dimension 1 is linear over GF(2) in the bits of the index: `y(i) = XOR_k [bit k] v_k`
+/// with `v_0 = 2^31`, `v_k = v_{k-1} ^ (v_{k-1} >> 1)` (primitive polynomial `x + 1`). Tabulated
+/// per index byte, so a point costs four lookups instead of a loop over its bits.
+const SOBOL1_TABLES: [[u32; 256]; 4] = {
+    let mut v = [0u32; 32];
+    v[0] = 1 << 31;
+    let mut k = 1;
+    while k < 32 {
+        v[k] = v[k - 1] ^ (v[k - 1] >> 1);
+        k += 1;
     }
-    [x, y]
+    let mut t = [[0u32; 256]; 4];
+    let mut byte = 0;
+    while byte < 4 {
+        let mut x = 0;
+        while x < 256 {
+            let mut y = 0u32;
+            let mut b = 0;
+            while b < 8 {
+                if x & (1 << b) != 0 {
+                    y ^= v[8 * byte + b];
+                }
+                b += 1;
+            }
+            t[byte][x] = y;
+            x += 1;
+        }
+        byte += 1;
+    }
+    t
+};
+
+/// Sobol point `i` in 32-bit fixed point, dimensions 0 (van der Corput: the bit-reversed index)
+/// and 1 (see [`SOBOL1_TABLES`]).
+#[inline]
+pub fn sobol2(i: u32) -> [u32; 2] {
+    let t = &SOBOL1_TABLES;
+    let y = t[0][(i & 255) as usize] ^ t[1][((i >> 8) & 255) as usize] ^ t[2][((i >> 16) & 255) as usize] ^ t[3][(i >> 24) as usize];
+    [i.reverse_bits(), y]
 }
 
 /// Owen-scrambled Sobol point `i` in `[0, 1)²` with the given per-dimension seeds.
@@ -92,8 +116,41 @@ pub fn concentric_disk(u: [f64; 2]) -> [f64; 2] {
         return [0.0, 0.0];
     }
     let q = std::f64::consts::FRAC_PI_4;
-    let (r, phi) = if a.abs() > b.abs() { (a, q * (b / a)) } else { (b, 2.0 * q - q * (a / b)) };
-    [r * phi.cos(), r * phi.sin()]
+    // φ = q b/a, or π/2 - q a/b: both reduce to sin/cos of an angle in [-π/4, π/4].
+    if a.abs() > b.abs() {
+        let (s, c) = sincos_quarter(q * (b / a));
+        [a * c, a * s]
+    } else {
+        let (s, c) = sincos_quarter(q * (a / b));
+        [b * s, b * c]
+    }
+}
+
+/// `(sin x, cos x)` for `|x| <= π/4` by Taylor polynomials to degree 17 / 18: the truncation
+/// error is below `(π/4)^19 / 19! ≈ 1e-18`, so the result is within an ulp or two of libm's at a
+/// fraction of the cost (this is on the bake's per-sample path).
+#[inline(always)]
+fn sincos_quarter(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    // Coefficients (-1)^k / (2k+1)! and (-1)^k / (2k)!.
+    let s = x * (1.0
+        + x2 * (-1.0 / 6.0
+            + x2 * (1.0 / 120.0
+                + x2 * (-1.0 / 5040.0
+                    + x2 * (1.0 / 362880.0
+                        + x2 * (-1.0 / 39916800.0
+                            + x2 * (1.0 / 6227020800.0
+                                + x2 * (-1.0 / 1307674368000.0 + x2 * (1.0 / 355687428096000.0)))))))));
+    let c = 1.0
+        + x2 * (-0.5
+            + x2 * (1.0 / 24.0
+                + x2 * (-1.0 / 720.0
+                    + x2 * (1.0 / 40320.0
+                        + x2 * (-1.0 / 3628800.0
+                            + x2 * (1.0 / 479001600.0
+                                + x2 * (-1.0 / 87178291200.0
+                                    + x2 * (1.0 / 20922789888000.0 + x2 * (-1.0 / 6402373705728000.0)))))))));
+    (s, c)
 }
 
 /// Cosine-weighted direction around +z (density `cos θ / π`), by Malley's method.
@@ -165,6 +222,27 @@ mod tests {
         assert!((m1 / n - 2.0 / 3.0).abs() < 1e-4, "{}", m1 / n);
         assert!((m2 / n - 0.5).abs() < 1e-4, "{}", m2 / n);
         assert!((mx / n).abs() < 1e-4);
+    }
+
+    #[test]
+    fn fast_sincos_and_sobol_table() {
+        for k in -1000..=1000 {
+            let x = std::f64::consts::FRAC_PI_4 * k as f64 / 1000.0;
+            let (s, c) = sincos_quarter(x);
+            assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "x = {x}");
+        }
+        // The table agrees with the bit loop.
+        for i in (0..1u32 << 20).step_by(977).chain([u32::MAX, 1 << 31]) {
+            let (mut j, mut y, mut v) = (i, 0u32, 1u32 << 31);
+            while j != 0 {
+                if j & 1 != 0 {
+                    y ^= v;
+                }
+                j >>= 1;
+                v ^= v >> 1;
+            }
+            assert_eq!(sobol2(i)[1], y, "i = {i}");
+        }
     }
 
     #[test]
