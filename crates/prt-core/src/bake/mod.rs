@@ -334,7 +334,9 @@ impl<'m> Bake<'m> {
                 if interreflect && scratch.len() != np {
                     *scratch = vec![0.0; np];
                 }
-                let r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
+                let t = Instant::now();
+                let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
+                r.seconds = t.elapsed().as_secs_f64();
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                 progress(Progress { phase: "direct", done: d, total: np });
                 r
@@ -408,13 +410,17 @@ impl<'m> Bake<'m> {
         let t3 = Instant::now();
         let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) = (None, 1, None, 0u64);
         let mut glossy_se = None;
+        // (tracer, total) thread-seconds of the glossy pass.
+        let mut glossy_thread_seconds = (0.0, 0.0);
         if s.glossy {
             glossy_channels = if interreflect { channels } else { 1 };
             let done = AtomicUsize::new(0);
-            let per: Vec<(Vec<f64>, Vec<f64>, u64)> = (0..np)
+            let per: Vec<GlossyResult> = (0..np)
                 .into_par_iter()
                 .map(|p| {
-                    let r = self.glossy_point(tracer, &ev, p, &results, &transfer, channels, glossy_channels, interreflect);
+                    let t = Instant::now();
+                    let mut r = self.glossy_point(tracer, &ev, p, &results, &transfer, channels, glossy_channels, interreflect);
+                    r.seconds = t.elapsed().as_secs_f64();
                     let d = done.fetch_add(1, Ordering::Relaxed) + 1;
                     progress(Progress { phase: "glossy", done: d, total: np });
                     r
@@ -422,12 +428,14 @@ impl<'m> Bake<'m> {
                 .collect();
             let mut g = Vec::with_capacity(np * glossy_channels * nc * nc);
             let mut gse = Vec::with_capacity(np * glossy_channels * nc * nc);
-            for (m, se, rays) in &per {
-                g.extend_from_slice(m);
-                gse.extend_from_slice(se);
-                rays_glossy += rays;
+            for r in &per {
+                g.extend_from_slice(&r.m);
+                gse.extend_from_slice(&r.se);
+                rays_glossy += r.rays;
+                glossy_thread_seconds.0 += r.tracer_seconds;
+                glossy_thread_seconds.1 += r.seconds;
             }
-            let frobenius = |p: usize| per[p].1.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let frobenius = |p: usize| per[p].se.iter().map(|x| x * x).sum::<f64>().sqrt();
             glossy_stderr = Some(ErrorStats::of((0..np).filter(|&p| self.traced_glossy[p]).map(frobenius)));
             glossy = Some(g);
             glossy_se = Some(gse);
@@ -449,6 +457,11 @@ impl<'m> Bake<'m> {
                 solve: solve_seconds,
                 glossy: glossy_seconds,
                 total: self.plan_seconds + t_start.elapsed().as_secs_f64(),
+                tracer_fraction: {
+                    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + glossy_thread_seconds.0;
+                    let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + glossy_thread_seconds.1;
+                    if all > 0.0 { tr / all } else { 0.0 }
+                },
             },
             rays: rays_diffuse + rays_glossy,
             rays_diffuse,
@@ -514,6 +527,7 @@ impl<'m> Bake<'m> {
         let mut hits = Vec::new();
         let mut start = 0usize;
         let mut ray_count = 0u64;
+        let mut tracer_seconds = 0.0;
         let (u, se) = loop {
             for r in 0..reps {
                 let seeds = sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
@@ -529,7 +543,9 @@ impl<'m> Bake<'m> {
                 let a = &mut acc[r * nc..(r + 1) * nc];
                 if record_hits {
                     hits.resize(rays.len(), None);
+                    let t = Instant::now();
                     tracer.intersect_batch(&rays, &mut hits);
+                    tracer_seconds += t.elapsed().as_secs_f64();
                     for (d, h) in dirs.iter().zip(&hits) {
                         match h {
                             None => accumulate(ev, *d, &mut y, a),
@@ -539,7 +555,9 @@ impl<'m> Bake<'m> {
                     }
                 } else {
                     occl.resize(rays.len(), false);
+                    let t = Instant::now();
                     tracer.occluded_batch(&rays, &mut occl);
+                    tracer_seconds += t.elapsed().as_secs_f64();
                     for (d, &o) in dirs.iter().zip(&occl) {
                         if !o {
                             accumulate(ev, *d, &mut y, a);
@@ -563,10 +581,10 @@ impl<'m> Bake<'m> {
         };
         let total = (m * reps) as f64;
         let hits = merge_hits(&hits_raw, &self.points.corner_points, total, scratch);
-        DirectResult { u, se, hits, samples: m * reps, rays: ray_count }
+        DirectResult { u, se, hits, samples: m * reps, rays: ray_count, tracer_seconds, seconds: 0.0 }
     }
 
-    /// Glossy matrices of one point: `(matrices, their standard errors, rays)`.
+    /// Glossy matrices of one point and their standard errors.
     #[allow(clippy::too_many_arguments)]
     fn glossy_point(
         &self,
@@ -578,19 +596,19 @@ impl<'m> Bake<'m> {
         channels: usize,
         gch: usize,
         interreflect: bool,
-    ) -> (Vec<f64>, Vec<f64>, u64) {
+    ) -> GlossyResult {
         let nc = ev.len();
         let n2 = nc * nc;
         let mut out = vec![0.0; gch * n2];
         let Some(n) = self.points.normal[p] else {
-            return (out, vec![0.0; gch * n2], 0);
+            return GlossyResult { m: out, se: vec![0.0; gch * n2], ..Default::default() };
         };
         if !self.traced_glossy[p] {
             transfer::unshadowed_glossy(ev, n, &mut out[..n2]);
             for c in 1..gch {
                 out.copy_within(0..n2, c * n2);
             }
-            return (out, vec![0.0; gch * n2], 0);
+            return GlossyResult { m: out, se: vec![0.0; gch * n2], ..Default::default() };
         }
         let s = &self.settings;
         let reps = s.replicates;
@@ -606,6 +624,7 @@ impl<'m> Bake<'m> {
         let mut dirs = Vec::with_capacity(m);
         let mut hits = vec![None; m];
         let mut occl = vec![false; m];
+        let mut tracer_seconds = 0.0;
         for r in 0..reps {
             let seeds = sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_GLOSSY);
             dirs.clear();
@@ -617,11 +636,13 @@ impl<'m> Bake<'m> {
                 rays.push(Ray::new(origin, d.as_vec3()));
             }
             let a = &mut acc[r * gch * n2..(r + 1) * gch * n2];
+            let t = Instant::now();
             if interreflect {
                 tracer.intersect_batch(&rays, &mut hits);
             } else {
                 tracer.occluded_batch(&rays, &mut occl);
             }
+            tracer_seconds += t.elapsed().as_secs_f64();
             for k in 0..m {
                 let blocked = if interreflect { hits[k].is_some() } else { occl[k] };
                 ev.eval_unit_unchecked(dirs[k].to_array(), &mut y);
@@ -651,7 +672,8 @@ impl<'m> Bake<'m> {
         for (o, v) in out.iter_mut().zip(&mean) {
             *o = 2.0 * PI * v;
         }
-        (out, se.into_iter().map(|x| 2.0 * PI * x).collect(), (m * reps) as u64)
+        let se = se.into_iter().map(|x| 2.0 * PI * x).collect();
+        GlossyResult { m: out, se, rays: (m * reps) as u64, tracer_seconds, seconds: 0.0 }
     }
 
     fn origin(&self, p: usize, n: DVec3) -> Vec3 {
@@ -671,6 +693,19 @@ struct DirectResult {
     hits: Vec<(u32, f64)>,
     samples: usize,
     rays: u64,
+    /// Time in tracer calls, and in the whole point (thread time, for the report only).
+    tracer_seconds: f64,
+    seconds: f64,
+}
+
+/// Per-point result of the glossy pass.
+#[derive(Debug, Clone, Default)]
+struct GlossyResult {
+    m: Vec<f64>,
+    se: Vec<f64>,
+    rays: u64,
+    tracer_seconds: f64,
+    seconds: f64,
 }
 
 #[inline]

@@ -165,6 +165,9 @@ pub struct Timings {
     /// Glossy matrices.
     pub glossy: f64,
     pub total: f64,
+    /// Share of the per-point work (thread time of the direct and glossy passes) spent inside
+    /// tracer calls; the rest is sampling, SH evaluation and accumulation.
+    pub tracer_fraction: f64,
 }
 
 /// What the tracer kept (a serialisable copy of [`crate::tracer::BuildReport`]).
@@ -211,8 +214,8 @@ impl fmt::Display for BakeReport {
         let t = &self.timings;
         writeln!(
             f,
-            "bake: {:.3} s (plan {:.3}, direct {:.3}, solve {:.3}, glossy {:.3}); tracer {} ({} triangles, {} degenerate and {} invalid dropped)",
-            t.total, t.plan, t.direct, t.solve, t.glossy, self.tracer, self.tracer_build.triangles,
+            "bake: {:.3} s (plan {:.3}, direct {:.3}, solve {:.3}, glossy {:.3}; {:.1}% of point work in the tracer); tracer {} ({} triangles, {} degenerate and {} invalid dropped)",
+            t.total, t.plan, t.direct, t.solve, t.glossy, 100.0 * t.tracer_fraction, self.tracer, self.tracer_build.triangles,
             self.tracer_build.dropped_degenerate, self.tracer_build.dropped_invalid
         )?;
         let rps = if t.direct + t.glossy > 0.0 { self.rays as f64 / (t.direct + t.glossy) } else { 0.0 };
