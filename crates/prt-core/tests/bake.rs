@@ -415,3 +415,25 @@ fn bad_settings_are_errors() {
         assert!(Bake::new(&mesh, s.clone()).is_err(), "{s:?}");
     }
 }
+
+#[test]
+fn fixed_bounces_increase_monotonically_to_the_solve() {
+    // K >= 0 and the direct exit radiance under uniform light is >= 0, so every added bounce adds
+    // light: shadowed <= 1 bounce <= 2 bounces <= converged, pointwise; 0 bounces is shadowed.
+    let mesh = scenes::open_box(3, Albedo::grey(0.8));
+    let base = BakeSettings { bands: 2, samples: SampleCount::Fixed(64), ..Default::default() };
+    let l = uniform_light(2);
+    let run = |kind, bounces| bake(&mesh, BakeSettings { kind, bounces, ..base.clone() });
+    let sh = run(TransferKind::Shadowed, Bounces::Auto);
+    let b0 = run(TransferKind::Interreflected, Bounces::Fixed(0));
+    assert!(matches!(b0.plan.bounces, BouncePlan::None { .. }) && b0.report.solver.is_none());
+    assert_eq!(sh.transfer, b0.transfer);
+    let b1 = run(TransferKind::Interreflected, Bounces::Fixed(1));
+    let b2 = run(TransferKind::Interreflected, Bounces::Fixed(2));
+    let auto = run(TransferKind::Interreflected, Bounces::Auto);
+    assert_eq!(b1.report.solver.unwrap().iterations, 1);
+    for p in 0..sh.points.len() {
+        let e = [&sh, &b1, &b2, &auto].map(|o| o.exit_radiance(p, &l)[0]);
+        assert!(e[0] < e[1] && e[1] < e[2] && e[2] < e[3] + 1e-12 && e[3] <= 0.8 + 1e-9, "point {p}: {e:?}");
+    }
+}

@@ -90,7 +90,7 @@ const SOBOL1_TABLES: [[u32; 256]; 4] = {
 };
 
 /// Sobol point `i` in 32-bit fixed point, dimensions 0 (van der Corput: the bit-reversed index)
-/// and 1 (see [`SOBOL1_TABLES`]).
+/// and 1 (tabulated, see `SOBOL1_TABLES`).
 #[inline]
 pub fn sobol2(i: u32) -> [u32; 2] {
     let t = &SOBOL1_TABLES;

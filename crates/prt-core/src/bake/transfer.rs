@@ -17,8 +17,10 @@
 //!   `L_in = M L`, over the upper hemisphere of the normal (below it the surface itself blocks):
 //!   `M_ij = ∫_H y_i(ω) [V(ω) y_j(ω) + (1 - V(ω)) T_j(hit(ω))] dω`, estimated with uniform
 //!   hemisphere samples, `(2π/N) Σ_k`. The second term (interreflected only) uses the diffuse
-//!   transfer of the hit point, i.e. bounces are diffuse. A BRDF lobe (ZH) evaluated at run time
-//!   turns `L_in` into exit radiance.
+//!   transfer of the hit point, i.e. bounces are diffuse. At run time a BRDF lobe turns `L_in`
+//!   into exit radiance: for a lobe that is a ZH `g_l` around the reflected view direction `r`
+//!   (e.g. normalised Phong, cosine folded in), `L_out = Σ_lm sqrt(4π/(2l+1)) g_l y_lm(r) (M L)_lm`
+//!   (Sloan, Kautz & Snyder 2002, section 6).
 //!
 //! In this module transfer is computed for unit albedo; the bake scales by `ρ`.
 
