@@ -437,3 +437,26 @@ fn fixed_bounces_increase_monotonically_to_the_solve() {
         assert!(e[0] < e[1] && e[1] < e[2] && e[2] < e[3] + 1e-12 && e[3] <= 0.8 + 1e-9, "point {p}: {e:?}");
     }
 }
+
+#[test]
+fn random_sampling_is_unbiased_and_noisier_than_sobol() {
+    // Same well bottom, 1024 samples: both estimates within 3 sigma of the polygon oracle, and
+    // plain Monte Carlo's reported sigma (≈ sqrt(F(1-F)/N) = 0.0125) well above the scrambled
+    // net's. 97 points x 1024 samples, twice.
+    let (r, h, segs) = (1.0, 2.0, 32);
+    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
+    let mut sig = Vec::new();
+    for strategy in [Strategy::Sobol, Strategy::Random] {
+        let s = BakeSettings { bands: 1, kind: TransferKind::Shadowed, samples: SampleCount::Fixed(1024), strategy, ..Default::default() };
+        let out = bake(&mesh, s);
+        let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
+        let sigma = out.stderr[0] * SQRT_4PI;
+        println!("{strategy:?}: {vis} +- {sigma:e} vs {fpoly}");
+        assert!((vis - fpoly).abs() <= 3.0 * sigma, "{strategy:?}: {vis} vs {fpoly} (sigma {sigma:e})");
+        sig.push(sigma);
+    }
+    let mc = (fpoly * (1.0 - fpoly) / 1024.0).sqrt();
+    assert!(sig[1] > 0.5 * mc && sig[1] < 2.0 * mc, "MC sigma {} vs sqrt(F(1-F)/N) {mc}", sig[1]);
+    assert!(sig[1] > 2.0 * sig[0], "sobol {} random {}", sig[0], sig[1]);
+}

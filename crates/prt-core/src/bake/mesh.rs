@@ -362,6 +362,20 @@ mod tests {
     }
 
     #[test]
+    fn per_face_albedo_splits_shared_vertices() {
+        let (p, i) = quad();
+        let m = BakeMesh::from_parts(p, i, Normals::Computed, Albedo::PerFace(vec![[0.2; 3], [0.8; 3]])).unwrap();
+        let pts = m.bake_points();
+        // Vertices 0 and 2 are shared by faces of different albedo.
+        assert_eq!((pts.len(), pts.split_vertices), (6, 2));
+        for (t, a) in [(0, 0.2), (1, 0.8)] {
+            for &q in &pts.corner_points[t] {
+                assert_eq!(pts.albedo[q as usize], [a; 3]);
+            }
+        }
+    }
+
+    #[test]
     fn split_normals_are_detected() {
         // A folded quad: corners of the two faces on the shared edge carry different normals.
         let (p, i) = quad();

@@ -40,6 +40,7 @@ pub use bands::{auto_bands, AutoBands};
 pub use brute::BruteForceTracer;
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
+pub use sampling::Strategy;
 pub use solver::{Method, SolveSettings, SolveStats};
 
 use crate::sh::{Evaluator64, ShError};
@@ -89,6 +90,9 @@ pub struct BakeSettings {
     /// Also compute glossy transfer matrices.
     pub glossy: bool,
     pub samples: SampleCount,
+    /// Sample generator (Sobol by default).
+    #[serde(default)]
+    pub strategy: sampling::Strategy,
     /// Independent scrambles per point (>= 2), for the standard error.
     pub replicates: usize,
     pub bounces: Bounces,
@@ -106,6 +110,7 @@ impl Default for BakeSettings {
             kind: TransferKind::Interreflected,
             glossy: false,
             samples: SampleCount::Fixed(256),
+            strategy: sampling::Strategy::Sobol,
             replicates: 8,
             bounces: Bounces::Auto,
             solver: SolveSettings::default(),
@@ -281,7 +286,10 @@ impl<'m> Bake<'m> {
             points_traced_glossy: count(&traced_glossy),
             samples: settings.samples,
             replicates: settings.replicates,
-            sampling: "Owen-scrambled Sobol (Burley 2020), concentric disk + Malley cosine-weighted; uniform hemisphere for glossy".into(),
+            sampling: format!(
+                "{}, concentric disk + Malley cosine-weighted; uniform hemisphere for glossy",
+                settings.strategy.describe()
+            ),
             max_rays,
             bounces,
             seed: settings.seed,
@@ -328,7 +336,7 @@ impl<'m> Bake<'m> {
         let done = AtomicUsize::new(0);
         // `map_init` gives each worker a dense scratch row for merging hits; it is zeroed after
         // every use, so results do not depend on which worker ran which point.
-        let results: Vec<DirectResult> = (0..np)
+        let mut results: Vec<DirectResult> = (0..np)
             .into_par_iter()
             .map_init(Vec::new, |scratch: &mut Vec<f64>, p| {
                 if interreflect && scratch.len() != np {
@@ -367,7 +375,7 @@ impl<'m> Bake<'m> {
         let mut direct = None;
         if interreflect {
             direct = Some(transfer.clone());
-            let h = solver::HitMatrix::from_rows(results.iter().map(|r| r.hits.clone()).collect());
+            let h = solver::HitMatrix::from_rows(results.iter_mut().map(|r| std::mem::take(&mut r.hits)).collect());
             let fixed = match self.plan.bounces {
                 BouncePlan::Fixed { bounces } => Some(bounces),
                 _ => None,
@@ -534,7 +542,7 @@ impl<'m> Bake<'m> {
                 dirs.clear();
                 rays.clear();
                 for i in start..m {
-                    let l = sampling::cosine_hemisphere(sampling::scrambled_point(i as u32, seeds));
+                    let l = sampling::cosine_hemisphere(s.strategy.point(i as u32, seeds));
                     let d = t * l.x + b * l.y + n * l.z;
                     dirs.push(d);
                     rays.push(Ray::new(origin, d.as_vec3()));
@@ -630,7 +638,7 @@ impl<'m> Bake<'m> {
             dirs.clear();
             rays.clear();
             for i in 0..m {
-                let l = sampling::uniform_hemisphere(sampling::scrambled_point(i as u32, seeds));
+                let l = sampling::uniform_hemisphere(s.strategy.point(i as u32, seeds));
                 let d = t * l.x + b * l.y + n * l.z;
                 dirs.push(d);
                 rays.push(Ray::new(origin, d.as_vec3()));

@@ -107,6 +107,41 @@ pub fn scrambled_point(i: u32, seeds: [u32; 2]) -> [f64; 2] {
     [(owen_scramble(x, seeds[0]) as f64 + 0.5) * s, (owen_scramble(y, seeds[1]) as f64 + 0.5) * s]
 }
 
+/// How the unit-square points of a replicate are generated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Strategy {
+    /// Owen-scrambled Sobol (randomised QMC; the default).
+    #[default]
+    Sobol,
+    /// Independent uniform points from a hash of the index (plain Monte Carlo), the baseline the
+    /// convergence study compares against.
+    Random,
+}
+
+impl Strategy {
+    /// Point `i` of the replicate with `seeds`.
+    #[inline]
+    pub fn point(self, i: u32, seeds: [u32; 2]) -> [f64; 2] {
+        match self {
+            Strategy::Sobol => scrambled_point(i, seeds),
+            Strategy::Random => {
+                let h = mix64(((seeds[1] as u64) << 32 | seeds[0] as u64) ^ mix64(i as u64 + 1));
+                let s = 1.0 / 4_294_967_296.0;
+                [((h as u32) as f64 + 0.5) * s, (((h >> 32) as u32) as f64 + 0.5) * s]
+            }
+        }
+    }
+
+    /// Name for plans and tables.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Strategy::Sobol => "Owen-scrambled Sobol (Burley 2020)",
+            Strategy::Random => "independent uniform random (Monte Carlo)",
+        }
+    }
+}
+
 /// Concentric map of `[0,1)²` onto the unit disk (Shirley & Chiu 1997).
 #[inline]
 pub fn concentric_disk(u: [f64; 2]) -> [f64; 2] {
