@@ -460,3 +460,16 @@ fn random_sampling_is_unbiased_and_noisier_than_sobol() {
     assert!(sig[1] > 0.5 * mc && sig[1] < 2.0 * mc, "MC sigma {} vs sqrt(F(1-F)/N) {mc}", sig[1]);
     assert!(sig[1] > 2.0 * sig[0], "sobol {} random {}", sig[0], sig[1]);
 }
+
+#[test]
+fn closed_box_lets_no_light_in() {
+    // Albedo 1 inside a closed box: T_direct = 0 exactly (every ray hits: no leaks through
+    // edges or corners), the singular system returns 0, and no error bound is claimed.
+    let mesh = scenes::box_interior(3, Albedo::grey(1.0), true);
+    let out = bake(&mesh, BakeSettings { bands: 2, samples: SampleCount::Fixed(128), ..Default::default() });
+    assert!(out.direct.as_ref().unwrap().iter().all(|&x| x == 0.0), "light leaked in");
+    assert!(out.transfer.iter().all(|&x| x == 0.0));
+    let st = out.report.solver.unwrap();
+    assert_eq!(st.contraction, 1.0);
+    assert!(st.converged && st.error_bound.is_none() && st.inverse_bound.is_none(), "{st:?}");
+}

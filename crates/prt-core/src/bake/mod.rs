@@ -130,6 +130,8 @@ pub struct Bake<'m> {
     traced: Vec<bool>,
     traced_glossy: Vec<bool>,
     unoccluded: Vec<bool>,
+    /// Direction each point's ray origin is offset along (see `robust::offset_directions`).
+    offset_dirs: Vec<Vec3>,
     plan: BakePlan,
     plan_seconds: f64,
 }
@@ -296,7 +298,18 @@ impl<'m> Bake<'m> {
             notes: Vec::new(),
         };
         plan.build_notes();
-        Ok(Bake { mesh, settings, points, traced, traced_glossy, unoccluded, plan, plan_seconds: t0.elapsed().as_secs_f64() })
+        let offset_dirs = robust::offset_directions(mesh, &points);
+        Ok(Bake {
+            mesh,
+            settings,
+            points,
+            traced,
+            traced_glossy,
+            unoccluded,
+            offset_dirs,
+            plan,
+            plan_seconds: t0.elapsed().as_secs_f64(),
+        })
     }
 
     /// The plan (print it before calling [`Bake::run`]).
@@ -523,7 +536,7 @@ impl<'m> Bake<'m> {
             SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
             SampleCount::Adaptive { target, min, max } => (min.div_ceil(reps).next_power_of_two(), Some(target), max),
         };
-        let origin = self.origin(p, n);
+        let origin = self.origin(p);
         let (t, b) = sampling::tangent_frame(n);
         let amax = self.points.albedo[p].iter().copied().fold(0.0, f64::max);
         let mut acc = vec![0.0; reps * nc];
@@ -622,7 +635,7 @@ impl<'m> Bake<'m> {
         let reps = s.replicates;
         let total = if direct[p].samples > 0 { direct[p].samples } else { samples_bounds(s).1 };
         let m = total.div_ceil(reps);
-        let origin = self.origin(p, n);
+        let origin = self.origin(p);
         let (t, b) = sampling::tangent_frame(n);
         let cp = &self.points.corner_points;
         let mut acc = vec![0.0; reps * gch * n2];
@@ -684,9 +697,9 @@ impl<'m> Bake<'m> {
         GlossyResult { m: out, se, rays: (m * reps) as u64, tracer_seconds, seconds: 0.0 }
     }
 
-    fn origin(&self, p: usize, n: DVec3) -> Vec3 {
+    fn origin(&self, p: usize) -> Vec3 {
         let v = self.points.vertex[p] as usize;
-        robust::offset_ray_origin(Vec3::from_array(self.mesh.positions()[v]), n.as_vec3())
+        robust::offset_ray_origin(Vec3::from_array(self.mesh.positions()[v]), self.offset_dirs[p])
     }
 }
 

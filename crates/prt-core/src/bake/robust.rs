@@ -8,7 +8,8 @@
 //! with `|p|` (a fixed epsilon fails at large coordinates, where the f32 spacing is
 //! `~6e-8 |p|`), and a fixed `1/65536 n` near the origin, where ulps are too small.
 
-use glam::Vec3;
+use super::mesh::{dvec, BakeMesh, BakePoints};
+use glam::{DVec3, Vec3};
 
 const ORIGIN: f32 = 1.0 / 32.0;
 const FLOAT_SCALE: f32 = 1.0 / 65536.0;
@@ -28,6 +29,60 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
         f32::from_bits(moved as u32)
     };
     Vec3::new(one(p.x, n.x), one(p.y, n.y), one(p.z, n.z))
+}
+
+/// Direction to offset each point's ray origin along: the sum of the distinct unit geometric
+/// normals (winding order) of all triangles touching the point's *position* (vertices with equal
+/// coordinates count as one, so split vertices see their neighbours across a hard edge).
+///
+/// Why not the shading normal: at a hard edge (split normals, or faces with their own vertices)
+/// the shading normal lies in the neighbouring face's plane, the offset does not leave that
+/// plane, and rays that cross it at `t ≈ 0` may miss by rounding: light leaks into closed
+/// corners. Equal weights keep the sum inside the crease for any dihedral angle (for unit
+/// normals `m₁·(m₁+m₂) = 1 + m₁·m₂ > 0`). Falls back to the shading normal where the winding
+/// disagrees with it (`sum · n <= 0`) or there is no triangle.
+pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
+    let pos = mesh.positions();
+    // Group vertices by exact position (bit pattern; -0 and +0 are one position).
+    let key = |p: [f32; 3]| p.map(|x| if x == 0.0 { 0u32 } else { x.to_bits() });
+    let mut order: Vec<u32> = (0..pos.len() as u32).collect();
+    order.sort_by_key(|&v| key(pos[v as usize]));
+    let mut group = vec![0u32; pos.len()];
+    let mut ng = 0u32;
+    for (k, &v) in order.iter().enumerate() {
+        if k > 0 && key(pos[order[k - 1] as usize]) != key(pos[v as usize]) {
+            ng += 1;
+        }
+        group[v as usize] = ng;
+    }
+    let mut normals: Vec<Vec<DVec3>> = vec![Vec::new(); ng as usize + 1];
+    for t in mesh.indices() {
+        let [a, b, c] = t.map(|i| dvec(pos[i as usize]));
+        let m = (b - a).cross(c - a);
+        let l = m.length();
+        if !(l > 0.0 && l.is_finite()) {
+            continue;
+        }
+        let m = m / l;
+        for &i in t {
+            let g = &mut normals[group[i as usize] as usize];
+            if !g.iter().any(|x| (*x - m).length() <= super::mesh::SPLIT_NORMAL_TOLERANCE) {
+                g.push(m);
+            }
+        }
+    }
+    (0..points.len())
+        .map(|p| {
+            let n = points.normal[p].unwrap_or(DVec3::Z);
+            let sum: DVec3 = normals[group[points.vertex[p] as usize] as usize].iter().sum();
+            let l = sum.length();
+            if l > 1e-9 && sum.dot(n) > 0.0 {
+                (sum / l).as_vec3()
+            } else {
+                n.as_vec3()
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

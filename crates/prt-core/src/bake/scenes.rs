@@ -116,8 +116,9 @@ pub fn well(r: f64, h: f64, segments: usize, rows: usize, rho: f64) -> BakeMesh 
     let at = |k: usize, s: usize| base + (k * segments + s % segments) as u32;
     for k in 0..rows {
         for s in 0..segments {
-            idx.push([at(k, s), at(k, s + 1), at(k + 1, s + 1)]);
-            idx.push([at(k, s), at(k + 1, s + 1), at(k + 1, s)]);
+            // Wound to face the axis, consistent with the normals.
+            idx.push([at(k, s), at(k + 1, s + 1), at(k, s + 1)]);
+            idx.push([at(k, s), at(k + 1, s), at(k + 1, s + 1)]);
         }
     }
     BakeMesh::from_parts(pos, idx, Normals::PerVertex(nrm), Albedo::grey(rho)).expect("valid")
@@ -148,18 +149,28 @@ pub fn polygon_form_factor(p: [f64; 3], n: [f64; 3], verts: &[[f64; 3]]) -> f64 
 /// An open box (a cup): the bottom and four walls of the cube `[0, 1]³`, no top, each face a
 /// `k × k` grid with its own vertices, all facing inward. Every point sees both sky and walls.
 /// White furnace: with albedo 1 under uniform light 1 the exit radiance is 1 everywhere.
+/// A per-face albedo may be given per box face (5 values, bottom first).
 pub fn open_box(k: usize, albedo: Albedo) -> BakeMesh {
+    box_interior(k, albedo, false)
+}
+
+/// The inside of the cube `[0, 1]³` as [`open_box`], with the top face too when `closed`. A
+/// closed box lets no light in: its exit radiance is 0 whatever the albedo (and at albedo 1 the
+/// bounce operator is singular, `q = 1`).
+pub fn box_interior(k: usize, albedo: Albedo, closed: bool) -> BakeMesh {
     let mut pos = Vec::new();
     let mut idx = Vec::new();
     // (origin, du, dv) with du × dv pointing into the box.
-    let faces: [([f64; 3], [f64; 3], [f64; 3]); 5] = [
+    let faces: [([f64; 3], [f64; 3], [f64; 3]); 6] = [
         ([0., 0., 0.], [1., 0., 0.], [0., 1., 0.]), // bottom, +z
         ([0., 0., 0.], [0., 0., 1.], [1., 0., 0.]), // y = 0, +y
         ([0., 1., 0.], [1., 0., 0.], [0., 0., 1.]), // y = 1, -y
         ([0., 0., 0.], [0., 1., 0.], [0., 0., 1.]), // x = 0, +x
         ([1., 0., 0.], [0., 0., 1.], [0., 1., 0.]), // x = 1, -x
+        ([0., 0., 1.], [0., 1., 0.], [1., 0., 0.]), // top, -z
     ];
-    for (o, du, dv) in faces {
+    let nf = if closed { 6 } else { 5 };
+    for &(o, du, dv) in &faces[..nf] {
         let b = pos.len() as u32;
         for j in 0..=k {
             for i in 0..=k {
@@ -176,7 +187,7 @@ pub fn open_box(k: usize, albedo: Albedo) -> BakeMesh {
         }
     }
     let albedo = match albedo {
-        Albedo::PerFace(v) if v.len() == 5 => Albedo::PerFace(v.iter().flat_map(|a| std::iter::repeat_n(*a, 2 * k * k)).collect()),
+        Albedo::PerFace(v) if v.len() == nf => Albedo::PerFace(v.iter().flat_map(|a| std::iter::repeat_n(*a, 2 * k * k)).collect()),
         a => a,
     };
     BakeMesh::from_parts(pos, idx, Normals::Computed, albedo).expect("valid")
