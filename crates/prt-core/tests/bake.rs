@@ -59,9 +59,19 @@ fn zh_oracle(bands: usize, n: DVec3, rho: f64) -> Vec<f64> {
 #[test]
 fn unshadowed_is_the_rotated_clamped_cosine() {
     // RGB per-face albedo on the open box: every point is exact (no rays), per channel.
-    let faces = vec![[0.2, 0.5, 0.9], [1.0, 0.0, 0.3], [0.7, 0.7, 0.7], [0.1, 0.2, 0.3], [0.5, 0.5, 0.0]];
+    let faces = vec![
+        [0.2, 0.5, 0.9],
+        [1.0, 0.0, 0.3],
+        [0.7, 0.7, 0.7],
+        [0.1, 0.2, 0.3],
+        [0.5, 0.5, 0.0],
+    ];
     let mesh = scenes::open_box(3, Albedo::PerFace(faces));
-    let settings = BakeSettings { bands: 6, kind: TransferKind::Unshadowed, ..Default::default() };
+    let settings = BakeSettings {
+        bands: 6,
+        kind: TransferKind::Unshadowed,
+        ..Default::default()
+    };
     let out = bake(&mesh, settings);
     assert_eq!(out.report.rays, 0);
     assert_eq!(out.channels, 3);
@@ -81,17 +91,34 @@ fn unshadowed_is_the_rotated_clamped_cosine() {
 fn convex_mesh_traces_no_rays_and_reflects_rho() {
     let rho = 0.7;
     let mesh = scenes::convex_sphere(24, 12, rho);
-    let settings = BakeSettings { bands: 4, glossy: true, ..Default::default() };
+    let settings = BakeSettings {
+        bands: 4,
+        glossy: true,
+        ..Default::default()
+    };
     let b = Bake::new(&mesh, settings.clone()).unwrap();
     let plan = b.plan().clone();
     assert_eq!(plan.points_unoccluded, plan.points);
-    assert_eq!((plan.points_traced, plan.points_traced_glossy, plan.max_rays), (0, 0, 0));
-    assert!(matches!(plan.bounces, BouncePlan::None { .. }), "{:?}", plan.bounces);
+    assert_eq!(
+        (plan.points_traced, plan.points_traced_glossy, plan.max_rays),
+        (0, 0, 0)
+    );
+    assert!(
+        matches!(plan.bounces, BouncePlan::None { .. }),
+        "{:?}",
+        plan.bounces
+    );
     let tr = tracer(&mesh);
     let out = b.run(tr.as_ref()).unwrap();
     assert_eq!(out.report.rays, 0);
     assert!(out.report.solver.is_none());
-    let unsh = bake(&mesh, BakeSettings { kind: TransferKind::Unshadowed, ..settings });
+    let unsh = bake(
+        &mesh,
+        BakeSettings {
+            kind: TransferKind::Unshadowed,
+            ..settings
+        },
+    );
     // Bit-identical to the unshadowed bake, and exit radiance under uniform light 1 is rho.
     assert_eq!(out.transfer, unsh.transfer);
     let ev = Evaluator64::new(4).unwrap();
@@ -108,7 +135,9 @@ fn convex_mesh_traces_no_rays_and_reflects_rho() {
 fn split_normals_give_per_corner_transfer() {
     // A cube with faceVarying flat normals: each of the 8 corners splits into 3 points, every
     // point's tangent plane is a face plane (convex: no rays), transfer per corner is exact.
-    let pos: Vec<[f32; 3]> = (0..8).map(|k| [(k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32]).collect();
+    let pos: Vec<[f32; 3]> = (0..8)
+        .map(|k| [(k & 1) as f32, ((k >> 1) & 1) as f32, ((k >> 2) & 1) as f32])
+        .collect();
     let quads: [([u32; 4], [f32; 3]); 6] = [
         ([0, 2, 3, 1], [0., 0., -1.]),
         ([4, 5, 7, 6], [0., 0., 1.]),
@@ -125,10 +154,26 @@ fn split_normals_give_per_corner_transfer() {
         nrm.push([n; 3]);
         nrm.push([n; 3]);
     }
-    let mesh = BakeMesh::from_parts(pos, idx, Normals::PerCorner(nrm.clone()), Albedo::grey(0.5)).unwrap();
-    let b = Bake::new(&mesh, BakeSettings { bands: 3, ..Default::default() }).unwrap();
+    let mesh =
+        BakeMesh::from_parts(pos, idx, Normals::PerCorner(nrm.clone()), Albedo::grey(0.5)).unwrap();
+    let b = Bake::new(
+        &mesh,
+        BakeSettings {
+            bands: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let plan = b.plan();
-    assert_eq!((plan.vertices, plan.points, plan.split_vertices, plan.points_traced), (8, 24, 8, 0));
+    assert_eq!(
+        (
+            plan.vertices,
+            plan.points,
+            plan.split_vertices,
+            plan.points_traced
+        ),
+        (8, 24, 8, 0)
+    );
     let tr = tracer(&mesh);
     let out = b.run(tr.as_ref()).unwrap();
     assert_eq!(out.report.rays, 0);
@@ -148,7 +193,11 @@ fn well_rim(r: f64, h: f64, segments: usize) -> Vec<[f64; 3]> {
     (0..segments)
         .map(|s| {
             let a = 2.0 * PI * s as f64 / segments as f64;
-            [(r * a.cos()) as f32 as f64, (r * a.sin()) as f32 as f64, h as f32 as f64]
+            [
+                (r * a.cos()) as f32 as f64,
+                (r * a.sin()) as f32 as f64,
+                h as f32 as f64,
+            ]
         })
         .collect()
 }
@@ -160,20 +209,38 @@ fn well_bottom_sees_sin2_alpha() {
     // 193 points x 4096 samples: ~0.8 M rays.
     let (r, h, segs) = (1.0, 2.0, 64);
     let mesh = scenes::well(r, h, segs, 1, 1.0);
-    let s = BakeSettings { bands: 3, kind: TransferKind::Shadowed, samples: SampleCount::Fixed(4096), ..Default::default() };
+    let s = BakeSettings {
+        bands: 3,
+        kind: TransferKind::Shadowed,
+        samples: SampleCount::Fixed(4096),
+        ..Default::default()
+    };
     let out = bake(&mesh, s);
     let sin2 = (r * r) / (r * r + h * h);
     let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
     let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
     let sigma = out.stderr[0] * SQRT_4PI;
-    println!("well: visible {vis} sigma {sigma:e} polygon {fpoly} sin2 {sin2} rays {}", out.report.rays);
+    println!(
+        "well: visible {vis} sigma {sigma:e} polygon {fpoly} sin2 {sin2} rays {}",
+        out.report.rays
+    );
     assert!(sigma > 0.0 && sigma < 1e-3, "sigma {sigma}");
-    assert!((vis - fpoly).abs() <= 3.0 * sigma, "{vis} vs polygon {fpoly} (3 sigma = {})", 3.0 * sigma);
-    assert!((fpoly - sin2).abs() < 5e-4 && (vis - sin2).abs() <= 3.0 * sigma + (fpoly - sin2).abs());
+    assert!(
+        (vis - fpoly).abs() <= 3.0 * sigma,
+        "{vis} vs polygon {fpoly} (3 sigma = {})",
+        3.0 * sigma
+    );
+    assert!(
+        (fpoly - sin2).abs() < 5e-4 && (vis - sin2).abs() <= 3.0 * sigma + (fpoly - sin2).abs()
+    );
     // Coefficients odd in x or y vanish by the 64-gon's symmetry: within 4 of their own sigma.
     for i in [1, 3, 4, 5, 7] {
         let t = out.transfer_of(0, 0)[i];
-        assert!(t.abs() <= 4.0 * out.stderr[i], "coefficient {i}: {t} vs sigma {}", out.stderr[i]);
+        assert!(
+            t.abs() <= 4.0 * out.stderr[i],
+            "coefficient {i}: {t} vs sigma {}",
+            out.stderr[i]
+        );
     }
 }
 
@@ -186,17 +253,28 @@ fn adaptive_sampling_meets_its_target() {
     let s = BakeSettings {
         bands: 3,
         kind: TransferKind::Shadowed,
-        samples: SampleCount::Adaptive { target, min: 64, max: 8192 },
+        samples: SampleCount::Adaptive {
+            target,
+            min: 64,
+            max: 8192,
+        },
         ..Default::default()
     };
     let out = bake(&mesh, s);
     println!("{}", out.report);
     assert!(out.report.stderr.max <= target, "{:?}", out.report.stderr);
     assert!(out.report.samples_min >= 64 && out.report.samples_max <= 8192);
-    assert!(out.report.samples_min < out.report.samples_max, "counts adapt per point: {:?}", out.report);
+    assert!(
+        out.report.samples_min < out.report.samples_max,
+        "counts adapt per point: {:?}",
+        out.report
+    );
     let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
     let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
-    assert!((vis - fpoly).abs() <= 3.0 * out.stderr[0] * SQRT_4PI, "{vis} vs {fpoly}");
+    assert!(
+        (vis - fpoly).abs() <= 3.0 * out.stderr[0] * SQRT_4PI,
+        "{vis} vs {fpoly}"
+    );
 }
 
 #[test]
@@ -204,7 +282,12 @@ fn white_furnace_open_box() {
     // Albedo 1, uniform light 1: exit radiance 1 everywhere (exact for the discrete transport:
     // each sample either sees the sky or a point of radiance 1). 125 points x 64 samples.
     let mesh = scenes::open_box(4, Albedo::grey(1.0));
-    let s = BakeSettings { bands: 3, samples: SampleCount::Fixed(64), glossy: true, ..Default::default() };
+    let s = BakeSettings {
+        bands: 3,
+        samples: SampleCount::Fixed(64),
+        glossy: true,
+        ..Default::default()
+    };
     let out = bake(&mesh, s.clone());
     let st = out.report.solver.unwrap();
     println!("furnace: {st:?}");
@@ -219,12 +302,26 @@ fn white_furnace_open_box() {
     }
     // Solver tolerance 1e-6 relative; the bound it reports must cover the true error.
     assert!(worst < 1e-5, "worst {worst}");
-    assert!(worst <= st.error_bound.unwrap() * SQRT_4PI + 1e-12, "worst {worst} > bound {:?}", st.error_bound);
+    assert!(
+        worst <= st.error_bound.unwrap() * SQRT_4PI + 1e-12,
+        "worst {worst} > bound {:?}",
+        st.error_bound
+    );
     // Plain bounces reach the same answer, with more iterations.
-    let js = BakeSettings { glossy: false, solver: SolveSettings { method: Method::Jacobi, ..s.solver }, ..s.clone() };
+    let js = BakeSettings {
+        glossy: false,
+        solver: SolveSettings {
+            method: Method::Jacobi,
+            ..s.solver
+        },
+        ..s.clone()
+    };
     let j = bake(&mesh, js);
     let sj = j.report.solver.unwrap();
-    assert!(sj.converged && sj.iterations > st.iterations, "jacobi {sj:?} vs gmres {st:?}");
+    assert!(
+        sj.converged && sj.iterations > st.iterations,
+        "jacobi {sj:?} vs gmres {st:?}"
+    );
     for p in 0..out.points.len() {
         assert!((j.exit_radiance(p, &l)[0] - 1.0).abs() < 1e-5);
     }
@@ -238,7 +335,10 @@ fn white_furnace_open_box() {
         let e = o.exit_radiance(p, &l);
         let direct_green = d[(p * 3 + 1) * 9] * SQRT_4PI;
         assert!((e[0] - 1.0).abs() < 1e-5 && e[2] == 0.0, "{e:?}");
-        assert!(e[1] >= direct_green - 1e-12 && e[1] <= 0.5 + 1e-9 && e[1] > direct_green, "{e:?} direct {direct_green}");
+        assert!(
+            e[1] >= direct_green - 1e-12 && e[1] <= 0.5 + 1e-9 && e[1] > direct_green,
+            "{e:?} direct {direct_green}"
+        );
         // Red glossy: incident radiance 1 over the hemisphere again; blue sees only the sky.
         let (mr, mb) = (o.glossy_of(p, 0).unwrap()[0], o.glossy_of(p, 2).unwrap()[0]);
         assert!((mr - 0.5).abs() < 1e-5 && mb < mr, "red {mr} blue {mb}");
@@ -250,7 +350,12 @@ fn zero_albedo_skips_everything_diffuse() {
     let mesh = scenes::open_box(3, Albedo::grey(0.0));
     let b = Bake::new(&mesh, BakeSettings::default()).unwrap();
     assert_eq!(b.plan().points_traced, 0);
-    assert_eq!(b.plan().bounces, BouncePlan::None { reason: "albedo is zero everywhere".into() });
+    assert_eq!(
+        b.plan().bounces,
+        BouncePlan::None {
+            reason: "albedo is zero everywhere".into()
+        }
+    );
     let tr = tracer(&mesh);
     let out = b.run(tr.as_ref()).unwrap();
     assert_eq!(out.report.rays, 0);
@@ -267,12 +372,19 @@ fn deterministic_across_thread_counts() {
     let s = BakeSettings {
         bands: 3,
         glossy: true,
-        samples: SampleCount::Adaptive { target: 5e-3, min: 32, max: 512 },
+        samples: SampleCount::Adaptive {
+            target: 5e-3,
+            min: 32,
+            max: 512,
+        },
         seed: 42,
         ..Default::default()
     };
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| bake(&mesh, s.clone()))
     };
     let (a, b) = (run(1), run(2));
@@ -281,7 +393,10 @@ fn deterministic_across_thread_counts() {
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.transfer), bits(&b.transfer));
     assert_eq!(bits(&a.stderr), bits(&b.stderr));
-    assert_eq!(bits(a.glossy.as_ref().unwrap()), bits(b.glossy.as_ref().unwrap()));
+    assert_eq!(
+        bits(a.glossy.as_ref().unwrap()),
+        bits(b.glossy.as_ref().unwrap())
+    );
     // A different seed gives different samples.
     let c = bake(&mesh, BakeSettings { seed: 43, ..s });
     assert_ne!(bits(&a.transfer), bits(&c.transfer));
@@ -292,7 +407,11 @@ fn deterministic_across_thread_counts() {
 fn open_sphere_oracle(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>) {
     let pos = mesh.positions();
     let rim_z = pos.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
-    let mut rim: Vec<[f64; 3]> = pos.iter().filter(|p| p[2] == rim_z).map(|p| p.map(|x| x as f64)).collect();
+    let mut rim: Vec<[f64; 3]> = pos
+        .iter()
+        .filter(|p| p[2] == rim_z)
+        .map(|p| p.map(|x| x as f64))
+        .collect();
     rim.sort_by(|a, b| a[1].atan2(a[0]).partial_cmp(&b[1].atan2(b[0])).unwrap());
     // Vertex areas: a third of the adjacent triangle areas (the hit distribution over points).
     let mut area = vec![0.0; pos.len()];
@@ -309,18 +428,27 @@ fn open_sphere_oracle(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>)
         let v = pts.vertex[p] as usize;
         let n = pts.normal[p].unwrap().to_array();
         let x = pos[v].map(|x| x as f64);
-        f.push(if pos[v][2] == rim_z { (1.0 + n[2]) / 2.0 } else { polygon_form_factor(x, n, &rim).abs() });
+        f.push(if pos[v][2] == rim_z {
+            (1.0 + n[2]) / 2.0
+        } else {
+            polygon_form_factor(x, n, &rim).abs()
+        });
         w.push(area[v]);
     }
     (f, w)
 }
 
-
 /// Area-weighted mean and its standard error (independent per-point errors).
 fn weighted_mean(v: &[f64], sigma: &[f64], w: &[f64]) -> (f64, f64) {
     let ws: f64 = w.iter().sum();
     let m = v.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() / ws;
-    let s = sigma.iter().zip(w).map(|(s, b)| (s * b).powi(2)).sum::<f64>().sqrt() / ws;
+    let s = sigma
+        .iter()
+        .zip(w)
+        .map(|(s, b)| (s * b).powi(2))
+        .sum::<f64>()
+        .sqrt()
+        / ws;
     (m, s)
 }
 
@@ -333,7 +461,14 @@ fn open_sphere_stiff_interreflection() {
     // (~4 s of CPU with the brute-force tracer; the solve takes a few GMRES iterations).
     let rho = 0.99;
     let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
-    let out = bake(&mesh, BakeSettings { bands: 1, samples: SampleCount::Fixed(16384), ..Default::default() });
+    let out = bake(
+        &mesh,
+        BakeSettings {
+            bands: 1,
+            samples: SampleCount::Fixed(16384),
+            ..Default::default()
+        },
+    );
     let st = out.report.solver.unwrap();
     println!("{}", out.report);
     assert!(st.converged && st.iterations <= 20, "{st:?}");
@@ -348,11 +483,20 @@ fn open_sphere_stiff_interreflection() {
     let (vbar, svbar) = weighted_mean(&v, &sv, &wi);
     // (2) Transport: given its own escape fractions, the discrete answer is B(vbar) (the
     // sphere's uniform form factors; second-order terms are ~1e-6).
-    let e: Vec<f64> = (0..np).map(|p| out.exit_radiance(p, &uniform_light(1))[0]).collect();
+    let e: Vec<f64> = (0..np)
+        .map(|p| out.exit_radiance(p, &uniform_light(1))[0])
+        .collect();
     let (ebar, _) = weighted_mean(&e, &vec![0.0; np], &wi);
     println!("f_cap {f_cap} f_mesh {fbar} f_bake {vbar} +- {svbar:e}; B {ebar} vs B(f_bake) {} vs B(f_mesh) {}", b(vbar), b(fbar));
-    assert!((vbar - fbar).abs() <= 3.0 * svbar, "escape {vbar} vs {fbar} (sigma {svbar:e})");
-    assert!((ebar - b(vbar)).abs() < 1e-4, "transport: {ebar} vs {}", b(vbar));
+    assert!(
+        (vbar - fbar).abs() <= 3.0 * svbar,
+        "escape {vbar} vs {fbar} (sigma {svbar:e})"
+    );
+    assert!(
+        (ebar - b(vbar)).abs() < 1e-4,
+        "transport: {ebar} vs {}",
+        b(vbar)
+    );
     // (3) End to end: within 1e-3 of the closed form (sigma of B from sampling: 24 svbar).
     assert!((ebar - b(fbar)).abs() < 1e-3, "{ebar} vs {}", b(fbar));
     // Every point: its own escape fraction plus the common bounce term, within 2e-3 (1e-3
@@ -366,10 +510,16 @@ fn open_sphere_stiff_interreflection() {
 /// Solid angle of a planar convex polygon seen from the origin (fan from its centroid, Van
 /// Oosterom & Strackee 1983 per triangle).
 fn polygon_solid_angle(verts: &[[f64; 3]]) -> f64 {
-    let c = verts.iter().fold(DVec3::ZERO, |a, v| a + DVec3::from_array(*v)) / verts.len() as f64;
+    let c = verts
+        .iter()
+        .fold(DVec3::ZERO, |a, v| a + DVec3::from_array(*v))
+        / verts.len() as f64;
     (0..verts.len())
         .map(|i| {
-            let (a, b) = (DVec3::from_array(verts[i]), DVec3::from_array(verts[(i + 1) % verts.len()]));
+            let (a, b) = (
+                DVec3::from_array(verts[i]),
+                DVec3::from_array(verts[(i + 1) % verts.len()]),
+            );
             let num = c.dot(a.cross(b)).abs();
             let (lc, la, lb) = (c.length(), a.length(), b.length());
             let den = lc * la * lb + c.dot(a) * lb + c.dot(b) * la + a.dot(b) * lc;
@@ -384,13 +534,23 @@ fn glossy_matrix_of_the_well_bottom() {
     // standard errors. 97 points x 1024 samples, twice (diffuse and glossy).
     let (r, h, segs) = (1.0, 2.0, 32);
     let mesh = scenes::well(r, h, segs, 1, 1.0);
-    let s = BakeSettings { bands: 2, kind: TransferKind::Shadowed, glossy: true, samples: SampleCount::Fixed(1024), ..Default::default() };
+    let s = BakeSettings {
+        bands: 2,
+        kind: TransferKind::Shadowed,
+        glossy: true,
+        samples: SampleCount::Fixed(1024),
+        ..Default::default()
+    };
     let out = bake(&mesh, s);
     let m = out.glossy_of(0, 0).unwrap();
     let want = polygon_solid_angle(&well_rim(r, h, segs)) / (4.0 * PI);
     let sigma = out.glossy_stderr.as_ref().unwrap()[0];
     println!("glossy M_00 {} vs {want}, sigma {sigma:e}", m[0]);
-    assert!(sigma > 0.0 && (m[0] - want).abs() <= 3.0 * sigma, "{} vs {want}", m[0]);
+    assert!(
+        sigma > 0.0 && (m[0] - want).abs() <= 3.0 * sigma,
+        "{} vs {want}",
+        m[0]
+    );
     // Symmetric: M_ij = M_ji up to rounding (the estimator sums y_i y_j).
     for i in 0..4 {
         for j in 0..4 {
@@ -404,12 +564,41 @@ fn glossy_matrix_of_the_well_bottom() {
 fn bad_settings_are_errors() {
     let mesh = scenes::open_box(2, Albedo::grey(0.5));
     let bad = [
-        BakeSettings { bands: 0, ..Default::default() },
-        BakeSettings { samples: SampleCount::Fixed(1), ..Default::default() },
-        BakeSettings { replicates: 1, ..Default::default() },
-        BakeSettings { samples: SampleCount::Adaptive { target: f64::NAN, min: 8, max: 64 }, ..Default::default() },
-        BakeSettings { samples: SampleCount::Adaptive { target: 1e-3, min: 64, max: 8 }, ..Default::default() },
-        BakeSettings { solver: SolveSettings { tolerance: 0.0, ..Default::default() }, ..Default::default() },
+        BakeSettings {
+            bands: 0,
+            ..Default::default()
+        },
+        BakeSettings {
+            samples: SampleCount::Fixed(1),
+            ..Default::default()
+        },
+        BakeSettings {
+            replicates: 1,
+            ..Default::default()
+        },
+        BakeSettings {
+            samples: SampleCount::Adaptive {
+                target: f64::NAN,
+                min: 8,
+                max: 64,
+            },
+            ..Default::default()
+        },
+        BakeSettings {
+            samples: SampleCount::Adaptive {
+                target: 1e-3,
+                min: 64,
+                max: 8,
+            },
+            ..Default::default()
+        },
+        BakeSettings {
+            solver: SolveSettings {
+                tolerance: 0.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
     ];
     for s in bad {
         assert!(Bake::new(&mesh, s.clone()).is_err(), "{s:?}");
@@ -421,9 +610,22 @@ fn fixed_bounces_increase_monotonically_to_the_solve() {
     // K >= 0 and the direct exit radiance under uniform light is >= 0, so every added bounce adds
     // light: shadowed <= 1 bounce <= 2 bounces <= converged, pointwise; 0 bounces is shadowed.
     let mesh = scenes::open_box(3, Albedo::grey(0.8));
-    let base = BakeSettings { bands: 2, samples: SampleCount::Fixed(64), ..Default::default() };
+    let base = BakeSettings {
+        bands: 2,
+        samples: SampleCount::Fixed(64),
+        ..Default::default()
+    };
     let l = uniform_light(2);
-    let run = |kind, bounces| bake(&mesh, BakeSettings { kind, bounces, ..base.clone() });
+    let run = |kind, bounces| {
+        bake(
+            &mesh,
+            BakeSettings {
+                kind,
+                bounces,
+                ..base.clone()
+            },
+        )
+    };
     let sh = run(TransferKind::Shadowed, Bounces::Auto);
     let b0 = run(TransferKind::Interreflected, Bounces::Fixed(0));
     assert!(matches!(b0.plan.bounces, BouncePlan::None { .. }) && b0.report.solver.is_none());
@@ -434,7 +636,10 @@ fn fixed_bounces_increase_monotonically_to_the_solve() {
     assert_eq!(b1.report.solver.unwrap().iterations, 1);
     for p in 0..sh.points.len() {
         let e = [&sh, &b1, &b2, &auto].map(|o| o.exit_radiance(p, &l)[0]);
-        assert!(e[0] < e[1] && e[1] < e[2] && e[2] < e[3] + 1e-12 && e[3] <= 0.8 + 1e-9, "point {p}: {e:?}");
+        assert!(
+            e[0] < e[1] && e[1] < e[2] && e[2] < e[3] + 1e-12 && e[3] <= 0.8 + 1e-9,
+            "point {p}: {e:?}"
+        );
     }
 }
 
@@ -448,16 +653,29 @@ fn random_sampling_is_unbiased_and_noisier_than_sobol() {
     let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
     let mut sig = Vec::new();
     for strategy in [Strategy::Sobol, Strategy::Random] {
-        let s = BakeSettings { bands: 1, kind: TransferKind::Shadowed, samples: SampleCount::Fixed(1024), strategy, ..Default::default() };
+        let s = BakeSettings {
+            bands: 1,
+            kind: TransferKind::Shadowed,
+            samples: SampleCount::Fixed(1024),
+            strategy,
+            ..Default::default()
+        };
         let out = bake(&mesh, s);
         let vis = out.transfer_of(0, 0)[0] * SQRT_4PI;
         let sigma = out.stderr[0] * SQRT_4PI;
         println!("{strategy:?}: {vis} +- {sigma:e} vs {fpoly}");
-        assert!((vis - fpoly).abs() <= 3.0 * sigma, "{strategy:?}: {vis} vs {fpoly} (sigma {sigma:e})");
+        assert!(
+            (vis - fpoly).abs() <= 3.0 * sigma,
+            "{strategy:?}: {vis} vs {fpoly} (sigma {sigma:e})"
+        );
         sig.push(sigma);
     }
     let mc = (fpoly * (1.0 - fpoly) / 1024.0).sqrt();
-    assert!(sig[1] > 0.5 * mc && sig[1] < 2.0 * mc, "MC sigma {} vs sqrt(F(1-F)/N) {mc}", sig[1]);
+    assert!(
+        sig[1] > 0.5 * mc && sig[1] < 2.0 * mc,
+        "MC sigma {} vs sqrt(F(1-F)/N) {mc}",
+        sig[1]
+    );
     assert!(sig[1] > 2.0 * sig[0], "sobol {} random {}", sig[0], sig[1]);
 }
 
@@ -466,10 +684,23 @@ fn closed_box_lets_no_light_in() {
     // Albedo 1 inside a closed box: T_direct = 0 exactly (every ray hits: no leaks through
     // edges or corners), the singular system returns 0, and no error bound is claimed.
     let mesh = scenes::box_interior(3, Albedo::grey(1.0), true);
-    let out = bake(&mesh, BakeSettings { bands: 2, samples: SampleCount::Fixed(128), ..Default::default() });
-    assert!(out.direct.as_ref().unwrap().iter().all(|&x| x == 0.0), "light leaked in");
+    let out = bake(
+        &mesh,
+        BakeSettings {
+            bands: 2,
+            samples: SampleCount::Fixed(128),
+            ..Default::default()
+        },
+    );
+    assert!(
+        out.direct.as_ref().unwrap().iter().all(|&x| x == 0.0),
+        "light leaked in"
+    );
     assert!(out.transfer.iter().all(|&x| x == 0.0));
     let st = out.report.solver.unwrap();
     assert_eq!(st.contraction, 1.0);
-    assert!(st.converged && st.error_bound.is_none() && st.inverse_bound.is_none(), "{st:?}");
+    assert!(
+        st.converged && st.error_bound.is_none() && st.inverse_bound.is_none(),
+        "{st:?}"
+    );
 }

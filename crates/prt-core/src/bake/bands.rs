@@ -31,34 +31,56 @@ pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, ShError
         return Err(ShError::Invalid("auto bands: no lighting channels".into()));
     }
     if !(target.is_finite() && target >= 0.0) {
-        return Err(ShError::Invalid(format!("auto bands: target {target} must be finite and >= 0")));
+        return Err(ShError::Invalid(format!(
+            "auto bands: target {target} must be finite and >= 0"
+        )));
     }
     let bands = check_coeffs("auto bands lighting", channels[0])?;
     let mut energy = vec![0.0f64; bands];
     for ch in channels {
         if ch.len() != channels[0].len() {
-            return Err(ShError::BadLength { what: "auto bands lighting channel", expected: channels[0].len(), got: ch.len() });
+            return Err(ShError::BadLength {
+                what: "auto bands lighting channel",
+                expected: channels[0].len(),
+                got: ch.len(),
+            });
         }
         if let Some(x) = ch.iter().find(|x| !x.is_finite()) {
-            return Err(ShError::Invalid(format!("auto bands: lighting coefficient {x} is not finite")));
+            return Err(ShError::Invalid(format!(
+                "auto bands: lighting coefficient {x} is not finite"
+            )));
         }
         for (l, e) in energy.iter_mut().enumerate() {
             let a = clamped_cosine_band(l);
-            *e += a * a * ch[l * l..(l + 1) * (l + 1)].iter().map(|x| x * x).sum::<f64>();
+            *e += a
+                * a
+                * ch[l * l..(l + 1) * (l + 1)]
+                    .iter()
+                    .map(|x| x * x)
+                    .sum::<f64>();
         }
     }
     let total: f64 = energy.iter().sum();
     if total == 0.0 {
-        return Ok(AutoBands { bands: 1, relative_error: 0.0 });
+        return Ok(AutoBands {
+            bands: 1,
+            relative_error: 0.0,
+        });
     }
     // tail[n] = energy in bands >= n.
     let mut tail = 0.0;
-    let mut best = AutoBands { bands, relative_error: 0.0 };
+    let mut best = AutoBands {
+        bands,
+        relative_error: 0.0,
+    };
     for n in (1..bands).rev() {
         tail += energy[n];
         let err = (tail / total).sqrt();
         if err <= target {
-            best = AutoBands { bands: n, relative_error: err };
+            best = AutoBands {
+                bands: n,
+                relative_error: err,
+            };
         } else {
             break;
         }
@@ -89,7 +111,13 @@ mod tests {
         // Uniform light needs one band.
         let mut u = vec![0.0; 16];
         u[0] = 1.0;
-        assert_eq!(auto_bands(&[&u, &u, &u], 1e-12).unwrap(), AutoBands { bands: 1, relative_error: 0.0 });
+        assert_eq!(
+            auto_bands(&[&u, &u, &u], 1e-12).unwrap(),
+            AutoBands {
+                bands: 1,
+                relative_error: 0.0
+            }
+        );
         assert!(auto_bands(&[&u[..15]], 0.1).is_err());
     }
 }

@@ -64,7 +64,11 @@ impl BruteForceTracer {
             for a in 0..3 {
                 let c = (v[0][a] + v[1][a] + v[2][a]) / 3.0;
                 let ext = hi[a] - lo[a];
-                let q = if ext > 0.0 { ((c - lo[a]) / ext * 1023.0).clamp(0.0, 1023.0) as u32 } else { 0 };
+                let q = if ext > 0.0 {
+                    ((c - lo[a]) / ext * 1023.0).clamp(0.0, 1023.0) as u32
+                } else {
+                    0
+                };
                 for b in 0..10 {
                     k |= ((q >> b) & 1) << (3 * b + a);
                 }
@@ -87,7 +91,12 @@ impl BruteForceTracer {
                 [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
             );
         }
-        BruteForceTracer { tris, nodes, leaves, report }
+        BruteForceTracer {
+            tris,
+            nodes,
+            leaves,
+            report,
+        }
     }
 
     /// Closest hit with `t` in `[tmin, tmax]`, or (with `any`) the first hit found.
@@ -123,9 +132,16 @@ impl BruteForceTracer {
             }
             if i < self.leaves - 1 {
                 let (l, r) = (2 * i + 1, 2 * i + 2);
-                match (slab(o, inv, &self.nodes[l], tmin, tmax), slab(o, inv, &self.nodes[r], tmin, tmax)) {
+                match (
+                    slab(o, inv, &self.nodes[l], tmin, tmax),
+                    slab(o, inv, &self.nodes[r], tmin, tmax),
+                ) {
                     (Some(tl), Some(tr)) => {
-                        let (near, far) = if tl <= tr { ((l, tl), (r, tr)) } else { ((r, tr), (l, tl)) };
+                        let (near, far) = if tl <= tr {
+                            ((l, tl), (r, tr))
+                        } else {
+                            ((r, tr), (l, tl))
+                        };
                         stack[sp] = far;
                         stack[sp + 1] = near;
                         sp += 2;
@@ -145,19 +161,31 @@ impl BruteForceTracer {
             let start = (i - (self.leaves - 1)) * CHUNK;
             let end = (start + CHUNK).min(self.tris.len());
             for (id, v) in &self.tris[start..end] {
-                let Some((t, u, w)) = pre.intersect(o, v) else { continue };
+                let Some((t, u, w)) = pre.intersect(o, v) else {
+                    continue;
+                };
                 // The lower id keeps ties in t, whatever order the triangles are visited in.
                 let closer = best.is_none_or(|(bt, bid, _, _)| t < bt || (t == bt && *id < bid));
                 if t >= tmin && t <= tmax && closer {
                     best = Some((t, *id, u, w));
                     tmax = t;
                     if any {
-                        return Some(Hit { tri: *id, t: t as f32, u: u as f32, v: w as f32 });
+                        return Some(Hit {
+                            tri: *id,
+                            t: t as f32,
+                            u: u as f32,
+                            v: w as f32,
+                        });
                     }
                 }
             }
         }
-        best.map(|(t, tri, u, v)| Hit { tri, t: t as f32, u: u as f32, v: v as f32 })
+        best.map(|(t, tri, u, v)| Hit {
+            tri,
+            t: t as f32,
+            u: u as f32,
+            v: v as f32,
+        })
     }
 }
 
@@ -189,7 +217,11 @@ struct Precomputed {
 impl Precomputed {
     fn new(d: [f64; 3]) -> Self {
         let kz = if d[0].abs() > d[1].abs() {
-            if d[0].abs() > d[2].abs() { 0 } else { 2 }
+            if d[0].abs() > d[2].abs() {
+                0
+            } else {
+                2
+            }
         } else if d[1].abs() > d[2].abs() {
             1
         } else {
@@ -201,7 +233,10 @@ impl Precomputed {
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        Precomputed { k: [kx, ky, kz], s: [d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]] }
+        Precomputed {
+            k: [kx, ky, kz],
+            s: [d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]],
+        }
     }
 
     /// `(t, u, v)` of the hit (`u`, `v` weights of the 2nd and 3rd vertex), either winding.
@@ -281,7 +316,11 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 #[inline]
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[cfg(test)]
@@ -291,20 +330,43 @@ mod tests {
 
     #[test]
     fn hits_barycentrics_and_drops() {
-        let positions = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0], [5.0, 5.0, 5.0], [f32::NAN, 0.0, 0.0]];
+        let positions = [
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [0.0, 1.0, 1.0],
+            [5.0, 5.0, 5.0],
+            [f32::NAN, 0.0, 0.0],
+        ];
         let indices = [[0, 1, 2], [3, 3, 3], [0, 1, 4], [0, 1, 9]];
-        let tr = BruteForceTracer::new(Triangles { positions: &positions, indices: &indices });
-        assert_eq!(tr.build_report(), BuildReport { triangles: 1, dropped_degenerate: 1, dropped_invalid: 2 });
-        let h = tr.intersect(&Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z)).unwrap();
+        let tr = BruteForceTracer::new(Triangles {
+            positions: &positions,
+            indices: &indices,
+        });
+        assert_eq!(
+            tr.build_report(),
+            BuildReport {
+                triangles: 1,
+                dropped_degenerate: 1,
+                dropped_invalid: 2
+            }
+        );
+        let h = tr
+            .intersect(&Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z))
+            .unwrap();
         assert_eq!(h.tri, 0);
         // Exact in f64 then rounded: the hit point (1-u-v) p0 + u p1 + v p2 = (0.25, 0.5).
         assert_eq!((h.t, h.u, h.v), (1.0, 0.25, 0.5));
         // Back side, tmax before the triangle, and outside the triangle.
         assert!(tr.occluded(&Ray::new(Vec3::new(0.25, 0.5, 2.0), -Vec3::Z)));
-        assert!(!tr.occluded(&Ray { tmax: 0.5, ..Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z) }));
+        assert!(!tr.occluded(&Ray {
+            tmax: 0.5,
+            ..Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z)
+        }));
         assert!(!tr.occluded(&Ray::new(Vec3::new(0.75, 0.5, 0.0), Vec3::Z)));
         // Bad rays miss instead of panicking.
-        assert!(tr.intersect(&Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Z)).is_none());
+        assert!(tr
+            .intersect(&Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Z))
+            .is_none());
         assert!(tr.intersect(&Ray::new(Vec3::ZERO, Vec3::ZERO)).is_none());
     }
 
@@ -318,7 +380,10 @@ mod tests {
             positions.push([a.cos(), a.sin(), 1.0]);
         }
         let indices: Vec<[u32; 3]> = (0..8).map(|k| [0, 1 + k, 1 + (k + 1) % 8]).collect();
-        let tr = BruteForceTracer::new(Triangles { positions: &positions, indices: &indices });
+        let tr = BruteForceTracer::new(Triangles {
+            positions: &positions,
+            indices: &indices,
+        });
         let o = Vec3::new(0.0, 0.0, -1.0);
         for p in positions.iter().skip(1) {
             for s in [0.0f32, 0.25, 0.5, 0.999] {

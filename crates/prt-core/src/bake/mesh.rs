@@ -51,7 +51,10 @@ impl Albedo {
 
     /// Largest channel value anywhere (bounds the contraction factor of the bounce operator).
     pub fn max_channel(&self) -> f64 {
-        self.values().iter().flat_map(|c| c.iter().copied()).fold(0.0, f64::max)
+        self.values()
+            .iter()
+            .flat_map(|c| c.iter().copied())
+            .fold(0.0, f64::max)
     }
 }
 
@@ -91,15 +94,24 @@ impl BakeMesh {
     ) -> Result<Self, ShError> {
         let bad = |s: String| Err(ShError::Invalid(s));
         if positions.len() > u32::MAX as usize {
-            return bad(format!("mesh: {} vertices exceed the u32 index range", positions.len()));
+            return bad(format!(
+                "mesh: {} vertices exceed the u32 index range",
+                positions.len()
+            ));
         }
-        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.iter().all(|x| x.is_finite())) {
+        if let Some((i, p)) = positions
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.iter().all(|x| x.is_finite()))
+        {
             return bad(format!("mesh: vertex {i} has a non-finite position {p:?}"));
         }
         let nv = positions.len();
         for (t, tri) in indices.iter().enumerate() {
             if let Some(&i) = tri.iter().find(|&&i| i as usize >= nv) {
-                return bad(format!("mesh: triangle {t} has vertex index {i}, but the mesh has {nv} vertices"));
+                return bad(format!(
+                    "mesh: triangle {t} has vertex index {i}, but the mesh has {nv} vertices"
+                ));
             }
         }
         let check_normal = |what: &str, n: &[f32; 3]| -> Result<(), ShError> {
@@ -107,14 +119,19 @@ impl BakeMesh {
             if ok {
                 Ok(())
             } else {
-                Err(ShError::Invalid(format!("mesh: {what} normal {n:?} is zero or not finite")))
+                Err(ShError::Invalid(format!(
+                    "mesh: {what} normal {n:?} is zero or not finite"
+                )))
             }
         };
         match &normals {
             Normals::Computed => {}
             Normals::PerVertex(ns) => {
                 if ns.len() != nv {
-                    return bad(format!("mesh: {} vertex normals for {nv} vertices", ns.len()));
+                    return bad(format!(
+                        "mesh: {} vertex normals for {nv} vertices",
+                        ns.len()
+                    ));
                 }
                 for (i, n) in ns.iter().enumerate() {
                     check_normal(&format!("vertex {i}"), n)?;
@@ -141,7 +158,10 @@ impl BakeMesh {
             Albedo::PerFace(_) => ("per-face", indices.len()),
         };
         if albedo.values().len() != expected {
-            return bad(format!("mesh: {} {what} albedo values, expected {expected}", albedo.values().len()));
+            return bad(format!(
+                "mesh: {} {what} albedo values, expected {expected}",
+                albedo.values().len()
+            ));
         }
         if let Some((i, c)) = albedo
             .values()
@@ -149,9 +169,16 @@ impl BakeMesh {
             .enumerate()
             .find(|(_, c)| !c.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)))
         {
-            return bad(format!("mesh: {what} albedo #{i} {c:?} is outside [0, 1] or not finite"));
+            return bad(format!(
+                "mesh: {what} albedo #{i} {c:?} is outside [0, 1] or not finite"
+            ));
         }
-        Ok(BakeMesh { positions, indices, normals, albedo })
+        Ok(BakeMesh {
+            positions,
+            indices,
+            normals,
+            albedo,
+        })
     }
 
     /// Vertex positions.
@@ -176,7 +203,10 @@ impl BakeMesh {
 
     /// The triangles in the form tracers are built from.
     pub fn triangles(&self) -> crate::tracer::Triangles<'_> {
-        crate::tracer::Triangles { positions: &self.positions, indices: &self.indices }
+        crate::tracer::Triangles {
+            positions: &self.positions,
+            indices: &self.indices,
+        }
     }
 
     /// Area-weighted vertex normals (the sum of the un-normalised face normals `e1 × e2` of the
@@ -276,7 +306,11 @@ impl BakeMesh {
                 let p = pts.vertex.len() as u32;
                 pts.vertex.push(v as u32);
                 pts.normal.push(vertex_normals.get(v).copied().flatten());
-                pts.albedo.push(if face_albedo { [0.0; 3] } else { vertex_albedo(v) });
+                pts.albedo.push(if face_albedo {
+                    [0.0; 3]
+                } else {
+                    vertex_albedo(v)
+                });
                 pv.push(p);
             }
         }
@@ -327,24 +361,37 @@ mod tests {
     use super::*;
 
     fn quad() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        (vec![[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]], vec![[0, 1, 2], [0, 2, 3]])
+        (
+            vec![[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]],
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
     }
 
     #[test]
     fn validation_names_the_problem() {
         let (mut p, i) = quad();
         p[2][1] = f32::NAN;
-        let e = BakeMesh::from_parts(p, i.clone(), Normals::Computed, Albedo::grey(0.5)).unwrap_err();
+        let e =
+            BakeMesh::from_parts(p, i.clone(), Normals::Computed, Albedo::grey(0.5)).unwrap_err();
         assert!(e.to_string().contains("vertex 2"), "{e}");
         let (p, mut i) = quad();
         i[1][2] = 9;
         let e = BakeMesh::from_parts(p, i, Normals::Computed, Albedo::grey(0.5)).unwrap_err();
-        assert!(e.to_string().contains("triangle 1") && e.to_string().contains("9"), "{e}");
+        assert!(
+            e.to_string().contains("triangle 1") && e.to_string().contains("9"),
+            "{e}"
+        );
         let (p, i) = quad();
-        let e = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(1.5)).unwrap_err();
-        assert!(e.to_string().contains("albedo"), "{e}");
-        let e = BakeMesh::from_parts(p, i, Normals::PerVertex(vec![[0., 0., 1.]; 3]), Albedo::grey(0.5))
+        let e = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(1.5))
             .unwrap_err();
+        assert!(e.to_string().contains("albedo"), "{e}");
+        let e = BakeMesh::from_parts(
+            p,
+            i,
+            Normals::PerVertex(vec![[0., 0., 1.]; 3]),
+            Albedo::grey(0.5),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("3 vertex normals for 4"), "{e}");
     }
 
@@ -364,7 +411,13 @@ mod tests {
     #[test]
     fn per_face_albedo_splits_shared_vertices() {
         let (p, i) = quad();
-        let m = BakeMesh::from_parts(p, i, Normals::Computed, Albedo::PerFace(vec![[0.2; 3], [0.8; 3]])).unwrap();
+        let m = BakeMesh::from_parts(
+            p,
+            i,
+            Normals::Computed,
+            Albedo::PerFace(vec![[0.2; 3], [0.8; 3]]),
+        )
+        .unwrap();
         let pts = m.bake_points();
         // Vertices 0 and 2 are shared by faces of different albedo.
         assert_eq!((pts.len(), pts.split_vertices), (6, 2));

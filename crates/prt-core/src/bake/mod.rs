@@ -215,23 +215,35 @@ impl<'m> Bake<'m> {
             return bad(format!("bake: replicates must be in 2..=64 (got {}): the standard error needs at least two", settings.replicates));
         }
         match settings.samples {
-            SampleCount::Fixed(n) if n < 2 => return bad(format!("bake: {n} samples per point; need at least 2")),
+            SampleCount::Fixed(n) if n < 2 => {
+                return bad(format!("bake: {n} samples per point; need at least 2"))
+            }
             SampleCount::Adaptive { target, min, max } => {
                 if !(target.is_finite() && target > 0.0) {
-                    return bad(format!("bake: target standard error {target} must be positive and finite"));
+                    return bad(format!(
+                        "bake: target standard error {target} must be positive and finite"
+                    ));
                 }
                 if min < 2 || max < min {
-                    return bad(format!("bake: adaptive sample range {min}..{max} is empty or below 2"));
+                    return bad(format!(
+                        "bake: adaptive sample range {min}..{max} is empty or below 2"
+                    ));
                 }
             }
             _ => {}
         }
         let s = &settings.solver;
         if !(s.tolerance.is_finite() && s.tolerance > 0.0) || s.restart == 0 {
-            return bad(format!("bake: solver tolerance {} must be positive and restart {} non-zero", s.tolerance, s.restart));
+            return bad(format!(
+                "bake: solver tolerance {} must be positive and restart {} non-zero",
+                s.tolerance, s.restart
+            ));
         }
         if !(settings.plane_tolerance.is_finite() && settings.plane_tolerance >= 0.0) {
-            return bad(format!("bake: plane tolerance {} must be >= 0", settings.plane_tolerance));
+            return bad(format!(
+                "bake: plane tolerance {} must be >= 0",
+                settings.plane_tolerance
+            ));
         }
 
         let points = mesh.bake_points();
@@ -242,7 +254,11 @@ impl<'m> Bake<'m> {
         };
         let np = points.len();
         let rays_needed = settings.kind != TransferKind::Unshadowed;
-        let zero_albedo: Vec<bool> = points.albedo.iter().map(|a| a.iter().all(|&x| x == 0.0)).collect();
+        let zero_albedo: Vec<bool> = points
+            .albedo
+            .iter()
+            .map(|a| a.iter().all(|&x| x == 0.0))
+            .collect();
         let traced: Vec<bool> = (0..np)
             .map(|p| rays_needed && points.normal[p].is_some() && !unoccluded[p] && !zero_albedo[p])
             .collect();
@@ -253,16 +269,25 @@ impl<'m> Bake<'m> {
         let channels = if grey { 1 } else { 3 };
         let count = |v: &[bool]| v.iter().filter(|&&b| b).count();
         let (per_point, glossy_per_point) = samples_bounds(&settings);
-        let max_rays = count(&traced) as u64 * per_point as u64 + count(&traced_glossy) as u64 * glossy_per_point as u64;
+        let max_rays = count(&traced) as u64 * per_point as u64
+            + count(&traced_glossy) as u64 * glossy_per_point as u64;
         let bounces = if settings.kind != TransferKind::Interreflected {
-            BouncePlan::None { reason: format!("{:?} transfer", settings.kind).to_lowercase() }
+            BouncePlan::None {
+                reason: format!("{:?} transfer", settings.kind).to_lowercase(),
+            }
         } else if mesh.albedo().is_zero() {
-            BouncePlan::None { reason: "albedo is zero everywhere".into() }
+            BouncePlan::None {
+                reason: "albedo is zero everywhere".into(),
+            }
         } else if count(&traced) == 0 {
-            BouncePlan::None { reason: "no point sees other geometry".into() }
+            BouncePlan::None {
+                reason: "no point sees other geometry".into(),
+            }
         } else {
             match settings.bounces {
-                Bounces::Fixed(0) => BouncePlan::None { reason: "0 bounces requested".into() },
+                Bounces::Fixed(0) => BouncePlan::None {
+                    reason: "0 bounces requested".into(),
+                },
                 Bounces::Fixed(n) => BouncePlan::Fixed { bounces: n },
                 Bounces::Auto => BouncePlan::Solve {
                     method: settings.solver.method,
@@ -283,7 +308,13 @@ impl<'m> Bake<'m> {
             split_vertices: points.split_vertices,
             points_without_normal: points.normal.iter().filter(|n| n.is_none()).count(),
             points_zero_albedo: count(&zero_albedo),
-            points_unoccluded: if rays_needed { (0..np).filter(|&p| unoccluded[p] && points.normal[p].is_some()).count() } else { 0 },
+            points_unoccluded: if rays_needed {
+                (0..np)
+                    .filter(|&p| unoccluded[p] && points.normal[p].is_some())
+                    .count()
+            } else {
+                0
+            },
             points_traced: count(&traced),
             points_traced_glossy: count(&traced_glossy),
             samples: settings.samples,
@@ -333,7 +364,11 @@ impl<'m> Bake<'m> {
     }
 
     /// As [`Bake::run`], calling `progress` from worker threads as points complete.
-    pub fn run_with_progress(&self, tracer: &dyn Tracer, progress: &(dyn Fn(Progress) + Sync)) -> Result<BakeOutput, ShError> {
+    pub fn run_with_progress(
+        &self,
+        tracer: &dyn Tracer,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<BakeOutput, ShError> {
         let t_start = Instant::now();
         let s = &self.settings;
         let nb = s.bands;
@@ -342,7 +377,10 @@ impl<'m> Bake<'m> {
         let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;
         let channels = self.plan.channels;
-        let interreflect = matches!(self.plan.bounces, BouncePlan::Fixed { .. } | BouncePlan::Solve { .. });
+        let interreflect = matches!(
+            self.plan.bounces,
+            BouncePlan::Fixed { .. } | BouncePlan::Solve { .. }
+        );
 
         // Phase 1: direct transfer for unit albedo, and hits.
         let t1 = Instant::now();
@@ -359,7 +397,11 @@ impl<'m> Bake<'m> {
                 let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
                 r.seconds = t.elapsed().as_secs_f64();
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(Progress { phase: "direct", done: d, total: np });
+                progress(Progress {
+                    phase: "direct",
+                    done: d,
+                    total: np,
+                });
                 r
             })
             .collect();
@@ -388,7 +430,12 @@ impl<'m> Bake<'m> {
         let mut direct = None;
         if interreflect {
             direct = Some(transfer.clone());
-            let h = solver::HitMatrix::from_rows(results.iter_mut().map(|r| std::mem::take(&mut r.hits)).collect());
+            let h = solver::HitMatrix::from_rows(
+                results
+                    .iter_mut()
+                    .map(|r| std::mem::take(&mut r.hits))
+                    .collect(),
+            );
             let fixed = match self.plan.bounces {
                 BouncePlan::Fixed { bounces } => Some(bounces),
                 _ => None,
@@ -417,7 +464,10 @@ impl<'m> Bake<'m> {
                             residual: a.residual.max(st.residual),
                             error_bound: a.error_bound.zip(st.error_bound).map(|(x, y)| x.max(y)),
                             contraction: a.contraction.max(st.contraction),
-                            inverse_bound: a.inverse_bound.zip(st.inverse_bound).map(|(x, y)| x.max(y)),
+                            inverse_bound: a
+                                .inverse_bound
+                                .zip(st.inverse_bound)
+                                .map(|(x, y)| x.max(y)),
                             converged: a.converged && st.converged,
                         },
                     });
@@ -429,7 +479,8 @@ impl<'m> Bake<'m> {
 
         // Phase 3: glossy matrices.
         let t3 = Instant::now();
-        let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) = (None, 1, None, 0u64);
+        let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) =
+            (None, 1, None, 0u64);
         let mut glossy_se = None;
         // (tracer, total) thread-seconds of the glossy pass.
         let mut glossy_thread_seconds = (0.0, 0.0);
@@ -440,10 +491,23 @@ impl<'m> Bake<'m> {
                 .into_par_iter()
                 .map(|p| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, &ev, p, &results, &transfer, channels, glossy_channels, interreflect);
+                    let mut r = self.glossy_point(
+                        tracer,
+                        &ev,
+                        p,
+                        &results,
+                        &transfer,
+                        channels,
+                        glossy_channels,
+                        interreflect,
+                    );
                     r.seconds = t.elapsed().as_secs_f64();
                     let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    progress(Progress { phase: "glossy", done: d, total: np });
+                    progress(Progress {
+                        phase: "glossy",
+                        done: d,
+                        total: np,
+                    });
                     r
                 })
                 .collect();
@@ -457,21 +521,34 @@ impl<'m> Bake<'m> {
                 glossy_thread_seconds.1 += r.seconds;
             }
             let frobenius = |p: usize| per[p].se.iter().map(|x| x * x).sum::<f64>().sqrt();
-            glossy_stderr = Some(ErrorStats::of((0..np).filter(|&p| self.traced_glossy[p]).map(frobenius)));
+            glossy_stderr = Some(ErrorStats::of(
+                (0..np).filter(|&p| self.traced_glossy[p]).map(frobenius),
+            ));
             glossy = Some(g);
             glossy_se = Some(gse);
         }
         let glossy_seconds = t3.elapsed().as_secs_f64();
 
         let rays_diffuse: u64 = results.iter().map(|r| r.rays).sum();
-        let traced: Vec<&DirectResult> = (0..np).filter(|&p| self.traced[p]).map(|p| &results[p]).collect();
-        let stderr_stats = ErrorStats::of(
-            (0..np).filter(|&p| self.traced[p]).map(|p| stderr[p * nc..(p + 1) * nc].iter().map(|x| x * x).sum::<f64>().sqrt()),
-        );
+        let traced: Vec<&DirectResult> = (0..np)
+            .filter(|&p| self.traced[p])
+            .map(|p| &results[p])
+            .collect();
+        let stderr_stats = ErrorStats::of((0..np).filter(|&p| self.traced[p]).map(|p| {
+            stderr[p * nc..(p + 1) * nc]
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt()
+        }));
         let b = tracer.build_report();
         let report = BakeReport {
             tracer: tracer.name().to_string(),
-            tracer_build: TracerSummary { triangles: b.triangles, dropped_degenerate: b.dropped_degenerate, dropped_invalid: b.dropped_invalid },
+            tracer_build: TracerSummary {
+                triangles: b.triangles,
+                dropped_degenerate: b.dropped_degenerate,
+                dropped_invalid: b.dropped_invalid,
+            },
             timings: Timings {
                 plan: self.plan_seconds,
                 direct: direct_seconds,
@@ -479,16 +556,26 @@ impl<'m> Bake<'m> {
                 glossy: glossy_seconds,
                 total: self.plan_seconds + t_start.elapsed().as_secs_f64(),
                 tracer_fraction: {
-                    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + glossy_thread_seconds.0;
-                    let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + glossy_thread_seconds.1;
-                    if all > 0.0 { tr / all } else { 0.0 }
+                    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>()
+                        + glossy_thread_seconds.0;
+                    let all: f64 =
+                        results.iter().map(|r| r.seconds).sum::<f64>() + glossy_thread_seconds.1;
+                    if all > 0.0 {
+                        tr / all
+                    } else {
+                        0.0
+                    }
                 },
             },
             rays: rays_diffuse + rays_glossy,
             rays_diffuse,
             rays_glossy,
             samples_min: traced.iter().map(|r| r.samples).min().unwrap_or(0),
-            samples_mean: if traced.is_empty() { 0.0 } else { traced.iter().map(|r| r.samples as f64).sum::<f64>() / traced.len() as f64 },
+            samples_mean: if traced.is_empty() {
+                0.0
+            } else {
+                traced.iter().map(|r| r.samples as f64).sum::<f64>() / traced.len() as f64
+            },
             samples_max: traced.iter().map(|r| r.samples).max().unwrap_or(0),
             stderr: stderr_stats,
             glossy_stderr,
@@ -521,20 +608,28 @@ impl<'m> Bake<'m> {
     ) -> DirectResult {
         let nc = ev.len();
         let Some(n) = self.points.normal[p] else {
-            return DirectResult { u: vec![0.0; nc], ..Default::default() };
+            return DirectResult {
+                u: vec![0.0; nc],
+                ..Default::default()
+            };
         };
         if !self.traced[p] {
             let mut u = vec![0.0; nc];
             if self.points.albedo[p].iter().any(|&a| a != 0.0) {
                 transfer::unshadowed(ev, n, &mut u);
             }
-            return DirectResult { u, ..Default::default() };
+            return DirectResult {
+                u,
+                ..Default::default()
+            };
         }
         let s = &self.settings;
         let reps = s.replicates;
         let (mut m, target, max_total) = match s.samples {
             SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
-            SampleCount::Adaptive { target, min, max } => (min.div_ceil(reps).next_power_of_two(), Some(target), max),
+            SampleCount::Adaptive { target, min, max } => {
+                (min.div_ceil(reps).next_power_of_two(), Some(target), max)
+            }
         };
         let origin = self.origin(p);
         let (t, b) = sampling::tangent_frame(n);
@@ -551,7 +646,8 @@ impl<'m> Bake<'m> {
         let mut tracer_seconds = 0.0;
         let (u, se) = loop {
             for r in 0..reps {
-                let seeds = sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
+                let seeds =
+                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
                 dirs.clear();
                 rays.clear();
                 for i in start..m {
@@ -602,7 +698,15 @@ impl<'m> Bake<'m> {
         };
         let total = (m * reps) as f64;
         let hits = merge_hits(&hits_raw, &self.points.corner_points, total, scratch);
-        DirectResult { u, se, hits, samples: m * reps, rays: ray_count, tracer_seconds, seconds: 0.0 }
+        DirectResult {
+            u,
+            se,
+            hits,
+            samples: m * reps,
+            rays: ray_count,
+            tracer_seconds,
+            seconds: 0.0,
+        }
     }
 
     /// Glossy matrices of one point and their standard errors.
@@ -622,18 +726,30 @@ impl<'m> Bake<'m> {
         let n2 = nc * nc;
         let mut out = vec![0.0; gch * n2];
         let Some(n) = self.points.normal[p] else {
-            return GlossyResult { m: out, se: vec![0.0; gch * n2], ..Default::default() };
+            return GlossyResult {
+                m: out,
+                se: vec![0.0; gch * n2],
+                ..Default::default()
+            };
         };
         if !self.traced_glossy[p] {
             transfer::unshadowed_glossy(ev, n, &mut out[..n2]);
             for c in 1..gch {
                 out.copy_within(0..n2, c * n2);
             }
-            return GlossyResult { m: out, se: vec![0.0; gch * n2], ..Default::default() };
+            return GlossyResult {
+                m: out,
+                se: vec![0.0; gch * n2],
+                ..Default::default()
+            };
         }
         let s = &self.settings;
         let reps = s.replicates;
-        let total = if direct[p].samples > 0 { direct[p].samples } else { samples_bounds(s).1 };
+        let total = if direct[p].samples > 0 {
+            direct[p].samples
+        } else {
+            samples_bounds(s).1
+        };
         let m = total.div_ceil(reps);
         let origin = self.origin(p);
         let (t, b) = sampling::tangent_frame(n);
@@ -647,7 +763,8 @@ impl<'m> Bake<'m> {
         let mut occl = vec![false; m];
         let mut tracer_seconds = 0.0;
         for r in 0..reps {
-            let seeds = sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_GLOSSY);
+            let seeds =
+                sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_GLOSSY);
             dirs.clear();
             rays.clear();
             for i in 0..m {
@@ -665,14 +782,20 @@ impl<'m> Bake<'m> {
             }
             tracer_seconds += t.elapsed().as_secs_f64();
             for k in 0..m {
-                let blocked = if interreflect { hits[k].is_some() } else { occl[k] };
+                let blocked = if interreflect {
+                    hits[k].is_some()
+                } else {
+                    occl[k]
+                };
                 ev.eval_unit_unchecked(dirs[k].to_array(), &mut y);
                 if !blocked {
                     for c in 0..gch {
                         transfer::add_outer(&mut a[c * n2..(c + 1) * n2], &y, &y, 1.0);
                     }
                 } else if let Some(Hit { tri, u, v, .. }) = hits[k].filter(|_| interreflect) {
-                    let Some(corners) = cp.get(tri as usize) else { continue };
+                    let Some(corners) = cp.get(tri as usize) else {
+                        continue;
+                    };
                     let w = bary(u, v);
                     for c in 0..gch {
                         th.fill(0.0);
@@ -694,12 +817,21 @@ impl<'m> Bake<'m> {
             *o = 2.0 * PI * v;
         }
         let se = se.into_iter().map(|x| 2.0 * PI * x).collect();
-        GlossyResult { m: out, se, rays: (m * reps) as u64, tracer_seconds, seconds: 0.0 }
+        GlossyResult {
+            m: out,
+            se,
+            rays: (m * reps) as u64,
+            tracer_seconds,
+            seconds: 0.0,
+        }
     }
 
     fn origin(&self, p: usize) -> Vec3 {
         let v = self.points.vertex[p] as usize;
-        robust::offset_ray_origin(Vec3::from_array(self.mesh.positions()[v]), self.offset_dirs[p])
+        robust::offset_ray_origin(
+            Vec3::from_array(self.mesh.positions()[v]),
+            self.offset_dirs[p],
+        )
     }
 }
 
@@ -766,7 +898,11 @@ fn replicate_mean(acc: &[f64], reps: usize, len: usize, m: usize) -> (Vec<f64>, 
 #[inline]
 fn bary(u: f32, v: f32) -> [f64; 3] {
     let (u, v) = (u as f64, v as f64);
-    let w = [(1.0 - u - v).clamp(0.0, 1.0), u.clamp(0.0, 1.0), v.clamp(0.0, 1.0)];
+    let w = [
+        (1.0 - u - v).clamp(0.0, 1.0),
+        u.clamp(0.0, 1.0),
+        v.clamp(0.0, 1.0),
+    ];
     let s = w[0] + w[1] + w[2];
     if s > 0.0 {
         w.map(|x| x / s)
@@ -778,7 +914,12 @@ fn bary(u: f32, v: f32) -> [f64; 3] {
 /// Bounce row of a point: each hit spreads `1/total` over the hit triangle's points. Summed in
 /// the dense `scratch` (all zeros on entry and on return) in sample order, then emitted sorted by
 /// point: linear in the hits, no sort of the hits themselves.
-fn merge_hits(hits: &[(u32, f32, f32)], corner_points: &[[u32; 3]], total: f64, scratch: &mut [f64]) -> Vec<(u32, f64)> {
+fn merge_hits(
+    hits: &[(u32, f32, f32)],
+    corner_points: &[[u32; 3]],
+    total: f64,
+    scratch: &mut [f64],
+) -> Vec<(u32, f64)> {
     let mut touched: Vec<u32> = Vec::new();
     for &(tri, u, v) in hits {
         let cp = corner_points[tri as usize];
@@ -828,19 +969,33 @@ fn unoccluded_points(mesh: &BakeMesh, points: &BakePoints, plane_tolerance: f64)
             used[i as usize] = true;
         }
     }
-    let verts: Vec<DVec3> = (0..pos.len()).filter(|&i| used[i]).map(|i| mesh::dvec(pos[i])).collect();
+    let verts: Vec<DVec3> = (0..pos.len())
+        .filter(|&i| used[i])
+        .map(|i| mesh::dvec(pos[i]))
+        .collect();
     if verts.is_empty() {
         return vec![true; points.len()];
     }
-    let (lo, hi) = verts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), v| (l.min(*v), h.max(*v)));
+    let (lo, hi) = verts.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(l, h), v| (l.min(*v), h.max(*v)),
+    );
     let tol = plane_tolerance * (hi - lo).length();
     let corners: Vec<DVec3> = (0..8)
-        .map(|k| DVec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z }))
+        .map(|k| {
+            DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            )
+        })
         .collect();
     (0..points.len())
         .into_par_iter()
         .map(|p| {
-            let Some(n) = points.normal[p] else { return true };
+            let Some(n) = points.normal[p] else {
+                return true;
+            };
             let o = mesh::dvec(pos[points.vertex[p] as usize]);
             let h = n.dot(o) + tol;
             corners.iter().all(|c| n.dot(*c) <= h) || verts.iter().all(|v| n.dot(*v) <= h)

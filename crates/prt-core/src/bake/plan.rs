@@ -51,7 +51,11 @@ pub enum BouncePlan {
     /// Exactly this many bounces (plain iteration).
     Fixed { bounces: usize },
     /// Solve to tolerance.
-    Solve { method: Method, tolerance: f64, max_iterations: usize },
+    Solve {
+        method: Method,
+        tolerance: f64,
+        max_iterations: usize,
+    },
 }
 
 impl BakePlan {
@@ -67,7 +71,10 @@ impl BakePlan {
             TransferKind::Shadowed => "shadowed",
             TransferKind::Interreflected => "interreflected",
         };
-        n.push(format!("diffuse transfer: {kind}, {} bands ({} coefficients)", self.bands, self.coefficients));
+        n.push(format!(
+            "diffuse transfer: {kind}, {} bands ({} coefficients)",
+            self.bands, self.coefficients
+        ));
         n.push(if self.channels == 1 {
             "albedo is grey: scalar transfer (one vector per point)".into()
         } else {
@@ -88,7 +95,10 @@ impl BakePlan {
             n.push("no split vertices: transfer per vertex".into());
         }
         if self.points_without_normal > 0 {
-            n.push(format!("{} points without a normal (isolated vertices): zero transfer", self.points_without_normal));
+            n.push(format!(
+                "{} points without a normal (isolated vertices): zero transfer",
+                self.points_without_normal
+            ));
         }
         if self.kind != TransferKind::Unshadowed {
             n.push(format!(
@@ -96,15 +106,24 @@ impl BakePlan {
                 self.points_unoccluded, self.points
             ));
             if self.points_zero_albedo > 0 {
-                n.push(format!("{} points have zero albedo: zero diffuse transfer, no diffuse rays", self.points_zero_albedo));
+                n.push(format!(
+                    "{} points have zero albedo: zero diffuse transfer, no diffuse rays",
+                    self.points_zero_albedo
+                ));
             }
             let s = match self.samples {
                 SampleCount::Fixed(k) => format!("{k} samples per point"),
                 SampleCount::Adaptive { target, min, max } => {
-                    format!("adaptive: standard error <= {target:e}, {min}..{max} samples per point")
+                    format!(
+                        "adaptive: standard error <= {target:e}, {min}..{max} samples per point"
+                    )
                 }
             };
-            let glossy = if self.glossy { format!(", {} trace glossy rays", self.points_traced_glossy) } else { String::new() };
+            let glossy = if self.glossy {
+                format!(", {} trace glossy rays", self.points_traced_glossy)
+            } else {
+                String::new()
+            };
             n.push(format!(
                 "{} points trace diffuse rays{glossy} ({s}, {} independent scrambles for the error estimate); at most {} rays",
                 self.points_traced, self.replicates, self.max_rays
@@ -123,7 +142,11 @@ impl BakePlan {
 
 impl fmt::Display for BakePlan {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "bake plan: {} vertices, {} triangles, {} points", self.vertices, self.triangles, self.points)?;
+        writeln!(
+            f,
+            "bake plan: {} vertices, {} triangles, {} points",
+            self.vertices, self.triangles, self.points
+        )?;
         for n in &self.notes {
             writeln!(f, "  - {n}")?;
         }
@@ -149,7 +172,11 @@ impl ErrorStats {
             mx = mx.max(v);
             n += 1;
         }
-        ErrorStats { rms: if n > 0 { (s2 / n as f64).sqrt() } else { 0.0 }, max: mx, points: n }
+        ErrorStats {
+            rms: if n > 0 { (s2 / n as f64).sqrt() } else { 0.0 },
+            max: mx,
+            points: n,
+        }
     }
 }
 
@@ -218,8 +245,16 @@ impl fmt::Display for BakeReport {
             t.total, t.plan, t.direct, t.solve, t.glossy, 100.0 * t.tracer_fraction, self.tracer, self.tracer_build.triangles,
             self.tracer_build.dropped_degenerate, self.tracer_build.dropped_invalid
         )?;
-        let rps = if t.direct + t.glossy > 0.0 { self.rays as f64 / (t.direct + t.glossy) } else { 0.0 };
-        writeln!(f, "  rays: {} ({} diffuse, {} glossy), {:.3e} rays/s", self.rays, self.rays_diffuse, self.rays_glossy, rps)?;
+        let rps = if t.direct + t.glossy > 0.0 {
+            self.rays as f64 / (t.direct + t.glossy)
+        } else {
+            0.0
+        };
+        writeln!(
+            f,
+            "  rays: {} ({} diffuse, {} glossy), {:.3e} rays/s",
+            self.rays, self.rays_diffuse, self.rays_glossy, rps
+        )?;
         if self.stderr.points > 0 {
             writeln!(
                 f,
@@ -228,10 +263,18 @@ impl fmt::Display for BakeReport {
             )?;
         }
         if let Some(g) = &self.glossy_stderr {
-            writeln!(f, "  glossy standard error RMS {:.3e}, max {:.3e}", g.rms, g.max)?;
+            writeln!(
+                f,
+                "  glossy standard error RMS {:.3e}, max {:.3e}",
+                g.rms, g.max
+            )?;
         }
         if let Some(s) = &self.solver {
-            let eb = s.error_bound.map_or("n/a (light never escapes)".to_string(), |e| format!("{e:.3e}"));
+            let eb = s
+                .error_bound
+                .map_or("n/a (light never escapes)".to_string(), |e| {
+                    format!("{e:.3e}")
+                });
             writeln!(
                 f,
                 "  interreflection: {} iterations, residual {:.3e}, error bound {eb}, q = {:.6}, converged {}",

@@ -25,7 +25,11 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
         let of = (INT_SCALE * n) as i32;
         // Moving the bit pattern away from zero grows |p|; towards zero shrinks it.
         let bits = p.to_bits() as i32;
-        let moved = if p < 0.0 { bits.wrapping_sub(of) } else { bits.wrapping_add(of) };
+        let moved = if p < 0.0 {
+            bits.wrapping_sub(of)
+        } else {
+            bits.wrapping_add(of)
+        };
         f32::from_bits(moved as u32)
     };
     Vec3::new(one(p.x, n.x), one(p.y, n.y), one(p.z, n.z))
@@ -66,7 +70,10 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
         let m = m / l;
         for &i in t {
             let g = &mut normals[group[i as usize] as usize];
-            if !g.iter().any(|x| (*x - m).length() <= super::mesh::SPLIT_NORMAL_TOLERANCE) {
+            if !g
+                .iter()
+                .any(|x| (*x - m).length() <= super::mesh::SPLIT_NORMAL_TOLERANCE)
+            {
                 g.push(m);
             }
         }
@@ -74,7 +81,9 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
     (0..points.len())
         .map(|p| {
             let n = points.normal[p].unwrap_or(DVec3::Z);
-            let sum: DVec3 = normals[group[points.vertex[p] as usize] as usize].iter().sum();
+            let sum: DVec3 = normals[group[points.vertex[p] as usize] as usize]
+                .iter()
+                .sum();
             let l = sum.length();
             if l > 1e-9 && sum.dot(n) > 0.0 {
                 (sum / l).as_vec3()
@@ -107,7 +116,9 @@ mod tests {
 mod self_intersection {
     use super::*;
     use crate::bake::brute::BruteForceTracer;
-    use crate::bake::sampling::{cosine_hemisphere, scrambled_point, scramble_seeds, tangent_frame};
+    use crate::bake::sampling::{
+        cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame,
+    };
     use crate::tracer::{Ray, Tracer, Triangles};
     use glam::DVec3;
 
@@ -121,9 +132,17 @@ mod self_intersection {
             let (t, b) = tangent_frame(n);
             let c = DVec3::splat(d);
             let corner = |s: f64, u: f64| (c + t * s + b * u).as_vec3().to_array();
-            let positions = [corner(-10., -10.), corner(10., -10.), corner(10., 10.), corner(-10., 10.)];
+            let positions = [
+                corner(-10., -10.),
+                corner(10., -10.),
+                corner(10., 10.),
+                corner(-10., 10.),
+            ];
             let indices = [[0, 1, 2], [0, 2, 3]];
-            let tr = BruteForceTracer::new(Triangles { positions: &positions, indices: &indices });
+            let tr = BruteForceTracer::new(Triangles {
+                positions: &positions,
+                indices: &indices,
+            });
             let mut hits = 0;
             for i in 0..200_000u32 {
                 let [u1, u2] = scrambled_point(i, scramble_seeds(1, 0, 0, 0));

@@ -35,7 +35,10 @@ pub fn mix64(mut z: u64) -> u64 {
 /// Scramble seeds of one `(seed, point, replicate, stream)`: one 32-bit seed per dimension.
 #[inline]
 pub fn scramble_seeds(seed: u64, point: u32, replicate: u32, stream: u32) -> [u32; 2] {
-    let h = mix64(mix64(mix64(seed ^ 0x9e37_79b9_7f4a_7c15) ^ point as u64) ^ ((replicate as u64) << 32 | stream as u64));
+    let h = mix64(
+        mix64(mix64(seed ^ 0x9e37_79b9_7f4a_7c15) ^ point as u64)
+            ^ ((replicate as u64) << 32 | stream as u64),
+    );
     [h as u32, (h >> 32) as u32]
 }
 
@@ -94,7 +97,10 @@ const SOBOL1_TABLES: [[u32; 256]; 4] = {
 #[inline]
 pub fn sobol2(i: u32) -> [u32; 2] {
     let t = &SOBOL1_TABLES;
-    let y = t[0][(i & 255) as usize] ^ t[1][((i >> 8) & 255) as usize] ^ t[2][((i >> 16) & 255) as usize] ^ t[3][(i >> 24) as usize];
+    let y = t[0][(i & 255) as usize]
+        ^ t[1][((i >> 8) & 255) as usize]
+        ^ t[2][((i >> 16) & 255) as usize]
+        ^ t[3][(i >> 24) as usize];
     [i.reverse_bits(), y]
 }
 
@@ -104,7 +110,10 @@ pub fn scrambled_point(i: u32, seeds: [u32; 2]) -> [f64; 2] {
     let [x, y] = sobol2(i);
     // 2^-32 keeps every value strictly below 1.
     let s = 1.0 / 4_294_967_296.0;
-    [(owen_scramble(x, seeds[0]) as f64 + 0.5) * s, (owen_scramble(y, seeds[1]) as f64 + 0.5) * s]
+    [
+        (owen_scramble(x, seeds[0]) as f64 + 0.5) * s,
+        (owen_scramble(y, seeds[1]) as f64 + 0.5) * s,
+    ]
 }
 
 /// How the unit-square points of a replicate are generated.
@@ -128,7 +137,10 @@ impl Strategy {
             Strategy::Random => {
                 let h = mix64(((seeds[1] as u64) << 32 | seeds[0] as u64) ^ mix64(i as u64 + 1));
                 let s = 1.0 / 4_294_967_296.0;
-                [((h as u32) as f64 + 0.5) * s, (((h >> 32) as u32) as f64 + 0.5) * s]
+                [
+                    ((h as u32) as f64 + 0.5) * s,
+                    (((h >> 32) as u32) as f64 + 0.5) * s,
+                ]
             }
         }
     }
@@ -168,14 +180,16 @@ pub fn concentric_disk(u: [f64; 2]) -> [f64; 2] {
 fn sincos_quarter(x: f64) -> (f64, f64) {
     let x2 = x * x;
     // Coefficients (-1)^k / (2k+1)! and (-1)^k / (2k)!.
-    let s = x * (1.0
-        + x2 * (-1.0 / 6.0
-            + x2 * (1.0 / 120.0
-                + x2 * (-1.0 / 5040.0
-                    + x2 * (1.0 / 362880.0
-                        + x2 * (-1.0 / 39916800.0
-                            + x2 * (1.0 / 6227020800.0
-                                + x2 * (-1.0 / 1307674368000.0 + x2 * (1.0 / 355687428096000.0)))))))));
+    let s = x
+        * (1.0
+            + x2 * (-1.0 / 6.0
+                + x2 * (1.0 / 120.0
+                    + x2 * (-1.0 / 5040.0
+                        + x2 * (1.0 / 362880.0
+                            + x2 * (-1.0 / 39916800.0
+                                + x2 * (1.0 / 6227020800.0
+                                    + x2 * (-1.0 / 1307674368000.0
+                                        + x2 * (1.0 / 355687428096000.0)))))))));
     let c = 1.0
         + x2 * (-0.5
             + x2 * (1.0 / 24.0
@@ -184,7 +198,8 @@ fn sincos_quarter(x: f64) -> (f64, f64) {
                         + x2 * (-1.0 / 3628800.0
                             + x2 * (1.0 / 479001600.0
                                 + x2 * (-1.0 / 87178291200.0
-                                    + x2 * (1.0 / 20922789888000.0 + x2 * (-1.0 / 6402373705728000.0)))))))));
+                                    + x2 * (1.0 / 20922789888000.0
+                                        + x2 * (-1.0 / 6402373705728000.0)))))))));
     (s, c)
 }
 
@@ -212,7 +227,10 @@ pub fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
     let s = 1f64.copysign(n.z);
     let a = -1.0 / (s + n.z);
     let b = n.x * n.y * a;
-    (DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x), DVec3::new(b, s + n.y * n.y * a, -n.y))
+    (
+        DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x),
+        DVec3::new(b, s + n.y * n.y * a, -n.y),
+    )
 }
 
 #[cfg(test)]
@@ -264,7 +282,10 @@ mod tests {
         for k in -1000..=1000 {
             let x = std::f64::consts::FRAC_PI_4 * k as f64 / 1000.0;
             let (s, c) = sincos_quarter(x);
-            assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "x = {x}");
+            assert!(
+                (s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16,
+                "x = {x}"
+            );
         }
         // The table agrees with the bit loop.
         for i in (0..1u32 << 20).step_by(977).chain([u32::MAX, 1 << 31]) {
@@ -282,7 +303,12 @@ mod tests {
 
     #[test]
     fn frame_is_orthonormal() {
-        for n in [DVec3::Z, -DVec3::Z, DVec3::new(0.3, -0.4, 0.2).normalize(), DVec3::new(1e-9, 0.0, -1.0).normalize()] {
+        for n in [
+            DVec3::Z,
+            -DVec3::Z,
+            DVec3::new(0.3, -0.4, 0.2).normalize(),
+            DVec3::new(1e-9, 0.0, -1.0).normalize(),
+        ] {
             let (t, b) = tangent_frame(n);
             for (x, y) in [(t, b), (t, n), (b, n)] {
                 assert!(x.dot(y).abs() < 1e-14);

@@ -12,13 +12,22 @@ fn f32x3(v: [f64; 3]) -> [f32; 3] {
 /// UV sphere positions and triangles: `segments` around, `rings` from pole to pole, a single
 /// vertex at each pole. Triangles face outward (`(b-a)×(c-a)` along the outward normal) unless
 /// `inward`. Vertex 0 is the north pole (+z), the last the south pole.
-pub fn uv_sphere_parts(radius: f64, segments: usize, rings: usize, inward: bool) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+pub fn uv_sphere_parts(
+    radius: f64,
+    segments: usize,
+    rings: usize,
+    inward: bool,
+) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     let mut pos = vec![[0.0, 0.0, radius as f32]];
     for r in 1..rings {
         let th = PI * r as f64 / rings as f64;
         for s in 0..segments {
             let ph = 2.0 * PI * s as f64 / segments as f64;
-            pos.push(f32x3([radius * th.sin() * ph.cos(), radius * th.sin() * ph.sin(), radius * th.cos()]));
+            pos.push(f32x3([
+                radius * th.sin() * ph.cos(),
+                radius * th.sin() * ph.sin(),
+                radius * th.cos(),
+            ]));
         }
     }
     pos.push([0.0, 0.0, -radius as f32]);
@@ -29,7 +38,12 @@ pub fn uv_sphere_parts(radius: f64, segments: usize, rings: usize, inward: bool)
     for s in 0..segments {
         tri(0, ring(1, s), ring(1, s + 1));
         for r in 1..rings - 1 {
-            let (a, b, c, d) = (ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1));
+            let (a, b, c, d) = (
+                ring(r, s),
+                ring(r + 1, s),
+                ring(r + 1, s + 1),
+                ring(r, s + 1),
+            );
             tri(a, b, c);
             tri(a, c, d);
         }
@@ -42,7 +56,8 @@ pub fn uv_sphere_parts(radius: f64, segments: usize, rings: usize, inward: bool)
 /// Under uniform light its exit radiance is `rho` everywhere; no point sees other geometry.
 pub fn convex_sphere(segments: usize, rings: usize, rho: f64) -> BakeMesh {
     let (p, i) = uv_sphere_parts(1.0, segments, rings, false);
-    BakeMesh::from_parts(p, i, Normals::Computed, Albedo::grey(rho)).expect("generated mesh is valid")
+    BakeMesh::from_parts(p, i, Normals::Computed, Albedo::grey(rho))
+        .expect("generated mesh is valid")
 }
 
 /// The inside of a unit sphere with a polar opening: the triangles of the first `open_rings`
@@ -59,7 +74,10 @@ pub fn open_sphere(segments: usize, rings: usize, open_rings: usize, rho: f64) -
         v if v == pos.len() - 1 => rings,
         v => (v - 1) / segments + 1,
     };
-    let idx: Vec<[u32; 3]> = idx.into_iter().filter(|t| t.iter().all(|&v| ring_of(v) >= open_rings)).collect();
+    let idx: Vec<[u32; 3]> = idx
+        .into_iter()
+        .filter(|t| t.iter().all(|&v| ring_of(v) >= open_rings))
+        .collect();
     let mut remap = vec![u32::MAX; pos.len()];
     let mut kept = Vec::new();
     for t in &idx {
@@ -81,7 +99,11 @@ pub fn open_sphere(segments: usize, rings: usize, open_rings: usize, rho: f64) -
         .collect();
     let th0 = PI * open_rings as f64 / rings as f64;
     let f = (1.0 - th0.cos()) / 2.0;
-    (BakeMesh::from_parts(pos, idx, Normals::PerVertex(normals), Albedo::grey(rho)).expect("valid"), f)
+    (
+        BakeMesh::from_parts(pos, idx, Normals::PerVertex(normals), Albedo::grey(rho))
+            .expect("valid"),
+        f,
+    )
 }
 
 /// A cylindrical well of radius `r` and depth `h` (z from 0 up to `h`), `segments` around: a
@@ -138,7 +160,11 @@ pub fn polygon_form_factor(p: [f64; 3], n: [f64; 3], verts: &[[f64; 3]]) -> f64 
     for i in 0..verts.len() {
         let a = unit(verts[i]);
         let b = unit(verts[(i + 1) % verts.len()]);
-        let c = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let c = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
         let cl = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         let ang = cl.atan2(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]);
         f += ang * (n[0] * c[0] + n[1] * c[1] + n[2] * c[2]) / cl;
@@ -187,7 +213,11 @@ pub fn box_interior(k: usize, albedo: Albedo, closed: bool) -> BakeMesh {
         }
     }
     let albedo = match albedo {
-        Albedo::PerFace(v) if v.len() == nf => Albedo::PerFace(v.iter().flat_map(|a| std::iter::repeat_n(*a, 2 * k * k)).collect()),
+        Albedo::PerFace(v) if v.len() == nf => Albedo::PerFace(
+            v.iter()
+                .flat_map(|a| std::iter::repeat_n(*a, 2 * k * k))
+                .collect(),
+        ),
         a => a,
     };
     BakeMesh::from_parts(pos, idx, Normals::Computed, albedo).expect("valid")

@@ -37,7 +37,10 @@ pub struct HitMatrix {
 impl HitMatrix {
     /// Builds from per-row `(column, weight)` lists (already merged and sorted by column).
     pub fn from_rows(rows: Vec<Vec<(u32, f64)>>) -> Self {
-        let mut m = HitMatrix { offsets: Vec::with_capacity(rows.len() + 1), ..Default::default() };
+        let mut m = HitMatrix {
+            offsets: Vec::with_capacity(rows.len() + 1),
+            ..Default::default()
+        };
         m.offsets.push(0);
         for r in rows {
             for (c, w) in r {
@@ -61,7 +64,9 @@ impl HitMatrix {
 
     /// Row sum (the occluded fraction of the point's samples).
     pub fn row_sum(&self, p: usize) -> f64 {
-        self.weights[self.offsets[p]..self.offsets[p + 1]].iter().sum()
+        self.weights[self.offsets[p]..self.offsets[p + 1]]
+            .iter()
+            .sum()
     }
 
     /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
@@ -119,7 +124,12 @@ pub struct SolveSettings {
 
 impl Default for SolveSettings {
     fn default() -> Self {
-        SolveSettings { method: Method::Gmres, tolerance: 1e-6, max_iterations: 5000, restart: 30 }
+        SolveSettings {
+            method: Method::Gmres,
+            tolerance: 1e-6,
+            max_iterations: 5000,
+            restart: 30,
+        }
     }
 }
 
@@ -170,7 +180,10 @@ pub fn solve(
     };
     let mut r = vec![0.0; b.len()];
     h.apply(scale, &x, ncols, true, &mut r);
-    let residual = r.iter().zip(b).fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()));
+    let residual = r
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()));
     let bound = inverse_bound.map(|beta| beta * residual);
     let error_bound = match (settings.method, fixed_bounces) {
         (Method::Gmres, None) => bound,
@@ -180,7 +193,17 @@ pub fn solve(
         Some(_) => error_bound.is_some_and(|e| e <= tol.max(f64::MIN_POSITIVE)) || bmax == 0.0,
         None => converged,
     };
-    (x, SolveStats { iterations, residual, error_bound, contraction: q, inverse_bound, converged })
+    (
+        x,
+        SolveStats {
+            iterations,
+            residual,
+            error_bound,
+            contraction: q,
+            inverse_bound,
+            converged,
+        },
+    )
 }
 
 /// `min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`, where
@@ -247,7 +270,14 @@ fn jacobi(
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's 2-norm residual is below `tol2` (which bounds its `∞`-norm).
-fn gmres(h: &HitMatrix, scale: &[f64], b: &[f64], nc: usize, tol2: f64, s: &SolveSettings) -> (Vec<f64>, usize, bool) {
+fn gmres(
+    h: &HitMatrix,
+    scale: &[f64],
+    b: &[f64],
+    nc: usize,
+    tol2: f64,
+    s: &SolveSettings,
+) -> (Vec<f64>, usize, bool) {
     let np = h.rows();
     let m = s.restart.max(1);
     let mut x = vec![0.0; b.len()];
@@ -280,7 +310,10 @@ fn gmres(h: &HitMatrix, scale: &[f64], b: &[f64], nc: usize, tol2: f64, s: &Solv
                 }
             }
         };
-        let inv: Vec<f64> = beta.iter().map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 }).collect();
+        let inv: Vec<f64> = beta
+            .iter()
+            .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
+            .collect();
         let mut v0 = r;
         scale_cols(&mut v0, &inv);
         let mut basis = vec![v0];
@@ -307,7 +340,10 @@ fn gmres(h: &HitMatrix, scale: &[f64], b: &[f64], nc: usize, tol2: f64, s: &Solv
                 }
             }
             let hn: Vec<f64> = dots(&w, &w).into_iter().map(f64::sqrt).collect();
-            let inv: Vec<f64> = hn.iter().map(|&x| if x > 1e-300 { 1.0 / x } else { 0.0 }).collect();
+            let inv: Vec<f64> = hn
+                .iter()
+                .map(|&x| if x > 1e-300 { 1.0 / x } else { 0.0 })
+                .collect();
             scale_cols(&mut w, &inv);
             let mut rj = Vec::with_capacity(nc);
             for k in 0..nc {
@@ -321,7 +357,11 @@ fn gmres(h: &HitMatrix, scale: &[f64], b: &[f64], nc: usize, tol2: f64, s: &Solv
                 }
                 let (a, bb) = (col[k][j], col[k][j + 1]);
                 let den = a.hypot(bb);
-                let (c, sn) = if den > 0.0 { (a / den, bb / den) } else { (1.0, 0.0) };
+                let (c, sn) = if den > 0.0 {
+                    (a / den, bb / den)
+                } else {
+                    (1.0, 0.0)
+                };
                 col[k][j] = den;
                 col[k][j + 1] = 0.0;
                 let gj = g[k][j];
@@ -367,7 +407,11 @@ mod tests {
     /// A stiff "sphere" operator: every row sends occluded fraction `1 - f` uniformly to all points.
     fn uniform(np: usize, f: f64) -> HitMatrix {
         let w = (1.0 - f) / np as f64;
-        HitMatrix::from_rows((0..np).map(|_| (0..np as u32).map(|j| (j, w)).collect()).collect())
+        HitMatrix::from_rows(
+            (0..np)
+                .map(|_| (0..np as u32).map(|j| (j, w)).collect())
+                .collect(),
+        )
     }
 
     #[test]
@@ -385,9 +429,15 @@ mod tests {
         assert!(st.converged && st.iterations <= 5, "{st:?}");
         assert!(st.error_bound.unwrap() < 1e-6 * rho * f);
         // Plain bounces at q = 0.9801 stop when q^k/(1-q) < 1e-6: ln(2e-8)/ln(q) ≈ 880 bounces.
-        let js = SolveSettings { method: Method::Jacobi, ..Default::default() };
+        let js = SolveSettings {
+            method: Method::Jacobi,
+            ..Default::default()
+        };
         let (xj, sj) = solve(&h, &scale, &b, 1, &js, None);
-        assert!(sj.converged && (850..=900).contains(&sj.iterations), "{sj:?}");
+        assert!(
+            sj.converged && (850..=900).contains(&sj.iterations),
+            "{sj:?}"
+        );
         // The tail estimate is honest: the true error is below twice the tolerance.
         assert!((xj[0] - exact).abs() < 2e-6 * rho * f, "{}", xj[0]);
     }
@@ -404,7 +454,11 @@ mod tests {
         for p in 0..3 {
             for c in 0..2 {
                 let want = b[p * 2 + c] + kb[c] + kkb[c];
-                assert!((x[p * 2 + c] - want).abs() < 1e-7, "{} vs {want}", x[p * 2 + c]);
+                assert!(
+                    (x[p * 2 + c] - want).abs() < 1e-7,
+                    "{} vs {want}",
+                    x[p * 2 + c]
+                );
             }
         }
         assert_eq!(st.iterations, 2);

@@ -144,7 +144,8 @@ mod tests {
         // Closed form for even l >= 2: A_l = 2π (-1)^(l/2 - 1) / ((l+2)(l-1)) * l! / (2^l ((l/2)!)²).
         let fact = |n: usize| (1..=n).fold(1.0f64, |a, k| a * k as f64);
         for l in (2..=20).step_by(2) {
-            let closed = 2.0 * PI * if (l / 2 - 1) % 2 == 0 { 1.0 } else { -1.0 } / ((l + 2) as f64 * (l - 1) as f64)
+            let closed = 2.0 * PI * if (l / 2 - 1) % 2 == 0 { 1.0 } else { -1.0 }
+                / ((l + 2) as f64 * (l - 1) as f64)
                 * fact(l)
                 / (2f64.powi(l as i32) * fact(l / 2).powi(2));
             assert!((clamped_cosine_band(l) - closed).abs() < 1e-14, "l={l}");
@@ -162,7 +163,12 @@ mod tests {
         let nc = bands * bands;
         let mut t = vec![0.0; nc];
         let mut y = vec![0.0; nc];
-        for n in [DVec3::Z, -DVec3::Z, DVec3::new(0.36, -0.48, 0.8), DVec3::new(-1.0, 2.0, -0.5).normalize()] {
+        for n in [
+            DVec3::Z,
+            -DVec3::Z,
+            DVec3::new(0.36, -0.48, 0.8),
+            DVec3::new(-1.0, 2.0, -0.5).normalize(),
+        ] {
             unshadowed(&ev, n, &mut t);
             let mut q = vec![0.0; nc];
             for (d, w) in hemisphere_quadrature(n, bands + 2) {
@@ -172,7 +178,12 @@ mod tests {
                 }
             }
             for i in 0..nc {
-                assert!((t[i] - q[i]).abs() < 1e-14, "n={n:?} i={i}: {} vs {}", t[i], q[i]);
+                assert!(
+                    (t[i] - q[i]).abs() < 1e-14,
+                    "n={n:?} i={i}: {} vs {}",
+                    t[i],
+                    q[i]
+                );
             }
         }
     }
@@ -185,7 +196,11 @@ mod tests {
         let mut m = vec![0.0; 81];
         unshadowed_glossy(&ev, DVec3::Z, &mut m);
         for i in 0..9 {
-            assert!((m[i * 9 + i] - 0.5).abs() < 1e-14, "diag {i}: {}", m[i * 9 + i]);
+            assert!(
+                (m[i * 9 + i] - 0.5).abs() < 1e-14,
+                "diag {i}: {}",
+                m[i * 9 + i]
+            );
         }
         // y_00 y_10 over the upper hemisphere: (1/√4π)(√(3/4π)) π = √3/4.
         assert!((m[2] - 3f64.sqrt() / 4.0).abs() < 1e-14);
