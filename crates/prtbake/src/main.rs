@@ -1,6 +1,7 @@
-//! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `demo`
-//! (the main job on embedded defaults).
+//! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
+//! (per-vertex transfer of a mesh), `demo` (the main job on embedded defaults).
 
+mod bake;
 mod error;
 mod output;
 mod probe;
@@ -28,6 +29,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     Project(project::ProjectArgs),
+    Bake(bake::BakeArgs),
     Demo(project::DemoArgs),
 }
 
@@ -35,6 +37,7 @@ fn main() {
     let cli = Cli::parse();
     let res: Result<(), CliError> = match cli.cmd {
         Cmd::Project(a) => project::run(&a),
+        Cmd::Bake(a) => bake::run(&a),
         Cmd::Demo(a) => project::demo(&a),
     };
     match res {

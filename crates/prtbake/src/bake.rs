@@ -1,0 +1,305 @@
+//! `prtbake bake`: per-vertex (or per-face-corner) diffuse transfer vectors and optional glossy
+//! transfer matrices of a mesh, written as a documented JSON result until the USD writer lands.
+
+use crate::error::CliError;
+use crate::mesh_io;
+use crate::output::write_atomic;
+use crate::probe::{self, BadPixels};
+use crate::project::{LatLongArg, BASIS, FRAME};
+use clap::{Args, ValueEnum};
+use prt_core::bake::{self, Albedo, Bake, BakeMesh, BakeSettings, Bounces, Normals, SampleCount, TransferKind};
+use prt_core::sh::layout::LatLongConvention;
+use prt_core::sh::{expansion, project};
+use prt_core::tracer::{ObvhsTracer, Tracer};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransferArg {
+    Unshadowed,
+    Shadowed,
+    Interreflected,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TracerArg {
+    /// Pure-Rust CWBVH (obvhs), the default.
+    Obvhs,
+}
+
+/// Arguments of `prtbake bake`.
+#[derive(Debug, Args)]
+#[command(
+    about = "Bake per-vertex SH transfer (diffuse vectors, optional glossy matrices) of a mesh",
+    after_help = "Examples:\n  prtbake bake bunny.obj --probe sky.exr -o bunny_prt.json\n  \
+        prtbake bake armadillo.off --probe studio.exr --convention blender --bands auto \\\n      \
+        --transfer interreflected --albedo 0.8,0.6,0.5 --target-error 1e-3 --report report.json\n  \
+        prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7"
+)]
+pub struct BakeArgs {
+    /// The mesh (.obj or .off).
+    pub asset: PathBuf,
+    /// The light probe (lat-long OpenEXR): chooses `--bands auto` and lights the exit radiance
+    /// written next to the transfer.
+    #[arg(long)]
+    pub probe: PathBuf,
+    /// Lat-long convention of the probe.
+    #[arg(long, value_enum, default_value = "openexr")]
+    pub convention: LatLongArg,
+    /// NaN/Inf probe texels: reject, zero or clamp.
+    #[arg(long, value_enum, default_value = "reject")]
+    pub bad_pixels: BadPixels,
+    /// Output file (JSON, written atomically).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe
+    /// is at most --bands-error.
+    #[arg(long, default_value = "4")]
+    pub bands: String,
+    /// Relative L2 irradiance error target of `--bands auto`.
+    #[arg(long, default_value_t = 0.01)]
+    pub bands_error: f64,
+    #[arg(long, value_enum, default_value = "interreflected")]
+    pub transfer: TransferArg,
+    /// Also bake glossy transfer matrices (n² x n² per point).
+    #[arg(long)]
+    pub glossy: bool,
+    /// Albedo, grey `R` or `R,G,B` in [0, 1]. Grey gives scalar transfer, RGB gives RGB transfer.
+    #[arg(long, default_value = "0.8")]
+    pub albedo: String,
+    /// Samples per point (cosine-weighted, scrambled Sobol).
+    #[arg(long, conflicts_with = "target_error")]
+    pub samples: Option<usize>,
+    /// Adaptive sampling: double the samples of a point until its transfer's standard error is at
+    /// most this (up to --max-samples).
+    #[arg(long)]
+    pub target_error: Option<f64>,
+    /// Cap of adaptive sampling.
+    #[arg(long, default_value_t = 16384)]
+    pub max_samples: usize,
+    /// Interreflection bounces: a number, or `auto` (solve to --solver-tolerance).
+    #[arg(long, default_value = "auto")]
+    pub bounces: String,
+    /// Relative tolerance of the interreflection solve.
+    #[arg(long, default_value_t = 1e-6)]
+    pub solver_tolerance: f64,
+    /// Seed of the sample scrambles (same inputs and seed: bit-identical output).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, value_enum, default_value = "obvhs")]
+    pub tracer: TracerArg,
+    /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn parse_albedo(s: &str) -> Result<[f64; 3], CliError> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| CliError::Usage(format!("--albedo '{s}': expected R or R,G,B numbers")))?;
+    let rgb = match v.as_slice() {
+        [g] => [*g; 3],
+        [r, g, b] => [*r, *g, *b],
+        _ => return Err(CliError::Usage(format!("--albedo '{s}': expected 1 or 3 values"))),
+    };
+    if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err(CliError::Usage(format!("--albedo '{s}': values must be in [0, 1]")));
+    }
+    Ok(rgb)
+}
+
+#[derive(Serialize)]
+struct BakeFile<'a> {
+    tool: &'static str,
+    version: &'static str,
+    format: &'static str,
+    asset: String,
+    probe: String,
+    bands: usize,
+    basis: &'static str,
+    frame: &'static str,
+    kind: TransferKind,
+    /// 1 (grey albedo: scalar transfer) or 3 (RGB).
+    channels: usize,
+    points: usize,
+    /// Source vertex of every point.
+    point_vertex: &'a [u32],
+    /// Point of every face corner, `[triangle][corner]`.
+    corner_points: &'a [[u32; 3]],
+    /// `[point][channel][coefficient]`, flattened.
+    transfer: &'a [f64],
+    /// Per point: standard error of its transfer.
+    transfer_error: Vec<f64>,
+    glossy_channels: usize,
+    /// `[point][channel][row][column]`, flattened, row-major (out x in), if baked.
+    transfer_matrix: Option<&'a [f64]>,
+    /// The probe's SH (RGB, `bands²`) and the exit radiance it gives every point (RGB).
+    probe_sh: &'a [[f64; 3]],
+    exit_radiance: Vec<[f64; 3]>,
+    plan: &'a bake::BakePlan,
+    report: &'a bake::BakeReport,
+}
+
+/// `prtbake bake`.
+pub fn run(a: &BakeArgs) -> Result<(), CliError> {
+    let say = |s: &str| {
+        if !a.quiet {
+            eprintln!("{s}");
+        }
+    };
+    let albedo = parse_albedo(&a.albedo)?;
+    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !p.is_dir() {
+            return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
+        }
+    }
+    if a.output.is_dir() {
+        return Err(CliError::output(&a.output, "the path is a directory"));
+    }
+
+    // Probe first: it decides the band count.
+    let mut img = probe::read_probe(&a.probe)?;
+    let pixels = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
+    let conv = match a.convention {
+        LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+        LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+        LatLongArg::Blender => LatLongConvention::BlenderZUp,
+    };
+    const AUTO_PROBE_BANDS: usize = 17;
+    let (bands, probe_sh) = if a.bands == "auto" {
+        let sh = project::project_latlong(AUTO_PROBE_BANDS, &img.pixels, img.width, img.height, conv)
+            .map_err(|e| CliError::data(&a.probe, e))?;
+        let ch: Vec<Vec<f64>> = (0..3).map(|k| expansion::rgb_channel(&sh, k)).collect::<Result<_, _>>().map_err(|e| CliError::data(&a.probe, e))?;
+        let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
+        let pick = bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&a.probe, e))?;
+        say(&format!(
+            "bands auto: {} bands (relative irradiance truncation error {:.2e} <= {:.2e}, from a {AUTO_PROBE_BANDS}-band projection)",
+            pick.bands, pick.relative_error, a.bands_error
+        ));
+        (pick.bands, sh[..pick.bands * pick.bands].to_vec())
+    } else {
+        let n: usize = a.bands.parse().map_err(|_| CliError::Usage(format!("--bands '{}': a number or auto", a.bands)))?;
+        if n == 0 || n > 32 {
+            return Err(CliError::Usage(format!("--bands {n} must be in 1..=32 for a bake")));
+        }
+        let sh = project::project_latlong(n, &img.pixels, img.width, img.height, conv).map_err(|e| CliError::data(&a.probe, e))?;
+        (n, sh)
+    };
+    if pixels.non_finite + pixels.negative > 0 {
+        say(&format!("probe: {} non-finite and {} negative texel channels set to 0", pixels.non_finite, pixels.negative));
+    }
+
+    // Mesh and tracer.
+    let md = mesh_io::read_mesh(&a.asset)?;
+    let normals = match md.corner_normals {
+        Some(cn) => Normals::PerCorner(cn.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()),
+        None => Normals::Computed,
+    };
+    let mesh = BakeMesh::from_parts(md.positions, md.indices, normals, Albedo::Constant(albedo))
+        .map_err(|e| CliError::data(&a.asset, e))?;
+    let tracer: Box<dyn Tracer> = match a.tracer {
+        TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
+    };
+
+    let samples = match (a.samples, a.target_error) {
+        (_, Some(t)) => SampleCount::Adaptive { target: t, min: 64, max: a.max_samples },
+        (Some(n), None) => SampleCount::Fixed(n),
+        (None, None) => SampleCount::Fixed(256),
+    };
+    let bounces = match a.bounces.as_str() {
+        "auto" => Bounces::Auto,
+        s => Bounces::Fixed(s.parse().map_err(|_| CliError::Usage(format!("--bounces '{s}': a number or auto")))?),
+    };
+    let mut settings = BakeSettings {
+        bands,
+        kind: match a.transfer {
+            TransferArg::Unshadowed => TransferKind::Unshadowed,
+            TransferArg::Shadowed => TransferKind::Shadowed,
+            TransferArg::Interreflected => TransferKind::Interreflected,
+        },
+        glossy: a.glossy,
+        samples,
+        bounces,
+        seed: a.seed,
+        ..BakeSettings::default()
+    };
+    settings.solver.tolerance = a.solver_tolerance;
+    let job = Bake::new(&mesh, settings).map_err(|e| CliError::Usage(e.to_string()))?;
+    if !a.quiet {
+        eprintln!("{}", job.plan());
+    }
+    let bar = (!a.quiet).then(progress_bar);
+    let progress = |p: bake::Progress| {
+        if let Some(b) = &bar {
+            b.set_length(p.total as u64);
+            b.set_position(p.done as u64);
+            b.set_message(p.phase);
+        }
+    };
+    let out = job.run_with_progress(tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    say(&out.report.to_string());
+
+    // The exit radiance the probe gives each point (RGB), and the per-point error figure.
+    let nc = bands * bands;
+    let exit_radiance = (0..out.points.len())
+        .map(|p| {
+            let mut e = [0.0; 3];
+            for (k, ek) in e.iter_mut().enumerate() {
+                let t = out.transfer_of(p, k.min(out.channels - 1));
+                *ek = t.iter().zip(&probe_sh).map(|(t, l)| t * l[k]).sum();
+            }
+            e
+        })
+        .collect();
+    let transfer_error = out.stderr.chunks_exact(nc).map(|s| s.iter().map(|x| x * x).sum::<f64>().sqrt()).collect();
+    let file = BakeFile {
+        tool: "prtbake",
+        version: env!("CARGO_PKG_VERSION"),
+        format: "prtbake-transfer-json-1",
+        asset: a.asset.display().to_string(),
+        probe: a.probe.display().to_string(),
+        bands,
+        basis: BASIS,
+        frame: FRAME,
+        kind: out.plan.kind,
+        channels: out.channels,
+        points: out.points.len(),
+        point_vertex: &out.points.vertex,
+        corner_points: &out.points.corner_points,
+        transfer: &out.transfer,
+        transfer_error,
+        glossy_channels: out.glossy_channels,
+        transfer_matrix: out.glossy.as_deref(),
+        probe_sh: &probe_sh,
+        exit_radiance,
+        plan: &out.plan,
+        report: &out.report,
+    };
+    let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
+    if let Some(r) = &a.report {
+        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": pixels });
+        write_atomic(r, serde_json::to_string_pretty(&rep).unwrap_or_default().as_bytes())?;
+    }
+    write_atomic(&a.output, &text)?;
+    say(&format!("wrote {}", a.output.display()));
+    Ok(())
+}
+
+fn progress_bar() -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(0);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg:>8} [{bar:40}] {pos}/{len} points, {eta} left")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    b
+}
+
