@@ -271,6 +271,8 @@ fn ray_interval_is_closed_and_respected() {
 fn batches_agree_with_single_rays() {
     let m = random_mesh(7, 2000);
     let tr = obvhs(&m);
+    // Usable as a shared trait object across threads (the bake's view of it).
+    let tr: &(dyn Tracer + Send + Sync) = &tr;
     let mut rng = Rng::new(8);
     let rays: Vec<Ray> = (0..5000).map(|_| random_ray(&mut rng)).collect();
     let mut hits = vec![None; rays.len()];

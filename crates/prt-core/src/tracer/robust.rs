@@ -134,7 +134,7 @@ const INT_SCALE: f32 = 256.0;
 /// Limitation (measured in the tests): the re-intersection error is relative to the magnitude of
 /// the *triangle's vertices*, not of `p`. Near the origin on a triangle larger than ~100 units (a
 /// ground plane), or at `|p| ~ 1` on a triangle spanning `1e4`, this offset is too small; use
-/// [`offset_ray_origin_scaled`] with the triangle's [`triangle_scale`] there (the bake does).
+/// [`offset_ray_origin_scaled`] with the triangle's [`triangle_scale`] there (what the bake should use).
 ///
 /// Non-finite input is returned unchanged (its ray is untraceable anyway).
 pub fn offset_ray_origin(p: Vec3, n_geom: Vec3) -> Vec3 {
