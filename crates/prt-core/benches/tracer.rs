@@ -46,7 +46,11 @@ fn random_rays(n: usize) -> Vec<Ray> {
     let mut rng = Rng::new(2);
     (0..n)
         .map(|_| {
-            let o = Vec3::new(rng.range(-1.2, 1.2) as f32, rng.range(-1.2, 1.2) as f32, rng.range(-1.2, 1.2) as f32);
+            let o = Vec3::new(
+                rng.range(-1.2, 1.2) as f32,
+                rng.range(-1.2, 1.2) as f32,
+                rng.range(-1.2, 1.2) as f32,
+            );
             Ray::new(o, rng.unit())
         })
         .collect()
@@ -91,7 +95,9 @@ fn bench(c: &mut Criterion) {
         if let (Some(ch), Some(oc)) =
             (cpu_mrays(rays, |r| tr.intersect(r).is_some()), cpu_mrays(rays, |r| tr.occluded(r)))
         {
-            eprintln!("{name}: per core by CPU time: closest {ch:.2} Mrays/s, occluded {oc:.2} Mrays/s");
+            eprintln!(
+                "{name}: per core by CPU time: closest {ch:.2} Mrays/s, occluded {oc:.2} Mrays/s"
+            );
         }
         let mut g = c.benchmark_group(format!("rays_{name}"));
         g.throughput(Throughput::Elements(rays.len() as u64));

@@ -84,7 +84,11 @@ fn cube_hits_match_analytic_values() {
     assert_eq!(tr.build_report().triangles, 12);
     let mut rng = Rng::new(2);
     for _ in 0..50_000 {
-        let o = Vec3::new(rng.range(-0.9, 0.9) as f32, rng.range(-0.9, 0.9) as f32, rng.range(-0.9, 0.9) as f32);
+        let o = Vec3::new(
+            rng.range(-0.9, 0.9) as f32,
+            rng.range(-0.9, 0.9) as f32,
+            rng.range(-0.9, 0.9) as f32,
+        );
         let d = rng.unit() * rng.range(0.5, 2.0) as f32;
         let h = tr.intersect(&Ray::new(o, d)).expect("inside a closed cube");
         let (o64, d64) = (o.as_dvec3(), d.as_dvec3());
@@ -114,7 +118,11 @@ fn random_mesh(seed: u64, n: usize) -> Mesh {
     let mut rng = Rng::new(seed);
     let mut m = icosphere(3, Vec3::new(0.5, -0.2, 0.1), 1.5);
     for _ in 0..n {
-        let c = Vec3::new(rng.range(-4.0, 4.0) as f32, rng.range(-4.0, 4.0) as f32, rng.range(-4.0, 4.0) as f32);
+        let c = Vec3::new(
+            rng.range(-4.0, 4.0) as f32,
+            rng.range(-4.0, 4.0) as f32,
+            rng.range(-4.0, 4.0) as f32,
+        );
         let s = rng.range(0.01, 1.0) as f32;
         let base = m.positions.len() as u32;
         for _ in 0..3 {
@@ -131,7 +139,11 @@ fn random_mesh(seed: u64, n: usize) -> Mesh {
 }
 
 fn random_ray(rng: &mut Rng) -> Ray {
-    let o = Vec3::new(rng.range(-5.0, 5.0) as f32, rng.range(-5.0, 5.0) as f32, rng.range(-5.0, 5.0) as f32);
+    let o = Vec3::new(
+        rng.range(-5.0, 5.0) as f32,
+        rng.range(-5.0, 5.0) as f32,
+        rng.range(-5.0, 5.0) as f32,
+    );
     let mut r = Ray::new(o, rng.unit() * rng.range(0.2, 3.0) as f32);
     if rng.f64() < 0.5 {
         r.tmin = rng.range(0.0, 1.0) as f32;
@@ -149,10 +161,8 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
     let mut rng = Rng::new(4);
     let rays: Vec<Ray> = (0..20_000).map(|_| random_ray(&mut rng)).collect();
     let (mut hits, mut checked_f64) = (0, 0);
-    let results: Vec<(Option<Hit>, Option<Hit>, bool)> = rays
-        .par_iter()
-        .map(|r| (bvh.intersect(r), brute.intersect(r), bvh.occluded(r)))
-        .collect();
+    let results: Vec<(Option<Hit>, Option<Hit>, bool)> =
+        rays.par_iter().map(|r| (bvh.intersect(r), brute.intersect(r), bvh.occluded(r))).collect();
     for (r, (a, b, occ)) in rays.iter().zip(&results) {
         // Same kernel, same tie-break: the BVH must find exactly the brute-force hit.
         assert_eq!(a, b, "ray {r:?}");
@@ -174,7 +184,12 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
             let a = a.expect("f64 oracle hits, obvhs must too");
             if a.tri as usize != k {
                 // Allowed only for a near tie in t.
-                assert!(((a.t as f64) - t).abs() <= 1e-4 * t, "id {} vs {k}, t {} vs {t}", a.tri, a.t);
+                assert!(
+                    ((a.t as f64) - t).abs() <= 1e-4 * t,
+                    "id {} vs {k}, t {} vs {t}",
+                    a.tri,
+                    a.t
+                );
                 continue;
             }
             // The f32 kernel's error is relative to the vertex magnitudes seen from the origin,
@@ -187,7 +202,12 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
             // obvhs hits, f64 says miss: only at an edge (margin tiny), t within the interval.
             let p = hit_point(&m.triangle(a.tri as usize), a.u, a.v);
             let e = a.u.min(a.v).min(1.0 - a.u - a.v);
-            assert!(e <= 1e-4 || (a.t - r.tmin).abs() <= 1e-4 * a.t || (a.t - r.tmax).abs() <= 1e-4 * a.t, "spurious hit at {p}");
+            assert!(
+                e <= 1e-4
+                    || (a.t - r.tmin).abs() <= 1e-4 * a.t
+                    || (a.t - r.tmax).abs() <= 1e-4 * a.t,
+                "spurious hit at {p}"
+            );
         }
     }
     assert!(hits > 7_000 && checked_f64 > 1200, "hits {hits}, f64-checked {checked_f64}");
@@ -292,8 +312,13 @@ fn degenerate_and_invalid_triangles_are_dropped_and_never_hit() {
     let mut m = plane(Vec3::ZERO, Vec3::Z, 1.0, 1);
     let base = m.positions.len() as u32;
     m.positions.extend([
-        [-1.0, -1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0],
-        [0.0, 0.0, 1.0], [f32::NAN, 0.0, 1.0], [f32::INFINITY, 0.0, 1.0],
+        [-1.0, -1.0, 1.0],
+        [1.0, -1.0, 1.0],
+        [1.0, 1.0, 1.0],
+        [-1.0, 1.0, 1.0],
+        [0.0, 0.0, 1.0],
+        [f32::NAN, 0.0, 1.0],
+        [f32::INFINITY, 0.0, 1.0],
         [0.0, -0.99999994, 1.0], // one f32 step above the edge y = -1: relative height 3e-8
     ]);
     let b = |k: u32| base + k;
@@ -392,7 +417,14 @@ fn closed_icosphere_is_watertight_from_inside() {
 /// triangles at uniform barycentrics (evaluated like a real hit point), origins are offset by
 /// `spawn_ray`, directions cosine-distributed about the side's geometric normal. (Occlusion
 /// queries only: their agreement with closest hits is tested on random rays above.)
-fn self_hits(m: &Mesh, tr: &ObvhsTracer, n: usize, seed: u64, both_sides: bool, near: Option<Vec3>) -> usize {
+fn self_hits(
+    m: &Mesh,
+    tr: &ObvhsTracer,
+    n: usize,
+    seed: u64,
+    both_sides: bool,
+    near: Option<Vec3>,
+) -> usize {
     par_count(n, seed, |i, rng| {
         let k = rng.below(m.indices.len());
         let tri = m.triangle(k);
@@ -401,13 +433,18 @@ fn self_hits(m: &Mesh, tr: &ObvhsTracer, n: usize, seed: u64, both_sides: bool, 
             // 1% of points within ~0.03 of `c` (the coordinate origin), where the offset switches
             // from ulps to the fixed 1/65536.
             if i % 100 == 0 {
-                let p = c + Vec3::new(rng.range(-0.03, 0.03) as f32, rng.range(-0.03, 0.03) as f32, 0.0);
+                let p = c + Vec3::new(
+                    rng.range(-0.03, 0.03) as f32,
+                    rng.range(-0.03, 0.03) as f32,
+                    0.0,
+                );
                 let (t, b) = (tri[1] - tri[0], tri[2] - tri[0]);
-                // Barycentrics of p's projection (the triangles here are large and contain it or not).
+                // Barycentrics of p's projection (the triangles here are large).
                 let d = p - tri[0];
                 let (tt, tb, bb) = (t.dot(t), t.dot(b), b.dot(b));
                 let det = tt * bb - tb * tb;
-                let (uu, vv) = ((bb * t.dot(d) - tb * b.dot(d)) / det, (tt * b.dot(d) - tb * t.dot(d)) / det);
+                let (uu, vv) =
+                    ((bb * t.dot(d) - tb * b.dot(d)) / det, (tt * b.dot(d) - tb * t.dot(d)) / det);
                 if uu >= 0.0 && vv >= 0.0 && uu + vv <= 1.0 {
                     (u, v) = (uu, vv);
                 }

@@ -20,10 +20,8 @@ impl BruteForceTracer {
     /// Validates the triangles (see [`super::robust`]) and keeps the valid ones.
     pub fn build(tris: Triangles) -> Self {
         let (ids, report) = validate_triangles(&tris);
-        let tris = ids
-            .iter()
-            .map(|&i| triangle_vertices(&tris, i as usize).expect("validated"))
-            .collect();
+        let tris =
+            ids.iter().map(|&i| triangle_vertices(&tris, i as usize).expect("validated")).collect();
         BruteForceTracer { tris, ids, report }
     }
 }

@@ -11,11 +11,11 @@
 //!   `cwbvh/node.rs`) and ignores `ray.tmin`: boxes whose exit lies closer than `1e-4` in units of
 //!   the ray parameter are culled, which would lose short rays and small-scale scenes. We hand
 //!   obvhs a rescaled ray parameter `t' = s t` with `s` a power of two chosen per ray so that the
-//!   cut-off sits at ~2^-40 of the scene's size; our test works in the caller's
-//!   `t`, so results do not depend on `s`.
-//! - `Ray::new` computes `1/d` with `signum`, which is `-1` for `-0.0`, while the child ordering and
-//!   box selection use `d < 0`: a `-0.0` component makes every box miss. We build the obvhs ray by
-//!   hand with `-0.0` mapped to `+0.0` and a consistent, finite inverse.
+//!   cut-off sits at ~2^-40 of the scene's size; our test works in the caller's `t`, so results
+//!   do not depend on `s`.
+//! - `Ray::new` computes `1/d` with `signum`, which is `-1` for `-0.0`, while the child ordering
+//!   and box selection use `d < 0`: a `-0.0` component makes every box miss. We build the obvhs
+//!   ray by hand with `-0.0` mapped to `+0.0` and a consistent, finite inverse.
 //! - obvhs's slab test has no conservative rounding: a ray through a box corner (a ray aimed at a
 //!   mesh vertex that is extreme in its triangles' boxes) enters and leaves at the same `t` and can
 //!   be culled, which leaks rays through vertices. We build from triangle boxes padded by
@@ -36,11 +36,11 @@
 
 use std::time::{Duration, Instant};
 
-use glam::{Vec3, Vec3A};
 use ::obvhs::aabb::Aabb;
 use ::obvhs::cwbvh::{builder::build_cwbvh, CwBvh};
 use ::obvhs::ray::RayHit;
 use ::obvhs::BvhBuildParams;
+use glam::{Vec3, Vec3A};
 
 use super::robust::{triangle_vertices, validate_triangles};
 use super::watertight::WatertightRay;
@@ -108,10 +108,11 @@ impl ObvhsTracer {
                 build_time: start.elapsed(),
             });
         }
-        let (lo, hi) = verts.iter().flatten().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-        );
+        let (lo, hi) =
+            verts.iter().flatten().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+            );
         // L: largest coordinate magnitude (sets the t' scale); S: the scene's span (sets the box
         // padding, since the slab test's rounding is relative to |box - origin|).
         let l = lo.abs().max(hi.abs()).max_element().max(f32::MIN_POSITIVE);
@@ -138,11 +139,8 @@ impl ObvhsTracer {
             return Err(err(format!("BVH depth {depth} exceeds obvhs's traversal stack")));
         }
         // With spatial splits a triangle may appear in several leaves: copies are harmless.
-        let (tris_bvh, ids): (Vec<[Vec3; 3]>, Vec<u32>) = bvh
-            .primitive_indices
-            .iter()
-            .map(|&k| (verts[k as usize], valid[k as usize]))
-            .unzip();
+        let (tris_bvh, ids): (Vec<[Vec3; 3]>, Vec<u32>) =
+            bvh.primitive_indices.iter().map(|&k| (verts[k as usize], valid[k as usize])).unzip();
         Ok(ObvhsTracer {
             bvh: Some(bvh),
             tris: tris_bvh,
@@ -274,9 +272,12 @@ mod tests {
         assert_eq!(t.intersect(&r), None);
         assert!(!t.occluded(&r));
         let positions = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]];
-        let t = ObvhsTracer::build(Triangles { positions: &positions, indices: &[[0, 1, 1]] })
-            .unwrap();
-        assert_eq!(t.build_report(), BuildReport { triangles: 0, dropped_degenerate: 1, dropped_invalid: 0 });
+        let t =
+            ObvhsTracer::build(Triangles { positions: &positions, indices: &[[0, 1, 1]] }).unwrap();
+        assert_eq!(
+            t.build_report(),
+            BuildReport { triangles: 0, dropped_degenerate: 1, dropped_invalid: 0 }
+        );
         assert_eq!(t.intersect(&r), None);
     }
 
@@ -285,7 +286,9 @@ mod tests {
         let (p, i) = quad();
         let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i[..1] }).unwrap();
         // Straight down the axes, with -0.0 components that obvhs's own Ray::new mishandles.
-        for dir in [Vec3::new(-0.0, -0.0, -1.0), Vec3::new(0.0, 0.0, -1.0), Vec3::new(-0.0, 0.0, -1.0)] {
+        for dir in
+            [Vec3::new(-0.0, -0.0, -1.0), Vec3::new(0.0, 0.0, -1.0), Vec3::new(-0.0, 0.0, -1.0)]
+        {
             let h = t.intersect(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)).unwrap();
             assert_eq!((h.tri, h.t, h.u, h.v), (0, 2.0, 0.5, 0.25));
             assert!(t.occluded(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)));

@@ -133,8 +133,9 @@ const INT_SCALE: f32 = 256.0;
 ///
 /// Limitation (measured in the tests): the re-intersection error is relative to the magnitude of
 /// the *triangle's vertices*, not of `p`. Near the origin on a triangle larger than ~100 units (a
-/// ground plane), or at `|p| ~ 1` on a triangle spanning `1e4`, this offset is too small; use
-/// [`offset_ray_origin_scaled`] with the triangle's [`triangle_scale`] there (what the bake should use).
+/// ground plane), or at `|p| ~ 1` on a triangle spanning `1e4`, this offset is too small; there,
+/// use [`offset_ray_origin_scaled`] with the triangle's [`triangle_scale`] (what the bake should
+/// use everywhere).
 ///
 /// Non-finite input is returned unchanged (its ray is untraceable anyway).
 pub fn offset_ray_origin(p: Vec3, n_geom: Vec3) -> Vec3 {
@@ -285,10 +286,7 @@ mod tests {
         let tris = Triangles { positions: &positions, indices: &indices };
         let (valid, report) = validate_triangles(&tris);
         assert_eq!(valid, vec![0, 4]);
-        assert_eq!(
-            report,
-            BuildReport { triangles: 2, dropped_degenerate: 1, dropped_invalid: 2 }
-        );
+        assert_eq!(report, BuildReport { triangles: 2, dropped_degenerate: 1, dropped_invalid: 2 });
     }
 
     #[test]

@@ -111,18 +111,43 @@ impl Mesh {
 pub fn icosphere_with(subdiv: u32, center: Vec3, radius: f32, disp: &dyn Fn(DVec3) -> f64) -> Mesh {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v: Vec<DVec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
     .collect();
     let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..subdiv {
         let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
@@ -185,7 +210,13 @@ pub fn plane(c: Vec3, normal: Vec3, h: f64, n: u32) -> Mesh {
 
 /// Closest hit by f64 Moeller-Trumbore over all triangles: `(tri, t, u, v, margin)` where
 /// `margin = min(b0, b1, b2)`, an independent oracle for the f32 watertight kernel.
-pub fn closest_hit_f64(mesh: &Mesh, o: Vec3, d: Vec3, tmin: f64, tmax: f64) -> Option<(usize, f64, f64, f64, f64)> {
+pub fn closest_hit_f64(
+    mesh: &Mesh,
+    o: Vec3,
+    d: Vec3,
+    tmin: f64,
+    tmax: f64,
+) -> Option<(usize, f64, f64, f64, f64)> {
     let (o, d) = (o.as_dvec3(), d.as_dvec3());
     let mut best: Option<(usize, f64, f64, f64, f64)> = None;
     for (k, tri) in mesh.indices.iter().enumerate() {
