@@ -300,6 +300,7 @@ fn white_furnace_open_box() {
         let m = out.glossy_of(p, 0).unwrap();
         assert!((m[0] - 0.5).abs() < 1e-5, "glossy M_00 = {}", m[0]);
     }
+    println!("furnace worst |L_out - 1| = {worst:e}");
     // Solver tolerance 1e-6 relative; the bound it reports must cover the true error.
     assert!(worst < 1e-5, "worst {worst}");
     assert!(
@@ -318,6 +319,7 @@ fn white_furnace_open_box() {
     };
     let j = bake(&mesh, js);
     let sj = j.report.solver.unwrap();
+    println!("furnace jacobi: {sj:?}");
     assert!(
         sj.converged && sj.iterations > st.iterations,
         "jacobi {sj:?} vs gmres {st:?}"

@@ -21,6 +21,23 @@
 //! diffuse rays, grey albedo gives scalar transfer. [`Bake::run`] then traces, solves and returns
 //! a [`BakeOutput`] with its [`BakeReport`] (timings, rays, standard errors, solver residual).
 //!
+//! # Example
+//! ```
+//! use prt_core::bake::*;
+//! let mesh = scenes::open_box(2, Albedo::grey(0.8));
+//! let tracer = BruteForceTracer::new(mesh.triangles());
+//! let settings = BakeSettings { bands: 3, samples: SampleCount::Fixed(64), ..Default::default() };
+//! let bake = Bake::new(&mesh, settings)?;
+//! println!("{}", bake.plan()); // what will be computed and skipped, before any ray
+//! let out = bake.run(&tracer)?;
+//! println!("{}", out.report); // timings, rays, standard errors, solver residual
+//! let mut sky = vec![0.0; 9];
+//! sky[0] = (4.0 * std::f64::consts::PI).sqrt(); // uniform radiance 1
+//! let rgb = out.exit_radiance(0, &sky);
+//! assert!(rgb[0] > 0.0 && rgb[0] < 0.8);
+//! # Ok::<(), prt_core::sh::ShError>(())
+//! ```
+//!
 //! # Determinism
 //! Every point's samples come from scramble seeds hashed from `(seed, point, replicate)`
 //! ([`sampling`]); points are processed independently and collected in order, and the solver's
@@ -467,6 +484,10 @@ impl<'m> Bake<'m> {
                             inverse_bound: a
                                 .inverse_bound
                                 .zip(st.inverse_bound)
+                                .map(|(x, y)| x.max(y)),
+                            tail_estimate: a
+                                .tail_estimate
+                                .zip(st.tail_estimate)
                                 .map(|(x, y)| x.max(y)),
                             converged: a.converged && st.converged,
                         },

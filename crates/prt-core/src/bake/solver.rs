@@ -140,14 +140,15 @@ pub struct SolveStats {
     pub iterations: usize,
     /// `‖T_direct - (I - K) T‖_∞` of the returned solution.
     pub residual: f64,
-    /// Bound on the max error of the returned solution, `β residual` (GMRES), or the tail
-    /// estimate (Jacobi); `None` when no power `K^m`, `m <= 32`, has norm below 1 (a closed
-    /// cavity of albedo 1).
+    /// Bound on the max error of the returned solution, `β residual`; the tail estimate where
+    /// no power `K^m`, `m <= 32`, has norm below 1 (a closed cavity of albedo 1); else `None`.
     pub error_bound: Option<f64>,
     /// `q = ‖K‖_∞`, the largest row sum of the bounce operator.
     pub contraction: f64,
     /// `β`, the bound on `‖(I - K)⁻¹‖_∞` (see the module docs).
     pub inverse_bound: Option<f64>,
+    /// Jacobi only: the stopping rule's estimate of the remaining tail, `q̂/(1-q̂) ‖ΔT‖_∞`.
+    pub tail_estimate: Option<f64>,
     /// True if the tolerance was met within the iteration cap.
     pub converged: bool,
 }
@@ -185,10 +186,8 @@ pub fn solve(
         .zip(b)
         .fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()));
     let bound = inverse_bound.map(|beta| beta * residual);
-    let error_bound = match (settings.method, fixed_bounces) {
-        (Method::Gmres, None) => bound,
-        _ => tail.or(bound),
-    };
+    // The rigorous bound where it exists; the tail estimate otherwise (Jacobi only).
+    let error_bound = bound.or(tail);
     let converged = match fixed_bounces {
         Some(_) => error_bound.is_some_and(|e| e <= tol.max(f64::MIN_POSITIVE)) || bmax == 0.0,
         None => converged,
@@ -201,6 +200,7 @@ pub fn solve(
             error_bound,
             contraction: q,
             inverse_bound,
+            tail_estimate: tail,
             converged,
         },
     )
@@ -426,6 +426,7 @@ mod tests {
         for xi in &x {
             assert!((xi - exact).abs() < 1e-9, "{xi} vs {exact}");
         }
+        println!("gmres {st:?}");
         assert!(st.converged && st.iterations <= 5, "{st:?}");
         assert!(st.error_bound.unwrap() < 1e-6 * rho * f);
         // Plain bounces at q = 0.9801 stop when q^k/(1-q) < 1e-6: ln(2e-8)/ln(q) ≈ 880 bounces.
@@ -434,6 +435,7 @@ mod tests {
             ..Default::default()
         };
         let (xj, sj) = solve(&h, &scale, &b, 1, &js, None);
+        println!("jacobi {sj:?}");
         assert!(
             sj.converged && (850..=900).contains(&sj.iterations),
             "{sj:?}"
