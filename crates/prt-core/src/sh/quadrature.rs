@@ -227,6 +227,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::excessive_precision)] // the mpmath digits, kept as generated
     fn gauss_legendre_matches_mpmath() {
         // Reference (n, k, x_k, w_k) from Newton's method in mpmath at 40 digits (script in the
         // commit message of this test). Nodes within 3e-16 absolute (1-2 ulp near 1); weights
@@ -270,6 +271,7 @@ mod tests {
     /// `P_0(x)..P_{n-1}(x)` by the difference form of Bonnet's recurrence in `u = 1-|x|` (exact by
     /// Sterbenz for |x| >= 1/2) and parity: plain Bonnet at x near ±1 has absolute errors
     /// ~1e-13 at l ~ 1000, which would swamp what this test measures.
+    #[allow(clippy::needless_range_loop)]
     fn legendre_all_accurate(n: usize, x: f64) -> Vec<f64> {
         let u = 1.0 - x.abs();
         let mut out = vec![1.0; n];
