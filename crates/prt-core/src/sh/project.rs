@@ -479,54 +479,80 @@ pub fn reconstruct_latlong(
     Ok(reconstruct_rows(&c, bands, &rows).into_iter().map(|v| v.map(|x| x as f32)).collect())
 }
 
-/// Brute-force projection of `count` points `point(k) -> (unit direction, weight, value)`.
-/// Chunks of fixed size (a function of `count` only) are summed in parallel, each in blocks of 256
-/// points, and the chunk sums are added in order.
-fn project_points<const C: usize>(
+/// Running sums `Σ w v_ch y_q` of a brute-force projection, channel-major so the inner loop is
+/// a contiguous multiply-add over the basis. Points are summed in blocks of 256 before being
+/// added to the total, which keeps the rounding of long sums near `ε √(count)`.
+struct Accumulator<'a, const C: usize> {
+    ev: &'a Evaluator64,
+    nc: usize,
+    y: Vec<f64>,
+    block: Vec<f64>,
+    total: Vec<f64>,
+    pending: usize,
+}
+
+impl<'a, const C: usize> Accumulator<'a, C> {
+    fn new(ev: &'a Evaluator64) -> Self {
+        let nc = ev.len();
+        Accumulator { ev, nc, y: vec![0.0; nc], block: vec![0.0; C * nc], total: vec![0.0; C * nc], pending: 0 }
+    }
+
+    /// Adds the point: `d` unit, weight `w`, value `v`.
+    #[inline]
+    fn add(&mut self, d: [f64; 3], w: f64, v: [f64; C]) {
+        self.ev.eval_unit_unchecked(d, &mut self.y);
+        for (ch, b) in self.block.chunks_exact_mut(self.nc).enumerate() {
+            let s = w * v[ch];
+            for (b, y) in b.iter_mut().zip(&self.y) {
+                *b += y * s;
+            }
+        }
+        self.pending += 1;
+        if self.pending == 256 {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        for (t, b) in self.total.iter_mut().zip(self.block.iter_mut()) {
+            *t += *b;
+            *b = 0.0;
+        }
+        self.pending = 0;
+    }
+
+    fn finish(mut self) -> Vec<f64> {
+        self.flush();
+        self.total
+    }
+}
+
+/// Brute-force projection over `units` work units (samples, or cube-face rows): chunks of
+/// `max(min_chunk, ⌈units/64⌉)` units, a function of the sizes only, are summed in parallel by
+/// `visit(range, acc)` and the chunk sums are added in chunk order (deterministic for any pool).
+fn project_chunked<const C: usize>(
     bands: usize,
-    count: usize,
-    point: impl Fn(usize) -> Result<([f64; 3], f64, [f64; C]), ShError> + Sync,
+    units: usize,
+    min_chunk: usize,
+    visit: impl Fn(std::ops::Range<usize>, &mut Accumulator<'_, C>) -> Result<(), ShError> + Sync,
 ) -> Result<Vec<[f64; C]>, ShError> {
     let ev = Evaluator64::new(bands)?;
-    let nc = bands * bands;
-    let chunk = count.div_ceil(64).max(1024);
-    let parts: Vec<Result<Vec<[f64; C]>, ShError>> = (0..count.div_ceil(chunk))
+    let nc = ev.len();
+    let chunk = units.div_ceil(64).max(min_chunk).max(1);
+    let parts: Vec<Result<Vec<f64>, ShError>> = (0..units.div_ceil(chunk))
         .into_par_iter()
         .map(|ci| {
-            let mut total = vec![[0.0f64; C]; nc];
-            let mut block = vec![[0.0f64; C]; nc];
-            let mut y = vec![0.0f64; nc];
-            let flush = |block: &mut [[f64; C]], total: &mut [[f64; C]]| {
-                for (t, b) in total.iter_mut().zip(block.iter_mut()) {
-                    for ch in 0..C {
-                        t[ch] += b[ch];
-                    }
-                    *b = [0.0; C];
-                }
-            };
-            let end = count.min((ci + 1) * chunk);
-            for (b, k) in (ci * chunk..end).enumerate() {
-                let (d, w, v) = point(k)?;
-                ev.eval_unit_unchecked(d, &mut y);
-                let wv = v.map(|x| x * w);
-                for (acc, yq) in block.iter_mut().zip(&y) {
-                    for ch in 0..C {
-                        acc[ch] += yq * wv[ch];
-                    }
-                }
-                if b % 256 == 255 {
-                    flush(&mut block, &mut total);
-                }
-            }
-            flush(&mut block, &mut total);
-            Ok(total)
+            let mut acc = Accumulator::<C>::new(&ev);
+            visit(ci * chunk..units.min((ci + 1) * chunk), &mut acc)?;
+            Ok(acc.finish())
         })
         .collect();
     let mut out = vec![[0.0f64; C]; nc];
     for p in parts {
-        for (o, v) in out.iter_mut().zip(p?) {
+        let p = p?;
+        for (q, o) in out.iter_mut().enumerate() {
             for ch in 0..C {
-                o[ch] += v[ch];
+                o[ch] += p[ch * nc + q];
             }
         }
     }
@@ -564,7 +590,13 @@ pub fn project_samples(
     check_bands(bands)?;
     check_len("sample weights", dirs.len(), weights.len())?;
     check_len("sample values", dirs.len(), values.len())?;
-    let c = project_points::<1>(bands, dirs.len(), |k| sample_point(k, dirs, weights, [values[k]]))?;
+    let c = project_chunked::<1>(bands, dirs.len(), 1024, |r, acc| {
+        for k in r {
+            let (d, w, v) = sample_point(k, dirs, weights, [values[k]])?;
+            acc.add(d, w, v);
+        }
+        Ok(())
+    })?;
     Ok(c.into_iter().map(|v| v[0]).collect())
 }
 
@@ -578,7 +610,13 @@ pub fn project_samples_rgb(
     check_bands(bands)?;
     check_len("sample weights", dirs.len(), weights.len())?;
     check_len("sample values", dirs.len(), values.len())?;
-    project_points::<3>(bands, dirs.len(), |k| sample_point(k, dirs, weights, values[k]))
+    project_chunked::<3>(bands, dirs.len(), 1024, |r, acc| {
+        for k in r {
+            let (d, w, v) = sample_point(k, dirs, weights, values[k])?;
+            acc.add(d, w, v);
+        }
+        Ok(())
+    })
 }
 
 /// Projects a cube map with faces of `n x n` texels stored in convention `conv`
@@ -598,34 +636,50 @@ pub fn project_cube(
         return Err(ShError::Invalid("cube map face size must be at least 1".into()));
     }
     check_len("cube map (6 n² texels)", 6 * n * n, data.len())?;
-    // Solid angles of one face (the same on every face), from the (n+1)² corner values.
-    let corner: Vec<f64> = (0..=n)
-        .flat_map(|a| {
-            (0..=n).map(move |b| {
-                let c = |k: usize| 2.0 * k as f64 / n as f64 - 1.0;
-                super::layout::area(c(b), c(a))
-            })
+    // Per texel of one face (the same on every face): the unit vector's components
+    // (cx, cy, 1)/|.| and the exact solid angle from the (n+1)² corner values.
+    let nf = n as f64;
+    let coord = |k: usize| 2.0 * k as f64 / nf - 1.0;
+    let corner: Vec<f64> =
+        (0..=n).flat_map(|a| (0..=n).map(move |b| super::layout::area(coord(b), coord(a)))).collect();
+    let at = |a: usize, b: usize| corner[a * (n + 1) + b];
+    let face_table: Vec<[f64; 4]> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (k % n, k / n);
+            let cx = 2.0 * (x as f64 + 0.5) / nf - 1.0;
+            let cy = 1.0 - 2.0 * (y as f64 + 0.5) / nf;
+            let inv = (cx * cx + cy * cy + 1.0).sqrt().recip();
+            let om = at(y + 1, x + 1) - at(y + 1, x) - at(y, x + 1) + at(y, x);
+            [cx * inv, cy * inv, inv, om]
         })
         .collect();
-    let omega = |x: usize, y: usize| {
-        let at = |a: usize, b: usize| corner[a * (n + 1) + b];
-        at(y + 1, x + 1) - at(y + 1, x) - at(y, x + 1) + at(y, x)
-    };
-    project_points::<3>(bands, 6 * n * n, |k| {
-        let texel = CubeTexel { face: CubeFace::ALL[k / (n * n)], x: k % n, y: (k / n) % n };
-        let v = data[conv.index_of_texel(n, texel)].map(f64::from);
-        if let Some(ch) = v.iter().position(|x| !x.is_finite()) {
-            return Err(ShError::NonFinite {
-                at: format!(
-                    "cube texel {} (x={}, y={}) channel {ch}",
-                    texel.face.name(),
-                    texel.x,
-                    texel.y
-                ),
-                value: v[ch],
-            });
+    // Work units are face rows (face-major, then row); every face row is contiguous in storage.
+    project_chunked::<3>(bands, 6 * n, 1, |rows, acc| {
+        for r in rows {
+            let (face, y) = (CubeFace::ALL[r / n], r % n);
+            let base = conv.index_of_texel(n, CubeTexel { face, x: 0, y });
+            for x in 0..n {
+                let v = data[base + x].map(f64::from);
+                if let Some(ch) = v.iter().position(|c| !c.is_finite()) {
+                    return Err(ShError::NonFinite {
+                        at: format!("cube texel {} (x={x}, y={y}) channel {ch}", face.name()),
+                        value: v[ch],
+                    });
+                }
+                let [a, b, c, om] = face_table[y * n + x];
+                // The face table with the unit component `c` in place of ±1 (layout module docs).
+                let d = match face {
+                    CubeFace::PosX => [c, b, -a],
+                    CubeFace::NegX => [-c, b, a],
+                    CubeFace::PosY => [a, c, -b],
+                    CubeFace::NegY => [a, -c, b],
+                    CubeFace::PosZ => [a, b, c],
+                    CubeFace::NegZ => [-a, b, -c],
+                };
+                acc.add(d, om, v);
+            }
         }
-        Ok((conv.dir_of_texel(n, texel), omega(texel.x, texel.y), v))
+        Ok(())
     })
 }
 
