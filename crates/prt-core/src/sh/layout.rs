@@ -472,7 +472,7 @@ mod tests {
     #[test]
     fn cube_solid_angles_sum_to_4pi() {
         // Σ over all 6N² texels, compensated (Neumaier) so the test measures the formula, not the
-        // summation. Tolerance 1e-12 (measured: a few 1e-14 even at N = 512).
+        // summation. Tolerance 1e-12 (measured 1.1e-14 at N = 512; a naive sum gives 5.4e-13).
         for n in [1usize, 2, 3, 16, 512] {
             let (mut s, mut c) = (0.0f64, 0.0f64);
             for y in 0..n {
