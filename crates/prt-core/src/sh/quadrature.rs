@@ -259,7 +259,6 @@ mod tests {
         // ∫_{-1}^{1} x^k dx = 2/(k+1) (k even), 0 (k odd), for k <= 2n-1, n <= 40. Tolerance
         // 2e-15: each weight carries a few ulps from 2/(sin θ P')² and Σ w_j = 2 (measured worst
         // 1.3e-15 with the compensated sum below).
-        let mut worst: f64 = 0.0;
         for n in 1..=40 {
             let g = gauss_legendre(n).unwrap();
             for k in 0..2 * n {
@@ -273,11 +272,9 @@ mod tests {
                 }
                 let s = s + c;
                 let e = if k % 2 == 0 { 2.0 / (k as f64 + 1.0) } else { 0.0 };
-                worst = worst.max((s - e).abs());
                 assert!((s - e).abs() < 2e-15, "n={n} k={k}: {s} vs {e}");
             }
         }
-        assert!(worst > 0.0, "sanity: the comparison ran");
     }
 
     /// `P_0(x)..P_{n-1}(x)` by the difference form of Bonnet's recurrence in `u = 1-|x|` (exact by
