@@ -27,28 +27,39 @@ fn bench(c: &mut Criterion) {
     let cube = image(6 * n * n);
 
     let mut g = c.benchmark_group("project_latlong_1024x512");
-    g.sample_size(10).measurement_time(Duration::from_secs(4)).throughput(Throughput::Elements((w * h) as u64));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .throughput(Throughput::Elements((w * h) as u64));
     for bands in [3usize, 9] {
         for conv in [LatLongConvention::RenderManZUp, LatLongConvention::OpenExrYUp] {
-            g.bench_with_input(BenchmarkId::new(format!("{conv:?}"), bands), &bands, |b, &bands| {
-                b.iter(|| project_latlong(bands, black_box(&ll), w, h, conv).unwrap())
-            });
+            g.bench_with_input(
+                BenchmarkId::new(format!("{conv:?}"), bands),
+                &bands,
+                |b, &bands| b.iter(|| project_latlong(bands, black_box(&ll), w, h, conv).unwrap()),
+            );
         }
     }
     g.finish();
 
     let mut g = c.benchmark_group("reconstruct_latlong_1024x512");
-    g.sample_size(10).measurement_time(Duration::from_secs(4)).throughput(Throughput::Elements((w * h) as u64));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .throughput(Throughput::Elements((w * h) as u64));
     for bands in [3usize, 9] {
         let coeffs = project_latlong(bands, &ll, w, h, LatLongConvention::RenderManZUp).unwrap();
         g.bench_with_input(BenchmarkId::new("RenderManZUp", bands), &bands, |b, _| {
-            b.iter(|| reconstruct_latlong(black_box(&coeffs), w, h, LatLongConvention::RenderManZUp).unwrap())
+            b.iter(|| {
+                reconstruct_latlong(black_box(&coeffs), w, h, LatLongConvention::RenderManZUp)
+                    .unwrap()
+            })
         });
     }
     g.finish();
 
     let mut g = c.benchmark_group("project_cube_6x256x256");
-    g.sample_size(10).measurement_time(Duration::from_secs(4)).throughput(Throughput::Elements((6 * n * n) as u64));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .throughput(Throughput::Elements((6 * n * n) as u64));
     for bands in [3usize, 9] {
         g.bench_with_input(BenchmarkId::new("OpenGl", bands), &bands, |b, &bands| {
             b.iter(|| project_cube(bands, black_box(&cube), n, CubeConvention::OpenGl).unwrap())

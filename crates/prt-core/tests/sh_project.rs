@@ -90,8 +90,7 @@ fn band_limited_function_round_trips_on_product_grid() {
         let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.next() - 1.0).collect();
         let grid = ProductGrid::for_bands(bands).unwrap();
         let (dirs, w) = grid.points();
-        let vals: Vec<f64> =
-            dirs.iter().map(|d| dot3(&eval_basis_f64(bands, *d), &c)).collect();
+        let vals: Vec<f64> = dirs.iter().map(|d| dot3(&eval_basis_f64(bands, *d), &c)).collect();
         let fmax = vals.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let got = project_samples(bands, &dirs, &w, &vals).unwrap();
         let worst = got.iter().zip(&c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
@@ -183,7 +182,7 @@ fn clamped_cosine_error(c: &[[f64; 3]], a: [f64; 3]) -> f64 {
 fn clamped_cosine_latlong_matches_closed_form() {
     // Midpoint rule with exact areas: error O(h²), h = π/H. Measured max coefficient error,
     // 5 bands: OpenExrYUp 5.0e-5 / 1.25e-5, RenderManZUp and BlenderZUp 1.10e-4 / 2.64e-5 at
-    // 256x128 / 512x256 (about 0.7 h²). Asserted: < 2e-4 and < 5e-5, ratio > 3 (second order).
+    // 256x128 / 512x256 (about 0.18 h²). Asserted: < 2e-4 and < 5e-5, ratio > 3 (second order).
     let a = unit([0.3, -0.5, 0.8]);
     for conv in LatLongConvention::ALL {
         let mut errs = vec![];
@@ -226,7 +225,8 @@ fn clamped_cosine_cube_matches_closed_form() {
 fn single_bright_texel_points_at_its_direction() {
     // One non-zero texel: c = Ω v y(d_centre), so the l = 1 dipole (-c_11, -c_1-1, c_10) points
     // exactly (1e-14) at the texel centre, and that centre is within a texel of the target.
-    let targets = [unit([0.3, -0.5, 0.8]), unit([-0.9, 0.1, -0.2]), [0.0, 0.0, 1.0], unit([0.0, 1.0, 1e-3])];
+    let targets =
+        [unit([0.3, -0.5, 0.8]), unit([-0.9, 0.1, -0.2]), [0.0, 0.0, 1.0], unit([0.0, 1.0, 1e-3])];
     let (w, h) = (64usize, 32usize);
     for conv in LatLongConvention::ALL {
         for a in targets {
@@ -292,8 +292,7 @@ fn sun_next_to_dim_sky_keeps_precision() {
     let (w, h, bands) = (128usize, 64usize, 5usize);
     for conv in [LatLongConvention::RenderManZUp, LatLongConvention::OpenExrYUp] {
         let mut r = Lcg(11);
-        let sky: Vec<[f32; 3]> =
-            (0..w * h).map(|_| [(0.05 + 0.95 * r.next()) as f32; 3]).collect();
+        let sky: Vec<[f32; 3]> = (0..w * h).map(|_| [(0.05 + 0.95 * r.next()) as f32; 3]).collect();
         let (sx, sy) = conv.texel_of_dir(w, h, unit([0.5, 0.3, 0.6])).unwrap();
         // both = sky + sun exactly: the sky image is dark under the sun.
         let mut sky = sky;
@@ -414,14 +413,16 @@ fn bad_inputs_are_errors_naming_the_culprit() {
     bad[3 * 8 + 5][1] = f32::NAN;
     bad[3 * 8 + 6][0] = f32::INFINITY;
     match project_latlong(3, &bad, 8, 4, conv) {
-        Err(ShError::NonFinite { at, .. }) => assert!(at.contains("x=5, y=3") && at.contains("channel 1"), "{at}"),
+        Err(ShError::NonFinite { at, .. }) => {
+            assert!(at.contains("x=5, y=3") && at.contains("channel 1"), "{at}")
+        }
         other => panic!("{other:?}"),
     }
     let mut cube = vec![[1.0f32; 3]; 6 * 4 * 4];
     assert!(project_cube(3, &cube[1..], 4, CubeConvention::OpenGl).is_err());
     assert!(project_cube(3, &[], 0, CubeConvention::OpenGl).is_err());
-    cube[CubeConvention::OpenGl.index_of_texel(4, CubeTexel { face: CubeFace::NegY, x: 2, y: 1 })][2] =
-        f32::NAN;
+    cube[CubeConvention::OpenGl
+        .index_of_texel(4, CubeTexel { face: CubeFace::NegY, x: 2, y: 1 })][2] = f32::NAN;
     match project_cube(3, &cube, 4, CubeConvention::OpenGl) {
         Err(ShError::NonFinite { at, .. }) => assert!(at.contains("ny (x=2, y=1)"), "{at}"),
         other => panic!("{other:?}"),

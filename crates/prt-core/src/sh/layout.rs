@@ -64,8 +64,11 @@ pub enum LatLongConvention {
 
 impl LatLongConvention {
     /// Every convention, for tests and command-line parsing.
-    pub const ALL: [LatLongConvention; 3] =
-        [LatLongConvention::OpenExrYUp, LatLongConvention::RenderManZUp, LatLongConvention::BlenderZUp];
+    pub const ALL: [LatLongConvention; 3] = [
+        LatLongConvention::OpenExrYUp,
+        LatLongConvention::RenderManZUp,
+        LatLongConvention::BlenderZUp,
+    ];
 
     /// The orthogonal matrix `M` (rows) taking asset directions to the map frame, `d' = M d`.
     /// Map frame: rows are constant `z'`, columns constant `φ' = atan2(y', x')`.
@@ -146,8 +149,14 @@ pub enum CubeFace {
 
 impl CubeFace {
     /// The faces in storage order +X, -X, +Y, -Y, +Z, -Z.
-    pub const ALL: [CubeFace; 6] =
-        [CubeFace::PosX, CubeFace::NegX, CubeFace::PosY, CubeFace::NegY, CubeFace::PosZ, CubeFace::NegZ];
+    pub const ALL: [CubeFace; 6] = [
+        CubeFace::PosX,
+        CubeFace::NegX,
+        CubeFace::PosY,
+        CubeFace::NegY,
+        CubeFace::PosZ,
+        CubeFace::NegZ,
+    ];
 
     /// Position in storage order (0..6).
     pub const fn index(self) -> usize {
@@ -335,7 +344,8 @@ mod tests {
     fn latlong_formulas_match_reference_table() {
         // The published per-convention formulas (REFERENCE.md section 6), written out
         // independently of the map-frame implementation.
-        let dirs: [[f64; 3]; 4] = [[0.3, -0.5, 0.8], [-0.9, 0.1, -0.2], [0.05, 0.99, 0.1], [-0.2, -0.3, -0.93]];
+        let dirs: [[f64; 3]; 4] =
+            [[0.3, -0.5, 0.8], [-0.9, 0.1, -0.2], [0.05, 0.99, 0.1], [-0.2, -0.3, -0.93]];
         for d in dirs {
             let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             let [x, y, z] = d.map(|c| c / n);

@@ -7,7 +7,8 @@
 //! angle**: lat-long `Ω = Δφ (cos θ_top - cos θ_bottom)`, cube `Ω` by the `atan2` corner formula
 //! ([`CubeConvention::texel_solid_angle`]). So the constant image 1 projects to `c_00 = √(4π)`
 //! to rounding, whatever the resolution. For a smooth image the error is that of the midpoint rule,
-//! `O(h²)` in the texel size `h` (for the clamped cosine at 512x256 about 1e-4; see the tests).
+//! `O(h²)` in the texel size `h = π/H`: for the clamped cosine, max coefficient error 1.1e-4 at
+//! 256x128 and 2.6e-5 at 512x256, about `0.18 h²` (tests).
 //! (The alternative, integrating the basis exactly over each texel, would treat the image as
 //! piecewise constant; it changes results only at `O(h²)` too and costs more per row.)
 //!
@@ -176,7 +177,8 @@ impl Rows {
                 (c, s)
             })
             .unzip();
-        let weight = (0..height).map(|j| LatLongConvention::texel_solid_angle(width, height, j)).collect();
+        let weight =
+            (0..height).map(|j| LatLongConvention::texel_solid_angle(width, height, j)).collect();
         Rows { width, z, rho, weight }
     }
 
@@ -342,9 +344,13 @@ fn transpose(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 /// Coefficients of `g(d) = f(M d)` for an orthogonal `M` (proper or not), where `f` has
 /// coefficients `coeffs`: `g` has the same band limit, so projecting it on the product grid is
 /// exact to rounding. Cost `O(n⁴)`.
-fn compose_with_orthogonal(coeffs: &[[f64; 3]], bands: usize, m: &[[f64; 3]; 3]) -> Vec<[f64; 3]> {
-    let grid = ProductGrid::for_bands(bands).expect("bands >= 1 checked by the caller");
-    let ev = Evaluator64::new(bands).expect("bands >= 1 checked by the caller");
+fn compose_with_orthogonal(
+    coeffs: &[[f64; 3]],
+    bands: usize,
+    m: &[[f64; 3]; 3],
+) -> Result<Vec<[f64; 3]>, ShError> {
+    let grid = ProductGrid::for_bands(bands)?;
+    let ev = Evaluator64::new(bands)?;
     let nphi = grid.n_phi;
     let vals: Vec<[f64; 3]> = (0..grid.len())
         .into_par_iter()
@@ -364,29 +370,36 @@ fn compose_with_orthogonal(coeffs: &[[f64; 3]], bands: usize, m: &[[f64; 3]; 3])
         )
         .collect();
     let rows = Rows::product_grid(&grid);
-    match project_rows(bands, &rows, |j, i| vals[j * nphi + i]) {
-        Ok(c) => c,
-        // Finite coefficients give finite values; a non-finite coefficient propagates as NaN
-        // coefficients rather than a misleading pixel error (callers check coefficients first).
-        Err(_) => vec![[f64::NAN; 3]; bands * bands],
-    }
+    // Finite coefficients give finite values unless they are near f64's overflow threshold.
+    project_rows(bands, &rows, |j, i| vals[j * nphi + i]).map_err(|e| ShError::NonFinite {
+        at: format!("change of frame: expansion value at grid point ({}, {})", e.col, e.row),
+        value: e.value,
+    })
 }
 
 /// Map-frame coefficients of a lat-long projection to the asset frame.
-fn map_to_asset(conv: LatLongConvention, c: Vec<[f64; 3]>, bands: usize) -> Vec<[f64; 3]> {
+fn map_to_asset(
+    conv: LatLongConvention,
+    c: Vec<[f64; 3]>,
+    bands: usize,
+) -> Result<Vec<[f64; 3]>, ShError> {
     match conv {
-        LatLongConvention::RenderManZUp => c,
-        LatLongConvention::BlenderZUp => flip_y(c, bands),
+        LatLongConvention::RenderManZUp => Ok(c),
+        LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
         // f_asset(d) = f_map(M d).
         LatLongConvention::OpenExrYUp => compose_with_orthogonal(&c, bands, &conv.map_frame()),
     }
 }
 
 /// Asset-frame coefficients to the map frame of `conv` (inverse of [`map_to_asset`]).
-fn asset_to_map(conv: LatLongConvention, c: Vec<[f64; 3]>, bands: usize) -> Vec<[f64; 3]> {
+fn asset_to_map(
+    conv: LatLongConvention,
+    c: Vec<[f64; 3]>,
+    bands: usize,
+) -> Result<Vec<[f64; 3]>, ShError> {
     match conv {
-        LatLongConvention::RenderManZUp => c,
-        LatLongConvention::BlenderZUp => flip_y(c, bands),
+        LatLongConvention::RenderManZUp => Ok(c),
+        LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
         // f_map(d') = f_asset(Mᵀ d').
         LatLongConvention::OpenExrYUp => {
             compose_with_orthogonal(&c, bands, &transpose(&conv.map_frame()))
@@ -437,13 +450,14 @@ pub fn project_latlong(
     check_size(width, height)?;
     check_len("lat-long image", width * height, image.len())?;
     let rows = Rows::latlong(width, height);
-    let c = project_rows(bands, &rows, |j, i| image[j * width + i].map(f64::from)).map_err(|e| {
-        ShError::NonFinite {
-            at: format!("lat-long pixel (x={}, y={}) channel {}", e.col, e.row, e.channel),
-            value: e.value,
-        }
-    })?;
-    Ok(map_to_asset(conv, c, bands))
+    let c =
+        project_rows(bands, &rows, |j, i| image[j * width + i].map(f64::from)).map_err(|e| {
+            ShError::NonFinite {
+                at: format!("lat-long pixel (x={}, y={}) channel {}", e.col, e.row, e.channel),
+                value: e.value,
+            }
+        })?;
+    map_to_asset(conv, c, bands)
 }
 
 /// Evaluates the RGB expansion `coeffs` (`bands²` entries, asset frame) at the centre of every
@@ -474,7 +488,7 @@ pub fn reconstruct_latlong(
             value: coeffs[k][ch],
         });
     }
-    let c = asset_to_map(conv, coeffs.to_vec(), bands);
+    let c = asset_to_map(conv, coeffs.to_vec(), bands)?;
     let rows = Rows::latlong(width, height);
     Ok(reconstruct_rows(&c, bands, &rows).into_iter().map(|v| v.map(|x| x as f32)).collect())
 }
@@ -494,7 +508,14 @@ struct Accumulator<'a, const C: usize> {
 impl<'a, const C: usize> Accumulator<'a, C> {
     fn new(ev: &'a Evaluator64) -> Self {
         let nc = ev.len();
-        Accumulator { ev, nc, y: vec![0.0; nc], block: vec![0.0; C * nc], total: vec![0.0; C * nc], pending: 0 }
+        Accumulator {
+            ev,
+            nc,
+            y: vec![0.0; nc],
+            block: vec![0.0; C * nc],
+            total: vec![0.0; C * nc],
+            pending: 0,
+        }
     }
 
     /// Adds the point: `d` unit, weight `w`, value `v`.
@@ -571,7 +592,10 @@ fn sample_point<const C: usize>(
         return Err(ShError::NonFinite { at: format!("sample #{k} weight"), value: w });
     }
     if let Some(ch) = value.iter().position(|x| !x.is_finite()) {
-        return Err(ShError::NonFinite { at: format!("sample #{k} value channel {ch}"), value: value[ch] });
+        return Err(ShError::NonFinite {
+            at: format!("sample #{k} value channel {ch}"),
+            value: value[ch],
+        });
     }
     Ok((d, w, value))
 }
@@ -640,8 +664,9 @@ pub fn project_cube(
     // (cx, cy, 1)/|.| and the exact solid angle from the (n+1)² corner values.
     let nf = n as f64;
     let coord = |k: usize| 2.0 * k as f64 / nf - 1.0;
-    let corner: Vec<f64> =
-        (0..=n).flat_map(|a| (0..=n).map(move |b| super::layout::area(coord(b), coord(a)))).collect();
+    let corner: Vec<f64> = (0..=n)
+        .flat_map(|a| (0..=n).map(move |b| super::layout::area(coord(b), coord(a))))
+        .collect();
     let at = |a: usize, b: usize| corner[a * (n + 1) + b];
     let face_table: Vec<[f64; 4]> = (0..n * n)
         .map(|k| {
@@ -757,10 +782,10 @@ mod tests {
             .map(|k| [0, 1, 2].map(|ch| ((k * 7 + ch * 3) % 11) as f64 / 11.0 - 0.5))
             .collect();
         let m = LatLongConvention::BlenderZUp.map_frame();
-        let q = compose_with_orthogonal(&c, bands, &m);
+        let q = compose_with_orthogonal(&c, bands, &m).unwrap();
         let f = flip_y(c.clone(), bands);
-        let y = asset_to_map(LatLongConvention::OpenExrYUp, c.clone(), bands);
-        let back = map_to_asset(LatLongConvention::OpenExrYUp, y, bands);
+        let y = asset_to_map(LatLongConvention::OpenExrYUp, c.clone(), bands).unwrap();
+        let back = map_to_asset(LatLongConvention::OpenExrYUp, y, bands).unwrap();
         for k in 0..bands * bands {
             for ch in 0..3 {
                 assert!((q[k][ch] - f[k][ch]).abs() < 1e-14);

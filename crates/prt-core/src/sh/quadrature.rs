@@ -188,7 +188,8 @@ const GOLDEN_FRAC_64: u64 = 0x9E37_79B9_7F4A_7C15;
 /// keep full precision. Panics if `i >= n`.
 pub fn fibonacci_point(i: usize, n: usize) -> [f64; 3] {
     assert!(i < n, "fibonacci_point: index {i} out of range for {n} points");
-    let frac = (i as u64).wrapping_mul(GOLDEN_FRAC_64) as f64 * (1.0 / 18_446_744_073_709_551_616.0);
+    let frac =
+        (i as u64).wrapping_mul(GOLDEN_FRAC_64) as f64 * (1.0 / 18_446_744_073_709_551_616.0);
     let (s, c) = (2.0 * PI * frac).sin_cos();
     let (a, b) = ((2 * i + 1) as f64, (2 * n - 2 * i - 1) as f64);
     let nf = n as f64;
@@ -206,7 +207,7 @@ pub fn spherical_fibonacci(n: usize) -> Vec<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
+
     #[test]
     fn gauss_legendre_closed_form_n5() {
         // A&S Table 25.4: ±√(5 ∓ 2√(10/7))/3, 0; weights (322 ± 13√70)/900, 128/225.
