@@ -30,16 +30,19 @@
 //!
 //! # Precision and determinism
 //!
-//! Everything accumulates in f64 (f32 input widened): a sun of 1e9 beside a sky of 1 keeps the
-//! sky's contribution to ~1e-16 of the total (tested against a compensated-summation oracle).
+//! Everything accumulates in f64 (f32 input widened). Against a compensated-summation oracle the
+//! error stays below the recursive-summation bound `(W+H) ε Σ|terms|` (measured 4e-15 to 1e-14 of
+//! `Σ|terms|` with a 1e9 sun in a 128x64 sky of ~0.5), so the sky under the sun is recovered to
+//! ~1e-9 absolute, where f32 accumulation would leave ~1e-2. Cube maps and samples sum in blocks
+//! of 256 points per chunk.
 //! Work is split into pieces that depend only on the input sizes, never on the thread count, and
 //! partial sums are combined in a fixed order: results are bit-identical for any rayon pool.
 //!
 //! # Errors
 //!
 //! `bands == 0`, zero sizes, buffer lengths that do not match, and non-finite inputs
-//! ([`ShError::NonFinite`] names the first offending pixel in row-major order) are errors; nothing
-//! here panics or returns NaN on bad input.
+//! ([`ShError::NonFinite`] names the first offending pixel in storage-independent scan order:
+//! rows top to bottom, cube faces +X..-Z) are errors; nothing here panics on bad input.
 
 use super::layout::{check_size, CubeConvention, CubeFace, CubeTexel, LatLongConvention};
 use super::quadrature::ProductGrid;
