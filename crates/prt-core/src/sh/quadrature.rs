@@ -230,8 +230,8 @@ mod tests {
     #[test]
     #[allow(clippy::excessive_precision)] // the mpmath digits, kept as generated
     fn gauss_legendre_matches_mpmath() {
-        // Reference (n, k, x_k, w_k) from Newton's method in mpmath at 40 digits (script in the
-        // commit message of this test). Nodes within 3e-16 absolute (1-2 ulp near 1); weights
+        // Reference (n, k, x_k, w_k): mpmath at 40 digits, Newton on P_n (Bonnet recurrence)
+        // started from our f64 node, then w = 2/((1-x²) P_n'(x)²). Nodes within 3e-16 absolute (1-2 ulp near 1); weights
         // within 5e-14 relative (measured worst over all nodes: 2e-14 at n = 1000, 3.7e-14 at
         // n = 2001, at the extreme nodes).
         const REF: [(usize, usize, f64, f64); 7] = [
