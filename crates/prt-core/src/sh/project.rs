@@ -7,7 +7,8 @@
 //! angle**: lat-long `Ω = Δφ (cos θ_top - cos θ_bottom)`, cube `Ω` by the `atan2` corner formula
 //! ([`CubeConvention::texel_solid_angle`]). So the constant image 1 projects to `c_00 = √(4π)`
 //! to rounding, whatever the resolution. For a smooth image the error is that of the midpoint rule,
-//! `O(h²)` in the texel size `h` (for the clamped cosine at 512x256 about 1e-4; see the tests).
+//! `O(h²)` in the texel size `h = π/H`: for the clamped cosine, max coefficient error 1.1e-4 at
+//! 256x128 and 2.6e-5 at 512x256, about `0.18 h²` (tests).
 //! (The alternative, integrating the basis exactly over each texel, would treat the image as
 //! piecewise constant; it changes results only at `O(h²)` too and costs more per row.)
 //!
@@ -29,16 +30,19 @@
 //!
 //! # Precision and determinism
 //!
-//! Everything accumulates in f64 (f32 input widened): a sun of 1e9 beside a sky of 1 keeps the
-//! sky's contribution to ~1e-16 of the total (tested against a compensated-summation oracle).
+//! Everything accumulates in f64 (f32 input widened). Against a compensated-summation oracle the
+//! error stays below the recursive-summation bound `(W+H) ε Σ|terms|` (measured 4e-15 to 1e-14 of
+//! `Σ|terms|` with a 1e9 sun in a 128x64 sky of ~0.5), so the sky under the sun is recovered to
+//! ~1e-9 absolute, where f32 accumulation would leave ~1e-2. Cube maps and samples sum in blocks
+//! of 256 points per chunk.
 //! Work is split into pieces that depend only on the input sizes, never on the thread count, and
 //! partial sums are combined in a fixed order: results are bit-identical for any rayon pool.
 //!
 //! # Errors
 //!
 //! `bands == 0`, zero sizes, buffer lengths that do not match, and non-finite inputs
-//! ([`ShError::NonFinite`] names the first offending pixel in row-major order) are errors; nothing
-//! here panics or returns NaN on bad input.
+//! ([`ShError::NonFinite`] names the first offending pixel in storage-independent scan order:
+//! rows top to bottom, cube faces +X..-Z) are errors; nothing here panics on bad input.
 
 use super::layout::{check_size, CubeConvention, CubeFace, CubeTexel, LatLongConvention};
 use super::quadrature::ProductGrid;
@@ -176,7 +180,8 @@ impl Rows {
                 (c, s)
             })
             .unzip();
-        let weight = (0..height).map(|j| LatLongConvention::texel_solid_angle(width, height, j)).collect();
+        let weight =
+            (0..height).map(|j| LatLongConvention::texel_solid_angle(width, height, j)).collect();
         Rows { width, z, rho, weight }
     }
 
@@ -342,9 +347,13 @@ fn transpose(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 /// Coefficients of `g(d) = f(M d)` for an orthogonal `M` (proper or not), where `f` has
 /// coefficients `coeffs`: `g` has the same band limit, so projecting it on the product grid is
 /// exact to rounding. Cost `O(n⁴)`.
-fn compose_with_orthogonal(coeffs: &[[f64; 3]], bands: usize, m: &[[f64; 3]; 3]) -> Vec<[f64; 3]> {
-    let grid = ProductGrid::for_bands(bands).expect("bands >= 1 checked by the caller");
-    let ev = Evaluator64::new(bands).expect("bands >= 1 checked by the caller");
+fn compose_with_orthogonal(
+    coeffs: &[[f64; 3]],
+    bands: usize,
+    m: &[[f64; 3]; 3],
+) -> Result<Vec<[f64; 3]>, ShError> {
+    let grid = ProductGrid::for_bands(bands)?;
+    let ev = Evaluator64::new(bands)?;
     let nphi = grid.n_phi;
     let vals: Vec<[f64; 3]> = (0..grid.len())
         .into_par_iter()
@@ -364,29 +373,36 @@ fn compose_with_orthogonal(coeffs: &[[f64; 3]], bands: usize, m: &[[f64; 3]; 3])
         )
         .collect();
     let rows = Rows::product_grid(&grid);
-    match project_rows(bands, &rows, |j, i| vals[j * nphi + i]) {
-        Ok(c) => c,
-        // Finite coefficients give finite values; a non-finite coefficient propagates as NaN
-        // coefficients rather than a misleading pixel error (callers check coefficients first).
-        Err(_) => vec![[f64::NAN; 3]; bands * bands],
-    }
+    // Finite coefficients give finite values unless they are near f64's overflow threshold.
+    project_rows(bands, &rows, |j, i| vals[j * nphi + i]).map_err(|e| ShError::NonFinite {
+        at: format!("change of frame: expansion value at grid point ({}, {})", e.col, e.row),
+        value: e.value,
+    })
 }
 
 /// Map-frame coefficients of a lat-long projection to the asset frame.
-fn map_to_asset(conv: LatLongConvention, c: Vec<[f64; 3]>, bands: usize) -> Vec<[f64; 3]> {
+fn map_to_asset(
+    conv: LatLongConvention,
+    c: Vec<[f64; 3]>,
+    bands: usize,
+) -> Result<Vec<[f64; 3]>, ShError> {
     match conv {
-        LatLongConvention::RenderManZUp => c,
-        LatLongConvention::BlenderZUp => flip_y(c, bands),
+        LatLongConvention::RenderManZUp => Ok(c),
+        LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
         // f_asset(d) = f_map(M d).
         LatLongConvention::OpenExrYUp => compose_with_orthogonal(&c, bands, &conv.map_frame()),
     }
 }
 
 /// Asset-frame coefficients to the map frame of `conv` (inverse of [`map_to_asset`]).
-fn asset_to_map(conv: LatLongConvention, c: Vec<[f64; 3]>, bands: usize) -> Vec<[f64; 3]> {
+fn asset_to_map(
+    conv: LatLongConvention,
+    c: Vec<[f64; 3]>,
+    bands: usize,
+) -> Result<Vec<[f64; 3]>, ShError> {
     match conv {
-        LatLongConvention::RenderManZUp => c,
-        LatLongConvention::BlenderZUp => flip_y(c, bands),
+        LatLongConvention::RenderManZUp => Ok(c),
+        LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
         // f_map(d') = f_asset(Mᵀ d').
         LatLongConvention::OpenExrYUp => {
             compose_with_orthogonal(&c, bands, &transpose(&conv.map_frame()))
@@ -437,13 +453,14 @@ pub fn project_latlong(
     check_size(width, height)?;
     check_len("lat-long image", width * height, image.len())?;
     let rows = Rows::latlong(width, height);
-    let c = project_rows(bands, &rows, |j, i| image[j * width + i].map(f64::from)).map_err(|e| {
-        ShError::NonFinite {
-            at: format!("lat-long pixel (x={}, y={}) channel {}", e.col, e.row, e.channel),
-            value: e.value,
-        }
-    })?;
-    Ok(map_to_asset(conv, c, bands))
+    let c =
+        project_rows(bands, &rows, |j, i| image[j * width + i].map(f64::from)).map_err(|e| {
+            ShError::NonFinite {
+                at: format!("lat-long pixel (x={}, y={}) channel {}", e.col, e.row, e.channel),
+                value: e.value,
+            }
+        })?;
+    map_to_asset(conv, c, bands)
 }
 
 /// Evaluates the RGB expansion `coeffs` (`bands²` entries, asset frame) at the centre of every
@@ -474,59 +491,92 @@ pub fn reconstruct_latlong(
             value: coeffs[k][ch],
         });
     }
-    let c = asset_to_map(conv, coeffs.to_vec(), bands);
+    let c = asset_to_map(conv, coeffs.to_vec(), bands)?;
     let rows = Rows::latlong(width, height);
     Ok(reconstruct_rows(&c, bands, &rows).into_iter().map(|v| v.map(|x| x as f32)).collect())
 }
 
-/// Brute-force projection of `count` points `point(k) -> (unit direction, weight, value)`.
-/// Chunks of fixed size (a function of `count` only) are summed in parallel, each in blocks of 256
-/// points, and the chunk sums are added in order.
-fn project_points<const C: usize>(
+/// Running sums `Σ w v_ch y_q` of a brute-force projection, channel-major so the inner loop is
+/// a contiguous multiply-add over the basis. Points are summed in blocks of 256 before being
+/// added to the total, which keeps the rounding of long sums near `ε √(count)`.
+struct Accumulator<'a, const C: usize> {
+    ev: &'a Evaluator64,
+    nc: usize,
+    y: Vec<f64>,
+    block: Vec<f64>,
+    total: Vec<f64>,
+    pending: usize,
+}
+
+impl<'a, const C: usize> Accumulator<'a, C> {
+    fn new(ev: &'a Evaluator64) -> Self {
+        let nc = ev.len();
+        Accumulator {
+            ev,
+            nc,
+            y: vec![0.0; nc],
+            block: vec![0.0; C * nc],
+            total: vec![0.0; C * nc],
+            pending: 0,
+        }
+    }
+
+    /// Adds the point: `d` unit, weight `w`, value `v`.
+    #[inline]
+    fn add(&mut self, d: [f64; 3], w: f64, v: [f64; C]) {
+        self.ev.eval_unit_unchecked(d, &mut self.y);
+        for (ch, b) in self.block.chunks_exact_mut(self.nc).enumerate() {
+            let s = w * v[ch];
+            for (b, y) in b.iter_mut().zip(&self.y) {
+                *b += y * s;
+            }
+        }
+        self.pending += 1;
+        if self.pending == 256 {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        for (t, b) in self.total.iter_mut().zip(self.block.iter_mut()) {
+            *t += *b;
+            *b = 0.0;
+        }
+        self.pending = 0;
+    }
+
+    fn finish(mut self) -> Vec<f64> {
+        self.flush();
+        self.total
+    }
+}
+
+/// Brute-force projection over `units` work units (samples, or cube-face rows): chunks of
+/// `max(min_chunk, ⌈units/64⌉)` units, a function of the sizes only, are summed in parallel by
+/// `visit(range, acc)` and the chunk sums are added in chunk order (deterministic for any pool).
+fn project_chunked<const C: usize>(
     bands: usize,
-    count: usize,
-    point: impl Fn(usize) -> Result<([f64; 3], f64, [f64; C]), ShError> + Sync,
+    units: usize,
+    min_chunk: usize,
+    visit: impl Fn(std::ops::Range<usize>, &mut Accumulator<'_, C>) -> Result<(), ShError> + Sync,
 ) -> Result<Vec<[f64; C]>, ShError> {
     let ev = Evaluator64::new(bands)?;
-    let nc = bands * bands;
-    let chunk = count.div_ceil(64).max(1024);
-    let parts: Vec<Result<Vec<[f64; C]>, ShError>> = (0..count.div_ceil(chunk))
+    let nc = ev.len();
+    let chunk = units.div_ceil(64).max(min_chunk).max(1);
+    let parts: Vec<Result<Vec<f64>, ShError>> = (0..units.div_ceil(chunk))
         .into_par_iter()
         .map(|ci| {
-            let mut total = vec![[0.0f64; C]; nc];
-            let mut block = vec![[0.0f64; C]; nc];
-            let mut y = vec![0.0f64; nc];
-            let flush = |block: &mut [[f64; C]], total: &mut [[f64; C]]| {
-                for (t, b) in total.iter_mut().zip(block.iter_mut()) {
-                    for ch in 0..C {
-                        t[ch] += b[ch];
-                    }
-                    *b = [0.0; C];
-                }
-            };
-            let end = count.min((ci + 1) * chunk);
-            for (b, k) in (ci * chunk..end).enumerate() {
-                let (d, w, v) = point(k)?;
-                ev.eval_unit_unchecked(d, &mut y);
-                let wv = v.map(|x| x * w);
-                for (acc, yq) in block.iter_mut().zip(&y) {
-                    for ch in 0..C {
-                        acc[ch] += yq * wv[ch];
-                    }
-                }
-                if b % 256 == 255 {
-                    flush(&mut block, &mut total);
-                }
-            }
-            flush(&mut block, &mut total);
-            Ok(total)
+            let mut acc = Accumulator::<C>::new(&ev);
+            visit(ci * chunk..units.min((ci + 1) * chunk), &mut acc)?;
+            Ok(acc.finish())
         })
         .collect();
     let mut out = vec![[0.0f64; C]; nc];
     for p in parts {
-        for (o, v) in out.iter_mut().zip(p?) {
+        let p = p?;
+        for (q, o) in out.iter_mut().enumerate() {
             for ch in 0..C {
-                o[ch] += v[ch];
+                o[ch] += p[ch * nc + q];
             }
         }
     }
@@ -545,7 +595,10 @@ fn sample_point<const C: usize>(
         return Err(ShError::NonFinite { at: format!("sample #{k} weight"), value: w });
     }
     if let Some(ch) = value.iter().position(|x| !x.is_finite()) {
-        return Err(ShError::NonFinite { at: format!("sample #{k} value channel {ch}"), value: value[ch] });
+        return Err(ShError::NonFinite {
+            at: format!("sample #{k} value channel {ch}"),
+            value: value[ch],
+        });
     }
     Ok((d, w, value))
 }
@@ -564,7 +617,13 @@ pub fn project_samples(
     check_bands(bands)?;
     check_len("sample weights", dirs.len(), weights.len())?;
     check_len("sample values", dirs.len(), values.len())?;
-    let c = project_points::<1>(bands, dirs.len(), |k| sample_point(k, dirs, weights, [values[k]]))?;
+    let c = project_chunked::<1>(bands, dirs.len(), 1024, |r, acc| {
+        for k in r {
+            let (d, w, v) = sample_point(k, dirs, weights, [values[k]])?;
+            acc.add(d, w, v);
+        }
+        Ok(())
+    })?;
     Ok(c.into_iter().map(|v| v[0]).collect())
 }
 
@@ -578,7 +637,13 @@ pub fn project_samples_rgb(
     check_bands(bands)?;
     check_len("sample weights", dirs.len(), weights.len())?;
     check_len("sample values", dirs.len(), values.len())?;
-    project_points::<3>(bands, dirs.len(), |k| sample_point(k, dirs, weights, values[k]))
+    project_chunked::<3>(bands, dirs.len(), 1024, |r, acc| {
+        for k in r {
+            let (d, w, v) = sample_point(k, dirs, weights, values[k])?;
+            acc.add(d, w, v);
+        }
+        Ok(())
+    })
 }
 
 /// Projects a cube map with faces of `n x n` texels stored in convention `conv`
@@ -598,34 +663,51 @@ pub fn project_cube(
         return Err(ShError::Invalid("cube map face size must be at least 1".into()));
     }
     check_len("cube map (6 n² texels)", 6 * n * n, data.len())?;
-    // Solid angles of one face (the same on every face), from the (n+1)² corner values.
+    // Per texel of one face (the same on every face): the unit vector's components
+    // (cx, cy, 1)/|.| and the exact solid angle from the (n+1)² corner values.
+    let nf = n as f64;
+    let coord = |k: usize| 2.0 * k as f64 / nf - 1.0;
     let corner: Vec<f64> = (0..=n)
-        .flat_map(|a| {
-            (0..=n).map(move |b| {
-                let c = |k: usize| 2.0 * k as f64 / n as f64 - 1.0;
-                super::layout::area(c(b), c(a))
-            })
+        .flat_map(|a| (0..=n).map(move |b| super::layout::area(coord(b), coord(a))))
+        .collect();
+    let at = |a: usize, b: usize| corner[a * (n + 1) + b];
+    let face_table: Vec<[f64; 4]> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (k % n, k / n);
+            let cx = 2.0 * (x as f64 + 0.5) / nf - 1.0;
+            let cy = 1.0 - 2.0 * (y as f64 + 0.5) / nf;
+            let inv = (cx * cx + cy * cy + 1.0).sqrt().recip();
+            let om = at(y + 1, x + 1) - at(y + 1, x) - at(y, x + 1) + at(y, x);
+            [cx * inv, cy * inv, inv, om]
         })
         .collect();
-    let omega = |x: usize, y: usize| {
-        let at = |a: usize, b: usize| corner[a * (n + 1) + b];
-        at(y + 1, x + 1) - at(y + 1, x) - at(y, x + 1) + at(y, x)
-    };
-    project_points::<3>(bands, 6 * n * n, |k| {
-        let texel = CubeTexel { face: CubeFace::ALL[k / (n * n)], x: k % n, y: (k / n) % n };
-        let v = data[conv.index_of_texel(n, texel)].map(f64::from);
-        if let Some(ch) = v.iter().position(|x| !x.is_finite()) {
-            return Err(ShError::NonFinite {
-                at: format!(
-                    "cube texel {} (x={}, y={}) channel {ch}",
-                    texel.face.name(),
-                    texel.x,
-                    texel.y
-                ),
-                value: v[ch],
-            });
+    // Work units are face rows (face-major, then row); every face row is contiguous in storage.
+    project_chunked::<3>(bands, 6 * n, 1, |rows, acc| {
+        for r in rows {
+            let (face, y) = (CubeFace::ALL[r / n], r % n);
+            let base = conv.index_of_texel(n, CubeTexel { face, x: 0, y });
+            for x in 0..n {
+                let v = data[base + x].map(f64::from);
+                if let Some(ch) = v.iter().position(|c| !c.is_finite()) {
+                    return Err(ShError::NonFinite {
+                        at: format!("cube texel {} (x={x}, y={y}) channel {ch}", face.name()),
+                        value: v[ch],
+                    });
+                }
+                let [a, b, c, om] = face_table[y * n + x];
+                // The face table with the unit component `c` in place of ±1 (layout module docs).
+                let d = match face {
+                    CubeFace::PosX => [c, b, -a],
+                    CubeFace::NegX => [-c, b, a],
+                    CubeFace::PosY => [a, c, -b],
+                    CubeFace::NegY => [a, -c, b],
+                    CubeFace::PosZ => [a, b, c],
+                    CubeFace::NegZ => [-a, b, -c],
+                };
+                acc.add(d, om, v);
+            }
         }
-        Ok((conv.dir_of_texel(n, texel), omega(texel.x, texel.y), v))
+        Ok(())
     })
 }
 
@@ -703,10 +785,10 @@ mod tests {
             .map(|k| [0, 1, 2].map(|ch| ((k * 7 + ch * 3) % 11) as f64 / 11.0 - 0.5))
             .collect();
         let m = LatLongConvention::BlenderZUp.map_frame();
-        let q = compose_with_orthogonal(&c, bands, &m);
+        let q = compose_with_orthogonal(&c, bands, &m).unwrap();
         let f = flip_y(c.clone(), bands);
-        let y = asset_to_map(LatLongConvention::OpenExrYUp, c.clone(), bands);
-        let back = map_to_asset(LatLongConvention::OpenExrYUp, y, bands);
+        let y = asset_to_map(LatLongConvention::OpenExrYUp, c.clone(), bands).unwrap();
+        let back = map_to_asset(LatLongConvention::OpenExrYUp, y, bands).unwrap();
         for k in 0..bands * bands {
             for ch in 0..3 {
                 assert!((q[k][ch] - f[k][ch]).abs() < 1e-14);

@@ -188,7 +188,8 @@ const GOLDEN_FRAC_64: u64 = 0x9E37_79B9_7F4A_7C15;
 /// keep full precision. Panics if `i >= n`.
 pub fn fibonacci_point(i: usize, n: usize) -> [f64; 3] {
     assert!(i < n, "fibonacci_point: index {i} out of range for {n} points");
-    let frac = (i as u64).wrapping_mul(GOLDEN_FRAC_64) as f64 * (1.0 / 18_446_744_073_709_551_616.0);
+    let frac =
+        (i as u64).wrapping_mul(GOLDEN_FRAC_64) as f64 * (1.0 / 18_446_744_073_709_551_616.0);
     let (s, c) = (2.0 * PI * frac).sin_cos();
     let (a, b) = ((2 * i + 1) as f64, (2 * n - 2 * i - 1) as f64);
     let nf = n as f64;
@@ -206,7 +207,7 @@ pub fn spherical_fibonacci(n: usize) -> Vec<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
+
     #[test]
     fn gauss_legendre_closed_form_n5() {
         // A&S Table 25.4: ±√(5 ∓ 2√(10/7))/3, 0; weights (322 ± 13√70)/900, 128/225.
@@ -227,9 +228,10 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::excessive_precision)] // the mpmath digits, kept as generated
     fn gauss_legendre_matches_mpmath() {
-        // Reference (n, k, x_k, w_k) from Newton's method in mpmath at 40 digits (script in the
-        // commit message of this test). Nodes within 3e-16 absolute (1-2 ulp near 1); weights
+        // Reference (n, k, x_k, w_k): mpmath at 40 digits, Newton on P_n (Bonnet recurrence)
+        // started from our f64 node, then w = 2/((1-x²) P_n'(x)²). Nodes within 3e-16 absolute (1-2 ulp near 1); weights
         // within 5e-14 relative (measured worst over all nodes: 2e-14 at n = 1000, 3.7e-14 at
         // n = 2001, at the extreme nodes).
         const REF: [(usize, usize, f64, f64); 7] = [
@@ -255,12 +257,21 @@ mod tests {
 
     #[test]
     fn gauss_legendre_integrates_monomials_exactly() {
-        // ∫_{-1}^{1} x^k dx = 2/(k+1) (k even), 0 (k odd), for k <= 2n-1. Tolerance 2e-15: each
-        // weight carries 1-3 ulps from 2/(sin θ P')², and Σ w_j = 2 (measured worst 1.1e-15).
+        // ∫_{-1}^{1} x^k dx = 2/(k+1) (k even), 0 (k odd), for k <= 2n-1, n <= 40. Tolerance
+        // 2e-15: each weight carries a few ulps from 2/(sin θ P')² and Σ w_j = 2 (measured worst
+        // 1.3e-15 with the compensated sum below).
         for n in 1..=40 {
             let g = gauss_legendre(n).unwrap();
             for k in 0..2 * n {
-                let s: f64 = g.x.iter().zip(&g.w).map(|(x, w)| w * x.powi(k as i32)).sum();
+                // Compensated sum, so that the test measures the rule, not the summation.
+                let (mut s, mut c) = (0.0f64, 0.0f64);
+                for (x, w) in g.x.iter().zip(&g.w) {
+                    let v = w * x.powi(k as i32);
+                    let t = s + v;
+                    c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+                    s = t;
+                }
+                let s = s + c;
                 let e = if k % 2 == 0 { 2.0 / (k as f64 + 1.0) } else { 0.0 };
                 assert!((s - e).abs() < 2e-15, "n={n} k={k}: {s} vs {e}");
             }
@@ -270,6 +281,7 @@ mod tests {
     /// `P_0(x)..P_{n-1}(x)` by the difference form of Bonnet's recurrence in `u = 1-|x|` (exact by
     /// Sterbenz for |x| >= 1/2) and parity: plain Bonnet at x near ±1 has absolute errors
     /// ~1e-13 at l ~ 1000, which would swamp what this test measures.
+    #[allow(clippy::needless_range_loop)]
     fn legendre_all_accurate(n: usize, x: f64) -> Vec<f64> {
         let u = 1.0 - x.abs();
         let mut out = vec![1.0; n];
