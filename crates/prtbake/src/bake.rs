@@ -12,7 +12,7 @@ use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TransferArg {
