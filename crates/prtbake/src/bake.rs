@@ -2,9 +2,9 @@
 //! transfer matrices of a mesh, written as a documented JSON result until the USD writer lands.
 
 use crate::error::CliError;
-use crate::mesh_io;
-use crate::output::write_atomic;
-use crate::probe::{self, BadPixels};
+use prt_io::mesh as mesh_io;
+use prt_io::output::write_atomic;
+use prt_io::probe::{self, BadPixels};
 use crate::project::{LatLongArg, BASIS, FRAME};
 use clap::{Args, ValueEnum};
 use prt_core::bake::{self, Albedo, Bake, BakeMesh, BakeSettings, Bounces, Normals, SampleCount, TransferKind};

@@ -34,9 +34,6 @@ pub enum CliError {
 }
 
 impl CliError {
-    pub fn input(path: &Path, msg: impl std::fmt::Display) -> Self {
-        CliError::Input { path: path.to_path_buf(), msg: msg.to_string() }
-    }
     pub fn data(path: &Path, msg: impl std::fmt::Display) -> Self {
         CliError::Data { path: path.to_path_buf(), msg: msg.to_string() }
     }
@@ -50,6 +47,16 @@ impl CliError {
             CliError::Output { .. } => exit::OUTPUT,
             CliError::Usage(_) => exit::USAGE,
             CliError::Internal(_) => exit::INTERNAL,
+        }
+    }
+}
+
+impl From<prt_io::IoError> for CliError {
+    fn from(e: prt_io::IoError) -> Self {
+        match e {
+            prt_io::IoError::Input { path, msg } => CliError::Input { path, msg },
+            prt_io::IoError::Data { path, msg } => CliError::Data { path, msg },
+            prt_io::IoError::Output { path, msg } => CliError::Output { path, msg },
         }
     }
 }

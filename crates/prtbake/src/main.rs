@@ -3,9 +3,6 @@
 
 mod bake;
 mod error;
-mod output;
-mod probe;
-mod mesh_io;
 mod project;
 
 use clap::{Parser, Subcommand};

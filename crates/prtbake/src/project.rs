@@ -1,8 +1,8 @@
 //! `prtbake project`: a probe's SH coefficients, and `prtbake demo` on the embedded probe.
 
 use crate::error::CliError;
-use crate::output::write_atomic;
-use crate::probe::{self, BadPixels, Image, PixelReport};
+use prt_io::output::write_atomic;
+use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use clap::{Args, ValueEnum};
 use prt_core::sh::layout::{CubeConvention, LatLongConvention};
 use prt_core::sh::{self, expansion, project, window, zonal};

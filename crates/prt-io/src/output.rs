@@ -2,32 +2,32 @@
 //! reader (or a crash, or Ctrl-C) never sees a half-written file and an existing file is replaced
 //! only by a complete one.
 
-use crate::error::CliError;
+use crate::IoError;
 use std::io::Write;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically. The target's folder must exist; a target that is a
 /// directory is an error (and is left untouched).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     if path.is_dir() {
-        return Err(CliError::output(path, "the path is a directory"));
+        return Err(IoError::output(path, "the path is a directory"));
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
     if !dir.is_dir() {
-        return Err(CliError::output(path, format!("folder {} does not exist", dir.display())));
+        return Err(IoError::output(path, format!("folder {} does not exist", dir.display())));
     }
     let mut tmp = tempfile::Builder::new()
         .prefix(".prtbake-")
         .suffix(".tmp")
         .tempfile_in(dir)
-        .map_err(|e| CliError::output(path, e))?;
-    tmp.write_all(bytes).map_err(|e| CliError::output(path, e))?;
-    tmp.as_file().sync_all().map_err(|e| CliError::output(path, e))?;
+        .map_err(|e| IoError::output(path, e))?;
+    tmp.write_all(bytes).map_err(|e| IoError::output(path, e))?;
+    tmp.as_file().sync_all().map_err(|e| IoError::output(path, e))?;
     // On failure the temporary file is removed when `tmp` drops.
-    tmp.persist(path).map_err(|e| CliError::output(path, e.error))?;
+    tmp.persist(path).map_err(|e| IoError::output(path, e.error))?;
     Ok(())
 }
 

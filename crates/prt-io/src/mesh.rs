@@ -5,7 +5,7 @@
 //! coordinates, out-of-range indices, faces with fewer than 3 vertices, empty meshes. Degenerate
 //! (zero-area) triangles are kept here and dropped, counted, by the tracer.
 
-use crate::error::CliError;
+use crate::IoError;
 use std::path::Path;
 
 /// A triangle mesh as read from a file.
@@ -18,32 +18,32 @@ pub struct MeshData {
 }
 
 /// Reads a mesh by extension (`.obj`, `.off`).
-pub fn read_mesh(path: &Path) -> Result<MeshData, CliError> {
+pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     if !path.is_file() {
-        return Err(CliError::input(path, "no such file"));
+        return Err(IoError::input(path, "no such file"));
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let mesh = match ext.as_str() {
         "obj" => read_obj(path)?,
         "off" => {
-            let text = std::fs::read(path).map_err(|e| CliError::input(path, e))?;
-            parse_off(&String::from_utf8_lossy(&text)).map_err(|m| CliError::input(path, m))?
+            let text = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
+            parse_off(&String::from_utf8_lossy(&text)).map_err(|m| IoError::input(path, m))?
         }
         _ => {
-            return Err(CliError::input(
+            return Err(IoError::input(
                 path,
                 format!("unsupported mesh format '.{ext}': this build reads .obj and .off"),
             ))
         }
     };
-    validate(&mesh).map_err(|m| CliError::data(path, m))?;
+    validate(&mesh).map_err(|m| IoError::data(path, m))?;
     Ok(mesh)
 }
 
-fn read_obj(path: &Path) -> Result<MeshData, CliError> {
+fn read_obj(path: &Path) -> Result<MeshData, IoError> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
     let (models, _materials) = tobj::load_obj(path, &opts)
-        .map_err(|e| CliError::input(path, format!("cannot parse OBJ: {e}")))?;
+        .map_err(|e| IoError::input(path, format!("cannot parse OBJ: {e}")))?;
     let mut out = MeshData::default();
     let mut corner_normals = Vec::new();
     let mut all_have_normals = true;
@@ -58,14 +58,14 @@ fn read_obj(path: &Path) -> Result<MeshData, CliError> {
         for (f, tri) in m.indices.chunks_exact(3).enumerate() {
             let idx = [0, 1, 2].map(|k| base + tri[k] as u64);
             if idx.iter().any(|&i| i > u32::MAX as u64) {
-                return Err(CliError::data(path, "more than 2^32 vertices"));
+                return Err(IoError::data(path, "more than 2^32 vertices"));
             }
             out.indices.push(idx.map(|i| i as u32));
             if has_n {
                 for k in 0..3 {
                     let ni = m.normal_indices[3 * f + k] as usize;
                     let n = m.normals.get(3 * ni..3 * ni + 3).ok_or_else(|| {
-                        CliError::data(path, format!("face {f} uses normal {ni}, which does not exist"))
+                        IoError::data(path, format!("face {f} uses normal {ni}, which does not exist"))
                     })?;
                     corner_normals.push([n[0], n[1], n[2]]);
                 }

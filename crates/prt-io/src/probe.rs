@@ -1,7 +1,7 @@
 //! Reading light probes (EXR through the pure-Rust `exr` crate, DWAB included) and the bad-pixel
 //! policy. The I/O crate (prt-io) takes this over with OpenImageIO behind a feature.
 
-use crate::error::CliError;
+use crate::IoError;
 use std::path::Path;
 
 /// Largest probe accepted, in texels, checked against the header before any allocation so that a
@@ -38,25 +38,25 @@ pub struct PixelReport {
 }
 
 /// Reads the RGB channels of the first layer of an EXR file (largest mip level).
-pub fn read_exr(path: &Path) -> Result<Image, CliError> {
-    let bytes = std::fs::read(path).map_err(|e| CliError::input(path, e))?;
+pub fn read_exr(path: &Path) -> Result<Image, IoError> {
+    let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
     read_exr_bytes(path, &bytes)
 }
 
 /// As [`read_exr`] from bytes in memory; `path` names the source in messages.
-pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, CliError> {
+pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     use exr::prelude::{read, ReadChannels, ReadLayers};
     use std::io::Cursor;
     let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
-        .map_err(|e| CliError::input(path, format!("not a readable OpenEXR file: {e}")))?;
+        .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))?;
     let header = meta
         .headers
         .first()
-        .ok_or_else(|| CliError::input(path, "OpenEXR file has no layer"))?;
+        .ok_or_else(|| IoError::input(path, "OpenEXR file has no layer"))?;
     let size = header.layer_size;
     let texels = size.0 as u64 * size.1 as u64;
     if texels == 0 || texels > MAX_TEXELS {
-        return Err(CliError::input(
+        return Err(IoError::input(
             path,
             format!("image size {}x{} is empty or exceeds the limit of {MAX_TEXELS} texels", size.0, size.1),
         ));
@@ -80,20 +80,20 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, CliError> {
     });
     match res {
         Ok(Ok(img)) => Ok(img.layer_data.channel_data.pixels),
-        Ok(Err(e)) => Err(CliError::input(path, format!("cannot decode OpenEXR: {e}"))),
-        Err(_) => Err(CliError::input(path, "cannot decode OpenEXR: the decoder failed on malformed data")),
+        Ok(Err(e)) => Err(IoError::input(path, format!("cannot decode OpenEXR: {e}"))),
+        Err(_) => Err(IoError::input(path, "cannot decode OpenEXR: the decoder failed on malformed data")),
     }
 }
 
 /// Reads a probe by extension. Without the OpenImageIO feature only EXR is supported.
-pub fn read_probe(path: &Path) -> Result<Image, CliError> {
+pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     if !path.exists() {
-        return Err(CliError::input(path, "no such file"));
+        return Err(IoError::input(path, "no such file"));
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     match ext.as_str() {
         "exr" => read_exr(path),
-        _ => Err(CliError::input(
+        _ => Err(IoError::input(
             path,
             format!("unsupported probe format '.{ext}': this build reads OpenEXR (.exr) only"),
         )),
@@ -101,7 +101,7 @@ pub fn read_probe(path: &Path) -> Result<Image, CliError> {
 }
 
 /// Applies the bad-pixel policy in place; negative channels are always set to 0 and counted.
-pub fn sanitize(path: &Path, img: &mut Image, policy: BadPixels) -> Result<PixelReport, CliError> {
+pub fn sanitize(path: &Path, img: &mut Image, policy: BadPixels) -> Result<PixelReport, IoError> {
     let mut rep = PixelReport::default();
     for (i, px) in img.pixels.iter_mut().enumerate() {
         for c in px.iter_mut() {
@@ -109,7 +109,7 @@ pub fn sanitize(path: &Path, img: &mut Image, policy: BadPixels) -> Result<Pixel
                 rep.non_finite += 1;
                 match policy {
                     BadPixels::Reject => {
-                        return Err(CliError::data(
+                        return Err(IoError::data(
                             path,
                             format!(
                                 "texel ({}, {}) has a non-finite value {c} (use --bad-pixels zero|clamp to accept)",

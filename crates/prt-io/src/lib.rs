@@ -1,0 +1,40 @@
+//! prt-io: everything prtbake reads and writes.
+//!
+//! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate) and the bad-pixel policy.
+//! - [`mesh`]: meshes (OBJ, OFF).
+//! - [`output`]: atomic file output (temporary file, fsync, rename).
+//!
+//! Every error names the file and the fault ([`IoError`]).
+#![forbid(unsafe_code)]
+
+pub mod mesh;
+pub mod output;
+pub mod probe;
+
+use std::path::{Path, PathBuf};
+
+/// An I/O error naming the file. The variants map to the CLI's exit codes (README).
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// Missing, unreadable, truncated, corrupt or unsupported file.
+    #[error("{}: {msg}", path.display())]
+    Input { path: PathBuf, msg: String },
+    /// Read, but the data is invalid (NaN pixels under `reject`, out-of-range indices, ...).
+    #[error("{}: {msg}", path.display())]
+    Data { path: PathBuf, msg: String },
+    /// An output could not be written.
+    #[error("{}: cannot write: {msg}", path.display())]
+    Output { path: PathBuf, msg: String },
+}
+
+impl IoError {
+    pub fn input(path: &Path, msg: impl std::fmt::Display) -> Self {
+        IoError::Input { path: path.to_path_buf(), msg: msg.to_string() }
+    }
+    pub fn data(path: &Path, msg: impl std::fmt::Display) -> Self {
+        IoError::Data { path: path.to_path_buf(), msg: msg.to_string() }
+    }
+    pub fn output(path: &Path, msg: impl std::fmt::Display) -> Self {
+        IoError::Output { path: path.to_path_buf(), msg: msg.to_string() }
+    }
+}
