@@ -22,16 +22,33 @@
 use super::{Real, ShError};
 use rayon::prelude::*;
 
+/// `1/√(4π)`, the constant `y_00`.
+const P00: f64 = 0.282_094_791_773_878_14;
+
+/// Band counts up to this use the hand-unrolled polynomials ([`small_lanes`]).
+pub const UNROLLED_MAX_BANDS: usize = 4;
+
+/// Band counts above this use the compensated, rescaled single-direction path ([`eval_high`]);
+/// up to it the plain recurrence is both exact enough (Unsöld error below ~4e-14 in f64, see the
+/// module doc) and free of the range problems of very high bands.
+pub const PLAIN_MAX_BANDS: usize = 64;
+
+/// Directions evaluated in lock-step by [`Evaluator::eval_batch`]. Every lane performs exactly the
+/// operations of a single-direction call (IEEE arithmetic, no contraction), so batch and single
+/// results are bit-identical; the lock-step lets the compiler vectorise across directions.
+const LANES: usize = 8;
+
 /// Precomputed recurrence coefficients for a band count: evaluate many directions with one table.
 ///
-/// `Evaluator32` and `Evaluator64` are the f32/f64 twins. The coefficients are computed in f64 and
-/// rounded once, so the f32 evaluator only sees the rounding of its own arithmetic.
+/// `Evaluator32` and `Evaluator64` are the f32/f64 twins. The coefficients are computed in
+/// double-double and rounded once (correctly rounded in f64), so the evaluator only sees the
+/// rounding of its own arithmetic.
 #[derive(Debug, Clone)]
 pub struct Evaluator<T: Real> {
     bands: usize,
     /// `-√(1+1/(2m))` for m = 1..n-1 (index m).
     pmm: Vec<T>,
-    /// `√(2m+3)` for m = 0..n-2.
+    /// `√(2m+3)` for m = 0..n-1.
     pm1: Vec<T>,
     /// `(a_lm, a_lm b_lm)` for each column m, l = m+2..n-1, in evaluation order.
     ab: Vec<(T, T)>,
@@ -51,18 +68,26 @@ impl<T: Real> Evaluator<T> {
         let n = bands;
         let mut pmm = vec![T::zero(); n];
         let mut pm1 = vec![T::zero(); n];
-        let mut ab = Vec::with_capacity(n * n / 2);
+        let mut ab = Vec::with_capacity(n * n.saturating_sub(1) / 2);
         for m in 0..n {
+            let mf = m as f64;
             if m > 0 {
-                pmm[m] = T::c(-(1.0 + 0.5 / m as f64).sqrt());
+                pmm[m] = T::c(-dd::sqrt_ratio(&[2.0 * mf + 1.0], &[2.0 * mf]));
             }
-            pm1[m] = T::c((2.0 * m as f64 + 3.0).sqrt());
+            // Exact integer argument: IEEE sqrt is correctly rounded.
+            pm1[m] = T::c((2.0 * mf + 3.0).sqrt());
             for l in (m + 2)..n {
-                let (lf, mf) = (l as f64, m as f64);
-                let a = ((4.0 * lf * lf - 1.0) / ((lf - mf) * (lf + mf))).sqrt();
-                let l1 = lf - 1.0;
-                let b = (((l1 - mf) * (l1 + mf)) / (4.0 * l1 * l1 - 1.0)).sqrt();
-                ab.push((T::c(a), T::c(a * b)));
+                let lf = l as f64;
+                // a² = (2l+1)(2l-1) / ((l-m)(l+m)),
+                // (ab)² = (2l+1)(l-1-m)(l-1+m) / ((l-m)(l+m)(2l-3)): one rounding each instead of
+                // three (two square roots and a product), which removes the systematic part of
+                // the table error (measured in tests/sh_eval.rs).
+                let a = dd::sqrt_ratio(&[2.0 * lf + 1.0, 2.0 * lf - 1.0], &[lf - mf, lf + mf]);
+                let b = dd::sqrt_ratio(
+                    &[2.0 * lf + 1.0, lf - 1.0 - mf, lf - 1.0 + mf],
+                    &[lf - mf, lf + mf, 2.0 * lf - 3.0],
+                );
+                ab.push((T::c(a), T::c(b)));
             }
         }
         Ok(Evaluator { bands, pmm, pm1, ab })
@@ -93,68 +118,55 @@ impl<T: Real> Evaluator<T> {
     }
 
     /// As [`Evaluator::eval`] for a direction the caller guarantees is unit length and finite
-    /// (the bake's hot path). A non-unit input gives the basis scaled by powers of its length,
-    /// never undefined behaviour. Panics if `out` is shorter than `bands²`.
+    /// (the bake's hot path). A non-unit input gives a finite but meaningless basis, never
+    /// undefined behaviour. Panics if `out` is shorter than `bands²`.
+    ///
+    /// Dispatch: hand-unrolled polynomials for `bands <=` [`UNROLLED_MAX_BANDS`], the plain
+    /// recurrence up to [`PLAIN_MAX_BANDS`], the compensated and rescaled recurrence above.
     #[inline]
     pub fn eval_unit_unchecked(&self, d: [T; 3], out: &mut [T]) {
         let n = self.bands;
         let out = &mut out[..n * n];
-        let [x, y, z] = d;
-        let rho = rho_of(x, y);
-        let sqrt2 = T::SQRT_2();
-        let p00 = T::c(0.5 / std::f64::consts::PI.sqrt());
+        if n <= UNROLLED_MAX_BANDS {
+            small_lanes::<T, 1>(n, &[d], out);
+        } else if n <= PLAIN_MAX_BANDS {
+            self.plain_lanes::<1>(&[d], out);
+        } else {
+            self.eval_high(d, out);
+        }
+    }
 
-        // m = 0 column: the zonal terms.
-        let mut ab = self.ab.iter();
-        column(out, n, 0, p00, z, self.pm1[0], &mut ab, 0, None);
-        if n == 1 {
-            return;
-        }
-        if rho == T::zero() {
-            // On the poles every m != 0 value is exactly zero.
-            for l in 1..n {
-                let base = l * (l + 1);
-                for m in 1..=l {
-                    out[base + m] = T::zero();
-                    out[base - m] = T::zero();
-                }
-            }
-            return;
-        }
-        let (u, v) = (x / rho, y / rho);
-        let (mut c, mut s) = (T::one(), T::zero());
-        let mut pmm = p00;
-        // `pmm` carries the true value times 2^(RESCALE_EXP * k).
-        let mut k: i32 = 0;
-        let big = T::c(2f64.powi(T::RESCALE_EXP));
-        let tiny = T::c(2f64.powi(-T::RESCALE_EXP));
-        for m in 1..n {
-            let (c2, s2) = (u * c - v * s, v * c + u * s);
-            c = c2;
-            s = s2;
-            pmm = self.pmm[m] * rho * pmm;
-            if pmm.abs() < tiny && pmm != T::zero() {
-                pmm = pmm * big;
-                k += 1;
-            }
-            let pm1 = if m + 1 < n { self.pm1[m] } else { T::zero() };
-            column(out, n, m, pmm, z, pm1, &mut ab, k, Some((sqrt2 * c, sqrt2 * s)));
-        }
+    /// The plain recurrence ([`eval_unit_unchecked`](Self::eval_unit_unchecked) for
+    /// `bands > 1`), whatever the band count: no hand-unrolled polynomials, no compensation, no
+    /// rescaling. Exposed so tests and benchmarks can compare the paths; below
+    /// [`PLAIN_MAX_BANDS`] it is what the dispatcher runs.
+    pub fn eval_recurrence_unchecked(&self, d: [T; 3], out: &mut [T]) {
+        let n = self.bands;
+        self.plain_lanes::<1>(&[d], &mut out[..n * n]);
     }
 
     /// Evaluates a batch of directions (each normalised) into `out`, `bands²` values per
     /// direction, direction-major. Parallel over directions (rayon) for large batches; the result
-    /// does not depend on the thread count.
+    /// is bit-identical to [`Evaluator::eval`] per direction, whatever the thread count.
     pub fn eval_batch(&self, dirs: &[[T; 3]], out: &mut [T]) -> Result<(), ShError> {
         let nc = self.len();
         self.check_out(out.len(), dirs.len())?;
-        const CHUNK: usize = 512;
+        const CHUNK: usize = 256;
         let work = |(ci, (ds, os)): (usize, (&[[T; 3]], &mut [T]))| -> Result<(), ShError> {
-            for (j, (d, o)) in ds.iter().zip(os.chunks_exact_mut(nc)).enumerate() {
-                let u = normalize(*d).map_err(|_| ShError::BadDirectionAt {
-                    index: ci * CHUNK + j,
-                    dir: [d[0].f64(), d[1].f64(), d[2].f64()],
-                })?;
+            let mut lanes = ds.chunks_exact(LANES);
+            let mut outs = os.chunks_exact_mut(LANES * nc);
+            for (g, (dl, ol)) in (&mut lanes).zip(&mut outs).enumerate() {
+                let mut u = [[T::zero(); 3]; LANES];
+                for (j, (d, u)) in dl.iter().zip(u.iter_mut()).enumerate() {
+                    *u = normalize(*d).map_err(|_| bad_at(ci * CHUNK + g * LANES + j, d))?;
+                }
+                self.eval_lanes(&u, ol);
+            }
+            let done = ds.len() - lanes.remainder().len();
+            for (j, (d, o)) in
+                lanes.remainder().iter().zip(outs.into_remainder().chunks_exact_mut(nc)).enumerate()
+            {
+                let u = normalize(*d).map_err(|_| bad_at(ci * CHUNK + done + j, d))?;
                 self.eval_unit_unchecked(u, o);
             }
             Ok(())
@@ -168,6 +180,21 @@ impl<T: Real> Evaluator<T> {
             .try_for_each(work)
     }
 
+    /// [`LANES`] unit directions at once, each exactly as [`Self::eval_unit_unchecked`].
+    fn eval_lanes(&self, d: &[[T; 3]; LANES], out: &mut [T]) {
+        let n = self.bands;
+        if n <= UNROLLED_MAX_BANDS {
+            small_lanes::<T, LANES>(n, d, out);
+        } else if n <= PLAIN_MAX_BANDS {
+            self.plain_lanes::<LANES>(d, out);
+        } else {
+            let nc = n * n;
+            for (d, o) in d.iter().zip(out.chunks_exact_mut(nc)) {
+                self.eval_high(*d, o);
+            }
+        }
+    }
+
     fn check_out(&self, got: usize, count: usize) -> Result<(), ShError> {
         let expected = self.len() * count;
         if got != expected {
@@ -175,26 +202,197 @@ impl<T: Real> Evaluator<T> {
         }
         Ok(())
     }
+
+    /// The recurrence of the module doc for `W` directions in lock-step (`out`: `W` blocks of
+    /// `n²`). No rescaling: below [`PLAIN_MAX_BANDS`] a column that starts below the normal range
+    /// (`ρ` tiny) cannot grow back to a significant size (see [`Self::eval_high`]).
+    #[inline(always)]
+    fn plain_lanes<const W: usize>(&self, d: &[[T; 3]; W], out: &mut [T]) {
+        let n = self.bands;
+        let nc = n * n;
+        let p00 = T::c(P00);
+        let sqrt2 = T::SQRT_2();
+        let mut z = [T::zero(); W];
+        let mut rho = [T::zero(); W];
+        let mut u = [T::one(); W];
+        let mut v = [T::zero(); W];
+        for i in 0..W {
+            let [x, y, zi] = d[i];
+            z[i] = zi;
+            rho[i] = rho_of(x, y);
+            // (u, v) = (1, 0) on the poles, where every m != 0 value is zero through P̄_mm.
+            if rho[i] > T::zero() {
+                u[i] = x / rho[i];
+                v[i] = y / rho[i];
+            }
+        }
+        // m = 0: the zonal column.
+        for i in 0..W {
+            out[i * nc] = p00;
+        }
+        if n == 1 {
+            return;
+        }
+        let mut p1 = [T::zero(); W];
+        let mut p2 = [p00; W];
+        let k1 = self.pm1[0];
+        for i in 0..W {
+            p1[i] = k1 * z[i] * p00;
+            out[i * nc + 2] = p1[i];
+        }
+        let mut tab = self.ab.iter();
+        for l in 2..n {
+            let &(a, ab) = tab.next().expect("recurrence table matches band count");
+            let base = l * (l + 1);
+            for i in 0..W {
+                let p = a * z[i] * p1[i] - ab * p2[i];
+                p2[i] = p1[i];
+                p1[i] = p;
+                out[i * nc + base] = p;
+            }
+        }
+        // m >= 1: azimuth by complex multiplication, sectoral start, then the column.
+        let mut c = [T::one(); W];
+        let mut s = [T::zero(); W];
+        let mut pmm = [p00; W];
+        let mut cs = [T::zero(); W];
+        let mut sn = [T::zero(); W];
+        for m in 1..n {
+            let km = self.pmm[m];
+            let base = m * (m + 1);
+            for i in 0..W {
+                let (c2, s2) = (u[i] * c[i] - v[i] * s[i], v[i] * c[i] + u[i] * s[i]);
+                c[i] = c2;
+                s[i] = s2;
+                pmm[i] = km * rho[i] * pmm[i];
+                cs[i] = sqrt2 * c2;
+                sn[i] = sqrt2 * s2;
+                out[i * nc + base + m] = pmm[i] * cs[i];
+                out[i * nc + base - m] = pmm[i] * sn[i];
+            }
+            if m + 1 == n {
+                break;
+            }
+            let k1 = self.pm1[m];
+            let base = (m + 1) * (m + 2);
+            for i in 0..W {
+                p2[i] = pmm[i];
+                p1[i] = k1 * z[i] * pmm[i];
+                out[i * nc + base + m] = p1[i] * cs[i];
+                out[i * nc + base - m] = p1[i] * sn[i];
+            }
+            for l in (m + 2)..n {
+                let &(a, ab) = tab.next().expect("recurrence table matches band count");
+                let base = l * (l + 1);
+                for i in 0..W {
+                    let p = a * z[i] * p1[i] - ab * p2[i];
+                    p2[i] = p1[i];
+                    p1[i] = p;
+                    out[i * nc + base + m] = p * cs[i];
+                    out[i * nc + base - m] = p * sn[i];
+                }
+            }
+        }
+    }
+
+    /// High bands (`n >` [`PLAIN_MAX_BANDS`]): the recurrence with two additions.
+    ///
+    /// 1. **Compensation of the input rounding.** The rounded unit vector has
+    ///    `ε = ρ²+z²-1 ≠ 0` and `δ = u²+v²-1 ≠ 0` of order 1e-16. The recurrence treats `ρ` and
+    ///    `z` as independent, so it evaluates a function slightly *off* the sphere, and the error
+    ///    is systematic: Unsöld's sum moved by about `l·ε·κ(θ)`, i.e. linearly in `l` (2e-13 at
+    ///    `l = 2000`). We evaluate instead at the radial projection `(ρ, z)(1-ε/2)`: `ρ^m` picks
+    ///    up `1 - mε/2` (folded with the azimuth's `1 - mδ/2` into one factor per column) and
+    ///    `z` becomes `z + z_lo`, `z_lo = -zε/2`, whose effect `z_lo ∂P̄/∂z` is carried by the
+    ///    differentiated recurrence alongside (see [`column_high`]). `ε`, `δ` are computed
+    ///    exactly with FMA products. Measured (tests/sh_eval.rs): Unsöld's error at l = 2000 drops
+    ///    from ~2e-13 to ~2e-14.
+    /// 2. **Sectoral rescaling** (Holmes & Featherstone 2002): `P̄_mm` is carried times
+    ///    `2^(RESCALE_EXP k)` once it falls below `2^-RESCALE_EXP`, and unscaled as the column
+    ///    grows back, so columns that start below the normal range keep full relative precision.
+    fn eval_high(&self, d: [T; 3], out: &mut [T]) {
+        let n = self.bands;
+        let [x, y, z] = d;
+        let rho = rho_of(x, y);
+        let half = T::c(0.5);
+        let eps_r = sq2_minus_one(rho, z);
+        let zl = -z * eps_r * half;
+        let mut ab = self.ab.iter();
+        let p00 = T::c(P00);
+        column_high(out, n, 0, p00, z, zl, self.pm1[0], &mut ab, 0, None);
+        if n == 1 {
+            return;
+        }
+        if rho == T::zero() {
+            for l in 1..n {
+                let base = l * (l + 1);
+                for m in 1..=l {
+                    out[base + m] = T::zero();
+                    out[base - m] = T::zero();
+                }
+            }
+            return;
+        }
+        let (u, v) = (x / rho, y / rho);
+        // Per column m the magnitude (ρ(1-ε/2))^m |u+iv|^-m relative to what the recurrence
+        // carries: 1 - m(ε+δ)/2 to first order (the second order is ~1e-26 at m = 2000).
+        let h = (eps_r + sq2_minus_one(u, v)) * half;
+        let sqrt2 = T::SQRT_2();
+        let (mut c, mut s) = (T::one(), T::zero());
+        let mut pmm = p00;
+        let mut k: i32 = 0;
+        let big = T::c(2f64.powi(T::RESCALE_EXP));
+        let tiny = T::c(2f64.powi(-T::RESCALE_EXP));
+        for m in 1..n {
+            let (c2, s2) = (u * c - v * s, v * c + u * s);
+            c = c2;
+            s = s2;
+            pmm = self.pmm[m] * rho * pmm;
+            if pmm.abs() < tiny && pmm != T::zero() {
+                pmm = pmm * big;
+                k += 1;
+            }
+            let g = sqrt2 * (T::one() - T::c(m as f64) * h);
+            let pm1 = if m + 1 < n { self.pm1[m] } else { T::zero() };
+            column_high(out, n, m, pmm, z, zl, pm1, &mut ab, k, Some((g * c, g * s)));
+        }
+    }
 }
 
-/// One column `m` of the recurrence, `l = m..n-1`. `pmm` is the (possibly scaled by
-/// `2^(RESCALE_EXP k)`) sectoral value; `cs = (√2 c_m, √2 s_m)` for `m > 0`.
-#[inline(always)]
+fn bad_at<T: Real>(index: usize, d: &[T; 3]) -> ShError {
+    ShError::BadDirectionAt { index, dir: [d[0].f64(), d[1].f64(), d[2].f64()] }
+}
+
+/// `a² + b² - 1` to within a few units of `ε²` for `a² + b² ≈ 1`: the squares are split exactly
+/// with FMA (`a² = h + l`), and `h_a + h_b - 1` is exact by Sterbenz's lemma.
+#[inline]
+fn sq2_minus_one<T: Real>(a: T, b: T) -> T {
+    let (ah, bh) = (a * a, b * b);
+    let (al, bl) = (a.mul_add(a, -ah), b.mul_add(b, -bh));
+    // Two-sum of the high parts (Knuth), so the rounding of `ah + bh` is kept.
+    let s = ah + bh;
+    let bb = s - ah;
+    let e = (ah - (s - bb)) + (bh - bb);
+    (s - T::one()) + (e + (al + bl))
+}
+
+/// One column `m` of the compensated recurrence, `l = m..n-1` (see [`Evaluator::eval_high`]).
+/// `pmm` is the sectoral value times `2^(RESCALE_EXP k)`; `cs = g (c_m, s_m)` for `m > 0`.
 #[allow(clippy::too_many_arguments)]
-fn column<'a, T: Real>(
+fn column_high<T: Real>(
     out: &mut [T],
     n: usize,
     m: usize,
     pmm: T,
     z: T,
+    zl: T,
     pm1_coeff: T,
-    ab: &mut std::slice::Iter<'a, (T, T)>,
+    ab: &mut std::slice::Iter<'_, (T, T)>,
     mut k: i32,
     cs: Option<(T, T)>,
 ) {
     let tiny = T::c(2f64.powi(-T::RESCALE_EXP));
-    let unscale = |p: T, k: i32| -> T {
-        let mut p = p;
+    let unscale = |mut p: T, k: i32| -> T {
         for _ in 0..k {
             p = p * tiny;
         }
@@ -214,21 +412,116 @@ fn column<'a, T: Real>(
     if m + 1 >= n {
         return;
     }
-    let mut p2 = pmm;
+    // `q` = z_lo ∂P̄/∂z, the first-order shift to the projected point, by the derivative of the
+    // recurrence: q_l = a (z q_{l-1} + z_lo p_{l-1}) - ab q_{l-2}. It cannot be folded into `z`
+    // or added to `p` inside the loop: at ~1e-17 relative it is below half an ulp of `p` and
+    // would be rounded away at every step, while the bias it corrects accumulates.
+    let (mut p2, mut q2) = (pmm, T::zero());
     let mut p1 = pm1_coeff * z * pmm;
-    store(m + 1, unscale(p1, k));
+    let mut q1 = pm1_coeff * zl * pmm;
+    store(m + 1, unscale(p1 + q1, k));
     for l in (m + 2)..n {
         let &(a, ab_) = ab.next().expect("recurrence table matches band count");
-        let mut p = a * z * p1 - ab_ * p2;
+        let az = a * z;
+        let mut p = az * p1 - ab_ * p2;
+        let mut q = (az * q1 - ab_ * q2) + a * zl * p1;
         if k > 0 && p.abs() >= T::one() {
             // The column has grown back into range: drop one scale level.
             p = p * tiny;
             p1 = p1 * tiny;
+            q = q * tiny;
+            q1 = q1 * tiny;
             k -= 1;
         }
-        store(l, unscale(p, k));
-        p2 = p1;
-        p1 = p;
+        store(l, unscale(p + q, k));
+        (p2, p1) = (p1, p);
+        (q2, q1) = (q1, q);
+    }
+}
+
+/// Hand-unrolled polynomials for `n <= 4` bands (Sloan, "Stupid Spherical Harmonics Tricks",
+/// 2008, appendix, with the Condon-Shortley phase), `W` directions in lock-step. They equal the
+/// recurrence to a few ulps on unit input (tested).
+#[inline(always)]
+fn small_lanes<T: Real, const W: usize>(n: usize, d: &[[T; 3]; W], out: &mut [T]) {
+    debug_assert!(n <= UNROLLED_MAX_BANDS);
+    let nc = n * n;
+    let k = |v: f64| T::c(v);
+    for (i, &[x, y, z]) in d.iter().enumerate() {
+        let o = &mut out[i * nc..(i + 1) * nc];
+        o[0] = k(P00);
+        if n < 2 {
+            continue;
+        }
+        let c1 = k(0.488_602_511_902_919_92);
+        o[1] = -c1 * y;
+        o[2] = c1 * z;
+        o[3] = -c1 * x;
+        if n < 3 {
+            continue;
+        }
+        let (xx, yy, zz) = (x * x, y * y, z * z);
+        let c2 = k(1.092_548_430_592_079_1);
+        o[4] = c2 * x * y;
+        o[5] = -c2 * y * z;
+        o[6] = k(0.946_174_695_757_560_02) * zz - k(0.315_391_565_252_520_01);
+        o[7] = -c2 * x * z;
+        o[8] = k(0.546_274_215_296_039_54) * (xx - yy);
+        if n < 4 {
+            continue;
+        }
+        let c33 = k(0.590_043_589_926_643_51);
+        let c31 = k(0.457_045_799_464_465_74);
+        let t = k(5.0) * zz - T::one();
+        o[9] = -c33 * y * (k(3.0) * xx - yy);
+        o[10] = k(2.890_611_442_640_554_1) * x * y * z;
+        o[11] = -c31 * y * t;
+        o[12] = k(0.373_176_332_590_115_39) * z * (k(5.0) * zz - k(3.0));
+        o[13] = -c31 * x * t;
+        o[14] = k(1.445_305_721_320_277_0) * z * (xx - yy);
+        o[15] = -c33 * x * (xx - k(3.0) * yy);
+    }
+}
+
+/// Double-double helpers for the coefficient tables (Dekker 1971; Shewchuk 1997).
+mod dd {
+    #[derive(Clone, Copy)]
+    struct Dd(f64, f64);
+
+    fn two_sum(a: f64, b: f64) -> Dd {
+        let s = a + b;
+        let bb = s - a;
+        Dd(s, (a - (s - bb)) + (b - bb))
+    }
+
+    fn mul(a: Dd, b: Dd) -> Dd {
+        let p = a.0 * b.0;
+        let e = a.0.mul_add(b.0, -p) + (a.0 * b.1 + a.1 * b.0);
+        two_sum(p, e)
+    }
+
+    fn sub(a: Dd, b: Dd) -> Dd {
+        let s = two_sum(a.0, -b.0);
+        two_sum(s.0, s.1 + a.1 - b.1)
+    }
+
+    fn div(a: Dd, b: Dd) -> Dd {
+        let q = a.0 / b.0;
+        let r = sub(a, mul(b, Dd(q, 0.0)));
+        two_sum(q, (r.0 + r.1) / b.0)
+    }
+
+    /// `√(Π num / Π den)` of positive integers (exact in f64), rounded once to f64.
+    pub(super) fn sqrt_ratio(num: &[f64], den: &[f64]) -> f64 {
+        let prod = |f: &[f64]| f.iter().fold(Dd(1.0, 0.0), |acc, &v| mul(acc, Dd(v, 0.0)));
+        let r = div(prod(num), prod(den));
+        if r.0 <= 0.0 {
+            return 0.0;
+        }
+        // One Newton step from the f64 root doubles the precision.
+        let s = r.0.sqrt();
+        let e = sub(r, mul(Dd(s, 0.0), Dd(s, 0.0)));
+        s + (e.0 + e.1) / (2.0 * s)
     }
 }
 
