@@ -52,7 +52,17 @@ pub struct Evaluator<T: Real> {
     pm1: Vec<T>,
     /// `(a_lm, a_lm b_lm)` for each column m, l = m+2..n-1, in evaluation order.
     ab: Vec<(T, T)>,
+    /// f32 only: the f64 twin that evaluates the polar caps (see [`POLAR_Z_F32`]).
+    polar: Option<Box<Evaluator<f64>>>,
 }
+
+/// f32 directions with `|z|` above this are evaluated in f64 arithmetic and rounded (plain path,
+/// `bands <=` [`PLAIN_MAX_BANDS`]). Near `z = ±1` the two characteristic roots of the
+/// recurrence in `l` coincide, so its rounding errors accumulate ∝ `l^1.5` rather than `√l`:
+/// in f32 arithmetic that reaches 1.5e-5 of the band scale at `l = 32` a few degrees from a
+/// pole, above the 1e-5 target (measured in tests/sh_eval.rs), whatever the coefficient tables.
+/// The caps `|z| > 0.95` are 5% of the sphere, so the batch throughput barely changes.
+pub const POLAR_Z_F32: f32 = 0.95;
 
 /// f32 evaluator.
 pub type Evaluator32 = Evaluator<f32>;
@@ -90,7 +100,10 @@ impl<T: Real> Evaluator<T> {
                 ab.push((T::c(a), T::c(b)));
             }
         }
-        Ok(Evaluator { bands, pmm, pm1, ab })
+        let polar = (std::mem::size_of::<T>() == 4 && n > UNROLLED_MAX_BANDS && n <= PLAIN_MAX_BANDS)
+            .then(|| Evaluator::<f64>::new(n).map(Box::new))
+            .transpose()?;
+        Ok(Evaluator { bands, pmm, pm1, ab, polar })
     }
 
     /// The band count this evaluator was built for.
@@ -130,9 +143,21 @@ impl<T: Real> Evaluator<T> {
         if n <= UNROLLED_MAX_BANDS {
             small_lanes::<T, 1>(n, &[d], out);
         } else if n <= PLAIN_MAX_BANDS {
-            self.plain_lanes::<1>(&[d], out);
+            match self.polar_twin(d) {
+                Some(hi) => hi.plain_lanes(&[widen_unit(d)], &mut Narrow(out)),
+                None => self.plain_lanes(&[d], &mut Direct(out)),
+            }
         } else {
             self.eval_high(d, out);
+        }
+    }
+
+    /// The f64 twin if `d` (unit) is an f32 direction in a polar cap.
+    #[inline(always)]
+    fn polar_twin(&self, d: [T; 3]) -> Option<&Evaluator<f64>> {
+        match &self.polar {
+            Some(hi) if d[2].abs() > T::c(POLAR_Z_F32 as f64) => Some(hi),
+            _ => None,
         }
     }
 
@@ -142,7 +167,7 @@ impl<T: Real> Evaluator<T> {
     /// [`PLAIN_MAX_BANDS`] it is what the dispatcher runs.
     pub fn eval_recurrence_unchecked(&self, d: [T; 3], out: &mut [T]) {
         let n = self.bands;
-        self.plain_lanes::<1>(&[d], &mut out[..n * n]);
+        self.plain_lanes(&[d], &mut Direct(&mut out[..n * n]));
     }
 
     /// Evaluates a batch of directions (each normalised) into `out`, `bands²` values per
@@ -152,22 +177,52 @@ impl<T: Real> Evaluator<T> {
         let nc = self.len();
         self.check_out(out.len(), dirs.len())?;
         const CHUNK: usize = 256;
+        let n = self.bands;
         let work = |(ci, (ds, os)): (usize, (&[[T; 3]], &mut [T]))| -> Result<(), ShError> {
-            let mut lanes = ds.chunks_exact(LANES);
-            let mut outs = os.chunks_exact_mut(LANES * nc);
-            for (g, (dl, ol)) in (&mut lanes).zip(&mut outs).enumerate() {
-                let mut u = [[T::zero(); 3]; LANES];
-                for (j, (d, u)) in dl.iter().zip(u.iter_mut()).enumerate() {
-                    *u = normalize(*d).map_err(|_| bad_at(ci * CHUNK + g * LANES + j, d))?;
+            let unit = |j: usize| normalize(ds[j]).map_err(|_| bad_at(ci * CHUNK + j, &ds[j]));
+            if n <= UNROLLED_MAX_BANDS {
+                // Contiguous groups of LANES, then the tail one by one.
+                let groups = ds.len() / LANES;
+                for (g, o) in os.chunks_exact_mut(LANES * nc).enumerate() {
+                    let mut u = [[T::zero(); 3]; LANES];
+                    for (k, u) in u.iter_mut().enumerate() {
+                        *u = unit(g * LANES + k)?;
+                    }
+                    small_lanes::<T, LANES>(n, &u, o);
                 }
-                self.eval_lanes(&u, ol);
-            }
-            let done = ds.len() - lanes.remainder().len();
-            for (j, (d, o)) in
-                lanes.remainder().iter().zip(outs.into_remainder().chunks_exact_mut(nc)).enumerate()
-            {
-                let u = normalize(*d).map_err(|_| bad_at(ci * CHUNK + done + j, d))?;
-                self.eval_unit_unchecked(u, o);
+                for j in groups * LANES..ds.len() {
+                    self.eval_unit_unchecked(unit(j)?, &mut os[j * nc..(j + 1) * nc]);
+                }
+            } else if n <= PLAIN_MAX_BANDS {
+                // Gather directions into lanes (polar f32 ones go to the f64 twin one by one);
+                // each result depends on its own direction only, so grouping changes no bit.
+                let mut scratch = vec![[T::zero(); LANES]; nc];
+                let (mut lane, mut idx, mut k) = ([[T::zero(); 3]; LANES], [0usize; LANES], 0);
+                for j in 0..ds.len() {
+                    let u = unit(j)?;
+                    if self.polar_twin(u).is_some() {
+                        self.eval_unit_unchecked(u, &mut os[j * nc..(j + 1) * nc]);
+                        continue;
+                    }
+                    (lane[k], idx[k]) = (u, j);
+                    k += 1;
+                    if k == LANES {
+                        self.plain_lanes(&lane, &mut Soa(&mut scratch));
+                        for (i, &j) in idx.iter().enumerate() {
+                            for (o, s) in os[j * nc..(j + 1) * nc].iter_mut().zip(&scratch) {
+                                *o = s[i];
+                            }
+                        }
+                        k = 0;
+                    }
+                }
+                for i in 0..k {
+                    self.eval_unit_unchecked(lane[i], &mut os[idx[i] * nc..(idx[i] + 1) * nc]);
+                }
+            } else {
+                for j in 0..ds.len() {
+                    self.eval_high(unit(j)?, &mut os[j * nc..(j + 1) * nc]);
+                }
             }
             Ok(())
         };
@@ -178,21 +233,6 @@ impl<T: Real> Evaluator<T> {
             .zip(out.par_chunks_mut(CHUNK * nc))
             .enumerate()
             .try_for_each(work)
-    }
-
-    /// [`LANES`] unit directions at once, each exactly as [`Self::eval_unit_unchecked`].
-    fn eval_lanes(&self, d: &[[T; 3]; LANES], out: &mut [T]) {
-        let n = self.bands;
-        if n <= UNROLLED_MAX_BANDS {
-            small_lanes::<T, LANES>(n, d, out);
-        } else if n <= PLAIN_MAX_BANDS {
-            self.plain_lanes::<LANES>(d, out);
-        } else {
-            let nc = n * n;
-            for (d, o) in d.iter().zip(out.chunks_exact_mut(nc)) {
-                self.eval_high(*d, o);
-            }
-        }
     }
 
     fn check_out(&self, got: usize, count: usize) -> Result<(), ShError> {
@@ -207,19 +247,26 @@ impl<T: Real> Evaluator<T> {
     /// `n²`). No rescaling: below [`PLAIN_MAX_BANDS`] a column that starts below the normal range
     /// (`ρ` tiny) cannot grow back to a significant size (see [`Self::eval_high`]).
     #[inline(always)]
-    fn plain_lanes<const W: usize>(&self, d: &[[T; 3]; W], out: &mut [T]) {
+    fn plain_lanes<const W: usize, S: Sink<T, W>>(&self, d: &[[T; 3]; W], out: &mut S) {
         let n = self.bands;
-        let nc = n * n;
         let p00 = T::c(P00);
         let sqrt2 = T::SQRT_2();
-        let mut z = [T::zero(); W];
+        // z enters as `z·p = s (p - w p)`, s = sign z, w = 1-|z| = ρ²/(1+|z|) from x and y: near
+        // the poles an ulp of z is a large error in 1-|z| ≈ ρ²/2 (which is what P̄_lm depends on
+        // there), costing ~l²/2 ulp; w keeps the full relative precision of ρ. This is what makes
+        // f32 reach 1e-5 at l = 32 close to the poles.
+        let mut sg = [T::one(); W];
+        let mut w = [T::zero(); W];
         let mut rho = [T::zero(); W];
         let mut u = [T::one(); W];
         let mut v = [T::zero(); W];
         for i in 0..W {
-            let [x, y, zi] = d[i];
-            z[i] = zi;
+            let [x, y, z] = d[i];
             rho[i] = rho_of(x, y);
+            w[i] = rho[i] * rho[i] / (T::one() + z.abs());
+            if z < T::zero() {
+                sg[i] = -T::one();
+            }
             // (u, v) = (1, 0) on the poles, where every m != 0 value is zero through P̄_mm.
             if rho[i] > T::zero() {
                 u[i] = x / rho[i];
@@ -227,9 +274,7 @@ impl<T: Real> Evaluator<T> {
             }
         }
         // m = 0: the zonal column.
-        for i in 0..W {
-            out[i * nc] = p00;
-        }
+        out.put(0, [p00; W]);
         if n == 1 {
             return;
         }
@@ -237,19 +282,19 @@ impl<T: Real> Evaluator<T> {
         let mut p2 = [p00; W];
         let k1 = self.pm1[0];
         for i in 0..W {
-            p1[i] = k1 * z[i] * p00;
-            out[i * nc + 2] = p1[i];
+            p1[i] = k1 * sg[i] * (p00 - w[i] * p00);
         }
+        out.put(2, p1);
         let mut tab = self.ab.iter();
         for l in 2..n {
             let &(a, ab) = tab.next().expect("recurrence table matches band count");
             let base = l * (l + 1);
             for i in 0..W {
-                let p = a * z[i] * p1[i] - ab * p2[i];
+                let p = a * sg[i] * (p1[i] - w[i] * p1[i]) - ab * p2[i];
                 p2[i] = p1[i];
                 p1[i] = p;
-                out[i * nc + base] = p;
             }
+            out.put(base, p1);
         }
         // m >= 1: azimuth by complex multiplication, sectoral start, then the column.
         let mut c = [T::one(); W];
@@ -257,6 +302,7 @@ impl<T: Real> Evaluator<T> {
         let mut pmm = [p00; W];
         let mut cs = [T::zero(); W];
         let mut sn = [T::zero(); W];
+        let (mut vp, mut vn) = ([T::zero(); W], [T::zero(); W]);
         for m in 1..n {
             let km = self.pmm[m];
             let base = m * (m + 1);
@@ -267,9 +313,11 @@ impl<T: Real> Evaluator<T> {
                 pmm[i] = km * rho[i] * pmm[i];
                 cs[i] = sqrt2 * c2;
                 sn[i] = sqrt2 * s2;
-                out[i * nc + base + m] = pmm[i] * cs[i];
-                out[i * nc + base - m] = pmm[i] * sn[i];
+                vp[i] = pmm[i] * cs[i];
+                vn[i] = pmm[i] * sn[i];
             }
+            out.put(base + m, vp);
+            out.put(base - m, vn);
             if m + 1 == n {
                 break;
             }
@@ -277,20 +325,24 @@ impl<T: Real> Evaluator<T> {
             let base = (m + 1) * (m + 2);
             for i in 0..W {
                 p2[i] = pmm[i];
-                p1[i] = k1 * z[i] * pmm[i];
-                out[i * nc + base + m] = p1[i] * cs[i];
-                out[i * nc + base - m] = p1[i] * sn[i];
+                p1[i] = k1 * sg[i] * (pmm[i] - w[i] * pmm[i]);
+                vp[i] = p1[i] * cs[i];
+                vn[i] = p1[i] * sn[i];
             }
+            out.put(base + m, vp);
+            out.put(base - m, vn);
             for l in (m + 2)..n {
                 let &(a, ab) = tab.next().expect("recurrence table matches band count");
                 let base = l * (l + 1);
                 for i in 0..W {
-                    let p = a * z[i] * p1[i] - ab * p2[i];
+                    let p = a * sg[i] * (p1[i] - w[i] * p1[i]) - ab * p2[i];
                     p2[i] = p1[i];
                     p1[i] = p;
-                    out[i * nc + base + m] = p * cs[i];
-                    out[i * nc + base - m] = p * sn[i];
+                    vp[i] = p * cs[i];
+                    vn[i] = p * sn[i];
                 }
+                out.put(base + m, vp);
+                out.put(base - m, vn);
             }
         }
     }
@@ -356,6 +408,50 @@ impl<T: Real> Evaluator<T> {
             let pm1 = if m + 1 < n { self.pm1[m] } else { T::zero() };
             column_high(out, n, m, pmm, z, zl, pm1, &mut ab, k, Some((g * c, g * s)));
         }
+    }
+}
+
+/// Where the lock-step recurrence puts value `idx` of its `W` lanes.
+trait Sink<T, const W: usize> {
+    fn put(&mut self, idx: usize, v: [T; W]);
+}
+
+/// One direction, straight into its output slice.
+struct Direct<'a, T>(&'a mut [T]);
+
+impl<T: Copy> Sink<T, 1> for Direct<'_, T> {
+    #[inline(always)]
+    fn put(&mut self, idx: usize, v: [T; 1]) {
+        self.0[idx] = v[0];
+    }
+}
+
+/// An f64 evaluation written into an f32 (or f64) output, rounding once.
+struct Narrow<'a, T>(&'a mut [T]);
+
+impl<T: Real> Sink<f64, 1> for Narrow<'_, T> {
+    #[inline(always)]
+    fn put(&mut self, idx: usize, v: [f64; 1]) {
+        self.0[idx] = T::c(v[0]);
+    }
+}
+
+/// A unit direction of type `T` as an f64 unit vector (renormalised: an f32 unit vector is
+/// only unit to ~6e-8, which the f64 recurrence would see as a radial error).
+#[inline]
+fn widen_unit<T: Real>(d: [T; 3]) -> [f64; 3] {
+    let (x, y, z) = (d[0].f64(), d[1].f64(), d[2].f64());
+    let inv = (x * x + y * y + z * z).sqrt().recip();
+    [x * inv, y * inv, z * inv]
+}
+
+/// `W` directions, lane-major (`[idx][lane]`).
+struct Soa<'a, T, const W: usize>(&'a mut [[T; W]]);
+
+impl<T: Copy, const W: usize> Sink<T, W> for Soa<'_, T, W> {
+    #[inline(always)]
+    fn put(&mut self, idx: usize, v: [T; W]) {
+        self.0[idx] = v;
     }
 }
 

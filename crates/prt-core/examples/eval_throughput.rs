@@ -1,0 +1,75 @@
+//! Directions per second of the SH basis evaluation, for side-by-side comparison with
+//! sphericart (tools/bench_sphericart.py runs both on the same batch and thread count).
+//!
+//! `cargo run --release -p prt-core --example eval_throughput -- --bands 9 --threads 2 [--n 1000000] [--f32] [--reps 5]`
+//!
+//! The batch is the spherical Fibonacci set of `n` unit directions (the same formula as the
+//! Python script), evaluated with `Evaluator::eval_batch` into one preallocated buffer; the best
+//! of `reps` runs is reported, as directions/s.
+
+use prt_core::sh::{Evaluator32, Evaluator64};
+use std::time::Instant;
+
+fn fibonacci(n: usize) -> Vec<[f64; 3]> {
+    let golden = (5f64.sqrt() - 1.0) / 2.0;
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - (2 * i + 1) as f64 / n as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * std::f64::consts::PI * ((i as f64 * golden).fract());
+            [r * phi.cos(), r * phi.sin(), z]
+        })
+        .collect()
+}
+
+fn main() {
+    let mut bands = 9usize;
+    let mut threads = 1usize;
+    let mut n = 1_000_000usize;
+    let mut reps = 5usize;
+    let mut f32_ = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut val = || args.next().and_then(|v| v.parse::<usize>().ok()).expect("numeric argument");
+        match a.as_str() {
+            "--bands" => bands = val(),
+            "--threads" => threads = val(),
+            "--n" => n = val(),
+            "--reps" => reps = val(),
+            "--f32" => f32_ = true,
+            _ => panic!("unknown argument {a}; see the doc comment"),
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let dirs = fibonacci(n);
+    let best = pool.install(|| {
+        if f32_ {
+            let d32: Vec<[f32; 3]> = dirs.iter().map(|d| [d[0] as f32, d[1] as f32, d[2] as f32]).collect();
+            let ev = Evaluator32::new(bands).unwrap();
+            let mut out = vec![0f32; n * bands * bands];
+            time(reps, || ev.eval_batch(&d32, &mut out).unwrap())
+        } else {
+            let ev = Evaluator64::new(bands).unwrap();
+            let mut out = vec![0f64; n * bands * bands];
+            time(reps, || ev.eval_batch(&dirs, &mut out).unwrap())
+        }
+    });
+    println!(
+        "prtbake {} bands={bands} l_max={} threads={threads} n={n}: {:.3e} directions/s ({:.1} ns/direction)",
+        if f32_ { "f32" } else { "f64" },
+        bands - 1,
+        n as f64 / best,
+        best * 1e9 / n as f64
+    );
+}
+
+fn time(reps: usize, mut f: impl FnMut()) -> f64 {
+    f(); // warm up: page in the output buffer
+    (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
