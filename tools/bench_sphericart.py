@@ -6,8 +6,9 @@
 Creates (once) a venv in tools/.cache/venv-sphericart with `sphericart` and `numpy`, evaluates
 the spherical Fibonacci set of n unit directions (the same formula as the Rust example) with
 sphericart.SphericalHarmonics(l_max = bands-1) (sphericart 2.x: orthonormal; the
-normalized=True flag of 1.x became this class) at float64 and float32, best of
-5 runs, and runs `cargo run --release -p prt-core --example eval_throughput` with the same
+normalized=True flag of 1.x became this class) at float64 and float32, in blocks of --block
+directions per call (both sides; sphericart allocates each call's output), best of 5 runs over
+the whole batch, and runs `cargo run --release -p prt-core --example eval_throughput` with the same
 arguments. Prints directions/s for both. sphericart orders and signs its real harmonics
 differently (no Condon-Shortley phase): irrelevant for speed, so values are not compared.
 Thread count: sphericart uses OpenMP, set through OMP_NUM_THREADS before it is imported.
@@ -33,7 +34,7 @@ def ensure_venv():
     return py
 
 
-def measure(bands, threads, n, reps):
+def measure(bands, threads, n, reps, block):
     """Runs inside the venv (child process, so OMP_NUM_THREADS is set before the import)."""
     import numpy as np
     import sphericart
@@ -45,9 +46,10 @@ def measure(bands, threads, n, reps):
     xyz = np.ascontiguousarray(np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1))
     calc = sphericart.SphericalHarmonics(bands - 1)  # orthonormal (2.x; SolidHarmonics is the other)
     for dtype in (np.float64, np.float32):
-        x = xyz.astype(dtype)
-        calc.compute(x)  # warm up
-        best = min(timed(lambda: calc.compute(x)) for _ in range(reps))
+        blocks = [np.ascontiguousarray(xyz[i:i + block].astype(dtype)) for i in range(0, n, block)]
+        run = lambda: [calc.compute(b) for b in blocks]  # noqa: E731
+        calc.compute(blocks[0])  # warm up
+        best = min(timed(run) for _ in range(reps))
         name = "f64" if dtype == np.float64 else "f32"
         print(f"sphericart {name} bands={bands} l_max={bands - 1} threads={threads} n={n}: "
               f"{n / best:.3e} directions/s ({best * 1e9 / n:.1f} ns/direction)", flush=True)
@@ -65,11 +67,12 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--n", type=int, default=1_000_000)
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--block", type=int, default=65536, help="directions per call (bounds memory)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
         for b in a.bands:
-            measure(b, a.threads, a.n, a.reps)
+            measure(b, a.threads, a.n, a.reps, a.block)
         return
     py = ensure_venv()
     env = dict(os.environ, OMP_NUM_THREADS=str(a.threads))
@@ -77,10 +80,10 @@ def main():
     exe = os.path.join(ROOT, "target", "release", "examples", "eval_throughput")
     for b in a.bands:
         subprocess.check_call([py, os.path.abspath(__file__), "--child", "--bands", str(b), "--threads", str(a.threads),
-                               "--n", str(a.n), "--reps", str(a.reps)], env=env)
+                               "--n", str(a.n), "--reps", str(a.reps), "--block", str(a.block)], env=env)
         for extra in ([], ["--f32"]):
             subprocess.check_call([exe, "--bands", str(b), "--threads", str(a.threads), "--n", str(a.n),
-                                   "--reps", str(a.reps)] + extra, cwd=ROOT)
+                                   "--reps", str(a.reps), "--block", str(a.block)] + extra, cwd=ROOT)
 
 
 if __name__ == "__main__":

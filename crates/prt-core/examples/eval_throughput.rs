@@ -4,8 +4,9 @@
 //! `cargo run --release -p prt-core --example eval_throughput -- --bands 9 --threads 2 [--n 1000000] [--f32] [--reps 5]`
 //!
 //! The batch is the spherical Fibonacci set of `n` unit directions (the same formula as the
-//! Python script), evaluated with `Evaluator::eval_batch` into one preallocated buffer; the best
-//! of `reps` runs is reported, as directions/s.
+//! Python script), evaluated with `Evaluator::eval_batch` in blocks of `--block` directions
+//! (default 65536, as the Python script) into one reused buffer, which bounds memory at high band
+//! counts; the best of `reps` runs over the whole batch is reported, as directions/s.
 
 use prt_core::sh::{Evaluator32, Evaluator64};
 use std::time::Instant;
@@ -28,30 +29,52 @@ fn main() {
     let mut n = 1_000_000usize;
     let mut reps = 5usize;
     let mut f32_ = false;
+    let mut block = 65536usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        let mut val = || args.next().and_then(|v| v.parse::<usize>().ok()).expect("numeric argument");
+        let mut val = || {
+            args.next()
+                .and_then(|v| v.parse::<usize>().ok())
+                .expect("numeric argument")
+        };
         match a.as_str() {
             "--bands" => bands = val(),
             "--threads" => threads = val(),
             "--n" => n = val(),
             "--reps" => reps = val(),
+            "--block" => block = val(),
             "--f32" => f32_ = true,
             _ => panic!("unknown argument {a}; see the doc comment"),
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     let dirs = fibonacci(n);
     let best = pool.install(|| {
         if f32_ {
-            let d32: Vec<[f32; 3]> = dirs.iter().map(|d| [d[0] as f32, d[1] as f32, d[2] as f32]).collect();
+            let d32: Vec<[f32; 3]> = dirs
+                .iter()
+                .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
+                .collect();
             let ev = Evaluator32::new(bands).unwrap();
-            let mut out = vec![0f32; n * bands * bands];
-            time(reps, || ev.eval_batch(&d32, &mut out).unwrap())
+            let nc = bands * bands;
+            let mut out = vec![0f32; block.min(n) * nc];
+            time(reps, || {
+                for ds in d32.chunks(block) {
+                    ev.eval_batch(ds, &mut out[..ds.len() * nc]).unwrap();
+                }
+            })
         } else {
             let ev = Evaluator64::new(bands).unwrap();
-            let mut out = vec![0f64; n * bands * bands];
-            time(reps, || ev.eval_batch(&dirs, &mut out).unwrap())
+            let nc = bands * bands;
+            let mut out = vec![0f64; block.min(n) * nc];
+            time(reps, || {
+                for ds in dirs.chunks(block) {
+                    ev.eval_batch(ds, &mut out[..ds.len() * nc]).unwrap();
+                }
+            })
         }
     });
     println!(

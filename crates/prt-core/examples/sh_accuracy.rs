@@ -22,7 +22,11 @@ impl Rng {
     }
     fn dir(&mut self) -> [f64; 3] {
         loop {
-            let v = [2.0 * self.uniform() - 1.0, 2.0 * self.uniform() - 1.0, 2.0 * self.uniform() - 1.0];
+            let v = [
+                2.0 * self.uniform() - 1.0,
+                2.0 * self.uniform() - 1.0,
+                2.0 * self.uniform() - 1.0,
+            ];
             let r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             if r2 > 0.01 && r2 <= 1.0 {
                 let inv = 1.0 / r2.sqrt();
@@ -36,7 +40,11 @@ fn sum_comp(it: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for v in it {
         let t = s + v;
-        c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+        c += if s.abs() >= v.abs() {
+            (s - t) + v
+        } else {
+            (v - t) + s
+        };
         s = t;
     }
     s + c
@@ -47,7 +55,13 @@ fn s2(l: usize) -> f64 {
 }
 
 /// Per-l Unsöld errors and addition-theorem errors for a pair of directions.
-fn errors(ev: &Evaluator64, a: [f64; 3], b: [f64; 3], ya: &mut [f64], yb: &mut [f64]) -> (Vec<f64>, Vec<f64>) {
+fn errors(
+    ev: &Evaluator64,
+    a: [f64; 3],
+    b: [f64; 3],
+    ya: &mut [f64],
+    yb: &mut [f64],
+) -> (Vec<f64>, Vec<f64>) {
     let n = ev.bands();
     ev.eval(a, ya).unwrap();
     ev.eval(b, yb).unwrap();
@@ -56,9 +70,16 @@ fn errors(ev: &Evaluator64, a: [f64; 3], b: [f64; 3], ya: &mut [f64], yb: &mut [
         [d[0] / r, d[1] / r, d[2] / r]
     };
     let (ua, ub) = (unit(a), unit(b));
-    let p = legendre_all(n, sum_comp([ua[0] * ub[0], ua[1] * ub[1], ua[2] * ub[2]].into_iter()).clamp(-1.0, 1.0));
-    let un = (0..n).map(|l| (sum_comp((l * l..(l + 1) * (l + 1)).map(|i| ya[i] * ya[i])) / s2(l) - 1.0).abs()).collect();
-    let ad = (0..n).map(|l| (sum_comp((l * l..(l + 1) * (l + 1)).map(|i| ya[i] * yb[i])) / s2(l) - p[l]).abs()).collect();
+    let p = legendre_all(
+        n,
+        sum_comp([ua[0] * ub[0], ua[1] * ub[1], ua[2] * ub[2]].into_iter()).clamp(-1.0, 1.0),
+    );
+    let un = (0..n)
+        .map(|l| (sum_comp((l * l..(l + 1) * (l + 1)).map(|i| ya[i] * ya[i])) / s2(l) - 1.0).abs())
+        .collect();
+    let ad = (0..n)
+        .map(|l| (sum_comp((l * l..(l + 1) * (l + 1)).map(|i| ya[i] * yb[i])) / s2(l) - p[l]).abs())
+        .collect();
     (un, ad)
 }
 
@@ -87,19 +108,33 @@ fn main() {
     println!("generic directions ({ndir} pairs), worst:");
     println!(
         "  Unsold    l=200 {:.2e}  l=1000 {:.2e}  l=2000 {:.2e}  all l<=2000 {:.2e}",
-        wu[200], wu[1000], wu[2000], all(&wu)
+        wu[200],
+        wu[1000],
+        wu[2000],
+        all(&wu)
     );
     println!(
         "  addition  l=200 {:.2e}  l=1000 {:.2e}  l=2000 {:.2e}  all l<=2000 {:.2e}",
-        wa[200], wa[1000], wa[2000], all(&wa)
+        wa[200],
+        wa[1000],
+        wa[2000],
+        all(&wa)
     );
     let (mut pu, mut pa) = (0.0f64, 0.0f64);
     for k in 0..6 {
         let (theta, phi) = (1e-6 / (1 + k) as f64, 0.7 + k as f64);
         let sz = if k % 2 == 0 { 1.0 } else { -1.0 };
-        let a = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), sz * theta.cos()];
+        let a = [
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            sz * theta.cos(),
+        ];
         let t2 = theta * 0.5;
-        let b = [t2.sin() * (phi + 2.0).cos(), t2.sin() * (phi + 2.0).sin(), sz * t2.cos()];
+        let b = [
+            t2.sin() * (phi + 2.0).cos(),
+            t2.sin() * (phi + 2.0).sin(),
+            sz * t2.cos(),
+        ];
         let (u, ad) = errors(&ev, a, b, &mut ya, &mut yb);
         pu = pu.max(all(&u));
         pa = pa.max(all(&ad));
@@ -112,15 +147,23 @@ fn main() {
     let mut wf = 0.0f64;
     for k in 0..20000 {
         let d = if k % 4 == 0 {
-            let (theta, phi) = (1e-4 * 5000f64.powf(rng.uniform()), 6.283 * rng.uniform());
+            let (theta, phi) = (
+                1e-4 * 5000f64.powf(rng.uniform()),
+                std::f64::consts::TAU * rng.uniform(),
+            );
             let sz = if k % 8 == 0 { 1.0 } else { -1.0 };
-            [theta.sin() * phi.cos(), theta.sin() * phi.sin(), sz * theta.cos()]
+            [
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                sz * theta.cos(),
+            ]
         } else {
             rng.dir()
         };
         let d32 = [d[0] as f32, d[1] as f32, d[2] as f32];
         e32.eval(d32, &mut y32).unwrap();
-        e64.eval([d32[0] as f64, d32[1] as f64, d32[2] as f64], &mut y64).unwrap();
+        e64.eval([d32[0] as f64, d32[1] as f64, d32[2] as f64], &mut y64)
+            .unwrap();
         for l in 0..33 {
             for i in l * l..(l + 1) * (l + 1) {
                 wf = wf.max((y32[i] as f64 - y64[i]).abs() / s2(l).sqrt());

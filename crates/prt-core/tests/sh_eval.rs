@@ -25,7 +25,11 @@ impl Rng {
     }
     fn dir(&mut self) -> [f64; 3] {
         loop {
-            let v = [2.0 * self.uniform() - 1.0, 2.0 * self.uniform() - 1.0, 2.0 * self.uniform() - 1.0];
+            let v = [
+                2.0 * self.uniform() - 1.0,
+                2.0 * self.uniform() - 1.0,
+                2.0 * self.uniform() - 1.0,
+            ];
             let r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             if r2 > 0.01 && r2 <= 1.0 {
                 let inv = 1.0 / r2.sqrt();
@@ -40,7 +44,11 @@ fn sum_comp(it: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for v in it {
         let t = s + v;
-        c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+        c += if s.abs() >= v.abs() {
+            (s - t) + v
+        } else {
+            (v - t) + s
+        };
         s = t;
     }
     s + c
@@ -94,7 +102,9 @@ struct Point {
 fn reference() -> (Vec<Block>, Vec<Point>) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sh_reference.txt");
     let text = std::fs::read_to_string(path).expect("reference data (tools/gen_sh_reference.py)");
-    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
     let (mut blocks, mut points) = (Vec::new(), Vec::new());
     let f = |s: &str| s.parse::<f64>().unwrap();
     while let Some(line) = lines.next() {
@@ -140,13 +150,22 @@ fn matches_mpmath_reference_to_l200() {
         let n = b.lmax + 1;
         // The dispatcher (compensated path above 64 bands, plain recurrence below) ...
         let err = max_err_vs_block(&eval64(n, b.dir), b, b.lmax);
-        assert!(err < 1e-12, "dir {:?} lmax {}: error {err:e}", b.dir, b.lmax);
+        assert!(
+            err < 1e-12,
+            "dir {:?} lmax {}: error {err:e}",
+            b.dir,
+            b.lmax
+        );
         // ... the plain recurrence at every band count ...
         let ev = Evaluator64::new(n).unwrap();
         let mut y = vec![0.0; n * n];
         ev.eval_recurrence_unchecked(unit(b.dir), &mut y);
         let err = max_err_vs_block(&y, b, b.lmax);
-        assert!(err < 1e-12, "plain recurrence, dir {:?}: error {err:e}", b.dir);
+        assert!(
+            err < 1e-12,
+            "plain recurrence, dir {:?}: error {err:e}",
+            b.dir
+        );
         // ... and every small band count, including the unrolled polynomials.
         // A few ulps of the band scale (4.4e-16 is 2 ulps of 1).
         for n in 1..=6 {
@@ -183,8 +202,18 @@ fn high_bands_keep_full_relative_precision() {
         for p in pts {
             let got = y[prt_core::sh::index(p.l, p.m)];
             let rel = (got - p.val).abs() / p.val.abs();
-            let tol = if p.val.abs() > 1e-3 * band_scale(l) { 1e-11 } else { 1e-9 };
-            assert!(rel < tol, "l={} m={}: {got:e} vs {:e} (rel {rel:e})", p.l, p.m, p.val);
+            let tol = if p.val.abs() > 1e-3 * band_scale(l) {
+                1e-11
+            } else {
+                1e-9
+            };
+            assert!(
+                rel < tol,
+                "l={} m={}: {got:e} vs {:e} (rel {rel:e})",
+                p.l,
+                p.m,
+                p.val
+            );
         }
     }
 }
@@ -208,7 +237,10 @@ fn unsold_and_addition_every_l_to_2000_generic() {
         let (a, b) = (rng.dir(), rng.dir());
         ev.eval(a, &mut ya).unwrap();
         ev.eval(b, &mut yb).unwrap();
-        worst.0 = worst.0.max(unsold_max(&ya, bands)).max(unsold_max(&yb, bands));
+        worst.0 = worst
+            .0
+            .max(unsold_max(&ya, bands))
+            .max(unsold_max(&yb, bands));
         worst.1 = worst.1.max(addition_max(&ya, &yb, a, b, bands));
     }
     assert!(worst.0 < 1e-13, "Unsöld error {:e}", worst.0);
@@ -227,9 +259,17 @@ fn unsold_and_addition_near_the_poles() {
         for &south in &[false, true] {
             let phi = 0.7 + k as f64;
             let sz = if south { -1.0 } else { 1.0 };
-            let a = unit([theta.sin() * phi.cos(), theta.sin() * phi.sin(), sz * theta.cos()]);
+            let a = unit([
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                sz * theta.cos(),
+            ]);
             let t2 = 0.5 * theta;
-            let b = unit([t2.sin() * (phi + 2.0).cos(), t2.sin() * (phi + 2.0).sin(), sz * t2.cos()]);
+            let b = unit([
+                t2.sin() * (phi + 2.0).cos(),
+                t2.sin() * (phi + 2.0).sin(),
+                sz * t2.cos(),
+            ]);
             ev.eval(a, &mut ya).unwrap();
             ev.eval(b, &mut yb).unwrap();
             worst.0 = worst.0.max(unsold_max(&ya, bands));
@@ -237,13 +277,22 @@ fn unsold_and_addition_near_the_poles() {
         }
     }
     assert!(worst.0 < 1e-9, "Unsöld error near the poles {:e}", worst.0);
-    assert!(worst.1 < 1e-9, "addition theorem error near the poles {:e}", worst.1);
+    assert!(
+        worst.1 < 1e-9,
+        "addition theorem error near the poles {:e}",
+        worst.1
+    );
 }
 
 #[test]
 fn exact_zeros_at_the_poles() {
     for &bands in &[1usize, 2, 3, 4, 5, 9, 64, 65, 300] {
-        for &d in &[[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 7.5], [-0.0, 0.0, -1e-300]] {
+        for &d in &[
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [0.0, 0.0, 7.5],
+            [-0.0, 0.0, -1e-300],
+        ] {
             let y = eval64(bands, d);
             let north = d[2] > 0.0;
             for l in 0..bands {
@@ -255,9 +304,17 @@ fn exact_zeros_at_the_poles() {
                 // y_l0 at the poles is ±s_l (P_l(±1) = (±1)^l). At z = ±1 the recurrence's two
                 // characteristic roots coincide, so the rounding of its coefficients accumulates
                 // ∝ l²: measured 2.3e-13 at l = 299 (~2.6e-18 l²); bound 1e-17 l² + 4e-16.
-                let expect = if north || l % 2 == 0 { band_scale(l) } else { -band_scale(l) };
+                let expect = if north || l % 2 == 0 {
+                    band_scale(l)
+                } else {
+                    -band_scale(l)
+                };
                 let tol = (1e-17 * (l * l) as f64 + 4e-16) * band_scale(l);
-                assert!((y[base] - expect).abs() < tol, "bands {bands} l {l}: {} vs {expect}", y[base]);
+                assert!(
+                    (y[base] - expect).abs() < tol,
+                    "bands {bands} l {l}: {} vs {expect}",
+                    y[base]
+                );
             }
         }
     }
@@ -291,7 +348,12 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
             ev.eval_recurrence_unchecked(d, &mut b);
             for l in 0..bands {
                 for i in l * l..(l + 1) * (l + 1) {
-                    assert!((a[i] - b[i]).abs() <= 2e-15 * band_scale(l), "bands {bands} i {i}: {} vs {}", a[i], b[i]);
+                    assert!(
+                        (a[i] - b[i]).abs() <= 2e-15 * band_scale(l),
+                        "bands {bands} i {i}: {} vs {}",
+                        a[i],
+                        b[i]
+                    );
                 }
             }
         }
@@ -305,7 +367,12 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
         ev.eval_recurrence_unchecked(d, &mut b);
         for l in 0..bands {
             for i in l * l..(l + 1) * (l + 1) {
-                assert!((a[i] - b[i]).abs() <= 1e-13 * band_scale(l), "i {i}: {} vs {}", a[i], b[i]);
+                assert!(
+                    (a[i] - b[i]).abs() <= 1e-13 * band_scale(l),
+                    "i {i}: {} vs {}",
+                    a[i],
+                    b[i]
+                );
             }
         }
     }
@@ -322,14 +389,21 @@ fn f32_matches_f64_to_l32() {
         let theta = 1e-4 * 5000f64.powf(k as f64 / 400.0);
         let phi = 0.37 * k as f64;
         let sz = if k % 2 == 0 { 1.0 } else { -1.0 };
-        dirs.push([theta.sin() * phi.cos(), theta.sin() * phi.sin(), sz * theta.cos()]);
+        dirs.push([
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            sz * theta.cos(),
+        ]);
     }
     let mut worst = 0.0f64;
     for &bands in &[1usize, 2, 3, 4, 5, 9, 17, 33] {
         let e32 = Evaluator32::new(bands).unwrap();
         let mut y32 = vec![0.0f32; bands * bands];
         let mut batch = vec![0.0f32; bands * bands * dirs.len()];
-        let d32: Vec<[f32; 3]> = dirs.iter().map(|d| [d[0] as f32, d[1] as f32, d[2] as f32]).collect();
+        let d32: Vec<[f32; 3]> = dirs
+            .iter()
+            .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
+            .collect();
         e32.eval_batch(&d32, &mut batch).unwrap();
         for (d, yb) in d32.iter().zip(batch.chunks_exact(bands * bands)) {
             // Compare at the same (f32-representable) direction.
@@ -361,21 +435,38 @@ fn batch_equals_single_bit_for_bit_and_any_thread_count() {
         let ev = Evaluator64::new(bands).unwrap();
         let nc = bands * bands;
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             let mut out = vec![0.0; dirs.len() * nc];
             pool.install(|| ev.eval_batch(&dirs, &mut out)).unwrap();
             out
         };
         let one = run(1);
-        assert!(one.iter().zip(run(3)).all(|(a, b)| a.to_bits() == b.to_bits()), "bands {bands}");
+        assert!(
+            one.iter()
+                .zip(run(3))
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "bands {bands}"
+        );
         let mut single = vec![0.0; nc];
         for (d, o) in dirs.iter().zip(one.chunks_exact(nc)) {
             ev.eval(*d, &mut single).unwrap();
-            assert!(single.iter().zip(o).all(|(a, b)| a.to_bits() == b.to_bits()), "bands {bands} dir {d:?}");
+            assert!(
+                single
+                    .iter()
+                    .zip(o)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "bands {bands} dir {d:?}"
+            );
         }
     }
     // f32 too.
-    let dirs32: Vec<[f32; 3]> = dirs.iter().map(|d| [d[0] as f32, d[1] as f32, d[2] as f32]).collect();
+    let dirs32: Vec<[f32; 3]> = dirs
+        .iter()
+        .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])
+        .collect();
     for &bands in &[3usize, 4, 9, 33] {
         let ev = Evaluator32::new(bands).unwrap();
         let nc = bands * bands;
@@ -384,7 +475,13 @@ fn batch_equals_single_bit_for_bit_and_any_thread_count() {
         let mut single = vec![0.0f32; nc];
         for (d, o) in dirs32.iter().zip(out.chunks_exact(nc)) {
             ev.eval(*d, &mut single).unwrap();
-            assert!(single.iter().zip(o).all(|(a, b)| a.to_bits() == b.to_bits()), "f32 bands {bands}");
+            assert!(
+                single
+                    .iter()
+                    .zip(o)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "f32 bands {bands}"
+            );
         }
     }
 }
@@ -395,17 +492,34 @@ fn bad_input_is_an_error_with_its_index() {
     let mut dirs = vec![[0.3, 0.1, -0.9]; 2000];
     dirs[1234] = [0.0, f64::NAN, 1.0];
     let mut out = vec![0.0; 2000 * 25];
-    assert!(matches!(ev.eval_batch(&dirs, &mut out), Err(ShError::BadDirectionAt { index: 1234, .. })));
+    assert!(matches!(
+        ev.eval_batch(&dirs, &mut out),
+        Err(ShError::BadDirectionAt { index: 1234, .. })
+    ));
     dirs[1234] = [0.0, 0.0, 0.0];
     dirs[7] = [f64::INFINITY, 0.0, 0.0];
     let r = ev.eval_batch(&dirs[..100], &mut out[..2500]);
-    assert!(matches!(r, Err(ShError::BadDirectionAt { index: 7, .. })), "{r:?}");
-    assert!(matches!(ev.eval_batch(&dirs, &mut out[..10]), Err(ShError::BadLength { .. })));
+    assert!(
+        matches!(r, Err(ShError::BadDirectionAt { index: 7, .. })),
+        "{r:?}"
+    );
+    assert!(matches!(
+        ev.eval_batch(&dirs, &mut out[..10]),
+        Err(ShError::BadLength { .. })
+    ));
     assert!(matches!(Evaluator64::new(0), Err(ShError::BadBands(0))));
     // Every finite non-zero input gives finite output, at every path.
     for &bands in &[3usize, 9, 70] {
-        for d in [[1e-300, -1e-300, 1e-300], [1e300, 1e300, -1e300], [5e-324, 0.0, 0.0], [0.0, 1e-320, 1.0]] {
-            assert!(eval64(bands, d).iter().all(|v| v.is_finite()), "bands {bands} {d:?}");
+        for d in [
+            [1e-300, -1e-300, 1e-300],
+            [1e300, 1e300, -1e300],
+            [5e-324, 0.0, 0.0],
+            [0.0, 1e-320, 1.0],
+        ] {
+            assert!(
+                eval64(bands, d).iter().all(|v| v.is_finite()),
+                "bands {bands} {d:?}"
+            );
         }
     }
 }

@@ -13,24 +13,45 @@
 //!   every `m ≠ 0` value is exactly zero through `P̄_mm` (ρ is kept inside `P̄_mm`: moving `ρ^m`
 //!   into the azimuth overflows at high `l` near the poles).
 //!
-//! Very high bands: `P̄_mm ~ ρ^m` falls below the smallest normal float (at `l ≈ 2000` in f64 the
-//! columns `m ≈ l/e` start near `1e-319`, yet grow to O(1) by `l = n-1`). Following Holmes &
-//! Featherstone (2002, J. Geodesy 76), the sectoral values are carried with a separate power-of-two
-//! scale and unscaled once the column has grown back into range, so those columns keep full
-//! relative precision instead of starting from subnormals.
+//! # Paths (all behind [`Evaluator::eval_unit_unchecked`]; batch and single are bit-identical)
+//!
+//! - `bands <= 4`: hand-unrolled polynomials (2-3x the batch throughput of the recurrence there).
+//! - `bands <= 64`: the recurrence, `W` directions in lock-step for batches. `z` enters as
+//!   `z p = sign(z) (p - w p)` with `w = 1-|z| = ρ²/(1+|z|)` computed from `x, y`: near the poles
+//!   `P̄_lm` depends on `1-|z| ≈ ρ²/2`, which an ulp of `z` would spoil (an `l²/2`-ulp error).
+//!   f32 directions in the polar caps `|z| > 0.95` are evaluated in f64 and rounded (see
+//!   [`POLAR_Z_F32`]).
+//! - `bands > 64`: single-direction recurrence with two additions (`Evaluator::eval_high`):
+//!   - compensation of the rounded input: a rounded unit vector has `ρ²+z²-1 = ε ≈ 1e-16`, and
+//!     the recurrence (which treats `ρ` and `z` as independent) turns that into a *systematic*
+//!     error growing linearly in `l` (Unsöld's sum off by 1.5e-12 at `l = 2000`). We evaluate at
+//!     the radial projection of `(ρ, z)` to first order, which brings it to ~1e-14.
+//!   - sectoral rescaling: `P̄_mm ~ ρ^m` falls below the smallest normal float (at `l ≈ 2000` in
+//!     f64 the columns `m ≈ l/e` start near `1e-319`, yet grow to O(1) by `l = n-1`). Following
+//!     Holmes & Featherstone (2002, J. Geodesy 76), the sectoral values are carried with a
+//!     separate power-of-two scale and unscaled once the column has grown back into range, so
+//!     those columns keep full relative precision instead of starting from subnormals.
+//!
+//! # Accuracy (measured by tests/sh_eval.rs and `examples/sh_accuracy.rs`)
+//!
+//! f64: against mpmath, ≤ 2e-14 of the band scale `√((2l+1)/4π)` for `l <= 200`; Unsöld and the
+//! addition theorem ≤ ~4e-14 for every `l <= 2000` at generic directions, ≤ ~2e-10 within 1e-6
+//! rad of a pole; exact zeros for `m ≠ 0` on the poles. f32: ≤ ~3e-6 of the band scale for
+//! `l <= 32` against f64.
 
 use super::{Real, ShError};
 use rayon::prelude::*;
 
 /// `1/√(4π)`, the constant `y_00`.
-const P00: f64 = 0.282_094_791_773_878_14;
+const P00: f64 = 0.28209479177387814;
 
-/// Band counts up to this use the hand-unrolled polynomials ([`small_lanes`]).
+/// Band counts up to this use the hand-unrolled polynomials.
 pub const UNROLLED_MAX_BANDS: usize = 4;
 
-/// Band counts above this use the compensated, rescaled single-direction path ([`eval_high`]);
-/// up to it the plain recurrence is both exact enough (Unsöld error below ~4e-14 in f64, see the
-/// module doc) and free of the range problems of very high bands.
+/// Band counts above this use the compensated, rescaled single-direction path; up to it the
+/// plain recurrence is both exact enough (the uncompensated Unsöld error grows ~l·5e-16, so below
+/// ~3e-14 at l = 63) and free of the range problems of very high bands (a column that starts
+/// below the normal range cannot grow back to a significant size within 64 bands).
 pub const PLAIN_MAX_BANDS: usize = 64;
 
 /// Directions evaluated in lock-step by [`Evaluator::eval_batch`]. Every lane performs exactly the
@@ -100,10 +121,17 @@ impl<T: Real> Evaluator<T> {
                 ab.push((T::c(a), T::c(b)));
             }
         }
-        let polar = (std::mem::size_of::<T>() == 4 && n > UNROLLED_MAX_BANDS && n <= PLAIN_MAX_BANDS)
-            .then(|| Evaluator::<f64>::new(n).map(Box::new))
-            .transpose()?;
-        Ok(Evaluator { bands, pmm, pm1, ab, polar })
+        let polar =
+            (std::mem::size_of::<T>() == 4 && n > UNROLLED_MAX_BANDS && n <= PLAIN_MAX_BANDS)
+                .then(|| Evaluator::<f64>::new(n).map(Box::new))
+                .transpose()?;
+        Ok(Evaluator {
+            bands,
+            pmm,
+            pm1,
+            ab,
+            polar,
+        })
     }
 
     /// The band count this evaluator was built for.
@@ -131,8 +159,8 @@ impl<T: Real> Evaluator<T> {
     }
 
     /// As [`Evaluator::eval`] for a direction the caller guarantees is unit length and finite
-    /// (the bake's hot path). A non-unit input gives a finite but meaningless basis, never
-    /// undefined behaviour. Panics if `out` is shorter than `bands²`.
+    /// (the bake's hot path). A non-unit input gives meaningless values (non-finite for huge
+    /// inputs), never undefined behaviour. Panics if `out` is shorter than `bands²`.
     ///
     /// Dispatch: hand-unrolled polynomials for `bands <=` [`UNROLLED_MAX_BANDS`], the plain
     /// recurrence up to [`PLAIN_MAX_BANDS`], the compensated and rescaled recurrence above.
@@ -238,7 +266,11 @@ impl<T: Real> Evaluator<T> {
     fn check_out(&self, got: usize, count: usize) -> Result<(), ShError> {
         let expected = self.len() * count;
         if got != expected {
-            return Err(ShError::BadLength { what: "SH output buffer", expected, got });
+            return Err(ShError::BadLength {
+                what: "SH output buffer",
+                expected,
+                got,
+            });
         }
         Ok(())
     }
@@ -456,7 +488,10 @@ impl<T: Copy, const W: usize> Sink<T, W> for Soa<'_, T, W> {
 }
 
 fn bad_at<T: Real>(index: usize, d: &[T; 3]) -> ShError {
-    ShError::BadDirectionAt { index, dir: [d[0].f64(), d[1].f64(), d[2].f64()] }
+    ShError::BadDirectionAt {
+        index,
+        dir: [d[0].f64(), d[1].f64(), d[2].f64()],
+    }
 }
 
 /// `a² + b² - 1` to within a few units of `ε²` for `a² + b² ≈ 1`: the squares are split exactly
@@ -549,7 +584,7 @@ fn small_lanes<T: Real, const W: usize>(n: usize, d: &[[T; 3]; W], out: &mut [T]
         if n < 2 {
             continue;
         }
-        let c1 = k(0.488_602_511_902_919_92);
+        let c1 = k(0.4886025119029199);
         o[1] = -c1 * y;
         o[2] = c1 * z;
         o[3] = -c1 * x;
@@ -557,24 +592,24 @@ fn small_lanes<T: Real, const W: usize>(n: usize, d: &[[T; 3]; W], out: &mut [T]
             continue;
         }
         let (xx, yy, zz) = (x * x, y * y, z * z);
-        let c2 = k(1.092_548_430_592_079_1);
+        let c2 = k(1.0925484305920792);
         o[4] = c2 * x * y;
         o[5] = -c2 * y * z;
-        o[6] = k(0.946_174_695_757_560_02) * zz - k(0.315_391_565_252_520_01);
+        o[6] = k(0.94617469575756) * zz - k(0.31539156525252);
         o[7] = -c2 * x * z;
-        o[8] = k(0.546_274_215_296_039_54) * (xx - yy);
+        o[8] = k(0.5462742152960396) * (xx - yy);
         if n < 4 {
             continue;
         }
-        let c33 = k(0.590_043_589_926_643_51);
-        let c31 = k(0.457_045_799_464_465_74);
+        let c33 = k(0.5900435899266435);
+        let c31 = k(0.4570457994644657);
         let t = k(5.0) * zz - T::one();
         o[9] = -c33 * y * (k(3.0) * xx - yy);
-        o[10] = k(2.890_611_442_640_554_1) * x * y * z;
+        o[10] = k(2.8906114426405543) * x * y * z;
         o[11] = -c31 * y * t;
-        o[12] = k(0.373_176_332_590_115_39) * z * (k(5.0) * zz - k(3.0));
+        o[12] = k(0.3731763325901154) * z * (k(5.0) * zz - k(3.0));
         o[13] = -c31 * x * t;
-        o[14] = k(1.445_305_721_320_277_0) * z * (xx - yy);
+        o[14] = k(1.4453057213202771) * z * (xx - yy);
         o[15] = -c33 * x * (xx - k(3.0) * yy);
     }
 }
@@ -713,7 +748,12 @@ mod tests {
             0.25 * (15.0 / PI).sqrt() * (x * x - y * y),
         ];
         for i in 0..9 {
-            assert!((y_[i] - expect[i]).abs() < 1e-15, "i={i} {} vs {}", y_[i], expect[i]);
+            assert!(
+                (y_[i] - expect[i]).abs() < 1e-15,
+                "i={i} {} vs {}",
+                y_[i],
+                expect[i]
+            );
         }
     }
 
