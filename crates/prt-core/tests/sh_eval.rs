@@ -334,14 +334,16 @@ fn exact_zeros_at_the_poles() {
 
 #[test]
 fn unrolled_and_compensated_paths_equal_the_recurrence() {
-    // The hand-unrolled polynomials (bands <= 4) and the compensated path (bands > 64) compute the
-    // same function as the plain recurrence: they differ by rounding only, ~1e-16 of the band
-    // scale for the polynomials (bound 2e-15: a few ulps, measured 1.1e-15) and ~l·1e-16 for the
-    // compensation at l < 200.
+    // The hand-unrolled polynomials (bands <= UNROLLED_MAX_BANDS) and the compensated path (bands >
+    // 64) compute the same function as the plain recurrence and differ by rounding only. The
+    // polynomials read z where the recurrence reads 1-|z| = ρ²/(1+|z|); on a rounded unit vector
+    // (ρ²+z² = 1 ± 1e-16) those differ by ~|∂y/∂z|·1e-16, up to ~10 ulps of the band scale for
+    // y_40 (measured 2.5e-15): bound 4e-15, as against mpmath. The compensation moves values by
+    // ~l·1e-16 at l < 200.
     let mut rng = Rng(7);
     for _ in 0..2000 {
         let d = rng.dir();
-        for bands in 1..=4 {
+        for bands in 1..=prt_core::sh::UNROLLED_MAX_BANDS {
             let ev = Evaluator64::new(bands).unwrap();
             let (mut a, mut b) = (vec![0.0; bands * bands], vec![0.0; bands * bands]);
             ev.eval_unit_unchecked(d, &mut a);
@@ -349,7 +351,7 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
             for l in 0..bands {
                 for i in l * l..(l + 1) * (l + 1) {
                     assert!(
-                        (a[i] - b[i]).abs() <= 2e-15 * band_scale(l),
+                        (a[i] - b[i]).abs() <= 4e-15 * band_scale(l),
                         "bands {bands} i {i}: {} vs {}",
                         a[i],
                         b[i]

@@ -15,7 +15,7 @@
 //!
 //! # Paths (all behind [`Evaluator::eval_unit_unchecked`]; batch and single are bit-identical)
 //!
-//! - `bands <= 4`: hand-unrolled polynomials (2-3x the batch throughput of the recurrence there).
+//! - `bands <= 5`: hand-unrolled polynomials (2-3x the batch throughput of the recurrence there).
 //! - `bands <= 64`: the recurrence, `W` directions in lock-step for batches. `z` enters as
 //!   `z p = sign(z) (p - w p)` with `w = 1-|z| = ρ²/(1+|z|)` computed from `x, y`: near the poles
 //!   `P̄_lm` depends on `1-|z| ≈ ρ²/2`, which an ulp of `z` would spoil (an `l²/2`-ulp error).
@@ -46,7 +46,7 @@ use rayon::prelude::*;
 const P00: f64 = 0.28209479177387814;
 
 /// Band counts up to this use the hand-unrolled polynomials.
-pub const UNROLLED_MAX_BANDS: usize = 4;
+pub const UNROLLED_MAX_BANDS: usize = 5;
 
 /// Band counts above this use the compensated, rescaled single-direction path; up to it the
 /// plain recurrence is both exact enough (the uncompensated Unsöld error grows ~l·5e-16, so below
@@ -570,7 +570,7 @@ fn column_high<T: Real>(
     }
 }
 
-/// Hand-unrolled polynomials for `n <= 4` bands (Sloan, "Stupid Spherical Harmonics Tricks",
+/// Hand-unrolled polynomials for `n <= 5` bands (Sloan, "Stupid Spherical Harmonics Tricks",
 /// 2008, appendix, with the Condon-Shortley phase), `W` directions in lock-step. They equal the
 /// recurrence to a few ulps on unit input (tested).
 #[inline(always)]
@@ -611,6 +611,22 @@ fn small_lanes<T: Real, const W: usize>(n: usize, d: &[[T; 3]; W], out: &mut [T]
         o[13] = -c31 * x * t;
         o[14] = k(1.4453057213202771) * z * (xx - yy);
         o[15] = -c33 * x * (xx - k(3.0) * yy);
+        if n < 5 {
+            continue;
+        }
+        let c43 = k(1.7701307697799304);
+        let c41 = k(0.6690465435572892);
+        let (t2, t1) = (k(7.0) * zz - T::one(), k(7.0) * zz - k(3.0));
+        let xmy = xx - yy;
+        o[16] = k(2.5033429417967046) * x * y * xmy;
+        o[17] = -c43 * y * z * (k(3.0) * xx - yy);
+        o[18] = k(0.94617469575756) * x * y * t2;
+        o[19] = -c41 * y * z * t1;
+        o[20] = k(0.10578554691520431) * ((k(35.0) * zz - k(30.0)) * zz + k(3.0));
+        o[21] = -c41 * x * z * t1;
+        o[22] = k(0.47308734787878) * xmy * t2;
+        o[23] = -c43 * x * z * (xx - k(3.0) * yy);
+        o[24] = k(0.6258357354491761) * (xx * xx - k(6.0) * xx * yy + yy * yy);
     }
 }
 
