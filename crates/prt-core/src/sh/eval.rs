@@ -54,7 +54,8 @@ pub const UNROLLED_MAX_BANDS: usize = 5;
 /// below the normal range cannot grow back to a significant size within 64 bands).
 pub const PLAIN_MAX_BANDS: usize = 64;
 
-/// Directions evaluated in lock-step by [`Evaluator::eval_batch`]. Every lane performs exactly the
+/// Directions evaluated in lock-step by [`Evaluator::eval_batch`] on the unrolled path (the
+/// recurrence path picks its own lane count per precision). Every lane performs exactly the
 /// operations of a single-direction call (IEEE arithmetic, no contraction), so batch and single
 /// results are bit-identical; the lock-step lets the compiler vectorise across directions.
 const LANES: usize = 8;
@@ -189,10 +190,10 @@ impl<T: Real> Evaluator<T> {
         }
     }
 
-    /// The plain recurrence ([`eval_unit_unchecked`](Self::eval_unit_unchecked) for
-    /// `bands > 1`), whatever the band count: no hand-unrolled polynomials, no compensation, no
-    /// rescaling. Exposed so tests and benchmarks can compare the paths; below
-    /// [`PLAIN_MAX_BANDS`] it is what the dispatcher runs.
+    /// The plain recurrence in the arithmetic of `T`, whatever the band count: no hand-unrolled
+    /// polynomials, no f64 polar caps for f32, no compensation, no rescaling. Exposed so tests
+    /// and benchmarks can compare the paths; for `UNROLLED_MAX_BANDS < bands <= PLAIN_MAX_BANDS`
+    /// it is what [`eval_unit_unchecked`](Self::eval_unit_unchecked) runs (outside f32 polar caps).
     pub fn eval_recurrence_unchecked(&self, d: [T; 3], out: &mut [T]) {
         let n = self.bands;
         self.plain_lanes(&[d], &mut Direct(&mut out[..n * n]));
@@ -200,7 +201,9 @@ impl<T: Real> Evaluator<T> {
 
     /// Evaluates a batch of directions (each normalised) into `out`, `bands²` values per
     /// direction, direction-major. Parallel over directions (rayon) for large batches; the result
-    /// is bit-identical to [`Evaluator::eval`] per direction, whatever the thread count.
+    /// is bit-identical to [`Evaluator::eval`] per direction, whatever the thread count. A zero or
+    /// non-finite direction is a [`ShError::BadDirectionAt`] with its index (with several bad
+    /// directions in a parallel batch, any one of them).
     pub fn eval_batch(&self, dirs: &[[T; 3]], out: &mut [T]) -> Result<(), ShError> {
         let nc = self.len();
         self.check_out(out.len(), dirs.len())?;
@@ -222,30 +225,11 @@ impl<T: Real> Evaluator<T> {
                     self.eval_unit_unchecked(unit(j)?, &mut os[j * nc..(j + 1) * nc]);
                 }
             } else if n <= PLAIN_MAX_BANDS {
-                // Gather directions into lanes (polar f32 ones go to the f64 twin one by one);
-                // each result depends on its own direction only, so grouping changes no bit.
-                let mut scratch = vec![[T::zero(); LANES]; nc];
-                let (mut lane, mut idx, mut k) = ([[T::zero(); 3]; LANES], [0usize; LANES], 0);
-                for j in 0..ds.len() {
-                    let u = unit(j)?;
-                    if self.polar_twin(u).is_some() {
-                        self.eval_unit_unchecked(u, &mut os[j * nc..(j + 1) * nc]);
-                        continue;
-                    }
-                    (lane[k], idx[k]) = (u, j);
-                    k += 1;
-                    if k == LANES {
-                        self.plain_lanes(&lane, &mut Soa(&mut scratch));
-                        for (i, &j) in idx.iter().enumerate() {
-                            for (o, s) in os[j * nc..(j + 1) * nc].iter_mut().zip(&scratch) {
-                                *o = s[i];
-                            }
-                        }
-                        k = 0;
-                    }
-                }
-                for i in 0..k {
-                    self.eval_unit_unchecked(lane[i], &mut os[idx[i] * nc..(idx[i] + 1) * nc]);
+                // Lane counts measured best (eval_throughput): 4 for f64, 16 for f32.
+                if std::mem::size_of::<T>() == 8 {
+                    self.batch_plain::<4>(ds, os, &unit)?;
+                } else {
+                    self.batch_plain::<16>(ds, os, &unit)?;
                 }
             } else {
                 for j in 0..ds.len() {
@@ -261,6 +245,41 @@ impl<T: Real> Evaluator<T> {
             .zip(out.par_chunks_mut(CHUNK * nc))
             .enumerate()
             .try_for_each(work)
+    }
+
+    /// The plain-path batch: gathers directions into `W` lanes (polar f32 ones go to the f64 twin
+    /// one by one); each result depends on its own direction only, so grouping changes no bit.
+    fn batch_plain<const W: usize>(
+        &self,
+        ds: &[[T; 3]],
+        os: &mut [T],
+        unit: &dyn Fn(usize) -> Result<[T; 3], ShError>,
+    ) -> Result<(), ShError> {
+        let nc = self.len();
+        let mut scratch = vec![[T::zero(); W]; nc];
+        let (mut lane, mut idx, mut k) = ([[T::zero(); 3]; W], [0usize; W], 0);
+        for j in 0..ds.len() {
+            let u = unit(j)?;
+            if self.polar_twin(u).is_some() {
+                self.eval_unit_unchecked(u, &mut os[j * nc..(j + 1) * nc]);
+                continue;
+            }
+            (lane[k], idx[k]) = (u, j);
+            k += 1;
+            if k == W {
+                self.plain_lanes(&lane, &mut Soa(&mut scratch));
+                for (i, &j) in idx.iter().enumerate() {
+                    for (o, s) in os[j * nc..(j + 1) * nc].iter_mut().zip(&scratch) {
+                        *o = s[i];
+                    }
+                }
+                k = 0;
+            }
+        }
+        for i in 0..k {
+            self.eval_unit_unchecked(lane[i], &mut os[idx[i] * nc..(idx[i] + 1) * nc]);
+        }
+        Ok(())
     }
 
     fn check_out(&self, got: usize, count: usize) -> Result<(), ShError> {
