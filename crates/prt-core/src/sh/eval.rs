@@ -215,10 +215,17 @@ impl<T: Real> Evaluator<T> {
                 // Contiguous groups of LANES, then the tail one by one.
                 let groups = ds.len() / LANES;
                 for (g, o) in os.chunks_exact_mut(LANES * nc).enumerate() {
-                    let mut u = [[T::zero(); 3]; LANES];
-                    for (k, u) in u.iter_mut().enumerate() {
-                        *u = unit(g * LANES + k)?;
-                    }
+                    let dl: &[[T; 3]; LANES] = ds[g * LANES..(g + 1) * LANES].try_into().unwrap();
+                    let u = match normalize_lanes(dl) {
+                        Some(u) => u,
+                        None => {
+                            let mut u = [[T::zero(); 3]; LANES];
+                            for (k, u) in u.iter_mut().enumerate() {
+                                *u = unit(g * LANES + k)?;
+                            }
+                            u
+                        }
+                    };
                     small_lanes::<T, LANES>(n, &u, o);
                 }
                 for j in groups * LANES..ds.len() {
@@ -723,6 +730,30 @@ pub(crate) fn normalize<T: Real>(d: [T; 3]) -> Result<[T; 3], ShError> {
     let (x, y, z) = (x / s, y / s, z / s);
     let inv = (x * x + y * y + z * z).sqrt().recip();
     Ok([x * inv, y * inv, z * inv])
+}
+
+/// [`normalize`] for `W` directions at once, branch-free, when every one takes its fast path
+/// (finite, squared length in `(1e-30, 1e30)`): then the results are the same bits. `None`
+/// otherwise (the caller falls back to [`normalize`] one by one).
+#[inline(always)]
+fn normalize_lanes<T: Real, const W: usize>(d: &[[T; 3]; W]) -> Option<[[T; 3]; W]> {
+    let mut n2 = [T::zero(); W];
+    let mut ok = true;
+    for i in 0..W {
+        let [x, y, z] = d[i];
+        n2[i] = x * x + y * y + z * z;
+        // NaN compares false, and a non-finite component makes n2 non-finite or NaN.
+        ok &= n2[i] > T::c(1e-30) && n2[i] < T::c(1e30);
+    }
+    if !ok {
+        return None;
+    }
+    let mut u = [[T::zero(); 3]; W];
+    for i in 0..W {
+        let inv = n2[i].sqrt().recip();
+        u[i] = [d[i][0] * inv, d[i][1] * inv, d[i][2] * inv];
+    }
+    Some(u)
 }
 
 /// All `bands²` basis values at `dir` in f64, index `l(l+1)+m`. A stable entry point other
