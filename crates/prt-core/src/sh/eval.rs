@@ -410,13 +410,13 @@ impl<T: Real> Evaluator<T> {
     /// 1. **Compensation of the input rounding.** The rounded unit vector has
     ///    `ε = ρ²+z²-1 ≠ 0` and `δ = u²+v²-1 ≠ 0` of order 1e-16. The recurrence treats `ρ` and
     ///    `z` as independent, so it evaluates a function slightly *off* the sphere, and the error
-    ///    is systematic: Unsöld's sum moved by about `l·ε·κ(θ)`, i.e. linearly in `l` (2e-13 at
-    ///    `l = 2000`). We evaluate instead at the radial projection `(ρ, z)(1-ε/2)`: `ρ^m` picks
+    ///    is systematic: Unsöld's sum moved by about `l·ε·κ(θ)`, i.e. linearly in `l` (κ grows
+    ///    towards the poles; up to 1.5e-12 at `l = 2000`). We evaluate instead at the radial projection `(ρ, z)(1-ε/2)`: `ρ^m` picks
     ///    up `1 - mε/2` (folded with the azimuth's `1 - mδ/2` into one factor per column) and
     ///    `z` becomes `z + z_lo`, `z_lo = -zε/2`, whose effect `z_lo ∂P̄/∂z` is carried by the
     ///    differentiated recurrence alongside (see [`column_high`]). `ε`, `δ` are computed
-    ///    exactly with FMA products. Measured (tests/sh_eval.rs): Unsöld's error at l = 2000 drops
-    ///    from ~2e-13 to ~2e-14.
+    ///    exactly with FMA products. Measured (`examples/sh_accuracy.rs`, worst of 20 random
+    ///    directions): Unsöld's error at l = 2000 drops from 1.5e-12 to 1.3e-14.
     /// 2. **Sectoral rescaling** (Holmes & Featherstone 2002): `P̄_mm` is carried times
     ///    `2^(RESCALE_EXP k)` once it falls below `2^-RESCALE_EXP`, and unscaled as the column
     ///    grows back, so columns that start below the normal range keep full relative precision.
