@@ -29,7 +29,7 @@ pub mod zonal;
 
 pub use eval::{
     eval_basis_f32, eval_basis_f64, try_eval_basis_f32, try_eval_basis_f64, Evaluator, Evaluator32,
-    Evaluator64,
+    Evaluator64, PLAIN_MAX_BANDS, POLAR_Z_F32, UNROLLED_MAX_BANDS,
 };
 pub use rotation::{rotate_z, rotate_z_in_place, ShRotation};
 
