@@ -283,9 +283,10 @@ fn cube_conventions_agree_on_the_same_content() {
 
 #[test]
 fn sun_next_to_dim_sky_keeps_precision() {
-    // A 1e9 sun in one pixel of a sky in [0.05, 1). f64 accumulation stays within 2e-14 of
-    // Σ|terms| of the compensated brute-force oracle (the recursive-summation bound (W+H)ε;
-    // measured 4.4e-15 RenderManZUp, 1.0e-14 OpenExrYUp with its frame change; f32 accumulation
+    // A 1e9 sun in one pixel of a sky in [0.05, 1). f64 accumulation stays within 4e-14 of
+    // Σ|terms| of the compensated brute-force oracle (the recursive-summation bound (W+H)ε = 2e-14,
+    // plus for OpenExrYUp the rounding of its frame change, a Gauss-Legendre re-projection with
+    // n² terms per coefficient; measured 4.4e-15 RenderManZUp, 2.3e-14 OpenExrYUp; f32 accumulation
     // would be ~1e-7 of it), and the sky is recovered from (sun + sky) - sun to 2e-9 absolute
     // (sky coefficients are O(1), the sun's up to ~7e5, so ε|c_sun| ~ 1.6e-10 per rounding;
     // measured 4.3e-10 / 7.2e-10; f32 accumulation would give ~1e-2).
@@ -308,7 +309,7 @@ fn sun_next_to_dim_sky_keeps_precision() {
             worst_rel = worst_rel.max((c_both[k][0] - oracle[k][0]).abs() / mag[k][0]);
         }
         eprintln!("sun {conv:?}: worst |c - oracle| / Σ|t| = {worst_rel:e}");
-        assert!(worst_rel < 2e-14, "{conv:?}: {worst_rel:e}");
+        assert!(worst_rel < 4e-14, "{conv:?}: {worst_rel:e}");
         let c_sky = project_latlong(bands, &sky, w, h, conv).unwrap();
         let c_sun = project_latlong(bands, &sun, w, h, conv).unwrap();
         let mut worst_rec: f64 = 0.0;

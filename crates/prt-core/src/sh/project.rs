@@ -717,21 +717,22 @@ mod tests {
 
     #[test]
     fn normalized_legendre_matches_evaluator() {
-        // At φ = 0 the basis is y_l0 = P̄_l0, y_lm = √2 P̄_lm, y_l,-m = 0. Tolerance 1e-15 absolute
-        // on values of order √((2l+1)/4π) <= 1.4 for l < 12 (same recurrence, same rounding).
+        // At φ = 0 the basis is y_l0 = P̄_l0, y_lm = √2 P̄_lm, y_l,-m = 0. The evaluator reads z
+        // through its pole-safe form (eval.rs), so the two differ by rounding only: 1e-14
+        // absolute on values of order √((2l+1)/4π) <= 1.4 for l < 12 (a few ulps).
         for &t in &[0.0f64, 1e-7, 0.3, 1.2, PI / 2.0, 2.5, PI - 1e-9, PI] {
             let (s, c) = t.sin_cos();
             let p = normalized_legendre(12, c, s).unwrap();
             let y = crate::sh::eval_basis_f64(12, [s, 0.0, c]);
             for l in 0..12 {
-                assert!((p[tri_index(l, 0)] - y[index(l, 0)]).abs() < 1e-15);
+                assert!((p[tri_index(l, 0)] - y[index(l, 0)]).abs() < 1e-14);
                 for m in 1..=l {
-                    assert!((SQRT_2 * p[tri_index(l, m)] - y[index(l, m as i64)]).abs() < 1e-15);
+                    assert!((SQRT_2 * p[tri_index(l, m)] - y[index(l, m as i64)]).abs() < 1e-14);
                 }
             }
         }
         // High bands near a pole exercise the sectoral rescaling: l < 1200, 1e-4 rad from +z.
-        // Compared on the band scale √((2l+1)/4π): same arithmetic as the evaluator, 1e-13.
+        // Compared on the band scale √((2l+1)/4π).
         let t = 1e-4f64;
         let (s, c) = t.sin_cos();
         let n = 1200;
@@ -742,7 +743,12 @@ mod tests {
             let scale = ((2 * l + 1) as f64 / (4.0 * PI)).sqrt();
             for m in 0..=l {
                 let e = if m == 0 { y[index(l, 0)] } else { y[index(l, m as i64)] / SQRT_2 };
-                assert!((p[tri_index(l, m)] - e).abs() <= 1e-13 * scale, "l={l} m={m}");
+                // Near a pole one ulp of z moves P̄_l by ~l²/2 ulps (input conditioning), and the
+                // evaluator reads (ρ, z) through its compensated radial projection while this
+                // recurrence takes them as given: tolerance 1e-13 + 4e-17 l² (measured 2.2e-11
+                // at l = 1199).
+                let tol = 1e-13 + 4e-17 * (l * l) as f64;
+                assert!((p[tri_index(l, m)] - e).abs() <= tol * scale, "l={l} m={m}");
                 if m > 100 && p[tri_index(l, m)] != 0.0 {
                     nonzero_high += 1;
                 }
