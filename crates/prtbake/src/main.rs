@@ -1,8 +1,11 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
-//! (per-vertex transfer of a mesh), `demo` (the main job on embedded defaults).
+//! (per-vertex transfer of a mesh), `plot` (pictures of the SH kernel and basis), `demo` (the main
+//! job on embedded defaults).
 
 mod bake;
 mod error;
+mod images;
+mod plot;
 mod project;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +30,7 @@ struct Cli {
 enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
+    Plot(plot::PlotArgs),
     Demo(project::DemoArgs),
 }
 
@@ -35,6 +39,7 @@ fn main() {
     let res: Result<(), CliError> = match cli.cmd {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
+        Cmd::Plot(a) => plot::run(&a),
         Cmd::Demo(a) => project::demo(&a),
     };
     match res {

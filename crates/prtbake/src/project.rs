@@ -1,6 +1,8 @@
-//! `prtbake project`: a probe's SH coefficients, and `prtbake demo` on the embedded probe.
+//! `prtbake project`: a probe's SH coefficients (and pictures of its reconstruction), and
+//! `prtbake demo` on the embedded probe.
 
 use crate::error::CliError;
+use crate::images::{self, Rgb8, ToneMap};
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use clap::{Args, ValueEnum};
@@ -32,6 +34,17 @@ pub enum LatLongArg {
     Blender,
 }
 
+impl LatLongArg {
+    /// The layout this names.
+    pub fn convention(self) -> LatLongConvention {
+        match self {
+            LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+            LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+            LatLongArg::Blender => LatLongConvention::BlenderZUp,
+        }
+    }
+}
+
 /// Windows for `--window`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -51,7 +64,9 @@ pub enum WindowArg {
     about = "Project a light probe onto SH and print the coefficients (RGB) with per-band energy",
     after_help = "Examples:\n  prtbake project probe.exr --bands 3\n  \
         prtbake project studio.exr --bands 9 --convention blender --window auto --json -o sh.json\n  \
-        prtbake project cube.exr --layout cube --bands 5 --irradiance"
+        prtbake project cube.exr --layout cube --bands 5 --irradiance\n  \
+        prtbake project courtyard.exr --convention blender --bands 3 --reconstruct sh3.exr --png sh3.png\n  \
+        prtbake project courtyard.exr --convention blender --reconstruct-all strip.png"
 )]
 pub struct ProjectArgs {
     /// The probe image (OpenEXR).
@@ -83,6 +98,21 @@ pub struct ProjectArgs {
     /// NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.
     #[arg(long, value_enum, default_value = "reject")]
     pub bad_pixels: BadPixels,
+    /// Write the reconstruction of the (windowed) coefficients as an OpenEXR lat-long image of
+    /// the input's size and convention (lat-long input only).
+    #[arg(long, value_name = "OUT.exr")]
+    pub reconstruct: Option<PathBuf>,
+    /// Write the reconstruction tone-mapped to an sRGB PNG (exposure keyed on the input's mean
+    /// luminance; negative lobes, i.e. ringing, in magenta).
+    #[arg(long, value_name = "OUT.png")]
+    pub png: Option<PathBuf>,
+    /// Write a PNG strip: the input beside its reconstructions with 1 to 6 bands (windowed as
+    /// --window says, per band count), one exposure for all panels, negative lobes in magenta.
+    #[arg(long, value_name = "OUT.png")]
+    pub reconstruct_all: Option<PathBuf>,
+    /// Width in pixels of each --reconstruct-all panel (height: half of it).
+    #[arg(long, default_value_t = 256, value_name = "PIXELS")]
+    pub panel_width: usize,
 }
 
 /// Arguments of `prtbake demo`.
@@ -149,9 +179,11 @@ pub const FRAME: &str = "asset space, z is the polar axis of the basis";
 
 /// `prtbake project`.
 pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
+    check_picture_args(a)?;
     let mut img = probe::read_probe(&a.probe)?;
     let res = project_image(&a.probe, &mut img, a)?;
-    emit(&res, a.json, a.output.as_deref())
+    emit(&res, a.json, a.output.as_deref())?;
+    write_pictures(a, &img, &res)
 }
 
 /// `prtbake demo`.
@@ -169,6 +201,10 @@ pub fn demo(a: &DemoArgs) -> Result<(), CliError> {
         json: false,
         output: None,
         bad_pixels: BadPixels::Reject,
+        reconstruct: None,
+        png: None,
+        reconstruct_all: None,
+        panel_width: 256,
     };
     let res = project_image(name, &mut img, &args)?;
     std::fs::create_dir_all(&a.out_dir).map_err(|e| CliError::output(&a.out_dir, e))?;
@@ -187,11 +223,7 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
     let sh_err = |e: sh::ShError| CliError::data(path, e);
     let (mut coeffs, convention) = match a.layout {
         Layout::Latlong => {
-            let conv = match a.convention {
-                LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-                LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-                LatLongArg::Blender => LatLongConvention::BlenderZUp,
-            };
+            let conv = a.convention.convention();
             let c = project::project_latlong(a.bands, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
             (c, format!("{:?}", a.convention).to_lowercase())
         }
@@ -201,38 +233,7 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
             (c, format!("{conv:?}"))
         }
     };
-    let mut info = WindowInfo { kind: a.window, width: None, min_before: None, min_after: None, irradiance_loss: None };
-    let width = a.window_width.unwrap_or(a.bands as f64 + 1.0);
-    let fixed = |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
-    match a.window {
-        WindowArg::None => {}
-        WindowArg::Hann => {
-            fixed(window::Window::Hann { width }, &mut coeffs)?;
-            info.width = Some(width);
-        }
-        WindowArg::Lanczos => {
-            fixed(window::Window::Lanczos { width }, &mut coeffs)?;
-            info.width = Some(width);
-        }
-        WindowArg::Sinc4 => {
-            fixed(window::Window::Sinc4 { width }, &mut coeffs)?;
-            info.width = Some(width);
-        }
-        WindowArg::Auto => {
-            // Dering the quantity that is output: irradiance rings far less than radiance.
-            if a.irradiance {
-                coeffs = zonal::irradiance_rgb(&coeffs).map_err(sh_err)?;
-            }
-            let r = window::dering_rgb(&mut coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
-            info.width = r.window.width();
-            info.min_before = Some(r.min_before);
-            info.min_after = Some(r.min_after);
-            info.irradiance_loss = Some(r.irradiance_loss());
-        }
-    }
-    if a.irradiance && a.window != WindowArg::Auto {
-        coeffs = zonal::irradiance_rgb(&coeffs).map_err(sh_err)?;
-    }
+    let info = window_coeffs(path, &mut coeffs, a.window, a.window_width, a.bands, a.irradiance)?;
     let band_energy = expansion::band_energy_rgb(&coeffs).map_err(sh_err)?;
     let coefficients = coeffs
         .iter()
@@ -260,6 +261,149 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         coefficients,
         band_energy,
     })
+}
+
+/// Applies `window` to `coeffs` (`bands` bands) and, with `irradiance`, converts radiance to
+/// irradiance (before an `auto` window, which deringing the output quantity needs; after the
+/// others).
+fn window_coeffs(
+    path: &Path,
+    coeffs: &mut Vec<[f64; 3]>,
+    window: WindowArg,
+    window_width: Option<f64>,
+    bands: usize,
+    irradiance: bool,
+) -> Result<WindowInfo, CliError> {
+    let sh_err = |e: sh::ShError| CliError::data(path, e);
+    let mut info = WindowInfo { kind: window, width: None, min_before: None, min_after: None, irradiance_loss: None };
+    let width = window_width.unwrap_or(bands as f64 + 1.0);
+    let fixed = |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
+    match window {
+        WindowArg::None => {}
+        WindowArg::Hann => {
+            fixed(window::Window::Hann { width }, coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Lanczos => {
+            fixed(window::Window::Lanczos { width }, coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Sinc4 => {
+            fixed(window::Window::Sinc4 { width }, coeffs)?;
+            info.width = Some(width);
+        }
+        WindowArg::Auto => {
+            // Dering the quantity that is output: irradiance rings far less than radiance.
+            if irradiance {
+                *coeffs = zonal::irradiance_rgb(coeffs).map_err(sh_err)?;
+            }
+            let r = window::dering_rgb(coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
+            info.width = r.window.width();
+            info.min_before = Some(r.min_before);
+            info.min_after = Some(r.min_after);
+            info.irradiance_loss = Some(r.irradiance_loss());
+        }
+    }
+    if irradiance && window != WindowArg::Auto {
+        *coeffs = zonal::irradiance_rgb(coeffs).map_err(sh_err)?;
+    }
+    Ok(info)
+}
+
+/// Band counts of the `--reconstruct-all` strip.
+pub const STRIP_BANDS: std::ops::RangeInclusive<usize> = 1..=6;
+
+/// The picture options make sense together (checked before any work is done).
+fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
+    let any = a.reconstruct.is_some() || a.png.is_some() || a.reconstruct_all.is_some();
+    if any && a.layout != Layout::Latlong {
+        return Err(CliError::Usage(
+            "--reconstruct, --png and --reconstruct-all draw lat-long images: they need --layout latlong".into(),
+        ));
+    }
+    if a.reconstruct_all.is_some() && a.irradiance {
+        return Err(CliError::Usage(
+            "--reconstruct-all shows radiance beside the probe: drop --irradiance (or use --reconstruct)".into(),
+        ));
+    }
+    if !(8..=4096).contains(&a.panel_width) || a.panel_width % 2 != 0 {
+        return Err(CliError::Usage(format!("--panel-width {} must be even and in 8..=4096", a.panel_width)));
+    }
+    Ok(())
+}
+
+/// `--reconstruct`, `--png`, `--reconstruct-all`. `img` is the sanitised probe, `res` its result.
+fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(), CliError> {
+    let conv = a.convention.convention();
+    let tone = ToneMap::from_latlong(&img.pixels, img.width, img.height);
+    let mut wrote = Vec::new();
+    if a.reconstruct.is_some() || a.png.is_some() {
+        let coeffs: Vec<[f64; 3]> = res.coefficients.iter().map(|c| c.rgb).collect();
+        let rec = project::reconstruct_latlong(&coeffs, img.width, img.height, conv)
+            .map_err(|e| CliError::data(&a.probe, e))?;
+        if let Some(p) = &a.reconstruct {
+            images::write_exr(p, img.width, img.height, &rec)?;
+            wrote.push(p);
+        }
+        if let Some(p) = &a.png {
+            images::write_png(p, &Rgb8 { width: img.width, height: img.height, data: tone.map_image(&rec) })?;
+            wrote.push(p);
+        }
+    }
+    if let Some(p) = &a.reconstruct_all {
+        let strip = reconstruction_strip(a, img, conv, &tone)?;
+        images::write_png(p, &strip)?;
+        wrote.push(p);
+    }
+    if !a.json {
+        for p in wrote {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// The figure of `--reconstruct-all`: the probe, then its reconstructions with
+/// [`STRIP_BANDS`] bands, all at `panel_width x panel_width/2` with one exposure, labelled.
+fn reconstruction_strip(a: &ProjectArgs, img: &Image, conv: LatLongConvention, tone: &ToneMap) -> Result<Rgb8, CliError> {
+    let sh_err = |e: sh::ShError| CliError::data(&a.probe, e);
+    let (pw, ph) = (a.panel_width, a.panel_width / 2);
+    let top = *STRIP_BANDS.end();
+    // The n-band projection is the first n² coefficients of any longer one (orthogonality).
+    let all = project::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
+    let mut panels = vec![("original".to_string(), tone.map_image(&images::resample(&img.pixels, img.width, img.height, pw, ph)))];
+    for n in STRIP_BANDS {
+        let mut c = all[..n * n].to_vec();
+        window_coeffs(&a.probe, &mut c, a.window, a.window_width, n, false)?;
+        let rec = project::reconstruct_latlong(&c, pw, ph, conv).map_err(sh_err)?;
+        let label = if n == 1 { "1 band (l = 0)".to_string() } else { format!("{n} bands (l <= {})", n - 1) };
+        panels.push((label, tone.map_image(&rec)));
+    }
+    let (gap, head, foot) = (6, 22, 20);
+    let width = panels.len() * (pw + gap) + gap;
+    let height = head + ph + foot;
+    let mut out = Rgb8::filled(width, height, [255; 3]);
+    let mut labels = Vec::new();
+    for (k, (label, px)) in panels.iter().enumerate() {
+        let x = gap + k * (pw + gap);
+        out.blit(px, pw, ph, x, head);
+        labels.push((x as i32, 4, label.clone()));
+    }
+    let window = match a.window {
+        WindowArg::None => "no window".to_string(),
+        w => format!("window {w:?}").to_lowercase(),
+    };
+    labels.push((
+        gap as i32,
+        (head + ph + 3) as i32,
+        format!(
+            "{}: SH reconstructions, {window}; one exposure (key: mean luminance {:.4}); magenta = negative (ringing)",
+            a.probe.file_name().map(|f| f.to_string_lossy()).unwrap_or_default(),
+            tone.key_luminance
+        ),
+    ));
+    crate::plot::draw_labels(&mut out, &labels, 15.0).map_err(CliError::Internal)?;
+    Ok(out)
 }
 
 /// The cube-map storage of a single image, from its shape.
