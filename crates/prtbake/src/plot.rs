@@ -133,7 +133,7 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
         )));
     }
     register_font().map_err(CliError::Internal)?;
-    const SAMPLES: usize = 721;
+    const SAMPLES: usize = 361;
     let theta: Vec<f64> = (0..SAMPLES).map(|i| PI * i as f64 / (SAMPLES - 1) as f64).collect();
     let mut curves = Vec::new();
     for &n in bands {
@@ -148,7 +148,7 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
     let exact: Vec<f64> = theta.iter().map(|t| t.cos().max(0.0)).collect();
     let (lo, hi) = curves.iter().flat_map(|(_, v)| v.iter()).fold((0.0f64, 1.0f64), |(a, b), &x| (a.min(x), b.max(x)));
 
-    let (w, h) = (1300u32, 560u32);
+    let (w, h) = (1300u32, 600u32);
     let mut img = Rgb8::filled(w as usize, h as usize, [255; 3]);
     {
         let root = BitMapBackend::with_buffer(&mut img.data, (w, h)).into_drawing_area();
@@ -191,14 +191,20 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .map_err(plot_err)?;
 
         // Polar plot: the kernel's axis points up; r = |f(θ)| at angle θ from it, mirrored to
-        // both sides. Equal scales on both axes (the panel is sized to the ranges).
-        let rmax = hi.max(1.0) * 1.04;
+        // both sides. Equal scales on both axes: the y range follows from the plotting area's
+        // pixel size, which without a chart caption is the area less margins and label areas.
+        let right = right.titled("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22)).map_err(plot_err)?;
+        let (rw, rh) = right.dim_in_pixel();
+        let (margin, xl, yl) = (12u32, 30u32, 40u32);
+        let (pw, ph) = ((rw - 2 * margin - yl) as f64, (rh - 2 * margin - xl) as f64);
+        let xr = 0.62;
+        let y0 = -0.14;
+        let y1 = y0 + 2.0 * xr * ph / pw;
         let mut p = ChartBuilder::on(&right)
-            .caption("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22))
-            .margin(12)
-            .x_label_area_size(30)
-            .y_label_area_size(40)
-            .build_cartesian_2d(-0.75f64..0.75f64, -0.35f64..rmax)
+            .margin(margin)
+            .x_label_area_size(xl)
+            .y_label_area_size(yl)
+            .build_cartesian_2d(-xr..xr, y0..y1)
             .map_err(plot_err)?;
         p.configure_mesh()
             .label_style((FAMILY, 14))
@@ -206,10 +212,13 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .draw()
             .map_err(plot_err)?;
         let polar = |v: &[f64]| -> Vec<(f64, f64, bool)> {
-            // θ from -π to π: the left half mirrors the right.
-            (0..2 * SAMPLES - 1)
+            // θ from -π to π (the left half mirrors the right), every 4th sample: thick lines
+            // through pixel-dense points come out ragged.
+            const STEP: usize = 2;
+            let half = (SAMPLES - 1) / STEP;
+            (0..=2 * half)
                 .map(|j| {
-                    let (i, s) = if j < SAMPLES { (SAMPLES - 1 - j, -1.0) } else { (j - SAMPLES + 1, 1.0) };
+                    let (i, s) = if j < half { ((half - j) * STEP, -1.0) } else { ((j - half) * STEP, 1.0) };
                     let r = v[i].abs();
                     (s * r * theta[i].sin(), r * theta[i].cos(), v[i] < 0.0)
                 })
