@@ -71,6 +71,15 @@ impl ToneMap {
         ToneMap { exposure: KEY / key, key_luminance: key }
     }
 
+    /// The same curve keyed on the luminance `key` (positive and finite) instead.
+    pub fn with_key(self, key: f64) -> ToneMap {
+        if key.is_finite() && key > 0.0 {
+            ToneMap { exposure: KEY / key, key_luminance: key }
+        } else {
+            self
+        }
+    }
+
     /// The 8-bit sRGB colour of a linear RGB value (negative lobes in magenta).
     pub fn map(&self, c: [f32; 3]) -> [u8; 3] {
         let curve = |x: f64| 1.0 - (-self.exposure * x.max(0.0)).exp();
@@ -116,7 +125,8 @@ impl Rgb8 {
 /// PNG bytes (8-bit RGB, sRGB chunk) of `img`.
 pub fn encode_png(img: &Rgb8) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
-    let (w, h) = (u32::try_from(img.width).map_err(|e| e.to_string())?, u32::try_from(img.height).map_err(|e| e.to_string())?);
+    let (w, h) =
+        (u32::try_from(img.width).map_err(|e| e.to_string())?, u32::try_from(img.height).map_err(|e| e.to_string())?);
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);

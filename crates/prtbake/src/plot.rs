@@ -191,15 +191,15 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .map_err(plot_err)?;
 
         // Polar plot: the kernel's axis points up; r = |f(θ)| at angle θ from it, mirrored to
-        // both sides. Equal scales on both axes: the y range follows from the plotting area's
+        // both sides. Equal scales on both axes: the x range follows from the plotting area's
         // pixel size, which without a chart caption is the area less margins and label areas.
+        let right = right.margin(8, 0, 0, 0);
         let right = right.titled("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22)).map_err(plot_err)?;
         let (rw, rh) = right.dim_in_pixel();
         let (margin, xl, yl) = (12u32, 30u32, 40u32);
         let (pw, ph) = ((rw - 2 * margin - yl) as f64, (rh - 2 * margin - xl) as f64);
-        let xr = 0.62;
-        let y0 = -0.14;
-        let y1 = y0 + 2.0 * xr * ph / pw;
+        let (y0, y1) = (-0.14, hi.max(1.0) + 0.06);
+        let xr = 0.5 * (y1 - y0) * pw / ph;
         let mut p = ChartBuilder::on(&right)
             .margin(margin)
             .x_label_area_size(xl)
@@ -299,12 +299,13 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
             dirs.push([st * cp, st * sp, ct]);
         }
     }
-    let ys: Vec<Vec<f64>> = dirs
-        .iter()
-        .map(|&d| sh::eval_basis_f64(bands, d))
-        .collect();
+    let ys: Vec<Vec<f64>> = dirs.iter().map(|&d| sh::eval_basis_f64(bands, d)).collect();
     let (cam, right, up) = view();
-    let light = normalize([cam[0] + 0.4 * up[0] - 0.3 * right[0], cam[1] + 0.4 * up[1] - 0.3 * right[1], cam[2] + 0.4 * up[2] - 0.3 * right[2]]);
+    let light = normalize([
+        cam[0] + 0.4 * up[0] - 0.3 * right[0],
+        cam[1] + 0.4 * up[1] - 0.3 * right[1],
+        cam[2] + 0.4 * up[2] - 0.3 * right[2],
+    ]);
 
     let cols = 2 * bands - 1;
     let (title_h, label_h) = (54usize, 18usize);
@@ -333,9 +334,11 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
             let at = |i: usize, j: usize| i * (np + 1) + j;
             for i in 0..nt {
                 for j in 0..np {
-                    for tri in [[at(i, j), at(i + 1, j), at(i + 1, j + 1)], [at(i, j), at(i + 1, j + 1), at(i, j + 1)]] {
+                    for tri in [[at(i, j), at(i + 1, j), at(i + 1, j + 1)], [at(i, j), at(i + 1, j + 1), at(i, j + 1)]]
+                    {
                         let [a, b, c] = tri.map(|k| &verts[k]);
-                        let n = cross(std::array::from_fn(|k| b.1[k] - a.1[k]), std::array::from_fn(|k| c.1[k] - a.1[k]));
+                        let n =
+                            cross(std::array::from_fn(|k| b.1[k] - a.1[k]), std::array::from_fn(|k| c.1[k] - a.1[k]));
                         let nn = dot(n, n).sqrt();
                         if nn == 0.0 {
                             continue; // pole rows and zero crossings
@@ -392,13 +395,9 @@ fn downsample2(px: &[[u8; 3]], size: usize) -> Vec<u8> {
     let mut out = Vec::with_capacity(3 * h * h);
     for y in 0..h {
         for x in 0..h {
-            for c in 0..3 {
-                let s: u32 = [(0, 0), (1, 0), (0, 1), (1, 1)]
-                    .iter()
-                    .map(|(dx, dy)| px[(2 * y + dy) * size + 2 * x + dx][c] as u32)
-                    .sum();
-                out.push(((s + 2) / 4) as u8);
-            }
+            let at = |dx: usize, dy: usize| px[(2 * y + dy) * size + 2 * x + dx];
+            let q = [at(0, 0), at(1, 0), at(0, 1), at(1, 1)];
+            out.extend((0..3).map(|c| ((q.iter().map(|p| p[c] as u32).sum::<u32>() + 2) / 4) as u8));
         }
     }
     out

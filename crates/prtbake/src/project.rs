@@ -9,6 +9,7 @@ use clap::{Args, ValueEnum};
 use prt_core::sh::layout::{CubeConvention, LatLongConvention};
 use prt_core::sh::{self, expansion, project, window, zonal};
 use serde::Serialize;
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 /// How the probe image maps to directions.
@@ -335,7 +336,11 @@ fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
 /// `--reconstruct`, `--png`, `--reconstruct-all`. `img` is the sanitised probe, `res` its result.
 fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(), CliError> {
     let conv = a.convention.convention();
-    let tone = ToneMap::from_latlong(&img.pixels, img.width, img.height);
+    let mut tone = ToneMap::from_latlong(&img.pixels, img.width, img.height);
+    if a.irradiance {
+        // The mean of irradiance is A_0 = π times that of radiance: expose for what is drawn.
+        tone = tone.with_key(PI * tone.key_luminance);
+    }
     let mut wrote = Vec::new();
     if a.reconstruct.is_some() || a.png.is_some() {
         let coeffs: Vec<[f64; 3]> = res.coefficients.iter().map(|c| c.rgb).collect();

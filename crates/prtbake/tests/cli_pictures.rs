@@ -80,7 +80,9 @@ fn band_limited_probe_is_reconstructed_to_the_midpoint_rule_error() {
     let dir = tempfile::tempdir().unwrap();
     for conv in ["openexr", "renderman", "blender"] {
         let mut errs = Vec::new();
-        for (w, h, bands, bound) in [(128, 64, "4", 4.1e-3), (256, 128, "4", 1.03e-3), (256, 128, "6", 2.7e-3), (512, 256, "4", 2.6e-4)] {
+        for (w, h, bands, bound) in
+            [(128, 64, "4", 4.1e-3), (256, 128, "4", 1.03e-3), (256, 128, "6", 2.7e-3), (512, 256, "4", 2.6e-4)]
+        {
             let p = dir.path().join(format!("bl_{conv}_{w}.exr"));
             write_probe(&p, w, h, conv_of(conv), band_limited);
             let input = read_exr(&p);
@@ -135,7 +137,8 @@ fn reconstruction_keeps_size_and_orientation() {
         });
         assert_eq!(argmax(&read_exr(&p).pixels, w), (x0, y0));
         for window in ["none", "hann", "auto"] {
-            let (exr, png) = (dir.path().join(format!("r_{conv}_{window}.exr")), dir.path().join(format!("r_{conv}_{window}.png")));
+            let (exr, png) =
+                (dir.path().join(format!("r_{conv}_{window}.exr")), dir.path().join(format!("r_{conv}_{window}.png")));
             ok(bin()
                 .arg("project")
                 .arg(&p)
@@ -193,16 +196,22 @@ fn strip_has_seven_panels_and_shows_ringing_in_magenta() {
         let o = ok(bin()
             .arg("project")
             .arg(&p)
-            .args(["--convention", "renderman", "--panel-width", &pw.to_string(), "--window", window, "--reconstruct-all"])
+            .args([
+                "--convention",
+                "renderman",
+                "--panel-width",
+                &pw.to_string(),
+                "--window",
+                window,
+                "--reconstruct-all",
+            ])
             .arg(&out)
             .output()
             .unwrap());
         assert!(String::from_utf8_lossy(&o.stdout).contains("wrote"));
         let (w, h, px) = read_png(&out);
         assert_eq!((w, h), (sw, sh));
-        counts.push(
-            (0..7).map(|k| magenta(&px, w, panel_x(k), panel_x(k) + pw, 22, 22 + pw / 2)).collect::<Vec<_>>(),
-        );
+        counts.push((0..7).map(|k| magenta(&px, w, panel_x(k), panel_x(k) + pw, 22, 22 + pw / 2)).collect::<Vec<_>>());
     }
     // The original and the 1-band panel (a constant, positive) never ring; 2..6 bands do
     // without a window (a 0.08 rad spot is far from band-limited), and not at all with `auto`.
@@ -263,7 +272,11 @@ fn bad_picture_arguments_error_cleanly() {
     fails_with(&[&os("plot"), &os("basis"), &os("--bands"), &os("9"), &os("-o"), o], 2, "1..=8");
     fails_with(&[&os("plot"), &os("basis"), &os("--panel"), &os("8"), &os("-o"), o], 2, "32..=512");
     fails_with(&[&os("plot"), &os("kernel")], 2, "--output");
-    fails_with(&[&os("project"), cube.as_os_str(), &os("--layout"), &os("cube"), &os("--png"), o], 2, "--layout latlong");
+    fails_with(
+        &[&os("project"), cube.as_os_str(), &os("--layout"), &os("cube"), &os("--png"), o],
+        2,
+        "--layout latlong",
+    );
     fails_with(&[&os("project"), p, &os("--irradiance"), &os("--reconstruct-all"), o], 2, "--irradiance");
     fails_with(&[&os("project"), p, &os("--panel-width"), &os("7"), &os("--reconstruct-all"), o], 2, "--panel-width");
     assert!(!out.exists(), "no output after usage errors");
@@ -274,4 +287,46 @@ fn bad_picture_arguments_error_cleanly() {
     fails_with(&[&os("project"), p, &os("--reconstruct-all"), d.as_os_str()], 5, "is a directory");
     let left: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left.len(), 2, "only the two inputs remain: {left:?}");
+}
+
+#[test]
+fn irradiance_reconstruction_of_a_constant_probe() {
+    // Constant radiance L = (1, 0.5, 0.25) has irradiance π L everywhere (Ramamoorthi-Hanrahan
+    // A_0 = π). The other coefficients are midpoint-rule error, O(h²): measured max relative
+    // deviation 5.0e-4 at 64x32, bound 1e-3. The PNG is exposed for the irradiance's own mean
+    // luminance π L̄ (not the probe's L̄), so texel channel k is srgb(1 - exp(-0.6 L_k / L̄)),
+    // within 1 code value.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("const.exr");
+    write_probe(&p, 64, 32, LatLongConvention::OpenExrYUp, |_| [1.0, 0.5, 0.25]);
+    let (exr, png) = (dir.path().join("e.exr"), dir.path().join("e.png"));
+    ok(bin()
+        .arg("project")
+        .arg(&p)
+        .args(["--bands", "3", "--irradiance", "--reconstruct"])
+        .arg(&exr)
+        .arg("--png")
+        .arg(&png)
+        .output()
+        .unwrap());
+    let e = read_exr(&exr);
+    let want = [1.0, 0.5, 0.25].map(|v| std::f64::consts::PI * v);
+    let dev =
+        e.pixels.iter().flat_map(|c| (0..3).map(move |k| (c[k] as f64 / want[k] - 1.0).abs())).fold(0.0, f64::max);
+    eprintln!("irradiance: max relative deviation {dev:.2e}");
+    assert!(dev < 1e-3, "{dev:.2e}");
+    let (w, h, px) = read_png(&png);
+    assert_eq!((w, h), (64, 32));
+    // Mean luminance of L: 0.2126 + 0.7152 * 0.5 + 0.0722 * 0.25 = 0.58825.
+    let lbar = 0.2126 + 0.7152 * 0.5 + 0.0722 * 0.25;
+    let expect = [1.0, 0.5, 0.25].map(|v: f64| {
+        let lin = 1.0 - (-0.6 * v / lbar).exp();
+        let s = if lin <= 0.0031308 { 12.92 * lin } else { 1.055 * lin.powf(1.0 / 2.4) - 0.055 };
+        (s * 255.0 + 0.5).floor() as i32
+    });
+    for p in px.chunks_exact(3) {
+        for k in 0..3 {
+            assert!((p[k] as i32 - expect[k]).abs() <= 1, "{p:?} vs {expect:?}");
+        }
+    }
 }
