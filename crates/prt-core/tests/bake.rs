@@ -1,7 +1,8 @@
-//! Bake accuracy on analytic scenes (closed-form oracles), through the brute-force tracer.
+//! Bake accuracy on analytic scenes (closed-form oracles), through the obvhs tracer; one test
+//! checks that the brute-force reference gives the same bake bit for bit.
 //!
 //! `tracer()` is the single place to switch backends. Sizes are chosen to keep the whole file
-//! at a few seconds of CPU; the open sphere is the long one (3.9 M rays).
+//! at a few seconds of CPU; the open sphere is the long one.
 
 use glam::DVec3;
 use prt_core::bake::scenes::{self, polygon_form_factor};
@@ -9,11 +10,11 @@ use prt_core::bake::transfer::{gauss_legendre, unshadowed_glossy};
 use prt_core::bake::*;
 use prt_core::sh::legendre::legendre_p;
 use prt_core::sh::{eval_basis_f64, Evaluator64};
-use prt_core::tracer::Tracer;
+use prt_core::tracer::{BruteForceTracer, ObvhsTracer, Tracer};
 use std::f64::consts::PI;
 
 fn tracer(mesh: &BakeMesh) -> Box<dyn Tracer> {
-    Box::new(BruteForceTracer::new(mesh.triangles()))
+    Box::new(ObvhsTracer::build(mesh.triangles()).expect("BVH builds"))
 }
 
 const SQRT_4PI: f64 = 3.5449077018110318;
@@ -26,9 +27,38 @@ fn uniform_light(bands: usize) -> Vec<f64> {
 }
 
 fn bake(mesh: &BakeMesh, settings: BakeSettings) -> BakeOutput {
-    let tr = tracer(mesh);
+    bake_with(tracer(mesh).as_ref(), mesh, settings)
+}
+
+fn bake_with(tr: &dyn Tracer, mesh: &BakeMesh, settings: BakeSettings) -> BakeOutput {
     let b = Bake::new(mesh, settings).expect("settings are valid");
-    b.run(tr.as_ref()).expect("bake runs")
+    b.run(tr).expect("bake runs")
+}
+
+#[test]
+fn brute_force_and_obvhs_bake_identically() {
+    // Both tracers validate triangles the same way and share the watertight kernel and the
+    // smaller-id tie-break, so every hit (id, t, u, v) and every occlusion answer is the same:
+    // the whole bake (interreflected, glossy, adaptive) must agree bit for bit, not merely
+    // within its error estimate.
+    let mesh = scenes::well(1.0, 1.5, 16, 2, 0.8);
+    let s = BakeSettings {
+        bands: 3,
+        glossy: true,
+        samples: SampleCount::Adaptive { target: 5e-3, min: 32, max: 256 },
+        seed: 9,
+        ..Default::default()
+    };
+    let brute = BruteForceTracer::build(mesh.triangles());
+    let a = bake_with(&brute, &mesh, s.clone());
+    let b = bake(&mesh, s);
+    assert!(a.report.rays > 0 && a.report.solver.is_some());
+    assert_eq!((a.report.tracer.as_str(), b.report.tracer.as_str()), ("brute", "obvhs"));
+    assert_eq!(a.report.rays, b.report.rays);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.transfer), bits(&b.transfer));
+    assert_eq!(bits(&a.stderr), bits(&b.stderr));
+    assert_eq!(bits(a.glossy.as_ref().unwrap()), bits(b.glossy.as_ref().unwrap()));
 }
 
 /// Independent oracle for unshadowed transfer: the clamped cosine's ZH coefficients
@@ -459,15 +489,17 @@ fn open_sphere_stiff_interreflection() {
     // Inside a unit sphere (16 x 16 UV mesh, the polar cap of one ring removed: a 16-gon opening
     // with escape fraction f = 0.0094; the ideal spherical cap would be 0.0096), albedo 0.99,
     // uniform sky 1: wall radiance rho f / (1 - rho (1 - f)) = 0.481, q = rho (1 - f) = 0.981.
-    // dB/df = 24 here, so 1e-3 in B needs f to 4e-5: 241 points x 16384 samples = 3.9 M rays
-    // (~4 s of CPU with the brute-force tracer; the solve takes a few GMRES iterations).
+    // dB/df = 24 here, so 1e-3 in B needs f to 4e-5: 241 points x 65536 samples = 15.8 M rays
+    // put the sampling sigma of B at ~1.5e-4, the 1e-3 target at ~6.7 sigma (asserted >= 5
+    // below). Bounded time: a fixed sample count and at most 20 GMRES iterations (6 used); ~15 s
+    // wall with obvhs on this 2-core machine shared with other jobs (~1.1 M rays/s).
     let rho = 0.99;
     let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
     let out = bake(
         &mesh,
         BakeSettings {
             bands: 1,
-            samples: SampleCount::Fixed(16384),
+            samples: SampleCount::Fixed(65536),
             ..Default::default()
         },
     );
@@ -499,7 +531,12 @@ fn open_sphere_stiff_interreflection() {
         "transport: {ebar} vs {}",
         b(vbar)
     );
-    // (3) End to end: within 1e-3 of the closed form (sigma of B from sampling: 24 svbar).
+    // (3) End to end: within 1e-3 of the closed form, with the sampling sigma of B (dB/df times
+    // that of the mean escape fraction) at most 1e-3 / 5: the target is met with margin.
+    let db_df = rho * (1.0 - rho) / (1.0 - rho * (1.0 - fbar)).powi(2);
+    let sigma_b = db_df * svbar;
+    println!("B error {:e}, sigma_B {sigma_b:e}", (ebar - b(fbar)).abs());
+    assert!(sigma_b <= 2e-4, "sigma_B {sigma_b:e}: too few samples for a 5-sigma margin");
     assert!((ebar - b(fbar)).abs() < 1e-3, "{ebar} vs {}", b(fbar));
     // Every point: its own escape fraction plus the common bounce term, within 2e-3 (1e-3
     // common error plus ~4 sigma of the point's own escape estimate).

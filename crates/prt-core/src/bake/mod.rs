@@ -25,7 +25,7 @@
 //! ```
 //! use prt_core::bake::*;
 //! let mesh = scenes::open_box(2, Albedo::grey(0.8));
-//! let tracer = BruteForceTracer::new(mesh.triangles());
+//! let tracer = prt_core::tracer::BruteForceTracer::build(mesh.triangles());
 //! let settings = BakeSettings { bands: 3, samples: SampleCount::Fixed(64), ..Default::default() };
 //! let bake = Bake::new(&mesh, settings)?;
 //! println!("{}", bake.plan()); // what will be computed and skipped, before any ray
@@ -44,7 +44,6 @@
 //! reductions are sequential. The output is bit-identical whatever the rayon thread count.
 
 pub mod bands;
-pub mod brute;
 pub mod mesh;
 pub mod plan;
 mod robust;
@@ -54,7 +53,6 @@ pub mod solver;
 pub mod transfer;
 
 pub use bands::{auto_bands, AutoBands};
-pub use brute::BruteForceTracer;
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
 pub use sampling::Strategy;
@@ -148,7 +146,7 @@ pub struct Bake<'m> {
     traced_glossy: Vec<bool>,
     unoccluded: Vec<bool>,
     /// Direction each point's ray origin is offset along (see `robust::offset_directions`).
-    offset_dirs: Vec<Vec3>,
+    offset_dirs: Vec<robust::OffsetFrame>,
     plan: BakePlan,
     plan_seconds: f64,
 }
@@ -849,10 +847,7 @@ impl<'m> Bake<'m> {
 
     fn origin(&self, p: usize) -> Vec3 {
         let v = self.points.vertex[p] as usize;
-        robust::offset_ray_origin(
-            Vec3::from_array(self.mesh.positions()[v]),
-            self.offset_dirs[p],
-        )
+        self.offset_dirs[p].origin(Vec3::from_array(self.mesh.positions()[v]))
     }
 }
 

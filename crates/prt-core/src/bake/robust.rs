@@ -1,38 +1,29 @@
-//! Ray origins that cannot re-hit their own surface.
-//!
-//! Local copy of the offset of Wächter & Binder, "A Fast and Robust Method for Avoiding
-//! Self-Intersection", Ray Tracing Gems (2019), ch. 6, listing 6-1. The canonical version lives
-//! with the tracers (`tracer/robust.rs`); this one keeps the bake independent until they merge.
-//!
-//! The offset is an integer add of `256 n` ulps on each coordinate's bit pattern, so it scales
-//! with `|p|` (a fixed epsilon fails at large coordinates, where the f32 spacing is
-//! `~6e-8 |p|`), and a fixed `1/65536 n` near the origin, where ulps are too small.
+//! Where the bake's rays start: the offset direction and magnitude scale of every bake point.
+//! The offset itself is the canonical one of the tracers,
+//! [`crate::tracer::robust::offset_ray_origin_scaled`] (Wächter & Binder, Ray Tracing Gems 2019,
+//! ch. 6, generalised to the triangle's scale: plain W&B, scaled to `|p|` only, leaves self-hits
+//! on triangles much larger than `|p|`).
 
 use super::mesh::{dvec, BakeMesh, BakePoints};
+use crate::tracer::robust::offset_ray_origin_scaled;
 use glam::{DVec3, Vec3};
 
-const ORIGIN: f32 = 1.0 / 32.0;
-const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-const INT_SCALE: f32 = 256.0;
+/// How a bake point's ray origin leaves the surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetFrame {
+    /// Unit direction to move the origin along (see [`offset_directions`]).
+    pub dir: Vec3,
+    /// Largest absolute vertex coordinate of the triangles around the point's position (the
+    /// `scale` of [`offset_ray_origin_scaled`]).
+    pub scale: f32,
+}
 
-/// `p` moved off its surface along the (geometric or shading) normal `n` (unit length).
-#[inline]
-pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    let one = |p: f32, n: f32| -> f32 {
-        if p.abs() < ORIGIN {
-            return p + FLOAT_SCALE * n;
-        }
-        let of = (INT_SCALE * n) as i32;
-        // Moving the bit pattern away from zero grows |p|; towards zero shrinks it.
-        let bits = p.to_bits() as i32;
-        let moved = if p < 0.0 {
-            bits.wrapping_sub(of)
-        } else {
-            bits.wrapping_add(of)
-        };
-        f32::from_bits(moved as u32)
-    };
-    Vec3::new(one(p.x, n.x), one(p.y, n.y), one(p.z, n.z))
+impl OffsetFrame {
+    /// The ray origin for the surface point `p`.
+    #[inline]
+    pub fn origin(&self, p: Vec3) -> Vec3 {
+        offset_ray_origin_scaled(p, self.dir, self.scale)
+    }
 }
 
 /// Direction to offset each point's ray origin along: the sum of the distinct unit geometric
@@ -44,8 +35,9 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
 /// plane, and rays that cross it at `t ≈ 0` may miss by rounding: light leaks into closed
 /// corners. Equal weights keep the sum inside the crease for any dihedral angle (for unit
 /// normals `m₁·(m₁+m₂) = 1 + m₁·m₂ > 0`). Falls back to the shading normal where the winding
-/// disagrees with it (`sum · n <= 0`) or there is no triangle.
-pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
+/// disagrees with it (`sum · n <= 0`) or there is no triangle. The frame's scale is the largest
+/// vertex coordinate magnitude over the same triangles.
+pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFrame> {
     let pos = mesh.positions();
     // Group vertices by exact position (bit pattern; -0 and +0 are one position).
     let key = |p: [f32; 3]| p.map(|x| if x == 0.0 { 0u32 } else { x.to_bits() });
@@ -60,7 +52,13 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
         group[v as usize] = ng;
     }
     let mut normals: Vec<Vec<DVec3>> = vec![Vec::new(); ng as usize + 1];
+    let mut scale = vec![0f32; ng as usize + 1];
     for t in mesh.indices() {
+        let s = t.iter().map(|&i| pos[i as usize].map(f32::abs)).fold(0f32, |m, p| m.max(p[0]).max(p[1]).max(p[2]));
+        for &i in t {
+            let g = &mut scale[group[i as usize] as usize];
+            *g = g.max(s);
+        }
         let [a, b, c] = t.map(|i| dvec(pos[i as usize]));
         let m = (b - a).cross(c - a);
         let l = m.length();
@@ -81,45 +79,22 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<Vec3> {
     (0..points.len())
         .map(|p| {
             let n = points.normal[p].unwrap_or(DVec3::Z);
-            let sum: DVec3 = normals[group[points.vertex[p] as usize] as usize]
-                .iter()
-                .sum();
+            let g = group[points.vertex[p] as usize] as usize;
+            let sum: DVec3 = normals[g].iter().sum();
             let l = sum.length();
-            if l > 1e-9 && sum.dot(n) > 0.0 {
-                (sum / l).as_vec3()
-            } else {
-                n.as_vec3()
-            }
+            let dir = if l > 1e-9 && sum.dot(n) > 0.0 { (sum / l).as_vec3() } else { n.as_vec3() };
+            OffsetFrame { dir, scale: scale[g] }
         })
         .collect()
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn offsets_along_the_normal_at_any_scale() {
-        for s in [0.0f32, 1e-3, 1.0, 1e3, 1e5, -1e5] {
-            let p = Vec3::new(s, -s, s);
-            let n = Vec3::new(0.0, 0.0, 1.0);
-            let o = offset_ray_origin(p, n);
-            assert!(o.z > p.z, "s={s}: {o:?}");
-            assert_eq!((o.x, o.y), (p.x, p.y));
-            // About 256 ulps away: small relative to |p|, but representable.
-            assert!((o.z - p.z) <= 1e-4 * s.abs().max(1.0), "s={s}");
-        }
-    }
-}
-
-#[cfg(test)]
 mod self_intersection {
-    use super::*;
-    use crate::bake::brute::BruteForceTracer;
     use crate::bake::sampling::{
         cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame,
     };
-    use crate::tracer::{Ray, Tracer, Triangles};
+    use crate::tracer::robust::offset_ray_origin;
+    use crate::tracer::{BruteForceTracer, Ray, Tracer, Triangles};
     use glam::DVec3;
 
     #[test]
@@ -139,7 +114,7 @@ mod self_intersection {
                 corner(-10., 10.),
             ];
             let indices = [[0, 1, 2], [0, 2, 3]];
-            let tr = BruteForceTracer::new(Triangles {
+            let tr = BruteForceTracer::build(Triangles {
                 positions: &positions,
                 indices: &indices,
             });

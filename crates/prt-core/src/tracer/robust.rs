@@ -299,6 +299,19 @@ mod tests {
     }
 
     #[test]
+    fn offsets_along_the_normal_at_any_scale() {
+        for s in [0.0f32, 1e-3, 1.0, 1e3, 1e5, -1e5] {
+            let p = Vec3::new(s, -s, s);
+            let n = Vec3::new(0.0, 0.0, 1.0);
+            let o = offset_ray_origin(p, n);
+            assert!(o.z > p.z, "s={s}: {o:?}");
+            assert_eq!((o.x, o.y), (p.x, p.y));
+            // About 256 ulps away: small relative to |p|, but representable.
+            assert!((o.z - p.z) <= 1e-4 * s.abs().max(1.0), "s={s}");
+        }
+    }
+
+    #[test]
     fn spawn_ray_leaves_on_the_side_of_dir() {
         let r = spawn_ray(Vec3::new(1.0, 1.0, 1.0), Vec3::Z, -Vec3::Z);
         assert!(r.origin.z < 1.0);
