@@ -12,7 +12,7 @@ use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TransferArg {
@@ -96,7 +96,42 @@ pub struct BakeArgs {
     pub quiet: bool,
 }
 
-fn parse_albedo(s: &str) -> Result<[f64; 3], CliError> {
+/// The transfer kind a `--transfer` names.
+pub fn kind(t: TransferArg) -> TransferKind {
+    match t {
+        TransferArg::Unshadowed => TransferKind::Unshadowed,
+        TransferArg::Shadowed => TransferKind::Shadowed,
+        TransferArg::Interreflected => TransferKind::Interreflected,
+    }
+}
+
+/// The SH layout convention a `--convention` names.
+pub fn convention(c: LatLongArg) -> LatLongConvention {
+    match c {
+        LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+        LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+        LatLongArg::Blender => LatLongConvention::BlenderZUp,
+    }
+}
+
+/// Reads an OBJ/OFF mesh (split normals kept as per-corner normals) with a constant albedo.
+pub fn read_bake_mesh(path: &Path, albedo: [f64; 3]) -> Result<BakeMesh, CliError> {
+    let md = mesh_io::read_mesh(path)?;
+    let normals = match md.corner_normals {
+        Some(cn) => Normals::PerCorner(cn.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()),
+        None => Normals::Computed,
+    };
+    BakeMesh::from_parts(md.positions, md.indices, normals, Albedo::Constant(albedo)).map_err(|e| CliError::data(path, e))
+}
+
+/// The probe's RGB SH to `bands` bands (NaN/Inf texels handled by `bad`).
+pub fn read_probe_sh(path: &Path, conv: LatLongArg, bad: BadPixels, bands: usize) -> Result<Vec<[f64; 3]>, CliError> {
+    let mut img = probe::read_probe(path)?;
+    probe::sanitize(path, &mut img, bad)?;
+    project::project_latlong(bands, &img.pixels, img.width, img.height, convention(conv)).map_err(|e| CliError::data(path, e))
+}
+
+pub fn parse_albedo(s: &str) -> Result<[f64; 3], CliError> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
@@ -142,7 +177,9 @@ struct BakeFile<'a> {
     probe_sh: &'a [[f64; 3]],
     exit_radiance: Vec<[f64; 3]>,
     plan: &'a bake::BakePlan,
-    report: &'a bake::BakeReport,
+    /// The bake report without its wall-clock `timings` (those go to `--report`), so that the
+    /// same inputs and seed give a byte-identical file.
+    report: serde_json::Value,
 }
 
 /// `prtbake bake`.
@@ -165,11 +202,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     // Probe first: it decides the band count.
     let mut img = probe::read_probe(&a.probe)?;
     let pixels = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
-    let conv = match a.convention {
-        LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-        LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-        LatLongArg::Blender => LatLongConvention::BlenderZUp,
-    };
+    let conv = convention(a.convention);
     const AUTO_PROBE_BANDS: usize = 17;
     let (bands, probe_sh) = if a.bands == "auto" {
         let sh = project::project_latlong(AUTO_PROBE_BANDS, &img.pixels, img.width, img.height, conv)
@@ -195,13 +228,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     }
 
     // Mesh and tracer.
-    let md = mesh_io::read_mesh(&a.asset)?;
-    let normals = match md.corner_normals {
-        Some(cn) => Normals::PerCorner(cn.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()),
-        None => Normals::Computed,
-    };
-    let mesh = BakeMesh::from_parts(md.positions, md.indices, normals, Albedo::Constant(albedo))
-        .map_err(|e| CliError::data(&a.asset, e))?;
+    let mesh = read_bake_mesh(&a.asset, albedo)?;
     let tracer: Box<dyn Tracer> = match a.tracer {
         TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
     };
@@ -217,11 +244,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     };
     let mut settings = BakeSettings {
         bands,
-        kind: match a.transfer {
-            TransferArg::Unshadowed => TransferKind::Unshadowed,
-            TransferArg::Shadowed => TransferKind::Shadowed,
-            TransferArg::Interreflected => TransferKind::Interreflected,
-        },
+        kind: kind(a.transfer),
         glossy: a.glossy,
         samples,
         bounces,
@@ -281,7 +304,13 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         probe_sh: &probe_sh,
         exit_radiance,
         plan: &out.plan,
-        report: &out.report,
+        report: {
+            let mut r = serde_json::to_value(&out.report).map_err(|e| CliError::Internal(e.to_string()))?;
+            if let Some(m) = r.as_object_mut() {
+                m.remove("timings");
+            }
+            r
+        },
     };
     let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
     if let Some(r) = &a.report {

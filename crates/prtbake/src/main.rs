@@ -2,6 +2,7 @@
 //! (per-vertex transfer of a mesh), `demo` (the main job on embedded defaults).
 
 mod bake;
+mod converge;
 mod error;
 mod project;
 
@@ -27,6 +28,7 @@ struct Cli {
 enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
+    Converge(converge::ConvergeArgs),
     Demo(project::DemoArgs),
 }
 
@@ -35,6 +37,7 @@ fn main() {
     let res: Result<(), CliError> = match cli.cmd {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
+        Cmd::Converge(a) => converge::run(&a),
         Cmd::Demo(a) => project::demo(&a),
     };
     match res {

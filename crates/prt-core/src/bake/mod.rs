@@ -411,12 +411,7 @@ impl<'m> Bake<'m> {
                 let t = Instant::now();
                 let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
                 r.seconds = t.elapsed().as_secs_f64();
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(Progress {
-                    phase: "direct",
-                    done: d,
-                    total: np,
-                });
+                tick(progress, &done, "direct", np);
                 r
             })
             .collect();
@@ -521,12 +516,7 @@ impl<'m> Bake<'m> {
                         interreflect,
                     );
                     r.seconds = t.elapsed().as_secs_f64();
-                    let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    progress(Progress {
-                        phase: "glossy",
-                        done: d,
-                        total: np,
-                    });
+                    tick(progress, &done, "glossy", np);
                     r
                 })
                 .collect();
@@ -875,6 +865,12 @@ struct GlossyResult {
     rays: u64,
     tracer_seconds: f64,
     seconds: f64,
+}
+
+/// Counts one finished point of `phase` and tells `progress`.
+fn tick(progress: &(dyn Fn(Progress) + Sync), done: &AtomicUsize, phase: &'static str, total: usize) {
+    let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+    progress(Progress { phase, done, total });
 }
 
 #[inline]

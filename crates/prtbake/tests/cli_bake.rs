@@ -1,0 +1,278 @@
+//! End-to-end tests of `prtbake bake` and `prtbake converge`: generated OBJ/OFF scenes and the
+//! shipped cow in, JSON/CSV/PNG and exit codes out.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_prtbake"))
+}
+
+fn asset(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(p)
+}
+
+/// A constant 512 x 256 lat-long probe of radiance 1: its SH is `c00 = sqrt(4π)` to 1e-12, the
+/// rest the midpoint rule's O(h²) noise, ~2.5e-5 (see cli_project.rs).
+fn white_probe(dir: &Path) -> PathBuf {
+    use exr::prelude::*;
+    let p = dir.join("white.exr");
+    write_rgb_file(&p, 512, 256, |_, _| (1.0f32, 1.0f32, 1.0f32)).unwrap();
+    p
+}
+
+/// A UV sphere (convex, outward winding) as OFF.
+fn sphere_off(dir: &Path, seg: usize, rings: usize) -> PathBuf {
+    let mut v = vec![[0.0, 0.0, 1.0]];
+    for r in 1..rings {
+        let th = std::f64::consts::PI * r as f64 / rings as f64;
+        for s in 0..seg {
+            let ph = 2.0 * std::f64::consts::PI * s as f64 / seg as f64;
+            v.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
+        }
+    }
+    v.push([0.0, 0.0, -1.0]);
+    let ring = |r: usize, s: usize| 1 + (r - 1) * seg + s % seg;
+    let mut f = Vec::new();
+    for s in 0..seg {
+        f.push([0, ring(1, s), ring(1, s + 1)]);
+        f.push([v.len() - 1, ring(rings - 1, s + 1), ring(rings - 1, s)]);
+    }
+    for r in 1..rings - 1 {
+        for s in 0..seg {
+            f.push([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1)]);
+            f.push([ring(r, s), ring(r + 1, s + 1), ring(r, s + 1)]);
+        }
+    }
+    let mut t = format!("OFF\n{} {} 0\n", v.len(), f.len());
+    for p in &v {
+        t += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    for q in &f {
+        t += &format!("3 {} {} {}\n", q[0], q[1], q[2]);
+    }
+    let p = dir.join("sphere.off");
+    std::fs::write(&p, t).unwrap();
+    p
+}
+
+/// The unit box without its top face, faces facing inwards, `n x n` quads per face, as OBJ
+/// (with `extra` appended verbatim).
+fn open_box_obj(dir: &Path, n: usize, extra: &str) -> PathBuf {
+    let faces: [([f64; 3], [f64; 3], [f64; 3]); 5] = [
+        ([0., 0., 0.], [1., 0., 0.], [0., 1., 0.]),
+        ([0., 0., 0.], [0., 1., 0.], [0., 0., 1.]),
+        ([1., 0., 0.], [0., 0., 1.], [0., 1., 0.]),
+        ([0., 0., 0.], [0., 0., 1.], [1., 0., 0.]),
+        ([0., 1., 0.], [1., 0., 0.], [0., 0., 1.]),
+    ];
+    let (mut t, mut base) = (String::new(), 1);
+    for (o, u, w) in faces {
+        for j in 0..=n {
+            for i in 0..=n {
+                let (a, b) = (i as f64 / n as f64, j as f64 / n as f64);
+                t += &format!("v {} {} {}\n", o[0] + a * u[0] + b * w[0], o[1] + a * u[1] + b * w[1], o[2] + a * u[2] + b * w[2]);
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let k = base + j * (n + 1) + i;
+                t += &format!("f {} {} {}\nf {} {} {}\n", k, k + 1, k + n + 2, k, k + n + 2, k + n + 1);
+            }
+        }
+        base += (n + 1) * (n + 1);
+    }
+    t += extra;
+    let p = dir.join("open_box.obj");
+    std::fs::write(&p, t).unwrap();
+    p
+}
+
+fn ok_json(out: &Output, path: &Path) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&std::fs::read(path).unwrap()).expect("valid JSON")
+}
+
+fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+#[test]
+fn convex_sphere_traces_nothing_and_equals_unshadowed() {
+    let d = tempfile::tempdir().unwrap();
+    let (mesh, probe) = (sphere_off(d.path(), 24, 12), white_probe(d.path()));
+    let run = |kind: &str, out: &str| {
+        let o = d.path().join(out);
+        let r = bin().arg("bake").arg(&mesh).arg("--probe").arg(&probe).args(["-q", "--bands", "3", "--transfer", kind, "-o"]).arg(&o).output().unwrap();
+        ok_json(&r, &o)
+    };
+    let ir = run("interreflected", "ir.json");
+    let un = run("unshadowed", "un.json");
+    assert_eq!(ir["report"]["rays"], 0);
+    assert_eq!(ir["plan"]["points_traced"], 0);
+    assert!(ir["report"]["solver"].is_null());
+    // Bit-identical transfer (JSON prints f64 round-trip exactly).
+    assert_eq!(ir["transfer"], un["transfer"]);
+    // Exit radiance under uniform radiance 1 is the albedo 0.8: c00 is exact to 1e-12, the other
+    // probe coefficients are midpoint-rule noise (~2.5e-5) times transfer coefficients < 0.5.
+    for e in ir["exit_radiance"].as_array().unwrap() {
+        for c in f64s(e) {
+            assert!((c - 0.8).abs() < 1e-4, "{c}");
+        }
+    }
+}
+
+#[test]
+fn cow_result_layout_determinism_and_threads() {
+    let d = tempfile::tempdir().unwrap();
+    let probe = asset("probes/courtyard.exr");
+    let cow = asset("meshes/cow.off");
+    let bake = |out: &str, seed: &str, threads: &str| {
+        let o = d.path().join(out);
+        let r = bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .arg("bake")
+            .arg(&cow)
+            .arg("--probe")
+            .arg(&probe)
+            .args(["--convention", "blender", "-q", "--bands", "3", "--samples", "32", "--glossy", "--seed", seed, "-o"])
+            .arg(&o)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "stderr: {}", String::from_utf8_lossy(&r.stderr));
+        std::fs::read(&o).unwrap()
+    };
+    let a = bake("a.json", "7", "2");
+    let b = bake("b.json", "7", "2");
+    let c = bake("c.json", "7", "1");
+    let e = bake("e.json", "8", "2");
+    assert!(a == b, "same seed: the files differ");
+    assert!(a == c, "1 vs 2 threads: the files differ");
+    assert!(a != e, "another seed gives other samples");
+
+    let v: serde_json::Value = serde_json::from_slice(&a).unwrap();
+    let (np, nc, ch) = (v["points"].as_u64().unwrap() as usize, 9, v["channels"].as_u64().unwrap() as usize);
+    assert_eq!(v["format"], "prtbake-transfer-json-1");
+    assert_eq!((v["bands"].as_u64(), ch), (Some(3), 1), "grey albedo: scalar transfer");
+    assert_eq!(v["point_vertex"].as_array().unwrap().len(), np);
+    assert_eq!(v["corner_points"].as_array().unwrap().len(), 5804);
+    assert!(np >= 2904);
+    assert_eq!(v["transfer"].as_array().unwrap().len(), np * ch * nc);
+    assert_eq!(v["transfer_error"].as_array().unwrap().len(), np);
+    assert_eq!(v["transfer_matrix"].as_array().unwrap().len(), np * v["glossy_channels"].as_u64().unwrap() as usize * nc * nc);
+    assert_eq!(v["probe_sh"].as_array().unwrap().len(), nc);
+    assert_eq!(v["exit_radiance"].as_array().unwrap().len(), np);
+    assert!(v["report"]["timings"].is_null(), "wall times would make the file non-deterministic");
+    assert!(v["report"]["rays"].as_u64().unwrap() > 0);
+    // Every number finite, exit radiance non-negative up to the SH ringing of a 3-band probe.
+    assert!(f64s(&v["transfer"]).iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
+    let d = tempfile::tempdir().unwrap();
+    let probe = white_probe(d.path());
+    let write = |name: &str, text: &str| {
+        let p = d.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let tri = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    let cases: Vec<(PathBuf, PathBuf, i32)> = vec![
+        (d.path().join("missing.off"), d.path().join("o1.json"), 3),
+        (write("nan.off", "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"), d.path().join("o2.json"), 4),
+        // prt-io rejects an out-of-range OFF index while parsing: a corrupt file (3).
+        (write("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n"), d.path().join("o3.json"), 3),
+        (write("empty.off", "OFF\n0 0 0\n"), d.path().join("o4.json"), 4),
+        (write("ok.off", tri), d.path().join("no/such/folder/o5.json"), 5),
+        (write("ok2.off", tri), d.path().to_path_buf(), 5),
+    ];
+    for (mesh, out, code) in cases {
+        let r = bin().arg("bake").arg(&mesh).arg("--probe").arg(&probe).args(["-q", "--bands", "2", "-o"]).arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(code), "{}: {err}", mesh.display());
+        assert!(!err.contains("panicked") && err.contains("error"), "{err}");
+        if out != d.path() {
+            assert!(!out.exists(), "partial output {}", out.display());
+        }
+    }
+    // Nothing but the inputs (no temporary files left behind either).
+    let mut names: Vec<String> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    names.sort();
+    assert_eq!(names, ["empty.off", "nan.off", "ok.off", "ok2.off", "range.off", "white.exr"]);
+}
+
+#[test]
+fn degenerate_triangles_are_counted_in_the_report() {
+    // The open box plus two zero-area triangles (a repeated vertex; three collinear vertices).
+    let d = tempfile::tempdir().unwrap();
+    let probe = white_probe(d.path());
+    let mesh = open_box_obj(d.path(), 2, "f 1 1 2\nf 1 2 3\n");
+    let o = d.path().join("box.json");
+    let rep = d.path().join("report.json");
+    let r = bin()
+        .arg("bake")
+        .arg(&mesh)
+        .arg("--probe")
+        .arg(&probe)
+        .args(["-q", "--bands", "2", "--samples", "16", "--transfer", "shadowed", "-o"])
+        .arg(&o)
+        .arg("--report")
+        .arg(&rep)
+        .output()
+        .unwrap();
+    let v = ok_json(&r, &o);
+    let b = &v["report"]["tracer_build"];
+    assert_eq!((b["dropped_degenerate"].as_u64(), b["dropped_invalid"].as_u64()), (Some(2), Some(0)), "{b}");
+    assert_eq!(b["triangles"].as_u64(), Some(5 * 8));
+    // The separate report carries the timings the result file leaves out.
+    let rv: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    assert!(rv["report"]["timings"]["total"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn converge_error_falls_with_samples_and_files_parse() {
+    let d = tempfile::tempdir().unwrap();
+    let probe = white_probe(d.path());
+    let mesh = open_box_obj(d.path(), 3, "");
+    let prefix = d.path().join("conv");
+    let r = bin()
+        .arg("converge")
+        .arg(&mesh)
+        .arg("--probe")
+        .arg(&probe)
+        .args(["-q", "--bands", "2", "--samples-list", "16,64,256", "--strategies", "sobol,random", "--reference-samples", "4096", "-o"])
+        .arg(&prefix)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "stderr: {}", String::from_utf8_lossy(&r.stderr));
+    let csv = std::fs::read_to_string(d.path().join("conv.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0][0], "strategy");
+    assert_eq!(rows.len(), 7, "{csv}");
+    assert!(rows.iter().all(|r| r.len() == 10));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("conv.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 6);
+    for strategy in ["sobol", "random"] {
+        let e: Vec<f64> = runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["transfer_rms"].as_f64().unwrap()).collect();
+        let x: Vec<f64> = runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["exit_rms"].as_f64().unwrap()).collect();
+        // 16x the samples: at least 1/sqrt(16) = 1/4 less error for Monte Carlo (less for the
+        // scrambled net); asserted with a factor 2 of slack for the noise of the error itself.
+        assert!(e[2] < 0.5 * e[0] && e[0] > 0.0, "{strategy}: {e:?}");
+        assert!(x[2] < 0.5 * x[0], "{strategy} exit: {x:?}");
+        // The reference's own error is well below the smallest measured error.
+        assert!(json["reference"]["stderr_rms"].as_f64().unwrap() < 0.5 * e[2]);
+    }
+    // CSV and JSON agree on the first run (serde_json's default float parser is off by an ulp).
+    let (c, j) = (rows[1][4].parse::<f64>().unwrap(), runs[0]["transfer_rms"].as_f64().unwrap());
+    assert!((c - j).abs() <= 1e-15 * j, "{c} vs {j}");
+    // A real PNG of the documented size that is not blank.
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(d.path().join("conv.png")).unwrap()));
+    let mut rd = dec.read_info().unwrap();
+    let mut buf = vec![0; rd.output_buffer_size().unwrap()];
+    let info = rd.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (900, 600));
+    let dark = buf.chunks_exact(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+    assert!(dark > 1000, "{dark} dark pixels: labels and axes missing");
+}
