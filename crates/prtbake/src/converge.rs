@@ -353,6 +353,7 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
             .x_desc("bake wall time [s]")
             .y_desc("transfer error, RMS over points")
             .label_style((FAMILY, 14))
+            .x_labels(6)
             .x_label_formatter(&|v| format!("{v:.1e}"))
             .y_label_formatter(&|v| format!("{v:.1e}"))
             .draw()
@@ -361,6 +362,9 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
         names.dedup();
         for (k, name) in names.iter().enumerate() {
             let color = Palette99::pick(k).to_rgba();
+            // The dashes in a darker shade of the strategy's colour: they usually lie on the
+            // measured line (that is the point), and must stay visible there.
+            let dark = RGBAColor(color.0 / 2, color.1 / 2, color.2 / 2, 1.0);
             let rs: Vec<&Run> = runs.iter().filter(|r| r.strategy == *name).collect();
             let measured: Vec<(f64, f64)> =
                 rs.iter().filter(|r| pos(r.transfer_rms)).map(|r| (r.seconds.max(1e-6), r.transfer_rms)).collect();
@@ -378,13 +382,21 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
                 .draw_series(measured.iter().map(|&p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| e.to_string())?;
             chart
-                .draw_series(DashedLineSeries::new(reported, 8, 6, color.stroke_width(1)))
+                .draw_series(DashedLineSeries::new(reported, 10, 6, dark.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(format!("{name}: reported stderr"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(1)));
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 10, y)], dark.stroke_width(2)));
+        }
+        if pos(floor) {
+            chart
+                .draw_series(DashedLineSeries::new([(x0, floor), (x1, floor)], 3, 5, BLACK.mix(0.5).stroke_width(1)))
+                .map_err(|e| e.to_string())?
+                .label("reference's own stderr")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 10, y)], BLACK.mix(0.5).stroke_width(1)));
         }
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .label_font((FAMILY, 14))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)

@@ -2,6 +2,7 @@
 //! (per-vertex transfer of a mesh), `demo` (the main job on embedded defaults).
 
 mod bake;
+mod bench;
 mod converge;
 mod error;
 mod project;
@@ -29,6 +30,7 @@ enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
     Converge(converge::ConvergeArgs),
+    BenchBake(bench::BenchArgs),
     Demo(project::DemoArgs),
 }
 
@@ -38,6 +40,7 @@ fn main() {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
         Cmd::Converge(a) => converge::run(&a),
+        Cmd::BenchBake(a) => bench::run(&a),
         Cmd::Demo(a) => project::demo(&a),
     };
     match res {
