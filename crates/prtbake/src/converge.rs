@@ -193,12 +193,8 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     let t = Instant::now();
     let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
     let tracer_build_seconds = t.elapsed().as_secs_f64();
-    let base = BakeSettings {
-        bands: a.bands,
-        kind: crate::bake::kind(a.transfer),
-        seed: a.seed,
-        ..BakeSettings::default()
-    };
+    let base =
+        BakeSettings { bands: a.bands, kind: crate::bake::kind(a.transfer), seed: a.seed, ..BakeSettings::default() };
     let bake = |samples: usize, strategy: Strategy, seed: u64| -> Result<(BakeOutput, f64), CliError> {
         let s = BakeSettings { samples: SampleCount::Fixed(samples), strategy, seed, ..base.clone() };
         let t = Instant::now();

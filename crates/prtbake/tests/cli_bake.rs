@@ -71,7 +71,12 @@ fn open_box_obj(dir: &Path, n: usize, extra: &str) -> PathBuf {
         for j in 0..=n {
             for i in 0..=n {
                 let (a, b) = (i as f64 / n as f64, j as f64 / n as f64);
-                t += &format!("v {} {} {}\n", o[0] + a * u[0] + b * w[0], o[1] + a * u[1] + b * w[1], o[2] + a * u[2] + b * w[2]);
+                t += &format!(
+                    "v {} {} {}\n",
+                    o[0] + a * u[0] + b * w[0],
+                    o[1] + a * u[1] + b * w[1],
+                    o[2] + a * u[2] + b * w[2]
+                );
             }
         }
         for j in 0..n {
@@ -103,7 +108,15 @@ fn convex_sphere_traces_nothing_and_equals_unshadowed() {
     let (mesh, probe) = (sphere_off(d.path(), 24, 12), white_probe(d.path()));
     let run = |kind: &str, out: &str| {
         let o = d.path().join(out);
-        let r = bin().arg("bake").arg(&mesh).arg("--probe").arg(&probe).args(["-q", "--bands", "3", "--transfer", kind, "-o"]).arg(&o).output().unwrap();
+        let r = bin()
+            .arg("bake")
+            .arg(&mesh)
+            .arg("--probe")
+            .arg(&probe)
+            .args(["-q", "--bands", "3", "--transfer", kind, "-o"])
+            .arg(&o)
+            .output()
+            .unwrap();
         ok_json(&r, &o)
     };
     let ir = run("interreflected", "ir.json");
@@ -135,7 +148,19 @@ fn cow_result_layout_determinism_and_threads() {
             .arg(&cow)
             .arg("--probe")
             .arg(&probe)
-            .args(["--convention", "blender", "-q", "--bands", "3", "--samples", "32", "--glossy", "--seed", seed, "-o"])
+            .args([
+                "--convention",
+                "blender",
+                "-q",
+                "--bands",
+                "3",
+                "--samples",
+                "32",
+                "--glossy",
+                "--seed",
+                seed,
+                "-o",
+            ])
             .arg(&o)
             .output()
             .unwrap();
@@ -159,7 +184,10 @@ fn cow_result_layout_determinism_and_threads() {
     assert!(np >= 2904);
     assert_eq!(v["transfer"].as_array().unwrap().len(), np * ch * nc);
     assert_eq!(v["transfer_error"].as_array().unwrap().len(), np);
-    assert_eq!(v["transfer_matrix"].as_array().unwrap().len(), np * v["glossy_channels"].as_u64().unwrap() as usize * nc * nc);
+    assert_eq!(
+        v["transfer_matrix"].as_array().unwrap().len(),
+        np * v["glossy_channels"].as_u64().unwrap() as usize * nc * nc
+    );
     assert_eq!(v["probe_sh"].as_array().unwrap().len(), nc);
     assert_eq!(v["exit_radiance"].as_array().unwrap().len(), np);
     assert!(v["report"]["timings"].is_null(), "wall times would make the file non-deterministic");
@@ -188,7 +216,15 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         (write("ok2.off", tri), d.path().to_path_buf(), 5),
     ];
     for (mesh, out, code) in cases {
-        let r = bin().arg("bake").arg(&mesh).arg("--probe").arg(&probe).args(["-q", "--bands", "2", "-o"]).arg(&out).output().unwrap();
+        let r = bin()
+            .arg("bake")
+            .arg(&mesh)
+            .arg("--probe")
+            .arg(&probe)
+            .args(["-q", "--bands", "2", "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&r.stderr);
         assert_eq!(r.status.code(), Some(code), "{}: {err}", mesh.display());
         assert!(!err.contains("panicked") && err.contains("error"), "{err}");
@@ -197,7 +233,8 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         }
     }
     // Nothing but the inputs (no temporary files left behind either).
-    let mut names: Vec<String> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut names: Vec<String> =
+        std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     names.sort();
     assert_eq!(names, ["empty.off", "nan.off", "ok.off", "ok2.off", "range.off", "white.exr"]);
 }
@@ -241,7 +278,18 @@ fn converge_error_falls_with_samples_and_files_parse() {
         .arg(&mesh)
         .arg("--probe")
         .arg(&probe)
-        .args(["-q", "--bands", "2", "--samples-list", "16,64,256", "--strategies", "sobol,random", "--reference-samples", "4096", "-o"])
+        .args([
+            "-q",
+            "--bands",
+            "2",
+            "--samples-list",
+            "16,64,256",
+            "--strategies",
+            "sobol,random",
+            "--reference-samples",
+            "4096",
+            "-o",
+        ])
         .arg(&prefix)
         .output()
         .unwrap();
@@ -255,8 +303,10 @@ fn converge_error_falls_with_samples_and_files_parse() {
     let runs = json["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 6);
     for strategy in ["sobol", "random"] {
-        let e: Vec<f64> = runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["transfer_rms"].as_f64().unwrap()).collect();
-        let x: Vec<f64> = runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["exit_rms"].as_f64().unwrap()).collect();
+        let e: Vec<f64> =
+            runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["transfer_rms"].as_f64().unwrap()).collect();
+        let x: Vec<f64> =
+            runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["exit_rms"].as_f64().unwrap()).collect();
         // 16x the samples: at least 1/sqrt(16) = 1/4 less error for Monte Carlo (less for the
         // scrambled net); asserted with a factor 2 of slack for the noise of the error itself.
         assert!(e[2] < 0.5 * e[0] && e[0] > 0.0, "{strategy}: {e:?}");

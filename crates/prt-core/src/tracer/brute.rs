@@ -59,8 +59,11 @@ impl BruteForceTracer {
             let mut k = 0u32;
             for a in 0..3 {
                 let ext = all.1[a] - all.0[a];
-                let q =
-                    if ext > 0.0 { ((c[a] - all.0[a]) / ext * 1023.0).clamp(0.0, 1023.0) as u32 } else { 0 };
+                let q = if ext > 0.0 {
+                    ((c[a] - all.0[a]) / ext * 1023.0).clamp(0.0, 1023.0) as u32
+                } else {
+                    0
+                };
                 for b in 0..10 {
                     k |= ((q >> b) & 1) << (3 * b + a);
                 }
@@ -76,7 +79,8 @@ impl BruteForceTracer {
         }
         for i in (0..leaves - 1).rev() {
             let (a, b) = (nodes[2 * i + 1], nodes[2 * i + 2]);
-            nodes[i] = ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])));
+            nodes[i] =
+                ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])));
         }
         let scene_mag = if tris.is_empty() {
             0.0
@@ -103,8 +107,9 @@ impl BruteForceTracer {
         let o = ray.origin.as_dvec3().to_array();
         let d = ray.dir.as_dvec3().to_array();
         let inv = d.map(|x| 1.0 / x);
-        let slack =
-            SLACK_EPS * f32::EPSILON as f64 * (ray.origin.abs().max_element() as f64 + self.scene_mag);
+        let slack = SLACK_EPS
+            * f32::EPSILON as f64
+            * (ray.origin.abs().max_element() as f64 + self.scene_mag);
         let tmin = wr.tmin as f64;
         let mut best: Option<Hit> = None;
         // Near child first, so the closest hit shrinks tmax early; the result does not depend on
@@ -218,8 +223,13 @@ mod tests {
 
     #[test]
     fn hits_barycentrics_and_drops() {
-        let positions =
-            [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0], [5.0, 5.0, 5.0], [f32::NAN, 0.0, 0.0]];
+        let positions = [
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [0.0, 1.0, 1.0],
+            [5.0, 5.0, 5.0],
+            [f32::NAN, 0.0, 0.0],
+        ];
         let indices = [[0, 1, 2], [3, 3, 3], [0, 1, 4], [0, 1, 9]];
         let tr = BruteForceTracer::build(Triangles { positions: &positions, indices: &indices });
         assert_eq!(
@@ -293,7 +303,8 @@ mod tests {
         let mut hits = 0;
         for k in 0..4000u32 {
             // Deterministic spread of origins above the grid; every fourth ray aims at a vertex.
-            let h = |s: u32| ((k.wrapping_mul(2654435761).wrapping_add(s)) % 10007) as f32 / 10007.0;
+            let h =
+                |s: u32| ((k.wrapping_mul(2654435761).wrapping_add(s)) % 10007) as f32 / 10007.0;
             let o = Vec3::new(20.0 * h(1) - 2.0, 20.0 * h(2) - 2.0, 0.5 + 5.0 * h(3));
             let target = if k % 4 == 0 {
                 Vec3::new((k % 17) as f32, (k / 17 % 17) as f32, 0.0)

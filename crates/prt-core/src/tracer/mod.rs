@@ -17,7 +17,8 @@
 //!   Binder, scaled to `|p|` only).
 //!
 //! Modules: [`robust`] (validation, normals, hit points, origin offsets), [`watertight`] (the
-//! ray/triangle kernel), [`obvhs`] (the CWBVH backend), [`brute`] (the O(n) reference).
+//! ray/triangle kernel), [`obvhs`] (the CWBVH backend), [`brute`] (the reference: every triangle,
+//! behind exact box culling only).
 
 use glam::Vec3;
 
