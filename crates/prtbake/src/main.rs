@@ -3,6 +3,8 @@
 //! job on embedded defaults).
 
 mod bake;
+mod bench;
+mod converge;
 mod error;
 mod images;
 mod plot;
@@ -31,6 +33,8 @@ enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
     Plot(plot::PlotArgs),
+    Converge(converge::ConvergeArgs),
+    BenchBake(bench::BenchArgs),
     Demo(project::DemoArgs),
 }
 
@@ -40,6 +44,8 @@ fn main() {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
         Cmd::Plot(a) => plot::run(&a),
+        Cmd::Converge(a) => converge::run(&a),
+        Cmd::BenchBake(a) => bench::run(&a),
         Cmd::Demo(a) => project::demo(&a),
     };
     match res {
