@@ -25,8 +25,8 @@ use crate::bake::{parse_albedo, read_bake_mesh, read_probe_sh, TransferArg};
 use crate::error::CliError;
 use crate::project::LatLongArg;
 use clap::Args;
+use crate::plot::FAMILY;
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use prt_io::output::write_atomic;
@@ -299,20 +299,9 @@ pub fn csv(runs: &[Run]) -> String {
     s
 }
 
-/// Label font: Inconsolata (SIL OFL 1.1), embedded.
-const FONT: &[u8] = include_bytes!("../assets/fonts/Inconsolata.otf");
-const FAMILY: &str = "sans-serif";
-
-fn register_font() -> Result<(), String> {
-    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    ONCE.get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok())
-        .then_some(())
-        .ok_or_else(|| "the embedded font does not load".to_string())
-}
-
 /// The PNG (error vs wall time, log-log) as encoded bytes.
 fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u8>, String> {
-    register_font()?;
+    crate::plot::register_font()?;
     const W: u32 = 900;
     const H: u32 = 600;
     let pos = |v: f64| v.is_finite() && v > 0.0;

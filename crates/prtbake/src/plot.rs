@@ -25,10 +25,10 @@ use std::path::PathBuf;
 /// The label font: Inconsolata (SIL Open Font License 1.0), see `assets/fonts/Inconsolata-OFL.txt`.
 const FONT: &[u8] = include_bytes!("../assets/fonts/Inconsolata.otf");
 /// The family every label asks for.
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
-/// Registers [`FONT`] with plotters once.
-fn register_font() -> Result<(), String> {
+/// Registers [`FONT`] with plotters once (every plot in the CLI uses it).
+pub(crate) fn register_font() -> Result<(), String> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *ONCE.get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
     if ok {
