@@ -1,7 +1,9 @@
 //! prt-io: everything prtbake reads and writes.
 //!
 //! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate) and the bad-pixel policy.
-//! - [`mesh`]: meshes (OBJ, OFF).
+//! - [`mesh`]: meshes (OBJ, OFF, PLY).
+//! - [`usd_read`]: scenes (USD through openusd, and the [`mesh`] formats) with their topology.
+//! - [`usd_write`]: the transfer primvars as a USD layer (the output contract).
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //!
 //! Every error names the file and the fault ([`IoError`]).
@@ -10,6 +12,8 @@
 pub mod mesh;
 pub mod output;
 pub mod probe;
+pub mod usd_read;
+pub mod usd_write;
 
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,491 @@
+//! USD output: the baked transfer as primvars in a hand-written `.usda` layer.
+//!
+//! (openusd 0.6.0 can write usdc, but usd-core rejects its output; text is written here, byte for
+//! byte under our control, and read by every USD implementation.)
+//!
+//! # The USD output contract
+//!
+//! **Layer.** By default, for a USD asset, the output is an *override layer*: its `subLayers` is
+//! the source asset (path relative to the output's folder), it copies the source's `upAxis`,
+//! `metersPerUnit` and `defaultPrim`, and it holds only `over` prims at the original mesh prim
+//! paths carrying the primvars below; points and topology come from the source. With `--flatten`,
+//! and for non-USD inputs (OBJ, OFF, PLY: one mesh at `/Root/Mesh`), the output is a self-contained
+//! stage: `def Xform` ancestors without transforms and `def Mesh` prims with `points` (in stage
+//! space, the source's transforms applied), `faceVertexCounts`, `faceVertexIndices`,
+//! `subdivisionScheme = "none"`, `normals` where the source had them, and the primvars.
+//!
+//! **Primvars** (on every baked mesh prim):
+//!
+//! | attribute | type | elementSize | meaning |
+//! |---|---|---|---|
+//! | `primvars:prt:transfer` | `float[]` (grey albedo) or `float3[]` (RGB, one triple per coefficient) | n² | diffuse transfer vector |
+//! | `primvars:prt:transferMatrix` | `float[]` (or `float3[]` for RGB interreflected glossy) | n⁴ | glossy transfer matrix, row-major, rows = exit (out) coefficient, columns = incident (in) coefficient |
+//! | `primvars:prt:transferError` | `float[]` | 1 | standard error estimate of the diffuse transfer (L2 norm over the coefficients) |
+//!
+//! n is the band count (l = 0..n-1). Interpolation is `vertex` (one element per point, array
+//! length = points x elementSize) unless the prim has split vertices (faceVarying or uniform
+//! normals that differ at a vertex, or per-face albedo), in which case all three primvars are
+//! `faceVarying`: one element per original face-vertex, in `faceVertexIndices` order (length =
+//! face-vertices x elementSize). A coefficient vector is indexed i = l(l+1)+m.
+//!
+//! Exit radiance for SH lighting L (same basis, frame and band count) is `sum_i T_i L_i`
+//! (per channel for `float3[]`); with a glossy matrix M the exit radiance coefficients are
+//! `M L` (then evaluate the BRDF-convolved result in the view direction).
+//!
+//! **customData** on each primvar: `int bands`, `string basis = "real orthonormal SH,
+//! Condon-Shortley phase, index l(l+1)+m"`, `string kind` (`unshadowed`, `shadowed`,
+//! `interreflected`), `string frame = "asset space, z polar axis"` (stage space after the prim's
+//! transforms; the basis's polar axis is +z whatever the stage's `upAxis`, which is copied as
+//! authored), `string channels` (`grey` or `rgb`).
+//!
+//! **customLayerData**: `string "prtbake:version"`, `string "prtbake:asset"`, `string
+//! "prtbake:settings"` (the bake plan as JSON), `string "prtbake:report"` (timings, rays, error
+//! figures as JSON), `int "prtbake:seed"`, `double "prtbake:seconds"`, `int64 "prtbake:rays"`,
+//! `double "prtbake:maxStandardError"`.
+//!
+//! Floats are printed in the shortest form that reads back to the same f32; a non-finite value
+//! is an error, never written. The file is written atomically (temporary file, then rename).
+
+use crate::IoError;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Primvar interpolation of the output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interpolation {
+    Vertex,
+    FaceVarying,
+}
+
+impl Interpolation {
+    pub fn token(self) -> &'static str {
+        match self {
+            Interpolation::Vertex => "vertex",
+            Interpolation::FaceVarying => "faceVarying",
+        }
+    }
+}
+
+/// Geometry written with `--flatten` (or for non-USD inputs).
+#[derive(Debug, Clone)]
+pub struct Geometry {
+    pub points: Vec<[f32; 3]>,
+    pub face_vertex_counts: Vec<u32>,
+    pub face_vertex_indices: Vec<u32>,
+    /// Normals and their interpolation (`vertex`: per point, `faceVarying`: per face-vertex).
+    pub normals: Option<(Vec<[f32; 3]>, Interpolation)>,
+}
+
+/// The baked data of one mesh prim.
+#[derive(Debug, Clone)]
+pub struct PrimTransfer {
+    /// Absolute prim path (`/World/Bunny`).
+    pub path: String,
+    pub interpolation: Interpolation,
+    /// 1 (grey: `float[]`) or 3 (RGB: `float3[]`).
+    pub channels: usize,
+    /// `[element][coefficient][channel]`, length elements x n² x channels.
+    pub transfer: Vec<f32>,
+    /// Glossy matrices `[element][row][column][channel]` and their channel count (1 or 3).
+    pub matrix: Option<(usize, Vec<f32>)>,
+    /// One error figure per element.
+    pub error: Option<Vec<f32>>,
+    /// `Some` for a self-contained stage.
+    pub geometry: Option<Geometry>,
+}
+
+/// A value in `customLayerData`.
+#[derive(Debug, Clone)]
+pub enum Meta {
+    Str(String),
+    Int(i64),
+    Double(f64),
+}
+
+/// Layer-level facts.
+#[derive(Debug, Clone)]
+pub struct LayerInfo {
+    /// Sublayer asset path (relative), for an override layer.
+    pub sublayer: Option<String>,
+    pub up_axis: String,
+    pub meters_per_unit: f64,
+    pub default_prim: Option<String>,
+    /// `customLayerData` entries (keys written as quoted strings).
+    pub custom: Vec<(String, Meta)>,
+}
+
+/// Facts written into each primvar's customData.
+#[derive(Debug, Clone)]
+pub struct TransferMeta {
+    pub bands: usize,
+    /// `unshadowed`, `shadowed` or `interreflected`.
+    pub kind: String,
+}
+
+/// The basis description written in customData (fixed by the contract).
+pub const BASIS: &str = "real orthonormal SH, Condon-Shortley phase, index l(l+1)+m";
+/// The frame description written in customData (fixed by the contract).
+pub const FRAME: &str = "asset space, z polar axis";
+
+/// Renders the layer as `.usda` text. Errors on non-finite values or inconsistent lengths (bugs
+/// in the caller, reported rather than written).
+pub fn to_usda(layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -> Result<String, String> {
+    let nc = meta.bands * meta.bands;
+    let mut s = String::with_capacity(1 << 16);
+    s.push_str("#usda 1.0\n(\n");
+    if !layer.custom.is_empty() {
+        s.push_str("    customLayerData = {\n");
+        for (k, v) in &layer.custom {
+            match v {
+                Meta::Str(x) => writeln!(s, "        string {} = {}", quote(k), quote(x)),
+                Meta::Int(x) => writeln!(s, "        int64 {} = {x}", quote(k)),
+                Meta::Double(x) => writeln!(s, "        double {} = {}", quote(k), double(*x)?),
+            }
+            .ok();
+        }
+        s.push_str("    }\n");
+    }
+    if let Some(d) = &layer.default_prim {
+        writeln!(s, "    defaultPrim = {}", quote(d)).ok();
+    }
+    writeln!(s, "    metersPerUnit = {}", double(layer.meters_per_unit)?).ok();
+    if let Some(sub) = &layer.sublayer {
+        writeln!(s, "    subLayers = [\n        @{}@\n    ]", sub.replace('@', "\\@")).ok();
+    }
+    writeln!(s, "    upAxis = {}\n)\n", quote(&layer.up_axis)).ok();
+
+    // Prim tree from the paths.
+    let mut root = Node::default();
+    for (i, p) in prims.iter().enumerate() {
+        let names: Vec<&str> = p.path.split('/').filter(|x| !x.is_empty()).collect();
+        if names.is_empty() || !p.path.starts_with('/') {
+            return Err(format!("prim path '{}' is not an absolute prim path", p.path));
+        }
+        let mut n = &mut root;
+        for name in names {
+            if !valid_identifier(name) {
+                return Err(format!("prim path '{}': '{name}' is not a valid prim name", p.path));
+            }
+            let k = match n.children.iter().position(|(c, _)| c == name) {
+                Some(k) => k,
+                None => {
+                    n.children.push((name.to_string(), Node::default()));
+                    n.children.len() - 1
+                }
+            };
+            n = &mut n.children[k].1;
+        }
+        if n.prim.is_some() {
+            return Err(format!("prim path '{}' appears twice", p.path));
+        }
+        n.prim = Some(i);
+    }
+    for (name, node) in &root.children {
+        write_node(&mut s, name, node, prims, meta, nc, 0)?;
+    }
+    Ok(s)
+}
+
+/// Renders and writes the layer atomically.
+pub fn write_usda(path: &Path, layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -> Result<(), IoError> {
+    let text = to_usda(layer, prims, meta).map_err(|m| IoError::output(path, m))?;
+    crate::output::write_atomic(path, text.as_bytes())
+}
+
+#[derive(Default)]
+struct Node {
+    prim: Option<usize>,
+    children: Vec<(String, Node)>,
+}
+
+fn write_node(
+    s: &mut String,
+    name: &str,
+    node: &Node,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+    nc: usize,
+    depth: usize,
+) -> Result<(), String> {
+    let pad = "    ".repeat(depth);
+    let prim = node.prim.map(|i| &prims[i]);
+    let flat = prim.map(|p| p.geometry.is_some()).unwrap_or_else(|| any_flat(node, prims));
+    let head = match (flat, prim.is_some()) {
+        (true, true) => format!("def Mesh {}", quote(name)),
+        (true, false) => format!("def Xform {}", quote(name)),
+        (false, _) => format!("over {}", quote(name)),
+    };
+    writeln!(s, "{pad}{head}\n{pad}{{").ok();
+    if let Some(p) = prim {
+        write_prim(s, p, meta, nc, &format!("{pad}    "))?;
+    }
+    for (i, (cn, c)) in node.children.iter().enumerate() {
+        if i > 0 || prim.is_some() {
+            s.push('\n');
+        }
+        write_node(s, cn, c, prims, meta, nc, depth + 1)?;
+    }
+    writeln!(s, "{pad}}}").ok();
+    Ok(())
+}
+
+fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
+    node.prim.is_some_and(|i| prims[i].geometry.is_some()) || node.children.iter().any(|(_, c)| any_flat(c, prims))
+}
+
+fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, pad: &str) -> Result<(), String> {
+    let ctx = |what: &str, e: String| format!("{}: {what}: {e}", p.path);
+    let elements = match (&p.geometry, p.interpolation) {
+        (Some(g), Interpolation::Vertex) => Some(g.points.len()),
+        (Some(g), Interpolation::FaceVarying) => Some(g.face_vertex_indices.len()),
+        (None, _) => None,
+    };
+    if let Some(g) = &p.geometry {
+        writeln!(s, "{pad}int[] faceVertexCounts = {}", ints(&g.face_vertex_counts)).ok();
+        writeln!(s, "{pad}int[] faceVertexIndices = {}", ints(&g.face_vertex_indices)).ok();
+        if let Some((n, interp)) = &g.normals {
+            writeln!(
+                s,
+                "{pad}normal3f[] normals = {} (\n{pad}    interpolation = \"{}\"\n{pad})",
+                vec3s(n).map_err(|e| ctx("normals", e))?,
+                interp.token()
+            )
+            .ok();
+        }
+        writeln!(s, "{pad}point3f[] points = {}", vec3s(&g.points).map_err(|e| ctx("points", e))?).ok();
+    }
+    let channels = |c: usize| if c == 3 { "rgb" } else { "grey" };
+    let mut attr = |name: &str, values: &[f32], ch: usize, elem: usize, what: &str| -> Result<(), String> {
+        if ch != 1 && ch != 3 {
+            return Err(ctx(name, format!("{ch} channels")));
+        }
+        if values.len() % (elem * ch) != 0 || elements.is_some_and(|e| e * elem * ch != values.len()) {
+            return Err(ctx(name, format!("{} values do not fill whole elements of {elem} x {ch}", values.len())));
+        }
+        let ty = if ch == 3 { "float3[]" } else { "float[]" };
+        let body = if ch == 3 { floats3(values) } else { floats(values) }.map_err(|e| ctx(name, e))?;
+        writeln!(
+            s,
+            "{pad}{ty} {name} = {body} (\n{pad}    customData = {{\n\
+             {pad}        int bands = {}\n\
+             {pad}        string basis = {}\n\
+             {pad}        string channels = \"{}\"\n\
+             {pad}        string frame = {}\n\
+             {pad}        string kind = {}\n\
+             {pad}        string quantity = {}\n\
+             {pad}    }}\n\
+             {pad}    elementSize = {elem}\n\
+             {pad}    interpolation = \"{}\"\n{pad})",
+            meta.bands,
+            quote(BASIS),
+            channels(ch),
+            quote(FRAME),
+            quote(&meta.kind),
+            quote(what),
+            p.interpolation.token()
+        )
+        .ok();
+        Ok(())
+    };
+    attr("primvars:prt:transfer", &p.transfer, p.channels, nc, "diffuse transfer vector")?;
+    if let Some((ch, m)) = &p.matrix {
+        attr("primvars:prt:transferMatrix", m, *ch, nc * nc, "glossy transfer matrix, row-major (out x in)")?;
+    }
+    if let Some(e) = &p.error {
+        attr("primvars:prt:transferError", e, 1, 1, "standard error of the diffuse transfer (L2 over coefficients)")?;
+    }
+    if p.geometry.is_some() {
+        writeln!(s, "{pad}uniform token subdivisionScheme = \"none\"").ok();
+    }
+    Ok(())
+}
+
+/// A USD identifier (prim name).
+fn valid_identifier(name: &str) -> bool {
+    let mut c = name.chars();
+    matches!(c.next(), Some(ch) if ch == '_' || ch.is_alphabetic()) && c.all(|ch| ch == '_' || ch.is_alphanumeric())
+}
+
+/// A double-quoted usda string literal.
+fn quote(x: &str) -> String {
+    let mut o = String::with_capacity(x.len() + 2);
+    o.push('"');
+    for ch in x.chars() {
+        match ch {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\n' => o.push_str("\\n"),
+            '\r' => o.push_str("\\r"),
+            '\t' => o.push_str("\\t"),
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+fn double(x: f64) -> Result<String, String> {
+    if !x.is_finite() {
+        return Err(format!("non-finite value {x}"));
+    }
+    Ok(format!("{x}"))
+}
+
+/// Shortest round-trip decimal of an f32 (Rust's Display), never `inf`/`NaN`.
+fn f32_text(x: f32, o: &mut String) -> Result<(), String> {
+    if !x.is_finite() {
+        return Err(format!("non-finite value {x}"));
+    }
+    write!(o, "{x}").ok();
+    Ok(())
+}
+
+fn floats(v: &[f32]) -> Result<String, String> {
+    let mut o = String::with_capacity(v.len() * 12 + 2);
+    o.push('[');
+    for (i, &x) in v.iter().enumerate() {
+        if i > 0 {
+            o.push_str(", ");
+        }
+        f32_text(x, &mut o).map_err(|e| format!("element {i}: {e}"))?;
+    }
+    o.push(']');
+    Ok(o)
+}
+
+fn floats3(v: &[f32]) -> Result<String, String> {
+    let mut o = String::with_capacity(v.len() * 12 + 2);
+    o.push('[');
+    for (i, t) in v.chunks_exact(3).enumerate() {
+        if i > 0 {
+            o.push_str(", ");
+        }
+        o.push('(');
+        for (k, &x) in t.iter().enumerate() {
+            if k > 0 {
+                o.push_str(", ");
+            }
+            f32_text(x, &mut o).map_err(|e| format!("element {i}: {e}"))?;
+        }
+        o.push(')');
+    }
+    o.push(']');
+    Ok(o)
+}
+
+fn vec3s(v: &[[f32; 3]]) -> Result<String, String> {
+    floats3(v.as_flattened())
+}
+
+fn ints(v: &[u32]) -> String {
+    let mut o = String::with_capacity(v.len() * 6 + 2);
+    o.push('[');
+    for (i, x) in v.iter().enumerate() {
+        if i > 0 {
+            o.push_str(", ");
+        }
+        write!(o, "{x}").ok();
+    }
+    o.push(']');
+    o
+}
+
+/// `target` relative to the folder `from_dir` (both made absolute first), with `/` separators:
+/// the sublayer path of an override layer written into `from_dir`.
+pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
+    let abs = |p: &Path| -> Result<std::path::PathBuf, String> {
+        let p = if p.as_os_str().is_empty() { Path::new(".") } else { p };
+        std::fs::canonicalize(p).map_err(|e| format!("{}: {e}", p.display()))
+    };
+    let t = abs(target)?;
+    let f = abs(from_dir)?;
+    let tc: Vec<_> = t.components().collect();
+    let fc: Vec<_> = f.components().collect();
+    let common = tc.iter().zip(&fc).take_while(|(a, b)| a == b).count();
+    let mut parts: Vec<String> = std::iter::repeat_n("..".to_string(), fc.len() - common).collect();
+    parts.extend(tc[common..].iter().map(|c| c.as_os_str().to_string_lossy().into_owned()));
+    let rel = parts.join("/");
+    Ok(if rel.starts_with("..") { rel } else { format!("./{rel}") })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layer(sub: Option<&str>) -> LayerInfo {
+        LayerInfo {
+            sublayer: sub.map(Into::into),
+            up_axis: "Y".into(),
+            meters_per_unit: 0.01,
+            default_prim: Some("World".into()),
+            custom: vec![("prtbake:version".into(), Meta::Str("0.1.0 \"q\"".into())), ("prtbake:rays".into(), Meta::Int(7))],
+        }
+    }
+
+    #[test]
+    fn override_layer_text() {
+        let p = PrimTransfer {
+            path: "/World/Mesh".into(),
+            interpolation: Interpolation::Vertex,
+            channels: 1,
+            transfer: vec![0.1, 1e-7],
+            matrix: None,
+            error: Some(vec![0.25, 0.5]),
+            geometry: None,
+        };
+        let t = to_usda(&layer(Some("./a.usdc")), &[p], &TransferMeta { bands: 1, kind: "shadowed".into() }).unwrap();
+        assert!(t.starts_with("#usda 1.0\n"));
+        assert!(t.contains("subLayers = [\n        @./a.usdc@\n    ]"), "{t}");
+        assert!(t.contains("over \"World\"\n{\n    over \"Mesh\"\n    {\n"), "{t}");
+        // Shortest round-trip floats.
+        assert!(t.contains("float[] primvars:prt:transfer = [0.1, 0.0000001] ("), "{t}");
+        assert!(t.contains("elementSize = 1\n"), "{t}");
+        assert!(t.contains(r#"string "prtbake:version" = "0.1.0 \"q\"""#), "{t}");
+        assert!(!t.contains("def "), "{t}");
+    }
+
+    #[test]
+    fn flattened_stage_and_errors() {
+        let g = Geometry {
+            points: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            face_vertex_counts: vec![3],
+            face_vertex_indices: vec![0, 1, 2],
+            normals: None,
+        };
+        let p = PrimTransfer {
+            path: "/Root/Mesh".into(),
+            interpolation: Interpolation::FaceVarying,
+            channels: 3,
+            transfer: vec![0.5; 9],
+            matrix: None,
+            error: None,
+            geometry: Some(g),
+        };
+        let meta = TransferMeta { bands: 1, kind: "unshadowed".into() };
+        let t = to_usda(&layer(None), std::slice::from_ref(&p), &meta).unwrap();
+        assert!(t.contains("def Xform \"Root\"\n{\n    def Mesh \"Mesh\""), "{t}");
+        assert!(t.contains("float3[] primvars:prt:transfer = [(0.5, 0.5, 0.5), (0.5, 0.5, 0.5), (0.5, 0.5, 0.5)]"), "{t}");
+        assert!(t.contains("uniform token subdivisionScheme = \"none\""), "{t}");
+        assert!(t.contains("interpolation = \"faceVarying\""), "{t}");
+        // Non-finite values and wrong lengths are errors, not output.
+        let mut bad = p.clone();
+        bad.transfer[4] = f32::NAN;
+        assert!(to_usda(&layer(None), &[bad], &meta).unwrap_err().contains("non-finite"));
+        let mut bad = p.clone();
+        bad.transfer.pop();
+        assert!(to_usda(&layer(None), &[bad], &meta).is_err());
+        let mut bad = p;
+        bad.path = "/Root/1x".into();
+        assert!(to_usda(&layer(None), &[bad], &meta).unwrap_err().contains("not a valid prim name"));
+    }
+
+    #[test]
+    fn relative_paths() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(d.path().join("a/b")).unwrap();
+        std::fs::create_dir_all(d.path().join("c")).unwrap();
+        std::fs::write(d.path().join("a/b/x.usdc"), b"").unwrap();
+        assert_eq!(relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("c")).unwrap(), "../a/b/x.usdc");
+        assert_eq!(relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("a")).unwrap(), "./b/x.usdc");
+    }
+}
