@@ -1,13 +1,15 @@
 //! `prtbake bake`: per-vertex (or per-face-corner) diffuse transfer vectors and optional glossy
-//! transfer matrices of a mesh, written as a documented JSON result until the USD writer lands.
+//! transfer matrices of a scene (USD, OBJ, OFF, PLY), written as USD primvars (the contract in
+//! `prt_io::usd_write`) or as a documented JSON result.
 
 use crate::error::CliError;
-use prt_io::mesh as mesh_io;
+use crate::scene;
+use prt_io::{usd_read, usd_write};
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels};
 use crate::project::{LatLongArg, BASIS, FRAME};
 use clap::{Args, ValueEnum};
-use prt_core::bake::{self, Albedo, Bake, BakeMesh, BakeSettings, Bounces, Normals, SampleCount, TransferKind};
+use prt_core::bake::{self, Bake, BakeSettings, Bounces, SampleCount, TransferKind};
 use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
@@ -34,11 +36,21 @@ pub enum TracerArg {
     after_help = "Examples:\n  prtbake bake bunny.obj --probe sky.exr -o bunny_prt.json\n  \
         prtbake bake armadillo.off --probe studio.exr --convention blender --bands auto \\\n      \
         --transfer interreflected --albedo 0.8,0.6,0.5 --target-error 1e-3 --report report.json\n  \
-        prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7"
+        prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7\n  \
+        prtbake bake hero.usdc --probe sky.exr -o hero_prt.usda            # override layer\n  \
+        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten"
 )]
 pub struct BakeArgs {
-    /// The mesh (.obj or .off).
+    /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a
+    /// mesh (.obj, .off, .ply).
     pub asset: PathBuf,
+    /// USD: bake the Mesh prims at or under this prim path instead of the default prim.
+    #[arg(long)]
+    pub prim: Option<String>,
+    /// USD output: write a self-contained stage (geometry and primvars) instead of an override
+    /// layer that sublayers the asset. Always on for non-USD assets.
+    #[arg(long)]
+    pub flatten: bool,
     /// The light probe (lat-long OpenEXR): chooses `--bands auto` and lights the exit radiance
     /// written next to the transfer.
     #[arg(long)]
@@ -49,7 +61,7 @@ pub struct BakeArgs {
     /// NaN/Inf probe texels: reject, zero or clamp.
     #[arg(long, value_enum, default_value = "reject")]
     pub bad_pixels: BadPixels,
-    /// Output file (JSON, written atomically).
+    /// Output file, by extension: .usda/.usd (USD primvars) or .json (written atomically).
     #[arg(short, long)]
     pub output: PathBuf,
     /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe
@@ -153,6 +165,17 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         }
     };
     let albedo = parse_albedo(&a.albedo)?;
+    let out_ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let usd_out = match out_ext.as_str() {
+        "usda" | "usd" => true,
+        "json" => false,
+        _ => {
+            return Err(CliError::Usage(format!(
+                "-o {}: the output's extension must be .usda, .usd or .json",
+                a.output.display()
+            )))
+        }
+    };
     if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
         if !p.is_dir() {
             return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
@@ -194,14 +217,19 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         say(&format!("probe: {} non-finite and {} negative texel channels set to 0", pixels.non_finite, pixels.negative));
     }
 
-    // Mesh and tracer.
-    let md = mesh_io::read_mesh(&a.asset)?;
-    let normals = match md.corner_normals {
-        Some(cn) => Normals::PerCorner(cn.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()),
-        None => Normals::Computed,
-    };
-    let mesh = BakeMesh::from_parts(md.positions, md.indices, normals, Albedo::Constant(albedo))
-        .map_err(|e| CliError::data(&a.asset, e))?;
+    // Scene (every mesh merged: they shadow each other) and tracer.
+    let scene_in = usd_read::read_scene(&a.asset, a.prim.as_deref())?;
+    for w in &scene_in.warnings {
+        say(&format!("{}: warning: {w}", a.asset.display()));
+    }
+    say(&format!(
+        "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
+        a.asset.display(),
+        scene_in.meshes.len(),
+        scene_in.up_axis,
+        scene_in.meters_per_unit
+    ));
+    let (mesh, spans) = scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&a.asset, e))?;
     let tracer: Box<dyn Tracer> = match a.tracer {
         TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
     };
@@ -283,14 +311,76 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         plan: &out.plan,
         report: &out.report,
     };
-    let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
     if let Some(r) = &a.report {
         let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": pixels });
         write_atomic(r, serde_json::to_string_pretty(&rep).unwrap_or_default().as_bytes())?;
     }
-    write_atomic(&a.output, &text)?;
+    if usd_out {
+        write_usd(a, &scene_in, &spans, &out)?;
+    } else {
+        let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
+        write_atomic(&a.output, &text)?;
+    }
     say(&format!("wrote {}", a.output.display()));
     Ok(())
+}
+
+/// Writes the USD layer: an override layer over a USD asset unless `--flatten`, else (and for
+/// non-USD assets) a self-contained stage.
+fn write_usd(a: &BakeArgs, scene_in: &usd_read::Scene, spans: &[scene::Span], out: &bake::BakeOutput) -> Result<(), CliError> {
+    let flatten = a.flatten || !scene_in.is_usd;
+    let out_dir = a.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let sublayer = if flatten {
+        None
+    } else {
+        Some(usd_write::relative_path(&a.asset, out_dir).map_err(|e| CliError::output(&a.output, e))?)
+    };
+    let json = |v: &dyn erased::Ser| v.json();
+    let r = &out.report;
+    let custom = vec![
+        ("prtbake:version".to_string(), usd_write::Meta::Str(env!("CARGO_PKG_VERSION").into())),
+        ("prtbake:asset".into(), usd_write::Meta::Str(a.asset.display().to_string())),
+        ("prtbake:probe".into(), usd_write::Meta::Str(a.probe.display().to_string())),
+        ("prtbake:settings".into(), usd_write::Meta::Str(json(&out.plan))),
+        ("prtbake:report".into(), usd_write::Meta::Str(json(r))),
+        ("prtbake:seed".into(), usd_write::Meta::Int(a.seed as i64)),
+        ("prtbake:seconds".into(), usd_write::Meta::Double(r.timings.total)),
+        ("prtbake:rays".into(), usd_write::Meta::Int(r.rays as i64)),
+        ("prtbake:maxStandardError".into(), usd_write::Meta::Double(r.stderr.max)),
+        ("prtbake:rmsStandardError".into(), usd_write::Meta::Double(r.stderr.rms)),
+        ("prtbake:sourceUpAxis".into(), usd_write::Meta::Str(scene_in.up_axis.clone())),
+    ];
+    let default_prim = scene_in.default_prim.clone().or_else(|| {
+        scene_in.meshes.first().and_then(|m| m.path.split('/').nth(1)).map(str::to_string)
+    });
+    let layer = usd_write::LayerInfo {
+        sublayer,
+        up_axis: scene_in.up_axis.clone(),
+        meters_per_unit: scene_in.meters_per_unit,
+        default_prim,
+        custom,
+    };
+    let prims = scene::split(scene_in, spans, out, flatten);
+    let kind = match out.plan.kind {
+        TransferKind::Unshadowed => "unshadowed",
+        TransferKind::Shadowed => "shadowed",
+        TransferKind::Interreflected => "interreflected",
+    };
+    let meta = usd_write::TransferMeta { bands: out.bands, kind: kind.into() };
+    usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
+    Ok(())
+}
+
+/// JSON text of the plan and report for customLayerData.
+mod erased {
+    pub trait Ser {
+        fn json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Ser for T {
+        fn json(&self) -> String {
+            serde_json::to_string(self).unwrap_or_default()
+        }
+    }
 }
 
 fn progress_bar() -> indicatif::ProgressBar {

@@ -4,6 +4,7 @@
 mod bake;
 mod error;
 mod project;
+mod scene;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
