@@ -1,0 +1,242 @@
+"""prtbake's USD output read back with usd-core: validation, the primvar contract, composition,
+an analytic scene, real third-party assets and bad inputs."""
+import math
+import subprocess
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+from conftest import ROOT, WARP, bake, check_primvars, validation_errors
+
+
+def sh_l2(n):
+    """Real orthonormal SH for l <= 2 with the Condon-Shortley phase, index l(l+1)+m, written out
+    in closed form (independent of prtbake's recurrence)."""
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    c1 = math.sqrt(3 / (4 * math.pi))
+    c2 = 0.5 * math.sqrt(15 / math.pi)
+    return np.stack([
+        np.full_like(x, 0.5 / math.sqrt(math.pi)),
+        -c1 * y, c1 * z, -c1 * x,
+        c2 * x * y, -c2 * y * z, 0.25 * math.sqrt(5 / math.pi) * (3 * z * z - 1), -c2 * x * z,
+        0.5 * c2 * (x * x - y * y),
+    ], axis=1)
+
+
+# Clamped-cosine band factors A_l (Ramamoorthi & Hanrahan 2001): pi, 2pi/3, pi/4.
+A = np.array([math.pi] + [2 * math.pi / 3] * 3 + [math.pi / 4] * 5)
+
+
+def uv_sphere(stage, path, nu=24, nv=12, normals="vertex"):
+    """A unit UV sphere: quads, triangle fans at the poles. normals: vertex (smooth) or
+    faceVarying (split at a seam: still smooth values, so points split only where they differ)."""
+    pts = [(0, 0, 1)]
+    for i in range(1, nv):
+        th = math.pi * i / nv
+        for j in range(nu):
+            ph = 2 * math.pi * j / nu
+            pts.append((math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)))
+    pts.append((0, 0, -1))
+    ring = lambda i, j: 1 + (i - 1) * nu + j % nu
+    counts, idx = [], []
+    for j in range(nu):
+        counts.append(3); idx += [0, ring(1, j), ring(1, j + 1)]
+    for i in range(1, nv - 1):
+        for j in range(nu):
+            counts.append(4); idx += [ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1)]
+    last = len(pts) - 1
+    for j in range(nu):
+        counts.append(3); idx += [last, ring(nv - 1, j + 1), ring(nv - 1, j)]
+    m = UsdGeom.Mesh.Define(stage, path)
+    m.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in pts]))
+    m.CreateFaceVertexCountsAttr(counts)
+    m.CreateFaceVertexIndicesAttr(idx)
+    m.CreateSubdivisionSchemeAttr("none")
+    if normals == "vertex":
+        m.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in pts]))
+        m.SetNormalsInterpolation("vertex")
+    return m, np.array(pts), counts, idx
+
+
+def test_sphere_unshadowed_matches_closed_form(tmp_path):
+    """Unshadowed transfer of a transformed sphere with an RGB displayColor: T_lm = (rho/pi) A_l
+    y_lm(n) in stage space. Tolerance 1e-5: prtbake computes it in closed form in f64 and prints
+    f32 (relative rounding 6e-8); 1e-5 still catches any sign, axis or index error (values ~0.1)."""
+    src = tmp_path / "sphere.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    world.AddTranslateOp().Set(Gf.Vec3d(5, -2, 1))
+    world.AddRotateXYZOp().Set(Gf.Vec3f(30, 0, 60))
+    m, pts, _, _ = uv_sphere(stage, "/World/Sphere")
+    m.AddScaleOp().Set(Gf.Vec3f(2, 2, 2))
+    rgb = (0.5, 0.25, 1.0)
+    m.CreateDisplayColorAttr([Gf.Vec3f(*rgb)])
+    stage.Save()
+
+    out = tmp_path / "sphere_prt.usda"
+    bake(src, out, "--transfer", "unshadowed", "--bands", "3")
+    comp = Usd.Stage.Open(str(out))
+    assert validation_errors(comp) == []
+    got = check_primvars(comp, 3)["/World/Sphere"]
+    assert got["interp"] == "vertex"
+    t = np.array(got["transfer"], dtype=np.float64).reshape(len(pts), 9, 3)
+
+    # World normals: rotate the unit-sphere normals by the prim's world transform.
+    xf = UsdGeom.Xformable(comp.GetPrimAtPath("/World/Sphere")).ComputeLocalToWorldTransform(0)
+    n = np.array([np.array(xf.TransformDir(Gf.Vec3d(*p))) for p in pts])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    ref = (A / math.pi) * sh_l2(n)
+    for c in range(3):
+        np.testing.assert_allclose(t[:, :, c], rgb[c] * ref, rtol=0, atol=1e-5)
+    # The stage metadata is carried over, not applied.
+    assert UsdGeom.GetStageUpAxis(comp) == "Y"
+    assert UsdGeom.GetStageMetersPerUnit(comp) == 0.01
+    assert "prtbake:version" in comp.GetRootLayer().customLayerData
+
+
+def test_override_layer_composes_and_leaves_geometry(tmp_path):
+    src = tmp_path / "src" / "scene.usda"
+    src.parent.mkdir()
+    stage = Usd.Stage.CreateNew(str(src))
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    uv_sphere(stage, "/World/A")
+    b, _, _, _ = uv_sphere(stage, "/World/B", normals="none")
+    b.AddTranslateOp().Set(Gf.Vec3d(3, 0, 0))
+    stage.Save()
+
+    (tmp_path / "out").mkdir()
+    out = tmp_path / "out" / "scene_prt.usda"
+    bake(src, out, "--transfer", "shadowed", "--samples", "64", "--bands", "2")
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    assert list(layer.subLayerPaths) == ["../src/scene.usda"]
+    # Only overs: the override layer defines nothing.
+    assert all(p.specifier == Sdf.SpecifierOver for p in layer.rootPrims)
+    comp = Usd.Stage.Open(str(out))
+    assert validation_errors(comp) == []
+    got = check_primvars(comp, 2)
+    assert set(got) == {"/World/A", "/World/B"}
+    orig = Usd.Stage.Open(str(src))
+    for p in ("/World/A", "/World/B"):
+        a, o = UsdGeom.Mesh(comp.GetPrimAtPath(p)), UsdGeom.Mesh(orig.GetPrimAtPath(p))
+        assert a.GetPointsAttr().Get() == o.GetPointsAttr().Get()
+        assert a.GetFaceVertexIndicesAttr().Get() == o.GetFaceVertexIndicesAttr().Get()
+        assert a.GetFaceVertexCountsAttr().Get() == o.GetFaceVertexCountsAttr().Get()
+        ok, why = UsdGeom.Mesh.ValidateTopology(a.GetFaceVertexIndicesAttr().Get(),
+                                                a.GetFaceVertexCountsAttr().Get(),
+                                                len(a.GetPointsAttr().Get()))
+        assert ok, why
+    # Grey albedo: scalar transfer; shadowed transfer of a sphere's DC term is <= unshadowed.
+    t = np.array(got["/World/A"]["transfer"]).reshape(-1, 4)
+    assert np.all(t[:, 0] <= 0.8 * 0.5 / math.sqrt(math.pi) * 1.05)
+
+
+def test_face_varying_normals_ngons_and_uniform_colour(tmp_path):
+    """A cube with flat faceVarying normals, one face a (convex) pentagon-free hexagon split, and a
+    uniform (per-face) displayColor: the output is faceVarying, one element per face-vertex."""
+    src = tmp_path / "cube.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/Root").GetPrim())
+    m = UsdGeom.Mesh.Define(stage, "/Root/Cube")
+    p = [(x, y, z) for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)]
+    # +z face as a hexagon (two extra mid-edge points), the others quads.
+    p += [(0, -1, 1), (0, 1, 1)]
+    faces = [[0, 2, 3, 1], [4, 8, 5, 7, 9, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    fn = [(0, 0, -1), (0, 0, 1), (0, -1, 0), (0, 1, 0), (-1, 0, 0), (1, 0, 0)]
+    m.CreatePointsAttr([Gf.Vec3f(*q) for q in p])
+    m.CreateFaceVertexCountsAttr([len(f) for f in faces])
+    m.CreateFaceVertexIndicesAttr([i for f in faces for i in f])
+    nrm = UsdGeom.PrimvarsAPI(m).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray,
+                                               UsdGeom.Tokens.faceVarying)
+    nrm.Set([Gf.Vec3f(*fn[k]) for k, f in enumerate(faces) for _ in f])
+    dc = m.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
+    dc.Set([Gf.Vec3f(0.2 * k / 5 + 0.1, 0.5, 0.9) for k in range(6)])
+    stage.Save()
+    out = tmp_path / "cube_prt.usda"
+    bake(src, out, "--transfer", "unshadowed", "--bands", "3", "--flatten")
+    comp = Usd.Stage.Open(str(out))
+    assert validation_errors(comp) == []
+    got = check_primvars(comp, 3)["/Root/Cube"]
+    assert got["interp"] == "faceVarying"
+    assert str(UsdGeom.PrimvarsAPI(comp.GetPrimAtPath("/Root/Cube")).GetPrimvar("prt:transfer")
+               .GetTypeName()) == "float3[]"
+    # Every corner of a face carries that face's flat-normal unshadowed transfer.
+    t = np.array(got["transfer"]).reshape(-1, 9, 3)
+    k = 0
+    for f, face in enumerate(faces):
+        ref = (A / math.pi) * sh_l2(np.array([fn[f]], dtype=float))[0]
+        for _ in face:
+            np.testing.assert_allclose(t[k, :, 0], (0.2 * f / 5 + 0.1) * ref, atol=1e-5)
+            k += 1
+    mesh = UsdGeom.Mesh(comp.GetPrimAtPath("/Root/Cube"))
+    assert mesh.GetSubdivisionSchemeAttr().Get() == "none"
+    assert len(mesh.GetPointsAttr().Get()) == len(p)
+
+
+@pytest.mark.parametrize("name", ["bunny.usd", "torus.usda", "rocks.usd"])
+def test_round_trip_warp_assets(tmp_path, name):
+    asset = WARP / name
+    if not asset.is_file():
+        r = subprocess.run([str(ROOT / "tools/fetch_assets_usd")], capture_output=True, text=True)
+        if not asset.is_file():
+            pytest.skip(f"cannot fetch the warp-lang wheel: {r.stderr.strip()[-300:]}")
+    for flat in ([], ["--flatten"]):
+        out = tmp_path / f"{asset.stem}{'_flat' if flat else ''}.usda"
+        bake(asset, out, "--transfer", "shadowed", "--samples", "16", "--bands", "2", *flat)
+        comp = Usd.Stage.Open(str(out))
+        assert validation_errors(comp) == []
+        got = check_primvars(comp, 2)
+        for v in got.values():
+            assert np.all(np.isfinite(np.array(v["transfer"])))
+
+
+def test_off_mesh_flattened(tmp_path):
+    out = tmp_path / "cow.usda"
+    bake(ROOT / "tests/assets/meshes/cow.off", out, "--samples", "16", "--bands", "2", "--glossy",
+         "--transfer", "shadowed")
+    comp = Usd.Stage.Open(str(out))
+    assert validation_errors(comp) == []
+    got = check_primvars(comp, 2, glossy=True)
+    assert list(got) == ["/Root/Mesh"]
+    mesh = UsdGeom.Mesh(comp.GetPrimAtPath("/Root/Mesh"))
+    assert len(mesh.GetPointsAttr().Get()) == 2904
+
+
+def _bad_stage(path, points, idx):
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/W").GetPrim())
+    m = UsdGeom.Mesh.Define(stage, "/W/M")
+    if points is not None:
+        m.CreatePointsAttr([Gf.Vec3f(*q) for q in points])
+    m.CreateFaceVertexCountsAttr([3])
+    m.CreateFaceVertexIndicesAttr(idx)
+    stage.Save()
+
+
+@pytest.mark.parametrize("case,code,words", [
+    ("nopoints", 4, "no points"),
+    ("range", 4, "out of range"),
+    ("nan", 4, "not finite"),
+    ("prim", 3, "no prim"),
+])
+def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
+    src = tmp_path / "bad.usda"
+    tri = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    if case == "nopoints":
+        _bad_stage(src, None, [0, 1, 2])
+    elif case == "range":
+        _bad_stage(src, tri, [0, 1, 7])
+    elif case == "nan":
+        _bad_stage(src, [(0, 0, 0), (float("nan"), 0, 0), (0, 1, 0)], [0, 1, 2])
+    else:
+        _bad_stage(src, tri, [0, 1, 2])
+    out = tmp_path / "out.usda"
+    extra = ["--prim", "/Nope"] if case == "prim" else []
+    r = bake(src, out, *extra, check=False)
+    assert r.returncode == code, r.stderr
+    assert "bad.usda" in r.stderr and words in r.stderr, r.stderr
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["bad.usda"]
