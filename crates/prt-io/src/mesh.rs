@@ -1,5 +1,6 @@
 //! Mesh input for the bake until the USD reader (prt-io) lands: Wavefront OBJ (through `tobj`:
-//! negative/relative indices, groups, n-gons) and OFF (Geomview; n-gons, optional colours).
+//! negative/relative indices, groups, n-gons), OFF (Geomview; n-gons, optional colours) and PLY
+//! (ascii and binary, through `ply-rs`).
 //!
 //! Every reader validates what the bake relies on and names the file and the fault: non-finite
 //! coordinates, out-of-range indices, faces with fewer than 3 vertices, empty meshes. Degenerate
@@ -17,7 +18,7 @@ pub struct MeshData {
     pub corner_normals: Option<Vec<[f32; 3]>>,
 }
 
-/// Reads a mesh by extension (`.obj`, `.off`).
+/// Reads a mesh by extension (`.obj`, `.off`, `.ply`).
 pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     if !path.is_file() {
         return Err(IoError::input(path, "no such file"));
@@ -25,6 +26,10 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let mesh = match ext.as_str() {
         "obj" => read_obj(path)?,
+        "ply" => {
+            let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
+            parse_ply(&bytes).map_err(|m| IoError::input(path, m))?
+        }
         "off" => {
             let text = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
             parse_off(&String::from_utf8_lossy(&text)).map_err(|m| IoError::input(path, m))?
@@ -32,7 +37,7 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
         _ => {
             return Err(IoError::input(
                 path,
-                format!("unsupported mesh format '.{ext}': this build reads .obj and .off"),
+                format!("unsupported mesh format '.{ext}': this build reads .obj, .off and .ply"),
             ))
         }
     };
@@ -74,6 +79,66 @@ fn read_obj(path: &Path) -> Result<MeshData, IoError> {
     }
     if all_have_normals && !corner_normals.is_empty() {
         out.corner_normals = Some(corner_normals);
+    }
+    Ok(out)
+}
+
+/// Parses PLY (ascii, binary little/big endian) through `ply-rs`: `vertex` elements with `x y z`
+/// (optional `nx ny nz` as vertex normals, expanded per corner) and `face` elements with a
+/// `vertex_indices` (or `vertex_index`) list; n-gons are fan-triangulated.
+pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
+    use ply_rs::ply::Property as P;
+    let parser = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new();
+    let mut cur = std::io::Cursor::new(bytes);
+    let ply = parser.read_ply(&mut cur).map_err(|e| format!("cannot parse PLY: {e}"))?;
+    let num = |p: Option<&P>| -> Option<f64> {
+        Some(match p? {
+            P::Char(v) => *v as f64,
+            P::UChar(v) => *v as f64,
+            P::Short(v) => *v as f64,
+            P::UShort(v) => *v as f64,
+            P::Int(v) => *v as f64,
+            P::UInt(v) => *v as f64,
+            P::Float(v) => *v as f64,
+            P::Double(v) => *v,
+            _ => return None,
+        })
+    };
+    let verts = ply.payload.get("vertex").ok_or("no 'vertex' element")?;
+    let mut out = MeshData::default();
+    let mut normals = Vec::new();
+    for (i, v) in verts.iter().enumerate() {
+        let c = |k: &str| num(v.get(k)).ok_or_else(|| format!("vertex {i} has no numeric '{k}'"));
+        out.positions.push([c("x")? as f32, c("y")? as f32, c("z")? as f32]);
+        if let (Some(x), Some(y), Some(z)) = (num(v.get("nx")), num(v.get("ny")), num(v.get("nz"))) {
+            normals.push([x as f32, y as f32, z as f32]);
+        }
+    }
+    let nv = out.positions.len();
+    let faces = ply.payload.get("face").ok_or("no 'face' element")?;
+    for (f, face) in faces.iter().enumerate() {
+        let list = face.get("vertex_indices").or_else(|| face.get("vertex_index"));
+        let ids: Vec<i64> = match list {
+            Some(P::ListChar(v)) => v.iter().map(|&x| x as i64).collect(),
+            Some(P::ListUChar(v)) => v.iter().map(|&x| x as i64).collect(),
+            Some(P::ListShort(v)) => v.iter().map(|&x| x as i64).collect(),
+            Some(P::ListUShort(v)) => v.iter().map(|&x| x as i64).collect(),
+            Some(P::ListInt(v)) => v.iter().map(|&x| x as i64).collect(),
+            Some(P::ListUInt(v)) => v.iter().map(|&x| x as i64).collect(),
+            _ => return Err(format!("face {f} has no integer 'vertex_indices' list")),
+        };
+        if ids.len() < 3 {
+            return Err(format!("face {f} needs at least 3 indices, has {}", ids.len()));
+        }
+        if let Some(&i) = ids.iter().find(|&&i| i < 0 || i as usize >= nv) {
+            return Err(format!("face {f} index {i} is out of range (0..{nv})"));
+        }
+        for j in 1..ids.len() - 1 {
+            out.indices.push([ids[0] as u32, ids[j] as u32, ids[j + 1] as u32]);
+        }
+    }
+    if normals.len() == nv && nv > 0 {
+        out.corner_normals = Some(out.indices.iter().flat_map(|t| t.map(|i| normals[i as usize])).collect());
     }
     Ok(out)
 }
@@ -209,6 +274,30 @@ mod tests {
         assert_eq!(m.indices, vec![[0, 1, 2], [0, 2, 3]]);
         let m = parse_off("# c\nCOFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2\n").unwrap();
         assert_eq!(m.indices, vec![[0, 1, 2]]);
+    }
+
+    #[test]
+    fn ply_ascii_and_binary() {
+        let head = "ply\nformat {} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
+            element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+        let ascii = format!("{}0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n", head.replace("{}", "ascii"));
+        let m = parse_ply(ascii.as_bytes()).unwrap();
+        assert_eq!(m.indices, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(m.positions[2], [1.0, 1.0, 0.0]);
+        let mut bin = head.replace("{}", "binary_little_endian").into_bytes();
+        for p in [[0f32, 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]] {
+            for c in p {
+                bin.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        bin.push(4);
+        for i in [0i32, 1, 2, 3] {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+        let b = parse_ply(&bin).unwrap();
+        assert_eq!((b.positions.clone(), b.indices.clone()), (m.positions, m.indices));
+        let bad = ascii.replace("4 0 1 2 3", "4 0 1 2 9");
+        assert!(parse_ply(bad.as_bytes()).unwrap_err().contains("out of range"));
     }
 
     #[test]
