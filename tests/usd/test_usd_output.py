@@ -221,6 +221,7 @@ def _bad_stage(path, points, idx):
     ("range", 4, "out of range"),
     ("nan", 4, "not finite"),
     ("prim", 3, "no prim"),
+    ("corrupt", 3, "cannot open USD stage"),
 ])
 def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
     src = tmp_path / "bad.usda"
@@ -231,6 +232,8 @@ def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
         _bad_stage(src, tri, [0, 1, 7])
     elif case == "nan":
         _bad_stage(src, [(0, 0, 0), (float("nan"), 0, 0), (0, 1, 0)], [0, 1, 2])
+    elif case == "corrupt":
+        src.write_text("#usda 1.0\ndef Mesh \"M\" {\n  point3f[] points = [(0, 0\n")
     else:
         _bad_stage(src, tri, [0, 1, 2])
     out = tmp_path / "out.usda"
@@ -240,3 +243,33 @@ def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
     assert "bad.usda" in r.stderr and words in r.stderr, r.stderr
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["bad.usda"]
+
+
+def test_usdz_package_with_concave_ngon(tmp_path):
+    """A usdz package (made by usd-core) holding a concave L-shaped hexagon with flat +z normals:
+    ear clipping must cover the polygon without flipped triangles, so every point has the +z
+    unshadowed transfer (grey albedo 0.8), per vertex."""
+    from pxr import UsdUtils
+    src = tmp_path / "l.usdc"
+    stage = Usd.Stage.CreateNew(str(src))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/W").GetPrim())
+    m = UsdGeom.Mesh.Define(stage, "/W/L")
+    pts = [(0, 0, 0), (2, 0, 0), (2, 1, 0), (1, 1, 0), (1, 2, 0), (0, 2, 0)]
+    m.CreatePointsAttr([Gf.Vec3f(*q) for q in pts])
+    m.CreateFaceVertexCountsAttr([6])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 4, 5])
+    stage.Save()
+    pkg = tmp_path / "l.usdz"
+    assert UsdUtils.CreateNewUsdzPackage(str(src), str(pkg))
+    src.unlink()
+    out = tmp_path / "l_prt.usda"
+    bake(pkg, out, "--transfer", "unshadowed", "--bands", "3")
+    comp = Usd.Stage.Open(str(out))
+    assert validation_errors(comp) == []
+    got = check_primvars(comp, 3)["/W/L"]
+    assert got["interp"] == "vertex"
+    ref = 0.8 * (A / math.pi) * sh_l2(np.array([[0.0, 0.0, 1.0]]))[0]
+    t = np.array(got["transfer"]).reshape(6, 9)
+    np.testing.assert_allclose(t, np.tile(ref, (6, 1)), atol=1e-5)
+    assert UsdGeom.GetStageUpAxis(comp) == "Z"
