@@ -710,4 +710,75 @@ mod tests {
         let p = m.transform_point3(DVec3::X);
         assert!((p - DVec3::Y).length() < 1e-12, "{p}");
     }
+
+    const STAGE: &str = r#"#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+def Xform "World"
+{
+    double3 xformOp:translate = (10, 0, 0)
+    float xformOp:rotateZ = 90
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateZ"]
+
+    def Mesh "Quad"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+        normal3f[] primvars:normals = [(1, 0, 0), (0, 0, 1)] (
+            interpolation = "faceVarying"
+        )
+        int[] primvars:normals:indices = [0, 1, 1, 1]
+        color3f[] primvars:displayColor = [(0.5, 2, 0.25)] (
+            interpolation = "uniform"
+        )
+    }
+}
+def Mesh "Outside"
+{
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+}
+"#;
+
+    #[test]
+    fn usda_transforms_indexed_facevarying_normals_and_colour() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("s.usda");
+        std::fs::write(&p, STAGE).unwrap();
+        let s = read_scene(&p, None).unwrap();
+        // Only the default prim's subtree.
+        assert_eq!(s.meshes.len(), 1);
+        assert_eq!((s.up_axis.as_str(), s.meters_per_unit, s.default_prim.as_deref()), ("Z", 1.0, Some("World")));
+        let m = &s.meshes[0];
+        assert_eq!(m.path, "/World/Quad");
+        // rotateZ 90 then translate: (1, 0, 0) -> (0, 1, 0) -> (10, 1, 0). f32 rounding of cos 90.
+        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+        assert!(close(m.positions[1], [10.0, 1.0, 0.0]), "{:?}", m.positions[1]);
+        assert_eq!(m.triangles.len(), 2);
+        assert_eq!(m.triangle_corners, vec![[0, 1, 2], [0, 2, 3]]);
+        match &m.normals {
+            MeshNormals::Corner(n) => {
+                assert!(close(n[0], [0.0, 1.0, 0.0]), "{:?}", n[0]); // +x rotated to +y
+                assert!(close(n[3], [0.0, 0.0, 1.0]), "{:?}", n[3]);
+            }
+            other => panic!("{other:?}"),
+        }
+        // Clamped to [0, 1], with a warning.
+        assert_eq!(m.albedo, MeshAlbedo::Face(vec![[0.5, 1.0, 0.25]]));
+        assert!(s.warnings.iter().any(|w| w.contains("clamped")), "{:?}", s.warnings);
+        // --prim selects another subtree; a missing prim is an input error.
+        let s = read_scene(&p, Some("/Outside")).unwrap();
+        assert_eq!(s.meshes[0].path, "/Outside");
+        let e = read_scene(&p, Some("/Nope")).unwrap_err();
+        assert!(matches!(e, IoError::Input { .. }) && e.to_string().contains("no prim"), "{e}");
+        // Faults in the data are data errors naming the prim.
+        std::fs::write(&p, STAGE.replace("[0, 1, 2, 3]", "[0, 1, 2, 9]")).unwrap();
+        let e = read_scene(&p, None).unwrap_err();
+        assert!(matches!(e, IoError::Data { .. }) && e.to_string().contains("/World/Quad: faceVertexIndices[3] = 9"), "{e}");
+    }
 }
