@@ -247,8 +247,11 @@ fn value_kind(v: &sdf::Value) -> String {
     s.split(['(', ' ', '{']).next().unwrap_or("?").to_string()
 }
 
+/// A primvar's values (indices resolved) and its interpolation token.
+type Primvar3 = (Vec<[f64; 3]>, String);
+
 /// Reads a primvar with its interpolation, resolving `:indices`.
-fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<(Vec<[f64; 3]>, String)>, Fault> {
+fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<Primvar3>, Fault> {
     let Some(v) = value(prim, name)? else { return Ok(None) };
     let vals = match v {
         // A single constant colour authored as a scalar.
