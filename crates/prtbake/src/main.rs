@@ -9,6 +9,7 @@ mod error;
 mod images;
 mod plot;
 mod project;
+mod scene;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
