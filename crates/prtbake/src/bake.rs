@@ -198,6 +198,14 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         }
     };
     let albedo = parse_albedo(&a.albedo)?;
+    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !p.is_dir() {
+            return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
+        }
+    }
+    if a.output.is_dir() {
+        return Err(CliError::output(&a.output, "the path is a directory"));
+    }
     let out_ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let usd_out = match out_ext.as_str() {
         "usda" | "usd" => true,
@@ -209,14 +217,6 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
             )))
         }
     };
-    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !p.is_dir() {
-            return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
-        }
-    }
-    if a.output.is_dir() {
-        return Err(CliError::output(&a.output, "the path is a directory"));
-    }
 
     // Probe first: it decides the band count.
     let mut img = probe::read_probe(&a.probe)?;
