@@ -1,1 +1,23 @@
+//! Embree 3 backend of prt-core's [`Tracer`](prt_core::tracer::Tracer), over our own
+//! `embree3-sys` bindings.
+//!
+//! - [`Device`], [`Scene`], [`TriangleGeometry`]: RAII handles (released on drop), `Send + Sync`.
+//!   Every Embree error, from `rtcGetDeviceError` or the device's error callback, comes back as an
+//!   [`EmbreeError`].
+//! - [`EmbreeTracer`]: the `Tracer`. Triangles are validated by prt-core's
+//!   [`validate_triangles`](prt_core::tracer::robust::validate_triangles) (the same rule as obvhs:
+//!   degenerate and invalid triangles are dropped, counted, never hit); the scene is built with
+//!   `RTC_SCENE_FLAG_ROBUST` (Embree's watertight mode) and rays carry mask `0xFFFFFFFF`.
+//! - [`denormals`]: Embree wants flush-to-zero and denormals-are-zero on every thread that
+//!   traces; the tracer sets both once per thread, lazily, before its first Embree call.
+//!
+//! `unsafe` lives here and in `embree3-sys` only; every block states why it is sound.
 
+pub mod denormals;
+mod device;
+mod scene;
+mod tracer;
+
+pub use device::{Device, EmbreeError};
+pub use scene::{BuildQuality, Scene, TriangleGeometry};
+pub use tracer::{BatchMode, EmbreeTracer};

@@ -25,6 +25,9 @@ pub enum TransferArg {
 pub enum TracerArg {
     /// Pure-Rust CWBVH (obvhs), the default.
     Obvhs,
+    /// Intel Embree 3 (robust mode), in builds with `--features embree`.
+    #[cfg(feature = "embree")]
+    Embree,
 }
 
 /// Arguments of `prtbake bake`.
@@ -204,6 +207,8 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::data(&a.asset, e))?;
     let tracer: Box<dyn Tracer> = match a.tracer {
         TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
+        #[cfg(feature = "embree")]
+        TracerArg::Embree => Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
     };
 
     let samples = match (a.samples, a.target_error) {

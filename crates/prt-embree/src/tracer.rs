@@ -1,0 +1,423 @@
+//! [`Tracer`] on Embree.
+
+use crate::denormals;
+use crate::device::{Device, EmbreeError};
+use crate::scene::{BuildQuality, Scene, TriangleGeometry};
+use embree3_sys as sys;
+use prt_core::tracer::robust::validate_triangles;
+use prt_core::tracer::watertight::is_traceable;
+use prt_core::tracer::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
+use std::time::{Duration, Instant};
+
+/// How [`EmbreeTracer`]'s batch calls reach Embree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BatchMode {
+    /// One `rtcIntersect1`/`rtcOccluded1` per ray.
+    Single,
+    /// `rtcIntersect1M`/`rtcOccluded1M` over chunks of [`STREAM_CHUNK`] rays, flagged coherent
+    /// (the bake's batches share an origin): Embree repacks them into SIMD packets. The default:
+    /// measured fastest on the bake's rays (see the README's comparison).
+    #[default]
+    Stream,
+    /// `rtcOccluded8` packets (closest hits use the stream path).
+    Packet8,
+    /// `rtcOccluded16` packets (closest hits use the stream path).
+    Packet16,
+}
+
+/// Rays per `rtc*1M` call: bounded so the ray structs live on the stack (64 x 80 bytes).
+pub const STREAM_CHUNK: usize = 64;
+
+/// The Embree backend: one robust scene of the valid input triangles.
+pub struct EmbreeTracer {
+    /// `None` when no triangle survived validation (Embree is not asked to build an empty scene).
+    scene: Option<Scene>,
+    /// Input triangle id of Embree primitive `k`.
+    ids: Vec<u32>,
+    report: BuildReport,
+    build_time: Duration,
+    mode: BatchMode,
+}
+
+impl std::fmt::Debug for EmbreeTracer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EmbreeTracer")
+            .field("report", &self.report)
+            .field("mode", &self.mode)
+            .finish_non_exhaustive()
+    }
+}
+
+fn tracer_error(e: EmbreeError) -> TracerError {
+    TracerError::Backend { backend: "embree", message: e.to_string() }
+}
+
+/// The Embree ray of a traceable `ray`: `tnear = max(tmin, 0)`, all-ones mask.
+#[inline]
+fn rtc_ray(ray: &Ray) -> sys::RTCRay {
+    sys::RTCRay {
+        org_x: ray.origin.x,
+        org_y: ray.origin.y,
+        org_z: ray.origin.z,
+        tnear: ray.tmin.max(0.0),
+        dir_x: ray.dir.x,
+        dir_y: ray.dir.y,
+        dir_z: ray.dir.z,
+        time: 0.0,
+        tfar: ray.tmax,
+        mask: u32::MAX,
+        id: 0,
+        flags: 0,
+    }
+}
+
+/// An inactive ray for stream slots of untraceable rays: `tnear > tfar` is skipped by Embree,
+/// and `tfar` stays finite (so an occlusion test reads "not hit").
+const INACTIVE: sys::RTCRay = sys::RTCRay {
+    org_x: 0.0,
+    org_y: 0.0,
+    org_z: 0.0,
+    tnear: 1.0,
+    dir_x: 0.0,
+    dir_y: 0.0,
+    dir_z: 1.0,
+    time: 0.0,
+    tfar: 0.0,
+    mask: 0,
+    id: 0,
+    flags: 0,
+};
+
+fn empty_hit() -> sys::RTCHit {
+    sys::RTCHit {
+        geomID: sys::RTC_INVALID_GEOMETRY_ID,
+        primID: sys::RTC_INVALID_GEOMETRY_ID,
+        instID: [sys::RTC_INVALID_GEOMETRY_ID; sys::RTC_MAX_INSTANCE_LEVEL_COUNT as usize],
+        ..Default::default()
+    }
+}
+
+impl EmbreeTracer {
+    /// Validates the triangles (prt-core's rule) and builds a robust Embree scene of medium
+    /// quality on a new default device.
+    pub fn build(tris: Triangles) -> Result<Self, TracerError> {
+        let device = Device::new().map_err(tracer_error)?;
+        Self::build_with(&device, tris, BuildQuality::Medium)
+    }
+
+    /// As [`EmbreeTracer::build`] on `device` with the given build quality.
+    pub fn build_with(
+        device: &Device,
+        tris: Triangles,
+        quality: BuildQuality,
+    ) -> Result<Self, TracerError> {
+        let start = Instant::now();
+        denormals::ensure_thread();
+        let (valid, report) = validate_triangles(&tris);
+        if valid.is_empty() {
+            return Ok(EmbreeTracer {
+                scene: None,
+                ids: Vec::new(),
+                report,
+                build_time: start.elapsed(),
+                mode: BatchMode::default(),
+            });
+        }
+        // Compact the vertices to those valid triangles use: unreferenced (possibly non-finite)
+        // vertices never reach Embree.
+        let mut remap = vec![u32::MAX; tris.positions.len()];
+        let mut positions = Vec::new();
+        let indices: Vec<[u32; 3]> = valid
+            .iter()
+            .map(|&t| {
+                tris.indices[t as usize].map(|v| {
+                    let r = &mut remap[v as usize];
+                    if *r == u32::MAX {
+                        *r = positions.len() as u32;
+                        positions.push(tris.positions[v as usize]);
+                    }
+                    *r
+                })
+            })
+            .collect();
+        let geom =
+            TriangleGeometry::new(device, &positions, indices, quality).map_err(tracer_error)?;
+        let scene = Scene::build(device, vec![geom], quality).map_err(tracer_error)?;
+        Ok(EmbreeTracer {
+            scene: Some(scene),
+            ids: valid,
+            report,
+            build_time: start.elapsed(),
+            mode: BatchMode::default(),
+        })
+    }
+
+    /// Wall time of the build (validation, buffers, BVH).
+    pub fn build_time(&self) -> Duration {
+        self.build_time
+    }
+
+    /// How batch calls are traced.
+    pub fn batch_mode(&self) -> BatchMode {
+        self.mode
+    }
+
+    /// Sets how batch calls are traced (results do not depend on it).
+    pub fn set_batch_mode(&mut self, mode: BatchMode) {
+        self.mode = mode;
+    }
+
+    /// The committed scene handle, for raw-API harnesses (null for an empty scene). Valid while
+    /// `self` lives; Embree queries on it are thread-safe.
+    pub fn raw_scene(&self) -> sys::RTCScene {
+        self.scene.as_ref().map_or(std::ptr::null_mut(), |s| s.raw())
+    }
+
+    #[inline]
+    fn hit_of(&self, rh: &sys::RTCRayHit) -> Option<Hit> {
+        (rh.hit.geomID != sys::RTC_INVALID_GEOMETRY_ID).then(|| Hit {
+            tri: self.ids[rh.hit.primID as usize],
+            t: rh.ray.tfar,
+            u: rh.hit.u,
+            v: rh.hit.v,
+        })
+    }
+
+    fn intersect_stream(&self, scene: &Scene, rays: &[Ray], out: &mut [Option<Hit>]) {
+        let mut ctx = sys::rtc_intersect_context();
+        ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+        let mut buf = [sys::RTCRayHit { ray: INACTIVE, hit: empty_hit() }; STREAM_CHUNK];
+        for (rc, oc) in rays.chunks(STREAM_CHUNK).zip(out.chunks_mut(STREAM_CHUNK)) {
+            for (b, r) in buf.iter_mut().zip(rc) {
+                b.ray = if is_traceable(r) { rtc_ray(r) } else { INACTIVE };
+                b.hit = empty_hit();
+            }
+            // SAFETY: the scene is committed and alive (`scene` borrows it); `buf` holds `rc.len()`
+            // initialised, 16-byte-aligned RTCRayHit values at stride 80 = size_of::<RTCRayHit>().
+            unsafe {
+                sys::rtcIntersect1M(
+                    scene.raw(),
+                    &mut ctx,
+                    buf.as_mut_ptr(),
+                    rc.len() as u32,
+                    std::mem::size_of::<sys::RTCRayHit>(),
+                )
+            };
+            for (o, b) in oc.iter_mut().zip(&buf) {
+                *o = self.hit_of(b);
+            }
+        }
+    }
+
+    fn occluded_stream(&self, scene: &Scene, rays: &[Ray], out: &mut [bool]) {
+        let mut ctx = sys::rtc_intersect_context();
+        ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+        let mut buf = [INACTIVE; STREAM_CHUNK];
+        for (rc, oc) in rays.chunks(STREAM_CHUNK).zip(out.chunks_mut(STREAM_CHUNK)) {
+            for (b, r) in buf.iter_mut().zip(rc) {
+                *b = if is_traceable(r) { rtc_ray(r) } else { INACTIVE };
+            }
+            // SAFETY: as in intersect_stream, with RTCRay (48 bytes, 16-byte aligned).
+            unsafe {
+                sys::rtcOccluded1M(
+                    scene.raw(),
+                    &mut ctx,
+                    buf.as_mut_ptr(),
+                    rc.len() as u32,
+                    std::mem::size_of::<sys::RTCRay>(),
+                )
+            };
+            for (o, b) in oc.iter_mut().zip(&buf) {
+                *o = b.tfar == f32::NEG_INFINITY;
+            }
+        }
+    }
+}
+
+/// `rtcOccludedN` over a batch, packet by packet: `$n` lanes of `$ty`, lanes beyond the batch or
+/// holding untraceable rays masked off in `valid`.
+macro_rules! occluded_packets {
+    ($name:ident, $ty:ty, $n:expr, $call:path) => {
+        fn $name(scene: &Scene, rays: &[Ray], out: &mut [bool]) {
+            let mut ctx = sys::rtc_intersect_context();
+            ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+            for (rc, oc) in rays.chunks($n).zip(out.chunks_mut($n)) {
+                let mut p = <$ty>::default();
+                let mut valid = [0i32; $n];
+                for (k, r) in rc.iter().enumerate() {
+                    if !is_traceable(r) {
+                        continue;
+                    }
+                    valid[k] = -1;
+                    let q = rtc_ray(r);
+                    p.org_x[k] = q.org_x;
+                    p.org_y[k] = q.org_y;
+                    p.org_z[k] = q.org_z;
+                    p.tnear[k] = q.tnear;
+                    p.dir_x[k] = q.dir_x;
+                    p.dir_y[k] = q.dir_y;
+                    p.dir_z[k] = q.dir_z;
+                    p.tfar[k] = q.tfar;
+                    p.mask[k] = u32::MAX;
+                }
+                // SAFETY: the scene is committed and alive; `valid` has $n ints and `p` is a
+                // packet of $n lanes with the alignment the type carries (32 or 64 bytes).
+                unsafe { $call(valid.as_ptr(), scene.raw(), &mut ctx, &mut p) };
+                for (k, o) in oc.iter_mut().enumerate() {
+                    *o = valid[k] != 0 && p.tfar[k] == f32::NEG_INFINITY;
+                }
+            }
+        }
+    };
+}
+occluded_packets!(occluded8, sys::RTCRay8, 8, sys::rtcOccluded8);
+occluded_packets!(occluded16, sys::RTCRay16, 16, sys::rtcOccluded16);
+
+impl Tracer for EmbreeTracer {
+    fn name(&self) -> &'static str {
+        "embree"
+    }
+
+    fn build_report(&self) -> BuildReport {
+        self.report
+    }
+
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let scene = self.scene.as_ref()?;
+        if !is_traceable(ray) {
+            return None;
+        }
+        denormals::ensure_thread();
+        let mut ctx = sys::rtc_intersect_context();
+        let mut rh = sys::RTCRayHit { ray: rtc_ray(ray), hit: empty_hit() };
+        // SAFETY: the scene is committed and alive; `ctx` and `rh` are live, initialised locals
+        // (RTCRayHit carries its 16-byte alignment).
+        unsafe { sys::rtcIntersect1(scene.raw(), &mut ctx, &mut rh) };
+        self.hit_of(&rh)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        let Some(scene) = self.scene.as_ref() else { return false };
+        if !is_traceable(ray) {
+            return false;
+        }
+        denormals::ensure_thread();
+        let mut ctx = sys::rtc_intersect_context();
+        let mut r = rtc_ray(ray);
+        // SAFETY: as in `intersect`, with an RTCRay.
+        unsafe { sys::rtcOccluded1(scene.raw(), &mut ctx, &mut r) };
+        // Embree marks an occluded ray by tfar = -inf.
+        r.tfar == f32::NEG_INFINITY
+    }
+
+    fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
+        assert_eq!(rays.len(), out.len(), "intersect_batch: rays and out differ in length");
+        let Some(scene) = self.scene.as_ref() else {
+            out.fill(None);
+            return;
+        };
+        denormals::ensure_thread();
+        match self.mode {
+            BatchMode::Single => {
+                for (r, o) in rays.iter().zip(out.iter_mut()) {
+                    *o = self.intersect(r);
+                }
+            }
+            _ => self.intersect_stream(scene, rays, out),
+        }
+    }
+
+    fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
+        assert_eq!(rays.len(), out.len(), "occluded_batch: rays and out differ in length");
+        let Some(scene) = self.scene.as_ref() else {
+            out.fill(false);
+            return;
+        };
+        denormals::ensure_thread();
+        match self.mode {
+            BatchMode::Single => {
+                for (r, o) in rays.iter().zip(out.iter_mut()) {
+                    *o = self.occluded(r);
+                }
+            }
+            BatchMode::Stream => self.occluded_stream(scene, rays, out),
+            BatchMode::Packet8 => occluded8(scene, rays, out),
+            BatchMode::Packet16 => occluded16(scene, rays, out),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    fn quad() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        (
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+    }
+
+    #[test]
+    fn single_triangle_ids_barycentrics_and_bounds() {
+        let (p, i) = quad();
+        let t = EmbreeTracer::build(Triangles { positions: &p, indices: &i[1..] }).unwrap();
+        // (0.25, 0.75) in triangle [0, 2, 3]: weights of vertices 2 and 3 are u = 0.25, v = 0.5.
+        let r = Ray::new(Vec3::new(0.25, 0.75, 2.0), -Vec3::Z);
+        let h = t.intersect(&r).unwrap();
+        assert_eq!((h.tri, h.t, h.u, h.v), (0, 2.0, 0.25, 0.5));
+        assert!(t.occluded(&r));
+        // Closed interval: tmax exactly at the hit still hits; just short misses.
+        for (tmax, hit) in [(2.0, true), (2.0f32.next_down(), false)] {
+            let r = Ray { tmax, ..r };
+            assert_eq!(t.intersect(&r).is_some(), hit, "tmax {tmax}");
+            assert_eq!(t.occluded(&r), hit, "tmax {tmax}");
+        }
+        // Negative tmin counts as 0; NaN/inf inputs and empty intervals miss.
+        let behind = Ray { origin: Vec3::new(0.25, 0.75, -1.0), tmin: -5.0, ..r };
+        assert!(t.intersect(&behind).is_none() && !t.occluded(&behind));
+        for bad in [
+            Ray { origin: Vec3::new(f32::NAN, 0.75, 2.0), ..r },
+            Ray { dir: Vec3::new(0.0, f32::INFINITY, -1.0), ..r },
+            Ray { dir: Vec3::ZERO, ..r },
+            Ray { tmin: 3.0, tmax: 2.5, ..r },
+            Ray { tmax: f32::NAN, ..r },
+        ] {
+            assert!(t.intersect(&bad).is_none() && !t.occluded(&bad), "{bad:?}");
+            let mut o = [true; 1];
+            let mut h = [Some(Hit { tri: 9, t: 0.0, u: 0.0, v: 0.0 })];
+            for m in [BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+                let mut tt = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+                tt.set_batch_mode(m);
+                tt.occluded_batch(&[bad], &mut o);
+                tt.intersect_batch(&[bad], &mut h);
+                assert!(!o[0] && h[0].is_none(), "{m:?} {bad:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn ids_map_back_through_dropped_triangles() {
+        // Triangle 0 degenerate, 1 has a NaN vertex, 2 is the real one.
+        let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let i = vec![[0, 1, 1], [0, 2, 3], [0, 1, 3]];
+        let t = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+        assert_eq!(
+            t.build_report(),
+            BuildReport { triangles: 1, dropped_degenerate: 1, dropped_invalid: 1 }
+        );
+        let h = t.intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z)).unwrap();
+        assert_eq!(h.tri, 2);
+        let empty = EmbreeTracer::build(Triangles { positions: &p, indices: &i[..2] }).unwrap();
+        assert!(empty.intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z)).is_none());
+    }
+
+    #[test]
+    fn is_send_and_sync() {
+        fn check<T: Send + Sync>() {}
+        check::<EmbreeTracer>();
+        check::<Scene>();
+        check::<Device>();
+    }
+}

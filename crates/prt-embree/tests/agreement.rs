@@ -1,0 +1,281 @@
+//! Embree against obvhs and against closed forms: analytic bakes, watertightness, degenerate
+//! triangles, ids and barycentrics on a random mesh.
+
+use glam::{DVec3, Vec3};
+use prt_core::bake::scenes::{self, polygon_form_factor};
+use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, TransferKind};
+use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
+use prt_embree::{BatchMode, EmbreeTracer};
+use rayon::prelude::*;
+
+const SQRT_4PI: f64 = 3.5449077018110318;
+
+fn bake_both(mesh: &BakeMesh, s: BakeSettings) -> (BakeOutput, BakeOutput) {
+    let b = Bake::new(mesh, s).unwrap();
+    let o = ObvhsTracer::build(mesh.triangles()).unwrap();
+    let e = EmbreeTracer::build(mesh.triangles()).unwrap();
+    (b.run(&o).unwrap(), b.run(&e).unwrap())
+}
+
+/// Per point: the L2 norm of the transfer difference and the point's reported standard error
+/// (norm over coefficients, as `BakeReport::stderr`).
+fn point_differences(a: &BakeOutput, b: &BakeOutput) -> Vec<(f64, f64)> {
+    let nc = a.coefficients();
+    (0..a.points.len())
+        .map(|p| {
+            let d = a.transfer_of(p, 0).iter().zip(b.transfer_of(p, 0)).map(|(x, y)| (x - y).powi(2));
+            let s = a.stderr[p * nc..(p + 1) * nc].iter().map(|x| x * x).sum::<f64>();
+            (d.sum::<f64>().sqrt(), s.sqrt())
+        })
+        .collect()
+}
+
+#[test]
+fn well_bottom_agrees_with_obvhs_and_the_form_factor() {
+    // r = 1, h = 2, 64-gon rim: the bottom centre sees the opening with the polygon's Lambert
+    // form factor (~ sin^2 atan(1/2) = 0.2). 193 points x 1024 samples ~ 0.2 M rays per tracer.
+    let (r, h, segs) = (1.0, 2.0, 64);
+    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let s = BakeSettings {
+        bands: 3,
+        kind: TransferKind::Shadowed,
+        samples: SampleCount::Fixed(1024),
+        ..Default::default()
+    };
+    let (o, e) = bake_both(&mesh, s);
+    let rim: Vec<[f64; 3]> = (0..segs)
+        .map(|s| {
+            let a = 2.0 * std::f64::consts::PI * s as f64 / segs as f64;
+            [r * a.cos(), r * a.sin(), h]
+        })
+        .collect();
+    let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &rim);
+    let vis = e.transfer_of(0, 0)[0] * SQRT_4PI;
+    let sigma = e.stderr[0] * SQRT_4PI;
+    assert!(sigma > 0.0 && (vis - fpoly).abs() <= 3.0 * sigma, "{vis} vs {fpoly} (sigma {sigma})");
+    // Identical samples: the tracers may only differ on rays grazing an edge, so the difference
+    // must sit far inside the sampling error (here: within 1/4 of each point's sigma).
+    for (p, (d, s)) in point_differences(&o, &e).into_iter().enumerate() {
+        assert!(d <= 0.25 * s || d < 1e-12, "point {p}: |obvhs - embree| {d:e} vs sigma {s:e}");
+    }
+    assert_eq!(o.report.rays, e.report.rays);
+}
+
+#[test]
+fn open_sphere_interreflection_agrees() {
+    // Inside a unit sphere with a one-ring opening, albedo 0.9, uniform sky 1: the wall radiance
+    // is rho f / (1 - rho (1 - f)) for the mesh's escape fraction f. 16 x 16 mesh, 2048 samples:
+    // ~0.5 M rays per tracer. The two bakes see the same samples, so their exit radiances agree
+    // far within the sampling error; Embree's matches the closed form to within 3 sigma of the
+    // mean escape fraction propagated through dB/df (plus 1e-3 for the mesh's f vs the cap's).
+    let rho = 0.9;
+    let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
+    let s = BakeSettings { bands: 1, samples: SampleCount::Fixed(2048), ..Default::default() };
+    let (o, e) = bake_both(&mesh, s);
+    let light = [SQRT_4PI];
+    let np = e.points.len();
+    let mean = |b: &BakeOutput| (0..np).map(|p| b.exit_radiance(p, &light)[0]).sum::<f64>() / np as f64;
+    let (bo, be) = (mean(&o), mean(&e));
+    let sig = e.report.stderr.rms * SQRT_4PI;
+    assert!((bo - be).abs() <= 0.25 * sig, "obvhs {bo} embree {be} sigma {sig}");
+    for (p, (d, s)) in point_differences(&o, &e).into_iter().enumerate() {
+        assert!(d <= 0.25 * s || d < 1e-12, "point {p}: {d:e} vs sigma {s:e}");
+    }
+    let b = |f: f64| rho * f / (1.0 - rho * (1.0 - f));
+    let dbdf = rho * (1.0 - rho) / (1.0 - rho * (1.0 - f_cap)).powi(2);
+    let tol = 3.0 * dbdf * sig / (np as f64).sqrt() + dbdf * 1e-3 + 1e-3;
+    assert!((be - b(f_cap)).abs() <= tol, "embree {be} vs closed form {} (tol {tol})", b(f_cap));
+}
+
+/// A closed icosphere: `k` 4-1 subdivisions of the icosahedron, vertices on the unit sphere,
+/// every edge shared by exactly two triangles through the same vertex indices.
+fn icosphere(k: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<DVec3> = [
+        [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
+        [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
+        [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| DVec3::from_array(*p).normalize())
+    .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+        [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+        [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+    ];
+    for _ in 0..k {
+        let mut mid = std::collections::HashMap::new();
+        let mut m = |a: u32, b: u32, v: &mut Vec<DVec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push(((v[a as usize] + v[b as usize]) / 2.0).normalize());
+                (v.len() - 1) as u32
+            })
+        };
+        let mut g = Vec::new();
+        for [a, b, c] in f {
+            let (ab, bc, ca) = (m(a, b, &mut v), m(b, c, &mut v), m(c, a, &mut v));
+            g.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = g;
+    }
+    (v.iter().map(|p| p.as_vec3().to_array()).collect(), f)
+}
+
+/// SplitMix64 in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn closed_icosphere_does_not_leak() {
+    // 10^6 rays from points inside a closed icosphere (1280 triangles), aimed exactly at its
+    // vertices (half) and at points on its edges (half): each ray crosses the surface where 2 or
+    // more triangles meet, the case a non-watertight test loses. Robust mode must hit every one.
+    let (p, i) = icosphere(3);
+    let mut edges: Vec<(u32, u32)> =
+        i.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).filter(|(a, b)| a < b).collect();
+    edges.sort_unstable();
+    let n = 1_000_000usize;
+    let rays: Vec<Ray> = (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let mut g = Rng(k as u64 * 0x1234_5678_9abc);
+            let o = Vec3::new(g.next() as f32 - 0.5, g.next() as f32 - 0.5, g.next() as f32 - 0.5) * 0.8;
+            let target = if k % 2 == 0 {
+                Vec3::from(p[(g.next() * p.len() as f64) as usize])
+            } else {
+                let (a, b) = edges[(g.next() * edges.len() as f64) as usize];
+                let s = g.next() as f32;
+                Vec3::from(p[a as usize]) * (1.0 - s) + Vec3::from(p[b as usize]) * s
+            };
+            Ray::new(o, target - o)
+        })
+        .collect();
+    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+    let escapes = |f: &(dyn Fn(&[Ray]) -> usize + Sync)| -> usize { rays.par_chunks(256).map(f).sum() };
+    let miss_hit = escapes(&|c| c.iter().filter(|r| e.intersect(r).is_none()).count());
+    let miss_occ = escapes(&|c| c.iter().filter(|r| !e.occluded(r)).count());
+    let miss_stream = escapes(&|c| {
+        let mut o = vec![false; c.len()];
+        e.occluded_batch(c, &mut o);
+        o.iter().filter(|x| !**x).count()
+    });
+    assert_eq!((miss_hit, miss_occ, miss_stream), (0, 0, 0), "escapes out of {n}");
+}
+
+#[test]
+fn degenerate_triangles_are_never_hit() {
+    // Real triangles interleaved with zero-area ones (repeated vertex, collinear, a point) and
+    // invalid ones (NaN vertex, out-of-range index), all in the plane z = 0. Rays aimed straight
+    // at the degenerate triangles' points must never report their ids.
+    let mut p: Vec<[f32; 3]> = Vec::new();
+    let mut i: Vec<[u32; 3]> = Vec::new();
+    let mut targets = Vec::new();
+    let mut real = Vec::new();
+    for k in 0..50u32 {
+        let x = k as f32 * 3.0;
+        let b = p.len() as u32;
+        p.extend([[x, 0.0, 0.0], [x + 1.0, 0.0, 0.0], [x, 1.0, 0.0], [x + 0.5, 0.5, 0.0], [f32::NAN, 0.0, 0.0]]);
+        real.push(i.len() as u32);
+        i.push([b, b + 1, b + 2]);
+        i.push([b, b + 1, b + 1]); // repeated vertex
+        i.push([b + 1, b + 3, b + 2]); // collinear: (x+1,0), (x+.5,.5), (x,1)
+        i.push([b + 3, b + 3, b + 3]); // a point
+        i.push([b, b + 4, b + 2]); // NaN vertex
+        i.push([b, b + 1, 1_000_000]); // index out of range
+        targets.extend([[x + 0.5, 0.0], [x + 0.75, 0.25], [x + 0.5, 0.5], [x + 0.25, 0.75], [x + 2.0, 0.5]]);
+    }
+    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+    let rep = e.build_report();
+    assert_eq!((rep.triangles, rep.dropped_degenerate, rep.dropped_invalid), (50, 150, 100));
+    let mut hits = 0;
+    for t in &targets {
+        for dz in [1.0f32, -1.0] {
+            let r = Ray::new(Vec3::new(t[0], t[1], dz), Vec3::new(0.0, 0.0, -dz));
+            if let Some(h) = e.intersect(&r) {
+                hits += 1;
+                assert!(real.contains(&h.tri), "hit degenerate/invalid triangle {}", h.tri);
+            }
+        }
+    }
+    // The first four targets lie on the real triangle's edges (the collinear triangle sits on its
+    // hypotenuse), exactly representable, so both directions hit it; (x + 2, .5) lies on nothing.
+    assert_eq!(hits, 4 * 2 * 50);
+    // Only degenerate triangles: nothing is ever hit.
+    let only: Vec<[u32; 3]> = i.iter().enumerate().filter(|(k, _)| !real.contains(&(*k as u32))).map(|(_, t)| *t).collect();
+    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &only }).unwrap();
+    assert_eq!(e.build_report().triangles, 0);
+    for t in &targets {
+        let r = Ray::new(Vec3::new(t[0], t[1], 1.0), -Vec3::Z);
+        assert!(e.intersect(&r).is_none() && !e.occluded(&r));
+    }
+}
+
+#[test]
+fn random_mesh_hits_match_obvhs() {
+    // 4000 random triangles in the unit cube, 2 x 10^5 random rays. Both tests are watertight
+    // f32 kernels but round differently, so: hit/miss may differ only for rays within rounding of
+    // an edge (fraction < 1e-4), ids agree wherever both hit unless two surfaces are within
+    // 1e-5 relative in t, t agrees to 1e-5 relative and (u, v) to 1e-4 (f32 kernels on
+    // coordinates of size 1: ~1e-6 each).
+    let mut g = Rng(7);
+    let mut p = Vec::new();
+    let mut i = Vec::new();
+    for k in 0..4000u32 {
+        let c = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32);
+        for _ in 0..3 {
+            p.push((c + 0.1 * Vec3::new(g.next() as f32 - 0.5, g.next() as f32 - 0.5, g.next() as f32 - 0.5)).to_array());
+        }
+        i.push([3 * k, 3 * k + 1, 3 * k + 2]);
+    }
+    let tris = Triangles { positions: &p, indices: &i };
+    let o = ObvhsTracer::build(tris).unwrap();
+    let mut e = EmbreeTracer::build(tris).unwrap();
+    let n = 200_000;
+    let rays: Vec<Ray> = (0..n)
+        .map(|_| {
+            let a = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32) * 1.4 - 0.2;
+            let b = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32);
+            Ray::new(a, b - a)
+        })
+        .collect();
+    let ho: Vec<Option<Hit>> = rays.par_iter().map(|r| o.intersect(r)).collect();
+    for mode in [BatchMode::Single, BatchMode::Stream] {
+        e.set_batch_mode(mode);
+        let mut he = vec![None; n];
+        rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
+        let mut hitmiss = 0;
+        for (k, (a, b)) in ho.iter().zip(&he).enumerate() {
+            match (a, b) {
+                (Some(a), Some(b)) => {
+                    let rel = (a.t - b.t).abs() / a.t;
+                    assert!(rel <= 1e-5, "ray {k}: t {} vs {}", a.t, b.t);
+                    if a.tri == b.tri {
+                        assert!((a.u - b.u).abs() <= 1e-4 && (a.v - b.v).abs() <= 1e-4, "ray {k}: {a:?} vs {b:?}");
+                    }
+                }
+                (None, None) => {}
+                _ => hitmiss += 1,
+            }
+        }
+        let ids = ho.iter().zip(&he).filter(|(a, b)| matches!((a, b), (Some(a), Some(b)) if a.tri != b.tri)).count();
+        assert!(hitmiss as f64 <= 1e-4 * n as f64, "{mode:?}: {hitmiss} hit/miss differences");
+        assert!(ids as f64 <= 1e-4 * n as f64, "{mode:?}: {ids} id differences");
+        // Occlusion agrees with the closest-hit answer of the same tracer, in every batch mode.
+        for om in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+            e.set_batch_mode(om);
+            let mut oc = vec![false; n];
+            rays.par_chunks(64).zip(oc.par_chunks_mut(64)).for_each(|(r, c)| e.occluded_batch(r, c));
+            let diff = oc.iter().zip(&he).filter(|(c, h)| **c != h.is_some()).count();
+            assert!(diff as f64 <= 1e-4 * n as f64, "{om:?}: {diff} occlusion vs hit differences");
+        }
+    }
+}
