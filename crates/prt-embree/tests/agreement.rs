@@ -147,7 +147,7 @@ fn closed_icosphere_does_not_leak() {
     let rays: Vec<Ray> = (0..n)
         .into_par_iter()
         .map(|k| {
-            let mut g = Rng(k as u64 * 0x1234_5678_9abc);
+            let mut g = Rng((k as u64).wrapping_mul(0x1234_5678_9abc));
             let o = Vec3::new(g.next() as f32 - 0.5, g.next() as f32 - 0.5, g.next() as f32 - 0.5) * 0.8;
             let target = if k % 2 == 0 {
                 Vec3::from(p[(g.next() * p.len() as f64) as usize])
@@ -223,9 +223,9 @@ fn degenerate_triangles_are_never_hit() {
 fn random_mesh_hits_match_obvhs() {
     // 4000 random triangles in the unit cube, 2 x 10^5 random rays. Both tests are watertight
     // f32 kernels but round differently, so: hit/miss may differ only for rays within rounding of
-    // an edge (fraction < 1e-4), ids agree wherever both hit unless two surfaces are within
-    // 1e-5 relative in t, t agrees to 1e-5 relative and (u, v) to 1e-4 (f32 kernels on
-    // coordinates of size 1: ~1e-6 each).
+    // an edge (fraction < 1e-4), ids agree wherever both hit except where two surfaces cross within
+    // rounding (fraction < 1e-4), hit distances agree to 1e-5 (scene size 1, plus 1e-5 relative)
+    // and (u, v) to 1e-4 (f32 kernels on coordinates of size 1: ~1e-6 each).
     let mut g = Rng(7);
     let mut p = Vec::new();
     let mut i = Vec::new();
@@ -256,8 +256,10 @@ fn random_mesh_hits_match_obvhs() {
         for (k, (a, b)) in ho.iter().zip(&he).enumerate() {
             match (a, b) {
                 (Some(a), Some(b)) => {
-                    let rel = (a.t - b.t).abs() / a.t;
-                    assert!(rel <= 1e-5, "ray {k}: t {} vs {}", a.t, b.t);
+                    // Distance along the ray, relative to the scene's size 1 plus the distance.
+                    let len = rays[k].dir.length();
+                    let dd = (a.t - b.t).abs() * len;
+                    assert!(dd <= 1e-5 * (1.0 + a.t * len), "ray {k}: t {} vs {}", a.t, b.t);
                     if a.tri == b.tri {
                         assert!((a.u - b.u).abs() <= 1e-4 && (a.v - b.v).abs() <= 1e-4, "ray {k}: {a:?} vs {b:?}");
                     }

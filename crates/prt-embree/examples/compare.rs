@@ -1,0 +1,430 @@
+//! Embree against obvhs on the same meshes and the same rays, and in the bake.
+//!
+//! ```text
+//! tools/fetch_assets_meshes    # CGAL armadillo into tools/.cache/meshes
+//! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [mesh.off|mesh.obj ...]
+//! ```
+//! Default meshes: tests/assets/meshes/cow.off, tools/.cache/meshes/armadillo.off and the
+//! armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here, watertight
+//! like its source). Writes `DIR/compare.{json,md}` and `DIR/error_vs_time.png` (default DIR:
+//! docs/tracer-compare).
+//!
+//! Tracer figures are single-threaded (the machine this ran on is shared, so multi-threaded
+//! timings would mostly measure the neighbours); each is the best of 3 passes. Builds use each
+//! library's defaults: obvhs single-threaded, Embree on its TBB pool.
+//!
+//! Ray sets, identical for both tracers:
+//! - `closest`: incoherent, origins uniform in the mesh box grown by 20%, directions uniform on
+//!   the sphere (closest hit);
+//! - `occlusion`: bake-like, 32 cosine-distributed rays per surface point (random triangle,
+//!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of 32.
+
+use embree3_sys as sys;
+use glam::{DVec3, Vec3};
+use prt_core::bake::{Albedo, Bake, BakeMesh, BakeOutput, BakeSettings, Normals, SampleCount};
+use prt_core::tracer::robust::{geometric_normal, spawn_ray_from_triangle};
+use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
+use prt_embree::{denormals, BatchMode, EmbreeTracer};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+const BATCH: usize = 32;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn sphere(&mut self) -> DVec3 {
+        let z = 1.0 - 2.0 * self.next();
+        let ph = 2.0 * std::f64::consts::PI * self.next();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        DVec3::new(r * ph.cos(), r * ph.sin(), z)
+    }
+}
+
+/// Two-pass 4-1 midpoint split, `levels` times (shared edges share their midpoint: watertight).
+fn subdivide(mut p: Vec<[f32; 3]>, mut t: Vec<[u32; 3]>, levels: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    for _ in 0..levels {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::with_capacity(t.len() * 2);
+        let mut m = |a: u32, b: u32, p: &mut Vec<[f32; 3]>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let (x, y) = (Vec3::from(p[a as usize]), Vec3::from(p[b as usize]));
+                p.push(((x + y) * 0.5).to_array());
+                (p.len() - 1) as u32
+            })
+        };
+        let mut g = Vec::with_capacity(t.len() * 4);
+        for &[a, b, c] in &t {
+            let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
+            g.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        t = g;
+    }
+    (p, t)
+}
+
+/// Best of 3 wall times of `f`, in seconds, and its last result.
+fn best_of<R>(mut f: impl FnMut() -> R) -> (f64, R) {
+    let mut best = f64::INFINITY;
+    let mut r = None;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let x = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        r = Some(x);
+    }
+    (best, r.unwrap())
+}
+
+fn mrays(n: usize, s: f64) -> f64 {
+    n as f64 / s / 1e6
+}
+
+#[derive(Serialize, Default)]
+struct MeshRow {
+    mesh: String,
+    triangles: usize,
+    build_s_obvhs: f64,
+    build_s_embree: f64,
+    rays: usize,
+    /// Mrays/s, single thread.
+    closest_obvhs: f64,
+    closest_embree: f64,
+    closest_embree_stream: f64,
+    occlusion_obvhs: f64,
+    occlusion_embree_single: f64,
+    occlusion_embree_stream: f64,
+    occlusion_embree_packet8: f64,
+    occlusion_embree_packet16: f64,
+    /// Raw `rtcOccluded1` loop over pre-converted rays: the harness figure.
+    occlusion_raw_rtc_occluded1: f64,
+    /// Best Embree Tracer path / raw harness.
+    embree_vs_raw: f64,
+    /// Embree / obvhs, occlusion (best Embree path).
+    occlusion_speedup: f64,
+    closest_speedup: f64,
+    /// Fraction of rays whose hit/miss differs between the tracers.
+    hitmiss_diff_closest: f64,
+    hitmiss_diff_occlusion: f64,
+}
+
+#[derive(Serialize, Clone)]
+struct BakeRow {
+    mesh: String,
+    samples: usize,
+    tracer: String,
+    wall_s: f64,
+    rays: u64,
+    mrays_per_s: f64,
+    /// The bake's own error estimate: RMS and max over points of the transfer's standard error.
+    stderr_rms: f64,
+    stderr_max: f64,
+    /// Transfer difference to the obvhs bake with the same samples (L2 over coefficients per
+    /// point; RMS and max over points). 0 for obvhs itself.
+    diff_rms: f64,
+    diff_max: f64,
+}
+
+fn closest_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
+    let (lo, hi) = tris.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| {
+        (l.min(Vec3::from(*p)), h.max(Vec3::from(*p)))
+    });
+    let (c, e) = ((lo + hi) * 0.5, (hi - lo) * 0.6);
+    (0..n)
+        .map(|_| {
+            let o = c + e * Vec3::new(g.next() as f32 * 2.0 - 1.0, g.next() as f32 * 2.0 - 1.0, g.next() as f32 * 2.0 - 1.0);
+            Ray::new(o, g.sphere().as_vec3())
+        })
+        .collect()
+}
+
+fn occlusion_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let k = (g.next() * tris.indices.len() as f64) as usize;
+        let p = tris.indices[k].map(|i| Vec3::from(tris.positions[i as usize]));
+        let Some(nrm) = geometric_normal(&p) else { continue };
+        let (mut u, mut v) = (g.next() as f32, g.next() as f32);
+        if u + v > 1.0 {
+            (u, v) = (1.0 - u, 1.0 - v);
+        }
+        let nd = nrm.as_dvec3();
+        for _ in 0..BATCH {
+            // Cosine-distributed about the normal: normalise(n + uniform sphere).
+            let d = (nd + g.sphere()).normalize_or_zero();
+            if let Some(r) = spawn_ray_from_triangle(&p, u, v, d.as_vec3()) {
+                out.push(r);
+            }
+        }
+    }
+    out.truncate(n);
+    out
+}
+
+fn to_rtc(r: &Ray) -> sys::RTCRay {
+    sys::RTCRay {
+        org_x: r.origin.x,
+        org_y: r.origin.y,
+        org_z: r.origin.z,
+        tnear: r.tmin.max(0.0),
+        dir_x: r.dir.x,
+        dir_y: r.dir.y,
+        dir_z: r.dir.z,
+        time: 0.0,
+        tfar: r.tmax,
+        mask: u32::MAX,
+        id: 0,
+        flags: 0,
+    }
+}
+
+fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> MeshRow {
+    let tris = Triangles { positions: p, indices: i };
+    let o = ObvhsTracer::build(tris).expect("obvhs build");
+    let mut e = EmbreeTracer::build(tris).expect("embree build");
+    let mut g = Rng(0xC0FFEE);
+    let cr = closest_rays(&tris, nrays, &mut g);
+    let orays = occlusion_rays(&tris, nrays, &mut g);
+    let n = nrays;
+    let mut row = MeshRow {
+        mesh: name.into(),
+        triangles: o.build_report().triangles,
+        build_s_obvhs: o.build_time().as_secs_f64(),
+        build_s_embree: e.build_time().as_secs_f64(),
+        rays: n,
+        ..Default::default()
+    };
+    // Closest hit.
+    let (t, ho) = best_of(|| cr.iter().map(|r| o.intersect(r)).collect::<Vec<_>>());
+    row.closest_obvhs = mrays(n, t);
+    let (t, he) = best_of(|| cr.iter().map(|r| e.intersect(r)).collect::<Vec<_>>());
+    row.closest_embree = mrays(n, t);
+    e.set_batch_mode(BatchMode::Stream);
+    let (t, hs) = best_of(|| {
+        let mut out: Vec<Option<Hit>> = vec![None; n];
+        for (r, h) in cr.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+            e.intersect_batch(r, h);
+        }
+        out
+    });
+    row.closest_embree_stream = mrays(n, t);
+    row.hitmiss_diff_closest =
+        ho.iter().zip(&he).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
+    assert_eq!(he.iter().zip(&hs).filter(|(a, b)| a.is_some() != b.is_some()).count(), 0, "stream vs single");
+    // Occlusion.
+    let (t, oo) = best_of(|| orays.iter().map(|r| o.occluded(r)).collect::<Vec<_>>());
+    row.occlusion_obvhs = mrays(n, t);
+    let dt: &dyn Tracer = &e;
+    let (t, oe) = best_of(|| orays.iter().map(|r| dt.occluded(r)).collect::<Vec<_>>());
+    row.occlusion_embree_single = mrays(n, t);
+    for mode in [BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+        e.set_batch_mode(mode);
+        let dt: &dyn Tracer = &e;
+        let (t, ob) = best_of(|| {
+            let mut out = vec![false; n];
+            for (r, h) in orays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+                dt.occluded_batch(r, h);
+            }
+            out
+        });
+        assert_eq!(ob, oe, "{mode:?} vs single");
+        let v = mrays(n, t);
+        match mode {
+            BatchMode::Stream => row.occlusion_embree_stream = v,
+            BatchMode::Packet8 => row.occlusion_embree_packet8 = v,
+            _ => row.occlusion_embree_packet16 = v,
+        }
+    }
+    // Raw harness: the same rays, pre-converted, straight into rtcOccluded1.
+    let raw: Vec<sys::RTCRay> = orays.iter().map(to_rtc).collect();
+    let scene = e.raw_scene();
+    denormals::ensure_thread();
+    let (t, raw_hits) = best_of(|| {
+        let mut ctx = sys::rtc_intersect_context();
+        let mut hits = 0usize;
+        for r in &raw {
+            let mut q = *r;
+            // SAFETY: `scene` is the committed scene of `e`, alive for this loop; `ctx` and `q`
+            // are live locals (RTCRay is 16-byte aligned by its type).
+            unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut q) };
+            hits += (q.tfar == f32::NEG_INFINITY) as usize;
+        }
+        hits
+    });
+    row.occlusion_raw_rtc_occluded1 = mrays(n, t);
+    assert_eq!(raw_hits, oe.iter().filter(|x| **x).count(), "raw harness vs tracer");
+    let best = row.occlusion_embree_single.max(row.occlusion_embree_stream).max(row.occlusion_embree_packet8).max(row.occlusion_embree_packet16);
+    row.embree_vs_raw = row.occlusion_embree_single / row.occlusion_raw_rtc_occluded1;
+    row.occlusion_speedup = best / row.occlusion_obvhs;
+    row.closest_speedup = row.closest_embree.max(row.closest_embree_stream) / row.closest_obvhs;
+    row.hitmiss_diff_occlusion =
+        oo.iter().zip(&oe).filter(|(a, b)| a != b).count() as f64 / n as f64;
+    eprintln!("{}", serde_json::to_string(&row).unwrap());
+    row
+}
+
+fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
+    let o = ObvhsTracer::build(mesh.triangles()).unwrap();
+    let e = EmbreeTracer::build(mesh.triangles()).unwrap();
+    let mut rows = Vec::new();
+    for &m in samples {
+        let s = BakeSettings { bands: 4, samples: SampleCount::Fixed(m), ..Default::default() };
+        let b = Bake::new(mesh, s).unwrap();
+        let run = |t: &dyn Tracer| -> (f64, BakeOutput) {
+            let t0 = Instant::now();
+            let out = b.run(t).unwrap();
+            (t0.elapsed().as_secs_f64(), out)
+        };
+        let (to, oo) = run(&o);
+        let (te, oe) = run(&e);
+        let nc = oo.coefficients() * oo.channels;
+        let np = oo.points.len();
+        let diffs: Vec<f64> = (0..np)
+            .map(|p| {
+                oo.transfer[p * nc..(p + 1) * nc].iter().zip(&oe.transfer[p * nc..(p + 1) * nc]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+            })
+            .collect();
+        let drms = (diffs.iter().map(|d| d * d).sum::<f64>() / np as f64).sqrt();
+        let dmax = diffs.iter().cloned().fold(0.0, f64::max);
+        for (tr, t, out, dr, dm) in [("obvhs", to, &oo, 0.0, 0.0), ("embree", te, &oe, drms, dmax)] {
+            let r = BakeRow {
+                mesh: name.into(),
+                samples: m,
+                tracer: tr.into(),
+                wall_s: t,
+                rays: out.report.rays,
+                mrays_per_s: out.report.rays as f64 / t / 1e6,
+                stderr_rms: out.report.stderr.rms,
+                stderr_max: out.report.stderr.max,
+                diff_rms: dr,
+                diff_max: dm,
+            };
+            eprintln!("{}", serde_json::to_string(&r).unwrap());
+            rows.push(r);
+        }
+    }
+    rows
+}
+
+fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let font = ["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"]
+        .iter()
+        .find_map(|f| std::fs::read(f).ok())
+        .ok_or("no DejaVuSans.ttf (Debian: fonts-dejavu-core) for the plot labels")?;
+    plotters::style::register_font("sans-serif", FontStyle::Normal, Box::leak(font.into_boxed_slice()))
+        .map_err(|_| "bad font")?;
+    let rows: Vec<&BakeRow> = rows.iter().filter(|r| r.mesh == mesh).collect();
+    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.wall_s), b.max(r.wall_s)));
+    let (y0, y1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.stderr_rms), b.max(r.stderr_rms)));
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut ch = ChartBuilder::on(&root)
+        .caption(format!("Bake of {mesh}: error estimate vs wall time"), ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())?;
+    ch.configure_mesh()
+        .x_desc("wall time [s] (2 shared cores)")
+        .y_desc("RMS standard error of the transfer")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    for (tr, col) in [("obvhs", RED), ("embree", BLUE)] {
+        let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.wall_s, r.stderr_rms)).collect();
+        ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
+            .label(tr)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+        ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))?;
+    }
+    ch.configure_series_labels().background_style(WHITE).border_style(BLACK).label_font(("sans-serif", 18)).draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut nrays = 500_000usize;
+    let mut out = PathBuf::from("docs/tracer-compare");
+    let mut meshes: Vec<PathBuf> = Vec::new();
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--rays" => nrays = args.next().and_then(|s| s.parse().ok()).expect("--rays N"),
+            "--out" => out = args.next().expect("--out DIR").into(),
+            _ => meshes.push(a.into()),
+        }
+    }
+    let default = meshes.is_empty();
+    if default {
+        meshes = vec!["tests/assets/meshes/cow.off".into(), "tools/.cache/meshes/armadillo.off".into()];
+    }
+    let mut loaded: Vec<(String, Vec<[f32; 3]>, Vec<[u32; 3]>)> = Vec::new();
+    for m in &meshes {
+        match prt_io::mesh::read_mesh(m) {
+            Ok(d) => loaded.push((m.file_name().unwrap().to_string_lossy().into(), d.positions, d.indices)),
+            Err(e) => eprintln!("skipping {}: {e} (run tools/fetch_assets_meshes for the armadillo)", m.display()),
+        }
+    }
+    if default {
+        if let Some((_, p, i)) = loaded.iter().find(|(n, _, _)| n == "armadillo.off").cloned() {
+            let (p, i) = subdivide(p, i, 2);
+            loaded.push(("armadillo.off x16 (2 midpoint 4-1 splits)".into(), p, i));
+        }
+    }
+    let rows: Vec<MeshRow> = loaded.iter().map(|(n, p, i)| compare_mesh(n, p, i, nrays)).collect();
+    // Bakes: error against time on the first mesh (several sample counts), one count on the
+    // second. Same settings and seed for both tracers: identical samples.
+    let mut bakes = Vec::new();
+    for (k, (n, p, i)) in loaded.iter().take(2).enumerate() {
+        let mesh = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(0.8)).expect("mesh");
+        let samples: &[usize] = if k == 0 { &[16, 32, 64, 128, 256, 512] } else { &[64] };
+        bakes.extend(bake_rows(n, &mesh, samples));
+    }
+    std::fs::create_dir_all(&out).unwrap();
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap().trim().to_string()))
+        .unwrap_or_default();
+    let machine = format!("{cpu}, {} logical CPUs (shared with other jobs), Embree {}", std::thread::available_parallelism().map_or(0, |n| n.get()), prt_embree::Device::new().map(|d| d.version()).unwrap_or(0));
+    #[derive(Serialize)]
+    struct All<'a> {
+        machine: &'a str,
+        command: &'a str,
+        tracers: &'a [MeshRow],
+        bakes: &'a [BakeRow],
+    }
+    let command = "cargo run --release -p prt-embree --example compare";
+    let json = serde_json::to_string_pretty(&All { machine: &machine, command, tracers: &rows, bakes: &bakes }).unwrap();
+    std::fs::write(out.join("compare.json"), json).unwrap();
+    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s, one thread, best of 3.\n\n");
+    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in &rows {
+        md += &format!(
+            "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} |\n",
+            r.mesh, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
+            r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.occlusion_raw_rtc_occluded1,
+            100.0 * r.embree_vs_raw, r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion
+        );
+    }
+    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n| mesh | samples | tracer | wall [s] | rays | Mrays/s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for b in &bakes {
+        md += &format!(
+            "| {} | {} | {} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
+            b.mesh, b.samples, b.tracer, b.wall_s, b.rays, b.mrays_per_s, b.stderr_rms, b.stderr_max, b.diff_rms, b.diff_max
+        );
+    }
+    std::fs::write(out.join("compare.md"), &md).unwrap();
+    if let Some((n, _, _)) = loaded.first() {
+        if let Err(e) = plot(&out.join("error_vs_time.png"), &bakes, n) {
+            eprintln!("plot: {e}");
+        }
+    }
+    println!("{md}");
+}
