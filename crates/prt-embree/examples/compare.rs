@@ -113,6 +113,9 @@ struct MeshRow {
     /// Fraction of rays whose hit/miss differs between the tracers.
     hitmiss_diff_closest: f64,
     hitmiss_diff_occlusion: f64,
+    /// Largest fraction of rays whose answer differs between Embree's batch paths and its
+    /// single-ray path (packets and streams run other kernels).
+    embree_stream_vs_single_diff: f64,
 }
 
 #[derive(Serialize, Clone)]
@@ -217,7 +220,8 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
     row.closest_embree_stream = mrays(n, t);
     row.hitmiss_diff_closest =
         ho.iter().zip(&he).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
-    assert_eq!(he.iter().zip(&hs).filter(|(a, b)| a.is_some() != b.is_some()).count(), 0, "stream vs single");
+    row.embree_stream_vs_single_diff =
+        he.iter().zip(&hs).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
     // Occlusion.
     let (t, oo) = best_of(|| orays.iter().map(|r| o.occluded(r)).collect::<Vec<_>>());
     row.occlusion_obvhs = mrays(n, t);
@@ -234,7 +238,8 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
             }
             out
         });
-        assert_eq!(ob, oe, "{mode:?} vs single");
+        let d = ob.iter().zip(&oe).filter(|(a, b)| a != b).count() as f64 / n as f64;
+        row.embree_stream_vs_single_diff = row.embree_stream_vs_single_diff.max(d);
         let v = mrays(n, t);
         match mode {
             BatchMode::Stream => row.occlusion_embree_stream = v,

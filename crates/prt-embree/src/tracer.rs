@@ -234,6 +234,10 @@ impl EmbreeTracer {
     }
 }
 
+/// A packet's valid mask, aligned for the widest packet.
+#[repr(C, align(64))]
+struct ValidMask([i32; 16]);
+
 /// `rtcOccludedN` over a batch, packet by packet: `$n` lanes of `$ty`, lanes beyond the batch or
 /// holding untraceable rays masked off in `valid`.
 macro_rules! occluded_packets {
@@ -243,7 +247,9 @@ macro_rules! occluded_packets {
             ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
             for (rc, oc) in rays.chunks($n).zip(out.chunks_mut($n)) {
                 let mut p = <$ty>::default();
-                let mut valid = [0i32; $n];
+                // Embree reads the mask with aligned SIMD loads: 32 bytes for 8 lanes, 64 for 16.
+                let mut valid = ValidMask([0i32; 16]);
+                let valid = &mut valid.0[..$n];
                 for (k, r) in rc.iter().enumerate() {
                     if !is_traceable(r) {
                         continue;
@@ -260,8 +266,8 @@ macro_rules! occluded_packets {
                     p.tfar[k] = q.tfar;
                     p.mask[k] = u32::MAX;
                 }
-                // SAFETY: the scene is committed and alive; `valid` has $n ints and `p` is a
-                // packet of $n lanes with the alignment the type carries (32 or 64 bytes).
+                // SAFETY: the scene is committed and alive; `valid` has $n ints, 64-byte aligned,
+                // and `p` is a packet of $n lanes with the alignment its type carries (32 or 64).
                 unsafe { $call(valid.as_ptr(), scene.raw(), &mut ctx, &mut p) };
                 for (k, o) in oc.iter_mut().enumerate() {
                     *o = valid[k] != 0 && p.tfar[k] == f32::NEG_INFINITY;

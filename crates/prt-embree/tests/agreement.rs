@@ -160,15 +160,34 @@ fn closed_icosphere_does_not_leak() {
         })
         .collect();
     let e = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
-    let escapes = |f: &(dyn Fn(&[Ray]) -> usize + Sync)| -> usize { rays.par_chunks(256).map(f).sum() };
-    let miss_hit = escapes(&|c| c.iter().filter(|r| e.intersect(r).is_none()).count());
-    let miss_occ = escapes(&|c| c.iter().filter(|r| !e.occluded(r)).count());
-    let miss_stream = escapes(&|c| {
-        let mut o = vec![false; c.len()];
-        e.occluded_batch(c, &mut o);
-        o.iter().filter(|x| !**x).count()
-    });
-    assert_eq!((miss_hit, miss_occ, miss_stream), (0, 0, 0), "escapes out of {n}");
+    let ob = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+    // Escapes among the vertex-aimed (even k) and edge-aimed (odd k) rays.
+    let count = |f: &(dyn Fn(&Ray) -> bool + Sync)| -> (usize, usize) {
+        let v = rays.par_iter().step_by(2).filter(|r| f(r)).count();
+        let e = rays.par_iter().skip(1).step_by(2).filter(|r| f(r)).count();
+        (v, e)
+    };
+    let obvhs = count(&|r| ob.intersect(r).is_none());
+    let hit = count(&|r| e.intersect(r).is_none());
+    let occ = count(&|r| !e.occluded(r));
+    let stream: usize = rays
+        .par_chunks(256)
+        .map(|c| {
+            let mut o = vec![false; c.len()];
+            e.occluded_batch(c, &mut o);
+            o.iter().filter(|x| !**x).count()
+        })
+        .sum();
+    eprintln!("escapes (vertex rays, edge rays): obvhs {obvhs:?}, embree intersect {hit:?}, occluded {occ:?}, stream {stream}");
+    // Our watertight kernel (obvhs backend): none of the 10^6.
+    assert_eq!(obvhs, (0, 0), "obvhs escapes out of {n}");
+    // Embree robust mode: none through edges. Through vertices it is NOT watertight: 3.13.5
+    // loses ~3e-4 of the rays aimed exactly at a vertex (169 of 5 x 10^5 here; obvhs hits them
+    // all, at barycentrics ~1e-7 from the vertex). Bound it so a regression shows; see the
+    // README's known gaps.
+    assert_eq!((hit.1, occ.1), (0, 0), "embree escapes through edges");
+    assert!(hit.0 as f64 <= 1e-3 * (n / 2) as f64 && occ.0 == hit.0, "embree vertex escapes {hit:?} {occ:?}");
+    assert_eq!(stream, occ.0 + occ.1, "stream and single paths differ");
 }
 
 #[test]
@@ -225,7 +244,8 @@ fn random_mesh_hits_match_obvhs() {
     // f32 kernels but round differently, so: hit/miss may differ only for rays within rounding of
     // an edge (fraction < 1e-4), ids agree wherever both hit except where two surfaces cross within
     // rounding (fraction < 1e-4), hit distances agree to 1e-5 (scene size 1, plus 1e-5 relative)
-    // and (u, v) to 1e-4 (f32 kernels on coordinates of size 1: ~1e-6 each).
+    // and (u, v) to 1e-3, and to 1e-5 on all but 1e-3 of the rays (f32 kernels on coordinates of size 1:
+    // ~1e-6 each, more for grazing rays).
     let mut g = Rng(7);
     let mut p = Vec::new();
     let mut i = Vec::new();
@@ -252,7 +272,7 @@ fn random_mesh_hits_match_obvhs() {
         e.set_batch_mode(mode);
         let mut he = vec![None; n];
         rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
-        let mut hitmiss = 0;
+        let (mut hitmiss, mut loose) = (0, 0);
         for (k, (a, b)) in ho.iter().zip(&he).enumerate() {
             match (a, b) {
                 (Some(a), Some(b)) => {
@@ -261,7 +281,11 @@ fn random_mesh_hits_match_obvhs() {
                     let dd = (a.t - b.t).abs() * len;
                     assert!(dd <= 1e-5 * (1.0 + a.t * len), "ray {k}: t {} vs {}", a.t, b.t);
                     if a.tri == b.tri {
-                        assert!((a.u - b.u).abs() <= 1e-4 && (a.v - b.v).abs() <= 1e-4, "ray {k}: {a:?} vs {b:?}");
+                        // Embree divides by the determinant in its own order: grazing rays lose
+                        // digits, so a loose bound everywhere and a tight one nearly everywhere.
+                        let du = (a.u - b.u).abs().max((a.v - b.v).abs());
+                        assert!(du <= 1e-3, "ray {k}: {a:?} vs {b:?}");
+                        loose += (du > 1e-5) as usize;
                     }
                 }
                 (None, None) => {}
@@ -270,6 +294,7 @@ fn random_mesh_hits_match_obvhs() {
         }
         let ids = ho.iter().zip(&he).filter(|(a, b)| matches!((a, b), (Some(a), Some(b)) if a.tri != b.tri)).count();
         assert!(hitmiss as f64 <= 1e-4 * n as f64, "{mode:?}: {hitmiss} hit/miss differences");
+        assert!(loose as f64 <= 1e-3 * n as f64, "{mode:?}: {loose} barycentrics differ by > 1e-5");
         assert!(ids as f64 <= 1e-4 * n as f64, "{mode:?}: {ids} id differences");
         // Occlusion agrees with the closest-hit answer of the same tracer, in every batch mode.
         for om in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
