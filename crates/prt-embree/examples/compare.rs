@@ -9,8 +9,10 @@
 //! like its source). Writes `DIR/compare.{json,md}` and `DIR/error_vs_time.png` (default DIR:
 //! docs/tracer-compare).
 //!
-//! Tracer figures are single-threaded (the machine this ran on is shared, so multi-threaded
-//! timings would mostly measure the neighbours); each is the best of 3 passes. Builds use each
+//! Tracer figures are single-threaded and timed in thread CPU time (the machine this ran on is
+//! shared, so wall time would mostly measure the neighbours); each is the best of 5 passes. Bakes
+//! run on rayon's pool and report wall and process CPU time; rays/s and the error-vs-time plot
+//! use CPU time. Builds use each
 //! library's defaults: obvhs single-threaded, Embree on its TBB pool.
 //!
 //! Ray sets, identical for both tracers:
@@ -70,14 +72,36 @@ fn subdivide(mut p: Vec<[f32; 3]>, mut t: Vec<[u32; 3]>, levels: usize) -> (Vec<
     (p, t)
 }
 
-/// Best of 3 wall times of `f`, in seconds, and its last result.
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+extern "C" {
+    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+}
+/// Linux `CLOCK_PROCESS_CPUTIME_ID`, `CLOCK_THREAD_CPUTIME_ID`.
+const PROCESS_CPU: i32 = 2;
+const THREAD_CPU: i32 = 3;
+
+/// CPU time of this thread or process, seconds: on a shared machine wall time mostly measures
+/// the neighbours, CPU time what we ran.
+fn cpu_time(clock: i32) -> f64 {
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec (two i64 on x86_64 Linux) to a live local.
+    let rc = unsafe { clock_gettime(clock, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime");
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Best of 5 thread-CPU times of `f`, in seconds, and its last result.
 fn best_of<R>(mut f: impl FnMut() -> R) -> (f64, R) {
     let mut best = f64::INFINITY;
     let mut r = None;
-    for _ in 0..3 {
-        let t = Instant::now();
+    for _ in 0..5 {
+        let t = cpu_time(THREAD_CPU);
         let x = f();
-        best = best.min(t.elapsed().as_secs_f64());
+        best = best.min(cpu_time(THREAD_CPU) - t);
         r = Some(x);
     }
     (best, r.unwrap())
@@ -124,6 +148,8 @@ struct BakeRow {
     samples: usize,
     tracer: String,
     wall_s: f64,
+    /// CPU time of the process (all threads) during the bake.
+    cpu_s: f64,
     rays: u64,
     mrays_per_s: f64,
     /// The bake's own error estimate: RMS and max over points of the transfer's standard error.
@@ -282,13 +308,13 @@ fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
     for &m in samples {
         let s = BakeSettings { bands: 4, samples: SampleCount::Fixed(m), ..Default::default() };
         let b = Bake::new(mesh, s).unwrap();
-        let run = |t: &dyn Tracer| -> (f64, BakeOutput) {
-            let t0 = Instant::now();
+        let run = |t: &dyn Tracer| -> (f64, f64, BakeOutput) {
+            let (t0, c0) = (Instant::now(), cpu_time(PROCESS_CPU));
             let out = b.run(t).unwrap();
-            (t0.elapsed().as_secs_f64(), out)
+            (t0.elapsed().as_secs_f64(), cpu_time(PROCESS_CPU) - c0, out)
         };
-        let (to, oo) = run(&o);
-        let (te, oe) = run(&e);
+        let (to, co, oo) = run(&o);
+        let (te, ce, oe) = run(&e);
         let nc = oo.coefficients() * oo.channels;
         let np = oo.points.len();
         let diffs: Vec<f64> = (0..np)
@@ -298,14 +324,15 @@ fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
             .collect();
         let drms = (diffs.iter().map(|d| d * d).sum::<f64>() / np as f64).sqrt();
         let dmax = diffs.iter().cloned().fold(0.0, f64::max);
-        for (tr, t, out, dr, dm) in [("obvhs", to, &oo, 0.0, 0.0), ("embree", te, &oe, drms, dmax)] {
+        for (tr, t, c, out, dr, dm) in [("obvhs", to, co, &oo, 0.0, 0.0), ("embree", te, ce, &oe, drms, dmax)] {
             let r = BakeRow {
                 mesh: name.into(),
                 samples: m,
                 tracer: tr.into(),
                 wall_s: t,
+                cpu_s: c,
                 rays: out.report.rays,
-                mrays_per_s: out.report.rays as f64 / t / 1e6,
+                mrays_per_s: out.report.rays as f64 / c / 1e6,
                 stderr_rms: out.report.stderr.rms,
                 stderr_max: out.report.stderr.max,
                 diff_rms: dr,
@@ -327,23 +354,23 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
     plotters::style::register_font("sans-serif", FontStyle::Normal, Box::leak(font.into_boxed_slice()))
         .map_err(|_| "bad font")?;
     let rows: Vec<&BakeRow> = rows.iter().filter(|r| r.mesh == mesh).collect();
-    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.wall_s), b.max(r.wall_s)));
+    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.cpu_s), b.max(r.cpu_s)));
     let (y0, y1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.stderr_rms), b.max(r.stderr_rms)));
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut ch = ChartBuilder::on(&root)
-        .caption(format!("Bake of {mesh}: error estimate vs wall time"), ("sans-serif", 24))
+        .caption(format!("Bake of {mesh}: error estimate vs CPU time"), ("sans-serif", 24))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(80)
         .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())?;
     ch.configure_mesh()
-        .x_desc("wall time [s] (2 shared cores)")
+        .x_desc("CPU time of the bake [s] (all threads)")
         .y_desc("RMS standard error of the transfer")
         .label_style(("sans-serif", 16))
         .draw()?;
     for (tr, col) in [("obvhs", RED), ("embree", BLUE)] {
-        let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.wall_s, r.stderr_rms)).collect();
+        let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.cpu_s, r.stderr_rms)).collect();
         ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
             .label(tr)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
@@ -408,8 +435,8 @@ fn main() {
     let command = "cargo run --release -p prt-embree --example compare";
     let json = serde_json::to_string_pretty(&All { machine: &machine, command, tracers: &rows, bakes: &bakes }).unwrap();
     std::fs::write(out.join("compare.json"), json).unwrap();
-    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s, one thread, best of 3.\n\n");
-    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
+    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &rows {
         md += &format!(
             "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} |\n",
@@ -418,11 +445,11 @@ fn main() {
             100.0 * r.embree_vs_raw, r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion
         );
     }
-    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n| mesh | samples | tracer | wall [s] | rays | Mrays/s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n| mesh | samples | tracer | wall [s] | CPU [s] | rays | Mrays/CPU-s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for b in &bakes {
         md += &format!(
-            "| {} | {} | {} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
-            b.mesh, b.samples, b.tracer, b.wall_s, b.rays, b.mrays_per_s, b.stderr_rms, b.stderr_max, b.diff_rms, b.diff_max
+            "| {} | {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
+            b.mesh, b.samples, b.tracer, b.wall_s, b.cpu_s, b.rays, b.mrays_per_s, b.stderr_rms, b.stderr_max, b.diff_rms, b.diff_max
         );
     }
     std::fs::write(out.join("compare.md"), &md).unwrap();
