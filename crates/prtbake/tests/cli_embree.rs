@@ -25,7 +25,8 @@ fn bake(tracer: &str, out: &std::path::Path) -> serde_json::Value {
 #[test]
 fn embree_bake_matches_obvhs_within_its_error_estimate() {
     // Identical samples (same seed): the two tracers can only differ on rays grazing an edge, so
-    // every point's transfer differs by far less than its own standard error.
+    // every point's transfer differs by far less than its own standard error (interreflected,
+    // 3 bands, 64 samples on the CC0 cow).
     let dir = tempfile::tempdir().unwrap();
     let o = bake("obvhs", &dir.path().join("o.json"));
     let e = bake("embree", &dir.path().join("e.json"));
@@ -41,6 +42,8 @@ fn embree_bake_matches_obvhs_within_its_error_estimate() {
             .sum::<f64>()
             .sqrt();
         let s = se[p].as_f64().unwrap();
-        assert!(d <= 0.25 * s || d < 1e-12, "point {p}: |obvhs - embree| {d:e} vs stderr {s:e}");
+        // Plus 1e-6: bounced light is interpolated at the hit's barycentrics, which the two f32
+        // kernels round differently (~1e-6), also at points whose direct part is exact (stderr 0).
+        assert!(d <= 0.25 * s + 1e-6, "point {p}: |obvhs - embree| {d:e} vs stderr {s:e}");
     }
 }
