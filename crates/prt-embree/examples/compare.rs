@@ -436,7 +436,7 @@ fn main() {
     let json = serde_json::to_string_pretty(&All { machine: &machine, command, tracers: &rows, bakes: &bakes }).unwrap();
     std::fs::write(out.join("compare.json"), json).unwrap();
     let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
-    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &rows {
         md += &format!(
             "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} |\n",

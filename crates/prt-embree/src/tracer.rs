@@ -12,12 +12,13 @@ use std::time::{Duration, Instant};
 /// How [`EmbreeTracer`]'s batch calls reach Embree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BatchMode {
-    /// One `rtcIntersect1`/`rtcOccluded1` per ray.
+    /// One `rtcIntersect1`/`rtcOccluded1` per ray. The default: measured fastest here on both
+    /// the bake-like occlusion rays (32 cosine rays per origin) and incoherent closest-hit rays
+    /// (docs/tracer-compare: streams 0.4-0.9x, packets 0.9-1.0x of single rays).
+    #[default]
     Single,
     /// `rtcIntersect1M`/`rtcOccluded1M` over chunks of [`STREAM_CHUNK`] rays, flagged coherent
-    /// (the bake's batches share an origin): Embree repacks them into SIMD packets. The default:
-    /// measured fastest on the bake's rays (see the README's comparison).
-    #[default]
+    /// (the bake's batches share an origin): Embree repacks them into SIMD packets.
     Stream,
     /// `rtcOccluded8` packets (closest hits use the stream path).
     Packet8,
