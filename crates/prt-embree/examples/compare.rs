@@ -368,6 +368,8 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
         .x_desc("CPU time of the bake [s] (all threads)")
         .y_desc("RMS standard error of the transfer")
         .label_style(("sans-serif", 16))
+        .x_label_formatter(&|x| format!("{x:.2}"))
+        .y_label_formatter(&|y| format!("{y:.3}"))
         .draw()?;
     for (tr, col) in [("obvhs", RED), ("embree", BLUE)] {
         let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.cpu_s, r.stderr_rms)).collect();
