@@ -399,7 +399,8 @@ fn main() {
     if default {
         meshes = vec!["tests/assets/meshes/cow.off".into(), "tools/.cache/meshes/armadillo.off".into()];
     }
-    let mut loaded: Vec<(String, Vec<[f32; 3]>, Vec<[u32; 3]>)> = Vec::new();
+    type Loaded = (String, Vec<[f32; 3]>, Vec<[u32; 3]>);
+    let mut loaded: Vec<Loaded> = Vec::new();
     for m in &meshes {
         match prt_io::mesh::read_mesh(m) {
             Ok(d) => loaded.push((m.file_name().unwrap().to_string_lossy().into(), d.positions, d.indices)),

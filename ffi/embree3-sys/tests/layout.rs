@@ -45,8 +45,10 @@ fn intersect_context_matches_the_inline_helper() {
     assert!(c.filter.is_none());
     assert_eq!(c.instID, [RTC_INVALID_GEOMETRY_ID]);
     assert_eq!(RTC_INVALID_GEOMETRY_ID, !0u32);
-    let mut d = RTCIntersectContext::default();
-    d.flags = RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    let mut d = RTCIntersectContext {
+        flags: RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT,
+        ..Default::default()
+    };
     // SAFETY: `d` is a live, writable RTCIntersectContext.
     unsafe { rtcInitIntersectContext(&mut d) };
     assert_eq!((d.flags, d.instID), (c.flags, c.instID));
