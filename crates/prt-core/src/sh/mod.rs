@@ -20,6 +20,7 @@
 mod eval;
 pub mod expansion;
 pub mod layout;
+pub mod layout_extra;
 pub mod legendre;
 pub mod project;
 pub mod quadrature;
