@@ -1,13 +1,18 @@
 //! prt-io: everything prtbake reads and writes.
 //!
-//! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate) and the bad-pixel policy.
+//! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate; every format OpenImageIO
+//!   reads with the `oiio` feature) and the bad-pixel policy.
+//! - `oiio` (feature `oiio`): the safe wrapper over `oiio-sys`, the only module with `unsafe`.
 //! - [`mesh`]: meshes (OBJ, OFF).
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //!
 //! Every error names the file and the fault ([`IoError`]).
-#![forbid(unsafe_code)]
+// `deny`, not `forbid`: the `oiio` module (feature `oiio`) alone allows it, to wrap the FFI.
+#![deny(unsafe_code)]
 
 pub mod mesh;
+#[cfg(feature = "oiio")]
+pub mod oiio;
 pub mod output;
 pub mod probe;
 

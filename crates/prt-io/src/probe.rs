@@ -1,5 +1,19 @@
-//! Reading light probes (EXR through the pure-Rust `exr` crate, DWAB included) and the bad-pixel
-//! policy. The I/O crate (prt-io) takes this over with OpenImageIO behind a feature.
+//! Reading light probes and the bad-pixel policy.
+//!
+//! [`read_probe`] reads any format OpenImageIO reads with the `oiio` feature, and OpenEXR through
+//! the pure-Rust `exr` crate (DWAB included) without it. [`read_cube_faces`] reads a cube map
+//! stored as six files. [`sanitize`] applies the [`BadPixels`] policy.
+//!
+//! # Bad pixels
+//!
+//! Every texel channel is checked after reading, before projection:
+//! - NaN, +Inf and -Inf are counted in [`PixelReport::non_finite`] and handled by the policy:
+//!   [`BadPixels::Reject`] (the default of the CLI's `--bad-pixels`) fails with an
+//!   [`IoError::Data`] naming the first one; [`BadPixels::Zero`] sets them to 0;
+//!   [`BadPixels::Clamp`] maps +Inf to `f32::MAX` and NaN/-Inf to 0.
+//! - Negative finite values (lossy compression such as DWAB rings around clamped suns and leaves
+//!   small negatives) are counted in [`PixelReport::negative`] and set to 0 under every policy:
+//!   radiance is non-negative, and leaving them in would bias the projection of dark regions.
 
 use crate::IoError;
 use std::path::Path;
@@ -85,18 +99,86 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     }
 }
 
-/// Reads a probe by extension. Without the OpenImageIO feature only EXR is supported.
+/// Reads a probe as linear float RGB, row 0 on top.
+///
+/// With the `oiio` feature every format OpenImageIO reads (OpenEXR, Radiance `.hdr`, TIFF, PNG,
+/// JPEG, tiled and mipmapped `.tx` at full resolution, ...) goes through [`crate::oiio::read`]:
+/// 8-bit sRGB images are linearised, grey images replicated to RGB, alpha dropped. Without it,
+/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included) and any other
+/// extension is an [`IoError::Input`] that names the feature to enable.
 pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     if !path.exists() {
         return Err(IoError::input(path, "no such file"));
     }
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    match ext.as_str() {
-        "exr" => read_exr(path),
-        _ => Err(IoError::input(
-            path,
-            format!("unsupported probe format '.{ext}': this build reads OpenEXR (.exr) only"),
-        )),
+    #[cfg(feature = "oiio")]
+    {
+        crate::oiio::read(path).map(|(img, _)| img)
+    }
+    #[cfg(not(feature = "oiio"))]
+    {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "exr" => read_exr(path),
+            _ => Err(IoError::input(
+                path,
+                format!(
+                    "unsupported probe format '.{ext}': this build reads OpenEXR (.exr) only; \
+                     build with `--features oiio` (OpenImageIO) for .hdr, .tif, .png, .jpg, .tx and more"
+                ),
+            )),
+        }
+    }
+}
+
+/// Reads a cube map stored as six files, one face each, and returns it as one buffer in
+/// [`prt_core::sh::layout::CubeConvention::OpenGl`] order (faces +X, -X, +Y, -Y, +Z, -Z, each
+/// `N x N`, row 0 on top) with the face size `N`.
+///
+/// `pattern` contains `{face}`, replaced in turn by the names of one [`FaceNames`] set, e.g.
+/// `sky_{face}.exr` with [`FaceNames::Oiio`] reads `sky_px.exr`, `sky_nx.exr`, ... Each face
+/// uses the per-face orientation of the layout module (the OpenGL table). All six must be square
+/// and of the same size.
+pub fn read_cube_faces(pattern: &str, names: FaceNames) -> Result<(Image, usize), IoError> {
+    if !pattern.contains("{face}") {
+        return Err(IoError::input(Path::new(pattern), "a cube-face pattern must contain {face}"));
+    }
+    let mut pixels = Vec::new();
+    let mut n = 0;
+    for name in names.names() {
+        let p = std::path::PathBuf::from(pattern.replace("{face}", name));
+        let img = read_probe(&p)?;
+        if img.width != img.height || (n != 0 && img.width != n) {
+            return Err(IoError::data(
+                &p,
+                format!("cube face is {}x{}: expected square faces of one size", img.width, img.height),
+            ));
+        }
+        n = img.width;
+        pixels.extend_from_slice(&img.pixels);
+    }
+    Ok((Image { width: n, height: 6 * n, pixels }, n))
+}
+
+/// Names substituted for `{face}` in [`read_cube_faces`], in face order +X, -X, +Y, -Y, +Z, -Z.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FaceNames {
+    /// `px nx py ny pz nz` (OpenImageIO).
+    Oiio,
+    /// `posx negx posy negy posz negz` (common in WebGL/three.js assets).
+    Posneg,
+    /// `+x -x +y -y +z -z`.
+    Signed,
+}
+
+impl FaceNames {
+    /// The six names in face order.
+    pub const fn names(self) -> [&'static str; 6] {
+        match self {
+            FaceNames::Oiio => ["px", "nx", "py", "ny", "pz", "nz"],
+            FaceNames::Posneg => ["posx", "negx", "posy", "negy", "posz", "negz"],
+            FaceNames::Signed => ["+x", "-x", "+y", "-y", "+z", "-z"],
+        }
     }
 }
 

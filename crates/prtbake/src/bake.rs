@@ -5,11 +5,10 @@ use crate::error::CliError;
 use prt_io::mesh as mesh_io;
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels};
-use crate::project::{LatLongArg, BASIS, FRAME};
+use crate::project::{self as project_cli, LatLongArg, Layout, BASIS, FRAME};
 use clap::{Args, ValueEnum};
 use prt_core::bake::{self, Albedo, Bake, BakeMesh, BakeSettings, Bounces, Normals, SampleCount, TransferKind};
-use prt_core::sh::layout::LatLongConvention;
-use prt_core::sh::{expansion, project};
+use prt_core::sh::expansion;
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -43,6 +42,9 @@ pub struct BakeArgs {
     /// written next to the transfer.
     #[arg(long)]
     pub probe: PathBuf,
+    /// Probe layout (as for `prtbake project`).
+    #[arg(long, value_enum, default_value = "latlong")]
+    pub layout: Layout,
     /// Lat-long convention of the probe.
     #[arg(long, value_enum, default_value = "openexr")]
     pub convention: LatLongArg,
@@ -163,17 +165,12 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     }
 
     // Probe first: it decides the band count.
-    let mut img = probe::read_probe(&a.probe)?;
+    let mut img = project_cli::read_layout(&a.probe, a.layout)?;
     let pixels = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
-    let conv = match a.convention {
-        LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-        LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-        LatLongArg::Blender => LatLongConvention::BlenderZUp,
-    };
+    let project_probe = |n: usize| project_cli::project_layout(&a.probe, n, &img, a.layout, a.convention).map(|r| r.0);
     const AUTO_PROBE_BANDS: usize = 17;
     let (bands, probe_sh) = if a.bands == "auto" {
-        let sh = project::project_latlong(AUTO_PROBE_BANDS, &img.pixels, img.width, img.height, conv)
-            .map_err(|e| CliError::data(&a.probe, e))?;
+        let sh = project_probe(AUTO_PROBE_BANDS)?;
         let ch: Vec<Vec<f64>> = (0..3).map(|k| expansion::rgb_channel(&sh, k)).collect::<Result<_, _>>().map_err(|e| CliError::data(&a.probe, e))?;
         let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
         let pick = bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&a.probe, e))?;
@@ -187,7 +184,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         if n == 0 || n > 32 {
             return Err(CliError::Usage(format!("--bands {n} must be in 1..=32 for a bake")));
         }
-        let sh = project::project_latlong(n, &img.pixels, img.width, img.height, conv).map_err(|e| CliError::data(&a.probe, e))?;
+        let sh = project_probe(n)?;
         (n, sh)
     };
     if pixels.non_finite + pixels.negative > 0 {

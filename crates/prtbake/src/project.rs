@@ -5,19 +5,30 @@ use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use clap::{Args, ValueEnum};
 use prt_core::sh::layout::{CubeConvention, LatLongConvention};
+use prt_core::sh::layout_extra::{self, CrossLayout, DiskLayout};
 use prt_core::sh::{self, expansion, project, window, zonal};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// How the probe image maps to directions.
+/// How the probe image maps to directions (README, "Probe layouts"; conventions in
+/// `prt_core::sh::layout` and `prt_core::sh::layout_extra`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Layout {
     /// Equirectangular (latitude-longitude), see --convention.
     Latlong,
-    /// Cube map in one image, told apart by its shape: OIIO 3x2 (px nx py / ny pz nz) or 6x1
-    /// (px nx py ny pz nz) strips, or a 1x6 vertical strip of OpenGL/KTX faces (+X -X +Y -Y +Z -Z).
+    /// Cube map. Six files: a probe path containing `{face}`, replaced by px nx py ny pz nz (or
+    /// posx negx ..., or +x -x ...), OpenGL face orientation. One image, told apart by its shape:
+    /// OIIO 3x2 (px nx py / ny pz nz) or 6x1 (px nx py ny pz nz) strips, or a 1x6 vertical strip
+    /// of OpenGL/KTX faces (+X -X +Y -Y +Z -Z).
     Cube,
+    /// Cube cross, by shape: horizontal 4x3 (. +Y . . / -X +Z +X -Z / . -Y . .) or vertical 3x4
+    /// (. +Y . / -X +Z +X / . -Y . / . -Z . with -Z upside down).
+    Cross,
+    /// Debevec angular map (square, centre +z, rim -z, radius proportional to the angle).
+    Angular,
+    /// Orthographic mirror ball seen from +z (square, radius sin(θ/2)).
+    Mirrorball,
 }
 
 /// Lat-long conventions (README, "Probe layouts").
@@ -54,7 +65,8 @@ pub enum WindowArg {
         prtbake project cube.exr --layout cube --bands 5 --irradiance"
 )]
 pub struct ProjectArgs {
-    /// The probe image (OpenEXR).
+    /// The probe image (OpenEXR; with the `oiio` feature any format OpenImageIO reads), or for
+    /// `--layout cube` a pattern with `{face}` naming six files.
     pub probe: PathBuf,
     /// Number of SH bands n (l = 0..n-1, n² coefficients).
     #[arg(long, default_value_t = 3)]
@@ -149,7 +161,7 @@ pub const FRAME: &str = "asset space, z is the polar axis of the basis";
 
 /// `prtbake project`.
 pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
-    let mut img = probe::read_probe(&a.probe)?;
+    let mut img = read_layout(&a.probe, a.layout)?;
     let res = project_image(&a.probe, &mut img, a)?;
     emit(&res, a.json, a.output.as_deref())
 }
@@ -185,22 +197,7 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
     let t0 = std::time::Instant::now();
     let pixels = probe::sanitize(path, img, a.bad_pixels)?;
     let sh_err = |e: sh::ShError| CliError::data(path, e);
-    let (mut coeffs, convention) = match a.layout {
-        Layout::Latlong => {
-            let conv = match a.convention {
-                LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-                LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-                LatLongArg::Blender => LatLongConvention::BlenderZUp,
-            };
-            let c = project::project_latlong(a.bands, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
-            (c, format!("{:?}", a.convention).to_lowercase())
-        }
-        Layout::Cube => {
-            let (conv, n) = cube_layout(path, img.width, img.height)?;
-            let c = project::project_cube(a.bands, &img.pixels, n, conv).map_err(sh_err)?;
-            (c, format!("{conv:?}"))
-        }
-    };
+    let (mut coeffs, convention) = project_layout(path, a.bands, img, a.layout, a.convention)?;
     let mut info = WindowInfo { kind: a.window, width: None, min_before: None, min_after: None, irradiance_loss: None };
     let width = a.window_width.unwrap_or(a.bands as f64 + 1.0);
     let fixed = |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
@@ -259,6 +256,60 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         seconds: t0.elapsed().as_secs_f64(),
         coefficients,
         band_energy,
+    })
+}
+
+/// Reads the probe of `layout`: six files for a cube-map path containing `{face}` (the first
+/// name set whose +X file exists), else one image.
+pub fn read_layout(path: &Path, layout: Layout) -> Result<Image, CliError> {
+    let pattern = path.to_string_lossy();
+    if layout == Layout::Cube && pattern.contains("{face}") {
+        let names = [probe::FaceNames::Oiio, probe::FaceNames::Posneg, probe::FaceNames::Signed]
+            .into_iter()
+            .find(|n| Path::new(&pattern.replace("{face}", n.names()[0])).exists())
+            .ok_or_else(|| {
+                CliError::from(prt_io::IoError::input(path, "no cube face file found ({face} = px, posx or +x)"))
+            })?;
+        return Ok(probe::read_cube_faces(&pattern, names)?.0);
+    }
+    Ok(probe::read_probe(path)?)
+}
+
+/// Projects a read (and sanitised) probe in `layout` onto `bands` bands, asset frame; returns the
+/// coefficients and a name of the convention used.
+pub fn project_layout(
+    path: &Path,
+    bands: usize,
+    img: &Image,
+    layout: Layout,
+    convention: LatLongArg,
+) -> Result<(Vec<[f64; 3]>, String), CliError> {
+    let sh_err = |e: sh::ShError| CliError::data(path, e);
+    let (w, h) = (img.width, img.height);
+    Ok(match layout {
+        Layout::Latlong => {
+            let conv = match convention {
+                LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+                LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+                LatLongArg::Blender => LatLongConvention::BlenderZUp,
+            };
+            let c = project::project_latlong(bands, &img.pixels, w, h, conv).map_err(sh_err)?;
+            (c, format!("{convention:?}").to_lowercase())
+        }
+        Layout::Cube => {
+            let (conv, n) = cube_layout(path, w, h)?;
+            (project::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?, format!("{conv:?}"))
+        }
+        Layout::Cross => {
+            let cross = CrossLayout::ALL.into_iter().find(|c| c.face_size(w, h).is_some()).ok_or_else(|| {
+                CliError::data(path, format!("a {w}x{h} image is not a cube cross: expected 4N x 3N or 3N x 4N"))
+            })?;
+            (layout_extra::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?, format!("{cross:?}"))
+        }
+        Layout::Angular | Layout::Mirrorball => {
+            let disk = if layout == Layout::Angular { DiskLayout::Angular } else { DiskLayout::MirrorBall };
+            (layout_extra::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?, format!("{disk:?}"))
+        }
     })
 }
 

@@ -54,7 +54,12 @@ OiioShimInput* oiio_shim_open(const char* path) {
             set_error("null path");
             return nullptr;
         }
-        auto in = OIIO::ImageInput::open(path);
+        // Keep unassociated colour as stored (PNG, TIFF with ExtraSamples=2): by default OIIO
+        // premultiplies it by alpha, which would darken colours that the caller keeps while
+        // dropping alpha, and would mix alpha into 8-bit sRGB values before linearisation.
+        OIIO::ImageSpec config;
+        config.attribute("oiio:UnassociatedAlpha", 1);
+        auto in = OIIO::ImageInput::open(path, &config);
         if (!in) {
             std::string e = OIIO::geterror();
             set_error(e.empty() ? std::string("cannot open ") + path : e);
