@@ -211,3 +211,57 @@ pub fn sanitize(path: &Path, img: &mut Image, policy: BadPixels) -> Result<Pixel
     }
     Ok(rep)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_exr(path: &Path, n: usize, v: f32) {
+        exr::prelude::write_rgb_file(path, n, n, |x, y| (v, x as f32, y as f32)).unwrap();
+    }
+
+    #[test]
+    fn cube_faces_are_read_in_face_order() {
+        let dir = tempfile::tempdir().unwrap();
+        for names in [FaceNames::Oiio, FaceNames::Posneg, FaceNames::Signed] {
+            for (k, name) in names.names().iter().enumerate() {
+                write_exr(&dir.path().join(format!("c_{name}.exr")), 4, k as f32);
+            }
+            let pat = dir.path().join("c_{face}.exr").to_string_lossy().into_owned();
+            let (img, n) = read_cube_faces(&pat, names).unwrap();
+            assert_eq!((n, img.width, img.height), (4, 4, 24));
+            // Face k holds value k in red, column in green, row in blue: OpenGl storage order.
+            for (i, p) in img.pixels.iter().enumerate() {
+                assert_eq!(*p, [(i / 16) as f32, (i % 4) as f32, ((i / 4) % 4) as f32]);
+            }
+        }
+        write_exr(&dir.path().join("c_px.exr"), 3, 0.0);
+        let pat = dir.path().join("c_{face}.exr").to_string_lossy().into_owned();
+        assert!(matches!(read_cube_faces(&pat, FaceNames::Oiio), Err(IoError::Data { .. })));
+        assert!(read_cube_faces("no_pattern.exr", FaceNames::Oiio).is_err());
+    }
+
+    #[test]
+    fn bad_pixel_policies() {
+        let p = Path::new("x.exr");
+        let img = Image { width: 2, height: 1, pixels: vec![[f32::NAN, -0.5, 1.0], [f32::INFINITY, f32::NEG_INFINITY, 2.0]] };
+        assert!(matches!(sanitize(p, &mut img.clone(), BadPixels::Reject), Err(IoError::Data { .. })));
+        let mut z = img.clone();
+        let r = sanitize(p, &mut z, BadPixels::Zero).unwrap();
+        assert_eq!((r.non_finite, r.negative), (3, 1));
+        assert_eq!(z.pixels, vec![[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]);
+        let mut c = img.clone();
+        sanitize(p, &mut c, BadPixels::Clamp).unwrap();
+        assert_eq!(c.pixels, vec![[0.0, 0.0, 1.0], [f32::MAX, 0.0, 2.0]]);
+    }
+
+    #[cfg(not(feature = "oiio"))]
+    #[test]
+    fn other_formats_name_the_feature() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("probe.hdr");
+        std::fs::write(&p, b"#?RADIANCE\n").unwrap();
+        let e = read_probe(&p).unwrap_err().to_string();
+        assert!(e.contains("--features oiio"), "{e}");
+    }
+}
