@@ -191,7 +191,8 @@ impl DiskLayout {
     /// `None` outside the disk `u² + v² <= 1`.
     pub fn dir_of_uv(self, u: f64, v: f64) -> Option<[f64; 3]> {
         let rho = u.hypot(v);
-        if !(rho <= 1.0) {
+        // Also rejects NaN.
+        if rho.is_nan() || rho > 1.0 {
             return None;
         }
         if rho == 0.0 {
