@@ -5,6 +5,7 @@
 mod bake;
 mod bench;
 mod converge;
+mod demo;
 mod error;
 mod images;
 mod plot;
@@ -36,24 +37,29 @@ enum Cmd {
     Plot(plot::PlotArgs),
     Converge(converge::ConvergeArgs),
     BenchBake(bench::BenchArgs),
-    Demo(project::DemoArgs),
+    Demo(demo::DemoArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
-    let res: Result<(), CliError> = match cli.cmd {
-        Cmd::Project(a) => project::run(&a),
-        Cmd::Bake(a) => bake::run(&a),
-        Cmd::Plot(a) => plot::run(&a),
-        Cmd::Converge(a) => converge::run(&a),
-        Cmd::BenchBake(a) => bench::run(&a),
-        Cmd::Demo(a) => project::demo(&a),
-    };
+    let res = run(cli.cmd);
     match res {
         Ok(()) => std::process::exit(exit::OK),
         Err(e) => {
             eprintln!("prtbake: error: {e}");
             std::process::exit(e.exit_code());
         }
+    }
+}
+
+/// Runs one subcommand (also used by `demo`, which drives `project` and `bake`).
+fn run(cmd: Cmd) -> Result<(), CliError> {
+    match cmd {
+        Cmd::Project(a) => project::run(&a),
+        Cmd::Bake(a) => bake::run(&a),
+        Cmd::Plot(a) => plot::run(&a),
+        Cmd::Converge(a) => converge::run(&a),
+        Cmd::BenchBake(a) => bench::run(&a),
+        Cmd::Demo(a) => demo::run(&a),
     }
 }

@@ -128,24 +128,6 @@ pub struct ProjectArgs {
     pub panel_width: usize,
 }
 
-/// Arguments of `prtbake demo`.
-#[derive(Debug, Args)]
-#[command(
-    about = "The main job on embedded defaults: project the shipped CC0 probe and write the result",
-    after_help = "Example:\n  prtbake demo            # writes prtbake-demo/probe_sh.json"
-)]
-pub struct DemoArgs {
-    /// Output folder (created if missing).
-    #[arg(long, default_value = "prtbake-demo")]
-    pub out_dir: PathBuf,
-    /// Number of SH bands.
-    #[arg(long, default_value_t = 3)]
-    pub bands: usize,
-}
-
-/// The CC0 probe embedded in the binary (Blender studio light "courtyard", Greg Zaal, CC0).
-const DEMO_PROBE: &[u8] = include_bytes!("../../../tests/assets/probes/courtyard.exr");
-
 #[derive(Serialize)]
 struct Coefficient {
     index: usize,
@@ -197,34 +179,6 @@ pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
     let res = project_image(&a.probe, &mut img, a)?;
     emit(&res, a.json, a.output.as_deref())?;
     write_pictures(a, &img, &res)
-}
-
-/// `prtbake demo`.
-pub fn demo(a: &DemoArgs) -> Result<(), CliError> {
-    let name = Path::new("embedded:courtyard.exr");
-    let mut img = probe::read_exr_bytes(name, DEMO_PROBE)?;
-    let args = ProjectArgs {
-        probe: name.to_path_buf(),
-        bands: a.bands,
-        layout: Layout::Latlong,
-        convention: LatLongArg::Blender,
-        window: WindowArg::Auto,
-        window_width: None,
-        irradiance: false,
-        json: false,
-        output: None,
-        bad_pixels: BadPixels::Reject,
-        reconstruct: None,
-        png: None,
-        reconstruct_all: None,
-        panel_width: 256,
-    };
-    let res = project_image(name, &mut img, &args)?;
-    std::fs::create_dir_all(&a.out_dir).map_err(|e| CliError::output(&a.out_dir, e))?;
-    let out = a.out_dir.join("probe_sh.json");
-    emit(&res, false, Some(&out))?;
-    println!("\nwrote {}", out.display());
-    Ok(())
 }
 
 fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<ProjectResult, CliError> {

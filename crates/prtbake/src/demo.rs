@@ -1,0 +1,91 @@
+//! `prtbake demo`: the main job on embedded defaults. The binary carries a CC0 probe and a CC0
+//! mesh; the demo writes them next to its outputs (so every step can be rerun by hand) and runs
+//! the same `project` and `bake` a pipeline would, with the default obvhs tracer and exr reader.
+
+use crate::error::CliError;
+use clap::{Args, Parser};
+use prt_io::output::write_atomic;
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+/// Arguments of `prtbake demo`.
+#[derive(Debug, Args)]
+#[command(
+    about = "The main job on embedded defaults: bake the shipped CC0 cow under the shipped CC0 probe",
+    after_help = "Example:\n  prtbake demo    # writes prtbake-demo/{cow_prt.usda, cow_report.json, probe_sh.json, probe_sh_strip.png}"
+)]
+pub struct DemoArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "prtbake-demo")]
+    pub out_dir: PathBuf,
+    /// Number of SH bands.
+    #[arg(long, default_value_t = 3)]
+    pub bands: usize,
+    /// Samples per vertex.
+    #[arg(long, default_value_t = 256)]
+    pub samples: usize,
+}
+
+/// Blender studio light "courtyard" (Greg Zaal, CC0), Blender lat-long convention.
+const PROBE: &[u8] = include_bytes!("../../../tests/assets/probes/courtyard.exr");
+/// CGAL's cow (CC0), 2904 vertices.
+const MESH: &[u8] = include_bytes!("../../../tests/assets/meshes/cow.off");
+
+/// `prtbake demo`.
+pub fn run(a: &DemoArgs) -> Result<(), CliError> {
+    let inputs = a.out_dir.join("inputs");
+    std::fs::create_dir_all(&inputs).map_err(|e| CliError::output(&inputs, e))?;
+    let probe = inputs.join("courtyard.exr");
+    let mesh = inputs.join("cow.off");
+    write_atomic(&probe, PROBE)?;
+    write_atomic(&mesh, MESH)?;
+    let out = |name: &str| a.out_dir.join(name).into_os_string();
+    let bands = a.bands.to_string();
+    let samples = a.samples.to_string();
+    let steps: [Vec<OsString>; 2] = [
+        vec![
+            "project".into(),
+            probe.clone().into_os_string(),
+            "--bands".into(),
+            bands.clone().into(),
+            "--convention".into(),
+            "blender".into(),
+            "--window".into(),
+            "auto".into(),
+            "-o".into(),
+            out("probe_sh.json"),
+            "--reconstruct-all".into(),
+            out("probe_sh_strip.png"),
+        ],
+        vec![
+            "bake".into(),
+            mesh.into_os_string(),
+            "--probe".into(),
+            probe.into_os_string(),
+            "--convention".into(),
+            "blender".into(),
+            "--bands".into(),
+            bands.into(),
+            "--samples".into(),
+            samples.into(),
+            "-o".into(),
+            out("cow_prt.usda"),
+            "--report".into(),
+            out("cow_report.json"),
+        ],
+    ];
+    for step in steps {
+        let shown: Vec<String> = step.iter().map(|s| s.to_string_lossy().into_owned()).collect();
+        eprintln!("\n$ prtbake {}", shown.join(" "));
+        let cli = crate::Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
+            .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
+        crate::run(cli.cmd)?;
+    }
+    println!(
+        "\nprtbake demo: wrote {dir}/cow_prt.usda (transfer primvars), {dir}/cow_report.json (plan, timings, \
+         rays, error figures), {dir}/probe_sh.json and {dir}/probe_sh_strip.png (the probe's SH and its \
+         reconstructions); inputs in {dir}/inputs",
+        dir = a.out_dir.display()
+    );
+    Ok(())
+}
