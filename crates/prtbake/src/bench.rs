@@ -2,7 +2,7 @@
 //! the fraction of the per-point work spent in the tracer, which the bake measures itself).
 //!
 //! The reference figure is the CGAL armadillo (26k vertices) at 1024 samples and 4 bands:
-//! `tools/fetch_assets && prtbake bench-bake tools/.cache/armadillo.off`. No probe is needed:
+//! `tools/fetch_assets_meshes && prtbake bench-bake tools/.cache/meshes/armadillo.off`. No probe is needed:
 //! transfer does not depend on the lighting.
 
 use crate::bake::{kind, read_bake_mesh, TransferArg};
@@ -17,10 +17,10 @@ use std::time::Instant;
 #[derive(Debug, Args)]
 #[command(
     about = "Time one bake of a mesh: rays per second and the tracer's share of the work",
-    after_help = "Example:\n  tools/fetch_assets && prtbake bench-bake tools/.cache/armadillo.off --samples 1024 --bands 4"
+    after_help = "Example:\n  tools/fetch_assets_meshes && prtbake bench-bake tools/.cache/meshes/armadillo.off --samples 1024 --bands 4"
 )]
 pub struct BenchArgs {
-    /// The mesh (.obj or .off), e.g. tools/.cache/armadillo.off from tools/fetch_assets.
+    /// The mesh (.obj or .off), e.g. tools/.cache/meshes/armadillo.off from tools/fetch_assets_meshes.
     pub asset: PathBuf,
     #[arg(long, default_value_t = 1024)]
     pub samples: usize,
@@ -37,7 +37,7 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     if !a.asset.exists() {
         return Err(CliError::Input {
             path: a.asset.clone(),
-            msg: "no such file (the armadillo comes from tools/fetch_assets)".into(),
+            msg: "no such file (the armadillo comes from tools/fetch_assets_meshes)".into(),
         });
     }
     let mesh = read_bake_mesh(&a.asset, [0.8; 3])?;
