@@ -35,10 +35,7 @@ pub struct BenchArgs {
 /// `prtbake bench-bake`: prints one JSON object on stdout.
 pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     if !a.asset.exists() {
-        return Err(CliError::Input {
-            path: a.asset.clone(),
-            msg: "no such file (the armadillo comes from tools/fetch_assets_meshes)".into(),
-        });
+        return Err(prt_io::IoError::input(&a.asset, "no such file (the armadillo comes from tools/fetch_assets_meshes)").into());
     }
     let mesh = read_bake_mesh(&a.asset, [0.8; 3])?;
     let t = Instant::now();

@@ -1,6 +1,6 @@
 //! CLI errors and their exit codes (documented in the README; pipeline wrappers rely on them).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Exit codes. 2 is clap's usage error.
 pub mod exit {
@@ -18,15 +18,12 @@ pub mod exit {
     pub const OUTPUT: i32 = 5;
 }
 
-/// An error with the file it concerns and the exit code it maps to.
+/// An error with the file it concerns and the exit code it maps to. File errors are prt-io's
+/// [`prt_io::IoError`] (input, data, output), shared rather than copied.
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
-    #[error("{}: {msg}", path.display())]
-    Input { path: PathBuf, msg: String },
-    #[error("{}: {msg}", path.display())]
-    Data { path: PathBuf, msg: String },
-    #[error("{}: cannot write: {msg}", path.display())]
-    Output { path: PathBuf, msg: String },
+    #[error(transparent)]
+    Io(#[from] prt_io::IoError),
     #[error("{0}")]
     Usage(String),
     #[error("internal error: {0}")]
@@ -35,28 +32,18 @@ pub enum CliError {
 
 impl CliError {
     pub fn data(path: &Path, msg: impl std::fmt::Display) -> Self {
-        CliError::Data { path: path.to_path_buf(), msg: msg.to_string() }
+        CliError::Io(prt_io::IoError::data(path, msg))
     }
     pub fn output(path: &Path, msg: impl std::fmt::Display) -> Self {
-        CliError::Output { path: path.to_path_buf(), msg: msg.to_string() }
+        CliError::Io(prt_io::IoError::output(path, msg))
     }
     pub fn exit_code(&self) -> i32 {
         match self {
-            CliError::Input { .. } => exit::INPUT,
-            CliError::Data { .. } => exit::DATA,
-            CliError::Output { .. } => exit::OUTPUT,
+            CliError::Io(prt_io::IoError::Input { .. }) => exit::INPUT,
+            CliError::Io(prt_io::IoError::Data { .. }) => exit::DATA,
+            CliError::Io(prt_io::IoError::Output { .. }) => exit::OUTPUT,
             CliError::Usage(_) => exit::USAGE,
             CliError::Internal(_) => exit::INTERNAL,
-        }
-    }
-}
-
-impl From<prt_io::IoError> for CliError {
-    fn from(e: prt_io::IoError) -> Self {
-        match e {
-            prt_io::IoError::Input { path, msg } => CliError::Input { path, msg },
-            prt_io::IoError::Data { path, msg } => CliError::Data { path, msg },
-            prt_io::IoError::Output { path, msg } => CliError::Output { path, msg },
         }
     }
 }
