@@ -244,13 +244,7 @@ impl ShRotation {
     /// Rotates `input` (any band count up to [`ShRotation::bands`]) into `out` (same length).
     pub fn apply(&self, input: &[f64], out: &mut [f64]) -> Result<(), ShError> {
         let n = self.check_input("SH rotation input", input.len())?;
-        if out.len() != input.len() {
-            return Err(ShError::BadLength {
-                what: "SH rotation output",
-                expected: input.len(),
-                got: out.len(),
-            });
-        }
+        check_same_len("SH rotation output", input.len(), out.len())?;
         for l in 0..n {
             let w = 2 * l + 1;
             let blk = self.band_matrix(l);
@@ -281,13 +275,7 @@ impl ShRotation {
     /// Rotates an RGB expansion (`[r, g, b]` per coefficient) into `out` (same length).
     pub fn apply_rgb(&self, input: &[[f64; 3]], out: &mut [[f64; 3]]) -> Result<(), ShError> {
         let n = self.check_input("SH rotation RGB input", input.len())?;
-        if out.len() != input.len() {
-            return Err(ShError::BadLength {
-                what: "SH rotation RGB output",
-                expected: input.len(),
-                got: out.len(),
-            });
-        }
+        check_same_len("SH rotation RGB output", input.len(), out.len())?;
         for l in 0..n {
             let w = 2 * l + 1;
             let blk = self.band_matrix(l);
@@ -706,6 +694,14 @@ fn legendre_q_table(n: usize, s: f64, t: f64, q: &mut [f64]) {
     }
 }
 
+/// An output buffer must have its input's length.
+fn check_same_len(what: &'static str, expected: usize, got: usize) -> Result<(), ShError> {
+    if got != expected {
+        return Err(ShError::BadLength { what, expected, got });
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -897,3 +893,4 @@ mod tests {
         assert!((det3(&x) - 1.0).abs() <= 4.0 * f64::EPSILON);
     }
 }
+
