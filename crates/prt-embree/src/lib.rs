@@ -15,9 +15,11 @@
 
 pub mod denormals;
 mod device;
+pub mod kernel;
 mod scene;
 mod tracer;
 
 pub use device::{Device, EmbreeError};
+pub use kernel::Kernel;
 pub use scene::{BuildQuality, Scene, TriangleGeometry};
 pub use tracer::{BatchMode, EmbreeTracer};

@@ -2,6 +2,7 @@
 
 use crate::denormals;
 use crate::device::{Device, EmbreeError};
+use crate::kernel::Kernel;
 use crate::scene::{BuildQuality, Scene, TriangleGeometry};
 use embree3_sys as sys;
 use prt_core::tracer::robust::validate_triangles;
@@ -29,7 +30,8 @@ pub enum BatchMode {
 /// Rays per `rtc*1M` call: bounded so the ray structs live on the stack (64 x 80 bytes).
 pub const STREAM_CHUNK: usize = 64;
 
-/// The Embree backend: one robust scene of the valid input triangles.
+/// The Embree backend: one robust scene of the valid input triangles, traced by a [`Kernel`]
+/// (default: prt-core's watertight test in user-geometry callbacks).
 pub struct EmbreeTracer {
     /// `None` when no triangle survived validation (Embree is not asked to build an empty scene).
     scene: Option<Scene>,
@@ -38,6 +40,7 @@ pub struct EmbreeTracer {
     report: BuildReport,
     build_time: Duration,
     mode: BatchMode,
+    kernel: Kernel,
 }
 
 impl std::fmt::Debug for EmbreeTracer {
@@ -45,6 +48,7 @@ impl std::fmt::Debug for EmbreeTracer {
         f.debug_struct("EmbreeTracer")
             .field("report", &self.report)
             .field("mode", &self.mode)
+            .field("kernel", &self.kernel)
             .finish_non_exhaustive()
     }
 }
@@ -100,17 +104,23 @@ fn empty_hit() -> sys::RTCHit {
 
 impl EmbreeTracer {
     /// Validates the triangles (prt-core's rule) and builds a robust Embree scene of medium
-    /// quality on a new default device.
+    /// quality with the watertight kernel on a new default device.
     pub fn build(tris: Triangles) -> Result<Self, TracerError> {
-        let device = Device::new().map_err(tracer_error)?;
-        Self::build_with(&device, tris, BuildQuality::Medium)
+        Self::build_kernel(tris, Kernel::default())
     }
 
-    /// As [`EmbreeTracer::build`] on `device` with the given build quality.
+    /// As [`EmbreeTracer::build`] with the given kernel.
+    pub fn build_kernel(tris: Triangles, kernel: Kernel) -> Result<Self, TracerError> {
+        let device = Device::new().map_err(tracer_error)?;
+        Self::build_with(&device, tris, BuildQuality::Medium, kernel)
+    }
+
+    /// As [`EmbreeTracer::build`] on `device` with the given build quality and kernel.
     pub fn build_with(
         device: &Device,
         tris: Triangles,
         quality: BuildQuality,
+        kernel: Kernel,
     ) -> Result<Self, TracerError> {
         let start = Instant::now();
         denormals::ensure_thread();
@@ -122,6 +132,7 @@ impl EmbreeTracer {
                 report,
                 build_time: start.elapsed(),
                 mode: BatchMode::default(),
+                kernel,
             });
         }
         // Compact the vertices to those valid triangles use: unreferenced (possibly non-finite)
@@ -142,7 +153,7 @@ impl EmbreeTracer {
             })
             .collect();
         let geom =
-            TriangleGeometry::new(device, &positions, indices, quality).map_err(tracer_error)?;
+            TriangleGeometry::new(device, &positions, indices, quality, kernel).map_err(tracer_error)?;
         let scene = Scene::build(device, vec![geom], quality).map_err(tracer_error)?;
         Ok(EmbreeTracer {
             scene: Some(scene),
@@ -150,7 +161,13 @@ impl EmbreeTracer {
             report,
             build_time: start.elapsed(),
             mode: BatchMode::default(),
+            kernel,
         })
+    }
+
+    /// The ray/triangle kernel.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// Wall time of the build (validation, buffers, BVH).
@@ -182,6 +199,19 @@ impl EmbreeTracer {
             u: rh.hit.u,
             v: rh.hit.v,
         })
+    }
+
+    /// One `rtcIntersect1`: the per-ray work of the single-ray paths (FTZ already set).
+    #[inline(always)]
+    fn intersect1(&self, scene: &Scene, ctx: &mut sys::RTCIntersectContext, ray: &Ray) -> Option<Hit> {
+        if !is_traceable(ray) {
+            return None;
+        }
+        let mut rh = sys::RTCRayHit { ray: rtc_ray(ray), hit: empty_hit() };
+        // SAFETY: the scene is committed and alive (`scene` borrows it); `ctx` and `rh` are live,
+        // initialised values (RTCRayHit carries its 16-byte alignment).
+        unsafe { sys::rtcIntersect1(scene.raw(), ctx, &mut rh) };
+        self.hit_of(&rh)
     }
 
     fn intersect_stream(&self, scene: &Scene, rays: &[Ray], out: &mut [Option<Hit>]) {
@@ -233,6 +263,19 @@ impl EmbreeTracer {
             }
         }
     }
+}
+
+/// One `rtcOccluded1`: the per-ray work of the single-ray paths (FTZ already set).
+#[inline(always)]
+fn occluded1(scene: &Scene, ctx: &mut sys::RTCIntersectContext, ray: &Ray) -> bool {
+    if !is_traceable(ray) {
+        return false;
+    }
+    let mut r = rtc_ray(ray);
+    // SAFETY: as in `intersect1`, with an RTCRay.
+    unsafe { sys::rtcOccluded1(scene.raw(), ctx, &mut r) };
+    // Embree marks an occluded ray by tfar = -inf.
+    r.tfar == f32::NEG_INFINITY
 }
 
 /// A packet's valid mask, aligned for the widest packet.
@@ -291,30 +334,14 @@ impl Tracer for EmbreeTracer {
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let scene = self.scene.as_ref()?;
-        if !is_traceable(ray) {
-            return None;
-        }
         denormals::ensure_thread();
-        let mut ctx = sys::rtc_intersect_context();
-        let mut rh = sys::RTCRayHit { ray: rtc_ray(ray), hit: empty_hit() };
-        // SAFETY: the scene is committed and alive; `ctx` and `rh` are live, initialised locals
-        // (RTCRayHit carries its 16-byte alignment).
-        unsafe { sys::rtcIntersect1(scene.raw(), &mut ctx, &mut rh) };
-        self.hit_of(&rh)
+        self.intersect1(scene, &mut sys::rtc_intersect_context(), ray)
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
         let Some(scene) = self.scene.as_ref() else { return false };
-        if !is_traceable(ray) {
-            return false;
-        }
         denormals::ensure_thread();
-        let mut ctx = sys::rtc_intersect_context();
-        let mut r = rtc_ray(ray);
-        // SAFETY: as in `intersect`, with an RTCRay.
-        unsafe { sys::rtcOccluded1(scene.raw(), &mut ctx, &mut r) };
-        // Embree marks an occluded ray by tfar = -inf.
-        r.tfar == f32::NEG_INFINITY
+        occluded1(scene, &mut sys::rtc_intersect_context(), ray)
     }
 
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
@@ -326,8 +353,10 @@ impl Tracer for EmbreeTracer {
         denormals::ensure_thread();
         match self.mode {
             BatchMode::Single => {
+                // One context and one FTZ check per batch, not per ray.
+                let mut ctx = sys::rtc_intersect_context();
                 for (r, o) in rays.iter().zip(out.iter_mut()) {
-                    *o = self.intersect(r);
+                    *o = self.intersect1(scene, &mut ctx, r);
                 }
             }
             _ => self.intersect_stream(scene, rays, out),
@@ -343,8 +372,9 @@ impl Tracer for EmbreeTracer {
         denormals::ensure_thread();
         match self.mode {
             BatchMode::Single => {
+                let mut ctx = sys::rtc_intersect_context();
                 for (r, o) in rays.iter().zip(out.iter_mut()) {
-                    *o = self.occluded(r);
+                    *o = occluded1(scene, &mut ctx, r);
                 }
             }
             BatchMode::Stream => self.occluded_stream(scene, rays, out),
