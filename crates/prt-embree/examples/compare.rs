@@ -26,7 +26,7 @@ use glam::{DVec3, Vec3};
 use prt_core::bake::{Albedo, Bake, BakeMesh, BakeOutput, BakeSettings, Normals, SampleCount};
 use prt_core::tracer::robust::{geometric_normal, spawn_ray_from_triangle};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
-use prt_embree::{denormals, BatchMode, EmbreeTracer};
+use prt_embree::{denormals, BatchMode, EmbreeTracer, Kernel};
 use serde::Serialize;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -114,6 +114,9 @@ fn mrays(n: usize, s: f64) -> f64 {
 #[derive(Serialize, Default)]
 struct MeshRow {
     mesh: String,
+    /// Embree's ray/triangle kernel: `watertight` (prt-core's test in user-geometry callbacks,
+    /// the default) or `embree` (Embree's robust triangles).
+    kernel: String,
     triangles: usize,
     build_s_obvhs: f64,
     build_s_embree: f64,
@@ -129,8 +132,13 @@ struct MeshRow {
     occlusion_embree_packet16: f64,
     /// Raw `rtcOccluded1` loop over pre-converted rays: the harness figure.
     occlusion_raw_rtc_occluded1: f64,
-    /// Best Embree Tracer path / raw harness.
+    /// The bake's path (`occluded_batch` over batches of 32 through `&dyn Tracer`, single
+    /// mode) / raw harness: best of 5 each.
     embree_vs_raw: f64,
+    /// The same ratio from 7 interleaved pass pairs (tracer pass, raw pass): min, median, max.
+    embree_vs_raw_spread: [f64; 3],
+    /// Fraction of closest-hit rays whose `Hit` (id, t, u, v) is not bit-identical to obvhs's.
+    hit_not_identical_closest: f64,
     /// Embree / obvhs, occlusion (best Embree path).
     occlusion_speedup: f64,
     closest_speedup: f64,
@@ -214,16 +222,26 @@ fn to_rtc(r: &Ray) -> sys::RTCRay {
     }
 }
 
-fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> MeshRow {
+/// The bake's occlusion path: `occluded_batch` over batches of [`BATCH`] through `&dyn Tracer`.
+fn batch_pass(t: &dyn Tracer, rays: &[Ray]) -> Vec<bool> {
+    let mut out = vec![false; rays.len()];
+    for (r, h) in rays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+        t.occluded_batch(r, h);
+    }
+    out
+}
+
+fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize, kernel: Kernel) -> MeshRow {
     let tris = Triangles { positions: p, indices: i };
     let o = ObvhsTracer::build(tris).expect("obvhs build");
-    let mut e = EmbreeTracer::build(tris).expect("embree build");
+    let mut e = EmbreeTracer::build_kernel(tris, kernel).expect("embree build");
     let mut g = Rng(0xC0FFEE);
     let cr = closest_rays(&tris, nrays, &mut g);
     let orays = occlusion_rays(&tris, nrays, &mut g);
     let n = nrays;
     let mut row = MeshRow {
         mesh: name.into(),
+        kernel: format!("{kernel:?}").to_lowercase(),
         triangles: o.build_report().triangles,
         build_s_obvhs: o.build_time().as_secs_f64(),
         build_s_embree: e.build_time().as_secs_f64(),
@@ -246,13 +264,15 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
     row.closest_embree_stream = mrays(n, t);
     row.hitmiss_diff_closest =
         ho.iter().zip(&he).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
+    row.hit_not_identical_closest = ho.iter().zip(&he).filter(|(a, b)| a != b).count() as f64 / n as f64;
     row.embree_stream_vs_single_diff =
         he.iter().zip(&hs).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
     // Occlusion.
     let (t, oo) = best_of(|| orays.iter().map(|r| o.occluded(r)).collect::<Vec<_>>());
     row.occlusion_obvhs = mrays(n, t);
-    let dt: &dyn Tracer = &e;
-    let (t, oe) = best_of(|| orays.iter().map(|r| dt.occluded(r)).collect::<Vec<_>>());
+    // The bake's path: occluded_batch over batches of 32 through the trait object.
+    e.set_batch_mode(BatchMode::Single);
+    let (t, oe) = best_of(|| batch_pass(&e, &orays));
     row.occlusion_embree_single = mrays(n, t);
     for mode in [BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
         e.set_batch_mode(mode);
@@ -277,7 +297,7 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
     let raw: Vec<sys::RTCRay> = orays.iter().map(to_rtc).collect();
     let scene = e.raw_scene();
     denormals::ensure_thread();
-    let (t, raw_hits) = best_of(|| {
+    let raw_pass = || {
         let mut ctx = sys::rtc_intersect_context();
         let mut hits = 0usize;
         for r in &raw {
@@ -288,9 +308,23 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
             hits += (q.tfar == f32::NEG_INFINITY) as usize;
         }
         hits
-    });
+    };
+    let (t, raw_hits) = best_of(raw_pass);
     row.occlusion_raw_rtc_occluded1 = mrays(n, t);
     assert_eq!(raw_hits, oe.iter().filter(|x| **x).count(), "raw harness vs tracer");
+    e.set_batch_mode(BatchMode::Single);
+    // Spread of the ratio: 7 interleaved pairs, so both see the same neighbours' load.
+    let mut ratios: Vec<f64> = (0..7)
+        .map(|_| {
+            let t0 = cpu_time(THREAD_CPU);
+            std::hint::black_box(batch_pass(&e, &orays));
+            let t1 = cpu_time(THREAD_CPU);
+            std::hint::black_box(raw_pass());
+            (cpu_time(THREAD_CPU) - t1) / (t1 - t0)
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    row.embree_vs_raw_spread = [ratios[0], ratios[3], ratios[6]];
     let best = row.occlusion_embree_single.max(row.occlusion_embree_stream).max(row.occlusion_embree_packet8).max(row.occlusion_embree_packet16);
     row.embree_vs_raw = row.occlusion_embree_single / row.occlusion_raw_rtc_occluded1;
     row.occlusion_speedup = best / row.occlusion_obvhs;
@@ -304,6 +338,7 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize) -> Mes
 fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
     let o = ObvhsTracer::build(mesh.triangles()).unwrap();
     let e = EmbreeTracer::build(mesh.triangles()).unwrap();
+    let et = EmbreeTracer::build_kernel(mesh.triangles(), Kernel::Embree).unwrap();
     let mut rows = Vec::new();
     for &m in samples {
         let s = BakeSettings { bands: 4, samples: SampleCount::Fixed(m), ..Default::default() };
@@ -315,16 +350,24 @@ fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
         };
         let (to, co, oo) = run(&o);
         let (te, ce, oe) = run(&e);
+        let (tt, ct, ot) = run(&et);
         let nc = oo.coefficients() * oo.channels;
         let np = oo.points.len();
-        let diffs: Vec<f64> = (0..np)
-            .map(|p| {
-                oo.transfer[p * nc..(p + 1) * nc].iter().zip(&oe.transfer[p * nc..(p + 1) * nc]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
-            })
-            .collect();
-        let drms = (diffs.iter().map(|d| d * d).sum::<f64>() / np as f64).sqrt();
-        let dmax = diffs.iter().cloned().fold(0.0, f64::max);
-        for (tr, t, c, out, dr, dm) in [("obvhs", to, co, &oo, 0.0, 0.0), ("embree", te, ce, &oe, drms, dmax)] {
+        let diff = |oe: &BakeOutput| {
+            let diffs: Vec<f64> = (0..np)
+                .map(|p| {
+                    oo.transfer[p * nc..(p + 1) * nc].iter().zip(&oe.transfer[p * nc..(p + 1) * nc]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+                })
+                .collect();
+            let drms = (diffs.iter().map(|d| d * d).sum::<f64>() / np as f64).sqrt();
+            (drms, diffs.iter().cloned().fold(0.0, f64::max))
+        };
+        let ((drms, dmax), (trms, tmax)) = (diff(&oe), diff(&ot));
+        for (tr, t, c, out, dr, dm) in [
+            ("obvhs", to, co, &oo, 0.0, 0.0),
+            ("embree", te, ce, &oe, drms, dmax),
+            ("embree-triangles", tt, ct, &ot, trms, tmax),
+        ] {
             let r = BakeRow {
                 mesh: name.into(),
                 samples: m,
@@ -371,7 +414,7 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
         .x_label_formatter(&|x| format!("{x:.2}"))
         .y_label_formatter(&|y| format!("{y:.3}"))
         .draw()?;
-    for (tr, col) in [("obvhs", RED), ("embree", BLUE)] {
+    for (tr, col) in [("obvhs", RED), ("embree", BLUE), ("embree-triangles", GREEN)] {
         let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.cpu_s, r.stderr_rms)).collect();
         ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
             .label(tr)
@@ -413,7 +456,10 @@ fn main() {
             loaded.push(("armadillo.off x16 (2 midpoint 4-1 splits)".into(), p, i));
         }
     }
-    let rows: Vec<MeshRow> = loaded.iter().map(|(n, p, i)| compare_mesh(n, p, i, nrays)).collect();
+    let rows: Vec<MeshRow> = loaded
+        .iter()
+        .flat_map(|(n, p, i)| [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, nrays, k)))
+        .collect();
     // Bakes: error against time on the first mesh (several sample counts), one count on the
     // second. Same settings and seed for both tracers: identical samples.
     let mut bakes = Vec::new();
@@ -439,16 +485,18 @@ fn main() {
     let json = serde_json::to_string_pretty(&All { machine: &machine, command, tracers: &rows, bakes: &bakes }).unwrap();
     std::fs::write(out.join("compare.json"), json).unwrap();
     let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
-    md += "| mesh | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
+    md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &rows {
         md += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} |\n",
-            r.mesh, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
+            "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.1} / {:.1} / {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} | {:.1e} |\n",
+            r.mesh, r.kernel, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
             r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.occlusion_raw_rtc_occluded1,
-            100.0 * r.embree_vs_raw, r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion
+            100.0 * r.embree_vs_raw, 100.0 * r.embree_vs_raw_spread[0], 100.0 * r.embree_vs_raw_spread[1], 100.0 * r.embree_vs_raw_spread[2],
+            r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion, r.hit_not_identical_closest
         );
     }
-    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n| mesh | samples | tracer | wall [s] | CPU [s] | rays | Mrays/CPU-s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n`embree`: the watertight kernel (default); `embree-triangles`: Embree's triangles.\n\n| mesh | samples | tracer | wall [s] | CPU [s] | rays | Mrays/CPU-s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for b in &bakes {
         md += &format!(
             "| {} | {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",

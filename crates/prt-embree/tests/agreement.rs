@@ -1,11 +1,11 @@
 //! Embree against obvhs and against closed forms: analytic bakes, watertightness, degenerate
-//! triangles, ids and barycentrics on a random mesh.
+//! triangles, equal-t ties, ids and barycentrics on a random mesh; both kernels.
 
 use glam::{DVec3, Vec3};
 use prt_core::bake::scenes::{self, polygon_form_factor};
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, TransferKind};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
-use prt_embree::{BatchMode, EmbreeTracer};
+use prt_embree::{BatchMode, BuildQuality, EmbreeTracer, Kernel};
 use rayon::prelude::*;
 
 const SQRT_4PI: f64 = 3.5449077018110318;
@@ -138,7 +138,8 @@ impl Rng {
 fn closed_icosphere_does_not_leak() {
     // 10^6 rays from points inside a closed icosphere (1280 triangles), aimed exactly at its
     // vertices (half) and at points on its edges (half): each ray crosses the surface where 2 or
-    // more triangles meet, the case a non-watertight test loses. Robust mode must hit every one.
+    // more triangles meet, the case a non-watertight test loses. The bar: 0 escapes, for
+    // obvhs and for Embree's default (watertight) kernel in every query and batch mode.
     let (p, i) = icosphere(3);
     let mut edges: Vec<(u32, u32)> =
         i.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).filter(|(a, b)| a < b).collect();
@@ -159,35 +160,151 @@ fn closed_icosphere_does_not_leak() {
             Ray::new(o, target - o)
         })
         .collect();
-    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
-    let ob = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+    let tris = Triangles { positions: &p, indices: &i };
+    let mut e = EmbreeTracer::build(tris).unwrap();
+    assert_eq!(e.kernel(), Kernel::Watertight);
+    let ob = ObvhsTracer::build(tris).unwrap();
     // Escapes among the vertex-aimed (even k) and edge-aimed (odd k) rays.
     let count = |f: &(dyn Fn(&Ray) -> bool + Sync)| -> (usize, usize) {
         let v = rays.par_iter().step_by(2).filter(|r| f(r)).count();
         let e = rays.par_iter().skip(1).step_by(2).filter(|r| f(r)).count();
         (v, e)
     };
-    let obvhs = count(&|r| ob.intersect(r).is_none());
-    let hit = count(&|r| e.intersect(r).is_none());
-    let occ = count(&|r| !e.occluded(r));
-    let stream: usize = rays
-        .par_chunks(256)
-        .map(|c| {
-            let mut o = vec![false; c.len()];
-            e.occluded_batch(c, &mut o);
-            o.iter().filter(|x| !**x).count()
+    assert_eq!(count(&|r| ob.intersect(r).is_none()), (0, 0), "obvhs escapes out of {n}");
+    assert_eq!(count(&|r| e.intersect(r).is_none()), (0, 0), "embree intersect escapes out of {n}");
+    assert_eq!(count(&|r| !e.occluded(r)), (0, 0), "embree occluded escapes out of {n}");
+    // Batches: every mode, each ray of the 10^6 (escapes counted over both halves).
+    for mode in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+        e.set_batch_mode(mode);
+        let occ: usize = rays
+            .par_chunks(256)
+            .map(|c| {
+                let mut o = vec![false; c.len()];
+                e.occluded_batch(c, &mut o);
+                o.iter().filter(|x| !**x).count()
+            })
+            .sum();
+        assert_eq!(occ, 0, "{mode:?}: occluded_batch escapes out of {n}");
+    }
+    for mode in [BatchMode::Single, BatchMode::Stream] {
+        e.set_batch_mode(mode);
+        let hit: usize = rays
+            .par_chunks(256)
+            .map(|c| {
+                let mut o = vec![None; c.len()];
+                e.intersect_batch(c, &mut o);
+                o.iter().filter(|x| x.is_none()).count()
+            })
+            .sum();
+        assert_eq!(hit, 0, "{mode:?}: intersect_batch escapes out of {n}");
+    }
+    // Embree's own triangles (Kernel::Embree, selectable for speed) are watertight through edges
+    // but not through vertices: 169 of the 5 x 10^5 vertex rays escape with 3.13.5 (its Pluecker
+    // edge functions round to noise around a vertex, see prt_embree::kernel). Pinned loosely so
+    // a regression (or an Embree that fixes it) shows.
+    let t = EmbreeTracer::build_kernel(tris, Kernel::Embree).unwrap();
+    let tv = count(&|r| t.intersect(r).is_none());
+    let to = count(&|r| !t.occluded(r));
+    eprintln!("Kernel::Embree escapes (vertex rays, edge rays): intersect {tv:?}, occluded {to:?}");
+    assert_eq!((tv.1, to.1), (0, 0), "Kernel::Embree escapes through edges");
+    assert!(tv.0 as f64 <= 1e-3 * (n / 2) as f64 && to.0 == tv.0, "Kernel::Embree vertex escapes {tv:?} {to:?}");
+}
+
+#[test]
+fn watertight_kernel_hits_are_bit_identical_to_obvhs() {
+    // Rays from outside a closed icosphere (2 subdivisions of the one above, 5120 triangles),
+    // half aimed at its vertices, half uniform through its bounding box: the hit/miss
+    // agreement on a watertight mesh (< 1e-4). The watertight kernel runs obvhs's test on the
+    // same f32 inputs with the same tie rule, so the bar here is exact: every Hit (id, t, u, v)
+    // equal, in both batch modes, and occlusion equal to hit/miss.
+    let (p, i) = icosphere(4);
+    let tris = Triangles { positions: &p, indices: &i };
+    let o = ObvhsTracer::build(tris).unwrap();
+    let mut e = EmbreeTracer::build(tris).unwrap();
+    let mut g = Rng(11);
+    let n = 200_000;
+    let rays: Vec<Ray> = (0..n)
+        .map(|k| {
+            let s = |g: &mut Rng| g.next() as f32 * 2.0 - 1.0;
+            let dir = Vec3::new(s(&mut g), s(&mut g), s(&mut g)).normalize_or(Vec3::Z);
+            let org = -3.0 * dir + 0.5 * Vec3::new(s(&mut g), s(&mut g), s(&mut g));
+            let target = if k % 2 == 0 {
+                Vec3::from(p[(g.next() * p.len() as f64) as usize])
+            } else {
+                Vec3::new(s(&mut g), s(&mut g), s(&mut g))
+            };
+            Ray::new(org, target - org)
         })
-        .sum();
-    eprintln!("escapes (vertex rays, edge rays): obvhs {obvhs:?}, embree intersect {hit:?}, occluded {occ:?}, stream {stream}");
-    // Our watertight kernel (obvhs backend): none of the 10^6.
-    assert_eq!(obvhs, (0, 0), "obvhs escapes out of {n}");
-    // Embree robust mode: none through edges. Through vertices it is NOT watertight: 3.13.5
-    // loses ~3e-4 of the rays aimed exactly at a vertex (169 of 5 x 10^5 here; obvhs hits them
-    // all, at barycentrics ~1e-7 from the vertex). Bound it so a regression shows; see the
-    // README's known gaps.
-    assert_eq!((hit.1, occ.1), (0, 0), "embree escapes through edges");
-    assert!(hit.0 as f64 <= 1e-3 * (n / 2) as f64 && occ.0 == hit.0, "embree vertex escapes {hit:?} {occ:?}");
-    assert_eq!(stream, occ.0 + occ.1, "stream and single paths differ");
+        .collect();
+    let ho: Vec<Option<Hit>> = rays.par_iter().map(|r| o.intersect(r)).collect();
+    let hits = ho.iter().filter(|h| h.is_some()).count();
+    assert!(hits > n / 2 && hits < n, "{hits} of {n} hit: both cases present");
+    for mode in [BatchMode::Single, BatchMode::Stream] {
+        e.set_batch_mode(mode);
+        let mut he = vec![None; n];
+        rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
+        let diff = ho.iter().zip(&he).filter(|(a, b)| a != b).count();
+        assert_eq!(diff, 0, "{mode:?}: {diff} hits differ from obvhs");
+        let mut oc = vec![false; n];
+        rays.par_chunks(64).zip(oc.par_chunks_mut(64)).for_each(|(r, c)| e.occluded_batch(r, c));
+        let diff = oc.iter().zip(&ho).filter(|(c, h)| **c != h.is_some()).count();
+        assert_eq!(diff, 0, "{mode:?}: {diff} occlusion answers differ from obvhs hit/miss");
+    }
+    // Embree's triangles: a different f32 kernel, so hit/miss may differ within rounding of an
+    // edge or vertex. Rays aimed exactly at a silhouette vertex touch the mesh at that point only,
+    // and there hit/miss is rounding (~1% of the vertex rays differ), so the bar (< 1e-4)
+    // applies to the generic half (odd k).
+    let t = EmbreeTracer::build_kernel(tris, Kernel::Embree).unwrap();
+    let diff = rays.iter().zip(&ho).skip(1).step_by(2).filter(|(r, h)| t.intersect(r).is_some() != h.is_some()).count();
+    assert!((diff as f64) < 1e-4 * (n / 2) as f64, "Kernel::Embree: {diff} hit/miss differences of {}", n / 2);
+}
+
+#[test]
+fn equal_t_ties_go_to_the_smaller_id() {
+    // Coincident triangles (the same three vertices in the same order, so every kernel computes
+    // the same t for both) and a third one sharing their diagonal: prt-core's rule, the smaller
+    // input id wins, whichever order the BVH visits them in (500 such groups, so they land in
+    // different leaf layouts; three build qualities). All hits are at t = 1 exactly (dyadic
+    // inputs, axis-aligned rays), so these are true ties.
+    let mut p: Vec<[f32; 3]> = Vec::new();
+    let mut idx: Vec<[u32; 3]> = Vec::new();
+    let mut expect = Vec::new();
+    let mut g = Rng(3);
+    for k in 0..500u32 {
+        let (x, y) = ((k % 25) as f32 * 2.0, (k / 25) as f32 * 2.0);
+        let b = p.len() as u32;
+        p.extend([[x, y, 0.0], [x + 1.0, y, 0.0], [x + 1.0, y + 1.0, 0.0], [x, y + 1.0, 0.0]]);
+        let (t0, t1) = ([b, b + 1, b + 2], [b, b + 2, b + 3]);
+        // ids: t0 twice (coincident), then t1 sharing t0's diagonal.
+        let first = idx.len() as u32;
+        idx.extend([t0, t0, t1]);
+        let q = Vec3::new(x + 0.25 + 0.5 * g.next() as f32, y + 0.1 * g.next() as f32, 1.0);
+        expect.push((Ray::new(q, -Vec3::Z), first)); // inside t0 only: the smaller copy
+        let d = Vec3::new(x + 0.5, y + 0.5, 1.0); // on the diagonal: t0's copies and t1
+        expect.push((Ray::new(d, -Vec3::Z), first));
+        let d = Vec3::new(x + 0.5, y + 0.5, -1.0);
+        expect.push((Ray::new(d, Vec3::Z), first));
+    }
+    let tris = Triangles { positions: &p, indices: &idx };
+    let o = ObvhsTracer::build(tris).unwrap();
+    for kernel in [Kernel::Watertight, Kernel::Embree] {
+        for quality in [BuildQuality::Low, BuildQuality::Medium, BuildQuality::High] {
+            let dev = prt_embree::Device::new().unwrap();
+            let mut e = EmbreeTracer::build_with(&dev, tris, quality, kernel).unwrap();
+            for mode in [BatchMode::Single, BatchMode::Stream] {
+                e.set_batch_mode(mode);
+                let rays: Vec<Ray> = expect.iter().map(|(r, _)| *r).collect();
+                let mut h = vec![None; rays.len()];
+                e.intersect_batch(&rays, &mut h);
+                for ((r, id), h) in expect.iter().zip(&h) {
+                    let h = h.unwrap_or_else(|| panic!("{kernel:?} {quality:?} {mode:?}: {r:?} missed"));
+                    assert_eq!(h.tri, *id, "{kernel:?} {quality:?} {mode:?}: {r:?}");
+                    assert_eq!(h.t, 1.0, "{kernel:?}: {r:?}");
+                    assert_eq!(o.intersect(r).map(|h| h.tri), Some(*id), "obvhs: {r:?}");
+                }
+            }
+        }
+    }
 }
 
 #[test]
@@ -240,8 +357,9 @@ fn degenerate_triangles_are_never_hit() {
 
 #[test]
 fn random_mesh_hits_match_obvhs() {
-    // 4000 random triangles in the unit cube, 2 x 10^5 random rays. Both tests are watertight
-    // f32 kernels but round differently, so: hit/miss may differ only for rays within rounding of
+    // 4000 random triangles in the unit cube, 2 x 10^5 random rays. Kernel::Watertight runs
+    // obvhs's own test (exact equality asserted below); Kernel::Embree is another f32 kernel
+    // that rounds differently, so: hit/miss may differ only for rays within rounding of
     // an edge (fraction < 1e-4), ids agree wherever both hit except where two surfaces cross within
     // rounding (fraction < 1e-4), hit distances agree to 1e-5 (scene size 1, plus 1e-5 relative)
     // and (u, v) to 1e-3, and to 1e-5 on all but 1e-3 of the rays (f32 kernels on coordinates of size 1:
@@ -258,7 +376,6 @@ fn random_mesh_hits_match_obvhs() {
     }
     let tris = Triangles { positions: &p, indices: &i };
     let o = ObvhsTracer::build(tris).unwrap();
-    let mut e = EmbreeTracer::build(tris).unwrap();
     let n = 200_000;
     let rays: Vec<Ray> = (0..n)
         .map(|_| {
@@ -268,7 +385,11 @@ fn random_mesh_hits_match_obvhs() {
         })
         .collect();
     let ho: Vec<Option<Hit>> = rays.par_iter().map(|r| o.intersect(r)).collect();
-    for mode in [BatchMode::Single, BatchMode::Stream] {
+    for (kernel, mode) in [Kernel::Watertight, Kernel::Embree]
+        .into_iter()
+        .flat_map(|k| [(k, BatchMode::Single), (k, BatchMode::Stream)])
+    {
+        let mut e = EmbreeTracer::build_kernel(tris, kernel).unwrap();
         e.set_batch_mode(mode);
         let mut he = vec![None; n];
         rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
@@ -293,16 +414,21 @@ fn random_mesh_hits_match_obvhs() {
             }
         }
         let ids = ho.iter().zip(&he).filter(|(a, b)| matches!((a, b), (Some(a), Some(b)) if a.tri != b.tri)).count();
-        assert!(hitmiss as f64 <= 1e-4 * n as f64, "{mode:?}: {hitmiss} hit/miss differences");
-        assert!(loose as f64 <= 1e-3 * n as f64, "{mode:?}: {loose} barycentrics differ by > 1e-5");
-        assert!(ids as f64 <= 1e-4 * n as f64, "{mode:?}: {ids} id differences");
+        assert!(hitmiss as f64 <= 1e-4 * n as f64, "{kernel:?} {mode:?}: {hitmiss} hit/miss differences");
+        assert!(loose as f64 <= 1e-3 * n as f64, "{kernel:?} {mode:?}: {loose} barycentrics differ by > 1e-5");
+        assert!(ids as f64 <= 1e-4 * n as f64, "{kernel:?} {mode:?}: {ids} id differences");
+        if kernel == Kernel::Watertight {
+            // The same kernel as obvhs on the same inputs: exactly obvhs's answers.
+            assert_eq!((hitmiss, ids, loose), (0, 0, 0), "{mode:?}: watertight kernel differs from obvhs");
+            assert!(ho.iter().zip(&he).all(|(a, b)| a == b), "{mode:?}: a hit differs from obvhs");
+        }
         // Occlusion agrees with the closest-hit answer of the same tracer, in every batch mode.
         for om in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
             e.set_batch_mode(om);
             let mut oc = vec![false; n];
             rays.par_chunks(64).zip(oc.par_chunks_mut(64)).for_each(|(r, c)| e.occluded_batch(r, c));
             let diff = oc.iter().zip(&he).filter(|(c, h)| **c != h.is_some()).count();
-            assert!(diff as f64 <= 1e-4 * n as f64, "{om:?}: {diff} occlusion vs hit differences");
+            assert!(diff as f64 <= 1e-4 * n as f64, "{kernel:?} {om:?}: {diff} occlusion vs hit differences");
         }
     }
 }
