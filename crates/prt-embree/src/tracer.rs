@@ -58,8 +58,32 @@ fn tracer_error(e: EmbreeError) -> TracerError {
 }
 
 /// The Embree ray of a traceable `ray`: `tnear = max(tmin, 0)`, all-ones mask.
-#[inline]
+///
+/// Written as three 16-byte stores: Embree reads the ray back with 16-byte loads
+/// (`org`+`tnear`, `dir`+`time`, `tfar`..`flags`), and a wide load from several narrower stores
+/// cannot be store-forwarded (a stall of ~10+ cycles per load on x86). Field by field, that
+/// measured 6-8% of `rtcOccluded1` throughput on the cow mesh; with these stores the conversion is
+/// within noise of copying pre-built rays.
+#[inline(always)]
 fn rtc_ray(ray: &Ray) -> sys::RTCRay {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_castsi128_ps, _mm_setr_epi32, _mm_setr_ps, _mm_store_ps};
+        let (o, d) = (ray.origin, ray.dir);
+        let mut r = std::mem::MaybeUninit::<sys::RTCRay>::uninit();
+        let p = r.as_mut_ptr() as *mut f32;
+        // SAFETY: RTCRay is 12 four-byte fields (48 bytes), 16-byte aligned by its type, so the
+        // three aligned 16-byte stores at offsets 0, 16, 32 initialise all of it, in field order:
+        // org_x, org_y, org_z, tnear | dir_x, dir_y, dir_z, time | tfar, mask, id, flags. Every
+        // bit pattern is a valid f32/u32. SSE2 is part of the x86_64 baseline.
+        unsafe {
+            _mm_store_ps(p, _mm_setr_ps(o.x, o.y, o.z, ray.tmin.max(0.0)));
+            _mm_store_ps(p.add(4), _mm_setr_ps(d.x, d.y, d.z, 0.0));
+            _mm_store_ps(p.add(8), _mm_castsi128_ps(_mm_setr_epi32(ray.tmax.to_bits() as i32, -1, 0, 0)));
+            r.assume_init()
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
     sys::RTCRay {
         org_x: ray.origin.x,
         org_y: ray.origin.y,
@@ -448,6 +472,19 @@ mod tests {
         assert_eq!(h.tri, 2);
         let empty = EmbreeTracer::build(Triangles { positions: &p, indices: &i[..2] }).unwrap();
         assert!(empty.intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z)).is_none());
+    }
+
+    #[test]
+    fn rtc_ray_fills_every_field() {
+        let r = Ray { origin: Vec3::new(1.0, -2.0, 3.5), dir: Vec3::new(-0.0, 0.25, -7.0), tmin: -1.0, tmax: 9.5 };
+        let q = rtc_ray(&r);
+        assert_eq!(
+            (q.org_x, q.org_y, q.org_z, q.tnear, q.dir_x.to_bits(), q.dir_y, q.dir_z, q.time),
+            (1.0, -2.0, 3.5, 0.0, (-0.0f32).to_bits(), 0.25, -7.0, 0.0)
+        );
+        assert_eq!((q.tfar, q.mask, q.id, q.flags), (9.5, u32::MAX, 0, 0));
+        let q = rtc_ray(&Ray { tmin: 0.5, tmax: f32::INFINITY, ..r });
+        assert_eq!((q.tnear, q.tfar), (0.5, f32::INFINITY));
     }
 
     #[test]
