@@ -111,6 +111,38 @@ unsafe fn ray_of(base: *mut f32, n: usize, i: usize) -> Ray {
     }
 }
 
+/// Bit patterns of a ray's origin and direction: the key of [`PREPARED`].
+type RayKey = [u32; 6];
+
+thread_local! {
+    /// The last ray this thread prepared for the watertight test, by origin and direction bits.
+    /// One query calls the callbacks for many primitives with the same ray, and the preparation
+    /// (axis choice, three divisions) would otherwise be repeated for each.
+    static PREPARED: std::cell::Cell<Option<(RayKey, WatertightRay)>> = const { std::cell::Cell::new(None) };
+}
+
+/// `WatertightRay::new(ray)`, from the per-thread cache when the origin and direction are the
+/// last ones seen (bit for bit, so the result is the same as computing it).
+#[inline(always)]
+fn prepare(ray: &Ray) -> Option<WatertightRay> {
+    let (o, d) = (ray.origin, ray.dir);
+    let key = [o.x, o.y, o.z, d.x, d.y, d.z].map(f32::to_bits);
+    PREPARED.with(|c| {
+        if let Some((k, mut w)) = c.get() {
+            if k == key {
+                // The preparation depends on origin and direction only; the interval is the
+                // lane's current one. (An empty or NaN interval fails the kernel's t test.)
+                w.tmin = ray.tmin.max(0.0);
+                w.tmax = ray.tmax;
+                return Some(w);
+            }
+        }
+        let w = WatertightRay::new(ray)?;
+        c.set(Some((key, w)));
+        Some(w)
+    })
+}
+
 /// Bounds of one triangle: the f32 min/max of its vertices grown by [`box_margin`], so Embree's
 /// non-robust box test never culls a box the kernel would hit.
 pub(crate) unsafe extern "C" fn bounds(args: *const sys::RTCBoundsFunctionArguments) {
@@ -153,7 +185,7 @@ pub(crate) unsafe extern "C" fn intersect(args: *const sys::RTCIntersectFunction
                 continue;
             }
             let ray = ray_of(base, n, i);
-            let Some(w) = WatertightRay::new(&ray) else { continue };
+            let Some(w) = prepare(&ray) else { continue };
             let Some((t, u, v)) = w.intersect(tri, ray.tmax) else { continue };
             let geom = lane(base, n, GEOM_ID, i) as *mut u32;
             let prim = lane(base, n, PRIM_ID, i) as *mut u32;
@@ -189,7 +221,7 @@ pub(crate) unsafe extern "C" fn occluded(args: *const sys::RTCOccludedFunctionNA
                 continue;
             }
             let ray = ray_of(base, n, i);
-            if WatertightRay::new(&ray).is_some_and(|w| w.intersect(tri, ray.tmax).is_some()) {
+            if prepare(&ray).is_some_and(|w| w.intersect(tri, ray.tmax).is_some()) {
                 *lane(base, n, TFAR, i) = f32::NEG_INFINITY;
             }
         }
