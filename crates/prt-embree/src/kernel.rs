@@ -4,7 +4,12 @@
 //!   and traverses its BVH over our per-triangle bounds; its intersect/occluded callbacks run
 //!   prt-core's watertight test ([`prt_core::tracer::watertight`], Woop, Benthin & Wald 2013), the
 //!   kernel obvhs and the brute-force reference run. Watertight through edges *and* vertices, and
-//!   bit-identical hits to obvhs (same kernel, same f32 inputs).
+//!   bit-identical hits to obvhs (same kernel, same f32 inputs). Embree traverses user geometry
+//!   with its non-robust box test, so the boxes are grown by [`box_margin`] (`2^-16` of the
+//!   scene's size; without it 3% of vertex-aimed rays were lost, `2^-24` already lost none).
+//!   That covers rays starting within about the scene's size of its bounding box (every bake
+//!   ray); for origins much farther away the box test's error grows with the distance and
+//!   watertightness is not guaranteed (obvhs pads its boxes the same way, with the same limit).
 //! - [`Kernel::Embree`]: Embree's own triangles. In robust mode (`RTC_SCENE_FLAG_ROBUST`) that is
 //!   the modified Pluecker test of `triangle_intersector_pluecker.h`: its edge functions
 //!   `dot(cross(e, v_a + v_b), D)` are computed from the same two vertices by both triangles of an

@@ -7,7 +7,11 @@
 //! - [`EmbreeTracer`]: the `Tracer`. Triangles are validated by prt-core's
 //!   [`validate_triangles`](prt_core::tracer::robust::validate_triangles) (the same rule as obvhs:
 //!   degenerate and invalid triangles are dropped, counted, never hit); the scene is built with
-//!   `RTC_SCENE_FLAG_ROBUST` (Embree's watertight mode) and rays carry mask `0xFFFFFFFF`.
+//!   `RTC_SCENE_FLAG_ROBUST` and rays carry mask `0xFFFFFFFF`.
+//! - [`Kernel`]: the ray/triangle test. Default [`Kernel::Watertight`]: prt-core's watertight
+//!   test in user-geometry callbacks over Embree's BVH (never leaks; the same hits as obvhs, bit
+//!   for bit). [`Kernel::Embree`]: Embree's robust triangles, faster, but they lose a few rays in
+//!   10^4 aimed exactly at a vertex. Both report equal-`t` ties as the smaller triangle id.
 //! - [`denormals`]: Embree wants flush-to-zero and denormals-are-zero on every thread that
 //!   traces; the tracer sets both once per thread, lazily, before its first Embree call.
 //!
