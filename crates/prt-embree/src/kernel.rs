@@ -19,7 +19,8 @@
 //!   can go round the fan so that every triangle sees one negative: the ray passes through the
 //!   vertex and hits nothing. Measured: 169 of 5 x 10^5 rays aimed exactly at icosphere vertices
 //!   (3.4e-4), independent of the BVH (build quality, a scene of the vertex's fan alone, or each
-//!   fan triangle alone all miss the same rays). Faster, and kept selectable.
+//!   fan triangle alone all miss the same rays); quads `[a, b, c, c]` and coherent streams lose the
+//!   same 169, unit-length directions 106. Faster, and kept selectable.
 //!
 //! Equal-`t` ties go to the smaller triangle id in both kernels, as in prt-core: the watertight
 //! callback compares ids itself; Embree's triangles get an intersection filter that rejects a
