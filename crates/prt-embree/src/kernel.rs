@@ -5,7 +5,7 @@
 //!   prt-core's watertight test ([`prt_core::tracer::watertight`], Woop, Benthin & Wald 2013), the
 //!   kernel obvhs and the brute-force reference run. Watertight through edges *and* vertices, and
 //!   bit-identical hits to obvhs (same kernel, same f32 inputs). Embree traverses user geometry
-//!   with its non-robust box test, so the boxes are grown by [`box_margin`] (`2^-16` of the
+//!   with its non-robust box test, so the boxes are grown by `box_margin` (`2^-16` of the
 //!   scene's size; without it 3% of vertex-aimed rays were lost, `2^-24` already lost none).
 //!   That covers rays starting within about the scene's size of its bounding box (every bake
 //!   ray); for origins much farther away the box test's error grows with the distance and

@@ -18,7 +18,7 @@ pub enum BatchMode {
     /// (docs/tracer-compare: streams 0.4-0.9x, packets 0.9-1.0x of single rays).
     #[default]
     Single,
-    /// `rtcIntersect1M`/`rtcOccluded1M` over chunks of [`STREAM_CHUNK`] rays, flagged coherent
+    /// `rtcIntersect1M`/`rtcOccluded1M` over chunks of `STREAM_CHUNK` (64) rays, flagged coherent
     /// (the bake's batches share an origin): Embree repacks them into SIMD packets.
     Stream,
     /// `rtcOccluded8` packets (closest hits use the stream path).
@@ -210,7 +210,9 @@ impl EmbreeTracer {
     }
 
     /// The committed scene handle, for raw-API harnesses (null for an empty scene). Valid while
-    /// `self` lives; Embree queries on it are thread-safe.
+    /// `self` lives; Embree queries on it are thread-safe. Both kernels answer raw
+    /// `rtcIntersect*`/`rtcOccluded*` calls with any context; a hit's `Ng` is the unnormalised
+    /// geometric normal, except that [`Kernel::Embree`]'s tie filter keeps the hit's `t` in `Ng_x`.
     pub fn raw_scene(&self) -> sys::RTCScene {
         self.scene.as_ref().map_or(std::ptr::null_mut(), |s| s.raw())
     }
