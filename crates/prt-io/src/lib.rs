@@ -6,6 +6,7 @@
 //! - [`mesh`]: meshes (OBJ, OFF, PLY).
 //! - [`usd_read`]: scenes (USD through openusd, and the [`mesh`] formats) with their topology.
 //! - [`usd_write`]: the transfer primvars as a USD layer (the output contract).
+//! - [`prt_read`]: the transfer primvars read back with their geometry (for `prtbake render`).
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //!
 //! Every error names the file and the fault ([`IoError`]).
@@ -17,6 +18,7 @@ pub mod mesh;
 pub mod oiio;
 pub mod output;
 pub mod probe;
+pub mod prt_read;
 pub mod usd_read;
 pub mod usd_write;
 
