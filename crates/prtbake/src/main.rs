@@ -1,5 +1,5 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
-//! (per-vertex transfer of a mesh), `plot` (pictures of the SH kernel and basis), `demo` (the main
+//! (per-vertex transfer of a mesh), `render` (relit previews of a bake), `plot` (pictures of the SH kernel and basis), `demo` (the main
 //! job on embedded defaults).
 
 mod bake;
@@ -10,6 +10,9 @@ mod error;
 mod images;
 mod plot;
 mod project;
+mod render;
+mod render_scene;
+mod render_view;
 mod scene;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +41,7 @@ enum Cmd {
     Converge(converge::ConvergeArgs),
     BenchBake(bench::BenchArgs),
     Demo(demo::DemoArgs),
+    Render(render::RenderArgs),
 }
 
 fn main() {
@@ -61,5 +65,6 @@ fn run(cmd: Cmd) -> Result<(), CliError> {
         Cmd::Converge(a) => converge::run(&a),
         Cmd::BenchBake(a) => bench::run(&a),
         Cmd::Demo(a) => demo::run(&a),
+        Cmd::Render(a) => render::run(&a),
     }
 }

@@ -1,0 +1,433 @@
+//! `prtbake render`: relit previews of baked transfer (the run-time half of PRT, see
+//! [`crate::render_view`] for the shading formulas and the camera).
+//!
+//! Outputs: a tone-mapped sRGB PNG and optionally a linear OpenEXR (`R`, `G`, `B` radiance and
+//! `A` coverage, 32-bit float, lossless). Several baked inputs give side-by-side panels of
+//! `--width x --height` each, with one shared exposure. PNG layout: a white label bar of
+//! [`LABEL_BAR`] pixels on top (unless `--no-labels`), the panels left to right below it, and
+//! for `--show error` a colour bar at the right ([`COLOUR_BAR`] pixels). The EXR holds the panels
+//! only (`n·W x H`): PNG pixel `(x, y + bar)` is the tone map of EXR pixel `(x, y)`.
+//!
+//! Tone map: [`crate::images::ToneMap`] keyed on the probe's mean luminance (the same for every
+//! panel and every light rotation), times `2^EV` (`--exposure EV`).
+//!
+//! Background of missed rays: the probe itself (bilinear lookup at `Rᵀ d`, lat-long probes) by
+//! default, or `--background sh`, the rotated SH reconstruction the objects are lit with (the
+//! only choice for other probe layouts), or `black`. `--show error` uses a dark grey.
+
+use crate::error::CliError;
+use crate::images::{self, Rgb8, ToneMap};
+use crate::project::{self as project_cli, LatLongArg, Layout};
+use crate::render_scene::{Baked, Up};
+use crate::render_view::{self as view, Background, Camera, Quantity};
+use clap::{Args, ValueEnum};
+use prt_core::sh::ShRotation;
+use prt_core::tracer::{ObvhsTracer, Triangles};
+use prt_io::output::write_atomic;
+use prt_io::probe::{self, BadPixels};
+use std::path::{Path, PathBuf};
+
+/// Height of the PNG's label bar.
+pub const LABEL_BAR: usize = 22;
+/// Width of the colour bar of `--show error`.
+pub const COLOUR_BAR: usize = 120;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Show {
+    /// Exit radiance under the (rotated) probe.
+    Exit,
+    /// The bake's per-element standard error (transferError) as a heat map.
+    Error,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShadingArg {
+    /// Diffuse, plus --specular times the glossy term where the bake wrote transfer matrices.
+    Auto,
+    Diffuse,
+    /// The glossy term alone (unweighted).
+    Glossy,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UpArg {
+    /// The stage's upAxis (OBJ/OFF/PLY: Z).
+    Auto,
+    Y,
+    Z,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackgroundArg {
+    /// The probe image, rotated with the light (lat-long only; else the SH reconstruction).
+    Probe,
+    /// The rotated SH reconstruction of the probe at the bake's band count.
+    Sh,
+    Black,
+}
+
+/// Arguments of `prtbake render`.
+#[derive(Debug, Args)]
+#[command(
+    about = "Render baked transfer relit by a probe (PNG, optional linear EXR); several inputs side by side",
+    after_help = "Examples:\n  prtbake render cow_prt.usda --probe courtyard.exr --convention blender -o preview.png --exr preview.exr\n  \
+        prtbake render un.usda sh.usda ir.usda --probe sky.exr -o compare.png --rotate-light z:90 --camera 30,20\n  \
+        prtbake render cow.json --probe sky.exr -o error.png --show error"
+)]
+pub struct RenderArgs {
+    /// Bake outputs: the .usda/.usd layer (flattened or override) or the .json of `prtbake bake`.
+    #[arg(required = true, value_name = "BAKED")]
+    pub baked: Vec<PathBuf>,
+    /// The light probe (projected to each input's band count).
+    #[arg(long)]
+    pub probe: PathBuf,
+    #[arg(long, value_enum, default_value = "latlong")]
+    pub layout: Layout,
+    #[arg(long, value_enum, default_value = "openexr")]
+    pub convention: LatLongArg,
+    #[arg(long, value_enum, default_value = "reject")]
+    pub bad_pixels: BadPixels,
+    /// Output PNG (tone-mapped sRGB).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the linear radiance (RGB) and coverage (A) as OpenEXR.
+    #[arg(long, value_name = "OUT.exr")]
+    pub exr: Option<PathBuf>,
+    /// Rotate the lighting (and the background) by DEG degrees about x, y, z or up; repeatable,
+    /// applied in the order given.
+    #[arg(long = "rotate-light", value_name = "AXIS:DEG", allow_hyphen_values = true)]
+    pub rotate_light: Vec<String>,
+    /// Camera azimuth and elevation in degrees, and distance as a multiple of the auto-framed one.
+    #[arg(long, value_name = "AZ,EL[,DIST]", allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub fov: f64,
+    /// Width of each panel in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub width: usize,
+    /// Height of each panel in pixels.
+    #[arg(long, default_value_t = 360)]
+    pub height: usize,
+    /// Anti-aliasing: aa x aa samples per pixel.
+    #[arg(long, default_value_t = 2)]
+    pub aa: usize,
+    #[arg(long, value_enum, default_value = "exit")]
+    pub show: Show,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub shading: ShadingArg,
+    /// Exponent s of the normalised Phong lobe (s+1)/2π max(cos, 0)^s of the glossy term.
+    #[arg(long, default_value_t = 16.0)]
+    pub glossy_exponent: f64,
+    /// Weight of the glossy term in `--shading auto`.
+    #[arg(long, default_value_t = 0.25)]
+    pub specular: f64,
+    /// Exposure adjustment in stops (EV) on top of the automatic exposure.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f64,
+    /// The camera's up axis.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub up: UpArg,
+    #[arg(long, value_enum, default_value = "probe")]
+    pub background: BackgroundArg,
+    /// No label bar (the PNG then has the EXR's size).
+    #[arg(long)]
+    pub no_labels: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Checks an output path: the extension and the existing folder.
+fn check_output(p: &Path, ext: &str, flag: &str) -> Result<(), CliError> {
+    if p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) != Some(ext.into()) {
+        return Err(CliError::Usage(format!("{flag} {}: the file name must end in .{ext}", p.display())));
+    }
+    if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !d.is_dir() {
+            return Err(CliError::output(p, format!("folder {} does not exist", d.display())));
+        }
+    }
+    if p.is_dir() {
+        return Err(CliError::output(p, "the path is a directory"));
+    }
+    Ok(())
+}
+
+/// `(az, el, dist)` of `--camera`.
+fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
+    let Some(s) = s else { return Ok((35.0, 20.0, 1.0)) };
+    let bad = || CliError::Usage(format!("--camera '{s}': expected AZ,EL or AZ,EL,DIST (degrees, degrees, > 0)"));
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let (az, el, d) = match v.as_slice() {
+        [a, e] => (*a, *e, 1.0),
+        [a, e, d] => (*a, *e, *d),
+        _ => return Err(bad()),
+    };
+    if !(az.is_finite() && el.is_finite() && d.is_finite() && d > 0.0 && el.abs() <= 90.0) {
+        return Err(bad());
+    }
+    Ok((az, el, d))
+}
+
+/// `prtbake render`.
+pub fn run(a: &RenderArgs) -> Result<(), CliError> {
+    let say = |s: &str| {
+        if !a.quiet {
+            eprintln!("{s}");
+        }
+    };
+    check_output(&a.output, "png", "-o")?;
+    if let Some(e) = &a.exr {
+        check_output(e, "exr", "--exr")?;
+    }
+    if a.width == 0 || a.height == 0 || a.width > 8192 || a.height > 8192 {
+        return Err(CliError::Usage(format!("--width {} --height {}: each must be in 1..=8192", a.width, a.height)));
+    }
+    if a.aa == 0 || a.aa > 8 {
+        return Err(CliError::Usage(format!("--aa {}: must be in 1..=8", a.aa)));
+    }
+    if !(a.fov > 0.0 && a.fov < 170.0) {
+        return Err(CliError::Usage(format!("--fov {}: must be in (0, 170) degrees", a.fov)));
+    }
+    if !(a.glossy_exponent.is_finite() && a.glossy_exponent >= 0.0) || !(a.specular.is_finite() && a.specular >= 0.0) {
+        return Err(CliError::Usage("--glossy-exponent and --specular must be finite and >= 0".into()));
+    }
+    if !a.exposure.is_finite() {
+        return Err(CliError::Usage("--exposure must be finite".into()));
+    }
+    let (az, el, dist) = parse_camera(a.camera.as_deref())?;
+
+    // Inputs: the probe, then every baked file (all read before anything is drawn or written).
+    let mut img = project_cli::read_layout(&a.probe, a.layout)?;
+    let px = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
+    if px.non_finite + px.negative > 0 {
+        say(&format!("probe: {} non-finite and {} negative texel channels set to 0", px.non_finite, px.negative));
+    }
+    let baked: Vec<Baked> = a.baked.iter().map(|p| Baked::read(p)).collect::<Result<_, _>>()?;
+    let max_bands = baked.iter().map(|b| b.bands).max().unwrap_or(1);
+    let probe_sh = project_cli::project_layout(&a.probe, max_bands, &img, a.layout, a.convention)?.0;
+    if a.show == Show::Error {
+        if let Some(b) = baked.iter().find(|b| b.error.is_none()) {
+            return Err(CliError::data(&b.path, "--show error: no transferError in this bake"));
+        }
+    }
+    let up = match a.up {
+        UpArg::Y => Up::Y,
+        UpArg::Z => Up::Z,
+        UpArg::Auto => baked[0].up,
+    };
+    let rot = view::parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
+    let rotation = ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
+    let mut light = vec![[0.0; 3]; probe_sh.len()];
+    rotation.apply_rgb(&probe_sh, &mut light).map_err(|e| CliError::Internal(e.to_string()))?;
+
+    // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
+    let tone = match a.layout {
+        Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
+        _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(images::luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt()),
+    };
+    let tone = ToneMap { exposure: tone.exposure * 2f64.powf(a.exposure), ..tone };
+
+    let inverse = glam::DMat3::from_quat(rot.inverse());
+    let background = match (a.show, a.background, a.layout) {
+        (Show::Error, _, _) => Background::Constant([0.0; 3]),
+        (_, BackgroundArg::Black, _) => Background::Constant([0.0; 3]),
+        (_, BackgroundArg::Probe, Layout::Latlong) => Background::Probe {
+            pixels: &img.pixels,
+            width: img.width,
+            height: img.height,
+            conv: a.convention.convention(),
+            inverse,
+        },
+        _ => Background::Sh(&light),
+    };
+    let bands_note = if baked.iter().any(|b| b.bands != max_bands) { " (each input lit at its own band count)" } else { "" };
+    say(&format!(
+        "probe {}: {}x{}, projected to {max_bands} bands{bands_note}; light rotation {}; exposure {:.4} (key luminance {:.4}, {:+} EV)",
+        a.probe.display(),
+        img.width,
+        img.height,
+        if a.rotate_light.is_empty() { "none".to_string() } else { a.rotate_light.join(" then ") },
+        tone.exposure,
+        tone.key_luminance,
+        a.exposure
+    ));
+
+    let mut panels = Vec::with_capacity(baked.len());
+    let mut labels = Vec::with_capacity(baked.len());
+    for b in &baked {
+        for n in &b.notes {
+            say(&format!("{}: {n}", b.path.display()));
+        }
+        let tracer = ObvhsTracer::build(Triangles { positions: &b.positions, indices: &b.triangles }).map_err(|e| CliError::data(&b.path, e))?;
+        let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
+        let nc = b.bands * b.bands;
+        let lit = view::light(b, &light[..nc], a.glossy_exponent).map_err(|e| CliError::data(&b.path, e))?;
+        let glossy = b.matrix.is_some();
+        let q = match (a.show, a.shading) {
+            (Show::Error, _) => Quantity::Error,
+            (_, ShadingArg::Diffuse) => Quantity::Exit { diffuse: true, glossy: None },
+            (_, ShadingArg::Glossy) => {
+                if !glossy {
+                    return Err(CliError::data(&b.path, "--shading glossy: this bake has no transferMatrix (bake with --glossy)"));
+                }
+                Quantity::Exit { diffuse: false, glossy: Some(1.0) }
+            }
+            (_, ShadingArg::Auto) => Quantity::Exit { diffuse: true, glossy: glossy.then_some(a.specular) },
+        };
+        let panel = view::render(b, &tracer, &cam, &lit, q, &background, a.aa).map_err(|e| CliError::Internal(e.to_string()))?;
+        let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
+        let (lo, hi) = panel
+            .rgb
+            .iter()
+            .zip(&panel.alpha)
+            .filter(|(_, a)| **a > 0.0)
+            .map(|(c, _)| images::luminance(*c))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
+        let kind = if b.kind.is_empty() { "transfer".to_string() } else { b.kind.clone() };
+        let what = match q {
+            Quantity::Error => format!("{kind}: transferError"),
+            Quantity::Exit { diffuse: true, glossy: Some(ks) } => format!("{kind} + {ks} x glossy (s={})", a.glossy_exponent),
+            Quantity::Exit { diffuse: false, .. } => format!("{kind}: glossy (s={})", a.glossy_exponent),
+            Quantity::Exit { .. } => kind.clone(),
+        };
+        say(&format!(
+            "{}: {} bands, {} elements, {} triangles; {what}; object covers {:.1}% of the panel, luminance {lo:.4e}..{hi:.4e}",
+            b.path.display(),
+            b.bands,
+            b.elements,
+            b.triangles.len(),
+            100.0 * cover
+        ));
+        labels.push(what);
+        panels.push(panel);
+    }
+
+    // Compose: linear panels side by side, then the PNG.
+    let (w, h, n) = (a.width, a.height, panels.len());
+    let mut linear = vec![[0.0f32; 3]; n * w * h];
+    let mut alpha = vec![0.0f32; n * w * h];
+    for (i, p) in panels.iter().enumerate() {
+        for y in 0..h {
+            let d = y * n * w + i * w;
+            linear[d..d + w].copy_from_slice(&p.rgb[y * w..(y + 1) * w]);
+            alpha[d..d + w].copy_from_slice(&p.alpha[y * w..(y + 1) * w]);
+        }
+    }
+    let bar = if a.no_labels { 0 } else { LABEL_BAR };
+    let (body, scale) = match a.show {
+        Show::Exit => (tone.map_image(&linear), None),
+        Show::Error => {
+            let max = baked.iter().filter_map(|b| b.error.as_ref()).flat_map(|e| e.iter().copied()).fold(0.0f32, f32::max) as f64;
+            let max = if max > 0.0 { max } else { 1.0 };
+            let body = linear
+                .iter()
+                .zip(&alpha)
+                .flat_map(|(c, &cov)| {
+                    // Coverage-weighted over the dark background (the error itself is averaged).
+                    let v = if cov > 0.0 { c[0] as f64 / cov as f64 } else { 0.0 };
+                    let col = heat(v / max);
+                    let bgc = BACKGROUND_GREY as f64;
+                    col.map(|x| (x as f64 * cov as f64 + bgc * (1.0 - cov as f64)).round() as u8)
+                })
+                .collect();
+            (body, Some(max))
+        }
+    };
+    let extra = if scale.is_some() { COLOUR_BAR } else { 0 };
+    let mut png = Rgb8::filled(n * w + extra, h + bar, [255; 3]);
+    png.blit(&body, n * w, h, 0, bar);
+    let mut text = Vec::new();
+    if bar > 0 {
+        for (i, l) in labels.iter().enumerate() {
+            text.push(((i * w + 6) as i32, 3, l.clone()));
+        }
+    }
+    if let Some(max) = scale {
+        colour_bar(&mut png, n * w, bar, h, max, &mut text);
+    }
+    if !text.is_empty() {
+        crate::plot::draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
+    }
+    let png_bytes = images::encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
+    let exr_bytes = match &a.exr {
+        Some(_) => Some(encode_exr_rgba(n * w, h, &linear, &alpha).map_err(|e| CliError::Internal(format!("EXR encoding: {e}")))?),
+        None => None,
+    };
+    write_atomic(&a.output, &png_bytes)?;
+    if let (Some(p), Some(bytes)) = (&a.exr, exr_bytes) {
+        if let Err(e) = write_atomic(p, &bytes) {
+            // Both or neither: do not leave the PNG of a failed run.
+            let _ = std::fs::remove_file(&a.output);
+            return Err(e.into());
+        }
+    }
+    say(&format!(
+        "wrote {} ({}x{}){}",
+        a.output.display(),
+        png.width,
+        png.height,
+        a.exr.as_ref().map(|p| format!(" and {} ({}x{}, linear RGB + coverage A)", p.display(), n * w, h)).unwrap_or_default()
+    ));
+    Ok(())
+}
+
+/// Grey behind the error heat map.
+const BACKGROUND_GREY: u8 = 40;
+
+/// Viridis (matplotlib, CC0) at nine stops, sRGB; `v` in `[0, 1]` (clamped).
+pub fn heat(v: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 9] = [
+        [68.0, 1.0, 84.0],
+        [71.0, 44.0, 122.0],
+        [59.0, 81.0, 139.0],
+        [44.0, 113.0, 142.0],
+        [33.0, 144.0, 141.0],
+        [39.0, 173.0, 129.0],
+        [92.0, 200.0, 99.0],
+        [170.0, 220.0, 50.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let x = v * 8.0;
+    let i = (x.floor() as usize).min(7);
+    let f = x - i as f64;
+    std::array::from_fn(|k| (STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f).round() as u8)
+}
+
+/// Draws the colour bar (0 at the bottom, `max` on top) at the right of the panels, with labels.
+fn colour_bar(img: &mut Rgb8, x0: usize, y0: usize, h: usize, max: f64, text: &mut Vec<(i32, i32, String)>) {
+    let (bx, bw) = (x0 + 12, 18);
+    let (top, bottom) = (y0 + 24, y0 + h.saturating_sub(12));
+    let span = bottom.saturating_sub(top).max(1);
+    for y in top..bottom {
+        let c = heat(1.0 - (y - top) as f64 / span as f64);
+        for x in bx..bx + bw {
+            let o = 3 * (y * img.width + x);
+            img.data[o..o + 3].copy_from_slice(&c);
+        }
+    }
+    for (f, y) in [(1.0, top), (0.5, top + span / 2), (0.0, bottom)] {
+        text.push(((bx + bw + 4) as i32, y as i32 - 8, format!("{:.2e}", f * max)));
+    }
+    text.push((x0 as i32 + 4, y0 as i32 + 4, "std. error".into()));
+}
+
+/// OpenEXR bytes of RGBA float pixels, lossless ZIP.
+pub fn encode_exr_rgba(width: usize, height: usize, rgb: &[[f32; 3]], alpha: &[f32]) -> Result<Vec<u8>, String> {
+    use exr::prelude::*;
+    if rgb.len() != width * height || alpha.len() != rgb.len() {
+        return Err(format!("{} pixels for a {width}x{height} image", rgb.len()));
+    }
+    let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
+        let i = p.1 * width + p.0;
+        let c = rgb[i];
+        (c[0], c[1], c[2], alpha[i])
+    });
+    let enc = Encoding { compression: Compression::ZIP16, ..Encoding::FAST_LOSSLESS };
+    let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
+    let mut buf = std::io::Cursor::new(Vec::new());
+    exr::prelude::Image::from_layer(layer).write().to_buffered(&mut buf).map_err(|e| e.to_string())?;
+    Ok(buf.into_inner())
+}
