@@ -1,6 +1,6 @@
 //! `prtbake demo`: the main job on embedded defaults. The binary carries a CC0 probe and a CC0
 //! mesh; the demo writes them next to its outputs (so every step can be rerun by hand) and runs
-//! the same `project` and `bake` a pipeline would, with the default obvhs tracer and exr reader.
+//! the same `project`, `bake` and `render` a pipeline would, with the default obvhs tracer and exr reader.
 
 use crate::error::CliError;
 use clap::{Args, Parser};
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 #[command(
     about = "The main job on embedded defaults: bake the shipped CC0 cow under the shipped CC0 probe",
-    after_help = "Example:\n  prtbake demo    # writes prtbake-demo/{cow_prt.usda, cow_report.json, probe_sh.json, probe_sh_strip.png}"
+    after_help = "Example:\n  prtbake demo    # writes prtbake-demo/{cow_prt.usda, cow_report.json, cow_preview.png, probe_sh.json, probe_sh_strip.png}"
 )]
 pub struct DemoArgs {
     /// Output folder (created if missing).
@@ -42,7 +42,7 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     let out = |name: &str| a.out_dir.join(name).into_os_string();
     let bands = a.bands.to_string();
     let samples = a.samples.to_string();
-    let steps: [Vec<OsString>; 2] = [
+    let steps: [Vec<OsString>; 3] = [
         vec![
             "project".into(),
             probe.clone().into_os_string(),
@@ -61,7 +61,7 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
             "bake".into(),
             mesh.into_os_string(),
             "--probe".into(),
-            probe.into_os_string(),
+            probe.clone().into_os_string(),
             "--convention".into(),
             "blender".into(),
             "--bands".into(),
@@ -73,6 +73,23 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
             "--report".into(),
             out("cow_report.json"),
         ],
+        // The preview of the baked layer. The cow mesh is y-up and Blender's studio lights are
+        // z-up: the camera stands on +y and the light is turned by -90 degrees about x (z to y)
+        // so that the sky is above the cow (transfer does not depend on the light).
+        vec![
+            "render".into(),
+            out("cow_prt.usda"),
+            "--probe".into(),
+            probe.into_os_string(),
+            "--convention".into(),
+            "blender".into(),
+            "--up".into(),
+            "y".into(),
+            "--rotate-light".into(),
+            "x:-90".into(),
+            "-o".into(),
+            out("cow_preview.png"),
+        ],
     ];
     for step in steps {
         let shown: Vec<String> = step.iter().map(|s| s.to_string_lossy().into_owned()).collect();
@@ -83,7 +100,7 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     }
     println!(
         "\nprtbake demo: wrote {dir}/cow_prt.usda (transfer primvars), {dir}/cow_report.json (plan, timings, \
-         rays, error figures), {dir}/probe_sh.json and {dir}/probe_sh_strip.png (the probe's SH and its \
+         rays, error figures), {dir}/cow_preview.png (the baked cow relit by the probe), {dir}/probe_sh.json and {dir}/probe_sh_strip.png (the probe's SH and its \
          reconstructions); inputs in {dir}/inputs",
         dir = a.out_dir.display()
     );

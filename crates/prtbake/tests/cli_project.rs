@@ -116,6 +116,12 @@ fn demo_writes_its_result() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("probe_sh.json")).unwrap()).unwrap();
     assert_eq!(v["coefficients"].as_array().unwrap().len(), 9);
+    // The preview of the baked cow: one 480x360 panel under the 22-pixel label bar, named in
+    // the summary.
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(dir.path().join("cow_preview.png")).unwrap()));
+    let info = dec.read_info().unwrap();
+    assert_eq!((info.info().width, info.info().height), (480, 382));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("cow_preview.png"));
 }
 
 fn fails_with(args: &[&std::ffi::OsStr], code: i32, needle: &str) {
