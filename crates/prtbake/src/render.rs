@@ -116,8 +116,10 @@ pub struct RenderArgs {
     pub show: Show,
     #[arg(long, value_enum, default_value = "auto")]
     pub shading: ShadingArg,
-    /// Exponent s of the normalised Phong lobe (s+1)/2π max(cos, 0)^s of the glossy term.
-    #[arg(long, default_value_t = 16.0)]
+    /// Exponent s of the normalised Phong lobe (s+1)/2π max(cos, 0)^s of the glossy term. Its
+    /// band factors fall like exp(-l²/2s): n bands hold lobes up to about s = n²/2 (sharper
+    /// lobes ring, shown in magenta where negative).
+    #[arg(long, default_value_t = 8.0)]
     pub glossy_exponent: f64,
     /// Weight of the glossy term in `--shading auto`.
     #[arg(long, default_value_t = 0.25)]
@@ -133,6 +135,9 @@ pub struct RenderArgs {
     /// No label bar (the PNG then has the EXR's size).
     #[arg(long)]
     pub no_labels: bool,
+    /// Panel label instead of the bake's kind; repeatable, one per BAKED in order.
+    #[arg(long, value_name = "TEXT")]
+    pub label: Vec<String>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -197,6 +202,9 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         return Err(CliError::Usage("--exposure must be finite".into()));
     }
     let (az, el, dist) = parse_camera(a.camera.as_deref())?;
+    if !a.label.is_empty() && a.label.len() != a.baked.len() {
+        return Err(CliError::Usage(format!("{} --label for {} BAKED inputs: give one per input or none", a.label.len(), a.baked.len())));
+    }
 
     // Inputs: the probe, then every baked file (all read before anything is drawn or written).
     let mut img = project_cli::read_layout(&a.probe, a.layout)?;
@@ -300,7 +308,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             b.triangles.len(),
             100.0 * cover
         ));
-        labels.push(what);
+        labels.push(a.label.get(labels.len()).cloned().unwrap_or(what));
         panels.push(panel);
     }
 
