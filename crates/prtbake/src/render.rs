@@ -195,7 +195,8 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     if !(a.fov > 0.0 && a.fov < 170.0) {
         return Err(CliError::Usage(format!("--fov {}: must be in (0, 170) degrees", a.fov)));
     }
-    if !(a.glossy_exponent.is_finite() && a.glossy_exponent >= 0.0) || !(a.specular.is_finite() && a.specular >= 0.0) {
+    let non_negative = |x: f64| x.is_finite() && x >= 0.0;
+    if !non_negative(a.glossy_exponent) || !non_negative(a.specular) {
         return Err(CliError::Usage("--glossy-exponent and --specular must be finite and >= 0".into()));
     }
     if !a.exposure.is_finite() {

@@ -99,10 +99,13 @@ fn up_of(scene: &Scene) -> Up {
     }
 }
 
+/// Positions, triangles and unit corner normals of a merged scene.
+type MergedGeometry = (Vec<[f32; 3]>, Vec<[u32; 3]>, Vec<[[f32; 3]; 3]>);
+
 /// Unit shading normals per triangle corner of a merged scene, as the bake used them: authored
 /// (per corner), else area-weighted vertex normals (the triangle's own normal where a vertex has
 /// none).
-fn corner_normals(path: &Path, scene: &Scene) -> Result<(Vec<[f32; 3]>, Vec<[u32; 3]>, Vec<[[f32; 3]; 3]>), CliError> {
+fn corner_normals(path: &Path, scene: &Scene) -> Result<MergedGeometry, CliError> {
     let (mesh, _) = scene::merge(scene, [0.5; 3]).map_err(|e| CliError::data(path, e))?;
     let pos = mesh.positions().to_vec();
     let tris = mesh.indices().to_vec();

@@ -57,6 +57,7 @@ pub struct Camera {
 impl Camera {
     /// Camera at azimuth `az`, elevation `el` (degrees) looking at the centre of `bounds`,
     /// auto-framed (module docs), the distance scaled by `dist`.
+    #[allow(clippy::too_many_arguments)]
     pub fn framed(bounds: ([f64; 3], [f64; 3]), up: Up, az: f64, el: f64, dist: f64, fov_deg: f64, width: usize, height: usize) -> Camera {
         let (lo, hi) = (DVec3::from(bounds.0), DVec3::from(bounds.1));
         let c = 0.5 * (lo + hi);
@@ -144,13 +145,11 @@ pub fn bilinear_latlong(pixels: &[[f32; 3]], w: usize, h: usize, s: f64, t: f64)
     let (xa, xb) = (xi(x0), xi(x0 + 1.0));
     let (ya, yb) = (y0 as usize, (y0 as usize + 1).min(h - 1));
     let p = |x: usize, y: usize| pixels[y * w + x];
-    let mut o = [0.0f32; 3];
-    for k in 0..3 {
+    std::array::from_fn(|k| {
         let top = p(xa, ya)[k] as f64 * (1.0 - fx) + p(xb, ya)[k] as f64 * fx;
         let bot = p(xa, yb)[k] as f64 * (1.0 - fx) + p(xb, yb)[k] as f64 * fx;
-        o[k] = (top * (1.0 - fy) + bot * fy) as f32;
-    }
-    o
+        (top * (1.0 - fy) + bot * fy) as f32
+    })
 }
 
 /// Per-element shading inputs for one lighting: exit radiance `T·L'` (RGB) and, for glossy,
@@ -264,9 +263,9 @@ pub fn shade(b: &Baked, lit: &Lit, q: Quantity, s: &Sample, ev: &Evaluator64, y:
         Quantity::Exit { diffuse, glossy } => {
             let mut o = [0.0; 3];
             if diffuse {
-                for k in 0..3 {
-                    let e = lit.exit[el[k] as usize];
-                    (0..3).for_each(|c| o[c] += s.weights[k] * e[c]);
+                for (w, &e) in s.weights.iter().zip(&el) {
+                    let e = lit.exit[e as usize];
+                    (0..3).for_each(|c| o[c] += w * e[c]);
                 }
             }
             if let (Some(ks), Some(g)) = (glossy, lit.glossy.as_ref()) {
