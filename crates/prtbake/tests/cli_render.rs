@@ -432,3 +432,61 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
     assert_eq!(r.status.code(), Some(2));
     assert!(!sc.p("x.png").exists());
 }
+
+#[test]
+fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
+    // A cube with one normal per face (OBJ `vn` per corner): the bake splits its vertices, so
+    // USD gets faceVarying primvars and JSON split points. Probe L(ω) = a + b ω_z (band-limited
+    // to l = 1), albedo ρ per channel, unshadowed: exit radiance ρ (a + 2b/3 n_z) (irradiance
+    // of a linear function: π a + (2π/3) b n_z), i.e. ρ(a + 2b/3) on the top face and ρ a on
+    // the sides. A wrong corner-to-element map would blend faces. Tolerance 1e-5 relative
+    // (midpoint-rule projection of the 1024x512 probe, f32 transfer).
+    let sc = Scene::new();
+    let (a, b) = (1.0f64, 0.6f64);
+    let (w, h) = (1024, 512);
+    let probe = sc.p("lin.exr");
+    write_probe(&probe, w, h, |x, y| {
+        let d = LatLongConvention::RenderManZUp.dir_of_texel(w, h, x, y);
+        [(a + b * d[2]) as f32; 3]
+    });
+    let mut obj = String::new();
+    for z in [-1, 1] {
+        for y in [-1, 1] {
+            for x in [-1, 1] {
+                obj += &format!("v {x} {y} {z}\n");
+            }
+        }
+    }
+    obj += "vn 1 0 0\nvn -1 0 0\nvn 0 1 0\nvn 0 -1 0\nvn 0 0 1\nvn 0 0 -1\n";
+    // Vertex index 1 + x + 2y + 4z for x, y, z in {0, 1}; counter-clockwise seen from outside.
+    for (n, quad) in [(1, [2, 4, 8, 6]), (2, [1, 5, 7, 3]), (3, [3, 7, 8, 4]), (4, [1, 2, 6, 5]), (5, [5, 6, 8, 7]), (6, [1, 3, 4, 2])] {
+        obj += &format!("f {}//{n} {}//{n} {}//{n}\nf {}//{n} {}//{n} {}//{n}\n", quad[0], quad[1], quad[2], quad[0], quad[2], quad[3]);
+    }
+    std::fs::write(sc.p("cube.obj"), obj).unwrap();
+    let rho = [0.2, 0.5, 0.8];
+    for out in ["cube.usda", "cube.json"] {
+        ok(bin()
+            .args(["bake", s(&sc.p("cube.obj")), "--probe", s(&probe), "--convention", "renderman", "-q", "--bands", "2"])
+            .args(["--transfer", "unshadowed", "--albedo", "0.2,0.5,0.8", "-o", s(&sc.p(out))])
+            .output()
+            .unwrap());
+    }
+    let usda = std::fs::read_to_string(sc.p("cube.usda")).unwrap();
+    assert!(usda.contains("float3[] primvars:prt:transfer") && usda.contains("interpolation = \"faceVarying\""));
+    for baked in ["cube.usda", "cube.json"] {
+        ok(sc.render(&[&sc.p(baked)], &probe, "renderman", "c.png", "c.exr", &["--width", "40", "--height", "30", "--aa", "1", "--camera", "30,35"]));
+        let (_, _, rgb, alpha) = read_rgba(&sc.p("c.exr"));
+        let (mut top, mut side) = (0, 0);
+        for (c, _) in rgb.iter().zip(&alpha).filter(|(_, a)| **a == 1.0) {
+            let is = |v: f64| (0..3).all(|k| (c[k] as f64 - rho[k] * v).abs() < 1e-5 * rho[k] * v);
+            if is(a + 2.0 * b / 3.0) {
+                top += 1;
+            } else if is(a) {
+                side += 1;
+            } else {
+                panic!("{baked}: pixel {c:?} is neither face value");
+            }
+        }
+        assert!(top > 50 && side > 50, "{baked}: {top} top, {side} side pixels");
+    }
+}
