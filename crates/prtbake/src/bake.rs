@@ -41,7 +41,9 @@ pub enum TracerArg {
         --transfer interreflected --albedo 0.8,0.6,0.5 --target-error 1e-3 --report report.json\n  \
         prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7\n  \
         prtbake bake hero.usdc --probe sky.exr -o hero_prt.usda            # override layer\n  \
-        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten"
+        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten\n  \
+        prtbake bake cow.off --probe sky.exr --shard 2/4 -o cow_2.prtshard   # farm: shard 2 of 4\n  \
+        prtbake merge cow_0.prtshard cow_1.prtshard cow_2.prtshard cow_3.prtshard -o cow.usda"
 )]
 pub struct BakeArgs {
     /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a
@@ -112,6 +114,11 @@ pub struct BakeArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Farm bake: compute only shard I of N (the points p with p % N == I) and write it to
+    /// `-o NAME.prtshard`; `prtbake merge` combines the N shards into the output a single
+    /// process writes, bit for bit.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
 }
 
 /// The transfer kind a `--transfer` names.
@@ -196,44 +203,107 @@ struct BakeFile<'a> {
     report: serde_json::Value,
 }
 
-/// `prtbake bake`.
-pub fn run(a: &BakeArgs) -> Result<(), CliError> {
+/// What `prtbake bake` and `prtbake merge` read and decide before any ray: the probe's SH, the
+/// scene and its merged mesh, the tracer and the bake settings.
+pub struct Prepared {
+    pub bands: usize,
+    pub probe_sh: Vec<[f64; 3]>,
+    pub pixels: probe::PixelReport,
+    pub scene_in: usd_read::Scene,
+    pub spans: Vec<scene::Span>,
+    pub mesh: BakeMesh,
+    pub tracer: Box<dyn Tracer>,
+    pub settings: BakeSettings,
+    /// Where the asset and probe were read (`--asset`/`--probe` resolved against the replay
+    /// folder of a merge; as given otherwise).
+    pub asset_path: PathBuf,
+    pub probe_path: PathBuf,
+}
+
+/// What `-o` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputKind {
+    Usd,
+    Json,
+    /// A `--shard` result (`.prtshard`).
+    Shard,
+}
+
+/// Checks `-o` (its folder exists, it is not a folder) and returns the kind its extension asks
+/// for among `allowed`.
+pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
+    if let Some(p) = output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !p.is_dir() {
+            return Err(CliError::output(output, format!("folder {} does not exist", p.display())));
+        }
+    }
+    if output.is_dir() {
+        return Err(CliError::output(output, "the path is a directory"));
+    }
+    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let kind = match ext.as_str() {
+        "usda" | "usd" => Some(OutputKind::Usd),
+        "json" => Some(OutputKind::Json),
+        "prtshard" => Some(OutputKind::Shard),
+        _ => None,
+    };
+    match kind {
+        Some(k) if allowed.contains(&k) => Ok(k),
+        _ => {
+            let names: Vec<&str> = allowed
+                .iter()
+                .map(|k| match k {
+                    OutputKind::Usd => ".usda, .usd",
+                    OutputKind::Json => ".json",
+                    OutputKind::Shard => ".prtshard",
+                })
+                .collect();
+            Err(CliError::Usage(format!(
+                "-o {}: the output's extension must be {}",
+                output.display(),
+                names.join(" or ")
+            )))
+        }
+    }
+}
+
+/// Parses `--shard I/N`.
+pub fn parse_shard(s: &str) -> Result<bake::Shard, CliError> {
+    let bad = || CliError::Usage(format!("--shard '{s}': expected I/N with 0 <= I < N, e.g. 2/8"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    bake::Shard::new(i, n).map_err(|_| bad())
+}
+
+/// `p` as given, or under `base` when relative (a merge replaying a shard's bake).
+fn resolve(base: Option<&Path>, p: &Path) -> PathBuf {
+    match base {
+        Some(b) if p.is_relative() => b.join(p),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// Reads the probe and the scene, builds the tracer and the settings of the bake `a` describes.
+pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
     let say = |s: &str| {
         if !a.quiet {
             eprintln!("{s}");
         }
     };
     let albedo = parse_albedo(&a.albedo)?;
-    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !p.is_dir() {
-            return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
-        }
-    }
-    if a.output.is_dir() {
-        return Err(CliError::output(&a.output, "the path is a directory"));
-    }
-    let out_ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    let usd_out = match out_ext.as_str() {
-        "usda" | "usd" => true,
-        "json" => false,
-        _ => {
-            return Err(CliError::Usage(format!(
-                "-o {}: the output's extension must be .usda, .usd or .json",
-                a.output.display()
-            )))
-        }
-    };
+    let asset_path = resolve(base, &a.asset);
+    let probe_path = resolve(base, &a.probe);
 
     // Probe first: it decides the band count.
-    let mut img = project_cli::read_layout(&a.probe, a.layout)?;
-    let pixels = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
-    let project_probe = |n: usize| project_cli::project_layout(&a.probe, n, &img, a.layout, a.convention).map(|r| r.0);
+    let mut img = project_cli::read_layout(&probe_path, a.layout)?;
+    let pixels = probe::sanitize(&probe_path, &mut img, a.bad_pixels)?;
+    let project_probe = |n: usize| project_cli::project_layout(&probe_path, n, &img, a.layout, a.convention).map(|r| r.0);
     const AUTO_PROBE_BANDS: usize = 17;
     let (bands, probe_sh) = if a.bands == "auto" {
         let sh = project_probe(AUTO_PROBE_BANDS)?;
-        let ch: Vec<Vec<f64>> = (0..3).map(|k| expansion::rgb_channel(&sh, k)).collect::<Result<_, _>>().map_err(|e| CliError::data(&a.probe, e))?;
+        let ch: Vec<Vec<f64>> = (0..3).map(|k| expansion::rgb_channel(&sh, k)).collect::<Result<_, _>>().map_err(|e| CliError::data(&probe_path, e))?;
         let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
-        let pick = bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&a.probe, e))?;
+        let pick = bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&probe_path, e))?;
         say(&format!(
             "bands auto: {} bands (relative irradiance truncation error {:.2e} <= {:.2e}, from a {AUTO_PROBE_BANDS}-band projection)",
             pick.bands, pick.relative_error, a.bands_error
@@ -252,7 +322,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     }
 
     // Scene (every mesh merged: they shadow each other) and tracer.
-    let scene_in = usd_read::read_scene(&a.asset, a.prim.as_deref())?;
+    let scene_in = usd_read::read_scene(&asset_path, a.prim.as_deref())?;
     for w in &scene_in.warnings {
         say(&format!("{}: warning: {w}", a.asset.display()));
     }
@@ -263,11 +333,11 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         scene_in.up_axis,
         scene_in.meters_per_unit
     ));
-    let (mesh, spans) = scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&a.asset, e))?;
+    let (mesh, spans) = scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
     let tracer: Box<dyn Tracer> = match a.tracer {
-        TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
+        TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
         #[cfg(feature = "embree")]
-        TracerArg::Embree => Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?),
+        TracerArg::Embree => Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
     };
 
     let samples = match (a.samples, a.target_error) {
@@ -289,23 +359,72 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         ..BakeSettings::default()
     };
     settings.solver.tolerance = a.solver_tolerance;
-    let job = Bake::new(&mesh, settings).map_err(|e| CliError::Usage(e.to_string()))?;
-    if !a.quiet {
-        eprintln!("{}", job.plan());
-    }
-    let bar = (!a.quiet).then(progress_bar);
-    let progress = |p: bake::Progress| {
-        if let Some(b) = &bar {
+    Ok(Prepared { bands, probe_sh, pixels, scene_in, spans, mesh, tracer, settings, asset_path, probe_path })
+}
+
+/// A progress bar callback (nothing under `--quiet`), and the bar to clear.
+pub fn progress(quiet: bool) -> (Option<indicatif::ProgressBar>, impl Fn(bake::Progress) + Sync) {
+    let bar = (!quiet).then(progress_bar);
+    let b2 = bar.clone();
+    (bar, move |p: bake::Progress| {
+        if let Some(b) = &b2 {
             b.set_length(p.total as u64);
             b.set_position(p.done as u64);
             b.set_message(p.phase);
         }
-    };
-    let out = job.run_with_progress(tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+    })
+}
+
+/// `prtbake bake`.
+pub fn run(a: &BakeArgs) -> Result<(), CliError> {
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let allowed: &[OutputKind] = if shard.is_some() { &[OutputKind::Shard] } else { &[OutputKind::Usd, OutputKind::Json] };
+    output_kind(&a.output, allowed)?;
+    if shard.is_some() && a.report.is_some() {
+        return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
+    }
+    let prep = prepare(a, None)?;
+    let job = Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    if !a.quiet {
+        eprintln!("{}", job.plan());
+    }
+    let (bar, progress) = progress(a.quiet);
+    if let Some(sh) = shard {
+        let part = job.run_shard(prep.tracer.as_ref(), sh, &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        let header = crate::shard::Header::new(a, &prep, &job, &part)?;
+        crate::shard::write(&a.output, &header, &part)?;
+        if !a.quiet {
+            eprintln!(
+                "shard {sh}: {} of {} points in {:.2} s; wrote {}",
+                part.direct.len(),
+                part.points,
+                part.total_seconds,
+                a.output.display()
+            );
+        }
+        return Ok(());
+    }
+    let out = job.run_with_progress(prep.tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    write_outputs(a, &prep, &out)
+}
+
+/// Writes what a finished bake produces: `-o` (USD or JSON) and `--report`. Shared by `bake`
+/// and `merge`, so that a merged bake writes exactly what the single-process bake writes.
+pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
+    let say = |s: &str| {
+        if !a.quiet {
+            eprintln!("{s}");
+        }
+    };
     say(&out.report.to_string());
+    let (bands, probe_sh) = (prep.bands, &prep.probe_sh);
+    let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
 
     // The exit radiance the probe gives each point (RGB), and the per-point error figure.
     let nc = bands * bands;
@@ -314,7 +433,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
             let mut e = [0.0; 3];
             for (k, ek) in e.iter_mut().enumerate() {
                 let t = out.transfer_of(p, k.min(out.channels - 1));
-                *ek = t.iter().zip(&probe_sh).map(|(t, l)| t * l[k]).sum();
+                *ek = t.iter().zip(probe_sh).map(|(t, l)| t * l[k]).sum();
             }
             e
         })
@@ -338,7 +457,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         transfer_error,
         glossy_channels: out.glossy_channels,
         transfer_matrix: out.glossy.as_deref(),
-        probe_sh: &probe_sh,
+        probe_sh,
         exit_radiance,
         plan: &out.plan,
         report: {
@@ -350,11 +469,11 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         },
     };
     if let Some(r) = &a.report {
-        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": pixels });
+        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels });
         write_atomic(r, serde_json::to_string_pretty(&rep).unwrap_or_default().as_bytes())?;
     }
     if usd_out {
-        write_usd(a, &scene_in, &spans, &out)?;
+        write_usd(a, prep, out)?;
     } else {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         write_atomic(&a.output, &text)?;
@@ -365,13 +484,14 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
 
 /// Writes the USD layer: an override layer over a USD asset unless `--flatten`, else (and for
 /// non-USD assets) a self-contained stage.
-fn write_usd(a: &BakeArgs, scene_in: &usd_read::Scene, spans: &[scene::Span], out: &bake::BakeOutput) -> Result<(), CliError> {
+fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
+    let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
     let out_dir = a.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
     let sublayer = if flatten {
         None
     } else {
-        Some(usd_write::relative_path(&a.asset, out_dir).map_err(|e| CliError::output(&a.output, e))?)
+        Some(usd_write::relative_path(&prep.asset_path, out_dir).map_err(|e| CliError::output(&a.output, e))?)
     };
     let json = |v: &dyn erased::Ser| v.json();
     let r = &out.report;

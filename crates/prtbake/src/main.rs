@@ -1,5 +1,5 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
-//! (per-vertex transfer of a mesh), `plot` (pictures of the SH kernel and basis), `demo` (the main
+//! (per-vertex transfer of a mesh; `--shard I/N` for farms), `merge` (combines shards), `plot` (pictures of the SH kernel and basis), `demo` (the main
 //! job on embedded defaults).
 
 mod bake;
@@ -8,9 +8,11 @@ mod converge;
 mod demo;
 mod error;
 mod images;
+mod merge;
 mod plot;
 mod project;
 mod scene;
+mod shard;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
@@ -34,6 +36,7 @@ struct Cli {
 enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
+    Merge(merge::MergeArgs),
     Plot(plot::PlotArgs),
     Converge(converge::ConvergeArgs),
     BenchBake(bench::BenchArgs),
@@ -57,6 +60,7 @@ fn run(cmd: Cmd) -> Result<(), CliError> {
     match cmd {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
+        Cmd::Merge(a) => merge::run(&a),
         Cmd::Plot(a) => plot::run(&a),
         Cmd::Converge(a) => converge::run(&a),
         Cmd::BenchBake(a) => bench::run(&a),

@@ -49,6 +49,7 @@ pub mod plan;
 mod robust;
 pub mod sampling;
 pub mod scenes;
+pub mod shard;
 pub mod solver;
 pub mod transfer;
 
@@ -56,6 +57,7 @@ pub use bands::{auto_bands, AutoBands};
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
 pub use sampling::Strategy;
+pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
 pub use solver::{Method, SolveSettings, SolveStats};
 
 use crate::sh::{Evaluator64, ShError};
@@ -378,10 +380,108 @@ impl<'m> Bake<'m> {
         self.run_with_progress(tracer, &|_| {})
     }
 
-    /// As [`Bake::run`], calling `progress` from worker threads as points complete.
+    /// As [`Bake::run`], calling `progress` from worker threads as points complete. The same as
+    /// [`Bake::run_shard`] on [`Shard::ALL`] followed by [`Bake::finish`].
     pub fn run_with_progress(
         &self,
         tracer: &dyn Tracer,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<BakeOutput, ShError> {
+        let part = self.run_shard(tracer, Shard::ALL, progress)?;
+        self.finish(tracer, vec![part], progress)
+    }
+
+    /// True if the bake runs an interreflection solve (phase 2).
+    fn interreflects(&self) -> bool {
+        matches!(
+            self.plan.bounces,
+            BouncePlan::Fixed { .. } | BouncePlan::Solve { .. }
+        )
+    }
+
+    /// Glossy entries per point that shards compute (0 when the glossy matrices need the solved
+    /// transfer, or are not requested): see [`shard`].
+    pub fn shard_glossy_len(&self) -> usize {
+        if self.settings.glossy && !self.interreflects() {
+            let nc = self.settings.bands * self.settings.bands;
+            nc * nc
+        } else {
+            0
+        }
+    }
+
+    /// The per-point work of the points of `shard` (see [`shard`]): direct transfer, standard
+    /// error and bounce hits, plus the glossy matrices when the bake does not interreflect.
+    pub fn run_shard(
+        &self,
+        tracer: &dyn Tracer,
+        shard: Shard,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<ShardResult, ShError> {
+        let t_start = Instant::now();
+        let nb = self.settings.bands;
+        let np = self.points.len();
+        let ntri = self.mesh.indices().len();
+        let ev = Evaluator64::new(nb)?;
+        let interreflect = self.interreflects();
+        let mine: Vec<usize> = shard.points(np).collect();
+
+        // Phase 1: direct transfer for unit albedo, and hits.
+        let done = AtomicUsize::new(0);
+        // `map_init` gives each worker a dense scratch row for merging hits; it is zeroed after
+        // every use, so results do not depend on which worker ran which point.
+        let direct: Vec<PointDirect> = mine
+            .par_iter()
+            .map_init(Vec::new, |scratch: &mut Vec<f64>, &p| {
+                if interreflect && scratch.len() != np {
+                    *scratch = vec![0.0; np];
+                }
+                let t = Instant::now();
+                let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
+                r.seconds = t.elapsed().as_secs_f64();
+                tick(progress, &done, "direct", mine.len());
+                r
+            })
+            .collect();
+        let direct_seconds = t_start.elapsed().as_secs_f64();
+
+        // Shadowed glossy needs nothing but the point's own samples: shard-side.
+        let t3 = Instant::now();
+        let mut glossy = Vec::new();
+        if self.shard_glossy_len() > 0 {
+            let done = AtomicUsize::new(0);
+            glossy = mine
+                .par_iter()
+                .zip(&direct)
+                .map(|(&p, d)| {
+                    let t = Instant::now();
+                    let mut r = self.glossy_point(tracer, &ev, p, d.samples, &[], 1, 1, false);
+                    r.seconds = t.elapsed().as_secs_f64();
+                    tick(progress, &done, "glossy", mine.len());
+                    r
+                })
+                .collect();
+        }
+        let glossy_seconds = if glossy.is_empty() { 0.0 } else { t3.elapsed().as_secs_f64() };
+        Ok(ShardResult {
+            shard,
+            points: np,
+            coefficients: nb * nb,
+            direct,
+            glossy,
+            direct_seconds,
+            glossy_seconds,
+            total_seconds: t_start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Finishes a bake from the results of all its shards (any order): the interreflection
+    /// solve and the glossy matrices that need it, then the output and report. Bit-identical to
+    /// [`Bake::run`] for the same settings; refuses an incomplete or foreign set of shards.
+    pub fn finish(
+        &self,
+        tracer: &dyn Tracer,
+        shards: Vec<ShardResult>,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<BakeOutput, ShError> {
         let t_start = Instant::now();
@@ -389,33 +489,16 @@ impl<'m> Bake<'m> {
         let nb = s.bands;
         let nc = nb * nb;
         let np = self.points.len();
-        let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;
         let channels = self.plan.channels;
-        let interreflect = matches!(
-            self.plan.bounces,
-            BouncePlan::Fixed { .. } | BouncePlan::Solve { .. }
-        );
-
-        // Phase 1: direct transfer for unit albedo, and hits.
-        let t1 = Instant::now();
-        let done = AtomicUsize::new(0);
-        // `map_init` gives each worker a dense scratch row for merging hits; it is zeroed after
-        // every use, so results do not depend on which worker ran which point.
-        let mut results: Vec<DirectResult> = (0..np)
-            .into_par_iter()
-            .map_init(Vec::new, |scratch: &mut Vec<f64>, p| {
-                if interreflect && scratch.len() != np {
-                    *scratch = vec![0.0; np];
-                }
-                let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
-                r.seconds = t.elapsed().as_secs_f64();
-                tick(progress, &done, "direct", np);
-                r
-            })
-            .collect();
-        let direct_seconds = t1.elapsed().as_secs_f64();
+        let interreflect = self.interreflects();
+        for part in &shards {
+            part.check(np, nc, self.shard_glossy_len())?;
+        }
+        let shard_seconds: [f64; 3] = shards.iter().fold([0.0; 3], |a, r| {
+            [a[0] + r.direct_seconds, a[1] + r.glossy_seconds, a[2] + r.total_seconds]
+        });
+        let (mut results, shard_glossy) = shard::assemble(shards, np)?;
 
         // Direct transfer with albedo, channel-major per point.
         let mut transfer = vec![0.0; np * channels * nc];
@@ -491,7 +574,7 @@ impl<'m> Bake<'m> {
         }
         let solve_seconds = t2.elapsed().as_secs_f64();
 
-        // Phase 3: glossy matrices.
+        // Phase 3: glossy matrices (already computed by the shards unless interreflected).
         let t3 = Instant::now();
         let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) =
             (None, 1, None, 0u64);
@@ -500,26 +583,30 @@ impl<'m> Bake<'m> {
         let mut glossy_thread_seconds = (0.0, 0.0);
         if s.glossy {
             glossy_channels = if interreflect { channels } else { 1 };
-            let done = AtomicUsize::new(0);
-            let per: Vec<GlossyResult> = (0..np)
-                .into_par_iter()
-                .map(|p| {
-                    let t = Instant::now();
-                    let mut r = self.glossy_point(
-                        tracer,
-                        &ev,
-                        p,
-                        &results,
-                        &transfer,
-                        channels,
-                        glossy_channels,
-                        interreflect,
-                    );
-                    r.seconds = t.elapsed().as_secs_f64();
-                    tick(progress, &done, "glossy", np);
-                    r
-                })
-                .collect();
+            let per: Vec<PointGlossy> = if !shard_glossy.is_empty() {
+                shard_glossy
+            } else {
+                let done = AtomicUsize::new(0);
+                (0..np)
+                    .into_par_iter()
+                    .map(|p| {
+                        let t = Instant::now();
+                        let mut r = self.glossy_point(
+                            tracer,
+                            &ev,
+                            p,
+                            results[p].samples,
+                            &transfer,
+                            channels,
+                            glossy_channels,
+                            interreflect,
+                        );
+                        r.seconds = t.elapsed().as_secs_f64();
+                        tick(progress, &done, "glossy", np);
+                        r
+                    })
+                    .collect()
+            };
             let mut g = Vec::with_capacity(np * glossy_channels * nc * nc);
             let mut gse = Vec::with_capacity(np * glossy_channels * nc * nc);
             for r in &per {
@@ -536,10 +623,10 @@ impl<'m> Bake<'m> {
             glossy = Some(g);
             glossy_se = Some(gse);
         }
-        let glossy_seconds = t3.elapsed().as_secs_f64();
+        let glossy_seconds = shard_seconds[1] + t3.elapsed().as_secs_f64();
 
         let rays_diffuse: u64 = results.iter().map(|r| r.rays).sum();
-        let traced: Vec<&DirectResult> = (0..np)
+        let traced: Vec<&PointDirect> = (0..np)
             .filter(|&p| self.traced[p])
             .map(|p| &results[p])
             .collect();
@@ -560,10 +647,10 @@ impl<'m> Bake<'m> {
             },
             timings: Timings {
                 plan: self.plan_seconds,
-                direct: direct_seconds,
+                direct: shard_seconds[0],
                 solve: solve_seconds,
                 glossy: glossy_seconds,
-                total: self.plan_seconds + t_start.elapsed().as_secs_f64(),
+                total: self.plan_seconds + shard_seconds[2] + t_start.elapsed().as_secs_f64(),
                 tracer_fraction: {
                     let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>()
                         + glossy_thread_seconds.0;
@@ -614,10 +701,10 @@ impl<'m> Bake<'m> {
         record_hits: bool,
         ntri: usize,
         scratch: &mut [f64],
-    ) -> DirectResult {
+    ) -> PointDirect {
         let nc = ev.len();
         let Some(n) = self.points.normal[p] else {
-            return DirectResult {
+            return PointDirect {
                 u: vec![0.0; nc],
                 ..Default::default()
             };
@@ -627,7 +714,7 @@ impl<'m> Bake<'m> {
             if self.points.albedo[p].iter().any(|&a| a != 0.0) {
                 transfer::unshadowed(ev, n, &mut u);
             }
-            return DirectResult {
+            return PointDirect {
                 u,
                 ..Default::default()
             };
@@ -707,7 +794,7 @@ impl<'m> Bake<'m> {
         };
         let total = (m * reps) as f64;
         let hits = merge_hits(&hits_raw, &self.points.corner_points, total, scratch);
-        DirectResult {
+        PointDirect {
             u,
             se,
             hits,
@@ -725,17 +812,17 @@ impl<'m> Bake<'m> {
         tracer: &dyn Tracer,
         ev: &Evaluator64,
         p: usize,
-        direct: &[DirectResult],
+        samples: usize,
         transfer: &[f64],
         channels: usize,
         gch: usize,
         interreflect: bool,
-    ) -> GlossyResult {
+    ) -> PointGlossy {
         let nc = ev.len();
         let n2 = nc * nc;
         let mut out = vec![0.0; gch * n2];
         let Some(n) = self.points.normal[p] else {
-            return GlossyResult {
+            return PointGlossy {
                 m: out,
                 se: vec![0.0; gch * n2],
                 ..Default::default()
@@ -746,7 +833,7 @@ impl<'m> Bake<'m> {
             for c in 1..gch {
                 out.copy_within(0..n2, c * n2);
             }
-            return GlossyResult {
+            return PointGlossy {
                 m: out,
                 se: vec![0.0; gch * n2],
                 ..Default::default()
@@ -754,8 +841,8 @@ impl<'m> Bake<'m> {
         }
         let s = &self.settings;
         let reps = s.replicates;
-        let total = if direct[p].samples > 0 {
-            direct[p].samples
+        let total = if samples > 0 {
+            samples
         } else {
             samples_bounds(s).1
         };
@@ -826,7 +913,7 @@ impl<'m> Bake<'m> {
             *o = 2.0 * PI * v;
         }
         let se = se.into_iter().map(|x| 2.0 * PI * x).collect();
-        GlossyResult {
+        PointGlossy {
             m: out,
             se,
             rays: (m * reps) as u64,
@@ -839,32 +926,6 @@ impl<'m> Bake<'m> {
         let v = self.points.vertex[p] as usize;
         self.offset_dirs[p].origin(Vec3::from_array(self.mesh.positions()[v]))
     }
-}
-
-/// Per-point result of the direct pass.
-#[derive(Debug, Clone, Default)]
-struct DirectResult {
-    /// Unit-albedo transfer.
-    u: Vec<f64>,
-    /// Its per-coefficient standard error (empty when exact).
-    se: Vec<f64>,
-    /// Bounce row: (point, weight), sorted by point.
-    hits: Vec<(u32, f64)>,
-    samples: usize,
-    rays: u64,
-    /// Time in tracer calls, and in the whole point (thread time, for the report only).
-    tracer_seconds: f64,
-    seconds: f64,
-}
-
-/// Per-point result of the glossy pass.
-#[derive(Debug, Clone, Default)]
-struct GlossyResult {
-    m: Vec<f64>,
-    se: Vec<f64>,
-    rays: u64,
-    tracer_seconds: f64,
-    seconds: f64,
 }
 
 /// Counts one finished point of `phase` and tells `progress`.

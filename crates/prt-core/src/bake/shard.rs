@@ -1,0 +1,229 @@
+//! Sharded bakes: the per-point pass of a bake split over processes or machines, then finished
+//! in one place with output bit-identical to a single-process bake.
+//!
+//! # What a shard is
+//! Shard `I/N` owns the bake points `p` with `p % N == I` (round robin rather than contiguous
+//! blocks: point order follows the asset's vertex order, which is spatially coherent, so blocks
+//! would give one shard a whole cavity and another an open floor; round robin spreads the cost).
+//! [`Bake::run_shard`](super::Bake::run_shard) runs, for those points only, everything that
+//! depends on nothing but the point itself:
+//! - phase 1, the direct transfer (unit albedo), its standard error and the point's bounce row
+//!   (hits), exactly as the single-process bake computes them (the samples of a point are seeded
+//!   by `(seed, point, replicate)`, never by a thread or a shard);
+//! - the glossy matrices when the bake does not interreflect (shadowed glossy needs nothing but
+//!   the point's own samples).
+//!
+//! [`Bake::finish`](super::Bake::finish) puts the [`ShardResult`]s of all `N` shards back in
+//! point order, then runs phase 2 (the interreflection solve, which couples every point) and
+//! phase 3 for interreflected glossy (which gathers the solved transfer at the hit points). Both
+//! are deterministic and sequential in their reductions, so the result equals
+//! [`Bake::run`](super::Bake::run) bit for bit; `run` is itself `run_shard(0/1)` + `finish`.
+//!
+//! Timings of a finished bake: `direct` (and `glossy` for the shard-side part) are the sums of
+//! the shards' wall times, `total` is the shards' totals plus the finish.
+
+use super::ShError;
+use serde::{Deserialize, Serialize};
+
+/// Shard `index` of `count`: the points `p % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole bake as one shard.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Shard `index` of `count`; needs `index < count`.
+    pub fn new(index: usize, count: usize) -> Result<Self, ShError> {
+        if count == 0 || index >= count {
+            return Err(ShError::Invalid(format!(
+                "shard {index}/{count}: need 0 <= index < count"
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// True if point `p` belongs to this shard.
+    pub fn contains(&self, p: usize) -> bool {
+        p % self.count == self.index
+    }
+
+    /// This shard's points among `points`, increasing.
+    pub fn points(&self, points: usize) -> impl Iterator<Item = usize> {
+        (self.index..points).step_by(self.count)
+    }
+
+    /// Number of this shard's points among `points`.
+    pub fn len(&self, points: usize) -> usize {
+        points.saturating_sub(self.index).div_ceil(self.count)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// Phase-1 result of one point.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointDirect {
+    /// Unit-albedo direct transfer, `bands²` coefficients.
+    pub u: Vec<f64>,
+    /// Its per-coefficient standard error (empty when computed exactly).
+    pub se: Vec<f64>,
+    /// Bounce row: `(point, weight)`, sorted by point (empty unless the bake interreflects).
+    pub hits: Vec<(u32, f64)>,
+    /// Diffuse samples taken (0 when not traced).
+    pub samples: usize,
+    pub rays: u64,
+    /// Thread time in tracer calls and in the whole point (report only, never in the output).
+    pub tracer_seconds: f64,
+    pub seconds: f64,
+}
+
+/// Glossy matrices of one point, computed shard-side (bakes that do not interreflect).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointGlossy {
+    /// `[channel][row][column]`.
+    pub m: Vec<f64>,
+    /// Standard error of every entry, same layout.
+    pub se: Vec<f64>,
+    pub rays: u64,
+    pub tracer_seconds: f64,
+    pub seconds: f64,
+}
+
+/// What one shard computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShardResult {
+    pub shard: Shard,
+    /// Bake points in the whole bake (not just this shard).
+    pub points: usize,
+    /// `bands²`.
+    pub coefficients: usize,
+    /// One per point of the shard, in increasing point order.
+    pub direct: Vec<PointDirect>,
+    /// Same points, when the glossy matrices are computed shard-side; empty otherwise.
+    pub glossy: Vec<PointGlossy>,
+    /// Wall seconds of the shard's direct and glossy passes, and of the whole shard.
+    pub direct_seconds: f64,
+    pub glossy_seconds: f64,
+    pub total_seconds: f64,
+}
+
+impl ShardResult {
+    /// Checks that this result fits a bake with `points` points, `coefficients` coefficients
+    /// and `glossy_len` glossy entries per point computed shard-side (0: none), so that a
+    /// damaged or foreign shard is refused with a message instead of a panic in the solve.
+    pub fn check(&self, points: usize, coefficients: usize, glossy_len: usize) -> Result<(), ShError> {
+        let s = self.shard;
+        let bad = |m: String| Err(ShError::Invalid(format!("shard {s}: {m}")));
+        if s.count == 0 || s.index >= s.count {
+            return bad("index is not below the count".into());
+        }
+        if self.points != points || self.coefficients != coefficients {
+            return bad(format!(
+                "made for {} points x {} coefficients, the bake has {points} x {coefficients}",
+                self.points, self.coefficients
+            ));
+        }
+        let n = s.len(points);
+        if self.direct.len() != n {
+            return bad(format!("{} point results, expected {n}", self.direct.len()));
+        }
+        let want_glossy = if glossy_len > 0 { n } else { 0 };
+        if self.glossy.len() != want_glossy {
+            return bad(format!("{} glossy results, expected {want_glossy}", self.glossy.len()));
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        for (p, d) in s.points(points).zip(&self.direct) {
+            if d.u.len() != coefficients || !(d.se.is_empty() || d.se.len() == coefficients) {
+                return bad(format!("point {p}: transfer of the wrong length"));
+            }
+            if !finite(&d.u) || !finite(&d.se) {
+                return bad(format!("point {p}: non-finite transfer"));
+            }
+            let mut last = None;
+            for &(q, w) in &d.hits {
+                if q as usize >= points || last.is_some_and(|l| l >= q) || !(w.is_finite() && w >= 0.0) {
+                    return bad(format!("point {p}: bounce row entry ({q}, {w}) is invalid"));
+                }
+                last = Some(q);
+            }
+        }
+        for (p, g) in s.points(points).zip(&self.glossy) {
+            if g.m.len() != glossy_len || g.se.len() != glossy_len || !finite(&g.m) || !finite(&g.se) {
+                return bad(format!("point {p}: glossy matrices of the wrong size or not finite"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Puts the per-point results of a complete set of shards back in point order. Refuses a set
+/// that is not exactly shards `0..N` of one `N`.
+pub(super) fn assemble(
+    shards: Vec<ShardResult>,
+    points: usize,
+) -> Result<(Vec<PointDirect>, Vec<PointGlossy>), ShError> {
+    let Some(count) = shards.first().map(|s| s.shard.count) else {
+        return Err(ShError::Invalid("bake: no shards to finish".into()));
+    };
+    let mut seen = vec![false; count];
+    for s in &shards {
+        if s.shard.count != count {
+            return Err(ShError::Invalid(format!(
+                "shard {} does not belong to a {count}-way split",
+                s.shard
+            )));
+        }
+        if std::mem::replace(&mut seen[s.shard.index], true) {
+            return Err(ShError::Invalid(format!("shard {} given twice", s.shard)));
+        }
+    }
+    if let Some(i) = seen.iter().position(|&b| !b) {
+        return Err(ShError::Invalid(format!("shard {i}/{count} is missing")));
+    }
+    let glossy = shards.iter().any(|s| !s.glossy.is_empty());
+    let mut direct = vec![PointDirect::default(); points];
+    let mut gl = if glossy { vec![PointGlossy::default(); points] } else { Vec::new() };
+    for s in shards {
+        let sh = s.shard;
+        for (p, d) in sh.points(points).zip(s.direct) {
+            direct[p] = d;
+        }
+        for (p, g) in sh.points(points).zip(s.glossy) {
+            gl[p] = g;
+        }
+    }
+    Ok((direct, gl))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every point lands in exactly one shard, and `len` counts `points`.
+    #[test]
+    fn shards_partition_the_points() {
+        for np in [0, 1, 5, 12, 13] {
+            for n in 1..6 {
+                let mut owner = vec![0; np];
+                for i in 0..n {
+                    let s = Shard::new(i, n).unwrap();
+                    assert_eq!(s.points(np).count(), s.len(np));
+                    for p in s.points(np) {
+                        assert!(s.contains(p));
+                        owner[p] += 1;
+                    }
+                }
+                assert!(owner.iter().all(|&c| c == 1), "np {np} n {n}");
+            }
+        }
+        assert!(Shard::new(3, 3).is_err() && Shard::new(0, 0).is_err());
+    }
+}

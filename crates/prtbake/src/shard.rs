@@ -1,0 +1,374 @@
+//! Shard files (`.prtshard`): what `prtbake bake --shard I/N` computed, for `prtbake merge`.
+//!
+//! # Format, version 1 (all integers and floats little-endian)
+//! ```text
+//! offset  size  content
+//! 0       8     magic "PRTSHARD"
+//! 8       4     u32 format version (1)
+//! 12      8     u64 header length H
+//! 20      H     header, UTF-8 JSON (`Header`: shard I/N, point and coefficient counts, the
+//!               bake's replayable arguments and folder, its settings, input fingerprints, timings)
+//! 20+H    8     u64 payload length P
+//! 28+H    P     payload: per point of the shard, increasing:
+//!                 u32 point, u64 samples, u64 rays, f64 tracer seconds, f64 seconds,
+//!                 u32 n + n f64 transfer, u32 n + n f64 standard error,
+//!                 u32 n + n × (u32 point, f64 weight) bounce row
+//!               then, if the header's glossy_len > 0, per point of the shard, increasing:
+//!                 u32 point, u64 rays, f64 tracer seconds, f64 seconds,
+//!                 u32 n + n f64 matrices, u32 n + n f64 standard errors
+//! 28+H+P  16    XXH3-128 of every byte before it
+//! ```
+//! Floats are stored as their bits, so a merge sees exactly what the shard computed.
+//!
+//! # Fingerprints
+//! XXH3-128 (hex) of the asset file's bytes, of the probe file's bytes, of the baked scene (the
+//! merged mesh's positions and triangles and every bake point's vertex, normal, albedo and corner
+//! map: covers what a USD asset composes from other layers) and of the probe's SH coefficients.
+//! A merge recomputes them from the inputs it re-reads and refuses shards that disagree.
+
+use crate::bake::{BakeArgs, Prepared};
+use crate::error::CliError;
+use prt_core::bake::{Bake, BakeSettings, PointDirect, PointGlossy, Shard, ShardResult};
+use prt_io::output::write_atomic;
+use prt_io::IoError;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use twox_hash::XxHash3_128;
+
+const MAGIC: &[u8; 8] = b"PRTSHARD";
+/// Version of the binary layout above.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The JSON header of a shard file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// "prtbake-shard".
+    pub format: String,
+    /// prtbake version that baked it (a merge needs the same: the numbers must be the same code's).
+    pub prtbake: String,
+    pub shard: Shard,
+    /// Bake points of the whole bake, and `bands²`.
+    pub points: usize,
+    pub coefficients: usize,
+    /// Glossy entries per point stored in the payload (0: none; interreflected glossy is
+    /// computed by the merge).
+    pub glossy_len: usize,
+    /// The bake's `prtbake bake` arguments in canonical form, without `-o`, `--shard`,
+    /// `--report` and `--quiet`: the merge replays them to read the same inputs and write the
+    /// same output.
+    pub args: Vec<String>,
+    /// The folder the bake ran in: relative paths in `args` are resolved against it.
+    pub cwd: PathBuf,
+    pub settings: BakeSettings,
+    pub fingerprints: Fingerprints,
+    pub timings: ShardTimings,
+}
+
+/// XXH3-128 hex digests of the inputs (see the module docs).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Fingerprints {
+    pub asset_file: String,
+    pub probe_file: String,
+    pub scene: String,
+    pub probe_sh: String,
+}
+
+/// Wall seconds of the shard's passes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShardTimings {
+    pub direct: f64,
+    pub glossy: f64,
+    pub total: f64,
+}
+
+impl Header {
+    /// The header of `part`, computed by `job` for the bake `a`.
+    pub fn new(a: &BakeArgs, prep: &Prepared, job: &Bake, part: &ShardResult) -> Result<Self, CliError> {
+        let cwd = std::env::current_dir().map_err(|e| CliError::Internal(format!("current folder: {e}")))?;
+        Ok(Header {
+            format: "prtbake-shard".into(),
+            prtbake: env!("CARGO_PKG_VERSION").into(),
+            shard: part.shard,
+            points: part.points,
+            coefficients: part.coefficients,
+            glossy_len: job.shard_glossy_len(),
+            args: replay_args(a),
+            cwd,
+            settings: prep.settings.clone(),
+            fingerprints: fingerprints(prep, job)?,
+            timings: ShardTimings {
+                direct: part.direct_seconds,
+                glossy: part.glossy_seconds,
+                total: part.total_seconds,
+            },
+        })
+    }
+
+    /// The first field (JSON key) in which `self` and `other` describe different bakes, if any
+    /// (the shard index and timings are allowed to differ, and so is the folder: the
+    /// fingerprints say whether relative paths name the same files).
+    pub fn differs_from(&self, other: &Header) -> Option<String> {
+        let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
+        let (a, b) = (a.as_object()?, b.as_object()?);
+        for (k, va) in a {
+            if matches!(k.as_str(), "timings" | "cwd") {
+                continue;
+            }
+            if k == "shard" {
+                if va.get("count") != b.get(k).and_then(|v| v.get("count")) {
+                    return Some("shard count".into());
+                }
+                continue;
+            }
+            if Some(va) != b.get(k) {
+                return Some(k.clone());
+            }
+        }
+        None
+    }
+}
+
+/// The fingerprints of the inputs `prep` read, for the bake `job`.
+pub fn fingerprints(prep: &Prepared, job: &Bake) -> Result<Fingerprints, CliError> {
+    let file = |p: &Path| -> Result<String, CliError> {
+        let bytes = std::fs::read(p).map_err(|e| IoError::input(p, e))?;
+        Ok(hex(XxHash3_128::oneshot(&bytes)))
+    };
+    let mut h = XxHash3_128::new();
+    let mut put = |b: &[u8]| h.write(b);
+    let mesh = &prep.mesh;
+    put(&(mesh.positions().len() as u64).to_le_bytes());
+    for p in mesh.positions() {
+        p.iter().for_each(|x| put(&x.to_bits().to_le_bytes()));
+    }
+    put(&(mesh.indices().len() as u64).to_le_bytes());
+    for t in mesh.indices() {
+        t.iter().for_each(|x| put(&x.to_le_bytes()));
+    }
+    let pts = job.points();
+    put(&(pts.len() as u64).to_le_bytes());
+    for p in 0..pts.len() {
+        put(&pts.vertex[p].to_le_bytes());
+        match pts.normal[p] {
+            Some(n) => n.to_array().iter().for_each(|x| put(&x.to_bits().to_le_bytes())),
+            None => put(&[0xff; 24]),
+        }
+        pts.albedo[p].iter().for_each(|x| put(&x.to_bits().to_le_bytes()));
+    }
+    for c in &pts.corner_points {
+        c.iter().for_each(|x| put(&x.to_le_bytes()));
+    }
+    let scene = hex(h.finish_128());
+    let mut h = XxHash3_128::new();
+    for c in &prep.probe_sh {
+        c.iter().for_each(|x| h.write(&x.to_bits().to_le_bytes()));
+    }
+    Ok(Fingerprints {
+        asset_file: file(&prep.asset_path)?,
+        probe_file: file(&prep.probe_path)?,
+        scene,
+        probe_sh: hex(h.finish_128()),
+    })
+}
+
+fn hex(x: u128) -> String {
+    format!("{x:032x}")
+}
+
+/// The canonical `prtbake bake` arguments of `a` that decide its output (not `-o`, `--shard`,
+/// `--report`, `--quiet`). Floats print in Rust's shortest round-trip form, so they parse back
+/// to the same bits.
+pub fn replay_args(a: &BakeArgs) -> Vec<String> {
+    use clap::ValueEnum;
+    fn name<T: ValueEnum>(v: &T) -> String {
+        v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
+    }
+    let mut v = vec![a.asset.display().to_string()];
+    let mut opt = |k: &str, x: String| {
+        v.push(k.to_string());
+        v.push(x);
+    };
+    if let Some(p) = &a.prim {
+        opt("--prim", p.clone());
+    }
+    opt("--probe", a.probe.display().to_string());
+    opt("--layout", name(&a.layout));
+    opt("--convention", name(&a.convention));
+    opt("--bad-pixels", name(&a.bad_pixels));
+    opt("--bands", a.bands.clone());
+    opt("--bands-error", a.bands_error.to_string());
+    opt("--transfer", name(&a.transfer));
+    opt("--albedo", a.albedo.clone());
+    if let Some(n) = a.samples {
+        opt("--samples", n.to_string());
+    }
+    if let Some(t) = a.target_error {
+        opt("--target-error", t.to_string());
+    }
+    opt("--max-samples", a.max_samples.to_string());
+    opt("--bounces", a.bounces.clone());
+    opt("--solver-tolerance", a.solver_tolerance.to_string());
+    opt("--seed", a.seed.to_string());
+    opt("--tracer", name(&a.tracer));
+    if a.flatten {
+        v.push("--flatten".into());
+    }
+    if a.glossy {
+        v.push("--glossy".into());
+    }
+    v
+}
+
+/// Writes `part` with `header` to `path` (atomically).
+pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), CliError> {
+    let json = serde_json::to_vec(header).map_err(|e| CliError::Internal(e.to_string()))?;
+    let mut pay = Vec::new();
+    let f64s = |b: &mut Vec<u8>, v: &[f64]| {
+        b.extend_from_slice(&(v.len() as u32).to_le_bytes());
+        v.iter().for_each(|x| b.extend_from_slice(&x.to_bits().to_le_bytes()));
+    };
+    let points: Vec<usize> = part.shard.points(part.points).collect();
+    for (&p, d) in points.iter().zip(&part.direct) {
+        pay.extend_from_slice(&(p as u32).to_le_bytes());
+        pay.extend_from_slice(&(d.samples as u64).to_le_bytes());
+        pay.extend_from_slice(&d.rays.to_le_bytes());
+        pay.extend_from_slice(&d.tracer_seconds.to_bits().to_le_bytes());
+        pay.extend_from_slice(&d.seconds.to_bits().to_le_bytes());
+        f64s(&mut pay, &d.u);
+        f64s(&mut pay, &d.se);
+        pay.extend_from_slice(&(d.hits.len() as u32).to_le_bytes());
+        for (q, w) in &d.hits {
+            pay.extend_from_slice(&q.to_le_bytes());
+            pay.extend_from_slice(&w.to_bits().to_le_bytes());
+        }
+    }
+    for (&p, g) in points.iter().zip(&part.glossy) {
+        pay.extend_from_slice(&(p as u32).to_le_bytes());
+        pay.extend_from_slice(&g.rays.to_le_bytes());
+        pay.extend_from_slice(&g.tracer_seconds.to_bits().to_le_bytes());
+        pay.extend_from_slice(&g.seconds.to_bits().to_le_bytes());
+        f64s(&mut pay, &g.m);
+        f64s(&mut pay, &g.se);
+    }
+    let mut out = Vec::with_capacity(44 + json.len() + pay.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(pay.len() as u64).to_le_bytes());
+    out.extend_from_slice(&pay);
+    let sum = XxHash3_128::oneshot(&out);
+    out.extend_from_slice(&sum.to_le_bytes());
+    write_atomic(path, &out)?;
+    Ok(())
+}
+
+/// A bounds-checked little-endian cursor.
+struct Cursor<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len()).ok_or("truncated payload")?;
+        let s = &self.b[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap_or_default()))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap_or_default()))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+    fn f64s(&mut self) -> Result<Vec<f64>, String> {
+        let n = self.u32()? as usize;
+        let raw = self.take(n.checked_mul(8).ok_or("truncated payload")?)?;
+        Ok(raw.chunks_exact(8).map(|c| f64::from_bits(u64::from_le_bytes(c.try_into().unwrap_or_default()))).collect())
+    }
+}
+
+/// Reads a shard file. A missing, truncated, corrupt (checksum) or foreign file is an input
+/// error (exit 3) naming it.
+pub fn read(path: &Path) -> Result<(Header, ShardResult), CliError> {
+    let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
+    parse(&bytes).map_err(|m| CliError::Io(IoError::input(path, format!("not a readable prtbake shard: {m}"))))
+}
+
+fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
+    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        return Err("no PRTSHARD signature".into());
+    }
+    if bytes.len() < 20 + 8 + 16 {
+        return Err("truncated header".into());
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
+    if version != FORMAT_VERSION {
+        return Err(format!("format version {version}, this prtbake reads version {FORMAT_VERSION}"));
+    }
+    let (body, sum) = bytes.split_at(bytes.len() - 16);
+    if XxHash3_128::oneshot(body).to_le_bytes() != sum {
+        return Err("checksum mismatch (truncated or damaged file)".into());
+    }
+    let mut c = Cursor { b: body, at: 12 };
+    let h = c.u64()? as usize;
+    let header: Header = serde_json::from_slice(c.take(h)?).map_err(|e| format!("header: {e}"))?;
+    let plen = c.u64()? as usize;
+    let pay = c.take(plen)?;
+    if c.at != body.len() {
+        return Err("bytes after the payload".into());
+    }
+    let shard = Shard::new(header.shard.index, header.shard.count).map_err(|e| e.to_string())?;
+    let mut c = Cursor { b: pay, at: 0 };
+    let points: Vec<usize> = shard.points(header.points).collect();
+    let mut direct = Vec::with_capacity(points.len());
+    for &p in &points {
+        if c.u32()? as usize != p {
+            return Err(format!("point records out of order at point {p}"));
+        }
+        let samples = c.u64()? as usize;
+        let rays = c.u64()?;
+        let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
+        let (u, se) = (c.f64s()?, c.f64s()?);
+        let nh = c.u32()? as usize;
+        let raw = c.take(nh.checked_mul(12).ok_or("truncated payload")?)?;
+        let hits = raw
+            .chunks_exact(12)
+            .map(|r| {
+                let q = u32::from_le_bytes(r[..4].try_into().unwrap_or_default());
+                (q, f64::from_bits(u64::from_le_bytes(r[4..].try_into().unwrap_or_default())))
+            })
+            .collect();
+        direct.push(PointDirect { u, se, hits, samples, rays, tracer_seconds, seconds });
+    }
+    let mut glossy = Vec::new();
+    if header.glossy_len > 0 {
+        for &p in &points {
+            if c.u32()? as usize != p {
+                return Err(format!("glossy records out of order at point {p}"));
+            }
+            let rays = c.u64()?;
+            let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
+            let (m, se) = (c.f64s()?, c.f64s()?);
+            glossy.push(PointGlossy { m, se, rays, tracer_seconds, seconds });
+        }
+    }
+    if c.at != pay.len() {
+        return Err("bytes after the last point record".into());
+    }
+    let part = ShardResult {
+        shard,
+        points: header.points,
+        coefficients: header.coefficients,
+        direct,
+        glossy,
+        direct_seconds: header.timings.direct,
+        glossy_seconds: header.timings.glossy,
+        total_seconds: header.timings.total,
+    };
+    Ok((header, part))
+}
