@@ -1,0 +1,202 @@
+//! Farm bakes: `prtbake bake --shard I/N` + `prtbake merge` against the single-process bake.
+//!
+//! The oracle is the single-process bake itself: the merged output must be *byte*-identical
+//! (JSON), or identical but for the two wall-clock entries of the USD layer's customLayerData
+//! (`prtbake:seconds`, and the timings inside `prtbake:report`), for N = 1, 3 and 4 shards on a
+//! mesh of 121 points (neither 3 nor 4 divides it), for every kind of bake whose data flows
+//! differently through the shards: shadowed, interreflected grey, interreflected RGB, shadowed
+//! glossy (glossy computed shard-side) and interreflected RGB glossy (glossy computed by the
+//! merge). No tolerance: the per-point work is seeded by the point, never by the shard.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_prtbake"))
+}
+
+fn probe() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets/probes/courtyard.exr")
+}
+
+/// An 11 x 11 bumpy height field over [-1, 1]² (121 points, 200 triangles, facing +z): its
+/// valleys see the hills, so shadows and interreflections are non-trivial.
+fn terrain(dir: &Path, name: &str, bump: f64) -> PathBuf {
+    const G: usize = 11;
+    let mut t = format!("OFF\n{} {} 0\n", G * G, 2 * (G - 1) * (G - 1));
+    for j in 0..G {
+        for i in 0..G {
+            let (x, y) = (2.0 * i as f64 / (G - 1) as f64 - 1.0, 2.0 * j as f64 / (G - 1) as f64 - 1.0);
+            let z = bump * (3.0 * x).sin() * (2.5 * y).cos() + 0.2 * x * y;
+            t += &format!("{x} {y} {z}\n");
+        }
+    }
+    for j in 0..G - 1 {
+        for i in 0..G - 1 {
+            let v = |di: usize, dj: usize| (j + dj) * G + i + di;
+            t += &format!("3 {} {} {}\n3 {} {} {}\n", v(0, 0), v(1, 0), v(1, 1), v(0, 0), v(1, 1), v(0, 1));
+        }
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, t).unwrap();
+    p
+}
+
+fn ok(o: Output, what: &str) -> Output {
+    assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn bake(asset: &Path, flags: &[&str], extra: &[&str], out: &Path) -> Output {
+    bin().arg("bake").arg(asset).arg("--probe").arg(probe()).args(flags).args(extra).arg("-q").arg("-o").arg(out).output().unwrap()
+}
+
+/// Bakes `asset` in `n` shards into `dir/<tag>_<i>.prtshard`.
+fn shards(asset: &Path, flags: &[&str], dir: &Path, tag: &str, n: usize) -> Vec<PathBuf> {
+    (0..n)
+        .map(|i| {
+            let p = dir.join(format!("{tag}_{i}.prtshard"));
+            ok(bake(asset, flags, &["--shard", &format!("{i}/{n}")], &p), "shard bake");
+            p
+        })
+        .collect()
+}
+
+fn merge(shards: &[PathBuf], out: &Path) -> Output {
+    bin().arg("merge").args(shards).arg("-q").arg("-o").arg(out).output().unwrap()
+}
+
+/// The USD layer without its wall-clock entries.
+fn usd_without_timings(p: &Path) -> String {
+    let t = std::fs::read_to_string(p).unwrap();
+    let kept: Vec<&str> = t.lines().filter(|l| !l.contains("\"prtbake:seconds\"") && !l.contains("\"prtbake:report\"")).collect();
+    assert_eq!(t.lines().count(), kept.len() + 2, "{}: expected one seconds and one report entry", p.display());
+    kept.join("\n")
+}
+
+#[test]
+fn merged_shards_equal_the_single_process_bake() {
+    let d = tempfile::tempdir().unwrap();
+    let asset = terrain(d.path(), "terrain.off", 0.35);
+    let base = ["--bands", "3", "--samples", "24", "--seed", "5"];
+    let cases: [(&str, &[&str]); 5] = [
+        ("shadowed", &["--transfer", "shadowed"]),
+        ("inter", &["--transfer", "interreflected", "--albedo", "0.9"]),
+        ("rgb", &["--transfer", "interreflected", "--albedo", "0.9,0.5,0.2"]),
+        ("glossy", &["--transfer", "shadowed", "--glossy"]),
+        ("rgbglossy", &["--transfer", "interreflected", "--albedo", "0.9,0.5,0.2", "--glossy"]),
+    ];
+    for (tag, kind) in cases {
+        let flags: Vec<&str> = base.iter().chain(kind).copied().collect();
+        let single_json = d.path().join(format!("{tag}.json"));
+        let single_usd = d.path().join(format!("{tag}.usda"));
+        ok(bake(&asset, &flags, &[], &single_json), "single bake");
+        ok(bake(&asset, &flags, &[], &single_usd), "single bake usd");
+        let want_json = std::fs::read(&single_json).unwrap();
+        let want_usd = usd_without_timings(&single_usd);
+        let v: serde_json::Value = serde_json::from_slice(&want_json).unwrap();
+        assert_eq!(v["points"], 121);
+        if tag != "shadowed" && tag != "glossy" {
+            assert!(v["report"]["solver"]["iterations"].as_u64().unwrap() > 0, "{tag}: the solve must run");
+        }
+        if tag.ends_with("glossy") {
+            assert!(v["transfer_matrix"].is_array(), "{tag}: glossy matrices expected");
+        }
+        assert!(usd_without_timings(&single_usd).contains("primvars:prt:transfer"), "{tag}: transfer primvar");
+        for n in [1, 3, 4] {
+            let parts = shards(&asset, &flags, d.path(), &format!("{tag}{n}"), n);
+            // Any order of the shard files.
+            let mut order = parts.clone();
+            order.reverse();
+            let mj = d.path().join(format!("{tag}_{n}_merged.json"));
+            ok(merge(&order, &mj), "merge json");
+            assert!(std::fs::read(&mj).unwrap() == want_json, "{tag}, {n} shards: merged JSON differs from the single-process bake");
+            let mu = d.path().join(format!("{tag}_{n}_merged.usda"));
+            ok(merge(&parts, &mu), "merge usd");
+            assert_eq!(usd_without_timings(&mu), want_usd, "{tag}, {n} shards: merged USD differs");
+        }
+    }
+}
+
+fn assert_refused(o: &Output, code: i32, names: &[&str], out: &Path) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(code), "{err}");
+    for n in names {
+        assert!(err.contains(n), "stderr should name {n}: {err}");
+    }
+    assert!(!out.exists(), "{} written by a refused merge", out.display());
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let asset = terrain(d.path(), "terrain.off", 0.35);
+    let flags = ["--bands", "2", "--samples", "16", "--transfer", "interreflected"];
+    let s = shards(&asset, &flags, d.path(), "a", 3);
+    let out = d.path().join("out.json");
+    let name = |p: &PathBuf| p.file_name().unwrap().to_string_lossy().into_owned();
+
+    // Missing shard 1/3.
+    assert_refused(&merge(&[s[0].clone(), s[2].clone()], &out), 4, &["1/3", "missing", &name(&s[0])], &out);
+    // Duplicate: the same shard under two names.
+    let dup = d.path().join("copy_of_a_2.prtshard");
+    std::fs::copy(&s[2], &dup).unwrap();
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), s[2].clone(), dup.clone()], &out), 4, &["duplicate", &name(&dup), &name(&s[2])], &out);
+    // Other settings (seed), and another split (4 shards).
+    let other_seed = shards(&asset, &[&flags[..], &["--seed", "9"]].concat(), d.path(), "seed", 3);
+    assert_refused(&merge(&[s[0].clone(), other_seed[1].clone(), s[2].clone()], &out), 4, &["different bake", &name(&other_seed[1])], &out);
+    // The byte comparison of the other test has teeth: another seed gives another output.
+    let (m1, m2) = (d.path().join("m1.json"), d.path().join("m2.json"));
+    ok(merge(&s, &m1), "merge");
+    ok(merge(&other_seed, &m2), "merge");
+    assert!(std::fs::read(&m1).unwrap() != std::fs::read(&m2).unwrap());
+    let four = shards(&asset, &flags, d.path(), "four", 4);
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), four[2].clone()], &out), 4, &["shard count", &name(&four[2])], &out);
+    // Another mesh with the same file name and point count (different asset fingerprint).
+    let sub = d.path().join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    let moved = terrain(&sub, "terrain.off", 0.3);
+    let other_mesh = shards(&moved, &flags, d.path(), "mesh", 3);
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), other_mesh[2].clone()], &out), 4, &["different bake", &name(&other_mesh[2])], &out);
+
+    // Corrupt files: one flipped payload byte, truncation, not a shard at all: exit 3.
+    let mut bytes = std::fs::read(&s[1]).unwrap();
+    let flipped = d.path().join("flipped.prtshard");
+    let k = bytes.len() - 100;
+    bytes[k] ^= 0x10;
+    std::fs::write(&flipped, &bytes).unwrap();
+    assert_refused(&merge(&[s[0].clone(), flipped.clone(), s[2].clone()], &out), 3, &["flipped.prtshard", "checksum"], &out);
+    let cut = d.path().join("cut.prtshard");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert_refused(&merge(&[s[0].clone(), cut.clone(), s[2].clone()], &out), 3, &["cut.prtshard"], &out);
+    let junk = d.path().join("junk.prtshard");
+    std::fs::write(&junk, b"{\"not\": \"a shard\"}").unwrap();
+    assert_refused(&merge(&[s[0].clone(), junk.clone(), s[2].clone()], &out), 3, &["junk.prtshard", "PRTSHARD"], &out);
+    assert_refused(&merge(&[s[0].clone(), d.path().join("nope.prtshard"), s[2].clone()], &out), 3, &["nope.prtshard"], &out);
+
+    // The asset changed between the shards and the merge: refused, naming the asset.
+    let mut t = std::fs::read_to_string(&asset).unwrap();
+    t = t.replacen("\n-1 -1 ", "\n-1.5 -1 ", 1);
+    std::fs::write(&asset, &t).unwrap();
+    assert_refused(&merge(&s, &out), 4, &["terrain.off", "changed"], &out);
+}
+
+#[test]
+fn shard_flag_is_checked() {
+    let d = tempfile::tempdir().unwrap();
+    let asset = terrain(d.path(), "terrain.off", 0.35);
+    let flags = ["--bands", "2", "--samples", "8"];
+    for bad in ["3/3", "1", "a/b", "0/0", "-1/2"] {
+        let out = d.path().join("x.prtshard");
+        let o = bake(&asset, &flags, &["--shard", bad], &out);
+        assert_eq!(o.status.code(), Some(2), "--shard {bad}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(!out.exists());
+    }
+    // A shard goes to .prtshard, a merge to .usda/.json only.
+    let o = bake(&asset, &flags, &["--shard", "0/2"], &d.path().join("x.json"));
+    assert_eq!(o.status.code(), Some(2));
+    let s = shards(&asset, &flags, d.path(), "b", 1);
+    assert_eq!(merge(&s, &d.path().join("x.prtshard")).status.code(), Some(2));
+    assert_eq!(merge(&s, &d.path().join("no_such_dir/x.json")).status.code(), Some(5));
+}
