@@ -177,43 +177,69 @@ fn hex(x: u128) -> String {
 
 /// The canonical `prtbake bake` arguments of `a` that decide its output (not `-o`, `--shard`,
 /// `--report`, `--quiet`). Floats print in Rust's shortest round-trip form, so they parse back
-/// to the same bits.
+/// to the same bits. `BakeArgs` is destructured without `..`: a new bake flag does not compile
+/// until it is replayed here (or listed as output-only).
 pub fn replay_args(a: &BakeArgs) -> Vec<String> {
     use clap::ValueEnum;
     fn name<T: ValueEnum>(v: &T) -> String {
         v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
     }
-    let mut v = vec![a.asset.display().to_string()];
+    let BakeArgs {
+        asset,
+        prim,
+        flatten,
+        probe,
+        layout,
+        convention,
+        bad_pixels,
+        output: _,
+        bands,
+        bands_error,
+        transfer,
+        glossy,
+        albedo,
+        samples,
+        target_error,
+        max_samples,
+        bounces,
+        solver_tolerance,
+        seed,
+        tracer,
+        report: _,
+        quiet: _,
+        shard: _,
+    } = a;
+    let mut v = vec![asset.display().to_string()];
     let mut opt = |k: &str, x: String| {
         v.push(k.to_string());
         v.push(x);
     };
-    if let Some(p) = &a.prim {
+    if let Some(p) = prim {
         opt("--prim", p.clone());
     }
-    opt("--probe", a.probe.display().to_string());
-    opt("--layout", name(&a.layout));
-    opt("--convention", name(&a.convention));
-    opt("--bad-pixels", name(&a.bad_pixels));
-    opt("--bands", a.bands.clone());
-    opt("--bands-error", a.bands_error.to_string());
-    opt("--transfer", name(&a.transfer));
-    opt("--albedo", a.albedo.clone());
-    if let Some(n) = a.samples {
+    opt("--probe", probe.display().to_string());
+    opt("--layout", name(layout));
+    opt("--convention", name(convention));
+    opt("--bad-pixels", name(bad_pixels));
+    opt("--bands", bands.clone());
+    opt("--bands-error", bands_error.to_string());
+    opt("--transfer", name(transfer));
+    opt("--albedo", albedo.clone());
+    if let Some(n) = samples {
         opt("--samples", n.to_string());
     }
-    if let Some(t) = a.target_error {
+    if let Some(t) = target_error {
         opt("--target-error", t.to_string());
     }
-    opt("--max-samples", a.max_samples.to_string());
-    opt("--bounces", a.bounces.clone());
-    opt("--solver-tolerance", a.solver_tolerance.to_string());
-    opt("--seed", a.seed.to_string());
-    opt("--tracer", name(&a.tracer));
-    if a.flatten {
+    opt("--max-samples", max_samples.to_string());
+    opt("--bounces", bounces.clone());
+    opt("--solver-tolerance", solver_tolerance.to_string());
+    opt("--seed", seed.to_string());
+    opt("--tracer", name(tracer));
+    if *flatten {
         v.push("--flatten".into());
     }
-    if a.glossy {
+    if *glossy {
         v.push("--glossy".into());
     }
     v

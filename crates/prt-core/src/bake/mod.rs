@@ -20,6 +20,9 @@
 //! plane, within `plane_tolerance` of the bounding-box diagonal), zero-albedo points trace no
 //! diffuse rays, grey albedo gives scalar transfer. [`Bake::run`] then traces, solves and returns
 //! a [`BakeOutput`] with its [`BakeReport`] (timings, rays, standard errors, solver residual).
+//! A farm splits the same work: [`Bake::run_shard`] on every [`Shard`] (any process, any
+//! machine), then [`Bake::finish`] on all the [`ShardResult`]s, bit-identical to `run` (see
+//! [`shard`]).
 //!
 //! # Example
 //! ```
