@@ -42,6 +42,24 @@ fn terrain(dir: &Path, name: &str, bump: f64) -> PathBuf {
     p
 }
 
+/// The same height field as a USD stage: `/World/Terrain` under a default prim, Z up.
+fn terrain_usda(dir: &Path) -> PathBuf {
+    let off = std::fs::read_to_string(terrain(dir, "t.off", 0.35)).unwrap();
+    let mut lines = off.lines().skip(2);
+    let pts: Vec<String> = lines.by_ref().take(121).map(|l| format!("({})", l.replace(' ', ", "))).collect();
+    let idx: Vec<String> = lines.map(|l| l[2..].replace(' ', ", ")).collect();
+    let t = format!(
+        "#usda 1.0\n(\n    defaultPrim = \"World\"\n    upAxis = \"Z\"\n)\n\ndef Xform \"World\"\n{{\n    def Mesh \"Terrain\"\n    {{\n        \
+         int[] faceVertexCounts = [{}]\n        int[] faceVertexIndices = [{}]\n        point3f[] points = [{}]\n    }}\n}}\n",
+        vec!["3"; idx.len()].join(", "),
+        idx.join(", "),
+        pts.join(", ")
+    );
+    let p = dir.join("terrain.usda");
+    std::fs::write(&p, t).unwrap();
+    p
+}
+
 fn ok(o: Output, what: &str) -> Output {
     assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
     o
@@ -116,6 +134,22 @@ fn merged_shards_equal_the_single_process_bake() {
             assert_eq!(usd_without_timings(&mu), want_usd, "{tag}, {n} shards: merged USD differs");
         }
     }
+}
+
+/// A USD asset baked to an override layer (`--prim`, sublayer path relative to the output).
+#[test]
+fn usd_asset_override_layer_merges_identically() {
+    let d = tempfile::tempdir().unwrap();
+    let asset = terrain_usda(d.path());
+    let flags = ["--prim", "/World/Terrain", "--bands", "3", "--samples", "16", "--albedo", "0.8,0.7,0.6"];
+    let single = d.path().join("single.usda");
+    ok(bake(&asset, &flags, &[], &single), "single bake");
+    let want = usd_without_timings(&single);
+    assert!(want.contains("subLayers") && want.contains("primvars:prt:transfer"), "{want:.400}");
+    let parts = shards(&asset, &flags, d.path(), "u", 3);
+    let merged = d.path().join("merged.usda");
+    ok(merge(&parts, &merged), "merge");
+    assert_eq!(usd_without_timings(&merged), want);
 }
 
 fn assert_refused(o: &Output, code: i32, names: &[&str], out: &Path) {
