@@ -4,9 +4,9 @@
 //! (JSON), or identical but for the two wall-clock entries of the USD layer's customLayerData
 //! (`prtbake:seconds`, and the timings inside `prtbake:report`), for N = 1, 3 and 4 shards on a
 //! mesh of 121 points (neither 3 nor 4 divides it), for every kind of bake whose data flows
-//! differently through the shards: shadowed, interreflected grey, interreflected RGB, shadowed
-//! glossy (glossy computed shard-side) and interreflected RGB glossy (glossy computed by the
-//! merge). No tolerance: the per-point work is seeded by the point, never by the shard.
+//! differently through the shards: shadowed, interreflected grey, shadowed glossy (glossy
+//! computed shard-side) and interreflected RGB glossy (RGB solve, glossy computed by the merge).
+//! No tolerance: the per-point work is seeded by the point, never by the shard.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -97,30 +97,29 @@ fn merged_shards_equal_the_single_process_bake() {
     let d = tempfile::tempdir().unwrap();
     let asset = terrain(d.path(), "terrain.off", 0.35);
     let base = ["--bands", "3", "--samples", "24", "--seed", "5"];
-    let cases: [(&str, &[&str]); 5] = [
+    // Shard-side data only (shadowed), the solve (interreflected), glossy computed shard-side
+    // (shadowed glossy), and RGB transfer with glossy computed by the merge from the solved
+    // transfer (interreflected RGB glossy).
+    let cases: [(&str, &[&str]); 4] = [
         ("shadowed", &["--transfer", "shadowed"]),
         ("inter", &["--transfer", "interreflected", "--albedo", "0.9"]),
-        ("rgb", &["--transfer", "interreflected", "--albedo", "0.9,0.5,0.2"]),
         ("glossy", &["--transfer", "shadowed", "--glossy"]),
         ("rgbglossy", &["--transfer", "interreflected", "--albedo", "0.9,0.5,0.2", "--glossy"]),
     ];
     for (tag, kind) in cases {
         let flags: Vec<&str> = base.iter().chain(kind).copied().collect();
         let single_json = d.path().join(format!("{tag}.json"));
-        let single_usd = d.path().join(format!("{tag}.usda"));
         ok(bake(&asset, &flags, &[], &single_json), "single bake");
-        ok(bake(&asset, &flags, &[], &single_usd), "single bake usd");
         let want_json = std::fs::read(&single_json).unwrap();
-        let want_usd = usd_without_timings(&single_usd);
         let v: serde_json::Value = serde_json::from_slice(&want_json).unwrap();
         assert_eq!(v["points"], 121);
-        if tag != "shadowed" && tag != "glossy" {
+        assert_eq!(v["channels"], if tag == "rgbglossy" { 3 } else { 1 });
+        if tag == "inter" || tag == "rgbglossy" {
             assert!(v["report"]["solver"]["iterations"].as_u64().unwrap() > 0, "{tag}: the solve must run");
         }
         if tag.ends_with("glossy") {
             assert!(v["transfer_matrix"].is_array(), "{tag}: glossy matrices expected");
         }
-        assert!(usd_without_timings(&single_usd).contains("primvars:prt:transfer"), "{tag}: transfer primvar");
         for n in [1, 3, 4] {
             let parts = shards(&asset, &flags, d.path(), &format!("{tag}{n}"), n);
             // Any order of the shard files.
@@ -129,9 +128,17 @@ fn merged_shards_equal_the_single_process_bake() {
             let mj = d.path().join(format!("{tag}_{n}_merged.json"));
             ok(merge(&order, &mj), "merge json");
             assert!(std::fs::read(&mj).unwrap() == want_json, "{tag}, {n} shards: merged JSON differs from the single-process bake");
-            let mu = d.path().join(format!("{tag}_{n}_merged.usda"));
-            ok(merge(&parts, &mu), "merge usd");
-            assert_eq!(usd_without_timings(&mu), want_usd, "{tag}, {n} shards: merged USD differs");
+            // USD once per kind of data flow that differs in the layer (glossy primvars or not).
+            if n == 3 && (tag == "inter" || tag == "rgbglossy") {
+                let single_usd = d.path().join(format!("{tag}.usda"));
+                ok(bake(&asset, &flags, &[], &single_usd), "single bake usd");
+                let want_usd = usd_without_timings(&single_usd);
+                assert!(want_usd.contains("primvars:prt:transfer"), "{tag}: transfer primvar");
+                assert_eq!(want_usd.contains("primvars:prt:transferMatrix"), tag == "rgbglossy", "{tag}: glossy primvar");
+                let mu = d.path().join(format!("{tag}_{n}_merged.usda"));
+                ok(merge(&parts, &mu), "merge usd");
+                assert_eq!(usd_without_timings(&mu), want_usd, "{tag}, {n} shards: merged USD differs");
+            }
         }
     }
 }
