@@ -192,14 +192,16 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     ok(merge(&s, &m1), "merge");
     ok(merge(&other_seed, &m2), "merge");
     assert!(std::fs::read(&m1).unwrap() != std::fs::read(&m2).unwrap());
-    let four = shards(&asset, &flags, d.path(), "four", 4);
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), four[2].clone()], &out), 4, &["shard count", &name(&four[2])], &out);
+    let four = d.path().join("four_2.prtshard");
+    ok(bake(&asset, &flags, &["--shard", "2/4"], &four), "shard bake");
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), four.clone()], &out), 4, &["shard count", &name(&four)], &out);
     // Another mesh with the same file name and point count (different asset fingerprint).
     let sub = d.path().join("sub");
     std::fs::create_dir(&sub).unwrap();
     let moved = terrain(&sub, "terrain.off", 0.3);
-    let other_mesh = shards(&moved, &flags, d.path(), "mesh", 3);
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), other_mesh[2].clone()], &out), 4, &["different bake", &name(&other_mesh[2])], &out);
+    let other_mesh = d.path().join("mesh_2.prtshard");
+    ok(bake(&moved, &flags, &["--shard", "2/3"], &other_mesh), "shard bake");
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), other_mesh.clone()], &out), 4, &["different bake", &name(&other_mesh)], &out);
 
     // Corrupt files: one flipped payload byte, truncation, not a shard at all: exit 3.
     let mut bytes = std::fs::read(&s[1]).unwrap();
