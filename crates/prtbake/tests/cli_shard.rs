@@ -195,7 +195,7 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     let four = d.path().join("four_2.prtshard");
     ok(bake(&asset, &flags, &["--shard", "2/4"], &four), "shard bake");
     assert_refused(&merge(&[s[0].clone(), s[1].clone(), four.clone()], &out), 4, &["shard count", &name(&four)], &out);
-    // Another mesh with the same file name and point count (different asset fingerprint).
+    // Another mesh of the same point count elsewhere (its path is part of the bake).
     let sub = d.path().join("sub");
     std::fs::create_dir(&sub).unwrap();
     let moved = terrain(&sub, "terrain.off", 0.3);
@@ -223,6 +223,10 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     t = t.replacen("\n-1 -1 ", "\n-1.5 -1 ", 1);
     std::fs::write(&asset, &t).unwrap();
     assert_refused(&merge(&s, &out), 4, &["terrain.off", "changed"], &out);
+    // Same arguments, same path, other content: the shards' fingerprints disagree.
+    let changed = d.path().join("changed_2.prtshard");
+    ok(bake(&asset, &flags, &["--shard", "2/3"], &changed), "shard bake");
+    assert_refused(&merge(&[s[0].clone(), s[1].clone(), changed.clone()], &out), 4, &["different bake", "fingerprints", &name(&changed)], &out);
 }
 
 #[test]
