@@ -159,6 +159,28 @@ fn usd_asset_override_layer_merges_identically() {
     assert_eq!(usd_without_timings(&merged), want);
 }
 
+/// Relative paths: shards baked in the asset's folder, merged from another folder, give what
+/// the single bake in the asset's folder gives (same `asset`/`probe` strings in the output).
+#[test]
+fn relative_paths_resolve_against_the_shards_folder() {
+    let d = tempfile::tempdir().unwrap();
+    terrain(d.path(), "terrain.off", 0.35);
+    std::fs::copy(probe(), d.path().join("sky.exr")).unwrap();
+    let run = |args: &[&str], cwd: &Path| {
+        ok(bin().args(args).args(["-q", "--bands", "2", "--samples", "16"]).current_dir(cwd).output().unwrap(), "bake")
+    };
+    run(&["bake", "terrain.off", "--probe", "sky.exr", "-o", "single.json"], d.path());
+    run(&["bake", "terrain.off", "--probe", "sky.exr", "--shard", "0/2", "-o", "s0.prtshard"], d.path());
+    run(&["bake", "terrain.off", "--probe", "sky.exr", "--shard", "1/2", "-o", "s1.prtshard"], d.path());
+    let elsewhere = tempfile::tempdir().unwrap();
+    let mut o = bin();
+    o.arg("merge").arg(d.path().join("s0.prtshard")).arg(d.path().join("s1.prtshard")).args(["-q", "-o", "merged.json"]);
+    ok(o.current_dir(elsewhere.path()).output().unwrap(), "merge");
+    let want = std::fs::read(d.path().join("single.json")).unwrap();
+    assert!(std::fs::read(elsewhere.path().join("merged.json")).unwrap() == want);
+    assert!(String::from_utf8_lossy(&want).contains("\"asset\":\"terrain.off\""));
+}
+
 fn assert_refused(o: &Output, code: i32, names: &[&str], out: &Path) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(code), "{err}");
