@@ -1,5 +1,5 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
-//! (per-vertex transfer of a mesh; `--shard I/N` for farms), `merge` (combines shards), `plot` (pictures of the SH kernel and basis), `demo` (the main
+//! (per-vertex transfer of a mesh), `plot` (pictures of the SH kernel and basis), `demo` (the main
 //! job on embedded defaults).
 
 mod bake;
