@@ -214,8 +214,8 @@ pub struct Prepared {
     pub mesh: BakeMesh,
     pub tracer: Box<dyn Tracer>,
     pub settings: BakeSettings,
-    /// Where the asset and probe were read (`--asset`/`--probe` resolved against the replay
-    /// folder of a merge; as given otherwise).
+    /// Where the asset and probe were read: as given, or resolved against the shards' folder
+    /// by a merge replaying their bake.
     pub asset_path: PathBuf,
     pub probe_path: PathBuf,
 }
