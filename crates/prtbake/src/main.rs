@@ -8,12 +8,14 @@ mod converge;
 mod demo;
 mod error;
 mod images;
+mod merge;
 mod plot;
 mod project;
 mod render;
 mod render_scene;
 mod render_view;
 mod scene;
+mod shard;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
@@ -37,6 +39,7 @@ struct Cli {
 enum Cmd {
     Project(project::ProjectArgs),
     Bake(bake::BakeArgs),
+    Merge(merge::MergeArgs),
     Plot(plot::PlotArgs),
     Converge(converge::ConvergeArgs),
     BenchBake(bench::BenchArgs),
@@ -61,6 +64,7 @@ fn run(cmd: Cmd) -> Result<(), CliError> {
     match cmd {
         Cmd::Project(a) => project::run(&a),
         Cmd::Bake(a) => bake::run(&a),
+        Cmd::Merge(a) => merge::run(&a),
         Cmd::Plot(a) => plot::run(&a),
         Cmd::Converge(a) => converge::run(&a),
         Cmd::BenchBake(a) => bench::run(&a),
