@@ -2,6 +2,7 @@
 //!
 //! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate; every format OpenImageIO
 //!   reads with the `oiio` feature) and the bad-pixel policy.
+//! - [`probe_hdr`]: Radiance RGBE `.hdr` (flat and run-length scanlines), pure Rust.
 //! - `oiio` (feature `oiio`): the safe wrapper over `oiio-sys`, the only module with `unsafe`.
 //! - [`mesh`]: meshes (OBJ, OFF, PLY).
 //! - [`usd_read`]: scenes (USD through openusd, and the [`mesh`] formats) with their topology.
@@ -17,6 +18,7 @@ pub mod mesh;
 pub mod oiio;
 pub mod output;
 pub mod probe;
+pub mod probe_hdr;
 pub mod usd_read;
 pub mod usd_write;
 

@@ -1,7 +1,8 @@
 //! Reading light probes and the bad-pixel policy.
 //!
 //! [`read_probe`] reads any format OpenImageIO reads with the `oiio` feature, and OpenEXR through
-//! the pure-Rust `exr` crate (DWAB included) without it. [`read_cube_faces`] reads a cube map
+//! the pure-Rust `exr` crate (DWAB included) and Radiance `.hdr` through [`crate::probe_hdr`]
+//! without it. [`read_cube_faces`] reads a cube map
 //! stored as six files. [`sanitize`] applies the [`BadPixels`] policy.
 //!
 //! # Bad pixels
@@ -104,8 +105,9 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
 /// With the `oiio` feature every format OpenImageIO reads (OpenEXR, Radiance `.hdr`, TIFF, PNG,
 /// JPEG, tiled and mipmapped `.tx` at full resolution, ...) goes through [`crate::oiio::read`]:
 /// 8-bit sRGB images are linearised, grey images replicated to RGB, alpha dropped. Without it,
-/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included) and any other
-/// extension is an [`IoError::Input`] that names the feature to enable.
+/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included), Radiance `.hdr`
+/// and `.pic` by [`crate::probe_hdr::read_hdr`] (pure Rust, bit-identical to OpenImageIO on
+/// RGBE), and any other extension is an [`IoError::Input`] that names the feature to enable.
 pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     if !path.exists() {
         return Err(IoError::input(path, "no such file"));
@@ -119,11 +121,13 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         match ext.as_str() {
             "exr" => read_exr(path),
+            "hdr" | "pic" => crate::probe_hdr::read_hdr(path),
             _ => Err(IoError::input(
                 path,
                 format!(
-                    "unsupported probe format '.{ext}': this build reads OpenEXR (.exr) only; \
-                     build with `--features oiio` (OpenImageIO) for .hdr, .tif, .png, .jpg, .tx and more"
+                    "unsupported probe format '.{ext}': this build reads OpenEXR (.exr) and Radiance \
+                     (.hdr, .pic) only; build with `--features oiio` (OpenImageIO) for .tif, .png, .jpg, \
+                     .tx and more"
                 ),
             )),
         }
@@ -259,8 +263,8 @@ mod tests {
     #[test]
     fn other_formats_name_the_feature() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("probe.hdr");
-        std::fs::write(&p, b"#?RADIANCE\n").unwrap();
+        let p = dir.path().join("probe.tif");
+        std::fs::write(&p, b"II*\0").unwrap();
         let e = read_probe(&p).unwrap_err().to_string();
         assert!(e.contains("--features oiio"), "{e}");
     }

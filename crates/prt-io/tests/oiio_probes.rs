@@ -291,3 +291,16 @@ fn forged_huge_header_is_rejected_before_allocation() {
     assert!(msg.contains("exceeds the limit") || msg.contains("1000000"), "{msg}");
     assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS);
 }
+
+#[test]
+fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
+    // Both follow rgbe.c (mantissa * 2^(e - 136), no half-unit offset): exact equality expected.
+    for name in ["preview_studio.hdr", "preview_landscape.hdr"] {
+        let p = hdr_probe(name);
+        let a = read_probe(&p).unwrap();
+        let b = prt_io::probe_hdr::read_hdr(&p).unwrap();
+        assert_eq!((a.width, a.height), (b.width, b.height), "{name}");
+        let diff = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x != y).count();
+        assert_eq!(diff, 0, "{name}: {diff} texels differ between OpenImageIO and probe_hdr");
+    }
+}

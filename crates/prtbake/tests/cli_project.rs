@@ -145,10 +145,16 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     // (With `--features oiio` OpenImageIO reads every probe and words its own messages.)
     let oiio = cfg!(feature = "oiio");
     fails_with(&[&os("project"), junk.as_os_str()], 3, if oiio { "not an OpenEXR file" } else { "not a readable OpenEXR" });
-    // Unsupported extension in the default build; a header without pixels with OpenImageIO.
+    // A Radiance header without pixels (read in every build).
     let hdr = d.join("probe.hdr");
     std::fs::write(&hdr, b"#?RADIANCE\n").unwrap();
-    fails_with(&[&os("project"), hdr.as_os_str()], 3, if oiio { "probe.hdr" } else { "--features oiio" });
+    fails_with(&[&os("project"), hdr.as_os_str()], 3, "probe.hdr");
+    // Unsupported extension in the default build.
+    if !oiio {
+        let tif = d.join("probe.tif");
+        std::fs::write(&tif, b"II*\0").unwrap();
+        fails_with(&[&os("project"), tif.as_os_str()], 3, "--features oiio");
+    }
     // NaN texels are rejected by default, accepted with --bad-pixels zero.
     let nan = d.join("nan.exr");
     write_exr(&nan, 16, 8, |x, y| if (x, y) == (3, 2) { [f32::NAN, 0.0, 0.0] } else { [1.0; 3] });
