@@ -49,3 +49,45 @@ impl IoError {
         IoError::Output { path: path.to_path_buf(), msg: msg.to_string() }
     }
 }
+
+/// Runs a third-party decoder as the last line of defence against its panics: a panic becomes an
+/// [`IoError::Input`] naming the file and the reader (and prints nothing: [`quiet_panics`] keeps
+/// the default hook from writing a backtrace for a panic that is handled). Size limits checked
+/// before calling the decoder remain the first line (a forged header must not allocate).
+pub fn guarded<T>(path: &Path, reader: &str, f: impl FnOnce() -> Result<T, IoError>) -> Result<T, IoError> {
+    quiet_panics::install();
+    quiet_panics::ACTIVE.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    quiet_panics::ACTIVE.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+    r.unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown fault".into());
+        Err(IoError::input(path, format!("malformed file: the {reader} failed on it ({why})")))
+    })
+}
+
+/// A panic hook that stays silent while a [`guarded`] call runs (on any thread: decoders may use
+/// worker threads) and defers to the previous hook otherwise.
+pub mod quiet_panics {
+    use std::sync::atomic::AtomicUsize;
+    use std::sync::Once;
+
+    /// Number of [`super::guarded`] calls in progress.
+    pub static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+
+    /// Installs the hook once per process.
+    pub fn install() {
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            let prev = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if ACTIVE.load(std::sync::atomic::Ordering::SeqCst) == 0 {
+                    prev(info);
+                }
+            }));
+        });
+    }
+}

@@ -25,10 +25,13 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let mesh = match ext.as_str() {
-        "obj" => read_obj(path)?,
+        "obj" => {
+            let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
+            crate::guarded(path, "OBJ reader (tobj)", || parse_obj(&bytes).map_err(|m| IoError::input(path, m)))?
+        }
         "ply" => {
             let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
-            parse_ply(&bytes).map_err(|m| IoError::input(path, m))?
+            crate::guarded(path, "PLY reader (ply-rs)", || parse_ply(&bytes).map_err(|m| IoError::input(path, m)))?
         }
         "off" => {
             let text = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
@@ -45,10 +48,13 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     Ok(mesh)
 }
 
-fn read_obj(path: &Path) -> Result<MeshData, IoError> {
+/// Parses Wavefront OBJ text through `tobj` (triangulated; material libraries are not read: the
+/// bake takes its albedo from the command line).
+pub fn parse_obj(bytes: &[u8]) -> Result<MeshData, String> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-    let (models, _materials) = tobj::load_obj(path, &opts)
-        .map_err(|e| IoError::input(path, format!("cannot parse OBJ: {e}")))?;
+    let mut reader = std::io::BufReader::new(bytes);
+    let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| format!("cannot parse OBJ: {e}"))?;
     let mut out = MeshData::default();
     let mut corner_normals = Vec::new();
     let mut all_have_normals = true;
@@ -63,15 +69,16 @@ fn read_obj(path: &Path) -> Result<MeshData, IoError> {
         for (f, tri) in m.indices.chunks_exact(3).enumerate() {
             let idx = [0, 1, 2].map(|k| base + tri[k] as u64);
             if idx.iter().any(|&i| i > u32::MAX as u64) {
-                return Err(IoError::data(path, "more than 2^32 vertices"));
+                return Err("more than 2^32 vertices".to_string());
             }
             out.indices.push(idx.map(|i| i as u32));
             if has_n {
                 for k in 0..3 {
                     let ni = m.normal_indices[3 * f + k] as usize;
-                    let n = m.normals.get(3 * ni..3 * ni + 3).ok_or_else(|| {
-                        IoError::data(path, format!("face {f} uses normal {ni}, which does not exist"))
-                    })?;
+                    let n = m
+                        .normals
+                        .get(3 * ni..3 * ni + 3)
+                        .ok_or_else(|| format!("face {f} uses normal {ni}, which does not exist"))?;
                     corner_normals.push([n[0], n[1], n[2]]);
                 }
             }
@@ -88,6 +95,7 @@ fn read_obj(path: &Path) -> Result<MeshData, IoError> {
 /// `vertex_indices` (or `vertex_index`) list; n-gons are fan-triangulated.
 pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
     use ply_rs::ply::Property as P;
+    check_ply_counts(bytes)?;
     let parser = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new();
     let mut cur = std::io::Cursor::new(bytes);
     let ply = parser.read_ply(&mut cur).map_err(|e| format!("cannot parse PLY: {e}"))?;
@@ -141,6 +149,27 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
         out.corner_normals = Some(out.indices.iter().flat_map(|t| t.map(|i| normals[i as usize])).collect());
     }
     Ok(out)
+}
+
+/// Bounds the element counts of a PLY header by the bytes after it (every element takes at least
+/// one byte in every encoding), before `ply-rs` allocates anything from them.
+fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
+    let Some(end) = bytes.windows(10).position(|w| w == b"end_header") else {
+        return Ok(()); // ply-rs reports the missing header
+    };
+    let data = bytes.len().saturating_sub(end + 10);
+    for line in String::from_utf8_lossy(&bytes[..end]).lines() {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        if let ["element", name, count] = t.as_slice() {
+            let n: u64 = count.parse().map_err(|_| format!("element '{name}': bad count '{count}'"))?;
+            if n > data as u64 {
+                return Err(format!(
+                    "element '{name}' count {n} is larger than the file allows ({data} bytes after the header)"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Parses OFF text (`OFF`, `COFF`, `NOFF`, `CNOFF` headers; counts may share the header line;
@@ -260,6 +289,39 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
             return Err(format!("face corner {i} has a non-finite normal"));
         }
     }
+    check_triangles(&m.positions, &m.indices)
+}
+
+/// Faults of a triangle list (indices already in range) that make a bake meaningless:
+/// - every triangle has zero area (collinear or repeated vertices): nothing to bake. Some
+///   degenerate triangles among others are fine: the tracer drops and counts them.
+/// - the same triangle twice with the same winding (an authoring error: coincident faces shadow
+///   each other at random). The same vertices in opposite windings are kept: that is how
+///   double-sided cards are built.
+pub fn check_triangles(positions: &[[f32; 3]], tris: &[[u32; 3]]) -> Result<(), String> {
+    let p = |i: u32| glam::DVec3::from(positions[i as usize].map(f64::from));
+    let zero = |t: &[u32; 3]| (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
+    if !tris.is_empty() && tris.iter().all(zero) {
+        return Err(format!(
+            "all {} triangles have zero area (collinear or repeated vertices): nothing to bake",
+            tris.len()
+        ));
+    }
+    let mut seen = std::collections::HashMap::with_capacity(tris.len());
+    for (j, t) in tris.iter().enumerate() {
+        // Rotate so the smallest index comes first: one key per winding.
+        let r = (0..3).min_by_key(|&k| t[k]).unwrap_or(0);
+        let key = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
+        if key[0] == key[1] || key[1] == key[2] {
+            continue; // repeated vertex: degenerate, not a duplicate face
+        }
+        if let Some(i) = seen.insert(key, j) {
+            return Err(format!(
+                "triangles {i} and {j} are duplicates (the same vertices {t:?} in the same winding): \
+                 coincident faces shadow each other"
+            ));
+        }
+    }
     Ok(())
 }
 
@@ -312,5 +374,26 @@ mod tests {
         assert!(e.contains("not an OFF"), "{e}");
         let m = parse_off("OFF\n3 1 0\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
         assert!(validate(&m).unwrap_err().contains("non-finite"));
+    }
+
+    #[test]
+    fn degenerate_only_and_duplicate_triangles() {
+        let p = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        // Collinear and repeated-vertex triangles only.
+        let e = check_triangles(&p, &[[0, 1, 2], [0, 0, 3]]).unwrap_err();
+        assert!(e.contains("all 2 triangles have zero area"), "{e}");
+        // One good triangle among degenerate ones is fine.
+        check_triangles(&p, &[[0, 1, 2], [0, 1, 3], [3, 3, 3]]).unwrap();
+        // Same winding (rotated) is a duplicate; the opposite winding is a double-sided face.
+        let e = check_triangles(&p, &[[0, 1, 3], [1, 3, 0]]).unwrap_err();
+        assert!(e.contains("triangles 0 and 1 are duplicates"), "{e}");
+        check_triangles(&p, &[[0, 1, 3], [0, 3, 1]]).unwrap();
+    }
+
+    #[test]
+    fn ply_forged_counts_fail_before_parsing() {
+        let f = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nend_header\n0\n";
+        let e = parse_ply(f.as_bytes()).unwrap_err();
+        assert!(e.contains("count 1000000000 is larger than the file allows"), "{e}");
     }
 }

@@ -62,8 +62,10 @@ pub fn read_exr(path: &Path) -> Result<Image, IoError> {
 pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     use exr::prelude::{read, ReadChannels, ReadLayers};
     use std::io::Cursor;
-    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
-        .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))?;
+    let meta = crate::guarded(path, "OpenEXR header reader (exr crate)", || {
+        exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
+            .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))
+    })?;
     let header = meta
         .headers
         .first()
@@ -78,7 +80,7 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     }
     // The exr crate has no unsafe code but may panic on some malformed files: turn that into an
     // input error too.
-    let res = std::panic::catch_unwind(|| {
+    let img = crate::guarded(path, "OpenEXR decoder (exr crate)", || {
         read()
             .no_deep_data()
             .largest_resolution_level()
@@ -92,12 +94,9 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
             .first_valid_layer()
             .all_attributes()
             .from_buffered(Cursor::new(bytes))
-    });
-    match res {
-        Ok(Ok(img)) => Ok(img.layer_data.channel_data.pixels),
-        Ok(Err(e)) => Err(IoError::input(path, format!("cannot decode OpenEXR: {e}"))),
-        Err(_) => Err(IoError::input(path, "cannot decode OpenEXR: the decoder failed on malformed data")),
-    }
+            .map_err(|e| IoError::input(path, format!("cannot decode OpenEXR: {e}")))
+    })?;
+    Ok(img.layer_data.channel_data.pixels)
 }
 
 /// Reads a probe as linear float RGB, row 0 on top.

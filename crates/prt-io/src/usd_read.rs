@@ -103,7 +103,7 @@ pub fn read_scene(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
         return Err(IoError::input(path, "no such file"));
     }
     if is_usd_path(path) {
-        return read_usd(path, prim);
+        return crate::guarded(path, "USD reader (openusd 0.6.0)", || read_usd(path, prim));
     }
     if prim.is_some() {
         return Err(IoError::input(path, "--prim applies to USD assets only"));
@@ -466,6 +466,7 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
     if triangles.is_empty() {
         return Err(Fault::Data("the mesh has no faces with 3 or more vertices".into()));
     }
+    crate::mesh::check_triangles(&positions, &triangles).map_err(Fault::Data)?;
     let nf = counts.len();
     let nc = fvi.len();
 

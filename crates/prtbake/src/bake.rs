@@ -3,6 +3,7 @@
 //! `prt_io::usd_write`) or as a documented JSON result.
 
 use crate::error::CliError;
+use crate::log;
 use crate::scene;
 use prt_io::{usd_read, usd_write};
 use prt_io::output::write_atomic;
@@ -41,7 +42,10 @@ pub enum TracerArg {
         --transfer interreflected --albedo 0.8,0.6,0.5 --target-error 1e-3 --report report.json\n  \
         prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7\n  \
         prtbake bake hero.usdc --probe sky.exr -o hero_prt.usda            # override layer\n  \
-        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten"
+        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten\n  \
+        prtbake --json bake hero.usdc --probe sky.hdr -o hero_prt.usda 2> log.jsonl   # for wrappers\n\n\
+        Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
+        5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct BakeArgs {
     /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a
@@ -109,9 +113,6 @@ pub struct BakeArgs {
     /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
 }
 
 /// The transfer kind a `--transfer` names.
@@ -198,11 +199,7 @@ struct BakeFile<'a> {
 
 /// `prtbake bake`.
 pub fn run(a: &BakeArgs) -> Result<(), CliError> {
-    let say = |s: &str| {
-        if !a.quiet {
-            eprintln!("{s}");
-        }
-    };
+    let say = |s: &str| log::info(s);
     let albedo = parse_albedo(&a.albedo)?;
     if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
         if !p.is_dir() {
@@ -254,7 +251,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     // Scene (every mesh merged: they shadow each other) and tracer.
     let scene_in = usd_read::read_scene(&a.asset, a.prim.as_deref())?;
     for w in &scene_in.warnings {
-        say(&format!("{}: warning: {w}", a.asset.display()));
+        log::warning(&a.asset, w);
     }
     say(&format!(
         "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
@@ -290,22 +287,12 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     };
     settings.solver.tolerance = a.solver_tolerance;
     let job = Bake::new(&mesh, settings).map_err(|e| CliError::Usage(e.to_string()))?;
-    if !a.quiet {
-        eprintln!("{}", job.plan());
-    }
-    let bar = (!a.quiet).then(progress_bar);
-    let progress = |p: bake::Progress| {
-        if let Some(b) = &bar {
-            b.set_length(p.total as u64);
-            b.set_position(p.done as u64);
-            b.set_message(p.phase);
-        }
-    };
+    log::event("plan", &job.plan().to_string(), serde_json::json!({ "plan": job.plan() }));
+    let bar = log::Progress::new("points");
+    let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     let out = job.run_with_progress(tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    say(&out.report.to_string());
+    bar.finish();
+    log::event("report", &out.report.to_string(), serde_json::json!({ "report": &out.report }));
 
     // The exit radiance the probe gives each point (RGB), and the per-point error figure.
     let nc = bands * bands;
@@ -359,7 +346,10 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         write_atomic(&a.output, &text)?;
     }
-    say(&format!("wrote {}", a.output.display()));
+    if let Some(r) = &a.report {
+        log::wrote(r, false);
+    }
+    log::wrote(&a.output, false);
     Ok(())
 }
 
@@ -420,14 +410,3 @@ mod erased {
         }
     }
 }
-
-fn progress_bar() -> indicatif::ProgressBar {
-    let b = indicatif::ProgressBar::new(0);
-    b.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>8} [{bar:40}] {pos}/{len} points, {eta} left")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    b
-}
-

@@ -17,7 +17,7 @@ use std::time::Instant;
 #[derive(Debug, Args)]
 #[command(
     about = "Time one bake of a mesh: rays per second and the tracer's share of the work",
-    after_help = "Example:\n  tools/fetch_assets_meshes && prtbake bench-bake tools/.cache/meshes/armadillo.off --samples 1024 --bands 4"
+    after_help = "Example:\n  tools/fetch_assets_meshes && prtbake bench-bake tools/.cache/meshes/armadillo.off --samples 1024 --bands 4\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct BenchArgs {
     /// The mesh (.obj or .off), e.g. tools/.cache/meshes/armadillo.off from tools/fetch_assets_meshes.

@@ -44,7 +44,7 @@ pub const REFERENCE_SEED_OFFSET: u64 = 0x9E37_79B9;
     about = "Error of the bake against a high-sample reference, per sample count and sampling strategy",
     after_help = "Example:\n  prtbake converge bunny.obj --probe sky.exr --samples-list 16,64,256,1024 \\\n      \
         --strategies sobol,random --reference-samples 16384 -o bunny_converge\n  \
-        writes bunny_converge.csv, bunny_converge.json and bunny_converge.png"
+        writes bunny_converge.csv, bunny_converge.json and bunny_converge.png\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct ConvergeArgs {
     /// The mesh (.obj or .off).
@@ -77,8 +77,6 @@ pub struct ConvergeArgs {
     /// Output prefix: writes PREFIX.csv, PREFIX.json, PREFIX.png.
     #[arg(short, long)]
     pub output: PathBuf,
-    #[arg(long, short)]
-    pub quiet: bool,
 }
 
 /// One run of the sweep.
@@ -159,11 +157,7 @@ fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
 
 /// `prtbake converge`.
 pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
-    let say = |s: &str| {
-        if !a.quiet {
-            eprintln!("{s}");
-        }
-    };
+    let say = crate::log::info;
     if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
         return Err(CliError::Usage("--samples-list: counts must be at least 2".into()));
     }

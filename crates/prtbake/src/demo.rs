@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 #[command(
     about = "The main job on embedded defaults: bake the shipped CC0 cow under the shipped CC0 probe",
-    after_help = "Example:\n  prtbake demo    # writes prtbake-demo/{cow_prt.usda, cow_report.json, probe_sh.json, probe_sh_strip.png}"
+    after_help = "Examples:\n  prtbake demo --out-dir /tmp/prt-demo --samples 64\n  prtbake demo    # writes prtbake-demo/{cow_prt.usda, cow_report.json, probe_sh.json, probe_sh_strip.png}\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct DemoArgs {
     /// Output folder (created if missing).
@@ -76,7 +76,7 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     ];
     for step in steps {
         let shown: Vec<String> = step.iter().map(|s| s.to_string_lossy().into_owned()).collect();
-        eprintln!("\n$ prtbake {}", shown.join(" "));
+        crate::log::info(&format!("\n$ prtbake {}", shown.join(" ")));
         let cli = crate::Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
             .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
         crate::run(cli.cmd)?;

@@ -16,6 +16,9 @@ pub mod exit {
     pub const DATA: i32 = 4;
     /// An output could not be written (nothing partial is left behind).
     pub const OUTPUT: i32 = 5;
+    /// Interrupted by SIGINT (Ctrl-C), SIGTERM or SIGHUP: temporary files removed, nothing
+    /// partial left behind (128 + SIGINT, the shell's convention).
+    pub const INTERRUPTED: i32 = 130;
 }
 
 /// An error with the file it concerns and the exit code it maps to. File errors are prt-io's
@@ -36,6 +39,15 @@ impl CliError {
     }
     pub fn output(path: &Path, msg: impl std::fmt::Display) -> Self {
         CliError::Io(prt_io::IoError::output(path, msg))
+    }
+    /// The file the error concerns, if any.
+    pub fn file(&self) -> Option<&Path> {
+        match self {
+            CliError::Io(prt_io::IoError::Input { path, .. })
+            | CliError::Io(prt_io::IoError::Data { path, .. })
+            | CliError::Io(prt_io::IoError::Output { path, .. }) => Some(path),
+            _ => None,
+        }
     }
     pub fn exit_code(&self) -> i32 {
         match self {

@@ -8,6 +8,7 @@ mod converge;
 mod demo;
 mod error;
 mod images;
+mod log;
 mod plot;
 mod project;
 mod scene;
@@ -23,12 +24,25 @@ use error::{exit, CliError};
     long_about = "Bake spherical-harmonic lighting and precomputed radiance transfer.\n\n\
         SH convention: real orthonormal with Condon-Shortley phase, index l(l+1)+m, z polar axis.\n\
         Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data,\n\
-        5 output not writable."
+        5 output not writable, 130 interrupted (SIGINT/SIGTERM; no partial output is left).\n\
+        Logs go to stderr: text, or one JSON object per line with --json; --quiet keeps errors only.",
+    after_help = EXIT_CODES
 )]
 struct Cli {
+    /// Log one JSON object per line on stderr ({"level","event","message",...}); for `project`,
+    /// also print the coefficients as JSON on stdout.
+    #[arg(long, global = true)]
+    json: bool,
+    /// Print nothing on stderr but errors (results on stdout are still printed).
+    #[arg(long, short, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     cmd: Cmd,
 }
+
+/// The exit-code table every `--help` ends with.
+pub const EXIT_CODES: &str = "Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, \
+    4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left).";
 
 #[derive(Subcommand)]
 enum Cmd {
@@ -41,14 +55,59 @@ enum Cmd {
 }
 
 fn main() {
-    let cli = Cli::parse();
-    let res = run(cli.cmd);
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // --help and --version are "errors" that exit 0; usage errors are logged as JSON
+            // under --json too (the flag is looked for by hand: parsing failed).
+            let json = std::env::args_os().skip(1).take_while(|a| a != "--").any(|a| a == "--json");
+            if json && e.use_stderr() {
+                let msg = e.kind().to_string();
+                log::init(true, false);
+                log::error(&format!("{msg}: {}", e.to_string().lines().next().unwrap_or("").trim_start_matches("error: ")), exit::USAGE, None);
+                std::process::exit(exit::USAGE);
+            }
+            e.exit()
+        }
+    };
+    log::init(cli.json, cli.quiet);
+    install_interrupt_handler();
+    // A panic is a bug: exit 1 with a message rather than Rust's 101.
+    let res = std::panic::catch_unwind(|| run(cli.cmd))
+        .unwrap_or_else(|p| {
+            let why = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned());
+            Err(CliError::Internal(format!("unexpected failure ({}); please report", why.unwrap_or_default())))
+        });
     match res {
         Ok(()) => std::process::exit(exit::OK),
         Err(e) => {
-            eprintln!("prtbake: error: {e}");
+            log::error(&e.to_string(), e.exit_code(), e.file());
             std::process::exit(e.exit_code());
         }
+    }
+}
+
+/// SIGINT (Ctrl-C), SIGTERM (Slurm's scancel and time limit) and SIGHUP: remove the temporary
+/// files of writes in progress, block any further rename, and exit 130, so that an interrupted
+/// run leaves neither a partial output nor a temporary file, and existing outputs unchanged.
+fn install_interrupt_handler() {
+    let r = ctrlc::set_handler(|| {
+        let (removed, lock) = prt_io::output::abort_in_flight();
+        // The registry stays locked until the process is gone: no output can appear after this.
+        std::mem::forget(lock);
+        let msg = "interrupted: no output written";
+        if log::json() {
+            eprintln!(
+                "{}",
+                log::line("error", "interrupted", msg, serde_json::json!({ "exit_code": exit::INTERRUPTED, "removed": removed }))
+            );
+        } else {
+            eprintln!("prtbake: {msg}");
+        }
+        std::process::exit(exit::INTERRUPTED);
+    });
+    if let Err(e) = r {
+        log::warning(std::path::Path::new("prtbake"), &format!("cannot install the interrupt handler: {e}"));
     }
 }
 

@@ -52,7 +52,10 @@ pub fn draw_labels(img: &mut Rgb8, labels: &[(i32, i32, String)], size: f64) -> 
 
 /// Arguments of `prtbake plot`.
 #[derive(Debug, Args)]
-#[command(about = "Plot the SH clamped-cosine kernel or the SH basis functions (PNG)")]
+#[command(
+    about = "Plot the SH clamped-cosine kernel or the SH basis functions (PNG)",
+    after_help = "Examples:\n  prtbake plot kernel --bands 3,5 -o kernel.png\n  prtbake plot basis --bands 5 -o basis.png\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
+)]
 pub struct PlotArgs {
     #[command(subcommand)]
     pub what: PlotCmd,
@@ -68,7 +71,7 @@ pub enum PlotCmd {
 #[derive(Debug, Args)]
 #[command(
     about = "The clamped cosine max(cos θ, 0) and its SH approximations: against θ and as a polar plot",
-    after_help = "Example:\n  prtbake plot kernel --bands 3,5 -o kernel.png"
+    after_help = "Example:\n  prtbake plot kernel --bands 3,5 -o kernel.png\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct KernelArgs {
     /// Band counts of the approximations, comma separated (each 1..=64, at most 8).
@@ -83,7 +86,7 @@ pub struct KernelArgs {
 #[derive(Debug, Args)]
 #[command(
     about = "The real SH basis y_lm of the first bands as spherical functions (radius |y_lm|, colour = sign)",
-    after_help = "Example:\n  prtbake plot basis --bands 5 -o basis.png"
+    after_help = "Example:\n  prtbake plot basis --bands 5 -o basis.png\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct BasisArgs {
     /// Number of bands n (l = 0..n-1), 1..=8.
@@ -104,7 +107,7 @@ pub fn run(a: &PlotArgs) -> Result<(), CliError> {
         PlotCmd::Basis(b) => (basis(b.bands, b.panel)?, &b.output),
     };
     images::write_png(out, &img)?;
-    println!("wrote {}", out.display());
+    crate::log::wrote(&out, true);
     Ok(())
 }
 

@@ -78,7 +78,11 @@ pub enum WindowArg {
         prtbake project studio.exr --bands 9 --convention blender --window auto --json -o sh.json\n  \
         prtbake project cube.exr --layout cube --bands 5 --irradiance\n  \
         prtbake project courtyard.exr --convention blender --bands 3 --reconstruct sh3.exr --png sh3.png\n  \
-        prtbake project courtyard.exr --convention blender --reconstruct-all strip.png"
+        prtbake project courtyard.exr --convention blender --reconstruct-all strip.png\n  \
+        prtbake project sky.hdr --bands 3 --json > sh.json    # JSON coefficients on stdout, JSON logs on stderr\n\n\
+        --json (global): the coefficients as JSON on stdout instead of the table.\n\
+        Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
+        5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct ProjectArgs {
     /// The probe image (OpenEXR; with the `oiio` feature any format OpenImageIO reads), or for
@@ -102,9 +106,6 @@ pub struct ProjectArgs {
     /// Output irradiance E_lm = A_l L_lm (Ramamoorthi-Hanrahan) instead of radiance.
     #[arg(long)]
     pub irradiance: bool,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    pub json: bool,
     /// Write the JSON result to this file (atomically) as well.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
@@ -177,7 +178,7 @@ pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
     check_picture_args(a)?;
     let mut img = read_layout(&a.probe, a.layout)?;
     let res = project_image(&a.probe, &mut img, a)?;
-    emit(&res, a.json, a.output.as_deref())?;
+    emit(&res, crate::log::json(), a.output.as_deref())?;
     write_pictures(a, &img, &res)
 }
 
@@ -315,10 +316,8 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
         images::write_png(p, &strip)?;
         wrote.push(p);
     }
-    if !a.json {
-        for p in wrote {
-            println!("wrote {}", p.display());
-        }
+    for p in wrote {
+        crate::log::wrote(p, true);
     }
     Ok(())
 }
@@ -440,6 +439,7 @@ fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliEr
     let text = serde_json::to_string_pretty(res).map_err(|e| CliError::Internal(e.to_string()))?;
     if let Some(p) = out {
         write_atomic(p, format!("{text}\n").as_bytes())?;
+        crate::log::wrote(p, false);
     }
     if json {
         println!("{text}");
