@@ -1,0 +1,18 @@
+#![no_main]
+// USD through openusd 0.6.0, which reads paths only: the first byte picks the extension (usda,
+// usdc, usdz), the rest is written to a temporary file. `read_scene` guards openusd with
+// catch_unwind (a panic becomes an input error): what is fuzzed here is what the CLI does, plus
+// hangs, aborts and memory blow-ups, which no guard catches.
+use std::io::Write;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    let Some((&sel, body)) = data.split_first() else { return };
+    let ext = ["usda", "usdc", "usdz"][sel as usize % 3];
+    let Ok(mut f) = tempfile::Builder::new().suffix(&format!(".{ext}")).tempfile() else { return };
+    if f.write_all(body).is_err() {
+        return;
+    }
+    if let Ok(s) = prt_io::usd_read::read_scene(f.path(), None) {
+        prt_io_fuzz::check_scene(s);
+    }
+});
