@@ -160,6 +160,11 @@ fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
     let data = bytes.len().saturating_sub(end + 10);
     for line in String::from_utf8_lossy(&bytes[..end]).lines() {
         let t: Vec<&str> = line.split_whitespace().collect();
+        // ply-rs parses every header integer with `unwrap` (a fuzzer finding: a 100-digit format
+        // version panicked): refuse numbers past u64 before it sees them.
+        if let Some(n) = line.split(|c: char| !c.is_ascii_digit()).find(|n| n.len() > 19) {
+            return Err(format!("header number {}... has more digits than any count can", &n[..20]));
+        }
         if let ["element", name, count] = t.as_slice() {
             let n: u64 = count.parse().map_err(|_| format!("element '{name}': bad count '{count}'"))?;
             if n > data as u64 {
@@ -395,5 +400,9 @@ mod tests {
         let f = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nend_header\n0\n";
         let e = parse_ply(f.as_bytes()).unwrap_err();
         assert!(e.contains("count 1000000000 is larger than the file allows"), "{e}");
+        // Fuzzer finding: ply-rs unwraps its header integers (overflow panicked).
+        let f = format!("ply\nformat ascii {}2.0\nelement vertex 1\nproperty float x\nend_header\n0\n", "6".repeat(100));
+        let e = parse_ply(f.as_bytes()).unwrap_err();
+        assert!(e.contains("more digits than any count can"), "{e}");
     }
 }

@@ -97,7 +97,9 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
     }
     let res = String::from_utf8_lossy(line(&mut pos)?).into_owned();
     let t: Vec<&str> = res.split_whitespace().collect();
-    if t.len() != 4 || t[0].len() != 2 || t[2].len() != 2 {
+    // Byte slicing below: the axis tokens must be two ASCII bytes (a multi-byte character there
+    // was a fuzzer finding).
+    if t.len() != 4 || t[0].len() != 2 || t[2].len() != 2 || !t[0].is_ascii() || !t[2].is_ascii() {
         return Err(format!("bad resolution line '{}'", res.trim()));
     }
     let slow = parse_axis(&t[0][..1], &t[0][1..], t[1])?;
@@ -402,6 +404,8 @@ mod tests {
         // 8000 x 8000 fits the texel limit but not in a 20-byte file.
         let e = err(b"#?RADIANCE\n\n-Y 8000 +X 8000\n\x02\x02\x1f\x40");
         assert!(e.contains("truncated"), "{e}");
+        // Fuzzer finding: a two-byte UTF-8 character as the axis token (was a slicing panic).
+        assert!(err("#?RADIANCE\n\n\u{4df} 8 +X 16\n".as_bytes()).contains("bad resolution line"));
         // A run past the scanline's end.
         let mut f = hand_rle();
         let at = f.iter().position(|&b| b == 128 + 9).unwrap();

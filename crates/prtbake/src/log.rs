@@ -16,7 +16,7 @@
 //! are printed either way. Progress bars are drawn only when stderr is a terminal and neither
 //! `--json` nor `--quiet` is given.
 
-use serde_json::{json, Map, Value};
+use serde_json::{json, Value};
 use std::io::IsTerminal;
 use std::path::Path;
 use std::sync::{Mutex, OnceLock};
@@ -44,16 +44,18 @@ pub fn json() -> bool {
     mode().json
 }
 
-/// The JSON object of one line.
+/// The JSON object of one line: `level`, `event`, `message` first, then the fields.
 pub fn line(level: &str, event: &str, message: &str, fields: Value) -> String {
-    let mut m = Map::new();
-    m.insert("level".into(), level.into());
-    m.insert("event".into(), event.into());
-    m.insert("message".into(), message.into());
+    let q = |s: &str| Value::from(s).to_string();
+    let mut out = format!("{{\"level\":{},\"event\":{},\"message\":{}", q(level), q(event), q(message));
     if let Value::Object(f) = fields {
-        m.extend(f);
+        for (k, v) in f {
+            if !matches!(k.as_str(), "level" | "event" | "message") {
+                out += &format!(",{}:{}", q(&k), v);
+            }
+        }
     }
-    Value::Object(m).to_string()
+    out + "}"
 }
 
 /// An info line with extra fields (JSON only; the text line is `message`).

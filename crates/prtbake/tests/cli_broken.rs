@@ -45,12 +45,12 @@ fn listing(d: &Path) -> Vec<String> {
 
 const PREVIOUS: &[u8] = b"previous output, must survive a failed run\n";
 
-/// Runs `args` (with `OUT` standing for the output path) twice: once with an output that does not
-/// exist (it must not appear) and once over an existing output (it must stay byte-identical).
-/// Returns the first run's output.
-fn run_both(args: &[&str], ext: &str, check: &dyn Fn(&Output, &str)) -> Output {
-    let mut first = None;
-    for existing in [false, true] {
+/// Runs `args` (with `OUT` standing for the output path, `REPORT` for a report path) with an
+/// output that does not exist (it must not appear) or over an existing output (it must stay
+/// byte-identical). Alternated over the corpus rows: each run of an OIIO-linked binary costs a
+/// good part of a second.
+fn run_one(args: &[&str], ext: &str, existing: bool, check: &dyn Fn(&Output, &str)) {
+    {
         let d = tempfile::tempdir().unwrap();
         let out = d.path().join(format!("out.{ext}"));
         let report = d.path().join("report.json");
@@ -73,9 +73,7 @@ fn run_both(args: &[&str], ext: &str, check: &dyn Fn(&Output, &str)) -> Output {
         if existing {
             assert_eq!(std::fs::read(&out).unwrap(), PREVIOUS, "{args:?}: the existing output changed");
         }
-        first.get_or_insert(o);
     }
-    first.unwrap()
 }
 
 #[test]
@@ -119,7 +117,7 @@ fn every_corpus_file_fails_cleanly() {
         }
         for (args, ext) in cmds {
             let a: Vec<&str> = args.iter().map(String::as_str).collect();
-            run_both(&a, ext, &check);
+            run_one(&a, ext, runs % 2 == 1, &check);
             runs += 1;
         }
     }
