@@ -154,11 +154,10 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
 /// Bounds the element counts of a PLY header by the bytes after it (every element takes at least
 /// one byte in every encoding), before `ply-rs` allocates anything from them.
 fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
-    let Some(end) = bytes.windows(10).position(|w| w == b"end_header") else {
-        return Ok(()); // ply-rs reports the missing header
-    };
-    let data = bytes.len().saturating_sub(end + 10);
-    for line in String::from_utf8_lossy(&bytes[..end]).lines() {
+    // Without `end_header` ply-rs reports the missing end, after parsing what there is.
+    let end = bytes.windows(10).position(|w| w == b"end_header");
+    let data = end.map_or(usize::MAX, |e| bytes.len().saturating_sub(e + 10));
+    for line in String::from_utf8_lossy(&bytes[..end.unwrap_or(bytes.len())]).lines() {
         let t: Vec<&str> = line.split_whitespace().collect();
         // ply-rs parses every header integer with `unwrap` (a fuzzer finding: a 100-digit format
         // version panicked): refuse numbers past u64 before it sees them.

@@ -1,0 +1,42 @@
+//! The inputs tools/fuzz found crashes with, as found (crates/prt-io/tests/fuzz_regressions/):
+//! each must now be an error naming the file, through the public readers, without a panic or an
+//! abort (a stack overflow would kill this test binary).
+
+use prt_io::IoError;
+use std::path::{Path, PathBuf};
+
+fn case(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions").join(name)
+}
+
+fn input_error(r: Result<impl std::fmt::Debug, IoError>, name: &str, fragment: &str) {
+    match r {
+        Err(e @ IoError::Input { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains(name) && m.contains(fragment), "{name}: {m}");
+        }
+        other => panic!("{name}: expected an input error, got {other:?}"),
+    }
+}
+
+#[test]
+fn hdr_axis_token_with_a_multibyte_character() {
+    // Was: "end byte index 1 is not a char boundary" (slicing panic in probe_hdr).
+    let p = case("hdr-axis-utf8.hdr");
+    input_error(prt_io::probe_hdr::read_hdr(&p), "hdr-axis-utf8.hdr", "bad resolution line");
+}
+
+#[test]
+fn ply_header_number_overflowing_u64() {
+    // Was: ply-rs `ParseIntError { kind: PosOverflow }` unwrap panic.
+    let p = case("ply-version-overflow.ply");
+    input_error(prt_io::mesh::read_mesh(&p), "ply-version-overflow.ply", "more digits than any count can");
+}
+
+#[test]
+fn usda_prim_names_that_overflowed_openusd_stack() {
+    // Was: stack overflow (abort) inside openusd 0.6.0.
+    for name in ["usd-name-nul.usda", "usd-name-brace.usda"] {
+        input_error(prt_io::usd_read::read_scene(&case(name), None).map(|s| s.meshes.len()), name, "is not an identifier");
+    }
+}
