@@ -62,9 +62,10 @@ fn main() {
             // under --json too (the flag is looked for by hand: parsing failed).
             let json = std::env::args_os().skip(1).take_while(|a| a != "--").any(|a| a == "--json");
             if json && e.use_stderr() {
-                let msg = e.kind().to_string();
+                let text = e.to_string();
+                let msg = text.lines().next().unwrap_or("bad command line").trim_start_matches("error: ");
                 log::init(true, false);
-                log::error(&format!("{msg}: {}", e.to_string().lines().next().unwrap_or("").trim_start_matches("error: ")), exit::USAGE, None);
+                log::error(msg, exit::USAGE, None);
                 std::process::exit(exit::USAGE);
             }
             e.exit()
