@@ -58,7 +58,7 @@ pub struct BakeArgs {
     /// layer that sublayers the asset. Always on for non-USD assets.
     #[arg(long)]
     pub flatten: bool,
-    /// The light probe (lat-long OpenEXR): chooses `--bands auto` and lights the exit radiance
+    /// The light probe (OpenEXR or Radiance .hdr; more formats with the `oiio` feature): chooses `--bands auto` and lights the exit radiance
     /// written next to the transfer.
     #[arg(long)]
     pub probe: PathBuf,

@@ -85,7 +85,7 @@ pub enum WindowArg {
         5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct ProjectArgs {
-    /// The probe image (OpenEXR; with the `oiio` feature any format OpenImageIO reads), or for
+    /// The probe image (OpenEXR or Radiance .hdr; with the `oiio` feature any format OpenImageIO reads), or for
     /// `--layout cube` a pattern with `{face}` naming six files.
     pub probe: PathBuf,
     /// Number of SH bands n (l = 0..n-1, n² coefficients).
