@@ -107,7 +107,7 @@ pub fn run(a: &PlotArgs) -> Result<(), CliError> {
         PlotCmd::Basis(b) => (basis(b.bands, b.panel)?, &b.output),
     };
     images::write_png(out, &img)?;
-    crate::log::wrote(&out, true);
+    crate::log::wrote(out, true);
     Ok(())
 }
 
