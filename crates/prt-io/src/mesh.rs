@@ -231,7 +231,9 @@ pub fn parse_off(text: &str) -> Result<MeshData, String> {
     for (f, (line, toks)) in face_lines.iter().take(nf).enumerate() {
         let parse = |t: &str| t.parse::<u64>().map_err(|_| format!("line {line}: face {f}: '{t}' is not an index"));
         let k = parse(toks[0])? as usize;
-        if k < 3 || toks.len() < 1 + k {
+        // `toks.len() - 1 < k`, not `toks.len() < 1 + k`: a count of u64::MAX wrapped the sum to 0
+        // and the slice below panicked (a fuzzer finding).
+        if k < 3 || toks.len() - 1 < k {
             return Err(format!("line {line}: face {f} needs at least 3 indices, has {}", k.min(toks.len() - 1)));
         }
         let ids = toks[1..=k]
@@ -374,6 +376,9 @@ mod tests {
         assert!(e.contains("truncated"), "{e}");
         let e = parse_off("OFF\n1000000000 1 0\n").unwrap_err();
         assert!(e.contains("larger than the file allows"), "{e}");
+        // Fuzzer finding: a face vertex count of u64::MAX (the check overflowed, the slice panicked).
+        let e = parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n").unwrap_err();
+        assert!(e.contains("needs at least 3 indices, has 3"), "{e}");
         let e = parse_off("PLY\n").unwrap_err();
         assert!(e.contains("not an OFF"), "{e}");
         let m = parse_off("OFF\n3 1 0\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();

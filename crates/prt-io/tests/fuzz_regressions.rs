@@ -40,3 +40,11 @@ fn usda_prim_names_that_overflowed_openusd_stack() {
         input_error(prt_io::usd_read::read_scene(&case(name), None).map(|s| s.meshes.len()), name, "is not an identifier");
     }
 }
+
+#[test]
+fn off_face_count_of_u64_max() {
+    // Was: `toks.len() < 1 + k` overflowing to 0, then "range end index 18446744073709551615 out
+    // of range" in parse_off.
+    let p = case("off-face-count-overflow.off");
+    input_error(prt_io::mesh::read_mesh(&p), "off-face-count-overflow.off", "needs at least 3 indices");
+}
