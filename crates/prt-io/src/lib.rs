@@ -2,6 +2,7 @@
 //!
 //! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate; every format OpenImageIO
 //!   reads with the `oiio` feature) and the bad-pixel policy.
+//! - [`probe_hdr`]: Radiance RGBE `.hdr` (flat and run-length scanlines), pure Rust.
 //! - `oiio` (feature `oiio`): the safe wrapper over `oiio-sys`, the only module with `unsafe`.
 //! - [`mesh`]: meshes (OBJ, OFF, PLY).
 //! - [`usd_read`]: scenes (USD through openusd, and the [`mesh`] formats) with their topology.
@@ -19,6 +20,7 @@ pub mod oiio;
 pub mod output;
 pub mod probe;
 pub mod prt_read;
+pub mod probe_hdr;
 pub mod usd_read;
 pub mod usd_write;
 
@@ -47,5 +49,47 @@ impl IoError {
     }
     pub fn output(path: &Path, msg: impl std::fmt::Display) -> Self {
         IoError::Output { path: path.to_path_buf(), msg: msg.to_string() }
+    }
+}
+
+/// Runs a third-party decoder as the last line of defence against its panics: a panic becomes an
+/// [`IoError::Input`] naming the file and the reader (and prints nothing: [`quiet_panics`] keeps
+/// the default hook from writing a backtrace for a panic that is handled). Size limits checked
+/// before calling the decoder remain the first line (a forged header must not allocate).
+pub fn guarded<T>(path: &Path, reader: &str, f: impl FnOnce() -> Result<T, IoError>) -> Result<T, IoError> {
+    quiet_panics::install();
+    quiet_panics::ACTIVE.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    quiet_panics::ACTIVE.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+    r.unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown fault".into());
+        Err(IoError::input(path, format!("malformed file: the {reader} failed on it ({why})")))
+    })
+}
+
+/// A panic hook that stays silent while a [`guarded`] call runs (on any thread: decoders may use
+/// worker threads) and defers to the previous hook otherwise.
+pub mod quiet_panics {
+    use std::sync::atomic::AtomicUsize;
+    use std::sync::Once;
+
+    /// Number of [`super::guarded`] calls in progress.
+    pub static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+
+    /// Installs the hook once per process.
+    pub fn install() {
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            let prev = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if ACTIVE.load(std::sync::atomic::Ordering::SeqCst) == 0 {
+                    prev(info);
+                }
+            }));
+        });
     }
 }

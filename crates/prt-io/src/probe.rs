@@ -1,7 +1,8 @@
 //! Reading light probes and the bad-pixel policy.
 //!
 //! [`read_probe`] reads any format OpenImageIO reads with the `oiio` feature, and OpenEXR through
-//! the pure-Rust `exr` crate (DWAB included) without it. [`read_cube_faces`] reads a cube map
+//! the pure-Rust `exr` crate (DWAB included) and Radiance `.hdr` through [`crate::probe_hdr`]
+//! without it. [`read_cube_faces`] reads a cube map
 //! stored as six files. [`sanitize`] applies the [`BadPixels`] policy.
 //!
 //! # Bad pixels
@@ -61,8 +62,10 @@ pub fn read_exr(path: &Path) -> Result<Image, IoError> {
 pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     use exr::prelude::{read, ReadChannels, ReadLayers};
     use std::io::Cursor;
-    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
-        .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))?;
+    let meta = crate::guarded(path, "OpenEXR header reader (exr crate)", || {
+        exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
+            .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))
+    })?;
     let header = meta
         .headers
         .first()
@@ -77,7 +80,7 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     }
     // The exr crate has no unsafe code but may panic on some malformed files: turn that into an
     // input error too.
-    let res = std::panic::catch_unwind(|| {
+    let img = crate::guarded(path, "OpenEXR decoder (exr crate)", || {
         read()
             .no_deep_data()
             .largest_resolution_level()
@@ -91,12 +94,9 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
             .first_valid_layer()
             .all_attributes()
             .from_buffered(Cursor::new(bytes))
-    });
-    match res {
-        Ok(Ok(img)) => Ok(img.layer_data.channel_data.pixels),
-        Ok(Err(e)) => Err(IoError::input(path, format!("cannot decode OpenEXR: {e}"))),
-        Err(_) => Err(IoError::input(path, "cannot decode OpenEXR: the decoder failed on malformed data")),
-    }
+            .map_err(|e| IoError::input(path, format!("cannot decode OpenEXR: {e}")))
+    })?;
+    Ok(img.layer_data.channel_data.pixels)
 }
 
 /// Reads a probe as linear float RGB, row 0 on top.
@@ -104,8 +104,9 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
 /// With the `oiio` feature every format OpenImageIO reads (OpenEXR, Radiance `.hdr`, TIFF, PNG,
 /// JPEG, tiled and mipmapped `.tx` at full resolution, ...) goes through [`crate::oiio::read`]:
 /// 8-bit sRGB images are linearised, grey images replicated to RGB, alpha dropped. Without it,
-/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included) and any other
-/// extension is an [`IoError::Input`] that names the feature to enable.
+/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included), Radiance `.hdr`
+/// and `.pic` by [`crate::probe_hdr::read_hdr`] (pure Rust, bit-identical to OpenImageIO on
+/// RGBE), and any other extension is an [`IoError::Input`] that names the feature to enable.
 pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     if !path.exists() {
         return Err(IoError::input(path, "no such file"));
@@ -119,11 +120,13 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         match ext.as_str() {
             "exr" => read_exr(path),
+            "hdr" | "pic" => crate::probe_hdr::read_hdr(path),
             _ => Err(IoError::input(
                 path,
                 format!(
-                    "unsupported probe format '.{ext}': this build reads OpenEXR (.exr) only; \
-                     build with `--features oiio` (OpenImageIO) for .hdr, .tif, .png, .jpg, .tx and more"
+                    "unsupported probe format '.{ext}': this build reads OpenEXR (.exr) and Radiance \
+                     (.hdr, .pic) only; build with `--features oiio` (OpenImageIO) for .tif, .png, .jpg, \
+                     .tx and more"
                 ),
             )),
         }
@@ -259,8 +262,8 @@ mod tests {
     #[test]
     fn other_formats_name_the_feature() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("probe.hdr");
-        std::fs::write(&p, b"#?RADIANCE\n").unwrap();
+        let p = dir.path().join("probe.tif");
+        std::fs::write(&p, b"II*\0").unwrap();
         let e = read_probe(&p).unwrap_err().to_string();
         assert!(e.contains("--features oiio"), "{e}");
     }

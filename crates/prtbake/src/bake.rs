@@ -3,6 +3,7 @@
 //! `prt_io::usd_write`) or as a documented JSON result.
 
 use crate::error::CliError;
+use crate::log;
 use crate::scene;
 use prt_io::{usd_read, usd_write};
 use prt_io::output::write_atomic;
@@ -43,7 +44,10 @@ pub enum TracerArg {
         prtbake bake hero.usdc --probe sky.exr -o hero_prt.usda            # override layer\n  \
         prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten\n  \
         prtbake bake cow.off --probe sky.exr --shard 2/4 -o cow_2.prtshard   # farm: shard 2 of 4\n  \
-        prtbake merge cow_0.prtshard cow_1.prtshard cow_2.prtshard cow_3.prtshard -o cow.usda"
+        prtbake merge cow_0.prtshard cow_1.prtshard cow_2.prtshard cow_3.prtshard -o cow.usda\n  \
+        prtbake --json bake hero.usdc --probe sky.hdr -o hero_prt.usda 2> log.jsonl   # for wrappers\n\n\
+        Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
+        5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct BakeArgs {
     /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a
@@ -56,7 +60,7 @@ pub struct BakeArgs {
     /// layer that sublayers the asset. Always on for non-USD assets.
     #[arg(long)]
     pub flatten: bool,
-    /// The light probe (lat-long OpenEXR): chooses `--bands auto` and lights the exit radiance
+    /// The light probe (OpenEXR or Radiance .hdr; more formats with the `oiio` feature): chooses `--bands auto` and lights the exit radiance
     /// written next to the transfer.
     #[arg(long)]
     pub probe: PathBuf,
@@ -111,9 +115,6 @@ pub struct BakeArgs {
     /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
     /// Farm bake: compute only shard I of N (the points p with p % N == I) and write it to
     /// `-o NAME.prtshard`; `prtbake merge` combines the N shards into the output a single
     /// process writes, bit for bit.
@@ -285,11 +286,7 @@ fn resolve(base: Option<&Path>, p: &Path) -> PathBuf {
 
 /// Reads the probe and the scene, builds the tracer and the settings of the bake `a` describes.
 pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
-    let say = |s: &str| {
-        if !a.quiet {
-            eprintln!("{s}");
-        }
-    };
+    let say = |s: &str| log::info(s);
     let albedo = parse_albedo(&a.albedo)?;
     let asset_path = resolve(base, &a.asset);
     let probe_path = resolve(base, &a.probe);
@@ -324,7 +321,7 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     // Scene (every mesh merged: they shadow each other) and tracer.
     let scene_in = usd_read::read_scene(&asset_path, a.prim.as_deref())?;
     for w in &scene_in.warnings {
-        say(&format!("{}: warning: {w}", a.asset.display()));
+        log::warning(&asset_path, w);
     }
     say(&format!(
         "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
@@ -362,17 +359,10 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     Ok(Prepared { bands, probe_sh, pixels, scene_in, spans, mesh, tracer, settings, asset_path, probe_path })
 }
 
-/// A progress bar callback (nothing under `--quiet`), and the bar to clear.
-pub fn progress(quiet: bool) -> (Option<indicatif::ProgressBar>, impl Fn(bake::Progress) + Sync) {
-    let bar = (!quiet).then(progress_bar);
-    let b2 = bar.clone();
-    (bar, move |p: bake::Progress| {
-        if let Some(b) = &b2 {
-            b.set_length(p.total as u64);
-            b.set_position(p.done as u64);
-            b.set_message(p.phase);
-        }
-    })
+/// Progress of a bake: a bar on a terminal, JSON `progress` events under `--json`, nothing under
+/// `--quiet` (see [`log::Progress`]).
+pub fn progress_log() -> log::Progress {
+    log::Progress::new("points")
 }
 
 /// `prtbake bake`.
@@ -385,44 +375,32 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     }
     let prep = prepare(a, None)?;
     let job = Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    if !a.quiet {
-        eprintln!("{}", job.plan());
-    }
-    let (bar, progress) = progress(a.quiet);
+    log::event("plan", &job.plan().to_string(), serde_json::json!({ "plan": job.plan() }));
+    let bar = progress_log();
+    let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = shard {
         let part = job.run_shard(prep.tracer.as_ref(), sh, &progress).map_err(|e| CliError::Internal(e.to_string()))?;
-        if let Some(b) = &bar {
-            b.finish_and_clear();
-        }
+        bar.finish();
         let header = crate::shard::Header::new(a, &prep, &job, &part)?;
         crate::shard::write(&a.output, &header, &part)?;
-        if !a.quiet {
-            eprintln!(
-                "shard {sh}: {} of {} points in {:.2} s; wrote {}",
-                part.direct.len(),
-                part.points,
-                part.total_seconds,
-                a.output.display()
-            );
-        }
+        log::info(&format!(
+            "shard {sh}: {} of {} points in {:.2} s",
+            part.direct.len(),
+            part.points,
+            part.total_seconds
+        ));
+        log::wrote(&a.output, false);
         return Ok(());
     }
     let out = job.run_with_progress(prep.tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     write_outputs(a, &prep, &out)
 }
 
 /// Writes what a finished bake produces: `-o` (USD or JSON) and `--report`. Shared by `bake`
 /// and `merge`, so that a merged bake writes exactly what the single-process bake writes.
 pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
-    let say = |s: &str| {
-        if !a.quiet {
-            eprintln!("{s}");
-        }
-    };
-    say(&out.report.to_string());
+    log::event("report", &out.report.to_string(), serde_json::json!({ "report": &out.report }));
     let (bands, probe_sh) = (prep.bands, &prep.probe_sh);
     let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
 
@@ -478,7 +456,10 @@ pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> R
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         write_atomic(&a.output, &text)?;
     }
-    say(&format!("wrote {}", a.output.display()));
+    if let Some(r) = &a.report {
+        log::wrote(r, false);
+    }
+    log::wrote(&a.output, false);
     Ok(())
 }
 
@@ -540,14 +521,3 @@ mod erased {
         }
     }
 }
-
-fn progress_bar() -> indicatif::ProgressBar {
-    let b = indicatif::ProgressBar::new(0);
-    b.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>8} [{bar:40}] {pos}/{len} points, {eta} left")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    b
-}
-

@@ -33,9 +33,6 @@ pub struct MergeArgs {
     /// Also write the plan and report as JSON here (as `prtbake bake --report`).
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
 }
 
 /// Parses a recorded `prtbake bake` command line.
@@ -84,9 +81,6 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     if let Some(r) = &m.report {
         argv.extend(["--report".to_string(), r.display().to_string()]);
     }
-    if m.quiet {
-        argv.push("--quiet".into());
-    }
     let a = Replay::try_parse_from(&argv)
         .map_err(|e| CliError::data(first, format!("recorded bake arguments do not parse: {e}")))?
         .bake;
@@ -109,14 +103,11 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         r.check(np, nc, job.shard_glossy_len()).map_err(|e| CliError::data(&p, e))?;
         parts.push(r);
     }
-    if !a.quiet {
-        eprintln!("merge: {n} shard(s) of {np} points; {}", a.asset.display());
-        eprintln!("{}", job.plan());
-    }
-    let (bar, progress) = bake::progress(a.quiet);
+    crate::log::info(&format!("merge: {n} shard(s) of {np} points; {}", a.asset.display()));
+    crate::log::event("plan", &job.plan().to_string(), serde_json::json!({ "plan": job.plan() }));
+    let bar = bake::progress_log();
+    let progress = |p: prt_core::bake::Progress| bar.set(p.phase, p.done, p.total);
     let out = job.finish(prep.tracer.as_ref(), parts, &progress).map_err(|e| CliError::Internal(e.to_string()))?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     bake::write_outputs(&a, &prep, &out)
 }

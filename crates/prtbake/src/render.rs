@@ -138,9 +138,6 @@ pub struct RenderArgs {
     /// Panel label instead of the bake's kind; repeatable, one per BAKED in order.
     #[arg(long, value_name = "TEXT")]
     pub label: Vec<String>,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
 }
 
 /// Checks an output path: the extension and the existing folder.
@@ -177,11 +174,7 @@ fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
 
 /// `prtbake render`.
 pub fn run(a: &RenderArgs) -> Result<(), CliError> {
-    let say = |s: &str| {
-        if !a.quiet {
-            eprintln!("{s}");
-        }
-    };
+    let say = |s: &str| crate::log::info(s);
     check_output(&a.output, "png", "-o")?;
     if let Some(e) = &a.exr {
         check_output(e, "exr", "--exr")?;

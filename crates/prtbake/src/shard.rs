@@ -53,9 +53,9 @@ pub struct Header {
     /// Glossy entries per point stored in the payload (0: none; interreflected glossy is
     /// computed by the merge).
     pub glossy_len: usize,
-    /// The bake's `prtbake bake` arguments in canonical form, without `-o`, `--shard`,
-    /// `--report` and `--quiet`: the merge replays them to read the same inputs and write the
-    /// same output.
+    /// The bake's `prtbake bake` arguments in canonical form, without `-o`, `--shard`
+    /// and `--report` (`--quiet`/`--json` are global log flags): the merge replays them to
+    /// read the same inputs and write the same output.
     pub args: Vec<String>,
     /// The folder the bake ran in: relative paths in `args` are resolved against it.
     pub cwd: PathBuf,
@@ -176,7 +176,7 @@ fn hex(x: u128) -> String {
 }
 
 /// The canonical `prtbake bake` arguments of `a` that decide its output (not `-o`, `--shard`,
-/// `--report`, `--quiet`). Floats print in Rust's shortest round-trip form, so they parse back
+/// `--report`). Floats print in Rust's shortest round-trip form, so they parse back
 /// to the same bits. `BakeArgs` is destructured without `..`: a new bake flag does not compile
 /// until it is replayed here (or listed as output-only).
 pub fn replay_args(a: &BakeArgs) -> Vec<String> {
@@ -206,7 +206,6 @@ pub fn replay_args(a: &BakeArgs) -> Vec<String> {
         seed,
         tracer,
         report: _,
-        quiet: _,
         shard: _,
     } = a;
     let mut v = vec![asset.display().to_string()];
