@@ -351,7 +351,11 @@ occluded_packets!(occluded16, sys::RTCRay16, 16, sys::rtcOccluded16);
 
 impl Tracer for EmbreeTracer {
     fn name(&self) -> &'static str {
-        "embree"
+        // The CLI's `--tracer` value, so that reports say which kernel ran.
+        match self.kernel {
+            Kernel::Watertight => "embree",
+            Kernel::Embree => "embree-triangles",
+        }
     }
 
     fn build_report(&self) -> BuildReport {

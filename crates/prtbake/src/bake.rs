@@ -28,9 +28,14 @@ pub enum TransferArg {
 pub enum TracerArg {
     /// Pure-Rust CWBVH (obvhs), the default.
     Obvhs,
-    /// Intel Embree 3 (robust mode), in builds with `--features embree`.
+    /// Intel Embree 3's BVH with prt-core's watertight triangle test (hits bit-identical to
+    /// obvhs), in builds with `--features embree`.
     #[cfg(feature = "embree")]
     Embree,
+    /// Intel Embree 3's own robust triangles: 1.5-2x faster than `embree`, but about 3e-4 of
+    /// the rays aimed exactly at a vertex slip through (README "Tracers").
+    #[cfg(feature = "embree")]
+    EmbreeTriangles,
 }
 
 /// Arguments of `prtbake bake`.
@@ -335,6 +340,11 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
         #[cfg(feature = "embree")]
         TracerArg::Embree => Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
+        #[cfg(feature = "embree")]
+        TracerArg::EmbreeTriangles => Box::new(
+            prt_embree::EmbreeTracer::build_kernel(mesh.triangles(), prt_embree::Kernel::Embree)
+                .map_err(|e| CliError::data(&asset_path, e))?,
+        ),
     };
 
     let samples = match (a.samples, a.target_error) {
