@@ -286,6 +286,7 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
     if let Some((i, p)) = m.positions.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
         return Err(format!("vertex {i} has a non-finite coordinate {p:?}"));
     }
+    check_extent(&m.positions)?;
     let n = m.positions.len() as u32;
     if let Some((f, t)) = m.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= n)) {
         return Err(format!("triangle {f} {t:?} indexes past the {n} vertices"));
@@ -296,6 +297,22 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
         }
     }
     check_triangles(&m.positions, &m.indices)
+}
+
+/// Largest coordinate magnitude accepted. The BVH builder and the ray/triangle tests work in f32
+/// with products of two extents (surface areas, edge cross products): past sqrt(f32::MAX) ~ 1.8e19
+/// they overflow to inf and NaN (obvhs 0.4 then indexed out of bounds: a fuzzer finding). 1e18
+/// keeps every such product finite with margin; real assets are many orders below.
+pub const MAX_COORDINATE: f32 = 1e18;
+
+/// Rejects coordinates beyond [`MAX_COORDINATE`] (finite ones: non-finite are reported before).
+pub fn check_extent(positions: &[[f32; 3]]) -> Result<(), String> {
+    match positions.iter().enumerate().find(|(_, p)| p.iter().any(|c| c.abs() > MAX_COORDINATE)) {
+        Some((i, p)) => Err(format!(
+            "vertex {i} has a coordinate beyond ±{MAX_COORDINATE:e} {p:?}: f32 areas in the BVH would overflow"
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Faults of a triangle list (indices already in range) that make a bake meaningless:
@@ -379,6 +396,9 @@ mod tests {
         // Fuzzer finding: a face vertex count of u64::MAX (the check overflowed, the slice panicked).
         let e = parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n").unwrap_err();
         assert!(e.contains("needs at least 3 indices, has 3"), "{e}");
+        // Fuzzer finding: finite but huge coordinates overflowed obvhs's f32 areas (it panicked).
+        let m = parse_off("OFF\n3 1 0\n0 0 0\n-8.9e36 0 0\n0 1 0\n3 0 1 2\n").unwrap();
+        assert!(validate(&m).unwrap_err().contains("beyond ±1e18"));
         let e = parse_off("PLY\n").unwrap_err();
         assert!(e.contains("not an OFF"), "{e}");
         let m = parse_off("OFF\n3 1 0\nnan 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();

@@ -568,6 +568,7 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
     if triangles.is_empty() {
         return Err(Fault::Data("the mesh has no faces with 3 or more vertices".into()));
     }
+    crate::mesh::check_extent(&positions).map_err(Fault::Data)?;
     crate::mesh::check_triangles(&positions, &triangles).map_err(Fault::Data)?;
     let nf = counts.len();
     let nc = fvi.len();

@@ -48,3 +48,13 @@ fn off_face_count_of_u64_max() {
     let p = case("off-face-count-overflow.off");
     input_error(prt_io::mesh::read_mesh(&p), "off-face-count-overflow.off", "needs at least 3 indices");
 }
+
+#[test]
+fn off_with_huge_finite_coordinates() {
+    // Was: obvhs 0.4's CWBVH builder "index out of bounds" (its f32 surface areas overflowed).
+    let p = case("off-huge-coordinates.off");
+    match prt_io::mesh::read_mesh(&p) {
+        Err(e @ IoError::Data { .. }) => assert!(e.to_string().contains("beyond ±1e18"), "{e}"),
+        other => panic!("expected a data error, got {other:?}"),
+    }
+}
