@@ -2,6 +2,7 @@
 //! bake's own validation without a panic, and a mesh that passes must build a BVH.
 
 use prt_core::bake::{Albedo, BakeMesh, Normals};
+use prt_io::IoError;
 use prt_core::tracer::ObvhsTracer;
 use prt_io::mesh::MeshData;
 use prt_io::usd_read::Scene;
@@ -34,5 +35,16 @@ fn bake(positions: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) {
     if let Ok(mesh) = BakeMesh::from_parts(positions, indices, Normals::Computed, Albedo::Constant([0.5; 3])) {
         let _ = mesh.bake_points();
         let _ = ObvhsTracer::build(mesh.triangles());
+    }
+}
+
+/// With `PRTBAKE_FUZZ_STRICT=1`, a third-party panic that `prt_io::guarded` turned into an input
+/// error is a finding too (to see what the guard hides; `tools/fuzz` runs without it).
+pub fn strict(r: &Result<impl Sized, IoError>) {
+    if let Err(e) = r {
+        let m = e.to_string();
+        if m.contains("malformed file: the ") && std::env::var_os("PRTBAKE_FUZZ_STRICT").is_some_and(|v| v == "1") {
+            panic!("guarded third-party panic: {m}");
+        }
     }
 }
