@@ -12,8 +12,10 @@ fn abort_removes_the_temporary_of_a_write_in_progress() {
     let writer = {
         let (target, stop) = (target.clone(), stop.clone());
         std::thread::spawn(move || {
-            // Writes until one fails (the abort); each takes long enough to be caught in flight.
-            let buf = vec![7u8; 16 << 20];
+            // Writes until one fails (the abort). Each write of 64 MiB (with its fsync) takes tens
+            // of milliseconds, against the microseconds between `in_flight` and the abort below,
+            // so the abort finds the write still registered.
+            let buf = vec![7u8; 64 << 20];
             loop {
                 let r = write_atomic(&target, &buf);
                 if r.is_err() || stop.load(std::sync::atomic::Ordering::SeqCst) {
@@ -43,7 +45,7 @@ fn abort_removes_the_temporary_of_a_write_in_progress() {
     for f in std::fs::read_dir(d.path()).unwrap() {
         let f = f.unwrap();
         assert_eq!(f.file_name(), "big.bin", "unexpected {:?}", f.file_name());
-        assert_eq!(f.metadata().unwrap().len(), 16 << 20);
+        assert_eq!(f.metadata().unwrap().len(), 64 << 20);
     }
     assert!(in_flight().is_empty());
     assert!(write_atomic(&d.path().join("later.txt"), b"x").is_err());
