@@ -273,3 +273,51 @@ def test_usdz_package_with_concave_ngon(tmp_path):
     t = np.array(got["transfer"]).reshape(6, 9)
     np.testing.assert_allclose(t, np.tile(ref, (6, 1)), atol=1e-5)
     assert UsdGeom.GetStageUpAxis(comp) == "Z"
+
+
+def test_instanced_prototype_shadows_and_flattens(tmp_path):
+    """A native-instanced asset built with usd-core: the instances' meshes shadow the ground;
+    the override layer composes cleanly with transfer on the ground only (USD lets no layer
+    override instance proxies), and --flatten de-instances, giving each card its own transfer."""
+    src = tmp_path / "instanced.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
+    ground.CreatePointsAttr([(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0), (0, 0, 0)])
+    ground.CreateFaceVertexCountsAttr([3, 3, 3, 3])
+    ground.CreateFaceVertexIndicesAttr([4, 0, 1, 4, 1, 2, 4, 2, 3, 4, 3, 0])
+    proto = stage.CreateClassPrim("/Proto")
+    card = UsdGeom.Mesh.Define(stage, "/Proto/Card")
+    card.CreatePointsAttr([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)])
+    card.CreateFaceVertexCountsAttr([4])
+    card.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
+    for name, x in [("A", 0.0), ("B", 30.0)]:
+        inst = UsdGeom.Xform.Define(stage, f"/World/Card{name}")
+        inst.AddTranslateOp().Set(Gf.Vec3d(x, 0, 1))
+        inst.GetPrim().GetReferences().AddInternalReference(proto.GetPath())
+        inst.GetPrim().SetInstanceable(True)
+    stage.Save()
+    assert Usd.Stage.Open(str(src)).GetPrimAtPath("/World/CardA/Card").IsInstanceProxy()
+
+    over = tmp_path / "over.usda"
+    bake(src, over, "--bands", "2", "--samples", "1024", "--transfer", "shadowed", "--albedo", "1")
+    s = Usd.Stage.Open(str(over))
+    assert not validation_errors(s)
+    found = check_primvars(s, 2)
+    assert set(found) == {"/World/Ground"}, found
+    # The centre vertex (index 4) below card A: DC = Y00 (1 - F), F the form factor of the 2x2
+    # card at unit height seen from below its centre (Howell B-3; card B, 30 away, adds ~4e-5).
+    f = 4 / (2 * math.pi) * 2 / math.sqrt(2) * math.atan(1 / math.sqrt(2))
+    t = np.asarray(found["/World/Ground"]["transfer"]).reshape(-1, 4)
+    err = np.asarray(found["/World/Ground"]["error"])
+    assert abs(t[4, 0] - 0.5 / math.sqrt(math.pi) * (1 - f)) < 5 * err[4] + 1e-4, (t[4], err[4])
+
+    flat = tmp_path / "flat.usda"
+    bake(src, flat, "--bands", "2", "--samples", "64", "--transfer", "shadowed", "--flatten")
+    s = Usd.Stage.Open(str(flat))
+    assert not validation_errors(s)
+    found = check_primvars(s, 2)
+    assert set(found) == {"/World/Ground", "/World/CardA/Card", "/World/CardB/Card"}, found
+    assert not any(p.IsInstance() for p in s.Traverse())

@@ -7,7 +7,9 @@
 //! USD specifics:
 //! - Every `Mesh` prim at or under the default prim (or the whole stage if none is set), or at or
 //!   under `--prim PATH`, that the default traversal predicate visits (active, loaded, defined,
-//!   non-abstract; instance prototypes are not entered, so instanced meshes are skipped).
+//!   non-abstract), instance proxies included: the meshes of every instance of an instanceable
+//!   prim are read in their own placement and flagged [`SourceMesh::instance_proxy`] (they shadow
+//!   the rest of the scene like any mesh; see the USD writer for where their transfer goes).
 //! - Points are taken to *stage space*: the prim's `xformOpOrder` and those of its ancestors are
 //!   composed (up to a `!resetXformStack!`), at the default time (the first time sample when only
 //!   samples are authored). Normals go through the inverse transpose.
@@ -73,6 +75,11 @@ pub struct SourceMesh {
     pub triangle_corners: Vec<[u32; 3]>,
     pub normals: MeshNormals,
     pub albedo: MeshAlbedo,
+    /// The mesh is an instance proxy: a descendant of an instanceable prim, whose geometry is
+    /// the instance's shared prototype placed by the instance's transform. USD ignores opinions
+    /// authored at proxy paths (every instance shares the prototype), so an override layer
+    /// cannot give one instance its own primvars.
+    pub instance_proxy: bool,
 }
 
 /// Everything read from an asset.
@@ -138,6 +145,7 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
             None => MeshNormals::None,
         },
         albedo: MeshAlbedo::None,
+        instance_proxy: false,
     }
 }
 
@@ -168,7 +176,7 @@ fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
     };
     let mut paths = Vec::new();
     stage
-        .traverse(usd::PrimPredicate::DEFAULT, |p| {
+        .traverse(usd::PrimPredicate::DEFAULT_PROXIES, |p| {
             if root.as_ref().is_none_or(|r| p.has_prefix(r)) {
                 paths.push(p.clone());
             }
@@ -181,11 +189,14 @@ fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
         if ty.as_ref().map(|t| t.as_str()) != Some("Mesh") {
             continue;
         }
-        let m = read_usd_mesh(&stage, &prim, &mut scene.warnings)
+        let mut m = read_usd_mesh(&stage, &prim, &mut scene.warnings)
             .map_err(|e| match e {
                 Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
                 Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
             })?;
+        m.instance_proxy = prim
+            .is_instance_proxy()
+            .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
         scene.meshes.push(m);
     }
     if scene.meshes.is_empty() {
@@ -674,6 +685,7 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
         triangle_corners,
         normals,
         albedo,
+        instance_proxy: false,
     })
 }
 

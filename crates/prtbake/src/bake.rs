@@ -509,6 +509,17 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         default_prim,
         custom,
     };
+    let proxies = scene_in.meshes.iter().filter(|m| m.instance_proxy).count();
+    if proxies > 0 && !flatten {
+        log::warning(
+            &prep.asset_path,
+            &format!(
+                "{proxies} instanced mesh(es) (instance proxies) shadow and light the scene but get no primvars in \
+                 this override layer: USD shares one prototype between instances and ignores opinions under \
+                 them; --flatten writes every instance's own transfer"
+            ),
+        );
+    }
     let prims = scene::split(scene_in, spans, out, flatten);
     let kind = match out.plan.kind {
         TransferKind::Unshadowed => "unshadowed",

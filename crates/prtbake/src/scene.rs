@@ -114,7 +114,8 @@ fn area_weighted(m: &SourceMesh) -> Vec<[f32; 3]> {
 
 /// Splits the bake's per-point results back per prim: `vertex` interpolation where no vertex of the
 /// prim was split into several bake points, else `faceVarying` (one element per original
-/// face-vertex). `flatten` adds the geometry for a self-contained stage.
+/// face-vertex). `flatten` adds the geometry for a self-contained stage; without it, instance
+/// proxies (which USD lets no layer override) are left out.
 pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> Vec<PrimTransfer> {
     let nc = out.coefficients();
     let np_total: usize = scene.meshes.iter().map(|m| m.positions.len()).sum();
@@ -130,6 +131,11 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
     }
     let mut prims = Vec::with_capacity(scene.meshes.len());
     for (m, span) in scene.meshes.iter().zip(spans) {
+        // USD ignores opinions at instance-proxy paths (instances share their prototype), so an
+        // override layer cannot carry an instance's own transfer; a flattened stage de-instances.
+        if m.instance_proxy && !flatten {
+            continue;
+        }
         let nv = m.positions.len();
         let vr = span.vertex0..span.vertex0 + nv;
         let split = count[vr.clone()].iter().any(|&c| c > 1);
