@@ -47,19 +47,32 @@ impl Drop for Registered {
     }
 }
 
-/// Writes `bytes` to `path` atomically. The target's folder must exist; a target that is a
-/// directory is an error (and is left untouched).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+/// The folder an output goes to (`.` for a bare file name).
+fn target_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Checks that [`write_atomic`] can place a file at `path`: it is not a directory and its folder
+/// exists. Commands call it before any work, so a bad output fails at once, not after a bake.
+pub fn check_target(path: &Path) -> Result<(), IoError> {
     if path.is_dir() {
         return Err(IoError::output(path, "the path is a directory"));
     }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    let dir = target_dir(path);
     if !dir.is_dir() {
         return Err(IoError::output(path, format!("folder {} does not exist", dir.display())));
     }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically. The target's folder must exist; a target that is a
+/// directory is an error (and is left untouched).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    check_target(path)?;
+    let dir = target_dir(path);
     let mut tmp = tempfile::Builder::new()
         .prefix(".prtbake-")
         .suffix(".tmp")

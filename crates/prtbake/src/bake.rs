@@ -238,14 +238,7 @@ pub enum OutputKind {
 /// Checks `-o` (its folder exists, it is not a folder) and returns the kind its extension asks
 /// for among `allowed`.
 pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
-    if let Some(p) = output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !p.is_dir() {
-            return Err(CliError::output(output, format!("folder {} does not exist", p.display())));
-        }
-    }
-    if output.is_dir() {
-        return Err(CliError::output(output, "the path is a directory"));
-    }
+    prt_io::output::check_target(output)?;
     let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let kind = match ext.as_str() {
         "usda" | "usd" => Some(OutputKind::Usd),

@@ -145,15 +145,7 @@ fn check_output(p: &Path, ext: &str, flag: &str) -> Result<(), CliError> {
     if p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) != Some(ext.into()) {
         return Err(CliError::Usage(format!("{flag} {}: the file name must end in .{ext}", p.display())));
     }
-    if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !d.is_dir() {
-            return Err(CliError::output(p, format!("folder {} does not exist", d.display())));
-        }
-    }
-    if p.is_dir() {
-        return Err(CliError::output(p, "the path is a directory"));
-    }
-    Ok(())
+    Ok(prt_io::output::check_target(p)?)
 }
 
 /// `(az, el, dist)` of `--camera`.
