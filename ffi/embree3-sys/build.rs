@@ -21,16 +21,18 @@ fn main() {
     let include = env::var_os("EMBREE3_INCLUDE_DIR")
         .map(PathBuf::from)
         .or_else(|| prefix.as_ref().map(|p| p.join("include")));
-    let lib = env::var_os("EMBREE3_LIB_DIR").map(PathBuf::from).or_else(|| {
-        prefix.as_ref().map(|p| {
-            let l64 = p.join("lib64");
-            if l64.is_dir() {
-                l64
-            } else {
-                p.join("lib")
-            }
-        })
-    });
+    let lib = env::var_os("EMBREE3_LIB_DIR")
+        .map(PathBuf::from)
+        .or_else(|| {
+            prefix.as_ref().map(|p| {
+                let l64 = p.join("lib64");
+                if l64.is_dir() {
+                    l64
+                } else {
+                    p.join("lib")
+                }
+            })
+        });
 
     if let Some(lib) = &lib {
         println!("cargo:rustc-link-search=native={}", lib.display());
@@ -51,7 +53,10 @@ fn main() {
         .blocklist_function("rtcInitPointQueryContext")
         // Newtype enums, not Rust enums: Embree may hand back values this header does not list
         // (a newer library, error codes), and a Rust enum holding such a value is UB.
-        .default_enum_style(bindgen::EnumVariation::NewType { is_bitfield: false, is_global: false })
+        .default_enum_style(bindgen::EnumVariation::NewType {
+            is_bitfield: false,
+            is_global: false,
+        })
         // Flag sets get `|` and `&`.
         .bitfield_enum("RTC.*Flags")
         .derive_default(true)
@@ -68,5 +73,7 @@ fn main() {
         )
     });
     let out = PathBuf::from(env::var("OUT_DIR").unwrap()).join("bindings.rs");
-    bindings.write_to_file(&out).expect("embree3-sys: writing bindings.rs");
+    bindings
+        .write_to_file(&out)
+        .expect("embree3-sys: writing bindings.rs");
 }

@@ -21,7 +21,11 @@ fn main() {
         });
 
     let mut build = cc::Build::new();
-    build.cpp(true).std("c++17").file("shim/oiio_shim.cpp").warnings(true);
+    build
+        .cpp(true)
+        .std("c++17")
+        .file("shim/oiio_shim.cpp")
+        .warnings(true);
     for inc in &oiio.include_paths {
         build.include(inc);
     }
@@ -36,5 +40,7 @@ fn main() {
         .generate()
         .expect("bindgen failed on shim/oiio_shim.h");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
-    bindings.write_to_file(out.join("bindings.rs")).expect("cannot write bindings.rs");
+    bindings
+        .write_to_file(out.join("bindings.rs"))
+        .expect("cannot write bindings.rs");
 }

@@ -13,7 +13,9 @@ fn image(len: usize) -> Vec<[f32; 3]> {
     let mut s = 0x9E37_79B9_7F4A_7C15u64;
     (0..len)
         .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let v = (s >> 40) as f32 / (1u32 << 24) as f32;
             [v, 0.5 * v, 2.0 * v]
         })
@@ -31,7 +33,10 @@ fn bench(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(4))
         .throughput(Throughput::Elements((w * h) as u64));
     for bands in [3usize, 9] {
-        for conv in [LatLongConvention::RenderManZUp, LatLongConvention::OpenExrYUp] {
+        for conv in [
+            LatLongConvention::RenderManZUp,
+            LatLongConvention::OpenExrYUp,
+        ] {
             g.bench_with_input(
                 BenchmarkId::new(format!("{conv:?}"), bands),
                 &bands,

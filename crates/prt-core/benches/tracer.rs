@@ -79,22 +79,36 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("build");
     g.sample_size(10);
     g.bench_function("obvhs_81920_tris", |b| {
-        b.iter_batched(|| (), |_| ObvhsTracer::build(m.tris()).unwrap(), BatchSize::PerIteration)
+        b.iter_batched(
+            || (),
+            |_| ObvhsTracer::build(m.tris()).unwrap(),
+            BatchSize::PerIteration,
+        )
     });
     g.finish();
 
     let tr = ObvhsTracer::build(m.tris()).unwrap();
     if let Some(t0) = thread_cpu_seconds() {
         let _ = black_box(ObvhsTracer::build(m.tris()));
-        eprintln!("build: {:.1} ms CPU", (thread_cpu_seconds().unwrap_or(t0) - t0) * 1e3);
+        eprintln!(
+            "build: {:.1} ms CPU",
+            (thread_cpu_seconds().unwrap_or(t0) - t0) * 1e3
+        );
     }
-    let sets = [("surface", surface_rays(&m, RAYS)), ("random", random_rays(RAYS))];
+    let sets = [
+        ("surface", surface_rays(&m, RAYS)),
+        ("random", random_rays(RAYS)),
+    ];
     for (name, rays) in &sets {
         let hits = rays.iter().filter(|r| tr.occluded(r)).count();
-        eprintln!("{name}: {:.1}% of rays hit", 100.0 * hits as f64 / rays.len() as f64);
-        if let (Some(ch), Some(oc)) =
-            (cpu_mrays(rays, |r| tr.intersect(r).is_some()), cpu_mrays(rays, |r| tr.occluded(r)))
-        {
+        eprintln!(
+            "{name}: {:.1}% of rays hit",
+            100.0 * hits as f64 / rays.len() as f64
+        );
+        if let (Some(ch), Some(oc)) = (
+            cpu_mrays(rays, |r| tr.intersect(r).is_some()),
+            cpu_mrays(rays, |r| tr.occluded(r)),
+        ) {
             eprintln!(
                 "{name}: per core by CPU time: closest {ch:.2} Mrays/s, occluded {oc:.2} Mrays/s"
             );
@@ -103,11 +117,21 @@ fn bench(c: &mut Criterion) {
         g.throughput(Throughput::Elements(rays.len() as u64));
         g.sample_size(10);
         g.bench_function("closest", |b| {
-            b.iter(|| rays.iter().filter(|r| black_box(tr.intersect(r)).is_some()).count())
+            b.iter(|| {
+                rays.iter()
+                    .filter(|r| black_box(tr.intersect(r)).is_some())
+                    .count()
+            })
         });
-        g.bench_function("occluded", |b| b.iter(|| rays.iter().filter(|r| tr.occluded(r)).count()));
+        g.bench_function("occluded", |b| {
+            b.iter(|| rays.iter().filter(|r| tr.occluded(r)).count())
+        });
         g.bench_function("closest_par", |b| {
-            b.iter(|| rays.par_iter().filter(|r| black_box(tr.intersect(r)).is_some()).count())
+            b.iter(|| {
+                rays.par_iter()
+                    .filter(|r| black_box(tr.intersect(r)).is_some())
+                    .count()
+            })
         });
         g.bench_function("occluded_par", |b| {
             b.iter(|| rays.par_iter().filter(|r| tr.occluded(r)).count())

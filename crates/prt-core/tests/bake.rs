@@ -45,7 +45,11 @@ fn brute_force_and_obvhs_bake_identically() {
     let s = BakeSettings {
         bands: 3,
         glossy: true,
-        samples: SampleCount::Adaptive { target: 5e-3, min: 32, max: 256 },
+        samples: SampleCount::Adaptive {
+            target: 5e-3,
+            min: 32,
+            max: 256,
+        },
         seed: 9,
         ..Default::default()
     };
@@ -53,12 +57,18 @@ fn brute_force_and_obvhs_bake_identically() {
     let a = bake_with(&brute, &mesh, s.clone());
     let b = bake(&mesh, s);
     assert!(a.report.rays > 0 && a.report.solver.is_some());
-    assert_eq!((a.report.tracer.as_str(), b.report.tracer.as_str()), ("brute", "obvhs"));
+    assert_eq!(
+        (a.report.tracer.as_str(), b.report.tracer.as_str()),
+        ("brute", "obvhs")
+    );
     assert_eq!(a.report.rays, b.report.rays);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.transfer), bits(&b.transfer));
     assert_eq!(bits(&a.stderr), bits(&b.stderr));
-    assert_eq!(bits(a.glossy.as_ref().unwrap()), bits(b.glossy.as_ref().unwrap()));
+    assert_eq!(
+        bits(a.glossy.as_ref().unwrap()),
+        bits(b.glossy.as_ref().unwrap())
+    );
 }
 
 /// Independent oracle for unshadowed transfer: the clamped cosine's ZH coefficients
@@ -536,7 +546,10 @@ fn open_sphere_stiff_interreflection() {
     let db_df = rho * (1.0 - rho) / (1.0 - rho * (1.0 - fbar)).powi(2);
     let sigma_b = db_df * svbar;
     println!("B error {:e}, sigma_B {sigma_b:e}", (ebar - b(fbar)).abs());
-    assert!(sigma_b <= 2e-4, "sigma_B {sigma_b:e}: too few samples for a 5-sigma margin");
+    assert!(
+        sigma_b <= 2e-4,
+        "sigma_B {sigma_b:e}: too few samples for a 5-sigma margin"
+    );
     assert!((ebar - b(fbar)).abs() < 1e-3, "{ebar} vs {}", b(fbar));
     // Every point: its own escape fraction plus the common bounce term, within 2e-3 (1e-3
     // common error plus ~4 sigma of the point's own escape estimate).

@@ -13,7 +13,10 @@ use std::f64::consts::PI;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -36,7 +39,11 @@ struct Neumaier {
 impl Neumaier {
     fn add(&mut self, v: f64) {
         let t = self.s + v;
-        self.c += if self.s.abs() >= v.abs() { (self.s - t) + v } else { (v - t) + self.s };
+        self.c += if self.s.abs() >= v.abs() {
+            (self.s - t) + v
+        } else {
+            (v - t) + self.s
+        };
         self.s = t;
     }
     fn get(self) -> f64 {
@@ -76,7 +83,9 @@ fn brute_latlong(
 
 fn random_image(w: usize, h: usize, seed: u64) -> Vec<[f32; 3]> {
     let mut r = Lcg(seed);
-    (0..w * h).map(|_| [r.next() as f32, r.next() as f32, r.next() as f32]).collect()
+    (0..w * h)
+        .map(|_| [r.next() as f32, r.next() as f32, r.next() as f32])
+        .collect()
 }
 
 #[test]
@@ -90,11 +99,21 @@ fn band_limited_function_round_trips_on_product_grid() {
         let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.next() - 1.0).collect();
         let grid = ProductGrid::for_bands(bands).unwrap();
         let (dirs, w) = grid.points();
-        let vals: Vec<f64> = dirs.iter().map(|d| dot3(&eval_basis_f64(bands, *d), &c)).collect();
+        let vals: Vec<f64> = dirs
+            .iter()
+            .map(|d| dot3(&eval_basis_f64(bands, *d), &c))
+            .collect();
         let fmax = vals.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let got = project_samples(bands, &dirs, &w, &vals).unwrap();
-        let worst = got.iter().zip(&c).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(worst < 2e-15 * fmax, "bands {bands}: {worst:e} (max |f| {fmax})");
+        let worst = got
+            .iter()
+            .zip(&c)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 2e-15 * fmax,
+            "bands {bands}: {worst:e} (max |f| {fmax})"
+        );
         if bands <= 17 {
             assert!(worst < 1e-14, "bands {bands}: {worst:e}");
         }
@@ -123,7 +142,12 @@ fn separable_latlong_equals_brute_force() {
     // Same quadrature (centre sample x exact solid angle), different summation order and, for
     // OpenExrYUp, the exact frame change: agreement within 1e-12 absolute (coefficients O(1)).
     for conv in LatLongConvention::ALL {
-        for (w, h, bands) in [(64usize, 32usize, 9usize), (37, 19, 13), (8, 3, 4), (1, 1, 2)] {
+        for (w, h, bands) in [
+            (64usize, 32usize, 9usize),
+            (37, 19, 13),
+            (8, 3, 4),
+            (1, 1, 2),
+        ] {
             let img = random_image(w, h, (w * h) as u64);
             let sep = project_latlong(bands, &img, w, h, conv).unwrap();
             let (bf, _) = brute_latlong(bands, &img, w, h, conv);
@@ -198,7 +222,10 @@ fn clamped_cosine_latlong_matches_closed_form() {
         }
         eprintln!("clamped cosine {conv:?}: {:e} {:e}", errs[0], errs[1]);
         assert!(errs[0] < 2e-4 && errs[1] < 5e-5, "{conv:?}: {errs:?}");
-        assert!(errs[0] / errs[1] > 3.0, "{conv:?}: not second order {errs:?}");
+        assert!(
+            errs[0] / errs[1] > 3.0,
+            "{conv:?}: not second order {errs:?}"
+        );
     }
 }
 
@@ -214,7 +241,10 @@ fn clamped_cosine_cube_matches_closed_form() {
             let t = conv.texel_of_index(n, k);
             img[k] = [dot(conv.dir_of_texel(n, t), a).max(0.0) as f32; 3];
         }
-        errs.push(clamped_cosine_error(&project_cube(5, &img, n, conv).unwrap(), a));
+        errs.push(clamped_cosine_error(
+            &project_cube(5, &img, n, conv).unwrap(),
+            a,
+        ));
     }
     eprintln!("clamped cosine cube: {:e} {:e}", errs[0], errs[1]);
     assert!(errs[0] < 1e-3 && errs[1] < 2.5e-4, "{errs:?}");
@@ -225,8 +255,12 @@ fn clamped_cosine_cube_matches_closed_form() {
 fn single_bright_texel_points_at_its_direction() {
     // One non-zero texel: c = Ω v y(d_centre), so the l = 1 dipole (-c_11, -c_1-1, c_10) points
     // exactly (1e-14) at the texel centre, and that centre is within a texel of the target.
-    let targets =
-        [unit([0.3, -0.5, 0.8]), unit([-0.9, 0.1, -0.2]), [0.0, 0.0, 1.0], unit([0.0, 1.0, 1e-3])];
+    let targets = [
+        unit([0.3, -0.5, 0.8]),
+        unit([-0.9, 0.1, -0.2]),
+        [0.0, 0.0, 1.0],
+        unit([0.0, 1.0, 1e-3]),
+    ];
     let (w, h) = (64usize, 32usize);
     for conv in LatLongConvention::ALL {
         for a in targets {
@@ -236,8 +270,14 @@ fn single_bright_texel_points_at_its_direction() {
             let c = project_latlong(2, &img, w, h, conv).unwrap();
             let d = unit([-c[3][0], -c[1][0], c[2][0]]);
             let centre = conv.dir_of_texel(w, h, x, y);
-            assert!((0..3).all(|k| (d[k] - centre[k]).abs() < 1e-14), "{conv:?} {a:?}");
-            assert!(dot(centre, a) > (PI / h as f64 * 1.5).cos(), "{conv:?} {a:?}");
+            assert!(
+                (0..3).all(|k| (d[k] - centre[k]).abs() < 1e-14),
+                "{conv:?} {a:?}"
+            );
+            assert!(
+                dot(centre, a) > (PI / h as f64 * 1.5).cos(),
+                "{conv:?} {a:?}"
+            );
             // Channels scale with the texel value; total = Ω v √(4π)... c_00 = Ω v y_00.
             let om = LatLongConvention::texel_solid_angle(w, h, y);
             assert!((c[0][2] - 3.0 * om * 0.5 / PI.sqrt()).abs() < 1e-16);
@@ -252,7 +292,10 @@ fn single_bright_texel_points_at_its_direction() {
             let c = project_cube(2, &img, n, conv).unwrap();
             let d = unit([-c[3][0], -c[1][0], c[2][0]]);
             let centre = conv.dir_of_texel(n, t);
-            assert!((0..3).all(|k| (d[k] - centre[k]).abs() < 1e-14), "{conv:?} {a:?}");
+            assert!(
+                (0..3).all(|k| (d[k] - centre[k]).abs() < 1e-14),
+                "{conv:?} {a:?}"
+            );
             assert!(dot(centre, a) > (2.0 / n as f64).cos(), "{conv:?} {a:?}");
         }
     }
@@ -270,7 +313,11 @@ fn cube_conventions_agree_on_the_same_content() {
         for f in 0..6 {
             for y in 0..n {
                 for x in 0..n {
-                    let t = CubeTexel { face: CubeFace::ALL[f], x, y };
+                    let t = CubeTexel {
+                        face: CubeFace::ALL[f],
+                        x,
+                        y,
+                    };
                     img[conv.index_of_texel(n, t)] = content[(f * n + y) * n + x];
                 }
             }
@@ -291,9 +338,14 @@ fn sun_next_to_dim_sky_keeps_precision() {
     // (sky coefficients are O(1), the sun's up to ~7e5, so ε|c_sun| ~ 1.6e-10 per rounding;
     // measured 4.3e-10 / 7.2e-10; f32 accumulation would give ~1e-2).
     let (w, h, bands) = (128usize, 64usize, 5usize);
-    for conv in [LatLongConvention::RenderManZUp, LatLongConvention::OpenExrYUp] {
+    for conv in [
+        LatLongConvention::RenderManZUp,
+        LatLongConvention::OpenExrYUp,
+    ] {
         let mut r = Lcg(11);
-        let sky: Vec<[f32; 3]> = (0..w * h).map(|_| [(0.05 + 0.95 * r.next()) as f32; 3]).collect();
+        let sky: Vec<[f32; 3]> = (0..w * h)
+            .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+            .collect();
         let (sx, sy) = conv.texel_of_dir(w, h, unit([0.5, 0.3, 0.6])).unwrap();
         // both = sky + sun exactly: the sky image is dark under the sun.
         let mut sky = sky;
@@ -316,7 +368,11 @@ fn sun_next_to_dim_sky_keeps_precision() {
         for k in 0..bands * bands {
             let rec = c_both[k][0] - c_sun[k][0];
             worst_rec = worst_rec.max((rec - c_sky[k][0]).abs());
-            assert!((rec - c_sky[k][0]).abs() < 2e-9, "{conv:?} k={k}: {:e}", rec - c_sky[k][0]);
+            assert!(
+                (rec - c_sky[k][0]).abs() < 2e-9,
+                "{conv:?} k={k}: {:e}",
+                rec - c_sky[k][0]
+            );
         }
         eprintln!("sun {conv:?}: sky recovered to {worst_rec:e}");
     }
@@ -324,7 +380,9 @@ fn sun_next_to_dim_sky_keeps_precision() {
     let n = 48;
     let conv = CubeConvention::OpenGl;
     let mut r = Lcg(13);
-    let sky: Vec<[f32; 3]> = (0..6 * n * n).map(|_| [(0.05 + 0.95 * r.next()) as f32; 3]).collect();
+    let sky: Vec<[f32; 3]> = (0..6 * n * n)
+        .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+        .collect();
     let k_sun = conv.index_of_texel(n, conv.texel_of_dir(n, unit([0.5, 0.3, 0.6])).unwrap());
     let mut sky = sky;
     sky[k_sun] = [0.0; 3];
@@ -349,12 +407,16 @@ fn results_do_not_depend_on_thread_count() {
     let n = 24;
     let cube = random_image(6 * n, n, 5);
     let mut r = Lcg(17);
-    let dirs: Vec<[f64; 3]> =
-        (0..200_000).map(|_| [r.next() - 0.5, r.next() - 0.5, r.next() - 0.5]).collect();
+    let dirs: Vec<[f64; 3]> = (0..200_000)
+        .map(|_| [r.next() - 0.5, r.next() - 0.5, r.next() - 0.5])
+        .collect();
     let wts = vec![4.0 * PI / dirs.len() as f64; dirs.len()];
     let vals: Vec<f64> = dirs.iter().map(|d| d[0] * d[0] + d[2]).collect();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| {
             (
                 project_latlong(9, &img, w, h, LatLongConvention::OpenExrYUp).unwrap(),
@@ -382,8 +444,9 @@ fn reconstruct_latlong_matches_direct_evaluation() {
     // f32, so within 2^-23 relative to the largest value.
     let bands = 8;
     let mut r = Lcg(23);
-    let c: Vec<[f64; 3]> =
-        (0..bands * bands).map(|_| [2.0 * r.next() - 1.0, r.next(), -r.next()]).collect();
+    let c: Vec<[f64; 3]> = (0..bands * bands)
+        .map(|_| [2.0 * r.next() - 1.0, r.next(), -r.next()])
+        .collect();
     let (w, h) = (40usize, 20usize);
     for conv in LatLongConvention::ALL {
         let img = reconstruct_latlong(&c, w, h, conv).unwrap();
@@ -399,7 +462,10 @@ fn reconstruct_latlong_matches_direct_evaluation() {
                 }
             }
         }
-        assert!(worst <= scale * 2f64.powi(-23), "{conv:?}: {worst:e} of {scale}");
+        assert!(
+            worst <= scale * 2f64.powi(-23),
+            "{conv:?}: {worst:e} of {scale}"
+        );
     }
 }
 
@@ -407,8 +473,14 @@ fn reconstruct_latlong_matches_direct_evaluation() {
 fn bad_inputs_are_errors_naming_the_culprit() {
     let img = vec![[0.5f32; 3]; 8 * 4];
     let conv = LatLongConvention::RenderManZUp;
-    assert!(matches!(project_latlong(0, &img, 8, 4, conv), Err(ShError::BadBands(0))));
-    assert!(matches!(project_latlong(3, &img, 8, 5, conv), Err(ShError::BadLength { .. })));
+    assert!(matches!(
+        project_latlong(0, &img, 8, 4, conv),
+        Err(ShError::BadBands(0))
+    ));
+    assert!(matches!(
+        project_latlong(3, &img, 8, 5, conv),
+        Err(ShError::BadLength { .. })
+    ));
     assert!(project_latlong(3, &[], 0, 0, conv).is_err());
     let mut bad = img.clone();
     bad[3 * 8 + 5][1] = f32::NAN;
@@ -422,8 +494,14 @@ fn bad_inputs_are_errors_naming_the_culprit() {
     let mut cube = vec![[1.0f32; 3]; 6 * 4 * 4];
     assert!(project_cube(3, &cube[1..], 4, CubeConvention::OpenGl).is_err());
     assert!(project_cube(3, &[], 0, CubeConvention::OpenGl).is_err());
-    cube[CubeConvention::OpenGl
-        .index_of_texel(4, CubeTexel { face: CubeFace::NegY, x: 2, y: 1 })][2] = f32::NAN;
+    cube[CubeConvention::OpenGl.index_of_texel(
+        4,
+        CubeTexel {
+            face: CubeFace::NegY,
+            x: 2,
+            y: 1,
+        },
+    )][2] = f32::NAN;
     match project_cube(3, &cube, 4, CubeConvention::OpenGl) {
         Err(ShError::NonFinite { at, .. }) => assert!(at.contains("ny (x=2, y=1)"), "{at}"),
         other => panic!("{other:?}"),

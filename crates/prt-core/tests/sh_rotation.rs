@@ -42,7 +42,11 @@ impl Rng {
 
 fn rows(m: &DMat3) -> [[f64; 3]; 3] {
     let c = m.to_cols_array_2d();
-    [[c[0][0], c[1][0], c[2][0]], [c[0][1], c[1][1], c[2][1]], [c[0][2], c[1][2], c[2][2]]]
+    [
+        [c[0][0], c[1][0], c[2][0]],
+        [c[0][1], c[1][1], c[2][1]],
+        [c[0][2], c[1][2], c[2][2]],
+    ]
 }
 
 fn mat_vec(r: &[[f64; 3]; 3], w: [f64; 3]) -> [f64; 3] {
@@ -120,7 +124,10 @@ fn random_rot(rng: &mut Rng) -> [[f64; 3]; 3] {
 }
 
 fn axis_angle(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
-    rows(&DMat3::from_axis_angle(DVec3::from_array(axis).normalize(), angle))
+    rows(&DMat3::from_axis_angle(
+        DVec3::from_array(axis).normalize(),
+        angle,
+    ))
 }
 
 /// Coefficients of the ZH lobe with `z_l = 1` about axis `d`: `f_lm = √(4π/(2l+1)) y_lm(d)`
@@ -149,7 +156,10 @@ fn every_block_is_orthogonal() {
         ("90 y", RY90),
         ("beta 1e-9", axis_angle([1.0, 2.0, 3.0], 1e-9)),
         ("beta pi-1e-9", axis_angle([3.0, -1.0, 0.5], PI - 1e-9)),
-        ("pi about x", [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]),
+        (
+            "pi about x",
+            [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        ),
     ];
     for (name, r) in cases {
         let rot = ShRotation::new(BANDS, &r).unwrap();
@@ -197,11 +207,17 @@ fn chained_error(bands: usize, count: usize, seed: u64) -> f64 {
     let mut prod = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     for _ in 0..count {
         let r = random_rot(&mut rng);
-        ShRotation::new(bands, &r).unwrap().apply(&v, &mut tmp).unwrap();
+        ShRotation::new(bands, &r)
+            .unwrap()
+            .apply(&v, &mut tmp)
+            .unwrap();
         std::mem::swap(&mut v, &mut tmp);
         prod = mat_mul(&r, &prod);
     }
-    ShRotation::new(bands, &transpose(&prod)).unwrap().apply(&v, &mut tmp).unwrap();
+    ShRotation::new(bands, &transpose(&prod))
+        .unwrap()
+        .apply(&v, &mut tmp)
+        .unwrap();
     let num: f64 = tmp.iter().zip(&v0).map(|(a, b)| (a - b) * (a - b)).sum();
     let den: f64 = v0.iter().map(|a| a * a).sum();
     (num / den).sqrt()
@@ -225,7 +241,10 @@ fn chained_rotations_then_inverse_of_product() {
 fn blocks_compose_like_rotations() {
     let mut rng = Rng(44);
     let (r1, r2) = (random_rot(&mut rng), random_rot(&mut rng));
-    let (a, b) = (ShRotation::new(BANDS, &r1).unwrap(), ShRotation::new(BANDS, &r2).unwrap());
+    let (a, b) = (
+        ShRotation::new(BANDS, &r1).unwrap(),
+        ShRotation::new(BANDS, &r2).unwrap(),
+    );
     let ab = ShRotation::new(BANDS, &mat_mul(&r1, &r2)).unwrap();
     let mut worst: f64 = 0.0;
     for l in 0..BANDS {
@@ -277,7 +296,10 @@ fn ninety_degree_rotations() {
         .collect();
     for (name, r, rot) in &rots {
         let b1 = rot.band_matrix(1);
-        assert!(b1.iter().all(|&v| v == 0.0 || v == 1.0 || v == -1.0), "{name}: {b1:?}");
+        assert!(
+            b1.iter().all(|&v| v == 0.0 || v == 1.0 || v == -1.0),
+            "{name}: {b1:?}"
+        );
         for i in 0..3 {
             assert_eq!((0..3).filter(|&j| b1[i * 3 + j] != 0.0).count(), 1);
             assert_eq!((0..3).filter(|&j| b1[j * 3 + i] != 0.0).count(), 1);
@@ -335,7 +357,11 @@ fn ninety_degree_rotations() {
                 for j in 0..w {
                     let p: f64 = (0..w).map(|k| b[i * w + k] * b[k * w + j]).sum();
                     let m = i as i64 - l as i64;
-                    let expect = if i == j { half_turn_sign(*name, l, m) } else { 0.0 };
+                    let expect = if i == j {
+                        half_turn_sign(*name, l, m)
+                    } else {
+                        0.0
+                    };
                     worst_sq = worst_sq.max((p - expect).abs());
                 }
             }
@@ -348,7 +374,11 @@ fn ninety_degree_rotations() {
     let mut worst_conj: f64 = 0.0;
     for l in 0..BANDS {
         let w = 2 * l + 1;
-        let (bx, by, zb) = (rots[0].2.band_matrix(l), rots[1].2.band_matrix(l), zm.band_matrix(l));
+        let (bx, by, zb) = (
+            rots[0].2.band_matrix(l),
+            rots[1].2.band_matrix(l),
+            zm.band_matrix(l),
+        );
         // Z is a signed permutation (checked): row i has its one non-zero, ±1, at column k_i.
         let perm: Vec<(usize, f64)> = (0..w)
             .map(|i| {
@@ -386,7 +416,11 @@ fn half_turns_are_parity_diagonals() {
             for i in 0..w {
                 for j in 0..w {
                     let m = i as i64 - l as i64;
-                    let expect = if i == j { half_turn_sign(axis, l, m) } else { 0.0 };
+                    let expect = if i == j {
+                        half_turn_sign(axis, l, m)
+                    } else {
+                        0.0
+                    };
                     worst = worst.max((b[i * w + j] - expect).abs());
                 }
             }
@@ -407,7 +441,11 @@ fn rotated_function_agrees_at_rotated_directions() {
     let f: Vec<f64> = (0..n).map(|_| 2.0 * rng.uniform() - 1.0).collect();
     let bound: f64 = (0..BANDS)
         .map(|l| {
-            let norm: f64 = f[l * l..(l + 1) * (l + 1)].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let norm: f64 = f[l * l..(l + 1) * (l + 1)]
+                .iter()
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt();
             norm * ((2 * l + 1) as f64 / (4.0 * PI)).sqrt()
         })
         .sum();
@@ -419,9 +457,16 @@ fn rotated_function_agrees_at_rotated_directions() {
     };
     let (mut worst_f, mut worst_b): (f64, f64) = (0.0, 0.0);
     let mut g = vec![0.0; n];
-    let gimbal = [axis_angle([0.3, -0.2, 1.0], 1e-12), axis_angle([1.0, 1.0, 0.2], PI - 1e-12)];
+    let gimbal = [
+        axis_angle([0.3, -0.2, 1.0], 1e-12),
+        axis_angle([1.0, 1.0, 0.2], PI - 1e-12),
+    ];
     for k in 0..6 {
-        let r = if k < 4 { random_rot(&mut rng) } else { gimbal[k - 4] };
+        let r = if k < 4 {
+            random_rot(&mut rng)
+        } else {
+            gimbal[k - 4]
+        };
         let rot = ShRotation::new(BANDS, &r).unwrap();
         rot.apply(&f, &mut g).unwrap();
         for _ in 0..4 {
@@ -474,7 +519,9 @@ fn identity_is_exact() {
 #[test]
 fn z_rotation_paths_agree() {
     let mut rng = Rng(88);
-    let f: Vec<f64> = (0..BANDS * BANDS).map(|_| 2.0 * rng.uniform() - 1.0).collect();
+    let f: Vec<f64> = (0..BANDS * BANDS)
+        .map(|_| 2.0 * rng.uniform() - 1.0)
+        .collect();
     for alpha in [0.3, -2.0, 3.0] {
         let rot = ShRotation::about_z(BANDS, alpha).unwrap();
         let (mut a, mut b) = (vec![0.0; f.len()], vec![0.0; f.len()]);
@@ -496,8 +543,9 @@ fn variants_agree() {
     let rot = ShRotation::new(9, &random_rot(&mut rng)).unwrap();
     for bands in [1, 4, 9] {
         let n = bands * bands;
-        let rgb: Vec<[f64; 3]> =
-            (0..n).map(|_| [rng.normal(), rng.normal(), rng.normal()]).collect();
+        let rgb: Vec<[f64; 3]> = (0..n)
+            .map(|_| [rng.normal(), rng.normal(), rng.normal()])
+            .collect();
         let mut out = vec![[0.0; 3]; n];
         rot.apply_rgb(&rgb, &mut out).unwrap();
         let mut inplace = rgb.clone();
@@ -525,12 +573,27 @@ fn variants_agree() {
 fn bad_input_is_an_error() {
     let i3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let bad = |r: [[f64; 3]; 3]| ShRotation::new(5, &r).is_err();
-    assert!(bad([[1.001, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), "scaled");
-    assert!(bad([[1.0, 0.01, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), "sheared");
-    assert!(bad([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]), "reflection");
+    assert!(
+        bad([[1.001, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        "scaled"
+    );
+    assert!(
+        bad([[1.0, 0.01, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        "sheared"
+    );
+    assert!(
+        bad([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]),
+        "reflection"
+    );
     assert!(bad([[0.0; 3]; 3]), "zero");
-    assert!(bad([[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), "NaN");
-    assert!(bad([[f64::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), "inf");
+    assert!(
+        bad([[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        "NaN"
+    );
+    assert!(
+        bad([[f64::INFINITY, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        "inf"
+    );
     assert!(matches!(ShRotation::new(0, &i3), Err(ShError::BadBands(0))));
     assert!(ShRotation::from_quat(5, DQuat::from_xyzw(0.0, 0.0, 0.0, 1.1)).is_err());
     assert!(ShRotation::from_quat(5, DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)).is_err());
@@ -539,9 +602,18 @@ fn bad_input_is_an_error() {
     assert!(ShRotation::about_z(0, 1.0).is_err());
     let rot = ShRotation::identity(3).unwrap();
     let mut out = [0.0; 9];
-    assert!(rot.apply(&[0.0; 5], &mut out[..5]).is_err(), "not a square length");
-    assert!(rot.apply(&[0.0; 16], &mut [0.0; 16]).is_err(), "more bands than the rotation");
-    assert!(rot.apply(&[0.0; 9], &mut out[..4]).is_err(), "output length");
+    assert!(
+        rot.apply(&[0.0; 5], &mut out[..5]).is_err(),
+        "not a square length"
+    );
+    assert!(
+        rot.apply(&[0.0; 16], &mut [0.0; 16]).is_err(),
+        "more bands than the rotation"
+    );
+    assert!(
+        rot.apply(&[0.0; 9], &mut out[..4]).is_err(),
+        "output length"
+    );
     assert!(rot.apply_in_place(&mut []).is_err(), "empty");
     assert!(rot.try_band_matrix(3).is_none());
     assert!(rotate_z(&[0.0; 4], f64::INFINITY, &mut [0.0; 4]).is_err());
@@ -559,7 +631,12 @@ fn bad_input_is_an_error() {
     }));
     assert!(ortho <= 4e-16, "re-orthonormalised matrix: {ortho:e}");
     assert!(
-        max_of(m.iter().flatten().zip(r32.iter().flatten()).map(|(a, b)| (a - b).abs())) < 1e-6
+        max_of(
+            m.iter()
+                .flatten()
+                .zip(r32.iter().flatten())
+                .map(|(a, b)| (a - b).abs())
+        ) < 1e-6
     );
     assert!(max_of(ortho_errors(&rot)) <= 1e-13);
     // Loose enough for the f32-rounded matrix above (~1e-7), far below a 1e-3 scaling.
@@ -574,7 +651,17 @@ fn bad_input_is_an_error() {
 #[test]
 fn orthogonality_across_beta() {
     let mut betas: Vec<f64> = (1..32).map(|k| PI * k as f64 / 32.0).collect();
-    betas.extend([1e-12, 1e-6, 1e-4, 1e-2, PI - 1e-2, PI - 1e-4, PI - 1e-6, PI - 1e-12, PI]);
+    betas.extend([
+        1e-12,
+        1e-6,
+        1e-4,
+        1e-2,
+        PI - 1e-2,
+        PI - 1e-4,
+        PI - 1e-6,
+        PI - 1e-12,
+        PI,
+    ]);
     let mut worst: f64 = 0.0;
     for beta in betas {
         let rot = ShRotation::new(BANDS, &axis_angle([0.0, 1.0, 0.0], beta)).unwrap();

@@ -20,7 +20,9 @@ fn par_count(n: usize, seed: u64, f: impl Fn(usize, &mut Rng) -> usize + Sync) -
         .into_par_iter()
         .map(|c| {
             let mut rng = Rng::new(seed ^ (c as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|i| f(i, &mut rng)).sum::<usize>()
+            (c * CHUNK..((c + 1) * CHUNK).min(n))
+                .map(|i| f(i, &mut rng))
+                .sum::<usize>()
         })
         .sum()
 }
@@ -103,9 +105,14 @@ fn cube_hits_match_analytic_values() {
         // The hit triangle lies on that face (unless the exit is within 1e-5 of an edge).
         let p = o64 + t * d64;
         let tri = m.triangle(h.tri as usize);
-        let near_edge = (0..3).filter(|&i| i != axis).any(|i| 1.0 - p[i].abs() < 1e-5);
+        let near_edge = (0..3)
+            .filter(|&i| i != axis)
+            .any(|i| 1.0 - p[i].abs() < 1e-5);
         if !near_edge {
-            assert!(tri.iter().all(|v| v[axis] as f64 == d64[axis].signum()), "wrong face");
+            assert!(
+                tri.iter().all(|v| v[axis] as f64 == d64[axis].signum()),
+                "wrong face"
+            );
         }
         // The barycentric point is the ray point.
         let q = hit_point(&tri, h.u, h.v).as_dvec3();
@@ -161,12 +168,18 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
     let mut rng = Rng::new(4);
     let rays: Vec<Ray> = (0..20_000).map(|_| random_ray(&mut rng)).collect();
     let (mut hits, mut checked_f64) = (0, 0);
-    let results: Vec<(Option<Hit>, Option<Hit>, bool)> =
-        rays.par_iter().map(|r| (bvh.intersect(r), brute.intersect(r), bvh.occluded(r))).collect();
+    let results: Vec<(Option<Hit>, Option<Hit>, bool)> = rays
+        .par_iter()
+        .map(|r| (bvh.intersect(r), brute.intersect(r), bvh.occluded(r)))
+        .collect();
     for (r, (a, b, occ)) in rays.iter().zip(&results) {
         // Same kernel, same tie-break: the BVH must find exactly the brute-force hit.
         assert_eq!(a, b, "ray {r:?}");
-        assert_eq!(*occ, a.is_some(), "occlusion disagrees with intersect for {r:?}");
+        assert_eq!(
+            *occ,
+            a.is_some(),
+            "occlusion disagrees with intersect for {r:?}"
+        );
         if a.is_some() {
             hits += 1;
         }
@@ -194,7 +207,11 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
             }
             // The f32 kernel's error is relative to the vertex magnitudes seen from the origin,
             // not to t: allow 1e-5 t plus 1e-6 of the farthest vertex distance (in units of t).
-            let far = m.triangle(k).iter().map(|v| (*v - o).length()).fold(0.0f32, f32::max);
+            let far = m
+                .triangle(k)
+                .iter()
+                .map(|v| (*v - o).length())
+                .fold(0.0f32, f32::max);
             let tol = 1e-5 * t + 1e-6 * (far / d.length()) as f64;
             assert!(((a.t as f64) - t).abs() <= tol, "t {} vs {t}", a.t);
             checked_f64 += 1;
@@ -210,7 +227,10 @@ fn bvh_hits_map_to_input_ids_like_brute_force() {
             );
         }
     }
-    assert!(hits > 7_000 && checked_f64 > 1200, "hits {hits}, f64-checked {checked_f64}");
+    assert!(
+        hits > 7_000 && checked_f64 > 1200,
+        "hits {hits}, f64-checked {checked_f64}"
+    );
 }
 
 #[test]
@@ -236,7 +256,10 @@ fn ids_survive_reordering_the_input() {
                 if x.tri as usize != perm[y.tri as usize] {
                     let p = m.triangle(x.tri as usize);
                     let q = m.triangle(perm[y.tri as usize]);
-                    assert!(p.iter().any(|v| q.contains(v)), "different triangles at one t");
+                    assert!(
+                        p.iter().any(|v| q.contains(v)),
+                        "different triangles at one t"
+                    );
                 }
             }
             (x, y) => assert_eq!(x.is_some(), y.is_some()),
@@ -331,7 +354,11 @@ fn degenerate_and_invalid_triangles_are_dropped_and_never_hit() {
         [b(0), b(6), b(3)],      // inf vertex
         [b(0), b(1), 1_000_000], // out-of-range index
     ]);
-    let expected = BuildReport { triangles: 2, dropped_degenerate: 4, dropped_invalid: 3 };
+    let expected = BuildReport {
+        triangles: 2,
+        dropped_degenerate: 4,
+        dropped_invalid: 3,
+    };
     let tr = obvhs(&m);
     assert_eq!(tr.build_report(), expected);
     assert_eq!(BruteForceTracer::build(m.tris()).build_report(), expected);
@@ -342,10 +369,22 @@ fn degenerate_and_invalid_triangles_are_dropped_and_never_hit() {
         let target = match rng.below(4) {
             0 => Vec3::new(0.0, 0.0, 1.0),
             1 => Vec3::new(rng.range(-1.0, 1.0) as f32, -1.0, 1.0),
-            2 => Vec3::new(rng.range(-1.0, 1.0) as f32, (-1.0 + rng.range(0.0, 1e-7)) as f32, 1.0),
-            _ => Vec3::new(rng.range(-1.0, 1.0) as f32, rng.range(-1.0, 1.0) as f32, 1.0),
+            2 => Vec3::new(
+                rng.range(-1.0, 1.0) as f32,
+                (-1.0 + rng.range(0.0, 1e-7)) as f32,
+                1.0,
+            ),
+            _ => Vec3::new(
+                rng.range(-1.0, 1.0) as f32,
+                rng.range(-1.0, 1.0) as f32,
+                1.0,
+            ),
         };
-        let o = Vec3::new(rng.range(-0.2, 0.2) as f32, rng.range(-0.2, 0.2) as f32, 2.0);
+        let o = Vec3::new(
+            rng.range(-0.2, 0.2) as f32,
+            rng.range(-0.2, 0.2) as f32,
+            2.0,
+        );
         let h = tr.intersect(&Ray::new(o, target - o));
         if let Some(h) = h {
             assert!(h.tri < 2, "hit dropped triangle {}", h.tri);
@@ -399,7 +438,12 @@ fn closed_icosphere_is_watertight_from_inside() {
                 }
             })
             .sum();
-        assert_eq!(escapes, 0, "centre {c}: {escapes} escapes of {}", targets.len());
+        assert_eq!(
+            escapes,
+            0,
+            "centre {c}: {escapes} escapes of {}",
+            targets.len()
+        );
         total += targets.len();
         // Off-centre origins (within half the radius) aimed at the same targets: other angles
         // through the same vertices and edges.
@@ -443,8 +487,10 @@ fn self_hits(
                 let d = p - tri[0];
                 let (tt, tb, bb) = (t.dot(t), t.dot(b), b.dot(b));
                 let det = tt * bb - tb * tb;
-                let (uu, vv) =
-                    ((bb * t.dot(d) - tb * b.dot(d)) / det, (tt * b.dot(d) - tb * t.dot(d)) / det);
+                let (uu, vv) = (
+                    (bb * t.dot(d) - tb * b.dot(d)) / det,
+                    (tt * b.dot(d) - tb * t.dot(d)) / det,
+                );
                 if uu >= 0.0 && vv >= 0.0 && uu + vv <= 1.0 {
                     (u, v) = (uu, vv);
                 }
@@ -473,8 +519,18 @@ fn no_self_intersection_on_planes_far_from_the_origin() {
             let m = plane(c, n, 10.0, cells);
             let tr = obvhs(&m);
             let near = (offset == 0.0).then_some(Vec3::ZERO);
-            let hits = self_hits(&m, &tr, 1_000_000, 10 + offset as u64 + cells as u64, true, near);
-            assert_eq!(hits, 0, "offset {offset}, {cells}x{cells} grid: {hits} self-hits");
+            let hits = self_hits(
+                &m,
+                &tr,
+                1_000_000,
+                10 + offset as u64 + cells as u64,
+                true,
+                near,
+            );
+            assert_eq!(
+                hits, 0,
+                "offset {offset}, {cells}x{cells} grid: {hits} self-hits"
+            );
         }
     }
     // The test has teeth: a fixed offset of 1e-4 along the normal re-hits the plane at 1e5
@@ -503,7 +559,10 @@ fn no_self_intersection_on_huge_triangles_with_the_scaled_offset() {
         let sample = |rng: &mut Rng, near: bool| -> ([Vec3; 3], f32, f32) {
             // Which triangle holds the point: barycentrics in the square's (0,0)-(1,1) diagonal.
             let (x, y) = if near {
-                (rng.range(-0.03, 0.03) / (2.0 * h) + 0.5, rng.range(-0.03, 0.03) / (2.0 * h) + 0.5)
+                (
+                    rng.range(-0.03, 0.03) / (2.0 * h) + 0.5,
+                    rng.range(-0.03, 0.03) / (2.0 * h) + 0.5,
+                )
             } else {
                 (rng.f64(), rng.f64())
             };
@@ -529,7 +588,10 @@ fn no_self_intersection_on_huge_triangles_with_the_scaled_offset() {
             let nn = geometric_normal(&tri).unwrap();
             usize::from(tr.occluded(&spawn_ray(hit_point(&tri, u, v), nn, rng.cosine(nn))))
         });
-        assert!(plain > 1000, "half-size {h}: W&B alone gave only {plain} self-hits");
+        assert!(
+            plain > 1000,
+            "half-size {h}: W&B alone gave only {plain} self-hits"
+        );
     }
 }
 
@@ -553,13 +615,20 @@ fn no_self_intersection_leaving_a_sphere() {
                 None => 1, // a closed sphere seen from inside: a miss is a leak
             }
         });
-        assert_eq!(own, 0, "centre {c}: {own} inward rays re-hit their triangle or escaped");
+        assert_eq!(
+            own, 0,
+            "centre {c}: {own} inward rays re-hit their triangle or escaped"
+        );
     }
 }
 
 #[test]
 fn empty_scene_misses_everything() {
-    let tr = ObvhsTracer::build(Triangles { positions: &[], indices: &[] }).unwrap();
+    let tr = ObvhsTracer::build(Triangles {
+        positions: &[],
+        indices: &[],
+    })
+    .unwrap();
     assert_eq!(tr.build_report(), BuildReport::default());
     let mut rng = Rng::new(30);
     for _ in 0..1000 {

@@ -52,7 +52,11 @@ impl Rng {
 }
 
 /// Two-pass 4-1 midpoint split, `levels` times (shared edges share their midpoint: watertight).
-fn subdivide(mut p: Vec<[f32; 3]>, mut t: Vec<[u32; 3]>, levels: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+fn subdivide(
+    mut p: Vec<[f32; 3]>,
+    mut t: Vec<[u32; 3]>,
+    levels: usize,
+) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     for _ in 0..levels {
         let mut mid: HashMap<(u32, u32), u32> = HashMap::with_capacity(t.len() * 2);
         let mut m = |a: u32, b: u32, p: &mut Vec<[f32; 3]>| {
@@ -87,7 +91,10 @@ const THREAD_CPU: i32 = 3;
 /// CPU time of this thread or process, seconds: on a shared machine wall time mostly measures
 /// the neighbours, CPU time what we ran.
 fn cpu_time(clock: i32) -> f64 {
-    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes one timespec (two i64 on x86_64 Linux) to a live local.
     let rc = unsafe { clock_gettime(clock, &mut ts) };
     assert_eq!(rc, 0, "clock_gettime");
@@ -170,13 +177,20 @@ struct BakeRow {
 }
 
 fn closest_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
-    let (lo, hi) = tris.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| {
-        (l.min(Vec3::from(*p)), h.max(Vec3::from(*p)))
-    });
+    let (lo, hi) = tris
+        .positions
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| {
+            (l.min(Vec3::from(*p)), h.max(Vec3::from(*p)))
+        });
     let (c, e) = ((lo + hi) * 0.5, (hi - lo) * 0.6);
     (0..n)
         .map(|_| {
-            let o = c + e * Vec3::new(g.next() as f32 * 2.0 - 1.0, g.next() as f32 * 2.0 - 1.0, g.next() as f32 * 2.0 - 1.0);
+            let o = c + e * Vec3::new(
+                g.next() as f32 * 2.0 - 1.0,
+                g.next() as f32 * 2.0 - 1.0,
+                g.next() as f32 * 2.0 - 1.0,
+            );
             Ray::new(o, g.sphere().as_vec3())
         })
         .collect()
@@ -187,7 +201,9 @@ fn occlusion_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
     while out.len() < n {
         let k = (g.next() * tris.indices.len() as f64) as usize;
         let p = tris.indices[k].map(|i| Vec3::from(tris.positions[i as usize]));
-        let Some(nrm) = geometric_normal(&p) else { continue };
+        let Some(nrm) = geometric_normal(&p) else {
+            continue;
+        };
         let (mut u, mut v) = (g.next() as f32, g.next() as f32);
         if u + v > 1.0 {
             (u, v) = (1.0 - u, 1.0 - v);
@@ -231,8 +247,17 @@ fn batch_pass(t: &dyn Tracer, rays: &[Ray]) -> Vec<bool> {
     out
 }
 
-fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize, kernel: Kernel) -> MeshRow {
-    let tris = Triangles { positions: p, indices: i };
+fn compare_mesh(
+    name: &str,
+    p: &[[f32; 3]],
+    i: &[[u32; 3]],
+    nrays: usize,
+    kernel: Kernel,
+) -> MeshRow {
+    let tris = Triangles {
+        positions: p,
+        indices: i,
+    };
     let o = ObvhsTracer::build(tris).expect("obvhs build");
     let mut e = EmbreeTracer::build_kernel(tris, kernel).expect("embree build");
     let mut g = Rng(0xC0FFEE);
@@ -262,11 +287,20 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize, kernel
         out
     });
     row.closest_embree_stream = mrays(n, t);
-    row.hitmiss_diff_closest =
-        ho.iter().zip(&he).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
-    row.hit_not_identical_closest = ho.iter().zip(&he).filter(|(a, b)| a != b).count() as f64 / n as f64;
-    row.embree_stream_vs_single_diff =
-        he.iter().zip(&hs).filter(|(a, b)| a.is_some() != b.is_some()).count() as f64 / n as f64;
+    row.hitmiss_diff_closest = ho
+        .iter()
+        .zip(&he)
+        .filter(|(a, b)| a.is_some() != b.is_some())
+        .count() as f64
+        / n as f64;
+    row.hit_not_identical_closest =
+        ho.iter().zip(&he).filter(|(a, b)| a != b).count() as f64 / n as f64;
+    row.embree_stream_vs_single_diff = he
+        .iter()
+        .zip(&hs)
+        .filter(|(a, b)| a.is_some() != b.is_some())
+        .count() as f64
+        / n as f64;
     // Occlusion.
     let (t, oo) = best_of(|| orays.iter().map(|r| o.occluded(r)).collect::<Vec<_>>());
     row.occlusion_obvhs = mrays(n, t);
@@ -311,7 +345,11 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize, kernel
     };
     let (t, raw_hits) = best_of(raw_pass);
     row.occlusion_raw_rtc_occluded1 = mrays(n, t);
-    assert_eq!(raw_hits, oe.iter().filter(|x| **x).count(), "raw harness vs tracer");
+    assert_eq!(
+        raw_hits,
+        oe.iter().filter(|x| **x).count(),
+        "raw harness vs tracer"
+    );
     e.set_batch_mode(BatchMode::Single);
     // Spread of the ratio: 7 interleaved pairs, so both see the same neighbours' load.
     let mut ratios: Vec<f64> = (0..7)
@@ -325,7 +363,11 @@ fn compare_mesh(name: &str, p: &[[f32; 3]], i: &[[u32; 3]], nrays: usize, kernel
         .collect();
     ratios.sort_by(f64::total_cmp);
     row.embree_vs_raw_spread = [ratios[0], ratios[3], ratios[6]];
-    let best = row.occlusion_embree_single.max(row.occlusion_embree_stream).max(row.occlusion_embree_packet8).max(row.occlusion_embree_packet16);
+    let best = row
+        .occlusion_embree_single
+        .max(row.occlusion_embree_stream)
+        .max(row.occlusion_embree_packet8)
+        .max(row.occlusion_embree_packet16);
     row.embree_vs_raw = row.occlusion_embree_single / row.occlusion_raw_rtc_occluded1;
     row.occlusion_speedup = best / row.occlusion_obvhs;
     row.closest_speedup = row.closest_embree.max(row.closest_embree_stream) / row.closest_obvhs;
@@ -341,7 +383,11 @@ fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
     let et = EmbreeTracer::build_kernel(mesh.triangles(), Kernel::Embree).unwrap();
     let mut rows = Vec::new();
     for &m in samples {
-        let s = BakeSettings { bands: 4, samples: SampleCount::Fixed(m), ..Default::default() };
+        let s = BakeSettings {
+            bands: 4,
+            samples: SampleCount::Fixed(m),
+            ..Default::default()
+        };
         let b = Bake::new(mesh, s).unwrap();
         let run = |t: &dyn Tracer| -> (f64, f64, BakeOutput) {
             let (t0, c0) = (Instant::now(), cpu_time(PROCESS_CPU));
@@ -356,7 +402,12 @@ fn bake_rows(name: &str, mesh: &BakeMesh, samples: &[usize]) -> Vec<BakeRow> {
         let diff = |oe: &BakeOutput| {
             let diffs: Vec<f64> = (0..np)
                 .map(|p| {
-                    oo.transfer[p * nc..(p + 1) * nc].iter().zip(&oe.transfer[p * nc..(p + 1) * nc]).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+                    oo.transfer[p * nc..(p + 1) * nc]
+                        .iter()
+                        .zip(&oe.transfer[p * nc..(p + 1) * nc])
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
                 })
                 .collect();
             let drms = (diffs.iter().map(|d| d * d).sum::<f64>() / np as f64).sqrt();
@@ -394,19 +445,33 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
         .iter()
         .find_map(|f| std::fs::read(f).ok())
         .ok_or("no DejaVuSans.ttf (Debian: fonts-dejavu-core) for the plot labels")?;
-    plotters::style::register_font("sans-serif", FontStyle::Normal, Box::leak(font.into_boxed_slice()))
-        .map_err(|_| "bad font")?;
+    plotters::style::register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        Box::leak(font.into_boxed_slice()),
+    )
+    .map_err(|_| "bad font")?;
     let rows: Vec<&BakeRow> = rows.iter().filter(|r| r.mesh == mesh).collect();
-    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.cpu_s), b.max(r.cpu_s)));
-    let (y0, y1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.stderr_rms), b.max(r.stderr_rms)));
+    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.cpu_s), b.max(r.cpu_s))
+    });
+    let (y0, y1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.stderr_rms), b.max(r.stderr_rms))
+    });
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut ch = ChartBuilder::on(&root)
-        .caption(format!("Bake of {mesh}: error estimate vs CPU time"), ("sans-serif", 24))
+        .caption(
+            format!("Bake of {mesh}: error estimate vs CPU time"),
+            ("sans-serif", 24),
+        )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(80)
-        .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())?;
+        .build_cartesian_2d(
+            (x0 * 0.8..x1 * 1.25).log_scale(),
+            (y0 * 0.8..y1 * 1.25).log_scale(),
+        )?;
     ch.configure_mesh()
         .x_desc("CPU time of the bake [s] (all threads)")
         .y_desc("RMS standard error of the transfer")
@@ -414,14 +479,26 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
         .x_label_formatter(&|x| format!("{x:.2}"))
         .y_label_formatter(&|y| format!("{y:.3}"))
         .draw()?;
-    for (tr, col) in [("obvhs", RED), ("embree", BLUE), ("embree-triangles", GREEN)] {
-        let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.tracer == tr).map(|r| (r.cpu_s, r.stderr_rms)).collect();
+    for (tr, col) in [
+        ("obvhs", RED),
+        ("embree", BLUE),
+        ("embree-triangles", GREEN),
+    ] {
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.tracer == tr)
+            .map(|r| (r.cpu_s, r.stderr_rms))
+            .collect();
         ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
             .label(tr)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
         ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))?;
     }
-    ch.configure_series_labels().background_style(WHITE).border_style(BLACK).label_font(("sans-serif", 18)).draw()?;
+    ch.configure_series_labels()
+        .background_style(WHITE)
+        .border_style(BLACK)
+        .label_font(("sans-serif", 18))
+        .draw()?;
     root.present()?;
     Ok(())
 }
@@ -440,40 +517,69 @@ fn main() {
     }
     let default = meshes.is_empty();
     if default {
-        meshes = vec!["tests/assets/meshes/cow.off".into(), "tools/.cache/meshes/armadillo.off".into()];
+        meshes = vec![
+            "tests/assets/meshes/cow.off".into(),
+            "tools/.cache/meshes/armadillo.off".into(),
+        ];
     }
     type Loaded = (String, Vec<[f32; 3]>, Vec<[u32; 3]>);
     let mut loaded: Vec<Loaded> = Vec::new();
     for m in &meshes {
         match prt_io::mesh::read_mesh(m) {
-            Ok(d) => loaded.push((m.file_name().unwrap().to_string_lossy().into(), d.positions, d.indices)),
-            Err(e) => eprintln!("skipping {}: {e} (run tools/fetch_assets_meshes for the armadillo)", m.display()),
+            Ok(d) => loaded.push((
+                m.file_name().unwrap().to_string_lossy().into(),
+                d.positions,
+                d.indices,
+            )),
+            Err(e) => eprintln!(
+                "skipping {}: {e} (run tools/fetch_assets_meshes for the armadillo)",
+                m.display()
+            ),
         }
     }
     if default {
-        if let Some((_, p, i)) = loaded.iter().find(|(n, _, _)| n == "armadillo.off").cloned() {
+        if let Some((_, p, i)) = loaded
+            .iter()
+            .find(|(n, _, _)| n == "armadillo.off")
+            .cloned()
+        {
             let (p, i) = subdivide(p, i, 2);
             loaded.push(("armadillo.off x16 (2 midpoint 4-1 splits)".into(), p, i));
         }
     }
     let rows: Vec<MeshRow> = loaded
         .iter()
-        .flat_map(|(n, p, i)| [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, nrays, k)))
+        .flat_map(|(n, p, i)| {
+            [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, nrays, k))
+        })
         .collect();
     // Bakes: error against time on the first mesh (several sample counts), one count on the
     // second. Same settings and seed for both tracers: identical samples.
     let mut bakes = Vec::new();
     for (k, (n, p, i)) in loaded.iter().take(2).enumerate() {
-        let mesh = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(0.8)).expect("mesh");
-        let samples: &[usize] = if k == 0 { &[16, 32, 64, 128, 256, 512] } else { &[64] };
+        let mesh = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(0.8))
+            .expect("mesh");
+        let samples: &[usize] = if k == 0 {
+            &[16, 32, 64, 128, 256, 512]
+        } else {
+            &[64]
+        };
         bakes.extend(bake_rows(n, &mesh, samples));
     }
     std::fs::create_dir_all(&out).unwrap();
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap().trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap().trim().to_string())
+        })
         .unwrap_or_default();
-    let machine = format!("{cpu}, {} logical CPUs (shared with other jobs), Embree {}", std::thread::available_parallelism().map_or(0, |n| n.get()), prt_embree::Device::new().map(|d| d.version()).unwrap_or(0));
+    let machine = format!(
+        "{cpu}, {} logical CPUs (shared with other jobs), Embree {}",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        prt_embree::Device::new().map(|d| d.version()).unwrap_or(0)
+    );
     #[derive(Serialize)]
     struct All<'a> {
         machine: &'a str,
@@ -482,7 +588,13 @@ fn main() {
         bakes: &'a [BakeRow],
     }
     let command = "cargo run --release -p prt-embree --example compare";
-    let json = serde_json::to_string_pretty(&All { machine: &machine, command, tracers: &rows, bakes: &bakes }).unwrap();
+    let json = serde_json::to_string_pretty(&All {
+        machine: &machine,
+        command,
+        tracers: &rows,
+        bakes: &bakes,
+    })
+    .unwrap();
     std::fs::write(out.join("compare.json"), json).unwrap();
     let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
     md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
@@ -500,7 +612,17 @@ fn main() {
     for b in &bakes {
         md += &format!(
             "| {} | {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
-            b.mesh, b.samples, b.tracer, b.wall_s, b.cpu_s, b.rays, b.mrays_per_s, b.stderr_rms, b.stderr_max, b.diff_rms, b.diff_max
+            b.mesh,
+            b.samples,
+            b.tracer,
+            b.wall_s,
+            b.cpu_s,
+            b.rays,
+            b.mrays_per_s,
+            b.stderr_rms,
+            b.stderr_max,
+            b.diff_rms,
+            b.diff_max
         );
     }
     std::fs::write(out.join("compare.md"), &md).unwrap();

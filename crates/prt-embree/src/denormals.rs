@@ -79,7 +79,11 @@ mod tests {
     #[test]
     fn sets_both_bits_and_flushes() {
         std::thread::spawn(|| {
-            assert_eq!(mxcsr() & (MXCSR_FTZ | MXCSR_DAZ), 0, "a fresh thread starts IEEE");
+            assert_eq!(
+                mxcsr() & (MXCSR_FTZ | MXCSR_DAZ),
+                0,
+                "a fresh thread starts IEEE"
+            );
             ensure_thread();
             assert_eq!(mxcsr() & (MXCSR_FTZ | MXCSR_DAZ), MXCSR_FTZ | MXCSR_DAZ);
             // DAZ: a denormal input reads as 0, so 2 * tiny is 0 rather than 2.8e-45.

@@ -62,7 +62,9 @@ pub struct Device {
 
 impl std::fmt::Debug for Device {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Device").field("raw", &self.inner.raw).finish()
+        f.debug_struct("Device")
+            .field("raw", &self.inner.raw)
+            .finish()
     }
 }
 
@@ -105,7 +107,11 @@ impl Device {
             // SAFETY: with a null device, rtcGetDeviceError reports the thread's last
             // device-creation error.
             let code = unsafe { sys::rtcGetDeviceError(std::ptr::null_mut()) };
-            return Err(EmbreeError { code, what: "rtcNewDevice".into(), message: None });
+            return Err(EmbreeError {
+                code,
+                what: "rtcNewDevice".into(),
+                message: None,
+            });
         }
         let errors = Box::<ErrorSlot>::default();
         // SAFETY: `raw` is a live device; the user pointer is the boxed slot, which DeviceInner
@@ -117,7 +123,9 @@ impl Device {
                 &*errors as *const ErrorSlot as *mut c_void,
             )
         };
-        let d = Device { inner: Arc::new(DeviceInner { raw, errors }) };
+        let d = Device {
+            inner: Arc::new(DeviceInner { raw, errors }),
+        };
         d.check("rtcNewDevice")?;
         Ok(d)
     }
@@ -127,13 +135,25 @@ impl Device {
     pub fn check(&self, what: &str) -> Result<(), EmbreeError> {
         // SAFETY: `raw` is a live device.
         let code = unsafe { sys::rtcGetDeviceError(self.inner.raw) };
-        let msg = self.inner.errors.0.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let msg = self
+            .inner
+            .errors
+            .0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
         match (code, msg) {
             (sys::RTCError::RTC_ERROR_NONE, None) => Ok(()),
-            (sys::RTCError::RTC_ERROR_NONE, Some((c, m))) | (c, Some((_, m))) => {
-                Err(EmbreeError { code: c, what: what.into(), message: Some(m) })
-            }
-            (c, None) => Err(EmbreeError { code: c, what: what.into(), message: None }),
+            (sys::RTCError::RTC_ERROR_NONE, Some((c, m))) | (c, Some((_, m))) => Err(EmbreeError {
+                code: c,
+                what: what.into(),
+                message: Some(m),
+            }),
+            (c, None) => Err(EmbreeError {
+                code: c,
+                what: what.into(),
+                message: None,
+            }),
         }
     }
 

@@ -68,7 +68,12 @@ pub(crate) struct UserTriangles {
 /// (8x that) keeps every box the kernel can hit. The margin only costs callbacks (boxes grow by
 /// ~1e-5 of the scene); hits are decided by the watertight test alone.
 pub(crate) fn box_margin(tris: &[[Vec3; 3]]) -> f32 {
-    let (lo, hi) = tris.iter().flatten().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| (l.min(*p), h.max(*p)));
+    let (lo, hi) = tris
+        .iter()
+        .flatten()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| {
+            (l.min(*p), h.max(*p))
+        });
     if tris.is_empty() {
         return 0.0;
     }
@@ -192,7 +197,9 @@ pub(crate) unsafe extern "C" fn intersect(args: *const sys::RTCIntersectFunction
             }
             let ray = ray_of(base, n, i);
             let Some(w) = prepare(&ray) else { continue };
-            let Some((t, u, v)) = w.intersect(tri, ray.tmax) else { continue };
+            let Some((t, u, v)) = w.intersect(tri, ray.tmax) else {
+                continue;
+            };
             let geom = lane(base, n, GEOM_ID, i) as *mut u32;
             let prim = lane(base, n, PRIM_ID, i) as *mut u32;
             if t == ray.tmax && *geom != sys::RTC_INVALID_GEOMETRY_ID && *prim < a.primID {
@@ -252,7 +259,8 @@ pub(crate) unsafe extern "C" fn tie_filter(args: *const sys::RTCFilterFunctionNA
                 continue;
             }
             let t = *lane(rh, n, TFAR, i);
-            let committed = *(lane(rh, n, GEOM_ID, i) as *const u32) != sys::RTC_INVALID_GEOMETRY_ID;
+            let committed =
+                *(lane(rh, n, GEOM_ID, i) as *const u32) != sys::RTC_INVALID_GEOMETRY_ID;
             // RTCHitN field indices are the RTCRayHitN ones minus the ray's 12.
             let cand_prim = *(lane(cand, n, PRIM_ID - NG_X, i) as *const u32);
             if committed

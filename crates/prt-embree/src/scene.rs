@@ -92,7 +92,10 @@ impl TriangleGeometry {
         };
         let nv = positions.len();
         if nv >= u32::MAX as usize || indices.len() >= u32::MAX as usize {
-            return Err(bad(format!("{nv} vertices / {} triangles exceed u32", indices.len())));
+            return Err(bad(format!(
+                "{nv} vertices / {} triangles exceed u32",
+                indices.len()
+            )));
         }
         if let Some(t) = indices.iter().find(|t| t.iter().any(|&i| i as usize >= nv)) {
             return Err(bad(format!("triangle {t:?} indexes past {nv} vertices")));
@@ -150,8 +153,10 @@ impl TriangleGeometry {
                 }
             }
             Kernel::Watertight => {
-                let tris: Vec<[Vec3; 3]> =
-                    indices.iter().map(|t| t.map(|i| Vec3::from(positions[i as usize]))).collect();
+                let tris: Vec<[Vec3; 3]> = indices
+                    .iter()
+                    .map(|t| t.map(|i| Vec3::from(positions[i as usize])))
+                    .collect();
                 let margin = kernel::box_margin(&tris);
                 let user = Box::new(UserTriangles { tris, margin });
                 // SAFETY: `user` is boxed and owned by `g` until after rtcReleaseGeometry (field
@@ -161,7 +166,11 @@ impl TriangleGeometry {
                 unsafe {
                     sys::rtcSetGeometryUserPrimitiveCount(g.raw, user.tris.len() as u32);
                     sys::rtcSetGeometryUserData(g.raw, kernel::user_ptr(&user));
-                    sys::rtcSetGeometryBoundsFunction(g.raw, Some(kernel::bounds), std::ptr::null_mut());
+                    sys::rtcSetGeometryBoundsFunction(
+                        g.raw,
+                        Some(kernel::bounds),
+                        std::ptr::null_mut(),
+                    );
                     sys::rtcSetGeometryIntersectFunction(g.raw, Some(kernel::intersect));
                     sys::rtcSetGeometryOccludedFunction(g.raw, Some(kernel::occluded));
                 }
@@ -186,7 +195,9 @@ impl TriangleGeometry {
 
     /// Triangle count.
     pub fn len(&self) -> usize {
-        self.user.as_ref().map_or(self.indices.len(), |u| u.tris.len())
+        self.user
+            .as_ref()
+            .map_or(self.indices.len(), |u| u.tris.len())
     }
 
     /// True if there are no triangles.
@@ -212,7 +223,9 @@ unsafe impl Sync for Scene {}
 
 impl std::fmt::Debug for Scene {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Scene").field("geometries", &self.geometries).finish()
+        f.debug_struct("Scene")
+            .field("geometries", &self.geometries)
+            .finish()
     }
 }
 
@@ -236,7 +249,11 @@ impl Scene {
         if raw.is_null() {
             device.check("rtcNewScene")?;
         }
-        let s = Scene { raw, device: device.clone(), geometries: Vec::new() };
+        let s = Scene {
+            raw,
+            device: device.clone(),
+            geometries: Vec::new(),
+        };
         // SAFETY: `s.raw` is a live scene of this device.
         unsafe {
             sys::rtcSetSceneFlags(s.raw, sys::RTCSceneFlags::RTC_SCENE_FLAG_ROBUST);

@@ -54,7 +54,10 @@ impl std::fmt::Debug for EmbreeTracer {
 }
 
 fn tracer_error(e: EmbreeError) -> TracerError {
-    TracerError::Backend { backend: "embree", message: e.to_string() }
+    TracerError::Backend {
+        backend: "embree",
+        message: e.to_string(),
+    }
 }
 
 /// The Embree ray of a traceable `ray`: `tnear = max(tmin, 0)`, all-ones mask.
@@ -79,7 +82,10 @@ fn rtc_ray(ray: &Ray) -> sys::RTCRay {
         unsafe {
             _mm_store_ps(p, _mm_setr_ps(o.x, o.y, o.z, ray.tmin.max(0.0)));
             _mm_store_ps(p.add(4), _mm_setr_ps(d.x, d.y, d.z, 0.0));
-            _mm_store_ps(p.add(8), _mm_castsi128_ps(_mm_setr_epi32(ray.tmax.to_bits() as i32, -1, 0, 0)));
+            _mm_store_ps(
+                p.add(8),
+                _mm_castsi128_ps(_mm_setr_epi32(ray.tmax.to_bits() as i32, -1, 0, 0)),
+            );
             r.assume_init()
         }
     }
@@ -176,8 +182,8 @@ impl EmbreeTracer {
                 })
             })
             .collect();
-        let geom =
-            TriangleGeometry::new(device, &positions, indices, quality, kernel).map_err(tracer_error)?;
+        let geom = TriangleGeometry::new(device, &positions, indices, quality, kernel)
+            .map_err(tracer_error)?;
         let scene = Scene::build(device, vec![geom], quality).map_err(tracer_error)?;
         Ok(EmbreeTracer {
             scene: Some(scene),
@@ -214,7 +220,9 @@ impl EmbreeTracer {
     /// `rtcIntersect*`/`rtcOccluded*` calls with any context; a hit's `Ng` is the unnormalised
     /// geometric normal, except that [`Kernel::Embree`]'s tie filter keeps the hit's `t` in `Ng_x`.
     pub fn raw_scene(&self) -> sys::RTCScene {
-        self.scene.as_ref().map_or(std::ptr::null_mut(), |s| s.raw())
+        self.scene
+            .as_ref()
+            .map_or(std::ptr::null_mut(), |s| s.raw())
     }
 
     #[inline]
@@ -229,11 +237,19 @@ impl EmbreeTracer {
 
     /// One `rtcIntersect1`: the per-ray work of the single-ray paths (FTZ already set).
     #[inline(always)]
-    fn intersect1(&self, scene: &Scene, ctx: &mut sys::RTCIntersectContext, ray: &Ray) -> Option<Hit> {
+    fn intersect1(
+        &self,
+        scene: &Scene,
+        ctx: &mut sys::RTCIntersectContext,
+        ray: &Ray,
+    ) -> Option<Hit> {
         if !is_traceable(ray) {
             return None;
         }
-        let mut rh = sys::RTCRayHit { ray: rtc_ray(ray), hit: empty_hit() };
+        let mut rh = sys::RTCRayHit {
+            ray: rtc_ray(ray),
+            hit: empty_hit(),
+        };
         // SAFETY: the scene is committed and alive (`scene` borrows it); `ctx` and `rh` are live,
         // initialised values (RTCRayHit carries its 16-byte alignment).
         unsafe { sys::rtcIntersect1(scene.raw(), ctx, &mut rh) };
@@ -243,10 +259,17 @@ impl EmbreeTracer {
     fn intersect_stream(&self, scene: &Scene, rays: &[Ray], out: &mut [Option<Hit>]) {
         let mut ctx = sys::rtc_intersect_context();
         ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        let mut buf = [sys::RTCRayHit { ray: INACTIVE, hit: empty_hit() }; STREAM_CHUNK];
+        let mut buf = [sys::RTCRayHit {
+            ray: INACTIVE,
+            hit: empty_hit(),
+        }; STREAM_CHUNK];
         for (rc, oc) in rays.chunks(STREAM_CHUNK).zip(out.chunks_mut(STREAM_CHUNK)) {
             for (b, r) in buf.iter_mut().zip(rc) {
-                b.ray = if is_traceable(r) { rtc_ray(r) } else { INACTIVE };
+                b.ray = if is_traceable(r) {
+                    rtc_ray(r)
+                } else {
+                    INACTIVE
+                };
                 b.hit = empty_hit();
             }
             // SAFETY: the scene is committed and alive (`scene` borrows it); `buf` holds `rc.len()`
@@ -272,7 +295,11 @@ impl EmbreeTracer {
         let mut buf = [INACTIVE; STREAM_CHUNK];
         for (rc, oc) in rays.chunks(STREAM_CHUNK).zip(out.chunks_mut(STREAM_CHUNK)) {
             for (b, r) in buf.iter_mut().zip(rc) {
-                *b = if is_traceable(r) { rtc_ray(r) } else { INACTIVE };
+                *b = if is_traceable(r) {
+                    rtc_ray(r)
+                } else {
+                    INACTIVE
+                };
             }
             // SAFETY: as in intersect_stream, with RTCRay (48 bytes, 16-byte aligned).
             unsafe {
@@ -369,13 +396,19 @@ impl Tracer for EmbreeTracer {
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
-        let Some(scene) = self.scene.as_ref() else { return false };
+        let Some(scene) = self.scene.as_ref() else {
+            return false;
+        };
         denormals::ensure_thread();
         occluded1(scene, &mut sys::rtc_intersect_context(), ray)
     }
 
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
-        assert_eq!(rays.len(), out.len(), "intersect_batch: rays and out differ in length");
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "intersect_batch: rays and out differ in length"
+        );
         let Some(scene) = self.scene.as_ref() else {
             out.fill(None);
             return;
@@ -394,7 +427,11 @@ impl Tracer for EmbreeTracer {
     }
 
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
-        assert_eq!(rays.len(), out.len(), "occluded_batch: rays and out differ in length");
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "occluded_batch: rays and out differ in length"
+        );
         let Some(scene) = self.scene.as_ref() else {
             out.fill(false);
             return;
@@ -421,7 +458,12 @@ mod tests {
 
     fn quad() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         (
-            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
             vec![[0, 1, 2], [0, 2, 3]],
         )
     }
@@ -429,7 +471,11 @@ mod tests {
     #[test]
     fn single_triangle_ids_barycentrics_and_bounds() {
         let (p, i) = quad();
-        let t = EmbreeTracer::build(Triangles { positions: &p, indices: &i[1..] }).unwrap();
+        let t = EmbreeTracer::build(Triangles {
+            positions: &p,
+            indices: &i[1..],
+        })
+        .unwrap();
         // (0.25, 0.75) in triangle [0, 2, 3]: weights of vertices 2 and 3 are u = 0.25, v = 0.5.
         let r = Ray::new(Vec3::new(0.25, 0.75, 2.0), -Vec3::Z);
         let h = t.intersect(&r).unwrap();
@@ -442,20 +488,49 @@ mod tests {
             assert_eq!(t.occluded(&r), hit, "tmax {tmax}");
         }
         // Negative tmin counts as 0; NaN/inf inputs and empty intervals miss.
-        let behind = Ray { origin: Vec3::new(0.25, 0.75, -1.0), tmin: -5.0, ..r };
+        let behind = Ray {
+            origin: Vec3::new(0.25, 0.75, -1.0),
+            tmin: -5.0,
+            ..r
+        };
         assert!(t.intersect(&behind).is_none() && !t.occluded(&behind));
         for bad in [
-            Ray { origin: Vec3::new(f32::NAN, 0.75, 2.0), ..r },
-            Ray { dir: Vec3::new(0.0, f32::INFINITY, -1.0), ..r },
-            Ray { dir: Vec3::ZERO, ..r },
-            Ray { tmin: 3.0, tmax: 2.5, ..r },
-            Ray { tmax: f32::NAN, ..r },
+            Ray {
+                origin: Vec3::new(f32::NAN, 0.75, 2.0),
+                ..r
+            },
+            Ray {
+                dir: Vec3::new(0.0, f32::INFINITY, -1.0),
+                ..r
+            },
+            Ray {
+                dir: Vec3::ZERO,
+                ..r
+            },
+            Ray {
+                tmin: 3.0,
+                tmax: 2.5,
+                ..r
+            },
+            Ray {
+                tmax: f32::NAN,
+                ..r
+            },
         ] {
             assert!(t.intersect(&bad).is_none() && !t.occluded(&bad), "{bad:?}");
             let mut o = [true; 1];
-            let mut h = [Some(Hit { tri: 9, t: 0.0, u: 0.0, v: 0.0 })];
+            let mut h = [Some(Hit {
+                tri: 9,
+                t: 0.0,
+                u: 0.0,
+                v: 0.0,
+            })];
             for m in [BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
-                let mut tt = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+                let mut tt = EmbreeTracer::build(Triangles {
+                    positions: &p,
+                    indices: &i,
+                })
+                .unwrap();
                 tt.set_batch_mode(m);
                 tt.occluded_batch(&[bad], &mut o);
                 tt.intersect_batch(&[bad], &mut h);
@@ -467,29 +542,68 @@ mod tests {
     #[test]
     fn ids_map_back_through_dropped_triangles() {
         // Triangle 0 degenerate, 1 has a NaN vertex, 2 is the real one.
-        let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [f32::NAN, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
         let i = vec![[0, 1, 1], [0, 2, 3], [0, 1, 3]];
-        let t = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+        let t = EmbreeTracer::build(Triangles {
+            positions: &p,
+            indices: &i,
+        })
+        .unwrap();
         assert_eq!(
             t.build_report(),
-            BuildReport { triangles: 1, dropped_degenerate: 1, dropped_invalid: 1 }
+            BuildReport {
+                triangles: 1,
+                dropped_degenerate: 1,
+                dropped_invalid: 1
+            }
         );
-        let h = t.intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z)).unwrap();
+        let h = t
+            .intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z))
+            .unwrap();
         assert_eq!(h.tri, 2);
-        let empty = EmbreeTracer::build(Triangles { positions: &p, indices: &i[..2] }).unwrap();
-        assert!(empty.intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z)).is_none());
+        let empty = EmbreeTracer::build(Triangles {
+            positions: &p,
+            indices: &i[..2],
+        })
+        .unwrap();
+        assert!(empty
+            .intersect(&Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z))
+            .is_none());
     }
 
     #[test]
     fn rtc_ray_fills_every_field() {
-        let r = Ray { origin: Vec3::new(1.0, -2.0, 3.5), dir: Vec3::new(-0.0, 0.25, -7.0), tmin: -1.0, tmax: 9.5 };
+        let r = Ray {
+            origin: Vec3::new(1.0, -2.0, 3.5),
+            dir: Vec3::new(-0.0, 0.25, -7.0),
+            tmin: -1.0,
+            tmax: 9.5,
+        };
         let q = rtc_ray(&r);
         assert_eq!(
-            (q.org_x, q.org_y, q.org_z, q.tnear, q.dir_x.to_bits(), q.dir_y, q.dir_z, q.time),
+            (
+                q.org_x,
+                q.org_y,
+                q.org_z,
+                q.tnear,
+                q.dir_x.to_bits(),
+                q.dir_y,
+                q.dir_z,
+                q.time
+            ),
             (1.0, -2.0, 3.5, 0.0, (-0.0f32).to_bits(), 0.25, -7.0, 0.0)
         );
         assert_eq!((q.tfar, q.mask, q.id, q.flags), (9.5, u32::MAX, 0, 0));
-        let q = rtc_ray(&Ray { tmin: 0.5, tmax: f32::INFINITY, ..r });
+        let q = rtc_ray(&Ray {
+            tmin: 0.5,
+            tmax: f32::INFINITY,
+            ..r
+        });
         assert_eq!((q.tnear, q.tfar), (0.5, f32::INFINITY));
     }
 

@@ -23,8 +23,15 @@ fn point_differences(a: &BakeOutput, b: &BakeOutput) -> Vec<(f64, f64)> {
     let nc = a.coefficients();
     (0..a.points.len())
         .map(|p| {
-            let d = a.transfer_of(p, 0).iter().zip(b.transfer_of(p, 0)).map(|(x, y)| (x - y).powi(2));
-            let s = a.stderr[p * nc..(p + 1) * nc].iter().map(|x| x * x).sum::<f64>();
+            let d = a
+                .transfer_of(p, 0)
+                .iter()
+                .zip(b.transfer_of(p, 0))
+                .map(|(x, y)| (x - y).powi(2));
+            let s = a.stderr[p * nc..(p + 1) * nc]
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>();
             (d.sum::<f64>().sqrt(), s.sqrt())
         })
         .collect()
@@ -52,11 +59,17 @@ fn well_bottom_agrees_with_obvhs_and_the_form_factor() {
     let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &rim);
     let vis = e.transfer_of(0, 0)[0] * SQRT_4PI;
     let sigma = e.stderr[0] * SQRT_4PI;
-    assert!(sigma > 0.0 && (vis - fpoly).abs() <= 3.0 * sigma, "{vis} vs {fpoly} (sigma {sigma})");
+    assert!(
+        sigma > 0.0 && (vis - fpoly).abs() <= 3.0 * sigma,
+        "{vis} vs {fpoly} (sigma {sigma})"
+    );
     // Identical samples: the tracers may only differ on rays grazing an edge, so the difference
     // must sit far inside the sampling error (here: within 1/4 of each point's sigma).
     for (p, (d, s)) in point_differences(&o, &e).into_iter().enumerate() {
-        assert!(d <= 0.25 * s || d < 1e-12, "point {p}: |obvhs - embree| {d:e} vs sigma {s:e}");
+        assert!(
+            d <= 0.25 * s || d < 1e-12,
+            "point {p}: |obvhs - embree| {d:e} vs sigma {s:e}"
+        );
     }
     assert_eq!(o.report.rays, e.report.rays);
 }
@@ -70,21 +83,36 @@ fn open_sphere_interreflection_agrees() {
     // mean escape fraction propagated through dB/df (plus 1e-3 for the mesh's f vs the cap's).
     let rho = 0.9;
     let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
-    let s = BakeSettings { bands: 1, samples: SampleCount::Fixed(2048), ..Default::default() };
+    let s = BakeSettings {
+        bands: 1,
+        samples: SampleCount::Fixed(2048),
+        ..Default::default()
+    };
     let (o, e) = bake_both(&mesh, s);
     let light = [SQRT_4PI];
     let np = e.points.len();
-    let mean = |b: &BakeOutput| (0..np).map(|p| b.exit_radiance(p, &light)[0]).sum::<f64>() / np as f64;
+    let mean =
+        |b: &BakeOutput| (0..np).map(|p| b.exit_radiance(p, &light)[0]).sum::<f64>() / np as f64;
     let (bo, be) = (mean(&o), mean(&e));
     let sig = e.report.stderr.rms * SQRT_4PI;
-    assert!((bo - be).abs() <= 0.25 * sig, "obvhs {bo} embree {be} sigma {sig}");
+    assert!(
+        (bo - be).abs() <= 0.25 * sig,
+        "obvhs {bo} embree {be} sigma {sig}"
+    );
     for (p, (d, s)) in point_differences(&o, &e).into_iter().enumerate() {
-        assert!(d <= 0.25 * s || d < 1e-12, "point {p}: {d:e} vs sigma {s:e}");
+        assert!(
+            d <= 0.25 * s || d < 1e-12,
+            "point {p}: {d:e} vs sigma {s:e}"
+        );
     }
     let b = |f: f64| rho * f / (1.0 - rho * (1.0 - f));
     let dbdf = rho * (1.0 - rho) / (1.0 - rho * (1.0 - f_cap)).powi(2);
     let tol = 3.0 * dbdf * sig / (np as f64).sqrt() + dbdf * 1e-3 + 1e-3;
-    assert!((be - b(f_cap)).abs() <= tol, "embree {be} vs closed form {} (tol {tol})", b(f_cap));
+    assert!(
+        (be - b(f_cap)).abs() <= tol,
+        "embree {be} vs closed form {} (tol {tol})",
+        b(f_cap)
+    );
 }
 
 /// A closed icosphere: `k` 4-1 subdivisions of the icosahedron, vertices on the unit sphere,
@@ -92,17 +120,43 @@ fn open_sphere_interreflection_agrees() {
 fn icosphere(k: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v: Vec<DVec3> = [
-        [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
-        [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
-        [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
     ]
     .iter()
     .map(|p| DVec3::from_array(*p).normalize())
     .collect();
     let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-        [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-        [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..k {
         let mut mid = std::collections::HashMap::new();
@@ -141,15 +195,22 @@ fn closed_icosphere_does_not_leak() {
     // more triangles meet, the case a non-watertight test loses. The bar: 0 escapes, for
     // obvhs and for Embree's default (watertight) kernel in every query and batch mode.
     let (p, i) = icosphere(3);
-    let mut edges: Vec<(u32, u32)> =
-        i.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).filter(|(a, b)| a < b).collect();
+    let mut edges: Vec<(u32, u32)> = i
+        .iter()
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .filter(|(a, b)| a < b)
+        .collect();
     edges.sort_unstable();
     let n = 1_000_000usize;
     let rays: Vec<Ray> = (0..n)
         .into_par_iter()
         .map(|k| {
             let mut g = Rng((k as u64).wrapping_mul(0x1234_5678_9abc));
-            let o = Vec3::new(g.next() as f32 - 0.5, g.next() as f32 - 0.5, g.next() as f32 - 0.5) * 0.8;
+            let o = Vec3::new(
+                g.next() as f32 - 0.5,
+                g.next() as f32 - 0.5,
+                g.next() as f32 - 0.5,
+            ) * 0.8;
             let target = if k % 2 == 0 {
                 Vec3::from(p[(g.next() * p.len() as f64) as usize])
             } else {
@@ -160,7 +221,10 @@ fn closed_icosphere_does_not_leak() {
             Ray::new(o, target - o)
         })
         .collect();
-    let tris = Triangles { positions: &p, indices: &i };
+    let tris = Triangles {
+        positions: &p,
+        indices: &i,
+    };
     let mut e = EmbreeTracer::build(tris).unwrap();
     assert_eq!(e.kernel(), Kernel::Watertight);
     let ob = ObvhsTracer::build(tris).unwrap();
@@ -170,11 +234,28 @@ fn closed_icosphere_does_not_leak() {
         let e = rays.par_iter().skip(1).step_by(2).filter(|r| f(r)).count();
         (v, e)
     };
-    assert_eq!(count(&|r| ob.intersect(r).is_none()), (0, 0), "obvhs escapes out of {n}");
-    assert_eq!(count(&|r| e.intersect(r).is_none()), (0, 0), "embree intersect escapes out of {n}");
-    assert_eq!(count(&|r| !e.occluded(r)), (0, 0), "embree occluded escapes out of {n}");
+    assert_eq!(
+        count(&|r| ob.intersect(r).is_none()),
+        (0, 0),
+        "obvhs escapes out of {n}"
+    );
+    assert_eq!(
+        count(&|r| e.intersect(r).is_none()),
+        (0, 0),
+        "embree intersect escapes out of {n}"
+    );
+    assert_eq!(
+        count(&|r| !e.occluded(r)),
+        (0, 0),
+        "embree occluded escapes out of {n}"
+    );
     // Batches: every mode, each ray of the 10^6 (escapes counted over both halves).
-    for mode in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+    for mode in [
+        BatchMode::Single,
+        BatchMode::Stream,
+        BatchMode::Packet8,
+        BatchMode::Packet16,
+    ] {
         e.set_batch_mode(mode);
         let occ: usize = rays
             .par_chunks(256)
@@ -207,7 +288,10 @@ fn closed_icosphere_does_not_leak() {
     let to = count(&|r| !t.occluded(r));
     eprintln!("Kernel::Embree escapes (vertex rays, edge rays): intersect {tv:?}, occluded {to:?}");
     assert_eq!((tv.1, to.1), (0, 0), "Kernel::Embree escapes through edges");
-    assert!(tv.0 as f64 <= 1e-3 * (n / 2) as f64 && to.0 == tv.0, "Kernel::Embree vertex escapes {tv:?} {to:?}");
+    assert!(
+        tv.0 as f64 <= 1e-3 * (n / 2) as f64 && to.0 == tv.0,
+        "Kernel::Embree vertex escapes {tv:?} {to:?}"
+    );
 }
 
 #[test]
@@ -218,7 +302,10 @@ fn watertight_kernel_hits_are_bit_identical_to_obvhs() {
     // same f32 inputs with the same tie rule, so the bar here is exact: every Hit (id, t, u, v)
     // equal, in both batch modes, and occlusion equal to hit/miss.
     let (p, i) = icosphere(4);
-    let tris = Triangles { positions: &p, indices: &i };
+    let tris = Triangles {
+        positions: &p,
+        indices: &i,
+    };
     let o = ObvhsTracer::build(tris).unwrap();
     let mut e = EmbreeTracer::build(tris).unwrap();
     let mut g = Rng(11);
@@ -238,25 +325,49 @@ fn watertight_kernel_hits_are_bit_identical_to_obvhs() {
         .collect();
     let ho: Vec<Option<Hit>> = rays.par_iter().map(|r| o.intersect(r)).collect();
     let hits = ho.iter().filter(|h| h.is_some()).count();
-    assert!(hits > n / 2 && hits < n, "{hits} of {n} hit: both cases present");
+    assert!(
+        hits > n / 2 && hits < n,
+        "{hits} of {n} hit: both cases present"
+    );
     for mode in [BatchMode::Single, BatchMode::Stream] {
         e.set_batch_mode(mode);
         let mut he = vec![None; n];
-        rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
+        rays.par_chunks(64)
+            .zip(he.par_chunks_mut(64))
+            .for_each(|(r, h)| e.intersect_batch(r, h));
         let diff = ho.iter().zip(&he).filter(|(a, b)| a != b).count();
         assert_eq!(diff, 0, "{mode:?}: {diff} hits differ from obvhs");
         let mut oc = vec![false; n];
-        rays.par_chunks(64).zip(oc.par_chunks_mut(64)).for_each(|(r, c)| e.occluded_batch(r, c));
-        let diff = oc.iter().zip(&ho).filter(|(c, h)| **c != h.is_some()).count();
-        assert_eq!(diff, 0, "{mode:?}: {diff} occlusion answers differ from obvhs hit/miss");
+        rays.par_chunks(64)
+            .zip(oc.par_chunks_mut(64))
+            .for_each(|(r, c)| e.occluded_batch(r, c));
+        let diff = oc
+            .iter()
+            .zip(&ho)
+            .filter(|(c, h)| **c != h.is_some())
+            .count();
+        assert_eq!(
+            diff, 0,
+            "{mode:?}: {diff} occlusion answers differ from obvhs hit/miss"
+        );
     }
     // Embree's triangles: a different f32 kernel, so hit/miss may differ within rounding of an
     // edge or vertex. Rays aimed exactly at a silhouette vertex touch the mesh at that point only,
     // and there hit/miss is rounding (~1% of the vertex rays differ), so the bar (< 1e-4)
     // applies to the generic half (odd k).
     let t = EmbreeTracer::build_kernel(tris, Kernel::Embree).unwrap();
-    let diff = rays.iter().zip(&ho).skip(1).step_by(2).filter(|(r, h)| t.intersect(r).is_some() != h.is_some()).count();
-    assert!((diff as f64) < 1e-4 * (n / 2) as f64, "Kernel::Embree: {diff} hit/miss differences of {}", n / 2);
+    let diff = rays
+        .iter()
+        .zip(&ho)
+        .skip(1)
+        .step_by(2)
+        .filter(|(r, h)| t.intersect(r).is_some() != h.is_some())
+        .count();
+    assert!(
+        (diff as f64) < 1e-4 * (n / 2) as f64,
+        "Kernel::Embree: {diff} hit/miss differences of {}",
+        n / 2
+    );
 }
 
 #[test]
@@ -273,19 +384,31 @@ fn equal_t_ties_go_to_the_smaller_id() {
     for k in 0..500u32 {
         let (x, y) = ((k % 25) as f32 * 2.0, (k / 25) as f32 * 2.0);
         let b = p.len() as u32;
-        p.extend([[x, y, 0.0], [x + 1.0, y, 0.0], [x + 1.0, y + 1.0, 0.0], [x, y + 1.0, 0.0]]);
+        p.extend([
+            [x, y, 0.0],
+            [x + 1.0, y, 0.0],
+            [x + 1.0, y + 1.0, 0.0],
+            [x, y + 1.0, 0.0],
+        ]);
         let (t0, t1) = ([b, b + 1, b + 2], [b, b + 2, b + 3]);
         // ids: t0 twice (coincident), then t1 sharing t0's diagonal.
         let first = idx.len() as u32;
         idx.extend([t0, t0, t1]);
-        let q = Vec3::new(x + 0.25 + 0.5 * g.next() as f32, y + 0.1 * g.next() as f32, 1.0);
+        let q = Vec3::new(
+            x + 0.25 + 0.5 * g.next() as f32,
+            y + 0.1 * g.next() as f32,
+            1.0,
+        );
         expect.push((Ray::new(q, -Vec3::Z), first)); // inside t0 only: the smaller copy
         let d = Vec3::new(x + 0.5, y + 0.5, 1.0); // on the diagonal: t0's copies and t1
         expect.push((Ray::new(d, -Vec3::Z), first));
         let d = Vec3::new(x + 0.5, y + 0.5, -1.0);
         expect.push((Ray::new(d, Vec3::Z), first));
     }
-    let tris = Triangles { positions: &p, indices: &idx };
+    let tris = Triangles {
+        positions: &p,
+        indices: &idx,
+    };
     let o = ObvhsTracer::build(tris).unwrap();
     for kernel in [Kernel::Watertight, Kernel::Embree] {
         for quality in [BuildQuality::Low, BuildQuality::Medium, BuildQuality::High] {
@@ -297,7 +420,8 @@ fn equal_t_ties_go_to_the_smaller_id() {
                 let mut h = vec![None; rays.len()];
                 e.intersect_batch(&rays, &mut h);
                 for ((r, id), h) in expect.iter().zip(&h) {
-                    let h = h.unwrap_or_else(|| panic!("{kernel:?} {quality:?} {mode:?}: {r:?} missed"));
+                    let h = h
+                        .unwrap_or_else(|| panic!("{kernel:?} {quality:?} {mode:?}: {r:?} missed"));
                     assert_eq!(h.tri, *id, "{kernel:?} {quality:?} {mode:?}: {r:?}");
                     assert_eq!(h.t, 1.0, "{kernel:?}: {r:?}");
                     assert_eq!(o.intersect(r).map(|h| h.tri), Some(*id), "obvhs: {r:?}");
@@ -319,7 +443,13 @@ fn degenerate_triangles_are_never_hit() {
     for k in 0..50u32 {
         let x = k as f32 * 3.0;
         let b = p.len() as u32;
-        p.extend([[x, 0.0, 0.0], [x + 1.0, 0.0, 0.0], [x, 1.0, 0.0], [x + 0.5, 0.5, 0.0], [f32::NAN, 0.0, 0.0]]);
+        p.extend([
+            [x, 0.0, 0.0],
+            [x + 1.0, 0.0, 0.0],
+            [x, 1.0, 0.0],
+            [x + 0.5, 0.5, 0.0],
+            [f32::NAN, 0.0, 0.0],
+        ]);
         real.push(i.len() as u32);
         i.push([b, b + 1, b + 2]);
         i.push([b, b + 1, b + 1]); // repeated vertex
@@ -327,18 +457,35 @@ fn degenerate_triangles_are_never_hit() {
         i.push([b + 3, b + 3, b + 3]); // a point
         i.push([b, b + 4, b + 2]); // NaN vertex
         i.push([b, b + 1, 1_000_000]); // index out of range
-        targets.extend([[x + 0.5, 0.0], [x + 0.75, 0.25], [x + 0.5, 0.5], [x + 0.25, 0.75], [x + 2.0, 0.5]]);
+        targets.extend([
+            [x + 0.5, 0.0],
+            [x + 0.75, 0.25],
+            [x + 0.5, 0.5],
+            [x + 0.25, 0.75],
+            [x + 2.0, 0.5],
+        ]);
     }
-    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+    let e = EmbreeTracer::build(Triangles {
+        positions: &p,
+        indices: &i,
+    })
+    .unwrap();
     let rep = e.build_report();
-    assert_eq!((rep.triangles, rep.dropped_degenerate, rep.dropped_invalid), (50, 150, 100));
+    assert_eq!(
+        (rep.triangles, rep.dropped_degenerate, rep.dropped_invalid),
+        (50, 150, 100)
+    );
     let mut hits = 0;
     for t in &targets {
         for dz in [1.0f32, -1.0] {
             let r = Ray::new(Vec3::new(t[0], t[1], dz), Vec3::new(0.0, 0.0, -dz));
             if let Some(h) = e.intersect(&r) {
                 hits += 1;
-                assert!(real.contains(&h.tri), "hit degenerate/invalid triangle {}", h.tri);
+                assert!(
+                    real.contains(&h.tri),
+                    "hit degenerate/invalid triangle {}",
+                    h.tri
+                );
             }
         }
     }
@@ -346,8 +493,17 @@ fn degenerate_triangles_are_never_hit() {
     // hypotenuse), exactly representable, so both directions hit it; (x + 2, .5) lies on nothing.
     assert_eq!(hits, 4 * 2 * 50);
     // Only degenerate triangles: nothing is ever hit.
-    let only: Vec<[u32; 3]> = i.iter().enumerate().filter(|(k, _)| !real.contains(&(*k as u32))).map(|(_, t)| *t).collect();
-    let e = EmbreeTracer::build(Triangles { positions: &p, indices: &only }).unwrap();
+    let only: Vec<[u32; 3]> = i
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !real.contains(&(*k as u32)))
+        .map(|(_, t)| *t)
+        .collect();
+    let e = EmbreeTracer::build(Triangles {
+        positions: &p,
+        indices: &only,
+    })
+    .unwrap();
     assert_eq!(e.build_report().triangles, 0);
     for t in &targets {
         let r = Ray::new(Vec3::new(t[0], t[1], 1.0), -Vec3::Z);
@@ -370,11 +526,22 @@ fn random_mesh_hits_match_obvhs() {
     for k in 0..4000u32 {
         let c = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32);
         for _ in 0..3 {
-            p.push((c + 0.1 * Vec3::new(g.next() as f32 - 0.5, g.next() as f32 - 0.5, g.next() as f32 - 0.5)).to_array());
+            p.push(
+                (c + 0.1
+                    * Vec3::new(
+                        g.next() as f32 - 0.5,
+                        g.next() as f32 - 0.5,
+                        g.next() as f32 - 0.5,
+                    ))
+                .to_array(),
+            );
         }
         i.push([3 * k, 3 * k + 1, 3 * k + 2]);
     }
-    let tris = Triangles { positions: &p, indices: &i };
+    let tris = Triangles {
+        positions: &p,
+        indices: &i,
+    };
     let o = ObvhsTracer::build(tris).unwrap();
     let n = 200_000;
     let rays: Vec<Ray> = (0..n)
@@ -392,7 +559,9 @@ fn random_mesh_hits_match_obvhs() {
         let mut e = EmbreeTracer::build_kernel(tris, kernel).unwrap();
         e.set_batch_mode(mode);
         let mut he = vec![None; n];
-        rays.par_chunks(64).zip(he.par_chunks_mut(64)).for_each(|(r, h)| e.intersect_batch(r, h));
+        rays.par_chunks(64)
+            .zip(he.par_chunks_mut(64))
+            .for_each(|(r, h)| e.intersect_batch(r, h));
         let (mut hitmiss, mut loose) = (0, 0);
         for (k, (a, b)) in ho.iter().zip(&he).enumerate() {
             match (a, b) {
@@ -400,7 +569,12 @@ fn random_mesh_hits_match_obvhs() {
                     // Distance along the ray, relative to the scene's size 1 plus the distance.
                     let len = rays[k].dir.length();
                     let dd = (a.t - b.t).abs() * len;
-                    assert!(dd <= 1e-5 * (1.0 + a.t * len), "ray {k}: t {} vs {}", a.t, b.t);
+                    assert!(
+                        dd <= 1e-5 * (1.0 + a.t * len),
+                        "ray {k}: t {} vs {}",
+                        a.t,
+                        b.t
+                    );
                     if a.tri == b.tri {
                         // Embree divides by the determinant in its own order: grazing rays lose
                         // digits, so a loose bound everywhere and a tight one nearly everywhere.
@@ -413,22 +587,56 @@ fn random_mesh_hits_match_obvhs() {
                 _ => hitmiss += 1,
             }
         }
-        let ids = ho.iter().zip(&he).filter(|(a, b)| matches!((a, b), (Some(a), Some(b)) if a.tri != b.tri)).count();
-        assert!(hitmiss as f64 <= 1e-4 * n as f64, "{kernel:?} {mode:?}: {hitmiss} hit/miss differences");
-        assert!(loose as f64 <= 1e-3 * n as f64, "{kernel:?} {mode:?}: {loose} barycentrics differ by > 1e-5");
-        assert!(ids as f64 <= 1e-4 * n as f64, "{kernel:?} {mode:?}: {ids} id differences");
+        let ids = ho
+            .iter()
+            .zip(&he)
+            .filter(|(a, b)| matches!((a, b), (Some(a), Some(b)) if a.tri != b.tri))
+            .count();
+        assert!(
+            hitmiss as f64 <= 1e-4 * n as f64,
+            "{kernel:?} {mode:?}: {hitmiss} hit/miss differences"
+        );
+        assert!(
+            loose as f64 <= 1e-3 * n as f64,
+            "{kernel:?} {mode:?}: {loose} barycentrics differ by > 1e-5"
+        );
+        assert!(
+            ids as f64 <= 1e-4 * n as f64,
+            "{kernel:?} {mode:?}: {ids} id differences"
+        );
         if kernel == Kernel::Watertight {
             // The same kernel as obvhs on the same inputs: exactly obvhs's answers.
-            assert_eq!((hitmiss, ids, loose), (0, 0, 0), "{mode:?}: watertight kernel differs from obvhs");
-            assert!(ho.iter().zip(&he).all(|(a, b)| a == b), "{mode:?}: a hit differs from obvhs");
+            assert_eq!(
+                (hitmiss, ids, loose),
+                (0, 0, 0),
+                "{mode:?}: watertight kernel differs from obvhs"
+            );
+            assert!(
+                ho.iter().zip(&he).all(|(a, b)| a == b),
+                "{mode:?}: a hit differs from obvhs"
+            );
         }
         // Occlusion agrees with the closest-hit answer of the same tracer, in every batch mode.
-        for om in [BatchMode::Single, BatchMode::Stream, BatchMode::Packet8, BatchMode::Packet16] {
+        for om in [
+            BatchMode::Single,
+            BatchMode::Stream,
+            BatchMode::Packet8,
+            BatchMode::Packet16,
+        ] {
             e.set_batch_mode(om);
             let mut oc = vec![false; n];
-            rays.par_chunks(64).zip(oc.par_chunks_mut(64)).for_each(|(r, c)| e.occluded_batch(r, c));
-            let diff = oc.iter().zip(&he).filter(|(c, h)| **c != h.is_some()).count();
-            assert!(diff as f64 <= 1e-4 * n as f64, "{kernel:?} {om:?}: {diff} occlusion vs hit differences");
+            rays.par_chunks(64)
+                .zip(oc.par_chunks_mut(64))
+                .for_each(|(r, c)| e.occluded_batch(r, c));
+            let diff = oc
+                .iter()
+                .zip(&he)
+                .filter(|(c, h)| **c != h.is_some())
+                .count();
+            assert!(
+                diff as f64 <= 1e-4 * n as f64,
+                "{kernel:?} {om:?}: {diff} occlusion vs hit differences"
+            );
         }
     }
 }

@@ -19,8 +19,8 @@ pub mod mesh;
 pub mod oiio;
 pub mod output;
 pub mod probe;
-pub mod prt_read;
 pub mod probe_hdr;
+pub mod prt_read;
 pub mod usd_read;
 pub mod usd_write;
 
@@ -42,13 +42,22 @@ pub enum IoError {
 
 impl IoError {
     pub fn input(path: &Path, msg: impl std::fmt::Display) -> Self {
-        IoError::Input { path: path.to_path_buf(), msg: msg.to_string() }
+        IoError::Input {
+            path: path.to_path_buf(),
+            msg: msg.to_string(),
+        }
     }
     pub fn data(path: &Path, msg: impl std::fmt::Display) -> Self {
-        IoError::Data { path: path.to_path_buf(), msg: msg.to_string() }
+        IoError::Data {
+            path: path.to_path_buf(),
+            msg: msg.to_string(),
+        }
     }
     pub fn output(path: &Path, msg: impl std::fmt::Display) -> Self {
-        IoError::Output { path: path.to_path_buf(), msg: msg.to_string() }
+        IoError::Output {
+            path: path.to_path_buf(),
+            msg: msg.to_string(),
+        }
     }
 }
 
@@ -56,7 +65,11 @@ impl IoError {
 /// [`IoError::Input`] naming the file and the reader (and prints nothing: [`quiet_panics`] keeps
 /// the default hook from writing a backtrace for a panic that is handled). Size limits checked
 /// before calling the decoder remain the first line (a forged header must not allocate).
-pub fn guarded<T>(path: &Path, reader: &str, f: impl FnOnce() -> Result<T, IoError>) -> Result<T, IoError> {
+pub fn guarded<T>(
+    path: &Path,
+    reader: &str,
+    f: impl FnOnce() -> Result<T, IoError>,
+) -> Result<T, IoError> {
     quiet_panics::install();
     quiet_panics::ACTIVE.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
@@ -67,7 +80,10 @@ pub fn guarded<T>(path: &Path, reader: &str, f: impl FnOnce() -> Result<T, IoErr
             .map(|s| s.to_string())
             .or_else(|| p.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown fault".into());
-        Err(IoError::input(path, format!("malformed file: the {reader} failed on it ({why})")))
+        Err(IoError::input(
+            path,
+            format!("malformed file: the {reader} failed on it ({why})"),
+        ))
     })
 }
 

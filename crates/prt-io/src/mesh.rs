@@ -23,15 +23,23 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     if !path.is_file() {
         return Err(IoError::input(path, "no such file"));
     }
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let mesh = match ext.as_str() {
         "obj" => {
             let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
-            crate::guarded(path, "OBJ reader (tobj)", || parse_obj(&bytes).map_err(|m| IoError::input(path, m)))?
+            crate::guarded(path, "OBJ reader (tobj)", || {
+                parse_obj(&bytes).map_err(|m| IoError::input(path, m))
+            })?
         }
         "ply" => {
             let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
-            crate::guarded(path, "PLY reader (ply-rs)", || parse_ply(&bytes).map_err(|m| IoError::input(path, m)))?
+            crate::guarded(path, "PLY reader (ply-rs)", || {
+                parse_ply(&bytes).map_err(|m| IoError::input(path, m))
+            })?
         }
         "off" => {
             let text = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
@@ -51,10 +59,15 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
 /// Parses Wavefront OBJ text through `tobj` (triangulated; material libraries are not read: the
 /// bake takes its albedo from the command line).
 pub fn parse_obj(bytes: &[u8]) -> Result<MeshData, String> {
-    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
     let mut reader = std::io::BufReader::new(bytes);
-    let (models, _materials) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-        .map_err(|e| format!("cannot parse OBJ: {e}"))?;
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| format!("cannot parse OBJ: {e}"))?;
     let mut out = MeshData::default();
     let mut corner_normals = Vec::new();
     let mut all_have_normals = true;
@@ -75,10 +88,9 @@ pub fn parse_obj(bytes: &[u8]) -> Result<MeshData, String> {
             if has_n {
                 for k in 0..3 {
                     let ni = m.normal_indices[3 * f + k] as usize;
-                    let n = m
-                        .normals
-                        .get(3 * ni..3 * ni + 3)
-                        .ok_or_else(|| format!("face {f} uses normal {ni}, which does not exist"))?;
+                    let n = m.normals.get(3 * ni..3 * ni + 3).ok_or_else(|| {
+                        format!("face {f} uses normal {ni}, which does not exist")
+                    })?;
                     corner_normals.push([n[0], n[1], n[2]]);
                 }
             }
@@ -98,7 +110,9 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
     check_ply_counts(bytes)?;
     let parser = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new();
     let mut cur = std::io::Cursor::new(bytes);
-    let ply = parser.read_ply(&mut cur).map_err(|e| format!("cannot parse PLY: {e}"))?;
+    let ply = parser
+        .read_ply(&mut cur)
+        .map_err(|e| format!("cannot parse PLY: {e}"))?;
     let num = |p: Option<&P>| -> Option<f64> {
         Some(match p? {
             P::Char(v) => *v as f64,
@@ -117,15 +131,19 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
     let mut normals = Vec::new();
     for (i, v) in verts.iter().enumerate() {
         let c = |k: &str| num(v.get(k)).ok_or_else(|| format!("vertex {i} has no numeric '{k}'"));
-        out.positions.push([c("x")? as f32, c("y")? as f32, c("z")? as f32]);
-        if let (Some(x), Some(y), Some(z)) = (num(v.get("nx")), num(v.get("ny")), num(v.get("nz"))) {
+        out.positions
+            .push([c("x")? as f32, c("y")? as f32, c("z")? as f32]);
+        if let (Some(x), Some(y), Some(z)) = (num(v.get("nx")), num(v.get("ny")), num(v.get("nz")))
+        {
             normals.push([x as f32, y as f32, z as f32]);
         }
     }
     let nv = out.positions.len();
     let faces = ply.payload.get("face").ok_or("no 'face' element")?;
     for (f, face) in faces.iter().enumerate() {
-        let list = face.get("vertex_indices").or_else(|| face.get("vertex_index"));
+        let list = face
+            .get("vertex_indices")
+            .or_else(|| face.get("vertex_index"));
         let ids: Vec<i64> = match list {
             Some(P::ListChar(v)) => v.iter().map(|&x| x as i64).collect(),
             Some(P::ListUChar(v)) => v.iter().map(|&x| x as i64).collect(),
@@ -136,17 +154,26 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
             _ => return Err(format!("face {f} has no integer 'vertex_indices' list")),
         };
         if ids.len() < 3 {
-            return Err(format!("face {f} needs at least 3 indices, has {}", ids.len()));
+            return Err(format!(
+                "face {f} needs at least 3 indices, has {}",
+                ids.len()
+            ));
         }
         if let Some(&i) = ids.iter().find(|&&i| i < 0 || i as usize >= nv) {
             return Err(format!("face {f} index {i} is out of range (0..{nv})"));
         }
         for j in 1..ids.len() - 1 {
-            out.indices.push([ids[0] as u32, ids[j] as u32, ids[j + 1] as u32]);
+            out.indices
+                .push([ids[0] as u32, ids[j] as u32, ids[j + 1] as u32]);
         }
     }
     if normals.len() == nv && nv > 0 {
-        out.corner_normals = Some(out.indices.iter().flat_map(|t| t.map(|i| normals[i as usize])).collect());
+        out.corner_normals = Some(
+            out.indices
+                .iter()
+                .flat_map(|t| t.map(|i| normals[i as usize]))
+                .collect(),
+        );
     }
     Ok(out)
 }
@@ -161,11 +188,19 @@ fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
         let t: Vec<&str> = line.split_whitespace().collect();
         // ply-rs parses every header integer with `unwrap` (a fuzzer finding: a 100-digit format
         // version panicked): refuse numbers past u64 before it sees them.
-        if let Some(n) = line.split(|c: char| !c.is_ascii_digit()).find(|n| n.len() > 19) {
-            return Err(format!("header number {}... has more digits than any count can", &n[..20]));
+        if let Some(n) = line
+            .split(|c: char| !c.is_ascii_digit())
+            .find(|n| n.len() > 19)
+        {
+            return Err(format!(
+                "header number {}... has more digits than any count can",
+                &n[..20]
+            ));
         }
         if let ["element", name, count] = t.as_slice() {
-            let n: u64 = count.parse().map_err(|_| format!("element '{name}': bad count '{count}'"))?;
+            let n: u64 = count
+                .parse()
+                .map_err(|_| format!("element '{name}': bad count '{count}'"))?;
             if n > data as u64 {
                 return Err(format!(
                     "element '{name}' count {n} is larger than the file allows ({data} bytes after the header)"
@@ -183,7 +218,16 @@ pub fn parse_off(text: &str) -> Result<MeshData, String> {
     let lines: Vec<(usize, Vec<&str>)> = text
         .lines()
         .enumerate()
-        .map(|(i, l)| (i + 1, l.split('#').next().unwrap_or("").split_whitespace().collect::<Vec<_>>()))
+        .map(|(i, l)| {
+            (
+                i + 1,
+                l.split('#')
+                    .next()
+                    .unwrap_or("")
+                    .split_whitespace()
+                    .collect::<Vec<_>>(),
+            )
+        })
         .filter(|(_, t)| !t.is_empty())
         .collect();
     let (_, first) = lines.first().ok_or("empty file")?;
@@ -193,21 +237,35 @@ pub fn parse_off(text: &str) -> Result<MeshData, String> {
     }
     let has_normals = head.contains('N');
     let has_colours = head.starts_with('C');
-    let mut cur = Cursor { lines: &lines, li: 0, ti: 1 };
+    let mut cur = Cursor {
+        lines: &lines,
+        li: 0,
+        ti: 1,
+    };
     let next = |cur: &mut Cursor, what: &str| cur.next(what);
     let count = |v: (usize, f64), what: &str, limit: usize| -> Result<usize, String> {
         if v.1 < 0.0 || v.1.fract() != 0.0 || v.1 > limit as f64 {
-            return Err(format!("line {}: {what} count {} is invalid or larger than the file allows", v.0, v.1));
+            return Err(format!(
+                "line {}: {what} count {} is invalid or larger than the file allows",
+                v.0, v.1
+            ));
         }
         Ok(v.1 as usize)
     };
     // Each vertex takes at least 6 bytes and each face 8: bound the counts by the file size
     // before allocating, so a forged header cannot exhaust memory.
-    let nv = count(next(&mut cur, "vertex count")?, "vertex", text.len() / 6 + 1)?;
+    let nv = count(
+        next(&mut cur, "vertex count")?,
+        "vertex",
+        text.len() / 6 + 1,
+    )?;
     let nf = count(next(&mut cur, "face count")?, "face", text.len() / 8 + 1)?;
     next(&mut cur, "edge count")?;
     let per_vertex = 3 + if has_normals { 3 } else { 0 };
-    let mut out = MeshData { positions: Vec::with_capacity(nv), ..Default::default() };
+    let mut out = MeshData {
+        positions: Vec::with_capacity(nv),
+        ..Default::default()
+    };
     for v in 0..nv {
         let mut p = [0f32; 3];
         for c in &mut p {
@@ -225,23 +283,34 @@ pub fn parse_off(text: &str) -> Result<MeshData, String> {
     // Faces start on the line after the last vertex (or after the counts for nv = 0).
     let face_lines = lines.get(cur.li + 1..).unwrap_or(&[]);
     if face_lines.len() < nf {
-        return Err(format!("truncated: {nf} faces announced, {} face lines found", face_lines.len()));
+        return Err(format!(
+            "truncated: {nf} faces announced, {} face lines found",
+            face_lines.len()
+        ));
     }
     out.indices.reserve(nf);
     for (f, (line, toks)) in face_lines.iter().take(nf).enumerate() {
-        let parse = |t: &str| t.parse::<u64>().map_err(|_| format!("line {line}: face {f}: '{t}' is not an index"));
+        let parse = |t: &str| {
+            t.parse::<u64>()
+                .map_err(|_| format!("line {line}: face {f}: '{t}' is not an index"))
+        };
         let k = parse(toks[0])? as usize;
         // `toks.len() - 1 < k`, not `toks.len() < 1 + k`: a count of u64::MAX wrapped the sum to 0
         // and the slice below panicked (a fuzzer finding).
         if k < 3 || toks.len() - 1 < k {
-            return Err(format!("line {line}: face {f} needs at least 3 indices, has {}", k.min(toks.len() - 1)));
+            return Err(format!(
+                "line {line}: face {f} needs at least 3 indices, has {}",
+                k.min(toks.len() - 1)
+            ));
         }
         let ids = toks[1..=k]
             .iter()
             .map(|t| {
                 let i = parse(t)?;
                 if i >= nv as u64 {
-                    return Err(format!("line {line}: face {f} index {i} is out of range (0..{nv})"));
+                    return Err(format!(
+                        "line {line}: face {f} index {i} is out of range (0..{nv})"
+                    ));
                 }
                 Ok(i as u32)
             })
@@ -267,10 +336,15 @@ impl Cursor<'_, '_> {
             self.li += 1;
             self.ti = 0;
         }
-        let (line, toks) = self.lines.get(self.li).ok_or_else(|| format!("truncated: expected {what}"))?;
+        let (line, toks) = self
+            .lines
+            .get(self.li)
+            .ok_or_else(|| format!("truncated: expected {what}"))?;
         let t = toks[self.ti];
         self.ti += 1;
-        t.parse::<f64>().map(|v| (*line, v)).map_err(|_| format!("line {line}: '{t}' is not a number ({what})"))
+        t.parse::<f64>()
+            .map(|v| (*line, v))
+            .map_err(|_| format!("line {line}: '{t}' is not a number ({what})"))
     }
 }
 
@@ -283,12 +357,22 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
             m.indices.len()
         ));
     }
-    if let Some((i, p)) = m.positions.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
+    if let Some((i, p)) = m
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
         return Err(format!("vertex {i} has a non-finite coordinate {p:?}"));
     }
     check_extent(&m.positions)?;
     let n = m.positions.len() as u32;
-    if let Some((f, t)) = m.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= n)) {
+    if let Some((f, t)) = m
+        .indices
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&i| i >= n))
+    {
         return Err(format!("triangle {f} {t:?} indexes past the {n} vertices"));
     }
     if let Some(cn) = &m.corner_normals {
@@ -357,7 +441,9 @@ mod tests {
         let m = parse_off("OFF 4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n").unwrap();
         assert_eq!(m.positions.len(), 4);
         assert_eq!(m.indices, vec![[0, 1, 2], [0, 2, 3]]);
-        let m = parse_off("# c\nCOFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2\n").unwrap();
+        let m =
+            parse_off("# c\nCOFF\n3 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n0 1 0 1 1 1 1\n3 0 1 2\n")
+                .unwrap();
         assert_eq!(m.indices, vec![[0, 1, 2]]);
     }
 
@@ -365,7 +451,10 @@ mod tests {
     fn ply_ascii_and_binary() {
         let head = "ply\nformat {} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
             element face 1\nproperty list uchar int vertex_indices\nend_header\n";
-        let ascii = format!("{}0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n", head.replace("{}", "ascii"));
+        let ascii = format!(
+            "{}0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+            head.replace("{}", "ascii")
+        );
         let m = parse_ply(ascii.as_bytes()).unwrap();
         assert_eq!(m.indices, vec![[0, 1, 2], [0, 2, 3]]);
         assert_eq!(m.positions[2], [1.0, 1.0, 0.0]);
@@ -380,9 +469,14 @@ mod tests {
             bin.extend_from_slice(&i.to_le_bytes());
         }
         let b = parse_ply(&bin).unwrap();
-        assert_eq!((b.positions.clone(), b.indices.clone()), (m.positions, m.indices));
+        assert_eq!(
+            (b.positions.clone(), b.indices.clone()),
+            (m.positions, m.indices)
+        );
         let bad = ascii.replace("4 0 1 2 3", "4 0 1 2 9");
-        assert!(parse_ply(bad.as_bytes()).unwrap_err().contains("out of range"));
+        assert!(parse_ply(bad.as_bytes())
+            .unwrap_err()
+            .contains("out of range"));
     }
 
     #[test]
@@ -394,7 +488,8 @@ mod tests {
         let e = parse_off("OFF\n1000000000 1 0\n").unwrap_err();
         assert!(e.contains("larger than the file allows"), "{e}");
         // Fuzzer finding: a face vertex count of u64::MAX (the check overflowed, the slice panicked).
-        let e = parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n").unwrap_err();
+        let e =
+            parse_off("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n").unwrap_err();
         assert!(e.contains("needs at least 3 indices, has 3"), "{e}");
         // Fuzzer finding: finite but huge coordinates overflowed obvhs's f32 areas (it panicked).
         let m = parse_off("OFF\n3 1 0\n0 0 0\n-8.9e36 0 0\n0 1 0\n3 0 1 2\n").unwrap();
@@ -407,7 +502,12 @@ mod tests {
 
     #[test]
     fn degenerate_only_and_duplicate_triangles() {
-        let p = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let p = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
         // Collinear and repeated-vertex triangles only.
         let e = check_triangles(&p, &[[0, 1, 2], [0, 0, 3]]).unwrap_err();
         assert!(e.contains("all 2 triangles have zero area"), "{e}");
@@ -421,11 +521,18 @@ mod tests {
 
     #[test]
     fn ply_forged_counts_fail_before_parsing() {
-        let f = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nend_header\n0\n";
+        let f =
+            "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nend_header\n0\n";
         let e = parse_ply(f.as_bytes()).unwrap_err();
-        assert!(e.contains("count 1000000000 is larger than the file allows"), "{e}");
+        assert!(
+            e.contains("count 1000000000 is larger than the file allows"),
+            "{e}"
+        );
         // Fuzzer finding: ply-rs unwraps its header integers (overflow panicked).
-        let f = format!("ply\nformat ascii {}2.0\nelement vertex 1\nproperty float x\nend_header\n0\n", "6".repeat(100));
+        let f = format!(
+            "ply\nformat ascii {}2.0\nelement vertex 1\nproperty float x\nend_header\n0\n",
+            "6".repeat(100)
+        );
         let e = parse_ply(f.as_bytes()).unwrap_err();
         assert!(e.contains("more digits than any count can"), "{e}");
     }

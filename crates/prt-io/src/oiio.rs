@@ -59,8 +59,11 @@ fn last_error() -> String {
 
 impl Input {
     fn open(path: &Path) -> Result<Input, IoError> {
-        let bytes = path.to_str().ok_or_else(|| IoError::input(path, "path is not valid UTF-8"))?;
-        let c = CString::new(bytes).map_err(|_| IoError::input(path, "path contains a NUL byte"))?;
+        let bytes = path
+            .to_str()
+            .ok_or_else(|| IoError::input(path, "path is not valid UTF-8"))?;
+        let c =
+            CString::new(bytes).map_err(|_| IoError::input(path, "path contains a NUL byte"))?;
         // SAFETY: c is a valid NUL-terminated string for the duration of the call.
         let p = unsafe { sys::oiio_shim_open(c.as_ptr()) };
         if p.is_null() {
@@ -101,7 +104,10 @@ impl Input {
                 .ok_or_else(|| IoError::input(path, format!("header has {what} {v}")))
         };
         if s.depth != 1 {
-            return Err(IoError::input(path, format!("a volume image (depth {}) is not a probe", s.depth)));
+            return Err(IoError::input(
+                path,
+                format!("a volume image (depth {}) is not a probe", s.depth),
+            ));
         }
         Ok(Header {
             width: dim(s.width, "width")?,
@@ -129,17 +135,22 @@ pub fn read(path: &Path) -> Result<(Image, Header), IoError> {
     if texels > MAX_TEXELS {
         return Err(IoError::input(
             path,
-            format!("image size {}x{} exceeds the limit of {MAX_TEXELS} texels", h.width, h.height),
+            format!(
+                "image size {}x{} exceeds the limit of {MAX_TEXELS} texels",
+                h.width, h.height
+            ),
         ));
     }
     let nch = if h.nchannels >= 3 { 3 } else { 1 };
     let len = h.width * h.height * nch;
     let mut buf: Vec<f32> = Vec::new();
-    buf.try_reserve_exact(len).map_err(|_| IoError::input(path, format!("cannot allocate {len} floats")))?;
+    buf.try_reserve_exact(len)
+        .map_err(|_| IoError::input(path, format!("cannot allocate {len} floats")))?;
     buf.resize(len, 0.0);
     // SAFETY: input.0 is live; buf holds exactly `len` floats, which the shim checks against
     // width * height * nch before reading and never exceeds.
-    let ok = unsafe { sys::oiio_shim_read_float(input.0, 0, nch as i32, buf.as_mut_ptr(), buf.len()) };
+    let ok =
+        unsafe { sys::oiio_shim_read_float(input.0, 0, nch as i32, buf.as_mut_ptr(), buf.len()) };
     if ok != 1 {
         return Err(IoError::input(path, last_error()));
     }
@@ -147,11 +158,20 @@ pub fn read(path: &Path) -> Result<(Image, Header), IoError> {
     let srgb = h.colorspace.eq_ignore_ascii_case("srgb");
     let lin = |v: f32| if srgb { srgb_to_linear(v) } else { v };
     let pixels = if nch == 3 {
-        buf.chunks_exact(3).map(|p| [lin(p[0]), lin(p[1]), lin(p[2])]).collect()
+        buf.chunks_exact(3)
+            .map(|p| [lin(p[0]), lin(p[1]), lin(p[2])])
+            .collect()
     } else {
         buf.iter().map(|&g| [lin(g); 3]).collect()
     };
-    Ok((Image { width: h.width, height: h.height, pixels }, h))
+    Ok((
+        Image {
+            width: h.width,
+            height: h.height,
+            pixels,
+        },
+        h,
+    ))
 }
 
 /// The sRGB electro-optical transfer function (IEC 61966-2-1), in f64 and rounded once.
@@ -161,6 +181,10 @@ pub fn srgb_to_linear(v: f32) -> f32 {
     if !x.is_finite() || x <= 0.0 {
         return v;
     }
-    let y = if x <= 0.04045 { x / 12.92 } else { ((x + 0.055) / 1.055).powf(2.4) };
+    let y = if x <= 0.04045 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    };
     y as f32
 }

@@ -63,7 +63,10 @@ pub fn check_target(path: &Path) -> Result<(), IoError> {
     }
     let dir = target_dir(path);
     if !dir.is_dir() {
-        return Err(IoError::output(path, format!("folder {} does not exist", dir.display())));
+        return Err(IoError::output(
+            path,
+            format!("folder {} does not exist", dir.display()),
+        ));
     }
     Ok(())
 }
@@ -92,12 +95,16 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        let mode = std::fs::metadata(path).map(|m| m.permissions().mode() & 0o7777).unwrap_or(0o644);
+        let mode = std::fs::metadata(path)
+            .map(|m| m.permissions().mode() & 0o7777)
+            .unwrap_or(0o644);
         tmp.as_file()
             .set_permissions(std::fs::Permissions::from_mode(mode))
             .map_err(|e| IoError::output(path, e))?;
     }
-    tmp.as_file().sync_all().map_err(|e| IoError::output(path, e))?;
+    tmp.as_file()
+        .sync_all()
+        .map_err(|e| IoError::output(path, e))?;
     // On failure the temporary file is removed when `tmp` drops.
     // Rename under the registry's lock: an interrupt either removed the temporary file before
     // (and the rename fails) or waits until the complete file is in place.
@@ -105,7 +112,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     if reg.is_none() {
         return Err(IoError::output(path, "interrupted"));
     }
-    let res = tmp.persist(path).map(drop).map_err(|e| IoError::output(path, e.error));
+    let res = tmp
+        .persist(path)
+        .map(drop)
+        .map_err(|e| IoError::output(path, e.error));
     drop(reg);
     drop(registered);
     res
@@ -124,14 +134,20 @@ mod tests {
         {
             use std::os::unix::fs::PermissionsExt;
             // New outputs are world-readable, replaced ones keep their mode.
-            assert_eq!(std::fs::metadata(&p).unwrap().permissions().mode() & 0o777, 0o644);
+            assert_eq!(
+                std::fs::metadata(&p).unwrap().permissions().mode() & 0o777,
+                0o644
+            );
             std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o640)).unwrap();
         }
         write_atomic(&p, b"second").unwrap();
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
-            assert_eq!(std::fs::metadata(&p).unwrap().permissions().mode() & 0o777, 0o640);
+            assert_eq!(
+                std::fs::metadata(&p).unwrap().permissions().mode() & 0o777,
+                0o640
+            );
         }
         assert_eq!(std::fs::read(&p).unwrap(), b"second");
         let e = write_atomic(dir.path(), b"x").unwrap_err();

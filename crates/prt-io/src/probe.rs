@@ -75,7 +75,10 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
     if texels == 0 || texels > MAX_TEXELS {
         return Err(IoError::input(
             path,
-            format!("image size {}x{} is empty or exceeds the limit of {MAX_TEXELS} texels", size.0, size.1),
+            format!(
+                "image size {}x{} is empty or exceeds the limit of {MAX_TEXELS} texels",
+                size.0, size.1
+            ),
         ));
     }
     // The exr crate has no unsafe code but may panic on some malformed files: turn that into an
@@ -85,7 +88,11 @@ pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
             .no_deep_data()
             .largest_resolution_level()
             .rgba_channels(
-                |res, _| self::Image { width: res.0, height: res.1, pixels: vec![[0.0; 3]; res.0 * res.1] },
+                |res, _| self::Image {
+                    width: res.0,
+                    height: res.1,
+                    pixels: vec![[0.0; 3]; res.0 * res.1],
+                },
                 |img: &mut self::Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
                     let w = img.width;
                     img.pixels[pos.1 * w + pos.0] = [r, g, b];
@@ -117,7 +124,11 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     }
     #[cfg(not(feature = "oiio"))]
     {
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
         match ext.as_str() {
             "exr" => read_exr(path),
             "hdr" | "pic" => crate::probe_hdr::read_hdr(path),
@@ -143,7 +154,10 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
 /// and of the same size.
 pub fn read_cube_faces(pattern: &str, names: FaceNames) -> Result<(Image, usize), IoError> {
     if !pattern.contains("{face}") {
-        return Err(IoError::input(Path::new(pattern), "a cube-face pattern must contain {face}"));
+        return Err(IoError::input(
+            Path::new(pattern),
+            "a cube-face pattern must contain {face}",
+        ));
     }
     let mut pixels = Vec::new();
     let mut n = 0;
@@ -153,13 +167,23 @@ pub fn read_cube_faces(pattern: &str, names: FaceNames) -> Result<(Image, usize)
         if img.width != img.height || (n != 0 && img.width != n) {
             return Err(IoError::data(
                 &p,
-                format!("cube face is {}x{}: expected square faces of one size", img.width, img.height),
+                format!(
+                    "cube face is {}x{}: expected square faces of one size",
+                    img.width, img.height
+                ),
             ));
         }
         n = img.width;
         pixels.extend_from_slice(&img.pixels);
     }
-    Ok((Image { width: n, height: 6 * n, pixels }, n))
+    Ok((
+        Image {
+            width: n,
+            height: 6 * n,
+            pixels,
+        },
+        n,
+    ))
 }
 
 /// Names substituted for `{face}` in [`read_cube_faces`], in face order +X, -X, +Y, -Y, +Z, -Z.
@@ -230,7 +254,11 @@ mod tests {
             for (k, name) in names.names().iter().enumerate() {
                 write_exr(&dir.path().join(format!("c_{name}.exr")), 4, k as f32);
             }
-            let pat = dir.path().join("c_{face}.exr").to_string_lossy().into_owned();
+            let pat = dir
+                .path()
+                .join("c_{face}.exr")
+                .to_string_lossy()
+                .into_owned();
             let (img, n) = read_cube_faces(&pat, names).unwrap();
             assert_eq!((n, img.width, img.height), (4, 4, 24));
             // Face k holds value k in red, column in green, row in blue: OpenGl storage order.
@@ -239,16 +267,33 @@ mod tests {
             }
         }
         write_exr(&dir.path().join("c_px.exr"), 3, 0.0);
-        let pat = dir.path().join("c_{face}.exr").to_string_lossy().into_owned();
-        assert!(matches!(read_cube_faces(&pat, FaceNames::Oiio), Err(IoError::Data { .. })));
+        let pat = dir
+            .path()
+            .join("c_{face}.exr")
+            .to_string_lossy()
+            .into_owned();
+        assert!(matches!(
+            read_cube_faces(&pat, FaceNames::Oiio),
+            Err(IoError::Data { .. })
+        ));
         assert!(read_cube_faces("no_pattern.exr", FaceNames::Oiio).is_err());
     }
 
     #[test]
     fn bad_pixel_policies() {
         let p = Path::new("x.exr");
-        let img = Image { width: 2, height: 1, pixels: vec![[f32::NAN, -0.5, 1.0], [f32::INFINITY, f32::NEG_INFINITY, 2.0]] };
-        assert!(matches!(sanitize(p, &mut img.clone(), BadPixels::Reject), Err(IoError::Data { .. })));
+        let img = Image {
+            width: 2,
+            height: 1,
+            pixels: vec![
+                [f32::NAN, -0.5, 1.0],
+                [f32::INFINITY, f32::NEG_INFINITY, 2.0],
+            ],
+        };
+        assert!(matches!(
+            sanitize(p, &mut img.clone(), BadPixels::Reject),
+            Err(IoError::Data { .. })
+        ));
         let mut z = img.clone();
         let r = sanitize(p, &mut z, BadPixels::Zero).unwrap();
         assert_eq!((r.non_finite, r.negative), (3, 1));

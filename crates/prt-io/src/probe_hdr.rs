@@ -37,7 +37,8 @@ pub fn read_hdr(path: &Path) -> Result<Image, IoError> {
 
 /// As [`read_hdr`] from bytes in memory; `path` names the source in messages.
 pub fn read_hdr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
-    decode(bytes).map_err(|m| IoError::input(path, format!("not a readable Radiance .hdr file: {m}")))
+    decode(bytes)
+        .map_err(|m| IoError::input(path, format!("not a readable Radiance .hdr file: {m}")))
 }
 
 /// One axis of the resolution line.
@@ -60,7 +61,9 @@ fn parse_axis(sign: &str, name: &str, len: &str) -> Result<Axis, String> {
         "Y" => false,
         _ => return Err(format!("bad axis name '{name}'")),
     };
-    let len: usize = len.parse().map_err(|_| format!("bad axis length '{len}'"))?;
+    let len: usize = len
+        .parse()
+        .map_err(|_| format!("bad axis length '{len}'"))?;
     Ok(Axis { is_x, plus, len })
 }
 
@@ -72,9 +75,17 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
     let mut pos = 0;
     let line = |pos: &mut usize| -> Result<&[u8], String> {
         let rest = &bytes[*pos..];
-        let n = rest.iter().take(MAX_HEADER).position(|&b| b == b'\n').ok_or_else(|| {
-            if rest.len() < MAX_HEADER { "truncated header".to_string() } else { "header line too long".to_string() }
-        })?;
+        let n = rest
+            .iter()
+            .take(MAX_HEADER)
+            .position(|&b| b == b'\n')
+            .ok_or_else(|| {
+                if rest.len() < MAX_HEADER {
+                    "truncated header".to_string()
+                } else {
+                    "header line too long".to_string()
+                }
+            })?;
         *pos += n + 1;
         Ok(&rest[..n])
     };
@@ -91,7 +102,10 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
         }
         if let Some(f) = l.strip_prefix("FORMAT=") {
             if f.trim() != "32-bit_rle_rgbe" {
-                return Err(format!("unsupported FORMAT={} (only 32-bit_rle_rgbe is read)", f.trim()));
+                return Err(format!(
+                    "unsupported FORMAT={} (only 32-bit_rle_rgbe is read)",
+                    f.trim()
+                ));
             }
         }
     }
@@ -105,7 +119,10 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
     let slow = parse_axis(&t[0][..1], &t[0][1..], t[1])?;
     let fast = parse_axis(&t[2][..1], &t[2][1..], t[3])?;
     if slow.is_x == fast.is_x {
-        return Err(format!("bad resolution line '{}': needs one X and one Y axis", res.trim()));
+        return Err(format!(
+            "bad resolution line '{}': needs one X and one Y axis",
+            res.trim()
+        ));
     }
     let (nscan, w) = (slow.len, fast.len);
     let texels = nscan as u64 * w as u64;
@@ -119,7 +136,11 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
     let data = &bytes[pos..];
     // Smallest possible encoding of one scanline: RLE with every component one run per 127 pixels
     // (2 bytes each) plus the 4-byte marker; flat is 4 bytes a pixel.
-    let min_scan = if (8..=0x7fff).contains(&w) { 4 + 8 * w.div_ceil(127) } else { 4 * w } as u64;
+    let min_scan = if (8..=0x7fff).contains(&w) {
+        4 + 8 * w.div_ceil(127)
+    } else {
+        4 * w
+    } as u64;
     if (data.len() as u64) < min_scan * nscan as u64 {
         return Err(format!(
             "truncated: {} scanlines of {w} pixels need at least {} bytes, the file has {}",
@@ -138,13 +159,25 @@ fn decode(bytes: &[u8]) -> Result<Image, String> {
             // Coordinates along each axis, then (column, row) with row 0 on top.
             let a = |ax: Axis, i: usize| {
                 let up = if ax.plus { i } else { ax.len - 1 - i };
-                if ax.is_x { up } else { ax.len - 1 - up }
+                if ax.is_x {
+                    up
+                } else {
+                    ax.len - 1 - up
+                }
             };
-            let (x, y) = if fast.is_x { (a(fast, p), a(slow, s)) } else { (a(slow, s), a(fast, p)) };
+            let (x, y) = if fast.is_x {
+                (a(fast, p), a(slow, s))
+            } else {
+                (a(slow, s), a(fast, p))
+            };
             pixels[y * width + x] = rgbe_to_rgb(*rgbe);
         }
     }
-    Ok(Image { width, height, pixels })
+    Ok(Image {
+        width,
+        height,
+        pixels,
+    })
 }
 
 /// Reads one scanline starting at `at`, returns the offset after it.
@@ -162,7 +195,9 @@ fn read_scanline(data: &[u8], mut at: usize, scan: &mut [[u8; 4]]) -> Result<usi
     }
     let enc_w = (head[2] as usize) << 8 | head[3] as usize;
     if enc_w != w {
-        return Err(format!("run-length scanline width {enc_w} differs from the image width {w}"));
+        return Err(format!(
+            "run-length scanline width {enc_w} differs from the image width {w}"
+        ));
     }
     at += 4;
     for c in 0..4 {
@@ -172,7 +207,9 @@ fn read_scanline(data: &[u8], mut at: usize, scan: &mut [[u8; 4]]) -> Result<usi
             at += 1;
             let (run, len) = if n > 128 { (true, n - 128) } else { (false, n) };
             if len == 0 || i + len > w {
-                return Err(format!("bad run length {len} at pixel {i} of component {c}"));
+                return Err(format!(
+                    "bad run length {len} at pixel {i} of component {c}"
+                ));
             }
             if run {
                 let v = *data.get(at).ok_or_else(truncated)?;
@@ -181,7 +218,10 @@ fn read_scanline(data: &[u8], mut at: usize, scan: &mut [[u8; 4]]) -> Result<usi
             } else {
                 let lit = data.get(at..at + len).ok_or_else(truncated)?;
                 at += len;
-                scan[i..i + len].iter_mut().zip(lit).for_each(|(px, &v)| px[c] = v);
+                scan[i..i + len]
+                    .iter_mut()
+                    .zip(lit)
+                    .for_each(|(px, &v)| px[c] = v);
             }
             i += len;
         }
@@ -204,7 +244,13 @@ pub fn rgbe_to_rgb(p: [u8; 4]) -> [f32; 3] {
 /// Non-finite and negative channels are clamped to 0 first; values past the format's range
 /// saturate.
 pub fn rgb_to_rgbe(rgb: [f32; 3]) -> [u8; 4] {
-    let c = rgb.map(|v| if v.is_finite() && v > 0.0 { v as f64 } else { 0.0 });
+    let c = rgb.map(|v| {
+        if v.is_finite() && v > 0.0 {
+            v as f64
+        } else {
+            0.0
+        }
+    });
     let v = c[0].max(c[1]).max(c[2]);
     if v < 1e-32 {
         return [0; 4];
@@ -227,7 +273,9 @@ pub fn rgb_to_rgbe(rgb: [f32; 3]) -> [u8; 4] {
 /// run-length encoded when `rle` and the width allows it (8..=32767), flat otherwise.
 pub fn encode_hdr(img: &Image, rle: bool) -> Vec<u8> {
     let (w, h) = (img.width, img.height);
-    let mut out = format!("#?RADIANCE\n# written by prtbake\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    let mut out =
+        format!("#?RADIANCE\n# written by prtbake\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n")
+            .into_bytes();
     let rle = rle && (8..=0x7fff).contains(&w);
     for row in img.pixels.chunks_exact(w.max(1)) {
         let px: Vec<[u8; 4]> = row.iter().map(|&p| rgb_to_rgbe(p)).collect();
@@ -326,7 +374,11 @@ mod tests {
             ("-X 2 +Y 3", Box::new(|s, p| (1 - s, 2 - p))),
         ];
         for (res, at) in cases {
-            let (ns, np) = if res.starts_with(['-', '+']) && res.as_bytes()[1] == b'Y' { (3, 2) } else { (2, 3) };
+            let (ns, np) = if res.starts_with(['-', '+']) && res.as_bytes()[1] == b'Y' {
+                (3, 2)
+            } else {
+                (2, 3)
+            };
             let mut f = format!("#?RGBE\n\n{res}\n").into_bytes();
             for s in 0..ns {
                 for p in 0..np {
@@ -350,7 +402,9 @@ mod tests {
         let (w, h) = (300, 5);
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let pixels: Vec<[f32; 3]> = (0..w * h)
@@ -363,7 +417,11 @@ mod tests {
                 }
             })
             .collect();
-        let img = Image { width: w, height: h, pixels };
+        let img = Image {
+            width: w,
+            height: h,
+            pixels,
+        };
         for rle in [true, false] {
             let bytes = encode_hdr(&img, rle);
             let back = read_hdr_bytes(Path::new("rt.hdr"), &bytes).unwrap();
@@ -392,7 +450,11 @@ mod tests {
 
     #[test]
     fn malformed_files_name_the_fault_without_allocating() {
-        let err = |b: &[u8]| read_hdr_bytes(Path::new("bad.hdr"), b).unwrap_err().to_string();
+        let err = |b: &[u8]| {
+            read_hdr_bytes(Path::new("bad.hdr"), b)
+                .unwrap_err()
+                .to_string()
+        };
         assert!(err(b"P6\n").contains("magic"));
         assert!(err(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n").contains("truncated header"));
         assert!(err(b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n\0\0\0\0").contains("xyze"));

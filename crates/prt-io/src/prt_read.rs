@@ -63,7 +63,12 @@ pub struct BakedStage {
 impl BakedStage {
     /// The band count shared by every baked prim.
     pub fn bands(&self) -> usize {
-        self.primvars.iter().flatten().map(|p| p.bands).next().unwrap_or(0)
+        self.primvars
+            .iter()
+            .flatten()
+            .map(|p| p.bands)
+            .next()
+            .unwrap_or(0)
     }
 }
 
@@ -74,19 +79,32 @@ pub fn read_baked_usd(path: &Path) -> Result<BakedStage, IoError> {
         return Err(IoError::input(path, "no such file"));
     }
     let lossy = path.to_string_lossy();
-    let stage = usd::Stage::open(&lossy)
-        .map_err(|e| IoError::input(path, format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}")))?;
+    let stage = usd::Stage::open(&lossy).map_err(|e| {
+        IoError::input(
+            path,
+            format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}"),
+        )
+    })?;
     let sublayers = sublayers(&stage);
     let (scene, composed, sublayer) = match usd_read::read_scene(path, None) {
         Ok(s) => (s, true, None),
         // No mesh in the composed stage: the sublayer did not compose. Read it ourselves.
-        Err(IoError::Data { msg, .. }) if msg.starts_with("no Mesh prim") && !sublayers.is_empty() => {
-            let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Err(IoError::Data { msg, .. })
+            if msg.starts_with("no Mesh prim") && !sublayers.is_empty() =>
+        {
+            let dir = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
             let sub = dir.join(&sublayers[0]);
             if !sub.is_file() {
                 return Err(IoError::input(
                     path,
-                    format!("sublayer @{}@ (resolved to {}) does not exist", sublayers[0], sub.display()),
+                    format!(
+                        "sublayer @{}@ (resolved to {}) does not exist",
+                        sublayers[0],
+                        sub.display()
+                    ),
                 ));
             }
             (usd_read::read_scene(&sub, None)?, false, Some(sub))
@@ -102,11 +120,20 @@ pub fn read_baked_usd_uncomposed(path: &Path) -> Result<BakedStage, IoError> {
     if !path.is_file() {
         return Err(IoError::input(path, "no such file"));
     }
-    let stage = usd::Stage::open(&path.to_string_lossy())
-        .map_err(|e| IoError::input(path, format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}")))?;
+    let stage = usd::Stage::open(&path.to_string_lossy()).map_err(|e| {
+        IoError::input(
+            path,
+            format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}"),
+        )
+    })?;
     let subs = sublayers(&stage);
-    let first = subs.first().ok_or_else(|| IoError::data(path, "the layer has no subLayers"))?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let first = subs
+        .first()
+        .ok_or_else(|| IoError::data(path, "the layer has no subLayers"))?;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let sub = dir.join(first);
     let scene = usd_read::read_scene(&sub, None)?;
     read_primvars_for(path, &stage, scene, false, Some(sub))
@@ -129,7 +156,8 @@ fn read_primvars_for(
 ) -> Result<BakedStage, IoError> {
     let mut primvars = Vec::with_capacity(scene.meshes.len());
     for m in &scene.meshes {
-        let sp = sdf::Path::new(&m.path).map_err(|e| IoError::data(path, format!("{}: {e}", m.path)))?;
+        let sp =
+            sdf::Path::new(&m.path).map_err(|e| IoError::data(path, format!("{}: {e}", m.path)))?;
         let prim = stage.prim(sp);
         let pv = read_prim(&prim, m.positions.len(), m.face_vertex_indices.len())
             .map_err(|e| IoError::data(path, format!("{}: {e}", m.path)))?;
@@ -141,32 +169,56 @@ fn read_primvars_for(
             "no Mesh prim carries primvars:prt:transfer: not a layer written by prtbake bake",
         ));
     }
-    let mut bands = primvars.iter().flatten().map(|p| (p.bands, p.kind.as_str()));
+    let mut bands = primvars
+        .iter()
+        .flatten()
+        .map(|p| (p.bands, p.kind.as_str()));
     if let Some((b0, _)) = bands.next() {
         if let Some((b, _)) = bands.find(|(b, _)| *b != b0) {
-            return Err(IoError::data(path, format!("baked prims disagree on the band count ({b0} and {b})")));
+            return Err(IoError::data(
+                path,
+                format!("baked prims disagree on the band count ({b0} and {b})"),
+            ));
         }
     }
-    Ok(BakedStage { scene, primvars, composed, sublayer })
+    Ok(BakedStage {
+        scene,
+        primvars,
+        composed,
+        sublayer,
+    })
 }
 
 /// Values of a float or float3 array attribute and its channel count.
 fn floats(prim: &usd::Prim, name: &str) -> Result<Option<(Vec<f32>, usize)>, String> {
-    let v = prim.attribute(name).get::<sdf::Value>().map_err(|e| format!("{name}: {e:#}"))?;
+    let v = prim
+        .attribute(name)
+        .get::<sdf::Value>()
+        .map_err(|e| format!("{name}: {e:#}"))?;
     Ok(match v {
         None | Some(sdf::Value::ValueBlock) => None,
         Some(sdf::Value::FloatVec(a)) => Some((a, 1)),
         Some(sdf::Value::DoubleVec(a)) => Some((a.iter().map(|&x| x as f32).collect(), 1)),
-        Some(sdf::Value::Vec3fVec(a)) => Some((a.iter().flat_map(|p| [p.x, p.y, p.z]).collect(), 3)),
+        Some(sdf::Value::Vec3fVec(a)) => {
+            Some((a.iter().flat_map(|p| [p.x, p.y, p.z]).collect(), 3))
+        }
         Some(other) => {
             let kind = format!("{other:?}");
-            return Err(format!("{name}: expected float[] or float3[], found {}", kind.split(['(', ' ']).next().unwrap_or("?")));
+            return Err(format!(
+                "{name}: expected float[] or float3[], found {}",
+                kind.split(['(', ' ']).next().unwrap_or("?")
+            ));
         }
     })
 }
 
 fn int_meta(prim: &usd::Prim, name: &str, key: &str) -> Option<i64> {
-    match prim.attribute(name).get_metadata::<sdf::Value>(key).ok().flatten()? {
+    match prim
+        .attribute(name)
+        .get_metadata::<sdf::Value>(key)
+        .ok()
+        .flatten()?
+    {
         sdf::Value::Int(i) => Some(i as i64),
         sdf::Value::Int64(i) => Some(i),
         sdf::Value::Uint(i) => Some(i as i64),
@@ -175,12 +227,24 @@ fn int_meta(prim: &usd::Prim, name: &str, key: &str) -> Option<i64> {
 }
 
 fn token_meta(prim: &usd::Prim, name: &str, key: &str) -> Option<String> {
-    let v = prim.attribute(name).get_metadata::<sdf::Value>(key).ok().flatten()?;
-    v.clone().try_as_token().map(|t| t.as_str().to_string()).or_else(|| v.try_as_string())
+    let v = prim
+        .attribute(name)
+        .get_metadata::<sdf::Value>(key)
+        .ok()
+        .flatten()?;
+    v.clone()
+        .try_as_token()
+        .map(|t| t.as_str().to_string())
+        .or_else(|| v.try_as_string())
 }
 
 fn custom(prim: &usd::Prim, name: &str) -> Option<sdf::Dictionary> {
-    match prim.attribute(name).get_metadata::<sdf::Value>("customData").ok().flatten()? {
+    match prim
+        .attribute(name)
+        .get_metadata::<sdf::Value>("customData")
+        .ok()
+        .flatten()?
+    {
         sdf::Value::Dictionary(d) => Some(d),
         _ => None,
     }
@@ -191,13 +255,20 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
     const T: &str = "primvars:prt:transfer";
     const M: &str = "primvars:prt:transferMatrix";
     const E: &str = "primvars:prt:transferError";
-    let Some((transfer, channels)) = floats(prim, T)? else { return Ok(None) };
+    let Some((transfer, channels)) = floats(prim, T)? else {
+        return Ok(None);
+    };
     let cd = custom(prim, T).unwrap_or_default();
     let elem = int_meta(prim, T, "elementSize").unwrap_or(1);
-    let n_elem = usize::try_from(elem).ok().filter(|&e| e > 0).ok_or_else(|| format!("{T}: elementSize {elem}"))?;
+    let n_elem = usize::try_from(elem)
+        .ok()
+        .filter(|&e| e > 0)
+        .ok_or_else(|| format!("{T}: elementSize {elem}"))?;
     let from_elem = (n_elem as f64).sqrt().round() as usize;
     if from_elem * from_elem != n_elem {
-        return Err(format!("{T}: elementSize {n_elem} is not a square (bands²)"));
+        return Err(format!(
+            "{T}: elementSize {n_elem} is not a square (bands²)"
+        ));
     }
     let bands = match cd.get("bands") {
         Some(sdf::Value::Int(b)) => *b as i64,
@@ -206,19 +277,29 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
         _ => from_elem as i64,
     };
     if bands != from_elem as i64 {
-        return Err(format!("{T}: customData bands = {bands} but elementSize {n_elem} means {from_elem} bands"));
+        return Err(format!(
+            "{T}: customData bands = {bands} but elementSize {n_elem} means {from_elem} bands"
+        ));
     }
     let bands = from_elem;
     let kind = match cd.get("kind") {
         Some(sdf::Value::String(s)) => s.clone(),
-        Some(v) => v.clone().try_as_token().map(|t| t.as_str().to_string()).unwrap_or_default(),
+        Some(v) => v
+            .clone()
+            .try_as_token()
+            .map(|t| t.as_str().to_string())
+            .unwrap_or_default(),
         None => String::new(),
     };
     let interp_tok = token_meta(prim, T, "interpolation").unwrap_or_else(|| "constant".into());
     let (interpolation, elements) = match interp_tok.as_str() {
         "vertex" | "varying" => (Interpolation::Vertex, points),
         "faceVarying" => (Interpolation::FaceVarying, fv),
-        other => return Err(format!("{T}: interpolation {other} (expected vertex or faceVarying)")),
+        other => {
+            return Err(format!(
+                "{T}: interpolation {other} (expected vertex or faceVarying)"
+            ))
+        }
     };
     let check = |name: &str, v: &[f32], per: usize, ch: usize| -> Result<(), String> {
         if v.len() != elements * per * ch {
@@ -240,7 +321,9 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
             let e = int_meta(prim, M, "elementSize").unwrap_or(1);
             let n4 = n_elem * n_elem;
             if e != n4 as i64 {
-                return Err(format!("{M}: elementSize {e}, expected bands⁴ = {n4} for {bands} bands"));
+                return Err(format!(
+                    "{M}: elementSize {e}, expected bands⁴ = {n4} for {bands} bands"
+                ));
             }
             check(M, &m, n4, ch)?;
             Some((ch, m))
@@ -260,7 +343,15 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
             Some(e)
         }
     };
-    Ok(Some(PrtPrimvars { interpolation, channels, bands, kind, transfer, matrix, error }))
+    Ok(Some(PrtPrimvars {
+        interpolation,
+        channels,
+        bands,
+        kind,
+        transfer,
+        matrix,
+        error,
+    }))
 }
 
 #[cfg(test)]
@@ -287,7 +378,13 @@ def Xform "World"
 
     fn prim(geometry: Option<Geometry>, interpolation: Interpolation) -> PrimTransfer {
         // 2 bands, RGB, 3 elements: value = element + coefficient/10 + channel/100.
-        let transfer = (0..3).flat_map(|e| (0..4).flat_map(move |i| (0..3).map(move |c| e as f32 + i as f32 / 10.0 + c as f32 / 100.0))).collect();
+        let transfer = (0..3)
+            .flat_map(|e| {
+                (0..4).flat_map(move |i| {
+                    (0..3).map(move |c| e as f32 + i as f32 / 10.0 + c as f32 / 100.0)
+                })
+            })
+            .collect();
         PrimTransfer {
             path: "/World/Tri".into(),
             interpolation,
@@ -300,7 +397,13 @@ def Xform "World"
     }
 
     fn layer(sub: Option<&str>) -> LayerInfo {
-        LayerInfo { sublayer: sub.map(Into::into), up_axis: "Y".into(), meters_per_unit: 1.0, default_prim: Some("World".into()), custom: vec![] }
+        LayerInfo {
+            sublayer: sub.map(Into::into),
+            up_axis: "Y".into(),
+            meters_per_unit: 1.0,
+            default_prim: Some("World".into()),
+            custom: vec![],
+        }
     }
 
     #[test]
@@ -309,14 +412,26 @@ def Xform "World"
         std::fs::write(d.path().join("asset.usda"), ASSET).unwrap();
         std::fs::create_dir(d.path().join("out")).unwrap();
         let out = d.path().join("out/over.usda");
-        let meta = TransferMeta { bands: 2, kind: "shadowed".into() };
-        usd_write::write_usda(&out, &layer(Some("../asset.usda")), &[prim(None, Interpolation::Vertex)], &meta).unwrap();
+        let meta = TransferMeta {
+            bands: 2,
+            kind: "shadowed".into(),
+        };
+        usd_write::write_usda(
+            &out,
+            &layer(Some("../asset.usda")),
+            &[prim(None, Interpolation::Vertex)],
+            &meta,
+        )
+        .unwrap();
         let a = read_baked_usd(&out).unwrap();
         assert!(a.composed);
         assert_eq!(a.scene.up_axis, "Y");
         assert_eq!(a.scene.meshes[0].positions[1], [1.0, 0.0, 0.0]);
         let p = a.primvars[0].as_ref().unwrap();
-        assert_eq!((p.bands, p.channels, p.kind.as_str(), p.elements()), (2, 3, "shadowed", 3));
+        assert_eq!(
+            (p.bands, p.channels, p.kind.as_str(), p.elements()),
+            (2, 3, "shadowed", 3)
+        );
         // Values round-trip exactly (shortest f32 text).
         assert_eq!(p.transfer, prim(None, Interpolation::Vertex).transfer);
         assert_eq!(p.matrix.as_ref().unwrap().1[47], 47.0);
@@ -331,7 +446,11 @@ def Xform "World"
         std::fs::remove_file(d.path().join("asset.usda")).unwrap();
         let e = read_baked_usd(&out).unwrap_err();
         assert!(matches!(e, IoError::Input { .. }), "{e}");
-        assert!(e.to_string().contains("sublayer @../asset.usda@") && e.to_string().contains("over.usda"), "{e}");
+        assert!(
+            e.to_string().contains("sublayer @../asset.usda@")
+                && e.to_string().contains("over.usda"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -344,25 +463,52 @@ def Xform "World"
             face_vertex_indices: vec![0, 1, 2],
             normals: None,
         };
-        let meta = TransferMeta { bands: 2, kind: "interreflected".into() };
-        usd_write::write_usda(&out, &layer(None), &[prim(Some(g), Interpolation::FaceVarying)], &meta).unwrap();
+        let meta = TransferMeta {
+            bands: 2,
+            kind: "interreflected".into(),
+        };
+        usd_write::write_usda(
+            &out,
+            &layer(None),
+            &[prim(Some(g), Interpolation::FaceVarying)],
+            &meta,
+        )
+        .unwrap();
         let a = read_baked_usd(&out).unwrap();
         let p = a.primvars[0].as_ref().unwrap();
-        assert_eq!((p.interpolation, p.kind.as_str(), a.bands()), (Interpolation::FaceVarying, "interreflected", 2));
+        assert_eq!(
+            (p.interpolation, p.kind.as_str(), a.bands()),
+            (Interpolation::FaceVarying, "interreflected", 2)
+        );
         let text = std::fs::read_to_string(&out).unwrap();
         // customData bands disagreeing with elementSize.
         std::fs::write(&out, text.replacen("int bands = 2", "int bands = 3", 1)).unwrap();
         let e = read_baked_usd(&out).unwrap_err();
-        assert!(matches!(e, IoError::Data { .. }) && e.to_string().contains("customData bands = 3"), "{e}");
+        assert!(
+            matches!(e, IoError::Data { .. }) && e.to_string().contains("customData bands = 3"),
+            "{e}"
+        );
         // A stage without prt primvars.
         std::fs::write(d.path().join("plain.usda"), ASSET).unwrap();
         let e = read_baked_usd(&d.path().join("plain.usda")).unwrap_err();
-        assert!(matches!(e, IoError::Data { .. }) && e.to_string().contains("no Mesh prim carries primvars:prt:transfer"), "{e}");
+        assert!(
+            matches!(e, IoError::Data { .. })
+                && e.to_string()
+                    .contains("no Mesh prim carries primvars:prt:transfer"),
+            "{e}"
+        );
         // Wrong length.
-        std::fs::write(&out, text.replacen("elementSize = 1\n", "elementSize = 2\n", 1)).unwrap();
+        std::fs::write(
+            &out,
+            text.replacen("elementSize = 1\n", "elementSize = 2\n", 1),
+        )
+        .unwrap();
         let e = read_baked_usd(&out).unwrap_err();
         assert!(e.to_string().contains("transferError"), "{e}");
         let e = read_baked_usd(&d.path().join("nope.usda")).unwrap_err();
-        assert!(matches!(e, IoError::Input { .. }) && e.to_string().contains("nope.usda: no such file"), "{e}");
+        assert!(
+            matches!(e, IoError::Input { .. }) && e.to_string().contains("nope.usda: no such file"),
+            "{e}"
+        );
     }
 }

@@ -99,7 +99,11 @@ pub struct Scene {
 
 /// File extensions read as USD.
 pub fn is_usd_path(path: &Path) -> bool {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     matches!(ext.as_str(), "usd" | "usda" | "usdc" | "usdz")
 }
 
@@ -138,7 +142,9 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
         positions: m.positions,
         face_vertex_counts: vec![3; nt],
         face_vertex_indices: m.indices.iter().flatten().copied().collect(),
-        triangle_corners: (0..nt as u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect(),
+        triangle_corners: (0..nt as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect(),
         triangles: m.indices,
         normals: match m.corner_normals {
             Some(n) => MeshNormals::Corner(n),
@@ -152,10 +158,16 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
 fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
     let lossy = path.to_string_lossy();
     let stage = usd::Stage::open(&lossy).map_err(|e| {
-        IoError::input(path, format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}"))
+        IoError::input(
+            path,
+            format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}"),
+        )
     })?;
     let up_axis = match stage.stage_metadata("upAxis") {
-        Ok(Some(v)) => v.try_as_token().map(|t| t.as_str().to_string()).unwrap_or_else(|| "Y".into()),
+        Ok(Some(v)) => v
+            .try_as_token()
+            .map(|t| t.as_str().to_string())
+            .unwrap_or_else(|| "Y".into()),
         _ => "Y".into(),
     };
     let meters_per_unit = match stage.stage_metadata("metersPerUnit") {
@@ -165,9 +177,13 @@ fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
     let default_prim = stage.default_prim().map(|t| t.as_str().to_string());
     let root = match (prim, &default_prim) {
         (Some(p), _) => {
-            let sp = sdf::Path::new(p).map_err(|e| IoError::input(path, format!("--prim '{p}': {e}")))?;
+            let sp = sdf::Path::new(p)
+                .map_err(|e| IoError::input(path, format!("--prim '{p}': {e}")))?;
             if !stage.prim(sp.clone()).is_valid().unwrap_or(false) {
-                return Err(IoError::input(path, format!("--prim '{p}': no prim at this path")));
+                return Err(IoError::input(
+                    path,
+                    format!("--prim '{p}': no prim at this path"),
+                ));
             }
             Some(sp)
         }
@@ -182,25 +198,35 @@ fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
             }
         })
         .map_err(|e| IoError::input(path, format!("cannot traverse the stage: {e:#}")))?;
-    let mut scene = Scene { meshes: Vec::new(), is_usd: true, up_axis, meters_per_unit, default_prim, warnings: Vec::new() };
+    let mut scene = Scene {
+        meshes: Vec::new(),
+        is_usd: true,
+        up_axis,
+        meters_per_unit,
+        default_prim,
+        warnings: Vec::new(),
+    };
     for p in paths {
         let prim = stage.prim(p.clone());
-        let ty = prim.type_name().map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
+        let ty = prim
+            .type_name()
+            .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
         if ty.as_ref().map(|t| t.as_str()) != Some("Mesh") {
             continue;
         }
-        let mut m = read_usd_mesh(&stage, &prim, &mut scene.warnings)
-            .map_err(|e| match e {
-                Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
-                Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
-            })?;
+        let mut m = read_usd_mesh(&stage, &prim, &mut scene.warnings).map_err(|e| match e {
+            Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
+            Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
+        })?;
         m.instance_proxy = prim
             .is_instance_proxy()
             .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
         scene.meshes.push(m);
     }
     if scene.meshes.is_empty() {
-        let under = root.map(|r| format!(" under {}", r.as_str())).unwrap_or_default();
+        let under = root
+            .map(|r| format!(" under {}", r.as_str()))
+            .unwrap_or_default();
         return Err(IoError::data(path, format!("no Mesh prim{under}")));
     }
     Ok(scene)
@@ -215,7 +241,9 @@ const MAX_USDA_NESTING: usize = 256;
 /// requires prim names to be identifiers (`[A-Za-z_][A-Za-z0-9_]*`).
 pub fn check_usda_text(bytes: &[u8]) -> Result<(), String> {
     let ident = |s: &[u8]| {
-        !s.is_empty() && (s[0].is_ascii_alphabetic() || s[0] == b'_') && s.iter().all(|c| c.is_ascii_alphanumeric() || *c == b'_')
+        !s.is_empty()
+            && (s[0].is_ascii_alphabetic() || s[0] == b'_')
+            && s.iter().all(|c| c.is_ascii_alphanumeric() || *c == b'_')
     };
     let word = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
     let line_of = |i: usize| bytes[..i].iter().filter(|&&c| c == b'\n').count() + 1;
@@ -256,7 +284,10 @@ pub fn check_usda_text(bytes: &[u8]) -> Result<(), String> {
             b'(' | b'[' | b'{' => {
                 depth += 1;
                 if depth > MAX_USDA_NESTING {
-                    return Err(format!("line {}: nesting deeper than {MAX_USDA_NESTING} levels", line_of(i)));
+                    return Err(format!(
+                        "line {}: nesting deeper than {MAX_USDA_NESTING} levels",
+                        line_of(i)
+                    ));
                 }
                 i += 1;
             }
@@ -270,7 +301,9 @@ pub fn check_usda_text(bytes: &[u8]) -> Result<(), String> {
                     i += 1;
                 }
                 let w = &bytes[start..i];
-                if !(w == b"def" || w == b"over" || w == b"class") || (start > 0 && bytes[start - 1] == b'.') {
+                if !(w == b"def" || w == b"over" || w == b"class")
+                    || (start > 0 && bytes[start - 1] == b'.')
+                {
                     continue;
                 }
                 // specifier [TypeName] "name"
@@ -316,7 +349,10 @@ fn input(e: impl std::fmt::Display) -> Fault {
 /// Value of an attribute at the default time, or its first time sample.
 fn value(prim: &usd::Prim, name: &str) -> Result<Option<sdf::Value>, Fault> {
     let a = prim.attribute(name);
-    if let Some(v) = a.get::<sdf::Value>().map_err(|e| input(format!("{name}: {e:#}")))? {
+    if let Some(v) = a
+        .get::<sdf::Value>()
+        .map_err(|e| input(format!("{name}: {e:#}")))?
+    {
         if !matches!(v, sdf::Value::ValueBlock) {
             return Ok(Some(v));
         }
@@ -324,7 +360,9 @@ fn value(prim: &usd::Prim, name: &str) -> Result<Option<sdf::Value>, Fault> {
     }
     let times = a.time_sample_times().unwrap_or_default();
     match times.first() {
-        Some(&t) => a.get_at::<sdf::Value>(usd::TimeCode::new(t)).map_err(|e| input(format!("{name}: {e:#}"))),
+        Some(&t) => a
+            .get_at::<sdf::Value>(usd::TimeCode::new(t))
+            .map_err(|e| input(format!("{name}: {e:#}"))),
         None => Ok(None),
     }
 }
@@ -334,15 +372,31 @@ fn metadata_token(prim: &usd::Prim, name: &str, key: &str) -> Option<String> {
         .get_metadata::<sdf::Value>(key)
         .ok()
         .flatten()
-        .and_then(|v| v.clone().try_as_token().map(|t| t.as_str().to_string()).or_else(|| v.try_as_string()))
+        .and_then(|v| {
+            v.clone()
+                .try_as_token()
+                .map(|t| t.as_str().to_string())
+                .or_else(|| v.try_as_string())
+        })
 }
 
 fn vec3s(v: sdf::Value, what: &str) -> Result<Vec<[f64; 3]>, Fault> {
     Ok(match v {
-        sdf::Value::Vec3fVec(a) => a.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect(),
+        sdf::Value::Vec3fVec(a) => a
+            .iter()
+            .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+            .collect(),
         sdf::Value::Vec3dVec(a) => a.iter().map(|p| <[f64; 3]>::from(*p)).collect(),
-        sdf::Value::Vec3hVec(a) => a.iter().map(|p| [p.x.to_f64(), p.y.to_f64(), p.z.to_f64()]).collect(),
-        other => return Err(Fault::Data(format!("{what}: expected a 3-vector array, found {}", value_kind(&other)))),
+        sdf::Value::Vec3hVec(a) => a
+            .iter()
+            .map(|p| [p.x.to_f64(), p.y.to_f64(), p.z.to_f64()])
+            .collect(),
+        other => {
+            return Err(Fault::Data(format!(
+                "{what}: expected a 3-vector array, found {}",
+                value_kind(&other)
+            )))
+        }
     })
 }
 
@@ -351,7 +405,12 @@ fn ints(v: sdf::Value, what: &str) -> Result<Vec<i64>, Fault> {
         sdf::Value::IntVec(a) => a.iter().map(|&i| i as i64).collect(),
         sdf::Value::Int64Vec(a) => a,
         sdf::Value::UintVec(a) => a.iter().map(|&i| i as i64).collect(),
-        other => return Err(Fault::Data(format!("{what}: expected an int array, found {}", value_kind(&other)))),
+        other => {
+            return Err(Fault::Data(format!(
+                "{what}: expected an int array, found {}",
+                value_kind(&other)
+            )))
+        }
     })
 }
 
@@ -365,7 +424,9 @@ type Primvar3 = (Vec<[f64; 3]>, String);
 
 /// Reads a primvar with its interpolation, resolving `:indices`.
 fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<Primvar3>, Fault> {
-    let Some(v) = value(prim, name)? else { return Ok(None) };
+    let Some(v) = value(prim, name)? else {
+        return Ok(None);
+    };
     let vals = match v {
         // A single constant colour authored as a scalar.
         sdf::Value::Vec3f(p) => vec![[p.x as f64, p.y as f64, p.z as f64]],
@@ -379,9 +440,14 @@ fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<Primvar3>, Fault> {
             idx.iter()
                 .enumerate()
                 .map(|(k, &i)| {
-                    vals.get(usize::try_from(i).unwrap_or(usize::MAX)).copied().ok_or_else(|| {
-                        Fault::Data(format!("{name}:indices[{k}] = {i} is out of range (0..{})", vals.len()))
-                    })
+                    vals.get(usize::try_from(i).unwrap_or(usize::MAX))
+                        .copied()
+                        .ok_or_else(|| {
+                            Fault::Data(format!(
+                                "{name}:indices[{k}] = {i} is out of range (0..{})",
+                                vals.len()
+                            ))
+                        })
                 })
                 .collect::<Result<_, _>>()?
         }
@@ -423,7 +489,9 @@ fn local_transform(prim: &usd::Prim) -> Result<(DMat4, bool), Fault> {
     for (i, op) in order.iter().enumerate() {
         if op == "!resetXformStack!" {
             if i != 0 {
-                return Err(Fault::Data("xformOpOrder: !resetXformStack! is only valid first".into()));
+                return Err(Fault::Data(
+                    "xformOpOrder: !resetXformStack! is only valid first".into(),
+                ));
             }
             reset = true;
             continue;
@@ -433,16 +501,23 @@ fn local_transform(prim: &usd::Prim) -> Result<(DMat4, bool), Fault> {
             None => (false, op.as_str()),
         };
         let Some(v) = value(prim, name)? else {
-            return Err(Fault::Data(format!("xformOpOrder names {name}, which has no value")));
+            return Err(Fault::Data(format!(
+                "xformOpOrder names {name}, which has no value"
+            )));
         };
         let kind = name.strip_prefix("xformOp:").unwrap_or(name);
         let kind = kind.split(':').next().unwrap_or(kind);
         let mut op_m = op_matrix(kind, &v).ok_or_else(|| {
-            Fault::Data(format!("{name}: unsupported xformOp or value type {}", value_kind(&v)))
+            Fault::Data(format!(
+                "{name}: unsupported xformOp or value type {}",
+                value_kind(&v)
+            ))
         })?;
         if inverted {
             if op_m.determinant().abs() < 1e-300 {
-                return Err(Fault::Data(format!("{op}: singular matrix cannot be inverted")));
+                return Err(Fault::Data(format!(
+                    "{op}: singular matrix cannot be inverted"
+                )));
             }
             op_m = op_m.inverse();
         }
@@ -500,7 +575,9 @@ fn op_matrix(kind: &str, v: &sdf::Value) -> Option<DMat4> {
             let axes: Vec<char> = k[6..].chars().collect();
             let angle = |c: char| a[(c as u8 - b'X') as usize];
             // The first letter's rotation applies first (innermost).
-            rot(axes[2], angle(axes[2])) * rot(axes[1], angle(axes[1])) * rot(axes[0], angle(axes[0]))
+            rot(axes[2], angle(axes[2]))
+                * rot(axes[1], angle(axes[1]))
+                * rot(axes[0], angle(axes[0]))
         }
         "orient" => {
             let (w, x, y, z) = match v {
@@ -524,27 +601,42 @@ fn op_matrix(kind: &str, v: &sdf::Value) -> Option<DMat4> {
     })
 }
 
-fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String>) -> Result<SourceMesh, Fault> {
+fn read_usd_mesh(
+    stage: &usd::Stage,
+    prim: &usd::Prim,
+    warnings: &mut Vec<String>,
+) -> Result<SourceMesh, Fault> {
     let pname = prim.path().as_str().to_string();
-    let points = value(prim, "points")?.ok_or_else(|| Fault::Data("the mesh has no points".into()))?;
+    let points =
+        value(prim, "points")?.ok_or_else(|| Fault::Data("the mesh has no points".into()))?;
     let points = vec3s(points, "points")?;
-    if let Some((i, p)) = points.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
+    if let Some((i, p)) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
         return Err(Fault::Data(format!("point {i} is not finite: {p:?}")));
     }
     let counts = ints(
-        value(prim, "faceVertexCounts")?.ok_or_else(|| Fault::Data("no faceVertexCounts".into()))?,
+        value(prim, "faceVertexCounts")?
+            .ok_or_else(|| Fault::Data("no faceVertexCounts".into()))?,
         "faceVertexCounts",
     )?;
     let fvi = ints(
-        value(prim, "faceVertexIndices")?.ok_or_else(|| Fault::Data("no faceVertexIndices".into()))?,
+        value(prim, "faceVertexIndices")?
+            .ok_or_else(|| Fault::Data("no faceVertexIndices".into()))?,
         "faceVertexIndices",
     )?;
     let np = points.len();
     if np > u32::MAX as usize {
-        return Err(Fault::Data(format!("{np} points exceed the u32 index range")));
+        return Err(Fault::Data(format!(
+            "{np} points exceed the u32 index range"
+        )));
     }
     if let Some((k, &c)) = counts.iter().enumerate().find(|(_, &c)| c < 0) {
-        return Err(Fault::Data(format!("faceVertexCounts[{k}] = {c} is negative")));
+        return Err(Fault::Data(format!(
+            "faceVertexCounts[{k}] = {c} is negative"
+        )));
     }
     let total: i64 = counts.iter().sum();
     if total != fvi.len() as i64 {
@@ -553,8 +645,14 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
             fvi.len()
         )));
     }
-    if let Some((k, &i)) = fvi.iter().enumerate().find(|(_, &i)| i < 0 || i as usize >= np) {
-        return Err(Fault::Data(format!("faceVertexIndices[{k}] = {i} is out of range (0..{np})")));
+    if let Some((k, &i)) = fvi
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| i < 0 || i as usize >= np)
+    {
+        return Err(Fault::Data(format!(
+            "faceVertexIndices[{k}] = {i} is out of range (0..{np})"
+        )));
     }
     let world = world_transform(stage, prim.path())?;
     let normal_m = DMat3::from_mat4(world).inverse().transpose();
@@ -563,8 +661,14 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
         .iter()
         .map(|p| world.transform_point3(DVec3::from(*p)).as_vec3().to_array())
         .collect();
-    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
-        return Err(Fault::Data(format!("point {i} is not finite after the prim's transform: {p:?}")));
+    if let Some((i, p)) = positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(Fault::Data(format!(
+            "point {i} is not finite after the prim's transform: {p:?}"
+        )));
     }
     let counts: Vec<u32> = counts.iter().map(|&c| c as u32).collect();
     let fvi: Vec<u32> = fvi.iter().map(|&i| i as u32).collect();
@@ -574,10 +678,14 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
     let flip = left != mirrored;
     let (triangles, triangle_corners, skipped) = triangulate(&positions, &counts, &fvi, flip);
     if skipped > 0 {
-        warnings.push(format!("{pname}: {skipped} faces with fewer than 3 vertices skipped"));
+        warnings.push(format!(
+            "{pname}: {skipped} faces with fewer than 3 vertices skipped"
+        ));
     }
     if triangles.is_empty() {
-        return Err(Fault::Data("the mesh has no faces with 3 or more vertices".into()));
+        return Err(Fault::Data(
+            "the mesh has no faces with 3 or more vertices".into(),
+        ));
     }
     crate::mesh::check_extent(&positions).map_err(Fault::Data)?;
     crate::mesh::check_triangles(&positions, &triangles).map_err(Fault::Data)?;
@@ -589,7 +697,9 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
         Some(x) => Some(("primvars:normals", x)),
         None => primvar3(prim, "normals")?.map(|(v, i)| {
             // `normals` is not a primvar: its fallback interpolation is vertex.
-            let i = metadata_token(prim, "normals", "interpolation").map(|_| i).unwrap_or_else(|| "vertex".into());
+            let i = metadata_token(prim, "normals", "interpolation")
+                .map(|_| i)
+                .unwrap_or_else(|| "vertex".into());
             ("normals", (v, i))
         }),
     };
@@ -602,7 +712,9 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
     if let Some((name, (vals, interp))) = normals_src {
         let n = vals.len();
         normals = match (interp.as_str(), n) {
-            ("vertex" | "varying", n) if n == np => MeshNormals::Vertex(vals.iter().map(xf_n).collect()),
+            ("vertex" | "varying", n) if n == np => {
+                MeshNormals::Vertex(vals.iter().map(xf_n).collect())
+            }
             ("faceVarying", n) if n == nc => MeshNormals::Corner(vals.iter().map(xf_n).collect()),
             ("uniform", n) if n == nf => {
                 let mut c = Vec::with_capacity(nc);
@@ -619,13 +731,15 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
             }
         };
         let bad = match &normals {
-            MeshNormals::Vertex(v) | MeshNormals::Corner(v) => {
-                v.iter().any(|n| n.iter().any(|c| !c.is_finite()) || n.iter().all(|&c| c == 0.0))
-            }
+            MeshNormals::Vertex(v) | MeshNormals::Corner(v) => v
+                .iter()
+                .any(|n| n.iter().any(|c| !c.is_finite()) || n.iter().all(|&c| c == 0.0)),
             MeshNormals::None => false,
         };
         if bad {
-            warnings.push(format!("{pname}: {name} has zero or non-finite normals: ignored, normals computed"));
+            warnings.push(format!(
+                "{pname}: {name} has zero or non-finite normals: ignored, normals computed"
+            ));
             normals = MeshNormals::None;
         }
     }
@@ -638,14 +752,20 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
             .iter()
             .map(|c| {
                 c.map(|x| {
-                    let y = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+                    let y = if x.is_finite() {
+                        x.clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
                     clamped += (y != x) as usize;
                     y
                 })
             })
             .collect();
         if clamped > 0 {
-            warnings.push(format!("{pname}: {clamped} displayColor channels clamped to [0, 1]"));
+            warnings.push(format!(
+                "{pname}: {clamped} displayColor channels clamped to [0, 1]"
+            ));
         }
         let n = vals.len();
         albedo = match (interp.as_str(), n) {
@@ -663,7 +783,11 @@ fn read_usd_mesh(stage: &usd::Stage, prim: &usd::Prim, warnings: &mut Vec<String
                             s[j] += c[j];
                         }
                     }
-                    out.push(if k > 0 { s.map(|x| (x / k as f64).clamp(0.0, 1.0)) } else { [0.0; 3] });
+                    out.push(if k > 0 {
+                        s.map(|x| (x / k as f64).clamp(0.0, 1.0))
+                    } else {
+                        [0.0; 3]
+                    });
                     o += k;
                 }
                 MeshAlbedo::Face(out)
@@ -732,7 +856,11 @@ pub fn triangulate(
         let mut nrm = DVec3::ZERO;
         for j in 0..k {
             let (a, b) = (p(face[j]), p(face[(j + 1) % k]));
-            nrm += DVec3::new((a.y - b.y) * (a.z + b.z), (a.z - b.z) * (a.x + b.x), (a.x - b.x) * (a.y + b.y));
+            nrm += DVec3::new(
+                (a.y - b.y) * (a.z + b.z),
+                (a.z - b.z) * (a.x + b.x),
+                (a.x - b.x) * (a.y + b.y),
+            );
         }
         let convex = (0..k).all(|j| {
             let (a, b, c) = (p(face[j]), p(face[(j + 1) % k]), p(face[(j + 2) % k]));
@@ -794,23 +922,33 @@ mod tests {
     #[test]
     fn usda_prim_names_and_nesting_are_checked_before_openusd() {
         // Fuzzer findings: these overflowed openusd 0.6.0's stack (an abort, not a panic).
-        let layer = |name: &str| format!("#usda 1.0\n(\n    defaultPrim = \"Root\"\n)\ndef Xform \"{name}\"\n{{\n    def Mesh \"Tri\" {{}}\n}}\n");
+        let layer = |name: &str| {
+            format!("#usda 1.0\n(\n    defaultPrim = \"Root\"\n)\ndef Xform \"{name}\"\n{{\n    def Mesh \"Tri\" {{}}\n}}\n")
+        };
         for bad in ["Ro}", "Root\0\0 x", "TexIndices = [0, 1, 7]"] {
             let e = check_usda_text(layer(bad).as_bytes()).unwrap_err();
-            assert!(e.contains("is not an identifier") && e.contains("line 5"), "{e}");
+            assert!(
+                e.contains("is not an identifier") && e.contains("line 5"),
+                "{e}"
+            );
         }
         check_usda_text(layer("Root_1").as_bytes()).unwrap();
         // Strings and comments may hold anything; `class` and `def` inside words are not specifiers.
         let ok = "#usda 1.0\n(\n doc = \"\"\"def X \"a}\" \"\"\"\n)\n# def Xform \"b}\"\ndef Xform \"R\" { custom string default = \"def\" }\n";
         check_usda_text(ok.as_bytes()).unwrap();
         let deep = format!("#usda 1.0\n{}", "[".repeat(300));
-        assert!(check_usda_text(deep.as_bytes()).unwrap_err().contains("nesting deeper than 256"));
+        assert!(check_usda_text(deep.as_bytes())
+            .unwrap_err()
+            .contains("nesting deeper than 256"));
         // Through read_scene: an input error naming the file.
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("bad.usda");
         std::fs::write(&p, layer("Ro}")).unwrap();
         let e = read_scene(&p, None).unwrap_err();
-        assert!(matches!(e, IoError::Input { .. }) && e.to_string().contains("bad.usda"), "{e}");
+        assert!(
+            matches!(e, IoError::Input { .. }) && e.to_string().contains("bad.usda"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -818,10 +956,20 @@ mod tests {
         // A convex quad: 2 triangles, each corner maps to its original face-vertex.
         let pos = [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]];
         let (t, c, s) = triangulate(&pos, &[4], &[0, 1, 2, 3], false);
-        assert_eq!((t, c, s), (vec![[0, 1, 2], [0, 2, 3]], vec![[0, 1, 2], [0, 2, 3]], 0));
+        assert_eq!(
+            (t, c, s),
+            (vec![[0, 1, 2], [0, 2, 3]], vec![[0, 1, 2], [0, 2, 3]], 0)
+        );
         // An L-shaped hexagon (reflex at vertex 3): the fan from 0 would cover the notch. Every
         // triangle must be counter-clockwise (+z) and the areas must sum to the polygon's, 3.
-        let pos = [[0., 0., 0.], [2., 0., 0.], [2., 1., 0.], [1., 1., 0.], [1., 2., 0.], [0., 2., 0.]];
+        let pos = [
+            [0., 0., 0.],
+            [2., 0., 0.],
+            [2., 1., 0.],
+            [1., 1., 0.],
+            [1., 2., 0.],
+            [0., 2., 0.],
+        ];
         let (t, _, _) = triangulate(&pos, &[6], &[0, 1, 2, 3, 4, 5], false);
         assert_eq!(t.len(), 4);
         let mut area = 0.0;
@@ -894,12 +1042,23 @@ def Mesh "Outside"
         let s = read_scene(&p, None).unwrap();
         // Only the default prim's subtree.
         assert_eq!(s.meshes.len(), 1);
-        assert_eq!((s.up_axis.as_str(), s.meters_per_unit, s.default_prim.as_deref()), ("Z", 1.0, Some("World")));
+        assert_eq!(
+            (
+                s.up_axis.as_str(),
+                s.meters_per_unit,
+                s.default_prim.as_deref()
+            ),
+            ("Z", 1.0, Some("World"))
+        );
         let m = &s.meshes[0];
         assert_eq!(m.path, "/World/Quad");
         // rotateZ 90 then translate: (1, 0, 0) -> (0, 1, 0) -> (10, 1, 0). f32 rounding of cos 90.
         let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
-        assert!(close(m.positions[1], [10.0, 1.0, 0.0]), "{:?}", m.positions[1]);
+        assert!(
+            close(m.positions[1], [10.0, 1.0, 0.0]),
+            "{:?}",
+            m.positions[1]
+        );
         assert_eq!(m.triangles.len(), 2);
         assert_eq!(m.triangle_corners, vec![[0, 1, 2], [0, 2, 3]]);
         match &m.normals {
@@ -911,15 +1070,27 @@ def Mesh "Outside"
         }
         // Clamped to [0, 1], with a warning.
         assert_eq!(m.albedo, MeshAlbedo::Face(vec![[0.5, 1.0, 0.25]]));
-        assert!(s.warnings.iter().any(|w| w.contains("clamped")), "{:?}", s.warnings);
+        assert!(
+            s.warnings.iter().any(|w| w.contains("clamped")),
+            "{:?}",
+            s.warnings
+        );
         // --prim selects another subtree; a missing prim is an input error.
         let s = read_scene(&p, Some("/Outside")).unwrap();
         assert_eq!(s.meshes[0].path, "/Outside");
         let e = read_scene(&p, Some("/Nope")).unwrap_err();
-        assert!(matches!(e, IoError::Input { .. }) && e.to_string().contains("no prim"), "{e}");
+        assert!(
+            matches!(e, IoError::Input { .. }) && e.to_string().contains("no prim"),
+            "{e}"
+        );
         // Faults in the data are data errors naming the prim.
         std::fs::write(&p, STAGE.replace("[0, 1, 2, 3]", "[0, 1, 2, 9]")).unwrap();
         let e = read_scene(&p, None).unwrap_err();
-        assert!(matches!(e, IoError::Data { .. }) && e.to_string().contains("/World/Quad: faceVertexIndices[3] = 9"), "{e}");
+        assert!(
+            matches!(e, IoError::Data { .. })
+                && e.to_string()
+                    .contains("/World/Quad: faceVertexIndices[3] = 9"),
+            "{e}"
+        );
     }
 }

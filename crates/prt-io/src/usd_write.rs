@@ -129,7 +129,11 @@ pub const FRAME: &str = "asset space, z polar axis";
 
 /// Renders the layer as `.usda` text. Errors on non-finite values or inconsistent lengths (bugs
 /// in the caller, reported rather than written).
-pub fn to_usda(layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -> Result<String, String> {
+pub fn to_usda(
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<String, String> {
     let nc = meta.bands * meta.bands;
     let mut s = String::with_capacity(1 << 16);
     s.push_str("#usda 1.0\n(\n");
@@ -150,7 +154,12 @@ pub fn to_usda(layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -
     }
     writeln!(s, "    metersPerUnit = {}", double(layer.meters_per_unit)?).ok();
     if let Some(sub) = &layer.sublayer {
-        writeln!(s, "    subLayers = [\n        @{}@\n    ]", sub.replace('@', "\\@")).ok();
+        writeln!(
+            s,
+            "    subLayers = [\n        @{}@\n    ]",
+            sub.replace('@', "\\@")
+        )
+        .ok();
     }
     writeln!(s, "    upAxis = {}\n)\n", quote(&layer.up_axis)).ok();
 
@@ -159,12 +168,18 @@ pub fn to_usda(layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -
     for (i, p) in prims.iter().enumerate() {
         let names: Vec<&str> = p.path.split('/').filter(|x| !x.is_empty()).collect();
         if names.is_empty() || !p.path.starts_with('/') {
-            return Err(format!("prim path '{}' is not an absolute prim path", p.path));
+            return Err(format!(
+                "prim path '{}' is not an absolute prim path",
+                p.path
+            ));
         }
         let mut n = &mut root;
         for name in names {
             if !valid_identifier(name) {
-                return Err(format!("prim path '{}': '{name}' is not a valid prim name", p.path));
+                return Err(format!(
+                    "prim path '{}': '{name}' is not a valid prim name",
+                    p.path
+                ));
             }
             let k = match n.children.iter().position(|(c, _)| c == name) {
                 Some(k) => k,
@@ -187,7 +202,12 @@ pub fn to_usda(layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -
 }
 
 /// Renders and writes the layer atomically.
-pub fn write_usda(path: &Path, layer: &LayerInfo, prims: &[PrimTransfer], meta: &TransferMeta) -> Result<(), IoError> {
+pub fn write_usda(
+    path: &Path,
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<(), IoError> {
     let text = to_usda(layer, prims, meta).map_err(|m| IoError::output(path, m))?;
     crate::output::write_atomic(path, text.as_bytes())
 }
@@ -209,7 +229,9 @@ fn write_node(
 ) -> Result<(), String> {
     let pad = "    ".repeat(depth);
     let prim = node.prim.map(|i| &prims[i]);
-    let flat = prim.map(|p| p.geometry.is_some()).unwrap_or_else(|| any_flat(node, prims));
+    let flat = prim
+        .map(|p| p.geometry.is_some())
+        .unwrap_or_else(|| any_flat(node, prims));
     let head = match (flat, prim.is_some()) {
         (true, true) => format!("def Mesh {}", quote(name)),
         (true, false) => format!("def Xform {}", quote(name)),
@@ -230,10 +252,17 @@ fn write_node(
 }
 
 fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
-    node.prim.is_some_and(|i| prims[i].geometry.is_some()) || node.children.iter().any(|(_, c)| any_flat(c, prims))
+    node.prim.is_some_and(|i| prims[i].geometry.is_some())
+        || node.children.iter().any(|(_, c)| any_flat(c, prims))
 }
 
-fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, pad: &str) -> Result<(), String> {
+fn write_prim(
+    s: &mut String,
+    p: &PrimTransfer,
+    meta: &TransferMeta,
+    nc: usize,
+    pad: &str,
+) -> Result<(), String> {
     let ctx = |what: &str, e: String| format!("{}: {what}: {e}", p.path);
     let elements = match (&p.geometry, p.interpolation) {
         (Some(g), Interpolation::Vertex) => Some(g.points.len()),
@@ -241,8 +270,18 @@ fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, 
         (None, _) => None,
     };
     if let Some(g) = &p.geometry {
-        writeln!(s, "{pad}int[] faceVertexCounts = {}", ints(&g.face_vertex_counts)).ok();
-        writeln!(s, "{pad}int[] faceVertexIndices = {}", ints(&g.face_vertex_indices)).ok();
+        writeln!(
+            s,
+            "{pad}int[] faceVertexCounts = {}",
+            ints(&g.face_vertex_counts)
+        )
+        .ok();
+        writeln!(
+            s,
+            "{pad}int[] faceVertexIndices = {}",
+            ints(&g.face_vertex_indices)
+        )
+        .ok();
         if let Some((n, interp)) = &g.normals {
             writeln!(
                 s,
@@ -252,21 +291,40 @@ fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, 
             )
             .ok();
         }
-        writeln!(s, "{pad}point3f[] points = {}", vec3s(&g.points).map_err(|e| ctx("points", e))?).ok();
-    }
-    let channels = |c: usize| if c == 3 { "rgb" } else { "grey" };
-    let mut attr = |name: &str, values: &[f32], ch: usize, elem: usize, what: &str| -> Result<(), String> {
-        if ch != 1 && ch != 3 {
-            return Err(ctx(name, format!("{ch} channels")));
-        }
-        if values.len() % (elem * ch) != 0 || elements.is_some_and(|e| e * elem * ch != values.len()) {
-            return Err(ctx(name, format!("{} values do not fill whole elements of {elem} x {ch}", values.len())));
-        }
-        let ty = if ch == 3 { "float3[]" } else { "float[]" };
-        let body = if ch == 3 { floats3(values) } else { floats(values) }.map_err(|e| ctx(name, e))?;
         writeln!(
             s,
-            "{pad}{ty} {name} = {body} (\n{pad}    customData = {{\n\
+            "{pad}point3f[] points = {}",
+            vec3s(&g.points).map_err(|e| ctx("points", e))?
+        )
+        .ok();
+    }
+    let channels = |c: usize| if c == 3 { "rgb" } else { "grey" };
+    let mut attr =
+        |name: &str, values: &[f32], ch: usize, elem: usize, what: &str| -> Result<(), String> {
+            if ch != 1 && ch != 3 {
+                return Err(ctx(name, format!("{ch} channels")));
+            }
+            if values.len() % (elem * ch) != 0
+                || elements.is_some_and(|e| e * elem * ch != values.len())
+            {
+                return Err(ctx(
+                    name,
+                    format!(
+                        "{} values do not fill whole elements of {elem} x {ch}",
+                        values.len()
+                    ),
+                ));
+            }
+            let ty = if ch == 3 { "float3[]" } else { "float[]" };
+            let body = if ch == 3 {
+                floats3(values)
+            } else {
+                floats(values)
+            }
+            .map_err(|e| ctx(name, e))?;
+            writeln!(
+                s,
+                "{pad}{ty} {name} = {body} (\n{pad}    customData = {{\n\
              {pad}        int bands = {}\n\
              {pad}        string basis = {}\n\
              {pad}        string channels = \"{}\"\n\
@@ -276,23 +334,41 @@ fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, 
              {pad}    }}\n\
              {pad}    elementSize = {elem}\n\
              {pad}    interpolation = \"{}\"\n{pad})",
-            meta.bands,
-            quote(BASIS),
-            channels(ch),
-            quote(FRAME),
-            quote(&meta.kind),
-            quote(what),
-            p.interpolation.token()
-        )
-        .ok();
-        Ok(())
-    };
-    attr("primvars:prt:transfer", &p.transfer, p.channels, nc, "diffuse transfer vector")?;
+                meta.bands,
+                quote(BASIS),
+                channels(ch),
+                quote(FRAME),
+                quote(&meta.kind),
+                quote(what),
+                p.interpolation.token()
+            )
+            .ok();
+            Ok(())
+        };
+    attr(
+        "primvars:prt:transfer",
+        &p.transfer,
+        p.channels,
+        nc,
+        "diffuse transfer vector",
+    )?;
     if let Some((ch, m)) = &p.matrix {
-        attr("primvars:prt:transferMatrix", m, *ch, nc * nc, "glossy transfer matrix, row-major (out x in)")?;
+        attr(
+            "primvars:prt:transferMatrix",
+            m,
+            *ch,
+            nc * nc,
+            "glossy transfer matrix, row-major (out x in)",
+        )?;
     }
     if let Some(e) = &p.error {
-        attr("primvars:prt:transferError", e, 1, 1, "standard error of the diffuse transfer (L2 over coefficients)")?;
+        attr(
+            "primvars:prt:transferError",
+            e,
+            1,
+            1,
+            "standard error of the diffuse transfer (L2 over coefficients)",
+        )?;
     }
     if p.geometry.is_some() {
         writeln!(s, "{pad}uniform token subdivisionScheme = \"none\"").ok();
@@ -303,7 +379,8 @@ fn write_prim(s: &mut String, p: &PrimTransfer, meta: &TransferMeta, nc: usize, 
 /// A USD identifier (prim name).
 fn valid_identifier(name: &str) -> bool {
     let mut c = name.chars();
-    matches!(c.next(), Some(ch) if ch == '_' || ch.is_alphabetic()) && c.all(|ch| ch == '_' || ch.is_alphanumeric())
+    matches!(c.next(), Some(ch) if ch == '_' || ch.is_alphabetic())
+        && c.all(|ch| ch == '_' || ch.is_alphanumeric())
 }
 
 /// A double-quoted usda string literal.
@@ -394,7 +471,11 @@ fn ints(v: &[u32]) -> String {
 /// the sublayer path of an override layer written into `from_dir`.
 pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
     let abs = |p: &Path| -> Result<std::path::PathBuf, String> {
-        let p = if p.as_os_str().is_empty() { Path::new(".") } else { p };
+        let p = if p.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            p
+        };
         std::fs::canonicalize(p).map_err(|e| format!("{}: {e}", p.display()))
     };
     let t = abs(target)?;
@@ -403,9 +484,17 @@ pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
     let fc: Vec<_> = f.components().collect();
     let common = tc.iter().zip(&fc).take_while(|(a, b)| a == b).count();
     let mut parts: Vec<String> = std::iter::repeat_n("..".to_string(), fc.len() - common).collect();
-    parts.extend(tc[common..].iter().map(|c| c.as_os_str().to_string_lossy().into_owned()));
+    parts.extend(
+        tc[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
+    );
     let rel = parts.join("/");
-    Ok(if rel.starts_with("..") { rel } else { format!("./{rel}") })
+    Ok(if rel.starts_with("..") {
+        rel
+    } else {
+        format!("./{rel}")
+    })
 }
 
 #[cfg(test)]
@@ -418,7 +507,10 @@ mod tests {
             up_axis: "Y".into(),
             meters_per_unit: 0.01,
             default_prim: Some("World".into()),
-            custom: vec![("prtbake:version".into(), Meta::Str("0.1.0 \"q\"".into())), ("prtbake:rays".into(), Meta::Int(7))],
+            custom: vec![
+                ("prtbake:version".into(), Meta::Str("0.1.0 \"q\"".into())),
+                ("prtbake:rays".into(), Meta::Int(7)),
+            ],
         }
     }
 
@@ -433,14 +525,34 @@ mod tests {
             error: Some(vec![0.25, 0.5]),
             geometry: None,
         };
-        let t = to_usda(&layer(Some("./a.usdc")), &[p], &TransferMeta { bands: 1, kind: "shadowed".into() }).unwrap();
+        let t = to_usda(
+            &layer(Some("./a.usdc")),
+            &[p],
+            &TransferMeta {
+                bands: 1,
+                kind: "shadowed".into(),
+            },
+        )
+        .unwrap();
         assert!(t.starts_with("#usda 1.0\n"));
-        assert!(t.contains("subLayers = [\n        @./a.usdc@\n    ]"), "{t}");
-        assert!(t.contains("over \"World\"\n{\n    over \"Mesh\"\n    {\n"), "{t}");
+        assert!(
+            t.contains("subLayers = [\n        @./a.usdc@\n    ]"),
+            "{t}"
+        );
+        assert!(
+            t.contains("over \"World\"\n{\n    over \"Mesh\"\n    {\n"),
+            "{t}"
+        );
         // Shortest round-trip floats.
-        assert!(t.contains("float[] primvars:prt:transfer = [0.1, 0.0000001] ("), "{t}");
+        assert!(
+            t.contains("float[] primvars:prt:transfer = [0.1, 0.0000001] ("),
+            "{t}"
+        );
         assert!(t.contains("elementSize = 1\n"), "{t}");
-        assert!(t.contains(r#"string "prtbake:version" = "0.1.0 \"q\"""#), "{t}");
+        assert!(
+            t.contains(r#"string "prtbake:version" = "0.1.0 \"q\"""#),
+            "{t}"
+        );
         assert!(!t.contains("def "), "{t}");
     }
 
@@ -461,22 +573,35 @@ mod tests {
             error: None,
             geometry: Some(g),
         };
-        let meta = TransferMeta { bands: 1, kind: "unshadowed".into() };
+        let meta = TransferMeta {
+            bands: 1,
+            kind: "unshadowed".into(),
+        };
         let t = to_usda(&layer(None), std::slice::from_ref(&p), &meta).unwrap();
-        assert!(t.contains("def Xform \"Root\"\n{\n    def Mesh \"Mesh\""), "{t}");
+        assert!(
+            t.contains("def Xform \"Root\"\n{\n    def Mesh \"Mesh\""),
+            "{t}"
+        );
         assert!(t.contains("float3[] primvars:prt:transfer = [(0.5, 0.5, 0.5), (0.5, 0.5, 0.5), (0.5, 0.5, 0.5)]"), "{t}");
-        assert!(t.contains("uniform token subdivisionScheme = \"none\""), "{t}");
+        assert!(
+            t.contains("uniform token subdivisionScheme = \"none\""),
+            "{t}"
+        );
         assert!(t.contains("interpolation = \"faceVarying\""), "{t}");
         // Non-finite values and wrong lengths are errors, not output.
         let mut bad = p.clone();
         bad.transfer[4] = f32::NAN;
-        assert!(to_usda(&layer(None), &[bad], &meta).unwrap_err().contains("non-finite"));
+        assert!(to_usda(&layer(None), &[bad], &meta)
+            .unwrap_err()
+            .contains("non-finite"));
         let mut bad = p.clone();
         bad.transfer.pop();
         assert!(to_usda(&layer(None), &[bad], &meta).is_err());
         let mut bad = p;
         bad.path = "/Root/1x".into();
-        assert!(to_usda(&layer(None), &[bad], &meta).unwrap_err().contains("not a valid prim name"));
+        assert!(to_usda(&layer(None), &[bad], &meta)
+            .unwrap_err()
+            .contains("not a valid prim name"));
     }
 
     #[test]
@@ -485,7 +610,13 @@ mod tests {
         std::fs::create_dir_all(d.path().join("a/b")).unwrap();
         std::fs::create_dir_all(d.path().join("c")).unwrap();
         std::fs::write(d.path().join("a/b/x.usdc"), b"").unwrap();
-        assert_eq!(relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("c")).unwrap(), "../a/b/x.usdc");
-        assert_eq!(relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("a")).unwrap(), "./b/x.usdc");
+        assert_eq!(
+            relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("c")).unwrap(),
+            "../a/b/x.usdc"
+        );
+        assert_eq!(
+            relative_path(&d.path().join("a/b/x.usdc"), &d.path().join("a")).unwrap(),
+            "./b/x.usdc"
+        );
     }
 }

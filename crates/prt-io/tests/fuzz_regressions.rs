@@ -6,7 +6,9 @@ use prt_io::IoError;
 use std::path::{Path, PathBuf};
 
 fn case(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fuzz_regressions")
+        .join(name)
 }
 
 fn input_error(r: Result<impl std::fmt::Debug, IoError>, name: &str, fragment: &str) {
@@ -23,21 +25,33 @@ fn input_error(r: Result<impl std::fmt::Debug, IoError>, name: &str, fragment: &
 fn hdr_axis_token_with_a_multibyte_character() {
     // Was: "end byte index 1 is not a char boundary" (slicing panic in probe_hdr).
     let p = case("hdr-axis-utf8.hdr");
-    input_error(prt_io::probe_hdr::read_hdr(&p), "hdr-axis-utf8.hdr", "bad resolution line");
+    input_error(
+        prt_io::probe_hdr::read_hdr(&p),
+        "hdr-axis-utf8.hdr",
+        "bad resolution line",
+    );
 }
 
 #[test]
 fn ply_header_number_overflowing_u64() {
     // Was: ply-rs `ParseIntError { kind: PosOverflow }` unwrap panic.
     let p = case("ply-version-overflow.ply");
-    input_error(prt_io::mesh::read_mesh(&p), "ply-version-overflow.ply", "more digits than any count can");
+    input_error(
+        prt_io::mesh::read_mesh(&p),
+        "ply-version-overflow.ply",
+        "more digits than any count can",
+    );
 }
 
 #[test]
 fn usda_prim_names_that_overflowed_openusd_stack() {
     // Was: stack overflow (abort) inside openusd 0.6.0.
     for name in ["usd-name-nul.usda", "usd-name-brace.usda"] {
-        input_error(prt_io::usd_read::read_scene(&case(name), None).map(|s| s.meshes.len()), name, "is not an identifier");
+        input_error(
+            prt_io::usd_read::read_scene(&case(name), None).map(|s| s.meshes.len()),
+            name,
+            "is not an identifier",
+        );
     }
 }
 
@@ -46,7 +60,11 @@ fn off_face_count_of_u64_max() {
     // Was: `toks.len() < 1 + k` overflowing to 0, then "range end index 18446744073709551615 out
     // of range" in parse_off.
     let p = case("off-face-count-overflow.off");
-    input_error(prt_io::mesh::read_mesh(&p), "off-face-count-overflow.off", "needs at least 3 indices");
+    input_error(
+        prt_io::mesh::read_mesh(&p),
+        "off-face-count-overflow.off",
+        "needs at least 3 indices",
+    );
 }
 
 #[test]

@@ -17,9 +17,16 @@ fn hdr_probe(name: &str) -> PathBuf {
     let p = root().join("tools/.cache/probes").join(name);
     if !p.exists() {
         let st = std::process::Command::new(root().join("tools/fetch_assets_probes")).status();
-        assert!(matches!(st, Ok(s) if s.success()), "tools/fetch_assets_probes failed: {st:?}");
+        assert!(
+            matches!(st, Ok(s) if s.success()),
+            "tools/fetch_assets_probes failed: {st:?}"
+        );
     }
-    assert!(p.exists(), "{} missing after tools/fetch_assets_probes", p.display());
+    assert!(
+        p.exists(),
+        "{} missing after tools/fetch_assets_probes",
+        p.display()
+    );
     p
 }
 
@@ -80,7 +87,11 @@ fn decode_rgbe(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
                 [0.0; 3]
             } else {
                 let s = 2f32.powi(e - 136);
-                [f32::from(px[0]) * s, f32::from(px[1]) * s, f32::from(px[2]) * s]
+                [
+                    f32::from(px[0]) * s,
+                    f32::from(px[1]) * s,
+                    f32::from(px[2]) * s,
+                ]
             });
         }
     }
@@ -97,8 +108,14 @@ fn radiance_hdr_matches_independent_rgbe_decoder() {
         assert_eq!((w, h), (256, 128), "{name}");
         // Bit-for-bit: mantissa times a power of two is exact in f32 either way.
         let diff = img.pixels.iter().zip(&px).filter(|(a, b)| a != b).count();
-        assert_eq!(diff, 0, "{name}: {diff} texels differ from the RGBE decoder");
-        assert!(px.iter().any(|p| p[0] > 1.0), "{name}: an HDR probe has values above 1");
+        assert_eq!(
+            diff, 0,
+            "{name}: {diff} texels differ from the RGBE decoder"
+        );
+        assert!(
+            px.iter().any(|p| p[0] > 1.0),
+            "{name}: an HDR probe has values above 1"
+        );
         let hd = oiio::read_header(&p).unwrap();
         assert_eq!((hd.nchannels, hd.subimages, hd.miplevels), (3, 1, 1));
     }
@@ -118,7 +135,12 @@ fn png_srgb_is_linearised_grey_replicated_alpha_dropped() {
         e.write_header().unwrap().write_image_data(data).unwrap();
         p
     };
-    let rgb = write("rgb.png", png::ColorType::Rgb, &[128, 0, 255, 10, 128, 128], 2);
+    let rgb = write(
+        "rgb.png",
+        png::ColorType::Rgb,
+        &[128, 0, 255, 10, 128, 128],
+        2,
+    );
     assert_eq!(oiio::read_header(&rgb).unwrap().colorspace, "sRGB");
     let img = read_probe(&rgb).unwrap();
     let e10 = (10.0 / 255.0 / 12.92) as f32;
@@ -128,10 +150,15 @@ fn png_srgb_is_linearised_grey_replicated_alpha_dropped() {
         assert!((0..3).all(|k| (g[k] - w[k]).abs() < 1e-7), "{g:?} vs {w:?}");
     }
     let grey = write("grey.png", png::ColorType::Grayscale, &[128], 1);
-    assert!(read_probe(&grey).unwrap().pixels[0].iter().all(|&c| (c - 0.2158605).abs() < 1e-7));
+    assert!(read_probe(&grey).unwrap().pixels[0]
+        .iter()
+        .all(|&c| (c - 0.2158605).abs() < 1e-7));
     let rgba = write("rgba.png", png::ColorType::Rgba, &[255, 128, 0, 7], 1);
     let p = read_probe(&rgba).unwrap().pixels[0];
-    assert!((p[0] - 1.0).abs() < 1e-7 && (p[1] - 0.2158605).abs() < 1e-7 && p[2] == 0.0, "{p:?}");
+    assert!(
+        (p[0] - 1.0).abs() < 1e-7 && (p[1] - 0.2158605).abs() < 1e-7 && p[2] == 0.0,
+        "{p:?}"
+    );
     // The f32 input 128/255 is itself rounded (by 1.2e-8 relative), which moves the result by
     // 2.8e-8: 0.21586053, not the f32 nearest 0.2158605. 1e-7 covers it.
     assert!((oiio::srgb_to_linear(128.0 / 255.0) - 0.2158605).abs() < 1e-7);
@@ -185,7 +212,9 @@ fn write_float_tiff(path: &Path, w: u32, h: u32, nch: u16, data: &[f32]) {
 fn float_tiff_reads_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (5u32, 3u32);
-    let rgb: Vec<f32> = (0..w * h * 3).map(|i| (i as f32 * 0.37).exp2() - 1.5).collect();
+    let rgb: Vec<f32> = (0..w * h * 3)
+        .map(|i| (i as f32 * 0.37).exp2() - 1.5)
+        .collect();
     let p = dir.path().join("rgb.tif");
     write_float_tiff(&p, w, h, 3, &rgb);
     let img = read_probe(&p).unwrap();
@@ -214,7 +243,12 @@ fn exr_through_oiio_matches_exr_crate() {
         let a = oiio::read(&p).unwrap().0;
         let b = read_exr(&p).unwrap();
         assert_eq!((a.width, a.height), (b.width, b.height));
-        let diff = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x.map(f32::to_bits) != y.map(f32::to_bits)).count();
+        let diff = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .filter(|(x, y)| x.map(f32::to_bits) != y.map(f32::to_bits))
+            .count();
         let mut worst = 0.0f64;
         let (mut sa, mut sb) = (0.0f64, 0.0f64);
         for (x, y) in a.pixels.iter().zip(&b.pixels) {
@@ -227,10 +261,19 @@ fn exr_through_oiio_matches_exr_crate() {
                 }
             }
         }
-        eprintln!("{name}: {diff} of {} texels differ, worst relative {worst:e}", a.pixels.len());
-        assert!(diff * 1000 <= a.pixels.len(), "{name}: {diff} texels differ");
+        eprintln!(
+            "{name}: {diff} of {} texels differ, worst relative {worst:e}",
+            a.pixels.len()
+        );
+        assert!(
+            diff * 1000 <= a.pixels.len(),
+            "{name}: {diff} texels differ"
+        );
         assert!(worst <= 2e-2, "{name}: worst relative difference {worst:e}");
-        assert!((sa - sb).abs() <= 1e-5 * sa.abs(), "{name}: means {sa} vs {sb}");
+        assert!(
+            (sa - sb).abs() <= 1e-5 * sa.abs(),
+            "{name}: means {sa} vs {sb}"
+        );
     }
 }
 
@@ -258,7 +301,12 @@ fn truncated_and_corrupt_files_are_errors() {
         for (kind, data) in [
             ("truncated", bytes[..bytes.len() / 2].to_vec()),
             ("header only", bytes[..bytes.len().min(40)].to_vec()),
-            ("garbage", (0..4096u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect()),
+            (
+                "garbage",
+                (0..4096u32)
+                    .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+                    .collect(),
+            ),
             ("empty", Vec::new()),
         ] {
             let p = dir.path().join(format!("{kind}.{ext}").replace(' ', "_"));
@@ -286,9 +334,16 @@ fn forged_huge_header_is_rejected_before_allocation() {
     // the size check must fire on the header, before any buffer exists.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("huge.hdr");
-    std::fs::write(&p, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1000000 +X 1000000\n").unwrap();
+    std::fs::write(
+        &p,
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1000000 +X 1000000\n",
+    )
+    .unwrap();
     let msg = assert_input_error(read_probe(&p), "forged header");
-    assert!(msg.contains("exceeds the limit") || msg.contains("1000000"), "{msg}");
+    assert!(
+        msg.contains("exceeds the limit") || msg.contains("1000000"),
+        "{msg}"
+    );
     assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS);
 }
 
@@ -300,7 +355,15 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
         let a = read_probe(&p).unwrap();
         let b = prt_io::probe_hdr::read_hdr(&p).unwrap();
         assert_eq!((a.width, a.height), (b.width, b.height), "{name}");
-        let diff = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x != y).count();
-        assert_eq!(diff, 0, "{name}: {diff} texels differ between OpenImageIO and probe_hdr");
+        let diff = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .filter(|(x, y)| x != y)
+            .count();
+        assert_eq!(
+            diff, 0,
+            "{name}: {diff} texels differ between OpenImageIO and probe_hdr"
+        );
     }
 }

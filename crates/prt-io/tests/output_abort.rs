@@ -39,7 +39,9 @@ fn abort_removes_the_temporary_of_a_write_in_progress() {
     drop(lock);
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     let r = writer.join().unwrap();
-    let e = r.expect_err("a write after the abort must fail").to_string();
+    let e = r
+        .expect_err("a write after the abort must fail")
+        .to_string();
     assert!(e.contains("interrupted"), "{e}");
     // No temporary left; the target either absent or a complete earlier write.
     for f in std::fs::read_dir(d.path()).unwrap() {

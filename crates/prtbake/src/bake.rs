@@ -4,16 +4,16 @@
 
 use crate::error::CliError;
 use crate::log;
-use crate::scene;
-use prt_io::{usd_read, usd_write};
-use prt_io::output::write_atomic;
-use prt_io::probe::{self, BadPixels};
 use crate::project::{self as project_cli, LatLongArg, Layout, BASIS, FRAME};
+use crate::scene;
 use clap::{Args, ValueEnum};
 use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, Bounces, SampleCount, TransferKind};
 use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
+use prt_io::output::write_atomic;
+use prt_io::probe::{self, BadPixels};
+use prt_io::{usd_read, usd_write};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -148,14 +148,22 @@ pub fn convention(c: LatLongArg) -> LatLongConvention {
 /// Reads an OBJ/OFF mesh (split normals kept as per-corner normals) with a constant albedo.
 pub fn read_bake_mesh(path: &Path, albedo: [f64; 3]) -> Result<BakeMesh, CliError> {
     let scene_in = usd_read::read_scene(path, None)?;
-    Ok(scene::merge(&scene_in, albedo).map_err(|e| CliError::data(path, e))?.0)
+    Ok(scene::merge(&scene_in, albedo)
+        .map_err(|e| CliError::data(path, e))?
+        .0)
 }
 
 /// The probe's RGB SH to `bands` bands (NaN/Inf texels handled by `bad`).
-pub fn read_probe_sh(path: &Path, conv: LatLongArg, bad: BadPixels, bands: usize) -> Result<Vec<[f64; 3]>, CliError> {
+pub fn read_probe_sh(
+    path: &Path,
+    conv: LatLongArg,
+    bad: BadPixels,
+    bands: usize,
+) -> Result<Vec<[f64; 3]>, CliError> {
     let mut img = probe::read_probe(path)?;
     probe::sanitize(path, &mut img, bad)?;
-    project::project_latlong(bands, &img.pixels, img.width, img.height, convention(conv)).map_err(|e| CliError::data(path, e))
+    project::project_latlong(bands, &img.pixels, img.width, img.height, convention(conv))
+        .map_err(|e| CliError::data(path, e))
 }
 
 pub fn parse_albedo(s: &str) -> Result<[f64; 3], CliError> {
@@ -167,10 +175,16 @@ pub fn parse_albedo(s: &str) -> Result<[f64; 3], CliError> {
     let rgb = match v.as_slice() {
         [g] => [*g; 3],
         [r, g, b] => [*r, *g, *b],
-        _ => return Err(CliError::Usage(format!("--albedo '{s}': expected 1 or 3 values"))),
+        _ => {
+            return Err(CliError::Usage(format!(
+                "--albedo '{s}': expected 1 or 3 values"
+            )))
+        }
     };
     if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
-        return Err(CliError::Usage(format!("--albedo '{s}': values must be in [0, 1]")));
+        return Err(CliError::Usage(format!(
+            "--albedo '{s}': values must be in [0, 1]"
+        )));
     }
     Ok(rgb)
 }
@@ -239,7 +253,11 @@ pub enum OutputKind {
 /// for among `allowed`.
 pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
     prt_io::output::check_target(output)?;
-    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let kind = match ext.as_str() {
         "usda" | "usd" => Some(OutputKind::Usd),
         "json" => Some(OutputKind::Json),
@@ -268,9 +286,16 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
 
 /// Parses `--shard I/N`.
 pub fn parse_shard(s: &str) -> Result<bake::Shard, CliError> {
-    let bad = || CliError::Usage(format!("--shard '{s}': expected I/N with 0 <= I < N, e.g. 2/8"));
+    let bad = || {
+        CliError::Usage(format!(
+            "--shard '{s}': expected I/N with 0 <= I < N, e.g. 2/8"
+        ))
+    };
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    let (i, n) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
     bake::Shard::new(i, n).map_err(|_| bad())
 }
 
@@ -292,28 +317,42 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     // Probe first: it decides the band count.
     let mut img = project_cli::read_layout(&probe_path, a.layout)?;
     let pixels = probe::sanitize(&probe_path, &mut img, a.bad_pixels)?;
-    let project_probe = |n: usize| project_cli::project_layout(&probe_path, n, &img, a.layout, a.convention).map(|r| r.0);
+    let project_probe = |n: usize| {
+        project_cli::project_layout(&probe_path, n, &img, a.layout, a.convention).map(|r| r.0)
+    };
     const AUTO_PROBE_BANDS: usize = 17;
     let (bands, probe_sh) = if a.bands == "auto" {
         let sh = project_probe(AUTO_PROBE_BANDS)?;
-        let ch: Vec<Vec<f64>> = (0..3).map(|k| expansion::rgb_channel(&sh, k)).collect::<Result<_, _>>().map_err(|e| CliError::data(&probe_path, e))?;
+        let ch: Vec<Vec<f64>> = (0..3)
+            .map(|k| expansion::rgb_channel(&sh, k))
+            .collect::<Result<_, _>>()
+            .map_err(|e| CliError::data(&probe_path, e))?;
         let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
-        let pick = bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&probe_path, e))?;
+        let pick =
+            bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(&probe_path, e))?;
         say(&format!(
             "bands auto: {} bands (relative irradiance truncation error {:.2e} <= {:.2e}, from a {AUTO_PROBE_BANDS}-band projection)",
             pick.bands, pick.relative_error, a.bands_error
         ));
         (pick.bands, sh[..pick.bands * pick.bands].to_vec())
     } else {
-        let n: usize = a.bands.parse().map_err(|_| CliError::Usage(format!("--bands '{}': a number or auto", a.bands)))?;
+        let n: usize = a
+            .bands
+            .parse()
+            .map_err(|_| CliError::Usage(format!("--bands '{}': a number or auto", a.bands)))?;
         if n == 0 || n > 32 {
-            return Err(CliError::Usage(format!("--bands {n} must be in 1..=32 for a bake")));
+            return Err(CliError::Usage(format!(
+                "--bands {n} must be in 1..=32 for a bake"
+            )));
         }
         let sh = project_probe(n)?;
         (n, sh)
     };
     if pixels.non_finite + pixels.negative > 0 {
-        say(&format!("probe: {} non-finite and {} negative texel channels set to 0", pixels.non_finite, pixels.negative));
+        say(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            pixels.non_finite, pixels.negative
+        ));
     }
 
     // Scene (every mesh merged: they shadow each other) and tracer.
@@ -328,11 +367,17 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         scene_in.up_axis,
         scene_in.meters_per_unit
     ));
-    let (mesh, spans) = scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
+    let (mesh, spans) =
+        scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
     let tracer: Box<dyn Tracer> = match a.tracer {
-        TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
+        TracerArg::Obvhs => Box::new(
+            ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?,
+        ),
         #[cfg(feature = "embree")]
-        TracerArg::Embree => Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?),
+        TracerArg::Embree => Box::new(
+            prt_embree::EmbreeTracer::build(mesh.triangles())
+                .map_err(|e| CliError::data(&asset_path, e))?,
+        ),
         #[cfg(feature = "embree")]
         TracerArg::EmbreeTriangles => Box::new(
             prt_embree::EmbreeTracer::build_kernel(mesh.triangles(), prt_embree::Kernel::Embree)
@@ -341,13 +386,20 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     };
 
     let samples = match (a.samples, a.target_error) {
-        (_, Some(t)) => SampleCount::Adaptive { target: t, min: 64, max: a.max_samples },
+        (_, Some(t)) => SampleCount::Adaptive {
+            target: t,
+            min: 64,
+            max: a.max_samples,
+        },
         (Some(n), None) => SampleCount::Fixed(n),
         (None, None) => SampleCount::Fixed(256),
     };
     let bounces = match a.bounces.as_str() {
         "auto" => Bounces::Auto,
-        s => Bounces::Fixed(s.parse().map_err(|_| CliError::Usage(format!("--bounces '{s}': a number or auto")))?),
+        s => Bounces::Fixed(
+            s.parse()
+                .map_err(|_| CliError::Usage(format!("--bounces '{s}': a number or auto")))?,
+        ),
     };
     let mut settings = BakeSettings {
         bands,
@@ -359,7 +411,18 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         ..BakeSettings::default()
     };
     settings.solver.tolerance = a.solver_tolerance;
-    Ok(Prepared { bands, probe_sh, pixels, scene_in, spans, mesh, tracer, settings, asset_path, probe_path })
+    Ok(Prepared {
+        bands,
+        probe_sh,
+        pixels,
+        scene_in,
+        spans,
+        mesh,
+        tracer,
+        settings,
+        asset_path,
+        probe_path,
+    })
 }
 
 /// Progress of a bake: a bar on a terminal, JSON `progress` events under `--json`, nothing under
@@ -371,18 +434,29 @@ pub fn progress_log() -> log::Progress {
 /// `prtbake bake`.
 pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let allowed: &[OutputKind] = if shard.is_some() { &[OutputKind::Shard] } else { &[OutputKind::Usd, OutputKind::Json] };
+    let allowed: &[OutputKind] = if shard.is_some() {
+        &[OutputKind::Shard]
+    } else {
+        &[OutputKind::Usd, OutputKind::Json]
+    };
     output_kind(&a.output, allowed)?;
     if shard.is_some() && a.report.is_some() {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }
     let prep = prepare(a, None)?;
-    let job = Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    log::event("plan", &job.plan().to_string(), serde_json::json!({ "plan": job.plan() }));
+    let job =
+        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    log::event(
+        "plan",
+        &job.plan().to_string(),
+        serde_json::json!({ "plan": job.plan() }),
+    );
     let bar = progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = shard {
-        let part = job.run_shard(prep.tracer.as_ref(), sh, &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+        let part = job
+            .run_shard(prep.tracer.as_ref(), sh, &progress)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
         bar.finish();
         let header = crate::shard::Header::new(a, &prep, &job, &part)?;
         crate::shard::write(&a.output, &header, &part)?;
@@ -395,15 +469,25 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         log::wrote(&a.output, false);
         return Ok(());
     }
-    let out = job.run_with_progress(prep.tracer.as_ref(), &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+    let out = job
+        .run_with_progress(prep.tracer.as_ref(), &progress)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
     bar.finish();
     write_outputs(a, &prep, &out)
 }
 
 /// Writes what a finished bake produces: `-o` (USD or JSON) and `--report`. Shared by `bake`
 /// and `merge`, so that a merged bake writes exactly what the single-process bake writes.
-pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
-    log::event("report", &out.report.to_string(), serde_json::json!({ "report": &out.report }));
+pub fn write_outputs(
+    a: &BakeArgs,
+    prep: &Prepared,
+    out: &bake::BakeOutput,
+) -> Result<(), CliError> {
+    log::event(
+        "report",
+        &out.report.to_string(),
+        serde_json::json!({ "report": &out.report }),
+    );
     let (bands, probe_sh) = (prep.bands, &prep.probe_sh);
     let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
 
@@ -419,7 +503,11 @@ pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> R
             e
         })
         .collect();
-    let transfer_error = out.stderr.chunks_exact(nc).map(|s| s.iter().map(|x| x * x).sum::<f64>().sqrt()).collect();
+    let transfer_error = out
+        .stderr
+        .chunks_exact(nc)
+        .map(|s| s.iter().map(|x| x * x).sum::<f64>().sqrt())
+        .collect();
     let file = BakeFile {
         tool: "prtbake",
         version: env!("CARGO_PKG_VERSION"),
@@ -442,7 +530,8 @@ pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> R
         exit_radiance,
         plan: &out.plan,
         report: {
-            let mut r = serde_json::to_value(&out.report).map_err(|e| CliError::Internal(e.to_string()))?;
+            let mut r =
+                serde_json::to_value(&out.report).map_err(|e| CliError::Internal(e.to_string()))?;
             if let Some(m) = r.as_object_mut() {
                 m.remove("timings");
             }
@@ -451,7 +540,12 @@ pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> R
     };
     if let Some(r) = &a.report {
         let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels });
-        write_atomic(r, serde_json::to_string_pretty(&rep).unwrap_or_default().as_bytes())?;
+        write_atomic(
+            r,
+            serde_json::to_string_pretty(&rep)
+                .unwrap_or_default()
+                .as_bytes(),
+        )?;
     }
     if usd_out {
         write_usd(a, prep, out)?;
@@ -471,29 +565,64 @@ pub fn write_outputs(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> R
 fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
     let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
-    let out_dir = a.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let out_dir = a
+        .output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
     let sublayer = if flatten {
         None
     } else {
-        Some(usd_write::relative_path(&prep.asset_path, out_dir).map_err(|e| CliError::output(&a.output, e))?)
+        Some(
+            usd_write::relative_path(&prep.asset_path, out_dir)
+                .map_err(|e| CliError::output(&a.output, e))?,
+        )
     };
     let json = |v: &dyn erased::Ser| v.json();
     let r = &out.report;
     let custom = vec![
-        ("prtbake:version".to_string(), usd_write::Meta::Str(env!("CARGO_PKG_VERSION").into())),
-        ("prtbake:asset".into(), usd_write::Meta::Str(a.asset.display().to_string())),
-        ("prtbake:probe".into(), usd_write::Meta::Str(a.probe.display().to_string())),
-        ("prtbake:settings".into(), usd_write::Meta::Str(json(&out.plan))),
+        (
+            "prtbake:version".to_string(),
+            usd_write::Meta::Str(env!("CARGO_PKG_VERSION").into()),
+        ),
+        (
+            "prtbake:asset".into(),
+            usd_write::Meta::Str(a.asset.display().to_string()),
+        ),
+        (
+            "prtbake:probe".into(),
+            usd_write::Meta::Str(a.probe.display().to_string()),
+        ),
+        (
+            "prtbake:settings".into(),
+            usd_write::Meta::Str(json(&out.plan)),
+        ),
         ("prtbake:report".into(), usd_write::Meta::Str(json(r))),
         ("prtbake:seed".into(), usd_write::Meta::Int(a.seed as i64)),
-        ("prtbake:seconds".into(), usd_write::Meta::Double(r.timings.total)),
+        (
+            "prtbake:seconds".into(),
+            usd_write::Meta::Double(r.timings.total),
+        ),
         ("prtbake:rays".into(), usd_write::Meta::Int(r.rays as i64)),
-        ("prtbake:maxStandardError".into(), usd_write::Meta::Double(r.stderr.max)),
-        ("prtbake:rmsStandardError".into(), usd_write::Meta::Double(r.stderr.rms)),
-        ("prtbake:sourceUpAxis".into(), usd_write::Meta::Str(scene_in.up_axis.clone())),
+        (
+            "prtbake:maxStandardError".into(),
+            usd_write::Meta::Double(r.stderr.max),
+        ),
+        (
+            "prtbake:rmsStandardError".into(),
+            usd_write::Meta::Double(r.stderr.rms),
+        ),
+        (
+            "prtbake:sourceUpAxis".into(),
+            usd_write::Meta::Str(scene_in.up_axis.clone()),
+        ),
     ];
     let default_prim = scene_in.default_prim.clone().or_else(|| {
-        scene_in.meshes.first().and_then(|m| m.path.split('/').nth(1)).map(str::to_string)
+        scene_in
+            .meshes
+            .first()
+            .and_then(|m| m.path.split('/').nth(1))
+            .map(str::to_string)
     });
     let layer = usd_write::LayerInfo {
         sublayer,
@@ -519,7 +648,10 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         TransferKind::Shadowed => "shadowed",
         TransferKind::Interreflected => "interreflected",
     };
-    let meta = usd_write::TransferMeta { bands: out.bands, kind: kind.into() };
+    let meta = usd_write::TransferMeta {
+        bands: out.bands,
+        kind: kind.into(),
+    };
     usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
     Ok(())
 }

@@ -35,7 +35,11 @@ pub struct BenchArgs {
 /// `prtbake bench-bake`: prints one JSON object on stdout.
 pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     if !a.asset.exists() {
-        return Err(prt_io::IoError::input(&a.asset, "no such file (the armadillo comes from tools/fetch_assets_meshes)").into());
+        return Err(prt_io::IoError::input(
+            &a.asset,
+            "no such file (the armadillo comes from tools/fetch_assets_meshes)",
+        )
+        .into());
     }
     let mesh = read_bake_mesh(&a.asset, [0.8; 3])?;
     let t = Instant::now();
@@ -50,7 +54,9 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     };
     let job = Bake::new(&mesh, settings).map_err(|e| CliError::Usage(e.to_string()))?;
     let t = Instant::now();
-    let out = job.run(&tracer).map_err(|e| CliError::Internal(e.to_string()))?;
+    let out = job
+        .run(&tracer)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
     let wall = t.elapsed().as_secs_f64();
     let r = &out.report;
     let v = serde_json::json!({
@@ -73,6 +79,9 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         "timings": r.timings,
         "stderr_rms": r.stderr.rms,
     });
-    println!("{}", serde_json::to_string_pretty(&v).map_err(|e| CliError::Internal(e.to_string()))?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&v).map_err(|e| CliError::Internal(e.to_string()))?
+    );
     Ok(())
 }

@@ -23,9 +23,9 @@
 
 use crate::bake::{parse_albedo, read_bake_mesh, read_probe_sh, TransferArg};
 use crate::error::CliError;
+use crate::plot::FAMILY;
 use crate::project::LatLongArg;
 use clap::Args;
-use crate::plot::FAMILY;
 use plotters::prelude::*;
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy};
 use prt_core::tracer::{ObvhsTracer, Tracer};
@@ -64,7 +64,11 @@ pub struct ConvergeArgs {
     #[arg(long, default_value = "0.8")]
     pub albedo: String,
     /// Sample counts per point to sweep.
-    #[arg(long, value_delimiter = ',', default_value = "16,32,64,128,256,512,1024")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "16,32,64,128,256,512,1024"
+    )]
     pub samples_list: Vec<usize>,
     /// Sampling strategies to sweep: sobol, random.
     #[arg(long, value_delimiter = ',', default_value = "sobol,random")]
@@ -127,7 +131,9 @@ fn strategy_of(s: &str) -> Result<(Strategy, &'static str), CliError> {
     match s.trim() {
         "sobol" => Ok((Strategy::Sobol, "sobol")),
         "random" => Ok((Strategy::Random, "random")),
-        o => Err(CliError::Usage(format!("--strategies: unknown strategy '{o}' (sobol, random)"))),
+        o => Err(CliError::Usage(format!(
+            "--strategies: unknown strategy '{o}' (sobol, random)"
+        ))),
     }
 }
 
@@ -159,7 +165,9 @@ fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
 pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     let say = crate::log::info;
     if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
-        return Err(CliError::Usage("--samples-list: counts must be at least 2".into()));
+        return Err(CliError::Usage(
+            "--samples-list: counts must be at least 2".into(),
+        ));
     }
     if a.reference_samples < 2 * a.samples_list.iter().copied().max().unwrap_or(0) {
         return Err(CliError::Usage(format!(
@@ -167,38 +175,67 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
             a.reference_samples
         )));
     }
-    let strategies = a.strategies.iter().map(|s| strategy_of(s)).collect::<Result<Vec<_>, _>>()?;
+    let strategies = a
+        .strategies
+        .iter()
+        .map(|s| strategy_of(s))
+        .collect::<Result<Vec<_>, _>>()?;
     if strategies.is_empty() {
         return Err(CliError::Usage("--strategies: none given".into()));
     }
     if a.bands == 0 || a.bands > 32 {
-        return Err(CliError::Usage(format!("--bands {} must be in 1..=32", a.bands)));
+        return Err(CliError::Usage(format!(
+            "--bands {} must be in 1..=32",
+            a.bands
+        )));
     }
     // Outputs are written at the end (atomically); check the folder before any work.
     let paths = ["csv", "json", "png"].map(|e| with_ext(&a.output, e));
     if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
         if !p.is_dir() {
-            return Err(CliError::output(&a.output, format!("folder {} does not exist", p.display())));
+            return Err(CliError::output(
+                &a.output,
+                format!("folder {} does not exist", p.display()),
+            ));
         }
     }
     let albedo = parse_albedo(&a.albedo)?;
-    let light = a.probe.as_ref().map(|p| read_probe_sh(p, a.convention, a.bad_pixels, a.bands)).transpose()?;
+    let light = a
+        .probe
+        .as_ref()
+        .map(|p| read_probe_sh(p, a.convention, a.bad_pixels, a.bands))
+        .transpose()?;
     let mesh = read_bake_mesh(&a.asset, albedo)?;
     let t = Instant::now();
     let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
     let tracer_build_seconds = t.elapsed().as_secs_f64();
-    let base =
-        BakeSettings { bands: a.bands, kind: crate::bake::kind(a.transfer), seed: a.seed, ..BakeSettings::default() };
-    let bake = |samples: usize, strategy: Strategy, seed: u64| -> Result<(BakeOutput, f64), CliError> {
-        let s = BakeSettings { samples: SampleCount::Fixed(samples), strategy, seed, ..base.clone() };
-        let t = Instant::now();
-        let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
-        let out = job.run(&tracer).map_err(|e| CliError::Internal(e.to_string()))?;
-        Ok((out, t.elapsed().as_secs_f64()))
+    let base = BakeSettings {
+        bands: a.bands,
+        kind: crate::bake::kind(a.transfer),
+        seed: a.seed,
+        ..BakeSettings::default()
     };
+    let bake =
+        |samples: usize, strategy: Strategy, seed: u64| -> Result<(BakeOutput, f64), CliError> {
+            let s = BakeSettings {
+                samples: SampleCount::Fixed(samples),
+                strategy,
+                seed,
+                ..base.clone()
+            };
+            let t = Instant::now();
+            let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
+            let out = job
+                .run(&tracer)
+                .map_err(|e| CliError::Internal(e.to_string()))?;
+            Ok((out, t.elapsed().as_secs_f64()))
+        };
 
     let ref_seed = a.seed.wrapping_add(REFERENCE_SEED_OFFSET);
-    say(&format!("reference: {} samples per point (sobol, seed {ref_seed})", a.reference_samples));
+    say(&format!(
+        "reference: {} samples per point (sobol, seed {ref_seed})",
+        a.reference_samples
+    ));
     let (reference, ref_seconds) = bake(a.reference_samples, Strategy::Sobol, ref_seed)?;
     let ref_exit = light.as_ref().map(|l| exit_radiance(&reference, l));
     let stride = reference.channels * reference.coefficients();
@@ -207,8 +244,12 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     for &(strategy, name) in &strategies {
         for &n in &a.samples_list {
             let (out, seconds) = bake(n, strategy, a.seed)?;
-            let (transfer_rms, transfer_max) = point_errors(&out.transfer, &reference.transfer, stride);
-            let exit = light.as_ref().zip(ref_exit.as_ref()).map(|(l, r)| point_errors(&exit_radiance(&out, l), r, 3));
+            let (transfer_rms, transfer_max) =
+                point_errors(&out.transfer, &reference.transfer, stride);
+            let exit = light
+                .as_ref()
+                .zip(ref_exit.as_ref())
+                .map(|(l, r)| point_errors(&exit_radiance(&out, l), r, 3));
             let run = Run {
                 strategy: name,
                 samples: out.report.samples_max.max(n),
@@ -251,13 +292,20 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
         },
         runs: &runs,
     };
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
-    let png = plot(&runs, &mesh, a.bands, reference.report.stderr.rms).map_err(CliError::Internal)?;
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
+    let png =
+        plot(&runs, &mesh, a.bands, reference.report.stderr.rms).map_err(CliError::Internal)?;
     // All three are produced before any is written, each atomically.
     write_atomic(&paths[0], csv(&runs).as_bytes())?;
     write_atomic(&paths[1], json.as_bytes())?;
     write_atomic(&paths[2], &png)?;
-    say(&format!("wrote {}, {}, {}", paths[0].display(), paths[1].display(), paths[2].display()));
+    say(&format!(
+        "wrote {}, {}, {}",
+        paths[0].display(),
+        paths[1].display(),
+        paths[2].display()
+    ));
     Ok(())
 }
 
@@ -300,10 +348,16 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
     const H: u32 = 600;
     let pos = |v: f64| v.is_finite() && v > 0.0;
     let xs: Vec<f64> = runs.iter().map(|r| r.seconds.max(1e-6)).collect();
-    let ys: Vec<f64> =
-        runs.iter().flat_map(|r| [r.transfer_rms, r.reported_stderr_rms]).chain([floor]).filter(|&v| pos(v)).collect();
+    let ys: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| [r.transfer_rms, r.reported_stderr_rms])
+        .chain([floor])
+        .filter(|&v| pos(v))
+        .collect();
     let range = |v: &[f64]| {
-        let (lo, hi) = v.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
         if lo.is_finite() && hi > 0.0 {
             (lo / 1.5, hi * 1.5)
         } else {
@@ -345,8 +399,11 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
             // measured line (that is the point), and must stay visible there.
             let dark = RGBAColor(color.0 / 2, color.1 / 2, color.2 / 2, 1.0);
             let rs: Vec<&Run> = runs.iter().filter(|r| r.strategy == *name).collect();
-            let measured: Vec<(f64, f64)> =
-                rs.iter().filter(|r| pos(r.transfer_rms)).map(|r| (r.seconds.max(1e-6), r.transfer_rms)).collect();
+            let measured: Vec<(f64, f64)> = rs
+                .iter()
+                .filter(|r| pos(r.transfer_rms))
+                .map(|r| (r.seconds.max(1e-6), r.transfer_rms))
+                .collect();
             let reported: Vec<(f64, f64)> = rs
                 .iter()
                 .filter(|r| pos(r.reported_stderr_rms))
@@ -356,7 +413,9 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
                 .draw_series(LineSeries::new(measured.clone(), color.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(format!("{name}: measured"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
             chart
                 .draw_series(measured.iter().map(|&p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| e.to_string())?;
@@ -364,14 +423,23 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
                 .draw_series(DashedLineSeries::new(reported, 10, 6, dark.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(format!("{name}: reported stderr"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 10, y)], dark.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 10, y)], dark.stroke_width(2))
+                });
         }
         if pos(floor) {
             chart
-                .draw_series(DashedLineSeries::new([(x0, floor), (x1, floor)], 3, 5, BLACK.mix(0.5).stroke_width(1)))
+                .draw_series(DashedLineSeries::new(
+                    [(x0, floor), (x1, floor)],
+                    3,
+                    5,
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
                 .map_err(|e| e.to_string())?
                 .label("reference's own stderr")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 10, y)], BLACK.mix(0.5).stroke_width(1)));
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 10, y)], BLACK.mix(0.5).stroke_width(1))
+                });
         }
         chart
             .configure_series_labels()

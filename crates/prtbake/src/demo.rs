@@ -92,10 +92,14 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
         ],
     ];
     for step in steps {
-        let shown: Vec<String> = step.iter().map(|s| s.to_string_lossy().into_owned()).collect();
+        let shown: Vec<String> = step
+            .iter()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
         crate::log::info(&format!("\n$ prtbake {}", shown.join(" ")));
-        let cli = crate::Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
-            .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
+        let cli =
+            crate::Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
+                .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
         crate::run(cli.cmd)?;
     }
     println!(

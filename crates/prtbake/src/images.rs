@@ -39,7 +39,11 @@ pub fn luminance(c: [f32; 3]) -> f64 {
 /// sRGB encoding of a linear value in `[0, 1]` (clamped), IEC 61966-2-1.
 pub fn srgb_encode(v: f64) -> u8 {
     let v = v.clamp(0.0, 1.0);
-    let e = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    let e = if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    };
     (e * 255.0 + 0.5).floor() as u8
 }
 
@@ -60,21 +64,34 @@ impl ToneMap {
         let (mut sum, mut area) = (0.0, 0.0);
         for (y, row) in pixels.chunks_exact(width.max(1)).take(height).enumerate() {
             let w = LatLongConvention::texel_solid_angle(width, height, y);
-            let l: f64 = row.iter().map(|&p| luminance(p)).filter(|l| l.is_finite() && *l > 0.0).sum();
+            let l: f64 = row
+                .iter()
+                .map(|&p| luminance(p))
+                .filter(|l| l.is_finite() && *l > 0.0)
+                .sum();
             sum += w * l;
             area += w * width as f64;
         }
         let key = sum / area;
         if !(key.is_finite() && key > 0.0) {
-            return ToneMap { exposure: 1.0, key_luminance: 1.0 };
+            return ToneMap {
+                exposure: 1.0,
+                key_luminance: 1.0,
+            };
         }
-        ToneMap { exposure: KEY / key, key_luminance: key }
+        ToneMap {
+            exposure: KEY / key,
+            key_luminance: key,
+        }
     }
 
     /// The same curve keyed on the luminance `key` (positive and finite) instead.
     pub fn with_key(self, key: f64) -> ToneMap {
         if key.is_finite() && key > 0.0 {
-            ToneMap { exposure: KEY / key, key_luminance: key }
+            ToneMap {
+                exposure: KEY / key,
+                key_luminance: key,
+            }
         } else {
             self
         }
@@ -109,7 +126,16 @@ pub struct Rgb8 {
 impl Rgb8 {
     /// A `width x height` image filled with `colour`.
     pub fn filled(width: usize, height: usize, colour: [u8; 3]) -> Rgb8 {
-        Rgb8 { width, height, data: colour.iter().copied().cycle().take(3 * width * height).collect() }
+        Rgb8 {
+            width,
+            height,
+            data: colour
+                .iter()
+                .copied()
+                .cycle()
+                .take(3 * width * height)
+                .collect(),
+        }
     }
 
     /// Copies `src` (packed RGB, `w x h`) with its top-left corner at `(x0, y0)`, clipped.
@@ -125,8 +151,10 @@ impl Rgb8 {
 /// PNG bytes (8-bit RGB, sRGB chunk) of `img`.
 pub fn encode_png(img: &Rgb8) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
-    let (w, h) =
-        (u32::try_from(img.width).map_err(|e| e.to_string())?, u32::try_from(img.height).map_err(|e| e.to_string())?);
+    let (w, h) = (
+        u32::try_from(img.width).map_err(|e| e.to_string())?,
+        u32::try_from(img.height).map_err(|e| e.to_string())?,
+    );
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
@@ -140,7 +168,8 @@ pub fn encode_png(img: &Rgb8) -> Result<Vec<u8>, String> {
 
 /// Writes `img` as a PNG, atomically.
 pub fn write_png(path: &Path, img: &Rgb8) -> Result<(), CliError> {
-    let bytes = encode_png(img).map_err(|e| CliError::Internal(format!("PNG encoding of {}: {e}", path.display())))?;
+    let bytes = encode_png(img)
+        .map_err(|e| CliError::Internal(format!("PNG encoding of {}: {e}", path.display())))?;
     Ok(write_atomic(path, &bytes)?)
 }
 
@@ -149,21 +178,35 @@ pub fn write_png(path: &Path, img: &Rgb8) -> Result<(), CliError> {
 pub fn encode_exr(width: usize, height: usize, pixels: &[[f32; 3]]) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     if pixels.len() != width * height {
-        return Err(format!("{} pixels for a {width}x{height} image", pixels.len()));
+        return Err(format!(
+            "{} pixels for a {width}x{height} image",
+            pixels.len()
+        ));
     }
     let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
         let c = pixels[p.1 * width + p.0];
         (c[0], c[1], c[2])
     });
-    let enc = Encoding { compression: Compression::ZIP16, ..Encoding::FAST_LOSSLESS };
+    let enc = Encoding {
+        compression: Compression::ZIP16,
+        ..Encoding::FAST_LOSSLESS
+    };
     let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
     let mut buf = std::io::Cursor::new(Vec::new());
-    exr::prelude::Image::from_layer(layer).write().to_buffered(&mut buf).map_err(|e| e.to_string())?;
+    exr::prelude::Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut buf)
+        .map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }
 
 /// Writes an RGB float image as OpenEXR, atomically.
-pub fn write_exr(path: &Path, width: usize, height: usize, pixels: &[[f32; 3]]) -> Result<(), CliError> {
+pub fn write_exr(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixels: &[[f32; 3]],
+) -> Result<(), CliError> {
     let bytes = encode_exr(width, height, pixels)
         .map_err(|e| CliError::Internal(format!("EXR encoding of {}: {e}", path.display())))?;
     Ok(write_atomic(path, &bytes)?)
@@ -173,11 +216,18 @@ pub fn write_exr(path: &Path, width: usize, height: usize, pixels: &[[f32; 3]]) 
 /// texels whose centres fall inside it (the nearest one when none does, i.e. when enlarging).
 /// Plain texel means, not solid-angle weighted: rows keep constant latitude, so within an output
 /// row the weights differ only across its few input rows.
-pub fn resample(pixels: &[[f32; 3]], width: usize, height: usize, w: usize, h: usize) -> Vec<[f32; 3]> {
+pub fn resample(
+    pixels: &[[f32; 3]],
+    width: usize,
+    height: usize,
+    w: usize,
+    h: usize,
+) -> Vec<[f32; 3]> {
     let mut out = vec![[0.0f32; 3]; w * h];
     // Input texels i whose centres (i + 1/2)/N fall in output cell [j/n, (j+1)/n).
     let span = |j: usize, n: usize, big: usize| {
-        let edge = |j: usize| ((j as f64 * big as f64 / n as f64 - 0.5).ceil().max(0.0) as usize).min(big);
+        let edge =
+            |j: usize| ((j as f64 * big as f64 / n as f64 - 0.5).ceil().max(0.0) as usize).min(big);
         let (lo, hi) = (edge(j), edge(j + 1));
         if hi > lo {
             (lo, hi)
@@ -224,16 +274,27 @@ mod tests {
     fn exposure_keys_on_the_mean_and_negatives_are_magenta() {
         // Two rows: the top row 1, the bottom row 3 (grey). Rows of a 2-row map have equal solid
         // angle (2π each), so the mean luminance is exactly 2.
-        let px: Vec<[f32; 3]> = [[1.0f32; 3]; 4].into_iter().chain([[3.0f32; 3]; 4]).collect();
+        let px: Vec<[f32; 3]> = [[1.0f32; 3]; 4]
+            .into_iter()
+            .chain([[3.0f32; 3]; 4])
+            .collect();
         let t = ToneMap::from_latlong(&px, 4, 2);
         assert!((t.key_luminance - 2.0).abs() < 1e-15, "{t:?}");
         assert!((t.exposure - KEY / 2.0).abs() < 1e-15);
         // Solid-angle weighting: on 4 rows the polar rows weigh sin(π/8)/sin(3π/8) of the others.
-        let px: Vec<[f32; 3]> = (0..4).flat_map(|y| [[if y == 0 { 1.0f32 } else { 0.0 }; 3]; 3]).collect();
+        let px: Vec<[f32; 3]> = (0..4)
+            .flat_map(|y| [[if y == 0 { 1.0f32 } else { 0.0 }; 3]; 3])
+            .collect();
         let t = ToneMap::from_latlong(&px, 3, 4);
         let (s1, s3) = ((PI / 8.0).sin(), (3.0 * PI / 8.0).sin());
-        assert!((t.key_luminance - s1 / (2.0 * s1 + 2.0 * s3)).abs() < 1e-15, "{t:?}");
-        let t = ToneMap { exposure: KEY / 91.0, key_luminance: 91.0 };
+        assert!(
+            (t.key_luminance - s1 / (2.0 * s1 + 2.0 * s3)).abs() < 1e-15,
+            "{t:?}"
+        );
+        let t = ToneMap {
+            exposure: KEY / 91.0,
+            key_luminance: 91.0,
+        };
         // The key maps to 1 - e^-KEY before sRGB encoding, on every channel alike.
         let k = t.map([91.0; 3]);
         assert_eq!(k, [srgb_encode(1.0 - (-KEY).exp()); 3]);
@@ -254,7 +315,13 @@ mod tests {
         // 4x2 -> 2x1: each output texel is the mean of a 2x2 block.
         let px: Vec<[f32; 3]> = (0..8).map(|i| [i as f32, 1.0, 0.0]).collect();
         let r = resample(&px, 4, 2, 2, 1);
-        assert_eq!(r, vec![[(0.0 + 1.0 + 4.0 + 5.0) / 4.0, 1.0, 0.0], [(2.0 + 3.0 + 6.0 + 7.0) / 4.0, 1.0, 0.0]]);
+        assert_eq!(
+            r,
+            vec![
+                [(0.0 + 1.0 + 4.0 + 5.0) / 4.0, 1.0, 0.0],
+                [(2.0 + 3.0 + 6.0 + 7.0) / 4.0, 1.0, 0.0]
+            ]
+        );
         // Non-integer ratio: every input texel is used exactly once, so the sum is preserved
         // up to the weights n_out/n_in of the cells: 7x3 -> 3x2 of a constant stays constant.
         let c = vec![[2.5f32; 3]; 21];

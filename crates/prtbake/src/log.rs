@@ -47,7 +47,12 @@ pub fn json() -> bool {
 /// The JSON object of one line: `level`, `event`, `message` first, then the fields.
 pub fn line(level: &str, event: &str, message: &str, fields: Value) -> String {
     let q = |s: &str| Value::from(s).to_string();
-    let mut out = format!("{{\"level\":{},\"event\":{},\"message\":{}", q(level), q(event), q(message));
+    let mut out = format!(
+        "{{\"level\":{},\"event\":{},\"message\":{}",
+        q(level),
+        q(event),
+        q(message)
+    );
     if let Value::Object(f) = fields {
         for (k, v) in f {
             if !matches!(k.as_str(), "level" | "event" | "message") {
@@ -83,7 +88,15 @@ pub fn warning(file: &Path, message: &str) {
         return;
     }
     if m.json {
-        eprintln!("{}", line("warning", "warning", message, json!({ "file": file.display().to_string() })));
+        eprintln!(
+            "{}",
+            line(
+                "warning",
+                "warning",
+                message,
+                json!({ "file": file.display().to_string() })
+            )
+        );
     } else {
         eprintln!("{}: warning: {message}", file.display());
     }
@@ -98,7 +111,15 @@ pub fn wrote(file: &Path, stdout: bool) {
     }
     let msg = format!("wrote {}", file.display());
     if m.json {
-        eprintln!("{}", line("info", "wrote", &msg, json!({ "file": file.display().to_string() })));
+        eprintln!(
+            "{}",
+            line(
+                "info",
+                "wrote",
+                &msg,
+                json!({ "file": file.display().to_string() })
+            )
+        );
     } else if stdout {
         println!("{msg}");
     } else {
@@ -134,13 +155,19 @@ impl Progress {
         let bar = (!m.json && !m.quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(0);
             b.set_style(
-                indicatif::ProgressStyle::with_template(&format!("{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"))
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(&format!(
+                    "{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"
+                ))
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
             );
             b
         });
-        Progress { bar, last: Mutex::new(None), json: m.json && !m.quiet }
+        Progress {
+            bar,
+            last: Mutex::new(None),
+            json: m.json && !m.quiet,
+        }
     }
 
     /// `done` of `total` in `phase`.
@@ -156,7 +183,15 @@ impl Progress {
             if last.is_none_or(|t| now - t >= Duration::from_secs(1)) {
                 *last = Some(now);
                 let msg = format!("{phase}: {done}/{total}");
-                eprintln!("{}", line("info", "progress", &msg, json!({ "phase": phase, "done": done, "total": total })));
+                eprintln!(
+                    "{}",
+                    line(
+                        "info",
+                        "progress",
+                        &msg,
+                        json!({ "phase": phase, "done": done, "total": total })
+                    )
+                );
             }
         }
     }

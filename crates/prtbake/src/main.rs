@@ -8,8 +8,8 @@ mod converge;
 mod demo;
 mod error;
 mod images;
-mod merge;
 mod log;
+mod merge;
 mod plot;
 mod project;
 mod render;
@@ -46,7 +46,8 @@ struct Cli {
 }
 
 /// The exit-code table every `--help` ends with.
-pub const EXIT_CODES: &str = "Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, \
+pub const EXIT_CODES: &str =
+    "Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, \
     4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left).";
 
 #[derive(Subcommand)]
@@ -67,10 +68,17 @@ fn main() {
         Err(e) => {
             // --help and --version are "errors" that exit 0; usage errors are logged as JSON
             // under --json too (the flag is looked for by hand: parsing failed).
-            let json = std::env::args_os().skip(1).take_while(|a| a != "--").any(|a| a == "--json");
+            let json = std::env::args_os()
+                .skip(1)
+                .take_while(|a| a != "--")
+                .any(|a| a == "--json");
             if json && e.use_stderr() {
                 let text = e.to_string();
-                let msg = text.lines().next().unwrap_or("bad command line").trim_start_matches("error: ");
+                let msg = text
+                    .lines()
+                    .next()
+                    .unwrap_or("bad command line")
+                    .trim_start_matches("error: ");
                 log::init(true, false);
                 log::error(msg, exit::USAGE, None);
                 std::process::exit(exit::USAGE);
@@ -81,11 +89,16 @@ fn main() {
     log::init(cli.json, cli.quiet);
     install_interrupt_handler();
     // A panic is a bug: exit 1 with a message rather than Rust's 101.
-    let res = std::panic::catch_unwind(|| run(cli.cmd))
-        .unwrap_or_else(|p| {
-            let why = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned());
-            Err(CliError::Internal(format!("unexpected failure ({}); please report", why.unwrap_or_default())))
-        });
+    let res = std::panic::catch_unwind(|| run(cli.cmd)).unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned());
+        Err(CliError::Internal(format!(
+            "unexpected failure ({}); please report",
+            why.unwrap_or_default()
+        )))
+    });
     match res {
         Ok(()) => std::process::exit(exit::OK),
         Err(e) => {
@@ -107,7 +120,12 @@ fn install_interrupt_handler() {
         if log::json() {
             eprintln!(
                 "{}",
-                log::line("error", "interrupted", msg, serde_json::json!({ "exit_code": exit::INTERRUPTED, "removed": removed }))
+                log::line(
+                    "error",
+                    "interrupted",
+                    msg,
+                    serde_json::json!({ "exit_code": exit::INTERRUPTED, "removed": removed })
+                )
             );
         } else {
             eprintln!("prtbake: {msg}");
@@ -115,7 +133,10 @@ fn install_interrupt_handler() {
         std::process::exit(exit::INTERRUPTED);
     });
     if let Err(e) = r {
-        log::warning(std::path::Path::new("prtbake"), &format!("cannot install the interrupt handler: {e}"));
+        log::warning(
+            std::path::Path::new("prtbake"),
+            &format!("cannot install the interrupt handler: {e}"),
+        );
     }
 }
 

@@ -56,7 +56,10 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         if let Some(field) = h.differs_from(&h0) {
             return Err(CliError::data(
                 p,
-                format!("shard of a different bake than {} (its {field} differs)", first.display()),
+                format!(
+                    "shard of a different bake than {} (its {field} differs)",
+                    first.display()
+                ),
             ));
         }
     }
@@ -64,14 +67,24 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     let mut owner: Vec<Option<&PathBuf>> = vec![None; n];
     for (p, h, _) in &files {
         if let Some(q) = owner[h.shard.index].replace(p) {
-            return Err(CliError::data(p, format!("duplicate: shard {} is also {}", h.shard, q.display())));
+            return Err(CliError::data(
+                p,
+                format!("duplicate: shard {} is also {}", h.shard, q.display()),
+            ));
         }
     }
-    let missing: Vec<String> = (0..n).filter(|&i| owner[i].is_none()).map(|i| format!("{i}/{n}")).collect();
+    let missing: Vec<String> = (0..n)
+        .filter(|&i| owner[i].is_none())
+        .map(|i| format!("{i}/{n}"))
+        .collect();
     if !missing.is_empty() {
         return Err(CliError::data(
             first,
-            format!("incomplete set: shard(s) {} missing ({} of {n} given)", missing.join(", "), files.len()),
+            format!(
+                "incomplete set: shard(s) {} missing ({} of {n} given)",
+                missing.join(", "),
+                files.len()
+            ),
         ));
     }
 
@@ -86,28 +99,48 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         .bake;
     let prep = bake::prepare(&a, Some(&h0.cwd))?;
     if prep.settings != h0.settings {
-        return Err(CliError::data(first, "the recorded arguments give other settings than the shards were baked with"));
+        return Err(CliError::data(
+            first,
+            "the recorded arguments give other settings than the shards were baked with",
+        ));
     }
-    let job = Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    let job =
+        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
     let now = shard::fingerprints(&prep, &job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file || now.scene != f0.scene {
-        return Err(CliError::data(&prep.asset_path, "the asset changed since the shards were baked (content fingerprint differs)"));
+        return Err(CliError::data(
+            &prep.asset_path,
+            "the asset changed since the shards were baked (content fingerprint differs)",
+        ));
     }
     if now.probe_file != f0.probe_file || now.probe_sh != f0.probe_sh {
-        return Err(CliError::data(&prep.probe_path, "the probe changed since the shards were baked (content fingerprint differs)"));
+        return Err(CliError::data(
+            &prep.probe_path,
+            "the probe changed since the shards were baked (content fingerprint differs)",
+        ));
     }
     let (np, nc) = (job.points().len(), job.plan().coefficients);
     let mut parts = Vec::with_capacity(files.len());
     for (p, _, r) in files {
-        r.check(np, nc, job.shard_glossy_len()).map_err(|e| CliError::data(&p, e))?;
+        r.check(np, nc, job.shard_glossy_len())
+            .map_err(|e| CliError::data(&p, e))?;
         parts.push(r);
     }
-    crate::log::info(&format!("merge: {n} shard(s) of {np} points; {}", a.asset.display()));
-    crate::log::event("plan", &job.plan().to_string(), serde_json::json!({ "plan": job.plan() }));
+    crate::log::info(&format!(
+        "merge: {n} shard(s) of {np} points; {}",
+        a.asset.display()
+    ));
+    crate::log::event(
+        "plan",
+        &job.plan().to_string(),
+        serde_json::json!({ "plan": job.plan() }),
+    );
     let bar = bake::progress_log();
     let progress = |p: prt_core::bake::Progress| bar.set(p.phase, p.done, p.total);
-    let out = job.finish(prep.tracer.as_ref(), parts, &progress).map_err(|e| CliError::Internal(e.to_string()))?;
+    let out = job
+        .finish(prep.tracer.as_ref(), parts, &progress)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
     bar.finish();
     bake::write_outputs(&a, &prep, &out)
 }

@@ -30,7 +30,8 @@ pub(crate) const FAMILY: &str = "sans-serif";
 /// Registers [`FONT`] with plotters once (every plot in the CLI uses it).
 pub(crate) fn register_font() -> Result<(), String> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
+    let ok = *ONCE
+        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
     if ok {
         Ok(())
     } else {
@@ -45,7 +46,8 @@ pub fn draw_labels(img: &mut Rgb8, labels: &[(i32, i32, String)], size: f64) -> 
     let root = BitMapBackend::with_buffer(&mut img.data, (w, h)).into_drawing_area();
     let style = TextStyle::from((FAMILY, size).into_font()).color(&BLACK);
     for (x, y, t) in labels {
-        root.draw_text(t, &style, (*x, *y)).map_err(|e| e.to_string())?;
+        root.draw_text(t, &style, (*x, *y))
+            .map_err(|e| e.to_string())?;
     }
     root.present().map_err(|e| e.to_string())
 }
@@ -129,7 +131,10 @@ const COLOURS: [RGBColor; 8] = [
 
 /// The kernel figure: `f(θ)` on the left, polar `r = |f(θ)|` on the right.
 fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
-    if bands.is_empty() || bands.len() > COLOURS.len() || bands.iter().any(|&n| !(1..=64).contains(&n)) {
+    if bands.is_empty()
+        || bands.len() > COLOURS.len()
+        || bands.iter().any(|&n| !(1..=64).contains(&n))
+    {
         return Err(CliError::Usage(format!(
             "--bands {bands:?}: give 1 to {} band counts, each in 1..=64",
             COLOURS.len()
@@ -137,7 +142,9 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
     }
     register_font().map_err(CliError::Internal)?;
     const SAMPLES: usize = 361;
-    let theta: Vec<f64> = (0..SAMPLES).map(|i| PI * i as f64 / (SAMPLES - 1) as f64).collect();
+    let theta: Vec<f64> = (0..SAMPLES)
+        .map(|i| PI * i as f64 / (SAMPLES - 1) as f64)
+        .collect();
     let mut curves = Vec::new();
     for &n in bands {
         let zh = zonal::clamped_cosine_zh(n);
@@ -149,7 +156,10 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
         curves.push((n, v));
     }
     let exact: Vec<f64> = theta.iter().map(|t| t.cos().max(0.0)).collect();
-    let (lo, hi) = curves.iter().flat_map(|(_, v)| v.iter()).fold((0.0f64, 1.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    let (lo, hi) = curves
+        .iter()
+        .flat_map(|(_, v)| v.iter())
+        .fold((0.0f64, 1.0f64), |(a, b), &x| (a.min(x), b.max(x)));
 
     let (w, h) = (1300u32, 600u32);
     let mut img = Rgb8::filled(w as usize, h as usize, [255; 3]);
@@ -173,18 +183,27 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .draw()
             .map_err(plot_err)?;
         let deg = |i: usize| theta[i].to_degrees();
-        c.draw_series(LineSeries::new((0..SAMPLES).map(|i| (deg(i), 0.0)), RGBColor(120, 120, 120)))
-            .map_err(plot_err)?;
-        c.draw_series(LineSeries::new((0..SAMPLES).map(|i| (deg(i), exact[i])), BLACK.stroke_width(3)))
-            .map_err(plot_err)?
-            .label("max(cos theta, 0)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3)));
+        c.draw_series(LineSeries::new(
+            (0..SAMPLES).map(|i| (deg(i), 0.0)),
+            RGBColor(120, 120, 120),
+        ))
+        .map_err(plot_err)?;
+        c.draw_series(LineSeries::new(
+            (0..SAMPLES).map(|i| (deg(i), exact[i])),
+            BLACK.stroke_width(3),
+        ))
+        .map_err(plot_err)?
+        .label("max(cos theta, 0)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3)));
         for (k, (n, v)) in curves.iter().enumerate() {
             let col = COLOURS[k];
-            c.draw_series(LineSeries::new((0..SAMPLES).map(|i| (deg(i), v[i])), col.stroke_width(2)))
-                .map_err(plot_err)?
-                .label(name(*n))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(2)));
+            c.draw_series(LineSeries::new(
+                (0..SAMPLES).map(|i| (deg(i), v[i])),
+                col.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(name(*n))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(2)));
         }
         c.configure_series_labels()
             .label_font((FAMILY, 16))
@@ -197,7 +216,9 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
         // both sides. Equal scales on both axes: the x range follows from the plotting area's
         // pixel size, which without a chart caption is the area less margins and label areas.
         let right = right.margin(8, 0, 0, 0);
-        let right = right.titled("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22)).map_err(plot_err)?;
+        let right = right
+            .titled("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22))
+            .map_err(plot_err)?;
         let (rw, rh) = right.dim_in_pixel();
         let (margin, xl, yl) = (12u32, 30u32, 40u32);
         let (pw, ph) = ((rw - 2 * margin - yl) as f64, (rh - 2 * margin - xl) as f64);
@@ -221,15 +242,22 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             let half = (SAMPLES - 1) / STEP;
             (0..=2 * half)
                 .map(|j| {
-                    let (i, s) = if j < half { ((half - j) * STEP, -1.0) } else { ((j - half) * STEP, 1.0) };
+                    let (i, s) = if j < half {
+                        ((half - j) * STEP, -1.0)
+                    } else {
+                        ((j - half) * STEP, 1.0)
+                    };
                     let r = v[i].abs();
                     (s * r * theta[i].sin(), r * theta[i].cos(), v[i] < 0.0)
                 })
                 .collect()
         };
         let exact_polar = polar(&exact);
-        p.draw_series(LineSeries::new(exact_polar.iter().map(|q| (q.0, q.1)), BLACK.stroke_width(3)))
-            .map_err(plot_err)?;
+        p.draw_series(LineSeries::new(
+            exact_polar.iter().map(|q| (q.0, q.1)),
+            BLACK.stroke_width(3),
+        ))
+        .map_err(plot_err)?;
         for (k, (_, v)) in curves.iter().enumerate() {
             let col = COLOURS[k].stroke_width(2);
             let pts = polar(v);
@@ -243,7 +271,8 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
                 }
                 let run = pts[start..=end].iter().map(|q| (q.0, q.1));
                 if neg {
-                    p.draw_series(DashedLineSeries::new(run, 4, 3, col)).map_err(plot_err)?;
+                    p.draw_series(DashedLineSeries::new(run, 4, 3, col))
+                        .map_err(plot_err)?;
                 } else {
                     p.draw_series(LineSeries::new(run, col)).map_err(plot_err)?;
                 }
@@ -271,7 +300,11 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn normalize(a: [f64; 3]) -> [f64; 3] {
@@ -290,7 +323,9 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
         return Err(CliError::Usage(format!("--bands {bands} must be in 1..=8")));
     }
     if !(32..=512).contains(&panel) {
-        return Err(CliError::Usage(format!("--panel {panel} must be in 32..=512")));
+        return Err(CliError::Usage(format!(
+            "--panel {panel} must be in 32..=512"
+        )));
     }
     // (θ, φ) grid; the basis at every vertex, once for all panels.
     let (nt, np) = (64usize, 128usize);
@@ -329,7 +364,15 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
                 .zip(&ys)
                 .map(|(&d, y)| {
                     let p = d.map(|x| x * y[q].abs());
-                    ([centre + scale * dot(p, right), centre - scale * dot(p, up), dot(p, cam)], p, y[q])
+                    (
+                        [
+                            centre + scale * dot(p, right),
+                            centre - scale * dot(p, up),
+                            dot(p, cam),
+                        ],
+                        p,
+                        y[q],
+                    )
                 })
                 .collect();
             let mut colour = vec![[255u8; 3]; ss * ss];
@@ -337,30 +380,56 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
             let at = |i: usize, j: usize| i * (np + 1) + j;
             for i in 0..nt {
                 for j in 0..np {
-                    for tri in [[at(i, j), at(i + 1, j), at(i + 1, j + 1)], [at(i, j), at(i + 1, j + 1), at(i, j + 1)]]
-                    {
+                    for tri in [
+                        [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                        [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                    ] {
                         let [a, b, c] = tri.map(|k| &verts[k]);
-                        let n =
-                            cross(std::array::from_fn(|k| b.1[k] - a.1[k]), std::array::from_fn(|k| c.1[k] - a.1[k]));
+                        let n = cross(
+                            std::array::from_fn(|k| b.1[k] - a.1[k]),
+                            std::array::from_fn(|k| c.1[k] - a.1[k]),
+                        );
                         let nn = dot(n, n).sqrt();
                         if nn == 0.0 {
                             continue; // pole rows and zero crossings
                         }
                         let shade = 0.3 + 0.7 * (dot(n, light) / nn).abs();
-                        let base = if a.2 + b.2 + c.2 >= 0.0 { POSITIVE } else { NEGATIVE };
+                        let base = if a.2 + b.2 + c.2 >= 0.0 {
+                            POSITIVE
+                        } else {
+                            NEGATIVE
+                        };
                         let rgb = base.map(|v| (v * shade).round().min(255.0) as u8);
                         raster(&mut colour, &mut depth, ss, [a.0, b.0, c.0], rgb);
                     }
                 }
             }
             let small: Vec<u8> = downsample2(&colour, ss);
-            let (x0, y0) = ((m + bands as i64 - 1) as usize * panel, title_h + l * cell_h + label_h);
+            let (x0, y0) = (
+                (m + bands as i64 - 1) as usize * panel,
+                title_h + l * cell_h + label_h,
+            );
             img.blit(&small, panel, panel, x0, y0);
-            labels.push(((x0 + panel / 2) as i32 - 38, (y0 - label_h + 2) as i32, format!("l={l} m={m:+}")));
+            labels.push((
+                (x0 + panel / 2) as i32 - 38,
+                (y0 - label_h + 2) as i32,
+                format!("l={l} m={m:+}"),
+            ));
         }
     }
-    labels.push((8, 6, format!("Real SH basis y_lm, l = 0..{} (rows), m = -l..l (columns): radius |y_lm|", bands - 1)));
-    labels.push((8, 28, "green > 0, red < 0; each panel scaled to its maximum; orthographic, +z up".to_string()));
+    labels.push((
+        8,
+        6,
+        format!(
+            "Real SH basis y_lm, l = 0..{} (rows), m = -l..l (columns): radius |y_lm|",
+            bands - 1
+        ),
+    ));
+    labels.push((
+        8,
+        28,
+        "green > 0, red < 0; each panel scaled to its maximum; orthographic, +z up".to_string(),
+    ));
     draw_labels(&mut img, &labels, 16.0).map_err(CliError::Internal)?;
     Ok(img)
 }
@@ -368,17 +437,37 @@ fn basis(bands: usize, panel: usize) -> Result<Rgb8, CliError> {
 /// Fills the screen triangle `v` (x, y, depth) with `rgb` where it is nearer than `depth`.
 /// Pixel centres at `(x + ½, y + ½)`; both windings are drawn (the surfaces are two-sided).
 fn raster(colour: &mut [[u8; 3]], depth: &mut [f64], size: usize, v: [[f64; 3]; 3], rgb: [u8; 3]) {
-    let area = (v[1][0] - v[0][0]) * (v[2][1] - v[0][1]) - (v[2][0] - v[0][0]) * (v[1][1] - v[0][1]);
+    let area =
+        (v[1][0] - v[0][0]) * (v[2][1] - v[0][1]) - (v[2][0] - v[0][0]) * (v[1][1] - v[0][1]);
     if area.abs() < 1e-12 {
         return;
     }
-    let lo = |k: usize| v.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-    let hi = |k: usize| (v.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) as usize).min(size);
+    let lo = |k: usize| {
+        v.iter()
+            .map(|p| p[k])
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as usize
+    };
+    let hi = |k: usize| {
+        (v.iter()
+            .map(|p| p[k])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .max(0.0) as usize)
+            .min(size)
+    };
     for y in lo(1)..hi(1) {
         for x in lo(0)..hi(0) {
             let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-            let edge = |a: [f64; 3], b: [f64; 3]| (b[0] - a[0]) * (py - a[1]) - (px - a[0]) * (b[1] - a[1]);
-            let w = [edge(v[1], v[2]) / area, edge(v[2], v[0]) / area, edge(v[0], v[1]) / area];
+            let edge = |a: [f64; 3], b: [f64; 3]| {
+                (b[0] - a[0]) * (py - a[1]) - (px - a[0]) * (b[1] - a[1])
+            };
+            let w = [
+                edge(v[1], v[2]) / area,
+                edge(v[2], v[0]) / area,
+                edge(v[0], v[1]) / area,
+            ];
             if w.iter().any(|&k| k < 0.0) {
                 continue;
             }
@@ -400,7 +489,9 @@ fn downsample2(px: &[[u8; 3]], size: usize) -> Vec<u8> {
         for x in 0..h {
             let at = |dx: usize, dy: usize| px[(2 * y + dy) * size + 2 * x + dx];
             let q = [at(0, 0), at(1, 0), at(0, 1), at(1, 1)];
-            out.extend((0..3).map(|c| ((q.iter().map(|p| p[c] as u32).sum::<u32>() + 2) / 4) as u8));
+            out.extend(
+                (0..3).map(|c| ((q.iter().map(|p| p[c] as u32).sum::<u32>() + 2) / 4) as u8),
+            );
         }
     }
     out
@@ -429,14 +520,32 @@ mod tests {
         let mut col = vec![[0u8; 3]; n * n];
         let mut dep = vec![f64::NEG_INFINITY; n * n];
         // A right triangle covering the lower-left half of the 8x8 image, depth 0.
-        raster(&mut col, &mut dep, n, [[0.0, 0.0, 0.0], [0.0, 8.0, 0.0], [8.0, 8.0, 0.0]], [1, 1, 1]);
+        raster(
+            &mut col,
+            &mut dep,
+            n,
+            [[0.0, 0.0, 0.0], [0.0, 8.0, 0.0], [8.0, 8.0, 0.0]],
+            [1, 1, 1],
+        );
         let filled = col.iter().filter(|c| c[0] == 1).count();
         // Pixel centres strictly below the diagonal: 28, and the 8 on it (edge weights 0).
         assert_eq!(filled, 36);
         // A farther triangle over it changes nothing; a nearer one wins.
-        raster(&mut col, &mut dep, n, [[0.0, 0.0, -1.0], [8.0, 8.0, -1.0], [0.0, 8.0, -1.0]], [2, 2, 2]);
+        raster(
+            &mut col,
+            &mut dep,
+            n,
+            [[0.0, 0.0, -1.0], [8.0, 8.0, -1.0], [0.0, 8.0, -1.0]],
+            [2, 2, 2],
+        );
         assert_eq!(col.iter().filter(|c| c[0] == 2).count(), 0);
-        raster(&mut col, &mut dep, n, [[0.0, 0.0, 1.0], [8.0, 8.0, 1.0], [0.0, 8.0, 1.0]], [3, 3, 3]);
+        raster(
+            &mut col,
+            &mut dep,
+            n,
+            [[0.0, 0.0, 1.0], [8.0, 8.0, 1.0], [0.0, 8.0, 1.0]],
+            [3, 3, 3],
+        );
         assert_eq!(col.iter().filter(|c| c[0] == 3).count(), 36);
     }
 }

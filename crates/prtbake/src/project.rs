@@ -3,12 +3,12 @@
 
 use crate::error::CliError;
 use crate::images::{self, Rgb8, ToneMap};
-use prt_io::output::write_atomic;
-use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use clap::{Args, ValueEnum};
 use prt_core::sh::layout::{CubeConvention, LatLongConvention};
 use prt_core::sh::layout_extra::{self, CrossLayout, DiskLayout};
 use prt_core::sh::{self, expansion, project, window, zonal};
+use prt_io::output::write_atomic;
+use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -184,20 +184,35 @@ pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
 
 fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<ProjectResult, CliError> {
     if a.bands == 0 || a.bands > 1000 {
-        return Err(CliError::Usage(format!("--bands {} must be in 1..=1000", a.bands)));
+        return Err(CliError::Usage(format!(
+            "--bands {} must be in 1..=1000",
+            a.bands
+        )));
     }
     let t0 = std::time::Instant::now();
     let pixels = probe::sanitize(path, img, a.bad_pixels)?;
     let sh_err = |e: sh::ShError| CliError::data(path, e);
     let (mut coeffs, convention) = project_layout(path, a.bands, img, a.layout, a.convention)?;
-    let info = window_coeffs(path, &mut coeffs, a.window, a.window_width, a.bands, a.irradiance)?;
+    let info = window_coeffs(
+        path,
+        &mut coeffs,
+        a.window,
+        a.window_width,
+        a.bands,
+        a.irradiance,
+    )?;
     let band_energy = expansion::band_energy_rgb(&coeffs).map_err(sh_err)?;
     let coefficients = coeffs
         .iter()
         .enumerate()
         .map(|(i, &rgb)| {
             let (l, m) = sh::lm_of_index(i);
-            Coefficient { index: i, l, m, rgb }
+            Coefficient {
+                index: i,
+                l,
+                m,
+                rgb,
+            }
         })
         .collect();
     Ok(ProjectResult {
@@ -211,7 +226,11 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         bands: a.bands,
         basis: BASIS,
         frame: FRAME,
-        quantity: if a.irradiance { "irradiance" } else { "radiance" },
+        quantity: if a.irradiance {
+            "irradiance"
+        } else {
+            "radiance"
+        },
         window: info,
         pixels,
         seconds: t0.elapsed().as_secs_f64(),
@@ -232,9 +251,16 @@ fn window_coeffs(
     irradiance: bool,
 ) -> Result<WindowInfo, CliError> {
     let sh_err = |e: sh::ShError| CliError::data(path, e);
-    let mut info = WindowInfo { kind: window, width: None, min_before: None, min_after: None, irradiance_loss: None };
+    let mut info = WindowInfo {
+        kind: window,
+        width: None,
+        min_before: None,
+        min_after: None,
+        irradiance_loss: None,
+    };
     let width = window_width.unwrap_or(bands as f64 + 1.0);
-    let fixed = |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
+    let fixed =
+        |w: window::Window, c: &mut Vec<[f64; 3]>| window::apply_window_rgb(w, c).map_err(sh_err);
     match window {
         WindowArg::None => {}
         WindowArg::Hann => {
@@ -254,7 +280,8 @@ fn window_coeffs(
             if irradiance {
                 *coeffs = zonal::irradiance_rgb(coeffs).map_err(sh_err)?;
             }
-            let r = window::dering_rgb(coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
+            let r =
+                window::dering_rgb(coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
             info.width = r.window.width();
             info.min_before = Some(r.min_before);
             info.min_after = Some(r.min_after);
@@ -284,7 +311,10 @@ fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
         ));
     }
     if !(8..=4096).contains(&a.panel_width) || a.panel_width % 2 != 0 {
-        return Err(CliError::Usage(format!("--panel-width {} must be even and in 8..=4096", a.panel_width)));
+        return Err(CliError::Usage(format!(
+            "--panel-width {} must be even and in 8..=4096",
+            a.panel_width
+        )));
     }
     Ok(())
 }
@@ -307,7 +337,14 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
             wrote.push(p);
         }
         if let Some(p) = &a.png {
-            images::write_png(p, &Rgb8 { width: img.width, height: img.height, data: tone.map_image(&rec) })?;
+            images::write_png(
+                p,
+                &Rgb8 {
+                    width: img.width,
+                    height: img.height,
+                    data: tone.map_image(&rec),
+                },
+            )?;
             wrote.push(p);
         }
     }
@@ -324,18 +361,37 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
 
 /// The figure of `--reconstruct-all`: the probe, then its reconstructions with
 /// [`STRIP_BANDS`] bands, all at `panel_width x panel_width/2` with one exposure, labelled.
-fn reconstruction_strip(a: &ProjectArgs, img: &Image, conv: LatLongConvention, tone: &ToneMap) -> Result<Rgb8, CliError> {
+fn reconstruction_strip(
+    a: &ProjectArgs,
+    img: &Image,
+    conv: LatLongConvention,
+    tone: &ToneMap,
+) -> Result<Rgb8, CliError> {
     let sh_err = |e: sh::ShError| CliError::data(&a.probe, e);
     let (pw, ph) = (a.panel_width, a.panel_width / 2);
     let top = *STRIP_BANDS.end();
     // The n-band projection is the first n² coefficients of any longer one (orthogonality).
-    let all = project::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
-    let mut panels = vec![("original".to_string(), tone.map_image(&images::resample(&img.pixels, img.width, img.height, pw, ph)))];
+    let all =
+        project::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
+    let mut panels = vec![(
+        "original".to_string(),
+        tone.map_image(&images::resample(
+            &img.pixels,
+            img.width,
+            img.height,
+            pw,
+            ph,
+        )),
+    )];
     for n in STRIP_BANDS {
         let mut c = all[..n * n].to_vec();
         window_coeffs(&a.probe, &mut c, a.window, a.window_width, n, false)?;
         let rec = project::reconstruct_latlong(&c, pw, ph, conv).map_err(sh_err)?;
-        let label = if n == 1 { "1 band (l = 0)".to_string() } else { format!("{n} bands (l <= {})", n - 1) };
+        let label = if n == 1 {
+            "1 band (l = 0)".to_string()
+        } else {
+            format!("{n} bands (l <= {})", n - 1)
+        };
         panels.push((label, tone.map_image(&rec)));
     }
     let (gap, head, foot) = (6, 22, 20);
@@ -370,12 +426,19 @@ fn reconstruction_strip(a: &ProjectArgs, img: &Image, conv: LatLongConvention, t
 pub fn read_layout(path: &Path, layout: Layout) -> Result<Image, CliError> {
     let pattern = path.to_string_lossy();
     if layout == Layout::Cube && pattern.contains("{face}") {
-        let names = [probe::FaceNames::Oiio, probe::FaceNames::Posneg, probe::FaceNames::Signed]
-            .into_iter()
-            .find(|n| Path::new(&pattern.replace("{face}", n.names()[0])).exists())
-            .ok_or_else(|| {
-                CliError::from(prt_io::IoError::input(path, "no cube face file found ({face} = px, posx or +x)"))
-            })?;
+        let names = [
+            probe::FaceNames::Oiio,
+            probe::FaceNames::Posneg,
+            probe::FaceNames::Signed,
+        ]
+        .into_iter()
+        .find(|n| Path::new(&pattern.replace("{face}", n.names()[0])).exists())
+        .ok_or_else(|| {
+            CliError::from(prt_io::IoError::input(
+                path,
+                "no cube face file found ({face} = px, posx or +x)",
+            ))
+        })?;
         return Ok(probe::read_cube_faces(&pattern, names)?.0);
     }
     Ok(probe::read_probe(path)?)
@@ -404,17 +467,36 @@ pub fn project_layout(
         }
         Layout::Cube => {
             let (conv, n) = cube_layout(path, w, h)?;
-            (project::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?, format!("{conv:?}"))
+            (
+                project::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?,
+                format!("{conv:?}"),
+            )
         }
         Layout::Cross => {
-            let cross = CrossLayout::ALL.into_iter().find(|c| c.face_size(w, h).is_some()).ok_or_else(|| {
-                CliError::data(path, format!("a {w}x{h} image is not a cube cross: expected 4N x 3N or 3N x 4N"))
-            })?;
-            (layout_extra::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?, format!("{cross:?}"))
+            let cross = CrossLayout::ALL
+                .into_iter()
+                .find(|c| c.face_size(w, h).is_some())
+                .ok_or_else(|| {
+                    CliError::data(
+                        path,
+                        format!("a {w}x{h} image is not a cube cross: expected 4N x 3N or 3N x 4N"),
+                    )
+                })?;
+            (
+                layout_extra::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?,
+                format!("{cross:?}"),
+            )
         }
         Layout::Angular | Layout::Mirrorball => {
-            let disk = if layout == Layout::Angular { DiskLayout::Angular } else { DiskLayout::MirrorBall };
-            (layout_extra::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?, format!("{disk:?}"))
+            let disk = if layout == Layout::Angular {
+                DiskLayout::Angular
+            } else {
+                DiskLayout::MirrorBall
+            };
+            (
+                layout_extra::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?,
+                format!("{disk:?}"),
+            )
         }
     })
 }
@@ -456,7 +538,8 @@ fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliEr
         res.quantity,
         match res.window.width {
             Some(w) => format!(", window {:?} width {w:.4}", res.window.kind),
-            None if res.window.kind == WindowArg::Auto => ", window auto: none needed (no ringing)".into(),
+            None if res.window.kind == WindowArg::Auto =>
+                ", window auto: none needed (no ringing)".into(),
             None => String::new(),
         }
     );
@@ -467,15 +550,25 @@ fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliEr
             res.pixels.non_finite, res.pixels.negative
         );
     }
-    if let (Some(b), Some(a), Some(loss)) = (res.window.min_before, res.window.min_after, res.window.irradiance_loss) {
+    if let (Some(b), Some(a), Some(loss)) = (
+        res.window.min_before,
+        res.window.min_after,
+        res.window.irradiance_loss,
+    ) {
         println!(
             "dering: min before {:.4e} {:.4e} {:.4e}, after {:.4e} {:.4e} {:.4e}; irradiance loss along the dominant direction {:.2}% {:.2}% {:.2}%",
             b[0], b[1], b[2], a[0], a[1], a[2], 100.0 * loss[0], 100.0 * loss[1], 100.0 * loss[2]
         );
     }
-    println!("{:>5} {:>4} {:>5} {:>14} {:>14} {:>14}", "index", "l", "m", "R", "G", "B");
+    println!(
+        "{:>5} {:>4} {:>5} {:>14} {:>14} {:>14}",
+        "index", "l", "m", "R", "G", "B"
+    );
     for c in &res.coefficients {
-        println!("{:>5} {:>4} {:>5} {:>14.6e} {:>14.6e} {:>14.6e}", c.index, c.l, c.m, c.rgb[0], c.rgb[1], c.rgb[2]);
+        println!(
+            "{:>5} {:>4} {:>5} {:>14.6e} {:>14.6e} {:>14.6e}",
+            c.index, c.l, c.m, c.rgb[0], c.rgb[1], c.rgb[2]
+        );
     }
     println!("per-band energy (sum over m of c_lm^2):");
     for (l, e) in res.band_energy.iter().enumerate() {

@@ -95,7 +95,11 @@ pub struct RenderArgs {
     pub exr: Option<PathBuf>,
     /// Rotate the lighting (and the background) by DEG degrees about x, y, z or up; repeatable,
     /// applied in the order given.
-    #[arg(long = "rotate-light", value_name = "AXIS:DEG", allow_hyphen_values = true)]
+    #[arg(
+        long = "rotate-light",
+        value_name = "AXIS:DEG",
+        allow_hyphen_values = true
+    )]
     pub rotate_light: Vec<String>,
     /// Camera azimuth and elevation in degrees, and distance as a multiple of the auto-framed one.
     #[arg(long, value_name = "AZ,EL[,DIST]", allow_hyphen_values = true)]
@@ -142,17 +146,34 @@ pub struct RenderArgs {
 
 /// Checks an output path: the extension and the existing folder.
 fn check_output(p: &Path, ext: &str, flag: &str) -> Result<(), CliError> {
-    if p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) != Some(ext.into()) {
-        return Err(CliError::Usage(format!("{flag} {}: the file name must end in .{ext}", p.display())));
+    if p.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        != Some(ext.into())
+    {
+        return Err(CliError::Usage(format!(
+            "{flag} {}: the file name must end in .{ext}",
+            p.display()
+        )));
     }
     Ok(prt_io::output::check_target(p)?)
 }
 
 /// `(az, el, dist)` of `--camera`.
 fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
-    let Some(s) = s else { return Ok((35.0, 20.0, 1.0)) };
-    let bad = || CliError::Usage(format!("--camera '{s}': expected AZ,EL or AZ,EL,DIST (degrees, degrees, > 0)"));
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let Some(s) = s else {
+        return Ok((35.0, 20.0, 1.0));
+    };
+    let bad = || {
+        CliError::Usage(format!(
+            "--camera '{s}': expected AZ,EL or AZ,EL,DIST (degrees, degrees, > 0)"
+        ))
+    };
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
     let (az, el, d) = match v.as_slice() {
         [a, e] => (*a, *e, 1.0),
         [a, e, d] => (*a, *e, *d),
@@ -172,38 +193,61 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         check_output(e, "exr", "--exr")?;
     }
     if a.width == 0 || a.height == 0 || a.width > 8192 || a.height > 8192 {
-        return Err(CliError::Usage(format!("--width {} --height {}: each must be in 1..=8192", a.width, a.height)));
+        return Err(CliError::Usage(format!(
+            "--width {} --height {}: each must be in 1..=8192",
+            a.width, a.height
+        )));
     }
     if a.aa == 0 || a.aa > 8 {
         return Err(CliError::Usage(format!("--aa {}: must be in 1..=8", a.aa)));
     }
     if !(a.fov > 0.0 && a.fov < 170.0) {
-        return Err(CliError::Usage(format!("--fov {}: must be in (0, 170) degrees", a.fov)));
+        return Err(CliError::Usage(format!(
+            "--fov {}: must be in (0, 170) degrees",
+            a.fov
+        )));
     }
     let non_negative = |x: f64| x.is_finite() && x >= 0.0;
     if !non_negative(a.glossy_exponent) || !non_negative(a.specular) {
-        return Err(CliError::Usage("--glossy-exponent and --specular must be finite and >= 0".into()));
+        return Err(CliError::Usage(
+            "--glossy-exponent and --specular must be finite and >= 0".into(),
+        ));
     }
     if !a.exposure.is_finite() {
         return Err(CliError::Usage("--exposure must be finite".into()));
     }
     let (az, el, dist) = parse_camera(a.camera.as_deref())?;
     if !a.label.is_empty() && a.label.len() != a.baked.len() {
-        return Err(CliError::Usage(format!("{} --label for {} BAKED inputs: give one per input or none", a.label.len(), a.baked.len())));
+        return Err(CliError::Usage(format!(
+            "{} --label for {} BAKED inputs: give one per input or none",
+            a.label.len(),
+            a.baked.len()
+        )));
     }
 
     // Inputs: the probe, then every baked file (all read before anything is drawn or written).
     let mut img = project_cli::read_layout(&a.probe, a.layout)?;
     let px = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
     if px.non_finite + px.negative > 0 {
-        say(&format!("probe: {} non-finite and {} negative texel channels set to 0", px.non_finite, px.negative));
+        say(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            px.non_finite, px.negative
+        ));
     }
-    let baked: Vec<Baked> = a.baked.iter().map(|p| Baked::read(p)).collect::<Result<_, _>>()?;
+    let baked: Vec<Baked> = a
+        .baked
+        .iter()
+        .map(|p| Baked::read(p))
+        .collect::<Result<_, _>>()?;
     let max_bands = baked.iter().map(|b| b.bands).max().unwrap_or(1);
-    let probe_sh = project_cli::project_layout(&a.probe, max_bands, &img, a.layout, a.convention)?.0;
+    let probe_sh =
+        project_cli::project_layout(&a.probe, max_bands, &img, a.layout, a.convention)?.0;
     if a.show == Show::Error {
         if let Some(b) = baked.iter().find(|b| b.error.is_none()) {
-            return Err(CliError::data(&b.path, "--show error: no transferError in this bake"));
+            return Err(CliError::data(
+                &b.path,
+                "--show error: no transferError in this bake",
+            ));
         }
     }
     let up = match a.up {
@@ -212,16 +256,24 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         UpArg::Auto => baked[0].up,
     };
     let rot = view::parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
-    let rotation = ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
+    let rotation =
+        ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
     let mut light = vec![[0.0; 3]; probe_sh.len()];
-    rotation.apply_rgb(&probe_sh, &mut light).map_err(|e| CliError::Internal(e.to_string()))?;
+    rotation
+        .apply_rgb(&probe_sh, &mut light)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
 
     // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
     let tone = match a.layout {
         Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
-        _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(images::luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt()),
+        _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
+            images::luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
+        ),
     };
-    let tone = ToneMap { exposure: tone.exposure * 2f64.powf(a.exposure), ..tone };
+    let tone = ToneMap {
+        exposure: tone.exposure * 2f64.powf(a.exposure),
+        ..tone
+    };
 
     let inverse = glam::DMat3::from_quat(rot.inverse());
     let background = match (a.show, a.background, a.layout) {
@@ -236,7 +288,11 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         },
         _ => Background::Sh(&light),
     };
-    let bands_note = if baked.iter().any(|b| b.bands != max_bands) { " (each input lit at its own band count)" } else { "" };
+    let bands_note = if baked.iter().any(|b| b.bands != max_bands) {
+        " (each input lit at its own band count)"
+    } else {
+        ""
+    };
     say(&format!(
         "probe {}: {}x{}, projected to {max_bands} bands{bands_note}; light rotation {}; exposure {:.4} (key luminance {:.4}, {:+} EV)",
         a.probe.display(),
@@ -254,23 +310,41 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         for n in &b.notes {
             say(&format!("{}: {n}", b.path.display()));
         }
-        let tracer = ObvhsTracer::build(Triangles { positions: &b.positions, indices: &b.triangles }).map_err(|e| CliError::data(&b.path, e))?;
+        let tracer = ObvhsTracer::build(Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .map_err(|e| CliError::data(&b.path, e))?;
         let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
         let nc = b.bands * b.bands;
-        let lit = view::light(b, &light[..nc], a.glossy_exponent).map_err(|e| CliError::data(&b.path, e))?;
+        let lit = view::light(b, &light[..nc], a.glossy_exponent)
+            .map_err(|e| CliError::data(&b.path, e))?;
         let glossy = b.matrix.is_some();
         let q = match (a.show, a.shading) {
             (Show::Error, _) => Quantity::Error,
-            (_, ShadingArg::Diffuse) => Quantity::Exit { diffuse: true, glossy: None },
+            (_, ShadingArg::Diffuse) => Quantity::Exit {
+                diffuse: true,
+                glossy: None,
+            },
             (_, ShadingArg::Glossy) => {
                 if !glossy {
-                    return Err(CliError::data(&b.path, "--shading glossy: this bake has no transferMatrix (bake with --glossy)"));
+                    return Err(CliError::data(
+                        &b.path,
+                        "--shading glossy: this bake has no transferMatrix (bake with --glossy)",
+                    ));
                 }
-                Quantity::Exit { diffuse: false, glossy: Some(1.0) }
+                Quantity::Exit {
+                    diffuse: false,
+                    glossy: Some(1.0),
+                }
             }
-            (_, ShadingArg::Auto) => Quantity::Exit { diffuse: true, glossy: glossy.then_some(a.specular) },
+            (_, ShadingArg::Auto) => Quantity::Exit {
+                diffuse: true,
+                glossy: glossy.then_some(a.specular),
+            },
         };
-        let panel = view::render(b, &tracer, &cam, &lit, q, &background, a.aa).map_err(|e| CliError::Internal(e.to_string()))?;
+        let panel = view::render(b, &tracer, &cam, &lit, q, &background, a.aa)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
         let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
         let (lo, hi) = panel
             .rgb
@@ -278,12 +352,23 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             .zip(&panel.alpha)
             .filter(|(_, a)| **a > 0.0)
             .map(|(c, _)| images::luminance(*c))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
-        let kind = if b.kind.is_empty() { "transfer".to_string() } else { b.kind.clone() };
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                (l.min(x), h.max(x))
+            });
+        let kind = if b.kind.is_empty() {
+            "transfer".to_string()
+        } else {
+            b.kind.clone()
+        };
         let what = match q {
             Quantity::Error => format!("{kind}: transferError"),
-            Quantity::Exit { diffuse: true, glossy: Some(ks) } => format!("{kind} + {ks} x glossy (s={})", a.glossy_exponent),
-            Quantity::Exit { diffuse: false, .. } => format!("{kind}: glossy (s={})", a.glossy_exponent),
+            Quantity::Exit {
+                diffuse: true,
+                glossy: Some(ks),
+            } => format!("{kind} + {ks} x glossy (s={})", a.glossy_exponent),
+            Quantity::Exit { diffuse: false, .. } => {
+                format!("{kind}: glossy (s={})", a.glossy_exponent)
+            }
             Quantity::Exit { .. } => kind.clone(),
         };
         say(&format!(
@@ -313,14 +398,22 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     let (body, scale) = match a.show {
         Show::Exit => (tone.map_image(&linear), None),
         Show::Error => {
-            let max = baked.iter().filter_map(|b| b.error.as_ref()).flat_map(|e| e.iter().copied()).fold(0.0f32, f32::max) as f64;
+            let max = baked
+                .iter()
+                .filter_map(|b| b.error.as_ref())
+                .flat_map(|e| e.iter().copied())
+                .fold(0.0f32, f32::max) as f64;
             let max = if max > 0.0 { max } else { 1.0 };
             let body = linear
                 .iter()
                 .zip(&alpha)
                 .flat_map(|(c, &cov)| {
                     // Coverage-weighted over the dark background (the error itself is averaged).
-                    let v = if cov > 0.0 { c[0] as f64 / cov as f64 } else { 0.0 };
+                    let v = if cov > 0.0 {
+                        c[0] as f64 / cov as f64
+                    } else {
+                        0.0
+                    };
                     let col = heat(v / max);
                     let bgc = BACKGROUND_GREY as f64;
                     col.map(|x| (x as f64 * cov as f64 + bgc * (1.0 - cov as f64)).round() as u8)
@@ -344,9 +437,13 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     if !text.is_empty() {
         crate::plot::draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
     }
-    let png_bytes = images::encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
+    let png_bytes =
+        images::encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
     let exr_bytes = match &a.exr {
-        Some(_) => Some(encode_exr_rgba(n * w, h, &linear, &alpha).map_err(|e| CliError::Internal(format!("EXR encoding: {e}")))?),
+        Some(_) => Some(
+            encode_exr_rgba(n * w, h, &linear, &alpha)
+                .map_err(|e| CliError::Internal(format!("EXR encoding: {e}")))?,
+        ),
         None => None,
     };
     write_atomic(&a.output, &png_bytes)?;
@@ -362,7 +459,15 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         a.output.display(),
         png.width,
         png.height,
-        a.exr.as_ref().map(|p| format!(" and {} ({}x{}, linear RGB + coverage A)", p.display(), n * w, h)).unwrap_or_default()
+        a.exr
+            .as_ref()
+            .map(|p| format!(
+                " and {} ({}x{}, linear RGB + coverage A)",
+                p.display(),
+                n * w,
+                h
+            ))
+            .unwrap_or_default()
     ));
     Ok(())
 }
@@ -383,7 +488,11 @@ pub fn heat(v: f64) -> [u8; 3] {
         [170.0, 220.0, 50.0],
         [253.0, 231.0, 37.0],
     ];
-    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let v = if v.is_finite() {
+        v.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = v * 8.0;
     let i = (x.floor() as usize).min(7);
     let f = x - i as f64;
@@ -391,7 +500,14 @@ pub fn heat(v: f64) -> [u8; 3] {
 }
 
 /// Draws the colour bar (0 at the bottom, `max` on top) at the right of the panels, with labels.
-fn colour_bar(img: &mut Rgb8, x0: usize, y0: usize, h: usize, max: f64, text: &mut Vec<(i32, i32, String)>) {
+fn colour_bar(
+    img: &mut Rgb8,
+    x0: usize,
+    y0: usize,
+    h: usize,
+    max: f64,
+    text: &mut Vec<(i32, i32, String)>,
+) {
     let (bx, bw) = (x0 + 12, 18);
     let (top, bottom) = (y0 + 24, y0 + h.saturating_sub(12));
     let span = bottom.saturating_sub(top).max(1);
@@ -403,13 +519,22 @@ fn colour_bar(img: &mut Rgb8, x0: usize, y0: usize, h: usize, max: f64, text: &m
         }
     }
     for (f, y) in [(1.0, top), (0.5, top + span / 2), (0.0, bottom)] {
-        text.push(((bx + bw + 4) as i32, y as i32 - 8, format!("{:.2e}", f * max)));
+        text.push((
+            (bx + bw + 4) as i32,
+            y as i32 - 8,
+            format!("{:.2e}", f * max),
+        ));
     }
     text.push((x0 as i32 + 4, y0 as i32 + 4, "std. error".into()));
 }
 
 /// OpenEXR bytes of RGBA float pixels, lossless ZIP.
-pub fn encode_exr_rgba(width: usize, height: usize, rgb: &[[f32; 3]], alpha: &[f32]) -> Result<Vec<u8>, String> {
+pub fn encode_exr_rgba(
+    width: usize,
+    height: usize,
+    rgb: &[[f32; 3]],
+    alpha: &[f32],
+) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     if rgb.len() != width * height || alpha.len() != rgb.len() {
         return Err(format!("{} pixels for a {width}x{height} image", rgb.len()));
@@ -419,9 +544,15 @@ pub fn encode_exr_rgba(width: usize, height: usize, rgb: &[[f32; 3]], alpha: &[f
         let c = rgb[i];
         (c[0], c[1], c[2], alpha[i])
     });
-    let enc = Encoding { compression: Compression::ZIP16, ..Encoding::FAST_LOSSLESS };
+    let enc = Encoding {
+        compression: Compression::ZIP16,
+        ..Encoding::FAST_LOSSLESS
+    };
     let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
     let mut buf = std::io::Cursor::new(Vec::new());
-    exr::prelude::Image::from_layer(layer).write().to_buffered(&mut buf).map_err(|e| e.to_string())?;
+    exr::prelude::Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut buf)
+        .map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }

@@ -63,7 +63,11 @@ impl Baked {
         if !path.is_file() {
             return Err(prt_io::IoError::input(path, "no such file").into());
         }
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
         match ext.as_str() {
             "json" => read_json(path),
             _ if usd_read::is_usd_path(path) => read_usd(path),
@@ -111,13 +115,19 @@ fn corner_normals(path: &Path, scene: &Scene) -> Result<MergedGeometry, CliError
     let tris = mesh.indices().to_vec();
     let normals = match mesh.normals() {
         Normals::PerCorner(c) => c.iter().map(|t| t.map(unit_or_z)).collect(),
-        Normals::PerVertex(v) => tris.iter().map(|t| t.map(|i| unit_or_z(v[i as usize]))).collect(),
+        Normals::PerVertex(v) => tris
+            .iter()
+            .map(|t| t.map(|i| unit_or_z(v[i as usize])))
+            .collect(),
         Normals::Computed => {
             let vn = mesh.area_weighted_normals();
             tris.iter()
                 .map(|t| {
                     let [a, b, c] = t.map(|i| glam::DVec3::from(pos[i as usize].map(f64::from)));
-                    let face = (b - a).cross(c - a).try_normalize().unwrap_or(glam::DVec3::Z);
+                    let face = (b - a)
+                        .cross(c - a)
+                        .try_normalize()
+                        .unwrap_or(glam::DVec3::Z);
                     t.map(|i| vn[i as usize].unwrap_or(face).as_vec3().to_array())
                 })
                 .collect()
@@ -127,7 +137,10 @@ fn corner_normals(path: &Path, scene: &Scene) -> Result<MergedGeometry, CliError
 }
 
 fn unit_or_z(n: [f32; 3]) -> [f32; 3] {
-    glam::Vec3::from(n).try_normalize().unwrap_or(glam::Vec3::Z).to_array()
+    glam::Vec3::from(n)
+        .try_normalize()
+        .unwrap_or(glam::Vec3::Z)
+        .to_array()
 }
 
 fn read_usd(path: &Path) -> Result<Baked, CliError> {
@@ -135,19 +148,39 @@ fn read_usd(path: &Path) -> Result<Baked, CliError> {
     let bands = st.bands();
     let nc = bands * bands;
     let (positions, triangles, normals) = corner_normals(path, &st.scene)?;
-    let channels = st.primvars.iter().flatten().map(|p| p.channels).max().unwrap_or(1);
-    let gch = st.primvars.iter().flatten().filter_map(|p| p.matrix.as_ref().map(|m| m.0)).max();
+    let channels = st
+        .primvars
+        .iter()
+        .flatten()
+        .map(|p| p.channels)
+        .max()
+        .unwrap_or(1);
+    let gch = st
+        .primvars
+        .iter()
+        .flatten()
+        .filter_map(|p| p.matrix.as_ref().map(|m| m.0))
+        .max();
     let any_error = st.primvars.iter().flatten().any(|p| p.error.is_some());
     let mut notes = Vec::new();
     if !st.composed {
         if let Some(s) = &st.sublayer {
-            notes.push(format!("geometry read from the sublayer {} (openusd did not compose it)", s.display()));
+            notes.push(format!(
+                "geometry read from the sublayer {} (openusd did not compose it)",
+                s.display()
+            ));
         }
     }
-    let mut kinds: Vec<&str> = st.primvars.iter().flatten().map(|p| p.kind.as_str()).collect();
+    let mut kinds: Vec<&str> = st
+        .primvars
+        .iter()
+        .flatten()
+        .map(|p| p.kind.as_str())
+        .collect();
     kinds.dedup();
     let kind = kinds.join("+");
-    let (mut transfer, mut matrix, mut error, mut corner_elem) = (Vec::new(), gch.map(|_| Vec::new()), Vec::new(), Vec::new());
+    let (mut transfer, mut matrix, mut error, mut corner_elem) =
+        (Vec::new(), gch.map(|_| Vec::new()), Vec::new(), Vec::new());
     let mut elements = 0usize;
     for (m, pv) in st.scene.meshes.iter().zip(&st.primvars) {
         let e0 = elements as u32;
@@ -176,14 +209,20 @@ fn read_usd(path: &Path) -> Result<Baked, CliError> {
                     });
                 }
             }
-            error.push(pv.as_ref().and_then(|p| p.error.as_ref()).map_or(0.0, |v| v[e]));
+            error.push(
+                pv.as_ref()
+                    .and_then(|p| p.error.as_ref())
+                    .map_or(0.0, |v| v[e]),
+            );
         }
         if let (Some(out), Some(gc)) = (matrix.as_mut(), gch) {
             let n2 = nc * nc;
             for e in 0..n {
                 for c in 0..gc {
                     match pv.as_ref().and_then(|p| p.matrix.as_ref()) {
-                        Some((pc, mv)) => out.extend((0..n2).map(|k| mv[(e * n2 + k) * pc + c.min(pc - 1)])),
+                        Some((pc, mv)) => {
+                            out.extend((0..n2).map(|k| mv[(e * n2 + k) * pc + c.min(pc - 1)]))
+                        }
                         None => out.extend(std::iter::repeat_n(0.0, n2)),
                     }
                 }
@@ -191,7 +230,12 @@ fn read_usd(path: &Path) -> Result<Baked, CliError> {
         }
     }
     if corner_elem.len() != triangles.len() {
-        return Err(CliError::Internal(format!("{}: corner map of {} triangles for {}", path.display(), corner_elem.len(), triangles.len())));
+        return Err(CliError::Internal(format!(
+            "{}: corner map of {} triangles for {}",
+            path.display(),
+            corner_elem.len(),
+            triangles.len()
+        )));
     }
     Ok(Baked {
         path: path.to_path_buf(),
@@ -215,18 +259,31 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
     let input = |m: String| CliError::from(prt_io::IoError::input(path, m));
     let data = |m: String| CliError::data(path, m);
     let text = std::fs::read(path).map_err(|e| input(e.to_string()))?;
-    let v: serde_json::Value = serde_json::from_slice(&text).map_err(|e| input(format!("not JSON: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(&text).map_err(|e| input(format!("not JSON: {e}")))?;
     if v.get("format").and_then(|f| f.as_str()) != Some("prtbake-transfer-json-1") {
-        return Err(data("not a prtbake bake JSON (format is not prtbake-transfer-json-1)".into()));
+        return Err(data(
+            "not a prtbake bake JSON (format is not prtbake-transfer-json-1)".into(),
+        ));
     }
-    let uint = |k: &str| v.get(k).and_then(|x| x.as_u64()).map(|x| x as usize).ok_or_else(|| data(format!("missing or bad field '{k}'")));
+    let uint = |k: &str| {
+        v.get(k)
+            .and_then(|x| x.as_u64())
+            .map(|x| x as usize)
+            .ok_or_else(|| data(format!("missing or bad field '{k}'")))
+    };
     let floats = |k: &str| -> Result<Option<Vec<f32>>, CliError> {
         match v.get(k) {
             None | Some(serde_json::Value::Null) => Ok(None),
             Some(serde_json::Value::Array(a)) => a
                 .iter()
                 .enumerate()
-                .map(|(i, x)| x.as_f64().filter(|x| x.is_finite()).map(|x| x as f32).ok_or_else(|| data(format!("{k}[{i}] is not a finite number"))))
+                .map(|(i, x)| {
+                    x.as_f64()
+                        .filter(|x| x.is_finite())
+                        .map(|x| x as f32)
+                        .ok_or_else(|| data(format!("{k}[{i}] is not a finite number")))
+                })
                 .collect::<Result<Vec<f32>, _>>()
                 .map(Some),
             Some(_) => Err(data(format!("field '{k}' is not an array"))),
@@ -236,7 +293,9 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
     let channels = uint("channels")?;
     let points = uint("points")?;
     if bands == 0 || bands > 32 || !(channels == 1 || channels == 3) {
-        return Err(data(format!("bands {bands}, channels {channels}: expected 1..=32 bands and 1 or 3 channels")));
+        return Err(data(format!(
+            "bands {bands}, channels {channels}: expected 1..=32 bands and 1 or 3 channels"
+        )));
     }
     let nc = bands * bands;
     let transfer = floats("transfer")?.ok_or_else(|| data("missing field 'transfer'".into()))?;
@@ -250,7 +309,10 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
     let error = floats("transfer_error")?;
     if let Some(e) = &error {
         if e.len() != points {
-            return Err(data(format!("transfer_error has {} values for {points} points", e.len())));
+            return Err(data(format!(
+                "transfer_error has {} values for {points} points",
+                e.len()
+            )));
         }
     }
     let matrix = match floats("transfer_matrix")? {
@@ -258,18 +320,36 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
         Some(m) => {
             let gc = uint("glossy_channels")?;
             if m.len() != points * gc * nc * nc {
-                return Err(data(format!("transfer_matrix has {} values, expected {} for {bands} bands", m.len(), points * gc * nc * nc)));
+                return Err(data(format!(
+                    "transfer_matrix has {} values, expected {} for {bands} bands",
+                    m.len(),
+                    points * gc * nc * nc
+                )));
             }
             Some((gc, m))
         }
     };
-    let corners: Vec<[u32; 3]> = serde_json::from_value(v.get("corner_points").cloned().unwrap_or_default())
-        .map_err(|e| data(format!("corner_points: {e}")))?;
-    if let Some((t, c)) = corners.iter().enumerate().find(|(_, c)| c.iter().any(|&p| p as usize >= points)) {
-        return Err(data(format!("corner_points[{t}] = {c:?} names a point >= {points}")));
+    let corners: Vec<[u32; 3]> =
+        serde_json::from_value(v.get("corner_points").cloned().unwrap_or_default())
+            .map_err(|e| data(format!("corner_points: {e}")))?;
+    if let Some((t, c)) = corners
+        .iter()
+        .enumerate()
+        .find(|(_, c)| c.iter().any(|&p| p as usize >= points))
+    {
+        return Err(data(format!(
+            "corner_points[{t}] = {c:?} names a point >= {points}"
+        )));
     }
-    let kind = v.get("kind").and_then(|k| k.as_str()).unwrap_or("").to_string();
-    let recorded = v.get("asset").and_then(|a| a.as_str()).ok_or_else(|| data("missing field 'asset'".into()))?;
+    let kind = v
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .unwrap_or("")
+        .to_string();
+    let recorded = v
+        .get("asset")
+        .and_then(|a| a.as_str())
+        .ok_or_else(|| data("missing field 'asset'".into()))?;
     let asset = resolve_asset(path, recorded)?;
     let scene = usd_read::read_scene(&asset, None)?;
     let (positions, triangles, normals) = corner_normals(&asset, &scene)?;
@@ -314,5 +394,11 @@ fn resolve_asset(json: &Path, recorded: &str) -> Result<PathBuf, CliError> {
             }
         }
     }
-    Err(prt_io::IoError::input(json, format!("the recorded asset {recorded} does not exist (as given, or relative to this file)")).into())
+    Err(prt_io::IoError::input(
+        json,
+        format!(
+            "the recorded asset {recorded} does not exist (as given, or relative to this file)"
+        ),
+    )
+    .into())
 }

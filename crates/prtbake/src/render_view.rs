@@ -58,7 +58,16 @@ impl Camera {
     /// Camera at azimuth `az`, elevation `el` (degrees) looking at the centre of `bounds`,
     /// auto-framed (module docs), the distance scaled by `dist`.
     #[allow(clippy::too_many_arguments)]
-    pub fn framed(bounds: ([f64; 3], [f64; 3]), up: Up, az: f64, el: f64, dist: f64, fov_deg: f64, width: usize, height: usize) -> Camera {
+    pub fn framed(
+        bounds: ([f64; 3], [f64; 3]),
+        up: Up,
+        az: f64,
+        el: f64,
+        dist: f64,
+        fov_deg: f64,
+        width: usize,
+        height: usize,
+    ) -> Camera {
         let (lo, hi) = (DVec3::from(bounds.0), DVec3::from(bounds.1));
         let c = 0.5 * (lo + hi);
         let (h1, h2, u) = match up {
@@ -77,15 +86,30 @@ impl Camera {
         let mut d: f64 = 0.0;
         let mut near: f64 = 0.0;
         for k in 0..8 {
-            let p = DVec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z }) - c;
+            let p = DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            ) - c;
             let z = p.dot(dir);
             // 5% margin: the extreme corner lands at 1/1.05 of the half-frame.
-            d = d.max(z + 1.05 * p.dot(right).abs() / tan_h).max(z + 1.05 * p.dot(cam_up).abs() / tan_v);
+            d = d
+                .max(z + 1.05 * p.dot(right).abs() / tan_h)
+                .max(z + 1.05 * p.dot(cam_up).abs() / tan_v);
             near = near.max(z);
         }
         let extent = (hi - lo).length().max(1e-30);
         let d = d.max(near + 1e-3 * extent) * dist;
-        Camera { eye: c + d * dir, forward, right, up: cam_up, tan_v, tan_h, width, height }
+        Camera {
+            eye: c + d * dir,
+            forward,
+            right,
+            up: cam_up,
+            tan_v,
+            tan_h,
+            width,
+            height,
+        }
     }
 
     /// The unit direction through image position `(px, py)` (pixels, `(0, 0)` the top-left
@@ -109,7 +133,13 @@ pub enum Quantity {
 /// The background of missed rays.
 pub enum Background<'a> {
     /// The lat-long probe looked up (bilinear) at `Rᵀ d`.
-    Probe { pixels: &'a [[f32; 3]], width: usize, height: usize, conv: LatLongConvention, inverse: DMat3 },
+    Probe {
+        pixels: &'a [[f32; 3]],
+        width: usize,
+        height: usize,
+        conv: LatLongConvention,
+        inverse: DMat3,
+    },
     /// The rotated SH reconstruction at `d`.
     Sh(&'a [[f64; 3]]),
     Constant([f32; 3]),
@@ -127,8 +157,16 @@ impl Background<'_> {
                 }
                 o.map(|x| x as f32)
             }
-            Background::Probe { pixels, width, height, conv, inverse } => {
-                let Ok((s, t)) = conv.st_of_dir((*inverse * d).to_array()) else { return [0.0; 3] };
+            Background::Probe {
+                pixels,
+                width,
+                height,
+                conv,
+                inverse,
+            } => {
+                let Ok((s, t)) = conv.st_of_dir((*inverse * d).to_array()) else {
+                    return [0.0; 3];
+                };
                 bilinear_latlong(pixels, *width, *height, s, t)
             }
         }
@@ -166,7 +204,11 @@ pub struct Lit {
 pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit, ShError> {
     let nc = b.bands * b.bands;
     if light.len() < nc {
-        return Err(ShError::BadLength { what: "lighting SH", expected: nc, got: light.len() });
+        return Err(ShError::BadLength {
+            what: "lighting SH",
+            expected: nc,
+            got: light.len(),
+        });
     }
     let exit = (0..b.elements)
         .into_par_iter()
@@ -198,7 +240,12 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
             .collect()
     });
     let lobe = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(b.bands, glossy_exponent)?);
-    Ok(Lit { exit, glossy, lobe, bands: b.bands })
+    Ok(Lit {
+        exit,
+        glossy,
+        lobe,
+        bands: b.bands,
+    })
 }
 
 /// One rendered panel (`width x height` of the camera, row 0 on top): linear RGB and coverage.
@@ -208,7 +255,13 @@ pub struct Panel {
 }
 
 /// The glossy term at a hit: `Σ_lm G_l (M L')_lm y_lm(r)` (module docs).
-pub fn glossy_at(lit: &Lit, ml: &[[f64; 3]], r: DVec3, ev: &Evaluator64, y: &mut [f64]) -> [f64; 3] {
+pub fn glossy_at(
+    lit: &Lit,
+    ml: &[[f64; 3]],
+    r: DVec3,
+    ev: &Evaluator64,
+    y: &mut [f64],
+) -> [f64; 3] {
     let nc = lit.bands * lit.bands;
     ev.eval_unit_unchecked(r.to_array(), &mut y[..nc]);
     let mut o = [0.0; 3];
@@ -233,9 +286,17 @@ pub struct Sample {
 }
 
 /// Traces the primary ray through `(px, py)`.
-pub fn primary(b: &Baked, tracer: &dyn Tracer, cam: &Camera, px: f64, py: f64) -> Result<Sample, DVec3> {
+pub fn primary(
+    b: &Baked,
+    tracer: &dyn Tracer,
+    cam: &Camera,
+    px: f64,
+    py: f64,
+) -> Result<Sample, DVec3> {
     let d = cam.dir(px, py);
-    let Some(h) = tracer.intersect(&Ray::new(cam.eye.as_vec3(), d.as_vec3())) else { return Err(d) };
+    let Some(h) = tracer.intersect(&Ray::new(cam.eye.as_vec3(), d.as_vec3())) else {
+        return Err(d);
+    };
     let (u, v) = (h.u as f64, h.v as f64);
     let weights = [1.0 - u - v, u, v];
     let cn = b.corner_normals[h.tri as usize];
@@ -249,15 +310,32 @@ pub fn primary(b: &Baked, tracer: &dyn Tracer, cam: &Camera, px: f64, py: f64) -
         // The back of an open surface: mirror about the view for the reflection direction.
         n = -n;
     }
-    Ok(Sample { tri: h.tri, weights, normal: n, view })
+    Ok(Sample {
+        tri: h.tri,
+        weights,
+        normal: n,
+        view,
+    })
 }
 
 /// The value of a hit sample.
-pub fn shade(b: &Baked, lit: &Lit, q: Quantity, s: &Sample, ev: &Evaluator64, y: &mut [f64], ml: &mut [[f64; 3]]) -> [f64; 3] {
+pub fn shade(
+    b: &Baked,
+    lit: &Lit,
+    q: Quantity,
+    s: &Sample,
+    ev: &Evaluator64,
+    y: &mut [f64],
+    ml: &mut [[f64; 3]],
+) -> [f64; 3] {
     let el = b.corner_elem[s.tri as usize];
     match q {
         Quantity::Error => {
-            let e = b.error.as_ref().map_or(0.0, |err| (0..3).map(|k| s.weights[k] * err[el[k] as usize] as f64).sum());
+            let e = b.error.as_ref().map_or(0.0, |err| {
+                (0..3)
+                    .map(|k| s.weights[k] * err[el[k] as usize] as f64)
+                    .sum()
+            });
             [e; 3]
         }
         Quantity::Exit { diffuse, glossy } => {
@@ -289,7 +367,15 @@ pub fn shade(b: &Baked, lit: &Lit, q: Quantity, s: &Sample, ev: &Evaluator64, y:
 
 /// Renders one panel (`aa x aa` samples per pixel, rows in parallel).
 #[allow(clippy::too_many_arguments)]
-pub fn render(b: &Baked, tracer: &dyn Tracer, cam: &Camera, lit: &Lit, q: Quantity, bg: &Background, aa: usize) -> Result<Panel, ShError> {
+pub fn render(
+    b: &Baked,
+    tracer: &dyn Tracer,
+    cam: &Camera,
+    lit: &Lit,
+    q: Quantity,
+    bg: &Background,
+    aa: usize,
+) -> Result<Panel, ShError> {
     let (w, h) = (cam.width, cam.height);
     let bands = lit.bands.max(match bg {
         Background::Sh(l) => sh::bands_of_len(l.len()).unwrap_or(1),
@@ -310,7 +396,10 @@ pub fn render(b: &Baked, tracer: &dyn Tracer, cam: &Camera, lit: &Lit, q: Quanti
                 let (mut acc, mut cov) = ([0.0f64; 3], 0usize);
                 for sy in 0..aa {
                     for sx in 0..aa {
-                        let (fx, fy) = (px as f64 + (sx as f64 + 0.5) / aa as f64, py as f64 + (sy as f64 + 0.5) / aa as f64);
+                        let (fx, fy) = (
+                            px as f64 + (sx as f64 + 0.5) / aa as f64,
+                            py as f64 + (sy as f64 + 0.5) / aa as f64,
+                        );
                         let v = match primary(b, tracer, cam, fx, fy) {
                             Ok(s) => {
                                 cov += 1;
@@ -340,8 +429,13 @@ pub fn render(b: &Baked, tracer: &dyn Tracer, cam: &Camera, lit: &Lit, q: Quanti
 pub fn parse_rotations(args: &[String], up: Up) -> Result<glam::DQuat, String> {
     let mut q = glam::DQuat::IDENTITY;
     for a in args {
-        let (axis, deg) = a.split_once(':').ok_or_else(|| format!("--rotate-light '{a}': expected AXIS:DEGREES, e.g. z:90"))?;
-        let deg: f64 = deg.trim().parse().map_err(|_| format!("--rotate-light '{a}': '{deg}' is not a number of degrees"))?;
+        let (axis, deg) = a
+            .split_once(':')
+            .ok_or_else(|| format!("--rotate-light '{a}': expected AXIS:DEGREES, e.g. z:90"))?;
+        let deg: f64 = deg
+            .trim()
+            .parse()
+            .map_err(|_| format!("--rotate-light '{a}': '{deg}' is not a number of degrees"))?;
         if !deg.is_finite() {
             return Err(format!("--rotate-light '{a}': the angle must be finite"));
         }
@@ -353,7 +447,11 @@ pub fn parse_rotations(args: &[String], up: Up) -> Result<glam::DQuat, String> {
                 Up::Y => DVec3::Y,
                 Up::Z => DVec3::Z,
             },
-            other => return Err(format!("--rotate-light '{a}': axis '{other}' is not x, y, z or up")),
+            other => {
+                return Err(format!(
+                    "--rotate-light '{a}': axis '{other}' is not x, y, z or up"
+                ))
+            }
         };
         q = glam::DQuat::from_axis_angle(ax, deg.to_radians()) * q;
     }
@@ -375,7 +473,11 @@ mod tests {
         let tris = mesh.indices().to_vec();
         let ev = Evaluator64::new(bands).unwrap();
         let nc = bands * bands;
-        let normals: Vec<DVec3> = mesh.area_weighted_normals().into_iter().map(|n| n.unwrap()).collect();
+        let normals: Vec<DVec3> = mesh
+            .area_weighted_normals()
+            .into_iter()
+            .map(|n| n.unwrap())
+            .collect();
         let mut t = vec![0.0; nc];
         let mut m = vec![0.0; nc * nc];
         let (mut tv, mut mv) = (Vec::new(), Vec::new());
@@ -390,7 +492,10 @@ mod tests {
             kind: "unshadowed".into(),
             bands,
             up: Up::Z,
-            corner_normals: tris.iter().map(|t| t.map(|i| normals[i as usize].as_vec3().to_array())).collect(),
+            corner_normals: tris
+                .iter()
+                .map(|t| t.map(|i| normals[i as usize].as_vec3().to_array()))
+                .collect(),
             corner_elem: tris.clone(),
             elements: pos.len(),
             positions: pos,
@@ -421,26 +526,51 @@ mod tests {
         // rows with cancellation), the rest is f64.
         let (bands, l, s) = (5, 1.5, 8.0);
         let b = sphere(bands, 0.5);
-        let tracer = ObvhsTracer::build(prt_core::tracer::Triangles { positions: &b.positions, indices: &b.triangles }).unwrap();
+        let tracer = ObvhsTracer::build(prt_core::tracer::Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .unwrap();
         let cam = Camera::framed(b.bounds(), Up::Z, 30.0, 20.0, 1.0, 30.0, 40, 30);
         let lit = light(&b, &constant_light(bands, l), s).unwrap();
         let cap = zonal::cap_zh(bands, PI / 2.0).unwrap();
         let g = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(bands, s).unwrap());
         let f = |t: f64| -> f64 {
             let p = prt_core::sh::legendre::legendre_all(bands, t);
-            (0..bands).map(|k| l * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k]).sum()
+            (0..bands)
+                .map(|k| l * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k])
+                .sum()
         };
         let ev = Evaluator64::new(bands).unwrap();
         let (mut y, mut ml) = (vec![0.0; bands * bands], vec![[0.0; 3]; bands * bands]);
         let (mut hits, mut worst) = (0, 0.0f64);
         for py in 0..30 {
             for px in 0..40 {
-                let Ok(smp) = primary(&b, &tracer, &cam, px as f64 + 0.5, py as f64 + 0.5) else { continue };
+                let Ok(smp) = primary(&b, &tracer, &cam, px as f64 + 0.5, py as f64 + 0.5) else {
+                    continue;
+                };
                 hits += 1;
-                let got = shade(&b, &lit, Quantity::Exit { diffuse: false, glossy: Some(1.0) }, &smp, &ev, &mut y, &mut ml)[0];
+                let got = shade(
+                    &b,
+                    &lit,
+                    Quantity::Exit {
+                        diffuse: false,
+                        glossy: Some(1.0),
+                    },
+                    &smp,
+                    &ev,
+                    &mut y,
+                    &mut ml,
+                )[0];
                 let r = 2.0 * smp.normal.dot(smp.view) * smp.normal - smp.view;
                 let want: f64 = (0..3)
-                    .map(|k| smp.weights[k] * f(Vec3::from(b.corner_normals[smp.tri as usize][k]).as_dvec3().dot(r.normalize()).clamp(-1.0, 1.0)))
+                    .map(|k| {
+                        smp.weights[k]
+                            * f(Vec3::from(b.corner_normals[smp.tri as usize][k])
+                                .as_dvec3()
+                                .dot(r.normalize())
+                                .clamp(-1.0, 1.0))
+                    })
                     .sum();
                 worst = worst.max((got - want).abs() / want.abs());
             }
@@ -459,14 +589,39 @@ mod tests {
         // y_00 = 1/√4π) at every element, so at every hit. f32 transfer: 1e-6 relative.
         let (bands, rho, l) = (3, 0.6, 2.0);
         let b = sphere(bands, rho);
-        let tracer = ObvhsTracer::build(prt_core::tracer::Triangles { positions: &b.positions, indices: &b.triangles }).unwrap();
+        let tracer = ObvhsTracer::build(prt_core::tracer::Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .unwrap();
         let cam = Camera::framed(b.bounds(), Up::Z, 0.0, 0.0, 1.0, 30.0, 32, 32);
         let lit = light(&b, &constant_light(bands, l), 8.0).unwrap();
-        let p = render(&b, &tracer, &cam, &lit, Quantity::Exit { diffuse: true, glossy: None }, &Background::Constant([l as f32; 3]), 1).unwrap();
-        let obj: Vec<_> = p.rgb.iter().zip(&p.alpha).filter(|(_, a)| **a == 1.0).collect();
+        let p = render(
+            &b,
+            &tracer,
+            &cam,
+            &lit,
+            Quantity::Exit {
+                diffuse: true,
+                glossy: None,
+            },
+            &Background::Constant([l as f32; 3]),
+            1,
+        )
+        .unwrap();
+        let obj: Vec<_> = p
+            .rgb
+            .iter()
+            .zip(&p.alpha)
+            .filter(|(_, a)| **a == 1.0)
+            .collect();
         assert!(obj.len() > 400, "{}", obj.len());
         for (c, _) in obj {
-            assert!(c.iter().all(|&x| (x as f64 - rho * l).abs() < 1e-6 * rho * l), "{c:?}");
+            assert!(
+                c.iter()
+                    .all(|&x| (x as f64 - rho * l).abs() < 1e-6 * rho * l),
+                "{c:?}"
+            );
         }
     }
 
@@ -478,10 +633,17 @@ mod tests {
             let cam = Camera::framed(bounds, up, 35.0, 25.0, 1.0, 30.0, 64, 48);
             let mut edge: f64 = 0.0;
             for k in 0..8 {
-                let p = DVec3::new([bounds.0[0], bounds.1[0]][k & 1], [bounds.0[1], bounds.1[1]][(k >> 1) & 1], [bounds.0[2], bounds.1[2]][(k >> 2) & 1]);
+                let p = DVec3::new(
+                    [bounds.0[0], bounds.1[0]][k & 1],
+                    [bounds.0[1], bounds.1[1]][(k >> 1) & 1],
+                    [bounds.0[2], bounds.1[2]][(k >> 2) & 1],
+                );
                 let q = p - cam.eye;
                 let z = q.dot(cam.forward);
-                let (x, y) = (q.dot(cam.right) / z / cam.tan_h, q.dot(cam.up) / z / cam.tan_v);
+                let (x, y) = (
+                    q.dot(cam.right) / z / cam.tan_h,
+                    q.dot(cam.up) / z / cam.tan_v,
+                );
                 assert!(x.abs() <= 1.0 && y.abs() <= 1.0, "{x} {y}");
                 edge = edge.max(x.abs()).max(y.abs());
             }

@@ -23,10 +23,15 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
     let mut spans = Vec::new();
     for m in &scene.meshes {
         let v0 = positions.len();
-        spans.push(Span { vertex0: v0, triangle0: indices.len() });
+        spans.push(Span {
+            vertex0: v0,
+            triangle0: indices.len(),
+        });
         positions.extend_from_slice(&m.positions);
         if positions.len() > u32::MAX as usize {
-            return Err(ShError::Invalid("the scene has more than 2^32 points".into()));
+            return Err(ShError::Invalid(
+                "the scene has more than 2^32 points".into(),
+            ));
         }
         indices.extend(m.triangles.iter().map(|t| t.map(|i| i + v0 as u32)));
     }
@@ -55,7 +60,10 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
         }
         Normals::PerCorner(c)
     };
-    let any_face = scene.meshes.iter().any(|m| matches!(m.albedo, MeshAlbedo::Face(_)));
+    let any_face = scene
+        .meshes
+        .iter()
+        .any(|m| matches!(m.albedo, MeshAlbedo::Face(_)));
     let any_albedo = scene.meshes.iter().any(|m| m.albedo != MeshAlbedo::None);
     let albedo = if any_face {
         let mut f = Vec::with_capacity(indices.len());
@@ -65,10 +73,12 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
                 f.push(match &m.albedo {
                     MeshAlbedo::None => default,
                     MeshAlbedo::Constant(c) => *c,
-                    MeshAlbedo::Face(a) => a[corner_face[m.triangle_corners[t][0] as usize] as usize],
-                    MeshAlbedo::Vertex(a) => {
-                        std::array::from_fn(|j| tri.iter().map(|&v| a[v as usize][j]).sum::<f64>() / 3.0)
+                    MeshAlbedo::Face(a) => {
+                        a[corner_face[m.triangle_corners[t][0] as usize] as usize]
                     }
+                    MeshAlbedo::Vertex(a) => std::array::from_fn(|j| {
+                        tri.iter().map(|&v| a[v as usize][j]).sum::<f64>() / 3.0
+                    }),
                 });
             }
         }
@@ -86,7 +96,10 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
     } else {
         Albedo::Constant(default)
     };
-    Ok((BakeMesh::from_parts(positions, indices, normals, albedo)?, spans))
+    Ok((
+        BakeMesh::from_parts(positions, indices, normals, albedo)?,
+        spans,
+    ))
 }
 
 /// Original face of every face-vertex.
@@ -109,7 +122,14 @@ fn area_weighted(m: &SourceMesh) -> Vec<[f32; 3]> {
             acc[v as usize] += n;
         }
     }
-    acc.iter().map(|n| n.try_normalize().unwrap_or(glam::DVec3::Z).as_vec3().to_array()).collect()
+    acc.iter()
+        .map(|n| {
+            n.try_normalize()
+                .unwrap_or(glam::DVec3::Z)
+                .as_vec3()
+                .to_array()
+        })
+        .collect()
 }
 
 /// Splits the bake's per-point results back per prim: `vertex` interpolation where no vertex of the
@@ -142,8 +162,11 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
         let element_points: Vec<u32> = if !split {
             first[vr].to_vec()
         } else {
-            let mut cp: Vec<u32> =
-                m.face_vertex_indices.iter().map(|&v| first[span.vertex0 + v as usize]).collect();
+            let mut cp: Vec<u32> = m
+                .face_vertex_indices
+                .iter()
+                .map(|&v| first[span.vertex0 + v as usize])
+                .collect();
             for (t, corners) in m.triangle_corners.iter().enumerate() {
                 for k in 0..3 {
                     cp[corners[k] as usize] = out.points.corner_points[span.triangle0 + t][k];
@@ -196,7 +219,11 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
         });
         prims.push(PrimTransfer {
             path: m.path.clone(),
-            interpolation: if split { Interpolation::FaceVarying } else { Interpolation::Vertex },
+            interpolation: if split {
+                Interpolation::FaceVarying
+            } else {
+                Interpolation::Vertex
+            },
             channels: ch,
             transfer,
             matrix,

@@ -83,8 +83,14 @@ pub struct ShardTimings {
 
 impl Header {
     /// The header of `part`, computed by `job` for the bake `a`.
-    pub fn new(a: &BakeArgs, prep: &Prepared, job: &Bake, part: &ShardResult) -> Result<Self, CliError> {
-        let cwd = std::env::current_dir().map_err(|e| CliError::Internal(format!("current folder: {e}")))?;
+    pub fn new(
+        a: &BakeArgs,
+        prep: &Prepared,
+        job: &Bake,
+        part: &ShardResult,
+    ) -> Result<Self, CliError> {
+        let cwd = std::env::current_dir()
+            .map_err(|e| CliError::Internal(format!("current folder: {e}")))?;
         Ok(Header {
             format: "prtbake-shard".into(),
             prtbake: env!("CARGO_PKG_VERSION").into(),
@@ -108,7 +114,10 @@ impl Header {
     /// (the shard index and timings are allowed to differ, and so is the folder: the
     /// fingerprints say whether relative paths name the same files).
     pub fn differs_from(&self, other: &Header) -> Option<String> {
-        let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
+        let (a, b) = (
+            serde_json::to_value(self).ok()?,
+            serde_json::to_value(other).ok()?,
+        );
         let (a, b) = (a.as_object()?, b.as_object()?);
         for (k, va) in a {
             if matches!(k.as_str(), "timings" | "cwd") {
@@ -150,10 +159,15 @@ pub fn fingerprints(prep: &Prepared, job: &Bake) -> Result<Fingerprints, CliErro
     for p in 0..pts.len() {
         put(&pts.vertex[p].to_le_bytes());
         match pts.normal[p] {
-            Some(n) => n.to_array().iter().for_each(|x| put(&x.to_bits().to_le_bytes())),
+            Some(n) => n
+                .to_array()
+                .iter()
+                .for_each(|x| put(&x.to_bits().to_le_bytes())),
             None => put(&[0xff; 24]),
         }
-        pts.albedo[p].iter().for_each(|x| put(&x.to_bits().to_le_bytes()));
+        pts.albedo[p]
+            .iter()
+            .for_each(|x| put(&x.to_bits().to_le_bytes()));
     }
     for c in &pts.corner_points {
         c.iter().for_each(|x| put(&x.to_le_bytes()));
@@ -182,7 +196,9 @@ fn hex(x: u128) -> String {
 pub fn replay_args(a: &BakeArgs) -> Vec<String> {
     use clap::ValueEnum;
     fn name<T: ValueEnum>(v: &T) -> String {
-        v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
+        v.to_possible_value()
+            .map(|p| p.get_name().to_string())
+            .unwrap_or_default()
     }
     let BakeArgs {
         asset,
@@ -250,7 +266,8 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
     let mut pay = Vec::new();
     let f64s = |b: &mut Vec<u8>, v: &[f64]| {
         b.extend_from_slice(&(v.len() as u32).to_le_bytes());
-        v.iter().for_each(|x| b.extend_from_slice(&x.to_bits().to_le_bytes()));
+        v.iter()
+            .for_each(|x| b.extend_from_slice(&x.to_bits().to_le_bytes()));
     };
     let points: Vec<usize> = part.shard.points(part.points).collect();
     for (&p, d) in points.iter().zip(&part.direct) {
@@ -296,16 +313,24 @@ struct Cursor<'a> {
 
 impl<'a> Cursor<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.b.len()).ok_or("truncated payload")?;
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&e| e <= self.b.len())
+            .ok_or("truncated payload")?;
         let s = &self.b[self.at..end];
         self.at = end;
         Ok(s)
     }
     fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap_or_default()))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().unwrap_or_default(),
+        ))
     }
     fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap_or_default()))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or_default(),
+        ))
     }
     fn f64(&mut self) -> Result<f64, String> {
         Ok(f64::from_bits(self.u64()?))
@@ -313,7 +338,10 @@ impl<'a> Cursor<'a> {
     fn f64s(&mut self) -> Result<Vec<f64>, String> {
         let n = self.u32()? as usize;
         let raw = self.take(n.checked_mul(8).ok_or("truncated payload")?)?;
-        Ok(raw.chunks_exact(8).map(|c| f64::from_bits(u64::from_le_bytes(c.try_into().unwrap_or_default()))).collect())
+        Ok(raw
+            .chunks_exact(8)
+            .map(|c| f64::from_bits(u64::from_le_bytes(c.try_into().unwrap_or_default())))
+            .collect())
     }
 }
 
@@ -321,7 +349,12 @@ impl<'a> Cursor<'a> {
 /// error (exit 3) naming it.
 pub fn read(path: &Path) -> Result<(Header, ShardResult), CliError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
-    parse(&bytes).map_err(|m| CliError::Io(IoError::input(path, format!("not a readable prtbake shard: {m}"))))
+    parse(&bytes).map_err(|m| {
+        CliError::Io(IoError::input(
+            path,
+            format!("not a readable prtbake shard: {m}"),
+        ))
+    })
 }
 
 fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
@@ -333,7 +366,9 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap_or_default());
     if version != FORMAT_VERSION {
-        return Err(format!("format version {version}, this prtbake reads version {FORMAT_VERSION}"));
+        return Err(format!(
+            "format version {version}, this prtbake reads version {FORMAT_VERSION}"
+        ));
     }
     let (body, sum) = bytes.split_at(bytes.len() - 16);
     if XxHash3_128::oneshot(body).to_le_bytes() != sum {
@@ -365,10 +400,21 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
             .chunks_exact(12)
             .map(|r| {
                 let q = u32::from_le_bytes(r[..4].try_into().unwrap_or_default());
-                (q, f64::from_bits(u64::from_le_bytes(r[4..].try_into().unwrap_or_default())))
+                (
+                    q,
+                    f64::from_bits(u64::from_le_bytes(r[4..].try_into().unwrap_or_default())),
+                )
             })
             .collect();
-        direct.push(PointDirect { u, se, hits, samples, rays, tracer_seconds, seconds });
+        direct.push(PointDirect {
+            u,
+            se,
+            hits,
+            samples,
+            rays,
+            tracer_seconds,
+            seconds,
+        });
     }
     let mut glossy = Vec::new();
     if header.glossy_len > 0 {
@@ -379,7 +425,13 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
             let rays = c.u64()?;
             let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
             let (m, se) = (c.f64s()?, c.f64s()?);
-            glossy.push(PointGlossy { m, se, rays, tracer_seconds, seconds });
+            glossy.push(PointGlossy {
+                m,
+                se,
+                rays,
+                tracer_seconds,
+                seconds,
+            });
         }
     }
     if c.at != pay.len() {

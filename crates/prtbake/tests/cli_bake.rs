@@ -9,7 +9,9 @@ fn bin() -> Command {
 }
 
 fn asset(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(p)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/assets")
+        .join(p)
 }
 
 /// A constant 512 x 256 lat-long probe of radiance 1: its SH is `c00 = sqrt(4π)` to 1e-12, the
@@ -82,7 +84,15 @@ fn open_box_obj(dir: &Path, n: usize, extra: &str) -> PathBuf {
         for j in 0..n {
             for i in 0..n {
                 let k = base + j * (n + 1) + i;
-                t += &format!("f {} {} {}\nf {} {} {}\n", k, k + 1, k + n + 2, k, k + n + 2, k + n + 1);
+                t += &format!(
+                    "f {} {} {}\nf {} {} {}\n",
+                    k,
+                    k + 1,
+                    k + n + 2,
+                    k,
+                    k + n + 2,
+                    k + n + 1
+                );
             }
         }
         base += (n + 1) * (n + 1);
@@ -94,12 +104,20 @@ fn open_box_obj(dir: &Path, n: usize, extra: &str) -> PathBuf {
 }
 
 fn ok_json(out: &Output, path: &Path) -> serde_json::Value {
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&std::fs::read(path).unwrap()).expect("valid JSON")
 }
 
 fn f64s(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 #[test]
@@ -164,7 +182,11 @@ fn cow_result_layout_determinism_and_threads() {
             .arg(&o)
             .output()
             .unwrap();
-        assert!(r.status.success(), "stderr: {}", String::from_utf8_lossy(&r.stderr));
+        assert!(
+            r.status.success(),
+            "stderr: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
         std::fs::read(&o).unwrap()
     };
     let a = bake("a.json", "7", "2");
@@ -176,9 +198,17 @@ fn cow_result_layout_determinism_and_threads() {
     assert!(a != e, "another seed gives other samples");
 
     let v: serde_json::Value = serde_json::from_slice(&a).unwrap();
-    let (np, nc, ch) = (v["points"].as_u64().unwrap() as usize, 9, v["channels"].as_u64().unwrap() as usize);
+    let (np, nc, ch) = (
+        v["points"].as_u64().unwrap() as usize,
+        9,
+        v["channels"].as_u64().unwrap() as usize,
+    );
     assert_eq!(v["format"], "prtbake-transfer-json-1");
-    assert_eq!((v["bands"].as_u64(), ch), (Some(3), 1), "grey albedo: scalar transfer");
+    assert_eq!(
+        (v["bands"].as_u64(), ch),
+        (Some(3), 1),
+        "grey albedo: scalar transfer"
+    );
     assert_eq!(v["point_vertex"].as_array().unwrap().len(), np);
     assert_eq!(v["corner_points"].as_array().unwrap().len(), 5804);
     assert!(np >= 2904);
@@ -190,7 +220,10 @@ fn cow_result_layout_determinism_and_threads() {
     );
     assert_eq!(v["probe_sh"].as_array().unwrap().len(), nc);
     assert_eq!(v["exit_radiance"].as_array().unwrap().len(), np);
-    assert!(v["report"]["timings"].is_null(), "wall times would make the file non-deterministic");
+    assert!(
+        v["report"]["timings"].is_null(),
+        "wall times would make the file non-deterministic"
+    );
     assert!(v["report"]["rays"].as_u64().unwrap() > 0);
     // Every number finite, exit radiance non-negative up to the SH ringing of a 3-band probe.
     assert!(f64s(&v["transfer"]).iter().all(|x| x.is_finite()));
@@ -208,11 +241,27 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
     let tri = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
     let cases: Vec<(PathBuf, PathBuf, i32)> = vec![
         (d.path().join("missing.off"), d.path().join("o1.json"), 3),
-        (write("nan.off", "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"), d.path().join("o2.json"), 4),
+        (
+            write("nan.off", "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"),
+            d.path().join("o2.json"),
+            4,
+        ),
         // prt-io rejects an out-of-range OFF index while parsing: a corrupt file (3).
-        (write("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n"), d.path().join("o3.json"), 3),
-        (write("empty.off", "OFF\n0 0 0\n"), d.path().join("o4.json"), 4),
-        (write("ok.off", tri), d.path().join("no/such/folder/o5.json"), 5),
+        (
+            write("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n"),
+            d.path().join("o3.json"),
+            3,
+        ),
+        (
+            write("empty.off", "OFF\n0 0 0\n"),
+            d.path().join("o4.json"),
+            4,
+        ),
+        (
+            write("ok.off", tri),
+            d.path().join("no/such/folder/o5.json"),
+            5,
+        ),
         (write("ok2.off", tri), d.path().to_path_buf(), 5),
     ];
     for (mesh, out, code) in cases {
@@ -233,10 +282,22 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         }
     }
     // Nothing but the inputs (no temporary files left behind either).
-    let mut names: Vec<String> =
-        std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut names: Vec<String> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
     names.sort();
-    assert_eq!(names, ["empty.off", "nan.off", "ok.off", "ok2.off", "range.off", "white.exr"]);
+    assert_eq!(
+        names,
+        [
+            "empty.off",
+            "nan.off",
+            "ok.off",
+            "ok2.off",
+            "range.off",
+            "white.exr"
+        ]
+    );
 }
 
 #[test]
@@ -252,7 +313,16 @@ fn degenerate_triangles_are_counted_in_the_report() {
         .arg(&mesh)
         .arg("--probe")
         .arg(&probe)
-        .args(["-q", "--bands", "2", "--samples", "16", "--transfer", "shadowed", "-o"])
+        .args([
+            "-q",
+            "--bands",
+            "2",
+            "--samples",
+            "16",
+            "--transfer",
+            "shadowed",
+            "-o",
+        ])
         .arg(&o)
         .arg("--report")
         .arg(&rep)
@@ -260,7 +330,14 @@ fn degenerate_triangles_are_counted_in_the_report() {
         .unwrap();
     let v = ok_json(&r, &o);
     let b = &v["report"]["tracer_build"];
-    assert_eq!((b["dropped_degenerate"].as_u64(), b["dropped_invalid"].as_u64()), (Some(2), Some(0)), "{b}");
+    assert_eq!(
+        (
+            b["dropped_degenerate"].as_u64(),
+            b["dropped_invalid"].as_u64()
+        ),
+        (Some(2), Some(0)),
+        "{b}"
+    );
     assert_eq!(b["triangles"].as_u64(), Some(5 * 8));
     // The separate report carries the timings the result file leaves out.
     let rv: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
@@ -293,20 +370,31 @@ fn converge_error_falls_with_samples_and_files_parse() {
         .arg(&prefix)
         .output()
         .unwrap();
-    assert!(r.status.success(), "stderr: {}", String::from_utf8_lossy(&r.stderr));
+    assert!(
+        r.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&r.stderr)
+    );
     let csv = std::fs::read_to_string(d.path().join("conv.csv")).unwrap();
     let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
     assert_eq!(rows[0][0], "strategy");
     assert_eq!(rows.len(), 7, "{csv}");
     assert!(rows.iter().all(|r| r.len() == 10));
-    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("conv.json")).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("conv.json")).unwrap()).unwrap();
     let runs = json["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 6);
     for strategy in ["sobol", "random"] {
-        let e: Vec<f64> =
-            runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["transfer_rms"].as_f64().unwrap()).collect();
-        let x: Vec<f64> =
-            runs.iter().filter(|r| r["strategy"] == strategy).map(|r| r["exit_rms"].as_f64().unwrap()).collect();
+        let e: Vec<f64> = runs
+            .iter()
+            .filter(|r| r["strategy"] == strategy)
+            .map(|r| r["transfer_rms"].as_f64().unwrap())
+            .collect();
+        let x: Vec<f64> = runs
+            .iter()
+            .filter(|r| r["strategy"] == strategy)
+            .map(|r| r["exit_rms"].as_f64().unwrap())
+            .collect();
         // 16x the samples: at least 1/sqrt(16) = 1/4 less error for Monte Carlo (less for the
         // scrambled net); asserted with a factor 2 of slack for the noise of the error itself.
         assert!(e[2] < 0.5 * e[0] && e[0] > 0.0, "{strategy}: {e:?}");
@@ -315,14 +403,22 @@ fn converge_error_falls_with_samples_and_files_parse() {
         assert!(json["reference"]["stderr_rms"].as_f64().unwrap() < 0.5 * e[2]);
     }
     // CSV and JSON agree on the first run (serde_json's default float parser is off by an ulp).
-    let (c, j) = (rows[1][4].parse::<f64>().unwrap(), runs[0]["transfer_rms"].as_f64().unwrap());
+    let (c, j) = (
+        rows[1][4].parse::<f64>().unwrap(),
+        runs[0]["transfer_rms"].as_f64().unwrap(),
+    );
     assert!((c - j).abs() <= 1e-15 * j, "{c} vs {j}");
     // A real PNG of the documented size that is not blank.
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(d.path().join("conv.png")).unwrap()));
+    let dec = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(d.path().join("conv.png")).unwrap(),
+    ));
     let mut rd = dec.read_info().unwrap();
     let mut buf = vec![0; rd.output_buffer_size().unwrap()];
     let info = rd.next_frame(&mut buf).unwrap();
     assert_eq!((info.width, info.height), (900, 600));
-    let dark = buf.chunks_exact(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+    let dark = buf
+        .chunks_exact(3)
+        .filter(|p| p.iter().all(|&c| c < 100))
+        .count();
     assert!(dark > 1000, "{dark} dark pixels: labels and axes missing");
 }

@@ -7,7 +7,10 @@ fn prtbake() -> Command {
     Command::new(env!("CARGO_BIN_EXE_prtbake"))
 }
 
-const PROBE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/assets/probes/studio.exr");
+const PROBE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../tests/assets/probes/studio.exr"
+);
 
 /// A closed tetrahedron (OFF) so that every point is traced.
 const TET: &str = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
@@ -19,21 +22,45 @@ fn off_to_flattened_usda() {
     std::fs::write(&mesh, TET).unwrap();
     let out = d.path().join("tet.usda");
     let r = prtbake()
-        .args(["bake", mesh.to_str().unwrap(), "--probe", PROBE, "-q", "--bands", "2", "--samples", "16"])
+        .args([
+            "bake",
+            mesh.to_str().unwrap(),
+            "--probe",
+            PROBE,
+            "-q",
+            "--bands",
+            "2",
+            "--samples",
+            "16",
+        ])
         .args(["--transfer", "unshadowed", "-o", out.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let t = std::fs::read_to_string(&out).unwrap();
     assert!(t.starts_with("#usda 1.0\n"));
-    assert!(t.contains("def Xform \"Root\"") && t.contains("def Mesh \"Mesh\""), "{t}");
+    assert!(
+        t.contains("def Xform \"Root\"") && t.contains("def Mesh \"Mesh\""),
+        "{t}"
+    );
     assert!(t.contains("uniform token subdivisionScheme = \"none\""));
     assert!(t.contains("defaultPrim = \"Root\""));
     assert!(!t.contains("subLayers"));
     // Flat faces, computed normals: vertices are not split (area-weighted vertex normals), so
     // vertex interpolation with 4 points x 4 coefficients.
-    let line = t.lines().find(|l| l.contains("float[] primvars:prt:transfer")).unwrap();
-    let n = line.split('[').nth(2).unwrap().split(']').next().unwrap().split(',').count();
+    let line = t
+        .lines()
+        .find(|l| l.contains("float[] primvars:prt:transfer"))
+        .unwrap();
+    let n = line
+        .split('[')
+        .nth(2)
+        .unwrap()
+        .split(']')
+        .next()
+        .unwrap()
+        .split(',')
+        .count();
     assert_eq!(n, 16, "{line}");
     assert!(t.contains("interpolation = \"vertex\""));
     assert!(!t.contains("inf") && !t.contains("NaN"));
@@ -46,7 +73,15 @@ fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     std::fs::write(&mesh, TET).unwrap();
     let run = |out: &str, extra: &[&str]| {
         prtbake()
-            .args(["bake", mesh.to_str().unwrap(), "--probe", PROBE, "-q", "--samples", "4"])
+            .args([
+                "bake",
+                mesh.to_str().unwrap(),
+                "--probe",
+                PROBE,
+                "-q",
+                "--samples",
+                "4",
+            ])
             .args(["-o", d.path().join(out).to_str().unwrap()])
             .args(extra)
             .output()
@@ -57,8 +92,13 @@ fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     assert!(String::from_utf8_lossy(&r.stderr).contains(".usda, .usd or .json"));
     let r = run("x.usda", &["--prim", "/A"]);
     assert_eq!(r.status.code(), Some(3));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("tet.off: --prim applies to USD assets only"));
-    let names: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("tet.off: --prim applies to USD assets only")
+    );
+    let names: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names, vec![std::ffi::OsString::from("tet.off")]);
 }
 
@@ -116,8 +156,24 @@ fn instanced_meshes_shadow_and_flatten_gets_their_transfer() {
     std::fs::write(&asset, INSTANCED).unwrap();
     let bake = |out: &str, extra: &[&str]| {
         let r = prtbake()
-            .args(["bake", asset.to_str().unwrap(), "--probe", PROBE, "--bands", "2", "--samples", "4096"])
-            .args(["--transfer", "shadowed", "--albedo", "1", "-o", d.path().join(out).to_str().unwrap()])
+            .args([
+                "bake",
+                asset.to_str().unwrap(),
+                "--probe",
+                PROBE,
+                "--bands",
+                "2",
+                "--samples",
+                "4096",
+            ])
+            .args([
+                "--transfer",
+                "shadowed",
+                "--albedo",
+                "1",
+                "-o",
+                d.path().join(out).to_str().unwrap(),
+            ])
             .args(extra)
             .output()
             .unwrap();
@@ -129,23 +185,39 @@ fn instanced_meshes_shadow_and_flatten_gets_their_transfer() {
     // its centre: four corner rectangles A = B = 1, F = 4 (1/2pi) 2 (1/sqrt 2) atan(1/sqrt 2)
     // (Howell's catalogue, B-3). The other card, 40 away, adds ~2e-5 (below the tolerance).
     bake("instanced.json", &[]);
-    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(d.path().join("instanced.json")).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("instanced.json")).unwrap()).unwrap();
     let f = 4.0 / (2.0 * std::f64::consts::PI) * 2.0 / 2f64.sqrt() * (1.0 / 2f64.sqrt()).atan();
     let y00 = 0.5 / std::f64::consts::PI.sqrt();
-    let pv: Vec<u64> = j["point_vertex"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    let pv: Vec<u64> = j["point_vertex"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
     for v in [0u64, 1] {
         let p = pv.iter().position(|&x| x == v).unwrap();
         let t00 = j["transfer"][p * 4].as_f64().unwrap();
         let se = j["transfer_error"][p].as_f64().unwrap();
         // 5 standard errors of the bake's own estimate (about 1.6e-3 at 4096 samples).
-        assert!((t00 - y00 * (1.0 - f)).abs() < 5.0 * se + 1e-4, "vertex {v}: {t00} vs {} (se {se})", y00 * (1.0 - f));
+        assert!(
+            (t00 - y00 * (1.0 - f)).abs() < 5.0 * se + 1e-4,
+            "vertex {v}: {t00} vs {} (se {se})",
+            y00 * (1.0 - f)
+        );
         assert!(se > 0.0 && se < 5e-3, "{se}");
     }
     // An override layer cannot hold an instance's own primvars: the ground only, and a warning.
     let log = bake("over.usda", &[]);
-    assert!(log.contains("2 instanced mesh(es)") && log.contains("--flatten"), "{log}");
+    assert!(
+        log.contains("2 instanced mesh(es)") && log.contains("--flatten"),
+        "{log}"
+    );
     let t = std::fs::read_to_string(d.path().join("over.usda")).unwrap();
-    assert!(t.contains("over \"Ground\"") && !t.contains("\"CardA\"") && !t.contains("\"Card\""), "{t}");
+    assert!(
+        t.contains("over \"Ground\"") && !t.contains("\"CardA\"") && !t.contains("\"Card\""),
+        "{t}"
+    );
     // A flattened stage de-instances: every instance's card gets its own transfer.
     bake("flat.usda", &["--flatten"]);
     let t = std::fs::read_to_string(d.path().join("flat.usda")).unwrap();

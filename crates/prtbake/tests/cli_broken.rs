@@ -30,7 +30,12 @@ fn table(readme: &str, first: &str) -> Vec<Vec<String>> {
             if l.starts_with("|---") {
                 continue;
             }
-            rows.push(l.trim_matches('|').split(" | ").map(|c| c.trim().to_string()).collect());
+            rows.push(
+                l.trim_matches('|')
+                    .split(" | ")
+                    .map(|c| c.trim().to_string())
+                    .collect(),
+            );
         }
     }
     rows
@@ -38,7 +43,10 @@ fn table(readme: &str, first: &str) -> Vec<Vec<String>> {
 
 /// The names in a folder, sorted.
 fn listing(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut v: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
     v.sort();
     v
 }
@@ -69,9 +77,17 @@ fn run_one(args: &[&str], ext: &str, existing: bool, check: &dyn Fn(&Output, &st
         let o = c.output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
         check(&o, &err);
-        assert_eq!(listing(d.path()), before, "{args:?}: files appeared in the output folder; stderr: {err}");
+        assert_eq!(
+            listing(d.path()),
+            before,
+            "{args:?}: files appeared in the output folder; stderr: {err}"
+        );
         if existing {
-            assert_eq!(std::fs::read(&out).unwrap(), PREVIOUS, "{args:?}: the existing output changed");
+            assert_eq!(
+                std::fs::read(&out).unwrap(),
+                PREVIOUS,
+                "{args:?}: the existing output changed"
+            );
         }
     }
 }
@@ -87,28 +103,62 @@ fn every_corpus_file_fails_cleanly() {
     let oiio = cfg!(feature = "oiio");
     let mut runs = 0;
     for r in &rows {
-        let [file, kind, fault, code, msg, msg_oiio] = r.as_slice() else { panic!("bad manifest row {r:?}") };
+        let [file, kind, fault, code, msg, msg_oiio] = r.as_slice() else {
+            panic!("bad manifest row {r:?}")
+        };
         let path = p(file);
         let code: i32 = code.parse().unwrap();
-        let frag = if oiio && kind == "probe" { msg_oiio } else { msg };
+        let frag = if oiio && kind == "probe" {
+            msg_oiio
+        } else {
+            msg
+        };
         let check = |o: &Output, err: &str| {
-            assert_eq!(o.status.code(), Some(code), "{file} ({fault}): stderr: {err}");
+            assert_eq!(
+                o.status.code(),
+                Some(code),
+                "{file} ({fault}): stderr: {err}"
+            );
             assert!(!err.contains("panicked"), "{file}: {err}");
             if code != 0 {
-                assert!(err.contains(file.as_str()), "{file}: stderr does not name the file: {err}");
-                assert!(err.contains(frag.as_str()), "{file}: expected '{frag}' in: {err}");
+                assert!(
+                    err.contains(file.as_str()),
+                    "{file}: stderr does not name the file: {err}"
+                );
+                assert!(
+                    err.contains(frag.as_str()),
+                    "{file}: expected '{frag}' in: {err}"
+                );
             }
         };
         let bake = |asset: &str, probe: &str| {
-            vec!["bake", asset, "--probe", probe, "--bands", "2", "--samples", "16", "-o", "OUT", "--report", "REPORT"]
-                .into_iter()
-                .map(str::to_string)
-                .collect::<Vec<_>>()
+            vec![
+                "bake",
+                asset,
+                "--probe",
+                probe,
+                "--bands",
+                "2",
+                "--samples",
+                "16",
+                "-o",
+                "OUT",
+                "--report",
+                "REPORT",
+            ]
+            .into_iter()
+            .map(str::to_string)
+            .collect::<Vec<_>>()
         };
         let mut cmds: Vec<(Vec<String>, &str)> = Vec::new();
         match kind.as_str() {
             "probe" => {
-                cmds.push((["project", &path, "--bands", "2", "-o", "OUT"].map(str::to_string).to_vec(), "json"));
+                cmds.push((
+                    ["project", &path, "--bands", "2", "-o", "OUT"]
+                        .map(str::to_string)
+                        .to_vec(),
+                    "json",
+                ));
                 cmds.push((bake(&good_mesh, &path), "usda"));
             }
             "asset" => cmds.push((bake(&path, &good_probe), "usda")),
@@ -125,8 +175,28 @@ fn every_corpus_file_fails_cleanly() {
     // The valid counterparts succeed: the failures above are the files' faults.
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("ok.usda");
-    let o = bin().args(["bake", &good_mesh, "--probe", &good_probe, "--bands", "2", "--samples", "16", "-q", "-o"]).arg(&out).output().unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args([
+            "bake",
+            &good_mesh,
+            "--probe",
+            &good_probe,
+            "--bands",
+            "2",
+            "--samples",
+            "16",
+            "-q",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(out.is_file());
 }
 
@@ -136,20 +206,44 @@ fn output_faults_fail_cleanly() {
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     let rows = table(&readme, "fault");
     let find = |key: &str| -> (i32, String) {
-        let r = rows.iter().find(|r| r[0].contains(key)).unwrap_or_else(|| panic!("no output row with '{key}'"));
+        let r = rows
+            .iter()
+            .find(|r| r[0].contains(key))
+            .unwrap_or_else(|| panic!("no output row with '{key}'"));
         (r[1].parse().unwrap(), r[2].clone())
     };
     let p = |n: &str| dir.join(n).to_string_lossy().into_owned();
     let (mesh, probe) = (p("good.off"), p("good.exr"));
     let run = |out: &Path| {
-        let b = bin().args(["bake", &mesh, "--probe", &probe, "--bands", "2", "--samples", "16", "-o"]).arg(out).output().unwrap();
-        let pr = bin().args(["project", &probe, "-o"]).arg(out.with_extension("json")).output().unwrap();
+        let b = bin()
+            .args([
+                "bake",
+                &mesh,
+                "--probe",
+                &probe,
+                "--bands",
+                "2",
+                "--samples",
+                "16",
+                "-o",
+            ])
+            .arg(out)
+            .output()
+            .unwrap();
+        let pr = bin()
+            .args(["project", &probe, "-o"])
+            .arg(out.with_extension("json"))
+            .output()
+            .unwrap();
         [b, pr]
     };
     let expect = |o: &Output, code: i32, frag: &str, what: &str| {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(code), "{what}: {err}");
-        assert!(err.contains(frag) && !err.contains("panicked"), "{what}: expected '{frag}' in {err}");
+        assert!(
+            err.contains(frag) && !err.contains("panicked"),
+            "{what}: expected '{frag}' in {err}"
+        );
     };
     // Under a regular file: fails for root too.
     let d = tempfile::tempdir().unwrap();

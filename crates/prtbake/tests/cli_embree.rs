@@ -5,12 +5,25 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn asset(p: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(p)
 }
 
 fn bake(tracer: &str, out: &std::path::Path) -> serde_json::Value {
     let st = Command::new(env!("CARGO_BIN_EXE_prtbake"))
-        .args(["bake", "--quiet", "--samples", "64", "--bands", "3", "--tracer", tracer, "--convention", "blender"])
+        .args([
+            "bake",
+            "--quiet",
+            "--samples",
+            "64",
+            "--bands",
+            "3",
+            "--tracer",
+            tracer,
+            "--convention",
+            "blender",
+        ])
         .arg(asset("tests/assets/meshes/cow.off"))
         .arg("--probe")
         .arg(asset("tests/assets/probes/courtyard.exr"))
@@ -25,14 +38,19 @@ fn bake(tracer: &str, out: &std::path::Path) -> serde_json::Value {
 /// Per point: |obvhs - other| (L2 over the coefficients) and the bake's standard error.
 fn differences(o: &serde_json::Value, e: &serde_json::Value) -> Vec<(f64, f64)> {
     assert_eq!(o["report"]["rays"], e["report"]["rays"]);
-    let (to, te) = (o["transfer"].as_array().unwrap(), e["transfer"].as_array().unwrap());
+    let (to, te) = (
+        o["transfer"].as_array().unwrap(),
+        e["transfer"].as_array().unwrap(),
+    );
     let se = e["transfer_error"].as_array().unwrap();
     assert_eq!(to.len(), te.len());
     let nc = to.len() / se.len();
     (0..se.len())
         .map(|p| {
             let d: f64 = (0..nc)
-                .map(|k| (to[p * nc + k].as_f64().unwrap() - te[p * nc + k].as_f64().unwrap()).powi(2))
+                .map(|k| {
+                    (to[p * nc + k].as_f64().unwrap() - te[p * nc + k].as_f64().unwrap()).powi(2)
+                })
                 .sum::<f64>()
                 .sqrt();
             (d, se[p].as_f64().unwrap())
@@ -64,6 +82,9 @@ fn embree_triangles_bake_matches_obvhs_within_its_error_estimate() {
     for (p, (d, s)) in differences(&o, &e).into_iter().enumerate() {
         // Plus 1e-6: bounced light is interpolated at the hit's barycentrics, which the two f32
         // kernels round differently (~1e-6), also at points whose direct part is exact (stderr 0).
-        assert!(d <= 0.25 * s + 1e-6, "point {p}: |obvhs - embree| {d:e} vs stderr {s:e}");
+        assert!(
+            d <= 0.25 * s + 1e-6,
+            "point {p}: |obvhs - embree| {d:e} vs stderr {s:e}"
+        );
     }
 }

@@ -7,7 +7,9 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 fn asset(p: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests").join(p)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests")
+        .join(p)
 }
 
 #[test]
@@ -41,17 +43,28 @@ fn interrupted_bake_leaves_nothing_behind() {
                 break;
             }
         }
-        assert!(seen.last().is_some_and(|l| l.contains("\"plan\"")), "the bake did not start: {seen:?}");
-        let st = Command::new("kill").arg(format!("-{signal}")).arg(child.id().to_string()).status().unwrap();
+        assert!(
+            seen.last().is_some_and(|l| l.contains("\"plan\"")),
+            "the bake did not start: {seen:?}"
+        );
+        let st = Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
         assert!(st.success());
         let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(130), "SIG{signal}: {rest:?}");
-        let last: serde_json::Value = serde_json::from_str(rest.last().expect("an interrupted line")).unwrap();
+        let last: serde_json::Value =
+            serde_json::from_str(rest.last().expect("an interrupted line")).unwrap();
         assert_eq!(last["event"], "interrupted");
         assert_eq!(last["exit_code"], 130);
         // Only the earlier output, byte-identical: no report, no temporary file.
-        let names: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names, ["cow_prt.usda"], "SIG{signal}");
         assert_eq!(std::fs::read(&out).unwrap(), previous);
     }

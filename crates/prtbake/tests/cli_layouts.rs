@@ -24,7 +24,11 @@ fn band1_dir(probe: &Path, layout: &str) -> [f64; 3] {
         .args(["--layout", layout, "--bands", "2", "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let c = |i: usize| v["coefficients"][i]["rgb"][0].as_f64().unwrap();
     let d = [-c(3), -c(1), c(2)];
@@ -47,12 +51,19 @@ fn cube_six_files_and_strip() {
     let dir = tempfile::tempdir().unwrap();
     let n = 16;
     let t = CubeConvention::OpenGl.texel_of_dir(n, TARGET).unwrap();
-    for (names, ext) in [(["px", "nx", "py", "ny", "pz", "nz"], "exr"), (["posx", "negx", "posy", "negy", "posz", "negz"], "exr")] {
+    for (names, ext) in [
+        (["px", "nx", "py", "ny", "pz", "nz"], "exr"),
+        (["posx", "negx", "posy", "negy", "posz", "negz"], "exr"),
+    ] {
         let sub = dir.path().join(names[0]);
         std::fs::create_dir(&sub).unwrap();
         for (f, name) in CubeFace::ALL.iter().zip(names) {
             write_exr(&sub.join(format!("sky_{name}.{ext}")), n, n, |x, y| {
-                if *f == t.face && (x, y) == (t.x, t.y) { [100.0; 3] } else { [0.0; 3] }
+                if *f == t.face && (x, y) == (t.x, t.y) {
+                    [100.0; 3]
+                } else {
+                    [0.0; 3]
+                }
             });
         }
         let d = band1_dir(&sub.join(format!("sky_{{face}}.{ext}")), "cube");
@@ -62,7 +73,11 @@ fn cube_six_files_and_strip() {
     let p = dir.path().join("strip.exr");
     write_exr(&p, 3 * n, 2 * n, |x, y| {
         let i = CubeConvention::Oiio3x2.index_of_texel(n, t);
-        if y * 3 * n + x == i { [100.0; 3] } else { [0.0; 3] }
+        if y * 3 * n + x == i {
+            [100.0; 3]
+        } else {
+            [0.0; 3]
+        }
     });
     assert!(angle(band1_dir(&p, "cube"), TARGET) < 2.0 / n as f64);
 }
@@ -75,7 +90,13 @@ fn crosses() {
         let (w, h) = cross.image_size(n);
         let (bx, by) = cross.pixel_of_dir(n, TARGET).unwrap();
         let p = dir.path().join(format!("{cross:?}.exr"));
-        write_exr(&p, w, h, |x, y| if (x, y) == (bx, by) { [50.0; 3] } else { [0.0; 3] });
+        write_exr(&p, w, h, |x, y| {
+            if (x, y) == (bx, by) {
+                [50.0; 3]
+            } else {
+                [0.0; 3]
+            }
+        });
         let d = band1_dir(&p, "cross");
         assert!(angle(d, TARGET) < 2.0 / n as f64, "{cross:?}: {d:?}");
     }
@@ -85,10 +106,19 @@ fn crosses() {
 fn angular_and_mirror_ball() {
     let dir = tempfile::tempdir().unwrap();
     let n = 128;
-    for (disk, name) in [(DiskLayout::Angular, "angular"), (DiskLayout::MirrorBall, "mirrorball")] {
+    for (disk, name) in [
+        (DiskLayout::Angular, "angular"),
+        (DiskLayout::MirrorBall, "mirrorball"),
+    ] {
         let (bx, by) = disk.texel_of_dir(n, TARGET).unwrap();
         let p = dir.path().join(format!("{name}.exr"));
-        write_exr(&p, n, n, |x, y| if (x, y) == (bx, by) { [50.0; 3] } else { [0.0; 3] });
+        write_exr(&p, n, n, |x, y| {
+            if (x, y) == (bx, by) {
+                [50.0; 3]
+            } else {
+                [0.0; 3]
+            }
+        });
         let d = band1_dir(&p, name);
         // dθ/dρ is π (angular) and 2/√(1-ρ²) <= 3 here (mirror ball): within 3 pitches 2/N.
         assert!(angle(d, TARGET) < 3.0 * 2.0 / n as f64, "{name}: {d:?}");

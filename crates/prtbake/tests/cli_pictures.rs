@@ -11,7 +11,11 @@ fn bin() -> Command {
 }
 
 fn ok(o: Output) -> Output {
-    assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     o
 }
 
@@ -25,7 +29,13 @@ fn conv_of(name: &str) -> LatLongConvention {
 }
 
 /// Writes a `w x h` lat-long RGB EXR whose texel `(x, y)` is `f(direction of its centre)`.
-fn write_probe(path: &Path, w: usize, h: usize, conv: LatLongConvention, f: impl Fn([f64; 3]) -> [f64; 3] + Sync) {
+fn write_probe(
+    path: &Path,
+    w: usize,
+    h: usize,
+    conv: LatLongConvention,
+    f: impl Fn([f64; 3]) -> [f64; 3] + Sync,
+) {
     exr::prelude::write_rgb_file(path, w, h, |x, y| {
         let v = f(conv.dir_of_texel(w, h, x, y)).map(|c| c as f32);
         (v[0], v[1], v[2])
@@ -56,7 +66,11 @@ fn band_limited(d: [f64; 3]) -> [f64; 3] {
     for (k, yk) in y.iter().enumerate() {
         for (ch, vc) in v.iter_mut().enumerate() {
             // DC 12, 14, 10; the rest a fixed pattern of size <= 0.9.
-            let c = if k == 0 { [12.0, 14.0, 10.0][ch] } else { 0.9 * (((7 * k + 3 * ch) % 11) as f64 / 5.0 - 1.0) };
+            let c = if k == 0 {
+                [12.0, 14.0, 10.0][ch]
+            } else {
+                0.9 * (((7 * k + 3 * ch) % 11) as f64 / 5.0 - 1.0)
+            };
             *vc += c * yk;
         }
     }
@@ -64,7 +78,10 @@ fn band_limited(d: [f64; 3]) -> [f64; 3] {
 }
 
 fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    a.iter().zip(b).flat_map(|(p, q)| (0..3).map(move |k| (p[k] as f64 - q[k] as f64).abs())).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] as f64 - q[k] as f64).abs()))
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -80,14 +97,24 @@ fn band_limited_probe_is_reconstructed_to_the_midpoint_rule_error() {
     let dir = tempfile::tempdir().unwrap();
     for conv in ["openexr", "renderman", "blender"] {
         let mut errs = Vec::new();
-        for (w, h, bands, bound) in
-            [(128, 64, "4", 4.1e-3), (256, 128, "4", 1.03e-3), (256, 128, "6", 2.7e-3), (512, 256, "4", 2.6e-4)]
-        {
+        for (w, h, bands, bound) in [
+            (128, 64, "4", 4.1e-3),
+            (256, 128, "4", 1.03e-3),
+            (256, 128, "6", 2.7e-3),
+            (512, 256, "4", 2.6e-4),
+        ] {
             let p = dir.path().join(format!("bl_{conv}_{w}.exr"));
             write_probe(&p, w, h, conv_of(conv), band_limited);
             let input = read_exr(&p);
-            let lo = input.pixels.iter().flat_map(|c| c.iter()).fold(f32::INFINITY, |m, &v| m.min(v));
-            assert!(lo > 1.0, "the test probe must be positive (the reader zeroes negatives): {lo}");
+            let lo = input
+                .pixels
+                .iter()
+                .flat_map(|c| c.iter())
+                .fold(f32::INFINITY, |m, &v| m.min(v));
+            assert!(
+                lo > 1.0,
+                "the test probe must be positive (the reader zeroes negatives): {lo}"
+            );
             let out = dir.path().join(format!("rec_{conv}_{w}_{bands}.exr"));
             ok(bin()
                 .arg("project")
@@ -100,11 +127,17 @@ fn band_limited_probe_is_reconstructed_to_the_midpoint_rule_error() {
             assert_eq!((rec.width, rec.height), (w, h));
             let e = max_abs_diff(&rec.pixels, &input.pixels);
             eprintln!("{conv} {w}x{h} bands {bands}: max error {e:.3e}");
-            assert!(e < bound, "{conv} {w}x{h} bands {bands}: max error {e:.3e} >= {bound:.1e}");
+            assert!(
+                e < bound,
+                "{conv} {w}x{h} bands {bands}: max error {e:.3e} >= {bound:.1e}"
+            );
             errs.push(e);
         }
         for ratio in [errs[0] / errs[1], errs[1] / errs[3]] {
-            assert!((3.9..=4.1).contains(&ratio), "{conv}: error ratio {ratio} for half the texel size, not O(h^2)");
+            assert!(
+                (3.9..=4.1).contains(&ratio),
+                "{conv}: error ratio {ratio} for half the texel size, not O(h^2)"
+            );
         }
     }
 }
@@ -112,7 +145,9 @@ fn band_limited_probe_is_reconstructed_to_the_midpoint_rule_error() {
 /// Texel `(x, y)` of the largest luminance.
 fn argmax(px: &[[f32; 3]], w: usize) -> (usize, usize) {
     let lum = |p: &[f32; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-    let i = (0..px.len()).max_by(|&a, &b| lum(&px[a]).total_cmp(&lum(&px[b]))).unwrap();
+    let i = (0..px.len())
+        .max_by(|&a, &b| lum(&px[a]).total_cmp(&lum(&px[b])))
+        .unwrap();
     (i % w, i / w)
 }
 
@@ -137,12 +172,22 @@ fn reconstruction_keeps_size_and_orientation() {
         });
         assert_eq!(argmax(&read_exr(&p).pixels, w), (x0, y0));
         for window in ["none", "hann", "auto"] {
-            let (exr, png) =
-                (dir.path().join(format!("r_{conv}_{window}.exr")), dir.path().join(format!("r_{conv}_{window}.png")));
+            let (exr, png) = (
+                dir.path().join(format!("r_{conv}_{window}.exr")),
+                dir.path().join(format!("r_{conv}_{window}.png")),
+            );
             ok(bin()
                 .arg("project")
                 .arg(&p)
-                .args(["--bands", "8", "--convention", conv, "--window", window, "--reconstruct"])
+                .args([
+                    "--bands",
+                    "8",
+                    "--convention",
+                    conv,
+                    "--window",
+                    window,
+                    "--reconstruct",
+                ])
                 .arg(&exr)
                 .arg("--png")
                 .arg(&png)
@@ -153,8 +198,12 @@ fn reconstruction_keeps_size_and_orientation() {
             assert_eq!(argmax(&rec.pixels, w), (x0, y0), "{conv} window {window}");
             let (pw, ph, px) = read_png(&png);
             assert_eq!((pw, ph), (w, h));
-            let at = |x: usize, y: usize| px[3 * (y * w + x)] as u32 + px[3 * (y * w + x) + 1] as u32;
-            assert!(at(x0, y0) > at((x0 + w / 2) % w, h - 1 - y0) + 100, "{conv} {window}: spot not bright in the PNG");
+            let at =
+                |x: usize, y: usize| px[3 * (y * w + x)] as u32 + px[3 * (y * w + x) + 1] as u32;
+            assert!(
+                at(x0, y0) > at((x0 + w / 2) % w, h - 1 - y0) + 100,
+                "{conv} {window}: spot not bright in the PNG"
+            );
         }
     }
 }
@@ -211,7 +260,11 @@ fn strip_has_seven_panels_and_shows_ringing_in_magenta() {
         assert!(String::from_utf8_lossy(&o.stdout).contains("wrote"));
         let (w, h, px) = read_png(&out);
         assert_eq!((w, h), (sw, sh));
-        counts.push((0..7).map(|k| magenta(&px, w, panel_x(k), panel_x(k) + pw, 22, 22 + pw / 2)).collect::<Vec<_>>());
+        counts.push(
+            (0..7)
+                .map(|k| magenta(&px, w, panel_x(k), panel_x(k) + pw, 22, 22 + pw / 2))
+                .collect::<Vec<_>>(),
+        );
     }
     // The original and the 1-band panel (a constant, positive) never ring; 2..6 bands do
     // without a window (a 0.08 rad spot is far from band-limited), and not at all with `auto`.
@@ -225,15 +278,26 @@ fn strip_has_seven_panels_and_shows_ringing_in_magenta() {
 fn plots_write_decodable_pngs() {
     let dir = tempfile::tempdir().unwrap();
     let k = dir.path().join("kernel.png");
-    ok(bin().args(["plot", "kernel", "--bands", "3,5,9", "-o"]).arg(&k).output().unwrap());
+    ok(bin()
+        .args(["plot", "kernel", "--bands", "3,5,9", "-o"])
+        .arg(&k)
+        .output()
+        .unwrap());
     let (w, h, px) = read_png(&k);
     assert_eq!((w, h), (1300, 600));
     // Not blank: the curves put plenty of non-white pixels on the canvas.
-    let ink = px.chunks_exact(3).filter(|p| p.iter().any(|&c| c < 128)).count();
+    let ink = px
+        .chunks_exact(3)
+        .filter(|p| p.iter().any(|&c| c < 128))
+        .count();
     assert!(ink > 5000, "{ink} dark pixels");
 
     let b = dir.path().join("basis.png");
-    ok(bin().args(["plot", "basis", "--bands", "3", "--panel", "64", "-o"]).arg(&b).output().unwrap());
+    ok(bin()
+        .args(["plot", "basis", "--bands", "3", "--panel", "64", "-o"])
+        .arg(&b)
+        .output()
+        .unwrap());
     let (w, h, px) = read_png(&b);
     // 2n-1 columns by n rows of panels, each with an 18-pixel label row, under a 54-pixel title.
     assert_eq!((w, h), (5 * 64, 54 + 3 * (64 + 18)));
@@ -245,7 +309,10 @@ fn plots_write_decodable_pngs() {
     };
     let (top, bottom) = (col(32, 16), col(32, 48));
     assert!(top[1] > top[0] + 40, "top of y_10 should be green: {top:?}");
-    assert!(bottom[0] > bottom[1] + 40, "bottom of y_10 should be red: {bottom:?}");
+    assert!(
+        bottom[0] > bottom[1] + 40,
+        "bottom of y_10 should be red: {bottom:?}"
+    );
 }
 
 fn fails_with(args: &[&OsStr], code: i32, needle: &str) {
@@ -267,25 +334,112 @@ fn bad_picture_arguments_error_cleanly() {
     let os = |s: &str| PathBuf::from(s).into_os_string();
     let out = d.join("o.png");
     let (p, o) = (probe.as_os_str(), out.as_os_str());
-    fails_with(&[&os("plot"), &os("kernel"), &os("--bands"), &os("0"), &os("-o"), o], 2, "band counts");
-    fails_with(&[&os("plot"), &os("kernel"), &os("--bands"), &os("3,x"), &os("-o"), o], 2, "invalid value");
-    fails_with(&[&os("plot"), &os("basis"), &os("--bands"), &os("9"), &os("-o"), o], 2, "1..=8");
-    fails_with(&[&os("plot"), &os("basis"), &os("--panel"), &os("8"), &os("-o"), o], 2, "32..=512");
+    fails_with(
+        &[
+            &os("plot"),
+            &os("kernel"),
+            &os("--bands"),
+            &os("0"),
+            &os("-o"),
+            o,
+        ],
+        2,
+        "band counts",
+    );
+    fails_with(
+        &[
+            &os("plot"),
+            &os("kernel"),
+            &os("--bands"),
+            &os("3,x"),
+            &os("-o"),
+            o,
+        ],
+        2,
+        "invalid value",
+    );
+    fails_with(
+        &[
+            &os("plot"),
+            &os("basis"),
+            &os("--bands"),
+            &os("9"),
+            &os("-o"),
+            o,
+        ],
+        2,
+        "1..=8",
+    );
+    fails_with(
+        &[
+            &os("plot"),
+            &os("basis"),
+            &os("--panel"),
+            &os("8"),
+            &os("-o"),
+            o,
+        ],
+        2,
+        "32..=512",
+    );
     fails_with(&[&os("plot"), &os("kernel")], 2, "--output");
     fails_with(
-        &[&os("project"), cube.as_os_str(), &os("--layout"), &os("cube"), &os("--png"), o],
+        &[
+            &os("project"),
+            cube.as_os_str(),
+            &os("--layout"),
+            &os("cube"),
+            &os("--png"),
+            o,
+        ],
         2,
         "--layout latlong",
     );
-    fails_with(&[&os("project"), p, &os("--irradiance"), &os("--reconstruct-all"), o], 2, "--irradiance");
-    fails_with(&[&os("project"), p, &os("--panel-width"), &os("7"), &os("--reconstruct-all"), o], 2, "--panel-width");
+    fails_with(
+        &[
+            &os("project"),
+            p,
+            &os("--irradiance"),
+            &os("--reconstruct-all"),
+            o,
+        ],
+        2,
+        "--irradiance",
+    );
+    fails_with(
+        &[
+            &os("project"),
+            p,
+            &os("--panel-width"),
+            &os("7"),
+            &os("--reconstruct-all"),
+            o,
+        ],
+        2,
+        "--panel-width",
+    );
     assert!(!out.exists(), "no output after usage errors");
     // Unwritable outputs: exit 5, nothing left behind.
     let missing = d.join("missing/r.exr");
-    fails_with(&[&os("project"), p, &os("--reconstruct"), missing.as_os_str()], 5, "does not exist");
-    fails_with(&[&os("plot"), &os("kernel"), &os("-o"), d.as_os_str()], 5, "is a directory");
-    fails_with(&[&os("project"), p, &os("--reconstruct-all"), d.as_os_str()], 5, "is a directory");
-    let left: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    fails_with(
+        &[&os("project"), p, &os("--reconstruct"), missing.as_os_str()],
+        5,
+        "does not exist",
+    );
+    fails_with(
+        &[&os("plot"), &os("kernel"), &os("-o"), d.as_os_str()],
+        5,
+        "is a directory",
+    );
+    fails_with(
+        &[&os("project"), p, &os("--reconstruct-all"), d.as_os_str()],
+        5,
+        "is a directory",
+    );
+    let left: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(left.len(), 2, "only the two inputs remain: {left:?}");
 }
 
@@ -298,7 +452,9 @@ fn irradiance_reconstruction_of_a_constant_probe() {
     // within 1 code value.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("const.exr");
-    write_probe(&p, 64, 32, LatLongConvention::OpenExrYUp, |_| [1.0, 0.5, 0.25]);
+    write_probe(&p, 64, 32, LatLongConvention::OpenExrYUp, |_| {
+        [1.0, 0.5, 0.25]
+    });
     let (exr, png) = (dir.path().join("e.exr"), dir.path().join("e.png"));
     ok(bin()
         .arg("project")
@@ -311,8 +467,11 @@ fn irradiance_reconstruction_of_a_constant_probe() {
         .unwrap());
     let e = read_exr(&exr);
     let want = [1.0, 0.5, 0.25].map(|v| std::f64::consts::PI * v);
-    let dev =
-        e.pixels.iter().flat_map(|c| (0..3).map(move |k| (c[k] as f64 / want[k] - 1.0).abs())).fold(0.0, f64::max);
+    let dev = e
+        .pixels
+        .iter()
+        .flat_map(|c| (0..3).map(move |k| (c[k] as f64 / want[k] - 1.0).abs()))
+        .fold(0.0, f64::max);
     eprintln!("irradiance: max relative deviation {dev:.2e}");
     assert!(dev < 1e-3, "{dev:.2e}");
     let (w, h, px) = read_png(&png);
@@ -321,7 +480,11 @@ fn irradiance_reconstruction_of_a_constant_probe() {
     let lbar = 0.2126 + 0.7152 * 0.5 + 0.0722 * 0.25;
     let expect = [1.0, 0.5, 0.25].map(|v: f64| {
         let lin = 1.0 - (-0.6 * v / lbar).exp();
-        let s = if lin <= 0.0031308 { 12.92 * lin } else { 1.055 * lin.powf(1.0 / 2.4) - 0.055 };
+        let s = if lin <= 0.0031308 {
+            12.92 * lin
+        } else {
+            1.055 * lin.powf(1.0 / 2.4) - 0.055
+        };
         (s * 255.0 + 0.5).floor() as i32
     });
     for p in px.chunks_exact(3) {

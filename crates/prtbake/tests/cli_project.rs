@@ -8,7 +8,9 @@ fn bin() -> Command {
 }
 
 fn asset(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(p)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/assets")
+        .join(p)
 }
 
 /// Writes a lat-long RGB EXR with the given pixels (row 0 on top).
@@ -22,7 +24,11 @@ fn write_exr(path: &Path, w: usize, h: usize, px: impl Fn(usize, usize) -> [f32;
 }
 
 fn json_of(out: &std::process::Output) -> serde_json::Value {
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("valid JSON on stdout")
 }
 
@@ -36,7 +42,14 @@ fn constant_probe_projects_to_dc_only() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("white.exr");
     write_exr(&p, 512, 256, |_, _| [1.0, 2.0, 0.5]);
-    let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "4", "--json"]).output().unwrap());
+    let v = json_of(
+        &bin()
+            .arg("project")
+            .arg(&p)
+            .args(["--bands", "4", "--json"])
+            .output()
+            .unwrap(),
+    );
     // Constant radiance L projects to c00 = L sqrt(4 pi): texel solid angles are exact, so the
     // only error is f64 rounding (1e-12). Other coefficients vanish up to the midpoint rule's
     // O(h^2) error of point-sampling the basis at texel centres: c_20 ~ 2.5e-5 L at 256 rows.
@@ -46,12 +59,23 @@ fn constant_probe_projects_to_dc_only() {
         assert!((c0[k] - want * s).abs() < 1e-12, "{c0:?}");
     }
     for i in 1..16 {
-        assert!(rgb(&v, i).iter().all(|c| c.abs() < 1e-4), "coefficient {i}: {:?}", rgb(&v, i));
+        assert!(
+            rgb(&v, i).iter().all(|c| c.abs() < 1e-4),
+            "coefficient {i}: {:?}",
+            rgb(&v, i)
+        );
     }
     assert_eq!(v["bands"], 4);
     assert_eq!(v["coefficients"].as_array().unwrap().len(), 16);
     // With --irradiance the DC term is scaled by A_0 = pi.
-    let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "2", "--json", "--irradiance"]).output().unwrap());
+    let v = json_of(
+        &bin()
+            .arg("project")
+            .arg(&p)
+            .args(["--bands", "2", "--json", "--irradiance"])
+            .output()
+            .unwrap(),
+    );
     assert!((rgb(&v, 0)[0] - std::f64::consts::PI * s).abs() < 1e-11);
 }
 
@@ -72,14 +96,30 @@ fn bright_texel_lands_in_the_documented_direction() {
     ];
     for (conv, col, want) in cases {
         let p = dir.path().join(format!("dot{col}.exr"));
-        write_exr(&p, w, h, |x, y| if x == col && y == h / 2 { [1000.0; 3] } else { [0.0; 3] });
-        let v = json_of(&bin().arg("project").arg(&p).args(["--bands", "2", "--json", "--convention", conv]).output().unwrap());
+        write_exr(&p, w, h, |x, y| {
+            if x == col && y == h / 2 {
+                [1000.0; 3]
+            } else {
+                [0.0; 3]
+            }
+        });
+        let v = json_of(
+            &bin()
+                .arg("project")
+                .arg(&p)
+                .args(["--bands", "2", "--json", "--convention", conv])
+                .output()
+                .unwrap(),
+        );
         let c0 = rgb(&v, 0)[0];
         let d = [-rgb(&v, 3)[0], -rgb(&v, 1)[0], rgb(&v, 2)[0]];
         let k = 3.0f64.sqrt();
         for a in 0..3 {
             // The texel centre is half a texel (0.7 degrees) off the axis: 0.02 tolerance.
-            assert!((d[a] / (k * c0) - want[a]).abs() < 0.02, "{conv} column {col}: {d:?} vs {want:?}");
+            assert!(
+                (d[a] / (k * c0) - want[a]).abs() < 0.02,
+                "{conv} column {col}: {d:?} vs {want:?}"
+            );
         }
     }
 }
@@ -91,7 +131,15 @@ fn real_probe_text_and_json_output_file() {
     let o = bin()
         .arg("project")
         .arg(asset("probes/studio.exr"))
-        .args(["--bands", "3", "--convention", "blender", "--window", "auto", "-o"])
+        .args([
+            "--bands",
+            "3",
+            "--convention",
+            "blender",
+            "--window",
+            "auto",
+            "-o",
+        ])
         .arg(&out)
         .output()
         .unwrap();
@@ -111,14 +159,21 @@ fn real_probe_text_and_json_output_file() {
 #[test]
 fn demo_writes_its_result() {
     let dir = tempfile::tempdir().unwrap();
-    let o = bin().arg("demo").arg("--out-dir").arg(dir.path()).output().unwrap();
+    let o = bin()
+        .arg("demo")
+        .arg("--out-dir")
+        .arg(dir.path())
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("probe_sh.json")).unwrap()).unwrap();
     assert_eq!(v["coefficients"].as_array().unwrap().len(), 9);
     // The preview of the baked cow: one 480x360 panel under the 22-pixel label bar, named in
     // the summary.
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(dir.path().join("cow_preview.png")).unwrap()));
+    let dec = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(dir.path().join("cow_preview.png")).unwrap(),
+    ));
     let info = dec.read_info().unwrap();
     assert_eq!((info.info().width, info.info().height), (480, 382));
     assert!(String::from_utf8_lossy(&o.stdout).contains("cow_preview.png"));
@@ -150,7 +205,15 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     std::fs::write(&junk, b"this is not an image").unwrap();
     // (With `--features oiio` OpenImageIO reads every probe and words its own messages.)
     let oiio = cfg!(feature = "oiio");
-    fails_with(&[&os("project"), junk.as_os_str()], 3, if oiio { "not an OpenEXR file" } else { "not a readable OpenEXR" });
+    fails_with(
+        &[&os("project"), junk.as_os_str()],
+        3,
+        if oiio {
+            "not an OpenEXR file"
+        } else {
+            "not a readable OpenEXR"
+        },
+    );
     // A Radiance header without pixels (read in every build).
     let hdr = d.join("probe.hdr");
     std::fs::write(&hdr, b"#?RADIANCE\n").unwrap();
@@ -163,19 +226,56 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     }
     // NaN texels are rejected by default, accepted with --bad-pixels zero.
     let nan = d.join("nan.exr");
-    write_exr(&nan, 16, 8, |x, y| if (x, y) == (3, 2) { [f32::NAN, 0.0, 0.0] } else { [1.0; 3] });
+    write_exr(&nan, 16, 8, |x, y| {
+        if (x, y) == (3, 2) {
+            [f32::NAN, 0.0, 0.0]
+        } else {
+            [1.0; 3]
+        }
+    });
     fails_with(&[&os("project"), nan.as_os_str()], 4, "texel (3, 2)");
-    let o = bin().arg("project").arg(&nan).args(["--bad-pixels", "zero", "--json"]).output().unwrap();
+    let o = bin()
+        .arg("project")
+        .arg(&nan)
+        .args(["--bad-pixels", "zero", "--json"])
+        .output()
+        .unwrap();
     assert_eq!(json_of(&o)["pixels"]["non_finite"], 1);
     // Output path that is a directory: error, directory untouched.
     let good = d.join("good.exr");
     write_exr(&good, 16, 8, |_, _| [1.0; 3]);
-    fails_with(&[&os("project"), good.as_os_str(), &os("-o"), d.as_os_str()], 5, "is a directory");
+    fails_with(
+        &[&os("project"), good.as_os_str(), &os("-o"), d.as_os_str()],
+        5,
+        "is a directory",
+    );
     // Output into a missing folder.
     let nowhere = d.join("no/such/dir/out.json");
-    fails_with(&[&os("project"), good.as_os_str(), &os("-o"), nowhere.as_os_str()], 5, "does not exist");
+    fails_with(
+        &[
+            &os("project"),
+            good.as_os_str(),
+            &os("-o"),
+            nowhere.as_os_str(),
+        ],
+        5,
+        "does not exist",
+    );
     // A lat-long image that is not a cube map.
-    fails_with(&[&os("project"), good.as_os_str(), &os("--layout"), &os("cube")], 4, "not a cube map");
+    fails_with(
+        &[
+            &os("project"),
+            good.as_os_str(),
+            &os("--layout"),
+            &os("cube"),
+        ],
+        4,
+        "not a cube map",
+    );
     // Band count out of range.
-    fails_with(&[&os("project"), good.as_os_str(), &os("--bands"), &os("0")], 2, "--bands");
+    fails_with(
+        &[&os("project"), good.as_os_str(), &os("--bands"), &os("0")],
+        2,
+        "--bands",
+    );
 }

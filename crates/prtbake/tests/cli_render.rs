@@ -12,7 +12,11 @@ fn bin() -> Command {
 }
 
 fn ok(o: Output) -> Output {
-    assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     o
 }
 
@@ -69,8 +73,16 @@ fn write_probe(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32
 fn structured(w: usize, h: usize) -> impl Fn(usize, usize) -> [f32; 3] + Sync {
     move |x, y| {
         let d = LatLongConvention::RenderManZUp.dir_of_texel(w, h, x, y);
-        let hot = if (x * 8 / w, y * 4 / h) == (1, 1) { 20.0 } else { 0.0 };
-        [(1.0 + 0.5 * d[0] + hot) as f32, (1.2 + 0.4 * d[1] - 0.3 * d[2]) as f32, (0.8 + 0.6 * d[2] * d[2] + 0.5 * hot) as f32]
+        let hot = if (x * 8 / w, y * 4 / h) == (1, 1) {
+            20.0
+        } else {
+            0.0
+        };
+        [
+            (1.0 + 0.5 * d[0] + hot) as f32,
+            (1.2 + 0.4 * d[1] - 0.3 * d[2]) as f32,
+            (0.8 + 0.6 * d[2] * d[2] + 0.5 * hot) as f32,
+        ]
     }
 }
 
@@ -79,12 +91,23 @@ fn read_rgba(path: &Path) -> (usize, usize, Vec<[f32; 3]>, Vec<f32>) {
     use exr::prelude::*;
     let img = read_first_rgba_layer_from_file(
         path,
-        |res, _| (res.width(), res.height(), vec![[0.0f32; 4]; res.width() * res.height()]),
+        |res, _| {
+            (
+                res.width(),
+                res.height(),
+                vec![[0.0f32; 4]; res.width() * res.height()],
+            )
+        },
         |(w, _, px), p, (r, g, b, a): (f32, f32, f32, f32)| px[p.1 * *w + p.0] = [r, g, b, a],
     )
     .unwrap();
     let (w, h, px) = img.layer_data.channel_data.pixels;
-    (w, h, px.iter().map(|p| [p[0], p[1], p[2]]).collect(), px.iter().map(|p| p[3]).collect())
+    (
+        w,
+        h,
+        px.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+        px.iter().map(|p| p[3]).collect(),
+    )
 }
 
 fn read_png(path: &Path) -> (usize, usize, Vec<u8>) {
@@ -113,18 +136,46 @@ impl Scene {
     fn bake(&self, probe: &Path, conv: &str, out: &str, extra: &[&str]) -> PathBuf {
         let o = self.p(out);
         ok(bin()
-            .args(["bake", s(&self.p("sphere.off")), "--probe", s(probe), "--convention", conv, "-q", "--bands", "3"])
+            .args([
+                "bake",
+                s(&self.p("sphere.off")),
+                "--probe",
+                s(probe),
+                "--convention",
+                conv,
+                "-q",
+                "--bands",
+                "3",
+            ])
             .args(["--transfer", "unshadowed", "--albedo", "0.5", "-o", s(&o)])
             .args(extra)
             .output()
             .unwrap());
         o
     }
-    fn render(&self, baked: &[&Path], probe: &Path, conv: &str, png: &str, exr: &str, extra: &[&str]) -> Output {
+    fn render(
+        &self,
+        baked: &[&Path],
+        probe: &Path,
+        conv: &str,
+        png: &str,
+        exr: &str,
+        extra: &[&str],
+    ) -> Output {
         bin()
             .arg("render")
             .args(baked.iter().map(|b| s(b)))
-            .args(["--probe", s(probe), "--convention", conv, "-q", "-o", s(&self.p(png)), "--exr", s(&self.p(exr))])
+            .args([
+                "--probe",
+                s(probe),
+                "--convention",
+                conv,
+                "-q",
+                "-o",
+                s(&self.p(png)),
+                "--exr",
+                s(&self.p(exr)),
+            ])
             .args(extra)
             .output()
             .unwrap()
@@ -133,7 +184,11 @@ impl Scene {
 
 fn max_rel_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     let scale = a.iter().flatten().fold(0.0f32, |m, x| m.max(x.abs())) as f64;
-    a.iter().zip(b).flat_map(|(x, y)| (0..3).map(move |k| (x[k] - y[k]).abs() as f64)).fold(0.0, f64::max) / scale
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |k| (x[k] - y[k]).abs() as f64))
+        .fold(0.0, f64::max)
+        / scale
 }
 
 #[test]
@@ -150,7 +205,24 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
     write_probe(&probe, 1024, 512, |_, _| [l; 3]);
     let usd = sc.bake(&probe, "renderman", "sphere.usda", &[]);
     let json = sc.bake(&probe, "renderman", "sphere.json", &[]);
-    ok(sc.render(&[&usd], &probe, "renderman", "a.png", "a.exr", &["--width", "40", "--height", "30", "--aa", "1", "--no-labels", "--exposure", "-1"]));
+    ok(sc.render(
+        &[&usd],
+        &probe,
+        "renderman",
+        "a.png",
+        "a.exr",
+        &[
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--aa",
+            "1",
+            "--no-labels",
+            "--exposure",
+            "-1",
+        ],
+    ));
     let (w, h, rgb, alpha) = read_rgba(&sc.p("a.exr"));
     assert_eq!((w, h), (40, 30));
     let want = rho * l as f64;
@@ -159,9 +231,15 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
         match *a {
             1.0 => {
                 on += 1;
-                assert!(c.iter().all(|&x| (x as f64 - want).abs() < 1e-5 * want), "object {c:?}, want {want}");
+                assert!(
+                    c.iter().all(|&x| (x as f64 - want).abs() < 1e-5 * want),
+                    "object {c:?}, want {want}"
+                );
             }
-            0.0 => assert!(c.iter().all(|&x| (x - l).abs() < 1e-6 * l), "background {c:?}"),
+            0.0 => assert!(
+                c.iter().all(|&x| (x - l).abs() < 1e-6 * l),
+                "background {c:?}"
+            ),
             other => panic!("coverage {other} with --aa 1"),
         }
     }
@@ -174,23 +252,57 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
     assert_eq!((pw, ph), (40, 30));
     let k = 0.6 / l as f64 * 0.5;
     let srgb = |v: f64| -> f64 {
-        let e = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+        let e = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
         e * 255.0
     };
     for (i, c) in rgb.iter().enumerate() {
         for ch in 0..3 {
             let e = srgb(1.0 - (-k * c[ch] as f64).exp());
-            assert!((png[3 * i + ch] as f64 - e).abs() <= 1.0, "pixel {i}: {} vs {e}", png[3 * i + ch]);
+            assert!(
+                (png[3 * i + ch] as f64 - e).abs() <= 1.0,
+                "pixel {i}: {} vs {e}",
+                png[3 * i + ch]
+            );
         }
     }
     // The JSON route (asset re-read from its recorded path) draws the same picture (f64 transfer
     // instead of f32: 1e-6).
-    ok(sc.render(&[&json], &probe, "renderman", "b.png", "b.exr", &["--width", "40", "--height", "30", "--aa", "1", "--no-labels"]));
+    ok(sc.render(
+        &[&json],
+        &probe,
+        "renderman",
+        "b.png",
+        "b.exr",
+        &[
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--aa",
+            "1",
+            "--no-labels",
+        ],
+    ));
     let (_, _, rgb_j, alpha_j) = read_rgba(&sc.p("b.exr"));
     assert_eq!(alpha, alpha_j);
-    assert!(max_rel_diff(&rgb, &rgb_j) < 1e-6, "{}", max_rel_diff(&rgb, &rgb_j));
+    assert!(
+        max_rel_diff(&rgb, &rgb_j) < 1e-6,
+        "{}",
+        max_rel_diff(&rgb, &rgb_j)
+    );
     // Two inputs with labels: panels side by side under a 22-pixel label bar.
-    ok(sc.render(&[&usd, &json], &probe, "renderman", "c.png", "c.exr", &["--width", "40", "--height", "30"]));
+    ok(sc.render(
+        &[&usd, &json],
+        &probe,
+        "renderman",
+        "c.png",
+        "c.exr",
+        &["--width", "40", "--height", "30"],
+    ));
     let (pw, ph, _) = read_png(&sc.p("c.png"));
     assert_eq!((pw, ph), (80, 52));
     let (w, h, _, _) = read_rgba(&sc.p("c.exr"));
@@ -204,7 +316,17 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
     let probe = sc.p("probe.exr");
     write_probe(&probe, w, h, structured(w, h));
     let usd = sc.bake(&probe, "renderman", "sphere.usda", &[]);
-    let args = ["--width", "48", "--height", "36", "--aa", "2", "--no-labels", "--camera", "20,25"];
+    let args = [
+        "--width",
+        "48",
+        "--height",
+        "36",
+        "--aa",
+        "2",
+        "--no-labels",
+        "--camera",
+        "20,25",
+    ];
     ok(sc.render(&[&usd], &probe, "renderman", "r0.png", "r0.exr", &args));
     let (_, _, base, _) = read_rgba(&sc.p("r0.exr"));
     // 360 degrees about any axis: the identity (cos 2πm, sin 2πm exact to 1e-15; f32 image).
@@ -213,7 +335,11 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
         a.extend(["--rotate-light", rot[0]]);
         ok(sc.render(&[&usd], &probe, "renderman", "r1.png", "r1.exr", &a));
         let (_, _, full, _) = read_rgba(&sc.p("r1.exr"));
-        assert!(max_rel_diff(&base, &full) < 1e-6, "{rot:?}: {}", max_rel_diff(&base, &full));
+        assert!(
+            max_rel_diff(&base, &full) < 1e-6,
+            "{rot:?}: {}",
+            max_rel_diff(&base, &full)
+        );
     }
     // 90 degrees about +z (the up axis of an OFF asset and of the RenderMan map): the light
     // moves with R, g(ω) = f(Rᵀω), i.e. φ -> φ + 90°; with s = φ/2π + ½ that is the image
@@ -229,15 +355,27 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
     ok(sc.render(&[&usd], &shifted, "renderman", "q2.png", "q2.exr", &args));
     let (_, _, rotated, _) = read_rgba(&sc.p("q1.exr"));
     let (_, _, moved, _) = read_rgba(&sc.p("q2.exr"));
-    assert!(max_rel_diff(&rotated, &moved) < 1e-5, "{}", max_rel_diff(&rotated, &moved));
+    assert!(
+        max_rel_diff(&rotated, &moved) < 1e-5,
+        "{}",
+        max_rel_diff(&rotated, &moved)
+    );
     // And it is a real change of the picture (the probe is not rotation-invariant).
-    assert!(max_rel_diff(&base, &rotated) > 1e-2, "{}", max_rel_diff(&base, &rotated));
+    assert!(
+        max_rel_diff(&base, &rotated) > 1e-2,
+        "{}",
+        max_rel_diff(&base, &rotated)
+    );
     // up:90 is z:90 for this Z-up asset.
     let mut a = args.to_vec();
     a.extend(["--rotate-light", "up:45", "--rotate-light", "up:45"]);
     ok(sc.render(&[&usd], &probe, "renderman", "q3.png", "q3.exr", &a));
     let (_, _, twice, _) = read_rgba(&sc.p("q3.exr"));
-    assert!(max_rel_diff(&rotated, &twice) < 1e-5, "{}", max_rel_diff(&rotated, &twice));
+    assert!(
+        max_rel_diff(&rotated, &twice) < 1e-5,
+        "{}",
+        max_rel_diff(&rotated, &twice)
+    );
 }
 
 #[test]
@@ -256,7 +394,21 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
     write_probe(&probe, 1024, 512, |_, _| [l; 3]);
     let usd = sc.bake(&probe, "renderman", "g.usda", &["--glossy"]);
     let s_exp = 12.0;
-    let args = ["--width", "41", "--height", "41", "--aa", "1", "--no-labels", "--camera", "0,0", "--shading", "glossy", "--glossy-exponent", "12"];
+    let args = [
+        "--width",
+        "41",
+        "--height",
+        "41",
+        "--aa",
+        "1",
+        "--no-labels",
+        "--camera",
+        "0,0",
+        "--shading",
+        "glossy",
+        "--glossy-exponent",
+        "12",
+    ];
     ok(sc.render(&[&usd], &probe, "renderman", "g.png", "g.exr", &args));
     let (w, _, rgb, alpha) = read_rgba(&sc.p("g.exr"));
     let c = 20 * w + 20;
@@ -265,9 +417,15 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
     let cap = zonal::cap_zh(bands, PI / 2.0).unwrap();
     let g = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(bands, s_exp).unwrap());
     let p = legendre::legendre_all(bands, 1.0);
-    let want: f64 = (0..bands).map(|k| l as f64 * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k]).sum();
+    let want: f64 = (0..bands)
+        .map(|k| l as f64 * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k])
+        .sum();
     for ch in 0..3 {
-        assert!((rgb[c][ch] as f64 - want).abs() < 2e-5 * want, "{} vs {want}", rgb[c][ch]);
+        assert!(
+            (rgb[c][ch] as f64 - want).abs() < 2e-5 * want,
+            "{} vs {want}",
+            rgb[c][ch]
+        );
     }
     // Every other object pixel sees the lobe partly below its hemisphere: at most the centre's
     // value, at least 0 minus ringing (band-limited cap), within 1e-4.
@@ -277,8 +435,16 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
     // --shading glossy needs matrices: a bake without them is a data error (exit 4).
     let plain = sc.bake(&probe, "renderman", "plain.usda", &[]);
     let r = sc.render(&[&plain], &probe, "renderman", "x.png", "x.exr", &args);
-    assert_eq!(r.status.code(), Some(4), "{}", String::from_utf8_lossy(&r.stderr));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("plain.usda") && String::from_utf8_lossy(&r.stderr).contains("transferMatrix"));
+    assert_eq!(
+        r.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("plain.usda")
+            && String::from_utf8_lossy(&r.stderr).contains("transferMatrix")
+    );
     assert!(!sc.p("x.png").exists() && !sc.p("x.exr").exists());
 }
 
@@ -294,7 +460,12 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
     let one = sphere_off(16, 8);
     let mut lines = one.lines();
     lines.next();
-    let counts: Vec<usize> = lines.next().unwrap().split_whitespace().map(|x| x.parse().unwrap()).collect();
+    let counts: Vec<usize> = lines
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
     let body: Vec<&str> = lines.collect();
     let (nv, nf) = (counts[0], counts[1]);
     let mut t = format!("OFF\n{} {} 0\n", 2 * nv, 2 * nf);
@@ -313,22 +484,57 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
     std::fs::write(sc.p("two.off"), t).unwrap();
     let json = sc.p("two.json");
     ok(bin()
-        .args(["bake", s(&sc.p("two.off")), "--probe", s(&probe), "--convention", "renderman", "-q", "--bands", "3", "--samples", "32"])
+        .args([
+            "bake",
+            s(&sc.p("two.off")),
+            "--probe",
+            s(&probe),
+            "--convention",
+            "renderman",
+            "-q",
+            "--bands",
+            "3",
+            "--samples",
+            "32",
+        ])
         .args(["--transfer", "shadowed", "-o", s(&json)])
         .output()
         .unwrap());
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    let errs: Vec<f64> = v["transfer_error"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let errs: Vec<f64> = v["transfer_error"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     let max = errs.iter().cloned().fold(0.0, f64::max);
     assert!(max > 0.0);
-    ok(sc.render(&[&json], &probe, "renderman", "e.png", "e.exr", &["--width", "60", "--height", "80", "--aa", "1", "--show", "error", "--camera", "90,30"]));
+    ok(sc.render(
+        &[&json],
+        &probe,
+        "renderman",
+        "e.png",
+        "e.exr",
+        &[
+            "--width", "60", "--height", "80", "--aa", "1", "--show", "error", "--camera", "90,30",
+        ],
+    ));
     let (pw, ph, png) = read_png(&sc.p("e.png"));
     assert_eq!((pw, ph), (60 + 120, 80 + 22));
     let (_, _, rgb, alpha) = read_rgba(&sc.p("e.exr"));
-    let on: Vec<f32> = rgb.iter().zip(&alpha).filter(|(_, a)| **a == 1.0).map(|(c, _)| c[0]).collect();
+    let on: Vec<f32> = rgb
+        .iter()
+        .zip(&alpha)
+        .filter(|(_, a)| **a == 1.0)
+        .map(|(c, _)| c[0])
+        .collect();
     assert!(on.len() > 100);
     // Barycentric averages of per-point values stay within their range (f32: 1e-6).
-    assert!(on.iter().all(|&e| e >= 0.0 && e as f64 <= max * (1.0 + 1e-6)), "max {max}");
+    assert!(
+        on.iter()
+            .all(|&e| e >= 0.0 && e as f64 <= max * (1.0 + 1e-6)),
+        "max {max}"
+    );
     assert!(on.iter().any(|&e| e > 0.0));
     // The colour bar's top is viridis yellow (253, 231, 37), its bottom viridis purple.
     let at = |x: usize, y: usize| &png[3 * (y * pw + x)..3 * (y * pw + x) + 3];
@@ -345,10 +551,26 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     // The sphere as a USD asset (Z up).
     let off = sphere_off(16, 8);
     let mut lines = off.lines().skip(1);
-    let c: Vec<usize> = lines.next().unwrap().split_whitespace().map(|x| x.parse().unwrap()).collect();
+    let c: Vec<usize> = lines
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
     let body: Vec<&str> = lines.collect();
-    let pts: Vec<String> = body[..c[0]].iter().map(|v| format!("({})", v.split_whitespace().collect::<Vec<_>>().join(", "))).collect();
-    let idx: Vec<String> = body[c[0]..].iter().flat_map(|f| f.split_whitespace().skip(1).map(str::to_string).collect::<Vec<_>>()).collect();
+    let pts: Vec<String> = body[..c[0]]
+        .iter()
+        .map(|v| format!("({})", v.split_whitespace().collect::<Vec<_>>().join(", ")))
+        .collect();
+    let idx: Vec<String> = body[c[0]..]
+        .iter()
+        .flat_map(|f| {
+            f.split_whitespace()
+                .skip(1)
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        })
+        .collect();
     let usda = format!(
         "#usda 1.0\n(\n    defaultPrim = \"World\"\n    upAxis = \"Z\"\n)\ndef Xform \"World\"\n{{\n    def Mesh \"Ball\"\n    {{\n        int[] faceVertexCounts = [{}]\n        int[] faceVertexIndices = [{}]\n        point3f[] points = [{}]\n    }}\n}}\n",
         vec!["3"; c[1]].join(", "),
@@ -359,7 +581,17 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     std::fs::write(sc.p("asset/ball.usda"), usda).unwrap();
     let bake = |out: &str, extra: &[&str]| {
         ok(bin()
-            .args(["bake", s(&sc.p("asset/ball.usda")), "--probe", s(&probe), "--convention", "renderman", "-q", "--bands", "3"])
+            .args([
+                "bake",
+                s(&sc.p("asset/ball.usda")),
+                "--probe",
+                s(&probe),
+                "--convention",
+                "renderman",
+                "-q",
+                "--bands",
+                "3",
+            ])
             .args(["--transfer", "unshadowed", "-o", s(&sc.p(out))])
             .args(extra)
             .output()
@@ -368,8 +600,18 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     };
     let over = bake("over.usda", &[]);
     let flat = bake("flat.usda", &["--flatten"]);
-    assert!(std::fs::read_to_string(&over).unwrap().contains("subLayers"));
-    let args = ["--width", "32", "--height", "24", "--aa", "1", "--no-labels"];
+    assert!(std::fs::read_to_string(&over)
+        .unwrap()
+        .contains("subLayers"));
+    let args = [
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--aa",
+        "1",
+        "--no-labels",
+    ];
     ok(sc.render(&[&over], &probe, "renderman", "o.png", "o.exr", &args));
     ok(sc.render(&[&flat], &probe, "renderman", "f.png", "f.exr", &args));
     let (_, _, a, aa) = read_rgba(&sc.p("o.exr"));
@@ -379,7 +621,12 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     // The override layer without its sublayer: exit 3 naming the layer and the sublayer.
     std::fs::remove_file(sc.p("asset/ball.usda")).unwrap();
     let r = sc.render(&[&over], &probe, "renderman", "m.png", "m.exr", &args);
-    assert_eq!(r.status.code(), Some(3), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(
+        r.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(e.contains("over.usda") && e.contains("ball.usda"), "{e}");
     assert!(!sc.p("m.png").exists() && !sc.p("m.exr").exists());
@@ -393,42 +640,111 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
     let usd = sc.bake(&probe, "renderman", "good.usda", &[]);
     let json = sc.bake(&probe, "renderman", "good.json", &[]);
     let check = |baked: &Path, probe: &Path, code: i32, needle: &str| {
-        let r = sc.render(&[baked], probe, "renderman", "out.png", "out.exr", &["--width", "8", "--height", "8"]);
+        let r = sc.render(
+            &[baked],
+            probe,
+            "renderman",
+            "out.png",
+            "out.exr",
+            &["--width", "8", "--height", "8"],
+        );
         let e = String::from_utf8_lossy(&r.stderr);
         assert_eq!(r.status.code(), Some(code), "{}: {e}", baked.display());
         assert!(e.contains(needle), "expected '{needle}' in: {e}");
-        assert!(!sc.p("out.png").exists() && !sc.p("out.exr").exists(), "partial output left");
+        assert!(
+            !sc.p("out.png").exists() && !sc.p("out.exr").exists(),
+            "partial output left"
+        );
     };
     // Missing files.
     check(&sc.p("nope.usda"), &probe, 3, "nope.usda: no such file");
     check(&usd, &sc.p("nope.exr"), 3, "nope.exr");
     // A USD stage without prt primvars.
     std::fs::write(sc.p("plain.usda"), "#usda 1.0\ndef Mesh \"M\"\n{\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n}\n").unwrap();
-    check(&sc.p("plain.usda"), &probe, 4, "plain.usda: no Mesh prim carries primvars:prt:transfer");
+    check(
+        &sc.p("plain.usda"),
+        &probe,
+        4,
+        "plain.usda: no Mesh prim carries primvars:prt:transfer",
+    );
     // Mismatched bands: customData says 4 bands, elementSize 9 means 3.
     let text = std::fs::read_to_string(&usd).unwrap();
-    std::fs::write(sc.p("bands.usda"), text.replacen("int bands = 3", "int bands = 4", 1)).unwrap();
-    check(&sc.p("bands.usda"), &probe, 4, "bands.usda: /Root/Mesh: primvars:prt:transfer: customData bands = 4");
+    std::fs::write(
+        sc.p("bands.usda"),
+        text.replacen("int bands = 3", "int bands = 4", 1),
+    )
+    .unwrap();
+    check(
+        &sc.p("bands.usda"),
+        &probe,
+        4,
+        "bands.usda: /Root/Mesh: primvars:prt:transfer: customData bands = 4",
+    );
     // The JSON claiming more bands than its transfer holds.
     let j = std::fs::read_to_string(&json).unwrap();
-    std::fs::write(sc.p("bands.json"), j.replacen("\"bands\":3", "\"bands\":4", 1)).unwrap();
+    std::fs::write(
+        sc.p("bands.json"),
+        j.replacen("\"bands\":3", "\"bands\":4", 1),
+    )
+    .unwrap();
     check(&sc.p("bands.json"), &probe, 4, "bands.json: transfer has");
     // The JSON's asset gone.
     let v: serde_json::Value = serde_json::from_str(&j).unwrap();
     let asset = v["asset"].as_str().unwrap().to_string();
-    std::fs::write(sc.p("moved.json"), j.replace(&asset, "/nonexistent/sphere.off")).unwrap();
-    check(&sc.p("moved.json"), &probe, 3, "moved.json: the recorded asset /nonexistent/sphere.off does not exist");
+    std::fs::write(
+        sc.p("moved.json"),
+        j.replace(&asset, "/nonexistent/sphere.off"),
+    )
+    .unwrap();
+    check(
+        &sc.p("moved.json"),
+        &probe,
+        3,
+        "moved.json: the recorded asset /nonexistent/sphere.off does not exist",
+    );
     // Corrupt files.
     std::fs::write(sc.p("junk.json"), "{not json").unwrap();
     check(&sc.p("junk.json"), &probe, 3, "junk.json");
     std::fs::write(sc.p("junk.exr"), "not an exr").unwrap();
     check(&usd, &sc.p("junk.exr"), 3, "junk.exr");
     // Usage errors are 2, and an output folder that does not exist is 5.
-    let r = bin().args(["render", s(&usd), "--probe", s(&probe), "-o", s(&sc.p("x.jpg"))]).output().unwrap();
+    let r = bin()
+        .args([
+            "render",
+            s(&usd),
+            "--probe",
+            s(&probe),
+            "-o",
+            s(&sc.p("x.jpg")),
+        ])
+        .output()
+        .unwrap();
     assert_eq!(r.status.code(), Some(2));
-    let r = bin().args(["render", s(&usd), "--probe", s(&probe), "-o", s(&sc.p("no/x.png"))]).output().unwrap();
+    let r = bin()
+        .args([
+            "render",
+            s(&usd),
+            "--probe",
+            s(&probe),
+            "-o",
+            s(&sc.p("no/x.png")),
+        ])
+        .output()
+        .unwrap();
     assert_eq!(r.status.code(), Some(5));
-    let r = bin().args(["render", s(&usd), "--probe", s(&probe), "-o", s(&sc.p("x.png")), "--rotate-light", "q:9"]).output().unwrap();
+    let r = bin()
+        .args([
+            "render",
+            s(&usd),
+            "--probe",
+            s(&probe),
+            "-o",
+            s(&sc.p("x.png")),
+            "--rotate-light",
+            "q:9",
+        ])
+        .output()
+        .unwrap();
     assert_eq!(r.status.code(), Some(2));
     assert!(!sc.p("x.png").exists());
 }
@@ -459,22 +775,61 @@ fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
     }
     obj += "vn 1 0 0\nvn -1 0 0\nvn 0 1 0\nvn 0 -1 0\nvn 0 0 1\nvn 0 0 -1\n";
     // Vertex index 1 + x + 2y + 4z for x, y, z in {0, 1}; counter-clockwise seen from outside.
-    for (n, quad) in [(1, [2, 4, 8, 6]), (2, [1, 5, 7, 3]), (3, [3, 7, 8, 4]), (4, [1, 2, 6, 5]), (5, [5, 6, 8, 7]), (6, [1, 3, 4, 2])] {
-        obj += &format!("f {}//{n} {}//{n} {}//{n}\nf {}//{n} {}//{n} {}//{n}\n", quad[0], quad[1], quad[2], quad[0], quad[2], quad[3]);
+    for (n, quad) in [
+        (1, [2, 4, 8, 6]),
+        (2, [1, 5, 7, 3]),
+        (3, [3, 7, 8, 4]),
+        (4, [1, 2, 6, 5]),
+        (5, [5, 6, 8, 7]),
+        (6, [1, 3, 4, 2]),
+    ] {
+        obj += &format!(
+            "f {}//{n} {}//{n} {}//{n}\nf {}//{n} {}//{n} {}//{n}\n",
+            quad[0], quad[1], quad[2], quad[0], quad[2], quad[3]
+        );
     }
     std::fs::write(sc.p("cube.obj"), obj).unwrap();
     let rho = [0.2, 0.5, 0.8];
     for out in ["cube.usda", "cube.json"] {
         ok(bin()
-            .args(["bake", s(&sc.p("cube.obj")), "--probe", s(&probe), "--convention", "renderman", "-q", "--bands", "2"])
-            .args(["--transfer", "unshadowed", "--albedo", "0.2,0.5,0.8", "-o", s(&sc.p(out))])
+            .args([
+                "bake",
+                s(&sc.p("cube.obj")),
+                "--probe",
+                s(&probe),
+                "--convention",
+                "renderman",
+                "-q",
+                "--bands",
+                "2",
+            ])
+            .args([
+                "--transfer",
+                "unshadowed",
+                "--albedo",
+                "0.2,0.5,0.8",
+                "-o",
+                s(&sc.p(out)),
+            ])
             .output()
             .unwrap());
     }
     let usda = std::fs::read_to_string(sc.p("cube.usda")).unwrap();
-    assert!(usda.contains("float3[] primvars:prt:transfer") && usda.contains("interpolation = \"faceVarying\""));
+    assert!(
+        usda.contains("float3[] primvars:prt:transfer")
+            && usda.contains("interpolation = \"faceVarying\"")
+    );
     for baked in ["cube.usda", "cube.json"] {
-        ok(sc.render(&[&sc.p(baked)], &probe, "renderman", "c.png", "c.exr", &["--width", "40", "--height", "30", "--aa", "1", "--camera", "30,35"]));
+        ok(sc.render(
+            &[&sc.p(baked)],
+            &probe,
+            "renderman",
+            "c.png",
+            "c.exr",
+            &[
+                "--width", "40", "--height", "30", "--aa", "1", "--camera", "30,35",
+            ],
+        ));
         let (_, _, rgb, alpha) = read_rgba(&sc.p("c.exr"));
         let (mut top, mut side) = (0, 0);
         for (c, _) in rgb.iter().zip(&alpha).filter(|(_, a)| **a == 1.0) {
@@ -487,6 +842,9 @@ fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
                 panic!("{baked}: pixel {c:?} is neither face value");
             }
         }
-        assert!(top > 50 && side > 50, "{baked}: {top} top, {side} side pixels");
+        assert!(
+            top > 50 && side > 50,
+            "{baked}: {top} top, {side} side pixels"
+        );
     }
 }

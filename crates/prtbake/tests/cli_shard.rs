@@ -26,7 +26,10 @@ fn terrain(dir: &Path, name: &str, bump: f64) -> PathBuf {
     let mut t = format!("OFF\n{} {} 0\n", G * G, 2 * (G - 1) * (G - 1));
     for j in 0..G {
         for i in 0..G {
-            let (x, y) = (2.0 * i as f64 / (G - 1) as f64 - 1.0, 2.0 * j as f64 / (G - 1) as f64 - 1.0);
+            let (x, y) = (
+                2.0 * i as f64 / (G - 1) as f64 - 1.0,
+                2.0 * j as f64 / (G - 1) as f64 - 1.0,
+            );
             let z = bump * (3.0 * x).sin() * (2.5 * y).cos() + 0.2 * x * y;
             t += &format!("{x} {y} {z}\n");
         }
@@ -34,7 +37,15 @@ fn terrain(dir: &Path, name: &str, bump: f64) -> PathBuf {
     for j in 0..G - 1 {
         for i in 0..G - 1 {
             let v = |di: usize, dj: usize| (j + dj) * G + i + di;
-            t += &format!("3 {} {} {}\n3 {} {} {}\n", v(0, 0), v(1, 0), v(1, 1), v(0, 0), v(1, 1), v(0, 1));
+            t += &format!(
+                "3 {} {} {}\n3 {} {} {}\n",
+                v(0, 0),
+                v(1, 0),
+                v(1, 1),
+                v(0, 0),
+                v(1, 1),
+                v(0, 1)
+            );
         }
     }
     let p = dir.join(name);
@@ -46,7 +57,11 @@ fn terrain(dir: &Path, name: &str, bump: f64) -> PathBuf {
 fn terrain_usda(dir: &Path) -> PathBuf {
     let off = std::fs::read_to_string(terrain(dir, "t.off", 0.35)).unwrap();
     let mut lines = off.lines().skip(2);
-    let pts: Vec<String> = lines.by_ref().take(121).map(|l| format!("({})", l.replace(' ', ", "))).collect();
+    let pts: Vec<String> = lines
+        .by_ref()
+        .take(121)
+        .map(|l| format!("({})", l.replace(' ', ", ")))
+        .collect();
     let idx: Vec<String> = lines.map(|l| l[2..].replace(' ', ", ")).collect();
     let t = format!(
         "#usda 1.0\n(\n    defaultPrim = \"World\"\n    upAxis = \"Z\"\n)\n\ndef Xform \"World\"\n{{\n    def Mesh \"Terrain\"\n    {{\n        \
@@ -61,12 +76,27 @@ fn terrain_usda(dir: &Path) -> PathBuf {
 }
 
 fn ok(o: Output, what: &str) -> Output {
-    assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     o
 }
 
 fn bake(asset: &Path, flags: &[&str], extra: &[&str], out: &Path) -> Output {
-    bin().arg("bake").arg(asset).arg("--probe").arg(probe()).args(flags).args(extra).arg("-q").arg("-o").arg(out).output().unwrap()
+    bin()
+        .arg("bake")
+        .arg(asset)
+        .arg("--probe")
+        .arg(probe())
+        .args(flags)
+        .args(extra)
+        .arg("-q")
+        .arg("-o")
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 /// Bakes `asset` in `n` shards into `dir/<tag>_<i>.prtshard`.
@@ -74,21 +104,39 @@ fn shards(asset: &Path, flags: &[&str], dir: &Path, tag: &str, n: usize) -> Vec<
     (0..n)
         .map(|i| {
             let p = dir.join(format!("{tag}_{i}.prtshard"));
-            ok(bake(asset, flags, &["--shard", &format!("{i}/{n}")], &p), "shard bake");
+            ok(
+                bake(asset, flags, &["--shard", &format!("{i}/{n}")], &p),
+                "shard bake",
+            );
             p
         })
         .collect()
 }
 
 fn merge(shards: &[PathBuf], out: &Path) -> Output {
-    bin().arg("merge").args(shards).arg("-q").arg("-o").arg(out).output().unwrap()
+    bin()
+        .arg("merge")
+        .args(shards)
+        .arg("-q")
+        .arg("-o")
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 /// The USD layer without its wall-clock entries.
 fn usd_without_timings(p: &Path) -> String {
     let t = std::fs::read_to_string(p).unwrap();
-    let kept: Vec<&str> = t.lines().filter(|l| !l.contains("\"prtbake:seconds\"") && !l.contains("\"prtbake:report\"")).collect();
-    assert_eq!(t.lines().count(), kept.len() + 2, "{}: expected one seconds and one report entry", p.display());
+    let kept: Vec<&str> = t
+        .lines()
+        .filter(|l| !l.contains("\"prtbake:seconds\"") && !l.contains("\"prtbake:report\""))
+        .collect();
+    assert_eq!(
+        t.lines().count(),
+        kept.len() + 2,
+        "{}: expected one seconds and one report entry",
+        p.display()
+    );
     kept.join("\n")
 }
 
@@ -102,9 +150,21 @@ fn merged_shards_equal_the_single_process_bake() {
     // transfer (interreflected RGB glossy).
     let cases: [(&str, &[&str]); 4] = [
         ("shadowed", &["--transfer", "shadowed"]),
-        ("inter", &["--transfer", "interreflected", "--albedo", "0.9"]),
+        (
+            "inter",
+            &["--transfer", "interreflected", "--albedo", "0.9"],
+        ),
         ("glossy", &["--transfer", "shadowed", "--glossy"]),
-        ("rgbglossy", &["--transfer", "interreflected", "--albedo", "0.9,0.5,0.2", "--glossy"]),
+        (
+            "rgbglossy",
+            &[
+                "--transfer",
+                "interreflected",
+                "--albedo",
+                "0.9,0.5,0.2",
+                "--glossy",
+            ],
+        ),
     ];
     for (tag, kind) in cases {
         let flags: Vec<&str> = base.iter().chain(kind).copied().collect();
@@ -115,10 +175,16 @@ fn merged_shards_equal_the_single_process_bake() {
         assert_eq!(v["points"], 121);
         assert_eq!(v["channels"], if tag == "rgbglossy" { 3 } else { 1 });
         if tag == "inter" || tag == "rgbglossy" {
-            assert!(v["report"]["solver"]["iterations"].as_u64().unwrap() > 0, "{tag}: the solve must run");
+            assert!(
+                v["report"]["solver"]["iterations"].as_u64().unwrap() > 0,
+                "{tag}: the solve must run"
+            );
         }
         if tag.ends_with("glossy") {
-            assert!(v["transfer_matrix"].is_array(), "{tag}: glossy matrices expected");
+            assert!(
+                v["transfer_matrix"].is_array(),
+                "{tag}: glossy matrices expected"
+            );
         }
         for n in [1, 3, 4] {
             let parts = shards(&asset, &flags, d.path(), &format!("{tag}{n}"), n);
@@ -127,17 +193,31 @@ fn merged_shards_equal_the_single_process_bake() {
             order.reverse();
             let mj = d.path().join(format!("{tag}_{n}_merged.json"));
             ok(merge(&order, &mj), "merge json");
-            assert!(std::fs::read(&mj).unwrap() == want_json, "{tag}, {n} shards: merged JSON differs from the single-process bake");
+            assert!(
+                std::fs::read(&mj).unwrap() == want_json,
+                "{tag}, {n} shards: merged JSON differs from the single-process bake"
+            );
             // USD once per kind of data flow that differs in the layer (glossy primvars or not).
             if n == 3 && (tag == "inter" || tag == "rgbglossy") {
                 let single_usd = d.path().join(format!("{tag}.usda"));
                 ok(bake(&asset, &flags, &[], &single_usd), "single bake usd");
                 let want_usd = usd_without_timings(&single_usd);
-                assert!(want_usd.contains("primvars:prt:transfer"), "{tag}: transfer primvar");
-                assert_eq!(want_usd.contains("primvars:prt:transferMatrix"), tag == "rgbglossy", "{tag}: glossy primvar");
+                assert!(
+                    want_usd.contains("primvars:prt:transfer"),
+                    "{tag}: transfer primvar"
+                );
+                assert_eq!(
+                    want_usd.contains("primvars:prt:transferMatrix"),
+                    tag == "rgbglossy",
+                    "{tag}: glossy primvar"
+                );
                 let mu = d.path().join(format!("{tag}_{n}_merged.usda"));
                 ok(merge(&parts, &mu), "merge usd");
-                assert_eq!(usd_without_timings(&mu), want_usd, "{tag}, {n} shards: merged USD differs");
+                assert_eq!(
+                    usd_without_timings(&mu),
+                    want_usd,
+                    "{tag}, {n} shards: merged USD differs"
+                );
             }
         }
     }
@@ -148,11 +228,23 @@ fn merged_shards_equal_the_single_process_bake() {
 fn usd_asset_override_layer_merges_identically() {
     let d = tempfile::tempdir().unwrap();
     let asset = terrain_usda(d.path());
-    let flags = ["--prim", "/World/Terrain", "--bands", "3", "--samples", "16", "--albedo", "0.8,0.7,0.6"];
+    let flags = [
+        "--prim",
+        "/World/Terrain",
+        "--bands",
+        "3",
+        "--samples",
+        "16",
+        "--albedo",
+        "0.8,0.7,0.6",
+    ];
     let single = d.path().join("single.usda");
     ok(bake(&asset, &flags, &[], &single), "single bake");
     let want = usd_without_timings(&single);
-    assert!(want.contains("subLayers") && want.contains("primvars:prt:transfer"), "{want:.400}");
+    assert!(
+        want.contains("subLayers") && want.contains("primvars:prt:transfer"),
+        "{want:.400}"
+    );
     let parts = shards(&asset, &flags, d.path(), "u", 3);
     let merged = d.path().join("merged.usda");
     ok(merge(&parts, &merged), "merge");
@@ -167,14 +259,59 @@ fn relative_paths_resolve_against_the_shards_folder() {
     terrain(d.path(), "terrain.off", 0.35);
     std::fs::copy(probe(), d.path().join("sky.exr")).unwrap();
     let run = |args: &[&str], cwd: &Path| {
-        ok(bin().args(args).args(["-q", "--bands", "2", "--samples", "16"]).current_dir(cwd).output().unwrap(), "bake")
+        ok(
+            bin()
+                .args(args)
+                .args(["-q", "--bands", "2", "--samples", "16"])
+                .current_dir(cwd)
+                .output()
+                .unwrap(),
+            "bake",
+        )
     };
-    run(&["bake", "terrain.off", "--probe", "sky.exr", "-o", "single.json"], d.path());
-    run(&["bake", "terrain.off", "--probe", "sky.exr", "--shard", "0/2", "-o", "s0.prtshard"], d.path());
-    run(&["bake", "terrain.off", "--probe", "sky.exr", "--shard", "1/2", "-o", "s1.prtshard"], d.path());
+    run(
+        &[
+            "bake",
+            "terrain.off",
+            "--probe",
+            "sky.exr",
+            "-o",
+            "single.json",
+        ],
+        d.path(),
+    );
+    run(
+        &[
+            "bake",
+            "terrain.off",
+            "--probe",
+            "sky.exr",
+            "--shard",
+            "0/2",
+            "-o",
+            "s0.prtshard",
+        ],
+        d.path(),
+    );
+    run(
+        &[
+            "bake",
+            "terrain.off",
+            "--probe",
+            "sky.exr",
+            "--shard",
+            "1/2",
+            "-o",
+            "s1.prtshard",
+        ],
+        d.path(),
+    );
     let elsewhere = tempfile::tempdir().unwrap();
     let mut o = bin();
-    o.arg("merge").arg(d.path().join("s0.prtshard")).arg(d.path().join("s1.prtshard")).args(["-q", "-o", "merged.json"]);
+    o.arg("merge")
+        .arg(d.path().join("s0.prtshard"))
+        .arg(d.path().join("s1.prtshard"))
+        .args(["-q", "-o", "merged.json"]);
     ok(o.current_dir(elsewhere.path()).output().unwrap(), "merge");
     let want = std::fs::read(d.path().join("single.json")).unwrap();
     assert!(std::fs::read(elsewhere.path().join("merged.json")).unwrap() == want);
@@ -187,7 +324,11 @@ fn assert_refused(o: &Output, code: i32, names: &[&str], out: &Path) {
     for n in names {
         assert!(err.contains(n), "stderr should name {n}: {err}");
     }
-    assert!(!out.exists(), "{} written by a refused merge", out.display());
+    assert!(
+        !out.exists(),
+        "{} written by a refused merge",
+        out.display()
+    );
     assert!(!err.contains("panicked"), "{err}");
 }
 
@@ -195,35 +336,82 @@ fn assert_refused(o: &Output, code: i32, names: &[&str], out: &Path) {
 fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     let d = tempfile::tempdir().unwrap();
     let asset = terrain(d.path(), "terrain.off", 0.35);
-    let flags = ["--bands", "2", "--samples", "16", "--transfer", "interreflected"];
+    let flags = [
+        "--bands",
+        "2",
+        "--samples",
+        "16",
+        "--transfer",
+        "interreflected",
+    ];
     let s = shards(&asset, &flags, d.path(), "a", 3);
     let out = d.path().join("out.json");
     let name = |p: &PathBuf| p.file_name().unwrap().to_string_lossy().into_owned();
 
     // Missing shard 1/3.
-    assert_refused(&merge(&[s[0].clone(), s[2].clone()], &out), 4, &["1/3", "missing", &name(&s[0])], &out);
+    assert_refused(
+        &merge(&[s[0].clone(), s[2].clone()], &out),
+        4,
+        &["1/3", "missing", &name(&s[0])],
+        &out,
+    );
     // Duplicate: the same shard under two names.
     let dup = d.path().join("copy_of_a_2.prtshard");
     std::fs::copy(&s[2], &dup).unwrap();
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), s[2].clone(), dup.clone()], &out), 4, &["duplicate", &name(&dup), &name(&s[2])], &out);
+    assert_refused(
+        &merge(
+            &[s[0].clone(), s[1].clone(), s[2].clone(), dup.clone()],
+            &out,
+        ),
+        4,
+        &["duplicate", &name(&dup), &name(&s[2])],
+        &out,
+    );
     // Other settings (seed), and another split (4 shards).
-    let other_seed = shards(&asset, &[&flags[..], &["--seed", "9"]].concat(), d.path(), "seed", 3);
-    assert_refused(&merge(&[s[0].clone(), other_seed[1].clone(), s[2].clone()], &out), 4, &["different bake", &name(&other_seed[1])], &out);
+    let other_seed = shards(
+        &asset,
+        &[&flags[..], &["--seed", "9"]].concat(),
+        d.path(),
+        "seed",
+        3,
+    );
+    assert_refused(
+        &merge(&[s[0].clone(), other_seed[1].clone(), s[2].clone()], &out),
+        4,
+        &["different bake", &name(&other_seed[1])],
+        &out,
+    );
     // The byte comparison of the other test has teeth: another seed gives another output.
     let (m1, m2) = (d.path().join("m1.json"), d.path().join("m2.json"));
     ok(merge(&s, &m1), "merge");
     ok(merge(&other_seed, &m2), "merge");
     assert!(std::fs::read(&m1).unwrap() != std::fs::read(&m2).unwrap());
     let four = d.path().join("four_2.prtshard");
-    ok(bake(&asset, &flags, &["--shard", "2/4"], &four), "shard bake");
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), four.clone()], &out), 4, &["shard count", &name(&four)], &out);
+    ok(
+        bake(&asset, &flags, &["--shard", "2/4"], &four),
+        "shard bake",
+    );
+    assert_refused(
+        &merge(&[s[0].clone(), s[1].clone(), four.clone()], &out),
+        4,
+        &["shard count", &name(&four)],
+        &out,
+    );
     // Another mesh of the same point count elsewhere (its path is part of the bake).
     let sub = d.path().join("sub");
     std::fs::create_dir(&sub).unwrap();
     let moved = terrain(&sub, "terrain.off", 0.3);
     let other_mesh = d.path().join("mesh_2.prtshard");
-    ok(bake(&moved, &flags, &["--shard", "2/3"], &other_mesh), "shard bake");
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), other_mesh.clone()], &out), 4, &["different bake", &name(&other_mesh)], &out);
+    ok(
+        bake(&moved, &flags, &["--shard", "2/3"], &other_mesh),
+        "shard bake",
+    );
+    assert_refused(
+        &merge(&[s[0].clone(), s[1].clone(), other_mesh.clone()], &out),
+        4,
+        &["different bake", &name(&other_mesh)],
+        &out,
+    );
 
     // Corrupt files: one flipped payload byte, truncation, not a shard at all: exit 3.
     let mut bytes = std::fs::read(&s[1]).unwrap();
@@ -231,14 +419,37 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     let k = bytes.len() - 100;
     bytes[k] ^= 0x10;
     std::fs::write(&flipped, &bytes).unwrap();
-    assert_refused(&merge(&[s[0].clone(), flipped.clone(), s[2].clone()], &out), 3, &["flipped.prtshard", "checksum"], &out);
+    assert_refused(
+        &merge(&[s[0].clone(), flipped.clone(), s[2].clone()], &out),
+        3,
+        &["flipped.prtshard", "checksum"],
+        &out,
+    );
     let cut = d.path().join("cut.prtshard");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    assert_refused(&merge(&[s[0].clone(), cut.clone(), s[2].clone()], &out), 3, &["cut.prtshard"], &out);
+    assert_refused(
+        &merge(&[s[0].clone(), cut.clone(), s[2].clone()], &out),
+        3,
+        &["cut.prtshard"],
+        &out,
+    );
     let junk = d.path().join("junk.prtshard");
     std::fs::write(&junk, b"{\"not\": \"a shard\"}").unwrap();
-    assert_refused(&merge(&[s[0].clone(), junk.clone(), s[2].clone()], &out), 3, &["junk.prtshard", "PRTSHARD"], &out);
-    assert_refused(&merge(&[s[0].clone(), d.path().join("nope.prtshard"), s[2].clone()], &out), 3, &["nope.prtshard"], &out);
+    assert_refused(
+        &merge(&[s[0].clone(), junk.clone(), s[2].clone()], &out),
+        3,
+        &["junk.prtshard", "PRTSHARD"],
+        &out,
+    );
+    assert_refused(
+        &merge(
+            &[s[0].clone(), d.path().join("nope.prtshard"), s[2].clone()],
+            &out,
+        ),
+        3,
+        &["nope.prtshard"],
+        &out,
+    );
 
     // The asset changed between the shards and the merge: refused, naming the asset.
     let mut t = std::fs::read_to_string(&asset).unwrap();
@@ -247,8 +458,16 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     assert_refused(&merge(&s, &out), 4, &["terrain.off", "changed"], &out);
     // Same arguments, same path, other content: the shards' fingerprints disagree.
     let changed = d.path().join("changed_2.prtshard");
-    ok(bake(&asset, &flags, &["--shard", "2/3"], &changed), "shard bake");
-    assert_refused(&merge(&[s[0].clone(), s[1].clone(), changed.clone()], &out), 4, &["different bake", "fingerprints", &name(&changed)], &out);
+    ok(
+        bake(&asset, &flags, &["--shard", "2/3"], &changed),
+        "shard bake",
+    );
+    assert_refused(
+        &merge(&[s[0].clone(), s[1].clone(), changed.clone()], &out),
+        4,
+        &["different bake", "fingerprints", &name(&changed)],
+        &out,
+    );
 }
 
 #[test]
@@ -259,13 +478,31 @@ fn shard_flag_is_checked() {
     for bad in ["3/3", "1", "a/b", "0/0", "-1/2"] {
         let out = d.path().join("x.prtshard");
         let o = bake(&asset, &flags, &["--shard", bad], &out);
-        assert_eq!(o.status.code(), Some(2), "--shard {bad}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "--shard {bad}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(!out.exists());
     }
     // A shard goes to .prtshard, a merge to .usda/.json only.
-    let o = bake(&asset, &flags, &["--shard", "0/2"], &d.path().join("x.json"));
+    let o = bake(
+        &asset,
+        &flags,
+        &["--shard", "0/2"],
+        &d.path().join("x.json"),
+    );
     assert_eq!(o.status.code(), Some(2));
     let s = shards(&asset, &flags, d.path(), "b", 1);
-    assert_eq!(merge(&s, &d.path().join("x.prtshard")).status.code(), Some(2));
-    assert_eq!(merge(&s, &d.path().join("no_such_dir/x.json")).status.code(), Some(5));
+    assert_eq!(
+        merge(&s, &d.path().join("x.prtshard")).status.code(),
+        Some(2)
+    );
+    assert_eq!(
+        merge(&s, &d.path().join("no_such_dir/x.json"))
+            .status
+            .code(),
+        Some(5)
+    );
 }

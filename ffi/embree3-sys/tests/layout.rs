@@ -27,9 +27,15 @@ fn packet_structs() {
     // SoA packets: 12 fields x N lanes (ray), 8 + N-wide instID (hit).
     assert_eq!((size_of::<RTCRay4>(), align_of::<RTCRay4>()), (12 * 16, 16));
     assert_eq!((size_of::<RTCRay8>(), align_of::<RTCRay8>()), (12 * 32, 32));
-    assert_eq!((size_of::<RTCRay16>(), align_of::<RTCRay16>()), (12 * 64, 64));
+    assert_eq!(
+        (size_of::<RTCRay16>(), align_of::<RTCRay16>()),
+        (12 * 64, 64)
+    );
     assert_eq!((size_of::<RTCHit8>(), align_of::<RTCHit8>()), (8 * 32, 32));
-    assert_eq!((size_of::<RTCHit16>(), align_of::<RTCHit16>()), (8 * 64, 64));
+    assert_eq!(
+        (size_of::<RTCHit16>(), align_of::<RTCHit16>()),
+        (8 * 64, 64)
+    );
     assert_eq!(align_of::<RTCRayHit8>(), 32);
     assert_eq!(align_of::<RTCRayHit16>(), 64);
 }
@@ -41,7 +47,10 @@ fn intersect_context_matches_the_inline_helper() {
     assert_eq!(RTC_MAX_INSTANCE_LEVEL_COUNT, 1);
     assert_eq!(size_of::<RTCIntersectContext>(), 24);
     let c = rtc_intersect_context();
-    assert_eq!(c.flags, RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+    assert_eq!(
+        c.flags,
+        RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT
+    );
     assert!(c.filter.is_none());
     assert_eq!(c.instID, [RTC_INVALID_GEOMETRY_ID]);
     assert_eq!(RTC_INVALID_GEOMETRY_ID, !0u32);
@@ -62,9 +71,17 @@ fn links_and_reports_the_header_version() {
     // released before returning and not used after.
     unsafe {
         let dev = rtcNewDevice(std::ptr::null());
-        assert!(!dev.is_null(), "rtcNewDevice failed: {:?}", rtcGetDeviceError(std::ptr::null_mut()));
+        assert!(
+            !dev.is_null(),
+            "rtcNewDevice failed: {:?}",
+            rtcGetDeviceError(std::ptr::null_mut())
+        );
         let v = rtcGetDeviceProperty(dev, RTCDeviceProperty::RTC_DEVICE_PROPERTY_VERSION);
-        assert_eq!(v / 100, (RTC_VERSION / 100) as isize, "library {v} vs header {RTC_VERSION}");
+        assert_eq!(
+            v / 100,
+            (RTC_VERSION / 100) as isize,
+            "library {v} vs header {RTC_VERSION}"
+        );
         rtcReleaseDevice(dev);
     }
     let unknown = RTCError(1234);

@@ -465,7 +465,11 @@ impl<'m> Bake<'m> {
                 })
                 .collect();
         }
-        let glossy_seconds = if glossy.is_empty() { 0.0 } else { t3.elapsed().as_secs_f64() };
+        let glossy_seconds = if glossy.is_empty() {
+            0.0
+        } else {
+            t3.elapsed().as_secs_f64()
+        };
         Ok(ShardResult {
             shard,
             points: np,
@@ -499,7 +503,11 @@ impl<'m> Bake<'m> {
             part.check(np, nc, self.shard_glossy_len())?;
         }
         let shard_seconds: [f64; 3] = shards.iter().fold([0.0; 3], |a, r| {
-            [a[0] + r.direct_seconds, a[1] + r.glossy_seconds, a[2] + r.total_seconds]
+            [
+                a[0] + r.direct_seconds,
+                a[1] + r.glossy_seconds,
+                a[2] + r.total_seconds,
+            ]
         });
         let (mut results, shard_glossy) = shard::assemble(shards, np)?;
 
@@ -932,7 +940,12 @@ impl<'m> Bake<'m> {
 }
 
 /// Counts one finished point of `phase` and tells `progress`.
-fn tick(progress: &(dyn Fn(Progress) + Sync), done: &AtomicUsize, phase: &'static str, total: usize) {
+fn tick(
+    progress: &(dyn Fn(Progress) + Sync),
+    done: &AtomicUsize,
+    phase: &'static str,
+    total: usize,
+) {
     let done = done.fetch_add(1, Ordering::Relaxed) + 1;
     progress(Progress { phase, done, total });
 }

@@ -54,7 +54,10 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
     let mut normals: Vec<Vec<DVec3>> = vec![Vec::new(); ng as usize + 1];
     let mut scale = vec![0f32; ng as usize + 1];
     for t in mesh.indices() {
-        let s = t.iter().map(|&i| pos[i as usize].map(f32::abs)).fold(0f32, |m, p| m.max(p[0]).max(p[1]).max(p[2]));
+        let s = t
+            .iter()
+            .map(|&i| pos[i as usize].map(f32::abs))
+            .fold(0f32, |m, p| m.max(p[0]).max(p[1]).max(p[2]));
         for &i in t {
             let g = &mut scale[group[i as usize] as usize];
             *g = g.max(s);
@@ -82,8 +85,15 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
             let g = group[points.vertex[p] as usize] as usize;
             let sum: DVec3 = normals[g].iter().sum();
             let l = sum.length();
-            let dir = if l > 1e-9 && sum.dot(n) > 0.0 { (sum / l).as_vec3() } else { n.as_vec3() };
-            OffsetFrame { dir, scale: scale[g] }
+            let dir = if l > 1e-9 && sum.dot(n) > 0.0 {
+                (sum / l).as_vec3()
+            } else {
+                n.as_vec3()
+            };
+            OffsetFrame {
+                dir,
+                scale: scale[g],
+            }
         })
         .collect()
 }

@@ -119,7 +119,12 @@ impl ShardResult {
     /// Checks that this result fits a bake with `points` points, `coefficients` coefficients
     /// and `glossy_len` glossy entries per point computed shard-side (0: none), so that a
     /// damaged or foreign shard is refused with a message instead of a panic in the solve.
-    pub fn check(&self, points: usize, coefficients: usize, glossy_len: usize) -> Result<(), ShError> {
+    pub fn check(
+        &self,
+        points: usize,
+        coefficients: usize,
+        glossy_len: usize,
+    ) -> Result<(), ShError> {
         let s = self.shard;
         let bad = |m: String| Err(ShError::Invalid(format!("shard {s}: {m}")));
         if s.count == 0 || s.index >= s.count {
@@ -137,7 +142,10 @@ impl ShardResult {
         }
         let want_glossy = if glossy_len > 0 { n } else { 0 };
         if self.glossy.len() != want_glossy {
-            return bad(format!("{} glossy results, expected {want_glossy}", self.glossy.len()));
+            return bad(format!(
+                "{} glossy results, expected {want_glossy}",
+                self.glossy.len()
+            ));
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         for (p, d) in s.points(points).zip(&self.direct) {
@@ -149,15 +157,24 @@ impl ShardResult {
             }
             let mut last = None;
             for &(q, w) in &d.hits {
-                if q as usize >= points || last.is_some_and(|l| l >= q) || !(w.is_finite() && w >= 0.0) {
+                if q as usize >= points
+                    || last.is_some_and(|l| l >= q)
+                    || !(w.is_finite() && w >= 0.0)
+                {
                     return bad(format!("point {p}: bounce row entry ({q}, {w}) is invalid"));
                 }
                 last = Some(q);
             }
         }
         for (p, g) in s.points(points).zip(&self.glossy) {
-            if g.m.len() != glossy_len || g.se.len() != glossy_len || !finite(&g.m) || !finite(&g.se) {
-                return bad(format!("point {p}: glossy matrices of the wrong size or not finite"));
+            if g.m.len() != glossy_len
+                || g.se.len() != glossy_len
+                || !finite(&g.m)
+                || !finite(&g.se)
+            {
+                return bad(format!(
+                    "point {p}: glossy matrices of the wrong size or not finite"
+                ));
             }
         }
         Ok(())
@@ -190,7 +207,11 @@ pub(super) fn assemble(
     }
     let glossy = shards.iter().any(|s| !s.glossy.is_empty());
     let mut direct = vec![PointDirect::default(); points];
-    let mut gl = if glossy { vec![PointGlossy::default(); points] } else { Vec::new() };
+    let mut gl = if glossy {
+        vec![PointGlossy::default(); points]
+    } else {
+        Vec::new()
+    };
     for s in shards {
         let sh = s.shard;
         for (p, d) in sh.points(points).zip(s.direct) {

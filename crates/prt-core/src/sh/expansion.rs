@@ -44,7 +44,11 @@ pub(crate) fn check_scalar(what: &'static str, coeffs: &[f64]) -> Result<usize, 
 fn bad_len(what: &'static str, got: usize) -> ShError {
     // The nearest valid length at or above `got`, to make the message actionable.
     let b = ((got as f64).sqrt().ceil() as usize).max(1);
-    ShError::BadLength { what, expected: b * b, got }
+    ShError::BadLength {
+        what,
+        expected: b * b,
+        got,
+    }
 }
 
 /// Interleaves three channel slices (each `bands²` long) into the RGB representation.
@@ -52,16 +56,26 @@ pub fn rgb_from_channels(r: &[f64], g: &[f64], b: &[f64]) -> Result<Vec<[f64; 3]
     let n = check_scalar("red coefficients", r)?;
     for (what, c) in [("green coefficients", g), ("blue coefficients", b)] {
         if check_scalar(what, c)? != n {
-            return Err(ShError::BadLength { what, expected: r.len(), got: c.len() });
+            return Err(ShError::BadLength {
+                what,
+                expected: r.len(),
+                got: c.len(),
+            });
         }
     }
-    Ok(r.iter().zip(g).zip(b).map(|((&r, &g), &b)| [r, g, b]).collect())
+    Ok(r.iter()
+        .zip(g)
+        .zip(b)
+        .map(|((&r, &g), &b)| [r, g, b])
+        .collect())
 }
 
 /// Channel `channel` (0 = r, 1 = g, 2 = b) of an RGB expansion as a plain coefficient vector.
 pub fn rgb_channel(coeffs: &[[f64; 3]], channel: usize) -> Result<Vec<f64>, ShError> {
     if channel > 2 {
-        return Err(ShError::Invalid(format!("channel {channel} out of range 0..3")));
+        return Err(ShError::Invalid(format!(
+            "channel {channel} out of range 0..3"
+        )));
     }
     Ok(coeffs.iter().map(|c| c[channel]).collect())
 }
@@ -110,7 +124,11 @@ pub fn reconstruct_rgb_batch(
 
 fn check_out(dirs: usize, out: usize) -> Result<(), ShError> {
     if dirs != out {
-        return Err(ShError::BadLength { what: "reconstruction output", expected: dirs, got: out });
+        return Err(ShError::BadLength {
+            what: "reconstruction output",
+            expected: dirs,
+            got: out,
+        });
     }
     Ok(())
 }
@@ -127,8 +145,10 @@ fn batch<V: Send>(
     let work = |(ci, (ds, os)): (usize, (&[[f64; 3]], &mut [V]))| -> Result<(), ShError> {
         let mut y = vec![0.0; ev.len()];
         for (j, (d, o)) in ds.iter().zip(os.iter_mut()).enumerate() {
-            ev.eval(*d, &mut y)
-                .map_err(|_| ShError::BadDirectionAt { index: ci * CHUNK + j, dir: *d })?;
+            ev.eval(*d, &mut y).map_err(|_| ShError::BadDirectionAt {
+                index: ci * CHUNK + j,
+                dir: *d,
+            })?;
             *o = f(&y);
         }
         Ok(())
@@ -136,7 +156,10 @@ fn batch<V: Send>(
     if dirs.len() <= 2 * CHUNK {
         return work((0, (dirs, out)));
     }
-    dirs.par_chunks(CHUNK).zip(out.par_chunks_mut(CHUNK)).enumerate().try_for_each(work)
+    dirs.par_chunks(CHUNK)
+        .zip(out.par_chunks_mut(CHUNK))
+        .enumerate()
+        .try_for_each(work)
 }
 
 #[inline]
@@ -179,7 +202,9 @@ pub fn dot_rgb(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<[f64; 3], ShError> {
 /// Per-band energy `E_l = Σ_m c_lm²`, `l = 0..bands-1`; `Σ_l E_l = ∫ f² dω`.
 pub fn band_energy(coeffs: &[f64]) -> Result<Vec<f64>, ShError> {
     let bands = check_scalar("SH coefficients", coeffs)?;
-    Ok((0..bands).map(|l| coeffs[l * l..(l + 1) * (l + 1)].iter().map(|c| c * c).sum()).collect())
+    Ok((0..bands)
+        .map(|l| coeffs[l * l..(l + 1) * (l + 1)].iter().map(|c| c * c).sum())
+        .collect())
 }
 
 /// Per-band, per-channel energy of an RGB expansion (see [`band_energy`]).
@@ -242,7 +267,10 @@ pub(crate) mod tests {
             let r = (1.0 - z * z).sqrt();
             for j in 0..nphi {
                 let phi = 2.0 * PI * (j as f64 + 0.5) / nphi as f64;
-                q.push(([r * phi.cos(), r * phi.sin(), z], w * 2.0 * PI / nphi as f64));
+                q.push((
+                    [r * phi.cos(), r * phi.sin(), z],
+                    w * 2.0 * PI / nphi as f64,
+                ));
             }
         }
         q
@@ -274,8 +302,9 @@ pub(crate) mod tests {
         // Same arithmetic, same order: equal to the last bit.
         assert_eq!(reconstruct(&c, d).unwrap(), direct);
         // Batch (large enough to run in parallel) equals one-at-a-time.
-        let dirs: Vec<[f64; 3]> =
-            (0..2000).map(|_| [rng.next(), rng.next(), rng.next() + 1.5]).collect();
+        let dirs: Vec<[f64; 3]> = (0..2000)
+            .map(|_| [rng.next(), rng.next(), rng.next() + 1.5])
+            .collect();
         let mut out = vec![0.0; dirs.len()];
         reconstruct_batch(&c, &dirs, &mut out).unwrap();
         for (d, o) in dirs.iter().zip(&out) {
@@ -315,7 +344,10 @@ pub(crate) mod tests {
         let d = dot(&a, &b).unwrap();
         assert!((d - int_ab).abs() < 1e-12, "dot {d} vs quadrature {int_ab}");
         let e: f64 = band_energy(&a).unwrap().iter().sum();
-        assert!((e - int_aa).abs() < 1e-12 * int_aa, "energy {e} vs ∫f² {int_aa}");
+        assert!(
+            (e - int_aa).abs() < 1e-12 * int_aa,
+            "energy {e} vs ∫f² {int_aa}"
+        );
         // Band energy of a single basis function: 1 in its band, 0 elsewhere.
         let mut unit = vec![0.0; 16];
         unit[crate::sh::index(2, -1)] = 1.0;
@@ -340,7 +372,10 @@ pub(crate) mod tests {
         assert!(reconstruct_batch(&[1.0], &[[0.0, 0.0, 1.0]], &mut out).is_err());
         assert_eq!(
             reconstruct_batch(&[1.0], &[[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]], &mut out),
-            Err(ShError::BadDirectionAt { index: 1, dir: [0.0, 0.0, 0.0] })
+            Err(ShError::BadDirectionAt {
+                index: 1,
+                dir: [0.0, 0.0, 0.0]
+            })
         );
         assert!(dot(&[1.0; 4], &[1.0; 3]).is_err());
         assert!(rgb_from_channels(&[1.0; 4], &[1.0], &[1.0; 4]).is_err());

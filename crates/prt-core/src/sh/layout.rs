@@ -102,7 +102,10 @@ impl LatLongConvention {
 
     /// Unit direction through the centre of texel `(x, y)` of a `width x height` image.
     pub fn dir_of_texel(self, width: usize, height: usize, x: usize, y: usize) -> [f64; 3] {
-        let (s, t) = ((x as f64 + 0.5) / width as f64, (y as f64 + 0.5) / height as f64);
+        let (s, t) = (
+            (x as f64 + 0.5) / width as f64,
+            (y as f64 + 0.5) / height as f64,
+        );
         self.dir_of_st(s, t)
     }
 
@@ -207,8 +210,11 @@ pub enum CubeConvention {
 
 impl CubeConvention {
     /// Every convention.
-    pub const ALL: [CubeConvention; 3] =
-        [CubeConvention::OpenGl, CubeConvention::Oiio3x2, CubeConvention::Oiio6x1];
+    pub const ALL: [CubeConvention; 3] = [
+        CubeConvention::OpenGl,
+        CubeConvention::Oiio3x2,
+        CubeConvention::Oiio6x1,
+    ];
 
     /// `(width, height)` of the stored image for face size `n` (`OpenGl`: one face, `n x n`).
     pub const fn image_size(self, n: usize) -> (usize, usize) {
@@ -242,7 +248,11 @@ impl CubeConvention {
                 (ix / n, ix % n, iy)
             }
         };
-        CubeTexel { face: CubeFace::ALL[f], x, y }
+        CubeTexel {
+            face: CubeFace::ALL[f],
+            x,
+            y,
+        }
     }
 
     /// Unit direction through the centre of `texel` (face size `n`).
@@ -260,7 +270,9 @@ impl CubeConvention {
     pub fn texel_of_dir(self, n: usize, dir: [f64; 3]) -> Result<CubeTexel, ShError> {
         check_dir(dir)?;
         if n == 0 {
-            return Err(ShError::Invalid("cube map face size must be at least 1".into()));
+            return Err(ShError::Invalid(
+                "cube map face size must be at least 1".into(),
+            ));
         }
         let [x, y, z] = dir;
         let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
@@ -327,7 +339,9 @@ fn check_dir(d: [f64; 3]) -> Result<(), ShError> {
 
 pub(crate) fn check_size(width: usize, height: usize) -> Result<(), ShError> {
     if width == 0 || height == 0 {
-        return Err(ShError::Invalid(format!("image size {width}x{height}: both must be >= 1")));
+        return Err(ShError::Invalid(format!(
+            "image size {width}x{height}: both must be >= 1"
+        )));
     }
     Ok(())
 }
@@ -344,8 +358,12 @@ mod tests {
     fn latlong_formulas_match_reference_table() {
         // The published per-convention formulas (REFERENCE.md section 6), written out
         // independently of the map-frame implementation.
-        let dirs: [[f64; 3]; 4] =
-            [[0.3, -0.5, 0.8], [-0.9, 0.1, -0.2], [0.05, 0.99, 0.1], [-0.2, -0.3, -0.93]];
+        let dirs: [[f64; 3]; 4] = [
+            [0.3, -0.5, 0.8],
+            [-0.9, 0.1, -0.2],
+            [0.05, 0.99, 0.1],
+            [-0.2, -0.3, -0.93],
+        ];
         for d in dirs {
             let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             let [x, y, z] = d.map(|c| c / n);
@@ -356,9 +374,15 @@ mod tests {
             ];
             for (conv, (es, et)) in LatLongConvention::ALL.iter().zip(expect) {
                 let (s, t) = conv.st_of_dir(d).unwrap();
-                assert!((s - es).abs() < 1e-15 && (t - et).abs() < 1e-15, "{conv:?} {d:?}");
+                assert!(
+                    (s - es).abs() < 1e-15 && (t - et).abs() < 1e-15,
+                    "{conv:?} {d:?}"
+                );
                 // And back: the direction at (s, t) is d.
-                assert!(close(conv.dir_of_st(s, t), [x, y, z], 1e-15), "{conv:?} {d:?}");
+                assert!(
+                    close(conv.dir_of_st(s, t), [x, y, z], 1e-15),
+                    "{conv:?} {d:?}"
+                );
             }
         }
     }
@@ -392,7 +416,11 @@ mod tests {
                     for x in (0..w).step_by(step) {
                         let d = conv.dir_of_texel(w, h, x, y);
                         assert!((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - 1.0).abs() < 1e-15);
-                        assert_eq!(conv.texel_of_dir(w, h, d).unwrap(), (x, y), "{conv:?} {w}x{h}");
+                        assert_eq!(
+                            conv.texel_of_dir(w, h, d).unwrap(),
+                            (x, y),
+                            "{conv:?} {w}x{h}"
+                        );
                     }
                 }
             }
@@ -403,8 +431,9 @@ mod tests {
     fn latlong_solid_angles_sum_to_4pi() {
         // Closed form per row; Σ over rows telescopes to 4π. 1e-13: rounding of H terms.
         for (w, h) in [(1, 1), (8, 4), (1024, 512), (3, 2001)] {
-            let s: f64 =
-                (0..h).map(|y| LatLongConvention::texel_solid_angle(w, h, y) * w as f64).sum();
+            let s: f64 = (0..h)
+                .map(|y| LatLongConvention::texel_solid_angle(w, h, y) * w as f64)
+                .sum();
             assert!((s - 4.0 * PI).abs() < 1e-13, "{w}x{h}: {:e}", s - 4.0 * PI);
         }
         // Against the literal dφ (cos θ_top - cos θ_bottom) away from the poles.
@@ -473,9 +502,16 @@ mod tests {
             }
         }
         // Storage layouts: the first texel of face nz.
-        let t = CubeTexel { face: CubeFace::NegZ, x: 0, y: 0 };
+        let t = CubeTexel {
+            face: CubeFace::NegZ,
+            x: 0,
+            y: 0,
+        };
         assert_eq!(CubeConvention::OpenGl.index_of_texel(n, t), 5 * n * n);
-        assert_eq!(CubeConvention::Oiio3x2.index_of_texel(n, t), n * 3 * n + 2 * n);
+        assert_eq!(
+            CubeConvention::Oiio3x2.index_of_texel(n, t),
+            n * 3 * n + 2 * n
+        );
         assert_eq!(CubeConvention::Oiio6x1.index_of_texel(n, t), 5 * n);
     }
 
@@ -489,7 +525,11 @@ mod tests {
                 for x in 0..n {
                     let v = 6.0 * CubeConvention::texel_solid_angle(n, x, y);
                     let t = s + v;
-                    c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+                    c += if s.abs() >= v.abs() {
+                        (s - t) + v
+                    } else {
+                        (v - t) + s
+                    };
                     s = t;
                 }
             }
@@ -512,7 +552,11 @@ mod tests {
             assert!(conv.texel_of_dir(4, 4, [0.0, 0.0, 0.0]).is_err());
             assert!(conv.st_of_dir([f64::NAN, 0.0, 1.0]).is_err());
         }
-        assert!(CubeConvention::OpenGl.texel_of_dir(0, [1.0, 0.0, 0.0]).is_err());
-        assert!(CubeConvention::OpenGl.texel_of_dir(4, [0.0, f64::INFINITY, 0.0]).is_err());
+        assert!(CubeConvention::OpenGl
+            .texel_of_dir(0, [1.0, 0.0, 0.0])
+            .is_err());
+        assert!(CubeConvention::OpenGl
+            .texel_of_dir(4, [0.0, f64::INFINITY, 0.0])
+            .is_err());
     }
 }

@@ -99,7 +99,11 @@ impl CrossLayout {
     /// Image pixel `(x, y)` holding cube texel `t` (face size `n`, `t.x, t.y < n`).
     pub const fn pixel_of_texel(self, n: usize, t: CubeTexel) -> (usize, usize) {
         let (c, r, rot) = self.cell(t.face);
-        let (x, y) = if rot { (n - 1 - t.x, n - 1 - t.y) } else { (t.x, t.y) };
+        let (x, y) = if rot {
+            (n - 1 - t.x, n - 1 - t.y)
+        } else {
+            (t.x, t.y)
+        };
         (c * n + x, r * n + y)
     }
 
@@ -115,13 +119,18 @@ impl CrossLayout {
         })?;
         let (fx, fy) = (x % n, y % n);
         let rot = self.cell(face).2;
-        let (tx, ty) = if rot { (n - 1 - fx, n - 1 - fy) } else { (fx, fy) };
+        let (tx, ty) = if rot {
+            (n - 1 - fx, n - 1 - fy)
+        } else {
+            (fx, fy)
+        };
         Some(CubeTexel { face, x: tx, y: ty })
     }
 
     /// Unit direction through the centre of image pixel `(x, y)`, `None` in an unused cell.
     pub fn dir_of_pixel(self, n: usize, x: usize, y: usize) -> Option<[f64; 3]> {
-        self.texel_of_pixel(n, x, y).map(|t| CubeConvention::OpenGl.dir_of_texel(n, t))
+        self.texel_of_pixel(n, x, y)
+            .map(|t| CubeConvention::OpenGl.dir_of_texel(n, t))
     }
 
     /// Image pixel containing direction `dir` (ties as [`CubeConvention::texel_of_dir`]).
@@ -145,7 +154,11 @@ impl CrossLayout {
             ))
         })?;
         if image.len() != width * height {
-            return Err(ShError::BadLength { what: "cross image", expected: width * height, got: image.len() });
+            return Err(ShError::BadLength {
+                what: "cross image",
+                expected: width * height,
+                got: image.len(),
+            });
         }
         let mut out = Vec::with_capacity(6 * n * n);
         for face in CubeFace::ALL {
@@ -233,14 +246,20 @@ impl DiskLayout {
     pub fn dir_of_texel(self, n: usize, x: usize, y: usize) -> [f64; 3] {
         let (u, v) = texel_centre(n, x, y);
         let rho = u.hypot(v);
-        let (u, v) = if rho > 1.0 { (u / rho, v / rho) } else { (u, v) };
+        let (u, v) = if rho > 1.0 {
+            (u / rho, v / rho)
+        } else {
+            (u, v)
+        };
         self.dir_of_uv(u, v).unwrap_or([0.0, 0.0, -1.0])
     }
 
     /// Texel `(x, y)` of an `n x n` image containing direction `dir`.
     pub fn texel_of_dir(self, n: usize, dir: [f64; 3]) -> Result<(usize, usize), ShError> {
         if n == 0 {
-            return Err(ShError::Invalid("disk image size must be at least 1".into()));
+            return Err(ShError::Invalid(
+                "disk image size must be at least 1".into(),
+            ));
         }
         let (u, v) = self.uv_of_dir(dir)?;
         let nf = n as f64;
@@ -257,7 +276,8 @@ impl DiskLayout {
         let (v0, v1) = (1.0 - 2.0 * (y + 1) as f64 / nf, 1.0 - 2.0 * y as f64 / nf);
         match self {
             DiskLayout::MirrorBall => {
-                let a = disk_area(u1, v1) - disk_area(u0, v1) - disk_area(u1, v0) + disk_area(u0, v0);
+                let a =
+                    disk_area(u1, v1) - disk_area(u0, v1) - disk_area(u1, v0) + disk_area(u0, v0);
                 4.0 * a.max(0.0)
             }
             DiskLayout::Angular => angular_texel(&angular_rule(n), u0, u1, v0, v1),
@@ -304,7 +324,11 @@ pub fn project_disk(
     }
     let n = width;
     if image.len() != n * n {
-        return Err(ShError::BadLength { what: "disk image", expected: n * n, got: image.len() });
+        return Err(ShError::BadLength {
+            what: "disk image",
+            expected: n * n,
+            got: image.len(),
+        });
     }
     let om = layout.solid_angles(n);
     let (mut dirs, mut weights, mut values) = (Vec::new(), Vec::new(), Vec::new());
@@ -328,7 +352,10 @@ pub fn project_disk(
 
 fn texel_centre(n: usize, x: usize, y: usize) -> (f64, f64) {
     let nf = n as f64;
-    (2.0 * (x as f64 + 0.5) / nf - 1.0, 1.0 - 2.0 * (y as f64 + 0.5) / nf)
+    (
+        2.0 * (x as f64 + 0.5) / nf - 1.0,
+        1.0 - 2.0 * (y as f64 + 0.5) / nf,
+    )
 }
 
 fn check_dir(d: [f64; 3]) -> Result<(), ShError> {
@@ -420,7 +447,10 @@ fn angular_texel(gl: &[(f64, f64)], u0: f64, u1: f64, v0: f64, v1: f64) -> f64 {
                 continue;
             }
             let (vm, vr) = (0.5 * (c + d), 0.5 * (d - c));
-            let inner: f64 = gl.iter().map(|&(xv, wv)| wv * angular_density(u, vm + vr * xv)).sum();
+            let inner: f64 = gl
+                .iter()
+                .map(|&(xv, wv)| wv * angular_density(u, vm + vr * xv))
+                .sum();
             total += wt * tr * h * vr * inner;
         }
     }
@@ -434,7 +464,11 @@ mod tests {
 
     fn angle(a: [f64; 3], b: [f64; 3]) -> f64 {
         let dot: f64 = (0..3).map(|k| a[k] * b[k]).sum();
-        let cr = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let cr = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
         cr.iter().map(|c| c * c).sum::<f64>().sqrt().atan2(dot)
     }
 
@@ -449,8 +483,13 @@ mod tests {
     }
 
     // A set of directions away from -z (the disk maps' rim) and from cube edges.
-    const DIRS: [[f64; 3]; 5] =
-        [[0.3, -0.5, 0.8], [-0.9, 0.1, -0.2], [0.05, 0.99, 0.1], [-0.2, -0.3, -0.6], [0.7, 0.2, 0.1]];
+    const DIRS: [[f64; 3]; 5] = [
+        [0.3, -0.5, 0.8],
+        [-0.9, 0.1, -0.2],
+        [0.05, 0.99, 0.1],
+        [-0.2, -0.3, -0.6],
+        [0.7, 0.2, 0.1],
+    ];
 
     #[test]
     fn crosses_are_continuous_across_cell_edges() {
@@ -462,13 +501,18 @@ mod tests {
             let mut pairs = 0;
             for y in 0..h {
                 for x in 0..w {
-                    let Some(d) = layout.dir_of_pixel(n, x, y) else { continue };
+                    let Some(d) = layout.dir_of_pixel(n, x, y) else {
+                        continue;
+                    };
                     for (nx, ny) in [(x + 1, y), (x, y + 1)] {
                         if nx >= w || ny >= h {
                             continue;
                         }
                         if let Some(e) = layout.dir_of_pixel(n, nx, ny) {
-                            assert!(angle(d, e) < 4.0 / n as f64, "{layout:?} ({x},{y})-({nx},{ny})");
+                            assert!(
+                                angle(d, e) < 4.0 / n as f64,
+                                "{layout:?} ({x},{y})-({nx},{ny})"
+                            );
                             pairs += 1;
                         }
                     }
@@ -478,11 +522,23 @@ mod tests {
             assert_eq!(pairs, 6 * 2 * n * (n - 1) + 5 * n, "{layout:?}");
         }
         // The vertical cross's -Z is upside down: its cell's top row looks towards -y.
-        let d = CrossLayout::Vertical.dir_of_pixel(n, n + n / 2, 3 * n).unwrap();
+        let d = CrossLayout::Vertical
+            .dir_of_pixel(n, n + n / 2, 3 * n)
+            .unwrap();
         assert!(d[1] < -0.6 && d[2] < -0.7, "{d:?}");
         // Centre cell +Z, right of it +X.
-        assert_eq!(CrossLayout::Horizontal.pixel_of_dir(n, [0.0, 0.0, 1.0]).unwrap(), (n + n / 2, n + n / 2));
-        assert_eq!(CrossLayout::Horizontal.pixel_of_dir(n, [1.0, 0.0, 0.0]).unwrap(), (2 * n + n / 2, n + n / 2));
+        assert_eq!(
+            CrossLayout::Horizontal
+                .pixel_of_dir(n, [0.0, 0.0, 1.0])
+                .unwrap(),
+            (n + n / 2, n + n / 2)
+        );
+        assert_eq!(
+            CrossLayout::Horizontal
+                .pixel_of_dir(n, [1.0, 0.0, 0.0])
+                .unwrap(),
+            (2 * n + n / 2, n + n / 2)
+        );
     }
 
     #[test]
@@ -540,11 +596,18 @@ mod tests {
             assert!((u - nrm[0]).abs() < 1e-14 && (v - nrm[1]).abs() < 1e-14);
             // Reflection law: R = V - 2 (V·n) n with V = -z gives d back.
             let vn = -nrm[2];
-            let refl = [-2.0 * vn * nrm[0], -2.0 * vn * nrm[1], -1.0 - 2.0 * vn * nrm[2]];
+            let refl = [
+                -2.0 * vn * nrm[0],
+                -2.0 * vn * nrm[1],
+                -1.0 - 2.0 * vn * nrm[2],
+            ];
             assert!(angle(refl, [x, y, z]) < 1e-14);
             for layout in DiskLayout::ALL {
                 let (u, v) = layout.uv_of_dir(d).unwrap();
-                assert!(angle(layout.dir_of_uv(u, v).unwrap(), [x, y, z]) < 1e-14, "{layout:?}");
+                assert!(
+                    angle(layout.dir_of_uv(u, v).unwrap(), [x, y, z]) < 1e-14,
+                    "{layout:?}"
+                );
             }
         }
         for layout in DiskLayout::ALL {
@@ -577,7 +640,11 @@ mod tests {
         let (mut s, mut c) = (0.0f64, 0.0f64);
         for x in v {
             let t = s + x;
-            c += if s.abs() >= x.abs() { (s - t) + x } else { (x - t) + s };
+            c += if s.abs() >= x.abs() {
+                (s - t) + x
+            } else {
+                (x - t) + s
+            };
             s = t;
         }
         s + c
@@ -591,9 +658,17 @@ mod tests {
         // 3.6e-15 at N = 256; tolerance 1e-11.
         for n in [1usize, 2, 3, 17, 256] {
             let mb = neumaier(DiskLayout::MirrorBall.solid_angles(n).into_iter());
-            assert!((mb - 4.0 * PI).abs() < 1e-11, "mirror ball N={n}: {:e}", mb - 4.0 * PI);
+            assert!(
+                (mb - 4.0 * PI).abs() < 1e-11,
+                "mirror ball N={n}: {:e}",
+                mb - 4.0 * PI
+            );
             let an = neumaier(DiskLayout::Angular.solid_angles(n).into_iter());
-            assert!((an - 4.0 * PI).abs() < 1e-11, "angular N={n}: {:e}", an - 4.0 * PI);
+            assert!(
+                (an - 4.0 * PI).abs() < 1e-11,
+                "angular N={n}: {:e}",
+                an - 4.0 * PI
+            );
         }
         // Per texel against the density at the centre times the texel area, well inside the disk:
         // agreement to O(1/N²).
@@ -629,7 +704,10 @@ mod tests {
                 img[y * n + x] = [1.0; 3];
                 let c = project_disk(2, &img, n, n, layout).unwrap();
                 let got = band1_dir(&c);
-                assert!(angle(got, layout.dir_of_texel(n, x, y)) < 1e-12, "{layout:?}");
+                assert!(
+                    angle(got, layout.dir_of_texel(n, x, y)) < 1e-12,
+                    "{layout:?}"
+                );
                 assert!(angle(got, d) < 5.5 * 1.5 / n as f64, "{layout:?} {d:?}");
             }
         }

@@ -43,11 +43,17 @@ pub enum ShError {
     #[error("direction {0:?} is zero or not finite; SH need a non-zero finite direction")]
     BadDirection([f64; 3]),
     /// As [`ShError::BadDirection`], for element `index` of a batch.
-    #[error("direction #{index} {dir:?} is zero or not finite; SH need a non-zero finite direction")]
+    #[error(
+        "direction #{index} {dir:?} is zero or not finite; SH need a non-zero finite direction"
+    )]
     BadDirectionAt { index: usize, dir: [f64; 3] },
     /// A coefficient slice whose length is not `bands²`, or an output buffer of the wrong size.
     #[error("{what}: expected length {expected}, got {got}")]
-    BadLength { what: &'static str, expected: usize, got: usize },
+    BadLength {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// `bands == 0` or another invalid band count.
     #[error("invalid band count {0}: need at least 1")]
     BadBands(usize),
@@ -77,7 +83,13 @@ pub const fn index(l: usize, m: i64) -> usize {
 pub fn lm_of_index(i: usize) -> (usize, i64) {
     let l = (i as f64).sqrt() as usize;
     // Guard against rounding of the square root for large i.
-    let l = if (l + 1) * (l + 1) <= i { l + 1 } else if l * l > i { l - 1 } else { l };
+    let l = if (l + 1) * (l + 1) <= i {
+        l + 1
+    } else if l * l > i {
+        l - 1
+    } else {
+        l
+    };
     (l, i as i64 - (l * (l + 1)) as i64)
 }
 

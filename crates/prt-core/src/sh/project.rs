@@ -120,7 +120,13 @@ impl LegendreTable {
                 ab.push((a, a * b));
             }
         }
-        LegendreTable { n, pmm, pm1, ab, start }
+        LegendreTable {
+            n,
+            pmm,
+            pm1,
+            ab,
+            start,
+        }
     }
 
     /// Calls `f(l, P̄_lm(z))` for `l = m..n-1`. The sectoral start `P̄_mm = P̄_00 Π (-√(1+1/2k)) ρ`
@@ -180,9 +186,15 @@ impl Rows {
                 (c, s)
             })
             .unzip();
-        let weight =
-            (0..height).map(|j| LatLongConvention::texel_solid_angle(width, height, j)).collect();
-        Rows { width, z, rho, weight }
+        let weight = (0..height)
+            .map(|j| LatLongConvention::texel_solid_angle(width, height, j))
+            .collect();
+        Rows {
+            width,
+            z,
+            rho,
+            weight,
+        }
     }
 
     fn product_grid(g: &ProductGrid) -> Rows {
@@ -240,7 +252,12 @@ fn project_rows(
             for i in 0..w {
                 let v = value(j, i);
                 if let Some(ch) = v.iter().position(|c| !c.is_finite()) {
-                    return Err(NonFiniteAt { col: i, row: j, channel: ch, value: v[ch] });
+                    return Err(NonFiniteAt {
+                        col: i,
+                        row: j,
+                        channel: ch,
+                        value: v[ch],
+                    });
                 }
                 let t = &trig[i * n..(i + 1) * n];
                 for ((&(c, s), a), b) in t.iter().zip(cs.iter_mut()).zip(sn.iter_mut()) {
@@ -311,7 +328,11 @@ fn reconstruct_rows(coeffs: &[[f64; 3]], bands: usize, rows: &Rows) -> Vec<[f64;
                 let scale = if m == 0 { 1.0 } else { SQRT_2 };
                 table.column(m, rows.z[j], rows.rho[j], |l, p| {
                     let c = coeffs[index(l, m as i64)];
-                    let s = if m == 0 { [0.0; 3] } else { coeffs[index(l, -(m as i64))] };
+                    let s = if m == 0 {
+                        [0.0; 3]
+                    } else {
+                        coeffs[index(l, -(m as i64))]
+                    };
                     for ch in 0..3 {
                         g[m][ch] += scale * p * c[ch];
                         g[n + m][ch] += scale * p * s[ch];
@@ -375,7 +396,10 @@ fn compose_with_orthogonal(
     let rows = Rows::product_grid(&grid);
     // Finite coefficients give finite values unless they are near f64's overflow threshold.
     project_rows(bands, &rows, |j, i| vals[j * nphi + i]).map_err(|e| ShError::NonFinite {
-        at: format!("change of frame: expansion value at grid point ({}, {})", e.col, e.row),
+        at: format!(
+            "change of frame: expansion value at grid point ({}, {})",
+            e.col, e.row
+        ),
         value: e.value,
     })
 }
@@ -431,7 +455,11 @@ fn check_bands(bands: usize) -> Result<(), ShError> {
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), ShError> {
     if expected != got {
-        Err(ShError::BadLength { what, expected, got })
+        Err(ShError::BadLength {
+            what,
+            expected,
+            got,
+        })
     } else {
         Ok(())
     }
@@ -456,7 +484,10 @@ pub fn project_latlong(
     let c =
         project_rows(bands, &rows, |j, i| image[j * width + i].map(f64::from)).map_err(|e| {
             ShError::NonFinite {
-                at: format!("lat-long pixel (x={}, y={}) channel {}", e.col, e.row, e.channel),
+                at: format!(
+                    "lat-long pixel (x={}, y={}) channel {}",
+                    e.col, e.row, e.channel
+                ),
                 value: e.value,
             }
         })?;
@@ -493,7 +524,10 @@ pub fn reconstruct_latlong(
     }
     let c = asset_to_map(conv, coeffs.to_vec(), bands)?;
     let rows = Rows::latlong(width, height);
-    Ok(reconstruct_rows(&c, bands, &rows).into_iter().map(|v| v.map(|x| x as f32)).collect())
+    Ok(reconstruct_rows(&c, bands, &rows)
+        .into_iter()
+        .map(|v| v.map(|x| x as f32))
+        .collect())
 }
 
 /// Running sums `Σ w v_ch y_q` of a brute-force projection, channel-major so the inner loop is
@@ -589,10 +623,16 @@ fn sample_point<const C: usize>(
     weights: &[f64],
     value: [f64; C],
 ) -> Result<([f64; 3], f64, [f64; C]), ShError> {
-    let d = normalize(dirs[k]).map_err(|_| ShError::BadDirectionAt { index: k, dir: dirs[k] })?;
+    let d = normalize(dirs[k]).map_err(|_| ShError::BadDirectionAt {
+        index: k,
+        dir: dirs[k],
+    })?;
     let w = weights[k];
     if !w.is_finite() {
-        return Err(ShError::NonFinite { at: format!("sample #{k} weight"), value: w });
+        return Err(ShError::NonFinite {
+            at: format!("sample #{k} weight"),
+            value: w,
+        });
     }
     if let Some(ch) = value.iter().position(|x| !x.is_finite()) {
         return Err(ShError::NonFinite {
@@ -660,7 +700,9 @@ pub fn project_cube(
 ) -> Result<Vec<[f64; 3]>, ShError> {
     check_bands(bands)?;
     if n == 0 {
-        return Err(ShError::Invalid("cube map face size must be at least 1".into()));
+        return Err(ShError::Invalid(
+            "cube map face size must be at least 1".into(),
+        ));
     }
     check_len("cube map (6 n² texels)", 6 * n * n, data.len())?;
     // Per texel of one face (the same on every face): the unit vector's components
@@ -742,7 +784,11 @@ mod tests {
         for l in 0..n {
             let scale = ((2 * l + 1) as f64 / (4.0 * PI)).sqrt();
             for m in 0..=l {
-                let e = if m == 0 { y[index(l, 0)] } else { y[index(l, m as i64)] / SQRT_2 };
+                let e = if m == 0 {
+                    y[index(l, 0)]
+                } else {
+                    y[index(l, m as i64)] / SQRT_2
+                };
                 // Near a pole one ulp of z moves P̄_l by ~l²/2 ulps (input conditioning), and the
                 // evaluator reads (ρ, z) through its compensated radial projection while this
                 // recurrence takes them as given: tolerance 1e-13 + 4e-17 l² (measured 2.2e-11

@@ -60,7 +60,9 @@ fn legendre_and_derivative(n: usize, u: f64) -> (f64, f64) {
 /// `Σ w P_l P_l' = 2/(2l+1) δ_ll'` within a few 1e-16 relative to the band scale.
 pub fn gauss_legendre(n: usize) -> Result<GaussLegendre, ShError> {
     if n == 0 {
-        return Err(ShError::Invalid("Gauss-Legendre rule needs at least 1 point".into()));
+        return Err(ShError::Invalid(
+            "Gauss-Legendre rule needs at least 1 point".into(),
+        ));
     }
     let nf = n as f64;
     let half = n / 2;
@@ -136,7 +138,11 @@ impl ProductGrid {
         if bands == 0 {
             return Err(ShError::BadBands(0));
         }
-        Ok(ProductGrid { bands, rows: gauss_legendre(bands)?, n_phi: 2 * bands - 1 })
+        Ok(ProductGrid {
+            bands,
+            rows: gauss_legendre(bands)?,
+            n_phi: 2 * bands - 1,
+        })
     }
 
     /// Total number of points, rows x columns.
@@ -158,7 +164,10 @@ impl ProductGrid {
     pub fn point(&self, j: usize, i: usize) -> ([f64; 3], f64) {
         let (s, c) = self.phi(i).sin_cos();
         let r = self.rows.sin_theta[j];
-        ([r * c, r * s, self.rows.x[j]], self.rows.w[j] * 2.0 * PI / self.n_phi as f64)
+        (
+            [r * c, r * s, self.rows.x[j]],
+            self.rows.w[j] * 2.0 * PI / self.n_phi as f64,
+        )
     }
 
     /// All directions and weights, row-major (row `j`, then column `i`).
@@ -187,7 +196,10 @@ const GOLDEN_FRAC_64: u64 = 0x9E37_79B9_7F4A_7C15;
 /// in f64), and `sin θ = √((2i+1)(2n-2i-1))/n` is formed from integers, so points near the poles
 /// keep full precision. Panics if `i >= n`.
 pub fn fibonacci_point(i: usize, n: usize) -> [f64; 3] {
-    assert!(i < n, "fibonacci_point: index {i} out of range for {n} points");
+    assert!(
+        i < n,
+        "fibonacci_point: index {i} out of range for {n} points"
+    );
     let frac =
         (i as u64).wrapping_mul(GOLDEN_FRAC_64) as f64 * (1.0 / 18_446_744_073_709_551_616.0);
     let (s, c) = (2.0 * PI * frac).sin_cos();
@@ -235,20 +247,58 @@ mod tests {
         // within 5e-14 relative (measured worst over all nodes: 2e-14 at n = 1000, 3.7e-14 at
         // n = 2001, at the extreme nodes).
         const REF: [(usize, usize, f64, f64); 7] = [
-            (1000, 999, 0.9999971112980755105699, 0.000007413338416432071517477),
-            (1000, 998, 0.9999847796329174183243, 0.00001725676977373923011776),
-            (1000, 750, 0.7079388266180989626648, 0.002217715028859311318754),
-            (1000, 500, 0.001570010480083193829005, 0.003140018380182867786996),
-            (2001, 2000, 0.9999992781849851791171, 0.000001852410200613095019688),
-            (2001, 1500, 0.7066904285486996142729, 0.001110541379564607833008),
+            (
+                1000,
+                999,
+                0.9999971112980755105699,
+                0.000007413338416432071517477,
+            ),
+            (
+                1000,
+                998,
+                0.9999847796329174183243,
+                0.00001725676977373923011776,
+            ),
+            (
+                1000,
+                750,
+                0.7079388266180989626648,
+                0.002217715028859311318754,
+            ),
+            (
+                1000,
+                500,
+                0.001570010480083193829005,
+                0.003140018380182867786996,
+            ),
+            (
+                2001,
+                2000,
+                0.9999992781849851791171,
+                0.000001852410200613095019688,
+            ),
+            (
+                2001,
+                1500,
+                0.7066904285486996142729,
+                0.001110541379564607833008,
+            ),
             (2001, 1000, 0.0, 0.001569619063483455552467),
         ];
         let g1000 = gauss_legendre(1000).unwrap();
         let g2001 = gauss_legendre(2001).unwrap();
         for (n, k, x, w) in REF {
             let g = if n == 1000 { &g1000 } else { &g2001 };
-            assert!((g.x[k] - x).abs() < 3e-16, "n={n} k={k}: x {:e}", g.x[k] - x);
-            assert!(((g.w[k] - w) / w).abs() < 5e-14, "n={n} k={k}: w {:e}", (g.w[k] - w) / w);
+            assert!(
+                (g.x[k] - x).abs() < 3e-16,
+                "n={n} k={k}: x {:e}",
+                g.x[k] - x
+            );
+            assert!(
+                ((g.w[k] - w) / w).abs() < 5e-14,
+                "n={n} k={k}: w {:e}",
+                (g.w[k] - w) / w
+            );
             // Mirror symmetry is exact by construction.
             assert_eq!(g.x[n - 1 - k], -g.x[k]);
             assert_eq!(g.w[n - 1 - k], g.w[k]);
@@ -268,11 +318,19 @@ mod tests {
                 for (x, w) in g.x.iter().zip(&g.w) {
                     let v = w * x.powi(k as i32);
                     let t = s + v;
-                    c += if s.abs() >= v.abs() { (s - t) + v } else { (v - t) + s };
+                    c += if s.abs() >= v.abs() {
+                        (s - t) + v
+                    } else {
+                        (v - t) + s
+                    };
                     s = t;
                 }
                 let s = s + c;
-                let e = if k % 2 == 0 { 2.0 / (k as f64 + 1.0) } else { 0.0 };
+                let e = if k % 2 == 0 {
+                    2.0 / (k as f64 + 1.0)
+                } else {
+                    0.0
+                };
                 assert!((s - e).abs() < 2e-15, "n={n} k={k}: {s} vs {e}");
             }
         }
@@ -288,7 +346,11 @@ mod tests {
         let (mut p, mut d) = (1.0, 0.0);
         for l in 1..n {
             let k = (l - 1) as f64;
-            d = if l == 1 { -u } else { (k * d - (2.0 * k + 1.0) * u * p) / (k + 1.0) };
+            d = if l == 1 {
+                -u
+            } else {
+                (k * d - (2.0 * k + 1.0) * u * p) / (k + 1.0)
+            };
             p += d;
             out[l] = if x < 0.0 && l % 2 == 1 { -p } else { p };
         }
@@ -350,7 +412,10 @@ mod tests {
             for a in 0..nc {
                 for b in 0..nc {
                     let e = if a == b { 1.0 } else { 0.0 };
-                    assert!((gram[a * nc + b] - e).abs() < 1e-14, "bands {bands} ({a},{b})");
+                    assert!(
+                        (gram[a * nc + b] - e).abs() < 1e-14,
+                        "bands {bands} ({a},{b})"
+                    );
                 }
             }
         }

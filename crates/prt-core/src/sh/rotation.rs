@@ -122,7 +122,11 @@ impl ShRotation {
             // Band 1 straight from the matrix entries: exact for signed permutations.
             data[1..10].copy_from_slice(&band1_block(&r).concat());
         }
-        ShRotation { bands, mat: r, data }
+        ShRotation {
+            bands,
+            mat: r,
+            data,
+        }
     }
 
     /// Rotation by a glam matrix (column-major storage; it maps `w` to `m * w`).
@@ -135,7 +139,9 @@ impl ShRotation {
     pub fn from_quat(bands: usize, q: DQuat) -> Result<Self, ShError> {
         let v = q.to_array();
         if !v.iter().all(|x| x.is_finite()) {
-            return Err(ShError::Invalid(format!("rotation quaternion {v:?} is not finite")));
+            return Err(ShError::Invalid(format!(
+                "rotation quaternion {v:?} is not finite"
+            )));
         }
         let n = q.length();
         if (n - 1.0).abs() > ROTATION_TOLERANCE {
@@ -157,10 +163,17 @@ impl ShRotation {
             return Err(ShError::BadBands(0));
         }
         if !alpha.is_finite() {
-            return Err(ShError::Invalid(format!("rotation angle {alpha} is not finite")));
+            return Err(ShError::Invalid(format!(
+                "rotation angle {alpha} is not finite"
+            )));
         }
         let (s, c) = alpha.sin_cos();
-        Ok(Self::from_z_cos_sin(bands, c, s, [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
+        Ok(Self::from_z_cos_sin(
+            bands,
+            c,
+            s,
+            [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+        ))
     }
 
     /// Blocks of a z rotation with `(cos α, sin α) = (c, s)`, `c² + s² = 1` (see [`multiples`]).
@@ -220,9 +233,16 @@ impl ShRotation {
             }
         }
         let m = self.mat;
-        let mat =
-            [[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]];
-        ShRotation { bands: self.bands, mat, data }
+        let mat = [
+            [m[0][0], m[1][0], m[2][0]],
+            [m[0][1], m[1][1], m[2][1]],
+            [m[0][2], m[1][2], m[2][2]],
+        ];
+        ShRotation {
+            bands: self.bands,
+            mat,
+            data,
+        }
     }
 
     /// Band count of a coefficient slice this rotation can act on (`1..=bands` bands).
@@ -320,7 +340,9 @@ pub fn rotate_z(input: &[f64], alpha: f64, out: &mut [f64]) -> Result<(), ShErro
 pub fn rotate_z_in_place(coeffs: &mut [f64], alpha: f64) -> Result<(), ShError> {
     let n = check_coeffs("SH z-rotation input", coeffs)?;
     if !alpha.is_finite() {
-        return Err(ShError::Invalid(format!("rotation angle {alpha} is not finite")));
+        return Err(ShError::Invalid(format!(
+            "rotation angle {alpha} is not finite"
+        )));
     }
     for m in 1..n {
         // Direct sin_cos of mα: its error is that of rounding mα, no recurrence drift.
@@ -339,7 +361,9 @@ pub fn rotate_z_in_place(coeffs: &mut [f64], alpha: f64) -> Result<(), ShError> 
 /// returns the nearest rotation (its polar factor).
 fn nearest_rotation(m: &[[f64; 3]; 3]) -> Result<[[f64; 3]; 3], ShError> {
     if !m.iter().flatten().all(|x| x.is_finite()) {
-        return Err(ShError::Invalid(format!("rotation matrix {m:?} is not finite")));
+        return Err(ShError::Invalid(format!(
+            "rotation matrix {m:?} is not finite"
+        )));
     }
     let err = ortho_error(m);
     if err > ROTATION_TOLERANCE {
@@ -435,7 +459,11 @@ fn band1_block(r: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 
 fn rows_of_mat3(m: &DMat3) -> [[f64; 3]; 3] {
     let c = m.to_cols_array_2d();
-    [[c[0][0], c[1][0], c[2][0]], [c[0][1], c[1][1], c[2][1]], [c[0][2], c[1][2], c[2][2]]]
+    [
+        [c[0][0], c[1][0], c[2][0]],
+        [c[0][1], c[1][1], c[2][1]],
+        [c[0][2], c[1][2], c[2][2]],
+    ]
 }
 
 fn mat3_of_rows(r: &[[f64; 3]; 3]) -> DMat3 {
@@ -479,7 +507,11 @@ fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
     let s2 = ra * ra + rb * rb;
     let (cos2, sin2) = (ra * ra / s2, rb * rb / s2); // (1 + cos β)/2, (1 - cos β)/2
     let sin_b = 2.0 * ra * rb / s2;
-    let (x_sign, x_t) = if cos2 >= sin2 { (1.0, 2.0 * sin2) } else { (-1.0, 2.0 * cos2) };
+    let (x_sign, x_t) = if cos2 >= sin2 {
+        (1.0, 2.0 * sin2)
+    } else {
+        (-1.0, 2.0 * cos2)
+    };
     // Unit phases e^{i arg R_a}, e^{i arg R_b} (1 where the modulus vanishes), then
     // e^{iα} = e^{i arg R_a} e^{i arg R_b}, e^{iγ} = e^{i arg R_a} e^{-i arg R_b}.
     let unit = |re: f64, im: f64| {
@@ -697,7 +729,11 @@ fn legendre_q_table(n: usize, s: f64, t: f64, q: &mut [f64]) {
 /// An output buffer must have its input's length.
 fn check_same_len(what: &'static str, expected: usize, got: usize) -> Result<(), ShError> {
     if got != expected {
-        return Err(ShError::BadLength { what, expected, got });
+        return Err(ShError::BadLength {
+            what,
+            expected,
+            got,
+        });
     }
     Ok(())
 }
@@ -746,8 +782,11 @@ mod tests {
             let d0 = m == 0;
             for n in -li..=li {
                 // Table 1 coefficients; each is a square root of a ratio of exact small integers.
-                let denom =
-                    if n.abs() == li { 2 * li * (2 * li - 1) } else { (li + n) * (li - n) } as f64;
+                let denom = if n.abs() == li {
+                    2 * li * (2 * li - 1)
+                } else {
+                    (li + n) * (li - n)
+                } as f64;
                 let mut val = 0.0;
                 if am < li {
                     let u = (((li + m) * (li - m)) as f64 / denom).sqrt();
@@ -787,13 +826,23 @@ mod tests {
     /// near each gimbal point.
     #[test]
     fn matches_ivanic_ruedenberg_at_low_bands() {
-        let axes = [[0.3, -0.8, 0.5], [1.0, 2.0, -0.5], [0.0, 1.0, 0.01], [1.0, 1.0, 1.0]];
+        let axes = [
+            [0.3, -0.8, 0.5],
+            [1.0, 2.0, -0.5],
+            [0.0, 1.0, 0.01],
+            [1.0, 1.0, 1.0],
+        ];
         let angles = [0.7, 2.9, 1e-7, std::f64::consts::PI - 1e-7];
         for (axis, angle) in axes.iter().zip(angles) {
             let m = DMat3::from_axis_angle(glam::DVec3::from_array(*axis).normalize(), angle);
             let rot = ShRotation::from_mat3(21, &m).unwrap();
             let reference = ivanic_ruedenberg(21, &rot.matrix());
-            let e = rot.data.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let e = rot
+                .data
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
             assert!(e <= 1e-14, "axis {axis:?} angle {angle}: {e:e}");
         }
     }
@@ -884,13 +933,18 @@ mod tests {
     fn nearest_rotation_projects() {
         let p = [[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]];
         assert_eq!(nearest_rotation(&p).unwrap(), p);
-        let mut r =
-            rows_of_mat3(&DMat3::from_axis_angle(glam::DVec3::new(1.0, 2.0, 2.0) / 3.0, 1.1));
+        let mut r = rows_of_mat3(&DMat3::from_axis_angle(
+            glam::DVec3::new(1.0, 2.0, 2.0) / 3.0,
+            1.1,
+        ));
         r[0][1] += 3e-7;
         r[2][2] -= 2e-7;
         let x = nearest_rotation(&r).unwrap();
-        assert!(ortho_error(&x) <= 4.0 * f64::EPSILON, "{:e}", ortho_error(&x));
+        assert!(
+            ortho_error(&x) <= 4.0 * f64::EPSILON,
+            "{:e}",
+            ortho_error(&x)
+        );
         assert!((det3(&x) - 1.0).abs() <= 4.0 * f64::EPSILON);
     }
 }
-

@@ -124,9 +124,9 @@ impl Window {
 
     fn check(&self) -> Result<(), ShError> {
         match self.width() {
-            Some(w) if w.is_nan() || w < 0.0 => {
-                Err(ShError::Invalid(format!("window width {w} must be >= 0 (+inf for none)")))
-            }
+            Some(w) if w.is_nan() || w < 0.0 => Err(ShError::Invalid(format!(
+                "window width {w} must be >= 0 (+inf for none)"
+            ))),
             _ => Ok(()),
         }
     }
@@ -210,7 +210,9 @@ pub fn sphere_min_rgb(coeffs: &[[f64; 3]]) -> Result<[SphereMin; 3], ShError> {
 }
 
 fn split_rgb(coeffs: &[[f64; 3]]) -> Vec<Vec<f64>> {
-    (0..3).map(|k| coeffs.iter().map(|c| c[k]).collect()).collect()
+    (0..3)
+        .map(|k| coeffs.iter().map(|c| c[k]).collect())
+        .collect()
 }
 
 /// Options of the automatic deringing.
@@ -224,7 +226,10 @@ pub struct DeringOptions {
 
 impl Default for DeringOptions {
     fn default() -> Self {
-        DeringOptions { family: WindowFamily::default(), width_rel_tol: 1e-4 }
+        DeringOptions {
+            family: WindowFamily::default(),
+            width_rel_tol: 1e-4,
+        }
     }
 }
 
@@ -423,7 +428,11 @@ fn dering_channels(
     let mut witnesses: Vec<(usize, [f64; 3])> = Vec::new();
     let mut y = vec![0.0; bands * bands];
     let mut feasible = |w: f64| -> Option<Vec<SphereMin>> {
-        let f = opts.family.with_width(w).factors(bands).expect("width >= 0");
+        let f = opts
+            .family
+            .with_width(w)
+            .factors(bands)
+            .expect("width >= 0");
         for (j, &(c, d)) in witnesses.iter().enumerate() {
             finder.ev.eval_unit_unchecked(d, &mut y);
             let v: f64 = (0..bands)
@@ -517,13 +526,23 @@ fn dering_channels(
         value_after: chans.iter().map(|c| dot_unchecked(c, &y_dom)).collect(),
         irradiance_before,
         irradiance_after: chans.iter().map(|c| irradiance(c)).collect(),
-        dc_change: chans.iter().zip(&before).map(|(a, b)| a[0] - b[0]).collect(),
+        dc_change: chans
+            .iter()
+            .zip(&before)
+            .map(|(a, b)| a[0] - b[0])
+            .collect(),
         energy_before,
         energy_after: chans.iter().map(|c| energy(c)).collect(),
         l2_change: chans
             .iter()
             .zip(&before)
-            .map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt())
+            .map(|(a, b)| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y) * (x - y))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .collect(),
         iterations,
     })
@@ -545,12 +564,21 @@ fn dominant_direction(chans: &[Vec<f64>], weights: &[f64], finder: &SphereMinFin
             return [d[0] / n, d[1] / n, d[2] / n];
         }
     }
-    let neg: Vec<Vec<f64>> =
-        chans.iter().zip(weights).map(|(c, w)| c.iter().map(|v| -w * v).collect()).collect();
-    let lum: Vec<f64> = (0..chans[0].len()).map(|i| neg.iter().map(|c| c[i]).sum()).collect();
+    let neg: Vec<Vec<f64>> = chans
+        .iter()
+        .zip(weights)
+        .map(|(c, w)| c.iter().map(|v| -w * v).collect())
+        .collect();
+    let lum: Vec<f64> = (0..chans[0].len())
+        .map(|i| neg.iter().map(|c| c[i]).sum())
+        .collect();
     let values = finder.grid_values_of(&lum);
-    let i =
-        values.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0);
+    let i = values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, _)| i)
+        .unwrap_or(0);
     finder.grid[i]
 }
 
@@ -622,7 +650,14 @@ impl SphereMinFinder {
             );
             p
         });
-        Ok(SphereMinFinder { bands, chans: chans.to_vec(), ev, grid, spacing, partials })
+        Ok(SphereMinFinder {
+            bands,
+            chans: chans.to_vec(),
+            ev,
+            grid,
+            spacing,
+            partials,
+        })
     }
 
     /// Values of an arbitrary expansion (same band count) on the grid.
@@ -686,8 +721,14 @@ impl SphereMinFinder {
                 });
             }
         }
-        if factors.iter().chain(early_exit.unwrap_or(&[])).any(|v| v.is_nan()) {
-            return Err(ShError::Invalid("window factors / thresholds must not be NaN".into()));
+        if factors
+            .iter()
+            .chain(early_exit.unwrap_or(&[]))
+            .any(|v| v.is_nan())
+        {
+            return Err(ShError::Invalid(
+                "window factors / thresholds must not be NaN".into(),
+            ));
         }
         Ok(self.minimum_unchecked(factors, early_exit))
     }
@@ -708,7 +749,10 @@ impl SphereMinFinder {
         let grid_min = |c: usize| {
             let i = (0..npts).min_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
             let i = i.unwrap_or(0);
-            SphereMin { value: values[i * k + c], dir: self.grid[i] }
+            SphereMin {
+                value: values[i * k + c],
+                dir: self.grid[i],
+            }
         };
         if let Some(th) = early_exit {
             let mins: Vec<SphereMin> = (0..k).map(grid_min).collect();
@@ -721,7 +765,10 @@ impl SphereMinFinder {
         for c in 0..k {
             let mut order: Vec<usize> = (0..npts).collect();
             order.sort_unstable_by(|&a, &b| values[a * k + c].total_cmp(&values[b * k + c]));
-            let grid_min = SphereMin { value: values[order[0] * k + c], dir: self.grid[order[0]] };
+            let grid_min = SphereMin {
+                value: values[order[0] * k + c],
+                dir: self.grid[order[0]],
+            };
             // Lowest grid points at least two spacings apart: one start per basin.
             let sep = (2.0 * self.spacing).cos();
             let mut starts: Vec<usize> = Vec::with_capacity(CANDIDATES);
@@ -775,7 +822,10 @@ impl SphereMinFinder {
             let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
             let convex = huu > 0.0 && det > 0.0;
             let mut s = if convex {
-                [-(hvv * g[0] - huv * g[1]) / det, -(huu * g[1] - huv * g[0]) / det]
+                [
+                    -(hvv * g[0] - huv * g[1]) / det,
+                    -(huu * g[1] - huv * g[0]) / det,
+                ]
             } else if gn > 0.0 {
                 [-g[0] / gn * r, -g[1] / gn * r]
             } else {
@@ -843,7 +893,11 @@ fn tangent_frame(p: [f64; 3]) -> ([f64; 3], [f64; 3]) {
 
 #[inline]
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// Spherical Fibonacci points (Keinert et al. 2015): `z_i = 1 - (2i+1)/N`,
@@ -914,8 +968,14 @@ mod tests {
     fn window_factors() {
         let w = 4.0;
         let h = Window::Hann { width: w }.factors(6).unwrap();
-        let expect =
-            [1.0, 0.5 * (1.0 + (PI / 4.0).cos()), 0.5, 0.5 * (1.0 + (0.75 * PI).cos()), 0.0, 0.0];
+        let expect = [
+            1.0,
+            0.5 * (1.0 + (PI / 4.0).cos()),
+            0.5,
+            0.5 * (1.0 + (0.75 * PI).cos()),
+            0.0,
+            0.0,
+        ];
         for (a, b) in h.iter().zip(expect) {
             assert!((a - b).abs() < 1e-16);
         }
@@ -928,10 +988,23 @@ mod tests {
             assert!((l[i] - s(x)).abs() < 1e-15 && (s4[i] - s(x).powi(4)).abs() < 1e-15);
         }
         assert_eq!((l[0], l[4], s4[0], s4[4]), (1.0, 0.0, 1.0, 0.0));
-        assert_eq!(Window::Hann { width: f64::INFINITY }.factors(4).unwrap(), vec![1.0; 4]);
+        assert_eq!(
+            Window::Hann {
+                width: f64::INFINITY
+            }
+            .factors(4)
+            .unwrap(),
+            vec![1.0; 4]
+        );
         assert_eq!(Window::Identity.factors(3).unwrap(), vec![1.0; 3]);
-        assert_eq!(Window::Hann { width: 0.0 }.factors(3).unwrap(), vec![1.0, 0.0, 0.0]);
-        assert_eq!(Window::Gaussian { width: 0.0 }.factors(3).unwrap(), vec![1.0, 0.0, 0.0]);
+        assert_eq!(
+            Window::Hann { width: 0.0 }.factors(3).unwrap(),
+            vec![1.0, 0.0, 0.0]
+        );
+        assert_eq!(
+            Window::Gaussian { width: 0.0 }.factors(3).unwrap(),
+            vec![1.0, 0.0, 0.0]
+        );
         let g = Window::Gaussian { width: 2.0 }.factors(3).unwrap();
         assert_eq!(g, vec![1.0, (-0.5f64).exp(), (-1.5f64).exp()]);
         assert!(Window::Lanczos { width: -1.0 }.factors(3).is_err());
@@ -978,7 +1051,11 @@ mod tests {
         let m = sphere_min(&c).unwrap();
         assert!((reconstruct(&c, m.dir).unwrap() - m.value).abs() < 1e-14);
         let g = grid_min(&c, &latlong(360));
-        assert!(m.value <= g + 1e-12 && g - m.value < 1e-3 * g.abs(), "found {} grid {g}", m.value);
+        assert!(
+            m.value <= g + 1e-12 && g - m.value < 1e-3 * g.abs(),
+            "found {} grid {g}",
+            m.value
+        );
     }
 
     #[test]
@@ -994,10 +1071,18 @@ mod tests {
         assert!(cached.minimum(&[1.0; 9], None).is_err());
         assert!(cached.minimum(&[1.0; 10], Some(&[0.0])).is_err());
         let w = Window::Gaussian { width: 6.0 }.factors(bands).unwrap();
-        for (a, b) in
-            cached.minimum(&w, None).unwrap().iter().zip(streamed.minimum(&w, None).unwrap())
+        for (a, b) in cached
+            .minimum(&w, None)
+            .unwrap()
+            .iter()
+            .zip(streamed.minimum(&w, None).unwrap())
         {
-            assert!((a.value - b.value).abs() < 1e-13, "{} vs {}", a.value, b.value);
+            assert!(
+                (a.value - b.value).abs() < 1e-13,
+                "{} vs {}",
+                a.value,
+                b.value
+            );
         }
     }
 
@@ -1010,7 +1095,10 @@ mod tests {
         family: WindowFamily,
     ) -> (DeringReport<f64>, Vec<f64>) {
         let mut c = e.to_vec();
-        let opts = DeringOptions { family, ..Default::default() };
+        let opts = DeringOptions {
+            family,
+            ..Default::default()
+        };
         let r = dering(&mut c, &opts).unwrap();
         assert!(r.min_before < 0.0 && r.window != Window::Identity);
         assert!(r.min_after >= 0.0);
@@ -1034,9 +1122,15 @@ mod tests {
         let b: Vec<f64> = b0.iter().zip(&w).map(|(b, w)| b * w).collect();
         let pmin = zonal_profile_min(&b);
         assert!(pmin >= 0.0, "{bands} bands: profile min {pmin}");
-        let wider = family.with_width(r.window.width().unwrap() * 1.02).factors(bands).unwrap();
+        let wider = family
+            .with_width(r.window.width().unwrap() * 1.02)
+            .factors(bands)
+            .unwrap();
         let bw: Vec<f64> = b0.iter().zip(&wider).map(|(b, w)| b * w).collect();
-        assert!(zonal_profile_min(&bw) < 0.0, "{bands} bands: window not minimal");
+        assert!(
+            zonal_profile_min(&bw) < 0.0,
+            "{bands} bands: window not minimal"
+        );
         (r, c)
     }
 
@@ -1045,7 +1139,11 @@ mod tests {
         let e = irradiance(&directional_light(3, SUN, 1.0).unwrap()).unwrap();
         let (r, c) = check_sun_dering(&e, 3, WindowFamily::Gaussian);
         assert!((r.min_before + 19.0 / 480.0).abs() < 1e-14);
-        assert!(r.min_after >= 0.0 && r.min_after < 1e-4, "min after {}", r.min_after);
+        assert!(
+            r.min_after >= 0.0 && r.min_after < 1e-4,
+            "min after {}",
+            r.min_after
+        );
         // Dominant direction is the sun; E_before(sun) = 1/4 + 1/2 + 5/16 = 17/16.
         assert!((dot3(r.dominant_dir, SUN) - 1.0).abs() < 1e-15);
         assert!((r.value_before - 17.0 / 16.0).abs() < 1e-14);
@@ -1054,7 +1152,11 @@ mod tests {
         // to 1e-3 with an independent 1D bisection on the 2001-point profile (scratch script).
         // Measured: Gaussian 0.2058 (w 3.277), Hann 0.5294 (w 2.000), Lanczos 0.5294 (w 1.657),
         // sinc⁴ 0.4927 (w 3.314): the compact windows must cut band 2 almost entirely.
-        assert!((r.value_loss() - 0.2058).abs() < 1e-3, "Gaussian loss {}", r.value_loss());
+        assert!(
+            (r.value_loss() - 0.2058).abs() < 1e-3,
+            "Gaussian loss {}",
+            r.value_loss()
+        );
         for (fam, loss) in [
             (WindowFamily::Hann, 0.5294),
             (WindowFamily::Lanczos, 0.5294),
@@ -1062,7 +1164,11 @@ mod tests {
         ] {
             let (r2, c2) = check_sun_dering(&e, 3, fam);
             check_report(&e, &c2, &r2);
-            assert!((r2.value_loss() - loss).abs() < 2e-3, "{fam:?}: loss {}", r2.value_loss());
+            assert!(
+                (r2.value_loss() - loss).abs() < 2e-3,
+                "{fam:?}: loss {}",
+                r2.value_loss()
+            );
             assert!(r2.value_loss() > r.value_loss());
         }
     }
@@ -1076,12 +1182,20 @@ mod tests {
             let e = irradiance(&l).unwrap();
             let (r, c) = check_sun_dering(&e, bands, WindowFamily::Gaussian);
             check_report(&e, &c, &r);
-            assert!((r.value_loss() - loss).abs() < 1e-3, "{bands} bands: loss {}", r.value_loss());
+            assert!(
+                (r.value_loss() - loss).abs() < 1e-3,
+                "{bands} bands: loss {}",
+                r.value_loss()
+            );
             if bands == 9 {
                 // The compact windows cost ~4x more (module docs): Hann 0.4931, sinc⁴ 0.4535.
                 for (fam, l2) in [(WindowFamily::Hann, 0.4931), (WindowFamily::Sinc4, 0.4535)] {
                     let (r2, _) = check_sun_dering(&e, bands, fam);
-                    assert!((r2.value_loss() - l2).abs() < 2e-3, "{fam:?}: {}", r2.value_loss());
+                    assert!(
+                        (r2.value_loss() - l2).abs() < 2e-3,
+                        "{fam:?}: {}",
+                        r2.value_loss()
+                    );
                 }
             }
             // Radiance of a sun (a truncated delta) rings much harder; once it is non-negative,
@@ -1089,7 +1203,10 @@ mod tests {
             let (r, c) = check_sun_dering(&l, bands, WindowFamily::Gaussian);
             check_report(&l, &c, &r);
             let g = grid_min(&irradiance(&c).unwrap(), &latlong(100));
-            assert!(g >= 0.0, "{bands} bands: irradiance of deringed radiance {g}");
+            assert!(
+                g >= 0.0,
+                "{bands} bands: irradiance of deringed radiance {g}"
+            );
         }
         // Tiny ringing: a 9-band sun irradiance lifted so its minimum is -1e-7. The window is
         // barely there (the search widens beyond 64 n if needed) and costs little.
@@ -1098,7 +1215,11 @@ mod tests {
         e[0] += (-m - 1e-7) * (4.0 * PI).sqrt();
         let (r, c) = check_sun_dering(&e, 9, WindowFamily::Gaussian);
         check_report(&e, &c, &r);
-        assert!((r.min_before + 1e-7).abs() < 1e-12, "min before {}", r.min_before);
+        assert!(
+            (r.min_before + 1e-7).abs() < 1e-12,
+            "min before {}",
+            r.min_before
+        );
         // Measured: width 3546 (> 64 n, so the widening branch ran), loss 5.9e-8.
         assert!(r.window.width().unwrap() > 64.0 * 9.0, "{:?}", r.window);
         assert!(r.value_loss() < 1e-6, "loss {}", r.value_loss());
@@ -1111,7 +1232,12 @@ mod tests {
         let w = r.window.factors(bands).unwrap();
         let eb = crate::sh::expansion::band_energy(before).unwrap();
         let energy: f64 = eb.iter().zip(&w).map(|(e, w)| e * w * w).sum();
-        let l2: f64 = eb.iter().zip(&w).map(|(e, w)| e * (1.0 - w) * (1.0 - w)).sum::<f64>().sqrt();
+        let l2: f64 = eb
+            .iter()
+            .zip(&w)
+            .map(|(e, w)| e * (1.0 - w) * (1.0 - w))
+            .sum::<f64>()
+            .sqrt();
         assert!((r.energy_before - eb.iter().sum::<f64>()).abs() < 1e-13 * r.energy_before);
         assert!((r.energy_after - energy).abs() < 1e-13 * r.energy_before);
         assert!((r.l2_change - l2).abs() < 1e-13 * r.energy_before.sqrt());
@@ -1173,12 +1299,18 @@ mod tests {
         let rgb0 = rgb.clone();
         let r = dering_rgb(&mut rgb, &DeringOptions::default()).unwrap();
         assert_eq!(r.window, Window::Identity);
-        assert!(rgb.iter().zip(&rgb0).all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)));
+        assert!(rgb
+            .iter()
+            .zip(&rgb0)
+            .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)));
 
         // Negative mean cannot be deringed; bad options are errors.
         let mut neg: Vec<f64> = c0.iter().map(|v| -v).collect();
         assert!(dering(&mut neg, &DeringOptions::default()).is_err());
-        let bad = DeringOptions { width_rel_tol: 0.0, ..Default::default() };
+        let bad = DeringOptions {
+            width_rel_tol: 0.0,
+            ..Default::default()
+        };
         assert!(dering(&mut c, &bad).is_err());
         assert!(dering(&mut [f64::NAN; 4], &DeringOptions::default()).is_err());
         assert!(sphere_min(&vec![0.0; 257 * 257]).is_err());
@@ -1194,8 +1326,18 @@ mod tests {
         // Zero mean but not zero: only the DC-only end (f = 0) is non-negative.
         for family in [WindowFamily::Gaussian, WindowFamily::Hann] {
             let mut z = [0.0, 0.0, 1.0, 0.0];
-            let r = dering(&mut z, &DeringOptions { family, ..Default::default() }).unwrap();
-            assert!(r.min_after >= 0.0 && z == [0.0; 4], "{family:?}: {z:?} {r:?}");
+            let r = dering(
+                &mut z,
+                &DeringOptions {
+                    family,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert!(
+                r.min_after >= 0.0 && z == [0.0; 4],
+                "{family:?}: {z:?} {r:?}"
+            );
         }
     }
 }

@@ -37,12 +37,19 @@ fn zh_scale(l: usize) -> f64 {
 
 /// Band factors `A_l = √(4π/(2l+1)) z_l` of a ZH vector.
 pub fn zh_to_band_factors(zh: &[f64]) -> Vec<f64> {
-    zh.iter().enumerate().map(|(l, z)| zh_scale(l) * z).collect()
+    zh.iter()
+        .enumerate()
+        .map(|(l, z)| zh_scale(l) * z)
+        .collect()
 }
 
 /// ZH vector `z_l = A_l / √(4π/(2l+1))` of band factors (inverse of [`zh_to_band_factors`]).
 pub fn band_factors_to_zh(factors: &[f64]) -> Vec<f64> {
-    factors.iter().enumerate().map(|(l, a)| a / zh_scale(l)).collect()
+    factors
+        .iter()
+        .enumerate()
+        .map(|(l, a)| a / zh_scale(l))
+        .collect()
 }
 
 fn check_zh(what: &'static str, zh: &[f64]) -> Result<usize, ShError> {
@@ -50,7 +57,10 @@ fn check_zh(what: &'static str, zh: &[f64]) -> Result<usize, ShError> {
         return Err(ShError::BadBands(0));
     }
     if let Some(i) = zh.iter().position(|v| !v.is_finite()) {
-        return Err(ShError::Invalid(format!("{what}: band {i} ({}) is not finite", zh[i])));
+        return Err(ShError::Invalid(format!(
+            "{what}: band {i} ({}) is not finite",
+            zh[i]
+        )));
     }
     Ok(zh.len())
 }
@@ -77,7 +87,9 @@ pub fn rotate_zonal_rgb(zh: &[[f64; 3]], axis: [f64; 3]) -> Result<Vec<[f64; 3]>
         return Err(ShError::BadBands(0));
     }
     if let Some(i) = zh.iter().position(|c| !c.iter().all(|v| v.is_finite())) {
-        return Err(ShError::Invalid(format!("RGB ZH coefficients: band {i} is not finite")));
+        return Err(ShError::Invalid(format!(
+            "RGB ZH coefficients: band {i} is not finite"
+        )));
     }
     let bands = zh.len();
     let ev = Evaluator64::new(bands)?;
@@ -203,7 +215,9 @@ pub fn irradiance_rgb(radiance: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, ShError> {
 /// Rotated to `d` it gives `y_lm(d)`, the projection of a unit directional light.
 pub fn delta_zh(bands: usize) -> Result<Vec<f64>, ShError> {
     check_bands(bands)?;
-    Ok((0..bands).map(|l| ((2 * l + 1) as f64 / (4.0 * PI)).sqrt()).collect())
+    Ok((0..bands)
+        .map(|l| ((2 * l + 1) as f64 / (4.0 * PI)).sqrt())
+        .collect())
 }
 
 /// A directional light of `intensity` (irradiance at normal incidence) from direction `dir`
@@ -211,7 +225,9 @@ pub fn delta_zh(bands: usize) -> Result<Vec<f64>, ShError> {
 pub fn directional_light(bands: usize, dir: [f64; 3], intensity: f64) -> Result<Vec<f64>, ShError> {
     check_bands(bands)?;
     if !intensity.is_finite() {
-        return Err(ShError::Invalid(format!("light intensity {intensity} is not finite")));
+        return Err(ShError::Invalid(format!(
+            "light intensity {intensity} is not finite"
+        )));
     }
     let ev = Evaluator64::new(bands)?;
     let mut y = vec![0.0; ev.len()];
@@ -227,10 +243,14 @@ pub fn directional_light_rgb(
     intensity: [f64; 3],
 ) -> Result<Vec<[f64; 3]>, ShError> {
     if !intensity.iter().all(|v| v.is_finite()) {
-        return Err(ShError::Invalid(format!("light intensity {intensity:?} is not finite")));
+        return Err(ShError::Invalid(format!(
+            "light intensity {intensity:?} is not finite"
+        )));
     }
     let y = directional_light(bands, dir, 1.0)?;
-    Ok(y.iter().map(|&v| [v * intensity[0], v * intensity[1], v * intensity[2]]).collect())
+    Ok(y.iter()
+        .map(|&v| [v * intensity[0], v * intensity[1], v * intensity[2]])
+        .collect())
 }
 
 /// ZH vector of the indicator of a spherical cap of half-angle `half_angle` (radians, in
@@ -245,7 +265,9 @@ pub fn directional_light_rgb(
 pub fn cap_zh(bands: usize, half_angle: f64) -> Result<Vec<f64>, ShError> {
     check_bands(bands)?;
     if !(0.0..=PI).contains(&half_angle) {
-        return Err(ShError::Invalid(format!("cap half-angle {half_angle} is not in [0, π]")));
+        return Err(ShError::Invalid(format!(
+            "cap half-angle {half_angle} is not in [0, π]"
+        )));
     }
     let t = half_angle.cos();
     let s2 = half_angle.sin().powi(2);
@@ -291,7 +313,9 @@ fn cosine_power_moments(bands: usize, s: f64) -> Vec<f64> {
 
 fn check_exponent(s: f64) -> Result<(), ShError> {
     if !(s >= 0.0 && s.is_finite()) {
-        return Err(ShError::Invalid(format!("cosine exponent {s} must be finite and >= 0")));
+        return Err(ShError::Invalid(format!(
+            "cosine exponent {s} must be finite and >= 0"
+        )));
     }
     Ok(())
 }
@@ -324,7 +348,9 @@ pub fn normalized_phong_zh(bands: usize, s: f64) -> Result<Vec<f64>, ShError> {
 pub fn eval_zonal(zh: &[f64], t: f64) -> Result<f64, ShError> {
     check_zh("ZH coefficients", zh)?;
     if !(-1.0..=1.0).contains(&t) {
-        return Err(ShError::Invalid(format!("polar cosine {t} is not in [-1, 1]")));
+        return Err(ShError::Invalid(format!(
+            "polar cosine {t} is not in [-1, 1]"
+        )));
     }
     let p = super::legendre::legendre_all(zh.len(), t);
     Ok(zh
@@ -345,7 +371,9 @@ mod tests {
 
     /// Central binomial over 2^l, `l!/(2^l ((l/2)!)²) = Π_{k=1}^{l/2} (2k-1)/(2k)`.
     fn central_binomial_ratio(l: usize) -> f64 {
-        (1..=l / 2).map(|k| (2 * k - 1) as f64 / (2 * k) as f64).product()
+        (1..=l / 2)
+            .map(|k| (2 * k - 1) as f64 / (2 * k) as f64)
+            .product()
     }
 
     #[test]
@@ -367,7 +395,11 @@ mod tests {
             let closed =
                 2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * binom / 2f64.powi(l as i32);
             // ~l roundings in the recurrence and a few in the closed form: 1e-14 relative.
-            assert!((a[l] - closed).abs() <= 1e-14 * closed.abs(), "l={l}: {} vs {closed}", a[l]);
+            assert!(
+                (a[l] - closed).abs() <= 1e-14 * closed.abs(),
+                "l={l}: {} vs {closed}",
+                a[l]
+            );
         }
         // High bands: finite, decaying like l^-2.5. Against the closed form with the binomial as
         // a product (no factorials), 1e-12 relative up to l = 2000 (~2000 roundings each side).
@@ -380,7 +412,10 @@ mod tests {
         // Asymptotics: l!/(2^l (l/2)!²) ~ √(2/(πl)), so |A_l| l^2.5 → 2√(2π) with O(1/l) error.
         let l = 2000.0f64;
         let scaled = a[2000].abs() * l.powf(2.5) / (2.0 * (2.0 * PI).sqrt());
-        assert!((scaled - 1.0).abs() < 2e-3, "|A_2000| l^2.5 / 2√(2π) = {scaled}");
+        assert!(
+            (scaled - 1.0).abs() < 2e-3,
+            "|A_2000| l^2.5 / 2√(2π) = {scaled}"
+        );
         assert!(a[1998].abs() > a[2000].abs());
     }
 
@@ -421,7 +456,10 @@ mod tests {
         assert!((p[0] * (4.0 * PI).sqrt() - 1.0).abs() < 1e-14);
         for l in 0..8 {
             let k = (l * (l + 1)) as f64 / 1e6;
-            assert!((p[l] / d[l] - (1.0 - 0.5 * k)).abs() <= k * k + 1e-15, "l={l}");
+            assert!(
+                (p[l] / d[l] - (1.0 - 0.5 * k)).abs() <= k * k + 1e-15,
+                "l={l}"
+            );
         }
         assert!(cosine_power_zh(4, -1.0).is_err() && cosine_power_zh(4, f64::NAN).is_err());
     }
@@ -459,7 +497,10 @@ mod tests {
         // sign: |A_l| (2l+1)/4π |P_l(0)| ≈ 0.64 l^-2, summed over even l >= 64: ≈ 0.32/63 = 5.1e-3.
         // Measured: 5.01e-3 at t = 0, 7.9e-4 for |t| > 0.1; L² error² 2.6e-6.
         assert!(max_err < 5.5e-3, "max error {max_err}");
-        assert!(max_err_away < 1e-3, "max error away from the kink {max_err_away}");
+        assert!(
+            max_err_away < 1e-3,
+            "max error away from the kink {max_err_away}"
+        );
     }
 
     #[test]

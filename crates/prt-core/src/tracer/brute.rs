@@ -79,16 +79,27 @@ impl BruteForceTracer {
         }
         for i in (0..leaves - 1).rev() {
             let (a, b) = (nodes[2 * i + 1], nodes[2 * i + 2]);
-            nodes[i] =
-                ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])));
+            nodes[i] = (
+                [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+                [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+            );
         }
         let scene_mag = if tris.is_empty() {
             0.0
         } else {
-            (0..3).map(|a| all.0[a].abs().max(all.1[a].abs())).fold(0.0, f64::max)
+            (0..3)
+                .map(|a| all.0[a].abs().max(all.1[a].abs()))
+                .fold(0.0, f64::max)
         };
         let (ids, tris) = tris.into_iter().unzip();
-        BruteForceTracer { tris, ids, nodes, leaves, scene_mag, report }
+        BruteForceTracer {
+            tris,
+            ids,
+            nodes,
+            leaves,
+            scene_mag,
+            report,
+        }
     }
 
     /// Closest hit, or (with `any`) the first hit found.
@@ -152,7 +163,9 @@ impl BruteForceTracer {
             let end = (start + CHUNK).min(self.tris.len());
             for k in start..end {
                 let tmax = best.map_or(wr.tmax, |b| b.t);
-                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else { continue };
+                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else {
+                    continue;
+                };
                 let id = self.ids[k];
                 // The lower id keeps ties in t, whatever order the triangles are visited in.
                 if best.is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
@@ -231,21 +244,35 @@ mod tests {
             [f32::NAN, 0.0, 0.0],
         ];
         let indices = [[0, 1, 2], [3, 3, 3], [0, 1, 4], [0, 1, 9]];
-        let tr = BruteForceTracer::build(Triangles { positions: &positions, indices: &indices });
+        let tr = BruteForceTracer::build(Triangles {
+            positions: &positions,
+            indices: &indices,
+        });
         assert_eq!(
             tr.build_report(),
-            BuildReport { triangles: 1, dropped_degenerate: 1, dropped_invalid: 2 }
+            BuildReport {
+                triangles: 1,
+                dropped_degenerate: 1,
+                dropped_invalid: 2
+            }
         );
-        let h = tr.intersect(&Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z)).unwrap();
+        let h = tr
+            .intersect(&Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z))
+            .unwrap();
         assert_eq!(h.tri, 0);
         // Dyadic inputs, trivial shear: the hit point (1-u-v) p0 + u p1 + v p2 = (0.25, 0.5).
         assert_eq!((h.t, h.u, h.v), (1.0, 0.25, 0.5));
         // Back side, tmax before the triangle, and outside the triangle.
         assert!(tr.occluded(&Ray::new(Vec3::new(0.25, 0.5, 2.0), -Vec3::Z)));
-        assert!(!tr.occluded(&Ray { tmax: 0.5, ..Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z) }));
+        assert!(!tr.occluded(&Ray {
+            tmax: 0.5,
+            ..Ray::new(Vec3::new(0.25, 0.5, 0.0), Vec3::Z)
+        }));
         assert!(!tr.occluded(&Ray::new(Vec3::new(0.75, 0.5, 0.0), Vec3::Z)));
         // Bad rays miss instead of panicking.
-        assert!(tr.intersect(&Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Z)).is_none());
+        assert!(tr
+            .intersect(&Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Z))
+            .is_none());
         assert!(tr.intersect(&Ray::new(Vec3::ZERO, Vec3::ZERO)).is_none());
     }
 
@@ -259,7 +286,10 @@ mod tests {
             positions.push([a.cos(), a.sin(), 1.0]);
         }
         let indices: Vec<[u32; 3]> = (0..8).map(|k| [0, 1 + k, 1 + (k + 1) % 8]).collect();
-        let tr = BruteForceTracer::build(Triangles { positions: &positions, indices: &indices });
+        let tr = BruteForceTracer::build(Triangles {
+            positions: &positions,
+            indices: &indices,
+        });
         let o = Vec3::new(0.0, 0.0, -1.0);
         for p in positions.iter().skip(1) {
             for s in [0.0f32, 0.25, 0.5, 0.999] {
@@ -275,8 +305,9 @@ mod tests {
         // triangles tested exhaustively with the shared kernel: identical closest hits (id, t,
         // u, v), including rays aimed exactly at grid vertices, where box faces touch.
         let n = 16u32;
-        let positions: Vec<[f32; 3]> =
-            (0..=n).flat_map(|j| (0..=n).map(move |i| [i as f32, j as f32, 0.0])).collect();
+        let positions: Vec<[f32; 3]> = (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| [i as f32, j as f32, 0.0]))
+            .collect();
         let mut indices = Vec::new();
         for j in 0..n {
             for i in 0..n {
@@ -285,7 +316,10 @@ mod tests {
                 indices.push([v, v + n + 2, v + n + 1]);
             }
         }
-        let tris = Triangles { positions: &positions, indices: &indices };
+        let tris = Triangles {
+            positions: &positions,
+            indices: &indices,
+        };
         let tr = BruteForceTracer::build(tris);
         let exhaustive = |ray: &Ray| -> Option<Hit> {
             let wr = WatertightRay::new(ray)?;
@@ -294,7 +328,12 @@ mod tests {
                 let p = triangle_vertices(&tris, id).unwrap();
                 if let Some((t, u, v)) = wr.intersect(&p, best.map_or(wr.tmax, |b| b.t)) {
                     if best.is_none_or(|b| t < b.t) {
-                        best = Some(Hit { tri: id as u32, t, u, v });
+                        best = Some(Hit {
+                            tri: id as u32,
+                            t,
+                            u,
+                            v,
+                        });
                     }
                 }
             }

@@ -42,7 +42,12 @@ pub struct Ray {
 impl Ray {
     /// A ray from `origin` along `dir` with `tmin = 0`, `tmax = +inf`.
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
-        Ray { origin, dir, tmin: 0.0, tmax: f32::INFINITY }
+        Ray {
+            origin,
+            dir,
+            tmin: 0.0,
+            tmax: f32::INFINITY,
+        }
     }
 }
 
@@ -81,7 +86,10 @@ pub struct BuildReport {
 #[derive(Debug, thiserror::Error)]
 pub enum TracerError {
     #[error("tracer {backend}: {message}")]
-    Backend { backend: &'static str, message: String },
+    Backend {
+        backend: &'static str,
+        message: String,
+    },
 }
 
 /// A ray-tracing backend. Built once from triangles, then queried from many threads.
@@ -101,7 +109,11 @@ pub trait Tracer: Send + Sync {
     /// Closest hits of a batch (`out.len() == rays.len()`). Backends override this where packets
     /// or streams pay.
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
-        assert_eq!(rays.len(), out.len(), "intersect_batch: rays and out differ in length");
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "intersect_batch: rays and out differ in length"
+        );
         for (r, o) in rays.iter().zip(out.iter_mut()) {
             *o = self.intersect(r);
         }
@@ -109,7 +121,11 @@ pub trait Tracer: Send + Sync {
 
     /// Occlusion of a batch (`out.len() == rays.len()`).
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
-        assert_eq!(rays.len(), out.len(), "occluded_batch: rays and out differ in length");
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "occluded_batch: rays and out differ in length"
+        );
         for (r, o) in rays.iter().zip(out.iter_mut()) {
             *o = self.occluded(r);
         }

@@ -88,9 +88,15 @@ impl ObvhsTracer {
 
     /// As [`ObvhsTracer::build`] with explicit obvhs build parameters.
     pub fn build_with(tris: Triangles, params: BvhBuildParams) -> Result<Self, TracerError> {
-        let err = |message: String| TracerError::Backend { backend: "obvhs", message };
+        let err = |message: String| TracerError::Backend {
+            backend: "obvhs",
+            message,
+        };
         if tris.indices.len() > u32::MAX as usize {
-            return Err(err(format!("{} triangles exceed the u32 id range", tris.indices.len())));
+            return Err(err(format!(
+                "{} triangles exceed the u32 id range",
+                tris.indices.len()
+            )));
         }
         let start = Instant::now();
         let (valid, report) = validate_triangles(&tris);
@@ -108,11 +114,10 @@ impl ObvhsTracer {
                 build_time: start.elapsed(),
             });
         }
-        let (lo, hi) =
-            verts.iter().flatten().fold(
-                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-                |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-            );
+        let (lo, hi) = verts.iter().flatten().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+        );
         // L: largest coordinate magnitude (sets the t' scale); S: the scene's span (sets the box
         // padding, since the slab test's rounding is relative to |box - origin|).
         let l = lo.abs().max(hi.abs()).max_element().max(f32::MIN_POSITIVE);
@@ -136,11 +141,16 @@ impl ObvhsTracer {
         .map_err(|_| err("BVH build panicked".into()))?;
         let depth = max_depth(&bvh);
         if depth >= OBVHS_STACK {
-            return Err(err(format!("BVH depth {depth} exceeds obvhs's traversal stack")));
+            return Err(err(format!(
+                "BVH depth {depth} exceeds obvhs's traversal stack"
+            )));
         }
         // With spatial splits a triangle may appear in several leaves: copies are harmless.
-        let (tris_bvh, ids): (Vec<[Vec3; 3]>, Vec<u32>) =
-            bvh.primitive_indices.iter().map(|&k| (verts[k as usize], valid[k as usize])).unzip();
+        let (tris_bvh, ids): (Vec<[Vec3; 3]>, Vec<u32>) = bvh
+            .primitive_indices
+            .iter()
+            .map(|&k| (verts[k as usize], valid[k as usize]))
+            .unzip();
         Ok(ObvhsTracer {
             bvh: Some(bvh),
             tris: tris_bvh,
@@ -238,8 +248,12 @@ impl Tracer for ObvhsTracer {
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
-        let Some(bvh) = self.bvh.as_ref() else { return false };
-        let Some(wr) = WatertightRay::new(ray) else { return false };
+        let Some(bvh) = self.bvh.as_ref() else {
+            return false;
+        };
+        let Some(wr) = WatertightRay::new(ray) else {
+            return false;
+        };
         let q = self.obvhs_ray(ray);
         let mut hit = false;
         bvh.ray_traverse_miss(q.ray, |_, k| {
@@ -260,23 +274,39 @@ mod tests {
 
     fn quad() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         (
-            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
             vec![[0, 1, 2], [0, 2, 3]],
         )
     }
 
     #[test]
     fn empty_and_all_degenerate_scenes_miss() {
-        let t = ObvhsTracer::build(Triangles { positions: &[], indices: &[] }).unwrap();
+        let t = ObvhsTracer::build(Triangles {
+            positions: &[],
+            indices: &[],
+        })
+        .unwrap();
         let r = Ray::new(Vec3::ZERO, Vec3::Z);
         assert_eq!(t.intersect(&r), None);
         assert!(!t.occluded(&r));
         let positions = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]];
-        let t =
-            ObvhsTracer::build(Triangles { positions: &positions, indices: &[[0, 1, 1]] }).unwrap();
+        let t = ObvhsTracer::build(Triangles {
+            positions: &positions,
+            indices: &[[0, 1, 1]],
+        })
+        .unwrap();
         assert_eq!(
             t.build_report(),
-            BuildReport { triangles: 0, dropped_degenerate: 1, dropped_invalid: 0 }
+            BuildReport {
+                triangles: 0,
+                dropped_degenerate: 1,
+                dropped_invalid: 0
+            }
         );
         assert_eq!(t.intersect(&r), None);
     }
@@ -284,12 +314,20 @@ mod tests {
     #[test]
     fn single_triangle_and_negative_zero_directions() {
         let (p, i) = quad();
-        let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i[..1] }).unwrap();
+        let t = ObvhsTracer::build(Triangles {
+            positions: &p,
+            indices: &i[..1],
+        })
+        .unwrap();
         // Straight down the axes, with -0.0 components that obvhs's own Ray::new mishandles.
-        for dir in
-            [Vec3::new(-0.0, -0.0, -1.0), Vec3::new(0.0, 0.0, -1.0), Vec3::new(-0.0, 0.0, -1.0)]
-        {
-            let h = t.intersect(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)).unwrap();
+        for dir in [
+            Vec3::new(-0.0, -0.0, -1.0),
+            Vec3::new(0.0, 0.0, -1.0),
+            Vec3::new(-0.0, 0.0, -1.0),
+        ] {
+            let h = t
+                .intersect(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir))
+                .unwrap();
             assert_eq!((h.tri, h.t, h.u, h.v), (0, 2.0, 0.5, 0.25));
             assert!(t.occluded(&Ray::new(Vec3::new(0.75, 0.25, 2.0), dir)));
         }
@@ -302,7 +340,11 @@ mod tests {
         let (p, mut i) = quad();
         let r = Ray::new(Vec3::new(0.5, 0.5, 1.0), -Vec3::Z);
         for _ in 0..2 {
-            let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+            let t = ObvhsTracer::build(Triangles {
+                positions: &p,
+                indices: &i,
+            })
+            .unwrap();
             let h = t.intersect(&r).unwrap();
             assert_eq!((h.tri, h.t), (0, 1.0));
             i.swap(0, 1);
@@ -314,7 +356,11 @@ mod tests {
         // A scene of size 1e-6, rays of length ~1e-7 (below obvhs's fixed 1e-4 node bound).
         let (p, i) = quad();
         let p: Vec<[f32; 3]> = p.iter().map(|v| v.map(|c| c * 1e-6)).collect();
-        let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+        let t = ObvhsTracer::build(Triangles {
+            positions: &p,
+            indices: &i,
+        })
+        .unwrap();
         let mut r = Ray::new(Vec3::new(0.3e-6, 0.6e-6, 1e-7), -Vec3::Z);
         r.tmax = 2e-7;
         let h = t.intersect(&r).expect("hit");
@@ -343,8 +389,14 @@ mod tests {
             }
             indices.push([3 * i, 3 * i + 1, 3 * i + 2]);
         }
-        let tris = Triangles { positions: &positions, indices: &indices };
-        let (a, b) = (ObvhsTracer::build(tris).unwrap(), ObvhsTracer::build(tris).unwrap());
+        let tris = Triangles {
+            positions: &positions,
+            indices: &indices,
+        };
+        let (a, b) = (
+            ObvhsTracer::build(tris).unwrap(),
+            ObvhsTracer::build(tris).unwrap(),
+        );
         assert_eq!(a.bvh, b.bvh);
         assert_eq!(a.ids, b.ids);
         assert!(max_depth(a.bvh.as_ref().unwrap()) < OBVHS_STACK);
@@ -353,7 +405,11 @@ mod tests {
     #[test]
     fn depth_of_a_small_bvh_is_small() {
         let (p, i) = quad();
-        let t = ObvhsTracer::build(Triangles { positions: &p, indices: &i }).unwrap();
+        let t = ObvhsTracer::build(Triangles {
+            positions: &p,
+            indices: &i,
+        })
+        .unwrap();
         assert!(max_depth(t.bvh.as_ref().unwrap()) < 2);
     }
 }

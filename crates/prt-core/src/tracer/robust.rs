@@ -56,7 +56,10 @@ fn cross_and_longest_sq(p: &[Vec3; 3]) -> (DVec3, f64) {
     let e1 = q[1] - q[0];
     let e2 = q[2] - q[0];
     let e3 = q[2] - q[1];
-    let l2 = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
+    let l2 = e1
+        .length_squared()
+        .max(e2.length_squared())
+        .max(e3.length_squared());
     (e1.cross(e2), l2)
 }
 
@@ -162,7 +165,11 @@ fn ulp(x: f32) -> f32 {
 pub fn offset_ray_origin_scaled(p: Vec3, n_geom: Vec3, scale: f32) -> Vec3 {
     let scale = if scale.is_finite() { scale.abs() } else { 0.0 };
     // Offset for coordinates below the triangle's scale (or near the origin).
-    let small = if scale >= ORIGIN { FLOAT_SCALE.max(INT_SCALE * ulp(scale)) } else { FLOAT_SCALE };
+    let small = if scale >= ORIGIN {
+        FLOAT_SCALE.max(INT_SCALE * ulp(scale))
+    } else {
+        FLOAT_SCALE
+    };
     let off = |p: f32, n: f32| -> f32 {
         if !(p.is_finite() && n.is_finite()) {
             return p;
@@ -204,7 +211,11 @@ pub fn spawn_ray(p: Vec3, n_geom: Vec3, dir: Vec3) -> super::Ray {
 /// [`spawn_ray`] with the origin offset by [`offset_ray_origin_scaled`] for a triangle (or vertex
 /// ring) of magnitude `scale`.
 pub fn spawn_ray_scaled(p: Vec3, n_geom: Vec3, dir: Vec3, scale: f32) -> super::Ray {
-    let n = if n_geom.dot(dir) < 0.0 { -n_geom } else { n_geom };
+    let n = if n_geom.dot(dir) < 0.0 {
+        -n_geom
+    } else {
+        n_geom
+    };
     super::Ray::new(offset_ray_origin_scaled(p, n, scale), dir)
 }
 
@@ -213,7 +224,12 @@ pub fn spawn_ray_scaled(p: Vec3, n_geom: Vec3, dir: Vec3, scale: f32) -> super::
 /// triangle's scale, on the side `dir` points to. `None` for a degenerate triangle.
 pub fn spawn_ray_from_triangle(tri: &[Vec3; 3], u: f32, v: f32, dir: Vec3) -> Option<super::Ray> {
     let n = geometric_normal(tri)?;
-    Some(spawn_ray_scaled(hit_point(tri, u, v), n, dir, triangle_scale(tri)))
+    Some(spawn_ray_scaled(
+        hit_point(tri, u, v),
+        n,
+        dir,
+        triangle_scale(tri),
+    ))
 }
 
 #[cfg(test)]
@@ -242,11 +258,17 @@ mod tests {
         for p in [Vec3::new(3.0, -7.5, 1e5), Vec3::new(0.001, 0.5, -0.002)] {
             assert_eq!(offset_ray_origin_scaled(p, n, 0.0), offset_ray_origin(p, n));
             // A scale below every |p_i| (and 1/32) changes nothing either.
-            assert_eq!(offset_ray_origin_scaled(p, n, 1e-3), offset_ray_origin(p, n));
+            assert_eq!(
+                offset_ray_origin_scaled(p, n, 1e-3),
+                offset_ray_origin(p, n)
+            );
         }
         // On a triangle of scale 1e4, a point at 0.5 moves by ~0.6 * 256 ulp(1e4) = 0.15 along x.
         let q = offset_ray_origin_scaled(Vec3::new(0.5, 0.5, 0.5), n, 1e4);
-        assert!((q.x - 0.5 - 0.6 * 256.0 * 2f32.powi(13 - 23)).abs() < 1e-6, "{q}");
+        assert!(
+            (q.x - 0.5 - 0.6 * 256.0 * 2f32.powi(13 - 23)).abs() < 1e-6,
+            "{q}"
+        );
         assert_eq!(q.y, 0.5);
         assert!(q.z < 0.5);
         assert_eq!(ulp(1.0), f32::EPSILON);
@@ -281,17 +303,36 @@ mod tests {
 
     #[test]
     fn classify_and_report() {
-        let positions = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [f32::NAN, 0.0, 0.0]];
+        let positions = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [f32::NAN, 0.0, 0.0],
+        ];
         let indices = [[0, 1, 2], [0, 1, 1], [0, 1, 3], [0, 1, 4], [2, 1, 0]];
-        let tris = Triangles { positions: &positions, indices: &indices };
+        let tris = Triangles {
+            positions: &positions,
+            indices: &indices,
+        };
         let (valid, report) = validate_triangles(&tris);
         assert_eq!(valid, vec![0, 4]);
-        assert_eq!(report, BuildReport { triangles: 2, dropped_degenerate: 1, dropped_invalid: 2 });
+        assert_eq!(
+            report,
+            BuildReport {
+                triangles: 2,
+                dropped_degenerate: 1,
+                dropped_invalid: 2
+            }
+        );
     }
 
     #[test]
     fn normal_and_hit_point() {
-        let p = [Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0)];
+        let p = [
+            Vec3::ZERO,
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
         assert_eq!(geometric_normal(&p), Some(Vec3::Z));
         assert_eq!(geometric_normal(&[p[0], p[2], p[1]]), Some(-Vec3::Z));
         assert_eq!(geometric_normal(&[p[0], p[1], p[1]]), None);

@@ -115,8 +115,9 @@ impl WatertightRay {
         let mut w = bx * ay - by * ax;
         if u == 0.0 || v == 0.0 || w == 0.0 {
             // f32 x f32 is exact in f64, so these signs are exact (paper, section 3).
-            let (ax, ay, bx, by, cx, cy) =
-                (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+            let (ax, ay, bx, by, cx, cy) = (
+                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
+            );
             u = (cx * by - cy * bx) as f32;
             v = (ax * cy - ay * cx) as f32;
             w = (bx * ay - by * ax) as f32;
@@ -147,7 +148,11 @@ mod tests {
     use super::*;
 
     fn tri() -> [Vec3; 3] {
-        [Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 1.0, 1.0)]
+        [
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ]
     }
 
     #[test]
@@ -164,7 +169,14 @@ mod tests {
 
     #[test]
     fn edges_and_vertices_are_inclusive() {
-        for (x, y) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)] {
+        for (x, y) in [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (0.0, 1.0),
+            (0.5, 0.0),
+            (0.0, 0.5),
+            (0.5, 0.5),
+        ] {
             let r = WatertightRay::new(&Ray::new(Vec3::new(x, y, 0.0), Vec3::Z)).unwrap();
             assert!(r.intersect(&tri(), f32::INFINITY).is_some(), "({x}, {y})");
         }

@@ -77,7 +77,10 @@ pub struct Mesh {
 
 impl Mesh {
     pub fn tris(&self) -> prt_core::tracer::Triangles<'_> {
-        prt_core::tracer::Triangles { positions: &self.positions, indices: &self.indices }
+        prt_core::tracer::Triangles {
+            positions: &self.positions,
+            indices: &self.indices,
+        }
     }
     pub fn vertex(&self, i: u32) -> Vec3 {
         Vec3::from_array(self.positions[i as usize])
@@ -101,7 +104,8 @@ impl Mesh {
     pub fn append(&mut self, other: &Mesh) {
         let base = self.positions.len() as u32;
         self.positions.extend_from_slice(&other.positions);
-        self.indices.extend(other.indices.iter().map(|t| t.map(|i| i + base)));
+        self.indices
+            .extend(other.indices.iter().map(|t| t.map(|i| i + base)));
     }
 }
 
