@@ -10,16 +10,14 @@
 //! time); `*_par` runs the same set on the rayon pool. On Linux it also prints per-core figures
 //! from the thread's CPU time, which stay meaningful on a shared, loaded machine.
 
-#[path = "../tests/common/mesh.rs"]
-mod mesh;
-
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::Vec3;
-use mesh::{icosphere_with, Mesh, Rng};
 use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray};
 use prt_core::tracer::{ObvhsTracer, Ray, Tracer};
+use prt_test_support::mesh::{icosphere_with, Mesh};
+use prt_test_support::Rng;
 use rayon::prelude::*;
 
 const RAYS: usize = 1 << 17;

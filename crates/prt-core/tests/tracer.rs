@@ -1,12 +1,11 @@
 //! Tracer tests: analytic hits, id mapping through the BVH, occlusion, ray intervals, degenerate
 //! input, watertightness and self-intersection. The big ray counts run on rayon.
 
-mod common;
-
-use common::mesh::{closest_hit_f64, icosphere, plane, Mesh, Rng};
 use glam::Vec3;
 use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray, spawn_ray_from_triangle};
 use prt_core::tracer::{BruteForceTracer, BuildReport, Hit, ObvhsTracer, Ray, Tracer, Triangles};
+use prt_test_support::mesh::{closest_hit_f64, icosphere, plane, Mesh};
+use prt_test_support::Rng;
 use rayon::prelude::*;
 
 fn obvhs(m: &Mesh) -> ObvhsTracer {

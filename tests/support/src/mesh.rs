@@ -1,61 +1,8 @@
-//! Test and bench geometry: a small deterministic RNG, icospheres, planes, sampling helpers.
-#![allow(dead_code)]
+//! Test and bench geometry: icospheres, planes, a reference closest-hit, an orthonormal basis.
 
 use std::collections::HashMap;
 
 use glam::{DVec3, Vec3};
-
-/// SplitMix64 (Steele, Lea & Flood 2014): tiny, deterministic, good enough for test inputs.
-#[derive(Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    pub fn f32(&mut self) -> f32 {
-        self.f64() as f32
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.f64() * n as f64) as usize % n.max(1)
-    }
-    /// Uniform on the unit sphere.
-    pub fn unit(&mut self) -> Vec3 {
-        let z = self.range(-1.0, 1.0);
-        let phi = self.range(0.0, std::f64::consts::TAU);
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * phi.cos(), r * phi.sin(), z).as_vec3()
-    }
-    /// Cosine-distributed about unit `n` (Malley: uniform disk lifted to the hemisphere).
-    pub fn cosine(&mut self, n: Vec3) -> Vec3 {
-        let (t, b) = onb(n.as_dvec3());
-        let r = self.f64().sqrt();
-        let phi = self.range(0.0, std::f64::consts::TAU);
-        let (x, y) = (r * phi.cos(), r * phi.sin());
-        let z = (1.0 - x * x - y * y).max(0.0).sqrt();
-        (x * t + y * b + z * n.as_dvec3()).as_vec3()
-    }
-    /// Uniform barycentrics `(u, v)` on a triangle.
-    pub fn barycentric(&mut self) -> (f32, f32) {
-        let (a, b) = (self.f64(), self.f64());
-        let s = a.sqrt();
-        ((s * (1.0 - b)) as f32, (s * b) as f32)
-    }
-}
 
 /// Orthonormal basis around unit `n` (Duff et al., JCGT 2017).
 pub fn onb(n: DVec3) -> (DVec3, DVec3) {
