@@ -11,10 +11,16 @@
 //!
 //! The safe API is the `prt-embree` crate.
 
-#![allow(non_upper_case_globals, non_camel_case_types, non_snake_case)]
-#![allow(clippy::all)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 
-include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
+/// What bindgen generates from the header, unedited (so its lints are allowed: it is not ours to
+/// restyle, and its own `unsafe` blocks carry no SAFETY comments).
+#[allow(non_upper_case_globals, non_camel_case_types, non_snake_case)]
+#[allow(clippy::all, clippy::undocumented_unsafe_blocks)]
+mod bindings {
+    include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
+}
+pub use bindings::*;
 
 /// `RTC_INVALID_GEOMETRY_ID`, `((unsigned int)-1)` in `rtcore_common.h`: the geometry id of a miss.
 pub const RTC_INVALID_GEOMETRY_ID: u32 = u32::MAX;
@@ -34,10 +40,11 @@ pub fn rtc_intersect_context() -> RTCIntersectContext {
     c
 }
 
-/// The header's inline `rtcInitIntersectContext`, same signature.
+/// The header's inline `rtcInitIntersectContext`, same name and signature.
 ///
 /// # Safety
 /// `context` must be valid for writes of one `RTCIntersectContext`.
+#[allow(non_snake_case)]
 pub unsafe fn rtcInitIntersectContext(context: *mut RTCIntersectContext) {
     // SAFETY: the caller guarantees `context` is writable; `write` does not read the old value.
     unsafe { context.write(rtc_intersect_context()) };

@@ -6,6 +6,12 @@
 //! `oiio_shim_read_float` never writes past the `len` floats it is given. Pixel values come as
 //! stored (8-bit sRGB is *not* linearised). A safe wrapper lives in `prt-io` (feature `oiio`).
 #![no_std]
-#![allow(non_camel_case_types, non_snake_case, non_upper_case_globals)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 
-include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
+/// What bindgen generates from the shim's header, unedited (its lints are allowed: generated code).
+#[allow(non_camel_case_types, non_snake_case, non_upper_case_globals)]
+#[allow(clippy::all, clippy::undocumented_unsafe_blocks)]
+mod bindings {
+    include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
+}
+pub use bindings::*;
