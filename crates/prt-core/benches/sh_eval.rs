@@ -8,28 +8,17 @@
 //! tools/bench_sphericart.py.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use prt_core::sh::quadrature::spherical_fibonacci;
 use prt_core::sh::{Evaluator32, Evaluator64};
 
 const BLOCK: usize = 1 << 16;
-
-fn fibonacci(n: usize) -> Vec<[f64; 3]> {
-    let golden = (5f64.sqrt() - 1.0) / 2.0;
-    (0..n)
-        .map(|i| {
-            let z = 1.0 - (2 * i + 1) as f64 / n as f64;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = 2.0 * std::f64::consts::PI * ((i as f64 * golden).fract());
-            [r * phi.cos(), r * phi.sin(), z]
-        })
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
     let n: usize = std::env::var("PRT_BENCH_DIRS")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1_000_000);
-    let d64 = fibonacci(n);
+    let d64 = spherical_fibonacci(n);
     let d32: Vec<[f32; 3]> = d64
         .iter()
         .map(|d| [d[0] as f32, d[1] as f32, d[2] as f32])

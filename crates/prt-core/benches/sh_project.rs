@@ -4,8 +4,9 @@
 //! `cargo bench -p prt-core --bench sh_project`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use prt_core::sh::layout::{CubeConvention, LatLongConvention};
-use prt_core::sh::project::{project_cube, project_latlong, reconstruct_latlong};
+use prt_core::envmap::{
+    project_cube, project_latlong, reconstruct_latlong, CubeConvention, LatLongConvention,
+};
 use std::hint::black_box;
 use std::time::Duration;
 

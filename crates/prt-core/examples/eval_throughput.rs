@@ -3,25 +3,14 @@
 //!
 //! `cargo run --release -p prt-core --example eval_throughput -- --bands 9 --threads 2 [--n 1000000] [--f32] [--reps 5]`
 //!
-//! The batch is the spherical Fibonacci set of `n` unit directions (the same formula as the
-//! Python script), evaluated with `Evaluator::eval_batch` in blocks of `--block` directions
+//! The batch is the spherical Fibonacci set of `n` unit directions
+//! (`prt_core::sh::quadrature::spherical_fibonacci`, the formula of the Python script), evaluated with `Evaluator::eval_batch` in blocks of `--block` directions
 //! (default 65536, as the Python script) into one reused buffer, which bounds memory at high band
 //! counts; the best of `reps` runs over the whole batch is reported, as directions/s.
 
+use prt_core::sh::quadrature::spherical_fibonacci;
 use prt_core::sh::{Evaluator32, Evaluator64};
 use std::time::Instant;
-
-fn fibonacci(n: usize) -> Vec<[f64; 3]> {
-    let golden = (5f64.sqrt() - 1.0) / 2.0;
-    (0..n)
-        .map(|i| {
-            let z = 1.0 - (2 * i + 1) as f64 / n as f64;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = 2.0 * std::f64::consts::PI * ((i as f64 * golden).fract());
-            [r * phi.cos(), r * phi.sin(), z]
-        })
-        .collect()
-}
 
 fn main() {
     let mut bands = 9usize;
@@ -51,7 +40,7 @@ fn main() {
         .num_threads(threads)
         .build()
         .unwrap();
-    let dirs = fibonacci(n);
+    let dirs = spherical_fibonacci(n);
     let best = pool.install(|| {
         if f32_ {
             let d32: Vec<[f32; 3]> = dirs

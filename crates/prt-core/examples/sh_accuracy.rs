@@ -10,31 +10,8 @@
 
 use prt_core::sh::legendre::legendre_all;
 use prt_core::sh::{Evaluator32, Evaluator64};
+use prt_test_support::Rng;
 use std::f64::consts::PI;
-
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn dir(&mut self) -> [f64; 3] {
-        loop {
-            let v = [
-                2.0 * self.uniform() - 1.0,
-                2.0 * self.uniform() - 1.0,
-                2.0 * self.uniform() - 1.0,
-            ];
-            let r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            if r2 > 0.01 && r2 <= 1.0 {
-                let inv = 1.0 / r2.sqrt();
-                return [v[0] * inv, v[1] * inv, v[2] * inv];
-            }
-        }
-    }
-}
 
 fn sum_comp(it: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
@@ -94,10 +71,10 @@ fn main() {
     let n = 2001;
     let ev = Evaluator64::new(n).unwrap();
     let (mut ya, mut yb) = (vec![0.0; n * n], vec![0.0; n * n]);
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
     let (mut wu, mut wa) = (vec![0.0f64; n], vec![0.0f64; n]);
     for _ in 0..ndir {
-        let (a, b) = (rng.dir(), rng.dir());
+        let (a, b) = (rng.unit_f64().to_array(), rng.unit_f64().to_array());
         let (u, ad) = errors(&ev, a, b, &mut ya, &mut yb);
         for l in 0..n {
             wu[l] = wu[l].max(u[l]);
@@ -148,8 +125,8 @@ fn main() {
     for k in 0..20000 {
         let d = if k % 4 == 0 {
             let (theta, phi) = (
-                1e-4 * 5000f64.powf(rng.uniform()),
-                std::f64::consts::TAU * rng.uniform(),
+                1e-4 * 5000f64.powf(rng.f64()),
+                std::f64::consts::TAU * rng.f64(),
             );
             let sz = if k % 8 == 0 { 1.0 } else { -1.0 };
             [
@@ -158,7 +135,7 @@ fn main() {
                 sz * theta.cos(),
             ]
         } else {
-            rng.dir()
+            rng.unit_f64().to_array()
         };
         let d32 = [d[0] as f32, d[1] as f32, d[2] as f32];
         e32.eval(d32, &mut y32).unwrap();

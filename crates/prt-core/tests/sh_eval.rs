@@ -1,4 +1,4 @@
-//! Accuracy of the SH basis evaluation (crates/prt-core/src/sh/eval.rs) against independent
+//! Accuracy of the SH basis evaluation (crates/prt-core/src/sh/eval/) against independent
 //! oracles: mpmath reference values (tools/gen_sh_reference.py), Unsöld's theorem, the addition
 //! theorem, exact pole zeros, f32 against f64, and batch/single/thread-count consistency.
 //!
@@ -8,35 +8,11 @@
 
 use prt_core::sh::legendre::legendre_all;
 use prt_core::sh::{Evaluator32, Evaluator64, ShError};
+use prt_test_support::Rng;
 use std::f64::consts::PI;
 
 fn band_scale(l: usize) -> f64 {
     ((2 * l + 1) as f64 / (4.0 * PI)).sqrt()
-}
-
-/// Deterministic directions, uniform on the sphere (xorshift; no extra dependency).
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn dir(&mut self) -> [f64; 3] {
-        loop {
-            let v = [
-                2.0 * self.uniform() - 1.0,
-                2.0 * self.uniform() - 1.0,
-                2.0 * self.uniform() - 1.0,
-            ];
-            let r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            if r2 > 0.01 && r2 <= 1.0 {
-                let inv = 1.0 / r2.sqrt();
-                return [v[0] * inv, v[1] * inv, v[2] * inv];
-            }
-        }
-    }
 }
 
 /// Neumaier-compensated sum, so the oracle side adds no error of its own at 4001 terms.
@@ -223,18 +199,18 @@ fn high_bands_keep_full_relative_precision() {
 
 #[test]
 fn unsold_and_addition_every_l_to_2000_generic() {
-    // Target 1e-13 for every l <= 2000 (issue 2). Before the compensation (eval.rs, eval_high)
+    // Target 1e-13 for every l <= 2000 (issue 2). Before the compensation (sh/eval/high.rs)
     // the worst of 20 random directions reached 1e-13 at l = 200 and 1e-12 at l = 2000, growing
     // linearly in l: the rounded unit vector lies ~1e-16 off the sphere, and the recurrence
     // (which treats ρ and z as independent) turns that into a systematic l·1e-16·κ error.
     // Measured now: ~3e-14 worst case.
     let bands = 2001;
     let ev = Evaluator64::new(bands).unwrap();
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
     let (mut ya, mut yb) = (vec![0.0; bands * bands], vec![0.0; bands * bands]);
     let mut worst = (0.0f64, 0.0f64);
     for _ in 0..4 {
-        let (a, b) = (rng.dir(), rng.dir());
+        let (a, b) = (rng.unit_f64().to_array(), rng.unit_f64().to_array());
         ev.eval(a, &mut ya).unwrap();
         ev.eval(b, &mut yb).unwrap();
         worst.0 = worst
@@ -340,9 +316,9 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
     // (ρ²+z² = 1 ± 1e-16) those differ by ~|∂y/∂z|·1e-16, up to ~10 ulps of the band scale for
     // y_40 (measured 2.5e-15): bound 4e-15, as against mpmath. The compensation moves values by
     // ~l·1e-16 at l < 200.
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     for _ in 0..2000 {
-        let d = rng.dir();
+        let d = rng.unit_f64().to_array();
         for bands in 1..=prt_core::sh::UNROLLED_MAX_BANDS {
             let ev = Evaluator64::new(bands).unwrap();
             let (mut a, mut b) = (vec![0.0; bands * bands], vec![0.0; bands * bands]);
@@ -364,7 +340,7 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
     let ev = Evaluator64::new(bands).unwrap();
     let (mut a, mut b) = (vec![0.0; bands * bands], vec![0.0; bands * bands]);
     for _ in 0..20 {
-        let d = rng.dir();
+        let d = rng.unit_f64().to_array();
         ev.eval_unit_unchecked(d, &mut a);
         ev.eval_recurrence_unchecked(d, &mut b);
         for l in 0..bands {
@@ -384,9 +360,9 @@ fn unrolled_and_compensated_paths_equal_the_recurrence() {
 fn f32_matches_f64_to_l32() {
     // Target 1e-5 of the band scale for l <= 32 (issue 2). Uniform directions plus a sweep of
     // polar angles from 1e-4 to 0.5 rad off both poles, where f32 arithmetic alone would reach
-    // 1.5e-5 (see POLAR_Z_F32 in eval.rs). Measured: ~3e-6.
-    let mut rng = Rng(99);
-    let mut dirs: Vec<[f64; 3]> = (0..1500).map(|_| rng.dir()).collect();
+    // 1.5e-5 (see POLAR_Z_F32 in sh/eval). Measured: ~3e-6.
+    let mut rng = Rng::new(99);
+    let mut dirs: Vec<[f64; 3]> = (0..1500).map(|_| rng.unit_f64().to_array()).collect();
     for k in 0..400 {
         let theta = 1e-4 * 5000f64.powf(k as f64 / 400.0);
         let phi = 0.37 * k as f64;
@@ -424,11 +400,11 @@ fn f32_matches_f64_to_l32() {
 
 #[test]
 fn batch_equals_single_bit_for_bit_and_any_thread_count() {
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     // Non-unit lengths (the batch normalises), 2 full chunks plus a ragged tail.
     let dirs: Vec<[f64; 3]> = (0..1300)
         .map(|i| {
-            let d = rng.dir();
+            let d = rng.unit_f64().to_array();
             let s = 0.1 + (i % 7) as f64;
             [d[0] * s, d[1] * s, d[2] * s]
         })

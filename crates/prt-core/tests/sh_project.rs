@@ -1,25 +1,15 @@
 //! Projection, reconstruction and layout tests against closed forms and brute-force oracles.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use prt_core::sh::layout::{CubeConvention, CubeFace, CubeTexel, LatLongConvention};
-use prt_core::sh::project::{
-    project_cube, project_latlong, project_samples, project_samples_rgb, reconstruct_latlong,
+use prt_core::envmap::{
+    project_cube, project_latlong, reconstruct_latlong, CubeConvention, CubeFace, CubeTexel,
+    LatLongConvention,
 };
+use prt_core::sh::project::{project_samples, project_samples_rgb};
 use prt_core::sh::quadrature::ProductGrid;
 use prt_core::sh::{eval_basis_f64, index, Evaluator64, ShError};
+use prt_test_support::Rng;
 use std::f64::consts::PI;
-
-/// Deterministic pseudo-random numbers in [0, 1) (64-bit LCG, top 53 bits).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn unit(d: [f64; 3]) -> [f64; 3] {
     let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -82,9 +72,9 @@ fn brute_latlong(
 }
 
 fn random_image(w: usize, h: usize, seed: u64) -> Vec<[f32; 3]> {
-    let mut r = Lcg(seed);
+    let mut r = Rng::new(seed);
     (0..w * h)
-        .map(|_| [r.next() as f32, r.next() as f32, r.next() as f32])
+        .map(|_| [r.f64() as f32, r.f64() as f32, r.f64() as f32])
         .collect()
 }
 
@@ -95,8 +85,8 @@ fn band_limited_function_round_trips_on_product_grid() {
     // measured 2.5e-16, 2.5e-15, 6.0e-15, 1.4e-14 at 3, 9, 17, 25 bands, i.e. <= 1.0e-15 max|f|.
     // Asserted: < 1e-14 up to 17 bands, < 2e-15 max|f| at every band count.
     for bands in [1usize, 3, 9, 17, 25] {
-        let mut r = Lcg(bands as u64);
-        let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.next() - 1.0).collect();
+        let mut r = Rng::new(bands as u64);
+        let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.f64() - 1.0).collect();
         let grid = ProductGrid::for_bands(bands).unwrap();
         let (dirs, w) = grid.points();
         let vals: Vec<f64> = dirs
@@ -305,8 +295,8 @@ fn single_bright_texel_points_at_its_direction() {
 fn cube_conventions_agree_on_the_same_content() {
     // The same cube content stored three ways projects to bit-identical coefficients.
     let n = 12;
-    let mut r = Lcg(7);
-    let content: Vec<[f32; 3]> = (0..6 * n * n).map(|_| [r.next() as f32; 3]).collect();
+    let mut r = Rng::new(7);
+    let content: Vec<[f32; 3]> = (0..6 * n * n).map(|_| [r.f64() as f32; 3]).collect();
     let mut results = vec![];
     for conv in CubeConvention::ALL {
         let mut img = vec![[0.0f32; 3]; 6 * n * n];
@@ -342,9 +332,9 @@ fn sun_next_to_dim_sky_keeps_precision() {
         LatLongConvention::RenderManZUp,
         LatLongConvention::OpenExrYUp,
     ] {
-        let mut r = Lcg(11);
+        let mut r = Rng::new(11);
         let sky: Vec<[f32; 3]> = (0..w * h)
-            .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+            .map(|_| [(0.05 + 0.95 * r.f64()) as f32; 3])
             .collect();
         let (sx, sy) = conv.texel_of_dir(w, h, unit([0.5, 0.3, 0.6])).unwrap();
         // both = sky + sun exactly: the sky image is dark under the sun.
@@ -379,9 +369,9 @@ fn sun_next_to_dim_sky_keeps_precision() {
     // Cube map: the same recovery test.
     let n = 48;
     let conv = CubeConvention::OpenGl;
-    let mut r = Lcg(13);
+    let mut r = Rng::new(13);
     let sky: Vec<[f32; 3]> = (0..6 * n * n)
-        .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+        .map(|_| [(0.05 + 0.95 * r.f64()) as f32; 3])
         .collect();
     let k_sun = conv.index_of_texel(n, conv.texel_of_dir(n, unit([0.5, 0.3, 0.6])).unwrap());
     let mut sky = sky;
@@ -406,9 +396,9 @@ fn results_do_not_depend_on_thread_count() {
     let img = random_image(w, h, 3);
     let n = 24;
     let cube = random_image(6 * n, n, 5);
-    let mut r = Lcg(17);
+    let mut r = Rng::new(17);
     let dirs: Vec<[f64; 3]> = (0..200_000)
-        .map(|_| [r.next() - 0.5, r.next() - 0.5, r.next() - 0.5])
+        .map(|_| [r.f64() - 0.5, r.f64() - 0.5, r.f64() - 0.5])
         .collect();
     let wts = vec![4.0 * PI / dirs.len() as f64; dirs.len()];
     let vals: Vec<f64> = dirs.iter().map(|d| d[0] * d[0] + d[2]).collect();
@@ -443,9 +433,9 @@ fn reconstruct_latlong_matches_direct_evaluation() {
     // Separable reconstruction vs evaluating Σ c y(d) at each pixel centre in f64: the output is
     // f32, so within 2^-23 relative to the largest value.
     let bands = 8;
-    let mut r = Lcg(23);
+    let mut r = Rng::new(23);
     let c: Vec<[f64; 3]> = (0..bands * bands)
-        .map(|_| [2.0 * r.next() - 1.0, r.next(), -r.next()])
+        .map(|_| [2.0 * r.f64() - 1.0, r.f64(), -r.f64()])
         .collect();
     let (w, h) = (40usize, 20usize);
     for conv in LatLongConvention::ALL {

@@ -7,38 +7,10 @@
 use glam::{DMat3, DQuat, DVec3};
 use prt_core::sh::rotation::ROTATION_TOLERANCE;
 use prt_core::sh::{eval_basis_f64, rotate_z, Evaluator64, ShError, ShRotation};
+use prt_test_support::Rng;
 use std::f64::consts::PI;
 
 const BANDS: usize = 101;
-
-/// splitmix64: a small deterministic generator (no dev-dependency needed).
-struct Rng(u64);
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    fn normal(&mut self) -> f64 {
-        let u = 1.0 - self.uniform();
-        let v = self.uniform();
-        (-2.0 * u.ln()).sqrt() * (2.0 * PI * v).cos()
-    }
-    fn dir(&mut self) -> [f64; 3] {
-        let v = DVec3::new(self.normal(), self.normal(), self.normal()).normalize();
-        v.to_array()
-    }
-    /// Haar-uniform rotation (normalised Gaussian quaternion).
-    fn quat(&mut self) -> DQuat {
-        DQuat::from_xyzw(self.normal(), self.normal(), self.normal(), self.normal()).normalize()
-    }
-}
 
 fn rows(m: &DMat3) -> [[f64; 3]; 3] {
     let c = m.to_cols_array_2d();
@@ -120,7 +92,7 @@ fn max_of(v: impl IntoIterator<Item = f64>) -> f64 {
 }
 
 fn random_rot(rng: &mut Rng) -> [[f64; 3]; 3] {
-    rows(&DMat3::from_quat(rng.quat()))
+    rows(&DMat3::from_quat(rng.rotation()))
 }
 
 fn axis_angle(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
@@ -131,7 +103,8 @@ fn axis_angle(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
 }
 
 /// Coefficients of the ZH lobe with `z_l = 1` about axis `d`: `f_lm = √(4π/(2l+1)) y_lm(d)`
-/// (REFERENCE.md §2). Each band has unit norm (Unsöld), so absolute errors are relative ones.
+/// (rotation of a zonal lobe, `prt_core::sh::zonal`). Each band has unit norm (Unsöld), so
+/// absolute errors are relative ones.
 fn zh_lobe(bands: usize, d: [f64; 3]) -> Vec<f64> {
     let mut f = eval_basis_f64(bands, d);
     for l in 0..bands {
@@ -148,7 +121,7 @@ fn zh_lobe(bands: usize, d: [f64; 3]) -> Vec<f64> {
 /// The tolerance is the target; rounding alone in a 201-term dot product is ~2e-15.
 #[test]
 fn every_block_is_orthogonal() {
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     let cases = [
         ("random 1", random_rot(&mut rng)),
         ("random 2", random_rot(&mut rng)),
@@ -174,11 +147,11 @@ fn every_block_is_orthogonal() {
 /// constructors (row matrix, glam matrix, quaternion) are all exercised.
 #[test]
 fn zonal_lobe_rotates_to_rotated_axis() {
-    let mut rng = Rng(22);
+    let mut rng = Rng::new(22);
     let mut worst: f64 = 0.0;
     for k in 0..4 {
-        let q = rng.quat();
-        let d = rng.dir();
+        let q = rng.rotation();
+        let d = rng.normal_dir().to_array();
         let rot = match k % 3 {
             0 => ShRotation::new(BANDS, &rows(&DMat3::from_quat(q))).unwrap(),
             1 => ShRotation::from_mat3(BANDS, &DMat3::from_quat(q)).unwrap(),
@@ -199,9 +172,9 @@ fn zonal_lobe_rotates_to_rotated_axis() {
 /// Relative 2-norm error after `count` random rotations applied one after another, then the
 /// inverse of their (3×3, f64) product, at `bands` bands.
 fn chained_error(bands: usize, count: usize, seed: u64) -> f64 {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let n = bands * bands;
-    let v0: Vec<f64> = (0..n).map(|_| 2.0 * rng.uniform() - 1.0).collect();
+    let v0: Vec<f64> = (0..n).map(|_| 2.0 * rng.f64() - 1.0).collect();
     let mut v = v0.clone();
     let mut tmp = vec![0.0; n];
     let mut prod = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -239,7 +212,7 @@ fn chained_rotations_then_inverse_of_product() {
 /// 1e-13 per entry.
 #[test]
 fn blocks_compose_like_rotations() {
-    let mut rng = Rng(44);
+    let mut rng = Rng::new(44);
     let (r1, r2) = (random_rot(&mut rng), random_rot(&mut rng));
     let (a, b) = (
         ShRotation::new(BANDS, &r1).unwrap(),
@@ -289,7 +262,7 @@ fn half_turn_sign(axis: char, l: usize, m: i64) -> f64 {
 ///   exact here, so this compares against the evaluator at exactly rotated directions).
 #[test]
 fn ninety_degree_rotations() {
-    let mut rng = Rng(55);
+    let mut rng = Rng::new(55);
     let rots: Vec<(char, [[f64; 3]; 3], ShRotation)> = [('x', RX90), ('y', RY90), ('z', RZ90)]
         .into_iter()
         .map(|(c, r)| (c, r, ShRotation::new(BANDS, &r).unwrap()))
@@ -305,7 +278,7 @@ fn ninety_degree_rotations() {
             assert_eq!((0..3).filter(|&j| b1[j * 3 + i] != 0.0).count(), 1);
         }
         for _ in 0..4 {
-            let w = rng.dir();
+            let w = rng.normal_dir().to_array();
             let (y, yr) = (eval_basis_f64(2, w), eval_basis_f64(2, mat_vec(r, w)));
             for i in 0..3 {
                 let by: f64 = (0..3).map(|j| b1[i * 3 + j] * y[1 + j]).sum();
@@ -436,9 +409,9 @@ fn half_turns_are_parity_diagonals() {
 /// `B_l y_l(w) = y_l(R w)` within 1e-13 of the band scale, including near-gimbal rotations.
 #[test]
 fn rotated_function_agrees_at_rotated_directions() {
-    let mut rng = Rng(66);
+    let mut rng = Rng::new(66);
     let n = BANDS * BANDS;
-    let f: Vec<f64> = (0..n).map(|_| 2.0 * rng.uniform() - 1.0).collect();
+    let f: Vec<f64> = (0..n).map(|_| 2.0 * rng.f64() - 1.0).collect();
     let bound: f64 = (0..BANDS)
         .map(|l| {
             let norm: f64 = f[l * l..(l + 1) * (l + 1)]
@@ -470,7 +443,7 @@ fn rotated_function_agrees_at_rotated_directions() {
         let rot = ShRotation::new(BANDS, &r).unwrap();
         rot.apply(&f, &mut g).unwrap();
         for _ in 0..4 {
-            let w = rng.dir();
+            let w = rng.normal_dir().to_array();
             let e = (eval(&g, mat_vec(&r, w)) - eval(&f, w)).abs() / bound;
             worst_f = worst_f.max(e);
             worst_b = worst_b.max(basis_identity_error(&rot, &r, w));
@@ -495,7 +468,7 @@ fn identity_is_exact() {
         ShRotation::from_quat(BANDS, DQuat::IDENTITY).unwrap(),
         ShRotation::about_z(BANDS, 0.0).unwrap(),
     ];
-    let mut rng = Rng(77);
+    let mut rng = Rng::new(77);
     let f: Vec<f64> = (0..BANDS * BANDS).map(|_| rng.normal()).collect();
     for rot in &rots {
         for l in 0..BANDS {
@@ -518,10 +491,8 @@ fn identity_is_exact() {
 /// basis identity within 1e-13 of the band scale.
 #[test]
 fn z_rotation_paths_agree() {
-    let mut rng = Rng(88);
-    let f: Vec<f64> = (0..BANDS * BANDS)
-        .map(|_| 2.0 * rng.uniform() - 1.0)
-        .collect();
+    let mut rng = Rng::new(88);
+    let f: Vec<f64> = (0..BANDS * BANDS).map(|_| 2.0 * rng.f64() - 1.0).collect();
     for alpha in [0.3, -2.0, 3.0] {
         let rot = ShRotation::about_z(BANDS, alpha).unwrap();
         let (mut a, mut b) = (vec![0.0; f.len()], vec![0.0; f.len()]);
@@ -530,7 +501,7 @@ fn z_rotation_paths_agree() {
         let e = max_of(a.iter().zip(&b).map(|(x, y)| (x - y).abs()));
         assert!(e <= 1e-14, "alpha {alpha}: {e:e}");
         let r = rot.matrix();
-        let e = basis_identity_error(&rot, &r, rng.dir());
+        let e = basis_identity_error(&rot, &r, rng.normal_dir().to_array());
         assert!(e <= 1e-13, "alpha {alpha}: basis identity {e:e}");
     }
 }
@@ -539,7 +510,7 @@ fn z_rotation_paths_agree() {
 /// with a higher-band rotation; the inverse undoes the rotation.
 #[test]
 fn variants_agree() {
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     let rot = ShRotation::new(9, &random_rot(&mut rng)).unwrap();
     for bands in [1, 4, 9] {
         let n = bands * bands;
@@ -619,7 +590,7 @@ fn bad_input_is_an_error() {
     assert!(rotate_z(&[0.0; 4], f64::INFINITY, &mut [0.0; 4]).is_err());
     assert!(rotate_z(&[0.0; 4], 1.0, &mut [0.0; 9]).is_err());
     // A rotation rounded through f32 (orthonormal to ~1e-7) is accepted and re-orthonormalised.
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     let r32 = random_rot(&mut rng).map(|row| row.map(|v| v as f32 as f64));
     let rot = ShRotation::new(BANDS, &r32).unwrap();
     let m = rot.matrix();

@@ -145,7 +145,7 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
 }
 
 /// Reads a cube map stored as six files, one face each, and returns it as one buffer in
-/// [`prt_core::sh::layout::CubeConvention::OpenGl`] order (faces +X, -X, +Y, -Y, +Z, -Z, each
+/// [`prt_core::envmap::CubeConvention::OpenGl`] order (faces +X, -X, +Y, -Y, +Z, -Z, each
 /// `N x N`, row 0 on top) with the face size `N`.
 ///
 /// `pattern` contains `{face}`, replaced in turn by the names of one [`FaceNames`] set, e.g.

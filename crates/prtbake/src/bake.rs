@@ -8,8 +8,8 @@ use crate::project::{self as project_cli, LatLongArg, Layout, BASIS, FRAME};
 use crate::scene;
 use clap::{Args, ValueEnum};
 use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, Bounces, SampleCount, TransferKind};
-use prt_core::sh::layout::LatLongConvention;
-use prt_core::sh::{expansion, project};
+use prt_core::envmap::{self, LatLongConvention};
+use prt_core::sh::expansion;
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels};
@@ -138,11 +138,7 @@ pub fn kind(t: TransferArg) -> TransferKind {
 
 /// The SH layout convention a `--convention` names.
 pub fn convention(c: LatLongArg) -> LatLongConvention {
-    match c {
-        LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-        LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-        LatLongArg::Blender => LatLongConvention::BlenderZUp,
-    }
+    c.convention()
 }
 
 /// Reads an OBJ/OFF mesh (split normals kept as per-corner normals) with a constant albedo.
@@ -162,7 +158,7 @@ pub fn read_probe_sh(
 ) -> Result<Vec<[f64; 3]>, CliError> {
     let mut img = probe::read_probe(path)?;
     probe::sanitize(path, &mut img, bad)?;
-    project::project_latlong(bands, &img.pixels, img.width, img.height, convention(conv))
+    envmap::project_latlong(bands, &img.pixels, img.width, img.height, convention(conv))
         .map_err(|e| CliError::data(path, e))
 }
 

@@ -20,7 +20,7 @@
 //! most negative channel, so the negative lobes stand out from any real colour.
 
 use crate::error::CliError;
-use prt_core::sh::layout::LatLongConvention;
+use prt_core::envmap::LatLongConvention;
 use prt_io::output::write_atomic;
 use std::path::Path;
 

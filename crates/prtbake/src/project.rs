@@ -4,9 +4,8 @@
 use crate::error::CliError;
 use crate::images::{self, Rgb8, ToneMap};
 use clap::{Args, ValueEnum};
-use prt_core::sh::layout::{CubeConvention, LatLongConvention};
-use prt_core::sh::layout_extra::{self, CrossLayout, DiskLayout};
-use prt_core::sh::{self, expansion, project, window, zonal};
+use prt_core::envmap::{self, CrossLayout, CubeConvention, DiskLayout, LatLongConvention};
+use prt_core::sh::{self, dering, expansion, window, zonal};
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels, Image, PixelReport};
 use serde::Serialize;
@@ -14,7 +13,7 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 /// How the probe image maps to directions (README, "Probe layouts"; conventions in
-/// `prt_core::sh::layout` and `prt_core::sh::layout_extra`).
+/// `prt_core::envmap`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Layout {
@@ -281,7 +280,7 @@ fn window_coeffs(
                 *coeffs = zonal::irradiance_rgb(coeffs).map_err(sh_err)?;
             }
             let r =
-                window::dering_rgb(coeffs, &window::DeringOptions::default()).map_err(sh_err)?;
+                dering::dering_rgb(coeffs, &dering::DeringOptions::default()).map_err(sh_err)?;
             info.width = r.window.width();
             info.min_before = Some(r.min_before);
             info.min_after = Some(r.min_after);
@@ -330,7 +329,7 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
     let mut wrote = Vec::new();
     if a.reconstruct.is_some() || a.png.is_some() {
         let coeffs: Vec<[f64; 3]> = res.coefficients.iter().map(|c| c.rgb).collect();
-        let rec = project::reconstruct_latlong(&coeffs, img.width, img.height, conv)
+        let rec = envmap::reconstruct_latlong(&coeffs, img.width, img.height, conv)
             .map_err(|e| CliError::data(&a.probe, e))?;
         if let Some(p) = &a.reconstruct {
             images::write_exr(p, img.width, img.height, &rec)?;
@@ -372,7 +371,7 @@ fn reconstruction_strip(
     let top = *STRIP_BANDS.end();
     // The n-band projection is the first n² coefficients of any longer one (orthogonality).
     let all =
-        project::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
+        envmap::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
     let mut panels = vec![(
         "original".to_string(),
         tone.map_image(&images::resample(
@@ -386,7 +385,7 @@ fn reconstruction_strip(
     for n in STRIP_BANDS {
         let mut c = all[..n * n].to_vec();
         window_coeffs(&a.probe, &mut c, a.window, a.window_width, n, false)?;
-        let rec = project::reconstruct_latlong(&c, pw, ph, conv).map_err(sh_err)?;
+        let rec = envmap::reconstruct_latlong(&c, pw, ph, conv).map_err(sh_err)?;
         let label = if n == 1 {
             "1 band (l = 0)".to_string()
         } else {
@@ -457,18 +456,14 @@ pub fn project_layout(
     let (w, h) = (img.width, img.height);
     Ok(match layout {
         Layout::Latlong => {
-            let conv = match convention {
-                LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-                LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-                LatLongArg::Blender => LatLongConvention::BlenderZUp,
-            };
-            let c = project::project_latlong(bands, &img.pixels, w, h, conv).map_err(sh_err)?;
+            let conv = convention.convention();
+            let c = envmap::project_latlong(bands, &img.pixels, w, h, conv).map_err(sh_err)?;
             (c, format!("{convention:?}").to_lowercase())
         }
         Layout::Cube => {
             let (conv, n) = cube_layout(path, w, h)?;
             (
-                project::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?,
+                envmap::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?,
                 format!("{conv:?}"),
             )
         }
@@ -483,7 +478,7 @@ pub fn project_layout(
                     )
                 })?;
             (
-                layout_extra::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?,
+                envmap::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?,
                 format!("{cross:?}"),
             )
         }
@@ -494,7 +489,7 @@ pub fn project_layout(
                 DiskLayout::MirrorBall
             };
             (
-                layout_extra::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?,
+                envmap::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?,
                 format!("{disk:?}"),
             )
         }

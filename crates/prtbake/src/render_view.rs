@@ -36,7 +36,8 @@
 
 use crate::render_scene::{Baked, Up};
 use glam::{DMat3, DVec3, Vec3};
-use prt_core::sh::{self, layout::LatLongConvention, zonal, Evaluator64, ShError};
+use prt_core::envmap::LatLongConvention;
+use prt_core::sh::{self, zonal, Evaluator64, ShError};
 use prt_core::tracer::{Ray, Tracer};
 use rayon::prelude::*;
 

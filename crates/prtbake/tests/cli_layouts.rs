@@ -1,8 +1,7 @@
 //! `prtbake project --layout cube|cross|angular|mirrorball`: a probe with one bright texel in a
 //! known direction, written as OpenEXR, must project to a band-1 vector pointing at it.
 
-use prt_core::sh::layout::{CubeConvention, CubeFace};
-use prt_core::sh::layout_extra::{CrossLayout, DiskLayout};
+use prt_core::envmap::{CrossLayout, CubeConvention, CubeFace, DiskLayout};
 use std::path::Path;
 use std::process::Command;
 

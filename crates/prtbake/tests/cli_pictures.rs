@@ -1,7 +1,7 @@
 //! End-to-end tests of the pictures: `prtbake project --reconstruct/--png/--reconstruct-all` and
 //! `prtbake plot kernel|basis`. Real files in, decoded images out.
 
-use prt_core::sh::layout::LatLongConvention;
+use prt_core::envmap::LatLongConvention;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

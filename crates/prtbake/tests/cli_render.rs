@@ -1,7 +1,7 @@
 //! End-to-end tests of `prtbake render`: bake analytic scenes with the real CLI, render them, and
 //! check the decoded pictures against closed forms and identities.
 
-use prt_core::sh::layout::LatLongConvention;
+use prt_core::envmap::LatLongConvention;
 use prt_core::sh::{legendre, zonal};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};

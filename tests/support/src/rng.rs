@@ -1,7 +1,7 @@
 //! The one test RNG: SplitMix64 (Steele, Lea & Flood 2014). Tiny and deterministic: a seed gives
 //! the same stream on every machine, so a test's inputs never change between runs.
 
-use glam::{DVec3, Vec3};
+use glam::{DQuat, DVec3, Vec3};
 
 use crate::mesh::onb;
 
@@ -78,6 +78,17 @@ impl Rng {
         let phi = self.range(0.0, std::f64::consts::TAU);
         let r = (1.0 - z * z).max(0.0).sqrt();
         DVec3::new(r * phi.cos(), r * phi.sin(), z)
+    }
+}
+
+impl Rng {
+    /// Uniform on the unit sphere as a normalised standard-normal vector (isotropic).
+    pub fn normal_dir(&mut self) -> DVec3 {
+        DVec3::new(self.normal(), self.normal(), self.normal()).normalize()
+    }
+    /// Haar-uniform rotation: a normalised standard-normal quaternion.
+    pub fn rotation(&mut self) -> DQuat {
+        DQuat::from_xyzw(self.normal(), self.normal(), self.normal(), self.normal()).normalize()
     }
 }
 

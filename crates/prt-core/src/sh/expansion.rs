@@ -14,7 +14,7 @@
 //! Because the basis is orthonormal, `∫ f g dω = Σ c_lm d_lm` ([`dot`]) and
 //! `∫ f² dω = Σ_l E_l` with the per-band energy `E_l = Σ_m c_lm²` ([`band_energy`]).
 
-use super::{bands_of_len, Evaluator64, ShError};
+use super::{bands_of_len, rgb, Evaluator64, ShError};
 use rayon::prelude::*;
 
 /// Checks an RGB coefficient vector: length `bands²`, every value finite. Returns the band count.
@@ -63,11 +63,7 @@ pub fn rgb_from_channels(r: &[f64], g: &[f64], b: &[f64]) -> Result<Vec<[f64; 3]
             });
         }
     }
-    Ok(r.iter()
-        .zip(g)
-        .zip(b)
-        .map(|((&r, &g), &b)| [r, g, b])
-        .collect())
+    Ok(rgb::merge(&[r.to_vec(), g.to_vec(), b.to_vec()]))
 }
 
 /// Channel `channel` (0 = r, 1 = g, 2 = b) of an RGB expansion as a plain coefficient vector.
@@ -89,13 +85,14 @@ pub fn reconstruct(coeffs: &[f64], dir: [f64; 3]) -> Result<f64, ShError> {
     Ok(dot_unchecked(coeffs, &y))
 }
 
-/// RGB twin of [`reconstruct`].
+/// RGB twin of [`reconstruct`] (one basis evaluation for the three channels).
 pub fn reconstruct_rgb(coeffs: &[[f64; 3]], dir: [f64; 3]) -> Result<[f64; 3], ShError> {
     let bands = check_rgb("RGB SH coefficients", coeffs)?;
     let ev = Evaluator64::new(bands)?;
     let mut y = vec![0.0; ev.len()];
     ev.eval(dir, &mut y)?;
-    Ok(dot_rgb_unchecked(coeffs, &y))
+    let ch = rgb::split(coeffs);
+    Ok(ch.each_ref().map(|c| dot_unchecked(c, &y)))
 }
 
 /// Reconstructs at every direction of `dirs` into `out` (same length). Parallel for large
@@ -111,7 +108,8 @@ pub fn reconstruct_batch(
     batch(bands, dirs, out, |y| dot_unchecked(coeffs, y))
 }
 
-/// RGB twin of [`reconstruct_batch`].
+/// RGB twin of [`reconstruct_batch`] (one basis evaluation per direction for the three
+/// channels).
 pub fn reconstruct_rgb_batch(
     coeffs: &[[f64; 3]],
     dirs: &[[f64; 3]],
@@ -119,7 +117,10 @@ pub fn reconstruct_rgb_batch(
 ) -> Result<(), ShError> {
     let bands = check_rgb("RGB SH coefficients", coeffs)?;
     check_out(dirs.len(), out.len())?;
-    batch(bands, dirs, out, |y| dot_rgb_unchecked(coeffs, y))
+    let ch = rgb::split(coeffs);
+    batch(bands, dirs, out, |y| {
+        ch.each_ref().map(|c| dot_unchecked(c, y))
+    })
 }
 
 fn check_out(dirs: usize, out: usize) -> Result<(), ShError> {
@@ -167,17 +168,6 @@ pub(crate) fn dot_unchecked(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-#[inline]
-pub(crate) fn dot_rgb_unchecked(c: &[[f64; 3]], y: &[f64]) -> [f64; 3] {
-    let mut s = [0.0; 3];
-    for (c, &y) in c.iter().zip(y) {
-        s[0] += c[0] * y;
-        s[1] += c[1] * y;
-        s[2] += c[2] * y;
-    }
-    s
-}
-
 /// `∫ f g dω = Σ a_i b_i` (orthonormal basis). Expansions of different band counts are allowed:
 /// the missing coefficients of the shorter one are zero, so the sum runs over the common bands.
 pub fn dot(a: &[f64], b: &[f64]) -> Result<f64, ShError> {
@@ -190,13 +180,8 @@ pub fn dot(a: &[f64], b: &[f64]) -> Result<f64, ShError> {
 pub fn dot_rgb(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<[f64; 3], ShError> {
     check_rgb("first RGB SH coefficients", a)?;
     check_rgb("second RGB SH coefficients", b)?;
-    let mut s = [0.0; 3];
-    for (x, y) in a.iter().zip(b) {
-        for c in 0..3 {
-            s[c] += x[c] * y[c];
-        }
-    }
-    Ok(s)
+    let (a, b) = (rgb::split(a), rgb::split(b));
+    Ok([0, 1, 2].map(|k| dot_unchecked(&a[k], &b[k])))
 }
 
 /// Per-band energy `E_l = Σ_m c_lm²`, `l = 0..bands-1`; `Σ_l E_l = ∫ f² dω`.
@@ -209,24 +194,15 @@ pub fn band_energy(coeffs: &[f64]) -> Result<Vec<f64>, ShError> {
 
 /// Per-band, per-channel energy of an RGB expansion (see [`band_energy`]).
 pub fn band_energy_rgb(coeffs: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, ShError> {
-    let bands = check_rgb("RGB SH coefficients", coeffs)?;
-    Ok((0..bands)
-        .map(|l| {
-            let mut e = [0.0; 3];
-            for c in &coeffs[l * l..(l + 1) * (l + 1)] {
-                for k in 0..3 {
-                    e[k] += c[k] * c[k];
-                }
-            }
-            e
-        })
-        .collect())
+    check_rgb("RGB SH coefficients", coeffs)?;
+    rgb::map(coeffs, band_energy)
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
     use crate::sh::eval_basis_f64;
+    use prt_test_support::Rng;
     use std::f64::consts::PI;
 
     /// Gauss-Legendre nodes and weights on [-1, 1] (Newton on P_n from the Chebyshev guess);
@@ -276,26 +252,10 @@ pub(crate) mod tests {
         q
     }
 
-    /// Deterministic pseudo-random numbers in [-1, 1) (splitmix64), so tests are reproducible.
-    pub(crate) struct Rng(pub u64);
-    impl Rng {
-        pub(crate) fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        }
-        pub(crate) fn vec(&mut self, n: usize) -> Vec<f64> {
-            (0..n).map(|_| self.next()).collect()
-        }
-    }
-
     #[test]
     fn reconstruct_matches_basis_sum() {
-        let mut rng = Rng(1);
-        let c = rng.vec(36);
+        let mut rng = Rng::new(1);
+        let c = rng.signed_vec(36);
         let d = [0.2, -0.7, 0.4];
         let y = eval_basis_f64(6, d);
         let direct: f64 = c.iter().zip(&y).map(|(a, b)| a * b).sum();
@@ -303,7 +263,7 @@ pub(crate) mod tests {
         assert_eq!(reconstruct(&c, d).unwrap(), direct);
         // Batch (large enough to run in parallel) equals one-at-a-time.
         let dirs: Vec<[f64; 3]> = (0..2000)
-            .map(|_| [rng.next(), rng.next(), rng.next() + 1.5])
+            .map(|_| [rng.signed(), rng.signed(), rng.signed() + 1.5])
             .collect();
         let mut out = vec![0.0; dirs.len()];
         reconstruct_batch(&c, &dirs, &mut out).unwrap();
@@ -311,7 +271,7 @@ pub(crate) mod tests {
             assert_eq!(*o, reconstruct(&c, *d).unwrap());
         }
         // RGB: channel k equals the scalar reconstruction of channel k.
-        let (r, g, b) = (rng.vec(36), rng.vec(36), rng.vec(36));
+        let (r, g, b) = (rng.signed_vec(36), rng.signed_vec(36), rng.signed_vec(36));
         let rgb = rgb_from_channels(&r, &g, &b).unwrap();
         let v = reconstruct_rgb(&rgb, d).unwrap();
         for (k, ch) in [&r, &g, &b].into_iter().enumerate() {
@@ -325,10 +285,10 @@ pub(crate) mod tests {
 
     #[test]
     fn dot_equals_quadrature_and_energy_is_parseval() {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let (na, nb) = (7, 5);
-        let a = rng.vec(na * na);
-        let b = rng.vec(nb * nb);
+        let a = rng.signed_vec(na * na);
+        let b = rng.signed_vec(nb * nb);
         // The product has degree (na-1)+(nb-1) = 10: the product grid integrates it exactly, so
         // the quadrature differs from the coefficient dot by rounding only (sum of ~100 terms).
         let q = sphere_quadrature(na + nb - 2);

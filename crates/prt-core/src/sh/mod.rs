@@ -13,18 +13,30 @@
 //!   polar axis**, whatever the stage's up axis is. `θ` is measured from +z, `φ` from +x towards +y.
 //! - Coefficient vectors are plain slices (`&[f64]`, length `n²`); RGB expansions are three of them.
 //!
+//! # Modules
+//!
+//! Basis: [`assoc_legendre`] (the `P̄_lm` recurrence table every routine shares), the evaluator
+//! ([`Evaluator`], [`eval_basis_f64`]), [`legendre`] (`P_l`), [`quadrature`]. Expansions:
+//! [`expansion`] (reconstruction, inner products, energy), [`project`] (weighted samples),
+//! [`rotation`], [`zonal`] (lobes, convolution, irradiance), [`window`], [`sphere_min`],
+//! [`dering`]. Environment-map images are projected by [`crate::envmap`]. Every `*_rgb` twin is
+//! the scalar routine applied per channel (`rgb.rs`).
+//!
 //! Oracles used in the tests: Unsöld's theorem `Σ_m y_lm(ω)² = (2l+1)/4π`, the addition theorem
 //! `Σ_m y_lm(a) y_lm(b) = (2l+1)/4π P_l(a·b)`, exact zeros for `m ≠ 0` at the poles, and
 //! mpmath-generated reference values.
 
+pub mod assoc_legendre;
+pub mod dering;
 mod eval;
 pub mod expansion;
-pub mod layout;
-pub mod layout_extra;
 pub mod legendre;
 pub mod project;
 pub mod quadrature;
+mod rgb;
 pub mod rotation;
+pub(crate) mod separable;
+pub mod sphere_min;
 pub mod window;
 pub mod zonal;
 
@@ -107,7 +119,8 @@ pub trait Real:
     fn c(x: f64) -> Self;
     /// Widening to `f64`.
     fn f64(self) -> f64;
-    /// Binary exponent used to keep the sectoral `P̄_mm` in range at very high bands (see eval.rs).
+    /// Binary exponent used to keep the sectoral `P̄_mm` in range at very high bands
+    /// ([`assoc_legendre`]).
     const RESCALE_EXP: i32;
 }
 

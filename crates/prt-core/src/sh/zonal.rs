@@ -16,10 +16,13 @@
 //!   ([`clamped_cosine_band_factors`]; the paper's `Â_l`, its `A_l` being our ZH coefficients),
 //!   `E(n) = ∫ L(ω) max(n·ω, 0) dω`.
 //! - A directional light ("sun") of intensity `I` (irradiance `I` at normal incidence) is
-//!   `I δ(ω - d)` with coefficients `I y_lm(d)` ([`directional_light`]).
+//!   `I δ(ω - d)` with coefficients `I y_lm(d)` ([`directional_light`]). Its irradiance is
+//!   zonal about `d`, `E(x) = Σ_l A_l (2l+1)/4π P_l(x)` with `x = n·d` (addition theorem); at
+//!   3 bands (`A_0 = π`, `A_1 = 2π/3`, `A_2 = π/4`) `E(x) = 1/4 + x/2 + (5/32)(3x²-1)`, whose
+//!   minimum `-19/480` at `x = -8/15` is the classic ringing of a truncated sun.
 
 use super::expansion::{check_rgb, check_scalar};
-use super::{Evaluator64, ShError};
+use super::{rgb, Evaluator64, ShError};
 use std::f64::consts::PI;
 
 fn check_bands(bands: usize) -> Result<(), ShError> {
@@ -91,18 +94,12 @@ pub fn rotate_zonal_rgb(zh: &[[f64; 3]], axis: [f64; 3]) -> Result<Vec<[f64; 3]>
             "RGB ZH coefficients: band {i} is not finite"
         )));
     }
-    let bands = zh.len();
-    let ev = Evaluator64::new(bands)?;
-    let mut y = vec![0.0; ev.len()];
-    ev.eval(axis, &mut y)?;
-    let mut out = vec![[0.0; 3]; ev.len()];
-    for (l, z) in zh.iter().enumerate() {
-        let s = zh_scale(l);
-        for i in l * l..(l + 1) * (l + 1) {
-            out[i] = [s * z[0] * y[i], s * z[1] * y[i], s * z[2] * y[i]];
-        }
-    }
-    Ok(out)
+    let [r, g, b] = rgb::split(zh);
+    Ok(rgb::merge(&[
+        rotate_zonal(&r, axis)?,
+        rotate_zonal(&g, axis)?,
+        rotate_zonal(&b, axis)?,
+    ]))
 }
 
 /// Convolves `coeffs` in place with the ZH kernel `kernel` (a ZH vector, at least as many bands
@@ -117,9 +114,8 @@ pub fn convolve(kernel: &[f64], coeffs: &mut [f64]) -> Result<(), ShError> {
 /// RGB twin of [`convolve`] (one kernel for all channels).
 pub fn convolve_rgb(kernel: &[f64], coeffs: &mut [[f64; 3]]) -> Result<(), ShError> {
     let bands = check_rgb("RGB SH coefficients", coeffs)?;
-    let factors = kernel_factors(kernel, bands)?;
-    apply_band_factors_rgb_unchecked(&factors, coeffs);
-    Ok(())
+    kernel_factors(kernel, bands)?;
+    rgb::map_in_place(coeffs, |c| convolve(kernel, c))
 }
 
 fn kernel_factors(kernel: &[f64], bands: usize) -> Result<Vec<f64>, ShError> {
@@ -144,21 +140,6 @@ pub(crate) fn apply_band_factors_unchecked(factors: &[f64], coeffs: &mut [f64]) 
             end = (l + 1) * (l + 1);
         }
         *c *= factors[l];
-    }
-}
-
-/// RGB twin of [`apply_band_factors_unchecked`].
-pub(crate) fn apply_band_factors_rgb_unchecked(factors: &[f64], coeffs: &mut [[f64; 3]]) {
-    let mut l = 0;
-    let mut end = 1;
-    for (i, c) in coeffs.iter_mut().enumerate() {
-        if i == end {
-            l += 1;
-            end = (l + 1) * (l + 1);
-        }
-        for v in c.iter_mut() {
-            *v *= factors[l];
-        }
     }
 }
 
@@ -205,10 +186,8 @@ pub fn irradiance(radiance: &[f64]) -> Result<Vec<f64>, ShError> {
 
 /// RGB twin of [`irradiance`].
 pub fn irradiance_rgb(radiance: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, ShError> {
-    let bands = check_rgb("RGB radiance SH coefficients", radiance)?;
-    let mut e = radiance.to_vec();
-    apply_band_factors_rgb_unchecked(&clamped_cosine_band_factors(bands), &mut e);
-    Ok(e)
+    check_rgb("RGB radiance SH coefficients", radiance)?;
+    rgb::map(radiance, irradiance)
 }
 
 /// ZH vector of a delta lobe `δ(ω - ẑ)` (unit integral): `z_l = y_l0(ẑ) = √((2l+1)/4π)`.
@@ -247,10 +226,11 @@ pub fn directional_light_rgb(
             "light intensity {intensity:?} is not finite"
         )));
     }
-    let y = directional_light(bands, dir, 1.0)?;
-    Ok(y.iter()
-        .map(|&v| [v * intensity[0], v * intensity[1], v * intensity[2]])
-        .collect())
+    Ok(rgb::merge(&[
+        directional_light(bands, dir, intensity[0])?,
+        directional_light(bands, dir, intensity[1])?,
+        directional_light(bands, dir, intensity[2])?,
+    ]))
 }
 
 /// ZH vector of the indicator of a spherical cap of half-angle `half_angle` (radians, in
@@ -365,9 +345,10 @@ pub fn eval_zonal(zh: &[f64], t: f64) -> Result<f64, ShError> {
 #[allow(clippy::needless_range_loop)] // index loops mirror the formulas
 mod tests {
     use super::*;
-    use crate::sh::expansion::tests::{gauss_legendre, Rng};
+    use crate::sh::expansion::tests::gauss_legendre;
     use crate::sh::expansion::{reconstruct, reconstruct_rgb};
     use crate::sh::legendre::legendre_p;
+    use prt_test_support::Rng;
 
     /// Central binomial over 2^l, `l!/(2^l ((l/2)!)²) = Π_{k=1}^{l/2} (2k-1)/(2k)`.
     fn central_binomial_ratio(l: usize) -> f64 {
@@ -513,12 +494,12 @@ mod tests {
             assert!((reconstruct(&e, d).unwrap() - 2.0 * PI).abs() < 1e-14);
         }
         // 3-band unit sun at a generic direction: E(x) = 1/4 + x/2 + (5/32)(3x²-1), x = n·d
-        // (REFERENCE.md §2; it is Σ_l A_l (2l+1)/4π P_l(x) for the unit-intensity delta).
+        // (module docs: Σ_l A_l (2l+1)/4π P_l(x) for the unit-intensity delta).
         let d = [0.48, -0.6, 0.64];
         let e = irradiance(&directional_light(3, d, 1.0).unwrap()).unwrap();
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         for _ in 0..200 {
-            let n = [rng.next(), rng.next(), rng.next()];
+            let n = [rng.signed(), rng.signed(), rng.signed()];
             let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
             let x = (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) / nn;
             let expect = 0.25 + 0.5 * x + 5.0 / 32.0 * (3.0 * x * x - 1.0);
@@ -538,16 +519,16 @@ mod tests {
 
     #[test]
     fn rotation_and_convolution_follow_the_addition_theorem() {
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         let n = 12;
-        let zh = rng.vec(n);
+        let zh = rng.signed_vec(n);
         let axis = [0.1, 0.9, -0.3];
         let an = (0.1f64 * 0.1 + 0.81 + 0.09).sqrt();
         let f = rotate_zonal(&zh, axis).unwrap();
         // Rotated lobe at ω = Σ_l z_l √(4π/(2l+1)) Σ_m y_lm(d) y_lm(ω)
         //                   = Σ_l z_l √((2l+1)/4π) P_l(d·ω)   (addition theorem).
         for _ in 0..100 {
-            let w = [rng.next(), rng.next(), rng.next()];
+            let w = [rng.signed(), rng.signed(), rng.signed()];
             let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
             let t = (w[0] * axis[0] + w[1] * axis[1] + w[2] * axis[2]) / (wn * an);
             let a = reconstruct(&f, w).unwrap();
@@ -568,7 +549,7 @@ mod tests {
             }
         }
         // Convolving a unit delta at d with a kernel h gives h rotated to d (Funk-Hecke).
-        let kernel = rng.vec(n);
+        let kernel = rng.signed_vec(n);
         let mut c = directional_light(n, axis, 1.0).unwrap();
         convolve(&kernel, &mut c).unwrap();
         let r = rotate_zonal(&kernel, axis).unwrap();
