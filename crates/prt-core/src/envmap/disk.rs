@@ -257,17 +257,8 @@ fn angular_texel(gl: &[(f64, f64)], u0: f64, u1: f64, v0: f64, v1: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::{angle, unit};
+    use super::super::test_util::{angle, unit, DIRS};
     use super::*;
-
-    // A set of directions away from -z (the disk maps' rim).
-    const DIRS: [[f64; 3]; 5] = [
-        [0.3, -0.5, 0.8],
-        [-0.9, 0.1, -0.2],
-        [0.05, 0.99, 0.1],
-        [-0.2, -0.3, -0.6],
-        [0.7, 0.2, 0.1],
-    ];
 
     #[test]
     fn disk_formulas_match_published_ones() {

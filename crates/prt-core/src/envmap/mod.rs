@@ -74,6 +74,15 @@ mod test_util {
         a.cross(b).length().atan2(a.dot(b))
     }
 
+    /// Directions away from -z (the disk maps' rim) and from cube edges.
+    pub(super) const DIRS: [[f64; 3]; 5] = [
+        [0.3, -0.5, 0.8],
+        [-0.9, 0.1, -0.2],
+        [0.05, 0.99, 0.1],
+        [-0.2, -0.3, -0.6],
+        [0.7, 0.2, 0.1],
+    ];
+
     pub(super) fn unit(d: [f64; 3]) -> [f64; 3] {
         let v = DVec3::from(d);
         (v / v.length()).to_array()

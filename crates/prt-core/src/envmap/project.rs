@@ -72,12 +72,8 @@ fn map_to_asset(
     c: Vec<[f64; 3]>,
     bands: usize,
 ) -> Result<Vec<[f64; 3]>, ShError> {
-    match conv {
-        LatLongConvention::RenderManZUp => Ok(c),
-        LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
-        // f_asset(d) = f_map(M d).
-        LatLongConvention::OpenExrYUp => compose_with_orthogonal(&c, bands, &conv.map_frame()),
-    }
+    // f_asset(d) = f_map(M d).
+    change_frame(conv, c, bands, conv.map_frame())
 }
 
 /// Asset-frame coefficients to the map frame of `conv` (inverse of [`map_to_asset`]).
@@ -86,13 +82,23 @@ fn asset_to_map(
     c: Vec<[f64; 3]>,
     bands: usize,
 ) -> Result<Vec<[f64; 3]>, ShError> {
+    // f_map(d') = f_asset(Mᵀ d').
+    change_frame(conv, c, bands, transpose(&conv.map_frame()))
+}
+
+/// Coefficients of `d ↦ f(m d)` for `m` = `conv`'s map frame or its transpose: the identity
+/// for `RenderManZUp`, the exact sign flip of `m < 0` for `BlenderZUp` (`y -> -y`, its own
+/// inverse), the exact re-projection for `OpenExrYUp`.
+fn change_frame(
+    conv: LatLongConvention,
+    c: Vec<[f64; 3]>,
+    bands: usize,
+    m: [[f64; 3]; 3],
+) -> Result<Vec<[f64; 3]>, ShError> {
     match conv {
         LatLongConvention::RenderManZUp => Ok(c),
         LatLongConvention::BlenderZUp => Ok(flip_y(c, bands)),
-        // f_map(d') = f_asset(Mᵀ d').
-        LatLongConvention::OpenExrYUp => {
-            compose_with_orthogonal(&c, bands, &transpose(&conv.map_frame()))
-        }
+        LatLongConvention::OpenExrYUp => compose_with_orthogonal(&c, bands, &m),
     }
 }
 
@@ -286,7 +292,7 @@ pub fn project_disk(
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_util::{angle, unit};
+    use super::super::test_util::{angle, unit, DIRS};
     use super::*;
 
     #[test]
@@ -314,15 +320,6 @@ mod tests {
     fn band1_dir(c: &[[f64; 3]]) -> [f64; 3] {
         unit([-c[3][0], -c[1][0], c[2][0]])
     }
-
-    // A set of directions away from -z (the disk maps' rim) and from cube edges.
-    const DIRS: [[f64; 3]; 5] = [
-        [0.3, -0.5, 0.8],
-        [-0.9, 0.1, -0.2],
-        [0.05, 0.99, 0.1],
-        [-0.2, -0.3, -0.6],
-        [0.7, 0.2, 0.1],
-    ];
 
     #[test]
     fn single_bright_texel_crosses() {

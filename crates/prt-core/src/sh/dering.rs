@@ -24,6 +24,10 @@
 //! Probes whose reconstruction is already non-negative are returned bit-identical. RGB probes
 //! get one window for all channels (keeps hue) and every channel must be non-negative. The
 //! [`DeringReport`] states what the window cost.
+//!
+//! (Over 600 lines because of its tests: the deringing is checked against independent oracles,
+//! an exact 1D zonal profile and a lat-long grid, for four families and five band counts; the
+//! code itself is ~300 lines.)
 
 use super::expansion::{check_rgb, check_scalar, dot_unchecked};
 use super::sphere_min::{SphereMin, SphereMinFinder};
