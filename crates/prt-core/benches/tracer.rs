@@ -14,7 +14,8 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use glam::Vec3;
-use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray};
+use prt_core::tracer::ray_offset::{hit_point, spawn_ray};
+use prt_core::tracer::validation::geometric_normal;
 use prt_core::tracer::{ObvhsTracer, Ray, Tracer};
 use prt_test_support::mesh::{icosphere_with, Mesh};
 use prt_test_support::Rng;

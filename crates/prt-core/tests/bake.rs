@@ -5,7 +5,7 @@
 //! at a few seconds of CPU; the open sphere is the long one.
 
 use glam::DVec3;
-use prt_core::bake::scenes::{self, polygon_form_factor};
+use prt_core::bake::analytic_scenes::{self, polygon_form_factor};
 use prt_core::bake::transfer::{gauss_legendre, unshadowed_glossy};
 use prt_core::bake::*;
 use prt_core::sh::legendre::legendre_p;
@@ -41,7 +41,7 @@ fn brute_force_and_obvhs_bake_identically() {
     // smaller-id tie-break, so every hit (id, t, u, v) and every occlusion answer is the same:
     // the whole bake (interreflected, glossy, adaptive) must agree bit for bit, not merely
     // within its error estimate.
-    let mesh = scenes::well(1.0, 1.5, 16, 2, 0.8);
+    let mesh = analytic_scenes::well(1.0, 1.5, 16, 2, 0.8);
     let s = BakeSettings {
         bands: 3,
         glossy: true,
@@ -106,7 +106,7 @@ fn unshadowed_is_the_rotated_clamped_cosine() {
         [0.1, 0.2, 0.3],
         [0.5, 0.5, 0.0],
     ];
-    let mesh = scenes::open_box(3, Albedo::PerFace(faces));
+    let mesh = analytic_scenes::open_box(3, Albedo::PerFace(faces));
     let settings = BakeSettings {
         bands: 6,
         kind: TransferKind::Unshadowed,
@@ -130,7 +130,7 @@ fn unshadowed_is_the_rotated_clamped_cosine() {
 #[test]
 fn convex_mesh_traces_no_rays_and_reflects_rho() {
     let rho = 0.7;
-    let mesh = scenes::convex_sphere(24, 12, rho);
+    let mesh = analytic_scenes::convex_sphere(24, 12, rho);
     let settings = BakeSettings {
         bands: 4,
         glossy: true,
@@ -228,7 +228,7 @@ fn split_normals_give_per_corner_transfer() {
     }
 }
 
-/// Top rim polygon of `scenes::well`, as the mesh stores it (f32).
+/// Top rim polygon of `analytic_scenes::well`, as the mesh stores it (f32).
 fn well_rim(r: f64, h: f64, segments: usize) -> Vec<[f64; 3]> {
     (0..segments)
         .map(|s| {
@@ -248,7 +248,7 @@ fn well_bottom_sees_sin2_alpha() {
     // disk: its exact (Lambert) form factor is the tight oracle; sin^2 alpha differs by ~3e-4.
     // 193 points x 4096 samples: ~0.8 M rays.
     let (r, h, segs) = (1.0, 2.0, 64);
-    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let mesh = analytic_scenes::well(r, h, segs, 1, 1.0);
     let s = BakeSettings {
         bands: 3,
         kind: TransferKind::Shadowed,
@@ -288,7 +288,7 @@ fn well_bottom_sees_sin2_alpha() {
 fn adaptive_sampling_meets_its_target() {
     // Target 5e-3 on the norm of the transfer's standard error (3 bands). ~0.5 M rays.
     let (r, h, segs) = (1.0, 2.0, 64);
-    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let mesh = analytic_scenes::well(r, h, segs, 1, 1.0);
     let target = 5e-3;
     let s = BakeSettings {
         bands: 3,
@@ -321,7 +321,7 @@ fn adaptive_sampling_meets_its_target() {
 fn white_furnace_open_box() {
     // Albedo 1, uniform light 1: exit radiance 1 everywhere (exact for the discrete transport:
     // each sample either sees the sky or a point of radiance 1). 125 points x 64 samples.
-    let mesh = scenes::open_box(4, Albedo::grey(1.0));
+    let mesh = analytic_scenes::open_box(4, Albedo::grey(1.0));
     let s = BakeSettings {
         bands: 3,
         samples: SampleCount::Fixed(64),
@@ -369,7 +369,7 @@ fn white_furnace_open_box() {
     }
     // RGB albedo (1, 0.5, 0): red stays 1, blue is 0; green is at least its direct part and
     // at most 0.5 (radiance never exceeds albedo times the sky's 1). Three channels.
-    let rgb = scenes::open_box(4, Albedo::Constant([1.0, 0.5, 0.0]));
+    let rgb = analytic_scenes::open_box(4, Albedo::Constant([1.0, 0.5, 0.0]));
     let o = bake(&rgb, s);
     assert_eq!((o.channels, o.glossy_channels), (3, 3));
     let d = o.direct.as_ref().unwrap();
@@ -389,7 +389,7 @@ fn white_furnace_open_box() {
 
 #[test]
 fn zero_albedo_skips_everything_diffuse() {
-    let mesh = scenes::open_box(3, Albedo::grey(0.0));
+    let mesh = analytic_scenes::open_box(3, Albedo::grey(0.0));
     let b = Bake::new(&mesh, BakeSettings::default()).unwrap();
     assert_eq!(b.plan().points_traced, 0);
     assert_eq!(
@@ -410,7 +410,7 @@ fn zero_albedo_skips_everything_diffuse() {
 #[test]
 fn deterministic_across_thread_counts() {
     // Interreflected + glossy + adaptive on a small well: bit-identical with 1 and 2 threads.
-    let mesh = scenes::well(1.0, 1.0, 16, 2, 0.8);
+    let mesh = analytic_scenes::well(1.0, 1.0, 16, 2, 0.8);
     let s = BakeSettings {
         bands: 3,
         glossy: true,
@@ -444,8 +444,8 @@ fn deterministic_across_thread_counts() {
     assert_ne!(bits(&a.transfer), bits(&c.transfer));
 }
 
-/// Exact escape fraction of every point of `scenes::open_sphere`: the form factor to the rim
-/// polygon (Lambert), or `(1 + n_z)/2` on the rim itself (everything above the rim plane).
+/// Exact escape fraction of every point of `analytic_scenes::open_sphere`: the form factor to the
+/// rim polygon (Lambert), or `(1 + n_z)/2` on the rim itself (everything above the rim plane).
 fn open_sphere_oracle(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>) {
     let pos = mesh.positions();
     let rim_z = pos.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
@@ -504,7 +504,7 @@ fn open_sphere_stiff_interreflection() {
     // below). Bounded time: a fixed sample count and at most 20 GMRES iterations (6 used); ~15 s
     // wall with obvhs on this 2-core machine shared with other jobs (~1.1 M rays/s).
     let rho = 0.99;
-    let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
+    let (mesh, f_cap) = analytic_scenes::open_sphere(16, 16, 1, rho);
     let out = bake(
         &mesh,
         BakeSettings {
@@ -585,7 +585,7 @@ fn glossy_matrix_of_the_well_bottom() {
     // M_00 = ∫_H V y_00² dω = Ω_visible / 4π at the bottom centre, within 3 of its reported
     // standard errors. 97 points x 1024 samples, twice (diffuse and glossy).
     let (r, h, segs) = (1.0, 2.0, 32);
-    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let mesh = analytic_scenes::well(r, h, segs, 1, 1.0);
     let s = BakeSettings {
         bands: 2,
         kind: TransferKind::Shadowed,
@@ -614,7 +614,7 @@ fn glossy_matrix_of_the_well_bottom() {
 
 #[test]
 fn bad_settings_are_errors() {
-    let mesh = scenes::open_box(2, Albedo::grey(0.5));
+    let mesh = analytic_scenes::open_box(2, Albedo::grey(0.5));
     let bad = [
         BakeSettings {
             bands: 0,
@@ -661,7 +661,7 @@ fn bad_settings_are_errors() {
 fn fixed_bounces_increase_monotonically_to_the_solve() {
     // K >= 0 and the direct exit radiance under uniform light is >= 0, so every added bounce adds
     // light: shadowed <= 1 bounce <= 2 bounces <= converged, pointwise; 0 bounces is shadowed.
-    let mesh = scenes::open_box(3, Albedo::grey(0.8));
+    let mesh = analytic_scenes::open_box(3, Albedo::grey(0.8));
     let base = BakeSettings {
         bands: 2,
         samples: SampleCount::Fixed(64),
@@ -701,7 +701,7 @@ fn random_sampling_is_unbiased_and_noisier_than_sobol() {
     // plain Monte Carlo's reported sigma (≈ sqrt(F(1-F)/N) = 0.0125) well above the scrambled
     // net's. 97 points x 1024 samples, twice.
     let (r, h, segs) = (1.0, 2.0, 32);
-    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let mesh = analytic_scenes::well(r, h, segs, 1, 1.0);
     let fpoly = polygon_form_factor([0.0; 3], [0.0, 0.0, 1.0], &well_rim(r, h, segs));
     let mut sig = Vec::new();
     for strategy in [Strategy::Sobol, Strategy::Random] {
@@ -735,7 +735,7 @@ fn random_sampling_is_unbiased_and_noisier_than_sobol() {
 fn closed_box_lets_no_light_in() {
     // Albedo 1 inside a closed box: T_direct = 0 exactly (every ray hits: no leaks through
     // edges or corners), the singular system returns 0, and no error bound is claimed.
-    let mesh = scenes::box_interior(3, Albedo::grey(1.0), true);
+    let mesh = analytic_scenes::box_interior(3, Albedo::grey(1.0), true);
     let out = bake(
         &mesh,
         BakeSettings {

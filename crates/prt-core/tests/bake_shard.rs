@@ -56,7 +56,7 @@ fn shards_in_any_order_finish_to_the_single_run() {
         [0.2, 0.4, 0.9],
         [0.6, 0.1, 0.5],
     ]);
-    let mesh = scenes::open_box(3, rgb);
+    let mesh = analytic_scenes::open_box(3, rgb);
     let tr = ObvhsTracer::build(mesh.triangles()).unwrap();
     for (kind, glossy) in [
         (TransferKind::Shadowed, false),
@@ -88,7 +88,7 @@ fn shards_in_any_order_finish_to_the_single_run() {
 
 #[test]
 fn finish_refuses_incomplete_and_foreign_sets() {
-    let mesh = scenes::open_box(2, Albedo::grey(0.7));
+    let mesh = analytic_scenes::open_box(2, Albedo::grey(0.7));
     let tr = ObvhsTracer::build(mesh.triangles()).unwrap();
     let job = Bake::new(&mesh, settings(TransferKind::Interreflected, false)).unwrap();
     let part = |i, n| {

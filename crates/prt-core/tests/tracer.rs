@@ -2,7 +2,8 @@
 //! input, watertightness and self-intersection. The big ray counts run on rayon.
 
 use glam::Vec3;
-use prt_core::tracer::robust::{geometric_normal, hit_point, spawn_ray, spawn_ray_from_triangle};
+use prt_core::tracer::ray_offset::{hit_point, spawn_ray, spawn_ray_from_triangle};
+use prt_core::tracer::validation::geometric_normal;
 use prt_core::tracer::{BruteForceTracer, BuildReport, Hit, ObvhsTracer, Ray, Tracer, Triangles};
 use prt_test_support::mesh::{closest_hit_f64, icosphere, plane, Mesh};
 use prt_test_support::Rng;

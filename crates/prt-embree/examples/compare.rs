@@ -24,7 +24,8 @@
 use embree3_sys as sys;
 use glam::{DVec3, Vec3};
 use prt_core::bake::{Albedo, Bake, BakeMesh, BakeOutput, BakeSettings, Normals, SampleCount};
-use prt_core::tracer::robust::{geometric_normal, spawn_ray_from_triangle};
+use prt_core::tracer::ray_offset::spawn_ray_from_triangle;
+use prt_core::tracer::validation::geometric_normal;
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
 use prt_embree::{denormals, BatchMode, EmbreeTracer, Kernel};
 use serde::Serialize;

@@ -5,7 +5,7 @@
 //!   Every Embree error, from `rtcGetDeviceError` or the device's error callback, comes back as an
 //!   [`EmbreeError`].
 //! - [`EmbreeTracer`]: the `Tracer`. Triangles are validated by prt-core's
-//!   [`validate_triangles`](prt_core::tracer::robust::validate_triangles) (the same rule as obvhs:
+//!   [`validate_triangles`](prt_core::tracer::validation::validate_triangles) (the same rule as obvhs:
 //!   degenerate and invalid triangles are dropped, counted, never hit); the scene is built with
 //!   `RTC_SCENE_FLAG_ROBUST` and rays carry mask `0xFFFFFFFF`.
 //! - [`Kernel`]: the ray/triangle test. Default [`Kernel::Watertight`]: prt-core's watertight

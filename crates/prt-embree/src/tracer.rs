@@ -5,7 +5,7 @@ use crate::device::{Device, EmbreeError};
 use crate::kernel::Kernel;
 use crate::scene::{BuildQuality, Scene, TriangleGeometry};
 use embree3_sys as sys;
-use prt_core::tracer::robust::validate_triangles;
+use prt_core::tracer::validation::validate_triangles;
 use prt_core::tracer::watertight::is_traceable;
 use prt_core::tracer::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
 use std::time::{Duration, Instant};

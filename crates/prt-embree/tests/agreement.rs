@@ -2,7 +2,7 @@
 //! triangles, equal-t ties, ids and barycentrics on a random mesh; both kernels.
 
 use glam::{DVec3, Vec3};
-use prt_core::bake::scenes::{self, polygon_form_factor};
+use prt_core::bake::analytic_scenes::{self, polygon_form_factor};
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, TransferKind};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
 use prt_embree::{BatchMode, BuildQuality, EmbreeTracer, Kernel};
@@ -42,7 +42,7 @@ fn well_bottom_agrees_with_obvhs_and_the_form_factor() {
     // r = 1, h = 2, 64-gon rim: the bottom centre sees the opening with the polygon's Lambert
     // form factor (~ sin^2 atan(1/2) = 0.2). 193 points x 1024 samples ~ 0.2 M rays per tracer.
     let (r, h, segs) = (1.0, 2.0, 64);
-    let mesh = scenes::well(r, h, segs, 1, 1.0);
+    let mesh = analytic_scenes::well(r, h, segs, 1, 1.0);
     let s = BakeSettings {
         bands: 3,
         kind: TransferKind::Shadowed,
@@ -82,7 +82,7 @@ fn open_sphere_interreflection_agrees() {
     // far within the sampling error; Embree's matches the closed form to within 3 sigma of the
     // mean escape fraction propagated through dB/df (plus 1e-3 for the mesh's f vs the cap's).
     let rho = 0.9;
-    let (mesh, f_cap) = scenes::open_sphere(16, 16, 1, rho);
+    let (mesh, f_cap) = analytic_scenes::open_sphere(16, 16, 1, rho);
     let s = BakeSettings {
         bands: 1,
         samples: SampleCount::Fixed(2048),

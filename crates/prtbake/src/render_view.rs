@@ -461,14 +461,14 @@ pub fn parse_rotations(args: &[String], up: Up) -> Result<glam::DQuat, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use prt_core::bake::{scenes, transfer};
+    use prt_core::bake::{analytic_scenes, transfer};
     use prt_core::tracer::ObvhsTracer;
     use std::f64::consts::PI;
 
     /// A baked convex UV sphere with analytic unshadowed transfer and glossy matrices (the
     /// bake's own analytic path for points without occluders), grey albedo `rho`.
     fn sphere(bands: usize, rho: f64) -> Baked {
-        let mesh = scenes::convex_sphere(48, 24, rho);
+        let mesh = analytic_scenes::convex_sphere(48, 24, rho);
         let pos = mesh.positions().to_vec();
         let tris = mesh.indices().to_vec();
         let ev = Evaluator64::new(bands).unwrap();

@@ -1,8 +1,7 @@
 //! From a multi-mesh [`Scene`] to the one [`BakeMesh`] the bake traces (meshes shadow and light
 //! each other), and from the bake's per-point results back to per-prim USD primvars.
 
-use prt_core::bake::{Albedo, BakeMesh, BakeOutput, Normals};
-use prt_core::sh::ShError;
+use prt_core::bake::{Albedo, BakeError, BakeMesh, BakeOutput, MeshError, Normals};
 use prt_io::usd_read::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
 use prt_io::usd_write::{Geometry, Interpolation, PrimTransfer};
 
@@ -17,7 +16,7 @@ pub struct Span {
 /// authors them, else per face corner for all (area-weighted vertex normals for the meshes without).
 /// Albedo: `default` where none is authored; per face for all when any mesh has per-face colour
 /// (per-vertex colours then averaged over each triangle), else per vertex when any mesh authors one.
-pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), ShError> {
+pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), BakeError> {
     let mut positions = Vec::new();
     let mut indices = Vec::new();
     let mut spans = Vec::new();
@@ -29,9 +28,10 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
         });
         positions.extend_from_slice(&m.positions);
         if positions.len() > u32::MAX as usize {
-            return Err(ShError::Invalid(
-                "the scene has more than 2^32 points".into(),
-            ));
+            return Err(MeshError::TooManyVertices {
+                vertices: positions.len(),
+            }
+            .into());
         }
         indices.extend(m.triangles.iter().map(|t| t.map(|i| i + v0 as u32)));
     }

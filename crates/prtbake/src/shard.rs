@@ -276,8 +276,8 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
         pay.extend_from_slice(&d.rays.to_le_bytes());
         pay.extend_from_slice(&d.tracer_seconds.to_bits().to_le_bytes());
         pay.extend_from_slice(&d.seconds.to_bits().to_le_bytes());
-        f64s(&mut pay, &d.u);
-        f64s(&mut pay, &d.se);
+        f64s(&mut pay, &d.transfer);
+        f64s(&mut pay, &d.std_error);
         pay.extend_from_slice(&(d.hits.len() as u32).to_le_bytes());
         for (q, w) in &d.hits {
             pay.extend_from_slice(&q.to_le_bytes());
@@ -289,8 +289,8 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
         pay.extend_from_slice(&g.rays.to_le_bytes());
         pay.extend_from_slice(&g.tracer_seconds.to_bits().to_le_bytes());
         pay.extend_from_slice(&g.seconds.to_bits().to_le_bytes());
-        f64s(&mut pay, &g.m);
-        f64s(&mut pay, &g.se);
+        f64s(&mut pay, &g.matrices);
+        f64s(&mut pay, &g.std_error);
     }
     let mut out = Vec::with_capacity(44 + json.len() + pay.len());
     out.extend_from_slice(MAGIC);
@@ -407,8 +407,8 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
             })
             .collect();
         direct.push(PointDirect {
-            u,
-            se,
+            transfer: u,
+            std_error: se,
             hits,
             samples,
             rays,
@@ -426,8 +426,8 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
             let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
             let (m, se) = (c.f64s()?, c.f64s()?);
             glossy.push(PointGlossy {
-                m,
-                se,
+                matrices: m,
+                std_error: se,
                 rays,
                 tracer_seconds,
                 seconds,

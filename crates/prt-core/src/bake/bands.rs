@@ -11,6 +11,7 @@
 //! lighting). The error is relative to the probe's own expansion: energy beyond the probe's bands
 //! is not seen, so project the probe to more bands than you expect to need.
 
+use super::error::BakeError;
 use super::transfer::clamped_cosine_band;
 use crate::sh::{check_coeffs, ShError};
 use serde::{Deserialize, Serialize};
@@ -26,14 +27,16 @@ pub struct AutoBands {
 /// Smallest `n` with `err(n) <= target` (see the module docs). `channels` are the probe's
 /// colour channels (one or three coefficient vectors of equal length). A probe with no energy
 /// gets one band.
-pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, ShError> {
+pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, BakeError> {
     if channels.is_empty() {
-        return Err(ShError::Invalid("auto bands: no lighting channels".into()));
+        return Err(BakeError::AutoBands {
+            reason: "no lighting channels".into(),
+        });
     }
     if !(target.is_finite() && target >= 0.0) {
-        return Err(ShError::Invalid(format!(
-            "auto bands: target {target} must be finite and >= 0"
-        )));
+        return Err(BakeError::AutoBands {
+            reason: format!("target {target} must be finite and >= 0"),
+        });
     }
     let bands = check_coeffs("auto bands lighting", channels[0])?;
     let mut energy = vec![0.0f64; bands];
@@ -43,12 +46,13 @@ pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, ShError
                 what: "auto bands lighting channel",
                 expected: channels[0].len(),
                 got: ch.len(),
-            });
+            }
+            .into());
         }
         if let Some(x) = ch.iter().find(|x| !x.is_finite()) {
-            return Err(ShError::Invalid(format!(
-                "auto bands: lighting coefficient {x} is not finite"
-            )));
+            return Err(BakeError::AutoBands {
+                reason: format!("lighting coefficient {x} is not finite"),
+            });
         }
         for (l, e) in energy.iter_mut().enumerate() {
             let a = clamped_cosine_band(l);

@@ -11,7 +11,7 @@
 //! corner to its point, so transfer is per face corner exactly where the asset needs it and per
 //! vertex everywhere else.
 
-use crate::sh::ShError;
+use super::error::{BakeError, MeshError, NormalAt};
 use glam::DVec3;
 
 /// Surface albedo (diffuse reflectance in `[0, 1]` per channel). Grey when every value has equal
@@ -91,87 +91,97 @@ impl BakeMesh {
         indices: Vec<[u32; 3]>,
         normals: Normals,
         albedo: Albedo,
-    ) -> Result<Self, ShError> {
-        let bad = |s: String| Err(ShError::Invalid(s));
+    ) -> Result<Self, BakeError> {
         if positions.len() > u32::MAX as usize {
-            return bad(format!(
-                "mesh: {} vertices exceed the u32 index range",
-                positions.len()
-            ));
+            return Err(MeshError::TooManyVertices {
+                vertices: positions.len(),
+            }
+            .into());
         }
-        if let Some((i, p)) = positions
+        if let Some((vertex, p)) = positions
             .iter()
             .enumerate()
             .find(|(_, p)| !p.iter().all(|x| x.is_finite()))
         {
-            return bad(format!("mesh: vertex {i} has a non-finite position {p:?}"));
+            return Err(MeshError::NonFinitePosition {
+                vertex,
+                position: *p,
+            }
+            .into());
         }
         let nv = positions.len();
-        for (t, tri) in indices.iter().enumerate() {
-            if let Some(&i) = tri.iter().find(|&&i| i as usize >= nv) {
-                return bad(format!(
-                    "mesh: triangle {t} has vertex index {i}, but the mesh has {nv} vertices"
-                ));
+        for (triangle, tri) in indices.iter().enumerate() {
+            if let Some(&index) = tri.iter().find(|&&i| i as usize >= nv) {
+                return Err(MeshError::IndexOutOfRange {
+                    triangle,
+                    index,
+                    vertices: nv,
+                }
+                .into());
             }
         }
-        let check_normal = |what: &str, n: &[f32; 3]| -> Result<(), ShError> {
+        let check_normal = |at: NormalAt, n: &[f32; 3]| -> Result<(), MeshError> {
             let ok = n.iter().all(|x| x.is_finite()) && n.iter().any(|&x| x != 0.0);
             if ok {
                 Ok(())
             } else {
-                Err(ShError::Invalid(format!(
-                    "mesh: {what} normal {n:?} is zero or not finite"
-                )))
+                Err(MeshError::BadNormal { at, normal: *n })
             }
         };
         match &normals {
             Normals::Computed => {}
             Normals::PerVertex(ns) => {
                 if ns.len() != nv {
-                    return bad(format!(
-                        "mesh: {} vertex normals for {nv} vertices",
-                        ns.len()
-                    ));
+                    return Err(MeshError::VertexNormalCount {
+                        got: ns.len(),
+                        expected: nv,
+                    }
+                    .into());
                 }
                 for (i, n) in ns.iter().enumerate() {
-                    check_normal(&format!("vertex {i}"), n)?;
+                    check_normal(NormalAt::Vertex(i), n)?;
                 }
             }
             Normals::PerCorner(ns) => {
                 if ns.len() != indices.len() {
-                    return bad(format!(
-                        "mesh: {} face-corner normal triples for {} triangles",
-                        ns.len(),
-                        indices.len()
-                    ));
+                    return Err(MeshError::CornerNormalCount {
+                        got: ns.len(),
+                        expected: indices.len(),
+                    }
+                    .into());
                 }
-                for (t, c) in ns.iter().enumerate() {
-                    for (k, n) in c.iter().enumerate() {
-                        check_normal(&format!("triangle {t} corner {k}"), n)?;
+                for (triangle, c) in ns.iter().enumerate() {
+                    for (corner, n) in c.iter().enumerate() {
+                        check_normal(NormalAt::Corner { triangle, corner }, n)?;
                     }
                 }
             }
         }
-        let (what, expected) = match &albedo {
+        let (kind, expected) = match &albedo {
             Albedo::Constant(_) => ("constant", 1),
             Albedo::PerVertex(_) => ("per-vertex", nv),
             Albedo::PerFace(_) => ("per-face", indices.len()),
         };
         if albedo.values().len() != expected {
-            return bad(format!(
-                "mesh: {} {what} albedo values, expected {expected}",
-                albedo.values().len()
-            ));
+            return Err(MeshError::AlbedoCount {
+                kind,
+                got: albedo.values().len(),
+                expected,
+            }
+            .into());
         }
-        if let Some((i, c)) = albedo
+        if let Some((index, c)) = albedo
             .values()
             .iter()
             .enumerate()
             .find(|(_, c)| !c.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)))
         {
-            return bad(format!(
-                "mesh: {what} albedo #{i} {c:?} is outside [0, 1] or not finite"
-            ));
+            return Err(MeshError::BadAlbedo {
+                kind,
+                index,
+                value: *c,
+            }
+            .into());
         }
         Ok(BakeMesh {
             positions,

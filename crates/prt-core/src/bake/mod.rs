@@ -22,12 +22,31 @@
 //! a [`BakeOutput`] with its [`BakeReport`] (timings, rays, standard errors, solver residual).
 //! A farm splits the same work: [`Bake::run_shard`] on every [`Shard`] (any process, any
 //! machine), then [`Bake::finish`] on all the [`ShardResult`]s, bit-identical to `run` (see
-//! [`shard`]).
+//! [`shard`]). Errors are [`BakeError`]s: bad settings and mesh data are refused before any
+//! ray, a foreign or incomplete set of shards before the solve.
+//!
+//! # Method
+//! 1. *Direct* (phase 1, per point, `direct.rs`): cosine-weighted rays from the point's offset
+//!    origin (`ray_origins.rs`) estimate the unit-albedo shadowed transfer; rays that hit record
+//!    the point's bounce row (`gather.rs`). `R` replicates give the standard error
+//!    (`replicates.rs`), and adaptive sampling doubles the count until it meets the target.
+//! 2. *Interreflection* (phase 2, all points, `finish.rs`): the direct transfer times albedo is
+//!    the right-hand side of `(I - diag(ρ) H) T = T_direct`, solved per channel by
+//!    [`solver`].
+//! 3. *Glossy* (phase 3, per point, `glossy.rs`): uniform hemisphere rays estimate the transfer
+//!    matrix, gathering the solved transfer at hits when interreflected.
+//!
+//! Files: `settings.rs` ([`BakeSettings`] and its checks), `error.rs` ([`BakeError`]),
+//! `point_work.rs` (which points trace what), [`plan`] (the [`BakePlan`] and [`BakeReport`]),
+//! `direct.rs`, `glossy.rs`, `gather.rs`, `replicates.rs`, `finish.rs` (the solve and the
+//! output assembly), `output.rs` ([`BakeOutput`]), `progress.rs` ([`Progress`]), [`shard`],
+//! [`mesh`] (the mesh and its bake points), [`sampling`], [`transfer`] (closed forms),
+//! [`analytic_scenes`] (test scenes with known answers), [`bands`] (`--bands auto`).
 //!
 //! # Example
 //! ```
 //! use prt_core::bake::*;
-//! let mesh = scenes::open_box(2, Albedo::grey(0.8));
+//! let mesh = analytic_scenes::open_box(2, Albedo::grey(0.8));
 //! let tracer = prt_core::tracer::BruteForceTracer::build(mesh.triangles());
 //! let settings = BakeSettings { bands: 3, samples: SampleCount::Fixed(64), ..Default::default() };
 //! let bake = Bake::new(&mesh, settings)?;
@@ -38,7 +57,7 @@
 //! sky[0] = (4.0 * std::f64::consts::PI).sqrt(); // uniform radiance 1
 //! let rgb = out.exit_radiance(0, &sky);
 //! assert!(rgb[0] > 0.0 && rgb[0] < 0.8);
-//! # Ok::<(), prt_core::sh::ShError>(())
+//! # Ok::<(), prt_core::bake::BakeError>(())
 //! ```
 //!
 //! # Determinism
@@ -46,99 +65,46 @@
 //! ([`sampling`]); points are processed independently and collected in order, and the solver's
 //! reductions are sequential. The output is bit-identical whatever the rayon thread count.
 
+pub mod analytic_scenes;
 pub mod bands;
+mod direct;
+mod error;
+mod finish;
+mod gather;
+mod glossy;
 pub mod mesh;
+mod output;
 pub mod plan;
-mod robust;
+mod point_work;
+mod progress;
+mod ray_origins;
+mod replicates;
 pub mod sampling;
-pub mod scenes;
+mod settings;
 pub mod shard;
 pub mod solver;
 pub mod transfer;
 
 pub use bands::{auto_bands, AutoBands};
+pub use error::{BakeError, MeshError, NormalAt, ShardError};
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
+pub use output::BakeOutput;
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
+pub use progress::Progress;
 pub use sampling::Strategy;
+pub use settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
 pub use solver::{Method, SolveSettings, SolveStats};
 
-use crate::sh::{Evaluator64, ShError};
-use crate::tracer::{Hit, Ray, Tracer};
-use glam::{DVec3, Vec3};
+use crate::sh::Evaluator64;
+use crate::tracer::Tracer;
+use glam::Vec3;
+use glossy::GlossyLight;
+use point_work::PointWork;
+use progress::tick;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
-
-/// Which diffuse transfer to compute.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TransferKind {
-    Unshadowed,
-    Shadowed,
-    Interreflected,
-}
-
-/// Samples per point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SampleCount {
-    /// This many per point (rounded up to a multiple of the replicate count).
-    Fixed(usize),
-    /// Double the count per point until the standard error of its transfer (see
-    /// [`BakeReport::stderr`]) is at most `target`, between `min` and `max` samples.
-    Adaptive { target: f64, min: usize, max: usize },
-}
-
-/// Interreflection bounces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Bounces {
-    /// Solve to the solver tolerance.
-    Auto,
-    /// Exactly this many bounces (0 = shadowed).
-    Fixed(usize),
-}
-
-/// Everything a bake is parameterised by.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BakeSettings {
-    pub bands: usize,
-    pub kind: TransferKind,
-    /// Also compute glossy transfer matrices.
-    pub glossy: bool,
-    pub samples: SampleCount,
-    /// Sample generator (Sobol by default).
-    #[serde(default)]
-    pub strategy: sampling::Strategy,
-    /// Independent scrambles per point (>= 2), for the standard error.
-    pub replicates: usize,
-    pub bounces: Bounces,
-    pub solver: SolveSettings,
-    pub seed: u64,
-    /// Tolerance of the "nothing above the tangent plane" test, relative to the bounding-box
-    /// diagonal.
-    pub plane_tolerance: f64,
-}
-
-impl Default for BakeSettings {
-    fn default() -> Self {
-        BakeSettings {
-            bands: 4,
-            kind: TransferKind::Interreflected,
-            glossy: false,
-            samples: SampleCount::Fixed(256),
-            strategy: sampling::Strategy::Sobol,
-            replicates: 8,
-            bounces: Bounces::Auto,
-            solver: SolveSettings::default(),
-            seed: 0,
-            plane_tolerance: 1e-6,
-        }
-    }
-}
 
 /// A prepared bake: settings checked, points built, plan made.
 #[derive(Debug, Clone)]
@@ -146,217 +112,29 @@ pub struct Bake<'m> {
     mesh: &'m BakeMesh,
     settings: BakeSettings,
     points: BakePoints,
-    /// Per point: trace diffuse rays / glossy rays; unoccluded.
-    traced: Vec<bool>,
-    traced_glossy: Vec<bool>,
-    unoccluded: Vec<bool>,
-    /// Direction each point's ray origin is offset along (see `robust::offset_directions`).
-    offset_dirs: Vec<robust::OffsetFrame>,
+    /// Per point: what it traces (see `point_work.rs`).
+    work: PointWork,
+    /// How each point's ray origin leaves the surface (see `ray_origins.rs`).
+    offset_dirs: Vec<ray_origins::OffsetFrame>,
     plan: BakePlan,
     plan_seconds: f64,
 }
 
-/// Progress of a running bake, passed to the callback of [`Bake::run_with_progress`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Progress {
-    pub phase: &'static str,
-    pub done: usize,
-    pub total: usize,
-}
-
-/// The result of a bake.
-#[derive(Debug, Clone)]
-pub struct BakeOutput {
-    pub bands: usize,
-    /// Colour channels of the diffuse transfer: 1 (grey) or 3 (RGB).
-    pub channels: usize,
-    pub points: BakePoints,
-    /// Diffuse transfer, `[point][channel][coefficient]`.
-    pub transfer: Vec<f64>,
-    /// Direct (shadowed, no bounce) transfer in the layout of `transfer`, kept when bounces ran.
-    pub direct: Option<Vec<f64>>,
-    /// Standard error of the direct diffuse transfer, `[point][coefficient]`, scaled by the
-    /// point's largest albedo channel (0 where computed exactly).
-    pub stderr: Vec<f64>,
-    /// Glossy matrices `[point][channel][row][column]`, if requested.
-    pub glossy: Option<Vec<f64>>,
-    /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
-    pub glossy_stderr: Option<Vec<f64>>,
-    /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
-    pub glossy_channels: usize,
-    pub plan: BakePlan,
-    pub report: BakeReport,
-}
-
-impl BakeOutput {
-    /// Number of coefficients, `bands²`.
-    pub fn coefficients(&self) -> usize {
-        self.bands * self.bands
-    }
-
-    /// Transfer vector of `point`, channel `c` (0 for grey).
-    pub fn transfer_of(&self, point: usize, c: usize) -> &[f64] {
-        let nc = self.coefficients();
-        let o = (point * self.channels + c) * nc;
-        &self.transfer[o..o + nc]
-    }
-
-    /// Exit radiance RGB at `point` under lighting `light` (SH of any band count: coefficients
-    /// beyond the bake's bands are ignored, missing ones count as zero).
-    pub fn exit_radiance(&self, point: usize, light: &[f64]) -> [f64; 3] {
-        let mut out = [0.0; 3];
-        for (c, o) in out.iter_mut().enumerate() {
-            let t = self.transfer_of(point, c.min(self.channels - 1));
-            *o = t.iter().zip(light).map(|(a, b)| a * b).sum();
-        }
-        out
-    }
-
-    /// Glossy matrix of `point`, channel `c`, row-major.
-    pub fn glossy_of(&self, point: usize, c: usize) -> Option<&[f64]> {
-        let n2 = self.coefficients().pow(2);
-        let o = (point * self.glossy_channels + c) * n2;
-        self.glossy.as_ref().map(|g| &g[o..o + n2])
-    }
-}
-
 impl<'m> Bake<'m> {
-    /// Validates `settings` and plans the bake of `mesh`.
-    pub fn new(mesh: &'m BakeMesh, settings: BakeSettings) -> Result<Self, ShError> {
+    /// Validates `settings` and plans the bake of `mesh`: checks the settings, builds the bake
+    /// points, decides what each point traces, makes the plan and the rays' offset origins.
+    pub fn new(mesh: &'m BakeMesh, settings: BakeSettings) -> Result<Self, BakeError> {
         let t0 = Instant::now();
-        let bad = |s: String| Err(ShError::Invalid(s));
-        if settings.bands == 0 {
-            return Err(ShError::BadBands(0));
-        }
-        if settings.bands > 32 {
-            return bad(format!("bake: {} bands is more than the 32 supported (transfer grows as bands^2, glossy as bands^4)", settings.bands));
-        }
-        if settings.replicates < 2 || settings.replicates > 64 {
-            return bad(format!("bake: replicates must be in 2..=64 (got {}): the standard error needs at least two", settings.replicates));
-        }
-        match settings.samples {
-            SampleCount::Fixed(n) if n < 2 => {
-                return bad(format!("bake: {n} samples per point; need at least 2"))
-            }
-            SampleCount::Adaptive { target, min, max } => {
-                if !(target.is_finite() && target > 0.0) {
-                    return bad(format!(
-                        "bake: target standard error {target} must be positive and finite"
-                    ));
-                }
-                if min < 2 || max < min {
-                    return bad(format!(
-                        "bake: adaptive sample range {min}..{max} is empty or below 2"
-                    ));
-                }
-            }
-            _ => {}
-        }
-        let s = &settings.solver;
-        if !(s.tolerance.is_finite() && s.tolerance > 0.0) || s.restart == 0 {
-            return bad(format!(
-                "bake: solver tolerance {} must be positive and restart {} non-zero",
-                s.tolerance, s.restart
-            ));
-        }
-        if !(settings.plane_tolerance.is_finite() && settings.plane_tolerance >= 0.0) {
-            return bad(format!(
-                "bake: plane tolerance {} must be >= 0",
-                settings.plane_tolerance
-            ));
-        }
-
+        settings.validate()?;
         let points = mesh.bake_points();
-        let unoccluded = if settings.kind == TransferKind::Unshadowed {
-            vec![true; points.len()]
-        } else {
-            unoccluded_points(mesh, &points, settings.plane_tolerance)
-        };
-        let np = points.len();
-        let rays_needed = settings.kind != TransferKind::Unshadowed;
-        let zero_albedo: Vec<bool> = points
-            .albedo
-            .iter()
-            .map(|a| a.iter().all(|&x| x == 0.0))
-            .collect();
-        let traced: Vec<bool> = (0..np)
-            .map(|p| rays_needed && points.normal[p].is_some() && !unoccluded[p] && !zero_albedo[p])
-            .collect();
-        let traced_glossy: Vec<bool> = (0..np)
-            .map(|p| settings.glossy && rays_needed && points.normal[p].is_some() && !unoccluded[p])
-            .collect();
-        let grey = mesh.albedo().is_grey();
-        let channels = if grey { 1 } else { 3 };
-        let count = |v: &[bool]| v.iter().filter(|&&b| b).count();
-        let (per_point, glossy_per_point) = samples_bounds(&settings);
-        let max_rays = count(&traced) as u64 * per_point as u64
-            + count(&traced_glossy) as u64 * glossy_per_point as u64;
-        let bounces = if settings.kind != TransferKind::Interreflected {
-            BouncePlan::None {
-                reason: format!("{:?} transfer", settings.kind).to_lowercase(),
-            }
-        } else if mesh.albedo().is_zero() {
-            BouncePlan::None {
-                reason: "albedo is zero everywhere".into(),
-            }
-        } else if count(&traced) == 0 {
-            BouncePlan::None {
-                reason: "no point sees other geometry".into(),
-            }
-        } else {
-            match settings.bounces {
-                Bounces::Fixed(0) => BouncePlan::None {
-                    reason: "0 bounces requested".into(),
-                },
-                Bounces::Fixed(n) => BouncePlan::Fixed { bounces: n },
-                Bounces::Auto => BouncePlan::Solve {
-                    method: settings.solver.method,
-                    tolerance: settings.solver.tolerance,
-                    max_iterations: settings.solver.max_iterations,
-                },
-            }
-        };
-        let mut plan = BakePlan {
-            bands: settings.bands,
-            coefficients: settings.bands * settings.bands,
-            kind: settings.kind,
-            glossy: settings.glossy,
-            channels,
-            vertices: mesh.positions().len(),
-            triangles: mesh.indices().len(),
-            points: np,
-            split_vertices: points.split_vertices,
-            points_without_normal: points.normal.iter().filter(|n| n.is_none()).count(),
-            points_zero_albedo: count(&zero_albedo),
-            points_unoccluded: if rays_needed {
-                (0..np)
-                    .filter(|&p| unoccluded[p] && points.normal[p].is_some())
-                    .count()
-            } else {
-                0
-            },
-            points_traced: count(&traced),
-            points_traced_glossy: count(&traced_glossy),
-            samples: settings.samples,
-            replicates: settings.replicates,
-            sampling: format!(
-                "{}, concentric disk + Malley cosine-weighted; uniform hemisphere for glossy",
-                settings.strategy.describe()
-            ),
-            max_rays,
-            bounces,
-            seed: settings.seed,
-            notes: Vec::new(),
-        };
-        plan.build_notes();
-        let offset_dirs = robust::offset_directions(mesh, &points);
+        let work = PointWork::decide(mesh, &points, &settings);
+        let plan = BakePlan::new(mesh, &settings, &points, &work);
+        let offset_dirs = ray_origins::offset_directions(mesh, &points);
         Ok(Bake {
             mesh,
             settings,
             points,
-            traced,
-            traced_glossy,
-            unoccluded,
+            work,
             offset_dirs,
             plan,
             plan_seconds: t0.elapsed().as_secs_f64(),
@@ -375,11 +153,11 @@ impl<'m> Bake<'m> {
 
     /// Per point: true if no geometry lies above its tangent plane (it traces no rays).
     pub fn unoccluded(&self) -> &[bool] {
-        &self.unoccluded
+        &self.work.unoccluded
     }
 
     /// Runs the bake through `tracer` (built from [`BakeMesh::triangles`]).
-    pub fn run(&self, tracer: &dyn Tracer) -> Result<BakeOutput, ShError> {
+    pub fn run(&self, tracer: &dyn Tracer) -> Result<BakeOutput, BakeError> {
         self.run_with_progress(tracer, &|_| {})
     }
 
@@ -389,7 +167,7 @@ impl<'m> Bake<'m> {
         &self,
         tracer: &dyn Tracer,
         progress: &(dyn Fn(Progress) + Sync),
-    ) -> Result<BakeOutput, ShError> {
+    ) -> Result<BakeOutput, BakeError> {
         let part = self.run_shard(tracer, Shard::ALL, progress)?;
         self.finish(tracer, vec![part], progress)
     }
@@ -420,7 +198,7 @@ impl<'m> Bake<'m> {
         tracer: &dyn Tracer,
         shard: Shard,
         progress: &(dyn Fn(Progress) + Sync),
-    ) -> Result<ShardResult, ShError> {
+    ) -> Result<ShardResult, BakeError> {
         let t_start = Instant::now();
         let nb = self.settings.bands;
         let np = self.points.len();
@@ -458,7 +236,7 @@ impl<'m> Bake<'m> {
                 .zip(&direct)
                 .map(|(&p, d)| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, &ev, p, d.samples, &[], 1, 1, false);
+                    let mut r = self.glossy_point(tracer, &ev, p, d.samples, GlossyLight::Shadowed);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", mine.len());
                     r
@@ -482,612 +260,9 @@ impl<'m> Bake<'m> {
         })
     }
 
-    /// Finishes a bake from the results of all its shards (any order): the interreflection
-    /// solve and the glossy matrices that need it, then the output and report. Bit-identical to
-    /// [`Bake::run`] for the same settings; refuses an incomplete or foreign set of shards.
-    pub fn finish(
-        &self,
-        tracer: &dyn Tracer,
-        shards: Vec<ShardResult>,
-        progress: &(dyn Fn(Progress) + Sync),
-    ) -> Result<BakeOutput, ShError> {
-        let t_start = Instant::now();
-        let s = &self.settings;
-        let nb = s.bands;
-        let nc = nb * nb;
-        let np = self.points.len();
-        let ev = Evaluator64::new(nb)?;
-        let channels = self.plan.channels;
-        let interreflect = self.interreflects();
-        for part in &shards {
-            part.check(np, nc, self.shard_glossy_len())?;
-        }
-        let shard_seconds: [f64; 3] = shards.iter().fold([0.0; 3], |a, r| {
-            [
-                a[0] + r.direct_seconds,
-                a[1] + r.glossy_seconds,
-                a[2] + r.total_seconds,
-            ]
-        });
-        let (mut results, shard_glossy) = shard::assemble(shards, np)?;
-
-        // Direct transfer with albedo, channel-major per point.
-        let mut transfer = vec![0.0; np * channels * nc];
-        let mut stderr = vec![0.0; np * nc];
-        for (p, r) in results.iter().enumerate() {
-            let a = self.points.albedo[p];
-            let amax = a.iter().copied().fold(0.0, f64::max);
-            for (c, &ac) in a.iter().enumerate().take(channels) {
-                let o = (p * channels + c) * nc;
-                for (t, u) in transfer[o..o + nc].iter_mut().zip(&r.u) {
-                    *t = ac * u;
-                }
-            }
-            for i in 0..nc {
-                stderr[p * nc + i] = amax * r.se.get(i).copied().unwrap_or(0.0);
-            }
-        }
-
-        // Phase 2: interreflection.
-        let t2 = Instant::now();
-        let mut solver_stats = None;
-        let mut direct = None;
-        if interreflect {
-            direct = Some(transfer.clone());
-            let h = solver::HitMatrix::from_rows(
-                results
-                    .iter_mut()
-                    .map(|r| std::mem::take(&mut r.hits))
-                    .collect(),
-            );
-            let fixed = match self.plan.bounces {
-                BouncePlan::Fixed { bounces } => Some(bounces),
-                _ => None,
-            };
-            let mut agg: Option<SolveStats> = None;
-            // One solve per channel and block of at most 16 coefficients (bounded memory).
-            const BLOCK: usize = 16;
-            for c in 0..channels {
-                let scale: Vec<f64> = (0..np).map(|p| self.points.albedo[p][c]).collect();
-                for start in (0..nc).step_by(BLOCK) {
-                    let w = BLOCK.min(nc - start);
-                    let mut b = vec![0.0; np * w];
-                    for p in 0..np {
-                        let o = (p * channels + c) * nc + start;
-                        b[p * w..(p + 1) * w].copy_from_slice(&transfer[o..o + w]);
-                    }
-                    let (x, st) = solver::solve(&h, &scale, &b, w, &s.solver, fixed);
-                    for p in 0..np {
-                        let o = (p * channels + c) * nc + start;
-                        transfer[o..o + w].copy_from_slice(&x[p * w..(p + 1) * w]);
-                    }
-                    agg = Some(match agg {
-                        None => st,
-                        Some(a) => SolveStats {
-                            iterations: a.iterations + st.iterations,
-                            residual: a.residual.max(st.residual),
-                            error_bound: a.error_bound.zip(st.error_bound).map(|(x, y)| x.max(y)),
-                            contraction: a.contraction.max(st.contraction),
-                            inverse_bound: a
-                                .inverse_bound
-                                .zip(st.inverse_bound)
-                                .map(|(x, y)| x.max(y)),
-                            tail_estimate: a
-                                .tail_estimate
-                                .zip(st.tail_estimate)
-                                .map(|(x, y)| x.max(y)),
-                            converged: a.converged && st.converged,
-                        },
-                    });
-                }
-            }
-            solver_stats = agg;
-        }
-        let solve_seconds = t2.elapsed().as_secs_f64();
-
-        // Phase 3: glossy matrices (already computed by the shards unless interreflected).
-        let t3 = Instant::now();
-        let (mut glossy, mut glossy_channels, mut glossy_stderr, mut rays_glossy) =
-            (None, 1, None, 0u64);
-        let mut glossy_se = None;
-        // (tracer, total) thread-seconds of the glossy pass.
-        let mut glossy_thread_seconds = (0.0, 0.0);
-        if s.glossy {
-            glossy_channels = if interreflect { channels } else { 1 };
-            let per: Vec<PointGlossy> = if !shard_glossy.is_empty() {
-                shard_glossy
-            } else {
-                let done = AtomicUsize::new(0);
-                (0..np)
-                    .into_par_iter()
-                    .map(|p| {
-                        let t = Instant::now();
-                        let mut r = self.glossy_point(
-                            tracer,
-                            &ev,
-                            p,
-                            results[p].samples,
-                            &transfer,
-                            channels,
-                            glossy_channels,
-                            interreflect,
-                        );
-                        r.seconds = t.elapsed().as_secs_f64();
-                        tick(progress, &done, "glossy", np);
-                        r
-                    })
-                    .collect()
-            };
-            let mut g = Vec::with_capacity(np * glossy_channels * nc * nc);
-            let mut gse = Vec::with_capacity(np * glossy_channels * nc * nc);
-            for r in &per {
-                g.extend_from_slice(&r.m);
-                gse.extend_from_slice(&r.se);
-                rays_glossy += r.rays;
-                glossy_thread_seconds.0 += r.tracer_seconds;
-                glossy_thread_seconds.1 += r.seconds;
-            }
-            let frobenius = |p: usize| per[p].se.iter().map(|x| x * x).sum::<f64>().sqrt();
-            glossy_stderr = Some(ErrorStats::of(
-                (0..np).filter(|&p| self.traced_glossy[p]).map(frobenius),
-            ));
-            glossy = Some(g);
-            glossy_se = Some(gse);
-        }
-        let glossy_seconds = shard_seconds[1] + t3.elapsed().as_secs_f64();
-
-        let rays_diffuse: u64 = results.iter().map(|r| r.rays).sum();
-        let traced: Vec<&PointDirect> = (0..np)
-            .filter(|&p| self.traced[p])
-            .map(|p| &results[p])
-            .collect();
-        let stderr_stats = ErrorStats::of((0..np).filter(|&p| self.traced[p]).map(|p| {
-            stderr[p * nc..(p + 1) * nc]
-                .iter()
-                .map(|x| x * x)
-                .sum::<f64>()
-                .sqrt()
-        }));
-        let b = tracer.build_report();
-        let report = BakeReport {
-            tracer: tracer.name().to_string(),
-            tracer_build: TracerSummary {
-                triangles: b.triangles,
-                dropped_degenerate: b.dropped_degenerate,
-                dropped_invalid: b.dropped_invalid,
-            },
-            timings: Timings {
-                plan: self.plan_seconds,
-                direct: shard_seconds[0],
-                solve: solve_seconds,
-                glossy: glossy_seconds,
-                total: self.plan_seconds + shard_seconds[2] + t_start.elapsed().as_secs_f64(),
-                tracer_fraction: {
-                    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>()
-                        + glossy_thread_seconds.0;
-                    let all: f64 =
-                        results.iter().map(|r| r.seconds).sum::<f64>() + glossy_thread_seconds.1;
-                    if all > 0.0 {
-                        tr / all
-                    } else {
-                        0.0
-                    }
-                },
-            },
-            rays: rays_diffuse + rays_glossy,
-            rays_diffuse,
-            rays_glossy,
-            samples_min: traced.iter().map(|r| r.samples).min().unwrap_or(0),
-            samples_mean: if traced.is_empty() {
-                0.0
-            } else {
-                traced.iter().map(|r| r.samples as f64).sum::<f64>() / traced.len() as f64
-            },
-            samples_max: traced.iter().map(|r| r.samples).max().unwrap_or(0),
-            stderr: stderr_stats,
-            glossy_stderr,
-            solver: solver_stats,
-        };
-        Ok(BakeOutput {
-            bands: nb,
-            channels,
-            points: self.points.clone(),
-            transfer,
-            direct,
-            stderr,
-            glossy,
-            glossy_stderr: glossy_se,
-            glossy_channels,
-            plan: self.plan.clone(),
-            report,
-        })
-    }
-
-    /// Direct transfer (unit albedo) of one point, its standard error and its bounce hits.
-    fn direct_point(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        p: usize,
-        record_hits: bool,
-        ntri: usize,
-        scratch: &mut [f64],
-    ) -> PointDirect {
-        let nc = ev.len();
-        let Some(n) = self.points.normal[p] else {
-            return PointDirect {
-                u: vec![0.0; nc],
-                ..Default::default()
-            };
-        };
-        if !self.traced[p] {
-            let mut u = vec![0.0; nc];
-            if self.points.albedo[p].iter().any(|&a| a != 0.0) {
-                transfer::unshadowed(ev, n, &mut u);
-            }
-            return PointDirect {
-                u,
-                ..Default::default()
-            };
-        }
-        let s = &self.settings;
-        let reps = s.replicates;
-        let (mut m, target, max_total) = match s.samples {
-            SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
-            SampleCount::Adaptive { target, min, max } => {
-                (min.div_ceil(reps).next_power_of_two(), Some(target), max)
-            }
-        };
-        let origin = self.origin(p);
-        let (t, b) = sampling::tangent_frame(n);
-        let amax = self.points.albedo[p].iter().copied().fold(0.0, f64::max);
-        let mut acc = vec![0.0; reps * nc];
-        let mut y = vec![0.0; nc];
-        let mut hits_raw: Vec<(u32, f32, f32)> = Vec::new();
-        let mut rays = Vec::new();
-        let mut dirs = Vec::new();
-        let mut occl = Vec::new();
-        let mut hits = Vec::new();
-        let mut start = 0usize;
-        let mut ray_count = 0u64;
-        let mut tracer_seconds = 0.0;
-        let (u, se) = loop {
-            for r in 0..reps {
-                let seeds =
-                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
-                dirs.clear();
-                rays.clear();
-                for i in start..m {
-                    let l = sampling::cosine_hemisphere(s.strategy.point(i as u32, seeds));
-                    let d = t * l.x + b * l.y + n * l.z;
-                    dirs.push(d);
-                    rays.push(Ray::new(origin, d.as_vec3()));
-                }
-                ray_count += rays.len() as u64;
-                let a = &mut acc[r * nc..(r + 1) * nc];
-                if record_hits {
-                    hits.resize(rays.len(), None);
-                    let t = Instant::now();
-                    tracer.intersect_batch(&rays, &mut hits);
-                    tracer_seconds += t.elapsed().as_secs_f64();
-                    for (d, h) in dirs.iter().zip(&hits) {
-                        match h {
-                            None => accumulate(ev, *d, &mut y, a),
-                            Some(h) if (h.tri as usize) < ntri => hits_raw.push((h.tri, h.u, h.v)),
-                            Some(_) => {} // An id the mesh does not have: occludes, transports nothing.
-                        }
-                    }
-                } else {
-                    occl.resize(rays.len(), false);
-                    let t = Instant::now();
-                    tracer.occluded_batch(&rays, &mut occl);
-                    tracer_seconds += t.elapsed().as_secs_f64();
-                    for (d, &o) in dirs.iter().zip(&occl) {
-                        if !o {
-                            accumulate(ev, *d, &mut y, a);
-                        }
-                    }
-                }
-            }
-            let (u, se) = replicate_mean(&acc, reps, nc, m);
-            let done = match target {
-                None => true,
-                Some(tg) => {
-                    let norm = amax * se.iter().map(|x| x * x).sum::<f64>().sqrt();
-                    norm <= tg || 2 * m * reps > max_total
-                }
-            };
-            if done {
-                break (u, se);
-            }
-            start = m;
-            m *= 2;
-        };
-        let total = (m * reps) as f64;
-        let hits = merge_hits(&hits_raw, &self.points.corner_points, total, scratch);
-        PointDirect {
-            u,
-            se,
-            hits,
-            samples: m * reps,
-            rays: ray_count,
-            tracer_seconds,
-            seconds: 0.0,
-        }
-    }
-
-    /// Glossy matrices of one point and their standard errors.
-    #[allow(clippy::too_many_arguments)]
-    fn glossy_point(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        p: usize,
-        samples: usize,
-        transfer: &[f64],
-        channels: usize,
-        gch: usize,
-        interreflect: bool,
-    ) -> PointGlossy {
-        let nc = ev.len();
-        let n2 = nc * nc;
-        let mut out = vec![0.0; gch * n2];
-        let Some(n) = self.points.normal[p] else {
-            return PointGlossy {
-                m: out,
-                se: vec![0.0; gch * n2],
-                ..Default::default()
-            };
-        };
-        if !self.traced_glossy[p] {
-            transfer::unshadowed_glossy(ev, n, &mut out[..n2]);
-            for c in 1..gch {
-                out.copy_within(0..n2, c * n2);
-            }
-            return PointGlossy {
-                m: out,
-                se: vec![0.0; gch * n2],
-                ..Default::default()
-            };
-        }
-        let s = &self.settings;
-        let reps = s.replicates;
-        let total = if samples > 0 {
-            samples
-        } else {
-            samples_bounds(s).1
-        };
-        let m = total.div_ceil(reps);
-        let origin = self.origin(p);
-        let (t, b) = sampling::tangent_frame(n);
-        let cp = &self.points.corner_points;
-        let mut acc = vec![0.0; reps * gch * n2];
-        let mut y = vec![0.0; nc];
-        let mut th = vec![0.0; nc];
-        let mut rays = Vec::with_capacity(m);
-        let mut dirs = Vec::with_capacity(m);
-        let mut hits = vec![None; m];
-        let mut occl = vec![false; m];
-        let mut tracer_seconds = 0.0;
-        for r in 0..reps {
-            let seeds =
-                sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_GLOSSY);
-            dirs.clear();
-            rays.clear();
-            for i in 0..m {
-                let l = sampling::uniform_hemisphere(s.strategy.point(i as u32, seeds));
-                let d = t * l.x + b * l.y + n * l.z;
-                dirs.push(d);
-                rays.push(Ray::new(origin, d.as_vec3()));
-            }
-            let a = &mut acc[r * gch * n2..(r + 1) * gch * n2];
-            let t = Instant::now();
-            if interreflect {
-                tracer.intersect_batch(&rays, &mut hits);
-            } else {
-                tracer.occluded_batch(&rays, &mut occl);
-            }
-            tracer_seconds += t.elapsed().as_secs_f64();
-            for k in 0..m {
-                let blocked = if interreflect {
-                    hits[k].is_some()
-                } else {
-                    occl[k]
-                };
-                ev.eval_unit_unchecked(dirs[k].to_array(), &mut y);
-                if !blocked {
-                    for c in 0..gch {
-                        transfer::add_outer(&mut a[c * n2..(c + 1) * n2], &y, &y, 1.0);
-                    }
-                } else if let Some(Hit { tri, u, v, .. }) = hits[k].filter(|_| interreflect) {
-                    let Some(corners) = cp.get(tri as usize) else {
-                        continue;
-                    };
-                    let w = bary(u, v);
-                    for c in 0..gch {
-                        th.fill(0.0);
-                        for (q, wq) in corners.iter().zip(w) {
-                            let o = (*q as usize * channels + c.min(channels - 1)) * nc;
-                            for (x, tv) in th.iter_mut().zip(&transfer[o..o + nc]) {
-                                *x += wq * tv;
-                            }
-                        }
-                        transfer::add_outer(&mut a[c * n2..(c + 1) * n2], &y, &th, 1.0);
-                    }
-                }
-            }
-        }
-        // Hemisphere measure 2π, uniform density: weight 2π / samples.
-        let len = gch * n2;
-        let (mean, se) = replicate_mean(&acc, reps, len, m);
-        for (o, v) in out.iter_mut().zip(&mean) {
-            *o = 2.0 * PI * v;
-        }
-        let se = se.into_iter().map(|x| 2.0 * PI * x).collect();
-        PointGlossy {
-            m: out,
-            se,
-            rays: (m * reps) as u64,
-            tracer_seconds,
-            seconds: 0.0,
-        }
-    }
-
+    /// The offset ray origin of point `p`.
     fn origin(&self, p: usize) -> Vec3 {
         let v = self.points.vertex[p] as usize;
         self.offset_dirs[p].origin(Vec3::from_array(self.mesh.positions()[v]))
     }
-}
-
-/// Counts one finished point of `phase` and tells `progress`.
-fn tick(
-    progress: &(dyn Fn(Progress) + Sync),
-    done: &AtomicUsize,
-    phase: &'static str,
-    total: usize,
-) {
-    let done = done.fetch_add(1, Ordering::Relaxed) + 1;
-    progress(Progress { phase, done, total });
-}
-
-#[inline]
-fn accumulate(ev: &Evaluator64, d: DVec3, y: &mut [f64], acc: &mut [f64]) {
-    ev.eval_unit_unchecked(d.to_array(), y);
-    for (a, v) in acc.iter_mut().zip(y.iter()) {
-        *a += v;
-    }
-}
-
-/// Mean over replicates of `acc / m`, and the standard error of that mean per entry:
-/// `sqrt(Σ_r (x_r - x̄)² / (R (R-1)))`.
-fn replicate_mean(acc: &[f64], reps: usize, len: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
-    let inv = 1.0 / m as f64;
-    let mut mean = vec![0.0; len];
-    for r in 0..reps {
-        for (x, a) in mean.iter_mut().zip(&acc[r * len..(r + 1) * len]) {
-            *x += a * inv;
-        }
-    }
-    for x in &mut mean {
-        *x /= reps as f64;
-    }
-    let mut var = vec![0.0; len];
-    for r in 0..reps {
-        for ((v, a), mu) in var.iter_mut().zip(&acc[r * len..(r + 1) * len]).zip(&mean) {
-            let d = a * inv - mu;
-            *v += d * d;
-        }
-    }
-    let k = 1.0 / (reps * (reps - 1)) as f64;
-    (mean, var.into_iter().map(|v| (v * k).sqrt()).collect())
-}
-
-/// Barycentric weights `(1-u-v, u, v)`, clamped to `[0, 1]` and renormalised so that each hit
-/// transports exactly its sample's weight (keeps the rows non-expansive).
-#[inline]
-fn bary(u: f32, v: f32) -> [f64; 3] {
-    let (u, v) = (u as f64, v as f64);
-    let w = [
-        (1.0 - u - v).clamp(0.0, 1.0),
-        u.clamp(0.0, 1.0),
-        v.clamp(0.0, 1.0),
-    ];
-    let s = w[0] + w[1] + w[2];
-    if s > 0.0 {
-        w.map(|x| x / s)
-    } else {
-        [1.0 / 3.0; 3]
-    }
-}
-
-/// Bounce row of a point: each hit spreads `1/total` over the hit triangle's points. Summed in
-/// the dense `scratch` (all zeros on entry and on return) in sample order, then emitted sorted by
-/// point: linear in the hits, no sort of the hits themselves.
-fn merge_hits(
-    hits: &[(u32, f32, f32)],
-    corner_points: &[[u32; 3]],
-    total: f64,
-    scratch: &mut [f64],
-) -> Vec<(u32, f64)> {
-    let mut touched: Vec<u32> = Vec::new();
-    for &(tri, u, v) in hits {
-        let cp = corner_points[tri as usize];
-        for (q, w) in cp.iter().zip(bary(u, v)) {
-            if w > 0.0 {
-                let s = &mut scratch[*q as usize];
-                if *s == 0.0 {
-                    touched.push(*q);
-                }
-                *s += w / total;
-            }
-        }
-    }
-    touched.sort_unstable();
-    touched
-        .into_iter()
-        .map(|q| {
-            let w = std::mem::take(&mut scratch[q as usize]);
-            (q, w)
-        })
-        .collect()
-}
-
-/// `(diffuse, glossy)` samples per point the settings can use at most.
-fn samples_bounds(s: &BakeSettings) -> (usize, usize) {
-    let r = s.replicates;
-    match s.samples {
-        SampleCount::Fixed(k) => (k.div_ceil(r) * r, k.div_ceil(r) * r),
-        SampleCount::Adaptive { min, max, .. } => {
-            let mut m = min.div_ceil(r).next_power_of_two();
-            while 2 * m * r <= max {
-                m *= 2;
-            }
-            (m * r, m * r)
-        }
-    }
-}
-
-/// Points whose tangent half-space holds no geometry: every referenced vertex `v` has
-/// `n·(v - p) <= tol`. Tried first against the 8 corners of the bounding box (which bound every
-/// vertex), then against all vertices, stopping at the first above the plane.
-fn unoccluded_points(mesh: &BakeMesh, points: &BakePoints, plane_tolerance: f64) -> Vec<bool> {
-    let pos = mesh.positions();
-    let mut used = vec![false; pos.len()];
-    for t in mesh.indices() {
-        for &i in t {
-            used[i as usize] = true;
-        }
-    }
-    let verts: Vec<DVec3> = (0..pos.len())
-        .filter(|&i| used[i])
-        .map(|i| mesh::dvec(pos[i]))
-        .collect();
-    if verts.is_empty() {
-        return vec![true; points.len()];
-    }
-    let (lo, hi) = verts.iter().fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(l, h), v| (l.min(*v), h.max(*v)),
-    );
-    let tol = plane_tolerance * (hi - lo).length();
-    let corners: Vec<DVec3> = (0..8)
-        .map(|k| {
-            DVec3::new(
-                if k & 1 == 0 { lo.x } else { hi.x },
-                if k & 2 == 0 { lo.y } else { hi.y },
-                if k & 4 == 0 { lo.z } else { hi.z },
-            )
-        })
-        .collect();
-    (0..points.len())
-        .into_par_iter()
-        .map(|p| {
-            let Some(n) = points.normal[p] else {
-                return true;
-            };
-            let o = mesh::dvec(pos[points.vertex[p] as usize]);
-            let h = n.dot(o) + tol;
-            corners.iter().all(|c| n.dot(*c) <= h) || verts.iter().all(|v| n.dot(*v) <= h)
-        })
-        .collect()
 }

@@ -1,8 +1,10 @@
 //! What a bake will do ([`BakePlan`], decided before any ray is traced) and what it did
 //! ([`BakeReport`]). Both serialise to JSON (serde) and print as text.
 
+use super::mesh::{BakeMesh, BakePoints};
+use super::point_work::PointWork;
+use super::settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 use super::solver::{Method, SolveStats};
-use super::{SampleCount, TransferKind};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -58,10 +60,92 @@ pub enum BouncePlan {
     },
 }
 
+impl BouncePlan {
+    /// How the bake handles interreflection, with `points_traced` points tracing diffuse rays:
+    /// none unless the transfer is interreflected, some albedo is non-zero, some point sees other
+    /// geometry and bounces are requested.
+    fn decide(mesh: &BakeMesh, settings: &BakeSettings, points_traced: usize) -> Self {
+        if settings.kind != TransferKind::Interreflected {
+            BouncePlan::None {
+                reason: format!("{:?} transfer", settings.kind).to_lowercase(),
+            }
+        } else if mesh.albedo().is_zero() {
+            BouncePlan::None {
+                reason: "albedo is zero everywhere".into(),
+            }
+        } else if points_traced == 0 {
+            BouncePlan::None {
+                reason: "no point sees other geometry".into(),
+            }
+        } else {
+            match settings.bounces {
+                Bounces::Fixed(0) => BouncePlan::None {
+                    reason: "0 bounces requested".into(),
+                },
+                Bounces::Fixed(n) => BouncePlan::Fixed { bounces: n },
+                Bounces::Auto => BouncePlan::Solve {
+                    method: settings.solver.method,
+                    tolerance: settings.solver.tolerance,
+                    max_iterations: settings.solver.max_iterations,
+                },
+            }
+        }
+    }
+}
+
 impl BakePlan {
     /// The plan as pretty-printed JSON.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("plan serialises")
+    }
+
+    /// The plan of a bake of `mesh` with `settings`, given its points and their work.
+    pub(crate) fn new(
+        mesh: &BakeMesh,
+        settings: &BakeSettings,
+        points: &BakePoints,
+        work: &PointWork,
+    ) -> Self {
+        let np = points.len();
+        let rays_needed = settings.kind != TransferKind::Unshadowed;
+        let count = |v: &[bool]| v.iter().filter(|&&b| b).count();
+        let (per_point, glossy_per_point) = settings.samples_bounds();
+        let max_rays = count(&work.traced) as u64 * per_point as u64
+            + count(&work.traced_glossy) as u64 * glossy_per_point as u64;
+        let mut plan = BakePlan {
+            bands: settings.bands,
+            coefficients: settings.bands * settings.bands,
+            kind: settings.kind,
+            glossy: settings.glossy,
+            channels: if mesh.albedo().is_grey() { 1 } else { 3 },
+            vertices: mesh.positions().len(),
+            triangles: mesh.indices().len(),
+            points: np,
+            split_vertices: points.split_vertices,
+            points_without_normal: points.normal.iter().filter(|n| n.is_none()).count(),
+            points_zero_albedo: count(&work.zero_albedo),
+            points_unoccluded: if rays_needed {
+                (0..np)
+                    .filter(|&p| work.unoccluded[p] && points.normal[p].is_some())
+                    .count()
+            } else {
+                0
+            },
+            points_traced: count(&work.traced),
+            points_traced_glossy: count(&work.traced_glossy),
+            samples: settings.samples,
+            replicates: settings.replicates,
+            sampling: format!(
+                "{}, concentric disk + Malley cosine-weighted; uniform hemisphere for glossy",
+                settings.strategy.describe()
+            ),
+            max_rays,
+            bounces: BouncePlan::decide(mesh, settings, count(&work.traced)),
+            seed: settings.seed,
+            notes: Vec::new(),
+        };
+        plan.build_notes();
+        plan
     }
 
     pub(crate) fn build_notes(&mut self) {

@@ -22,7 +22,7 @@
 //! Timings of a finished bake: `direct` (and `glossy` for the shard-side part) are the sums of
 //! the shards' wall times, `total` is the shards' totals plus the finish.
 
-use super::ShError;
+use super::error::{BakeError, ShardError};
 use serde::{Deserialize, Serialize};
 
 /// Shard `index` of `count`: the points `p % count == index`.
@@ -37,11 +37,9 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 
     /// Shard `index` of `count`; needs `index < count`.
-    pub fn new(index: usize, count: usize) -> Result<Self, ShError> {
+    pub fn new(index: usize, count: usize) -> Result<Self, BakeError> {
         if count == 0 || index >= count {
-            return Err(ShError::Invalid(format!(
-                "shard {index}/{count}: need 0 <= index < count"
-            )));
+            return Err(ShardError::BadIndex { index, count }.into());
         }
         Ok(Shard { index, count })
     }
@@ -71,29 +69,37 @@ impl std::fmt::Display for Shard {
 /// Phase-1 result of one point.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PointDirect {
-    /// Unit-albedo direct transfer, `bands²` coefficients.
-    pub u: Vec<f64>,
-    /// Its per-coefficient standard error (empty when computed exactly).
-    pub se: Vec<f64>,
+    /// Direct (shadowed, no bounce) diffuse transfer for unit albedo, `bands²` coefficients (the
+    /// bake scales it by the point's albedo).
+    pub transfer: Vec<f64>,
+    /// Standard error of every coefficient of `transfer` over the replicates (empty when
+    /// computed exactly).
+    pub std_error: Vec<f64>,
     /// Bounce row: `(point, weight)`, sorted by point (empty unless the bake interreflects).
     pub hits: Vec<(u32, f64)>,
     /// Diffuse samples taken (0 when not traced).
     pub samples: usize,
+    /// Rays traced for the point.
     pub rays: u64,
-    /// Thread time in tracer calls and in the whole point (report only, never in the output).
+    /// Thread seconds in tracer calls (report only, never in the output).
     pub tracer_seconds: f64,
+    /// Thread seconds of the whole point (report only, never in the output).
     pub seconds: f64,
 }
 
 /// Glossy matrices of one point, computed shard-side (bakes that do not interreflect).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PointGlossy {
-    /// `[channel][row][column]`.
-    pub m: Vec<f64>,
-    /// Standard error of every entry, same layout.
-    pub se: Vec<f64>,
+    /// The glossy transfer matrices, `[channel][row][column]` (row = incident coefficient,
+    /// column = source coefficient).
+    pub matrices: Vec<f64>,
+    /// Standard error of every entry of `matrices` over the replicates, same layout.
+    pub std_error: Vec<f64>,
+    /// Rays traced for the point.
     pub rays: u64,
+    /// Thread seconds in tracer calls (report only, never in the output).
     pub tracer_seconds: f64,
+    /// Thread seconds of the whole point (report only, never in the output).
     pub seconds: f64,
 }
 
@@ -124,57 +130,77 @@ impl ShardResult {
         points: usize,
         coefficients: usize,
         glossy_len: usize,
-    ) -> Result<(), ShError> {
-        let s = self.shard;
-        let bad = |m: String| Err(ShError::Invalid(format!("shard {s}: {m}")));
-        if s.count == 0 || s.index >= s.count {
-            return bad("index is not below the count".into());
+    ) -> Result<(), BakeError> {
+        let shard = self.shard;
+        if shard.count == 0 || shard.index >= shard.count {
+            return Err(ShardError::BadIndex {
+                index: shard.index,
+                count: shard.count,
+            }
+            .into());
         }
         if self.points != points || self.coefficients != coefficients {
-            return bad(format!(
-                "made for {} points x {} coefficients, the bake has {points} x {coefficients}",
-                self.points, self.coefficients
-            ));
+            return Err(ShardError::ForeignBake {
+                shard,
+                points: self.points,
+                coefficients: self.coefficients,
+                expected_points: points,
+                expected_coefficients: coefficients,
+            }
+            .into());
         }
-        let n = s.len(points);
+        let n = shard.len(points);
         if self.direct.len() != n {
-            return bad(format!("{} point results, expected {n}", self.direct.len()));
+            return Err(ShardError::PointCount {
+                shard,
+                got: self.direct.len(),
+                expected: n,
+            }
+            .into());
         }
         let want_glossy = if glossy_len > 0 { n } else { 0 };
         if self.glossy.len() != want_glossy {
-            return bad(format!(
-                "{} glossy results, expected {want_glossy}",
-                self.glossy.len()
-            ));
+            return Err(ShardError::GlossyCount {
+                shard,
+                got: self.glossy.len(),
+                expected: want_glossy,
+            }
+            .into());
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        for (p, d) in s.points(points).zip(&self.direct) {
-            if d.u.len() != coefficients || !(d.se.is_empty() || d.se.len() == coefficients) {
-                return bad(format!("point {p}: transfer of the wrong length"));
+        for (point, d) in shard.points(points).zip(&self.direct) {
+            if d.transfer.len() != coefficients
+                || !(d.std_error.is_empty() || d.std_error.len() == coefficients)
+            {
+                return Err(ShardError::TransferLength { shard, point }.into());
             }
-            if !finite(&d.u) || !finite(&d.se) {
-                return bad(format!("point {p}: non-finite transfer"));
+            if !finite(&d.transfer) || !finite(&d.std_error) {
+                return Err(ShardError::NonFiniteTransfer { shard, point }.into());
             }
             let mut last = None;
-            for &(q, w) in &d.hits {
-                if q as usize >= points
-                    || last.is_some_and(|l| l >= q)
-                    || !(w.is_finite() && w >= 0.0)
+            for &(target, weight) in &d.hits {
+                if target as usize >= points
+                    || last.is_some_and(|l| l >= target)
+                    || !(weight.is_finite() && weight >= 0.0)
                 {
-                    return bad(format!("point {p}: bounce row entry ({q}, {w}) is invalid"));
+                    return Err(ShardError::BadBounceRow {
+                        shard,
+                        point,
+                        target,
+                        weight,
+                    }
+                    .into());
                 }
-                last = Some(q);
+                last = Some(target);
             }
         }
-        for (p, g) in s.points(points).zip(&self.glossy) {
-            if g.m.len() != glossy_len
-                || g.se.len() != glossy_len
-                || !finite(&g.m)
-                || !finite(&g.se)
+        for (point, g) in shard.points(points).zip(&self.glossy) {
+            if g.matrices.len() != glossy_len
+                || g.std_error.len() != glossy_len
+                || !finite(&g.matrices)
+                || !finite(&g.std_error)
             {
-                return bad(format!(
-                    "point {p}: glossy matrices of the wrong size or not finite"
-                ));
+                return Err(ShardError::BadGlossy { shard, point }.into());
             }
         }
         Ok(())
@@ -186,24 +212,25 @@ impl ShardResult {
 pub(super) fn assemble(
     shards: Vec<ShardResult>,
     points: usize,
-) -> Result<(Vec<PointDirect>, Vec<PointGlossy>), ShError> {
+) -> Result<(Vec<PointDirect>, Vec<PointGlossy>), BakeError> {
     let Some(count) = shards.first().map(|s| s.shard.count) else {
-        return Err(ShError::Invalid("bake: no shards to finish".into()));
+        return Err(ShardError::NoShards.into());
     };
     let mut seen = vec![false; count];
     for s in &shards {
         if s.shard.count != count {
-            return Err(ShError::Invalid(format!(
-                "shard {} does not belong to a {count}-way split",
-                s.shard
-            )));
+            return Err(ShardError::OtherSplit {
+                shard: s.shard,
+                count,
+            }
+            .into());
         }
         if std::mem::replace(&mut seen[s.shard.index], true) {
-            return Err(ShError::Invalid(format!("shard {} given twice", s.shard)));
+            return Err(ShardError::Duplicate { shard: s.shard }.into());
         }
     }
-    if let Some(i) = seen.iter().position(|&b| !b) {
-        return Err(ShError::Invalid(format!("shard {i}/{count} is missing")));
+    if let Some(index) = seen.iter().position(|&b| !b) {
+        return Err(ShardError::Missing { index, count }.into());
     }
     let glossy = shards.iter().any(|s| !s.glossy.is_empty());
     let mut direct = vec![PointDirect::default(); points];

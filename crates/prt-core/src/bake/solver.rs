@@ -153,6 +153,31 @@ pub struct SolveStats {
     pub converged: bool,
 }
 
+impl SolveStats {
+    /// The stats of two solves taken together (column blocks of one bake): iterations summed,
+    /// residuals and bounds the larger, converged if both did.
+    pub fn combine(self, other: SolveStats) -> SolveStats {
+        SolveStats {
+            iterations: self.iterations + other.iterations,
+            residual: self.residual.max(other.residual),
+            error_bound: self
+                .error_bound
+                .zip(other.error_bound)
+                .map(|(x, y)| x.max(y)),
+            contraction: self.contraction.max(other.contraction),
+            inverse_bound: self
+                .inverse_bound
+                .zip(other.inverse_bound)
+                .map(|(x, y)| x.max(y)),
+            tail_estimate: self
+                .tail_estimate
+                .zip(other.tail_estimate)
+                .map(|(x, y)| x.max(y)),
+            converged: self.converged && other.converged,
+        }
+    }
+}
+
 /// Solves `(I - diag(scale) H) x = b` for `ncols` interleaved right-hand sides (`b[p * ncols + c]`).
 /// With `fixed_bounces = Some(n)` computes exactly `n` bounces (`Σ_{k<=n} K^k b`) by Jacobi.
 pub fn solve(

@@ -1,5 +1,5 @@
 //! A brute-force [`Tracer`]: the reference the BVH backends are checked against. It shares their
-//! triangle validation ([`super::robust`]) and their intersection kernel
+//! triangle validation ([`super::validation`]) and their intersection kernel
 //! ([`super::watertight`]), so it reports bit-for-bit the hits they report; it shares none of
 //! their acceleration structure.
 //!
@@ -13,7 +13,7 @@
 
 use glam::Vec3;
 
-use super::robust::{triangle_vertices, validate_triangles};
+use super::validation::{triangle_vertices, validate_triangles};
 use super::watertight::WatertightRay;
 use super::{BuildReport, Hit, Ray, Tracer, Triangles};
 
@@ -44,7 +44,7 @@ pub struct BruteForceTracer {
 }
 
 impl BruteForceTracer {
-    /// Validates the triangles (see [`super::robust`]), keeps the valid ones and builds the
+    /// Validates the triangles (see [`super::validation`]), keeps the valid ones and builds the
     /// culling boxes. Never fails: bad triangles are dropped and counted.
     pub fn build(input: Triangles) -> Self {
         let (valid, report) = validate_triangles(&input);
@@ -340,15 +340,18 @@ mod tests {
             best
         };
         let mut hits = 0;
+        // Deterministic spread of origins above the grid; every fourth ray aims at a vertex.
+        let mut rng = prt_test_support::Rng::new(2);
         for k in 0..4000u32 {
-            // Deterministic spread of origins above the grid; every fourth ray aims at a vertex.
-            let h =
-                |s: u32| ((k.wrapping_mul(2654435761).wrapping_add(s)) % 10007) as f32 / 10007.0;
-            let o = Vec3::new(20.0 * h(1) - 2.0, 20.0 * h(2) - 2.0, 0.5 + 5.0 * h(3));
+            let o = Vec3::new(
+                20.0 * rng.f32() - 2.0,
+                20.0 * rng.f32() - 2.0,
+                0.5 + 5.0 * rng.f32(),
+            );
             let target = if k % 4 == 0 {
                 Vec3::new((k % 17) as f32, (k / 17 % 17) as f32, 0.0)
             } else {
-                Vec3::new(18.0 * h(4) - 1.0, 18.0 * h(5) - 1.0, 0.0)
+                Vec3::new(18.0 * rng.f32() - 1.0, 18.0 * rng.f32() - 1.0, 0.0)
             };
             let ray = Ray::new(o, target - o);
             let (a, b) = (tr.intersect(&ray), exhaustive(&ray));

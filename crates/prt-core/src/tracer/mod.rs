@@ -1,5 +1,6 @@
 //! Ray tracing for the bake: the [`Tracer`] trait every backend implements (obvhs here, Embree in
-//! `prt-embree`), and the shared robust-geometry helpers.
+//! `prt-embree`), the triangle validation they share and the offset ray origins rays leave a
+//! surface from.
 //!
 //! Conventions:
 //! - Geometry is f32 (as both backends store it); the SH math stays f64.
@@ -11,20 +12,22 @@
 //! - Hits on shared edges and vertices are never lost (watertight test, [`watertight`]); when two
 //!   triangles are hit at the same `t` the smaller id is reported.
 //! - Degenerate and invalid triangles are dropped at build time by the same rule in every backend
-//!   ([`robust`]) and counted in the [`BuildReport`].
-//! - Rays leaving a surface should start at an offset origin: [`robust::spawn_ray_from_triangle`]
-//!   (scaled to the triangle, robust for any triangle size) or [`robust::spawn_ray`] (Waechter &
-//!   Binder, scaled to `|p|` only).
+//!   ([`validation`]) and counted in the [`BuildReport`].
+//! - Rays leaving a surface should start at an offset origin:
+//!   [`ray_offset::spawn_ray_from_triangle`] (scaled to the triangle, robust for any triangle
+//!   size) or [`ray_offset::spawn_ray`] (Waechter & Binder, scaled to `|p|` only).
 //!
-//! Modules: [`robust`] (validation, normals, hit points, origin offsets), [`watertight`] (the
-//! ray/triangle kernel), [`obvhs`] (the CWBVH backend), [`brute`] (the reference: every triangle,
-//! behind exact box culling only).
+//! Modules: [`validation`] (which triangles a build keeps, geometric normals), [`ray_offset`]
+//! (hit points, origin offsets, spawned rays), [`watertight`] (the ray/triangle kernel),
+//! [`obvhs`] (the CWBVH backend), [`brute`] (the reference: every triangle, behind exact box
+//! culling only).
 
 use glam::Vec3;
 
 pub mod brute;
 pub mod obvhs;
-pub mod robust;
+pub mod ray_offset;
+pub mod validation;
 pub mod watertight;
 
 pub use self::brute::BruteForceTracer;

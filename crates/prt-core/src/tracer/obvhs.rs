@@ -25,14 +25,14 @@
 //!   `build_cwbvh` on boxes rather than `build_cwbvh_from_tris` (the same PLOC + reinsertion +
 //!   collapse pipeline; the latter only adds optional pre-splitting, which `medium_build` does not
 //!   use).
-//! - Degenerate and invalid triangles are dropped before the build ([`super::robust`]), so they are
+//! - Degenerate and invalid triangles are dropped before the build ([`super::validation`]), so they are
 //!   never hit. With no valid triangle no BVH is built and everything misses.
 //! - The traversal stack has 32 entries and silently overwrites its top when full; builds deeper
 //!   than that are refused with an error rather than traced with holes.
 //! - obvhs's `parallel` feature is not enabled: it parallelises the build's radix sort, which we
 //!   have not verified to give bit-identical BVHs across thread counts. Hits would not change (the
-//!   kernel and the tie-break do not depend on the BVH), but build determinism is cheap to keep:
-//!   the single-threaded build takes ~50-70 ms CPU for 82k triangles.
+//!   kernel and the tie-break do not depend on the BVH), and build determinism is cheap to keep
+//!   (`cargo bench -p prt-core --bench tracer` measures the single-threaded build).
 
 use std::time::{Duration, Instant};
 
@@ -42,7 +42,7 @@ use ::obvhs::ray::RayHit;
 use ::obvhs::BvhBuildParams;
 use glam::{Vec3, Vec3A};
 
-use super::robust::{triangle_vertices, validate_triangles};
+use super::validation::{triangle_vertices, validate_triangles};
 use super::watertight::WatertightRay;
 use super::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
 
@@ -376,16 +376,11 @@ mod tests {
     fn build_is_deterministic() {
         let mut positions = Vec::new();
         let mut indices = Vec::new();
-        let mut x = 1u32;
+        // Arbitrary but fixed coordinates in the unit cube.
+        let mut rng = prt_test_support::Rng::new(1);
         for i in 0..3000u32 {
             for _ in 0..3 {
-                // LCG: arbitrary but fixed coordinates.
-                let mut c = [0.0f32; 3];
-                for v in &mut c {
-                    x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                    *v = (x >> 8) as f32 / (1u32 << 24) as f32;
-                }
-                positions.push(c);
+                positions.push([rng.f32(), rng.f32(), rng.f32()]);
             }
             indices.push([3 * i, 3 * i + 1, 3 * i + 2]);
         }

@@ -1,18 +1,18 @@
 //! Where the bake's rays start: the offset direction and magnitude scale of every bake point.
 //! The offset itself is the canonical one of the tracers,
-//! [`crate::tracer::robust::offset_ray_origin_scaled`] (Wächter & Binder, Ray Tracing Gems 2019,
+//! [`crate::tracer::ray_offset::offset_ray_origin_scaled`] (Wächter & Binder, Ray Tracing Gems 2019,
 //! ch. 6, generalised to the triangle's scale: plain W&B, scaled to `|p|` only, leaves self-hits
 //! on triangles much larger than `|p|`).
 
 use super::mesh::{dvec, BakeMesh, BakePoints};
-use crate::tracer::robust::offset_ray_origin_scaled;
+use crate::tracer::ray_offset::offset_ray_origin_scaled;
 use glam::{DVec3, Vec3};
 
 /// How a bake point's ray origin leaves the surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OffsetFrame {
     /// Unit direction to move the origin along (see [`offset_directions`]).
-    pub dir: Vec3,
+    pub direction: Vec3,
     /// Largest absolute vertex coordinate of the triangles around the point's position (the
     /// `scale` of [`offset_ray_origin_scaled`]).
     pub scale: f32,
@@ -22,7 +22,7 @@ impl OffsetFrame {
     /// The ray origin for the surface point `p`.
     #[inline]
     pub fn origin(&self, p: Vec3) -> Vec3 {
-        offset_ray_origin_scaled(p, self.dir, self.scale)
+        offset_ray_origin_scaled(p, self.direction, self.scale)
     }
 }
 
@@ -85,13 +85,13 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
             let g = group[points.vertex[p] as usize] as usize;
             let sum: DVec3 = normals[g].iter().sum();
             let l = sum.length();
-            let dir = if l > 1e-9 && sum.dot(n) > 0.0 {
+            let direction = if l > 1e-9 && sum.dot(n) > 0.0 {
                 (sum / l).as_vec3()
             } else {
                 n.as_vec3()
             };
             OffsetFrame {
-                dir,
+                direction,
                 scale: scale[g],
             }
         })
@@ -103,7 +103,7 @@ mod self_intersection {
     use crate::bake::sampling::{
         cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame,
     };
-    use crate::tracer::robust::offset_ray_origin;
+    use crate::tracer::ray_offset::offset_ray_origin;
     use crate::tracer::{BruteForceTracer, Ray, Tracer, Triangles};
     use glam::DVec3;
 

@@ -1,4 +1,6 @@
-//! Analytic test scenes, generated in code (for the tests, the benches and `prtbake converge`).
+//! Analytic test scenes: meshes generated in code whose transfer has a closed form (a convex
+//! sphere, an open sphere, a well, boxes), for the tests and examples of the workspace. Not to be
+//! confused with the USD scenes the CLI reads (`prt_io::usd_read::Scene`).
 //!
 //! Each returns a validated [`BakeMesh`]; the closed-form answers are given with each scene.
 

@@ -1,0 +1,205 @@
+//! Phase 1 of the bake at one point: the direct (shadowed, no bounce) diffuse transfer for unit
+//! albedo, its standard error, and the point's bounce row when the bake interreflects.
+//!
+//! # Estimator
+//! With cosine-weighted directions `ω_k` (density `cos θ / π`) over the point's upper hemisphere,
+//! the unit-albedo shadowed transfer `T_i = (1/π) ∫_H V(ω) y_i(ω) cos θ dω` is estimated by
+//! `(1/m) Σ_k V(ω_k) y_i(ω_k)`: the `cos θ / π` cancels, unoccluded samples add `y(ω_k)`. Each of
+//! the `R` replicates does this with its own scramble; [`super::replicates`] turns them into a
+//! mean and a standard error. Adaptive sampling doubles `m` per replicate (the new samples are
+//! the next points of the same sequences) until the error norm, scaled by the point's largest
+//! albedo channel, is at most the target or the next step would pass `max`.
+//!
+//! Points that trace nothing get the exact unshadowed transfer ([`super::transfer::unshadowed`]),
+//! zero for zero albedo or without a normal.
+
+use super::gather::bounce_row;
+use super::replicates::replicate_mean;
+use super::settings::SampleCount;
+use super::shard::PointDirect;
+use super::{sampling, transfer, Bake};
+use crate::sh::Evaluator64;
+use crate::tracer::{Hit, Ray, Tracer};
+use glam::{DVec3, Vec3};
+use std::time::Instant;
+
+impl Bake<'_> {
+    /// Direct transfer (unit albedo) of point `p`, its standard error and, if `record_hits`, its
+    /// bounce row (`scratch`: a zeroed row of the point count; hits on triangle ids of `ntri` or
+    /// more occlude but transport nothing).
+    pub(super) fn direct_point(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        p: usize,
+        record_hits: bool,
+        ntri: usize,
+        scratch: &mut [f64],
+    ) -> PointDirect {
+        let nc = ev.len();
+        let Some(n) = self.points.normal[p] else {
+            return PointDirect {
+                transfer: vec![0.0; nc],
+                ..Default::default()
+            };
+        };
+        if !self.work.traced[p] {
+            let mut u = vec![0.0; nc];
+            if self.points.albedo[p].iter().any(|&a| a != 0.0) {
+                transfer::unshadowed(ev, n, &mut u);
+            }
+            return PointDirect {
+                transfer: u,
+                ..Default::default()
+            };
+        }
+        let s = &self.settings;
+        let reps = s.replicates;
+        let (mut m, target, max_total) = match s.samples {
+            SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
+            SampleCount::Adaptive { target, min, max } => {
+                (min.div_ceil(reps).next_power_of_two(), Some(target), max)
+            }
+        };
+        let amax = self.points.albedo[p].iter().copied().fold(0.0, f64::max);
+        let mut sampler = DirectSampler::new(tracer, ev, self.origin(p), n, record_hits, ntri);
+        let mut acc = vec![0.0; reps * nc];
+        let mut start = 0usize;
+        let (u, se) = loop {
+            for r in 0..reps {
+                let seeds =
+                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
+                let a = &mut acc[r * nc..(r + 1) * nc];
+                sampler.add_samples(s.strategy, seeds, start..m, a);
+            }
+            let (u, se) = replicate_mean(&acc, reps, nc, m);
+            let done = match target {
+                None => true,
+                Some(tg) => {
+                    let norm = amax * se.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    norm <= tg || 2 * m * reps > max_total
+                }
+            };
+            if done {
+                break (u, se);
+            }
+            start = m;
+            m *= 2;
+        };
+        let total = (m * reps) as f64;
+        let hits = bounce_row(&sampler.hits, &self.points.corner_points, total, scratch);
+        PointDirect {
+            transfer: u,
+            std_error: se,
+            hits,
+            samples: m * reps,
+            rays: sampler.rays,
+            tracer_seconds: sampler.tracer_seconds,
+            seconds: 0.0,
+        }
+    }
+}
+
+/// The diffuse sampling of one point: its ray origin and frame, reusable batch buffers, and what
+/// it has traced so far.
+struct DirectSampler<'a> {
+    tracer: &'a dyn Tracer,
+    ev: &'a Evaluator64,
+    origin: Vec3,
+    /// Tangent, bitangent and normal.
+    frame: [DVec3; 3],
+    record_hits: bool,
+    /// Triangles of the mesh: hits on other ids occlude but transport nothing.
+    ntri: usize,
+    /// Hits `(triangle, u, v)` of every sample so far, in sample order (with `record_hits`).
+    hits: Vec<(u32, f32, f32)>,
+    rays: u64,
+    tracer_seconds: f64,
+    y: Vec<f64>,
+    batch: Vec<Ray>,
+    dirs: Vec<DVec3>,
+    occluded: Vec<bool>,
+    closest: Vec<Option<Hit>>,
+}
+
+impl<'a> DirectSampler<'a> {
+    fn new(
+        tracer: &'a dyn Tracer,
+        ev: &'a Evaluator64,
+        origin: Vec3,
+        n: DVec3,
+        record_hits: bool,
+        ntri: usize,
+    ) -> Self {
+        let (t, b) = sampling::tangent_frame(n);
+        DirectSampler {
+            tracer,
+            ev,
+            origin,
+            frame: [t, b, n],
+            record_hits,
+            ntri,
+            hits: Vec::new(),
+            rays: 0,
+            tracer_seconds: 0.0,
+            y: vec![0.0; ev.len()],
+            batch: Vec::new(),
+            dirs: Vec::new(),
+            occluded: Vec::new(),
+            closest: Vec::new(),
+        }
+    }
+
+    /// Traces samples `range` of the replicate scrambled by `seeds` and adds `y(ω)` of every
+    /// unoccluded direction to `acc`.
+    fn add_samples(
+        &mut self,
+        strategy: sampling::Strategy,
+        seeds: [u32; 2],
+        range: std::ops::Range<usize>,
+        acc: &mut [f64],
+    ) {
+        let [t, b, n] = self.frame;
+        self.dirs.clear();
+        self.batch.clear();
+        for i in range {
+            let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));
+            let d = t * l.x + b * l.y + n * l.z;
+            self.dirs.push(d);
+            self.batch.push(Ray::new(self.origin, d.as_vec3()));
+        }
+        self.rays += self.batch.len() as u64;
+        if self.record_hits {
+            self.closest.resize(self.batch.len(), None);
+            let clock = Instant::now();
+            self.tracer.intersect_batch(&self.batch, &mut self.closest);
+            self.tracer_seconds += clock.elapsed().as_secs_f64();
+            for (d, h) in self.dirs.iter().zip(&self.closest) {
+                match h {
+                    None => accumulate(self.ev, *d, &mut self.y, acc),
+                    Some(h) if (h.tri as usize) < self.ntri => self.hits.push((h.tri, h.u, h.v)),
+                    Some(_) => {} // An id the mesh does not have: occludes, transports nothing.
+                }
+            }
+        } else {
+            self.occluded.resize(self.batch.len(), false);
+            let clock = Instant::now();
+            self.tracer.occluded_batch(&self.batch, &mut self.occluded);
+            self.tracer_seconds += clock.elapsed().as_secs_f64();
+            for (d, &o) in self.dirs.iter().zip(&self.occluded) {
+                if !o {
+                    accumulate(self.ev, *d, &mut self.y, acc);
+                }
+            }
+        }
+    }
+}
+
+/// `acc += y(d)`, with `y` as scratch.
+#[inline]
+fn accumulate(ev: &Evaluator64, d: DVec3, y: &mut [f64], acc: &mut [f64]) {
+    ev.eval_unit_unchecked(d.to_array(), y);
+    for (a, v) in acc.iter_mut().zip(y.iter()) {
+        *a += v;
+    }
+}

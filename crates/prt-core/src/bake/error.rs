@@ -1,0 +1,168 @@
+//! What can go wrong in a bake, as values a caller can match: [`BakeError`], with the mesh
+//! validation failures in [`MeshError`] and the refused shard sets in [`ShardError`].
+//!
+//! Every error is found before any ray is traced (settings and mesh in [`Bake::new`] and
+//! [`BakeMesh::from_parts`], shards before the solve in [`Bake::finish`]); the messages name the
+//! setting, the vertex, triangle or point, or the shard concerned.
+//!
+//! [`Bake::new`]: super::Bake::new
+//! [`Bake::finish`]: super::Bake::finish
+//! [`BakeMesh::from_parts`]: super::BakeMesh::from_parts
+
+use super::shard::Shard;
+use crate::sh::ShError;
+
+/// An error of the bake.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BakeError {
+    /// A setting out of its range. `setting` names the [`BakeSettings`](super::BakeSettings)
+    /// field (`"bands"`, `"replicates"`, `"samples"`, `"solver"`, `"plane_tolerance"`);
+    /// `reason` says what is wrong with the value.
+    #[error("bake: {reason}")]
+    BadSetting {
+        setting: &'static str,
+        reason: String,
+    },
+    /// The mesh data given to [`BakeMesh::from_parts`](super::BakeMesh::from_parts).
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// A shard result that does not fit the bake, or an incomplete set of shards.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// The lighting or the target given to [`auto_bands`](super::auto_bands).
+    #[error("auto bands: {reason}")]
+    AutoBands { reason: String },
+    /// An error of the SH layer (band count, coefficient lengths).
+    #[error(transparent)]
+    Sh(#[from] ShError),
+}
+
+/// Which normal of a mesh is bad.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NormalAt {
+    /// A per-vertex normal.
+    Vertex(usize),
+    /// A per-face-corner normal.
+    Corner { triangle: usize, corner: usize },
+}
+
+impl std::fmt::Display for NormalAt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NormalAt::Vertex(v) => write!(f, "vertex {v}"),
+            NormalAt::Corner { triangle, corner } => {
+                write!(f, "triangle {triangle} corner {corner}")
+            }
+        }
+    }
+}
+
+/// Mesh data a bake refuses, naming the element (see
+/// [`BakeMesh::from_parts`](super::BakeMesh::from_parts)).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// More vertices than a `u32` index can address.
+    #[error("mesh: {vertices} vertices exceed the u32 index range")]
+    TooManyVertices { vertices: usize },
+    /// A vertex with a NaN or infinite coordinate.
+    #[error("mesh: vertex {vertex} has a non-finite position {position:?}")]
+    NonFinitePosition { vertex: usize, position: [f32; 3] },
+    /// A triangle referring to a vertex the mesh does not have.
+    #[error(
+        "mesh: triangle {triangle} has vertex index {index}, but the mesh has {vertices} vertices"
+    )]
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        vertices: usize,
+    },
+    /// Per-vertex normals not one per vertex.
+    #[error("mesh: {got} vertex normals for {expected} vertices")]
+    VertexNormalCount { got: usize, expected: usize },
+    /// Per-corner normals not one triple per triangle.
+    #[error("mesh: {got} face-corner normal triples for {expected} triangles")]
+    CornerNormalCount { got: usize, expected: usize },
+    /// A zero or non-finite normal.
+    #[error("mesh: {at} normal {normal:?} is zero or not finite")]
+    BadNormal { at: NormalAt, normal: [f32; 3] },
+    /// Albedo values not one per element of their kind (`kind` is `"constant"`, `"per-vertex"`
+    /// or `"per-face"`).
+    #[error("mesh: {got} {kind} albedo values, expected {expected}")]
+    AlbedoCount {
+        kind: &'static str,
+        got: usize,
+        expected: usize,
+    },
+    /// An albedo value outside `[0, 1]` or not finite; `index` is its vertex or face (0 for a
+    /// constant).
+    #[error("mesh: {kind} albedo #{index} {value:?} is outside [0, 1] or not finite")]
+    BadAlbedo {
+        kind: &'static str,
+        index: usize,
+        value: [f64; 3],
+    },
+}
+
+/// A shard result that does not belong to the bake, or a set of shards that is not one complete
+/// split (see [`super::shard`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ShardError {
+    /// `index` not below `count` (or `count` zero).
+    #[error("shard {index}/{count}: need 0 <= index < count")]
+    BadIndex { index: usize, count: usize },
+    /// Made for another bake: other point or coefficient counts.
+    #[error(
+        "shard {shard}: made for {points} points x {coefficients} coefficients, the bake has {expected_points} x {expected_coefficients}"
+    )]
+    ForeignBake {
+        shard: Shard,
+        points: usize,
+        coefficients: usize,
+        expected_points: usize,
+        expected_coefficients: usize,
+    },
+    /// Not one direct result per point of the shard.
+    #[error("shard {shard}: {got} point results, expected {expected}")]
+    PointCount {
+        shard: Shard,
+        got: usize,
+        expected: usize,
+    },
+    /// Not one glossy result per point of the shard (or glossy results where none belong).
+    #[error("shard {shard}: {got} glossy results, expected {expected}")]
+    GlossyCount {
+        shard: Shard,
+        got: usize,
+        expected: usize,
+    },
+    /// A point's transfer or standard error of the wrong length.
+    #[error("shard {shard}: point {point}: transfer of the wrong length")]
+    TransferLength { shard: Shard, point: usize },
+    /// A point's transfer or standard error with a NaN or infinity.
+    #[error("shard {shard}: point {point}: non-finite transfer")]
+    NonFiniteTransfer { shard: Shard, point: usize },
+    /// A bounce row entry naming a point outside the bake, out of order, or with a negative or
+    /// non-finite weight.
+    #[error("shard {shard}: point {point}: bounce row entry ({target}, {weight}) is invalid")]
+    BadBounceRow {
+        shard: Shard,
+        point: usize,
+        target: u32,
+        weight: f64,
+    },
+    /// A point's glossy matrices of the wrong size or not finite.
+    #[error("shard {shard}: point {point}: glossy matrices of the wrong size or not finite")]
+    BadGlossy { shard: Shard, point: usize },
+    /// [`Bake::finish`](super::Bake::finish) given no shard at all.
+    #[error("bake: no shards to finish")]
+    NoShards,
+    /// Shards of different splits (`count` is the first shard's).
+    #[error("shard {shard} does not belong to a {count}-way split")]
+    OtherSplit { shard: Shard, count: usize },
+    /// The same shard twice.
+    #[error("shard {shard} given twice")]
+    Duplicate { shard: Shard },
+    /// A shard of the split not given.
+    #[error("shard {index}/{count} is missing")]
+    Missing { index: usize, count: usize },
+}

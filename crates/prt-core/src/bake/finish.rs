@@ -1,0 +1,325 @@
+//! Finishing a bake from its shards' per-point results: the direct transfer with albedo, the
+//! interreflection solve (phase 2), the glossy matrices that need the solved transfer (phase 3),
+//! then the [`BakeOutput`] and its [`BakeReport`].
+//!
+//! # Interreflection
+//! With `H` the hit matrix (row `p`: where `p`'s samples land, [`super::gather::bounce_row`]) and
+//! `ρ_c` the albedo of channel `c`, the interreflected transfer of Sloan et al. (2002) solves
+//! `(I - diag(ρ_c) H) T_c = T_direct,c` per channel ([`super::solver`]). It runs per channel and
+//! per block of at most [`SOLVE_BLOCK`] coefficients, which bounds the memory, in a fixed order,
+//! so the result does not depend on the thread count.
+
+use super::glossy::GlossyLight;
+use super::plan::{BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
+use super::progress::{tick, Progress};
+use super::shard::{self, PointDirect, PointGlossy, ShardResult};
+use super::solver::{self, SolveStats};
+use super::{Bake, BakeError, BakeOutput};
+use crate::sh::Evaluator64;
+use crate::tracer::Tracer;
+use rayon::prelude::*;
+use std::sync::atomic::AtomicUsize;
+use std::time::Instant;
+
+/// Coefficients per interreflection solve.
+const SOLVE_BLOCK: usize = 16;
+
+/// Wall seconds of the shards, summed.
+#[derive(Debug, Clone, Copy, Default)]
+struct ShardSeconds {
+    direct: f64,
+    glossy: f64,
+    total: f64,
+}
+
+/// The glossy matrices of every point, and what computing them cost.
+#[derive(Debug, Clone)]
+struct GlossyPass {
+    /// `[point][channel][row][column]`.
+    matrices: Vec<f64>,
+    /// Standard error of every entry, same layout.
+    std_error: Vec<f64>,
+    /// Matrices per point.
+    channels: usize,
+    /// Frobenius norms of the traced points' standard errors.
+    stats: ErrorStats,
+    rays: u64,
+    /// Thread seconds in tracer calls and in the whole pass.
+    tracer_seconds: f64,
+    seconds: f64,
+}
+
+impl Bake<'_> {
+    /// Finishes a bake from the results of all its shards (any order): the interreflection
+    /// solve and the glossy matrices that need it, then the output and report. Bit-identical to
+    /// [`Bake::run`] for the same settings; refuses an incomplete or foreign set of shards.
+    pub fn finish(
+        &self,
+        tracer: &dyn Tracer,
+        shards: Vec<ShardResult>,
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Result<BakeOutput, BakeError> {
+        let t_start = Instant::now();
+        let nb = self.settings.bands;
+        let nc = nb * nb;
+        let np = self.points.len();
+        let ev = Evaluator64::new(nb)?;
+        let channels = self.plan.channels;
+        for part in &shards {
+            part.check(np, nc, self.shard_glossy_len())?;
+        }
+        let shard_seconds = shards
+            .iter()
+            .fold(ShardSeconds::default(), |a, r| ShardSeconds {
+                direct: a.direct + r.direct_seconds,
+                glossy: a.glossy + r.glossy_seconds,
+                total: a.total + r.total_seconds,
+            });
+        let (mut results, shard_glossy) = shard::assemble(shards, np)?;
+
+        let (mut transfer, stderr) = self.direct_with_albedo(&results);
+
+        // Phase 2: interreflection.
+        let t2 = Instant::now();
+        let (direct, solver_stats) = if self.interreflects() {
+            let direct = transfer.clone();
+            (Some(direct), self.interreflect(&mut results, &mut transfer))
+        } else {
+            (None, None)
+        };
+        let solve_seconds = t2.elapsed().as_secs_f64();
+
+        // Phase 3: glossy matrices (already computed by the shards unless interreflected).
+        let t3 = Instant::now();
+        let glossy = self
+            .settings
+            .glossy
+            .then(|| self.glossy_pass(tracer, &ev, &results, shard_glossy, &transfer, progress));
+        let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
+
+        let (tr, all) = glossy
+            .as_ref()
+            .map_or((0.0, 0.0), |g| (g.tracer_seconds, g.seconds));
+        let timings = Timings {
+            plan: self.plan_seconds,
+            direct: shard_seconds.direct,
+            solve: solve_seconds,
+            glossy: glossy_seconds,
+            total: self.plan_seconds + shard_seconds.total + t_start.elapsed().as_secs_f64(),
+            tracer_fraction: {
+                let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
+                let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;
+                if all > 0.0 {
+                    tr / all
+                } else {
+                    0.0
+                }
+            },
+        };
+        let report = self.report(
+            tracer,
+            &results,
+            &stderr,
+            glossy.as_ref(),
+            solver_stats,
+            timings,
+        );
+        let (glossy, glossy_stderr, glossy_channels) = match glossy {
+            Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
+            None => (None, None, 1),
+        };
+        Ok(BakeOutput {
+            bands: nb,
+            channels,
+            points: self.points.clone(),
+            transfer,
+            direct,
+            stderr,
+            glossy,
+            glossy_stderr,
+            glossy_channels,
+            plan: self.plan.clone(),
+            report,
+        })
+    }
+
+    /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard
+    /// error scaled by each point's largest albedo channel, `[point][coefficient]`.
+    fn direct_with_albedo(&self, results: &[PointDirect]) -> (Vec<f64>, Vec<f64>) {
+        let nc = self.plan.coefficients;
+        let channels = self.plan.channels;
+        let np = results.len();
+        let mut transfer = vec![0.0; np * channels * nc];
+        let mut stderr = vec![0.0; np * nc];
+        for (p, r) in results.iter().enumerate() {
+            let a = self.points.albedo[p];
+            let amax = a.iter().copied().fold(0.0, f64::max);
+            for (c, &ac) in a.iter().enumerate().take(channels) {
+                let o = (p * channels + c) * nc;
+                for (t, u) in transfer[o..o + nc].iter_mut().zip(&r.transfer) {
+                    *t = ac * u;
+                }
+            }
+            for i in 0..nc {
+                stderr[p * nc + i] = amax * r.std_error.get(i).copied().unwrap_or(0.0);
+            }
+        }
+        (transfer, stderr)
+    }
+
+    /// Replaces `transfer` (direct, with albedo) by the interreflected transfer (see the module
+    /// docs), taking the bounce rows out of `results`. The stats of all block solves combined.
+    fn interreflect(
+        &self,
+        results: &mut [PointDirect],
+        transfer: &mut [f64],
+    ) -> Option<SolveStats> {
+        let nc = self.plan.coefficients;
+        let channels = self.plan.channels;
+        let np = results.len();
+        let h = solver::HitMatrix::from_rows(
+            results
+                .iter_mut()
+                .map(|r| std::mem::take(&mut r.hits))
+                .collect(),
+        );
+        let fixed = match self.plan.bounces {
+            BouncePlan::Fixed { bounces } => Some(bounces),
+            _ => None,
+        };
+        let mut agg: Option<SolveStats> = None;
+        for c in 0..channels {
+            let scale: Vec<f64> = (0..np).map(|p| self.points.albedo[p][c]).collect();
+            for start in (0..nc).step_by(SOLVE_BLOCK) {
+                let w = SOLVE_BLOCK.min(nc - start);
+                let mut b = vec![0.0; np * w];
+                for p in 0..np {
+                    let o = (p * channels + c) * nc + start;
+                    b[p * w..(p + 1) * w].copy_from_slice(&transfer[o..o + w]);
+                }
+                let (x, st) = solver::solve(&h, &scale, &b, w, &self.settings.solver, fixed);
+                for p in 0..np {
+                    let o = (p * channels + c) * nc + start;
+                    transfer[o..o + w].copy_from_slice(&x[p * w..(p + 1) * w]);
+                }
+                agg = Some(match agg {
+                    None => st,
+                    Some(a) => a.combine(st),
+                });
+            }
+        }
+        agg
+    }
+
+    /// The glossy matrices of every point: the shards' when they computed them, else traced here
+    /// against the (solved) `transfer`.
+    fn glossy_pass(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        results: &[PointDirect],
+        shard_glossy: Vec<PointGlossy>,
+        transfer: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> GlossyPass {
+        let np = results.len();
+        let nc = self.plan.coefficients;
+        let light = if self.interreflects() {
+            GlossyLight::Interreflected {
+                transfer,
+                channels: self.plan.channels,
+            }
+        } else {
+            GlossyLight::Shadowed
+        };
+        let channels = light.channels();
+        let per: Vec<PointGlossy> = if !shard_glossy.is_empty() {
+            shard_glossy
+        } else {
+            let done = AtomicUsize::new(0);
+            (0..np)
+                .into_par_iter()
+                .map(|p| {
+                    let t = Instant::now();
+                    let mut r = self.glossy_point(tracer, ev, p, results[p].samples, light);
+                    r.seconds = t.elapsed().as_secs_f64();
+                    tick(progress, &done, "glossy", np);
+                    r
+                })
+                .collect()
+        };
+        let mut pass = GlossyPass {
+            matrices: Vec::with_capacity(np * channels * nc * nc),
+            std_error: Vec::with_capacity(np * channels * nc * nc),
+            channels,
+            stats: ErrorStats::default(),
+            rays: 0,
+            tracer_seconds: 0.0,
+            seconds: 0.0,
+        };
+        for r in &per {
+            pass.matrices.extend_from_slice(&r.matrices);
+            pass.std_error.extend_from_slice(&r.std_error);
+            pass.rays += r.rays;
+            pass.tracer_seconds += r.tracer_seconds;
+            pass.seconds += r.seconds;
+        }
+        let frobenius = |p: usize| per[p].std_error.iter().map(|x| x * x).sum::<f64>().sqrt();
+        pass.stats = ErrorStats::of(
+            (0..np)
+                .filter(|&p| self.work.traced_glossy[p])
+                .map(frobenius),
+        );
+        pass
+    }
+
+    /// The report of a finished bake.
+    fn report(
+        &self,
+        tracer: &dyn Tracer,
+        results: &[PointDirect],
+        stderr: &[f64],
+        glossy: Option<&GlossyPass>,
+        solver: Option<SolveStats>,
+        timings: Timings,
+    ) -> BakeReport {
+        let nc = self.plan.coefficients;
+        let np = results.len();
+        let rays_diffuse: u64 = results.iter().map(|r| r.rays).sum();
+        let rays_glossy = glossy.map_or(0, |g| g.rays);
+        let traced: Vec<&PointDirect> = (0..np)
+            .filter(|&p| self.work.traced[p])
+            .map(|p| &results[p])
+            .collect();
+        let stderr_stats = ErrorStats::of((0..np).filter(|&p| self.work.traced[p]).map(|p| {
+            stderr[p * nc..(p + 1) * nc]
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt()
+        }));
+        let b = tracer.build_report();
+        BakeReport {
+            tracer: tracer.name().to_string(),
+            tracer_build: TracerSummary {
+                triangles: b.triangles,
+                dropped_degenerate: b.dropped_degenerate,
+                dropped_invalid: b.dropped_invalid,
+            },
+            timings,
+            rays: rays_diffuse + rays_glossy,
+            rays_diffuse,
+            rays_glossy,
+            samples_min: traced.iter().map(|r| r.samples).min().unwrap_or(0),
+            samples_mean: if traced.is_empty() {
+                0.0
+            } else {
+                traced.iter().map(|r| r.samples as f64).sum::<f64>() / traced.len() as f64
+            },
+            samples_max: traced.iter().map(|r| r.samples).max().unwrap_or(0),
+            stderr: stderr_stats,
+            glossy_stderr: glossy.map(|g| g.stats),
+            solver,
+        }
+    }
+}

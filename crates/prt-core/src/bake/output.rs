@@ -1,0 +1,61 @@
+//! The result of a bake ([`BakeOutput`]): transfer per bake point in the layouts of the module
+//! docs of [`super`], and how to read it.
+
+use super::mesh::BakePoints;
+use super::plan::{BakePlan, BakeReport};
+
+/// The result of a bake.
+#[derive(Debug, Clone)]
+pub struct BakeOutput {
+    pub bands: usize,
+    /// Colour channels of the diffuse transfer: 1 (grey) or 3 (RGB).
+    pub channels: usize,
+    pub points: BakePoints,
+    /// Diffuse transfer, `[point][channel][coefficient]`.
+    pub transfer: Vec<f64>,
+    /// Direct (shadowed, no bounce) transfer in the layout of `transfer`, kept when bounces ran.
+    pub direct: Option<Vec<f64>>,
+    /// Standard error of the direct diffuse transfer, `[point][coefficient]`, scaled by the
+    /// point's largest albedo channel (0 where computed exactly).
+    pub stderr: Vec<f64>,
+    /// Glossy matrices `[point][channel][row][column]`, if requested.
+    pub glossy: Option<Vec<f64>>,
+    /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
+    pub glossy_stderr: Option<Vec<f64>>,
+    /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
+    pub glossy_channels: usize,
+    pub plan: BakePlan,
+    pub report: BakeReport,
+}
+
+impl BakeOutput {
+    /// Number of coefficients, `bands²`.
+    pub fn coefficients(&self) -> usize {
+        self.bands * self.bands
+    }
+
+    /// Transfer vector of `point`, channel `c` (0 for grey).
+    pub fn transfer_of(&self, point: usize, c: usize) -> &[f64] {
+        let nc = self.coefficients();
+        let o = (point * self.channels + c) * nc;
+        &self.transfer[o..o + nc]
+    }
+
+    /// Exit radiance RGB at `point` under lighting `light` (SH of any band count: coefficients
+    /// beyond the bake's bands are ignored, missing ones count as zero).
+    pub fn exit_radiance(&self, point: usize, light: &[f64]) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (c, o) in out.iter_mut().enumerate() {
+            let t = self.transfer_of(point, c.min(self.channels - 1));
+            *o = t.iter().zip(light).map(|(a, b)| a * b).sum();
+        }
+        out
+    }
+
+    /// Glossy matrix of `point`, channel `c`, row-major.
+    pub fn glossy_of(&self, point: usize, c: usize) -> Option<&[f64]> {
+        let n2 = self.coefficients().pow(2);
+        let o = (point * self.glossy_channels + c) * n2;
+        self.glossy.as_ref().map(|g| &g[o..o + n2])
+    }
+}
