@@ -1,28 +1,32 @@
-//! prt-io: everything prtbake reads and writes.
+//! prt-io: everything prtbake reads and writes, and the glue between an asset and the bake.
 //!
-//! - [`probe`]: light probes (OpenEXR through the pure-Rust `exr` crate; every format OpenImageIO
-//!   reads with the `oiio` feature) and the bad-pixel policy.
-//! - [`probe_hdr`]: Radiance RGBE `.hdr` (flat and run-length scanlines), pure Rust.
-//! - `oiio` (feature `oiio`): the safe wrapper over `oiio-sys`, the only module with `unsafe`.
-//! - [`mesh`]: meshes (OBJ, OFF, PLY).
-//! - [`usd_read`]: scenes (USD through openusd, and the [`mesh`] formats) with their topology.
-//! - [`usd_write`]: the transfer primvars as a USD layer (the output contract).
-//! - [`prt_read`]: the transfer primvars read back with their geometry (for `prtbake render`).
+//! - [`probe`]: light probes and the bad-pixel policy. [`probe`] holds the image type, the size
+//!   limit and the policy, and dispatches by format to [`probe::exr`] (OpenEXR, pure Rust),
+//!   [`probe::hdr`] (Radiance RGBE, pure Rust) and `probe::oiio` (feature `oiio`: every format
+//!   OpenImageIO reads; the only module with `unsafe`).
+//! - [`mesh`]: single-mesh formats (OBJ, OFF, PLY), read by extension, every polygon through the
+//!   one triangulator [`mesh::triangulate`].
+//! - [`usd`]: scenes (the [`usd::Scene`] model, read from USD or a [`mesh`] format), the transfer
+//!   primvars contract ([`usd::primvars`]), the layer writer ([`usd::write`]) and the reader of
+//!   baked layers ([`usd::prt_read`], for `prtbake render`).
+//! - [`asset`]: a multi-mesh [`usd::Scene`] to the one [`prt_core::bake::BakeMesh`] the bake
+//!   traces, and the bake's results back per prim.
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //!
-//! Every error names the file and the fault ([`IoError`]).
-// `deny`, not `forbid`: the `oiio` module (feature `oiio`) alone allows it, to wrap the FFI.
+//! Every error names the file and the fault ([`IoError`]); messages name settings (the bad-pixel
+//! policy, the prim path), never a command-line flag: the CLI adds those when it reports.
+//!
+//! The library has no process-wide side effect: [`guarded`] turns a decoder's panic into an
+//! error by itself; a program that wants those handled panics to print nothing calls
+//! [`install_quiet_panic_hook`] once.
+// `deny`, not `forbid`: the `probe::oiio` module (feature `oiio`) alone allows it, to wrap the FFI.
 #![deny(unsafe_code)]
 
+pub mod asset;
 pub mod mesh;
-#[cfg(feature = "oiio")]
-pub mod oiio;
 pub mod output;
 pub mod probe;
-pub mod probe_hdr;
-pub mod prt_read;
-pub mod usd_read;
-pub mod usd_write;
+pub mod usd;
 
 use std::path::{Path, PathBuf};
 
@@ -62,18 +66,19 @@ impl IoError {
 }
 
 /// Runs a third-party decoder as the last line of defence against its panics: a panic becomes an
-/// [`IoError::Input`] naming the file and the reader (and prints nothing: [`quiet_panics`] keeps
-/// the default hook from writing a backtrace for a panic that is handled). Size limits checked
-/// before calling the decoder remain the first line (a forged header must not allocate).
+/// [`IoError::Input`] naming the file and the reader. This needs no panic hook; the default hook
+/// still prints the panic's message (and a backtrace if enabled) unless the program installed
+/// [`install_quiet_panic_hook`]. Size limits checked before calling the decoder remain the first
+/// line (a forged header must not allocate).
 pub fn guarded<T>(
     path: &Path,
     reader: &str,
     f: impl FnOnce() -> Result<T, IoError>,
 ) -> Result<T, IoError> {
-    quiet_panics::install();
-    quiet_panics::ACTIVE.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    use std::sync::atomic::Ordering::SeqCst;
+    GUARDED_IN_PROGRESS.fetch_add(1, SeqCst);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    quiet_panics::ACTIVE.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+    GUARDED_IN_PROGRESS.fetch_sub(1, SeqCst);
     r.unwrap_or_else(|p| {
         let why = p
             .downcast_ref::<&str>()
@@ -87,25 +92,43 @@ pub fn guarded<T>(
     })
 }
 
-/// A panic hook that stays silent while a [`guarded`] call runs (on any thread: decoders may use
-/// worker threads) and defers to the previous hook otherwise.
-pub mod quiet_panics {
-    use std::sync::atomic::AtomicUsize;
-    use std::sync::Once;
+/// Number of [`guarded`] calls in progress (on any thread: decoders may use worker threads).
+static GUARDED_IN_PROGRESS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-    /// Number of [`super::guarded`] calls in progress.
-    pub static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+/// Opt-in, process-wide: installs a panic hook that stays silent while a [`guarded`] call runs
+/// (on any thread) and defers to the previously installed hook otherwise, so that a decoder's
+/// panic that [`guarded`] reports as an error does not also print a message and backtrace.
+/// Idempotent (installs once per process). A program calls it at start-up (the `prtbake` CLI does
+/// in `main`); a library embedding prt-io need not, and keeps its own hook.
+///
+/// While a guarded call runs, a panic on another thread that is unrelated to it is silenced too:
+/// the hook cannot tell them apart.
+pub fn install_quiet_panic_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let prev = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if GUARDED_IN_PROGRESS.load(std::sync::atomic::Ordering::SeqCst) == 0 {
+                prev(info);
+            }
+        }));
+    });
+}
 
-    /// Installs the hook once per process.
-    pub fn install() {
-        static ONCE: Once = Once::new();
-        ONCE.call_once(|| {
-            let prev = std::panic::take_hook();
-            std::panic::set_hook(Box::new(move |info| {
-                if ACTIVE.load(std::sync::atomic::Ordering::SeqCst) == 0 {
-                    prev(info);
-                }
-            }));
-        });
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn guarded_turns_a_panic_into_an_input_error_without_the_hook() {
+        // No hook installed in this test binary: the panic message goes to the default hook, and
+        // the error still names the file, the reader and the fault.
+        let e = guarded::<()>(Path::new("f.bin"), "test reader", || panic!("boom")).unwrap_err();
+        assert!(matches!(e, IoError::Input { .. }), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "f.bin: malformed file: the test reader failed on it (boom)"
+        );
+        assert_eq!(guarded(Path::new("f"), "r", || Ok(7)).unwrap(), 7);
     }
 }

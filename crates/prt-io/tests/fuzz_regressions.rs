@@ -23,10 +23,10 @@ fn input_error(r: Result<impl std::fmt::Debug, IoError>, name: &str, fragment: &
 
 #[test]
 fn hdr_axis_token_with_a_multibyte_character() {
-    // Was: "end byte index 1 is not a char boundary" (slicing panic in probe_hdr).
+    // Was: "end byte index 1 is not a char boundary" (slicing panic in probe::hdr).
     let p = case("hdr-axis-utf8.hdr");
     input_error(
-        prt_io::probe_hdr::read_hdr(&p),
+        prt_io::probe::hdr::read_hdr(&p),
         "hdr-axis-utf8.hdr",
         "bad resolution line",
     );
@@ -48,7 +48,7 @@ fn usda_prim_names_that_overflowed_openusd_stack() {
     // Was: stack overflow (abort) inside openusd 0.6.0.
     for name in ["usd-name-nul.usda", "usd-name-brace.usda"] {
         input_error(
-            prt_io::usd_read::read_scene(&case(name), None).map(|s| s.meshes.len()),
+            prt_io::usd::read_scene(&case(name), None).map(|s| s.meshes.len()),
             name,
             "is not an identifier",
         );

@@ -3,8 +3,10 @@
 //! PNG written by the `png` crate, and the `exr` crate for OpenEXR.
 #![cfg(feature = "oiio")]
 
-use prt_io::probe::{read_exr, read_probe, MAX_TEXELS};
-use prt_io::{oiio, IoError};
+use prt_io::probe::exr::read_exr;
+use prt_io::probe::oiio;
+use prt_io::probe::{read_probe, MAX_TEXELS};
+use prt_io::IoError;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -353,7 +355,7 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
     for name in ["preview_studio.hdr", "preview_landscape.hdr"] {
         let p = hdr_probe(name);
         let a = read_probe(&p).unwrap();
-        let b = prt_io::probe_hdr::read_hdr(&p).unwrap();
+        let b = prt_io::probe::hdr::read_hdr(&p).unwrap();
         assert_eq!((a.width, a.height), (b.width, b.height), "{name}");
         let diff = a
             .pixels
@@ -363,7 +365,7 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
             .count();
         assert_eq!(
             diff, 0,
-            "{name}: {diff} texels differ between OpenImageIO and probe_hdr"
+            "{name}: {diff} texels differ between OpenImageIO and probe::hdr"
         );
     }
 }

@@ -1,11 +1,10 @@
 //! `prtbake bake`: per-vertex (or per-face-corner) diffuse transfer vectors and optional glossy
 //! transfer matrices of a scene (USD, OBJ, OFF, PLY), written as USD primvars (the contract in
-//! `prt_io::usd_write`) or as a documented JSON result.
+//! `prt_io::usd::primvars`) or as a documented JSON result.
 
 use crate::error::CliError;
 use crate::log;
 use crate::project::{self as project_cli, LatLongArg, Layout, BASIS, FRAME};
-use crate::scene;
 use clap::{Args, ValueEnum};
 use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, Bounces, SampleCount, TransferKind};
 use prt_core::sh::layout::LatLongConvention;
@@ -13,7 +12,8 @@ use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels};
-use prt_io::{usd_read, usd_write};
+use prt_io::asset;
+use prt_io::usd::{self, write as usd_write};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -76,7 +76,7 @@ pub struct BakeArgs {
     #[arg(long, value_enum, default_value = "openexr")]
     pub convention: LatLongArg,
     /// NaN/Inf probe texels: reject, zero or clamp.
-    #[arg(long, value_enum, default_value = "reject")]
+    #[arg(long, value_parser = crate::project::bad_pixels_arg(), default_value = "reject")]
     pub bad_pixels: BadPixels,
     /// Output file, by extension: .usda/.usd (USD primvars) or .json (written atomically).
     #[arg(short, long)]
@@ -147,8 +147,8 @@ pub fn convention(c: LatLongArg) -> LatLongConvention {
 
 /// Reads an OBJ/OFF mesh (split normals kept as per-corner normals) with a constant albedo.
 pub fn read_bake_mesh(path: &Path, albedo: [f64; 3]) -> Result<BakeMesh, CliError> {
-    let scene_in = usd_read::read_scene(path, None)?;
-    Ok(scene::merge(&scene_in, albedo)
+    let scene_in = usd::read_scene(path, None)?;
+    Ok(asset::merge(&scene_in, albedo)
         .map_err(|e| CliError::data(path, e))?
         .0)
 }
@@ -229,8 +229,8 @@ pub struct Prepared {
     pub bands: usize,
     pub probe_sh: Vec<[f64; 3]>,
     pub pixels: probe::PixelReport,
-    pub scene_in: usd_read::Scene,
-    pub spans: Vec<scene::Span>,
+    pub scene_in: usd::Scene,
+    pub spans: Vec<asset::Span>,
     pub mesh: BakeMesh,
     pub tracer: Box<dyn Tracer>,
     pub settings: BakeSettings,
@@ -356,7 +356,10 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     }
 
     // Scene (every mesh merged: they shadow each other) and tracer.
-    let scene_in = usd_read::read_scene(&asset_path, a.prim.as_deref())?;
+    if a.prim.is_some() && asset_path.is_file() && !usd::is_usd_path(&asset_path) {
+        return Err(prt_io::IoError::input(&asset_path, "--prim applies to USD assets only").into());
+    }
+    let scene_in = usd::read_scene(&asset_path, a.prim.as_deref())?;
     for w in &scene_in.warnings {
         log::warning(&asset_path, w);
     }
@@ -368,7 +371,7 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         scene_in.meters_per_unit
     ));
     let (mesh, spans) =
-        scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
+        asset::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
     let tracer: Box<dyn Tracer> = match a.tracer {
         TracerArg::Obvhs => Box::new(
             ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&asset_path, e))?,
@@ -642,7 +645,7 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
             ),
         );
     }
-    let prims = scene::split(scene_in, spans, out, flatten);
+    let prims = asset::split(scene_in, spans, out, flatten);
     let kind = match out.plan.kind {
         TransferKind::Unshadowed => "unshadowed",
         TransferKind::Shadowed => "shadowed",

@@ -54,7 +54,7 @@ pub struct ConvergeArgs {
     pub probe: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "openexr")]
     pub convention: LatLongArg,
-    #[arg(long, value_enum, default_value = "reject")]
+    #[arg(long, value_parser = crate::project::bad_pixels_arg(), default_value = "reject")]
     pub bad_pixels: BadPixels,
     #[arg(long, default_value_t = 4)]
     pub bands: usize,

@@ -347,7 +347,7 @@ mod tests {
 
         let px: Vec<[f32; 3]> = (0..6).map(|i| [i as f32 * 0.1, -1.5, 1e9]).collect();
         let e = encode_exr(3, 2, &px).unwrap();
-        let back = prt_io::probe::read_exr_bytes(Path::new("mem.exr"), &e).unwrap();
+        let back = prt_io::probe::exr::read_exr_bytes(Path::new("mem.exr"), &e).unwrap();
         assert_eq!((back.width, back.height), (3, 2));
         assert_eq!(back.pixels, px);
         assert!(encode_exr(3, 3, &px).is_err());

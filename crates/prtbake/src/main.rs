@@ -15,7 +15,6 @@ mod project;
 mod render;
 mod render_scene;
 mod render_view;
-mod scene;
 mod shard;
 
 use clap::{Parser, Subcommand};
@@ -63,6 +62,8 @@ enum Cmd {
 }
 
 fn main() {
+    // Decoder panics that prt_io::guarded reports as input errors print nothing.
+    prt_io::install_quiet_panic_hook();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

@@ -13,6 +13,16 @@ use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+/// The `--bad-pixels` value parser: prt-io has no clap dependency, so the policy's names and
+/// one-line descriptions come from [`BadPixels`] (`reject`, `zero`, `clamp`).
+pub fn bad_pixels_arg() -> impl clap::builder::TypedValueParser<Value = BadPixels> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        BadPixels::ALL.map(|p| PossibleValue::new(p.name()).help(p.description())),
+    )
+    .map(|s| s.parse::<BadPixels>().expect("clap checked the name"))
+}
+
 /// How the probe image maps to directions (README, "Probe layouts"; conventions in
 /// `prt_core::sh::layout` and `prt_core::sh::layout_extra`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -110,7 +120,7 @@ pub struct ProjectArgs {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.
-    #[arg(long, value_enum, default_value = "reject")]
+    #[arg(long, value_parser = bad_pixels_arg(), default_value = "reject")]
     pub bad_pixels: BadPixels,
     /// Write the reconstruction of the (windowed) coefficients as an OpenEXR lat-long image of
     /// the input's size and convention (lat-long input only).

@@ -85,7 +85,7 @@ pub struct RenderArgs {
     pub layout: Layout,
     #[arg(long, value_enum, default_value = "openexr")]
     pub convention: LatLongArg,
-    #[arg(long, value_enum, default_value = "reject")]
+    #[arg(long, value_parser = crate::project::bad_pixels_arg(), default_value = "reject")]
     pub bad_pixels: BadPixels,
     /// Output PNG (tone-mapped sRGB).
     #[arg(short, long)]

@@ -3,7 +3,7 @@
 //!
 //! Inputs:
 //! - a USD layer (`.usda`/`.usd`) written by the bake, flattened or override layer, read by
-//!   [`prt_io::prt_read::read_baked_usd`] (which reads the sublayer's geometry itself when
+//!   [`prt_io::usd::prt_read::read_baked_usd`] (which reads the sublayer's geometry itself when
 //!   openusd does not compose it); every mesh of the stage is drawn, meshes without
 //!   `primvars:prt:transfer` in black (zero transfer) with a note;
 //! - a bake JSON (`prtbake-transfer-json-1`): the asset is re-read from its recorded path (as
@@ -16,11 +16,10 @@
 //! coefficient, column = incident), whatever order the file used.
 
 use crate::error::CliError;
-use crate::scene;
 use prt_core::bake::Normals;
-use prt_io::prt_read;
-use prt_io::usd_read::{self, Scene};
-use prt_io::usd_write::Interpolation;
+use prt_io::asset;
+use prt_io::usd::primvars::Interpolation;
+use prt_io::usd::{self, prt_read, Scene};
 use std::path::{Path, PathBuf};
 
 /// The stage's up axis (for the camera only: SH directions are in asset space regardless).
@@ -70,7 +69,7 @@ impl Baked {
             .to_ascii_lowercase();
         match ext.as_str() {
             "json" => read_json(path),
-            _ if usd_read::is_usd_path(path) => read_usd(path),
+            _ if usd::is_usd_path(path) => read_usd(path),
             _ => Err(CliError::Usage(format!(
                 "{}: a baked input must be the .usda/.usd or .json that `prtbake bake` writes",
                 path.display()
@@ -110,7 +109,7 @@ type MergedGeometry = (Vec<[f32; 3]>, Vec<[u32; 3]>, Vec<[[f32; 3]; 3]>);
 /// (per corner), else area-weighted vertex normals (the triangle's own normal where a vertex has
 /// none).
 fn corner_normals(path: &Path, scene: &Scene) -> Result<MergedGeometry, CliError> {
-    let (mesh, _) = scene::merge(scene, [0.5; 3]).map_err(|e| CliError::data(path, e))?;
+    let (mesh, _) = asset::merge(scene, [0.5; 3]).map_err(|e| CliError::data(path, e))?;
     let pos = mesh.positions().to_vec();
     let tris = mesh.indices().to_vec();
     let normals = match mesh.normals() {
@@ -351,7 +350,7 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
         .and_then(|a| a.as_str())
         .ok_or_else(|| data("missing field 'asset'".into()))?;
     let asset = resolve_asset(path, recorded)?;
-    let scene = usd_read::read_scene(&asset, None)?;
+    let scene = usd::read_scene(&asset, None)?;
     let (positions, triangles, normals) = corner_normals(&asset, &scene)?;
     if triangles.len() != corners.len() {
         return Err(data(format!(

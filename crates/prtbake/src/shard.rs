@@ -235,7 +235,7 @@ pub fn replay_args(a: &BakeArgs) -> Vec<String> {
     opt("--probe", probe.display().to_string());
     opt("--layout", name(layout));
     opt("--convention", name(convention));
-    opt("--bad-pixels", name(bad_pixels));
+    opt("--bad-pixels", bad_pixels.to_string());
     opt("--bands", bands.clone());
     opt("--bands-error", bands_error.to_string());
     opt("--transfer", name(transfer));

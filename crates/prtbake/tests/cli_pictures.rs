@@ -44,7 +44,7 @@ fn write_probe(
 }
 
 fn read_exr(path: &Path) -> prt_io::probe::Image {
-    prt_io::probe::read_exr(path).unwrap()
+    prt_io::probe::exr::read_exr(path).unwrap()
 }
 
 /// Decoded 8-bit RGB PNG: (width, height, packed RGB).

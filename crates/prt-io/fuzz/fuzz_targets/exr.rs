@@ -1,7 +1,7 @@
 #![no_main]
 // OpenEXR through the exr crate (header size limit, then a guarded decode).
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    let r = prt_io::probe::read_exr_bytes(std::path::Path::new("fuzz.exr"), data);
+    let r = prt_io::probe::exr::read_exr_bytes(std::path::Path::new("fuzz.exr"), data);
     prt_io_fuzz::strict(&r);
     if let Ok(img) = r {
         assert_eq!(img.pixels.len(), img.width * img.height);

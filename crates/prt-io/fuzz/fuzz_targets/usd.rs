@@ -12,7 +12,7 @@ libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     if f.write_all(body).is_err() {
         return;
     }
-    let r = prt_io::usd_read::read_scene(f.path(), None);
+    let r = prt_io::usd::read_scene(f.path(), None);
     prt_io_fuzz::strict(&r);
     if let Ok(s) = r {
         prt_io_fuzz::check_scene(s);

@@ -5,7 +5,7 @@ use prt_core::bake::{Albedo, BakeMesh, Normals};
 use prt_io::IoError;
 use prt_core::tracer::ObvhsTracer;
 use prt_io::mesh::MeshData;
-use prt_io::usd_read::Scene;
+use prt_io::usd::Scene;
 
 /// Largest mesh handed to the BVH builder (keeps each run fast).
 const MAX_TRIS: usize = 4096;

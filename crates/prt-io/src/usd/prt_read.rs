@@ -1,5 +1,5 @@
 //! Reading baked transfer back: the `primvars:prt:*` of a layer `prtbake bake` wrote (the
-//! contract in [`crate::usd_write`]), with the geometry they belong to.
+//! contract in [`super::primvars`]), with the geometry they belong to.
 //!
 //! [`read_baked_usd`] takes either output of the bake:
 //! - a **flattened** stage (`def Mesh` prims with points and primvars), read as it is;
@@ -7,7 +7,7 @@
 //!   source asset relative to the layer). openusd 0.6.0 composes the sublayer, and the geometry
 //!   comes from the composed stage. When composition gives no mesh (a sublayer openusd cannot
 //!   compose: it then opens the layer silently without it), the sublayer's geometry is read
-//!   directly by [`crate::usd_read::read_scene`], its path resolved relative to the layer's
+//!   directly by [`super::read_scene`], its path resolved relative to the layer's
 //!   folder, and the primvars are taken from the layer at the same prim paths
 //!   ([`BakedStage::composed`] is false).
 //!
@@ -17,8 +17,8 @@
 //! 1; interpolation is `vertex` (array length = points x elementSize) or `faceVarying`
 //! (face-vertices x elementSize); every value is finite; every baked prim has the same band count.
 
-use crate::usd_read::{self, Scene};
-use crate::usd_write::Interpolation;
+use super::primvars::{Interpolation, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
+use super::{read_scene, Scene};
 use crate::IoError;
 use openusd::{sdf, usd};
 use std::path::{Path, PathBuf};
@@ -86,7 +86,7 @@ pub fn read_baked_usd(path: &Path) -> Result<BakedStage, IoError> {
         )
     })?;
     let sublayers = sublayers(&stage);
-    let (scene, composed, sublayer) = match usd_read::read_scene(path, None) {
+    let (scene, composed, sublayer) = match read_scene(path, None) {
         Ok(s) => (s, true, None),
         // No mesh in the composed stage: the sublayer did not compose. Read it ourselves.
         Err(IoError::Data { msg, .. })
@@ -107,7 +107,7 @@ pub fn read_baked_usd(path: &Path) -> Result<BakedStage, IoError> {
                     ),
                 ));
             }
-            (usd_read::read_scene(&sub, None)?, false, Some(sub))
+            (read_scene(&sub, None)?, false, Some(sub))
         }
         Err(e) => return Err(e),
     };
@@ -135,7 +135,7 @@ pub fn read_baked_usd_uncomposed(path: &Path) -> Result<BakedStage, IoError> {
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let sub = dir.join(first);
-    let scene = usd_read::read_scene(&sub, None)?;
+    let scene = read_scene(&sub, None)?;
     read_primvars_for(path, &stage, scene, false, Some(sub))
 }
 
@@ -252,9 +252,9 @@ fn custom(prim: &usd::Prim, name: &str) -> Option<sdf::Dictionary> {
 
 /// The primvars of one prim with `points` points and `fv` face-vertices, checked.
 fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPrimvars>, String> {
-    const T: &str = "primvars:prt:transfer";
-    const M: &str = "primvars:prt:transferMatrix";
-    const E: &str = "primvars:prt:transferError";
+    const T: &str = TRANSFER;
+    const M: &str = TRANSFER_MATRIX;
+    const E: &str = TRANSFER_ERROR;
     let Some((transfer, channels)) = floats(prim, T)? else {
         return Ok(None);
     };
@@ -357,7 +357,7 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::usd_write::{self, Geometry, LayerInfo, PrimTransfer, TransferMeta};
+    use crate::usd::write::{self as usd_write, Geometry, LayerInfo, PrimTransfer, TransferMeta};
 
     const ASSET: &str = r#"#usda 1.0
 (

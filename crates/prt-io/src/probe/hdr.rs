@@ -22,7 +22,7 @@
 //! bytes the file holds (a scanline takes at least `8 * ceil(W / 127)` bytes) before any pixel
 //! buffer is allocated, so a forged header cannot exhaust memory; every run is bounds-checked.
 
-use crate::probe::{Image, MAX_TEXELS};
+use super::{Image, MAX_TEXELS};
 use crate::IoError;
 use std::path::Path;
 

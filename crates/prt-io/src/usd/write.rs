@@ -3,70 +3,19 @@
 //! (openusd 0.6.0 can write usdc, but usd-core rejects its output; text is written here, byte for
 //! byte under our control, and read by every USD implementation.)
 //!
-//! # The USD output contract
-//!
-//! **Layer.** By default, for a USD asset, the output is an *override layer*: its `subLayers` is
-//! the source asset (path relative to the output's folder), it copies the source's `upAxis`,
-//! `metersPerUnit` and `defaultPrim`, and it holds only `over` prims at the original mesh prim
-//! paths carrying the primvars below; points and topology come from the source. With `--flatten`,
-//! and for non-USD inputs (OBJ, OFF, PLY: one mesh at `/Root/Mesh`), the output is a self-contained
-//! stage: `def Xform` ancestors without transforms and `def Mesh` prims with `points` (in stage
-//! space, the source's transforms applied), `faceVertexCounts`, `faceVertexIndices`,
-//! `subdivisionScheme = "none"`, `normals` where the source had them, and the primvars.
-//!
-//! **Primvars** (on every baked mesh prim):
-//!
-//! | attribute | type | elementSize | meaning |
-//! |---|---|---|---|
-//! | `primvars:prt:transfer` | `float[]` (grey albedo) or `float3[]` (RGB, one triple per coefficient) | n² | diffuse transfer vector |
-//! | `primvars:prt:transferMatrix` | `float[]` (or `float3[]` for RGB interreflected glossy) | n⁴ | glossy transfer matrix, row-major, rows = exit (out) coefficient, columns = incident (in) coefficient |
-//! | `primvars:prt:transferError` | `float[]` | 1 | standard error estimate of the diffuse transfer (L2 norm over the coefficients) |
-//!
-//! n is the band count (l = 0..n-1). Interpolation is `vertex` (one element per point, array
-//! length = points x elementSize) unless the prim has split vertices (faceVarying or uniform
-//! normals that differ at a vertex, or per-face albedo), in which case all three primvars are
-//! `faceVarying`: one element per original face-vertex, in `faceVertexIndices` order (length =
-//! face-vertices x elementSize). A coefficient vector is indexed i = l(l+1)+m.
-//!
-//! Exit radiance for SH lighting L (same basis, frame and band count) is `sum_i T_i L_i`
-//! (per channel for `float3[]`); with a glossy matrix M the exit radiance coefficients are
-//! `M L` (then evaluate the BRDF-convolved result in the view direction).
-//!
-//! **customData** on each primvar: `int bands`, `string basis = "real orthonormal SH,
-//! Condon-Shortley phase, index l(l+1)+m"`, `string kind` (`unshadowed`, `shadowed`,
-//! `interreflected`), `string frame = "asset space, z polar axis"` (stage space after the prim's
-//! transforms; the basis's polar axis is +z whatever the stage's `upAxis`, which is copied as
-//! authored), `string channels` (`grey` or `rgb`).
-//!
-//! **customLayerData**: `string "prtbake:version"`, `string "prtbake:asset"`, `string
-//! "prtbake:settings"` (the bake plan as JSON), `string "prtbake:report"` (timings, rays, error
-//! figures as JSON), `int "prtbake:seed"`, `double "prtbake:seconds"`, `int64 "prtbake:rays"`,
-//! `double "prtbake:maxStandardError"`.
+//! The layer follows the contract stated in [`super::primvars`] (layer kinds, primvar names,
+//! layouts, customData, customLayerData).
 //!
 //! Floats are printed in the shortest form that reads back to the same f32; a non-finite value
 //! is an error, never written. The file is written atomically (temporary file, then rename).
 
+use super::primvars::{Interpolation, BASIS, FRAME, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
+use super::usda_text::{double, floats, floats3, ints, quote, valid_identifier, vec3s};
 use crate::IoError;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Primvar interpolation of the output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Interpolation {
-    Vertex,
-    FaceVarying,
-}
-
-impl Interpolation {
-    pub fn token(self) -> &'static str {
-        match self {
-            Interpolation::Vertex => "vertex",
-            Interpolation::FaceVarying => "faceVarying",
-        }
-    }
-}
-
-/// Geometry written with `--flatten` (or for non-USD inputs).
+/// Geometry written for a self-contained stage (a flattened output, or a non-USD input).
 #[derive(Debug, Clone)]
 pub struct Geometry {
     pub points: Vec<[f32; 3]>,
@@ -121,11 +70,6 @@ pub struct TransferMeta {
     /// `unshadowed`, `shadowed` or `interreflected`.
     pub kind: String,
 }
-
-/// The basis description written in customData (fixed by the contract).
-pub const BASIS: &str = "real orthonormal SH, Condon-Shortley phase, index l(l+1)+m";
-/// The frame description written in customData (fixed by the contract).
-pub const FRAME: &str = "asset space, z polar axis";
 
 /// Renders the layer as `.usda` text. Errors on non-finite values or inconsistent lengths (bugs
 /// in the caller, reported rather than written).
@@ -346,7 +290,7 @@ fn write_prim(
             Ok(())
         };
     attr(
-        "primvars:prt:transfer",
+        TRANSFER,
         &p.transfer,
         p.channels,
         nc,
@@ -354,7 +298,7 @@ fn write_prim(
     )?;
     if let Some((ch, m)) = &p.matrix {
         attr(
-            "primvars:prt:transferMatrix",
+            TRANSFER_MATRIX,
             m,
             *ch,
             nc * nc,
@@ -363,7 +307,7 @@ fn write_prim(
     }
     if let Some(e) = &p.error {
         attr(
-            "primvars:prt:transferError",
+            TRANSFER_ERROR,
             e,
             1,
             1,
@@ -374,97 +318,6 @@ fn write_prim(
         writeln!(s, "{pad}uniform token subdivisionScheme = \"none\"").ok();
     }
     Ok(())
-}
-
-/// A USD identifier (prim name).
-fn valid_identifier(name: &str) -> bool {
-    let mut c = name.chars();
-    matches!(c.next(), Some(ch) if ch == '_' || ch.is_alphabetic())
-        && c.all(|ch| ch == '_' || ch.is_alphanumeric())
-}
-
-/// A double-quoted usda string literal.
-fn quote(x: &str) -> String {
-    let mut o = String::with_capacity(x.len() + 2);
-    o.push('"');
-    for ch in x.chars() {
-        match ch {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            '\r' => o.push_str("\\r"),
-            '\t' => o.push_str("\\t"),
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
-}
-
-fn double(x: f64) -> Result<String, String> {
-    if !x.is_finite() {
-        return Err(format!("non-finite value {x}"));
-    }
-    Ok(format!("{x}"))
-}
-
-/// Shortest round-trip decimal of an f32 (Rust's Display), never `inf`/`NaN`.
-fn f32_text(x: f32, o: &mut String) -> Result<(), String> {
-    if !x.is_finite() {
-        return Err(format!("non-finite value {x}"));
-    }
-    write!(o, "{x}").ok();
-    Ok(())
-}
-
-fn floats(v: &[f32]) -> Result<String, String> {
-    let mut o = String::with_capacity(v.len() * 12 + 2);
-    o.push('[');
-    for (i, &x) in v.iter().enumerate() {
-        if i > 0 {
-            o.push_str(", ");
-        }
-        f32_text(x, &mut o).map_err(|e| format!("element {i}: {e}"))?;
-    }
-    o.push(']');
-    Ok(o)
-}
-
-fn floats3(v: &[f32]) -> Result<String, String> {
-    let mut o = String::with_capacity(v.len() * 12 + 2);
-    o.push('[');
-    for (i, t) in v.chunks_exact(3).enumerate() {
-        if i > 0 {
-            o.push_str(", ");
-        }
-        o.push('(');
-        for (k, &x) in t.iter().enumerate() {
-            if k > 0 {
-                o.push_str(", ");
-            }
-            f32_text(x, &mut o).map_err(|e| format!("element {i}: {e}"))?;
-        }
-        o.push(')');
-    }
-    o.push(']');
-    Ok(o)
-}
-
-fn vec3s(v: &[[f32; 3]]) -> Result<String, String> {
-    floats3(v.as_flattened())
-}
-
-fn ints(v: &[u32]) -> String {
-    let mut o = String::with_capacity(v.len() * 6 + 2);
-    o.push('[');
-    for (i, x) in v.iter().enumerate() {
-        if i > 0 {
-            o.push_str(", ");
-        }
-        write!(o, "{x}").ok();
-    }
-    o.push(']');
-    o
 }
 
 /// `target` relative to the folder `from_dir` (both made absolute first), with `/` separators:

@@ -14,7 +14,7 @@
 //! allocated.
 #![allow(unsafe_code)]
 
-use crate::probe::{Image, MAX_TEXELS};
+use super::{Image, MAX_TEXELS};
 use crate::IoError;
 use oiio_sys as sys;
 use std::ffi::{CStr, CString};

@@ -1,20 +1,27 @@
-//! Reading light probes and the bad-pixel policy.
+//! Light probes: the image type, the size limit, the bad-pixel policy, and reading by format.
 //!
-//! [`read_probe`] reads any format OpenImageIO reads with the `oiio` feature, and OpenEXR through
-//! the pure-Rust `exr` crate (DWAB included) and Radiance `.hdr` through [`crate::probe_hdr`]
-//! without it. [`read_cube_faces`] reads a cube map
-//! stored as six files. [`sanitize`] applies the [`BadPixels`] policy.
+//! [`read_probe`] dispatches by format: with the `oiio` feature every format OpenImageIO reads goes
+//! through [`oiio`] (the only module of the crate with `unsafe`); without it OpenEXR goes through
+//! [`exr`] (the pure-Rust `exr` crate, DWAB included) and Radiance `.hdr` through [`hdr`] (pure
+//! Rust). The format readers depend on this module's [`Image`] and [`MAX_TEXELS`] and nothing
+//! else of it; this module calls them. [`read_cube_faces`] reads a cube map stored as six files.
+//! [`sanitize`] applies the [`BadPixels`] policy.
 //!
 //! # Bad pixels
 //!
 //! Every texel channel is checked after reading, before projection:
 //! - NaN, +Inf and -Inf are counted in [`PixelReport::non_finite`] and handled by the policy:
-//!   [`BadPixels::Reject`] (the default of the CLI's `--bad-pixels`) fails with an
-//!   [`IoError::Data`] naming the first one; [`BadPixels::Zero`] sets them to 0;
-//!   [`BadPixels::Clamp`] maps +Inf to `f32::MAX` and NaN/-Inf to 0.
+//!   [`BadPixels::Reject`] (the CLI's default) fails with an [`IoError::Data`] naming the first
+//!   one; [`BadPixels::Zero`] sets them to 0; [`BadPixels::Clamp`] maps +Inf to `f32::MAX` and
+//!   NaN/-Inf to 0.
 //! - Negative finite values (lossy compression such as DWAB rings around clamped suns and leaves
 //!   small negatives) are counted in [`PixelReport::negative`] and set to 0 under every policy:
 //!   radiance is non-negative, and leaving them in would bias the projection of dark regions.
+
+pub mod exr;
+pub mod hdr;
+#[cfg(feature = "oiio")]
+pub mod oiio;
 
 use crate::IoError;
 use std::path::Path;
@@ -31,8 +38,11 @@ pub struct Image {
     pub pixels: Vec<[f32; 3]>,
 }
 
-/// What to do with NaN/Inf texels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+/// What to do with NaN/Inf texels (module docs). Parsed from and displayed as its [`name`]
+/// (`reject`, `zero`, `clamp`).
+///
+/// [`name`]: BadPixels::name
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BadPixels {
     /// Fail with an error naming the first bad texel.
@@ -41,6 +51,53 @@ pub enum BadPixels {
     Zero,
     /// +Inf becomes the largest finite f32, NaN and -Inf become 0.
     Clamp,
+}
+
+impl BadPixels {
+    /// Every policy, in the order a command line lists them.
+    pub const ALL: [BadPixels; 3] = [BadPixels::Reject, BadPixels::Zero, BadPixels::Clamp];
+    /// The names of [`BadPixels::ALL`], as [`FromStr`](std::str::FromStr) accepts them.
+    pub const NAMES: &'static [&'static str] = &["reject", "zero", "clamp"];
+
+    /// The policy's name (its serde form too).
+    pub const fn name(self) -> &'static str {
+        match self {
+            BadPixels::Reject => "reject",
+            BadPixels::Zero => "zero",
+            BadPixels::Clamp => "clamp",
+        }
+    }
+
+    /// One line saying what the policy does (for a command line's help).
+    pub const fn description(self) -> &'static str {
+        match self {
+            BadPixels::Reject => "Fail with an error naming the first bad texel",
+            BadPixels::Zero => "Replace non-finite values by 0",
+            BadPixels::Clamp => "+Inf becomes the largest finite f32, NaN and -Inf become 0",
+        }
+    }
+}
+
+impl std::fmt::Display for BadPixels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for BadPixels {
+    type Err = String;
+    /// Accepts a [`BadPixels::NAMES`] entry.
+    fn from_str(s: &str) -> Result<Self, String> {
+        BadPixels::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown bad-pixel policy '{s}' (expected one of: {})",
+                    BadPixels::NAMES.join(", ")
+                )
+            })
+    }
 }
 
 /// Counts of what the bad-pixel policy changed.
@@ -52,75 +109,21 @@ pub struct PixelReport {
     pub negative: usize,
 }
 
-/// Reads the RGB channels of the first layer of an EXR file (largest mip level).
-pub fn read_exr(path: &Path) -> Result<Image, IoError> {
-    let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
-    read_exr_bytes(path, &bytes)
-}
-
-/// As [`read_exr`] from bytes in memory; `path` names the source in messages.
-pub fn read_exr_bytes(path: &Path, bytes: &[u8]) -> Result<Image, IoError> {
-    use exr::prelude::{read, ReadChannels, ReadLayers};
-    use std::io::Cursor;
-    let meta = crate::guarded(path, "OpenEXR header reader (exr crate)", || {
-        exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
-            .map_err(|e| IoError::input(path, format!("not a readable OpenEXR file: {e}")))
-    })?;
-    let header = meta
-        .headers
-        .first()
-        .ok_or_else(|| IoError::input(path, "OpenEXR file has no layer"))?;
-    let size = header.layer_size;
-    let texels = size.0 as u64 * size.1 as u64;
-    if texels == 0 || texels > MAX_TEXELS {
-        return Err(IoError::input(
-            path,
-            format!(
-                "image size {}x{} is empty or exceeds the limit of {MAX_TEXELS} texels",
-                size.0, size.1
-            ),
-        ));
-    }
-    // The exr crate has no unsafe code but may panic on some malformed files: turn that into an
-    // input error too.
-    let img = crate::guarded(path, "OpenEXR decoder (exr crate)", || {
-        read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .rgba_channels(
-                |res, _| self::Image {
-                    width: res.0,
-                    height: res.1,
-                    pixels: vec![[0.0; 3]; res.0 * res.1],
-                },
-                |img: &mut self::Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-                    let w = img.width;
-                    img.pixels[pos.1 * w + pos.0] = [r, g, b];
-                },
-            )
-            .first_valid_layer()
-            .all_attributes()
-            .from_buffered(Cursor::new(bytes))
-            .map_err(|e| IoError::input(path, format!("cannot decode OpenEXR: {e}")))
-    })?;
-    Ok(img.layer_data.channel_data.pixels)
-}
-
 /// Reads a probe as linear float RGB, row 0 on top.
 ///
 /// With the `oiio` feature every format OpenImageIO reads (OpenEXR, Radiance `.hdr`, TIFF, PNG,
-/// JPEG, tiled and mipmapped `.tx` at full resolution, ...) goes through [`crate::oiio::read`]:
+/// JPEG, tiled and mipmapped `.tx` at full resolution, ...) goes through `oiio::read`:
 /// 8-bit sRGB images are linearised, grey images replicated to RGB, alpha dropped. Without it,
-/// OpenEXR is read by the pure-Rust `exr` crate ([`read_exr`], DWAB included), Radiance `.hdr`
-/// and `.pic` by [`crate::probe_hdr::read_hdr`] (pure Rust, bit-identical to OpenImageIO on
-/// RGBE), and any other extension is an [`IoError::Input`] that names the feature to enable.
+/// OpenEXR is read by the pure-Rust `exr` crate ([`exr::read_exr`], DWAB included), Radiance
+/// `.hdr` and `.pic` by [`hdr::read_hdr`] (pure Rust, bit-identical to OpenImageIO on RGBE), and
+/// any other extension is an [`IoError::Input`] that names the feature to enable.
 pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     if !path.exists() {
         return Err(IoError::input(path, "no such file"));
     }
     #[cfg(feature = "oiio")]
     {
-        crate::oiio::read(path).map(|(img, _)| img)
+        oiio::read(path).map(|(img, _)| img)
     }
     #[cfg(not(feature = "oiio"))]
     {
@@ -130,8 +133,8 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
             .unwrap_or("")
             .to_ascii_lowercase();
         match ext.as_str() {
-            "exr" => read_exr(path),
-            "hdr" | "pic" => crate::probe_hdr::read_hdr(path),
+            "exr" => exr::read_exr(path),
+            "hdr" | "pic" => hdr::read_hdr(path),
             _ => Err(IoError::input(
                 path,
                 format!(
@@ -187,7 +190,7 @@ pub fn read_cube_faces(pattern: &str, names: FaceNames) -> Result<(Image, usize)
 }
 
 /// Names substituted for `{face}` in [`read_cube_faces`], in face order +X, -X, +Y, -Y, +Z, -Z.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FaceNames {
     /// `px nx py ny pz nz` (OpenImageIO).
@@ -199,6 +202,9 @@ pub enum FaceNames {
 }
 
 impl FaceNames {
+    /// Every name set, in the order a reader tries them.
+    pub const ALL: [FaceNames; 3] = [FaceNames::Oiio, FaceNames::Posneg, FaceNames::Signed];
+
     /// The six names in face order.
     pub const fn names(self) -> [&'static str; 6] {
         match self {
@@ -221,7 +227,7 @@ pub fn sanitize(path: &Path, img: &mut Image, policy: BadPixels) -> Result<Pixel
                         return Err(IoError::data(
                             path,
                             format!(
-                                "texel ({}, {}) has a non-finite value {c} (use --bad-pixels zero|clamp to accept)",
+                                "texel ({}, {}) has a non-finite value {c} (bad-pixel policy reject; the policies zero and clamp accept it)",
                                 i % img.width,
                                 i / img.width
                             ),
@@ -244,7 +250,7 @@ mod tests {
     use super::*;
 
     fn write_exr(path: &Path, n: usize, v: f32) {
-        exr::prelude::write_rgb_file(path, n, n, |x, y| (v, x as f32, y as f32)).unwrap();
+        ::exr::prelude::write_rgb_file(path, n, n, |x, y| (v, x as f32, y as f32)).unwrap();
     }
 
     #[test]
@@ -277,6 +283,16 @@ mod tests {
             Err(IoError::Data { .. })
         ));
         assert!(read_cube_faces("no_pattern.exr", FaceNames::Oiio).is_err());
+    }
+
+    #[test]
+    fn bad_pixel_policy_names_parse_and_print() {
+        for (p, n) in BadPixels::ALL.into_iter().zip(BadPixels::NAMES) {
+            assert_eq!((p.name(), p.to_string()), (*n, n.to_string()));
+            assert_eq!(n.parse::<BadPixels>(), Ok(p));
+        }
+        let e = "Clamp".parse::<BadPixels>().unwrap_err();
+        assert!(e.contains("reject, zero, clamp"), "{e}");
     }
 
     #[test]

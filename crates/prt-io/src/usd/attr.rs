@@ -1,0 +1,145 @@
+//! Typed attribute values of openusd 0.6.0 prims: the value at the default time (or the first
+//! time sample), arrays of 3-vectors and ints whatever their precision, metadata tokens, and
+//! primvars with their `:indices` resolved. Faults are [`Fault`]s: the caller names the file and
+//! the prim.
+
+use glam::DVec3;
+use openusd::{sdf, usd};
+
+/// A fault reading a prim: unreadable (input) or invalid (data).
+pub(super) enum Fault {
+    Input(String),
+    Data(String),
+}
+
+pub(super) fn input(e: impl std::fmt::Display) -> Fault {
+    Fault::Input(e.to_string())
+}
+
+/// Value of an attribute at the default time, or its first time sample.
+pub(super) fn value(prim: &usd::Prim, name: &str) -> Result<Option<sdf::Value>, Fault> {
+    let a = prim.attribute(name);
+    if let Some(v) = a
+        .get::<sdf::Value>()
+        .map_err(|e| input(format!("{name}: {e:#}")))?
+    {
+        if !matches!(v, sdf::Value::ValueBlock) {
+            return Ok(Some(v));
+        }
+        return Ok(None);
+    }
+    let times = a.time_sample_times().unwrap_or_default();
+    match times.first() {
+        Some(&t) => a
+            .get_at::<sdf::Value>(usd::TimeCode::new(t))
+            .map_err(|e| input(format!("{name}: {e:#}"))),
+        None => Ok(None),
+    }
+}
+
+pub(super) fn metadata_token(prim: &usd::Prim, name: &str, key: &str) -> Option<String> {
+    prim.attribute(name)
+        .get_metadata::<sdf::Value>(key)
+        .ok()
+        .flatten()
+        .and_then(|v| {
+            v.clone()
+                .try_as_token()
+                .map(|t| t.as_str().to_string())
+                .or_else(|| v.try_as_string())
+        })
+}
+
+pub(super) fn vec3s(v: sdf::Value, what: &str) -> Result<Vec<[f64; 3]>, Fault> {
+    Ok(match v {
+        sdf::Value::Vec3fVec(a) => a
+            .iter()
+            .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+            .collect(),
+        sdf::Value::Vec3dVec(a) => a.iter().map(|p| <[f64; 3]>::from(*p)).collect(),
+        sdf::Value::Vec3hVec(a) => a
+            .iter()
+            .map(|p| [p.x.to_f64(), p.y.to_f64(), p.z.to_f64()])
+            .collect(),
+        other => {
+            return Err(Fault::Data(format!(
+                "{what}: expected a 3-vector array, found {}",
+                value_kind(&other)
+            )))
+        }
+    })
+}
+
+pub(super) fn ints(v: sdf::Value, what: &str) -> Result<Vec<i64>, Fault> {
+    Ok(match v {
+        sdf::Value::IntVec(a) => a.iter().map(|&i| i as i64).collect(),
+        sdf::Value::Int64Vec(a) => a,
+        sdf::Value::UintVec(a) => a.iter().map(|&i| i as i64).collect(),
+        other => {
+            return Err(Fault::Data(format!(
+                "{what}: expected an int array, found {}",
+                value_kind(&other)
+            )))
+        }
+    })
+}
+
+pub(super) fn value_kind(v: &sdf::Value) -> String {
+    let s = format!("{v:?}");
+    s.split(['(', ' ', '{']).next().unwrap_or("?").to_string()
+}
+
+/// A primvar's values (indices resolved) and its interpolation token.
+pub(super) type Primvar3 = (Vec<[f64; 3]>, String);
+
+/// Reads a primvar with its interpolation, resolving `:indices`.
+pub(super) fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<Primvar3>, Fault> {
+    let Some(v) = value(prim, name)? else {
+        return Ok(None);
+    };
+    let vals = match v {
+        // A single constant colour authored as a scalar.
+        sdf::Value::Vec3f(p) => vec![[p.x as f64, p.y as f64, p.z as f64]],
+        sdf::Value::Vec3d(p) => vec![<[f64; 3]>::from(p)],
+        other => vec3s(other, name)?,
+    };
+    let interp = metadata_token(prim, name, "interpolation").unwrap_or_else(|| "constant".into());
+    let vals = match value(prim, &format!("{name}:indices"))? {
+        Some(iv) => {
+            let idx = ints(iv, &format!("{name}:indices"))?;
+            idx.iter()
+                .enumerate()
+                .map(|(k, &i)| {
+                    vals.get(usize::try_from(i).unwrap_or(usize::MAX))
+                        .copied()
+                        .ok_or_else(|| {
+                            Fault::Data(format!(
+                                "{name}:indices[{k}] = {i} is out of range (0..{})",
+                                vals.len()
+                            ))
+                        })
+                })
+                .collect::<Result<_, _>>()?
+        }
+        None => vals,
+    };
+    Ok(Some((vals, interp)))
+}
+
+pub(super) fn scalar(v: &sdf::Value) -> Option<f64> {
+    match v {
+        sdf::Value::Double(d) => Some(*d),
+        sdf::Value::Float(f) => Some(*f as f64),
+        sdf::Value::Half(h) => Some(h.to_f64()),
+        _ => None,
+    }
+}
+
+pub(super) fn vec3(v: &sdf::Value) -> Option<DVec3> {
+    match v {
+        sdf::Value::Vec3d(a) => Some(DVec3::from(<[f64; 3]>::from(*a))),
+        sdf::Value::Vec3f(a) => Some(DVec3::new(a.x as f64, a.y as f64, a.z as f64)),
+        sdf::Value::Vec3h(a) => Some(DVec3::new(a.x.to_f64(), a.y.to_f64(), a.z.to_f64())),
+        _ => None,
+    }
+}

@@ -1,0 +1,177 @@
+//! USD: scenes in, transfer primvars out.
+//!
+//! - The [`Scene`] model (this module): every mesh of an asset with the topology the USD writer
+//!   needs to put results back per original point or per original face-vertex. [`read_scene`]
+//!   dispatches by extension: USD (`.usd`, `.usda`, `.usdc`, `.usdz`, through the pure-Rust
+//!   `openusd` crate 0.6.0) goes through [`guard`] (checks of usda text openusd does not survive)
+//!   then `read` (under [`crate::guarded`]); the single-mesh formats of [`crate::mesh`] (OBJ,
+//!   OFF, PLY) become one prim `/Root/Mesh`.
+//! - `read` (private) reads a stage's meshes, with `xform` (xformOp composition to stage space)
+//!   and `attr` (typed attribute values and primvars).
+//! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
+//! - [`write`]: the transfer primvars as a `.usda` layer; [`prt_read`]: such a layer read back.
+//!
+//! USD reading specifics:
+//! - Every `Mesh` prim at or under the default prim (or the whole stage if none is set), or at or
+//!   under the selected prim path, that the default traversal predicate visits (active, loaded, defined,
+//!   non-abstract), instance proxies included: the meshes of every instance of an instanceable
+//!   prim are read in their own placement and flagged [`SourceMesh::instance_proxy`] (they shadow
+//!   the rest of the scene like any mesh; see the USD writer for where their transfer goes).
+//! - Points are taken to *stage space*: the prim's `xformOpOrder` and those of its ancestors are
+//!   composed (up to a `!resetXformStack!`), at the default time (the first time sample when only
+//!   samples are authored). Normals go through the inverse transpose.
+//! - `upAxis` and `metersPerUnit` are reported and carried into the output layer, not applied:
+//!   the SH basis is a function of directions in the asset's own (stage) space with z as the polar
+//!   axis whatever `upAxis` says (the convention of prt-core's `sh` module: real orthonormal SH,
+//!   Condon-Shortley phase, `theta` measured from +z), and distances do not enter transfer
+//!   (shadowing and interreflection are scale-invariant, and ray offsets are relative to the
+//!   scene's extent). Rotating a y-up asset to z-up would change the coefficients a renderer
+//!   reading them in stage space gets, so the points stay in stage units and axes.
+//! - n-gons: [`crate::mesh::triangulate`], the triangulator of every format (a fan when the
+//!   polygon is convex, ear clipping otherwise, in the plane of its Newell normal). Faces with
+//!   fewer than 3 vertices are skipped (counted).
+//! - Normals: `primvars:normals` (preferred, may be indexed) or `normals`, interpolation `vertex`,
+//!   `varying` (same as vertex on a mesh), `faceVarying` or `uniform`; anything else is ignored with a
+//!   warning and normals are computed.
+//! - `primvars:displayColor` as albedo where authored: `constant`, `uniform` (per face), `vertex`,
+//!   `varying`, `faceVarying` (averaged over each face's corners: the bake takes one albedo per
+//!   face or per vertex). Values are clamped to `[0, 1]` (clamped count reported).
+//!
+//! Limitations of openusd 0.6.0 surface as errors naming the file and the reader.
+
+mod attr;
+pub mod guard;
+pub mod primvars;
+pub mod prt_read;
+mod read;
+mod usda_text;
+pub mod write;
+mod xform;
+
+use crate::IoError;
+use std::path::Path;
+
+/// Normals of one mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeshNormals {
+    /// None authored: the bake computes area-weighted vertex normals.
+    None,
+    /// One per point.
+    Vertex(Vec<[f32; 3]>),
+    /// One per original face-vertex (length = `face_vertex_indices.len()`).
+    Corner(Vec<[f32; 3]>),
+}
+
+/// Albedo authored with one mesh (USD `displayColor`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeshAlbedo {
+    /// Not authored: the bake's `--albedo` applies.
+    None,
+    Constant([f64; 3]),
+    /// One per point.
+    Vertex(Vec<[f64; 3]>),
+    /// One per original face (length = `face_vertex_counts.len()`).
+    Face(Vec<[f64; 3]>),
+}
+
+/// One mesh of a scene, in stage space, with its original topology.
+#[derive(Debug, Clone)]
+pub struct SourceMesh {
+    /// USD prim path (`/World/Bunny`), or `/Root/Mesh` for non-USD inputs.
+    pub path: String,
+    /// Points in stage space (the prim's world transform applied).
+    pub positions: Vec<[f32; 3]>,
+    /// The original polygon sizes and face-vertex indices (USD `faceVertexCounts/Indices`).
+    pub face_vertex_counts: Vec<u32>,
+    pub face_vertex_indices: Vec<u32>,
+    /// Triangles (indices into `positions`).
+    pub triangles: Vec<[u32; 3]>,
+    /// For every triangle corner, the original face-vertex it came from (index into
+    /// `face_vertex_indices`): faceVarying output is written per original face-vertex through it.
+    pub triangle_corners: Vec<[u32; 3]>,
+    pub normals: MeshNormals,
+    pub albedo: MeshAlbedo,
+    /// The mesh is an instance proxy: a descendant of an instanceable prim, whose geometry is
+    /// the instance's shared prototype placed by the instance's transform. USD ignores opinions
+    /// authored at proxy paths (every instance shares the prototype), so an override layer
+    /// cannot give one instance its own primvars.
+    pub instance_proxy: bool,
+}
+
+/// Everything read from an asset.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub meshes: Vec<SourceMesh>,
+    /// True for USD inputs (the output may then be an override layer).
+    pub is_usd: bool,
+    /// Stage `upAxis` ("Y" when unauthored, USD's fallback), `metersPerUnit` (0.01 fallback).
+    pub up_axis: String,
+    pub meters_per_unit: f64,
+    /// Stage `defaultPrim`, if authored.
+    pub default_prim: Option<String>,
+    /// Things the user should know (skipped faces, ignored normals, clamped colours).
+    pub warnings: Vec<String>,
+}
+
+/// File extensions read as USD.
+pub fn is_usd_path(path: &Path) -> bool {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    matches!(ext.as_str(), "usd" | "usda" | "usdc" | "usdz")
+}
+
+/// Reads every mesh of `path` (USD, OBJ, OFF, PLY). `prim`, a prim path, selects a USD prim
+/// subtree (an input error for other formats).
+pub fn read_scene(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
+    if !path.is_file() {
+        return Err(IoError::input(path, "no such file"));
+    }
+    if is_usd_path(path) {
+        let head = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
+        if head.starts_with(b"#usda") {
+            guard::check_usda_text(&head).map_err(|m| IoError::input(path, m))?;
+        }
+        return crate::guarded(path, "USD reader (openusd 0.6.0)", || {
+            read::read_usd(path, prim)
+        });
+    }
+    if prim.is_some() {
+        return Err(IoError::input(
+            path,
+            "a prim path applies to USD assets only",
+        ));
+    }
+    let m = crate::mesh::read_mesh(path)?;
+    Ok(Scene {
+        meshes: vec![from_triangles("/Root/Mesh", m)],
+        is_usd: false,
+        up_axis: "Z".into(),
+        meters_per_unit: 1.0,
+        default_prim: Some("Root".into()),
+        warnings: Vec::new(),
+    })
+}
+
+/// Wraps a triangle mesh (OBJ/OFF/PLY) as a [`SourceMesh`] whose faces are its triangles.
+pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
+    let nt = m.indices.len();
+    SourceMesh {
+        path: path.into(),
+        positions: m.positions,
+        face_vertex_counts: vec![3; nt],
+        face_vertex_indices: m.indices.iter().flatten().copied().collect(),
+        triangle_corners: (0..nt as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect(),
+        triangles: m.indices,
+        normals: match m.corner_normals {
+            Some(n) => MeshNormals::Corner(n),
+            None => MeshNormals::None,
+        },
+        albedo: MeshAlbedo::None,
+        instance_proxy: false,
+    }
+}

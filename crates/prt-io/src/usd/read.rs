@@ -1,0 +1,439 @@
+//! Reading the meshes of a USD stage through openusd 0.6.0 (the reading specifics are in the
+//! [`super`] module docs): the prims selected, their points in stage space (`super::xform`),
+//! topology checked and triangulated ([`crate::mesh::triangulate`]), normals and `displayColor`
+//! with their interpolations. Called by [`super::read_scene`] after [`super::guard`]'s checks,
+//! under [`crate::guarded`].
+
+use super::attr::{input, ints, metadata_token, primvar3, value, vec3s, Fault};
+use super::xform::world_transform;
+use super::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
+use crate::mesh::triangulate::triangulate;
+use crate::IoError;
+use glam::{DMat3, DVec3};
+use openusd::{sdf, usd};
+use std::path::Path;
+
+/// Reads every selected `Mesh` prim of the USD stage at `path` (`prim`: a prim path selecting a
+/// subtree; else the default prim's, else the whole stage).
+pub(super) fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
+    let lossy = path.to_string_lossy();
+    let stage = usd::Stage::open(&lossy).map_err(|e| {
+        IoError::input(
+            path,
+            format!("cannot open USD stage (openusd 0.6.0 reader): {e:#}"),
+        )
+    })?;
+    let up_axis = match stage.stage_metadata("upAxis") {
+        Ok(Some(v)) => v
+            .try_as_token()
+            .map(|t| t.as_str().to_string())
+            .unwrap_or_else(|| "Y".into()),
+        _ => "Y".into(),
+    };
+    let meters_per_unit = match stage.stage_metadata("metersPerUnit") {
+        Ok(Some(v)) => v.try_as_double().unwrap_or(0.01),
+        _ => 0.01,
+    };
+    let default_prim = stage.default_prim().map(|t| t.as_str().to_string());
+    let root = match (prim, &default_prim) {
+        (Some(p), _) => {
+            let sp = sdf::Path::new(p)
+                .map_err(|e| IoError::input(path, format!("prim path '{p}': {e}")))?;
+            if !stage.prim(sp.clone()).is_valid().unwrap_or(false) {
+                return Err(IoError::input(
+                    path,
+                    format!("prim path '{p}': no prim at this path"),
+                ));
+            }
+            Some(sp)
+        }
+        (None, Some(d)) => sdf::Path::new(&format!("/{d}")).ok(),
+        (None, None) => None,
+    };
+    let mut paths = Vec::new();
+    stage
+        .traverse(usd::PrimPredicate::DEFAULT_PROXIES, |p| {
+            if root.as_ref().is_none_or(|r| p.has_prefix(r)) {
+                paths.push(p.clone());
+            }
+        })
+        .map_err(|e| IoError::input(path, format!("cannot traverse the stage: {e:#}")))?;
+    let mut scene = Scene {
+        meshes: Vec::new(),
+        is_usd: true,
+        up_axis,
+        meters_per_unit,
+        default_prim,
+        warnings: Vec::new(),
+    };
+    for p in paths {
+        let prim = stage.prim(p.clone());
+        let ty = prim
+            .type_name()
+            .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
+        if ty.as_ref().map(|t| t.as_str()) != Some("Mesh") {
+            continue;
+        }
+        let mut m = read_usd_mesh(&stage, &prim, &mut scene.warnings).map_err(|e| match e {
+            Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
+            Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
+        })?;
+        m.instance_proxy = prim
+            .is_instance_proxy()
+            .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
+        scene.meshes.push(m);
+    }
+    if scene.meshes.is_empty() {
+        let under = root
+            .map(|r| format!(" under {}", r.as_str()))
+            .unwrap_or_default();
+        return Err(IoError::data(path, format!("no Mesh prim{under}")));
+    }
+    Ok(scene)
+}
+
+fn read_usd_mesh(
+    stage: &usd::Stage,
+    prim: &usd::Prim,
+    warnings: &mut Vec<String>,
+) -> Result<SourceMesh, Fault> {
+    let pname = prim.path().as_str().to_string();
+    let points =
+        value(prim, "points")?.ok_or_else(|| Fault::Data("the mesh has no points".into()))?;
+    let points = vec3s(points, "points")?;
+    if let Some((i, p)) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(Fault::Data(format!("point {i} is not finite: {p:?}")));
+    }
+    let counts = ints(
+        value(prim, "faceVertexCounts")?
+            .ok_or_else(|| Fault::Data("no faceVertexCounts".into()))?,
+        "faceVertexCounts",
+    )?;
+    let fvi = ints(
+        value(prim, "faceVertexIndices")?
+            .ok_or_else(|| Fault::Data("no faceVertexIndices".into()))?,
+        "faceVertexIndices",
+    )?;
+    let np = points.len();
+    if np > u32::MAX as usize {
+        return Err(Fault::Data(format!(
+            "{np} points exceed the u32 index range"
+        )));
+    }
+    if let Some((k, &c)) = counts.iter().enumerate().find(|(_, &c)| c < 0) {
+        return Err(Fault::Data(format!(
+            "faceVertexCounts[{k}] = {c} is negative"
+        )));
+    }
+    let total: i64 = counts.iter().sum();
+    if total != fvi.len() as i64 {
+        return Err(Fault::Data(format!(
+            "faceVertexCounts sum to {total} but faceVertexIndices has {} entries",
+            fvi.len()
+        )));
+    }
+    if let Some((k, &i)) = fvi
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| i < 0 || i as usize >= np)
+    {
+        return Err(Fault::Data(format!(
+            "faceVertexIndices[{k}] = {i} is out of range (0..{np})"
+        )));
+    }
+    let world = world_transform(stage, prim.path())?;
+    let normal_m = DMat3::from_mat4(world).inverse().transpose();
+    let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+    let positions: Vec<[f32; 3]> = points
+        .iter()
+        .map(|p| world.transform_point3(DVec3::from(*p)).as_vec3().to_array())
+        .collect();
+    if let Some((i, p)) = positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(Fault::Data(format!(
+            "point {i} is not finite after the prim's transform: {p:?}"
+        )));
+    }
+    let counts: Vec<u32> = counts.iter().map(|&c| c as u32).collect();
+    let fvi: Vec<u32> = fvi.iter().map(|&i| i as u32).collect();
+    // Left-handed meshes wind clockwise: the bake only needs consistent normals (it uses the
+    // authored or area-weighted ones), but keep triangle winding counter-clockwise in stage space.
+    let left = metadata_uniform(prim, "orientation").as_deref() == Some("leftHanded");
+    let flip = left != mirrored;
+    let (triangles, triangle_corners, skipped) = triangulate(&positions, &counts, &fvi, flip);
+    if skipped > 0 {
+        warnings.push(format!(
+            "{pname}: {skipped} faces with fewer than 3 vertices skipped"
+        ));
+    }
+    if triangles.is_empty() {
+        return Err(Fault::Data(
+            "the mesh has no faces with 3 or more vertices".into(),
+        ));
+    }
+    crate::mesh::check_extent(&positions).map_err(Fault::Data)?;
+    crate::mesh::check_triangles(&positions, &triangles).map_err(Fault::Data)?;
+    let nf = counts.len();
+    let nc = fvi.len();
+
+    // Normals.
+    let normals_src = match primvar3(prim, "primvars:normals")? {
+        Some(x) => Some(("primvars:normals", x)),
+        None => primvar3(prim, "normals")?.map(|(v, i)| {
+            // `normals` is not a primvar: its fallback interpolation is vertex.
+            let i = metadata_token(prim, "normals", "interpolation")
+                .map(|_| i)
+                .unwrap_or_else(|| "vertex".into());
+            ("normals", (v, i))
+        }),
+    };
+    let xf_n = |n: &[f64; 3]| -> [f32; 3] {
+        let v = normal_m * DVec3::from(*n);
+        let v = if left { -v } else { v };
+        v.as_vec3().to_array()
+    };
+    let mut normals = MeshNormals::None;
+    if let Some((name, (vals, interp))) = normals_src {
+        let n = vals.len();
+        normals = match (interp.as_str(), n) {
+            ("vertex" | "varying", n) if n == np => {
+                MeshNormals::Vertex(vals.iter().map(xf_n).collect())
+            }
+            ("faceVarying", n) if n == nc => MeshNormals::Corner(vals.iter().map(xf_n).collect()),
+            ("uniform", n) if n == nf => {
+                let mut c = Vec::with_capacity(nc);
+                for (f, &k) in counts.iter().enumerate() {
+                    c.extend(std::iter::repeat_n(xf_n(&vals[f]), k as usize));
+                }
+                MeshNormals::Corner(c)
+            }
+            _ => {
+                warnings.push(format!(
+                    "{pname}: {name} has {n} values with interpolation {interp} ({np} points, {nf} faces, {nc} face-vertices): ignored, normals computed"
+                ));
+                MeshNormals::None
+            }
+        };
+        let bad = match &normals {
+            MeshNormals::Vertex(v) | MeshNormals::Corner(v) => v
+                .iter()
+                .any(|n| n.iter().any(|c| !c.is_finite()) || n.iter().all(|&c| c == 0.0)),
+            MeshNormals::None => false,
+        };
+        if bad {
+            warnings.push(format!(
+                "{pname}: {name} has zero or non-finite normals: ignored, normals computed"
+            ));
+            normals = MeshNormals::None;
+        }
+    }
+
+    // displayColor.
+    let mut albedo = MeshAlbedo::None;
+    if let Some((vals, interp)) = primvar3(prim, "primvars:displayColor")? {
+        let mut clamped = 0usize;
+        let vals: Vec<[f64; 3]> = vals
+            .iter()
+            .map(|c| {
+                c.map(|x| {
+                    let y = if x.is_finite() {
+                        x.clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    clamped += (y != x) as usize;
+                    y
+                })
+            })
+            .collect();
+        if clamped > 0 {
+            warnings.push(format!(
+                "{pname}: {clamped} displayColor channels clamped to [0, 1]"
+            ));
+        }
+        let n = vals.len();
+        albedo = match (interp.as_str(), n) {
+            ("constant", 1..) => MeshAlbedo::Constant(vals[0]),
+            ("uniform", n) if n == nf => MeshAlbedo::Face(vals),
+            ("vertex" | "varying", n) if n == np => MeshAlbedo::Vertex(vals),
+            ("faceVarying", n) if n == nc => {
+                let mut out = Vec::with_capacity(nf);
+                let mut o = 0usize;
+                for &k in &counts {
+                    let k = k as usize;
+                    let mut s = [0.0; 3];
+                    for c in &vals[o..o + k] {
+                        for j in 0..3 {
+                            s[j] += c[j];
+                        }
+                    }
+                    out.push(if k > 0 {
+                        s.map(|x| (x / k as f64).clamp(0.0, 1.0))
+                    } else {
+                        [0.0; 3]
+                    });
+                    o += k;
+                }
+                MeshAlbedo::Face(out)
+            }
+            _ => {
+                warnings.push(format!(
+                    "{pname}: primvars:displayColor has {n} values with interpolation {interp}: ignored, --albedo used"
+                ));
+                MeshAlbedo::None
+            }
+        };
+    }
+    Ok(SourceMesh {
+        path: pname,
+        positions,
+        face_vertex_counts: counts,
+        face_vertex_indices: fvi,
+        triangles,
+        triangle_corners,
+        normals,
+        albedo,
+        instance_proxy: false,
+    })
+}
+
+fn metadata_uniform(prim: &usd::Prim, name: &str) -> Option<String> {
+    prim.attribute(name)
+        .get::<sdf::Value>()
+        .ok()
+        .flatten()
+        .and_then(|v| v.try_as_token().map(|t| t.as_str().to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::read_scene;
+    use super::*;
+    use crate::mesh::triangulate::tests::{assert_tiles, ARROW, L_SHAPE};
+
+    const STAGE: &str = r#"#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+def Xform "World"
+{
+    double3 xformOp:translate = (10, 0, 0)
+    float xformOp:rotateZ = 90
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateZ"]
+
+    def Mesh "Quad"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+        normal3f[] primvars:normals = [(1, 0, 0), (0, 0, 1)] (
+            interpolation = "faceVarying"
+        )
+        int[] primvars:normals:indices = [0, 1, 1, 1]
+        color3f[] primvars:displayColor = [(0.5, 2, 0.25)] (
+            interpolation = "uniform"
+        )
+    }
+}
+def Mesh "Outside"
+{
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+}
+"#;
+
+    #[test]
+    fn usda_transforms_indexed_facevarying_normals_and_colour() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("s.usda");
+        std::fs::write(&p, STAGE).unwrap();
+        let s = read_scene(&p, None).unwrap();
+        // Only the default prim's subtree.
+        assert_eq!(s.meshes.len(), 1);
+        assert_eq!(
+            (
+                s.up_axis.as_str(),
+                s.meters_per_unit,
+                s.default_prim.as_deref()
+            ),
+            ("Z", 1.0, Some("World"))
+        );
+        let m = &s.meshes[0];
+        assert_eq!(m.path, "/World/Quad");
+        // rotateZ 90 then translate: (1, 0, 0) -> (0, 1, 0) -> (10, 1, 0). f32 rounding of cos 90.
+        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+        assert!(
+            close(m.positions[1], [10.0, 1.0, 0.0]),
+            "{:?}",
+            m.positions[1]
+        );
+        assert_eq!(m.triangles.len(), 2);
+        assert_eq!(m.triangle_corners, vec![[0, 1, 2], [0, 2, 3]]);
+        match &m.normals {
+            MeshNormals::Corner(n) => {
+                assert!(close(n[0], [0.0, 1.0, 0.0]), "{:?}", n[0]); // +x rotated to +y
+                assert!(close(n[3], [0.0, 0.0, 1.0]), "{:?}", n[3]);
+            }
+            other => panic!("{other:?}"),
+        }
+        // Clamped to [0, 1], with a warning.
+        assert_eq!(m.albedo, MeshAlbedo::Face(vec![[0.5, 1.0, 0.25]]));
+        assert!(
+            s.warnings.iter().any(|w| w.contains("clamped")),
+            "{:?}",
+            s.warnings
+        );
+        // --prim selects another subtree; a missing prim is an input error.
+        let s = read_scene(&p, Some("/Outside")).unwrap();
+        assert_eq!(s.meshes[0].path, "/Outside");
+        let e = read_scene(&p, Some("/Nope")).unwrap_err();
+        assert!(
+            matches!(e, IoError::Input { .. }) && e.to_string().contains("no prim"),
+            "{e}"
+        );
+        // Faults in the data are data errors naming the prim.
+        std::fs::write(&p, STAGE.replace("[0, 1, 2, 3]", "[0, 1, 2, 9]")).unwrap();
+        let e = read_scene(&p, None).unwrap_err();
+        assert!(
+            matches!(e, IoError::Data { .. })
+                && e.to_string()
+                    .contains("/World/Quad: faceVertexIndices[3] = 9"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn concave_faces_are_ear_clipped() {
+        for poly in [&L_SHAPE[..], &ARROW[..]] {
+            let pts: Vec<String> = poly
+                .iter()
+                .map(|p| format!("({}, {}, {})", p[0], p[1], p[2]))
+                .collect();
+            let idx: Vec<String> = (0..poly.len()).map(|i| i.to_string()).collect();
+            let text = format!(
+                "#usda 1.0\ndef Mesh \"M\"\n{{\n    int[] faceVertexCounts = [{}]\n    \
+                 int[] faceVertexIndices = [{}]\n    point3f[] points = [{}]\n}}\n",
+                poly.len(),
+                idx.join(", "),
+                pts.join(", ")
+            );
+            let d = tempfile::tempdir().unwrap();
+            let p = d.path().join("c.usda");
+            std::fs::write(&p, text).unwrap();
+            let s = read_scene(&p, None).unwrap();
+            let m = &s.meshes[0];
+            assert_tiles(poly, &m.positions, &m.triangles);
+            assert_eq!(m.triangle_corners, m.triangles);
+        }
+    }
+}
