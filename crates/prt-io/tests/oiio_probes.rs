@@ -56,6 +56,8 @@ fn decode_rgbe(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
         let b = &bytes[pos..];
         if b[0] == 2 && b[1] == 2 && (usize::from(b[2]) << 8 | usize::from(b[3])) == w {
             pos += 4;
+            // One run-length pass per component, over the whole scanline.
+            #[allow(clippy::needless_range_loop)]
             for ch in 0..4 {
                 let mut x = 0;
                 while x < w {
@@ -346,7 +348,7 @@ fn forged_huge_header_is_rejected_before_allocation() {
         msg.contains("exceeds the limit") || msg.contains("1000000"),
         "{msg}"
     );
-    assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS);
+    const { assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS) };
 }
 
 #[test]

@@ -363,7 +363,8 @@ mod tests {
         // A 2x3 image (W = 2 < 8: always flat), texel (x, y) = (x + 1, y + 1, 0) at e = 136.
         let value = |x: usize, y: usize| [(x + 1) as f32, (y + 1) as f32, 0.0];
         // Every orientation: the stored order, as (x, y) for each stored texel.
-        let cases: [(&str, Box<dyn Fn(usize, usize) -> (usize, usize)>); 8] = [
+        type StoredToXy = Box<dyn Fn(usize, usize) -> (usize, usize)>;
+        let cases: [(&str, StoredToXy); 8] = [
             ("-Y 3 +X 2", Box::new(|s, p| (p, s))),
             ("-Y 3 -X 2", Box::new(|s, p| (1 - p, s))),
             ("+Y 3 +X 2", Box::new(|s, p| (p, 2 - s))),

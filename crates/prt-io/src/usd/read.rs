@@ -4,7 +4,7 @@
 //! with their interpolations. Called by [`super::read_scene`] after [`super::guard`]'s checks,
 //! under [`crate::guarded`].
 
-use super::attr::{input, ints, metadata_token, primvar3, value, vec3s, Fault};
+use super::attr::{ints, metadata_token, primvar3, value, vec3s, Fault};
 use super::xform::world_transform;
 use super::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
 use crate::mesh::triangulate::triangulate;
