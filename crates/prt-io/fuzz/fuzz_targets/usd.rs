@@ -6,6 +6,9 @@
 use std::io::Write;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    // libfuzzer-sys aborts on every panic through its hook; a panic `guarded` reports as an
+    // input error is not a finding: install the hook that silences those (once).
+    prt_io::install_quiet_panic_hook();
     let Some((&sel, body)) = data.split_first() else { return };
     let ext = ["usda", "usdc", "usdz"][sel as usize % 3];
     let Ok(mut f) = tempfile::Builder::new().suffix(&format!(".{ext}")).tempfile() else { return };
