@@ -10,9 +10,9 @@ use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, Bounces, SampleCount, T
 use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{expansion, project};
 use prt_core::tracer::{ObvhsTracer, Tracer};
+use prt_io::asset;
 use prt_io::output::write_atomic;
 use prt_io::probe::{self, BadPixels};
-use prt_io::asset;
 use prt_io::usd::{self, write as usd_write};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -357,7 +357,9 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
 
     // Scene (every mesh merged: they shadow each other) and tracer.
     if a.prim.is_some() && asset_path.is_file() && !usd::is_usd_path(&asset_path) {
-        return Err(prt_io::IoError::input(&asset_path, "--prim applies to USD assets only").into());
+        return Err(
+            prt_io::IoError::input(&asset_path, "--prim applies to USD assets only").into(),
+        );
     }
     let scene_in = usd::read_scene(&asset_path, a.prim.as_deref())?;
     for w in &scene_in.warnings {
