@@ -360,10 +360,9 @@ def Xform "World"
             assert!(t.iter().all(|&c| close(c, [0., -1., 0.])), "{t:?}");
         }
         // One prim has per-face colour: per-face albedo for all, the default for the triangle.
-        assert_eq!(
-            mesh.albedo(),
-            &Albedo::PerFace(vec![[0.5; 3], [0.2, 0.4, 0.6], [0.2, 0.4, 0.6]])
-        );
+        // (color3f: the f32 values, widened.)
+        let quad = [0.2f32, 0.4, 0.6].map(f64::from);
+        assert_eq!(mesh.albedo(), &Albedo::PerFace(vec![[0.5; 3], quad, quad]));
     }
 
     #[test]
