@@ -3,8 +3,10 @@
 //! PNG written by the `png` crate, and the `exr` crate for OpenEXR.
 #![cfg(feature = "oiio")]
 
-use prt_io::probe::{read_exr, read_probe, MAX_TEXELS};
-use prt_io::{oiio, IoError};
+use prt_io::probe::exr::read_exr;
+use prt_io::probe::oiio;
+use prt_io::probe::{read_probe, MAX_TEXELS};
+use prt_io::IoError;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -54,6 +56,8 @@ fn decode_rgbe(bytes: &[u8]) -> (usize, usize, Vec<[f32; 3]>) {
         let b = &bytes[pos..];
         if b[0] == 2 && b[1] == 2 && (usize::from(b[2]) << 8 | usize::from(b[3])) == w {
             pos += 4;
+            // One run-length pass per component, over the whole scanline.
+            #[allow(clippy::needless_range_loop)]
             for ch in 0..4 {
                 let mut x = 0;
                 while x < w {
@@ -344,7 +348,7 @@ fn forged_huge_header_is_rejected_before_allocation() {
         msg.contains("exceeds the limit") || msg.contains("1000000"),
         "{msg}"
     );
-    assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS);
+    const { assert!(1_000_000u64 * 1_000_000 > MAX_TEXELS) };
 }
 
 #[test]
@@ -353,7 +357,7 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
     for name in ["preview_studio.hdr", "preview_landscape.hdr"] {
         let p = hdr_probe(name);
         let a = read_probe(&p).unwrap();
-        let b = prt_io::probe_hdr::read_hdr(&p).unwrap();
+        let b = prt_io::probe::hdr::read_hdr(&p).unwrap();
         assert_eq!((a.width, a.height), (b.width, b.height), "{name}");
         let diff = a
             .pixels
@@ -363,7 +367,7 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
             .count();
         assert_eq!(
             diff, 0,
-            "{name}: {diff} texels differ between OpenImageIO and probe_hdr"
+            "{name}: {diff} texels differ between OpenImageIO and probe::hdr"
         );
     }
 }

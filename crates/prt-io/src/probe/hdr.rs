@@ -22,7 +22,7 @@
 //! bytes the file holds (a scanline takes at least `8 * ceil(W / 127)` bytes) before any pixel
 //! buffer is allocated, so a forged header cannot exhaust memory; every run is bounds-checked.
 
-use crate::probe::{Image, MAX_TEXELS};
+use super::{Image, MAX_TEXELS};
 use crate::IoError;
 use std::path::Path;
 
@@ -363,7 +363,8 @@ mod tests {
         // A 2x3 image (W = 2 < 8: always flat), texel (x, y) = (x + 1, y + 1, 0) at e = 136.
         let value = |x: usize, y: usize| [(x + 1) as f32, (y + 1) as f32, 0.0];
         // Every orientation: the stored order, as (x, y) for each stored texel.
-        let cases: [(&str, Box<dyn Fn(usize, usize) -> (usize, usize)>); 8] = [
+        type StoredToXy = Box<dyn Fn(usize, usize) -> (usize, usize)>;
+        let cases: [(&str, StoredToXy); 8] = [
             ("-Y 3 +X 2", Box::new(|s, p| (p, s))),
             ("-Y 3 -X 2", Box::new(|s, p| (1 - p, s))),
             ("+Y 3 +X 2", Box::new(|s, p| (p, 2 - s))),
