@@ -376,7 +376,10 @@ fn equal_t_ties_go_to_the_smaller_id() {
     // the same t for both) and a third one sharing their diagonal: prt-core's rule, the smaller
     // input id wins, whichever order the BVH visits them in (500 such groups, so they land in
     // different leaf layouts; three build qualities). All hits are at t = 1 exactly (dyadic
-    // inputs, axis-aligned rays), so these are true ties.
+    // inputs, axis-aligned rays), so these are true ties. The watertight kernel (our arithmetic)
+    // returns t = 1 exactly; Embree's own kernel rounds t in an ISA-dependent way (see below),
+    // but the coincident copies get the same t from the same instructions, so which id wins is
+    // asserted exactly for both kernels.
     let mut p: Vec<[f32; 3]> = Vec::new();
     let mut idx: Vec<[u32; 3]> = Vec::new();
     let mut expect = Vec::new();
@@ -423,7 +426,21 @@ fn equal_t_ties_go_to_the_smaller_id() {
                     let h = h
                         .unwrap_or_else(|| panic!("{kernel:?} {quality:?} {mode:?}: {r:?} missed"));
                     assert_eq!(h.tri, *id, "{kernel:?} {quality:?} {mode:?}: {r:?}");
-                    assert_eq!(h.t, 1.0, "{kernel:?}: {r:?}");
+                    match kernel {
+                        // Our own f32 arithmetic (prt-core's watertight test): t = 1 exactly.
+                        Kernel::Watertight => assert_eq!(h.t, 1.0, "{kernel:?}: {r:?}"),
+                        // Embree's Pluecker test divides by the determinant through its `rcp`:
+                        // a hardware reciprocal estimate (12 or 14 bits, by ISA) refined by one
+                        // Newton step (fused or not, by ISA), then a product. That is accurate to
+                        // ~2^-22 relative, i.e. about two f32 ulps, and which value comes out
+                        // depends on the code path Embree dispatches to on this CPU (0.99999994
+                        // on AMD EPYC, 1.0 elsewhere). Bound: 4 ulps of 1 (4 f32::EPSILON).
+                        Kernel::Embree => assert!(
+                            (h.t - 1.0).abs() <= 4.0 * f32::EPSILON,
+                            "{kernel:?}: t {} not within 4 ulps of 1: {r:?}",
+                            h.t
+                        ),
+                    }
                     assert_eq!(o.intersect(r).map(|h| h.tri), Some(*id), "obvhs: {r:?}");
                 }
             }
