@@ -26,7 +26,9 @@ use glam::{DVec3, Vec3};
 use prt_core::bake::{Albedo, Bake, BakeMesh, BakeOutput, BakeSettings, Normals, SampleCount};
 use prt_core::tracer::robust::{geometric_normal, spawn_ray_from_triangle};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
-use prt_embree::{denormals, BatchMode, EmbreeTracer, Kernel};
+use prt_embree::denormals::FlushDenormals;
+use prt_embree::{BatchMode, EmbreeTracer, Kernel};
+use prt_test_support::Rng;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -34,21 +36,12 @@ use std::time::Instant;
 
 const BATCH: usize = 32;
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sphere(&mut self) -> DVec3 {
-        let z = 1.0 - 2.0 * self.next();
-        let ph = 2.0 * std::f64::consts::PI * self.next();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * ph.cos(), r * ph.sin(), z)
-    }
+/// Uniform on the unit sphere: `z = 1 - 2 u1`, `φ = 2π u2`.
+fn sphere(g: &mut Rng) -> DVec3 {
+    let z = 1.0 - 2.0 * g.f64();
+    let ph = 2.0 * std::f64::consts::PI * g.f64();
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    DVec3::new(r * ph.cos(), r * ph.sin(), z)
 }
 
 /// Two-pass 4-1 midpoint split, `levels` times (shared edges share their midpoint: watertight).
@@ -187,11 +180,11 @@ fn closest_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
     (0..n)
         .map(|_| {
             let o = c + e * Vec3::new(
-                g.next() as f32 * 2.0 - 1.0,
-                g.next() as f32 * 2.0 - 1.0,
-                g.next() as f32 * 2.0 - 1.0,
+                g.f64() as f32 * 2.0 - 1.0,
+                g.f64() as f32 * 2.0 - 1.0,
+                g.f64() as f32 * 2.0 - 1.0,
             );
-            Ray::new(o, g.sphere().as_vec3())
+            Ray::new(o, sphere(g).as_vec3())
         })
         .collect()
 }
@@ -199,19 +192,19 @@ fn closest_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
 fn occlusion_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
     let mut out = Vec::with_capacity(n);
     while out.len() < n {
-        let k = (g.next() * tris.indices.len() as f64) as usize;
+        let k = (g.f64() * tris.indices.len() as f64) as usize;
         let p = tris.indices[k].map(|i| Vec3::from(tris.positions[i as usize]));
         let Some(nrm) = geometric_normal(&p) else {
             continue;
         };
-        let (mut u, mut v) = (g.next() as f32, g.next() as f32);
+        let (mut u, mut v) = (g.f64() as f32, g.f64() as f32);
         if u + v > 1.0 {
             (u, v) = (1.0 - u, 1.0 - v);
         }
         let nd = nrm.as_dvec3();
         for _ in 0..BATCH {
             // Cosine-distributed about the normal: normalise(n + uniform sphere).
-            let d = (nd + g.sphere()).normalize_or_zero();
+            let d = (nd + sphere(g)).normalize_or_zero();
             if let Some(r) = spawn_ray_from_triangle(&p, u, v, d.as_vec3()) {
                 out.push(r);
             }
@@ -260,7 +253,7 @@ fn compare_mesh(
     };
     let o = ObvhsTracer::build(tris).expect("obvhs build");
     let mut e = EmbreeTracer::build_kernel(tris, kernel).expect("embree build");
-    let mut g = Rng(0xC0FFEE);
+    let mut g = Rng::new(0xC0FFEE);
     let cr = closest_rays(&tris, nrays, &mut g);
     let orays = occlusion_rays(&tris, nrays, &mut g);
     let n = nrays;
@@ -330,8 +323,9 @@ fn compare_mesh(
     // Raw harness: the same rays, pre-converted, straight into rtcOccluded1.
     let raw: Vec<sys::RTCRay> = orays.iter().map(to_rtc).collect();
     let scene = e.raw_scene();
-    denormals::ensure_thread();
     let raw_pass = || {
+        // The raw loop calls Embree directly: FTZ/DAZ as Embree asks, as the tracer does.
+        let _mode = FlushDenormals::enter();
         let mut ctx = sys::rtc_intersect_context();
         let mut hits = 0usize;
         for r in &raw {

@@ -13,7 +13,9 @@
 //!   for bit). [`Kernel::Embree`]: Embree's robust triangles, faster, but they lose a few rays in
 //!   10^4 aimed exactly at a vertex. Both report equal-`t` ties as the smaller triangle id.
 //! - [`denormals`]: Embree wants flush-to-zero and denormals-are-zero on every thread that
-//!   traces; the tracer sets both once per thread, lazily, before its first Embree call.
+//!   traces; the tracer sets both for the duration of each query and batch and then restores
+//!   the caller's MXCSR. Raw-API callers opt in with
+//!   [`set_flush_denormals_on_this_thread`](denormals::set_flush_denormals_on_this_thread).
 //!
 //! `unsafe` lives here and in `embree3-sys` only; every block states why it is sound.
 

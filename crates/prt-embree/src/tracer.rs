@@ -1,6 +1,6 @@
 //! [`Tracer`] on Embree.
 
-use crate::denormals;
+use crate::denormals::FlushDenormals;
 use crate::device::{Device, EmbreeError};
 use crate::kernel::Kernel;
 use crate::scene::{BuildQuality, Scene, TriangleGeometry};
@@ -13,9 +13,9 @@ use std::time::{Duration, Instant};
 /// How [`EmbreeTracer`]'s batch calls reach Embree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BatchMode {
-    /// One `rtcIntersect1`/`rtcOccluded1` per ray. The default: measured fastest here on both
-    /// the bake-like occlusion rays (32 cosine rays per origin) and incoherent closest-hit rays
-    /// (docs/tracer-compare: streams 0.4-0.9x, packets 0.9-1.0x of single rays).
+    /// One `rtcIntersect1`/`rtcOccluded1` per ray. The default: measured fastest on both the
+    /// bake-like occlusion rays (32 cosine rays per origin) and incoherent closest-hit rays
+    /// (figures in docs/tracer-compare, from `examples/compare.rs`).
     #[default]
     Single,
     /// `rtcIntersect1M`/`rtcOccluded1M` over chunks of `STREAM_CHUNK` (64) rays, flagged coherent
@@ -65,8 +65,8 @@ fn tracer_error(e: EmbreeError) -> TracerError {
 /// Written as three 16-byte stores: Embree reads the ray back with 16-byte loads
 /// (`org`+`tnear`, `dir`+`time`, `tfar`..`flags`), and a wide load from several narrower stores
 /// cannot be store-forwarded (a stall of ~10+ cycles per load on x86). Field by field, that
-/// measured 6-8% of `rtcOccluded1` throughput on the cow mesh; with these stores the conversion is
-/// within noise of copying pre-built rays.
+/// cost a measurable share of `rtcOccluded1` throughput; with these stores the conversion is
+/// within noise of copying pre-built rays (`examples/compare.rs`, "Tracer/raw").
 #[inline(always)]
 fn rtc_ray(ray: &Ray) -> sys::RTCRay {
     #[cfg(target_arch = "x86_64")]
@@ -153,7 +153,7 @@ impl EmbreeTracer {
         kernel: Kernel,
     ) -> Result<Self, TracerError> {
         let start = Instant::now();
-        denormals::ensure_thread();
+        let _mode = FlushDenormals::enter();
         let (valid, report) = validate_triangles(&tris);
         if valid.is_empty() {
             return Ok(EmbreeTracer {
@@ -235,7 +235,8 @@ impl EmbreeTracer {
         })
     }
 
-    /// One `rtcIntersect1`: the per-ray work of the single-ray paths (FTZ already set).
+    /// One `rtcIntersect1`: the per-ray work of the single-ray paths (inside a [`FlushDenormals`]
+    /// scope).
     #[inline(always)]
     fn intersect1(
         &self,
@@ -318,7 +319,8 @@ impl EmbreeTracer {
     }
 }
 
-/// One `rtcOccluded1`: the per-ray work of the single-ray paths (FTZ already set).
+/// One `rtcOccluded1`: the per-ray work of the single-ray paths (inside a [`FlushDenormals`]
+/// scope).
 #[inline(always)]
 fn occluded1(scene: &Scene, ctx: &mut sys::RTCIntersectContext, ray: &Ray) -> bool {
     if !is_traceable(ray) {
@@ -391,7 +393,7 @@ impl Tracer for EmbreeTracer {
 
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let scene = self.scene.as_ref()?;
-        denormals::ensure_thread();
+        let _mode = FlushDenormals::enter();
         self.intersect1(scene, &mut sys::rtc_intersect_context(), ray)
     }
 
@@ -399,7 +401,7 @@ impl Tracer for EmbreeTracer {
         let Some(scene) = self.scene.as_ref() else {
             return false;
         };
-        denormals::ensure_thread();
+        let _mode = FlushDenormals::enter();
         occluded1(scene, &mut sys::rtc_intersect_context(), ray)
     }
 
@@ -413,10 +415,10 @@ impl Tracer for EmbreeTracer {
             out.fill(None);
             return;
         };
-        denormals::ensure_thread();
+        let _mode = FlushDenormals::enter();
         match self.mode {
             BatchMode::Single => {
-                // One context and one FTZ check per batch, not per ray.
+                // One context and one FTZ/DAZ scope per batch, not per ray.
                 let mut ctx = sys::rtc_intersect_context();
                 for (r, o) in rays.iter().zip(out.iter_mut()) {
                     *o = self.intersect1(scene, &mut ctx, r);
@@ -436,7 +438,7 @@ impl Tracer for EmbreeTracer {
             out.fill(false);
             return;
         };
-        denormals::ensure_thread();
+        let _mode = FlushDenormals::enter();
         match self.mode {
             BatchMode::Single => {
                 let mut ctx = sys::rtc_intersect_context();
@@ -605,6 +607,33 @@ mod tests {
             ..r
         });
         assert_eq!((q.tnear, q.tfar), (0.5, f32::INFINITY));
+    }
+
+    #[test]
+    fn queries_leave_the_callers_mxcsr_unchanged() {
+        use crate::denormals::{mxcsr, MXCSR_DAZ, MXCSR_FTZ};
+        std::thread::spawn(|| {
+            let before = mxcsr();
+            assert_eq!(
+                before & (MXCSR_FTZ | MXCSR_DAZ),
+                0,
+                "a fresh thread starts IEEE"
+            );
+            let (p, i) = quad();
+            let t = EmbreeTracer::build(Triangles {
+                positions: &p,
+                indices: &i,
+            })
+            .unwrap();
+            let r = Ray::new(Vec3::new(0.25, 0.75, 2.0), -Vec3::Z);
+            assert!(t.intersect(&r).is_some() && t.occluded(&r));
+            let (mut h, mut o) = ([None; 2], [false; 2]);
+            t.intersect_batch(&[r, r], &mut h);
+            t.occluded_batch(&[r, r], &mut o);
+            assert_eq!(mxcsr(), before);
+        })
+        .join()
+        .unwrap();
     }
 
     #[test]

@@ -6,6 +6,7 @@ use prt_core::bake::scenes::{self, polygon_form_factor};
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, TransferKind};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
 use prt_embree::{BatchMode, BuildQuality, EmbreeTracer, Kernel};
+use prt_test_support::Rng;
 use rayon::prelude::*;
 
 const SQRT_4PI: f64 = 3.5449077018110318;
@@ -176,18 +177,6 @@ fn icosphere(k: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     (v.iter().map(|p| p.as_vec3().to_array()).collect(), f)
 }
 
-/// SplitMix64 in [0, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[test]
 fn closed_icosphere_does_not_leak() {
     // 10^6 rays from points inside a closed icosphere (1280 triangles), aimed exactly at its
@@ -205,17 +194,17 @@ fn closed_icosphere_does_not_leak() {
     let rays: Vec<Ray> = (0..n)
         .into_par_iter()
         .map(|k| {
-            let mut g = Rng((k as u64).wrapping_mul(0x1234_5678_9abc));
+            let mut g = Rng::new((k as u64).wrapping_mul(0x1234_5678_9abc));
             let o = Vec3::new(
-                g.next() as f32 - 0.5,
-                g.next() as f32 - 0.5,
-                g.next() as f32 - 0.5,
+                g.f64() as f32 - 0.5,
+                g.f64() as f32 - 0.5,
+                g.f64() as f32 - 0.5,
             ) * 0.8;
             let target = if k % 2 == 0 {
-                Vec3::from(p[(g.next() * p.len() as f64) as usize])
+                Vec3::from(p[(g.f64() * p.len() as f64) as usize])
             } else {
-                let (a, b) = edges[(g.next() * edges.len() as f64) as usize];
-                let s = g.next() as f32;
+                let (a, b) = edges[(g.f64() * edges.len() as f64) as usize];
+                let s = g.f64() as f32;
                 Vec3::from(p[a as usize]) * (1.0 - s) + Vec3::from(p[b as usize]) * s
             };
             Ray::new(o, target - o)
@@ -308,15 +297,15 @@ fn watertight_kernel_hits_are_bit_identical_to_obvhs() {
     };
     let o = ObvhsTracer::build(tris).unwrap();
     let mut e = EmbreeTracer::build(tris).unwrap();
-    let mut g = Rng(11);
+    let mut g = Rng::new(11);
     let n = 200_000;
     let rays: Vec<Ray> = (0..n)
         .map(|k| {
-            let s = |g: &mut Rng| g.next() as f32 * 2.0 - 1.0;
+            let s = |g: &mut Rng| g.f64() as f32 * 2.0 - 1.0;
             let dir = Vec3::new(s(&mut g), s(&mut g), s(&mut g)).normalize_or(Vec3::Z);
             let org = -3.0 * dir + 0.5 * Vec3::new(s(&mut g), s(&mut g), s(&mut g));
             let target = if k % 2 == 0 {
-                Vec3::from(p[(g.next() * p.len() as f64) as usize])
+                Vec3::from(p[(g.f64() * p.len() as f64) as usize])
             } else {
                 Vec3::new(s(&mut g), s(&mut g), s(&mut g))
             };
@@ -383,7 +372,7 @@ fn equal_t_ties_go_to_the_smaller_id() {
     let mut p: Vec<[f32; 3]> = Vec::new();
     let mut idx: Vec<[u32; 3]> = Vec::new();
     let mut expect = Vec::new();
-    let mut g = Rng(3);
+    let mut g = Rng::new(3);
     for k in 0..500u32 {
         let (x, y) = ((k % 25) as f32 * 2.0, (k / 25) as f32 * 2.0);
         let b = p.len() as u32;
@@ -398,8 +387,8 @@ fn equal_t_ties_go_to_the_smaller_id() {
         let first = idx.len() as u32;
         idx.extend([t0, t0, t1]);
         let q = Vec3::new(
-            x + 0.25 + 0.5 * g.next() as f32,
-            y + 0.1 * g.next() as f32,
+            x + 0.25 + 0.5 * g.f64() as f32,
+            y + 0.1 * g.f64() as f32,
             1.0,
         );
         expect.push((Ray::new(q, -Vec3::Z), first)); // inside t0 only: the smaller copy
@@ -537,18 +526,18 @@ fn random_mesh_hits_match_obvhs() {
     // rounding (fraction < 1e-4), hit distances agree to 1e-5 (scene size 1, plus 1e-5 relative)
     // and (u, v) to 1e-3, and to 1e-5 on all but 1e-3 of the rays (f32 kernels on coordinates of size 1:
     // ~1e-6 each, more for grazing rays).
-    let mut g = Rng(7);
+    let mut g = Rng::new(7);
     let mut p = Vec::new();
     let mut i = Vec::new();
     for k in 0..4000u32 {
-        let c = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32);
+        let c = Vec3::new(g.f64() as f32, g.f64() as f32, g.f64() as f32);
         for _ in 0..3 {
             p.push(
                 (c + 0.1
                     * Vec3::new(
-                        g.next() as f32 - 0.5,
-                        g.next() as f32 - 0.5,
-                        g.next() as f32 - 0.5,
+                        g.f64() as f32 - 0.5,
+                        g.f64() as f32 - 0.5,
+                        g.f64() as f32 - 0.5,
                     ))
                 .to_array(),
             );
@@ -563,8 +552,8 @@ fn random_mesh_hits_match_obvhs() {
     let n = 200_000;
     let rays: Vec<Ray> = (0..n)
         .map(|_| {
-            let a = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32) * 1.4 - 0.2;
-            let b = Vec3::new(g.next() as f32, g.next() as f32, g.next() as f32);
+            let a = Vec3::new(g.f64() as f32, g.f64() as f32, g.f64() as f32) * 1.4 - 0.2;
+            let b = Vec3::new(g.f64() as f32, g.f64() as f32, g.f64() as f32);
             Ray::new(a, b - a)
         })
         .collect();
