@@ -1,60 +1,23 @@
 //! End-to-end tests of `prtbake bake` and `prtbake converge`: generated OBJ/OFF scenes and the
 //! shipped cow in, JSON/CSV/PNG and exit codes out.
 
+use prt_test_support::cli::{asset, f64s, json_file, listing, uv_sphere_off, write_exr, Bin};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
-
-fn asset(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/assets")
-        .join(p)
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 /// A constant 512 x 256 lat-long probe of radiance 1: its SH is `c00 = sqrt(4π)` to 1e-12, the
 /// rest the midpoint rule's O(h²) noise, ~2.5e-5 (see cli_project.rs).
 fn white_probe(dir: &Path) -> PathBuf {
-    use exr::prelude::*;
     let p = dir.join("white.exr");
-    write_rgb_file(&p, 512, 256, |_, _| (1.0f32, 1.0f32, 1.0f32)).unwrap();
+    write_exr(&p, 512, 256, |_, _| [1.0; 3]);
     p
 }
 
 /// A UV sphere (convex, outward winding) as OFF.
 fn sphere_off(dir: &Path, seg: usize, rings: usize) -> PathBuf {
-    let mut v = vec![[0.0, 0.0, 1.0]];
-    for r in 1..rings {
-        let th = std::f64::consts::PI * r as f64 / rings as f64;
-        for s in 0..seg {
-            let ph = 2.0 * std::f64::consts::PI * s as f64 / seg as f64;
-            v.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
-        }
-    }
-    v.push([0.0, 0.0, -1.0]);
-    let ring = |r: usize, s: usize| 1 + (r - 1) * seg + s % seg;
-    let mut f = Vec::new();
-    for s in 0..seg {
-        f.push([0, ring(1, s), ring(1, s + 1)]);
-        f.push([v.len() - 1, ring(rings - 1, s + 1), ring(rings - 1, s)]);
-    }
-    for r in 1..rings - 1 {
-        for s in 0..seg {
-            f.push([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1)]);
-            f.push([ring(r, s), ring(r + 1, s + 1), ring(r, s + 1)]);
-        }
-    }
-    let mut t = format!("OFF\n{} {} 0\n", v.len(), f.len());
-    for p in &v {
-        t += &format!("{} {} {}\n", p[0], p[1], p[2]);
-    }
-    for q in &f {
-        t += &format!("3 {} {} {}\n", q[0], q[1], q[2]);
-    }
     let p = dir.join("sphere.off");
-    std::fs::write(&p, t).unwrap();
+    std::fs::write(&p, uv_sphere_off(seg, rings)).unwrap();
     p
 }
 
@@ -103,30 +66,14 @@ fn open_box_obj(dir: &Path, n: usize, extra: &str) -> PathBuf {
     p
 }
 
-fn ok_json(out: &Output, path: &Path) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&std::fs::read(path).unwrap()).expect("valid JSON")
-}
-
-fn f64s(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
 #[test]
 fn convex_sphere_traces_nothing_and_equals_unshadowed() {
     let d = tempfile::tempdir().unwrap();
     let (mesh, probe) = (sphere_off(d.path(), 24, 12), white_probe(d.path()));
     let run = |kind: &str, out: &str| {
         let o = d.path().join(out);
-        let r = bin()
+        let r = PRTBAKE
+            .cmd()
             .arg("bake")
             .arg(&mesh)
             .arg("--probe")
@@ -135,7 +82,7 @@ fn convex_sphere_traces_nothing_and_equals_unshadowed() {
             .arg(&o)
             .output()
             .unwrap();
-        ok_json(&r, &o)
+        json_file(&r, &o)
     };
     let ir = run("interreflected", "ir.json");
     let un = run("unshadowed", "un.json");
@@ -160,7 +107,8 @@ fn cow_result_layout_determinism_and_threads() {
     let cow = asset("meshes/cow.off");
     let bake = |out: &str, seed: &str, threads: &str| {
         let o = d.path().join(out);
-        let r = bin()
+        let r = PRTBAKE
+            .cmd()
             .env("RAYON_NUM_THREADS", threads)
             .arg("bake")
             .arg(&cow)
@@ -265,7 +213,8 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         (write("ok2.off", tri), d.path().to_path_buf(), 5),
     ];
     for (mesh, out, code) in cases {
-        let r = bin()
+        let r = PRTBAKE
+            .cmd()
             .arg("bake")
             .arg(&mesh)
             .arg("--probe")
@@ -282,13 +231,8 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         }
     }
     // Nothing but the inputs (no temporary files left behind either).
-    let mut names: Vec<String> = std::fs::read_dir(d.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    names.sort();
     assert_eq!(
-        names,
+        listing(d.path()),
         [
             "empty.off",
             "nan.off",
@@ -308,7 +252,8 @@ fn degenerate_triangles_are_counted_in_the_report() {
     let mesh = open_box_obj(d.path(), 2, "f 1 1 2\nf 1 2 3\n");
     let o = d.path().join("box.json");
     let rep = d.path().join("report.json");
-    let r = bin()
+    let r = PRTBAKE
+        .cmd()
         .arg("bake")
         .arg(&mesh)
         .arg("--probe")
@@ -328,7 +273,7 @@ fn degenerate_triangles_are_counted_in_the_report() {
         .arg(&rep)
         .output()
         .unwrap();
-    let v = ok_json(&r, &o);
+    let v = json_file(&r, &o);
     let b = &v["report"]["tracer_build"];
     assert_eq!(
         (
@@ -350,7 +295,8 @@ fn converge_error_falls_with_samples_and_files_parse() {
     let probe = white_probe(d.path());
     let mesh = open_box_obj(d.path(), 3, "");
     let prefix = d.path().join("conv");
-    let r = bin()
+    let r = PRTBAKE
+        .cmd()
         .arg("converge")
         .arg(&mesh)
         .arg("--probe")

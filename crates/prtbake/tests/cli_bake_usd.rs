@@ -1,16 +1,14 @@
 //! End-to-end tests of `prtbake bake` with USD output: output by extension, flattened stage for a
 //! non-USD mesh, usage and input errors with no partial output.
 
-use std::process::Command;
+use prt_test_support::cli::{asset, listing, Bin};
 
-fn prtbake() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
+
+/// The probe every bake here uses.
+fn probe() -> String {
+    asset("probes/studio.exr").to_str().unwrap().to_string()
 }
-
-const PROBE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../tests/assets/probes/studio.exr"
-);
 
 /// A closed tetrahedron (OFF) so that every point is traced.
 const TET: &str = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
@@ -21,12 +19,13 @@ fn off_to_flattened_usda() {
     let mesh = d.path().join("tet.off");
     std::fs::write(&mesh, TET).unwrap();
     let out = d.path().join("tet.usda");
-    let r = prtbake()
+    let r = PRTBAKE
+        .cmd()
         .args([
             "bake",
             mesh.to_str().unwrap(),
             "--probe",
-            PROBE,
+            &probe(),
             "-q",
             "--bands",
             "2",
@@ -72,12 +71,13 @@ fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     let mesh = d.path().join("tet.off");
     std::fs::write(&mesh, TET).unwrap();
     let run = |out: &str, extra: &[&str]| {
-        prtbake()
+        PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 mesh.to_str().unwrap(),
                 "--probe",
-                PROBE,
+                &probe(),
                 "-q",
                 "--samples",
                 "4",
@@ -95,11 +95,7 @@ fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     assert!(
         String::from_utf8_lossy(&r.stderr).contains("tet.off: --prim applies to USD assets only")
     );
-    let names: Vec<_> = std::fs::read_dir(d.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
-    assert_eq!(names, vec![std::ffi::OsString::from("tet.off")]);
+    assert_eq!(listing(d.path()), ["tet.off"]);
 }
 
 /// Two instances of one instanceable prototype (a downward card, half-size 1) at height 1 above
@@ -155,12 +151,13 @@ fn instanced_meshes_shadow_and_flatten_gets_their_transfer() {
     let asset = d.path().join("instanced.usda");
     std::fs::write(&asset, INSTANCED).unwrap();
     let bake = |out: &str, extra: &[&str]| {
-        let r = prtbake()
+        let r = PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 asset.to_str().unwrap(),
                 "--probe",
-                PROBE,
+                &probe(),
                 "--bands",
                 "2",
                 "--samples",

@@ -4,15 +4,11 @@
 //! output folder (no temporary file either) and leave an existing output byte-identical.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{broken, listing, Bin};
 
-fn corpus() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/broken")
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 /// Rows of the markdown table whose header starts with `first`, as trimmed cells.
 fn table(readme: &str, first: &str) -> Vec<Vec<String>> {
@@ -41,16 +37,6 @@ fn table(readme: &str, first: &str) -> Vec<Vec<String>> {
     rows
 }
 
-/// The names in a folder, sorted.
-fn listing(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    v.sort();
-    v
-}
-
 const PREVIOUS: &[u8] = b"previous output, must survive a failed run\n";
 
 /// Runs `args` (with `OUT` standing for the output path, `REPORT` for a report path) with an
@@ -66,7 +52,7 @@ fn run_one(args: &[&str], ext: &str, existing: bool, check: &dyn Fn(&Output, &st
             std::fs::write(&out, PREVIOUS).unwrap();
         }
         let before = listing(d.path());
-        let mut c = bin();
+        let mut c = PRTBAKE.cmd();
         for a in args {
             match *a {
                 "OUT" => c.arg(&out),
@@ -94,7 +80,7 @@ fn run_one(args: &[&str], ext: &str, existing: bool, check: &dyn Fn(&Output, &st
 
 #[test]
 fn every_corpus_file_fails_cleanly() {
-    let dir = corpus();
+    let dir = broken("");
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     let rows = table(&readme, "file");
     assert!(rows.len() >= 25, "manifest has {} rows", rows.len());
@@ -175,7 +161,8 @@ fn every_corpus_file_fails_cleanly() {
     // The valid counterparts succeed: the failures above are the files' faults.
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("ok.usda");
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .args([
             "bake",
             &good_mesh,
@@ -202,7 +189,7 @@ fn every_corpus_file_fails_cleanly() {
 
 #[test]
 fn output_faults_fail_cleanly() {
-    let dir = corpus();
+    let dir = broken("");
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     let rows = table(&readme, "fault");
     let find = |key: &str| -> (i32, String) {
@@ -215,7 +202,8 @@ fn output_faults_fail_cleanly() {
     let p = |n: &str| dir.join(n).to_string_lossy().into_owned();
     let (mesh, probe) = (p("good.off"), p("good.exr"));
     let run = |out: &Path| {
-        let b = bin()
+        let b = PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 &mesh,
@@ -230,7 +218,8 @@ fn output_faults_fail_cleanly() {
             .arg(out)
             .output()
             .unwrap();
-        let pr = bin()
+        let pr = PRTBAKE
+            .cmd()
             .args(["project", &probe, "-o"])
             .arg(out.with_extension("json"))
             .output()

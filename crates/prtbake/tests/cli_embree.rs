@@ -1,17 +1,13 @@
 //! `prtbake bake --tracer embree` (built with `--features embree`): the same bake as obvhs.
 #![cfg(feature = "embree")]
 
-use std::path::PathBuf;
-use std::process::Command;
+use prt_test_support::cli::{asset, Bin};
 
-fn asset(p: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(p)
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 fn bake(tracer: &str, out: &std::path::Path) -> serde_json::Value {
-    let st = Command::new(env!("CARGO_BIN_EXE_prtbake"))
+    let st = PRTBAKE
+        .cmd()
         .args([
             "bake",
             "--quiet",
@@ -24,9 +20,9 @@ fn bake(tracer: &str, out: &std::path::Path) -> serde_json::Value {
             "--convention",
             "blender",
         ])
-        .arg(asset("tests/assets/meshes/cow.off"))
+        .arg(asset("meshes/cow.off"))
         .arg("--probe")
-        .arg(asset("tests/assets/probes/courtyard.exr"))
+        .arg(asset("probes/courtyard.exr"))
         .arg("-o")
         .arg(out)
         .status()

@@ -2,15 +2,11 @@
 //! no temporary file, an existing output unchanged.
 #![cfg(unix)]
 
+use prt_test_support::cli::{asset, broken, listing, Bin};
 use std::io::BufRead;
-use std::path::Path;
 use std::process::{Command, Stdio};
 
-fn asset(p: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests")
-        .join(p)
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 #[test]
 fn interrupted_bake_leaves_nothing_behind() {
@@ -21,11 +17,12 @@ fn interrupted_bake_leaves_nothing_behind() {
         std::fs::write(&out, previous).unwrap();
         // A bake of minutes (2904 points x 2^17 samples, interreflected), interrupted as soon as
         // its plan is logged: the signal arrives while the bake runs, whatever the machine speed.
-        let mut child = Command::new(env!("CARGO_BIN_EXE_prtbake"))
+        let mut child = PRTBAKE
+            .cmd()
             .args(["--json", "bake"])
-            .arg(asset("assets/meshes/cow.off"))
+            .arg(asset("meshes/cow.off"))
             .arg("--probe")
-            .arg(asset("broken/good.exr"))
+            .arg(broken("good.exr"))
             .args(["--bands", "3", "--samples", "131072", "-o"])
             .arg(&out)
             .arg("--report")
@@ -61,11 +58,7 @@ fn interrupted_bake_leaves_nothing_behind() {
         assert_eq!(last["event"], "interrupted");
         assert_eq!(last["exit_code"], 130);
         // Only the earlier output, byte-identical: no report, no temporary file.
-        let names: Vec<_> = std::fs::read_dir(d.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(names, ["cow_prt.usda"], "SIG{signal}");
+        assert_eq!(listing(d.path()), ["cow_prt.usda"], "SIG{signal}");
         assert_eq!(std::fs::read(&out).unwrap(), previous);
     }
 }

@@ -4,32 +4,22 @@
 use prt_core::sh::layout::{CubeConvention, CubeFace};
 use prt_core::sh::layout_extra::{CrossLayout, DiskLayout};
 use std::path::Path;
-use std::process::Command;
 
-fn write_exr(path: &Path, w: usize, h: usize, px: impl Fn(usize, usize) -> [f32; 3] + Sync) {
-    use exr::prelude::*;
-    write_rgb_file(path, w, h, |x, y| {
-        let p = px(x, y);
-        (p[0], p[1], p[2])
-    })
-    .unwrap();
-}
+use prt_test_support::cli::{json_stdout, write_exr, Bin};
+
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 /// Runs `prtbake project <probe> --layout <layout> --bands 2 --json` and returns band 1 as a unit
 /// direction: c_1,-1 = -k y, c_10 = k z, c_11 = -k x.
 fn band1_dir(probe: &Path, layout: &str) -> [f64; 3] {
-    let out = Command::new(env!("CARGO_BIN_EXE_prtbake"))
+    let out = PRTBAKE
+        .cmd()
         .arg("project")
         .arg(probe)
         .args(["--layout", layout, "--bands", "2", "--json"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json_stdout(&out);
     let c = |i: usize| v["coefficients"][i]["rgb"][0].as_f64().unwrap();
     let d = [-c(3), -c(1), c(2)];
     let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();

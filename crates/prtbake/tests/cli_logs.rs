@@ -2,17 +2,10 @@
 //! and `--quiet` (errors only), and every subcommand's `--help` (examples, exit codes).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{broken, Bin};
 
-fn broken(n: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/broken")
-        .join(n)
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 /// Every stderr line as a JSON object with string `level`, `event` and `message`.
 fn json_lines(stderr: &[u8]) -> Vec<serde_json::Value> {
@@ -33,7 +26,8 @@ fn json_lines(stderr: &[u8]) -> Vec<serde_json::Value> {
 fn bake_json_logs_plan_progress_report_wrote() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("o.json");
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .args(["--json", "bake"])
         .arg(broken("good.off"))
         .arg("--probe")
@@ -72,7 +66,7 @@ fn json_error_line_carries_exit_code_and_file() {
     let d = tempfile::tempdir().unwrap();
     let nan = broken("nan_vertex.obj");
     for quiet in [false, true] {
-        let mut c = bin();
+        let mut c = PRTBAKE.cmd();
         c.arg("--json");
         if quiet {
             c.arg("--quiet");
@@ -105,7 +99,8 @@ fn json_error_line_carries_exit_code_and_file() {
         }
     }
     // A usage error (clap) is a JSON line with exit code 2 as well.
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .args(["--json", "bake", "--no-such-flag"])
         .output()
         .unwrap();
@@ -117,7 +112,8 @@ fn json_error_line_carries_exit_code_and_file() {
 #[test]
 fn project_json_keeps_coefficients_on_stdout() {
     // The flag moved to the global level; `project P --bands 3 --json` keeps its meaning.
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .arg("project")
         .arg(broken("good.exr"))
         .args(["--bands", "3", "--json"])
@@ -145,7 +141,8 @@ fn project_json_keeps_coefficients_on_stdout() {
 #[test]
 fn quiet_success_prints_nothing_on_stderr() {
     let d = tempfile::tempdir().unwrap();
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .args(["bake", "-q"])
         .arg(broken("good.off"))
         .arg("--probe")
@@ -174,7 +171,7 @@ fn every_subcommand_help_has_examples_and_exit_codes() {
         &["bench-bake"],
         &["demo"],
     ] {
-        let o = bin().args(sub).arg("--help").output().unwrap();
+        let o = PRTBAKE.cmd().args(sub).arg("--help").output().unwrap();
         assert_eq!(o.status.code(), Some(0));
         let h = String::from_utf8_lossy(&o.stdout);
         assert!(h.contains("Example"), "{sub:?} --help has no example");

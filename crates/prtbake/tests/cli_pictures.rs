@@ -4,20 +4,10 @@
 use prt_core::sh::layout::LatLongConvention;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{listing, ok, read_png, write_exr, Bin};
 
-fn ok(o: Output) -> Output {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 fn conv_of(name: &str) -> LatLongConvention {
     match name {
@@ -36,27 +26,13 @@ fn write_probe(
     conv: LatLongConvention,
     f: impl Fn([f64; 3]) -> [f64; 3] + Sync,
 ) {
-    exr::prelude::write_rgb_file(path, w, h, |x, y| {
-        let v = f(conv.dir_of_texel(w, h, x, y)).map(|c| c as f32);
-        (v[0], v[1], v[2])
-    })
-    .unwrap();
+    write_exr(path, w, h, |x, y| {
+        f(conv.dir_of_texel(w, h, x, y)).map(|c| c as f32)
+    });
 }
 
 fn read_exr(path: &Path) -> prt_io::probe::Image {
     prt_io::probe::read_exr(path).unwrap()
-}
-
-/// Decoded 8-bit RGB PNG: (width, height, packed RGB).
-fn read_png(path: &Path) -> (usize, usize, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgb);
-    assert_eq!(info.bit_depth, png::BitDepth::Eight);
-    buf.truncate(info.buffer_size());
-    (info.width as usize, info.height as usize, buf)
 }
 
 /// A fixed 4-band RGB expansion, non-negative everywhere (asserted on the texels written).
@@ -116,7 +92,8 @@ fn band_limited_probe_is_reconstructed_to_the_midpoint_rule_error() {
                 "the test probe must be positive (the reader zeroes negatives): {lo}"
             );
             let out = dir.path().join(format!("rec_{conv}_{w}_{bands}.exr"));
-            ok(bin()
+            ok(PRTBAKE
+                .cmd()
                 .arg("project")
                 .arg(&p)
                 .args(["--bands", bands, "--convention", conv, "--reconstruct"])
@@ -176,7 +153,8 @@ fn reconstruction_keeps_size_and_orientation() {
                 dir.path().join(format!("r_{conv}_{window}.exr")),
                 dir.path().join(format!("r_{conv}_{window}.png")),
             );
-            ok(bin()
+            ok(PRTBAKE
+                .cmd()
                 .arg("project")
                 .arg(&p)
                 .args([
@@ -242,7 +220,8 @@ fn strip_has_seven_panels_and_shows_ringing_in_magenta() {
     let mut counts = Vec::new();
     for window in ["none", "auto"] {
         let out = dir.path().join(format!("strip_{window}.png"));
-        let o = ok(bin()
+        let o = ok(PRTBAKE
+            .cmd()
             .arg("project")
             .arg(&p)
             .args([
@@ -278,7 +257,8 @@ fn strip_has_seven_panels_and_shows_ringing_in_magenta() {
 fn plots_write_decodable_pngs() {
     let dir = tempfile::tempdir().unwrap();
     let k = dir.path().join("kernel.png");
-    ok(bin()
+    ok(PRTBAKE
+        .cmd()
         .args(["plot", "kernel", "--bands", "3,5,9", "-o"])
         .arg(&k)
         .output()
@@ -293,7 +273,8 @@ fn plots_write_decodable_pngs() {
     assert!(ink > 5000, "{ink} dark pixels");
 
     let b = dir.path().join("basis.png");
-    ok(bin()
+    ok(PRTBAKE
+        .cmd()
         .args(["plot", "basis", "--bands", "3", "--panel", "64", "-o"])
         .arg(&b)
         .output()
@@ -315,14 +296,6 @@ fn plots_write_decodable_pngs() {
     );
 }
 
-fn fails_with(args: &[&OsStr], code: i32, needle: &str) {
-    let o = bin().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(code), "{args:?}: stderr: {err}");
-    assert!(err.contains(needle), "expected '{needle}' in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-}
-
 #[test]
 fn bad_picture_arguments_error_cleanly() {
     let dir = tempfile::tempdir().unwrap();
@@ -334,7 +307,7 @@ fn bad_picture_arguments_error_cleanly() {
     let os = |s: &str| PathBuf::from(s).into_os_string();
     let out = d.join("o.png");
     let (p, o) = (probe.as_os_str(), out.as_os_str());
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("plot"),
             &os("kernel"),
@@ -346,7 +319,7 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "band counts",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("plot"),
             &os("kernel"),
@@ -358,7 +331,7 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "invalid value",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("plot"),
             &os("basis"),
@@ -370,7 +343,7 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "1..=8",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("plot"),
             &os("basis"),
@@ -382,8 +355,8 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "32..=512",
     );
-    fails_with(&[&os("plot"), &os("kernel")], 2, "--output");
-    fails_with(
+    PRTBAKE.fails_with(&[&os("plot"), &os("kernel")], 2, "--output");
+    PRTBAKE.fails_with(
         &[
             &os("project"),
             cube.as_os_str(),
@@ -395,7 +368,7 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "--layout latlong",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("project"),
             p,
@@ -406,7 +379,7 @@ fn bad_picture_arguments_error_cleanly() {
         2,
         "--irradiance",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("project"),
             p,
@@ -421,25 +394,22 @@ fn bad_picture_arguments_error_cleanly() {
     assert!(!out.exists(), "no output after usage errors");
     // Unwritable outputs: exit 5, nothing left behind.
     let missing = d.join("missing/r.exr");
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("project"), p, &os("--reconstruct"), missing.as_os_str()],
         5,
         "does not exist",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("plot"), &os("kernel"), &os("-o"), d.as_os_str()],
         5,
         "is a directory",
     );
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("project"), p, &os("--reconstruct-all"), d.as_os_str()],
         5,
         "is a directory",
     );
-    let left: Vec<_> = std::fs::read_dir(d)
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
+    let left = listing(d);
     assert_eq!(left.len(), 2, "only the two inputs remain: {left:?}");
 }
 
@@ -456,7 +426,8 @@ fn irradiance_reconstruction_of_a_constant_probe() {
         [1.0, 0.5, 0.25]
     });
     let (exr, png) = (dir.path().join("e.exr"), dir.path().join("e.png"));
-    ok(bin()
+    ok(PRTBAKE
+        .cmd()
         .arg("project")
         .arg(&p)
         .args(["--bands", "3", "--irradiance", "--reconstruct"])

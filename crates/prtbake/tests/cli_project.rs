@@ -1,36 +1,10 @@
 //! End-to-end tests of `prtbake project` / `demo`: real files in, exit codes and JSON out.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{asset, json_stdout, write_exr, Bin};
 
-fn asset(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/assets")
-        .join(p)
-}
-
-/// Writes a lat-long RGB EXR with the given pixels (row 0 on top).
-fn write_exr(path: &Path, w: usize, h: usize, px: impl Fn(usize, usize) -> [f32; 3] + Sync) {
-    use exr::prelude::*;
-    write_rgb_file(path, w, h, |x, y| {
-        let p = px(x, y);
-        (p[0], p[1], p[2])
-    })
-    .unwrap();
-}
-
-fn json_of(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("valid JSON on stdout")
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 fn rgb(v: &serde_json::Value, i: usize) -> [f64; 3] {
     let c = &v["coefficients"][i]["rgb"];
@@ -42,8 +16,9 @@ fn constant_probe_projects_to_dc_only() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("white.exr");
     write_exr(&p, 512, 256, |_, _| [1.0, 2.0, 0.5]);
-    let v = json_of(
-        &bin()
+    let v = json_stdout(
+        &PRTBAKE
+            .cmd()
             .arg("project")
             .arg(&p)
             .args(["--bands", "4", "--json"])
@@ -68,8 +43,9 @@ fn constant_probe_projects_to_dc_only() {
     assert_eq!(v["bands"], 4);
     assert_eq!(v["coefficients"].as_array().unwrap().len(), 16);
     // With --irradiance the DC term is scaled by A_0 = pi.
-    let v = json_of(
-        &bin()
+    let v = json_stdout(
+        &PRTBAKE
+            .cmd()
             .arg("project")
             .arg(&p)
             .args(["--bands", "2", "--json", "--irradiance"])
@@ -103,8 +79,9 @@ fn bright_texel_lands_in_the_documented_direction() {
                 [0.0; 3]
             }
         });
-        let v = json_of(
-            &bin()
+        let v = json_stdout(
+            &PRTBAKE
+                .cmd()
                 .arg("project")
                 .arg(&p)
                 .args(["--bands", "2", "--json", "--convention", conv])
@@ -128,7 +105,8 @@ fn bright_texel_lands_in_the_documented_direction() {
 fn real_probe_text_and_json_output_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sh.json");
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .arg("project")
         .arg(asset("probes/studio.exr"))
         .args([
@@ -159,7 +137,8 @@ fn real_probe_text_and_json_output_file() {
 #[test]
 fn demo_writes_its_result() {
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
+    let o = PRTBAKE
+        .cmd()
         .arg("demo")
         .arg("--out-dir")
         .arg(dir.path())
@@ -179,14 +158,6 @@ fn demo_writes_its_result() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("cow_preview.png"));
 }
 
-fn fails_with(args: &[&std::ffi::OsStr], code: i32, needle: &str) {
-    let o = bin().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
-    assert!(err.contains(needle), "expected '{needle}' in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-}
-
 #[test]
 fn bad_inputs_give_clear_errors_and_exit_codes() {
     let dir = tempfile::tempdir().unwrap();
@@ -194,18 +165,18 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     let os = |s: &str| std::ffi::OsString::from(s);
     // Missing file.
     let missing = d.join("nope.exr");
-    fails_with(&[&os("project"), missing.as_os_str()], 3, "no such file");
+    PRTBAKE.fails_with(&[&os("project"), missing.as_os_str()], 3, "no such file");
     // Truncated EXR: the first half of a real file.
     let real = std::fs::read(asset("probes/studio.exr")).unwrap();
     let trunc = d.join("trunc.exr");
     std::fs::write(&trunc, &real[..real.len() / 2]).unwrap();
-    fails_with(&[&os("project"), trunc.as_os_str()], 3, "trunc.exr");
+    PRTBAKE.fails_with(&[&os("project"), trunc.as_os_str()], 3, "trunc.exr");
     // Garbage.
     let junk = d.join("junk.exr");
     std::fs::write(&junk, b"this is not an image").unwrap();
     // (With `--features oiio` OpenImageIO reads every probe and words its own messages.)
     let oiio = cfg!(feature = "oiio");
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("project"), junk.as_os_str()],
         3,
         if oiio {
@@ -217,12 +188,12 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
     // A Radiance header without pixels (read in every build).
     let hdr = d.join("probe.hdr");
     std::fs::write(&hdr, b"#?RADIANCE\n").unwrap();
-    fails_with(&[&os("project"), hdr.as_os_str()], 3, "probe.hdr");
+    PRTBAKE.fails_with(&[&os("project"), hdr.as_os_str()], 3, "probe.hdr");
     // Unsupported extension in the default build.
     if !oiio {
         let tif = d.join("probe.tif");
         std::fs::write(&tif, b"II*\0").unwrap();
-        fails_with(&[&os("project"), tif.as_os_str()], 3, "--features oiio");
+        PRTBAKE.fails_with(&[&os("project"), tif.as_os_str()], 3, "--features oiio");
     }
     // NaN texels are rejected by default, accepted with --bad-pixels zero.
     let nan = d.join("nan.exr");
@@ -233,25 +204,26 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
             [1.0; 3]
         }
     });
-    fails_with(&[&os("project"), nan.as_os_str()], 4, "texel (3, 2)");
-    let o = bin()
+    PRTBAKE.fails_with(&[&os("project"), nan.as_os_str()], 4, "texel (3, 2)");
+    let o = PRTBAKE
+        .cmd()
         .arg("project")
         .arg(&nan)
         .args(["--bad-pixels", "zero", "--json"])
         .output()
         .unwrap();
-    assert_eq!(json_of(&o)["pixels"]["non_finite"], 1);
+    assert_eq!(json_stdout(&o)["pixels"]["non_finite"], 1);
     // Output path that is a directory: error, directory untouched.
     let good = d.join("good.exr");
     write_exr(&good, 16, 8, |_, _| [1.0; 3]);
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("project"), good.as_os_str(), &os("-o"), d.as_os_str()],
         5,
         "is a directory",
     );
     // Output into a missing folder.
     let nowhere = d.join("no/such/dir/out.json");
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("project"),
             good.as_os_str(),
@@ -262,7 +234,7 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
         "does not exist",
     );
     // A lat-long image that is not a cube map.
-    fails_with(
+    PRTBAKE.fails_with(
         &[
             &os("project"),
             good.as_os_str(),
@@ -273,7 +245,7 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
         "not a cube map",
     );
     // Band count out of range.
-    fails_with(
+    PRTBAKE.fails_with(
         &[&os("project"), good.as_os_str(), &os("--bands"), &os("0")],
         2,
         "--bands",

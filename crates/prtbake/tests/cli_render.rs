@@ -5,67 +5,14 @@ use prt_core::sh::layout::LatLongConvention;
 use prt_core::sh::{legendre, zonal};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{ok, read_exr_rgba, read_png, uv_sphere_off, write_exr, Bin};
 
-fn ok(o: Output) -> Output {
-    assert!(
-        o.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// A convex UV sphere (OFF) of radius 1, `seg` segments and `rings` rings (even: the equator is a
-/// ring, and (1, 0, 0) is a vertex), outward winding.
-fn sphere_off(seg: usize, rings: usize) -> String {
-    let mut v = vec![[0.0, 0.0, 1.0]];
-    for r in 1..rings {
-        let th = PI * r as f64 / rings as f64;
-        for k in 0..seg {
-            let ph = 2.0 * PI * k as f64 / seg as f64;
-            v.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
-        }
-    }
-    v.push([0.0, 0.0, -1.0]);
-    let south = v.len() - 1;
-    let id = |r: usize, k: usize| 1 + (r - 1) * seg + k % seg;
-    let mut f = Vec::new();
-    for k in 0..seg {
-        f.push([0, id(1, k), id(1, k + 1)]);
-        f.push([south, id(rings - 1, k + 1), id(rings - 1, k)]);
-    }
-    for r in 1..rings - 1 {
-        for k in 0..seg {
-            f.push([id(r, k), id(r + 1, k), id(r + 1, k + 1)]);
-            f.push([id(r, k), id(r + 1, k + 1), id(r, k + 1)]);
-        }
-    }
-    let mut t = format!("OFF\n{} {} 0\n", v.len(), f.len());
-    for p in &v {
-        t += &format!("{} {} {}\n", p[0], p[1], p[2]);
-    }
-    for q in &f {
-        t += &format!("3 {} {} {}\n", q[0], q[1], q[2]);
-    }
-    t
-}
-
-/// Writes a `w x h` lat-long RGB EXR whose texel `(x, y)` is `f(x, y)`.
-fn write_probe(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3] + Sync) {
-    exr::prelude::write_rgb_file(path, w, h, |x, y| {
-        let v = f(x, y);
-        (v[0], v[1], v[2])
-    })
-    .unwrap();
 }
 
 /// A probe with structure in every direction (smooth variation plus a bright patch), RenderMan
@@ -86,39 +33,6 @@ fn structured(w: usize, h: usize) -> impl Fn(usize, usize) -> [f32; 3] + Sync {
     }
 }
 
-/// RGBA of an EXR: (width, height, rgb, alpha).
-fn read_rgba(path: &Path) -> (usize, usize, Vec<[f32; 3]>, Vec<f32>) {
-    use exr::prelude::*;
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res, _| {
-            (
-                res.width(),
-                res.height(),
-                vec![[0.0f32; 4]; res.width() * res.height()],
-            )
-        },
-        |(w, _, px), p, (r, g, b, a): (f32, f32, f32, f32)| px[p.1 * *w + p.0] = [r, g, b, a],
-    )
-    .unwrap();
-    let (w, h, px) = img.layer_data.channel_data.pixels;
-    (
-        w,
-        h,
-        px.iter().map(|p| [p[0], p[1], p[2]]).collect(),
-        px.iter().map(|p| p[3]).collect(),
-    )
-}
-
-fn read_png(path: &Path) -> (usize, usize, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (info.width as usize, info.height as usize, buf)
-}
-
 struct Scene {
     dir: tempfile::TempDir,
 }
@@ -126,7 +40,7 @@ struct Scene {
 impl Scene {
     fn new() -> Scene {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("sphere.off"), sphere_off(32, 16)).unwrap();
+        std::fs::write(dir.path().join("sphere.off"), uv_sphere_off(32, 16)).unwrap();
         Scene { dir }
     }
     fn p(&self, name: &str) -> PathBuf {
@@ -135,7 +49,8 @@ impl Scene {
     /// Bakes the sphere under `probe` into `out` (flattened USD or JSON by extension).
     fn bake(&self, probe: &Path, conv: &str, out: &str, extra: &[&str]) -> PathBuf {
         let o = self.p(out);
-        ok(bin()
+        ok(PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 s(&self.p("sphere.off")),
@@ -162,7 +77,8 @@ impl Scene {
         exr: &str,
         extra: &[&str],
     ) -> Output {
-        bin()
+        PRTBAKE
+            .cmd()
             .arg("render")
             .args(baked.iter().map(|b| s(b)))
             .args([
@@ -202,7 +118,7 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
     let sc = Scene::new();
     let (l, rho) = (2.0f32, 0.5f64);
     let probe = sc.p("const.exr");
-    write_probe(&probe, 1024, 512, |_, _| [l; 3]);
+    write_exr(&probe, 1024, 512, |_, _| [l; 3]);
     let usd = sc.bake(&probe, "renderman", "sphere.usda", &[]);
     let json = sc.bake(&probe, "renderman", "sphere.json", &[]);
     ok(sc.render(
@@ -223,7 +139,7 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
             "-1",
         ],
     ));
-    let (w, h, rgb, alpha) = read_rgba(&sc.p("a.exr"));
+    let (w, h, rgb, alpha) = read_exr_rgba(&sc.p("a.exr"));
     assert_eq!((w, h), (40, 30));
     let want = rho * l as f64;
     let mut on = 0;
@@ -287,7 +203,7 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
             "--no-labels",
         ],
     ));
-    let (_, _, rgb_j, alpha_j) = read_rgba(&sc.p("b.exr"));
+    let (_, _, rgb_j, alpha_j) = read_exr_rgba(&sc.p("b.exr"));
     assert_eq!(alpha, alpha_j);
     assert!(
         max_rel_diff(&rgb, &rgb_j) < 1e-6,
@@ -305,7 +221,7 @@ fn convex_sphere_under_constant_light_is_rho_l_and_the_png_is_the_exr_tone_mappe
     ));
     let (pw, ph, _) = read_png(&sc.p("c.png"));
     assert_eq!((pw, ph), (80, 52));
-    let (w, h, _, _) = read_rgba(&sc.p("c.exr"));
+    let (w, h, _, _) = read_exr_rgba(&sc.p("c.exr"));
     assert_eq!((w, h), (80, 30));
 }
 
@@ -314,7 +230,7 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
     let sc = Scene::new();
     let (w, h) = (64, 32); // width divisible by 4: a quarter turn is a shift by 16 texels
     let probe = sc.p("probe.exr");
-    write_probe(&probe, w, h, structured(w, h));
+    write_exr(&probe, w, h, structured(w, h));
     let usd = sc.bake(&probe, "renderman", "sphere.usda", &[]);
     let args = [
         "--width",
@@ -328,13 +244,13 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
         "20,25",
     ];
     ok(sc.render(&[&usd], &probe, "renderman", "r0.png", "r0.exr", &args));
-    let (_, _, base, _) = read_rgba(&sc.p("r0.exr"));
+    let (_, _, base, _) = read_exr_rgba(&sc.p("r0.exr"));
     // 360 degrees about any axis: the identity (cos 2πm, sin 2πm exact to 1e-15; f32 image).
     for rot in [["z:360"], ["x:360"]] {
         let mut a = args.to_vec();
         a.extend(["--rotate-light", rot[0]]);
         ok(sc.render(&[&usd], &probe, "renderman", "r1.png", "r1.exr", &a));
-        let (_, _, full, _) = read_rgba(&sc.p("r1.exr"));
+        let (_, _, full, _) = read_exr_rgba(&sc.p("r1.exr"));
         assert!(
             max_rel_diff(&base, &full) < 1e-6,
             "{rot:?}: {}",
@@ -348,13 +264,13 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
     // two renders agree to f32 rounding (object and background; 1e-5 of the image's maximum).
     let shifted = sc.p("shifted.exr");
     let f = structured(w, h);
-    write_probe(&shifted, w, h, |x, y| f((x + w - w / 4) % w, y));
+    write_exr(&shifted, w, h, |x, y| f((x + w - w / 4) % w, y));
     let mut a = args.to_vec();
     a.extend(["--rotate-light", "z:90"]);
     ok(sc.render(&[&usd], &probe, "renderman", "q1.png", "q1.exr", &a));
     ok(sc.render(&[&usd], &shifted, "renderman", "q2.png", "q2.exr", &args));
-    let (_, _, rotated, _) = read_rgba(&sc.p("q1.exr"));
-    let (_, _, moved, _) = read_rgba(&sc.p("q2.exr"));
+    let (_, _, rotated, _) = read_exr_rgba(&sc.p("q1.exr"));
+    let (_, _, moved, _) = read_exr_rgba(&sc.p("q2.exr"));
     assert!(
         max_rel_diff(&rotated, &moved) < 1e-5,
         "{}",
@@ -370,7 +286,7 @@ fn light_rotations_full_turn_and_quarter_turn_about_up() {
     let mut a = args.to_vec();
     a.extend(["--rotate-light", "up:45", "--rotate-light", "up:45"]);
     ok(sc.render(&[&usd], &probe, "renderman", "q3.png", "q3.exr", &a));
-    let (_, _, twice, _) = read_rgba(&sc.p("q3.exr"));
+    let (_, _, twice, _) = read_exr_rgba(&sc.p("q3.exr"));
     assert!(
         max_rel_diff(&rotated, &twice) < 1e-5,
         "{}",
@@ -391,7 +307,7 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
     let sc = Scene::new();
     let l = 1.5f32;
     let probe = sc.p("const.exr");
-    write_probe(&probe, 1024, 512, |_, _| [l; 3]);
+    write_exr(&probe, 1024, 512, |_, _| [l; 3]);
     let usd = sc.bake(&probe, "renderman", "g.usda", &["--glossy"]);
     let s_exp = 12.0;
     let args = [
@@ -410,7 +326,7 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
         "12",
     ];
     ok(sc.render(&[&usd], &probe, "renderman", "g.png", "g.exr", &args));
-    let (w, _, rgb, alpha) = read_rgba(&sc.p("g.exr"));
+    let (w, _, rgb, alpha) = read_exr_rgba(&sc.p("g.exr"));
     let c = 20 * w + 20;
     assert_eq!(alpha[c], 1.0);
     let bands = 3;
@@ -455,9 +371,9 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
     // range of the JSON's transfer_error; the PNG adds a 120-pixel colour bar.
     let sc = Scene::new();
     let probe = sc.p("probe.exr");
-    write_probe(&probe, 32, 16, structured(32, 16));
+    write_exr(&probe, 32, 16, structured(32, 16));
     // Two spheres side by side shadow each other.
-    let one = sphere_off(16, 8);
+    let one = uv_sphere_off(16, 8);
     let mut lines = one.lines();
     lines.next();
     let counts: Vec<usize> = lines
@@ -483,7 +399,8 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
     }
     std::fs::write(sc.p("two.off"), t).unwrap();
     let json = sc.p("two.json");
-    ok(bin()
+    ok(PRTBAKE
+        .cmd()
         .args([
             "bake",
             s(&sc.p("two.off")),
@@ -521,7 +438,7 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
     ));
     let (pw, ph, png) = read_png(&sc.p("e.png"));
     assert_eq!((pw, ph), (60 + 120, 80 + 22));
-    let (_, _, rgb, alpha) = read_rgba(&sc.p("e.exr"));
+    let (_, _, rgb, alpha) = read_exr_rgba(&sc.p("e.exr"));
     let on: Vec<f32> = rgb
         .iter()
         .zip(&alpha)
@@ -547,9 +464,9 @@ fn error_heat_map_has_a_colour_bar_and_the_bakes_values() {
 fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     let sc = Scene::new();
     let probe = sc.p("probe.exr");
-    write_probe(&probe, 32, 16, structured(32, 16));
+    write_exr(&probe, 32, 16, structured(32, 16));
     // The sphere as a USD asset (Z up).
-    let off = sphere_off(16, 8);
+    let off = uv_sphere_off(16, 8);
     let mut lines = off.lines().skip(1);
     let c: Vec<usize> = lines
         .next()
@@ -580,7 +497,8 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     std::fs::create_dir(sc.p("asset")).unwrap();
     std::fs::write(sc.p("asset/ball.usda"), usda).unwrap();
     let bake = |out: &str, extra: &[&str]| {
-        ok(bin()
+        ok(PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 s(&sc.p("asset/ball.usda")),
@@ -614,8 +532,8 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
     ];
     ok(sc.render(&[&over], &probe, "renderman", "o.png", "o.exr", &args));
     ok(sc.render(&[&flat], &probe, "renderman", "f.png", "f.exr", &args));
-    let (_, _, a, aa) = read_rgba(&sc.p("o.exr"));
-    let (_, _, b, ab) = read_rgba(&sc.p("f.exr"));
+    let (_, _, a, aa) = read_exr_rgba(&sc.p("o.exr"));
+    let (_, _, b, ab) = read_exr_rgba(&sc.p("f.exr"));
     assert_eq!(aa, ab);
     assert_eq!(a, b, "override layer and flattened stage differ");
     // The override layer without its sublayer: exit 3 naming the layer and the sublayer.
@@ -636,7 +554,7 @@ fn override_layer_over_a_usd_asset_renders_like_the_flattened_stage() {
 fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
     let sc = Scene::new();
     let probe = sc.p("const.exr");
-    write_probe(&probe, 16, 8, |_, _| [1.0; 3]);
+    write_exr(&probe, 16, 8, |_, _| [1.0; 3]);
     let usd = sc.bake(&probe, "renderman", "good.usda", &[]);
     let json = sc.bake(&probe, "renderman", "good.json", &[]);
     let check = |baked: &Path, probe: &Path, code: i32, needle: &str| {
@@ -708,7 +626,8 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
     std::fs::write(sc.p("junk.exr"), "not an exr").unwrap();
     check(&usd, &sc.p("junk.exr"), 3, "junk.exr");
     // Usage errors are 2, and an output folder that does not exist is 5.
-    let r = bin()
+    let r = PRTBAKE
+        .cmd()
         .args([
             "render",
             s(&usd),
@@ -720,7 +639,8 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
         .output()
         .unwrap();
     assert_eq!(r.status.code(), Some(2));
-    let r = bin()
+    let r = PRTBAKE
+        .cmd()
         .args([
             "render",
             s(&usd),
@@ -732,7 +652,8 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
         .output()
         .unwrap();
     assert_eq!(r.status.code(), Some(5));
-    let r = bin()
+    let r = PRTBAKE
+        .cmd()
         .args([
             "render",
             s(&usd),
@@ -761,7 +682,7 @@ fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
     let (a, b) = (1.0f64, 0.6f64);
     let (w, h) = (1024, 512);
     let probe = sc.p("lin.exr");
-    write_probe(&probe, w, h, |x, y| {
+    write_exr(&probe, w, h, |x, y| {
         let d = LatLongConvention::RenderManZUp.dir_of_texel(w, h, x, y);
         [(a + b * d[2]) as f32; 3]
     });
@@ -791,7 +712,8 @@ fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
     std::fs::write(sc.p("cube.obj"), obj).unwrap();
     let rho = [0.2, 0.5, 0.8];
     for out in ["cube.usda", "cube.json"] {
-        ok(bin()
+        ok(PRTBAKE
+            .cmd()
             .args([
                 "bake",
                 s(&sc.p("cube.obj")),
@@ -830,7 +752,7 @@ fn flat_shaded_cube_rgb_facevarying_gives_each_face_its_irradiance() {
                 "--width", "40", "--height", "30", "--aa", "1", "--camera", "30,35",
             ],
         ));
-        let (_, _, rgb, alpha) = read_rgba(&sc.p("c.exr"));
+        let (_, _, rgb, alpha) = read_exr_rgba(&sc.p("c.exr"));
         let (mut top, mut side) = (0, 0);
         for (c, _) in rgb.iter().zip(&alpha).filter(|(_, a)| **a == 1.0) {
             let is = |v: f64| (0..3).all(|k| (c[k] as f64 - rho[k] * v).abs() < 1e-5 * rho[k] * v);

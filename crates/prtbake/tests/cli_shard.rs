@@ -9,14 +9,14 @@
 //! No tolerance: the per-point work is seeded by the point, never by the shard.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_prtbake"))
-}
+use prt_test_support::cli::{asset, succeeded, Bin};
+
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
 fn probe() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets/probes/courtyard.exr")
+    asset("probes/courtyard.exr")
 }
 
 /// An 11 x 11 bumpy height field over [-1, 1]² (121 points, 200 triangles, facing +z): its
@@ -75,17 +75,9 @@ fn terrain_usda(dir: &Path) -> PathBuf {
     p
 }
 
-fn ok(o: Output, what: &str) -> Output {
-    assert!(
-        o.status.success(),
-        "{what}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
 fn bake(asset: &Path, flags: &[&str], extra: &[&str], out: &Path) -> Output {
-    bin()
+    PRTBAKE
+        .cmd()
         .arg("bake")
         .arg(asset)
         .arg("--probe")
@@ -104,7 +96,7 @@ fn shards(asset: &Path, flags: &[&str], dir: &Path, tag: &str, n: usize) -> Vec<
     (0..n)
         .map(|i| {
             let p = dir.join(format!("{tag}_{i}.prtshard"));
-            ok(
+            succeeded(
                 bake(asset, flags, &["--shard", &format!("{i}/{n}")], &p),
                 "shard bake",
             );
@@ -114,7 +106,8 @@ fn shards(asset: &Path, flags: &[&str], dir: &Path, tag: &str, n: usize) -> Vec<
 }
 
 fn merge(shards: &[PathBuf], out: &Path) -> Output {
-    bin()
+    PRTBAKE
+        .cmd()
         .arg("merge")
         .args(shards)
         .arg("-q")
@@ -169,7 +162,7 @@ fn merged_shards_equal_the_single_process_bake() {
     for (tag, kind) in cases {
         let flags: Vec<&str> = base.iter().chain(kind).copied().collect();
         let single_json = d.path().join(format!("{tag}.json"));
-        ok(bake(&asset, &flags, &[], &single_json), "single bake");
+        succeeded(bake(&asset, &flags, &[], &single_json), "single bake");
         let want_json = std::fs::read(&single_json).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&want_json).unwrap();
         assert_eq!(v["points"], 121);
@@ -192,7 +185,7 @@ fn merged_shards_equal_the_single_process_bake() {
             let mut order = parts.clone();
             order.reverse();
             let mj = d.path().join(format!("{tag}_{n}_merged.json"));
-            ok(merge(&order, &mj), "merge json");
+            succeeded(merge(&order, &mj), "merge json");
             assert!(
                 std::fs::read(&mj).unwrap() == want_json,
                 "{tag}, {n} shards: merged JSON differs from the single-process bake"
@@ -200,7 +193,7 @@ fn merged_shards_equal_the_single_process_bake() {
             // USD once per kind of data flow that differs in the layer (glossy primvars or not).
             if n == 3 && (tag == "inter" || tag == "rgbglossy") {
                 let single_usd = d.path().join(format!("{tag}.usda"));
-                ok(bake(&asset, &flags, &[], &single_usd), "single bake usd");
+                succeeded(bake(&asset, &flags, &[], &single_usd), "single bake usd");
                 let want_usd = usd_without_timings(&single_usd);
                 assert!(
                     want_usd.contains("primvars:prt:transfer"),
@@ -212,7 +205,7 @@ fn merged_shards_equal_the_single_process_bake() {
                     "{tag}: glossy primvar"
                 );
                 let mu = d.path().join(format!("{tag}_{n}_merged.usda"));
-                ok(merge(&parts, &mu), "merge usd");
+                succeeded(merge(&parts, &mu), "merge usd");
                 assert_eq!(
                     usd_without_timings(&mu),
                     want_usd,
@@ -239,7 +232,7 @@ fn usd_asset_override_layer_merges_identically() {
         "0.8,0.7,0.6",
     ];
     let single = d.path().join("single.usda");
-    ok(bake(&asset, &flags, &[], &single), "single bake");
+    succeeded(bake(&asset, &flags, &[], &single), "single bake");
     let want = usd_without_timings(&single);
     assert!(
         want.contains("subLayers") && want.contains("primvars:prt:transfer"),
@@ -247,7 +240,7 @@ fn usd_asset_override_layer_merges_identically() {
     );
     let parts = shards(&asset, &flags, d.path(), "u", 3);
     let merged = d.path().join("merged.usda");
-    ok(merge(&parts, &merged), "merge");
+    succeeded(merge(&parts, &merged), "merge");
     assert_eq!(usd_without_timings(&merged), want);
 }
 
@@ -259,8 +252,9 @@ fn relative_paths_resolve_against_the_shards_folder() {
     terrain(d.path(), "terrain.off", 0.35);
     std::fs::copy(probe(), d.path().join("sky.exr")).unwrap();
     let run = |args: &[&str], cwd: &Path| {
-        ok(
-            bin()
+        succeeded(
+            PRTBAKE
+                .cmd()
                 .args(args)
                 .args(["-q", "--bands", "2", "--samples", "16"])
                 .current_dir(cwd)
@@ -307,12 +301,12 @@ fn relative_paths_resolve_against_the_shards_folder() {
         d.path(),
     );
     let elsewhere = tempfile::tempdir().unwrap();
-    let mut o = bin();
+    let mut o = PRTBAKE.cmd();
     o.arg("merge")
         .arg(d.path().join("s0.prtshard"))
         .arg(d.path().join("s1.prtshard"))
         .args(["-q", "-o", "merged.json"]);
-    ok(o.current_dir(elsewhere.path()).output().unwrap(), "merge");
+    succeeded(o.current_dir(elsewhere.path()).output().unwrap(), "merge");
     let want = std::fs::read(d.path().join("single.json")).unwrap();
     assert!(std::fs::read(elsewhere.path().join("merged.json")).unwrap() == want);
     assert!(String::from_utf8_lossy(&want).contains("\"asset\":\"terrain.off\""));
@@ -383,11 +377,11 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     );
     // The byte comparison of the other test has teeth: another seed gives another output.
     let (m1, m2) = (d.path().join("m1.json"), d.path().join("m2.json"));
-    ok(merge(&s, &m1), "merge");
-    ok(merge(&other_seed, &m2), "merge");
+    succeeded(merge(&s, &m1), "merge");
+    succeeded(merge(&other_seed, &m2), "merge");
     assert!(std::fs::read(&m1).unwrap() != std::fs::read(&m2).unwrap());
     let four = d.path().join("four_2.prtshard");
-    ok(
+    succeeded(
         bake(&asset, &flags, &["--shard", "2/4"], &four),
         "shard bake",
     );
@@ -402,7 +396,7 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     std::fs::create_dir(&sub).unwrap();
     let moved = terrain(&sub, "terrain.off", 0.3);
     let other_mesh = d.path().join("mesh_2.prtshard");
-    ok(
+    succeeded(
         bake(&moved, &flags, &["--shard", "2/3"], &other_mesh),
         "shard bake",
     );
@@ -458,7 +452,7 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     assert_refused(&merge(&s, &out), 4, &["terrain.off", "changed"], &out);
     // Same arguments, same path, other content: the shards' fingerprints disagree.
     let changed = d.path().join("changed_2.prtshard");
-    ok(
+    succeeded(
         bake(&asset, &flags, &["--shard", "2/3"], &changed),
         "shard bake",
     );
