@@ -7,5 +7,6 @@
 #![forbid(unsafe_code)]
 
 pub mod bake;
+pub mod preview;
 pub mod sh;
 pub mod tracer;

@@ -1,25 +1,28 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
 //! (per-vertex transfer of a mesh), `render` (relit previews of a bake), `plot` (pictures of the SH kernel and basis), `demo` (the main
 //! job on embedded defaults).
+//!
+//! This file is the command line only: the top-level flags, the subcommand table, the dispatch,
+//! exit codes and the interrupt handler. Each subcommand lives in [`cmd`] and builds on the
+//! libraries, the shared flags ([`args`]), bake preparation ([`job`]), the bake outputs
+//! ([`outputs`]), probe reading ([`probe`]) and pictures ([`draw`]); no subcommand calls another.
+#![forbid(unsafe_code)]
 
-mod bake;
-mod bench;
-mod converge;
-mod demo;
+mod args;
+mod baked;
+mod cmd;
+mod draw;
 mod error;
-mod images;
+mod job;
 mod log;
-mod merge;
-mod plot;
-mod project;
-mod render;
-mod render_scene;
-mod render_view;
+mod outputs;
+mod probe;
 mod scene;
 mod shard;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
+use std::ffi::OsString;
 
 #[derive(Parser)]
 #[command(
@@ -52,14 +55,14 @@ pub const EXIT_CODES: &str =
 
 #[derive(Subcommand)]
 enum Cmd {
-    Project(project::ProjectArgs),
-    Bake(bake::BakeArgs),
-    Merge(merge::MergeArgs),
-    Plot(plot::PlotArgs),
-    Converge(converge::ConvergeArgs),
-    BenchBake(bench::BenchArgs),
-    Demo(demo::DemoArgs),
-    Render(render::RenderArgs),
+    Project(cmd::project::ProjectArgs),
+    Bake(args::BakeArgs),
+    Merge(cmd::merge::MergeArgs),
+    Plot(cmd::plot::PlotArgs),
+    Converge(cmd::converge::ConvergeArgs),
+    BenchBake(cmd::bench::BenchArgs),
+    Demo(cmd::demo::DemoArgs),
+    Render(cmd::render::RenderArgs),
 }
 
 fn main() {
@@ -140,16 +143,33 @@ fn install_interrupt_handler() {
     }
 }
 
-/// Runs one subcommand (also used by `demo`, which drives `project` and `bake`).
+/// Runs one subcommand.
 fn run(cmd: Cmd) -> Result<(), CliError> {
     match cmd {
-        Cmd::Project(a) => project::run(&a),
-        Cmd::Bake(a) => bake::run(&a),
-        Cmd::Merge(a) => merge::run(&a),
-        Cmd::Plot(a) => plot::run(&a),
-        Cmd::Converge(a) => converge::run(&a),
-        Cmd::BenchBake(a) => bench::run(&a),
-        Cmd::Demo(a) => demo::run(&a),
-        Cmd::Render(a) => render::run(&a),
+        Cmd::Project(a) => cmd::project::run(&a),
+        Cmd::Bake(a) => cmd::bake::run(&a),
+        Cmd::Merge(a) => cmd::merge::run(&a),
+        Cmd::Plot(a) => cmd::plot::run(&a),
+        Cmd::Converge(a) => cmd::converge::run(&a),
+        Cmd::BenchBake(a) => cmd::bench::run(&a),
+        Cmd::Demo(a) => demo(&a),
+        Cmd::Render(a) => cmd::render::run(&a),
     }
+}
+
+/// `prtbake demo`: runs the command lines [`cmd::demo::steps`] returns, each parsed and run as
+/// if typed (so a step is exactly what a user would rerun by hand).
+fn demo(a: &cmd::demo::DemoArgs) -> Result<(), CliError> {
+    for step in cmd::demo::steps(a)? {
+        let shown: Vec<String> = step
+            .iter()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        log::info(&format!("\n$ prtbake {}", shown.join(" ")));
+        let cli = Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
+            .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
+        run(cli.cmd)?;
+    }
+    cmd::demo::summary(a);
+    Ok(())
 }

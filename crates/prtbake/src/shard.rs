@@ -26,9 +26,10 @@
 //! map: covers what a USD asset composes from other layers) and of the probe's SH coefficients.
 //! A merge recomputes them from the inputs it re-reads and refuses shards that disagree.
 
-use crate::bake::{BakeArgs, Prepared};
 use crate::error::CliError;
-use prt_core::bake::{Bake, BakeSettings, PointDirect, PointGlossy, Shard, ShardResult};
+use prt_core::bake::{
+    BakeMesh, BakePoints, BakeSettings, PointDirect, PointGlossy, Shard, ShardResult,
+};
 use prt_io::output::write_atomic;
 use prt_io::IoError;
 use serde::{Deserialize, Serialize};
@@ -55,7 +56,7 @@ pub struct Header {
     pub glossy_len: usize,
     /// The bake's `prtbake bake` arguments in canonical form, without `-o`, `--shard`
     /// and `--report` (`--quiet`/`--json` are global log flags): the merge replays them to
-    /// read the same inputs and write the same output.
+    /// read the same inputs and write the same output. The file format only stores them.
     pub args: Vec<String>,
     /// The folder the bake ran in: relative paths in `args` are resolved against it.
     pub cwd: PathBuf,
@@ -81,33 +82,47 @@ pub struct ShardTimings {
     pub total: f64,
 }
 
+/// What a shard's header records about its bake besides the shard itself, as plain data: the
+/// caller (the CLI's `bake --shard`) derives it from its arguments and inputs.
+#[derive(Debug, Clone)]
+pub struct BakeRecord {
+    /// The replayable `prtbake bake` arguments (see [`Header::args`]).
+    pub args: Vec<String>,
+    /// The folder the bake ran in.
+    pub cwd: PathBuf,
+    pub settings: BakeSettings,
+    pub fingerprints: Fingerprints,
+    /// Glossy entries per point stored in the payload ([`Header::glossy_len`]).
+    pub glossy_len: usize,
+}
+
 impl Header {
-    /// The header of `part`, computed by `job` for the bake `a`.
-    pub fn new(
-        a: &BakeArgs,
-        prep: &Prepared,
-        job: &Bake,
-        part: &ShardResult,
-    ) -> Result<Self, CliError> {
-        let cwd = std::env::current_dir()
-            .map_err(|e| CliError::Internal(format!("current folder: {e}")))?;
-        Ok(Header {
+    /// The header of `part`, computed for the bake `record` describes.
+    pub fn new(record: BakeRecord, part: &ShardResult) -> Self {
+        let BakeRecord {
+            args,
+            cwd,
+            settings,
+            fingerprints,
+            glossy_len,
+        } = record;
+        Header {
             format: "prtbake-shard".into(),
             prtbake: env!("CARGO_PKG_VERSION").into(),
             shard: part.shard,
             points: part.points,
             coefficients: part.coefficients,
-            glossy_len: job.shard_glossy_len(),
-            args: replay_args(a),
+            glossy_len,
+            args,
             cwd,
-            settings: prep.settings.clone(),
-            fingerprints: fingerprints(prep, job)?,
+            settings,
+            fingerprints,
             timings: ShardTimings {
                 direct: part.direct_seconds,
                 glossy: part.glossy_seconds,
                 total: part.total_seconds,
             },
-        })
+        }
     }
 
     /// The first field (JSON key) in which `self` and `other` describe different bakes, if any
@@ -137,127 +152,64 @@ impl Header {
     }
 }
 
-/// The fingerprints of the inputs `prep` read, for the bake `job`.
-pub fn fingerprints(prep: &Prepared, job: &Bake) -> Result<Fingerprints, CliError> {
-    let file = |p: &Path| -> Result<String, CliError> {
-        let bytes = std::fs::read(p).map_err(|e| IoError::input(p, e))?;
-        Ok(hex(XxHash3_128::oneshot(&bytes)))
-    };
-    let mut h = XxHash3_128::new();
-    let mut put = |b: &[u8]| h.write(b);
-    let mesh = &prep.mesh;
-    put(&(mesh.positions().len() as u64).to_le_bytes());
-    for p in mesh.positions() {
-        p.iter().for_each(|x| put(&x.to_bits().to_le_bytes()));
-    }
-    put(&(mesh.indices().len() as u64).to_le_bytes());
-    for t in mesh.indices() {
-        t.iter().for_each(|x| put(&x.to_le_bytes()));
-    }
-    let pts = job.points();
-    put(&(pts.len() as u64).to_le_bytes());
-    for p in 0..pts.len() {
-        put(&pts.vertex[p].to_le_bytes());
-        match pts.normal[p] {
-            Some(n) => n
-                .to_array()
-                .iter()
-                .for_each(|x| put(&x.to_bits().to_le_bytes())),
-            None => put(&[0xff; 24]),
+impl Fingerprints {
+    /// The fingerprints of a bake's inputs: the asset and probe files (read again here), the
+    /// merged `mesh` with the bake's `points`, and the probe's SH `probe_sh`.
+    pub fn of(
+        asset_file: &Path,
+        probe_file: &Path,
+        mesh: &BakeMesh,
+        points: &BakePoints,
+        probe_sh: &[[f64; 3]],
+    ) -> Result<Fingerprints, CliError> {
+        let file = |p: &Path| -> Result<String, CliError> {
+            let bytes = std::fs::read(p).map_err(|e| IoError::input(p, e))?;
+            Ok(hex(XxHash3_128::oneshot(&bytes)))
+        };
+        let mut h = XxHash3_128::new();
+        let mut put = |b: &[u8]| h.write(b);
+        put(&(mesh.positions().len() as u64).to_le_bytes());
+        for p in mesh.positions() {
+            p.iter().for_each(|x| put(&x.to_bits().to_le_bytes()));
         }
-        pts.albedo[p]
-            .iter()
-            .for_each(|x| put(&x.to_bits().to_le_bytes()));
+        put(&(mesh.indices().len() as u64).to_le_bytes());
+        for t in mesh.indices() {
+            t.iter().for_each(|x| put(&x.to_le_bytes()));
+        }
+        let pts = points;
+        put(&(pts.len() as u64).to_le_bytes());
+        for p in 0..pts.len() {
+            put(&pts.vertex[p].to_le_bytes());
+            match pts.normal[p] {
+                Some(n) => n
+                    .to_array()
+                    .iter()
+                    .for_each(|x| put(&x.to_bits().to_le_bytes())),
+                None => put(&[0xff; 24]),
+            }
+            pts.albedo[p]
+                .iter()
+                .for_each(|x| put(&x.to_bits().to_le_bytes()));
+        }
+        for c in &pts.corner_points {
+            c.iter().for_each(|x| put(&x.to_le_bytes()));
+        }
+        let scene = hex(h.finish_128());
+        let mut h = XxHash3_128::new();
+        for c in probe_sh {
+            c.iter().for_each(|x| h.write(&x.to_bits().to_le_bytes()));
+        }
+        Ok(Fingerprints {
+            asset_file: file(asset_file)?,
+            probe_file: file(probe_file)?,
+            scene,
+            probe_sh: hex(h.finish_128()),
+        })
     }
-    for c in &pts.corner_points {
-        c.iter().for_each(|x| put(&x.to_le_bytes()));
-    }
-    let scene = hex(h.finish_128());
-    let mut h = XxHash3_128::new();
-    for c in &prep.probe_sh {
-        c.iter().for_each(|x| h.write(&x.to_bits().to_le_bytes()));
-    }
-    Ok(Fingerprints {
-        asset_file: file(&prep.asset_path)?,
-        probe_file: file(&prep.probe_path)?,
-        scene,
-        probe_sh: hex(h.finish_128()),
-    })
 }
 
 fn hex(x: u128) -> String {
     format!("{x:032x}")
-}
-
-/// The canonical `prtbake bake` arguments of `a` that decide its output (not `-o`, `--shard`,
-/// `--report`). Floats print in Rust's shortest round-trip form, so they parse back
-/// to the same bits. `BakeArgs` is destructured without `..`: a new bake flag does not compile
-/// until it is replayed here (or listed as output-only).
-pub fn replay_args(a: &BakeArgs) -> Vec<String> {
-    use clap::ValueEnum;
-    fn name<T: ValueEnum>(v: &T) -> String {
-        v.to_possible_value()
-            .map(|p| p.get_name().to_string())
-            .unwrap_or_default()
-    }
-    let BakeArgs {
-        asset,
-        prim,
-        flatten,
-        probe,
-        layout,
-        convention,
-        bad_pixels,
-        output: _,
-        bands,
-        bands_error,
-        transfer,
-        glossy,
-        albedo,
-        samples,
-        target_error,
-        max_samples,
-        bounces,
-        solver_tolerance,
-        seed,
-        tracer,
-        report: _,
-        shard: _,
-    } = a;
-    let mut v = vec![asset.display().to_string()];
-    let mut opt = |k: &str, x: String| {
-        v.push(k.to_string());
-        v.push(x);
-    };
-    if let Some(p) = prim {
-        opt("--prim", p.clone());
-    }
-    opt("--probe", probe.display().to_string());
-    opt("--layout", name(layout));
-    opt("--convention", name(convention));
-    opt("--bad-pixels", name(bad_pixels));
-    opt("--bands", bands.clone());
-    opt("--bands-error", bands_error.to_string());
-    opt("--transfer", name(transfer));
-    opt("--albedo", albedo.clone());
-    if let Some(n) = samples {
-        opt("--samples", n.to_string());
-    }
-    if let Some(t) = target_error {
-        opt("--target-error", t.to_string());
-    }
-    opt("--max-samples", max_samples.to_string());
-    opt("--bounces", bounces.clone());
-    opt("--solver-tolerance", solver_tolerance.to_string());
-    opt("--seed", seed.to_string());
-    opt("--tracer", name(tracer));
-    if *flatten {
-        v.push("--flatten".into());
-    }
-    if *glossy {
-        v.push("--glossy".into());
-    }
-    v
 }
 
 /// Writes `part` with `header` to `path` (atomically).

@@ -1,0 +1,86 @@
+//! Lighting the elements of a bake once per lighting: exit radiance `T·L'` and, for glossy
+//! transfer, `M L'`, and the glossy lobe evaluated at a reflection direction (formulas in the
+//! module docs of [`crate::preview`]).
+
+use crate::preview::Baked;
+use crate::sh::{zonal, Evaluator64, ShError};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Per-element shading inputs for one lighting: exit radiance `T·L'` (RGB) and, for glossy,
+/// `M L'` (`n²` RGB coefficients).
+pub struct Lit {
+    pub exit: Vec<[f64; 3]>,
+    pub glossy: Option<Vec<[f64; 3]>>,
+    /// Band factors `G_l` of the glossy lobe.
+    pub lobe: Vec<f64>,
+    pub bands: usize,
+}
+
+/// Lights every element of `b` with the rotated SH `light` (`bands²` RGB coefficients).
+pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit, ShError> {
+    let nc = b.bands * b.bands;
+    if light.len() < nc {
+        return Err(ShError::BadLength {
+            what: "lighting SH",
+            expected: nc,
+            got: light.len(),
+        });
+    }
+    let exit = (0..b.elements)
+        .into_par_iter()
+        .map(|e| {
+            let mut o = [0.0; 3];
+            for (k, ok) in o.iter_mut().enumerate() {
+                let c = k.min(b.channels - 1);
+                let t = &b.transfer[(e * b.channels + c) * nc..][..nc];
+                *ok = t.iter().zip(light).map(|(t, l)| *t as f64 * l[k]).sum();
+            }
+            o
+        })
+        .collect();
+    let glossy = b.matrix.as_ref().map(|(gc, m)| {
+        let n2 = nc * nc;
+        (0..b.elements)
+            .into_par_iter()
+            .flat_map_iter(|e| {
+                (0..nc).map(move |row| {
+                    let mut o = [0.0; 3];
+                    for (k, ok) in o.iter_mut().enumerate() {
+                        let c = k.min(gc - 1);
+                        let r = &m[(e * gc + c) * n2 + row * nc..][..nc];
+                        *ok = r.iter().zip(light).map(|(a, l)| *a as f64 * l[k]).sum();
+                    }
+                    o
+                })
+            })
+            .collect()
+    });
+    let lobe = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(b.bands, glossy_exponent)?);
+    Ok(Lit {
+        exit,
+        glossy,
+        lobe,
+        bands: b.bands,
+    })
+}
+
+/// The glossy term at a hit: `Σ_lm G_l (M L')_lm y_lm(r)` (module docs).
+pub fn glossy_at(
+    lit: &Lit,
+    ml: &[[f64; 3]],
+    r: DVec3,
+    ev: &Evaluator64,
+    y: &mut [f64],
+) -> [f64; 3] {
+    let nc = lit.bands * lit.bands;
+    ev.eval_unit_unchecked(r.to_array(), &mut y[..nc]);
+    let mut o = [0.0; 3];
+    for l in 0..lit.bands {
+        let g = lit.lobe[l];
+        for i in l * l..(l + 1) * (l + 1) {
+            (0..3).for_each(|k| o[k] += g * ml[i][k] * y[i]);
+        }
+    }
+    o
+}

@@ -1,0 +1,222 @@
+//! Previews of baked transfer: the run-time half of PRT. A camera, primary visibility by a
+//! [`Tracer`](crate::tracer::Tracer), and shading from the baked transfer under (rotated) SH
+//! lighting, one panel of linear radiance and coverage at a time (`prtbake render` composes,
+//! tone-maps and writes them).
+//!
+//! # Shading (Sloan, Kautz & Snyder 2002, sections 4 and 6)
+//!
+//! With `L` the probe's SH (RGB, the bake's band count `n`, asset frame), rotated by the light
+//! rotation `R` (`L' = B(R) L`, [`crate::sh::ShRotation`]: the lighting turns with `R`, a
+//! lobe about `d` moves to `R d`):
+//!
+//! - **diffuse** exit radiance at a hit with barycentric weights `w_k` on the corners' elements
+//!   `e_k`: `L_o = Σ_k w_k Σ_i T_i(e_k) L'_i` per colour channel (grey transfer uses its one
+//!   vector for all three). Interpolating `T` and then taking the dot product is the same as
+//!   interpolating the per-element dot products (linearity), which is what is computed: one
+//!   dot product per element, not per pixel.
+//! - **glossy** (when the bake wrote `primvars:prt:transferMatrix`): the transferred incident
+//!   radiance `L_in = M L'` (row = exit coefficient), interpolated the same way, convolved with
+//!   the normalised Phong lobe `g(t) = (s+1)/(2π) max(t, 0)^s` (ZH band factors `G_l`,
+//!   [`crate::sh::zonal::normalized_phong_zh`], `s` the glossy exponent) and evaluated at the
+//!   reflection direction `r = 2 (n·v) n - v` (`v` towards the eye, `n` the interpolated shading
+//!   normal): `L_g = Σ_lm G_l (M L')_lm y_lm(r)`. Under constant light this is the lobe's
+//!   integral over the visible hemisphere. The picture is `L_o + k_s L_g` (`--specular k_s`),
+//!   or either term alone (`--shading diffuse|glossy`).
+//! - **error**: `Σ_k w_k σ(e_k)`, the bake's per-element standard error (`transferError`).
+//!
+//! # Camera
+//!
+//! Perspective pinhole, vertical field of view `fov`. Position from azimuth `az` about the up
+//! axis (Y or Z, from the stage) and elevation `el` above the horizontal plane:
+//! `eye = c + d (cos el cos az h₁ + cos el sin az h₂ + sin el u)` with `(h₁, h₂, u) = (x, y, z)`
+//! for Z-up and `(x, -z, y)` for Y-up (a right-handed turn of the Z-up frame), looking at the
+//! bounding-box centre `c`. Auto framing: the smallest `d` at which all eight bounding-box
+//! corners are inside the frame (5% margin); a distance factor scales it.
+//!
+//! Pixels are sampled on an `aa x aa` grid of sub-pixel centres (deterministic); the coverage
+//! (fraction of samples on the object) is the panel's alpha.
+
+//! # Layout ([`Baked`])
+//!
+//! *Elements* are what the transfer is stored per (USD vertex or faceVarying elements, bake
+//! points); every triangle corner names its element. Transfer is
+//! `[element][channel][coefficient]`, matrices `[element][channel][row][column]` (row = exit
+//! coefficient, column = incident).
+
+mod baked;
+mod camera;
+mod light;
+mod panel;
+mod shade;
+
+pub use baked::Baked;
+pub use camera::{Camera, Up};
+pub use light::{glossy_at, light, Lit};
+pub use panel::{bilinear_latlong, render, Background, Panel};
+pub use shade::{primary, shade, Quantity, Sample};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bake::{scenes, transfer};
+    use crate::sh::{zonal, Evaluator64};
+    use crate::tracer::ObvhsTracer;
+    use glam::{DVec3, Vec3};
+    use std::f64::consts::PI;
+
+    /// A baked convex UV sphere with analytic unshadowed transfer and glossy matrices (the
+    /// bake's own analytic path for points without occluders), grey albedo `rho`.
+    fn sphere(bands: usize, rho: f64) -> Baked {
+        let mesh = scenes::convex_sphere(48, 24, rho);
+        let pos = mesh.positions().to_vec();
+        let tris = mesh.indices().to_vec();
+        let ev = Evaluator64::new(bands).unwrap();
+        let nc = bands * bands;
+        let normals: Vec<DVec3> = mesh
+            .area_weighted_normals()
+            .into_iter()
+            .map(|n| n.unwrap())
+            .collect();
+        let mut t = vec![0.0; nc];
+        let mut m = vec![0.0; nc * nc];
+        let (mut tv, mut mv) = (Vec::new(), Vec::new());
+        for n in &normals {
+            transfer::unshadowed(&ev, *n, &mut t);
+            tv.extend(t.iter().map(|x| (x * rho) as f32));
+            transfer::unshadowed_glossy(&ev, *n, &mut m);
+            mv.extend(m.iter().map(|&x| x as f32));
+        }
+        Baked {
+            bands,
+            corner_normals: tris
+                .iter()
+                .map(|t| t.map(|i| normals[i as usize].as_vec3().to_array()))
+                .collect(),
+            corner_elem: tris.clone(),
+            elements: pos.len(),
+            positions: pos,
+            triangles: tris,
+            channels: 1,
+            transfer: tv,
+            matrix: Some((1, mv)),
+            error: None,
+        }
+    }
+
+    fn constant_light(bands: usize, l: f64) -> Vec<[f64; 3]> {
+        let mut v = vec![[0.0; 3]; bands * bands];
+        v[0] = [l * (4.0 * PI).sqrt(); 3];
+        v
+    }
+
+    #[test]
+    fn glossy_on_a_convex_sphere_under_constant_light_is_the_lobe_closed_form() {
+        // Constant radiance L: (M L)(ω) is the band-limited hemisphere indicator about the
+        // vertex normal n_v, L Σ_l h_l √((2l+1)/4π) P_l(n_v·ω) (h = cap of half-angle π/2),
+        // and the Phong lobe about r gives, per vertex, F(n_v·r) = L Σ_l G_l h_l √((2l+1)/4π)
+        // P_l(n_v·r) (Funk-Hecke). Interpolation is linear, so a pixel is Σ_k w_k F(n_k·r): an
+        // oracle from the cap ZH, the Phong band factors and Legendre polynomials only,
+        // independent of the hemisphere quadrature and the SH evaluation at r. Tolerance 2e-5
+        // relative: the matrices are stored in f32 (rel. 6e-8 per entry, summed over n² = 25
+        // rows with cancellation), the rest is f64.
+        let (bands, l, s) = (5, 1.5, 8.0);
+        let b = sphere(bands, 0.5);
+        let tracer = ObvhsTracer::build(crate::tracer::Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .unwrap();
+        let cam = Camera::framed(b.bounds(), Up::Z, 30.0, 20.0, 1.0, 30.0, 40, 30);
+        let lit = light(&b, &constant_light(bands, l), s).unwrap();
+        let cap = zonal::cap_zh(bands, PI / 2.0).unwrap();
+        let g = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(bands, s).unwrap());
+        let f = |t: f64| -> f64 {
+            let p = crate::sh::legendre::legendre_all(bands, t);
+            (0..bands)
+                .map(|k| l * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k])
+                .sum()
+        };
+        let ev = Evaluator64::new(bands).unwrap();
+        let (mut y, mut ml) = (vec![0.0; bands * bands], vec![[0.0; 3]; bands * bands]);
+        let (mut hits, mut worst) = (0, 0.0f64);
+        for py in 0..30 {
+            for px in 0..40 {
+                let Ok(smp) = primary(&b, &tracer, &cam, px as f64 + 0.5, py as f64 + 0.5) else {
+                    continue;
+                };
+                hits += 1;
+                let got = shade(
+                    &b,
+                    &lit,
+                    Quantity::Exit {
+                        diffuse: false,
+                        glossy: Some(1.0),
+                    },
+                    &smp,
+                    &ev,
+                    &mut y,
+                    &mut ml,
+                )[0];
+                let r = 2.0 * smp.normal.dot(smp.view) * smp.normal - smp.view;
+                let want: f64 = (0..3)
+                    .map(|k| {
+                        smp.weights[k]
+                            * f(Vec3::from(b.corner_normals[smp.tri as usize][k])
+                                .as_dvec3()
+                                .dot(r.normalize())
+                                .clamp(-1.0, 1.0))
+                    })
+                    .sum();
+                worst = worst.max((got - want).abs() / want.abs());
+            }
+        }
+        assert!(hits > 200, "{hits}");
+        assert!(worst < 2e-5, "worst relative error {worst:e}");
+        // With the reflection along the normal (r = n), F(1) tends to L (the whole lobe is
+        // inside the hemisphere) as bands grow; at 5 bands and s = 8 it is 0.945 L (truncation of
+        // the hemisphere and the lobe): a sanity bound on the closed form itself.
+        assert!((f(1.0) / l - 1.0).abs() < 0.06, "{}", f(1.0) / l);
+    }
+
+    #[test]
+    fn diffuse_convex_sphere_is_rho_l_everywhere() {
+        // Unshadowed transfer (ρ/π) A_l y_lm(n) dotted with constant L: ρ L exactly (A_0 = π,
+        // y_00 = 1/√4π) at every element, so at every hit. f32 transfer: 1e-6 relative.
+        let (bands, rho, l) = (3, 0.6, 2.0);
+        let b = sphere(bands, rho);
+        let tracer = ObvhsTracer::build(crate::tracer::Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .unwrap();
+        let cam = Camera::framed(b.bounds(), Up::Z, 0.0, 0.0, 1.0, 30.0, 32, 32);
+        let lit = light(&b, &constant_light(bands, l), 8.0).unwrap();
+        let p = render(
+            &b,
+            &tracer,
+            &cam,
+            &lit,
+            Quantity::Exit {
+                diffuse: true,
+                glossy: None,
+            },
+            &Background::Constant([l as f32; 3]),
+            1,
+        )
+        .unwrap();
+        let obj: Vec<_> = p
+            .rgb
+            .iter()
+            .zip(&p.alpha)
+            .filter(|(_, a)| **a == 1.0)
+            .collect();
+        assert!(obj.len() > 400, "{}", obj.len());
+        for (c, _) in obj {
+            assert!(
+                c.iter()
+                    .all(|&x| (x as f64 - rho * l).abs() < 1e-6 * rho * l),
+                "{c:?}"
+            );
+        }
+    }
+}

@@ -1,0 +1,409 @@
+//! The command-line pieces several subcommands share: the probe flags ([`ProbeArgs`],
+//! [`LatLongProbeArgs`]), the bake's flags ([`BakeArgs`], read by `bake` and replayed by
+//! `merge`), the value enums, and the value parsers of the flags with a syntax of their own
+//! (`--bands`, `--albedo`, `--bounces`, `--shard`), so that clap hands out typed values and
+//! reports a bad one as a usage error (exit 2).
+//!
+//! A subcommand that words a shared flag's help differently says so with `mut_arg` on its own
+//! struct: the flag is declared once, its help text per subcommand.
+
+use clap::{Args, ValueEnum};
+use prt_core::bake::{self, Bounces, TransferKind};
+use prt_core::sh::layout::LatLongConvention;
+use prt_io::probe::BadPixels;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// How the probe image maps to directions (README, "Probe layouts"; conventions in
+/// `prt_core::sh::layout` and `prt_core::sh::layout_extra`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    /// Equirectangular (latitude-longitude), see --convention.
+    Latlong,
+    /// Cube map. Six files: a probe path containing `{face}`, replaced by px nx py ny pz nz (or
+    /// posx negx ..., or +x -x ...), OpenGL face orientation. One image, told apart by its shape:
+    /// OIIO 3x2 (px nx py / ny pz nz) or 6x1 (px nx py ny pz nz) strips, or a 1x6 vertical strip
+    /// of OpenGL/KTX faces (+X -X +Y -Y +Z -Z).
+    Cube,
+    /// Cube cross, by shape: horizontal 4x3 (. +Y . . / -X +Z +X -Z / . -Y . .) or vertical 3x4
+    /// (. +Y . / -X +Z +X / . -Y . / . -Z . with -Z upside down).
+    Cross,
+    /// Debevec angular map (square, centre +z, rim -z, radius proportional to the angle).
+    Angular,
+    /// Orthographic mirror ball seen from +z (square, radius sin(θ/2)).
+    Mirrorball,
+}
+
+/// Lat-long conventions (README, "Probe layouts").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LatLongArg {
+    /// OpenEXR/OIIO, y up: +z at the centre column, +x at s = 0.25, +y on the top row.
+    Openexr,
+    /// RenderMan/OIIO z-up: s = atan2(y, x)/2π + 0.5, +z on the top row.
+    Renderman,
+    /// Blender/Cycles world textures (z up, centre column faces +x; Blender's studio lights).
+    Blender,
+}
+
+impl LatLongArg {
+    /// The layout this names.
+    pub fn convention(self) -> LatLongConvention {
+        match self {
+            LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
+            LatLongArg::Renderman => LatLongConvention::RenderManZUp,
+            LatLongArg::Blender => LatLongConvention::BlenderZUp,
+        }
+    }
+}
+
+/// The lat-long probe flags: convention and bad texels (`converge`, and part of [`ProbeArgs`]).
+#[derive(Debug, Clone, Args)]
+pub struct LatLongProbeArgs {
+    #[arg(long, value_enum, default_value = "openexr")]
+    pub convention: LatLongArg,
+    #[arg(long, value_enum, default_value = "reject")]
+    pub bad_pixels: BadPixels,
+}
+
+/// The probe flags of `project`, `bake` and `render`: layout, lat-long convention, bad texels.
+#[derive(Debug, Clone, Args)]
+pub struct ProbeArgs {
+    #[arg(long, value_enum, default_value = "latlong")]
+    pub layout: Layout,
+    #[command(flatten)]
+    pub latlong: LatLongProbeArgs,
+}
+
+impl ProbeArgs {
+    /// `--convention`.
+    pub fn convention(&self) -> LatLongArg {
+        self.latlong.convention
+    }
+    /// `--bad-pixels`.
+    pub fn bad_pixels(&self) -> BadPixels {
+        self.latlong.bad_pixels
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransferArg {
+    Unshadowed,
+    Shadowed,
+    Interreflected,
+}
+
+impl TransferArg {
+    /// The transfer kind this names.
+    pub fn kind(self) -> TransferKind {
+        match self {
+            TransferArg::Unshadowed => TransferKind::Unshadowed,
+            TransferArg::Shadowed => TransferKind::Shadowed,
+            TransferArg::Interreflected => TransferKind::Interreflected,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TracerArg {
+    /// Pure-Rust CWBVH (obvhs), the default.
+    Obvhs,
+    /// Intel Embree 3's BVH with prt-core's watertight triangle test (hits bit-identical to
+    /// obvhs), in builds with `--features embree`.
+    #[cfg(feature = "embree")]
+    Embree,
+    /// Intel Embree 3's own robust triangles: 1.5-2x faster than `embree`, but about 3e-4 of
+    /// the rays aimed exactly at a vertex slip through (README "Tracers").
+    #[cfg(feature = "embree")]
+    EmbreeTriangles,
+}
+
+/// `--bands` of a bake: a count, or `auto` (chosen from the probe).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BandsArg {
+    Auto,
+    Fixed(usize),
+}
+
+impl std::fmt::Display for BandsArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BandsArg::Auto => f.write_str("auto"),
+            BandsArg::Fixed(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// Parses `--bands`: a number or `auto` (the range is the bake's to check).
+pub fn parse_bands(s: &str) -> Result<BandsArg, String> {
+    if s == "auto" {
+        return Ok(BandsArg::Auto);
+    }
+    s.parse()
+        .map(BandsArg::Fixed)
+        .map_err(|_| "a number or auto".into())
+}
+
+/// `--albedo`: grey `R` or `R,G,B`, each in `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlbedoArg(pub [f64; 3]);
+
+impl std::fmt::Display for AlbedoArg {
+    /// Grey as one number, else `R,G,B`, in Rust's shortest round-trip form (parses back to the
+    /// same bits).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [r, g, b] = self.0;
+        if r == g && g == b {
+            write!(f, "{r}")
+        } else {
+            write!(f, "{r},{g},{b}")
+        }
+    }
+}
+
+/// Parses `--albedo`.
+pub fn parse_albedo(s: &str) -> Result<AlbedoArg, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| "expected R or R,G,B numbers".to_string())?;
+    let rgb = match v.as_slice() {
+        [g] => [*g; 3],
+        [r, g, b] => [*r, *g, *b],
+        _ => return Err("expected 1 or 3 values".into()),
+    };
+    if rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err("values must be in [0, 1]".into());
+    }
+    Ok(AlbedoArg(rgb))
+}
+
+/// Parses `--bounces`: a number or `auto`.
+pub fn parse_bounces(s: &str) -> Result<Bounces, String> {
+    match s {
+        "auto" => Ok(Bounces::Auto),
+        s => s
+            .parse()
+            .map(Bounces::Fixed)
+            .map_err(|_| "a number or auto".into()),
+    }
+}
+
+/// `--bounces` as it parses back.
+pub fn bounces_text(b: Bounces) -> String {
+    match b {
+        Bounces::Auto => "auto".into(),
+        Bounces::Fixed(n) => n.to_string(),
+    }
+}
+
+/// Parses `--shard I/N`.
+pub fn parse_shard(s: &str) -> Result<bake::Shard, String> {
+    let bad = || "expected I/N with 0 <= I < N, e.g. 2/8".to_string();
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    bake::Shard::new(i, n).map_err(|_| bad())
+}
+
+/// Arguments of `prtbake bake` (and the recorded bake a `prtbake merge` replays).
+#[derive(Debug, Args)]
+#[command(
+    about = "Bake per-vertex SH transfer (diffuse vectors, optional glossy matrices) of a mesh",
+    after_help = "Examples:\n  prtbake bake bunny.obj --probe sky.exr -o bunny_prt.json\n  \
+        prtbake bake armadillo.off --probe studio.exr --convention blender --bands auto \\\n      \
+        --transfer interreflected --albedo 0.8,0.6,0.5 --target-error 1e-3 --report report.json\n  \
+        prtbake bake room.obj --probe sky.exr -o room.json --glossy --samples 1024 --seed 7\n  \
+        prtbake bake hero.usdc --probe sky.exr -o hero_prt.usda            # override layer\n  \
+        prtbake bake hero.usdc --prim /World/Hero --probe sky.exr -o hero_flat.usda --flatten\n  \
+        prtbake bake cow.off --probe sky.exr --shard 2/4 -o cow_2.prtshard   # farm: shard 2 of 4\n  \
+        prtbake merge cow_0.prtshard cow_1.prtshard cow_2.prtshard cow_3.prtshard -o cow.usda\n  \
+        prtbake --json bake hero.usdc --probe sky.hdr -o hero_prt.usda 2> log.jsonl   # for wrappers\n\n\
+        Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
+        5 output not writable, 130 interrupted (nothing partial left).",
+    mut_arg("layout", |a| a.help("Probe layout (as for `prtbake project`).")),
+    mut_arg("convention", |a| a.help("Lat-long convention of the probe.")),
+    mut_arg("bad_pixels", |a| a.help("NaN/Inf probe texels: reject, zero or clamp."))
+)]
+pub struct BakeArgs {
+    /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a
+    /// mesh (.obj, .off, .ply).
+    pub asset: PathBuf,
+    /// USD: bake the Mesh prims at or under this prim path instead of the default prim.
+    #[arg(long)]
+    pub prim: Option<String>,
+    /// USD output: write a self-contained stage (geometry and primvars) instead of an override
+    /// layer that sublayers the asset. Always on for non-USD assets.
+    #[arg(long)]
+    pub flatten: bool,
+    /// The light probe (OpenEXR or Radiance .hdr; more formats with the `oiio` feature): chooses `--bands auto` and lights the exit radiance
+    /// written next to the transfer.
+    #[arg(long)]
+    pub probe: PathBuf,
+    #[command(flatten)]
+    pub probe_args: ProbeArgs,
+    /// Output file, by extension: .usda/.usd (USD primvars) or .json (written atomically).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe
+    /// is at most --bands-error.
+    #[arg(long, default_value = "4", value_parser = parse_bands)]
+    pub bands: BandsArg,
+    /// Relative L2 irradiance error target of `--bands auto`.
+    #[arg(long, default_value_t = 0.01)]
+    pub bands_error: f64,
+    #[arg(long, value_enum, default_value = "interreflected")]
+    pub transfer: TransferArg,
+    /// Also bake glossy transfer matrices (n² x n² per point).
+    #[arg(long)]
+    pub glossy: bool,
+    /// Albedo, grey `R` or `R,G,B` in [0, 1]. Grey gives scalar transfer, RGB gives RGB transfer.
+    #[arg(long, default_value = "0.8", value_parser = parse_albedo)]
+    pub albedo: AlbedoArg,
+    /// Samples per point (cosine-weighted, scrambled Sobol).
+    #[arg(long, conflicts_with = "target_error")]
+    pub samples: Option<usize>,
+    /// Adaptive sampling: double the samples of a point until its transfer's standard error is at
+    /// most this (up to --max-samples).
+    #[arg(long)]
+    pub target_error: Option<f64>,
+    /// Cap of adaptive sampling.
+    #[arg(long, default_value_t = 16384)]
+    pub max_samples: usize,
+    /// Interreflection bounces: a number, or `auto` (solve to --solver-tolerance).
+    #[arg(long, default_value = "auto", value_parser = parse_bounces)]
+    pub bounces: Bounces,
+    /// Relative tolerance of the interreflection solve.
+    #[arg(long, default_value_t = 1e-6)]
+    pub solver_tolerance: f64,
+    /// Seed of the sample scrambles (same inputs and seed: bit-identical output).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, value_enum, default_value = "obvhs")]
+    pub tracer: TracerArg,
+    /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Farm bake: compute only shard I of N (the points p with p % N == I) and write it to
+    /// `-o NAME.prtshard`; `prtbake merge` combines the N shards into the output a single
+    /// process writes, bit for bit.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<bake::Shard>,
+}
+
+impl BakeArgs {
+    /// The canonical `prtbake bake` arguments that decide the output (not `-o`, `--shard`,
+    /// `--report`), for a shard file to record and a merge to replay. Floats print in Rust's
+    /// shortest round-trip form, so they parse back to the same bits. `BakeArgs` is destructured
+    /// without `..`: a new bake flag does not compile until it is replayed here (or listed as
+    /// output-only).
+    pub fn replay(&self) -> Vec<String> {
+        fn name<T: ValueEnum>(v: &T) -> String {
+            v.to_possible_value()
+                .map(|p| p.get_name().to_string())
+                .unwrap_or_default()
+        }
+        let BakeArgs {
+            asset,
+            prim,
+            flatten,
+            probe,
+            probe_args:
+                ProbeArgs {
+                    layout,
+                    latlong:
+                        LatLongProbeArgs {
+                            convention,
+                            bad_pixels,
+                        },
+                },
+            output: _,
+            bands,
+            bands_error,
+            transfer,
+            glossy,
+            albedo,
+            samples,
+            target_error,
+            max_samples,
+            bounces,
+            solver_tolerance,
+            seed,
+            tracer,
+            report: _,
+            shard: _,
+        } = self;
+        let mut v = vec![asset.display().to_string()];
+        let mut opt = |k: &str, x: String| {
+            v.push(k.to_string());
+            v.push(x);
+        };
+        if let Some(p) = prim {
+            opt("--prim", p.clone());
+        }
+        opt("--probe", probe.display().to_string());
+        opt("--layout", name(layout));
+        opt("--convention", name(convention));
+        opt("--bad-pixels", name(bad_pixels));
+        opt("--bands", bands.to_string());
+        opt("--bands-error", bands_error.to_string());
+        opt("--transfer", name(transfer));
+        opt("--albedo", albedo.to_string());
+        if let Some(n) = samples {
+            opt("--samples", n.to_string());
+        }
+        if let Some(t) = target_error {
+            opt("--target-error", t.to_string());
+        }
+        opt("--max-samples", max_samples.to_string());
+        opt("--bounces", bounces_text(*bounces));
+        opt("--solver-tolerance", solver_tolerance.to_string());
+        opt("--seed", seed.to_string());
+        opt("--tracer", name(tracer));
+        if *flatten {
+            v.push("--flatten".into());
+        }
+        if *glossy {
+            v.push("--glossy".into());
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_parsers_accept_the_documented_syntax_and_print_it_back() {
+        assert_eq!(parse_bands("auto"), Ok(BandsArg::Auto));
+        assert_eq!(parse_bands("7"), Ok(BandsArg::Fixed(7)));
+        assert!(parse_bands("x").is_err() && parse_bands("-1").is_err());
+        for s in ["auto", "7"] {
+            assert_eq!(parse_bands(s).unwrap().to_string(), s);
+        }
+        assert_eq!(parse_albedo("0.8"), Ok(AlbedoArg([0.8; 3])));
+        assert_eq!(
+            parse_albedo(" 0.1, 0.2 ,0.3"),
+            Ok(AlbedoArg([0.1, 0.2, 0.3]))
+        );
+        for bad in ["", "a", "0.1,0.2", "1.5", "-0.1,0,0"] {
+            assert!(parse_albedo(bad).is_err(), "{bad}");
+        }
+        for a in [[0.8; 3], [0.1, 0.2, 0.3], [1.0 / 3.0, 0.0, 1.0]] {
+            assert_eq!(parse_albedo(&AlbedoArg(a).to_string()), Ok(AlbedoArg(a)));
+        }
+        assert_eq!(parse_bounces("auto"), Ok(Bounces::Auto));
+        assert_eq!(parse_bounces("3"), Ok(Bounces::Fixed(3)));
+        assert!(parse_bounces("three").is_err());
+        assert_eq!(bounces_text(Bounces::Fixed(3)), "3");
+        assert_eq!(parse_shard(" 2/ 8"), Ok(bake::Shard::new(2, 8).unwrap()));
+        for bad in ["3/3", "1", "a/b", "0/0", "-1/2"] {
+            assert!(parse_shard(bad).is_err(), "{bad}");
+        }
+    }
+}

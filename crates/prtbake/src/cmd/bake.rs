@@ -1,0 +1,69 @@
+//! `prtbake bake`: per-vertex (or per-face-corner) diffuse transfer vectors and optional glossy
+//! transfer matrices of a scene (USD, OBJ, OFF, PLY), written as USD primvars (the contract in
+//! `prt_io::usd_write`) or as a documented JSON result; with `--shard I/N`, one shard of a farm
+//! bake as a `.prtshard` file for `prtbake merge`.
+
+use crate::args::BakeArgs;
+use crate::error::CliError;
+use crate::job::{self, Prepared};
+use crate::log;
+use crate::outputs::{self, OutputKind};
+use crate::shard::{self, BakeRecord};
+use prt_core::bake::{self, Bake};
+
+/// `prtbake bake`.
+pub fn run(a: &BakeArgs) -> Result<(), CliError> {
+    let allowed: &[OutputKind] = if a.shard.is_some() {
+        &[OutputKind::Shard]
+    } else {
+        &[OutputKind::Usd, OutputKind::Json]
+    };
+    outputs::output_kind(&a.output, allowed)?;
+    if a.shard.is_some() && a.report.is_some() {
+        return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
+    }
+    let prep = job::prepare(a, None)?;
+    let job =
+        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    log::event(
+        "plan",
+        &job.plan().to_string(),
+        serde_json::json!({ "plan": job.plan() }),
+    );
+    let bar = job::progress_log();
+    let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
+    if let Some(sh) = a.shard {
+        let part = job
+            .run_shard(prep.tracer.as_ref(), sh, &progress)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        bar.finish();
+        let header = shard::Header::new(record(a, &prep, &job)?, &part);
+        shard::write(&a.output, &header, &part)?;
+        log::info(&format!(
+            "shard {sh}: {} of {} points in {:.2} s",
+            part.direct.len(),
+            part.points,
+            part.total_seconds
+        ));
+        log::wrote(&a.output, false);
+        return Ok(());
+    }
+    let out = job
+        .run_with_progress(prep.tracer.as_ref(), &progress)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
+    bar.finish();
+    outputs::write_outputs(a, &prep, &out)
+}
+
+/// What the shard file records about the bake `a` (read as `prep`, planned as `job`).
+fn record(a: &BakeArgs, prep: &Prepared, job: &Bake) -> Result<BakeRecord, CliError> {
+    let cwd =
+        std::env::current_dir().map_err(|e| CliError::Internal(format!("current folder: {e}")))?;
+    Ok(BakeRecord {
+        args: a.replay(),
+        cwd,
+        settings: prep.settings.clone(),
+        fingerprints: prep.fingerprints(job)?,
+        glossy_len: job.shard_glossy_len(),
+    })
+}

@@ -1,0 +1,467 @@
+//! `prtbake converge`: how fast the bake's transfer converges with the sample count, per sampling
+//! strategy, measured against a high-sample reference bake of the same asset.
+//!
+//! Every run uses the same settings and seed set (`--seed`), changing only the sample count and
+//! the strategy; the reference is a Sobol bake with `--reference-samples` and a different seed
+//! (`seed + REFERENCE_SEED_OFFSET`), so that its scrambles are independent of the runs' (a Sobol
+//! run with the reference's seed would be a prefix of the reference and look too good). The
+//! measured error of a run is, over the bake points `p`,
+//!
+//! - transfer: `e_p = |T_run(p) - T_ref(p)|_2` over all channels and coefficients, reported as
+//!   RMS and max over points;
+//! - exit radiance (with `--probe`): `e_p = |L_run(p) - L_ref(p)|_2` over RGB under the probe.
+//!
+//! The reference's own standard error (its report) is the floor below which measured errors stop
+//! meaning anything; it is written with the table. Wall time is the bake alone (the tracer is
+//! built once, its build time reported separately).
+//!
+//! Outputs: `PREFIX.csv` (one row per run), `PREFIX.json` (settings, reference, runs) and
+//! `PREFIX.png`: measured transfer RMS error against wall time, log-log, one solid line per
+//! strategy, with the bake's own reported standard error (RMS over points) as a dashed line of
+//! the same colour. Labels use the embedded font of [`crate::draw::font`]: no system fonts.
+
+use crate::args::{parse_albedo, AlbedoArg, LatLongProbeArgs, TransferArg};
+use crate::draw::encode::encode_png_chart;
+use crate::draw::font::{register_font, FAMILY};
+use crate::error::CliError;
+use crate::job::read_bake_mesh;
+use crate::log;
+use crate::probe::read_latlong_sh;
+use clap::Args;
+use plotters::prelude::*;
+use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy};
+use prt_core::tracer::{ObvhsTracer, Tracer};
+use prt_io::output::write_atomic;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Added to `--seed` for the reference bake (independent scrambles).
+pub const REFERENCE_SEED_OFFSET: u64 = 0x9E37_79B9;
+
+/// Arguments of `prtbake converge`.
+#[derive(Debug, Args)]
+#[command(
+    about = "Error of the bake against a high-sample reference, per sample count and sampling strategy",
+    after_help = "Example:\n  prtbake converge bunny.obj --probe sky.exr --samples-list 16,64,256,1024 \\\n      \
+        --strategies sobol,random --reference-samples 16384 -o bunny_converge\n  \
+        writes bunny_converge.csv, bunny_converge.json and bunny_converge.png\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
+)]
+pub struct ConvergeArgs {
+    /// The mesh (.obj or .off).
+    pub asset: PathBuf,
+    /// Optional light probe (lat-long OpenEXR): adds the exit-radiance error under it.
+    #[arg(long)]
+    pub probe: Option<PathBuf>,
+    #[command(flatten)]
+    pub probe_args: LatLongProbeArgs,
+    #[arg(long, default_value_t = 4)]
+    pub bands: usize,
+    #[arg(long, value_enum, default_value = "shadowed")]
+    pub transfer: TransferArg,
+    /// Albedo, grey `R` or `R,G,B` in [0, 1].
+    #[arg(long, default_value = "0.8", value_parser = parse_albedo)]
+    pub albedo: AlbedoArg,
+    /// Sample counts per point to sweep.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "16,32,64,128,256,512,1024"
+    )]
+    pub samples_list: Vec<usize>,
+    /// Sampling strategies to sweep: sobol, random.
+    #[arg(long, value_delimiter = ',', default_value = "sobol,random")]
+    pub strategies: Vec<String>,
+    /// Samples per point of the reference bake (Sobol).
+    #[arg(long, default_value_t = 16384)]
+    pub reference_samples: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output prefix: writes PREFIX.csv, PREFIX.json, PREFIX.png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// One run of the sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct Run {
+    pub strategy: &'static str,
+    pub samples: usize,
+    /// Wall time of the bake.
+    pub seconds: f64,
+    pub rays: u64,
+    pub transfer_rms: f64,
+    pub transfer_max: f64,
+    pub exit_rms: Option<f64>,
+    pub exit_max: Option<f64>,
+    /// The bake's own standard error of the transfer (RMS and max over traced points).
+    pub reported_stderr_rms: f64,
+    pub reported_stderr_max: f64,
+}
+
+#[derive(Serialize)]
+struct Reference {
+    samples: usize,
+    strategy: &'static str,
+    seed: u64,
+    seconds: f64,
+    rays: u64,
+    stderr_rms: f64,
+    stderr_max: f64,
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    tool: &'static str,
+    version: &'static str,
+    format: &'static str,
+    asset: String,
+    probe: Option<String>,
+    bands: usize,
+    settings: &'a BakeSettings,
+    points: usize,
+    tracer: &'static str,
+    tracer_build_seconds: f64,
+    reference: Reference,
+    runs: &'a [Run],
+}
+
+fn strategy_of(s: &str) -> Result<(Strategy, &'static str), CliError> {
+    match s.trim() {
+        "sobol" => Ok((Strategy::Sobol, "sobol")),
+        "random" => Ok((Strategy::Random, "random")),
+        o => Err(CliError::Usage(format!(
+            "--strategies: unknown strategy '{o}' (sobol, random)"
+        ))),
+    }
+}
+
+/// RMS and max over points of `|a_p - b_p|_2`, points of `stride` values.
+fn point_errors(a: &[f64], b: &[f64], stride: usize) -> (f64, f64) {
+    let (mut s2, mut mx, mut n) = (0.0, 0.0f64, 0usize);
+    for (x, y) in a.chunks_exact(stride).zip(b.chunks_exact(stride)) {
+        let e2: f64 = x.iter().zip(y).map(|(p, q)| (p - q) * (p - q)).sum();
+        s2 += e2;
+        mx = mx.max(e2.sqrt());
+        n += 1;
+    }
+    ((s2 / n.max(1) as f64).sqrt(), mx)
+}
+
+/// Exit radiance RGB of every point under `light` (RGB SH), flattened.
+fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
+    let mut v = Vec::with_capacity(out.points.len() * 3);
+    for p in 0..out.points.len() {
+        for k in 0..3 {
+            let t = out.transfer_of(p, k.min(out.channels - 1));
+            v.push(t.iter().zip(light).map(|(t, l)| t * l[k]).sum());
+        }
+    }
+    v
+}
+
+/// `prtbake converge`.
+pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
+    let say = log::info;
+    if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
+        return Err(CliError::Usage(
+            "--samples-list: counts must be at least 2".into(),
+        ));
+    }
+    if a.reference_samples < 2 * a.samples_list.iter().copied().max().unwrap_or(0) {
+        return Err(CliError::Usage(format!(
+            "--reference-samples {} should be at least twice the largest swept count",
+            a.reference_samples
+        )));
+    }
+    let strategies = a
+        .strategies
+        .iter()
+        .map(|s| strategy_of(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if strategies.is_empty() {
+        return Err(CliError::Usage("--strategies: none given".into()));
+    }
+    if a.bands == 0 || a.bands > 32 {
+        return Err(CliError::Usage(format!(
+            "--bands {} must be in 1..=32",
+            a.bands
+        )));
+    }
+    // Outputs are written at the end (atomically); check the folder before any work.
+    let paths = ["csv", "json", "png"].map(|e| with_ext(&a.output, e));
+    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !p.is_dir() {
+            return Err(CliError::output(
+                &a.output,
+                format!("folder {} does not exist", p.display()),
+            ));
+        }
+    }
+    let albedo = a.albedo.0;
+    let light = a
+        .probe
+        .as_ref()
+        .map(|p| read_latlong_sh(p, a.probe_args.convention, a.probe_args.bad_pixels, a.bands))
+        .transpose()?;
+    let mesh = read_bake_mesh(&a.asset, albedo)?;
+    let t = Instant::now();
+    let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
+    let tracer_build_seconds = t.elapsed().as_secs_f64();
+    let base = BakeSettings {
+        bands: a.bands,
+        kind: a.transfer.kind(),
+        seed: a.seed,
+        ..BakeSettings::default()
+    };
+    let bake =
+        |samples: usize, strategy: Strategy, seed: u64| -> Result<(BakeOutput, f64), CliError> {
+            let s = BakeSettings {
+                samples: SampleCount::Fixed(samples),
+                strategy,
+                seed,
+                ..base.clone()
+            };
+            let t = Instant::now();
+            let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
+            let out = job
+                .run(&tracer)
+                .map_err(|e| CliError::Internal(e.to_string()))?;
+            Ok((out, t.elapsed().as_secs_f64()))
+        };
+
+    let ref_seed = a.seed.wrapping_add(REFERENCE_SEED_OFFSET);
+    say(&format!(
+        "reference: {} samples per point (sobol, seed {ref_seed})",
+        a.reference_samples
+    ));
+    let (reference, ref_seconds) = bake(a.reference_samples, Strategy::Sobol, ref_seed)?;
+    let ref_exit = light.as_ref().map(|l| exit_radiance(&reference, l));
+    let stride = reference.channels * reference.coefficients();
+
+    let mut runs = Vec::new();
+    for &(strategy, name) in &strategies {
+        for &n in &a.samples_list {
+            let (out, seconds) = bake(n, strategy, a.seed)?;
+            let (transfer_rms, transfer_max) =
+                point_errors(&out.transfer, &reference.transfer, stride);
+            let exit = light
+                .as_ref()
+                .zip(ref_exit.as_ref())
+                .map(|(l, r)| point_errors(&exit_radiance(&out, l), r, 3));
+            let run = Run {
+                strategy: name,
+                samples: out.report.samples_max.max(n),
+                seconds,
+                rays: out.report.rays,
+                transfer_rms,
+                transfer_max,
+                exit_rms: exit.map(|e| e.0),
+                exit_max: exit.map(|e| e.1),
+                reported_stderr_rms: out.report.stderr.rms,
+                reported_stderr_max: out.report.stderr.max,
+            };
+            say(&format!(
+                "{name:>6} {n:>7} samples: {seconds:.3} s, transfer error RMS {transfer_rms:.3e} (reported stderr {:.3e})",
+                run.reported_stderr_rms
+            ));
+            runs.push(run);
+        }
+    }
+
+    let summary = Summary {
+        tool: "prtbake",
+        version: env!("CARGO_PKG_VERSION"),
+        format: "prtbake-converge-json-1",
+        asset: a.asset.display().to_string(),
+        probe: a.probe.as_ref().map(|p| p.display().to_string()),
+        bands: a.bands,
+        settings: &base,
+        points: reference.points.len(),
+        tracer: tracer.name(),
+        tracer_build_seconds,
+        reference: Reference {
+            samples: a.reference_samples,
+            strategy: "sobol",
+            seed: ref_seed,
+            seconds: ref_seconds,
+            rays: reference.report.rays,
+            stderr_rms: reference.report.stderr.rms,
+            stderr_max: reference.report.stderr.max,
+        },
+        runs: &runs,
+    };
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
+    let png =
+        plot(&runs, &mesh, a.bands, reference.report.stderr.rms).map_err(CliError::Internal)?;
+    // All three are produced before any is written, each atomically.
+    write_atomic(&paths[0], csv(&runs).as_bytes())?;
+    write_atomic(&paths[1], json.as_bytes())?;
+    write_atomic(&paths[2], &png)?;
+    say(&format!(
+        "wrote {}, {}, {}",
+        paths[0].display(),
+        paths[1].display(),
+        paths[2].display()
+    ));
+    Ok(())
+}
+
+fn with_ext(prefix: &Path, ext: &str) -> PathBuf {
+    let mut s = prefix.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// The table, one row per run (empty exit columns without a probe).
+pub fn csv(runs: &[Run]) -> String {
+    let mut s = String::from(
+        "strategy,samples,seconds,rays,transfer_rms,transfer_max,exit_rms,exit_max,reported_stderr_rms,reported_stderr_max\n",
+    );
+    // `{}` prints the shortest string that round-trips, as the JSON does.
+    let opt = |x: Option<f64>| x.map(|v| format!("{v}")).unwrap_or_default();
+    for r in runs {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            r.strategy,
+            r.samples,
+            r.seconds,
+            r.rays,
+            r.transfer_rms,
+            r.transfer_max,
+            opt(r.exit_rms),
+            opt(r.exit_max),
+            r.reported_stderr_rms,
+            r.reported_stderr_max
+        ));
+    }
+    s
+}
+
+/// The PNG (error vs wall time, log-log) as encoded bytes.
+fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u8>, String> {
+    register_font()?;
+    const W: u32 = 900;
+    const H: u32 = 600;
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    let xs: Vec<f64> = runs.iter().map(|r| r.seconds.max(1e-6)).collect();
+    let ys: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| [r.transfer_rms, r.reported_stderr_rms])
+        .chain([floor])
+        .filter(|&v| pos(v))
+        .collect();
+    let range = |v: &[f64]| {
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        if lo.is_finite() && hi > 0.0 {
+            (lo / 1.5, hi * 1.5)
+        } else {
+            (1e-6, 1.0)
+        }
+    };
+    let (x0, x1) = range(&xs);
+    let (y0, y1) = range(&ys);
+    let mut buf = vec![0u8; (W * H * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let title = format!(
+            "prtbake converge: {} triangles, {bands} bands (dashed: reported standard error)",
+            mesh.indices().len()
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FAMILY, 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("bake wall time [s]")
+            .y_desc("transfer error, RMS over points")
+            .label_style((FAMILY, 14))
+            .x_labels(6)
+            .x_label_formatter(&|v| format!("{v:.1e}"))
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let mut names: Vec<&str> = runs.iter().map(|r| r.strategy).collect();
+        names.dedup();
+        for (k, name) in names.iter().enumerate() {
+            let color = Palette99::pick(k).to_rgba();
+            // The dashes in a darker shade of the strategy's colour: they usually lie on the
+            // measured line (that is the point), and must stay visible there.
+            let dark = RGBAColor(color.0 / 2, color.1 / 2, color.2 / 2, 1.0);
+            let rs: Vec<&Run> = runs.iter().filter(|r| r.strategy == *name).collect();
+            let measured: Vec<(f64, f64)> = rs
+                .iter()
+                .filter(|r| pos(r.transfer_rms))
+                .map(|r| (r.seconds.max(1e-6), r.transfer_rms))
+                .collect();
+            let reported: Vec<(f64, f64)> = rs
+                .iter()
+                .filter(|r| pos(r.reported_stderr_rms))
+                .map(|r| (r.seconds.max(1e-6), r.reported_stderr_rms))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(measured.clone(), color.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(format!("{name}: measured"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(measured.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(DashedLineSeries::new(reported, 10, 6, dark.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(format!("{name}: reported stderr"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 10, y)], dark.stroke_width(2))
+                });
+        }
+        if pos(floor) {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(x0, floor), (x1, floor)],
+                    3,
+                    5,
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?
+                .label("reference's own stderr")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 10, y)], BLACK.mix(0.5).stroke_width(1))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png_chart(W, H, &buf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn point_errors_are_rms_and_max_of_norms() {
+        // Two points of 2 values: norms 5 (3-4-5) and 0: RMS sqrt(25/2), max 5.
+        let (rms, max) = point_errors(&[3.0, 4.0, 1.0, 1.0], &[0.0, 0.0, 1.0, 1.0], 2);
+        assert_eq!(max, 5.0);
+        assert!((rms - 12.5f64.sqrt()).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,537 @@
+//! `prtbake render`: relit previews of baked transfer (the run-time half of PRT, see
+//! [`prt_core::preview`] for the shading formulas and the camera).
+//!
+//! Outputs: a tone-mapped sRGB PNG and optionally a linear OpenEXR (`R`, `G`, `B` radiance and
+//! `A` coverage, 32-bit float, lossless). Several baked inputs give side-by-side panels of
+//! `--width x --height` each, with one shared exposure. PNG layout: a white label bar of
+//! [`LABEL_BAR`] pixels on top (unless `--no-labels`), the panels left to right below it, and
+//! for `--show error` a colour bar at the right ([`COLOUR_BAR`] pixels). The EXR holds the panels
+//! only (`n·W x H`): PNG pixel `(x, y + bar)` is the tone map of EXR pixel `(x, y)`.
+//!
+//! Tone map: [`crate::draw::tone::ToneMap`] keyed on the probe's mean luminance (the same for every
+//! panel and every light rotation), times `2^EV` (`--exposure EV`).
+//!
+//! Background of missed rays: the probe itself (bilinear lookup at `Rᵀ d`, lat-long probes) by
+//! default, or `--background sh`, the rotated SH reconstruction the objects are lit with (the
+//! only choice for other probe layouts), or `black`. `--show error` uses a dark grey.
+
+use crate::args::{Layout, ProbeArgs};
+use crate::baked::BakedInput;
+use crate::draw::encode::{encode_exr_rgba, encode_png};
+use crate::draw::font::draw_labels;
+use crate::draw::heat::{colour_bar, heat};
+use crate::draw::image::Rgb8;
+use crate::draw::tone::{luminance, ToneMap};
+use crate::error::CliError;
+use crate::log;
+use crate::probe::{project_layout, read_layout};
+use clap::{Args, ValueEnum};
+use glam::DVec3;
+use prt_core::preview::{self, Background, Camera, Quantity, Up};
+use prt_core::sh::ShRotation;
+use prt_core::tracer::{ObvhsTracer, Triangles};
+use prt_io::output::write_atomic;
+use prt_io::probe;
+use std::path::{Path, PathBuf};
+
+/// Height of the PNG's label bar.
+pub const LABEL_BAR: usize = 22;
+/// Width of the colour bar of `--show error`.
+pub const COLOUR_BAR: usize = 120;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Show {
+    /// Exit radiance under the (rotated) probe.
+    Exit,
+    /// The bake's per-element standard error (transferError) as a heat map.
+    Error,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShadingArg {
+    /// Diffuse, plus --specular times the glossy term where the bake wrote transfer matrices.
+    Auto,
+    Diffuse,
+    /// The glossy term alone (unweighted).
+    Glossy,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UpArg {
+    /// The stage's upAxis (OBJ/OFF/PLY: Z).
+    Auto,
+    Y,
+    Z,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackgroundArg {
+    /// The probe image, rotated with the light (lat-long only; else the SH reconstruction).
+    Probe,
+    /// The rotated SH reconstruction of the probe at the bake's band count.
+    Sh,
+    Black,
+}
+
+/// Arguments of `prtbake render`.
+#[derive(Debug, Args)]
+#[command(
+    about = "Render baked transfer relit by a probe (PNG, optional linear EXR); several inputs side by side",
+    after_help = "Examples:\n  prtbake render cow_prt.usda --probe courtyard.exr --convention blender -o preview.png --exr preview.exr\n  \
+        prtbake render un.usda sh.usda ir.usda --probe sky.exr -o compare.png --rotate-light z:90 --camera 30,20\n  \
+        prtbake render cow.json --probe sky.exr -o error.png --show error"
+)]
+pub struct RenderArgs {
+    /// Bake outputs: the .usda/.usd layer (flattened or override) or the .json of `prtbake bake`.
+    #[arg(required = true, value_name = "BAKED")]
+    pub baked: Vec<PathBuf>,
+    /// The light probe (projected to each input's band count).
+    #[arg(long)]
+    pub probe: PathBuf,
+    #[command(flatten)]
+    pub probe_args: ProbeArgs,
+    /// Output PNG (tone-mapped sRGB).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write the linear radiance (RGB) and coverage (A) as OpenEXR.
+    #[arg(long, value_name = "OUT.exr")]
+    pub exr: Option<PathBuf>,
+    /// Rotate the lighting (and the background) by DEG degrees about x, y, z or up; repeatable,
+    /// applied in the order given.
+    #[arg(
+        long = "rotate-light",
+        value_name = "AXIS:DEG",
+        allow_hyphen_values = true
+    )]
+    pub rotate_light: Vec<String>,
+    /// Camera azimuth and elevation in degrees, and distance as a multiple of the auto-framed one.
+    #[arg(long, value_name = "AZ,EL[,DIST]", allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub fov: f64,
+    /// Width of each panel in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub width: usize,
+    /// Height of each panel in pixels.
+    #[arg(long, default_value_t = 360)]
+    pub height: usize,
+    /// Anti-aliasing: aa x aa samples per pixel.
+    #[arg(long, default_value_t = 2)]
+    pub aa: usize,
+    #[arg(long, value_enum, default_value = "exit")]
+    pub show: Show,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub shading: ShadingArg,
+    /// Exponent s of the normalised Phong lobe (s+1)/2π max(cos, 0)^s of the glossy term. Its
+    /// band factors fall like exp(-l²/2s): n bands hold lobes up to about s = n²/2 (sharper
+    /// lobes ring, shown in magenta where negative).
+    #[arg(long, default_value_t = 8.0)]
+    pub glossy_exponent: f64,
+    /// Weight of the glossy term in `--shading auto`.
+    #[arg(long, default_value_t = 0.25)]
+    pub specular: f64,
+    /// Exposure adjustment in stops (EV) on top of the automatic exposure.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f64,
+    /// The camera's up axis.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub up: UpArg,
+    #[arg(long, value_enum, default_value = "probe")]
+    pub background: BackgroundArg,
+    /// No label bar (the PNG then has the EXR's size).
+    #[arg(long)]
+    pub no_labels: bool,
+    /// Panel label instead of the bake's kind; repeatable, one per BAKED in order.
+    #[arg(long, value_name = "TEXT")]
+    pub label: Vec<String>,
+}
+
+/// Checks an output path: the extension and the existing folder.
+fn check_output(p: &Path, ext: &str, flag: &str) -> Result<(), CliError> {
+    if p.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        != Some(ext.into())
+    {
+        return Err(CliError::Usage(format!(
+            "{flag} {}: the file name must end in .{ext}",
+            p.display()
+        )));
+    }
+    Ok(prt_io::output::check_target(p)?)
+}
+
+/// `(az, el, dist)` of `--camera`.
+fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
+    let Some(s) = s else {
+        return Ok((35.0, 20.0, 1.0));
+    };
+    let bad = || {
+        CliError::Usage(format!(
+            "--camera '{s}': expected AZ,EL or AZ,EL,DIST (degrees, degrees, > 0)"
+        ))
+    };
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let (az, el, d) = match v.as_slice() {
+        [a, e] => (*a, *e, 1.0),
+        [a, e, d] => (*a, *e, *d),
+        _ => return Err(bad()),
+    };
+    if !(az.is_finite() && el.is_finite() && d.is_finite() && d > 0.0 && el.abs() <= 90.0) {
+        return Err(bad());
+    }
+    Ok((az, el, d))
+}
+
+/// `prtbake render`.
+pub fn run(a: &RenderArgs) -> Result<(), CliError> {
+    let say = |s: &str| log::info(s);
+    check_output(&a.output, "png", "-o")?;
+    if let Some(e) = &a.exr {
+        check_output(e, "exr", "--exr")?;
+    }
+    if a.width == 0 || a.height == 0 || a.width > 8192 || a.height > 8192 {
+        return Err(CliError::Usage(format!(
+            "--width {} --height {}: each must be in 1..=8192",
+            a.width, a.height
+        )));
+    }
+    if a.aa == 0 || a.aa > 8 {
+        return Err(CliError::Usage(format!("--aa {}: must be in 1..=8", a.aa)));
+    }
+    if !(a.fov > 0.0 && a.fov < 170.0) {
+        return Err(CliError::Usage(format!(
+            "--fov {}: must be in (0, 170) degrees",
+            a.fov
+        )));
+    }
+    let non_negative = |x: f64| x.is_finite() && x >= 0.0;
+    if !non_negative(a.glossy_exponent) || !non_negative(a.specular) {
+        return Err(CliError::Usage(
+            "--glossy-exponent and --specular must be finite and >= 0".into(),
+        ));
+    }
+    if !a.exposure.is_finite() {
+        return Err(CliError::Usage("--exposure must be finite".into()));
+    }
+    let (az, el, dist) = parse_camera(a.camera.as_deref())?;
+    if !a.label.is_empty() && a.label.len() != a.baked.len() {
+        return Err(CliError::Usage(format!(
+            "{} --label for {} BAKED inputs: give one per input or none",
+            a.label.len(),
+            a.baked.len()
+        )));
+    }
+
+    // Inputs: the probe, then every baked file (all read before anything is drawn or written).
+    let mut img = read_layout(&a.probe, a.probe_args.layout)?;
+    let px = probe::sanitize(&a.probe, &mut img, a.probe_args.bad_pixels())?;
+    if px.non_finite + px.negative > 0 {
+        say(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            px.non_finite, px.negative
+        ));
+    }
+    let baked: Vec<BakedInput> = a
+        .baked
+        .iter()
+        .map(|p| BakedInput::read(p))
+        .collect::<Result<_, _>>()?;
+    let max_bands = baked.iter().map(|b| b.baked.bands).max().unwrap_or(1);
+    let probe_sh = project_layout(
+        &a.probe,
+        max_bands,
+        &img,
+        a.probe_args.layout,
+        a.probe_args.convention(),
+    )?
+    .0;
+    if a.show == Show::Error {
+        if let Some(b) = baked.iter().find(|b| b.baked.error.is_none()) {
+            return Err(CliError::data(
+                &b.path,
+                "--show error: no transferError in this bake",
+            ));
+        }
+    }
+    let up = match a.up {
+        UpArg::Y => Up::Y,
+        UpArg::Z => Up::Z,
+        UpArg::Auto => baked[0].up,
+    };
+    let rot = parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
+    let rotation =
+        ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
+    let mut light = vec![[0.0; 3]; probe_sh.len()];
+    rotation
+        .apply_rgb(&probe_sh, &mut light)
+        .map_err(|e| CliError::Internal(e.to_string()))?;
+
+    // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
+    let tone = match a.probe_args.layout {
+        Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
+        _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
+            luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
+        ),
+    };
+    let tone = ToneMap {
+        exposure: tone.exposure * 2f64.powf(a.exposure),
+        ..tone
+    };
+
+    let inverse = glam::DMat3::from_quat(rot.inverse());
+    let background = match (a.show, a.background, a.probe_args.layout) {
+        (Show::Error, _, _) => Background::Constant([0.0; 3]),
+        (_, BackgroundArg::Black, _) => Background::Constant([0.0; 3]),
+        (_, BackgroundArg::Probe, Layout::Latlong) => Background::Probe {
+            pixels: &img.pixels,
+            width: img.width,
+            height: img.height,
+            conv: a.probe_args.convention().convention(),
+            inverse,
+        },
+        _ => Background::Sh(&light),
+    };
+    let bands_note = if baked.iter().any(|b| b.baked.bands != max_bands) {
+        " (each input lit at its own band count)"
+    } else {
+        ""
+    };
+    say(&format!(
+        "probe {}: {}x{}, projected to {max_bands} bands{bands_note}; light rotation {}; exposure {:.4} (key luminance {:.4}, {:+} EV)",
+        a.probe.display(),
+        img.width,
+        img.height,
+        if a.rotate_light.is_empty() { "none".to_string() } else { a.rotate_light.join(" then ") },
+        tone.exposure,
+        tone.key_luminance,
+        a.exposure
+    ));
+
+    let mut panels = Vec::with_capacity(baked.len());
+    let mut labels = Vec::with_capacity(baked.len());
+    for input in &baked {
+        for n in &input.notes {
+            say(&format!("{}: {n}", input.path.display()));
+        }
+        let b = &input.baked;
+        let tracer = ObvhsTracer::build(Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .map_err(|e| CliError::data(&input.path, e))?;
+        let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
+        let nc = b.bands * b.bands;
+        let lit = preview::light(b, &light[..nc], a.glossy_exponent)
+            .map_err(|e| CliError::data(&input.path, e))?;
+        let glossy = b.matrix.is_some();
+        let q = match (a.show, a.shading) {
+            (Show::Error, _) => Quantity::Error,
+            (_, ShadingArg::Diffuse) => Quantity::Exit {
+                diffuse: true,
+                glossy: None,
+            },
+            (_, ShadingArg::Glossy) => {
+                if !glossy {
+                    return Err(CliError::data(
+                        &input.path,
+                        "--shading glossy: this bake has no transferMatrix (bake with --glossy)",
+                    ));
+                }
+                Quantity::Exit {
+                    diffuse: false,
+                    glossy: Some(1.0),
+                }
+            }
+            (_, ShadingArg::Auto) => Quantity::Exit {
+                diffuse: true,
+                glossy: glossy.then_some(a.specular),
+            },
+        };
+        let panel = preview::render(b, &tracer, &cam, &lit, q, &background, a.aa)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
+        let (lo, hi) = panel
+            .rgb
+            .iter()
+            .zip(&panel.alpha)
+            .filter(|(_, a)| **a > 0.0)
+            .map(|(c, _)| luminance(*c))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                (l.min(x), h.max(x))
+            });
+        let kind = if input.kind.is_empty() {
+            "transfer".to_string()
+        } else {
+            input.kind.clone()
+        };
+        let what = match q {
+            Quantity::Error => format!("{kind}: transferError"),
+            Quantity::Exit {
+                diffuse: true,
+                glossy: Some(ks),
+            } => format!("{kind} + {ks} x glossy (s={})", a.glossy_exponent),
+            Quantity::Exit { diffuse: false, .. } => {
+                format!("{kind}: glossy (s={})", a.glossy_exponent)
+            }
+            Quantity::Exit { .. } => kind.clone(),
+        };
+        say(&format!(
+            "{}: {} bands, {} elements, {} triangles; {what}; object covers {:.1}% of the panel, luminance {lo:.4e}..{hi:.4e}",
+            input.path.display(),
+            b.bands,
+            b.elements,
+            b.triangles.len(),
+            100.0 * cover
+        ));
+        labels.push(a.label.get(labels.len()).cloned().unwrap_or(what));
+        panels.push(panel);
+    }
+
+    // Compose: linear panels side by side, then the PNG.
+    let (w, h, n) = (a.width, a.height, panels.len());
+    let mut linear = vec![[0.0f32; 3]; n * w * h];
+    let mut alpha = vec![0.0f32; n * w * h];
+    for (i, p) in panels.iter().enumerate() {
+        for y in 0..h {
+            let d = y * n * w + i * w;
+            linear[d..d + w].copy_from_slice(&p.rgb[y * w..(y + 1) * w]);
+            alpha[d..d + w].copy_from_slice(&p.alpha[y * w..(y + 1) * w]);
+        }
+    }
+    let bar = if a.no_labels { 0 } else { LABEL_BAR };
+    let (body, scale) = match a.show {
+        Show::Exit => (tone.map_image(&linear), None),
+        Show::Error => {
+            let max = baked
+                .iter()
+                .filter_map(|b| b.baked.error.as_ref())
+                .flat_map(|e| e.iter().copied())
+                .fold(0.0f32, f32::max) as f64;
+            let max = if max > 0.0 { max } else { 1.0 };
+            let body = linear
+                .iter()
+                .zip(&alpha)
+                .flat_map(|(c, &cov)| {
+                    // Coverage-weighted over the dark background (the error itself is averaged).
+                    let v = if cov > 0.0 {
+                        c[0] as f64 / cov as f64
+                    } else {
+                        0.0
+                    };
+                    let col = heat(v / max);
+                    let bgc = BACKGROUND_GREY as f64;
+                    col.map(|x| (x as f64 * cov as f64 + bgc * (1.0 - cov as f64)).round() as u8)
+                })
+                .collect();
+            (body, Some(max))
+        }
+    };
+    let extra = if scale.is_some() { COLOUR_BAR } else { 0 };
+    let mut png = Rgb8::filled(n * w + extra, h + bar, [255; 3]);
+    png.blit(&body, n * w, h, 0, bar);
+    let mut text = Vec::new();
+    if bar > 0 {
+        for (i, l) in labels.iter().enumerate() {
+            text.push(((i * w + 6) as i32, 3, l.clone()));
+        }
+    }
+    if let Some(max) = scale {
+        colour_bar(&mut png, n * w, bar, h, max, &mut text);
+    }
+    if !text.is_empty() {
+        draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
+    }
+    let png_bytes =
+        encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
+    let exr_bytes = match &a.exr {
+        Some(_) => Some(
+            encode_exr_rgba(n * w, h, &linear, &alpha)
+                .map_err(|e| CliError::Internal(format!("EXR encoding: {e}")))?,
+        ),
+        None => None,
+    };
+    write_atomic(&a.output, &png_bytes)?;
+    if let (Some(p), Some(bytes)) = (&a.exr, exr_bytes) {
+        if let Err(e) = write_atomic(p, &bytes) {
+            // Both or neither: do not leave the PNG of a failed run.
+            let _ = std::fs::remove_file(&a.output);
+            return Err(e.into());
+        }
+    }
+    say(&format!(
+        "wrote {} ({}x{}){}",
+        a.output.display(),
+        png.width,
+        png.height,
+        a.exr
+            .as_ref()
+            .map(|p| format!(
+                " and {} ({}x{}, linear RGB + coverage A)",
+                p.display(),
+                n * w,
+                h
+            ))
+            .unwrap_or_default()
+    ));
+    Ok(())
+}
+
+/// Grey behind the error heat map.
+const BACKGROUND_GREY: u8 = 40;
+
+/// The rotation `R = R_k ⋯ R_1` of `--rotate-light AXIS:DEG` arguments (applied in the order
+/// given), as a quaternion. Axes: `x`, `y`, `z`, or `up` (the stage's up axis).
+pub fn parse_rotations(args: &[String], up: Up) -> Result<glam::DQuat, String> {
+    let mut q = glam::DQuat::IDENTITY;
+    for a in args {
+        let (axis, deg) = a
+            .split_once(':')
+            .ok_or_else(|| format!("--rotate-light '{a}': expected AXIS:DEGREES, e.g. z:90"))?;
+        let deg: f64 = deg
+            .trim()
+            .parse()
+            .map_err(|_| format!("--rotate-light '{a}': '{deg}' is not a number of degrees"))?;
+        if !deg.is_finite() {
+            return Err(format!("--rotate-light '{a}': the angle must be finite"));
+        }
+        let ax = match axis.trim().to_ascii_lowercase().as_str() {
+            "x" => DVec3::X,
+            "y" => DVec3::Y,
+            "z" => DVec3::Z,
+            "up" => match up {
+                Up::Y => DVec3::Y,
+                Up::Z => DVec3::Z,
+            },
+            other => {
+                return Err(format!(
+                    "--rotate-light '{a}': axis '{other}' is not x, y, z or up"
+                ))
+            }
+        };
+        q = glam::DQuat::from_axis_angle(ax, deg.to_radians()) * q;
+    }
+    Ok(q.normalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotations_compose_in_the_order_given() {
+        // x:90 then z:90 takes +y -> +z -> +z, and +x -> +x -> +y.
+        let q = parse_rotations(&["x:90".into(), "z:90".into()], Up::Z).unwrap();
+        assert!((q * DVec3::Y - DVec3::Z).length() < 1e-15);
+        assert!((q * DVec3::X - DVec3::Y).length() < 1e-15);
+        let q = parse_rotations(&["up:90".into()], Up::Y).unwrap();
+        assert!((q * DVec3::Z - DVec3::X).length() < 1e-15);
+        assert!(parse_rotations(&["w:3".into()], Up::Y).is_err());
+        assert!(parse_rotations(&["z".into()], Up::Y).is_err());
+    }
+}

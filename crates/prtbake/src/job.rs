@@ -1,0 +1,201 @@
+//! A bake prepared from its arguments: what `prtbake bake` and `prtbake merge` read and decide
+//! before any ray (the probe's SH at the band count, the scene and its merged mesh, the tracer,
+//! the settings), and the mesh reading `converge` and `bench-bake` share.
+//!
+//! `--bands auto` projects the probe onto [`AUTO_PROBE_BANDS`] bands and keeps the smallest
+//! count `n` whose relative L2 irradiance truncation error is at most `--bands-error`
+//! ([`prt_core::bake::auto_bands`]); the first `n²` coefficients of the longer projection are the
+//! `n`-band projection (orthogonality of the basis).
+
+use crate::args::{BakeArgs, BandsArg, TracerArg};
+use crate::error::CliError;
+use crate::log;
+use crate::probe;
+use crate::scene;
+use crate::shard::Fingerprints;
+use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, SampleCount};
+use prt_core::sh::expansion;
+use prt_core::tracer::{ObvhsTracer, Tracer};
+use prt_io::probe::{sanitize, PixelReport};
+use prt_io::usd_read;
+use std::path::{Path, PathBuf};
+
+/// Bands of the projection `--bands auto` chooses from.
+pub const AUTO_PROBE_BANDS: usize = 17;
+
+/// What a bake reads and decides before any ray.
+pub struct Prepared {
+    pub bands: usize,
+    pub probe_sh: Vec<[f64; 3]>,
+    pub pixels: PixelReport,
+    pub scene_in: usd_read::Scene,
+    pub spans: Vec<scene::Span>,
+    pub mesh: BakeMesh,
+    pub tracer: Box<dyn Tracer>,
+    pub settings: BakeSettings,
+    /// Where the asset and probe were read: as given, or resolved against the shards' folder
+    /// by a merge replaying their bake.
+    pub asset_path: PathBuf,
+    pub probe_path: PathBuf,
+}
+
+impl Prepared {
+    /// The fingerprints of the inputs this read, for the bake `job` (a shard file records them,
+    /// a merge compares them with the inputs it reads again).
+    pub fn fingerprints(&self, job: &Bake) -> Result<Fingerprints, CliError> {
+        Fingerprints::of(
+            &self.asset_path,
+            &self.probe_path,
+            &self.mesh,
+            job.points(),
+            &self.probe_sh,
+        )
+    }
+}
+
+/// Reads an OBJ/OFF mesh (split normals kept as per-corner normals) with a constant albedo.
+pub fn read_bake_mesh(path: &Path, albedo: [f64; 3]) -> Result<BakeMesh, CliError> {
+    let scene_in = usd_read::read_scene(path, None)?;
+    Ok(scene::merge(&scene_in, albedo)
+        .map_err(|e| CliError::data(path, e))?
+        .0)
+}
+
+/// `p` as given, or under `base` when relative (a merge replaying a shard's bake).
+fn resolve(base: Option<&Path>, p: &Path) -> PathBuf {
+    match base {
+        Some(b) if p.is_relative() => b.join(p),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// The band count and the probe's SH at it (module docs for `auto`).
+fn probe_bands(
+    a: &BakeArgs,
+    path: &Path,
+    project_probe: impl Fn(usize) -> Result<Vec<[f64; 3]>, CliError>,
+) -> Result<(usize, Vec<[f64; 3]>), CliError> {
+    match a.bands {
+        BandsArg::Auto => {
+            let sh = project_probe(AUTO_PROBE_BANDS)?;
+            let ch: Vec<Vec<f64>> = (0..3)
+                .map(|k| expansion::rgb_channel(&sh, k))
+                .collect::<Result<_, _>>()
+                .map_err(|e| CliError::data(path, e))?;
+            let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
+            let pick =
+                bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(path, e))?;
+            log::info(&format!(
+                "bands auto: {} bands (relative irradiance truncation error {:.2e} <= {:.2e}, from a {AUTO_PROBE_BANDS}-band projection)",
+                pick.bands, pick.relative_error, a.bands_error
+            ));
+            Ok((pick.bands, sh[..pick.bands * pick.bands].to_vec()))
+        }
+        BandsArg::Fixed(n) => {
+            if n == 0 || n > 32 {
+                return Err(CliError::Usage(format!(
+                    "--bands {n} must be in 1..=32 for a bake"
+                )));
+            }
+            Ok((n, project_probe(n)?))
+        }
+    }
+}
+
+/// The tracer `--tracer` names, over `mesh`.
+fn build_tracer(
+    tracer: TracerArg,
+    mesh: &BakeMesh,
+    asset_path: &Path,
+) -> Result<Box<dyn Tracer>, CliError> {
+    let data = |e: prt_core::tracer::TracerError| CliError::data(asset_path, e);
+    Ok(match tracer {
+        TracerArg::Obvhs => Box::new(ObvhsTracer::build(mesh.triangles()).map_err(data)?),
+        #[cfg(feature = "embree")]
+        TracerArg::Embree => {
+            Box::new(prt_embree::EmbreeTracer::build(mesh.triangles()).map_err(data)?)
+        }
+        #[cfg(feature = "embree")]
+        TracerArg::EmbreeTriangles => Box::new(
+            prt_embree::EmbreeTracer::build_kernel(mesh.triangles(), prt_embree::Kernel::Embree)
+                .map_err(data)?,
+        ),
+    })
+}
+
+/// Reads the probe and the scene, builds the tracer and the settings of the bake `a` describes
+/// (relative paths under `base` when given).
+pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
+    let say = |s: &str| log::info(s);
+    let albedo = a.albedo.0;
+    let asset_path = resolve(base, &a.asset);
+    let probe_path = resolve(base, &a.probe);
+
+    // Probe first: it decides the band count.
+    let pa = &a.probe_args;
+    let mut img = probe::read_layout(&probe_path, pa.layout)?;
+    let pixels = sanitize(&probe_path, &mut img, pa.bad_pixels())?;
+    let (bands, probe_sh) = probe_bands(a, &probe_path, |n| {
+        probe::project_layout(&probe_path, n, &img, pa.layout, pa.convention()).map(|r| r.0)
+    })?;
+    if pixels.non_finite + pixels.negative > 0 {
+        say(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            pixels.non_finite, pixels.negative
+        ));
+    }
+
+    // Scene (every mesh merged: they shadow each other) and tracer.
+    let scene_in = usd_read::read_scene(&asset_path, a.prim.as_deref())?;
+    for w in &scene_in.warnings {
+        log::warning(&asset_path, w);
+    }
+    say(&format!(
+        "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
+        a.asset.display(),
+        scene_in.meshes.len(),
+        scene_in.up_axis,
+        scene_in.meters_per_unit
+    ));
+    let (mesh, spans) =
+        scene::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
+    let tracer = build_tracer(a.tracer, &mesh, &asset_path)?;
+
+    let samples = match (a.samples, a.target_error) {
+        (_, Some(t)) => SampleCount::Adaptive {
+            target: t,
+            min: 64,
+            max: a.max_samples,
+        },
+        (Some(n), None) => SampleCount::Fixed(n),
+        (None, None) => SampleCount::Fixed(256),
+    };
+    let mut settings = BakeSettings {
+        bands,
+        kind: a.transfer.kind(),
+        glossy: a.glossy,
+        samples,
+        bounces: a.bounces,
+        seed: a.seed,
+        ..BakeSettings::default()
+    };
+    settings.solver.tolerance = a.solver_tolerance;
+    Ok(Prepared {
+        bands,
+        probe_sh,
+        pixels,
+        scene_in,
+        spans,
+        mesh,
+        tracer,
+        settings,
+        asset_path,
+        probe_path,
+    })
+}
+
+/// Progress of a bake: a bar on a terminal, JSON `progress` events under `--json`, nothing under
+/// `--quiet` (see [`log::Progress`]).
+pub fn progress_log() -> log::Progress {
+    log::Progress::new("points")
+}

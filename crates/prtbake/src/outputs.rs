@@ -1,0 +1,289 @@
+//! What a finished bake writes: `-o` (USD primvars, the contract in `prt_io::usd_write`, or the
+//! documented JSON result `prtbake-transfer-json-1`) and `--report`. Shared by `bake` and
+//! `merge`, so that a merged bake writes exactly what the single-process bake writes.
+//!
+//! The exit radiance written next to the transfer is `L_o(p) = Σ_i T_i(p) L_i` per colour channel
+//! (grey transfer uses its one vector for all three), with `L` the probe's SH at the bake's band
+//! count; a point's error figure is the L2 norm over coefficients of its standard errors.
+
+use crate::args::BakeArgs;
+use crate::error::CliError;
+use crate::job::Prepared;
+use crate::log;
+use crate::probe::{BASIS, FRAME};
+use crate::scene;
+use prt_core::bake::{self, TransferKind};
+use prt_io::output::write_atomic;
+use prt_io::usd_write;
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Serialize)]
+struct BakeFile<'a> {
+    tool: &'static str,
+    version: &'static str,
+    format: &'static str,
+    asset: String,
+    probe: String,
+    bands: usize,
+    basis: &'static str,
+    frame: &'static str,
+    kind: TransferKind,
+    /// 1 (grey albedo: scalar transfer) or 3 (RGB).
+    channels: usize,
+    points: usize,
+    /// Source vertex of every point.
+    point_vertex: &'a [u32],
+    /// Point of every face corner, `[triangle][corner]`.
+    corner_points: &'a [[u32; 3]],
+    /// `[point][channel][coefficient]`, flattened.
+    transfer: &'a [f64],
+    /// Per point: standard error of its transfer.
+    transfer_error: Vec<f64>,
+    glossy_channels: usize,
+    /// `[point][channel][row][column]`, flattened, row-major (out x in), if baked.
+    transfer_matrix: Option<&'a [f64]>,
+    /// The probe's SH (RGB, `bands²`) and the exit radiance it gives every point (RGB).
+    probe_sh: &'a [[f64; 3]],
+    exit_radiance: Vec<[f64; 3]>,
+    plan: &'a bake::BakePlan,
+    /// The bake report without its wall-clock `timings` (those go to `--report`), so that the
+    /// same inputs and seed give a byte-identical file.
+    report: serde_json::Value,
+}
+
+/// What `-o` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputKind {
+    Usd,
+    Json,
+    /// A `--shard` result (`.prtshard`).
+    Shard,
+}
+
+/// Checks `-o` (its folder exists, it is not a folder) and returns the kind its extension asks
+/// for among `allowed`.
+pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
+    prt_io::output::check_target(output)?;
+    let ext = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let kind = match ext.as_str() {
+        "usda" | "usd" => Some(OutputKind::Usd),
+        "json" => Some(OutputKind::Json),
+        "prtshard" => Some(OutputKind::Shard),
+        _ => None,
+    };
+    match kind {
+        Some(k) if allowed.contains(&k) => Ok(k),
+        _ => {
+            let names: Vec<&str> = allowed
+                .iter()
+                .map(|k| match k {
+                    OutputKind::Usd => ".usda, .usd",
+                    OutputKind::Json => ".json",
+                    OutputKind::Shard => ".prtshard",
+                })
+                .collect();
+            Err(CliError::Usage(format!(
+                "-o {}: the output's extension must be {}",
+                output.display(),
+                names.join(" or ")
+            )))
+        }
+    }
+}
+
+/// Writes what a finished bake produces: `-o` (USD or JSON) and `--report`. Shared by `bake`
+/// and `merge`, so that a merged bake writes exactly what the single-process bake writes.
+pub fn write_outputs(
+    a: &BakeArgs,
+    prep: &Prepared,
+    out: &bake::BakeOutput,
+) -> Result<(), CliError> {
+    log::event(
+        "report",
+        &out.report.to_string(),
+        serde_json::json!({ "report": &out.report }),
+    );
+    let (bands, probe_sh) = (prep.bands, &prep.probe_sh);
+    let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
+
+    // The exit radiance the probe gives each point (RGB), and the per-point error figure.
+    let nc = bands * bands;
+    let exit_radiance = (0..out.points.len())
+        .map(|p| {
+            let mut e = [0.0; 3];
+            for (k, ek) in e.iter_mut().enumerate() {
+                let t = out.transfer_of(p, k.min(out.channels - 1));
+                *ek = t.iter().zip(probe_sh).map(|(t, l)| t * l[k]).sum();
+            }
+            e
+        })
+        .collect();
+    let transfer_error = out
+        .stderr
+        .chunks_exact(nc)
+        .map(|s| s.iter().map(|x| x * x).sum::<f64>().sqrt())
+        .collect();
+    let file = BakeFile {
+        tool: "prtbake",
+        version: env!("CARGO_PKG_VERSION"),
+        format: "prtbake-transfer-json-1",
+        asset: a.asset.display().to_string(),
+        probe: a.probe.display().to_string(),
+        bands,
+        basis: BASIS,
+        frame: FRAME,
+        kind: out.plan.kind,
+        channels: out.channels,
+        points: out.points.len(),
+        point_vertex: &out.points.vertex,
+        corner_points: &out.points.corner_points,
+        transfer: &out.transfer,
+        transfer_error,
+        glossy_channels: out.glossy_channels,
+        transfer_matrix: out.glossy.as_deref(),
+        probe_sh,
+        exit_radiance,
+        plan: &out.plan,
+        report: {
+            let mut r =
+                serde_json::to_value(&out.report).map_err(|e| CliError::Internal(e.to_string()))?;
+            if let Some(m) = r.as_object_mut() {
+                m.remove("timings");
+            }
+            r
+        },
+    };
+    if let Some(r) = &a.report {
+        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels });
+        write_atomic(
+            r,
+            serde_json::to_string_pretty(&rep)
+                .unwrap_or_default()
+                .as_bytes(),
+        )?;
+    }
+    if usd_out {
+        write_usd(a, prep, out)?;
+    } else {
+        let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
+        write_atomic(&a.output, &text)?;
+    }
+    if let Some(r) = &a.report {
+        log::wrote(r, false);
+    }
+    log::wrote(&a.output, false);
+    Ok(())
+}
+
+/// Writes the USD layer: an override layer over a USD asset unless `--flatten`, else (and for
+/// non-USD assets) a self-contained stage.
+fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
+    let (scene_in, spans) = (&prep.scene_in, &prep.spans);
+    let flatten = a.flatten || !scene_in.is_usd;
+    let out_dir = a
+        .output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let sublayer = if flatten {
+        None
+    } else {
+        Some(
+            usd_write::relative_path(&prep.asset_path, out_dir)
+                .map_err(|e| CliError::output(&a.output, e))?,
+        )
+    };
+    let json = |v: &dyn erased::Ser| v.json();
+    let r = &out.report;
+    let custom = vec![
+        (
+            "prtbake:version".to_string(),
+            usd_write::Meta::Str(env!("CARGO_PKG_VERSION").into()),
+        ),
+        (
+            "prtbake:asset".into(),
+            usd_write::Meta::Str(a.asset.display().to_string()),
+        ),
+        (
+            "prtbake:probe".into(),
+            usd_write::Meta::Str(a.probe.display().to_string()),
+        ),
+        (
+            "prtbake:settings".into(),
+            usd_write::Meta::Str(json(&out.plan)),
+        ),
+        ("prtbake:report".into(), usd_write::Meta::Str(json(r))),
+        ("prtbake:seed".into(), usd_write::Meta::Int(a.seed as i64)),
+        (
+            "prtbake:seconds".into(),
+            usd_write::Meta::Double(r.timings.total),
+        ),
+        ("prtbake:rays".into(), usd_write::Meta::Int(r.rays as i64)),
+        (
+            "prtbake:maxStandardError".into(),
+            usd_write::Meta::Double(r.stderr.max),
+        ),
+        (
+            "prtbake:rmsStandardError".into(),
+            usd_write::Meta::Double(r.stderr.rms),
+        ),
+        (
+            "prtbake:sourceUpAxis".into(),
+            usd_write::Meta::Str(scene_in.up_axis.clone()),
+        ),
+    ];
+    let default_prim = scene_in.default_prim.clone().or_else(|| {
+        scene_in
+            .meshes
+            .first()
+            .and_then(|m| m.path.split('/').nth(1))
+            .map(str::to_string)
+    });
+    let layer = usd_write::LayerInfo {
+        sublayer,
+        up_axis: scene_in.up_axis.clone(),
+        meters_per_unit: scene_in.meters_per_unit,
+        default_prim,
+        custom,
+    };
+    let proxies = scene_in.meshes.iter().filter(|m| m.instance_proxy).count();
+    if proxies > 0 && !flatten {
+        log::warning(
+            &prep.asset_path,
+            &format!(
+                "{proxies} instanced mesh(es) (instance proxies) shadow and light the scene but get no primvars in \
+                 this override layer: USD shares one prototype between instances and ignores opinions under \
+                 them; --flatten writes every instance's own transfer"
+            ),
+        );
+    }
+    let prims = scene::split(scene_in, spans, out, flatten);
+    let kind = match out.plan.kind {
+        TransferKind::Unshadowed => "unshadowed",
+        TransferKind::Shadowed => "shadowed",
+        TransferKind::Interreflected => "interreflected",
+    };
+    let meta = usd_write::TransferMeta {
+        bands: out.bands,
+        kind: kind.into(),
+    };
+    usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
+    Ok(())
+}
+
+/// JSON text of the plan and report for customLayerData.
+mod erased {
+    pub trait Ser {
+        fn json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Ser for T {
+        fn json(&self) -> String {
+            serde_json::to_string(self).unwrap_or_default()
+        }
+    }
+}
