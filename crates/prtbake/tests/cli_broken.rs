@@ -3,7 +3,7 @@
 //! documented code, name the file and the fault on stderr, never panic, write nothing into the
 //! output folder (no temporary file either) and leave an existing output byte-identical.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 use prt_test_support::cli::{broken, listing, Bin};

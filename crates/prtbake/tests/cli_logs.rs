@@ -1,8 +1,6 @@
 //! Global `--json` (one JSON object per stderr line; `project`'s coefficients as JSON on stdout)
 //! and `--quiet` (errors only), and every subcommand's `--help` (examples, exit codes).
 
-use std::path::{Path, PathBuf};
-
 use prt_test_support::cli::{broken, Bin};
 
 const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));

@@ -2,7 +2,6 @@
 //! `prtbake plot kernel|basis`. Real files in, decoded images out.
 
 use prt_core::sh::layout::LatLongConvention;
-use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 use prt_test_support::cli::{listing, ok, read_png, write_exr, Bin};

@@ -1,7 +1,5 @@
 //! End-to-end tests of `prtbake project` / `demo`: real files in, exit codes and JSON out.
 
-use std::path::{Path, PathBuf};
-
 use prt_test_support::cli::{asset, json_stdout, write_exr, Bin};
 
 const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));

@@ -336,12 +336,8 @@ fn glossy_convex_sphere_under_constant_light_at_the_centre_is_the_lobe_closed_fo
     let want: f64 = (0..bands)
         .map(|k| l as f64 * g[k] * cap[k] * ((2 * k + 1) as f64 / (4.0 * PI)).sqrt() * p[k])
         .sum();
-    for ch in 0..3 {
-        assert!(
-            (rgb[c][ch] as f64 - want).abs() < 2e-5 * want,
-            "{} vs {want}",
-            rgb[c][ch]
-        );
+    for v in rgb[c] {
+        assert!((v as f64 - want).abs() < 2e-5 * want, "{v} vs {want}");
     }
     // Every other object pixel sees the lobe partly below its hemisphere: at most the centre's
     // value, at least 0 minus ringing (band-limited cap), within 1e-4.
