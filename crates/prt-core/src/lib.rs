@@ -10,5 +10,6 @@
 
 pub mod bake;
 pub mod envmap;
+pub mod preview;
 pub mod sh;
 pub mod tracer;

@@ -21,8 +21,7 @@
 use crate::usd::primvars::Interpolation;
 use crate::usd::write::{Geometry, PrimTransfer};
 use crate::usd::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
-use prt_core::bake::{Albedo, BakeMesh, BakeOutput, Normals};
-use prt_core::sh::ShError;
+use prt_core::bake::{Albedo, BakeError, BakeMesh, BakeOutput, MeshError, Normals};
 
 /// Where one prim (source mesh) sits in the merged mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,7 +35,7 @@ pub struct Span {
 /// Merges every mesh of the scene into one [`BakeMesh`], with each mesh's [`Span`] (module docs for
 /// normals and albedo; `default` is the albedo where none is authored). Fails, as
 /// [`BakeMesh::from_parts`] does, on more than 2^32 points or invalid normals or albedo.
-pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), ShError> {
+pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), BakeError> {
     let mut positions = Vec::new();
     let mut indices = Vec::new();
     let mut spans = Vec::new();
@@ -48,9 +47,10 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
         });
         positions.extend_from_slice(&m.positions);
         if positions.len() > u32::MAX as usize {
-            return Err(ShError::Invalid(
-                "the scene has more than 2^32 points".into(),
-            ));
+            return Err(MeshError::TooManyVertices {
+                vertices: positions.len(),
+            }
+            .into());
         }
         indices.extend(m.triangles.iter().map(|t| t.map(|i| i + v0 as u32)));
     }

@@ -6,8 +6,11 @@
 //! shards', then runs what needs every point: the interreflection solve and, for interreflected
 //! glossy bakes, the glossy matrices.
 
-use crate::bake::{self, BakeArgs, OutputKind};
+use crate::args::BakeArgs;
 use crate::error::CliError;
+use crate::job;
+use crate::log;
+use crate::outputs::{self, OutputKind};
 use crate::shard::{self, Header};
 use clap::{Args, Parser};
 use prt_core::bake::{Bake, ShardResult};
@@ -43,14 +46,9 @@ struct Replay {
     bake: BakeArgs,
 }
 
-/// `prtbake merge`.
-pub fn run(m: &MergeArgs) -> Result<(), CliError> {
-    bake::output_kind(&m.output, &[OutputKind::Usd, OutputKind::Json])?;
-    let mut files: Vec<(PathBuf, Header, ShardResult)> = Vec::with_capacity(m.shards.len());
-    for p in &m.shards {
-        let (h, r) = shard::read(p)?;
-        files.push((p.clone(), h, r));
-    }
+/// The shards, read, as one complete set of one bake: the first's header, or the data error
+/// naming what is wrong (a different bake, a duplicate, missing shards).
+fn complete_set(files: &[(PathBuf, Header, ShardResult)]) -> Result<Header, CliError> {
     let (first, h0) = (&files[0].0, files[0].1.clone());
     for (p, h, _) in &files[1..] {
         if let Some(field) = h.differs_from(&h0) {
@@ -65,7 +63,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     }
     let n = h0.shard.count;
     let mut owner: Vec<Option<&PathBuf>> = vec![None; n];
-    for (p, h, _) in &files {
+    for (p, h, _) in files {
         if let Some(q) = owner[h.shard.index].replace(p) {
             return Err(CliError::data(
                 p,
@@ -87,6 +85,19 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             ),
         ));
     }
+    Ok(h0)
+}
+
+/// `prtbake merge`.
+pub fn run(m: &MergeArgs) -> Result<(), CliError> {
+    outputs::output_kind(&m.output, &[OutputKind::Usd, OutputKind::Json])?;
+    let mut files: Vec<(PathBuf, Header, ShardResult)> = Vec::with_capacity(m.shards.len());
+    for p in &m.shards {
+        let (h, r) = shard::read(p)?;
+        files.push((p.clone(), h, r));
+    }
+    let h0 = complete_set(&files)?;
+    let (first, n) = (files[0].0.clone(), h0.shard.count);
 
     // Replay the bake's arguments with this merge's outputs.
     let mut argv = h0.args.clone();
@@ -95,18 +106,18 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         argv.extend(["--report".to_string(), r.display().to_string()]);
     }
     let a = Replay::try_parse_from(&argv)
-        .map_err(|e| CliError::data(first, format!("recorded bake arguments do not parse: {e}")))?
+        .map_err(|e| CliError::data(&first, format!("recorded bake arguments do not parse: {e}")))?
         .bake;
-    let prep = bake::prepare(&a, Some(&h0.cwd))?;
+    let prep = job::prepare(&a, Some(&h0.cwd))?;
     if prep.settings != h0.settings {
         return Err(CliError::data(
-            first,
+            &first,
             "the recorded arguments give other settings than the shards were baked with",
         ));
     }
     let job =
         Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    let now = shard::fingerprints(&prep, &job)?;
+    let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file || now.scene != f0.scene {
         return Err(CliError::data(
@@ -127,20 +138,20 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::data(&p, e))?;
         parts.push(r);
     }
-    crate::log::info(&format!(
+    log::info(&format!(
         "merge: {n} shard(s) of {np} points; {}",
         a.asset.display()
     ));
-    crate::log::event(
+    log::event(
         "plan",
         &job.plan().to_string(),
         serde_json::json!({ "plan": job.plan() }),
     );
-    let bar = bake::progress_log();
+    let bar = job::progress_log();
     let progress = |p: prt_core::bake::Progress| bar.set(p.phase, p.done, p.total);
     let out = job
         .finish(prep.tracer.as_ref(), parts, &progress)
         .map_err(|e| CliError::Internal(e.to_string()))?;
     bar.finish();
-    bake::write_outputs(&a, &prep, &out)
+    outputs::write_outputs(&a, &prep, &out)
 }

@@ -5,8 +5,9 @@
 //! `tools/fetch_assets_meshes && prtbake bench-bake tools/.cache/meshes/armadillo.off`. No probe is needed:
 //! transfer does not depend on the lighting.
 
-use crate::bake::{kind, read_bake_mesh, TransferArg};
+use crate::args::TransferArg;
 use crate::error::CliError;
+use crate::job::read_bake_mesh;
 use clap::Args;
 use prt_core::bake::{Bake, BakeSettings, SampleCount};
 use prt_core::tracer::{ObvhsTracer, Tracer};
@@ -47,7 +48,7 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     let build = t.elapsed().as_secs_f64();
     let settings = BakeSettings {
         bands: a.bands,
-        kind: kind(a.transfer),
+        kind: a.transfer.kind(),
         samples: SampleCount::Fixed(a.samples),
         seed: a.seed,
         ..BakeSettings::default()

@@ -8,49 +8,21 @@
 //!   radius `|y_lm(d)|` along `d`, coloured by sign, one panel per `(l, m)` in the usual triangle
 //!   (row `l`, column `m`), each scaled to its own maximum.
 //!
-//! Charts and text are drawn by `plotters` on its bitmap backend. Text uses the Inconsolata font
-//! committed under `assets/fonts` (SIL OFL, licence beside it), registered with plotters'
-//! `ab_glyph` feature, so no system font library is needed. The basis surfaces are the one thing
+//! Charts and text are drawn by `plotters` on its bitmap backend, text in the embedded font of
+//! [`crate::draw::font`] (no system font library). The basis surfaces are the one thing
 //! drawn by hand: an orthographic projection of a triangulated (θ, φ) grid through a z-buffer,
 //! which no plotting crate offers for sign-coloured spherical functions.
 
+use crate::draw::encode::write_png;
+use crate::draw::font::{draw_labels, register_font, FAMILY};
+use crate::draw::image::Rgb8;
 use crate::error::CliError;
-use crate::images::{self, Rgb8};
+use crate::log;
 use clap::{Args, Subcommand};
 use plotters::prelude::*;
 use prt_core::sh::{self, zonal};
 use std::f64::consts::PI;
 use std::path::PathBuf;
-
-/// The label font: Inconsolata (SIL Open Font License 1.0), see `assets/fonts/Inconsolata-OFL.txt`.
-const FONT: &[u8] = include_bytes!("../assets/fonts/Inconsolata.otf");
-/// The family every label asks for.
-pub(crate) const FAMILY: &str = "sans-serif";
-
-/// Registers [`FONT`] with plotters once (every plot in the CLI uses it).
-pub(crate) fn register_font() -> Result<(), String> {
-    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE
-        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
-    if ok {
-        Ok(())
-    } else {
-        Err("the embedded font does not load".into())
-    }
-}
-
-/// Draws black text labels `(x, y, text)` (top-left anchored, pixels) of `size` px on `img`.
-pub fn draw_labels(img: &mut Rgb8, labels: &[(i32, i32, String)], size: f64) -> Result<(), String> {
-    register_font()?;
-    let (w, h) = (img.width as u32, img.height as u32);
-    let root = BitMapBackend::with_buffer(&mut img.data, (w, h)).into_drawing_area();
-    let style = TextStyle::from((FAMILY, size).into_font()).color(&BLACK);
-    for (x, y, t) in labels {
-        root.draw_text(t, &style, (*x, *y))
-            .map_err(|e| e.to_string())?;
-    }
-    root.present().map_err(|e| e.to_string())
-}
 
 /// Arguments of `prtbake plot`.
 #[derive(Debug, Args)]
@@ -108,8 +80,8 @@ pub fn run(a: &PlotArgs) -> Result<(), CliError> {
         PlotCmd::Kernel(k) => (kernel(&k.bands)?, &k.output),
         PlotCmd::Basis(b) => (basis(b.bands, b.panel)?, &b.output),
     };
-    images::write_png(out, &img)?;
-    crate::log::wrote(out, true);
+    write_png(out, &img)?;
+    log::wrote(out, true);
     Ok(())
 }
 

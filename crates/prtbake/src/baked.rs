@@ -1,5 +1,5 @@
 //! What `prtbake render` draws: the geometry and baked transfer of one `prtbake bake` output,
-//! normalised to one layout whatever the input.
+//! read into the preview's layout ([`prt_core::preview::Baked`]) whatever the input.
 //!
 //! Inputs:
 //! - a USD layer (`.usda`/`.usd`) written by the bake, flattened or override layer, read by
@@ -10,55 +10,35 @@
 //!   recorded, else relative to the JSON's folder) and merged as the bake merged it, so the
 //!   JSON's `corner_points` index the same triangles.
 //!
-//! Layout ([`Baked`]): *elements* are what the transfer is stored per (USD vertex or faceVarying
-//! elements, JSON bake points); every triangle corner names its element. Transfer is
-//! `[element][channel][coefficient]`, matrices `[element][channel][row][column]` (row = exit
+//! Layout: *elements* are what the transfer is stored per (USD vertex or faceVarying elements,
+//! JSON bake points); every triangle corner names its element. Transfer is reordered to
+//! `[element][channel][coefficient]`, matrices to `[element][channel][row][column]` (row = exit
 //! coefficient, column = incident), whatever order the file used.
 
 use crate::error::CliError;
 use prt_core::bake::Normals;
+use prt_core::preview::{Baked, Up};
 use prt_io::asset;
 use prt_io::usd::primvars::Interpolation;
 use prt_io::usd::{self, prt_read, Scene};
 use std::path::{Path, PathBuf};
 
-/// The stage's up axis (for the camera only: SH directions are in asset space regardless).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Up {
-    Y,
-    Z,
-}
-
-/// One baked input, ready to draw.
+/// One baked input, ready to draw: the preview's data and what the CLI tells about it.
 #[derive(Debug, Clone)]
-pub struct Baked {
+pub struct BakedInput {
     pub path: PathBuf,
     /// `unshadowed`, `shadowed`, `interreflected` (or empty when not recorded).
     pub kind: String,
-    pub bands: usize,
+    /// The stage's up axis.
     pub up: Up,
-    pub positions: Vec<[f32; 3]>,
-    pub triangles: Vec<[u32; 3]>,
-    /// Unit shading normal of every triangle corner.
-    pub corner_normals: Vec<[[f32; 3]; 3]>,
-    /// Element of every triangle corner.
-    pub corner_elem: Vec<[u32; 3]>,
-    pub elements: usize,
-    /// 1 (grey) or 3 (RGB).
-    pub channels: usize,
-    /// `[element][channel][coefficient]`.
-    pub transfer: Vec<f32>,
-    /// `(channels, [element][channel][row][column])`.
-    pub matrix: Option<(usize, Vec<f32>)>,
-    /// Per element: the bake's standard error estimate of the transfer (L2 over coefficients).
-    pub error: Option<Vec<f32>>,
+    pub baked: Baked,
     /// Things worth telling the user.
     pub notes: Vec<String>,
 }
 
-impl Baked {
+impl BakedInput {
     /// Reads a bake output by extension: `.usda`/`.usd`/`.usdc` (USD) or `.json`.
-    pub fn read(path: &Path) -> Result<Baked, CliError> {
+    pub fn read(path: &Path) -> Result<BakedInput, CliError> {
         if !path.is_file() {
             return Err(prt_io::IoError::input(path, "no such file").into());
         }
@@ -75,22 +55,6 @@ impl Baked {
                 path.display()
             ))),
         }
-    }
-
-    /// Axis-aligned bounds of the points the triangles use.
-    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for t in &self.triangles {
-            for &v in t {
-                let p = self.positions[v as usize];
-                for k in 0..3 {
-                    lo[k] = lo[k].min(p[k] as f64);
-                    hi[k] = hi[k].max(p[k] as f64);
-                }
-            }
-        }
-        (lo, hi)
     }
 }
 
@@ -142,7 +106,7 @@ fn unit_or_z(n: [f32; 3]) -> [f32; 3] {
         .to_array()
 }
 
-fn read_usd(path: &Path) -> Result<Baked, CliError> {
+fn read_usd(path: &Path) -> Result<BakedInput, CliError> {
     let st = prt_read::read_baked_usd(path)?;
     let bands = st.bands();
     let nc = bands * bands;
@@ -236,25 +200,27 @@ fn read_usd(path: &Path) -> Result<Baked, CliError> {
             triangles.len()
         )));
     }
-    Ok(Baked {
+    Ok(BakedInput {
         path: path.to_path_buf(),
         kind,
-        bands,
         up: up_of(&st.scene),
-        positions,
-        triangles,
-        corner_normals: normals,
-        corner_elem,
-        elements,
-        channels,
-        transfer,
-        matrix: matrix.zip(gch).map(|(m, g)| (g, m)),
-        error: any_error.then_some(error),
+        baked: Baked {
+            bands,
+            positions,
+            triangles,
+            corner_normals: normals,
+            corner_elem,
+            elements,
+            channels,
+            transfer,
+            matrix: matrix.zip(gch).map(|(m, g)| (g, m)),
+            error: any_error.then_some(error),
+        },
         notes,
     })
 }
 
-fn read_json(path: &Path) -> Result<Baked, CliError> {
+fn read_json(path: &Path) -> Result<BakedInput, CliError> {
     let input = |m: String| CliError::from(prt_io::IoError::input(path, m));
     let data = |m: String| CliError::data(path, m);
     let text = std::fs::read(path).map_err(|e| input(e.to_string()))?;
@@ -360,20 +326,22 @@ fn read_json(path: &Path) -> Result<Baked, CliError> {
             triangles.len()
         )));
     }
-    Ok(Baked {
+    Ok(BakedInput {
         path: path.to_path_buf(),
         kind,
-        bands,
         up: up_of(&scene),
-        positions,
-        triangles,
-        corner_normals: normals,
-        corner_elem: corners,
-        elements: points,
-        channels,
-        transfer,
-        matrix,
-        error,
+        baked: Baked {
+            bands,
+            positions,
+            triangles,
+            corner_normals: normals,
+            corner_elem: corners,
+            elements: points,
+            channels,
+            transfer,
+            matrix,
+            error,
+        },
         notes: vec![format!("geometry re-read from {}", asset.display())],
     })
 }

@@ -1,9 +1,11 @@
 //! `prtbake demo`: the main job on embedded defaults. The binary carries a CC0 probe and a CC0
 //! mesh; the demo writes them next to its outputs (so every step can be rerun by hand) and runs
 //! the same `project`, `bake` and `render` a pipeline would, with the default obvhs tracer and exr reader.
+//! This module writes the inputs and says what to run ([`steps`]) and what came out
+//! ([`summary`]); the binary's dispatcher runs the steps as it runs any command line.
 
 use crate::error::CliError;
-use clap::{Args, Parser};
+use clap::Args;
 use prt_io::output::write_atomic;
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -27,12 +29,13 @@ pub struct DemoArgs {
 }
 
 /// Blender studio light "courtyard" (Greg Zaal, CC0), Blender lat-long convention.
-const PROBE: &[u8] = include_bytes!("../../../tests/assets/probes/courtyard.exr");
+const PROBE: &[u8] = include_bytes!("../../../../tests/assets/probes/courtyard.exr");
 /// CGAL's cow (CC0), 2904 vertices.
-const MESH: &[u8] = include_bytes!("../../../tests/assets/meshes/cow.off");
+const MESH: &[u8] = include_bytes!("../../../../tests/assets/meshes/cow.off");
 
-/// `prtbake demo`.
-pub fn run(a: &DemoArgs) -> Result<(), CliError> {
+/// Writes the demo's inputs into `--out-dir` and returns the command lines of its steps
+/// (without the program name), in order.
+pub fn steps(a: &DemoArgs) -> Result<Vec<Vec<OsString>>, CliError> {
     let inputs = a.out_dir.join("inputs");
     std::fs::create_dir_all(&inputs).map_err(|e| CliError::output(&inputs, e))?;
     let probe = inputs.join("courtyard.exr");
@@ -42,7 +45,7 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     let out = |name: &str| a.out_dir.join(name).into_os_string();
     let bands = a.bands.to_string();
     let samples = a.samples.to_string();
-    let steps: [Vec<OsString>; 3] = [
+    Ok(vec![
         vec![
             "project".into(),
             probe.clone().into_os_string(),
@@ -90,23 +93,15 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
             "-o".into(),
             out("cow_preview.png"),
         ],
-    ];
-    for step in steps {
-        let shown: Vec<String> = step
-            .iter()
-            .map(|s| s.to_string_lossy().into_owned())
-            .collect();
-        crate::log::info(&format!("\n$ prtbake {}", shown.join(" ")));
-        let cli =
-            crate::Cli::try_parse_from(std::iter::once(OsString::from("prtbake")).chain(step))
-                .map_err(|e| CliError::Internal(format!("demo step does not parse: {e}")))?;
-        crate::run(cli.cmd)?;
-    }
+    ])
+}
+
+/// The closing line on stdout, once every step ran.
+pub fn summary(a: &DemoArgs) {
     println!(
         "\nprtbake demo: wrote {dir}/cow_prt.usda (transfer primvars), {dir}/cow_report.json (plan, timings, \
          rays, error figures), {dir}/cow_preview.png (the baked cow relit by the probe), {dir}/probe_sh.json and {dir}/probe_sh_strip.png (the probe's SH and its \
          reconstructions); inputs in {dir}/inputs",
         dir = a.out_dir.display()
     );
-    Ok(())
 }

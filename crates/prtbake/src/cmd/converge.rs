@@ -18,19 +18,20 @@
 //! Outputs: `PREFIX.csv` (one row per run), `PREFIX.json` (settings, reference, runs) and
 //! `PREFIX.png`: measured transfer RMS error against wall time, log-log, one solid line per
 //! strategy, with the bake's own reported standard error (RMS over points) as a dashed line of
-//! the same colour. Labels use the embedded Inconsolata font (SIL OFL 1.1,
-//! `assets/fonts/Inconsolata-OFL.txt`) through plotters' `ab_glyph` backend: no system fonts.
+//! the same colour. Labels use the embedded font of [`crate::draw::font`]: no system fonts.
 
-use crate::bake::{parse_albedo, read_bake_mesh, read_probe_sh, TransferArg};
+use crate::args::{parse_albedo, AlbedoArg, LatLongProbeArgs, TransferArg};
+use crate::draw::encode::encode_png_chart;
+use crate::draw::font::{register_font, FAMILY};
 use crate::error::CliError;
-use crate::plot::FAMILY;
-use crate::project::LatLongArg;
+use crate::job::read_bake_mesh;
+use crate::log;
+use crate::probe::read_latlong_sh;
 use clap::Args;
 use plotters::prelude::*;
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use prt_io::output::write_atomic;
-use prt_io::probe::BadPixels;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -52,17 +53,15 @@ pub struct ConvergeArgs {
     /// Optional light probe (lat-long OpenEXR): adds the exit-radiance error under it.
     #[arg(long)]
     pub probe: Option<PathBuf>,
-    #[arg(long, value_enum, default_value = "openexr")]
-    pub convention: LatLongArg,
-    #[arg(long, value_parser = crate::project::bad_pixels_arg(), default_value = "reject")]
-    pub bad_pixels: BadPixels,
+    #[command(flatten)]
+    pub probe_args: LatLongProbeArgs,
     #[arg(long, default_value_t = 4)]
     pub bands: usize,
     #[arg(long, value_enum, default_value = "shadowed")]
     pub transfer: TransferArg,
     /// Albedo, grey `R` or `R,G,B` in [0, 1].
-    #[arg(long, default_value = "0.8")]
-    pub albedo: String,
+    #[arg(long, default_value = "0.8", value_parser = parse_albedo)]
+    pub albedo: AlbedoArg,
     /// Sample counts per point to sweep.
     #[arg(
         long,
@@ -163,7 +162,7 @@ fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
 
 /// `prtbake converge`.
 pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
-    let say = crate::log::info;
+    let say = log::info;
     if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
         return Err(CliError::Usage(
             "--samples-list: counts must be at least 2".into(),
@@ -199,11 +198,11 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
             ));
         }
     }
-    let albedo = parse_albedo(&a.albedo)?;
+    let albedo = a.albedo.0;
     let light = a
         .probe
         .as_ref()
-        .map(|p| read_probe_sh(p, a.convention, a.bad_pixels, a.bands))
+        .map(|p| read_latlong_sh(p, a.probe_args.convention, a.probe_args.bad_pixels, a.bands))
         .transpose()?;
     let mesh = read_bake_mesh(&a.asset, albedo)?;
     let t = Instant::now();
@@ -211,7 +210,7 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     let tracer_build_seconds = t.elapsed().as_secs_f64();
     let base = BakeSettings {
         bands: a.bands,
-        kind: crate::bake::kind(a.transfer),
+        kind: a.transfer.kind(),
         seed: a.seed,
         ..BakeSettings::default()
     };
@@ -343,7 +342,7 @@ pub fn csv(runs: &[Run]) -> String {
 
 /// The PNG (error vs wall time, log-log) as encoded bytes.
 fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u8>, String> {
-    crate::plot::register_font()?;
+    register_font()?;
     const W: u32 = 900;
     const H: u32 = 600;
     let pos = |v: f64| v.is_finite() && v > 0.0;
@@ -451,14 +450,7 @@ fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u
             .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())?;
     }
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, W, H);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(&buf).map_err(|e| e.to_string())?;
-    w.finish().map_err(|e| e.to_string())?;
-    Ok(out)
+    encode_png_chart(W, H, &buf)
 }
 
 #[cfg(test)]

@@ -1,70 +1,24 @@
-//! `prtbake project`: a probe's SH coefficients (and pictures of its reconstruction), and
-//! `prtbake demo` on the embedded probe.
+//! `prtbake project`: a probe's SH coefficients (`c_lm = ∫ L(ω) y_lm(ω) dω`, by the midpoint
+//! rule over texels weighted by their solid angle), optionally windowed and converted to
+//! irradiance `E_lm = A_l c_lm` (Ramamoorthi & Hanrahan 2001), and pictures of the
+//! reconstruction `Σ c_lm y_lm`.
 
+use crate::args::{Layout, ProbeArgs};
+use crate::draw::encode::{write_exr, write_png};
+use crate::draw::font::draw_labels;
+use crate::draw::image::{resample, Rgb8};
+use crate::draw::tone::ToneMap;
 use crate::error::CliError;
-use crate::images::{self, Rgb8, ToneMap};
+use crate::log;
+use crate::probe::{project_layout, read_layout, BASIS, FRAME};
 use clap::{Args, ValueEnum};
-use prt_core::envmap::{self, CrossLayout, CubeConvention, DiskLayout, LatLongConvention};
+use prt_core::envmap::{self, LatLongConvention};
 use prt_core::sh::{self, dering, expansion, window, zonal};
 use prt_io::output::write_atomic;
-use prt_io::probe::{self, BadPixels, Image, PixelReport};
+use prt_io::probe::{self, Image, PixelReport};
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
-
-/// The `--bad-pixels` value parser: prt-io has no clap dependency, so the policy's names and
-/// one-line descriptions come from [`BadPixels`] (`reject`, `zero`, `clamp`).
-pub fn bad_pixels_arg() -> impl clap::builder::TypedValueParser<Value = BadPixels> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
-    PossibleValuesParser::new(
-        BadPixels::ALL.map(|p| PossibleValue::new(p.name()).help(p.description())),
-    )
-    .map(|s| s.parse::<BadPixels>().expect("clap checked the name"))
-}
-
-/// How the probe image maps to directions (README, "Probe layouts"; conventions in
-/// `prt_core::envmap`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Layout {
-    /// Equirectangular (latitude-longitude), see --convention.
-    Latlong,
-    /// Cube map. Six files: a probe path containing `{face}`, replaced by px nx py ny pz nz (or
-    /// posx negx ..., or +x -x ...), OpenGL face orientation. One image, told apart by its shape:
-    /// OIIO 3x2 (px nx py / ny pz nz) or 6x1 (px nx py ny pz nz) strips, or a 1x6 vertical strip
-    /// of OpenGL/KTX faces (+X -X +Y -Y +Z -Z).
-    Cube,
-    /// Cube cross, by shape: horizontal 4x3 (. +Y . . / -X +Z +X -Z / . -Y . .) or vertical 3x4
-    /// (. +Y . / -X +Z +X / . -Y . / . -Z . with -Z upside down).
-    Cross,
-    /// Debevec angular map (square, centre +z, rim -z, radius proportional to the angle).
-    Angular,
-    /// Orthographic mirror ball seen from +z (square, radius sin(θ/2)).
-    Mirrorball,
-}
-
-/// Lat-long conventions (README, "Probe layouts").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LatLongArg {
-    /// OpenEXR/OIIO, y up: +z at the centre column, +x at s = 0.25, +y on the top row.
-    Openexr,
-    /// RenderMan/OIIO z-up: s = atan2(y, x)/2π + 0.5, +z on the top row.
-    Renderman,
-    /// Blender/Cycles world textures (z up, centre column faces +x; Blender's studio lights).
-    Blender,
-}
-
-impl LatLongArg {
-    /// The layout this names.
-    pub fn convention(self) -> LatLongConvention {
-        match self {
-            LatLongArg::Openexr => LatLongConvention::OpenExrYUp,
-            LatLongArg::Renderman => LatLongConvention::RenderManZUp,
-            LatLongArg::Blender => LatLongConvention::BlenderZUp,
-        }
-    }
-}
 
 /// Windows for `--window`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -91,7 +45,13 @@ pub enum WindowArg {
         prtbake project sky.hdr --bands 3 --json > sh.json    # JSON coefficients on stdout, JSON logs on stderr\n\n\
         --json (global): the coefficients as JSON on stdout instead of the table.\n\
         Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
-        5 output not writable, 130 interrupted (nothing partial left)."
+        5 output not writable, 130 interrupted (nothing partial left).",
+    mut_arg("convention", |a| a.help("Lat-long convention.")),
+    // Listed after -o, before --reconstruct, where this help always showed it (display order
+    // ties are broken by name).
+    mut_arg("bad_pixels", |a| a
+        .help("NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.")
+        .display_order(8))
 )]
 pub struct ProjectArgs {
     /// The probe image (OpenEXR or Radiance .hdr; with the `oiio` feature any format OpenImageIO reads), or for
@@ -100,11 +60,8 @@ pub struct ProjectArgs {
     /// Number of SH bands n (l = 0..n-1, n² coefficients).
     #[arg(long, default_value_t = 3)]
     pub bands: usize,
-    #[arg(long, value_enum, default_value = "latlong")]
-    pub layout: Layout,
-    /// Lat-long convention.
-    #[arg(long, value_enum, default_value = "openexr")]
-    pub convention: LatLongArg,
+    #[command(flatten)]
+    pub probe_args: ProbeArgs,
     /// Window applied to the coefficients.
     #[arg(long, value_enum, default_value = "none")]
     pub window: WindowArg,
@@ -118,9 +75,6 @@ pub struct ProjectArgs {
     /// Write the JSON result to this file (atomically) as well.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.
-    #[arg(long, value_parser = bad_pixels_arg(), default_value = "reject")]
-    pub bad_pixels: BadPixels,
     /// Write the reconstruction of the (windowed) coefficients as an OpenEXR lat-long image of
     /// the input's size and convention (lat-long input only).
     #[arg(long, value_name = "OUT.exr")]
@@ -179,15 +133,12 @@ struct ProjectResult {
     band_energy: Vec<[f64; 3]>,
 }
 
-pub const BASIS: &str = "real orthonormal SH, Condon-Shortley phase, index l(l+1)+m";
-pub const FRAME: &str = "asset space, z is the polar axis of the basis";
-
 /// `prtbake project`.
 pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
     check_picture_args(a)?;
-    let mut img = read_layout(&a.probe, a.layout)?;
+    let mut img = read_layout(&a.probe, a.probe_args.layout)?;
     let res = project_image(&a.probe, &mut img, a)?;
-    emit(&res, crate::log::json(), a.output.as_deref())?;
+    emit(&res, log::json(), a.output.as_deref())?;
     write_pictures(a, &img, &res)
 }
 
@@ -199,9 +150,15 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         )));
     }
     let t0 = std::time::Instant::now();
-    let pixels = probe::sanitize(path, img, a.bad_pixels)?;
+    let pixels = probe::sanitize(path, img, a.probe_args.bad_pixels())?;
     let sh_err = |e: sh::ShError| CliError::data(path, e);
-    let (mut coeffs, convention) = project_layout(path, a.bands, img, a.layout, a.convention)?;
+    let (mut coeffs, convention) = project_layout(
+        path,
+        a.bands,
+        img,
+        a.probe_args.layout,
+        a.probe_args.convention(),
+    )?;
     let info = window_coeffs(
         path,
         &mut coeffs,
@@ -230,7 +187,7 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         probe: path.display().to_string(),
         width: img.width,
         height: img.height,
-        layout: a.layout,
+        layout: a.probe_args.layout,
         convention,
         bands: a.bands,
         basis: BASIS,
@@ -309,7 +266,7 @@ pub const STRIP_BANDS: std::ops::RangeInclusive<usize> = 1..=6;
 /// The picture options make sense together (checked before any work is done).
 fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
     let any = a.reconstruct.is_some() || a.png.is_some() || a.reconstruct_all.is_some();
-    if any && a.layout != Layout::Latlong {
+    if any && a.probe_args.layout != Layout::Latlong {
         return Err(CliError::Usage(
             "--reconstruct, --png and --reconstruct-all draw lat-long images: they need --layout latlong".into(),
         ));
@@ -330,7 +287,7 @@ fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
 
 /// `--reconstruct`, `--png`, `--reconstruct-all`. `img` is the sanitised probe, `res` its result.
 fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(), CliError> {
-    let conv = a.convention.convention();
+    let conv = a.probe_args.convention().convention();
     let mut tone = ToneMap::from_latlong(&img.pixels, img.width, img.height);
     if a.irradiance {
         // The mean of irradiance is A_0 = π times that of radiance: expose for what is drawn.
@@ -342,11 +299,11 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
         let rec = envmap::reconstruct_latlong(&coeffs, img.width, img.height, conv)
             .map_err(|e| CliError::data(&a.probe, e))?;
         if let Some(p) = &a.reconstruct {
-            images::write_exr(p, img.width, img.height, &rec)?;
+            write_exr(p, img.width, img.height, &rec)?;
             wrote.push(p);
         }
         if let Some(p) = &a.png {
-            images::write_png(
+            write_png(
                 p,
                 &Rgb8 {
                     width: img.width,
@@ -359,11 +316,11 @@ fn write_pictures(a: &ProjectArgs, img: &Image, res: &ProjectResult) -> Result<(
     }
     if let Some(p) = &a.reconstruct_all {
         let strip = reconstruction_strip(a, img, conv, &tone)?;
-        images::write_png(p, &strip)?;
+        write_png(p, &strip)?;
         wrote.push(p);
     }
     for p in wrote {
-        crate::log::wrote(p, true);
+        log::wrote(p, true);
     }
     Ok(())
 }
@@ -384,13 +341,7 @@ fn reconstruction_strip(
         envmap::project_latlong(top, &img.pixels, img.width, img.height, conv).map_err(sh_err)?;
     let mut panels = vec![(
         "original".to_string(),
-        tone.map_image(&images::resample(
-            &img.pixels,
-            img.width,
-            img.height,
-            pw,
-            ph,
-        )),
+        tone.map_image(&resample(&img.pixels, img.width, img.height, pw, ph)),
     )];
     for n in STRIP_BANDS {
         let mut c = all[..n * n].to_vec();
@@ -426,107 +377,15 @@ fn reconstruction_strip(
             tone.key_luminance
         ),
     ));
-    crate::plot::draw_labels(&mut out, &labels, 15.0).map_err(CliError::Internal)?;
+    draw_labels(&mut out, &labels, 15.0).map_err(CliError::Internal)?;
     Ok(out)
-}
-
-/// Reads the probe of `layout`: six files for a cube-map path containing `{face}` (the first
-/// name set whose +X file exists), else one image.
-pub fn read_layout(path: &Path, layout: Layout) -> Result<Image, CliError> {
-    let pattern = path.to_string_lossy();
-    if layout == Layout::Cube && pattern.contains("{face}") {
-        let names = [
-            probe::FaceNames::Oiio,
-            probe::FaceNames::Posneg,
-            probe::FaceNames::Signed,
-        ]
-        .into_iter()
-        .find(|n| Path::new(&pattern.replace("{face}", n.names()[0])).exists())
-        .ok_or_else(|| {
-            CliError::from(prt_io::IoError::input(
-                path,
-                "no cube face file found ({face} = px, posx or +x)",
-            ))
-        })?;
-        return Ok(probe::read_cube_faces(&pattern, names)?.0);
-    }
-    Ok(probe::read_probe(path)?)
-}
-
-/// Projects a read (and sanitised) probe in `layout` onto `bands` bands, asset frame; returns the
-/// coefficients and a name of the convention used.
-pub fn project_layout(
-    path: &Path,
-    bands: usize,
-    img: &Image,
-    layout: Layout,
-    convention: LatLongArg,
-) -> Result<(Vec<[f64; 3]>, String), CliError> {
-    let sh_err = |e: sh::ShError| CliError::data(path, e);
-    let (w, h) = (img.width, img.height);
-    Ok(match layout {
-        Layout::Latlong => {
-            let conv = convention.convention();
-            let c = envmap::project_latlong(bands, &img.pixels, w, h, conv).map_err(sh_err)?;
-            (c, format!("{convention:?}").to_lowercase())
-        }
-        Layout::Cube => {
-            let (conv, n) = cube_layout(path, w, h)?;
-            (
-                envmap::project_cube(bands, &img.pixels, n, conv).map_err(sh_err)?,
-                format!("{conv:?}"),
-            )
-        }
-        Layout::Cross => {
-            let cross = CrossLayout::ALL
-                .into_iter()
-                .find(|c| c.face_size(w, h).is_some())
-                .ok_or_else(|| {
-                    CliError::data(
-                        path,
-                        format!("a {w}x{h} image is not a cube cross: expected 4N x 3N or 3N x 4N"),
-                    )
-                })?;
-            (
-                envmap::project_cross(bands, &img.pixels, w, h, cross).map_err(sh_err)?,
-                format!("{cross:?}"),
-            )
-        }
-        Layout::Angular | Layout::Mirrorball => {
-            let disk = if layout == Layout::Angular {
-                DiskLayout::Angular
-            } else {
-                DiskLayout::MirrorBall
-            };
-            (
-                envmap::project_disk(bands, &img.pixels, w, h, disk).map_err(sh_err)?,
-                format!("{disk:?}"),
-            )
-        }
-    })
-}
-
-/// The cube-map storage of a single image, from its shape.
-fn cube_layout(path: &Path, w: usize, h: usize) -> Result<(CubeConvention, usize), CliError> {
-    if w * 2 == h * 3 && w % 3 == 0 {
-        Ok((CubeConvention::Oiio3x2, w / 3))
-    } else if w == 6 * h {
-        Ok((CubeConvention::Oiio6x1, h))
-    } else if h == 6 * w {
-        Ok((CubeConvention::OpenGl, w))
-    } else {
-        Err(CliError::data(
-            path,
-            format!("a {w}x{h} image is not a cube map: expected a 3x2 or 6x1 (OIIO) or 1x6 (OpenGL) face strip"),
-        ))
-    }
 }
 
 fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliError> {
     let text = serde_json::to_string_pretty(res).map_err(|e| CliError::Internal(e.to_string()))?;
     if let Some(p) = out {
         write_atomic(p, format!("{text}\n").as_bytes())?;
-        crate::log::wrote(p, false);
+        log::wrote(p, false);
     }
     if json {
         println!("{text}");

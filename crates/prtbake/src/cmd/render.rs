@@ -1,5 +1,5 @@
 //! `prtbake render`: relit previews of baked transfer (the run-time half of PRT, see
-//! [`crate::render_view`] for the shading formulas and the camera).
+//! [`prt_core::preview`] for the shading formulas and the camera).
 //!
 //! Outputs: a tone-mapped sRGB PNG and optionally a linear OpenEXR (`R`, `G`, `B` radiance and
 //! `A` coverage, 32-bit float, lossless). Several baked inputs give side-by-side panels of
@@ -8,23 +8,30 @@
 //! for `--show error` a colour bar at the right ([`COLOUR_BAR`] pixels). The EXR holds the panels
 //! only (`n·W x H`): PNG pixel `(x, y + bar)` is the tone map of EXR pixel `(x, y)`.
 //!
-//! Tone map: [`crate::images::ToneMap`] keyed on the probe's mean luminance (the same for every
+//! Tone map: [`crate::draw::tone::ToneMap`] keyed on the probe's mean luminance (the same for every
 //! panel and every light rotation), times `2^EV` (`--exposure EV`).
 //!
 //! Background of missed rays: the probe itself (bilinear lookup at `Rᵀ d`, lat-long probes) by
 //! default, or `--background sh`, the rotated SH reconstruction the objects are lit with (the
 //! only choice for other probe layouts), or `black`. `--show error` uses a dark grey.
 
+use crate::args::{Layout, ProbeArgs};
+use crate::baked::BakedInput;
+use crate::draw::encode::{encode_exr_rgba, encode_png};
+use crate::draw::font::draw_labels;
+use crate::draw::heat::{colour_bar, heat};
+use crate::draw::image::Rgb8;
+use crate::draw::tone::{luminance, ToneMap};
 use crate::error::CliError;
-use crate::images::{self, Rgb8, ToneMap};
-use crate::project::{self as project_cli, LatLongArg, Layout};
-use crate::render_scene::{Baked, Up};
-use crate::render_view::{self as view, Background, Camera, Quantity};
+use crate::log;
+use crate::probe::{project_layout, read_layout};
 use clap::{Args, ValueEnum};
+use glam::DVec3;
+use prt_core::preview::{self, Background, Camera, Quantity, Up};
 use prt_core::sh::ShRotation;
 use prt_core::tracer::{ObvhsTracer, Triangles};
 use prt_io::output::write_atomic;
-use prt_io::probe::{self, BadPixels};
+use prt_io::probe;
 use std::path::{Path, PathBuf};
 
 /// Height of the PNG's label bar.
@@ -81,12 +88,8 @@ pub struct RenderArgs {
     /// The light probe (projected to each input's band count).
     #[arg(long)]
     pub probe: PathBuf,
-    #[arg(long, value_enum, default_value = "latlong")]
-    pub layout: Layout,
-    #[arg(long, value_enum, default_value = "openexr")]
-    pub convention: LatLongArg,
-    #[arg(long, value_parser = crate::project::bad_pixels_arg(), default_value = "reject")]
-    pub bad_pixels: BadPixels,
+    #[command(flatten)]
+    pub probe_args: ProbeArgs,
     /// Output PNG (tone-mapped sRGB).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -187,7 +190,7 @@ fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
 
 /// `prtbake render`.
 pub fn run(a: &RenderArgs) -> Result<(), CliError> {
-    let say = |s: &str| crate::log::info(s);
+    let say = |s: &str| log::info(s);
     check_output(&a.output, "png", "-o")?;
     if let Some(e) = &a.exr {
         check_output(e, "exr", "--exr")?;
@@ -226,24 +229,30 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     }
 
     // Inputs: the probe, then every baked file (all read before anything is drawn or written).
-    let mut img = project_cli::read_layout(&a.probe, a.layout)?;
-    let px = probe::sanitize(&a.probe, &mut img, a.bad_pixels)?;
+    let mut img = read_layout(&a.probe, a.probe_args.layout)?;
+    let px = probe::sanitize(&a.probe, &mut img, a.probe_args.bad_pixels())?;
     if px.non_finite + px.negative > 0 {
         say(&format!(
             "probe: {} non-finite and {} negative texel channels set to 0",
             px.non_finite, px.negative
         ));
     }
-    let baked: Vec<Baked> = a
+    let baked: Vec<BakedInput> = a
         .baked
         .iter()
-        .map(|p| Baked::read(p))
+        .map(|p| BakedInput::read(p))
         .collect::<Result<_, _>>()?;
-    let max_bands = baked.iter().map(|b| b.bands).max().unwrap_or(1);
-    let probe_sh =
-        project_cli::project_layout(&a.probe, max_bands, &img, a.layout, a.convention)?.0;
+    let max_bands = baked.iter().map(|b| b.baked.bands).max().unwrap_or(1);
+    let probe_sh = project_layout(
+        &a.probe,
+        max_bands,
+        &img,
+        a.probe_args.layout,
+        a.probe_args.convention(),
+    )?
+    .0;
     if a.show == Show::Error {
-        if let Some(b) = baked.iter().find(|b| b.error.is_none()) {
+        if let Some(b) = baked.iter().find(|b| b.baked.error.is_none()) {
             return Err(CliError::data(
                 &b.path,
                 "--show error: no transferError in this bake",
@@ -255,7 +264,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         UpArg::Z => Up::Z,
         UpArg::Auto => baked[0].up,
     };
-    let rot = view::parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
+    let rot = parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
     let rotation =
         ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
     let mut light = vec![[0.0; 3]; probe_sh.len()];
@@ -264,10 +273,10 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Internal(e.to_string()))?;
 
     // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
-    let tone = match a.layout {
+    let tone = match a.probe_args.layout {
         Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
         _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
-            images::luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
+            luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
         ),
     };
     let tone = ToneMap {
@@ -276,19 +285,19 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     };
 
     let inverse = glam::DMat3::from_quat(rot.inverse());
-    let background = match (a.show, a.background, a.layout) {
+    let background = match (a.show, a.background, a.probe_args.layout) {
         (Show::Error, _, _) => Background::Constant([0.0; 3]),
         (_, BackgroundArg::Black, _) => Background::Constant([0.0; 3]),
         (_, BackgroundArg::Probe, Layout::Latlong) => Background::Probe {
             pixels: &img.pixels,
             width: img.width,
             height: img.height,
-            conv: a.convention.convention(),
+            conv: a.probe_args.convention().convention(),
             inverse,
         },
         _ => Background::Sh(&light),
     };
-    let bands_note = if baked.iter().any(|b| b.bands != max_bands) {
+    let bands_note = if baked.iter().any(|b| b.baked.bands != max_bands) {
         " (each input lit at its own band count)"
     } else {
         ""
@@ -306,19 +315,20 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
 
     let mut panels = Vec::with_capacity(baked.len());
     let mut labels = Vec::with_capacity(baked.len());
-    for b in &baked {
-        for n in &b.notes {
-            say(&format!("{}: {n}", b.path.display()));
+    for input in &baked {
+        for n in &input.notes {
+            say(&format!("{}: {n}", input.path.display()));
         }
+        let b = &input.baked;
         let tracer = ObvhsTracer::build(Triangles {
             positions: &b.positions,
             indices: &b.triangles,
         })
-        .map_err(|e| CliError::data(&b.path, e))?;
+        .map_err(|e| CliError::data(&input.path, e))?;
         let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
         let nc = b.bands * b.bands;
-        let lit = view::light(b, &light[..nc], a.glossy_exponent)
-            .map_err(|e| CliError::data(&b.path, e))?;
+        let lit = preview::light(b, &light[..nc], a.glossy_exponent)
+            .map_err(|e| CliError::data(&input.path, e))?;
         let glossy = b.matrix.is_some();
         let q = match (a.show, a.shading) {
             (Show::Error, _) => Quantity::Error,
@@ -329,7 +339,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             (_, ShadingArg::Glossy) => {
                 if !glossy {
                     return Err(CliError::data(
-                        &b.path,
+                        &input.path,
                         "--shading glossy: this bake has no transferMatrix (bake with --glossy)",
                     ));
                 }
@@ -343,7 +353,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
                 glossy: glossy.then_some(a.specular),
             },
         };
-        let panel = view::render(b, &tracer, &cam, &lit, q, &background, a.aa)
+        let panel = preview::render(b, &tracer, &cam, &lit, q, &background, a.aa)
             .map_err(|e| CliError::Internal(e.to_string()))?;
         let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
         let (lo, hi) = panel
@@ -351,14 +361,14 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             .iter()
             .zip(&panel.alpha)
             .filter(|(_, a)| **a > 0.0)
-            .map(|(c, _)| images::luminance(*c))
+            .map(|(c, _)| luminance(*c))
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
                 (l.min(x), h.max(x))
             });
-        let kind = if b.kind.is_empty() {
+        let kind = if input.kind.is_empty() {
             "transfer".to_string()
         } else {
-            b.kind.clone()
+            input.kind.clone()
         };
         let what = match q {
             Quantity::Error => format!("{kind}: transferError"),
@@ -373,7 +383,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         };
         say(&format!(
             "{}: {} bands, {} elements, {} triangles; {what}; object covers {:.1}% of the panel, luminance {lo:.4e}..{hi:.4e}",
-            b.path.display(),
+            input.path.display(),
             b.bands,
             b.elements,
             b.triangles.len(),
@@ -400,7 +410,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         Show::Error => {
             let max = baked
                 .iter()
-                .filter_map(|b| b.error.as_ref())
+                .filter_map(|b| b.baked.error.as_ref())
                 .flat_map(|e| e.iter().copied())
                 .fold(0.0f32, f32::max) as f64;
             let max = if max > 0.0 { max } else { 1.0 };
@@ -435,10 +445,10 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         colour_bar(&mut png, n * w, bar, h, max, &mut text);
     }
     if !text.is_empty() {
-        crate::plot::draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
+        draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
     }
     let png_bytes =
-        images::encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
+        encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
     let exr_bytes = match &a.exr {
         Some(_) => Some(
             encode_exr_rgba(n * w, h, &linear, &alpha)
@@ -475,84 +485,53 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
 /// Grey behind the error heat map.
 const BACKGROUND_GREY: u8 = 40;
 
-/// Viridis (matplotlib, CC0) at nine stops, sRGB; `v` in `[0, 1]` (clamped).
-pub fn heat(v: f64) -> [u8; 3] {
-    const STOPS: [[f64; 3]; 9] = [
-        [68.0, 1.0, 84.0],
-        [71.0, 44.0, 122.0],
-        [59.0, 81.0, 139.0],
-        [44.0, 113.0, 142.0],
-        [33.0, 144.0, 141.0],
-        [39.0, 173.0, 129.0],
-        [92.0, 200.0, 99.0],
-        [170.0, 220.0, 50.0],
-        [253.0, 231.0, 37.0],
-    ];
-    let v = if v.is_finite() {
-        v.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let x = v * 8.0;
-    let i = (x.floor() as usize).min(7);
-    let f = x - i as f64;
-    std::array::from_fn(|k| (STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f).round() as u8)
-}
-
-/// Draws the colour bar (0 at the bottom, `max` on top) at the right of the panels, with labels.
-fn colour_bar(
-    img: &mut Rgb8,
-    x0: usize,
-    y0: usize,
-    h: usize,
-    max: f64,
-    text: &mut Vec<(i32, i32, String)>,
-) {
-    let (bx, bw) = (x0 + 12, 18);
-    let (top, bottom) = (y0 + 24, y0 + h.saturating_sub(12));
-    let span = bottom.saturating_sub(top).max(1);
-    for y in top..bottom {
-        let c = heat(1.0 - (y - top) as f64 / span as f64);
-        for x in bx..bx + bw {
-            let o = 3 * (y * img.width + x);
-            img.data[o..o + 3].copy_from_slice(&c);
+/// The rotation `R = R_k ⋯ R_1` of `--rotate-light AXIS:DEG` arguments (applied in the order
+/// given), as a quaternion. Axes: `x`, `y`, `z`, or `up` (the stage's up axis).
+pub fn parse_rotations(args: &[String], up: Up) -> Result<glam::DQuat, String> {
+    let mut q = glam::DQuat::IDENTITY;
+    for a in args {
+        let (axis, deg) = a
+            .split_once(':')
+            .ok_or_else(|| format!("--rotate-light '{a}': expected AXIS:DEGREES, e.g. z:90"))?;
+        let deg: f64 = deg
+            .trim()
+            .parse()
+            .map_err(|_| format!("--rotate-light '{a}': '{deg}' is not a number of degrees"))?;
+        if !deg.is_finite() {
+            return Err(format!("--rotate-light '{a}': the angle must be finite"));
         }
+        let ax = match axis.trim().to_ascii_lowercase().as_str() {
+            "x" => DVec3::X,
+            "y" => DVec3::Y,
+            "z" => DVec3::Z,
+            "up" => match up {
+                Up::Y => DVec3::Y,
+                Up::Z => DVec3::Z,
+            },
+            other => {
+                return Err(format!(
+                    "--rotate-light '{a}': axis '{other}' is not x, y, z or up"
+                ))
+            }
+        };
+        q = glam::DQuat::from_axis_angle(ax, deg.to_radians()) * q;
     }
-    for (f, y) in [(1.0, top), (0.5, top + span / 2), (0.0, bottom)] {
-        text.push((
-            (bx + bw + 4) as i32,
-            y as i32 - 8,
-            format!("{:.2e}", f * max),
-        ));
-    }
-    text.push((x0 as i32 + 4, y0 as i32 + 4, "std. error".into()));
+    Ok(q.normalize())
 }
 
-/// OpenEXR bytes of RGBA float pixels, lossless ZIP.
-pub fn encode_exr_rgba(
-    width: usize,
-    height: usize,
-    rgb: &[[f32; 3]],
-    alpha: &[f32],
-) -> Result<Vec<u8>, String> {
-    use exr::prelude::*;
-    if rgb.len() != width * height || alpha.len() != rgb.len() {
-        return Err(format!("{} pixels for a {width}x{height} image", rgb.len()));
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotations_compose_in_the_order_given() {
+        // x:90 then z:90 takes +y -> +z -> +z, and +x -> +x -> +y.
+        let q = parse_rotations(&["x:90".into(), "z:90".into()], Up::Z).unwrap();
+        assert!((q * DVec3::Y - DVec3::Z).length() < 1e-15);
+        assert!((q * DVec3::X - DVec3::Y).length() < 1e-15);
+        let q = parse_rotations(&["up:90".into()], Up::Y).unwrap();
+        assert!((q * DVec3::Z - DVec3::X).length() < 1e-15);
+        assert!(parse_rotations(&["w:3".into()], Up::Y).is_err());
+        assert!(parse_rotations(&["z".into()], Up::Y).is_err());
     }
-    let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
-        let i = p.1 * width + p.0;
-        let c = rgb[i];
-        (c[0], c[1], c[2], alpha[i])
-    });
-    let enc = Encoding {
-        compression: Compression::ZIP16,
-        ..Encoding::FAST_LOSSLESS
-    };
-    let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
-    let mut buf = std::io::Cursor::new(Vec::new());
-    exr::prelude::Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut buf)
-        .map_err(|e| e.to_string())?;
-    Ok(buf.into_inner())
 }
