@@ -20,6 +20,7 @@
 //!   the sphere (closest hit);
 //! - `occlusion`: bake-like, 32 cosine-distributed rays per surface point (random triangle,
 //!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of 32.
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 use embree3_sys as sys;
 use glam::{DVec3, Vec3};

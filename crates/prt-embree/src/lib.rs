@@ -18,6 +18,7 @@
 //!   [`set_flush_denormals_on_this_thread`](denormals::set_flush_denormals_on_this_thread).
 //!
 //! `unsafe` lives here and in `embree3-sys` only; every block states why it is sound.
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod denormals;
 mod device;

@@ -1,4 +1,7 @@
 //! [`Tracer`] on Embree.
+//!
+//! Over 600 lines because of its unit tests (about 190 lines, next to the batch and packet code
+//! they exercise); the tracer itself is about 450.
 
 use crate::denormals::FlushDenormals;
 use crate::device::{Device, EmbreeError};

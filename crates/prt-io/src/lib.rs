@@ -21,6 +21,7 @@
 //! [`install_quiet_panic_hook`] once.
 // `deny`, not `forbid`: the `probe::oiio` module (feature `oiio`) alone allows it, to wrap the FFI.
 #![deny(unsafe_code)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod asset;
 pub mod mesh;

@@ -1,6 +1,7 @@
 //! Layout of the ray structs as `rtcore_ray.h` declares them (3.13.5, one instance level):
 //! sizes from the field lists, alignments from `RTC_ALIGN`. A mismatch means the bindings were
 //! generated from a header with another configuration, and every ray call would read garbage.
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 use embree3_sys::*;
 use std::mem::{align_of, offset_of, size_of};
