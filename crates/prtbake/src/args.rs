@@ -235,9 +235,9 @@ pub fn parse_shard(s: &str) -> Result<bake::Shard, String> {
         prtbake --json bake hero.usdc --probe sky.hdr -o hero_prt.usda 2> log.jsonl   # for wrappers\n\n\
         Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
         5 output not writable, 130 interrupted (nothing partial left).",
-    mut_arg("layout", |a| a.help("Probe layout (as for `prtbake project`).")),
-    mut_arg("convention", |a| a.help("Lat-long convention of the probe.")),
-    mut_arg("bad_pixels", |a| a.help("NaN/Inf probe texels: reject, zero or clamp."))
+    mut_arg("layout", |a| a.help("Probe layout (as for `prtbake project`)")),
+    mut_arg("convention", |a| a.help("Lat-long convention of the probe")),
+    mut_arg("bad_pixels", |a| a.help("NaN/Inf probe texels: reject, zero or clamp"))
 )]
 pub struct BakeArgs {
     /// The asset: USD (.usd, .usda, .usdc, .usdz: every Mesh prim under the default prim), or a

@@ -46,11 +46,11 @@ pub enum WindowArg {
         --json (global): the coefficients as JSON on stdout instead of the table.\n\
         Exit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, \
         5 output not writable, 130 interrupted (nothing partial left).",
-    mut_arg("convention", |a| a.help("Lat-long convention.")),
+    mut_arg("convention", |a| a.help("Lat-long convention")),
     // Listed after -o, before --reconstruct, where this help always showed it (display order
     // ties are broken by name).
     mut_arg("bad_pixels", |a| a
-        .help("NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted.")
+        .help("NaN/Inf texels: reject (error), zero, or clamp. Negative texels are always set to 0 and counted")
         .display_order(8))
 )]
 pub struct ProjectArgs {
