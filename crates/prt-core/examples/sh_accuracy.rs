@@ -10,22 +10,9 @@
 
 use prt_core::sh::legendre::legendre_all;
 use prt_core::sh::{Evaluator32, Evaluator64};
+use prt_test_support::compensated_sum as sum_comp;
 use prt_test_support::Rng;
 use std::f64::consts::PI;
-
-fn sum_comp(it: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut c) = (0.0f64, 0.0f64);
-    for v in it {
-        let t = s + v;
-        c += if s.abs() >= v.abs() {
-            (s - t) + v
-        } else {
-            (v - t) + s
-        };
-        s = t;
-    }
-    s + c
-}
 
 fn s2(l: usize) -> f64 {
     (2 * l + 1) as f64 / (4.0 * PI)
@@ -49,7 +36,7 @@ fn errors(
     let (ua, ub) = (unit(a), unit(b));
     let p = legendre_all(
         n,
-        sum_comp([ua[0] * ub[0], ua[1] * ub[1], ua[2] * ub[2]].into_iter()).clamp(-1.0, 1.0),
+        sum_comp([ua[0] * ub[0], ua[1] * ub[1], ua[2] * ub[2]]).clamp(-1.0, 1.0),
     );
     let un = (0..n)
         .map(|l| (sum_comp((l * l..(l + 1) * (l + 1)).map(|i| ya[i] * ya[i])) / s2(l) - 1.0).abs())

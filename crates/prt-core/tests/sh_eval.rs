@@ -16,19 +16,7 @@ fn band_scale(l: usize) -> f64 {
 }
 
 /// Neumaier-compensated sum, so the oracle side adds no error of its own at 4001 terms.
-fn sum_comp(it: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut c) = (0.0f64, 0.0f64);
-    for v in it {
-        let t = s + v;
-        c += if s.abs() >= v.abs() {
-            (s - t) + v
-        } else {
-            (v - t) + s
-        };
-        s = t;
-    }
-    s + c
-}
+use prt_test_support::compensated_sum as sum_comp;
 
 fn eval64(bands: usize, d: [f64; 3]) -> Vec<f64> {
     let ev = Evaluator64::new(bands).unwrap();
@@ -49,7 +37,7 @@ fn unsold_max(y: &[f64], bands: usize) -> f64 {
 }
 
 fn addition_max(ya: &[f64], yb: &[f64], a: [f64; 3], b: [f64; 3], bands: usize) -> f64 {
-    let dot = sum_comp([a[0] * b[0], a[1] * b[1], a[2] * b[2]].into_iter());
+    let dot = sum_comp([a[0] * b[0], a[1] * b[1], a[2] * b[2]]);
     let p = legendre_all(bands, dot.clamp(-1.0, 1.0));
     (0..bands)
         .map(|l| {

@@ -9,5 +9,7 @@
 pub mod cli;
 pub mod mesh;
 pub mod rng;
+pub mod sum;
 
 pub use rng::Rng;
+pub use sum::compensated_sum;

@@ -298,20 +298,10 @@ mod tests {
         // Σ over all 6N² texels, compensated (Neumaier) so the test measures the formula, not the
         // summation. Tolerance 1e-12 (measured 1.1e-14 at N = 512; a naive sum gives 5.4e-13).
         for n in [1usize, 2, 3, 16, 512] {
-            let (mut s, mut c) = (0.0f64, 0.0f64);
-            for y in 0..n {
-                for x in 0..n {
-                    let v = 6.0 * CubeConvention::texel_solid_angle(n, x, y);
-                    let t = s + v;
-                    c += if s.abs() >= v.abs() {
-                        (s - t) + v
-                    } else {
-                        (v - t) + s
-                    };
-                    s = t;
-                }
-            }
-            let err = (s + c - 4.0 * PI).abs();
+            let s = prt_test_support::compensated_sum(
+                (0..n * n).map(|i| 6.0 * CubeConvention::texel_solid_angle(n, i % n, i / n)),
+            );
+            let err = (s - 4.0 * PI).abs();
             assert!(err < 1e-12, "N={n}: {err:e}");
         }
         // Small texels against the centre density 4/(1+u²+v²)^1.5 (texel area (2/N)²/4 in the

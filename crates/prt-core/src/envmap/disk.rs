@@ -315,19 +315,7 @@ mod tests {
         }
     }
 
-    fn neumaier(v: impl Iterator<Item = f64>) -> f64 {
-        let (mut s, mut c) = (0.0f64, 0.0f64);
-        for x in v {
-            let t = s + x;
-            c += if s.abs() >= x.abs() {
-                (s - t) + x
-            } else {
-                (x - t) + s
-            };
-            s = t;
-        }
-        s + c
-    }
+    use prt_test_support::compensated_sum as neumaier;
 
     #[test]
     fn disk_solid_angles_sum_to_4pi() {
@@ -336,13 +324,13 @@ mod tests {
         // Angular: Gauss-Legendre on smooth pieces; measured |Σ - 4π| <= 1.1e-14 for N <= 17,
         // 3.6e-15 at N = 256; tolerance 1e-11.
         for n in [1usize, 2, 3, 17, 256] {
-            let mb = neumaier(DiskLayout::MirrorBall.solid_angles(n).into_iter());
+            let mb = neumaier(DiskLayout::MirrorBall.solid_angles(n));
             assert!(
                 (mb - 4.0 * PI).abs() < 1e-11,
                 "mirror ball N={n}: {:e}",
                 mb - 4.0 * PI
             );
-            let an = neumaier(DiskLayout::Angular.solid_angles(n).into_iter());
+            let an = neumaier(DiskLayout::Angular.solid_angles(n));
             assert!(
                 (an - 4.0 * PI).abs() < 1e-11,
                 "angular N={n}: {:e}",

@@ -314,18 +314,9 @@ mod tests {
             let g = gauss_legendre(n).unwrap();
             for k in 0..2 * n {
                 // Compensated sum, so that the test measures the rule, not the summation.
-                let (mut s, mut c) = (0.0f64, 0.0f64);
-                for (x, w) in g.x.iter().zip(&g.w) {
-                    let v = w * x.powi(k as i32);
-                    let t = s + v;
-                    c += if s.abs() >= v.abs() {
-                        (s - t) + v
-                    } else {
-                        (v - t) + s
-                    };
-                    s = t;
-                }
-                let s = s + c;
+                let s = prt_test_support::compensated_sum(
+                    g.x.iter().zip(&g.w).map(|(x, w)| w * x.powi(k as i32)),
+                );
                 let e = if k % 2 == 0 {
                     2.0 / (k as f64 + 1.0)
                 } else {
