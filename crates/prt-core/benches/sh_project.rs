@@ -11,13 +11,10 @@ use std::hint::black_box;
 use std::time::Duration;
 
 fn image(len: usize) -> Vec<[f32; 3]> {
-    let mut s = 0x9E37_79B9_7F4A_7C15u64;
+    let mut s = prt_test_support::Lcg(0x9E37_79B9_7F4A_7C15);
     (0..len)
         .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let v = (s >> 40) as f32 / (1u32 << 24) as f32;
+            let v = (s.next_u64() >> 40) as f32 / (1u32 << 24) as f32;
             [v, 0.5 * v, 2.0 * v]
         })
         .collect()

@@ -10,20 +10,10 @@ use prt_core::sh::quadrature::ProductGrid;
 use prt_core::sh::{eval_basis_f64, index, Evaluator64, ShError};
 use std::f64::consts::PI;
 
-/// Deterministic pseudo-random numbers in [0, 1) (64-bit LCG, top 53 bits). Kept instead of
-/// `prt_test_support::Rng`: `sun_next_to_dim_sky_keeps_precision`'s 4e-14 bound was measured on
-/// this input, and on SplitMix64's the OpenExrYUp error is 4.4e-14 (the bound is a measured
-/// margin, not a proven one).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+// The LCG rather than `prt_test_support::Rng`: `sun_next_to_dim_sky_keeps_precision`'s 4e-14
+// bound was measured on this input, and on SplitMix64's the OpenExrYUp error is 4.4e-14 (the
+// bound is a measured margin, not a proven one).
+use prt_test_support::Lcg;
 
 fn unit(d: [f64; 3]) -> [f64; 3] {
     let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -88,7 +78,7 @@ fn brute_latlong(
 fn random_image(w: usize, h: usize, seed: u64) -> Vec<[f32; 3]> {
     let mut r = Lcg(seed);
     (0..w * h)
-        .map(|_| [r.next() as f32, r.next() as f32, r.next() as f32])
+        .map(|_| [r.f64() as f32, r.f64() as f32, r.f64() as f32])
         .collect()
 }
 
@@ -100,7 +90,7 @@ fn band_limited_function_round_trips_on_product_grid() {
     // Asserted: < 1e-14 up to 17 bands, < 2e-15 max|f| at every band count.
     for bands in [1usize, 3, 9, 17, 25] {
         let mut r = Lcg(bands as u64);
-        let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.next() - 1.0).collect();
+        let c: Vec<f64> = (0..bands * bands).map(|_| 2.0 * r.f64() - 1.0).collect();
         let grid = ProductGrid::for_bands(bands).unwrap();
         let (dirs, w) = grid.points();
         let vals: Vec<f64> = dirs
@@ -310,7 +300,7 @@ fn cube_conventions_agree_on_the_same_content() {
     // The same cube content stored three ways projects to bit-identical coefficients.
     let n = 12;
     let mut r = Lcg(7);
-    let content: Vec<[f32; 3]> = (0..6 * n * n).map(|_| [r.next() as f32; 3]).collect();
+    let content: Vec<[f32; 3]> = (0..6 * n * n).map(|_| [r.f64() as f32; 3]).collect();
     let mut results = vec![];
     for conv in CubeConvention::ALL {
         let mut img = vec![[0.0f32; 3]; 6 * n * n];
@@ -348,7 +338,7 @@ fn sun_next_to_dim_sky_keeps_precision() {
     ] {
         let mut r = Lcg(11);
         let sky: Vec<[f32; 3]> = (0..w * h)
-            .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+            .map(|_| [(0.05 + 0.95 * r.f64()) as f32; 3])
             .collect();
         let (sx, sy) = conv.texel_of_dir(w, h, unit([0.5, 0.3, 0.6])).unwrap();
         // both = sky + sun exactly: the sky image is dark under the sun.
@@ -385,7 +375,7 @@ fn sun_next_to_dim_sky_keeps_precision() {
     let conv = CubeConvention::OpenGl;
     let mut r = Lcg(13);
     let sky: Vec<[f32; 3]> = (0..6 * n * n)
-        .map(|_| [(0.05 + 0.95 * r.next()) as f32; 3])
+        .map(|_| [(0.05 + 0.95 * r.f64()) as f32; 3])
         .collect();
     let k_sun = conv.index_of_texel(n, conv.texel_of_dir(n, unit([0.5, 0.3, 0.6])).unwrap());
     let mut sky = sky;
@@ -412,7 +402,7 @@ fn results_do_not_depend_on_thread_count() {
     let cube = random_image(6 * n, n, 5);
     let mut r = Lcg(17);
     let dirs: Vec<[f64; 3]> = (0..200_000)
-        .map(|_| [r.next() - 0.5, r.next() - 0.5, r.next() - 0.5])
+        .map(|_| [r.f64() - 0.5, r.f64() - 0.5, r.f64() - 0.5])
         .collect();
     let wts = vec![4.0 * PI / dirs.len() as f64; dirs.len()];
     let vals: Vec<f64> = dirs.iter().map(|d| d[0] * d[0] + d[2]).collect();
@@ -449,7 +439,7 @@ fn reconstruct_latlong_matches_direct_evaluation() {
     let bands = 8;
     let mut r = Lcg(23);
     let c: Vec<[f64; 3]> = (0..bands * bands)
-        .map(|_| [2.0 * r.next() - 1.0, r.next(), -r.next()])
+        .map(|_| [2.0 * r.f64() - 1.0, r.f64(), -r.f64()])
         .collect();
     let (w, h) = (40usize, 20usize);
     for conv in LatLongConvention::ALL {

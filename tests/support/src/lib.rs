@@ -11,5 +11,5 @@ pub mod mesh;
 pub mod rng;
 pub mod sum;
 
-pub use rng::Rng;
+pub use rng::{Lcg, Rng};
 pub use sum::compensated_sum;

@@ -116,3 +116,23 @@ mod tests {
         }
     }
 }
+
+/// Knuth's MMIX 64-bit linear congruential generator (`x' = 6364136223846793005 x +
+/// 1442695040888963407`). Weaker than [`Rng`]; kept for the inputs some tests' bounds were measured
+/// on (prt-core `tests/sh_project.rs`), so that those inputs stay exactly what they were.
+#[derive(Clone)]
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        self.0
+    }
+    /// Uniform in [0, 1): the top 53 bits.
+    pub fn f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

@@ -401,13 +401,8 @@ mod tests {
     fn round_trip_rle_and_flat() {
         // Deterministic texels over 20 octaves, with runs (constant stretches) and literals.
         let (w, h) = (300, 5);
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut s = prt_test_support::Lcg(12345);
+        let mut rnd = || s.f64();
         let pixels: Vec<[f32; 3]> = (0..w * h)
             .map(|i| {
                 if (i / 40) % 2 == 0 {
