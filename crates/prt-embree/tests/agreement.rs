@@ -1,7 +1,7 @@
 //! Embree against obvhs and against closed forms: analytic bakes, watertightness, degenerate
 //! triangles, equal-t ties, ids and barycentrics on a random mesh; both kernels.
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use prt_core::bake::analytic_scenes::{self, polygon_form_factor};
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, TransferKind};
 use prt_core::tracer::{Hit, ObvhsTracer, Ray, Tracer, Triangles};
@@ -116,65 +116,11 @@ fn open_sphere_interreflection_agrees() {
     );
 }
 
-/// A closed icosphere: `k` 4-1 subdivisions of the icosahedron, vertices on the unit sphere,
-/// every edge shared by exactly two triangles through the same vertex indices.
-fn icosphere(k: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<DVec3> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|p| DVec3::from_array(*p).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..k {
-        let mut mid = std::collections::HashMap::new();
-        let mut m = |a: u32, b: u32, v: &mut Vec<DVec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                v.push(((v[a as usize] + v[b as usize]) / 2.0).normalize());
-                (v.len() - 1) as u32
-            })
-        };
-        let mut g = Vec::new();
-        for [a, b, c] in f {
-            let (ab, bc, ca) = (m(a, b, &mut v), m(b, c, &mut v), m(c, a, &mut v));
-            g.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = g;
-    }
-    (v.iter().map(|p| p.as_vec3().to_array()).collect(), f)
+/// A closed unit icosphere (`k` 4-1 subdivisions, every edge shared by exactly two triangles
+/// through the same vertex indices): the test-support one.
+fn icosphere(k: u32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let m = prt_test_support::mesh::icosphere(k, Vec3::ZERO, 1.0);
+    (m.positions, m.indices)
 }
 
 #[test]
