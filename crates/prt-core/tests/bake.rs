@@ -505,11 +505,17 @@ fn open_sphere_stiff_interreflection() {
     // wall with obvhs on this 2-core machine shared with other jobs (~1.1 M rays/s).
     let rho = 0.99;
     let (mesh, f_cap) = analytic_scenes::open_sphere(16, 16, 1, rho);
+    // Gather refinement off: check (2)'s oracle is the discrete system of the mesh's own points
+    // (hidden gather points would solve a finer one; tests/gather_refine.rs covers those).
     let out = bake(
         &mesh,
         BakeSettings {
             bands: 1,
             samples: SampleCount::Fixed(65536),
+            refine: RefineSettings {
+                enabled: false,
+                ..Default::default()
+            },
             ..Default::default()
         },
     );

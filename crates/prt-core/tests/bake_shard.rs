@@ -74,7 +74,11 @@ fn shards_in_any_order_finish_to_the_single_run() {
                         .unwrap()
                 })
                 .collect();
-            assert_eq!(parts.iter().map(|p| p.direct.len()).sum::<usize>(), 80);
+            // Every solve point once: the bake points and the hidden gather points.
+            assert_eq!(
+                parts.iter().map(|p| p.direct.len()).sum::<usize>(),
+                job.solve_points(&tr)
+            );
             parts.rotate_left(n / 2);
             let got = job.finish(&tr, parts, &|_| {}).unwrap();
             assert_same(

@@ -221,10 +221,7 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
         let error = Some(
             element_points
                 .iter()
-                .map(|&p| {
-                    let s = &out.stderr[p as usize * nc..(p as usize + 1) * nc];
-                    s.iter().map(|x| x * x).sum::<f64>().sqrt() as f32
-                })
+                .map(|&p| out.transfer_error(p as usize) as f32)
                 .collect(),
         );
         let geometry = flatten.then(|| Geometry {

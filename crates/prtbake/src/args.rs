@@ -115,6 +115,13 @@ impl TransferArg {
     }
 }
 
+/// `--gather-refine`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GatherRefineArg {
+    Auto,
+    Off,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TracerArg {
     /// Pure-Rust CWBVH (obvhs), the default.
@@ -293,6 +300,17 @@ pub struct BakeArgs {
     /// Seed of the sample scrambles (same inputs and seed: bit-identical output).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Hidden gather points on triangles too coarse for the bounces that land on them (`auto`),
+    /// or none (`off`: every bounce hit interpolates its triangle's corners).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub gather_refine: GatherRefineArg,
+    /// Gather refinement splits a triangle while its longest edge exceeds this times the
+    /// harmonic-mean distance to what it sees.
+    #[arg(long, default_value_t = 0.5)]
+    pub gather_edge_ratio: f64,
+    /// Levels of gather refinement at most (each halves the edges; 0..=16).
+    #[arg(long, default_value_t = 7)]
+    pub gather_max_depth: u32,
     #[arg(long, value_enum, default_value = "obvhs")]
     pub tracer: TracerArg,
     /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
@@ -343,6 +361,9 @@ impl BakeArgs {
             bounces,
             solver_tolerance,
             seed,
+            gather_refine,
+            gather_edge_ratio,
+            gather_max_depth,
             tracer,
             report: _,
             shard: _,
@@ -373,6 +394,9 @@ impl BakeArgs {
         opt("--bounces", bounces_text(*bounces));
         opt("--solver-tolerance", solver_tolerance.to_string());
         opt("--seed", seed.to_string());
+        opt("--gather-refine", name(gather_refine));
+        opt("--gather-edge-ratio", gather_edge_ratio.to_string());
+        opt("--gather-max-depth", gather_max_depth.to_string());
         opt("--tracer", name(tracer));
         if *flatten {
             v.push("--flatten".into());

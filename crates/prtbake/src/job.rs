@@ -7,7 +7,7 @@
 //! ([`prt_core::bake::auto_bands`]); the first `n²` coefficients of the longer projection are the
 //! `n`-band projection (orthogonality of the basis).
 
-use crate::args::{BakeArgs, BandsArg, TracerArg};
+use crate::args::{BakeArgs, BandsArg, GatherRefineArg, TracerArg};
 use crate::error::CliError;
 use crate::log;
 use crate::probe;
@@ -27,6 +27,9 @@ pub const AUTO_PROBE_BANDS: usize = 17;
 pub struct Prepared {
     pub bands: usize,
     pub probe_sh: Vec<[f64; 3]>,
+    /// Relative irradiance error of truncating the probe to `bands` (the `--bands auto`
+    /// figure, from a 17-band projection).
+    pub band_truncation: f64,
     pub pixels: PixelReport,
     pub scene_in: usd::Scene,
     pub spans: Vec<asset::Span>,
@@ -74,14 +77,17 @@ fn probe_bands(
     a: &BakeArgs,
     path: &Path,
     project_probe: impl Fn(usize) -> Result<Vec<[f64; 3]>, CliError>,
-) -> Result<(usize, Vec<[f64; 3]>), CliError> {
+) -> Result<(usize, Vec<[f64; 3]>, f64), CliError> {
+    let channels = |sh: &[[f64; 3]]| -> Result<Vec<Vec<f64>>, CliError> {
+        (0..3)
+            .map(|k| expansion::rgb_channel(sh, k))
+            .collect::<Result<_, _>>()
+            .map_err(|e| CliError::data(path, e))
+    };
     match a.bands {
         BandsArg::Auto => {
             let sh = project_probe(AUTO_PROBE_BANDS)?;
-            let ch: Vec<Vec<f64>> = (0..3)
-                .map(|k| expansion::rgb_channel(&sh, k))
-                .collect::<Result<_, _>>()
-                .map_err(|e| CliError::data(path, e))?;
+            let ch = channels(&sh)?;
             let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
             let pick =
                 bake::auto_bands(&refs, a.bands_error).map_err(|e| CliError::data(path, e))?;
@@ -89,7 +95,11 @@ fn probe_bands(
                 "bands auto: {} bands (relative irradiance truncation error {:.2e} <= {:.2e}, from a {AUTO_PROBE_BANDS}-band projection)",
                 pick.bands, pick.relative_error, a.bands_error
             ));
-            Ok((pick.bands, sh[..pick.bands * pick.bands].to_vec()))
+            Ok((
+                pick.bands,
+                sh[..pick.bands * pick.bands].to_vec(),
+                pick.relative_error,
+            ))
         }
         BandsArg::Fixed(n) => {
             if n == 0 || n > 32 {
@@ -97,7 +107,18 @@ fn probe_bands(
                     "--bands {n} must be in 1..=32 for a bake"
                 )));
             }
-            Ok((n, project_probe(n)?))
+            let sh = project_probe(n)?;
+            // The truncation figure needs the bands beyond n: a second, wider projection
+            // (below AUTO_PROBE_BANDS only; above it the figure is 0 of what is seen).
+            let truncation = if n < AUTO_PROBE_BANDS {
+                let wide = project_probe(AUTO_PROBE_BANDS)?;
+                let ch = channels(&wide)?;
+                let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
+                bake::truncation_error(&refs, n).map_err(|e| CliError::data(path, e))?
+            } else {
+                0.0
+            };
+            Ok((n, sh, truncation))
         }
     }
 }
@@ -135,7 +156,7 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     let pa = &a.probe_args;
     let mut img = probe::read_layout(&probe_path, pa.layout)?;
     let pixels = sanitize(&probe_path, &mut img, pa.bad_pixels())?;
-    let (bands, probe_sh) = probe_bands(a, &probe_path, |n| {
+    let (bands, probe_sh, band_truncation) = probe_bands(a, &probe_path, |n| {
         probe::project_layout(&probe_path, n, &img, pa.layout, pa.convention()).map(|r| r.0)
     })?;
     if pixels.non_finite + pixels.negative > 0 {
@@ -185,9 +206,15 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         ..BakeSettings::default()
     };
     settings.solver.tolerance = a.solver_tolerance;
+    settings.refine = bake::RefineSettings {
+        enabled: a.gather_refine == GatherRefineArg::Auto,
+        edge_ratio: a.gather_edge_ratio,
+        max_depth: a.gather_max_depth,
+    };
     Ok(Prepared {
         bands,
         probe_sh,
+        band_truncation,
         pixels,
         scene_in,
         spans,

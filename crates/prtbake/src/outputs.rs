@@ -4,7 +4,12 @@
 //!
 //! The exit radiance written next to the transfer is `L_o(p) = Σ_i T_i(p) L_i` per colour channel
 //! (grey transfer uses its one vector for all three), with `L` the probe's SH at the bake's band
-//! count; a point's error figure is the L2 norm over coefficients of its standard errors.
+//! count. A point's error figure (`transfer_error`, `primvars:prt:transferError`) is the bake's
+//! total transfer error estimate (noise of the direct part and of the bounce gather, and the
+//! gather's discretisation bias; `BakeOutput::transfer_error`); `exit_radiance_error` is the same
+//! estimate in exit radiance for this probe. The probe's band truncation (the irradiance error of
+//! cutting it to the bake's bands, the `--bands auto` figure) is reported separately: it is the
+//! probe's, not the transfer's.
 
 use crate::args::BakeArgs;
 use crate::error::CliError;
@@ -38,7 +43,7 @@ struct BakeFile<'a> {
     corner_points: &'a [[u32; 3]],
     /// `[point][channel][coefficient]`, flattened.
     transfer: &'a [f64],
-    /// Per point: standard error of its transfer.
+    /// Per point: the total error estimate of its transfer (L2 norm over coefficients).
     transfer_error: Vec<f64>,
     glossy_channels: usize,
     /// `[point][channel][row][column]`, flattened, row-major (out x in), if baked.
@@ -46,6 +51,10 @@ struct BakeFile<'a> {
     /// The probe's SH (RGB, `bands²`) and the exit radiance it gives every point (RGB).
     probe_sh: &'a [[f64; 3]],
     exit_radiance: Vec<[f64; 3]>,
+    /// Per point: 1-sigma error estimate of `exit_radiance` (RGB).
+    exit_radiance_error: Vec<[f64; 3]>,
+    /// Relative irradiance error of truncating the probe to `bands`.
+    band_truncation: f64,
     plan: &'a bake::BakePlan,
     /// The bake report without its wall-clock `timings` (those go to `--report`), so that the
     /// same inputs and seed give a byte-identical file.
@@ -112,7 +121,6 @@ pub fn write_outputs(
     let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
 
     // The exit radiance the probe gives each point (RGB), and the per-point error figure.
-    let nc = bands * bands;
     let exit_radiance = (0..out.points.len())
         .map(|p| {
             let mut e = [0.0; 3];
@@ -123,11 +131,31 @@ pub fn write_outputs(
             e
         })
         .collect();
-    let transfer_error = out
-        .stderr
-        .chunks_exact(nc)
-        .map(|s| s.iter().map(|x| x * x).sum::<f64>().sqrt())
+    let transfer_error = (0..out.points.len())
+        .map(|p| out.transfer_error(p))
         .collect();
+    let exit_radiance_error = (0..out.points.len())
+        .map(|p| out.exit_radiance_error(p, probe_sh))
+        .collect();
+    let e = &out.report.errors;
+    log::event(
+        "errors",
+        &format!(
+            "transfer error per traced point, RMS (max): total {:.3e} ({:.3e}) = noise {:.3e} ({:.3e}) + gather discretisation {:.3e} ({:.3e}); probe band truncation at {bands} bands: {:.2e} of the irradiance",
+            e.total.rms, e.total.max, e.noise.rms, e.noise.max, e.discretisation.rms,
+            e.discretisation.max, prep.band_truncation
+        ),
+        serde_json::json!({ "errors": e, "band_truncation": prep.band_truncation }),
+    );
+    if let Some(t) = a.target_error.filter(|&t| e.total.max > t) {
+        log::warning(
+            &prep.asset_path,
+            &format!(
+                "total transfer error max {:.3e} exceeds --target-error {t:.3e}: noise max {:.3e} (more --max-samples), gather discretisation max {:.3e} (lower --gather-edge-ratio)",
+                e.total.max, e.noise.max, e.discretisation.max
+            ),
+        );
+    }
     let file = BakeFile {
         tool: "prtbake",
         version: env!("CARGO_PKG_VERSION"),
@@ -148,6 +176,8 @@ pub fn write_outputs(
         transfer_matrix: out.glossy.as_deref(),
         probe_sh,
         exit_radiance,
+        exit_radiance_error,
+        band_truncation: prep.band_truncation,
         plan: &out.plan,
         report: {
             let mut r =
@@ -159,7 +189,7 @@ pub fn write_outputs(
         },
     };
     if let Some(r) = &a.report {
-        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels });
+        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels, "band_truncation": prep.band_truncation });
         write_atomic(
             r,
             serde_json::to_string_pretty(&rep)
@@ -231,6 +261,30 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         (
             "prtbake:rmsStandardError".into(),
             usd_write::Meta::Double(r.stderr.rms),
+        ),
+        (
+            "prtbake:maxTransferError".into(),
+            usd_write::Meta::Double(r.errors.total.max),
+        ),
+        (
+            "prtbake:rmsTransferError".into(),
+            usd_write::Meta::Double(r.errors.total.rms),
+        ),
+        (
+            "prtbake:rmsNoise".into(),
+            usd_write::Meta::Double(r.errors.noise.rms),
+        ),
+        (
+            "prtbake:rmsDiscretisationError".into(),
+            usd_write::Meta::Double(r.errors.discretisation.rms),
+        ),
+        (
+            "prtbake:maxDiscretisationError".into(),
+            usd_write::Meta::Double(r.errors.discretisation.max),
+        ),
+        (
+            "prtbake:bandTruncationError".into(),
+            usd_write::Meta::Double(prep.band_truncation),
         ),
         (
             "prtbake:sourceUpAxis".into(),

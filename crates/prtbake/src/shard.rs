@@ -1,10 +1,10 @@
 //! Shard files (`.prtshard`): what `prtbake bake --shard I/N` computed, for `prtbake merge`.
 //!
-//! # Format, version 1 (all integers and floats little-endian)
+//! # Format, version 2 (all integers and floats little-endian)
 //! ```text
 //! offset  size  content
 //! 0       8     magic "PRTSHARD"
-//! 8       4     u32 format version (1)
+//! 8       4     u32 format version (2)
 //! 12      8     u64 header length H
 //! 20      H     header, UTF-8 JSON (`Header`: shard I/N, point and coefficient counts, the
 //!               bake's replayable arguments and folder, its settings, input fingerprints, timings)
@@ -12,7 +12,10 @@
 //! 28+H    P     payload: per point of the shard, increasing:
 //!                 u32 point, u64 samples, u64 rays, f64 tracer seconds, f64 seconds,
 //!                 u32 n + n f64 transfer, u32 n + n f64 standard error,
+//!                 u32 n + n f64 per-replicate transfer,
+//!                 u32 n + n u32 replicate offsets of the bounce row,
 //!                 u32 n + n × (u32 point, f64 weight) bounce row
+//!               (points: the bake points, then the hidden gather points)
 //!               then, if the header's glossy_len > 0, per point of the shard, increasing:
 //!                 u32 point, u64 rays, f64 tracer seconds, f64 seconds,
 //!                 u32 n + n f64 matrices, u32 n + n f64 standard errors
@@ -38,7 +41,7 @@ use twox_hash::XxHash3_128;
 
 const MAGIC: &[u8; 8] = b"PRTSHARD";
 /// Version of the binary layout above.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The JSON header of a shard file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -230,6 +233,11 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
         pay.extend_from_slice(&d.seconds.to_bits().to_le_bytes());
         f64s(&mut pay, &d.transfer);
         f64s(&mut pay, &d.std_error);
+        f64s(&mut pay, &d.replicate_transfer);
+        pay.extend_from_slice(&(d.hit_offsets.len() as u32).to_le_bytes());
+        for o in &d.hit_offsets {
+            pay.extend_from_slice(&o.to_le_bytes());
+        }
         pay.extend_from_slice(&(d.hits.len() as u32).to_le_bytes());
         for (q, w) in &d.hits {
             pay.extend_from_slice(&q.to_le_bytes());
@@ -345,7 +353,13 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         let samples = c.u64()? as usize;
         let rays = c.u64()?;
         let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
-        let (u, se) = (c.f64s()?, c.f64s()?);
+        let (u, se, reps) = (c.f64s()?, c.f64s()?, c.f64s()?);
+        let no = c.u32()? as usize;
+        let raw = c.take(no.checked_mul(4).ok_or("truncated payload")?)?;
+        let hit_offsets = raw
+            .chunks_exact(4)
+            .map(|r| u32::from_le_bytes(r.try_into().unwrap_or_default()))
+            .collect();
         let nh = c.u32()? as usize;
         let raw = c.take(nh.checked_mul(12).ok_or("truncated payload")?)?;
         let hits = raw
@@ -361,7 +375,9 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         direct.push(PointDirect {
             transfer: u,
             std_error: se,
+            replicate_transfer: reps,
             hits,
+            hit_offsets,
             samples,
             rays,
             tracer_seconds,

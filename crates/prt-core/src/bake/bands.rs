@@ -28,14 +28,59 @@ pub struct AutoBands {
 /// colour channels (one or three coefficient vectors of equal length). A probe with no energy
 /// gets one band.
 pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, BakeError> {
-    if channels.is_empty() {
-        return Err(BakeError::AutoBands {
-            reason: "no lighting channels".into(),
-        });
-    }
     if !(target.is_finite() && target >= 0.0) {
         return Err(BakeError::AutoBands {
             reason: format!("target {target} must be finite and >= 0"),
+        });
+    }
+    let energy = band_energy(channels)?;
+    let bands = energy.len();
+    let total: f64 = energy.iter().sum();
+    if total == 0.0 {
+        return Ok(AutoBands {
+            bands: 1,
+            relative_error: 0.0,
+        });
+    }
+    // tail[n] = energy in bands >= n.
+    let mut tail = 0.0;
+    let mut best = AutoBands {
+        bands,
+        relative_error: 0.0,
+    };
+    for n in (1..bands).rev() {
+        tail += energy[n];
+        let err = (tail / total).sqrt();
+        if err <= target {
+            best = AutoBands {
+                bands: n,
+                relative_error: err,
+            };
+        } else {
+            break;
+        }
+    }
+    Ok(best)
+}
+
+/// `err(bands)` of the module docs for lighting `channels` (given to more bands than `bands`
+/// for the figure to see anything): the relative irradiance error of truncating to `bands`.
+pub fn truncation_error(channels: &[&[f64]], bands: usize) -> Result<f64, BakeError> {
+    let energy = band_energy(channels)?;
+    let total: f64 = energy.iter().sum();
+    let tail: f64 = energy.iter().skip(bands).sum();
+    Ok(if total > 0.0 {
+        (tail / total).sqrt()
+    } else {
+        0.0
+    })
+}
+
+/// Per band `l`: `A_l² Σ_m L_lm²` summed over the channels.
+fn band_energy(channels: &[&[f64]]) -> Result<Vec<f64>, BakeError> {
+    if channels.is_empty() {
+        return Err(BakeError::AutoBands {
+            reason: "no lighting channels".into(),
         });
     }
     let bands = check_coeffs("auto bands lighting", channels[0])?;
@@ -64,32 +109,7 @@ pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, BakeErr
                     .sum::<f64>();
         }
     }
-    let total: f64 = energy.iter().sum();
-    if total == 0.0 {
-        return Ok(AutoBands {
-            bands: 1,
-            relative_error: 0.0,
-        });
-    }
-    // tail[n] = energy in bands >= n.
-    let mut tail = 0.0;
-    let mut best = AutoBands {
-        bands,
-        relative_error: 0.0,
-    };
-    for n in (1..bands).rev() {
-        tail += energy[n];
-        let err = (tail / total).sqrt();
-        if err <= target {
-            best = AutoBands {
-                bands: n,
-                relative_error: err,
-            };
-        } else {
-            break;
-        }
-    }
-    Ok(best)
+    Ok(energy)
 }
 
 #[cfg(test)]
@@ -123,5 +143,8 @@ mod tests {
             }
         );
         assert!(auto_bands(&[&u[..15]], 0.1).is_err());
+        // The truncation error at a given count is the same figure.
+        assert!((truncation_error(&[&l], 3).unwrap() - err3).abs() < 1e-14);
+        assert_eq!(truncation_error(&[&l], 9).unwrap(), 0.0);
     }
 }

@@ -14,38 +14,43 @@
 //! zero for zero albedo or without a normal.
 
 use super::gather::bounce_row;
+use super::gather_mesh::GatherMesh;
 use super::replicates::replicate_mean;
 use super::settings::SampleCount;
 use super::shard::PointDirect;
-use super::{sampling, transfer, Bake};
+use super::{sampling, transfer, Bake, Site};
 use crate::sh::Evaluator64;
 use crate::tracer::{Hit, Ray, Tracer};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
 
 impl Bake<'_> {
-    /// Direct transfer (unit albedo) of point `p`, its standard error and, if `record_hits`, its
-    /// bounce row (`scratch`: a zeroed row of the point count; hits on triangle ids of `ntri` or
-    /// more occlude but transport nothing).
+    /// Direct transfer (unit albedo) of solve point `p` (traced from `site`), its standard
+    /// error and, if `record_hits`, its bounce row on the gather mesh `g` (`scratch`: a zeroed
+    /// row of the solve-point count; hits on triangle ids of `ntri` or more occlude but transport
+    /// nothing).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn direct_point(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
+        g: &GatherMesh,
         p: usize,
+        site: Site,
         record_hits: bool,
         ntri: usize,
         scratch: &mut [f64],
     ) -> PointDirect {
         let nc = ev.len();
-        let Some(n) = self.points.normal[p] else {
+        let Some(n) = site.normal else {
             return PointDirect {
                 transfer: vec![0.0; nc],
                 ..Default::default()
             };
         };
-        if !self.work.traced[p] {
+        if !site.traced {
             let mut u = vec![0.0; nc];
-            if self.points.albedo[p].iter().any(|&a| a != 0.0) {
+            if site.albedo.iter().any(|&a| a != 0.0) {
                 transfer::unshadowed(ev, n, &mut u);
             }
             return PointDirect {
@@ -55,14 +60,14 @@ impl Bake<'_> {
         }
         let s = &self.settings;
         let reps = s.replicates;
-        let (mut m, target, max_total) = match s.samples {
+        let (mut m, target, max_total) = match site.samples {
             SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
             SampleCount::Adaptive { target, min, max } => {
                 (min.div_ceil(reps).next_power_of_two(), Some(target), max)
             }
         };
-        let amax = self.points.albedo[p].iter().copied().fold(0.0, f64::max);
-        let mut sampler = DirectSampler::new(tracer, ev, self.origin(p), n, record_hits, ntri);
+        let amax = site.albedo.iter().copied().fold(0.0, f64::max);
+        let mut sampler = DirectSampler::new(tracer, ev, site.origin, n, record_hits, ntri);
         let mut acc = vec![0.0; reps * nc];
         let mut start = 0usize;
         let (u, se) = loop {
@@ -70,7 +75,7 @@ impl Bake<'_> {
                 let seeds =
                     sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
                 let a = &mut acc[r * nc..(r + 1) * nc];
-                sampler.add_samples(s.strategy, seeds, start..m, a);
+                sampler.add_samples(s.strategy, seeds, r as u8, start..m, a);
             }
             let (u, se) = replicate_mean(&acc, reps, nc, m);
             let done = match target {
@@ -87,11 +92,22 @@ impl Bake<'_> {
             m *= 2;
         };
         let total = (m * reps) as f64;
-        let hits = bounce_row(&sampler.hits, &self.points.corner_points, total, scratch);
+        let (hits, hit_offsets) = bounce_row(
+            &sampler.hits,
+            &sampler.hit_rep,
+            reps,
+            g,
+            &self.points.corner_points,
+            total,
+            scratch,
+        );
+        let inv = 1.0 / m as f64;
         PointDirect {
             transfer: u,
             std_error: se,
+            replicate_transfer: acc.into_iter().map(|a| a * inv).collect(),
             hits,
+            hit_offsets,
             samples: m * reps,
             rays: sampler.rays,
             tracer_seconds: sampler.tracer_seconds,
@@ -111,8 +127,10 @@ struct DirectSampler<'a> {
     record_hits: bool,
     /// Triangles of the mesh: hits on other ids occlude but transport nothing.
     ntri: usize,
-    /// Hits `(triangle, u, v)` of every sample so far, in sample order (with `record_hits`).
+    /// Hits `(triangle, u, v)` of every sample so far, in sample order (with `record_hits`),
+    /// and the replicate of each.
     hits: Vec<(u32, f32, f32)>,
+    hit_rep: Vec<u8>,
     rays: u64,
     tracer_seconds: f64,
     y: Vec<f64>,
@@ -140,6 +158,7 @@ impl<'a> DirectSampler<'a> {
             record_hits,
             ntri,
             hits: Vec::new(),
+            hit_rep: Vec::new(),
             rays: 0,
             tracer_seconds: 0.0,
             y: vec![0.0; ev.len()],
@@ -150,12 +169,13 @@ impl<'a> DirectSampler<'a> {
         }
     }
 
-    /// Traces samples `range` of the replicate scrambled by `seeds` and adds `y(ω)` of every
+    /// Traces samples `range` of replicate `rep`, scrambled by `seeds`, and adds `y(ω)` of every
     /// unoccluded direction to `acc`.
     fn add_samples(
         &mut self,
         strategy: sampling::Strategy,
         seeds: [u32; 2],
+        rep: u8,
         range: std::ops::Range<usize>,
         acc: &mut [f64],
     ) {
@@ -177,7 +197,10 @@ impl<'a> DirectSampler<'a> {
             for (d, h) in self.dirs.iter().zip(&self.closest) {
                 match h {
                     None => accumulate(self.ev, *d, &mut self.y, acc),
-                    Some(h) if (h.tri as usize) < self.ntri => self.hits.push((h.tri, h.u, h.v)),
+                    Some(h) if (h.tri as usize) < self.ntri => {
+                        self.hits.push((h.tri, h.u, h.v));
+                        self.hit_rep.push(rep);
+                    }
                     Some(_) => {} // An id the mesh does not have: occludes, transports nothing.
                 }
             }

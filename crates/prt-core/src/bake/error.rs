@@ -150,6 +150,9 @@ pub enum ShardError {
         target: u32,
         weight: f64,
     },
+    /// A point's bounce-row replicate offsets out of order or not covering its row.
+    #[error("shard {shard}: point {point}: bounce row replicate offsets are invalid")]
+    BadBounceOffsets { shard: Shard, point: usize },
     /// A point's glossy matrices of the wrong size or not finite.
     #[error("shard {shard}: point {point}: glossy matrices of the wrong size or not finite")]
     BadGlossy { shard: Shard, point: usize },

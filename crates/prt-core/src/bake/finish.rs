@@ -9,9 +9,12 @@
 //! per block of at most [`SOLVE_BLOCK`] coefficients, which bounds the memory, in a fixed order,
 //! so the result does not depend on the thread count.
 
+use super::error_estimate;
+use super::gather_mesh::GatherMesh;
 use super::glossy::GlossyLight;
-use super::plan::{BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
+use super::plan::{BakeReport, BouncePlan, ErrorParts, ErrorStats, Timings, TracerSummary};
 use super::progress::{tick, Progress};
+use super::refine::RefineSummary;
 use super::shard::{self, PointDirect, PointGlossy, ShardResult};
 use super::solver::{self, SolveStats};
 use super::{Bake, BakeError, BakeOutput};
@@ -62,7 +65,10 @@ impl Bake<'_> {
         let t_start = Instant::now();
         let nb = self.settings.bands;
         let nc = nb * nb;
-        let np = self.points.len();
+        let refinement = self.refinement(tracer);
+        let gather = &refinement.mesh;
+        let real = self.points.len();
+        let np = real + gather.hidden.len();
         let ev = Evaluator64::new(nb)?;
         let channels = self.plan.channels;
         for part in &shards {
@@ -77,25 +83,67 @@ impl Bake<'_> {
             });
         let (mut results, shard_glossy) = shard::assemble(shards, np)?;
 
-        let (mut transfer, stderr) = self.direct_with_albedo(&results);
+        let albedo = |p: usize| self.site(gather, p).albedo;
+        let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
 
         // Phase 2: interreflection.
         let t2 = Instant::now();
-        let (direct, solver_stats) = if self.interreflects() {
+        let (mut direct, solver_stats, hits) = if self.interreflects() {
             let direct = transfer.clone();
-            (Some(direct), self.interreflect(&mut results, &mut transfer))
+            let (stats, h) = self.interreflect(&results, &mut transfer, &albedo);
+            (Some(direct), stats, Some(h))
         } else {
-            (None, None)
+            (None, None, None)
         };
         let solve_seconds = t2.elapsed().as_secs_f64();
 
+        // What the transfer gets wrong: noise (direct and gathered), gather discretisation.
+        let t_err = Instant::now();
+        let reps = self.settings.replicates;
+        let mut noise = error_estimate::noise(
+            &results,
+            &albedo,
+            hits.is_some(),
+            &transfer,
+            channels,
+            nc,
+            reps,
+        );
+        let (mut bias, disc_stats) = match &hits {
+            Some(h) => self.discretisation(tracer, &ev, refinement, h, &transfer, channels),
+            None => (vec![0.0; np * channels * nc], Default::default()),
+        };
+        let error_seconds = t_err.elapsed().as_secs_f64();
+        for r in &mut results {
+            r.hits = Vec::new(); // the bounce rows are done with; free them before phase 3
+        }
+        let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
+
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
         let t3 = Instant::now();
-        let glossy = self
-            .settings
-            .glossy
-            .then(|| self.glossy_pass(tracer, &ev, &results, shard_glossy, &transfer, progress));
+        let glossy = self.settings.glossy.then(|| {
+            self.glossy_pass(
+                tracer,
+                &ev,
+                gather,
+                &results[..real],
+                shard_glossy,
+                &transfer,
+                progress,
+            )
+        });
         let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
+
+        // The output holds the bake points only (hidden gather points come after them).
+        let per_point = channels * nc;
+        transfer.truncate(real * per_point);
+        if let Some(d) = direct.as_mut() {
+            d.truncate(real * per_point);
+        }
+        stderr.truncate(real * nc);
+        noise.truncate(real * per_point);
+        bias.truncate(real * per_point);
+        results.truncate(real);
 
         let (tr, all) = glossy
             .as_ref()
@@ -104,6 +152,8 @@ impl Bake<'_> {
             plan: self.plan_seconds,
             direct: shard_seconds.direct,
             solve: solve_seconds,
+            error: error_seconds,
+            refine: refinement.seconds,
             glossy: glossy_seconds,
             total: self.plan_seconds + shard_seconds.total + t_start.elapsed().as_secs_f64(),
             tracer_fraction: {
@@ -116,7 +166,10 @@ impl Bake<'_> {
                 }
             },
         };
-        let report = self.report(
+        let errors = ErrorParts::of(&noise, &bias, &stderr, channels, nc, |p| {
+            self.work.traced[p]
+        });
+        let mut report = self.report(
             tracer,
             &results,
             &stderr,
@@ -124,6 +177,12 @@ impl Bake<'_> {
             solver_stats,
             timings,
         );
+        report.errors = errors;
+        report.refinement = refinement.summary.clone();
+        report.error_probes = disc_stats.probes;
+        report.rays_refinement = refinement.summary.rays + disc_stats.rays;
+        report.rays_hidden = hidden_rays;
+        report.rays += report.rays_refinement + hidden_rays;
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
             Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
             None => (None, None, 1),
@@ -135,6 +194,8 @@ impl Bake<'_> {
             transfer,
             direct,
             stderr,
+            noise,
+            bias,
             glossy,
             glossy_stderr,
             glossy_channels,
@@ -145,14 +206,18 @@ impl Bake<'_> {
 
     /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard
     /// error scaled by each point's largest albedo channel, `[point][coefficient]`.
-    fn direct_with_albedo(&self, results: &[PointDirect]) -> (Vec<f64>, Vec<f64>) {
+    fn direct_with_albedo(
+        &self,
+        results: &[PointDirect],
+        albedo: &dyn Fn(usize) -> [f64; 3],
+    ) -> (Vec<f64>, Vec<f64>) {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
         let np = results.len();
         let mut transfer = vec![0.0; np * channels * nc];
         let mut stderr = vec![0.0; np * nc];
         for (p, r) in results.iter().enumerate() {
-            let a = self.points.albedo[p];
+            let a = albedo(p);
             let amax = a.iter().copied().fold(0.0, f64::max);
             for (c, &ac) in a.iter().enumerate().take(channels) {
                 let o = (p * channels + c) * nc;
@@ -168,19 +233,34 @@ impl Bake<'_> {
     }
 
     /// Replaces `transfer` (direct, with albedo) by the interreflected transfer (see the module
-    /// docs), taking the bounce rows out of `results`. The stats of all block solves combined.
+    /// docs), from the bounce rows of `results`. The stats of all block solves combined, and
+    /// the hit matrix.
     fn interreflect(
         &self,
-        results: &mut [PointDirect],
+        results: &[PointDirect],
         transfer: &mut [f64],
-    ) -> Option<SolveStats> {
+        albedo: &dyn Fn(usize) -> [f64; 3],
+    ) -> (Option<SolveStats>, solver::HitMatrix) {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
         let np = results.len();
+        // The solve takes each row merged over the replicates (its parts share most points on
+        // a coarse or refined receiver); the parts stay in `results` for the noise estimate.
         let h = solver::HitMatrix::from_rows(
             results
-                .iter_mut()
-                .map(|r| std::mem::take(&mut r.hits))
+                .par_iter()
+                .map(|r| {
+                    let mut row = r.hits.clone();
+                    row.sort_by_key(|e| e.0); // stable: equal points sum in replicate order
+                    let mut merged: Vec<(u32, f64)> = Vec::with_capacity(row.len());
+                    for (q, w) in row {
+                        match merged.last_mut() {
+                            Some(last) if last.0 == q => last.1 += w,
+                            _ => merged.push((q, w)),
+                        }
+                    }
+                    merged
+                })
                 .collect(),
         );
         let fixed = match self.plan.bounces {
@@ -189,7 +269,7 @@ impl Bake<'_> {
         };
         let mut agg: Option<SolveStats> = None;
         for c in 0..channels {
-            let scale: Vec<f64> = (0..np).map(|p| self.points.albedo[p][c]).collect();
+            let scale: Vec<f64> = (0..np).map(|p| albedo(p)[c]).collect();
             for start in (0..nc).step_by(SOLVE_BLOCK) {
                 let w = SOLVE_BLOCK.min(nc - start);
                 let mut b = vec![0.0; np * w];
@@ -208,15 +288,17 @@ impl Bake<'_> {
                 });
             }
         }
-        agg
+        (agg, h)
     }
 
-    /// The glossy matrices of every point: the shards' when they computed them, else traced here
-    /// against the (solved) `transfer`.
+    /// The glossy matrices of every bake point: the shards' when they computed them, else traced
+    /// here against the (solved) `transfer` gathered on `gather`.
+    #[allow(clippy::too_many_arguments)]
     fn glossy_pass(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
+        gather: &GatherMesh,
         results: &[PointDirect],
         shard_glossy: Vec<PointGlossy>,
         transfer: &[f64],
@@ -241,7 +323,7 @@ impl Bake<'_> {
                 .into_par_iter()
                 .map(|p| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, ev, p, results[p].samples, light);
+                    let mut r = self.glossy_point(tracer, ev, gather, p, results[p].samples, light);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", np);
                     r
@@ -320,6 +402,11 @@ impl Bake<'_> {
             stderr: stderr_stats,
             glossy_stderr: glossy.map(|g| g.stats),
             solver,
+            errors: ErrorParts::default(),
+            refinement: RefineSummary::default(),
+            error_probes: 0,
+            rays_refinement: 0,
+            rays_hidden: 0,
         }
     }
 }

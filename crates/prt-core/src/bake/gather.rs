@@ -3,6 +3,8 @@
 //! [`super::solver`]), or used to interpolate the solved transfer at the hit (interreflected
 //! glossy).
 
+use super::gather_mesh::GatherMesh;
+
 /// Barycentric weights `(1-u-v, u, v)`, clamped to `[0, 1]` and renormalised so that each hit
 /// transports exactly its sample's weight (keeps the rows non-expansive).
 #[inline]
@@ -21,37 +23,49 @@ pub(crate) fn bary(u: f32, v: f32) -> [f64; 3] {
     }
 }
 
-/// Bounce row of a point from its hits `(triangle, u, v)`: each hit spreads `1/total` over the
-/// hit triangle's points. Summed in the dense `scratch` (all zeros on entry and on return) in
-/// sample order, then emitted sorted by point: linear in the hits, no sort of the hits
-/// themselves.
+/// Bounce row of a point from its hits `(triangle, u, v)` and their replicates `rep`: each hit
+/// spreads `1/total` over the points it interpolates on the gather mesh `g` (the hit triangle's
+/// corners, or a refined leaf's). Each replicate's part is summed in the dense `scratch` (all
+/// zeros on entry and on return) in sample order, then emitted sorted by point: linear in the
+/// hits, no sort of the hits themselves. Returns the row and where each of the `reps` parts
+/// starts (then the row's length).
 pub(crate) fn bounce_row(
     hits: &[(u32, f32, f32)],
+    rep: &[u8],
+    reps: usize,
+    g: &GatherMesh,
     corner_points: &[[u32; 3]],
     total: f64,
     scratch: &mut [f64],
-) -> Vec<(u32, f64)> {
+) -> (Vec<(u32, f64)>, Vec<u32>) {
+    if hits.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let mut row = Vec::new();
+    let mut offsets = Vec::with_capacity(reps + 1);
     let mut touched: Vec<u32> = Vec::new();
-    for &(tri, u, v) in hits {
-        let cp = corner_points[tri as usize];
-        for (q, w) in cp.iter().zip(bary(u, v)) {
-            if w > 0.0 {
-                let s = &mut scratch[*q as usize];
-                if *s == 0.0 {
-                    touched.push(*q);
+    for r in 0..reps {
+        offsets.push(row.len() as u32);
+        for (&(tri, u, v), _) in hits.iter().zip(rep).filter(|(_, &k)| k as usize == r) {
+            let (cp, w) = g.locate(corner_points, tri, u, v);
+            for (q, w) in cp.iter().zip(w) {
+                if w > 0.0 {
+                    let s = &mut scratch[*q as usize];
+                    if *s == 0.0 {
+                        touched.push(*q);
+                    }
+                    *s += w / total;
                 }
-                *s += w / total;
             }
         }
-    }
-    touched.sort_unstable();
-    touched
-        .into_iter()
-        .map(|q| {
+        touched.sort_unstable();
+        row.extend(touched.drain(..).map(|q| {
             let w = std::mem::take(&mut scratch[q as usize]);
             (q, w)
-        })
-        .collect()
+        }));
+    }
+    offsets.push(row.len() as u32);
+    (row, offsets)
 }
 
 /// Transfer of channel `c` interpolated at a hit: `out = Σ_k w_k T(corners_k, c)` over the hit

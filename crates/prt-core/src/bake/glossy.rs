@@ -11,7 +11,8 @@
 //! [`super::replicates`]. Points that trace nothing get the exact unshadowed matrix
 //! ([`super::transfer::unshadowed_glossy`]), zero without a normal.
 
-use super::gather::{bary, interpolate_transfer};
+use super::gather::interpolate_transfer;
+use super::gather_mesh::GatherMesh;
 use super::replicates::replicate_mean;
 use super::shard::PointGlossy;
 use super::{sampling, transfer, Bake};
@@ -44,12 +45,13 @@ impl GlossyLight<'_> {
 }
 
 impl Bake<'_> {
-    /// Glossy matrices of point `p` and their standard errors, from `samples` samples (0: the
-    /// most the settings allow).
+    /// Glossy matrices of bake point `p` and their standard errors, from `samples` samples (0:
+    /// the most the settings allow); hits gather on the gather mesh `g`.
     pub(super) fn glossy_point(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
+        g: &GatherMesh,
         p: usize,
         samples: usize,
         light: GlossyLight,
@@ -134,12 +136,12 @@ impl Bake<'_> {
                     },
                 ) = (hits[k], light)
                 {
-                    let Some(corners) = cp.get(tri as usize) else {
+                    if tri as usize >= cp.len() {
                         continue;
-                    };
-                    let w = bary(u, v);
+                    }
+                    let (corners, w) = g.locate(cp, tri, u, v);
                     for c in 0..gch {
-                        interpolate_transfer(solved, channels, corners, w, c, &mut th);
+                        interpolate_transfer(solved, channels, &corners, w, c, &mut th);
                         transfer::add_outer(&mut a[c * n2..(c + 1) * n2], &y, &th, 1.0);
                     }
                 }

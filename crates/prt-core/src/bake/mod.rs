@@ -69,8 +69,10 @@ pub mod analytic_scenes;
 pub mod bands;
 mod direct;
 mod error;
+mod error_estimate;
 mod finish;
 mod gather;
+mod gather_mesh;
 mod glossy;
 pub mod mesh;
 mod output;
@@ -78,6 +80,7 @@ pub mod plan;
 mod point_work;
 mod progress;
 mod ray_origins;
+pub mod refine;
 mod replicates;
 pub mod sampling;
 mod settings;
@@ -85,12 +88,13 @@ pub mod shard;
 pub mod solver;
 pub mod transfer;
 
-pub use bands::{auto_bands, AutoBands};
+pub use bands::{auto_bands, truncation_error, AutoBands};
 pub use error::{BakeError, MeshError, NormalAt, ShardError};
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use output::BakeOutput;
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
 pub use progress::Progress;
+pub use refine::{RefineSettings, RefineSummary};
 pub use sampling::Strategy;
 pub use settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
@@ -98,12 +102,13 @@ pub use solver::{Method, SolveSettings, SolveStats};
 
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use glossy::GlossyLight;
 use point_work::PointWork;
 use progress::tick;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicUsize;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 /// A prepared bake: settings checked, points built, plan made.
@@ -118,6 +123,19 @@ pub struct Bake<'m> {
     offset_dirs: Vec<ray_origins::OffsetFrame>,
     plan: BakePlan,
     plan_seconds: f64,
+    /// The gather mesh, built on first use from the tracer ([`Bake::refine`]).
+    refinement: OnceLock<refine::Refinement>,
+}
+
+/// What one solve point (a bake point or a hidden gather point) traces from.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Site {
+    pub normal: Option<DVec3>,
+    pub albedo: [f64; 3],
+    /// Traces diffuse rays (else its transfer is exact).
+    pub traced: bool,
+    pub origin: Vec3,
+    pub samples: SampleCount,
 }
 
 impl<'m> Bake<'m> {
@@ -138,7 +156,72 @@ impl<'m> Bake<'m> {
             offset_dirs,
             plan,
             plan_seconds: t0.elapsed().as_secs_f64(),
+            refinement: OnceLock::new(),
         })
+    }
+
+    /// Refines the gather mesh with `tracer` (the one [`Bake::run`] will use) if not done yet,
+    /// and says what it did: print it with the plan. Deterministic, so every shard of a farm
+    /// and the merge get the same gather mesh (each builds it: a pilot of a few rays per point).
+    pub fn refine(&self, tracer: &dyn Tracer) -> &RefineSummary {
+        &self.refinement(tracer).summary
+    }
+
+    fn refinement(&self, tracer: &dyn Tracer) -> &refine::Refinement {
+        self.refinement
+            .get_or_init(|| self.build_refinement(tracer))
+    }
+
+    /// Points the solve runs on: the bake points, then the hidden gather points (see
+    /// [`refine`]). Shards split these.
+    pub fn solve_points(&self, tracer: &dyn Tracer) -> usize {
+        self.points.len() + self.refinement(tracer).mesh.hidden.len()
+    }
+
+    /// Samples of a hidden gather point: an eighth of a bake point's (its noise averages over
+    /// the many bounce hits that gather it), at least 4 per replicate.
+    fn hidden_sample_count(&self) -> SampleCount {
+        let r = self.settings.replicates;
+        match self.settings.samples {
+            SampleCount::Fixed(k) => SampleCount::Fixed((k / 8).max(4 * r)),
+            SampleCount::Adaptive { target, min, max } => SampleCount::Adaptive {
+                target,
+                min: (min / 8).max(4 * r),
+                max: (max / 8).max(4 * r),
+            },
+        }
+    }
+
+    /// Most samples a hidden gather point takes.
+    pub(crate) fn hidden_samples(&self) -> usize {
+        let s = BakeSettings {
+            samples: self.hidden_sample_count(),
+            ..self.settings.clone()
+        };
+        s.samples_bounds().0
+    }
+
+    /// What solve point `p` traces from (bake points first, then hidden points of `g`).
+    pub(crate) fn site(&self, g: &gather_mesh::GatherMesh, p: usize) -> Site {
+        let np = self.points.len();
+        if p < np {
+            Site {
+                normal: self.points.normal[p],
+                albedo: self.points.albedo[p],
+                traced: self.work.traced[p],
+                origin: self.origin(p),
+                samples: self.settings.samples,
+            }
+        } else {
+            let h = &g.hidden[p - np];
+            Site {
+                normal: Some(h.normal),
+                albedo: h.albedo,
+                traced: h.albedo.iter().any(|&a| a > 0.0),
+                origin: h.origin,
+                samples: self.hidden_sample_count(),
+            }
+        }
     }
 
     /// The plan (print it before calling [`Bake::run`]).
@@ -201,7 +284,8 @@ impl<'m> Bake<'m> {
     ) -> Result<ShardResult, BakeError> {
         let t_start = Instant::now();
         let nb = self.settings.bands;
-        let np = self.points.len();
+        let gather = &self.refinement(tracer).mesh;
+        let np = self.points.len() + gather.hidden.len();
         let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;
         let interreflect = self.interreflects();
@@ -218,7 +302,9 @@ impl<'m> Bake<'m> {
                     *scratch = vec![0.0; np];
                 }
                 let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, p, interreflect, ntri, scratch);
+                let site = self.site(gather, p);
+                let mut r =
+                    self.direct_point(tracer, &ev, gather, p, site, interreflect, ntri, scratch);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
                 r
@@ -236,7 +322,8 @@ impl<'m> Bake<'m> {
                 .zip(&direct)
                 .map(|(&p, d)| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, &ev, p, d.samples, GlossyLight::Shadowed);
+                    let mut r =
+                        self.glossy_point(tracer, &ev, gather, p, d.samples, GlossyLight::Shadowed);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", mine.len());
                     r

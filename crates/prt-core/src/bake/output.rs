@@ -18,6 +18,11 @@ pub struct BakeOutput {
     /// Standard error of the direct diffuse transfer, `[point][coefficient]`, scaled by the
     /// point's largest albedo channel (0 where computed exactly).
     pub stderr: Vec<f64>,
+    /// 1-sigma noise of `transfer` (direct and bounce gather), in its layout.
+    pub noise: Vec<f64>,
+    /// Estimated bias of `transfer` from the bounce gather's discretisation, signed, in its
+    /// layout (zero without bounces).
+    pub bias: Vec<f64>,
     /// Glossy matrices `[point][channel][row][column]`, if requested.
     pub glossy: Option<Vec<f64>>,
     /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
@@ -48,6 +53,42 @@ impl BakeOutput {
         for (c, o) in out.iter_mut().enumerate() {
             let t = self.transfer_of(point, c.min(self.channels - 1));
             *o = t.iter().zip(light).map(|(a, b)| a * b).sum();
+        }
+        out
+    }
+
+    /// Total error of `point`'s transfer: the L2 norm over the coefficients of
+    /// `sqrt(noise² + bias²)`, for its largest channel (`primvars:prt:transferError`).
+    pub fn transfer_error(&self, point: usize) -> f64 {
+        let nc = self.coefficients();
+        (0..self.channels)
+            .map(|c| {
+                let o = (point * self.channels + c) * nc;
+                self.noise[o..o + nc]
+                    .iter()
+                    .chain(&self.bias[o..o + nc])
+                    .map(|x| x * x)
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Estimated 1-sigma error of [`BakeOutput::exit_radiance`] at `point` under RGB lighting
+    /// `light` (`[coefficient][channel]`): the bias `Σ_i b_i L_i` adds coherently, the noise of
+    /// the coefficients in quadrature (taken as independent), `sqrt(bias² + noise²)`.
+    pub fn exit_radiance_error(&self, point: usize, light: &[[f64; 3]]) -> [f64; 3] {
+        let nc = self.coefficients();
+        let mut out = [0.0; 3];
+        for (k, o) in out.iter_mut().enumerate() {
+            let c = k.min(self.channels - 1);
+            let at = (point * self.channels + c) * nc;
+            let (mut b, mut n2) = (0.0, 0.0);
+            for (i, l) in light.iter().enumerate().take(nc) {
+                b += self.bias[at + i] * l[k];
+                n2 += (self.noise[at + i] * l[k]).powi(2);
+            }
+            *o = (b * b + n2).sqrt();
         }
         out
     }

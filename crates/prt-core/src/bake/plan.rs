@@ -3,6 +3,7 @@
 
 use super::mesh::{BakeMesh, BakePoints};
 use super::point_work::PointWork;
+use super::refine::RefineSummary;
 use super::settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 use super::solver::{Method, SolveStats};
 use serde::{Deserialize, Serialize};
@@ -273,6 +274,12 @@ pub struct Timings {
     pub direct: f64,
     /// Interreflection solve.
     pub solve: f64,
+    /// Error estimate (bounce noise and the discretisation probes).
+    #[serde(default)]
+    pub error: f64,
+    /// Gather refinement (pilot, probes, splits).
+    #[serde(default)]
+    pub refine: f64,
     /// Glossy matrices.
     pub glossy: f64,
     pub total: f64,
@@ -311,6 +318,71 @@ pub struct BakeReport {
     pub glossy_stderr: Option<ErrorStats>,
     /// Interreflection solve, if one ran.
     pub solver: Option<SolveStats>,
+    /// The parts of the transfer's error per traced point (see [`ErrorParts`]).
+    #[serde(default)]
+    pub errors: ErrorParts,
+    /// What the gather refinement did.
+    #[serde(default)]
+    pub refinement: RefineSummary,
+    /// Error probes of the discretisation estimate.
+    #[serde(default)]
+    pub error_probes: usize,
+    /// Rays of the refinement pilot, its probes and the error probes (in `rays`).
+    #[serde(default)]
+    pub rays_refinement: u64,
+    /// Rays of the hidden gather points (in `rays`).
+    #[serde(default)]
+    pub rays_hidden: u64,
+}
+
+/// The error of the diffuse transfer per traced point, by part: each the L2 norm over the
+/// coefficients of the point's largest channel, aggregated over the traced points.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ErrorParts {
+    /// Noise of the direct transfer (the standard error of phase 1, [`BakeReport::stderr`]).
+    pub direct_noise: ErrorStats,
+    /// Noise of the final transfer: the direct part and the bounce gather (1 sigma).
+    pub noise: ErrorStats,
+    /// Bias of the bounce gather from interpolating the transfer at hits (estimated a
+    /// posteriori, signed per coefficient; its norm here).
+    pub discretisation: ErrorStats,
+    /// `sqrt(noise² + discretisation²)` per coefficient: `primvars:prt:transferError`.
+    pub total: ErrorStats,
+}
+
+impl ErrorParts {
+    /// Per point `p` with `traced(p)`: the parts from `noise` and `bias` (`[point][channel]
+    /// [coefficient]`) and `stderr` (`[point][coefficient]`).
+    pub(crate) fn of(
+        noise: &[f64],
+        bias: &[f64],
+        stderr: &[f64],
+        channels: usize,
+        nc: usize,
+        traced: impl Fn(usize) -> bool,
+    ) -> Self {
+        let np = stderr.len() / nc.max(1);
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let worst = |p: usize, f: &dyn Fn(&[f64], &[f64]) -> f64| {
+            (0..channels)
+                .map(|c| {
+                    let o = (p * channels + c) * nc;
+                    f(&noise[o..o + nc], &bias[o..o + nc])
+                })
+                .fold(0.0, f64::max)
+        };
+        let pts = || (0..np).filter(|&p| traced(p));
+        ErrorParts {
+            direct_noise: ErrorStats::of(pts().map(|p| norm(&stderr[p * nc..(p + 1) * nc]))),
+            noise: ErrorStats::of(pts().map(|p| worst(p, &|n, _| norm(n)))),
+            discretisation: ErrorStats::of(pts().map(|p| worst(p, &|_, b| norm(b)))),
+            total: ErrorStats::of(pts().map(|p| {
+                worst(p, &|n, b| {
+                    (n.iter().chain(b).map(|x| x * x).sum::<f64>()).sqrt()
+                })
+            })),
+        }
+    }
 }
 
 impl BakeReport {
@@ -363,6 +435,23 @@ impl fmt::Display for BakeReport {
                 f,
                 "  interreflection: {} iterations, residual {:.3e}, error bound {eb}, q = {:.6}, converged {}",
                 s.iterations, s.residual, s.contraction, s.converged
+            )?;
+        }
+        let e = &self.errors;
+        if e.total.points > 0 {
+            writeln!(
+                f,
+                "  transfer error RMS (max): total {:.3e} ({:.3e}); noise {:.3e} ({:.3e}); gather discretisation {:.3e} ({:.3e}) from {} probes",
+                e.total.rms, e.total.max, e.noise.rms, e.noise.max, e.discretisation.rms,
+                e.discretisation.max, self.error_probes
+            )?;
+        }
+        let r = &self.refinement;
+        if r.hidden_points > 0 {
+            writeln!(
+                f,
+                "  gather refinement: {} triangles, {} hidden points, depth {}, {} pilot/probe rays, {:.3} s",
+                r.refined_triangles, r.hidden_points, r.depth, self.rays_refinement, self.timings.refine
             )?;
         }
         Ok(())

@@ -2,6 +2,7 @@
 //! runs on it before anything else, and the sample counts it implies.
 
 use super::error::BakeError;
+use super::refine::RefineSettings;
 use super::sampling;
 use super::solver::SolveSettings;
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,10 @@ pub struct BakeSettings {
     /// Tolerance of the "nothing above the tangent plane" test, relative to the bounding-box
     /// diagonal.
     pub plane_tolerance: f64,
+    /// Hidden gather points where a bounce cannot trust its triangle's corners
+    /// ([`super::refine`]).
+    #[serde(default)]
+    pub refine: RefineSettings,
 }
 
 impl Default for BakeSettings {
@@ -71,6 +76,7 @@ impl Default for BakeSettings {
             solver: SolveSettings::default(),
             seed: 0,
             plane_tolerance: 1e-6,
+            refine: RefineSettings::default(),
         }
     }
 }
@@ -125,6 +131,16 @@ impl BakeSettings {
                 format!(
                     "solver tolerance {} must be positive and restart {} non-zero",
                     s.tolerance, s.restart
+                ),
+            );
+        }
+        let r = &self.refine;
+        if !(r.edge_ratio.is_finite() && r.edge_ratio > 0.0) || r.max_depth > 16 {
+            return bad(
+                "refine",
+                format!(
+                    "gather refinement edge ratio {} must be positive and depth {} at most 16",
+                    r.edge_ratio, r.max_depth
                 ),
             );
         }

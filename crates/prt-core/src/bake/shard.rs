@@ -75,8 +75,15 @@ pub struct PointDirect {
     /// Standard error of every coefficient of `transfer` over the replicates (empty when
     /// computed exactly).
     pub std_error: Vec<f64>,
-    /// Bounce row: `(point, weight)`, sorted by point (empty unless the bake interreflects).
+    /// Per-replicate means of `transfer` (`R` blocks of `bands²`; empty when computed exactly):
+    /// with the replicate bounce rows they give the noise of the interreflected transfer.
+    pub replicate_transfer: Vec<f64>,
+    /// Bounce row: `(point, weight)` of every replicate in turn, each replicate's part sorted by
+    /// point; all weights sum to the occluded fraction of the samples (empty unless the bake
+    /// interreflects).
     pub hits: Vec<(u32, f64)>,
+    /// Where each replicate's part of `hits` starts, then `hits.len()` (empty without hits).
+    pub hit_offsets: Vec<u32>,
     /// Diffuse samples taken (0 when not traced).
     pub samples: usize,
     /// Rays traced for the point.
@@ -177,21 +184,39 @@ impl ShardResult {
             if !finite(&d.transfer) || !finite(&d.std_error) {
                 return Err(ShardError::NonFiniteTransfer { shard, point }.into());
             }
-            let mut last = None;
-            for &(target, weight) in &d.hits {
-                if target as usize >= points
-                    || last.is_some_and(|l| l >= target)
-                    || !(weight.is_finite() && weight >= 0.0)
-                {
-                    return Err(ShardError::BadBounceRow {
-                        shard,
-                        point,
-                        target,
-                        weight,
+            if d.replicate_transfer.len() % coefficients.max(1) != 0
+                || !finite(&d.replicate_transfer)
+            {
+                return Err(ShardError::TransferLength { shard, point }.into());
+            }
+            let offsets = &d.hit_offsets;
+            let bad_offsets = if offsets.is_empty() {
+                !d.hits.is_empty()
+            } else {
+                offsets[0] != 0
+                    || offsets[offsets.len() - 1] as usize != d.hits.len()
+                    || offsets.windows(2).any(|w| w[0] > w[1])
+            };
+            if bad_offsets {
+                return Err(ShardError::BadBounceOffsets { shard, point }.into());
+            }
+            for seg in offsets.windows(2) {
+                let mut last = None;
+                for &(target, weight) in &d.hits[seg[0] as usize..seg[1] as usize] {
+                    if target as usize >= points
+                        || last.is_some_and(|l| l >= target)
+                        || !(weight.is_finite() && weight >= 0.0)
+                    {
+                        return Err(ShardError::BadBounceRow {
+                            shard,
+                            point,
+                            target,
+                            weight,
+                        }
+                        .into());
                     }
-                    .into());
+                    last = Some(target);
                 }
-                last = Some(target);
             }
         }
         for (point, g) in shard.points(points).zip(&self.glossy) {

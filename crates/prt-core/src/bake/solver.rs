@@ -62,6 +62,12 @@ impl HitMatrix {
         self.cols.len()
     }
 
+    /// Row `p`: its columns and weights.
+    pub fn row(&self, p: usize) -> (&[u32], &[f64]) {
+        let (s, e) = (self.offsets[p], self.offsets[p + 1]);
+        (&self.cols[s..e], &self.weights[s..e])
+    }
+
     /// Row sum (the occluded fraction of the point's samples).
     pub fn row_sum(&self, p: usize) -> f64 {
         self.weights[self.offsets[p]..self.offsets[p + 1]]

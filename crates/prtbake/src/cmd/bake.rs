@@ -30,6 +30,12 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         &job.plan().to_string(),
         serde_json::json!({ "plan": job.plan() }),
     );
+    let refined = job.refine(prep.tracer.as_ref());
+    log::event(
+        "refine",
+        &refined.note(&prep.settings.refine),
+        serde_json::json!({ "refine": refined }),
+    );
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = a.shard {

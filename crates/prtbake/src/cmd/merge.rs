@@ -131,7 +131,10 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             "the probe changed since the shards were baked (content fingerprint differs)",
         ));
     }
-    let (np, nc) = (job.points().len(), job.plan().coefficients);
+    let (np, nc) = (
+        job.solve_points(prep.tracer.as_ref()),
+        job.plan().coefficients,
+    );
     let mut parts = Vec::with_capacity(files.len());
     for (p, _, r) in files {
         r.check(np, nc, job.shard_glossy_len())

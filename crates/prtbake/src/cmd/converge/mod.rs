@@ -16,19 +16,23 @@
 //! built once, its build time reported separately).
 //!
 //! Outputs: `PREFIX.csv` (one row per run), `PREFIX.json` (settings, reference, runs) and
-//! `PREFIX.png`: measured transfer RMS error against wall time, log-log, one solid line per
-//! strategy, with the bake's own reported standard error (RMS over points) as a dashed line of
-//! the same colour. Labels use the embedded font of [`crate::draw::font`]: no system fonts.
+//! `PREFIX.png` ([`plot`]): measured transfer RMS error against wall time, log-log, one solid
+//! line per strategy, with the bake's own reported standard error (RMS over points) as a dashed
+//! line of the same colour.
+//!
+//! With `--reference-radiance KIND=FILE` the reference is an independent renderer's exit
+//! radiance instead, and the errors are the bake's total error, measured and reported
+//! ([`external`]).
+
+mod external;
+mod plot;
 
 use crate::args::{parse_albedo, AlbedoArg, LatLongProbeArgs, TransferArg};
-use crate::draw::encode::encode_png_chart;
-use crate::draw::font::{register_font, FAMILY};
 use crate::error::CliError;
 use crate::job::read_bake_mesh;
 use crate::log;
 use crate::probe::read_latlong_sh;
 use clap::Args;
-use plotters::prelude::*;
 use prt_core::bake::{Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy};
 use prt_core::tracer::{ObvhsTracer, Tracer};
 use prt_io::output::write_atomic;
@@ -77,6 +81,12 @@ pub struct ConvergeArgs {
     pub reference_samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Measure against an independent renderer instead of a reference bake: `KIND=FILE`,
+    /// repeatable (KIND shadowed or interreflected; FILE JSON {"vertices": [...], "radiance":
+    /// [[r,g,b], ...], "noise": x} of exit radiance at mesh vertices under --probe). Each KIND
+    /// is swept with its file; the figure is the total error measured and reported.
+    #[arg(long, value_name = "KIND=FILE")]
+    pub reference_radiance: Vec<String>,
     /// Output prefix: writes PREFIX.csv, PREFIX.json, PREFIX.png.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -162,6 +172,9 @@ fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
 
 /// `prtbake converge`.
 pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
+    if !a.reference_radiance.is_empty() {
+        return external::run(a);
+    }
     let say = log::info;
     if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
         return Err(CliError::Usage(
@@ -293,8 +306,8 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     };
     let json =
         serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
-    let png =
-        plot(&runs, &mesh, a.bands, reference.report.stderr.rms).map_err(CliError::Internal)?;
+    let png = plot_runs(&runs, &mesh, a.bands, reference.report.stderr.rms)
+        .map_err(CliError::Internal)?;
     // All three are produced before any is written, each atomically.
     write_atomic(&paths[0], csv(&runs).as_bytes())?;
     write_atomic(&paths[1], json.as_bytes())?;
@@ -340,117 +353,36 @@ pub fn csv(runs: &[Run]) -> String {
     s
 }
 
-/// The PNG (error vs wall time, log-log) as encoded bytes.
-fn plot(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u8>, String> {
-    register_font()?;
-    const W: u32 = 900;
-    const H: u32 = 600;
-    let pos = |v: f64| v.is_finite() && v > 0.0;
-    let xs: Vec<f64> = runs.iter().map(|r| r.seconds.max(1e-6)).collect();
-    let ys: Vec<f64> = runs
+/// The PNG of the runs: measured transfer RMS error and the reported standard error against
+/// wall time, one line pair per strategy, over the reference's own standard error `floor`.
+fn plot_runs(runs: &[Run], mesh: &BakeMesh, bands: usize, floor: f64) -> Result<Vec<u8>, String> {
+    let mut names: Vec<&str> = runs.iter().map(|r| r.strategy).collect();
+    names.dedup();
+    let lines: Vec<plot::Line> = names
         .iter()
-        .flat_map(|r| [r.transfer_rms, r.reported_stderr_rms])
-        .chain([floor])
-        .filter(|&v| pos(v))
-        .collect();
-    let range = |v: &[f64]| {
-        let (lo, hi) = v
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
-        if lo.is_finite() && hi > 0.0 {
-            (lo / 1.5, hi * 1.5)
-        } else {
-            (1e-6, 1.0)
-        }
-    };
-    let (x0, x1) = range(&xs);
-    let (y0, y1) = range(&ys);
-    let mut buf = vec![0u8; (W * H * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let title = format!(
-            "prtbake converge: {} triangles, {bands} bands (dashed: reported standard error)",
-            mesh.indices().len()
-        );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, (FAMILY, 20))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("bake wall time [s]")
-            .y_desc("transfer error, RMS over points")
-            .label_style((FAMILY, 14))
-            .x_labels(6)
-            .x_label_formatter(&|v| format!("{v:.1e}"))
-            .y_label_formatter(&|v| format!("{v:.1e}"))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        let mut names: Vec<&str> = runs.iter().map(|r| r.strategy).collect();
-        names.dedup();
-        for (k, name) in names.iter().enumerate() {
-            let color = Palette99::pick(k).to_rgba();
-            // The dashes in a darker shade of the strategy's colour: they usually lie on the
-            // measured line (that is the point), and must stay visible there.
-            let dark = RGBAColor(color.0 / 2, color.1 / 2, color.2 / 2, 1.0);
+        .map(|name| {
             let rs: Vec<&Run> = runs.iter().filter(|r| r.strategy == *name).collect();
-            let measured: Vec<(f64, f64)> = rs
-                .iter()
-                .filter(|r| pos(r.transfer_rms))
-                .map(|r| (r.seconds.max(1e-6), r.transfer_rms))
-                .collect();
-            let reported: Vec<(f64, f64)> = rs
-                .iter()
-                .filter(|r| pos(r.reported_stderr_rms))
-                .map(|r| (r.seconds.max(1e-6), r.reported_stderr_rms))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(measured.clone(), color.stroke_width(2)))
-                .map_err(|e| e.to_string())?
-                .label(format!("{name}: measured"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            chart
-                .draw_series(measured.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(|e| e.to_string())?;
-            chart
-                .draw_series(DashedLineSeries::new(reported, 10, 6, dark.stroke_width(2)))
-                .map_err(|e| e.to_string())?
-                .label(format!("{name}: reported stderr"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 10, y)], dark.stroke_width(2))
-                });
-        }
-        if pos(floor) {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(x0, floor), (x1, floor)],
-                    3,
-                    5,
-                    BLACK.mix(0.5).stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?
-                .label("reference's own stderr")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 10, y)], BLACK.mix(0.5).stroke_width(1))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    encode_png_chart(W, H, &buf)
+            plot::Line {
+                name: name.to_string(),
+                measured: rs.iter().map(|r| (r.seconds, r.transfer_rms)).collect(),
+                reported: rs
+                    .iter()
+                    .map(|r| (r.seconds, r.reported_stderr_rms))
+                    .collect(),
+                reported_label: "reported stderr".into(),
+            }
+        })
+        .collect();
+    let title = format!(
+        "prtbake converge: {} triangles, {bands} bands (dashed: reported standard error)",
+        mesh.indices().len()
+    );
+    plot::plot(
+        &title,
+        "transfer error, RMS over points",
+        &lines,
+        Some((floor, "reference's own stderr")),
+    )
 }
 
 #[cfg(test)]

@@ -1,0 +1,367 @@
+//! What the bake gets wrong, per point, besides the direct transfer's noise: the noise carried
+//! through the bounce gather, and the discretisation error of the gather (the transfer at a
+//! bounce hit is interpolated from the points around it, not traced there).
+//!
+//! # Noise of the interreflected transfer
+//! The solved transfer of point `p` is `T_p = ρ_p (D_p + H_p T)`: its direct part and the solved
+//! transfer gathered at its bounce hits. Each replicate `r` of `p` has its own direct estimate
+//! `D_{p,r}` and its own bounce row `H_{p,r}` (the replicate's part of `H_p`, scaled by `R`), so
+//! `X_r = ρ_p (D_{p,r} + H_{p,r} T)` are `R` independent estimates of `T_p` given `T`, and their
+//! spread is the standard error of `T_p` with both the direct and the gathered noise (the
+//! randomised-QMC replicate estimator of [`super::replicates`]). It leaves out the noise of the
+//! gathered `T` itself, which the gather averages over the many points it interpolates.
+//!
+//! # Discretisation of the gather (a posteriori)
+//! At *error probes* (pilot hits of [`super::refine`]: a random subset of where bounce rays land)
+//! the transfer is traced with a one-bounce final gather, `T*(x) = ρ(x) (D(x) + H(x) T)` with
+//! [`ERROR_SAMPLES`] samples, and compared with the interpolation the bake uses there,
+//! `T̃(x) = Σ_k w_k T_k`. The difference `δ(x) = T̃(x) - T*(x)` is the gather's bias at `x` (its
+//! second-order part, the interpolation at `x`'s own hits, is smaller by `ρ H`). The probes' `δ`
+//! are averaged per cell of a virtual 8 x 8 subdivision of each triangle (and per triangle),
+//! shrunk towards 0 by their own noise (positive-part James-Stein: `b (1 - var/b²)⁺`). The bias
+//! of a bake point's `T_p` is `ρ_p h_p` times the mean of those cell values at the point's own
+//! pilot hits (`h_p` its occluded fraction; the pilot hits sample where its bounces land, so
+//! the bias follows the point: the underside of an object over a coarse floor gathers the
+//! floor right under it). Hidden points share the probes' `δ` among the points each probe
+//! interpolates instead, `ρ_p Σ_q H_pq b_q`. The bias is signed, per channel and coefficient:
+//! exit radiance errors of different coefficients add coherently.
+
+use super::gather::interpolate_transfer;
+use super::refine::Refinement;
+use super::shard::PointDirect;
+use super::solver::HitMatrix;
+use super::{sampling, Bake};
+use crate::sh::Evaluator64;
+use crate::tracer::{Ray, Tracer};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Samples of the final gather at each error probe.
+pub const ERROR_SAMPLES: usize = 256;
+/// Sample stream of the error probes (seeded by probe index).
+const STREAM_ERROR: u32 = 4;
+
+/// Per solve point, channel and coefficient: the 1-sigma noise of the transfer (see the module
+/// docs), `[point][channel][coefficient]`. `albedo(p)` is point `p`'s albedo; the bounce rows
+/// of `results` (by replicate, `hit_offsets`) count when `bounced`.
+pub(crate) fn noise(
+    results: &[PointDirect],
+    albedo: &(dyn Fn(usize) -> [f64; 3] + Sync),
+    bounced: bool,
+    transfer: &[f64],
+    channels: usize,
+    nc: usize,
+    reps: usize,
+) -> Vec<f64> {
+    let per: Vec<Vec<f64>> = (0..results.len())
+        .into_par_iter()
+        .map(|p| {
+            let d = &results[p];
+            let mut out = vec![0.0; channels * nc];
+            if d.replicate_transfer.len() != reps * nc {
+                return out;
+            }
+            let a = albedo(p);
+            let (cols, w): (Vec<u32>, Vec<f64>) = d.hits.iter().copied().unzip();
+            let mut x = vec![0.0; reps * nc];
+            for c in 0..channels {
+                for r in 0..reps {
+                    let xr = &mut x[r * nc..(r + 1) * nc];
+                    xr.copy_from_slice(&d.replicate_transfer[r * nc..(r + 1) * nc]);
+                    if bounced && d.hit_offsets.len() == reps + 1 {
+                        let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
+                        for (&q, &wq) in cols[s..e].iter().zip(&w[s..e]) {
+                            let o = (q as usize * channels + c) * nc;
+                            for (xi, ti) in xr.iter_mut().zip(&transfer[o..o + nc]) {
+                                *xi += reps as f64 * wq * ti;
+                            }
+                        }
+                    }
+                    for xi in xr.iter_mut() {
+                        *xi *= a[c];
+                    }
+                }
+                let k = 1.0 / (reps * (reps - 1)) as f64;
+                for i in 0..nc {
+                    let mean = (0..reps).map(|r| x[r * nc + i]).sum::<f64>() / reps as f64;
+                    let var = (0..reps)
+                        .map(|r| (x[r * nc + i] - mean).powi(2))
+                        .sum::<f64>();
+                    out[c * nc + i] = (var * k).sqrt();
+                }
+            }
+            out
+        })
+        .collect();
+    per.concat()
+}
+
+/// What the discretisation estimate measured.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct DiscretisationStats {
+    pub probes: usize,
+    pub rays: u64,
+}
+
+impl Bake<'_> {
+    /// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
+    /// docs), from the error `probes` `(triangle, u, v)` on the gather mesh `g`, given the
+    /// solved `transfer` and the hit matrix `h`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn discretisation(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        refinement: &Refinement,
+        h: &HitMatrix,
+        transfer: &[f64],
+        channels: usize,
+    ) -> (Vec<f64>, DiscretisationStats) {
+        let g = &refinement.mesh;
+        let probes = &refinement.error_probes;
+        let nc = ev.len();
+        let np = h.rows();
+        let real = self.points.len();
+        let s = &self.settings;
+        let reps = s.replicates;
+        let m = ERROR_SAMPLES.div_ceil(reps).max(2);
+        let ntri = self.mesh.indices().len();
+        let cp = &self.points.corner_points;
+        let len = channels * nc;
+        // Per probe: the points it interpolates, their weights, δ and its variance.
+        type ProbeResult = ([u32; 3], [f64; 3], Vec<f64>, Vec<f64>);
+        let measured: Vec<Option<ProbeResult>> = probes
+            .par_iter()
+            .enumerate()
+            .map(|(i, &(tri, u, v))| {
+                let site = self.surface_point(tri as usize, super::gather::bary(u, v))?;
+                let (corners, w) = g.locate(cp, tri, u, v);
+                let mut interp = vec![0.0; len];
+                let mut tmp = vec![0.0; nc];
+                for c in 0..channels {
+                    interpolate_transfer(transfer, channels, &corners, w, c, &mut tmp);
+                    interp[c * nc..(c + 1) * nc].copy_from_slice(&tmp);
+                }
+                let (t, b) = sampling::tangent_frame(site.normal);
+                let mut x = vec![0.0; reps * len];
+                let mut y = vec![0.0; nc];
+                let mut rays = Vec::with_capacity(m);
+                let mut dirs = Vec::with_capacity(m);
+                let mut hits = vec![None; m];
+                for r in 0..reps {
+                    let seeds = sampling::scramble_seeds(s.seed, i as u32, r as u32, STREAM_ERROR);
+                    rays.clear();
+                    dirs.clear();
+                    for k in 0..m {
+                        let l = sampling::cosine_hemisphere(s.strategy.point(k as u32, seeds));
+                        let d = t * l.x + b * l.y + site.normal * l.z;
+                        dirs.push(d);
+                        rays.push(Ray::new(site.origin, d.as_vec3()));
+                    }
+                    tracer.intersect_batch(&rays, &mut hits);
+                    let xr = &mut x[r * len..(r + 1) * len];
+                    for (d, hit) in dirs.iter().zip(&hits) {
+                        match hit {
+                            None => {
+                                ev.eval_unit_unchecked(d.to_array(), &mut y);
+                                for c in 0..channels {
+                                    for (xi, yi) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&y) {
+                                        *xi += yi;
+                                    }
+                                }
+                            }
+                            Some(hh) if (hh.tri as usize) < ntri => {
+                                let (q, wq) = g.locate(cp, hh.tri, hh.u, hh.v);
+                                for c in 0..channels {
+                                    interpolate_transfer(transfer, channels, &q, wq, c, &mut tmp);
+                                    for (xi, ti) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
+                                        *xi += ti;
+                                    }
+                                }
+                            }
+                            Some(_) => {}
+                        }
+                    }
+                    for c in 0..channels {
+                        let a = site.albedo[c] / m as f64;
+                        for xi in &mut xr[c * nc..(c + 1) * nc] {
+                            *xi *= a;
+                        }
+                    }
+                }
+                let mut delta = vec![0.0; len];
+                let mut var = vec![0.0; len];
+                let k = 1.0 / (reps * (reps - 1)) as f64;
+                for j in 0..len {
+                    let mean = (0..reps).map(|r| x[r * len + j]).sum::<f64>() / reps as f64;
+                    let v = (0..reps)
+                        .map(|r| (x[r * len + j] - mean).powi(2))
+                        .sum::<f64>();
+                    delta[j] = interp[j] - mean;
+                    var[j] = v * k;
+                }
+                Some((corners, w, delta, var))
+            })
+            .collect();
+        let stats = DiscretisationStats {
+            probes: measured.iter().flatten().count(),
+            rays: (measured.iter().flatten().count() * m * reps) as u64,
+        };
+        // Bins: a virtual 8 x 8 subdivision of every triangle (64 cells in (u, v)), and the
+        // triangle as a whole, each with the mean δ of its probes and that mean's variance.
+        let cell = |tri: u32, u: f32, v: f32| {
+            let (x, y) = (u.clamp(0.0, 1.0) * 8.0, v.clamp(0.0, 1.0) * 8.0);
+            let (i, j) = ((x as u32).min(7), (y as u32).min(7));
+            let upper = (x - i as f32) + (y - j as f32) > 1.0;
+            (tri, i * 16 + j * 2 + upper as u32)
+        };
+        let mut bins: HashMap<(u32, u32), Bin> = HashMap::new();
+        let mut whole: HashMap<u32, Bin> = HashMap::new();
+        for (&(tri, u, v), m) in probes.iter().zip(&measured) {
+            if let Some((_, _, delta, var)) = m {
+                bins.entry(cell(tri, u, v))
+                    .or_insert_with(|| Bin::new(len))
+                    .add(delta, var);
+                whole
+                    .entry(tri)
+                    .or_insert_with(|| Bin::new(len))
+                    .add(delta, var);
+            }
+        }
+        let bins: HashMap<(u32, u32), Vec<f64>> = bins
+            .into_iter()
+            .map(|(k, b)| (k, b.shrunk_mean()))
+            .collect();
+        let whole: HashMap<u32, Vec<f64>> = whole
+            .into_iter()
+            .map(|(k, b)| (k, b.shrunk_mean()))
+            .collect();
+        // Per point: weighted mean of the probes' δ, its variance, then shrinkage.
+        let mut sum = vec![0.0; np * len];
+        let mut sum_var = vec![0.0; np * len];
+        let mut wsum = vec![0.0; np];
+        for (corners, w, delta, var) in measured.iter().flatten() {
+            for (q, wq) in corners.iter().zip(w) {
+                let q = *q as usize;
+                wsum[q] += wq;
+                for j in 0..len {
+                    sum[q * len + j] += wq * delta[j];
+                    sum_var[q * len + j] += wq * wq * var[j];
+                }
+            }
+        }
+        let mut bias_at = vec![0.0; np * len];
+        for q in 0..np {
+            if wsum[q] <= 0.0 {
+                continue;
+            }
+            for j in 0..len {
+                let b = sum[q * len + j] / wsum[q];
+                let v = sum_var[q * len + j] / (wsum[q] * wsum[q]);
+                let shrink = if b * b > 0.0 {
+                    (1.0 - v / (b * b)).max(0.0)
+                } else {
+                    0.0
+                };
+                bias_at[q * len + j] = b * shrink;
+            }
+        }
+        // The bias of each point's gather: for a bake point, its occluded fraction times the mean
+        // bias at its own pilot hits (a sample of where its bounces land; the cell's, else the
+        // triangle's); for a hidden point, ρ_p Σ_q H_pq b_q.
+        let pilot = |p: usize| {
+            let o = &refinement.pilot_offsets;
+            if p + 1 < o.len() {
+                &refinement.pilot_hits[o[p] as usize..o[p + 1] as usize]
+            } else {
+                &refinement.pilot_hits[..0]
+            }
+        };
+        let out: Vec<Vec<f64>> = (0..np)
+            .into_par_iter()
+            .map(|p| {
+                let mut o = vec![0.0; len];
+                let hits = pilot(p);
+                if p < real && !hits.is_empty() {
+                    let scale = h.row_sum(p) / hits.len() as f64;
+                    for &(tri, u, v) in hits {
+                        let b = bins.get(&cell(tri, u, v)).or_else(|| whole.get(&tri));
+                        if let Some(b) = b {
+                            for (oj, bj) in o.iter_mut().zip(b) {
+                                *oj += scale * bj;
+                            }
+                        }
+                    }
+                } else {
+                    let (cols, w) = h.row(p);
+                    for (&q, &wq) in cols.iter().zip(w) {
+                        let bq = &bias_at[q as usize * len..(q as usize + 1) * len];
+                        for (oj, bj) in o.iter_mut().zip(bq) {
+                            *oj += wq * bj;
+                        }
+                    }
+                }
+                let a = if p < real {
+                    self.points.albedo[p]
+                } else {
+                    g.hidden[p - real].albedo
+                };
+                for c in 0..channels {
+                    for oj in &mut o[c * nc..(c + 1) * nc] {
+                        *oj *= a[c];
+                    }
+                }
+                o
+            })
+            .collect();
+        (out.concat(), stats)
+    }
+}
+
+/// Probes' differences summed in one bin.
+struct Bin {
+    sum: Vec<f64>,
+    var: Vec<f64>,
+    n: usize,
+}
+
+impl Bin {
+    fn new(len: usize) -> Self {
+        Bin {
+            sum: vec![0.0; len],
+            var: vec![0.0; len],
+            n: 0,
+        }
+    }
+
+    fn add(&mut self, delta: &[f64], var: &[f64]) {
+        for ((s, v), (d, dv)) in self
+            .sum
+            .iter_mut()
+            .zip(&mut self.var)
+            .zip(delta.iter().zip(var))
+        {
+            *s += d;
+            *v += dv;
+        }
+        self.n += 1;
+    }
+
+    /// The mean, shrunk towards 0 by its own variance (positive-part James-Stein).
+    fn shrunk_mean(self) -> Vec<f64> {
+        let n = self.n as f64;
+        self.sum
+            .iter()
+            .zip(&self.var)
+            .map(|(s, v)| {
+                let b = s / n;
+                let var = v / (n * n);
+                if b * b > 0.0 {
+                    b * (1.0 - var / (b * b)).max(0.0)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,490 @@
+//! Deciding the gather mesh ([`super::gather_mesh`]): which triangles get hidden gather points,
+//! and how deep, before phase 1 traces anything else.
+//!
+//! # Criterion
+//! Linear interpolation over a triangle is to be trusted where the transfer varies slowly across
+//! it. Irradiance near a surface varies on the scale of the distance to what the surface sees:
+//! Ward, Rubinstein & Clear ("A Ray Tracing Solution for Diffuse Interreflection", SIGGRAPH
+//! 1988, eq. 3) bound its change over a step `d` by `d / R`, `R` the harmonic mean distance of
+//! the hemisphere's rays (rays that escape count as infinitely far). A node of the gather mesh is
+//! split while its longest edge `L` exceeds `edge_ratio × R`, `R` being the least of the
+//! harmonic-mean distances measured at its corners and at the *probes* inside it.
+//!
+//! # Probes: where bounces land
+//! The corners of a big triangle may see nothing the triangle's interior sees (the corners of a
+//! floor far from the object standing on it), so the distances are also measured where bounce
+//! rays actually land: a *pilot* of [`PILOT_RAYS`] cosine-weighted rays from every traced point
+//! (the distribution of its bounce rays) gives hit points; at up to [`MAX_PROBES`] of them per
+//! triangle the harmonic-mean distance is measured with [`DISTANCE_RAYS`] rays. Only triangles
+//! that could need refinement are probed: those whose longest edge exceeds `edge_ratio` times the
+//! shortest pilot ray that reached them (the receiving surface is closer than the triangle is
+//! long). On a dense mesh that is almost none, so a bake that needs nothing pays for the pilot
+//! alone (about `PILOT_RAYS` rays per point).
+//!
+//! Splits go level by level over all triangles, at most `max_depth` levels, and stop adding
+//! hidden points at the budget (`max(points traced, 4096)`); the plan says when the budget
+//! stopped a refinement. Everything is deterministic: samples are seeded by point (or probe) id,
+//! results are collected in order and the splits decided sequentially.
+
+use super::gather_mesh::{child_of, children_corners, GatherMesh, HiddenPoint, Node, NONE};
+use super::{sampling, Bake};
+use crate::tracer::ray_offset::{hit_point, offset_ray_origin_scaled, triangle_scale};
+use crate::tracer::{Ray, Tracer};
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::time::Instant;
+
+/// Pilot rays per traced point.
+pub const PILOT_RAYS: usize = 16;
+/// Rays per harmonic-mean distance measurement (probes and hidden points).
+pub const DISTANCE_RAYS: usize = 32;
+/// Probes per candidate triangle at most.
+pub const MAX_PROBES: usize = 8;
+/// Sample stream of the pilot and distance rays (the bake's are 0 and 1).
+const STREAM_PILOT: u32 = 2;
+/// Sample stream of the probes' distance rays (seeded by probe index).
+const STREAM_PROBE: u32 = 3;
+
+/// How the bake refines the gather mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefineSettings {
+    /// Refine at all (off: every hit interpolates its triangle's corners).
+    pub enabled: bool,
+    /// Split while the longest edge exceeds this times the harmonic-mean distance.
+    pub edge_ratio: f64,
+    /// Levels of midpoint subdivision at most (each halves the edges).
+    pub max_depth: u32,
+}
+
+impl Default for RefineSettings {
+    fn default() -> Self {
+        RefineSettings {
+            enabled: true,
+            edge_ratio: 0.5,
+            max_depth: 7,
+        }
+    }
+}
+
+/// What the refinement did, for the plan and the report.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RefineSummary {
+    pub enabled: bool,
+    /// Pilot and distance rays traced.
+    pub rays: u64,
+    /// Triangles some pilot ray reached.
+    pub receiving_triangles: usize,
+    /// Triangles probed (longer than `edge_ratio` times the closest pilot hit).
+    pub candidate_triangles: usize,
+    pub refined_triangles: usize,
+    pub hidden_points: usize,
+    /// Deepest level reached.
+    pub depth: u32,
+    /// True if the hidden-point budget stopped a split.
+    pub budget_reached: bool,
+    /// Samples per hidden point.
+    pub hidden_samples: usize,
+}
+
+impl RefineSummary {
+    /// One line for the plan.
+    pub fn note(&self, settings: &RefineSettings) -> String {
+        if !self.enabled {
+            return "gather refinement: off (bounce hits interpolate their triangle's corners)"
+                .into();
+        }
+        let mut s = format!(
+            "gather refinement: {} of {} receiving triangles refined into {} hidden gather points (depth {}, {} samples each): their longest edge exceeds {} x the harmonic-mean distance to what they see; {} candidates probed, {} pilot/probe rays",
+            self.refined_triangles,
+            self.receiving_triangles,
+            self.hidden_points,
+            self.depth,
+            self.hidden_samples,
+            settings.edge_ratio,
+            self.candidate_triangles,
+            self.rays
+        );
+        if self.budget_reached {
+            s.push_str("; stopped at the hidden-point budget");
+        }
+        s
+    }
+}
+
+/// The gather mesh and its summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Refinement {
+    pub mesh: GatherMesh,
+    pub summary: RefineSummary,
+    /// Pilot hits `(triangle, u, v)` kept for the discretisation estimate
+    /// ([`super::error_estimate`]): every k-th in point order, at most
+    /// `max(points traced / 4, 1024)`.
+    pub error_probes: Vec<(u32, f32, f32)>,
+    /// Every bake point's pilot hits `(triangle, u, v)`: point `p`'s are
+    /// `pilot_hits[pilot_offsets[p]..pilot_offsets[p + 1]]` (a sample of where its bounces land).
+    pub pilot_hits: Vec<(u32, f32, f32)>,
+    pub pilot_offsets: Vec<u32>,
+    /// Wall seconds of building it.
+    pub seconds: f64,
+}
+
+/// A pilot hit: where a bounce ray of some point lands.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    tri: u32,
+    u: f32,
+    v: f32,
+    /// Distance from the point that shot it.
+    t: f32,
+}
+
+/// A node being refined.
+struct Open {
+    tri: u32,
+    node: u32,
+    depth: u32,
+    /// Original-triangle barycentrics of its corners.
+    bc: [[f64; 3]; 3],
+    /// Indices of the traced probes inside it, with their barycentrics in the node.
+    probes: Vec<(usize, [f64; 3])>,
+}
+
+/// Harmonic mean of the distances of `rays` (escaping rays count as infinitely far): `∞` when
+/// every ray escapes.
+fn harmonic_mean(tracer: &dyn Tracer, rays: &[Ray]) -> (f64, Vec<Option<crate::tracer::Hit>>) {
+    let mut hits = vec![None; rays.len()];
+    tracer.intersect_batch(rays, &mut hits);
+    let inv: f64 = hits
+        .iter()
+        .flatten()
+        .map(|h| 1.0 / (h.t as f64).max(1e-30))
+        .sum();
+    let r = if inv > 0.0 {
+        rays.len() as f64 / inv
+    } else {
+        f64::INFINITY
+    };
+    (r, hits)
+}
+
+/// `n` cosine-weighted rays from `origin` around `normal`, scrambled by `seeds`.
+fn cosine_rays(
+    strategy: sampling::Strategy,
+    seeds: [u32; 2],
+    origin: Vec3,
+    normal: DVec3,
+    n: usize,
+) -> Vec<Ray> {
+    let (t, b) = sampling::tangent_frame(normal);
+    (0..n)
+        .map(|i| {
+            let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));
+            Ray::new(origin, (t * l.x + b * l.y + normal * l.z).as_vec3())
+        })
+        .collect()
+}
+
+impl Bake<'_> {
+    /// Triangle `t`'s vertex positions.
+    fn tri_positions(&self, t: usize) -> [Vec3; 3] {
+        let pos = self.mesh.positions();
+        self.mesh.indices()[t].map(|i| Vec3::from_array(pos[i as usize]))
+    }
+
+    /// A surface point of triangle `t` at barycentrics `b` as a hidden point: position, offset
+    /// origin, interpolated shading normal and albedo. `None` for a degenerate triangle.
+    pub(super) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<HiddenPoint> {
+        let p = self.tri_positions(t);
+        let g = (p[1] - p[0]).cross(p[2] - p[0]).as_dvec3();
+        let gl = g.length();
+        if !(gl > 0.0 && gl.is_finite()) {
+            return None;
+        }
+        let cp = self.points.corner_points[t];
+        let mut n = DVec3::ZERO;
+        let mut albedo = [0.0; 3];
+        for k in 0..3 {
+            let q = cp[k] as usize;
+            n += b[k] * self.points.normal[q].unwrap_or(g / gl);
+            for c in 0..3 {
+                albedo[c] += b[k] * self.points.albedo[q][c];
+            }
+        }
+        let n = if n.length() > 1e-12 {
+            n.normalize()
+        } else {
+            g / gl
+        };
+        let g = if g.dot(n) < 0.0 { -g / gl } else { g / gl };
+        // The ray origin moves 1e-4 of the way to the centroid: a point on the triangle's edge
+        // (a midpoint, a pilot hit) may lie on a crease, where an offset along this triangle's
+        // normal alone can leave the origin outside the neighbour's plane and leak light.
+        let e = 1e-4;
+        let inner = b.map(|x| (1.0 - e) * x + e / 3.0);
+        let pos = hit_point(&p, inner[1] as f32, inner[2] as f32);
+        Some(HiddenPoint {
+            triangle: t as u32,
+            bary: b,
+            origin: offset_ray_origin_scaled(pos, g.as_vec3(), triangle_scale(&p)),
+            normal: n,
+            albedo,
+        })
+    }
+
+    /// Builds the gather mesh (see the module docs). Empty when refinement is off, the bake does
+    /// not interreflect or no pilot ray needs it.
+    pub(super) fn build_refinement(&self, tracer: &dyn Tracer) -> Refinement {
+        let t0 = Instant::now();
+        let rs = self.settings.refine;
+        let mut summary = RefineSummary {
+            enabled: rs.enabled && self.interreflects(),
+            hidden_samples: self.hidden_samples(),
+            ..Default::default()
+        };
+        if !self.interreflects() {
+            return Refinement {
+                summary,
+                ..Default::default()
+            };
+        }
+        let s = &self.settings;
+        let np = self.points.len();
+        let ntri = self.mesh.indices().len();
+        let transports = |t: usize| {
+            self.points.corner_points[t]
+                .iter()
+                .any(|&q| self.points.albedo[q as usize].iter().any(|&a| a > 0.0))
+        };
+
+        // Pilot: where each traced point's bounce rays land, and its harmonic-mean distance.
+        let pilot: Vec<(f64, Vec<Probe>)> = (0..np)
+            .into_par_iter()
+            .map(|p| {
+                let (Some(n), true) = (self.points.normal[p], self.work.traced[p]) else {
+                    return (f64::INFINITY, Vec::new());
+                };
+                let seeds = sampling::scramble_seeds(s.seed, p as u32, 0, STREAM_PILOT);
+                let rays = cosine_rays(s.strategy, seeds, self.origin(p), n, PILOT_RAYS);
+                let (r, hits) = harmonic_mean(tracer, &rays);
+                let probes = hits
+                    .iter()
+                    .flatten()
+                    .filter(|h| (h.tri as usize) < ntri && transports(h.tri as usize))
+                    .map(|h| Probe {
+                        tri: h.tri,
+                        u: h.u,
+                        v: h.v,
+                        t: h.t,
+                    })
+                    .collect();
+                (r, probes)
+            })
+            .collect();
+        summary.rays += (self.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS) as u64;
+        let mut point_r: Vec<f64> = pilot.iter().map(|(r, _)| *r).collect();
+        let mut pilot_offsets = Vec::with_capacity(np + 1);
+        pilot_offsets.push(0u32);
+        for (_, h) in &pilot {
+            pilot_offsets.push(pilot_offsets[pilot_offsets.len() - 1] + h.len() as u32);
+        }
+        let mut by_tri: Vec<Probe> = pilot.into_iter().flat_map(|(_, h)| h).collect();
+        let pilot_hits: Vec<(u32, f32, f32)> = by_tri.iter().map(|h| (h.tri, h.u, h.v)).collect();
+        let traced = self.work.traced.iter().filter(|&&t| t).count();
+        let step = by_tri.len().div_ceil((traced / 4).max(1024)).max(1);
+        let error_probes = by_tri
+            .iter()
+            .step_by(step)
+            .map(|h| (h.tri, h.u, h.v))
+            .collect();
+        if !rs.enabled {
+            return Refinement {
+                seconds: t0.elapsed().as_secs_f64(),
+                mesh: GatherMesh::default(),
+                summary,
+                error_probes,
+                pilot_hits,
+                pilot_offsets,
+            };
+        }
+        by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
+
+        // Candidates and their probes.
+        let longest = |p: [DVec3; 3]| {
+            (p[1] - p[0])
+                .length()
+                .max((p[2] - p[1]).length())
+                .max((p[0] - p[2]).length())
+        };
+        let mut candidates: Vec<(u32, Vec<Probe>)> = Vec::new();
+        for group in by_tri.chunk_by(|a, b| a.tri == b.tri) {
+            summary.receiving_triangles += 1;
+            let t = group[0].tri as usize;
+            let l = longest(self.tri_positions(t).map(|p| p.as_dvec3()));
+            let closest = group
+                .iter()
+                .map(|h| h.t as f64)
+                .fold(f64::INFINITY, f64::min);
+            if l > rs.edge_ratio * closest && self.surface_point(t, [1.0 / 3.0; 3]).is_some() {
+                let k = group.len().min(MAX_PROBES);
+                let chosen = (0..k).map(|i| group[i * group.len() / k]).collect();
+                candidates.push((group[0].tri, chosen));
+            }
+        }
+        summary.candidate_triangles = candidates.len();
+        let probes: Vec<(u32, [f64; 3])> = candidates
+            .iter()
+            .flat_map(|(t, ps)| ps.iter().map(|h| (*t, super::gather::bary(h.u, h.v))))
+            .collect();
+        let probe_r: Vec<f64> = probes
+            .par_iter()
+            .enumerate()
+            .map(|(i, &(t, b))| {
+                let Some(h) = self.surface_point(t as usize, b) else {
+                    return f64::INFINITY;
+                };
+                let seeds = sampling::scramble_seeds(s.seed, i as u32, 0, STREAM_PROBE);
+                let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
+                harmonic_mean(tracer, &rays).0
+            })
+            .collect();
+        summary.rays += (probes.len() * DISTANCE_RAYS) as u64;
+
+        // Level-by-level splits.
+        let budget = traced.max(4096);
+        let mut mesh = GatherMesh {
+            root: vec![NONE; ntri],
+            ..Default::default()
+        };
+        let ident = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let mut open: Vec<Open> = Vec::new();
+        let mut next_probe = 0;
+        for (t, ps) in &candidates {
+            mesh.root[*t as usize] = mesh.nodes.len() as u32;
+            mesh.nodes.push(Node {
+                corners: self.points.corner_points[*t as usize],
+                children: NONE,
+            });
+            let idx = (next_probe..next_probe + ps.len())
+                .map(|i| (i, probes[i].1))
+                .collect();
+            next_probe += ps.len();
+            open.push(Open {
+                tri: *t,
+                node: mesh.nodes.len() as u32 - 1,
+                depth: 0,
+                bc: ident,
+                probes: idx,
+            });
+        }
+        let mut midpoint: HashMap<(u32, u32, u32), u32> = HashMap::new();
+        let key_scale = (1u64 << 24) as f64;
+        let mut refined = vec![false; ntri];
+        while !open.is_empty() {
+            let mut next = Vec::new();
+            let first_new = mesh.hidden.len();
+            for o in open {
+                let corners = mesh.nodes[o.node as usize].corners;
+                let r = o
+                    .probes
+                    .iter()
+                    .map(|&(i, _)| probe_r[i])
+                    .chain(corners.iter().map(|&q| point_r[q as usize]))
+                    .fold(f64::INFINITY, f64::min);
+                let p = self.tri_positions(o.tri as usize).map(|p| p.as_dvec3());
+                let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
+                let l = longest(o.bc.map(at));
+                if !(l > rs.edge_ratio * r) || o.depth >= rs.max_depth {
+                    continue;
+                }
+                if mesh.hidden.len() + 3 > budget {
+                    summary.budget_reached = true;
+                    continue;
+                }
+                let [b0, b1, b2] = o.bc;
+                let mid = |a: [f64; 3], b: [f64; 3]| {
+                    [
+                        0.5 * (a[0] + b[0]),
+                        0.5 * (a[1] + b[1]),
+                        0.5 * (a[2] + b[2]),
+                    ]
+                };
+                let mb = [mid(b0, b1), mid(b1, b2), mid(b2, b0)];
+                let mut m = [0u32; 3];
+                for (k, b) in mb.iter().enumerate() {
+                    let key = (
+                        o.tri,
+                        (b[1] * key_scale).round() as u32,
+                        (b[2] * key_scale).round() as u32,
+                    );
+                    m[k] = *midpoint.entry(key).or_insert_with(|| {
+                        let h = self
+                            .surface_point(o.tri as usize, *b)
+                            .expect("candidates are not degenerate");
+                        mesh.hidden.push(h);
+                        (np + mesh.hidden.len() - 1) as u32
+                    });
+                }
+                refined[o.tri as usize] = true;
+                let first = mesh.nodes.len() as u32;
+                mesh.nodes[o.node as usize].children = first;
+                let cc = children_corners(corners, m);
+                let cb = [
+                    [b0, mb[0], mb[2]],
+                    [mb[0], b1, mb[1]],
+                    [mb[2], mb[1], b2],
+                    [mb[1], mb[2], mb[0]],
+                ];
+                let mut kids: Vec<Open> = (0..4)
+                    .map(|k| Open {
+                        tri: o.tri,
+                        node: first + k as u32,
+                        depth: o.depth + 1,
+                        bc: cb[k],
+                        probes: Vec::new(),
+                    })
+                    .collect();
+                for c in cc {
+                    mesh.nodes.push(Node {
+                        corners: c,
+                        children: NONE,
+                    });
+                }
+                for (i, b) in o.probes {
+                    let (k, c) = child_of(b);
+                    kids[k].probes.push((i, c));
+                }
+                summary.depth = summary.depth.max(o.depth + 1);
+                next.extend(kids);
+            }
+            // Distances at the new hidden points.
+            let new_r: Vec<f64> = mesh.hidden[first_new..]
+                .par_iter()
+                .enumerate()
+                .map(|(k, h)| {
+                    let id = (np + first_new + k) as u32;
+                    let seeds = sampling::scramble_seeds(s.seed, id, 0, STREAM_PILOT);
+                    let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
+                    harmonic_mean(tracer, &rays).0
+                })
+                .collect();
+            summary.rays += (new_r.len() * DISTANCE_RAYS) as u64;
+            point_r.extend(new_r);
+            open = next;
+        }
+        summary.refined_triangles = refined.iter().filter(|&&r| r).count();
+        summary.hidden_points = mesh.hidden.len();
+        if mesh.hidden.is_empty() {
+            mesh = GatherMesh::default();
+        }
+        Refinement {
+            seconds: t0.elapsed().as_secs_f64(),
+            mesh,
+            summary,
+            error_probes,
+            pilot_hits,
+            pilot_offsets,
+        }
+    }
+}

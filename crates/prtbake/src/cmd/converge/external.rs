@@ -1,0 +1,256 @@
+//! `prtbake converge --reference-radiance KIND=FILE`: the bake's total error against an
+//! independent renderer (e.g. a path tracer), per transfer kind, sample count and strategy,
+//! next to the total error the bake reports.
+//!
+//! `FILE` is JSON: `{"vertices": [v, ...], "radiance": [[r, g, b], ...], "noise": x}` with the exit
+//! radiance of the reference at mesh vertices `v` (of the merged scene, in prim order) under the
+//! probe, and optionally `noise`, the reference's own relative RMS noise (drawn as the floor).
+//! Errors are those of the path-tracer tests (tests/pathtrace): per vertex, the mean over RGB of
+//! `|bake - reference|`, relative to the mean reference radiance; the reported error is the mean
+//! over RGB of the bake's `exit_radiance_error` (its 1-sigma total: noise and gather
+//! discretisation) on the same scale. Lines: RMS over the vertices.
+
+use super::{plot, strategy_of, with_ext, ConvergeArgs};
+use crate::error::CliError;
+use crate::job::read_bake_mesh;
+use crate::log;
+use crate::probe::read_latlong_sh;
+use prt_core::bake::{Bake, BakeSettings, SampleCount, TransferKind};
+use prt_core::tracer::ObvhsTracer;
+use prt_io::output::write_atomic;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// A reference file.
+#[derive(Deserialize)]
+struct ReferenceFile {
+    vertices: Vec<u32>,
+    radiance: Vec<[f64; 3]>,
+    #[serde(default)]
+    noise: Option<f64>,
+}
+
+/// One run against the reference.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExternalRun {
+    pub kind: TransferKind,
+    pub strategy: &'static str,
+    pub samples: usize,
+    pub seconds: f64,
+    pub rays: u64,
+    pub hidden_points: usize,
+    /// Measured relative error, RMS and max over the reference's vertices.
+    pub measured_rms: f64,
+    pub measured_max: f64,
+    /// The bake's reported relative error, RMS and max over the same vertices.
+    pub reported_rms: f64,
+    pub reported_max: f64,
+}
+
+/// Parses `KIND=FILE`.
+fn parse(s: &str) -> Result<(TransferKind, PathBuf), CliError> {
+    let bad = || {
+        CliError::Usage(format!(
+            "--reference-radiance {s}: expected KIND=FILE with KIND shadowed or interreflected"
+        ))
+    };
+    let (k, f) = s.split_once('=').ok_or_else(bad)?;
+    let kind = match k {
+        "shadowed" => TransferKind::Shadowed,
+        "interreflected" => TransferKind::Interreflected,
+        _ => return Err(bad()),
+    };
+    Ok((kind, PathBuf::from(f)))
+}
+
+/// The sweep against every `--reference-radiance`.
+pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
+    let say = log::info;
+    let Some(probe) = &a.probe else {
+        return Err(CliError::Usage(
+            "--reference-radiance needs --probe (the light the reference was rendered under)"
+                .into(),
+        ));
+    };
+    let refs = a
+        .reference_radiance
+        .iter()
+        .map(|s| parse(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let strategies = a
+        .strategies
+        .iter()
+        .map(|s| strategy_of(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let paths = ["csv", "json", "png"].map(|e| with_ext(&a.output, e));
+    prt_io::output::check_target(&paths[0])?;
+    let light = read_latlong_sh(
+        probe,
+        a.probe_args.convention,
+        a.probe_args.bad_pixels,
+        a.bands,
+    )?;
+    let mesh = read_bake_mesh(&a.asset, a.albedo.0)?;
+    let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
+    let mut runs = Vec::new();
+    let mut floor = None;
+    for (kind, file) in &refs {
+        let text = std::fs::read(file).map_err(|e| prt_io::IoError::input(file, e))?;
+        let r: ReferenceFile = serde_json::from_slice(&text)
+            .map_err(|e| CliError::data(file, format!("not a reference radiance file: {e}")))?;
+        if r.vertices.len() != r.radiance.len() || r.vertices.is_empty() {
+            return Err(CliError::data(
+                file,
+                format!(
+                    "{} vertices but {} radiance values (need as many, at least one)",
+                    r.vertices.len(),
+                    r.radiance.len()
+                ),
+            ));
+        }
+        if let Some(v) = r
+            .vertices
+            .iter()
+            .find(|&&v| v as usize >= mesh.positions().len())
+        {
+            return Err(CliError::data(
+                file,
+                format!(
+                    "vertex {v} is not in {} ({} vertices)",
+                    a.asset.display(),
+                    mesh.positions().len()
+                ),
+            ));
+        }
+        if r.radiance.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(CliError::data(file, "a radiance value is not finite"));
+        }
+        floor = floor.or(r.noise);
+        let mean_ref = r.radiance.iter().flatten().sum::<f64>() / (3 * r.radiance.len()) as f64;
+        for &(strategy, name) in &strategies {
+            for &n in &a.samples_list {
+                let s = BakeSettings {
+                    bands: a.bands,
+                    kind: *kind,
+                    samples: SampleCount::Fixed(n),
+                    strategy,
+                    seed: a.seed,
+                    ..BakeSettings::default()
+                };
+                let t = Instant::now();
+                let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
+                let out = job
+                    .run(&tracer)
+                    .map_err(|e| CliError::Internal(e.to_string()))?;
+                let seconds = t.elapsed().as_secs_f64();
+                // The first point of each vertex (one per vertex unless the asset splits it).
+                let mut point_of = vec![u32::MAX; mesh.positions().len()];
+                for (p, &v) in out.points.vertex.iter().enumerate().rev() {
+                    point_of[v as usize] = p as u32;
+                }
+                let (mut m, mut rep) = (Vec::new(), Vec::new());
+                for (&v, rad) in r.vertices.iter().zip(&r.radiance) {
+                    let p = point_of[v as usize] as usize;
+                    let mut got = [0.0; 3];
+                    for (k, gk) in got.iter_mut().enumerate() {
+                        let t = out.transfer_of(p, k.min(out.channels - 1));
+                        *gk = t.iter().zip(&light).map(|(t, l)| t * l[k]).sum();
+                    }
+                    let e = out.exit_radiance_error(p, &light);
+                    m.push((0..3).map(|k| (got[k] - rad[k]).abs()).sum::<f64>() / 3.0 / mean_ref);
+                    rep.push(e.iter().sum::<f64>() / 3.0 / mean_ref);
+                }
+                let rms =
+                    |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+                let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+                let run = ExternalRun {
+                    kind: *kind,
+                    strategy: name,
+                    samples: n,
+                    seconds,
+                    rays: out.report.rays,
+                    hidden_points: out.report.refinement.hidden_points,
+                    measured_rms: rms(&m),
+                    measured_max: max(&m),
+                    reported_rms: rms(&rep),
+                    reported_max: max(&rep),
+                };
+                say(&format!(
+                    "{kind:?} {name} {n} samples: {seconds:.3} s, error RMS {:.3e} (reported {:.3e}), max {:.3e}",
+                    run.measured_rms, run.reported_rms, run.measured_max
+                ));
+                runs.push(run);
+            }
+        }
+    }
+    let mut csv = String::from(
+        "kind,strategy,samples,seconds,rays,hidden_points,measured_rms,measured_max,reported_rms,reported_max\n",
+    );
+    for r in &runs {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            format!("{:?}", r.kind).to_lowercase(),
+            r.strategy,
+            r.samples,
+            r.seconds,
+            r.rays,
+            r.hidden_points,
+            r.measured_rms,
+            r.measured_max,
+            r.reported_rms,
+            r.reported_max
+        ));
+    }
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "tool": "prtbake",
+        "version": env!("CARGO_PKG_VERSION"),
+        "format": "prtbake-converge-external-json-1",
+        "asset": a.asset.display().to_string(),
+        "probe": probe.display().to_string(),
+        "bands": a.bands,
+        "references": a.reference_radiance,
+        "reference_noise": floor,
+        "runs": runs,
+    }))
+    .map_err(|e| CliError::Internal(e.to_string()))?;
+    let mut keys: Vec<(TransferKind, &str)> = runs.iter().map(|r| (r.kind, r.strategy)).collect();
+    keys.dedup();
+    let lines: Vec<plot::Line> = keys
+        .iter()
+        .map(|&(kind, strategy)| {
+            let rs: Vec<&ExternalRun> = runs
+                .iter()
+                .filter(|r| r.kind == kind && r.strategy == strategy)
+                .collect();
+            plot::Line {
+                name: format!("{} {strategy}", format!("{kind:?}").to_lowercase()),
+                measured: rs.iter().map(|r| (r.seconds, r.measured_rms)).collect(),
+                reported: rs.iter().map(|r| (r.seconds, r.reported_rms)).collect(),
+                reported_label: "reported".into(),
+            }
+        })
+        .collect();
+    let title = format!(
+        "prtbake converge vs an independent renderer: {} triangles, {} bands",
+        mesh.indices().len(),
+        a.bands
+    );
+    let png = plot::plot(
+        &title,
+        "exit radiance error / mean, RMS over vertices",
+        &lines,
+        floor.map(|f| (f, "reference's own noise")),
+    )
+    .map_err(CliError::Internal)?;
+    write_atomic(&paths[0], csv.as_bytes())?;
+    write_atomic(&paths[1], json.as_bytes())?;
+    write_atomic(&paths[2], &png)?;
+    say(&format!(
+        "wrote {}, {}, {}",
+        paths[0].display(),
+        paths[1].display(),
+        paths[2].display()
+    ));
+    Ok(())
+}
