@@ -2,8 +2,13 @@
 Mitsuba 3 (a path tracer that shares no code with prtbake) as the same triangles, normals, albedo and
 light probe.
 
-Exit radiance at a vertex p with normal n is measured by a Mitsuba `radiancemeter` at p + eps n looking
-along -n (path integrator, no Russian roulette: `rr_depth` above `max_depth`). Mitsuba's `envmap` uses
+Scenes: smooth geodesic spheres, flat grids, and faceted quads joined at creases (an L-corner, an open
+box), each face with its own vertices and flat normal.
+
+Exit radiance at a vertex p with normal n is measured by a Mitsuba `radiancemeter` just above p looking
+along -n (path integrator, no Russian roulette: `rr_depth` above `max_depth`), aimed a little inside
+one of p's triangles, or at a crease vertex a little along the direction the bake's rays leave it
+(`approach_directions`: where creases end the radiance has no single limit). Mitsuba's `envmap` uses
 the OpenEXR lat-long convention (+y up, +z at the centre column, +x at s = 0.25), which is prtbake's
 `--convention openexr`; `probe_direction` below is that mapping, and the harness test checks that
 both programs agree on it. A probe band-limited to l <= 2 makes 3-band PRT exact, so every difference
@@ -84,6 +89,52 @@ def grid(name, size, cells, albedo, height=0.0):
     return Mesh(name, pts, faces, np.tile((0.0, 1.0, 0.0), (len(pts), 1)), albedo)
 
 
+def quad(name, origin, du, dv, cells, albedo):
+    """The parallelogram origin + s du + t dv (s, t in [0, 1]) of cells x cells quads split in 2
+    triangles each, facing (and wound counter-clockwise around) du x dv, with that flat normal at
+    every vertex (cells = 1: 2 triangles, vertices only at its 4 corners)."""
+    origin, du, dv = (np.asarray(a, dtype=np.float64) for a in (origin, du, dv))
+    s = np.linspace(0.0, 1.0, cells + 1)
+    pts = np.array([origin + a * du + b * dv for b in s for a in s])
+    idx = lambda i, j: j * (cells + 1) + i
+    faces = []
+    for j in range(cells):
+        for i in range(cells):
+            a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+            faces += [(a, b, c), (a, c, d)]
+    n = np.cross(du, dv)
+    return Mesh(name, pts, faces, np.tile(n / np.linalg.norm(n), (len(pts), 1)), albedo)
+
+
+def join(name, parts):
+    """One mesh of `parts` (in order) that keeps each part's own vertices and normals: faceted where
+    parts meet (coincident vertices, no averaged normals at the crease). Albedo of the first part."""
+    start = np.cumsum([0] + [len(m.points) for m in parts])
+    return Mesh(name, np.concatenate([m.points for m in parts]),
+                np.concatenate([m.faces + s for m, s in zip(parts, start)]),
+                np.concatenate([m.normals for m in parts]), parts[0].albedo)
+
+
+def l_corner(name, cells, albedo):
+    """A 2 x 2 floor (y = 0, facing +y, x and z in [-1, 1]) and a 2 x 2 wall (z = -1, facing +z, up
+    to y = 2) meeting at a right angle along the shared edge y = 0, z = -1; each a `quad` of its
+    own vertices (floor first)."""
+    return join(name, [quad("floor", (-1, 0, -1), (0, 0, 2), (2, 0, 0), cells, albedo),
+                       quad("wall", (-1, 0, -1), (2, 0, 0), (0, 2, 0), cells, albedo)])
+
+
+def open_box(name, cells, albedo):
+    """The inside of a 2 x 2 x 2 box without its top (x, z in [-1, 1], y in [0, 2]): the bottom and
+    four walls, each a `quad` of its own vertices facing inward (bottom first, then z = -1, z = 1,
+    x = -1, x = 1)."""
+    return join(name, [
+        quad("bottom", (-1, 0, -1), (0, 0, 2), (2, 0, 0), cells, albedo),
+        quad("back", (-1, 0, -1), (2, 0, 0), (0, 2, 0), cells, albedo),
+        quad("front", (-1, 0, 1), (0, 2, 0), (2, 0, 0), cells, albedo),
+        quad("left", (-1, 0, -1), (0, 2, 0), (0, 0, 2), cells, albedo),
+        quad("right", (1, 0, -1), (0, 0, 2), (0, 2, 0), cells, albedo)])
+
+
 def write_usda(path, meshes):
     """One stage, y up, a Mesh prim per mesh under /Root (in order: the bake's points follow the prims'
     order), with vertex normals and a constant displayColor (the bake's albedo)."""
@@ -134,23 +185,49 @@ def write_probe(path, width=1024, height=512, radiance=sky_l2):
 
 # --- the two programs -----------------------------------------------------------------------------
 
+class BakeFailed(RuntimeError):
+    """`prtbake bake` exited with an error (the message has its command line and stderr)."""
+
+
+class MissingField(KeyError):
+    """The bake's JSON lacks a field the test reads (a bake older than the test)."""
+
+    def __str__(self):
+        return str(self.args[0])
+
+
 def bake_json(asset, probe, out, *args):
     """Runs `prtbake bake` with JSON output; returns the parsed file."""
     cmd = [prtbake(), "bake", str(asset), "--probe", str(probe), "--convention", "openexr",
            "-o", str(out), "-q", *map(str, args)]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} -> {r.returncode}\n{r.stderr}")
+        raise BakeFailed(f"{' '.join(cmd)} -> {r.returncode}\n{r.stderr}")
     return json.loads(Path(out).read_text())
 
 
+def _per_vertex(result, field, vertices):
+    """Per-point field `field` of a bake's JSON at merged-mesh vertices `vertices` (one point per
+    vertex: vertex normals, one albedo per prim)."""
+    if field not in result:
+        raise MissingField(f"the bake's JSON has no `{field}` (prtbake {result.get('version', '?')}, "
+                           f"{os.environ.get('PRTBAKE') or 'target/release/prtbake'}): a bake that "
+                           f"writes it is needed")
+    point_of = {int(v): p for p, v in enumerate(result["point_vertex"])}
+    values = np.asarray(result[field], dtype=np.float64)
+    return np.array([values[point_of[int(v)]] for v in vertices])
+
+
 def bake_exit_radiance(result, vertices):
-    """The bake's exit radiance (RGB) at merged-mesh vertices `vertices` (one point per vertex:
-    smooth normals, one albedo per prim)."""
-    pv = np.asarray(result["point_vertex"])
-    point_of = {int(v): p for p, v in enumerate(pv)}
-    er = np.asarray(result["exit_radiance"])
-    return np.array([er[point_of[int(v)]] for v in vertices])
+    """The bake's exit radiance (RGB) at merged-mesh vertices `vertices`."""
+    return _per_vertex(result, "exit_radiance", vertices)
+
+
+def bake_exit_radiance_error(result, vertices):
+    """The bake's own 1-sigma estimate (RGB) of the total error of its exit radiance at merged-mesh
+    vertices `vertices` (`exit_radiance_error`: noise, bounce noise and bounce discretisation).
+    Raises MissingField for a bake that does not write it."""
+    return _per_vertex(result, "exit_radiance_error", vertices)
 
 
 def _mitsuba():
@@ -167,14 +244,54 @@ def _mitsuba():
     return mi
 
 
-def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0):
+def approach_directions(meshes, mesh, vertices):
+    """Per vertex of `meshes[mesh]`, the unit direction in its surface along which the radiancemeter
+    approaches it, or None where any direction gives the same radiance.
+
+    Where a vertex coincides with vertices of other faces (a faceted crease: an L-corner, a box), the
+    exit radiance near it can depend on the direction it is approached from: at the end of a crease,
+    where the other face's free edge meets the vertex (the L-corner's crease ends, the box's rim
+    corners), the share of the hemisphere that edge cuts off depends on it (Mitsuba's value differs by
+    up to 10% between the two triangles of a coarse quad), and at a box's 3-face corner the two walls'
+    shares do (~1%). The bake's rays start at the vertex offset along the sum of the distinct
+    geometric normals of the triangles at that position (prt-core `bake/ray_origins.rs`); the part of
+    that direction in the vertex's own plane is the approach whose limit the bake computes, so the
+    reference approaches along it. None for vertices that coincide with no other (smooth meshes, the
+    floors): the radiance there has one limit."""
+    pos32 = [m.points.astype(np.float32) for m in meshes]
+    m = meshes[mesh]
+    out = []
+    for v in vertices:
+        p = pos32[mesh][v]
+        normals, shared = [], 0
+        for k, other in enumerate(meshes):
+            same = np.where((pos32[k] == p).all(axis=1))[0]
+            shared += len(same)
+            for f in other.faces[np.isin(other.faces, same).any(axis=1)]:
+                a, b, c = other.points[f]
+                g = np.cross(b - a, c - a)
+                g /= np.linalg.norm(g)
+                if not any(np.linalg.norm(g - h) <= 1e-6 for h in normals):
+                    normals.append(g)
+        n = m.normals[v] / np.linalg.norm(m.normals[v])
+        s = np.sum(normals, axis=0)
+        d = s / np.linalg.norm(s) if np.linalg.norm(s) > 1e-9 and s @ n > 0 else n
+        u = d - (d @ n) * n
+        out.append(u / np.linalg.norm(u) if shared > 1 and np.linalg.norm(u) > 1e-9 else None)
+    return out
+
+
+def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0, reach=1e-3):
     """Mitsuba 3 exit radiance (RGB) at vertices `vertices` of `meshes[mesh]`, along their normals.
 
     A radiancemeter aimed exactly at a vertex can slip between the triangles that share it, so each
-    one aims at a point 1e-3 of the way from the vertex to the centroid of one of its triangles (its
-    interpolated normal differs from the vertex normal by ~1e-3 of the triangle's normal spread),
-    from 1e-3 above the surface along the normal. max_depth 2 counts direct light only (sensor,
-    surface, sky); 65 up to 64 bounces; Russian roulette off. Returns (len(vertices), 3)."""
+    one aims at a point `reach` (1e-3) of the way from the vertex to the centroid of one of its
+    triangles (its interpolated normal differs from the vertex normal by ~1e-3 of the triangle's
+    normal spread), from 1e-3 above the surface along the normal. At a crease vertex (see
+    `approach_directions`) it aims `reach` along the bake's approach instead, moved 1e-2 reach
+    towards that centroid so as not to hit an edge (the approach may run along one). max_depth 2
+    counts direct light only (sensor, surface, sky); 65 up to 64 bounces; Russian roulette off.
+    Returns (len(vertices), 3)."""
     mi = _mitsuba()
     shapes = {}
     for k, m in enumerate(meshes):
@@ -189,9 +306,13 @@ def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0)
         shapes[f"shape{k}"] = shape
     m = meshes[mesh]
     out = []
-    for v in vertices:
+    for v, u in zip(vertices, approach_directions(meshes, mesh, vertices)):
         face = m.faces[np.where((m.faces == v).any(axis=1))[0][0]]
-        aim = m.points[v] + 1e-3 * (m.points[face].mean(axis=0) - m.points[v])
+        c = m.points[face].mean(axis=0) - m.points[v]
+        if u is None:
+            aim = m.points[v] + reach * c
+        else:
+            aim = m.points[v] + reach * (u + 1e-2 * c / np.linalg.norm(c))
         n = m.normals[v] / np.linalg.norm(m.normals[v])
         scene = mi.load_dict({
             "type": "scene",
