@@ -3,8 +3,36 @@ PRT is exact: a probe band-limited to l <= 2, so every difference is the bake's 
 
 Errors are |bake - reference| per vertex (mean of RGB) relative to the mean reference radiance; the
 bounds (mean <= 1.5%, max <= 8% at 4096 samples per point) are the ones the tracker set for the bake.
-The reference's own noise (65536 paths per vertex, smooth sky) is about 0.4% per vertex, well below.
+References take 65536 paths per vertex; their own noise (smooth sky), measured between two seeds, is
+well below the bounds: per vertex 0.1% mean (0.4% max) on the sphere over the floor and on the
+L-corner, 0.2% mean (0.5% max) in the open box.
+
+Scenes (albedo (0.9, 0.7, 0.4) throughout, RGB transfer):
+- a 642-vertex sphere alone (unshadowed: probe frame and units), and 5 cm above a 4 x 4 floor of 2
+  triangles or of 32 x 32 cells (shadowed, interreflected), measured at 24 sphere vertices;
+- an L-corner: a floor and a wall quad meeting at a right angle, faceted (each its own vertices and
+  flat normal), of 2 triangles each or 8 x 8 cells, interreflected, measured at every vertex;
+- a cavity: the inside of an open 2 x 2 x 2 box (bottom and four walls facing inward, faceted), each
+  face 2 triangles or 4 x 4 cells, interreflected, measured at every vertex. Three quarters of the
+  bottom's hemisphere is wall, so bounces carry much of the light.
+The coarse variants have vertices only at the quads' corners: the box's are all at its corners, half
+the L-corner's at the ends of its crease. There the radiance's limit depends on the direction the
+vertex is approached from (up to 10% between the two triangles of a quad), so the reference approaches
+as the bake's rays leave (see reference.approach_directions; the harness test checks that value is
+the limit). References are cached by surface and position: the coarse variants reuse the fine ones'.
+
+A bounce ray that hits a big triangle takes the transfer interpolated from its 3 corners (issue 11),
+which underestimates the light a concave surface sends back: fine on the 2-triangle L-corner (its
+bounces are weak), not on the 2-triangle floor under the sphere nor in the 2-triangle box, whose red
+(the most reflected channel) is 2-5% low. The box's error shrinks with subdivision whatever the sample
+count (mean 2.4% at 1 and 2x2 cells a face, 1.3% at 4x4, which passes narrowly, 0.6% at 8x8, 0.4% at
+16x16). Those two tests are strict xfails until the bake resolves it.
+
+The reported-error tests check the bake's own 1-sigma estimate of its exit radiance error
+(`exit_radiance_error`, not in the bake yet: strict xfails) against the error measured here.
 """
+from collections import namedtuple
+
 import numpy as np
 import pytest
 
@@ -14,6 +42,16 @@ ALBEDO = (0.9, 0.7, 0.4)
 SAMPLES = 4096
 REF_SPP = 65536
 MEAN_MAX, MAX_MAX = 0.015, 0.08
+# Samples of the reported-error bakes: low, so that the measured error is the bake's and not the
+# reference's. The bake's scrambled Sobol sampling converges fast on these smooth scenes: its RMS error
+# on the sphere over the 32x32 floor is 0.39% at 256 samples, 1.1% at 64 (the 8x8 L-corner: 0.46%,
+# 1.6%), against the references' 0.1-0.2% RMS (65536 paths). At 64 the reference adds at most ~2% to
+# the measured variance (1% to the ratio); at 256 it would add 10-15%.
+ERROR_SAMPLES = 64
+
+# `family` names the surfaces Mitsuba sees (the same for every tessellation of the same flat
+# quads): scenes of one family share their references.
+Scene = namedtuple("Scene", "family meshes mesh vertices")
 
 
 @pytest.fixture(scope="module")
@@ -21,6 +59,34 @@ def probe(tmp_path_factory):
     p = tmp_path_factory.mktemp("probe") / "sky_l2.exr"
     R.write_probe(p)
     return p
+
+
+class References:
+    """Mitsuba exit radiance, rendered once per module and shared by the tests that measure the same
+    surfaces (scene family), light and depth: cached by family, max_depth, vertex position and
+    normal. The L-corner's and the box's coarse vertices are among their fine variants' (the same
+    flat quads), and the sphere's two floors are the same square, so those scenes render once."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        self.cache = {}
+
+    def __call__(self, scene, max_depth):
+        m = scene.meshes[scene.mesh]
+        keys = [(scene.family, max_depth, tuple(m.points[v].astype(np.float32)), tuple(m.normals[v]))
+                for v in scene.vertices]
+        todo = [i for i, k in enumerate(keys) if k not in self.cache]
+        if todo:
+            got = R.mitsuba_exit_radiance(scene.meshes, self.probe, scene.mesh,
+                                          [scene.vertices[i] for i in todo], REF_SPP, max_depth)
+            for i, rgb in zip(todo, got):
+                self.cache[keys[i]] = rgb
+        return np.array([self.cache[k] for k in keys])
+
+
+@pytest.fixture(scope="module")
+def references(probe):
+    return References(probe)
 
 
 def obj():
@@ -36,43 +102,185 @@ def chosen_vertices(mesh, seed=1):
     return np.concatenate([rng.choice(low, 16, replace=False), rng.choice(rest, 8, replace=False)])
 
 
-def compare(tmp_path, probe, meshes, kind, max_depth):
-    """Bakes the scene (the object is the first prim, so its vertices come first) and returns the
-    per-vertex relative errors at the chosen object vertices, with the bake's JSON."""
+def sphere_alone():
+    o = obj()
+    return Scene("sphere", [o], 0, chosen_vertices(o))
+
+
+def sphere_over_floor(cells):
+    """The sphere over a 4 x 4 floor of cells x cells quads (1: 2 triangles), measured on the sphere
+    (the first prim, so its vertices come first in the bake)."""
+    o = obj()
+    return Scene("sphere over floor", [o, R.grid("Floor", 4.0, cells, ALBEDO)], 0, chosen_vertices(o))
+
+
+def l_corner(cells):
+    m = R.l_corner("Corner", cells, ALBEDO)
+    return Scene("L-corner", [m], 0, np.arange(len(m.points)))
+
+
+def open_box(cells):
+    m = R.open_box("Box", cells, ALBEDO)
+    return Scene("open box", [m], 0, np.arange(len(m.points)))
+
+
+def bake(tmp_path, probe, scene, kind, samples, *extra):
+    """Bakes the scene (RGB albedo) to JSON; returns it and the merged-mesh indices of the scene's
+    measured vertices (the prims' vertices follow one another in order)."""
     asset = tmp_path / "scene.usda"
-    R.write_usda(asset, meshes)
+    R.write_usda(asset, scene.meshes)
     res = R.bake_json(asset, probe, tmp_path / "bake.json", "--bands", "3", "--transfer", kind,
-                      "--samples", SAMPLES, "--albedo", ",".join(map(str, ALBEDO)))
-    o = meshes[0]
-    idx = chosen_vertices(o)
-    ref = R.mitsuba_exit_radiance(meshes, probe, 0, idx, REF_SPP, max_depth)
+                      "--samples", samples, "--albedo", ",".join(map(str, ALBEDO)), *extra)
+    first = sum(len(m.points) for m in scene.meshes[:scene.mesh])
+    return res, first + np.asarray(scene.vertices)
+
+
+def compare(tmp_path, references, scene, kind, max_depth):
+    """Bakes the scene at SAMPLES and returns the per-vertex relative errors at its measured
+    vertices, with the bake's JSON."""
+    res, idx = bake(tmp_path, references.probe, scene, kind, SAMPLES)
+    ref = references(scene, max_depth)
     got = R.bake_exit_radiance(res, idx)
     e = R.relative_errors(got, ref)
-    print(f"{kind}, {len(meshes)} meshes: error mean {e.mean():.2%}, max {e.max():.2%}")
+    print(f"{kind}, {describe(scene)}: error mean {e.mean():.2%}, max {e.max():.2%}")
     return e, res
 
 
-def test_probe_convention_and_units_agree_with_mitsuba(tmp_path, probe):
+def describe(scene):
+    tris = "+".join(str(len(m.faces)) for m in scene.meshes)
+    return f"{scene.family} ({tris} triangles, {len(scene.vertices)} vertices)"
+
+
+def assert_bounds(e):
+    assert e.mean() <= MEAN_MAX and e.max() <= MAX_MAX, (e.mean(), e.max())
+
+
+def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, *extra):
+    """Ratio of the bake's measured exit radiance error to the error it reports, at the scene's
+    vertices: RMS over vertices of |bake - reference| (mean over RGB) over RMS of
+    `exit_radiance_error` (mean over RGB). A faithful 1-sigma estimate gives about 1.
+
+    Bakes at `samples` (ERROR_SAMPLES: low, so that the bake's error dominates the reference's
+    noise); the bake's JSON is read before Mitsuba renders anything, so a bake without the field
+    fails at once (R.MissingField)."""
+    res, idx = bake(tmp_path, references.probe, scene, kind, samples, *extra)
+    reported = R.bake_exit_radiance_error(res, idx).mean(axis=1)
+    got = R.bake_exit_radiance(res, idx)
+    ref = references(scene, max_depth)
+    measured = np.abs(got - ref).mean(axis=1)
+    rms = lambda x: float(np.sqrt(np.mean(x * x)))
+    ratio = rms(measured) / rms(reported)
+    scale = ref.mean()
+    flags = "".join(f" {a}" for a in extra)
+    print(f"{kind}, {describe(scene)}, {samples} samples{flags}: error RMS measured "
+          f"{rms(measured) / scale:.2%}, reported {rms(reported) / scale:.2%}, ratio {ratio:.2f}")
+    return ratio
+
+
+# --- the harness ---------------------------------------------------------------------------------
+
+def test_probe_convention_and_units_agree_with_mitsuba(tmp_path, references):
     """A convex sphere alone, unshadowed (exact, no rays): the bake's exit radiance against the path
     tracer's direct light. Checks that both read the probe in the same frame and units (an axis or
     sign error gives tens of percent). Bound 1.5% per vertex: 5 sigma of the reference's noise."""
-    e, _ = compare(tmp_path, probe, [obj()], "unshadowed", 2)
+    e, _ = compare(tmp_path, references, sphere_alone(), "unshadowed", 2)
     assert e.max() <= 0.015, e
     assert e.mean() <= 0.005, e
 
 
-def test_shadowed_on_a_two_triangle_floor(tmp_path, probe):
-    e, _ = compare(tmp_path, probe, [obj(), R.grid("Floor", 4.0, 1, ALBEDO)], "shadowed", 2)
-    assert e.mean() <= MEAN_MAX and e.max() <= MAX_MAX, (e.mean(), e.max())
+def test_reference_at_a_crease_is_its_limit(probe):
+    """The coarse box's vertices and half the coarse L-corner's lie on creases, all at crease ends or
+    box corners, where the radiance's limit depends on the direction of approach: the reference
+    approaches along the bake's ray offset (reference.approach_directions) from 1e-3 away. Moving
+    in to 3e-4 (same paths) changes it by at most 0.2% at 65536 paths: the value at 1e-3 is the
+    limit the bake computes to ~0.5% at the box's 3-face corners, better elsewhere (closer in,
+    Mitsuba's own ray offset of ~2e-4 would show). Bound 1% at 4096 paths; a meter that slips
+    gives tens of percent."""
+    for m, creases in ((R.l_corner("Corner", 1, ALBEDO), 4), (R.open_box("Box", 1, ALBEDO), 20)):
+        v = [i for i, u in enumerate(R.approach_directions([m], 0, range(len(m.points))))
+             if u is not None]
+        assert len(v) == creases, v
+        far = R.mitsuba_exit_radiance([m], probe, 0, v, 4096, 65)
+        near = R.mitsuba_exit_radiance([m], probe, 0, v, 4096, 65, reach=3e-4)
+        e = R.relative_errors(near, far)
+        print(f"{m.name}: reference at 3e-4 vs 1e-3 from the vertex: mean {e.mean():.2%}, "
+              f"max {e.max():.2%}")
+        assert e.max() <= 0.01, e
 
 
-def test_interreflected_on_a_finely_tessellated_floor(tmp_path, probe):
-    e, _ = compare(tmp_path, probe, [obj(), R.grid("Floor", 4.0, 32, ALBEDO)], "interreflected", 65)
-    assert e.mean() <= MEAN_MAX and e.max() <= MAX_MAX, (e.mean(), e.max())
+# --- the bake's error bounds ----------------------------------------------------------------------
+
+def test_shadowed_on_a_two_triangle_floor(tmp_path, references):
+    e, _ = compare(tmp_path, references, sphere_over_floor(1), "shadowed", 2)
+    assert_bounds(e)
+
+
+def test_interreflected_on_a_finely_tessellated_floor(tmp_path, references):
+    e, _ = compare(tmp_path, references, sphere_over_floor(32), "interreflected", 65)
+    assert_bounds(e)
 
 
 @pytest.mark.xfail(strict=True, reason="issue 11: a bounce off a 2-triangle floor takes the transfer "
                    "interpolated from its corners, none of which sees the object")
-def test_interreflected_on_a_two_triangle_floor(tmp_path, probe):
-    e, _ = compare(tmp_path, probe, [obj(), R.grid("Floor", 4.0, 1, ALBEDO)], "interreflected", 65)
-    assert e.mean() <= MEAN_MAX and e.max() <= MAX_MAX, (e.mean(), e.max())
+def test_interreflected_on_a_two_triangle_floor(tmp_path, references):
+    e, _ = compare(tmp_path, references, sphere_over_floor(1), "interreflected", 65)
+    assert_bounds(e)
+
+
+@pytest.mark.parametrize("cells", [8, 1], ids=["8x8", "2-triangle"])
+def test_interreflected_l_corner(tmp_path, references, cells):
+    """Floor and wall light each other across the crease. The 8x8 variant runs first: its vertices
+    include the 2-triangle variant's, whose references it then reuses."""
+    e, _ = compare(tmp_path, references, l_corner(cells), "interreflected", 65)
+    assert_bounds(e)
+
+
+@pytest.mark.parametrize("cells", [
+    4,
+    pytest.param(1, marks=pytest.mark.xfail(strict=True, reason="issue 11: a bounce off a box face of "
+                 "2 triangles takes the transfer interpolated from its corners, all in the box's "
+                 "corners, which the middle of the faces outshines: red 2-5% low")),
+], ids=["4x4", "2-triangle"])
+def test_interreflected_open_box(tmp_path, references, cells):
+    """A cavity: most of what each face sees is the other faces, at albedo up to 0.9."""
+    e, _ = compare(tmp_path, references, open_box(cells), "interreflected", 65)
+    assert_bounds(e)
+
+
+# --- the bake's reported error against its measured error -----------------------------------------
+
+NO_ERROR_FIELD = "issue 11: exit_radiance_error not in the bake JSON yet"
+
+
+@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
+def test_reported_error_on_a_finely_tessellated_floor(tmp_path, references):
+    ratio = reported_vs_measured(tmp_path, references, sphere_over_floor(32), "interreflected", 65,
+                                 ERROR_SAMPLES)
+    assert 0.5 <= ratio <= 2, ratio
+
+
+@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
+@pytest.mark.parametrize("cells", [8, 1], ids=["8x8", "2-triangle"])
+def test_reported_error_l_corner(tmp_path, references, cells):
+    ratio = reported_vs_measured(tmp_path, references, l_corner(cells), "interreflected", 65,
+                                 ERROR_SAMPLES)
+    assert 0.5 <= ratio <= 2, ratio
+
+
+@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
+@pytest.mark.parametrize("cells", [4, 1], ids=["4x4", "2-triangle"])
+def test_reported_error_open_box(tmp_path, references, cells):
+    """The 2-triangle box's error is mostly bounce discretisation, which must be reported too."""
+    ratio = reported_vs_measured(tmp_path, references, open_box(cells), "interreflected", 65,
+                                 ERROR_SAMPLES)
+    assert 0.5 <= ratio <= 2, ratio
+
+
+@pytest.mark.xfail(strict=True, raises=(R.MissingField, R.BakeFailed),
+                   reason=NO_ERROR_FIELD + " (nor --gather-refine in the bake)")
+def test_reported_error_on_a_two_triangle_floor_without_gather_refinement(tmp_path, references):
+    """Without gather refinement the 2-triangle floor's bounce discretisation error is large (6%
+    mean at 4096 samples in the current bake): it must be reported."""
+    ratio = reported_vs_measured(tmp_path, references, sphere_over_floor(1), "interreflected", 65,
+                                 ERROR_SAMPLES, "--gather-refine", "off")
+    assert 0.5 <= ratio <= 2, ratio
