@@ -21,15 +21,17 @@ vertex is approached from (up to 10% between the two triangles of a quad), so th
 as the bake's rays leave (see reference.approach_directions; the harness test checks that value is
 the limit). References are cached by surface and position: the coarse variants reuse the fine ones'.
 
-A bounce ray that hits a big triangle takes the transfer interpolated from its 3 corners (issue 11),
-which underestimates the light a concave surface sends back: fine on the 2-triangle L-corner (its
-bounces are weak), not on the 2-triangle floor under the sphere nor in the 2-triangle box, whose red
-(the most reflected channel) is 2-5% low. The box's error shrinks with subdivision whatever the sample
-count (mean 2.4% at 1 and 2x2 cells a face, 1.3% at 4x4, which passes narrowly, 0.6% at 8x8, 0.4% at
-16x16). Those two tests are strict xfails until the bake resolves it.
+A bounce ray that hits a big triangle would take the transfer interpolated from its 3 corners, which
+misses what the triangle's interior sees: the floor right under the sphere, the middle of a box face.
+The bake's gather refinement puts hidden gather points there; the coarse variants check it (without
+it: 6% mean, 21% max on the 2-triangle floor; box red 2-5% low). The box's error without refinement
+shrank with subdivision whatever the sample count (mean 2.4% at 1 and 2x2 cells a face, 1.3% at 4x4,
+0.6% at 8x8, 0.4% at 16x16): it was discretisation, not noise.
 
 The reported-error tests check the bake's own 1-sigma estimate of its exit radiance error
-(`exit_radiance_error`, not in the bake yet: strict xfails) against the error measured here.
+(`exit_radiance_error`: noise, bounce noise and gather discretisation) against the error measured
+here: the ratio of the RMS over the vertices must be within a factor 2, including a bake with the
+refinement off, whose error is mostly discretisation.
 """
 from collections import namedtuple
 
@@ -220,8 +222,6 @@ def test_interreflected_on_a_finely_tessellated_floor(tmp_path, references):
     assert_bounds(e)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11: a bounce off a 2-triangle floor takes the transfer "
-                   "interpolated from its corners, none of which sees the object")
 def test_interreflected_on_a_two_triangle_floor(tmp_path, references):
     e, _ = compare(tmp_path, references, sphere_over_floor(1), "interreflected", 65)
     assert_bounds(e)
@@ -235,12 +235,7 @@ def test_interreflected_l_corner(tmp_path, references, cells):
     assert_bounds(e)
 
 
-@pytest.mark.parametrize("cells", [
-    4,
-    pytest.param(1, marks=pytest.mark.xfail(strict=True, reason="issue 11: a bounce off a box face of "
-                 "2 triangles takes the transfer interpolated from its corners, all in the box's "
-                 "corners, which the middle of the faces outshines: red 2-5% low")),
-], ids=["4x4", "2-triangle"])
+@pytest.mark.parametrize("cells", [4, 1], ids=["4x4", "2-triangle"])
 def test_interreflected_open_box(tmp_path, references, cells):
     """A cavity: most of what each face sees is the other faces, at albedo up to 0.9."""
     e, _ = compare(tmp_path, references, open_box(cells), "interreflected", 65)
@@ -249,17 +244,12 @@ def test_interreflected_open_box(tmp_path, references, cells):
 
 # --- the bake's reported error against its measured error -----------------------------------------
 
-NO_ERROR_FIELD = "issue 11: exit_radiance_error not in the bake JSON yet"
-
-
-@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
 def test_reported_error_on_a_finely_tessellated_floor(tmp_path, references):
     ratio = reported_vs_measured(tmp_path, references, sphere_over_floor(32), "interreflected", 65,
                                  ERROR_SAMPLES)
     assert 0.5 <= ratio <= 2, ratio
 
 
-@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
 @pytest.mark.parametrize("cells", [8, 1], ids=["8x8", "2-triangle"])
 def test_reported_error_l_corner(tmp_path, references, cells):
     ratio = reported_vs_measured(tmp_path, references, l_corner(cells), "interreflected", 65,
@@ -267,7 +257,6 @@ def test_reported_error_l_corner(tmp_path, references, cells):
     assert 0.5 <= ratio <= 2, ratio
 
 
-@pytest.mark.xfail(strict=True, raises=R.MissingField, reason=NO_ERROR_FIELD)
 @pytest.mark.parametrize("cells", [4, 1], ids=["4x4", "2-triangle"])
 def test_reported_error_open_box(tmp_path, references, cells):
     """The 2-triangle box's error is mostly bounce discretisation, which must be reported too."""
@@ -276,8 +265,6 @@ def test_reported_error_open_box(tmp_path, references, cells):
     assert 0.5 <= ratio <= 2, ratio
 
 
-@pytest.mark.xfail(strict=True, raises=(R.MissingField, R.BakeFailed),
-                   reason=NO_ERROR_FIELD + " (nor --gather-refine in the bake)")
 def test_reported_error_on_a_two_triangle_floor_without_gather_refinement(tmp_path, references):
     """Without gather refinement the 2-triangle floor's bounce discretisation error is large (6%
     mean at 4096 samples in the current bake): it must be reported."""

@@ -22,9 +22,11 @@
 //! alone (about `PILOT_RAYS` rays per point).
 //!
 //! Splits go level by level over all triangles, at most `max_depth` levels, and stop adding
-//! hidden points at the budget (`max(points traced, 4096)`); the plan says when the budget
-//! stopped a refinement. Everything is deterministic: samples are seeded by point (or probe) id,
-//! results are collected in order and the splits decided sequentially.
+//! hidden points at the budget (`max(points traced / 2, 1024)`: with an eighth of the samples
+//! each, at most ~6% more rays than the bake points trace, or a fixed small amount on tiny
+//! scenes); the plan says when the budget stopped a refinement. Everything is deterministic:
+//! samples are seeded by point (or probe) id, results are collected in order and the splits
+//! decided sequentially.
 
 use super::gather_mesh::{child_of, children_corners, GatherMesh, HiddenPoint, Node, NONE};
 use super::{sampling, Bake};
@@ -208,8 +210,8 @@ impl Bake<'_> {
         for k in 0..3 {
             let q = cp[k] as usize;
             n += b[k] * self.points.normal[q].unwrap_or(g / gl);
-            for c in 0..3 {
-                albedo[c] += b[k] * self.points.albedo[q][c];
+            for (a, qa) in albedo.iter_mut().zip(self.points.albedo[q]) {
+                *a += b[k] * qa;
             }
         }
         let n = if n.length() > 1e-12 {
@@ -352,7 +354,7 @@ impl Bake<'_> {
         summary.rays += (probes.len() * DISTANCE_RAYS) as u64;
 
         // Level-by-level splits.
-        let budget = traced.max(4096);
+        let budget = (traced / 2).max(1024);
         let mut mesh = GatherMesh {
             root: vec![NONE; ntri],
             ..Default::default()
@@ -395,7 +397,8 @@ impl Bake<'_> {
                 let p = self.tri_positions(o.tri as usize).map(|p| p.as_dvec3());
                 let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
                 let l = longest(o.bc.map(at));
-                if !(l > rs.edge_ratio * r) || o.depth >= rs.max_depth {
+                // (r may be infinite: nothing seen; l <= inf then keeps the node a leaf.)
+                if l <= rs.edge_ratio * r || o.depth >= rs.max_depth {
                     continue;
                 }
                 if mesh.hidden.len() + 3 > budget {
