@@ -62,10 +62,10 @@ impl Bake<'_> {
         shards: Vec<ShardResult>,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<BakeOutput, BakeError> {
+        let refinement = self.refinement(tracer); // timed apart (`Timings::refine`)
         let t_start = Instant::now();
         let nb = self.settings.bands;
         let nc = nb * nb;
-        let refinement = self.refinement(tracer);
         let gather = &refinement.mesh;
         let real = self.points.len();
         let np = real + gather.hidden.len();
@@ -155,7 +155,10 @@ impl Bake<'_> {
             error: error_seconds,
             refine: refinement.seconds,
             glossy: glossy_seconds,
-            total: self.plan_seconds + shard_seconds.total + t_start.elapsed().as_secs_f64(),
+            total: self.plan_seconds
+                + refinement.seconds
+                + shard_seconds.total
+                + t_start.elapsed().as_secs_f64(),
             tracer_fraction: {
                 let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
                 let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;

@@ -282,9 +282,10 @@ impl<'m> Bake<'m> {
         shard: Shard,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<ShardResult, BakeError> {
+        // The gather mesh first (built once, timed apart: `Timings::refine`).
+        let gather = &self.refinement(tracer).mesh;
         let t_start = Instant::now();
         let nb = self.settings.bands;
-        let gather = &self.refinement(tracer).mesh;
         let np = self.points.len() + gather.hidden.len();
         let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;

@@ -277,7 +277,7 @@ pub struct Timings {
     /// Error estimate (bounce noise and the discretisation probes).
     #[serde(default)]
     pub error: f64,
-    /// Gather refinement (pilot, probes, splits).
+    /// Gather refinement (pilot, probes, splits), once per process (in `total`).
     #[serde(default)]
     pub refine: f64,
     /// Glossy matrices.
