@@ -368,3 +368,74 @@ fn converge_error_falls_with_samples_and_files_parse() {
         .count();
     assert!(dark > 1000, "{dark} dark pixels: labels and axes missing");
 }
+
+#[test]
+fn converge_against_an_external_reference() {
+    // A convex sphere under a white probe: shadowed = unshadowed, exit radiance = albedo (0.8)
+    // exactly (E = π for uniform radiance 1, times ρ/π). That closed form as the "renderer":
+    // the measured error is the probe's quadrature noise (~2.5e-5 in c00, relative 1e-4 bound)
+    // and the bake reports 0 (no point traces a ray: nothing is estimated).
+    let d = tempfile::tempdir().unwrap();
+    let probe = white_probe(d.path());
+    let mesh = sphere_off(d.path(), 12, 8);
+    let verts: Vec<u32> = (0..20).collect();
+    let reference = d.path().join("ref.json");
+    let body =
+        serde_json::json!({ "vertices": verts, "radiance": vec![[0.8; 3]; 20], "noise": 1e-3 });
+    std::fs::write(&reference, body.to_string()).unwrap();
+    let prefix = d.path().join("ext");
+    let run = |reference: &str| {
+        PRTBAKE
+            .cmd()
+            .arg("converge")
+            .arg(&mesh)
+            .arg("--probe")
+            .arg(&probe)
+            .args([
+                "-q",
+                "--bands",
+                "3",
+                "--samples-list",
+                "16,64",
+                "--strategies",
+                "sobol",
+            ])
+            .args(["--reference-radiance", reference, "-o"])
+            .arg(&prefix)
+            .output()
+            .unwrap()
+    };
+    let r = run(&format!("shadowed={}", reference.display()));
+    assert!(
+        r.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let csv = std::fs::read_to_string(d.path().join("ext.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert_eq!(rows[0][6], "measured_rms");
+    for row in &rows[1..] {
+        assert_eq!(row[0], "shadowed");
+        let measured: f64 = row[6].parse().unwrap();
+        let reported: f64 = row[8].parse().unwrap();
+        assert!(measured < 1e-4 && reported == 0.0, "{row:?}");
+    }
+    assert!(d.path().join("ext.png").is_file() && d.path().join("ext.json").is_file());
+    // A reference that does not parse, or names a vertex the mesh lacks: exit 4, naming it.
+    std::fs::write(
+        &reference,
+        r#"{"vertices": [99999], "radiance": [[1, 1, 1]]}"#,
+    )
+    .unwrap();
+    let r = run(&format!("shadowed={}", reference.display()));
+    assert_eq!(
+        r.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(String::from_utf8_lossy(&r.stderr).contains("ref.json"));
+    // An unknown kind is a usage error.
+    assert_eq!(run("glossy=x.json").status.code(), Some(2));
+}

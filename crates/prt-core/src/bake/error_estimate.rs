@@ -28,6 +28,7 @@
 
 use super::gather::interpolate_transfer;
 use super::refine::Refinement;
+use super::replicates::replicate_mean;
 use super::shard::PointDirect;
 use super::solver::HitMatrix;
 use super::{sampling, Bake};
@@ -81,14 +82,8 @@ pub(crate) fn noise(
                         *xi *= a[c];
                     }
                 }
-                let k = 1.0 / (reps * (reps - 1)) as f64;
-                for i in 0..nc {
-                    let mean = (0..reps).map(|r| x[r * nc + i]).sum::<f64>() / reps as f64;
-                    let var = (0..reps)
-                        .map(|r| (x[r * nc + i] - mean).powi(2))
-                        .sum::<f64>();
-                    out[c * nc + i] = (var * k).sqrt();
-                }
+                let (_, se) = replicate_mean(&x, reps, nc, 1);
+                out[c * nc..(c + 1) * nc].copy_from_slice(&se);
             }
             out
         })
@@ -189,17 +184,9 @@ impl Bake<'_> {
                         }
                     }
                 }
-                let mut delta = vec![0.0; len];
-                let mut var = vec![0.0; len];
-                let k = 1.0 / (reps * (reps - 1)) as f64;
-                for j in 0..len {
-                    let mean = (0..reps).map(|r| x[r * len + j]).sum::<f64>() / reps as f64;
-                    let v = (0..reps)
-                        .map(|r| (x[r * len + j] - mean).powi(2))
-                        .sum::<f64>();
-                    delta[j] = interp[j] - mean;
-                    var[j] = v * k;
-                }
+                let (mean, se) = replicate_mean(&x, reps, len, 1);
+                let delta: Vec<f64> = interp.iter().zip(&mean).map(|(a, b)| a - b).collect();
+                let var: Vec<f64> = se.iter().map(|e| e * e).collect();
                 Some((corners, w, delta, var))
             })
             .collect();

@@ -10,14 +10,13 @@
 //! over RGB of the bake's `exit_radiance_error` (its 1-sigma total: noise and gather
 //! discretisation) on the same scale. Lines: RMS over the vertices.
 
-use super::{plot, strategy_of, with_ext, ConvergeArgs};
+use super::{plot, strategy_of, with_ext, write_all, ConvergeArgs};
 use crate::error::CliError;
 use crate::job::read_bake_mesh;
 use crate::log;
 use crate::probe::read_latlong_sh;
 use prt_core::bake::{Bake, BakeSettings, SampleCount, TransferKind};
 use prt_core::tracer::ObvhsTracer;
-use prt_io::output::write_atomic;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -243,14 +242,5 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
         floor.map(|f| (f, "reference's own noise")),
     )
     .map_err(CliError::Internal)?;
-    write_atomic(&paths[0], csv.as_bytes())?;
-    write_atomic(&paths[1], json.as_bytes())?;
-    write_atomic(&paths[2], &png)?;
-    say(&format!(
-        "wrote {}, {}, {}",
-        paths[0].display(),
-        paths[1].display(),
-        paths[2].display()
-    ));
-    Ok(())
+    write_all(&paths, csv.as_bytes(), json.as_bytes(), &png)
 }

@@ -308,11 +308,16 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
         serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
     let png = plot_runs(&runs, &mesh, a.bands, reference.report.stderr.rms)
         .map_err(CliError::Internal)?;
-    // All three are produced before any is written, each atomically.
-    write_atomic(&paths[0], csv(&runs).as_bytes())?;
-    write_atomic(&paths[1], json.as_bytes())?;
-    write_atomic(&paths[2], &png)?;
-    say(&format!(
+    write_all(&paths, csv(&runs).as_bytes(), json.as_bytes(), &png)
+}
+
+/// Writes the CSV, JSON and PNG to `paths` (each atomically; all three were produced before any
+/// is written) and says so.
+fn write_all(paths: &[PathBuf; 3], csv: &[u8], json: &[u8], png: &[u8]) -> Result<(), CliError> {
+    for (p, bytes) in paths.iter().zip([csv, json, png]) {
+        write_atomic(p, bytes)?;
+    }
+    log::info(&format!(
         "wrote {}, {}, {}",
         paths[0].display(),
         paths[1].display(),
