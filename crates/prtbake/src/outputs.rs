@@ -122,14 +122,7 @@ pub fn write_outputs(
 
     // The exit radiance the probe gives each point (RGB), and the per-point error figure.
     let exit_radiance = (0..out.points.len())
-        .map(|p| {
-            let mut e = [0.0; 3];
-            for (k, ek) in e.iter_mut().enumerate() {
-                let t = out.transfer_of(p, k.min(out.channels - 1));
-                *ek = t.iter().zip(probe_sh).map(|(t, l)| t * l[k]).sum();
-            }
-            e
-        })
+        .map(|p| out.exit_radiance_rgb(p, probe_sh))
         .collect();
     let transfer_error = (0..out.points.len())
         .map(|p| out.transfer_error(p))

@@ -63,7 +63,6 @@ pub(crate) fn noise(
                 return out;
             }
             let a = albedo(p);
-            let (cols, w): (Vec<u32>, Vec<f64>) = d.hits.iter().copied().unzip();
             let mut x = vec![0.0; reps * nc];
             for c in 0..channels {
                 for r in 0..reps {
@@ -71,7 +70,7 @@ pub(crate) fn noise(
                     xr.copy_from_slice(&d.replicate_transfer[r * nc..(r + 1) * nc]);
                     if bounced && d.hit_offsets.len() == reps + 1 {
                         let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
-                        for (&q, &wq) in cols[s..e].iter().zip(&w[s..e]) {
+                        for &(q, wq) in &d.hits[s..e] {
                             let o = (q as usize * channels + c) * nc;
                             for (xi, ti) in xr.iter_mut().zip(&transfer[o..o + nc]) {
                                 *xi += reps as f64 * wq * ti;

@@ -57,6 +57,18 @@ impl BakeOutput {
         out
     }
 
+    /// Exit radiance RGB at `point` under RGB lighting `light` (`[coefficient][channel]`, as a
+    /// probe projects): channel `k` dots its transfer (grey transfer: the one vector) with the
+    /// light's channel `k`; coefficients beyond either's length count as zero.
+    pub fn exit_radiance_rgb(&self, point: usize, light: &[[f64; 3]]) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (k, o) in out.iter_mut().enumerate() {
+            let t = self.transfer_of(point, k.min(self.channels - 1));
+            *o = t.iter().zip(light).map(|(t, l)| t * l[k]).sum();
+        }
+        out
+    }
+
     /// Total error of `point`'s transfer: the L2 norm over the coefficients of
     /// `sqrt(noise² + bias²)`, for its largest channel (`primvars:prt:transferError`).
     pub fn transfer_error(&self, point: usize) -> f64 {

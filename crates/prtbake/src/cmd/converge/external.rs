@@ -151,11 +151,7 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
                 let (mut m, mut rep) = (Vec::new(), Vec::new());
                 for (&v, rad) in r.vertices.iter().zip(&r.radiance) {
                     let p = point_of[v as usize] as usize;
-                    let mut got = [0.0; 3];
-                    for (k, gk) in got.iter_mut().enumerate() {
-                        let t = out.transfer_of(p, k.min(out.channels - 1));
-                        *gk = t.iter().zip(&light).map(|(t, l)| t * l[k]).sum();
-                    }
+                    let got = out.exit_radiance_rgb(p, &light);
                     let e = out.exit_radiance_error(p, &light);
                     m.push((0..3).map(|k| (got[k] - rad[k]).abs()).sum::<f64>() / 3.0 / mean_ref);
                     rep.push(e.iter().sum::<f64>() / 3.0 / mean_ref);

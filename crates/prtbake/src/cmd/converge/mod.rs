@@ -160,14 +160,9 @@ fn point_errors(a: &[f64], b: &[f64], stride: usize) -> (f64, f64) {
 
 /// Exit radiance RGB of every point under `light` (RGB SH), flattened.
 fn exit_radiance(out: &BakeOutput, light: &[[f64; 3]]) -> Vec<f64> {
-    let mut v = Vec::with_capacity(out.points.len() * 3);
-    for p in 0..out.points.len() {
-        for k in 0..3 {
-            let t = out.transfer_of(p, k.min(out.channels - 1));
-            v.push(t.iter().zip(light).map(|(t, l)| t * l[k]).sum());
-        }
-    }
-    v
+    (0..out.points.len())
+        .flat_map(|p| out.exit_radiance_rgb(p, light))
+        .collect()
 }
 
 /// `prtbake converge`.
