@@ -18,17 +18,17 @@ use super::gather_mesh::GatherMesh;
 use super::replicates::replicate_mean;
 use super::settings::SampleCount;
 use super::shard::PointDirect;
-use super::{sampling, transfer, Bake, Site};
+use super::{sampling, transfer, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::{Hit, Ray, Tracer};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
 
 impl Bake<'_> {
-    /// Direct transfer (unit albedo) of solve point `p` (traced from `site`), its standard
-    /// error and, if `record_hits`, its bounce row on the gather mesh `g` (`scratch`: a zeroed
-    /// row of the solve-point count; hits on triangle ids of `ntri` or more occlude but transport
-    /// nothing).
+    /// Direct transfer (unit albedo) of solve point `p` (a bake point, or a hidden point of the
+    /// gather mesh `g`), its standard error and, if `record_hits`, its bounce row on `g`
+    /// (`scratch`: a zeroed row of the solve-point count; hits on triangle ids of `ntri` or more
+    /// occlude but transport nothing).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn direct_point(
         &self,
@@ -36,12 +36,12 @@ impl Bake<'_> {
         ev: &Evaluator64,
         g: &GatherMesh,
         p: usize,
-        site: Site,
         record_hits: bool,
         ntri: usize,
         scratch: &mut [f64],
     ) -> PointDirect {
         let nc = ev.len();
+        let site = self.site(g, p);
         let Some(n) = site.normal else {
             return PointDirect {
                 transfer: vec![0.0; nc],
@@ -67,7 +67,7 @@ impl Bake<'_> {
             }
         };
         let amax = site.albedo.iter().copied().fold(0.0, f64::max);
-        let mut sampler = DirectSampler::new(tracer, ev, site.origin, n, record_hits, ntri);
+        let mut sampler = DirectSampler::new(tracer, ev, site.origin, n, record_hits, ntri, reps);
         let mut acc = vec![0.0; reps * nc];
         let mut start = 0usize;
         let (u, se) = loop {
@@ -75,7 +75,7 @@ impl Bake<'_> {
                 let seeds =
                     sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
                 let a = &mut acc[r * nc..(r + 1) * nc];
-                sampler.add_samples(s.strategy, seeds, r as u8, start..m, a);
+                sampler.add_samples(s.strategy, seeds, r, start..m, a);
             }
             let (u, se) = replicate_mean(&acc, reps, nc, m);
             let done = match target {
@@ -92,15 +92,8 @@ impl Bake<'_> {
             m *= 2;
         };
         let total = (m * reps) as f64;
-        let (hits, hit_offsets) = bounce_row(
-            &sampler.hits,
-            &sampler.hit_rep,
-            reps,
-            g,
-            &self.points.corner_points,
-            total,
-            scratch,
-        );
+        let (hits, hit_offsets) =
+            bounce_row(&sampler.hits, g, &self.points.corner_points, total, scratch);
         let inv = 1.0 / m as f64;
         PointDirect {
             transfer: u,
@@ -116,9 +109,9 @@ impl Bake<'_> {
     }
 }
 
-/// The diffuse sampling of one point: its ray origin and frame, reusable batch buffers, and what
-/// it has traced so far.
-struct DirectSampler<'a> {
+/// The diffuse sampling of one point (a bake point, hidden point or error probe): its ray origin
+/// and frame, reusable batch buffers, and what it has traced so far.
+pub(super) struct DirectSampler<'a> {
     tracer: &'a dyn Tracer,
     ev: &'a Evaluator64,
     origin: Vec3,
@@ -127,10 +120,9 @@ struct DirectSampler<'a> {
     record_hits: bool,
     /// Triangles of the mesh: hits on other ids occlude but transport nothing.
     ntri: usize,
-    /// Hits `(triangle, u, v)` of every sample so far, in sample order (with `record_hits`),
-    /// and the replicate of each.
-    hits: Vec<(u32, f32, f32)>,
-    hit_rep: Vec<u8>,
+    /// Hits `(triangle, u, v)` of every sample so far per replicate, in sample order (with
+    /// `record_hits`).
+    pub hits: Vec<Vec<(u32, f32, f32)>>,
     rays: u64,
     tracer_seconds: f64,
     y: Vec<f64>,
@@ -141,13 +133,14 @@ struct DirectSampler<'a> {
 }
 
 impl<'a> DirectSampler<'a> {
-    fn new(
+    pub fn new(
         tracer: &'a dyn Tracer,
         ev: &'a Evaluator64,
         origin: Vec3,
         n: DVec3,
         record_hits: bool,
         ntri: usize,
+        reps: usize,
     ) -> Self {
         let (t, b) = sampling::tangent_frame(n);
         DirectSampler {
@@ -157,8 +150,7 @@ impl<'a> DirectSampler<'a> {
             frame: [t, b, n],
             record_hits,
             ntri,
-            hits: Vec::new(),
-            hit_rep: Vec::new(),
+            hits: vec![Vec::new(); reps],
             rays: 0,
             tracer_seconds: 0.0,
             y: vec![0.0; ev.len()],
@@ -169,13 +161,13 @@ impl<'a> DirectSampler<'a> {
         }
     }
 
-    /// Traces samples `range` of replicate `rep`, scrambled by `seeds`, and adds `y(ω)` of every
-    /// unoccluded direction to `acc`.
-    fn add_samples(
+    /// Traces samples `range` of replicate `rep` (below the `reps` of [`DirectSampler::new`]),
+    /// scrambled by `seeds`, and adds `y(ω)` of every unoccluded direction to `acc`.
+    pub fn add_samples(
         &mut self,
         strategy: sampling::Strategy,
         seeds: [u32; 2],
-        rep: u8,
+        rep: usize,
         range: std::ops::Range<usize>,
         acc: &mut [f64],
     ) {
@@ -198,8 +190,7 @@ impl<'a> DirectSampler<'a> {
                 match h {
                     None => accumulate(self.ev, *d, &mut self.y, acc),
                     Some(h) if (h.tri as usize) < self.ntri => {
-                        self.hits.push((h.tri, h.u, h.v));
-                        self.hit_rep.push(rep);
+                        self.hits[rep].push((h.tri, h.u, h.v));
                     }
                     Some(_) => {} // An id the mesh does not have: occludes, transports nothing.
                 }

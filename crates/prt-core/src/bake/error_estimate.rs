@@ -26,6 +26,7 @@
 //! interpolates instead, `ρ_p Σ_q H_pq b_q`. The bias is signed, per channel and coefficient:
 //! exit radiance errors of different coefficients add coherently.
 
+use super::direct::DirectSampler;
 use super::gather::interpolate_transfer;
 use super::refine::Refinement;
 use super::replicates::replicate_mean;
@@ -33,7 +34,7 @@ use super::shard::PointDirect;
 use super::solver::HitMatrix;
 use super::{sampling, Bake};
 use crate::sh::Evaluator64;
-use crate::tracer::{Ray, Tracer};
+use crate::tracer::Tracer;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -99,9 +100,8 @@ pub(crate) struct DiscretisationStats {
 
 impl Bake<'_> {
     /// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
-    /// docs), from the error `probes` `(triangle, u, v)` on the gather mesh `g`, given the
+    /// docs), from the error probes and pilot hits of `refinement` on its gather mesh, given the
     /// solved `transfer` and the hit matrix `h`.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn discretisation(
         &self,
         tracer: &dyn Tracer,
@@ -136,44 +136,27 @@ impl Bake<'_> {
                     interpolate_transfer(transfer, channels, &corners, w, c, &mut tmp);
                     interp[c * nc..(c + 1) * nc].copy_from_slice(&tmp);
                 }
-                let (t, b) = sampling::tangent_frame(site.normal);
+                // The final gather: the bake's own diffuse sampler from the probe, then the
+                // solved transfer interpolated at each replicate's hits.
+                let mut sampler =
+                    DirectSampler::new(tracer, ev, site.origin, site.normal, true, ntri, reps);
                 let mut x = vec![0.0; reps * len];
-                let mut y = vec![0.0; nc];
-                let mut rays = Vec::with_capacity(m);
-                let mut dirs = Vec::with_capacity(m);
-                let mut hits = vec![None; m];
+                let mut escaped = vec![0.0; nc];
                 for r in 0..reps {
                     let seeds = sampling::scramble_seeds(s.seed, i as u32, r as u32, STREAM_ERROR);
-                    rays.clear();
-                    dirs.clear();
-                    for k in 0..m {
-                        let l = sampling::cosine_hemisphere(s.strategy.point(k as u32, seeds));
-                        let d = t * l.x + b * l.y + site.normal * l.z;
-                        dirs.push(d);
-                        rays.push(Ray::new(site.origin, d.as_vec3()));
-                    }
-                    tracer.intersect_batch(&rays, &mut hits);
+                    escaped.fill(0.0);
+                    sampler.add_samples(s.strategy, seeds, r, 0..m, &mut escaped);
                     let xr = &mut x[r * len..(r + 1) * len];
-                    for (d, hit) in dirs.iter().zip(&hits) {
-                        match hit {
-                            None => {
-                                ev.eval_unit_unchecked(d.to_array(), &mut y);
-                                for c in 0..channels {
-                                    for (xi, yi) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&y) {
-                                        *xi += yi;
-                                    }
-                                }
+                    for c in 0..channels {
+                        xr[c * nc..(c + 1) * nc].copy_from_slice(&escaped);
+                    }
+                    for &(tri, u, v) in &sampler.hits[r] {
+                        let (q, wq) = g.locate(cp, tri, u, v);
+                        for c in 0..channels {
+                            interpolate_transfer(transfer, channels, &q, wq, c, &mut tmp);
+                            for (xi, ti) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
+                                *xi += ti;
                             }
-                            Some(hh) if (hh.tri as usize) < ntri => {
-                                let (q, wq) = g.locate(cp, hh.tri, hh.u, hh.v);
-                                for c in 0..channels {
-                                    interpolate_transfer(transfer, channels, &q, wq, c, &mut tmp);
-                                    for (xi, ti) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
-                                        *xi += ti;
-                                    }
-                                }
-                            }
-                            Some(_) => {}
                         }
                     }
                     for c in 0..channels {

@@ -23,30 +23,28 @@ pub(crate) fn bary(u: f32, v: f32) -> [f64; 3] {
     }
 }
 
-/// Bounce row of a point from its hits `(triangle, u, v)` and their replicates `rep`: each hit
+/// Bounce row of a point from its hits `(triangle, u, v)`, one list per replicate: each hit
 /// spreads `1/total` over the points it interpolates on the gather mesh `g` (the hit triangle's
 /// corners, or a refined leaf's). Each replicate's part is summed in the dense `scratch` (all
 /// zeros on entry and on return) in sample order, then emitted sorted by point: linear in the
-/// hits, no sort of the hits themselves. Returns the row and where each of the `reps` parts
-/// starts (then the row's length).
+/// hits, no sort of the hits themselves. Returns the row and where each replicate's part starts
+/// (then the row's length); both empty without hits.
 pub(crate) fn bounce_row(
-    hits: &[(u32, f32, f32)],
-    rep: &[u8],
-    reps: usize,
+    hits: &[Vec<(u32, f32, f32)>],
     g: &GatherMesh,
     corner_points: &[[u32; 3]],
     total: f64,
     scratch: &mut [f64],
 ) -> (Vec<(u32, f64)>, Vec<u32>) {
-    if hits.is_empty() {
+    if hits.iter().all(|h| h.is_empty()) {
         return (Vec::new(), Vec::new());
     }
     let mut row = Vec::new();
-    let mut offsets = Vec::with_capacity(reps + 1);
+    let mut offsets = Vec::with_capacity(hits.len() + 1);
     let mut touched: Vec<u32> = Vec::new();
-    for r in 0..reps {
+    for rep in hits {
         offsets.push(row.len() as u32);
-        for (&(tri, u, v), _) in hits.iter().zip(rep).filter(|(_, &k)| k as usize == r) {
+        for &(tri, u, v) in rep {
             let (cp, w) = g.locate(corner_points, tri, u, v);
             for (q, w) in cp.iter().zip(w) {
                 if w > 0.0 {

@@ -303,9 +303,7 @@ impl<'m> Bake<'m> {
                     *scratch = vec![0.0; np];
                 }
                 let t = Instant::now();
-                let site = self.site(gather, p);
-                let mut r =
-                    self.direct_point(tracer, &ev, gather, p, site, interreflect, ntri, scratch);
+                let mut r = self.direct_point(tracer, &ev, gather, p, interreflect, ntri, scratch);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
                 r
