@@ -107,18 +107,18 @@ fn probe_bands(
                     "--bands {n} must be in 1..=32 for a bake"
                 )));
             }
-            let sh = project_probe(n)?;
-            // The truncation figure needs the bands beyond n: a second, wider projection
-            // (below AUTO_PROBE_BANDS only; above it the figure is 0 of what is seen).
-            let truncation = if n < AUTO_PROBE_BANDS {
-                let wide = project_probe(AUTO_PROBE_BANDS)?;
-                let ch = channels(&wide)?;
-                let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
-                bake::truncation_error(&refs, n).map_err(|e| CliError::data(path, e))?
-            } else {
-                0.0
-            };
-            Ok((n, sh, truncation))
+            if n >= AUTO_PROBE_BANDS {
+                // Beyond the auto projection's bands: the figure would be 0 of what is seen.
+                return Ok((n, project_probe(n)?, 0.0));
+            }
+            // One projection to AUTO_PROBE_BANDS gives both the bake's first n² coefficients
+            // (as `--bands auto` takes its own) and the truncation figure.
+            let wide = project_probe(AUTO_PROBE_BANDS)?;
+            let ch = channels(&wide)?;
+            let refs: Vec<&[f64]> = ch.iter().map(|c| c.as_slice()).collect();
+            let truncation =
+                bake::truncation_error(&refs, n).map_err(|e| CliError::data(path, e))?;
+            Ok((n, wide[..n * n].to_vec(), truncation))
         }
     }
 }
