@@ -130,16 +130,16 @@ pub fn write_outputs(
     let exit_radiance_error = (0..out.points.len())
         .map(|p| out.exit_radiance_error(p, probe_sh))
         .collect();
-    let e = &out.report.errors;
+    // The error parts are in the report logged above; the probe's truncation is not the bake's.
     log::event(
-        "errors",
+        "band_truncation",
         &format!(
-            "transfer error per traced point, RMS (max): total {:.3e} ({:.3e}) = noise {:.3e} ({:.3e}) + gather discretisation {:.3e} ({:.3e}); probe band truncation at {bands} bands: {:.2e} of the irradiance",
-            e.total.rms, e.total.max, e.noise.rms, e.noise.max, e.discretisation.rms,
-            e.discretisation.max, prep.band_truncation
+            "probe band truncation at {bands} bands: {:.2e} of the irradiance",
+            prep.band_truncation
         ),
-        serde_json::json!({ "errors": e, "band_truncation": prep.band_truncation }),
+        serde_json::json!({ "band_truncation": prep.band_truncation }),
     );
+    let e = &out.report.errors;
     if let Some(t) = a.target_error.filter(|&t| e.total.max > t) {
         log::warning(
             &prep.asset_path,
