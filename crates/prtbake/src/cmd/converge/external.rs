@@ -92,6 +92,12 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     )?;
     let mesh = read_bake_mesh(&a.asset, a.albedo.0)?;
     let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
+    // The first bake point of each vertex (one per vertex unless the asset splits it): the points
+    // depend on the mesh alone, so every run shares them.
+    let mut point_of = vec![u32::MAX; mesh.positions().len()];
+    for (p, &v) in mesh.bake_points().vertex.iter().enumerate().rev() {
+        point_of[v as usize] = p as u32;
+    }
     let mut runs = Vec::new();
     let mut floor = None;
     for (kind, file) in &refs {
@@ -143,11 +149,6 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
                     .run(&tracer)
                     .map_err(|e| CliError::Internal(e.to_string()))?;
                 let seconds = t.elapsed().as_secs_f64();
-                // The first point of each vertex (one per vertex unless the asset splits it).
-                let mut point_of = vec![u32::MAX; mesh.positions().len()];
-                for (p, &v) in out.points.vertex.iter().enumerate().rev() {
-                    point_of[v as usize] = p as u32;
-                }
                 let (mut m, mut rep) = (Vec::new(), Vec::new());
                 for (&v, rad) in r.vertices.iter().zip(&r.radiance) {
                     let p = point_of[v as usize] as usize;
