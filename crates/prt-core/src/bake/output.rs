@@ -2,7 +2,7 @@
 //! docs of [`super`], and how to read it.
 
 use super::mesh::BakePoints;
-use super::plan::{BakePlan, BakeReport};
+use super::plan::{worst_channel_norm, BakePlan, BakeReport};
 
 /// The result of a bake.
 #[derive(Debug, Clone)]
@@ -72,18 +72,8 @@ impl BakeOutput {
     /// Total error of `point`'s transfer: the L2 norm over the coefficients of
     /// `sqrt(noise² + bias²)`, for its largest channel (`primvars:prt:transferError`).
     pub fn transfer_error(&self, point: usize) -> f64 {
-        let nc = self.coefficients();
-        (0..self.channels)
-            .map(|c| {
-                let o = (point * self.channels + c) * nc;
-                self.noise[o..o + nc]
-                    .iter()
-                    .chain(&self.bias[o..o + nc])
-                    .map(|x| x * x)
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .fold(0.0, f64::max)
+        let parts: [&[f64]; 2] = [&self.noise, &self.bias];
+        worst_channel_norm(&parts, self.channels, self.coefficients(), point)
     }
 
     /// Estimated 1-sigma error of [`BakeOutput::exit_radiance`] at `point` under RGB lighting

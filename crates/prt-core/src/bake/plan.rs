@@ -363,26 +363,32 @@ impl ErrorParts {
     ) -> Self {
         let np = stderr.len() / nc.max(1);
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let worst = |p: usize, f: &dyn Fn(&[f64], &[f64]) -> f64| {
-            (0..channels)
-                .map(|c| {
-                    let o = (p * channels + c) * nc;
-                    f(&noise[o..o + nc], &bias[o..o + nc])
-                })
-                .fold(0.0, f64::max)
-        };
+        let worst = |p: usize, parts: &[&[f64]]| worst_channel_norm(parts, channels, nc, p);
         let pts = || (0..np).filter(|&p| traced(p));
         ErrorParts {
             direct_noise: ErrorStats::of(pts().map(|p| norm(&stderr[p * nc..(p + 1) * nc]))),
-            noise: ErrorStats::of(pts().map(|p| worst(p, &|n, _| norm(n)))),
-            discretisation: ErrorStats::of(pts().map(|p| worst(p, &|_, b| norm(b)))),
-            total: ErrorStats::of(pts().map(|p| {
-                worst(p, &|n, b| {
-                    (n.iter().chain(b).map(|x| x * x).sum::<f64>()).sqrt()
-                })
-            })),
+            noise: ErrorStats::of(pts().map(|p| worst(p, &[noise]))),
+            discretisation: ErrorStats::of(pts().map(|p| worst(p, &[bias]))),
+            total: ErrorStats::of(pts().map(|p| worst(p, &[noise, bias]))),
         }
     }
+}
+
+/// Point `p`'s error figure from `parts` (each `[point][channel][coefficient]`): the largest over
+/// the channels of the L2 norm over the coefficients of all the parts together,
+/// `max_c sqrt(Σ_parts Σ_i x²)`.
+pub(crate) fn worst_channel_norm(parts: &[&[f64]], channels: usize, nc: usize, p: usize) -> f64 {
+    (0..channels)
+        .map(|c| {
+            let o = (p * channels + c) * nc;
+            parts
+                .iter()
+                .flat_map(|v| &v[o..o + nc])
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
 }
 
 impl BakeReport {
