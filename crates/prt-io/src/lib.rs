@@ -66,6 +66,15 @@ impl IoError {
     }
 }
 
+/// The extension of `path` in lower case, empty when it has none (or it is not UTF-8): what
+/// every reader and writer dispatches on.
+pub fn lowercase_extension(path: &Path) -> String {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
+}
+
 /// Runs a third-party decoder as the last line of defence against its panics: a panic becomes an
 /// [`IoError::Input`] naming the file and the reader. This needs no panic hook; the default hook
 /// still prints the panic's message (and a backtrace if enabled) unless the program installed

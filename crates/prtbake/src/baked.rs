@@ -42,11 +42,7 @@ impl BakedInput {
         if !path.is_file() {
             return Err(prt_io::IoError::input(path, "no such file").into());
         }
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
+        let ext = prt_io::lowercase_extension(path);
         match ext.as_str() {
             "json" => read_json(path),
             _ if usd::is_usd_path(path) => read_usd(path),

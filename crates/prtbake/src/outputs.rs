@@ -74,11 +74,7 @@ pub enum OutputKind {
 /// for among `allowed`.
 pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
     prt_io::output::check_target(output)?;
-    let ext = output
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+    let ext = prt_io::lowercase_extension(output);
     let kind = match ext.as_str() {
         "usda" | "usd" => Some(OutputKind::Usd),
         "json" => Some(OutputKind::Json),

@@ -78,11 +78,7 @@ pub fn read_mesh(path: &Path) -> Result<MeshData, IoError> {
     if !path.is_file() {
         return Err(IoError::input(path, "no such file"));
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+    let ext = crate::lowercase_extension(path);
     let mesh = match ext.as_str() {
         "obj" => {
             let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;

@@ -127,11 +127,7 @@ pub fn read_probe(path: &Path) -> Result<Image, IoError> {
     }
     #[cfg(not(feature = "oiio"))]
     {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
+        let ext = crate::lowercase_extension(path);
         match ext.as_str() {
             "exr" => exr::read_exr(path),
             "hdr" | "pic" => hdr::read_hdr(path),

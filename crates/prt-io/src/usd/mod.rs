@@ -115,11 +115,7 @@ pub struct Scene {
 
 /// File extensions read as USD.
 pub fn is_usd_path(path: &Path) -> bool {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+    let ext = crate::lowercase_extension(path);
     matches!(ext.as_str(), "usd" | "usda" | "usdc" | "usdz")
 }
 

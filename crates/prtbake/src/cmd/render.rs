@@ -149,11 +149,7 @@ pub struct RenderArgs {
 
 /// Checks an output path: the extension and the existing folder.
 fn check_output(p: &Path, ext: &str, flag: &str) -> Result<(), CliError> {
-    if p.extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        != Some(ext.into())
-    {
+    if prt_io::lowercase_extension(p) != ext {
         return Err(CliError::Usage(format!(
             "{flag} {}: the file name must end in .{ext}",
             p.display()
