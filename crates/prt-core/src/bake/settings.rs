@@ -135,13 +135,19 @@ impl BakeSettings {
             );
         }
         let r = &self.refine;
-        if !(r.edge_ratio.is_finite() && r.edge_ratio > 0.0) || r.max_depth > 16 {
+        if !(r.edge_ratio.is_finite() && r.edge_ratio > 0.0) {
             return bad(
                 "refine",
                 format!(
-                    "gather refinement edge ratio {} must be positive and depth {} at most 16",
-                    r.edge_ratio, r.max_depth
+                    "gather refinement edge ratio {} must be positive and finite",
+                    r.edge_ratio
                 ),
+            );
+        }
+        if r.max_depth > 16 {
+            return bad(
+                "refine",
+                format!("gather refinement depth {} is more than 16", r.max_depth),
             );
         }
         if !(self.plane_tolerance.is_finite() && self.plane_tolerance >= 0.0) {
