@@ -657,6 +657,20 @@ fn bad_settings_are_errors() {
             },
             ..Default::default()
         },
+        BakeSettings {
+            refine: RefineSettings {
+                edge_ratio: f64::NAN,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        BakeSettings {
+            refine: RefineSettings {
+                max_depth: 17,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
     ];
     for s in bad {
         assert!(Bake::new(&mesh, s.clone()).is_err(), "{s:?}");
