@@ -20,7 +20,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-/// Everything but the wall-clock timings.
+/// Everything but the wall-clock timings and the measured memory.
 fn assert_same(a: &BakeOutput, b: &BakeOutput, what: &str) {
     assert_eq!(bits(&a.transfer), bits(&b.transfer), "{what}: transfer");
     assert_eq!(
@@ -42,6 +42,9 @@ fn assert_same(a: &BakeOutput, b: &BakeOutput, what: &str) {
     let (mut ra, mut rb) = (a.report.clone(), b.report.clone());
     ra.timings = Timings::default();
     rb.timings = Timings::default();
+    // Peak memory is a measurement of the process, like the timings.
+    ra.memory = Default::default();
+    rb.memory = Default::default();
     assert_eq!(ra, rb, "{what}: report");
     assert_eq!(a.plan, b.plan, "{what}: plan");
 }
@@ -121,6 +124,6 @@ fn finish_refuses_incomplete_and_foreign_sets() {
         .iter()
         .position(|d| !d.hits.is_empty())
         .expect("a box wall point sees walls");
-    bad.direct[p].hits[0].0 = 10_000;
-    assert!(err(vec![bad]).contains("bounce row"));
+    bad.direct[p].hits[0].tri = 10_000;
+    assert!(err(vec![bad]).contains("bounce hit on triangle 10000"));
 }

@@ -1,10 +1,10 @@
 //! Shard files (`.prtshard`): what `prtbake bake --shard I/N` computed, for `prtbake merge`.
 //!
-//! # Format, version 2 (all integers and floats little-endian)
+//! # Format, version 3 (all integers and floats little-endian)
 //! ```text
 //! offset  size  content
 //! 0       8     magic "PRTSHARD"
-//! 8       4     u32 format version (2)
+//! 8       4     u32 format version (3)
 //! 12      8     u64 header length H
 //! 20      H     header, UTF-8 JSON (`Header`: shard I/N, point and coefficient counts, the
 //!               bake's replayable arguments and folder, its settings, input fingerprints, timings)
@@ -12,9 +12,9 @@
 //! 28+H    P     payload: per point of the shard, increasing:
 //!                 u32 point, u64 samples, u64 rays, f64 tracer seconds, f64 seconds,
 //!                 u32 n + n f64 transfer, u32 n + n f64 standard error,
-//!                 u32 n + n f64 per-replicate transfer,
-//!                 u32 n + n u32 replicate offsets of the bounce row,
-//!                 u32 n + n × (u32 point, f64 weight) bounce row
+//!                 u32 n + n f32 per-replicate transfer,
+//!                 u32 n + n u32 replicate offsets of the bounce hits,
+//!                 u32 n + n × (u32 triangle, u32 packed u, v) bounce hits
 //!               (points: the bake points, then the hidden gather points)
 //!               then, if the header's glossy_len > 0, per point of the shard, increasing:
 //!                 u32 point, u64 rays, f64 tracer seconds, f64 seconds,
@@ -31,7 +31,7 @@
 
 use crate::error::CliError;
 use prt_core::bake::{
-    BakeMesh, BakePoints, BakeSettings, PointDirect, PointGlossy, Shard, ShardResult,
+    BakeMesh, BakePoints, BakeSettings, PackedHit, PointDirect, PointGlossy, Shard, ShardResult,
 };
 use prt_io::output::write_atomic;
 use prt_io::IoError;
@@ -41,7 +41,7 @@ use twox_hash::XxHash3_128;
 
 const MAGIC: &[u8; 8] = b"PRTSHARD";
 /// Version of the binary layout above.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The JSON header of a shard file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,6 +83,9 @@ pub struct ShardTimings {
     pub direct: f64,
     pub glossy: f64,
     pub total: f64,
+    /// Peak resident bytes of the shard's direct pass (0: not measured).
+    #[serde(default)]
+    pub direct_memory: u64,
 }
 
 /// What a shard's header records about its bake besides the shard itself, as plain data: the
@@ -124,6 +127,7 @@ impl Header {
                 direct: part.direct_seconds,
                 glossy: part.glossy_seconds,
                 total: part.total_seconds,
+                direct_memory: part.direct_memory,
             },
         }
     }
@@ -233,15 +237,18 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
         pay.extend_from_slice(&d.seconds.to_bits().to_le_bytes());
         f64s(&mut pay, &d.transfer);
         f64s(&mut pay, &d.std_error);
-        f64s(&mut pay, &d.replicate_transfer);
+        pay.extend_from_slice(&(d.replicate_transfer.len() as u32).to_le_bytes());
+        d.replicate_transfer
+            .iter()
+            .for_each(|x| pay.extend_from_slice(&x.to_bits().to_le_bytes()));
         pay.extend_from_slice(&(d.hit_offsets.len() as u32).to_le_bytes());
         for o in &d.hit_offsets {
             pay.extend_from_slice(&o.to_le_bytes());
         }
         pay.extend_from_slice(&(d.hits.len() as u32).to_le_bytes());
-        for (q, w) in &d.hits {
-            pay.extend_from_slice(&q.to_le_bytes());
-            pay.extend_from_slice(&w.to_bits().to_le_bytes());
+        for h in &d.hits {
+            pay.extend_from_slice(&h.tri.to_le_bytes());
+            pay.extend_from_slice(&h.uv.to_le_bytes());
         }
     }
     for (&p, g) in points.iter().zip(&part.glossy) {
@@ -353,7 +360,13 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         let samples = c.u64()? as usize;
         let rays = c.u64()?;
         let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
-        let (u, se, reps) = (c.f64s()?, c.f64s()?, c.f64s()?);
+        let (u, se) = (c.f64s()?, c.f64s()?);
+        let nr = c.u32()? as usize;
+        let raw = c.take(nr.checked_mul(4).ok_or("truncated payload")?)?;
+        let reps = raw
+            .chunks_exact(4)
+            .map(|r| f32::from_bits(u32::from_le_bytes(r.try_into().unwrap_or_default())))
+            .collect();
         let no = c.u32()? as usize;
         let raw = c.take(no.checked_mul(4).ok_or("truncated payload")?)?;
         let hit_offsets = raw
@@ -361,15 +374,12 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
             .map(|r| u32::from_le_bytes(r.try_into().unwrap_or_default()))
             .collect();
         let nh = c.u32()? as usize;
-        let raw = c.take(nh.checked_mul(12).ok_or("truncated payload")?)?;
+        let raw = c.take(nh.checked_mul(8).ok_or("truncated payload")?)?;
         let hits = raw
-            .chunks_exact(12)
-            .map(|r| {
-                let q = u32::from_le_bytes(r[..4].try_into().unwrap_or_default());
-                (
-                    q,
-                    f64::from_bits(u64::from_le_bytes(r[4..].try_into().unwrap_or_default())),
-                )
+            .chunks_exact(8)
+            .map(|r| PackedHit {
+                tri: u32::from_le_bytes(r[..4].try_into().unwrap_or_default()),
+                uv: u32::from_le_bytes(r[4..].try_into().unwrap_or_default()),
             })
             .collect();
         direct.push(PointDirect {
@@ -411,6 +421,7 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         coefficients: header.coefficients,
         direct,
         glossy,
+        direct_memory: header.timings.direct_memory,
         direct_seconds: header.timings.direct,
         glossy_seconds: header.timings.glossy,
         total_seconds: header.timings.total,

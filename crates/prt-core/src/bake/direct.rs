@@ -13,7 +13,7 @@
 //! Points that trace nothing get the exact unshadowed transfer ([`super::transfer::unshadowed`]),
 //! zero for zero albedo or without a normal.
 
-use super::gather::bounce_row;
+use super::gather::pack_hits;
 use super::gather_mesh::GatherMesh;
 use super::replicates::replicate_mean;
 use super::settings::SampleCount;
@@ -26,10 +26,8 @@ use std::time::Instant;
 
 impl Bake<'_> {
     /// Direct transfer (unit albedo) of solve point `p` (a bake point, or a hidden point of the
-    /// gather mesh `g`), its standard error and, if `record_hits`, its bounce row on `g`
-    /// (`scratch`: a zeroed row of the solve-point count; hits on triangle ids of `ntri` or more
-    /// occlude but transport nothing).
-    #[allow(clippy::too_many_arguments)]
+    /// gather mesh `g`), its standard error and, if `record_hits`, its bounce hits (hits on
+    /// triangle ids of `ntri` or more occlude but transport nothing).
     pub(super) fn direct_point(
         &self,
         tracer: &dyn Tracer,
@@ -38,7 +36,6 @@ impl Bake<'_> {
         p: usize,
         record_hits: bool,
         ntri: usize,
-        scratch: &mut [f64],
     ) -> PointDirect {
         let nc = ev.len();
         let site = self.site(g, p);
@@ -91,14 +88,12 @@ impl Bake<'_> {
             start = m;
             m *= 2;
         };
-        let total = (m * reps) as f64;
-        let (hits, hit_offsets) =
-            bounce_row(&sampler.hits, g, &self.points.corner_points, total, scratch);
+        let (hits, hit_offsets) = pack_hits(&sampler.hits);
         let inv = 1.0 / m as f64;
         PointDirect {
             transfer: u,
             std_error: se,
-            replicate_transfer: acc.into_iter().map(|a| a * inv).collect(),
+            replicate_transfer: acc.into_iter().map(|a| (a * inv) as f32).collect(),
             hits,
             hit_offsets,
             samples: m * reps,

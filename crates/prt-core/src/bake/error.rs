@@ -141,17 +141,19 @@ pub enum ShardError {
     /// A point's transfer or standard error with a NaN or infinity.
     #[error("shard {shard}: point {point}: non-finite transfer")]
     NonFiniteTransfer { shard: Shard, point: usize },
-    /// A bounce row entry naming a point outside the bake, out of order, or with a negative or
-    /// non-finite weight.
-    #[error("shard {shard}: point {point}: bounce row entry ({target}, {weight}) is invalid")]
-    BadBounceRow {
+    /// A bounce hit on a triangle the mesh does not have.
+    #[error(
+        "shard {shard}: point {point}: bounce hit on triangle {triangle}, the mesh has {triangles}"
+    )]
+    BadBounceHit {
         shard: Shard,
         point: usize,
-        target: u32,
-        weight: f64,
+        triangle: u32,
+        triangles: usize,
     },
-    /// A point's bounce-row replicate offsets out of order or not covering its row.
-    #[error("shard {shard}: point {point}: bounce row replicate offsets are invalid")]
+    /// A point's bounce-hit replicate offsets out of order or not covering its hits, or more
+    /// hits than samples.
+    #[error("shard {shard}: point {point}: bounce hit replicate offsets are invalid")]
     BadBounceOffsets { shard: Shard, point: usize },
     /// A point's glossy matrices of the wrong size or not finite.
     #[error("shard {shard}: point {point}: glossy matrices of the wrong size or not finite")]

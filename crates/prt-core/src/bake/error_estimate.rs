@@ -26,12 +26,12 @@
 //! interpolates instead, `ρ_p Σ_q H_pq b_q`. The bias is signed, per channel and coefficient:
 //! exit radiance errors of different coefficients add coherently.
 
+use super::bounce::BounceHits;
 use super::direct::DirectSampler;
 use super::gather::interpolate_transfer;
 use super::refine::Refinement;
 use super::replicates::replicate_mean;
-use super::shard::PointDirect;
-use super::solver::HitMatrix;
+use super::solver::BounceRows;
 use super::{sampling, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
@@ -44,10 +44,10 @@ pub const ERROR_SAMPLES: usize = 256;
 const STREAM_ERROR: u32 = 4;
 
 /// Per solve point, channel and coefficient: the 1-sigma noise of the transfer (see the module
-/// docs), `[point][channel][coefficient]`. `albedo(p)` is point `p`'s albedo; the bounce rows
-/// of `results` (by replicate, `hit_offsets`) count when `bounced`.
+/// docs), `[point][channel][coefficient]`. `albedo(p)` is point `p`'s albedo; the bounce hits of
+/// `h` (by replicate, `hit_offsets`) count when `bounced`.
 pub(crate) fn noise(
-    results: &[PointDirect],
+    h: &BounceHits,
     albedo: &(dyn Fn(usize) -> [f64; 3] + Sync),
     bounced: bool,
     transfer: &[f64],
@@ -55,40 +55,37 @@ pub(crate) fn noise(
     nc: usize,
     reps: usize,
 ) -> Vec<f64> {
-    let per: Vec<Vec<f64>> = (0..results.len())
-        .into_par_iter()
-        .map(|p| {
-            let d = &results[p];
-            let mut out = vec![0.0; channels * nc];
+    let len = channels * nc;
+    let mut out = vec![0.0; h.results.len() * len];
+    out.par_chunks_mut(len.max(1))
+        .enumerate()
+        .for_each(|(p, out)| {
+            let d = &h.results[p];
             if d.replicate_transfer.len() != reps * nc {
-                return out;
+                return;
             }
             let a = albedo(p);
-            let mut x = vec![0.0; reps * nc];
-            for c in 0..channels {
-                for r in 0..reps {
-                    let xr = &mut x[r * nc..(r + 1) * nc];
-                    xr.copy_from_slice(&d.replicate_transfer[r * nc..(r + 1) * nc]);
-                    if bounced && d.hit_offsets.len() == reps + 1 {
-                        let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
-                        for &(q, wq) in &d.hits[s..e] {
-                            let o = (q as usize * channels + c) * nc;
-                            for (xi, ti) in xr.iter_mut().zip(&transfer[o..o + nc]) {
-                                *xi += reps as f64 * wq * ti;
-                            }
-                        }
-                    }
-                    for xi in xr.iter_mut() {
-                        *xi *= a[c];
+            // X_r = ρ (D_r + R H_r T), all channels at once (`transfer` rows are `len` long).
+            let mut x = vec![0.0; reps * len];
+            let mut gathered = vec![0.0; len];
+            for r in 0..reps {
+                let xr = &mut x[r * len..(r + 1) * len];
+                let dr = &d.replicate_transfer[r * nc..(r + 1) * nc];
+                if bounced && d.hit_offsets.len() == reps + 1 {
+                    let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
+                    h.gather_hits(p, &d.hits[s..e], transfer, len, &mut gathered);
+                }
+                for c in 0..channels {
+                    for i in 0..nc {
+                        let g = reps as f64 * gathered[c * nc + i];
+                        xr[c * nc + i] = a[c] * (dr[i] as f64 + g);
                     }
                 }
-                let (_, se) = replicate_mean(&x, reps, nc, 1);
-                out[c * nc..(c + 1) * nc].copy_from_slice(&se);
             }
-            out
-        })
-        .collect();
-    per.concat()
+            let (_, se) = replicate_mean(&x, reps, len, 1);
+            out.copy_from_slice(&se);
+        });
+    out
 }
 
 /// What the discretisation estimate measured.
@@ -101,13 +98,13 @@ pub(crate) struct DiscretisationStats {
 impl Bake<'_> {
     /// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
     /// docs), from the error probes and pilot hits of `refinement` on its gather mesh, given the
-    /// solved `transfer` and the hit matrix `h`.
+    /// solved `transfer` and the bounce operator `h`.
     pub(super) fn discretisation(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
         refinement: &Refinement,
-        h: &HitMatrix,
+        h: &BounceHits,
         transfer: &[f64],
         channels: usize,
     ) -> (Vec<f64>, DiscretisationStats) {
@@ -246,10 +243,10 @@ impl Bake<'_> {
                 &refinement.pilot_hits[..0]
             }
         };
-        let out: Vec<Vec<f64>> = (0..np)
-            .into_par_iter()
-            .map(|p| {
-                let mut o = vec![0.0; len];
+        let mut out = vec![0.0; np * len];
+        out.par_chunks_mut(len.max(1))
+            .enumerate()
+            .for_each(|(p, o)| {
                 let hits = pilot(p);
                 if p < real && !hits.is_empty() {
                     let scale = h.row_sum(p) / hits.len() as f64;
@@ -262,13 +259,7 @@ impl Bake<'_> {
                         }
                     }
                 } else {
-                    let (cols, w) = h.row(p);
-                    for (&q, &wq) in cols.iter().zip(w) {
-                        let bq = &bias_at[q as usize * len..(q as usize + 1) * len];
-                        for (oj, bj) in o.iter_mut().zip(bq) {
-                            *oj += wq * bj;
-                        }
-                    }
+                    h.gather(p, &bias_at, len, o);
                 }
                 let a = if p < real {
                     self.points.albedo[p]
@@ -280,10 +271,8 @@ impl Bake<'_> {
                         *oj *= a[c];
                     }
                 }
-                o
-            })
-            .collect();
-        (out.concat(), stats)
+            });
+        (out, stats)
     }
 }
 

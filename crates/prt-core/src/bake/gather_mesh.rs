@@ -112,10 +112,23 @@ impl GatherMesh {
         v: f32,
     ) -> ([u32; 3], [f64; 3]) {
         let b = bary(u, v);
-        let root = self.root.get(tri as usize).copied().unwrap_or(NONE);
+        let root = self.root_of(tri);
         if root == NONE {
             return (corner_points[tri as usize], b);
         }
+        self.descend(root, b)
+    }
+
+    /// The quadtree root of triangle `tri`, [`NONE`] if it is not refined.
+    #[inline]
+    pub fn root_of(&self, tri: u32) -> u32 {
+        self.root.get(tri as usize).copied().unwrap_or(NONE)
+    }
+
+    /// The leaf of the quadtree under node `root` holding barycentrics `b`: its corners and
+    /// the weights of `b` on them.
+    #[inline]
+    pub fn descend(&self, root: u32, b: [f64; 3]) -> ([u32; 3], [f64; 3]) {
         let (mut node, mut b) = (self.nodes[root as usize], b);
         while node.children != NONE {
             let (k, c) = child_of(b);

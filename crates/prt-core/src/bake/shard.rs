@@ -23,6 +23,7 @@
 //! the shards' wall times, `total` is the shards' totals plus the finish.
 
 use super::error::{BakeError, ShardError};
+use super::gather::PackedHit;
 use serde::{Deserialize, Serialize};
 
 /// Shard `index` of `count`: the points `p % count == index`.
@@ -75,13 +76,14 @@ pub struct PointDirect {
     /// Standard error of every coefficient of `transfer` over the replicates (empty when
     /// computed exactly).
     pub std_error: Vec<f64>,
-    /// Per-replicate means of `transfer` (`R` blocks of `bands²`; empty when computed exactly):
-    /// with the replicate bounce rows they give the noise of the interreflected transfer.
-    pub replicate_transfer: Vec<f64>,
-    /// Bounce row: `(point, weight)` of every replicate in turn, each replicate's part sorted by
-    /// point; all weights sum to the occluded fraction of the samples (empty unless the bake
-    /// interreflects).
-    pub hits: Vec<(u32, f64)>,
+    /// Per-replicate means of `transfer` (`R` blocks of `bands²`, f32: they only feed the noise
+    /// estimate; empty when computed exactly): with the replicates' bounce hits they give the
+    /// noise of the interreflected transfer.
+    pub replicate_transfer: Vec<f32>,
+    /// Bounce hits (the point's row of the bounce operator, [`super::bounce`]): every
+    /// replicate's occluded samples in turn, in sample order; each carries `1/samples` of the
+    /// row (empty unless the bake interreflects).
+    pub hits: Vec<PackedHit>,
     /// Where each replicate's part of `hits` starts, then `hits.len()` (empty without hits).
     pub hit_offsets: Vec<u32>,
     /// Diffuse samples taken (0 when not traced).
@@ -126,6 +128,8 @@ pub struct ShardResult {
     pub direct_seconds: f64,
     pub glossy_seconds: f64,
     pub total_seconds: f64,
+    /// Peak resident bytes of the shard's process during its direct pass (0: not measured).
+    pub direct_memory: u64,
 }
 
 impl ShardResult {
@@ -137,6 +141,7 @@ impl ShardResult {
         points: usize,
         coefficients: usize,
         glossy_len: usize,
+        triangles: usize,
     ) -> Result<(), BakeError> {
         let shard = self.shard;
         if shard.count == 0 || shard.index >= shard.count {
@@ -185,7 +190,7 @@ impl ShardResult {
                 return Err(ShardError::NonFiniteTransfer { shard, point }.into());
             }
             if d.replicate_transfer.len() % coefficients.max(1) != 0
-                || !finite(&d.replicate_transfer)
+                || !d.replicate_transfer.iter().all(|x| x.is_finite())
             {
                 return Err(ShardError::TransferLength { shard, point }.into());
             }
@@ -200,23 +205,17 @@ impl ShardResult {
             if bad_offsets {
                 return Err(ShardError::BadBounceOffsets { shard, point }.into());
             }
-            for seg in offsets.windows(2) {
-                let mut last = None;
-                for &(target, weight) in &d.hits[seg[0] as usize..seg[1] as usize] {
-                    if target as usize >= points
-                        || last.is_some_and(|l| l >= target)
-                        || !(weight.is_finite() && weight >= 0.0)
-                    {
-                        return Err(ShardError::BadBounceRow {
-                            shard,
-                            point,
-                            target,
-                            weight,
-                        }
-                        .into());
-                    }
-                    last = Some(target);
+            if d.hits.len() > d.samples {
+                return Err(ShardError::BadBounceOffsets { shard, point }.into());
+            }
+            if let Some(h) = d.hits.iter().find(|h| h.tri as usize >= triangles) {
+                return Err(ShardError::BadBounceHit {
+                    shard,
+                    point,
+                    triangle: h.tri,
+                    triangles,
                 }
+                .into());
             }
         }
         for (point, g) in shard.points(points).zip(&self.glossy) {

@@ -1,8 +1,9 @@
 //! The interreflection solve `(I - K) T = T_direct`.
 //!
-//! `K = diag(ρ_c) H`, where `H` is the sparse *hit matrix* recorded during the shadowed pass:
-//! row `p` holds, for every occluded sample of point `p`, the barycentric weights of the points of
-//! the hit triangle divided by `p`'s sample count. Row sums of `H` are the occluded fractions, so
+//! `K = diag(ρ_c) H`, where `H` is the sparse *bounce operator* recorded during the shadowed
+//! pass: row `p` holds, for every occluded sample of point `p`, the barycentric weights of the
+//! points of the hit triangle divided by `p`'s sample count (kept as the raw hits and
+//! interpolated on the fly: [`BounceRows`], `bounce.rs`). Row sums of `H` are the occluded fractions, so
 //! `‖K‖_∞ = q <= max ρ`: the transport is non-expansive and for `q < 1` the Neumann series (plain
 //! bounce iteration) converges like `q^k`.
 //!
@@ -13,8 +14,18 @@
 //! rigorous in the `∞`-norm: `‖T - T*‖_∞ <= β ‖r‖_∞` with the true residual
 //! `r = T_direct - (I - K) T` and `β >= ‖(I - K)⁻¹‖_∞`. Since `K >= 0`, `‖K^j‖_∞ = max(K^j 1)`
 //! is computable, and `‖(I - K)⁻¹‖ <= (Σ_{j<m} ‖K^j‖) / (1 - ‖K^m‖)` for any `m` with
-//! `‖K^m‖ < 1`; we take the best `m <= 32`. This stays finite where single rows sum to 1 (a
-//! point that sees only geometry) as long as light escapes within a few bounces.
+//! `‖K^m‖ < 1`; we take the best `m <= 32`, stopping once no later `m` can improve it by more
+//! than 2x (`K 1` is the row sums; each further power costs a sparse product). This stays
+//! finite where single rows sum to 1 (a point that sees only geometry) as long as light escapes
+//! within a few bounces.
+//!
+//! # Memory and speed at scale
+//! GMRES stops on the true residual's max-norm (`‖r‖_∞ <= tol/β`, checked in f64 at every
+//! restart) rather than on the 2-norm bound `‖r‖_∞ <= ‖r‖_2`, which would ask up to `√N` times
+//! more of a million-point system. Its Krylov basis is stored in f32 and its restart length
+//! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
+//! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
+//! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -25,6 +36,20 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// The bounce operator `H`, row by row: what the solver needs of it. The bake's is
+/// [`super::bounce::BounceHits`] (interpolated at the stored hits on the fly); [`HitMatrix`] is
+/// the plain sparse form (tests, small systems).
+pub trait BounceRows: Sync {
+    /// Number of rows (points).
+    fn rows(&self) -> usize;
+    /// Row sum (the occluded fraction of the point's samples).
+    fn row_sum(&self, p: usize) -> f64;
+    /// `out = Σ_q H_pq x_q` for `ncols` interleaved columns (`x[q * ncols + c]`, f64, or f32
+    /// for the solver's Krylov vectors: half the bytes read), `out` of length `ncols`, summed
+    /// in f64 in a fixed order (determinism).
+    fn gather<T: Copy + Into<f64>>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]);
+}
 
 /// The hit matrix `H` in compressed sparse row form.
 #[derive(Debug, Clone, Default)]
@@ -74,36 +99,55 @@ impl HitMatrix {
             .iter()
             .sum()
     }
+}
 
-    /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
-    /// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`.
-    fn apply(&self, scale: &[f64], x: &[f64], ncols: usize, identity: bool, out: &mut [f64]) {
-        out.par_chunks_mut(ncols).enumerate().for_each(|(p, o)| {
-            o.fill(0.0);
-            let s = scale[p];
-            if s != 0.0 {
-                for k in self.offsets[p]..self.offsets[p + 1] {
-                    let j = self.cols[k] as usize;
-                    let w = self.weights[k];
-                    for (oc, xc) in o.iter_mut().zip(&x[j * ncols..(j + 1) * ncols]) {
-                        *oc += w * xc;
-                    }
-                }
-                for oc in o.iter_mut() {
-                    *oc *= -s;
-                }
-            }
-            if identity {
-                for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
-                    *oc += xc;
-                }
-            } else {
-                for oc in o.iter_mut() {
-                    *oc = -*oc;
-                }
-            }
-        });
+impl BounceRows for HitMatrix {
+    fn rows(&self) -> usize {
+        HitMatrix::rows(self)
     }
+
+    fn row_sum(&self, p: usize) -> f64 {
+        HitMatrix::row_sum(self, p)
+    }
+
+    fn gather<T: Copy + Into<f64>>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+        out.fill(0.0);
+        for k in self.offsets[p]..self.offsets[p + 1] {
+            let j = self.cols[k] as usize;
+            let w = self.weights[k];
+            for (oc, xc) in out.iter_mut().zip(&x[j * ncols..(j + 1) * ncols]) {
+                *oc += w * (*xc).into();
+            }
+        }
+    }
+}
+
+/// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
+/// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`.
+fn apply<H: BounceRows + ?Sized, T: Copy + Into<f64> + Sync>(
+    h: &H,
+    scale: &[f64],
+    x: &[T],
+    ncols: usize,
+    identity: bool,
+    out: &mut [f64],
+) {
+    out.par_chunks_mut(ncols).enumerate().for_each(|(p, o)| {
+        let s = scale[p];
+        if s != 0.0 {
+            h.gather(p, x, ncols, o);
+            for oc in o.iter_mut() {
+                *oc *= if identity { -s } else { s };
+            }
+        } else {
+            o.fill(0.0);
+        }
+        if identity {
+            for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
+                *oc += (*xc).into();
+            }
+        }
+    });
 }
 
 /// Solver choice.
@@ -124,8 +168,16 @@ pub struct SolveSettings {
     pub tolerance: f64,
     /// Iteration cap (matrix-vector products, i.e. bounces for Jacobi).
     pub max_iterations: usize,
-    /// GMRES restart length.
+    /// GMRES restart length (at most: see `krylov_memory`).
     pub restart: usize,
+    /// Bytes the GMRES basis may take: the restart length shrinks to fit (at least 2), so a
+    /// million-point solve stays in bounded memory.
+    #[serde(default = "default_krylov_memory")]
+    pub krylov_memory: usize,
+}
+
+fn default_krylov_memory() -> usize {
+    1 << 30
 }
 
 impl Default for SolveSettings {
@@ -135,6 +187,7 @@ impl Default for SolveSettings {
             tolerance: 1e-6,
             max_iterations: 5000,
             restart: 30,
+            krylov_memory: default_krylov_memory(),
         }
     }
 }
@@ -186,8 +239,8 @@ impl SolveStats {
 
 /// Solves `(I - diag(scale) H) x = b` for `ncols` interleaved right-hand sides (`b[p * ncols + c]`).
 /// With `fixed_bounces = Some(n)` computes exactly `n` bounces (`Σ_{k<=n} K^k b`) by Jacobi.
-pub fn solve(
-    h: &HitMatrix,
+pub fn solve<H: BounceRows + ?Sized>(
+    h: &H,
     scale: &[f64],
     b: &[f64],
     ncols: usize,
@@ -200,22 +253,24 @@ pub fn solve(
     let bmax = b.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
     let tol = settings.tolerance * bmax;
     let inverse_bound = inverse_norm_bound(h, scale, 32);
-    let (x, iterations, converged, tail) = match (fixed_bounces, settings.method) {
+    let (x, iterations, converged, tail, residual) = match (fixed_bounces, settings.method) {
         (Some(n), _) => jacobi(h, scale, b, ncols, 0.0, n),
         (None, Method::Jacobi) => jacobi(h, scale, b, ncols, tol, settings.max_iterations),
         (None, Method::Gmres) => {
-            // ‖r‖_∞ <= ‖r‖_2 per column, so ‖r‖_2 <= tol/β bounds the error by tol.
-            let tol2 = inverse_bound.map_or(tol * 1e-6, |beta| tol / beta);
-            let (x, it, conv) = gmres(h, scale, b, ncols, tol2, settings);
-            (x, it, conv, None)
+            // ‖r‖_∞ <= tol/β bounds the error by tol (β: see the module docs).
+            let tol_inf = inverse_bound.map_or(tol * 1e-6, |beta| tol / beta);
+            let (x, it, conv, res) = gmres(h, scale, b, ncols, tol_inf, settings);
+            (x, it, conv, None, Some(res))
         }
     };
-    let mut r = vec![0.0; b.len()];
-    h.apply(scale, &x, ncols, true, &mut r);
-    let residual = r
-        .iter()
-        .zip(b)
-        .fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()));
+    // The true residual `‖T_direct - (I - K) T‖_∞` (GMRES computes it as its stopping test).
+    let residual = residual.unwrap_or_else(|| {
+        let mut r = vec![0.0; b.len()];
+        apply(h, scale, &x, ncols, true, &mut r);
+        r.iter()
+            .zip(b)
+            .fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()))
+    });
     let bound = inverse_bound.map(|beta| beta * residual);
     // The rigorous bound where it exists; the tail estimate otherwise (Jacobi only).
     let error_bound = bound.or(tail);
@@ -238,16 +293,23 @@ pub fn solve(
 }
 
 /// `min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`, where
-/// `‖K^j‖_∞ = max(K^j 1)` because `K >= 0`.
-fn inverse_norm_bound(h: &HitMatrix, scale: &[f64], max_power: usize) -> Option<f64> {
+/// `‖K^j‖_∞ = max(K^j 1)` because `K >= 0` (within 2x of that minimum: see the early stop).
+fn inverse_norm_bound<H: BounceRows + ?Sized>(
+    h: &H,
+    scale: &[f64],
+    max_power: usize,
+) -> Option<f64> {
     let np = h.rows();
-    let mut u = vec![1.0; np];
+    // K 1 is the scaled row sums: the first power needs no product.
+    let mut u: Vec<f64> = (0..np).map(|p| scale[p] * h.row_sum(p)).collect();
     let mut next = vec![0.0; np];
     let mut partial = 1.0; // Σ_{j<m} ‖K^j‖, starting with ‖K^0‖ = 1
     let mut best: Option<f64> = None;
-    for _ in 0..max_power {
-        h.apply(scale, &u, 1, false, &mut next);
-        std::mem::swap(&mut u, &mut next);
+    for m in 1..=max_power {
+        if m > 1 {
+            apply(h, scale, &u, 1, false, &mut next);
+            std::mem::swap(&mut u, &mut next);
+        }
         let norm = u.iter().fold(0.0f64, |a, &v| a.max(v));
         if norm < 1.0 {
             let b = partial / (1.0 - norm);
@@ -257,19 +319,26 @@ fn inverse_norm_bound(h: &HitMatrix, scale: &[f64], max_power: usize) -> Option<
             break;
         }
         partial += norm;
+        // Every later m gives at least Σ_{j<=m} ‖K^j‖ = `partial`: stop once the best bound is
+        // within 2x of that (each power is a full sparse product, as costly as a solver
+        // iteration on a big mesh; a 2x looser β costs the solve about one more iteration).
+        if best.is_some_and(|b| b <= 2.0 * partial) {
+            break;
+        }
     }
     best
 }
 
-/// Plain bounces. Returns `(x, bounces, converged, tail estimate)`.
-fn jacobi(
-    h: &HitMatrix,
+/// Plain bounces. Returns `(x, bounces, converged, tail estimate, None)` (no residual: the
+/// caller computes it).
+fn jacobi<H: BounceRows + ?Sized>(
+    h: &H,
     scale: &[f64],
     b: &[f64],
     ncols: usize,
     tol: f64,
     max_bounces: usize,
-) -> (Vec<f64>, usize, bool, Option<f64>) {
+) -> (Vec<f64>, usize, bool, Option<f64>, Option<f64>) {
     let mut x = b.to_vec();
     let mut u = b.to_vec();
     let mut next = vec![0.0; b.len()];
@@ -277,7 +346,7 @@ fn jacobi(
     let mut tail = None;
     let mut k = 0;
     while k < max_bounces {
-        h.apply(scale, &u, ncols, false, &mut next);
+        apply(h, scale, &u, ncols, false, &mut next);
         std::mem::swap(&mut u, &mut next);
         k += 1;
         let norm = u.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
@@ -285,97 +354,135 @@ fn jacobi(
             *xi += ui;
         }
         if norm == 0.0 {
-            return (x, k, true, Some(0.0));
+            return (x, k, true, Some(0.0), None);
         }
         if let Some(pn) = prev_norm {
             let qh = (norm / pn).min(1.0);
             tail = (qh < 1.0).then(|| qh / (1.0 - qh) * norm);
             if tail.is_some_and(|t| t <= tol) {
-                return (x, k, true, tail);
+                return (x, k, true, tail, None);
             }
         }
         prev_norm = Some(norm);
     }
-    (x, k, false, tail)
+    (x, k, false, tail, None)
+}
+
+/// The GMRES restart length for `len`-entry vectors: the settings' `restart`, shortened so that
+/// the Krylov basis (`restart + 1` vectors of f32) fits in `krylov_memory` bytes, at least 2.
+pub fn restart_length(s: &SolveSettings, len: usize) -> usize {
+    let fit = s.krylov_memory / (len * 4).max(1);
+    s.restart.max(1).min(fit.saturating_sub(1)).max(2)
+}
+
+/// The least residual reduction one GMRES cycle aims at (its f32 basis resolves ~1e-7).
+const CYCLE_REDUCTION: f64 = 1e-5;
+
+/// Per-column norms of `v` (`nc` interleaved columns): 2-norm and max-norm.
+fn column_norms(v: &[f64], nc: usize) -> (Vec<f64>, Vec<f64>) {
+    let (mut two, mut inf) = (vec![0.0; nc], vec![0.0f64; nc]);
+    for row in v.chunks_exact(nc) {
+        for k in 0..nc {
+            two[k] += row[k] * row[k];
+            inf[k] = inf[k].max(row[k].abs());
+        }
+    }
+    (two.into_iter().map(f64::sqrt).collect(), inf)
 }
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
-/// Stops when every column's 2-norm residual is below `tol2` (which bounds its `∞`-norm).
-fn gmres(
-    h: &HitMatrix,
+/// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
+/// most `tol_inf`. Within a cycle the Arnoldi residual is a 2-norm; the cycle stops at the
+/// 2-norm that, at the ratio `‖r‖_2 / ‖r‖_∞` of its starting residual, means half of `tol_inf`
+/// (the bound `‖r‖_∞ <= ‖r‖_2` would ask up to `√N` times more). The basis is stored in f32
+/// (half the memory; its rounding, `~6e-8` of the cycle's residual, is corrected by the f64
+/// true residual of the next cycle: iterative refinement).
+fn gmres<H: BounceRows + ?Sized>(
+    h: &H,
     scale: &[f64],
     b: &[f64],
     nc: usize,
-    tol2: f64,
+    tol_inf: f64,
     s: &SolveSettings,
-) -> (Vec<f64>, usize, bool) {
-    let np = h.rows();
-    let m = s.restart.max(1);
+) -> (Vec<f64>, usize, bool, f64) {
+    let m = restart_length(s, b.len());
     let mut x = vec![0.0; b.len()];
     let mut iterations = 0;
     // Sequential, fixed-order column reductions keep the result independent of threads.
-    let dots = |a: &[f64], c: &[f64]| -> Vec<f64> {
+    let dots = |a: &[f64], c: &[f32]| -> Vec<f64> {
         let mut d = vec![0.0; nc];
-        for p in 0..np {
+        for (ra, rc) in a.chunks_exact(nc).zip(c.chunks_exact(nc)) {
             for k in 0..nc {
-                d[k] += a[p * nc + k] * c[p * nc + k];
+                d[k] += ra[k] * rc[k] as f64;
             }
         }
         d
     };
     let mut ax = vec![0.0; b.len()];
+    let mut w = vec![0.0; b.len()];
     loop {
-        h.apply(scale, &x, nc, true, &mut ax);
-        let r: Vec<f64> = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();
-        let beta: Vec<f64> = dots(&r, &r).into_iter().map(f64::sqrt).collect();
-        if beta.iter().all(|&bt| bt <= tol2) {
-            return (x, iterations, true);
+        apply(h, scale, &x, nc, true, &mut ax);
+        for (ri, bi) in ax.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        let r = &ax; // the true residual b - (I - K) x
+        let (beta, rinf) = column_norms(r, nc);
+        let res = rinf.iter().fold(0.0f64, |a, &e| a.max(e));
+        if res <= tol_inf {
+            return (x, iterations, true, res);
         }
         if iterations >= s.max_iterations {
-            return (x, iterations, false);
+            return (x, iterations, false, res);
         }
-        let scale_cols = |v: &mut [f64], f: &[f64]| {
-            for p in 0..np {
-                for k in 0..nc {
-                    v[p * nc + k] *= f[k];
+        // The cycle's target, and its floor: an f32 basis resolves a residual reduction of
+        // about 1e-7 within one cycle, so a cycle ends at 1e-6 and the next restarts from the
+        // f64 residual.
+        let tol2: Vec<f64> = (0..nc)
+            .map(|k| {
+                if rinf[k] > 0.0 {
+                    (0.5 * tol_inf * beta[k] / rinf[k]).max(CYCLE_REDUCTION * beta[k])
+                } else {
+                    0.0
                 }
-            }
-        };
+            })
+            .collect();
         let inv: Vec<f64> = beta
             .iter()
             .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
             .collect();
-        let mut v0 = r;
-        scale_cols(&mut v0, &inv);
-        let mut basis = vec![v0];
+        let to_f32 = |src: &[f64], f: &[f64]| -> Vec<f32> {
+            src.chunks_exact(nc)
+                .flat_map(|row| (0..nc).map(move |k| (row[k] * f[k]) as f32))
+                .collect()
+        };
+        let mut basis: Vec<Vec<f32>> = Vec::with_capacity(m + 1);
+        basis.push(to_f32(r, &inv));
         // Hessenberg columns per RHS: hess[j][k] holds rows 0..=j+1 of column j for RHS k.
         let mut hess: Vec<Vec<Vec<f64>>> = Vec::with_capacity(m);
         let mut rot: Vec<Vec<(f64, f64)>> = Vec::with_capacity(m);
         let mut g: Vec<Vec<f64>> = beta.iter().map(|&bt| vec![bt]).collect();
         let mut steps = 0;
         for j in 0..m {
-            let mut w = vec![0.0; b.len()];
-            h.apply(scale, &basis[j], nc, true, &mut w);
+            apply(h, scale, &basis[j], nc, true, &mut w);
             iterations += 1;
             let mut col = vec![vec![0.0; j + 2]; nc];
             // Modified Gram-Schmidt.
             for (i, vi) in basis.iter().enumerate() {
                 let hij = dots(&w, vi);
-                for p in 0..np {
+                for (rw, rv) in w.chunks_exact_mut(nc).zip(vi.chunks_exact(nc)) {
                     for k in 0..nc {
-                        w[p * nc + k] -= hij[k] * vi[p * nc + k];
+                        rw[k] -= hij[k] * rv[k] as f64;
                     }
                 }
                 for k in 0..nc {
                     col[k][i] = hij[k];
                 }
             }
-            let hn: Vec<f64> = dots(&w, &w).into_iter().map(f64::sqrt).collect();
+            let (hn, _) = column_norms(&w, nc);
             let inv: Vec<f64> = hn
                 .iter()
                 .map(|&x| if x > 1e-300 { 1.0 / x } else { 0.0 })
                 .collect();
-            scale_cols(&mut w, &inv);
             let mut rj = Vec::with_capacity(nc);
             for k in 0..nc {
                 col[k][j + 1] = hn[k];
@@ -402,12 +509,12 @@ fn gmres(
             }
             rot.push(rj);
             hess.push(col);
-            basis.push(w);
             steps = j + 1;
-            let done = (0..nc).all(|k| g[k][j + 1].abs() <= tol2);
-            if done || iterations >= s.max_iterations {
+            let done = (0..nc).all(|k| g[k][j + 1].abs() <= tol2[k]);
+            if done || iterations >= s.max_iterations || j + 1 == m {
                 break;
             }
+            basis.push(to_f32(&w, &inv));
         }
         // Back substitution per RHS, then x += V y.
         let mut y = vec![vec![0.0; steps]; nc];
@@ -422,9 +529,9 @@ fn gmres(
             }
         }
         for (i, vi) in basis.iter().take(steps).enumerate() {
-            for p in 0..np {
+            for (rx, rv) in x.chunks_exact_mut(nc).zip(vi.chunks_exact(nc)) {
                 for k in 0..nc {
-                    x[p * nc + k] += y[k][i] * vi[p * nc + k];
+                    rx[k] += y[k][i] * rv[k] as f64;
                 }
             }
         }
@@ -495,5 +602,97 @@ mod tests {
             }
         }
         assert_eq!(st.iterations, 2);
+    }
+
+    /// A random sparse non-negative operator (8 entries per row, row sums `q`): small enough to
+    /// solve densely by Gaussian elimination, the oracle.
+    fn random_rows(np: usize, q: f64, seed: u64) -> HitMatrix {
+        let mut state = seed;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as f64 / (1u64 << 31) as f64
+        };
+        HitMatrix::from_rows(
+            (0..np)
+                .map(|_| {
+                    let mut cols: Vec<u32> = (0..8).map(|_| (next() * np as f64) as u32).collect();
+                    cols.sort_unstable();
+                    cols.dedup();
+                    let w: Vec<f64> = cols.iter().map(|_| 0.1 + next()).collect();
+                    let sum: f64 = w.iter().sum();
+                    cols.into_iter()
+                        .zip(w.into_iter().map(|x| q * x / sum))
+                        .collect()
+                })
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn gmres_error_is_within_its_rigorous_bound_against_a_dense_solve() {
+        let (np, nc) = (300, 3);
+        let h = random_rows(np, 0.97, 7);
+        let scale = vec![1.0; np];
+        let b: Vec<f64> = (0..np * nc)
+            .map(|i| ((i * 37 % 101) as f64 / 101.0) - 0.3)
+            .collect();
+        // Dense (I - K) per column, eliminated with partial pivoting.
+        let mut a = vec![0.0; np * np];
+        for p in 0..np {
+            a[p * np + p] = 1.0;
+            let (cols, w) = h.row(p);
+            for (&c, &wc) in cols.iter().zip(w) {
+                a[p * np + c as usize] -= wc;
+            }
+        }
+        let mut exact = vec![0.0; np * nc];
+        for c in 0..nc {
+            let mut m = a.clone();
+            let mut rhs: Vec<f64> = (0..np).map(|p| b[p * nc + c]).collect();
+            for k in 0..np {
+                let piv = (k..np)
+                    .max_by(|&i, &j| m[i * np + k].abs().total_cmp(&m[j * np + k].abs()))
+                    .unwrap();
+                for j in 0..np {
+                    m.swap(k * np + j, piv * np + j);
+                }
+                rhs.swap(k, piv);
+                for i in k + 1..np {
+                    let f = m[i * np + k] / m[k * np + k];
+                    for j in k..np {
+                        m[i * np + j] -= f * m[k * np + j];
+                    }
+                    rhs[i] -= f * rhs[k];
+                }
+            }
+            for k in (0..np).rev() {
+                let mut acc = rhs[k];
+                for j in k + 1..np {
+                    acc -= m[k * np + j] * exact[j * nc + c];
+                }
+                exact[k * nc + c] = acc / m[k * np + k];
+            }
+        }
+        // A tight Krylov budget (restart 4 of f32 vectors) must still meet the tolerance.
+        let s = SolveSettings {
+            krylov_memory: 5 * np * nc * 4,
+            ..Default::default()
+        };
+        assert_eq!(restart_length(&s, np * nc), 4);
+        let (x, st) = solve(&h, &scale, &b, nc, &s, None);
+        let err = x
+            .iter()
+            .zip(&exact)
+            .fold(0.0f64, |m, (a, e)| m.max((a - e).abs()));
+        let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let bound = st.error_bound.unwrap();
+        println!("{st:?} err {err:e}");
+        assert!(st.converged, "{st:?}");
+        // The bound is rigorous (the error is below it, up to the dense oracle's own rounding)
+        // and meets the 1e-6 relative tolerance.
+        assert!(err <= bound + 1e-12, "{err:e} > {bound:e}");
+        assert!(bound <= 1e-6 * bmax, "{bound:e}");
     }
 }

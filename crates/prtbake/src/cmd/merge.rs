@@ -137,7 +137,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     );
     let mut parts = Vec::with_capacity(files.len());
     for (p, _, r) in files {
-        r.check(np, nc, job.shard_glossy_len())
+        r.check(np, nc, job.shard_glossy_len(), job.triangles())
             .map_err(|e| CliError::data(&p, e))?;
         parts.push(r);
     }
