@@ -313,6 +313,11 @@ pub struct BakeArgs {
     pub gather_max_depth: u32,
     #[arg(long, value_enum, default_value = "obvhs")]
     pub tracer: TracerArg,
+    /// Refuse (exit 4, before the bake's rays) a bake the plan expects to need more memory than
+    /// this: bytes, or with a unit (`512M`, `8G`, `8GiB`; powers of 1024). Default: the memory
+    /// the machine has available when the bake starts.
+    #[arg(long, value_name = "SIZE", value_parser = parse_memory_size)]
+    pub max_memory: Option<u64>,
     /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -365,6 +370,7 @@ impl BakeArgs {
             gather_edge_ratio,
             gather_max_depth,
             tracer,
+            max_memory: _,
             report: _,
             shard: _,
         } = self;
@@ -408,9 +414,53 @@ impl BakeArgs {
     }
 }
 
+/// `--max-memory`: bytes, or a number with K, M, G or T (optionally followed by `B` or `iB`),
+/// all powers of 1024.
+pub fn parse_memory_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let cut = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(cut);
+    let x: f64 = num
+        .parse()
+        .map_err(|_| format!("`{s}` is not a size (e.g. 8G, 512M, 1073741824)"))?;
+    let k = match unit
+        .trim()
+        .to_ascii_uppercase()
+        .trim_end_matches("IB")
+        .trim_end_matches('B')
+    {
+        "" => 1u64,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        "T" => 1 << 40,
+        _ => return Err(format!("`{s}`: unknown unit (K, M, G or T)")),
+    };
+    let bytes = x * k as f64;
+    if !(bytes.is_finite() && bytes >= 1.0) || bytes > u64::MAX as f64 {
+        return Err(format!("`{s}` is not a positive size"));
+    }
+    Ok(bytes as u64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn memory_sizes_parse_in_powers_of_1024() {
+        assert_eq!(parse_memory_size("1073741824"), Ok(1 << 30));
+        assert_eq!(parse_memory_size("8G"), Ok(8 << 30));
+        assert_eq!(parse_memory_size("8GiB"), Ok(8 << 30));
+        assert_eq!(parse_memory_size("8gb"), Ok(8 << 30));
+        assert_eq!(parse_memory_size("512M"), Ok(512 << 20));
+        assert_eq!(parse_memory_size("1.5K"), Ok(1536));
+        for bad in ["", "G", "8X", "-1G", "0", "nan"] {
+            assert!(parse_memory_size(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn value_parsers_accept_the_documented_syntax_and_print_it_back() {

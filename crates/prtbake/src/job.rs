@@ -231,3 +231,69 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
 pub fn progress_log() -> log::Progress {
     log::Progress::new("points")
 }
+
+/// The memory a bake is expected to need in this process (the plan's estimate, plus writing the
+/// output), logged as the plan's `memory` line; refuses (exit 4, before the bake's rays: only
+/// the refinement pilot has run) one that exceeds `--max-memory`, by default the memory the
+/// machine has available now. A shard holds its share of the per-point results and hits.
+pub fn check_memory(
+    a: &BakeArgs,
+    prep: &Prepared,
+    job: &Bake,
+    shard: Option<prt_core::bake::Shard>,
+) -> Result<prt_core::bake::MemoryEstimate, CliError> {
+    let mut e = job.memory_estimate(prep.tracer.as_ref());
+    let plan = job.plan();
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    // Writing: f32 copies of the transfer and matrices, and their encoding (usdc: 4 bytes per
+    // float; text: ~12), while the bake's output arrays are alive.
+    let nc = plan.coefficients as u64;
+    let glossy = if plan.glossy {
+        plan.channels as u64 * nc * nc
+    } else {
+        0
+    };
+    let floats = plan.points as u64 * (plan.channels as u64 * nc + glossy);
+    let text = !matches!(
+        prt_io::lowercase_extension(&a.output).as_str(),
+        "usdc" | "usd"
+    );
+    let write = e.scene + floats * (4 + if text { 12 } else { 4 }) + floats * 8 * 2;
+    let (peak, what) = match shard {
+        Some(s) => {
+            let share = |b: u64| e.scene + (b.saturating_sub(e.scene)) / s.count as u64;
+            (share(e.direct), "this shard")
+        }
+        None => (e.peak.max(write), "the bake"),
+    };
+    e.peak = peak;
+    let (limit, source) = match a.max_memory {
+        Some(m) => (m, "--max-memory"),
+        None => (prt_core::bake::memory::available(), "available memory"),
+    };
+    log::event(
+        "memory",
+        &format!(
+            "memory: {what} expects a peak of {:.2} GiB (bounce hits {:.2} GiB, solve {:.2}, error estimate {:.2}, glossy {:.2}, writing {:.2}); limit {:.2} GiB ({source})",
+            gib(peak),
+            gib(e.hits),
+            gib(e.solve),
+            gib(e.error),
+            gib(e.glossy),
+            gib(write),
+            gib(limit),
+        ),
+        serde_json::json!({ "memory": e, "writing": write, "limit": limit, "limit_source": source }),
+    );
+    if limit > 0 && peak > limit {
+        return Err(CliError::data(
+            &prep.asset_path,
+            format!(
+                "the bake needs about {:.2} GiB, more than the {:.2} GiB of {source}: lower --samples, bake it in shards (--shard I/N holds a share of the per-point data), or raise --max-memory",
+                gib(peak),
+                gib(limit)
+            ),
+        ));
+    }
+    Ok(e)
+}

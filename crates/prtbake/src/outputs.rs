@@ -56,8 +56,8 @@ struct BakeFile<'a> {
     /// Relative irradiance error of truncating the probe to `bands`.
     band_truncation: f64,
     plan: &'a bake::BakePlan,
-    /// The bake report without its wall-clock `timings` (those go to `--report`), so that the
-    /// same inputs and seed give a byte-identical file.
+    /// The bake report without its wall-clock `timings` and measured peak `memory` (those go
+    /// to `--report`), so that the same inputs and seed give a byte-identical file.
     report: serde_json::Value,
 }
 
@@ -173,6 +173,7 @@ pub fn write_outputs(
                 serde_json::to_value(&out.report).map_err(|e| CliError::Internal(e.to_string()))?;
             if let Some(m) = r.as_object_mut() {
                 m.remove("timings");
+                m.remove("memory");
             }
             r
         },

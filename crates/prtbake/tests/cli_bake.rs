@@ -439,3 +439,50 @@ fn converge_against_an_external_reference() {
     // An unknown kind is a usage error.
     assert_eq!(run("glossy=x.json").status.code(), Some(2));
 }
+
+#[test]
+fn max_memory_refuses_before_the_bake_and_the_plan_states_the_estimate() {
+    let d = tempfile::tempdir().unwrap();
+    let (mesh, probe) = (open_box_obj(d.path(), 4, ""), white_probe(d.path()));
+    let run = |limit: &str| {
+        PRTBAKE
+            .cmd()
+            .arg("bake")
+            .arg(&mesh)
+            .arg("--probe")
+            .arg(&probe)
+            .args(["--transfer", "interreflected", "--samples", "64", "--json"])
+            .args(["--max-memory", limit])
+            .arg("-o")
+            .arg(d.path().join("box.json"))
+            .output()
+            .unwrap()
+    };
+    // 1 KiB cannot hold even the scene: exit 4 (invalid input), naming the asset and the fix,
+    // and no output.
+    let r = run("1K");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(4), "{err}");
+    assert!(
+        err.contains("open_box.obj") && err.contains("--max-memory"),
+        "{err}"
+    );
+    assert!(!d.path().join("box.json").exists());
+    // With room: the bake runs and its `memory` event gives the estimate and the limit.
+    let r = run("4G");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    let event: serde_json::Value = err
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "memory")
+        .expect("a memory event");
+    let peak = event["memory"]["peak"].as_u64().unwrap();
+    assert_eq!(event["limit"].as_u64(), Some(4 << 30));
+    // The box: 150 points, 200 triangles, 64 samples: the model's scene + per-point figures,
+    // well under a megabyte of bake data (the estimate is a model, not a measurement; this
+    // checks it is of the right order, not exact).
+    assert!(peak > 50_000 && peak < 20_000_000, "{peak}");
+    // Bad sizes are usage errors.
+    assert_eq!(run("8X").status.code(), Some(2));
+}

@@ -9,9 +9,11 @@
 //! per block of at most [`SOLVE_BLOCK`] coefficients, which bounds the memory, in a fixed order,
 //! so the result does not depend on the thread count.
 
+use super::bounce::{BounceHits, MortonHits};
 use super::error_estimate;
 use super::gather_mesh::GatherMesh;
 use super::glossy::GlossyLight;
+use super::memory::{self, PhaseMemory};
 use super::plan::{BakeReport, BouncePlan, ErrorParts, ErrorStats, Timings, TracerSummary};
 use super::progress::{tick, Progress};
 use super::refine::RefineSummary;
@@ -62,6 +64,18 @@ impl Bake<'_> {
         shards: Vec<ShardResult>,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<BakeOutput, BakeError> {
+        self.finish_parts(tracer, shards, progress, self.shard_glossy_len())
+    }
+
+    /// [`Bake::finish`] of shards that carry `glossy_len` glossy entries per point (0: the
+    /// glossy matrices are traced here, as [`Bake::run`] does to write them in place).
+    pub(super) fn finish_parts(
+        &self,
+        tracer: &dyn Tracer,
+        shards: Vec<ShardResult>,
+        progress: &(dyn Fn(Progress) + Sync),
+        glossy_len: usize,
+    ) -> Result<BakeOutput, BakeError> {
         let refinement = self.refinement(tracer); // timed apart (`Timings::refine`)
         let t_start = Instant::now();
         let nb = self.settings.bands;
@@ -72,8 +86,9 @@ impl Bake<'_> {
         let ev = Evaluator64::new(nb)?;
         let channels = self.plan.channels;
         for part in &shards {
-            part.check(np, nc, self.shard_glossy_len())?;
+            part.check(np, nc, glossy_len, self.mesh.indices().len())?;
         }
+        let direct_memory = shards.iter().map(|r| r.direct_memory).max().unwrap_or(0);
         let shard_seconds = shards
             .iter()
             .fold(ShardSeconds::default(), |a, r| ShardSeconds {
@@ -87,39 +102,58 @@ impl Bake<'_> {
         let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
 
         // Phase 2: interreflection.
+        let mut memory = PhaseMemory {
+            refine: refinement.peak_memory,
+            direct: direct_memory,
+            ..Default::default()
+        };
+        let phase = memory::PhasePeak::start();
         let t2 = Instant::now();
-        let (mut direct, solver_stats, hits) = if self.interreflects() {
+        let bounce = BounceHits {
+            results: &results,
+            gather,
+            corner_points: &self.points.corner_points,
+        };
+        let interreflects = self.interreflects();
+        let (mut direct, solver_stats) = if interreflects {
             let direct = transfer.clone();
-            let (stats, h) = self.interreflect(&results, &mut transfer, &albedo);
-            (Some(direct), stats, Some(h))
+            let stats = self.interreflect(&bounce, &mut transfer, &albedo);
+            (Some(direct), stats)
         } else {
-            (None, None, None)
+            (None, None)
         };
         let solve_seconds = t2.elapsed().as_secs_f64();
+        if interreflects {
+            memory.solve = phase.end();
+        }
 
         // What the transfer gets wrong: noise (direct and gathered), gather discretisation.
+        let phase = memory::PhasePeak::start();
         let t_err = Instant::now();
         let reps = self.settings.replicates;
         let mut noise = error_estimate::noise(
-            &results,
+            &bounce,
             &albedo,
-            hits.is_some(),
+            interreflects,
             &transfer,
             channels,
             nc,
             reps,
         );
-        let (mut bias, disc_stats) = match &hits {
-            Some(h) => self.discretisation(tracer, &ev, refinement, h, &transfer, channels),
-            None => (vec![0.0; np * channels * nc], Default::default()),
+        let (mut bias, disc_stats) = if interreflects {
+            self.discretisation(tracer, &ev, refinement, &bounce, &transfer, channels)
+        } else {
+            (vec![0.0; np * channels * nc], Default::default())
         };
         let error_seconds = t_err.elapsed().as_secs_f64();
+        memory.error = phase.end();
         for r in &mut results {
-            r.hits = Vec::new(); // the bounce rows are done with; free them before phase 3
+            r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
         }
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
+        let phase = memory::PhasePeak::start();
         let t3 = Instant::now();
         let glossy = self.settings.glossy.then(|| {
             self.glossy_pass(
@@ -133,6 +167,9 @@ impl Bake<'_> {
             )
         });
         let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
+        if glossy.is_some() {
+            memory.glossy = phase.end();
+        }
 
         // The output holds the bake points only (hidden gather points come after them).
         let per_point = channels * nc;
@@ -185,6 +222,7 @@ impl Bake<'_> {
         report.error_probes = disc_stats.probes;
         report.rays_refinement = refinement.summary.rays + disc_stats.rays;
         report.rays_hidden = hidden_rays;
+        report.memory = memory.with_peak();
         report.rays += report.rays_refinement + hidden_rays;
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
             Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
@@ -236,43 +274,26 @@ impl Bake<'_> {
     }
 
     /// Replaces `transfer` (direct, with albedo) by the interreflected transfer (see the module
-    /// docs), from the bounce rows of `results`. The stats of all block solves combined, and
-    /// the hit matrix.
+    /// docs) through the bounce operator `h`. The stats of all block solves combined.
     fn interreflect(
         &self,
-        results: &[PointDirect],
+        h: &BounceHits,
         transfer: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
-    ) -> (Option<SolveStats>, solver::HitMatrix) {
+    ) -> Option<SolveStats> {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
-        let np = results.len();
-        // The solve takes each row merged over the replicates (its parts share most points on
-        // a coarse or refined receiver); the parts stay in `results` for the noise estimate.
-        let h = solver::HitMatrix::from_rows(
-            results
-                .par_iter()
-                .map(|r| {
-                    let mut row = r.hits.clone();
-                    row.sort_by_key(|e| e.0); // stable: equal points sum in replicate order
-                    let mut merged: Vec<(u32, f64)> = Vec::with_capacity(row.len());
-                    for (q, w) in row {
-                        match merged.last_mut() {
-                            Some(last) if last.0 == q => last.1 += w,
-                            _ => merged.push((q, w)),
-                        }
-                    }
-                    merged
-                })
-                .collect(),
-        );
+        let np = h.results.len();
         let fixed = match self.plan.bounces {
             BouncePlan::Fixed { bounces } => Some(bounces),
             _ => None,
         };
+        // The solve runs in Morton order of the points (see `bounce::MortonHits`).
+        let gather = h.gather;
+        let ranked = MortonHits::new(h, |p| self.site(gather, p).origin);
         let mut agg: Option<SolveStats> = None;
         for c in 0..channels {
-            let scale: Vec<f64> = (0..np).map(|p| albedo(p)[c]).collect();
+            let scale = ranked.to_rows(&(0..np).map(|p| albedo(p)[c]).collect::<Vec<_>>(), 1);
             for start in (0..nc).step_by(SOLVE_BLOCK) {
                 let w = SOLVE_BLOCK.min(nc - start);
                 let mut b = vec![0.0; np * w];
@@ -280,10 +301,11 @@ impl Bake<'_> {
                     let o = (p * channels + c) * nc + start;
                     b[p * w..(p + 1) * w].copy_from_slice(&transfer[o..o + w]);
                 }
-                let (x, st) = solver::solve(&h, &scale, &b, w, &self.settings.solver, fixed);
+                let b = ranked.to_rows(&b, w);
+                let (x, st) = solver::solve(&ranked, &scale, &b, w, &self.settings.solver, fixed);
                 for p in 0..np {
                     let o = (p * channels + c) * nc + start;
-                    transfer[o..o + w].copy_from_slice(&x[p * w..(p + 1) * w]);
+                    transfer[o..o + w].copy_from_slice(ranked.point_row(&x, w, p));
                 }
                 agg = Some(match agg {
                     None => st,
@@ -291,7 +313,7 @@ impl Bake<'_> {
                 });
             }
         }
-        (agg, h)
+        agg
     }
 
     /// The glossy matrices of every bake point: the shards' when they computed them, else traced
@@ -318,24 +340,43 @@ impl Bake<'_> {
             GlossyLight::Shadowed
         };
         let channels = light.channels();
-        let per: Vec<PointGlossy> = if !shard_glossy.is_empty() {
-            shard_glossy
+        let len = channels * nc * nc;
+        // Written in place, point by point: the matrices are the largest output (n⁴ entries per
+        // point and channel), so no per-point copy of them is ever held beside the result.
+        let mut matrices = vec![0.0; np * len];
+        let mut std_error = vec![0.0; np * len];
+        // Per point: rays, tracer seconds, seconds, Frobenius norm of the standard error.
+        let copy = |r: &PointGlossy, m: &mut [f64], se: &mut [f64]| {
+            m.copy_from_slice(&r.matrices);
+            se.copy_from_slice(&r.std_error);
+            let frobenius = r.std_error.iter().map(|x| x * x).sum::<f64>().sqrt();
+            (r.rays, r.tracer_seconds, r.seconds, frobenius)
+        };
+        let chunks = matrices
+            .par_chunks_mut(len.max(1))
+            .zip(std_error.par_chunks_mut(len.max(1)));
+        let per: Vec<(u64, f64, f64, f64)> = if !shard_glossy.is_empty() {
+            chunks
+                .zip(shard_glossy.par_iter())
+                .map(|((m, se), r)| copy(r, m, se))
+                .collect()
         } else {
             let done = AtomicUsize::new(0);
-            (0..np)
-                .into_par_iter()
-                .map(|p| {
+            chunks
+                .enumerate()
+                .map(|(p, (m, se))| {
                     let t = Instant::now();
                     let mut r = self.glossy_point(tracer, ev, gather, p, results[p].samples, light);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", np);
-                    r
+                    copy(&r, m, se)
                 })
                 .collect()
         };
+        drop(shard_glossy);
         let mut pass = GlossyPass {
-            matrices: Vec::with_capacity(np * channels * nc * nc),
-            std_error: Vec::with_capacity(np * channels * nc * nc),
+            matrices,
+            std_error,
             channels,
             stats: ErrorStats::default(),
             rays: 0,
@@ -343,17 +384,14 @@ impl Bake<'_> {
             seconds: 0.0,
         };
         for r in &per {
-            pass.matrices.extend_from_slice(&r.matrices);
-            pass.std_error.extend_from_slice(&r.std_error);
-            pass.rays += r.rays;
-            pass.tracer_seconds += r.tracer_seconds;
-            pass.seconds += r.seconds;
+            pass.rays += r.0;
+            pass.tracer_seconds += r.1;
+            pass.seconds += r.2;
         }
-        let frobenius = |p: usize| per[p].std_error.iter().map(|x| x * x).sum::<f64>().sqrt();
         pass.stats = ErrorStats::of(
             (0..np)
                 .filter(|&p| self.work.traced_glossy[p])
-                .map(frobenius),
+                .map(|p| per[p].3),
         );
         pass
     }
@@ -410,6 +448,7 @@ impl Bake<'_> {
             error_probes: 0,
             rays_refinement: 0,
             rays_hidden: 0,
+            memory: PhaseMemory::default(),
         }
     }
 }

@@ -67,6 +67,7 @@
 
 pub mod analytic_scenes;
 pub mod bands;
+mod bounce;
 mod direct;
 mod error;
 mod error_estimate;
@@ -74,6 +75,7 @@ mod finish;
 mod gather;
 mod gather_mesh;
 mod glossy;
+pub mod memory;
 pub mod mesh;
 mod output;
 pub mod plan;
@@ -90,6 +92,8 @@ pub mod transfer;
 
 pub use bands::{auto_bands, truncation_error, AutoBands};
 pub use error::{BakeError, MeshError, NormalAt, ShardError};
+pub use gather::PackedHit;
+pub use memory::{MemoryEstimate, PhaseMemory};
 pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use output::BakeOutput;
 pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
@@ -172,6 +176,35 @@ impl<'m> Bake<'m> {
             .get_or_init(|| self.build_refinement(tracer))
     }
 
+    /// The memory the bake is expected to need at the peak of each phase
+    /// ([`MemoryEstimate`]), with the bounce hits predicted by the refinement's pilot (16 rays
+    /// per point, run here if [`Bake::refine`] has not run yet; none without interreflection).
+    pub fn memory_estimate(&self, tracer: &dyn Tracer) -> MemoryEstimate {
+        let r = self.refinement(tracer);
+        let hidden = r.mesh.hidden.len();
+        let (_, max) = self.settings.samples_bounds();
+        let channels = self.plan.channels;
+        MemoryEstimate::of(&memory::MemoryInputs {
+            vertices: self.plan.vertices,
+            triangles: self.plan.triangles,
+            points: self.points.len(),
+            solve_points: self.points.len() + hidden,
+            traced_samples: (self.plan.points_traced * max + hidden * self.hidden_samples()) as u64,
+            replicates: self.settings.replicates,
+            coefficients: self.plan.coefficients,
+            channels,
+            glossy_channels: match (self.settings.glossy, self.interreflects()) {
+                (false, _) => 0,
+                (true, false) => 1,
+                (true, true) => channels,
+            },
+            interreflects: self.interreflects(),
+            hit_fraction: r.summary.pilot_hit_fraction,
+            krylov_memory: self.settings.solver.krylov_memory,
+            restart: self.settings.solver.restart,
+        })
+    }
+
     /// Points the solve runs on: the bake points, then the hidden gather points (see
     /// [`refine`]). Shards split these.
     pub fn solve_points(&self, tracer: &dyn Tracer) -> usize {
@@ -229,6 +262,11 @@ impl<'m> Bake<'m> {
         &self.plan
     }
 
+    /// Triangles of the mesh (bounce hits name them).
+    pub fn triangles(&self) -> usize {
+        self.mesh.indices().len()
+    }
+
     /// The bake points.
     pub fn points(&self) -> &BakePoints {
         &self.points
@@ -245,14 +283,16 @@ impl<'m> Bake<'m> {
     }
 
     /// As [`Bake::run`], calling `progress` from worker threads as points complete. The same as
-    /// [`Bake::run_shard`] on [`Shard::ALL`] followed by [`Bake::finish`].
+    /// [`Bake::run_shard`] on [`Shard::ALL`] followed by [`Bake::finish`] (bit for bit), except
+    /// that shadowed glossy matrices are traced by the finish straight into the output instead
+    /// of per point by the shard and copied (half the memory of the largest output).
     pub fn run_with_progress(
         &self,
         tracer: &dyn Tracer,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<BakeOutput, BakeError> {
-        let part = self.run_shard(tracer, Shard::ALL, progress)?;
-        self.finish(tracer, vec![part], progress)
+        let part = self.run_shard_parts(tracer, Shard::ALL, progress, false)?;
+        self.finish_parts(tracer, vec![part], progress, 0)
     }
 
     /// True if the bake runs an interreflection solve (phase 2).
@@ -282,6 +322,17 @@ impl<'m> Bake<'m> {
         shard: Shard,
         progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<ShardResult, BakeError> {
+        self.run_shard_parts(tracer, shard, progress, true)
+    }
+
+    /// [`Bake::run_shard`], with the shard-side glossy matrices only if `with_glossy`.
+    fn run_shard_parts(
+        &self,
+        tracer: &dyn Tracer,
+        shard: Shard,
+        progress: &(dyn Fn(Progress) + Sync),
+        with_glossy: bool,
+    ) -> Result<ShardResult, BakeError> {
         // The gather mesh first (built once, timed apart: `Timings::refine`).
         let gather = &self.refinement(tracer).mesh;
         let t_start = Instant::now();
@@ -293,28 +344,25 @@ impl<'m> Bake<'m> {
         let mine: Vec<usize> = shard.points(np).collect();
 
         // Phase 1: direct transfer for unit albedo, and hits.
+        let phase = memory::PhasePeak::start();
         let done = AtomicUsize::new(0);
-        // `map_init` gives each worker a dense scratch row for merging hits; it is zeroed after
-        // every use, so results do not depend on which worker ran which point.
         let direct: Vec<PointDirect> = mine
             .par_iter()
-            .map_init(Vec::new, |scratch: &mut Vec<f64>, &p| {
-                if interreflect && scratch.len() != np {
-                    *scratch = vec![0.0; np];
-                }
+            .map(|&p| {
                 let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, gather, p, interreflect, ntri, scratch);
+                let mut r = self.direct_point(tracer, &ev, gather, p, interreflect, ntri);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
                 r
             })
             .collect();
         let direct_seconds = t_start.elapsed().as_secs_f64();
+        let direct_memory = phase.end();
 
         // Shadowed glossy needs nothing but the point's own samples: shard-side.
         let t3 = Instant::now();
         let mut glossy = Vec::new();
-        if self.shard_glossy_len() > 0 {
+        if with_glossy && self.shard_glossy_len() > 0 {
             let done = AtomicUsize::new(0);
             glossy = mine
                 .par_iter()
@@ -343,6 +391,7 @@ impl<'m> Bake<'m> {
             direct_seconds,
             glossy_seconds,
             total_seconds: t_start.elapsed().as_secs_f64(),
+            direct_memory,
         })
     }
 

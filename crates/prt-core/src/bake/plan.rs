@@ -333,6 +333,9 @@ pub struct BakeReport {
     /// Rays of the hidden gather points (in `rays`).
     #[serde(default)]
     pub rays_hidden: u64,
+    /// Peak resident memory per phase (see [`super::memory`]).
+    #[serde(default)]
+    pub memory: super::memory::PhaseMemory,
 }
 
 /// The error of the diffuse transfer per traced point, by part: each the L2 norm over the

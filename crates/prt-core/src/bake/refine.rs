@@ -88,6 +88,10 @@ pub struct RefineSummary {
     pub budget_reached: bool,
     /// Samples per hidden point.
     pub hidden_samples: usize,
+    /// Fraction of the pilot rays that hit the mesh: an estimate of the bounce hits the bake
+    /// will store (the plan's memory estimate).
+    #[serde(default)]
+    pub pilot_hit_fraction: f64,
 }
 
 impl RefineSummary {
@@ -121,8 +125,8 @@ pub(crate) struct Refinement {
     pub mesh: GatherMesh,
     pub summary: RefineSummary,
     /// Pilot hits `(triangle, u, v)` kept for the discretisation estimate
-    /// ([`super::error_estimate`]): every k-th in point order, at most
-    /// `max(points traced / 4, 1024)`.
+    /// ([`super::error_estimate`]): every k-th in point order, at most a quarter of the traced
+    /// points and about 5% of the bake's diffuse rays (at least 1024).
     pub error_probes: Vec<(u32, f32, f32)>,
     /// Every bake point's pilot hits `(triangle, u, v)`: point `p`'s are
     /// `pilot_hits[pilot_offsets[p]..pilot_offsets[p + 1]]` (a sample of where its bounces land).
@@ -130,6 +134,8 @@ pub(crate) struct Refinement {
     pub pilot_offsets: Vec<u32>,
     /// Wall seconds of building it.
     pub seconds: f64,
+    /// Peak resident bytes while building it.
+    pub peak_memory: u64,
 }
 
 /// A pilot hit: where a bounce ray of some point lands.
@@ -238,6 +244,13 @@ impl Bake<'_> {
     /// Builds the gather mesh (see the module docs). Empty when refinement is off, the bake does
     /// not interreflect or no pilot ray needs it.
     pub(super) fn build_refinement(&self, tracer: &dyn Tracer) -> Refinement {
+        let phase = super::memory::PhasePeak::start();
+        let mut r = self.build_refinement_unmeasured(tracer);
+        r.peak_memory = phase.end();
+        r
+    }
+
+    fn build_refinement_unmeasured(&self, tracer: &dyn Tracer) -> Refinement {
         let t0 = Instant::now();
         let rs = self.settings.refine;
         let mut summary = RefineSummary {
@@ -284,7 +297,10 @@ impl Bake<'_> {
                 (r, probes)
             })
             .collect();
-        summary.rays += (self.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS) as u64;
+        let pilot_rays = self.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS;
+        summary.rays += pilot_rays as u64;
+        let pilot_hit_count: usize = pilot.iter().map(|(_, h)| h.len()).sum();
+        summary.pilot_hit_fraction = pilot_hit_count as f64 / pilot_rays.max(1) as f64;
         let mut point_r: Vec<f64> = pilot.iter().map(|(r, _)| *r).collect();
         let mut pilot_offsets = Vec::with_capacity(np + 1);
         pilot_offsets.push(0u32);
@@ -294,7 +310,13 @@ impl Bake<'_> {
         let mut by_tri: Vec<Probe> = pilot.into_iter().flat_map(|(_, h)| h).collect();
         let pilot_hits: Vec<(u32, f32, f32)> = by_tri.iter().map(|h| (h.tri, h.u, h.v)).collect();
         let traced = self.work.traced.iter().filter(|&&t| t).count();
-        let step = by_tri.len().div_ceil((traced / 4).max(1024)).max(1);
+        // Error probes: a quarter of the traced points, but their final gathers at most ~5% of
+        // the bake's diffuse rays, and at least 1024.
+        let (_, samples) = s.samples_bounds();
+        let probes = (traced / 4)
+            .min(traced * samples / (20 * super::error_estimate::ERROR_SAMPLES))
+            .max(1024);
+        let step = by_tri.len().div_ceil(probes).max(1);
         let error_probes = by_tri
             .iter()
             .step_by(step)
@@ -308,6 +330,7 @@ impl Bake<'_> {
                 error_probes,
                 pilot_hits,
                 pilot_offsets,
+                peak_memory: 0,
             };
         }
         by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
@@ -488,6 +511,7 @@ impl Bake<'_> {
             error_probes,
             pilot_hits,
             pilot_offsets,
+            peak_memory: 0,
         }
     }
 }

@@ -36,6 +36,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         &refined.note(&prep.settings.refine),
         serde_json::json!({ "refine": refined }),
     );
+    job::check_memory(a, &prep, &job, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = a.shard {
