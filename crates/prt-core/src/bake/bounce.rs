@@ -136,12 +136,11 @@ impl<'a> MortonHits<'a> {
         }
     }
 
-    /// `v` (`ncols` interleaved columns per point, point order) in row order.
-    pub fn to_rows(&self, v: &[f64], ncols: usize) -> Vec<f64> {
-        let mut out = Vec::with_capacity(v.len());
+    /// Row-ordered `ncols` values per point, point `p`'s from `row(p)`.
+    pub fn gather_rows<'v>(&self, ncols: usize, row: impl Fn(usize) -> &'v [f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.order.len() * ncols);
         for &p in &self.order {
-            let p = p as usize;
-            out.extend_from_slice(&v[p * ncols..(p + 1) * ncols]);
+            out.extend_from_slice(row(p as usize));
         }
         out
     }

@@ -293,15 +293,14 @@ impl Bake<'_> {
         let ranked = MortonHits::new(h, |p| self.site(gather, p).origin);
         let mut agg: Option<SolveStats> = None;
         for c in 0..channels {
-            let scale = ranked.to_rows(&(0..np).map(|p| albedo(p)[c]).collect::<Vec<_>>(), 1);
+            let albedo_c: Vec<f64> = (0..np).map(|p| albedo(p)[c]).collect();
+            let scale = ranked.gather_rows(1, |p| &albedo_c[p..p + 1]);
             for start in (0..nc).step_by(SOLVE_BLOCK) {
                 let w = SOLVE_BLOCK.min(nc - start);
-                let mut b = vec![0.0; np * w];
-                for p in 0..np {
+                let b = ranked.gather_rows(w, |p| {
                     let o = (p * channels + c) * nc + start;
-                    b[p * w..(p + 1) * w].copy_from_slice(&transfer[o..o + w]);
-                }
-                let b = ranked.to_rows(&b, w);
+                    &transfer[o..o + w]
+                });
                 let (x, st) = solver::solve(&ranked, &scale, &b, w, &self.settings.solver, fixed);
                 for p in 0..np {
                     let o = (p * channels + c) * nc + start;
