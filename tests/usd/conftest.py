@@ -4,7 +4,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from pxr import Usd, UsdGeom, UsdValidation
+from pxr import Sdf, Usd, UsdGeom, UsdValidation
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBE = ROOT / "tests/assets/probes/studio.exr"
@@ -74,3 +74,45 @@ def check_primvars(stage, bands, glossy=False):
         found[str(prim.GetPath())] = out
     assert found, "no mesh carries primvars:prt:transfer"
     return found
+
+
+@pytest.fixture(params=["usda", "usdc"])
+def fmt(request):
+    """The output format (extension) a test bakes to: every output check runs on both."""
+    return request.param
+
+
+def _plain(v):
+    """A metadata or attribute value as plain Python (Vt arrays and Gf vectors as tuples), so
+    that values of a text and a binary layer compare exactly."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if hasattr(v, "__len__") and not isinstance(v, str) and type(v).__module__.startswith("pxr"):
+        return tuple(_plain(x) for x in v)
+    return v
+
+
+def layer_contents(path):
+    """Every spec of the layer at `path` with all its fields (metadata and default values), the
+    order of its children and properties, and the layer metadata: {spec path: {field: value}}."""
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    assert layer, path
+    root = layer.pseudoRoot
+    out = {"/": {
+        **{k: _plain(root.GetInfo(k)) for k in root.ListInfoKeys() if k != "subLayerOffsets"},
+        "subLayerOffsets": [(o.offset, o.scale) for o in layer.subLayerOffsets],
+        "primChildren": [p.name for p in layer.rootPrims],
+    }}
+
+    def visit(p):
+        if p.IsAbsoluteRootPath():
+            return
+        spec = layer.GetObjectAtPath(p)
+        fields = {k: _plain(spec.GetInfo(k)) for k in spec.ListInfoKeys()}
+        if p.IsPrimPath():
+            fields["primChildren"] = [c.name for c in spec.nameChildren]
+            fields["properties"] = [a.name for a in spec.properties]
+        out[str(p)] = fields
+
+    layer.Traverse(root.path, visit)
+    return out

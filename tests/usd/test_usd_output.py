@@ -1,5 +1,6 @@
 """prtbake's USD output read back with usd-core: validation, the primvar contract, composition,
-an analytic scene, real third-party assets and bad inputs."""
+an analytic scene, real third-party assets and bad inputs, each in both output formats (text
+`.usda` and binary `.usdc`, the `fmt` fixture); and the binary layer equal to the text one."""
 import math
 import subprocess
 
@@ -7,7 +8,9 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-from conftest import ROOT, WARP, bake, check_primvars, validation_errors
+import json
+
+from conftest import ROOT, WARP, bake, check_primvars, layer_contents, prtbake, validation_errors
 
 
 def sh_l2(n):
@@ -59,7 +62,7 @@ def uv_sphere(stage, path, nu=24, nv=12, normals="vertex"):
     return m, np.array(pts), counts, idx
 
 
-def test_sphere_unshadowed_matches_closed_form(tmp_path):
+def test_sphere_unshadowed_matches_closed_form(tmp_path, fmt):
     """Unshadowed transfer of a transformed sphere with an RGB displayColor: T_lm = (rho/pi) A_l
     y_lm(n) in stage space. Tolerance 1e-5: prtbake computes it in closed form in f64 and prints
     f32 (relative rounding 6e-8); 1e-5 still catches any sign, axis or index error (values ~0.1)."""
@@ -77,7 +80,7 @@ def test_sphere_unshadowed_matches_closed_form(tmp_path):
     m.CreateDisplayColorAttr([Gf.Vec3f(*rgb)])
     stage.Save()
 
-    out = tmp_path / "sphere_prt.usda"
+    out = tmp_path / f"sphere_prt.{fmt}"
     bake(src, out, "--transfer", "unshadowed", "--bands", "3")
     comp = Usd.Stage.Open(str(out))
     assert validation_errors(comp) == []
@@ -98,7 +101,7 @@ def test_sphere_unshadowed_matches_closed_form(tmp_path):
     assert "prtbake:version" in comp.GetRootLayer().customLayerData
 
 
-def test_override_layer_composes_and_leaves_geometry(tmp_path):
+def test_override_layer_composes_and_leaves_geometry(tmp_path, fmt):
     src = tmp_path / "src" / "scene.usda"
     src.parent.mkdir()
     stage = Usd.Stage.CreateNew(str(src))
@@ -109,7 +112,7 @@ def test_override_layer_composes_and_leaves_geometry(tmp_path):
     stage.Save()
 
     (tmp_path / "out").mkdir()
-    out = tmp_path / "out" / "scene_prt.usda"
+    out = tmp_path / "out" / f"scene_prt.{fmt}"
     bake(src, out, "--transfer", "shadowed", "--samples", "64", "--bands", "2")
     layer = Sdf.Layer.FindOrOpen(str(out))
     assert list(layer.subLayerPaths) == ["../src/scene.usda"]
@@ -134,7 +137,7 @@ def test_override_layer_composes_and_leaves_geometry(tmp_path):
     assert np.all(t[:, 0] <= 0.8 * 0.5 / math.sqrt(math.pi) * 1.05)
 
 
-def test_face_varying_normals_ngons_and_uniform_colour(tmp_path):
+def test_face_varying_normals_ngons_and_uniform_colour(tmp_path, fmt):
     """A cube with flat faceVarying normals, one face a (convex) pentagon-free hexagon split, and a
     uniform (per-face) displayColor: the output is faceVarying, one element per face-vertex."""
     src = tmp_path / "cube.usda"
@@ -155,7 +158,7 @@ def test_face_varying_normals_ngons_and_uniform_colour(tmp_path):
     dc = m.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
     dc.Set([Gf.Vec3f(0.2 * k / 5 + 0.1, 0.5, 0.9) for k in range(6)])
     stage.Save()
-    out = tmp_path / "cube_prt.usda"
+    out = tmp_path / f"cube_prt.{fmt}"
     bake(src, out, "--transfer", "unshadowed", "--bands", "3", "--flatten")
     comp = Usd.Stage.Open(str(out))
     assert validation_errors(comp) == []
@@ -177,14 +180,14 @@ def test_face_varying_normals_ngons_and_uniform_colour(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["bunny.usd", "torus.usda", "rocks.usd"])
-def test_round_trip_warp_assets(tmp_path, name):
+def test_round_trip_warp_assets(tmp_path, name, fmt):
     asset = WARP / name
     if not asset.is_file():
         r = subprocess.run([str(ROOT / "tools/fetch_assets_usd")], capture_output=True, text=True)
         if not asset.is_file():
             pytest.skip(f"cannot fetch the warp-lang wheel: {r.stderr.strip()[-300:]}")
     for flat in ([], ["--flatten"]):
-        out = tmp_path / f"{asset.stem}{'_flat' if flat else ''}.usda"
+        out = tmp_path / f"{asset.stem}{'_flat' if flat else ''}.{fmt}"
         bake(asset, out, "--transfer", "shadowed", "--samples", "16", "--bands", "2", *flat)
         comp = Usd.Stage.Open(str(out))
         assert validation_errors(comp) == []
@@ -193,8 +196,8 @@ def test_round_trip_warp_assets(tmp_path, name):
             assert np.all(np.isfinite(np.array(v["transfer"])))
 
 
-def test_off_mesh_flattened(tmp_path):
-    out = tmp_path / "cow.usda"
+def test_off_mesh_flattened(tmp_path, fmt):
+    out = tmp_path / f"cow.{fmt}"
     bake(ROOT / "tests/assets/meshes/cow.off", out, "--samples", "16", "--bands", "2", "--glossy",
          "--transfer", "shadowed")
     comp = Usd.Stage.Open(str(out))
@@ -223,7 +226,7 @@ def _bad_stage(path, points, idx):
     ("prim", 3, "no prim"),
     ("corrupt", 3, "cannot open USD stage"),
 ])
-def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
+def test_bad_input_names_file_and_fault(tmp_path, case, code, words, fmt):
     src = tmp_path / "bad.usda"
     tri = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
     if case == "nopoints":
@@ -236,7 +239,7 @@ def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
         src.write_text("#usda 1.0\ndef Mesh \"M\" {\n  point3f[] points = [(0, 0\n")
     else:
         _bad_stage(src, tri, [0, 1, 2])
-    out = tmp_path / "out.usda"
+    out = tmp_path / f"out.{fmt}"
     extra = ["--prim", "/Nope"] if case == "prim" else []
     r = bake(src, out, *extra, check=False)
     assert r.returncode == code, r.stderr
@@ -245,7 +248,7 @@ def test_bad_input_names_file_and_fault(tmp_path, case, code, words):
     assert [p.name for p in tmp_path.iterdir()] == ["bad.usda"]
 
 
-def test_usdz_package_with_concave_ngon(tmp_path):
+def test_usdz_package_with_concave_ngon(tmp_path, fmt):
     """A usdz package (made by usd-core) holding a concave L-shaped hexagon with flat +z normals:
     ear clipping must cover the polygon without flipped triangles, so every point has the +z
     unshadowed transfer (grey albedo 0.8), per vertex."""
@@ -263,7 +266,7 @@ def test_usdz_package_with_concave_ngon(tmp_path):
     pkg = tmp_path / "l.usdz"
     assert UsdUtils.CreateNewUsdzPackage(str(src), str(pkg))
     src.unlink()
-    out = tmp_path / "l_prt.usda"
+    out = tmp_path / f"l_prt.{fmt}"
     bake(pkg, out, "--transfer", "unshadowed", "--bands", "3")
     comp = Usd.Stage.Open(str(out))
     assert validation_errors(comp) == []
@@ -275,7 +278,7 @@ def test_usdz_package_with_concave_ngon(tmp_path):
     assert UsdGeom.GetStageUpAxis(comp) == "Z"
 
 
-def test_instanced_prototype_shadows_and_flattens(tmp_path):
+def test_instanced_prototype_shadows_and_flattens(tmp_path, fmt):
     """A native-instanced asset built with usd-core: the instances' meshes shadow the ground;
     the override layer composes cleanly with transfer on the ground only (USD lets no layer
     override instance proxies), and --flatten de-instances, giving each card its own transfer."""
@@ -301,7 +304,7 @@ def test_instanced_prototype_shadows_and_flattens(tmp_path):
     stage.Save()
     assert Usd.Stage.Open(str(src)).GetPrimAtPath("/World/CardA/Card").IsInstanceProxy()
 
-    over = tmp_path / "over.usda"
+    over = tmp_path / f"over.{fmt}"
     bake(src, over, "--bands", "2", "--samples", "1024", "--transfer", "shadowed", "--albedo", "1")
     s = Usd.Stage.Open(str(over))
     assert not validation_errors(s)
@@ -314,10 +317,103 @@ def test_instanced_prototype_shadows_and_flattens(tmp_path):
     err = np.asarray(found["/World/Ground"]["error"])
     assert abs(t[4, 0] - 0.5 / math.sqrt(math.pi) * (1 - f)) < 5 * err[4] + 1e-4, (t[4], err[4])
 
-    flat = tmp_path / "flat.usda"
+    flat = tmp_path / f"flat.{fmt}"
     bake(src, flat, "--bands", "2", "--samples", "64", "--transfer", "shadowed", "--flatten")
     s = Usd.Stage.Open(str(flat))
     assert not validation_errors(s)
     found = check_primvars(s, 2)
     assert set(found) == {"/World/Ground", "/World/CardA/Card", "/World/CardB/Card"}, found
     assert not any(p.IsInstance() for p in s.Traverse())
+
+
+def _sphere_scene(path):
+    """Two UV spheres under /World (one without normals, moved), z-up, cm units."""
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    uv_sphere(stage, "/World/A")
+    b, _, _, _ = uv_sphere(stage, "/World/Group/B", normals="none")
+    b.AddTranslateOp().Set(Gf.Vec3d(3, 0, 0))
+    stage.Save()
+
+
+def _comparable(contents):
+    """Layer contents without what differs between two runs of one bake: the wall-clock time
+    (`prtbake:seconds`, the report's `timings`)."""
+    cld = dict(contents["/"]["customLayerData"])
+    del cld["prtbake:seconds"]
+    report = json.loads(cld["prtbake:report"])
+    report.pop("timings")
+    cld["prtbake:report"] = report
+    return {**contents, "/": {**contents["/"], "customLayerData": cld}}
+
+
+@pytest.mark.parametrize("case", ["override", "flatten", "glossy_off"])
+def test_usdc_layer_equals_usda_layer(tmp_path, case):
+    """The same bake written as .usda and as .usdc (and .usd): every spec, field, value, child
+    and property order, customData and customLayerData entry equal, read by usd-core."""
+    if case == "glossy_off":
+        src = ROOT / "tests/assets/meshes/cow.off"
+        args = ["--samples", "16", "--bands", "2", "--glossy", "--transfer", "shadowed"]
+    else:
+        src = tmp_path / "src" / "scene.usda"
+        src.parent.mkdir()
+        _sphere_scene(src)
+        args = ["--samples", "32", "--bands", "3", "--transfer", "interreflected",
+                "--albedo", "0.9,0.5,0.2"]
+        if case == "flatten":
+            args.append("--flatten")
+    layers = {}
+    for ext in ("usda", "usdc", "usd"):
+        out = tmp_path / f"out.{ext}"
+        bake(src, out, *args)
+        assert validation_errors(Usd.Stage.Open(str(out))) == []
+        layers[ext] = _comparable(layer_contents(out))
+    want = layers["usda"]
+    assert len(want) > 3
+    for ext in ("usdc", "usd"):
+        got = layers[ext]
+        assert list(got) == list(want), ext
+        for path in want:
+            assert got[path] == want[path], (ext, path)
+    # What the comparison covers: metadata, customData, defaults of every attribute.
+    assert want["/"]["customLayerData"]["prtbake:asset"] == str(src)
+    prims = [p for p, f in want.items() if "primvars:prt:transfer" in f.get("properties", [])]
+    assert prims
+    t = want[prims[0] + ".primvars:prt:transfer"]
+    assert t["customData"]["bands"] == (2 if case == "glossy_off" else 3)
+    assert len(t["default"]) > 0
+
+
+def test_usd_extension_writes_binary_and_unknown_extensions_are_refused(tmp_path):
+    """-o X.usd and X.usdc write a crate file (magic PXR-USDC), X.usda text; any other
+    extension is a usage error (exit 2) naming every accepted one, before any baking."""
+    cow = ROOT / "tests/assets/meshes/cow.off"
+    for ext, magic in [("usd", b"PXR-USDC"), ("usdc", b"PXR-USDC"), ("usda", b"#usda 1.0")]:
+        out = tmp_path / f"cow.{ext}"
+        bake(cow, out, "--samples", "4", "--bands", "2", "--transfer", "unshadowed")
+        assert out.read_bytes()[:len(magic)] == magic, ext
+        comp = Usd.Stage.Open(str(out))
+        assert validation_errors(comp) == []
+        check_primvars(comp, 2)
+    r = bake(cow, tmp_path / "cow.usdz", "--bands", "2", check=False)
+    assert r.returncode == 2, r.stderr
+    assert ".usda, .usdc, .usd or .json" in r.stderr, r.stderr
+    assert not (tmp_path / "cow.usdz").exists()
+    h = subprocess.run([prtbake(), "bake", "--help"], capture_output=True, text=True).stdout
+    assert ".usdc or .usd (binary USD)" in " ".join(h.split()), h
+
+
+def test_render_reads_the_binary_layer(tmp_path):
+    """`prtbake render` reads a .usdc bake output as it reads the .usda one: same image."""
+    cow, probe = ROOT / "tests/assets/meshes/cow.off", ROOT / "tests/assets/probes/studio.exr"
+    pngs = []
+    for ext in ("usda", "usdc"):
+        out = tmp_path / f"cow.{ext}"
+        bake(cow, out, "--samples", "8", "--bands", "2", "--transfer", "shadowed", "--seed", "5")
+        png = tmp_path / f"{ext}.png"
+        r = subprocess.run([prtbake(), "render", str(out), "--probe", str(probe), "--convention",
+                            "blender", "-o", str(png), "-q"], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        pngs.append(png.read_bytes())
+    assert pngs[0] == pngs[1]

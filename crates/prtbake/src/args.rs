@@ -263,7 +263,8 @@ pub struct BakeArgs {
     pub probe: PathBuf,
     #[command(flatten)]
     pub probe_args: ProbeArgs,
-    /// Output file, by extension: .usda/.usd (USD primvars) or .json (written atomically).
+    /// Output file, by extension: .usda (USD primvars as text), .usdc or .usd (binary USD) or
+    /// .json (written atomically).
     #[arg(short, long)]
     pub output: PathBuf,
     /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe

@@ -47,7 +47,7 @@ impl BakedInput {
             "json" => read_json(path),
             _ if usd::is_usd_path(path) => read_usd(path),
             _ => Err(CliError::Usage(format!(
-                "{}: a baked input must be the .usda/.usd or .json that `prtbake bake` writes",
+                "{}: a baked input must be the .usda/.usdc/.usd or .json that `prtbake bake` writes",
                 path.display()
             ))),
         }

@@ -76,7 +76,7 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
     prt_io::output::check_target(output)?;
     let ext = prt_io::lowercase_extension(output);
     let kind = match ext.as_str() {
-        "usda" | "usd" => Some(OutputKind::Usd),
+        "usda" | "usdc" | "usd" => Some(OutputKind::Usd),
         "json" => Some(OutputKind::Json),
         "prtshard" => Some(OutputKind::Shard),
         _ => None,
@@ -87,7 +87,7 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
             let names: Vec<&str> = allowed
                 .iter()
                 .map(|k| match k {
-                    OutputKind::Usd => ".usda, .usd",
+                    OutputKind::Usd => ".usda, .usdc, .usd",
                     OutputKind::Json => ".json",
                     OutputKind::Shard => ".prtshard",
                 })
@@ -315,7 +315,12 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         bands: out.bands,
         kind: kind.into(),
     };
-    usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
+    // `.usd` may hold either form; it is written binary, like `.usdc`.
+    if prt_io::lowercase_extension(&a.output) == "usda" {
+        usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
+    } else {
+        prt_io::usd::usdc::write_usdc(&a.output, &layer, &prims, &meta)?;
+    }
     Ok(())
 }
 

@@ -65,6 +65,37 @@ fn off_to_flattened_usda() {
     assert!(!t.contains("inf") && !t.contains("NaN"));
 }
 
+/// `.usdc` and `.usd` are written as binary crate files holding the same mesh.
+#[test]
+fn off_to_usdc_and_usd() {
+    let d = tempfile::tempdir().unwrap();
+    let mesh = d.path().join("tet.off");
+    std::fs::write(&mesh, TET).unwrap();
+    for name in ["tet.usdc", "tet.usd", "TET.USD"] {
+        let out = d.path().join(name);
+        let r = PRTBAKE
+            .cmd()
+            .args(["bake", mesh.to_str().unwrap(), "--probe", &probe(), "-q"])
+            .args([
+                "--bands",
+                "2",
+                "--samples",
+                "4",
+                "-o",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let bytes = std::fs::read(&out).unwrap();
+        assert_eq!(&bytes[..8], b"PXR-USDC", "{name}");
+        let scene = prt_io::usd::read_scene(&out, None).unwrap();
+        assert_eq!(scene.meshes.len(), 1);
+        assert_eq!(scene.meshes[0].path, "/Root/Mesh");
+        assert_eq!(scene.meshes[0].positions.len(), 4);
+    }
+}
+
 #[test]
 fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     let d = tempfile::tempdir().unwrap();
@@ -89,7 +120,7 @@ fn bad_extension_and_prim_on_non_usd_leave_nothing() {
     };
     let r = run("x.txt", &[]);
     assert_eq!(r.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&r.stderr).contains(".usda, .usd or .json"));
+    assert!(String::from_utf8_lossy(&r.stderr).contains(".usda, .usdc, .usd or .json"));
     let r = run("x.usda", &["--prim", "/A"]);
     assert_eq!(r.status.code(), Some(3));
     assert!(

@@ -1,7 +1,9 @@
-//! USD output: the baked transfer as primvars in a hand-written `.usda` layer.
+//! USD output: the baked transfer as primvars in a hand-written `.usda` layer, and the
+//! in-memory description of that layer ([`LayerInfo`], [`PrimTransfer`], [`TransferMeta`]), its
+//! prim tree and primvar list, shared with the binary writer ([`super::usdc`]).
 //!
-//! (openusd 0.6.0 can write usdc, but usd-core rejects its output; text is written here, byte for
-//! byte under our control, and read by every USD implementation.)
+//! (openusd 0.6.0 can write usdc, but usd-core opens its output with every prim missing; both
+//! forms are written here, byte for byte under our control.)
 //!
 //! The layer follows the contract stated in [`super::primvars`] (layer kinds, primvar names,
 //! layouts, customData, customLayerData).
@@ -107,7 +109,34 @@ pub fn to_usda(
     }
     writeln!(s, "    upAxis = {}\n)\n", quote(&layer.up_axis)).ok();
 
-    // Prim tree from the paths.
+    let root = prim_tree(prims)?;
+    for (name, node) in &root.children {
+        write_node(&mut s, name, node, prims, meta, nc, 0)?;
+    }
+    Ok(s)
+}
+
+/// Renders and writes the layer atomically.
+pub fn write_usda(
+    path: &Path,
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<(), IoError> {
+    let text = to_usda(layer, prims, meta).map_err(|m| IoError::output(path, m))?;
+    crate::output::write_atomic(path, text.as_bytes())
+}
+
+/// A prim of the output layer: the baked prim it carries, if any, and its children by name.
+#[derive(Default)]
+pub(super) struct Node {
+    pub(super) prim: Option<usize>,
+    pub(super) children: Vec<(String, Node)>,
+}
+
+/// The prim tree of `prims` (by path, in first-seen order), checked: absolute paths of valid
+/// prim names, each at most once.
+pub(super) fn prim_tree(prims: &[PrimTransfer]) -> Result<Node, String> {
     let mut root = Node::default();
     for (i, p) in prims.iter().enumerate() {
         let names: Vec<&str> = p.path.split('/').filter(|x| !x.is_empty()).collect();
@@ -139,27 +168,7 @@ pub fn to_usda(
         }
         n.prim = Some(i);
     }
-    for (name, node) in &root.children {
-        write_node(&mut s, name, node, prims, meta, nc, 0)?;
-    }
-    Ok(s)
-}
-
-/// Renders and writes the layer atomically.
-pub fn write_usda(
-    path: &Path,
-    layer: &LayerInfo,
-    prims: &[PrimTransfer],
-    meta: &TransferMeta,
-) -> Result<(), IoError> {
-    let text = to_usda(layer, prims, meta).map_err(|m| IoError::output(path, m))?;
-    crate::output::write_atomic(path, text.as_bytes())
-}
-
-#[derive(Default)]
-struct Node {
-    prim: Option<usize>,
-    children: Vec<(String, Node)>,
+    Ok(root)
 }
 
 fn write_node(
@@ -195,9 +204,95 @@ fn write_node(
     Ok(())
 }
 
-fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
+pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
     node.prim.is_some_and(|i| prims[i].geometry.is_some())
         || node.children.iter().any(|(_, c)| any_flat(c, prims))
+}
+
+/// One transfer primvar of a prim, as both writers write it: `float[]` (1 channel) or
+/// `float3[]` (3), `element_size` values (or RGB triples) per element.
+pub(super) struct Primvar<'a> {
+    pub(super) name: &'static str,
+    pub(super) values: &'a [f32],
+    pub(super) channels: usize,
+    pub(super) element_size: usize,
+    /// `customData.quantity`.
+    pub(super) quantity: &'static str,
+}
+
+impl Primvar<'_> {
+    pub(super) fn type_name(&self) -> &'static str {
+        if self.channels == 3 {
+            "float3[]"
+        } else {
+            "float[]"
+        }
+    }
+
+    /// `customData.channels`.
+    pub(super) fn channel_names(&self) -> &'static str {
+        if self.channels == 3 {
+            "rgb"
+        } else {
+            "grey"
+        }
+    }
+
+    /// Errors on a channel count other than 1 or 3 and on values that do not fill whole
+    /// elements (or, with geometry, not exactly one per point or face-vertex).
+    pub(super) fn check(&self, p: &PrimTransfer) -> Result<(), String> {
+        let (name, ch, elem) = (self.name, self.channels, self.element_size);
+        if ch != 1 && ch != 3 {
+            return Err(format!("{}: {name}: {ch} channels", p.path));
+        }
+        let n = self.values.len();
+        if n % (elem * ch) != 0 || elements(p).is_some_and(|e| e * elem * ch != n) {
+            return Err(format!(
+                "{}: {name}: {n} values do not fill whole elements of {elem} x {ch}",
+                p.path
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The elements a primvar of `p` must have one value per, when its geometry is written.
+fn elements(p: &PrimTransfer) -> Option<usize> {
+    match (&p.geometry, p.interpolation) {
+        (Some(g), Interpolation::Vertex) => Some(g.points.len()),
+        (Some(g), Interpolation::FaceVarying) => Some(g.face_vertex_indices.len()),
+        (None, _) => None,
+    }
+}
+
+/// The transfer primvars of `p` in the order they are written (`nc` = bands²).
+pub(super) fn primvars(p: &PrimTransfer, nc: usize) -> Vec<Primvar<'_>> {
+    let mut v = vec![Primvar {
+        name: TRANSFER,
+        values: &p.transfer,
+        channels: p.channels,
+        element_size: nc,
+        quantity: "diffuse transfer vector",
+    }];
+    if let Some((ch, m)) = &p.matrix {
+        v.push(Primvar {
+            name: TRANSFER_MATRIX,
+            values: m,
+            channels: *ch,
+            element_size: nc * nc,
+            quantity: "glossy transfer matrix, row-major (out x in)",
+        });
+    }
+    if let Some(e) = &p.error {
+        v.push(Primvar {
+            name: TRANSFER_ERROR,
+            values: e,
+            channels: 1,
+            element_size: 1,
+            quantity: "standard error of the diffuse transfer (L2 over coefficients)",
+        });
+    }
+    v
 }
 
 fn write_prim(
@@ -208,11 +303,6 @@ fn write_prim(
     pad: &str,
 ) -> Result<(), String> {
     let ctx = |what: &str, e: String| format!("{}: {what}: {e}", p.path);
-    let elements = match (&p.geometry, p.interpolation) {
-        (Some(g), Interpolation::Vertex) => Some(g.points.len()),
-        (Some(g), Interpolation::FaceVarying) => Some(g.face_vertex_indices.len()),
-        (None, _) => None,
-    };
     if let Some(g) = &p.geometry {
         writeln!(
             s,
@@ -242,33 +332,17 @@ fn write_prim(
         )
         .ok();
     }
-    let channels = |c: usize| if c == 3 { "rgb" } else { "grey" };
-    let mut attr =
-        |name: &str, values: &[f32], ch: usize, elem: usize, what: &str| -> Result<(), String> {
-            if ch != 1 && ch != 3 {
-                return Err(ctx(name, format!("{ch} channels")));
-            }
-            if values.len() % (elem * ch) != 0
-                || elements.is_some_and(|e| e * elem * ch != values.len())
-            {
-                return Err(ctx(
-                    name,
-                    format!(
-                        "{} values do not fill whole elements of {elem} x {ch}",
-                        values.len()
-                    ),
-                ));
-            }
-            let ty = if ch == 3 { "float3[]" } else { "float[]" };
-            let body = if ch == 3 {
-                floats3(values)
-            } else {
-                floats(values)
-            }
-            .map_err(|e| ctx(name, e))?;
-            writeln!(
-                s,
-                "{pad}{ty} {name} = {body} (\n{pad}    customData = {{\n\
+    for pv in primvars(p, nc) {
+        pv.check(p)?;
+        let body = if pv.channels == 3 {
+            floats3(pv.values)
+        } else {
+            floats(pv.values)
+        }
+        .map_err(|e| ctx(pv.name, e))?;
+        writeln!(
+            s,
+            "{pad}{} {} = {body} (\n{pad}    customData = {{\n\
              {pad}        int bands = {}\n\
              {pad}        string basis = {}\n\
              {pad}        string channels = \"{}\"\n\
@@ -276,43 +350,20 @@ fn write_prim(
              {pad}        string kind = {}\n\
              {pad}        string quantity = {}\n\
              {pad}    }}\n\
-             {pad}    elementSize = {elem}\n\
+             {pad}    elementSize = {}\n\
              {pad}    interpolation = \"{}\"\n{pad})",
-                meta.bands,
-                quote(BASIS),
-                channels(ch),
-                quote(FRAME),
-                quote(&meta.kind),
-                quote(what),
-                p.interpolation.token()
-            )
-            .ok();
-            Ok(())
-        };
-    attr(
-        TRANSFER,
-        &p.transfer,
-        p.channels,
-        nc,
-        "diffuse transfer vector",
-    )?;
-    if let Some((ch, m)) = &p.matrix {
-        attr(
-            TRANSFER_MATRIX,
-            m,
-            *ch,
-            nc * nc,
-            "glossy transfer matrix, row-major (out x in)",
-        )?;
-    }
-    if let Some(e) = &p.error {
-        attr(
-            TRANSFER_ERROR,
-            e,
-            1,
-            1,
-            "standard error of the diffuse transfer (L2 over coefficients)",
-        )?;
+            pv.type_name(),
+            pv.name,
+            meta.bands,
+            quote(BASIS),
+            pv.channel_names(),
+            quote(FRAME),
+            quote(&meta.kind),
+            quote(pv.quantity),
+            pv.element_size,
+            p.interpolation.token()
+        )
+        .ok();
     }
     if p.geometry.is_some() {
         writeln!(s, "{pad}uniform token subdivisionScheme = \"none\"").ok();

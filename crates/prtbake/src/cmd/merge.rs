@@ -30,7 +30,7 @@ pub struct MergeArgs {
     /// The shard files, all N of one bake, any order.
     #[arg(required = true)]
     pub shards: Vec<PathBuf>,
-    /// Output, as for `prtbake bake`: .usda/.usd or .json.
+    /// Output, as for `prtbake bake`: .usda, .usdc/.usd (binary) or .json.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Also write the plan and report as JSON here (as `prtbake bake --report`).

@@ -82,7 +82,7 @@ pub enum BackgroundArg {
         prtbake render cow.json --probe sky.exr -o error.png --show error"
 )]
 pub struct RenderArgs {
-    /// Bake outputs: the .usda/.usd layer (flattened or override) or the .json of `prtbake bake`.
+    /// Bake outputs: the .usda/.usdc/.usd layer (flattened or override) or the .json of `prtbake bake`.
     #[arg(required = true, value_name = "BAKED")]
     pub baked: Vec<PathBuf>,
     /// The light probe (projected to each input's band count).

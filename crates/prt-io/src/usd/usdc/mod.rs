@@ -1,0 +1,309 @@
+//! USD output as a binary crate file (`.usdc`, and `.usd`): the same layer as the `.usda`
+//! writer ([`super::write`]), same prims, primvars, customData and customLayerData, in the
+//! binary form usd-core reads with no text parsing (4 bytes per float instead of ~10).
+//!
+//! **Why our own writer.** openusd 0.6.0, the version this workspace pins, writes usdc, but it
+//! has no way to write a `TfTokenVector`: `primChildren` and `properties` go out as `token[]`
+//! arrays, which usd-core ignores, so every prim of its output is missing there. That is in
+//! the crate's value encoding, not in the layer data we would hand it, so it cannot be worked
+//! around from our side. The openusd releases that fix it need a newer Rust than this
+//! workspace's toolchain. Our layers need a small, fixed subset of the format (three spec
+//! types, a dozen value types, no time samples, list ops or composition arcs), so this module
+//! writes exactly that, byte for byte under our control, checked against usd-core by the
+//! Python tests and read back by openusd 0.6.0's usdc reader in the unit tests.
+//!
+//! - [`layer`]: the layer as Sdf specs and fields.
+//! - [`crate_file`]: the crate-file tables, value encoding, sections and TOC (version 0.8.0).
+//! - [`coding`]: integer coding and LZ4 framing of the compressed parts.
+//!
+//! Float arrays are written uncompressed (valid in every version). A non-finite value is an
+//! error, never written, as in the text writer. The file is built in memory and written
+//! atomically (temporary file, then rename).
+
+mod coding;
+mod crate_file;
+mod layer;
+
+use super::write::{LayerInfo, PrimTransfer, TransferMeta};
+use crate::IoError;
+use std::path::Path;
+
+/// The layer as crate-file bytes. Errors on non-finite values or inconsistent lengths (bugs in
+/// the caller, reported rather than written).
+pub fn to_usdc(
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<Vec<u8>, String> {
+    layer::to_crate(layer, prims, meta)
+}
+
+/// Builds and writes the layer atomically.
+pub fn write_usdc(
+    path: &Path,
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<(), IoError> {
+    let bytes = to_usdc(layer, prims, meta).map_err(|m| IoError::output(path, m))?;
+    crate::output::write_atomic(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::usd::primvars::Interpolation;
+    use crate::usd::write::{to_usda, Geometry, Meta};
+    use openusd::sdf::{self, AbstractData};
+    use std::collections::BTreeMap;
+
+    fn layer(sub: Option<&str>, version: &str) -> LayerInfo {
+        LayerInfo {
+            sublayer: sub.map(Into::into),
+            up_axis: "Z".into(),
+            meters_per_unit: 0.01,
+            default_prim: Some("World".into()),
+            custom: vec![
+                ("prtbake:version".into(), Meta::Str(version.into())),
+                ("prtbake:rays".into(), Meta::Int(-(1 << 40))),
+                ("prtbake:seconds".into(), Meta::Double(1.0 / 3.0)),
+            ],
+        }
+    }
+
+    fn meta() -> TransferMeta {
+        TransferMeta {
+            bands: 2,
+            kind: "interreflected".into(),
+        }
+    }
+
+    /// A self-contained stage: two meshes under one Xform, one with normals and a glossy
+    /// matrix, faceVertexIndices long enough to be written compressed.
+    fn flat_prims() -> Vec<PrimTransfer> {
+        let n = 20usize;
+        let points: Vec<[f32; 3]> = (0..n)
+            .map(|i| [i as f32 * 0.1, (i * i) as f32 / 7.0, -1e-30 * i as f32])
+            .collect();
+        let tris: Vec<u32> = (0..n as u32 - 2).flat_map(|i| [0, i + 1, i + 2]).collect();
+        let g = Geometry {
+            points: points.clone(),
+            face_vertex_counts: vec![3; n - 2],
+            face_vertex_indices: tris.clone(),
+            normals: Some((vec![[0.0, 0.0, 1.0]; n], Interpolation::Vertex)),
+        };
+        let vals = |k: usize| (0..k).map(|i| (i as f32).sin() * 1e3).collect::<Vec<f32>>();
+        let a = PrimTransfer {
+            path: "/World/Group/A".into(),
+            interpolation: Interpolation::Vertex,
+            channels: 3,
+            transfer: vals(n * 4 * 3),
+            matrix: Some((1, vals(n * 16))),
+            error: Some(vals(n)),
+            geometry: Some(g.clone()),
+        };
+        let b = PrimTransfer {
+            path: "/World/B".into(),
+            interpolation: Interpolation::FaceVarying,
+            channels: 1,
+            transfer: vals(tris.len() * 4),
+            matrix: None,
+            error: Some(vals(tris.len())),
+            geometry: Some(Geometry { normals: None, ..g }),
+        };
+        vec![a, b]
+    }
+
+    fn override_prims() -> Vec<PrimTransfer> {
+        flat_prims()
+            .into_iter()
+            .map(|p| PrimTransfer {
+                geometry: None,
+                ..p
+            })
+            .collect()
+    }
+
+    type Specs = BTreeMap<String, (sdf::SpecType, BTreeMap<String, sdf::Value>)>;
+
+    fn specs(d: &dyn AbstractData) -> Specs {
+        d.spec_paths()
+            .into_iter()
+            .map(|p| {
+                let fields = d
+                    .list_fields(&p)
+                    .unwrap_or_default()
+                    .into_iter()
+                    .map(|f| {
+                        let v = d.get_field(&p, &f).unwrap().into_owned();
+                        (f, v)
+                    })
+                    .collect();
+                (p.to_string(), (d.spec_type(&p).unwrap(), fields))
+            })
+            .collect()
+    }
+
+    fn read_back(bytes: Vec<u8>) -> Specs {
+        let d = openusd::usdc::CrateData::open(std::io::Cursor::new(bytes), true).unwrap();
+        specs(&d)
+    }
+
+    /// Every spec, field and value of the usdc output, read by openusd 0.6.0's usdc reader,
+    /// equals what its usda parser reads from the text writer's output of the same layer.
+    #[test]
+    fn same_specs_and_values_as_the_usda_output() {
+        for (l, prims) in [
+            (layer(None, "0.1.0"), flat_prims()),
+            (layer(Some("../src/a b.usd"), "0.1.0"), override_prims()),
+        ] {
+            let bin = to_usdc(&l, &prims, &meta()).unwrap();
+            assert_eq!(&bin[..8], b"PXR-USDC");
+            assert_eq!(&bin[8..11], &[0, 8, 0]);
+            let text = to_usda(&l, &prims, &meta()).unwrap();
+            let want = specs(&openusd::usda::parse(&text).unwrap());
+            let got = read_back(bin);
+            assert_eq!(
+                got.keys().collect::<Vec<_>>(),
+                want.keys().collect::<Vec<_>>()
+            );
+            for (path, (ty, fields)) in &want {
+                let (gty, gfields) = &got[path];
+                assert_eq!(gty, ty, "{path}");
+                // The usda parser leaves the attribute fields `custom` and `variability` out at
+                // their fallbacks; usd-core's authors them, and so does the usdc writer.
+                let mut gfields = gfields.clone();
+                if *ty == sdf::SpecType::Attribute {
+                    assert_eq!(gfields.remove("custom"), Some(sdf::Value::Bool(false)));
+                    let v = gfields.remove("variability").unwrap();
+                    let want_v = fields
+                        .get("variability")
+                        .cloned()
+                        .unwrap_or(sdf::Value::Variability(sdf::Variability::Varying));
+                    assert_eq!(v, want_v, "{path}");
+                    gfields.extend(
+                        fields
+                            .get_key_value("variability")
+                            .map(|(k, v)| (k.clone(), v.clone())),
+                    );
+                }
+                // `elementSize` is an `int` field in USD; the usda parser reads it as `int64`.
+                let mut fields = fields.clone();
+                if let Some(sdf::Value::Int64(n)) = fields.get("elementSize") {
+                    let n = sdf::Value::Int(i32::try_from(*n).unwrap());
+                    fields.insert("elementSize".into(), n);
+                }
+                assert_eq!(gfields, fields, "{path}");
+            }
+        }
+    }
+
+    /// Strings are stored as they are (openusd 0.6.0's usda parser keeps text escapes, so the
+    /// comparison above uses plain strings).
+    #[test]
+    fn strings_are_stored_verbatim() {
+        let v = "0.1.0 \"q\" \\ \n\t é";
+        let got = read_back(to_usdc(&layer(None, v), &flat_prims(), &meta()).unwrap());
+        let sdf::Value::Dictionary(d) = &got["/"].1["customLayerData"] else {
+            panic!("no customLayerData")
+        };
+        assert_eq!(d["prtbake:version"], sdf::Value::String(v.into()));
+    }
+
+    /// Non-finite values and inconsistent data are errors, and nothing is written.
+    #[test]
+    fn refuses_non_finite_values_and_bad_layers() {
+        let l = layer(None, "0.1.0");
+        let err = |l: &LayerInfo, prims: &[PrimTransfer]| to_usdc(l, prims, &meta()).unwrap_err();
+        let mut p = flat_prims();
+        p[1].transfer[5] = f32::NAN;
+        let e = err(&l, &p);
+        assert!(
+            e.contains("/World/B") && e.contains("primvars:prt:transfer"),
+            "{e}"
+        );
+        assert!(e.contains("element 5: non-finite value NaN"), "{e}");
+        let mut p = flat_prims();
+        p[0].geometry.as_mut().unwrap().points[3][1] = f32::INFINITY;
+        let e = err(&l, &p);
+        assert!(
+            e.contains("points") && e.contains("element 3: non-finite value inf"),
+            "{e}"
+        );
+        let mut p = flat_prims();
+        p[0].matrix.as_mut().unwrap().1[0] = f32::NEG_INFINITY;
+        assert!(err(&l, &p).contains("non-finite"));
+        let mut bad = l.clone();
+        bad.meters_per_unit = f64::NAN;
+        assert!(err(&bad, &flat_prims()).contains("metersPerUnit: non-finite"));
+        let mut bad = l.clone();
+        bad.custom.push(("x".into(), Meta::Double(f64::INFINITY)));
+        assert!(err(&bad, &flat_prims()).contains("non-finite"));
+        let mut p = flat_prims();
+        p[0].transfer.pop();
+        assert!(err(&l, &p).contains("do not fill whole elements"));
+        let mut p = flat_prims();
+        p[1].path = "/World/1x".into();
+        assert!(err(&l, &p).contains("not a valid prim name"));
+        let mut p = flat_prims();
+        p[1].path = p[0].path.clone();
+        assert!(err(&l, &p).contains("appears twice"));
+
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("x.usdc");
+        let mut p = flat_prims();
+        p[0].error.as_mut().unwrap()[0] = f32::NAN;
+        assert!(write_usdc(&out, &l, &p, &meta()).is_err());
+        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+        write_usdc(&out, &l, &flat_prims(), &meta()).unwrap();
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            to_usdc(&l, &flat_prims(), &meta()).unwrap()
+        );
+    }
+
+    /// Write time at studio scale: a flattened 1.66M-vertex, 3.3M-triangle mesh with RGB
+    /// transfer at 4 bands (16 coefficients), normals and the error primvar. Run with
+    /// `cargo test --profile test -p prt-io --lib usdc_write_time -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn usdc_write_time() {
+        let n = 1_660_000usize;
+        let nt = 2 * n - 4;
+        let p = PrimTransfer {
+            path: "/Root/Mesh".into(),
+            interpolation: Interpolation::Vertex,
+            channels: 3,
+            transfer: (0..n * 48).map(|i| (i % 1013) as f32 * 1e-3).collect(),
+            matrix: None,
+            error: Some(vec![1e-3; n]),
+            geometry: Some(Geometry {
+                points: (0..n).map(|i| [i as f32, 1.0, 2.0]).collect(),
+                face_vertex_counts: vec![3; nt],
+                face_vertex_indices: (0..nt as u32)
+                    .flat_map(|t| [t / 2, t / 2 + 1, t / 2 + 2])
+                    .collect(),
+                normals: Some((vec![[0.0, 0.0, 1.0]; n], Interpolation::Vertex)),
+            }),
+        };
+        let l = layer(None, "0.1.0");
+        let m = TransferMeta {
+            bands: 4,
+            kind: "interreflected".into(),
+        };
+        let d = tempfile::tempdir().unwrap();
+        let t = std::time::Instant::now();
+        write_usdc(&d.path().join("big.usdc"), &l, std::slice::from_ref(&p), &m).unwrap();
+        let usdc = t.elapsed().as_secs_f64();
+        let usdc_size = std::fs::metadata(d.path().join("big.usdc")).unwrap().len();
+        let t = std::time::Instant::now();
+        crate::usd::write::write_usda(&d.path().join("big.usda"), &l, &[p], &m).unwrap();
+        let usda = t.elapsed().as_secs_f64();
+        let usda_size = std::fs::metadata(d.path().join("big.usda")).unwrap().len();
+        println!(
+            "usdc: {usdc:.2} s, {:.0} MB; usda: {usda:.2} s, {:.0} MB",
+            usdc_size as f64 / 1e6,
+            usda_size as f64 / 1e6
+        );
+    }
+}
