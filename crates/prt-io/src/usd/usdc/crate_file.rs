@@ -226,12 +226,17 @@ impl CrateFile {
     }
 
     fn put_floats(&mut self, v: &[f32], per_element: usize) -> Result<(), String> {
-        self.out.reserve(v.len() * 4);
-        for (i, &x) in v.iter().enumerate() {
-            if !x.is_finite() {
-                return Err(format!("element {}: non-finite value {x}", i / per_element));
-            }
-            self.out.extend_from_slice(&x.to_le_bytes());
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(format!(
+                "element {}: non-finite value {}",
+                i / per_element,
+                v[i]
+            ));
+        }
+        let start = self.out.len();
+        self.out.resize(start + 4 * v.len(), 0);
+        for (b, x) in self.out[start..].chunks_exact_mut(4).zip(v) {
+            b.copy_from_slice(&x.to_le_bytes());
         }
         Ok(())
     }

@@ -198,6 +198,48 @@ mod tests {
         }
     }
 
+    /// The values read back equal the source data exactly (not only through the text).
+    #[test]
+    fn values_read_back_exactly() {
+        let prims = flat_prims();
+        let got = read_back(to_usdc(&layer(None, "v"), &prims, &meta()).unwrap());
+        let a = &got["/World/Group/A.primvars:prt:transfer"].1["default"];
+        let rgb: Vec<_> = prims[0]
+            .transfer
+            .chunks_exact(3)
+            .map(|c| openusd::gf::Vec3f {
+                x: c[0],
+                y: c[1],
+                z: c[2],
+            })
+            .collect();
+        assert_eq!(a, &sdf::Value::Vec3fVec(rgb));
+        let m = &got["/World/Group/A.primvars:prt:transferMatrix"].1["default"];
+        assert_eq!(m, &sdf::Value::FloatVec(prims[0].matrix.clone().unwrap().1));
+        let g = prims[1].geometry.as_ref().unwrap();
+        let idx = &got["/World/B.faceVertexIndices"].1["default"];
+        let want: Vec<i32> = g.face_vertex_indices.iter().map(|&i| i as i32).collect();
+        assert!(want.len() >= 16, "written compressed");
+        assert_eq!(idx, &sdf::Value::IntVec(want));
+        let pts = &got["/World/B.points"].1["default"];
+        let want = g.points.iter().map(|p| openusd::gf::Vec3f {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+        });
+        assert_eq!(pts, &sdf::Value::Vec3fVec(want.collect()));
+        let sdf::Value::Dictionary(d) = &got["/"].1["customLayerData"] else {
+            panic!("no customLayerData")
+        };
+        assert_eq!(d["prtbake:rays"], sdf::Value::Int64(-(1 << 40)));
+        assert_eq!(d["prtbake:seconds"], sdf::Value::Double(1.0 / 3.0));
+        let s = &got["/World/B.subdivisionScheme"].1;
+        assert_eq!(
+            s["variability"],
+            sdf::Value::Variability(sdf::Variability::Uniform)
+        );
+    }
+
     /// Strings are stored as they are (openusd 0.6.0's usda parser keeps text escapes, so the
     /// comparison above uses plain strings).
     #[test]
@@ -293,8 +335,12 @@ mod tests {
         };
         let d = tempfile::tempdir().unwrap();
         let t = std::time::Instant::now();
+        let encode = to_usdc(&l, std::slice::from_ref(&p), &m).unwrap().len();
+        let encode_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
         write_usdc(&d.path().join("big.usdc"), &l, std::slice::from_ref(&p), &m).unwrap();
         let usdc = t.elapsed().as_secs_f64();
+        println!("usdc in memory: {encode_s:.2} s ({encode} bytes)");
         let usdc_size = std::fs::metadata(d.path().join("big.usdc")).unwrap().len();
         let t = std::time::Instant::now();
         crate::usd::write::write_usda(&d.path().join("big.usda"), &l, &[p], &m).unwrap();
