@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The merge of a farm bake, run after every array task succeeded (--dependency=afterok):
 #   sbatch --dependency=afterok:<array job id> tools/slurm/merge.sbatch SHARD_DIR N OUT
-# Writes OUT (.usda/.usd/.json) exactly as a single-process `prtbake bake` would.
+# Writes OUT (.usda, .usdc/.usd, .json) exactly as a single-process `prtbake bake` would.
 #SBATCH --job-name=prtbake-merge
 #SBATCH --cpus-per-task=1
 set -euo pipefail

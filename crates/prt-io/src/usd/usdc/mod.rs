@@ -12,9 +12,9 @@
 //! writes exactly that, byte for byte under our control, checked against usd-core by the
 //! Python tests and read back by openusd 0.6.0's usdc reader in the unit tests.
 //!
-//! - [`layer`]: the layer as Sdf specs and fields.
-//! - [`crate_file`]: the crate-file tables, value encoding, sections and TOC (version 0.8.0).
-//! - [`coding`]: integer coding and LZ4 framing of the compressed parts.
+//! - `layer`: the layer as Sdf specs and fields.
+//! - `crate_file`: the crate-file tables, value encoding, sections and TOC (version 0.8.0).
+//! - `coding`: integer coding and LZ4 framing of the compressed parts.
 //!
 //! Float arrays are written uncompressed (valid in every version). A non-finite value is an
 //! error, never written, as in the text writer. The file is built in memory and written
