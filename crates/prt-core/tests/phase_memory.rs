@@ -16,7 +16,10 @@ fn a_phase_that_allocates_shows_in_its_peak() {
     let peak = phase.end();
     // The 64 MiB were resident during the phase: the peak holds them after the free. Linux
     // batches RSS counters per thread (a few hundred KiB), hence the 4 MiB slack.
-    assert!(peak + (4 << 20) >= base + (64 << 20), "peak {peak}, base {base}");
+    assert!(
+        peak + (4 << 20) >= base + (64 << 20),
+        "peak {peak}, base {base}"
+    );
     // A new phase starts from the current resident set, not the old peak.
     let quiet = PhasePeak::start().end();
     assert!(quiet + (32 << 20) < peak, "{quiet} vs {peak}");

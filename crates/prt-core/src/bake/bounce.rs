@@ -41,19 +41,9 @@ impl BounceHits<'_> {
         }
         for h in hits {
             let (cp, w) = h.locate(self.gather, self.corner_points);
-            for (q, wq) in cp.iter().zip(w) {
-                if wq > 0.0 {
-                    let xq = &x[*q as usize * ncols..(*q as usize + 1) * ncols];
-                    for (o, xv) in out.iter_mut().zip(xq) {
-                        *o += wq * (*xv).into();
-                    }
-                }
-            }
+            add_interpolated(cp, w, x, ncols, out);
         }
-        let inv = 1.0 / m as f64;
-        for o in out.iter_mut() {
-            *o *= inv;
-        }
+        scale(out, 1.0 / m as f64);
     }
 }
 
@@ -176,19 +166,35 @@ impl BounceRows for MortonHits<'_> {
             } else {
                 self.gather.descend(t[3], bary(u, v))
             };
-            for (q, wq) in cp.iter().zip(w) {
-                if wq > 0.0 {
-                    let xq = &x[*q as usize * ncols..(*q as usize + 1) * ncols];
-                    for (o, xv) in out.iter_mut().zip(xq) {
-                        *o += wq * (*xv).into();
-                    }
-                }
+            add_interpolated(cp, w, x, ncols, out);
+        }
+        scale(out, 1.0 / d.samples as f64);
+    }
+}
+
+/// `out += Σ_j w_j x_{q_j}` over the points `q` a hit interpolates.
+#[inline]
+fn add_interpolated<T: Copy + Into<f64>>(
+    q: [u32; 3],
+    w: [f64; 3],
+    x: &[T],
+    ncols: usize,
+    out: &mut [f64],
+) {
+    for (q, wq) in q.iter().zip(w) {
+        if wq > 0.0 {
+            let xq = &x[*q as usize * ncols..(*q as usize + 1) * ncols];
+            for (o, xv) in out.iter_mut().zip(xq) {
+                *o += wq * (*xv).into();
             }
         }
-        let inv = 1.0 / d.samples as f64;
-        for o in out.iter_mut() {
-            *o *= inv;
-        }
+    }
+}
+
+#[inline]
+fn scale(out: &mut [f64], f: f64) {
+    for o in out.iter_mut() {
+        *o *= f;
     }
 }
 
