@@ -330,6 +330,18 @@ pub struct BakeArgs {
 }
 
 impl BakeArgs {
+    /// Parses a `prtbake bake` command line without the binary and subcommand names (a
+    /// recorded bake replayed by a merge, the bake a benchmark runs).
+    pub fn parse_line<S: AsRef<str>>(line: &[S]) -> Result<BakeArgs, clap::Error> {
+        #[derive(clap::Parser)]
+        #[command(no_binary_name = true)]
+        struct Line {
+            #[command(flatten)]
+            bake: BakeArgs,
+        }
+        <Line as clap::Parser>::try_parse_from(line.iter().map(|a| a.as_ref())).map(|l| l.bake)
+    }
+
     /// The canonical `prtbake bake` arguments that decide the output (not `-o`, `--shard`,
     /// `--report`), for a shard file to record and a merge to replay. Floats print in Rust's
     /// shortest round-trip form, so they parse back to the same bits. `BakeArgs` is destructured

@@ -14,7 +14,7 @@
 use crate::args::{BakeArgs, TracerArg, TransferArg};
 use crate::error::CliError;
 use crate::{job, log, outputs};
-use clap::{Args, Parser, ValueEnum};
+use clap::{Args, ValueEnum};
 use prt_core::bake::{memory, Bake};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -48,14 +48,6 @@ pub struct BenchArgs {
     pub bake_args: Vec<String>,
 }
 
-/// `prtbake bake`'s arguments, parsed from a list (the bench runs the bake as the CLI would).
-#[derive(Parser)]
-#[command(no_binary_name = true)]
-struct BakeLine {
-    #[command(flatten)]
-    bake: BakeArgs,
-}
-
 fn name<T: ValueEnum>(v: &T) -> String {
     v.to_possible_value()
         .map(|p| p.get_name().to_string())
@@ -84,8 +76,7 @@ impl BenchArgs {
             out.display().to_string(),
         ];
         line.extend(self.bake_args.iter().cloned());
-        BakeLine::try_parse_from(&line)
-            .map(|l| l.bake)
+        BakeArgs::parse_line(&line)
             .map_err(|e| CliError::Usage(format!("bench-bake: the bake flags: {e}")))
     }
 }

@@ -12,7 +12,7 @@ use crate::job;
 use crate::log;
 use crate::outputs::{self, OutputKind};
 use crate::shard::{self, Header};
-use clap::{Args, Parser};
+use clap::Args;
 use prt_core::bake::{Bake, ShardResult};
 use std::path::PathBuf;
 
@@ -36,14 +36,6 @@ pub struct MergeArgs {
     /// Also write the plan and report as JSON here (as `prtbake bake --report`).
     #[arg(long)]
     pub report: Option<PathBuf>,
-}
-
-/// Parses a recorded `prtbake bake` command line.
-#[derive(Parser)]
-#[command(no_binary_name = true)]
-struct Replay {
-    #[command(flatten)]
-    bake: BakeArgs,
 }
 
 /// The shards, read, as one complete set of one bake: the first's header, or the data error
@@ -105,9 +97,9 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     if let Some(r) = &m.report {
         argv.extend(["--report".to_string(), r.display().to_string()]);
     }
-    let a = Replay::try_parse_from(&argv)
-        .map_err(|e| CliError::data(&first, format!("recorded bake arguments do not parse: {e}")))?
-        .bake;
+    let a = BakeArgs::parse_line(&argv).map_err(|e| {
+        CliError::data(&first, format!("recorded bake arguments do not parse: {e}"))
+    })?;
     let prep = job::prepare(&a, Some(&h0.cwd))?;
     if prep.settings != h0.settings {
         return Err(CliError::data(
