@@ -13,6 +13,7 @@
 
 use super::gather::{bary, PackedHit};
 use super::gather_mesh::{GatherMesh, NONE};
+use super::morton::morton_order;
 use super::shard::PointDirect;
 use super::solver::BounceRows;
 
@@ -83,23 +84,13 @@ pub(crate) struct MortonHits<'a> {
 }
 
 impl<'a> MortonHits<'a> {
-    /// Orders the points of `hits` by the Morton code of `position(p)` (ties by index: the
-    /// order, hence the solve, is deterministic).
-    pub fn new(hits: &'a BounceHits<'a>, position: impl Fn(usize) -> glam::Vec3 + Sync) -> Self {
+    /// Orders the points of `hits` by the Morton code of `position(p)` (deterministic).
+    pub fn new(hits: &'a BounceHits<'a>, position: impl Fn(usize) -> glam::Vec3) -> Self {
         let np = hits.results.len();
-        let pos: Vec<glam::Vec3> = (0..np).map(&position).collect();
-        let (lo, hi) = pos.iter().fold(
-            (glam::Vec3::splat(f32::MAX), glam::Vec3::splat(f32::MIN)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
-        let extent = (hi - lo).max_element().max(f32::MIN_POSITIVE);
-        let mut keyed: Vec<(u64, u32)> = pos
-            .iter()
-            .enumerate()
-            .map(|(p, x)| (morton3(((*x - lo) / extent).to_array()), p as u32))
+        let order: Vec<u32> = morton_order(np, position)
+            .into_iter()
+            .map(|p| p as u32)
             .collect();
-        keyed.sort_unstable();
-        let order: Vec<u32> = keyed.into_iter().map(|(_, p)| p).collect();
         let mut rank = vec![0u32; np];
         for (i, &p) in order.iter().enumerate() {
             rank[p as usize] = i as u32;
@@ -195,37 +186,5 @@ fn add_interpolated<T: Copy + Into<f64>>(
 fn scale(out: &mut [f64], f: f64) {
     for o in out.iter_mut() {
         *o *= f;
-    }
-}
-
-/// The 63-bit Morton code of a point of the unit cube (21 bits per axis, x lowest).
-fn morton3(p: [f32; 3]) -> u64 {
-    fn spread(v: u64) -> u64 {
-        // Moves bit k of a 21-bit value to bit 3k.
-        let mut x = v & 0x1f_ffff;
-        x = (x | x << 32) & 0x1f_0000_0000_ffff;
-        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
-        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
-        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
-        x = (x | x << 2) & 0x1249_2492_4924_9249;
-        x
-    }
-    let q = |c: f32| ((c.clamp(0.0, 1.0) * 2_097_151.0) as u64).min(2_097_151);
-    spread(q(p[0])) | spread(q(p[1])) << 1 | spread(q(p[2])) << 2
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn morton_code_interleaves_the_axes() {
-        assert_eq!(morton3([0.0; 3]), 0);
-        // The top bit of x, y and z: bits 60, 61 and 62.
-        let half = 1_048_576.0 / 2_097_151.0;
-        assert_eq!(morton3([half, 0.0, 0.0]), 1 << 60);
-        assert_eq!(morton3([0.0, half, 0.0]), 1 << 61);
-        assert_eq!(morton3([0.0, 0.0, half]), 1 << 62);
-        assert_eq!(morton3([1.0; 3]), (1 << 63) - 1);
     }
 }

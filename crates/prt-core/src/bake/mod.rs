@@ -77,6 +77,7 @@ mod gather_mesh;
 mod glossy;
 pub mod memory;
 pub mod mesh;
+mod morton;
 mod output;
 pub mod plan;
 mod point_work;
@@ -346,16 +347,22 @@ impl<'m> Bake<'m> {
         // Phase 1: direct transfer for unit albedo, and hits.
         let phase = memory::PhasePeak::start();
         let done = AtomicUsize::new(0);
-        let direct: Vec<PointDirect> = mine
+        // Traced in Morton order of the points (see `morton.rs`), kept in point order.
+        let traversal = morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
+        let traced: Vec<(usize, PointDirect)> = traversal
             .par_iter()
-            .map(|&p| {
+            .map(|&i| {
                 let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, gather, p, interreflect, ntri);
+                let mut r = self.direct_point(tracer, &ev, gather, mine[i], interreflect, ntri);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
-                r
+                (i, r)
             })
             .collect();
+        let mut direct = vec![PointDirect::default(); mine.len()];
+        for (i, r) in traced {
+            direct[i] = r;
+        }
         let direct_seconds = t_start.elapsed().as_secs_f64();
         let direct_memory = phase.end();
 
