@@ -144,8 +144,10 @@ impl MemoryEstimate {
         let arrays = |k: f64| k * np * len * 8.0;
         let w = nc.min(16.0);
         let krylov = (f(m.restart + 1) * np * w * 4.0).min(f(m.krylov_memory));
+        // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
+        // order, the solution and one work vector, the bound's two single columns and scale.
         let solve = if m.interreflects {
-            arrays(2.0) + krylov + 6.0 * np * w * 8.0
+            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0
         } else {
             0.0
         };

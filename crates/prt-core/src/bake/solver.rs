@@ -418,14 +418,16 @@ fn gmres<H: BounceRows + ?Sized>(
         }
         d
     };
-    let mut ax = vec![0.0; b.len()];
+    // One work vector: the residual at a restart, then each new Krylov direction (the residual
+    // is in the basis by then).
     let mut w = vec![0.0; b.len()];
     loop {
-        apply(h, scale, &x, nc, true, &mut ax);
+        let ax = &mut w;
+        apply(h, scale, &x, nc, true, ax);
         for (ri, bi) in ax.iter_mut().zip(b) {
             *ri = bi - *ri;
         }
-        let r = &ax; // the true residual b - (I - K) x
+        let r = &*ax; // the true residual b - (I - K) x
         let (beta, rinf) = column_norms(r, nc);
         let res = rinf.iter().fold(0.0f64, |a, &e| a.max(e));
         if res <= tol_inf {
