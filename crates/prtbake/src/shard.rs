@@ -12,7 +12,7 @@
 //! 28+H    P     payload: per point of the shard, increasing:
 //!                 u32 point, u64 samples, u64 rays, f64 tracer seconds, f64 seconds,
 //!                 u32 n + n f64 transfer, u32 n + n f64 standard error,
-//!                 u32 n + n f32 per-replicate transfer,
+//!                 f32 replicate quantum, u32 n + n i16 replicate deviations,
 //!                 u32 n + n u32 replicate offsets of the bounce hits,
 //!                 u32 n + n × (u32 triangle, u32 packed u, v) bounce hits
 //!               (points: the bake points, then the hidden gather points)
@@ -237,10 +237,11 @@ pub fn write(path: &Path, header: &Header, part: &ShardResult) -> Result<(), Cli
         pay.extend_from_slice(&d.seconds.to_bits().to_le_bytes());
         f64s(&mut pay, &d.transfer);
         f64s(&mut pay, &d.std_error);
-        pay.extend_from_slice(&(d.replicate_transfer.len() as u32).to_le_bytes());
-        d.replicate_transfer
+        pay.extend_from_slice(&d.replicate_scale.to_bits().to_le_bytes());
+        pay.extend_from_slice(&(d.replicate_deviation.len() as u32).to_le_bytes());
+        d.replicate_deviation
             .iter()
-            .for_each(|x| pay.extend_from_slice(&x.to_bits().to_le_bytes()));
+            .for_each(|x| pay.extend_from_slice(&x.to_le_bytes()));
         pay.extend_from_slice(&(d.hit_offsets.len() as u32).to_le_bytes());
         for o in &d.hit_offsets {
             pay.extend_from_slice(&o.to_le_bytes());
@@ -361,11 +362,12 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         let rays = c.u64()?;
         let (tracer_seconds, seconds) = (c.f64()?, c.f64()?);
         let (u, se) = (c.f64s()?, c.f64s()?);
+        let replicate_scale = f32::from_bits(c.u32()?);
         let nr = c.u32()? as usize;
-        let raw = c.take(nr.checked_mul(4).ok_or("truncated payload")?)?;
-        let reps = raw
-            .chunks_exact(4)
-            .map(|r| f32::from_bits(u32::from_le_bytes(r.try_into().unwrap_or_default())))
+        let raw = c.take(nr.checked_mul(2).ok_or("truncated payload")?)?;
+        let replicate_deviation = raw
+            .chunks_exact(2)
+            .map(|r| i16::from_le_bytes(r.try_into().unwrap_or_default()))
             .collect();
         let no = c.u32()? as usize;
         let raw = c.take(no.checked_mul(4).ok_or("truncated payload")?)?;
@@ -385,7 +387,8 @@ fn parse(bytes: &[u8]) -> Result<(Header, ShardResult), String> {
         direct.push(PointDirect {
             transfer: u,
             std_error: se,
-            replicate_transfer: reps,
+            replicate_deviation,
+            replicate_scale,
             hits,
             hit_offsets,
             samples,

@@ -89,11 +89,12 @@ impl Bake<'_> {
             m *= 2;
         };
         let (hits, hit_offsets) = pack_hits(&sampler.hits);
-        let inv = 1.0 / m as f64;
+        let (replicate_deviation, replicate_scale) = quantise_deviations(&acc, &u, m);
         PointDirect {
             transfer: u,
             std_error: se,
-            replicate_transfer: acc.into_iter().map(|a| (a * inv) as f32).collect(),
+            replicate_deviation,
+            replicate_scale,
             hits,
             hit_offsets,
             samples: m * reps,
@@ -202,6 +203,25 @@ impl<'a> DirectSampler<'a> {
             }
         }
     }
+}
+
+/// The replicates' means `acc_r / m` minus their mean `u`, as 16-bit multiples of one quantum
+/// (the largest |deviation| / 32767): the noise estimate's input, 2 bytes per entry.
+fn quantise_deviations(acc: &[f64], u: &[f64], m: usize) -> (Vec<i16>, f32) {
+    let inv = 1.0 / m as f64;
+    let dev = |k: usize| acc[k] * inv - u[k % u.len()];
+    let max = (0..acc.len()).fold(0.0f64, |a, k| a.max(dev(k).abs()));
+    if max == 0.0 {
+        return (vec![0; acc.len()], 0.0);
+    }
+    let q = max / 32767.0;
+    let scale = q as f32;
+    // Quantised with the f32 quantum the reader multiplies by (so |q| <= 32767 holds for it).
+    let qs = scale as f64;
+    let deviations = (0..acc.len())
+        .map(|k| (dev(k) / qs).round().clamp(-32767.0, 32767.0) as i16)
+        .collect();
+    (deviations, scale)
 }
 
 /// `acc += y(d)`, with `y` as scratch.

@@ -61,16 +61,18 @@ pub(crate) fn noise(
         .enumerate()
         .for_each(|(p, out)| {
             let d = &h.results[p];
-            if d.replicate_transfer.len() != reps * nc {
+            if d.replicate_deviation.len() != reps * nc {
                 return;
             }
+            let q = d.replicate_scale as f64;
             let a = albedo(p);
-            // X_r = ρ (D_r + R H_r T), all channels at once (`transfer` rows are `len` long).
+            // X_r = ρ (D_r + R H_r T), all channels at once (`transfer` rows are `len` long),
+            // less the common ρ D, which leaves their spread unchanged: D_r - D is what is stored.
             let mut x = vec![0.0; reps * len];
             let mut gathered = vec![0.0; len];
             for r in 0..reps {
                 let xr = &mut x[r * len..(r + 1) * len];
-                let dr = &d.replicate_transfer[r * nc..(r + 1) * nc];
+                let dr = &d.replicate_deviation[r * nc..(r + 1) * nc];
                 if bounced && d.hit_offsets.len() == reps + 1 {
                     let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
                     h.gather_hits(p, &d.hits[s..e], transfer, len, &mut gathered);
@@ -78,7 +80,7 @@ pub(crate) fn noise(
                 for c in 0..channels {
                     for i in 0..nc {
                         let g = reps as f64 * gathered[c * nc + i];
-                        xr[c * nc + i] = a[c] * (dr[i] as f64 + g);
+                        xr[c * nc + i] = a[c] * (q * dr[i] as f64 + g);
                     }
                 }
             }

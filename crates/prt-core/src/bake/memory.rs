@@ -132,7 +132,7 @@ impl MemoryEstimate {
         // and ~120 per point with obvhs (Embree's BVH is of the same order).
         let scene = 170.0 * f(m.triangles) + 120.0 * f(m.points) + 24.0 * f(m.vertices);
         // Per solve point: the phase-1 result (transfer and standard error in f64, replicate
-        // means in f32, offsets, vector headers and allocator overhead).
+        // deviations in 16 bits, offsets, vector headers and allocator overhead).
         let result =
             np * (16.0 * nc + 4.0 * f(m.replicates) * nc + 4.0 * f(m.replicates + 1) + 260.0);
         let hits = if m.interreflects {

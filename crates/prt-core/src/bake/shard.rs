@@ -76,10 +76,14 @@ pub struct PointDirect {
     /// Standard error of every coefficient of `transfer` over the replicates (empty when
     /// computed exactly).
     pub std_error: Vec<f64>,
-    /// Per-replicate means of `transfer` (`R` blocks of `bands²`, f32: they only feed the noise
-    /// estimate; empty when computed exactly): with the replicates' bounce hits they give the
-    /// noise of the interreflected transfer.
-    pub replicate_transfer: Vec<f32>,
+    /// Per-replicate means of the unit-albedo transfer minus `transfer`, `R` blocks of
+    /// `bands²`, quantised: `replicate_scale * q` (empty when computed exactly). With the
+    /// replicates' bounce hits they give the noise of the interreflected transfer; a noise
+    /// estimate needs no more than 16 bits of each deviation (2 bytes instead of 8 per entry,
+    /// the largest per-point array of a million-point bake).
+    pub replicate_deviation: Vec<i16>,
+    /// The quantum of `replicate_deviation` (largest |deviation| / 32767).
+    pub replicate_scale: f32,
     /// Bounce hits (the point's row of the bounce operator, [`super::bounce`]): every
     /// replicate's occluded samples in turn, in sample order; each carries `1/samples` of the
     /// row (empty unless the bake interreflects).
@@ -189,8 +193,8 @@ impl ShardResult {
             if !finite(&d.transfer) || !finite(&d.std_error) {
                 return Err(ShardError::NonFiniteTransfer { shard, point }.into());
             }
-            if d.replicate_transfer.len() % coefficients.max(1) != 0
-                || !d.replicate_transfer.iter().all(|x| x.is_finite())
+            if d.replicate_deviation.len() % coefficients.max(1) != 0
+                || !(d.replicate_scale.is_finite() && d.replicate_scale >= 0.0)
             {
                 return Err(ShardError::TransferLength { shard, point }.into());
             }
