@@ -134,7 +134,7 @@ impl MemoryEstimate {
         // Per solve point: the phase-1 result (transfer and standard error in f64, replicate
         // deviations in 16 bits, offsets, vector headers and allocator overhead).
         let result =
-            np * (16.0 * nc + 4.0 * f(m.replicates) * nc + 4.0 * f(m.replicates + 1) + 260.0);
+            np * (16.0 * nc + 2.0 * f(m.replicates) * nc + 4.0 * f(m.replicates + 1) + 264.0);
         let hits = if m.interreflects {
             8.0 * m.hit_fraction.clamp(0.0, 1.0) * m.traced_samples as f64
         } else {
