@@ -3,7 +3,7 @@
 //! then the [`BakeOutput`] and its [`BakeReport`].
 //!
 //! # Interreflection
-//! With `H` the hit matrix (row `p`: where `p`'s samples land, [`super::gather::bounce_row`]) and
+//! With `H` the bounce operator (row `p`: where `p`'s samples land, [`super::bounce`]) and
 //! `ρ_c` the albedo of channel `c`, the interreflected transfer of Sloan et al. (2002) solves
 //! `(I - diag(ρ_c) H) T_c = T_direct,c` per channel ([`super::solver`]). It runs per channel and
 //! per block of at most [`SOLVE_BLOCK`] coefficients, which bounds the memory, in a fixed order,

@@ -1,6 +1,6 @@
 //! What a ray that hits the mesh brings back: the hit ([`PackedHit`]), whose barycentric weights
 //! on the hit triangle's points (or a refined leaf's) make one sample of a point's *bounce row*
-//! (the row of the bounce operator `H` of [`super::solver`], see [`super::bounce`]), or
+//! (the row of the bounce operator `H` of [`super::solver`], see `bounce.rs`), or
 //! interpolate the solved transfer at the hit (interreflected glossy).
 
 use super::gather_mesh::GatherMesh;
@@ -24,11 +24,11 @@ pub(crate) fn bary(u: f32, v: f32) -> [f64; 3] {
 }
 
 /// One bounce hit as the bake keeps it until the solve: the hit triangle and its barycentric
-/// `(u, v)` quantised to 16 bits each (8 bytes; the weights it spreads, [`bary`] of the
+/// `(u, v)` quantised to 16 bits each (8 bytes; the weights it spreads, `bary` of the
 /// dequantised `(u, v)`, are off by at most `2^-17`, far below the bake's noise, and still sum to
 /// exactly 1). Kept raw rather than spread over the points it interpolates: a hit is 8 bytes, its
 /// three `(point, weight)` entries would be 24 (or 48 in f64), and on a dense mesh hits seldom
-/// share a point to merge. The solve interpolates at the hits on the fly ([`super::bounce`]).
+/// share a point to merge. The solve interpolates at the hits on the fly (`bounce.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PackedHit {
     pub tri: u32,

@@ -38,8 +38,10 @@
 //!
 //! Files: `settings.rs` ([`BakeSettings`] and its checks), `error.rs` ([`BakeError`]),
 //! `point_work.rs` (which points trace what), [`plan`] (the [`BakePlan`] and [`BakeReport`]),
-//! `direct.rs`, `glossy.rs`, `gather.rs`, `replicates.rs`, `finish.rs` (the solve and the
-//! output assembly), `output.rs` ([`BakeOutput`]), `progress.rs` ([`Progress`]), [`shard`],
+//! `direct.rs`, `glossy.rs`, `gather.rs` (bounce hits), `bounce.rs` (the bounce operator over
+//! the hits, and its Morton-ordered form for the solve), `morton.rs`, `replicates.rs`,
+//! `finish.rs` (the solve and the output assembly), [`memory`] (peak memory per phase and the
+//! plan's estimate), `output.rs` ([`BakeOutput`]), `progress.rs` ([`Progress`]), [`shard`],
 //! [`mesh`] (the mesh and its bake points), [`sampling`], [`transfer`] (closed forms),
 //! [`analytic_scenes`] (test scenes with known answers), [`bands`] (`--bands auto`).
 //!

@@ -38,7 +38,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The bounce operator `H`, row by row: what the solver needs of it. The bake's is
-/// [`super::bounce::BounceHits`] (interpolated at the stored hits on the fly); [`HitMatrix`] is
+/// `BounceHits` of `bounce.rs` (interpolated at the stored hits on the fly); [`HitMatrix`] is
 /// the plain sparse form (tests, small systems).
 pub trait BounceRows: Sync {
     /// Number of rows (points).
