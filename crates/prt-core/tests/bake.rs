@@ -776,3 +776,45 @@ fn closed_box_lets_no_light_in() {
         "{st:?}"
     );
 }
+
+/// `SolveSettings::noise_fraction`: the solve stops once its rigorous bound is 1% of the direct
+/// noise, in fewer iterations, and its answer differs from the 1e-6 solve by no more than that
+/// bound (the bound is rigorous for both).
+#[test]
+fn noise_fraction_stops_the_solve_at_a_fraction_of_the_noise() {
+    let mesh = analytic_scenes::open_box(6, Albedo::grey(0.9));
+    let tr = tracer(&mesh);
+    let base = BakeSettings {
+        bands: 3,
+        kind: TransferKind::Interreflected,
+        samples: SampleCount::Fixed(64),
+        ..Default::default()
+    };
+    let tight = bake_with(tr.as_ref(), &mesh, base.clone());
+    let mut loose_settings = base;
+    loose_settings.solver.noise_fraction = Some(0.01);
+    let loose = bake_with(tr.as_ref(), &mesh, loose_settings);
+    let (st, sl) = (tight.report.solver.unwrap(), loose.report.solver.unwrap());
+    println!("tight {st:?}\nloose {sl:?}");
+    assert!(
+        sl.iterations < st.iterations,
+        "{} vs {}",
+        sl.iterations,
+        st.iterations
+    );
+    let noise = tight.report.stderr.rms / 3.0; // per coefficient: the norm over 9 coefficients
+    let bound = sl.error_bound.unwrap();
+    assert!(
+        bound <= 0.011 * noise + 1e-6,
+        "{bound:e} vs noise {noise:e}"
+    );
+    let diff = tight
+        .transfer
+        .iter()
+        .zip(&loose.transfer)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        diff <= bound + st.error_bound.unwrap(),
+        "{diff:e} > {bound:e}"
+    );
+}

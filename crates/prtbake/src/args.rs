@@ -208,6 +208,52 @@ pub fn parse_bounces(s: &str) -> Result<Bounces, String> {
     }
 }
 
+/// `--solver-tolerance`: a relative tolerance, or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SolverTolerance {
+    Auto,
+    Fixed(f64),
+}
+
+impl SolverTolerance {
+    /// The fraction of the noise `auto` solves to.
+    pub const AUTO_NOISE_FRACTION: f64 = 0.01;
+
+    /// Sets `s`'s tolerance (and noise fraction) to this.
+    pub fn apply(self, s: &mut prt_core::bake::SolveSettings) {
+        match self {
+            SolverTolerance::Auto => {
+                s.tolerance = 1e-6;
+                s.noise_fraction = Some(Self::AUTO_NOISE_FRACTION);
+            }
+            SolverTolerance::Fixed(t) => {
+                s.tolerance = t;
+                s.noise_fraction = None;
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for SolverTolerance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SolverTolerance::Auto => f.write_str("auto"),
+            SolverTolerance::Fixed(t) => write!(f, "{t}"),
+        }
+    }
+}
+
+/// Parses `--solver-tolerance`: `auto` or a positive number.
+pub fn parse_solver_tolerance(s: &str) -> Result<SolverTolerance, String> {
+    if s == "auto" {
+        return Ok(SolverTolerance::Auto);
+    }
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() && t > 0.0 => Ok(SolverTolerance::Fixed(t)),
+        _ => Err("a positive number or auto".into()),
+    }
+}
+
 /// `--bounces` as it parses back.
 pub fn bounces_text(b: Bounces) -> String {
     match b {
@@ -295,9 +341,11 @@ pub struct BakeArgs {
     /// Interreflection bounces: a number, or `auto` (solve to --solver-tolerance).
     #[arg(long, default_value = "auto", value_parser = parse_bounces)]
     pub bounces: Bounces,
-    /// Relative tolerance of the interreflection solve.
-    #[arg(long, default_value_t = 1e-6)]
-    pub solver_tolerance: f64,
+    /// Tolerance of the interreflection solve: relative to the largest direct transfer, or
+    /// `auto` (1e-6, loosened to 1% of the direct transfer's noise where that is larger: the
+    /// solve's rigorous error bound then adds nothing measurable to the bake's error).
+    #[arg(long, default_value = "auto", value_parser = parse_solver_tolerance)]
+    pub solver_tolerance: SolverTolerance,
     /// Seed of the sample scrambles (same inputs and seed: bit-identical output).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -461,6 +509,26 @@ pub fn parse_memory_size(s: &str) -> Result<u64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn solver_tolerance_is_auto_or_positive_and_prints_back() {
+        assert_eq!(parse_solver_tolerance("auto"), Ok(SolverTolerance::Auto));
+        assert_eq!(
+            parse_solver_tolerance("1e-4"),
+            Ok(SolverTolerance::Fixed(1e-4))
+        );
+        for bad in ["0", "-1", "nan", "inf", "x"] {
+            assert!(parse_solver_tolerance(bad).is_err(), "{bad}");
+        }
+        for t in [SolverTolerance::Auto, SolverTolerance::Fixed(2.5e-7)] {
+            assert_eq!(parse_solver_tolerance(&t.to_string()), Ok(t));
+        }
+        let mut s = prt_core::bake::SolveSettings::default();
+        SolverTolerance::Auto.apply(&mut s);
+        assert_eq!((s.tolerance, s.noise_fraction), (1e-6, Some(0.01)));
+        SolverTolerance::Fixed(1e-3).apply(&mut s);
+        assert_eq!((s.tolerance, s.noise_fraction), (1e-3, None));
+    }
 
     #[test]
     fn memory_sizes_parse_in_powers_of_1024() {

@@ -205,7 +205,7 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         seed: a.seed,
         ..BakeSettings::default()
     };
-    settings.solver.tolerance = a.solver_tolerance;
+    a.solver_tolerance.apply(&mut settings.solver);
     settings.refine = bake::RefineSettings {
         enabled: a.gather_refine == GatherRefineArg::Auto,
         edge_ratio: a.gather_edge_ratio,

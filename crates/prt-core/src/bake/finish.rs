@@ -117,7 +117,7 @@ impl Bake<'_> {
         let interreflects = self.interreflects();
         let (mut direct, solver_stats) = if interreflects {
             let direct = transfer.clone();
-            let stats = self.interreflect(&bounce, &mut transfer, &albedo);
+            let stats = self.interreflect(&bounce, &mut transfer, &albedo, &stderr);
             (Some(direct), stats)
         } else {
             (None, None)
@@ -280,10 +280,24 @@ impl Bake<'_> {
         h: &BounceHits,
         transfer: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
+        stderr: &[f64],
     ) -> Option<SolveStats> {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
         let np = h.results.len();
+        // The noise the solve need not resolve: RMS standard error per coefficient of the
+        // traced bake points (see `SolveSettings::noise_fraction`).
+        let noise = {
+            let traced: Vec<usize> = (0..self.points.len())
+                .filter(|&p| self.work.traced[p])
+                .collect();
+            let sum: f64 = traced
+                .iter()
+                .flat_map(|&p| &stderr[p * nc..(p + 1) * nc])
+                .map(|e| e * e)
+                .sum();
+            (sum / (traced.len() * nc).max(1) as f64).sqrt()
+        };
         let fixed = match self.plan.bounces {
             BouncePlan::Fixed { bounces } => Some(bounces),
             _ => None,
@@ -301,7 +315,14 @@ impl Bake<'_> {
                     let o = (p * channels + c) * nc + start;
                     &transfer[o..o + w]
                 });
-                let (x, st) = solver::solve(&ranked, &scale, &b, w, &self.settings.solver, fixed);
+                let mut settings = self.settings.solver;
+                if let Some(f) = settings.noise_fraction {
+                    let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    if bmax > 0.0 {
+                        settings.tolerance = settings.tolerance.max(f * noise / bmax);
+                    }
+                }
+                let (x, st) = solver::solve(&ranked, &scale, &b, w, &settings, fixed);
                 for p in 0..np {
                     let o = (p * channels + c) * nc + start;
                     transfer[o..o + w].copy_from_slice(ranked.point_row(&x, w, p));

@@ -58,6 +58,9 @@ pub enum BouncePlan {
         method: Method,
         tolerance: f64,
         max_iterations: usize,
+        /// See [`super::SolveSettings::noise_fraction`].
+        #[serde(default)]
+        noise_fraction: Option<f64>,
     },
 }
 
@@ -88,6 +91,7 @@ impl BouncePlan {
                     method: settings.solver.method,
                     tolerance: settings.solver.tolerance,
                     max_iterations: settings.solver.max_iterations,
+                    noise_fraction: settings.solver.noise_fraction,
                 },
             }
         }
@@ -217,8 +221,12 @@ impl BakePlan {
         n.push(match &self.bounces {
             BouncePlan::None { reason } => format!("interreflection: none ({reason})"),
             BouncePlan::Fixed { bounces } => format!("interreflection: exactly {bounces} bounces"),
-            BouncePlan::Solve { method, tolerance, max_iterations } => format!(
-                "interreflection: solve (I - K) T = T_direct by {method:?} to {tolerance:e} relative, at most {max_iterations} iterations"
+            BouncePlan::Solve { method, tolerance, max_iterations, noise_fraction } => format!(
+                "interreflection: solve (I - K) T = T_direct by {method:?} to {tolerance:e} relative{}, at most {max_iterations} iterations",
+                noise_fraction.map_or(String::new(), |f| format!(
+                    " or {}% of the direct noise where larger",
+                    100.0 * f
+                ))
             ),
         });
         self.notes = n;

@@ -174,6 +174,13 @@ pub struct SolveSettings {
     /// million-point solve stays in bounded memory.
     #[serde(default = "default_krylov_memory")]
     pub krylov_memory: usize,
+    /// `Some(f)`: the bake loosens `tolerance` to `f` times the direct transfer's noise (RMS
+    /// standard error per coefficient of the traced points) where that is larger, so the solve
+    /// stops once its rigorous error bound is a fraction `f` of the noise the bake has anyway
+    /// (at `f = 0.01` it adds 0.005% to the total in quadrature) instead of iterating to a
+    /// precision the transfer does not have. `None`: `tolerance` alone.
+    #[serde(default)]
+    pub noise_fraction: Option<f64>,
 }
 
 fn default_krylov_memory() -> usize {
@@ -188,6 +195,7 @@ impl Default for SolveSettings {
             max_iterations: 5000,
             restart: 30,
             krylov_memory: default_krylov_memory(),
+            noise_fraction: None,
         }
     }
 }
