@@ -339,11 +339,13 @@ def _sphere_scene(path):
 
 def _comparable(contents):
     """Layer contents without what differs between two runs of one bake: the wall-clock time
-    (`prtbake:seconds`, the report's `timings`)."""
+    (`prtbake:seconds`, the report's `timings`) and the measured peak memory (the report's
+    `memory`)."""
     cld = dict(contents["/"]["customLayerData"])
     del cld["prtbake:seconds"]
     report = json.loads(cld["prtbake:report"])
     report.pop("timings")
+    report.pop("memory")
     cld["prtbake:report"] = report
     return {**contents, "/": {**contents["/"], "customLayerData": cld}}
 
