@@ -445,7 +445,7 @@ fn gmres<H: BounceRows + ?Sized>(
             return (x, iterations, false, res);
         }
         // The cycle's target, and its floor: an f32 basis resolves a residual reduction of
-        // about 1e-7 within one cycle, so a cycle ends at 1e-6 and the next restarts from the
+        // about 1e-7 within one cycle, so a cycle ends at 1e-5 and the next restarts from the
         // f64 residual.
         let tol2: Vec<f64> = (0..nc)
             .map(|k| {
