@@ -232,6 +232,31 @@ pub fn progress_log() -> log::Progress {
     log::Progress::new("points")
 }
 
+/// Plans the bake of `prep` (`a` its arguments, `shard` the part this process computes): the
+/// plan and the gather refinement, each logged as an event (`plan`, `refine`), then the memory
+/// check ([`check_memory`]). Nothing of the bake's own rays has run yet.
+pub fn plan<'p>(
+    a: &BakeArgs,
+    prep: &'p Prepared,
+    shard: Option<prt_core::bake::Shard>,
+) -> Result<(Bake<'p>, prt_core::bake::MemoryEstimate), CliError> {
+    let job =
+        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    log::event(
+        "plan",
+        &job.plan().to_string(),
+        serde_json::json!({ "plan": job.plan() }),
+    );
+    let refined = job.refine(prep.tracer.as_ref());
+    log::event(
+        "refine",
+        &refined.note(&prep.settings.refine),
+        serde_json::json!({ "refine": refined }),
+    );
+    let estimate = check_memory(a, prep, &job, shard)?;
+    Ok((job, estimate))
+}
+
 /// The memory a bake is expected to need in this process (the plan's estimate, plus writing the
 /// output), logged as the plan's `memory` line; refuses (exit 4, before the bake's rays: only
 /// the refinement pilot has run) one that exceeds `--max-memory`, by default the memory the

@@ -23,20 +23,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }
     let prep = job::prepare(a, None)?;
-    let job =
-        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    log::event(
-        "plan",
-        &job.plan().to_string(),
-        serde_json::json!({ "plan": job.plan() }),
-    );
-    let refined = job.refine(prep.tracer.as_ref());
-    log::event(
-        "refine",
-        &refined.note(&prep.settings.refine),
-        serde_json::json!({ "refine": refined }),
-    );
-    job::check_memory(a, &prep, &job, a.shard)?;
+    let (job, _) = job::plan(a, &prep, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = a.shard {

@@ -15,7 +15,7 @@ use crate::args::{BakeArgs, TracerArg, TransferArg};
 use crate::error::CliError;
 use crate::{job, log, outputs};
 use clap::{Args, ValueEnum};
-use prt_core::bake::{memory, Bake};
+use prt_core::bake::memory;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -97,18 +97,18 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         let t0 = Instant::now();
         let prep = job::prepare(&b, None)?;
         let prepare_seconds = t0.elapsed().as_secs_f64();
-        let job = Bake::new(&prep.mesh, prep.settings.clone())
-            .map_err(|e| CliError::Usage(e.to_string()))?;
-        log::info(&job.plan().to_string());
+        // Resets by the bake's phases would hide the reading and BVH build: keep their peak.
+        let prepare_peak = memory::peak_rss();
         let t = Instant::now();
+        let (job, estimate) = job::plan(&b, &prep, None)?;
         let refined = job.refine(prep.tracer.as_ref()).clone();
-        log::info(&refined.note(&prep.settings.refine));
-        let estimate = job::check_memory(&b, &prep, &job, None)?;
         let out = job
             .run(prep.tracer.as_ref())
             .map_err(|e| CliError::Internal(e.to_string()))?;
         let bake_seconds = t.elapsed().as_secs_f64();
-        let peak_bake = memory::peak_rss().max(out.report.memory.peak);
+        let peak_bake = memory::peak_rss()
+            .max(out.report.memory.peak)
+            .max(prepare_peak);
         let (write_seconds, output_bytes) = match &a.output {
             Some(path) => {
                 let t = Instant::now();
@@ -120,6 +120,9 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         };
         let r = &out.report;
         let wall = prepare_seconds + bake_seconds + write_seconds;
+        let solve_share = r.timings.solve / bake_seconds.max(1e-9);
+        let peak = peak_bake.max(memory::peak_rss()); // with the writing
+        let rays_per_second = r.rays as f64 / bake_seconds.max(1e-9);
         let v = serde_json::json!({
             "asset": a.asset.display().to_string(),
             "tracer": prep.tracer.name(),
@@ -137,13 +140,13 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
             "bake_seconds": bake_seconds,
             "write_seconds": write_seconds,
             "write_share": write_seconds / wall.max(1e-9),
-            "solve_share": r.timings.solve / bake_seconds.max(1e-9),
+            "solve_share": solve_share,
             "rays": r.rays,
-            "rays_per_second": r.rays as f64 / bake_seconds.max(1e-9),
+            "rays_per_second": rays_per_second,
             "tracer_fraction": r.timings.tracer_fraction,
             "timings": r.timings,
             "solver": r.solver,
-            "peak_rss_bytes": peak_bake.max(memory::peak_rss()),
+            "peak_rss_bytes": peak,
             "memory": r.memory,
             "memory_estimate": estimate,
             "refinement": refined,
@@ -157,10 +160,10 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
             out.points.len(),
             wall,
             bake_seconds,
-            100.0 * r.timings.solve / bake_seconds.max(1e-9),
+            100.0 * solve_share,
             write_seconds,
-            r.rays as f64 / bake_seconds.max(1e-9) / 1e6,
-            peak_bake as f64 / 1e9,
+            rays_per_second / 1e6,
+            peak as f64 / 1e9,
             output_bytes as f64 / 1e6,
         ));
         runs.push(v);
