@@ -109,7 +109,7 @@ impl Bake<'_> {
         h: &BounceHits,
         transfer: &[f64],
         channels: usize,
-    ) -> (Vec<f64>, DiscretisationStats) {
+    ) -> (Vec<f64>, DiscretisationStats, GatherBias) {
         let g = &refinement.mesh;
         let probes = &refinement.error_probes;
         let nc = ev.len();
@@ -177,12 +177,6 @@ impl Bake<'_> {
         };
         // Bins: a virtual 8 x 8 subdivision of every triangle (64 cells in (u, v)), and the
         // triangle as a whole, each with the mean δ of its probes and that mean's variance.
-        let cell = |tri: u32, u: f32, v: f32| {
-            let (x, y) = (u.clamp(0.0, 1.0) * 8.0, v.clamp(0.0, 1.0) * 8.0);
-            let (i, j) = ((x as u32).min(7), (y as u32).min(7));
-            let upper = (x - i as f32) + (y - j as f32) > 1.0;
-            (tri, i * 16 + j * 2 + upper as u32)
-        };
         let mut bins: HashMap<(u32, u32), Bin> = HashMap::new();
         let mut whole: HashMap<u32, Bin> = HashMap::new();
         for (&(tri, u, v), m) in probes.iter().zip(&measured) {
@@ -196,14 +190,16 @@ impl Bake<'_> {
                     .add(delta, var);
             }
         }
-        let bins: HashMap<(u32, u32), Vec<f64>> = bins
-            .into_iter()
-            .map(|(k, b)| (k, b.shrunk_mean()))
-            .collect();
-        let whole: HashMap<u32, Vec<f64>> = whole
-            .into_iter()
-            .map(|(k, b)| (k, b.shrunk_mean()))
-            .collect();
+        let gather_bias = GatherBias {
+            bins: bins
+                .into_iter()
+                .map(|(k, b)| (k, b.shrunk_mean()))
+                .collect(),
+            whole: whole
+                .into_iter()
+                .map(|(k, b)| (k, b.shrunk_mean()))
+                .collect(),
+        };
         // Per point: weighted mean of the probes' δ, its variance, then shrinkage.
         let mut sum = vec![0.0; np * len];
         let mut sum_var = vec![0.0; np * len];
@@ -253,8 +249,7 @@ impl Bake<'_> {
                 if p < real && !hits.is_empty() {
                     let scale = h.row_sum(p) / hits.len() as f64;
                     for &(tri, u, v) in hits {
-                        let b = bins.get(&cell(tri, u, v)).or_else(|| whole.get(&tri));
-                        if let Some(b) = b {
+                        if let Some(b) = gather_bias.at(tri, u, v) {
                             for (oj, bj) in o.iter_mut().zip(b) {
                                 *oj += scale * bj;
                             }
@@ -274,8 +269,35 @@ impl Bake<'_> {
                     }
                 }
             });
-        (out, stats)
+        (out, stats, gather_bias)
     }
+}
+
+/// The gather's bias `δ` where bounce rays land, from the error probes: per cell of a virtual
+/// 8 x 8 subdivision of each triangle, else per triangle (shrunk means, see the module docs).
+/// A final gather from any surface point (a texel, [`super::surface`]) looks its hits up here.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct GatherBias {
+    bins: HashMap<(u32, u32), Vec<f64>>,
+    whole: HashMap<u32, Vec<f64>>,
+}
+
+impl GatherBias {
+    /// `δ` at the hit `(tri, u, v)`, `[channel][coefficient]`, if a probe measured near it.
+    pub(crate) fn at(&self, tri: u32, u: f32, v: f32) -> Option<&[f64]> {
+        self.bins
+            .get(&cell(tri, u, v))
+            .or_else(|| self.whole.get(&tri))
+            .map(Vec::as_slice)
+    }
+}
+
+/// The cell of `(u, v)` in the virtual 8 x 8 subdivision of triangle `tri`.
+fn cell(tri: u32, u: f32, v: f32) -> (u32, u32) {
+    let (x, y) = (u.clamp(0.0, 1.0) * 8.0, v.clamp(0.0, 1.0) * 8.0);
+    let (i, j) = ((x as u32).min(7), (y as u32).min(7));
+    let upper = (x - i as f32) + (y - j as f32) > 1.0;
+    (tri, i * 16 + j * 2 + upper as u32)
 }
 
 /// Probes' differences summed in one bin.

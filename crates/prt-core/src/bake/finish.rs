@@ -1,6 +1,7 @@
 //! Finishing a bake from its shards' per-point results: the direct transfer with albedo, the
-//! interreflection solve (phase 2), the glossy matrices that need the solved transfer (phase 3),
-//! then the [`BakeOutput`] and its [`BakeReport`].
+//! interreflection solve (phase 2), the final gather at surface points (texels, `surface.rs`),
+//! the glossy matrices that need the solved transfer (phase 3), then the [`BakeOutput`] and its
+//! [`BakeReport`].
 //!
 //! # Interreflection
 //! With `H` the bounce operator (row `p`: where `p`'s samples land, [`super::bounce`]) and
@@ -140,10 +141,14 @@ impl Bake<'_> {
             nc,
             reps,
         );
-        let (mut bias, disc_stats) = if interreflects {
+        let (mut bias, disc_stats, gather_bias) = if interreflects {
             self.discretisation(tracer, &ev, refinement, &bounce, &transfer, channels)
         } else {
-            (vec![0.0; np * channels * nc], Default::default())
+            (
+                vec![0.0; np * channels * nc],
+                Default::default(),
+                Default::default(),
+            )
         };
         let error_seconds = t_err.elapsed().as_secs_f64();
         memory.error = phase.end();
@@ -151,6 +156,24 @@ impl Bake<'_> {
             r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
         }
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
+
+        // Surface points (texels): a final gather over the solved transfer of every solve point.
+        let phase = memory::PhasePeak::start();
+        let surface = (!self.surface_points.is_empty()).then(|| {
+            self.surface_pass(
+                tracer,
+                &ev,
+                gather,
+                &transfer,
+                &gather_bias,
+                interreflects,
+                &self.surface_points,
+            )
+        });
+        drop(gather_bias);
+        if surface.is_some() {
+            memory.surface = phase.end();
+        }
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
         let phase = memory::PhasePeak::start();
@@ -192,6 +215,7 @@ impl Bake<'_> {
             error: error_seconds,
             refine: refinement.seconds,
             glossy: glossy_seconds,
+            surface: surface.as_ref().map_or(0.0, |s| s.summary.seconds),
             total: self.plan_seconds
                 + refinement.seconds
                 + shard_seconds.total
@@ -223,7 +247,8 @@ impl Bake<'_> {
         report.rays_refinement = refinement.summary.rays + disc_stats.rays;
         report.rays_hidden = hidden_rays;
         report.memory = memory.with_peak();
-        report.rays += report.rays_refinement + hidden_rays;
+        report.surface = surface.as_ref().map(|s| s.summary);
+        report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
             Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
             None => (None, None, 1),
@@ -240,6 +265,7 @@ impl Bake<'_> {
             glossy,
             glossy_stderr,
             glossy_channels,
+            surface,
             plan: self.plan.clone(),
             report,
         })
@@ -469,6 +495,7 @@ impl Bake<'_> {
             rays_refinement: 0,
             rays_hidden: 0,
             memory: PhaseMemory::default(),
+            surface: None,
         }
     }
 }

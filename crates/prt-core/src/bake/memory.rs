@@ -61,6 +61,9 @@ pub struct PhaseMemory {
     pub solve: u64,
     pub error: u64,
     pub glossy: u64,
+    /// The final gather at surface points (texels).
+    #[serde(default)]
+    pub surface: u64,
     /// The largest of the above.
     pub peak: u64,
 }
@@ -74,6 +77,7 @@ impl PhaseMemory {
             self.solve,
             self.error,
             self.glossy,
+            self.surface,
         ]
         .into_iter()
         .max()

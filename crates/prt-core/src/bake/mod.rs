@@ -35,6 +35,8 @@
 //!    [`solver`].
 //! 3. *Glossy* (phase 3, per point, `glossy.rs`): uniform hemisphere rays estimate the transfer
 //!    matrix, gathering the solved transfer at hits when interreflected.
+//! 4. *Surface points* (texels, `surface.rs`, [`Bake::with_surface_points`]): a one-bounce
+//!    final gather over the solved transfer from any point of the surface.
 //!
 //! Files: `settings.rs` ([`BakeSettings`] and its checks), `error.rs` ([`BakeError`]),
 //! `point_work.rs` (which points trace what), [`plan`] (the [`BakePlan`] and [`BakeReport`]),
@@ -91,6 +93,7 @@ pub mod sampling;
 mod settings;
 pub mod shard;
 pub mod solver;
+mod surface;
 pub mod transfer;
 
 pub use bands::{auto_bands, truncation_error, AutoBands};
@@ -106,6 +109,7 @@ pub use sampling::Strategy;
 pub use settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
 pub use solver::{Method, SolveSettings, SolveStats};
+pub use surface::{SurfacePoint, SurfaceSummary, SurfaceTransfer};
 
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
@@ -132,6 +136,8 @@ pub struct Bake<'m> {
     plan_seconds: f64,
     /// The gather mesh, built on first use from the tracer ([`Bake::refine`]).
     refinement: OnceLock<refine::Refinement>,
+    /// Points on the surface (texels) that get a final gather ([`Bake::with_surface_points`]).
+    surface_points: Vec<SurfacePoint>,
 }
 
 /// What one solve point (a bake point or a hidden gather point) traces from.
@@ -164,7 +170,58 @@ impl<'m> Bake<'m> {
             plan,
             plan_seconds: t0.elapsed().as_secs_f64(),
             refinement: OnceLock::new(),
+            surface_points: Vec::new(),
         })
+    }
+
+    /// Asks for the transfer at `points` on the surface as well (the texels of a texture bake):
+    /// the finish gathers it from the solved transfer ([`BakeOutput::surface`], see
+    /// `surface.rs`). Fails on a triangle index out of range or barycentrics that are not
+    /// finite, non-negative and summing to 1.
+    pub fn with_surface_points(mut self, points: Vec<SurfacePoint>) -> Result<Self, BakeError> {
+        let nt = self.mesh.indices().len();
+        for (i, p) in points.iter().enumerate() {
+            let sum: f64 = p.bary.iter().sum();
+            let ok = (p.triangle as usize) < nt
+                && p.bary.iter().all(|b| b.is_finite() && *b >= 0.0)
+                && (sum - 1.0).abs() < 1e-9
+                && p.albedo
+                    .is_none_or(|a| a.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)));
+            if !ok {
+                return Err(BakeError::BadSetting {
+                    setting: "surface_points",
+                    reason: format!(
+                    "surface point {i}: triangle {} of {nt}, barycentrics {:?}, albedo {:?}: \
+                     needs a triangle of the mesh, barycentrics >= 0 summing to 1 and albedo in [0, 1]",
+                        p.triangle, p.bary, p.albedo
+                    ),
+                });
+            }
+        }
+        // Grey transfer has one channel: a coloured surface albedo needs an RGB bake (an RGB
+        // mesh albedo), which the caller decides.
+        if self.plan.channels == 1 {
+            if let Some((i, a)) = points.iter().enumerate().find_map(|(i, p)| {
+                p.albedo
+                    .filter(|a| a[0] != a[1] || a[1] != a[2])
+                    .map(|a| (i, a))
+            }) {
+                return Err(BakeError::BadSetting {
+                    setting: "surface_points",
+                    reason: format!(
+                        "surface point {i} has the colour albedo {a:?} but the mesh's albedo is \
+                         grey, so the transfer is grey: give the mesh an RGB albedo"
+                    ),
+                });
+            }
+        }
+        self.surface_points = points;
+        Ok(self)
+    }
+
+    /// The surface points of [`Bake::with_surface_points`].
+    pub fn surface_points(&self) -> &[SurfacePoint] {
+        &self.surface_points
     }
 
     /// Refines the gather mesh with `tracer` (the one [`Bake::run`] will use) if not done yet,

@@ -29,6 +29,8 @@ pub struct BakeOutput {
     pub glossy_stderr: Option<Vec<f64>>,
     /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
     pub glossy_channels: usize,
+    /// Transfer at the bake's surface points (texels), in their order ([`Bake::with_surface_points`]).
+    pub surface: Option<super::SurfaceTransfer>,
     pub plan: BakePlan,
     pub report: BakeReport,
 }

@@ -290,6 +290,9 @@ pub struct Timings {
     pub refine: f64,
     /// Glossy matrices.
     pub glossy: f64,
+    /// Final gather at the surface points (texels).
+    #[serde(default)]
+    pub surface: f64,
     pub total: f64,
     /// Share of the per-point work (thread time of the direct and glossy passes) spent inside
     /// tracer calls; the rest is sampling, SH evaluation and accumulation.
@@ -344,6 +347,9 @@ pub struct BakeReport {
     /// Peak resident memory per phase (see [`super::memory`]).
     #[serde(default)]
     pub memory: super::memory::PhaseMemory,
+    /// The final gather at surface points (texels), if the bake had any.
+    #[serde(default)]
+    pub surface: Option<super::surface::SurfaceSummary>,
 }
 
 /// The error of the diffuse transfer per traced point, by part: each the L2 norm over the

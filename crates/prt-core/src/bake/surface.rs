@@ -1,0 +1,311 @@
+//! Transfer at arbitrary surface points (texels of a texture bake, [`crate::texture`]): a
+//! one-bounce *final gather* from each point over the solved transfer of the bake points.
+//!
+//! # Method
+//! A surface point `x` on triangle `t` at barycentrics `b` gets its position, shading normal
+//! (the corners' normals interpolated) and albedo (the corners' interpolated, or its own, e.g.
+//! sampled from a texture) as the bake's error probes do, and its transfer is estimated as
+//! `T(x) = ρ(x) (D(x) + H(x) T)`: the bake's own cosine-weighted sampler for the unit-albedo
+//! direct part `D`, and at every occluded sample the solved transfer `T` interpolated on the
+//! gather mesh where the ray lands (the same interpolation the solve uses, so the hidden gather
+//! points refine coarse receivers for texels too). Sloan et al. (2002) compute texture-space
+//! PRT the same way, the vertex solve serving as the radiosity basis and each texel gathering
+//! from it (cf. the final gather of photon mapping, Jensen 1996).
+//!
+//! Shadowed transfer is the same estimator without the gathered term; unshadowed transfer is
+//! the closed form ([`super::transfer::unshadowed`]), traced nowhere.
+//!
+//! # Error
+//! - *Noise*: the `R` replicates of each point (their own scrambles, seeded by point index on
+//!   their own sample stream) include both the direct and the gathered noise, as a bake point's
+//!   replicates do ([`super::error_estimate`]).
+//! - *Discretisation*: the gather's bias `δ` measured at the error probes is looked up at every
+//!   hit of the point's own rays: `ρ(x) Σ_hits δ(hit) / m` (the bias of the interpolated `T` the
+//!   gather reads; its second-order part, `T`'s own bias, is smaller by `ρ H`).
+//!
+//! # Determinism
+//! Points are independent (seeded by index) and collected in order: bit-identical for any
+//! thread count.
+
+use super::direct::DirectSampler;
+use super::error_estimate::GatherBias;
+use super::gather_mesh::GatherMesh;
+use super::replicates::replicate_mean;
+use super::settings::{SampleCount, TransferKind};
+use super::{sampling, transfer, Bake};
+use crate::sh::Evaluator64;
+use crate::tracer::Tracer;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Sample stream of surface points (seeded by surface point index; the bake's are 0-4).
+const STREAM_SURFACE: u32 = 5;
+
+/// A point on the mesh where transfer is wanted: triangle `triangle` of the bake mesh at
+/// barycentrics `bary` (of its corners 0, 1, 2; non-negative, summing to 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacePoint {
+    pub triangle: u32,
+    pub bary: [f64; 3],
+    /// Its own albedo (a texture's texel), else the corners' albedo interpolated.
+    pub albedo: Option<[f64; 3]>,
+}
+
+/// The transfer of every [`SurfacePoint`] of a bake, in their order.
+#[derive(Debug, Clone, Default)]
+pub struct SurfaceTransfer {
+    /// 1 (grey) or 3 (RGB), as the bake points'.
+    pub channels: usize,
+    /// `n²`.
+    pub coefficients: usize,
+    /// `[point][channel][coefficient]` (f32: a texture holds many points, and is written as
+    /// 32-bit floats).
+    pub transfer: Vec<f32>,
+    /// 1-sigma noise, same layout.
+    pub noise: Vec<f32>,
+    /// Signed discretisation bias, same layout.
+    pub bias: Vec<f32>,
+    /// Points whose triangle has no area (their transfer is zero).
+    pub degenerate: usize,
+    pub summary: SurfaceSummary,
+}
+
+/// What the surface gather did (in [`super::BakeReport::surface`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SurfaceSummary {
+    pub points: usize,
+    pub rays: u64,
+    pub seconds: f64,
+}
+
+impl SurfaceTransfer {
+    /// Transfer of point `p`, channel `c` (grey transfer: the one vector for every `c`).
+    pub fn transfer_of(&self, p: usize, c: usize) -> &[f32] {
+        let o = (p * self.channels + c.min(self.channels - 1)) * self.coefficients;
+        &self.transfer[o..o + self.coefficients]
+    }
+
+    /// Total error of point `p`'s transfer, as [`super::BakeOutput::transfer_error`]: the L2
+    /// norm over the coefficients of `sqrt(noise² + bias²)`, for the largest channel.
+    pub fn transfer_error(&self, p: usize) -> f64 {
+        let nc = self.coefficients;
+        (0..self.channels)
+            .map(|c| {
+                let o = (p * self.channels + c) * nc;
+                self.noise[o..o + nc]
+                    .iter()
+                    .chain(&self.bias[o..o + nc])
+                    .map(|&x| f64::from(x) * f64::from(x))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+/// One point's estimate, `[channel][coefficient]` each.
+struct PointEstimate {
+    transfer: Vec<f64>,
+    noise: Vec<f64>,
+    bias: Vec<f64>,
+    rays: u64,
+    degenerate: bool,
+}
+
+impl Bake<'_> {
+    /// The final gather at every surface point (see the module docs) over the solved
+    /// `transfer` of all solve points (bake points, then hidden points of `g`), with the
+    /// gather's bias `gather_bias` (empty without interreflection).
+    pub(super) fn surface_pass(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        g: &GatherMesh,
+        transfer: &[f64],
+        gather_bias: &GatherBias,
+        interreflects: bool,
+        points: &[SurfacePoint],
+    ) -> SurfaceTransfer {
+        let t0 = std::time::Instant::now();
+        let nc = ev.len();
+        let channels = self.plan.channels;
+        let len = channels * nc;
+        let est: Vec<PointEstimate> = points
+            .par_iter()
+            .enumerate()
+            .map(|(i, sp)| {
+                self.surface_point_transfer(
+                    tracer,
+                    ev,
+                    g,
+                    transfer,
+                    gather_bias,
+                    interreflects,
+                    i,
+                    sp,
+                )
+            })
+            .collect();
+        let mut out = SurfaceTransfer {
+            channels,
+            coefficients: nc,
+            transfer: Vec::with_capacity(points.len() * len),
+            noise: Vec::with_capacity(points.len() * len),
+            bias: Vec::with_capacity(points.len() * len),
+            ..Default::default()
+        };
+        for e in est {
+            out.transfer.extend(e.transfer.iter().map(|&x| x as f32));
+            out.noise.extend(e.noise.iter().map(|&x| x as f32));
+            out.bias.extend(e.bias.iter().map(|&x| x as f32));
+            out.summary.rays += e.rays;
+            out.degenerate += usize::from(e.degenerate);
+        }
+        out.summary.points = points.len();
+        out.summary.seconds = t0.elapsed().as_secs_f64();
+        out
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn surface_point_transfer(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        g: &GatherMesh,
+        transfer: &[f64],
+        gather_bias: &GatherBias,
+        interreflects: bool,
+        index: usize,
+        sp: &SurfacePoint,
+    ) -> PointEstimate {
+        let nc = ev.len();
+        let channels = self.plan.channels;
+        let len = channels * nc;
+        let zero = |degenerate| PointEstimate {
+            transfer: vec![0.0; len],
+            noise: vec![0.0; len],
+            bias: vec![0.0; len],
+            rays: 0,
+            degenerate,
+        };
+        let Some(mut site) = self.surface_point(sp.triangle as usize, sp.bary) else {
+            return zero(true);
+        };
+        if let Some(a) = sp.albedo {
+            site.albedo = a;
+        }
+        let albedo = site.albedo;
+        if albedo.iter().all(|&a| a == 0.0) {
+            return zero(false);
+        }
+        let scale = |v: &mut [f64]| {
+            for c in 0..channels {
+                for x in &mut v[c * nc..(c + 1) * nc] {
+                    *x *= albedo[c];
+                }
+            }
+        };
+        let s = &self.settings;
+        if s.kind == TransferKind::Unshadowed {
+            let mut u = vec![0.0; nc];
+            transfer::unshadowed(ev, site.normal, &mut u);
+            let mut t: Vec<f64> = (0..channels).flat_map(|_| u.iter().copied()).collect();
+            scale(&mut t);
+            return PointEstimate {
+                transfer: t,
+                ..zero(false)
+            };
+        }
+        let reps = s.replicates;
+        let (mut m, target, max_total) = match s.samples {
+            SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
+            SampleCount::Adaptive { target, min, max } => {
+                (min.div_ceil(reps).next_power_of_two(), Some(target), max)
+            }
+        };
+        let amax = albedo.iter().copied().fold(0.0, f64::max);
+        let ntri = self.mesh.indices().len();
+        let cp = &self.points.corner_points;
+        let mut sampler = DirectSampler::new(
+            tracer,
+            ev,
+            site.origin,
+            site.normal,
+            interreflects,
+            ntri,
+            reps,
+        );
+        // Per replicate: sums over its samples of the escaped y(ω) (every channel), the
+        // gathered transfer and the gathered bias.
+        let mut acc = vec![0.0; reps * len];
+        let mut bias = vec![0.0; len];
+        let mut escaped = vec![0.0; nc];
+        let mut tmp = vec![0.0; nc];
+        let mut start = 0usize;
+        loop {
+            for r in 0..reps {
+                let seeds =
+                    sampling::scramble_seeds(s.seed, index as u32, r as u32, STREAM_SURFACE);
+                escaped.fill(0.0);
+                let seen = sampler.hits[r].len();
+                sampler.add_samples(s.strategy, seeds, r, start..m, &mut escaped);
+                let xr = &mut acc[r * len..(r + 1) * len];
+                for c in 0..channels {
+                    for (x, e) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&escaped) {
+                        *x += e;
+                    }
+                }
+                for &(tri, u, v) in &sampler.hits[r][seen..] {
+                    let (q, wq) = g.locate(cp, tri, u, v);
+                    for c in 0..channels {
+                        super::gather::interpolate_transfer(
+                            transfer, channels, &q, wq, c, &mut tmp,
+                        );
+                        for (x, t) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
+                            *x += t;
+                        }
+                    }
+                    if let Some(d) = gather_bias.at(tri, u, v) {
+                        for (b, d) in bias.iter_mut().zip(d) {
+                            *b += d;
+                        }
+                    }
+                }
+            }
+            let done = match target {
+                None => true,
+                Some(tg) => {
+                    // The same rule as a bake point's (direct.rs): the error norm of the
+                    // largest channel, scaled by the largest albedo.
+                    let (_, se) = replicate_mean(&acc, reps, len, m);
+                    let norm = amax
+                        * (0..channels)
+                            .map(|c| se[c * nc..(c + 1) * nc].iter().map(|x| x * x).sum::<f64>())
+                            .fold(0.0, f64::max)
+                            .sqrt();
+                    norm <= tg || 2 * m * reps > max_total
+                }
+            };
+            if done {
+                break;
+            }
+            start = m;
+            m *= 2;
+        }
+        let (mut t, mut noise) = replicate_mean(&acc, reps, len, m);
+        let inv = 1.0 / (m * reps) as f64;
+        for b in &mut bias {
+            *b *= inv;
+        }
+        scale(&mut t);
+        scale(&mut noise);
+        scale(&mut bias);
+        PointEstimate {
+            transfer: t,
+            noise,
+            bias,
+            rays: (m * reps) as u64,
+            degenerate: false,
+        }
+    }
+}
