@@ -8,6 +8,13 @@
 //! [`MAX_COORDINATE`], out-of-range indices, faces with fewer than 3 vertices (OFF, PLY), empty
 //! meshes, all-degenerate or duplicate triangles ([`check_triangles`]). Degenerate (zero-area)
 //! triangles among others are kept here and dropped, counted, by the tracer.
+//!
+//! Texture coordinates (for texture-space baking) come per face corner or per vertex, as the
+//! file authors them: OBJ `vt` through the `f v/vt` corners ([`MeshData::corner_uvs`]); PLY
+//! vertex properties `s t`, `u v` or `texture_u texture_v` ([`MeshData::vertex_uvs`]) or the
+//! MeshLab per-face `texcoord` list (2 floats per face-vertex: corner UVs). Corner UVs follow
+//! their face-vertex into the triangle corners exactly as corner normals do. Non-finite UVs are
+//! rejected by [`validate`]. UVs are carried as authored (no flip of v, no wrapping).
 
 pub mod obj;
 pub mod off;
@@ -24,6 +31,13 @@ pub struct MeshData {
     pub indices: Vec<[u32; 3]>,
     /// Normals authored per face corner (3 per triangle), if the file has normals.
     pub corner_normals: Option<Vec<[f32; 3]>>,
+    /// Texture coordinates per face corner (3 per triangle, following the triangle corners like
+    /// `corner_normals`), if the file has per-corner UVs (OBJ `vt`, PLY face `texcoord`).
+    pub corner_uvs: Option<Vec<[f32; 2]>>,
+    /// Texture coordinates per vertex (one per position), if the file has per-vertex UVs (PLY).
+    pub vertex_uvs: Option<Vec<[f32; 2]>>,
+    /// Where the UVs came from, for messages (`vt`, `s,t`, `texcoord`, ...); empty without UVs.
+    pub uv_name: String,
 }
 
 impl MeshData {
@@ -36,6 +50,24 @@ impl MeshData {
         counts: &[u32],
         face_vertex_indices: &[u32],
         face_vertex_normals: Option<&[[f32; 3]]>,
+    ) -> Result<MeshData, String> {
+        Self::from_polygons_with_uvs(
+            positions,
+            counts,
+            face_vertex_indices,
+            face_vertex_normals,
+            None,
+        )
+    }
+
+    /// [`Self::from_polygons`] with optionally one UV per face-vertex, which follows its
+    /// face-vertex into the triangle corners ([`MeshData::corner_uvs`]) like the normals.
+    pub fn from_polygons_with_uvs(
+        positions: Vec<[f32; 3]>,
+        counts: &[u32],
+        face_vertex_indices: &[u32],
+        face_vertex_normals: Option<&[[f32; 3]]>,
+        face_vertex_uvs: Option<&[[f32; 2]]>,
     ) -> Result<MeshData, String> {
         let total: u64 = counts.iter().map(|&k| u64::from(k)).sum();
         if total != face_vertex_indices.len() as u64 {
@@ -57,9 +89,18 @@ impl MeshData {
         if face_vertex_normals.is_some_and(|v| v.len() != face_vertex_indices.len()) {
             return Err("not one normal per face-vertex".into());
         }
+        if face_vertex_uvs.is_some_and(|v| v.len() != face_vertex_indices.len()) {
+            return Err("not one texture coordinate per face-vertex".into());
+        }
         let (indices, corners, _skipped) =
             triangulate::triangulate(&positions, counts, face_vertex_indices, false);
         let corner_normals = face_vertex_normals.map(|fv| {
+            corners
+                .iter()
+                .flat_map(|c| c.map(|k| fv[k as usize]))
+                .collect()
+        });
+        let corner_uvs = face_vertex_uvs.map(|fv| {
             corners
                 .iter()
                 .flat_map(|c| c.map(|k| fv[k as usize]))
@@ -69,6 +110,8 @@ impl MeshData {
             positions,
             indices,
             corner_normals,
+            corner_uvs,
+            ..Default::default()
         })
     }
 }
@@ -137,6 +180,37 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
     if let Some(cn) = &m.corner_normals {
         if let Some(i) = cn.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
             return Err(format!("face corner {i} has a non-finite normal"));
+        }
+    }
+    if let Some(uv) = &m.corner_uvs {
+        if uv.len() != 3 * m.indices.len() {
+            return Err(format!(
+                "{} corner texture coordinates for {} triangles",
+                uv.len(),
+                m.indices.len()
+            ));
+        }
+        if let Some(i) = uv.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(format!(
+                "face corner {i} (triangle {}) has a non-finite texture coordinate {:?}",
+                i / 3,
+                uv[i]
+            ));
+        }
+    }
+    if let Some(uv) = &m.vertex_uvs {
+        if uv.len() != m.positions.len() {
+            return Err(format!(
+                "{} vertex texture coordinates for {} vertices",
+                uv.len(),
+                m.positions.len()
+            ));
+        }
+        if let Some(i) = uv.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(format!(
+                "vertex {i} has a non-finite texture coordinate {:?}",
+                uv[i]
+            ));
         }
     }
     check_triangles(&m.positions, &m.indices)

@@ -6,9 +6,15 @@
 
 use super::MeshData;
 
+/// Vertex property pairs read as per-vertex texture coordinates, in order of preference.
+const VERTEX_UV_NAMES: [(&str, &str); 3] = [("s", "t"), ("u", "v"), ("texture_u", "texture_v")];
+
 /// Parses PLY (ascii, binary little/big endian) through `ply-rs`: `vertex` elements with `x y z`
-/// (optional `nx ny nz` as vertex normals, expanded per corner) and `face` elements with a
-/// `vertex_indices` (or `vertex_index`) list; n-gons go through [`super::triangulate`].
+/// (optional `nx ny nz` as vertex normals, expanded per corner; optional `s t`, `u v` or
+/// `texture_u texture_v` as vertex UVs) and `face` elements with a `vertex_indices` (or
+/// `vertex_index`) list and optionally MeshLab's `texcoord` list (2 floats per face-vertex:
+/// corner UVs, kept instead of vertex UVs when both are present); n-gons go through
+/// [`super::triangulate`].
 pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
     use ply_rs::ply::Property as P;
     check_ply_counts(bytes)?;
@@ -33,6 +39,13 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
     let verts = ply.payload.get("vertex").ok_or("no 'vertex' element")?;
     let mut positions = Vec::new();
     let mut normals = Vec::new();
+    // The first pair the first vertex has names the UVs of every vertex (one element, one layout).
+    let uv_pair = verts.first().and_then(|v| {
+        VERTEX_UV_NAMES
+            .into_iter()
+            .find(|(a, b)| num(v.get(*a)).is_some() && num(v.get(*b)).is_some())
+    });
+    let mut vertex_uvs = Vec::new();
     for (i, v) in verts.iter().enumerate() {
         let c = |k: &str| num(v.get(k)).ok_or_else(|| format!("vertex {i} has no numeric '{k}'"));
         positions.push([c("x")? as f32, c("y")? as f32, c("z")? as f32]);
@@ -40,9 +53,13 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
         {
             normals.push([x as f32, y as f32, z as f32]);
         }
+        if let Some((a, b)) = uv_pair {
+            vertex_uvs.push([c(a)? as f32, c(b)? as f32]);
+        }
     }
     let nv = positions.len();
     let (mut counts, mut fvi) = (Vec::new(), Vec::new());
+    let mut fv_uvs: Vec<[f32; 2]> = Vec::new();
     let faces = ply.payload.get("face").ok_or("no 'face' element")?;
     for (f, face) in faces.iter().enumerate() {
         let list = face
@@ -66,13 +83,45 @@ pub fn parse_ply(bytes: &[u8]) -> Result<MeshData, String> {
         if let Some(&i) = ids.iter().find(|&&i| i < 0 || i as usize >= nv) {
             return Err(format!("face {f} index {i} is out of range (0..{nv})"));
         }
+        let tc: Option<Vec<f64>> = match face.get("texcoord") {
+            None => None,
+            Some(P::ListFloat(v)) => Some(v.iter().map(|&x| x as f64).collect()),
+            Some(P::ListDouble(v)) => Some(v.clone()),
+            Some(_) => return Err(format!("face {f}: 'texcoord' is not a float list")),
+        };
+        if let Some(tc) = tc {
+            if tc.len() != 2 * ids.len() {
+                return Err(format!(
+                    "face {f} has {} vertices but {} texcoord values (expected {})",
+                    ids.len(),
+                    tc.len(),
+                    2 * ids.len()
+                ));
+            }
+            fv_uvs.extend(tc.chunks_exact(2).map(|p| [p[0] as f32, p[1] as f32]));
+        }
         counts.push(ids.len() as u32);
         fvi.extend(ids.iter().map(|&i| i as u32));
     }
     // Vertex normals, expanded per face-vertex (the mesh carries normals per triangle corner).
     let fv_normals: Option<Vec<[f32; 3]>> =
         (normals.len() == nv && nv > 0).then(|| fvi.iter().map(|&i| normals[i as usize]).collect());
-    MeshData::from_polygons(positions, &counts, &fvi, fv_normals.as_deref())
+    // `texcoord` is a property of the face element: every face has it or none does.
+    let corner = !fv_uvs.is_empty() && fv_uvs.len() == fvi.len();
+    let mut m = MeshData::from_polygons_with_uvs(
+        positions,
+        &counts,
+        &fvi,
+        fv_normals.as_deref(),
+        corner.then_some(&fv_uvs[..]),
+    )?;
+    if corner {
+        m.uv_name = "texcoord".into();
+    } else if let Some((a, b)) = uv_pair.filter(|_| vertex_uvs.len() == nv) {
+        m.vertex_uvs = Some(vertex_uvs);
+        m.uv_name = format!("{a},{b}");
+    }
+    Ok(m)
 }
 
 /// Bounds the element counts of a PLY header by the bytes after it (every element takes at least
@@ -143,6 +192,90 @@ mod tests {
         assert!(parse_ply(bad.as_bytes())
             .unwrap_err()
             .contains("out of range"));
+    }
+
+    #[test]
+    fn ply_vertex_and_face_texture_coordinates() {
+        let quad = |props: &str, vals: [&str; 4]| {
+            format!(
+                "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+                 property float z\n{props}element face 1\nproperty list uchar int vertex_indices\n\
+                 end_header\n0 0 0 {}\n1 0 0 {}\n1 1 0 {}\n0 1 0 {}\n4 0 1 2 3\n",
+                vals[0], vals[1], vals[2], vals[3]
+            )
+        };
+        let vals = ["0.5 0.25", "0.75 0.125", "1 1", "0 0.5"];
+        let want = vec![[0.5, 0.25], [0.75, 0.125], [1.0, 1.0], [0.0, 0.5]];
+        for (props, name) in [
+            ("property float s\nproperty float t\n", "s,t"),
+            ("property double u\nproperty double v\n", "u,v"),
+            (
+                "property float texture_u\nproperty float texture_v\n",
+                "texture_u,texture_v",
+            ),
+        ] {
+            let m = parse_ply(quad(props, vals).as_bytes()).unwrap();
+            assert_eq!(m.vertex_uvs.as_ref(), Some(&want), "{name}");
+            assert_eq!((m.uv_name.as_str(), m.corner_uvs.is_none()), (name, true));
+            let s = crate::usd::from_triangles("/Root/Mesh", m);
+            assert_eq!(s.uv, crate::usd::MeshUv::Vertex(want.clone()));
+            // Triangles [0 1 2] and [0 2 3] (fan) take their vertices' UVs.
+            assert_eq!(
+                s.triangle_uvs().unwrap(),
+                vec![[want[0], want[1], want[2]], [want[0], want[2], want[3]]]
+            );
+        }
+        // Half a pair (s without t): no UVs.
+        let m = parse_ply(quad("property float s\nproperty float q\n", vals).as_bytes()).unwrap();
+        assert!(m.vertex_uvs.is_none() && m.uv_name.is_empty());
+        // A non-finite UV (1e39 overflows f32) is rejected by the validation.
+        let m = parse_ply(
+            quad(
+                "property float s\nproperty float t\n",
+                ["0 0", "1 0", "1 1e39", "0 1"],
+            )
+            .as_bytes(),
+        );
+        let e = super::super::validate(&m.unwrap()).unwrap_err();
+        assert!(
+            e.contains("vertex 2 has a non-finite texture coordinate"),
+            "{e}"
+        );
+
+        // MeshLab's per-face texcoord: 2 floats per face-vertex, following the corners of the
+        // quad's two triangles.
+        let head = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+            property float z\nelement face 2\nproperty list uchar int vertex_indices\n\
+            property list uchar float texcoord\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n";
+        let text = format!("{head}3 0 1 2 6 0 0 1 0 1 1\n3 0 2 3 6 0.5 0.5 0.25 0.25 0.125 0.75\n");
+        let m = parse_ply(text.as_bytes()).unwrap();
+        assert_eq!(
+            m.corner_uvs.as_ref().unwrap(),
+            &vec![
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [1.0, 1.0],
+                [0.5, 0.5],
+                [0.25, 0.25],
+                [0.125, 0.75]
+            ]
+        );
+        assert_eq!(
+            (m.uv_name.as_str(), m.vertex_uvs.is_none()),
+            ("texcoord", true)
+        );
+        let s = crate::usd::from_triangles("/Root/Mesh", m);
+        assert_eq!(
+            s.triangle_uvs().unwrap()[1],
+            [[0.5, 0.5], [0.25, 0.25], [0.125, 0.75]]
+        );
+        // Wrong texcoord length for the face.
+        let bad = format!("{head}3 0 1 2 4 0 0 1 0\n3 0 2 3 6 0 0 0 0 0 0\n");
+        let e = parse_ply(bad.as_bytes()).unwrap_err();
+        assert!(
+            e.contains("face 0 has 3 vertices but 4 texcoord values (expected 6)"),
+            "{e}"
+        );
     }
 
     #[test]

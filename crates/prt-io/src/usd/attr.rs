@@ -1,7 +1,7 @@
 //! Typed attribute values of openusd 0.6.0 prims: the value at the default time (or the first
-//! time sample), arrays of 3-vectors and ints whatever their precision, metadata tokens, and
-//! primvars with their `:indices` resolved. Faults are [`Fault`]s: the caller names the file and
-//! the prim.
+//! time sample), arrays of 2- and 3-vectors and ints whatever their precision, metadata tokens,
+//! and primvars with their `:indices` resolved. Faults are [`Fault`]s: the caller names the file
+//! and the prim.
 
 use glam::DVec3;
 use openusd::{sdf, usd};
@@ -70,6 +70,21 @@ pub(super) fn vec3s(v: sdf::Value, what: &str) -> Result<Vec<[f64; 3]>, Fault> {
     })
 }
 
+/// 2-vector arrays (`texCoord2f[]`, `float2[]`, their double and half forms).
+pub(super) fn vec2s(v: sdf::Value, what: &str) -> Result<Vec<[f64; 2]>, Fault> {
+    Ok(match v {
+        sdf::Value::Vec2fVec(a) => a.iter().map(|p| [p.x as f64, p.y as f64]).collect(),
+        sdf::Value::Vec2dVec(a) => a.iter().map(|p| [p.x, p.y]).collect(),
+        sdf::Value::Vec2hVec(a) => a.iter().map(|p| [p.x.to_f64(), p.y.to_f64()]).collect(),
+        other => {
+            return Err(Fault::Data(format!(
+                "{what}: expected a 2-vector array, found {}",
+                value_kind(&other)
+            )))
+        }
+    })
+}
+
 pub(super) fn ints(v: sdf::Value, what: &str) -> Result<Vec<i64>, Fault> {
     Ok(match v {
         sdf::Value::IntVec(a) => a.iter().map(|&i| i as i64).collect(),
@@ -104,26 +119,45 @@ pub(super) fn primvar3(prim: &usd::Prim, name: &str) -> Result<Option<Primvar3>,
         other => vec3s(other, name)?,
     };
     let interp = metadata_token(prim, name, "interpolation").unwrap_or_else(|| "constant".into());
-    let vals = match value(prim, &format!("{name}:indices"))? {
-        Some(iv) => {
-            let idx = ints(iv, &format!("{name}:indices"))?;
-            idx.iter()
-                .enumerate()
-                .map(|(k, &i)| {
-                    vals.get(usize::try_from(i).unwrap_or(usize::MAX))
-                        .copied()
-                        .ok_or_else(|| {
-                            Fault::Data(format!(
-                                "{name}:indices[{k}] = {i} is out of range (0..{})",
-                                vals.len()
-                            ))
-                        })
-                })
-                .collect::<Result<_, _>>()?
-        }
-        None => vals,
+    Ok(Some((resolve_indices(prim, name, vals)?, interp)))
+}
+
+/// A 2-vector primvar's values (indices resolved) and its interpolation token.
+pub(super) type Primvar2 = (Vec<[f64; 2]>, String);
+
+/// [`primvar3`] for 2-vectors (texture coordinates).
+pub(super) fn primvar2(prim: &usd::Prim, name: &str) -> Result<Option<Primvar2>, Fault> {
+    let Some(v) = value(prim, name)? else {
+        return Ok(None);
     };
-    Ok(Some((vals, interp)))
+    let vals = match v {
+        sdf::Value::Vec2f(p) => vec![[p.x as f64, p.y as f64]],
+        sdf::Value::Vec2d(p) => vec![[p.x, p.y]],
+        other => vec2s(other, name)?,
+    };
+    let interp = metadata_token(prim, name, "interpolation").unwrap_or_else(|| "constant".into());
+    Ok(Some((resolve_indices(prim, name, vals)?, interp)))
+}
+
+/// The values of primvar `name` through its `:indices`, if authored.
+fn resolve_indices<T: Copy>(prim: &usd::Prim, name: &str, vals: Vec<T>) -> Result<Vec<T>, Fault> {
+    let Some(iv) = value(prim, &format!("{name}:indices"))? else {
+        return Ok(vals);
+    };
+    let idx = ints(iv, &format!("{name}:indices"))?;
+    idx.iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            vals.get(usize::try_from(i).unwrap_or(usize::MAX))
+                .copied()
+                .ok_or_else(|| {
+                    Fault::Data(format!(
+                        "{name}:indices[{k}] = {i} is out of range (0..{})",
+                        vals.len()
+                    ))
+                })
+        })
+        .collect()
 }
 
 pub(super) fn scalar(v: &sdf::Value) -> Option<f64> {

@@ -2,10 +2,11 @@
 //!
 //! - The [`Scene`] model (this module): every mesh of an asset with the topology the USD writer
 //!   needs to put results back per original point or per original face-vertex. [`read_scene`]
-//!   dispatches by extension: USD (`.usd`, `.usda`, `.usdc`, `.usdz`, through the pure-Rust
-//!   `openusd` crate 0.6.0) goes through [`guard`] (checks of usda text openusd does not survive)
-//!   then `read` (under [`crate::guarded`]); the single-mesh formats of [`crate::mesh`] (OBJ,
-//!   OFF, PLY) become one prim `/Root/Mesh`.
+//!   (and [`read_scene_with`], which takes [`ReadOptions`]) dispatches by extension: USD
+//!   (`.usd`, `.usda`, `.usdc`, `.usdz`, through the pure-Rust `openusd` crate 0.6.0) goes
+//!   through [`guard`] (checks of usda text openusd does not survive) then `read` (under
+//!   [`crate::guarded`]); the single-mesh formats of [`crate::mesh`] (OBJ, OFF, PLY) become one
+//!   prim `/Root/Mesh`.
 //! - `read` (private) reads a stage's meshes, with `xform` (xformOp composition to stage space)
 //!   and `attr` (typed attribute values and primvars).
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
@@ -37,6 +38,17 @@
 //! - `primvars:displayColor` as albedo where authored: `constant`, `uniform` (per face), `vertex`,
 //!   `varying`, `faceVarying` (averaged over each face's corners: the bake takes one albedo per
 //!   face or per vertex). Values are clamped to `[0, 1]` (clamped count reported).
+//! - Texture coordinates (for texture-space baking): the primvar named by
+//!   [`ReadOptions::uv_primvar`] (`primvars:st` by default), `texCoord2f[]`, `float2[]`,
+//!   `texCoord2d[]`/`double2[]` or `texCoord2h[]`/`half2[]`, may be indexed (`:indices`), read as
+//!   authored (no flip of t). Interpolation `vertex` or `varying` gives [`MeshUv::Vertex`],
+//!   `faceVarying` gives [`MeshUv::Corner`] (per original face-vertex, like corner normals;
+//!   [`SourceMesh::triangle_uvs`] gives them per triangle corner). `constant`, `uniform` (or an
+//!   unknown token) cannot map a texture onto a surface: ignored with a warning. Not authored:
+//!   [`MeshUv::None`], no error (whoever needs UVs says so). A length that does not match the
+//!   interpolation, non-finite values, a non-2-vector type or an index out of range are data
+//!   errors naming the prim and the primvar. An empty `uv_primvar` reads no UVs. OBJ `vt` and
+//!   PLY UVs: [`crate::mesh`].
 //!
 //! Limitations of openusd 0.6.0 surface as errors naming the file and the reader.
 
@@ -76,6 +88,17 @@ pub enum MeshAlbedo {
     Face(Vec<[f64; 3]>),
 }
 
+/// Texture coordinates of one mesh (module docs: "Texture coordinates").
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeshUv {
+    /// None read (not authored, or ignored with a warning).
+    None,
+    /// One per point.
+    Vertex(Vec<[f32; 2]>),
+    /// One per original face-vertex (length = `face_vertex_indices.len()`).
+    Corner(Vec<[f32; 2]>),
+}
+
 /// One mesh of a scene, in stage space, with its original topology.
 #[derive(Debug, Clone)]
 pub struct SourceMesh {
@@ -98,6 +121,53 @@ pub struct SourceMesh {
     /// authored at proxy paths (every instance shares the prototype), so an override layer
     /// cannot give one instance its own primvars.
     pub instance_proxy: bool,
+    /// Texture coordinates, as authored (module docs).
+    pub uv: MeshUv,
+    /// The name of the UV set read (`st`, or `vt`, `s,t`, `texcoord` for OBJ/PLY); empty when
+    /// `uv` is [`MeshUv::None`].
+    pub uv_name: String,
+}
+
+impl SourceMesh {
+    /// The UVs of every triangle's corners (in [`Self::triangles`] order): per point through
+    /// `triangles`, per face-vertex through `triangle_corners`. None without UVs. The readers
+    /// guarantee the lengths of [`MeshUv`]; a hand-built mesh breaking them panics here.
+    pub fn triangle_uvs(&self) -> Option<Vec<[[f32; 2]; 3]>> {
+        match &self.uv {
+            MeshUv::None => None,
+            MeshUv::Vertex(v) => Some(
+                self.triangles
+                    .iter()
+                    .map(|t| t.map(|i| v[i as usize]))
+                    .collect(),
+            ),
+            MeshUv::Corner(c) => Some(
+                self.triangle_corners
+                    .iter()
+                    .map(|t| t.map(|k| c[k as usize]))
+                    .collect(),
+            ),
+        }
+    }
+}
+
+/// How [`read_scene_with`] reads an asset.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// A prim path selecting a USD prim subtree (an input error for other formats).
+    pub prim: Option<String>,
+    /// The UV primvar of USD meshes, without the `primvars:` prefix (`st`); empty reads none.
+    /// OBJ and PLY have one UV set each, read whatever this says.
+    pub uv_primvar: String,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        ReadOptions {
+            prim: None,
+            uv_primvar: "st".into(),
+        }
+    }
 }
 
 /// Everything read from an asset.
@@ -122,8 +192,21 @@ pub fn is_usd_path(path: &Path) -> bool {
 }
 
 /// Reads every mesh of `path` (USD, OBJ, OFF, PLY). `prim`, a prim path, selects a USD prim
-/// subtree (an input error for other formats).
+/// subtree (an input error for other formats). The default [`ReadOptions`] otherwise (UVs from
+/// `primvars:st`).
 pub fn read_scene(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
+    read_scene_with(
+        path,
+        &ReadOptions {
+            prim: prim.map(str::to_string),
+            ..ReadOptions::default()
+        },
+    )
+}
+
+/// Reads every mesh of `path` (USD, OBJ, OFF, PLY) as `opts` says.
+pub fn read_scene_with(path: &Path, opts: &ReadOptions) -> Result<Scene, IoError> {
+    let prim = opts.prim.as_deref();
     if !path.is_file() {
         return Err(IoError::input(path, "no such file"));
     }
@@ -133,7 +216,7 @@ pub fn read_scene(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
             guard::check_usda_text(&head).map_err(|m| IoError::input(path, m))?;
         }
         return crate::guarded(path, "USD reader (openusd 0.6.0)", || {
-            read::read_usd(path, prim)
+            read::read_usd(path, prim, &opts.uv_primvar)
         });
     }
     if prim.is_some() {
@@ -153,9 +236,21 @@ pub fn read_scene(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
     })
 }
 
-/// Wraps a triangle mesh (OBJ/OFF/PLY) as a [`SourceMesh`] whose faces are its triangles.
+/// Wraps a triangle mesh (OBJ/OFF/PLY) as a [`SourceMesh`] whose faces are its triangles (corner
+/// k of triangle t is face-vertex 3t+k, so corner UVs and normals keep their order). Corner UVs
+/// are taken over vertex UVs when a file has both.
 pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
     let nt = m.indices.len();
+    let uv = match (m.corner_uvs, m.vertex_uvs) {
+        (Some(c), _) => MeshUv::Corner(c),
+        (None, Some(v)) => MeshUv::Vertex(v),
+        (None, None) => MeshUv::None,
+    };
+    let uv_name = if uv == MeshUv::None {
+        String::new()
+    } else {
+        m.uv_name
+    };
     SourceMesh {
         path: path.into(),
         positions: m.positions,
@@ -171,5 +266,7 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
         },
         albedo: MeshAlbedo::None,
         instance_proxy: false,
+        uv,
+        uv_name,
     }
 }

@@ -1,12 +1,12 @@
 //! Reading the meshes of a USD stage through openusd 0.6.0 (the reading specifics are in the
 //! [`super`] module docs): the prims selected, their points in stage space (`super::xform`),
-//! topology checked and triangulated ([`crate::mesh::triangulate`]), normals and `displayColor`
-//! with their interpolations. Called by [`super::read_scene`] after [`super::guard`]'s checks,
-//! under [`crate::guarded`].
+//! topology checked and triangulated ([`crate::mesh::triangulate`]), normals, `displayColor` and
+//! the UV primvar with their interpolations. Called by [`super::read_scene`] after
+//! [`super::guard`]'s checks, under [`crate::guarded`].
 
-use super::attr::{ints, metadata_token, primvar3, value, vec3s, Fault};
+use super::attr::{ints, metadata_token, primvar2, primvar3, value, vec3s, Fault};
 use super::xform::world_transform;
-use super::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
+use super::{MeshAlbedo, MeshNormals, MeshUv, Scene, SourceMesh};
 use crate::mesh::triangulate::triangulate;
 use crate::IoError;
 use glam::{DMat3, DVec3};
@@ -14,8 +14,13 @@ use openusd::{sdf, usd};
 use std::path::Path;
 
 /// Reads every selected `Mesh` prim of the USD stage at `path` (`prim`: a prim path selecting a
-/// subtree; else the default prim's, else the whole stage).
-pub(super) fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError> {
+/// subtree; else the default prim's, else the whole stage), with the UV primvar `uv_primvar`
+/// (without `primvars:`; empty: none).
+pub(super) fn read_usd(
+    path: &Path,
+    prim: Option<&str>,
+    uv_primvar: &str,
+) -> Result<Scene, IoError> {
     let lossy = path.to_string_lossy();
     let stage = usd::Stage::open(&lossy).map_err(|e| {
         IoError::input(
@@ -74,10 +79,11 @@ pub(super) fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError
         if ty.as_ref().map(|t| t.as_str()) != Some("Mesh") {
             continue;
         }
-        let mut m = read_usd_mesh(&stage, &prim, &mut scene.warnings).map_err(|e| match e {
-            Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
-            Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
-        })?;
+        let mut m =
+            read_usd_mesh(&stage, &prim, uv_primvar, &mut scene.warnings).map_err(|e| match e {
+                Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
+                Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
+            })?;
         m.instance_proxy = prim
             .is_instance_proxy()
             .map_err(|e| IoError::input(path, format!("{}: {e:#}", p.as_str())))?;
@@ -95,6 +101,7 @@ pub(super) fn read_usd(path: &Path, prim: Option<&str>) -> Result<Scene, IoError
 fn read_usd_mesh(
     stage: &usd::Stage,
     prim: &usd::Prim,
+    uv_primvar: &str,
     warnings: &mut Vec<String>,
 ) -> Result<SourceMesh, Fault> {
     let pname = prim.path().as_str().to_string();
@@ -291,6 +298,7 @@ fn read_usd_mesh(
             }
         };
     }
+    let (uv, uv_name) = read_uv(prim, &pname, uv_primvar, (np, nf, nc), warnings)?;
     Ok(SourceMesh {
         path: pname,
         positions,
@@ -301,7 +309,62 @@ fn read_usd_mesh(
         normals,
         albedo,
         instance_proxy: false,
+        uv,
+        uv_name,
     })
+}
+
+/// The UV primvar `name` (a leading `primvars:` tolerated; empty: none) of a mesh with
+/// `(points, faces, face-vertices)` counts, and the name read (module docs of [`super`]).
+fn read_uv(
+    prim: &usd::Prim,
+    pname: &str,
+    name: &str,
+    (np, nf, nc): (usize, usize, usize),
+    warnings: &mut Vec<String>,
+) -> Result<(MeshUv, String), Fault> {
+    let name = name.strip_prefix("primvars:").unwrap_or(name);
+    if name.is_empty() {
+        return Ok((MeshUv::None, String::new()));
+    }
+    let attr = format!("primvars:{name}");
+    let Some((vals, interp)) = primvar2(prim, &attr)? else {
+        return Ok((MeshUv::None, String::new()));
+    };
+    let (expected, per) = match interp.as_str() {
+        "vertex" | "varying" => (np, "point"),
+        "faceVarying" => (nc, "face-vertex"),
+        _ => {
+            warnings.push(format!(
+                "{pname}: {attr} has interpolation {interp} ({} values, {nf} faces): texture \
+                 coordinates must vary over the surface (vertex, varying or faceVarying): ignored",
+                vals.len()
+            ));
+            return Ok((MeshUv::None, String::new()));
+        }
+    };
+    if vals.len() != expected {
+        return Err(Fault::Data(format!(
+            "{attr} (interpolation {interp}) has {} values, expected {expected} (one per {per})",
+            vals.len()
+        )));
+    }
+    let uvs: Vec<[f32; 2]> = vals.iter().map(|p| p.map(|c| c as f32)).collect();
+    if let Some((i, p)) = uvs
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(Fault::Data(format!(
+            "{attr}: the texture coordinate of {per} {i} is not finite: {p:?}"
+        )));
+    }
+    let uv = if per == "point" {
+        MeshUv::Vertex(uvs)
+    } else {
+        MeshUv::Corner(uvs)
+    };
+    Ok((uv, name.to_string()))
 }
 
 fn metadata_uniform(prim: &usd::Prim, name: &str) -> Option<String> {
@@ -408,6 +471,160 @@ def Mesh "Outside"
             matches!(e, IoError::Data { .. })
                 && e.to_string()
                     .contains("/World/Quad: faceVertexIndices[3] = 9"),
+            "{e}"
+        );
+    }
+
+    /// A quad with the UV primvar declaration `uv`. Face-vertices 0 1 2 3 are points 1 2 3 0 so
+    /// that per-point and per-face-vertex lookups differ: triangles [1 2 3] [1 3 0], corners
+    /// [0 1 2] [0 2 3].
+    fn uv_quad(uv: &str) -> String {
+        format!(
+            "#usda 1.0\ndef Mesh \"Q\"\n{{\n    int[] faceVertexCounts = [4]\n    \
+             int[] faceVertexIndices = [1, 2, 3, 0]\n    \
+             point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]\n{uv}\n}}\n"
+        )
+    }
+
+    fn read_uv_quad(uv: &str, uv_primvar: &str) -> Result<Scene, IoError> {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("uv.usda");
+        std::fs::write(&p, uv_quad(uv)).unwrap();
+        super::super::read_scene_with(
+            &p,
+            &super::super::ReadOptions {
+                prim: None,
+                uv_primvar: uv_primvar.into(),
+            },
+        )
+    }
+
+    #[test]
+    fn uv_primvar_indexed_face_varying_vertex_and_named() {
+        // Indexed faceVarying: face-vertex k takes value indices[k]. Binary fractions: exact.
+        let fv = "    texCoord2f[] primvars:st = [(0.25, 0.5), (0.75, 0.125), (1, 1)] (\n        \
+                  interpolation = \"faceVarying\"\n    )\n    \
+                  int[] primvars:st:indices = [2, 0, 1, 0]";
+        let s = read_uv_quad(fv, "st").unwrap();
+        let m = &s.meshes[0];
+        let c = vec![[1.0, 1.0], [0.25, 0.5], [0.75, 0.125], [0.25, 0.5]];
+        assert_eq!(
+            (&m.uv, m.uv_name.as_str()),
+            (&MeshUv::Corner(c.clone()), "st")
+        );
+        assert_eq!(m.triangles, vec![[1, 2, 3], [1, 3, 0]]);
+        assert_eq!(m.triangle_corners, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(
+            m.triangle_uvs().unwrap(),
+            vec![[c[0], c[1], c[2]], [c[0], c[2], c[3]]]
+        );
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        // ReadOptions::default() and read_scene read primvars:st.
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("uv.usda");
+        std::fs::write(&p, uv_quad(fv)).unwrap();
+        assert_eq!(read_scene(&p, None).unwrap().meshes[0].uv, m.uv);
+        // An empty name reads none.
+        assert_eq!(read_uv_quad(fv, "").unwrap().meshes[0].uv, MeshUv::None);
+
+        // Vertex interpolation, double precision; varying is the same on a mesh.
+        for interp in ["vertex", "varying"] {
+            let v = format!(
+                "    double2[] primvars:st = [(0, 0), (0.5, 0), (0.5, 0.25), (0, 0.25)] (\n        \
+                 interpolation = \"{interp}\"\n    )"
+            );
+            let m = &read_uv_quad(&v, "st").unwrap().meshes[0];
+            let w = vec![[0.0, 0.0], [0.5, 0.0], [0.5, 0.25], [0.0, 0.25]];
+            assert_eq!(m.uv, MeshUv::Vertex(w.clone()), "{interp}");
+            assert_eq!(
+                m.triangle_uvs().unwrap(),
+                vec![[w[1], w[2], w[3]], [w[1], w[3], w[0]]]
+            );
+        }
+
+        // A custom name (`primvars:` prefix tolerated); st is then not read.
+        let named = format!(
+            "{fv}\n    float2[] primvars:uv0 = [(0.5, 0.5), (1, 0.5), (1, 1), (0.5, 1)] (\n        \
+             interpolation = \"vertex\"\n    )"
+        );
+        let w = MeshUv::Vertex(vec![[0.5, 0.5], [1.0, 0.5], [1.0, 1.0], [0.5, 1.0]]);
+        for name in ["uv0", "primvars:uv0"] {
+            let m = &read_uv_quad(&named, name).unwrap().meshes[0];
+            assert_eq!((&m.uv, m.uv_name.as_str()), (&w, "uv0"), "{name}");
+        }
+        // Missing: None, no error, no warning (the caller decides whether UVs are required).
+        let s = read_uv_quad(fv, "uv1").unwrap();
+        assert_eq!(
+            (&s.meshes[0].uv, s.meshes[0].uv_name.as_str()),
+            (&MeshUv::None, "")
+        );
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    }
+
+    #[test]
+    fn uv_primvar_faults() {
+        let err = |uv: &str| read_uv_quad(uv, "st").unwrap_err().to_string();
+        // Constant and uniform cannot texture a surface: ignored with a warning.
+        for interp in ["constant", "uniform"] {
+            let s = read_uv_quad(
+                &format!(
+                    "    texCoord2f[] primvars:st = [(0.5, 0.5)] (\n        \
+                     interpolation = \"{interp}\"\n    )"
+                ),
+                "st",
+            )
+            .unwrap();
+            assert_eq!(s.meshes[0].uv, MeshUv::None);
+            assert!(
+                s.warnings.len() == 1
+                    && s.warnings[0].contains("/Q: primvars:st has interpolation")
+                    && s.warnings[0].contains(interp)
+                    && s.warnings[0].contains("ignored"),
+                "{:?}",
+                s.warnings
+            );
+        }
+        // Non-finite (1e39 overflows f32), named with file, prim and primvar.
+        let e = err(
+            "    texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1e39), (0, 1)] (\n        \
+                     interpolation = \"vertex\"\n    )",
+        );
+        assert!(
+            e.contains("uv.usda")
+                && e.contains(
+                    "/Q: primvars:st: the texture coordinate of point 2 is not finite: [1.0, inf]"
+                ),
+            "{e}"
+        );
+        // Wrong length for the interpolation: expected and found.
+        let e = err(
+            "    texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1)] (\n        \
+                     interpolation = \"faceVarying\"\n    )",
+        );
+        assert!(
+            e.contains(
+                "/Q: primvars:st (interpolation faceVarying) has 3 values, expected 4 (one per face-vertex)"
+            ),
+            "{e}"
+        );
+        let e = err(
+            "    texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1)] (\n        \
+                     interpolation = \"faceVarying\"\n    )\n    \
+                     int[] primvars:st:indices = [0, 1, 2]",
+        );
+        assert!(e.contains("has 3 values, expected 4"), "{e}");
+        // Index out of range; not a 2-vector type.
+        let e = err("    texCoord2f[] primvars:st = [(0, 0)] (\n        \
+                     interpolation = \"faceVarying\"\n    )\n    \
+                     int[] primvars:st:indices = [0, 0, 0, 1]");
+        assert!(
+            e.contains("/Q: primvars:st:indices[3] = 1 is out of range (0..1)"),
+            "{e}"
+        );
+        let e = err("    float3[] primvars:st = [(0, 0, 0)] (\n        \
+                     interpolation = \"vertex\"\n    )");
+        assert!(
+            e.contains("/Q: primvars:st: expected a 2-vector array"),
             "{e}"
         );
     }
