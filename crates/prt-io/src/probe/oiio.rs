@@ -10,8 +10,9 @@
 //! dropped), one- and two-channel (grey, grey + alpha) images replicate channel 0. OIIO's
 //! `read_image` converts to float without any colour conversion, so images whose
 //! `oiio:ColorSpace` says sRGB (8-bit PNG and JPEG) are linearised here with the sRGB transfer
-//! function (IEC 61966-2-1). The dimensions are checked against [`MAX_TEXELS`] before anything is
-//! allocated.
+//! function (IEC 61966-2-1). [`read_raw_channels`] reads up to a given number of channels as
+//! stored, without colour conversion (textures, whose colour space the material decides). The
+//! dimensions are checked against [`MAX_TEXELS`] before anything is allocated.
 #![allow(unsafe_code)]
 
 use super::{Image, MAX_TEXELS};
@@ -131,29 +132,8 @@ pub fn read_header(path: &Path) -> Result<Header, IoError> {
 pub fn read(path: &Path) -> Result<(Image, Header), IoError> {
     let input = Input::open(path)?;
     let h = input.header(path)?;
-    let texels = h.width as u64 * h.height as u64;
-    if texels > MAX_TEXELS {
-        return Err(IoError::input(
-            path,
-            format!(
-                "image size {}x{} exceeds the limit of {MAX_TEXELS} texels",
-                h.width, h.height
-            ),
-        ));
-    }
     let nch = if h.nchannels >= 3 { 3 } else { 1 };
-    let len = h.width * h.height * nch;
-    let mut buf: Vec<f32> = Vec::new();
-    buf.try_reserve_exact(len)
-        .map_err(|_| IoError::input(path, format!("cannot allocate {len} floats")))?;
-    buf.resize(len, 0.0);
-    // SAFETY: input.0 is live; buf holds exactly `len` floats, which the shim checks against
-    // width * height * nch before reading and never exceeds.
-    let ok =
-        unsafe { sys::oiio_shim_read_float(input.0, 0, nch as i32, buf.as_mut_ptr(), buf.len()) };
-    if ok != 1 {
-        return Err(IoError::input(path, last_error()));
-    }
+    let buf = read_float(&input, path, &h, nch)?;
     drop(input);
     let srgb = h.colorspace.eq_ignore_ascii_case("srgb");
     let lin = |v: f32| if srgb { srgb_to_linear(v) } else { v };
@@ -172,6 +152,49 @@ pub fn read(path: &Path) -> Result<(Image, Header), IoError> {
         },
         h,
     ))
+}
+
+/// Reads channels `0..min(nchannels, max_channels)` of subimage 0, MIP level 0 as float,
+/// interleaved, row 0 on top, as stored: no colour conversion (unlike [`read`]), for textures whose
+/// colour space the caller decides (from [`Header::colorspace`] or the material). Returns the
+/// values, the channel count read and the header.
+pub fn read_raw_channels(
+    path: &Path,
+    max_channels: usize,
+) -> Result<(Vec<f32>, usize, Header), IoError> {
+    let input = Input::open(path)?;
+    let h = input.header(path)?;
+    let nch = h.nchannels.min(max_channels.max(1));
+    let buf = read_float(&input, path, &h, nch)?;
+    Ok((buf, nch, h))
+}
+
+/// Reads channels `0..nch` of an open file as float after checking the size against
+/// [`MAX_TEXELS`] and allocating fallibly.
+fn read_float(input: &Input, path: &Path, h: &Header, nch: usize) -> Result<Vec<f32>, IoError> {
+    let texels = h.width as u64 * h.height as u64;
+    if texels > MAX_TEXELS {
+        return Err(IoError::input(
+            path,
+            format!(
+                "image size {}x{} exceeds the limit of {MAX_TEXELS} texels",
+                h.width, h.height
+            ),
+        ));
+    }
+    let len = h.width * h.height * nch;
+    let mut buf: Vec<f32> = Vec::new();
+    buf.try_reserve_exact(len)
+        .map_err(|_| IoError::input(path, format!("cannot allocate {len} floats")))?;
+    buf.resize(len, 0.0);
+    // SAFETY: input.0 is live; buf holds exactly `len` floats, which the shim checks against
+    // width * height * nch before reading and never exceeds.
+    let ok =
+        unsafe { sys::oiio_shim_read_float(input.0, 0, nch as i32, buf.as_mut_ptr(), buf.len()) };
+    if ok != 1 {
+        return Err(IoError::input(path, last_error()));
+    }
+    Ok(buf)
 }
 
 /// The sRGB electro-optical transfer function (IEC 61966-2-1), in f64 and rounded once.
