@@ -12,6 +12,9 @@
 //! - [`asset`]: a multi-mesh [`usd::Scene`] to the one [`prt_core::bake::BakeMesh`] the bake
 //!   traces, and the bake's results back per prim.
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
+//! - [`texture`]: texture images: named f32 channels to OpenEXR ([`texture::write_exr`]) and back
+//!   ([`texture::read_exr_channels`]), and albedo textures (EXR, PNG, OpenImageIO) read in a
+//!   `UsdUVTexture` colour space and sampled with its wrap modes ([`texture::TextureImage`]).
 //!
 //! Every error names the file and the fault ([`IoError`]); messages name settings (the bad-pixel
 //! policy, the prim path), never a command-line flag: the CLI adds those when it reports.
@@ -27,6 +30,7 @@ pub mod asset;
 pub mod mesh;
 pub mod output;
 pub mod probe;
+pub mod texture;
 pub mod usd;
 
 use std::path::{Path, PathBuf};
