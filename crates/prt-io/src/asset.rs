@@ -233,6 +233,7 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
                 MeshNormals::Vertex(v) => Some((v.clone(), Interpolation::Vertex)),
                 MeshNormals::Corner(c) => Some((c.clone(), Interpolation::FaceVarying)),
             },
+            uv: None,
         });
         prims.push(PrimTransfer {
             path: m.path.clone(),
@@ -246,6 +247,7 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
             matrix,
             error,
             geometry,
+            texture: None,
         });
     }
     prims

@@ -9,7 +9,8 @@
 //! - `read` (private) reads a stage's meshes, with `xform` (xformOp composition to stage space)
 //!   and `attr` (typed attribute values and primvars).
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
-//! - [`write`]: the transfer primvars as a `.usda` layer, [`usdc`]: the same layer as a binary
+//! - [`write`]: the transfer primvars (and, for per-texel bakes, the transfer material of
+//!   `shading`) as a `.usda` layer, [`usdc`]: the same layer as a binary
 //!   `.usdc` crate file; [`prt_read`]: such a layer read back.
 //!
 //! USD reading specifics:
@@ -45,6 +46,7 @@ pub mod guard;
 pub mod primvars;
 pub mod prt_read;
 mod read;
+mod shading;
 mod usda_text;
 pub mod usdc;
 pub mod write;

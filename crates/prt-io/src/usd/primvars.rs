@@ -41,6 +41,46 @@
 //! figures as JSON), `int "prtbake:seed"`, `double "prtbake:seconds"`, `int64 "prtbake:rays"`,
 //! `double "prtbake:maxStandardError"`.
 //!
+//! **Per-texel transfer: shading.** A prim baked per texel carries a `texCoord2f[]
+//! primvars:<uv>` UV set (in a self-contained stage; an override layer uses the asset's) and is
+//! bound to a Material that reads the transfer textures:
+//!
+//! - The materials live under `def Scope "PrtBakeMaterials"`, a child of the layer's
+//!   `defaultPrim` (in an override layer an `over` of the asset's default prim, so composition
+//!   puts the scope under it and a reference to the asset brings the materials along), or at the
+//!   root when there is no default prim or the default prim is itself a baked mesh. One
+//!   `def Material "PrtTransfer_<prim name>"` per prim (`_2`, `_3`, ... appended when two baked
+//!   prims share a name, in prim order).
+//! - Inside: `def Shader "UV"` (`uniform token info:id = "UsdPrimvarReader_float2"`,
+//!   `string inputs:varname` = the UV set's primvar name (string, as the Sdr definition of
+//!   usd-core 26.x declares it), `float2 outputs:result`); one `def Shader "Tex<k>"` per RGBA
+//!   file, k = 0, 1, ... (`info:id = "UsdUVTexture"`, `asset inputs:file`, `token
+//!   inputs:sourceColorSpace = "raw"`, `token inputs:wrapS`/`wrapT = "clamp"`, `float outputs:r`,
+//!   `g`, `b`, `a`: as many as the file feeds, `float2 inputs:st.connect` to the UV reader's
+//!   result); `def Shader "Transfer"` with `uniform token info:id = "PrtBakeTransfer"` (the
+//!   engines' contract), `int inputs:bands`, `asset inputs:full` (the multi-channel EXR with every
+//!   coefficient, the error and the coverage mask), `token inputs:kind` (`unshadowed`,
+//!   `shadowed`, `interreflected`), `int2 inputs:resolution` (width, height in texels),
+//!   `token outputs:surface`, and one `float inputs:<name>.connect` per transfer input fed by a
+//!   file channel (the names and their meaning are the texture writer's; the files feed them in
+//!   order, r, g, b, a). The Material's only output is the render-context output
+//!   `token outputs:prtbake:surface.connect` to the Transfer shader: DCCs and renderers that do
+//!   not know the `prtbake` context ignore the material.
+//! - Binding: the prim gets `prepend apiSchemas = ["MaterialBindingAPI"]` and `rel
+//!   material:binding:prtbake` (material purpose `prtbake`): `ComputeBoundMaterial(
+//!   materialPurpose="prtbake")` finds it, and the asset's own `material:binding` (all-purpose,
+//!   its look and albedo) stays what every other purpose resolves to; the override layer never
+//!   touches it. usd-core 26.11 accepts the custom purpose (UsdValidation reports nothing for it).
+//! - `PrtBakeTransfer` is not a shader usd-core knows: UsdValidation's ShaderSdrCompliance
+//!   reports one `MissingShaderIdInRegistry` error per transfer material unless its Sdr
+//!   definition, [`TRANSFER_SHADER_DEFINITION`] (the file `crates/prt-io/src/usd/
+//!   PrtBakeTransfer.usda`; the file name is the id), is registered: put a folder holding that
+//!   file on `PXR_SDR_FS_PLUGIN_SEARCH_PATHS` with `PXR_SDR_FS_PLUGIN_ALLOWED_EXTS=usda`. Then
+//!   validation is clean (usd-core 26.11) and checks the declared inputs' types (`bands`,
+//!   `kind`, `full`, `resolution`; a `float inputs:bands` is reported as
+//!   `MismatchedPropertyType`). The id is kept, rather than an id-less shader that would pass
+//!   unregistered, because `info:id` is what engines dispatch on.
+//!
 //! Floats are the shortest form that reads back to the same f32; no value is non-finite.
 
 /// Primvar interpolation of the output.
@@ -70,3 +110,17 @@ pub const TRANSFER_ERROR: &str = "primvars:prt:transferError";
 pub const BASIS: &str = "real orthonormal SH, Condon-Shortley phase, index l(l+1)+m";
 /// The frame description written in customData (fixed by the contract).
 pub const FRAME: &str = "asset space, z polar axis";
+
+/// The scope (under the default prim) holding the transfer materials.
+pub const MATERIAL_SCOPE: &str = "PrtBakeMaterials";
+/// The transfer material's name is this prefix and the baked prim's name.
+pub const MATERIAL_PREFIX: &str = "PrtTransfer_";
+/// `info:id` of the shader whose inputs are the transfer textures' channels.
+pub const TRANSFER_SHADER_ID: &str = "PrtBakeTransfer";
+/// The Material output (render context `prtbake`) connected to the transfer shader.
+pub const RENDER_CONTEXT_OUTPUT: &str = "outputs:prtbake:surface";
+/// The material purpose of the binding (`rel material:binding:prtbake`).
+pub const BINDING_PURPOSE: &str = "prtbake";
+/// The Sdr shader definition of [`TRANSFER_SHADER_ID`] (a usda file the USD shader-definition
+/// parser reads through the filesystem discovery plugin; its file name is the shader id).
+pub const TRANSFER_SHADER_DEFINITION: &str = include_str!("PrtBakeTransfer.usda");

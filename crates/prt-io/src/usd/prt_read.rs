@@ -393,6 +393,7 @@ def Xform "World"
             matrix: Some((1, (0..3 * 16).map(|k| k as f32).collect())),
             error: Some(vec![0.5, 0.25, 0.125]),
             geometry,
+            texture: None,
         }
     }
 
@@ -462,6 +463,7 @@ def Xform "World"
             face_vertex_counts: vec![3],
             face_vertex_indices: vec![0, 1, 2],
             normals: None,
+            uv: None,
         };
         let meta = TransferMeta {
             bands: 2,

@@ -1,6 +1,6 @@
 //! usda text literals as the writer prints them: identifiers, quoted strings, doubles, and f32
 //! arrays (`float[]`, `float3[]`) in the shortest decimal that reads back to the same f32 (Rust's
-//! `Display`). A non-finite value is an error, never text: `inf`/`nan` are not usda.
+//! `Display`; also `float2[]`-like pairs). A non-finite value is an error, never text: `inf`/`nan` are not usda.
 
 use std::fmt::Write as _;
 
@@ -59,9 +59,19 @@ pub(super) fn floats(v: &[f32]) -> Result<String, String> {
 }
 
 pub(super) fn floats3(v: &[f32]) -> Result<String, String> {
+    tuples(v, 3)
+}
+
+/// `float2[]`-like arrays (`texCoord2f[]`): pairs, flattened.
+pub(super) fn floats2(v: &[f32]) -> Result<String, String> {
+    tuples(v, 2)
+}
+
+/// An array of `n`-tuples (`v` flattened, a whole number of tuples).
+fn tuples(v: &[f32], n: usize) -> Result<String, String> {
     let mut o = String::with_capacity(v.len() * 12 + 2);
     o.push('[');
-    for (i, t) in v.chunks_exact(3).enumerate() {
+    for (i, t) in v.chunks_exact(n).enumerate() {
         if i > 0 {
             o.push_str(", ");
         }

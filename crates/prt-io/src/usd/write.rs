@@ -6,13 +6,15 @@
 //! forms are written here, byte for byte under our control.)
 //!
 //! The layer follows the contract stated in [`super::primvars`] (layer kinds, primvar names,
-//! layouts, customData, customLayerData).
+//! layouts, customData, customLayerData, and for per-texel bakes the transfer material of
+//! [`super::shading`] bound to the prim).
 //!
 //! Floats are printed in the shortest form that reads back to the same f32; a non-finite value
 //! is an error, never written. The file is written atomically (temporary file, then rename).
 
 use super::primvars::{Interpolation, BASIS, FRAME, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
-use super::usda_text::{double, floats, floats3, ints, quote, valid_identifier, vec3s};
+use super::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
+use super::usda_text::{double, floats, floats2, floats3, ints, quote, valid_identifier, vec3s};
 use crate::IoError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -25,6 +27,33 @@ pub struct Geometry {
     pub face_vertex_indices: Vec<u32>,
     /// Normals and their interpolation (`vertex`: per point, `faceVarying`: per face-vertex).
     pub normals: Option<(Vec<[f32; 3]>, Interpolation)>,
+    /// A UV set written as `texCoord2f[] primvars:<name>` with its interpolation (`vertex`: per
+    /// point, `faceVarying`: per face-vertex): the one a per-texel bake's textures are in.
+    pub uv: Option<(String, Vec<[f32; 2]>, Interpolation)>,
+}
+
+/// Per-texel transfer textures of one prim and how USD shading reads them (the material of
+/// [`super::primvars`]' contract).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextureBinding {
+    /// The UV set the textures are baked in, a primvar name (`st`).
+    pub uv_primvar: String,
+    pub width: u32,
+    pub height: u32,
+    /// Relative asset path of the multi-channel EXR (every coefficient, the error, the mask).
+    pub full: String,
+    /// The plain RGBA EXRs `UsdUVTexture` reads, in order (`Tex0`, `Tex1`, ...).
+    pub files: Vec<TextureFile>,
+}
+
+/// One texture file `UsdUVTexture` reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextureFile {
+    /// Relative asset path.
+    pub asset: String,
+    /// The transfer shader inputs fed by this file's outputs r, g, b, a in that order (1 to 4
+    /// names, each a valid identifier, unique over the files).
+    pub inputs: Vec<String>,
 }
 
 /// The baked data of one mesh prim.
@@ -43,6 +72,8 @@ pub struct PrimTransfer {
     pub error: Option<Vec<f32>>,
     /// `Some` for a self-contained stage.
     pub geometry: Option<Geometry>,
+    /// `Some` for a prim baked per texel: its transfer material is written and bound to it.
+    pub texture: Option<TextureBinding>,
 }
 
 /// A value in `customLayerData`.
@@ -109,9 +140,15 @@ pub fn to_usda(
     }
     writeln!(s, "    upAxis = {}\n)\n", quote(&layer.up_axis)).ok();
 
-    let root = prim_tree(prims)?;
+    let (root, shading) = layer_tree(layer, prims, meta)?;
+    let w = Writer {
+        prims,
+        meta,
+        nc,
+        shading: &shading,
+    };
     for (name, node) in &root.children {
-        write_node(&mut s, name, node, prims, meta, nc, 0)?;
+        w.node(&mut s, name, node, 0)?;
     }
     Ok(s)
 }
@@ -132,6 +169,11 @@ pub fn write_usda(
 pub(super) struct Node {
     pub(super) prim: Option<usize>,
     pub(super) children: Vec<(String, Node)>,
+    /// This is the `PrtBakeMaterials` scope: its children are the shading's materials.
+    pub(super) scope: bool,
+    /// Defined even without a baked prim below: the scope of a self-contained layer makes its
+    /// ancestors `def Xform`.
+    pub(super) define: bool,
 }
 
 /// The prim tree of `prims` (by path, in first-seen order), checked: absolute paths of valid
@@ -171,41 +213,97 @@ pub(super) fn prim_tree(prims: &[PrimTransfer]) -> Result<Node, String> {
     Ok(root)
 }
 
-fn write_node(
-    s: &mut String,
-    name: &str,
-    node: &Node,
-    prims: &[PrimTransfer],
-    meta: &TransferMeta,
+/// The usda writer's context: the layer's prims, facts and shading.
+struct Writer<'a> {
+    prims: &'a [PrimTransfer],
+    meta: &'a TransferMeta,
     nc: usize,
-    depth: usize,
-) -> Result<(), String> {
-    let pad = "    ".repeat(depth);
-    let prim = node.prim.map(|i| &prims[i]);
-    let flat = prim
-        .map(|p| p.geometry.is_some())
-        .unwrap_or_else(|| any_flat(node, prims));
-    let head = match (flat, prim.is_some()) {
-        (true, true) => format!("def Mesh {}", quote(name)),
-        (true, false) => format!("def Xform {}", quote(name)),
-        (false, _) => format!("over {}", quote(name)),
-    };
-    writeln!(s, "{pad}{head}\n{pad}{{").ok();
-    if let Some(p) = prim {
-        write_prim(s, p, meta, nc, &format!("{pad}    "))?;
-    }
-    for (i, (cn, c)) in node.children.iter().enumerate() {
-        if i > 0 || prim.is_some() {
-            s.push('\n');
+    shading: &'a Shading,
+}
+
+impl Writer<'_> {
+    fn node(&self, s: &mut String, name: &str, node: &Node, depth: usize) -> Result<(), String> {
+        let pad = "    ".repeat(depth);
+        if node.scope {
+            writeln!(s, "{pad}def Scope {}\n{pad}{{", quote(name)).ok();
+            for (i, m) in self.shading.materials.iter().enumerate() {
+                if i > 0 {
+                    s.push('\n');
+                }
+                shade_prim(s, m, depth + 1);
+            }
+            writeln!(s, "{pad}}}").ok();
+            return Ok(());
         }
-        write_node(s, cn, c, prims, meta, nc, depth + 1)?;
+        let prim = node.prim.map(|i| &self.prims[i]);
+        let flat = prim
+            .map(|p| p.geometry.is_some())
+            .unwrap_or_else(|| any_flat(node, self.prims));
+        let head = match (flat, prim.is_some()) {
+            (true, true) => format!("def Mesh {}", quote(name)),
+            (true, false) => format!("def Xform {}", quote(name)),
+            (false, _) => format!("over {}", quote(name)),
+        };
+        let bound = node.prim.and_then(|i| self.shading.bindings[i].as_deref());
+        if bound.is_some() {
+            writeln!(
+                s,
+                "{pad}{head} (\n{pad}    prepend apiSchemas = [\"MaterialBindingAPI\"]\n{pad})"
+            )
+            .ok();
+        } else {
+            writeln!(s, "{pad}{head}").ok();
+        }
+        writeln!(s, "{pad}{{").ok();
+        if let Some(p) = prim {
+            let inner = format!("{pad}    ");
+            write_prim(s, p, self.meta, self.nc, &inner)?;
+            if let Some(m) = bound {
+                writeln!(s, "{inner}rel {} = <{m}>", binding_rel()).ok();
+            }
+        }
+        for (i, (cn, c)) in node.children.iter().enumerate() {
+            if i > 0 || prim.is_some() {
+                s.push('\n');
+            }
+            self.node(s, cn, c, depth + 1)?;
+        }
+        writeln!(s, "{pad}}}").ok();
+        Ok(())
+    }
+}
+
+/// A prim of the shading network and its children (the values were checked when the network
+/// was built: identifiers, asset paths without `@`).
+fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) {
+    let pad = "    ".repeat(depth);
+    writeln!(s, "{pad}def {} {}\n{pad}{{", p.type_name, quote(&p.name)).ok();
+    for a in &p.props {
+        let uniform = if a.uniform { "uniform " } else { "" };
+        write!(s, "{pad}    {uniform}{} {}", a.type_name, a.name).ok();
+        if let Some(c) = &a.connect {
+            write!(s, ".connect = <{c}>").ok();
+        }
+        match &a.value {
+            Some(Val::Token(x) | Val::String(x)) => write!(s, " = {}", quote(x)),
+            Some(Val::Asset(x)) => write!(s, " = @{x}@"),
+            Some(Val::Int(x)) => write!(s, " = {x}"),
+            Some(Val::Int2([x, y])) => write!(s, " = ({x}, {y})"),
+            None => Ok(()),
+        }
+        .ok();
+        s.push('\n');
+    }
+    for c in &p.children {
+        s.push('\n');
+        shade_prim(s, c, depth + 1);
     }
     writeln!(s, "{pad}}}").ok();
-    Ok(())
 }
 
 pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
-    node.prim.is_some_and(|i| prims[i].geometry.is_some())
+    node.define
+        || node.prim.is_some_and(|i| prims[i].geometry.is_some())
         || node.children.iter().any(|(_, c)| any_flat(c, prims))
 }
 
@@ -254,6 +352,30 @@ impl Primvar<'_> {
         }
         Ok(())
     }
+}
+
+/// Errors on a UV set whose name is not a primvar name or whose length is not one pair per
+/// point (`vertex`) or face-vertex (`faceVarying`).
+pub(super) fn check_uv(p: &PrimTransfer, g: &Geometry) -> Result<(), String> {
+    let Some((name, uv, interp)) = &g.uv else {
+        return Ok(());
+    };
+    if name.is_empty() || !name.split(':').all(valid_identifier) {
+        return Err(format!("{}: '{name}' is not a valid primvar name", p.path));
+    }
+    let want = match interp {
+        Interpolation::Vertex => g.points.len(),
+        Interpolation::FaceVarying => g.face_vertex_indices.len(),
+    };
+    if uv.len() != want {
+        return Err(format!(
+            "{}: primvars:{name}: {} UVs for {want} {} elements",
+            p.path,
+            uv.len(),
+            interp.token()
+        ));
+    }
+    Ok(())
 }
 
 /// The elements a primvar of `p` must have one value per, when its geometry is written.
@@ -331,6 +453,16 @@ fn write_prim(
             vec3s(&g.points).map_err(|e| ctx("points", e))?
         )
         .ok();
+        if let Some((name, uv, interp)) = &g.uv {
+            check_uv(p, g)?;
+            writeln!(
+                s,
+                "{pad}texCoord2f[] primvars:{name} = {} (\n{pad}    interpolation = \"{}\"\n{pad})",
+                floats2(uv.as_flattened()).map_err(|e| ctx(&format!("primvars:{name}"), e))?,
+                interp.token()
+            )
+            .ok();
+        }
     }
     for pv in primvars(p, nc) {
         pv.check(p)?;
@@ -428,6 +560,7 @@ mod tests {
             matrix: None,
             error: Some(vec![0.25, 0.5]),
             geometry: None,
+            texture: None,
         };
         let t = to_usda(
             &layer(Some("./a.usdc")),
@@ -467,6 +600,7 @@ mod tests {
             face_vertex_counts: vec![3],
             face_vertex_indices: vec![0, 1, 2],
             normals: None,
+            uv: None,
         };
         let p = PrimTransfer {
             path: "/Root/Mesh".into(),
@@ -476,6 +610,7 @@ mod tests {
             matrix: None,
             error: None,
             geometry: Some(g),
+            texture: None,
         };
         let meta = TransferMeta {
             bands: 1,
@@ -506,6 +641,295 @@ mod tests {
         assert!(to_usda(&layer(None), &[bad], &meta)
             .unwrap_err()
             .contains("not a valid prim name"));
+    }
+
+    fn binding() -> TextureBinding {
+        TextureBinding {
+            uv_primvar: "st".into(),
+            width: 16,
+            height: 8,
+            full: "./Mesh.exr".into(),
+            files: vec![
+                TextureFile {
+                    asset: "./Mesh_0.exr".into(),
+                    inputs: vec!["c0".into(), "c1".into(), "c2".into(), "c3".into()],
+                },
+                TextureFile {
+                    asset: "./Mesh_1.exr".into(),
+                    inputs: vec!["error".into()],
+                },
+            ],
+        }
+    }
+
+    fn textured_prim(geometry: Option<Geometry>) -> PrimTransfer {
+        PrimTransfer {
+            path: "/World/Geo/Mesh".into(),
+            interpolation: Interpolation::Vertex,
+            channels: 1,
+            transfer: vec![0.5, 0.25, 0.125],
+            matrix: None,
+            error: None,
+            geometry,
+            texture: Some(binding()),
+        }
+    }
+
+    fn tri(uv: Option<&str>) -> Geometry {
+        Geometry {
+            points: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            face_vertex_counts: vec![3],
+            face_vertex_indices: vec![0, 1, 2],
+            normals: None,
+            uv: uv.map(|n| {
+                let uv = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 0.5]];
+                (n.to_string(), uv, Interpolation::Vertex)
+            }),
+        }
+    }
+
+    const META: TransferMeta = TransferMeta {
+        bands: 1,
+        kind: String::new(),
+    };
+
+    /// The override layer: the material under an `over` of the default prim, the binding with
+    /// purpose prtbake, every shader and connection of the contract.
+    #[test]
+    fn texture_binding_text() {
+        let meta = TransferMeta {
+            kind: "shadowed".into(),
+            ..META
+        };
+        let t = to_usda(&layer(Some("./a.usd")), &[textured_prim(None)], &meta).unwrap();
+        let m = "/World/PrtBakeMaterials/PrtTransfer_Mesh";
+        for want in [
+            "over \"World\"\n{\n    over \"Geo\"\n    {\n        over \"Mesh\" (\n            \
+             prepend apiSchemas = [\"MaterialBindingAPI\"]\n        )\n        {\n"
+                .to_string(),
+            format!("        rel material:binding:prtbake = <{m}>\n"),
+            "    }\n\n    def Scope \"PrtBakeMaterials\"\n    {\n        def Material \
+             \"PrtTransfer_Mesh\"\n        {\n"
+                .into(),
+            format!("token outputs:prtbake:surface.connect = <{m}/Transfer.outputs:surface>\n"),
+            "uniform token info:id = \"UsdPrimvarReader_float2\"\n".into(),
+            "string inputs:varname = \"st\"\n".into(),
+            "float2 outputs:result\n".into(),
+            "def Shader \"Tex0\"".into(),
+            "def Shader \"Tex1\"".into(),
+            "asset inputs:file = @./Mesh_0.exr@\n".into(),
+            "token inputs:sourceColorSpace = \"raw\"\n".into(),
+            "token inputs:wrapS = \"clamp\"\n".into(),
+            "token inputs:wrapT = \"clamp\"\n".into(),
+            format!("float2 inputs:st.connect = <{m}/UV.outputs:result>\n"),
+            "uniform token info:id = \"PrtBakeTransfer\"\n".into(),
+            "int inputs:bands = 1\n".into(),
+            "asset inputs:full = @./Mesh.exr@\n".into(),
+            "token inputs:kind = \"shadowed\"\n".into(),
+            "int2 inputs:resolution = (16, 8)\n".into(),
+            "token outputs:surface\n".into(),
+            format!("float inputs:c3.connect = <{m}/Tex0.outputs:a>\n"),
+            format!("float inputs:error.connect = <{m}/Tex1.outputs:r>\n"),
+        ] {
+            assert!(t.contains(&want), "{want}\n---\n{t}");
+        }
+        // Tex1 feeds one input: only its r output is declared.
+        let tex1 = &t[t.find("def Shader \"Tex1\"").unwrap()..];
+        let tex1 = &tex1[..tex1.find('}').unwrap()];
+        assert!(tex1.contains("float outputs:r\n") && !tex1.contains("outputs:g"));
+        assert_eq!(t.matches("def Material").count(), 1);
+        assert!(
+            !t.contains("material:binding ="),
+            "never the all-purpose binding"
+        );
+        // openusd parses it; the shading prims are there with their types.
+        let d = openusd::usda::parse(&t).unwrap();
+        use openusd::sdf::AbstractData;
+        let ty = |p: &str| {
+            d.get_field(&openusd::sdf::path(p).unwrap(), "typeName")
+                .unwrap()
+                .into_owned()
+        };
+        assert_eq!(ty(m), openusd::sdf::Value::Token("Material".into()));
+        assert_eq!(
+            ty(&format!("{m}/Tex1")),
+            openusd::sdf::Value::Token("Shader".into())
+        );
+    }
+
+    /// A flattened stage carries the UV set; the scope's ancestors are defined; two prims of
+    /// the same name get distinct materials; without a default prim the scope is at the root.
+    #[test]
+    fn texture_binding_flattened_and_names() {
+        let mut b = textured_prim(Some(tri(Some("st"))));
+        b.path = "/World/Other/Mesh".into();
+        let prims = [textured_prim(Some(tri(Some("st")))), b];
+        let t = to_usda(&layer(None), &prims, &META).unwrap();
+        assert!(
+            t.contains(
+                "texCoord2f[] primvars:st = [(0, 0), (1, 0), (0, 0.5)] (\n                \
+             interpolation = \"vertex\"\n            )"
+            ),
+            "{t}"
+        );
+        assert!(
+            t.contains("def Xform \"World\"\n{\n    def Xform \"Geo\""),
+            "{t}"
+        );
+        assert!(t.contains("    def Scope \"PrtBakeMaterials\"\n"), "{t}");
+        assert!(t.contains("def Material \"PrtTransfer_Mesh\""), "{t}");
+        assert!(t.contains("def Material \"PrtTransfer_Mesh_2\""), "{t}");
+        assert!(t.contains(
+            "rel material:binding:prtbake = </World/PrtBakeMaterials/PrtTransfer_Mesh_2>"
+        ));
+        let no_default = LayerInfo {
+            default_prim: None,
+            ..layer(None)
+        };
+        let t = to_usda(&no_default, &prims, &META).unwrap();
+        assert!(t.contains("\ndef Scope \"PrtBakeMaterials\"\n{\n"), "{t}");
+        assert!(t.contains("= </PrtBakeMaterials/PrtTransfer_Mesh>"), "{t}");
+        // Without a binding nothing changes: no scope, no schema.
+        let plain = PrimTransfer {
+            texture: None,
+            ..prims[0].clone()
+        };
+        let t = to_usda(&layer(None), &[plain], &META).unwrap();
+        assert!(
+            !t.contains("PrtBakeMaterials") && !t.contains("apiSchemas"),
+            "{t}"
+        );
+    }
+
+    /// Bindings the layer cannot carry are errors naming the prim.
+    #[test]
+    fn texture_binding_errors() {
+        let l = layer(Some("./a.usd"));
+        let err = |p: PrimTransfer| to_usda(&l, &[p], &META).unwrap_err();
+        let with = |f: &dyn Fn(&mut TextureBinding)| {
+            let mut p = textured_prim(None);
+            f(p.texture.as_mut().unwrap());
+            p
+        };
+        let e = err(with(&|b| b.files[1].inputs.clear()));
+        assert!(
+            e.contains("/World/Geo/Mesh") && e.contains("not 1 to 4"),
+            "{e}"
+        );
+        let e = err(with(&|b| b.files[1].inputs = vec!["c0".into()]));
+        assert!(e.contains("'c0' is fed twice"), "{e}");
+        let e = err(with(&|b| b.files[1].inputs = vec!["bands".into()]));
+        assert!(e.contains("reserved"), "{e}");
+        let e = err(with(&|b| b.files[0].inputs.push("c4".into())));
+        assert!(e.contains("feeds 5 inputs"), "{e}");
+        assert!(err(with(&|b| b.width = 0)).contains("texture size 0x8"));
+        assert!(err(with(&|b| b.full = "a@b.exr".into())).contains("cannot be written"));
+        assert!(err(with(&|b| b.uv_primvar = "1st".into())).contains("valid primvar name"));
+        assert!(err(with(&|b| b.files[0].inputs[0] = "c 0".into())).contains("input name"));
+        assert!(err(with(&|b| b.files.clear())).contains("no texture files"));
+        // A flattened prim must carry the UV set the textures are baked in, of the right length.
+        let flat = layer(None);
+        let e = to_usda(&flat, &[textured_prim(Some(tri(None)))], &META).unwrap_err();
+        assert!(e.contains("lacks the UV set primvars:st"), "{e}");
+        let e = to_usda(&flat, &[textured_prim(Some(tri(Some("uv"))))], &META).unwrap_err();
+        assert!(e.contains("lacks the UV set primvars:st"), "{e}");
+        let mut g = tri(Some("st"));
+        g.uv.as_mut().unwrap().1.pop();
+        let e = to_usda(&flat, &[textured_prim(Some(g))], &META).unwrap_err();
+        assert!(e.contains("2 UVs for 3 vertex elements"), "{e}");
+        let mut g = tri(Some("st"));
+        g.uv.as_mut().unwrap().1[1][0] = f32::NAN;
+        let e = to_usda(&flat, &[textured_prim(Some(g))], &META).unwrap_err();
+        assert!(e.contains("primvars:st") && e.contains("non-finite"), "{e}");
+        // A baked prim may not take the scope's name.
+        let mut p = textured_prim(None);
+        p.path = "/World/PrtBakeMaterials".into();
+        assert!(err(p).contains("name of the material scope"));
+    }
+
+    /// The shipped Sdr definition declares the transfer shader's inputs with the types the
+    /// writer gives them (what usd-core's ShaderSdrCompliance compares).
+    #[test]
+    fn shader_definition_matches_the_written_types() {
+        use super::super::primvars::{TRANSFER_SHADER_DEFINITION, TRANSFER_SHADER_ID};
+        use openusd::sdf::{AbstractData, Value};
+        let def = openusd::usda::parse(TRANSFER_SHADER_DEFINITION).unwrap();
+        let layer_text = to_usda(&layer(Some("./a.usd")), &[textured_prim(None)], &META).unwrap();
+        let out = openusd::usda::parse(&layer_text).unwrap();
+        let shader = "/World/PrtBakeMaterials/PrtTransfer_Mesh/Transfer";
+        let field = |d: &dyn AbstractData, p: &str, f: &str| {
+            d.get_field(&openusd::sdf::path(p).unwrap(), f)
+                .ok()
+                .map(|v| v.into_owned())
+        };
+        let id = format!("/{TRANSFER_SHADER_ID}");
+        assert_eq!(
+            field(&def, &format!("{id}.info:id"), "default"),
+            Some(Value::Token(TRANSFER_SHADER_ID.into()))
+        );
+        for input in [
+            "inputs:bands",
+            "inputs:kind",
+            "inputs:full",
+            "inputs:resolution",
+            "outputs:surface",
+        ] {
+            let want = field(&def, &format!("{id}.{input}"), "typeName");
+            assert!(want.is_some(), "{input} declared");
+            assert_eq!(field(&out, &format!("{shader}.{input}"), "typeName"), want);
+        }
+    }
+
+    /// Writes an asset (a mesh with UVs and its own look material), override and flattened
+    /// layers with a texture binding in both formats, and placeholder texture files, to
+    /// `/tmp/prtbake_usdtex` for a check with usd-core (see the module doc of `primvars`):
+    /// `cargo test -p prt-io --lib write_texture_layers_to_tmp -- --ignored`.
+    #[test]
+    #[ignore]
+    fn write_texture_layers_to_tmp() {
+        let d = Path::new("/tmp/prtbake_usdtex");
+        std::fs::create_dir_all(d).unwrap();
+        std::fs::write(
+            d.join("asset.usda"),
+            "#usda 1.0\n(\n    defaultPrim = \"World\"\n    metersPerUnit = 0.01\n    \
+             upAxis = \"Y\"\n)\n\ndef Xform \"World\"\n{\n    def Xform \"Geo\"\n    {\n        \
+             def Mesh \"Mesh\" (\n            prepend apiSchemas = [\"MaterialBindingAPI\"]\n        \
+             )\n        {\n            int[] faceVertexCounts = [3]\n            \
+             int[] faceVertexIndices = [0, 1, 2]\n            \
+             point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n            \
+             texCoord2f[] primvars:st = [(0, 0), (1, 0), (0, 0.5)] (\n                \
+             interpolation = \"vertex\"\n            )\n            \
+             rel material:binding = </World/Looks/Look>\n        }\n    }\n\n    \
+             def Scope \"Looks\"\n    {\n        def Material \"Look\"\n        {\n            \
+             token outputs:surface.connect = </World/Looks/Look/PS.outputs:surface>\n\n            \
+             def Shader \"PS\"\n            {\n                \
+             uniform token info:id = \"UsdPreviewSurface\"\n                \
+             color3f inputs:diffuseColor = (0.5, 0.2, 0.1)\n                \
+             token outputs:surface\n            }\n        }\n    }\n}\n",
+        )
+        .unwrap();
+        let meta = TransferMeta {
+            kind: "shadowed".into(),
+            ..META
+        };
+        for f in ["Mesh.exr", "Mesh_0.exr", "Mesh_1.exr"] {
+            std::fs::write(d.join(f), b"placeholder").unwrap();
+        }
+        let over = [textured_prim(None)];
+        let flat = [textured_prim(Some(tri(Some("st"))))];
+        for (name, l, prims) in [
+            ("over", layer(Some("./asset.usda")), &over),
+            ("flat", layer(None), &flat),
+        ] {
+            write_usda(&d.join(format!("{name}.usda")), &l, prims, &meta).unwrap();
+            super::super::usdc::write_usdc(&d.join(format!("{name}.usdc")), &l, prims, &meta)
+                .unwrap();
+        }
+        std::fs::write(
+            d.join("PrtBakeTransfer.usda"),
+            super::super::primvars::TRANSFER_SHADER_DEFINITION,
+        )
+        .unwrap();
     }
 
     #[test]

@@ -21,6 +21,15 @@
 //!   (offset, scale) `f64` pairs; a dictionary (31) as a `u64` count then per entry the key's
 //!   string index (`u32`), an `i64` offset from that slot to the entry's value rep (the value's
 //!   own out-of-line data sits between), and the rep.
+//! - **Shading values.** An asset path (12) is inlined as a token index (the table the reader
+//!   picks for an inlined asset path); `int2` (`Vec2i`, 22) as two `i32` out of line;
+//!   `texCoord2f[]` (`Vec2f` array, 20) as a `u64` count then the pairs; a list op (token 32,
+//!   path 34) out of line as a header byte (bit 0 explicit, 1 has explicit items, 2 added,
+//!   3 deleted, 4 ordered, 5 prepended, 6 appended), then each present list in the order
+//!   explicit, added, prepended, appended, deleted, ordered, as a `u64` count and `u32` token
+//!   or path indices. `apiSchemas` is a token list op, a relationship's `targetPaths` and an
+//!   attribute's `connectionPaths` path list ops; a relationship spec has type 8. A path used
+//!   as a target gets its entry in the path table like any spec's (one entry per path).
 //! - **Sections**, in order `TOKENS` (count, uncompressed byte size, then the NUL-terminated
 //!   tokens LZ4-framed behind their compressed size), `STRINGS` (count, `u32` token indices),
 //!   `FIELDS` (count; the name tokens integer-coded; the reps' bytes LZ4-framed), `FIELDSETS`
@@ -49,8 +58,13 @@ const FLOAT: u64 = 8;
 const DOUBLE: u64 = 9;
 const STRING: u64 = 10;
 const TOKEN: u64 = 11;
+const ASSET_PATH: u64 = 12;
+const VEC2F: u64 = 20;
+const VEC2I: u64 = 22;
 const VEC3F: u64 = 24;
 const DICTIONARY: u64 = 31;
+const TOKEN_LIST_OP: u64 = 32;
+const PATH_LIST_OP: u64 = 34;
 const TOKEN_VECTOR: u64 = 41;
 const SPECIFIER: u64 = 42;
 const VARIABILITY: u64 = 44;
@@ -66,6 +80,7 @@ pub(super) enum SpecType {
     Attribute = 1,
     Prim = 6,
     PseudoRoot = 7,
+    Relationship = 8,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -101,7 +116,22 @@ pub(super) enum Value<'a> {
     Float3s(&'a [f32]),
     /// `int[]`.
     Ints(&'a [u32]),
+    /// `asset`.
+    Asset(&'a str),
+    /// `int2`.
+    Int2([i32; 2]),
+    /// `texCoord2f[]` (and `float2[]`): pairs, flattened.
+    Float2s(&'a [f32]),
+    /// A token list op with only prepended items (`prepend apiSchemas = [...]`).
+    PrependedTokens(Vec<&'a str>),
+    /// A path list op with explicit items (`rel x = <...>`, `.connect = <...>`): path indices
+    /// from [`CrateFile::path`].
+    ExplicitPaths(Vec<u32>),
 }
+
+const LIST_OP_EXPLICIT: u8 = 1;
+const LIST_OP_HAS_EXPLICIT: u8 = 1 << 1;
+const LIST_OP_HAS_PREPENDED: u8 = 1 << 5;
 
 struct PathEntry {
     token: u32,
@@ -121,6 +151,8 @@ pub(super) struct CrateFile {
     fieldsets: Vec<u32>,
     specs: Vec<[u32; 3]>,
     paths: Vec<PathEntry>,
+    /// (parent, element token, property) to path index.
+    path_index: HashMap<(u32, u32, bool), u32>,
 }
 
 /// The root path's index.
@@ -139,6 +171,7 @@ impl CrateFile {
             fieldsets: Vec::new(),
             specs: Vec::new(),
             paths: Vec::new(),
+            path_index: HashMap::new(),
         };
         f.out.resize(BOOTSTRAP_SIZE, 0);
         // Token 0 is a field name: a property's element token is stored negated, so a property
@@ -172,10 +205,15 @@ impl CrateFile {
     }
 
     /// Adds the path `parent` + `name` (a prim child, or a property when `property`); its
-    /// index. Children keep the order they are added in.
+    /// index (the existing one when the path is already there, e.g. as a relationship target).
+    /// Children keep the order they are added in.
     pub(super) fn add_path(&mut self, parent: u32, name: &str, property: bool) -> u32 {
         let token = self.token(name);
+        if let Some(&i) = self.path_index.get(&(parent, token, property)) {
+            return i;
+        }
         let i = self.paths.len() as u32;
+        self.path_index.insert((parent, token, property), i);
         self.paths.push(PathEntry {
             token,
             property,
@@ -183,6 +221,28 @@ impl CrateFile {
         });
         self.paths[parent as usize].children.push(i);
         i
+    }
+
+    /// The index of the absolute path `p` (`/A/B` or `/A/B.prop:name`), added with its
+    /// ancestors when not there yet.
+    pub(super) fn path(&mut self, p: &str) -> Result<u32, String> {
+        let bad = || format!("'{p}' is not an absolute path");
+        let rest = p.strip_prefix('/').ok_or_else(bad)?;
+        let (prims, prop) = match rest.split_once('.') {
+            Some((a, b)) => (a, Some(b)),
+            None => (rest, None),
+        };
+        let mut at = ROOT;
+        for name in prims.split('/') {
+            if name.is_empty() {
+                return Err(bad());
+            }
+            at = self.add_path(at, name, false);
+        }
+        if let Some(prop) = prop {
+            at = self.add_path(at, prop, true);
+        }
+        Ok(at)
     }
 
     /// Adds the spec of `path` with `fields` (written in that order). Errors on a value that
@@ -315,6 +375,38 @@ impl CrateFile {
                     self.out[slot as usize..slot as usize + 8].copy_from_slice(&off.to_le_bytes());
                 }
                 Ok(heap(DICTIONARY, at))
+            }
+            Value::Asset(s) => {
+                text(s)?;
+                inline(ASSET_PATH, self.token(s) as u64)
+            }
+            Value::Int2(v) => {
+                for x in v {
+                    self.put(&x.to_le_bytes());
+                }
+                Ok(heap(VEC2I, at))
+            }
+            Value::Float2s(v) => {
+                if v.len() % 2 != 0 {
+                    return Err(format!("{} values are not whole pairs", v.len()));
+                }
+                self.put_u64(v.len() as u64 / 2);
+                self.put_floats(v, 2)?;
+                Ok(ARRAY | heap(VEC2F, at))
+            }
+            Value::PrependedTokens(v) => {
+                let ix = v
+                    .iter()
+                    .map(|s| text(s).map(|()| self.token(s)))
+                    .collect::<Result<Vec<_>, _>>()?;
+                self.put(&[LIST_OP_HAS_PREPENDED]);
+                self.put_indices(&ix);
+                Ok(heap(TOKEN_LIST_OP, at))
+            }
+            Value::ExplicitPaths(v) => {
+                self.put(&[LIST_OP_EXPLICIT | LIST_OP_HAS_EXPLICIT]);
+                self.put_indices(v);
+                Ok(heap(PATH_LIST_OP, at))
             }
             Value::Floats(v) => {
                 self.put_u64(v.len() as u64);

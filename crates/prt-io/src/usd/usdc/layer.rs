@@ -13,12 +13,21 @@
 //!   `varying`), `default` (the value), and for the transfer primvars `customData`,
 //!   `elementSize` (int), `interpolation` (token); normals carry `interpolation`.
 //!
+//! - Per-texel bakes: the baked prim gets `apiSchemas` (token list op, prepended
+//!   `MaterialBindingAPI`), a `texCoord2f[]` UV primvar with its geometry, and the relationship
+//!   `material:binding:prtbake` (`custom` false, `variability` uniform, `targetPaths` an
+//!   explicit path list op); the
+//!   `PrtBakeMaterials` scope holds `def` Material and Shader prims whose attributes carry a
+//!   `default` (token, string, asset, int, int2) or `connectionPaths` (explicit path list op) or
+//!   neither (outputs), as [`crate::usd::shading`] describes them.
+//!
 //! The prim tree, primvar list, order and checks are the usda writer's ([`super::super::write`]).
 
 use super::crate_file::{CrateFile, SpecType, Specifier, Value, Variability, ROOT};
 use crate::usd::primvars::{BASIS, FRAME};
+use crate::usd::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
 use crate::usd::write::{
-    any_flat, prim_tree, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
+    any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
 };
 
 /// The crate file of the layer. Errors as [`crate::usd::write::to_usda`] does (non-finite
@@ -28,12 +37,13 @@ pub(crate) fn to_crate(
     prims: &[PrimTransfer],
     meta: &TransferMeta,
 ) -> Result<Vec<u8>, String> {
-    let root = prim_tree(prims)?;
+    let (root, shading) = layer_tree(layer, prims, meta)?;
     let bytes: usize = prims
         .iter()
         .map(|p| {
             let g = p.geometry.as_ref().map_or(0, |g| {
                 12 * (g.points.len() + g.normals.as_ref().map_or(0, |n| n.0.len()))
+                    + 8 * g.uv.as_ref().map_or(0, |u| u.1.len())
                     + 4 * (g.face_vertex_counts.len() + g.face_vertex_indices.len())
             });
             let m = p.matrix.as_ref().map_or(0, |m| m.1.len());
@@ -72,8 +82,13 @@ pub(crate) fn to_crate(
     }
     f.add_spec(ROOT, SpecType::PseudoRoot, fields)
         .map_err(|e| format!("layer metadata: {e}"))?;
+    let w = Writer {
+        prims,
+        meta,
+        shading: &shading,
+    };
     for (name, node) in &root.children {
-        prim(&mut f, ROOT, name, node, prims, meta)?;
+        w.prim(&mut f, ROOT, name, node)?;
     }
     f.finish()
 }
@@ -84,63 +99,153 @@ fn children(node: &Node) -> Value<'_> {
 
 /// One attribute: name, type name, variability, value, and its other fields.
 type Attr<'a> = (
-    &'a str,
+    String,
     &'a str,
     Variability,
     Value<'a>,
     Vec<(&'a str, Value<'a>)>,
 );
 
-fn prim(
-    f: &mut CrateFile,
-    parent: u32,
-    name: &str,
-    node: &Node,
-    prims: &[PrimTransfer],
-    meta: &TransferMeta,
-) -> Result<(), String> {
-    let path = f.add_path(parent, name, false);
-    let p = node.prim.map(|i| &prims[i]);
-    let flat = p.map_or_else(|| any_flat(node, prims), |p| p.geometry.is_some());
-    let mut fields = vec![(
-        "specifier",
-        Value::Specifier(if flat {
-            Specifier::Def
-        } else {
-            Specifier::Over
-        }),
-    )];
-    if flat {
-        let ty = if p.is_some() { "Mesh" } else { "Xform" };
-        fields.push(("typeName", Value::Token(ty)));
+/// The crate writer's context: the layer's prims, facts and shading.
+struct Writer<'a> {
+    prims: &'a [PrimTransfer],
+    meta: &'a TransferMeta,
+    shading: &'a Shading,
+}
+
+impl Writer<'_> {
+    fn prim(&self, f: &mut CrateFile, parent: u32, name: &str, node: &Node) -> Result<(), String> {
+        let path = f.add_path(parent, name, false);
+        if node.scope {
+            let names = self.shading.materials.iter().map(|m| m.name.as_str());
+            let mut fields = vec![
+                ("specifier", Value::Specifier(Specifier::Def)),
+                ("typeName", Value::Token("Scope")),
+            ];
+            if !self.shading.materials.is_empty() {
+                fields.push(("primChildren", Value::TokenVector(names.collect())));
+            }
+            f.add_spec(path, SpecType::Prim, fields)
+                .map_err(|e| format!("{name}: {e}"))?;
+            for m in &self.shading.materials {
+                shade_prim(f, path, m)?;
+            }
+            return Ok(());
+        }
+        let p = node.prim.map(|i| &self.prims[i]);
+        let bound = node.prim.and_then(|i| self.shading.bindings[i].as_deref());
+        let flat = p.map_or_else(|| any_flat(node, self.prims), |p| p.geometry.is_some());
+        let mut fields = vec![(
+            "specifier",
+            Value::Specifier(if flat {
+                Specifier::Def
+            } else {
+                Specifier::Over
+            }),
+        )];
+        if flat {
+            let ty = if p.is_some() { "Mesh" } else { "Xform" };
+            fields.push(("typeName", Value::Token(ty)));
+        }
+        if bound.is_some() {
+            let schemas = Value::PrependedTokens(vec!["MaterialBindingAPI"]);
+            fields.push(("apiSchemas", schemas));
+        }
+        let attrs = match p {
+            Some(p) => attributes(p, self.meta)?,
+            None => Vec::new(),
+        };
+        let rel = binding_rel();
+        let mut names: Vec<&str> = attrs.iter().map(|a| a.0.as_str()).collect();
+        if bound.is_some() {
+            names.push(&rel);
+        }
+        if !names.is_empty() {
+            fields.push(("properties", Value::TokenVector(names)));
+        }
+        if !node.children.is_empty() {
+            fields.push(("primChildren", children(node)));
+        }
+        let ctx = |e: String| format!("{}: {e}", p.map_or(name, |p| &p.path));
+        f.add_spec(path, SpecType::Prim, fields).map_err(ctx)?;
+        for (attr, type_name, variability, value, more) in attrs {
+            let a = f.add_path(path, &attr, true);
+            let mut fields = vec![
+                ("typeName", Value::Token(type_name)),
+                ("custom", Value::Bool(false)),
+                ("variability", Value::Variability(variability)),
+                ("default", value),
+            ];
+            fields.extend(more);
+            f.add_spec(a, SpecType::Attribute, fields)
+                .map_err(|e| ctx(format!("{attr}: {e}")))?;
+        }
+        if let Some(m) = bound {
+            let r = f.add_path(path, &rel, true);
+            let target = f.path(m).map_err(ctx)?;
+            // usd-core's text reader authors a `rel` as uniform, not custom; without the field
+            // it would read back `varying rel`.
+            let fields = vec![
+                ("custom", Value::Bool(false)),
+                ("variability", Value::Variability(Variability::Uniform)),
+                ("targetPaths", Value::ExplicitPaths(vec![target])),
+            ];
+            f.add_spec(r, SpecType::Relationship, fields)
+                .map_err(|e| ctx(format!("{rel}: {e}")))?;
+        }
+        for (cn, c) in &node.children {
+            self.prim(f, path, cn, c)?;
+        }
+        Ok(())
     }
-    let attrs = match p {
-        Some(p) => attributes(p, meta)?,
-        None => Vec::new(),
-    };
-    if !attrs.is_empty() {
-        let names = attrs.iter().map(|a| a.0).collect();
+}
+
+/// A `def` prim of the shading network, its attributes and children.
+fn shade_prim(f: &mut CrateFile, parent: u32, sp: &ShadePrim) -> Result<(), String> {
+    let path = f.add_path(parent, &sp.name, false);
+    let mut fields = vec![
+        ("specifier", Value::Specifier(Specifier::Def)),
+        ("typeName", Value::Token(sp.type_name)),
+    ];
+    if !sp.props.is_empty() {
+        let names = sp.props.iter().map(|a| a.name.as_str()).collect();
         fields.push(("properties", Value::TokenVector(names)));
     }
-    if !node.children.is_empty() {
-        fields.push(("primChildren", children(node)));
+    if !sp.children.is_empty() {
+        let names = sp.children.iter().map(|c| c.name.as_str()).collect();
+        fields.push(("primChildren", Value::TokenVector(names)));
     }
-    let ctx = |e: String| format!("{}: {e}", p.map_or(name, |p| &p.path));
+    let ctx = |e: String| format!("{}: {e}", sp.name);
     f.add_spec(path, SpecType::Prim, fields).map_err(ctx)?;
-    for (attr, type_name, variability, value, more) in attrs {
-        let a = f.add_path(path, attr, true);
+    for a in &sp.props {
+        let at = f.add_path(path, &a.name, true);
+        let variability = if a.uniform {
+            Variability::Uniform
+        } else {
+            Variability::Varying
+        };
         let mut fields = vec![
-            ("typeName", Value::Token(type_name)),
+            ("typeName", Value::Token(a.type_name)),
             ("custom", Value::Bool(false)),
             ("variability", Value::Variability(variability)),
-            ("default", value),
         ];
-        fields.extend(more);
-        f.add_spec(a, SpecType::Attribute, fields)
-            .map_err(|e| ctx(format!("{attr}: {e}")))?;
+        match &a.value {
+            Some(Val::Token(x)) => fields.push(("default", Value::Token(x))),
+            Some(Val::String(x)) => fields.push(("default", Value::String(x))),
+            Some(Val::Asset(x)) => fields.push(("default", Value::Asset(x))),
+            Some(Val::Int(x)) => fields.push(("default", Value::Int(*x))),
+            Some(Val::Int2(x)) => fields.push(("default", Value::Int2(*x))),
+            None => {}
+        }
+        if let Some(c) = &a.connect {
+            let target = f.path(c).map_err(ctx)?;
+            fields.push(("connectionPaths", Value::ExplicitPaths(vec![target])));
+        }
+        f.add_spec(at, SpecType::Attribute, fields)
+            .map_err(|e| ctx(format!("{}: {e}", a.name)))?;
     }
-    for (cn, c) in &node.children {
-        prim(f, path, cn, c, prims, meta)?;
+    for c in &sp.children {
+        shade_prim(f, path, c)?;
     }
     Ok(())
 }
@@ -154,16 +259,34 @@ fn attributes<'a>(p: &'a PrimTransfer, meta: &'a TransferMeta) -> Result<Vec<Att
     let mut v: Vec<Attr> = Vec::new();
     if let Some(g) = &p.geometry {
         let counts = Value::Ints(&g.face_vertex_counts);
-        v.push(("faceVertexCounts", "int[]", varying, counts, vec![]));
+        v.push(("faceVertexCounts".into(), "int[]", varying, counts, vec![]));
         let indices = Value::Ints(&g.face_vertex_indices);
-        v.push(("faceVertexIndices", "int[]", varying, indices, vec![]));
+        v.push((
+            "faceVertexIndices".into(),
+            "int[]",
+            varying,
+            indices,
+            vec![],
+        ));
         if let Some((n, interp)) = &g.normals {
             let more = vec![("interpolation", Value::Token(interp.token()))];
             let normals = Value::Float3s(n.as_flattened());
-            v.push(("normals", "normal3f[]", varying, normals, more));
+            v.push(("normals".into(), "normal3f[]", varying, normals, more));
         }
         let points = Value::Float3s(g.points.as_flattened());
-        v.push(("points", "point3f[]", varying, points, vec![]));
+        v.push(("points".into(), "point3f[]", varying, points, vec![]));
+        if let Some((name, uv, interp)) = &g.uv {
+            check_uv(p, g)?;
+            let more = vec![("interpolation", Value::Token(interp.token()))];
+            let uv = Value::Float2s(uv.as_flattened());
+            v.push((
+                format!("primvars:{name}"),
+                "texCoord2f[]",
+                varying,
+                uv,
+                more,
+            ));
+        }
     }
     for pv in primvars(p, nc) {
         pv.check(p)?;
@@ -186,12 +309,12 @@ fn attributes<'a>(p: &'a PrimTransfer, meta: &'a TransferMeta) -> Result<Vec<Att
         } else {
             Value::Floats(pv.values)
         };
-        v.push((pv.name, pv.type_name(), varying, value, more));
+        v.push((pv.name.into(), pv.type_name(), varying, value, more));
     }
     if p.geometry.is_some() {
         let scheme = Value::Token("none");
         v.push((
-            "subdivisionScheme",
+            "subdivisionScheme".into(),
             "token",
             Variability::Uniform,
             scheme,

@@ -7,8 +7,9 @@
 //! arrays, which usd-core ignores, so every prim of its output is missing there. That is in
 //! the crate's value encoding, not in the layer data we would hand it, so it cannot be worked
 //! around from our side. The openusd releases that fix it need a newer Rust than this
-//! workspace's toolchain. Our layers need a small, fixed subset of the format (three spec
-//! types, a dozen value types, no time samples, list ops or composition arcs), so this module
+//! workspace's toolchain. Our layers need a small, fixed subset of the format (four spec
+//! types, a score of value types, list ops only for `apiSchemas`, relationship targets and
+//! shader connections, no time samples or composition arcs besides the sublayer), so this module
 //! writes exactly that, byte for byte under our control, checked against usd-core by the
 //! Python tests and read back by openusd 0.6.0's usdc reader in the unit tests.
 //!
@@ -53,7 +54,7 @@ pub fn write_usdc(
 mod tests {
     use super::*;
     use crate::usd::primvars::Interpolation;
-    use crate::usd::write::{to_usda, Geometry, Meta};
+    use crate::usd::write::{to_usda, Geometry, Meta, TextureBinding, TextureFile};
     use openusd::sdf::{self, AbstractData};
     use std::collections::BTreeMap;
 
@@ -91,6 +92,7 @@ mod tests {
             face_vertex_counts: vec![3; n - 2],
             face_vertex_indices: tris.clone(),
             normals: Some((vec![[0.0, 0.0, 1.0]; n], Interpolation::Vertex)),
+            uv: None,
         };
         let vals = |k: usize| (0..k).map(|i| (i as f32).sin() * 1e3).collect::<Vec<f32>>();
         let a = PrimTransfer {
@@ -101,6 +103,7 @@ mod tests {
             matrix: Some((1, vals(n * 16))),
             error: Some(vals(n)),
             geometry: Some(g.clone()),
+            texture: None,
         };
         let b = PrimTransfer {
             path: "/World/B".into(),
@@ -110,8 +113,45 @@ mod tests {
             matrix: None,
             error: Some(vals(tris.len())),
             geometry: Some(Geometry { normals: None, ..g }),
+            texture: None,
         };
         vec![a, b]
+    }
+
+    /// Per-texel bindings on both prims (two of them named `A`, so the material names get a
+    /// suffix), with the UV set on the flattened meshes.
+    pub(crate) fn textured(mut prims: Vec<PrimTransfer>) -> Vec<PrimTransfer> {
+        let binding = |k: usize| TextureBinding {
+            uv_primvar: "st".into(),
+            width: 64,
+            height: 32 + k as u32,
+            full: format!("./tex/A{k}.exr"),
+            files: vec![
+                TextureFile {
+                    asset: format!("./tex/A{k}_0.exr"),
+                    inputs: vec!["c0".into(), "c1".into(), "c2".into()],
+                },
+                TextureFile {
+                    asset: format!("./tex/A{k}_1.exr"),
+                    inputs: vec!["c3".into()],
+                },
+            ],
+        };
+        for (k, p) in prims.iter_mut().enumerate() {
+            p.texture = Some(binding(k));
+            if let Some(g) = &mut p.geometry {
+                let n = match p.interpolation {
+                    Interpolation::Vertex => g.points.len(),
+                    Interpolation::FaceVarying => g.face_vertex_indices.len(),
+                };
+                let uv = (0..n)
+                    .map(|i| [i as f32 / 7.0, 1.0 - i as f32 * 0.01])
+                    .collect();
+                g.uv = Some(("st".into(), uv, p.interpolation));
+            }
+        }
+        prims[1].path = "/World/Group2/A".into();
+        prims
     }
 
     fn override_prims() -> Vec<PrimTransfer> {
@@ -119,6 +159,7 @@ mod tests {
             .into_iter()
             .map(|p| PrimTransfer {
                 geometry: None,
+                texture: None,
                 ..p
             })
             .collect()
@@ -153,9 +194,19 @@ mod tests {
     /// equals what its usda parser reads from the text writer's output of the same layer.
     #[test]
     fn same_specs_and_values_as_the_usda_output() {
+        let no_default = LayerInfo {
+            default_prim: None,
+            ..layer(Some("a.usd"), "0.1.0")
+        };
         for (l, prims) in [
             (layer(None, "0.1.0"), flat_prims()),
             (layer(Some("../src/a b.usd"), "0.1.0"), override_prims()),
+            (layer(None, "0.1.0"), textured(flat_prims())),
+            (
+                layer(Some("../src/a b.usd"), "0.1.0"),
+                textured(override_prims()),
+            ),
+            (no_default, textured(override_prims())),
         ] {
             let bin = to_usdc(&l, &prims, &meta()).unwrap();
             assert_eq!(&bin[..8], b"PXR-USDC");
@@ -173,6 +224,13 @@ mod tests {
                 // The usda parser leaves the attribute fields `custom` and `variability` out at
                 // their fallbacks; usd-core's authors them, and so does the usdc writer.
                 let mut gfields = gfields.clone();
+                // Relationships alike: the usdc writer authors them uniform, as usd-core's
+                // text reader does (`rel` in the text).
+                if *ty == sdf::SpecType::Relationship {
+                    assert_eq!(gfields.remove("custom"), Some(sdf::Value::Bool(false)));
+                    let v = gfields.remove("variability");
+                    assert_eq!(v, Some(sdf::Value::Variability(sdf::Variability::Uniform)));
+                }
                 if *ty == sdf::SpecType::Attribute {
                     assert_eq!(gfields.remove("custom"), Some(sdf::Value::Bool(false)));
                     let v = gfields.remove("variability").unwrap();
@@ -326,7 +384,9 @@ mod tests {
                     .flat_map(|t| [t / 2, t / 2 + 1, t / 2 + 2])
                     .collect(),
                 normals: Some((vec![[0.0, 0.0, 1.0]; n], Interpolation::Vertex)),
+                uv: None,
             }),
+            texture: None,
         };
         let l = layer(None, "0.1.0");
         let m = TransferMeta {
