@@ -454,6 +454,51 @@ def Xform "World"
         );
     }
 
+    /// A layer with a per-texel material (scope, material, shaders, binding) reads back as the
+    /// same baked stage: one mesh, the same primvars, in both formats.
+    #[test]
+    fn texture_materials_do_not_disturb_reading() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("asset.usda"), ASSET).unwrap();
+        let meta = TransferMeta {
+            bands: 2,
+            kind: "shadowed".into(),
+        };
+        let textured = PrimTransfer {
+            texture: Some(usd_write::TextureBinding {
+                uv_primvar: "st".into(),
+                width: 4,
+                height: 4,
+                full: "./Tri.exr".into(),
+                files: vec![usd_write::TextureFile {
+                    asset: "./Tri_0.exr".into(),
+                    inputs: vec!["c0".into()],
+                }],
+            }),
+            ..prim(None, Interpolation::Vertex)
+        };
+        let l = layer(Some("./asset.usda"));
+        let plain = d.path().join("plain.usda");
+        usd_write::write_usda(&plain, &l, &[prim(None, Interpolation::Vertex)], &meta).unwrap();
+        let want = read_baked_usd(&plain).unwrap();
+        for name in ["tex.usda", "tex.usdc"] {
+            let out = d.path().join(name);
+            if name.ends_with(".usdc") {
+                crate::usd::usdc::write_usdc(&out, &l, std::slice::from_ref(&textured), &meta)
+            } else {
+                usd_write::write_usda(&out, &l, std::slice::from_ref(&textured), &meta)
+            }
+            .unwrap();
+            let got = read_baked_usd(&out).unwrap();
+            assert_eq!(got.scene.meshes.len(), 1, "{name}");
+            assert_eq!(got.primvars, want.primvars, "{name}");
+            assert_eq!(
+                got.scene.meshes[0].positions,
+                want.scene.meshes[0].positions
+            );
+        }
+    }
+
     #[test]
     fn flattened_stage_and_bad_primvars() {
         let d = tempfile::tempdir().unwrap();

@@ -363,6 +363,10 @@ pub(super) fn check_uv(p: &PrimTransfer, g: &Geometry) -> Result<(), String> {
     if name.is_empty() || !name.split(':').all(valid_identifier) {
         return Err(format!("{}: '{name}' is not a valid primvar name", p.path));
     }
+    let attr = format!("primvars:{name}");
+    if [TRANSFER, TRANSFER_MATRIX, TRANSFER_ERROR].contains(&attr.as_str()) {
+        return Err(format!("{}: the UV set may not be named {attr}", p.path));
+    }
     let want = match interp {
         Interpolation::Vertex => g.points.len(),
         Interpolation::FaceVarying => g.face_vertex_indices.len(),
@@ -841,6 +845,10 @@ mod tests {
         g.uv.as_mut().unwrap().1[1][0] = f32::NAN;
         let e = to_usda(&flat, &[textured_prim(Some(g))], &META).unwrap_err();
         assert!(e.contains("primvars:st") && e.contains("non-finite"), "{e}");
+        let mut p = textured_prim(Some(tri(Some("prt:transfer"))));
+        p.texture.as_mut().unwrap().uv_primvar = "prt:transfer".into();
+        let e = to_usda(&flat, &[p], &META).unwrap_err();
+        assert!(e.contains("may not be named primvars:prt:transfer"), "{e}");
         // A baked prim may not take the scope's name.
         let mut p = textured_prim(None);
         p.path = "/World/PrtBakeMaterials".into();

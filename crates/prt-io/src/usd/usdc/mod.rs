@@ -348,6 +348,17 @@ mod tests {
         let mut p = flat_prims();
         p[1].path = p[0].path.clone();
         assert!(err(&l, &p).contains("appears twice"));
+        // Texture bindings are checked as in the text writer.
+        let mut p = textured(flat_prims());
+        p[0].texture.as_mut().unwrap().files[1].inputs = vec!["c0".into()];
+        assert!(err(&l, &p).contains("/World/Group/A: texture binding: shader input 'c0'"));
+        let mut p = textured(flat_prims());
+        p[1].geometry.as_mut().unwrap().uv.as_mut().unwrap().1[2][1] = f32::NAN;
+        let e = err(&l, &p);
+        assert!(
+            e.contains("primvars:st") && e.contains("element 2: non-finite"),
+            "{e}"
+        );
 
         let d = tempfile::tempdir().unwrap();
         let out = d.path().join("x.usdc");
