@@ -39,10 +39,9 @@ fn floor_and_occluder(h: f32) -> BakeMesh {
 fn point_on(mesh: &BakeMesh, sp: &SurfacePoint) -> [f64; 3] {
     let t = mesh.indices()[sp.triangle as usize];
     let mut p = [0.0; 3];
-    for k in 0..3 {
-        let v = mesh.positions()[t[k] as usize];
-        for a in 0..3 {
-            p[a] += sp.bary[k] * f64::from(v[a]);
+    for (&v, b) in t.iter().zip(sp.bary) {
+        for (pa, va) in p.iter_mut().zip(mesh.positions()[v as usize]) {
+            *pa += b * f64::from(va);
         }
     }
     p

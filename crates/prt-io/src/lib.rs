@@ -11,6 +11,8 @@
 //!   baked layers ([`usd::prt_read`], for `prtbake render`).
 //! - [`asset`]: a multi-mesh [`usd::Scene`] to the one [`prt_core::bake::BakeMesh`] the bake
 //!   traces, and the bake's results back per prim.
+//! - [`asset_texels`]: a texture bake's texels (the bake's surface points) from every prim's UV
+//!   set, and the baked texels back as per-prim planes with gutters.
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //! - [`texture`]: texture images: named f32 channels to OpenEXR ([`texture::write_exr`]) and back
 //!   ([`texture::read_exr_channels`]), and albedo textures (EXR, PNG, OpenImageIO) read in a
@@ -27,6 +29,7 @@
 #![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod asset;
+pub mod asset_texels;
 pub mod mesh;
 pub mod output;
 pub mod probe;

@@ -367,6 +367,19 @@ pub struct BakeArgs {
     /// the machine has available when the bake starts.
     #[arg(long, value_name = "SIZE", value_parser = parse_memory_size)]
     pub max_memory: Option<u64>,
+    /// Texture-space bake: also bake transfer per texel of a W x H texture (`W` alone: square)
+    /// in each mesh's UV set (--uv), written as OpenEXR files beside the USD output and wired
+    /// into it as a Material (README, "Texture bakes").
+    #[arg(long, value_name = "W[xH]", value_parser = parse_texture_size)]
+    pub texture_size: Option<TextureSize>,
+    /// UV set of a texture bake: the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY
+    /// `s,t` / `u,v` are read as `st`).
+    #[arg(long, default_value = "st")]
+    pub uv: String,
+    /// Texture bakes: texels outside every chart filled from their covered neighbours, this
+    /// many texels deep (bilinear lookups at a chart's border then never read an unbaked texel).
+    #[arg(long, default_value_t = 2)]
+    pub gutter: u32,
     /// Also write the plan and report (settings, timings, rays, error figures) as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -432,6 +445,9 @@ impl BakeArgs {
             gather_max_depth,
             tracer,
             max_memory: _,
+            texture_size,
+            uv,
+            gutter,
             report: _,
             shard: _,
         } = self;
@@ -465,6 +481,11 @@ impl BakeArgs {
         opt("--gather-edge-ratio", gather_edge_ratio.to_string());
         opt("--gather-max-depth", gather_max_depth.to_string());
         opt("--tracer", name(tracer));
+        if let Some(t) = texture_size {
+            opt("--texture-size", t.to_string());
+        }
+        opt("--uv", uv.clone());
+        opt("--gutter", gutter.to_string());
         if *flatten {
             v.push("--flatten".into());
         }
@@ -473,6 +494,41 @@ impl BakeArgs {
         }
         v
     }
+}
+
+/// `--texture-size`: a texture's size in texels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TextureSize {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl std::fmt::Display for TextureSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.width, self.height)
+    }
+}
+
+/// `--texture-size W[xH]`: each side in 1..=16384, at most 2^28 texels (the limits of
+/// `prt_core::texture`), checked before anything is read or allocated.
+pub fn parse_texture_size(s: &str) -> Result<TextureSize, String> {
+    let side = |x: &str| -> Result<u32, String> {
+        x.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("`{s}` is not a texture size (W or WxH, e.g. 512 or 1024x512)"))
+    };
+    let (w, h) = match s.split_once(['x', 'X']) {
+        Some((w, h)) => (side(w)?, side(h)?),
+        None => {
+            let w = side(s)?;
+            (w, w)
+        }
+    };
+    prt_core::texture::texel_count(w, h).map_err(|e| format!("`{s}`: {e}"))?;
+    Ok(TextureSize {
+        width: w,
+        height: h,
+    })
 }
 
 /// `--max-memory`: bytes, or a number with K, M, G or T (optionally followed by `B` or `iB`),
@@ -528,6 +584,24 @@ mod tests {
         assert_eq!((s.tolerance, s.noise_fraction), (1e-6, Some(0.01)));
         SolverTolerance::Fixed(1e-3).apply(&mut s);
         assert_eq!((s.tolerance, s.noise_fraction), (1e-3, None));
+    }
+
+    #[test]
+    fn texture_sizes_are_w_or_wxh_within_the_limits() {
+        let t = |w, h| TextureSize {
+            width: w,
+            height: h,
+        };
+        assert_eq!(parse_texture_size("512"), Ok(t(512, 512)));
+        assert_eq!(parse_texture_size("1024x256"), Ok(t(1024, 256)));
+        assert_eq!(parse_texture_size("16384X16384"), Ok(t(16384, 16384)));
+        for bad in ["0", "0x4", "4x0", "16385", "x", "-3", "1e3", "4x4x4"] {
+            assert!(parse_texture_size(bad).is_err(), "{bad}");
+        }
+        assert_eq!(
+            parse_texture_size(&t(640, 480).to_string()),
+            Ok(t(640, 480))
+        );
     }
 
     #[test]

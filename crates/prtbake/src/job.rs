@@ -36,6 +36,8 @@ pub struct Prepared {
     pub mesh: BakeMesh,
     pub tracer: Box<dyn Tracer>,
     pub settings: BakeSettings,
+    /// `--texture-size`: every prim's texels (the bake's surface points).
+    pub texels: Option<prt_io::asset_texels::AssetTexels>,
     /// Where the asset and probe were read: as given, or resolved against the shards' folder
     /// by a merge replaying their bake.
     pub asset_path: PathBuf,
@@ -172,7 +174,18 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
             prt_io::IoError::input(&asset_path, "--prim applies to USD assets only").into(),
         );
     }
-    let scene_in = usd::read_scene(&asset_path, a.prim.as_deref())?;
+    let scene_in = usd::read_scene_with(
+        &asset_path,
+        &usd::ReadOptions {
+            prim: a.prim.clone(),
+            // UVs only for a texture bake: a vertex bake does not fail on a UV set it never uses.
+            uv_primvar: if a.texture_size.is_some() {
+                a.uv.clone()
+            } else {
+                String::new()
+            },
+        },
+    )?;
     for w in &scene_in.warnings {
         log::warning(&asset_path, w);
     }
@@ -186,6 +199,10 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     let (mesh, spans) =
         asset::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
     let tracer = build_tracer(a.tracer, &mesh, &asset_path)?;
+    let texels = match a.texture_size {
+        None => None,
+        Some(t) => Some(texels(a, &scene_in, &spans, t, &asset_path)?),
+    };
 
     let samples = match (a.samples, a.target_error) {
         (_, Some(t)) => SampleCount::Adaptive {
@@ -221,9 +238,59 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         mesh,
         tracer,
         settings,
+        texels,
         asset_path,
         probe_path,
     })
+}
+
+/// The texels of a texture bake (`--texture-size`): every prim's, logged per prim with what
+/// its UV layout holds (overlaps and UVs outside [0, 1] are warned about: overlapping texels
+/// take the triangle that covers most of them). Prims whose transfer goes nowhere (instance
+/// proxies in an override layer) get none.
+fn texels(
+    a: &BakeArgs,
+    scene: &usd::Scene,
+    spans: &[asset::Span],
+    t: crate::args::TextureSize,
+    asset_path: &Path,
+) -> Result<prt_io::asset_texels::AssetTexels, CliError> {
+    let flatten = a.flatten || !scene.is_usd;
+    let tx = prt_io::asset_texels::texels(scene, spans, t.width, t.height, &a.uv, |k| {
+        scene.meshes[k].instance_proxy && !flatten
+    })
+    .map_err(|m| CliError::data(asset_path, m))?;
+    for p in &tx.prims {
+        let st = &p.map.stats;
+        let path = &scene.meshes[p.prim].path;
+        log::event(
+            "texels",
+            &format!(
+                "texels: {path}: {t} in primvars:{}, {} covered ({} triangles; {} texels in overlapping charts, {} triangles with UVs outside [0, 1], {} with no UV area)",
+                a.uv, st.covered, st.triangles, st.overlapping, st.outside_uvs, st.degenerate_uv
+            ),
+            serde_json::json!({ "prim": path, "width": t.width, "height": t.height, "covered": st.covered, "triangles": st.triangles, "overlapping": st.overlapping, "outside_uvs": st.outside_uvs, "degenerate_uv": st.degenerate_uv }),
+        );
+        if st.overlapping > 0 || st.outside_uvs > 0 {
+            log::warning(
+                asset_path,
+                &format!(
+                    "{path}: {} texels where UV charts overlap (each takes the triangle covering most of it), {} triangles with UVs outside [0, 1] (not wrapped: only their part inside the texture is baked)",
+                    st.overlapping, st.outside_uvs
+                ),
+            );
+        }
+        if st.covered == 0 {
+            return Err(CliError::data(
+                asset_path,
+                format!(
+                    "{path}: no texel of the {t} texture is covered by its UVs (primvars:{})",
+                    a.uv
+                ),
+            ));
+        }
+    }
+    Ok(tx)
 }
 
 /// Progress of a bake: a bar on a terminal, JSON `progress` events under `--json`, nothing under
@@ -240,8 +307,13 @@ pub fn plan<'p>(
     prep: &'p Prepared,
     shard: Option<prt_core::bake::Shard>,
 ) -> Result<(Bake<'p>, prt_core::bake::MemoryEstimate), CliError> {
-    let job =
+    let mut job =
         Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    if let Some(t) = &prep.texels {
+        job = job
+            .with_surface_points(t.points.clone())
+            .map_err(|e| CliError::data(&prep.asset_path, e))?;
+    }
     log::event(
         "plan",
         &job.plan().to_string(),
@@ -284,6 +356,13 @@ pub fn check_memory(
         "usdc" | "usd"
     );
     let write = e.scene + floats * (4 + if text { 12 } else { 4 }) + floats * 8 * 2;
+    // A texture bake: the texels' transfer, noise and bias (f32), then one prim's planes and
+    // their gutter copy at a time while writing.
+    let texel_floats = prep.texels.as_ref().map_or(0, |t| {
+        t.points.len() as u64 * plan.channels as u64 * nc * 3
+            + 2 * (u64::from(t.width) * u64::from(t.height)) * (plan.channels as u64 * nc + 2)
+    });
+    let write = write + texel_floats * 4;
     let (peak, what) = match shard {
         Some(s) => {
             let share = |b: u64| e.scene + (b.saturating_sub(e.scene)) / s.count as u64;

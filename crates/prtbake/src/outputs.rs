@@ -19,7 +19,9 @@ use crate::probe::{BASIS, FRAME};
 use prt_core::bake::{self, TransferKind};
 use prt_io::asset;
 use prt_io::output::write_atomic;
+use prt_io::usd::primvars::Interpolation;
 use prt_io::usd::write as usd_write;
+use prt_io::usd::MeshUv;
 use serde::Serialize;
 use std::path::Path;
 
@@ -306,7 +308,10 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
             ),
         );
     }
-    let prims = asset::split(scene_in, spans, out, flatten);
+    let mut prims = asset::split(scene_in, spans, out, flatten);
+    if let Some(tx) = &prep.texels {
+        write_textures(a, prep, out, tx, out_dir, &mut prims)?;
+    }
     let kind = match out.plan.kind {
         TransferKind::Unshadowed => "unshadowed",
         TransferKind::Shadowed => "shadowed",
@@ -321,6 +326,63 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
     } else {
         prt_io::usd::usdc::write_usdc(&a.output, &layer, &prims, &meta)?;
+    }
+    Ok(())
+}
+
+/// Writes every prim's texture files of a texture bake beside the USD output (before the layer
+/// that references them) and records in `prims` how USD shading reads them.
+fn write_textures(
+    a: &BakeArgs,
+    prep: &Prepared,
+    out: &bake::BakeOutput,
+    tx: &prt_io::asset_texels::AssetTexels,
+    out_dir: &Path,
+    prims: &mut [usd_write::PrimTransfer],
+) -> Result<(), CliError> {
+    let surface = out
+        .surface
+        .as_ref()
+        .ok_or_else(|| CliError::Internal("a texture bake without surface transfer".into()))?;
+    let stem = a
+        .output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "prtbake".into());
+    let def = prt_io::texture::transfer_files::write_shader_definition(out_dir)?;
+    log::wrote(&def, false);
+    for (k, p) in tx.prims.iter().enumerate() {
+        let path = &prep.scene_in.meshes[p.prim].path;
+        let planes = tx
+            .planes(k, surface, a.gutter)
+            .map_err(|m| CliError::Internal(format!("{path}: {m}")))?;
+        let binding = prt_io::texture::transfer_files::write_prim_textures(
+            out_dir,
+            &stem,
+            path,
+            &tx.uv,
+            tx.width,
+            tx.height,
+            &planes,
+            surface.channels,
+            surface.coefficients,
+        )?;
+        for f in std::iter::once(&binding.full).chain(binding.files.iter().map(|f| &f.asset)) {
+            log::wrote(&out_dir.join(f.trim_start_matches("./")), false);
+        }
+        if let Some(prim) = prims.iter_mut().find(|q| &q.path == path) {
+            // A self-contained stage carries the UV set the textures are baked in.
+            if let Some(g) = prim.geometry.as_mut() {
+                g.uv = match &prep.scene_in.meshes[p.prim].uv {
+                    MeshUv::None => None,
+                    MeshUv::Vertex(v) => Some((tx.uv.clone(), v.clone(), Interpolation::Vertex)),
+                    MeshUv::Corner(c) => {
+                        Some((tx.uv.clone(), c.clone(), Interpolation::FaceVarying))
+                    }
+                };
+            }
+            prim.texture = Some(binding);
+        }
     }
     Ok(())
 }

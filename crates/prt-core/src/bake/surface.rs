@@ -116,6 +116,7 @@ impl Bake<'_> {
     /// The final gather at every surface point (see the module docs) over the solved
     /// `transfer` of all solve points (bake points, then hidden points of `g`), with the
     /// gather's bias `gather_bias` (empty without interreflection).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn surface_pass(
         &self,
         tracer: &dyn Tracer,

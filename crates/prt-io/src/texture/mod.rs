@@ -8,6 +8,9 @@
 //! - [`image`]: [`TextureImage`], albedo textures read from `.exr`, `.png` (pure Rust) or, with the
 //!   `oiio` feature, anything OpenImageIO reads, in the colour space the material asks for
 //!   ([`ColorSpace`]), and sampled bilinearly with `UsdUVTexture`'s conventions ([`Wrap`]).
+//! - [`transfer_files`]: the files of a texture bake (one multi-channel EXR per prim, and the
+//!   plain RGB/RGBA EXRs USD shading reads) and the [`crate::usd::write::TextureBinding`] that
+//!   wires them into the USD output.
 //!
 //! # Conventions (all three modules)
 //!
@@ -25,6 +28,7 @@
 pub mod exr_read;
 pub mod exr_write;
 pub mod image;
+pub mod transfer_files;
 
 pub use exr_read::{read_exr_channels, read_exr_channels_bytes, ExrChannels};
 pub use exr_write::{write_exr, write_rgba_exr};

@@ -71,15 +71,16 @@
 //!   materialPurpose="prtbake")` finds it, and the asset's own `material:binding` (all-purpose,
 //!   its look and albedo) stays what every other purpose resolves to; the override layer never
 //!   touches it. usd-core 26.11 accepts the custom purpose (UsdValidation reports nothing for it).
-//! - `PrtBakeTransfer` is not a shader usd-core knows: UsdValidation's ShaderSdrCompliance
-//!   reports one `MissingShaderIdInRegistry` error per transfer material unless its Sdr
-//!   definition, [`TRANSFER_SHADER_DEFINITION`] (the file `crates/prt-io/src/usd/
-//!   PrtBakeTransfer.usda`; the file name is the id), is registered: put a folder holding that
-//!   file on `PXR_SDR_FS_PLUGIN_SEARCH_PATHS` with `PXR_SDR_FS_PLUGIN_ALLOWED_EXTS=usda`. Then
-//!   validation is clean (usd-core 26.11) and checks the declared inputs' types (`bands`,
-//!   `kind`, `full`, `resolution`; a `float inputs:bands` is reported as
-//!   `MismatchedPropertyType`). The id is kept, rather than an id-less shader that would pass
-//!   unregistered, because `info:id` is what engines dispatch on.
+//! - `PrtBakeTransfer` is not a shader the Sdr registry knows, so the Transfer shader also
+//!   says where its definition is: `uniform token info:implementationSource = "sourceAsset"`
+//!   and `uniform asset info:prtbake:sourceAsset = @./PrtBakeTransfer.usda@`, the Sdr
+//!   definition [`TRANSFER_SHADER_DEFINITION`] (the file `crates/prt-io/src/usd/
+//!   PrtBakeTransfer.usda`), written beside the layer with the textures. UsdValidation
+//!   (usd-core 26.11) is then clean with no registration: a shader whose implementation source
+//!   is `id` must be found in the Sdr registry (`MissingShaderIdInRegistry` otherwise), one with
+//!   a source asset is read from it. `info:id` stays authored: it is what engines dispatch on.
+//!   (Registering the folder through `PXR_SDR_FS_PLUGIN_SEARCH_PATHS` with
+//!   `PXR_SDR_FS_PLUGIN_ALLOWED_EXTS=usda` also makes the id known to Sdr.)
 //!
 //! Floats are the shortest form that reads back to the same f32; no value is non-finite.
 
@@ -124,3 +125,6 @@ pub const BINDING_PURPOSE: &str = "prtbake";
 /// The Sdr shader definition of [`TRANSFER_SHADER_ID`] (a usda file the USD shader-definition
 /// parser reads through the filesystem discovery plugin; its file name is the shader id).
 pub const TRANSFER_SHADER_DEFINITION: &str = include_str!("PrtBakeTransfer.usda");
+/// The file the writer of a textured layer puts [`TRANSFER_SHADER_DEFINITION`] in, beside the
+/// layer: the Transfer shader's `info:prtbake:sourceAsset`.
+pub const TRANSFER_SHADER_DEFINITION_FILE: &str = "PrtBakeTransfer.usda";

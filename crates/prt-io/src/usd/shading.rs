@@ -10,7 +10,8 @@
 //! the text order, which is then the same order).
 
 use super::primvars::{
-    BINDING_PURPOSE, MATERIAL_PREFIX, MATERIAL_SCOPE, RENDER_CONTEXT_OUTPUT, TRANSFER_SHADER_ID,
+    BINDING_PURPOSE, MATERIAL_PREFIX, MATERIAL_SCOPE, RENDER_CONTEXT_OUTPUT,
+    TRANSFER_SHADER_DEFINITION_FILE, TRANSFER_SHADER_ID,
 };
 use super::usda_text::valid_identifier;
 use super::write::{prim_tree, LayerInfo, Node, PrimTransfer, TextureBinding, TransferMeta};
@@ -251,6 +252,25 @@ fn material(
     )];
     let mut transfer = vec![
         shader_id(TRANSFER_SHADER_ID),
+        // The implementation is the shipped Sdr definition beside the layer: validators and
+        // Sdr then need no registration (an `id` source must be found in the Sdr registry),
+        // and `info:id` still names the shader for engines.
+        Prop {
+            uniform: true,
+            ..prop(
+                "info:implementationSource",
+                "token",
+                Some(Val::Token("sourceAsset".into())),
+            )
+        },
+        Prop {
+            uniform: true,
+            ..prop(
+                &format!("info:{BINDING_PURPOSE}:sourceAsset"),
+                "asset",
+                Some(Val::Asset(format!("./{TRANSFER_SHADER_DEFINITION_FILE}"))),
+            )
+        },
         prop(
             "inputs:bands",
             "int",

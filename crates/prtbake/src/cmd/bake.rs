@@ -18,7 +18,12 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     } else {
         &[OutputKind::Usd, OutputKind::Json]
     };
-    outputs::output_kind(&a.output, allowed)?;
+    let kind = outputs::output_kind(&a.output, allowed)?;
+    if a.texture_size.is_some() && kind == OutputKind::Json {
+        return Err(CliError::Usage(
+            "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
+        ));
+    }
     if a.shard.is_some() && a.report.is_some() {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }

@@ -1,0 +1,163 @@
+//! The texels of an asset's texture bake: from every prim's UV set to the surface points the
+//! bake gathers at ([`texels`]), and from the bake's per-point results back to per-prim texel
+//! planes with gutters ([`AssetTexels::planes`]).
+//!
+//! Conventions (those of [`prt_core::texture`]): a `width × height` texture per prim, texel
+//! `(i, j)` (column, row; row 0 the top, `v = 1`) at index `j * width + i`, its centre at
+//! `((i + ½)/width, 1 - (j + ½)/height)`. Every texel a UV triangle overlaps gets a surface
+//! point on that triangle (the one covering most of it); the prim's triangles are those of the
+//! merged bake mesh from its [`Span`]. Each prim has its own texture, baked in the prim's own UV
+//! set (`primvars:<uv>`).
+//!
+//! Planes: the transfer of every covered texel, per coefficient and colour channel, then its
+//! error (the L2 norm over coefficients of `sqrt(noise² + bias²)`, largest channel, as the
+//! per-vertex `primvars:prt:transferError`), then the coverage mask (1 inside a chart, 0
+//! elsewhere). Texels outside every chart are filled, `gutter` texels deep, from their covered
+//! neighbours ([`prt_core::texture::gutter`]), so that a bilinear lookup near a chart's border
+//! never reads an unbaked texel; the mask stays 0 there.
+
+use crate::asset::Span;
+use crate::usd::Scene;
+use prt_core::bake::{SurfacePoint, SurfaceTransfer};
+use prt_core::texture::{self, TexelMap};
+
+/// The texels of one prim.
+#[derive(Debug, Clone)]
+pub struct PrimTexels {
+    /// Index of the prim in the scene's meshes.
+    pub prim: usize,
+    pub map: TexelMap,
+    /// Index of its first texel among the bake's surface points.
+    pub first: usize,
+}
+
+/// Every prim's texels, and the bake's surface points in prim order.
+#[derive(Debug, Clone)]
+pub struct AssetTexels {
+    pub width: u32,
+    pub height: u32,
+    /// The UV set (primvar name).
+    pub uv: String,
+    pub prims: Vec<PrimTexels>,
+    pub points: Vec<SurfacePoint>,
+}
+
+/// One prim's texel planes: `names[k]` is the channel whose values are `values[k]`
+/// (`width × height` each, texel index order).
+#[derive(Debug, Clone)]
+pub struct TexelPlanes {
+    pub names: Vec<String>,
+    pub values: Vec<Vec<f32>>,
+}
+
+/// The channel name of coefficient `i`, colour channel `c` of `channels` (1: grey).
+pub fn transfer_channel(i: usize, c: usize, channels: usize) -> String {
+    if channels == 1 {
+        format!("transfer.{i}")
+    } else {
+        format!("transfer.{i}.{}", ["R", "G", "B"][c])
+    }
+}
+
+/// The error and mask channel names.
+pub const ERROR_CHANNEL: &str = "error";
+pub const MASK_CHANNEL: &str = "mask";
+
+/// The texels of every prim of `scene` (merged as `spans`) that a bake gathers at: a `width ×
+/// height` texture per prim in its UV set `uv`. Fails naming the prim when a prim lacks the UV
+/// set, and on a bad size or non-finite UVs ([`TexelMap::build`]). Prims whose transfer goes
+/// nowhere (instance proxies in an override layer, `skip`) get no texels.
+pub fn texels(
+    scene: &Scene,
+    spans: &[Span],
+    width: u32,
+    height: u32,
+    uv: &str,
+    skip: impl Fn(usize) -> bool,
+) -> Result<AssetTexels, String> {
+    let mut prims = Vec::new();
+    let mut points = Vec::new();
+    for (k, (m, span)) in scene.meshes.iter().zip(spans).enumerate() {
+        if skip(k) {
+            continue;
+        }
+        let uvs = m.triangle_uvs().ok_or_else(|| {
+            format!(
+                "prim {} has no UV set primvars:{uv} (a texture bake needs one: --uv names another)",
+                m.path
+            )
+        })?;
+        let map =
+            TexelMap::build(width, height, &uvs).map_err(|e| format!("prim {}: {e}", m.path))?;
+        let first = points.len();
+        points.extend(map.texels.iter().map(|t| SurfacePoint {
+            triangle: (span.triangle0 + t.triangle as usize) as u32,
+            bary: t.bary,
+            albedo: None,
+        }));
+        prims.push(PrimTexels {
+            prim: k,
+            map,
+            first,
+        });
+    }
+    Ok(AssetTexels {
+        width,
+        height,
+        uv: uv.to_string(),
+        prims,
+        points,
+    })
+}
+
+impl AssetTexels {
+    /// The planes of prim entry `k` (an index into [`AssetTexels::prims`]) from the bake's
+    /// surface transfer, with `gutter` texels of gutter (module docs).
+    pub fn planes(
+        &self,
+        k: usize,
+        surface: &SurfaceTransfer,
+        gutter: u32,
+    ) -> Result<TexelPlanes, String> {
+        let p = &self.prims[k];
+        let (ch, nc) = (surface.channels, surface.coefficients);
+        let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
+        // Interleaved per texel for the gutter: every coefficient of every channel, the error.
+        let per = ch * nc + 1;
+        let mut values = vec![0f32; n * per];
+        for (t, texel) in p.map.texels.iter().enumerate() {
+            let sp = p.first + t;
+            let o = texel.index as usize * per;
+            for c in 0..ch {
+                let src = surface.transfer_of(sp, c);
+                values[o + c * nc..o + (c + 1) * nc].copy_from_slice(src);
+            }
+            values[o + ch * nc] = surface.transfer_error(sp) as f32;
+        }
+        texture::gutter::dilate(
+            self.width,
+            self.height,
+            &p.map.mask,
+            &mut values,
+            per,
+            gutter,
+        )
+        .map_err(|e| e.to_string())?;
+        let mut names = Vec::with_capacity(per + 1);
+        let mut planes = Vec::with_capacity(per + 1);
+        for c in 0..ch {
+            for i in 0..nc {
+                names.push(transfer_channel(i, c, ch));
+                planes.push((0..n).map(|t| values[t * per + c * nc + i]).collect());
+            }
+        }
+        names.push(ERROR_CHANNEL.into());
+        planes.push((0..n).map(|t| values[t * per + ch * nc]).collect());
+        names.push(MASK_CHANNEL.into());
+        planes.push(p.map.mask.iter().map(|&m| f32::from(u8::from(m))).collect());
+        Ok(TexelPlanes {
+            names,
+            values: planes,
+        })
+    }
+}

@@ -1,0 +1,299 @@
+//! End-to-end tests of texture bakes (`prtbake bake --texture-size`): USD scenes with UV sets
+//! in, per-texel OpenEXR transfer wired into USD out.
+//!
+//! Oracles:
+//! - A floor under a square occluder (a quad each, uniform sky of radiance 1): the shadowed DC
+//!   coefficient at a texel is `ρ Y00 (1 - F)`, `F` the exact point-to-polygon form factor of
+//!   the occluder at the texel centre's surface point (Lambert's formula). Tolerance: 5 times
+//!   the texel's reported error (its noise; shadowed transfer has no discretisation part).
+//! - The per-texel transfer looked up bilinearly at the vertices' UVs against the per-vertex
+//!   bake of the same run: within 5 combined reported errors plus the bilinear interpolation
+//!   error of a smooth field over half a texel (bounded below).
+
+use prt_core::bake::analytic_scenes::polygon_form_factor;
+use prt_io::texture::read_exr_channels;
+use prt_test_support::cli::{ok, write_exr, Bin};
+use std::path::{Path, PathBuf};
+
+const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
+const Y00: f64 = 0.282_094_791_773_878_14;
+
+fn white_probe(dir: &Path) -> PathBuf {
+    let p = dir.join("white.exr");
+    write_exr(&p, 512, 256, |_, _| [1.0; 3]);
+    p
+}
+
+/// The floor `[-1, 1]²` at z = 0 as an `n x n` grid with planar UVs (`u = (x + 1)/2`, vertex
+/// interpolation), and the occluder `[-0.25, 0.25]²` at height `h` facing down, its UVs a
+/// faceVarying indexed chart covering `[0.25, 0.75]²`.
+fn floor_usda(dir: &Path, n: usize, h: f64) -> PathBuf {
+    let mut pts = Vec::new();
+    let mut st = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (u, v) = (i as f64 / n as f64, j as f64 / n as f64);
+            pts.push(format!("({}, {}, 0)", 2.0 * u - 1.0, 2.0 * v - 1.0));
+            st.push(format!("({u}, {v})"));
+        }
+    }
+    let mut idx = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let k = j * (n + 1) + i;
+            idx.push(format!("{}, {}, {}, {}", k, k + 1, k + n + 2, k + n + 1));
+        }
+    }
+    let text = format!(
+        r#"#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+
+def Xform "World"
+{{
+    def Mesh "Floor"
+    {{
+        int[] faceVertexCounts = [{counts}]
+        int[] faceVertexIndices = [{idx}]
+        point3f[] points = [{pts}]
+        texCoord2f[] primvars:st = [{st}] (
+            interpolation = "vertex"
+        )
+    }}
+
+    def Mesh "Occluder"
+    {{
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 3, 2, 1]
+        point3f[] points = [(-0.25, -0.25, {h}), (0.25, -0.25, {h}), (0.25, 0.25, {h}), (-0.25, 0.25, {h})]
+        texCoord2f[] primvars:st = [(0.25, 0.25), (0.75, 0.25), (0.75, 0.75), (0.25, 0.75)] (
+            interpolation = "faceVarying"
+        )
+        int[] primvars:st:indices = [0, 3, 2, 1]
+    }}
+}}
+"#,
+        counts = vec!["4"; n * n].join(", "),
+        idx = idx.join(", "),
+        pts = pts.join(", "),
+        st = st.join(", "),
+    );
+    let p = dir.join("floor.usda");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn channel<'a>(c: &'a prt_io::texture::ExrChannels, name: &str) -> &'a [f32] {
+    &c.channels
+        .iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no channel {name}"))
+        .1
+}
+
+#[test]
+fn shadowed_texels_match_the_polygon_form_factor() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = floor_usda(dir.path(), 1, 0.3);
+    let out = dir.path().join("out.usda");
+    ok(PRTBAKE
+        .cmd()
+        .args([
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "shadowed",
+            "--bands",
+            "3",
+            "--samples",
+            "1024",
+            "--texture-size",
+            "16",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap());
+    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    assert_eq!((full.width, full.height), (16, 16));
+    let (t0, err, mask) = (
+        channel(&full, "transfer.0"),
+        channel(&full, "error"),
+        channel(&full, "mask"),
+    );
+    let h = 0.3;
+    let quad = [
+        [-0.25, -0.25, h],
+        [0.25, -0.25, h],
+        [0.25, 0.25, h],
+        [-0.25, 0.25, h],
+    ];
+    let (mut worst, mut shadowed) = (0.0f64, 0);
+    for j in 0..16 {
+        for i in 0..16 {
+            let k = j * 16 + i;
+            assert_eq!(mask[k], 1.0, "the floor's chart covers every texel");
+            // Texel centre (u, v) and the floor point it maps to.
+            let (u, v) = ((i as f64 + 0.5) / 16.0, 1.0 - (j as f64 + 0.5) / 16.0);
+            let p = [2.0 * u - 1.0, 2.0 * v - 1.0, 0.0];
+            let f = polygon_form_factor(p, [0.0, 0.0, 1.0], &quad).abs();
+            let want = 0.8 * Y00 * (1.0 - f);
+            let (got, e) = (f64::from(t0[k]), f64::from(err[k]));
+            assert!(e > 0.0 && e < 0.01, "texel ({i}, {j}): error {e}");
+            assert!(
+                (got - want).abs() <= 5.0 * e,
+                "texel ({i}, {j}) at {p:?}: T0 {got} vs {want} (F {f}), error {e}"
+            );
+            worst = worst.max((got - want).abs() / e);
+            shadowed += usize::from(f > 0.1);
+        }
+    }
+    assert!(shadowed >= 16, "the texels sample the shadow: {shadowed}");
+    assert!(worst > 0.0);
+
+    // The occluder's chart covers the middle half of its texture: outside it, the gutter
+    // fills 2 texels from the chart's border, and nothing beyond.
+    let occ = read_exr_channels(&dir.path().join("out.World_Occluder.transfer.exr")).unwrap();
+    let (m, t) = (channel(&occ, "mask"), channel(&occ, "transfer.0"));
+    let at = |i: usize, j: usize| j * 16 + i;
+    assert_eq!(m[at(8, 8)], 1.0);
+    assert_eq!(m[at(2, 8)], 0.0);
+    assert!(t[at(8, 8)] > 0.0, "the occluder's underside sees the sky");
+    assert!(
+        t[at(3, 8)] > 0.0 && m[at(3, 8)] == 0.0,
+        "gutter texel filled"
+    );
+    assert_eq!(t[at(1, 8)], 0.0, "beyond the gutter");
+    assert_eq!(m.iter().filter(|&&x| x == 1.0).count(), 64);
+
+    // USD shading reads the coefficients from plain RGB files: 9 coefficients, three files.
+    let text = std::fs::read_to_string(&out).unwrap();
+    for k in 0..3 {
+        let f = format!("out.World_Floor.{k}.exr");
+        assert!(text.contains(&format!("@./{f}@")), "{f} referenced");
+        let c = read_exr_channels(&dir.path().join(&f)).unwrap();
+        let names: Vec<&str> = c.channels.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["B", "G", "R"], "{f}");
+    }
+    let f0 = read_exr_channels(&dir.path().join("out.World_Floor.0.exr")).unwrap();
+    assert_eq!(channel(&f0, "R"), t0);
+    assert_eq!(
+        channel(&f0, "B"),
+        channel(&full, "transfer.2"),
+        "the third coefficient in blue"
+    );
+}
+
+#[test]
+fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = floor_usda(dir.path(), 8, 0.6);
+    let out = dir.path().join("out.usda");
+    ok(PRTBAKE
+        .cmd()
+        .args([
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "interreflected",
+            "--bands",
+            "3",
+            "--samples",
+            "1024",
+            "--texture-size",
+            "32",
+            "--flatten",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap());
+    let baked = prt_io::usd::prt_read::read_baked_usd(&out).unwrap();
+    let k = baked
+        .scene
+        .meshes
+        .iter()
+        .position(|m| m.path == "/World/Floor")
+        .unwrap();
+    let pv = baked.primvars[k].as_ref().unwrap();
+    let err = pv.error.as_ref().unwrap();
+    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    let planes: Vec<&[f32]> = (0..9)
+        .map(|i| channel(&full, &format!("transfer.{i}")))
+        .chain([channel(&full, "error")])
+        .collect();
+    let (w, h) = (full.width as u32, full.height as u32);
+    let n = 8;
+    let mut worst = 0.0f64;
+    for j in 0..=n {
+        for i in 0..=n {
+            let vtx = j * (n + 1) + i;
+            let uv = [i as f64 / n as f64, j as f64 / n as f64];
+            // Interleave the planes for the lookup.
+            let texel: Vec<f32> = (0..(w * h) as usize)
+                .flat_map(|t| planes.iter().map(move |p| p[t]))
+                .collect();
+            let look = prt_core::texture::bilinear(w, h, &texel, 10, uv).unwrap();
+            for c in 0..9 {
+                let a = look[c];
+                let b = f64::from(pv.transfer[vtx * 9 + c]);
+                // Errors are L2 norms over the coefficients: a bound for each one. The
+                // bilinear lookup of a smooth field over half a texel (1/32 of the floor's
+                // 2 m) adds ~f'' h²/8: 2e-3 covers the penumbra's curvature here.
+                let tol = 5.0 * look[9].hypot(f64::from(err[vtx])) + 2e-3;
+                worst = worst.max((a - b).abs() / tol);
+                assert!(
+                    (a - b).abs() <= tol,
+                    "vertex ({i}, {j}), coefficient {c}: texels {a} vs vertex {b}, tol {tol}"
+                );
+            }
+        }
+    }
+    assert!(worst > 0.0);
+}
+
+#[test]
+fn texture_bakes_refuse_a_missing_uv_set_and_bad_sizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = floor_usda(dir.path(), 1, 0.3);
+    let out = dir.path().join("out.usda");
+    let args = |size: &str, uv: &str| {
+        vec![
+            "bake".to_string(),
+            asset.to_str().unwrap().to_string(),
+            "--probe".into(),
+            probe.to_str().unwrap().into(),
+            "--samples".into(),
+            "16".into(),
+            "--texture-size".into(),
+            size.into(),
+            "--uv".into(),
+            uv.into(),
+            "-o".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    PRTBAKE.fails_with(
+        &args("16", "uv7"),
+        4,
+        "prim /World/Floor has no UV set primvars:uv7",
+    );
+    for bad in ["0", "100000", "64x0"] {
+        PRTBAKE.fails_with(&args(bad, "st"), 2, "texture size");
+    }
+    assert!(!out.exists(), "nothing written");
+    let json = dir.path().join("out.json");
+    let mut a = args("16", "st");
+    *a.last_mut().unwrap() = json.to_str().unwrap().into();
+    PRTBAKE.fails_with(&a, 2, "-o must be .usda, .usdc or .usd");
+}
