@@ -11,7 +11,14 @@
 //!   without), so that one prim's authored normals do not force another's.
 //! - Albedo: the default where a prim authors none; per face for every prim when any prim has
 //!   per-face colour (a per-vertex colour is then averaged over each triangle's three corners),
-//!   else per vertex when any prim has one, else constant.
+//!   else per vertex when any prim has one, else constant. [`merge`] takes a prim's
+//!   `displayColor` (as it always has: materials are not consulted). [`merge_with`] with
+//!   [`AlbedoChoice::Asset`] takes, per prim, the bound material's `UsdPreviewSurface`
+//!   `diffuseColor` ([`crate::usd::material`]) over `displayColor` over the default: a constant
+//!   colour stays constant, a texture becomes per-vertex albedo sampled at the prim's points
+//!   ([`crate::usd::LoadedAlbedo::per_vertex`]: at vertex UVs, or the mean over a point's corners
+//!   for face-varying UVs); with [`AlbedoChoice::Override`] every prim takes the default. The
+//!   bake traces one channel when every resulting value is grey (R = G = B), three otherwise.
 //! - Back per prim: a prim's results are `vertex` primvars (one element per original point, the
 //!   first bake point of each vertex) unless the bake split one of its vertices into several
 //!   points (different corner normals or per-face albedo at a vertex): then `faceVarying`, one
@@ -21,6 +28,7 @@
 use crate::usd::primvars::Interpolation;
 use crate::usd::write::{Geometry, PrimTransfer};
 use crate::usd::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
+use crate::IoError;
 use prt_core::bake::{Albedo, BakeError, BakeMesh, BakeOutput, MeshError, Normals};
 
 /// Where one prim (source mesh) sits in the merged mesh.
@@ -36,6 +44,89 @@ pub struct Span {
 /// normals and albedo; `default` is the albedo where none is authored). Fails, as
 /// [`BakeMesh::from_parts`] does, on more than 2^32 points or invalid normals or albedo.
 pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), BakeError> {
+    let albedos: Vec<&MeshAlbedo> = scene.meshes.iter().map(|m| &m.albedo).collect();
+    merge_albedos(scene, &albedos, default)
+}
+
+/// How [`merge_with`] chooses each prim's albedo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlbedoChoice {
+    /// The asset's own: the bound material's, else `displayColor`, else the default.
+    Asset,
+    /// The default for every prim (an albedo given explicitly overrides the asset's).
+    Override,
+}
+
+/// A failure of [`merge_with`]: a material's texture, or the merged mesh.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeError {
+    #[error(transparent)]
+    Texture(#[from] IoError),
+    #[error(transparent)]
+    Bake(#[from] BakeError),
+}
+
+/// [`merge`] with the albedo chosen by `choice` (module docs: "Albedo"), and, per prim in scene
+/// order, the albedo source in words for the bake plan (`material /World/Looks/Red:
+/// UsdPreviewSurface diffuseColor (0.8, 0.1, 0.1)`, `displayColor (vertex)`, `default 0.8`).
+/// Textures are read here (each once per prim); an unreadable one is an error naming the file
+/// and the material.
+pub fn merge_with(
+    scene: &Scene,
+    default: [f64; 3],
+    choice: AlbedoChoice,
+) -> Result<(BakeMesh, Vec<Span>, Vec<String>), MergeError> {
+    let default_words = if default[0] == default[1] && default[1] == default[2] {
+        format!("default {}", default[0])
+    } else {
+        format!("default ({}, {}, {})", default[0], default[1], default[2])
+    };
+    let mut albedos = Vec::with_capacity(scene.meshes.len());
+    let mut sources = Vec::with_capacity(scene.meshes.len());
+    for m in &scene.meshes {
+        let (albedo, words) = match (choice, &m.material) {
+            (AlbedoChoice::Override, _) => {
+                (MeshAlbedo::None, format!("{default_words} (override)"))
+            }
+            (AlbedoChoice::Asset, Some(mat)) => {
+                let loaded = mat.load()?;
+                let mut words = mat.describe();
+                let albedo = match loaded.constant() {
+                    Some(c) => MeshAlbedo::Constant(c),
+                    None => {
+                        let (v, clamped) = loaded.per_vertex_counted(m);
+                        if clamped > 0 {
+                            words += &format!(", {clamped} channels clamped to [0, 1]");
+                        }
+                        MeshAlbedo::Vertex(v)
+                    }
+                };
+                (albedo, words)
+            }
+            (AlbedoChoice::Asset, None) => {
+                let words = match &m.albedo {
+                    MeshAlbedo::None => default_words.clone(),
+                    MeshAlbedo::Constant(_) => "displayColor (constant)".into(),
+                    MeshAlbedo::Vertex(_) => "displayColor (vertex)".into(),
+                    MeshAlbedo::Face(_) => "displayColor (per face)".into(),
+                };
+                (m.albedo.clone(), words)
+            }
+        };
+        albedos.push(albedo);
+        sources.push(words);
+    }
+    let refs: Vec<&MeshAlbedo> = albedos.iter().collect();
+    let (mesh, spans) = merge_albedos(scene, &refs, default)?;
+    Ok((mesh, spans, sources))
+}
+
+/// [`merge`] with `albedos[k]` as prim `k`'s albedo.
+fn merge_albedos(
+    scene: &Scene,
+    albedos: &[&MeshAlbedo],
+    default: [f64; 3],
+) -> Result<(BakeMesh, Vec<Span>), BakeError> {
     let mut positions = Vec::new();
     let mut indices = Vec::new();
     let mut spans = Vec::new();
@@ -79,17 +170,14 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
         }
         Normals::PerCorner(c)
     };
-    let any_face = scene
-        .meshes
-        .iter()
-        .any(|m| matches!(m.albedo, MeshAlbedo::Face(_)));
-    let any_albedo = scene.meshes.iter().any(|m| m.albedo != MeshAlbedo::None);
+    let any_face = albedos.iter().any(|a| matches!(a, MeshAlbedo::Face(_)));
+    let any_albedo = albedos.iter().any(|&a| *a != MeshAlbedo::None);
     let albedo = if any_face {
         let mut f = Vec::with_capacity(indices.len());
-        for m in &scene.meshes {
+        for (m, &albedo) in scene.meshes.iter().zip(albedos) {
             let corner_face = corner_faces(m);
             for (t, tri) in m.triangles.iter().enumerate() {
-                f.push(match &m.albedo {
+                f.push(match albedo {
                     MeshAlbedo::None => default,
                     MeshAlbedo::Constant(c) => *c,
                     MeshAlbedo::Face(a) => {
@@ -104,8 +192,8 @@ pub fn merge(scene: &Scene, default: [f64; 3]) -> Result<(BakeMesh, Vec<Span>), 
         Albedo::PerFace(f)
     } else if any_albedo {
         let mut v = Vec::with_capacity(positions.len());
-        for m in &scene.meshes {
-            match &m.albedo {
+        for (m, &albedo) in scene.meshes.iter().zip(albedos) {
+            match albedo {
                 MeshAlbedo::Vertex(a) => v.extend_from_slice(a),
                 MeshAlbedo::Constant(c) => v.extend(std::iter::repeat_n(*c, m.positions.len())),
                 _ => v.extend(std::iter::repeat_n(default, m.positions.len())),
@@ -474,5 +562,164 @@ def Mesh "Roof"
             g.normals.as_ref().map(|(n, i)| (n.len(), *i)),
             Some((6, Interpolation::FaceVarying))
         );
+    }
+
+    mod material {
+        use super::super::*;
+        use crate::usd::material::tests::{read_in, stage, BIND, PREVIEW};
+
+        /// Binary fractions: exact in color3f.
+        const RED: [f64; 3] = [0.5, 0.25, 0.125];
+        const DIFFUSE: &str = "                color3f inputs:diffuseColor = (0.5, 0.25, 0.125)";
+        const GREY: &str = "        color3f[] primvars:displayColor = [(0.75, 0.75, 0.75)]";
+
+        fn merged(text: &str, choice: AlbedoChoice) -> (Albedo, Vec<String>, Vec<String>) {
+            let d = tempfile::tempdir().unwrap();
+            let s = read_in(d.path(), text);
+            let (mesh, _, sources) = merge_with(&s, [0.375; 3], choice).unwrap();
+            (mesh.albedo().clone(), sources, s.warnings)
+        }
+
+        #[test]
+        fn constant_material_bound_on_the_mesh_or_inherited_from_the_parent() {
+            let want_words = "material /World/Looks/Mat: UsdPreviewSurface diffuseColor \
+                              (0.5, 0.25, 0.125)";
+            for (parent, mesh) in [("", BIND), (BIND, "")] {
+                let text = stage(parent, mesh, &format!("{PREVIEW}\n{DIFFUSE}"), "");
+                let (albedo, sources, warnings) = merged(&text, AlbedoChoice::Asset);
+                // One prim with a constant: per vertex (the merge's layout), the colour at all 4.
+                assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]), "parent {parent:?}");
+                assert_eq!(sources, [want_words]);
+                assert!(warnings.is_empty(), "{warnings:?}");
+            }
+            // color3f 0.8 is the f32 0.800000011920929 widened: the plan says 0.8.
+            let pbr =
+                format!("{PREVIEW}\n                color3f inputs:diffuseColor = (0.8, 0.8, 0.8)");
+            let (albedo, sources, _) = merged(&stage("", BIND, &pbr, ""), AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![[f64::from(0.8f32); 3]; 4]));
+            assert!(albedo.is_grey());
+            assert!(
+                sources[0].ends_with("diffuseColor (0.8, 0.8, 0.8)"),
+                "{sources:?}"
+            );
+            // Unauthored diffuseColor: the UsdPreviewSurface fallback 0.18.
+            let (albedo, _, _) = merged(&stage("", BIND, PREVIEW, ""), AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![[0.18; 3]; 4]));
+        }
+
+        #[test]
+        fn material_beats_display_color_override_beats_both() {
+            let text = stage(
+                "",
+                &format!("{BIND}\n{GREY}"),
+                &format!("{PREVIEW}\n{DIFFUSE}"),
+                "",
+            );
+            let (albedo, sources, _) = merged(&text, AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]));
+            assert!(
+                sources[0].starts_with("material /World/Looks/Mat"),
+                "{sources:?}"
+            );
+            // Override: the default, whatever the asset says.
+            let (albedo, sources, _) = merged(&text, AlbedoChoice::Override);
+            assert_eq!(albedo, Albedo::Constant([0.375; 3]));
+            assert_eq!(sources, ["default 0.375 (override)"]);
+            // merge() keeps reading displayColor only.
+            let d = tempfile::tempdir().unwrap();
+            let (mesh, _) = merge(&read_in(d.path(), &text), [0.375; 3]).unwrap();
+            assert_eq!(mesh.albedo(), &Albedo::PerVertex(vec![[0.75; 3]; 4]));
+            // No material, no displayColor: the default, in words.
+            let (albedo, sources, _) = merged(&stage("", "", PREVIEW, ""), AlbedoChoice::Asset);
+            assert_eq!(
+                (albedo, sources),
+                (
+                    Albedo::Constant([0.375; 3]),
+                    vec!["default 0.375".to_string()]
+                )
+            );
+        }
+
+        #[test]
+        fn all_purpose_binding_first_then_preview() {
+            // Only a preview binding: used.
+            let preview = "        rel material:binding:preview = </World/Looks/Mat>";
+            let pbr = format!("{PREVIEW}\n{DIFFUSE}");
+            let (albedo, _, _) = merged(&stage("", preview, &pbr, ""), AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]));
+            // An allPurpose binding on the parent beats a preview binding on the mesh: the
+            // parent's targets a second material, green.
+            let green = "        def Material \"Green\"\n        {\n            \
+                         token outputs:surface.connect = </World/Looks/Green/PBR.outputs:surface>\n            \
+                         def Shader \"PBR\"\n            {\n                \
+                         uniform token info:id = \"UsdPreviewSurface\"\n                \
+                         color3f inputs:diffuseColor = (0, 1, 0)\n                \
+                         token outputs:surface\n            }\n        }";
+            let text = stage(
+                "        rel material:binding = </World/Looks/Green>",
+                preview,
+                &pbr,
+                "",
+            )
+            .replace(
+                "        def Material \"Mat\"",
+                &format!("{green}\n        def Material \"Mat\""),
+            );
+            let (albedo, sources, _) = merged(&text, AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![[0.0, 1.0, 0.0]; 4]));
+            assert!(
+                sources[0].starts_with("material /World/Looks/Green:"),
+                "{sources:?}"
+            );
+        }
+
+        #[test]
+        fn unmodelled_material_falls_back_to_display_color_with_a_warning() {
+            let text = stage(
+                "",
+                &format!("{BIND}\n{GREY}"),
+                "                uniform token info:id = \"ND_standard_surface_surfaceshader\"",
+                "",
+            );
+            let (albedo, sources, warnings) = merged(&text, AlbedoChoice::Asset);
+            assert_eq!(albedo, Albedo::PerVertex(vec![[0.75; 3]; 4]));
+            assert_eq!(sources, ["displayColor (constant)"]);
+            assert!(
+                warnings.len() == 1 && warnings[0].contains("not a UsdPreviewSurface"),
+                "{warnings:?}"
+            );
+        }
+
+        #[test]
+        fn missing_texture_fails_the_merge_naming_file_and_material() {
+            let d = tempfile::tempdir().unwrap();
+            let more = "            def Shader \"Tex\"\n            {\n                \
+                        uniform token info:id = \"UsdUVTexture\"\n                \
+                        asset inputs:file = @gone.png@\n                \
+                        float2 inputs:st.connect = </World/Looks/Mat/Reader.outputs:result>\n                \
+                        float3 outputs:rgb\n            }\n            \
+                        def Shader \"Reader\"\n            {\n                \
+                        uniform token info:id = \"UsdPrimvarReader_float2\"\n                \
+                        token inputs:varname = \"st\"\n                \
+                        float2 outputs:result\n            }";
+            let st = "        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (\n            \
+                      interpolation = \"vertex\"\n        )";
+            let pbr = format!(
+                "{PREVIEW}\n                color3f inputs:diffuseColor.connect = \
+                 </World/Looks/Mat/Tex.outputs:rgb>"
+            );
+            let s = read_in(d.path(), &stage("", &format!("{BIND}\n{st}"), &pbr, more));
+            assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+            let e = merge_with(&s, [0.5; 3], AlbedoChoice::Asset)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&d.path().join("gone.png").display().to_string())
+                    && e.contains("material /World/Looks/Mat"),
+                "{e}"
+            );
+            // Override does not read the texture.
+            assert!(merge_with(&s, [0.5; 3], AlbedoChoice::Override).is_ok());
+        }
     }
 }

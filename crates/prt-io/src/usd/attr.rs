@@ -177,3 +177,13 @@ pub(super) fn vec3(v: &sdf::Value) -> Option<DVec3> {
         _ => None,
     }
 }
+
+/// A 4-vector value (`float4`, `double4`, `half4`).
+pub(super) fn vec4(v: &sdf::Value) -> Option<[f64; 4]> {
+    match v {
+        sdf::Value::Vec4d(a) => Some([a.x, a.y, a.z, a.w]),
+        sdf::Value::Vec4f(a) => Some([a.x, a.y, a.z, a.w].map(f64::from)),
+        sdf::Value::Vec4h(a) => Some([a.x.to_f64(), a.y.to_f64(), a.z.to_f64(), a.w.to_f64()]),
+        _ => None,
+    }
+}

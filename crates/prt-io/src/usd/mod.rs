@@ -7,8 +7,9 @@
 //!   through [`guard`] (checks of usda text openusd does not survive) then `read` (under
 //!   [`crate::guarded`]); the single-mesh formats of [`crate::mesh`] (OBJ, OFF, PLY) become one
 //!   prim `/Root/Mesh`.
-//! - `read` (private) reads a stage's meshes, with `xform` (xformOp composition to stage space)
-//!   and `attr` (typed attribute values and primvars).
+//! - `read` (private) reads a stage's meshes, with `xform` (xformOp composition to stage space),
+//!   `attr` (typed attribute values and primvars) and [`material`] (the bound material's
+//!   albedo, and its sampling).
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
 //! - [`write`]: the transfer primvars as a `.usda` layer, [`usdc`]: the same layer as a binary
 //!   `.usdc` crate file; [`prt_read`]: such a layer read back.
@@ -49,11 +50,21 @@
 //!   interpolation, non-finite values, a non-2-vector type or an index out of range are data
 //!   errors naming the prim and the primvar. An empty `uv_primvar` reads no UVs. OBJ `vt` and
 //!   PLY UVs: [`crate::mesh`].
+//! - Material albedo ([`material`] for the full rules): the `material:binding` of the mesh or of
+//!   its nearest ancestor (allPurpose; `material:binding:preview` only when no prim of the chain
+//!   has an allPurpose one; collection bindings and binding strength are not modelled), its
+//!   Material's `outputs:surface` to a `UsdPreviewSurface`, whose `inputs:diffuseColor` is a
+//!   constant (authored or the 0.18 fallback) or a `UsdUVTexture` (file, wrap modes, colour
+//!   space, scale and bias, its UV primvar through a `UsdPrimvarReader_float2`, read like the
+//!   mesh's own UV set): [`SourceMesh::material`]. Texture paths are anchored to the layer that
+//!   authored them. Any other network is a warning and no material albedo (the mesh keeps its
+//!   `displayColor`). Textures are read when the albedo is used ([`MaterialAlbedo::load`]).
 //!
 //! Limitations of openusd 0.6.0 surface as errors naming the file and the reader.
 
 mod attr;
 pub mod guard;
+pub mod material;
 pub mod primvars;
 pub mod prt_read;
 mod read;
@@ -63,6 +74,7 @@ pub mod write;
 mod xform;
 
 use crate::IoError;
+pub use material::{LoadedAlbedo, MaterialAlbedo, MaterialColor, MaterialTexture};
 use std::path::Path;
 
 /// Normals of one mesh.
@@ -126,6 +138,10 @@ pub struct SourceMesh {
     /// The name of the UV set read (`st`, or `vt`, `s,t`, `texcoord` for OBJ/PLY); empty when
     /// `uv` is [`MeshUv::None`].
     pub uv_name: String,
+    /// The albedo of the bound material (module docs: "Material albedo"); `None` without a
+    /// binding, for a network this reader does not model (with a warning), and for non-USD
+    /// inputs.
+    pub material: Option<MaterialAlbedo>,
 }
 
 impl SourceMesh {
@@ -268,5 +284,6 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
         instance_proxy: false,
         uv,
         uv_name,
+        material: None,
     }
 }

@@ -1,10 +1,11 @@
 //! Reading the meshes of a USD stage through openusd 0.6.0 (the reading specifics are in the
 //! [`super`] module docs): the prims selected, their points in stage space (`super::xform`),
 //! topology checked and triangulated ([`crate::mesh::triangulate`]), normals, `displayColor` and
-//! the UV primvar with their interpolations. Called by [`super::read_scene`] after
+//! the UV primvar with their interpolations, and the bound material (`super::material`). Called by [`super::read_scene`] after
 //! [`super::guard`]'s checks, under [`crate::guarded`].
 
 use super::attr::{ints, metadata_token, primvar2, primvar3, value, vec3s, Fault};
+use super::material::read_material;
 use super::xform::world_transform;
 use super::{MeshAlbedo, MeshNormals, MeshUv, Scene, SourceMesh};
 use crate::mesh::triangulate::triangulate;
@@ -55,6 +56,8 @@ pub(super) fn read_usd(
         (None, Some(d)) => sdf::Path::new(&format!("/{d}")).ok(),
         (None, None) => None,
     };
+    // Anchor of texture paths whose layer openusd does not report (super::material).
+    let root_dir = path.parent().unwrap_or(Path::new("."));
     let mut paths = Vec::new();
     stage
         .traverse(usd::PrimPredicate::DEFAULT_PROXIES, |p| {
@@ -79,8 +82,8 @@ pub(super) fn read_usd(
         if ty.as_ref().map(|t| t.as_str()) != Some("Mesh") {
             continue;
         }
-        let mut m =
-            read_usd_mesh(&stage, &prim, uv_primvar, &mut scene.warnings).map_err(|e| match e {
+        let mut m = read_usd_mesh(&stage, &prim, uv_primvar, root_dir, &mut scene.warnings)
+            .map_err(|e| match e {
                 Fault::Input(m) => IoError::input(path, format!("{}: {m}", p.as_str())),
                 Fault::Data(m) => IoError::data(path, format!("{}: {m}", p.as_str())),
             })?;
@@ -102,6 +105,7 @@ fn read_usd_mesh(
     stage: &usd::Stage,
     prim: &usd::Prim,
     uv_primvar: &str,
+    root_dir: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<SourceMesh, Fault> {
     let pname = prim.path().as_str().to_string();
@@ -299,6 +303,22 @@ fn read_usd_mesh(
         };
     }
     let (uv, uv_name) = read_uv(prim, &pname, uv_primvar, (np, nf, nc), warnings)?;
+    // The material's UV set is read by the same rules (it may differ from `uv_primvar`); its
+    // warnings are collected apart so that the closure does not hold `warnings`.
+    let mut uv_warnings: Vec<String> = Vec::new();
+    let material = read_material(
+        stage,
+        prim,
+        root_dir,
+        &mut |name| Ok(read_uv(prim, &pname, name, (np, nf, nc), &mut uv_warnings)?.0),
+        warnings,
+    )?;
+    // The same primvar as the bake's UV set warns once.
+    for w in uv_warnings {
+        if !warnings.contains(&w) {
+            warnings.push(w);
+        }
+    }
     Ok(SourceMesh {
         path: pname,
         positions,
@@ -311,6 +331,7 @@ fn read_usd_mesh(
         instance_proxy: false,
         uv,
         uv_name,
+        material,
     })
 }
 
