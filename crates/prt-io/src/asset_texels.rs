@@ -9,6 +9,10 @@
 //! merged bake mesh from its [`Span`]. Each prim has its own texture, baked in the prim's own UV
 //! set (`primvars:<uv>`).
 //!
+//! Albedo: a prim whose bound material takes its diffuse colour from a texture gets that
+//! texture's value at every texel ([`AssetTexels::sample_material_albedo`]), the per-vertex
+//! bake its value at every vertex (`crate::asset::merge_with`).
+//!
 //! Planes: the transfer of every covered texel, per coefficient and colour channel, then its
 //! error (the L2 norm over coefficients of `sqrt(noise² + bias²)`, largest channel, as the
 //! per-vertex `primvars:prt:transferError`), then the coverage mask (1 inside a chart, 0
@@ -111,6 +115,26 @@ pub fn texels(
 }
 
 impl AssetTexels {
+    /// Gives every texel of a prim whose bound material takes its diffuse colour from a texture
+    /// that texture's albedo at the texel's surface point (sampled in the material's own UV set,
+    /// [`crate::usd::material::LoadedAlbedo::at`]); other texels keep the interpolation of the
+    /// corners' albedo. Fails naming the texture and material when it cannot be read.
+    pub fn sample_material_albedo(&mut self, scene: &Scene) -> Result<(), crate::IoError> {
+        for p in &self.prims {
+            let mesh = &scene.meshes[p.prim];
+            let Some(m) = &mesh.material else { continue };
+            let loaded = m.load()?;
+            if !loaded.is_texture() {
+                continue;
+            }
+            for (t, texel) in p.map.texels.iter().enumerate() {
+                let a = loaded.at(mesh, texel.triangle as usize, texel.bary);
+                self.points[p.first + t].albedo = Some(a);
+            }
+        }
+        Ok(())
+    }
+
     /// The planes of prim entry `k` (an index into [`AssetTexels::prims`]) from the bake's
     /// surface transfer, with `gutter` texels of gutter (module docs).
     pub fn planes(

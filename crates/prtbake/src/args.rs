@@ -163,6 +163,9 @@ pub fn parse_bands(s: &str) -> Result<BandsArg, String> {
 }
 
 /// `--albedo`: grey `R` or `R,G,B`, each in `[0, 1]`.
+///
+/// The bake's albedo where `--albedo` is not given and a prim has no albedo of its own.
+pub const DEFAULT_ALBEDO: [f64; 3] = [0.8; 3];
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AlbedoArg(pub [f64; 3]);
 
@@ -325,9 +328,11 @@ pub struct BakeArgs {
     /// Also bake glossy transfer matrices (n² x n² per point).
     #[arg(long)]
     pub glossy: bool,
-    /// Albedo, grey `R` or `R,G,B` in [0, 1]. Grey gives scalar transfer, RGB gives RGB transfer.
-    #[arg(long, default_value = "0.8", value_parser = parse_albedo)]
-    pub albedo: AlbedoArg,
+    /// Albedo for every prim, grey `R` or `R,G,B` in [0, 1], overriding the asset's. Without it
+    /// each prim takes its bound material's UsdPreviewSurface diffuseColor (constant or
+    /// texture), else its displayColor, else 0.8. Grey gives scalar transfer, RGB gives RGB.
+    #[arg(long, value_parser = parse_albedo)]
+    pub albedo: Option<AlbedoArg>,
     /// Samples per point (cosine-weighted, scrambled Sobol).
     #[arg(long, conflicts_with = "target_error")]
     pub samples: Option<usize>,
@@ -466,7 +471,9 @@ impl BakeArgs {
         opt("--bands", bands.to_string());
         opt("--bands-error", bands_error.to_string());
         opt("--transfer", name(transfer));
-        opt("--albedo", albedo.to_string());
+        if let Some(x) = albedo {
+            opt("--albedo", x.to_string());
+        }
         if let Some(n) = samples {
             opt("--samples", n.to_string());
         }

@@ -150,7 +150,12 @@ fn build_tracer(
 /// (relative paths under `base` when given).
 pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
     let say = |s: &str| log::info(s);
-    let albedo = a.albedo.0;
+    // `--albedo` overrides the asset's albedo; without it each prim's material or displayColor
+    // decides, the default where it has neither.
+    let (albedo, choice) = match a.albedo {
+        Some(x) => (x.0, asset::AlbedoChoice::Override),
+        None => (crate::args::DEFAULT_ALBEDO, asset::AlbedoChoice::Asset),
+    };
     let asset_path = resolve(base, &a.asset);
     let probe_path = resolve(base, &a.probe);
 
@@ -196,12 +201,29 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         scene_in.up_axis,
         scene_in.meters_per_unit
     ));
-    let (mesh, spans) =
-        asset::merge(&scene_in, albedo).map_err(|e| CliError::data(&asset_path, e))?;
+    let (mesh, spans, sources) =
+        asset::merge_with(&scene_in, albedo, choice).map_err(|e| match e {
+            asset::MergeError::Texture(e) => CliError::Io(e),
+            asset::MergeError::Bake(e) => CliError::data(&asset_path, e),
+        })?;
+    for (m, src) in scene_in.meshes.iter().zip(&sources) {
+        log::event(
+            "albedo",
+            &format!("albedo: {}: {src}", m.path),
+            serde_json::json!({ "prim": m.path, "albedo": src }),
+        );
+    }
     let tracer = build_tracer(a.tracer, &mesh, &asset_path)?;
     let texels = match a.texture_size {
         None => None,
-        Some(t) => Some(texels(a, &scene_in, &spans, t, &asset_path)?),
+        Some(t) => Some(texels(
+            a,
+            &scene_in,
+            &spans,
+            t,
+            &asset_path,
+            choice == asset::AlbedoChoice::Asset,
+        )?),
     };
 
     let samples = match (a.samples, a.target_error) {
@@ -244,8 +266,9 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     })
 }
 
-/// The texels of a texture bake (`--texture-size`): every prim's, logged per prim with what
-/// its UV layout holds (overlaps and UVs outside [0, 1] are warned about: overlapping texels
+/// The texels of a texture bake (`--texture-size`): every prim's, with the albedo of its
+/// material's texture at every texel when `material_albedo`, logged per prim with what its
+/// UV layout holds (overlaps and UVs outside [0, 1] are warned about: overlapping texels
 /// take the triangle that covers most of them). Prims whose transfer goes nowhere (instance
 /// proxies in an override layer) get none.
 fn texels(
@@ -254,12 +277,16 @@ fn texels(
     spans: &[asset::Span],
     t: crate::args::TextureSize,
     asset_path: &Path,
+    material_albedo: bool,
 ) -> Result<prt_io::asset_texels::AssetTexels, CliError> {
     let flatten = a.flatten || !scene.is_usd;
-    let tx = prt_io::asset_texels::texels(scene, spans, t.width, t.height, &a.uv, |k| {
+    let mut tx = prt_io::asset_texels::texels(scene, spans, t.width, t.height, &a.uv, |k| {
         scene.meshes[k].instance_proxy && !flatten
     })
     .map_err(|m| CliError::data(asset_path, m))?;
+    if material_albedo {
+        tx.sample_material_albedo(scene)?;
+    }
     for p in &tx.prims {
         let st = &p.map.stats;
         let path = &scene.meshes[p.prim].path;

@@ -297,3 +297,179 @@ fn texture_bakes_refuse_a_missing_uv_set_and_bad_sizes() {
     *a.last_mut().unwrap() = json.to_str().unwrap().into();
     PRTBAKE.fails_with(&a, 2, "-o must be .usda, .usdc or .usd");
 }
+
+/// A 2 x 2 checker (8-bit RGB PNG): colour A at the top-left and bottom-right texels, B at
+/// the others.
+const CHECKER_A: [u8; 3] = [230, 40, 20];
+const CHECKER_B: [u8; 3] = [30, 200, 90];
+
+fn write_checker(path: &Path) {
+    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut enc = png::Encoder::new(f, 2, 2);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let data: Vec<u8> = [CHECKER_A, CHECKER_B, CHECKER_B, CHECKER_A].concat();
+    enc.write_header().unwrap().write_image_data(&data).unwrap();
+}
+
+/// The floor quad with planar st, bound to a UsdPreviewSurface whose diffuseColor reads the
+/// checker (raw: no colour decoding, so the albedo is the 8-bit value / 255).
+fn checker_floor_usda(dir: &Path) -> PathBuf {
+    write_checker(&dir.join("checker.png"));
+    let text = r#"#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+
+def Xform "World"
+{
+    def Mesh "Floor" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (
+            interpolation = "vertex"
+        )
+        color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)]
+        rel material:binding = </World/Looks/Checker>
+    }
+
+    def Scope "Looks"
+    {
+        def Material "Checker"
+        {
+            token outputs:surface.connect = </World/Looks/Checker/Surface.outputs:surface>
+            def Shader "Surface"
+            {
+                uniform token info:id = "UsdPreviewSurface"
+                color3f inputs:diffuseColor.connect = </World/Looks/Checker/Tex.outputs:rgb>
+                token outputs:surface
+            }
+            def Shader "Tex"
+            {
+                uniform token info:id = "UsdUVTexture"
+                asset inputs:file = @./checker.png@
+                token inputs:sourceColorSpace = "raw"
+                token inputs:wrapS = "clamp"
+                token inputs:wrapT = "clamp"
+                float2 inputs:st.connect = </World/Looks/Checker/UV.outputs:result>
+                float3 outputs:rgb
+            }
+            def Shader "UV"
+            {
+                uniform token info:id = "UsdPrimvarReader_float2"
+                string inputs:varname = "st"
+                float2 outputs:result
+            }
+        }
+    }
+}
+"#;
+    let p = dir.join("checker.usda");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = checker_floor_usda(dir.path());
+    let out = dir.path().join("out.usda");
+    let o = ok(PRTBAKE
+        .cmd()
+        .args([
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "unshadowed",
+            "--bands",
+            "2",
+            "--texture-size",
+            "16",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap());
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        log.contains("albedo: /World/Floor: material /World/Looks/Checker"),
+        "the plan names the albedo's source: {log}"
+    );
+    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    let rgb: Vec<&[f32]> = ["R", "G", "B"]
+        .iter()
+        .map(|c| channel(&full, &format!("transfer.0.{c}")))
+        .collect();
+    // Oracle: unshadowed DC transfer of a floor facing +z is ρ Y00 (exact, traced nowhere),
+    // ρ the checker sampled bilinearly (texel centres of the 2 x 2 image at u, v = 1/4, 3/4;
+    // clamped to the edge outside them) at the texel centre. f32 output: 1e-6 relative.
+    let colour = |c: [u8; 3]| c.map(|x| f64::from(x) / 255.0);
+    let (a, b) = (colour(CHECKER_A), colour(CHECKER_B));
+    // Image rows top to bottom: A B / B A, so (u, v) near (0, 1) and (1, 0) is A.
+    let image = |i: usize, j: usize| if i == j { a } else { b };
+    let weight = |x: f64| ((x - 0.25) / 0.5).clamp(0.0, 1.0);
+    let (mut pure, mut blended) = (0, 0);
+    for j in 0..16 {
+        for i in 0..16 {
+            let (u, v) = ((i as f64 + 0.5) / 16.0, 1.0 - (j as f64 + 0.5) / 16.0);
+            let (wx, wy) = (weight(u), weight(1.0 - v));
+            let mut want = [0.0; 3];
+            for (k, w) in want.iter_mut().enumerate() {
+                let top = (1.0 - wx) * image(0, 0)[k] + wx * image(1, 0)[k];
+                let bottom = (1.0 - wx) * image(0, 1)[k] + wx * image(1, 1)[k];
+                *w = Y00 * ((1.0 - wy) * top + wy * bottom);
+            }
+            for k in 0..3 {
+                let got = f64::from(rgb[k][j * 16 + i]);
+                assert!(
+                    (got - want[k]).abs() <= 1e-6 * want[k].max(1e-3),
+                    "texel ({i}, {j}) channel {k}: {got} vs {want:?}"
+                );
+            }
+            if wx == 0.0 || wx == 1.0 {
+                pure += usize::from(wy == 0.0 || wy == 1.0);
+            } else {
+                blended += 1;
+            }
+        }
+    }
+    assert_eq!(
+        pure, 64,
+        "four corner blocks of 4 x 4 texels take one colour each"
+    );
+    assert!(blended > 100);
+    // `--albedo` overrides the material: grey transfer, one channel per coefficient.
+    let o2 = dir.path().join("grey.usda");
+    ok(PRTBAKE
+        .cmd()
+        .args([
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "unshadowed",
+            "--bands",
+            "2",
+            "--texture-size",
+            "16",
+            "--albedo",
+            "0.25",
+            "-o",
+            o2.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap());
+    let g = read_exr_channels(&dir.path().join("grey.World_Floor.transfer.exr")).unwrap();
+    let t0 = channel(&g, "transfer.0");
+    assert!(t0.iter().all(|&x| (f64::from(x) - 0.25 * Y00).abs() < 1e-7));
+}
