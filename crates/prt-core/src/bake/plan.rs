@@ -469,6 +469,15 @@ impl fmt::Display for BakeReport {
                 e.discretisation.max, self.error_probes
             )?;
         }
+        if let Some(sf) = &self.surface {
+            writeln!(
+                f,
+                "  surface points (texels): {} in {:.3} s, {} rays; transfer error RMS (max): total {:.3e} ({:.3e}); noise {:.3e} ({:.3e}); gather discretisation {:.3e} ({:.3e})",
+                sf.points, sf.seconds, sf.rays, sf.errors.total.rms, sf.errors.total.max,
+                sf.errors.noise.rms, sf.errors.noise.max, sf.errors.discretisation.rms,
+                sf.errors.discretisation.max
+            )?;
+        }
         let r = &self.refinement;
         if r.hidden_points > 0 {
             writeln!(

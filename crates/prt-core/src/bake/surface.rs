@@ -30,6 +30,7 @@
 use super::direct::DirectSampler;
 use super::error_estimate::GatherBias;
 use super::gather_mesh::GatherMesh;
+use super::plan::{ErrorParts, ErrorStats};
 use super::replicates::replicate_mean;
 use super::settings::{SampleCount, TransferKind};
 use super::{sampling, transfer, Bake};
@@ -76,6 +77,9 @@ pub struct SurfaceSummary {
     pub points: usize,
     pub rays: u64,
     pub seconds: f64,
+    /// The surface points' transfer error and its parts (as the bake points' in the report):
+    /// norms over the coefficients, largest channel, over the points with transfer.
+    pub errors: ErrorParts,
 }
 
 impl SurfaceTransfer {
@@ -88,18 +92,45 @@ impl SurfaceTransfer {
     /// Total error of point `p`'s transfer, as [`super::BakeOutput::transfer_error`]: the L2
     /// norm over the coefficients of `sqrt(noise² + bias²)`, for the largest channel.
     pub fn transfer_error(&self, p: usize) -> f64 {
+        self.worst_channel_norm(p, &[&self.noise, &self.bias])
+    }
+
+    /// The L2 norm over the coefficients of `parts` (in quadrature) at point `p`, largest channel.
+    fn worst_channel_norm(&self, p: usize, parts: &[&[f32]]) -> f64 {
         let nc = self.coefficients;
         (0..self.channels)
             .map(|c| {
                 let o = (p * self.channels + c) * nc;
-                self.noise[o..o + nc]
+                parts
                     .iter()
-                    .chain(&self.bias[o..o + nc])
+                    .flat_map(|v| &v[o..o + nc])
                     .map(|&x| f64::from(x) * f64::from(x))
                     .sum::<f64>()
                     .sqrt()
             })
             .fold(0.0, f64::max)
+    }
+
+    /// Error statistics over the points whose transfer is not zero (degenerate or black points
+    /// estimate nothing).
+    fn error_parts(&self) -> ErrorParts {
+        let nc = self.coefficients;
+        let n = self.transfer.len() / (self.channels * nc).max(1);
+        let pts = || {
+            (0..n).filter(|&p| {
+                self.transfer[p * self.channels * nc..(p + 1) * self.channels * nc]
+                    .iter()
+                    .any(|&x| x != 0.0)
+            })
+        };
+        let stats =
+            |parts: &[&[f32]]| ErrorStats::of(pts().map(|p| self.worst_channel_norm(p, parts)));
+        ErrorParts {
+            direct_noise: ErrorStats::default(),
+            noise: stats(&[&self.noise]),
+            discretisation: stats(&[&self.bias]),
+            total: stats(&[&self.noise, &self.bias]),
+        }
     }
 }
 
@@ -163,6 +194,7 @@ impl Bake<'_> {
             out.degenerate += usize::from(e.degenerate);
         }
         out.summary.points = points.len();
+        out.summary.errors = out.error_parts();
         out.summary.seconds = t0.elapsed().as_secs_f64();
         out
     }
