@@ -242,3 +242,61 @@ fn bad_surface_points_are_refused() {
         albedo: Some([0.5, 0.4, 0.5])
     }));
 }
+
+#[test]
+fn glossy_matrices_at_surface_points_see_the_occluder_solid_angle() {
+    // Shadowed glossy M_00 = ∫_H V y00² dω = (2π - Ω) / 4π, Ω the solid angle of the occluder:
+    // for a rectangle of half-sides a, b at height h above the point under its centre,
+    // Ω = 4 asin(a b / sqrt((a² + h²)(b² + h²))). Far from it, M is the unshadowed matrix.
+    let h = 0.3;
+    let mesh = floor_and_occluder(h as f32);
+    let tracer = ObvhsTracer::build(mesh.triangles()).unwrap();
+    let points = vec![
+        SurfacePoint {
+            triangle: 0,
+            bary: [0.5, 0.0, 0.5], // the floor's centre, under the occluder's
+            albedo: None,
+        },
+        SurfacePoint {
+            triangle: 1,
+            bary: [0.05, 0.05, 0.9], // near the corner (-1, 1)
+            albedo: None,
+        },
+    ];
+    let settings = BakeSettings {
+        bands: 2,
+        kind: TransferKind::Shadowed,
+        glossy: true,
+        samples: SampleCount::Fixed(4096),
+        ..Default::default()
+    };
+    let bake = Bake::new(&mesh, settings)
+        .unwrap()
+        .with_surface_points(points)
+        .unwrap();
+    let out = bake.run(&tracer).unwrap();
+    let s = out.surface.as_ref().unwrap();
+    assert_eq!(s.glossy_channels, 1);
+    let g = s.glossy.as_ref().unwrap();
+    assert_eq!(g.len(), 2 * 16);
+    let a: f64 = 0.25;
+    let omega = 4.0 * (a * a / (a * a + h * h)).asin();
+    let want = (2.0 * std::f64::consts::PI - omega) / (4.0 * std::f64::consts::PI);
+    // 4096 uniform samples: the plain Monte Carlo sigma would be ~3.5e-3; scrambled Sobol is
+    // well below it. 1e-2 bounds both.
+    assert!(
+        (f64::from(g[0]) - want).abs() < 1e-2,
+        "M00 {} vs {want}",
+        g[0]
+    );
+    // Unoccluded hemisphere about +z, 2 bands: M00 = 1/2, M11 = M33 = 1/2 (y1±1 ∝ x, y:
+    // symmetric halves), M22 = 1/2, M02 = ∫_H y00 y10 = sqrt(3)/4.
+    let m = &g[16..32];
+    let (far, corner) = (f64::from(m[0]), 0.5);
+    assert!((far - corner).abs() < 1e-2, "M00 far {far}");
+    assert!(
+        (f64::from(m[2]) - 3f64.sqrt() / 4.0).abs() < 1e-2,
+        "M02 {}",
+        m[2]
+    );
+}

@@ -16,7 +16,8 @@
 //! Planes: the transfer of every covered texel, per coefficient and colour channel, then its
 //! error (the L2 norm over coefficients of `sqrt(noise² + bias²)`, largest channel, as the
 //! per-vertex `primvars:prt:transferError`), then the coverage mask (1 inside a chart, 0
-//! elsewhere). Texels outside every chart are filled, `gutter` texels deep, from their covered
+//! elsewhere). Glossy matrices, when baked, are planes of their own ([`AssetTexels::glossy_planes`],
+//! row-major: `glossy.<row>.<column>`, per colour channel `.R|G|B` when RGB). Texels outside every chart are filled, `gutter` texels deep, from their covered
 //! neighbours ([`prt_core::texture::gutter`]), so that a bilinear lookup near a chart's border
 //! never reads an unbaked texel; the mask stays 0 there.
 
@@ -60,6 +61,15 @@ pub fn transfer_channel(i: usize, c: usize, channels: usize) -> String {
         format!("transfer.{i}")
     } else {
         format!("transfer.{i}.{}", ["R", "G", "B"][c])
+    }
+}
+
+/// The channel name of glossy matrix entry `(row, column)`, matrix `c` of `channels` (1: grey).
+pub fn glossy_channel(row: usize, column: usize, c: usize, channels: usize) -> String {
+    if channels == 1 {
+        format!("glossy.{row}.{column}")
+    } else {
+        format!("glossy.{row}.{column}.{}", ["R", "G", "B"][c])
     }
 }
 
@@ -183,5 +193,52 @@ impl AssetTexels {
             names,
             values: planes,
         })
+    }
+
+    /// The glossy matrices of prim entry `k` as planes (channel names [`glossy_channel`]), with
+    /// `gutter` texels of gutter; `None` when the bake has no glossy matrices.
+    pub fn glossy_planes(
+        &self,
+        k: usize,
+        surface: &SurfaceTransfer,
+        gutter: u32,
+    ) -> Result<Option<TexelPlanes>, String> {
+        let Some(glossy) = &surface.glossy else {
+            return Ok(None);
+        };
+        let p = &self.prims[k];
+        let nc = surface.coefficients;
+        let per = surface.glossy_channels * nc * nc;
+        let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
+        let mut values = vec![0f32; n * per];
+        for (t, texel) in p.map.texels.iter().enumerate() {
+            let sp = p.first + t;
+            let o = texel.index as usize * per;
+            values[o..o + per].copy_from_slice(&glossy[sp * per..(sp + 1) * per]);
+        }
+        texture::gutter::dilate(
+            self.width,
+            self.height,
+            &p.map.mask,
+            &mut values,
+            per,
+            gutter,
+        )
+        .map_err(|e| e.to_string())?;
+        let mut names = Vec::with_capacity(per);
+        let mut planes = Vec::with_capacity(per);
+        for c in 0..surface.glossy_channels {
+            for row in 0..nc {
+                for col in 0..nc {
+                    let e = c * nc * nc + row * nc + col;
+                    names.push(glossy_channel(row, col, c, surface.glossy_channels));
+                    planes.push((0..n).map(|t| values[t * per + e]).collect());
+                }
+            }
+        }
+        Ok(Some(TexelPlanes {
+            names,
+            values: planes,
+        }))
     }
 }

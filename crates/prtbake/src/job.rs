@@ -386,8 +386,10 @@ pub fn check_memory(
     // A texture bake: the texels' transfer, noise and bias (f32), then one prim's planes and
     // their gutter copy at a time while writing.
     let texel_floats = prep.texels.as_ref().map_or(0, |t| {
-        t.points.len() as u64 * plan.channels as u64 * nc * 3
-            + 2 * (u64::from(t.width) * u64::from(t.height)) * (plan.channels as u64 * nc + 2)
+        let per = plan.channels as u64 * nc * 3 + glossy;
+        t.points.len() as u64 * per
+            + 2 * (u64::from(t.width) * u64::from(t.height))
+                * (plan.channels as u64 * nc + 2 + glossy)
     });
     let write = write + texel_floats * 4;
     let (peak, what) = match shard {

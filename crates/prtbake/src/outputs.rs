@@ -356,6 +356,9 @@ fn write_textures(
         let planes = tx
             .planes(k, surface, a.gutter)
             .map_err(|m| CliError::Internal(format!("{path}: {m}")))?;
+        let glossy = tx
+            .glossy_planes(k, surface, a.gutter)
+            .map_err(|m| CliError::Internal(format!("{path}: {m}")))?;
         let binding = prt_io::texture::transfer_files::write_prim_textures(
             out_dir,
             &stem,
@@ -364,10 +367,14 @@ fn write_textures(
             tx.width,
             tx.height,
             &planes,
+            glossy.as_ref(),
             surface.channels,
             surface.coefficients,
         )?;
-        for f in std::iter::once(&binding.full).chain(binding.files.iter().map(|f| &f.asset)) {
+        for f in std::iter::once(&binding.full)
+            .chain(&binding.glossy)
+            .chain(binding.files.iter().map(|f| &f.asset))
+        {
             log::wrote(&out_dir.join(f.trim_start_matches("./")), false);
         }
         if let Some(prim) = prims.iter_mut().find(|q| &q.path == path) {

@@ -473,3 +473,43 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
     let t0 = channel(&g, "transfer.0");
     assert!(t0.iter().all(|&x| (f64::from(x) - 0.25 * Y00).abs() < 1e-7));
 }
+
+#[test]
+fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = floor_usda(dir.path(), 1, 0.3);
+    let out = dir.path().join("out.usda");
+    ok(PRTBAKE
+        .cmd()
+        .args([
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "shadowed",
+            "--glossy",
+            "--bands",
+            "2",
+            "--samples",
+            "1024",
+            "--texture-size",
+            "8",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap());
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.contains("asset inputs:glossy = @./out.World_Floor.glossy.exr@"));
+    let g = read_exr_channels(&dir.path().join("out.World_Floor.glossy.exr")).unwrap();
+    assert_eq!(g.channels.len(), 16, "n⁴ entries for 2 bands");
+    // The corner texel (0, 0) at (-0.875, 0.875) barely sees the card: M00 = (2π - Ω)/4π with
+    // Ω < 0.02 sr, so within 1e-2 of the unoccluded 1/2 (4096 uniform samples per texel).
+    let m00 = f64::from(channel(&g, "glossy.0.0")[0]);
+    assert!((m00 - 0.5).abs() < 1e-2, "M00 {m00}");
+    // Under the card's centre, texels (3..5, 3..5) lose its solid angle.
+    let centre = f64::from(channel(&g, "glossy.0.0")[3 * 8 + 3]);
+    assert!(centre < 0.45, "M00 under the card {centre}");
+}

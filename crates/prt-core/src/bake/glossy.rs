@@ -44,6 +44,18 @@ impl GlossyLight<'_> {
     }
 }
 
+/// Where a glossy matrix is estimated: a bake point or a surface point (a texel).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GlossySite {
+    pub origin: glam::Vec3,
+    pub normal: Option<glam::DVec3>,
+    /// Traces rays (else the matrix is the exact unshadowed one).
+    pub traced: bool,
+    /// Seeds the scrambles: the point's index in its sample `stream`.
+    pub index: u32,
+    pub stream: u32,
+}
+
 impl Bake<'_> {
     /// Glossy matrices of bake point `p` and their standard errors, from `samples` samples (0:
     /// the most the settings allow); hits gather on the gather mesh `g`.
@@ -56,18 +68,38 @@ impl Bake<'_> {
         samples: usize,
         light: GlossyLight,
     ) -> PointGlossy {
+        let site = GlossySite {
+            origin: self.origin(p),
+            normal: self.points.normal[p],
+            traced: self.work.traced_glossy[p],
+            index: p as u32,
+            stream: sampling::STREAM_GLOSSY,
+        };
+        self.glossy_at(tracer, ev, g, site, samples, light)
+    }
+
+    /// Glossy matrices at `site` (see [`Bake::glossy_point`]).
+    pub(super) fn glossy_at(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        g: &GatherMesh,
+        site: GlossySite,
+        samples: usize,
+        light: GlossyLight,
+    ) -> PointGlossy {
         let nc = ev.len();
         let n2 = nc * nc;
         let gch = light.channels();
         let mut out = vec![0.0; gch * n2];
-        let Some(n) = self.points.normal[p] else {
+        let Some(n) = site.normal else {
             return PointGlossy {
                 matrices: out,
                 std_error: vec![0.0; gch * n2],
                 ..Default::default()
             };
         };
-        if !self.work.traced_glossy[p] {
+        if !site.traced {
             transfer::unshadowed_glossy(ev, n, &mut out[..n2]);
             for c in 1..gch {
                 out.copy_within(0..n2, c * n2);
@@ -86,7 +118,7 @@ impl Bake<'_> {
             s.samples_bounds().1
         };
         let m = total.div_ceil(reps);
-        let origin = self.origin(p);
+        let origin = site.origin;
         let (t, b) = sampling::tangent_frame(n);
         let cp = &self.points.corner_points;
         let interreflect = matches!(light, GlossyLight::Interreflected { .. });
@@ -99,8 +131,7 @@ impl Bake<'_> {
         let mut occl = vec![false; m];
         let mut tracer_seconds = 0.0;
         for r in 0..reps {
-            let seeds =
-                sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_GLOSSY);
+            let seeds = sampling::scramble_seeds(s.seed, site.index, r as u32, site.stream);
             dirs.clear();
             rays.clear();
             for i in 0..m {

@@ -13,7 +13,8 @@
 //! from it (cf. the final gather of photon mapping, Jensen 1996).
 //!
 //! Shadowed transfer is the same estimator without the gathered term; unshadowed transfer is
-//! the closed form ([`super::transfer::unshadowed`]), traced nowhere.
+//! the closed form ([`super::transfer::unshadowed`]), traced nowhere. Glossy matrices, when the
+//! bake has them, are the bake points' estimator (`glossy.rs`) from the surface point.
 //!
 //! # Error
 //! - *Noise*: the `R` replicates of each point (their own scrambles, seeded by point index on
@@ -30,6 +31,7 @@
 use super::direct::DirectSampler;
 use super::error_estimate::GatherBias;
 use super::gather_mesh::GatherMesh;
+use super::glossy::{GlossyLight, GlossySite};
 use super::plan::{ErrorParts, ErrorStats};
 use super::replicates::replicate_mean;
 use super::settings::{SampleCount, TransferKind};
@@ -39,8 +41,9 @@ use crate::tracer::Tracer;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Sample stream of surface points (seeded by surface point index; the bake's are 0-4).
+/// Sample streams of surface points (seeded by surface point index; the bake's are 0-4).
 const STREAM_SURFACE: u32 = 5;
+const STREAM_SURFACE_GLOSSY: u32 = 6;
 
 /// A point on the mesh where transfer is wanted: triangle `triangle` of the bake mesh at
 /// barycentrics `bary` (of its corners 0, 1, 2; non-negative, summing to 1).
@@ -66,6 +69,12 @@ pub struct SurfaceTransfer {
     pub noise: Vec<f32>,
     /// Signed discretisation bias, same layout.
     pub bias: Vec<f32>,
+    /// Glossy matrices when the bake has them, `[point][channel][row][column]` (f32), as the bake
+    /// points' ([`super::BakeOutput::glossy`]): traced from the point with its own samples,
+    /// gathering the solved transfer at hits when interreflected.
+    pub glossy: Option<Vec<f32>>,
+    /// Matrices per point (1, or the transfer's channels when interreflected).
+    pub glossy_channels: usize,
     /// Points whose triangle has no area (their transfer is zero).
     pub degenerate: usize,
     pub summary: SurfaceSummary,
@@ -139,6 +148,8 @@ struct PointEstimate {
     transfer: Vec<f64>,
     noise: Vec<f64>,
     bias: Vec<f64>,
+    /// `[channel][row][column]`, empty without glossy.
+    glossy: Vec<f64>,
     rays: u64,
     degenerate: bool,
 }
@@ -162,11 +173,16 @@ impl Bake<'_> {
         let nc = ev.len();
         let channels = self.plan.channels;
         let len = channels * nc;
+        let light = if interreflects {
+            GlossyLight::Interreflected { transfer, channels }
+        } else {
+            GlossyLight::Shadowed
+        };
         let est: Vec<PointEstimate> = points
             .par_iter()
             .enumerate()
             .map(|(i, sp)| {
-                self.surface_point_transfer(
+                let mut e = self.surface_point_transfer(
                     tracer,
                     ev,
                     g,
@@ -175,7 +191,13 @@ impl Bake<'_> {
                     interreflects,
                     i,
                     sp,
-                )
+                );
+                if self.settings.glossy {
+                    let (m, rays) = self.surface_point_glossy(tracer, ev, g, i, sp, light);
+                    e.glossy = m;
+                    e.rays += rays;
+                }
+                e
             })
             .collect();
         let mut out = SurfaceTransfer {
@@ -184,9 +206,17 @@ impl Bake<'_> {
             transfer: Vec::with_capacity(points.len() * len),
             noise: Vec::with_capacity(points.len() * len),
             bias: Vec::with_capacity(points.len() * len),
+            glossy: self
+                .settings
+                .glossy
+                .then(|| Vec::with_capacity(points.len() * light.channels() * nc * nc)),
+            glossy_channels: light.channels(),
             ..Default::default()
         };
         for e in est {
+            if let Some(gl) = out.glossy.as_mut() {
+                gl.extend(e.glossy.iter().map(|&x| x as f32));
+            }
             out.transfer.extend(e.transfer.iter().map(|&x| x as f32));
             out.noise.extend(e.noise.iter().map(|&x| x as f32));
             out.bias.extend(e.bias.iter().map(|&x| x as f32));
@@ -218,6 +248,7 @@ impl Bake<'_> {
             transfer: vec![0.0; len],
             noise: vec![0.0; len],
             bias: vec![0.0; len],
+            glossy: Vec::new(),
             rays: 0,
             degenerate,
         };
@@ -337,8 +368,42 @@ impl Bake<'_> {
             transfer: t,
             noise,
             bias,
+            glossy: Vec::new(),
             rays: (m * reps) as u64,
             degenerate: false,
         }
+    }
+
+    /// The glossy matrices at surface point `sp` (number `index`) and the rays they took: the
+    /// bake points' estimator (`glossy.rs`) from the point's own origin and shading normal,
+    /// with the bake's most samples. Zero at a point on a triangle without area.
+    fn surface_point_glossy(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        g: &GatherMesh,
+        index: usize,
+        sp: &SurfacePoint,
+        light: GlossyLight,
+    ) -> (Vec<f64>, u64) {
+        let len = light.channels() * ev.len() * ev.len();
+        let Some(site) = self.surface_point(sp.triangle as usize, sp.bary) else {
+            return (vec![0.0; len], 0);
+        };
+        let r = self.glossy_at(
+            tracer,
+            ev,
+            g,
+            GlossySite {
+                origin: site.origin,
+                normal: Some(site.normal),
+                traced: self.settings.kind != TransferKind::Unshadowed,
+                index: index as u32,
+                stream: STREAM_SURFACE_GLOSSY,
+            },
+            0,
+            light,
+        );
+        (r.matrices, r.rays)
     }
 }

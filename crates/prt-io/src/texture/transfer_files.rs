@@ -7,6 +7,9 @@
 //! `transfer<i>_<R|G|B>` (RGB transfer): the `PrtBakeTransfer` contract of
 //! [`crate::usd::primvars`].
 //!
+//! Glossy matrices, when baked, go to `<stem>.<prim>.glossy.exr` (every entry a channel,
+//! [`crate::asset_texels::glossy_channel`]), named by the Transfer shader's `inputs:glossy`.
+//!
 //! Files are named `<stem>.<prim>.transfer.exr` and `<stem>.<prim>.<k>.exr` (`k` the file's
 //! index; `<prim>` the prim path with `/` as `_`) beside the layer, and referenced from it by
 //! relative asset paths (`./name`), with the transfer shader's Sdr definition
@@ -51,6 +54,7 @@ pub fn write_prim_textures(
     width: u32,
     height: u32,
     planes: &TexelPlanes,
+    glossy: Option<&TexelPlanes>,
     channels: usize,
     nc: usize,
 ) -> Result<TextureBinding, IoError> {
@@ -64,6 +68,20 @@ pub fn write_prim_textures(
         .map(|(n, v)| (n.as_str(), v.as_slice()))
         .collect();
     super::write_exr(&dir.join(&full_name), w, h, &all)?;
+    let glossy_name = match glossy {
+        None => None,
+        Some(g) => {
+            let name = format!("{base}.glossy.exr");
+            let all: Vec<(&str, &[f32])> = g
+                .names
+                .iter()
+                .zip(&g.values)
+                .map(|(n, v)| (n.as_str(), v.as_slice()))
+                .collect();
+            super::write_exr(&dir.join(&name), w, h, &all)?;
+            Some(format!("./{name}"))
+        }
+    };
     let g = per_file(nc);
     let mut files = Vec::new();
     for c in 0..channels {
@@ -86,6 +104,7 @@ pub fn write_prim_textures(
         width,
         height,
         full: format!("./{full_name}"),
+        glossy: glossy_name,
         files,
     })
 }
@@ -130,8 +149,19 @@ mod tests {
         names.push("mask".into());
         values.push(vec![1.0; n]);
         let planes = TexelPlanes { names, values };
-        let b = write_prim_textures(dir.path(), "out", "/World/Mesh", "st", w, h, &planes, 1, nc)
-            .unwrap();
+        let b = write_prim_textures(
+            dir.path(),
+            "out",
+            "/World/Mesh",
+            "st",
+            w,
+            h,
+            &planes,
+            None,
+            1,
+            nc,
+        )
+        .unwrap();
         assert_eq!(b.full, "./out.World_Mesh.transfer.exr");
         assert_eq!(b.files.len(), 3);
         assert_eq!(b.files[1].inputs, ["transfer3", "transfer4", "transfer5"]);

@@ -59,7 +59,8 @@
 //!   `g`, `b`, `a`: as many as the file feeds, `float2 inputs:st.connect` to the UV reader's
 //!   result); `def Shader "Transfer"` with `uniform token info:id = "PrtBakeTransfer"` (the
 //!   engines' contract), `int inputs:bands`, `asset inputs:full` (the multi-channel EXR with every
-//!   coefficient, the error and the coverage mask), `token inputs:kind` (`unshadowed`,
+//!   coefficient, the error and the coverage mask), `asset inputs:glossy` (the glossy matrices'
+//!   EXR, only when baked), `token inputs:kind` (`unshadowed`,
 //!   `shadowed`, `interreflected`), `int2 inputs:resolution` (width, height in texels),
 //!   `token outputs:surface`, and one `float inputs:<name>.connect` per transfer input fed by a
 //!   file channel (the names and their meaning are the texture writer's; the files feed them in

@@ -169,8 +169,11 @@ fn check_binding(p: &PrimTransfer, b: &TextureBinding) -> Result<(), String> {
     if b.files.is_empty() {
         return e("no texture files".into());
     }
-    let mut seen: Vec<&str> = vec!["bands", "kind", "full", "resolution"];
-    for a in std::iter::once(&b.full).chain(b.files.iter().map(|f| &f.asset)) {
+    let mut seen: Vec<&str> = vec!["bands", "kind", "full", "glossy", "resolution"];
+    for a in std::iter::once(&b.full)
+        .chain(&b.glossy)
+        .chain(b.files.iter().map(|f| &f.asset))
+    {
         if a.is_empty() || a.contains(['@', '\0', '\n', '\r']) {
             return e(format!("asset path {a:?} cannot be written"));
         }
@@ -279,6 +282,11 @@ fn material(
             )),
         ),
         prop("inputs:full", "asset", Some(Val::Asset(b.full.clone()))),
+    ];
+    if let Some(gl) = &b.glossy {
+        transfer.push(prop("inputs:glossy", "asset", Some(Val::Asset(gl.clone()))));
+    }
+    transfer.extend([
         prop("inputs:kind", "token", Some(Val::Token(meta.kind.clone()))),
         prop(
             "inputs:resolution",
@@ -287,7 +295,7 @@ fn material(
             Some(Val::Int2([b.width as i32, b.height as i32])),
         ),
         prop("outputs:surface", "token", None),
-    ];
+    ]);
     for (k, f) in b.files.iter().enumerate() {
         let tex = format!("Tex{k}");
         let mut props = vec![

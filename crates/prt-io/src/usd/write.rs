@@ -42,6 +42,8 @@ pub struct TextureBinding {
     pub height: u32,
     /// Relative asset path of the multi-channel EXR (every coefficient, the error, the mask).
     pub full: String,
+    /// Relative asset path of the glossy matrices' EXR, when baked (`inputs:glossy`).
+    pub glossy: Option<String>,
     /// The plain RGBA EXRs `UsdUVTexture` reads, in order (`Tex0`, `Tex1`, ...).
     pub files: Vec<TextureFile>,
 }
@@ -653,6 +655,7 @@ mod tests {
             width: 16,
             height: 8,
             full: "./Mesh.exr".into(),
+            glossy: None,
             files: vec![
                 TextureFile {
                     asset: "./Mesh_0.exr".into(),

@@ -126,6 +126,7 @@ mod tests {
             width: 64,
             height: 32 + k as u32,
             full: format!("./tex/A{k}.exr"),
+            glossy: None,
             files: vec![
                 TextureFile {
                     asset: format!("./tex/A{k}_0.exr"),
