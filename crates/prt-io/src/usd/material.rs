@@ -326,7 +326,7 @@ fn clamp01(v: [f64; 3]) -> ([f64; 3], usize) {
 // ---- Reading ----
 
 /// What the end of a connection chain is.
-enum Source {
+pub(super) enum Source {
     /// An attribute without connections (its path) and its value, if any.
     Value(sdf::Path, Option<sdf::Value>),
     /// Output `name` of the shader prim at the path.
@@ -461,23 +461,7 @@ fn read_texture(
         }
         Err(why) => return Ok(Err(why)),
     };
-    let file = match file.resolved_path() {
-        Some(r) => PathBuf::from(r),
-        None => {
-            let layer = stage
-                .attribute(file_attr)
-                .property_stack()
-                .map_err(input)?
-                .first()
-                .map(|(id, _)| PathBuf::from(id));
-            let dir = layer
-                .as_deref()
-                .and_then(Path::parent)
-                .unwrap_or(root_dir)
-                .to_path_buf();
-            dir.join(file.asset_path())
-        }
-    };
+    let file = resolve_asset(stage, file_attr, &file, root_dir)?;
     // inputs:st -> UsdPrimvarReader_float2 -> inputs:varname
     let reader = match follow(stage, tex, "inputs:st")? {
         Ok(Source::Output(r, _)) => r,
@@ -592,24 +576,65 @@ fn read_texture(
     }))
 }
 
+/// The file an asset value of the attribute at `attr` names (module docs: "Texture files"):
+/// openusd's resolution when it found the file, else the authored path anchored to the folder
+/// of the layer with the strongest opinion (`root_dir` when unknown).
+pub(super) fn resolve_asset(
+    stage: &usd::Stage,
+    attr: sdf::Path,
+    asset: &sdf::AssetPath,
+    root_dir: &Path,
+) -> Result<PathBuf, Fault> {
+    Ok(match asset.resolved_path() {
+        Some(r) => PathBuf::from(r),
+        None => {
+            let layer = stage
+                .attribute(attr)
+                .property_stack()
+                .map_err(input)?
+                .first()
+                .map(|(id, _)| PathBuf::from(id));
+            let dir = layer
+                .as_deref()
+                .and_then(Path::parent)
+                .unwrap_or(root_dir)
+                .to_path_buf();
+            dir.join(asset.asset_path())
+        }
+    })
+}
+
 /// The material bound to `prim` (module docs: "Binding"), if any.
 fn bound_material(stage: &usd::Stage, prim: &usd::Prim) -> Result<Option<sdf::Path>, Fault> {
     for rel in ["material:binding", "material:binding:preview"] {
-        for p in prim.path().ancestors_below_root() {
-            let targets = stage
-                .prim(p.clone())
-                .relationship(rel)
-                .targets()
-                .map_err(|e| input(format!("{}.{rel}: {e:#}", p.as_str())))?;
-            if let Some(t) = targets.into_iter().next() {
-                return Ok(Some(t.prim_path()));
-            }
+        if let Some(t) = bound_by(stage, prim, rel)? {
+            return Ok(Some(t));
         }
     }
     Ok(None)
 }
 
-fn type_name(prim: &usd::Prim) -> Result<Option<String>, Fault> {
+/// The first target of relationship `rel` on `prim` or its nearest ancestor authoring one
+/// (binding inheritance), as a prim path.
+pub(super) fn bound_by(
+    stage: &usd::Stage,
+    prim: &usd::Prim,
+    rel: &str,
+) -> Result<Option<sdf::Path>, Fault> {
+    for p in prim.path().ancestors_below_root() {
+        let targets = stage
+            .prim(p.clone())
+            .relationship(rel)
+            .targets()
+            .map_err(|e| input(format!("{}.{rel}: {e:#}", p.as_str())))?;
+        if let Some(t) = targets.into_iter().next() {
+            return Ok(Some(t.prim_path()));
+        }
+    }
+    Ok(None)
+}
+
+pub(super) fn type_name(prim: &usd::Prim) -> Result<Option<String>, Fault> {
     if !prim
         .is_valid()
         .map_err(|e| input(format!("{}: {e:#}", prim.path().as_str())))?
@@ -623,7 +648,7 @@ fn type_name(prim: &usd::Prim) -> Result<Option<String>, Fault> {
 }
 
 /// `info:id` of the shader at `path`.
-fn shader_id(stage: &usd::Stage, path: &sdf::Path) -> Result<Option<String>, Fault> {
+pub(super) fn shader_id(stage: &usd::Stage, path: &sdf::Path) -> Result<Option<String>, Fault> {
     let prim = stage.prim(path.clone());
     Ok(value(&prim, "info:id")?.and_then(|v| {
         v.clone()
@@ -636,7 +661,7 @@ fn shader_id(stage: &usd::Stage, path: &sdf::Path) -> Result<Option<String>, Fau
 /// Follows the connections of attribute `name` of the prim at `prim` through NodeGraph and
 /// Material interface attributes to a value or a shader output (module docs). `Ok(Err(why))`
 /// for a chain this reader does not model.
-fn follow(
+pub(super) fn follow(
     stage: &usd::Stage,
     prim: &sdf::Path,
     name: &str,

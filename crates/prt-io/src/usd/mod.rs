@@ -13,7 +13,8 @@
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
 //! - [`write`]: the transfer primvars (and, for per-texel bakes, the transfer material of
 //!   `shading`) as a `.usda` layer, [`usdc`]: the same layer as a binary
-//!   `.usdc` crate file; [`prt_read`]: such a layer read back.
+//!   `.usdc` crate file; [`prt_read`]: such a layer read back, with [`prt_texture`], the
+//!   per-texel transfer material bound to each baked prim.
 //!
 //! USD reading specifics:
 //! - Every `Mesh` prim at or under the default prim (or the whole stage if none is set), or at or
@@ -68,6 +69,7 @@ pub mod guard;
 pub mod material;
 pub mod primvars;
 pub mod prt_read;
+pub mod prt_texture;
 mod read;
 mod shading;
 mod usda_text;

@@ -17,8 +17,10 @@
 //! 1; interpolation is `vertex` (array length = points x elementSize) or `faceVarying`
 //! (face-vertices x elementSize); every value is finite; every baked prim has the same band count.
 
+use super::attr::Fault;
 use super::primvars::{Interpolation, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
-use super::{read_scene, Scene};
+use super::prt_texture::{read_binding, BakedTexture};
+use super::{read_scene, read_scene_with, ReadOptions, Scene};
 use crate::IoError;
 use openusd::{sdf, usd};
 use std::path::{Path, PathBuf};
@@ -58,6 +60,12 @@ pub struct BakedStage {
     pub composed: bool,
     /// The sublayer the geometry was read from when not composed.
     pub sublayer: Option<PathBuf>,
+    /// Aligned with `scene.meshes`: the per-texel transfer bound to the prim
+    /// ([`super::prt_texture`]), for baked prims whose binding follows the contract.
+    pub textures: Vec<Option<BakedTexture>>,
+    /// Bindings that do not follow the contract (each names the prim and the problem; that
+    /// prim then has no texture).
+    pub texture_notes: Vec<String>,
 }
 
 impl BakedStage {
@@ -155,13 +163,35 @@ fn read_primvars_for(
     sublayer: Option<PathBuf>,
 ) -> Result<BakedStage, IoError> {
     let mut primvars = Vec::with_capacity(scene.meshes.len());
+    let mut bindings = Vec::with_capacity(scene.meshes.len());
+    let mut texture_notes = Vec::new();
+    let root_dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     for m in &scene.meshes {
         let sp =
             sdf::Path::new(&m.path).map_err(|e| IoError::data(path, format!("{}: {e}", m.path)))?;
         let prim = stage.prim(sp);
         let pv = read_prim(&prim, m.positions.len(), m.face_vertex_indices.len())
             .map_err(|e| IoError::data(path, format!("{}: {e}", m.path)))?;
+        let binding = if pv.is_some() {
+            let fault = |f: Fault| match f {
+                Fault::Input(e) => IoError::input(path, format!("{}: {e}", m.path)),
+                Fault::Data(e) => IoError::data(path, format!("{}: {e}", m.path)),
+            };
+            match read_binding(stage, &prim, root_dir).map_err(fault)? {
+                Ok(b) => b,
+                Err(note) => {
+                    texture_notes.push(format!("{}: {note}: texture not used", m.path));
+                    None
+                }
+            }
+        } else {
+            None
+        };
         primvars.push(pv);
+        bindings.push(binding);
     }
     if primvars.iter().all(Option::is_none) {
         return Err(IoError::data(
@@ -181,12 +211,75 @@ fn read_primvars_for(
             ));
         }
     }
+    let geometry = sublayer.clone().unwrap_or_else(|| path.to_path_buf());
+    let textures = texture_uvs(&geometry, &scene, bindings, &mut texture_notes);
     Ok(BakedStage {
         scene,
         primvars,
         composed,
         sublayer,
+        textures,
+        texture_notes,
     })
+}
+
+/// The bindings with the UVs of their prims' meshes: the scene's own UV set when it is the
+/// binding's, else the geometry re-read with that set (once per set). A mesh without the set is
+/// a note and no texture.
+fn texture_uvs(
+    geometry: &Path,
+    scene: &Scene,
+    bindings: Vec<Option<super::prt_texture::Binding>>,
+    notes: &mut Vec<String>,
+) -> Vec<Option<BakedTexture>> {
+    let mut rereads: Vec<(String, Result<Scene, String>)> = Vec::new();
+    bindings
+        .into_iter()
+        .zip(&scene.meshes)
+        .map(|(b, m)| {
+            let b = b?;
+            let uvs = if m.uv_name == b.uv_primvar {
+                m.triangle_uvs()
+            } else {
+                let k = match rereads.iter().position(|(n, _)| *n == b.uv_primvar) {
+                    Some(k) => k,
+                    None => {
+                        let opts = ReadOptions {
+                            prim: None,
+                            uv_primvar: b.uv_primvar.clone(),
+                        };
+                        let s = read_scene_with(geometry, &opts).map_err(|e| e.to_string());
+                        rereads.push((b.uv_primvar.clone(), s));
+                        rereads.len() - 1
+                    }
+                };
+                match &rereads[k].1 {
+                    Ok(s) => s
+                        .meshes
+                        .iter()
+                        .find(|o| o.path == m.path && o.triangles == m.triangles)
+                        .and_then(|o| o.triangle_uvs()),
+                    Err(e) => {
+                        notes.push(format!(
+                            "{}: reading the UV set primvars:{}: {e}: texture not used",
+                            m.path, b.uv_primvar
+                        ));
+                        return None;
+                    }
+                }
+            };
+            match uvs {
+                Some(uvs) => Some(b.with_uvs(uvs)),
+                None => {
+                    notes.push(format!(
+                        "{}: the mesh has no UV set primvars:{} (the transfer material {} reads it): texture not used",
+                        m.path, b.uv_primvar, b.material
+                    ));
+                    None
+                }
+            }
+        })
+        .collect()
 }
 
 /// Values of a float or float3 array attribute and its channel count.
@@ -497,6 +590,88 @@ def Xform "World"
                 want.scene.meshes[0].positions
             );
         }
+    }
+
+    /// The transfer binding reads back as written: the full EXR resolved beside the layer, the
+    /// resolution, the UV set and the mesh's UVs in it (the scene's own set, or another one
+    /// re-read); a binding off the contract is a note and no texture, the primvars unchanged.
+    #[test]
+    fn texture_bindings_read_back_with_the_uvs_of_their_set() {
+        let d = tempfile::tempdir().unwrap();
+        let asset = ASSET.replace(
+            "point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]",
+            "point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n        \
+             texCoord2f[] primvars:st = [(0.1, 0.2), (0.9, 0.2), (0.1, 0.8)] (\n            \
+             interpolation = \"faceVarying\"\n        )\n        \
+             texCoord2f[] primvars:uv1 = [(0, 0), (1, 0), (0, 1)] (\n            \
+             interpolation = \"vertex\"\n        )",
+        );
+        std::fs::write(d.path().join("asset.usda"), asset).unwrap();
+        std::fs::create_dir(d.path().join("out")).unwrap();
+        let meta = TransferMeta {
+            bands: 2,
+            kind: "shadowed".into(),
+        };
+        let textured = |uv: &str| PrimTransfer {
+            texture: Some(usd_write::TextureBinding {
+                uv_primvar: uv.into(),
+                width: 8,
+                height: 4,
+                full: "./Tri.exr".into(),
+                files: vec![usd_write::TextureFile {
+                    asset: "./Tri_0.exr".into(),
+                    inputs: vec!["c0".into()],
+                }],
+            }),
+            ..prim(None, Interpolation::Vertex)
+        };
+        let l = layer(Some("../asset.usda"));
+        for (name, uv, want) in [
+            ("a.usda", "st", [[0.1, 0.2], [0.9, 0.2], [0.1, 0.8]]),
+            ("b.usdc", "st", [[0.1, 0.2], [0.9, 0.2], [0.1, 0.8]]),
+            ("c.usda", "uv1", [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+        ] {
+            let out = d.path().join("out").join(name);
+            let p = [textured(uv)];
+            if name.ends_with(".usdc") {
+                crate::usd::usdc::write_usdc(&out, &l, &p, &meta)
+            } else {
+                usd_write::write_usda(&out, &l, &p, &meta)
+            }
+            .unwrap();
+            let got = read_baked_usd(&out).unwrap();
+            assert!(got.texture_notes.is_empty(), "{:?}", got.texture_notes);
+            let t = got.textures[0].as_ref().expect(name);
+            assert_eq!((t.width, t.height, t.uv_primvar.as_str()), (8, 4, uv));
+            assert_eq!(t.full, d.path().join("out").join("Tri.exr"), "{name}");
+            assert_eq!(t.material, "/World/PrtBakeMaterials/PrtTransfer_Tri");
+            assert_eq!(t.triangle_uvs, [want.map(|c| c.map(|x: f64| x as f32))]);
+            // The uncomposed route (geometry from the sublayer) finds the same texture.
+            let u = read_baked_usd_uncomposed(&out).unwrap();
+            assert_eq!(u.textures, got.textures, "{name}");
+        }
+        // A UV set the mesh lacks, and a binding without its resolution: notes, no texture.
+        let out = d.path().join("out/d.usda");
+        usd_write::write_usda(&out, &l, &[textured("uv7")], &meta).unwrap();
+        let got = read_baked_usd(&out).unwrap();
+        assert_eq!(got.textures, [None]);
+        assert!(
+            got.texture_notes[0].contains("/World/Tri: the mesh has no UV set primvars:uv7"),
+            "{:?}",
+            got.texture_notes
+        );
+        let text = std::fs::read_to_string(d.path().join("out/a.usda")).unwrap();
+        let cut = text.replace("int2 inputs:resolution", "int2 inputs:resolutionX");
+        assert_ne!(cut, text);
+        std::fs::write(&out, cut).unwrap();
+        let got = read_baked_usd(&out).unwrap();
+        assert_eq!(got.textures, [None]);
+        assert!(
+            got.texture_notes[0].contains("no int2 inputs:resolution"),
+            "{:?}",
+            got.texture_notes
+        );
+        assert!(got.primvars[0].is_some());
     }
 
     #[test]
