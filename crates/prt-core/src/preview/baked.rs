@@ -1,4 +1,5 @@
-//! The baked input of a preview: geometry, shading normals and transfer, per element.
+//! The baked input of a preview: geometry, shading normals and transfer, per element and, for
+//! texture bakes, per texel (layout in the module docs of [`crate::preview`]).
 
 /// One bake's geometry and transfer, in the layout the preview shades (module docs).
 #[derive(Debug, Clone)]
@@ -19,9 +20,46 @@ pub struct Baked {
     pub matrix: Option<(usize, Vec<f32>)>,
     /// Per element: the bake's standard error estimate of the transfer (L2 over coefficients).
     pub error: Option<Vec<f32>>,
+    /// Per-texel transfer sources (module docs: "Per-texel transfer"); empty when every
+    /// triangle shades from its elements.
+    pub textures: Vec<TexelTransfer>,
+    /// Empty, or one entry per triangle: the texture (index into `textures`) it shades from and
+    /// its corners' UVs; `None` for a triangle that shades from its elements.
+    pub triangle_texture: Vec<Option<(u32, [[f32; 2]; 3])>>,
+}
+
+/// One texture of per-texel transfer, with the texel conventions of [`crate::texture`] (texel
+/// `(i, j)` at index `j * width + i`, row 0 at `v = 1`, gutters already filled).
+#[derive(Debug, Clone)]
+pub struct TexelTransfer {
+    pub width: u32,
+    pub height: u32,
+    /// `[texel][channel][coefficient]`, with the [`Baked::channels`] of the bake it belongs to.
+    pub transfer: Vec<f32>,
+    /// Per texel: the bake's error estimate (the `error` channel).
+    pub error: Option<Vec<f32>>,
+}
+
+impl TexelTransfer {
+    /// Texels in the texture.
+    pub fn texels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
 }
 
 impl Baked {
+    /// The texture and the UV at barycentric `weights` of triangle `tri`, for a triangle that
+    /// shades from a texture.
+    pub fn texture_uv(&self, tri: u32, weights: [f64; 3]) -> Option<(usize, [f64; 2])> {
+        let (k, c) = (*self.triangle_texture.get(tri as usize)?)?;
+        let mut uv = [0.0; 2];
+        for (w, c) in weights.iter().zip(c) {
+            uv[0] += w * f64::from(c[0]);
+            uv[1] += w * f64::from(c[1]);
+        }
+        Some((k as usize, uv))
+    }
+
     /// Axis-aligned bounds of the points the triangles use.
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
         let mut lo = [f64::INFINITY; 3];

@@ -8,9 +8,12 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Per-element shading inputs for one lighting: exit radiance `T·L'` (RGB) and, for glossy,
-/// `M L'` (`n²` RGB coefficients).
+/// `M L'` (`n²` RGB coefficients); per texel of every texture, `T·L'` too.
 pub struct Lit {
     pub exit: Vec<[f64; 3]>,
+    /// Per texture of [`Baked::textures`]: `T·L'` of every texel, RGB, texel-major (3 values per
+    /// texel), for bilinear lookups.
+    pub texel_exit: Vec<Vec<f64>>,
     pub glossy: Option<Vec<[f64; 3]>>,
     /// Band factors `G_l` of the glossy lobe.
     pub lobe: Vec<f64>,
@@ -27,18 +30,65 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
             got: light.len(),
         });
     }
+    // T·L' of one transfer vector set ([channel][coefficient]), RGB.
+    let dot = |t: &[f32]| -> [f64; 3] {
+        let mut o = [0.0; 3];
+        for (k, ok) in o.iter_mut().enumerate() {
+            let c = k.min(b.channels - 1);
+            let t = &t[c * nc..][..nc];
+            *ok = t.iter().zip(light).map(|(t, l)| *t as f64 * l[k]).sum();
+        }
+        o
+    };
+    let per = b.channels * nc;
     let exit = (0..b.elements)
         .into_par_iter()
-        .map(|e| {
-            let mut o = [0.0; 3];
-            for (k, ok) in o.iter_mut().enumerate() {
-                let c = k.min(b.channels - 1);
-                let t = &b.transfer[(e * b.channels + c) * nc..][..nc];
-                *ok = t.iter().zip(light).map(|(t, l)| *t as f64 * l[k]).sum();
-            }
-            o
-        })
+        .map(|e| dot(&b.transfer[e * per..][..per]))
         .collect();
+    let mut texel_exit = Vec::with_capacity(b.textures.len());
+    for t in &b.textures {
+        let n = t.texels();
+        if t.transfer.len() != n * per {
+            return Err(ShError::BadLength {
+                what: "per-texel transfer",
+                expected: n * per,
+                got: t.transfer.len(),
+            });
+        }
+        if t.error.as_ref().is_some_and(|e| e.len() != n) {
+            return Err(ShError::BadLength {
+                what: "per-texel error",
+                expected: n,
+                got: t.error.as_ref().map_or(0, Vec::len),
+            });
+        }
+        texel_exit.push(
+            (0..n)
+                .into_par_iter()
+                .flat_map_iter(|k| dot(&t.transfer[k * per..][..per]))
+                .collect(),
+        );
+    }
+    if !b.triangle_texture.is_empty() && b.triangle_texture.len() != b.triangles.len() {
+        return Err(ShError::BadLength {
+            what: "per-triangle texture map",
+            expected: b.triangles.len(),
+            got: b.triangle_texture.len(),
+        });
+    }
+    if let Some(k) = b
+        .triangle_texture
+        .iter()
+        .flatten()
+        .map(|(k, _)| *k as usize)
+        .find(|&k| k >= b.textures.len())
+    {
+        return Err(ShError::BadLength {
+            what: "textures (a triangle names a texture past the end)",
+            expected: k + 1,
+            got: b.textures.len(),
+        });
+    }
     let glossy = b.matrix.as_ref().map(|(gc, m)| {
         let n2 = nc * nc;
         (0..b.elements)
@@ -59,6 +109,7 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
     let lobe = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(b.bands, glossy_exponent)?);
     Ok(Lit {
         exit,
+        texel_exit,
         glossy,
         lobe,
         bands: b.bands,

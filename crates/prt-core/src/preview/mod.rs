@@ -23,6 +23,15 @@
 //!   integral over the visible hemisphere. The picture is `L_o + k_s L_g` (`--specular k_s`),
 //!   or either term alone (`--shading diffuse|glossy`).
 //! - **error**: `Σ_k w_k σ(e_k)`, the bake's per-element standard error (`transferError`).
+//! - **per-texel transfer** (texture bakes, [`Baked::textures`]): a triangle that names a
+//!   texture takes the UV `uv = Σ_k w_k uv_k` of its corners, and its diffuse exit radiance is
+//!   the bilinear lookup at `uv` ([`crate::texture::bilinear`]: texel `(i, j)`'s centre at
+//!   `((i + ½)/W, 1 - (j + ½)/H)`, row 0 at the top, clamp to the edge texels) of the per-texel
+//!   `T·L'`: by linearity the same as `T(uv)·L'` with `T` looked up bilinearly, one dot product
+//!   per texel and lighting. The bake's gutters (texels outside the charts filled from their
+//!   neighbours) are what keep a lookup at a chart's border from blending in unbaked, black
+//!   texels: a UV seam then shows no line. `error` looks the per-texel error up the same way.
+//!   The glossy term stays per element (the textures hold diffuse transfer only).
 //!
 //! # Camera
 //!
@@ -41,7 +50,10 @@
 //! *Elements* are what the transfer is stored per (USD vertex or faceVarying elements, bake
 //! points); every triangle corner names its element. Transfer is
 //! `[element][channel][coefficient]`, matrices `[element][channel][row][column]` (row = exit
-//! coefficient, column = incident).
+//! coefficient, column = incident). Textures ([`TexelTransfer`]) hold
+//! `[texel][channel][coefficient]` with the bake's channel count, texel `(i, j)` at
+//! `j * W + i`, and a per-texel error; [`Baked::triangle_texture`] is empty or names, per
+//! triangle, the texture and the corners' UVs (`None`: the triangle shades from its elements).
 
 mod baked;
 mod camera;
@@ -49,7 +61,7 @@ mod light;
 mod panel;
 mod shade;
 
-pub use baked::Baked;
+pub use baked::{Baked, TexelTransfer};
 pub use camera::{Camera, Up};
 pub use light::{glossy_at, light, Lit};
 pub use panel::{bilinear_latlong, render, Background, Panel};
@@ -100,6 +112,8 @@ mod tests {
             transfer: tv,
             matrix: Some((1, mv)),
             error: None,
+            textures: Vec::new(),
+            triangle_texture: Vec::new(),
         }
     }
 
@@ -176,6 +190,93 @@ mod tests {
         // inside the hemisphere) as bands grow; at 5 bands and s = 8 it is 0.945 L (truncation of
         // the hemisphere and the lobe): a sanity bound on the closed form itself.
         assert!((f(1.0) / l - 1.0).abs() < 0.06, "{}", f(1.0) / l);
+    }
+
+    #[test]
+    fn per_texel_transfer_is_the_bilinear_lookup_at_the_interpolated_uv() {
+        // The unit square z = 0 with UV = (x, y); triangle 0 (below the diagonal) reads an 8x4
+        // grey texture whose texel centres hold T_0 = f(u, v), linear, and an error g(u, v);
+        // triangle 1 shades from its elements (T_0 = 0.7). Bilinear lookups reproduce linear
+        // functions exactly between the texel centres, so under constant light L (L_0 = L√4π)
+        // a pixel is f(u, v) L_0 at the point (u, v) = (x, y) where the pixel's ray meets the
+        // plane, computed here from the camera alone (an oracle for the barycentric UV
+        // interpolation and the texel convention: f depends on v, so a flipped row order
+        // fails). Tolerance 1e-5: the hit's barycentrics are f32 (~1e-7 in UV), the texels f32.
+        let (w, h) = (8u32, 4u32);
+        let f = |u: f64, v: f64| 0.2 + 0.5 * u - 0.3 * v;
+        let g = |u: f64, v: f64| 0.01 + 0.02 * u + 0.03 * v;
+        let (mut tt, mut te) = (Vec::new(), Vec::new());
+        for j in 0..h {
+            for i in 0..w {
+                let [u, v] = crate::texture::texel_centre_uv(w, h, i, j);
+                tt.push(f(u, v) as f32);
+                te.push(g(u, v) as f32);
+            }
+        }
+        let positions = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+        let triangles = vec![[0, 1, 2], [0, 2, 3]];
+        let b = Baked {
+            bands: 1,
+            corner_normals: vec![[[0.0, 0.0, 1.0]; 3]; 2],
+            corner_elem: triangles.clone(),
+            elements: 4,
+            channels: 1,
+            transfer: vec![0.7; 4],
+            matrix: None,
+            error: Some(vec![0.5; 4]),
+            textures: vec![TexelTransfer {
+                width: w,
+                height: h,
+                transfer: tt,
+                error: Some(te),
+            }],
+            triangle_texture: vec![Some((0, [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])), None],
+            positions,
+            triangles,
+        };
+        let tracer = ObvhsTracer::build(crate::tracer::Triangles {
+            positions: &b.positions,
+            indices: &b.triangles,
+        })
+        .unwrap();
+        let cam = Camera::framed(b.bounds(), Up::Z, 20.0, 60.0, 1.0, 30.0, 48, 40);
+        let l0 = (4.0 * PI).sqrt();
+        let lit = light(&b, &constant_light(1, 1.0), 8.0).unwrap();
+        let ev = Evaluator64::new(1).unwrap();
+        let (mut y, mut ml) = (vec![0.0; 1], vec![[0.0; 3]; 1]);
+        let exit = Quantity::Exit {
+            diffuse: true,
+            glossy: None,
+        };
+        let (mut textured, mut plain) = (0, 0);
+        for py in 0..40 {
+            for px in 0..48 {
+                let (fx, fy) = (px as f64 + 0.5, py as f64 + 0.5);
+                let Ok(smp) = primary(&b, &tracer, &cam, fx, fy) else {
+                    continue;
+                };
+                let d = cam.dir(fx, fy);
+                let p = cam.eye + (-cam.eye.z / d.z) * d;
+                let got = shade(&b, &lit, exit, &smp, &ev, &mut y, &mut ml);
+                let err = shade(&b, &lit, Quantity::Error, &smp, &ev, &mut y, &mut ml)[0];
+                let inside = (0.5 / 8.0..=1.0 - 0.5 / 8.0).contains(&p.x)
+                    && (0.5 / 4.0..=1.0 - 0.5 / 4.0).contains(&p.y);
+                if smp.tri == 0 && inside && p.y < p.x - 1e-3 {
+                    textured += 1;
+                    let want = f(p.x, p.y) * l0;
+                    assert!(
+                        got.iter().all(|c| (c - want).abs() < 1e-5),
+                        "{p}: {got:?} vs {want}"
+                    );
+                    assert!((err - g(p.x, p.y)).abs() < 1e-6, "{p}: error {err}");
+                } else if smp.tri == 1 {
+                    plain += 1;
+                    assert!((got[0] - 0.7 * l0).abs() < 1e-5, "{got:?}");
+                    assert!((err - 0.5).abs() < 1e-7, "{err}");
+                }
+            }
+        }
+        assert!(textured > 100 && plain > 100, "{textured} {plain}");
     }
 
     #[test]

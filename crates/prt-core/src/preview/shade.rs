@@ -1,9 +1,10 @@
-//! Primary hits and their shading: barycentric interpolation of the lit elements, the
-//! reflection direction for the glossy term, and the error map (module docs of
-//! [`crate::preview`]).
+//! Primary hits and their shading: barycentric interpolation of the lit elements, or a
+//! bilinear lookup of the lit texels at the interpolated UV, the reflection direction for the
+//! glossy term, and the error map (module docs of [`crate::preview`]).
 
 use crate::preview::{glossy_at, Baked, Camera, Lit};
 use crate::sh::Evaluator64;
+use crate::texture::Bilinear;
 use crate::tracer::{Ray, Tracer};
 use glam::{DVec3, Vec3};
 
@@ -12,7 +13,7 @@ use glam::{DVec3, Vec3};
 pub enum Quantity {
     /// Exit radiance: diffuse and/or glossy terms with these weights.
     Exit { diffuse: bool, glossy: Option<f64> },
-    /// The per-element standard error.
+    /// The per-element (or per-texel) standard error.
     Error,
 }
 
@@ -71,21 +72,39 @@ pub fn shade(
     ml: &mut [[f64; 3]],
 ) -> [f64; 3] {
     let el = b.corner_elem[s.tri as usize];
+    let tex = b.texture_uv(s.tri, s.weights);
     match q {
         Quantity::Error => {
-            let e = b.error.as_ref().map_or(0.0, |err| {
-                (0..3)
-                    .map(|k| s.weights[k] * err[el[k] as usize] as f64)
-                    .sum()
-            });
+            let e = match tex {
+                Some((k, uv)) => {
+                    let t = &b.textures[k];
+                    t.error.as_ref().map_or(0.0, |err| {
+                        lookup::<1>(t.width, t.height, err, uv)[0]
+                    })
+                }
+                None => b.error.as_ref().map_or(0.0, |err| {
+                    (0..3)
+                        .map(|k| s.weights[k] * err[el[k] as usize] as f64)
+                        .sum()
+                }),
+            };
             [e; 3]
         }
         Quantity::Exit { diffuse, glossy } => {
             let mut o = [0.0; 3];
             if diffuse {
-                for (w, &e) in s.weights.iter().zip(&el) {
-                    let e = lit.exit[e as usize];
-                    (0..3).for_each(|c| o[c] += w * e[c]);
+                match tex {
+                    // Bilinear of T·L' = (bilinear of T)·L' (linearity).
+                    Some((k, uv)) => {
+                        let t = &b.textures[k];
+                        o = lookup::<3>(t.width, t.height, &lit.texel_exit[k], uv);
+                    }
+                    None => {
+                        for (w, &e) in s.weights.iter().zip(&el) {
+                            let e = lit.exit[e as usize];
+                            (0..3).for_each(|c| o[c] += w * e[c]);
+                        }
+                    }
                 }
             }
             if let (Some(ks), Some(g)) = (glossy, lit.glossy.as_ref()) {
@@ -105,4 +124,22 @@ pub fn shade(
             o
         }
     }
+}
+
+/// Bilinear lookup of an `N`-channel texel-major image at `uv` ([`crate::texture::bilinear`]);
+/// 0 for an image of the wrong size or a non-finite UV, which [`crate::preview::light`] and the
+/// readers rule out.
+fn lookup<const N: usize>(
+    w: u32,
+    h: u32,
+    values: &[impl crate::texture::TexelValue],
+    uv: [f64; 2],
+) -> [f64; N] {
+    let mut o = [0.0; N];
+    if let Ok(look) = Bilinear::new(w, h, values, N) {
+        if look.sample_into(uv, &mut o).is_err() {
+            o = [0.0; N];
+        }
+    }
+    o
 }
