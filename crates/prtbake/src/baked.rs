@@ -10,17 +10,27 @@
 //!   recorded, else relative to the JSON's folder) and merged as the bake merged it, so the
 //!   JSON's `corner_points` index the same triangles.
 //!
+//! Transfer source ([`TransferSource`], `--transfer-source`): a prim of a texture bake is bound
+//! to its per-texel transfer (`material:binding:prtbake`, read by
+//! [`prt_io::usd::prt_texture`]); `auto` (the default) shades such a prim from its texture (the
+//! multi-channel EXR of `inputs:full`: channels `transfer.<i>` or `transfer.<i>.R|G|B` and
+//! `error`, looked up bilinearly at the mesh's UVs in the binding's UV set) and every other prim
+//! from its primvars; `texture` requires a texture for every baked prim; `primvars` ignores the
+//! textures. Which source each prim used is a note. The glossy term is per element whatever the
+//! source. Bake JSONs have no textures.
+//!
 //! Layout: *elements* are what the transfer is stored per (USD vertex or faceVarying elements,
 //! JSON bake points); every triangle corner names its element. Transfer is reordered to
 //! `[element][channel][coefficient]`, matrices to `[element][channel][row][column]` (row = exit
 //! coefficient, column = incident), whatever order the file used.
 
 use crate::error::CliError;
+use clap::ValueEnum;
 use prt_core::bake::Normals;
-use prt_core::preview::{Baked, Up};
+use prt_core::preview::{Baked, TexelTransfer, Up};
 use prt_io::asset;
 use prt_io::usd::primvars::Interpolation;
-use prt_io::usd::{self, prt_read, Scene};
+use prt_io::usd::{self, prt_read, prt_texture as prt_read_texture, Scene};
 use std::path::{Path, PathBuf};
 
 /// One baked input, ready to draw: the preview's data and what the CLI tells about it.
@@ -36,16 +46,33 @@ pub struct BakedInput {
     pub notes: Vec<String>,
 }
 
+/// Where each prim's diffuse transfer comes from (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum TransferSource {
+    /// The per-texel textures where a prim is bound to them, else the primvars.
+    #[default]
+    Auto,
+    /// The per-texel textures; an error for a baked prim without them.
+    Texture,
+    /// The primvars (per vertex or face-vertex), ignoring any texture.
+    Primvars,
+}
+
 impl BakedInput {
-    /// Reads a bake output by extension: `.usda`/`.usd`/`.usdc` (USD) or `.json`.
-    pub fn read(path: &Path) -> Result<BakedInput, CliError> {
+    /// Reads a bake output by extension: `.usda`/`.usd`/`.usdc` (USD) or `.json`, taking each
+    /// prim's transfer from `source` (module docs).
+    pub fn read_with(path: &Path, source: TransferSource) -> Result<BakedInput, CliError> {
         if !path.is_file() {
             return Err(prt_io::IoError::input(path, "no such file").into());
         }
         let ext = prt_io::lowercase_extension(path);
         match ext.as_str() {
+            "json" if source == TransferSource::Texture => Err(CliError::data(
+                path,
+                "--transfer-source texture: a bake JSON has no per-texel transfer (bake to USD with --texture-size)",
+            )),
             "json" => read_json(path),
-            _ if usd::is_usd_path(path) => read_usd(path),
+            _ if usd::is_usd_path(path) => read_usd(path, source),
             _ => Err(CliError::Usage(format!(
                 "{}: a baked input must be the .usda/.usdc/.usd or .json that `prtbake bake` writes",
                 path.display()
@@ -102,7 +129,82 @@ fn unit_or_z(n: [f32; 3]) -> [f32; 3] {
         .to_array()
 }
 
-fn read_usd(path: &Path) -> Result<BakedInput, CliError> {
+/// The per-texel transfer of one prim (module docs): the full EXR's transfer and error planes,
+/// checked against the binding's resolution and the prim's band and channel counts, widened to
+/// `channels` as `[texel][channel][coefficient]`.
+fn load_texture(
+    prim: &str,
+    t: &prt_read_texture::BakedTexture,
+    pv: &prt_read::PrtPrimvars,
+    channels: usize,
+) -> Result<TexelTransfer, CliError> {
+    let nc = pv.bands * pv.bands;
+    let what = format!(
+        "the per-texel transfer of {prim} (inputs:full of {})",
+        t.material
+    );
+    let ex = prt_io::texture::read_exr_channels(&t.full).map_err(|e| match e {
+        prt_io::IoError::Input { path, msg } => prt_io::IoError::Input {
+            path,
+            msg: format!("{msg} ({what})"),
+        },
+        other => other,
+    })?;
+    if (ex.width, ex.height) != (t.width as usize, t.height as usize) {
+        return Err(CliError::data(
+            &t.full,
+            format!(
+                "{}x{} texels, but inputs:resolution says {}x{} ({what})",
+                ex.width, ex.height, t.width, t.height
+            ),
+        ));
+    }
+    let plane = |name: &str| -> Result<&[f32], CliError> {
+        let v = ex.get(name).ok_or_else(|| {
+            CliError::data(
+                &t.full,
+                format!(
+                    "no channel {name} for {} bands of {} transfer ({what})",
+                    pv.bands,
+                    if pv.channels == 1 { "grey" } else { "RGB" }
+                ),
+            )
+        })?;
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(CliError::data(
+                &t.full,
+                format!("channel {name}: texel {k} is not finite ({what})"),
+            ));
+        }
+        Ok(v)
+    };
+    let planes: Vec<Vec<&[f32]>> = (0..pv.channels)
+        .map(|c| {
+            (0..nc)
+                .map(|i| plane(&prt_io::asset_texels::transfer_channel(i, c, pv.channels)))
+                .collect()
+        })
+        .collect::<Result<_, _>>()?;
+    let n = ex.width * ex.height;
+    let mut transfer = Vec::with_capacity(n * channels * nc);
+    for k in 0..n {
+        for c in 0..channels {
+            transfer.extend(planes[c.min(pv.channels - 1)].iter().map(|p| p[k]));
+        }
+    }
+    let error = match ex.get(prt_io::asset_texels::ERROR_CHANNEL) {
+        Some(_) => Some(plane(prt_io::asset_texels::ERROR_CHANNEL)?.to_vec()),
+        None => None,
+    };
+    Ok(TexelTransfer {
+        width: t.width,
+        height: t.height,
+        transfer,
+        error,
+    })
+}
+
+fn read_usd(path: &Path, source: TransferSource) -> Result<BakedInput, CliError> {
     let st = prt_read::read_baked_usd(path)?;
     let bands = st.bands();
     let nc = bands * bands;
@@ -114,6 +216,10 @@ fn read_usd(path: &Path) -> Result<BakedInput, CliError> {
         .map(|p| p.channels)
         .max()
         .unwrap_or(1);
+    let use_texture = |k: usize| match source {
+        TransferSource::Primvars => None,
+        _ => st.primvars[k].as_ref().and(st.textures[k].as_ref()),
+    };
     let gch = st
         .primvars
         .iter()
@@ -141,8 +247,71 @@ fn read_usd(path: &Path) -> Result<BakedInput, CliError> {
     let (mut transfer, mut matrix, mut error, mut corner_elem) =
         (Vec::new(), gch.map(|_| Vec::new()), Vec::new(), Vec::new());
     let mut elements = 0usize;
-    for (m, pv) in st.scene.meshes.iter().zip(&st.primvars) {
+    let (mut textures, mut triangle_texture) = (Vec::new(), Vec::new());
+    let any_texture = (0..st.scene.meshes.len()).any(|k| use_texture(k).is_some());
+    if source != TransferSource::Primvars {
+        for n in &st.texture_notes {
+            notes.push(n.clone());
+        }
+    }
+    for (mi, (m, pv)) in st.scene.meshes.iter().zip(&st.primvars).enumerate() {
         let e0 = elements as u32;
+        match (pv, use_texture(mi)) {
+            (Some(p), Some(t)) => {
+                if t.triangle_uvs.len() != m.triangles.len() {
+                    return Err(CliError::Internal(format!(
+                        "{}: {} triangle UVs for {} triangles",
+                        m.path,
+                        t.triangle_uvs.len(),
+                        m.triangles.len()
+                    )));
+                }
+                let k = textures.len() as u32;
+                textures.push(load_texture(&m.path, t, p, channels)?);
+                triangle_texture.extend(t.triangle_uvs.iter().map(|uv| Some((k, *uv))));
+                notes.push(format!(
+                    "{}: diffuse transfer per texel from {} ({}x{}, primvars:{}, bilinear)",
+                    m.path,
+                    t.full.display(),
+                    t.width,
+                    t.height,
+                    t.uv_primvar
+                ));
+            }
+            (Some(p), None) => {
+                if source == TransferSource::Texture {
+                    return Err(CliError::data(
+                        path,
+                        format!(
+                            "{}: --transfer-source texture, but the prim has no per-texel transfer bound (material:binding:{}){}",
+                            m.path,
+                            prt_io::usd::primvars::BINDING_PURPOSE,
+                            st.texture_notes
+                                .iter()
+                                .find(|n| n.starts_with(&format!("{}:", m.path)))
+                                .map(|n| format!(": {n}"))
+                                .unwrap_or_default()
+                        ),
+                    ));
+                }
+                if any_texture {
+                    triangle_texture.extend(std::iter::repeat_n(None, m.triangles.len()));
+                }
+                notes.push(format!(
+                    "{}: diffuse transfer per {} from primvars:prt:transfer",
+                    m.path,
+                    match p.interpolation {
+                        Interpolation::Vertex => "vertex",
+                        Interpolation::FaceVarying => "face-vertex",
+                    }
+                ));
+            }
+            (None, _) => {
+                if any_texture {
+                    triangle_texture.extend(std::iter::repeat_n(None, m.triangles.len()));
+                }
+            }
+        }
         let (interp, n) = match pv {
             Some(p) => (p.interpolation, p.elements()),
             None => {
@@ -211,6 +380,8 @@ fn read_usd(path: &Path) -> Result<BakedInput, CliError> {
             transfer,
             matrix: matrix.zip(gch).map(|(m, g)| (g, m)),
             error: any_error.then_some(error),
+            textures,
+            triangle_texture,
         },
         notes,
     })
@@ -337,6 +508,8 @@ fn read_json(path: &Path) -> Result<BakedInput, CliError> {
             transfer,
             matrix,
             error,
+            textures: Vec::new(),
+            triangle_texture: Vec::new(),
         },
         notes: vec![format!("geometry re-read from {}", asset.display())],
     })

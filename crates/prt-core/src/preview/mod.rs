@@ -213,7 +213,12 @@ mod tests {
                 te.push(g(u, v) as f32);
             }
         }
-        let positions = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+        let positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
         let triangles = vec![[0, 1, 2], [0, 2, 3]];
         let b = Baked {
             bands: 1,

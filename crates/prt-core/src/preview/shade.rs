@@ -78,9 +78,9 @@ pub fn shade(
             let e = match tex {
                 Some((k, uv)) => {
                     let t = &b.textures[k];
-                    t.error.as_ref().map_or(0.0, |err| {
-                        lookup::<1>(t.width, t.height, err, uv)[0]
-                    })
+                    t.error
+                        .as_ref()
+                        .map_or(0.0, |err| lookup::<1>(t.width, t.height, err, uv)[0])
                 }
                 None => b.error.as_ref().map_or(0.0, |err| {
                     (0..3)

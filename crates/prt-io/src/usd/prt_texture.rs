@@ -90,7 +90,9 @@ pub(super) fn read_binding(
     let shader = match follow(stage, &mat, RENDER_CONTEXT_OUTPUT)? {
         Ok(Source::Output(s, _)) => s,
         Ok(Source::Value(..)) => {
-            return bad(format!("{RENDER_CONTEXT_OUTPUT} is not connected to a shader"))
+            return bad(format!(
+                "{RENDER_CONTEXT_OUTPUT} is not connected to a shader"
+            ))
         }
         Err(why) => return bad(why),
     };

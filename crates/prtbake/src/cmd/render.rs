@@ -11,12 +11,19 @@
 //! Tone map: [`crate::draw::tone::ToneMap`] keyed on the probe's mean luminance (the same for every
 //! panel and every light rotation), times `2^EV` (`--exposure EV`).
 //!
+//! Transfer source (`--transfer-source`, [`crate::baked`]): by default (`auto`) a prim of a
+//! texture bake shades from its per-texel transfer (the multi-channel EXR its
+//! `material:binding:prtbake` names, looked up bilinearly at the interpolated UV, see
+//! [`prt_core::preview`]), every other prim from its primvars; `texture` requires the textures,
+//! `primvars` ignores them. `--show error` reads the error of the same source (the texture's
+//! `error` channel). The log says which source every prim used.
+//!
 //! Background of missed rays: the probe itself (bilinear lookup at `Rᵀ d`, lat-long probes) by
 //! default, or `--background sh`, the rotated SH reconstruction the objects are lit with (the
 //! only choice for other probe layouts), or `black`. `--show error` uses a dark grey.
 
 use crate::args::{Layout, ProbeArgs};
-use crate::baked::BakedInput;
+use crate::baked::{BakedInput, TransferSource};
 use crate::draw::encode::{encode_exr_rgba, encode_png};
 use crate::draw::font::draw_labels;
 use crate::draw::heat::{colour_bar, heat};
@@ -139,6 +146,10 @@ pub struct RenderArgs {
     pub up: UpArg,
     #[arg(long, value_enum, default_value = "probe")]
     pub background: BackgroundArg,
+    /// Where each prim's diffuse transfer comes from: auto (the per-texel textures where the
+    /// layer binds them, else the primvars), texture (required), or primvars.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub transfer_source: TransferSource,
     /// No label bar (the PNG then has the EXR's size).
     #[arg(long)]
     pub no_labels: bool,
@@ -236,7 +247,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     let baked: Vec<BakedInput> = a
         .baked
         .iter()
-        .map(|p| BakedInput::read(p))
+        .map(|p| BakedInput::read_with(p, a.transfer_source))
         .collect::<Result<_, _>>()?;
     let max_bands = baked.iter().map(|b| b.baked.bands).max().unwrap_or(1);
     let probe_sh = project_layout(
@@ -406,7 +417,12 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
         Show::Error => {
             let max = baked
                 .iter()
-                .filter_map(|b| b.baked.error.as_ref())
+                .flat_map(|b| {
+                    b.baked
+                        .error
+                        .iter()
+                        .chain(b.baked.textures.iter().filter_map(|t| t.error.as_ref()))
+                })
                 .flat_map(|e| e.iter().copied())
                 .fold(0.0f32, f32::max) as f64;
             let max = if max > 0.0 { max } else { 1.0 };
