@@ -241,6 +241,34 @@ fn a_uv_seam_across_the_view_shows_no_dark_line_thanks_to_the_gutter() {
             .map(|k| f64::from(err[k]) * (4.0 * PI).sqrt())
             .collect();
         let noise = seam_texels.iter().sum::<f64>() / seam_texels.len() as f64;
+        if gutter == "2" {
+            // --show error reads the same texels' error channel: every object pixel is a
+            // bilinear blend of texel errors, so within their range (f32 rounding aside).
+            render(
+                d,
+                &out,
+                &probe,
+                "err",
+                &[&view[..], &["--show", "error"]].concat(),
+            );
+            let (_, _, e, ea) = read_exr_rgba(&d.join("err.exr"));
+            let (lo, hi) = (0..64 * 128)
+                .filter(|&k| mask[k] == 1.0)
+                .map(|k| f64::from(err[k]))
+                .fold((f64::INFINITY, 0.0f64), |(l, h), x| (l.min(x), h.max(x)));
+            let on: Vec<f64> = e
+                .iter()
+                .zip(&ea)
+                .filter(|(_, a)| **a == 1.0)
+                .map(|(c, _)| f64::from(c[0]))
+                .collect();
+            assert!(on.len() > 1000, "{}", on.len());
+            assert!(
+                on.iter()
+                    .all(|&x| x >= lo * (1.0 - 1e-6) && x <= hi * (1.0 + 1e-6)),
+                "error pixels outside the texels' [{lo}, {hi}]"
+            );
+        }
         println!("gutter {gutter}: seam {seam:.5}, sides {sides:.5}, mean texel noise {noise:.2e}");
         assert!((sides - 0.5).abs() < 0.01, "sides {sides}, want ρL = 0.5");
         assert!(noise > 0.0 && noise < 0.05, "noise {noise}");
@@ -303,6 +331,8 @@ fn texture_and_primvar_renders_of_one_bake_agree_and_the_source_is_chosen() {
             "128x64",
             "--convention",
             "renderman",
+            // The flattened route (the seam test reads an override layer).
+            "--flatten",
         ],
     );
     let view = [
