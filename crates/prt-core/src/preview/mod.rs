@@ -25,7 +25,7 @@
 //! - **error**: `Σ_k w_k σ(e_k)`, the bake's per-element standard error (`transferError`).
 //! - **per-texel transfer** (texture bakes, [`Baked::textures`]): a triangle that names a
 //!   texture takes the UV `uv = Σ_k w_k uv_k` of its corners, and its diffuse exit radiance is
-//!   the bilinear lookup at `uv` ([`crate::texture::bilinear`]: texel `(i, j)`'s centre at
+//!   the bilinear lookup at `uv` ([`crate::texture::bilinear()`]: texel `(i, j)`'s centre at
 //!   `((i + ½)/W, 1 - (j + ½)/H)`, row 0 at the top, clamp to the edge texels) of the per-texel
 //!   `T·L'`: by linearity the same as `T(uv)·L'` with `T` looked up bilinearly, one dot product
 //!   per texel and lighting. The bake's gutters (texels outside the charts filled from their

@@ -126,7 +126,7 @@ pub fn shade(
     }
 }
 
-/// Bilinear lookup of an `N`-channel texel-major image at `uv` ([`crate::texture::bilinear`]);
+/// Bilinear lookup of an `N`-channel texel-major image at `uv` ([`crate::texture::bilinear()`]);
 /// 0 for an image of the wrong size or a non-finite UV, which [`crate::preview::light`] and the
 /// readers rule out.
 fn lookup<const N: usize>(

@@ -11,6 +11,12 @@
 //!   folder, and the primvars are taken from the layer at the same prim paths
 //!   ([`BakedStage::composed`] is false).
 //!
+//! Per-texel transfer: every baked prim's `material:binding:prtbake` is read too
+//! ([`super::prt_texture`]): [`BakedStage::textures`] holds the bound textures with the mesh's
+//! UVs in their UV set (the geometry re-read with that set when it is not `st`, from the same
+//! source as the geometry), [`BakedStage::texture_notes`] the bindings that do not follow the
+//! contract. Neither makes reading fail: the primvars are complete without the textures.
+//!
 //! Checks (data errors naming the file and the prim): `primvars:prt:transfer` is `float[]`
 //! (grey) or `float3[]` (RGB); its `elementSize` is `n²` with `n` the `customData` `bands` (when
 //! authored); `primvars:prt:transferMatrix` has `elementSize` `n⁴`, `primvars:prt:transferError`

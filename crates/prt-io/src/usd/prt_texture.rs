@@ -13,7 +13,7 @@
 //! A prim without the binding has no texture (no message). A binding that does not follow the
 //! contract (a target that is no Material, a missing or differently typed input, another shader
 //! id, a UV set the mesh does not author) is a *note* naming the prim and the problem, and no
-//! texture: the primvars stay usable. openusd failures are [`Fault`]s.
+//! texture: the primvars stay usable. openusd failures are errors of the reader.
 
 use super::attr::Fault;
 use super::material::{bound_by, follow, resolve_asset, shader_id, type_name, Source};

@@ -50,7 +50,8 @@ pub const COLOUR_BAR: usize = 120;
 pub enum Show {
     /// Exit radiance under the (rotated) probe.
     Exit,
-    /// The bake's per-element standard error (transferError) as a heat map.
+    /// The bake's standard error as a heat map: per element (transferError), or per texel (the
+    /// `error` channel) for prims shading from their textures.
     Error,
 }
 
