@@ -625,6 +625,7 @@ def Xform "World"
                 width: 8,
                 height: 4,
                 full: "./Tri.exr".into(),
+                glossy: None,
                 files: vec![usd_write::TextureFile {
                     asset: "./Tri_0.exr".into(),
                     inputs: vec!["c0".into()],
