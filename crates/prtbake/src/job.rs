@@ -326,6 +326,19 @@ pub fn progress_log() -> log::Progress {
     log::Progress::new("points")
 }
 
+/// The bake of `prep`: its mesh and settings, and the texels of a texture bake as surface points
+/// (for `bake` and for `merge`, which gathers the texels in its finish).
+pub fn new_bake(prep: &Prepared) -> Result<Bake<'_>, CliError> {
+    let job =
+        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    match &prep.texels {
+        None => Ok(job),
+        Some(t) => job
+            .with_surface_points(t.points.clone())
+            .map_err(|e| CliError::data(&prep.asset_path, e)),
+    }
+}
+
 /// Plans the bake of `prep` (`a` its arguments, `shard` the part this process computes): the
 /// plan and the gather refinement, each logged as an event (`plan`, `refine`), then the memory
 /// check ([`check_memory`]). Nothing of the bake's own rays has run yet.
@@ -334,13 +347,7 @@ pub fn plan<'p>(
     prep: &'p Prepared,
     shard: Option<prt_core::bake::Shard>,
 ) -> Result<(Bake<'p>, prt_core::bake::MemoryEstimate), CliError> {
-    let mut job =
-        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    if let Some(t) = &prep.texels {
-        job = job
-            .with_surface_points(t.points.clone())
-            .map_err(|e| CliError::data(&prep.asset_path, e))?;
-    }
+    let job = new_bake(prep)?;
     log::event(
         "plan",
         &job.plan().to_string(),

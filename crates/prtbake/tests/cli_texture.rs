@@ -513,3 +513,77 @@ fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
     let centre = f64::from(channel(&g, "glossy.0.0")[3 * 8 + 3]);
     assert!(centre < 0.45, "M00 under the card {centre}");
 }
+
+#[test]
+fn sharded_texture_bakes_merge_to_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = white_probe(dir.path());
+    let asset = floor_usda(dir.path(), 2, 0.3);
+    let flags = |extra: &[&str]| {
+        let mut v: Vec<String> = [
+            "bake",
+            asset.to_str().unwrap(),
+            "--probe",
+            probe.to_str().unwrap(),
+            "--transfer",
+            "interreflected",
+            "--bands",
+            "2",
+            "--samples",
+            "64",
+            "--texture-size",
+            "16x8",
+            "-q",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let (one, farm) = (dir.path().join("one"), dir.path().join("farm"));
+    std::fs::create_dir_all(&one).unwrap();
+    std::fs::create_dir_all(&farm).unwrap();
+    let single = one.join("out.usda");
+    ok(PRTBAKE
+        .cmd()
+        .args(flags(&["-o", single.to_str().unwrap()]))
+        .output()
+        .unwrap());
+    let mut parts = Vec::new();
+    for i in 0..2 {
+        let p = farm.join(format!("s{i}.prtshard"));
+        let shard = format!("{i}/2");
+        ok(PRTBAKE
+            .cmd()
+            .args(flags(&["--shard", &shard, "-o", p.to_str().unwrap()]))
+            .output()
+            .unwrap());
+        parts.push(p);
+    }
+    let merged = farm.join("out.usda");
+    ok(PRTBAKE
+        .cmd()
+        .arg("merge")
+        .args(&parts)
+        .args(["-q", "-o", merged.to_str().unwrap()])
+        .output()
+        .unwrap());
+    // The texture files (the merge gathers the texels from the solved transfer) are the single
+    // process's, byte for byte.
+    let mut files = 0;
+    for e in std::fs::read_dir(&one).unwrap() {
+        let name = e.unwrap().file_name();
+        if name.to_string_lossy().ends_with(".exr") {
+            let a = std::fs::read(one.join(&name)).unwrap();
+            let b = std::fs::read(farm.join(&name)).unwrap();
+            assert!(a == b, "{name:?} differs between the merge and one process");
+            files += 1;
+        }
+    }
+    assert_eq!(
+        files,
+        2 * 2,
+        "per prim: the full file and one RGBA file (4 coefficients)"
+    );
+}

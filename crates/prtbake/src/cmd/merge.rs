@@ -13,7 +13,7 @@ use crate::log;
 use crate::outputs::{self, OutputKind};
 use crate::shard::{self, Header};
 use clap::Args;
-use prt_core::bake::{Bake, ShardResult};
+use prt_core::bake::ShardResult;
 use std::path::PathBuf;
 
 /// Arguments of `prtbake merge`.
@@ -107,8 +107,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             "the recorded arguments give other settings than the shards were baked with",
         ));
     }
-    let job =
-        Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
+    let job = job::new_bake(&prep)?;
     let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file || now.scene != f0.scene {
