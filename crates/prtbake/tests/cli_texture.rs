@@ -86,6 +86,21 @@ def Xform "World"
     p
 }
 
+/// Runs `prtbake bake ASSET --probe PROBE FLAGS -o OUT` and asserts that it succeeded.
+fn bake(asset: &Path, probe: &Path, flags: &[&str], out: &Path) -> std::process::Output {
+    ok(PRTBAKE
+        .cmd()
+        .arg("bake")
+        .arg(asset)
+        .arg("--probe")
+        .arg(probe)
+        .args(flags)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .unwrap())
+}
+
 fn channel<'a>(c: &'a prt_io::texture::ExrChannels, name: &str) -> &'a [f32] {
     &c.channels
         .iter()
@@ -100,13 +115,10 @@ fn shadowed_texels_match_the_polygon_form_factor() {
     let probe = white_probe(dir.path());
     let asset = floor_usda(dir.path(), 1, 0.3);
     let out = dir.path().join("out.usda");
-    ok(PRTBAKE
-        .cmd()
-        .args([
-            "bake",
-            asset.to_str().unwrap(),
-            "--probe",
-            probe.to_str().unwrap(),
+    bake(
+        &asset,
+        &probe,
+        &[
             "--transfer",
             "shadowed",
             "--bands",
@@ -115,11 +127,9 @@ fn shadowed_texels_match_the_polygon_form_factor() {
             "1024",
             "--texture-size",
             "16",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap());
+        ],
+        &out,
+    );
     let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
     assert_eq!((full.width, full.height), (16, 16));
     let (t0, err, mask) = (
@@ -196,13 +206,10 @@ fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
     let probe = white_probe(dir.path());
     let asset = floor_usda(dir.path(), 8, 0.6);
     let out = dir.path().join("out.usda");
-    ok(PRTBAKE
-        .cmd()
-        .args([
-            "bake",
-            asset.to_str().unwrap(),
-            "--probe",
-            probe.to_str().unwrap(),
+    bake(
+        &asset,
+        &probe,
+        &[
             "--transfer",
             "interreflected",
             "--bands",
@@ -212,11 +219,9 @@ fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
             "--texture-size",
             "32",
             "--flatten",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap());
+        ],
+        &out,
+    );
     let baked = prt_io::usd::prt_read::read_baked_usd(&out).unwrap();
     let k = baked
         .scene
@@ -381,24 +386,19 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
     let probe = white_probe(dir.path());
     let asset = checker_floor_usda(dir.path());
     let out = dir.path().join("out.usda");
-    let o = ok(PRTBAKE
-        .cmd()
-        .args([
-            "bake",
-            asset.to_str().unwrap(),
-            "--probe",
-            probe.to_str().unwrap(),
+    let o = bake(
+        &asset,
+        &probe,
+        &[
             "--transfer",
             "unshadowed",
             "--bands",
             "2",
             "--texture-size",
             "16",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap());
+        ],
+        &out,
+    );
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(
         log.contains("albedo: /World/Floor: material /World/Looks/Checker"),
@@ -449,13 +449,10 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
     assert!(blended > 100);
     // `--albedo` overrides the material: grey transfer, one channel per coefficient.
     let o2 = dir.path().join("grey.usda");
-    ok(PRTBAKE
-        .cmd()
-        .args([
-            "bake",
-            asset.to_str().unwrap(),
-            "--probe",
-            probe.to_str().unwrap(),
+    bake(
+        &asset,
+        &probe,
+        &[
             "--transfer",
             "unshadowed",
             "--bands",
@@ -464,11 +461,9 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
             "16",
             "--albedo",
             "0.25",
-            "-o",
-            o2.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap());
+        ],
+        &o2,
+    );
     let g = read_exr_channels(&dir.path().join("grey.World_Floor.transfer.exr")).unwrap();
     let t0 = channel(&g, "transfer.0");
     assert!(t0.iter().all(|&x| (f64::from(x) - 0.25 * Y00).abs() < 1e-7));
@@ -480,13 +475,10 @@ fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
     let probe = white_probe(dir.path());
     let asset = floor_usda(dir.path(), 1, 0.3);
     let out = dir.path().join("out.usda");
-    ok(PRTBAKE
-        .cmd()
-        .args([
-            "bake",
-            asset.to_str().unwrap(),
-            "--probe",
-            probe.to_str().unwrap(),
+    bake(
+        &asset,
+        &probe,
+        &[
             "--transfer",
             "shadowed",
             "--glossy",
@@ -496,11 +488,9 @@ fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
             "1024",
             "--texture-size",
             "8",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap());
+        ],
+        &out,
+    );
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.contains("asset inputs:glossy = @./out.World_Floor.glossy.exr@"));
     let g = read_exr_channels(&dir.path().join("out.World_Floor.glossy.exr")).unwrap();
