@@ -71,6 +71,12 @@
 //!   materialPurpose="prtbake")` finds it, and the asset's own `material:binding` (all-purpose,
 //!   its look and albedo) stays what every other purpose resolves to; the override layer never
 //!   touches it. usd-core 26.11 accepts the custom purpose (UsdValidation reports nothing for it).
+//!   For a prim without a `prtbake` binding, `ComputeBoundMaterial(materialPurpose="prtbake")`
+//!   falls back to the all-purpose material (USD's rule, seen in usd-core 26.11): engines take
+//!   the material only when the returned relationship is `material:binding:prtbake`.
+//! - Connections and the binding target are absolute paths. The asset must not have its own
+//!   prim named `PrtBakeMaterials` under the default prim (the `def Scope` would compose with
+//!   it); the writer refuses a baked prim of that name.
 //! - `PrtBakeTransfer` is not a shader usd-core knows: UsdValidation's ShaderSdrCompliance
 //!   reports one `MissingShaderIdInRegistry` error per transfer material unless its Sdr
 //!   definition, [`TRANSFER_SHADER_DEFINITION`] (the file `crates/prt-io/src/usd/
