@@ -44,6 +44,8 @@ use serde::{Deserialize, Serialize};
 /// Sample streams of surface points (seeded by surface point index; the bake's are 0-4).
 const STREAM_SURFACE: u32 = 5;
 const STREAM_SURFACE_GLOSSY: u32 = 6;
+/// Surface points estimated per parallel block.
+const SURFACE_BLOCK: usize = 1 << 14;
 
 /// A point on the mesh where transfer is wanted: triangle `triangle` of the bake mesh at
 /// barycentrics `bary` (of its corners 0, 1, 2; non-negative, summing to 1).
@@ -178,28 +180,6 @@ impl Bake<'_> {
         } else {
             GlossyLight::Shadowed
         };
-        let est: Vec<PointEstimate> = points
-            .par_iter()
-            .enumerate()
-            .map(|(i, sp)| {
-                let mut e = self.surface_point_transfer(
-                    tracer,
-                    ev,
-                    g,
-                    transfer,
-                    gather_bias,
-                    interreflects,
-                    i,
-                    sp,
-                );
-                if self.settings.glossy {
-                    let (m, rays) = self.surface_point_glossy(tracer, ev, g, i, sp, light);
-                    e.glossy = m;
-                    e.rays += rays;
-                }
-                e
-            })
-            .collect();
         let mut out = SurfaceTransfer {
             channels,
             coefficients: nc,
@@ -213,15 +193,42 @@ impl Bake<'_> {
             glossy_channels: light.channels(),
             ..Default::default()
         };
-        for e in est {
-            if let Some(gl) = out.glossy.as_mut() {
-                gl.extend(e.glossy.iter().map(|&x| x as f32));
+        // In blocks, so that the f64 estimates of only one block are alive at a time next to
+        // the f32 output (a texture holds millions of points).
+        for (b, block) in points.chunks(SURFACE_BLOCK).enumerate() {
+            let est: Vec<PointEstimate> = block
+                .par_iter()
+                .enumerate()
+                .map(|(j, sp)| {
+                    let i = b * SURFACE_BLOCK + j;
+                    let mut e = self.surface_point_transfer(
+                        tracer,
+                        ev,
+                        g,
+                        transfer,
+                        gather_bias,
+                        interreflects,
+                        i,
+                        sp,
+                    );
+                    if self.settings.glossy {
+                        let (m, rays) = self.surface_point_glossy(tracer, ev, g, i, sp, light);
+                        e.glossy = m;
+                        e.rays += rays;
+                    }
+                    e
+                })
+                .collect();
+            for e in est {
+                if let Some(gl) = out.glossy.as_mut() {
+                    gl.extend(e.glossy.iter().map(|&x| x as f32));
+                }
+                out.transfer.extend(e.transfer.iter().map(|&x| x as f32));
+                out.noise.extend(e.noise.iter().map(|&x| x as f32));
+                out.bias.extend(e.bias.iter().map(|&x| x as f32));
+                out.summary.rays += e.rays;
+                out.degenerate += usize::from(e.degenerate);
             }
-            out.transfer.extend(e.transfer.iter().map(|&x| x as f32));
-            out.noise.extend(e.noise.iter().map(|&x| x as f32));
-            out.bias.extend(e.bias.iter().map(|&x| x as f32));
-            out.summary.rays += e.rays;
-            out.degenerate += usize::from(e.degenerate);
         }
         out.summary.points = points.len();
         out.summary.errors = out.error_parts();
