@@ -153,46 +153,22 @@ impl AssetTexels {
         surface: &SurfaceTransfer,
         gutter: u32,
     ) -> Result<TexelPlanes, String> {
-        let p = &self.prims[k];
         let (ch, nc) = (surface.channels, surface.coefficients);
-        let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
-        // Interleaved per texel for the gutter: every coefficient of every channel, the error.
-        let per = ch * nc + 1;
-        let mut values = vec![0f32; n * per];
-        for (t, texel) in p.map.texels.iter().enumerate() {
-            let sp = p.first + t;
-            let o = texel.index as usize * per;
+        // Per texel: every coefficient of every channel, then the error (the planes' order).
+        let mut values = self.dilated(k, ch * nc + 1, gutter, |sp, v| {
             for c in 0..ch {
-                let src = surface.transfer_of(sp, c);
-                values[o + c * nc..o + (c + 1) * nc].copy_from_slice(src);
+                v[c * nc..(c + 1) * nc].copy_from_slice(surface.transfer_of(sp, c));
             }
-            values[o + ch * nc] = surface.transfer_error(sp) as f32;
-        }
-        texture::gutter::dilate(
-            self.width,
-            self.height,
-            &p.map.mask,
-            &mut values,
-            per,
-            gutter,
-        )
-        .map_err(|e| e.to_string())?;
-        let mut names = Vec::with_capacity(per + 1);
-        let mut planes = Vec::with_capacity(per + 1);
-        for c in 0..ch {
-            for i in 0..nc {
-                names.push(transfer_channel(i, c, ch));
-                planes.push((0..n).map(|t| values[t * per + c * nc + i]).collect());
-            }
-        }
+            v[ch * nc] = surface.transfer_error(sp) as f32;
+        })?;
+        let mut names: Vec<String> = (0..ch)
+            .flat_map(|c| (0..nc).map(move |i| transfer_channel(i, c, ch)))
+            .collect();
         names.push(ERROR_CHANNEL.into());
-        planes.push((0..n).map(|t| values[t * per + ch * nc]).collect());
         names.push(MASK_CHANNEL.into());
-        planes.push(p.map.mask.iter().map(|&m| f32::from(u8::from(m))).collect());
-        Ok(TexelPlanes {
-            names,
-            values: planes,
-        })
+        let mask = &self.prims[k].map.mask;
+        values.push(mask.iter().map(|&m| f32::from(u8::from(m))).collect());
+        Ok(TexelPlanes { names, values })
     }
 
     /// The glossy matrices of prim entry `k` as planes (channel names [`glossy_channel`]), with
@@ -206,15 +182,36 @@ impl AssetTexels {
         let Some(glossy) = &surface.glossy else {
             return Ok(None);
         };
-        let p = &self.prims[k];
         let nc = surface.coefficients;
         let per = surface.glossy_channels * nc * nc;
+        let values = self.dilated(k, per, gutter, |sp, v| {
+            v.copy_from_slice(&glossy[sp * per..(sp + 1) * per]);
+        })?;
+        let gc = surface.glossy_channels;
+        let names = (0..gc)
+            .flat_map(|c| {
+                (0..nc).flat_map(move |row| (0..nc).map(move |col| glossy_channel(row, col, c, gc)))
+            })
+            .collect();
+        Ok(Some(TexelPlanes { names, values }))
+    }
+
+    /// `per` planes of prim entry `k`: `fill(point, values)` writes each covered texel's `per`
+    /// values (its surface point's index), then the gutter fills `gutter` texels beyond the
+    /// charts (it works on texel-major values); returned one plane per value.
+    fn dilated(
+        &self,
+        k: usize,
+        per: usize,
+        gutter: u32,
+        fill: impl Fn(usize, &mut [f32]),
+    ) -> Result<Vec<Vec<f32>>, String> {
+        let p = &self.prims[k];
         let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
         let mut values = vec![0f32; n * per];
         for (t, texel) in p.map.texels.iter().enumerate() {
-            let sp = p.first + t;
             let o = texel.index as usize * per;
-            values[o..o + per].copy_from_slice(&glossy[sp * per..(sp + 1) * per]);
+            fill(p.first + t, &mut values[o..o + per]);
         }
         texture::gutter::dilate(
             self.width,
@@ -225,20 +222,8 @@ impl AssetTexels {
             gutter,
         )
         .map_err(|e| e.to_string())?;
-        let mut names = Vec::with_capacity(per);
-        let mut planes = Vec::with_capacity(per);
-        for c in 0..surface.glossy_channels {
-            for row in 0..nc {
-                for col in 0..nc {
-                    let e = c * nc * nc + row * nc + col;
-                    names.push(glossy_channel(row, col, c, surface.glossy_channels));
-                    planes.push((0..n).map(|t| values[t * per + e]).collect());
-                }
-            }
-        }
-        Ok(Some(TexelPlanes {
-            names,
-            values: planes,
-        }))
+        Ok((0..per)
+            .map(|e| (0..n).map(|t| values[t * per + e]).collect())
+            .collect())
     }
 }

@@ -394,14 +394,22 @@ impl ErrorParts {
 /// Point `p`'s error figure from `parts` (each `[point][channel][coefficient]`): the largest over
 /// the channels of the L2 norm over the coefficients of all the parts together,
 /// `max_c sqrt(Σ_parts Σ_i x²)`.
-pub(crate) fn worst_channel_norm(parts: &[&[f64]], channels: usize, nc: usize, p: usize) -> f64 {
+pub(crate) fn worst_channel_norm<T: Copy + Into<f64>>(
+    parts: &[&[T]],
+    channels: usize,
+    nc: usize,
+    p: usize,
+) -> f64 {
     (0..channels)
         .map(|c| {
             let o = (p * channels + c) * nc;
             parts
                 .iter()
                 .flat_map(|v| &v[o..o + nc])
-                .map(|x| x * x)
+                .map(|&x| {
+                    let x: f64 = x.into();
+                    x * x
+                })
                 .sum::<f64>()
                 .sqrt()
         })

@@ -108,18 +108,7 @@ impl SurfaceTransfer {
 
     /// The L2 norm over the coefficients of `parts` (in quadrature) at point `p`, largest channel.
     fn worst_channel_norm(&self, p: usize, parts: &[&[f32]]) -> f64 {
-        let nc = self.coefficients;
-        (0..self.channels)
-            .map(|c| {
-                let o = (p * self.channels + c) * nc;
-                parts
-                    .iter()
-                    .flat_map(|v| &v[o..o + nc])
-                    .map(|&x| f64::from(x) * f64::from(x))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .fold(0.0, f64::max)
+        super::plan::worst_channel_norm(parts, self.channels, self.coefficients, p)
     }
 
     /// Error statistics over the points whose transfer is not zero (degenerate or black points
