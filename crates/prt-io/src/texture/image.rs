@@ -46,6 +46,9 @@
 //!
 //! Missing channels are filled as the `UsdUVTexture` spec says: one channel `g` gives
 //! `(g, g, g, 1)`, grey + alpha `(g, g, g, a)`, RGB `(r, g, b, 1)`.
+//!
+//! Length: about 400 lines of reading and sampling, and the tests of every format, colour space
+//! and wrap mode beside them.
 
 use super::exr_read::read_exr_channels;
 use crate::probe::MAX_TEXELS;

@@ -59,6 +59,9 @@
 //! coordinates. `inputs:fallback` is read but not used for a texture that cannot be read: that
 //! is an error naming the file and the material (a bake with a silently constant albedo would be
 //! wrong everywhere).
+//!
+//! Length: about 710 lines resolving one chain (binding, surface, texture, primvar reader), kept
+//! together because each step follows the previous one's connection; the rest are its tests.
 
 use super::attr::{input, value, vec3, vec4, Fault};
 use super::{MeshUv, SourceMesh};

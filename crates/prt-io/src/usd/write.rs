@@ -11,6 +11,9 @@
 //!
 //! Floats are printed in the shortest form that reads back to the same f32; a non-finite value
 //! is an error, never written. The file is written atomically (temporary file, then rename).
+//!
+//! Length: about 540 lines of writer and 420 of tests beside it (the text and binary writers are
+//! checked against each other there); the shading network has its own file (`shading.rs`).
 
 use super::primvars::{Interpolation, BASIS, FRAME, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
 use super::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
