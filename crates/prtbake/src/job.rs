@@ -347,7 +347,7 @@ pub fn plan<'p>(
     prep: &'p Prepared,
     shard: Option<prt_core::bake::Shard>,
 ) -> Result<(Bake<'p>, prt_core::bake::MemoryEstimate), CliError> {
-    let job = new_bake(prep)?;
+    let mut job = new_bake(prep)?;
     log::event(
         "plan",
         &job.plan().to_string(),
@@ -359,7 +359,7 @@ pub fn plan<'p>(
         &refined.note(&prep.settings.refine),
         serde_json::json!({ "refine": refined }),
     );
-    let estimate = check_memory(a, prep, &job, shard)?;
+    let estimate = check_memory(a, prep, &mut job, shard)?;
     Ok((job, estimate))
 }
 
@@ -367,15 +367,63 @@ pub fn plan<'p>(
 /// output), logged as the plan's `memory` line; refuses (exit 4, before the bake's rays: only
 /// the refinement pilot has run) one that exceeds `--max-memory`, by default the memory the
 /// machine has available now. A shard holds its share of the per-point results and hits.
+/// What the limit leaves beyond the estimate becomes the solve's budget for located bounce hits
+/// (`SolveSettings::resolved_memory`: faster products, same result), and the estimate counts
+/// them where they fit.
 pub fn check_memory(
+    a: &BakeArgs,
+    prep: &Prepared,
+    job: &mut Bake,
+    shard: Option<prt_core::bake::Shard>,
+) -> Result<prt_core::bake::MemoryEstimate, CliError> {
+    let (limit, source) = match a.max_memory {
+        Some(m) => (m, "--max-memory"),
+        None => (prt_core::bake::memory::available(), "available memory"),
+    };
+    if limit > 0 {
+        job.set_resolved_memory(0);
+        let (without, _) = expected_peak(a, prep, job, shard);
+        job.set_resolved_memory(limit.saturating_sub(without));
+    }
+    let (peak, (e, write, what)) = expected_peak(a, prep, job, shard);
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    log::event(
+        "memory",
+        &format!(
+            "memory: {what} expects a peak of {:.2} GiB (bounce hits {:.2} GiB, solve {:.2}, error estimate {:.2}, glossy {:.2}, writing {:.2}); limit {:.2} GiB ({source})",
+            gib(peak),
+            gib(e.hits),
+            gib(e.solve),
+            gib(e.error),
+            gib(e.glossy),
+            gib(write),
+            gib(limit),
+        ),
+        serde_json::json!({ "memory": e, "writing": write, "limit": limit, "limit_source": source }),
+    );
+    if limit > 0 && peak > limit {
+        return Err(CliError::data(
+            &prep.asset_path,
+            format!(
+                "the bake needs about {:.2} GiB, more than the {:.2} GiB of {source}: lower --samples, bake it in shards (--shard I/N holds a share of the per-point data), or raise --max-memory",
+                gib(peak),
+                gib(limit)
+            ),
+        ));
+    }
+    Ok(e)
+}
+
+/// The plan's estimate for this process, and its peak with writing the output: `(peak,
+/// (estimate with that peak, writing, whose peak))`.
+fn expected_peak(
     a: &BakeArgs,
     prep: &Prepared,
     job: &Bake,
     shard: Option<prt_core::bake::Shard>,
-) -> Result<prt_core::bake::MemoryEstimate, CliError> {
+) -> (u64, (prt_core::bake::MemoryEstimate, u64, &'static str)) {
     let mut e = job.memory_estimate(prep.tracer.as_ref());
     let plan = job.plan();
-    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
     // Writing: f32 copies of the transfer and matrices, and their encoding (usdc: 4 bytes per
     // float; text: ~12), while the bake's output arrays are alive.
     let nc = plan.coefficients as u64;
@@ -407,33 +455,5 @@ pub fn check_memory(
         None => (e.peak.max(write), "the bake"),
     };
     e.peak = peak;
-    let (limit, source) = match a.max_memory {
-        Some(m) => (m, "--max-memory"),
-        None => (prt_core::bake::memory::available(), "available memory"),
-    };
-    log::event(
-        "memory",
-        &format!(
-            "memory: {what} expects a peak of {:.2} GiB (bounce hits {:.2} GiB, solve {:.2}, error estimate {:.2}, glossy {:.2}, writing {:.2}); limit {:.2} GiB ({source})",
-            gib(peak),
-            gib(e.hits),
-            gib(e.solve),
-            gib(e.error),
-            gib(e.glossy),
-            gib(write),
-            gib(limit),
-        ),
-        serde_json::json!({ "memory": e, "writing": write, "limit": limit, "limit_source": source }),
-    );
-    if limit > 0 && peak > limit {
-        return Err(CliError::data(
-            &prep.asset_path,
-            format!(
-                "the bake needs about {:.2} GiB, more than the {:.2} GiB of {source}: lower --samples, bake it in shards (--shard I/N holds a share of the per-point data), or raise --max-memory",
-                gib(peak),
-                gib(limit)
-            ),
-        ));
-    }
-    Ok(e)
+    (peak, (e, write, what))
 }

@@ -9,13 +9,17 @@
 //! read from a sparse row. Row sums are exactly the occluded fractions `hits / m_p` (each hit's
 //! weights sum to 1), so everything [`super::solver`] proves about `H` still holds.
 //!
-//! A product sums hit by hit in stored order (replicate, then sample): deterministic.
+//! A product sums hit by hit in stored order (replicate, then sample): deterministic. The
+//! weights are rounded to f32 (`2^-24` relative, below the `2^-17` of the quantised `(u, v)`),
+//! so the solve may keep every hit located ([`MortonHits::resolve`], 24 bytes per hit) where
+//! memory allows, with the same result.
 
 use super::gather::{bary, PackedHit};
 use super::gather_mesh::{GatherMesh, NONE};
 use super::morton::morton_order;
 use super::shard::PointDirect;
 use super::solver::BounceRows;
+use rayon::prelude::*;
 
 /// `H` over the phase-1 results of every solve point, on the gather mesh.
 pub(crate) struct BounceHits<'a> {
@@ -42,7 +46,7 @@ impl BounceHits<'_> {
         }
         for h in hits {
             let (cp, w) = h.locate(self.gather, self.corner_points);
-            add_interpolated(cp, w, x, ncols, out);
+            add_entries(&cp, &w.map(|x| x as f32), x, ncols, out);
         }
         scale(out, 1.0 / m as f64);
     }
@@ -81,6 +85,29 @@ pub(crate) struct MortonHits<'a> {
     tris: Vec<[u32; 4]>,
     /// The gather mesh with its nodes' corners as ranks.
     gather: GatherMesh,
+    /// Every hit located once ([`MortonHits::resolve`]), or `None`: interpolate on the fly.
+    resolved: Option<ResolvedRows>,
+}
+
+/// The rows of `H` with every hit already located: per hit its three points (as ranks) and
+/// their f32 weights, 24 bytes, in the hits' stored order. A product then reads one entry and
+/// one row of `x` per point a hit interpolates, where the on-the-fly form also reads the hit,
+/// its triangle and the refined quadtree, and divides for the barycentrics (measured on the
+/// 104k-vertex armadillo: the whole solve 4.6 s on the fly, 2.8 s located). Both forms round the
+/// weights to f32 and add every entry in the same order, so a solve gives the same bits
+/// whichever form it runs on: the form may depend on the memory a machine has.
+struct ResolvedRows {
+    /// Row `i`'s entries are `3 * start[i] .. 3 * start[i + 1]` (its hits' prefix sum).
+    start: Vec<u64>,
+    cols: Vec<u32>,
+    weights: Vec<f32>,
+}
+
+impl ResolvedRows {
+    /// Bytes of the resolved form of `hits` hits over `rows` rows.
+    fn bytes(rows: usize, hits: u64) -> u64 {
+        8 * (rows as u64 + 1) + 24 * hits
+    }
 }
 
 impl<'a> MortonHits<'a> {
@@ -114,7 +141,69 @@ impl<'a> MortonHits<'a> {
             rank,
             tris,
             gather,
+            resolved: None,
         }
+    }
+
+    /// Bytes [`MortonHits::resolve`] would take for these hits.
+    pub fn resolved_bytes(&self) -> u64 {
+        let hits: u64 = self.hits.results.iter().map(|d| d.hits.len() as u64).sum();
+        ResolvedRows::bytes(self.order.len(), hits)
+    }
+
+    /// Locates every hit once and keeps the result for the products, if that takes at most
+    /// `budget` bytes ([`ResolvedRows`]; the products' results do not change). Returns whether
+    /// it did.
+    pub fn resolve(&mut self, budget: u64) -> bool {
+        if self.resolved_bytes() > budget {
+            return false;
+        }
+        let mut start = Vec::with_capacity(self.order.len() + 1);
+        let mut total = 0u64;
+        start.push(0);
+        for &p in &self.order {
+            total += self.hits.results[p as usize].hits.len() as u64;
+            start.push(total);
+        }
+        let mut cols = vec![0u32; 3 * total as usize];
+        let mut weights = vec![0f32; 3 * total as usize];
+        // Split both arrays into the rows' disjoint parts, then fill the rows in parallel.
+        let mut parts = Vec::with_capacity(self.order.len());
+        let (mut c, mut w) = (&mut cols[..], &mut weights[..]);
+        for i in 0..self.order.len() {
+            let n = 3 * (start[i + 1] - start[i]) as usize;
+            let (ci, cr) = std::mem::take(&mut c).split_at_mut(n);
+            let (wi, wr) = std::mem::take(&mut w).split_at_mut(n);
+            parts.push((i, ci, wi));
+            (c, w) = (cr, wr);
+        }
+        parts.into_par_iter().for_each(|(i, ci, wi)| {
+            let d = &self.hits.results[self.order[i] as usize];
+            for (k, h) in d.hits.iter().enumerate() {
+                let (q, wq) = self.locate(*h);
+                ci[3 * k..3 * k + 3].copy_from_slice(&q);
+                wi[3 * k..3 * k + 3].copy_from_slice(&wq);
+            }
+        });
+        self.resolved = Some(ResolvedRows {
+            start,
+            cols,
+            weights,
+        });
+        true
+    }
+
+    /// The ranks a hit interpolates and their weights (rounded to f32).
+    #[inline]
+    fn locate(&self, h: PackedHit) -> ([u32; 3], [f32; 3]) {
+        let t = self.tris[h.tri as usize];
+        let (u, v) = h.uv();
+        let (cp, w) = if t[3] == NONE {
+            ([t[0], t[1], t[2]], bary(u, v))
+        } else {
+            self.gather.descend(t[3], bary(u, v))
+        };
+        (cp, w.map(|x| x as f32))
     }
 
     /// Row-ordered `ncols` values per point, point `p`'s from `row(p)`.
@@ -149,34 +238,51 @@ impl BounceRows for MortonHits<'_> {
         if d.hits.is_empty() || d.samples == 0 {
             return;
         }
-        for h in &d.hits {
-            let t = self.tris[h.tri as usize];
-            let (u, v) = h.uv();
-            let (cp, w) = if t[3] == NONE {
-                ([t[0], t[1], t[2]], bary(u, v))
-            } else {
-                self.gather.descend(t[3], bary(u, v))
-            };
-            add_interpolated(cp, w, x, ncols, out);
+        match &self.resolved {
+            Some(r) => {
+                let (s, e) = (3 * r.start[i] as usize, 3 * r.start[i + 1] as usize);
+                add_entries(&r.cols[s..e], &r.weights[s..e], x, ncols, out);
+            }
+            None => {
+                for h in &d.hits {
+                    let (q, w) = self.locate(*h);
+                    add_entries(&q, &w, x, ncols, out);
+                }
+            }
         }
         scale(out, 1.0 / d.samples as f64);
     }
 }
 
-/// `out += Σ_j w_j x_{q_j}` over the points `q` a hit interpolates.
+/// `out += Σ_k w_k x_{q_k}` in entry order: one loop for both forms of [`MortonHits`] (the
+/// same operations in the same order give the same bits). Specialised for the solve's block
+/// widths (16, the bound's single column, 9) so the sum stays in registers.
 #[inline]
-fn add_interpolated<T: Copy + Into<f64>>(
-    q: [u32; 3],
-    w: [f64; 3],
-    x: &[T],
-    ncols: usize,
-    out: &mut [f64],
-) {
-    for (q, wq) in q.iter().zip(w) {
-        if wq > 0.0 {
-            let xq = &x[*q as usize * ncols..(*q as usize + 1) * ncols];
-            for (o, xv) in out.iter_mut().zip(xq) {
-                *o += wq * (*xv).into();
+fn add_entries<T: Copy + Into<f64>>(q: &[u32], w: &[f32], x: &[T], ncols: usize, out: &mut [f64]) {
+    #[inline(always)]
+    fn fixed<T: Copy + Into<f64>, const N: usize>(q: &[u32], w: &[f32], x: &[T], out: &mut [f64]) {
+        let mut acc = [0.0f64; N];
+        acc.copy_from_slice(out);
+        for (&q, &w) in q.iter().zip(w) {
+            let w = f64::from(w);
+            let xq: &[T; N] = x[q as usize * N..][..N].try_into().unwrap();
+            for (a, xv) in acc.iter_mut().zip(xq) {
+                *a += w * (*xv).into();
+            }
+        }
+        out.copy_from_slice(&acc);
+    }
+    match ncols {
+        16 => fixed::<T, 16>(q, w, x, out),
+        1 => fixed::<T, 1>(q, w, x, out),
+        9 => fixed::<T, 9>(q, w, x, out),
+        _ => {
+            for (&q, &w) in q.iter().zip(w) {
+                let w = f64::from(w);
+                let xq = &x[q as usize * ncols..(q as usize + 1) * ncols];
+                for (o, xv) in out.iter_mut().zip(xq) {
+                    *o += w * (*xv).into();
+                }
             }
         }
     }

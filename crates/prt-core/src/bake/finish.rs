@@ -330,7 +330,8 @@ impl Bake<'_> {
         };
         // The solve runs in Morton order of the points (see `bounce::MortonHits`).
         let gather = h.gather;
-        let ranked = MortonHits::new(h, |p| self.site(gather, p).origin);
+        let mut ranked = MortonHits::new(h, |p| self.site(gather, p).origin);
+        ranked.resolve(self.settings.solver.resolved_memory);
         let mut agg: Option<SolveStats> = None;
         for c in 0..channels {
             let albedo_c: Vec<f64> = (0..np).map(|p| albedo(p)[c]).collect();

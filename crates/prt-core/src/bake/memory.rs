@@ -124,6 +124,8 @@ pub struct MemoryInputs {
     /// The solve's Krylov basis budget and restart length.
     pub krylov_memory: usize,
     pub restart: usize,
+    /// The solve's budget for located hits ([`super::solver::SolveSettings::resolved_memory`]).
+    pub resolved_memory: u64,
 }
 
 impl MemoryEstimate {
@@ -150,8 +152,15 @@ impl MemoryEstimate {
         let krylov = (f(m.restart + 1) * np * w * 4.0).min(f(m.krylov_memory));
         // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
         // order, the solution and one work vector, the bound's two single columns and scale.
+        // Located hits, 24 bytes per hit, if they fit the budget (else located per product).
+        let located = 3.0 * hits + 8.0 * np;
+        let located = if located <= m.resolved_memory as f64 {
+            located
+        } else {
+            0.0
+        };
         let solve = if m.interreflects {
-            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0
+            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + located
         } else {
             0.0
         };

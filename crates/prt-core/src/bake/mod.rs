@@ -174,6 +174,12 @@ impl<'m> Bake<'m> {
         })
     }
 
+    /// Sets the solve's budget for located bounce hits
+    /// ([`solver::SolveSettings::resolved_memory`]; it changes speed and memory, not results).
+    pub fn set_resolved_memory(&mut self, bytes: u64) {
+        self.settings.solver.resolved_memory = bytes;
+    }
+
     /// Asks for the transfer at `points` on the surface as well (the texels of a texture bake):
     /// the finish gathers it from the solved transfer ([`BakeOutput::surface`], see
     /// `surface.rs`). Fails on a triangle index out of range or barycentrics that are not
@@ -262,6 +268,7 @@ impl<'m> Bake<'m> {
             hit_fraction: r.summary.pilot_hit_fraction,
             krylov_memory: self.settings.solver.krylov_memory,
             restart: self.settings.solver.restart,
+            resolved_memory: self.settings.solver.resolved_memory,
         })
     }
 

@@ -107,7 +107,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             "the recorded arguments give other settings than the shards were baked with",
         ));
     }
-    let job = job::new_bake(&prep)?;
+    let mut job = job::new_bake(&prep)?;
     let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file || now.scene != f0.scene {
@@ -122,6 +122,9 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
             "the probe changed since the shards were baked (content fingerprint differs)",
         ));
     }
+    // The merge holds every shard's results and solves: the whole bake's memory (refused if it
+    // exceeds the limit, and what is left over speeds up the solve).
+    job::check_memory(&a, &prep, &mut job, None)?;
     let (np, nc) = (
         job.solve_points(prep.tracer.as_ref()),
         job.plan().coefficients,
