@@ -367,9 +367,9 @@ pub fn plan<'p>(
 /// output), logged as the plan's `memory` line; refuses (exit 4, before the bake's rays: only
 /// the refinement pilot has run) one that exceeds `--max-memory`, by default the memory the
 /// machine has available now. A shard holds its share of the per-point results and hits.
-/// What the limit leaves beyond the estimate becomes the solve's budget for located bounce hits
-/// (`SolveSettings::resolved_memory`: faster products, same result), and the estimate counts
-/// them where they fit.
+/// What the limit (without `--max-memory`: half the available memory) leaves beyond the
+/// estimate becomes the solve's budget for located bounce hits (`SolveSettings::resolved_memory`:
+/// faster products, same result), and the estimate counts them where they fit.
 pub fn check_memory(
     a: &BakeArgs,
     prep: &Prepared,
@@ -381,9 +381,17 @@ pub fn check_memory(
         None => (prt_core::bake::memory::available(), "available memory"),
     };
     if limit > 0 {
+        // Located hits may take the bake up to `--max-memory`, or without it up to half the
+        // available memory (a farm node runs other jobs too); an eighth of the estimate is
+        // kept spare (on the 1.66M-vertex armadillo the estimate falls ~7% short).
+        let room = if a.max_memory.is_some() {
+            limit
+        } else {
+            limit / 2
+        };
         job.set_resolved_memory(0);
         let (without, _) = expected_peak(a, prep, job, shard);
-        job.set_resolved_memory(limit.saturating_sub(without));
+        job.set_resolved_memory(room.saturating_sub(without + without / 8));
     }
     let (peak, (e, write, what)) = expected_peak(a, prep, job, shard);
     let gib = |b: u64| b as f64 / (1u64 << 30) as f64;

@@ -486,3 +486,56 @@ fn max_memory_refuses_before_the_bake_and_the_plan_states_the_estimate() {
     // Bad sizes are usage errors.
     assert_eq!(run("8X").status.code(), Some(2));
 }
+
+#[test]
+fn a_tight_memory_limit_solves_on_the_fly_to_the_same_transfer() {
+    // With room, the solve keeps every bounce hit located (24 bytes per hit, counted in the
+    // solve's estimate); with the limit at the estimate itself there is no room left for them and
+    // the solve locates the hits on every product. Same weights, same order: the same bits.
+    let d = tempfile::tempdir().unwrap();
+    let (mesh, probe) = (open_box_obj(d.path(), 6, ""), white_probe(d.path()));
+    let run = |limit: &str, out: &str| {
+        let r = PRTBAKE
+            .cmd()
+            .arg("bake")
+            .arg(&mesh)
+            .arg("--probe")
+            .arg(&probe)
+            .args(["--transfer", "interreflected", "--samples", "128", "--json"])
+            .args(["--bands", "4", "--max-memory", limit, "-o"])
+            .arg(d.path().join(out))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr).to_string();
+        assert!(r.status.success(), "{err}");
+        let event: serde_json::Value = err
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .find(|v| v["event"] == "memory")
+            .expect("a memory event");
+        (event["memory"].clone(), json_file(&r, &d.path().join(out)))
+    };
+    let (roomy, a) = run("4G", "a.json");
+    let peak = roomy["peak"].as_u64().unwrap();
+    let (tight, b) = run(&peak.to_string(), "b.json");
+    let (sa, sb) = (
+        roomy["solve"].as_u64().unwrap(),
+        tight["solve"].as_u64().unwrap(),
+    );
+    // The located hits: 24 bytes per estimated hit, 3x the 8-byte stored hits.
+    let hits = roomy["hits"].as_u64().unwrap();
+    assert!(
+        hits > 0 && sa - sb >= 3 * hits,
+        "solve {sa} vs {sb}, hits {hits}"
+    );
+    assert!(a["report"]["solver"]["iterations"].as_u64().unwrap() > 1);
+    for key in ["transfer", "transfer_error"] {
+        let bits = |v: &serde_json::Value| {
+            f64s(&v[key])
+                .iter()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b), "{key}");
+    }
+}

@@ -28,7 +28,8 @@ pub(crate) fn bary(u: f32, v: f32) -> [f64; 3] {
 /// dequantised `(u, v)`, are off by at most `2^-17`, far below the bake's noise, and still sum to
 /// exactly 1). Kept raw rather than spread over the points it interpolates: a hit is 8 bytes, its
 /// three `(point, weight)` entries would be 24 (or 48 in f64), and on a dense mesh hits seldom
-/// share a point to merge. The solve interpolates at the hits on the fly (`bounce.rs`).
+/// share a point to merge. The solve interpolates at the hits on the fly, or locates them once
+/// for its own duration where memory allows (`bounce.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PackedHit {
     pub tri: u32,

@@ -536,12 +536,18 @@ fn gmres<H: BounceRows + ?Sized>(
     // One work vector: the residual at a restart, then each new Krylov direction (the residual
     // is in the basis by then).
     let mut w = vec![0.0; b.len()];
+    let mut cycles = 0;
     loop {
         let ax = &mut w;
-        apply(h, scale, &x, nc, true, ax);
-        for (ri, bi) in ax.iter_mut().zip(b) {
-            *ri = bi - *ri;
+        if cycles == 0 {
+            ax.copy_from_slice(b); // x = 0: no product needed
+        } else {
+            apply(h, scale, &x, nc, true, ax);
+            for (ri, bi) in ax.iter_mut().zip(b) {
+                *ri = bi - *ri;
+            }
         }
+        cycles += 1;
         let r = &*ax; // the true residual b - (I - K) x
         let (beta, rinf) = column_norms(r, nc);
         let res = rinf.iter().fold(0.0f64, |a, &e| a.max(e));
