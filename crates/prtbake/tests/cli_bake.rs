@@ -440,6 +440,15 @@ fn converge_against_an_external_reference() {
     assert_eq!(run("glossy=x.json").status.code(), Some(2));
 }
 
+/// The plan's `memory` event in a `--json` run's stderr.
+fn memory_event(stderr: &str) -> serde_json::Value {
+    stderr
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "memory")
+        .expect("a memory event")
+}
+
 #[test]
 fn max_memory_refuses_before_the_bake_and_the_plan_states_the_estimate() {
     let d = tempfile::tempdir().unwrap();
@@ -472,11 +481,7 @@ fn max_memory_refuses_before_the_bake_and_the_plan_states_the_estimate() {
     let r = run("4G");
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
-    let event: serde_json::Value = err
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .find(|v| v["event"] == "memory")
-        .expect("a memory event");
+    let event = memory_event(&err);
     let peak = event["memory"]["peak"].as_u64().unwrap();
     assert_eq!(event["limit"].as_u64(), Some(4 << 30));
     // The box: 150 points, 200 triangles, 64 samples: the model's scene + per-point figures,
@@ -508,12 +513,10 @@ fn a_tight_memory_limit_solves_on_the_fly_to_the_same_transfer() {
             .unwrap();
         let err = String::from_utf8_lossy(&r.stderr).to_string();
         assert!(r.status.success(), "{err}");
-        let event: serde_json::Value = err
-            .lines()
-            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-            .find(|v| v["event"] == "memory")
-            .expect("a memory event");
-        (event["memory"].clone(), json_file(&r, &d.path().join(out)))
+        (
+            memory_event(&err)["memory"].clone(),
+            json_file(&r, &d.path().join(out)),
+        )
     };
     let (roomy, a) = run("4G", "a.json");
     let peak = roomy["peak"].as_u64().unwrap();
