@@ -181,7 +181,7 @@ fn refined_bakes_are_identical_across_shards_and_thread_counts() {
 
 #[test]
 fn located_hits_solve_to_the_same_bits_as_hits_located_per_product() {
-    // The solve keeps every bounce hit located when its budget allows (`resolved_memory`) and
+    // The solve keeps every bounce hit located when its budget allows (`located_memory`) and
     // locates them on every product otherwise; both add the same f32 weights in the same order,
     // so a bake gives the same bits either way, here with hits on refined leaves (the quadtree
     // path) and on plain triangles, for the solve's 9- and 16-column paths and the generic one.
@@ -192,7 +192,7 @@ fn located_hits_solve_to_the_same_bits_as_hits_located_per_product() {
             ..settings(64, 5, true)
         };
         let mut per_product = s.clone();
-        per_product.solver.resolved_memory = 0;
+        per_product.solver.located_memory = 0;
         let (a, b) = (bake(&coarse, s), bake(&coarse, per_product));
         assert!(a.report.refinement.hidden_points > 50, "{bands} bands");
         let solver = a.report.solver.unwrap();

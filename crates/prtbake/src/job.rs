@@ -368,7 +368,7 @@ pub fn plan<'p>(
 /// the refinement pilot has run) one that exceeds `--max-memory`, by default the memory the
 /// machine has available now. A shard holds its share of the per-point results and hits.
 /// What the limit (without `--max-memory`: half the available memory) leaves beyond the
-/// estimate becomes the solve's budget for located bounce hits (`SolveSettings::resolved_memory`:
+/// estimate becomes the solve's budget for located bounce hits (`SolveSettings::located_memory`:
 /// faster products, same result), and the estimate counts them where they fit.
 pub fn check_memory(
     a: &BakeArgs,
@@ -389,11 +389,12 @@ pub fn check_memory(
         } else {
             limit / 2
         };
-        job.set_resolved_memory(0);
-        let (without, _) = expected_peak(a, prep, job, shard);
-        job.set_resolved_memory(room.saturating_sub(without + without / 8));
+        job.set_located_memory(0);
+        let without = expected_peak(a, prep, job, shard).0.peak;
+        job.set_located_memory(room.saturating_sub(without + without / 8));
     }
-    let (peak, (e, write, what)) = expected_peak(a, prep, job, shard);
+    let (e, write, what) = expected_peak(a, prep, job, shard);
+    let peak = e.peak;
     let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
     log::event(
         "memory",
@@ -422,14 +423,14 @@ pub fn check_memory(
     Ok(e)
 }
 
-/// The plan's estimate for this process, and its peak with writing the output: `(peak,
-/// (estimate with that peak, writing, whose peak))`.
+/// The plan's estimate for this process, its peak including writing the output: `(estimate,
+/// writing, whose peak)`.
 fn expected_peak(
     a: &BakeArgs,
     prep: &Prepared,
     job: &Bake,
     shard: Option<prt_core::bake::Shard>,
-) -> (u64, (prt_core::bake::MemoryEstimate, u64, &'static str)) {
+) -> (prt_core::bake::MemoryEstimate, u64, &'static str) {
     let mut e = job.memory_estimate(prep.tracer.as_ref());
     let plan = job.plan();
     // Writing: f32 copies of the transfer and matrices, and their encoding (usdc: 4 bytes per
@@ -463,5 +464,5 @@ fn expected_peak(
         None => (e.peak.max(write), "the bake"),
     };
     e.peak = peak;
-    (peak, (e, write, what))
+    (e, write, what)
 }

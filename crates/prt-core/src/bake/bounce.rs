@@ -11,7 +11,7 @@
 //!
 //! A product sums hit by hit in stored order (replicate, then sample): deterministic. The
 //! weights are rounded to f32 (`2^-24` relative, below the `2^-17` of the quantised `(u, v)`),
-//! so the solve may keep every hit located ([`MortonHits::resolve`], 24 bytes per hit) where
+//! so the solve may keep every hit located ([`MortonHits::locate_all`], 24 bytes per hit) where
 //! memory allows, with the same result.
 
 use super::gather::{bary, PackedHit};
@@ -85,8 +85,8 @@ pub(crate) struct MortonHits<'a> {
     tris: Vec<[u32; 4]>,
     /// The gather mesh with its nodes' corners as ranks.
     gather: GatherMesh,
-    /// Every hit located once ([`MortonHits::resolve`]), or `None`: interpolate on the fly.
-    resolved: Option<ResolvedRows>,
+    /// Every hit located once ([`MortonHits::locate_all`]), or `None`: interpolate on the fly.
+    located: Option<LocatedRows>,
 }
 
 /// The rows of `H` with every hit already located: per hit its three points (as ranks) and
@@ -96,18 +96,16 @@ pub(crate) struct MortonHits<'a> {
 /// 104k-vertex armadillo: the whole solve 4.6 s on the fly, 2.8 s located). Both forms round the
 /// weights to f32 and add every entry in the same order, so a solve gives the same bits
 /// whichever form it runs on: the form may depend on the memory a machine has.
-struct ResolvedRows {
+struct LocatedRows {
     /// Row `i`'s entries are `3 * start[i] .. 3 * start[i + 1]` (its hits' prefix sum).
     start: Vec<u64>,
     cols: Vec<u32>,
     weights: Vec<f32>,
 }
 
-impl ResolvedRows {
-    /// Bytes of the resolved form of `hits` hits over `rows` rows.
-    fn bytes(rows: usize, hits: u64) -> u64 {
-        8 * (rows as u64 + 1) + 24 * hits
-    }
+/// Bytes of [`LocatedRows`] for `hits` hits over `rows` rows (the plan's estimate uses it too).
+pub(crate) fn located_hits_bytes(rows: usize, hits: u64) -> u64 {
+    8 * (rows as u64 + 1) + 24 * hits
 }
 
 impl<'a> MortonHits<'a> {
@@ -141,21 +139,21 @@ impl<'a> MortonHits<'a> {
             rank,
             tris,
             gather,
-            resolved: None,
+            located: None,
         }
     }
 
-    /// Bytes [`MortonHits::resolve`] would take for these hits.
-    pub fn resolved_bytes(&self) -> u64 {
+    /// Bytes [`MortonHits::locate_all`] would take for these hits.
+    pub fn located_bytes(&self) -> u64 {
         let hits: u64 = self.hits.results.iter().map(|d| d.hits.len() as u64).sum();
-        ResolvedRows::bytes(self.order.len(), hits)
+        located_hits_bytes(self.order.len(), hits)
     }
 
     /// Locates every hit once and keeps the result for the products, if that takes at most
-    /// `budget` bytes ([`ResolvedRows`]; the products' results do not change). Returns whether
+    /// `budget` bytes ([`LocatedRows`]; the products' results do not change). Returns whether
     /// it did.
-    pub fn resolve(&mut self, budget: u64) -> bool {
-        if self.resolved_bytes() > budget {
+    pub fn locate_all(&mut self, budget: u64) -> bool {
+        if self.located_bytes() > budget {
             return false;
         }
         let mut start = Vec::with_capacity(self.order.len() + 1);
@@ -185,7 +183,7 @@ impl<'a> MortonHits<'a> {
                 wi[3 * k..3 * k + 3].copy_from_slice(&wq);
             }
         });
-        self.resolved = Some(ResolvedRows {
+        self.located = Some(LocatedRows {
             start,
             cols,
             weights,
@@ -238,7 +236,7 @@ impl BounceRows for MortonHits<'_> {
         if d.hits.is_empty() || d.samples == 0 {
             return;
         }
-        match &self.resolved {
+        match &self.located {
             Some(r) => {
                 let (s, e) = (3 * r.start[i] as usize, 3 * r.start[i + 1] as usize);
                 add_entries(&r.cols[s..e], &r.weights[s..e], x, ncols, out);

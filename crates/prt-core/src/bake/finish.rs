@@ -331,7 +331,7 @@ impl Bake<'_> {
         // The solve runs in Morton order of the points (see `bounce::MortonHits`).
         let gather = h.gather;
         let mut ranked = MortonHits::new(h, |p| self.site(gather, p).origin);
-        ranked.resolve(self.settings.solver.resolved_memory);
+        ranked.locate_all(self.settings.solver.located_memory);
         let mut agg: Option<SolveStats> = None;
         for c in 0..channels {
             let albedo_c: Vec<f64> = (0..np).map(|p| albedo(p)[c]).collect();

@@ -4,6 +4,7 @@
 //! figure is 0 ("not measured"). Process-wide: a phase's figure is the whole process's peak
 //! while it ran, including what earlier phases still hold.
 
+use super::bounce::located_hits_bytes;
 use serde::{Deserialize, Serialize};
 
 /// The process's resident high-water mark in bytes (0 if unknown).
@@ -124,8 +125,8 @@ pub struct MemoryInputs {
     /// The solve's Krylov basis budget and restart length.
     pub krylov_memory: usize,
     pub restart: usize,
-    /// The solve's budget for located hits ([`super::solver::SolveSettings::resolved_memory`]).
-    pub resolved_memory: u64,
+    /// The solve's budget for located hits ([`super::solver::SolveSettings::located_memory`]).
+    pub located_memory: u64,
 }
 
 impl MemoryEstimate {
@@ -150,15 +151,17 @@ impl MemoryEstimate {
         let arrays = |k: f64| k * np * len * 8.0;
         let w = nc.min(16.0);
         let krylov = (f(m.restart + 1) * np * w * 4.0).min(f(m.krylov_memory));
-        // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
-        // order, the solution and one work vector, the bound's two single columns and scale.
-        // Located hits, 24 bytes per hit, if they fit the budget (else located per product).
-        let located = 3.0 * hits + 8.0 * np;
-        let located = if located <= m.resolved_memory as f64 {
-            located
+        // Located hits (`hits` is 8 bytes per hit), if they fit the budget (else located per
+        // product).
+        let located = located_hits_bytes(m.solve_points, (hits / 8.0) as u64);
+        let located = if located <= m.located_memory {
+            located as f64
         } else {
             0.0
         };
+        // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
+        // order, the solution and one work vector, the bound's two single columns, scale and
+        // the located hits.
         let solve = if m.interreflects {
             arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + located
         } else {

@@ -72,6 +72,7 @@
 pub mod analytic_scenes;
 pub mod bands;
 mod bounce;
+mod columns;
 mod direct;
 mod error;
 mod error_estimate;
@@ -175,9 +176,9 @@ impl<'m> Bake<'m> {
     }
 
     /// Sets the solve's budget for located bounce hits
-    /// ([`solver::SolveSettings::resolved_memory`]; it changes speed and memory, not results).
-    pub fn set_resolved_memory(&mut self, bytes: u64) {
-        self.settings.solver.resolved_memory = bytes;
+    /// ([`solver::SolveSettings::located_memory`]; it changes speed and memory, not results).
+    pub fn set_located_memory(&mut self, bytes: u64) {
+        self.settings.solver.located_memory = bytes;
     }
 
     /// Asks for the transfer at `points` on the surface as well (the texels of a texture bake):
@@ -268,7 +269,7 @@ impl<'m> Bake<'m> {
             hit_fraction: r.summary.pilot_hit_fraction,
             krylov_memory: self.settings.solver.krylov_memory,
             restart: self.settings.solver.restart,
-            resolved_memory: self.settings.solver.resolved_memory,
+            located_memory: self.settings.solver.located_memory,
         })
     }
 

@@ -26,10 +26,10 @@
 //! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
-//! with every bounce hit located once where [`SolveSettings::resolved_memory`] allows. A
+//! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
 //! product is bound by its random reads of `x`, one row per bounce entry: the vectors start on
 //! a cache line, so a 16-coefficient f32 row is one line, not two. The Gram-Schmidt dots and
-//! norms are summed in parallel over fixed parts of [`REDUCE_ROWS`] rows, added in part order.
+//! norms are summed in parallel over fixed parts of `REDUCE_ROWS` rows (`columns.rs`), added in part order.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -38,6 +38,7 @@
 //! Everything is deterministic: matrix-vector products are parallel over rows (each row is
 //! computed independently), and every reduction adds its parts in a fixed order.
 
+use super::columns::{add_scaled_columns, column_dots, column_norms, LineAligned, REDUCE_ROWS};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -179,11 +180,11 @@ pub struct SolveSettings {
     #[serde(default = "default_krylov_memory")]
     pub krylov_memory: usize,
     /// Bytes the bake's solve may spend on keeping every bounce hit located (24 per hit:
-    /// `bounce::MortonHits::resolve`), which makes the products faster with the same result
+    /// `bounce::MortonHits::locate_all`), which makes the products faster with the same result
     /// (the solve of the 104k-vertex armadillo: 1.7x); above it, hits are located on every
     /// product. `prtbake` sets it to what its memory limit leaves beyond the plan's estimate.
-    #[serde(default = "default_resolved_memory")]
-    pub resolved_memory: u64,
+    #[serde(default = "default_located_memory")]
+    pub located_memory: u64,
     /// `Some(f)`: the bake loosens `tolerance` to `f` times the direct transfer's noise (RMS
     /// standard error per coefficient of the traced points) where that is larger, so the solve
     /// stops once its rigorous error bound is a fraction `f` of the noise the bake has anyway
@@ -197,7 +198,7 @@ fn default_krylov_memory() -> usize {
     1 << 30
 }
 
-fn default_resolved_memory() -> u64 {
+fn default_located_memory() -> u64 {
     2 << 30
 }
 
@@ -209,7 +210,7 @@ impl Default for SolveSettings {
             max_iterations: 5000,
             restart: 30,
             krylov_memory: default_krylov_memory(),
-            resolved_memory: default_resolved_memory(),
+            located_memory: default_located_memory(),
             noise_fraction: None,
         }
     }
@@ -400,120 +401,6 @@ pub fn restart_length(s: &SolveSettings, len: usize) -> usize {
 
 /// The least residual reduction one GMRES cycle aims at (its f32 basis resolves ~1e-7).
 const CYCLE_REDUCTION: f64 = 1e-5;
-
-/// Rows per part of a reduction: the parts run in parallel and their sums are added in part
-/// order, so a reduction gives the same bits for any thread count.
-const REDUCE_ROWS: usize = 4096;
-
-/// Per-column sums over the rows of `nc`-column data, `part(rows of a part)` per part.
-fn reduce_columns<'a, T: Sync + 'a>(
-    v: &'a [T],
-    nc: usize,
-    combine: fn(f64, f64) -> f64,
-    part: impl Fn(&'a [T]) -> Vec<f64> + Sync + Send,
-) -> Vec<f64> {
-    let parts: Vec<Vec<f64>> = v.par_chunks(REDUCE_ROWS * nc).map(part).collect();
-    let mut acc = vec![0.0; nc];
-    for p in parts {
-        for (a, x) in acc.iter_mut().zip(p) {
-            *a = combine(*a, x);
-        }
-    }
-    acc
-}
-
-/// Per-column norms of `v` (`nc` interleaved columns): 2-norm and max-norm.
-fn column_norms(v: &[f64], nc: usize) -> (Vec<f64>, Vec<f64>) {
-    let sum = |a: f64, b: f64| a + b;
-    let two = reduce_columns(v, nc, sum, |rows| {
-        let mut s = vec![0.0; nc];
-        for row in rows.chunks_exact(nc) {
-            for k in 0..nc {
-                s[k] += row[k] * row[k];
-            }
-        }
-        s
-    });
-    let inf = reduce_columns(v, nc, f64::max, |rows| {
-        let mut s = vec![0.0f64; nc];
-        for row in rows.chunks_exact(nc) {
-            for k in 0..nc {
-                s[k] = s[k].max(row[k].abs());
-            }
-        }
-        s
-    });
-    (two.into_iter().map(f64::sqrt).collect(), inf)
-}
-
-/// Per-column dot products of `a` and `c` (`nc` interleaved columns).
-fn column_dots(a: &[f64], c: &[f32], nc: usize) -> Vec<f64> {
-    let parts: Vec<Vec<f64>> = a
-        .par_chunks(REDUCE_ROWS * nc)
-        .zip(c.par_chunks(REDUCE_ROWS * nc))
-        .map(|(ra, rc)| {
-            let mut d = vec![0.0; nc];
-            for (ra, rc) in ra.chunks_exact(nc).zip(rc.chunks_exact(nc)) {
-                for k in 0..nc {
-                    d[k] += ra[k] * rc[k] as f64;
-                }
-            }
-            d
-        })
-        .collect();
-    let mut d = vec![0.0; nc];
-    for p in parts {
-        for (a, x) in d.iter_mut().zip(p) {
-            *a += x;
-        }
-    }
-    d
-}
-
-/// `a[row][k] += f[k] * c[row][k]` over `nc` interleaved columns (in parallel: each entry is
-/// its own sum).
-fn add_scaled_columns(a: &mut [f64], f: &[f64], c: &[f32], nc: usize) {
-    a.par_chunks_mut(REDUCE_ROWS * nc)
-        .zip(c.par_chunks(REDUCE_ROWS * nc))
-        .for_each(|(ra, rc)| {
-            for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
-                for k in 0..nc {
-                    ra[k] += f[k] * rc[k] as f64;
-                }
-            }
-        });
-}
-
-/// A vector whose data starts on a 64-byte cache line. A product reads one row of `x` per bounce
-/// entry, at random; a row of 16 f32 then spans one line instead of two (an allocation's
-/// start is only 16-byte aligned).
-struct LineAligned<T> {
-    buf: Vec<T>,
-    start: usize,
-    len: usize,
-}
-
-impl<T: Copy + Default> LineAligned<T> {
-    fn zeroed(len: usize) -> Self {
-        let size = std::mem::size_of::<T>();
-        let buf = vec![T::default(); len + 64 / size];
-        let start = (64 - buf.as_ptr() as usize % 64) % 64 / size;
-        LineAligned { buf, start, len }
-    }
-}
-
-impl<T> std::ops::Deref for LineAligned<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        &self.buf[self.start..self.start + self.len]
-    }
-}
-
-impl<T> std::ops::DerefMut for LineAligned<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.buf[self.start..self.start + self.len]
-    }
-}
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
