@@ -706,6 +706,9 @@ fn fixed_bounces_increase_monotonically_to_the_solve() {
     let b2 = run(TransferKind::Interreflected, Bounces::Fixed(2));
     let auto = run(TransferKind::Interreflected, Bounces::Auto);
     assert_eq!(b1.report.solver.unwrap().iterations, 1);
+    // A fixed count computes exactly the bounces asked for: no solve error in its figures.
+    assert_eq!((b1.solve_error, b2.report.errors.solve), (0.0, 0.0));
+    assert!(auto.solve_error > 0.0);
     for p in 0..sh.points.len() {
         let e = [&sh, &b1, &b2, &auto].map(|o| o.exit_radiance(p, &l)[0]);
         assert!(
@@ -777,9 +780,10 @@ fn closed_box_lets_no_light_in() {
     );
 }
 
-/// `SolveSettings::noise_fraction`: the solve stops once its rigorous bound is 1% of the direct
-/// noise, in fewer iterations, and its answer differs from the 1e-6 solve by no more than that
-/// bound (the bound is rigorous for both).
+/// `SolveSettings::noise_fraction`: the solve stops once its rigorous bound is 10% of the direct
+/// noise (the CLI's `auto`), in fewer iterations, and its answer differs from the 1e-6 solve by
+/// no more than that bound (the bound is rigorous for both). The bound is part of the reported
+/// error: every coefficient's, in quadrature.
 #[test]
 fn noise_fraction_stops_the_solve_at_a_fraction_of_the_noise() {
     let mesh = analytic_scenes::open_box(6, Albedo::grey(0.9));
@@ -792,7 +796,7 @@ fn noise_fraction_stops_the_solve_at_a_fraction_of_the_noise() {
     };
     let tight = bake_with(tr.as_ref(), &mesh, base.clone());
     let mut loose_settings = base;
-    loose_settings.solver.noise_fraction = Some(0.01);
+    loose_settings.solver.noise_fraction = Some(0.1);
     let loose = bake_with(tr.as_ref(), &mesh, loose_settings);
     let (st, sl) = (tight.report.solver.unwrap(), loose.report.solver.unwrap());
     println!("tight {st:?}\nloose {sl:?}");
@@ -805,9 +809,23 @@ fn noise_fraction_stops_the_solve_at_a_fraction_of_the_noise() {
     let noise = tight.report.stderr.rms / 3.0; // per coefficient: the norm over 9 coefficients
     let bound = sl.error_bound.unwrap();
     assert!(
-        bound <= 0.011 * noise + 1e-6,
+        bound <= 0.101 * noise + 1e-6,
         "{bound:e} vs noise {noise:e}"
     );
+    // The bound in the error figures: sqrt(|noise|² + |bias|² + 9 bound²) per point (grey: one
+    // channel; 9 coefficients), to rounding.
+    assert_eq!(loose.solve_error, bound);
+    assert_eq!(loose.report.errors.solve, bound);
+    assert!(bound > 0.0);
+    for p in 0..loose.points.len() {
+        let sq = |v: &[f64]| v[p * 9..(p + 1) * 9].iter().map(|x| x * x).sum::<f64>();
+        let want = (sq(&loose.noise) + sq(&loose.bias) + 9.0 * bound * bound).sqrt();
+        let got = loose.transfer_error(p);
+        assert!(
+            (got - want).abs() <= 1e-12 * want,
+            "{p}: {got:e} vs {want:e}"
+        );
+    }
     let diff = tight
         .transfer
         .iter()

@@ -14,7 +14,7 @@
 //! bake its value at every vertex (`crate::asset::merge_with`).
 //!
 //! Planes: the transfer of every covered texel, per coefficient and colour channel, then its
-//! error (the L2 norm over coefficients of `sqrt(noise² + bias²)`, largest channel, as the
+//! error (the L2 norm over coefficients of `sqrt(noise² + bias² + solve²)`, largest channel, as the
 //! per-vertex `primvars:prt:transferError`), then the coverage mask (1 inside a chart, 0
 //! elsewhere). Glossy matrices, when baked, are planes of their own ([`AssetTexels::glossy_planes`],
 //! row-major: `glossy.<row>.<column>`, per colour channel `.R|G|B` when RGB). Texels outside every chart are filled, `gutter` texels deep, from their covered

@@ -220,7 +220,7 @@ pub enum SolverTolerance {
 
 impl SolverTolerance {
     /// The fraction of the noise `auto` solves to.
-    pub const AUTO_NOISE_FRACTION: f64 = 0.01;
+    pub const AUTO_NOISE_FRACTION: f64 = 0.1;
 
     /// Sets `s`'s tolerance (and noise fraction) to this.
     pub fn apply(self, s: &mut prt_core::bake::SolveSettings) {
@@ -347,8 +347,8 @@ pub struct BakeArgs {
     #[arg(long, default_value = "auto", value_parser = parse_bounces)]
     pub bounces: Bounces,
     /// Tolerance of the interreflection solve: relative to the largest direct transfer, or
-    /// `auto` (1e-6, loosened to 1% of the direct transfer's noise where that is larger: the
-    /// solve's rigorous error bound then adds nothing measurable to the bake's error).
+    /// `auto` (1e-6, loosened to 10% of the direct transfer's noise where that is larger: the
+    /// solve's rigorous max-norm error bound then adds at most 0.5% to the bake's RMS error).
     #[arg(long, default_value = "auto", value_parser = parse_solver_tolerance)]
     pub solver_tolerance: SolverTolerance,
     /// Seed of the sample scrambles (same inputs and seed: bit-identical output).
@@ -588,7 +588,7 @@ mod tests {
         }
         let mut s = prt_core::bake::SolveSettings::default();
         SolverTolerance::Auto.apply(&mut s);
-        assert_eq!((s.tolerance, s.noise_fraction), (1e-6, Some(0.01)));
+        assert_eq!((s.tolerance, s.noise_fraction), (1e-6, Some(0.1)));
         SolverTolerance::Fixed(1e-3).apply(&mut s);
         assert_eq!((s.tolerance, s.noise_fraction), (1e-3, None));
     }

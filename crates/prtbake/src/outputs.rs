@@ -5,8 +5,8 @@
 //! The exit radiance written next to the transfer is `L_o(p) = Σ_i T_i(p) L_i` per colour channel
 //! (grey transfer uses its one vector for all three), with `L` the probe's SH at the bake's band
 //! count. A point's error figure (`transfer_error`, `primvars:prt:transferError`) is the bake's
-//! total transfer error estimate (noise of the direct part and of the bounce gather, and the
-//! gather's discretisation bias; `BakeOutput::transfer_error`); `exit_radiance_error` is the same
+//! total transfer error estimate (noise of the direct part and of the bounce gather, the
+//! gather's discretisation bias and the solve's bound; `BakeOutput::transfer_error`); `exit_radiance_error` is the same
 //! estimate in exit radiance for this probe. The probe's band truncation (the irradiance error of
 //! cutting it to the bake's bands, the `--bands auto` figure) is reported separately: it is the
 //! probe's, not the transfer's.
@@ -142,8 +142,8 @@ pub fn write_outputs(
         log::warning(
             &prep.asset_path,
             &format!(
-                "total transfer error max {:.3e} exceeds --target-error {t:.3e}: noise max {:.3e} (more --max-samples), gather discretisation max {:.3e} (lower --gather-edge-ratio)",
-                e.total.max, e.noise.max, e.discretisation.max
+                "total transfer error max {:.3e} exceeds --target-error {t:.3e}: noise max {:.3e} (more --max-samples), gather discretisation max {:.3e} (lower --gather-edge-ratio), solve bound {:.3e} per coefficient (lower --solver-tolerance)",
+                e.total.max, e.noise.max, e.discretisation.max, e.solve
             ),
         );
     }
@@ -273,6 +273,10 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         (
             "prtbake:maxDiscretisationError".into(),
             usd_write::Meta::Double(r.errors.discretisation.max),
+        ),
+        (
+            "prtbake:solveErrorBound".into(),
+            usd_write::Meta::Double(r.errors.solve),
         ),
         (
             "prtbake:bandTruncationError".into(),

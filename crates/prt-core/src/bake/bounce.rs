@@ -18,7 +18,7 @@ use super::gather::{bary, PackedHit};
 use super::gather_mesh::{GatherMesh, NONE};
 use super::morton::morton_order;
 use super::shard::PointDirect;
-use super::solver::BounceRows;
+use super::solver::{BounceRows, VectorElement};
 use rayon::prelude::*;
 
 /// `H` over the phase-1 results of every solve point, on the gather mesh.
@@ -31,7 +31,7 @@ pub(crate) struct BounceHits<'a> {
 impl BounceHits<'_> {
     /// `out = (1/m_p) Σ_{hits} Σ_j w_j x_{q_j}` over `hits` (a part of point `p`'s hits).
     #[inline]
-    pub fn gather_hits<T: Copy + Into<f64>>(
+    pub fn gather_hits<T: VectorElement>(
         &self,
         p: usize,
         hits: &[PackedHit],
@@ -66,7 +66,7 @@ impl BounceRows for BounceHits<'_> {
         }
     }
 
-    fn gather<T: Copy + Into<f64>>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+    fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
         self.gather_hits(p, &self.results[p].hits, x, ncols, out);
     }
 }
@@ -229,7 +229,7 @@ impl BounceRows for MortonHits<'_> {
         self.hits.row_sum(self.order[i] as usize)
     }
 
-    fn gather<T: Copy + Into<f64>>(&self, i: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+    fn gather<T: VectorElement>(&self, i: usize, x: &[T], ncols: usize, out: &mut [f64]) {
         let p = self.order[i] as usize;
         let d = &self.hits.results[p];
         out.fill(0.0);
@@ -252,23 +252,24 @@ impl BounceRows for MortonHits<'_> {
     }
 }
 
-/// `out += Σ_k w_k x_{q_k}` in entry order: one loop for both forms of [`MortonHits`] (the
-/// same operations in the same order give the same bits). Specialised for the solve's block
+/// `out += Σ_k w_k x_{q_k}` in entry order, summed in `T::Sum` (which `out` holds exactly
+/// between calls): one loop for both forms of [`MortonHits`], a row at once or a hit at a time
+/// (the same operations in the same order give the same bits). Specialised for the solve's block
 /// widths (16, the bound's single column, 9) so the sum stays in registers.
 #[inline]
-fn add_entries<T: Copy + Into<f64>>(q: &[u32], w: &[f32], x: &[T], ncols: usize, out: &mut [f64]) {
+fn add_entries<T: VectorElement>(q: &[u32], w: &[f32], x: &[T], ncols: usize, out: &mut [f64]) {
     #[inline(always)]
-    fn fixed<T: Copy + Into<f64>, const N: usize>(q: &[u32], w: &[f32], x: &[T], out: &mut [f64]) {
-        let mut acc = [0.0f64; N];
-        acc.copy_from_slice(out);
+    fn fixed<T: VectorElement, const N: usize>(q: &[u32], w: &[f32], x: &[T], out: &mut [f64]) {
+        let mut acc: [T::Sum; N] = std::array::from_fn(|k| T::sum_from_f64(out[k]));
         for (&q, &w) in q.iter().zip(w) {
-            let w = f64::from(w);
             let xq: &[T; N] = x[q as usize * N..][..N].try_into().unwrap();
-            for (a, xv) in acc.iter_mut().zip(xq) {
-                *a += w * (*xv).into();
+            for (a, &xv) in acc.iter_mut().zip(xq) {
+                *a = T::add_weighted(*a, w, xv);
             }
         }
-        out.copy_from_slice(&acc);
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = T::sum_to_f64(a);
+        }
     }
     match ncols {
         16 => fixed::<T, 16>(q, w, x, out),
@@ -276,10 +277,9 @@ fn add_entries<T: Copy + Into<f64>>(q: &[u32], w: &[f32], x: &[T], ncols: usize,
         9 => fixed::<T, 9>(q, w, x, out),
         _ => {
             for (&q, &w) in q.iter().zip(w) {
-                let w = f64::from(w);
                 let xq = &x[q as usize * ncols..(q as usize + 1) * ncols];
-                for (o, xv) in out.iter_mut().zip(xq) {
-                    *o += w * (*xv).into();
+                for (o, &xv) in out.iter_mut().zip(xq) {
+                    *o = T::sum_to_f64(T::add_weighted(T::sum_from_f64(*o), w, xv));
                 }
             }
         }

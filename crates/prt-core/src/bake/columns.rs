@@ -44,35 +44,66 @@ pub(crate) fn column_norms(v: &[f64], nc: usize) -> (Vec<f64>, Vec<f64>) {
     (two.into_iter().map(f64::sqrt).collect(), inf)
 }
 
-/// Per-column dot products of `a` and `c`.
-pub(crate) fn column_dots(a: &[f64], c: &[f32], nc: usize) -> Vec<f64> {
+/// Per-column dot products of `a` with each of `cs` (`[i][k]`) in one pass over `a`: the
+/// projections of classical Gram-Schmidt, which read the (f64, larger than any cache) work
+/// vector once instead of once per basis vector.
+pub(crate) fn column_dots_many(a: &[f64], cs: &[&[f32]], nc: usize) -> Vec<Vec<f64>> {
+    let part = REDUCE_ROWS * nc;
     let parts: Vec<Vec<f64>> = a
-        .par_chunks(REDUCE_ROWS * nc)
-        .zip(c.par_chunks(REDUCE_ROWS * nc))
-        .map(|(ra, rc)| {
-            let mut d = vec![0.0; nc];
-            for (ra, rc) in ra.chunks_exact(nc).zip(rc.chunks_exact(nc)) {
-                for k in 0..nc {
-                    d[k] += ra[k] * rc[k] as f64;
+        .par_chunks(part)
+        .enumerate()
+        .map(|(n, ra)| {
+            // [i * nc + k]: column k of the dot with cs[i].
+            let mut d = vec![0.0; cs.len() * nc];
+            for (c, di) in cs.iter().zip(d.chunks_exact_mut(nc)) {
+                let rc = &c[n * part..n * part + ra.len()];
+                for (ra, rc) in ra.chunks_exact(nc).zip(rc.chunks_exact(nc)) {
+                    for k in 0..nc {
+                        di[k] += ra[k] * rc[k] as f64;
+                    }
                 }
             }
             d
         })
         .collect();
-    sum_parts(parts, nc)
+    sum_parts(parts, cs.len() * nc)
+        .chunks_exact(nc)
+        .map(<[f64]>::to_vec)
+        .collect()
 }
 
-/// `a[row][k] += f[k] * c[row][k]` (in parallel: each entry is its own sum).
-pub(crate) fn add_scaled_columns(a: &mut [f64], f: &[f64], c: &[f32], nc: usize) {
-    a.par_chunks_mut(REDUCE_ROWS * nc)
-        .zip(c.par_chunks(REDUCE_ROWS * nc))
-        .for_each(|(ra, rc)| {
-            for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
-                for k in 0..nc {
-                    ra[k] += f[k] * rc[k] as f64;
+/// `a[row][k] += Σ_i f[i][k] * cs[i][row][k]` in one pass over `a` (classical Gram-Schmidt's
+/// subtractions, with `f` the negated projections, and the solution's update), in basis order
+/// per entry, returning the 2-norms of the result's columns.
+pub(crate) fn add_columns_many(
+    a: &mut [f64],
+    f: &[Vec<f64>],
+    cs: &[&[f32]],
+    nc: usize,
+) -> Vec<f64> {
+    let part = REDUCE_ROWS * nc;
+    let parts: Vec<Vec<f64>> = a
+        .par_chunks_mut(part)
+        .enumerate()
+        .map(|(n, ra)| {
+            for (fi, c) in f.iter().zip(cs) {
+                let rc = &c[n * part..n * part + ra.len()];
+                for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
+                    for k in 0..nc {
+                        ra[k] += fi[k] * rc[k] as f64;
+                    }
                 }
             }
-        });
+            let mut two = vec![0.0; nc];
+            for ra in ra.chunks_exact(nc) {
+                for k in 0..nc {
+                    two[k] += ra[k] * ra[k];
+                }
+            }
+            two
+        })
+        .collect();
+    sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
 }
 
 /// A vector whose data starts on a 64-byte cache line. A product reads one row of `x` per bounce
@@ -126,12 +157,13 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| (column_norms(&v, nc), column_dots(&v, &c, nc)))
+                .install(|| (column_norms(&v, nc), column_dots_many(&v, &[&c, &c], nc)))
         };
         let (a, b) = (run(1), run(2));
         let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a.0 .0), bits(&b.0 .0));
-        assert_eq!(bits(&a.1), bits(&b.1));
+        assert_eq!(bits(&a.1[0]), bits(&b.1[0]));
+        assert_eq!(bits(&a.1[0]), bits(&a.1[1]));
         for k in 0..nc {
             let col = v.iter().skip(k).step_by(nc);
             let two = col.clone().map(|x| x * x).sum::<f64>().sqrt();
@@ -145,7 +177,49 @@ mod tests {
                 .sum();
             assert!((a.0 .0[k] - two).abs() <= 2.2e-12 * two, "{k}");
             assert_eq!(a.0 .1[k], inf);
-            assert!((a.1[k] - dot).abs() <= 2.2e-12 * dot, "{k}");
+            assert!((a.1[0][k] - dot).abs() <= 2.2e-12 * dot, "{k}");
+        }
+    }
+
+    #[test]
+    fn adding_many_columns_is_the_sequential_sum_and_its_norm() {
+        // Each entry is computed alone, in basis order: the same bits as a plain loop (and so
+        // for any thread count); the returned norms are part sums as above, within 2.2e-12.
+        let (nc, rows) = (2, 9_000);
+        let a: Vec<f64> = (0..rows * nc).map(|i| (i as f64 * 0.37).sin()).collect();
+        let cs: Vec<Vec<f32>> = (1..4)
+            .map(|j| {
+                (0..rows * nc)
+                    .map(|i| ((i * j) as f32 * 0.11).cos())
+                    .collect()
+            })
+            .collect();
+        let views: Vec<&[f32]> = cs.iter().map(|c| &c[..]).collect();
+        let f = vec![vec![0.3, -0.2], vec![1.0 / 3.0, 0.7], vec![-0.05, 2.0]];
+        let mut want = a.clone();
+        for (i, w) in want.iter_mut().enumerate() {
+            for (fi, c) in f.iter().zip(&cs) {
+                *w += fi[i % nc] * c[i] as f64;
+            }
+        }
+        for threads in [1, 2] {
+            let mut got = a.clone();
+            let norms = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| add_columns_many(&mut got, &f, &views, nc));
+            assert_eq!(got, want);
+            for (k, n) in norms.iter().enumerate() {
+                let two = want
+                    .iter()
+                    .skip(k)
+                    .step_by(nc)
+                    .map(|x| x * x)
+                    .sum::<f64>()
+                    .sqrt();
+                assert!((n - two).abs() <= 2.2e-12 * two, "{k}");
+            }
         }
     }
 

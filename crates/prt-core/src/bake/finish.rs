@@ -124,6 +124,12 @@ impl Bake<'_> {
             (None, None)
         };
         let solve_seconds = t2.elapsed().as_secs_f64();
+        // What stopping the solve may leave, on every coefficient; fixed bounce counts compute
+        // exactly the bounces asked for.
+        let solve_error = match self.plan.bounces {
+            BouncePlan::Fixed { .. } => 0.0,
+            _ => solver_stats.and_then(|s| s.error_bound).unwrap_or(0.0),
+        };
         if interreflects {
             memory.solve = phase.end();
         }
@@ -167,6 +173,7 @@ impl Bake<'_> {
                 &transfer,
                 &gather_bias,
                 interreflects,
+                solve_error,
                 &self.surface_points,
             )
         });
@@ -230,7 +237,7 @@ impl Bake<'_> {
                 }
             },
         };
-        let errors = ErrorParts::of(&noise, &bias, &stderr, channels, nc, |p| {
+        let errors = ErrorParts::of(&noise, &bias, &stderr, channels, nc, solve_error, |p| {
             self.work.traced[p]
         });
         let mut report = self.report(
@@ -262,6 +269,7 @@ impl Bake<'_> {
             stderr,
             noise,
             bias,
+            solve_error,
             glossy,
             glossy_stderr,
             glossy_channels,

@@ -2,7 +2,7 @@
 //! docs of [`super`], and how to read it.
 
 use super::mesh::BakePoints;
-use super::plan::{worst_channel_norm, BakePlan, BakeReport};
+use super::plan::{with_solve_error, worst_channel_norm, BakePlan, BakeReport};
 
 /// The result of a bake.
 #[derive(Debug, Clone)]
@@ -23,6 +23,9 @@ pub struct BakeOutput {
     /// Estimated bias of `transfer` from the bounce gather's discretisation, signed, in its
     /// layout (zero without bounces).
     pub bias: Vec<f64>,
+    /// Bound on every coefficient's error from the interreflection solve (see
+    /// [`super::ErrorParts::solve`]; 0 without one).
+    pub solve_error: f64,
     /// Glossy matrices `[point][channel][row][column]`, if requested.
     pub glossy: Option<Vec<f64>>,
     /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
@@ -72,27 +75,33 @@ impl BakeOutput {
     }
 
     /// Total error of `point`'s transfer: the L2 norm over the coefficients of
-    /// `sqrt(noise² + bias²)`, for its largest channel (`primvars:prt:transferError`).
+    /// `sqrt(noise² + bias² + solve_error²)`, for its largest channel
+    /// (`primvars:prt:transferError`).
     pub fn transfer_error(&self, point: usize) -> f64 {
         let parts: [&[f64]; 2] = [&self.noise, &self.bias];
-        worst_channel_norm(&parts, self.channels, self.coefficients(), point)
+        let nc = self.coefficients();
+        let norm = worst_channel_norm(&parts, self.channels, nc, point);
+        with_solve_error(norm, nc, self.solve_error)
     }
 
     /// Estimated 1-sigma error of [`BakeOutput::exit_radiance`] at `point` under RGB lighting
     /// `light` (`[coefficient][channel]`): the bias `Σ_i b_i L_i` adds coherently, the noise of
-    /// the coefficients in quadrature (taken as independent), `sqrt(bias² + noise²)`.
+    /// the coefficients in quadrature (taken as independent), and the solve's bound as its worst
+    /// case `solve_error Σ_i |L_i|`: `sqrt(bias² + noise² + solve²)`.
     pub fn exit_radiance_error(&self, point: usize, light: &[[f64; 3]]) -> [f64; 3] {
         let nc = self.coefficients();
         let mut out = [0.0; 3];
         for (k, o) in out.iter_mut().enumerate() {
             let c = k.min(self.channels - 1);
             let at = (point * self.channels + c) * nc;
-            let (mut b, mut n2) = (0.0, 0.0);
+            let (mut b, mut n2, mut l1) = (0.0, 0.0, 0.0);
             for (i, l) in light.iter().enumerate().take(nc) {
                 b += self.bias[at + i] * l[k];
                 n2 += (self.noise[at + i] * l[k]).powi(2);
+                l1 += l[k].abs();
             }
-            *o = (b * b + n2).sqrt();
+            let s = self.solve_error * l1;
+            *o = (b * b + n2 + s * s).sqrt();
         }
         out
     }

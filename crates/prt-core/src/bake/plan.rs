@@ -363,19 +363,26 @@ pub struct ErrorParts {
     /// Bias of the bounce gather from interpolating the transfer at hits (estimated a
     /// posteriori, signed per coefficient; its norm here).
     pub discretisation: ErrorStats,
-    /// `sqrt(noise² + discretisation²)` per coefficient: `primvars:prt:transferError`.
+    /// Bound on every coefficient's error from stopping the interreflection solve (its
+    /// rigorous max-norm bound `β ‖r‖_∞`, the same for every point; 0 without a solve and for
+    /// fixed bounce counts, which compute the bounces asked for).
+    #[serde(default)]
+    pub solve: f64,
+    /// `sqrt(noise² + discretisation² + solve²)` per coefficient: `primvars:prt:transferError`.
     pub total: ErrorStats,
 }
 
 impl ErrorParts {
     /// Per point `p` with `traced(p)`: the parts from `noise` and `bias` (`[point][channel]
-    /// [coefficient]`) and `stderr` (`[point][coefficient]`).
+    /// [coefficient]`), `stderr` (`[point][coefficient]`) and the solve's bound `solve`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn of(
         noise: &[f64],
         bias: &[f64],
         stderr: &[f64],
         channels: usize,
         nc: usize,
+        solve: f64,
         traced: impl Fn(usize) -> bool,
     ) -> Self {
         let np = stderr.len() / nc.max(1);
@@ -386,9 +393,18 @@ impl ErrorParts {
             direct_noise: ErrorStats::of(pts().map(|p| norm(&stderr[p * nc..(p + 1) * nc]))),
             noise: ErrorStats::of(pts().map(|p| worst(p, &[noise]))),
             discretisation: ErrorStats::of(pts().map(|p| worst(p, &[bias]))),
-            total: ErrorStats::of(pts().map(|p| worst(p, &[noise, bias]))),
+            solve,
+            total: ErrorStats::of(
+                pts().map(|p| with_solve_error(worst(p, &[noise, bias]), nc, solve)),
+            ),
         }
     }
+}
+
+/// A point's error norm over `nc` coefficients with the solve's bound `solve` added to every
+/// coefficient in quadrature: `sqrt(norm² + nc solve²)`.
+pub(crate) fn with_solve_error(norm: f64, nc: usize, solve: f64) -> f64 {
+    (norm * norm + nc as f64 * solve * solve).sqrt()
 }
 
 /// Point `p`'s error figure from `parts` (each `[point][channel][coefficient]`): the largest over
@@ -472,9 +488,9 @@ impl fmt::Display for BakeReport {
         if e.total.points > 0 {
             writeln!(
                 f,
-                "  transfer error RMS (max): total {:.3e} ({:.3e}); noise {:.3e} ({:.3e}); gather discretisation {:.3e} ({:.3e}) from {} probes",
+                "  transfer error RMS (max): total {:.3e} ({:.3e}); noise {:.3e} ({:.3e}); gather discretisation {:.3e} ({:.3e}) from {} probes; solve bound {:.3e} per coefficient",
                 e.total.rms, e.total.max, e.noise.rms, e.noise.max, e.discretisation.rms,
-                e.discretisation.max, self.error_probes
+                e.discretisation.max, self.error_probes, e.solve
             )?;
         }
         if let Some(sf) = &self.surface {

@@ -28,8 +28,14 @@
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
 //! product is bound by its random reads of `x`, one row per bounce entry: the vectors start on
-//! a cache line, so a 16-coefficient f32 row is one line, not two. The Gram-Schmidt dots and
-//! norms are summed in parallel over fixed parts of `REDUCE_ROWS` rows (`columns.rs`), added in part order.
+//! a cache line, so a 16-coefficient f32 row is one line, not two; a product of an f32 vector
+//! also sums in f32 ([`VectorElement`]). Orthogonalisation is classical Gram-Schmidt in two
+//! passes over the f64 work vector (all projections, then all subtractions and the new norm),
+//! not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
+//! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
+//! bound never rests on it, only on the true residual; on the armadillo scenes of the README
+//! both give the same residuals to four digits at every iteration. The dots and norms are
+//! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`columns.rs`), added in part order.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -38,9 +44,56 @@
 //! Everything is deterministic: matrix-vector products are parallel over rows (each row is
 //! computed independently), and every reduction adds its parts in a fixed order.
 
-use super::columns::{add_scaled_columns, column_dots, column_norms, LineAligned, REDUCE_ROWS};
+use super::columns::{add_columns_many, column_dots_many, column_norms, LineAligned, REDUCE_ROWS};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// An element of the vectors a bounce product reads: f64 (solutions, residuals) or f32 (the
+/// Krylov basis). A product sums a row in the element's own precision, `Sum`: the f32 sums of
+/// a Krylov product halve its arithmetic, and their rounding (about `√n ε_f32` relative over `n`
+/// entries) stays below what the f32 basis already holds (see the module docs); the true
+/// residual behind the error bound reads f64 and sums in f64.
+pub trait VectorElement: Copy + Into<f64> + Send + Sync {
+    /// The type a row sum accumulates in.
+    type Sum: Copy;
+    /// `v` as a sum (exact for a value that came from [`VectorElement::sum_to_f64`]).
+    fn sum_from_f64(v: f64) -> Self::Sum;
+    /// `sum + w x`, rounded to `Sum` (a separate multiply and add: the same bits on every CPU).
+    fn add_weighted(sum: Self::Sum, w: f32, x: Self) -> Self::Sum;
+    fn sum_to_f64(sum: Self::Sum) -> f64;
+}
+
+impl VectorElement for f64 {
+    type Sum = f64;
+    #[inline(always)]
+    fn sum_from_f64(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn add_weighted(sum: f64, w: f32, x: f64) -> f64 {
+        sum + f64::from(w) * x
+    }
+    #[inline(always)]
+    fn sum_to_f64(sum: f64) -> f64 {
+        sum
+    }
+}
+
+impl VectorElement for f32 {
+    type Sum = f32;
+    #[inline(always)]
+    fn sum_from_f64(v: f64) -> f32 {
+        v as f32
+    }
+    #[inline(always)]
+    fn add_weighted(sum: f32, w: f32, x: f32) -> f32 {
+        sum + w * x
+    }
+    #[inline(always)]
+    fn sum_to_f64(sum: f32) -> f64 {
+        f64::from(sum)
+    }
+}
 
 /// The bounce operator `H`, row by row: what the solver needs of it. The bake's is
 /// `BounceHits` of `bounce.rs` (interpolated at the stored hits on the fly); [`HitMatrix`] is
@@ -52,8 +105,8 @@ pub trait BounceRows: Sync {
     fn row_sum(&self, p: usize) -> f64;
     /// `out = Σ_q H_pq x_q` for `ncols` interleaved columns (`x[q * ncols + c]`, f64, or f32
     /// for the solver's Krylov vectors: half the bytes read), `out` of length `ncols`, summed
-    /// in f64 in a fixed order (determinism).
-    fn gather<T: Copy + Into<f64>>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]);
+    /// in a fixed order (determinism), in `T::Sum` where the rows store f32 weights.
+    fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]);
 }
 
 /// The hit matrix `H` in compressed sparse row form.
@@ -115,7 +168,7 @@ impl BounceRows for HitMatrix {
         HitMatrix::row_sum(self, p)
     }
 
-    fn gather<T: Copy + Into<f64>>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+    fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
         out.fill(0.0);
         for k in self.offsets[p]..self.offsets[p + 1] {
             let j = self.cols[k] as usize;
@@ -129,7 +182,7 @@ impl BounceRows for HitMatrix {
 
 /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
 /// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`.
-fn apply<H: BounceRows + ?Sized, T: Copy + Into<f64> + Sync>(
+fn apply<H: BounceRows + ?Sized, T: VectorElement>(
     h: &H,
     scale: &[f64],
     x: &[T],
@@ -188,8 +241,9 @@ pub struct SolveSettings {
     /// `Some(f)`: the bake loosens `tolerance` to `f` times the direct transfer's noise (RMS
     /// standard error per coefficient of the traced points) where that is larger, so the solve
     /// stops once its rigorous error bound is a fraction `f` of the noise the bake has anyway
-    /// (at `f = 0.01` it adds 0.005% to the total in quadrature) instead of iterating to a
-    /// precision the transfer does not have. `None`: `tolerance` alone.
+    /// (a max-norm bound of `f = 0.1` times the RMS noise adds at most 0.5% to the RMS total in
+    /// quadrature, `√(1 + f²)`) instead of iterating to a precision the transfer does not have.
+    /// `None`: `tolerance` alone.
     #[serde(default)]
     pub noise_fraction: Option<f64>,
 }
@@ -484,16 +538,18 @@ fn gmres<H: BounceRows + ?Sized>(
             apply(h, scale, &basis[j], nc, true, &mut w);
             iterations += 1;
             let mut col = vec![vec![0.0; j + 2]; nc];
-            // Modified Gram-Schmidt.
-            for (i, vi) in basis.iter().enumerate() {
-                let hij = column_dots(&w, vi, nc);
-                let minus: Vec<f64> = hij.iter().map(|h| -h).collect();
-                add_scaled_columns(&mut w, &minus, vi, nc);
+            // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
+            // (and the new norm) in a second; modified Gram-Schmidt reads `w` twice per basis
+            // vector. See the module docs for why its orthogonality suffices here.
+            let vs: Vec<&[f32]> = basis.iter().map(|v| &v[..]).collect();
+            let hij = column_dots_many(&w, &vs, nc);
+            let minus: Vec<Vec<f64>> = hij.iter().map(|h| h.iter().map(|x| -x).collect()).collect();
+            let hn = add_columns_many(&mut w, &minus, &vs, nc);
+            for (i, hi) in hij.iter().enumerate() {
                 for k in 0..nc {
-                    col[k][i] = hij[k];
+                    col[k][i] = hi[k];
                 }
             }
-            let (hn, _) = column_norms(&w, nc);
             let inv: Vec<f64> = hn
                 .iter()
                 .map(|&x| if x > 1e-300 { 1.0 / x } else { 0.0 })
@@ -543,10 +599,11 @@ fn gmres<H: BounceRows + ?Sized>(
                 y[k][i] = if d != 0.0 { acc / d } else { 0.0 };
             }
         }
-        for (i, vi) in basis.iter().take(steps).enumerate() {
-            let yi: Vec<f64> = (0..nc).map(|k| y[k][i]).collect();
-            add_scaled_columns(&mut x, &yi, vi, nc);
-        }
+        let yi: Vec<Vec<f64>> = (0..steps)
+            .map(|i| (0..nc).map(|k| y[k][i]).collect())
+            .collect();
+        let vs: Vec<&[f32]> = basis.iter().take(steps).map(|v| &v[..]).collect();
+        add_columns_many(&mut x, &yi, &vs, nc);
     }
 }
 

@@ -71,6 +71,9 @@ pub struct SurfaceTransfer {
     pub noise: Vec<f32>,
     /// Signed discretisation bias, same layout.
     pub bias: Vec<f32>,
+    /// Bound on every coefficient's error from the interreflection solve, as the bake points'
+    /// ([`super::BakeOutput::solve_error`]): a final gather adds at most that much.
+    pub solve_error: f64,
     /// Glossy matrices when the bake has them, `[point][channel][row][column]` (f32), as the bake
     /// points' ([`super::BakeOutput::glossy`]): traced from the point with its own samples,
     /// gathering the solved transfer at hits when interreflected.
@@ -101,9 +104,10 @@ impl SurfaceTransfer {
     }
 
     /// Total error of point `p`'s transfer, as [`super::BakeOutput::transfer_error`]: the L2
-    /// norm over the coefficients of `sqrt(noise² + bias²)`, for the largest channel.
+    /// norm over the coefficients of `sqrt(noise² + bias² + solve_error²)`, largest channel.
     pub fn transfer_error(&self, p: usize) -> f64 {
-        self.worst_channel_norm(p, &[&self.noise, &self.bias])
+        let norm = self.worst_channel_norm(p, &[&self.noise, &self.bias]);
+        super::plan::with_solve_error(norm, self.coefficients, self.solve_error)
     }
 
     /// The L2 norm over the coefficients of `parts` (in quadrature) at point `p`, largest channel.
@@ -129,7 +133,8 @@ impl SurfaceTransfer {
             direct_noise: ErrorStats::default(),
             noise: stats(&[&self.noise]),
             discretisation: stats(&[&self.bias]),
-            total: stats(&[&self.noise, &self.bias]),
+            solve: self.solve_error,
+            total: ErrorStats::of(pts().map(|p| self.transfer_error(p))),
         }
     }
 }
@@ -158,6 +163,7 @@ impl Bake<'_> {
         transfer: &[f64],
         gather_bias: &GatherBias,
         interreflects: bool,
+        solve_error: f64,
         points: &[SurfacePoint],
     ) -> SurfaceTransfer {
         let t0 = std::time::Instant::now();
@@ -175,6 +181,7 @@ impl Bake<'_> {
             transfer: Vec::with_capacity(points.len() * len),
             noise: Vec::with_capacity(points.len() * len),
             bias: Vec::with_capacity(points.len() * len),
+            solve_error,
             glossy: self
                 .settings
                 .glossy

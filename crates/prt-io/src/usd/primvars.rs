@@ -17,7 +17,7 @@
 //! |---|---|---|---|
 //! | `primvars:prt:transfer` | `float[]` (grey albedo) or `float3[]` (RGB, one triple per coefficient) | n² | diffuse transfer vector |
 //! | `primvars:prt:transferMatrix` | `float[]` (or `float3[]` for RGB interreflected glossy) | n⁴ | glossy transfer matrix, row-major, rows = exit (out) coefficient, columns = incident (in) coefficient |
-//! | `primvars:prt:transferError` | `float[]` | 1 | total error estimate of the diffuse transfer: noise (direct and bounce gather) and gather discretisation bias, `sqrt(noise² + bias²)` per coefficient, L2 norm over the coefficients, largest channel |
+//! | `primvars:prt:transferError` | `float[]` | 1 | total error estimate of the diffuse transfer: noise (direct and bounce gather), gather discretisation bias and the solve's bound, `sqrt(noise² + bias² + solve²)` per coefficient, L2 norm over the coefficients, largest channel |
 //!
 //! n is the band count (l = 0..n-1). Interpolation is `vertex` (one element per point, array
 //! length = points x elementSize) unless the prim has split vertices (faceVarying or uniform
