@@ -106,6 +106,20 @@ pub(crate) fn add_columns_many(
     sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
 }
 
+/// `out[row][k] = a[row][k] * scale[k]` rounded to f32.
+pub(crate) fn scaled_to_f32(a: &[f64], nc: usize, scale: &[f64], out: &mut [f32]) {
+    let part = REDUCE_ROWS * nc;
+    out.par_chunks_mut(part)
+        .zip(a.par_chunks(part))
+        .for_each(|(ro, ra)| {
+            for (o, r) in ro.chunks_exact_mut(nc).zip(ra.chunks_exact(nc)) {
+                for k in 0..nc {
+                    o[k] = (r[k] * scale[k]) as f32;
+                }
+            }
+        });
+}
+
 /// A vector whose data starts on a 64-byte cache line. A product reads one row of `x` per bounce
 /// entry, at random; a row of 16 f32 then spans one line instead of two (an allocation's
 /// start is only 16-byte aligned).

@@ -20,9 +20,14 @@
 //! within a few bounces.
 //!
 //! # Memory and speed at scale
-//! GMRES stops on the true residual's max-norm (`‖r‖_∞ <= tol/β`, checked in f64 at every
-//! restart) rather than on the 2-norm bound `‖r‖_∞ <= ‖r‖_2`, which would ask up to `√N` times
-//! more of a million-point system. Its Krylov basis is stored in f32 and its restart length
+//! GMRES stops on the true residual's max-norm (`‖r‖_∞ <= tol/β`, checked in f64 at the end of
+//! every cycle). Within a cycle it only knows the residual's 2-norm, and aims that at `tol/β`:
+//! since `‖r‖_∞ <= ‖r‖_2`, a cycle that gets there passes the check. This asks more of an evenly
+//! spread residual (up to `√N` times on `N` points, within the cycle's floor), but the
+//! residual of a converging solve concentrates on a few points (on the armadillo meshes of the
+//! README, `‖r‖_2/‖r‖_∞` falls from ~650 to ~3 over the first cycle), and a target scaled by the
+//! starting ratio ended cycles early: one more restart, whose f64 product costs more than the
+//! Krylov steps it saves. Its Krylov basis is stored in f32 and its restart length
 //! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
@@ -44,7 +49,9 @@
 //! Everything is deterministic: matrix-vector products are parallel over rows (each row is
 //! computed independently), and every reduction adds its parts in a fixed order.
 
-use super::columns::{add_columns_many, column_dots_many, column_norms, LineAligned, REDUCE_ROWS};
+use super::columns::{
+    add_columns_many, column_dots_many, column_norms, scaled_to_f32, LineAligned,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -454,7 +461,7 @@ pub fn restart_length(s: &SolveSettings, len: usize) -> usize {
 }
 
 /// The least residual reduction one GMRES cycle aims at (its f32 basis resolves ~1e-7).
-const CYCLE_REDUCTION: f64 = 1e-5;
+const CYCLE_REDUCTION: f64 = 1e-6;
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
@@ -477,6 +484,7 @@ fn gmres<H: BounceRows + ?Sized>(
     // One work vector: the residual at a restart, then each new Krylov direction (the residual
     // is in the basis by then).
     let mut w = vec![0.0; b.len()];
+    let mut spare: Vec<LineAligned<f32>> = Vec::new();
     let mut cycles = 0;
     loop {
         let ax = &mut w;
@@ -498,37 +506,22 @@ fn gmres<H: BounceRows + ?Sized>(
         if iterations >= s.max_iterations {
             return (x.to_vec(), iterations, false, res);
         }
-        // The cycle's target, and its floor: an f32 basis resolves a residual reduction of
-        // about 1e-7 within one cycle, so a cycle ends at 1e-5 and the next restarts from the
-        // f64 residual.
-        let tol2: Vec<f64> = (0..nc)
-            .map(|k| {
-                if rinf[k] > 0.0 {
-                    (0.5 * tol_inf * beta[k] / rinf[k]).max(CYCLE_REDUCTION * beta[k])
-                } else {
-                    0.0
-                }
-            })
+        // The cycle's target (each column's residual 2-norm at `tol_inf`, which bounds the
+        // max-norm: see the module docs), and its floor: an f32 basis resolves a reduction of
+        // about 1e-7 within one cycle, so a cycle ends at `CYCLE_REDUCTION` and the next
+        // restarts from the f64 residual.
+        let tol2: Vec<f64> = beta
+            .iter()
+            .map(|&bt| tol_inf.max(CYCLE_REDUCTION * bt))
             .collect();
         let inv: Vec<f64> = beta
             .iter()
             .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
             .collect();
-        let to_f32 = |src: &[f64], f: &[f64]| -> LineAligned<f32> {
-            let mut v = LineAligned::<f32>::zeroed(src.len());
-            v.par_chunks_mut(REDUCE_ROWS * nc)
-                .zip(src.par_chunks(REDUCE_ROWS * nc))
-                .for_each(|(out, rows)| {
-                    for (o, row) in out.chunks_exact_mut(nc).zip(rows.chunks_exact(nc)) {
-                        for k in 0..nc {
-                            o[k] = (row[k] * f[k]) as f32;
-                        }
-                    }
-                });
-            v
-        };
         let mut basis: Vec<LineAligned<f32>> = Vec::with_capacity(m + 1);
-        basis.push(to_f32(r, &inv));
+        let mut v0 = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
+        scaled_to_f32(r, nc, &inv, &mut v0);
+        basis.push(v0);
         // Hessenberg columns per RHS: hess[j][k] holds rows 0..=j+1 of column j for RHS k.
         let mut hess: Vec<Vec<Vec<f64>>> = Vec::with_capacity(m);
         let mut rot: Vec<Vec<(f64, f64)>> = Vec::with_capacity(m);
@@ -585,7 +578,9 @@ fn gmres<H: BounceRows + ?Sized>(
             if done || iterations >= s.max_iterations || j + 1 == m {
                 break;
             }
-            basis.push(to_f32(&w, &inv));
+            let mut v = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
+            scaled_to_f32(&w, nc, &inv, &mut v);
+            basis.push(v);
         }
         // Back substitution per RHS, then x += V y.
         let mut y = vec![vec![0.0; steps]; nc];
@@ -604,6 +599,7 @@ fn gmres<H: BounceRows + ?Sized>(
             .collect();
         let vs: Vec<&[f32]> = basis.iter().take(steps).map(|v| &v[..]).collect();
         add_columns_many(&mut x, &yi, &vs, nc);
+        spare.append(&mut basis); // the next cycle's vectors (every entry is overwritten)
     }
 }
 
