@@ -21,13 +21,15 @@
 //!
 //! # Memory and speed at scale
 //! GMRES stops on the true residual's max-norm (`‖r‖_∞ <= tol/β`, checked in f64 at the end of
-//! every cycle). Within a cycle it only knows the residual's 2-norm, and aims that at `tol/β`:
-//! since `‖r‖_∞ <= ‖r‖_2`, a cycle that gets there passes the check. This asks more of an evenly
-//! spread residual (up to `√N` times on `N` points, within the cycle's floor), but the
-//! residual of a converging solve concentrates on a few points (on the armadillo meshes of the
-//! README, `‖r‖_2/‖r‖_∞` falls from ~650 to ~3 over the first cycle), and a target scaled by the
-//! starting ratio ended cycles early: one more restart, whose f64 product costs more than the
-//! Krylov steps it saves. Its Krylov basis is stored in f32 and its restart length
+//! every cycle). Within a cycle it only knows the residual's 2-norm. The first cycle aims that
+//! at `tol/β`: since `‖r‖_∞ <= ‖r‖_2`, a cycle that gets there passes the check. The residual
+//! of a converging solve concentrates on a few points (on the armadillo meshes of the README,
+//! `‖r‖_2/‖r‖_∞` falls from ~650 to ~3 over the first cycle), so a first target scaled by the
+//! starting ratio ended the cycle early, and the extra restart's f64 product cost more than the
+//! Krylov steps it saved. A later cycle starts from the concentrated residual, whose ratio then
+//! holds: it aims at `tol/β` times half its starting ratio (at least 1), which keeps a solve
+//! whose basis fits only a few vectors (restarts every 6 steps at 1.66M points) from
+//! over-solving its last cycle. Its Krylov basis is stored in f32 and its restart length
 //! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
@@ -507,12 +509,19 @@ fn gmres<H: BounceRows + ?Sized>(
             return (x.to_vec(), iterations, false, res);
         }
         // The cycle's target (each column's residual 2-norm at `tol_inf`, which bounds the
-        // max-norm: see the module docs), and its floor: an f32 basis resolves a reduction of
-        // about 1e-7 within one cycle, so a cycle ends at `CYCLE_REDUCTION` and the next
-        // restarts from the f64 residual.
-        let tol2: Vec<f64> = beta
-            .iter()
-            .map(|&bt| tol_inf.max(CYCLE_REDUCTION * bt))
+        // max-norm; a later cycle's scaled by half its starting ratio `‖r‖_2/‖r‖_∞`: see the
+        // module docs), and its floor: an f32 basis resolves a reduction of about 1e-7 within
+        // one cycle, so a cycle ends at `CYCLE_REDUCTION` and the next restarts from the f64
+        // residual.
+        let tol2: Vec<f64> = (0..nc)
+            .map(|k| {
+                let ratio = if cycles == 1 || rinf[k] == 0.0 {
+                    1.0
+                } else {
+                    (0.5 * beta[k] / rinf[k]).max(1.0)
+                };
+                (tol_inf * ratio).max(CYCLE_REDUCTION * beta[k])
+            })
             .collect();
         let inv: Vec<f64> = beta
             .iter()
