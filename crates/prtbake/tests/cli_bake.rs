@@ -6,6 +6,13 @@ use std::path::{Path, PathBuf};
 
 const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
 
+/// `prtbake bake MESH --probe PROBE`, to add the rest of a test's arguments to.
+fn bake_cmd(mesh: &Path, probe: &Path) -> std::process::Command {
+    let mut c = PRTBAKE.cmd();
+    c.arg("bake").arg(mesh).arg("--probe").arg(probe);
+    c
+}
+
 /// A constant 512 x 256 lat-long probe of radiance 1: its SH is `c00 = sqrt(4π)` to 1e-12, the
 /// rest the midpoint rule's O(h²) noise, ~2.5e-5 (see cli_project.rs).
 fn white_probe(dir: &Path) -> PathBuf {
@@ -72,12 +79,7 @@ fn convex_sphere_traces_nothing_and_equals_unshadowed() {
     let (mesh, probe) = (sphere_off(d.path(), 24, 12), white_probe(d.path()));
     let run = |kind: &str, out: &str| {
         let o = d.path().join(out);
-        let r = PRTBAKE
-            .cmd()
-            .arg("bake")
-            .arg(&mesh)
-            .arg("--probe")
-            .arg(&probe)
+        let r = bake_cmd(&mesh, &probe)
             .args(["-q", "--bands", "3", "--transfer", kind, "-o"])
             .arg(&o)
             .output()
@@ -107,13 +109,8 @@ fn cow_result_layout_determinism_and_threads() {
     let cow = asset("meshes/cow.off");
     let bake = |out: &str, seed: &str, threads: &str| {
         let o = d.path().join(out);
-        let r = PRTBAKE
-            .cmd()
+        let r = bake_cmd(&cow, &probe)
             .env("RAYON_NUM_THREADS", threads)
-            .arg("bake")
-            .arg(&cow)
-            .arg("--probe")
-            .arg(&probe)
             .args([
                 "--convention",
                 "blender",
@@ -213,12 +210,7 @@ fn bad_inputs_have_documented_exit_codes_and_leave_no_output() {
         (write("ok2.off", tri), d.path().to_path_buf(), 5),
     ];
     for (mesh, out, code) in cases {
-        let r = PRTBAKE
-            .cmd()
-            .arg("bake")
-            .arg(&mesh)
-            .arg("--probe")
-            .arg(&probe)
+        let r = bake_cmd(&mesh, &probe)
             .args(["-q", "--bands", "2", "-o"])
             .arg(&out)
             .output()
@@ -252,12 +244,7 @@ fn degenerate_triangles_are_counted_in_the_report() {
     let mesh = open_box_obj(d.path(), 2, "f 1 1 2\nf 1 2 3\n");
     let o = d.path().join("box.json");
     let rep = d.path().join("report.json");
-    let r = PRTBAKE
-        .cmd()
-        .arg("bake")
-        .arg(&mesh)
-        .arg("--probe")
-        .arg(&probe)
+    let r = bake_cmd(&mesh, &probe)
         .args([
             "-q",
             "--bands",
@@ -454,12 +441,7 @@ fn max_memory_refuses_before_the_bake_and_the_plan_states_the_estimate() {
     let d = tempfile::tempdir().unwrap();
     let (mesh, probe) = (open_box_obj(d.path(), 4, ""), white_probe(d.path()));
     let run = |limit: &str| {
-        PRTBAKE
-            .cmd()
-            .arg("bake")
-            .arg(&mesh)
-            .arg("--probe")
-            .arg(&probe)
+        bake_cmd(&mesh, &probe)
             .args(["--transfer", "interreflected", "--samples", "64", "--json"])
             .args(["--max-memory", limit])
             .arg("-o")
@@ -500,12 +482,7 @@ fn a_tight_memory_limit_solves_on_the_fly_to_the_same_transfer() {
     let d = tempfile::tempdir().unwrap();
     let (mesh, probe) = (open_box_obj(d.path(), 6, ""), white_probe(d.path()));
     let run = |limit: &str, out: &str| {
-        let r = PRTBAKE
-            .cmd()
-            .arg("bake")
-            .arg(&mesh)
-            .arg("--probe")
-            .arg(&probe)
+        let r = bake_cmd(&mesh, &probe)
             .args(["--transfer", "interreflected", "--samples", "128", "--json"])
             .args(["--bands", "4", "--max-memory", limit, "-o"])
             .arg(d.path().join(out))
