@@ -527,10 +527,14 @@ fn gmres<H: BounceRows + ?Sized>(
             .iter()
             .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
             .collect();
+        // A basis vector `src * f` in f32, in a spare vector where there is one.
+        let mut basis_vector = |src: &[f64], f: &[f64]| {
+            let mut v = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
+            scaled_to_f32(src, nc, f, &mut v);
+            v
+        };
         let mut basis: Vec<LineAligned<f32>> = Vec::with_capacity(m + 1);
-        let mut v0 = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
-        scaled_to_f32(r, nc, &inv, &mut v0);
-        basis.push(v0);
+        basis.push(basis_vector(r, &inv));
         // Hessenberg columns per RHS: hess[j][k] holds rows 0..=j+1 of column j for RHS k.
         let mut hess: Vec<Vec<Vec<f64>>> = Vec::with_capacity(m);
         let mut rot: Vec<Vec<(f64, f64)>> = Vec::with_capacity(m);
@@ -587,9 +591,7 @@ fn gmres<H: BounceRows + ?Sized>(
             if done || iterations >= s.max_iterations || j + 1 == m {
                 break;
             }
-            let mut v = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
-            scaled_to_f32(&w, nc, &inv, &mut v);
-            basis.push(v);
+            basis.push(basis_vector(&w, &inv));
         }
         // Back substitution per RHS, then x += V y.
         let mut y = vec![vec![0.0; steps]; nc];
