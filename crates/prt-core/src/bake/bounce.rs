@@ -9,17 +9,22 @@
 //! read from a sparse row. Row sums are exactly the occluded fractions `hits / m_p` (each hit's
 //! weights sum to 1), so everything [`super::solver`] proves about `H` still holds.
 //!
-//! A product sums hit by hit in stored order (replicate, then sample): deterministic. The
-//! weights are rounded to f32 (`2^-24` relative, below the `2^-17` of the quantised `(u, v)`),
-//! so the solve may keep every hit located ([`MortonHits::locate_all`], 24 bytes per hit) where
-//! memory allows, with the same result.
+//! The solve's form, [`MortonHits`], adds a row's entries in a canonical order, by column
+//! (ties in stored order: replicate, then sample, then corner), a block of rows at a time
+//! (`block_product.rs`): deterministic, and the same whether the entries were located once or
+//! are located on the fly. The weights are rounded to f32 (`2^-24` relative, below the `2^-17`
+//! of the quantised `(u, v)`), so the solve may keep every hit located
+//! ([`MortonHits::locate_all`], 24 bytes per hit) where memory allows, with the same result.
 
+use super::block_product::{BlockLayout, SortScratch};
 use super::gather::{bary, PackedHit};
-use super::gather_mesh::{GatherMesh, NONE};
+use super::gather_mesh::{GatherMesh, Node, NONE};
+use super::line_aligned::LineAligned;
 use super::morton::morton_order;
 use super::shard::PointDirect;
 use super::solver::{BounceRows, VectorElement};
 use rayon::prelude::*;
+use std::cell::RefCell;
 
 /// `H` over the phase-1 results of every solve point, on the gather mesh.
 pub(crate) struct BounceHits<'a> {
@@ -87,20 +92,26 @@ pub(crate) struct MortonHits<'a> {
     gather: GatherMesh,
     /// Every hit located once ([`MortonHits::locate_all`]), or `None`: interpolate on the fly.
     located: Option<LocatedRows>,
+    /// How a product's blocks of rows pack their entries (`block_product.rs`).
+    layout: BlockLayout,
 }
 
 /// The rows of `H` with every hit already located: per hit its three points (as ranks) and
-/// their f32 weights, 24 bytes, in the hits' stored order. A product then reads one entry and
-/// one row of `x` per point a hit interpolates, where the on-the-fly form also reads the hit,
-/// its triangle and the refined quadtree, and divides for the barycentrics (measured on the
-/// 104k-vertex armadillo: the whole solve 4.6 s on the fly, 2.8 s located). Both forms round the
-/// weights to f32 and add every entry in the same order, so a solve gives the same bits
-/// whichever form it runs on: the form may depend on the memory a machine has.
+/// their f32 weights, 24 bytes, each block's entries sorted in the canonical order
+/// (`block_product.rs`). A product then reads one entry and one row of `x` per point a hit
+/// interpolates, where the on-the-fly form also reads the hit, its triangle and the refined
+/// quadtree, divides for the barycentrics and sorts (the solve of the 416k-vertex armadillo:
+/// 9.3 s on the fly, 3.9 s located). Both forms round the weights to f32 and add every row's
+/// entries in the same order, so a solve gives the same bits whichever form it runs on: the
+/// form may depend on the memory a machine has.
 struct LocatedRows {
-    /// Row `i`'s entries are `3 * start[i] .. 3 * start[i + 1]` (its hits' prefix sum).
+    /// Row `i`'s hits are `start[i] .. start[i + 1]` (a prefix sum), so a block of rows
+    /// `a..b` holds the entries `3 * start[a] .. 3 * start[b]`, sorted (`block_product.rs`).
     start: Vec<u64>,
-    cols: Vec<u32>,
-    weights: Vec<f32>,
+    /// Packed column and row within the block ([`BlockLayout`]), on huge pages
+    /// (`line_aligned.rs`): a product streams through them.
+    entries: LineAligned<u32>,
+    weights: LineAligned<f32>,
 }
 
 /// Bytes of [`LocatedRows`] for `hits` hits over `rows` rows (the plan's estimate uses it too).
@@ -129,10 +140,18 @@ impl<'a> MortonHits<'a> {
                 [r[0], r[1], r[2], hits.gather.root_of(t as u32)]
             })
             .collect();
-        let mut gather = hits.gather.clone();
-        for n in &mut gather.nodes {
-            n.corners = n.corners.map(|q| rank[q as usize]);
-        }
+        // Only the nodes (`tris` holds the roots; the hidden points, ~100 bytes each, are not
+        // needed to locate a hit).
+        let gather = GatherMesh {
+            root: Vec::new(),
+            nodes: (hits.gather.nodes.iter())
+                .map(|n| Node {
+                    corners: n.corners.map(|q| rank[q as usize]),
+                    ..*n
+                })
+                .collect(),
+            hidden: Vec::new(),
+        };
         MortonHits {
             hits,
             order,
@@ -140,6 +159,7 @@ impl<'a> MortonHits<'a> {
             tris,
             gather,
             located: None,
+            layout: BlockLayout::new(np),
         }
     }
 
@@ -156,45 +176,117 @@ impl<'a> MortonHits<'a> {
         if self.located_bytes() > budget {
             return false;
         }
-        let mut start = Vec::with_capacity(self.order.len() + 1);
+        let n = self.order.len();
+        let mut start = Vec::with_capacity(n + 1);
         let mut total = 0u64;
         start.push(0);
         for &p in &self.order {
             total += self.hits.results[p as usize].hits.len() as u64;
             start.push(total);
         }
-        let mut cols = vec![0u32; 3 * total as usize];
-        let mut weights = vec![0f32; 3 * total as usize];
-        // Split both arrays into the rows' disjoint parts, then fill the rows in parallel.
-        let mut parts = Vec::with_capacity(self.order.len());
-        let (mut c, mut w) = (&mut cols[..], &mut weights[..]);
-        for i in 0..self.order.len() {
-            let n = 3 * (start[i + 1] - start[i]) as usize;
-            let (ci, cr) = std::mem::take(&mut c).split_at_mut(n);
-            let (wi, wr) = std::mem::take(&mut w).split_at_mut(n);
-            parts.push((i, ci, wi));
+        let mut entries = LineAligned::<u32>::zeroed(3 * total as usize);
+        let mut weights = LineAligned::<f32>::zeroed(3 * total as usize);
+        // Split both arrays into the blocks' disjoint parts, then fill the blocks in parallel.
+        let rows = self.layout.rows();
+        let mut parts = Vec::with_capacity(n.div_ceil(rows));
+        let (mut c, mut w) = (&mut entries[..], &mut weights[..]);
+        for first in (0..n).step_by(rows) {
+            let last = (first + rows).min(n);
+            let len = 3 * (start[last] - start[first]) as usize;
+            let (cb, cr) = std::mem::take(&mut c).split_at_mut(len);
+            let (wb, wr) = std::mem::take(&mut w).split_at_mut(len);
+            parts.push((first..last, cb, wb));
             (c, w) = (cr, wr);
         }
-        parts.into_par_iter().for_each(|(i, ci, wi)| {
-            let d = &self.hits.results[self.order[i] as usize];
-            for (k, h) in d.hits.iter().enumerate() {
-                let (q, wq) = self.locate(*h);
-                ci[3 * k..3 * k + 3].copy_from_slice(&q);
-                wi[3 * k..3 * k + 3].copy_from_slice(&wq);
-            }
-        });
+        parts.into_par_iter().for_each_init(
+            || (Vec::new(), Vec::new()),
+            |scratch, (block, cb, wb)| {
+                let mut at = 0;
+                for i in block.clone() {
+                    at += self.locate_row(i, i - block.start, &mut cb[at..], &mut wb[at..]);
+                }
+                self.layout.sort(cb, wb, scratch);
+            },
+        );
         self.located = Some(LocatedRows {
             start,
-            cols,
+            entries,
             weights,
         });
         true
     }
 
-    /// The ranks a hit interpolates and their weights (rounded to f32).
+    /// Writes the entries of row `i` (row `r` of its block) in stored order to the start of
+    /// `e` and `w`; returns how many it wrote.
     #[inline]
-    fn locate(&self, h: PackedHit) -> ([u32; 3], [f32; 3]) {
-        let t = self.tris[h.tri as usize];
+    fn locate_row(&self, i: usize, r: usize, e: &mut [u32], w: &mut [f32]) -> usize {
+        let d = &self.hits.results[self.order[i] as usize];
+        // A hit's triangle is a random read of `tris` (cache and TLB misses): read a batch of
+        // them first, in a loop without branches, so the misses overlap instead of waiting
+        // behind the data-dependent branches of the quadtree descent.
+        const BATCH: usize = 32;
+        let mut at = 0;
+        for hs in d.hits.chunks(BATCH) {
+            let mut t = [[0u32; 4]; BATCH];
+            for (tk, h) in t.iter_mut().zip(hs) {
+                *tk = self.tris[h.tri as usize];
+            }
+            for (h, t) in hs.iter().zip(&t) {
+                let (q, wq) = self.locate(*t, *h);
+                for j in 0..3 {
+                    e[at + j] = self.layout.pack(q[j], r);
+                    w[at + j] = wq[j];
+                }
+                at += 3;
+            }
+        }
+        at
+    }
+
+    /// The block product of rows `first..first + out.len() / ncols` on the fly: the rows'
+    /// hits located into a buffer and sorted in sub-blocks of about `SUB_BLOCK` entries (they
+    /// stay in cache), then added (see `block_product.rs`).
+    fn gather_on_the_fly<T: VectorElement>(
+        &self,
+        first: usize,
+        x: &[T],
+        ncols: usize,
+        acc: &mut [T::Sum],
+    ) {
+        const SUB_BLOCK: usize = 1 << 14;
+        thread_local! {
+            static BUFFERS: RefCell<(Vec<u32>, Vec<f32>, SortScratch)> =
+                const { RefCell::new((Vec::new(), Vec::new(), (Vec::new(), Vec::new()))) };
+        }
+        let rows = acc.len() / ncols;
+        BUFFERS.with_borrow_mut(|(e, w, scratch)| {
+            let mut r0 = 0;
+            while r0 < rows {
+                // Rows r0..r1: at least one, then while the buffer holds under SUB_BLOCK.
+                let (mut r1, mut len) = (r0, 0);
+                while r1 < rows && (r1 == r0 || len < SUB_BLOCK) {
+                    len += 3 * self.hits.results[self.order[first + r1] as usize]
+                        .hits
+                        .len();
+                    r1 += 1;
+                }
+                e.resize(len, 0);
+                w.resize(len, 0.0);
+                let mut at = 0;
+                for r in r0..r1 {
+                    at += self.locate_row(first + r, r, &mut e[at..], &mut w[at..]);
+                }
+                self.layout.sort(e, w, scratch);
+                self.layout.accumulate(e, w, x, ncols, acc);
+                r0 = r1;
+            }
+        });
+    }
+
+    /// The ranks a hit on the triangle of entry `t` (of `tris`) interpolates, and their
+    /// weights (rounded to f32).
+    #[inline]
+    fn locate(&self, t: [u32; 4], h: PackedHit) -> ([u32; 3], [f32; 3]) {
         let (u, v) = h.uv();
         let (cp, w) = if t[3] == NONE {
             ([t[0], t[1], t[2]], bary(u, v))
@@ -230,25 +322,54 @@ impl BounceRows for MortonHits<'_> {
     }
 
     fn gather<T: VectorElement>(&self, i: usize, x: &[T], ncols: usize, out: &mut [f64]) {
-        let p = self.order[i] as usize;
-        let d = &self.hits.results[p];
-        out.fill(0.0);
-        if d.hits.is_empty() || d.samples == 0 {
-            return;
-        }
+        // One row in canonical order: the same as in its block (`block_product.rs`).
+        let mut acc = vec![T::sum_from_f64(0.0); ncols];
+        self.gather_on_the_fly(i, x, ncols, &mut acc);
+        self.finish_rows::<T>(i, ncols, &acc, out);
+    }
+
+    fn block_rows(&self) -> usize {
+        self.layout.rows()
+    }
+
+    fn gather_block<T: VectorElement>(&self, first: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+        let rows = out.len() / ncols;
+        let mut acc = vec![T::sum_from_f64(0.0); rows * ncols];
         match &self.located {
-            Some(r) => {
-                let (s, e) = (3 * r.start[i] as usize, 3 * r.start[i + 1] as usize);
-                add_entries(&r.cols[s..e], &r.weights[s..e], x, ncols, out);
+            Some(r) if first % self.layout.rows() == 0 => {
+                let (s, e) = (
+                    3 * r.start[first] as usize,
+                    3 * r.start[first + rows] as usize,
+                );
+                (self.layout).accumulate(&r.entries[s..e], &r.weights[s..e], x, ncols, &mut acc);
             }
-            None => {
-                for h in &d.hits {
-                    let (q, w) = self.locate(*h);
-                    add_entries(&q, &w, x, ncols, out);
+            _ => self.gather_on_the_fly(first, x, ncols, &mut acc),
+        }
+        self.finish_rows::<T>(first, ncols, &acc, out);
+    }
+}
+
+impl MortonHits<'_> {
+    /// `out` (`ncols` per row) of rows `first..` from their sums `acc`: `1/m_p` times the sum,
+    /// 0 for a point without hits or samples.
+    fn finish_rows<T: VectorElement>(
+        &self,
+        first: usize,
+        ncols: usize,
+        acc: &[T::Sum],
+        out: &mut [f64],
+    ) {
+        for (r, (o, a)) in out.chunks_mut(ncols).zip(acc.chunks(ncols)).enumerate() {
+            let d = &self.hits.results[self.order[first + r] as usize];
+            if d.hits.is_empty() || d.samples == 0 {
+                o.fill(0.0);
+            } else {
+                for (o, &a) in o.iter_mut().zip(a) {
+                    *o = T::sum_to_f64(a);
                 }
+                scale(o, 1.0 / d.samples as f64);
             }
         }
-        scale(out, 1.0 / d.samples as f64);
     }
 }
 
@@ -290,5 +411,103 @@ fn add_entries<T: VectorElement>(q: &[u32], w: &[f32], x: &[T], ncols: usize, ou
 fn scale(out: &mut [f64], f: f64) {
     for o in out.iter_mut() {
         *o *= f;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic operator: `np` points on a line, triangles over random points, every point
+    /// with a random number of hits (none for some, no samples for one), enough per block of
+    /// 256 rows that the on-the-fly form splits blocks into several sorted sub-blocks.
+    fn synthetic(np: usize) -> (Vec<PointDirect>, Vec<[u32; 3]>) {
+        let mut state = 99u64;
+        let mut next = move |n: usize| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 33) as usize) % n
+        };
+        let tris: Vec<[u32; 3]> = (0..500)
+            .map(|_| [next(np) as u32, next(np) as u32, next(np) as u32])
+            .collect();
+        let results = (0..np)
+            .map(|p| {
+                let hits = if p % 7 == 3 { 0 } else { next(300) };
+                PointDirect {
+                    hits: (0..hits)
+                        .map(|_| PackedHit {
+                            tri: next(500) as u32,
+                            uv: (next(30000) | next(30000) << 16) as u32,
+                        })
+                        .collect(),
+                    samples: if p == 10 { 0 } else { 400 },
+                    ..Default::default()
+                }
+            })
+            .collect();
+        (results, tris)
+    }
+
+    #[test]
+    fn block_products_equal_the_canonical_row_sums_located_or_not() {
+        let np = 700; // two full blocks of 256 rows and a partial one
+        let (results, tris) = synthetic(np);
+        let gather = GatherMesh::default();
+        let hits = BounceHits {
+            results: &results,
+            gather: &gather,
+            corner_points: &tris,
+        };
+        let mut located = MortonHits::new(&hits, |p| glam::Vec3::new(p as f32, 0.0, 0.0));
+        let on_the_fly = MortonHits::new(&hits, |p| glam::Vec3::new(p as f32, 0.0, 0.0));
+        assert!(located.locate_all(u64::MAX));
+        let nc = 16;
+        let x: Vec<f32> = (0..np * nc).map(|i| (i as f32 * 0.731).sin()).collect();
+        let product = |h: &MortonHits| {
+            let rows = h.block_rows();
+            let mut out = vec![0.0; np * nc];
+            for (b, o) in out.chunks_mut(rows * nc).enumerate() {
+                h.gather_block(b * rows, &x, nc, o);
+            }
+            out
+        };
+        let (a, b) = (product(&located), product(&on_the_fly));
+        // The oracle: each row's entries sorted by column (stable), summed in f32 in that
+        // order, times 1/m; the same operations as the block forms, so equal to the bit.
+        for i in 0..np {
+            let d = &results[located.order[i] as usize];
+            let mut e: Vec<(u32, f32)> = Vec::new();
+            for h in &d.hits {
+                let (q, w) = located.locate(located.tris[h.tri as usize], *h);
+                e.extend(q.into_iter().zip(w));
+            }
+            e.sort_by_key(|p| p.0);
+            let mut single = vec![0.0; nc];
+            located.gather(i, &x, nc, &mut single);
+            for k in 0..nc {
+                let want = if d.hits.is_empty() || d.samples == 0 {
+                    0.0
+                } else {
+                    let s = e
+                        .iter()
+                        .fold(0f32, |s, &(q, w)| s + w * x[q as usize * nc + k]);
+                    f64::from(s) * (1.0 / d.samples as f64)
+                };
+                assert_eq!(a[i * nc + k].to_bits(), want.to_bits(), "row {i} col {k}");
+                assert_eq!(b[i * nc + k].to_bits(), want.to_bits(), "row {i} col {k}");
+                assert_eq!(single[k].to_bits(), want.to_bits(), "row {i} col {k}");
+            }
+        }
+        // And the product is H x: against the point-order form (stored order, f64 sums), to
+        // the f32 rounding of ~450 terms.
+        let mut row = vec![0.0; nc];
+        for i in 0..np {
+            hits.gather(located.order[i] as usize, &x, nc, &mut row);
+            for k in 0..nc {
+                assert!((a[i * nc + k] - row[k]).abs() <= 1e-5, "row {i}");
+            }
+        }
     }
 }

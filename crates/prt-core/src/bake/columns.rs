@@ -1,7 +1,7 @@
 //! Vectors of `nc` interleaved columns (`v[row * nc + k]`), as the solver keeps its right-hand
 //! sides and Krylov vectors: per-column norms, dot products and scaled sums, in parallel over
 //! fixed parts of [`REDUCE_ROWS`] rows whose sums are added in part order (the same bits for any
-//! thread count), and [`LineAligned`] storage.
+//! thread count).
 
 use rayon::prelude::*;
 
@@ -120,37 +120,6 @@ pub(crate) fn scaled_to_f32(a: &[f64], nc: usize, scale: &[f64], out: &mut [f32]
         });
 }
 
-/// A vector whose data starts on a 64-byte cache line. A product reads one row of `x` per bounce
-/// entry, at random; a row of 16 f32 then spans one line instead of two (an allocation's
-/// start is only 16-byte aligned).
-pub(crate) struct LineAligned<T> {
-    buf: Vec<T>,
-    start: usize,
-    len: usize,
-}
-
-impl<T: Copy + Default> LineAligned<T> {
-    pub fn zeroed(len: usize) -> Self {
-        let size = std::mem::size_of::<T>();
-        let buf = vec![T::default(); len + 64 / size];
-        let start = (64 - buf.as_ptr() as usize % 64) % 64 / size;
-        LineAligned { buf, start, len }
-    }
-}
-
-impl<T> std::ops::Deref for LineAligned<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        &self.buf[self.start..self.start + self.len]
-    }
-}
-
-impl<T> std::ops::DerefMut for LineAligned<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.buf[self.start..self.start + self.len]
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,17 +203,6 @@ mod tests {
                     .sqrt();
                 assert!((n - two).abs() <= 2.2e-12 * two, "{k}");
             }
-        }
-    }
-
-    #[test]
-    fn line_aligned_starts_on_a_cache_line() {
-        for len in [1, 15, 16, 1000] {
-            let v = LineAligned::<f32>::zeroed(len);
-            assert_eq!(v.as_ptr() as usize % 64, 0);
-            assert_eq!(v.len(), len);
-            let w = LineAligned::<f64>::zeroed(len);
-            assert_eq!(w.as_ptr() as usize % 64, 0);
         }
     }
 }

@@ -113,6 +113,8 @@ pub struct MemoryInputs {
     /// Bake points, and solve points (bake points plus hidden gather points).
     pub points: usize,
     pub solve_points: usize,
+    /// Nodes of the refined gather mesh's quadtrees.
+    pub gather_nodes: usize,
     /// Diffuse samples of all traced solve points (at most).
     pub traced_samples: u64,
     pub replicates: usize,
@@ -159,11 +161,14 @@ impl MemoryEstimate {
         } else {
             0.0
         };
+        // The Morton-ordered operator (`bounce::MortonHits`): order and rank per point, ranked
+        // corners and root per triangle, the quadtree's nodes with ranked corners.
+        let morton = 8.0 * np + 16.0 * f(m.triangles) + 16.0 * f(m.gather_nodes);
         // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
         // order, the solution and one work vector, the bound's two single columns, scale and
         // the located hits.
         let solve = if m.interreflects {
-            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + located
+            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + morton + located
         } else {
             0.0
         };

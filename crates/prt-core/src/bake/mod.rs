@@ -71,6 +71,7 @@
 
 pub mod analytic_scenes;
 pub mod bands;
+mod block_product;
 mod bounce;
 mod columns;
 mod direct;
@@ -80,6 +81,7 @@ mod finish;
 mod gather;
 mod gather_mesh;
 mod glossy;
+mod line_aligned;
 pub mod memory;
 pub mod mesh;
 mod morton;
@@ -256,6 +258,7 @@ impl<'m> Bake<'m> {
             triangles: self.plan.triangles,
             points: self.points.len(),
             solve_points: self.points.len() + hidden,
+            gather_nodes: r.mesh.nodes.len(),
             traced_samples: (self.plan.points_traced * max + hidden * self.hidden_samples()) as u64,
             replicates: self.settings.replicates,
             coefficients: self.plan.coefficients,

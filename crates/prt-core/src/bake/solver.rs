@@ -34,9 +34,12 @@
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
-//! product is bound by its random reads of `x`, one row per bounce entry: the vectors start on
-//! a cache line, so a 16-coefficient f32 row is one line, not two; a product of an f32 vector
-//! also sums in f32 ([`VectorElement`]). Orthogonalisation is classical Gram-Schmidt in two
+//! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 256 rows
+//! at a time with the block's entries in column order, so each row of `x` the block needs is
+//! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points); the vectors
+//! start on a cache line, so a 16-coefficient f32 row is one line, not two, and large ones lie
+//! on huge pages (`line_aligned.rs`); a product of an f32 vector also sums in f32
+//! ([`VectorElement`]). Orthogonalisation is classical Gram-Schmidt in two
 //! passes over the f64 work vector (all projections, then all subtractions and the new norm),
 //! not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
@@ -51,9 +54,8 @@
 //! Everything is deterministic: matrix-vector products are parallel over rows (each row is
 //! computed independently), and every reduction adds its parts in a fixed order.
 
-use super::columns::{
-    add_columns_many, column_dots_many, column_norms, scaled_to_f32, LineAligned,
-};
+use super::columns::{add_columns_many, column_dots_many, column_norms, scaled_to_f32};
+use super::line_aligned::LineAligned;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -116,6 +118,17 @@ pub trait BounceRows: Sync {
     /// for the solver's Krylov vectors: half the bytes read), `out` of length `ncols`, summed
     /// in a fixed order (determinism), in `T::Sum` where the rows store f32 weights.
     fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]);
+    /// Rows a product computes at once ([`BounceRows::gather_block`]); 1 by default.
+    fn block_rows(&self) -> usize {
+        1
+    }
+    /// `gather` for the rows `first..` of `out` (`ncols` per row), `first` a multiple of
+    /// [`BounceRows::block_rows`]: the same values as row by row.
+    fn gather_block<T: VectorElement>(&self, first: usize, x: &[T], ncols: usize, out: &mut [f64]) {
+        for (r, o) in out.chunks_mut(ncols).enumerate() {
+            self.gather(first + r, x, ncols, o);
+        }
+    }
 }
 
 /// The hit matrix `H` in compressed sparse row form.
@@ -199,22 +212,34 @@ fn apply<H: BounceRows + ?Sized, T: VectorElement>(
     identity: bool,
     out: &mut [f64],
 ) {
-    out.par_chunks_mut(ncols).enumerate().for_each(|(p, o)| {
-        let s = scale[p];
-        if s != 0.0 {
-            h.gather(p, x, ncols, o);
-            for oc in o.iter_mut() {
-                *oc *= if identity { -s } else { s };
+    let rows = h.block_rows().max(1);
+    out.par_chunks_mut(ncols * rows)
+        .enumerate()
+        .for_each(|(b, ob)| {
+            let first = b * rows;
+            if scale[first..first + ob.len() / ncols]
+                .iter()
+                .any(|&s| s != 0.0)
+            {
+                h.gather_block(first, x, ncols, ob);
             }
-        } else {
-            o.fill(0.0);
-        }
-        if identity {
-            for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
-                *oc += (*xc).into();
+            for (r, o) in ob.chunks_mut(ncols).enumerate() {
+                let p = first + r;
+                let s = scale[p];
+                if s != 0.0 {
+                    for oc in o.iter_mut() {
+                        *oc *= if identity { -s } else { s };
+                    }
+                } else {
+                    o.fill(0.0);
+                }
+                if identity {
+                    for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
+                        *oc += (*xc).into();
+                    }
+                }
             }
-        }
-    });
+        });
 }
 
 /// Solver choice.
@@ -387,9 +412,13 @@ fn inverse_norm_bound<H: BounceRows + ?Sized>(
     max_power: usize,
 ) -> Option<f64> {
     let np = h.rows();
-    // K 1 is the scaled row sums: the first power needs no product.
-    let mut u: Vec<f64> = (0..np).map(|p| scale[p] * h.row_sum(p)).collect();
-    let mut next = vec![0.0; np];
+    // K 1 is the scaled row sums: the first power needs no product. A product reads `u` at
+    // random: on huge pages where large (`line_aligned.rs`).
+    let mut u = LineAligned::<f64>::zeroed(np);
+    for (p, up) in u.iter_mut().enumerate() {
+        *up = scale[p] * h.row_sum(p);
+    }
+    let mut next = LineAligned::<f64>::zeroed(np);
     let mut partial = 1.0; // Σ_{j<m} ‖K^j‖, starting with ‖K^0‖ = 1
     let mut best: Option<f64> = None;
     for m in 1..=max_power {
@@ -485,7 +514,7 @@ fn gmres<H: BounceRows + ?Sized>(
     let mut iterations = 0;
     // One work vector: the residual at a restart, then each new Krylov direction (the residual
     // is in the basis by then).
-    let mut w = vec![0.0; b.len()];
+    let mut w = LineAligned::<f64>::zeroed(b.len());
     let mut spare: Vec<LineAligned<f32>> = Vec::new();
     let mut cycles = 0;
     loop {
@@ -502,11 +531,10 @@ fn gmres<H: BounceRows + ?Sized>(
         let r = &*ax; // the true residual b - (I - K) x
         let (beta, rinf) = column_norms(r, nc);
         let res = rinf.iter().fold(0.0f64, |a, &e| a.max(e));
-        if res <= tol_inf {
-            return (x.to_vec(), iterations, true, res);
-        }
-        if iterations >= s.max_iterations {
-            return (x.to_vec(), iterations, false, res);
+        if res <= tol_inf || iterations >= s.max_iterations {
+            // The basis and work vector go before `x` is copied out: the copy is not a peak.
+            drop((spare, w));
+            return (x.to_vec(), iterations, res <= tol_inf, res);
         }
         // The cycle's target (each column's residual 2-norm at `tol_inf`, which bounds the
         // max-norm; a later cycle's scaled by half its starting ratio `‖r‖_2/‖r‖_∞`: see the
