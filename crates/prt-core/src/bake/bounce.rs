@@ -374,9 +374,8 @@ impl MortonHits<'_> {
 }
 
 /// `out += Σ_k w_k x_{q_k}` in entry order, summed in `T::Sum` (which `out` holds exactly
-/// between calls): one loop for both forms of [`MortonHits`], a row at once or a hit at a time
-/// (the same operations in the same order give the same bits). Specialised for the solve's block
-/// widths (16, the bound's single column, 9) so the sum stays in registers.
+/// between calls), for [`BounceHits`] (a hit at a time, in stored order). Specialised for the
+/// solve's block widths (16, the bound's single column, 9) so the sum stays in registers.
 #[inline]
 fn add_entries<T: VectorElement>(q: &[u32], w: &[f32], x: &[T], ncols: usize, out: &mut [f64]) {
     #[inline(always)]
