@@ -51,8 +51,9 @@
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
 //! below the tolerance, with `q̂ = ‖ΔT_k‖/‖ΔT_{k-1}‖` the observed contraction.
 //!
-//! Everything is deterministic: matrix-vector products are parallel over rows (each row is
-//! computed independently), and every reduction adds its parts in a fixed order.
+//! Everything is deterministic: matrix-vector products are parallel over fixed blocks of rows
+//! (each row is computed on its own, its entries in a fixed order), and every reduction adds its
+//! parts in a fixed order.
 
 use super::columns::{add_columns_many, column_dots_many, column_norms, scaled_to_f32};
 use super::line_aligned::LineAligned;
