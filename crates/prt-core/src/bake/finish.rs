@@ -19,16 +19,13 @@ use super::plan::{BakeReport, BouncePlan, ErrorParts, ErrorStats, Timings, Trace
 use super::progress::{tick, Progress};
 use super::refine::RefineSummary;
 use super::shard::{self, PointDirect, PointGlossy, ShardResult};
-use super::solver::{self, SolveStats};
+use super::solver::{self, SolveStats, SOLVE_BLOCK};
 use super::{Bake, BakeError, BakeOutput};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
-
-/// Coefficients per interreflection solve.
-const SOLVE_BLOCK: usize = 16;
 
 /// Wall seconds of the shards, summed.
 #[derive(Debug, Clone, Copy, Default)]
@@ -117,8 +114,11 @@ impl Bake<'_> {
         };
         let interreflects = self.interreflects();
         let (mut direct, solver_stats) = if interreflects {
-            let direct = transfer.clone();
-            let stats = self.interreflect(&bounce, &mut transfer, &albedo, &stderr);
+            // Filled block by block from the solves' right-hand sides (the same values as a
+            // copy of `transfer`): until a block is written back its pages are not touched,
+            // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
+            let mut direct = vec![0.0; transfer.len()];
+            let stats = self.interreflect(&bounce, &mut transfer, &mut direct, &albedo, &stderr);
             (Some(direct), stats)
         } else {
             (None, None)
@@ -308,11 +308,13 @@ impl Bake<'_> {
     }
 
     /// Replaces `transfer` (direct, with albedo) by the interreflected transfer (see the module
-    /// docs) through the bounce operator `h`. The stats of all block solves combined.
+    /// docs) through the bounce operator `h`, and writes the direct transfer to `direct`. The
+    /// stats of all block solves combined.
     fn interreflect(
         &self,
         h: &BounceHits,
         transfer: &mut [f64],
+        direct: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
         stderr: &[f64],
     ) -> Option<SolveStats> {
@@ -361,6 +363,7 @@ impl Bake<'_> {
                 for p in 0..np {
                     let o = (p * channels + c) * nc + start;
                     transfer[o..o + w].copy_from_slice(ranked.point_row(&x, w, p));
+                    direct[o..o + w].copy_from_slice(ranked.point_row(&b, w, p));
                 }
                 agg = Some(match agg {
                     None => st,

@@ -5,6 +5,7 @@
 //! while it ran, including what earlier phases still hold.
 
 use super::bounce::located_hits_bytes;
+use super::solver::SOLVE_BLOCK;
 use serde::{Deserialize, Serialize};
 
 /// The process's resident high-water mark in bytes (0 if unknown).
@@ -151,7 +152,7 @@ impl MemoryEstimate {
         };
         // The finish's per-point arrays (f64, `len` per point): transfer, direct, noise, bias.
         let arrays = |k: f64| k * np * len * 8.0;
-        let w = nc.min(16.0);
+        let w = nc.min(SOLVE_BLOCK as f64);
         let krylov = (f(m.restart + 1) * np * w * 4.0).min(f(m.krylov_memory));
         // Located hits (`hits` is 8 bytes per hit), if they fit the budget (else located per
         // product).
@@ -164,11 +165,15 @@ impl MemoryEstimate {
         // The Morton-ordered operator (`bounce::MortonHits`): order and rank per point, ranked
         // corners and root per triangle, the quadtree's nodes with ranked corners.
         let morton = 8.0 * np + 16.0 * f(m.triangles) + 16.0 * f(m.gather_nodes);
-        // The solve: transfer and its direct copy, the Krylov basis, the right-hand sides in row
+        // The solve: transfer and its direct copy (written back from each block's right-hand
+        // sides: untouched during a solve of one block, and every page touched by the first
+        // of several, whose points interleave), the Krylov basis, the right-hand sides in row
         // order, the solution and one work vector, the bound's two single columns, scale and
         // the located hits.
+        let blocks = m.channels * m.coefficients.div_ceil(SOLVE_BLOCK);
+        let copy = if blocks > 1 { 1.0 } else { 0.0 };
         let solve = if m.interreflects {
-            arrays(2.0) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + morton + located
+            arrays(1.0 + copy) + krylov + 3.0 * np * w * 8.0 + 4.0 * np * 8.0 + morton + located
         } else {
             0.0
         };

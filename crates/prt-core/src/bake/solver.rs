@@ -243,6 +243,10 @@ fn apply<H: BounceRows + ?Sized, T: VectorElement>(
         });
 }
 
+/// Coefficients per interreflection solve (the bake solves its coefficients and colour
+/// channels in blocks of at most this many columns).
+pub(crate) const SOLVE_BLOCK: usize = 16;
+
 /// Solver choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
