@@ -81,6 +81,7 @@ mod finish;
 mod gather;
 mod gather_mesh;
 mod glossy;
+mod hit_matrix;
 mod line_aligned;
 pub mod memory;
 pub mod mesh;

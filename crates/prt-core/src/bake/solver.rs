@@ -56,6 +56,7 @@
 //! parts in a fixed order.
 
 use super::columns::{add_columns_many, column_dots_many, column_norms, scaled_to_f32};
+pub use super::hit_matrix::HitMatrix;
 use super::line_aligned::LineAligned;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -128,77 +129,6 @@ pub trait BounceRows: Sync {
     fn gather_block<T: VectorElement>(&self, first: usize, x: &[T], ncols: usize, out: &mut [f64]) {
         for (r, o) in out.chunks_mut(ncols).enumerate() {
             self.gather(first + r, x, ncols, o);
-        }
-    }
-}
-
-/// The hit matrix `H` in compressed sparse row form.
-#[derive(Debug, Clone, Default)]
-pub struct HitMatrix {
-    offsets: Vec<usize>,
-    cols: Vec<u32>,
-    weights: Vec<f64>,
-}
-
-impl HitMatrix {
-    /// Builds from per-row `(column, weight)` lists (already merged and sorted by column).
-    pub fn from_rows(rows: Vec<Vec<(u32, f64)>>) -> Self {
-        let mut m = HitMatrix {
-            offsets: Vec::with_capacity(rows.len() + 1),
-            ..Default::default()
-        };
-        m.offsets.push(0);
-        for r in rows {
-            for (c, w) in r {
-                m.cols.push(c);
-                m.weights.push(w);
-            }
-            m.offsets.push(m.cols.len());
-        }
-        m
-    }
-
-    /// Number of rows (points).
-    pub fn rows(&self) -> usize {
-        self.offsets.len().saturating_sub(1)
-    }
-
-    /// Stored non-zeros.
-    pub fn nnz(&self) -> usize {
-        self.cols.len()
-    }
-
-    /// Row `p`: its columns and weights.
-    pub fn row(&self, p: usize) -> (&[u32], &[f64]) {
-        let (s, e) = (self.offsets[p], self.offsets[p + 1]);
-        (&self.cols[s..e], &self.weights[s..e])
-    }
-
-    /// Row sum (the occluded fraction of the point's samples).
-    pub fn row_sum(&self, p: usize) -> f64 {
-        self.weights[self.offsets[p]..self.offsets[p + 1]]
-            .iter()
-            .sum()
-    }
-}
-
-impl BounceRows for HitMatrix {
-    fn rows(&self) -> usize {
-        HitMatrix::rows(self)
-    }
-
-    fn row_sum(&self, p: usize) -> f64 {
-        HitMatrix::row_sum(self, p)
-    }
-
-    fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]) {
-        out.fill(0.0);
-        for k in self.offsets[p]..self.offsets[p + 1] {
-            let j = self.cols[k] as usize;
-            let w = self.weights[k];
-            for (oc, xc) in out.iter_mut().zip(&x[j * ncols..(j + 1) * ncols]) {
-                *oc += w * (*xc).into();
-            }
         }
     }
 }
