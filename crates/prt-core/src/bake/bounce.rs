@@ -9,14 +9,14 @@
 //! read from a sparse row. Row sums are exactly the occluded fractions `hits / m_p` (each hit's
 //! weights sum to 1), so everything [`super::solver`] proves about `H` still holds.
 //!
-//! The solve's form, [`MortonHits`], adds a row's entries in a canonical order, by column
-//! (ties in stored order: replicate, then sample, then corner), a block of rows at a time
-//! (`block_product.rs`): deterministic, and the same whether the entries were located once or
-//! are located on the fly. The weights are rounded to f32 (`2^-24` relative, below the `2^-17`
+//! The solve's form, [`MortonHits`], adds a row's entries in a canonical order, by column,
+//! the entries of one column merged first (their weights added in stored order: replicate,
+//! then sample, then corner), a block of rows at a time (`block_product.rs`): deterministic,
+//! and the same whether the entries were located once or are located on the fly. The weights are rounded to f32 (`2^-24` relative, below the `2^-17`
 //! of the quantised `(u, v)`), so the solve may keep every hit located
 //! ([`MortonHits::locate_all`], 24 bytes per hit) where memory allows, with the same result.
 
-use super::block_product::{BlockLayout, SortScratch};
+use super::block_product::{BlockLayout, Entry};
 use super::gather::{bary, PackedHit};
 use super::gather_mesh::{GatherMesh, Node, NONE};
 use super::line_aligned::LineAligned;
@@ -97,7 +97,7 @@ pub(crate) struct MortonHits<'a> {
 }
 
 /// The rows of `H` with every hit already located: per hit its three points (as ranks) and
-/// their f32 weights, 24 bytes, each block's entries sorted in the canonical order
+/// their f32 weights, 24 bytes, each block's entries sorted and merged in the canonical order
 /// (`block_product.rs`). A product then reads one entry and one row of `x` per point a hit
 /// interpolates, where the on-the-fly form also reads the hit, its triangle and the refined
 /// quadtree, divides for the barycentrics and sorts (the solve of the 416k-vertex armadillo:
@@ -105,13 +105,14 @@ pub(crate) struct MortonHits<'a> {
 /// entries in the same order, so a solve gives the same bits whichever form it runs on: the
 /// form may depend on the memory a machine has.
 struct LocatedRows {
-    /// Row `i`'s hits are `start[i] .. start[i + 1]` (a prefix sum), so a block of rows
-    /// `a..b` holds the entries `3 * start[a] .. 3 * start[b]`, sorted (`block_product.rs`).
+    /// Row `i`'s hits are `start[i] .. start[i + 1]` (a prefix sum), so the block of rows
+    /// `a..b` starts at entry `3 * start[a]`.
     start: Vec<u64>,
-    /// Packed column and row within the block ([`BlockLayout`]), on huge pages
-    /// (`line_aligned.rs`): a product streams through them.
-    entries: LineAligned<u32>,
-    weights: LineAligned<f32>,
+    /// Per block, its entries after merging (at most `3 * (start[b] - start[a])`).
+    len: Vec<usize>,
+    /// The entries ([`BlockLayout::entry`]), on huge pages (`line_aligned.rs`): a product
+    /// streams through them.
+    entries: LineAligned<Entry>,
 }
 
 /// Bytes of [`LocatedRows`] for `hits` hits over `rows` rows (the plan's estimate uses it too).
@@ -184,42 +185,40 @@ impl<'a> MortonHits<'a> {
             total += self.hits.results[p as usize].hits.len() as u64;
             start.push(total);
         }
-        let mut entries = LineAligned::<u32>::zeroed(3 * total as usize);
-        let mut weights = LineAligned::<f32>::zeroed(3 * total as usize);
-        // Split both arrays into the blocks' disjoint parts, then fill the blocks in parallel.
+        let mut entries = LineAligned::<Entry>::zeroed(3 * total as usize);
+        // Split the array into the blocks' disjoint parts, then fill the blocks in parallel.
         let rows = self.layout.rows();
         let mut parts = Vec::with_capacity(n.div_ceil(rows));
-        let (mut c, mut w) = (&mut entries[..], &mut weights[..]);
+        let mut c = &mut entries[..];
         for first in (0..n).step_by(rows) {
             let last = (first + rows).min(n);
             let len = 3 * (start[last] - start[first]) as usize;
             let (cb, cr) = std::mem::take(&mut c).split_at_mut(len);
-            let (wb, wr) = std::mem::take(&mut w).split_at_mut(len);
-            parts.push((first..last, cb, wb));
-            (c, w) = (cr, wr);
+            parts.push((first..last, cb));
+            c = cr;
         }
-        parts.into_par_iter().for_each_init(
-            || (Vec::new(), Vec::new()),
-            |scratch, (block, cb, wb)| {
+        let len = parts
+            .into_par_iter()
+            .map_init(Vec::new, |scratch, (block, cb)| {
                 let mut at = 0;
                 for i in block.clone() {
-                    at += self.locate_row(i, i - block.start, &mut cb[at..], &mut wb[at..]);
+                    at += self.locate_row(i, i - block.start, &mut cb[at..]);
                 }
-                self.layout.sort(cb, wb, scratch);
-            },
-        );
+                self.layout.sort_merge(cb, scratch)
+            })
+            .collect();
         self.located = Some(LocatedRows {
             start,
+            len,
             entries,
-            weights,
         });
         true
     }
 
     /// Writes the entries of row `i` (row `r` of its block) in stored order to the start of
-    /// `e` and `w`; returns how many it wrote.
+    /// `e`; returns how many it wrote.
     #[inline]
-    fn locate_row(&self, i: usize, r: usize, e: &mut [u32], w: &mut [f32]) -> usize {
+    fn locate_row(&self, i: usize, r: usize, e: &mut [Entry]) -> usize {
         let d = &self.hits.results[self.order[i] as usize];
         // A hit's triangle is a random read of `tris` (cache and TLB misses): read a batch of
         // them first, in a loop without branches, so the misses overlap instead of waiting
@@ -234,8 +233,7 @@ impl<'a> MortonHits<'a> {
             for (h, t) in hs.iter().zip(&t) {
                 let (q, wq) = self.locate(*t, *h);
                 for j in 0..3 {
-                    e[at + j] = self.layout.pack(q[j], r);
-                    w[at + j] = wq[j];
+                    e[at + j] = self.layout.entry(q[j], r, wq[j]);
                 }
                 at += 3;
             }
@@ -255,11 +253,11 @@ impl<'a> MortonHits<'a> {
     ) {
         const SUB_BLOCK: usize = 1 << 14;
         thread_local! {
-            static BUFFERS: RefCell<(Vec<u32>, Vec<f32>, SortScratch)> =
-                const { RefCell::new((Vec::new(), Vec::new(), (Vec::new(), Vec::new()))) };
+            static BUFFERS: RefCell<(Vec<Entry>, Vec<Entry>)> =
+                const { RefCell::new((Vec::new(), Vec::new())) };
         }
         let rows = acc.len() / ncols;
-        BUFFERS.with_borrow_mut(|(e, w, scratch)| {
+        BUFFERS.with_borrow_mut(|(e, scratch)| {
             let mut r0 = 0;
             while r0 < rows {
                 // Rows r0..r1: at least one, then while the buffer holds under SUB_BLOCK.
@@ -271,13 +269,12 @@ impl<'a> MortonHits<'a> {
                     r1 += 1;
                 }
                 e.resize(len, 0);
-                w.resize(len, 0.0);
                 let mut at = 0;
                 for r in r0..r1 {
-                    at += self.locate_row(first + r, r, &mut e[at..], &mut w[at..]);
+                    at += self.locate_row(first + r, r, &mut e[at..]);
                 }
-                self.layout.sort(e, w, scratch);
-                self.layout.accumulate(e, w, x, ncols, acc);
+                let merged = self.layout.sort_merge(e, scratch);
+                self.layout.accumulate(&e[..merged], x, ncols, acc);
                 r0 = r1;
             }
         });
@@ -297,11 +294,20 @@ impl<'a> MortonHits<'a> {
     }
 
     /// Row-ordered `ncols` values per point, point `p`'s from `row(p)`.
-    pub fn gather_rows<'v>(&self, ncols: usize, row: impl Fn(usize) -> &'v [f64]) -> Vec<f64> {
-        let mut out = Vec::with_capacity(self.order.len() * ncols);
-        for &p in &self.order {
-            out.extend_from_slice(row(p as usize));
-        }
+    pub fn gather_rows<'v>(
+        &self,
+        ncols: usize,
+        row: impl Fn(usize) -> &'v [f64] + Sync,
+    ) -> Vec<f64> {
+        const ROWS: usize = 4096;
+        let mut out = vec![0.0; self.order.len() * ncols];
+        (out.par_chunks_mut(ROWS * ncols))
+            .zip(self.order.par_chunks(ROWS))
+            .for_each(|(o, ps)| {
+                for (o, &p) in o.chunks_exact_mut(ncols).zip(ps) {
+                    o.copy_from_slice(row(p as usize));
+                }
+            });
         out
     }
 
@@ -337,11 +343,9 @@ impl BounceRows for MortonHits<'_> {
         let mut acc = vec![T::sum_from_f64(0.0); rows * ncols];
         match &self.located {
             Some(r) if first % self.layout.rows() == 0 => {
-                let (s, e) = (
-                    3 * r.start[first] as usize,
-                    3 * r.start[first + rows] as usize,
-                );
-                (self.layout).accumulate(&r.entries[s..e], &r.weights[s..e], x, ncols, &mut acc);
+                let s = 3 * r.start[first] as usize;
+                let e = &r.entries[s..s + r.len[first / self.layout.rows()]];
+                self.layout.accumulate(e, x, ncols, &mut acc);
             }
             _ => self.gather_on_the_fly(first, x, ncols, &mut acc),
         }
@@ -473,8 +477,9 @@ mod tests {
             out
         };
         let (a, b) = (product(&located), product(&on_the_fly));
-        // The oracle: each row's entries sorted by column (stable), summed in f32 in that
-        // order, times 1/m; the same operations as the block forms, so equal to the bit.
+        // The oracle: each row's entries sorted by column (stable), the weights of one column
+        // added in stored order, summed in f32 in that order, times 1/m; the same operations
+        // as the block forms, so equal to the bit.
         for i in 0..np {
             let d = &results[located.order[i] as usize];
             let mut e: Vec<(u32, f32)> = Vec::new();
@@ -483,6 +488,14 @@ mod tests {
                 e.extend(q.into_iter().zip(w));
             }
             e.sort_by_key(|p| p.0);
+            let mut merged: Vec<(u32, f32)> = Vec::new();
+            for (q, w) in e {
+                match merged.last_mut() {
+                    Some(last) if last.0 == q => last.1 += w,
+                    _ => merged.push((q, w)),
+                }
+            }
+            let e = merged;
             let mut single = vec![0.0; nc];
             located.gather(i, &x, nc, &mut single);
             for k in 0..nc {

@@ -74,35 +74,55 @@ pub(crate) fn column_dots_many(a: &[f64], cs: &[&[f32]], nc: usize) -> Vec<Vec<f
 
 /// `a[row][k] += Σ_i f[i][k] * cs[i][row][k]` in one pass over `a` (classical Gram-Schmidt's
 /// subtractions, with `f` the negated projections, and the solution's update), in basis order
-/// per entry, returning the 2-norms of the result's columns.
+/// per entry, returning the 2-norms of the result's columns. With `copy = Some((out, c))` the
+/// same pass also writes `out[row][k] = a[row][k] * c[k]` rounded to f32 (the next Krylov
+/// vector: one pass over `a` instead of two).
 pub(crate) fn add_columns_many(
     a: &mut [f64],
     f: &[Vec<f64>],
     cs: &[&[f32]],
     nc: usize,
+    copy: Option<(&mut [f32], &[f64])>,
 ) -> Vec<f64> {
     let part = REDUCE_ROWS * nc;
-    let parts: Vec<Vec<f64>> = a
-        .par_chunks_mut(part)
-        .enumerate()
-        .map(|(n, ra)| {
-            for (fi, c) in f.iter().zip(cs) {
-                let rc = &c[n * part..n * part + ra.len()];
-                for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
-                    for k in 0..nc {
-                        ra[k] += fi[k] * rc[k] as f64;
-                    }
-                }
-            }
-            let mut two = vec![0.0; nc];
-            for ra in ra.chunks_exact(nc) {
+    // Part `n` of `a` (and of `out`); returns its column sums of squares.
+    let add_part = |n: usize, ra: &mut [f64], out: Option<(&mut [f32], &[f64])>| {
+        for (fi, c) in f.iter().zip(cs) {
+            let rc = &c[n * part..n * part + ra.len()];
+            for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
                 for k in 0..nc {
-                    two[k] += ra[k] * ra[k];
+                    ra[k] += fi[k] * rc[k] as f64;
                 }
             }
-            two
-        })
-        .collect();
+        }
+        let mut two = vec![0.0; nc];
+        for ra in ra.chunks_exact(nc) {
+            for k in 0..nc {
+                two[k] += ra[k] * ra[k];
+            }
+        }
+        if let Some((ro, c)) = out {
+            for (o, r) in ro.chunks_exact_mut(nc).zip(ra.chunks_exact(nc)) {
+                for k in 0..nc {
+                    o[k] = (r[k] * c[k]) as f32;
+                }
+            }
+        }
+        two
+    };
+    let parts: Vec<Vec<f64>> = match copy {
+        None => a
+            .par_chunks_mut(part)
+            .enumerate()
+            .map(|(n, ra)| add_part(n, ra, None))
+            .collect(),
+        Some((out, c)) => a
+            .par_chunks_mut(part)
+            .zip(out.par_chunks_mut(part))
+            .enumerate()
+            .map(|(n, (ra, ro))| add_part(n, ra, Some((ro, c))))
+            .collect(),
+    };
     sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
 }
 
@@ -191,8 +211,16 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| add_columns_many(&mut got, &f, &views, nc));
+                .install(|| add_columns_many(&mut got, &f, &views, nc, None));
             assert_eq!(got, want);
+            // The copy is the result times c, rounded to f32, and leaves the rest unchanged.
+            let (mut again, mut out) = (a.clone(), vec![0f32; rows * nc]);
+            let c = [0.25, 3.0];
+            let copied = add_columns_many(&mut again, &f, &views, nc, Some((&mut out, &c)));
+            assert_eq!((&again, &copied), (&got, &norms));
+            for (i, o) in out.iter().enumerate() {
+                assert_eq!(*o, (want[i] * c[i % nc]) as f32);
+            }
             for (k, n) in norms.iter().enumerate() {
                 let two = want
                     .iter()

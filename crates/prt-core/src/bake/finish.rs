@@ -360,11 +360,15 @@ impl Bake<'_> {
                     }
                 }
                 let (x, st) = solver::solve(&ranked, &scale, &b, w, &settings, fixed);
-                for p in 0..np {
-                    let o = (p * channels + c) * nc + start;
-                    transfer[o..o + w].copy_from_slice(ranked.point_row(&x, w, p));
-                    direct[o..o + w].copy_from_slice(ranked.point_row(&b, w, p));
-                }
+                let o = c * nc + start;
+                (transfer.par_chunks_mut(channels * nc))
+                    .zip(direct.par_chunks_mut(channels * nc))
+                    .take(np)
+                    .enumerate()
+                    .for_each(|(p, (t, d))| {
+                        t[o..o + w].copy_from_slice(ranked.point_row(&x, w, p));
+                        d[o..o + w].copy_from_slice(ranked.point_row(&b, w, p));
+                    });
                 agg = Some(match agg {
                     None => st,
                     Some(a) => a.combine(st),

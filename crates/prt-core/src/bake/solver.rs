@@ -15,7 +15,8 @@
 //! `r = T_direct - (I - K) T` and `β >= ‖(I - K)⁻¹‖_∞`. Since `K >= 0`, `‖K^j‖_∞ = max(K^j 1)`
 //! is computable, and `‖(I - K)⁻¹‖ <= (Σ_{j<m} ‖K^j‖) / (1 - ‖K^m‖)` for any `m` with
 //! `‖K^m‖ < 1`; we take the best `m <= 32`, stopping once no later `m` can improve it by more
-//! than 2x (`K 1` is the row sums; each further power costs a sparse product). This stays
+//! than 2x (`K 1` is the row sums; each further power costs a sparse product, which GMRES runs
+//! in the same pass as its first products: [`InverseBound`]). This stays
 //! finite where single rows sum to 1 (a point that sees only geometry) as long as light escapes
 //! within a few bounces.
 //!
@@ -36,10 +37,19 @@
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
 //! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 256 rows
 //! at a time with the block's entries in column order, so each row of `x` the block needs is
-//! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points); the vectors
-//! start on a cache line, so a 16-coefficient f32 row is one line, not two, and large ones lie
-//! on huge pages (`line_aligned.rs`); a product of an f32 vector also sums in f32
-//! ([`VectorElement`]). Orthogonalisation is classical Gram-Schmidt in two
+//! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
+//! vector instructions of the CPU it runs on; the vectors start on a cache line, so a
+//! 16-coefficient f32 row is one line, not two, and large ones lie on huge pages
+//! (`line_aligned.rs`); a product of an f32 vector also sums in f32 ([`VectorElement`]).
+//!
+//! The basis is stored unnormalised, `v_i = s_i ṽ_i` per column with `ṽ_i` in f32 and the
+//! factor `s_i` in f64, so the pass that orthogonalises the new direction also writes it as
+//! the next basis vector, instead of a third pass that divides by its norm (known only at the
+//! end of that pass). The projections follow from `d_i = <w, ṽ_i>`: `h_ij = s_j s_i d_i`, and
+//! the remainder is `s_j (w - Σ s_i² d_i ṽ_i)`. `ṽ_{j+1}` is that remainder times a power of
+//! two near `1/‖ṽ_j‖` (an exact scaling), so the f32 vectors stay near unit size at any scale
+//! of the residual and round exactly as a normalised basis would. Orthogonalisation is
+//! classical Gram-Schmidt in two
 //! passes over the f64 work vector (all projections, then all subtractions and the new norm),
 //! not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
@@ -134,7 +144,10 @@ pub trait BounceRows: Sync {
 }
 
 /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
-/// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`.
+/// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`. With `power =
+/// Some((u, next))` the same pass also computes `next = diag(scale) H u` for a single f64
+/// column (the error bound's next power, [`InverseBound`]): each block of rows reads its
+/// entries from memory once for both, the second time from cache.
 fn apply<H: BounceRows + ?Sized, T: VectorElement>(
     h: &H,
     scale: &[f64],
@@ -142,35 +155,57 @@ fn apply<H: BounceRows + ?Sized, T: VectorElement>(
     ncols: usize,
     identity: bool,
     out: &mut [f64],
+    power: Option<(&[f64], &mut [f64])>,
 ) {
     let rows = h.block_rows().max(1);
-    out.par_chunks_mut(ncols * rows)
-        .enumerate()
-        .for_each(|(b, ob)| {
-            let first = b * rows;
-            if scale[first..first + ob.len() / ncols]
-                .iter()
-                .any(|&s| s != 0.0)
-            {
-                h.gather_block(first, x, ncols, ob);
+    match power {
+        None => out
+            .par_chunks_mut(ncols * rows)
+            .enumerate()
+            .for_each(|(b, ob)| apply_block(h, scale, b * rows, x, ncols, identity, ob)),
+        Some((u, next)) => out
+            .par_chunks_mut(ncols * rows)
+            .zip(next.par_chunks_mut(rows))
+            .enumerate()
+            .for_each(|(b, (ob, nb))| {
+                apply_block(h, scale, b * rows, x, ncols, identity, ob);
+                apply_block(h, scale, b * rows, u, 1, false, nb);
+            }),
+    }
+}
+
+/// [`apply`] for the rows `first..` of `ob`.
+fn apply_block<H: BounceRows + ?Sized, T: VectorElement>(
+    h: &H,
+    scale: &[f64],
+    first: usize,
+    x: &[T],
+    ncols: usize,
+    identity: bool,
+    ob: &mut [f64],
+) {
+    if scale[first..first + ob.len() / ncols]
+        .iter()
+        .any(|&s| s != 0.0)
+    {
+        h.gather_block(first, x, ncols, ob);
+    }
+    for (r, o) in ob.chunks_mut(ncols).enumerate() {
+        let p = first + r;
+        let s = scale[p];
+        if s != 0.0 {
+            for oc in o.iter_mut() {
+                *oc *= if identity { -s } else { s };
             }
-            for (r, o) in ob.chunks_mut(ncols).enumerate() {
-                let p = first + r;
-                let s = scale[p];
-                if s != 0.0 {
-                    for oc in o.iter_mut() {
-                        *oc *= if identity { -s } else { s };
-                    }
-                } else {
-                    o.fill(0.0);
-                }
-                if identity {
-                    for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
-                        *oc += (*xc).into();
-                    }
-                }
+        } else {
+            o.fill(0.0);
+        }
+        if identity {
+            for (oc, xc) in o.iter_mut().zip(&x[p * ncols..(p + 1) * ncols]) {
+                *oc += (*xc).into();
             }
-        });
+        }
+    }
 }
 
 /// Coefficients per interreflection solve (the bake solves its coefficients and colour
@@ -296,24 +331,29 @@ pub fn solve<H: BounceRows + ?Sized>(
 ) -> (Vec<f64>, SolveStats) {
     let np = h.rows();
     assert_eq!(b.len(), np * ncols);
-    let q = (0..np).map(|p| scale[p] * h.row_sum(p)).fold(0.0, f64::max);
+    // K 1, the scaled row sums (in parallel: a row sum is a random read on a big mesh). A
+    // product of the bound reads it at random: on huge pages where large (`line_aligned.rs`).
+    let mut k1 = LineAligned::<f64>::zeroed(np);
+    k1.par_iter_mut()
+        .enumerate()
+        .for_each(|(p, u)| *u = scale[p] * h.row_sum(p));
+    let q = k1.iter().fold(0.0, |a: f64, &u| a.max(u));
     let bmax = b.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
     let tol = settings.tolerance * bmax;
-    let inverse_bound = inverse_norm_bound(h, scale, 32);
+    let mut bound = InverseBound::new(k1, 32);
     let (x, iterations, converged, tail, residual) = match (fixed_bounces, settings.method) {
         (Some(n), _) => jacobi(h, scale, b, ncols, 0.0, n),
         (None, Method::Jacobi) => jacobi(h, scale, b, ncols, tol, settings.max_iterations),
         (None, Method::Gmres) => {
-            // ‖r‖_∞ <= tol/β bounds the error by tol (β: see the module docs).
-            let tol_inf = inverse_bound.map_or(tol * 1e-6, |beta| tol / beta);
-            let (x, it, conv, res) = gmres(h, scale, b, ncols, tol_inf, settings);
+            let (x, it, conv, res) = gmres(h, scale, b, ncols, tol, settings, &mut bound);
             (x, it, conv, None, Some(res))
         }
     };
+    let inverse_bound = bound.finish(h, scale);
     // The true residual `‖T_direct - (I - K) T‖_∞` (GMRES computes it as its stopping test).
     let residual = residual.unwrap_or_else(|| {
         let mut r = vec![0.0; b.len()];
-        apply(h, scale, &x, ncols, true, &mut r);
+        apply(h, scale, &x, ncols, true, &mut r, None);
         r.iter()
             .zip(b)
             .fold(0.0f64, |a, (ri, bi)| a.max((bi - ri).abs()))
@@ -339,45 +379,78 @@ pub fn solve<H: BounceRows + ?Sized>(
     )
 }
 
-/// `min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`, where
-/// `‖K^j‖_∞ = max(K^j 1)` because `K >= 0` (within 2x of that minimum: see the early stop).
-fn inverse_norm_bound<H: BounceRows + ?Sized>(
-    h: &H,
-    scale: &[f64],
+/// `β = min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`,
+/// where `‖K^j‖_∞ = max(K^j 1)` because `K >= 0` (within 2x of that minimum: see the early
+/// stop), one power at a time: GMRES computes the powers in the passes of its first products
+/// ([`apply`]), [`InverseBound::finish`] any left.
+struct InverseBound {
+    /// `K^m 1`; a product reads it at random: on huge pages where large (`line_aligned.rs`).
+    u: LineAligned<f64>,
+    next: LineAligned<f64>,
+    m: usize,
     max_power: usize,
-) -> Option<f64> {
-    let np = h.rows();
-    // K 1 is the scaled row sums: the first power needs no product. A product reads `u` at
-    // random: on huge pages where large (`line_aligned.rs`).
-    let mut u = LineAligned::<f64>::zeroed(np);
-    for (p, up) in u.iter_mut().enumerate() {
-        *up = scale[p] * h.row_sum(p);
+    /// `Σ_{j<=m} ‖K^j‖`, with `‖K^0‖ = 1`.
+    partial: f64,
+    /// The bound so far (it only decreases), `None` while no power has norm below 1.
+    best: Option<f64>,
+    /// No later power can improve `best` by more than 2x, or `max_power` is reached.
+    done: bool,
+}
+
+impl InverseBound {
+    /// From `k1 = K 1` (the first power needs no product).
+    fn new(k1: LineAligned<f64>, max_power: usize) -> Self {
+        let next = LineAligned::zeroed(k1.len());
+        let mut b = InverseBound {
+            u: k1,
+            next,
+            m: 0,
+            max_power,
+            partial: 1.0,
+            best: None,
+            done: false,
+        };
+        b.advance();
+        b
     }
-    let mut next = LineAligned::<f64>::zeroed(np);
-    let mut partial = 1.0; // Σ_{j<m} ‖K^j‖, starting with ‖K^0‖ = 1
-    let mut best: Option<f64> = None;
-    for m in 1..=max_power {
-        if m > 1 {
-            apply(h, scale, &u, 1, false, &mut next);
-            std::mem::swap(&mut u, &mut next);
-        }
-        let norm = u.iter().fold(0.0f64, |a, &v| a.max(v));
+
+    /// Takes `u` as `K^(m+1) 1`.
+    fn advance(&mut self) {
+        self.m += 1;
+        let norm = self.u.iter().fold(0.0f64, |a, &v| a.max(v));
         if norm < 1.0 {
-            let b = partial / (1.0 - norm);
-            best = Some(best.map_or(b, |x: f64| x.min(b)));
+            let b = self.partial / (1.0 - norm);
+            self.best = Some(self.best.map_or(b, |x: f64| x.min(b)));
         }
-        if norm == 0.0 {
-            break;
-        }
-        partial += norm;
+        self.partial += norm;
         // Every later m gives at least Σ_{j<=m} ‖K^j‖ = `partial`: stop once the best bound is
         // within 2x of that (each power is a full sparse product, as costly as a solver
         // iteration on a big mesh; a 2x looser β costs the solve about one more iteration).
-        if best.is_some_and(|b| b <= 2.0 * partial) {
-            break;
-        }
+        self.done = norm == 0.0
+            || self.m >= self.max_power
+            || self.best.is_some_and(|b| b <= 2.0 * self.partial);
     }
-    best
+
+    /// After `next` was set to `K u`.
+    fn take_next(&mut self) {
+        std::mem::swap(&mut self.u, &mut self.next);
+        self.advance();
+    }
+
+    /// The error tolerance on the residual's max-norm: `‖r‖_∞ <= tol/β` bounds the error by
+    /// `tol` (with the bound so far, which only tightens).
+    fn residual_tolerance(&self, tol: f64) -> f64 {
+        self.best.map_or(tol * 1e-6, |beta| tol / beta)
+    }
+
+    /// β, after computing the powers still needed.
+    fn finish<H: BounceRows + ?Sized>(mut self, h: &H, scale: &[f64]) -> Option<f64> {
+        while !self.done {
+            apply(h, scale, &self.u, 1, false, &mut self.next, None);
+            self.take_next();
+        }
+        self.best
+    }
 }
 
 /// Plain bounces. Returns `(x, bounces, converged, tail estimate, None)` (no residual: the
@@ -397,7 +470,7 @@ fn jacobi<H: BounceRows + ?Sized>(
     let mut tail = None;
     let mut k = 0;
     while k < max_bounces {
-        apply(h, scale, &u, ncols, false, &mut next);
+        apply(h, scale, &u, ncols, false, &mut next, None);
         std::mem::swap(&mut u, &mut next);
         k += 1;
         let norm = u.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
@@ -431,7 +504,7 @@ const CYCLE_REDUCTION: f64 = 1e-6;
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
-/// most `tol_inf`. Within a cycle the Arnoldi residual is a 2-norm; the cycle stops at the
+/// most `tol_inf = tol/β` (`bound`, whose powers its first products compute). Within a cycle the Arnoldi residual is a 2-norm; the cycle stops at the
 /// 2-norm that, at the ratio `‖r‖_2 / ‖r‖_∞` of its starting residual, means half of `tol_inf`
 /// (the bound `‖r‖_∞ <= ‖r‖_2` would ask up to `√N` times more). The basis is stored in f32
 /// (half the memory; its rounding, `~6e-8` of the cycle's residual, is corrected by the f64
@@ -441,10 +514,11 @@ fn gmres<H: BounceRows + ?Sized>(
     scale: &[f64],
     b: &[f64],
     nc: usize,
-    tol_inf: f64,
-    s: &SolveSettings,
+    tol: f64,
+    settings: &SolveSettings,
+    bound: &mut InverseBound,
 ) -> (Vec<f64>, usize, bool, f64) {
-    let m = restart_length(s, b.len());
+    let m = restart_length(settings, b.len());
     let mut x = LineAligned::<f64>::zeroed(b.len());
     let mut iterations = 0;
     // One work vector: the residual at a restart, then each new Krylov direction (the residual
@@ -453,76 +527,103 @@ fn gmres<H: BounceRows + ?Sized>(
     let mut spare: Vec<LineAligned<f32>> = Vec::new();
     let mut cycles = 0;
     loop {
-        let ax = &mut w;
-        if cycles == 0 {
-            ax.copy_from_slice(b); // x = 0: no product needed
+        // The true residual b - (I - K) x: b itself while x = 0.
+        let r: &[f64] = if cycles == 0 {
+            b
         } else {
-            apply(h, scale, &x, nc, true, ax);
-            for (ri, bi) in ax.iter_mut().zip(b) {
+            apply(h, scale, &x, nc, true, &mut w, None);
+            for (ri, bi) in w.iter_mut().zip(b) {
                 *ri = bi - *ri;
             }
-        }
+            &w
+        };
         cycles += 1;
-        let r = &*ax; // the true residual b - (I - K) x
         let (beta, rinf) = column_norms(r, nc);
         let res = rinf.iter().fold(0.0f64, |a, &e| a.max(e));
-        if res <= tol_inf || iterations >= s.max_iterations {
+        let converged = res <= bound.residual_tolerance(tol);
+        if converged || iterations >= settings.max_iterations {
             // The basis and work vector go before `x` is copied out: the copy is not a peak.
             drop((spare, w));
-            return (x.to_vec(), iterations, res <= tol_inf, res);
+            return (x.to_vec(), iterations, converged, res);
         }
         // The cycle's target (each column's residual 2-norm at `tol_inf`, which bounds the
         // max-norm; a later cycle's scaled by half its starting ratio `‖r‖_2/‖r‖_∞`: see the
         // module docs), and its floor: an f32 basis resolves a reduction of about 1e-7 within
         // one cycle, so a cycle ends at `CYCLE_REDUCTION` and the next restarts from the f64
         // residual.
-        let tol2: Vec<f64> = (0..nc)
+        let ratio: Vec<f64> = (0..nc)
             .map(|k| {
-                let ratio = if cycles == 1 || rinf[k] == 0.0 {
+                if cycles == 1 || rinf[k] == 0.0 {
                     1.0
                 } else {
                     (0.5 * beta[k] / rinf[k]).max(1.0)
-                };
-                (tol_inf * ratio).max(CYCLE_REDUCTION * beta[k])
+                }
             })
             .collect();
+        let tol2 = |bound: &InverseBound, k: usize| {
+            (bound.residual_tolerance(tol) * ratio[k]).max(CYCLE_REDUCTION * beta[k])
+        };
         let inv: Vec<f64> = beta
             .iter()
             .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
             .collect();
-        // A basis vector `src * f` in f32, in a spare vector where there is one.
-        let mut basis_vector = |src: &[f64], f: &[f64]| {
-            let mut v = spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
-            scaled_to_f32(src, nc, f, &mut v);
-            v
-        };
+        // A vector for the basis: a spare one where there is one.
+        let mut new_vector = || spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
+        // The basis in f32, unnormalised: `v_i = s_i ṽ_i` per column (`basis[i]` is ṽ_i,
+        // `s[i]` is s_i; see the module docs), and `len` the norm of the newest ṽ.
         let mut basis: Vec<LineAligned<f32>> = Vec::with_capacity(m + 1);
-        basis.push(basis_vector(r, &inv));
+        let mut s: Vec<Vec<f64>> = Vec::with_capacity(m + 1);
+        let mut v0 = new_vector();
+        scaled_to_f32(r, nc, &inv, &mut v0);
+        basis.push(v0);
+        s.push(vec![1.0; nc]);
+        let mut len = vec![1.0f64; nc];
         // Hessenberg columns per RHS: hess[j][k] holds rows 0..=j+1 of column j for RHS k.
         let mut hess: Vec<Vec<Vec<f64>>> = Vec::with_capacity(m);
         let mut rot: Vec<Vec<(f64, f64)>> = Vec::with_capacity(m);
         let mut g: Vec<Vec<f64>> = beta.iter().map(|&bt| vec![bt]).collect();
         let mut steps = 0;
         for j in 0..m {
-            apply(h, scale, &basis[j], nc, true, &mut w);
+            // w = (I - K) ṽ_j, so (I - K) v_j = s_j w; and the bound's next power if it
+            // needs one.
+            if bound.done {
+                apply(h, scale, &basis[j], nc, true, &mut w, None);
+            } else {
+                let power = Some((&bound.u[..], &mut bound.next[..]));
+                apply(h, scale, &basis[j], nc, true, &mut w, power);
+                bound.take_next();
+            }
             iterations += 1;
             let mut col = vec![vec![0.0; j + 2]; nc];
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
-            // (and the new norm) in a second; modified Gram-Schmidt reads `w` twice per basis
-            // vector. See the module docs for why its orthogonality suffices here.
+            // (with the new norm and the next basis vector) in a second; modified Gram-Schmidt
+            // reads `w` twice per basis vector. See the module docs for why its orthogonality
+            // suffices here. With d_i = <w, ṽ_i>: h_ij = <s_j w, v_i> = s_j s_i d_i, and
+            // s_j w - Σ h_ij v_i = s_j (w - Σ s_i² d_i ṽ_i).
             let vs: Vec<&[f32]> = basis.iter().map(|v| &v[..]).collect();
-            let hij = column_dots_many(&w, &vs, nc);
-            let minus: Vec<Vec<f64>> = hij.iter().map(|h| h.iter().map(|x| -x).collect()).collect();
-            let hn = add_columns_many(&mut w, &minus, &vs, nc);
-            for (i, hi) in hij.iter().enumerate() {
+            let d = column_dots_many(&w, &vs, nc);
+            let minus: Vec<Vec<f64>> = (d.iter().zip(&s))
+                .map(|(di, si)| (0..nc).map(|k| -si[k] * si[k] * di[k]).collect())
+                .collect();
+            // ṽ_{j+1} is the remainder times a power of two near 1/‖ṽ_j‖ (exact; it keeps
+            // the f32 vectors near unit size, whatever the residual's scale).
+            let c: Vec<f64> = (len.iter())
+                .map(|&l| {
+                    if l > 0.0 && l.is_finite() {
+                        2f64.powi(-(l.log2().round() as i32))
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            let mut next = new_vector();
+            let norm = add_columns_many(&mut w, &minus, &vs, nc, Some((&mut next, &c)));
+            for (i, (di, si)) in d.iter().zip(&s).enumerate() {
                 for k in 0..nc {
-                    col[k][i] = hi[k];
+                    col[k][i] = s[j][k] * si[k] * di[k];
                 }
             }
-            let inv: Vec<f64> = hn
-                .iter()
-                .map(|&x| if x > 1e-300 { 1.0 / x } else { 0.0 })
-                .collect();
+            let hn: Vec<f64> = (0..nc).map(|k| s[j][k] * norm[k]).collect();
             let mut rj = Vec::with_capacity(nc);
             for k in 0..nc {
                 col[k][j + 1] = hn[k];
@@ -550,11 +651,25 @@ fn gmres<H: BounceRows + ?Sized>(
             rot.push(rj);
             hess.push(col);
             steps = j + 1;
-            let done = (0..nc).all(|k| g[k][j + 1].abs() <= tol2[k]);
-            if done || iterations >= s.max_iterations || j + 1 == m {
+            let done = (0..nc).all(|k| g[k][j + 1].abs() <= tol2(bound, k));
+            if done || iterations >= settings.max_iterations || j + 1 == m {
+                spare.push(next);
                 break;
             }
-            basis.push(basis_vector(&w, &inv));
+            // v_{j+1} = (s_j w_new) / h_{j+1,j} = ṽ_{j+1} / (c ‖w_new‖).
+            s.push(
+                (0..nc)
+                    .map(|k| {
+                        if hn[k] > 1e-300 {
+                            1.0 / (c[k] * norm[k])
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect(),
+            );
+            len = (0..nc).map(|k| c[k] * norm[k]).collect();
+            basis.push(next);
         }
         // Back substitution per RHS, then x += V y.
         let mut y = vec![vec![0.0; steps]; nc];
@@ -569,10 +684,10 @@ fn gmres<H: BounceRows + ?Sized>(
             }
         }
         let yi: Vec<Vec<f64>> = (0..steps)
-            .map(|i| (0..nc).map(|k| y[k][i]).collect())
+            .map(|i| (0..nc).map(|k| y[k][i] * s[i][k]).collect())
             .collect();
         let vs: Vec<&[f32]> = basis.iter().take(steps).map(|v| &v[..]).collect();
-        add_columns_many(&mut x, &yi, &vs, nc);
+        add_columns_many(&mut x, &yi, &vs, nc, None);
         spare.append(&mut basis); // the next cycle's vectors (every entry is overwritten)
     }
 }
