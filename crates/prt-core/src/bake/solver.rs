@@ -429,6 +429,10 @@ impl InverseBound {
         self.done = norm == 0.0
             || self.m >= self.max_power
             || self.best.is_some_and(|b| b <= 2.0 * self.partial);
+        if self.done {
+            // Not held through the rest of the solve.
+            (self.u, self.next) = (LineAligned::zeroed(0), LineAligned::zeroed(0));
+        }
     }
 
     /// After `next` was set to `K u`.
@@ -504,9 +508,10 @@ const CYCLE_REDUCTION: f64 = 1e-6;
 
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
-/// most `tol_inf = tol/β` (`bound`, whose powers its first products compute). Within a cycle the Arnoldi residual is a 2-norm; the cycle stops at the
-/// 2-norm that, at the ratio `‖r‖_2 / ‖r‖_∞` of its starting residual, means half of `tol_inf`
-/// (the bound `‖r‖_∞ <= ‖r‖_2` would ask up to `√N` times more). The basis is stored in f32
+/// most `tol_inf = tol/β` (`bound`, whose powers its first products compute). Within a cycle
+/// the Arnoldi residual is a 2-norm; the cycle stops at the 2-norm that, at the ratio
+/// `‖r‖_2 / ‖r‖_∞` of its starting residual, means half of `tol_inf` (the bound
+/// `‖r‖_∞ <= ‖r‖_2` would ask up to `√N` times more). The basis is stored in f32
 /// (half the memory; its rounding, `~6e-8` of the cycle's residual, is corrected by the f64
 /// true residual of the next cycle: iterative refinement).
 fn gmres<H: BounceRows + ?Sized>(
@@ -616,8 +621,12 @@ fn gmres<H: BounceRows + ?Sized>(
                     }
                 })
                 .collect();
-            let mut next = new_vector();
-            let norm = add_columns_many(&mut w, &minus, &vs, nc, Some((&mut next, &c)));
+            // The cycle's last possible step needs no next vector (the basis then holds at
+            // most `m`, as `restart_length` budgets).
+            let last = j + 1 == m || iterations >= settings.max_iterations;
+            let mut next = (!last).then(&mut new_vector);
+            let copy = next.as_deref_mut().map(|v| (v, &c[..]));
+            let norm = add_columns_many(&mut w, &minus, &vs, nc, copy);
             for (i, (di, si)) in d.iter().zip(&s).enumerate() {
                 for k in 0..nc {
                     col[k][i] = s[j][k] * si[k] * di[k];
@@ -652,10 +661,13 @@ fn gmres<H: BounceRows + ?Sized>(
             hess.push(col);
             steps = j + 1;
             let done = (0..nc).all(|k| g[k][j + 1].abs() <= tol2(bound, k));
-            if done || iterations >= settings.max_iterations || j + 1 == m {
-                spare.push(next);
-                break;
-            }
+            let next = match next {
+                Some(v) if !done => v,
+                v => {
+                    spare.extend(v);
+                    break;
+                }
+            };
             // v_{j+1} = (s_j w_new) / h_{j+1,j} = ṽ_{j+1} / (c ‖w_new‖).
             s.push(
                 (0..nc)
