@@ -82,6 +82,7 @@ mod gather;
 mod gather_mesh;
 mod glossy;
 mod hit_matrix;
+mod inverse_bound;
 mod line_aligned;
 pub mod memory;
 pub mod mesh;

@@ -67,6 +67,7 @@
 
 use super::columns::{add_columns_many, column_dots_many, column_norms, scaled_to_f32};
 pub use super::hit_matrix::HitMatrix;
+use super::inverse_bound::InverseBound;
 use super::line_aligned::LineAligned;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -349,7 +350,7 @@ pub fn solve<H: BounceRows + ?Sized>(
             (x, it, conv, None, Some(res))
         }
     };
-    let inverse_bound = bound.finish(h, scale);
+    let inverse_bound = bound.finish(|u, next| apply(h, scale, u, 1, false, next, None));
     // The true residual `‖T_direct - (I - K) T‖_∞` (GMRES computes it as its stopping test).
     let residual = residual.unwrap_or_else(|| {
         let mut r = vec![0.0; b.len()];
@@ -377,84 +378,6 @@ pub fn solve<H: BounceRows + ?Sized>(
             converged,
         },
     )
-}
-
-/// `β = min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`,
-/// where `‖K^j‖_∞ = max(K^j 1)` because `K >= 0` (within 2x of that minimum: see the early
-/// stop), one power at a time: GMRES computes the powers in the passes of its first products
-/// ([`apply`]), [`InverseBound::finish`] any left.
-struct InverseBound {
-    /// `K^m 1`; a product reads it at random: on huge pages where large (`line_aligned.rs`).
-    u: LineAligned<f64>,
-    next: LineAligned<f64>,
-    m: usize,
-    max_power: usize,
-    /// `Σ_{j<=m} ‖K^j‖`, with `‖K^0‖ = 1`.
-    partial: f64,
-    /// The bound so far (it only decreases), `None` while no power has norm below 1.
-    best: Option<f64>,
-    /// No later power can improve `best` by more than 2x, or `max_power` is reached.
-    done: bool,
-}
-
-impl InverseBound {
-    /// From `k1 = K 1` (the first power needs no product).
-    fn new(k1: LineAligned<f64>, max_power: usize) -> Self {
-        let next = LineAligned::zeroed(k1.len());
-        let mut b = InverseBound {
-            u: k1,
-            next,
-            m: 0,
-            max_power,
-            partial: 1.0,
-            best: None,
-            done: false,
-        };
-        b.advance();
-        b
-    }
-
-    /// Takes `u` as `K^(m+1) 1`.
-    fn advance(&mut self) {
-        self.m += 1;
-        let norm = self.u.iter().fold(0.0f64, |a, &v| a.max(v));
-        if norm < 1.0 {
-            let b = self.partial / (1.0 - norm);
-            self.best = Some(self.best.map_or(b, |x: f64| x.min(b)));
-        }
-        self.partial += norm;
-        // Every later m gives at least Σ_{j<=m} ‖K^j‖ = `partial`: stop once the best bound is
-        // within 2x of that (each power is a full sparse product, as costly as a solver
-        // iteration on a big mesh; a 2x looser β costs the solve about one more iteration).
-        self.done = norm == 0.0
-            || self.m >= self.max_power
-            || self.best.is_some_and(|b| b <= 2.0 * self.partial);
-        if self.done {
-            // Not held through the rest of the solve.
-            (self.u, self.next) = (LineAligned::zeroed(0), LineAligned::zeroed(0));
-        }
-    }
-
-    /// After `next` was set to `K u`.
-    fn take_next(&mut self) {
-        std::mem::swap(&mut self.u, &mut self.next);
-        self.advance();
-    }
-
-    /// The error tolerance on the residual's max-norm: `‖r‖_∞ <= tol/β` bounds the error by
-    /// `tol` (with the bound so far, which only tightens).
-    fn residual_tolerance(&self, tol: f64) -> f64 {
-        self.best.map_or(tol * 1e-6, |beta| tol / beta)
-    }
-
-    /// β, after computing the powers still needed.
-    fn finish<H: BounceRows + ?Sized>(mut self, h: &H, scale: &[f64]) -> Option<f64> {
-        while !self.done {
-            apply(h, scale, &self.u, 1, false, &mut self.next, None);
-            self.take_next();
-        }
-        self.best
-    }
 }
 
 /// Plain bounces. Returns `(x, bounces, converged, tail estimate, None)` (no residual: the
@@ -594,8 +517,8 @@ fn gmres<H: BounceRows + ?Sized>(
             if bound.done {
                 apply(h, scale, &basis[j], nc, true, &mut w, None);
             } else {
-                let power = Some((&bound.u[..], &mut bound.next[..]));
-                apply(h, scale, &basis[j], nc, true, &mut w, power);
+                let (u, next) = bound.power_vectors();
+                apply(h, scale, &basis[j], nc, true, &mut w, Some((u, next)));
                 bound.take_next();
             }
             iterations += 1;
