@@ -40,6 +40,18 @@ pub(crate) struct BlockLayout {
     key_bits: u32,
 }
 
+/// The entry of packed key `key` (column and row) with weight `w`.
+#[inline(always)]
+fn with_weight(key: u32, w: f32) -> Entry {
+    u64::from(key) | u64::from(w.to_bits()) << 32
+}
+
+/// The weight of an entry.
+#[inline(always)]
+fn weight(e: Entry) -> f32 {
+    f32::from_bits((e >> 32) as u32)
+}
+
 /// Bits per digit of [`BlockLayout::sort_merge`]'s radix sort (two passes up to 4M columns).
 const DIGIT: u32 = 11;
 
@@ -63,7 +75,7 @@ impl BlockLayout {
     #[inline]
     pub fn entry(&self, col: u32, row: usize, w: f32) -> Entry {
         debug_assert!(row < self.rows());
-        u64::from((col << self.row_bits) | row as u32) | u64::from(w.to_bits()) << 32
+        with_weight((col << self.row_bits) | row as u32, w)
     }
 
     /// Column, row and weight of an entry.
@@ -73,7 +85,7 @@ impl BlockLayout {
         (
             (key >> self.row_bits) as usize,
             (key & ((1 << self.row_bits) - 1)) as usize,
-            f32::from_bits((e >> 32) as u32),
+            weight(e),
         )
     }
 
@@ -107,9 +119,7 @@ impl BlockLayout {
         for i in 0..n {
             let k = e[i];
             if len > 0 && e[len - 1] as u32 == k as u32 {
-                let w =
-                    f32::from_bits((e[len - 1] >> 32) as u32) + f32::from_bits((k >> 32) as u32);
-                e[len - 1] = u64::from(k as u32) | u64::from(w.to_bits()) << 32;
+                e[len - 1] = with_weight(k as u32, weight(e[len - 1]) + weight(k));
             } else {
                 e[len] = k;
                 len += 1;
