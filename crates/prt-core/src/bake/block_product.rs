@@ -2,12 +2,15 @@
 //!
 //! Row `i` of a product `H x` reads `x` at every point its hits interpolate. In Morton order
 //! (`bounce.rs`) neighbouring rows see nearly the same geometry, so they read largely the same
-//! points: on the 416k-vertex armadillo of the README, the 256 rows of a block read 35% distinct
-//! points among their entries (66% for 16 rows). Row by row, those `x` rows come back from
-//! memory again and again (the vector, 36 MB of f32 there, does not fit the cache). A block's
-//! entries sorted by column read each distinct row of `x` once, while it is in cache, and in
-//! increasing address order, which the hardware prefetcher follows; the block's sums (256 rows
-//! of 16 columns) stay in the first-level cache.
+//! points: on the 416k-vertex armadillo of the README, the 512 rows of a block read 28% distinct
+//! points among their entries (35% for 256 rows, 66% for 16). Row by row, those `x` rows come
+//! back from memory again and again (the vector, 36 MB of f32 there, does not fit the cache). A
+//! block's entries sorted by column read each distinct row of `x` once, while it is in cache,
+//! and in increasing address order, which the hardware prefetcher follows; the block's sums
+//! (512 rows of 16 f32, 32 KiB) stay in the first-level cache, and its entries with the sort's
+//! second buffer (~1 MiB there) in the second. 512 rows beat 256 on that mesh (the solve 3.32
+//! → 3.18 s, mean of three alternating runs: the products gain more than the sort loses);
+//! 1024 rows gave the same solve, their sort no longer in cache.
 //!
 //! The order is canonical: every row adds its entries in order of column, and the entries of
 //! one row and column (hits on triangles that share a point; 11% of the entries on that
@@ -34,7 +37,7 @@ pub(crate) type Entry = u64;
 /// The packing of a block's entries (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct BlockLayout {
-    /// Bits of the row within a block: 8 (256 rows), fewer where the column needs more than 24.
+    /// Bits of the row within a block: 9 (512 rows), fewer where the column needs more than 23.
     row_bits: u32,
     /// Bits of a packed key in use (column and row).
     key_bits: u32,
@@ -59,7 +62,7 @@ impl BlockLayout {
     /// The layout for an operator of `rows` rows (and as many columns).
     pub fn new(rows: usize) -> Self {
         let col_bits = usize::BITS - rows.saturating_sub(1).leading_zeros();
-        let row_bits = 8u32.min(32u32.saturating_sub(col_bits));
+        let row_bits = 9u32.min(32u32.saturating_sub(col_bits));
         BlockLayout {
             row_bits,
             key_bits: col_bits + row_bits,
@@ -135,7 +138,7 @@ impl BlockLayout {
         let digits = col_bits.div_ceil(DIGIT) as usize; // at most 3 (32-bit keys)
         let digit =
             |k: Entry, d: usize| ((k as u32 >> (self.row_bits + d as u32 * DIGIT)) & MASK) as usize;
-        let mut count = [[0u32; 1 << DIGIT]; 3];
+        let mut count = [[0u32; 1 << DIGIT]; 4];
         for &k in e.iter() {
             for (d, c) in count.iter_mut().enumerate().take(digits) {
                 c[digit(k, d)] += 1;
@@ -255,12 +258,13 @@ mod tests {
     #[test]
     fn the_layout_packs_column_row_and_weight() {
         let l = BlockLayout::new(416_002);
-        assert_eq!(l.rows(), 256);
-        assert_eq!(l.unpack(l.entry(416_001, 255, 0.3)), (416_001, 255, 0.3));
-        // 2^26 columns leave 6 row bits; 2^32 leave none (a block is a row).
+        assert_eq!(l.rows(), 512);
+        assert_eq!(l.unpack(l.entry(416_001, 511, 0.3)), (416_001, 511, 0.3));
+        // 2^24 columns leave 8 row bits, 2^26 leave 6; 2^32 leave none (a block is a row).
+        assert_eq!(BlockLayout::new(1 << 24).rows(), 256);
         assert_eq!(BlockLayout::new(1 << 26).rows(), 64);
         assert_eq!(BlockLayout::new(1 << 32).rows(), 1);
-        assert_eq!(BlockLayout::new(1).rows(), 256);
+        assert_eq!(BlockLayout::new(1).rows(), 512);
         let l = BlockLayout::new(1 << 32);
         assert_eq!(
             l.unpack(l.entry(u32::MAX, 0, -1.5)),
@@ -292,8 +296,8 @@ mod tests {
         // order (0.1 + i/7): equal to the bit to the oracle. Column ranges of one, two and
         // three radix digits, the last with 32-bit keys (the weight bits must not sort).
         for (cols, rows) in [
-            (50usize, 256usize),
-            (3000, 256),
+            (50usize, 512usize),
+            (3000, 512),
             (1 << 24, 256),
             (1 << 32, 1),
         ] {

@@ -19,7 +19,6 @@
 use super::block_product::{BlockLayout, Entry};
 use super::gather::{bary, PackedHit};
 use super::gather_mesh::{GatherMesh, Node, NONE};
-use super::line_aligned::LineAligned;
 use super::morton::morton_order;
 use super::shard::PointDirect;
 use super::solver::{BounceRows, VectorElement};
@@ -110,9 +109,12 @@ struct LocatedRows {
     start: Vec<u64>,
     /// Per block, its entries after merging (at most `3 * (start[b] - start[a])`).
     len: Vec<usize>,
-    /// The entries ([`BlockLayout::entry`]), on huge pages (`line_aligned.rs`): a product
-    /// streams through them.
-    entries: LineAligned<Entry>,
+    /// The entries ([`BlockLayout::entry`]). A product streams through them in order, so they
+    /// lie on normal pages, unlike the vectors it reads at random (`line_aligned.rs`): on the
+    /// 2-core VM of the README the products took as long either way, while writing fresh
+    /// huge pages for the first time cost 2.5x as much as normal pages (memory the host has
+    /// taken back: 0.75-1.1 s per GiB against 0.3 s), 0.2 s of locating at 416k.
+    entries: Vec<Entry>,
 }
 
 /// Bytes of [`LocatedRows`] for `hits` hits over `rows` rows (the plan's estimate uses it too).
@@ -185,7 +187,7 @@ impl<'a> MortonHits<'a> {
             total += self.hits.results[p as usize].hits.len() as u64;
             start.push(total);
         }
-        let mut entries = LineAligned::<Entry>::zeroed(3 * total as usize);
+        let mut entries = vec![0; 3 * total as usize];
         // Split the array into the blocks' disjoint parts, then fill the blocks in parallel.
         let rows = self.layout.rows();
         let mut parts = Vec::with_capacity(n.div_ceil(rows));
@@ -423,7 +425,7 @@ mod tests {
 
     /// A synthetic operator: `np` points on a line, triangles over random points, every point
     /// with a random number of hits (none for some, no samples for one), enough per block of
-    /// 256 rows that the on-the-fly form splits blocks into several sorted sub-blocks.
+    /// 512 rows that the on-the-fly form splits blocks into several sorted sub-blocks.
     fn synthetic(np: usize) -> (Vec<PointDirect>, Vec<[u32; 3]>) {
         let mut state = 99u64;
         let mut next = move |n: usize| {
@@ -455,7 +457,7 @@ mod tests {
 
     #[test]
     fn block_products_equal_the_canonical_row_sums_located_or_not() {
-        let np = 700; // two full blocks of 256 rows and a partial one
+        let np = 1300; // two full blocks of 512 rows and a partial one
         let (results, tris) = synthetic(np);
         let gather = GatherMesh::default();
         let hits = BounceHits {

@@ -72,58 +72,125 @@ pub(crate) fn column_dots_many(a: &[f64], cs: &[&[f32]], nc: usize) -> Vec<Vec<f
         .collect()
 }
 
-/// `a[row][k] += Σ_i f[i][k] * cs[i][row][k]` in one pass over `a` (classical Gram-Schmidt's
-/// subtractions, with `f` the negated projections, and the solution's update), in basis order
-/// per entry, returning the 2-norms of the result's columns. With `copy = Some((out, c))` the
-/// same pass also writes `out[row][k] = a[row][k] * c[k]` rounded to f32 (the next Krylov
-/// vector: one pass over `a` instead of two).
+/// Part `n` (of [`REDUCE_ROWS`] rows) of `a += Σ_i f[i] cs[i]` in place, in basis order per
+/// entry; returns the part's column sums of squares of the result.
+fn add_part(n: usize, ra: &mut [f64], f: &[Vec<f64>], cs: &[&[f32]], nc: usize) -> Vec<f64> {
+    let part = REDUCE_ROWS * nc;
+    for (fi, c) in f.iter().zip(cs) {
+        let rc = &c[n * part..n * part + ra.len()];
+        for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
+            for k in 0..nc {
+                ra[k] += fi[k] * rc[k] as f64;
+            }
+        }
+    }
+    let mut two = vec![0.0; nc];
+    for ra in ra.chunks_exact(nc) {
+        for k in 0..nc {
+            two[k] += ra[k] * ra[k];
+        }
+    }
+    two
+}
+
+/// `a[row][k] += Σ_i f[i][k] * cs[i][row][k]` in one pass over `a` (the solution's update), in
+/// basis order per entry, returning the 2-norms of the result's columns.
 pub(crate) fn add_columns_many(
     a: &mut [f64],
     f: &[Vec<f64>],
     cs: &[&[f32]],
     nc: usize,
+) -> Vec<f64> {
+    let parts: Vec<Vec<f64>> = a
+        .par_chunks_mut(REDUCE_ROWS * nc)
+        .enumerate()
+        .map(|(n, ra)| add_part(n, ra, f, cs, nc))
+        .collect();
+    sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
+}
+
+/// The 2-norms of the columns of `a + Σ_i f[i] cs[i]` (the same sums as [`add_columns_many`],
+/// classical Gram-Schmidt's subtractions with `f` the negated projections) without writing
+/// `a`: a row at a time, its sums in registers (for the solve's widths 16 and 9), so the pass
+/// reads the (f64, larger than any cache) work vector but never writes it back. With
+/// `copy = Some((out, c))` it also writes `out[row][k] = (a + Σ ...)[row][k] * c[k]` rounded
+/// to f32 (the next Krylov vector, the only use of the result). At 416k points the 11 passes
+/// of a solve took 0.37-0.40 s in place, basis vector by basis vector over a part in the
+/// second-level cache, and take 0.15 s a row at a time (timed apart from first touching the
+/// new vector's pages).
+pub(crate) fn remainder_norms(
+    a: &[f64],
+    f: &[Vec<f64>],
+    cs: &[&[f32]],
+    nc: usize,
     copy: Option<(&mut [f32], &[f64])>,
 ) -> Vec<f64> {
-    let part = REDUCE_ROWS * nc;
-    // Part `n` of `a` (and of `out`); returns its column sums of squares.
-    let add_part = |n: usize, ra: &mut [f64], out: Option<(&mut [f32], &[f64])>| {
-        for (fi, c) in f.iter().zip(cs) {
-            let rc = &c[n * part..n * part + ra.len()];
-            for (ra, rc) in ra.chunks_exact_mut(nc).zip(rc.chunks_exact(nc)) {
-                for k in 0..nc {
-                    ra[k] += fi[k] * rc[k] as f64;
+    match nc {
+        16 => remainder_fixed::<16>(a, f, cs, copy),
+        9 => remainder_fixed::<9>(a, f, cs, copy),
+        _ => {
+            let mut r = a.to_vec();
+            let two = add_columns_many(&mut r, f, cs, nc);
+            if let Some((out, c)) = copy {
+                for (o, r) in out.chunks_exact_mut(nc).zip(r.chunks_exact(nc)) {
+                    for k in 0..nc {
+                        o[k] = (r[k] * c[k]) as f32;
+                    }
                 }
             }
+            two
         }
-        let mut two = vec![0.0; nc];
-        for ra in ra.chunks_exact(nc) {
-            for k in 0..nc {
-                two[k] += ra[k] * ra[k];
+    }
+}
+
+/// [`remainder_norms`] for `N` columns: a row at a time, its sums in registers.
+fn remainder_fixed<const N: usize>(
+    a: &[f64],
+    f: &[Vec<f64>],
+    cs: &[&[f32]],
+    copy: Option<(&mut [f32], &[f64])>,
+) -> Vec<f64> {
+    let part = REDUCE_ROWS * N;
+    let fs: Vec<[f64; N]> = f.iter().map(|fi| fi[..N].try_into().unwrap()).collect();
+    let remainder = |n: usize, ra: &[f64], mut out: Option<(&mut [f32], [f64; N])>| {
+        let mut two = [0.0; N];
+        for (row, ar) in ra.chunks_exact(N).enumerate() {
+            let at = n * part + row * N;
+            let mut r: [f64; N] = ar.try_into().unwrap();
+            for (fi, c) in fs.iter().zip(cs) {
+                let cr: &[f32; N] = c[at..at + N].try_into().unwrap();
+                for k in 0..N {
+                    r[k] += fi[k] * cr[k] as f64;
+                }
             }
-        }
-        if let Some((ro, c)) = out {
-            for (o, r) in ro.chunks_exact_mut(nc).zip(ra.chunks_exact(nc)) {
-                for k in 0..nc {
+            for k in 0..N {
+                two[k] += r[k] * r[k];
+            }
+            if let Some((o, c)) = out.as_mut() {
+                let o: &mut [f32; N] = (&mut o[row * N..(row + 1) * N]).try_into().unwrap();
+                for k in 0..N {
                     o[k] = (r[k] * c[k]) as f32;
                 }
             }
         }
-        two
+        two.to_vec()
     };
     let parts: Vec<Vec<f64>> = match copy {
         None => a
-            .par_chunks_mut(part)
+            .par_chunks(part)
             .enumerate()
-            .map(|(n, ra)| add_part(n, ra, None))
+            .map(|(n, ra)| remainder(n, ra, None))
             .collect(),
-        Some((out, c)) => a
-            .par_chunks_mut(part)
-            .zip(out.par_chunks_mut(part))
-            .enumerate()
-            .map(|(n, (ra, ro))| add_part(n, ra, Some((ro, c))))
-            .collect(),
+        Some((out, c)) => {
+            let c: [f64; N] = c[..N].try_into().unwrap();
+            a.par_chunks(part)
+                .zip(out.par_chunks_mut(part))
+                .enumerate()
+                .map(|(n, (ra, ro))| remainder(n, ra, Some((ro, c))))
+                .collect()
+        }
     };
-    sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
+    sum_parts(parts, N).into_iter().map(f64::sqrt).collect()
 }
 
 /// `out[row][k] = a[row][k] * scale[k]` rounded to f32.
@@ -188,48 +255,57 @@ mod tests {
     fn adding_many_columns_is_the_sequential_sum_and_its_norm() {
         // Each entry is computed alone, in basis order: the same bits as a plain loop (and so
         // for any thread count); the returned norms are part sums as above, within 2.2e-12.
-        let (nc, rows) = (2, 9_000);
-        let a: Vec<f64> = (0..rows * nc).map(|i| (i as f64 * 0.37).sin()).collect();
-        let cs: Vec<Vec<f32>> = (1..4)
-            .map(|j| {
-                (0..rows * nc)
-                    .map(|i| ((i * j) as f32 * 0.11).cos())
-                    .collect()
-            })
-            .collect();
-        let views: Vec<&[f32]> = cs.iter().map(|c| &c[..]).collect();
-        let f = vec![vec![0.3, -0.2], vec![1.0 / 3.0, 0.7], vec![-0.05, 2.0]];
-        let mut want = a.clone();
-        for (i, w) in want.iter_mut().enumerate() {
-            for (fi, c) in f.iter().zip(&cs) {
-                *w += fi[i % nc] * c[i] as f64;
+        // Widths 16 and 9 run the row-at-a-time remainder, 2 the generic one.
+        for nc in [2, 9, 16] {
+            let rows = 9_000;
+            let a: Vec<f64> = (0..rows * nc).map(|i| (i as f64 * 0.37).sin()).collect();
+            let cs: Vec<Vec<f32>> = (1..4)
+                .map(|j| {
+                    (0..rows * nc)
+                        .map(|i| ((i * j) as f32 * 0.11).cos())
+                        .collect()
+                })
+                .collect();
+            let views: Vec<&[f32]> = cs.iter().map(|c| &c[..]).collect();
+            let f: Vec<Vec<f64>> = [0.3, 1.0 / 3.0, -0.05]
+                .iter()
+                .map(|&g| (0..nc).map(|k| g * (1.0 + k as f64 * 0.7)).collect())
+                .collect();
+            let mut want = a.clone();
+            for (i, w) in want.iter_mut().enumerate() {
+                for (fi, c) in f.iter().zip(&cs) {
+                    *w += fi[i % nc] * c[i] as f64;
+                }
             }
-        }
-        for threads in [1, 2] {
-            let mut got = a.clone();
-            let norms = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| add_columns_many(&mut got, &f, &views, nc, None));
-            assert_eq!(got, want);
-            // The copy is the result times c, rounded to f32, and leaves the rest unchanged.
-            let (mut again, mut out) = (a.clone(), vec![0f32; rows * nc]);
-            let c = [0.25, 3.0];
-            let copied = add_columns_many(&mut again, &f, &views, nc, Some((&mut out, &c)));
-            assert_eq!((&again, &copied), (&got, &norms));
-            for (i, o) in out.iter().enumerate() {
-                assert_eq!(*o, (want[i] * c[i % nc]) as f32);
-            }
-            for (k, n) in norms.iter().enumerate() {
-                let two = want
-                    .iter()
-                    .skip(k)
-                    .step_by(nc)
-                    .map(|x| x * x)
-                    .sum::<f64>()
-                    .sqrt();
-                assert!((n - two).abs() <= 2.2e-12 * two, "{k}");
+            let c: Vec<f64> = (0..nc).map(|k| 0.25 * (k + 1) as f64).collect();
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut got = a.clone();
+                let norms = pool.install(|| add_columns_many(&mut got, &f, &views, nc));
+                assert_eq!(got, want);
+                // The remainder's norms are the same sums, its copy the result times c rounded
+                // to f32, and `a` is only read.
+                let mut out = vec![0f32; rows * nc];
+                let copied =
+                    pool.install(|| remainder_norms(&a, &f, &views, nc, Some((&mut out, &c))));
+                assert_eq!(copied, norms, "{nc}");
+                assert_eq!(remainder_norms(&a, &f, &views, nc, None), norms, "{nc}");
+                for (i, o) in out.iter().enumerate() {
+                    assert_eq!(*o, (want[i] * c[i % nc]) as f32);
+                }
+                for (k, n) in norms.iter().enumerate() {
+                    let two = want
+                        .iter()
+                        .skip(k)
+                        .step_by(nc)
+                        .map(|x| x * x)
+                        .sum::<f64>()
+                        .sqrt();
+                    assert!((n - two).abs() <= 2.2e-12 * two, "{k}");
+                }
             }
         }
     }

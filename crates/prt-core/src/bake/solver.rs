@@ -35,7 +35,7 @@
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
 //! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
-//! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 256 rows
+//! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 512 rows
 //! at a time with the block's entries in column order, so each row of `x` the block needs is
 //! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
 //! vector instructions of the CPU it runs on; the vectors start on a cache line, so a
@@ -50,8 +50,9 @@
 //! two near `1/‖ṽ_j‖` (an exact scaling), so the f32 vectors stay near unit size at any scale
 //! of the residual and round exactly as a normalised basis would. Orthogonalisation is
 //! classical Gram-Schmidt in two
-//! passes over the f64 work vector (all projections, then all subtractions and the new norm),
-//! not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
+//! passes over the f64 work vector (all projections, then all subtractions and the new norm,
+//! a row at a time in registers, writing only the next f32 basis vector: the f64 remainder is
+//! never stored), not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
 //! bound never rests on it, only on the true residual; on the armadillo scenes of the README
 //! both give the same residuals to four digits at every iteration. The dots and norms are
@@ -65,7 +66,9 @@
 //! (each row is computed on its own, its entries in a fixed order), and every reduction adds its
 //! parts in a fixed order.
 
-use super::columns::{add_columns_many, column_dots_many, column_norms, scaled_to_f32};
+use super::columns::{
+    add_columns_many, column_dots_many, column_norms, remainder_norms, scaled_to_f32,
+};
 pub use super::hit_matrix::HitMatrix;
 use super::inverse_bound::InverseBound;
 use super::line_aligned::LineAligned;
@@ -524,7 +527,8 @@ fn gmres<H: BounceRows + ?Sized>(
             iterations += 1;
             let mut col = vec![vec![0.0; j + 2]; nc];
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
-            // (with the new norm and the next basis vector) in a second; modified Gram-Schmidt
+            // (with the new norm and the next basis vector; `w` itself is left as it was, the
+            // remainder is only needed as that vector) in a second; modified Gram-Schmidt
             // reads `w` twice per basis vector. See the module docs for why its orthogonality
             // suffices here. With d_i = <w, ṽ_i>: h_ij = <s_j w, v_i> = s_j s_i d_i, and
             // s_j w - Σ h_ij v_i = s_j (w - Σ s_i² d_i ṽ_i).
@@ -549,7 +553,7 @@ fn gmres<H: BounceRows + ?Sized>(
             let last = j + 1 == m || iterations >= settings.max_iterations;
             let mut next = (!last).then(&mut new_vector);
             let copy = next.as_deref_mut().map(|v| (v, &c[..]));
-            let norm = add_columns_many(&mut w, &minus, &vs, nc, copy);
+            let norm = remainder_norms(&w, &minus, &vs, nc, copy);
             for (i, (di, si)) in d.iter().zip(&s).enumerate() {
                 for k in 0..nc {
                     col[k][i] = s[j][k] * si[k] * di[k];
@@ -622,7 +626,7 @@ fn gmres<H: BounceRows + ?Sized>(
             .map(|i| (0..nc).map(|k| y[k][i] * s[i][k]).collect())
             .collect();
         let vs: Vec<&[f32]> = basis.iter().take(steps).map(|v| &v[..]).collect();
-        add_columns_many(&mut x, &yi, &vs, nc, None);
+        add_columns_many(&mut x, &yi, &vs, nc);
         spare.append(&mut basis); // the next cycle's vectors (every entry is overwritten)
     }
 }
