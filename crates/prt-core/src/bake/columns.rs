@@ -128,18 +128,21 @@ pub(crate) fn remainder_norms(
     match nc {
         16 => remainder_fixed::<16>(a, f, cs, copy),
         9 => remainder_fixed::<9>(a, f, cs, copy),
-        _ => {
-            let mut r = a.to_vec();
-            let two = add_columns_many(&mut r, f, cs, nc);
-            if let Some((out, c)) = copy {
-                for (o, r) in out.chunks_exact_mut(nc).zip(r.chunks_exact(nc)) {
+        // Other widths (bands 1, 2, 6...): the in-place sums on a copy of each part, which
+        // stays in cache.
+        _ => per_part(a, nc, copy, |scratch, n, ra, out| {
+            scratch.clear();
+            scratch.extend_from_slice(ra);
+            let two = add_part(n, scratch, f, cs, nc);
+            if let Some((o, c)) = out {
+                for (o, r) in o.chunks_exact_mut(nc).zip(scratch.chunks_exact(nc)) {
                     for k in 0..nc {
                         o[k] = (r[k] * c[k]) as f32;
                     }
                 }
             }
             two
-        }
+        }),
     }
 }
 
@@ -152,7 +155,7 @@ fn remainder_fixed<const N: usize>(
 ) -> Vec<f64> {
     let part = REDUCE_ROWS * N;
     let fs: Vec<[f64; N]> = f.iter().map(|fi| fi[..N].try_into().unwrap()).collect();
-    let remainder = |n: usize, ra: &[f64], mut out: Option<(&mut [f32], [f64; N])>| {
+    per_part(a, N, copy, |_, n, ra, mut out| {
         let mut two = [0.0; N];
         for (row, ar) in ra.chunks_exact(N).enumerate() {
             let at = n * part + row * N;
@@ -174,23 +177,32 @@ fn remainder_fixed<const N: usize>(
             }
         }
         two.to_vec()
-    };
+    })
+}
+
+/// The 2-norms from `body(scratch, n, part n of a, part n of out and c)`, which returns the
+/// part's column sums of squares, run over the parts in parallel and added in part order.
+fn per_part<B>(a: &[f64], nc: usize, copy: Option<(&mut [f32], &[f64])>, body: B) -> Vec<f64>
+where
+    B: Fn(&mut Vec<f64>, usize, &[f64], Option<(&mut [f32], &[f64])>) -> Vec<f64> + Sync,
+{
+    let part = REDUCE_ROWS * nc;
     let parts: Vec<Vec<f64>> = match copy {
         None => a
             .par_chunks(part)
             .enumerate()
-            .map(|(n, ra)| remainder(n, ra, None))
+            .map_init(Vec::new, |scratch, (n, ra)| body(scratch, n, ra, None))
             .collect(),
-        Some((out, c)) => {
-            let c: [f64; N] = c[..N].try_into().unwrap();
-            a.par_chunks(part)
-                .zip(out.par_chunks_mut(part))
-                .enumerate()
-                .map(|(n, (ra, ro))| remainder(n, ra, Some((ro, c))))
-                .collect()
-        }
+        Some((out, c)) => a
+            .par_chunks(part)
+            .zip(out.par_chunks_mut(part))
+            .enumerate()
+            .map_init(Vec::new, |scratch, (n, (ra, ro))| {
+                body(scratch, n, ra, Some((ro, c)))
+            })
+            .collect(),
     };
-    sum_parts(parts, N).into_iter().map(f64::sqrt).collect()
+    sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
 }
 
 /// `out[row][k] = a[row][k] * scale[k]` rounded to f32.
@@ -255,7 +267,7 @@ mod tests {
     fn adding_many_columns_is_the_sequential_sum_and_its_norm() {
         // Each entry is computed alone, in basis order: the same bits as a plain loop (and so
         // for any thread count); the returned norms are part sums as above, within 2.2e-12.
-        // Widths 16 and 9 run the row-at-a-time remainder, 2 the generic one.
+        // Widths 16 and 9 run the row-at-a-time remainder, 2 the one on a copy of each part.
         for nc in [2, 9, 16] {
             let rows = 9_000;
             let a: Vec<f64> = (0..rows * nc).map(|i| (i as f64 * 0.37).sin()).collect();
