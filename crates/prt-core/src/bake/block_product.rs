@@ -138,7 +138,7 @@ impl BlockLayout {
         let digits = col_bits.div_ceil(DIGIT) as usize; // at most 3 (32-bit keys)
         let digit =
             |k: Entry, d: usize| ((k as u32 >> (self.row_bits + d as u32 * DIGIT)) & MASK) as usize;
-        let mut count = [[0u32; 1 << DIGIT]; 4];
+        let mut count = [[0u32; 1 << DIGIT]; 3];
         for &k in e.iter() {
             for (d, c) in count.iter_mut().enumerate().take(digits) {
                 c[digit(k, d)] += 1;
