@@ -73,8 +73,8 @@ pub(crate) fn column_dots_many(a: &[f64], cs: &[&[f32]], nc: usize) -> Vec<Vec<f
 }
 
 /// Part `n` (of [`REDUCE_ROWS`] rows) of `a += Σ_i f[i] cs[i]` in place, in basis order per
-/// entry; returns the part's column sums of squares of the result.
-fn add_part(n: usize, ra: &mut [f64], f: &[Vec<f64>], cs: &[&[f32]], nc: usize) -> Vec<f64> {
+/// entry.
+fn add_part(n: usize, ra: &mut [f64], f: &[Vec<f64>], cs: &[&[f32]], nc: usize) {
     let part = REDUCE_ROWS * nc;
     for (fi, c) in f.iter().zip(cs) {
         let rc = &c[n * part..n * part + ra.len()];
@@ -84,32 +84,17 @@ fn add_part(n: usize, ra: &mut [f64], f: &[Vec<f64>], cs: &[&[f32]], nc: usize) 
             }
         }
     }
-    let mut two = vec![0.0; nc];
-    for ra in ra.chunks_exact(nc) {
-        for k in 0..nc {
-            two[k] += ra[k] * ra[k];
-        }
-    }
-    two
 }
 
 /// `a[row][k] += Σ_i f[i][k] * cs[i][row][k]` in one pass over `a` (the solution's update), in
-/// basis order per entry, returning the 2-norms of the result's columns.
-pub(crate) fn add_columns_many(
-    a: &mut [f64],
-    f: &[Vec<f64>],
-    cs: &[&[f32]],
-    nc: usize,
-) -> Vec<f64> {
-    let parts: Vec<Vec<f64>> = a
-        .par_chunks_mut(REDUCE_ROWS * nc)
+/// basis order per entry.
+pub(crate) fn add_columns_many(a: &mut [f64], f: &[Vec<f64>], cs: &[&[f32]], nc: usize) {
+    a.par_chunks_mut(REDUCE_ROWS * nc)
         .enumerate()
-        .map(|(n, ra)| add_part(n, ra, f, cs, nc))
-        .collect();
-    sum_parts(parts, nc).into_iter().map(f64::sqrt).collect()
+        .for_each(|(n, ra)| add_part(n, ra, f, cs, nc));
 }
 
-/// The 2-norms of the columns of `a + Σ_i f[i] cs[i]` (the same sums as [`add_columns_many`],
+/// The 2-norms of the columns of `a + Σ_i f[i] cs[i]` (the sums of [`add_columns_many`],
 /// classical Gram-Schmidt's subtractions with `f` the negated projections) without writing
 /// `a`: a row at a time, its sums in registers (for the solve's widths 16 and 9), so the pass
 /// reads the (f64, larger than any cache) work vector but never writes it back. With
@@ -133,7 +118,13 @@ pub(crate) fn remainder_norms(
         _ => per_part(a, nc, copy, |scratch, n, ra, out| {
             scratch.clear();
             scratch.extend_from_slice(ra);
-            let two = add_part(n, scratch, f, cs, nc);
+            add_part(n, scratch, f, cs, nc);
+            let mut two = vec![0.0; nc];
+            for r in scratch.chunks_exact(nc) {
+                for k in 0..nc {
+                    two[k] += r[k] * r[k];
+                }
+            }
             if let Some((o, c)) = out {
                 for (o, r) in o.chunks_exact_mut(nc).zip(scratch.chunks_exact(nc)) {
                     for k in 0..nc {
@@ -266,7 +257,8 @@ mod tests {
     #[test]
     fn adding_many_columns_is_the_sequential_sum_and_its_norm() {
         // Each entry is computed alone, in basis order: the same bits as a plain loop (and so
-        // for any thread count); the returned norms are part sums as above, within 2.2e-12.
+        // for any thread count); the remainder's norms are part sums as above, within 2.2e-12
+        // of a sequential sum.
         // Widths 16 and 9 run the row-at-a-time remainder, 2 the one on a copy of each part.
         for nc in [2, 9, 16] {
             let rows = 9_000;
@@ -296,10 +288,24 @@ mod tests {
                     .build()
                     .unwrap();
                 let mut got = a.clone();
-                let norms = pool.install(|| add_columns_many(&mut got, &f, &views, nc));
+                pool.install(|| add_columns_many(&mut got, &f, &views, nc));
                 assert_eq!(got, want);
-                // The remainder's norms are the same sums, its copy the result times c rounded
-                // to f32, and `a` is only read.
+                // The remainder's norms are the result's sums of squares over parts of
+                // REDUCE_ROWS rows, each in row order, the parts added in order (exactly), its
+                // copy the result times c rounded to f32, and `a` is only read.
+                let mut acc = vec![0.0; nc];
+                for part in want.chunks(REDUCE_ROWS * nc) {
+                    let mut two = vec![0.0; nc];
+                    for r in part.chunks_exact(nc) {
+                        for k in 0..nc {
+                            two[k] += r[k] * r[k];
+                        }
+                    }
+                    for k in 0..nc {
+                        acc[k] += two[k];
+                    }
+                }
+                let norms: Vec<f64> = acc.into_iter().map(f64::sqrt).collect();
                 let mut out = vec![0f32; rows * nc];
                 let copied =
                     pool.install(|| remainder_norms(&a, &f, &views, nc, Some((&mut out, &c))));
@@ -308,7 +314,7 @@ mod tests {
                 for (i, o) in out.iter().enumerate() {
                     assert_eq!(*o, (want[i] * c[i % nc]) as f32);
                 }
-                for (k, n) in norms.iter().enumerate() {
+                for (k, n) in copied.iter().enumerate() {
                     let two = want
                         .iter()
                         .skip(k)
