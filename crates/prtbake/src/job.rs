@@ -11,7 +11,7 @@ use crate::args::{BakeArgs, BandsArg, GatherRefineArg, TracerArg};
 use crate::error::CliError;
 use crate::log;
 use crate::probe;
-use crate::shard::Fingerprints;
+use crate::shard::{FingerprintInputs, Fingerprints};
 use prt_core::bake::{self, Bake, BakeMesh, BakeSettings, SampleCount};
 use prt_core::sh::expansion;
 use prt_core::tracer::{ObvhsTracer, Tracer};
@@ -48,13 +48,35 @@ impl Prepared {
     /// The fingerprints of the inputs this read, for the bake `job` (a shard file records them,
     /// a merge compares them with the inputs it reads again).
     pub fn fingerprints(&self, job: &Bake) -> Result<Fingerprints, CliError> {
-        Fingerprints::of(
-            &self.asset_path,
-            &self.probe_path,
-            &self.mesh,
-            job.points(),
-            &self.probe_sh,
-        )
+        Fingerprints::of(&FingerprintInputs {
+            asset_file: &self.asset_path,
+            probe_file: &self.probe_path,
+            read: &self.read_files(),
+            mesh: &self.mesh,
+            points: job.points(),
+            probe_sh: &self.probe_sh,
+        })
+    }
+
+    /// The files the scene was read from besides the asset: the layers it composes and the
+    /// albedo textures of its materials.
+    pub fn read_files(&self) -> Vec<PathBuf> {
+        let layers = self.scene_in.layers.iter().skip(1).cloned();
+        let textures =
+            self.scene_in
+                .meshes
+                .iter()
+                .filter_map(|m| match &m.material.as_ref()?.source {
+                    usd::MaterialColor::Texture(t) => Some(t.file.clone()),
+                    usd::MaterialColor::Constant(_) => None,
+                });
+        let mut files: Vec<PathBuf> = Vec::new();
+        for f in layers.chain(textures) {
+            if !files.contains(&f) {
+                files.push(f);
+            }
+        }
+        files
     }
 }
 

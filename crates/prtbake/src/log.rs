@@ -7,9 +7,10 @@
 //! | `progress` | during long work, at most once a second | `phase`, `done`, `total` |
 //! | `report` | a bake ends | `report` (rays, timings, error figures) |
 //! | `wrote` | an output is in place | `file` |
+//! | `removed` | a previous bake's file the new layer no longer names was removed | `file` |
 //! | `info`, `warning` | anything else worth telling | `file` where one is concerned |
 //! | `error` | the run fails (last line) | `exit_code`, `file` where one is concerned |
-//! | `interrupted` | SIGINT/SIGTERM (last line) | `exit_code` (130), `removed` (temporary files) |
+//! | `interrupted` | SIGINT/SIGTERM (last line) | `exit_code` (130), `removed` (temporary files), `commits` (output sets already whole) |
 //!
 //! `--quiet` keeps the `error` and `interrupted` lines only. Results a subcommand prints on
 //! stdout (the coefficient table or JSON of `project`, the JSON of `bench-bake`) are not logs and

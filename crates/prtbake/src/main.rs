@@ -13,6 +13,7 @@ mod baked;
 mod cmd;
 mod draw;
 mod error;
+mod fault;
 mod job;
 mod log;
 mod outputs;
@@ -117,10 +118,15 @@ fn main() {
 /// run leaves neither a partial output nor a temporary file, and existing outputs unchanged.
 fn install_interrupt_handler() {
     let r = ctrlc::set_handler(|| {
-        let (removed, lock) = prt_io::output::abort_in_flight();
+        let (aborted, lock) = prt_io::output::abort_in_flight();
         // The registry stays locked until the process is gone: no output can appear after this.
         std::mem::forget(lock);
-        let msg = "interrupted: no output written";
+        // A commit waits for the lock, so outputs are either all in place or none of this run's.
+        let msg = if aborted.commits > 0 {
+            "interrupted: the outputs written before the signal are whole and stay, nothing partial left"
+        } else {
+            "interrupted: no output written, earlier files unchanged"
+        };
         if log::json() {
             eprintln!(
                 "{}",
@@ -128,7 +134,11 @@ fn install_interrupt_handler() {
                     "error",
                     "interrupted",
                     msg,
-                    serde_json::json!({ "exit_code": exit::INTERRUPTED, "removed": removed })
+                    serde_json::json!({
+                        "exit_code": exit::INTERRUPTED,
+                        "removed": aborted.removed,
+                        "commits": aborted.commits,
+                    })
                 )
             );
         } else {

@@ -18,7 +18,8 @@ use crate::log;
 use crate::probe::{BASIS, FRAME};
 use prt_core::bake::{self, TransferKind};
 use prt_io::asset;
-use prt_io::output::write_atomic;
+use prt_io::output::{check_distinct, Committed, Role, Transaction};
+use prt_io::texture::transfer_files;
 use prt_io::usd::primvars::Interpolation;
 use prt_io::usd::write as usd_write;
 use prt_io::usd::MeshUv;
@@ -103,6 +104,76 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
     }
 }
 
+/// Checks what `a` asks to write, before any work: `-o`'s kind among `allowed`, and that a texture
+/// bake writes USD (its textures are wired into the layer). Shared by `bake` and `merge`, so
+/// that a merge refuses what the bake refuses, with the same exit code.
+pub fn check_request(a: &BakeArgs, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
+    let kind = output_kind(&a.output, allowed)?;
+    if a.texture_size.is_some() && kind == OutputKind::Json {
+        return Err(CliError::Usage(
+            "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
+        ));
+    }
+    Ok(kind)
+}
+
+/// The inputs `a` names, as given (before they are read).
+pub fn given_inputs(a: &BakeArgs) -> Vec<Role<'_>> {
+    vec![
+        Role {
+            what: "the input asset",
+            path: &a.asset,
+        },
+        Role {
+            what: "the probe",
+            path: &a.probe,
+        },
+    ]
+}
+
+/// The inputs a prepared bake read: the asset, every layer it composes, the probe.
+pub fn read_inputs(prep: &Prepared) -> Vec<Role<'_>> {
+    let mut ins = vec![
+        Role {
+            what: "the input asset",
+            path: &prep.asset_path,
+        },
+        Role {
+            what: "the probe",
+            path: &prep.probe_path,
+        },
+    ];
+    ins.extend(prep.scene_in.layers.iter().map(|l| Role {
+        what: "a layer the input asset composes",
+        path: l,
+    }));
+    ins
+}
+
+/// Refuses outputs that would overwrite one of `inputs` or one another (`-o`, `--report`, a
+/// texture bake's shader definition): a usage error naming both.
+pub fn check_overlap(a: &BakeArgs, inputs: &[Role<'_>]) -> Result<(), CliError> {
+    let def = prt_io::output::target_dir(&a.output)
+        .join(prt_io::usd::primvars::TRANSFER_SHADER_DEFINITION_FILE);
+    let mut outs = vec![Role {
+        what: "-o",
+        path: &a.output,
+    }];
+    if let Some(r) = &a.report {
+        outs.push(Role {
+            what: "--report",
+            path: r,
+        });
+    }
+    if a.texture_size.is_some() {
+        outs.push(Role {
+            what: "the texture bake's shader definition",
+            path: &def,
+        });
+    }
+    check_distinct(&outs, inputs).map_err(CliError::Usage)
+}
+
 /// Writes what a finished bake produces: `-o` (USD or JSON) and `--report`. Shared by `bake`
 /// and `merge`, so that a merged bake writes exactly what the single-process bake writes.
 pub fn write_outputs(
@@ -180,31 +251,66 @@ pub fn write_outputs(
             r
         },
     };
+    // Every output as one transaction: the report, then the layer and its files, the layer last.
+    let mut tx = transaction();
     if let Some(r) = &a.report {
         let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels, "band_truncation": prep.band_truncation });
-        write_atomic(
-            r,
-            serde_json::to_string_pretty(&rep)
-                .unwrap_or_default()
-                .as_bytes(),
-        )?;
+        let text =
+            serde_json::to_string_pretty(&rep).map_err(|e| CliError::Internal(e.to_string()))?;
+        tx.stage(r, text.as_bytes())?;
     }
     if usd_out {
-        write_usd(a, prep, out)?;
+        stage_usd(&mut tx, a, prep, out)?;
     } else {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
-        write_atomic(&a.output, &text)?;
+        tx.stage(&a.output, &text)?;
     }
-    if let Some(r) = &a.report {
-        log::wrote(r, false);
-    }
-    log::wrote(&a.output, false);
+    let done = tx.commit()?;
+    log_commit(&done);
     Ok(())
 }
 
-/// Writes the USD layer: an override layer over a USD asset unless `--flatten`, else (and for
-/// non-USD assets) a self-contained stage.
-fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
+/// A transaction for a run's outputs, with the test-only fault hook when asked for
+/// ([`crate::fault`]).
+pub fn transaction() -> Transaction {
+    match crate::fault::hook() {
+        Some(h) => Transaction::new().with_hook(h),
+        None => Transaction::new(),
+    }
+}
+
+/// Logs what a commit put in place and what it removed or could not remove.
+pub fn log_commit(done: &Committed) {
+    for f in done.written.iter().chain(&done.unchanged) {
+        log::wrote(f, false);
+    }
+    for f in &done.removed {
+        log::event(
+            "removed",
+            &format!(
+                "removed {} (an earlier bake's, no longer named)",
+                f.display()
+            ),
+            serde_json::json!({ "file": f.display().to_string() }),
+        );
+    }
+    for (f, why) in &done.left {
+        log::warning(
+            f,
+            &format!("an earlier bake's file, no longer named, could not be removed: {why}"),
+        );
+    }
+}
+
+/// Stages the USD layer (last) and its texture files: an override layer over a USD asset unless
+/// `--flatten`, else (and for non-USD assets) a self-contained stage. The texture files the
+/// previous layer at `-o` named go once the new layer is in place.
+fn stage_usd(
+    tx: &mut Transaction,
+    a: &BakeArgs,
+    prep: &Prepared,
+    out: &bake::BakeOutput,
+) -> Result<(), CliError> {
     let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
     let out_dir = a
@@ -313,8 +419,8 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         );
     }
     let mut prims = asset::split(scene_in, spans, out, flatten);
-    if let Some(tx) = &prep.texels {
-        write_textures(a, prep, out, tx, out_dir, &mut prims)?;
+    if let Some(texels) = &prep.texels {
+        stage_textures(tx, a, prep, out, texels, out_dir, &mut prims)?;
     }
     let kind = match out.plan.kind {
         TransferKind::Unshadowed => "unshadowed",
@@ -326,21 +432,27 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         kind: kind.into(),
     };
     // `.usd` may hold either form; it is written binary, like `.usdc`.
-    if prt_io::lowercase_extension(&a.output) == "usda" {
-        usd_write::write_usda(&a.output, &layer, &prims, &meta)?;
+    let bytes = if prt_io::lowercase_extension(&a.output) == "usda" {
+        usd_write::to_usda(&layer, &prims, &meta).map(String::into_bytes)
     } else {
-        prt_io::usd::usdc::write_usdc(&a.output, &layer, &prims, &meta)?;
+        prt_io::usd::usdc::to_usdc(&layer, &prims, &meta)
     }
+    .map_err(|m| CliError::output(&a.output, m))?;
+    for f in prt_io::usd::layer_files::earlier_texture_files(&a.output) {
+        tx.remove_after_commit(f);
+    }
+    tx.stage(&a.output, &bytes)?;
     Ok(())
 }
 
-/// Writes every prim's texture files of a texture bake beside the USD output (before the layer
+/// Stages every prim's texture files of a texture bake beside the USD output (before the layer
 /// that references them) and records in `prims` how USD shading reads them.
-fn write_textures(
+fn stage_textures(
+    tx: &mut Transaction,
     a: &BakeArgs,
     prep: &Prepared,
     out: &bake::BakeOutput,
-    tx: &prt_io::asset_texels::AssetTexels,
+    texels: &prt_io::asset_texels::AssetTexels,
     out_dir: &Path,
     prims: &mut [usd_write::PrimTransfer],
 ) -> Result<(), CliError> {
@@ -353,42 +465,36 @@ fn write_textures(
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "prtbake".into());
-    let def = prt_io::texture::transfer_files::write_shader_definition(out_dir)?;
-    log::wrote(&def, false);
-    for (k, p) in tx.prims.iter().enumerate() {
+    transfer_files::stage_shader_definition(tx, out_dir)?;
+    for (k, p) in texels.prims.iter().enumerate() {
         let path = &prep.scene_in.meshes[p.prim].path;
-        let planes = tx
-            .planes(k, surface, a.gutter)
-            .map_err(|m| CliError::Internal(format!("{path}: {m}")))?;
-        let glossy = tx
+        let internal = |m: String| CliError::Internal(format!("{path}: {m}"));
+        let planes = texels.planes(k, surface, a.gutter).map_err(internal)?;
+        let glossy = texels
             .glossy_planes(k, surface, a.gutter)
-            .map_err(|m| CliError::Internal(format!("{path}: {m}")))?;
-        let binding = prt_io::texture::transfer_files::write_prim_textures(
-            out_dir,
-            &stem,
-            path,
-            &tx.uv,
-            tx.width,
-            tx.height,
-            &planes,
-            glossy.as_ref(),
-            surface.channels,
-            surface.coefficients,
-        )?;
-        for f in std::iter::once(&binding.full)
-            .chain(&binding.glossy)
-            .chain(binding.files.iter().map(|f| &f.asset))
-        {
-            log::wrote(&out_dir.join(f.trim_start_matches("./")), false);
-        }
+            .map_err(internal)?;
+        let set = transfer_files::PrimTextures {
+            stem: &stem,
+            prim: path,
+            uv: &texels.uv,
+            width: texels.width,
+            height: texels.height,
+            planes: &planes,
+            glossy: glossy.as_ref(),
+            channels: surface.channels,
+            nc: surface.coefficients,
+        };
+        let binding = transfer_files::stage_prim_textures(tx, out_dir, &set)?;
         if let Some(prim) = prims.iter_mut().find(|q| &q.path == path) {
             // A self-contained stage carries the UV set the textures are baked in.
             if let Some(g) = prim.geometry.as_mut() {
                 g.uv = match &prep.scene_in.meshes[p.prim].uv {
                     MeshUv::None => None,
-                    MeshUv::Vertex(v) => Some((tx.uv.clone(), v.clone(), Interpolation::Vertex)),
+                    MeshUv::Vertex(v) => {
+                        Some((texels.uv.clone(), v.clone(), Interpolation::Vertex))
+                    }
                     MeshUv::Corner(c) => {
-                        Some((tx.uv.clone(), c.clone(), Interpolation::FaceVarying))
+                        Some((texels.uv.clone(), c.clone(), Interpolation::FaceVarying))
                     }
                 };
             }

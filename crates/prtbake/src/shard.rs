@@ -75,6 +75,11 @@ pub struct Fingerprints {
     pub probe_file: String,
     pub scene: String,
     pub probe_sh: String,
+    /// The other files the scene was read from (composed layers, albedo textures) as (path,
+    /// hash), in reading order, so that a merge names the file that changed (empty in shards of
+    /// earlier versions).
+    #[serde(default)]
+    pub files: Vec<(String, String)>,
 }
 
 /// Wall seconds of the shard's passes.
@@ -152,6 +157,9 @@ impl Header {
                 continue;
             }
             if Some(va) != b.get(k) {
+                if k == "args" {
+                    return Some(args_difference(&self.args, &other.args));
+                }
                 return Some(k.clone());
             }
         }
@@ -159,16 +167,52 @@ impl Header {
     }
 }
 
+/// What [`Fingerprints::of`] hashes.
+#[derive(Clone, Copy)]
+pub struct FingerprintInputs<'a> {
+    pub asset_file: &'a Path,
+    pub probe_file: &'a Path,
+    /// The other files the scene was read from.
+    pub read: &'a [PathBuf],
+    pub mesh: &'a BakeMesh,
+    pub points: &'a BakePoints,
+    pub probe_sh: &'a [[f64; 3]],
+}
+
+/// The first argument in which two recorded bake command lines differ, in words: `argument
+/// --samples (32 here, 16 there)`, or the differing flag itself.
+fn args_difference(here: &[String], there: &[String]) -> String {
+    let at = here
+        .iter()
+        .zip(there)
+        .position(|(a, b)| a != b)
+        .unwrap_or(here.len().min(there.len()));
+    let word = |v: &[String]| v.get(at).cloned().unwrap_or_else(|| "nothing".into());
+    let is_value = |v: &[String]| v.get(at).is_some_and(|w| !w.starts_with('-'));
+    // A value that differs: name the flag before it.
+    let flag = at
+        .checked_sub(1)
+        .and_then(|i| here.get(i))
+        .filter(|f| f.starts_with('-') && (is_value(here) || is_value(there)));
+    match flag {
+        Some(f) => format!("argument {f} ({} here, {} there)", word(here), word(there)),
+        None => format!("arguments ({} here, {} there)", word(here), word(there)),
+    }
+}
+
 impl Fingerprints {
     /// The fingerprints of a bake's inputs: the asset and probe files (read again here), the
-    /// merged `mesh` with the bake's `points`, and the probe's SH `probe_sh`.
-    pub fn of(
-        asset_file: &Path,
-        probe_file: &Path,
-        mesh: &BakeMesh,
-        points: &BakePoints,
-        probe_sh: &[[f64; 3]],
-    ) -> Result<Fingerprints, CliError> {
+    /// other files the scene was read from (`read`), the merged `mesh` with the bake's `points`,
+    /// and the probe's SH `probe_sh`.
+    pub fn of(inputs: &FingerprintInputs<'_>) -> Result<Fingerprints, CliError> {
+        let FingerprintInputs {
+            asset_file,
+            probe_file,
+            read,
+            mesh,
+            points,
+            probe_sh,
+        } = *inputs;
         let file = |p: &Path| -> Result<String, CliError> {
             let bytes = std::fs::read(p).map_err(|e| IoError::input(p, e))?;
             Ok(hex(XxHash3_128::oneshot(&bytes)))
@@ -206,12 +250,27 @@ impl Fingerprints {
         for c in probe_sh {
             c.iter().for_each(|x| h.write(&x.to_bits().to_le_bytes()));
         }
+        let files = read
+            .iter()
+            .map(|p| Ok((p.display().to_string(), file(p)?)))
+            .collect::<Result<_, CliError>>()?;
         Ok(Fingerprints {
             asset_file: file(asset_file)?,
             probe_file: file(probe_file)?,
             scene,
             probe_sh: hex(h.finish_128()),
+            files,
         })
+    }
+
+    /// The first of the other files read whose content differs from `recorded`'s (module docs of
+    /// `files`), as this run names it.
+    pub fn changed_file(&self, recorded: &Fingerprints) -> Option<&str> {
+        self.files
+            .iter()
+            .zip(&recorded.files)
+            .find(|(now, then)| now.1 != then.1)
+            .map(|(now, _)| now.0.as_str())
     }
 }
 

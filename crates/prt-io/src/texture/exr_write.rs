@@ -5,8 +5,9 @@
 //! over blocks of 16 scanlines, lossless: a reader gets back the exact f32 bits). The data
 //! window and display window are both `(0, 0)-(width-1, height-1)`.
 //!
-//! The file is encoded in memory and then written with [`write_atomic`] (temporary file in the
-//! target's folder, fsync, rename), so a reader never sees a partial texture.
+//! The file is encoded in memory ([`encode_exr`], [`encode_rgba_exr`]: what a
+//! [`crate::output::Transaction`] stages) and then written with [`write_atomic`] (temporary file
+//! in the target's folder, fsync, rename), so a reader never sees a partial texture.
 //!
 //! Refused before anything is written, each with an [`IoError::Output`] naming the file: an empty
 //! image, no channel, an empty, duplicate, non-ASCII or over-long (255 bytes) channel name, a
@@ -43,6 +44,17 @@ pub fn write_rgba_exr(
     height: usize,
     planes: &[&[f32]],
 ) -> Result<(), IoError> {
+    let bytes = encode_rgba_exr(path, width, height, planes)?;
+    write_atomic(path, &bytes)
+}
+
+/// The bytes [`write_rgba_exr`] writes (`path` names the file in errors).
+pub fn encode_rgba_exr(
+    path: &Path,
+    width: usize,
+    height: usize,
+    planes: &[&[f32]],
+) -> Result<Vec<u8>, IoError> {
     const NAMES: [&str; 4] = ["R", "G", "B", "A"];
     if planes.is_empty() || planes.len() > NAMES.len() {
         return Err(IoError::output(
@@ -51,11 +63,12 @@ pub fn write_rgba_exr(
         ));
     }
     let named: Vec<(&str, &[f32])> = NAMES.iter().copied().zip(planes.iter().copied()).collect();
-    write_exr(path, width, height, &named)
+    encode_exr(path, width, height, &named)
 }
 
-/// Checks the input (module docs) and encodes the OpenEXR file in memory.
-fn encode_exr(
+/// Checks the input (module docs) and encodes the OpenEXR file in memory: the bytes
+/// [`write_exr`] writes (`path` names the file in errors).
+pub fn encode_exr(
     path: &Path,
     width: usize,
     height: usize,

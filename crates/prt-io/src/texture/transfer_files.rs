@@ -10,12 +10,19 @@
 //! Glossy matrices, when baked, go to `<stem>.<prim>.glossy.exr` (every entry a channel,
 //! [`crate::asset_texels::glossy_channel`]), named by the Transfer shader's `inputs:glossy`.
 //!
-//! Files are named `<stem>.<prim>.transfer.exr` and `<stem>.<prim>.<k>.exr` (`k` the file's
-//! index; `<prim>` the prim path with `/` as `_`) beside the layer, and referenced from it by
-//! relative asset paths (`./name`), with the transfer shader's Sdr definition
-//! ([`write_shader_definition`]). Each is written atomically.
+//! Files are named `<stem>.<prim>.<role>.<tag>.exr` beside the layer: `<stem>` the layer's file
+//! stem, `<prim>` the prim path without its leading `/` and with `/` as `.` (prim names hold no
+//! `.`, so two prims never share a name: `/World/A_B` is `World.A_B`, `/World/A/B` is
+//! `World.A.B`), `<role>` `transfer` (the multi-channel file), `glossy` or the shading file's
+//! index `0`, `1`, ..., and `<tag>` eight hex digits of the XXH3-64 hash of the file's bytes. A
+//! file's name thus changes when its content does: a rebake writes new names beside the previous
+//! layer's files instead of over them, and the layer, committed last, switches from one set to
+//! the other ([`crate::output::Transaction`]); a file whose bytes did not change keeps its name
+//! and is not rewritten. The layer references them by relative asset paths (`./name`), with the
+//! transfer shader's Sdr definition ([`stage_shader_definition`]).
 
 use crate::asset_texels::TexelPlanes;
+use crate::output::Transaction;
 use crate::usd::write::{TextureBinding, TextureFile};
 use crate::IoError;
 use std::path::Path;
@@ -38,83 +45,117 @@ pub fn shader_input(i: usize, c: usize, channels: usize) -> String {
     }
 }
 
-/// The file name stem of `prim` (a prim path) under the layer stem `stem`.
-fn prim_stem(stem: &str, prim: &str) -> String {
-    format!("{stem}.{}", prim.trim_start_matches('/').replace('/', "_"))
+/// One prim's texture set, as [`stage_prim_textures`] writes it.
+pub struct PrimTextures<'a> {
+    /// The layer's file stem.
+    pub stem: &'a str,
+    /// The prim path (`/World/Mesh`).
+    pub prim: &'a str,
+    /// The UV set the textures are baked in.
+    pub uv: &'a str,
+    pub width: u32,
+    pub height: u32,
+    /// `channels` colour channels of `nc` coefficients, then the error and the mask.
+    pub planes: &'a TexelPlanes,
+    pub glossy: Option<&'a TexelPlanes>,
+    pub channels: usize,
+    pub nc: usize,
 }
 
-/// Writes the files of one prim's `planes` (`channels` colour channels of `nc` coefficients)
-/// into `dir` under `stem`, and returns how USD shading reads them (`uv` the UV set).
-#[allow(clippy::too_many_arguments)]
-pub fn write_prim_textures(
+/// The name of one of `prim`'s files (module docs): `bytes` decide the tag.
+pub fn file_name(stem: &str, prim: &str, role: &str, bytes: &[u8]) -> String {
+    let tag = twox_hash::XxHash3_64::oneshot(bytes) >> 32;
+    format!("{stem}.{}.{role}.{tag:08x}.exr", prim_part(prim))
+}
+
+/// `prim` in a file name: without the leading `/`, `/` as `.`.
+fn prim_part(prim: &str) -> String {
+    prim.trim_start_matches('/').replace('/', ".")
+}
+
+/// Encodes one file of `t`'s prim, stages it in `tx` under its content name, and returns the
+/// relative asset path the layer names it by.
+fn stage_file(
+    tx: &mut Transaction,
     dir: &Path,
-    stem: &str,
-    prim: &str,
-    uv: &str,
-    width: u32,
-    height: u32,
-    planes: &TexelPlanes,
-    glossy: Option<&TexelPlanes>,
-    channels: usize,
-    nc: usize,
-) -> Result<TextureBinding, IoError> {
-    let (w, h) = (width as usize, height as usize);
-    let base = prim_stem(stem, prim);
-    let full_name = format!("{base}.transfer.exr");
-    let all: Vec<(&str, &[f32])> = planes
-        .names
+    t: &PrimTextures<'_>,
+    role: &str,
+    encode: impl FnOnce(&Path) -> Result<Vec<u8>, IoError>,
+) -> Result<String, IoError> {
+    // Errors name the file without its tag (the tag is known once the bytes are).
+    let provisional = dir.join(format!("{}.{}.{role}.exr", t.stem, prim_part(t.prim)));
+    let bytes = encode(&provisional)?;
+    let name = file_name(t.stem, t.prim, role, &bytes);
+    tx.stage(&dir.join(&name), &bytes)?;
+    Ok(format!("./{name}"))
+}
+
+/// Named planes as `(name, values)` pairs.
+fn named(p: &TexelPlanes) -> Vec<(&str, &[f32])> {
+    p.names
         .iter()
-        .zip(&planes.values)
+        .zip(&p.values)
         .map(|(n, v)| (n.as_str(), v.as_slice()))
-        .collect();
-    super::write_exr(&dir.join(&full_name), w, h, &all)?;
-    let glossy_name = match glossy {
+        .collect()
+}
+
+/// Stages every file of one prim's textures `t` into `tx` (for `dir`, the layer's folder) and
+/// returns how USD shading reads them. Files are encoded one at a time and written to their
+/// temporary files at once, so memory holds one encoded file.
+pub fn stage_prim_textures(
+    tx: &mut Transaction,
+    dir: &Path,
+    t: &PrimTextures<'_>,
+) -> Result<TextureBinding, IoError> {
+    let (w, h) = (t.width as usize, t.height as usize);
+    let full = stage_file(tx, dir, t, "transfer", |p| {
+        super::encode_exr(p, w, h, &named(t.planes))
+    })?;
+    let glossy = match t.glossy {
         None => None,
-        Some(g) => {
-            let name = format!("{base}.glossy.exr");
-            let all: Vec<(&str, &[f32])> = g
-                .names
-                .iter()
-                .zip(&g.values)
-                .map(|(n, v)| (n.as_str(), v.as_slice()))
-                .collect();
-            super::write_exr(&dir.join(&name), w, h, &all)?;
-            Some(format!("./{name}"))
-        }
+        Some(g) => Some(stage_file(tx, dir, t, "glossy", |p| {
+            super::encode_exr(p, w, h, &named(g))
+        })?),
     };
-    let g = per_file(nc);
+    let g = per_file(t.nc);
     let mut files = Vec::new();
-    for c in 0..channels {
-        for f0 in (0..nc).step_by(g) {
-            let range = f0..(f0 + g).min(nc);
-            let name = format!("{base}.{}.exr", files.len());
+    for c in 0..t.channels {
+        for f0 in (0..t.nc).step_by(g) {
+            let range = f0..(f0 + g).min(t.nc);
             let chans: Vec<&[f32]> = range
                 .clone()
-                .map(|i| planes.values[c * nc + i].as_slice())
+                .map(|i| t.planes.values[c * t.nc + i].as_slice())
                 .collect();
-            super::write_rgba_exr(&dir.join(&name), w, h, &chans)?;
+            let role = files.len().to_string();
+            let asset = stage_file(tx, dir, t, &role, |p| {
+                super::encode_rgba_exr(p, w, h, &chans)
+            })?;
             files.push(TextureFile {
-                asset: format!("./{name}"),
-                inputs: range.map(|i| shader_input(i, c, channels)).collect(),
+                asset,
+                inputs: range.map(|i| shader_input(i, c, t.channels)).collect(),
             });
         }
     }
     Ok(TextureBinding {
-        uv_primvar: uv.to_string(),
-        width,
-        height,
-        full: format!("./{full_name}"),
-        glossy: glossy_name,
+        uv_primvar: t.uv.to_string(),
+        width: t.width,
+        height: t.height,
+        full,
+        glossy,
         files,
     })
 }
 
-/// Writes the Sdr definition of the transfer shader into `dir` (atomically): the source asset
-/// the layer's Transfer shaders name (see [`crate::usd::primvars`]). Returns its path.
-pub fn write_shader_definition(dir: &Path) -> Result<std::path::PathBuf, IoError> {
+/// Stages the Sdr definition of the transfer shader in `dir`: the source asset the layer's
+/// Transfer shaders name (see [`crate::usd::primvars`]). Its bytes are fixed, so an existing
+/// definition is left untouched. Returns its path.
+pub fn stage_shader_definition(
+    tx: &mut Transaction,
+    dir: &Path,
+) -> Result<std::path::PathBuf, IoError> {
     use crate::usd::primvars::{TRANSFER_SHADER_DEFINITION, TRANSFER_SHADER_DEFINITION_FILE};
     let path = dir.join(TRANSFER_SHADER_DEFINITION_FILE);
-    crate::output::write_atomic(&path, TRANSFER_SHADER_DEFINITION.as_bytes())?;
+    tx.stage(&path, TRANSFER_SHADER_DEFINITION.as_bytes())?;
     Ok(path)
 }
 
@@ -149,32 +190,55 @@ mod tests {
         names.push("mask".into());
         values.push(vec![1.0; n]);
         let planes = TexelPlanes { names, values };
-        let b = write_prim_textures(
-            dir.path(),
-            "out",
-            "/World/Mesh",
-            "st",
-            w,
-            h,
-            &planes,
-            None,
-            1,
+        let t = PrimTextures {
+            stem: "out",
+            prim: "/World/Mesh",
+            uv: "st",
+            width: w,
+            height: h,
+            planes: &planes,
+            glossy: None,
+            channels: 1,
             nc,
-        )
-        .unwrap();
-        assert_eq!(b.full, "./out.World_Mesh.transfer.exr");
+        };
+        let mut tx = Transaction::new();
+        let b = stage_prim_textures(&mut tx, dir.path(), &t).unwrap();
+        // Nothing is in place before the commit.
+        assert!(!dir.path().join(b.full.trim_start_matches("./")).exists());
+        tx.commit().unwrap();
+        let full_name = b.full.trim_start_matches("./");
+        assert!(
+            full_name.starts_with("out.World.Mesh.transfer."),
+            "{full_name}"
+        );
         assert_eq!(b.files.len(), 3);
         assert_eq!(b.files[1].inputs, ["transfer3", "transfer4", "transfer5"]);
-        let full = super::super::read_exr_channels(&dir.path().join("out.World_Mesh.transfer.exr"))
-            .unwrap();
+        let full = super::super::read_exr_channels(&dir.path().join(full_name)).unwrap();
         let c4 = full
             .channels
             .iter()
             .find(|(n, _)| n == "transfer.4")
             .unwrap();
         assert_eq!(c4.1, (0..n).map(|t| (400 + t) as f32).collect::<Vec<_>>());
-        let f1 = super::super::read_exr_channels(&dir.path().join("out.World_Mesh.1.exr")).unwrap();
+        let f1_name = b.files[1].asset.trim_start_matches("./");
+        assert!(f1_name.starts_with("out.World.Mesh.1."), "{f1_name}");
+        // The tag is the file's content hash: the name follows from the bytes on disk.
+        let bytes = std::fs::read(dir.path().join(f1_name)).unwrap();
+        assert_eq!(file_name("out", "/World/Mesh", "1", &bytes), f1_name);
+        let f1 = super::super::read_exr_channels(&dir.path().join(f1_name)).unwrap();
         let g = f1.channels.iter().find(|(n, _)| n == "G").unwrap();
         assert_eq!(g.1, (0..n).map(|t| (400 + t) as f32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn prims_whose_underscored_paths_coincide_get_distinct_names() {
+        // `/` as `_` made both `World_A_B`; prim names hold no `.`, so `/` as `.` is one-to-one.
+        let a = file_name("tex", "/World/A_B", "0", b"same bytes");
+        let b = file_name("tex", "/World/A/B", "0", b"same bytes");
+        assert_ne!(a, b);
+        assert!(a.starts_with("tex.World.A_B.0.") && b.starts_with("tex.World.A.B.0."));
+        // Other bytes, another name; the same bytes, the same name.
+        assert_ne!(file_name("tex", "/World/A_B", "0", b"other"), a);
+        assert_eq!(file_name("tex", "/World/A_B", "0", b"same bytes"), a);
     }
 }

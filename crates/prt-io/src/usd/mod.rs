@@ -13,7 +13,8 @@
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
 //! - [`write`]: the transfer primvars (and, for per-texel bakes, the transfer material of
 //!   `shading`) as a `.usda` layer, [`usdc`]: the same layer as a binary
-//!   `.usdc` crate file; [`prt_read`]: such a layer read back, with [`prt_texture`], the
+//!   `.usdc` crate file; [`layer_files`]: the texture files an earlier prtbake layer names;
+//!   [`prt_read`]: such a layer read back, with [`prt_texture`], the
 //!   per-texel transfer material bound to each baked prim.
 //!
 //! USD reading specifics:
@@ -66,6 +67,7 @@
 
 mod attr;
 pub mod guard;
+pub mod layer_files;
 pub mod material;
 pub mod primvars;
 pub mod prt_read;
@@ -203,6 +205,9 @@ pub struct Scene {
     pub default_prim: Option<String>,
     /// Things the user should know (skipped faces, ignored normals, clamped colours).
     pub warnings: Vec<String>,
+    /// The files the scene was read from: the asset and, for USD, every layer file the stage
+    /// composes (an output must never overwrite one of them).
+    pub layers: Vec<std::path::PathBuf>,
 }
 
 /// File extensions read as USD.
@@ -253,6 +258,7 @@ pub fn read_scene_with(path: &Path, opts: &ReadOptions) -> Result<Scene, IoError
         meters_per_unit: 1.0,
         default_prim: Some("Root".into()),
         warnings: Vec::new(),
+        layers: vec![path.to_path_buf()],
     })
 }
 

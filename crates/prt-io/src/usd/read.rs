@@ -73,6 +73,7 @@ pub(super) fn read_usd(
         meters_per_unit,
         default_prim,
         warnings: Vec::new(),
+        layers: Vec::new(),
     };
     for p in paths {
         let prim = stage.prim(p.clone());
@@ -98,7 +99,23 @@ pub(super) fn read_usd(
             .unwrap_or_default();
         return Err(IoError::data(path, format!("no Mesh prim{under}")));
     }
+    scene.layers = composed_files(&stage, path);
     Ok(scene)
+}
+
+/// The files of the layers the stage loaded while it was read (the root layer, its sublayers,
+/// and the references and payloads the traversal reached), a package's inner layers as the
+/// package file; anonymous layers are no files.
+fn composed_files(stage: &usd::Stage, path: &Path) -> Vec<std::path::PathBuf> {
+    let mut files = vec![path.to_path_buf()];
+    for id in stage.layer_identifiers() {
+        let file = id.split_once('[').map_or(id.as_str(), |(pkg, _)| pkg);
+        let f = Path::new(file);
+        if f.is_file() && !files.iter().any(|g| crate::output::same_file(g, f)) {
+            files.push(f.to_path_buf());
+        }
+    }
+    files
 }
 
 fn read_usd_mesh(

@@ -18,16 +18,13 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     } else {
         &[OutputKind::Usd, OutputKind::Json]
     };
-    let kind = outputs::output_kind(&a.output, allowed)?;
-    if a.texture_size.is_some() && kind == OutputKind::Json {
-        return Err(CliError::Usage(
-            "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
-        ));
-    }
+    outputs::check_request(a, allowed)?;
+    outputs::check_overlap(a, &outputs::given_inputs(a))?;
     if a.shard.is_some() && a.report.is_some() {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }
     let prep = job::prepare(a, None)?;
+    outputs::check_overlap(a, &outputs::read_inputs(&prep))?;
     let (job, _) = job::plan(a, &prep, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);

@@ -14,7 +14,8 @@ use crate::outputs::{self, OutputKind};
 use crate::shard::{self, Header};
 use clap::Args;
 use prt_core::bake::ShardResult;
-use std::path::PathBuf;
+use prt_io::output::Role;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `prtbake merge`.
 #[derive(Debug, Args)]
@@ -100,7 +101,15 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     let a = BakeArgs::parse_line(&argv).map_err(|e| {
         CliError::data(&first, format!("recorded bake arguments do not parse: {e}"))
     })?;
+    // What the bake of these arguments refuses, the merge refuses, before any work.
+    outputs::check_request(&a, &[OutputKind::Usd, OutputKind::Json])?;
     let prep = job::prepare(&a, Some(&h0.cwd))?;
+    let mut inputs = outputs::read_inputs(&prep);
+    inputs.extend(m.shards.iter().map(|p| Role {
+        what: "a shard file",
+        path: p,
+    }));
+    outputs::check_overlap(&a, &inputs)?;
     if prep.settings != h0.settings {
         return Err(CliError::data(
             &first,
@@ -110,10 +119,25 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     let mut job = job::new_bake(&prep)?;
     let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
-    if now.asset_file != f0.asset_file || now.scene != f0.scene {
+    if now.asset_file != f0.asset_file {
         return Err(CliError::data(
             &prep.asset_path,
             "the asset changed since the shards were baked (content fingerprint differs)",
+        ));
+    }
+    if let Some(f) = now.changed_file(f0) {
+        return Err(CliError::data(
+            Path::new(f),
+            format!(
+                "changed since the shards were baked (content fingerprint differs); the asset {} reads it",
+                prep.asset_path.display()
+            ),
+        ));
+    }
+    if now.scene != f0.scene {
+        return Err(CliError::data(
+            &prep.asset_path,
+            "the scene read from the asset differs from the shards' (content fingerprint), though the asset file itself did not change: a file it composes or reads changed",
         ));
     }
     if now.probe_file != f0.probe_file || now.probe_sh != f0.probe_sh {
