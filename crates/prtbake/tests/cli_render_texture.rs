@@ -10,7 +10,7 @@
 //! filled from the chart, are what keeps that blend from darkening the seam.
 
 use prt_core::envmap::LatLongConvention;
-use prt_test_support::cli::{ok, read_exr_rgba, write_exr, Bin};
+use prt_test_support::cli::{ok, read_exr_rgba, texture, texture_name, write_exr, Bin};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
@@ -230,9 +230,10 @@ fn a_uv_seam_across_the_view_shows_no_dark_line_thanks_to_the_gutter() {
         let (seam, sides) = seam_and_sides(&rgb, &alpha, w, h, 6);
         // The bake's noise at the seam: the reported error of the chart's texels in the seam's
         // columns (4 and 123), as radiance under L = 1 (σ √4π bounds the DC's share).
-        let full = prt_io::texture::read_exr_channels(
-            &d.join(format!("g{gutter}.World_Sphere.transfer.exr")),
-        )
+        let full = prt_io::texture::read_exr_channels(&texture(
+            d,
+            &format!("g{gutter}.World.Sphere.transfer"),
+        ))
         .unwrap();
         let (err, mask) = (full.get("error").unwrap(), full.get("mask").unwrap());
         let seam_texels: Vec<f64> = (0..64)
@@ -401,12 +402,12 @@ fn texture_and_primvar_renders_of_one_bake_agree_and_the_source_is_chosen() {
     std::fs::write(&json, "{}").unwrap();
     PRTBAKE.fails_with(&args(&json), 4, "a bake JSON has no per-texel transfer");
     // A textured layer whose EXR went missing: an input error naming the file and the prim.
-    std::fs::remove_file(d.join("tex.World_Sphere.transfer.exr")).unwrap();
+    let missing = texture_name(d, "tex.World.Sphere.transfer");
+    std::fs::remove_file(d.join(&missing)).unwrap();
     let o = PRTBAKE.cmd().args(args(&out)).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("tex.World_Sphere.transfer.exr")
-            && err.contains("the per-texel transfer of /World/Sphere"),
+        err.contains(&missing) && err.contains("the per-texel transfer of /World/Sphere"),
         "{err}"
     );
     assert!(!o.status.success() && !err.contains("panicked"), "{err}");

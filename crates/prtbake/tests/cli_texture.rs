@@ -12,7 +12,7 @@
 
 use prt_core::bake::analytic_scenes::polygon_form_factor;
 use prt_io::texture::read_exr_channels;
-use prt_test_support::cli::{ok, write_exr, Bin};
+use prt_test_support::cli::{ok, texture, texture_name, write_exr, Bin};
 use std::path::{Path, PathBuf};
 
 const PRTBAKE: Bin = Bin::new(env!("CARGO_BIN_EXE_prtbake"));
@@ -130,7 +130,7 @@ fn shadowed_texels_match_the_polygon_form_factor() {
         ],
         &out,
     );
-    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    let full = read_exr_channels(&texture(dir.path(), "out.World.Floor.transfer")).unwrap();
     assert_eq!((full.width, full.height), (16, 16));
     let (t0, err, mask) = (
         channel(&full, "transfer.0"),
@@ -169,7 +169,7 @@ fn shadowed_texels_match_the_polygon_form_factor() {
 
     // The occluder's chart covers the middle half of its texture: outside it, the gutter
     // fills 2 texels from the chart's border, and nothing beyond.
-    let occ = read_exr_channels(&dir.path().join("out.World_Occluder.transfer.exr")).unwrap();
+    let occ = read_exr_channels(&texture(dir.path(), "out.World.Occluder.transfer")).unwrap();
     let (m, t) = (channel(&occ, "mask"), channel(&occ, "transfer.0"));
     let at = |i: usize, j: usize| j * 16 + i;
     assert_eq!(m[at(8, 8)], 1.0);
@@ -185,13 +185,13 @@ fn shadowed_texels_match_the_polygon_form_factor() {
     // USD shading reads the coefficients from plain RGB files: 9 coefficients, three files.
     let text = std::fs::read_to_string(&out).unwrap();
     for k in 0..3 {
-        let f = format!("out.World_Floor.{k}.exr");
+        let f = texture_name(dir.path(), &format!("out.World.Floor.{k}"));
         assert!(text.contains(&format!("@./{f}@")), "{f} referenced");
         let c = read_exr_channels(&dir.path().join(&f)).unwrap();
         let names: Vec<&str> = c.channels.iter().map(|(n, _)| n.as_str()).collect();
         assert_eq!(names, ["B", "G", "R"], "{f}");
     }
-    let f0 = read_exr_channels(&dir.path().join("out.World_Floor.0.exr")).unwrap();
+    let f0 = read_exr_channels(&texture(dir.path(), "out.World.Floor.0")).unwrap();
     assert_eq!(channel(&f0, "R"), t0);
     assert_eq!(
         channel(&f0, "B"),
@@ -231,7 +231,7 @@ fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
         .unwrap();
     let pv = baked.primvars[k].as_ref().unwrap();
     let err = pv.error.as_ref().unwrap();
-    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    let full = read_exr_channels(&texture(dir.path(), "out.World.Floor.transfer")).unwrap();
     let planes: Vec<&[f32]> = (0..9)
         .map(|i| channel(&full, &format!("transfer.{i}")))
         .chain([channel(&full, "error")])
@@ -404,7 +404,7 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
         log.contains("albedo: /World/Floor: material /World/Looks/Checker"),
         "the plan names the albedo's source: {log}"
     );
-    let full = read_exr_channels(&dir.path().join("out.World_Floor.transfer.exr")).unwrap();
+    let full = read_exr_channels(&texture(dir.path(), "out.World.Floor.transfer")).unwrap();
     let rgb: Vec<&[f32]> = ["R", "G", "B"]
         .iter()
         .map(|c| channel(&full, &format!("transfer.0.{c}")))
@@ -464,7 +464,7 @@ fn a_checker_texture_albedo_scales_the_transfer_per_texel() {
         ],
         &o2,
     );
-    let g = read_exr_channels(&dir.path().join("grey.World_Floor.transfer.exr")).unwrap();
+    let g = read_exr_channels(&texture(dir.path(), "grey.World.Floor.transfer")).unwrap();
     let t0 = channel(&g, "transfer.0");
     assert!(t0.iter().all(|&x| (f64::from(x) - 0.25 * Y00).abs() < 1e-7));
 }
@@ -492,8 +492,9 @@ fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
         &out,
     );
     let text = std::fs::read_to_string(&out).unwrap();
-    assert!(text.contains("asset inputs:glossy = @./out.World_Floor.glossy.exr@"));
-    let g = read_exr_channels(&dir.path().join("out.World_Floor.glossy.exr")).unwrap();
+    let glossy = texture_name(dir.path(), "out.World.Floor.glossy");
+    assert!(text.contains(&format!("asset inputs:glossy = @./{glossy}@")));
+    let g = read_exr_channels(&texture(dir.path(), "out.World.Floor.glossy")).unwrap();
     assert_eq!(g.channels.len(), 16, "n⁴ entries for 2 bands");
     // The corner texel (0, 0) at (-0.875, 0.875) barely sees the card: M00 = (2π - Ω)/4π with
     // Ω < 0.02 sr, so within 1e-2 of the unoccluded 1/2 (4096 uniform samples per texel).

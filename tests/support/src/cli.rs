@@ -194,3 +194,37 @@ pub fn uv_sphere_off(seg: usize, rings: usize) -> String {
     }
     t
 }
+
+/// The texture file `<prefix>.<tag>.exr` of a texture bake in `dir` (the tag, eight hex digits,
+/// is the file's content hash: `prt_io::texture::transfer_files`), e.g.
+/// `texture(d, "out.World.Floor.transfer")`. Panics unless exactly one file matches.
+pub fn texture(dir: &Path, prefix: &str) -> PathBuf {
+    let found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy();
+            let Some(rest) = name.strip_prefix(&format!("{prefix}.")) else {
+                return false;
+            };
+            let tag = rest.strip_suffix(".exr").unwrap_or("");
+            tag.len() == 8 && tag.chars().all(|c| c.is_ascii_hexdigit())
+        })
+        .collect();
+    assert_eq!(
+        found.len(),
+        1,
+        "{prefix}.<tag>.exr in {}: {found:?}",
+        dir.display()
+    );
+    found.into_iter().next().unwrap()
+}
+
+/// The file name of [`texture`].
+pub fn texture_name(dir: &Path, prefix: &str) -> String {
+    texture(dir, prefix)
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned()
+}
