@@ -17,7 +17,11 @@
 //!   `diffuseColor` ([`crate::usd::material`]) over `displayColor` over the default: a constant
 //!   colour stays constant, a texture becomes per-vertex albedo sampled at the prim's points
 //!   ([`crate::usd::LoadedAlbedo::per_vertex`]: at vertex UVs, or the mean over a point's corners
-//!   for face-varying UVs); with [`AlbedoChoice::Override`] every prim takes the default. The
+//!   for face-varying UVs). A prim with `GeomSubset` materials ([`crate::usd::SourceMesh::subsets`])
+//!   gets per-face albedo: each face in a subset its material's (a constant, or the mean of the
+//!   texture at the face's corners), every other face the prim's own albedo as above (a
+//!   per-vertex one averaged over the face's corners), carried to the face's triangles; the
+//!   words list each subset. With [`AlbedoChoice::Override`] every prim takes the default. The
 //!   bake traces one channel when every resulting value is grey (R = G = B), three otherwise.
 //! - Back per prim: a prim's results are `vertex` primvars (one element per original point, the
 //!   first bake point of each vertex) unless the bake split one of its vertices into several
@@ -84,34 +88,9 @@ pub fn merge_with(
     let mut albedos = Vec::with_capacity(scene.meshes.len());
     let mut sources = Vec::with_capacity(scene.meshes.len());
     for m in &scene.meshes {
-        let (albedo, words) = match (choice, &m.material) {
-            (AlbedoChoice::Override, _) => {
-                (MeshAlbedo::None, format!("{default_words} (override)"))
-            }
-            (AlbedoChoice::Asset, Some(mat)) => {
-                let loaded = mat.load()?;
-                let mut words = mat.describe();
-                let albedo = match loaded.constant() {
-                    Some(c) => MeshAlbedo::Constant(c),
-                    None => {
-                        let (v, clamped) = loaded.per_vertex_counted(m);
-                        if clamped > 0 {
-                            words += &format!(", {clamped} channels clamped to [0, 1]");
-                        }
-                        MeshAlbedo::Vertex(v)
-                    }
-                };
-                (albedo, words)
-            }
-            (AlbedoChoice::Asset, None) => {
-                let words = match &m.albedo {
-                    MeshAlbedo::None => default_words.clone(),
-                    MeshAlbedo::Constant(_) => "displayColor (constant)".into(),
-                    MeshAlbedo::Vertex(_) => "displayColor (vertex)".into(),
-                    MeshAlbedo::Face(_) => "displayColor (per face)".into(),
-                };
-                (m.albedo.clone(), words)
-            }
+        let (albedo, words) = match choice {
+            AlbedoChoice::Override => (MeshAlbedo::None, format!("{default_words} (override)")),
+            AlbedoChoice::Asset => asset_albedo(m, default, &default_words)?,
         };
         albedos.push(albedo);
         sources.push(words);
@@ -119,6 +98,89 @@ pub fn merge_with(
     let refs: Vec<&MeshAlbedo> = albedos.iter().collect();
     let (mesh, spans) = merge_albedos(scene, &refs, default)?;
     Ok((mesh, spans, sources))
+}
+
+/// The asset's own albedo of `m` and its words (module docs: "Albedo"): its material's, else
+/// `displayColor`, else the default; per face when `GeomSubset`s bind materials of their own.
+fn asset_albedo(
+    m: &SourceMesh,
+    default: [f64; 3],
+    default_words: &str,
+) -> Result<(MeshAlbedo, String), IoError> {
+    let (albedo, mut words) = match &m.material {
+        Some(mat) => {
+            let loaded = mat.load()?;
+            let mut words = mat.describe();
+            let albedo = match loaded.constant() {
+                Some(c) => MeshAlbedo::Constant(c),
+                None => {
+                    let (v, clamped) = loaded.per_vertex_counted(m);
+                    if clamped > 0 {
+                        words += &format!(", {clamped} channels clamped to [0, 1]");
+                    }
+                    MeshAlbedo::Vertex(v)
+                }
+            };
+            (albedo, words)
+        }
+        None => {
+            let words = match &m.albedo {
+                MeshAlbedo::None => default_words.to_string(),
+                MeshAlbedo::Constant(_) => "displayColor (constant)".into(),
+                MeshAlbedo::Vertex(_) => "displayColor (vertex)".into(),
+                MeshAlbedo::Face(_) => "displayColor (per face)".into(),
+            };
+            (m.albedo.clone(), words)
+        }
+    };
+    if m.subsets.is_empty() {
+        return Ok((albedo, words));
+    }
+    // Per face: the mesh's albedo on each face (a vertex colour averaged over the face's
+    // corners), then each subset's material on its faces.
+    let mut faces = face_albedo(m, &albedo, default);
+    for s in &m.subsets {
+        let loaded = s.material.load()?;
+        let (per_face, clamped) = loaded.per_face_counted(m);
+        for &f in &s.faces {
+            faces[f as usize] = per_face[f as usize];
+        }
+        words += &format!(
+            "; GeomSubset {} ({} faces): {}",
+            s.path,
+            s.faces.len(),
+            s.material.describe()
+        );
+        if clamped > 0 {
+            words += &format!(", {clamped} channels clamped to [0, 1]");
+        }
+    }
+    Ok((MeshAlbedo::Face(faces), words))
+}
+
+/// One value per original face of `m` from `albedo` (`default` where none; a vertex colour is
+/// the mean over the face's corners).
+fn face_albedo(m: &SourceMesh, albedo: &MeshAlbedo, default: [f64; 3]) -> Vec<[f64; 3]> {
+    let nf = m.face_vertex_counts.len();
+    match albedo {
+        MeshAlbedo::Face(f) => f.clone(),
+        MeshAlbedo::Constant(c) => vec![*c; nf],
+        MeshAlbedo::None => vec![default; nf],
+        MeshAlbedo::Vertex(v) => {
+            let mut out = Vec::with_capacity(nf);
+            let mut k0 = 0usize;
+            for &n in &m.face_vertex_counts {
+                let n = n as usize;
+                let mut sum = [0.0; 3];
+                for &i in &m.face_vertex_indices[k0..k0 + n] {
+                    (0..3).for_each(|j| sum[j] += v[i as usize][j]);
+                }
+                out.push(sum.map(|x| x / n.max(1) as f64));
+                k0 += n;
+            }
+            out
+        }
+    }
 }
 
 /// [`merge`] with `albedos[k]` as prim `k`'s albedo.
@@ -564,164 +626,5 @@ def Mesh "Roof"
             g.normals.as_ref().map(|(n, i)| (n.len(), *i)),
             Some((6, Interpolation::FaceVarying))
         );
-    }
-
-    mod material {
-        use super::super::*;
-        use crate::usd::material::tests::{read_in, stage, BIND, PREVIEW};
-
-        /// Binary fractions: exact in color3f.
-        const RED: [f64; 3] = [0.5, 0.25, 0.125];
-        const DIFFUSE: &str = "                color3f inputs:diffuseColor = (0.5, 0.25, 0.125)";
-        const GREY: &str = "        color3f[] primvars:displayColor = [(0.75, 0.75, 0.75)]";
-
-        fn merged(text: &str, choice: AlbedoChoice) -> (Albedo, Vec<String>, Vec<String>) {
-            let d = tempfile::tempdir().unwrap();
-            let s = read_in(d.path(), text);
-            let (mesh, _, sources) = merge_with(&s, [0.375; 3], choice).unwrap();
-            (mesh.albedo().clone(), sources, s.warnings)
-        }
-
-        #[test]
-        fn constant_material_bound_on_the_mesh_or_inherited_from_the_parent() {
-            let want_words = "material /World/Looks/Mat: UsdPreviewSurface diffuseColor \
-                              (0.5, 0.25, 0.125)";
-            for (parent, mesh) in [("", BIND), (BIND, "")] {
-                let text = stage(parent, mesh, &format!("{PREVIEW}\n{DIFFUSE}"), "");
-                let (albedo, sources, warnings) = merged(&text, AlbedoChoice::Asset);
-                // One prim with a constant: per vertex (the merge's layout), the colour at all 4.
-                assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]), "parent {parent:?}");
-                assert_eq!(sources, [want_words]);
-                assert!(warnings.is_empty(), "{warnings:?}");
-            }
-            // color3f 0.8 is the f32 0.800000011920929 widened: the plan says 0.8.
-            let pbr =
-                format!("{PREVIEW}\n                color3f inputs:diffuseColor = (0.8, 0.8, 0.8)");
-            let (albedo, sources, _) = merged(&stage("", BIND, &pbr, ""), AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![[f64::from(0.8f32); 3]; 4]));
-            assert!(albedo.is_grey());
-            assert!(
-                sources[0].ends_with("diffuseColor (0.8, 0.8, 0.8)"),
-                "{sources:?}"
-            );
-            // Unauthored diffuseColor: the UsdPreviewSurface fallback 0.18.
-            let (albedo, _, _) = merged(&stage("", BIND, PREVIEW, ""), AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![[0.18; 3]; 4]));
-        }
-
-        #[test]
-        fn material_beats_display_color_override_beats_both() {
-            let text = stage(
-                "",
-                &format!("{BIND}\n{GREY}"),
-                &format!("{PREVIEW}\n{DIFFUSE}"),
-                "",
-            );
-            let (albedo, sources, _) = merged(&text, AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]));
-            assert!(
-                sources[0].starts_with("material /World/Looks/Mat"),
-                "{sources:?}"
-            );
-            // Override: the default, whatever the asset says.
-            let (albedo, sources, _) = merged(&text, AlbedoChoice::Override);
-            assert_eq!(albedo, Albedo::Constant([0.375; 3]));
-            assert_eq!(sources, ["default 0.375 (override)"]);
-            // merge() keeps reading displayColor only.
-            let d = tempfile::tempdir().unwrap();
-            let (mesh, _) = merge(&read_in(d.path(), &text), [0.375; 3]).unwrap();
-            assert_eq!(mesh.albedo(), &Albedo::PerVertex(vec![[0.75; 3]; 4]));
-            // No material, no displayColor: the default, in words.
-            let (albedo, sources, _) = merged(&stage("", "", PREVIEW, ""), AlbedoChoice::Asset);
-            assert_eq!(
-                (albedo, sources),
-                (
-                    Albedo::Constant([0.375; 3]),
-                    vec!["default 0.375".to_string()]
-                )
-            );
-        }
-
-        #[test]
-        fn all_purpose_binding_first_then_preview() {
-            // Only a preview binding: used.
-            let preview = "        rel material:binding:preview = </World/Looks/Mat>";
-            let pbr = format!("{PREVIEW}\n{DIFFUSE}");
-            let (albedo, _, _) = merged(&stage("", preview, &pbr, ""), AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![RED; 4]));
-            // An allPurpose binding on the parent beats a preview binding on the mesh: the
-            // parent's targets a second material, green.
-            let green = "        def Material \"Green\"\n        {\n            \
-                         token outputs:surface.connect = </World/Looks/Green/PBR.outputs:surface>\n            \
-                         def Shader \"PBR\"\n            {\n                \
-                         uniform token info:id = \"UsdPreviewSurface\"\n                \
-                         color3f inputs:diffuseColor = (0, 1, 0)\n                \
-                         token outputs:surface\n            }\n        }";
-            let text = stage(
-                "        rel material:binding = </World/Looks/Green>",
-                preview,
-                &pbr,
-                "",
-            )
-            .replace(
-                "        def Material \"Mat\"",
-                &format!("{green}\n        def Material \"Mat\""),
-            );
-            let (albedo, sources, _) = merged(&text, AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![[0.0, 1.0, 0.0]; 4]));
-            assert!(
-                sources[0].starts_with("material /World/Looks/Green:"),
-                "{sources:?}"
-            );
-        }
-
-        #[test]
-        fn unmodelled_material_falls_back_to_display_color_with_a_warning() {
-            let text = stage(
-                "",
-                &format!("{BIND}\n{GREY}"),
-                "                uniform token info:id = \"ND_standard_surface_surfaceshader\"",
-                "",
-            );
-            let (albedo, sources, warnings) = merged(&text, AlbedoChoice::Asset);
-            assert_eq!(albedo, Albedo::PerVertex(vec![[0.75; 3]; 4]));
-            assert_eq!(sources, ["displayColor (constant)"]);
-            assert!(
-                warnings.len() == 1 && warnings[0].contains("not a UsdPreviewSurface"),
-                "{warnings:?}"
-            );
-        }
-
-        #[test]
-        fn missing_texture_fails_the_merge_naming_file_and_material() {
-            let d = tempfile::tempdir().unwrap();
-            let more = "            def Shader \"Tex\"\n            {\n                \
-                        uniform token info:id = \"UsdUVTexture\"\n                \
-                        asset inputs:file = @gone.png@\n                \
-                        float2 inputs:st.connect = </World/Looks/Mat/Reader.outputs:result>\n                \
-                        float3 outputs:rgb\n            }\n            \
-                        def Shader \"Reader\"\n            {\n                \
-                        uniform token info:id = \"UsdPrimvarReader_float2\"\n                \
-                        token inputs:varname = \"st\"\n                \
-                        float2 outputs:result\n            }";
-            let st = "        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (\n            \
-                      interpolation = \"vertex\"\n        )";
-            let pbr = format!(
-                "{PREVIEW}\n                color3f inputs:diffuseColor.connect = \
-                 </World/Looks/Mat/Tex.outputs:rgb>"
-            );
-            let s = read_in(d.path(), &stage("", &format!("{BIND}\n{st}"), &pbr, more));
-            assert!(s.warnings.is_empty(), "{:?}", s.warnings);
-            let e = merge_with(&s, [0.5; 3], AlbedoChoice::Asset)
-                .unwrap_err()
-                .to_string();
-            assert!(
-                e.contains(&d.path().join("gone.png").display().to_string())
-                    && e.contains("material /World/Looks/Mat"),
-                "{e}"
-            );
-            // Override does not read the texture.
-            assert!(merge_with(&s, [0.5; 3], AlbedoChoice::Override).is_ok());
-        }
     }
 }

@@ -9,9 +9,10 @@
 //! merged bake mesh from its [`Span`]. Each prim has its own texture, baked in the prim's own UV
 //! set (`primvars:<uv>`).
 //!
-//! Albedo: a prim whose bound material takes its diffuse colour from a texture gets that
-//! texture's value at every texel ([`AssetTexels::sample_material_albedo`]), the per-vertex
-//! bake its value at every vertex (`crate::asset::merge_with`).
+//! Albedo: a texel on a face whose material (the prim's, or its `GeomSubset`'s) takes its
+//! diffuse colour from a texture gets that texture's value at the texel
+//! ([`AssetTexels::sample_material_albedo`]), the per-vertex bake its value at every vertex
+//! (`crate::asset::merge_with`).
 //!
 //! Planes: the transfer of every covered texel, per coefficient and colour channel, then its
 //! error (the L2 norm over coefficients of `sqrt(noise² + bias² + solve²)`, largest channel, as the
@@ -125,21 +126,38 @@ pub fn texels(
 }
 
 impl AssetTexels {
-    /// Gives every texel of a prim whose bound material takes its diffuse colour from a texture
-    /// that texture's albedo at the texel's surface point (sampled in the material's own UV set,
+    /// Gives every texel on a face whose material takes its diffuse colour from a texture (the
+    /// prim's bound material, or that of the `GeomSubset` holding the face) that texture's albedo
+    /// at the texel's surface point (sampled in the material's own UV set,
     /// [`crate::usd::material::LoadedAlbedo::at`]); other texels keep the interpolation of the
     /// corners' albedo. Fails naming the texture and material when it cannot be read.
     pub fn sample_material_albedo(&mut self, scene: &Scene) -> Result<(), crate::IoError> {
         for p in &self.prims {
             let mesh = &scene.meshes[p.prim];
-            let Some(m) = &mesh.material else { continue };
-            let loaded = m.load()?;
-            if !loaded.is_texture() {
+            let own = match &mesh.material {
+                Some(m) => Some(m.load()?),
+                None => None,
+            };
+            let subsets = mesh
+                .subsets
+                .iter()
+                .map(|s| s.material.load())
+                .collect::<Result<Vec<_>, _>>()?;
+            if own.as_ref().is_none_or(|l| !l.is_texture())
+                && !subsets.iter().any(|l| l.is_texture())
+            {
                 continue;
             }
+            let (faces, face_subset) = (mesh.triangle_faces(), mesh.face_subsets());
             for (t, texel) in p.map.texels.iter().enumerate() {
-                let a = loaded.at(mesh, texel.triangle as usize, texel.bary);
-                self.points[p.first + t].albedo = Some(a);
+                let tri = texel.triangle as usize;
+                let loaded = match face_subset[faces[tri] as usize] {
+                    Some(k) => Some(&subsets[k]),
+                    None => own.as_ref(),
+                };
+                if let Some(l) = loaded.filter(|l| l.is_texture()) {
+                    self.points[p.first + t].albedo = Some(l.at(mesh, tri, texel.bary));
+                }
             }
         }
         Ok(())

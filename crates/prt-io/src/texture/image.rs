@@ -50,7 +50,7 @@
 //! Length: about 400 lines of reading and sampling, and the tests of every format, colour space
 //! and wrap mode beside them.
 
-use super::exr_read::read_exr_channels;
+use super::exr_read::{read_exr_channels, read_exr_channels_bytes, ExrChannels};
 use crate::probe::MAX_TEXELS;
 use crate::IoError;
 use std::path::Path;
@@ -221,7 +221,7 @@ pub fn srgb_to_linear(c: f64) -> f64 {
 pub fn read_texture_image(path: &Path, color_space: ColorSpace) -> Result<TextureImage, IoError> {
     let ext = crate::lowercase_extension(path);
     let img = match ext.as_str() {
-        "exr" => read_exr_texture(path, color_space)?,
+        "exr" => exr_texture(path, &read_exr_channels(path)?, color_space)?,
         "png" => {
             let bytes = std::fs::read(path).map_err(|e| IoError::input(path, e))?;
             read_png(path, &bytes, color_space)?
@@ -240,6 +240,41 @@ pub fn read_texture_image(path: &Path, color_space: ColorSpace) -> Result<Textur
             ))
         }
     };
+    check_finite(path, img)
+}
+
+/// As [`read_texture_image`] from the bytes of a file in memory (an entry of a `.usdz`
+/// package): `path` names it in messages and its extension, or that of the packaged entry of a
+/// package-relative path (`pkg.usdz[tex.png]`), picks the format, PNG or OpenEXR.
+pub fn read_texture_bytes(
+    path: &Path,
+    bytes: &[u8],
+    color_space: ColorSpace,
+) -> Result<TextureImage, IoError> {
+    let name = path.to_string_lossy();
+    let entry = match (name.rfind('['), name.strip_suffix(']')) {
+        (Some(i), Some(_)) => &name[i + 1..name.len() - 1],
+        _ => &name,
+    };
+    let ext = crate::lowercase_extension(Path::new(entry));
+    let img = match ext.as_str() {
+        "exr" => exr_texture(path, &read_exr_channels_bytes(path, bytes)?, color_space)?,
+        "png" => read_png(path, bytes, color_space)?,
+        _ => {
+            return Err(IoError::input(
+                path,
+                format!(
+                    "unsupported texture format '.{ext}' inside a package: PNG (.png) and \
+                     OpenEXR (.exr) textures are read from memory"
+                ),
+            ))
+        }
+    };
+    check_finite(path, img)
+}
+
+/// Every texel finite (module docs: "Formats"), else a data error naming the texel.
+fn check_finite(path: &Path, img: TextureImage) -> Result<TextureImage, IoError> {
     if let Some(k) = img.data.iter().position(|v| !v.is_finite()) {
         let t = k / img.channels;
         return Err(IoError::data(
@@ -268,8 +303,11 @@ fn decode_srgb(data: &mut [f32], channels: usize) {
 }
 
 /// An OpenEXR texture: `R`, `G`, `B` (+ `A`), else `Y` (+ `A`), else its only channel.
-fn read_exr_texture(path: &Path, color_space: ColorSpace) -> Result<TextureImage, IoError> {
-    let exr = read_exr_channels(path)?;
+fn exr_texture(
+    path: &Path,
+    exr: &ExrChannels,
+    color_space: ColorSpace,
+) -> Result<TextureImage, IoError> {
     let has = |n: &str| exr.get(n).is_some();
     let names: Vec<&str> = if has("R") && has("G") && has("B") {
         ["R", "G", "B", "A"]

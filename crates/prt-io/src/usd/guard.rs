@@ -11,12 +11,17 @@ const MAX_USDA_NESTING: usize = 256;
 /// Checks of usda text that openusd 0.6.0 does not survive, made before it sees the file: a prim
 /// name that is not an identifier (`def Xform "Ro}"` overflows its stack: a fuzzer finding, which
 /// no `catch_unwind` can catch) and nesting deep enough to exhaust a recursive parser. USD itself
-/// requires prim names to be identifiers (`[A-Za-z_][A-Za-z0-9_]*`).
+/// requires prim names to be identifiers: since USD 24 UTF-8 ones (a letter or `_`, then
+/// letters, digits or `_`: `Würfel`, `立方体`; Rust's Unicode `alphabetic`/`alphanumeric`, the
+/// test openusd's `sdf::Path` applies, standing in for XID_Start/XID_Continue).
 pub fn check_usda_text(bytes: &[u8]) -> Result<(), String> {
     let ident = |s: &[u8]| {
-        !s.is_empty()
-            && (s[0].is_ascii_alphabetic() || s[0] == b'_')
-            && s.iter().all(|c| c.is_ascii_alphanumeric() || *c == b'_')
+        let Ok(s) = std::str::from_utf8(s) else {
+            return false;
+        };
+        let mut c = s.chars();
+        matches!(c.next(), Some(ch) if ch == '_' || ch.is_alphabetic())
+            && c.all(|ch| ch == '_' || ch.is_alphanumeric())
     };
     let word = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
     let line_of = |i: usize| bytes[..i].iter().filter(|&&c| c == b'\n').count() + 1;
@@ -96,7 +101,7 @@ pub fn check_usda_text(bytes: &[u8]) -> Result<(), String> {
                     let name = &bytes[k + 1..end.saturating_sub(1).max(k + 1)];
                     if !ident(name) {
                         return Err(format!(
-                            "line {}: prim name \"{}\" is not an identifier ([A-Za-z_][A-Za-z0-9_]*)",
+                            "line {}: prim name \"{}\" is not an identifier (a letter or _, then letters, digits or _)",
                             line_of(start),
                             String::from_utf8_lossy(name).escape_debug()
                         ));
@@ -145,5 +150,29 @@ mod tests {
             matches!(e, IoError::Input { .. }) && e.to_string().contains("bad.usda"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn utf8_prim_names_are_identifiers_and_read() {
+        let text = "#usda 1.0\ndef Xform \"World\"\n{\n    def Mesh \"Würfel\"\n    {\n        \
+                    int[] faceVertexCounts = [3]\n        int[] faceVertexIndices = [0, 1, 2]\n        \
+                    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    }\n    \
+                    def Mesh \"立方体_2\"\n    {\n        int[] faceVertexCounts = [3]\n        \
+                    int[] faceVertexIndices = [0, 1, 2]\n        \
+                    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    }\n}\n";
+        check_usda_text(text.as_bytes()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("utf8.usda");
+        std::fs::write(&p, text).unwrap();
+        let s = super::super::read_scene(&p, None).unwrap();
+        let paths: Vec<&str> = s.meshes.iter().map(|m| m.path.as_str()).collect();
+        assert_eq!(paths, ["/World/Würfel", "/World/立方体_2"]);
+        // Still not identifiers: a leading digit, punctuation, a space.
+        for bad in ["2Würfel", "Wür-fel", "Wür fel"] {
+            let t = text.replace("Würfel", bad);
+            assert!(check_usda_text(t.as_bytes())
+                .unwrap_err()
+                .contains("is not an identifier"));
+        }
     }
 }

@@ -40,7 +40,8 @@
 //!   warning and normals are computed.
 //! - `primvars:displayColor` as albedo where authored: `constant`, `uniform` (per face), `vertex`,
 //!   `varying`, `faceVarying` (averaged over each face's corners: the bake takes one albedo per
-//!   face or per vertex). Values are clamped to `[0, 1]` (clamped count reported).
+//!   face or per vertex). Values are clamped to `[0, 1]` (clamped count reported); non-finite
+//!   ones are data errors.
 //! - Texture coordinates (for texture-space baking): the primvar named by
 //!   [`ReadOptions::uv_primvar`] (`primvars:st` by default), `texCoord2f[]`, `float2[]`,
 //!   `texCoord2d[]`/`double2[]` or `texCoord2h[]`/`half2[]`, may be indexed (`:indices`), read as
@@ -61,6 +62,12 @@
 //!   mesh's own UV set): [`SourceMesh::material`]. Texture paths are anchored to the layer that
 //!   authored them. Any other network is a warning and no material albedo (the mesh keeps its
 //!   `displayColor`). Textures are read when the albedo is used ([`MaterialAlbedo::load`]).
+//!   `GeomSubset` children of family `materialBind` bind faces to materials of their own
+//!   ([`SourceMesh::subsets`], per-face albedo in the bake); what cannot be honoured warns.
+//! - Colours (`displayColor`, `diffuseColor`, texture texels) must be finite: `inf` or `nan` is
+//!   a data error naming the file, the prim and the attribute; finite values outside `[0, 1]`
+//!   are clamped with a count in the warnings.
+//! - Prim names may be UTF-8 identifiers (`Würfel`, `立方体`), as USD 24+ accepts them.
 //!
 //! Limitations of openusd 0.6.0 surface as errors naming the file and the reader.
 
@@ -78,7 +85,7 @@ pub mod write;
 mod xform;
 
 use crate::IoError;
-pub use material::{LoadedAlbedo, MaterialAlbedo, MaterialColor, MaterialTexture};
+pub use material::{LoadedAlbedo, MaterialAlbedo, MaterialColor, MaterialTexture, SubsetMaterial};
 use std::path::Path;
 
 /// Normals of one mesh.
@@ -146,9 +153,37 @@ pub struct SourceMesh {
     /// binding, for a network this reader does not model (with a warning), and for non-USD
     /// inputs.
     pub material: Option<MaterialAlbedo>,
+    /// The `materialBind` `GeomSubset`s binding faces to a material other than the mesh's
+    /// (module docs: "Material albedo"), in namespace order, no face in two; empty for non-USD
+    /// inputs. Faces in none take [`Self::material`] (else `albedo`, else the default).
+    pub subsets: Vec<SubsetMaterial>,
 }
 
 impl SourceMesh {
+    /// The original face of every triangle (an index into `face_vertex_counts`).
+    pub fn triangle_faces(&self) -> Vec<u32> {
+        let mut corner_face = Vec::with_capacity(self.face_vertex_indices.len());
+        for (f, &k) in self.face_vertex_counts.iter().enumerate() {
+            corner_face.extend(std::iter::repeat_n(f as u32, k as usize));
+        }
+        self.triangle_corners
+            .iter()
+            .map(|c| corner_face[c[0] as usize])
+            .collect()
+    }
+
+    /// For every original face, the index into [`Self::subsets`] of the subset binding it, if
+    /// any.
+    pub fn face_subsets(&self) -> Vec<Option<usize>> {
+        let mut out = vec![None; self.face_vertex_counts.len()];
+        for (k, s) in self.subsets.iter().enumerate() {
+            for &f in &s.faces {
+                out[f as usize] = Some(k);
+            }
+        }
+        out
+    }
+
     /// The UVs of every triangle's corners (in [`Self::triangles`] order): per point through
     /// `triangles`, per face-vertex through `triangle_corners`. None without UVs. The readers
     /// guarantee the lengths of [`MeshUv`]; a hand-built mesh breaking them panics here.
@@ -289,5 +324,6 @@ pub fn from_triangles(path: &str, m: crate::mesh::MeshData) -> SourceMesh {
         uv,
         uv_name,
         material: None,
+        subsets: Vec::new(),
     }
 }

@@ -5,7 +5,7 @@
 //! [`super::guard`]'s checks, under [`crate::guarded`].
 
 use super::attr::{ints, metadata_token, primvar2, primvar3, value, vec3s, Fault};
-use super::material::read_material;
+use super::material::{read_material, read_subsets, SubsetContext};
 use super::xform::world_transform;
 use super::{MeshAlbedo, MeshNormals, MeshUv, Scene, SourceMesh};
 use crate::mesh::triangulate::triangulate;
@@ -249,16 +249,21 @@ fn read_usd_mesh(
     // displayColor.
     let mut albedo = MeshAlbedo::None;
     if let Some((vals, interp)) = primvar3(prim, "primvars:displayColor")? {
+        if let Some((i, c)) = vals
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.iter().any(|x| !x.is_finite()))
+        {
+            return Err(Fault::Data(format!(
+                "primvars:displayColor value {i} = {c:?} is not finite: colours must be finite"
+            )));
+        }
         let mut clamped = 0usize;
         let vals: Vec<[f64; 3]> = vals
             .iter()
             .map(|c| {
                 c.map(|x| {
-                    let y = if x.is_finite() {
-                        x.clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
+                    let y = x.clamp(0.0, 1.0);
                     clamped += (y != x) as usize;
                     y
                 })
@@ -306,13 +311,16 @@ fn read_usd_mesh(
     // The material's UV set is read by the same rules (it may differ from `uv_primvar`); its
     // warnings are collected apart so that the closure does not hold `warnings`.
     let mut uv_warnings: Vec<String> = Vec::new();
-    let material = read_material(
+    let mut material_uv =
+        |name: &str| Ok(read_uv(prim, &pname, name, (np, nf, nc), &mut uv_warnings)?.0);
+    let material = read_material(stage, prim, root_dir, &mut material_uv, warnings)?;
+    let cx = SubsetContext {
         stage,
-        prim,
+        mesh: prim,
+        faces: nf,
         root_dir,
-        &mut |name| Ok(read_uv(prim, &pname, name, (np, nf, nc), &mut uv_warnings)?.0),
-        warnings,
-    )?;
+    };
+    let subsets = read_subsets(&cx, &mut material_uv, warnings)?;
     // The same primvar as the bake's UV set warns once.
     for w in uv_warnings {
         if !warnings.contains(&w) {
@@ -332,6 +340,7 @@ fn read_usd_mesh(
         uv,
         uv_name,
         material,
+        subsets,
     })
 }
 
