@@ -62,16 +62,19 @@ impl Prepared {
     /// albedo textures of its materials.
     pub fn read_files(&self) -> Vec<PathBuf> {
         let layers = self.scene_in.layers.iter().skip(1).cloned();
-        let textures =
-            self.scene_in
-                .meshes
-                .iter()
-                .filter_map(|m| match &m.material.as_ref()?.source {
-                    usd::MaterialColor::Texture(t) => Some(t.file.clone()),
-                    usd::MaterialColor::Constant(_) => None,
-                });
+        // Mesh-level and GeomSubset materials.
+        let textures = self
+            .scene_in
+            .meshes
+            .iter()
+            .flat_map(|m| m.material.iter().chain(m.subsets.iter().map(|s| &s.material)))
+            .filter_map(|a| match &a.source {
+                usd::MaterialColor::Texture(t) => Some(t.file.clone()),
+                usd::MaterialColor::Constant(_) => None,
+            });
         let mut files: Vec<PathBuf> = Vec::new();
-        for f in layers.chain(textures) {
+        // (A texture inside a usdz is no file of its own: the package is among the layers.)
+        for f in layers.chain(textures).filter(|f| f.is_file()) {
             if !files.contains(&f) {
                 files.push(f);
             }
