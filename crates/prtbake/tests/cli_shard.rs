@@ -369,10 +369,11 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
         "seed",
         3,
     );
+    // The message names the argument that differs and both values.
     assert_refused(
         &merge(&[s[0].clone(), other_seed[1].clone(), s[2].clone()], &out),
         4,
-        &["different bake", &name(&other_seed[1])],
+        &["different bake", &name(&other_seed[1]), "argument --seed (9 here"],
         &out,
     );
     // The byte comparison of the other test has teeth: another seed gives another output.
@@ -462,6 +463,88 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
         &["different bake", "fingerprints", &name(&changed)],
         &out,
     );
+}
+
+/// A USD quad whose material's diffuseColor is the texture `albedo.png` (one texel).
+fn textured_quad(dir: &Path, rgb: [u8; 3]) -> PathBuf {
+    let png = dir.join("albedo.png");
+    let f = std::fs::File::create(&png).unwrap();
+    let mut e = png::Encoder::new(f, 1, 1);
+    e.set_color(png::ColorType::Rgb);
+    e.write_header().unwrap().write_image_data(&rgb).unwrap();
+    let usda = dir.join("quad.usda");
+    std::fs::write(
+        &usda,
+        r#"#usda 1.0
+(
+    defaultPrim = "World"
+)
+
+def Xform "World"
+{
+    def Mesh "Quad"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+        texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (
+            interpolation = "vertex"
+        )
+        rel material:binding = </World/Looks/Mat>
+    }
+
+    def Scope "Looks"
+    {
+        def Material "Mat"
+        {
+            token outputs:surface.connect = </World/Looks/Mat/Surface.outputs:surface>
+
+            def Shader "Surface"
+            {
+                uniform token info:id = "UsdPreviewSurface"
+                color3f inputs:diffuseColor.connect = </World/Looks/Mat/Tex.outputs:rgb>
+                token outputs:surface
+            }
+
+            def Shader "Tex"
+            {
+                uniform token info:id = "UsdUVTexture"
+                asset inputs:file = @./albedo.png@
+                float2 inputs:st.connect = </World/Looks/Mat/St.outputs:result>
+                float3 outputs:rgb
+            }
+
+            def Shader "St"
+            {
+                uniform token info:id = "UsdPrimvarReader_float2"
+                string inputs:varname = "st"
+                float2 outputs:result
+            }
+        }
+    }
+}
+"#,
+    )
+    .unwrap();
+    usda
+}
+
+#[test]
+fn a_merge_names_the_albedo_texture_that_changed() {
+    let d = tempfile::tempdir().unwrap();
+    let asset = textured_quad(d.path(), [200, 100, 50]);
+    let flags = ["--bands", "2", "--samples", "16"];
+    let s = shards(&asset, &flags, d.path(), "t", 2);
+    let out = d.path().join("out.json");
+    succeeded(merge(&s, &out), "merge");
+    std::fs::remove_file(&out).unwrap();
+    // Another colour in the texture, the asset file unchanged: the texture is named, not the
+    // scene file.
+    textured_quad(d.path(), [10, 100, 50]);
+    let o = merge(&s, &out);
+    assert_refused(&o, 4, &["albedo.png", "changed since the shards"], &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("the asset changed"), "{err}");
 }
 
 #[test]
