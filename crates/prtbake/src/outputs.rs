@@ -229,11 +229,11 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         ),
         (
             "prtbake:asset".into(),
-            usd_write::Meta::Str(a.asset.display().to_string()),
+            usd_write::Meta::Str(path_text(&a.asset, &a.output)?),
         ),
         (
             "prtbake:probe".into(),
-            usd_write::Meta::Str(a.probe.display().to_string()),
+            usd_write::Meta::Str(path_text(&a.probe, &a.output)?),
         ),
         (
             "prtbake:settings".into(),
@@ -396,6 +396,17 @@ fn write_textures(
         }
     }
     Ok(())
+}
+
+/// `p` as the USD layer records it (customLayerData): exactly, or an error naming it and the
+/// layer. USD strings are UTF-8; a lossy U+FFFD would record another file.
+fn path_text(p: &Path, layer: &Path) -> Result<String, CliError> {
+    p.to_str().map(str::to_string).ok_or_else(|| {
+        CliError::output(
+            layer,
+            format!("{}: not a UTF-8 path, which the layer cannot record", p.display()),
+        )
+    })
 }
 
 /// JSON text of the plan and report for customLayerData.

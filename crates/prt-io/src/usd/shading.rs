@@ -13,7 +13,7 @@ use super::primvars::{
     BINDING_PURPOSE, MATERIAL_PREFIX, MATERIAL_SCOPE, RENDER_CONTEXT_OUTPUT,
     TRANSFER_SHADER_DEFINITION_FILE, TRANSFER_SHADER_ID,
 };
-use super::usda_text::valid_identifier;
+use super::usda_text::{check_asset_path, valid_identifier};
 use super::write::{prim_tree, LayerInfo, Node, PrimTransfer, TextureBinding, TransferMeta};
 
 /// The relationship that binds a prim to its transfer material (material purpose `prtbake`).
@@ -174,9 +174,7 @@ fn check_binding(p: &PrimTransfer, b: &TextureBinding) -> Result<(), String> {
         .chain(&b.glossy)
         .chain(b.files.iter().map(|f| &f.asset))
     {
-        if a.is_empty() || a.contains(['@', '\0', '\n', '\r']) {
-            return e(format!("asset path {a:?} cannot be written"));
-        }
+        check_asset_path(a).or_else(|m| e(m))?;
     }
     for (k, f) in b.files.iter().enumerate() {
         if f.inputs.is_empty() || f.inputs.len() > 4 {

@@ -17,7 +17,9 @@
 
 use super::primvars::{Interpolation, BASIS, FRAME, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
 use super::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
-use super::usda_text::{double, floats, floats2, floats3, ints, quote, valid_identifier, vec3s};
+use super::usda_text::{
+    asset, double, floats, floats2, floats3, ints, quote, valid_identifier, vec3s,
+};
 use crate::IoError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -136,12 +138,8 @@ pub fn to_usda(
     }
     writeln!(s, "    metersPerUnit = {}", double(layer.meters_per_unit)?).ok();
     if let Some(sub) = &layer.sublayer {
-        writeln!(
-            s,
-            "    subLayers = [\n        @{}@\n    ]",
-            sub.replace('@', "\\@")
-        )
-        .ok();
+        let sub = asset(sub).map_err(|e| format!("sublayer: {e}"))?;
+        writeln!(s, "    subLayers = [\n        {sub}\n    ]").ok();
     }
     writeln!(s, "    upAxis = {}\n)\n", quote(&layer.up_axis)).ok();
 
@@ -235,7 +233,7 @@ impl Writer<'_> {
                 if i > 0 {
                     s.push('\n');
                 }
-                shade_prim(s, m, depth + 1);
+                shade_prim(s, m, depth + 1)?;
             }
             writeln!(s, "{pad}}}").ok();
             return Ok(());
@@ -278,9 +276,9 @@ impl Writer<'_> {
     }
 }
 
-/// A prim of the shading network and its children (the values were checked when the network
-/// was built: identifiers, asset paths without `@`).
-fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) {
+/// A prim of the shading network and its children (names were checked when the network was
+/// built; an asset path usda cannot hold is an error naming the shader).
+fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) -> Result<(), String> {
     let pad = "    ".repeat(depth);
     writeln!(s, "{pad}def {} {}\n{pad}{{", p.type_name, quote(&p.name)).ok();
     for a in &p.props {
@@ -291,7 +289,10 @@ fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) {
         }
         match &a.value {
             Some(Val::Token(x) | Val::String(x)) => write!(s, " = {}", quote(x)),
-            Some(Val::Asset(x)) => write!(s, " = @{x}@"),
+            Some(Val::Asset(x)) => {
+                let lit = asset(x).map_err(|e| format!("{}.{}: {e}", p.name, a.name))?;
+                write!(s, " = {lit}")
+            }
             Some(Val::Int(x)) => write!(s, " = {x}"),
             Some(Val::Int2([x, y])) => write!(s, " = ({x}, {y})"),
             None => Ok(()),
@@ -301,9 +302,10 @@ fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) {
     }
     for c in &p.children {
         s.push('\n');
-        shade_prim(s, c, depth + 1);
+        shade_prim(s, c, depth + 1)?;
     }
     writeln!(s, "{pad}}}").ok();
+    Ok(())
 }
 
 pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
@@ -513,7 +515,8 @@ fn write_prim(
 }
 
 /// `target` relative to the folder `from_dir` (both made absolute first), with `/` separators:
-/// the sublayer path of an override layer written into `from_dir`.
+/// the sublayer path of an override layer written into `from_dir`. Errors (naming `target`) when
+/// the part written is not UTF-8: USD asset paths are UTF-8 text.
 pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
     let abs = |p: &Path| -> Result<std::path::PathBuf, String> {
         let p = if p.as_os_str().is_empty() {
@@ -529,11 +532,16 @@ pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
     let fc: Vec<_> = f.components().collect();
     let common = tc.iter().zip(&fc).take_while(|(a, b)| a == b).count();
     let mut parts: Vec<String> = std::iter::repeat_n("..".to_string(), fc.len() - common).collect();
-    parts.extend(
-        tc[common..]
-            .iter()
-            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
-    );
+    for c in &tc[common..] {
+        // Never lossy: a replaced byte would make the layer name another file.
+        let c = c.as_os_str().to_str().ok_or_else(|| {
+            format!(
+                "{}: not a UTF-8 path, which a USD asset path must be",
+                t.display()
+            )
+        })?;
+        parts.push(c.to_string());
+    }
     let rel = parts.join("/");
     Ok(if rel.starts_with("..") {
         rel
@@ -833,7 +841,8 @@ mod tests {
         let e = err(with(&|b| b.files[0].inputs.push("c4".into())));
         assert!(e.contains("feeds 5 inputs"), "{e}");
         assert!(err(with(&|b| b.width = 0)).contains("texture size 0x8"));
-        assert!(err(with(&|b| b.full = "a@b.exr".into())).contains("cannot be written"));
+        let e = err(with(&|b| b.full = "a\x1bb.exr".into()));
+        assert!(e.contains("character 2 is the control character 0x1b"), "{e}");
         assert!(err(with(&|b| b.uv_primvar = "1st".into())).contains("valid primvar name"));
         assert!(err(with(&|b| b.files[0].inputs[0] = "c 0".into())).contains("input name"));
         assert!(err(with(&|b| b.files.clear())).contains("no texture files"));

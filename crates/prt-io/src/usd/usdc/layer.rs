@@ -26,6 +26,7 @@
 use super::crate_file::{CrateFile, SpecType, Specifier, Value, Variability, ROOT};
 use crate::usd::primvars::{BASIS, FRAME};
 use crate::usd::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
+use crate::usd::usda_text::check_asset_path;
 use crate::usd::write::{
     any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
 };
@@ -73,6 +74,8 @@ pub(crate) fn to_crate(
     }
     fields.push(("metersPerUnit", Value::Double(layer.meters_per_unit)));
     if let Some(s) = &layer.sublayer {
+        // The same asset-path rules as the text writer (usd-core refuses control characters).
+        check_asset_path(s).map_err(|e| format!("sublayer: {e}"))?;
         fields.push(("subLayers", Value::StringVector(vec![s])));
         fields.push(("subLayerOffsets", Value::IdentityLayerOffsets(1)));
     }
