@@ -131,7 +131,7 @@ def test_random_names_round_trip(tmp_path):
             assert layer.customLayerData["prtbake:probe"] == str(probe)
             assert layer.customLayerData["prtbake:asset"] == str(src)
             if trial % 3 != 2:
-                assert list(layer.subLayerPaths) == [str(src.relative_to(d))]
+                assert list(layer.subLayerPaths) == ["./" + str(src.relative_to(d))]
                 stage = Usd.Stage.Open(layer)
                 assert set(check_primvars(stage, 2)) == PRIMS
 

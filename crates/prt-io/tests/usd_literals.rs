@@ -82,8 +82,12 @@ fn unwritable_asset_paths_are_errors() {
     assert!(e.starts_with("sublayer: ") && e.contains("0x85"), "{e}");
     let e = to_usda(&layer(Some(r"./a@\"), vec![]), &[], &meta()).unwrap_err();
     assert!(e.contains("no usda form"), "{e}");
-    let e = to_usda(&layer(None, vec![]), &[textured("/World/M", "./a\x07.exr")], &meta())
-        .unwrap_err();
+    let e = to_usda(
+        &layer(None, vec![]),
+        &[textured("/World/M", "./a\x07.exr")],
+        &meta(),
+    )
+    .unwrap_err();
     assert!(e.contains("/World/M") && e.contains("0x07"), "{e}");
 }
 
@@ -131,5 +135,19 @@ fn relative_path_refuses_non_utf8() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("x.usda"), b"").unwrap();
     let e = relative_path(&dir.join("x.usda"), d.path()).unwrap_err();
-    assert!(e.contains("x.usda") && e.contains("not a UTF-8 path"), "{e}");
+    assert!(
+        e.contains("x.usda") && e.contains("not a UTF-8 path"),
+        "{e}"
+    );
+}
+
+/// A folder whose name starts with `..` is not a parent: its path is anchored with `./` (a bare
+/// `..x/...` would be a USD search path).
+#[test]
+fn relative_path_of_a_dotdot_named_folder() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(d.path().join("..x")).unwrap();
+    std::fs::write(d.path().join("..x/s.usda"), b"").unwrap();
+    let r = relative_path(&d.path().join("..x/s.usda"), d.path()).unwrap();
+    assert_eq!(r, "./..x/s.usda");
 }

@@ -404,7 +404,10 @@ fn path_text(p: &Path, layer: &Path) -> Result<String, CliError> {
     p.to_str().map(str::to_string).ok_or_else(|| {
         CliError::output(
             layer,
-            format!("{}: not a UTF-8 path, which the layer cannot record", p.display()),
+            format!(
+                "{}: not a UTF-8 path, which the layer cannot record",
+                p.display()
+            ),
         )
     })
 }

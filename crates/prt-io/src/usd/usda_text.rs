@@ -167,7 +167,10 @@ mod tests {
         assert_eq!(quote(r#"a"b\c"#), r#""a\"b\\c""#);
         assert_eq!(quote("l1\nl2\r\t"), r#""l1\nl2\r\t""#);
         // Other C0 controls, NUL and DEL as two-digit hex escapes: never raw.
-        assert_eq!(quote("\0\x01\x1b[1m\x1f\x7f"), r#""\x00\x01\x1b[1m\x1f\x7f""#);
+        assert_eq!(
+            quote("\0\x01\x1b[1m\x1f\x7f"),
+            r#""\x00\x01\x1b[1m\x1f\x7f""#
+        );
         // C1 controls, non-ASCII, astral and noncharacters are themselves (usda is UTF-8, no
         // `\u` escape: `"\u00e9"` reads as `u00e9`).
         let raw = "\u{85}\u{9f}é\u{2028}\u{feff}\u{fffe}\u{10ffff}😀 '#@";
@@ -197,7 +200,10 @@ mod tests {
             let e = asset(p).unwrap_err();
             assert!(e.contains("no usda form"), "{p}: {e}");
         }
-        for (p, at) in [("a\tb", "character 2 is the control character 0x09"), ("\u{85}", "0x85")] {
+        for (p, at) in [
+            ("a\tb", "character 2 is the control character 0x09"),
+            ("\u{85}", "0x85"),
+        ] {
             let e = asset(p).unwrap_err();
             assert!(e.contains(at), "{p:?}: {e}");
         }
@@ -208,10 +214,31 @@ mod tests {
     /// `is_alphabetic`/`is_alphanumeric`.
     #[test]
     fn identifiers_are_xid() {
-        for ok in ["x", "_", "_1", "Café", "Cafe\u{301}", "\u{2118}x", "x\u{b7}", "Ⅰx", "ａ", "x\u{200d}"] {
+        for ok in [
+            "x",
+            "_",
+            "_1",
+            "Café",
+            "Cafe\u{301}",
+            "\u{2118}x",
+            "x\u{b7}",
+            "Ⅰx",
+            "ａ",
+            "x\u{200d}",
+        ] {
             assert!(valid_identifier(ok), "{ok:?}");
         }
-        for bad in ["", "1x", "a-b", "x:y", "x½", "\u{345}x", "\u{309b}x", "a b", "x\u{2028}"] {
+        for bad in [
+            "",
+            "1x",
+            "a-b",
+            "x:y",
+            "x½",
+            "\u{345}x",
+            "\u{309b}x",
+            "a b",
+            "x\u{2028}",
+        ] {
             assert!(!valid_identifier(bad), "{bad:?}");
         }
     }

@@ -543,7 +543,8 @@ pub fn relative_path(target: &Path, from_dir: &Path) -> Result<String, String> {
         parts.push(c.to_string());
     }
     let rel = parts.join("/");
-    Ok(if rel.starts_with("..") {
+    // A folder named `..x` is not a parent: it gets `./` like any other relative path.
+    Ok(if rel == ".." || rel.starts_with("../") {
         rel
     } else {
         format!("./{rel}")
@@ -842,7 +843,10 @@ mod tests {
         assert!(e.contains("feeds 5 inputs"), "{e}");
         assert!(err(with(&|b| b.width = 0)).contains("texture size 0x8"));
         let e = err(with(&|b| b.full = "a\x1bb.exr".into()));
-        assert!(e.contains("character 2 is the control character 0x1b"), "{e}");
+        assert!(
+            e.contains("character 2 is the control character 0x1b"),
+            "{e}"
+        );
         assert!(err(with(&|b| b.uv_primvar = "1st".into())).contains("valid primvar name"));
         assert!(err(with(&|b| b.files[0].inputs[0] = "c 0".into())).contains("input name"));
         assert!(err(with(&|b| b.files.clear())).contains("no texture files"));
