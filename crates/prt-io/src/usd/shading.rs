@@ -174,7 +174,7 @@ fn check_binding(p: &PrimTransfer, b: &TextureBinding) -> Result<(), String> {
         .chain(&b.glossy)
         .chain(b.files.iter().map(|f| &f.asset))
     {
-        check_asset_path(a).or_else(|m| e(m))?;
+        check_asset_path(a).or_else(e)?;
     }
     for (k, f) in b.files.iter().enumerate() {
         if f.inputs.is_empty() || f.inputs.len() > 4 {
