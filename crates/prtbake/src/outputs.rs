@@ -20,6 +20,7 @@ use prt_core::bake::{self, TransferKind};
 use prt_io::asset;
 use prt_io::output::write_atomic;
 use prt_io::usd::primvars::Interpolation;
+use prt_io::usd::prior_bake::{read_prior_bake, PriorBake};
 use prt_io::usd::write as usd_write;
 use prt_io::usd::MeshUv;
 use serde::Serialize;
@@ -180,8 +181,9 @@ pub fn write_outputs(
             r
         },
     };
+    let replaces = prior_bake(prep, usd_out)?;
     if let Some(r) = &a.report {
-        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels, "band_truncation": prep.band_truncation });
+        let rep = serde_json::json!({ "plan": &out.plan, "report": &out.report, "probe_pixels": prep.pixels, "band_truncation": prep.band_truncation, "replaced": replaced_json(&replaces) });
         write_atomic(
             r,
             serde_json::to_string_pretty(&rep)
@@ -190,7 +192,7 @@ pub fn write_outputs(
         )?;
     }
     if usd_out {
-        write_usd(a, prep, out)?;
+        write_usd(a, prep, out, replaces)?;
     } else {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         write_atomic(&a.output, &text)?;
@@ -204,7 +206,12 @@ pub fn write_outputs(
 
 /// Writes the USD layer: an override layer over a USD asset unless `--flatten`, else (and for
 /// non-USD assets) a self-contained stage.
-fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<(), CliError> {
+fn write_usd(
+    a: &BakeArgs,
+    prep: &Prepared,
+    out: &bake::BakeOutput,
+    replaces: PriorBake,
+) -> Result<(), CliError> {
     let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
     let out_dir = a
@@ -300,6 +307,7 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         meters_per_unit: scene_in.meters_per_unit,
         default_prim,
         custom,
+        replaces,
     };
     let proxies = scene_in.meshes.iter().filter(|m| m.instance_proxy).count();
     if proxies > 0 && !flatten {
@@ -332,6 +340,54 @@ fn write_usd(a: &BakeArgs, prep: &Prepared, out: &bake::BakeOutput) -> Result<()
         prt_io::usd::usdc::write_usdc(&a.output, &layer, &prims, &meta)?;
     }
     Ok(())
+}
+
+/// A rebake: what an earlier bake authored in the USD asset (`prt_io::usd::prior_bake`), which
+/// the output replaces or blocks, logged as the `replaced` event (an info line in text mode).
+/// Empty for a first bake and for non-USD assets or outputs.
+fn prior_bake(prep: &Prepared, usd_out: bool) -> Result<PriorBake, CliError> {
+    if !usd_out || !prep.scene_in.is_usd {
+        return Ok(PriorBake::default());
+    }
+    let prior = read_prior_bake(&prep.asset_path)?;
+    if !prior.is_empty() {
+        let by = prior
+            .version
+            .as_ref()
+            .map(|v| format!(" (prtbake {v})"))
+            .unwrap_or_default();
+        // The text line names the prims with their counts; the names are in the JSON field.
+        let ops = prior.opinions();
+        let mut prims: Vec<String> = (ops.iter().take(8))
+            .map(|(p, names)| format!("{p} ({})", names.len()))
+            .collect();
+        if ops.len() > 8 {
+            prims.push(format!("{} more", ops.len() - 8));
+        }
+        log::event(
+            "replaced",
+            &format!(
+                "rebake: {} earlier prtbake opinion(s){by} on {} prim(s) of {} are replaced or blocked: {}",
+                prior.count(),
+                ops.len(),
+                prep.asset_path.display(),
+                prims.join(", ")
+            ),
+            serde_json::json!({ "replaced": replaced_json(&prior) }),
+        );
+    }
+    Ok(prior)
+}
+
+/// The `replaced` field of the log event and of `--report`: per prim, the earlier opinions
+/// replaced or blocked, their count and names (`(prim)`: a prim of the material scope taken out).
+fn replaced_json(prior: &PriorBake) -> serde_json::Value {
+    let prims: Vec<_> = prior
+        .opinions()
+        .into_iter()
+        .map(|(p, names)| serde_json::json!({ "prim": p, "count": names.len(), "names": names }))
+        .collect();
+    serde_json::json!({ "version": prior.version, "count": prior.count(), "prims": prims })
 }
 
 /// Writes every prim's texture files of a texture bake beside the USD output (before the layer

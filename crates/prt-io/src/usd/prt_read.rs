@@ -503,6 +503,7 @@ def Xform "World"
             meters_per_unit: 1.0,
             default_prim: Some("World".into()),
             custom: vec![],
+            replaces: Default::default(),
         }
     }
 

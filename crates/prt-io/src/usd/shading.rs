@@ -29,17 +29,22 @@ pub(super) enum Val {
     Asset(String),
     Int(i32),
     Int2([i32; 2]),
+    /// A value block (`= None`): hides a weaker layer's value ([`super::supersede`]).
+    Block,
 }
 
 /// One attribute of a shading prim: a value, a connection, or neither (an output).
 #[derive(Debug, Clone)]
 pub(super) struct Prop {
     pub(super) name: String,
-    pub(super) type_name: &'static str,
+    pub(super) type_name: String,
     pub(super) uniform: bool,
     pub(super) value: Option<Val>,
     /// Absolute path of the connected output.
     pub(super) connect: Option<String>,
+    /// Explicitly no connections (`.connect = None`): hides a weaker layer's
+    /// ([`super::supersede`]).
+    pub(super) disconnect: bool,
 }
 
 /// A `def` prim of the network (`Material` or `Shader`) with its properties and children.
@@ -47,6 +52,9 @@ pub(super) struct Prop {
 pub(super) struct ShadePrim {
     pub(super) name: String,
     pub(super) type_name: &'static str,
+    /// An `over` with `active = false` (an earlier bake's prim this one does not author,
+    /// [`super::supersede`]); `type_name` is then not written.
+    pub(super) inactive: bool,
     pub(super) props: Vec<Prop>,
     pub(super) children: Vec<ShadePrim>,
 }
@@ -61,8 +69,24 @@ pub(super) struct Shading {
 }
 
 /// The prim tree of the layer ([`prim_tree`]) with the `PrtBakeMaterials` scope inserted where
-/// the contract puts it, and the shading. Errors (naming the prim) on a bad texture binding.
+/// the contract puts it, and the shading, with the blocks of an earlier bake's opinions the
+/// layer replaces merged in ([`super::supersede`]). Errors (naming the prim) on a bad texture
+/// binding.
 pub(super) fn layer_tree(
+    layer: &LayerInfo,
+    prims: &[PrimTransfer],
+    meta: &TransferMeta,
+) -> Result<(Node, Shading), String> {
+    let (mut root, mut shading) = new_tree(layer, prims, meta)?;
+    if layer.sublayer.is_some() {
+        let nc = meta.bands * meta.bands;
+        super::supersede::apply(&layer.replaces, prims, nc, &mut root, &mut shading)?;
+    }
+    Ok((root, shading))
+}
+
+/// [`layer_tree`] without the earlier bake's blocks.
+fn new_tree(
     layer: &LayerInfo,
     prims: &[PrimTransfer],
     meta: &TransferMeta,
@@ -199,17 +223,18 @@ fn check_binding(p: &PrimTransfer, b: &TextureBinding) -> Result<(), String> {
     Ok(())
 }
 
-fn prop(name: &str, type_name: &'static str, value: Option<Val>) -> Prop {
+pub(super) fn prop(name: &str, type_name: &str, value: Option<Val>) -> Prop {
     Prop {
         name: name.to_string(),
-        type_name,
+        type_name: type_name.to_string(),
         uniform: false,
         value,
         connect: None,
+        disconnect: false,
     }
 }
 
-fn connection(name: &str, type_name: &'static str, to: String) -> Prop {
+fn connection(name: &str, type_name: &str, to: String) -> Prop {
     Prop {
         connect: Some(to),
         ..prop(name, type_name, None)
@@ -227,6 +252,7 @@ fn shader(name: String, props: Vec<Prop>) -> ShadePrim {
     ShadePrim {
         name,
         type_name: "Shader",
+        inactive: false,
         props,
         children: Vec::new(),
     }
@@ -328,6 +354,7 @@ fn material(
     Ok(ShadePrim {
         name: name.to_string(),
         type_name: "Material",
+        inactive: false,
         props: vec![connection(
             RENDER_CONTEXT_OUTPUT,
             "token",

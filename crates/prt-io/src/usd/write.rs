@@ -16,7 +16,9 @@
 //! checked against each other there); the shading network has its own file (`shading.rs`).
 
 use super::primvars::{Interpolation, BASIS, FRAME, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
-use super::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
+use super::prior_bake::PriorBake;
+use super::shading::{binding_rel, layer_tree, Prop, ShadePrim, Shading, Val};
+use super::supersede::Stale;
 use super::usda_text::{double, floats, floats2, floats3, ints, quote, valid_identifier, vec3s};
 use crate::IoError;
 use std::fmt::Write as _;
@@ -99,6 +101,10 @@ pub struct LayerInfo {
     pub default_prim: Option<String>,
     /// `customLayerData` entries (keys written as quoted strings).
     pub custom: Vec<(String, Meta)>,
+    /// What an earlier bake authored in the input ([`super::prior_bake`]): an override layer
+    /// blocks every part of it that it does not author again ([`super::supersede`]); empty for
+    /// a first bake.
+    pub replaces: PriorBake,
 }
 
 /// Facts written into each primvar's customData.
@@ -179,6 +185,8 @@ pub(super) struct Node {
     /// Defined even without a baked prim below: the scope of a self-contained layer makes its
     /// ancestors `def Xform`.
     pub(super) define: bool,
+    /// Earlier opinions blocked here ([`super::supersede`]).
+    pub(super) stale: Stale,
 }
 
 /// The prim tree of `prims` (by path, in first-seen order), checked: absolute paths of valid
@@ -250,25 +258,31 @@ impl Writer<'_> {
             (false, _) => format!("over {}", quote(name)),
         };
         let bound = node.prim.and_then(|i| self.shading.bindings[i].as_deref());
+        let mut metadata = Vec::new();
         if bound.is_some() {
-            writeln!(
-                s,
-                "{pad}{head} (\n{pad}    prepend apiSchemas = [\"MaterialBindingAPI\"]\n{pad})"
-            )
-            .ok();
-        } else {
-            writeln!(s, "{pad}{head}").ok();
+            metadata.push("prepend apiSchemas = [\"MaterialBindingAPI\"]");
         }
+        if node.stale.inactive {
+            metadata.push("active = false");
+        }
+        write_head(s, &head, &metadata, &pad);
         writeln!(s, "{pad}{{").ok();
+        let inner = format!("{pad}    ");
         if let Some(p) = prim {
-            let inner = format!("{pad}    ");
             write_prim(s, p, self.meta, self.nc, &inner)?;
             if let Some(m) = bound {
                 writeln!(s, "{inner}rel {} = <{m}>", binding_rel()).ok();
             }
         }
+        for a in &node.stale.props {
+            prop_lines(s, a, &inner);
+        }
+        for r in &node.stale.rels {
+            writeln!(s, "{inner}rel {r} = None").ok();
+        }
+        let props = prim.is_some() || !node.stale.props.is_empty() || !node.stale.rels.is_empty();
         for (i, (cn, c)) in node.children.iter().enumerate() {
-            if i > 0 || prim.is_some() {
+            if i > 0 || props {
                 s.push('\n');
             }
             self.node(s, cn, c, depth + 1)?;
@@ -282,28 +296,62 @@ impl Writer<'_> {
 /// was built: identifiers, asset paths without `@`).
 fn shade_prim(s: &mut String, p: &ShadePrim, depth: usize) {
     let pad = "    ".repeat(depth);
-    writeln!(s, "{pad}def {} {}\n{pad}{{", p.type_name, quote(&p.name)).ok();
+    if p.inactive {
+        write_head(
+            s,
+            &format!("over {}", quote(&p.name)),
+            &["active = false"],
+            &pad,
+        );
+    } else {
+        writeln!(s, "{pad}def {} {}", p.type_name, quote(&p.name)).ok();
+    }
+    writeln!(s, "{pad}{{").ok();
+    let inner = format!("{pad}    ");
     for a in &p.props {
-        let uniform = if a.uniform { "uniform " } else { "" };
-        write!(s, "{pad}    {uniform}{} {}", a.type_name, a.name).ok();
-        if let Some(c) = &a.connect {
-            write!(s, ".connect = <{c}>").ok();
-        }
-        match &a.value {
-            Some(Val::Token(x) | Val::String(x)) => write!(s, " = {}", quote(x)),
-            Some(Val::Asset(x)) => write!(s, " = @{x}@"),
-            Some(Val::Int(x)) => write!(s, " = {x}"),
-            Some(Val::Int2([x, y])) => write!(s, " = ({x}, {y})"),
-            None => Ok(()),
-        }
-        .ok();
-        s.push('\n');
+        prop_lines(s, a, &inner);
     }
     for c in &p.children {
         s.push('\n');
         shade_prim(s, c, depth + 1);
     }
     writeln!(s, "{pad}}}").ok();
+}
+
+/// A prim's first line, with its metadata (one entry a line) when it has any.
+fn write_head(s: &mut String, head: &str, metadata: &[&str], pad: &str) {
+    if metadata.is_empty() {
+        writeln!(s, "{pad}{head}").ok();
+        return;
+    }
+    writeln!(s, "{pad}{head} (").ok();
+    for m in metadata {
+        writeln!(s, "{pad}    {m}").ok();
+    }
+    writeln!(s, "{pad})").ok();
+}
+
+/// The line(s) of one attribute: its connection (or `.connect = None`), its value (or a value
+/// block `= None`), a bare declaration with neither.
+fn prop_lines(s: &mut String, a: &Prop, pad: &str) {
+    let uniform = if a.uniform { "uniform " } else { "" };
+    let decl = format!("{pad}{uniform}{} {}", a.type_name, a.name);
+    if a.disconnect {
+        writeln!(s, "{decl}.connect = None").ok();
+    }
+    if let Some(c) = &a.connect {
+        writeln!(s, "{decl}.connect = <{c}>").ok();
+    }
+    match &a.value {
+        Some(Val::Token(x) | Val::String(x)) => writeln!(s, "{decl} = {}", quote(x)),
+        Some(Val::Asset(x)) => writeln!(s, "{decl} = @{x}@"),
+        Some(Val::Int(x)) => writeln!(s, "{decl} = {x}"),
+        Some(Val::Int2([x, y])) => writeln!(s, "{decl} = ({x}, {y})"),
+        Some(Val::Block) => writeln!(s, "{decl} = None"),
+        None if a.connect.is_none() && !a.disconnect => writeln!(s, "{decl}"),
+        None => Ok(()),
+    }
+    .ok();
 }
 
 pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
@@ -556,6 +604,7 @@ mod tests {
                 ("prtbake:version".into(), Meta::Str("0.1.0 \"q\"".into())),
                 ("prtbake:rays".into(), Meta::Int(7)),
             ],
+            replaces: Default::default(),
         }
     }
 

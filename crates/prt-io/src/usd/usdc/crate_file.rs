@@ -70,6 +70,7 @@ const SPECIFIER: u64 = 42;
 const VARIABILITY: u64 = 44;
 const LAYER_OFFSET_VECTOR: u64 = 49;
 const STRING_VECTOR: u64 = 50;
+const VALUE_BLOCK: u64 = 51;
 
 const ARRAY: u64 = 1 << 63;
 const INLINED: u64 = 1 << 62;
@@ -125,8 +126,10 @@ pub(super) enum Value<'a> {
     /// A token list op with only prepended items (`prepend apiSchemas = [...]`).
     PrependedTokens(Vec<&'a str>),
     /// A path list op with explicit items (`rel x = <...>`, `.connect = <...>`): path indices
-    /// from [`CrateFile::path`].
+    /// from [`CrateFile::path`]. Empty: explicitly none (`rel x = None`, `.connect = None`).
     ExplicitPaths(Vec<u32>),
+    /// A value block (`= None`), inlined with payload 0.
+    ValueBlock,
 }
 
 const LIST_OP_EXPLICIT: u8 = 1;
@@ -314,6 +317,7 @@ impl CrateFile {
         let at = self.pos();
         match v {
             Value::Bool(b) => inline(BOOL, *b as u64),
+            Value::ValueBlock => inline(VALUE_BLOCK, 0),
             Value::Int(x) => inline(INT, *x as u32 as u64),
             Value::Specifier(s) => inline(SPECIFIER, *s as u64),
             Value::Variability(s) => inline(VARIABILITY, *s as u64),

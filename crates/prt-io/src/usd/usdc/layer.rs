@@ -25,7 +25,7 @@
 
 use super::crate_file::{CrateFile, SpecType, Specifier, Value, Variability, ROOT};
 use crate::usd::primvars::{BASIS, FRAME};
-use crate::usd::shading::{binding_rel, layer_tree, ShadePrim, Shading, Val};
+use crate::usd::shading::{binding_rel, layer_tree, Prop, ShadePrim, Shading, Val};
 use crate::usd::write::{
     any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
 };
@@ -151,6 +151,9 @@ impl Writer<'_> {
             let schemas = Value::PrependedTokens(vec!["MaterialBindingAPI"]);
             fields.push(("apiSchemas", schemas));
         }
+        if node.stale.inactive {
+            fields.push(("active", Value::Bool(false)));
+        }
         let attrs = match p {
             Some(p) => attributes(p, self.meta)?,
             None => Vec::new(),
@@ -160,6 +163,8 @@ impl Writer<'_> {
         if bound.is_some() {
             names.push(&rel);
         }
+        names.extend(node.stale.props.iter().map(|a| a.name.as_str()));
+        names.extend(node.stale.rels.iter().map(String::as_str));
         if !names.is_empty() {
             fields.push(("properties", Value::TokenVector(names)));
         }
@@ -193,6 +198,19 @@ impl Writer<'_> {
             f.add_spec(r, SpecType::Relationship, fields)
                 .map_err(|e| ctx(format!("{rel}: {e}")))?;
         }
+        for a in &node.stale.props {
+            prop_spec(f, path, a).map_err(ctx)?;
+        }
+        for r in &node.stale.rels {
+            let at = f.add_path(path, r, true);
+            let fields = vec![
+                ("custom", Value::Bool(false)),
+                ("variability", Value::Variability(Variability::Uniform)),
+                ("targetPaths", Value::ExplicitPaths(Vec::new())),
+            ];
+            f.add_spec(at, SpecType::Relationship, fields)
+                .map_err(|e| ctx(format!("{r}: {e}")))?;
+        }
         for (cn, c) in &node.children {
             self.prim(f, path, cn, c)?;
         }
@@ -203,10 +221,17 @@ impl Writer<'_> {
 /// A `def` prim of the shading network, its attributes and children.
 fn shade_prim(f: &mut CrateFile, parent: u32, sp: &ShadePrim) -> Result<(), String> {
     let path = f.add_path(parent, &sp.name, false);
-    let mut fields = vec![
-        ("specifier", Value::Specifier(Specifier::Def)),
-        ("typeName", Value::Token(sp.type_name)),
-    ];
+    let mut fields = if sp.inactive {
+        vec![
+            ("specifier", Value::Specifier(Specifier::Over)),
+            ("active", Value::Bool(false)),
+        ]
+    } else {
+        vec![
+            ("specifier", Value::Specifier(Specifier::Def)),
+            ("typeName", Value::Token(sp.type_name)),
+        ]
+    };
     if !sp.props.is_empty() {
         let names = sp.props.iter().map(|a| a.name.as_str()).collect();
         fields.push(("properties", Value::TokenVector(names)));
@@ -218,36 +243,44 @@ fn shade_prim(f: &mut CrateFile, parent: u32, sp: &ShadePrim) -> Result<(), Stri
     let ctx = |e: String| format!("{}: {e}", sp.name);
     f.add_spec(path, SpecType::Prim, fields).map_err(ctx)?;
     for a in &sp.props {
-        let at = f.add_path(path, &a.name, true);
-        let variability = if a.uniform {
-            Variability::Uniform
-        } else {
-            Variability::Varying
-        };
-        let mut fields = vec![
-            ("typeName", Value::Token(a.type_name)),
-            ("custom", Value::Bool(false)),
-            ("variability", Value::Variability(variability)),
-        ];
-        match &a.value {
-            Some(Val::Token(x)) => fields.push(("default", Value::Token(x))),
-            Some(Val::String(x)) => fields.push(("default", Value::String(x))),
-            Some(Val::Asset(x)) => fields.push(("default", Value::Asset(x))),
-            Some(Val::Int(x)) => fields.push(("default", Value::Int(*x))),
-            Some(Val::Int2(x)) => fields.push(("default", Value::Int2(*x))),
-            None => {}
-        }
-        if let Some(c) = &a.connect {
-            let target = f.path(c).map_err(ctx)?;
-            fields.push(("connectionPaths", Value::ExplicitPaths(vec![target])));
-        }
-        f.add_spec(at, SpecType::Attribute, fields)
-            .map_err(|e| ctx(format!("{}: {e}", a.name)))?;
+        prop_spec(f, path, a).map_err(ctx)?;
     }
     for c in &sp.children {
         shade_prim(f, path, c)?;
     }
     Ok(())
+}
+
+/// The attribute spec of one shading property (or block) of the prim at `path`.
+fn prop_spec(f: &mut CrateFile, path: u32, a: &Prop) -> Result<(), String> {
+    let at = f.add_path(path, &a.name, true);
+    let variability = if a.uniform {
+        Variability::Uniform
+    } else {
+        Variability::Varying
+    };
+    let mut fields = vec![
+        ("typeName", Value::Token(&a.type_name)),
+        ("custom", Value::Bool(false)),
+        ("variability", Value::Variability(variability)),
+    ];
+    match &a.value {
+        Some(Val::Token(x)) => fields.push(("default", Value::Token(x))),
+        Some(Val::String(x)) => fields.push(("default", Value::String(x))),
+        Some(Val::Asset(x)) => fields.push(("default", Value::Asset(x))),
+        Some(Val::Int(x)) => fields.push(("default", Value::Int(*x))),
+        Some(Val::Int2(x)) => fields.push(("default", Value::Int2(*x))),
+        Some(Val::Block) => fields.push(("default", Value::ValueBlock)),
+        None => {}
+    }
+    if let Some(c) = &a.connect {
+        let target = f.path(c)?;
+        fields.push(("connectionPaths", Value::ExplicitPaths(vec![target])));
+    } else if a.disconnect {
+        fields.push(("connectionPaths", Value::ExplicitPaths(Vec::new())));
+    }
+    f.add_spec(at, SpecType::Attribute, fields)
+        .map_err(|e| format!("{}: {e}", a.name))
 }
 
 /// The attributes of a baked prim in the usda writer's order: geometry (if written), the

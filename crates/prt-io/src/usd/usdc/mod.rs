@@ -69,6 +69,7 @@ mod tests {
                 ("prtbake:rays".into(), Meta::Int(-(1 << 40))),
                 ("prtbake:seconds".into(), Meta::Double(1.0 / 3.0)),
             ],
+            replaces: Default::default(),
         }
     }
 
