@@ -6,6 +6,7 @@
 //! | `plan` | a bake starts | `plan` (the bake plan) |
 //! | `progress` | during long work, at most once a second | `phase`, `done`, `total` |
 //! | `report` | a bake ends | `report` (rays, timings, error figures) |
+//! | `replaced` | a rebake: the asset carries an earlier bake's prtbake opinions, which the output replaces or blocks | `replaced`: `version`, `count`, `prims` (per prim: `prim`, `count`, `names`; `(prim)` a material-scope prim taken out) |
 //! | `wrote` | an output is in place | `file` |
 //! | `info`, `warning` | anything else worth telling | `file` where one is concerned |
 //! | `error` | the run fails (last line) | `exit_code`, `file` where one is concerned |

@@ -138,7 +138,7 @@ fn rebake_of_a_flattened_glossy_bake_reads_as_the_new_bake_only() {
             .arg(&second)
             .arg("--probe")
             .arg(asset("probes/studio.exr"))
-            .args(["--size", "32x24", "-o"])
+            .args(["--width", "32", "--height", "24", "-o"])
             .arg(&png)
             .output()
             .unwrap());

@@ -89,6 +89,16 @@
 //!   (Registering the folder through `PXR_SDR_FS_PLUGIN_SEARCH_PATHS` with
 //!   `PXR_SDR_FS_PLUGIN_ALLOWED_EXTS=usda` also makes the id known to Sdr.)
 //!
+//! **Rebakes.** When the input already carries prtbake's opinions (it is a bake's output or
+//! sublayers one), an override layer replaces or blocks all of them ([`super::supersede`]): it
+//! re-authors what it bakes (every field above), writes value blocks (`= None`) for earlier
+//! `primvars:prt:*` it does not write and for earlier Transfer inputs, `.connect = None` for
+//! earlier connections, `rel material:binding:prtbake = None` where this bake binds nothing,
+//! and `over` prims with `active = false` for earlier material-scope prims it does not define
+//! (texture readers `Tex<k>` beyond its own, materials of prims no longer baked per texel).
+//! Readers see a blocked attribute as having no value. A self-contained output never carries
+//! its input's prtbake data.
+//!
 //! Floats are the shortest form that reads back to the same f32; no value is non-finite.
 
 /// Primvar interpolation of the output.

@@ -129,7 +129,7 @@ pub(super) enum Value<'a> {
     /// from [`CrateFile::path`]. Empty: explicitly none (`rel x = None`, `.connect = None`).
     ExplicitPaths(Vec<u32>),
     /// A value block (`= None`), inlined with payload 0.
-    ValueBlock,
+    Blocked,
 }
 
 const LIST_OP_EXPLICIT: u8 = 1;
@@ -317,7 +317,7 @@ impl CrateFile {
         let at = self.pos();
         match v {
             Value::Bool(b) => inline(BOOL, *b as u64),
-            Value::ValueBlock => inline(VALUE_BLOCK, 0),
+            Value::Blocked => inline(VALUE_BLOCK, 0),
             Value::Int(x) => inline(INT, *x as u32 as u64),
             Value::Specifier(s) => inline(SPECIFIER, *s as u64),
             Value::Variability(s) => inline(VARIABILITY, *s as u64),
