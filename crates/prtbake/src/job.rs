@@ -67,7 +67,11 @@ impl Prepared {
             .scene_in
             .meshes
             .iter()
-            .flat_map(|m| m.material.iter().chain(m.subsets.iter().map(|s| &s.material)))
+            .flat_map(|m| {
+                m.material
+                    .iter()
+                    .chain(m.subsets.iter().map(|s| &s.material))
+            })
             .filter_map(|a| match &a.source {
                 usd::MaterialColor::Texture(t) => Some(t.file.clone()),
                 usd::MaterialColor::Constant(_) => None,

@@ -373,7 +373,11 @@ fn merge_refuses_incomplete_foreign_and_corrupt_shards() {
     assert_refused(
         &merge(&[s[0].clone(), other_seed[1].clone(), s[2].clone()], &out),
         4,
-        &["different bake", &name(&other_seed[1]), "argument --seed (9 here"],
+        &[
+            "different bake",
+            &name(&other_seed[1]),
+            "argument --seed (9 here",
+        ],
         &out,
     );
     // The byte comparison of the other test has teeth: another seed gives another output.
