@@ -31,8 +31,8 @@ fn abort_removes_the_temporary_of_a_write_in_progress() {
         }
         std::thread::yield_now();
     };
-    let (removed, lock) = abort_in_flight();
-    assert!(removed >= 1);
+    let (aborted, lock) = abort_in_flight();
+    assert!(aborted.removed >= 1);
     // The registered temporary (it may have been renamed just before the abort took the lock, in
     // which case the target is complete; then the next write fails).
     assert!(!tmp.exists(), "{} left behind", tmp.display());

@@ -102,7 +102,7 @@ fn every_failure_before_the_commit_point_leaves_the_previous_state() {
     assert!(
         new_state.contains_key("out.B.0.3333.exr") && !new_state.contains_key("out.B.0.2222.exr")
     );
-    for fail in 0..steps.len() {
+    for (fail, step) in steps.iter().enumerate() {
         let e = tempfile::tempdir().unwrap();
         previous(e.path());
         let mut t = hooked(Some(fail), Arc::new(Mutex::new(Vec::new())));
@@ -110,16 +110,16 @@ fn every_failure_before_the_commit_point_leaves_the_previous_state() {
         let after = snapshot(e.path());
         if fail <= 7 {
             // Up to and including the layer's rename: an error, and the previous state.
-            assert!(res.is_err(), "fault at {}", steps[fail]);
-            assert_eq!(after, before, "fault at {}", steps[fail]);
-        } else if steps[fail].starts_with("remove") {
+            assert!(res.is_err(), "fault at {step}");
+            assert_eq!(after, before, "fault at {step}");
+        } else if step.starts_with("remove") {
             // Past the commit point: the new state, with the old file left over.
             assert!(res.is_ok());
             let mut expect = new_state.clone();
             expect.insert("out.B.0.2222.exr".into(), b"old B".to_vec());
             assert_eq!(after, expect);
         } else {
-            assert_eq!(after, new_state, "fault at {}", steps[fail]);
+            assert_eq!(after, new_state, "fault at {step}");
         }
         assert!(none_in_flight(e.path()));
     }

@@ -16,6 +16,7 @@ fn layer(sub: Option<&str>, custom: Vec<(String, Meta)>) -> LayerInfo {
         meters_per_unit: 1.0,
         default_prim: Some("World".into()),
         custom,
+        replaces: Default::default(),
     }
 }
 
