@@ -25,7 +25,7 @@ use prt_io::usd::prior_bake::{read_prior_bake, PriorBake};
 use prt_io::usd::write as usd_write;
 use prt_io::usd::MeshUv;
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 #[derive(Serialize)]
 struct BakeFile<'a> {
@@ -115,7 +115,24 @@ pub fn check_request(a: &BakeArgs, allowed: &[OutputKind]) -> Result<OutputKind,
             "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
         ));
     }
+    if kind == OutputKind::Usd {
+        check_recordable(a)?;
+    }
     Ok(kind)
+}
+
+/// Refuses, before the bake, a USD output whose layer could not record the asset's and probe's
+/// paths or the sublayer exactly (the same checks the writers make at the end; exit 5).
+fn check_recordable(a: &BakeArgs) -> Result<(), CliError> {
+    path_text(&a.asset, &a.output)?;
+    path_text(&a.probe, &a.output)?;
+    if a.flatten || !prt_io::usd::is_usd_path(&a.asset) {
+        return Ok(());
+    }
+    let dir = prt_io::output::target_dir(&a.output);
+    usd_write::relative_path(&a.asset, dir)
+        .and_then(|rel| usd_write::check_asset_literal(&rel))
+        .map_err(|m| CliError::output(&a.output, format!("the sublayer: {m}")))
 }
 
 /// The inputs `a` names, as given (before they are read).
@@ -132,8 +149,9 @@ pub fn given_inputs(a: &BakeArgs) -> Vec<Role<'_>> {
     ]
 }
 
-/// The inputs a prepared bake read: the asset, every layer it composes, the probe.
-pub fn read_inputs(prep: &Prepared) -> Vec<Role<'_>> {
+/// The inputs a prepared bake read: the asset, the probe, and `files`, the other files the scene
+/// was read from ([`Prepared::read_files`]: composed layers, albedo textures).
+pub fn read_inputs<'a>(prep: &'a Prepared, files: &'a [PathBuf]) -> Vec<Role<'a>> {
     let mut ins = vec![
         Role {
             what: "the input asset",
@@ -144,8 +162,8 @@ pub fn read_inputs(prep: &Prepared) -> Vec<Role<'_>> {
             path: &prep.probe_path,
         },
     ];
-    ins.extend(prep.scene_in.layers.iter().map(|l| Role {
-        what: "a layer the input asset composes",
+    ins.extend(files.iter().map(|l| Role {
+        what: "a file the input asset composes or reads",
         path: l,
     }));
     ins

@@ -246,7 +246,7 @@ fn an_output_that_is_an_input_or_another_output_is_refused() {
     );
     refused(
         run(&layer, &scene, None),
-        "is a layer the input asset composes",
+        "is a file the input asset composes or reads",
     );
     let out = d.path().join("out.usda");
     refused(run(&scene, &out, Some(&out)), "are one file");

@@ -560,6 +560,12 @@ fn write_prim(
     Ok(())
 }
 
+/// Whether `p` can be written as an asset path of a layer (both writers' rule, see
+/// `usda_text`): callers check the sublayer before a bake rather than after it.
+pub fn check_asset_literal(p: &str) -> Result<(), String> {
+    asset(p).map(drop)
+}
+
 /// `target` relative to the folder `from_dir` (both made absolute first), with `/` separators:
 /// the sublayer path of an override layer written into `from_dir`. Errors (naming `target`) when
 /// the part written is not UTF-8: USD asset paths are UTF-8 text.

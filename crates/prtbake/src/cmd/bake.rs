@@ -24,7 +24,8 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }
     let prep = job::prepare(a, None)?;
-    outputs::check_overlap(a, &outputs::read_inputs(&prep))?;
+    let read = prep.read_files();
+    outputs::check_overlap(a, &outputs::read_inputs(&prep, &read))?;
     let (job, _) = job::plan(a, &prep, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);

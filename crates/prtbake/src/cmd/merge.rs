@@ -104,7 +104,8 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     // What the bake of these arguments refuses, the merge refuses, before any work.
     outputs::check_request(&a, &[OutputKind::Usd, OutputKind::Json])?;
     let prep = job::prepare(&a, Some(&h0.cwd))?;
-    let mut inputs = outputs::read_inputs(&prep);
+    let read = prep.read_files();
+    let mut inputs = outputs::read_inputs(&prep, &read);
     inputs.extend(m.shards.iter().map(|p| Role {
         what: "a shard file",
         path: p,
