@@ -24,19 +24,28 @@
 use crate::asset::Span;
 use crate::usd::Scene;
 use prt_core::bake::{SurfacePoint, SurfaceTransfer};
-use prt_core::texture::{self, TexelMap};
+use prt_core::texture::{self, TexelMap, TexelStats};
 
-/// The texels of one prim.
+/// The texels of one prim: what is kept of its [`TexelMap`] once its surface points are made
+/// (the map's per-texel records are dropped: a texture holds millions of texels).
 #[derive(Debug, Clone)]
 pub struct PrimTexels {
     /// Index of the prim in the scene's meshes.
     pub prim: usize,
-    pub map: TexelMap,
+    /// Storage index of every covered texel, increasing; texel `t` of the prim is surface
+    /// point `first + t`.
+    pub indices: Vec<u32>,
+    /// `width × height` flags: covered texels.
+    pub mask: Vec<bool>,
+    pub stats: TexelStats,
     /// Index of its first texel among the bake's surface points.
     pub first: usize,
+    /// Its first triangle in the merged bake mesh (the surface points name merged triangles).
+    pub triangle0: usize,
 }
 
-/// Every prim's texels, and the bake's surface points in prim order.
+/// Every prim's texels, and the bake's surface points in prim order (handed to the bake by
+/// [`AssetTexels::take_points`]).
 #[derive(Debug, Clone)]
 pub struct AssetTexels {
     pub width: u32,
@@ -45,6 +54,16 @@ pub struct AssetTexels {
     pub uv: String,
     pub prims: Vec<PrimTexels>,
     pub points: Vec<SurfacePoint>,
+}
+
+/// The UV triangles of prim `m` in its UV set `uv`, or the error naming the prim.
+pub(crate) fn prim_uvs(m: &crate::usd::SourceMesh, uv: &str) -> Result<Vec<[[f32; 2]; 3]>, String> {
+    m.triangle_uvs().ok_or_else(|| {
+        format!(
+            "prim {} has no UV set primvars:{uv} (a texture bake needs one: --uv names another)",
+            m.path
+        )
+    })
 }
 
 /// One prim's texel planes: `names[k]` is the channel whose values are `values[k]`
@@ -95,14 +114,10 @@ pub fn texels(
         if skip(k) {
             continue;
         }
-        let uvs = m.triangle_uvs().ok_or_else(|| {
-            format!(
-                "prim {} has no UV set primvars:{uv} (a texture bake needs one: --uv names another)",
-                m.path
-            )
-        })?;
+        let uvs = prim_uvs(m, uv)?;
         let map =
             TexelMap::build(width, height, &uvs).map_err(|e| format!("prim {}: {e}", m.path))?;
+        drop(uvs);
         let first = points.len();
         points.extend(map.texels.iter().map(|t| SurfacePoint {
             triangle: (span.triangle0 + t.triangle as usize) as u32,
@@ -111,8 +126,11 @@ pub fn texels(
         }));
         prims.push(PrimTexels {
             prim: k,
-            map,
+            indices: map.texels.iter().map(|t| t.index).collect(),
+            mask: map.mask,
+            stats: map.stats,
             first,
+            triangle0: span.triangle0,
         });
     }
     Ok(AssetTexels {
@@ -137,12 +155,19 @@ impl AssetTexels {
             if !loaded.is_texture() {
                 continue;
             }
-            for (t, texel) in p.map.texels.iter().enumerate() {
-                let a = loaded.at(mesh, texel.triangle as usize, texel.bary);
-                self.points[p.first + t].albedo = Some(a);
+            for sp in &mut self.points[p.first..p.first + p.indices.len()] {
+                let a = loaded.at(mesh, sp.triangle as usize - p.triangle0, sp.bary);
+                sp.albedo = Some(a);
             }
         }
         Ok(())
+    }
+
+    /// The surface points, handed to the bake (which owns them while it runs); they are not
+    /// needed to write the planes, so none are left here (a texture's points are its largest
+    /// per-texel data). Call after [`AssetTexels::sample_material_albedo`].
+    pub fn take_points(&mut self) -> Vec<SurfacePoint> {
+        std::mem::take(&mut self.points)
     }
 
     /// The planes of prim entry `k` (an index into [`AssetTexels::prims`]) from the bake's
@@ -166,7 +191,7 @@ impl AssetTexels {
             .collect();
         names.push(ERROR_CHANNEL.into());
         names.push(MASK_CHANNEL.into());
-        let mask = &self.prims[k].map.mask;
+        let mask = &self.prims[k].mask;
         values.push(mask.iter().map(|&m| f32::from(u8::from(m))).collect());
         Ok(TexelPlanes { names, values })
     }
@@ -209,19 +234,12 @@ impl AssetTexels {
         let p = &self.prims[k];
         let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
         let mut values = vec![0f32; n * per];
-        for (t, texel) in p.map.texels.iter().enumerate() {
-            let o = texel.index as usize * per;
+        for (t, &index) in p.indices.iter().enumerate() {
+            let o = index as usize * per;
             fill(p.first + t, &mut values[o..o + per]);
         }
-        texture::gutter::dilate(
-            self.width,
-            self.height,
-            &p.map.mask,
-            &mut values,
-            per,
-            gutter,
-        )
-        .map_err(|e| e.to_string())?;
+        texture::gutter::dilate(self.width, self.height, &p.mask, &mut values, per, gutter)
+            .map_err(|e| e.to_string())?;
         Ok((0..per)
             .map(|e| (0..n).map(|t| values[t * per + e]).collect())
             .collect())

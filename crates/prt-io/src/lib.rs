@@ -12,7 +12,8 @@
 //! - [`asset`]: a multi-mesh [`usd::Scene`] to the one [`prt_core::bake::BakeMesh`] the bake
 //!   traces, and the bake's results back per prim.
 //! - [`asset_texels`]: a texture bake's texels (the bake's surface points) from every prim's UV
-//!   set, and the baked texels back as per-prim planes with gutters.
+//!   set, and the baked texels back as per-prim planes with gutters; [`texel_memory`] what a
+//!   texture bake holds in memory, from the UV triangles alone (checked before the texels).
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //! - [`texture`]: texture images: named f32 channels to OpenEXR ([`texture::write_exr`]) and back
 //!   ([`texture::read_exr_channels`]), and albedo textures (EXR, PNG, OpenImageIO) read in a
@@ -33,6 +34,7 @@ pub mod asset_texels;
 pub mod mesh;
 pub mod output;
 pub mod probe;
+pub mod texel_memory;
 pub mod texture;
 pub mod usd;
 

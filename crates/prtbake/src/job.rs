@@ -36,8 +36,12 @@ pub struct Prepared {
     pub mesh: BakeMesh,
     pub tracer: Box<dyn Tracer>,
     pub settings: BakeSettings,
-    /// `--texture-size`: every prim's texels (the bake's surface points).
+    /// `--texture-size`: every prim's texels (the bake's surface points, until
+    /// [`Prepared::take_surface_points`] hands them to the bake).
     pub texels: Option<prt_io::asset_texels::AssetTexels>,
+    /// `--texture-size`: the texture part's expected memory, checked before the texels were set
+    /// up ([`crate::texture_memory`]).
+    pub texture_budget: Option<crate::texture_memory::TextureBudget>,
     /// Where the asset and probe were read: as given, or resolved against the shards' folder
     /// by a merge replaying their bake.
     pub asset_path: PathBuf,
@@ -45,6 +49,14 @@ pub struct Prepared {
 }
 
 impl Prepared {
+    /// The texels' surface points, moved out for [`new_bake`] (a texture's points are its
+    /// largest per-texel data: one copy, owned by the bake). Empty for a vertex bake.
+    pub fn take_surface_points(&mut self) -> Vec<prt_core::bake::SurfacePoint> {
+        self.texels
+            .as_mut()
+            .map_or_else(Vec::new, |t| t.take_points())
+    }
+
     /// The fingerprints of the inputs this read, for the bake `job` (a shard file records them,
     /// a merge compares them with the inputs it reads again).
     pub fn fingerprints(&self, job: &Bake) -> Result<Fingerprints, CliError> {
@@ -214,17 +226,6 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         );
     }
     let tracer = build_tracer(a.tracer, &mesh, &asset_path)?;
-    let texels = match a.texture_size {
-        None => None,
-        Some(t) => Some(texels(
-            a,
-            &scene_in,
-            &spans,
-            t,
-            &asset_path,
-            choice == asset::AlbedoChoice::Asset,
-        )?),
-    };
 
     let samples = match (a.samples, a.target_error) {
         (_, Some(t)) => SampleCount::Adaptive {
@@ -250,6 +251,30 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         edge_ratio: a.gather_edge_ratio,
         max_depth: a.gather_max_depth,
     };
+    // A texture bake: its memory checked before any texel is allocated, then its texels.
+    let (texels, texture_budget) = match a.texture_size {
+        None => (None, None),
+        Some(t) => {
+            let job = crate::texture_memory::TextureJob {
+                args: a,
+                scene: &scene_in,
+                mesh: &mesh,
+                settings: &settings,
+                size: t,
+                asset_path: &asset_path,
+            };
+            let budget = crate::texture_memory::check(&job, |k| skip_prim(a, &scene_in, k))?;
+            let tx = texels(
+                a,
+                &scene_in,
+                &spans,
+                t,
+                &asset_path,
+                choice == asset::AlbedoChoice::Asset,
+            )?;
+            (Some(tx), Some(budget))
+        }
+    };
     Ok(Prepared {
         bands,
         probe_sh,
@@ -261,9 +286,16 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         tracer,
         settings,
         texels,
+        texture_budget,
         asset_path,
         probe_path,
     })
+}
+
+/// Whether prim `k` gets no texels: its transfer goes nowhere (an instance proxy in an override
+/// layer).
+fn skip_prim(a: &BakeArgs, scene: &usd::Scene, k: usize) -> bool {
+    scene.meshes[k].instance_proxy && !(a.flatten || !scene.is_usd)
 }
 
 /// The texels of a texture bake (`--texture-size`): every prim's, with the albedo of its
@@ -279,16 +311,15 @@ fn texels(
     asset_path: &Path,
     material_albedo: bool,
 ) -> Result<prt_io::asset_texels::AssetTexels, CliError> {
-    let flatten = a.flatten || !scene.is_usd;
     let mut tx = prt_io::asset_texels::texels(scene, spans, t.width, t.height, &a.uv, |k| {
-        scene.meshes[k].instance_proxy && !flatten
+        skip_prim(a, scene, k)
     })
     .map_err(|m| CliError::data(asset_path, m))?;
     if material_albedo {
         tx.sample_material_albedo(scene)?;
     }
     for p in &tx.prims {
-        let st = &p.map.stats;
+        let st = &p.stats;
         let path = &scene.meshes[p.prim].path;
         log::event(
             "texels",
@@ -327,27 +358,32 @@ pub fn progress_log() -> log::Progress {
 }
 
 /// The bake of `prep`: its mesh and settings, and the texels of a texture bake as surface points
-/// (for `bake` and for `merge`, which gathers the texels in its finish).
-pub fn new_bake(prep: &Prepared) -> Result<Bake<'_>, CliError> {
+/// `points` ([`Prepared::take_surface_points`]; for `bake` and for `merge`, which gathers the
+/// texels in its finish).
+pub fn new_bake(
+    prep: &Prepared,
+    points: Vec<prt_core::bake::SurfacePoint>,
+) -> Result<Bake<'_>, CliError> {
     let job =
         Bake::new(&prep.mesh, prep.settings.clone()).map_err(|e| CliError::Usage(e.to_string()))?;
-    match &prep.texels {
-        None => Ok(job),
-        Some(t) => job
-            .with_surface_points(t.points.clone())
-            .map_err(|e| CliError::data(&prep.asset_path, e)),
+    if prep.texels.is_none() {
+        return Ok(job);
     }
+    job.with_surface_points(points)
+        .map_err(|e| CliError::data(&prep.asset_path, e))
 }
 
-/// Plans the bake of `prep` (`a` its arguments, `shard` the part this process computes): the
+/// Plans the bake of `prep` (`a` its arguments, `points` its texels' surface points, `shard` the
+/// part this process computes): the
 /// plan and the gather refinement, each logged as an event (`plan`, `refine`), then the memory
 /// check ([`check_memory`]). Nothing of the bake's own rays has run yet.
 pub fn plan<'p>(
     a: &BakeArgs,
     prep: &'p Prepared,
+    points: Vec<prt_core::bake::SurfacePoint>,
     shard: Option<prt_core::bake::Shard>,
 ) -> Result<(Bake<'p>, prt_core::bake::MemoryEstimate), CliError> {
-    let mut job = new_bake(prep)?;
+    let mut job = new_bake(prep, points)?;
     log::event(
         "plan",
         &job.plan().to_string(),
@@ -376,10 +412,7 @@ pub fn check_memory(
     job: &mut Bake,
     shard: Option<prt_core::bake::Shard>,
 ) -> Result<prt_core::bake::MemoryEstimate, CliError> {
-    let (limit, source) = match a.max_memory {
-        Some(m) => (m, "--max-memory"),
-        None => (prt_core::bake::memory::available(), "available memory"),
-    };
+    let (limit, source) = crate::texture_memory::limit(a);
     if limit > 0 {
         // Located hits may take the bake up to `--max-memory`, or without it up to half the
         // available memory (a farm node runs other jobs too); an eighth of the estimate is
@@ -399,22 +432,31 @@ pub fn check_memory(
     log::event(
         "memory",
         &format!(
-            "memory: {what} expects a peak of {:.2} GiB (bounce hits {:.2} GiB, solve {:.2}, error estimate {:.2}, glossy {:.2}, writing {:.2}); limit {:.2} GiB ({source})",
+            "memory: {what} expects a peak of {:.2} GiB (bounce hits {:.2} GiB, solve {:.2}, error estimate {:.2}, glossy {:.2}, writing {:.2}, textures {:.2}); limit {:.2} GiB ({source})",
             gib(peak),
             gib(e.hits),
             gib(e.solve),
             gib(e.error),
             gib(e.glossy),
             gib(write),
+            gib(prep.texture_budget.map_or(0, |b| b.peak())),
             gib(limit),
         ),
         serde_json::json!({ "memory": e, "writing": write, "limit": limit, "limit_source": source }),
     );
     if limit > 0 && peak > limit {
+        let textures = prep
+            .texture_budget
+            .is_some_and(|b| shard.is_none() && b.peak() == peak);
+        let hint = if textures {
+            "the texture phases dominate: lower --texture-size"
+        } else {
+            "lower --samples, bake it in shards (--shard I/N holds a share of the per-point data)"
+        };
         return Err(CliError::data(
             &prep.asset_path,
             format!(
-                "the bake needs about {:.2} GiB, more than the {:.2} GiB of {source}: lower --samples, bake it in shards (--shard I/N holds a share of the per-point data), or raise --max-memory",
+                "the bake needs about {:.2} GiB, more than the {:.2} GiB of {source}: {hint}, or raise --max-memory",
                 gib(peak),
                 gib(limit)
             ),
@@ -447,21 +489,22 @@ fn expected_peak(
         "usdc" | "usd"
     );
     let write = e.scene + floats * (4 + if text { 12 } else { 4 }) + floats * 8 * 2;
-    // A texture bake: the texels' transfer, noise and bias (f32), then one prim's planes and
-    // their gutter copy at a time while writing.
-    let texel_floats = prep.texels.as_ref().map_or(0, |t| {
-        let per = plan.channels as u64 * nc * 3 + glossy;
-        t.points.len() as u64 * per
-            + 2 * (u64::from(t.width) * u64::from(t.height))
-                * (plan.channels as u64 * nc + 2 + glossy)
-    });
-    let write = write + texel_floats * 4;
+    // A texture bake (`crate::texture_memory`): what its texels keep is alive through the
+    // per-vertex phases, and their output while the layer is written; its own phases (setup,
+    // final gather, writing the textures) peak over what the process held before the texels.
+    let tex = prep.texture_budget;
+    let kept = tex.map_or(0, |b| b.memory.kept);
+    let write = write + kept + tex.map_or(0, |b| b.memory.output);
     let (peak, what) = match shard {
         Some(s) => {
             let share = |b: u64| e.scene + (b.saturating_sub(e.scene)) / s.count as u64;
-            (share(e.direct), "this shard")
+            let setup = tex.map_or(0, |b| b.resident + b.memory.setup);
+            ((share(e.direct) + kept).max(setup), "this shard")
         }
-        None => (e.peak.max(write), "the bake"),
+        None => (
+            (e.peak + kept).max(write).max(tex.map_or(0, |b| b.peak())),
+            "the bake",
+        ),
     };
     e.peak = peak;
     (e, write, what)

@@ -18,6 +18,7 @@ mod log;
 mod outputs;
 mod probe;
 mod shard;
+mod texture_memory;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};

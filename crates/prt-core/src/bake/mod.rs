@@ -114,7 +114,7 @@ pub use sampling::Strategy;
 pub use settings::{BakeSettings, Bounces, SampleCount, TransferKind};
 pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
 pub use solver::{Method, SolveSettings, SolveStats};
-pub use surface::{SurfacePoint, SurfaceSummary, SurfaceTransfer};
+pub use surface::{SurfacePoint, SurfaceSummary, SurfaceTransfer, SURFACE_BLOCK};
 
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;

@@ -44,8 +44,8 @@ use serde::{Deserialize, Serialize};
 /// Sample streams of surface points (seeded by surface point index; the bake's are 0-4).
 const STREAM_SURFACE: u32 = 5;
 const STREAM_SURFACE_GLOSSY: u32 = 6;
-/// Surface points estimated per parallel block.
-const SURFACE_BLOCK: usize = 1 << 14;
+/// Surface points estimated per parallel block (their `f64` estimates are alive at once).
+pub const SURFACE_BLOCK: usize = 1 << 14;
 
 /// A point on the mesh where transfer is wanted: triangle `triangle` of the bake mesh at
 /// barycentrics `bary` (of its corners 0, 1, 2; non-negative, summing to 1).

@@ -109,6 +109,10 @@ pub struct TexelMap {
     pub stats: TexelStats,
 }
 
+/// Bytes of one (triangle, texel) candidate while [`TexelMap::build`] runs (its memory is
+/// `candidates × this`, next to the texels it keeps).
+pub const CANDIDATE_BYTES: usize = std::mem::size_of::<Candidate>();
+
 /// One triangle's claim on one texel.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {

@@ -1,6 +1,7 @@
 //! Texel-space geometry for baking transfer into textures: which texels a mesh's UV layout
 //! covers and where on the surface each one samples ([`coverage`]), the gutter that pads charts
-//! for filtering ([`gutter`]), and the bilinear lookup that reads the result back ([`mod@bilinear`]).
+//! for filtering ([`gutter`]), the bilinear lookup that reads the result back ([`mod@bilinear`]),
+//! and an upper bound on the coverage computed without rasterising ([`bound`]).
 //! Pure geometry: no I/O, no tracing.
 //!
 //! # Conventions (a contract: the baker, the EXR writer and the renderer all rely on it)
@@ -26,11 +27,13 @@
 //! before anything is allocated ([`TextureError::TooLarge`]).
 
 pub mod bilinear;
+pub mod bound;
 mod clip;
 pub mod coverage;
 pub mod gutter;
 
 pub use bilinear::{bilinear, bilinear_into, Bilinear};
+pub use bound::CoverageBound;
 pub use coverage::{Texel, TexelMap, TexelStats};
 pub use gutter::dilate;
 

@@ -27,8 +27,9 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     if a.shard.is_some() && a.report.is_some() {
         return Err(CliError::Usage("--report with --shard: the report of a sharded bake is written by `prtbake merge --report`".into()));
     }
-    let prep = job::prepare(a, None)?;
-    let (job, _) = job::plan(a, &prep, a.shard)?;
+    let mut prep = job::prepare(a, None)?;
+    let points = prep.take_surface_points();
+    let (job, _) = job::plan(a, &prep, points, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
     if let Some(sh) = a.shard {
@@ -51,6 +52,8 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
         .run_with_progress(prep.tracer.as_ref(), &progress)
         .map_err(|e| CliError::Internal(e.to_string()))?;
     bar.finish();
+    // The bake's own data (a texture's surface points) is not needed to write.
+    drop(job);
     outputs::write_outputs(a, &prep, &out)
 }
 

@@ -95,12 +95,13 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
         let b = a.bake_args(tracer)?;
         memory::reset_peak();
         let t0 = Instant::now();
-        let prep = job::prepare(&b, None)?;
+        let mut prep = job::prepare(&b, None)?;
         let prepare_seconds = t0.elapsed().as_secs_f64();
         // Resets by the bake's phases would hide the reading and BVH build: keep their peak.
         let prepare_peak = memory::peak_rss();
         let t = Instant::now();
-        let (job, estimate) = job::plan(&b, &prep, None)?;
+        let points = prep.take_surface_points();
+        let (job, estimate) = job::plan(&b, &prep, points, None)?;
         let refined = job.refine(prep.tracer.as_ref()).clone();
         let out = job
             .run(prep.tracer.as_ref())

@@ -100,14 +100,15 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     let a = BakeArgs::parse_line(&argv).map_err(|e| {
         CliError::data(&first, format!("recorded bake arguments do not parse: {e}"))
     })?;
-    let prep = job::prepare(&a, Some(&h0.cwd))?;
+    let mut prep = job::prepare(&a, Some(&h0.cwd))?;
+    let points = prep.take_surface_points();
     if prep.settings != h0.settings {
         return Err(CliError::data(
             &first,
             "the recorded arguments give other settings than the shards were baked with",
         ));
     }
-    let mut job = job::new_bake(&prep)?;
+    let mut job = job::new_bake(&prep, points)?;
     let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file || now.scene != f0.scene {
