@@ -222,8 +222,9 @@ impl AssetTexels {
     }
 
     /// `per` planes of prim entry `k`: `fill(point, values)` writes each covered texel's `per`
-    /// values (its surface point's index), then the gutter fills `gutter` texels beyond the
-    /// charts (it works on texel-major values); returned one plane per value.
+    /// values (its surface point's index) into the planes, then the gutter fills `gutter` texels
+    /// beyond the charts, one plane at a time (the same values as on texel-major data: each
+    /// channel's means are its own), so no texel-major copy of the planes is ever alive.
     fn dilated(
         &self,
         k: usize,
@@ -233,15 +234,18 @@ impl AssetTexels {
     ) -> Result<Vec<Vec<f32>>, String> {
         let p = &self.prims[k];
         let n = texture::texel_count(self.width, self.height).map_err(|e| e.to_string())?;
-        let mut values = vec![0f32; n * per];
+        let mut planes = vec![vec![0f32; n]; per];
+        let mut v = vec![0f32; per];
         for (t, &index) in p.indices.iter().enumerate() {
-            let o = index as usize * per;
-            fill(p.first + t, &mut values[o..o + per]);
+            fill(p.first + t, &mut v);
+            for (plane, &x) in planes.iter_mut().zip(&v) {
+                plane[index as usize] = x;
+            }
         }
-        texture::gutter::dilate(self.width, self.height, &p.mask, &mut values, per, gutter)
-            .map_err(|e| e.to_string())?;
-        Ok((0..per)
-            .map(|e| (0..n).map(|t| values[t * per + e]).collect())
-            .collect())
+        for plane in &mut planes {
+            texture::gutter::dilate(self.width, self.height, &p.mask, plane, 1, gutter)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(planes)
     }
 }

@@ -20,11 +20,10 @@
 //!   and bias, `3 × channels × n²` per texel, and `glossy × n²·n²` glossy), and one block of
 //!   `f64` estimates.
 //! - **Writing** (per prim, after the bake has dropped its points): the output, the indices and
-//!   masks, and the largest of: the gutter's texel-major values and the planes made from them
-//!   (`2 × 4T × (channels n² + 1)`), the transfer file (planes, the encoder's copy of them and the
-//!   encoded bytes, at most the raw size: `3 × 4T × (channels n² + 2)`), the glossy planes and
-//!   their file (`3 × 4T × glossy n²·n²` next to the planes), each RGBA shading file (4 planes,
-//!   copied and encoded).
+//!   masks, and the largest of: the planes (`P = 4T × (channels n² + 2)`, dilated one at a time:
+//!   the gutter's mask and fronts) and the glossy planes (`G = 4T × glossy n²·n²`) next to them,
+//!   each RGBA shading file (4 planes copied and encoded), the transfer file (the planes and
+//!   their encoding, at most the raw size: `2P + G`), the glossy file (`2G`).
 //!
 //! The peak is the largest phase; the caller adds what the process already holds (the probe,
 //! the scene, the tracer) and the per-vertex bake's phases.
@@ -128,11 +127,10 @@ impl TextureMemory {
         // The gutter's mask, front and next front (texel indices, 8 bytes each).
         let gutter = tex + 16 * largest;
         let write = [
-            2 * plane * (len + 1) + gutter,
-            planes + 2 * glossy + gutter,
-            3 * planes + glossy,
-            planes + 3 * glossy,
+            planes + glossy + gutter,
             planes + glossy + 2 * 4 * plane,
+            2 * planes + glossy,
+            2 * glossy,
         ]
         .into_iter()
         .max()
@@ -216,9 +214,9 @@ mod tests {
             let reduce = (cand + 1 + texel) * t;
             let convert = (texel + point + 5) * t;
             assert_eq!(m.setup, gather.max(reduce).max(convert), "{side}");
-            // Output: transfer, noise, bias of 9 f32 each; writing: 3 copies of 11 planes.
+            // Output: transfer, noise, bias of 9 f32 each; writing: 11 planes and their encoding.
             assert_eq!(m.output, t * 4 * 27);
-            assert_eq!(m.writing, 5 * t + m.output + 3 * 4 * t * 11);
+            assert_eq!(m.writing, 5 * t + m.output + 2 * 4 * t * 11);
             assert_eq!(m.peak, m.setup.max(m.bake).max(m.writing));
             // Two prims of the same texture hold twice as much but peak once in the setup.
             let two = TextureMemory::of(&square(side, 2), &l);
@@ -251,8 +249,8 @@ mod tests {
         let t = 1024u64 * 1024;
         let m = TextureMemory::of(&square(1024, 1), &l);
         assert_eq!(m.output, t * 4 * (27 + 81));
-        // The glossy file: 3 copies of the 81 glossy planes next to the 11 transfer planes.
-        assert_eq!(m.writing, 5 * t + m.output + 4 * t * (11 + 3 * 81));
+        // The glossy file: the 81 glossy planes and their encoding.
+        assert_eq!(m.writing, 5 * t + m.output + 2 * 4 * t * 81);
         assert_eq!(m.dominant(), "writing the textures");
     }
 }

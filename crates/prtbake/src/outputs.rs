@@ -370,8 +370,8 @@ fn write_textures(
             &tx.uv,
             tx.width,
             tx.height,
-            &planes,
-            glossy.as_ref(),
+            planes,
+            glossy,
             surface.channels,
             surface.coefficients,
         )?;

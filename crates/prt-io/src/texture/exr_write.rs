@@ -30,6 +30,18 @@ pub fn write_exr(
     height: usize,
     channels: &[(&str, &[f32])],
 ) -> Result<(), IoError> {
+    let owned = channels.iter().map(|&(n, v)| (n, v.to_vec())).collect();
+    write_exr_owned(path, width, height, owned)
+}
+
+/// As [`write_exr`], taking the planes: the encoder holds them without a copy (a texture's
+/// planes are the largest data a texture bake writes), and they are dropped once encoded.
+pub fn write_exr_owned(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: Vec<(&str, Vec<f32>)>,
+) -> Result<(), IoError> {
     let bytes = encode_exr(path, width, height, channels)?;
     write_atomic(path, &bytes)
 }
@@ -59,7 +71,7 @@ fn encode_exr(
     path: &Path,
     width: usize,
     height: usize,
-    channels: &[(&str, &[f32])],
+    channels: Vec<(&str, Vec<f32>)>,
 ) -> Result<Vec<u8>, IoError> {
     use ::exr::prelude::*;
     let texels = width
@@ -77,8 +89,9 @@ fn encode_exr(
             "an OpenEXR image needs at least one channel",
         ));
     }
+    let names: Vec<&str> = channels.iter().map(|c| c.0).collect();
     let mut list = SmallVec::new();
-    for (k, &(name, values)) in channels.iter().enumerate() {
+    for (k, (name, values)) in channels.into_iter().enumerate() {
         if name.is_empty()
             || name.len() > MAX_NAME_BYTES
             || !name.bytes().all(|b| (0x20..0x7f).contains(&b))
@@ -90,7 +103,7 @@ fn encode_exr(
                 ),
             ));
         }
-        if channels[..k].iter().any(|&(n, _)| n == name) {
+        if names[..k].contains(&name) {
             return Err(IoError::output(
                 path,
                 format!("channel '{name}' is given twice"),
@@ -119,7 +132,7 @@ fn encode_exr(
         // Checked above: printable ASCII, so the conversion cannot fail.
         let text = Text::new_or_none(name)
             .ok_or_else(|| IoError::output(path, format!("channel name {name:?}")))?;
-        list.push(AnyChannel::new(text, FlatSamples::F32(values.to_vec())));
+        list.push(AnyChannel::new(text, FlatSamples::F32(values)));
     }
     let encoding = Encoding {
         compression: Compression::ZIP16,

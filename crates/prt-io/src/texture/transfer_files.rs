@@ -44,7 +44,9 @@ fn prim_stem(stem: &str, prim: &str) -> String {
 }
 
 /// Writes the files of one prim's `planes` (`channels` colour channels of `nc` coefficients)
-/// into `dir` under `stem`, and returns how USD shading reads them (`uv` the UV set).
+/// into `dir` under `stem`, and returns how USD shading reads them (`uv` the UV set). The
+/// shading files are written first; the full and glossy files then take their planes (no copy:
+/// they are a texture bake's largest data).
 #[allow(clippy::too_many_arguments)]
 pub fn write_prim_textures(
     dir: &Path,
@@ -53,35 +55,13 @@ pub fn write_prim_textures(
     uv: &str,
     width: u32,
     height: u32,
-    planes: &TexelPlanes,
-    glossy: Option<&TexelPlanes>,
+    planes: TexelPlanes,
+    glossy: Option<TexelPlanes>,
     channels: usize,
     nc: usize,
 ) -> Result<TextureBinding, IoError> {
     let (w, h) = (width as usize, height as usize);
     let base = prim_stem(stem, prim);
-    let full_name = format!("{base}.transfer.exr");
-    let all: Vec<(&str, &[f32])> = planes
-        .names
-        .iter()
-        .zip(&planes.values)
-        .map(|(n, v)| (n.as_str(), v.as_slice()))
-        .collect();
-    super::write_exr(&dir.join(&full_name), w, h, &all)?;
-    let glossy_name = match glossy {
-        None => None,
-        Some(g) => {
-            let name = format!("{base}.glossy.exr");
-            let all: Vec<(&str, &[f32])> = g
-                .names
-                .iter()
-                .zip(&g.values)
-                .map(|(n, v)| (n.as_str(), v.as_slice()))
-                .collect();
-            super::write_exr(&dir.join(&name), w, h, &all)?;
-            Some(format!("./{name}"))
-        }
-    };
     let g = per_file(nc);
     let mut files = Vec::new();
     for c in 0..channels {
@@ -99,6 +79,16 @@ pub fn write_prim_textures(
             });
         }
     }
+    let full_name = format!("{base}.transfer.exr");
+    write_planes(&dir.join(&full_name), w, h, planes)?;
+    let glossy_name = match glossy {
+        None => None,
+        Some(gp) => {
+            let name = format!("{base}.glossy.exr");
+            write_planes(&dir.join(&name), w, h, gp)?;
+            Some(format!("./{name}"))
+        }
+    };
     Ok(TextureBinding {
         uv_primvar: uv.to_string(),
         width,
@@ -107,6 +97,13 @@ pub fn write_prim_textures(
         glossy: glossy_name,
         files,
     })
+}
+
+/// Writes `planes` as one OpenEXR image, each a channel named as they are.
+fn write_planes(path: &Path, w: usize, h: usize, planes: TexelPlanes) -> Result<(), IoError> {
+    let TexelPlanes { names, values } = planes;
+    let all = names.iter().map(String::as_str).zip(values).collect();
+    super::write_exr_owned(path, w, h, all)
 }
 
 /// Writes the Sdr definition of the transfer shader into `dir` (atomically): the source asset
@@ -156,7 +153,7 @@ mod tests {
             "st",
             w,
             h,
-            &planes,
+            planes,
             None,
             1,
             nc,
