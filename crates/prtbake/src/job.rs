@@ -295,7 +295,7 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
 /// Whether prim `k` gets no texels: its transfer goes nowhere (an instance proxy in an override
 /// layer).
 fn skip_prim(a: &BakeArgs, scene: &usd::Scene, k: usize) -> bool {
-    scene.meshes[k].instance_proxy && !(a.flatten || !scene.is_usd)
+    scene.meshes[k].instance_proxy && !a.flatten && scene.is_usd
 }
 
 /// The texels of a texture bake (`--texture-size`): every prim's, with the albedo of its

@@ -68,7 +68,7 @@ fn a_texture_bake_over_its_budget_is_refused_before_its_texels_are_set_up() {
     let log = events(&o.stderr);
     let text = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(4), "{text}");
-    let named = |e: &str| log.iter().filter(move |v| v["event"] == e);
+    let named = |e: &'static str| log.iter().filter(move |v| v["event"] == e);
     // The estimate, logged before the texels: the quad's bound is the full texture (exact for a
     // chart covering it), and the texture part alone exceeds the budget.
     let tex = named("texture").next().expect("a texture plan line");
