@@ -20,6 +20,11 @@
 //! row-major: `glossy.<row>.<column>`, per colour channel `.R|G|B` when RGB). Texels outside every chart are filled, `gutter` texels deep, from their covered
 //! neighbours ([`prt_core::texture::gutter`]), so that a bilinear lookup near a chart's border
 //! never reads an unbaked texel; the mask stays 0 there.
+//!
+//! Memory: once a prim's surface points are made only its texel indices and mask are kept (not
+//! the [`TexelMap`]'s per-texel records), the points go to the bake ([`AssetTexels::take_points`]),
+//! and planes are dilated one at a time; [`crate::texel_memory`] models what each phase holds,
+//! so the CLI checks `--max-memory` before calling [`texels`].
 
 use crate::asset::Span;
 use crate::usd::Scene;
