@@ -19,6 +19,7 @@ mod log;
 mod outputs;
 mod probe;
 mod shard;
+mod texture_memory;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};

@@ -549,12 +549,12 @@ fn stage_textures(
             uv: &texels.uv,
             width: texels.width,
             height: texels.height,
-            planes: &planes,
-            glossy: glossy.as_ref(),
+            planes,
+            glossy,
             channels: surface.channels,
             nc: surface.coefficients,
         };
-        let binding = transfer_files::stage_prim_textures(tx, out_dir, &set)?;
+        let binding = transfer_files::stage_prim_textures(tx, out_dir, set)?;
         if let Some(prim) = prims.iter_mut().find(|q| &q.path == path) {
             // A self-contained stage carries the UV set the textures are baked in.
             if let Some(g) = prim.geometry.as_mut() {

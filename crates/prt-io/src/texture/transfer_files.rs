@@ -55,9 +55,10 @@ pub struct PrimTextures<'a> {
     pub uv: &'a str,
     pub width: u32,
     pub height: u32,
-    /// `channels` colour channels of `nc` coefficients, then the error and the mask.
-    pub planes: &'a TexelPlanes,
-    pub glossy: Option<&'a TexelPlanes>,
+    /// `channels` colour channels of `nc` coefficients, then the error and the mask (taken:
+    /// they are a texture bake's largest data, handed to the encoder without a copy).
+    pub planes: TexelPlanes,
+    pub glossy: Option<TexelPlanes>,
     pub channels: usize,
     pub nc: usize,
 }
@@ -73,50 +74,41 @@ fn prim_part(prim: &str) -> String {
     prim.trim_start_matches('/').replace('/', ".")
 }
 
-/// Encodes one file of `t`'s prim, stages it in `tx` under its content name, and returns the
-/// relative asset path the layer names it by.
+/// Encodes one file of the prim `prim` (layer stem `stem`), stages it in `tx` under its content
+/// name, and returns the relative asset path the layer names it by.
 fn stage_file(
     tx: &mut Transaction,
     dir: &Path,
-    t: &PrimTextures<'_>,
+    (stem, prim): (&str, &str),
     role: &str,
     encode: impl FnOnce(&Path) -> Result<Vec<u8>, IoError>,
 ) -> Result<String, IoError> {
     // Errors name the file without its tag (the tag is known once the bytes are).
-    let provisional = dir.join(format!("{}.{}.{role}.exr", t.stem, prim_part(t.prim)));
+    let provisional = dir.join(format!("{stem}.{}.{role}.exr", prim_part(prim)));
     let bytes = encode(&provisional)?;
-    let name = file_name(t.stem, t.prim, role, &bytes);
+    let name = file_name(stem, prim, role, &bytes);
     tx.stage(&dir.join(&name), &bytes)?;
     Ok(format!("./{name}"))
 }
 
-/// Named planes as `(name, values)` pairs.
-fn named(p: &TexelPlanes) -> Vec<(&str, &[f32])> {
-    p.names
-        .iter()
-        .zip(&p.values)
-        .map(|(n, v)| (n.as_str(), v.as_slice()))
-        .collect()
+/// Encodes `planes` as one OpenEXR image, each a channel named as it is (the encoder takes the
+/// values without a copy).
+fn encode_planes(path: &Path, w: usize, h: usize, planes: TexelPlanes) -> Result<Vec<u8>, IoError> {
+    let TexelPlanes { names, values } = planes;
+    let all = names.iter().map(String::as_str).zip(values).collect();
+    super::encode_exr(path, w, h, all)
 }
 
 /// Stages every file of one prim's textures `t` into `tx` (for `dir`, the layer's folder) and
-/// returns how USD shading reads them. Files are encoded one at a time and written to their
-/// temporary files at once, so memory holds one encoded file.
+/// returns how USD shading reads them. The shading files go first; the full and glossy files
+/// then take their planes. Files are encoded one at a time and written to their temporary files
+/// at once, so memory holds one encoded file beside the planes.
 pub fn stage_prim_textures(
     tx: &mut Transaction,
     dir: &Path,
-    t: &PrimTextures<'_>,
+    t: PrimTextures<'_>,
 ) -> Result<TextureBinding, IoError> {
     let (w, h) = (t.width as usize, t.height as usize);
-    let full = stage_file(tx, dir, t, "transfer", |p| {
-        super::encode_exr(p, w, h, &named(t.planes))
-    })?;
-    let glossy = match t.glossy {
-        None => None,
-        Some(g) => Some(stage_file(tx, dir, t, "glossy", |p| {
-            super::encode_exr(p, w, h, &named(g))
-        })?),
-    };
     let g = per_file(t.nc);
     let mut files = Vec::new();
     for c in 0..t.channels {
@@ -127,7 +119,7 @@ pub fn stage_prim_textures(
                 .map(|i| t.planes.values[c * t.nc + i].as_slice())
                 .collect();
             let role = files.len().to_string();
-            let asset = stage_file(tx, dir, t, &role, |p| {
+            let asset = stage_file(tx, dir, (t.stem, t.prim), &role, |p| {
                 super::encode_rgba_exr(p, w, h, &chans)
             })?;
             files.push(TextureFile {
@@ -136,6 +128,16 @@ pub fn stage_prim_textures(
             });
         }
     }
+    let names = (t.stem, t.prim);
+    let full = stage_file(tx, dir, names, "transfer", |p| {
+        encode_planes(p, w, h, t.planes)
+    })?;
+    let glossy = match t.glossy {
+        None => None,
+        Some(g) => Some(stage_file(tx, dir, names, "glossy", |p| {
+            encode_planes(p, w, h, g)
+        })?),
+    };
     Ok(TextureBinding {
         uv_primvar: t.uv.to_string(),
         width: t.width,
@@ -196,13 +198,13 @@ mod tests {
             uv: "st",
             width: w,
             height: h,
-            planes: &planes,
+            planes,
             glossy: None,
             channels: 1,
             nc,
         };
         let mut tx = Transaction::new();
-        let b = stage_prim_textures(&mut tx, dir.path(), &t).unwrap();
+        let b = stage_prim_textures(&mut tx, dir.path(), t).unwrap();
         // Nothing is in place before the commit.
         assert!(!dir.path().join(b.full.trim_start_matches("./")).exists());
         tx.commit().unwrap();

@@ -103,7 +103,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
     })?;
     // What the bake of these arguments refuses, the merge refuses, before any work.
     outputs::check_request(&a, &[OutputKind::Usd, OutputKind::Json])?;
-    let prep = job::prepare(&a, Some(&h0.cwd))?;
+    let mut prep = job::prepare(&a, Some(&h0.cwd))?;
     let read = prep.read_files();
     let mut inputs = outputs::read_inputs(&prep, &read);
     inputs.extend(m.shards.iter().map(|p| Role {
@@ -111,13 +111,14 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         path: p,
     }));
     outputs::check_overlap(&a, &inputs)?;
+    let points = prep.take_surface_points();
     if prep.settings != h0.settings {
         return Err(CliError::data(
             &first,
             "the recorded arguments give other settings than the shards were baked with",
         ));
     }
-    let mut job = job::new_bake(&prep)?;
+    let mut job = job::new_bake(&prep, points)?;
     let now = prep.fingerprints(&job)?;
     let f0 = &h0.fingerprints;
     if now.asset_file != f0.asset_file {
