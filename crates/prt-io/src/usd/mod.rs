@@ -75,12 +75,15 @@
 mod attr;
 pub mod guard;
 pub mod layer_files;
+mod layer_model;
+mod layer_tree;
 pub mod material;
 pub mod primvars;
 pub mod prior_bake;
 pub mod prt_read;
 pub mod prt_texture;
 mod read;
+mod shade_model;
 mod shading;
 mod supersede;
 mod usda_text;

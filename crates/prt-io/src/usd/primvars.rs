@@ -90,7 +90,7 @@
 //!   `PXR_SDR_FS_PLUGIN_ALLOWED_EXTS=usda` also makes the id known to Sdr.)
 //!
 //! **Rebakes.** When the input already carries prtbake's opinions (it is a bake's output or
-//! sublayers one), an override layer replaces or blocks all of them ([`super::supersede`]): it
+//! sublayers one), an override layer replaces or blocks all of them (`usd/supersede.rs`): it
 //! re-authors what it bakes (every field above), writes value blocks (`= None`) for earlier
 //! `primvars:prt:*` it does not write and for earlier Transfer inputs, `.connect = None` for
 //! earlier connections, `rel material:binding:prtbake = None` where this bake binds nothing,

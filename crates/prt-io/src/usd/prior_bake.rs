@@ -1,6 +1,6 @@
 //! What an earlier `prtbake bake` authored in a stage: read from the composed input of a
 //! rebake (the asset being baked is itself a bake's output, or sublayers one), so that the new
-//! layer can replace or block all of it ([`super::supersede`]) and the CLI can say what it
+//! layer can replace or block all of it (`usd/supersede.rs`) and the CLI can say what it
 //! replaced.
 //!
 //! Read, per prim, the opinions of the output contract ([`super::primvars`]) that a consumer of

@@ -9,84 +9,18 @@
 //! the two writers' outputs equal as that parser and the usdc reader see them (usd-core keeps
 //! the text order, which is then the same order).
 
+use super::layer_model::{prim_tree, LayerInfo, Node, PrimTransfer, TextureBinding, TransferMeta};
 use super::primvars::{
     BINDING_PURPOSE, MATERIAL_PREFIX, MATERIAL_SCOPE, RENDER_CONTEXT_OUTPUT,
     TRANSFER_SHADER_DEFINITION_FILE, TRANSFER_SHADER_ID,
 };
+use super::shade_model::{prop, Prop, ShadePrim, Shading, Val};
 use super::usda_text::{check_asset_path, valid_identifier};
-use super::write::{prim_tree, LayerInfo, Node, PrimTransfer, TextureBinding, TransferMeta};
-
-/// The relationship that binds a prim to its transfer material (material purpose `prtbake`).
-pub(super) fn binding_rel() -> String {
-    format!("material:binding:{BINDING_PURPOSE}")
-}
-
-/// A property's value.
-#[derive(Debug, Clone)]
-pub(super) enum Val {
-    Token(String),
-    String(String),
-    Asset(String),
-    Int(i32),
-    Int2([i32; 2]),
-    /// A value block (`= None`): hides a weaker layer's value ([`super::supersede`]).
-    Block,
-}
-
-/// One attribute of a shading prim: a value, a connection, or neither (an output).
-#[derive(Debug, Clone)]
-pub(super) struct Prop {
-    pub(super) name: String,
-    pub(super) type_name: String,
-    pub(super) uniform: bool,
-    pub(super) value: Option<Val>,
-    /// Absolute path of the connected output.
-    pub(super) connect: Option<String>,
-    /// Explicitly no connections (`.connect = None`): hides a weaker layer's
-    /// ([`super::supersede`]).
-    pub(super) disconnect: bool,
-}
-
-/// A `def` prim of the network (`Material` or `Shader`) with its properties and children.
-#[derive(Debug, Clone)]
-pub(super) struct ShadePrim {
-    pub(super) name: String,
-    pub(super) type_name: &'static str,
-    /// An `over` with `active = false` (an earlier bake's prim this one does not author,
-    /// [`super::supersede`]); `type_name` is then not written.
-    pub(super) inactive: bool,
-    pub(super) props: Vec<Prop>,
-    pub(super) children: Vec<ShadePrim>,
-}
-
-/// The materials of a layer and the binding of each prim.
-#[derive(Debug, Default)]
-pub(super) struct Shading {
-    /// The children of the `PrtBakeMaterials` scope, in prim order.
-    pub(super) materials: Vec<ShadePrim>,
-    /// Per prim (index into the prims): the absolute path of its material.
-    pub(super) bindings: Vec<Option<String>>,
-}
 
 /// The prim tree of the layer ([`prim_tree`]) with the `PrtBakeMaterials` scope inserted where
-/// the contract puts it, and the shading, with the blocks of an earlier bake's opinions the
-/// layer replaces merged in ([`super::supersede`]). Errors (naming the prim) on a bad texture
-/// binding.
-pub(super) fn layer_tree(
-    layer: &LayerInfo,
-    prims: &[PrimTransfer],
-    meta: &TransferMeta,
-) -> Result<(Node, Shading), String> {
-    let (mut root, mut shading) = new_tree(layer, prims, meta)?;
-    if layer.sublayer.is_some() {
-        let nc = meta.bands * meta.bands;
-        super::supersede::apply(&layer.replaces, prims, nc, &mut root, &mut shading)?;
-    }
-    Ok((root, shading))
-}
-
-/// [`layer_tree`] without the earlier bake's blocks.
-fn new_tree(
+/// the contract puts it, and the shading of its textured prims (without an earlier bake's
+/// blocks: [`super::layer_tree`]). Errors (naming the prim) on a bad texture binding.
+pub(super) fn new_tree(
     layer: &LayerInfo,
     prims: &[PrimTransfer],
     meta: &TransferMeta,
@@ -219,17 +153,6 @@ fn check_binding(p: &PrimTransfer, b: &TextureBinding) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-pub(super) fn prop(name: &str, type_name: &str, value: Option<Val>) -> Prop {
-    Prop {
-        name: name.to_string(),
-        type_name: type_name.to_string(),
-        uniform: false,
-        value,
-        connect: None,
-        disconnect: false,
-    }
 }
 
 fn connection(name: &str, type_name: &str, to: String) -> Prop {

@@ -19,20 +19,9 @@
 //! layers need it: a self-contained stage (`--flatten`, non-USD input) is written from the
 //! geometry alone and carries no prtbake opinion of its input.
 
+use super::layer_model::{primvars, Node, PrimTransfer, Stale};
 use super::prior_bake::{PriorBake, PriorProp};
-use super::shading::{binding_rel, prop, Prop, ShadePrim, Shading, Val};
-use super::write::{primvars, Node, PrimTransfer};
-
-/// The blocks of earlier opinions at one prim of the layer tree (module docs).
-#[derive(Debug, Default, Clone)]
-pub(super) struct Stale {
-    /// Attributes: value blocks and cleared connections.
-    pub(super) props: Vec<Prop>,
-    /// Relationships written without targets.
-    pub(super) rels: Vec<String>,
-    /// `active = false`.
-    pub(super) inactive: bool,
-}
+use super::shade_model::{binding_rel, prop, Prop, ShadePrim, Shading, Val};
 
 /// Merges into the layer (`root`, `shading`; `nc` coefficients per element) the blocks of every
 /// opinion of `prior` the layer does not author again (module docs).

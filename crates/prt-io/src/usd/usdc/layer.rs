@@ -24,12 +24,13 @@
 //! The prim tree, primvar list, order and checks are the usda writer's ([`super::super::write`]).
 
 use super::crate_file::{CrateFile, SpecType, Specifier, Value, Variability, ROOT};
-use crate::usd::primvars::{BASIS, FRAME};
-use crate::usd::shading::{binding_rel, layer_tree, Prop, ShadePrim, Shading, Val};
-use crate::usd::usda_text::check_asset_path;
-use crate::usd::write::{
+use crate::usd::layer_model::{
     any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
 };
+use crate::usd::layer_tree::layer_tree;
+use crate::usd::primvars::{BASIS, FRAME};
+use crate::usd::shade_model::{binding_rel, Prop, ShadePrim, Shading, Val};
+use crate::usd::usda_text::check_asset_path;
 
 /// The crate file of the layer. Errors as [`crate::usd::write::to_usda`] does (non-finite
 /// values, inconsistent lengths, bad prim paths).
