@@ -280,7 +280,7 @@ pub fn write_outputs(
         tx.stage(r, text.as_bytes())?;
     }
     if usd_out {
-        stage_usd(&mut tx, a, prep, out, replaces)?;
+        stage_usd(&mut tx, &Run { a, prep, out }, replaces)?;
     } else {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         tx.stage(&a.output, &text)?;
@@ -322,16 +322,52 @@ pub fn log_commit(done: &Committed) {
     }
 }
 
+/// What a finished bake writes from: its arguments, what was read and decided, its result.
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    a: &'a BakeArgs,
+    prep: &'a Prepared,
+    out: &'a bake::BakeOutput,
+}
+
+/// The layer's provenance and error figures (`customLayerData`, the contract in
+/// `prt_io::usd::primvars`).
+fn custom_layer_data(run: &Run<'_>) -> Result<Vec<(String, usd_write::Meta)>, CliError> {
+    use usd_write::Meta::{Double, Int, Str};
+    let Run { a, prep, out } = *run;
+    let json = |v: &dyn erased::Ser| v.json();
+    let (r, e) = (&out.report, &out.report.errors);
+    let entries = [
+        ("version", Str(env!("CARGO_PKG_VERSION").into())),
+        ("asset", Str(path_text(&a.asset, &a.output)?)),
+        ("probe", Str(path_text(&a.probe, &a.output)?)),
+        ("settings", Str(json(&out.plan))),
+        ("report", Str(json(r))),
+        ("seed", Int(a.seed as i64)),
+        ("seconds", Double(r.timings.total)),
+        ("rays", Int(r.rays as i64)),
+        ("maxStandardError", Double(r.stderr.max)),
+        ("rmsStandardError", Double(r.stderr.rms)),
+        ("maxTransferError", Double(e.total.max)),
+        ("rmsTransferError", Double(e.total.rms)),
+        ("rmsNoise", Double(e.noise.rms)),
+        ("rmsDiscretisationError", Double(e.discretisation.rms)),
+        ("maxDiscretisationError", Double(e.discretisation.max)),
+        ("solveErrorBound", Double(e.solve)),
+        ("bandTruncationError", Double(prep.band_truncation)),
+        ("sourceUpAxis", Str(prep.scene_in.up_axis.clone())),
+    ];
+    Ok(entries
+        .into_iter()
+        .map(|(k, v)| (format!("prtbake:{k}"), v))
+        .collect())
+}
+
 /// Stages the USD layer (last) and its texture files: an override layer over a USD asset unless
 /// `--flatten`, else (and for non-USD assets) a self-contained stage. The texture files the
 /// previous layer at `-o` named go once the new layer is in place.
-fn stage_usd(
-    tx: &mut Transaction,
-    a: &BakeArgs,
-    prep: &Prepared,
-    out: &bake::BakeOutput,
-    replaces: PriorBake,
-) -> Result<(), CliError> {
+fn stage_usd(tx: &mut Transaction, run: &Run<'_>, replaces: PriorBake) -> Result<(), CliError> {
+    let Run { a, prep, out } = *run;
     let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
     let out_dir = a
@@ -347,73 +383,7 @@ fn stage_usd(
                 .map_err(|e| CliError::output(&a.output, e))?,
         )
     };
-    let json = |v: &dyn erased::Ser| v.json();
-    let r = &out.report;
-    let custom = vec![
-        (
-            "prtbake:version".to_string(),
-            usd_write::Meta::Str(env!("CARGO_PKG_VERSION").into()),
-        ),
-        (
-            "prtbake:asset".into(),
-            usd_write::Meta::Str(path_text(&a.asset, &a.output)?),
-        ),
-        (
-            "prtbake:probe".into(),
-            usd_write::Meta::Str(path_text(&a.probe, &a.output)?),
-        ),
-        (
-            "prtbake:settings".into(),
-            usd_write::Meta::Str(json(&out.plan)),
-        ),
-        ("prtbake:report".into(), usd_write::Meta::Str(json(r))),
-        ("prtbake:seed".into(), usd_write::Meta::Int(a.seed as i64)),
-        (
-            "prtbake:seconds".into(),
-            usd_write::Meta::Double(r.timings.total),
-        ),
-        ("prtbake:rays".into(), usd_write::Meta::Int(r.rays as i64)),
-        (
-            "prtbake:maxStandardError".into(),
-            usd_write::Meta::Double(r.stderr.max),
-        ),
-        (
-            "prtbake:rmsStandardError".into(),
-            usd_write::Meta::Double(r.stderr.rms),
-        ),
-        (
-            "prtbake:maxTransferError".into(),
-            usd_write::Meta::Double(r.errors.total.max),
-        ),
-        (
-            "prtbake:rmsTransferError".into(),
-            usd_write::Meta::Double(r.errors.total.rms),
-        ),
-        (
-            "prtbake:rmsNoise".into(),
-            usd_write::Meta::Double(r.errors.noise.rms),
-        ),
-        (
-            "prtbake:rmsDiscretisationError".into(),
-            usd_write::Meta::Double(r.errors.discretisation.rms),
-        ),
-        (
-            "prtbake:maxDiscretisationError".into(),
-            usd_write::Meta::Double(r.errors.discretisation.max),
-        ),
-        (
-            "prtbake:solveErrorBound".into(),
-            usd_write::Meta::Double(r.errors.solve),
-        ),
-        (
-            "prtbake:bandTruncationError".into(),
-            usd_write::Meta::Double(prep.band_truncation),
-        ),
-        (
-            "prtbake:sourceUpAxis".into(),
-            usd_write::Meta::Str(scene_in.up_axis.clone()),
-        ),
-    ];
+    let custom = custom_layer_data(run)?;
     let default_prim = scene_in.default_prim.clone().or_else(|| {
         scene_in
             .meshes
@@ -442,7 +412,7 @@ fn stage_usd(
     }
     let mut prims = asset::split(scene_in, spans, out, flatten);
     if let Some(texels) = &prep.texels {
-        stage_textures(tx, a, prep, out, texels, out_dir, &mut prims)?;
+        stage_textures(tx, run, texels, out_dir, &mut prims)?;
     }
     let kind = match out.plan.kind {
         TransferKind::Unshadowed => "unshadowed",
@@ -519,13 +489,12 @@ fn replaced_json(prior: &PriorBake) -> serde_json::Value {
 /// that references them) and records in `prims` how USD shading reads them.
 fn stage_textures(
     tx: &mut Transaction,
-    a: &BakeArgs,
-    prep: &Prepared,
-    out: &bake::BakeOutput,
+    run: &Run<'_>,
     texels: &prt_io::asset_texels::AssetTexels,
     out_dir: &Path,
     prims: &mut [usd_write::PrimTransfer],
 ) -> Result<(), CliError> {
+    let Run { a, prep, out } = *run;
     let surface = out
         .surface
         .as_ref()
