@@ -370,11 +370,7 @@ fn stage_usd(tx: &mut Transaction, run: &Run<'_>, replaces: PriorBake) -> Result
     let Run { a, prep, out } = *run;
     let (scene_in, spans) = (&prep.scene_in, &prep.spans);
     let flatten = a.flatten || !scene_in.is_usd;
-    let out_dir = a
-        .output
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let out_dir = prt_io::output::target_dir(&a.output);
     let sublayer = if flatten {
         None
     } else {

@@ -113,6 +113,20 @@ pub(super) struct Node {
     pub(super) stale: Stale,
 }
 
+impl Node {
+    /// The child named `name`, added (empty, last) when there is none.
+    pub(super) fn child(&mut self, name: &str) -> &mut Node {
+        let k = match self.children.iter().position(|(c, _)| c == name) {
+            Some(k) => k,
+            None => {
+                self.children.push((name.to_string(), Node::default()));
+                self.children.len() - 1
+            }
+        };
+        &mut self.children[k].1
+    }
+}
+
 /// The prim tree of `prims` (by path, in first-seen order), checked: absolute paths of valid
 /// prim names, each at most once.
 pub(super) fn prim_tree(prims: &[PrimTransfer]) -> Result<Node, String> {
@@ -133,14 +147,7 @@ pub(super) fn prim_tree(prims: &[PrimTransfer]) -> Result<Node, String> {
                     p.path
                 ));
             }
-            let k = match n.children.iter().position(|(c, _)| c == name) {
-                Some(k) => k,
-                None => {
-                    n.children.push((name.to_string(), Node::default()));
-                    n.children.len() - 1
-                }
-            };
-            n = &mut n.children[k].1;
+            n = n.child(name);
         }
         if n.prim.is_some() {
             return Err(format!("prim path '{}' appears twice", p.path));

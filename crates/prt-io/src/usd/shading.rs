@@ -52,16 +52,7 @@ pub(super) fn new_tree(
         None => format!("/{MATERIAL_SCOPE}"),
     };
     let parent = match under {
-        Some(d) => {
-            let k = match root.children.iter().position(|(n, _)| n == d) {
-                Some(k) => k,
-                None => {
-                    root.children.push((d.to_string(), Node::default()));
-                    root.children.len() - 1
-                }
-            };
-            &mut root.children[k].1
-        }
+        Some(d) => root.child(d),
         None => &mut root,
     };
     if parent.children.iter().any(|(n, _)| n == MATERIAL_SCOPE) {

@@ -188,14 +188,7 @@ fn place_shading(shading: &mut Shading, rest: &str, stale: Stale) {
 fn place_node(root: &mut Node, path: &str, stale: Stale) {
     let mut n = root;
     for name in path.split('/').filter(|x| !x.is_empty()) {
-        let k = match n.children.iter().position(|(c, _)| c == name) {
-            Some(k) => k,
-            None => {
-                n.children.push((name.to_string(), Node::default()));
-                n.children.len() - 1
-            }
-        };
-        n = &mut n.children[k].1;
+        n = n.child(name);
     }
     n.stale.props.extend(stale.props);
     n.stale.rels.extend(stale.rels);
