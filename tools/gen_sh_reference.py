@@ -19,7 +19,7 @@ f64, at most 17 significant digits.
 
 Usage (a venv with mpmath):
     python3 -m venv .venv-ref && .venv-ref/bin/pip install mpmath
-    .venv-ref/bin/python tools/gen_sh_reference.py > crates/prt-core/tests/data/sh_reference.txt
+    .venv-ref/bin/python tools/gen_sh_reference.py > tests/fixtures/sh/sh_reference.txt
 
 File format (whitespace separated, '#' comments):
     block X Y Z LMAX            followed by LMAX+1 lines, line l holding y_l,-l .. y_l,l

@@ -7,8 +7,8 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdValidation
 
 ROOT = Path(__file__).resolve().parents[2]
-PROBE = ROOT / "tests/assets/probes/studio.exr"
-WARP = ROOT / "tools/.cache/warp"
+PROBE = ROOT / "tests/fixtures/assets/probes/studio.exr"
+WARP = ROOT / "tests/fixtures/fetched/warp"
 
 
 def prtbake():

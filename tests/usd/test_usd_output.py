@@ -198,7 +198,7 @@ def test_round_trip_warp_assets(tmp_path, name, fmt):
 
 def test_off_mesh_flattened(tmp_path, fmt):
     out = tmp_path / f"cow.{fmt}"
-    bake(ROOT / "tests/assets/meshes/cow.off", out, "--samples", "16", "--bands", "2", "--glossy",
+    bake(ROOT / "tests/fixtures/assets/meshes/cow.off", out, "--samples", "16", "--bands", "2", "--glossy",
          "--transfer", "shadowed")
     comp = Usd.Stage.Open(str(out))
     assert validation_errors(comp) == []
@@ -355,7 +355,7 @@ def test_usdc_layer_equals_usda_layer(tmp_path, case):
     """The same bake written as .usda and as .usdc (and .usd): every spec, field, value, child
     and property order, customData and customLayerData entry equal, read by usd-core."""
     if case == "glossy_off":
-        src = ROOT / "tests/assets/meshes/cow.off"
+        src = ROOT / "tests/fixtures/assets/meshes/cow.off"
         args = ["--samples", "16", "--bands", "2", "--glossy", "--transfer", "shadowed"]
     else:
         src = tmp_path / "src" / "scene.usda"
@@ -390,7 +390,7 @@ def test_usdc_layer_equals_usda_layer(tmp_path, case):
 def test_usd_extension_writes_binary_and_unknown_extensions_are_refused(tmp_path):
     """-o X.usd and X.usdc write a crate file (magic PXR-USDC), X.usda text; any other
     extension is a usage error (exit 2) naming every accepted one, before any baking."""
-    cow = ROOT / "tests/assets/meshes/cow.off"
+    cow = ROOT / "tests/fixtures/assets/meshes/cow.off"
     for ext, magic in [("usd", b"PXR-USDC"), ("usdc", b"PXR-USDC"), ("usda", b"#usda 1.0")]:
         out = tmp_path / f"cow.{ext}"
         bake(cow, out, "--samples", "4", "--bands", "2", "--transfer", "unshadowed")
@@ -408,7 +408,7 @@ def test_usd_extension_writes_binary_and_unknown_extensions_are_refused(tmp_path
 
 def test_render_reads_the_binary_layer(tmp_path):
     """`prtbake render` reads a .usdc bake output as it reads the .usda one: same image."""
-    cow, probe = ROOT / "tests/assets/meshes/cow.off", ROOT / "tests/assets/probes/studio.exr"
+    cow, probe = ROOT / "tests/fixtures/assets/meshes/cow.off", ROOT / "tests/fixtures/assets/probes/studio.exr"
     pngs = []
     for ext in ("usda", "usdc"):
         out = tmp_path / f"cow.{ext}"

@@ -64,7 +64,10 @@ struct Point {
 }
 
 fn reference() -> (Vec<Block>, Vec<Point>) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/sh_reference.txt");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/fixtures/sh/sh_reference.txt"
+    );
     let text = std::fs::read_to_string(path).expect("reference data (tools/gen_sh_reference.py)");
     let mut lines = text
         .lines()

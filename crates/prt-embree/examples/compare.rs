@@ -1,10 +1,10 @@
 //! Embree against obvhs on the same meshes and the same rays, and in the bake.
 //!
 //! ```text
-//! tools/fetch_assets_meshes    # CGAL armadillo into tools/.cache/meshes
+//! tools/fetch_assets_meshes    # CGAL armadillo into tests/fixtures/fetched/meshes
 //! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [mesh.off|mesh.obj ...]
 //! ```
-//! Default meshes: tests/assets/meshes/cow.off, tools/.cache/meshes/armadillo.off and the
+//! Default meshes: tests/fixtures/assets/meshes/cow.off, tests/fixtures/fetched/meshes/armadillo.off and the
 //! armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here, watertight
 //! like its source). Writes `DIR/compare.{json,md}` and `DIR/error_vs_time.png` (default DIR:
 //! docs/tracer-compare).
@@ -514,8 +514,8 @@ fn main() {
     let default = meshes.is_empty();
     if default {
         meshes = vec![
-            "tests/assets/meshes/cow.off".into(),
-            "tools/.cache/meshes/armadillo.off".into(),
+            "tests/fixtures/assets/meshes/cow.off".into(),
+            "tests/fixtures/fetched/meshes/armadillo.off".into(),
         ];
     }
     type Loaded = (String, Vec<[f32; 3]>, Vec<[u32; 3]>);

@@ -1,4 +1,4 @@
-//! The inputs tools/fuzz found crashes with, as found (crates/prt-io/tests/fuzz_regressions/):
+//! The inputs tools/fuzz found crashes with, as found (tests/fixtures/fuzz_regressions/):
 //! each must now be an error naming the file, through the public readers, without a panic or an
 //! abort (a stack overflow would kill this test binary).
 
@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 fn case(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fuzz_regressions")
+        .join("../../tests/fixtures/fuzz_regressions")
         .join(name)
 }
 

@@ -16,7 +16,7 @@ fn root() -> PathBuf {
 /// The GPL qtcreator-data probes, fetched by tools/fetch_assets_probes (tools/test runs it; so
 /// does this test when the cache is empty). A fetch failure fails the test: CI must run it.
 fn hdr_probe(name: &str) -> PathBuf {
-    let p = root().join("tools/.cache/probes").join(name);
+    let p = root().join("tests/fixtures/fetched/probes").join(name);
     if !p.exists() {
         let st = std::process::Command::new(root().join("tools/fetch_assets_probes")).status();
         assert!(
@@ -243,7 +243,7 @@ fn float_tiff_reads_exactly() {
 #[test]
 fn exr_through_oiio_matches_exr_crate() {
     for name in ["studio.exr", "courtyard.exr"] {
-        let p = root().join("tests/assets/probes").join(name);
+        let p = root().join("tests/fixtures/assets/probes").join(name);
         let a = oiio::read(&p).unwrap().0;
         let b = read_exr(&p).unwrap();
         assert_eq!((a.width, a.height), (b.width, b.height));
@@ -292,7 +292,7 @@ fn assert_input_error(r: Result<prt_io::probe::Image, IoError>, what: &str) -> S
 #[test]
 fn truncated_and_corrupt_files_are_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let exr = std::fs::read(root().join("tests/assets/probes/studio.exr")).unwrap();
+    let exr = std::fs::read(root().join("tests/fixtures/assets/probes/studio.exr")).unwrap();
     let hdr = std::fs::read(hdr_probe("preview_studio.hdr")).unwrap();
     let mut png = Vec::new();
     {

@@ -1,4 +1,4 @@
-//! The broken-input corpus (tests/broken, manifest in its README.md, rebuilt by
+//! The broken-input corpus (tests/fixtures/broken, manifest in its README.md, rebuilt by
 //! tools/gen_broken_corpus): every row run through `project` and/or `bake` must exit with the
 //! documented code, name the file and the fault on stderr, never panic, write nothing into the
 //! output folder (no temporary file either) and leave an existing output byte-identical.

@@ -65,14 +65,14 @@ pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// A file under `tests/assets` (probes, meshes).
+/// A file under `tests/fixtures/assets` (probes, meshes).
 pub fn asset(rel: &str) -> PathBuf {
-    repo().join("tests/assets").join(rel)
+    repo().join("tests/fixtures/assets").join(rel)
 }
 
-/// A file of the broken-input corpus, `tests/broken`.
+/// A file of the broken-input corpus, `tests/fixtures/broken`.
 pub fn broken(rel: &str) -> PathBuf {
-    repo().join("tests/broken").join(rel)
+    repo().join("tests/fixtures/broken").join(rel)
 }
 
 /// The names in folder `d`, sorted.

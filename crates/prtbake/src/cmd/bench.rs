@@ -23,13 +23,13 @@ use std::time::Instant;
 #[derive(Debug, Args)]
 #[command(
     about = "Scale benchmark: time and measure one bake of a mesh per tracer (wall, rays/s, solve share, peak memory, output size)",
-    after_help = "Example:\n  tools/fetch_assets_meshes && tools/densify_mesh tools/.cache/meshes/armadillo.off 2 /tmp/arm416k.ply\n  prtbake bench-bake /tmp/arm416k.ply --transfer interreflected --samples 256 --tracer obvhs,embree,embree-triangles -o /tmp/out.usdc\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
+    after_help = "Example:\n  tools/fetch_assets_meshes && tools/densify_mesh tests/fixtures/fetched/meshes/armadillo.off 2 /tmp/arm416k.ply\n  prtbake bench-bake /tmp/arm416k.ply --transfer interreflected --samples 256 --tracer obvhs,embree,embree-triangles -o /tmp/out.usdc\n\nExit codes: 0 ok, 1 internal error, 2 usage, 3 unreadable/corrupt input, 4 invalid input data, 5 output not writable, 130 interrupted (nothing partial left)."
 )]
 pub struct BenchArgs {
     /// The mesh (.obj, .off, .ply) or USD asset.
     pub asset: PathBuf,
     /// The probe (transfer does not depend on it; the output's exit radiance error does).
-    #[arg(long, default_value = "tests/assets/probes/courtyard.exr")]
+    #[arg(long, default_value = "tests/fixtures/assets/probes/courtyard.exr")]
     pub probe: PathBuf,
     /// Tracers to compare, in turn (comma separated).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "obvhs")]

@@ -29,9 +29,9 @@ pub struct DemoArgs {
 }
 
 /// Blender studio light "courtyard" (Greg Zaal, CC0), Blender lat-long convention.
-const PROBE: &[u8] = include_bytes!("../../../../tests/assets/probes/courtyard.exr");
+const PROBE: &[u8] = include_bytes!("../../../../tests/fixtures/assets/probes/courtyard.exr");
 /// CGAL's cow (CC0), 2904 vertices.
-const MESH: &[u8] = include_bytes!("../../../../tests/assets/meshes/cow.off");
+const MESH: &[u8] = include_bytes!("../../../../tests/fixtures/assets/meshes/cow.off");
 
 /// Writes the demo's inputs into `--out-dir` and returns the command lines of its steps
 /// (without the program name), in order.
