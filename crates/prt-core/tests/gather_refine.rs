@@ -3,7 +3,7 @@
 //!
 //! Oracles: the same scene with the floor tessellated 32 x 32 (where interpolating the floor's
 //! transfer is accurate; that scene agrees with an independent path tracer within 0.25% on average,
-//! tests/pathtrace), and the spread of the bake over independent seeds for the reported noise.
+//! tests/python/pathtrace), and the spread of the bake over independent seeds for the reported noise.
 //! Lighting: a uniform sky of radiance 1. Albedo 0.8 grey.
 
 use glam::Vec3;

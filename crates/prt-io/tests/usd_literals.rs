@@ -1,6 +1,6 @@
 //! The literals both USD writers emit for asset paths, strings and names the input or the
 //! command line supplies: exactly the text usd-core 26.11 parses back to the same value
-//! (`usd::usda_text` states the rules; tests/usd checks whole bakes with usd-core itself).
+//! (`usd::usda_text` states the rules; tests/python/usd checks whole bakes with usd-core itself).
 
 use prt_io::usd::primvars::Interpolation;
 use prt_io::usd::usdc::to_usdc;
@@ -119,7 +119,7 @@ fn utf8_prim_names() {
         t.contains(&format!("def Material \"PrtTransfer_{name}\"")),
         "{t}"
     );
-    // The binary writer takes the same names (usd-core reads them back: tests/usd).
+    // The binary writer takes the same names (usd-core reads them back: tests/python/usd).
     to_usdc(&l, &[p], &meta()).unwrap();
     // `½` is numeric but not XID_Continue: usd-core refuses the name, so must we.
     let e = to_usda(&l, &[textured("/World/x½", "./t.exr")], &meta()).unwrap_err();

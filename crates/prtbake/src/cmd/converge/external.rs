@@ -5,7 +5,7 @@
 //! `FILE` is JSON: `{"vertices": [v, ...], "radiance": [[r, g, b], ...], "noise": x}` with the exit
 //! radiance of the reference at mesh vertices `v` (of the merged scene, in prim order) under the
 //! probe, and optionally `noise`, the reference's own relative RMS noise (drawn as the floor).
-//! Errors are those of the path-tracer tests (tests/pathtrace): per vertex, the mean over RGB of
+//! Errors are those of the path-tracer tests (tests/python/pathtrace): per vertex, the mean over RGB of
 //! `|bake - reference|`, relative to the mean reference radiance; the reported error is the mean
 //! over RGB of the bake's `exit_radiance_error` (its 1-sigma total: noise and gather
 //! discretisation) on the same scale. Lines: RMS over the vertices.

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdValidation
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 PROBE = ROOT / "tests/fixtures/assets/probes/studio.exr"
 WARP = ROOT / "tests/fixtures/fetched/warp"
 
