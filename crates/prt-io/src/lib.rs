@@ -40,7 +40,7 @@ pub mod usd;
 
 use std::path::{Path, PathBuf};
 
-/// An I/O error naming the file. The variants map to the CLI's exit codes (README).
+/// An I/O error naming the file. The variants map to the CLI's exit codes (docs/reliability.md).
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// Missing, unreadable, truncated, corrupt or unsupported file.

@@ -14,7 +14,7 @@ use prt_io::probe::BadPixels;
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// How the probe image maps to directions (README, "Probe layouts"; conventions in
+/// How the probe image maps to directions (docs/probes.md, "Layouts"; conventions in
 /// `prt_core::envmap`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -35,7 +35,7 @@ pub enum Layout {
     Mirrorball,
 }
 
-/// Lat-long conventions (README, "Probe layouts").
+/// Lat-long conventions (docs/probes.md, "Layouts").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LatLongArg {
@@ -131,7 +131,7 @@ pub enum TracerArg {
     #[cfg(feature = "embree")]
     Embree,
     /// Intel Embree 3's own robust triangles: 1.5-2x faster than `embree`, but about 3e-4 of
-    /// the rays aimed exactly at a vertex slip through (README "Tracers").
+    /// the rays aimed exactly at a vertex slip through (docs/tracers.md).
     #[cfg(feature = "embree")]
     EmbreeTriangles,
 }
@@ -374,7 +374,7 @@ pub struct BakeArgs {
     pub max_memory: Option<u64>,
     /// Texture-space bake: also bake transfer per texel of a W x H texture (`W` alone: square)
     /// in each mesh's UV set (--uv), written as OpenEXR files beside the USD output and wired
-    /// into it as a Material (README, "Texture bakes").
+    /// into it as a Material (docs/texture-bakes.md).
     #[arg(long, value_name = "W[xH]", value_parser = parse_texture_size)]
     pub texture_size: Option<TextureSize>,
     /// UV set of a texture bake: the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY

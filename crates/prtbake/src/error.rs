@@ -1,4 +1,4 @@
-//! CLI errors and their exit codes (documented in the README; pipeline wrappers rely on them).
+//! CLI errors and their exit codes (documented in docs/reliability.md; pipeline wrappers rely on them).
 
 use std::path::Path;
 

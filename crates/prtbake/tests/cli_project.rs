@@ -56,7 +56,7 @@ fn constant_probe_projects_to_dc_only() {
 #[test]
 fn bright_texel_lands_in_the_documented_direction() {
     // A bright texel on the middle row at s = 1/2 and at s = 3/4 of a lat-long map, in each
-    // convention (README "Probe layouts"). Band 1 of a delta at d is proportional to
+    // convention (docs/probes.md, "Layouts"). Band 1 of a delta at d is proportional to
     // (y_1,-1, y_10, y_11) = 0.4886 (-d_y, d_z, -d_x), and y_1(d)/y_0 = sqrt(3).
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (256, 128);

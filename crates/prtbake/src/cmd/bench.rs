@@ -5,7 +5,7 @@
 //!
 //! The bake is exactly `prtbake bake ASSET --probe P --tracer T --samples N --bands B --transfer K
 //! [EXTRA] -o OUT` (the same code path, the extra flags after `--` passed through), so what it
-//! measures is what a pipeline runs. The dense meshes of the README's figures come from
+//! measures is what a pipeline runs. The dense meshes of docs/performance.md come from
 //! `tools/fetch_assets_meshes` (the CGAL armadillo) and `tools/densify_mesh` (midpoint
 //! subdivision to 104k, 416k and 1.66M vertices).
 //!
