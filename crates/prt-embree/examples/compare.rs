@@ -4,10 +4,10 @@
 //! tools/fetch_assets_meshes    # CGAL armadillo into tests/fixtures/fetched/meshes
 //! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [mesh.off|mesh.obj ...]
 //! ```
-//! Default meshes: tests/fixtures/assets/meshes/cow.off, tests/fixtures/fetched/meshes/armadillo.off and the
-//! armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here, watertight
-//! like its source). Writes `DIR/compare.{json,md}` and `DIR/error_vs_time.png` (default DIR:
-//! docs/tracer-compare).
+//! Default meshes: tests/fixtures/assets/meshes/cow.off, tests/fixtures/fetched/meshes/armadillo.off
+//! and the armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here,
+//! watertight like its source). Writes `DIR/compare.{json,md}` and `DIR/error_vs_time.png` (default
+//! DIR: docs/tracer-compare).
 //!
 //! Tracer figures are single-threaded and timed in thread CPU time (the machine this ran on is
 //! shared, so wall time would mostly measure the neighbours); each is the best of 5 passes. Bakes
