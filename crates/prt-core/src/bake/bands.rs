@@ -2,7 +2,7 @@
 //!
 //! Criterion: the relative L2 error of the *irradiance* (the unshadowed diffuse exit radiance, up
 //! to albedo/π) caused by truncating to `n` bands. Irradiance is the radiance convolved with the
-//! clamped cosine, `E_lm = A_l L_lm` ([`super::transfer::clamped_cosine_band`]), so by Parseval
+//! clamped cosine, `E_lm = A_l L_lm` ([`crate::bake::analytic::transfer::clamped_cosine_band`]), so by Parseval
 //!
 //! `err(n)² = Σ_{l>=n} A_l² Σ_m L_lm²  /  Σ_l A_l² Σ_m L_lm²`,
 //!
@@ -11,8 +11,8 @@
 //! lighting). The error is relative to the probe's own expansion: energy beyond the probe's bands
 //! is not seen, so project the probe to more bands than you expect to need.
 
-use super::error::BakeError;
-use super::transfer::clamped_cosine_band;
+use crate::bake::analytic::transfer::clamped_cosine_band;
+use crate::bake::error::BakeError;
 use crate::sh::{check_coeffs, ShError};
 use serde::{Deserialize, Serialize};
 

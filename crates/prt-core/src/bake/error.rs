@@ -5,17 +5,17 @@
 //! [`BakeMesh::from_parts`], shards before the solve in [`Bake::finish`]); the messages name the
 //! setting, the vertex, triangle or point, or the shard concerned.
 //!
-//! [`Bake::new`]: super::Bake::new
-//! [`Bake::finish`]: super::Bake::finish
-//! [`BakeMesh::from_parts`]: super::BakeMesh::from_parts
+//! [`Bake::new`]: crate::bake::Bake::new
+//! [`Bake::finish`]: crate::bake::Bake::finish
+//! [`BakeMesh::from_parts`]: crate::bake::BakeMesh::from_parts
 
-use super::shard::Shard;
+use crate::bake::shard::id::ShardError;
 use crate::sh::ShError;
 
 /// An error of the bake.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BakeError {
-    /// A setting out of its range. `setting` names the [`BakeSettings`](super::BakeSettings)
+    /// A setting out of its range. `setting` names the [`BakeSettings`](crate::bake::BakeSettings)
     /// field (`"bands"`, `"replicates"`, `"samples"`, `"solver"`, `"plane_tolerance"`);
     /// `reason` says what is wrong with the value.
     #[error("bake: {reason}")]
@@ -23,13 +23,13 @@ pub enum BakeError {
         setting: &'static str,
         reason: String,
     },
-    /// The mesh data given to [`BakeMesh::from_parts`](super::BakeMesh::from_parts).
+    /// The mesh data given to [`BakeMesh::from_parts`](crate::bake::BakeMesh::from_parts).
     #[error(transparent)]
     Mesh(#[from] MeshError),
     /// A shard result that does not fit the bake, or an incomplete set of shards.
     #[error(transparent)]
     Shard(#[from] ShardError),
-    /// The lighting or the target given to [`auto_bands`](super::auto_bands).
+    /// The lighting or the target given to [`auto_bands`](crate::bake::auto_bands).
     #[error("auto bands: {reason}")]
     AutoBands { reason: String },
     /// An error of the SH layer (band count, coefficient lengths).
@@ -58,7 +58,7 @@ impl std::fmt::Display for NormalAt {
 }
 
 /// Mesh data a bake refuses, naming the element (see
-/// [`BakeMesh::from_parts`](super::BakeMesh::from_parts)).
+/// [`BakeMesh::from_parts`](crate::bake::BakeMesh::from_parts)).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MeshError {
     /// More vertices than a `u32` index can address.
@@ -101,73 +101,4 @@ pub enum MeshError {
         index: usize,
         value: [f64; 3],
     },
-}
-
-/// A shard result that does not belong to the bake, or a set of shards that is not one complete
-/// split (see [`super::shard`]).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ShardError {
-    /// `index` not below `count` (or `count` zero).
-    #[error("shard {index}/{count}: need 0 <= index < count")]
-    BadIndex { index: usize, count: usize },
-    /// Made for another bake: other point or coefficient counts.
-    #[error(
-        "shard {shard}: made for {points} points x {coefficients} coefficients, the bake has {expected_points} x {expected_coefficients}"
-    )]
-    ForeignBake {
-        shard: Shard,
-        points: usize,
-        coefficients: usize,
-        expected_points: usize,
-        expected_coefficients: usize,
-    },
-    /// Not one direct result per point of the shard.
-    #[error("shard {shard}: {got} point results, expected {expected}")]
-    PointCount {
-        shard: Shard,
-        got: usize,
-        expected: usize,
-    },
-    /// Not one glossy result per point of the shard (or glossy results where none belong).
-    #[error("shard {shard}: {got} glossy results, expected {expected}")]
-    GlossyCount {
-        shard: Shard,
-        got: usize,
-        expected: usize,
-    },
-    /// A point's transfer or standard error of the wrong length.
-    #[error("shard {shard}: point {point}: transfer of the wrong length")]
-    TransferLength { shard: Shard, point: usize },
-    /// A point's transfer or standard error with a NaN or infinity.
-    #[error("shard {shard}: point {point}: non-finite transfer")]
-    NonFiniteTransfer { shard: Shard, point: usize },
-    /// A bounce hit on a triangle the mesh does not have.
-    #[error(
-        "shard {shard}: point {point}: bounce hit on triangle {triangle}, the mesh has {triangles}"
-    )]
-    BadBounceHit {
-        shard: Shard,
-        point: usize,
-        triangle: u32,
-        triangles: usize,
-    },
-    /// A point's bounce-hit replicate offsets out of order or not covering its hits, or more
-    /// hits than samples.
-    #[error("shard {shard}: point {point}: bounce hit replicate offsets are invalid")]
-    BadBounceOffsets { shard: Shard, point: usize },
-    /// A point's glossy matrices of the wrong size or not finite.
-    #[error("shard {shard}: point {point}: glossy matrices of the wrong size or not finite")]
-    BadGlossy { shard: Shard, point: usize },
-    /// [`Bake::finish`](super::Bake::finish) given no shard at all.
-    #[error("bake: no shards to finish")]
-    NoShards,
-    /// Shards of different splits (`count` is the first shard's).
-    #[error("shard {shard} does not belong to a {count}-way split")]
-    OtherSplit { shard: Shard, count: usize },
-    /// The same shard twice.
-    #[error("shard {shard} given twice")]
-    Duplicate { shard: Shard },
-    /// A shard of the split not given.
-    #[error("shard {index}/{count} is missing")]
-    Missing { index: usize, count: usize },
 }

@@ -4,23 +4,27 @@
 //! [`BakeReport`].
 //!
 //! # Interreflection
-//! With `H` the bounce operator (row `p`: where `p`'s samples land, [`super::bounce`]) and
+//! With `H` the bounce operator (row `p`: where `p`'s samples land, [`crate::bake::bounce::hits`]) and
 //! `ρ_c` the albedo of channel `c`, the interreflected transfer of Sloan et al. (2002) solves
-//! `(I - diag(ρ_c) H) T_c = T_direct,c` per channel ([`super::solver`]). It runs per channel and
+//! `(I - diag(ρ_c) H) T_c = T_direct,c` per channel ([`crate::bake::solve`]). It runs per channel and
 //! per block of at most [`SOLVE_BLOCK`] coefficients, which bounds the memory, in a fixed order,
 //! so the result does not depend on the thread count.
 
-use super::bounce::{BounceHits, MortonHits};
-use super::error_estimate;
-use super::gather_mesh::GatherMesh;
-use super::glossy::GlossyLight;
-use super::memory::{self, PhaseMemory};
-use super::plan::{BakeReport, BouncePlan, ErrorParts, ErrorStats, Timings, TracerSummary};
-use super::progress::{tick, Progress};
-use super::refine::RefineSummary;
-use super::shard::{self, PointDirect, PointGlossy, ShardResult};
-use super::solver::{self, SolveStats, SOLVE_BLOCK};
-use super::{Bake, BakeError, BakeOutput};
+use crate::bake::bounce::hits::{BounceHits, MortonHits};
+use crate::bake::estimate::discretisation;
+use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
+use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::gather::refine::RefineSummary;
+use crate::bake::memory::{self, PhaseMemory};
+use crate::bake::pass::direct::PointDirect;
+use crate::bake::pass::glossy::GlossyLight;
+use crate::bake::pass::glossy::PointGlossy;
+use crate::bake::plan::BouncePlan;
+use crate::bake::progress::{tick, Progress};
+use crate::bake::report::{BakeReport, Timings, TracerSummary};
+use crate::bake::shard::{self, ShardResult};
+use crate::bake::solve::{self, SolveStats, SOLVE_BLOCK};
+use crate::bake::{Bake, BakeError, BakeOutput};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use rayon::prelude::*;
@@ -138,7 +142,7 @@ impl Bake<'_> {
         let phase = memory::PhasePeak::start();
         let t_err = Instant::now();
         let reps = self.settings.replicates;
-        let mut noise = error_estimate::noise(
+        let mut noise = discretisation::noise(
             &bounce,
             &albedo,
             interreflects,
@@ -359,7 +363,7 @@ impl Bake<'_> {
                         settings.tolerance = settings.tolerance.max(f * noise / bmax);
                     }
                 }
-                let (x, st) = solver::solve(&ranked, &scale, &b, w, &settings, fixed);
+                let (x, st) = solve::solve(&ranked, &scale, &b, w, &settings, fixed);
                 let o = c * nc + start;
                 (transfer.par_chunks_mut(channels * nc))
                     .zip(direct.par_chunks_mut(channels * nc))

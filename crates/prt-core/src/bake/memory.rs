@@ -4,8 +4,8 @@
 //! figure is 0 ("not measured"). Process-wide: a phase's figure is the whole process's peak
 //! while it ran, including what earlier phases still hold.
 
-use super::bounce::located_hits_bytes;
-use super::solver::SOLVE_BLOCK;
+use crate::bake::bounce::hits::located_hits_bytes;
+use crate::bake::solve::SOLVE_BLOCK;
 use serde::{Deserialize, Serialize};
 
 /// The process's resident high-water mark in bytes (0 if unknown).
@@ -92,7 +92,7 @@ impl PhaseMemory {
 /// structures (sizes of the per-point results, the bounce hits, the solve's vectors and Krylov
 /// basis, the glossy matrices), plus the scene and tracer. The bounce hits depend on how much of
 /// each point's hemisphere is occluded, which only tracing tells: `hit_fraction` is the pilot's
-/// ([`super::RefineSummary::pilot_hit_fraction`]), 1 for the worst case.
+/// ([`crate::bake::RefineSummary::pilot_hit_fraction`]), 1 for the worst case.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MemoryEstimate {
     pub scene: u64,
@@ -128,7 +128,7 @@ pub struct MemoryInputs {
     /// The solve's Krylov basis budget and restart length.
     pub krylov_memory: usize,
     pub restart: usize,
-    /// The solve's budget for located hits ([`super::solver::SolveSettings::located_memory`]).
+    /// The solve's budget for located hits ([`crate::bake::solve::SolveSettings::located_memory`]).
     pub located_memory: u64,
 }
 

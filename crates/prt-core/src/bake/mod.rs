@@ -26,27 +26,35 @@
 //! ray, a foreign or incomplete set of shards before the solve.
 //!
 //! # Method
-//! 1. *Direct* (phase 1, per point, `direct.rs`): cosine-weighted rays from the point's offset
-//!    origin (`ray_origins.rs`) estimate the unit-albedo shadowed transfer; rays that hit record
-//!    the point's bounce row (`gather.rs`). `R` replicates give the standard error
-//!    (`replicates.rs`), and adaptive sampling doubles the count until it meets the target.
+//! 1. *Direct* (phase 1, per point, `pass/direct.rs`): cosine-weighted rays from the point's
+//!    offset origin (`points/origins.rs`) estimate the unit-albedo shadowed transfer; rays that
+//!    hit record the point's bounce row (`gather/hit.rs`). `R` replicates give the standard error
+//!    (`sampling/replicates.rs`), and adaptive sampling doubles the count until it meets the
+//!    target.
 //! 2. *Interreflection* (phase 2, all points, `finish.rs`): the direct transfer times albedo is
-//!    the right-hand side of `(I - diag(ρ) H) T = T_direct`, solved per channel by
-//!    [`solver`].
-//! 3. *Glossy* (phase 3, per point, `glossy.rs`): uniform hemisphere rays estimate the transfer
-//!    matrix, gathering the solved transfer at hits when interreflected.
-//! 4. *Surface points* (texels, `surface.rs`, [`Bake::with_surface_points`]): a one-bounce
+//!    the right-hand side of `(I - diag(ρ) H) T = T_direct`, solved per channel by [`solve`]
+//!    over the bounce operator of `bounce/`.
+//! 3. *Glossy* (phase 3, per point, `pass/glossy.rs`): uniform hemisphere rays estimate the
+//!    transfer matrix, gathering the solved transfer at hits when interreflected.
+//! 4. *Surface points* (texels, `pass/surface.rs`, [`Bake::with_surface_points`]): a one-bounce
 //!    final gather over the solved transfer from any point of the surface.
 //!
-//! Files: `settings.rs` ([`BakeSettings`] and its checks), `error.rs` ([`BakeError`]),
-//! `point_work.rs` (which points trace what), [`plan`] (the [`BakePlan`] and [`BakeReport`]),
-//! `direct.rs`, `glossy.rs`, `gather.rs` (bounce hits), `bounce.rs` (the bounce operator over
-//! the hits, and its Morton-ordered form for the solve), `morton.rs`, `replicates.rs`,
-//! `finish.rs` (the solve and the output assembly), [`memory`] (peak memory per phase and the
-//! plan's estimate), `output.rs` ([`BakeOutput`]), `progress.rs` ([`Progress`]), [`shard`],
-//! [`mesh`] (the mesh and its bake points), [`sampling`], [`transfer`] (closed forms),
-//! [`analytic_scenes`] (test scenes with known answers), [`bands`] (`--bands auto`).
-//!
+//! # Folders, in the order the data flows
+//! - `points/`: [`mesh`] (the mesh and its bake points), `work.rs` (which points trace what),
+//!   `origins.rs` (ray offsets), `morton.rs` (the solve's point order).
+//! - [`sampling`]: Sobol points, warps, the sample [`sampling::Stream`]s, replicates.
+//! - `pass/`: one file per per-point pass (direct, glossy, surface), each owning its result type.
+//! - `gather/`: bounce hits (`hit.rs`, `bary.rs`), the gather mesh (`mesh.rs`) and its
+//!   [`refine`]ment.
+//! - `bounce/`: the bounce operator over the hits and its Morton-ordered block form.
+//! - [`solve`]: GMRES / Jacobi on `I - diag(ρ) H`, its columns, the inverse's bound.
+//! - `estimate/`: the error's parts (`parts.rs`: noise, discretisation, solve, total) and the
+//!   discretisation probes (`discretisation.rs`).
+//! - Top level: `settings.rs` ([`BakeSettings`]), [`plan`] ([`BakePlan`]), `report.rs`
+//!   ([`BakeReport`]), `output.rs` ([`BakeOutput`]), `error.rs` ([`BakeError`]), [`shard`],
+//!   [`memory`], `progress.rs` ([`Progress`]), `finish.rs` (the solve and the output assembly),
+//!   [`bands`] (`--bands auto`), [`analytic`] (scenes and transfer integrals with closed forms).
+
 //! # Example
 //! ```
 //! use prt_core::bake::*;
@@ -69,58 +77,52 @@
 //! ([`sampling`]); points are processed independently and collected in order, and the solver's
 //! reductions are sequential. The output is bit-identical whatever the rayon thread count.
 
-pub mod analytic_scenes;
+pub mod analytic;
 pub mod bands;
-mod block_product;
 mod bounce;
-mod columns;
-mod direct;
 mod error;
-mod error_estimate;
+mod estimate;
 mod finish;
 mod gather;
-mod gather_mesh;
-mod glossy;
-mod hit_matrix;
-mod inverse_bound;
-mod line_aligned;
 pub mod memory;
-pub mod mesh;
-mod morton;
 mod output;
+mod pass;
 pub mod plan;
-mod point_work;
+mod points;
 mod progress;
-mod ray_origins;
-pub mod refine;
-mod replicates;
+mod report;
 pub mod sampling;
 mod settings;
 pub mod shard;
-pub mod solver;
-mod surface;
-pub mod transfer;
+pub mod solve;
 
+pub use analytic::{scenes as analytic_scenes, transfer};
 pub use bands::{auto_bands, truncation_error, AutoBands};
-pub use error::{BakeError, MeshError, NormalAt, ShardError};
-pub use gather::PackedHit;
+pub use error::{BakeError, MeshError, NormalAt};
+pub use estimate::parts::{ErrorParts, ErrorStats};
+pub use gather::hit::PackedHit;
+pub use gather::refine;
+pub use gather::refine::RefineSummary;
 pub use memory::{MemoryEstimate, PhaseMemory};
-pub use mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use output::BakeOutput;
-pub use plan::{BakePlan, BakeReport, BouncePlan, ErrorStats, Timings, TracerSummary};
+pub use pass::direct::PointDirect;
+pub use pass::glossy::PointGlossy;
+pub use pass::surface::{SurfacePoint, SurfaceSummary, SurfaceTransfer, SURFACE_BLOCK};
+pub use plan::{BakePlan, BouncePlan};
+pub use points::mesh;
+pub use points::mesh::{Albedo, BakeMesh, BakePoints, Normals};
 pub use progress::Progress;
-pub use refine::{RefineSettings, RefineSummary};
+pub use report::{BakeReport, Timings, TracerSummary};
 pub use sampling::Strategy;
-pub use settings::{BakeSettings, Bounces, SampleCount, TransferKind};
-pub use shard::{PointDirect, PointGlossy, Shard, ShardResult};
-pub use solver::{Method, SolveSettings, SolveStats};
-pub use surface::{SurfacePoint, SurfaceSummary, SurfaceTransfer, SURFACE_BLOCK};
+pub use settings::{BakeSettings, Bounces, RefineSettings, SampleCount, TransferKind};
+pub use shard::{Shard, ShardError, ShardResult};
+pub use solve::{Method, SolveSettings, SolveStats};
 
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use glam::{DVec3, Vec3};
-use glossy::GlossyLight;
-use point_work::PointWork;
+use pass::glossy::GlossyLight;
+use points::work::PointWork;
 use progress::tick;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicUsize;
@@ -136,11 +138,11 @@ pub struct Bake<'m> {
     /// Per point: what it traces (see `point_work.rs`).
     work: PointWork,
     /// How each point's ray origin leaves the surface (see `ray_origins.rs`).
-    offset_dirs: Vec<ray_origins::OffsetFrame>,
+    offset_dirs: Vec<points::origins::OffsetFrame>,
     plan: BakePlan,
     plan_seconds: f64,
     /// The gather mesh, built on first use from the tracer ([`Bake::refine`]).
-    refinement: OnceLock<refine::Refinement>,
+    refinement: OnceLock<gather::refine::Refinement>,
     /// Points on the surface (texels) that get a final gather ([`Bake::with_surface_points`]).
     surface_points: Vec<SurfacePoint>,
 }
@@ -165,7 +167,7 @@ impl<'m> Bake<'m> {
         let points = mesh.bake_points();
         let work = PointWork::decide(mesh, &points, &settings);
         let plan = BakePlan::new(mesh, &settings, &points, &work);
-        let offset_dirs = ray_origins::offset_directions(mesh, &points);
+        let offset_dirs = points::origins::offset_directions(mesh, &points);
         Ok(Bake {
             mesh,
             settings,
@@ -180,7 +182,7 @@ impl<'m> Bake<'m> {
     }
 
     /// Sets the solve's budget for located bounce hits
-    /// ([`solver::SolveSettings::located_memory`]; it changes speed and memory, not results).
+    /// ([`solve::SolveSettings::located_memory`]; it changes speed and memory, not results).
     pub fn set_located_memory(&mut self, bytes: u64) {
         self.settings.solver.located_memory = bytes;
     }
@@ -242,7 +244,7 @@ impl<'m> Bake<'m> {
         &self.refinement(tracer).summary
     }
 
-    fn refinement(&self, tracer: &dyn Tracer) -> &refine::Refinement {
+    fn refinement(&self, tracer: &dyn Tracer) -> &gather::refine::Refinement {
         self.refinement
             .get_or_init(|| self.build_refinement(tracer))
     }
@@ -308,7 +310,7 @@ impl<'m> Bake<'m> {
     }
 
     /// What solve point `p` traces from (bake points first, then hidden points of `g`).
-    pub(crate) fn site(&self, g: &gather_mesh::GatherMesh, p: usize) -> Site {
+    pub(crate) fn site(&self, g: &gather::mesh::GatherMesh, p: usize) -> Site {
         let np = self.points.len();
         if p < np {
             Site {
@@ -420,7 +422,8 @@ impl<'m> Bake<'m> {
         let phase = memory::PhasePeak::start();
         let done = AtomicUsize::new(0);
         // Traced in Morton order of the points (see `morton.rs`), kept in point order.
-        let traversal = morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
+        let traversal =
+            points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
         let traced: Vec<(usize, PointDirect)> = traversal
             .par_iter()
             .map(|&i| {

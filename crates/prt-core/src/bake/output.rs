@@ -1,8 +1,10 @@
 //! The result of a bake ([`BakeOutput`]): transfer per bake point in the layouts of the module
 //! docs of [`super`], and how to read it.
 
-use super::mesh::BakePoints;
-use super::plan::{with_solve_error, worst_channel_norm, BakePlan, BakeReport};
+use crate::bake::estimate::parts::{with_solve_error, worst_channel_norm};
+use crate::bake::plan::BakePlan;
+use crate::bake::points::mesh::BakePoints;
+use crate::bake::report::BakeReport;
 
 /// The result of a bake.
 #[derive(Debug, Clone)]
@@ -24,7 +26,7 @@ pub struct BakeOutput {
     /// layout (zero without bounces).
     pub bias: Vec<f64>,
     /// Bound on every coefficient's error from the interreflection solve (see
-    /// [`super::ErrorParts::solve`]; 0 without one).
+    /// [`crate::bake::ErrorParts::solve`]; 0 without one).
     pub solve_error: f64,
     /// Glossy matrices `[point][channel][row][column]`, if requested.
     pub glossy: Option<Vec<f64>>,
@@ -33,7 +35,7 @@ pub struct BakeOutput {
     /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
     pub glossy_channels: usize,
     /// Transfer at the bake's surface points (texels), in their order ([`Bake::with_surface_points`]).
-    pub surface: Option<super::SurfaceTransfer>,
+    pub surface: Option<crate::bake::SurfaceTransfer>,
     pub plan: BakePlan,
     pub report: BakeReport,
 }

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Progress of a running bake, passed to the callback of
-/// [`Bake::run_with_progress`](super::Bake::run_with_progress).
+/// [`Bake::run_with_progress`](crate::bake::Bake::run_with_progress).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Progress {
     /// `"direct"` or `"glossy"`.

@@ -1,10 +1,9 @@
-//! What a bake is parameterised by ([`BakeSettings`]), the checks [`Bake::new`](super::Bake::new)
+//! What a bake is parameterised by ([`BakeSettings`]), the checks [`Bake::new`](crate::bake::Bake::new)
 //! runs on it before anything else, and the sample counts it implies.
 
-use super::error::BakeError;
-use super::refine::RefineSettings;
-use super::sampling;
-use super::solver::SolveSettings;
+use crate::bake::error::BakeError;
+use crate::bake::sampling;
+use crate::bake::solve::SolveSettings;
 use serde::{Deserialize, Serialize};
 
 /// Which diffuse transfer to compute.
@@ -23,7 +22,7 @@ pub enum SampleCount {
     /// This many per point (rounded up to a multiple of the replicate count).
     Fixed(usize),
     /// Double the count per point until the standard error of its transfer (see
-    /// [`BakeReport::stderr`](super::BakeReport::stderr)) is at most `target`, between `min` and
+    /// [`BakeReport::stderr`](crate::bake::BakeReport::stderr)) is at most `target`, between `min` and
     /// `max` samples.
     Adaptive { target: f64, min: usize, max: usize },
 }
@@ -58,7 +57,7 @@ pub struct BakeSettings {
     /// diagonal.
     pub plane_tolerance: f64,
     /// Hidden gather points where a bounce cannot trust its triangle's corners
-    /// ([`super::refine`]).
+    /// ([`crate::bake::gather::refine`]).
     #[serde(default)]
     pub refine: RefineSettings,
 }
@@ -174,6 +173,27 @@ impl BakeSettings {
                 }
                 (m * r, m * r)
             }
+        }
+    }
+}
+
+/// How the bake refines the gather mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefineSettings {
+    /// Refine at all (off: every hit interpolates its triangle's corners).
+    pub enabled: bool,
+    /// Split while the longest edge exceeds this times the harmonic-mean distance.
+    pub edge_ratio: f64,
+    /// Levels of midpoint subdivision at most (each halves the edges).
+    pub max_depth: u32,
+}
+
+impl Default for RefineSettings {
+    fn default() -> Self {
+        RefineSettings {
+            enabled: true,
+            edge_ratio: 0.5,
+            max_depth: 7,
         }
     }
 }

@@ -70,7 +70,7 @@ pub use shade::{primary, shade, Quantity, Sample};
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bake::{analytic_scenes, transfer};
+    use crate::bake::analytic::{scenes, transfer};
     use crate::sh::{zonal, Evaluator64};
     use crate::tracer::ObvhsTracer;
     use glam::{DVec3, Vec3};
@@ -79,7 +79,7 @@ mod tests {
     /// A baked convex UV sphere with analytic unshadowed transfer and glossy matrices (the
     /// bake's own analytic path for points without occluders), grey albedo `rho`.
     fn sphere(bands: usize, rho: f64) -> Baked {
-        let mesh = analytic_scenes::convex_sphere(48, 24, rho);
+        let mesh = scenes::convex_sphere(48, 24, rho);
         let pos = mesh.positions().to_vec();
         let tris = mesh.indices().to_vec();
         let ev = Evaluator64::new(bands).unwrap();

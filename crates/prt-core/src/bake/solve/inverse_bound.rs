@@ -4,7 +4,7 @@
 //! series, its terms grouped by `m`). The powers `K^j 1` cost a sparse product each; this
 //! module keeps the bound's state between them, and the solver runs the products.
 
-use super::line_aligned::LineAligned;
+use crate::bake::solve::line_aligned::LineAligned;
 
 /// `β = min_m (Σ_{j<m} ‖K^j‖_∞) / (1 - ‖K^m‖_∞)` over `m <= max_power` with `‖K^m‖ < 1`,
 /// where `‖K^j‖_∞ = max(K^j 1)` because `K >= 0` (within 2x of that minimum: see the early

@@ -5,7 +5,7 @@
 //! Shard `I/N` owns the bake points `p` with `p % N == I` (round robin rather than contiguous
 //! blocks: point order follows the asset's vertex order, which is spatially coherent, so blocks
 //! would give one shard a whole cavity and another an open floor; round robin spreads the cost).
-//! [`Bake::run_shard`](super::Bake::run_shard) runs, for those points only, everything that
+//! [`Bake::run_shard`](crate::bake::Bake::run_shard) runs, for those points only, everything that
 //! depends on nothing but the point itself:
 //! - phase 1, the direct transfer (unit albedo), its standard error and the point's bounce row
 //!   (hits), exactly as the single-process bake computes them (the samples of a point are seeded
@@ -13,108 +13,21 @@
 //! - the glossy matrices when the bake does not interreflect (shadowed glossy needs nothing but
 //!   the point's own samples).
 //!
-//! [`Bake::finish`](super::Bake::finish) puts the [`ShardResult`]s of all `N` shards back in
+//! [`Bake::finish`](crate::bake::Bake::finish) puts the [`ShardResult`]s of all `N` shards back in
 //! point order, then runs phase 2 (the interreflection solve, which couples every point) and
 //! phase 3 for interreflected glossy (which gathers the solved transfer at the hit points). Both
 //! are deterministic and sequential in their reductions, so the result equals
-//! [`Bake::run`](super::Bake::run) bit for bit; `run` is itself `run_shard(0/1)` + `finish`.
+//! [`Bake::run`](crate::bake::Bake::run) bit for bit; `run` is itself `run_shard(0/1)` + `finish`.
 //!
 //! Timings of a finished bake: `direct` (and `glossy` for the shard-side part) are the sums of
 //! the shards' wall times, `total` is the shards' totals plus the finish.
 
-use super::error::{BakeError, ShardError};
-use super::gather::PackedHit;
-use serde::{Deserialize, Serialize};
+pub(crate) mod id;
 
-/// Shard `index` of `count`: the points `p % count == index`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl Shard {
-    /// The whole bake as one shard.
-    pub const ALL: Shard = Shard { index: 0, count: 1 };
-
-    /// Shard `index` of `count`; needs `index < count`.
-    pub fn new(index: usize, count: usize) -> Result<Self, BakeError> {
-        if count == 0 || index >= count {
-            return Err(ShardError::BadIndex { index, count }.into());
-        }
-        Ok(Shard { index, count })
-    }
-
-    /// True if point `p` belongs to this shard.
-    pub fn contains(&self, p: usize) -> bool {
-        p % self.count == self.index
-    }
-
-    /// This shard's points among `points`, increasing.
-    pub fn points(&self, points: usize) -> impl Iterator<Item = usize> {
-        (self.index..points).step_by(self.count)
-    }
-
-    /// Number of this shard's points among `points`.
-    pub fn len(&self, points: usize) -> usize {
-        points.saturating_sub(self.index).div_ceil(self.count)
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
-
-/// Phase-1 result of one point.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct PointDirect {
-    /// Direct (shadowed, no bounce) diffuse transfer for unit albedo, `bands²` coefficients (the
-    /// bake scales it by the point's albedo).
-    pub transfer: Vec<f64>,
-    /// Standard error of every coefficient of `transfer` over the replicates (empty when
-    /// computed exactly).
-    pub std_error: Vec<f64>,
-    /// Per-replicate means of the unit-albedo transfer minus `transfer`, `R` blocks of
-    /// `bands²`, quantised: `replicate_scale * q` (empty when computed exactly). With the
-    /// replicates' bounce hits they give the noise of the interreflected transfer; a noise
-    /// estimate needs no more than 16 bits of each deviation (2 bytes instead of 8 per entry,
-    /// the largest per-point array of a million-point bake).
-    pub replicate_deviation: Vec<i16>,
-    /// The quantum of `replicate_deviation` (largest |deviation| / 32767).
-    pub replicate_scale: f32,
-    /// Bounce hits (the point's row of the bounce operator, `bounce.rs`): every
-    /// replicate's occluded samples in turn, in sample order; each carries `1/samples` of the
-    /// row (empty unless the bake interreflects).
-    pub hits: Vec<PackedHit>,
-    /// Where each replicate's part of `hits` starts, then `hits.len()` (empty without hits).
-    pub hit_offsets: Vec<u32>,
-    /// Diffuse samples taken (0 when not traced).
-    pub samples: usize,
-    /// Rays traced for the point.
-    pub rays: u64,
-    /// Thread seconds in tracer calls (report only, never in the output).
-    pub tracer_seconds: f64,
-    /// Thread seconds of the whole point (report only, never in the output).
-    pub seconds: f64,
-}
-
-/// Glossy matrices of one point, computed shard-side (bakes that do not interreflect).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct PointGlossy {
-    /// The glossy transfer matrices, `[channel][row][column]` (row = incident coefficient,
-    /// column = source coefficient).
-    pub matrices: Vec<f64>,
-    /// Standard error of every entry of `matrices` over the replicates, same layout.
-    pub std_error: Vec<f64>,
-    /// Rays traced for the point.
-    pub rays: u64,
-    /// Thread seconds in tracer calls (report only, never in the output).
-    pub tracer_seconds: f64,
-    /// Thread seconds of the whole point (report only, never in the output).
-    pub seconds: f64,
-}
+use crate::bake::error::BakeError;
+use crate::bake::pass::direct::PointDirect;
+use crate::bake::pass::glossy::PointGlossy;
+pub use id::{Shard, ShardError};
 
 /// What one shard computed.
 #[derive(Debug, Clone, PartialEq)]
@@ -237,7 +150,7 @@ impl ShardResult {
 
 /// Puts the per-point results of a complete set of shards back in point order. Refuses a set
 /// that is not exactly shards `0..N` of one `N`.
-pub(super) fn assemble(
+pub(crate) fn assemble(
     shards: Vec<ShardResult>,
     points: usize,
 ) -> Result<(Vec<PointDirect>, Vec<PointGlossy>), BakeError> {

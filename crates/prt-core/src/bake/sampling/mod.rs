@@ -17,12 +17,12 @@
 //! `z = sqrt(1 - r²)`): the directions have density `cos θ / π`. [`uniform_hemisphere`] gives
 //! density `1 / 2π` for the glossy matrices.
 
-use glam::DVec3;
+pub(crate) mod replicates;
+mod streams;
 
-/// Stream ids keep the diffuse and glossy sample sets of a point independent.
-pub const STREAM_DIFFUSE: u32 = 0;
-/// See [`STREAM_DIFFUSE`].
-pub const STREAM_GLOSSY: u32 = 1;
+pub use streams::Stream;
+
+use glam::DVec3;
 
 /// 64-bit finaliser of SplitMix64 (Steele, Lea & Flood 2014): a well-mixed hash of one word.
 #[inline]
@@ -34,7 +34,7 @@ pub fn mix64(mut z: u64) -> u64 {
 
 /// Scramble seeds of one `(seed, point, replicate, stream)`: one 32-bit seed per dimension.
 #[inline]
-pub fn scramble_seeds(seed: u64, point: u32, replicate: u32, stream: u32) -> [u32; 2] {
+pub fn scramble_seeds(seed: u64, point: u32, replicate: u32, stream: Stream) -> [u32; 2] {
     let h = mix64(
         mix64(mix64(seed ^ 0x9e37_79b9_7f4a_7c15) ^ point as u64)
             ^ ((replicate as u64) << 32 | stream as u64),
@@ -241,7 +241,7 @@ mod tests {
     fn sobol_first_points_are_a_net() {
         // The first 2^k points of (scrambled) Sobol 2D put exactly one point in each
         // elementary interval of shape 2^-a x 2^-(k-a).
-        for seeds in [[0u32, 0u32], scramble_seeds(7, 3, 1, 0)] {
+        for seeds in [[0u32, 0u32], scramble_seeds(7, 3, 1, Stream::Diffuse)] {
             let k = 6;
             let n = 1u32 << k;
             for a in 0..=k {
@@ -261,7 +261,7 @@ mod tests {
     fn cosine_directions_have_the_right_moments() {
         // E[z] = 2/3 and E[z^2] = 1/2 under cos/pi; a 4096-point scrambled net integrates these
         // smooth functions to well below 1e-4.
-        let seeds = scramble_seeds(1, 2, 3, 0);
+        let seeds = scramble_seeds(1, 2, 3, Stream::Diffuse);
         let n = 4096;
         let (mut m1, mut m2, mut mx) = (0.0, 0.0, 0.0);
         for i in 0..n {

@@ -1,7 +1,7 @@
 //! Where a bounce ray's hit takes its transfer from: the *gather mesh*, the asset's triangles with
 //! some of them refined into a quadtree of sub-triangles whose corners are *hidden gather points*
 //! (points the bake traces and solves like any other, but never outputs). Which triangles are
-//! refined, and how deep, is decided by [`super::refine`].
+//! refined, and how deep, is decided by [`crate::bake::gather::refine`].
 //!
 //! # Why
 //! A hit on a triangle takes the transfer interpolated from the triangle's corners. On a coarse
@@ -24,7 +24,7 @@
 //! Each row maps its region onto the unit triangle affinely, so interpolation on a leaf is the
 //! barycentric interpolation of its three corners at the hit.
 
-use super::gather::bary;
+use crate::bake::gather::bary::bary;
 
 /// No node: the triangle is not refined / the node is a leaf.
 pub(crate) const NONE: u32 = u32::MAX;

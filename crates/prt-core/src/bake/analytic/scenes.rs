@@ -4,7 +4,7 @@
 //!
 //! Each returns a validated [`BakeMesh`]; the closed-form answers are given with each scene.
 
-use super::mesh::{Albedo, BakeMesh, Normals};
+use crate::bake::points::mesh::{Albedo, BakeMesh, Normals};
 use std::f64::consts::PI;
 
 fn f32x3(v: [f64; 3]) -> [f32; 3] {

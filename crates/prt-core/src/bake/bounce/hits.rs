@@ -7,7 +7,7 @@
 //! keeps each hit as a [`PackedHit`] (8 bytes) and interpolates at it on every product: the
 //! memory of `H` is the memory of the hits, the solve reads `x` at the same points it would have
 //! read from a sparse row. Row sums are exactly the occluded fractions `hits / m_p` (each hit's
-//! weights sum to 1), so everything [`super::solver`] proves about `H` still holds.
+//! weights sum to 1), so everything [`crate::bake::solve`] proves about `H` still holds.
 //!
 //! The solve's form, [`MortonHits`], adds a row's entries in a canonical order, by column,
 //! the entries of one column merged first (their weights added in stored order: replicate,
@@ -16,12 +16,13 @@
 //! of the quantised `(u, v)`), so the solve may keep every hit located
 //! ([`MortonHits::locate_all`], 24 bytes per hit) where memory allows, with the same result.
 
-use super::block_product::{BlockLayout, Entry};
-use super::gather::{bary, PackedHit};
-use super::gather_mesh::{GatherMesh, Node, NONE};
-use super::morton::morton_order;
-use super::shard::PointDirect;
-use super::solver::{BounceRows, VectorElement};
+use crate::bake::bounce::block_product::{BlockLayout, Entry};
+use crate::bake::gather::bary::bary;
+use crate::bake::gather::hit::PackedHit;
+use crate::bake::gather::mesh::{GatherMesh, Node, NONE};
+use crate::bake::pass::direct::PointDirect;
+use crate::bake::points::morton::morton_order;
+use crate::bake::solve::rows::{BounceRows, VectorElement};
 use rayon::prelude::*;
 use std::cell::RefCell;
 

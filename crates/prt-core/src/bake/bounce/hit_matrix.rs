@@ -1,7 +1,7 @@
 //! The bounce operator as a plain sparse matrix (compressed sparse rows): the solver's
 //! [`BounceRows`] for tests and small systems (the bake's own is `bounce.rs`'s hits).
 
-use super::solver::{BounceRows, VectorElement};
+use crate::bake::solve::rows::{BounceRows, VectorElement};
 
 /// The hit matrix `H` in compressed sparse row form.
 #[derive(Debug, Clone, Default)]
@@ -32,11 +32,6 @@ impl HitMatrix {
     /// Number of rows (points).
     pub fn rows(&self) -> usize {
         self.offsets.len().saturating_sub(1)
-    }
-
-    /// Stored non-zeros.
-    pub fn nnz(&self) -> usize {
-        self.cols.len()
     }
 
     /// Row `p`: its columns and weights.

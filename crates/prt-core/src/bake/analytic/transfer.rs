@@ -92,7 +92,7 @@ pub fn gauss_legendre(m: usize) -> (Vec<f64>, Vec<f64>) {
 /// `<= degree` in the direction's components: Gauss-Legendre in `cos θ ∈ [0, 1]` times
 /// `degree + 1` equispaced azimuths. Returns `(direction, weight)` pairs; weights sum to `2π`.
 pub fn hemisphere_quadrature(n: DVec3, degree: usize) -> Vec<(DVec3, f64)> {
-    let (t, b) = super::sampling::tangent_frame(n);
+    let (t, b) = crate::bake::sampling::tangent_frame(n);
     let (x, w) = gauss_legendre(degree / 2 + 1);
     let nphi = degree + 1;
     let mut out = Vec::with_capacity(x.len() * nphi);

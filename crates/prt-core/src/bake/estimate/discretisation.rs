@@ -8,13 +8,13 @@
 //! `D_{p,r}` and its own bounce row `H_{p,r}` (the replicate's part of `H_p`, scaled by `R`), so
 //! `X_r = ρ_p (D_{p,r} + H_{p,r} T)` are `R` independent estimates of `T_p` given `T`, and their
 //! spread is the standard error of `T_p` with both the direct and the gathered noise (the
-//! randomised-QMC replicate estimator of [`super::replicates`]). It leaves out the noise of the
+//! randomised-QMC replicate estimator of [`crate::bake::sampling::replicates`]). It leaves out the noise of the
 //! gathered `T` itself, which the gather averages over the many points it interpolates.
 //!
 //! # Discretisation of the gather (a posteriori)
-//! At *error probes* (pilot hits of [`super::refine`]: a random subset of where bounce rays land)
+//! At *error probes* (pilot hits of [`crate::bake::gather::refine`]: a random subset of where bounce rays land)
 //! the transfer is traced with a one-bounce final gather, `T*(x) = ρ(x) (D(x) + H(x) T)` with
-//! [`ERROR_SAMPLES`] samples, and compared with the interpolation the bake uses there,
+//! [`ERROR_SAMPLES`](crate::bake::gather::refine::ERROR_SAMPLES) samples, and compared with the interpolation the bake uses there,
 //! `T̃(x) = Σ_k w_k T_k`. The difference `δ(x) = T̃(x) - T*(x)` is the gather's bias at `x` (its
 //! second-order part, the interpolation at `x`'s own hits, is smaller by `ρ H`). The probes' `δ`
 //! are averaged per cell of a virtual 8 x 8 subdivision of each triangle (and per triangle),
@@ -26,22 +26,17 @@
 //! interpolates instead, `ρ_p Σ_q H_pq b_q`. The bias is signed, per channel and coefficient:
 //! exit radiance errors of different coefficients add coherently.
 
-use super::bounce::BounceHits;
-use super::direct::DirectSampler;
-use super::gather::interpolate_transfer;
-use super::refine::Refinement;
-use super::replicates::replicate_mean;
-use super::solver::BounceRows;
-use super::{sampling, Bake};
+use crate::bake::bounce::hits::BounceHits;
+use crate::bake::gather::hit::interpolate_transfer;
+use crate::bake::gather::refine::{Refinement, ERROR_SAMPLES};
+use crate::bake::pass::direct::DirectSampler;
+use crate::bake::sampling::replicates::replicate_mean;
+use crate::bake::solve::rows::BounceRows;
+use crate::bake::{sampling, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use rayon::prelude::*;
 use std::collections::HashMap;
-
-/// Samples of the final gather at each error probe.
-pub const ERROR_SAMPLES: usize = 256;
-/// Sample stream of the error probes (seeded by probe index).
-const STREAM_ERROR: u32 = 4;
 
 /// Per solve point, channel and coefficient: the 1-sigma noise of the transfer (see the module
 /// docs), `[point][channel][coefficient]`. `albedo(p)` is point `p`'s albedo; the bounce hits of
@@ -101,7 +96,7 @@ impl Bake<'_> {
     /// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
     /// docs), from the error probes and pilot hits of `refinement` on its gather mesh, given the
     /// solved `transfer` and the bounce operator `h`.
-    pub(super) fn discretisation(
+    pub(crate) fn discretisation(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
@@ -127,7 +122,8 @@ impl Bake<'_> {
             .par_iter()
             .enumerate()
             .map(|(i, &(tri, u, v))| {
-                let site = self.surface_point(tri as usize, super::gather::bary(u, v))?;
+                let site =
+                    self.surface_point(tri as usize, crate::bake::gather::bary::bary(u, v))?;
                 let (corners, w) = g.locate(cp, tri, u, v);
                 let mut interp = vec![0.0; len];
                 let mut tmp = vec![0.0; nc];
@@ -142,7 +138,12 @@ impl Bake<'_> {
                 let mut x = vec![0.0; reps * len];
                 let mut escaped = vec![0.0; nc];
                 for r in 0..reps {
-                    let seeds = sampling::scramble_seeds(s.seed, i as u32, r as u32, STREAM_ERROR);
+                    let seeds = sampling::scramble_seeds(
+                        s.seed,
+                        i as u32,
+                        r as u32,
+                        sampling::Stream::ErrorProbe,
+                    );
                     escaped.fill(0.0);
                     sampler.add_samples(s.strategy, seeds, r, 0..m, &mut escaped);
                     let xr = &mut x[r * len..(r + 1) * len];
@@ -275,7 +276,7 @@ impl Bake<'_> {
 
 /// The gather's bias `δ` where bounce rays land, from the error probes: per cell of a virtual
 /// 8 x 8 subdivision of each triangle, else per triangle (shrunk means, see the module docs).
-/// A final gather from any surface point (a texel, [`super::surface`]) looks its hits up here.
+/// A final gather from any surface point (a texel, [`crate::bake::pass::surface`]) looks its hits up here.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct GatherBias {
     bins: HashMap<(u32, u32), Vec<f64>>,

@@ -4,7 +4,7 @@
 //! ch. 6, generalised to the triangle's scale: plain W&B, scaled to `|p|` only, leaves self-hits
 //! on triangles much larger than `|p|`).
 
-use super::mesh::{dvec, BakeMesh, BakePoints};
+use crate::bake::points::mesh::{dvec, BakeMesh, BakePoints};
 use crate::tracer::ray_offset::offset_ray_origin_scaled;
 use glam::{DVec3, Vec3};
 
@@ -73,7 +73,7 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
             let g = &mut normals[group[i as usize] as usize];
             if !g
                 .iter()
-                .any(|x| (*x - m).length() <= super::mesh::SPLIT_NORMAL_TOLERANCE)
+                .any(|x| (*x - m).length() <= crate::bake::points::mesh::SPLIT_NORMAL_TOLERANCE)
             {
                 g.push(m);
             }
@@ -101,7 +101,7 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
 #[cfg(test)]
 mod self_intersection {
     use crate::bake::sampling::{
-        cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame,
+        cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame, Stream,
     };
     use crate::tracer::ray_offset::offset_ray_origin;
     use crate::tracer::{BruteForceTracer, Ray, Tracer, Triangles};
@@ -130,9 +130,10 @@ mod self_intersection {
             });
             let mut hits = 0;
             for i in 0..200_000u32 {
-                let [u1, u2] = scrambled_point(i, scramble_seeds(1, 0, 0, 0));
+                let [u1, u2] = scrambled_point(i, scramble_seeds(1, 0, 0, Stream::Diffuse));
                 let p = (c + t * (16.0 * u1 - 8.0) + b * (16.0 * u2 - 8.0)).as_vec3();
-                let l = cosine_hemisphere(scrambled_point(i, scramble_seeds(2, 0, 0, 0)));
+                let l =
+                    cosine_hemisphere(scrambled_point(i, scramble_seeds(2, 0, 0, Stream::Diffuse)));
                 let dir = t * l.x + b * l.y + n * l.z;
                 let o = offset_ray_origin(p, n.as_vec3());
                 if tr.occluded(&Ray::new(o, dir.as_vec3())) {

@@ -11,7 +11,7 @@
 //! corner to its point, so transfer is per face corner exactly where the asset needs it and per
 //! vertex everywhere else.
 
-use super::error::{BakeError, MeshError, NormalAt};
+use crate::bake::error::{BakeError, MeshError, NormalAt};
 use glam::DVec3;
 
 /// Surface albedo (diffuse reflectance in `[0, 1]` per channel). Grey when every value has equal

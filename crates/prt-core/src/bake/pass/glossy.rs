@@ -6,20 +6,35 @@
 //! Directions `ω_k` are uniform over the hemisphere (density `1 / 2π`), so
 //! `M ≈ (2π / m) Σ_k y(ω_k) g(ω_k)ᵀ` where `g(ω) = y(ω)` for an unoccluded direction (distant
 //! light arrives as is), and for a blocked one `g` is zero when shadowed or, interreflected, the
-//! solved diffuse transfer interpolated at the hit ([`super::gather::interpolate_transfer`]): the
+//! solved diffuse transfer interpolated at the hit ([`crate::bake::gather::hit::interpolate_transfer`]): the
 //! light the hit point sends back. Replicates give the standard error as in
-//! [`super::replicates`]. Points that trace nothing get the exact unshadowed matrix
-//! ([`super::transfer::unshadowed_glossy`]), zero without a normal.
+//! [`crate::bake::sampling::replicates`]. Points that trace nothing get the exact unshadowed matrix
+//! ([`crate::bake::analytic::transfer::unshadowed_glossy`]), zero without a normal.
 
-use super::gather::interpolate_transfer;
-use super::gather_mesh::GatherMesh;
-use super::replicates::replicate_mean;
-use super::shard::PointGlossy;
-use super::{sampling, transfer, Bake};
+use crate::bake::gather::hit::interpolate_transfer;
+use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::sampling::replicates::replicate_mean;
+use crate::bake::{analytic::transfer, sampling, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::{Hit, Ray, Tracer};
 use std::f64::consts::PI;
 use std::time::Instant;
+
+/// Glossy matrices of one point, computed shard-side (bakes that do not interreflect).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointGlossy {
+    /// The glossy transfer matrices, `[channel][row][column]` (row = incident coefficient,
+    /// column = source coefficient).
+    pub matrices: Vec<f64>,
+    /// Standard error of every entry of `matrices` over the replicates, same layout.
+    pub std_error: Vec<f64>,
+    /// Rays traced for the point.
+    pub rays: u64,
+    /// Thread seconds in tracer calls (report only, never in the output).
+    pub tracer_seconds: f64,
+    /// Thread seconds of the whole point (report only, never in the output).
+    pub seconds: f64,
+}
 
 /// What a blocked glossy direction brings.
 #[derive(Debug, Clone, Copy)]
@@ -53,13 +68,13 @@ pub(crate) struct GlossySite {
     pub traced: bool,
     /// Seeds the scrambles: the point's index in its sample `stream`.
     pub index: u32,
-    pub stream: u32,
+    pub stream: sampling::Stream,
 }
 
 impl Bake<'_> {
     /// Glossy matrices of bake point `p` and their standard errors, from `samples` samples (0:
     /// the most the settings allow); hits gather on the gather mesh `g`.
-    pub(super) fn glossy_point(
+    pub(crate) fn glossy_point(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
@@ -73,13 +88,13 @@ impl Bake<'_> {
             normal: self.points.normal[p],
             traced: self.work.traced_glossy[p],
             index: p as u32,
-            stream: sampling::STREAM_GLOSSY,
+            stream: sampling::Stream::Glossy,
         };
         self.glossy_at(tracer, ev, g, site, samples, light)
     }
 
     /// Glossy matrices at `site` (see [`Bake::glossy_point`]).
-    pub(super) fn glossy_at(
+    pub(crate) fn glossy_at(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,

@@ -1,27 +1,9 @@
 //! What a ray that hits the mesh brings back: the hit ([`PackedHit`]), whose barycentric weights
 //! on the hit triangle's points (or a refined leaf's) make one sample of a point's *bounce row*
-//! (the row of the bounce operator `H` of [`super::solver`], see `bounce.rs`), or
+//! (the row of the bounce operator `H` of [`crate::bake::solve`], see `bounce.rs`), or
 //! interpolate the solved transfer at the hit (interreflected glossy).
 
-use super::gather_mesh::GatherMesh;
-
-/// Barycentric weights `(1-u-v, u, v)`, clamped to `[0, 1]` and renormalised so that each hit
-/// transports exactly its sample's weight (keeps the rows non-expansive).
-#[inline]
-pub(crate) fn bary(u: f32, v: f32) -> [f64; 3] {
-    let (u, v) = (u as f64, v as f64);
-    let w = [
-        (1.0 - u - v).clamp(0.0, 1.0),
-        u.clamp(0.0, 1.0),
-        v.clamp(0.0, 1.0),
-    ];
-    let s = w[0] + w[1] + w[2];
-    if s > 0.0 {
-        w.map(|x| x / s)
-    } else {
-        [1.0 / 3.0; 3]
-    }
-}
+use crate::bake::gather::mesh::GatherMesh;
 
 /// One bounce hit as the bake keeps it until the solve: the hit triangle and its barycentric
 /// `(u, v)` quantised to 16 bits each (8 bytes; the weights it spreads, `bary` of the
@@ -105,6 +87,7 @@ pub(crate) fn interpolate_transfer(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bake::gather::bary::bary;
 
     #[test]
     fn packed_hits_round_trip_within_half_a_quantum() {

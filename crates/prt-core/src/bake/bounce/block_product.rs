@@ -29,7 +29,7 @@
 //! a separate multiply and add per term either way, never a fused one, so every CPU computes
 //! the same bits.
 
-use super::solver::VectorElement;
+use crate::bake::solve::rows::VectorElement;
 
 /// One entry of a block (see the module docs).
 pub(crate) type Entry = u64;

@@ -8,8 +8,8 @@
 //! - for diffuse rays only, its albedo is zero (zero diffuse transfer);
 //! - the transfer is unshadowed (no occlusion to find).
 
-use super::mesh::{self, BakeMesh, BakePoints};
-use super::settings::{BakeSettings, TransferKind};
+use crate::bake::points::mesh::{self, BakeMesh, BakePoints};
+use crate::bake::settings::{BakeSettings, TransferKind};
 use glam::DVec3;
 use rayon::prelude::*;
 

@@ -1,5 +1,5 @@
 //! The estimate of a point from its replicates: the bake takes `R` independently scrambled sample
-//! sets per point (randomised QMC, see [`super::sampling`]) and reports their mean with the
+//! sets per point (randomised QMC, see [`crate::bake::sampling`]) and reports their mean with the
 //! standard error of that mean, `sqrt(Σ_r (x_r - x̄)² / (R ))` (the unbiased sample
 //! variance of the replicates divided by `R`; Owen, "Monte Carlo theory, methods and examples",
 //! ch. 17, on replicated randomised QMC).

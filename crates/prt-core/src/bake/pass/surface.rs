@@ -13,13 +13,13 @@
 //! from it (cf. the final gather of photon mapping, Jensen 1996).
 //!
 //! Shadowed transfer is the same estimator without the gathered term; unshadowed transfer is
-//! the closed form ([`super::transfer::unshadowed`]), traced nowhere. Glossy matrices, when the
+//! the closed form ([`crate::bake::analytic::transfer::unshadowed`]), traced nowhere. Glossy matrices, when the
 //! bake has them, are the bake points' estimator (`glossy.rs`) from the surface point.
 //!
 //! # Error
 //! - *Noise*: the `R` replicates of each point (their own scrambles, seeded by point index on
 //!   their own sample stream) include both the direct and the gathered noise, as a bake point's
-//!   replicates do ([`super::error_estimate`]).
+//!   replicates do ([`crate::bake::estimate::discretisation`]).
 //! - *Discretisation*: the gather's bias `δ` measured at the error probes is looked up at every
 //!   hit of the point's own rays: `ρ(x) Σ_hits δ(hit) / m` (the bias of the interpolated `T` the
 //!   gather reads; its second-order part, `T`'s own bias, is smaller by `ρ H`).
@@ -28,22 +28,19 @@
 //! Points are independent (seeded by index) and collected in order: bit-identical for any
 //! thread count.
 
-use super::direct::DirectSampler;
-use super::error_estimate::GatherBias;
-use super::gather_mesh::GatherMesh;
-use super::glossy::{GlossyLight, GlossySite};
-use super::plan::{ErrorParts, ErrorStats};
-use super::replicates::replicate_mean;
-use super::settings::{SampleCount, TransferKind};
-use super::{sampling, transfer, Bake};
+use crate::bake::estimate::discretisation::GatherBias;
+use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
+use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::pass::direct::DirectSampler;
+use crate::bake::pass::glossy::{GlossyLight, GlossySite};
+use crate::bake::sampling::replicates::replicate_mean;
+use crate::bake::settings::{SampleCount, TransferKind};
+use crate::bake::{analytic::transfer, sampling, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Sample streams of surface points (seeded by surface point index; the bake's are 0-4).
-const STREAM_SURFACE: u32 = 5;
-const STREAM_SURFACE_GLOSSY: u32 = 6;
 /// Surface points estimated per parallel block (their `f64` estimates are alive at once).
 pub const SURFACE_BLOCK: usize = 1 << 14;
 
@@ -72,10 +69,10 @@ pub struct SurfaceTransfer {
     /// Signed discretisation bias, same layout.
     pub bias: Vec<f32>,
     /// Bound on every coefficient's error from the interreflection solve, as the bake points'
-    /// ([`super::BakeOutput::solve_error`]): a final gather adds at most that much.
+    /// ([`crate::bake::BakeOutput::solve_error`]): a final gather adds at most that much.
     pub solve_error: f64,
     /// Glossy matrices when the bake has them, `[point][channel][row][column]` (f32), as the bake
-    /// points' ([`super::BakeOutput::glossy`]): traced from the point with its own samples,
+    /// points' ([`crate::bake::BakeOutput::glossy`]): traced from the point with its own samples,
     /// gathering the solved transfer at hits when interreflected.
     pub glossy: Option<Vec<f32>>,
     /// Matrices per point (1, or the transfer's channels when interreflected).
@@ -85,7 +82,7 @@ pub struct SurfaceTransfer {
     pub summary: SurfaceSummary,
 }
 
-/// What the surface gather did (in [`super::BakeReport::surface`]).
+/// What the surface gather did (in [`crate::bake::BakeReport::surface`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SurfaceSummary {
     pub points: usize,
@@ -103,16 +100,16 @@ impl SurfaceTransfer {
         &self.transfer[o..o + self.coefficients]
     }
 
-    /// Total error of point `p`'s transfer, as [`super::BakeOutput::transfer_error`]: the L2
+    /// Total error of point `p`'s transfer, as [`crate::bake::BakeOutput::transfer_error`]: the L2
     /// norm over the coefficients of `sqrt(noise² + bias² + solve_error²)`, largest channel.
     pub fn transfer_error(&self, p: usize) -> f64 {
         let norm = self.worst_channel_norm(p, &[&self.noise, &self.bias]);
-        super::plan::with_solve_error(norm, self.coefficients, self.solve_error)
+        crate::bake::estimate::parts::with_solve_error(norm, self.coefficients, self.solve_error)
     }
 
     /// The L2 norm over the coefficients of `parts` (in quadrature) at point `p`, largest channel.
     fn worst_channel_norm(&self, p: usize, parts: &[&[f32]]) -> f64 {
-        super::plan::worst_channel_norm(parts, self.channels, self.coefficients, p)
+        crate::bake::estimate::parts::worst_channel_norm(parts, self.channels, self.coefficients, p)
     }
 
     /// Error statistics over the points whose transfer is not zero (degenerate or black points
@@ -155,7 +152,7 @@ impl Bake<'_> {
     /// `transfer` of all solve points (bake points, then hidden points of `g`), with the
     /// gather's bias `gather_bias` (empty without interreflection).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn surface_pass(
+    pub(crate) fn surface_pass(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
@@ -311,8 +308,12 @@ impl Bake<'_> {
         let mut start = 0usize;
         loop {
             for r in 0..reps {
-                let seeds =
-                    sampling::scramble_seeds(s.seed, index as u32, r as u32, STREAM_SURFACE);
+                let seeds = sampling::scramble_seeds(
+                    s.seed,
+                    index as u32,
+                    r as u32,
+                    sampling::Stream::Surface,
+                );
                 escaped.fill(0.0);
                 let seen = sampler.hits[r].len();
                 sampler.add_samples(s.strategy, seeds, r, start..m, &mut escaped);
@@ -325,7 +326,7 @@ impl Bake<'_> {
                 for &(tri, u, v) in &sampler.hits[r][seen..] {
                     let (q, wq) = g.locate(cp, tri, u, v);
                     for c in 0..channels {
-                        super::gather::interpolate_transfer(
+                        crate::bake::gather::hit::interpolate_transfer(
                             transfer, channels, &q, wq, c, &mut tmp,
                         );
                         for (x, t) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
@@ -402,7 +403,7 @@ impl Bake<'_> {
                 normal: Some(site.normal),
                 traced: self.settings.kind != TransferKind::Unshadowed,
                 index: index as u32,
-                stream: STREAM_SURFACE_GLOSSY,
+                stream: sampling::Stream::SurfaceGlossy,
             },
             0,
             light,

@@ -5,30 +5,62 @@
 //! With cosine-weighted directions `ω_k` (density `cos θ / π`) over the point's upper hemisphere,
 //! the unit-albedo shadowed transfer `T_i = (1/π) ∫_H V(ω) y_i(ω) cos θ dω` is estimated by
 //! `(1/m) Σ_k V(ω_k) y_i(ω_k)`: the `cos θ / π` cancels, unoccluded samples add `y(ω_k)`. Each of
-//! the `R` replicates does this with its own scramble; [`super::replicates`] turns them into a
+//! the `R` replicates does this with its own scramble; [`crate::bake::sampling::replicates`] turns them into a
 //! mean and a standard error. Adaptive sampling doubles `m` per replicate (the new samples are
 //! the next points of the same sequences) until the error norm, scaled by the point's largest
 //! albedo channel, is at most the target or the next step would pass `max`.
 //!
-//! Points that trace nothing get the exact unshadowed transfer ([`super::transfer::unshadowed`]),
+//! Points that trace nothing get the exact unshadowed transfer ([`crate::bake::analytic::transfer::unshadowed`]),
 //! zero for zero albedo or without a normal.
 
-use super::gather::pack_hits;
-use super::gather_mesh::GatherMesh;
-use super::replicates::replicate_mean;
-use super::settings::SampleCount;
-use super::shard::PointDirect;
-use super::{sampling, transfer, Bake};
+use crate::bake::gather::hit::{pack_hits, PackedHit};
+use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::sampling::replicates::replicate_mean;
+use crate::bake::settings::SampleCount;
+use crate::bake::{analytic::transfer, sampling, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::{Hit, Ray, Tracer};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
 
+/// Phase-1 result of one point.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointDirect {
+    /// Direct (shadowed, no bounce) diffuse transfer for unit albedo, `bands²` coefficients (the
+    /// bake scales it by the point's albedo).
+    pub transfer: Vec<f64>,
+    /// Standard error of every coefficient of `transfer` over the replicates (empty when
+    /// computed exactly).
+    pub std_error: Vec<f64>,
+    /// Per-replicate means of the unit-albedo transfer minus `transfer`, `R` blocks of
+    /// `bands²`, quantised: `replicate_scale * q` (empty when computed exactly). With the
+    /// replicates' bounce hits they give the noise of the interreflected transfer; a noise
+    /// estimate needs no more than 16 bits of each deviation (2 bytes instead of 8 per entry,
+    /// the largest per-point array of a million-point bake).
+    pub replicate_deviation: Vec<i16>,
+    /// The quantum of `replicate_deviation` (largest |deviation| / 32767).
+    pub replicate_scale: f32,
+    /// Bounce hits (the point's row of the bounce operator, `bounce.rs`): every
+    /// replicate's occluded samples in turn, in sample order; each carries `1/samples` of the
+    /// row (empty unless the bake interreflects).
+    pub hits: Vec<PackedHit>,
+    /// Where each replicate's part of `hits` starts, then `hits.len()` (empty without hits).
+    pub hit_offsets: Vec<u32>,
+    /// Diffuse samples taken (0 when not traced).
+    pub samples: usize,
+    /// Rays traced for the point.
+    pub rays: u64,
+    /// Thread seconds in tracer calls (report only, never in the output).
+    pub tracer_seconds: f64,
+    /// Thread seconds of the whole point (report only, never in the output).
+    pub seconds: f64,
+}
+
 impl Bake<'_> {
     /// Direct transfer (unit albedo) of solve point `p` (a bake point, or a hidden point of the
     /// gather mesh `g`), its standard error and, if `record_hits`, its bounce hits (hits on
     /// triangle ids of `ntri` or more occlude but transport nothing).
-    pub(super) fn direct_point(
+    pub(crate) fn direct_point(
         &self,
         tracer: &dyn Tracer,
         ev: &Evaluator64,
@@ -70,7 +102,7 @@ impl Bake<'_> {
         let (u, se) = loop {
             for r in 0..reps {
                 let seeds =
-                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::STREAM_DIFFUSE);
+                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::Stream::Diffuse);
                 let a = &mut acc[r * nc..(r + 1) * nc];
                 sampler.add_samples(s.strategy, seeds, r, start..m, a);
             }
@@ -107,7 +139,7 @@ impl Bake<'_> {
 
 /// The diffuse sampling of one point (a bake point, hidden point or error probe): its ray origin
 /// and frame, reusable batch buffers, and what it has traced so far.
-pub(super) struct DirectSampler<'a> {
+pub(crate) struct DirectSampler<'a> {
     tracer: &'a dyn Tracer,
     ev: &'a Evaluator64,
     origin: Vec3,

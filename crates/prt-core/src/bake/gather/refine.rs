@@ -28,8 +28,9 @@
 //! samples are seeded by point (or probe) id, results are collected in order and the splits
 //! decided sequentially.
 
-use super::gather_mesh::{child_of, children_corners, GatherMesh, HiddenPoint, Node, NONE};
-use super::{sampling, Bake};
+use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, HiddenPoint, Node, NONE};
+use crate::bake::settings::RefineSettings;
+use crate::bake::{sampling, Bake};
 use crate::tracer::ray_offset::{hit_point, offset_ray_origin_scaled, triangle_scale};
 use crate::tracer::{Ray, Tracer};
 use glam::{DVec3, Vec3};
@@ -38,37 +39,14 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::time::Instant;
 
+/// Samples of the final gather at each error probe (the discretisation estimate's).
+pub const ERROR_SAMPLES: usize = 256;
 /// Pilot rays per traced point.
 pub const PILOT_RAYS: usize = 16;
 /// Rays per harmonic-mean distance measurement (probes and hidden points).
 pub const DISTANCE_RAYS: usize = 32;
 /// Probes per candidate triangle at most.
 pub const MAX_PROBES: usize = 8;
-/// Sample stream of the pilot and distance rays (the bake's are 0 and 1).
-const STREAM_PILOT: u32 = 2;
-/// Sample stream of the probes' distance rays (seeded by probe index).
-const STREAM_PROBE: u32 = 3;
-
-/// How the bake refines the gather mesh.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RefineSettings {
-    /// Refine at all (off: every hit interpolates its triangle's corners).
-    pub enabled: bool,
-    /// Split while the longest edge exceeds this times the harmonic-mean distance.
-    pub edge_ratio: f64,
-    /// Levels of midpoint subdivision at most (each halves the edges).
-    pub max_depth: u32,
-}
-
-impl Default for RefineSettings {
-    fn default() -> Self {
-        RefineSettings {
-            enabled: true,
-            edge_ratio: 0.5,
-            max_depth: 7,
-        }
-    }
-}
 
 /// What the refinement did, for the plan and the report.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -125,7 +103,7 @@ pub(crate) struct Refinement {
     pub mesh: GatherMesh,
     pub summary: RefineSummary,
     /// Pilot hits `(triangle, u, v)` kept for the discretisation estimate
-    /// ([`super::error_estimate`]): every k-th in point order, at most a quarter of the traced
+    /// ([`crate::bake::estimate::discretisation`]): every k-th in point order, at most a quarter of the traced
     /// points and about 5% of the bake's diffuse rays (at least 1024).
     pub error_probes: Vec<(u32, f32, f32)>,
     /// Every bake point's pilot hits `(triangle, u, v)`: point `p`'s are
@@ -203,7 +181,7 @@ impl Bake<'_> {
 
     /// A surface point of triangle `t` at barycentrics `b` as a hidden point: position, offset
     /// origin, interpolated shading normal and albedo. `None` for a degenerate triangle.
-    pub(super) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<HiddenPoint> {
+    pub(crate) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<HiddenPoint> {
         let p = self.tri_positions(t);
         let g = (p[1] - p[0]).cross(p[2] - p[0]).as_dvec3();
         let gl = g.length();
@@ -243,8 +221,8 @@ impl Bake<'_> {
 
     /// Builds the gather mesh (see the module docs). Empty when refinement is off, the bake does
     /// not interreflect or no pilot ray needs it.
-    pub(super) fn build_refinement(&self, tracer: &dyn Tracer) -> Refinement {
-        let phase = super::memory::PhasePeak::start();
+    pub(crate) fn build_refinement(&self, tracer: &dyn Tracer) -> Refinement {
+        let phase = crate::bake::memory::PhasePeak::start();
         let mut r = self.build_refinement_unmeasured(tracer);
         r.peak_memory = phase.end();
         r
@@ -280,7 +258,8 @@ impl Bake<'_> {
                 let (Some(n), true) = (self.points.normal[p], self.work.traced[p]) else {
                     return (f64::INFINITY, Vec::new());
                 };
-                let seeds = sampling::scramble_seeds(s.seed, p as u32, 0, STREAM_PILOT);
+                let seeds =
+                    sampling::scramble_seeds(s.seed, p as u32, 0, sampling::Stream::RefinePilot);
                 let rays = cosine_rays(s.strategy, seeds, self.origin(p), n, PILOT_RAYS);
                 let (r, hits) = harmonic_mean(tracer, &rays);
                 let probes = hits
@@ -314,7 +293,7 @@ impl Bake<'_> {
         // the bake's diffuse rays, and at least 1024.
         let (_, samples) = s.samples_bounds();
         let probes = (traced / 4)
-            .min(traced * samples / (20 * super::error_estimate::ERROR_SAMPLES))
+            .min(traced * samples / (20 * ERROR_SAMPLES))
             .max(1024);
         let step = by_tri.len().div_ceil(probes).max(1);
         let error_probes = by_tri
@@ -360,7 +339,10 @@ impl Bake<'_> {
         summary.candidate_triangles = candidates.len();
         let probes: Vec<(u32, [f64; 3])> = candidates
             .iter()
-            .flat_map(|(t, ps)| ps.iter().map(|h| (*t, super::gather::bary(h.u, h.v))))
+            .flat_map(|(t, ps)| {
+                ps.iter()
+                    .map(|h| (*t, crate::bake::gather::bary::bary(h.u, h.v)))
+            })
             .collect();
         let probe_r: Vec<f64> = probes
             .par_iter()
@@ -369,7 +351,8 @@ impl Bake<'_> {
                 let Some(h) = self.surface_point(t as usize, b) else {
                     return f64::INFINITY;
                 };
-                let seeds = sampling::scramble_seeds(s.seed, i as u32, 0, STREAM_PROBE);
+                let seeds =
+                    sampling::scramble_seeds(s.seed, i as u32, 0, sampling::Stream::RefineProbe);
                 let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
                 harmonic_mean(tracer, &rays).0
             })
@@ -490,7 +473,8 @@ impl Bake<'_> {
                 .enumerate()
                 .map(|(k, h)| {
                     let id = (np + first_new + k) as u32;
-                    let seeds = sampling::scramble_seeds(s.seed, id, 0, STREAM_PILOT);
+                    let seeds =
+                        sampling::scramble_seeds(s.seed, id, 0, sampling::Stream::RefinePilot);
                     let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
                     harmonic_mean(tracer, &rays).0
                 })
