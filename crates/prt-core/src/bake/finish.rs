@@ -1,5 +1,5 @@
 //! Finishing a bake from its shards' per-point results: the direct transfer with albedo, the
-//! interreflection solve (phase 2), the final gather at surface points (texels, `surface.rs`),
+//! interreflection solve (phase 2), the final gather at surface points (texels, `pass/surface.rs`),
 //! the glossy matrices that need the solved transfer (phase 3), then the [`BakeOutput`] and its
 //! [`BakeReport`].
 //!

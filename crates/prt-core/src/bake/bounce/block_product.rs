@@ -1,7 +1,7 @@
 //! A product of the bounce operator a block of rows at a time, its entries in column order.
 //!
 //! Row `i` of a product `H x` reads `x` at every point its hits interpolate. In Morton order
-//! (`bounce.rs`) neighbouring rows see nearly the same geometry, so they read largely the same
+//! (`bounce/hits.rs`) neighbouring rows see nearly the same geometry, so they read largely the same
 //! points: on the 416k-vertex armadillo of the README, the 512 rows of a block read 28% distinct
 //! points among their entries (35% for 256 rows, 66% for 16). Row by row, those `x` rows come
 //! back from memory again and again (the vector, 36 MB of f32 there, does not fit the cache). A

@@ -1,5 +1,5 @@
 //! The bounce operator as a plain sparse matrix (compressed sparse rows): the solver's
-//! [`BounceRows`] for tests and small systems (the bake's own is `bounce.rs`'s hits).
+//! [`BounceRows`] for tests and small systems (the bake's own is `bounce/hits.rs`'s hits).
 
 use crate::bake::solve::rows::{BounceRows, VectorElement};
 

@@ -11,7 +11,7 @@
 //!
 //! The solve's form, [`MortonHits`], adds a row's entries in a canonical order, by column,
 //! the entries of one column merged first (their weights added in stored order: replicate,
-//! then sample, then corner), a block of rows at a time (`block_product.rs`): deterministic,
+//! then sample, then corner), a block of rows at a time (`bounce/block_product.rs`): deterministic,
 //! and the same whether the entries were located once or are located on the fly. The weights are rounded to f32 (`2^-24` relative, below the `2^-17`
 //! of the quantised `(u, v)`), so the solve may keep every hit located
 //! ([`MortonHits::locate_all`], 24 bytes per hit) where memory allows, with the same result.
@@ -92,13 +92,13 @@ pub(crate) struct MortonHits<'a> {
     gather: GatherMesh,
     /// Every hit located once ([`MortonHits::locate_all`]), or `None`: interpolate on the fly.
     located: Option<LocatedRows>,
-    /// How a product's blocks of rows pack their entries (`block_product.rs`).
+    /// How a product's blocks of rows pack their entries (`bounce/block_product.rs`).
     layout: BlockLayout,
 }
 
 /// The rows of `H` with every hit already located: per hit its three points (as ranks) and
 /// their f32 weights, 24 bytes, each block's entries sorted and merged in the canonical order
-/// (`block_product.rs`). A product then reads one entry and one row of `x` per point a hit
+/// (`bounce/block_product.rs`). A product then reads one entry and one row of `x` per point a hit
 /// interpolates, where the on-the-fly form also reads the hit, its triangle and the refined
 /// quadtree, divides for the barycentrics and sorts (the solve of the 416k-vertex armadillo:
 /// 9.3 s on the fly, 3.9 s located). Both forms round the weights to f32 and add every row's
@@ -111,7 +111,7 @@ struct LocatedRows {
     /// Per block, its entries after merging (at most `3 * (start[b] - start[a])`).
     len: Vec<usize>,
     /// The entries ([`BlockLayout::entry`]). A product streams through them in order, so they
-    /// lie on normal pages, unlike the vectors it reads at random (`line_aligned.rs`): on the
+    /// lie on normal pages, unlike the vectors it reads at random (`solve/line_aligned.rs`): on the
     /// 2-core VM of the README the products took as long either way, while writing fresh
     /// huge pages for the first time cost 2.5x as much as normal pages (memory the host has
     /// taken back: 0.75-1.1 s per GiB against 0.3 s), 0.2 s of locating at 416k.
@@ -246,7 +246,7 @@ impl<'a> MortonHits<'a> {
 
     /// The block product of rows `first..first + out.len() / ncols` on the fly: the rows'
     /// hits located into a buffer and sorted in sub-blocks of about `SUB_BLOCK` entries (they
-    /// stay in cache), then added (see `block_product.rs`).
+    /// stay in cache), then added (see `bounce/block_product.rs`).
     fn gather_on_the_fly<T: VectorElement>(
         &self,
         first: usize,
@@ -331,7 +331,7 @@ impl BounceRows for MortonHits<'_> {
     }
 
     fn gather<T: VectorElement>(&self, i: usize, x: &[T], ncols: usize, out: &mut [f64]) {
-        // One row in canonical order: the same as in its block (`block_product.rs`).
+        // One row in canonical order: the same as in its block (`bounce/block_product.rs`).
         let mut acc = vec![T::sum_from_f64(0.0); ncols];
         self.gather_on_the_fly(i, x, ncols, &mut acc);
         self.finish_rows::<T>(i, ncols, &acc, out);

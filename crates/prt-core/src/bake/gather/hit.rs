@@ -1,6 +1,6 @@
 //! What a ray that hits the mesh brings back: the hit ([`PackedHit`]), whose barycentric weights
 //! on the hit triangle's points (or a refined leaf's) make one sample of a point's *bounce row*
-//! (the row of the bounce operator `H` of [`crate::bake::solve`], see `bounce.rs`), or
+//! (the row of the bounce operator `H` of [`crate::bake::solve`], see `bounce/hits.rs`), or
 //! interpolate the solved transfer at the hit (interreflected glossy).
 
 use crate::bake::gather::mesh::GatherMesh;
@@ -11,7 +11,7 @@ use crate::bake::gather::mesh::GatherMesh;
 /// exactly 1). Kept raw rather than spread over the points it interpolates: a hit is 8 bytes, its
 /// three `(point, weight)` entries would be 24 (or 48 in f64), and on a dense mesh hits seldom
 /// share a point to merge. The solve interpolates at the hits on the fly, or locates them once
-/// for its own duration where memory allows (`bounce.rs`).
+/// for its own duration where memory allows (`bounce/hits.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PackedHit {
     pub tri: u32,

@@ -1,4 +1,4 @@
-//! Deciding the gather mesh (`gather_mesh.rs`): which triangles get hidden gather points,
+//! Deciding the gather mesh (`gather/mesh.rs`): which triangles get hidden gather points,
 //! and how deep, before phase 1 traces anything else.
 //!
 //! # Criterion

@@ -40,7 +40,7 @@ pub struct PointDirect {
     pub replicate_deviation: Vec<i16>,
     /// The quantum of `replicate_deviation` (largest |deviation| / 32767).
     pub replicate_scale: f32,
-    /// Bounce hits (the point's row of the bounce operator, `bounce.rs`): every
+    /// Bounce hits (the point's row of the bounce operator, `bounce/hits.rs`): every
     /// replicate's occluded samples in turn, in sample order; each carries `1/samples` of the
     /// row (empty unless the bake interreflects).
     pub hits: Vec<PackedHit>,

@@ -14,7 +14,7 @@
 //!
 //! Shadowed transfer is the same estimator without the gathered term; unshadowed transfer is
 //! the closed form ([`crate::bake::analytic::transfer::unshadowed`]), traced nowhere. Glossy matrices, when the
-//! bake has them, are the bake points' estimator (`glossy.rs`) from the surface point.
+//! bake has them, are the bake points' estimator (`pass/glossy.rs`) from the surface point.
 //!
 //! # Error
 //! - *Noise*: the `R` replicates of each point (their own scrambles, seeded by point index on
@@ -379,7 +379,7 @@ impl Bake<'_> {
     }
 
     /// The glossy matrices at surface point `sp` (number `index`) and the rays they took: the
-    /// bake points' estimator (`glossy.rs`) from the point's own origin and shading normal,
+    /// bake points' estimator (`pass/glossy.rs`) from the point's own origin and shading normal,
     /// with the bake's most samples. Zero at a point on a triangle without area.
     fn surface_point_glossy(
         &self,

@@ -1,5 +1,5 @@
 //! The bound `β >= ‖(I - K)⁻¹‖_∞` behind the interreflection solve's rigorous error bound
-//! (`solver.rs`, module docs): for `K >= 0`, `‖K^j‖_∞ = max(K^j 1)`, and
+//! (`solve/mod.rs`, module docs): for `K >= 0`, `‖K^j‖_∞ = max(K^j 1)`, and
 //! `‖(I - K)⁻¹‖_∞ <= (Σ_{j<m} ‖K^j‖) / (1 - ‖K^m‖)` for any `m` with `‖K^m‖ < 1` (the Neumann
 //! series, its terms grouped by `m`). The powers `K^j 1` cost a sparse product each; this
 //! module keeps the bound's state between them, and the solver runs the products.
@@ -11,7 +11,7 @@ use crate::bake::solve::line_aligned::LineAligned;
 /// stop), one power at a time: GMRES computes the powers in the passes of its first products
 /// (`solver::apply`), [`InverseBound::finish`] any left.
 pub(crate) struct InverseBound {
-    /// `K^m 1`; a product reads it at random: on huge pages where large (`line_aligned.rs`).
+    /// `K^m 1`; a product reads it at random: on huge pages where large (`solve/line_aligned.rs`).
     u: LineAligned<f64>,
     next: LineAligned<f64>,
     m: usize,

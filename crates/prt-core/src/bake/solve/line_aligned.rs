@@ -1,6 +1,6 @@
 //! The solve's vectors: zeroed, starting on a 64-byte cache line, and on huge pages where large.
 //!
-//! A bounce product reads one row of `x` per bounce entry, at random (`bounce.rs`). A row of 16
+//! A bounce product reads one row of `x` per bounce entry, at random (`bounce/hits.rs`). A row of 16
 //! f32 spans one cache line when the vector starts on one (a heap allocation's start is only
 //! 16-byte aligned). The other cost of a random read is its page: on 4 KiB pages the f32 Krylov
 //! vector of the 1.66M-vertex bake (2.28M rows x 16, 146 MB) spans 36k pages, far beyond the

@@ -3,7 +3,7 @@
 //! `K = diag(ρ_c) H`, where `H` is the sparse *bounce operator* recorded during the shadowed
 //! pass: row `p` holds, for every occluded sample of point `p`, the barycentric weights of the
 //! points of the hit triangle divided by `p`'s sample count (kept as the raw hits and
-//! interpolated on the fly: [`BounceRows`], `bounce.rs`). Row sums of `H` are the occluded fractions, so
+//! interpolated on the fly: [`BounceRows`], `bounce/hits.rs`). Row sums of `H` are the occluded fractions, so
 //! `‖K‖_∞ = q <= max ρ`: the transport is non-expansive and for `q < 1` the Neumann series (plain
 //! bounce iteration) converges like `q^k`.
 //!
@@ -33,14 +33,14 @@
 //! over-solving its last cycle. Its Krylov basis is stored in f32 and its restart length
 //! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
-//! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
+//! solves in Morton order of the points (`bounce/hits.rs`) so that a product's reads stay local,
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
 //! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 512 rows
 //! at a time with the block's entries in column order, so each row of `x` the block needs is
-//! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
+//! read once (`bounce/block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
 //! vector instructions of the CPU it runs on; the vectors start on a cache line, so a
 //! 16-coefficient f32 row is one line, not two, and large ones lie on huge pages
-//! (`line_aligned.rs`); a product of an f32 vector also sums in f32 ([`VectorElement`]).
+//! (`solve/line_aligned.rs`); a product of an f32 vector also sums in f32 ([`VectorElement`]).
 //!
 //! The basis is stored unnormalised, `v_i = s_i ṽ_i` per column with `ṽ_i` in f32 and the
 //! factor `s_i` in f64, so the pass that orthogonalises the new direction also writes it as
@@ -56,7 +56,7 @@
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
 //! bound never rests on it, only on the true residual; on the armadillo scenes of the README
 //! both give the same residuals to four digits at every iteration. The dots and norms are
-//! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`columns.rs`), added in part order.
+//! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`solve/columns.rs`), added in part order.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -269,7 +269,7 @@ pub fn solve<H: BounceRows + ?Sized>(
     let np = h.rows();
     assert_eq!(b.len(), np * ncols);
     // K 1, the scaled row sums (in parallel: a row sum is a random read on a big mesh). A
-    // product of the bound reads it at random: on huge pages where large (`line_aligned.rs`).
+    // product of the bound reads it at random: on huge pages where large (`solve/line_aligned.rs`).
     let mut k1 = LineAligned::<f64>::zeroed(np);
     k1.par_iter_mut()
         .enumerate()

@@ -49,7 +49,7 @@ impl VectorElement for f32 {
 }
 
 /// The bounce operator `H`, row by row: what the solver needs of it. The bake's is
-/// `BounceHits` of `bounce.rs` (interpolated at the stored hits on the fly); `HitMatrix` (`bounce/hit_matrix.rs`) is
+/// `BounceHits` of `bounce/hits.rs` (interpolated at the stored hits on the fly); `HitMatrix` (`bounce/hit_matrix.rs`) is
 /// the plain sparse form (tests, small systems).
 pub trait BounceRows: Sync {
     /// Number of rows (points).
