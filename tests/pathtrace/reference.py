@@ -244,23 +244,15 @@ def _mitsuba():
     return mi
 
 
-def approach_directions(meshes, mesh, vertices):
-    """Per vertex of `meshes[mesh]`, the unit direction in its surface along which the radiancemeter
-    approaches it, or None where any direction gives the same radiance.
-
-    Where a vertex coincides with vertices of other faces (a faceted crease: an L-corner, a box), the
-    exit radiance near it can depend on the direction it is approached from: at the end of a crease,
-    where the other face's free edge meets the vertex (the L-corner's crease ends, the box's rim
-    corners), the share of the hemisphere that edge cuts off depends on it (Mitsuba's value differs by
-    up to 10% between the two triangles of a coarse quad), and at a box's 3-face corner the two walls'
-    shares do (~1%). The bake's rays start at the vertex offset along the sum of the distinct
-    geometric normals of the triangles at that position (prt-core `bake/ray_origins.rs`); the part of
-    that direction in the vertex's own plane is the approach whose limit the bake computes, so the
-    reference approaches along it. None for vertices that coincide with no other (smooth meshes, the
-    floors): the radiance there has one limit."""
+def offset_directions(meshes, mesh, vertices):
+    """Per vertex of `meshes[mesh]`: the unit direction the bake moves its ray origin along (prt-core
+    `bake/ray_origins.rs`), and whether the vertex lies on a crease (coincides with vertices of other
+    faces). The direction is the sum of the distinct unit geometric normals of the triangles at the
+    vertex's position (all meshes), or the vertex normal where the sum disagrees with it. Returns
+    (directions (len(vertices), 3), crease flags)."""
     pos32 = [m.points.astype(np.float32) for m in meshes]
     m = meshes[mesh]
-    out = []
+    dirs, crease = [], []
     for v in vertices:
         p = pos32[mesh][v]
         normals, shared = [], 0
@@ -275,24 +267,37 @@ def approach_directions(meshes, mesh, vertices):
                     normals.append(g)
         n = m.normals[v] / np.linalg.norm(m.normals[v])
         s = np.sum(normals, axis=0)
-        d = s / np.linalg.norm(s) if np.linalg.norm(s) > 1e-9 and s @ n > 0 else n
+        dirs.append(s / np.linalg.norm(s) if np.linalg.norm(s) > 1e-9 and s @ n > 0 else n)
+        crease.append(shared > 1)
+    return np.array(dirs), crease
+
+
+def approach_directions(meshes, mesh, vertices):
+    """Per vertex of `meshes[mesh]`, the unit direction in its surface along which the radiancemeter
+    approaches it, or None where any direction gives the same radiance.
+
+    Where a vertex coincides with vertices of other faces (a faceted crease: an L-corner, a box), the
+    exit radiance near it can depend on the direction it is approached from: at the end of a crease,
+    where the other face's free edge meets the vertex (the L-corner's crease ends, the box's rim
+    corners), the share of the hemisphere that edge cuts off depends on it (Mitsuba's value differs by
+    up to 10% between the two triangles of a coarse quad), and at a box's 3-face corner the two walls'
+    shares do (~1%). The bake's rays start at the vertex offset along `offset_directions`; the part of
+    that direction in the vertex's own plane is the approach whose limit the bake computes, so the
+    radiancemeter approaches along it. None for vertices that coincide with no other (smooth meshes,
+    the floors): the radiance there has one limit."""
+    m = meshes[mesh]
+    dirs, crease = offset_directions(meshes, mesh, vertices)
+    out = []
+    for v, d, c in zip(vertices, dirs, crease):
+        n = m.normals[v] / np.linalg.norm(m.normals[v])
         u = d - (d @ n) * n
-        out.append(u / np.linalg.norm(u) if shared > 1 and np.linalg.norm(u) > 1e-9 else None)
+        out.append(u / np.linalg.norm(u) if c and np.linalg.norm(u) > 1e-9 else None)
     return out
 
 
-def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0, reach=1e-3):
-    """Mitsuba 3 exit radiance (RGB) at vertices `vertices` of `meshes[mesh]`, along their normals.
-
-    A radiancemeter aimed exactly at a vertex can slip between the triangles that share it, so each
-    one aims at a point `reach` (1e-3) of the way from the vertex to the centroid of one of its
-    triangles (its interpolated normal differs from the vertex normal by ~1e-3 of the triangle's
-    normal spread), from 1e-3 above the surface along the normal. At a crease vertex (see
-    `approach_directions`) it aims `reach` along the bake's approach instead, moved 1e-2 reach
-    towards that centroid so as not to hit an edge (the approach may run along one). max_depth 2
-    counts direct light only (sensor, surface, sky); 65 up to 64 bounces; Russian roulette off.
-    Returns (len(vertices), 3)."""
-    mi = _mitsuba()
+def _mitsuba_shapes(mi, meshes):
+    """The meshes as Mitsuba shapes (f32 positions and vertex normals as written to the USD), each
+    two-sided diffuse of its albedo: {name: shape} for `mi.load_dict`."""
     shapes = {}
     for k, m in enumerate(meshes):
         shape = mi.Mesh(m.name, len(m.points), len(m.faces), has_vertex_normals=True)
@@ -304,6 +309,93 @@ def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0,
         shape.set_bsdf(mi.load_dict({"type": "twosided", "material": {
             "type": "diffuse", "reflectance": {"type": "rgb", "value": list(m.albedo)}}}))
         shapes[f"shape{k}"] = shape
+    return shapes
+
+
+# Rays per Dr.Jit wavefront (whole vertices of `spp` rays each): ~0.5 GB of path state at 2^20.
+WAVEFRONT = 1 << 20
+
+
+def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0, offset=1.0):
+    """Mitsuba 3 exit radiance (RGB) at vertices `vertices` of `meshes[mesh]`, traced from the vertex.
+
+    Lambertian receiver: L_out = rho/pi * integral of L_in cos over the hemisphere of the vertex
+    normal n = rho * E[L_in] for directions drawn cosine-weighted about n, the quantity the bake
+    computes at the vertex. So `spp` rays per vertex leave the vertex, cosine-distributed about its
+    normal (the one written to the USD, which the bake shades with), and Mitsuba's path integrator
+    (`integrator.sample`, no Russian roulette) gives each ray's incoming radiance; the result is
+    rho * mean(L_in). max_depth counts the receiver's own bounce, as a camera ray would (the
+    integrator on the rays gets max_depth - 1): 2 is direct light only (the sky where the ray
+    escapes, 0 where it hits geometry), 65 up to 64 bounces.
+
+    Origins: the vertex (its f32 position) moved along the vertex normal by `offset` times
+    (1 + max|p|) * mi.math.RayEpsilon (~9e-5), the offset Mitsuba's `spawn_ray` gives every
+    bounce ray it starts from a surface: ~400 f32 ulps at the scenes' coordinates (|p| <= 2), so
+    no ray hits the surface it leaves, and ~1e-4 of the scenes' smallest feature (the 5 cm gap
+    under the sphere, its ~6 cm edges), so the radiance it sees is the vertex's (`offset` only scales
+    it, for the test that it is). On a crease (see `offset_directions`) the normal would leave
+    the origin in the other face's plane, where rays cross it at t ~ 0: there the origin moves
+    along the bake's own offset direction, whose limit is the one the bake computes.
+
+    One wavefront of whole vertices at a time (WAVEFRONT rays), each seeded from (seed, its first
+    vertex): deterministic, independent across seeds. Returns (len(vertices), 3)."""
+    mi = _mitsuba()
+    import drjit as dr
+
+    scene = mi.load_dict({"type": "scene", "sky": {"type": "envmap", "filename": str(probe)},
+                          **_mitsuba_shapes(mi, meshes)})
+    integrator = mi.load_dict({"type": "path", "max_depth": max_depth - 1,
+                               "rr_depth": max_depth})
+    m = meshes[mesh]
+    vertices = np.asarray(vertices, dtype=np.int64)
+    pts = m.points[vertices].astype(np.float32).astype(np.float64)
+    n = m.normals[vertices] / np.linalg.norm(m.normals[vertices], axis=1, keepdims=True)
+    dirs, crease = offset_directions(meshes, mesh, vertices)
+    move = np.where(np.asarray(crease)[:, None], dirs, n)
+    eps = offset * (1.0 + max(np.abs(q.points).max() for q in meshes)) * mi.math.RayEpsilon
+    origins = pts + eps * move
+    s = math.isqrt(spp)
+    if s * s != spp:
+        raise ValueError(f"spp = {spp}: a square (the directions are s x s jittered strata)")
+    per = max(1, WAVEFRONT // spp)
+    out = []
+    for first in range(0, len(vertices), per):
+        sl = slice(first, first + per)
+        k = len(vertices[sl])
+        o = np.repeat(origins[sl], spp, axis=0)
+        f = mi.Frame3f(mi.Vector3f(*np.repeat(n[sl], spp, axis=0).T.astype(np.float32)))
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed((seed + int(vertices[first])) % (1 << 32), k * spp)
+        # Jittered strata of the unit square (s x s per vertex), mapped to the cosine hemisphere:
+        # unbiased (each stratum's share is its area) and, the sky being smooth, far less noisy
+        # than independent directions where the first segment decides (direct light).
+        j = dr.arange(mi.UInt32, k * spp) % spp
+        cell = mi.Point2f(mi.Float(j % s), mi.Float(j // s))
+        d = f.to_world(mi.warp.square_to_cosine_hemisphere((cell + sampler.next_2d()) / s))
+        ray = mi.RayDifferential3f(mi.Point3f(*o.T.astype(np.float32)), d)
+        L, _, _ = integrator.sample(scene, sampler, ray)
+        L = np.array(L, dtype=np.float64).T.reshape(k, spp, 3)
+        out.append(L.mean(axis=1))
+        del L, ray, d, f, sampler
+        dr.flush_malloc_cache()
+    return np.asarray(m.albedo) * np.concatenate(out)
+
+
+def radiancemeter_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0, reach=1e-3):
+    """The exit radiance seen by a Mitsuba `radiancemeter` aimed at the surface next to each vertex
+    (RGB, (len(vertices), 3)): a cross-check of `mitsuba_exit_radiance` where the two agree, on flat
+    faces, whose geometric normal is the vertex normal. (On a curved mesh the point it sees lies on
+    a facet tilted from the vertex normal, and the directions between the two tangent planes run
+    into the surface: ~0.3% darker on the 642-vertex sphere.)
+
+    A meter aimed exactly at a vertex can slip between the triangles that share it, so each one
+    aims at a point `reach` (1e-3) of the way from the vertex to the centroid of one of its
+    triangles, from 1e-3 above the surface along the normal. At a crease vertex (see
+    `approach_directions`) it aims `reach` along the bake's approach instead, moved 1e-2 reach
+    towards that centroid so as not to hit an edge (the approach may run along one). max_depth as
+    in `mitsuba_exit_radiance` (the meter's ray first hits the receiver); Russian roulette off."""
+    mi = _mitsuba()
+    shapes = _mitsuba_shapes(mi, meshes)
     m = meshes[mesh]
     out = []
     for v, u in zip(vertices, approach_directions(meshes, mesh, vertices)):
@@ -330,6 +422,20 @@ def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0,
         })
         out.append(np.array(mi.render(scene, seed=seed + int(v))).reshape(-1)[:3])
     return np.array(out)
+
+
+def sky_l2_exit_radiance(normals, albedo):
+    """Closed-form exit radiance (RGB) of an unshadowed Lambertian point of normal n under `sky_l2`:
+    rho * E[L(d)] for d cosine-weighted about n, exact for a polynomial sky from E[d] = 2n/3 and
+    E[d d^T] = (I + n n^T)/4. Shape (len(normals), 3)."""
+    n = np.asarray(normals, dtype=np.float64)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    x, y, z = n.T
+    e1 = 2.0 / 3.0 * n
+    yy = (1 + y * y) / 4
+    xz = x * z / 4
+    base = 1.0 + 0.55 * e1[:, 1] + 0.15 * e1[:, 0] + 0.1 * e1[:, 2] + 0.2 * (1.5 * yy - 0.5) + 0.1 * xz
+    return base[:, None] * np.array([1.0, 0.9, 1.2]) * np.asarray(albedo)
 
 
 def relative_errors(got, ref):

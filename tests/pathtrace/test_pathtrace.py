@@ -190,24 +190,52 @@ def test_probe_convention_and_units_agree_with_mitsuba(tmp_path, references):
     assert e.mean() <= 0.005, e
 
 
+def test_reference_is_the_closed_form_on_a_sphere_alone(references):
+    """The reference itself, where the answer is known: the convex sphere alone sees the whole sky
+    from every vertex (no ray leaving a vertex along its normal's hemisphere meets the sphere), so
+    its exit radiance is rho * E[L(d)], d cosine-weighted about the vertex normal, in closed form
+    for the l <= 2 sky (reference.sky_l2_exit_radiance). A ray distribution other than cosine about
+    the vertex normal (uniform, about a facet's normal, a missing rho) is off by percents; the
+    radiancemeter next to the vertex, which sees a facet tilted from it, is 0.25% dark here.
+    Measured: 0.02% mean, 0.09% max, the same for two seeds (the reference's noise is 0.001%),
+    so it is Mitsuba's reading of the 1024 x 512 probe. Bounds 0.1% mean, 0.3% max: 3-5 times that."""
+    scene = sphere_alone()
+    got = references(scene, 2)
+    want = R.sky_l2_exit_radiance(scene.meshes[0].normals[scene.vertices], ALBEDO)
+    e = R.relative_errors(got, want)
+    print(f"reference vs closed form, sphere alone: mean {e.mean():.3%}, max {e.max():.3%}")
+    assert e.mean() <= 0.001 and e.max() <= 0.003, e
+
+
 def test_reference_at_a_crease_is_its_limit(probe):
     """The coarse box's vertices and half the coarse L-corner's lie on creases, all at crease ends or
-    box corners, where the radiance's limit depends on the direction of approach: the reference
-    approaches along the bake's ray offset (reference.approach_directions) from 1e-3 away. Moving
-    in to 3e-4 (same paths) changes it by at most 0.2% at 65536 paths: the value at 1e-3 is the
-    limit the bake computes to ~0.5% at the box's 3-face corners, better elsewhere (closer in,
-    Mitsuba's own ray offset of ~2e-4 would show). Bound 1% at 4096 paths; a meter that slips
-    gives tens of percent."""
+    box corners, where the radiance's limit depends on the direction of approach: the reference's
+    rays leave from the vertex moved along the bake's own ray offset (reference.offset_directions),
+    by Mitsuba's spawn offset (~3e-4 here). Two checks, interreflected:
+    - moving the origins 10 times closer (the same random numbers) changes the radiance by at most
+      1%: the value is the limit along that direction (an origin left in the other face's plane, as
+      along the vertex normal, leaks through it: tens of percent). Measured at 65536 paths: 0.06%
+      max on the L-corner, 0.22% in the box, about the two renders' noise (two seeds differ by
+      0.12% and 0.30% max); 10 times further out (3e-3) the box is 0.7% off. At 16384 paths here
+      the noise is twice that: the bound is 2 times the box's expected max.
+    - the flat faces' geometric normal is their vertex normal, so there the radiancemeter of the
+      previous reference (aimed at the surface 1e-3 from the vertex along the same approach) sees
+      the same light: the two agree within 1.5% at 16384 paths each (measured at 65536: 0.21% max
+      on the L-corner, 0.62% in the box, where the meter's 1e-3 reach costs up to ~0.5% at the
+      3-face corners). A meter that slips between triangles gives tens of percent."""
     for m, creases in ((R.l_corner("Corner", 1, ALBEDO), 4), (R.open_box("Box", 1, ALBEDO), 20)):
         v = [i for i, u in enumerate(R.approach_directions([m], 0, range(len(m.points))))
              if u is not None]
         assert len(v) == creases, v
-        far = R.mitsuba_exit_radiance([m], probe, 0, v, 4096, 65)
-        near = R.mitsuba_exit_radiance([m], probe, 0, v, 4096, 65, reach=3e-4)
-        e = R.relative_errors(near, far)
-        print(f"{m.name}: reference at 3e-4 vs 1e-3 from the vertex: mean {e.mean():.2%}, "
-              f"max {e.max():.2%}")
+        ref = R.mitsuba_exit_radiance([m], probe, 0, v, 16384, 65)
+        near = R.mitsuba_exit_radiance([m], probe, 0, v, 16384, 65, offset=0.1)
+        meter = R.radiancemeter_exit_radiance([m], probe, 0, v, 16384, 65)
+        e = R.relative_errors(near, ref)
+        f = R.relative_errors(meter, ref)
+        print(f"{m.name}: reference from 10x closer: mean {e.mean():.2%}, max {e.max():.2%}; "
+              f"radiancemeter: mean {f.mean():.2%}, max {f.max():.2%}")
         assert e.max() <= 0.01, e
+        assert f.max() <= 0.015, f
 
 
 # --- the bake's error bounds ----------------------------------------------------------------------
