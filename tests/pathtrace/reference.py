@@ -5,13 +5,18 @@ light probe.
 Scenes: smooth geodesic spheres, flat grids, and faceted quads joined at creases (an L-corner, an open
 box), each face with its own vertices and flat normal.
 
-Exit radiance at a vertex p with normal n is measured by a Mitsuba `radiancemeter` just above p looking
-along -n (path integrator, no Russian roulette: `rr_depth` above `max_depth`), aimed a little inside
-one of p's triangles, or at a crease vertex a little along the direction the bake's rays leave it
-(`approach_directions`: where creases end the radiance has no single limit). Mitsuba's `envmap` uses
-the OpenEXR lat-long convention (+y up, +z at the centre column, +x at s = 0.25), which is prtbake's
-`--convention openexr`; `probe_direction` below is that mapping, and the harness test checks that
-both programs agree on it. A probe band-limited to l <= 2 makes 3-band PRT exact, so every difference
+Exit radiance at a vertex p with normal n is traced from p (`mitsuba_exit_radiance`): rays leave p
+(moved off the surface by Mitsuba's own ray offset), cosine-distributed about n, Mitsuba's path
+integrator gives each one's incoming radiance (no Russian roulette: `rr_depth` above `max_depth`),
+and the exit radiance of the Lambertian receiver is albedo * their mean. At a crease vertex the
+origin moves along the bake's ray offset instead (`offset_directions`: where creases end the
+radiance has no single limit). A `radiancemeter` aimed at the surface next to p
+(`radiancemeter_exit_radiance`, the previous reference) agrees on flat faces but not on a curved
+mesh, where it sees a facet tilted from n.
+
+Mitsuba's `envmap` uses the OpenEXR lat-long convention (+y up, +z at the centre column, +x at
+s = 0.25), which is prtbake's `--convention openexr`; `probe_direction` below is that mapping, and
+the harness test checks that both programs agree on it. A probe band-limited to l <= 2 makes 3-band PRT exact, so every difference
 between the bake and the path tracer is the bake's own error (noise, bounce discretisation), plus the
 reference's noise, which each test keeps well below its tolerance.
 """
@@ -312,7 +317,8 @@ def _mitsuba_shapes(mi, meshes):
     return shapes
 
 
-# Rays per Dr.Jit wavefront (whole vertices of `spp` rays each): ~0.5 GB of path state at 2^20.
+# Rays per Dr.Jit wavefront (whole vertices of `spp` rays each): bounds the memory of the path
+# state (a few dozen floats per ray).
 WAVEFRONT = 1 << 20
 
 
@@ -329,13 +335,13 @@ def mitsuba_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, seed=0,
     escapes, 0 where it hits geometry), 65 up to 64 bounces.
 
     Origins: the vertex (its f32 position) moved along the vertex normal by `offset` times
-    (1 + max|p|) * mi.math.RayEpsilon (~9e-5), the offset Mitsuba's `spawn_ray` gives every
-    bounce ray it starts from a surface: ~400 f32 ulps at the scenes' coordinates (|p| <= 2), so
-    no ray hits the surface it leaves, and ~1e-4 of the scenes' smallest feature (the 5 cm gap
-    under the sphere, its ~6 cm edges), so the radiance it sees is the vertex's (`offset` only scales
-    it, for the test that it is). On a crease (see `offset_directions`) the normal would leave
-    the origin in the other face's plane, where rays cross it at t ~ 0: there the origin moves
-    along the bake's own offset direction, whose limit is the one the bake computes.
+    (1 + max|p|) * mi.math.RayEpsilon (2.7e-4 in these scenes, |p| <= 2), the offset Mitsuba's
+    `spawn_ray` gives every ray it starts from a surface: over 1000 f32 ulps of the coordinates, so
+    no ray hits the surface it leaves, and 1/200 of the smallest feature (the 5 cm gap under the
+    sphere). Its effect is measured: 10 times closer changes the sphere's radiance by at most 0.013%
+    per vertex (same random numbers, 0.003% on average). On a crease (see `offset_directions`) the
+    normal would leave the origin in the other face's plane, where rays cross it at t ~ 0: there the
+    origin moves along the bake's own offset direction, whose limit is the one the bake computes.
 
     One wavefront of whole vertices at a time (WAVEFRONT rays), each seeded from (seed, its first
     vertex): deterministic, independent across seeds. Returns (len(vertices), 3)."""
@@ -424,18 +430,22 @@ def radiancemeter_exit_radiance(meshes, probe, mesh, vertices, spp, max_depth, s
     return np.array(out)
 
 
-def sky_l2_exit_radiance(normals, albedo):
-    """Closed-form exit radiance (RGB) of an unshadowed Lambertian point of normal n under `sky_l2`:
-    rho * E[L(d)] for d cosine-weighted about n, exact for a polynomial sky from E[d] = 2n/3 and
-    E[d d^T] = (I + n n^T)/4. Shape (len(normals), 3)."""
+def unshadowed_exit_radiance(normals, albedo, radiance=sky_l2):
+    """Exit radiance (RGB) of unshadowed Lambertian points of normals `normals` under a sky
+    `radiance` that is a polynomial of degree <= 2 in the direction (band-limited to l <= 2, as
+    `sky_l2`): albedo * E[L(d)] for d cosine-weighted about n, in closed form. For such L the
+    5-point rule L(n)/3 + sum of L over 4 directions 60 degrees from n, 90 degrees apart, / 6 is
+    exact: it has the cosine-weighted hemisphere's moments up to degree 2 (mean 1, E[d] = 2n/3,
+    E[d d^T] = (I + n n^T)/4). Shape (len(normals), 3)."""
     n = np.asarray(normals, dtype=np.float64)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    x, y, z = n.T
-    e1 = 2.0 / 3.0 * n
-    yy = (1 + y * y) / 4
-    xz = x * z / 4
-    base = 1.0 + 0.55 * e1[:, 1] + 0.15 * e1[:, 0] + 0.1 * e1[:, 2] + 0.2 * (1.5 * yy - 0.5) + 0.1 * xz
-    return base[:, None] * np.array([1.0, 0.9, 1.2]) * np.asarray(albedo)
+    # Any tangent frame (t, b) of n.
+    t = np.cross(n, np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    b = np.cross(n, t)
+    ring = [0.5 * n + math.sqrt(0.75) * (c * t + s * b) for c, s in ((1, 0), (0, 1), (-1, 0), (0, -1))]
+    mean = radiance(n) / 3 + sum(radiance(d) for d in ring) / 6
+    return mean * np.asarray(albedo)
 
 
 def relative_errors(got, ref):

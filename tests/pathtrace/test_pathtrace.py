@@ -1,11 +1,17 @@
 """The bake against an independent path tracer (Mitsuba 3, see reference.py) on scenes where 3-band
 PRT is exact: a probe band-limited to l <= 2, so every difference is the bake's own error.
 
-Errors are |bake - reference| per vertex (mean of RGB) relative to the mean reference radiance; the
-bounds (mean <= 1.5%, max <= 8% at 4096 samples per point) are the ones the tracker set for the bake.
-References take 65536 paths per vertex; their own noise (smooth sky), measured between two seeds, is
-well below the bounds: per vertex 0.1% mean (0.4% max) on the sphere over the floor and on the
-L-corner, 0.2% mean (0.5% max) in the open box.
+Errors are |bake - reference| per vertex (mean of RGB) relative to the mean reference radiance, the
+bake at 4096 samples per point. The reference is traced from the vertex (reference.py,
+`mitsuba_exit_radiance`: 65536 rays per vertex, cosine-distributed about the vertex normal, Mitsuba's
+path integrator on each); its own noise, measured between two seeds, is per vertex 0.08% mean
+(0.19% max) on the sphere over the floor interreflected, 0.02% (0.06%) in direct light, 0.05%
+(0.17%) on the 8x8 L-corner, 0.15% (0.82%) in the 4x4 open box; its one bias, Mitsuba's reading of
+the 1024 x 512 probe, is 0.02% mean (0.09% max) on the sphere alone. The bake is bit-identical
+whatever the machine and thread count, so on another machine only the reference moves, by about its
+noise. Bounds: mean <= 0.5%, max <= 1% on the open scenes (sphere over
+the floor, L-corner), mean <= 1%, max <= 3% in the open box (the tracker's were 1.5% and 8%,
+set when the reference was a radiancemeter next to the vertex, 0.2-0.3% dark on the sphere).
 
 Scenes (albedo (0.9, 0.7, 0.4) throughout, RGB transfer):
 - a 642-vertex sphere alone (unshadowed: probe frame and units), and 5 cm above a 4 x 4 floor of 2
@@ -17,9 +23,10 @@ Scenes (albedo (0.9, 0.7, 0.4) throughout, RGB transfer):
   bottom's hemisphere is wall, so bounces carry much of the light.
 The coarse variants have vertices only at the quads' corners: the box's are all at its corners, half
 the L-corner's at the ends of its crease. There the radiance's limit depends on the direction the
-vertex is approached from (up to 10% between the two triangles of a quad), so the reference approaches
-as the bake's rays leave (see reference.approach_directions; the harness test checks that value is
-the limit). References are cached by surface and position: the coarse variants reuse the fine ones'.
+vertex is approached from (up to 10% between the two triangles of a quad), so the reference's rays
+leave from the vertex moved along the bake's own ray offset (see reference.offset_directions; the
+harness test checks that value is the limit). References are cached by surface and position: the
+coarse variants reuse the fine ones'.
 
 A bounce ray that hits a big triangle would take the transfer interpolated from its 3 corners, which
 misses what the triangle's interior sees: the floor right under the sphere, the middle of a box face.
@@ -43,12 +50,24 @@ import reference as R
 ALBEDO = (0.9, 0.7, 0.4)
 SAMPLES = 4096
 REF_SPP = 65536
-MEAN_MAX, MAX_MAX = 0.015, 0.08
+# Bounds of the bake's error (mean and max over the vertices), at SAMPLES. Measured with the vertex
+# reference: at most 0.20% mean and 0.46% max on the open scenes (the max at the L-corner's crease
+# ends), 0.51% and 1.39% in the box, whose error is mostly the bake's bounce discretisation. The
+# bounds are about twice that. The bake is bit-identical on any machine; the reference is not (Dr.Jit's
+# vector width and math differ between CPUs), so the headroom is sized to the reference's noise
+# between two seeds (see above): 0.3% over the mean, 3-4 times its mean noise, and 0.54% over the
+# max on the open scenes, 1.6% in the box, about 3 and 2 times the largest two-seed difference.
+MEAN_MAX, MAX_MAX = 0.005, 0.01
+CAVITY_MEAN_MAX, CAVITY_MAX_MAX = 0.01, 0.03
 # Samples of the reported-error bakes: low, so that the measured error is the bake's and not the
 # reference's. The bake's scrambled Sobol sampling converges fast on these smooth scenes: its RMS error
 # on the sphere over the 32x32 floor is 0.39% at 256 samples, 1.1% at 64 (the 8x8 L-corner: 0.46%,
-# 1.6%), against the references' 0.1-0.2% RMS (65536 paths). At 64 the reference adds at most ~2% to
-# the measured variance (1% to the ratio); at 256 it would add 10-15%.
+# 1.6%), against the references' 0.04-0.16% RMS (65536 paths; the radiancemeter's were 0.1-0.2%). At
+# 64 the reference adds at most ~2% to the measured variance (1% to the ratio); at 256 it would add
+# 1-3% on the sphere and the L-corner (10-15% with the radiancemeter). The ratio bounds (a factor
+# 2) are the tracker's for the bake's error estimate, not set by the reference (the vertex reference
+# moved the ratios by at most 0.05): an RMS over 8-24 vertices of a 64-sample bake is itself uncertain
+# by 15-25%, so they stay.
 ERROR_SAMPLES = 64
 
 # `family` names the surfaces Mitsuba sees (the same for every tessellation of the same flat
@@ -153,8 +172,11 @@ def describe(scene):
     return f"{scene.family} ({tris} triangles, {len(scene.vertices)} vertices)"
 
 
-def assert_bounds(e):
-    assert e.mean() <= MEAN_MAX and e.max() <= MAX_MAX, (e.mean(), e.max())
+def assert_bounds(e, scene):
+    """The bake's error bounds: the cavity's (bounce-heavy, see CAVITY_MEAN_MAX) or the others'."""
+    mean_max, max_max = ((CAVITY_MEAN_MAX, CAVITY_MAX_MAX) if scene.family == "open box"
+                         else (MEAN_MAX, MAX_MAX))
+    assert e.mean() <= mean_max and e.max() <= max_max, (e.mean(), e.max())
 
 
 def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, *extra):
@@ -184,24 +206,27 @@ def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, 
 def test_probe_convention_and_units_agree_with_mitsuba(tmp_path, references):
     """A convex sphere alone, unshadowed (exact, no rays): the bake's exit radiance against the path
     tracer's direct light. Checks that both read the probe in the same frame and units (an axis or
-    sign error gives tens of percent). Bound 1.5% per vertex: 5 sigma of the reference's noise."""
+    sign error gives tens of percent). Measured: 0.02% mean, 0.09% max, what the reference differs
+    from the closed form by (Mitsuba's reading of the probe; its noise here is 0.001%): bounds 0.1%
+    mean, 0.3% max, 3-5 times that (they were 0.5% and 1.5% with the radiancemeter reference, 0.25%
+    dark here)."""
     e, _ = compare(tmp_path, references, sphere_alone(), "unshadowed", 2)
-    assert e.max() <= 0.015, e
-    assert e.mean() <= 0.005, e
+    assert e.max() <= 0.003, e
+    assert e.mean() <= 0.001, e
 
 
 def test_reference_is_the_closed_form_on_a_sphere_alone(references):
     """The reference itself, where the answer is known: the convex sphere alone sees the whole sky
     from every vertex (no ray leaving a vertex along its normal's hemisphere meets the sphere), so
     its exit radiance is rho * E[L(d)], d cosine-weighted about the vertex normal, in closed form
-    for the l <= 2 sky (reference.sky_l2_exit_radiance). A ray distribution other than cosine about
+    for the l <= 2 sky (reference.unshadowed_exit_radiance). A ray distribution other than cosine about
     the vertex normal (uniform, about a facet's normal, a missing rho) is off by percents; the
     radiancemeter next to the vertex, which sees a facet tilted from it, is 0.25% dark here.
     Measured: 0.02% mean, 0.09% max, the same for two seeds (the reference's noise is 0.001%),
     so it is Mitsuba's reading of the 1024 x 512 probe. Bounds 0.1% mean, 0.3% max: 3-5 times that."""
     scene = sphere_alone()
     got = references(scene, 2)
-    want = R.sky_l2_exit_radiance(scene.meshes[0].normals[scene.vertices], ALBEDO)
+    want = R.unshadowed_exit_radiance(scene.meshes[0].normals[scene.vertices], ALBEDO)
     e = R.relative_errors(got, want)
     print(f"reference vs closed form, sphere alone: mean {e.mean():.3%}, max {e.max():.3%}")
     assert e.mean() <= 0.001 and e.max() <= 0.003, e
@@ -220,9 +245,10 @@ def test_reference_at_a_crease_is_its_limit(probe):
       the noise is twice that: the bound is 2 times the box's expected max.
     - the flat faces' geometric normal is their vertex normal, so there the radiancemeter of the
       previous reference (aimed at the surface 1e-3 from the vertex along the same approach) sees
-      the same light: the two agree within 1.5% at 16384 paths each (measured at 65536: 0.21% max
-      on the L-corner, 0.62% in the box, where the meter's 1e-3 reach costs up to ~0.5% at the
-      3-face corners). A meter that slips between triangles gives tens of percent."""
+      the same light: the two agree within 2% at 16384 paths each (measured: 0.58% max on the
+      L-corner, 1.18% in the box, 0.21% and 0.62% at 65536 paths; the meter's 1e-3 reach costs up
+      to ~0.5% at the box's 3-face corners). A meter that slips between triangles, or a reference
+      that leaks, gives tens of percent."""
     for m, creases in ((R.l_corner("Corner", 1, ALBEDO), 4), (R.open_box("Box", 1, ALBEDO), 20)):
         v = [i for i, u in enumerate(R.approach_directions([m], 0, range(len(m.points))))
              if u is not None]
@@ -235,39 +261,44 @@ def test_reference_at_a_crease_is_its_limit(probe):
         print(f"{m.name}: reference from 10x closer: mean {e.mean():.2%}, max {e.max():.2%}; "
               f"radiancemeter: mean {f.mean():.2%}, max {f.max():.2%}")
         assert e.max() <= 0.01, e
-        assert f.max() <= 0.015, f
+        assert f.max() <= 0.02, f
 
 
 # --- the bake's error bounds ----------------------------------------------------------------------
 
 def test_shadowed_on_a_two_triangle_floor(tmp_path, references):
-    e, _ = compare(tmp_path, references, sphere_over_floor(1), "shadowed", 2)
-    assert_bounds(e)
+    scene = sphere_over_floor(1)
+    e, _ = compare(tmp_path, references, scene, "shadowed", 2)
+    assert_bounds(e, scene)
 
 
 def test_interreflected_on_a_finely_tessellated_floor(tmp_path, references):
-    e, _ = compare(tmp_path, references, sphere_over_floor(32), "interreflected", 65)
-    assert_bounds(e)
+    scene = sphere_over_floor(32)
+    e, _ = compare(tmp_path, references, scene, "interreflected", 65)
+    assert_bounds(e, scene)
 
 
 def test_interreflected_on_a_two_triangle_floor(tmp_path, references):
-    e, _ = compare(tmp_path, references, sphere_over_floor(1), "interreflected", 65)
-    assert_bounds(e)
+    scene = sphere_over_floor(1)
+    e, _ = compare(tmp_path, references, scene, "interreflected", 65)
+    assert_bounds(e, scene)
 
 
 @pytest.mark.parametrize("cells", [8, 1], ids=["8x8", "2-triangle"])
 def test_interreflected_l_corner(tmp_path, references, cells):
     """Floor and wall light each other across the crease. The 8x8 variant runs first: its vertices
     include the 2-triangle variant's, whose references it then reuses."""
-    e, _ = compare(tmp_path, references, l_corner(cells), "interreflected", 65)
-    assert_bounds(e)
+    scene = l_corner(cells)
+    e, _ = compare(tmp_path, references, scene, "interreflected", 65)
+    assert_bounds(e, scene)
 
 
 @pytest.mark.parametrize("cells", [4, 1], ids=["4x4", "2-triangle"])
 def test_interreflected_open_box(tmp_path, references, cells):
     """A cavity: most of what each face sees is the other faces, at albedo up to 0.9."""
-    e, _ = compare(tmp_path, references, open_box(cells), "interreflected", 65)
-    assert_bounds(e)
+    scene = open_box(cells)
+    e, _ = compare(tmp_path, references, scene, "interreflected", 65)
+    assert_bounds(e, scene)
 
 
 # --- the bake's reported error against its measured error -----------------------------------------
