@@ -238,17 +238,19 @@ def test_reference_at_a_crease_is_its_limit(probe):
     rays leave from the vertex moved along the bake's own ray offset (reference.offset_directions),
     by Mitsuba's spawn offset (~3e-4 here). Two checks, interreflected:
     - moving the origins 10 times closer (the same random numbers) changes the radiance by at most
-      1%: the value is the limit along that direction (an origin left in the other face's plane, as
-      along the vertex normal, leaks through it: tens of percent). Measured at 65536 paths: 0.06%
-      max on the L-corner, 0.22% in the box, about the two renders' noise (two seeds differ by
-      0.12% and 0.30% max); 10 times further out (3e-3) the box is 0.7% off. At 16384 paths here
-      the noise is twice that: the bound is 2 times the box's expected max.
+      1%: the offset is small enough that the value is the limit along that direction. Measured:
+      0.07% max on the L-corner, 0.34% in the box at 16384 paths (0.06% and 0.22% at 65536, about
+      the renders' noise: two seeds differ by 0.12% and 0.30% max there); 10 times further out
+      (3e-3) the box is 0.7% off.
     - the flat faces' geometric normal is their vertex normal, so there the radiancemeter of the
       previous reference (aimed at the surface 1e-3 from the vertex along the same approach) sees
       the same light: the two agree within 2% at 16384 paths each (measured: 0.58% max on the
-      L-corner, 1.18% in the box, 0.21% and 0.62% at 65536 paths; the meter's 1e-3 reach costs up
-      to ~0.5% at the box's 3-face corners). A meter that slips between triangles, or a reference
-      that leaks, gives tens of percent."""
+      L-corner, 1.18% in the box; 0.21% and 0.62% at 65536 paths; the meter's 1e-3 reach costs up
+      to ~0.5% at the box's 3-face corners). This one catches a wrong origin: moved along the
+      vertex normal it stays in the other face's plane, and rays leak through that face (9% mean,
+      14% max on the L-corner, 42% and 107% in the box), which the first check cannot see (the
+      leak is the same 10 times closer). A meter that slips between triangles gives tens of
+      percent too."""
     for m, creases in ((R.l_corner("Corner", 1, ALBEDO), 4), (R.open_box("Box", 1, ALBEDO), 20)):
         v = [i for i, u in enumerate(R.approach_directions([m], 0, range(len(m.points))))
              if u is not None]
