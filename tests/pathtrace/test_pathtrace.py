@@ -6,12 +6,12 @@ bake at 4096 samples per point. The reference is traced from the vertex (referen
 `mitsuba_exit_radiance`: 65536 rays per vertex, cosine-distributed about the vertex normal, Mitsuba's
 path integrator on each); its own noise, measured between two seeds, is per vertex 0.08% mean
 (0.19% max) on the sphere over the floor interreflected, 0.02% (0.06%) in direct light, 0.05%
-(0.17%) on the 8x8 L-corner, 0.15% (0.82%) in the 4x4 open box; its one bias, Mitsuba's reading of
+(0.17%) on the 8x8 L-corner, 0.15% (0.82%) in the 4x4 open box; its one bias, Mitsuba's lookup of
 the 1024 x 512 probe, is 0.02% mean (0.09% max) on the sphere alone. The bake is bit-identical
 whatever the machine and thread count, so on another machine only the reference moves, by about its
-noise. Bounds: mean <= 0.5%, max <= 1% on the open scenes (sphere over
-the floor, L-corner), mean <= 1%, max <= 3% in the open box (the tracker's were 1.5% and 8%,
-set when the reference was a radiancemeter next to the vertex, 0.2-0.3% dark on the sphere).
+noise. Bounds: mean <= 0.5%, max <= 1% on the open scenes (sphere over the floor, L-corner),
+mean <= 1%, max <= 3% in the open box (the tracker's were 1.5% and 8%, set when the reference was a
+radiancemeter next to the vertex, 0.2-0.3% dark on the sphere).
 
 Scenes (albedo (0.9, 0.7, 0.4) throughout, RGB transfer):
 - a 642-vertex sphere alone (unshadowed: probe frame and units), and 5 cm above a 4 x 4 floor of 2
@@ -207,7 +207,7 @@ def test_probe_convention_and_units_agree_with_mitsuba(tmp_path, references):
     """A convex sphere alone, unshadowed (exact, no rays): the bake's exit radiance against the path
     tracer's direct light. Checks that both read the probe in the same frame and units (an axis or
     sign error gives tens of percent). Measured: 0.02% mean, 0.09% max, what the reference differs
-    from the closed form by (Mitsuba's reading of the probe; its noise here is 0.001%): bounds 0.1%
+    from the closed form by (Mitsuba's lookup of the probe; its noise here is 0.001%): bounds 0.1%
     mean, 0.3% max, 3-5 times that (they were 0.5% and 1.5% with the radiancemeter reference, 0.25%
     dark here)."""
     e, _ = compare(tmp_path, references, sphere_alone(), "unshadowed", 2)
@@ -219,11 +219,14 @@ def test_reference_is_the_closed_form_on_a_sphere_alone(references):
     """The reference itself, where the answer is known: the convex sphere alone sees the whole sky
     from every vertex (no ray leaving a vertex along its normal's hemisphere meets the sphere), so
     its exit radiance is rho * E[L(d)], d cosine-weighted about the vertex normal, in closed form
-    for the l <= 2 sky (reference.unshadowed_exit_radiance). A ray distribution other than cosine about
-    the vertex normal (uniform, about a facet's normal, a missing rho) is off by percents; the
-    radiancemeter next to the vertex, which sees a facet tilted from it, is 0.25% dark here.
-    Measured: 0.02% mean, 0.09% max, the same for two seeds (the reference's noise is 0.001%),
-    so it is Mitsuba's reading of the 1024 x 512 probe. Bounds 0.1% mean, 0.3% max: 3-5 times that."""
+    for the l <= 2 sky (reference.unshadowed_exit_radiance). Rays uniform over the hemisphere,
+    or cosine about a facet's normal (5 degrees off), or a missing rho are off by up to several
+    percent; the radiancemeter next to the vertex, which sees a facet tilted from it, is 0.25% dark
+    here (it fails the mean bound). Measured: 0.02% mean, 0.09% max, the same for two seeds (the
+    reference's noise here is 0.001%), and half that with a probe of twice the resolution (0.05%
+    and 0.17% at 512 x 256, 0.012% and 0.045% at 2048 x 1024): first order in the texel size, the
+    bias of Mitsuba's lookup of the 1024 x 512 lat-long probe. Bounds 0.1% mean, 0.3% max: 3-5 times
+    that."""
     scene = sphere_alone()
     got = references(scene, 2)
     want = R.unshadowed_exit_radiance(scene.meshes[0].normals[scene.vertices], ALBEDO)
