@@ -3,7 +3,7 @@
 //! `K = diag(ρ_c) H`, where `H` is the sparse *bounce operator* recorded during the shadowed
 //! pass: row `p` holds, for every occluded sample of point `p`, the barycentric weights of the
 //! points of the hit triangle divided by `p`'s sample count (kept as the raw hits and
-//! interpolated on the fly: [`BounceRows`], `bounce.rs`). Row sums of `H` are the occluded fractions, so
+//! interpolated on the fly: [`BounceRows`], `bounce/hits.rs`). Row sums of `H` are the occluded fractions, so
 //! `‖K‖_∞ = q <= max ρ`: the transport is non-expansive and for `q < 1` the Neumann series (plain
 //! bounce iteration) converges like `q^k`.
 //!
@@ -33,14 +33,14 @@
 //! over-solving its last cycle. Its Krylov basis is stored in f32 and its restart length
 //! shrinks to fit [`SolveSettings::krylov_memory`]; the f32 rounding is corrected by the f64
 //! residual of the next cycle (iterative refinement), so the bound stays rigorous. The bake
-//! solves in Morton order of the points (`bounce.rs`) so that a product's reads stay local,
+//! solves in Morton order of the points (`bounce/hits.rs`) so that a product's reads stay local,
 //! with every bounce hit located once where [`SolveSettings::located_memory`] allows. A
 //! product is bound by its reads of `x`, one row per bounce entry: it runs a block of 512 rows
 //! at a time with the block's entries in column order, so each row of `x` the block needs is
-//! read once (`block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
+//! read once (`bounce/block_product.rs`: 0.185 → 0.145 s per product at 416k points), with the
 //! vector instructions of the CPU it runs on; the vectors start on a cache line, so a
 //! 16-coefficient f32 row is one line, not two, and large ones lie on huge pages
-//! (`line_aligned.rs`); a product of an f32 vector also sums in f32 ([`VectorElement`]).
+//! (`solve/line_aligned.rs`); a product of an f32 vector also sums in f32 ([`VectorElement`]).
 //!
 //! The basis is stored unnormalised, `v_i = s_i ṽ_i` per column with `ṽ_i` in f32 and the
 //! factor `s_i` in f64, so the pass that orthogonalises the new direction also writes it as
@@ -56,7 +56,7 @@
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
 //! bound never rests on it, only on the true residual; on the armadillo scenes of the README
 //! both give the same residuals to four digits at every iteration. The dots and norms are
-//! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`columns.rs`), added in part order.
+//! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`solve/columns.rs`), added in part order.
 //!
 //! [`Method::Jacobi`] is the plain bounce iteration `T_{k+1} = T_direct + K T_k` (fixed bounce
 //! counts, and for comparison); it stops when the tail estimate `q̂/(1 - q̂) ‖ΔT_k‖_∞` falls
@@ -66,86 +66,19 @@
 //! (each row is computed on its own, its entries in a fixed order), and every reduction adds its
 //! parts in a fixed order.
 
-use super::columns::{
+pub(crate) mod columns;
+pub(crate) mod inverse_bound;
+pub(crate) mod line_aligned;
+pub(crate) mod rows;
+
+use crate::bake::solve::columns::{
     add_columns_many, column_dots_many, column_norms, remainder_norms, scaled_to_f32,
 };
-pub use super::hit_matrix::HitMatrix;
-use super::inverse_bound::InverseBound;
-use super::line_aligned::LineAligned;
+use crate::bake::solve::inverse_bound::InverseBound;
+use crate::bake::solve::line_aligned::LineAligned;
 use rayon::prelude::*;
+pub use rows::{BounceRows, VectorElement};
 use serde::{Deserialize, Serialize};
-
-/// An element of the vectors a bounce product reads: f64 (solutions, residuals) or f32 (the
-/// Krylov basis). A product sums a row in the element's own precision, `Sum`: the f32 sums of
-/// a Krylov product halve its arithmetic, and their rounding (about `√n ε_f32` relative over `n`
-/// entries) stays below what the f32 basis already holds (see the module docs); the true
-/// residual behind the error bound reads f64 and sums in f64.
-pub trait VectorElement: Copy + Into<f64> + Send + Sync {
-    /// The type a row sum accumulates in.
-    type Sum: Copy;
-    /// `v` as a sum (exact for a value that came from [`VectorElement::sum_to_f64`]).
-    fn sum_from_f64(v: f64) -> Self::Sum;
-    /// `sum + w x`, rounded to `Sum` (a separate multiply and add: the same bits on every CPU).
-    fn add_weighted(sum: Self::Sum, w: f32, x: Self) -> Self::Sum;
-    fn sum_to_f64(sum: Self::Sum) -> f64;
-}
-
-impl VectorElement for f64 {
-    type Sum = f64;
-    #[inline(always)]
-    fn sum_from_f64(v: f64) -> f64 {
-        v
-    }
-    #[inline(always)]
-    fn add_weighted(sum: f64, w: f32, x: f64) -> f64 {
-        sum + f64::from(w) * x
-    }
-    #[inline(always)]
-    fn sum_to_f64(sum: f64) -> f64 {
-        sum
-    }
-}
-
-impl VectorElement for f32 {
-    type Sum = f32;
-    #[inline(always)]
-    fn sum_from_f64(v: f64) -> f32 {
-        v as f32
-    }
-    #[inline(always)]
-    fn add_weighted(sum: f32, w: f32, x: f32) -> f32 {
-        sum + w * x
-    }
-    #[inline(always)]
-    fn sum_to_f64(sum: f32) -> f64 {
-        f64::from(sum)
-    }
-}
-
-/// The bounce operator `H`, row by row: what the solver needs of it. The bake's is
-/// `BounceHits` of `bounce.rs` (interpolated at the stored hits on the fly); [`HitMatrix`] is
-/// the plain sparse form (tests, small systems).
-pub trait BounceRows: Sync {
-    /// Number of rows (points).
-    fn rows(&self) -> usize;
-    /// Row sum (the occluded fraction of the point's samples).
-    fn row_sum(&self, p: usize) -> f64;
-    /// `out = Σ_q H_pq x_q` for `ncols` interleaved columns (`x[q * ncols + c]`, f64, or f32
-    /// for the solver's Krylov vectors: half the bytes read), `out` of length `ncols`, summed
-    /// in a fixed order (determinism), in `T::Sum` where the rows store f32 weights.
-    fn gather<T: VectorElement>(&self, p: usize, x: &[T], ncols: usize, out: &mut [f64]);
-    /// Rows a product computes at once ([`BounceRows::gather_block`]); 1 by default.
-    fn block_rows(&self) -> usize {
-        1
-    }
-    /// `gather` for the rows `first..` of `out` (`ncols` per row), `first` a multiple of
-    /// [`BounceRows::block_rows`]: the same values as row by row.
-    fn gather_block<T: VectorElement>(&self, first: usize, x: &[T], ncols: usize, out: &mut [f64]) {
-        for (r, o) in out.chunks_mut(ncols).enumerate() {
-            self.gather(first + r, x, ncols, o);
-        }
-    }
-}
 
 /// `out = x - diag(scale) H x` (`scale` per row) for `ncols` interleaved columns
 /// (`x[p * ncols + c]`), or `out = diag(scale) H x` with `identity = false`. With `power =
@@ -336,7 +269,7 @@ pub fn solve<H: BounceRows + ?Sized>(
     let np = h.rows();
     assert_eq!(b.len(), np * ncols);
     // K 1, the scaled row sums (in parallel: a row sum is a random read on a big mesh). A
-    // product of the bound reads it at random: on huge pages where large (`line_aligned.rs`).
+    // product of the bound reads it at random: on huge pages where large (`solve/line_aligned.rs`).
     let mut k1 = LineAligned::<f64>::zeroed(np);
     k1.par_iter_mut()
         .enumerate()
@@ -634,6 +567,7 @@ fn gmres<H: BounceRows + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bake::bounce::hit_matrix::HitMatrix;
 
     /// A stiff "sphere" operator: every row sends occluded fraction `1 - f` uniformly to all points.
     fn uniform(np: usize, f: f64) -> HitMatrix {
