@@ -2,7 +2,7 @@
 //!
 //! Row `i` of a product `H x` reads `x` at every point its hits interpolate. In Morton order
 //! (`bounce/hits.rs`) neighbouring rows see nearly the same geometry, so they read largely the same
-//! points: on the 416k-vertex armadillo of the README, the 512 rows of a block read 28% distinct
+//! points: on the 416k-vertex armadillo of docs/performance.md, the 512 rows of a block read 28% distinct
 //! points among their entries (35% for 256 rows, 66% for 16). Row by row, those `x` rows come
 //! back from memory again and again (the vector, 36 MB of f32 there, does not fit the cache). A
 //! block's entries sorted by column read each distinct row of `x` once, while it is in cache,

@@ -112,7 +112,7 @@ struct LocatedRows {
     len: Vec<usize>,
     /// The entries ([`BlockLayout::entry`]). A product streams through them in order, so they
     /// lie on normal pages, unlike the vectors it reads at random (`solve/line_aligned.rs`): on the
-    /// 2-core VM of the README the products took as long either way, while writing fresh
+    /// 2-core VM of docs/performance.md the products took as long either way, while writing fresh
     /// huge pages for the first time cost 2.5x as much as normal pages (memory the host has
     /// taken back: 0.75-1.1 s per GiB against 0.3 s), 0.2 s of locating at 416k.
     entries: Vec<Entry>,

@@ -24,7 +24,7 @@
 //! GMRES stops on the true residual's max-norm (`‖r‖_∞ <= tol/β`, checked in f64 at the end of
 //! every cycle). Within a cycle it only knows the residual's 2-norm. The first cycle aims that
 //! at `tol/β`: since `‖r‖_∞ <= ‖r‖_2`, a cycle that gets there passes the check. The residual
-//! of a converging solve concentrates on a few points (on the armadillo meshes of the README,
+//! of a converging solve concentrates on a few points (on the armadillo meshes of docs/performance.md,
 //! `‖r‖_2/‖r‖_∞` falls from ~650 to ~3 over the first cycle), so a first target scaled by the
 //! starting ratio ended the cycle early, and the extra restart's f64 product cost more than the
 //! Krylov steps it saved. A later cycle starts from the concentrated residual, whose ratio then
@@ -54,7 +54,7 @@
 //! a row at a time in registers, writing only the next f32 basis vector: the f64 remainder is
 //! never stored), not modified Gram-Schmidt's two passes per basis vector: its orthogonality (f64 sums against a
 //! well-conditioned `I - K`, `‖(I - K)⁻¹‖ <= β`) is below the f32 basis's own, and the error
-//! bound never rests on it, only on the true residual; on the armadillo scenes of the README
+//! bound never rests on it, only on the true residual; on the armadillo scenes of docs/performance.md
 //! both give the same residuals to four digits at every iteration. The dots and norms are
 //! summed in parallel over fixed parts of `REDUCE_ROWS` rows (`solve/columns.rs`), added in part order.
 //!
