@@ -16,3 +16,4 @@ pub mod preview;
 pub mod sh;
 pub mod texture;
 pub mod tracer;
+pub mod transfer;

@@ -85,7 +85,7 @@ fn shadowed_transfer_at_surface_points_is_the_form_factor_complement() {
         .unwrap();
     let out = bake.run(&tracer).unwrap();
     let s = out.surface.as_ref().unwrap();
-    assert_eq!(s.channels, 1);
+    assert_eq!(s.channels(), 1);
     assert_eq!(s.summary.points, points.len());
     let quad = [
         [-0.25, -0.25, h as f64],
@@ -203,7 +203,7 @@ fn surface_points_are_identical_for_any_thread_count() {
     assert_eq!(a.transfer, b.transfer);
     assert_eq!(a.noise, b.noise);
     assert_eq!(a.bias, b.bias);
-    assert_eq!(a.channels, 1);
+    assert_eq!(a.channels(), 1);
 }
 
 #[test]

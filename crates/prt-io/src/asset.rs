@@ -30,6 +30,7 @@
 //!   those of [`crate::usd::primvars`].
 
 use crate::usd::primvars::Interpolation;
+use crate::usd::transfer_primvars::TransferPrimvars;
 use crate::usd::write::{Geometry, PrimTransfer};
 use crate::usd::{MeshAlbedo, MeshNormals, Scene, SourceMesh};
 use crate::IoError;
@@ -307,7 +308,6 @@ fn area_weighted(m: &SourceMesh) -> Vec<[f32; 3]> {
 /// the geometry for a self-contained stage; without it, instance proxies (which USD lets no layer
 /// override) are left out.
 pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> Vec<PrimTransfer> {
-    let nc = out.coefficients();
     let np_total: usize = scene.meshes.iter().map(|m| m.positions.len()).sum();
     // First point of each merged vertex, and how many points each vertex has.
     let mut first = vec![u32::MAX; np_total];
@@ -344,30 +344,6 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
             }
             cp
         };
-        let ch = out.channels;
-        let mut transfer = Vec::with_capacity(element_points.len() * nc * ch);
-        for &p in &element_points {
-            let p = p as usize;
-            for i in 0..nc {
-                for c in 0..ch {
-                    transfer.push(out.transfer[(p * ch + c) * nc + i] as f32);
-                }
-            }
-        }
-        let matrix = out.glossy.as_ref().map(|g| {
-            let gc = out.glossy_channels;
-            let n2 = nc * nc;
-            let mut v = Vec::with_capacity(element_points.len() * n2 * gc);
-            for &p in &element_points {
-                let p = p as usize;
-                for e in 0..n2 {
-                    for c in 0..gc {
-                        v.push(g[(p * gc + c) * n2 + e] as f32);
-                    }
-                }
-            }
-            (gc, v)
-        });
         let error = Some(
             element_points
                 .iter()
@@ -387,15 +363,16 @@ pub fn split(scene: &Scene, spans: &[Span], out: &BakeOutput, flatten: bool) -> 
         });
         prims.push(PrimTransfer {
             path: m.path.clone(),
-            interpolation: if split {
-                Interpolation::FaceVarying
-            } else {
-                Interpolation::Vertex
+            primvars: TransferPrimvars {
+                interpolation: if split {
+                    Interpolation::FaceVarying
+                } else {
+                    Interpolation::Vertex
+                },
+                transfer: out.transfer.f32_at(&element_points),
+                matrix: out.glossy.as_ref().map(|g| g.f32_at(&element_points)),
+                error,
             },
-            channels: ch,
-            transfer,
-            matrix,
-            error,
             geometry,
             texture: None,
         });
@@ -531,8 +508,8 @@ def Xform "World"
         // No vertex split: vertex interpolation, one element per point, each the transfer of its
         // vertex's bake point.
         for (p, (m, span)) in prims.iter().zip(s.meshes.iter().zip(&spans)) {
-            assert_eq!(p.interpolation, Interpolation::Vertex);
-            assert_eq!(p.transfer.len(), m.positions.len() * 4);
+            assert_eq!(p.primvars.interpolation, Interpolation::Vertex);
+            assert_eq!(p.primvars.transfer.len(), m.positions.len() * 4);
             for v in 0..m.positions.len() {
                 let point = out
                     .points
@@ -546,25 +523,28 @@ def Xform "World"
                     .map(|&x| x as f32)
                     .collect();
                 assert_eq!(
-                    p.transfer[4 * v..4 * v + 4],
+                    p.primvars.transfer[4 * v..4 * v + 4],
                     want[..],
                     "{} vertex {v}",
                     p.path
                 );
             }
-            assert_eq!(p.matrix.as_ref().unwrap().1.len(), m.positions.len() * 16);
-            assert_eq!(p.error.as_ref().unwrap().len(), m.positions.len());
+            assert_eq!(
+                p.primvars.matrix.as_ref().unwrap().len(),
+                m.positions.len() * 16
+            );
+            assert_eq!(p.primvars.error.as_ref().unwrap().len(), m.positions.len());
             assert!(p.geometry.is_none());
         }
         // Index i = l(l+1)+m: 0 is l = 0, 1 2 3 the l = 1 ones along y, z, x. Unshadowed diffuse
         // transfer of the +z triangle: all in the z coefficient; of the quad, rotated to face -y:
         // the same magnitude moved to the y coefficient, the same l = 0 coefficient.
-        let t = &prims[0].transfer;
+        let t = &prims[0].primvars.transfer;
         assert!(
             t[2] > 0.0 && t[1].abs() < 1e-6 && t[3].abs() < 1e-6,
             "{t:?}"
         );
-        let q = &prims[1].transfer;
+        let q = &prims[1].primvars.transfer;
         assert!((q[1].abs() - t[2]).abs() < 1e-6, "{q:?} {t:?}");
         assert!(q[2].abs() < 1e-6 && q[3].abs() < 1e-6, "{q:?}");
         assert!((q[0] - t[0]).abs() < 1e-6 && t[0] > 0.0, "{q:?} {t:?}");
@@ -597,8 +577,8 @@ def Mesh "Roof"
         assert_eq!(out.points.len(), 6, "vertices 0 and 1 are split");
         let prims = split(&s, &spans, &out, true);
         let p = &prims[0];
-        assert_eq!(p.interpolation, Interpolation::FaceVarying);
-        assert_eq!(p.transfer.len(), 6 * 4);
+        assert_eq!(p.primvars.interpolation, Interpolation::FaceVarying);
+        assert_eq!(p.primvars.transfer.len(), 6 * 4);
         // Face-vertex k takes the transfer of its corner's bake point.
         let corners = &out.points.corner_points;
         for (t, tri_corners) in s.meshes[0].triangle_corners.iter().enumerate() {
@@ -610,12 +590,16 @@ def Mesh "Roof"
                     .iter()
                     .map(|&x| x as f32)
                     .collect();
-                assert_eq!(p.transfer[4 * fv..4 * fv + 4], want[..], "face-vertex {fv}");
+                assert_eq!(
+                    p.primvars.transfer[4 * fv..4 * fv + 4],
+                    want[..],
+                    "face-vertex {fv}"
+                );
             }
         }
         // Face-vertices 0 and 4 are both vertex 0, on the two faces: their y coefficients
         // (index 1) have opposite signs, their z ones (index 2) agree.
-        let (a, b) = (&p.transfer[0..4], &p.transfer[16..20]);
+        let (a, b) = (&p.primvars.transfer[0..4], &p.primvars.transfer[16..20]);
         assert!(
             a[1].abs() > 1e-3 && (a[1] + b[1]).abs() < 1e-6,
             "{a:?} {b:?}"

@@ -201,12 +201,10 @@ impl AssetTexels {
         surface: &SurfaceTransfer,
         gutter: u32,
     ) -> Result<TexelPlanes, String> {
-        let (ch, nc) = (surface.channels, surface.coefficients);
+        let (ch, nc) = (surface.channels(), surface.coefficients());
         // Per texel: every coefficient of every channel, then the error (the planes' order).
         let mut values = self.dilated(k, ch * nc + 1, gutter, |sp, v| {
-            for c in 0..ch {
-                v[c * nc..(c + 1) * nc].copy_from_slice(surface.transfer_of(sp, c));
-            }
+            v[..ch * nc].copy_from_slice(surface.transfer.point(sp));
             v[ch * nc] = surface.transfer_error(sp) as f32;
         })?;
         let mut names: Vec<String> = (0..ch)
@@ -230,12 +228,10 @@ impl AssetTexels {
         let Some(glossy) = &surface.glossy else {
             return Ok(None);
         };
-        let nc = surface.coefficients;
-        let per = surface.glossy_channels * nc * nc;
-        let values = self.dilated(k, per, gutter, |sp, v| {
-            v.copy_from_slice(&glossy[sp * per..(sp + 1) * per]);
+        let (nc, gc) = (glossy.coefficients(), glossy.channels());
+        let values = self.dilated(k, glossy.layout().stride(), gutter, |sp, v| {
+            v.copy_from_slice(glossy.point(sp));
         })?;
-        let gc = surface.glossy_channels;
         let names = (0..gc)
             .flat_map(|c| {
                 (0..nc).flat_map(move |row| (0..nc).map(move |col| glossy_channel(row, col, c, gc)))

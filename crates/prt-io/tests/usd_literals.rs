@@ -2,7 +2,9 @@
 //! command line supplies: exactly the text usd-core 26.11 parses back to the same value
 //! (`usd::usda_text` states the rules; tests/usd checks whole bakes with usd-core itself).
 
+use prt_core::transfer::{Layout, Transfer};
 use prt_io::usd::primvars::Interpolation;
+use prt_io::usd::transfer_primvars::TransferPrimvars;
 use prt_io::usd::usdc::to_usdc;
 use prt_io::usd::write::{
     relative_path, to_usda, LayerInfo, Meta, PrimTransfer, TextureBinding, TextureFile,
@@ -31,11 +33,12 @@ fn meta() -> TransferMeta {
 fn textured(path: &str, file: &str) -> PrimTransfer {
     PrimTransfer {
         path: path.into(),
-        interpolation: Interpolation::Vertex,
-        channels: 1,
-        transfer: vec![0.5, 0.25, 0.125],
-        matrix: None,
-        error: None,
+        primvars: TransferPrimvars {
+            interpolation: Interpolation::Vertex,
+            transfer: Transfer::new(Layout::vectors(1, 1), vec![0.5, 0.25, 0.125]).unwrap(),
+            matrix: None,
+            error: None,
+        },
         geometry: None,
         texture: Some(TextureBinding {
             uv_primvar: "st".into(),

@@ -2,9 +2,27 @@
 //! layers, the per-texel transfer material, errors, relative paths; and the text and binary
 //! writers against each other.
 
+use prt_core::transfer::{Layout, Transfer};
 use prt_io::usd::primvars::Interpolation;
+use prt_io::usd::transfer_primvars::TransferPrimvars;
 use prt_io::usd::write::*;
 use std::path::Path;
+
+/// One-band transfer primvars without matrices (grey or constant values: the same in memory
+/// and in the file).
+fn one_band(
+    interpolation: Interpolation,
+    channels: usize,
+    transfer: Vec<f32>,
+    error: Option<Vec<f32>>,
+) -> TransferPrimvars {
+    TransferPrimvars {
+        interpolation,
+        transfer: Transfer::new(Layout::vectors(1, channels), transfer).unwrap(),
+        matrix: None,
+        error,
+    }
+}
 
 fn layer(sub: Option<&str>) -> LayerInfo {
     LayerInfo {
@@ -24,11 +42,12 @@ fn layer(sub: Option<&str>) -> LayerInfo {
 fn override_layer_text() {
     let p = PrimTransfer {
         path: "/World/Mesh".into(),
-        interpolation: Interpolation::Vertex,
-        channels: 1,
-        transfer: vec![0.1, 1e-7],
-        matrix: None,
-        error: Some(vec![0.25, 0.5]),
+        primvars: one_band(
+            Interpolation::Vertex,
+            1,
+            vec![0.1, 1e-7],
+            Some(vec![0.25, 0.5]),
+        ),
         geometry: None,
         texture: None,
     };
@@ -74,11 +93,7 @@ fn flattened_stage_and_errors() {
     };
     let p = PrimTransfer {
         path: "/Root/Mesh".into(),
-        interpolation: Interpolation::FaceVarying,
-        channels: 3,
-        transfer: vec![0.5; 9],
-        matrix: None,
-        error: None,
+        primvars: one_band(Interpolation::FaceVarying, 3, vec![0.5; 9], None),
         geometry: Some(g),
         texture: None,
     };
@@ -104,12 +119,12 @@ fn flattened_stage_and_errors() {
     assert!(t.contains("interpolation = \"faceVarying\""), "{t}");
     // Non-finite values and wrong lengths are errors, not output.
     let mut bad = p.clone();
-    bad.transfer[4] = f32::NAN;
+    bad.primvars.transfer[4] = f32::NAN;
     assert!(to_usda(&layer(None), &[bad], &meta)
         .unwrap_err()
         .contains("non-finite"));
     let mut bad = p.clone();
-    bad.transfer.pop();
+    bad.primvars.transfer = Transfer::new(Layout::vectors(1, 3), vec![0.5; 6]).unwrap();
     assert!(to_usda(&layer(None), &[bad], &meta).is_err());
     let mut bad = p;
     bad.path = "/Root/1x".into();
@@ -141,11 +156,7 @@ fn binding() -> TextureBinding {
 fn textured_prim(geometry: Option<Geometry>) -> PrimTransfer {
     PrimTransfer {
         path: "/World/Geo/Mesh".into(),
-        interpolation: Interpolation::Vertex,
-        channels: 1,
-        transfer: vec![0.5, 0.25, 0.125],
-        matrix: None,
-        error: None,
+        primvars: one_band(Interpolation::Vertex, 1, vec![0.5, 0.25, 0.125], None),
         geometry,
         texture: Some(binding()),
     }

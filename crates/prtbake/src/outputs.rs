@@ -516,8 +516,8 @@ fn stage_textures(
             height: texels.height,
             planes,
             glossy,
-            channels: surface.channels,
-            nc: surface.coefficients,
+            channels: surface.channels(),
+            nc: surface.coefficients(),
         };
         let binding = transfer_files::stage_prim_textures(tx, out_dir, set)?;
         if let Some(prim) = prims.iter_mut().find(|q| &q.path == path) {

@@ -110,7 +110,11 @@ fn rebake_of_a_flattened_glossy_bake_reads_as_the_new_bake_only() {
         let want = read_baked_usd(&flat).unwrap();
         assert_eq!(got.bands(), 3);
         assert_eq!(got.primvars, want.primvars);
-        assert!(got.primvars.iter().flatten().all(|p| p.matrix.is_none()));
+        assert!(got
+            .primvars
+            .iter()
+            .flatten()
+            .all(|p| p.primvars.matrix.is_none()));
 
         let names = replaced(&log);
         for prim in ["/World/Floor", "/World/Card"] {

@@ -229,7 +229,7 @@ fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
         .iter()
         .position(|m| m.path == "/World/Floor")
         .unwrap();
-    let pv = baked.primvars[k].as_ref().unwrap();
+    let pv = &baked.primvars[k].as_ref().unwrap().primvars;
     let err = pv.error.as_ref().unwrap();
     let full = read_exr_channels(&texture(dir.path(), "out.World.Floor.transfer")).unwrap();
     let planes: Vec<&[f32]> = (0..9)
@@ -250,7 +250,7 @@ fn texels_looked_up_at_the_vertices_match_the_per_vertex_bake() {
             let look = prt_core::texture::bilinear(w, h, &texel, 10, uv).unwrap();
             for c in 0..9 {
                 let a = look[c];
-                let b = f64::from(pv.transfer[vtx * 9 + c]);
+                let b = f64::from(pv.transfer.of(vtx, 0)[c]);
                 // Errors are L2 norms over the coefficients: a bound for each one. The
                 // bilinear lookup of a smooth field over half a texel (1/32 of the floor's
                 // 2 m) adds ~f'' h²/8: 2e-3 covers the penumbra's curvature here.

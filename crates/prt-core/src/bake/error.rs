@@ -35,6 +35,9 @@ pub enum BakeError {
     /// An error of the SH layer (band count, coefficient lengths).
     #[error(transparent)]
     Sh(#[from] ShError),
+    /// Transfer values that do not fill their layout (a bug of the bake).
+    #[error("bake output: {0}")]
+    Transfer(#[from] crate::transfer::TransferError),
 }
 
 /// Which normal of a mesh is bad.

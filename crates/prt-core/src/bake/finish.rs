@@ -23,6 +23,7 @@ use super::solver::{self, SolveStats, SOLVE_BLOCK};
 use super::{Bake, BakeError, BakeOutput};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
+use crate::transfer::{Layout, Transfer};
 use rayon::prelude::*;
 use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
@@ -257,18 +258,23 @@ impl Bake<'_> {
         report.surface = surface.as_ref().map(|s| s.summary);
         report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
-            Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
+            Some(g) => {
+                let l = Layout::matrices(nb, g.channels);
+                let m = Transfer::new(l, g.matrices)?;
+                (Some(m), Some(Transfer::new(l, g.std_error)?), g.channels)
+            }
             None => (None, None, 1),
         };
+        let vectors = Layout::vectors(nb, channels);
         Ok(BakeOutput {
             bands: nb,
             channels,
             points: self.points.clone(),
-            transfer,
-            direct,
-            stderr,
-            noise,
-            bias,
+            transfer: Transfer::new(vectors, transfer)?,
+            direct: direct.map(|d| Transfer::new(vectors, d)).transpose()?,
+            stderr: Transfer::new(Layout::vectors(nb, 1), stderr)?,
+            noise: Transfer::new(vectors, noise)?,
+            bias: Transfer::new(vectors, bias)?,
             solve_error,
             glossy,
             glossy_stderr,

@@ -3,6 +3,7 @@
 
 use super::mesh::BakePoints;
 use super::plan::{with_solve_error, worst_channel_norm, BakePlan, BakeReport};
+use crate::transfer::Transfer;
 
 /// The result of a bake.
 #[derive(Debug, Clone)]
@@ -11,25 +12,25 @@ pub struct BakeOutput {
     /// Colour channels of the diffuse transfer: 1 (grey) or 3 (RGB).
     pub channels: usize,
     pub points: BakePoints,
-    /// Diffuse transfer, `[point][channel][coefficient]`.
-    pub transfer: Vec<f64>,
+    /// Diffuse transfer, `channels` vectors per point.
+    pub transfer: Transfer<f64>,
     /// Direct (shadowed, no bounce) transfer in the layout of `transfer`, kept when bounces ran.
-    pub direct: Option<Vec<f64>>,
-    /// Standard error of the direct diffuse transfer, `[point][coefficient]`, scaled by the
-    /// point's largest albedo channel (0 where computed exactly).
-    pub stderr: Vec<f64>,
+    pub direct: Option<Transfer<f64>>,
+    /// Standard error of the direct diffuse transfer, one vector per point (1 channel), scaled
+    /// by the point's largest albedo channel (0 where computed exactly).
+    pub stderr: Transfer<f64>,
     /// 1-sigma noise of `transfer` (direct and bounce gather), in its layout.
-    pub noise: Vec<f64>,
+    pub noise: Transfer<f64>,
     /// Estimated bias of `transfer` from the bounce gather's discretisation, signed, in its
     /// layout (zero without bounces).
-    pub bias: Vec<f64>,
+    pub bias: Transfer<f64>,
     /// Bound on every coefficient's error from the interreflection solve (see
     /// [`super::ErrorParts::solve`]; 0 without one).
     pub solve_error: f64,
-    /// Glossy matrices `[point][channel][row][column]`, if requested.
-    pub glossy: Option<Vec<f64>>,
+    /// Glossy matrices (`glossy_channels` per point), if requested.
+    pub glossy: Option<Transfer<f64>>,
     /// Standard error of every glossy matrix entry, same layout (0 where computed exactly).
-    pub glossy_stderr: Option<Vec<f64>>,
+    pub glossy_stderr: Option<Transfer<f64>>,
     /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
     pub glossy_channels: usize,
     /// Transfer at the bake's surface points (texels), in their order ([`Bake::with_surface_points`]).
@@ -46,9 +47,7 @@ impl BakeOutput {
 
     /// Transfer vector of `point`, channel `c` (0 for grey).
     pub fn transfer_of(&self, point: usize, c: usize) -> &[f64] {
-        let nc = self.coefficients();
-        let o = (point * self.channels + c) * nc;
-        &self.transfer[o..o + nc]
+        self.transfer.of(point, c)
     }
 
     /// Exit radiance RGB at `point` under lighting `light` (SH of any band count: coefficients
@@ -56,7 +55,7 @@ impl BakeOutput {
     pub fn exit_radiance(&self, point: usize, light: &[f64]) -> [f64; 3] {
         let mut out = [0.0; 3];
         for (c, o) in out.iter_mut().enumerate() {
-            let t = self.transfer_of(point, c.min(self.channels - 1));
+            let t = self.transfer.of_rgb(point, c);
             *o = t.iter().zip(light).map(|(a, b)| a * b).sum();
         }
         out
@@ -68,7 +67,7 @@ impl BakeOutput {
     pub fn exit_radiance_rgb(&self, point: usize, light: &[[f64; 3]]) -> [f64; 3] {
         let mut out = [0.0; 3];
         for (k, o) in out.iter_mut().enumerate() {
-            let t = self.transfer_of(point, k.min(self.channels - 1));
+            let t = self.transfer.of_rgb(point, k);
             *o = t.iter().zip(light).map(|(t, l)| t * l[k]).sum();
         }
         out
@@ -89,15 +88,13 @@ impl BakeOutput {
     /// the coefficients in quadrature (taken as independent), and the solve's bound as its worst
     /// case `solve_error Σ_i |L_i|`: `sqrt(bias² + noise² + solve²)`.
     pub fn exit_radiance_error(&self, point: usize, light: &[[f64; 3]]) -> [f64; 3] {
-        let nc = self.coefficients();
         let mut out = [0.0; 3];
         for (k, o) in out.iter_mut().enumerate() {
-            let c = k.min(self.channels - 1);
-            let at = (point * self.channels + c) * nc;
+            let (bias, noise) = (self.bias.of_rgb(point, k), self.noise.of_rgb(point, k));
             let (mut b, mut n2, mut l1) = (0.0, 0.0, 0.0);
-            for (i, l) in light.iter().enumerate().take(nc) {
-                b += self.bias[at + i] * l[k];
-                n2 += (self.noise[at + i] * l[k]).powi(2);
+            for ((l, bi), ni) in light.iter().zip(bias).zip(noise) {
+                b += bi * l[k];
+                n2 += (ni * l[k]).powi(2);
                 l1 += l[k].abs();
             }
             let s = self.solve_error * l1;
@@ -108,8 +105,6 @@ impl BakeOutput {
 
     /// Glossy matrix of `point`, channel `c`, row-major.
     pub fn glossy_of(&self, point: usize, c: usize) -> Option<&[f64]> {
-        let n2 = self.coefficients().pow(2);
-        let o = (point * self.glossy_channels + c) * n2;
-        self.glossy.as_ref().map(|g| &g[o..o + n2])
+        self.glossy.as_ref().map(|g| g.of(point, c))
     }
 }

@@ -38,6 +38,7 @@ use super::settings::{SampleCount, TransferKind};
 use super::{sampling, transfer, Bake};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
+use crate::transfer::{Layout, Transfer};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -60,24 +61,20 @@ pub struct SurfacePoint {
 /// The transfer of every [`SurfacePoint`] of a bake, in their order.
 #[derive(Debug, Clone, Default)]
 pub struct SurfaceTransfer {
-    /// 1 (grey) or 3 (RGB), as the bake points'.
-    pub channels: usize,
-    /// `n²`.
-    pub coefficients: usize,
-    /// `[point][channel][coefficient]` (f32: a texture holds many points, and is written as
-    /// 32-bit floats).
-    pub transfer: Vec<f32>,
+    /// Diffuse transfer with the bake points' channels (f32: a texture holds many points, and
+    /// is written as 32-bit floats).
+    pub transfer: Transfer<f32>,
     /// 1-sigma noise, same layout.
-    pub noise: Vec<f32>,
+    pub noise: Transfer<f32>,
     /// Signed discretisation bias, same layout.
-    pub bias: Vec<f32>,
+    pub bias: Transfer<f32>,
     /// Bound on every coefficient's error from the interreflection solve, as the bake points'
     /// ([`super::BakeOutput::solve_error`]): a final gather adds at most that much.
     pub solve_error: f64,
-    /// Glossy matrices when the bake has them, `[point][channel][row][column]` (f32), as the bake
-    /// points' ([`super::BakeOutput::glossy`]): traced from the point with its own samples,
-    /// gathering the solved transfer at hits when interreflected.
-    pub glossy: Option<Vec<f32>>,
+    /// Glossy matrices when the bake has them (f32), as the bake points'
+    /// ([`super::BakeOutput::glossy`]): traced from the point with its own samples, gathering
+    /// the solved transfer at hits when interreflected.
+    pub glossy: Option<Transfer<f32>>,
     /// Matrices per point (1, or the transfer's channels when interreflected).
     pub glossy_channels: usize,
     /// Points whose triangle has no area (their transfer is zero).
@@ -97,35 +94,39 @@ pub struct SurfaceSummary {
 }
 
 impl SurfaceTransfer {
+    /// 1 (grey) or 3 (RGB), as the bake points'.
+    pub fn channels(&self) -> usize {
+        self.transfer.channels()
+    }
+
+    /// `n²`.
+    pub fn coefficients(&self) -> usize {
+        self.transfer.coefficients()
+    }
+
     /// Transfer of point `p`, channel `c` (grey transfer: the one vector for every `c`).
     pub fn transfer_of(&self, p: usize, c: usize) -> &[f32] {
-        let o = (p * self.channels + c.min(self.channels - 1)) * self.coefficients;
-        &self.transfer[o..o + self.coefficients]
+        self.transfer.of_rgb(p, c)
     }
 
     /// Total error of point `p`'s transfer, as [`super::BakeOutput::transfer_error`]: the L2
     /// norm over the coefficients of `sqrt(noise² + bias² + solve_error²)`, largest channel.
     pub fn transfer_error(&self, p: usize) -> f64 {
         let norm = self.worst_channel_norm(p, &[&self.noise, &self.bias]);
-        super::plan::with_solve_error(norm, self.coefficients, self.solve_error)
+        super::plan::with_solve_error(norm, self.coefficients(), self.solve_error)
     }
 
     /// The L2 norm over the coefficients of `parts` (in quadrature) at point `p`, largest channel.
     fn worst_channel_norm(&self, p: usize, parts: &[&[f32]]) -> f64 {
-        super::plan::worst_channel_norm(parts, self.channels, self.coefficients, p)
+        super::plan::worst_channel_norm(parts, self.channels(), self.coefficients(), p)
     }
 
     /// Error statistics over the points whose transfer is not zero (degenerate or black points
     /// estimate nothing).
     fn error_parts(&self) -> ErrorParts {
-        let nc = self.coefficients;
-        let n = self.transfer.len() / (self.channels * nc).max(1);
         let pts = || {
-            (0..n).filter(|&p| {
-                self.transfer[p * self.channels * nc..(p + 1) * self.channels * nc]
-                    .iter()
-                    .any(|&x| x != 0.0)
-            })
+            (0..self.transfer.points())
+                .filter(|&p| self.transfer.point(p).iter().any(|&x| x != 0.0))
         };
         let stats =
             |parts: &[&[f32]]| ErrorStats::of(pts().map(|p| self.worst_channel_norm(p, parts)));
@@ -167,25 +168,21 @@ impl Bake<'_> {
         points: &[SurfacePoint],
     ) -> SurfaceTransfer {
         let t0 = std::time::Instant::now();
-        let nc = ev.len();
         let channels = self.plan.channels;
-        let len = channels * nc;
         let light = if interreflects {
             GlossyLight::Interreflected { transfer, channels }
         } else {
             GlossyLight::Shadowed
         };
+        let (vectors, n) = (Layout::vectors(self.settings.bands, channels), points.len());
         let mut out = SurfaceTransfer {
-            channels,
-            coefficients: nc,
-            transfer: Vec::with_capacity(points.len() * len),
-            noise: Vec::with_capacity(points.len() * len),
-            bias: Vec::with_capacity(points.len() * len),
+            transfer: Transfer::with_capacity(vectors, n),
+            noise: Transfer::with_capacity(vectors, n),
+            bias: Transfer::with_capacity(vectors, n),
             solve_error,
-            glossy: self
-                .settings
-                .glossy
-                .then(|| Vec::with_capacity(points.len() * light.channels() * nc * nc)),
+            glossy: self.settings.glossy.then(|| {
+                Transfer::with_capacity(Layout::matrices(self.settings.bands, light.channels()), n)
+            }),
             glossy_channels: light.channels(),
             ..Default::default()
         };
@@ -217,11 +214,12 @@ impl Bake<'_> {
                 .collect();
             for e in est {
                 if let Some(gl) = out.glossy.as_mut() {
-                    gl.extend(e.glossy.iter().map(|&x| x as f32));
+                    gl.push_point(e.glossy.iter().map(|&x| x as f32));
                 }
-                out.transfer.extend(e.transfer.iter().map(|&x| x as f32));
-                out.noise.extend(e.noise.iter().map(|&x| x as f32));
-                out.bias.extend(e.bias.iter().map(|&x| x as f32));
+                out.transfer
+                    .push_point(e.transfer.iter().map(|&x| x as f32));
+                out.noise.push_point(e.noise.iter().map(|&x| x as f32));
+                out.bias.push_point(e.bias.iter().map(|&x| x as f32));
                 out.summary.rays += e.rays;
                 out.degenerate += usize::from(e.degenerate);
             }

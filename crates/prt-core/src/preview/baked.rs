@@ -1,23 +1,22 @@
 //! The baked input of a preview: geometry, shading normals and transfer, per element and, for
 //! texture bakes, per texel (layout in the module docs of [`crate::preview`]).
 
+use crate::transfer::Transfer;
+
 /// One bake's geometry and transfer, in the layout the preview shades (module docs).
 #[derive(Debug, Clone)]
 pub struct Baked {
-    pub bands: usize,
     pub positions: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
     /// Unit shading normal of every triangle corner.
     pub corner_normals: Vec<[[f32; 3]; 3]>,
     /// Element of every triangle corner.
     pub corner_elem: Vec<[u32; 3]>,
-    pub elements: usize,
-    /// 1 (grey) or 3 (RGB).
-    pub channels: usize,
-    /// `[element][channel][coefficient]`.
-    pub transfer: Vec<f32>,
-    /// `(channels, [element][channel][row][column])`.
-    pub matrix: Option<(usize, Vec<f32>)>,
+    /// Diffuse transfer of every element: its points are the elements, its bands and channels
+    /// (1 grey, 3 RGB) the bake's.
+    pub transfer: Transfer<f32>,
+    /// Glossy matrices of every element (1 or 3 channels).
+    pub matrix: Option<Transfer<f32>>,
     /// Per element: the bake's standard error estimate of the transfer (L2 over coefficients).
     pub error: Option<Vec<f32>>,
     /// Per-texel transfer sources (module docs: "Per-texel transfer"); empty when every
@@ -34,8 +33,8 @@ pub struct Baked {
 pub struct TexelTransfer {
     pub width: u32,
     pub height: u32,
-    /// `[texel][channel][coefficient]`, with the [`Baked::channels`] of the bake it belongs to.
-    pub transfer: Vec<f32>,
+    /// One point per texel, with the bands and [`Baked::channels`] of the bake it belongs to.
+    pub transfer: Transfer<f32>,
     /// Per texel: the bake's error estimate (the `error` channel).
     pub error: Option<Vec<f32>>,
 }
@@ -48,6 +47,20 @@ impl TexelTransfer {
 }
 
 impl Baked {
+    pub fn bands(&self) -> usize {
+        self.transfer.bands()
+    }
+
+    /// 1 (grey) or 3 (RGB).
+    pub fn channels(&self) -> usize {
+        self.transfer.channels()
+    }
+
+    /// Elements the transfer is stored per.
+    pub fn elements(&self) -> usize {
+        self.transfer.points()
+    }
+
     /// The texture and the UV at barycentric `weights` of triangle `tri`, for a triangle that
     /// shades from a texture.
     pub fn texture_uv(&self, tri: u32, weights: [f64; 3]) -> Option<(usize, [f64; 2])> {

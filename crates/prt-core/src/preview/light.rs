@@ -4,6 +4,7 @@
 
 use crate::preview::Baked;
 use crate::sh::{zonal, Evaluator64, ShError};
+use crate::transfer::Transfer;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -22,7 +23,7 @@ pub struct Lit {
 
 /// Lights every element of `b` with the rotated SH `light` (`bands²` RGB coefficients).
 pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit, ShError> {
-    let nc = b.bands * b.bands;
+    let nc = b.transfer.coefficients();
     if light.len() < nc {
         return Err(ShError::BadLength {
             what: "lighting SH",
@@ -30,29 +31,28 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
             got: light.len(),
         });
     }
-    // T·L' of one transfer vector set ([channel][coefficient]), RGB.
-    let dot = |t: &[f32]| -> [f64; 3] {
+    // T·L' of point `p` of a transfer, RGB.
+    let dot = |t: &Transfer<f32>, p: usize| -> [f64; 3] {
         let mut o = [0.0; 3];
         for (k, ok) in o.iter_mut().enumerate() {
-            let c = k.min(b.channels - 1);
-            let t = &t[c * nc..][..nc];
+            let t = t.of_rgb(p, k);
             *ok = t.iter().zip(light).map(|(t, l)| *t as f64 * l[k]).sum();
         }
         o
     };
-    let per = b.channels * nc;
-    let exit = (0..b.elements)
+    let exit = (0..b.elements())
         .into_par_iter()
-        .map(|e| dot(&b.transfer[e * per..][..per]))
+        .map(|e| dot(&b.transfer, e))
         .collect();
     let mut texel_exit = Vec::with_capacity(b.textures.len());
+    let per = b.transfer.layout().stride();
     for t in &b.textures {
         let n = t.texels();
-        if t.transfer.len() != n * per {
+        if t.transfer.layout() != b.transfer.layout() || t.transfer.points() != n {
             return Err(ShError::BadLength {
                 what: "per-texel transfer",
                 expected: n * per,
-                got: t.transfer.len(),
+                got: t.transfer.points() * t.transfer.layout().stride(),
             });
         }
         if t.error.as_ref().is_some_and(|e| e.len() != n) {
@@ -65,7 +65,7 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
         texel_exit.push(
             (0..n)
                 .into_par_iter()
-                .flat_map_iter(|k| dot(&t.transfer[k * per..][..per]))
+                .flat_map_iter(|k| dot(&t.transfer, k))
                 .collect(),
         );
     }
@@ -89,16 +89,14 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
             got: b.textures.len(),
         });
     }
-    let glossy = b.matrix.as_ref().map(|(gc, m)| {
-        let n2 = nc * nc;
-        (0..b.elements)
+    let glossy = b.matrix.as_ref().map(|m| {
+        (0..b.elements())
             .into_par_iter()
             .flat_map_iter(|e| {
                 (0..nc).map(move |row| {
                     let mut o = [0.0; 3];
                     for (k, ok) in o.iter_mut().enumerate() {
-                        let c = k.min(gc - 1);
-                        let r = &m[(e * gc + c) * n2 + row * nc..][..nc];
+                        let r = &m.of_rgb(e, k)[row * nc..][..nc];
                         *ok = r.iter().zip(light).map(|(a, l)| *a as f64 * l[k]).sum();
                     }
                     o
@@ -106,13 +104,13 @@ pub fn light(b: &Baked, light: &[[f64; 3]], glossy_exponent: f64) -> Result<Lit,
             })
             .collect()
     });
-    let lobe = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(b.bands, glossy_exponent)?);
+    let lobe = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(b.bands(), glossy_exponent)?);
     Ok(Lit {
         exit,
         texel_exit,
         glossy,
         lobe,
-        bands: b.bands,
+        bands: b.bands(),
     })
 }
 

@@ -73,6 +73,7 @@ mod tests {
     use crate::bake::{analytic_scenes, transfer};
     use crate::sh::{zonal, Evaluator64};
     use crate::tracer::ObvhsTracer;
+    use crate::transfer::{Layout, Transfer};
     use glam::{DVec3, Vec3};
     use std::f64::consts::PI;
 
@@ -98,19 +99,17 @@ mod tests {
             transfer::unshadowed_glossy(&ev, *n, &mut m);
             mv.extend(m.iter().map(|&x| x as f32));
         }
+        let (vectors, matrices) = (Layout::vectors(bands, 1), Layout::matrices(bands, 1));
         Baked {
-            bands,
             corner_normals: tris
                 .iter()
                 .map(|t| t.map(|i| normals[i as usize].as_vec3().to_array()))
                 .collect(),
             corner_elem: tris.clone(),
-            elements: pos.len(),
             positions: pos,
             triangles: tris,
-            channels: 1,
-            transfer: tv,
-            matrix: Some((1, mv)),
+            transfer: Transfer::new(vectors, tv).unwrap(),
+            matrix: Some(Transfer::new(matrices, mv).unwrap()),
             error: None,
             textures: Vec::new(),
             triangle_texture: Vec::new(),
@@ -221,18 +220,15 @@ mod tests {
         ];
         let triangles = vec![[0, 1, 2], [0, 2, 3]];
         let b = Baked {
-            bands: 1,
             corner_normals: vec![[[0.0, 0.0, 1.0]; 3]; 2],
             corner_elem: triangles.clone(),
-            elements: 4,
-            channels: 1,
-            transfer: vec![0.7; 4],
+            transfer: Transfer::new(Layout::vectors(1, 1), vec![0.7; 4]).unwrap(),
             matrix: None,
             error: Some(vec![0.5; 4]),
             textures: vec![TexelTransfer {
                 width: w,
                 height: h,
-                transfer: tt,
+                transfer: Transfer::new(Layout::vectors(1, 1), tt).unwrap(),
                 error: Some(te),
             }],
             triangle_texture: vec![Some((0, [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])), None],

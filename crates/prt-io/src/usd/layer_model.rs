@@ -1,11 +1,12 @@
 //! The in-memory description of an output layer, shared by the text writer ([`super::write`])
 //! and the binary one ([`super::usdc`]): the layer's facts ([`LayerInfo`]), each baked prim's
 //! data ([`PrimTransfer`], [`TextureBinding`]), the prim tree both writers walk (`Node`), and the
-//! transfer primvars of a prim as both write them (`Primvar`).
+//! transfer primvars of a prim as both write them (`Primvar`, values in the USD element layout).
 
 use super::primvars::{Interpolation, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
 use super::prior_bake::PriorBake;
 use super::shade_model::Prop;
+use super::transfer_primvars::TransferPrimvars;
 use super::usda_text::valid_identifier;
 
 /// Geometry written for a self-contained stage (a flattened output, or a non-USD input).
@@ -52,15 +53,8 @@ pub struct TextureFile {
 pub struct PrimTransfer {
     /// Absolute prim path (`/World/Bunny`).
     pub path: String,
-    pub interpolation: Interpolation,
-    /// 1 (grey: `float[]`) or 3 (RGB: `float3[]`).
-    pub channels: usize,
-    /// `[element][coefficient][channel]`, length elements x n² x channels.
-    pub transfer: Vec<f32>,
-    /// Glossy matrices `[element][row][column][channel]` and their channel count (1 or 3).
-    pub matrix: Option<(usize, Vec<f32>)>,
-    /// One error figure per element.
-    pub error: Option<Vec<f32>>,
+    /// The transfer primvars (their bands are the layer's, [`TransferMeta::bands`]).
+    pub primvars: TransferPrimvars,
     /// `Some` for a self-contained stage.
     pub geometry: Option<Geometry>,
     /// `Some` for a prim baked per texel: its transfer material is written and bound to it.
@@ -176,17 +170,18 @@ pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
 }
 
 /// One transfer primvar of a prim, as both writers write it: `float[]` (1 channel) or
-/// `float3[]` (3), `element_size` values (or RGB triples) per element.
-pub(super) struct Primvar<'a> {
+/// `float3[]` (3), `element_size` values (or RGB triples) per element, in the USD element
+/// layout ([`prt_core::transfer::Transfer::to_usd`]).
+pub(super) struct Primvar {
     pub(super) name: &'static str,
-    pub(super) values: &'a [f32],
+    pub(super) values: Vec<f32>,
     pub(super) channels: usize,
     pub(super) element_size: usize,
     /// `customData.quantity`.
     pub(super) quantity: &'static str,
 }
 
-impl Primvar<'_> {
+impl Primvar {
     pub(super) fn type_name(&self) -> &'static str {
         if self.channels == 3 {
             "float3[]"
@@ -252,7 +247,7 @@ pub(super) fn check_uv(p: &PrimTransfer, g: &Geometry) -> Result<(), String> {
 
 /// The elements a primvar of `p` must have one value per, when its geometry is written.
 fn elements(p: &PrimTransfer) -> Option<usize> {
-    match (&p.geometry, p.interpolation) {
+    match (&p.geometry, p.primvars.interpolation) {
         (Some(g), Interpolation::Vertex) => Some(g.points.len()),
         (Some(g), Interpolation::FaceVarying) => Some(g.face_vertex_indices.len()),
         (None, _) => None,
@@ -260,27 +255,28 @@ fn elements(p: &PrimTransfer) -> Option<usize> {
 }
 
 /// The transfer primvars of `p` in the order they are written (`nc` = bands²).
-pub(super) fn primvars(p: &PrimTransfer, nc: usize) -> Vec<Primvar<'_>> {
+pub(super) fn primvars(p: &PrimTransfer, nc: usize) -> Vec<Primvar> {
+    let pv = &p.primvars;
     let mut v = vec![Primvar {
         name: TRANSFER,
-        values: &p.transfer,
-        channels: p.channels,
+        values: pv.transfer.to_usd(),
+        channels: pv.transfer.channels(),
         element_size: nc,
         quantity: "diffuse transfer vector",
     }];
-    if let Some((ch, m)) = &p.matrix {
+    if let Some(m) = &pv.matrix {
         v.push(Primvar {
             name: TRANSFER_MATRIX,
-            values: m,
-            channels: *ch,
+            values: m.to_usd(),
+            channels: m.channels(),
             element_size: nc * nc,
             quantity: "glossy transfer matrix, row-major (out x in)",
         });
     }
-    if let Some(e) = &p.error {
+    if let Some(e) = &pv.error {
         v.push(Primvar {
             name: TRANSFER_ERROR,
-            values: e,
+            values: e.clone(),
             channels: 1,
             element_size: 1,
             quantity: "standard error of the diffuse transfer (L2 over coefficients)",

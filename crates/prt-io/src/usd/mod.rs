@@ -86,6 +86,7 @@ mod read;
 mod shade_model;
 mod shading;
 mod supersede;
+pub mod transfer_primvars;
 mod usda_text;
 pub mod usdc;
 pub mod write;

@@ -26,34 +26,19 @@
 use super::attr::Fault;
 use super::primvars::{Interpolation, TRANSFER, TRANSFER_ERROR, TRANSFER_MATRIX};
 use super::prt_texture::{read_binding, BakedTexture};
+use super::transfer_primvars::TransferPrimvars;
 use super::{read_scene, read_scene_with, ReadOptions, Scene};
 use crate::IoError;
 use openusd::{sdf, usd};
+use prt_core::transfer::{Layout, Transfer};
 use std::path::{Path, PathBuf};
 
-/// The baked primvars of one mesh prim, as authored (values in file order).
+/// The baked primvars of one mesh prim, as authored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrtPrimvars {
-    /// Interpolation of all three primvars (the writer uses one for all).
-    pub interpolation: Interpolation,
-    /// 1 (`float[]`, grey) or 3 (`float3[]`, RGB).
-    pub channels: usize,
-    pub bands: usize,
     /// `customData` `kind`: `unshadowed`, `shadowed` or `interreflected` (empty if unauthored).
     pub kind: String,
-    /// `[element][coefficient][channel]`.
-    pub transfer: Vec<f32>,
-    /// Glossy matrices `[element][row][column][channel]` and their channel count (1 or 3).
-    pub matrix: Option<(usize, Vec<f32>)>,
-    /// One standard-error figure per element.
-    pub error: Option<Vec<f32>>,
-}
-
-impl PrtPrimvars {
-    /// Number of elements (points for `vertex`, face-vertices for `faceVarying`).
-    pub fn elements(&self) -> usize {
-        self.transfer.len() / (self.bands * self.bands * self.channels)
-    }
+    pub primvars: TransferPrimvars,
 }
 
 /// A baked stage: the geometry (every mesh of the stage) and, per mesh, its primvars.
@@ -80,7 +65,7 @@ impl BakedStage {
         self.primvars
             .iter()
             .flatten()
-            .map(|p| p.bands)
+            .map(|p| p.primvars.bands())
             .next()
             .unwrap_or(0)
     }
@@ -208,7 +193,7 @@ fn read_primvars_for(
     let mut bands = primvars
         .iter()
         .flatten()
-        .map(|p| (p.bands, p.kind.as_str()));
+        .map(|p| (p.primvars.bands(), p.kind.as_str()));
     if let Some((b0, _)) = bands.next() {
         if let Some((b, _)) = bands.find(|(b, _)| *b != b0) {
             return Err(IoError::data(
@@ -414,6 +399,10 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
         Ok(())
     };
     check(T, &transfer, n_elem, channels)?;
+    let usd = |name: &str, layout: Layout, values: &[f32]| {
+        Transfer::from_usd(layout, values).map_err(|e| format!("{name}: {e}"))
+    };
+    let transfer = usd(T, Layout::vectors(bands, channels), &transfer)?;
     let matrix = match floats(prim, M)? {
         None => None,
         Some((m, ch)) => {
@@ -425,7 +414,7 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
                 ));
             }
             check(M, &m, n4, ch)?;
-            Some((ch, m))
+            Some(usd(M, Layout::matrices(bands, ch), &m)?)
         }
     };
     let error = match floats(prim, E)? {
@@ -443,13 +432,13 @@ fn read_prim(prim: &usd::Prim, points: usize, fv: usize) -> Result<Option<PrtPri
         }
     };
     Ok(Some(PrtPrimvars {
-        interpolation,
-        channels,
-        bands,
         kind,
-        transfer,
-        matrix,
-        error,
+        primvars: TransferPrimvars {
+            interpolation,
+            transfer,
+            matrix,
+            error,
+        },
     }))
 }
 
@@ -479,18 +468,20 @@ def Xform "World"
         // 2 bands, RGB, 3 elements: value = element + coefficient/10 + channel/100.
         let transfer = (0..3)
             .flat_map(|e| {
-                (0..4).flat_map(move |i| {
-                    (0..3).map(move |c| e as f32 + i as f32 / 10.0 + c as f32 / 100.0)
+                (0..3).flat_map(move |c| {
+                    (0..4).map(move |i| e as f32 + i as f32 / 10.0 + c as f32 / 100.0)
                 })
             })
             .collect();
+        let matrix = (0..3 * 16).map(|k| k as f32).collect();
         PrimTransfer {
             path: "/World/Tri".into(),
-            interpolation,
-            channels: 3,
-            transfer,
-            matrix: Some((1, (0..3 * 16).map(|k| k as f32).collect())),
-            error: Some(vec![0.5, 0.25, 0.125]),
+            primvars: TransferPrimvars {
+                interpolation,
+                transfer: Transfer::new(Layout::vectors(2, 3), transfer).unwrap(),
+                matrix: Some(Transfer::new(Layout::matrices(2, 1), matrix).unwrap()),
+                error: Some(vec![0.5, 0.25, 0.125]),
+            },
             geometry,
             texture: None,
         }
@@ -528,14 +519,26 @@ def Xform "World"
         assert!(a.composed);
         assert_eq!(a.scene.up_axis, "Y");
         assert_eq!(a.scene.meshes[0].positions[1], [1.0, 0.0, 0.0]);
-        let p = a.primvars[0].as_ref().unwrap();
+        let (kind, p) = a.primvars[0]
+            .as_ref()
+            .map(|p| (&p.kind, &p.primvars))
+            .unwrap();
         assert_eq!(
-            (p.bands, p.channels, p.kind.as_str(), p.elements()),
+            (p.bands(), p.channels(), kind.as_str(), p.elements()),
             (2, 3, "shadowed", 3)
         );
-        // Values round-trip exactly (shortest f32 text).
-        assert_eq!(p.transfer, prim(None, Interpolation::Vertex).transfer);
-        assert_eq!(p.matrix.as_ref().unwrap().1[47], 47.0);
+        // Values round-trip exactly (shortest f32 text), back in the memory layout.
+        assert_eq!(
+            p.transfer,
+            prim(None, Interpolation::Vertex).primvars.transfer
+        );
+        assert_eq!(p.transfer.of(2, 1)[3], 2.0 + 0.3 + 0.01);
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(
+            text.contains("float3[] primvars:prt:transfer = [(0, 0.01, 0.02), (0.1, 0.11, "),
+            "{text}"
+        );
+        assert_eq!(p.matrix.as_ref().unwrap()[47], 47.0);
         assert_eq!(p.error.as_deref(), Some(&[0.5, 0.25, 0.125][..]));
         // Reading the sublayer's geometry directly gives the same stage.
         let b = read_baked_usd_uncomposed(&out).unwrap();
@@ -708,7 +711,7 @@ def Xform "World"
         let a = read_baked_usd(&out).unwrap();
         let p = a.primvars[0].as_ref().unwrap();
         assert_eq!(
-            (p.interpolation, p.kind.as_str(), a.bands()),
+            (p.primvars.interpolation, p.kind.as_str(), a.bands()),
             (Interpolation::FaceVarying, "interreflected", 2)
         );
         let text = std::fs::read_to_string(&out).unwrap();

@@ -263,9 +263,9 @@ fn write_prim(
     for pv in primvars(p, nc) {
         pv.check(p)?;
         let body = if pv.channels == 3 {
-            floats3(pv.values)
+            floats3(&pv.values)
         } else {
-            floats(pv.values)
+            floats(&pv.values)
         }
         .map_err(|e| ctx(pv.name, e))?;
         writeln!(
@@ -289,7 +289,7 @@ fn write_prim(
             quote(&meta.kind),
             quote(pv.quantity),
             pv.element_size,
-            p.interpolation.token()
+            p.primvars.interpolation.token()
         )
         .ok();
     }

@@ -38,7 +38,7 @@ use prt_core::preview::{self, Background, Camera, Quantity, Up};
 use prt_core::sh::ShRotation;
 use prt_core::tracer::{ObvhsTracer, Triangles};
 use prt_io::output::write_atomic;
-use prt_io::probe;
+use prt_io::probe::{self, Image};
 use std::path::{Path, PathBuf};
 
 /// Height of the PNG's label bar.
@@ -198,7 +198,53 @@ fn parse_camera(s: Option<&str>) -> Result<(f64, f64, f64), CliError> {
 
 /// `prtbake render`.
 pub fn run(a: &RenderArgs) -> Result<(), CliError> {
-    let say = |s: &str| log::info(s);
+    let (az, el, dist) = check_args(a)?;
+    // Inputs: the probe, then every baked file (all read before anything is drawn or written).
+    let mut img = read_layout(&a.probe, a.probe_args.layout)?;
+    let px = probe::sanitize(&a.probe, &mut img, a.probe_args.bad_pixels())?;
+    if px.non_finite + px.negative > 0 {
+        log::info(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            px.non_finite, px.negative
+        ));
+    }
+    let baked: Vec<BakedInput> = a
+        .baked
+        .iter()
+        .map(|p| BakedInput::read_with(p, a.transfer_source))
+        .collect::<Result<_, _>>()?;
+    let max_bands = baked.iter().map(|b| b.baked.bands()).max().unwrap_or(1);
+    let layout = a.probe_args.layout;
+    let probe_sh = project_layout(&a.probe, max_bands, &img, layout, a.probe_args.convention())?.0;
+    if a.show == Show::Error {
+        if let Some(b) = baked.iter().find(|b| b.baked.error.is_none()) {
+            return Err(CliError::data(
+                &b.path,
+                "--show error: no transferError in this bake",
+            ));
+        }
+    }
+    let lighting = Lighting::new(a, &img, &baked, &probe_sh)?;
+    let ctx = PanelContext {
+        a,
+        light: &lighting.light,
+        background: lighting.background(a, &img),
+        up: lighting.up,
+        camera: (az, el, dist),
+    };
+    let mut panels = Vec::with_capacity(baked.len());
+    let mut labels = Vec::with_capacity(baked.len());
+    for input in &baked {
+        let (panel, what) = ctx.panel(input)?;
+        labels.push(a.label.get(labels.len()).cloned().unwrap_or(what));
+        panels.push(panel);
+    }
+    let image = compose(a, &panels, &labels, &baked, &lighting.tone)?;
+    write_outputs(a, &image)
+}
+
+/// Checks the arguments that need no file, and returns `--camera`'s `(az, el, dist)`.
+fn check_args(a: &RenderArgs) -> Result<(f64, f64, f64), CliError> {
     check_output(&a.output, "png", "-o")?;
     if let Some(e) = &a.exr {
         check_output(e, "exr", "--exr")?;
@@ -227,7 +273,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     if !a.exposure.is_finite() {
         return Err(CliError::Usage("--exposure must be finite".into()));
     }
-    let (az, el, dist) = parse_camera(a.camera.as_deref())?;
+    let camera = parse_camera(a.camera.as_deref())?;
     if !a.label.is_empty() && a.label.len() != a.baked.len() {
         return Err(CliError::Usage(format!(
             "{} --label for {} BAKED inputs: give one per input or none",
@@ -235,97 +281,108 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             a.baked.len()
         )));
     }
+    Ok(camera)
+}
 
-    // Inputs: the probe, then every baked file (all read before anything is drawn or written).
-    let mut img = read_layout(&a.probe, a.probe_args.layout)?;
-    let px = probe::sanitize(&a.probe, &mut img, a.probe_args.bad_pixels())?;
-    if px.non_finite + px.negative > 0 {
-        say(&format!(
-            "probe: {} non-finite and {} negative texel channels set to 0",
-            px.non_finite, px.negative
+/// The probe as every panel is lit: its SH at the largest band count of the inputs, rotated by
+/// `--rotate-light`, and the one exposure of all panels.
+struct Lighting {
+    /// Rotated RGB SH.
+    light: Vec<[f64; 3]>,
+    /// The light's rotation.
+    rotation: glam::DQuat,
+    up: Up,
+    tone: ToneMap,
+}
+
+impl Lighting {
+    /// From the probe's SH `probe_sh`, projected to the largest band count of `baked`.
+    fn new(
+        a: &RenderArgs,
+        img: &Image,
+        baked: &[BakedInput],
+        probe_sh: &[[f64; 3]],
+    ) -> Result<Lighting, CliError> {
+        let max_bands = baked.iter().map(|b| b.baked.bands()).max().unwrap_or(1);
+        let up = match a.up {
+            UpArg::Y => Up::Y,
+            UpArg::Z => Up::Z,
+            UpArg::Auto => baked[0].up,
+        };
+        let rot = parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
+        let rotation =
+            ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
+        let mut light = vec![[0.0; 3]; probe_sh.len()];
+        rotation
+            .apply_rgb(probe_sh, &mut light)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
+        let tone = match a.probe_args.layout {
+            Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
+            _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
+                luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
+            ),
+        };
+        let tone = ToneMap {
+            exposure: tone.exposure * 2f64.powf(a.exposure),
+            ..tone
+        };
+        let bands_note = if baked.iter().any(|b| b.baked.bands() != max_bands) {
+            " (each input lit at its own band count)"
+        } else {
+            ""
+        };
+        log::info(&format!(
+            "probe {}: {}x{}, projected to {max_bands} bands{bands_note}; light rotation {}; exposure {:.4} (key luminance {:.4}, {:+} EV)",
+            a.probe.display(),
+            img.width,
+            img.height,
+            if a.rotate_light.is_empty() { "none".to_string() } else { a.rotate_light.join(" then ") },
+            tone.exposure,
+            tone.key_luminance,
+            a.exposure
         ));
+        Ok(Lighting {
+            light,
+            rotation: rot,
+            up,
+            tone,
+        })
     }
-    let baked: Vec<BakedInput> = a
-        .baked
-        .iter()
-        .map(|p| BakedInput::read_with(p, a.transfer_source))
-        .collect::<Result<_, _>>()?;
-    let max_bands = baked.iter().map(|b| b.baked.bands).max().unwrap_or(1);
-    let probe_sh = project_layout(
-        &a.probe,
-        max_bands,
-        &img,
-        a.probe_args.layout,
-        a.probe_args.convention(),
-    )?
-    .0;
-    if a.show == Show::Error {
-        if let Some(b) = baked.iter().find(|b| b.baked.error.is_none()) {
-            return Err(CliError::data(
-                &b.path,
-                "--show error: no transferError in this bake",
-            ));
+
+    /// What missed rays see (module docs).
+    fn background<'a>(&'a self, a: &RenderArgs, img: &'a Image) -> Background<'a> {
+        match (a.show, a.background, a.probe_args.layout) {
+            (Show::Error, _, _) => Background::Constant([0.0; 3]),
+            (_, BackgroundArg::Black, _) => Background::Constant([0.0; 3]),
+            (_, BackgroundArg::Probe, Layout::Latlong) => Background::Probe {
+                pixels: &img.pixels,
+                width: img.width,
+                height: img.height,
+                conv: a.probe_args.convention().convention(),
+                inverse: glam::DMat3::from_quat(self.rotation.inverse()),
+            },
+            _ => Background::Sh(&self.light),
         }
     }
-    let up = match a.up {
-        UpArg::Y => Up::Y,
-        UpArg::Z => Up::Z,
-        UpArg::Auto => baked[0].up,
-    };
-    let rot = parse_rotations(&a.rotate_light, up).map_err(CliError::Usage)?;
-    let rotation =
-        ShRotation::from_quat(max_bands, rot).map_err(|e| CliError::Internal(e.to_string()))?;
-    let mut light = vec![[0.0; 3]; probe_sh.len()];
-    rotation
-        .apply_rgb(&probe_sh, &mut light)
-        .map_err(|e| CliError::Internal(e.to_string()))?;
+}
 
-    // One exposure for every panel: keyed on the probe's mean luminance (rotation-invariant).
-    let tone = match a.probe_args.layout {
-        Layout::Latlong => ToneMap::from_latlong(&img.pixels, img.width, img.height),
-        _ => ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
-            luminance(probe_sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
-        ),
-    };
-    let tone = ToneMap {
-        exposure: tone.exposure * 2f64.powf(a.exposure),
-        ..tone
-    };
+/// What every panel shares.
+struct PanelContext<'a> {
+    a: &'a RenderArgs,
+    light: &'a [[f64; 3]],
+    background: Background<'a>,
+    up: Up,
+    /// `(az, el, dist)` of `--camera`.
+    camera: (f64, f64, f64),
+}
 
-    let inverse = glam::DMat3::from_quat(rot.inverse());
-    let background = match (a.show, a.background, a.probe_args.layout) {
-        (Show::Error, _, _) => Background::Constant([0.0; 3]),
-        (_, BackgroundArg::Black, _) => Background::Constant([0.0; 3]),
-        (_, BackgroundArg::Probe, Layout::Latlong) => Background::Probe {
-            pixels: &img.pixels,
-            width: img.width,
-            height: img.height,
-            conv: a.probe_args.convention().convention(),
-            inverse,
-        },
-        _ => Background::Sh(&light),
-    };
-    let bands_note = if baked.iter().any(|b| b.baked.bands != max_bands) {
-        " (each input lit at its own band count)"
-    } else {
-        ""
-    };
-    say(&format!(
-        "probe {}: {}x{}, projected to {max_bands} bands{bands_note}; light rotation {}; exposure {:.4} (key luminance {:.4}, {:+} EV)",
-        a.probe.display(),
-        img.width,
-        img.height,
-        if a.rotate_light.is_empty() { "none".to_string() } else { a.rotate_light.join(" then ") },
-        tone.exposure,
-        tone.key_luminance,
-        a.exposure
-    ));
-
-    let mut panels = Vec::with_capacity(baked.len());
-    let mut labels = Vec::with_capacity(baked.len());
-    for input in &baked {
+impl PanelContext<'_> {
+    /// The panel of one input and what it shows (the default label), logged.
+    fn panel(&self, input: &BakedInput) -> Result<(preview::Panel, String), CliError> {
+        let a = self.a;
         for n in &input.notes {
-            say(&format!("{}: {n}", input.path.display()));
+            log::info(&format!("{}: {n}", input.path.display()));
         }
         let b = &input.baked;
         let tracer = ObvhsTracer::build(Triangles {
@@ -333,35 +390,13 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             indices: &b.triangles,
         })
         .map_err(|e| CliError::data(&input.path, e))?;
-        let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
-        let nc = b.bands * b.bands;
-        let lit = preview::light(b, &light[..nc], a.glossy_exponent)
+        let (az, el, dist) = self.camera;
+        let cam = Camera::framed(b.bounds(), self.up, az, el, dist, a.fov, a.width, a.height);
+        let nc = b.transfer.coefficients();
+        let lit = preview::light(b, &self.light[..nc], a.glossy_exponent)
             .map_err(|e| CliError::data(&input.path, e))?;
-        let glossy = b.matrix.is_some();
-        let q = match (a.show, a.shading) {
-            (Show::Error, _) => Quantity::Error,
-            (_, ShadingArg::Diffuse) => Quantity::Exit {
-                diffuse: true,
-                glossy: None,
-            },
-            (_, ShadingArg::Glossy) => {
-                if !glossy {
-                    return Err(CliError::data(
-                        &input.path,
-                        "--shading glossy: this bake has no transferMatrix (bake with --glossy)",
-                    ));
-                }
-                Quantity::Exit {
-                    diffuse: false,
-                    glossy: Some(1.0),
-                }
-            }
-            (_, ShadingArg::Auto) => Quantity::Exit {
-                diffuse: true,
-                glossy: glossy.then_some(a.specular),
-            },
-        };
-        let panel = preview::render(b, &tracer, &cam, &lit, q, &background, a.aa)
+        let q = self.quantity(input)?;
+        let panel = preview::render(b, &tracer, &cam, &lit, q, &self.background, a.aa)
             .map_err(|e| CliError::Internal(e.to_string()))?;
         let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
         let (lo, hi) = panel
@@ -389,19 +424,64 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             }
             Quantity::Exit { .. } => kind.clone(),
         };
-        say(&format!(
+        log::info(&format!(
             "{}: {} bands, {} elements, {} triangles; {what}; object covers {:.1}% of the panel, luminance {lo:.4e}..{hi:.4e}",
             input.path.display(),
-            b.bands,
-            b.elements,
+            b.bands(),
+            b.elements(),
             b.triangles.len(),
             100.0 * cover
         ));
-        labels.push(a.label.get(labels.len()).cloned().unwrap_or(what));
-        panels.push(panel);
+        Ok((panel, what))
     }
 
-    // Compose: linear panels side by side, then the PNG.
+    /// What `--show` and `--shading` draw of `input`.
+    fn quantity(&self, input: &BakedInput) -> Result<Quantity, CliError> {
+        let glossy = input.baked.matrix.is_some();
+        Ok(match (self.a.show, self.a.shading) {
+            (Show::Error, _) => Quantity::Error,
+            (_, ShadingArg::Diffuse) => Quantity::Exit {
+                diffuse: true,
+                glossy: None,
+            },
+            (_, ShadingArg::Glossy) => {
+                if !glossy {
+                    return Err(CliError::data(
+                        &input.path,
+                        "--shading glossy: this bake has no transferMatrix (bake with --glossy)",
+                    ));
+                }
+                Quantity::Exit {
+                    diffuse: false,
+                    glossy: Some(1.0),
+                }
+            }
+            (_, ShadingArg::Auto) => Quantity::Exit {
+                diffuse: true,
+                glossy: glossy.then_some(self.a.specular),
+            },
+        })
+    }
+}
+
+/// The composed outputs: the PNG and the linear panels side by side (`n·W x H`).
+struct Composed {
+    png: Rgb8,
+    linear: Vec<[f32; 3]>,
+    alpha: Vec<f32>,
+    /// `n·W`.
+    width: usize,
+}
+
+/// Linear panels side by side, then the PNG (label bar, tone-mapped or heat-mapped body,
+/// colour bar for `--show error`).
+fn compose(
+    a: &RenderArgs,
+    panels: &[preview::Panel],
+    labels: &[String],
+    baked: &[BakedInput],
+    tone: &ToneMap,
+) -> Result<Composed, CliError> {
     let (w, h, n) = (a.width, a.height, panels.len());
     let mut linear = vec![[0.0f32; 3]; n * w * h];
     let mut alpha = vec![0.0f32; n * w * h];
@@ -427,22 +507,7 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
                 .flat_map(|e| e.iter().copied())
                 .fold(0.0f32, f32::max) as f64;
             let max = if max > 0.0 { max } else { 1.0 };
-            let body = linear
-                .iter()
-                .zip(&alpha)
-                .flat_map(|(c, &cov)| {
-                    // Coverage-weighted over the dark background (the error itself is averaged).
-                    let v = if cov > 0.0 {
-                        c[0] as f64 / cov as f64
-                    } else {
-                        0.0
-                    };
-                    let col = heat(v / max);
-                    let bgc = BACKGROUND_GREY as f64;
-                    col.map(|x| (x as f64 * cov as f64 + bgc * (1.0 - cov as f64)).round() as u8)
-                })
-                .collect();
-            (body, Some(max))
+            (error_body(&linear, &alpha, max), Some(max))
         }
     };
     let extra = if scale.is_some() { COLOUR_BAR } else { 0 };
@@ -460,11 +525,41 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
     if !text.is_empty() {
         draw_labels(&mut png, &text, 15.0).map_err(CliError::Internal)?;
     }
+    Ok(Composed {
+        png,
+        linear,
+        alpha,
+        width: n * w,
+    })
+}
+
+/// The heat map of `--show error` (the error scaled by `max`), coverage-weighted over the dark
+/// background (the error itself is averaged over the pixel's samples).
+fn error_body(linear: &[[f32; 3]], alpha: &[f32], max: f64) -> Vec<u8> {
+    linear
+        .iter()
+        .zip(alpha)
+        .flat_map(|(c, &cov)| {
+            let v = if cov > 0.0 {
+                c[0] as f64 / cov as f64
+            } else {
+                0.0
+            };
+            let col = heat(v / max);
+            let bgc = BACKGROUND_GREY as f64;
+            col.map(|x| (x as f64 * cov as f64 + bgc * (1.0 - cov as f64)).round() as u8)
+        })
+        .collect()
+}
+
+/// Writes the PNG and, with `--exr`, the linear EXR: both or neither.
+fn write_outputs(a: &RenderArgs, c: &Composed) -> Result<(), CliError> {
+    let h = a.height;
     let png_bytes =
-        encode_png(&png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
+        encode_png(&c.png).map_err(|e| CliError::Internal(format!("PNG encoding: {e}")))?;
     let exr_bytes = match &a.exr {
         Some(_) => Some(
-            encode_exr_rgba(n * w, h, &linear, &alpha)
+            encode_exr_rgba(c.width, h, &c.linear, &c.alpha)
                 .map_err(|e| CliError::Internal(format!("EXR encoding: {e}")))?,
         ),
         None => None,
@@ -477,17 +572,17 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             return Err(e.into());
         }
     }
-    say(&format!(
+    log::info(&format!(
         "wrote {} ({}x{}){}",
         a.output.display(),
-        png.width,
-        png.height,
+        c.png.width,
+        c.png.height,
         a.exr
             .as_ref()
             .map(|p| format!(
                 " and {} ({}x{}, linear RGB + coverage A)",
                 p.display(),
-                n * w,
+                c.width,
                 h
             ))
             .unwrap_or_default()

@@ -25,7 +25,7 @@
 
 use super::crate_file::{CrateFile, SpecType, Specifier, Value, Variability, ROOT};
 use crate::usd::layer_model::{
-    any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, TransferMeta,
+    any_flat, check_uv, primvars, LayerInfo, Meta, Node, PrimTransfer, Primvar, TransferMeta,
 };
 use crate::usd::layer_tree::layer_tree;
 use crate::usd::primvars::{BASIS, FRAME};
@@ -48,8 +48,9 @@ pub(crate) fn to_crate(
                     + 8 * g.uv.as_ref().map_or(0, |u| u.1.len())
                     + 4 * (g.face_vertex_counts.len() + g.face_vertex_indices.len())
             });
-            let m = p.matrix.as_ref().map_or(0, |m| m.1.len());
-            4 * (p.transfer.len() + m + p.error.as_ref().map_or(0, Vec::len)) + g
+            let pv = &p.primvars;
+            let m = pv.matrix.as_ref().map_or(0, |m| m.len());
+            4 * (pv.transfer.len() + m + pv.error.as_ref().map_or(0, Vec::len)) + g
         })
         .sum();
     let mut f = CrateFile::new(bytes + (1 << 16));
@@ -158,8 +159,11 @@ impl Writer<'_> {
         if node.stale.inactive {
             fields.push(("active", Value::Bool(false)));
         }
+        // The primvars' values in the USD layout, alive while the prim's specs are added.
+        let nc = self.meta.bands * self.meta.bands;
+        let pvs = p.map(|p| primvars(p, nc)).unwrap_or_default();
         let attrs = match p {
-            Some(p) => attributes(p, self.meta)?,
+            Some(p) => attributes(p, &pvs, self.meta)?,
             None => Vec::new(),
         };
         let rel = binding_rel();
@@ -289,8 +293,11 @@ fn prop_spec(f: &mut CrateFile, path: u32, a: &Prop) -> Result<(), String> {
 
 /// The attributes of a baked prim in the usda writer's order: geometry (if written), the
 /// transfer primvars, `subdivisionScheme` (with geometry).
-fn attributes<'a>(p: &'a PrimTransfer, meta: &'a TransferMeta) -> Result<Vec<Attr<'a>>, String> {
-    let nc = meta.bands * meta.bands;
+fn attributes<'a>(
+    p: &'a PrimTransfer,
+    pvs: &'a [Primvar],
+    meta: &'a TransferMeta,
+) -> Result<Vec<Attr<'a>>, String> {
     let bands = i32::try_from(meta.bands).map_err(|_| "too many bands".to_string())?;
     let varying = Variability::Varying;
     let mut v: Vec<Attr> = Vec::new();
@@ -325,7 +332,7 @@ fn attributes<'a>(p: &'a PrimTransfer, meta: &'a TransferMeta) -> Result<Vec<Att
             ));
         }
     }
-    for pv in primvars(p, nc) {
+    for pv in pvs {
         pv.check(p)?;
         let custom = vec![
             ("bands", Value::Int(bands)),
@@ -339,12 +346,15 @@ fn attributes<'a>(p: &'a PrimTransfer, meta: &'a TransferMeta) -> Result<Vec<Att
         let more = vec![
             ("customData", Value::Dictionary(custom)),
             ("elementSize", Value::Int(elem)),
-            ("interpolation", Value::Token(p.interpolation.token())),
+            (
+                "interpolation",
+                Value::Token(p.primvars.interpolation.token()),
+            ),
         ];
         let value = if pv.channels == 3 {
-            Value::Float3s(pv.values)
+            Value::Float3s(&pv.values)
         } else {
-            Value::Floats(pv.values)
+            Value::Floats(&pv.values)
         };
         v.push((pv.name.into(), pv.type_name(), varying, value, more));
     }

@@ -54,8 +54,10 @@ pub fn write_usdc(
 mod tests {
     use super::*;
     use crate::usd::primvars::Interpolation;
+    use crate::usd::transfer_primvars::TransferPrimvars;
     use crate::usd::write::{to_usda, Geometry, Meta, TextureBinding, TextureFile};
     use openusd::sdf::{self, AbstractData};
+    use prt_core::transfer::{Layout, Transfer};
     use std::collections::BTreeMap;
 
     fn layer(sub: Option<&str>, version: &str) -> LayerInfo {
@@ -96,23 +98,27 @@ mod tests {
             uv: None,
         };
         let vals = |k: usize| (0..k).map(|i| (i as f32).sin() * 1e3).collect::<Vec<f32>>();
+        // Values in the USD layout, as the file holds them.
+        let usd = |l: Layout, k: usize| Transfer::from_usd(l, &vals(k)).unwrap();
         let a = PrimTransfer {
             path: "/World/Group/A".into(),
-            interpolation: Interpolation::Vertex,
-            channels: 3,
-            transfer: vals(n * 4 * 3),
-            matrix: Some((1, vals(n * 16))),
-            error: Some(vals(n)),
+            primvars: TransferPrimvars {
+                interpolation: Interpolation::Vertex,
+                transfer: usd(Layout::vectors(2, 3), n * 4 * 3),
+                matrix: Some(usd(Layout::matrices(2, 1), n * 16)),
+                error: Some(vals(n)),
+            },
             geometry: Some(g.clone()),
             texture: None,
         };
         let b = PrimTransfer {
             path: "/World/B".into(),
-            interpolation: Interpolation::FaceVarying,
-            channels: 1,
-            transfer: vals(tris.len() * 4),
-            matrix: None,
-            error: Some(vals(tris.len())),
+            primvars: TransferPrimvars {
+                interpolation: Interpolation::FaceVarying,
+                transfer: usd(Layout::vectors(2, 1), tris.len() * 4),
+                matrix: None,
+                error: Some(vals(tris.len())),
+            },
             geometry: Some(Geometry { normals: None, ..g }),
             texture: None,
         };
@@ -142,14 +148,14 @@ mod tests {
         for (k, p) in prims.iter_mut().enumerate() {
             p.texture = Some(binding(k));
             if let Some(g) = &mut p.geometry {
-                let n = match p.interpolation {
+                let n = match p.primvars.interpolation {
                     Interpolation::Vertex => g.points.len(),
                     Interpolation::FaceVarying => g.face_vertex_indices.len(),
                 };
                 let uv = (0..n)
                     .map(|i| [i as f32 / 7.0, 1.0 - i as f32 * 0.01])
                     .collect();
-                g.uv = Some(("st".into(), uv, p.interpolation));
+                g.uv = Some(("st".into(), uv, p.primvars.interpolation));
             }
         }
         prims[1].path = "/World/Group2/A".into();
@@ -265,7 +271,9 @@ mod tests {
         let got = read_back(to_usdc(&layer(None, "v"), &prims, &meta()).unwrap());
         let a = &got["/World/Group/A.primvars:prt:transfer"].1["default"];
         let rgb: Vec<_> = prims[0]
+            .primvars
             .transfer
+            .to_usd()
             .chunks_exact(3)
             .map(|c| openusd::gf::Vec3f {
                 x: c[0],
@@ -275,7 +283,10 @@ mod tests {
             .collect();
         assert_eq!(a, &sdf::Value::Vec3fVec(rgb));
         let m = &got["/World/Group/A.primvars:prt:transferMatrix"].1["default"];
-        assert_eq!(m, &sdf::Value::FloatVec(prims[0].matrix.clone().unwrap().1));
+        assert_eq!(
+            m,
+            &sdf::Value::FloatVec(prims[0].primvars.matrix.as_ref().unwrap().to_usd())
+        );
         let g = prims[1].geometry.as_ref().unwrap();
         let idx = &got["/World/B.faceVertexIndices"].1["default"];
         let want: Vec<i32> = g.face_vertex_indices.iter().map(|&i| i as i32).collect();
@@ -318,7 +329,7 @@ mod tests {
         let l = layer(None, "0.1.0");
         let err = |l: &LayerInfo, prims: &[PrimTransfer]| to_usdc(l, prims, &meta()).unwrap_err();
         let mut p = flat_prims();
-        p[1].transfer[5] = f32::NAN;
+        p[1].primvars.transfer[5] = f32::NAN; // grey: the file's value 5 too
         let e = err(&l, &p);
         assert!(
             e.contains("/World/B") && e.contains("primvars:prt:transfer"),
@@ -333,7 +344,7 @@ mod tests {
             "{e}"
         );
         let mut p = flat_prims();
-        p[0].matrix.as_mut().unwrap().1[0] = f32::NEG_INFINITY;
+        p[0].primvars.matrix.as_mut().unwrap()[0] = f32::NEG_INFINITY;
         assert!(err(&l, &p).contains("non-finite"));
         let mut bad = l.clone();
         bad.meters_per_unit = f64::NAN;
@@ -342,7 +353,10 @@ mod tests {
         bad.custom.push(("x".into(), Meta::Double(f64::INFINITY)));
         assert!(err(&bad, &flat_prims()).contains("non-finite"));
         let mut p = flat_prims();
-        p[0].transfer.pop();
+        // One element fewer than the geometry's points.
+        let t = &p[0].primvars.transfer;
+        let short = t[..t.len() - t.layout().stride()].to_vec();
+        p[0].primvars.transfer = Transfer::new(t.layout(), short).unwrap();
         assert!(err(&l, &p).contains("do not fill whole elements"));
         let mut p = flat_prims();
         p[1].path = "/World/1x".into();
@@ -365,7 +379,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let out = d.path().join("x.usdc");
         let mut p = flat_prims();
-        p[0].error.as_mut().unwrap()[0] = f32::NAN;
+        p[0].primvars.error.as_mut().unwrap()[0] = f32::NAN;
         assert!(write_usdc(&out, &l, &p, &meta()).is_err());
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
         write_usdc(&out, &l, &flat_prims(), &meta()).unwrap();
@@ -385,11 +399,16 @@ mod tests {
         let nt = 2 * n - 4;
         let p = PrimTransfer {
             path: "/Root/Mesh".into(),
-            interpolation: Interpolation::Vertex,
-            channels: 3,
-            transfer: (0..n * 48).map(|i| (i % 1013) as f32 * 1e-3).collect(),
-            matrix: None,
-            error: Some(vec![1e-3; n]),
+            primvars: TransferPrimvars {
+                interpolation: Interpolation::Vertex,
+                transfer: Transfer::new(
+                    Layout::vectors(4, 3),
+                    (0..n * 48).map(|i| (i % 1013) as f32 * 1e-3).collect(),
+                )
+                .unwrap(),
+                matrix: None,
+                error: Some(vec![1e-3; n]),
+            },
             geometry: Some(Geometry {
                 points: (0..n).map(|i| [i as f32, 1.0, 2.0]).collect(),
                 face_vertex_counts: vec![3; nt],
