@@ -20,9 +20,9 @@
 //! source. Bake JSONs have no textures.
 //!
 //! Layout: *elements* are what the transfer is stored per (USD vertex or faceVarying elements,
-//! JSON bake points); every triangle corner names its element. Transfer is reordered to
-//! `[element][channel][coefficient]`, matrices to `[element][channel][row][column]` (row = exit
-//! coefficient, column = incident), whatever order the file used.
+//! JSON bake points); every triangle corner names its element. Transfer and matrices are
+//! [`prt_core::transfer::Transfer`]s, one point per element, whatever order the file used (USD
+//! layers in [`layer`], JSONs in [`json`]).
 
 mod json;
 mod layer;

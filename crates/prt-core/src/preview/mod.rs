@@ -48,11 +48,10 @@
 //! # Layout ([`Baked`])
 //!
 //! *Elements* are what the transfer is stored per (USD vertex or faceVarying elements, bake
-//! points); every triangle corner names its element. Transfer is
-//! `[element][channel][coefficient]`, matrices `[element][channel][row][column]` (row = exit
-//! coefficient, column = incident). Textures ([`TexelTransfer`]) hold
-//! `[texel][channel][coefficient]` with the bake's channel count, texel `(i, j)` at
-//! `j * W + i`, and a per-texel error; [`Baked::triangle_texture`] is empty or names, per
+//! points); every triangle corner names its element. Transfer and matrices are
+//! [`crate::transfer::Transfer`]s with one point per element (matrix rows = exit coefficient,
+//! columns = incident). Textures ([`TexelTransfer`]) hold one point per texel with the bake's
+//! channel count, texel `(i, j)` at `j * W + i`, and a per-texel error; [`Baked::triangle_texture`] is empty or names, per
 //! triangle, the texture and the corners' UVs (`None`: the triangle shades from its elements).
 
 mod baked;
