@@ -11,14 +11,14 @@
 //! so the result does not depend on the thread count.
 
 use crate::bake::bounce::hits::{BounceHits, MortonHits};
-use crate::bake::estimate::discretisation;
-use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
-use crate::bake::gather::mesh::GatherMesh;
-use crate::bake::gather::refine::RefineSummary;
+use crate::bake::estimate::discretisation::{self, DiscretisationStats, GatherBias};
+use crate::bake::estimate::parts::{ErrorArrays, ErrorParts, ErrorStats};
+use crate::bake::gather::refine::{RefineSummary, Refinement};
 use crate::bake::memory::{self, PhaseMemory};
 use crate::bake::pass::direct::PointDirect;
-use crate::bake::pass::glossy::GlossyLight;
-use crate::bake::pass::glossy::PointGlossy;
+use crate::bake::pass::glossy::{GlossyLight, GlossyPass, PointGlossy};
+use crate::bake::pass::surface::SurfacePass;
+use crate::bake::pass::PassContext;
 use crate::bake::plan::BouncePlan;
 use crate::bake::progress::{tick, Progress};
 use crate::bake::report::{BakeReport, Timings, TracerSummary};
@@ -39,9 +39,39 @@ struct ShardSeconds {
     total: f64,
 }
 
+/// The shards' results in point order, and what the shards measured.
+struct Collected {
+    results: Vec<PointDirect>,
+    /// Empty unless the shards computed the glossy matrices.
+    shard_glossy: Vec<PointGlossy>,
+    /// The largest shard's phase-1 peak.
+    direct_memory: u64,
+    shard_seconds: ShardSeconds,
+}
+
+/// What phase 2 did.
+struct Solved {
+    /// The direct transfer with albedo, when the solve replaced it by the interreflected one.
+    direct: Option<Vec<f64>>,
+    stats: Option<SolveStats>,
+    /// Bound on every coefficient's error from stopping the solve (0 for fixed bounce counts).
+    error: f64,
+    seconds: f64,
+    /// The phase's memory peak (0 when nothing was solved).
+    memory: u64,
+}
+
+/// The transfer's noise and the gather's bias, `[point][channel][coefficient]` each.
+struct Estimates {
+    noise: Vec<f64>,
+    bias: Vec<f64>,
+    stats: DiscretisationStats,
+    gather_bias: GatherBias,
+}
+
 /// The glossy matrices of every point, and what computing them cost.
 #[derive(Debug, Clone)]
-struct GlossyPass {
+struct GlossyMatrices {
     /// `[point][channel][row][column]`.
     matrices: Vec<f64>,
     /// Standard error of every entry, same layout.
@@ -84,21 +114,20 @@ impl Bake<'_> {
         let nc = nb * nb;
         let gather = &refinement.mesh;
         let real = self.points.len();
-        let np = real + gather.hidden.len();
         let ev = Evaluator64::new(nb)?;
+        let cx = PassContext {
+            bake: self,
+            tracer,
+            ev: &ev,
+            gather,
+        };
         let channels = self.plan.channels;
-        for part in &shards {
-            part.check(np, nc, glossy_len, self.mesh.indices().len())?;
-        }
-        let direct_memory = shards.iter().map(|r| r.direct_memory).max().unwrap_or(0);
-        let shard_seconds = shards
-            .iter()
-            .fold(ShardSeconds::default(), |a, r| ShardSeconds {
-                direct: a.direct + r.direct_seconds,
-                glossy: a.glossy + r.glossy_seconds,
-                total: a.total + r.total_seconds,
-            });
-        let (mut results, shard_glossy) = shard::assemble(shards, np)?;
+        let Collected {
+            mut results,
+            shard_glossy,
+            direct_memory,
+            shard_seconds,
+        } = self.collect(shards, glossy_len, gather.hidden.len())?;
 
         let albedo = |p: usize| self.site(gather, p).albedo;
         let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
@@ -109,57 +138,22 @@ impl Bake<'_> {
             direct: direct_memory,
             ..Default::default()
         };
-        let phase = memory::PhasePeak::start();
-        let t2 = Instant::now();
         let bounce = BounceHits {
             results: &results,
             gather,
             corner_points: &self.points.corner_points,
         };
         let interreflects = self.interreflects();
-        let (mut direct, solver_stats) = if interreflects {
-            // Filled block by block from the solves' right-hand sides (the same values as a
-            // copy of `transfer`): until a block is written back its pages are not touched,
-            // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
-            let mut direct = vec![0.0; transfer.len()];
-            let stats = self.interreflect(&bounce, &mut transfer, &mut direct, &albedo, &stderr);
-            (Some(direct), stats)
-        } else {
-            (None, None)
-        };
-        let solve_seconds = t2.elapsed().as_secs_f64();
-        // What stopping the solve may leave, on every coefficient; fixed bounce counts compute
-        // exactly the bounces asked for.
-        let solve_error = match self.plan.bounces {
-            BouncePlan::Fixed { .. } => 0.0,
-            _ => solver_stats.and_then(|s| s.error_bound).unwrap_or(0.0),
-        };
-        if interreflects {
-            memory.solve = phase.end();
-        }
+        let solved = self.solve_phase(&bounce, &mut transfer, &albedo, &stderr);
+        let (mut direct, solver_stats, solve_error) = (solved.direct, solved.stats, solved.error);
+        memory.solve = solved.memory;
 
         // What the transfer gets wrong: noise (direct and gathered), gather discretisation.
         let phase = memory::PhasePeak::start();
         let t_err = Instant::now();
-        let reps = self.settings.replicates;
-        let mut noise = discretisation::noise(
-            &bounce,
-            &albedo,
-            interreflects,
-            &transfer,
-            channels,
-            nc,
-            reps,
-        );
-        let (mut bias, disc_stats, gather_bias) = if interreflects {
-            self.discretisation(tracer, &ev, refinement, &bounce, &transfer, channels)
-        } else {
-            (
-                vec![0.0; np * channels * nc],
-                Default::default(),
-                Default::default(),
-            )
-        };
+        let estimates = self.error_phase(&cx, refinement, &bounce, &transfer);
+        let (mut noise, mut bias) = (estimates.noise, estimates.bias);
+        let (disc_stats, gather_bias) = (estimates.stats, estimates.gather_bias);
         let error_seconds = t_err.elapsed().as_secs_f64();
         memory.error = phase.end();
         for r in &mut results {
@@ -170,16 +164,8 @@ impl Bake<'_> {
         // Surface points (texels): a final gather over the solved transfer of every solve point.
         let phase = memory::PhasePeak::start();
         let surface = (!self.surface_points.is_empty()).then(|| {
-            self.surface_pass(
-                tracer,
-                &ev,
-                gather,
-                &transfer,
-                &gather_bias,
-                interreflects,
-                solve_error,
-                &self.surface_points,
-            )
+            SurfacePass::new(cx, &transfer, &gather_bias, interreflects, solve_error)
+                .run(&self.surface_points)
         });
         drop(gather_bias);
         if surface.is_some() {
@@ -189,17 +175,10 @@ impl Bake<'_> {
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
         let phase = memory::PhasePeak::start();
         let t3 = Instant::now();
-        let glossy = self.settings.glossy.then(|| {
-            self.glossy_pass(
-                tracer,
-                &ev,
-                gather,
-                &results[..real],
-                shard_glossy,
-                &transfer,
-                progress,
-            )
-        });
+        let glossy = self
+            .settings
+            .glossy
+            .then(|| self.glossy_pass(&cx, &results[..real], shard_glossy, &transfer, progress));
         let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
         if glossy.is_some() {
             memory.glossy = phase.end();
@@ -216,13 +195,10 @@ impl Bake<'_> {
         bias.truncate(real * per_point);
         results.truncate(real);
 
-        let (tr, all) = glossy
-            .as_ref()
-            .map_or((0.0, 0.0), |g| (g.tracer_seconds, g.seconds));
         let timings = Timings {
             plan: self.plan_seconds,
             direct: shard_seconds.direct,
-            solve: solve_seconds,
+            solve: solved.seconds,
             error: error_seconds,
             refine: refinement.seconds,
             glossy: glossy_seconds,
@@ -231,19 +207,19 @@ impl Bake<'_> {
                 + refinement.seconds
                 + shard_seconds.total
                 + t_start.elapsed().as_secs_f64(),
-            tracer_fraction: {
-                let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
-                let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;
-                if all > 0.0 {
-                    tr / all
-                } else {
-                    0.0
-                }
-            },
+            tracer_fraction: tracer_fraction(&results, glossy.as_ref()),
         };
-        let errors = ErrorParts::of(&noise, &bias, &stderr, channels, nc, solve_error, |p| {
-            self.work.traced[p]
-        });
+        let errors = ErrorParts::of(
+            &ErrorArrays {
+                noise: &noise,
+                bias: &bias,
+                stderr: &stderr,
+                channels,
+                nc,
+                solve_error,
+            },
+            |p| self.work.traced[p],
+        );
         let mut report = self.report(
             tracer,
             &results,
@@ -281,6 +257,115 @@ impl Bake<'_> {
             plan: self.plan.clone(),
             report,
         })
+    }
+
+    /// The shards' per-point results in point order, checked against the bake (`hidden` gather
+    /// points after the bake points, `glossy_len` glossy entries per point), with what the
+    /// shards measured.
+    fn collect(
+        &self,
+        shards: Vec<ShardResult>,
+        glossy_len: usize,
+        hidden: usize,
+    ) -> Result<Collected, BakeError> {
+        let np = self.points.len() + hidden;
+        let nc = self.plan.coefficients;
+        for part in &shards {
+            part.check(np, nc, glossy_len, self.mesh.indices().len())?;
+        }
+        let direct_memory = shards.iter().map(|r| r.direct_memory).max().unwrap_or(0);
+        let shard_seconds = shards
+            .iter()
+            .fold(ShardSeconds::default(), |a, r| ShardSeconds {
+                direct: a.direct + r.direct_seconds,
+                glossy: a.glossy + r.glossy_seconds,
+                total: a.total + r.total_seconds,
+            });
+        let (results, shard_glossy) = shard::assemble(shards, np)?;
+        Ok(Collected {
+            results,
+            shard_glossy,
+            direct_memory,
+            shard_seconds,
+        })
+    }
+
+    /// Phase 2 when the bake interreflects: `transfer` (direct, with albedo) becomes the solved
+    /// transfer, and the direct transfer is kept beside it.
+    fn solve_phase(
+        &self,
+        bounce: &BounceHits,
+        transfer: &mut [f64],
+        albedo: &dyn Fn(usize) -> [f64; 3],
+        stderr: &[f64],
+    ) -> Solved {
+        let phase = memory::PhasePeak::start();
+        let t2 = Instant::now();
+        let interreflects = self.interreflects();
+        let (direct, stats) = if interreflects {
+            // Filled block by block from the solves' right-hand sides (the same values as a
+            // copy of `transfer`): until a block is written back its pages are not touched,
+            // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
+            let mut direct = vec![0.0; transfer.len()];
+            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr);
+            (Some(direct), stats)
+        } else {
+            (None, None)
+        };
+        let seconds = t2.elapsed().as_secs_f64();
+        // What stopping the solve may leave, on every coefficient; fixed bounce counts compute
+        // exactly the bounces asked for.
+        let error = match self.plan.bounces {
+            BouncePlan::Fixed { .. } => 0.0,
+            _ => stats.and_then(|s| s.error_bound).unwrap_or(0.0),
+        };
+        let memory = if interreflects { phase.end() } else { 0 };
+        Solved {
+            direct,
+            stats,
+            error,
+            seconds,
+            memory,
+        }
+    }
+
+    /// The noise of every solve point's transfer and, when interreflected, the gather's bias
+    /// measured at the error probes of `refinement` (see `estimate/discretisation.rs`).
+    fn error_phase(
+        &self,
+        cx: &PassContext,
+        refinement: &Refinement,
+        bounce: &BounceHits,
+        transfer: &[f64],
+    ) -> Estimates {
+        let channels = self.plan.channels;
+        let nc = self.plan.coefficients;
+        let interreflects = self.interreflects();
+        let albedo = |p: usize| self.site(cx.gather, p).albedo;
+        let noise = discretisation::noise(
+            bounce,
+            &albedo,
+            interreflects,
+            transfer,
+            channels,
+            nc,
+            self.settings.replicates,
+        );
+        let (bias, stats, gather_bias) = if interreflects {
+            discretisation::discretisation(cx, refinement, bounce, transfer)
+        } else {
+            (
+                vec![0.0; bounce.results.len() * channels * nc],
+                Default::default(),
+                Default::default(),
+            )
+        };
+        Estimates {
+            noise,
+            bias,
+            stats,
+            gather_bias,
+        }
     }
 
     /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard
@@ -384,17 +469,14 @@ impl Bake<'_> {
 
     /// The glossy matrices of every bake point: the shards' when they computed them, else traced
     /// here against the (solved) `transfer` gathered on `gather`.
-    #[allow(clippy::too_many_arguments)]
     fn glossy_pass(
         &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        gather: &GatherMesh,
+        cx: &PassContext,
         results: &[PointDirect],
         shard_glossy: Vec<PointGlossy>,
         transfer: &[f64],
         progress: &(dyn Fn(Progress) + Sync),
-    ) -> GlossyPass {
+    ) -> GlossyMatrices {
         let np = results.len();
         let nc = self.plan.coefficients;
         let light = if self.interreflects() {
@@ -406,6 +488,7 @@ impl Bake<'_> {
             GlossyLight::Shadowed
         };
         let channels = light.channels();
+        let pass = GlossyPass { cx: *cx, light };
         let len = channels * nc * nc;
         // Written in place, point by point: the matrices are the largest output (n⁴ entries per
         // point and channel), so no per-point copy of them is ever held beside the result.
@@ -432,7 +515,7 @@ impl Bake<'_> {
                 .enumerate()
                 .map(|(p, (m, se))| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, ev, gather, p, results[p].samples, light);
+                    let mut r = pass.point(p, results[p].samples);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", np);
                     copy(&r, m, se)
@@ -440,7 +523,7 @@ impl Bake<'_> {
                 .collect()
         };
         drop(shard_glossy);
-        let mut pass = GlossyPass {
+        let mut out = GlossyMatrices {
             matrices,
             std_error,
             channels,
@@ -450,16 +533,16 @@ impl Bake<'_> {
             seconds: 0.0,
         };
         for r in &per {
-            pass.rays += r.0;
-            pass.tracer_seconds += r.1;
-            pass.seconds += r.2;
+            out.rays += r.0;
+            out.tracer_seconds += r.1;
+            out.seconds += r.2;
         }
-        pass.stats = ErrorStats::of(
+        out.stats = ErrorStats::of(
             (0..np)
                 .filter(|&p| self.work.traced_glossy[p])
                 .map(|p| per[p].3),
         );
-        pass
+        out
     }
 
     /// The report of a finished bake.
@@ -468,7 +551,7 @@ impl Bake<'_> {
         tracer: &dyn Tracer,
         results: &[PointDirect],
         stderr: &[f64],
-        glossy: Option<&GlossyPass>,
+        glossy: Option<&GlossyMatrices>,
         solver: Option<SolveStats>,
         timings: Timings,
     ) -> BakeReport {
@@ -517,5 +600,18 @@ impl Bake<'_> {
             memory: PhaseMemory::default(),
             surface: None,
         }
+    }
+}
+
+/// The share of the points' thread seconds spent in tracer calls (phase 1, and phase 3 when
+/// traced here).
+fn tracer_fraction(results: &[PointDirect], glossy: Option<&GlossyMatrices>) -> f64 {
+    let (tr, all) = glossy.map_or((0.0, 0.0), |g| (g.tracer_seconds, g.seconds));
+    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
+    let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;
+    if all > 0.0 {
+        tr / all
+    } else {
+        0.0
     }
 }

@@ -413,7 +413,6 @@ impl<'m> Bake<'m> {
         let t_start = Instant::now();
         let nb = self.settings.bands;
         let np = self.points.len() + gather.hidden.len();
-        let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;
         let interreflect = self.interreflects();
         let mine: Vec<usize> = shard.points(np).collect();
@@ -424,11 +423,21 @@ impl<'m> Bake<'m> {
         // Traced in Morton order of the points (see `morton.rs`), kept in point order.
         let traversal =
             points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
+        let cx = pass::PassContext {
+            bake: self,
+            tracer,
+            ev: &ev,
+            gather,
+        };
+        let pass = pass::direct::DirectPass {
+            cx,
+            record_hits: interreflect,
+        };
         let traced: Vec<(usize, PointDirect)> = traversal
             .par_iter()
             .map(|&i| {
                 let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, gather, mine[i], interreflect, ntri);
+                let mut r = pass.point(mine[i]);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
                 (i, r)
@@ -446,13 +455,16 @@ impl<'m> Bake<'m> {
         let mut glossy = Vec::new();
         if with_glossy && self.shard_glossy_len() > 0 {
             let done = AtomicUsize::new(0);
+            let pass = pass::glossy::GlossyPass {
+                cx,
+                light: GlossyLight::Shadowed,
+            };
             glossy = mine
                 .par_iter()
                 .zip(&direct)
                 .map(|(&p, d)| {
                     let t = Instant::now();
-                    let mut r =
-                        self.glossy_point(tracer, &ev, gather, p, d.samples, GlossyLight::Shadowed);
+                    let mut r = pass.point(p, d.samples);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", mine.len());
                     r

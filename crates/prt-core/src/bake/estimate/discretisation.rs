@@ -30,11 +30,10 @@ use crate::bake::bounce::hits::BounceHits;
 use crate::bake::gather::hit::interpolate_transfer;
 use crate::bake::gather::refine::{Refinement, ERROR_SAMPLES};
 use crate::bake::pass::direct::DirectSampler;
+use crate::bake::pass::PassContext;
+use crate::bake::sampling;
 use crate::bake::sampling::replicates::replicate_mean;
 use crate::bake::solve::rows::BounceRows;
-use crate::bake::{sampling, Bake};
-use crate::sh::Evaluator64;
-use crate::tracer::Tracer;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -92,186 +91,204 @@ pub(crate) struct DiscretisationStats {
     pub rays: u64,
 }
 
-impl Bake<'_> {
-    /// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
-    /// docs), from the error probes and pilot hits of `refinement` on its gather mesh, given the
-    /// solved `transfer` and the bounce operator `h`.
-    pub(crate) fn discretisation(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        refinement: &Refinement,
-        h: &BounceHits,
-        transfer: &[f64],
-        channels: usize,
-    ) -> (Vec<f64>, DiscretisationStats, GatherBias) {
-        let g = &refinement.mesh;
-        let probes = &refinement.error_probes;
-        let nc = ev.len();
-        let np = h.rows();
-        let real = self.points.len();
-        let s = &self.settings;
-        let reps = s.replicates;
-        let m = ERROR_SAMPLES.div_ceil(reps).max(2);
-        let ntri = self.mesh.indices().len();
-        let cp = &self.points.corner_points;
-        let len = channels * nc;
-        // Per probe: the points it interpolates, their weights, δ and its variance.
-        type ProbeResult = ([u32; 3], [f64; 3], Vec<f64>, Vec<f64>);
-        let measured: Vec<Option<ProbeResult>> = probes
-            .par_iter()
-            .enumerate()
-            .map(|(i, &(tri, u, v))| {
-                let site =
-                    self.surface_point(tri as usize, crate::bake::gather::bary::bary(u, v))?;
-                let (corners, w) = g.locate(cp, tri, u, v);
-                let mut interp = vec![0.0; len];
-                let mut tmp = vec![0.0; nc];
-                for c in 0..channels {
-                    interpolate_transfer(transfer, channels, &corners, w, c, &mut tmp);
-                    interp[c * nc..(c + 1) * nc].copy_from_slice(&tmp);
-                }
-                // The final gather: the bake's own diffuse sampler from the probe, then the
-                // solved transfer interpolated at each replicate's hits.
-                let mut sampler =
-                    DirectSampler::new(tracer, ev, site.origin, site.normal, true, ntri, reps);
-                let mut x = vec![0.0; reps * len];
-                let mut escaped = vec![0.0; nc];
-                for r in 0..reps {
-                    let seeds = sampling::scramble_seeds(
-                        s.seed,
-                        i as u32,
-                        r as u32,
-                        sampling::Stream::ErrorProbe,
-                    );
-                    escaped.fill(0.0);
-                    sampler.add_samples(s.strategy, seeds, r, 0..m, &mut escaped);
-                    let xr = &mut x[r * len..(r + 1) * len];
-                    for c in 0..channels {
-                        xr[c * nc..(c + 1) * nc].copy_from_slice(&escaped);
-                    }
-                    for &(tri, u, v) in &sampler.hits[r] {
-                        let (q, wq) = g.locate(cp, tri, u, v);
-                        for c in 0..channels {
-                            interpolate_transfer(transfer, channels, &q, wq, c, &mut tmp);
-                            for (xi, ti) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
-                                *xi += ti;
-                            }
-                        }
-                    }
-                    for c in 0..channels {
-                        let a = site.albedo[c] / m as f64;
-                        for xi in &mut xr[c * nc..(c + 1) * nc] {
-                            *xi *= a;
-                        }
-                    }
-                }
-                let (mean, se) = replicate_mean(&x, reps, len, 1);
-                let delta: Vec<f64> = interp.iter().zip(&mean).map(|(a, b)| a - b).collect();
-                let var: Vec<f64> = se.iter().map(|e| e * e).collect();
-                Some((corners, w, delta, var))
-            })
-            .collect();
-        let stats = DiscretisationStats {
-            probes: measured.iter().flatten().count(),
-            rays: (measured.iter().flatten().count() * m * reps) as u64,
-        };
-        // Bins: a virtual 8 x 8 subdivision of every triangle (64 cells in (u, v)), and the
-        // triangle as a whole, each with the mean δ of its probes and that mean's variance.
-        let mut bins: HashMap<(u32, u32), Bin> = HashMap::new();
-        let mut whole: HashMap<u32, Bin> = HashMap::new();
-        for (&(tri, u, v), m) in probes.iter().zip(&measured) {
-            if let Some((_, _, delta, var)) = m {
-                bins.entry(cell(tri, u, v))
-                    .or_insert_with(|| Bin::new(len))
-                    .add(delta, var);
-                whole
-                    .entry(tri)
-                    .or_insert_with(|| Bin::new(len))
-                    .add(delta, var);
-            }
-        }
-        let gather_bias = GatherBias {
-            bins: bins
-                .into_iter()
-                .map(|(k, b)| (k, b.shrunk_mean()))
-                .collect(),
-            whole: whole
-                .into_iter()
-                .map(|(k, b)| (k, b.shrunk_mean()))
-                .collect(),
-        };
-        // Per point: weighted mean of the probes' δ, its variance, then shrinkage.
-        let mut sum = vec![0.0; np * len];
-        let mut sum_var = vec![0.0; np * len];
-        let mut wsum = vec![0.0; np];
-        for (corners, w, delta, var) in measured.iter().flatten() {
-            for (q, wq) in corners.iter().zip(w) {
-                let q = *q as usize;
-                wsum[q] += wq;
-                for j in 0..len {
-                    sum[q * len + j] += wq * delta[j];
-                    sum_var[q * len + j] += wq * wq * var[j];
-                }
-            }
-        }
-        let mut bias_at = vec![0.0; np * len];
-        for q in 0..np {
-            if wsum[q] <= 0.0 {
-                continue;
-            }
-            for j in 0..len {
-                let b = sum[q * len + j] / wsum[q];
-                let v = sum_var[q * len + j] / (wsum[q] * wsum[q]);
-                let shrink = if b * b > 0.0 {
-                    (1.0 - v / (b * b)).max(0.0)
-                } else {
-                    0.0
-                };
-                bias_at[q * len + j] = b * shrink;
-            }
-        }
-        // The bias of each point's gather: for a bake point, its occluded fraction times the mean
-        // bias at its own pilot hits (a sample of where its bounces land; the cell's, else the
-        // triangle's); for a hidden point, ρ_p Σ_q H_pq b_q.
-        let pilot = |p: usize| {
-            let o = &refinement.pilot_offsets;
-            if p + 1 < o.len() {
-                &refinement.pilot_hits[o[p] as usize..o[p + 1] as usize]
-            } else {
-                &refinement.pilot_hits[..0]
-            }
-        };
-        let mut out = vec![0.0; np * len];
-        out.par_chunks_mut(len.max(1))
-            .enumerate()
-            .for_each(|(p, o)| {
-                let hits = pilot(p);
-                if p < real && !hits.is_empty() {
-                    let scale = h.row_sum(p) / hits.len() as f64;
-                    for &(tri, u, v) in hits {
-                        if let Some(b) = gather_bias.at(tri, u, v) {
-                            for (oj, bj) in o.iter_mut().zip(b) {
-                                *oj += scale * bj;
-                            }
-                        }
-                    }
-                } else {
-                    h.gather(p, &bias_at, len, o);
-                }
-                let a = if p < real {
-                    self.points.albedo[p]
-                } else {
-                    g.hidden[p - real].albedo
-                };
-                for c in 0..channels {
-                    for oj in &mut o[c * nc..(c + 1) * nc] {
-                        *oj *= a[c];
-                    }
-                }
-            });
-        (out, stats, gather_bias)
+/// One error probe's measurement: the points its hit interpolates, their weights, `δ` and its
+/// variance (`[channel][coefficient]` each).
+struct Probe {
+    corners: [u32; 3],
+    weights: [f64; 3],
+    delta: Vec<f64>,
+    var: Vec<f64>,
+}
+
+/// The gather's bias per solve point, `[point][channel][coefficient]`, signed (see the module
+/// docs), from the error probes and pilot hits of `refinement` on its gather mesh (the
+/// context's), given the solved `transfer` and the bounce operator `h`.
+pub(crate) fn discretisation(
+    cx: &PassContext,
+    refinement: &Refinement,
+    h: &BounceHits,
+    transfer: &[f64],
+) -> (Vec<f64>, DiscretisationStats, GatherBias) {
+    let probes = &refinement.error_probes;
+    let s = &cx.bake.settings;
+    let reps = s.replicates;
+    let m = ERROR_SAMPLES.div_ceil(reps).max(2);
+    let measured: Vec<Option<Probe>> = probes
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(tri, u, v))| measure_probe(cx, transfer, i, (tri, u, v), m))
+        .collect();
+    let stats = DiscretisationStats {
+        probes: measured.iter().flatten().count(),
+        rays: (measured.iter().flatten().count() * m * reps) as u64,
+    };
+    let len = cx.bake.plan.channels * cx.ev.len();
+    let gather_bias = GatherBias::of(probes, &measured, len);
+    let bias_at = shrunk_probe_bias(&measured, h.rows(), len);
+    let out = point_bias(cx, refinement, h, &gather_bias, &bias_at);
+    (out, stats, gather_bias)
+}
+
+/// Probe `i` at the hit `(tri, u, v)`: the one-bounce final gather `T*` with `m` samples per
+/// replicate against the interpolation `T̃` the bake uses there (None off a triangle with area).
+fn measure_probe(
+    cx: &PassContext,
+    transfer: &[f64],
+    i: usize,
+    (tri, u, v): (u32, f32, f32),
+    m: usize,
+) -> Option<Probe> {
+    let PassContext {
+        bake,
+        tracer,
+        ev,
+        gather: g,
+    } = *cx;
+    let s = &bake.settings;
+    let reps = s.replicates;
+    let channels = bake.plan.channels;
+    let nc = ev.len();
+    let len = channels * nc;
+    let ntri = bake.mesh.indices().len();
+    let cp = &bake.points.corner_points;
+    let site = bake.surface_point(tri as usize, crate::bake::gather::bary::bary(u, v))?;
+    let (corners, w) = g.locate(cp, tri, u, v);
+    let mut interp = vec![0.0; len];
+    let mut tmp = vec![0.0; nc];
+    for c in 0..channels {
+        interpolate_transfer(transfer, channels, &corners, w, c, &mut tmp);
+        interp[c * nc..(c + 1) * nc].copy_from_slice(&tmp);
     }
+    // The final gather: the bake's own diffuse sampler from the probe, then the
+    // solved transfer interpolated at each replicate's hits.
+    let mut sampler = DirectSampler::new(tracer, ev, site.origin, site.normal, true, ntri, reps);
+    let mut x = vec![0.0; reps * len];
+    let mut escaped = vec![0.0; nc];
+    for r in 0..reps {
+        let seeds =
+            sampling::scramble_seeds(s.seed, i as u32, r as u32, sampling::Stream::ErrorProbe);
+        escaped.fill(0.0);
+        sampler.add_samples(s.strategy, seeds, r, 0..m, &mut escaped);
+        let xr = &mut x[r * len..(r + 1) * len];
+        for c in 0..channels {
+            xr[c * nc..(c + 1) * nc].copy_from_slice(&escaped);
+        }
+        for &(tri, u, v) in &sampler.hits[r] {
+            let (q, wq) = g.locate(cp, tri, u, v);
+            for c in 0..channels {
+                interpolate_transfer(transfer, channels, &q, wq, c, &mut tmp);
+                for (xi, ti) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
+                    *xi += ti;
+                }
+            }
+        }
+        for c in 0..channels {
+            let a = site.albedo[c] / m as f64;
+            for xi in &mut xr[c * nc..(c + 1) * nc] {
+                *xi *= a;
+            }
+        }
+    }
+    let (mean, se) = replicate_mean(&x, reps, len, 1);
+    let delta: Vec<f64> = interp.iter().zip(&mean).map(|(a, b)| a - b).collect();
+    let var: Vec<f64> = se.iter().map(|e| e * e).collect();
+    Some(Probe {
+        corners,
+        weights: w,
+        delta,
+        var,
+    })
+}
+
+/// Per solve point of `np` (rows `len` long): the weighted mean of the `δ` of the probes that
+/// interpolate it, shrunk by its variance (positive-part James-Stein).
+fn shrunk_probe_bias(measured: &[Option<Probe>], np: usize, len: usize) -> Vec<f64> {
+    let mut sum = vec![0.0; np * len];
+    let mut sum_var = vec![0.0; np * len];
+    let mut wsum = vec![0.0; np];
+    for pr in measured.iter().flatten() {
+        for (q, wq) in pr.corners.iter().zip(&pr.weights) {
+            let q = *q as usize;
+            wsum[q] += wq;
+            for j in 0..len {
+                sum[q * len + j] += wq * pr.delta[j];
+                sum_var[q * len + j] += wq * wq * pr.var[j];
+            }
+        }
+    }
+    let mut bias_at = vec![0.0; np * len];
+    for q in 0..np {
+        if wsum[q] <= 0.0 {
+            continue;
+        }
+        for j in 0..len {
+            let b = sum[q * len + j] / wsum[q];
+            let v = sum_var[q * len + j] / (wsum[q] * wsum[q]);
+            let shrink = if b * b > 0.0 {
+                (1.0 - v / (b * b)).max(0.0)
+            } else {
+                0.0
+            };
+            bias_at[q * len + j] = b * shrink;
+        }
+    }
+    bias_at
+}
+
+/// The bias of each point's gather: for a bake point, its occluded fraction times the mean
+/// bias at its own pilot hits (a sample of where its bounces land; the cell's, else the
+/// triangle's); for a hidden point, ρ_p Σ_q H_pq b_q (`bias_at` the probes' `b_q`).
+fn point_bias(
+    cx: &PassContext,
+    refinement: &Refinement,
+    h: &BounceHits,
+    gather_bias: &GatherBias,
+    bias_at: &[f64],
+) -> Vec<f64> {
+    let bake = cx.bake;
+    let g = cx.gather;
+    let channels = bake.plan.channels;
+    let nc = cx.ev.len();
+    let len = channels * nc;
+    let np = h.rows();
+    let real = bake.points.len();
+    let pilot = |p: usize| {
+        let o = &refinement.pilot_offsets;
+        if p + 1 < o.len() {
+            &refinement.pilot_hits[o[p] as usize..o[p + 1] as usize]
+        } else {
+            &refinement.pilot_hits[..0]
+        }
+    };
+    let mut out = vec![0.0; np * len];
+    out.par_chunks_mut(len.max(1))
+        .enumerate()
+        .for_each(|(p, o)| {
+            let hits = pilot(p);
+            if p < real && !hits.is_empty() {
+                let scale = h.row_sum(p) / hits.len() as f64;
+                for &(tri, u, v) in hits {
+                    if let Some(b) = gather_bias.at(tri, u, v) {
+                        for (oj, bj) in o.iter_mut().zip(b) {
+                            *oj += scale * bj;
+                        }
+                    }
+                }
+            } else {
+                h.gather(p, bias_at, len, o);
+            }
+            let a = if p < real {
+                bake.points.albedo[p]
+            } else {
+                g.hidden[p - real].albedo
+            };
+            for c in 0..channels {
+                for oj in &mut o[c * nc..(c + 1) * nc] {
+                    *oj *= a[c];
+                }
+            }
+        });
+    out
 }
 
 /// The gather's bias `δ` where bounce rays land, from the error probes: per cell of a virtual
@@ -284,6 +301,35 @@ pub(crate) struct GatherBias {
 }
 
 impl GatherBias {
+    /// Bins: a virtual 8 x 8 subdivision of every triangle (64 cells in (u, v)), and the
+    /// triangle as a whole, each with the mean δ of its probes (at `probes`, `measured` there),
+    /// shrunk by that mean's variance.
+    fn of(probes: &[(u32, f32, f32)], measured: &[Option<Probe>], len: usize) -> Self {
+        let mut bins: HashMap<(u32, u32), Bin> = HashMap::new();
+        let mut whole: HashMap<u32, Bin> = HashMap::new();
+        for (&(tri, u, v), m) in probes.iter().zip(measured) {
+            if let Some(pr) = m {
+                bins.entry(cell(tri, u, v))
+                    .or_insert_with(|| Bin::new(len))
+                    .add(&pr.delta, &pr.var);
+                whole
+                    .entry(tri)
+                    .or_insert_with(|| Bin::new(len))
+                    .add(&pr.delta, &pr.var);
+            }
+        }
+        GatherBias {
+            bins: bins
+                .into_iter()
+                .map(|(k, b)| (k, b.shrunk_mean()))
+                .collect(),
+            whole: whole
+                .into_iter()
+                .map(|(k, b)| (k, b.shrunk_mean()))
+                .collect(),
+        }
+    }
+
     /// `δ` at the hit `(tri, u, v)`, `[channel][coefficient]`, if a probe measured near it.
     pub(crate) fn at(&self, tri: u32, u: f32, v: f32) -> Option<&[f64]> {
         self.bins

@@ -49,19 +49,28 @@ pub struct ErrorParts {
     pub total: ErrorStats,
 }
 
+/// The per-point error arrays of a bake: `noise` and `bias` `[point][channel][coefficient]`,
+/// `stderr` `[point][coefficient]`, and the solve's bound `solve_error` on every coefficient.
+pub(crate) struct ErrorArrays<'a> {
+    pub noise: &'a [f64],
+    pub bias: &'a [f64],
+    pub stderr: &'a [f64],
+    pub channels: usize,
+    pub nc: usize,
+    pub solve_error: f64,
+}
+
 impl ErrorParts {
-    /// Per point `p` with `traced(p)`: the parts from `noise` and `bias` (`[point][channel]
-    /// [coefficient]`), `stderr` (`[point][coefficient]`) and the solve's bound `solve`.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn of(
-        noise: &[f64],
-        bias: &[f64],
-        stderr: &[f64],
-        channels: usize,
-        nc: usize,
-        solve: f64,
-        traced: impl Fn(usize) -> bool,
-    ) -> Self {
+    /// The parts over the points `p` with `traced(p)` of `arrays`.
+    pub(crate) fn of(arrays: &ErrorArrays, traced: impl Fn(usize) -> bool) -> Self {
+        let ErrorArrays {
+            noise,
+            bias,
+            stderr,
+            channels,
+            nc,
+            solve_error: solve,
+        } = *arrays;
         let np = stderr.len() / nc.max(1);
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let worst = |p: usize, parts: &[&[f64]]| worst_channel_norm(parts, channels, nc, p);

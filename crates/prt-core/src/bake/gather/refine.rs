@@ -242,6 +242,45 @@ impl Bake<'_> {
                 ..Default::default()
             };
         }
+        let Pilot {
+            point_r,
+            mut by_tri,
+            pilot_offsets,
+        } = self.pilot(tracer, &mut summary);
+        let pilot_hits: Vec<(u32, f32, f32)> = by_tri.iter().map(|h| (h.tri, h.u, h.v)).collect();
+        let error_probes = self.error_probes(&by_tri);
+        if !rs.enabled {
+            return Refinement {
+                seconds: t0.elapsed().as_secs_f64(),
+                mesh: GatherMesh::default(),
+                summary,
+                error_probes,
+                pilot_hits,
+                pilot_offsets,
+                peak_memory: 0,
+            };
+        }
+        by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
+        let candidates = self.candidates(&by_tri, &mut summary);
+        let mut mesh = self.grow(tracer, &candidates, point_r, &mut summary);
+        summary.hidden_points = mesh.hidden.len();
+        if mesh.hidden.is_empty() {
+            mesh = GatherMesh::default();
+        }
+        Refinement {
+            seconds: t0.elapsed().as_secs_f64(),
+            mesh,
+            summary,
+            error_probes,
+            pilot_hits,
+            pilot_offsets,
+            peak_memory: 0,
+        }
+    }
+
+    /// Pilot: where each traced point's bounce rays land (on triangles that transport light),
+    /// and its harmonic-mean distance.
+    fn pilot(&self, tracer: &dyn Tracer, summary: &mut RefineSummary) -> Pilot {
         let s = &self.settings;
         let np = self.points.len();
         let ntri = self.mesh.indices().len();
@@ -250,8 +289,6 @@ impl Bake<'_> {
                 .iter()
                 .any(|&q| self.points.albedo[q as usize].iter().any(|&a| a > 0.0))
         };
-
-        // Pilot: where each traced point's bounce rays land, and its harmonic-mean distance.
         let pilot: Vec<(f64, Vec<Probe>)> = (0..np)
             .into_par_iter()
             .map(|p| {
@@ -280,47 +317,40 @@ impl Bake<'_> {
         summary.rays += pilot_rays as u64;
         let pilot_hit_count: usize = pilot.iter().map(|(_, h)| h.len()).sum();
         summary.pilot_hit_fraction = pilot_hit_count as f64 / pilot_rays.max(1) as f64;
-        let mut point_r: Vec<f64> = pilot.iter().map(|(r, _)| *r).collect();
+        let point_r: Vec<f64> = pilot.iter().map(|(r, _)| *r).collect();
         let mut pilot_offsets = Vec::with_capacity(np + 1);
         pilot_offsets.push(0u32);
         for (_, h) in &pilot {
             pilot_offsets.push(pilot_offsets[pilot_offsets.len() - 1] + h.len() as u32);
         }
-        let mut by_tri: Vec<Probe> = pilot.into_iter().flat_map(|(_, h)| h).collect();
-        let pilot_hits: Vec<(u32, f32, f32)> = by_tri.iter().map(|h| (h.tri, h.u, h.v)).collect();
+        let by_tri: Vec<Probe> = pilot.into_iter().flat_map(|(_, h)| h).collect();
+        Pilot {
+            point_r,
+            by_tri,
+            pilot_offsets,
+        }
+    }
+
+    /// Error probes, every k-th pilot hit of `hits` (in point order): a quarter of the traced
+    /// points, but their final gathers at most ~5% of the bake's diffuse rays, and at least 1024.
+    fn error_probes(&self, hits: &[Probe]) -> Vec<(u32, f32, f32)> {
         let traced = self.work.traced.iter().filter(|&&t| t).count();
-        // Error probes: a quarter of the traced points, but their final gathers at most ~5% of
-        // the bake's diffuse rays, and at least 1024.
-        let (_, samples) = s.samples_bounds();
+        let (_, samples) = self.settings.samples_bounds();
         let probes = (traced / 4)
             .min(traced * samples / (20 * ERROR_SAMPLES))
             .max(1024);
-        let step = by_tri.len().div_ceil(probes).max(1);
-        let error_probes = by_tri
-            .iter()
+        let step = hits.len().div_ceil(probes).max(1);
+        hits.iter()
             .step_by(step)
             .map(|h| (h.tri, h.u, h.v))
-            .collect();
-        if !rs.enabled {
-            return Refinement {
-                seconds: t0.elapsed().as_secs_f64(),
-                mesh: GatherMesh::default(),
-                summary,
-                error_probes,
-                pilot_hits,
-                pilot_offsets,
-                peak_memory: 0,
-            };
-        }
-        by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
+            .collect()
+    }
 
-        // Candidates and their probes.
-        let longest = |p: [DVec3; 3]| {
-            (p[1] - p[0])
-                .length()
-                .max((p[2] - p[1]).length())
-                .max((p[0] - p[2]).length())
-        };
+    /// Candidate triangles (longer than `edge_ratio` times the closest pilot hit's distance,
+    /// not degenerate) and up to [`MAX_PROBES`] of their pilot hits, from the pilot hits sorted
+    /// by triangle.
+    fn candidates(&self, by_tri: &[Probe], summary: &mut RefineSummary) -> Vec<(u32, Vec<Probe>)> {
+        let rs = self.settings.refine;
         let mut candidates: Vec<(u32, Vec<Probe>)> = Vec::new();
         for group in by_tri.chunk_by(|a, b| a.tri == b.tri) {
             summary.receiving_triangles += 1;
@@ -337,6 +367,89 @@ impl Bake<'_> {
             }
         }
         summary.candidate_triangles = candidates.len();
+        candidates
+    }
+
+    /// The gather mesh over `candidates`, split level by level while a node's longest edge is
+    /// more than `edge_ratio` times the closest distance seen from it (its probes' and its
+    /// corners', `point_r` for the solve points), within the depth and hidden-point budgets.
+    fn grow(
+        &self,
+        tracer: &dyn Tracer,
+        candidates: &[(u32, Vec<Probe>)],
+        mut point_r: Vec<f64>,
+        summary: &mut RefineSummary,
+    ) -> GatherMesh {
+        let s = &self.settings;
+        let rs = s.refine;
+        let np = self.points.len();
+        let ntri = self.mesh.indices().len();
+        let (probes, probe_r) = self.probe_distances(tracer, candidates, summary);
+        let traced = self.work.traced.iter().filter(|&&t| t).count();
+        let budget = (traced / 2).max(1024);
+        let mut grown = Growing {
+            mesh: GatherMesh {
+                root: vec![NONE; ntri],
+                ..Default::default()
+            },
+            midpoint: HashMap::new(),
+            refined: vec![false; ntri],
+        };
+        let mut open = grown.roots(self, candidates, &probes);
+        while !open.is_empty() {
+            let mut next = Vec::new();
+            let first_new = grown.mesh.hidden.len();
+            for o in open {
+                let corners = grown.mesh.nodes[o.node as usize].corners;
+                let r = o
+                    .probes
+                    .iter()
+                    .map(|&(i, _)| probe_r[i])
+                    .chain(corners.iter().map(|&q| point_r[q as usize]))
+                    .fold(f64::INFINITY, f64::min);
+                let p = self.tri_positions(o.tri as usize).map(|p| p.as_dvec3());
+                let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
+                let l = longest(o.bc.map(at));
+                // (r may be infinite: nothing seen; l <= inf then keeps the node a leaf.)
+                if l <= rs.edge_ratio * r || o.depth >= rs.max_depth {
+                    continue;
+                }
+                if grown.mesh.hidden.len() + 3 > budget {
+                    summary.budget_reached = true;
+                    continue;
+                }
+                summary.depth = summary.depth.max(o.depth + 1);
+                next.extend(grown.split(self, o));
+            }
+            // Distances at the new hidden points.
+            let new_r: Vec<f64> = grown.mesh.hidden[first_new..]
+                .par_iter()
+                .enumerate()
+                .map(|(k, h)| {
+                    let id = (np + first_new + k) as u32;
+                    let seeds =
+                        sampling::scramble_seeds(s.seed, id, 0, sampling::Stream::RefinePilot);
+                    let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
+                    harmonic_mean(tracer, &rays).0
+                })
+                .collect();
+            summary.rays += (new_r.len() * DISTANCE_RAYS) as u64;
+            point_r.extend(new_r);
+            open = next;
+        }
+        summary.refined_triangles = grown.refined.iter().filter(|&&r| r).count();
+        grown.mesh
+    }
+
+    /// The candidates' probes `(triangle, barycentrics)` in order, and the harmonic-mean
+    /// distance seen from each.
+    fn probe_distances(
+        &self,
+        tracer: &dyn Tracer,
+        candidates: &[(u32, Vec<Probe>)],
+        summary: &mut RefineSummary,
+    ) -> (Vec<(u32, [f64; 3])>, Vec<f64>) {
+        let s = &self.settings;
         let probes: Vec<(u32, [f64; 3])> = candidates
             .iter()
             .flat_map(|(t, ps)| {
@@ -358,20 +471,51 @@ impl Bake<'_> {
             })
             .collect();
         summary.rays += (probes.len() * DISTANCE_RAYS) as u64;
+        (probes, probe_r)
+    }
+}
 
-        // Level-by-level splits.
-        let budget = (traced / 2).max(1024);
-        let mut mesh = GatherMesh {
-            root: vec![NONE; ntri],
-            ..Default::default()
-        };
+/// The pilot's result: per bake point its harmonic-mean distance, all pilot hits in point
+/// order, and where each point's start.
+struct Pilot {
+    point_r: Vec<f64>,
+    by_tri: Vec<Probe>,
+    pilot_offsets: Vec<u32>,
+}
+
+/// The longest edge of a triangle.
+fn longest(p: [DVec3; 3]) -> f64 {
+    (p[1] - p[0])
+        .length()
+        .max((p[2] - p[1]).length())
+        .max((p[0] - p[2]).length())
+}
+
+/// The gather mesh as it grows level by level.
+struct Growing {
+    mesh: GatherMesh,
+    /// The hidden point of every edge midpoint made so far, by triangle and quantised
+    /// barycentrics (neighbouring nodes share it).
+    midpoint: HashMap<(u32, u32, u32), u32>,
+    /// Per triangle: split at least once.
+    refined: Vec<bool>,
+}
+
+impl Growing {
+    /// A root node per candidate triangle, open, with its probes (numbered as in `probes`).
+    fn roots(
+        &mut self,
+        bake: &Bake,
+        candidates: &[(u32, Vec<Probe>)],
+        probes: &[(u32, [f64; 3])],
+    ) -> Vec<Open> {
         let ident = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         let mut open: Vec<Open> = Vec::new();
         let mut next_probe = 0;
-        for (t, ps) in &candidates {
-            mesh.root[*t as usize] = mesh.nodes.len() as u32;
-            mesh.nodes.push(Node {
-                corners: self.points.corner_points[*t as usize],
+        for (t, ps) in candidates {
+            self.mesh.root[*t as usize] = self.mesh.nodes.len() as u32;
+            self.mesh.nodes.push(Node {
+                corners: bake.points.corner_points[*t as usize],
                 children: NONE,
             });
             let idx = (next_probe..next_probe + ps.len())
@@ -380,122 +524,75 @@ impl Bake<'_> {
             next_probe += ps.len();
             open.push(Open {
                 tri: *t,
-                node: mesh.nodes.len() as u32 - 1,
+                node: self.mesh.nodes.len() as u32 - 1,
                 depth: 0,
                 bc: ident,
                 probes: idx,
             });
         }
-        let mut midpoint: HashMap<(u32, u32, u32), u32> = HashMap::new();
+        open
+    }
+
+    /// Splits node `o` into four at its edge midpoints (hidden points, made once per edge) and
+    /// hands its probes to the children: the children, open.
+    fn split(&mut self, bake: &Bake, o: Open) -> Vec<Open> {
+        let np = bake.points.len();
         let key_scale = (1u64 << 24) as f64;
-        let mut refined = vec![false; ntri];
-        while !open.is_empty() {
-            let mut next = Vec::new();
-            let first_new = mesh.hidden.len();
-            for o in open {
-                let corners = mesh.nodes[o.node as usize].corners;
-                let r = o
-                    .probes
-                    .iter()
-                    .map(|&(i, _)| probe_r[i])
-                    .chain(corners.iter().map(|&q| point_r[q as usize]))
-                    .fold(f64::INFINITY, f64::min);
-                let p = self.tri_positions(o.tri as usize).map(|p| p.as_dvec3());
-                let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
-                let l = longest(o.bc.map(at));
-                // (r may be infinite: nothing seen; l <= inf then keeps the node a leaf.)
-                if l <= rs.edge_ratio * r || o.depth >= rs.max_depth {
-                    continue;
-                }
-                if mesh.hidden.len() + 3 > budget {
-                    summary.budget_reached = true;
-                    continue;
-                }
-                let [b0, b1, b2] = o.bc;
-                let mid = |a: [f64; 3], b: [f64; 3]| {
-                    [
-                        0.5 * (a[0] + b[0]),
-                        0.5 * (a[1] + b[1]),
-                        0.5 * (a[2] + b[2]),
-                    ]
-                };
-                let mb = [mid(b0, b1), mid(b1, b2), mid(b2, b0)];
-                let mut m = [0u32; 3];
-                for (k, b) in mb.iter().enumerate() {
-                    let key = (
-                        o.tri,
-                        (b[1] * key_scale).round() as u32,
-                        (b[2] * key_scale).round() as u32,
-                    );
-                    m[k] = *midpoint.entry(key).or_insert_with(|| {
-                        let h = self
-                            .surface_point(o.tri as usize, *b)
-                            .expect("candidates are not degenerate");
-                        mesh.hidden.push(h);
-                        (np + mesh.hidden.len() - 1) as u32
-                    });
-                }
-                refined[o.tri as usize] = true;
-                let first = mesh.nodes.len() as u32;
-                mesh.nodes[o.node as usize].children = first;
-                let cc = children_corners(corners, m);
-                let cb = [
-                    [b0, mb[0], mb[2]],
-                    [mb[0], b1, mb[1]],
-                    [mb[2], mb[1], b2],
-                    [mb[1], mb[2], mb[0]],
-                ];
-                let mut kids: Vec<Open> = (0..4)
-                    .map(|k| Open {
-                        tri: o.tri,
-                        node: first + k as u32,
-                        depth: o.depth + 1,
-                        bc: cb[k],
-                        probes: Vec::new(),
-                    })
-                    .collect();
-                for c in cc {
-                    mesh.nodes.push(Node {
-                        corners: c,
-                        children: NONE,
-                    });
-                }
-                for (i, b) in o.probes {
-                    let (k, c) = child_of(b);
-                    kids[k].probes.push((i, c));
-                }
-                summary.depth = summary.depth.max(o.depth + 1);
-                next.extend(kids);
-            }
-            // Distances at the new hidden points.
-            let new_r: Vec<f64> = mesh.hidden[first_new..]
-                .par_iter()
-                .enumerate()
-                .map(|(k, h)| {
-                    let id = (np + first_new + k) as u32;
-                    let seeds =
-                        sampling::scramble_seeds(s.seed, id, 0, sampling::Stream::RefinePilot);
-                    let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
-                    harmonic_mean(tracer, &rays).0
-                })
-                .collect();
-            summary.rays += (new_r.len() * DISTANCE_RAYS) as u64;
-            point_r.extend(new_r);
-            open = next;
+        let corners = self.mesh.nodes[o.node as usize].corners;
+        let [b0, b1, b2] = o.bc;
+        let mid = |a: [f64; 3], b: [f64; 3]| {
+            [
+                0.5 * (a[0] + b[0]),
+                0.5 * (a[1] + b[1]),
+                0.5 * (a[2] + b[2]),
+            ]
+        };
+        let mb = [mid(b0, b1), mid(b1, b2), mid(b2, b0)];
+        let mut m = [0u32; 3];
+        for (k, b) in mb.iter().enumerate() {
+            let key = (
+                o.tri,
+                (b[1] * key_scale).round() as u32,
+                (b[2] * key_scale).round() as u32,
+            );
+            let mesh = &mut self.mesh;
+            m[k] = *self.midpoint.entry(key).or_insert_with(|| {
+                let h = bake
+                    .surface_point(o.tri as usize, *b)
+                    .expect("candidates are not degenerate");
+                mesh.hidden.push(h);
+                (np + mesh.hidden.len() - 1) as u32
+            });
         }
-        summary.refined_triangles = refined.iter().filter(|&&r| r).count();
-        summary.hidden_points = mesh.hidden.len();
-        if mesh.hidden.is_empty() {
-            mesh = GatherMesh::default();
+        self.refined[o.tri as usize] = true;
+        let first = self.mesh.nodes.len() as u32;
+        self.mesh.nodes[o.node as usize].children = first;
+        let cc = children_corners(corners, m);
+        let cb = [
+            [b0, mb[0], mb[2]],
+            [mb[0], b1, mb[1]],
+            [mb[2], mb[1], b2],
+            [mb[1], mb[2], mb[0]],
+        ];
+        let mut kids: Vec<Open> = (0..4)
+            .map(|k| Open {
+                tri: o.tri,
+                node: first + k as u32,
+                depth: o.depth + 1,
+                bc: cb[k],
+                probes: Vec::new(),
+            })
+            .collect();
+        for c in cc {
+            self.mesh.nodes.push(Node {
+                corners: c,
+                children: NONE,
+            });
         }
-        Refinement {
-            seconds: t0.elapsed().as_secs_f64(),
-            mesh,
-            summary,
-            error_probes,
-            pilot_hits,
-            pilot_offsets,
-            peak_memory: 0,
+        for (i, b) in o.probes {
+            let (k, c) = child_of(b);
+            kids[k].probes.push((i, c));
         }
+        kids
     }
 }

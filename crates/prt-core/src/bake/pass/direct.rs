@@ -14,10 +14,10 @@
 //! zero for zero albedo or without a normal.
 
 use crate::bake::gather::hit::{pack_hits, PackedHit};
-use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::pass::PassContext;
 use crate::bake::sampling::replicates::replicate_mean;
 use crate::bake::settings::SampleCount;
-use crate::bake::{analytic::transfer, sampling, Bake};
+use crate::bake::{analytic::transfer, sampling};
 use crate::sh::Evaluator64;
 use crate::tracer::{Hit, Ray, Tracer};
 use glam::{DVec3, Vec3};
@@ -56,21 +56,23 @@ pub struct PointDirect {
     pub seconds: f64,
 }
 
-impl Bake<'_> {
+/// Phase 1 over the solve points: the context, and whether the points record their bounce hits.
+pub(crate) struct DirectPass<'a> {
+    pub cx: PassContext<'a>,
+    /// Record the bounce hits (the bake interreflects).
+    pub record_hits: bool,
+}
+
+impl DirectPass<'_> {
     /// Direct transfer (unit albedo) of solve point `p` (a bake point, or a hidden point of the
-    /// gather mesh `g`), its standard error and, if `record_hits`, its bounce hits (hits on
-    /// triangle ids of `ntri` or more occlude but transport nothing).
-    pub(crate) fn direct_point(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
-        p: usize,
-        record_hits: bool,
-        ntri: usize,
-    ) -> PointDirect {
+    /// gather mesh), its standard error and, if `record_hits`, its bounce hits (hits on
+    /// triangle ids the mesh does not have occlude but transport nothing).
+    pub(crate) fn point(&self, p: usize) -> PointDirect {
+        let PassContext {
+            bake, tracer, ev, ..
+        } = self.cx;
         let nc = ev.len();
-        let site = self.site(g, p);
+        let site = bake.site(self.cx.gather, p);
         let Some(n) = site.normal else {
             return PointDirect {
                 transfer: vec![0.0; nc],
@@ -87,8 +89,10 @@ impl Bake<'_> {
                 ..Default::default()
             };
         }
-        let s = &self.settings;
+        let s = &bake.settings;
         let reps = s.replicates;
+        let ntri = bake.mesh.indices().len();
+        let record_hits = self.record_hits;
         let (mut m, target, max_total) = match site.samples {
             SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
             SampleCount::Adaptive { target, min, max } => {

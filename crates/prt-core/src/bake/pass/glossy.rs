@@ -12,11 +12,10 @@
 //! ([`crate::bake::analytic::transfer::unshadowed_glossy`]), zero without a normal.
 
 use crate::bake::gather::hit::interpolate_transfer;
-use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::pass::PassContext;
 use crate::bake::sampling::replicates::replicate_mean;
-use crate::bake::{analytic::transfer, sampling, Bake};
-use crate::sh::Evaluator64;
-use crate::tracer::{Hit, Ray, Tracer};
+use crate::bake::{analytic::transfer, sampling};
+use crate::tracer::{Hit, Ray};
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -71,38 +70,37 @@ pub(crate) struct GlossySite {
     pub stream: sampling::Stream,
 }
 
-impl Bake<'_> {
+/// Phase 3 (and the surface points' matrices): the context and what blocked directions bring.
+#[derive(Clone, Copy)]
+pub(crate) struct GlossyPass<'a> {
+    pub cx: PassContext<'a>,
+    pub light: GlossyLight<'a>,
+}
+
+impl GlossyPass<'_> {
     /// Glossy matrices of bake point `p` and their standard errors, from `samples` samples (0:
-    /// the most the settings allow); hits gather on the gather mesh `g`.
-    pub(crate) fn glossy_point(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
-        p: usize,
-        samples: usize,
-        light: GlossyLight,
-    ) -> PointGlossy {
+    /// the most the settings allow); hits gather on the gather mesh.
+    pub(crate) fn point(&self, p: usize, samples: usize) -> PointGlossy {
+        let bake = self.cx.bake;
         let site = GlossySite {
-            origin: self.origin(p),
-            normal: self.points.normal[p],
-            traced: self.work.traced_glossy[p],
+            origin: bake.origin(p),
+            normal: bake.points.normal[p],
+            traced: bake.work.traced_glossy[p],
             index: p as u32,
             stream: sampling::Stream::Glossy,
         };
-        self.glossy_at(tracer, ev, g, site, samples, light)
+        self.at(site, samples)
     }
 
-    /// Glossy matrices at `site` (see [`Bake::glossy_point`]).
-    pub(crate) fn glossy_at(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
-        site: GlossySite,
-        samples: usize,
-        light: GlossyLight,
-    ) -> PointGlossy {
+    /// Glossy matrices at `site` (see [`GlossyPass::point`]).
+    pub(crate) fn at(&self, site: GlossySite, samples: usize) -> PointGlossy {
+        let PassContext {
+            bake,
+            tracer,
+            ev,
+            gather: g,
+        } = self.cx;
+        let light = self.light;
         let nc = ev.len();
         let n2 = nc * nc;
         let gch = light.channels();
@@ -125,7 +123,7 @@ impl Bake<'_> {
                 ..Default::default()
             };
         }
-        let s = &self.settings;
+        let s = &bake.settings;
         let reps = s.replicates;
         let total = if samples > 0 {
             samples
@@ -135,7 +133,7 @@ impl Bake<'_> {
         let m = total.div_ceil(reps);
         let origin = site.origin;
         let (t, b) = sampling::tangent_frame(n);
-        let cp = &self.points.corner_points;
+        let cp = &bake.points.corner_points;
         let interreflect = matches!(light, GlossyLight::Interreflected { .. });
         let mut acc = vec![0.0; reps * gch * n2];
         let mut y = vec![0.0; nc];

@@ -5,3 +5,18 @@
 pub(crate) mod direct;
 pub(crate) mod glossy;
 pub(crate) mod surface;
+
+use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::Bake;
+use crate::sh::Evaluator64;
+use crate::tracer::Tracer;
+
+/// What every pass (and the error probes, which trace as a pass does) reads: the bake, the
+/// tracer, the SH evaluator of the bake's bands and the gather mesh where bounce hits land.
+#[derive(Clone, Copy)]
+pub(crate) struct PassContext<'a> {
+    pub bake: &'a Bake<'a>,
+    pub tracer: &'a dyn Tracer,
+    pub ev: &'a Evaluator64,
+    pub gather: &'a GatherMesh,
+}

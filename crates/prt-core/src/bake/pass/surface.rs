@@ -30,14 +30,13 @@
 
 use crate::bake::estimate::discretisation::GatherBias;
 use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
-use crate::bake::gather::mesh::GatherMesh;
+use crate::bake::gather::mesh::HiddenPoint;
 use crate::bake::pass::direct::DirectSampler;
-use crate::bake::pass::glossy::{GlossyLight, GlossySite};
+use crate::bake::pass::glossy::{GlossyLight, GlossyPass, GlossySite};
+use crate::bake::pass::PassContext;
 use crate::bake::sampling::replicates::replicate_mean;
 use crate::bake::settings::{SampleCount, TransferKind};
-use crate::bake::{analytic::transfer, sampling, Bake};
-use crate::sh::Evaluator64;
-use crate::tracer::Tracer;
+use crate::bake::{analytic::transfer, sampling};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -147,39 +146,58 @@ struct PointEstimate {
     degenerate: bool,
 }
 
-impl Bake<'_> {
-    /// The final gather at every surface point (see the module docs) over the solved
-    /// `transfer` of all solve points (bake points, then hidden points of `g`), with the
-    /// gather's bias `gather_bias` (empty without interreflection).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn surface_pass(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
-        transfer: &[f64],
-        gather_bias: &GatherBias,
+/// The final gather at surface points: the context, the solved transfer of all solve points
+/// (bake points, then hidden points of the gather mesh) and what the gather needs with it.
+pub(crate) struct SurfacePass<'a> {
+    cx: PassContext<'a>,
+    transfer: &'a [f64],
+    /// The gather's bias (empty without interreflection).
+    gather_bias: &'a GatherBias,
+    interreflects: bool,
+    solve_error: f64,
+}
+
+impl<'a> SurfacePass<'a> {
+    pub(crate) fn new(
+        cx: PassContext<'a>,
+        transfer: &'a [f64],
+        gather_bias: &'a GatherBias,
         interreflects: bool,
         solve_error: f64,
-        points: &[SurfacePoint],
-    ) -> SurfaceTransfer {
+    ) -> Self {
+        SurfacePass {
+            cx,
+            transfer,
+            gather_bias,
+            interreflects,
+            solve_error,
+        }
+    }
+
+    /// The final gather at every surface point of `points` (see the module docs).
+    pub(crate) fn run(&self, points: &[SurfacePoint]) -> SurfaceTransfer {
         let t0 = std::time::Instant::now();
-        let nc = ev.len();
-        let channels = self.plan.channels;
+        let bake = self.cx.bake;
+        let nc = self.cx.ev.len();
+        let channels = bake.plan.channels;
         let len = channels * nc;
-        let light = if interreflects {
-            GlossyLight::Interreflected { transfer, channels }
+        let light = if self.interreflects {
+            GlossyLight::Interreflected {
+                transfer: self.transfer,
+                channels,
+            }
         } else {
             GlossyLight::Shadowed
         };
+        let glossy = GlossyPass { cx: self.cx, light };
         let mut out = SurfaceTransfer {
             channels,
             coefficients: nc,
             transfer: Vec::with_capacity(points.len() * len),
             noise: Vec::with_capacity(points.len() * len),
             bias: Vec::with_capacity(points.len() * len),
-            solve_error,
-            glossy: self
+            solve_error: self.solve_error,
+            glossy: bake
                 .settings
                 .glossy
                 .then(|| Vec::with_capacity(points.len() * light.channels() * nc * nc)),
@@ -194,18 +212,9 @@ impl Bake<'_> {
                 .enumerate()
                 .map(|(j, sp)| {
                     let i = b * SURFACE_BLOCK + j;
-                    let mut e = self.surface_point_transfer(
-                        tracer,
-                        ev,
-                        g,
-                        transfer,
-                        gather_bias,
-                        interreflects,
-                        i,
-                        sp,
-                    );
-                    if self.settings.glossy {
-                        let (m, rays) = self.surface_point_glossy(tracer, ev, g, i, sp, light);
+                    let mut e = self.point_transfer(i, sp);
+                    if bake.settings.glossy {
+                        let (m, rays) = self.point_glossy(&glossy, i, sp);
                         e.glossy = m;
                         e.rays += rays;
                     }
@@ -229,38 +238,33 @@ impl Bake<'_> {
         out
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn surface_point_transfer(
-        &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
-        transfer: &[f64],
-        gather_bias: &GatherBias,
-        interreflects: bool,
-        index: usize,
-        sp: &SurfacePoint,
-    ) -> PointEstimate {
-        let nc = ev.len();
-        let channels = self.plan.channels;
-        let len = channels * nc;
-        let zero = |degenerate| PointEstimate {
+    /// Zero transfer, noise and bias for one point.
+    fn zero(&self, degenerate: bool) -> PointEstimate {
+        let len = self.cx.bake.plan.channels * self.cx.ev.len();
+        PointEstimate {
             transfer: vec![0.0; len],
             noise: vec![0.0; len],
             bias: vec![0.0; len],
             glossy: Vec::new(),
             rays: 0,
             degenerate,
-        };
-        let Some(mut site) = self.surface_point(sp.triangle as usize, sp.bary) else {
-            return zero(true);
+        }
+    }
+
+    /// The transfer, noise and bias at surface point `sp` (number `index`).
+    fn point_transfer(&self, index: usize, sp: &SurfacePoint) -> PointEstimate {
+        let bake = self.cx.bake;
+        let nc = self.cx.ev.len();
+        let channels = bake.plan.channels;
+        let Some(mut site) = bake.surface_point(sp.triangle as usize, sp.bary) else {
+            return self.zero(true);
         };
         if let Some(a) = sp.albedo {
             site.albedo = a;
         }
         let albedo = site.albedo;
         if albedo.iter().all(|&a| a == 0.0) {
-            return zero(false);
+            return self.zero(false);
         }
         let scale = |v: &mut [f64]| {
             for c in 0..channels {
@@ -269,17 +273,51 @@ impl Bake<'_> {
                 }
             }
         };
-        let s = &self.settings;
-        if s.kind == TransferKind::Unshadowed {
+        if bake.settings.kind == TransferKind::Unshadowed {
             let mut u = vec![0.0; nc];
-            transfer::unshadowed(ev, site.normal, &mut u);
+            transfer::unshadowed(self.cx.ev, site.normal, &mut u);
             let mut t: Vec<f64> = (0..channels).flat_map(|_| u.iter().copied()).collect();
             scale(&mut t);
             return PointEstimate {
                 transfer: t,
-                ..zero(false)
+                ..self.zero(false)
             };
         }
+        let gathered = self.gather_point(index, &site);
+        let (mut t, mut noise) =
+            replicate_mean(&gathered.acc, gathered.reps, gathered.len, gathered.m);
+        let mut bias = gathered.bias;
+        let inv = 1.0 / (gathered.m * gathered.reps) as f64;
+        for b in &mut bias {
+            *b *= inv;
+        }
+        scale(&mut t);
+        scale(&mut noise);
+        scale(&mut bias);
+        PointEstimate {
+            transfer: t,
+            noise,
+            bias,
+            glossy: Vec::new(),
+            rays: (gathered.m * gathered.reps) as u64,
+            degenerate: false,
+        }
+    }
+
+    /// The sampling loop of one surface point (at `site`, with its albedo): per replicate, the sums over its samples of the
+    /// escaped `y(ω)` (every channel) and the gathered transfer, and the summed gathered bias,
+    /// with as many samples as the bake points' rule asks for.
+    fn gather_point(&self, index: usize, site: &HiddenPoint) -> Gathered {
+        let PassContext {
+            bake,
+            tracer,
+            ev,
+            gather: g,
+        } = self.cx;
+        let nc = ev.len();
+        let channels = bake.plan.channels;
+        let len = channels * nc;
+        let s = &bake.settings;
         let reps = s.replicates;
         let (mut m, target, max_total) = match s.samples {
             SampleCount::Fixed(k) => (k.div_ceil(reps), None, 0),
@@ -287,15 +325,15 @@ impl Bake<'_> {
                 (min.div_ceil(reps).next_power_of_two(), Some(target), max)
             }
         };
-        let amax = albedo.iter().copied().fold(0.0, f64::max);
-        let ntri = self.mesh.indices().len();
-        let cp = &self.points.corner_points;
+        let amax = site.albedo.iter().copied().fold(0.0, f64::max);
+        let ntri = bake.mesh.indices().len();
+        let cp = &bake.points.corner_points;
         let mut sampler = DirectSampler::new(
             tracer,
             ev,
             site.origin,
             site.normal,
-            interreflects,
+            self.interreflects,
             ntri,
             reps,
         );
@@ -327,13 +365,18 @@ impl Bake<'_> {
                     let (q, wq) = g.locate(cp, tri, u, v);
                     for c in 0..channels {
                         crate::bake::gather::hit::interpolate_transfer(
-                            transfer, channels, &q, wq, c, &mut tmp,
+                            self.transfer,
+                            channels,
+                            &q,
+                            wq,
+                            c,
+                            &mut tmp,
                         );
                         for (x, t) in xr[c * nc..(c + 1) * nc].iter_mut().zip(&tmp) {
                             *x += t;
                         }
                     }
-                    if let Some(d) = gather_bias.at(tri, u, v) {
+                    if let Some(d) = self.gather_bias.at(tri, u, v) {
                         for (b, d) in bias.iter_mut().zip(d) {
                             *b += d;
                         }
@@ -360,54 +403,49 @@ impl Bake<'_> {
             start = m;
             m *= 2;
         }
-        let (mut t, mut noise) = replicate_mean(&acc, reps, len, m);
-        let inv = 1.0 / (m * reps) as f64;
-        for b in &mut bias {
-            *b *= inv;
-        }
-        scale(&mut t);
-        scale(&mut noise);
-        scale(&mut bias);
-        PointEstimate {
-            transfer: t,
-            noise,
+        Gathered {
+            acc,
             bias,
-            glossy: Vec::new(),
-            rays: (m * reps) as u64,
-            degenerate: false,
+            m,
+            reps,
+            len,
         }
     }
 
     /// The glossy matrices at surface point `sp` (number `index`) and the rays they took: the
     /// bake points' estimator (`glossy.rs`) from the point's own origin and shading normal,
     /// with the bake's most samples. Zero at a point on a triangle without area.
-    fn surface_point_glossy(
+    fn point_glossy(
         &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        g: &GatherMesh,
+        glossy: &GlossyPass,
         index: usize,
         sp: &SurfacePoint,
-        light: GlossyLight,
     ) -> (Vec<f64>, u64) {
-        let len = light.channels() * ev.len() * ev.len();
-        let Some(site) = self.surface_point(sp.triangle as usize, sp.bary) else {
+        let bake = self.cx.bake;
+        let len = glossy.light.channels() * self.cx.ev.len() * self.cx.ev.len();
+        let Some(site) = bake.surface_point(sp.triangle as usize, sp.bary) else {
             return (vec![0.0; len], 0);
         };
-        let r = self.glossy_at(
-            tracer,
-            ev,
-            g,
+        let r = glossy.at(
             GlossySite {
                 origin: site.origin,
                 normal: Some(site.normal),
-                traced: self.settings.kind != TransferKind::Unshadowed,
+                traced: bake.settings.kind != TransferKind::Unshadowed,
                 index: index as u32,
                 stream: sampling::Stream::SurfaceGlossy,
             },
             0,
-            light,
         );
         (r.matrices, r.rays)
     }
+}
+
+/// What a surface point's sampling loop summed: per replicate (`reps` blocks of `len`) the
+/// samples' sums, the gathered bias summed over all samples, and `m` samples per replicate.
+struct Gathered {
+    acc: Vec<f64>,
+    bias: Vec<f64>,
+    m: usize,
+    reps: usize,
+    len: usize,
 }

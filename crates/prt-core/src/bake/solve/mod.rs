@@ -282,8 +282,16 @@ pub fn solve<H: BounceRows + ?Sized>(
         (Some(n), _) => jacobi(h, scale, b, ncols, 0.0, n),
         (None, Method::Jacobi) => jacobi(h, scale, b, ncols, tol, settings.max_iterations),
         (None, Method::Gmres) => {
-            let (x, it, conv, res) = gmres(h, scale, b, ncols, tol, settings, &mut bound);
-            (x, it, conv, None, Some(res))
+            let problem = GmresProblem {
+                h,
+                scale,
+                b,
+                nc: ncols,
+                tol,
+                settings,
+            };
+            let r = gmres(&problem, &mut bound);
+            (r.x, r.iterations, r.converged, None, Some(r.residual))
         }
     };
     let inverse_bound = bound.finish(|u, next| apply(h, scale, u, 1, false, next, None));
@@ -365,6 +373,27 @@ pub fn restart_length(s: &SolveSettings, len: usize) -> usize {
 /// The least residual reduction one GMRES cycle aims at (its f32 basis resolves ~1e-7).
 const CYCLE_REDUCTION: f64 = 1e-6;
 
+/// A GMRES problem: `(I - diag(scale) H) x = b` for `nc` interleaved right-hand sides, to the
+/// max-norm error `tol` (see [`gmres`]).
+struct GmresProblem<'a, H: ?Sized> {
+    h: &'a H,
+    scale: &'a [f64],
+    b: &'a [f64],
+    nc: usize,
+    tol: f64,
+    settings: &'a SolveSettings,
+}
+
+/// What [`gmres`] returns.
+struct GmresResult {
+    x: Vec<f64>,
+    /// Sparse products (Arnoldi steps) taken.
+    iterations: usize,
+    converged: bool,
+    /// The true residual's max-norm at the end.
+    residual: f64,
+}
+
 /// Lockstep restarted GMRES: one Krylov space per column, one shared sparse product per step.
 /// Stops when every column's true residual (recomputed in f64 at each restart) has max-norm at
 /// most `tol_inf = tol/β` (`bound`, whose powers its first products compute). Within a cycle
@@ -373,15 +402,15 @@ const CYCLE_REDUCTION: f64 = 1e-6;
 /// `‖r‖_∞ <= ‖r‖_2` would ask up to `√N` times more). The basis is stored in f32
 /// (half the memory; its rounding, `~6e-8` of the cycle's residual, is corrected by the f64
 /// true residual of the next cycle: iterative refinement).
-fn gmres<H: BounceRows + ?Sized>(
-    h: &H,
-    scale: &[f64],
-    b: &[f64],
-    nc: usize,
-    tol: f64,
-    settings: &SolveSettings,
-    bound: &mut InverseBound,
-) -> (Vec<f64>, usize, bool, f64) {
+fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) -> GmresResult {
+    let GmresProblem {
+        h,
+        scale,
+        b,
+        nc,
+        tol,
+        settings,
+    } = *p;
     let m = restart_length(settings, b.len());
     let mut x = LineAligned::<f64>::zeroed(b.len());
     let mut iterations = 0;
@@ -408,22 +437,14 @@ fn gmres<H: BounceRows + ?Sized>(
         if converged || iterations >= settings.max_iterations {
             // The basis and work vector go before `x` is copied out: the copy is not a peak.
             drop((spare, w));
-            return (x.to_vec(), iterations, converged, res);
+            return GmresResult {
+                x: x.to_vec(),
+                iterations,
+                converged,
+                residual: res,
+            };
         }
-        // The cycle's target (each column's residual 2-norm at `tol_inf`, which bounds the
-        // max-norm; a later cycle's scaled by half its starting ratio `‖r‖_2/‖r‖_∞`: see the
-        // module docs), and its floor: an f32 basis resolves a reduction of about 1e-7 within
-        // one cycle, so a cycle ends at `CYCLE_REDUCTION` and the next restarts from the f64
-        // residual.
-        let ratio: Vec<f64> = (0..nc)
-            .map(|k| {
-                if cycles == 1 || rinf[k] == 0.0 {
-                    1.0
-                } else {
-                    (0.5 * beta[k] / rinf[k]).max(1.0)
-                }
-            })
-            .collect();
+        let ratio = cycle_ratios(cycles, &beta, &rinf);
         let tol2 = |bound: &InverseBound, k: usize| {
             (bound.residual_tolerance(tol) * ratio[k]).max(CYCLE_REDUCTION * beta[k])
         };
@@ -458,7 +479,6 @@ fn gmres<H: BounceRows + ?Sized>(
                 bound.take_next();
             }
             iterations += 1;
-            let mut col = vec![vec![0.0; j + 2]; nc];
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
             // (with the new norm and the next basis vector; `w` itself is left as it was, the
             // remainder is only needed as that vector) in a second; modified Gram-Schmidt
@@ -470,53 +490,26 @@ fn gmres<H: BounceRows + ?Sized>(
             let minus: Vec<Vec<f64>> = (d.iter().zip(&s))
                 .map(|(di, si)| (0..nc).map(|k| -si[k] * si[k] * di[k]).collect())
                 .collect();
-            // ṽ_{j+1} is the remainder times a power of two near 1/‖ṽ_j‖ (exact; it keeps
-            // the f32 vectors near unit size, whatever the residual's scale).
-            let c: Vec<f64> = (len.iter())
-                .map(|&l| {
-                    if l > 0.0 && l.is_finite() {
-                        2f64.powi(-(l.log2().round() as i32))
-                    } else {
-                        1.0
-                    }
-                })
-                .collect();
+            let c = power_of_two_scales(&len);
             // The cycle's last possible step needs no next vector (the basis then holds at
             // most `m`, as `restart_length` budgets).
             let last = j + 1 == m || iterations >= settings.max_iterations;
             let mut next = (!last).then(&mut new_vector);
             let copy = next.as_deref_mut().map(|v| (v, &c[..]));
             let norm = remainder_norms(&w, &minus, &vs, nc, copy);
+            let mut col = vec![vec![0.0; j + 2]; nc];
             for (i, (di, si)) in d.iter().zip(&s).enumerate() {
                 for k in 0..nc {
                     col[k][i] = s[j][k] * si[k] * di[k];
                 }
             }
             let hn: Vec<f64> = (0..nc).map(|k| s[j][k] * norm[k]).collect();
-            let mut rj = Vec::with_capacity(nc);
-            for k in 0..nc {
-                col[k][j + 1] = hn[k];
-                // Apply the previous rotations, then a new one zeroing the subdiagonal.
-                for (i, r) in rot.iter().enumerate() {
-                    let (c, sn) = r[k];
-                    let (a, bb) = (col[k][i], col[k][i + 1]);
-                    col[k][i] = c * a + sn * bb;
-                    col[k][i + 1] = -sn * a + c * bb;
-                }
-                let (a, bb) = (col[k][j], col[k][j + 1]);
-                let den = a.hypot(bb);
-                let (c, sn) = if den > 0.0 {
-                    (a / den, bb / den)
-                } else {
-                    (1.0, 0.0)
-                };
-                col[k][j] = den;
-                col[k][j + 1] = 0.0;
-                let gj = g[k][j];
-                g[k][j] = c * gj;
-                g[k].push(-sn * gj);
-                rj.push((c, sn));
-            }
+            let rj = (0..nc)
+                .map(|k| {
+                    col[k][j + 1] = hn[k];
+                    givens_step(&mut col[k], rot.iter().map(|r| r[k]), &mut g[k], j)
+                })
+                .collect();
             rot.push(rj);
             hess.push(col);
             steps = j + 1;
@@ -543,25 +536,98 @@ fn gmres<H: BounceRows + ?Sized>(
             len = (0..nc).map(|k| c[k] * norm[k]).collect();
             basis.push(next);
         }
-        // Back substitution per RHS, then x += V y.
-        let mut y = vec![vec![0.0; steps]; nc];
-        for k in 0..nc {
-            for i in (0..steps).rev() {
-                let mut acc = g[k][i];
-                for jj in i + 1..steps {
-                    acc -= hess[jj][k][i] * y[k][jj];
-                }
-                let d = hess[i][k][i];
-                y[k][i] = if d != 0.0 { acc / d } else { 0.0 };
-            }
-        }
-        let yi: Vec<Vec<f64>> = (0..steps)
-            .map(|i| (0..nc).map(|k| y[k][i] * s[i][k]).collect())
-            .collect();
+        // x += V y.
+        let yi = back_substitute(&hess, &g, &s, steps, nc);
         let vs: Vec<&[f32]> = basis.iter().take(steps).map(|v| &v[..]).collect();
         add_columns_many(&mut x, &yi, &vs, nc);
         spare.append(&mut basis); // the next cycle's vectors (every entry is overwritten)
     }
+}
+
+/// Per column, the factor of a cycle's target on its residual 2-norm: the target is each
+/// column's residual 2-norm at `tol_inf`, which bounds the max-norm; a later cycle's is scaled
+/// by half its starting ratio `‖r‖_2/‖r‖_∞` (`beta`, `rinf`; see the module docs). Its floor
+/// (in [`gmres`]): an f32 basis resolves a reduction of about 1e-7 within one cycle, so a cycle
+/// ends at `CYCLE_REDUCTION` and the next restarts from the f64 residual.
+fn cycle_ratios(cycles: usize, beta: &[f64], rinf: &[f64]) -> Vec<f64> {
+    beta.iter()
+        .zip(rinf)
+        .map(|(&b, &ri)| {
+            if cycles == 1 || ri == 0.0 {
+                1.0
+            } else {
+                (0.5 * b / ri).max(1.0)
+            }
+        })
+        .collect()
+}
+
+/// Per column, the power of two near `1/len` that scales the next basis vector ṽ_{j+1} (exact;
+/// it keeps the f32 vectors near unit size, whatever the residual's scale).
+fn power_of_two_scales(len: &[f64]) -> Vec<f64> {
+    len.iter()
+        .map(|&l| {
+            if l > 0.0 && l.is_finite() {
+                2f64.powi(-(l.log2().round() as i32))
+            } else {
+                1.0
+            }
+        })
+        .collect()
+}
+
+/// One column's Hessenberg column `col` (rows `0..=j+1`) through the previous Givens rotations
+/// `rot`, then a new one zeroing its subdiagonal, applied to the column's residual vector `g`
+/// too (its entry `j + 1` pushed): the new rotation `(c, s)`.
+fn givens_step(
+    col: &mut [f64],
+    rot: impl Iterator<Item = (f64, f64)>,
+    g: &mut Vec<f64>,
+    j: usize,
+) -> (f64, f64) {
+    for (i, (c, sn)) in rot.enumerate() {
+        let (a, bb) = (col[i], col[i + 1]);
+        col[i] = c * a + sn * bb;
+        col[i + 1] = -sn * a + c * bb;
+    }
+    let (a, bb) = (col[j], col[j + 1]);
+    let den = a.hypot(bb);
+    let (c, sn) = if den > 0.0 {
+        (a / den, bb / den)
+    } else {
+        (1.0, 0.0)
+    };
+    col[j] = den;
+    col[j + 1] = 0.0;
+    let gj = g[j];
+    g[j] = c * gj;
+    g.push(-sn * gj);
+    (c, sn)
+}
+
+/// Back substitution per column of the triangular `hess` against `g`, over `steps` steps: the
+/// coefficients `y_i s_i` of the unnormalised basis vectors ṽ_i, `[step][column]`.
+fn back_substitute(
+    hess: &[Vec<Vec<f64>>],
+    g: &[Vec<f64>],
+    s: &[Vec<f64>],
+    steps: usize,
+    nc: usize,
+) -> Vec<Vec<f64>> {
+    let mut y = vec![vec![0.0; steps]; nc];
+    for k in 0..nc {
+        for i in (0..steps).rev() {
+            let mut acc = g[k][i];
+            for jj in i + 1..steps {
+                acc -= hess[jj][k][i] * y[k][jj];
+            }
+            let d = hess[i][k][i];
+            y[k][i] = if d != 0.0 { acc / d } else { 0.0 };
+        }
+    }
+    (0..steps)
+        .map(|i| (0..nc).map(|k| y[k][i] * s[i][k]).collect())
+        .collect()
 }
 
 #[cfg(test)]
