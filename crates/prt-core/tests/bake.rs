@@ -6,9 +6,10 @@
 
 use glam::DVec3;
 use prt_core::bake::analytic_scenes::{self, polygon_form_factor};
-use prt_core::bake::transfer::{gauss_legendre, unshadowed_glossy};
+use prt_core::bake::transfer::unshadowed_glossy;
 use prt_core::bake::*;
 use prt_core::sh::legendre::legendre_p;
+use prt_core::sh::quadrature::gauss_legendre;
 use prt_core::sh::{eval_basis_f64, Evaluator64};
 use prt_core::tracer::{BruteForceTracer, ObvhsTracer, Tracer};
 use std::f64::consts::PI;
@@ -75,7 +76,8 @@ fn brute_force_and_obvhs_bake_identically() {
 /// `z_l = 2π ∫_0^1 t sqrt((2l+1)/4π) P_l(t) dt` by Gauss-Legendre (exact: the integrand is a
 /// polynomial), rotated to `n` by `f_lm = sqrt(4π/(2l+1)) z_l y_lm(n)`, times `ρ/π`.
 fn zh_oracle(bands: usize, n: DVec3, rho: f64) -> Vec<f64> {
-    let (x, w) = gauss_legendre(bands + 2);
+    let g = gauss_legendre(bands + 2).expect("at least 1 point");
+    let (x, w) = (g.x, g.w);
     let y = eval_basis_f64(bands, n.to_array());
     let mut out = vec![0.0; bands * bands];
     for l in 0..bands {

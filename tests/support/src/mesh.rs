@@ -1,19 +1,8 @@
-//! Test and bench geometry: icospheres, planes, a reference closest-hit, an orthonormal basis.
+//! Test and bench geometry: icospheres, planes, a reference closest-hit.
 
 use std::collections::HashMap;
 
 use glam::{DVec3, Vec3};
-
-/// Orthonormal basis around unit `n` (Duff et al., JCGT 2017).
-pub fn onb(n: DVec3) -> (DVec3, DVec3) {
-    let sign = 1.0f64.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        DVec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
-}
 
 /// An indexed triangle mesh.
 #[derive(Clone, Default)]
@@ -139,7 +128,7 @@ pub fn icosphere(subdiv: u32, center: Vec3, radius: f32) -> Mesh {
 /// A square grid of `n x n` cells (2 triangles each), side `2 h`, centred at `c`, in the plane
 /// spanned by the unit tangents of `normal`; CCW seen from `normal`.
 pub fn plane(c: Vec3, normal: Vec3, h: f64, n: u32) -> Mesh {
-    let (t, b) = onb(normal.as_dvec3().normalize());
+    let (t, b) = normal.as_dvec3().normalize().any_orthonormal_pair();
     let cc = c.as_dvec3();
     let mut m = Mesh::default();
     for j in 0..=n {

@@ -3,8 +3,6 @@
 
 use glam::{DQuat, DVec3, Vec3};
 
-use crate::mesh::onb;
-
 /// SplitMix64 (Steele, Lea & Flood 2014): tiny, deterministic, good enough for test inputs.
 #[derive(Clone)]
 pub struct Rng(u64);
@@ -42,7 +40,7 @@ impl Rng {
     }
     /// Cosine-distributed about unit `n` (Malley: uniform disk lifted to the hemisphere).
     pub fn cosine(&mut self, n: Vec3) -> Vec3 {
-        let (t, b) = onb(n.as_dvec3());
+        let (t, b) = n.as_dvec3().any_orthonormal_pair();
         let r = self.f64().sqrt();
         let phi = self.range(0.0, std::f64::consts::TAU);
         let (x, y) = (r * phi.cos(), r * phi.sin());

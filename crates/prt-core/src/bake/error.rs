@@ -29,9 +29,6 @@ pub enum BakeError {
     /// A shard result that does not fit the bake, or an incomplete set of shards.
     #[error(transparent)]
     Shard(#[from] ShardError),
-    /// The lighting or the target given to [`auto_bands`](crate::bake::auto_bands).
-    #[error("auto bands: {reason}")]
-    AutoBands { reason: String },
     /// An error of the SH layer (band count, coefficient lengths).
     #[error(transparent)]
     Sh(#[from] ShError),

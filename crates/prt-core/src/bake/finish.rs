@@ -17,7 +17,7 @@ use crate::bake::gather::refine::{RefineSummary, Refinement};
 use crate::bake::memory::{self, PhaseMemory};
 use crate::bake::pass::direct::PointDirect;
 use crate::bake::pass::glossy::{GlossyLight, GlossyPass, PointGlossy};
-use crate::bake::pass::surface::SurfacePass;
+use crate::bake::pass::surface::{SurfacePass, SurfaceTransfer};
 use crate::bake::pass::PassContext;
 use crate::bake::plan::BouncePlan;
 use crate::bake::progress::{tick, Progress};
@@ -67,6 +67,9 @@ struct Estimates {
     bias: Vec<f64>,
     stats: DiscretisationStats,
     gather_bias: GatherBias,
+    seconds: f64,
+    /// The phase's memory peak.
+    memory: u64,
 }
 
 /// The glossy matrices of every point, and what computing them cost.
@@ -115,91 +118,65 @@ impl Bake<'_> {
         let gather = &refinement.mesh;
         let real = self.points.len();
         let ev = Evaluator64::new(nb)?;
-        let cx = PassContext {
-            bake: self,
-            tracer,
-            ev: &ev,
-            gather,
-        };
+        let cx = PassContext::new(self, tracer, &ev, gather);
         let channels = self.plan.channels;
-        let Collected {
-            mut results,
-            shard_glossy,
-            direct_memory,
-            shard_seconds,
-        } = self.collect(shards, glossy_len, gather.hidden.len())?;
+        let collected = self.collect(shards, glossy_len, gather.hidden.len())?;
+        let (mut results, shard_glossy) = (collected.results, collected.shard_glossy);
+        let shard_seconds = collected.shard_seconds;
 
         let albedo = |p: usize| self.site(gather, p).albedo;
         let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
 
-        // Phase 2: interreflection.
+        // Phase 2: interreflection, then the transfer's errors.
+        let interreflects = self.interreflects();
+        let (solved, estimates) =
+            self.solve_and_estimate(&cx, refinement, &results, &mut transfer, &stderr);
         let mut memory = PhaseMemory {
             refine: refinement.peak_memory,
-            direct: direct_memory,
+            direct: collected.direct_memory,
+            solve: solved.memory,
+            error: estimates.memory,
             ..Default::default()
         };
-        let bounce = BounceHits {
-            results: &results,
-            gather,
-            corner_points: &self.points.corner_points,
-        };
-        let interreflects = self.interreflects();
-        let solved = self.solve_phase(&bounce, &mut transfer, &albedo, &stderr);
         let (mut direct, solver_stats, solve_error) = (solved.direct, solved.stats, solved.error);
-        memory.solve = solved.memory;
-
-        // What the transfer gets wrong: noise (direct and gathered), gather discretisation.
-        let phase = memory::PhasePeak::start();
-        let t_err = Instant::now();
-        let estimates = self.error_phase(&cx, refinement, &bounce, &transfer);
         let (mut noise, mut bias) = (estimates.noise, estimates.bias);
         let (disc_stats, gather_bias) = (estimates.stats, estimates.gather_bias);
-        let error_seconds = t_err.elapsed().as_secs_f64();
-        memory.error = phase.end();
         for r in &mut results {
             r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
         }
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
 
         // Surface points (texels): a final gather over the solved transfer of every solve point.
-        let phase = memory::PhasePeak::start();
-        let surface = (!self.surface_points.is_empty()).then(|| {
-            SurfacePass::new(cx, &transfer, &gather_bias, interreflects, solve_error)
-                .run(&self.surface_points)
-        });
-        drop(gather_bias);
-        if surface.is_some() {
-            memory.surface = phase.end();
-        }
+        let (surface, surface_memory) =
+            self.surface_phase(cx, &transfer, gather_bias, interreflects, solve_error);
+        memory.surface = surface_memory;
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
-        let phase = memory::PhasePeak::start();
         let t3 = Instant::now();
-        let glossy = self
-            .settings
-            .glossy
-            .then(|| self.glossy_pass(&cx, &results[..real], shard_glossy, &transfer, progress));
-        let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
-        if glossy.is_some() {
+        let glossy = self.settings.glossy.then(|| {
+            let phase = memory::PhasePeak::start();
+            let g = self.glossy_pass(&cx, &results[..real], shard_glossy, &transfer, progress);
             memory.glossy = phase.end();
-        }
+            g
+        });
+        let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
 
         // The output holds the bake points only (hidden gather points come after them).
         let per_point = channels * nc;
-        transfer.truncate(real * per_point);
-        if let Some(d) = direct.as_mut() {
-            d.truncate(real * per_point);
+        for v in [&mut transfer, &mut noise, &mut bias]
+            .into_iter()
+            .chain(direct.as_mut())
+        {
+            v.truncate(real * per_point);
         }
         stderr.truncate(real * nc);
-        noise.truncate(real * per_point);
-        bias.truncate(real * per_point);
         results.truncate(real);
 
         let timings = Timings {
             plan: self.plan_seconds,
             direct: shard_seconds.direct,
             solve: solved.seconds,
-            error: error_seconds,
+            error: estimates.seconds,
             refine: refinement.seconds,
             glossy: glossy_seconds,
             surface: surface.as_ref().map_or(0.0, |s| s.summary.seconds),
@@ -209,17 +186,7 @@ impl Bake<'_> {
                 + t_start.elapsed().as_secs_f64(),
             tracer_fraction: tracer_fraction(&results, glossy.as_ref()),
         };
-        let errors = ErrorParts::of(
-            &ErrorArrays {
-                noise: &noise,
-                bias: &bias,
-                stderr: &stderr,
-                channels,
-                nc,
-                solve_error,
-            },
-            |p| self.work.traced[p],
-        );
+        let errors = self.errors(&noise, &bias, &stderr, solve_error);
         let mut report = self.report(
             tracer,
             &results,
@@ -229,13 +196,9 @@ impl Bake<'_> {
             timings,
         );
         report.errors = errors;
-        report.refinement = refinement.summary.clone();
-        report.error_probes = disc_stats.probes;
-        report.rays_refinement = refinement.summary.rays + disc_stats.rays;
-        report.rays_hidden = hidden_rays;
         report.memory = memory.with_peak();
         report.surface = surface.as_ref().map(|s| s.summary);
-        report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
+        Self::add_gathers(&mut report, refinement, disc_stats, hidden_rays);
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
             Some(g) => (Some(g.matrices), Some(g.std_error), g.channels),
             None => (None, None, 1),
@@ -257,6 +220,40 @@ impl Bake<'_> {
             plan: self.plan.clone(),
             report,
         })
+    }
+
+    /// The final gather at the surface points (texels), if any, and its memory peak (0 without).
+    fn surface_phase(
+        &self,
+        cx: PassContext,
+        transfer: &[f64],
+        gather_bias: GatherBias,
+        interreflects: bool,
+        solve_error: f64,
+    ) -> (Option<SurfaceTransfer>, u64) {
+        if self.surface_points.is_empty() {
+            return (None, 0);
+        }
+        let phase = memory::PhasePeak::start();
+        let surface = SurfacePass::new(cx, transfer, &gather_bias, interreflects, solve_error)
+            .run(&self.surface_points);
+        drop(gather_bias);
+        (Some(surface), phase.end())
+    }
+
+    /// Adds to `report` the refinement, the error probes and the hidden points, and their rays
+    /// (with the surface gather's, `report.surface` set before).
+    fn add_gathers(
+        report: &mut BakeReport,
+        refinement: &Refinement,
+        disc_stats: DiscretisationStats,
+        hidden_rays: u64,
+    ) {
+        report.refinement = refinement.summary.clone();
+        report.error_probes = disc_stats.probes;
+        report.rays_refinement = refinement.summary.rays + disc_stats.rays;
+        report.rays_hidden = hidden_rays;
+        report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
     }
 
     /// The shards' per-point results in point order, checked against the bake (`hidden` gather
@@ -288,6 +285,27 @@ impl Bake<'_> {
             direct_memory,
             shard_seconds,
         })
+    }
+
+    /// Phase 2 over the bounce operator of `results` (`transfer` becomes the solved transfer),
+    /// then what the transfer gets wrong: noise (direct and gathered), gather discretisation.
+    fn solve_and_estimate(
+        &self,
+        cx: &PassContext,
+        refinement: &Refinement,
+        results: &[PointDirect],
+        transfer: &mut [f64],
+        stderr: &[f64],
+    ) -> (Solved, Estimates) {
+        let bounce = BounceHits {
+            results,
+            gather: cx.gather,
+            corner_points: &self.points.corner_points,
+        };
+        let albedo = |p: usize| self.site(cx.gather, p).albedo;
+        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr);
+        let estimates = self.error_phase(cx, refinement, &bounce, transfer);
+        (solved, estimates)
     }
 
     /// Phase 2 when the bake interreflects: `transfer` (direct, with albedo) becomes the solved
@@ -338,6 +356,8 @@ impl Bake<'_> {
         bounce: &BounceHits,
         transfer: &[f64],
     ) -> Estimates {
+        let phase = memory::PhasePeak::start();
+        let t_err = Instant::now();
         let channels = self.plan.channels;
         let nc = self.plan.coefficients;
         let interreflects = self.interreflects();
@@ -365,7 +385,22 @@ impl Bake<'_> {
             bias,
             stats,
             gather_bias,
+            seconds: t_err.elapsed().as_secs_f64(),
+            memory: phase.end(),
         }
+    }
+
+    /// The error parts of the bake points' transfer (see [`ErrorParts`]).
+    fn errors(&self, noise: &[f64], bias: &[f64], stderr: &[f64], solve_error: f64) -> ErrorParts {
+        let arrays = ErrorArrays {
+            noise,
+            bias,
+            stderr,
+            channels: self.plan.channels,
+            nc: self.plan.coefficients,
+            solve_error,
+        };
+        ErrorParts::of(&arrays, |p| self.work.traced[p])
     }
 
     /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard

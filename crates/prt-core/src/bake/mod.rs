@@ -53,7 +53,7 @@
 //! - Top level: `settings.rs` ([`BakeSettings`]), [`plan`] ([`BakePlan`]), `report.rs`
 //!   ([`BakeReport`]), `output.rs` ([`BakeOutput`]), `error.rs` ([`BakeError`]), [`shard`],
 //!   [`memory`], `progress.rs` ([`Progress`]), `finish.rs` (the solve and the output assembly),
-//!   [`bands`] (`--bands auto`), [`analytic`] (scenes and transfer integrals with closed forms).
+//!   [`analytic`] (scenes and transfer integrals with closed forms).
 
 //! # Example
 //! ```
@@ -78,7 +78,6 @@
 //! reductions are sequential. The output is bit-identical whatever the rayon thread count.
 
 pub mod analytic;
-pub mod bands;
 mod bounce;
 mod error;
 mod estimate;
@@ -96,8 +95,9 @@ mod settings;
 pub mod shard;
 pub mod solve;
 
+/// `--bands auto` is a figure of the probe (`sh/bands.rs`), re-exported for the bake's callers.
+pub use crate::sh::bands::{auto_bands, truncation_error, AutoBands};
 pub use analytic::{scenes as analytic_scenes, transfer};
-pub use bands::{auto_bands, truncation_error, AutoBands};
 pub use error::{BakeError, MeshError, NormalAt};
 pub use estimate::parts::{ErrorParts, ErrorStats};
 pub use gather::hit::PackedHit;
@@ -423,12 +423,7 @@ impl<'m> Bake<'m> {
         // Traced in Morton order of the points (see `morton.rs`), kept in point order.
         let traversal =
             points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
-        let cx = pass::PassContext {
-            bake: self,
-            tracer,
-            ev: &ev,
-            gather,
-        };
+        let cx = pass::PassContext::new(self, tracer, &ev, gather);
         let pass = pass::direct::DirectPass {
             cx,
             record_hits: interreflect,

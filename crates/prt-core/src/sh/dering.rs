@@ -237,94 +237,11 @@ fn dering_channels(
         )));
     }
 
-    // Accept a window only if its minimum clears a margin of 1e-10 of the channel's mean: the
-    // search ends strictly inside the feasible set, so no rounding in a later evaluation can
-    // show a negative value. The DC-only window (value = mean >= 0) is feasible by construction.
     let y00 = 0.5 / PI.sqrt();
-    let margins: Vec<f64> = chans.iter().map(|c| 1e-10 * c[0] * y00).collect();
-    // Witnesses: (channel, direction) pairs where an earlier, weaker window was negative. Most
-    // steps of the scan are decided by one of them at O(n²) cost instead of a grid pass.
-    let mut witnesses: Vec<(usize, [f64; 3])> = Vec::new();
-    let mut y = vec![0.0; bands * bands];
-    let mut feasible = |w: f64| -> Option<Vec<SphereMin>> {
-        let f = opts
-            .family
-            .with_width(w)
-            .factors(bands)
-            .expect("width >= 0");
-        for (j, &(c, d)) in witnesses.iter().enumerate() {
-            finder.ev.eval_unit_unchecked(d, &mut y);
-            let v: f64 = (0..bands)
-                .map(|l| {
-                    f[l] * dot_unchecked(
-                        &chans[c][l * l..(l + 1) * (l + 1)],
-                        &y[l * l..(l + 1) * (l + 1)],
-                    )
-                })
-                .sum();
-            if v < margins[c] {
-                witnesses[..=j].rotate_right(1); // most recent success first
-                return None;
-            }
-        }
-        let m = finder.minimum_unchecked(&f, Some(&margins));
-        let mut ok = true;
-        for (c, (m, &g)) in m.iter().zip(&margins).enumerate() {
-            if m.value < g {
-                ok = false;
-                witnesses.insert(0, (c, m.dir));
-            }
-        }
-        witnesses.truncate(8);
-        ok.then_some(m)
+    let (w_good, min_good, iterations) = {
+        let mut feasible = Feasibility::new(&finder, chans, opts.family);
+        widest_feasible(&mut feasible, opts, bands)
     };
-    // Invariant: `w_bad` (wider) is infeasible, `w_good` (narrower) is feasible, `min_good` its
-    // minima (`None` for the DC-only end, feasible by construction).
-    let mut iterations = 0;
-    let w_dc = opts.family.dc_only_width();
-    let (mut w_bad, mut w_good, mut min_good) = (f64::INFINITY, w_dc, None);
-    let mut w = 64.0 * bands as f64;
-    // Scan down to the DC end. The Gaussian only reaches it at w = 0; stop at 0.06, where
-    // w_1 = e^-555, and fall back to exactly DC-only if nothing wider was feasible (no bisection
-    // below: it could only find factors of ~1e-241 and subnormals).
-    let w_stop = w_dc.max(0.06);
-    while w > w_stop {
-        iterations += 1;
-        if let Some(m) = feasible(w) {
-            (w_good, min_good) = (w, Some(m));
-            break;
-        }
-        w_bad = w;
-        w /= 1.05;
-    }
-    if w_bad == f64::INFINITY {
-        // Already the widest scanned window works: widen until one fails (or give up at a width
-        // whose factors equal 1 to rounding, ~1e8 n).
-        let mut w = 2.0 * w_good;
-        while w < 1e8 * bands as f64 {
-            iterations += 1;
-            match feasible(w) {
-                Some(m) => (w_good, min_good) = (w, Some(m)),
-                None => {
-                    w_bad = w;
-                    break;
-                }
-            }
-            w *= 2.0;
-        }
-    }
-    while w_bad.is_finite()
-        && w_good > 0.0
-        && w_bad - w_good > opts.width_rel_tol * w_bad
-        && iterations < 1000
-    {
-        let w = 0.5 * (w_bad + w_good);
-        iterations += 1;
-        match feasible(w) {
-            Some(m) => (w_good, min_good) = (w, Some(m)),
-            None => w_bad = w,
-        }
-    }
     let window = opts.family.with_width(w_good);
     let factors = window.factors(bands)?;
     let before: Vec<Vec<f64>> = chans.to_vec();
@@ -365,6 +282,131 @@ fn dering_channels(
             .collect(),
         iterations,
     })
+}
+
+/// The feasibility test of a window width: every channel's windowed minimum clears its margin.
+struct Feasibility<'a> {
+    finder: &'a SphereMinFinder,
+    chans: &'a [Vec<f64>],
+    family: WindowFamily,
+    bands: usize,
+    /// Accept a window only if its minimum clears a margin of 1e-10 of the channel's mean: the
+    /// search ends strictly inside the feasible set, so no rounding in a later evaluation can
+    /// show a negative value. The DC-only window (value = mean >= 0) is feasible by
+    /// construction.
+    margins: Vec<f64>,
+    /// Witnesses: (channel, direction) pairs where an earlier, weaker window was negative. Most
+    /// steps of the scan are decided by one of them at O(n²) cost instead of a grid pass.
+    witnesses: Vec<(usize, [f64; 3])>,
+    y: Vec<f64>,
+}
+
+impl<'a> Feasibility<'a> {
+    fn new(finder: &'a SphereMinFinder, chans: &'a [Vec<f64>], family: WindowFamily) -> Self {
+        let bands = finder.bands;
+        let y00 = 0.5 / PI.sqrt();
+        Feasibility {
+            finder,
+            chans,
+            family,
+            bands,
+            margins: chans.iter().map(|c| 1e-10 * c[0] * y00).collect(),
+            witnesses: Vec::new(),
+            y: vec![0.0; bands * bands],
+        }
+    }
+
+    /// The channels' minima under the window of width `w` if all clear their margins.
+    fn check(&mut self, w: f64) -> Option<Vec<SphereMin>> {
+        let bands = self.bands;
+        let f = self
+            .family
+            .with_width(w)
+            .factors(bands)
+            .expect("width >= 0");
+        for (j, &(c, d)) in self.witnesses.iter().enumerate() {
+            self.finder.ev.eval_unit_unchecked(d, &mut self.y);
+            let v: f64 = (0..bands)
+                .map(|l| {
+                    f[l] * dot_unchecked(
+                        &self.chans[c][l * l..(l + 1) * (l + 1)],
+                        &self.y[l * l..(l + 1) * (l + 1)],
+                    )
+                })
+                .sum();
+            if v < self.margins[c] {
+                self.witnesses[..=j].rotate_right(1); // most recent success first
+                return None;
+            }
+        }
+        let m = self.finder.minimum_unchecked(&f, Some(&self.margins));
+        let mut ok = true;
+        for (c, (m, &g)) in m.iter().zip(&self.margins).enumerate() {
+            if m.value < g {
+                ok = false;
+                self.witnesses.insert(0, (c, m.dir));
+            }
+        }
+        self.witnesses.truncate(8);
+        ok.then_some(m)
+    }
+}
+
+/// The widest feasible width of the family (to `width_rel_tol`), its minima (`None` for the
+/// DC-only end) and the widths tried.
+fn widest_feasible(
+    feasible: &mut Feasibility,
+    opts: &DeringOptions,
+    bands: usize,
+) -> (f64, Option<Vec<SphereMin>>, usize) {
+    // Invariant: `w_bad` (wider) is infeasible, `w_good` (narrower) is feasible, `min_good` its
+    // minima (`None` for the DC-only end, feasible by construction).
+    let mut iterations = 0;
+    let w_dc = opts.family.dc_only_width();
+    let (mut w_bad, mut w_good, mut min_good) = (f64::INFINITY, w_dc, None);
+    let mut w = 64.0 * bands as f64;
+    // Scan down to the DC end. The Gaussian only reaches it at w = 0; stop at 0.06, where
+    // w_1 = e^-555, and fall back to exactly DC-only if nothing wider was feasible (no bisection
+    // below: it could only find factors of ~1e-241 and subnormals).
+    let w_stop = w_dc.max(0.06);
+    while w > w_stop {
+        iterations += 1;
+        if let Some(m) = feasible.check(w) {
+            (w_good, min_good) = (w, Some(m));
+            break;
+        }
+        w_bad = w;
+        w /= 1.05;
+    }
+    if w_bad == f64::INFINITY {
+        // Already the widest scanned window works: widen until one fails (or give up at a width
+        // whose factors equal 1 to rounding, ~1e8 n).
+        let mut w = 2.0 * w_good;
+        while w < 1e8 * bands as f64 {
+            iterations += 1;
+            match feasible.check(w) {
+                Some(m) => (w_good, min_good) = (w, Some(m)),
+                None => {
+                    w_bad = w;
+                    break;
+                }
+            }
+            w *= 2.0;
+        }
+    }
+    while w_bad.is_finite()
+        && w_good > 0.0
+        && w_bad - w_good > opts.width_rel_tol * w_bad
+        && iterations < 1000
+    {
+        let w = 0.5 * (w_bad + w_good);
+        iterations += 1;
+        match feasible.check(w) {
+            Some(m) => (w_good, min_good) = (w, Some(m)),
+            None => w_bad = w,
+        }
+    }
+    (w_good, min_good, iterations)
 }
 
 /// Optimal linear direction of the weighted channel sum, or the grid maximum if band 1 is zero.

@@ -205,32 +205,11 @@ pub(crate) mod tests {
     use prt_test_support::Rng;
     use std::f64::consts::PI;
 
-    /// Gauss-Legendre nodes and weights on [-1, 1] (Newton on P_n from the Chebyshev guess);
-    /// exact for polynomials of degree <= 2n-1. Test helper shared by the sh tests.
+    /// Gauss-Legendre nodes and weights on [-1, 1] ([`crate::sh::quadrature::gauss_legendre`]),
+    /// exact for polynomials of degree <= 2n-1, as `(node, weight)` pairs: the sh tests' rule.
     pub(crate) fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
-        let mut out = Vec::with_capacity(n);
-        for i in 0..n {
-            let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for k in 1..n {
-                    let kf = k as f64;
-                    let p2 = ((2.0 * kf + 1.0) * x * p1 - kf * p0) / (kf + 1.0);
-                    p0 = p1;
-                    p1 = p2;
-                }
-                let p = if n == 0 { 1.0 } else { p1 };
-                dp = n as f64 * (x * p - p0) / (x * x - 1.0);
-                let dx = p / dp;
-                x -= dx;
-                if dx.abs() < 1e-16 {
-                    break;
-                }
-            }
-            out.push((x, 2.0 / ((1.0 - x * x) * dp * dp)));
-        }
-        out
+        let g = crate::sh::quadrature::gauss_legendre(n).expect("at least 1 point");
+        g.x.into_iter().zip(g.w).collect()
     }
 
     /// Product grid (Gauss-Legendre in z × equispaced φ) integrating every spherical polynomial

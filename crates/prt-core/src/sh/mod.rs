@@ -27,6 +27,7 @@
 //! mpmath-generated reference values.
 
 pub mod assoc_legendre;
+pub mod bands;
 pub mod dering;
 mod eval;
 pub mod expansion;
@@ -76,6 +77,9 @@ pub enum ShError {
     /// Any other invalid argument, described.
     #[error("{0}")]
     Invalid(String),
+    /// The lighting or the target given to [`auto_bands`](crate::sh::bands::auto_bands).
+    #[error("auto bands: {reason}")]
+    AutoBands { reason: String },
 }
 
 /// Number of coefficients for `bands` bands: `bands²`.

@@ -280,7 +280,7 @@ impl SphereMinFinder {
         // that rounding (ε|f|/h²) stays far below the Hessian (~n²|f|).
         let h = 1e-4 / n.max(1) as f64;
         for _ in 0..100 {
-            let (e1, e2) = tangent_frame(p);
+            let (e1, e2) = least_axis_tangents(p);
             let base = p;
             let at = move |u: f64, v: f64| unit(base + u * e1 + v * e2);
             let (fpu, fmu, fpv, fmv) =
@@ -342,8 +342,10 @@ impl SphereMinFinder {
 }
 
 #[inline]
-/// Orthonormal tangent vectors at the unit vector `p`.
-fn tangent_frame(p: DVec3) -> (DVec3, DVec3) {
+/// Orthonormal tangent vectors at the unit vector `p`: `p` crossed with the coordinate axis
+/// least aligned with it, then `p` crossed with that (the chart of the minimum search; not the
+/// bake's sampling frame, glam's `any_orthonormal_pair`).
+fn least_axis_tangents(p: DVec3) -> (DVec3, DVec3) {
     // Cross with the axis least aligned with p.
     let a = if p.x.abs() <= p.y.abs() && p.x.abs() <= p.z.abs() {
         DVec3::X

@@ -145,7 +145,7 @@ pub(crate) fn apply_band_factors_unchecked(factors: &[f64], coeffs: &mut [f64]) 
 
 /// Clamped-cosine band factors `A_l`, `l = 0..bands-1`, for any band count (Ramamoorthi &
 /// Hanrahan 2001, their `Â_l`): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd `l >= 3`, `A_2 = π/4` and
-/// `A_{l+2} = -A_l (l-1)/(l+4)` for even `l`.
+/// `A_{l+2} = A_l r_l` with `r_l = -(l-1)/(l+4)` for even `l`.
 ///
 /// The ratio recurrence is equivalent to the closed form
 /// `A_l = 2π (-1)^(l/2-1) / ((l+2)(l-1)) · l!/(2^l ((l/2)!)²)` but has no factorials (which
@@ -156,17 +156,37 @@ pub fn clamped_cosine_band_factors(bands: usize) -> Vec<f64> {
     let mut a = vec![0.0; bands];
     for l in 0..bands {
         a[l] = match l {
-            0 => PI,
-            1 => 2.0 * PI / 3.0,
-            2 => PI / 4.0,
+            0..=2 => clamped_cosine_band(l),
             _ if l % 2 == 1 => 0.0,
-            _ => {
-                let k = (l - 2) as f64; // A_l from A_{l-2}
-                -a[l - 2] * (k - 1.0) / (k + 4.0)
-            }
+            _ => a[l - 2] * band_ratio(l - 2),
         };
     }
     a
+}
+
+/// The clamped-cosine band factor `A_l` of one band (see [`clamped_cosine_band_factors`]; the
+/// same products, so the same bits).
+pub fn clamped_cosine_band(l: usize) -> f64 {
+    match l {
+        0 => PI,
+        1 => 2.0 * PI / 3.0,
+        _ if l % 2 == 1 => 0.0,
+        _ => {
+            let mut a = PI / 4.0;
+            let mut k = 2;
+            while k < l {
+                a *= band_ratio(k);
+                k += 2;
+            }
+            a
+        }
+    }
+}
+
+/// `A_{k+2} / A_k = -(k-1)/(k+4)` for even `k >= 2`.
+#[inline]
+fn band_ratio(k: usize) -> f64 {
+    -((k - 1) as f64) / ((k + 4) as f64)
 }
 
 /// ZH vector of the clamped cosine `max(cos θ, 0)` (see [`clamped_cosine_band_factors`]).

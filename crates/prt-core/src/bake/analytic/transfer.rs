@@ -24,32 +24,14 @@
 //!
 //! In this module transfer is computed for unit albedo; the bake scales by `ρ`.
 
-use crate::sh::legendre::legendre_p;
 use crate::sh::Evaluator64;
 use glam::DVec3;
 use std::f64::consts::PI;
 
 /// Band factor `A_l` of the clamped cosine `max(cos θ, 0)`, so that the irradiance of radiance
 /// `L` is `E_lm = A_l L_lm` (Ramamoorthi & Hanrahan, "An Efficient Representation for Irradiance
-/// Environment Maps", SIGGRAPH 2001, eq. 8-9): `A_0 = π`, `A_1 = 2π/3`, `A_l = 0` for odd
-/// `l >= 3`, `A_2 = π/4`, and `A_{l+2} = -A_l (l-1)/(l+4)` for even `l >= 2` (a ratio of the
-/// closed form, which avoids factorials).
-pub fn clamped_cosine_band(l: usize) -> f64 {
-    match l {
-        0 => PI,
-        1 => 2.0 * PI / 3.0,
-        _ if l % 2 == 1 => 0.0,
-        _ => {
-            let mut a = PI / 4.0;
-            let mut k = 2;
-            while k < l {
-                a *= -((k - 1) as f64) / ((k + 4) as f64);
-                k += 2;
-            }
-            a
-        }
-    }
-}
+/// Environment Maps", SIGGRAPH 2001, eq. 8-9): owned by [`crate::sh::zonal`].
+pub use crate::sh::zonal::clamped_cosine_band;
 
 /// Unshadowed diffuse transfer for unit albedo at unit normal `n`: `(1/π) A_l y_lm(n)`.
 pub fn unshadowed(ev: &Evaluator64, n: DVec3, out: &mut [f64]) {
@@ -63,40 +45,16 @@ pub fn unshadowed(ev: &Evaluator64, n: DVec3, out: &mut [f64]) {
     }
 }
 
-/// Gauss-Legendre nodes and weights on `[-1, 1]` (Newton on `P_m`, Golub-Welsch free).
-pub fn gauss_legendre(m: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = vec![0.0; m];
-    let mut w = vec![0.0; m];
-    for i in 0..m {
-        // Tricomi's initial guess, then Newton; P'_m = m (x P_m - P_{m-1}) / (x² - 1).
-        let mut z = (PI * (i as f64 + 0.75) / (m as f64 + 0.5)).cos();
-        for _ in 0..100 {
-            let p = legendre_p(m, z);
-            let p1 = legendre_p(m - 1, z);
-            let dp = m as f64 * (z * p - p1) / (z * z - 1.0);
-            let dz = p / dp;
-            z -= dz;
-            if dz.abs() < 1e-16 {
-                break;
-            }
-        }
-        let p1 = legendre_p(m - 1, z);
-        let dp = m as f64 * (z * legendre_p(m, z) - p1) / (z * z - 1.0);
-        x[i] = z;
-        w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
-    }
-    (x, w)
-}
-
 /// A quadrature on the hemisphere around `n` that is exact for polynomials of degree
 /// `<= degree` in the direction's components: Gauss-Legendre in `cos θ ∈ [0, 1]` times
 /// `degree + 1` equispaced azimuths. Returns `(direction, weight)` pairs; weights sum to `2π`.
 pub fn hemisphere_quadrature(n: DVec3, degree: usize) -> Vec<(DVec3, f64)> {
-    let (t, b) = crate::bake::sampling::tangent_frame(n);
-    let (x, w) = gauss_legendre(degree / 2 + 1);
+    let (t, b) = n.any_orthonormal_pair();
+    let g = crate::sh::quadrature::gauss_legendre(degree / 2 + 1).expect("at least 1 point");
     let nphi = degree + 1;
-    let mut out = Vec::with_capacity(x.len() * nphi);
-    for (xi, wi) in x.iter().zip(&w) {
+    let mut out = Vec::with_capacity(g.x.len() * nphi);
+    // From the largest node down, the order the bake's sums have always run in.
+    for (xi, wi) in g.x.iter().zip(&g.w).rev() {
         let z = 0.5 * (xi + 1.0);
         let r = (1.0 - z * z).max(0.0).sqrt();
         for k in 0..nphi {

@@ -163,7 +163,7 @@ fn cosine_rays(
     normal: DVec3,
     n: usize,
 ) -> Vec<Ray> {
-    let (t, b) = sampling::tangent_frame(normal);
+    let (t, b) = normal.any_orthonormal_pair();
     (0..n)
         .map(|i| {
             let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));

@@ -174,7 +174,7 @@ impl<'a> DirectSampler<'a> {
         ntri: usize,
         reps: usize,
     ) -> Self {
-        let (t, b) = sampling::tangent_frame(n);
+        let (t, b) = n.any_orthonormal_pair();
         DirectSampler {
             tracer,
             ev,

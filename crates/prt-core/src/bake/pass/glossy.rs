@@ -132,7 +132,7 @@ impl GlossyPass<'_> {
         };
         let m = total.div_ceil(reps);
         let origin = site.origin;
-        let (t, b) = sampling::tangent_frame(n);
+        let (t, b) = n.any_orthonormal_pair();
         let cp = &bake.points.corner_points;
         let interreflect = matches!(light, GlossyLight::Interreflected { .. });
         let mut acc = vec![0.0; reps * gch * n2];

@@ -20,3 +20,19 @@ pub(crate) struct PassContext<'a> {
     pub ev: &'a Evaluator64,
     pub gather: &'a GatherMesh,
 }
+
+impl<'a> PassContext<'a> {
+    pub fn new(
+        bake: &'a Bake<'a>,
+        tracer: &'a dyn Tracer,
+        ev: &'a Evaluator64,
+        gather: &'a GatherMesh,
+    ) -> Self {
+        PassContext {
+            bake,
+            tracer,
+            ev,
+            gather,
+        }
+    }
+}

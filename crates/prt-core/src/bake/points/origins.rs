@@ -100,9 +100,7 @@ pub fn offset_directions(mesh: &BakeMesh, points: &BakePoints) -> Vec<OffsetFram
 
 #[cfg(test)]
 mod self_intersection {
-    use crate::bake::sampling::{
-        cosine_hemisphere, scramble_seeds, scrambled_point, tangent_frame, Stream,
-    };
+    use crate::bake::sampling::{cosine_hemisphere, scramble_seeds, scrambled_point, Stream};
     use crate::tracer::ray_offset::offset_ray_origin;
     use crate::tracer::{BruteForceTracer, Ray, Tracer, Triangles};
     use glam::DVec3;
@@ -114,7 +112,7 @@ mod self_intersection {
         // hit the plane. 2 x 10^5 rays per offset.
         for d in [0.0f64, 1e3, 1e5] {
             let n = DVec3::new(1.0, 2.0, 3.0).normalize();
-            let (t, b) = tangent_frame(n);
+            let (t, b) = n.any_orthonormal_pair();
             let c = DVec3::splat(d);
             let corner = |s: f64, u: f64| (c + t * s + b * u).as_vec3().to_array();
             let positions = [

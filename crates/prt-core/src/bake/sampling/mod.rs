@@ -220,19 +220,6 @@ pub fn uniform_hemisphere(u: [f64; 2]) -> DVec3 {
     DVec3::new(r * phi.cos(), r * phi.sin(), z)
 }
 
-/// Orthonormal basis `(t, b)` completing the unit normal `n` (Duff et al., "Building an
-/// Orthonormal Basis, Revisited", JCGT 6(1), 2017): continuous except at `n.z = -0`.
-#[inline]
-pub fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
-    let s = 1f64.copysign(n.z);
-    let a = -1.0 / (s + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(1.0 + s * n.x * n.x * a, s * b, -s * n.x),
-        DVec3::new(b, s + n.y * n.y * a, -n.y),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -301,6 +288,9 @@ mod tests {
         }
     }
 
+    /// The bake's tangent frame is glam's `any_orthonormal_pair` (Duff et al., "Building an
+    /// Orthonormal Basis, Revisited", JCGT 6(1), 2017): the samples' directions depend on it
+    /// being orthonormal and right-handed, `t × b = n`.
     #[test]
     fn frame_is_orthonormal() {
         for n in [
@@ -309,7 +299,7 @@ mod tests {
             DVec3::new(0.3, -0.4, 0.2).normalize(),
             DVec3::new(1e-9, 0.0, -1.0).normalize(),
         ] {
-            let (t, b) = tangent_frame(n);
+            let (t, b) = n.any_orthonormal_pair();
             for (x, y) in [(t, b), (t, n), (b, n)] {
                 assert!(x.dot(y).abs() < 1e-14);
             }

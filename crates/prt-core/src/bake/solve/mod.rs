@@ -404,12 +404,11 @@ struct GmresResult {
 /// true residual of the next cycle: iterative refinement).
 fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) -> GmresResult {
     let GmresProblem {
-        h,
-        scale,
         b,
         nc,
         tol,
         settings,
+        ..
     } = *p;
     let m = restart_length(settings, b.len());
     let mut x = LineAligned::<f64>::zeroed(b.len());
@@ -424,10 +423,7 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
         let r: &[f64] = if cycles == 0 {
             b
         } else {
-            apply(h, scale, &x, nc, true, &mut w, None);
-            for (ri, bi) in w.iter_mut().zip(b) {
-                *ri = bi - *ri;
-            }
+            true_residual(p, &x, &mut w);
             &w
         };
         cycles += 1;
@@ -448,10 +444,7 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
         let tol2 = |bound: &InverseBound, k: usize| {
             (bound.residual_tolerance(tol) * ratio[k]).max(CYCLE_REDUCTION * beta[k])
         };
-        let inv: Vec<f64> = beta
-            .iter()
-            .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
-            .collect();
+        let inv = reciprocals(&beta);
         // A vector for the basis: a spare one where there is one.
         let mut new_vector = || spare.pop().unwrap_or_else(|| LineAligned::zeroed(b.len()));
         // The basis in f32, unnormalised: `v_i = s_i ṽ_i` per column (`basis[i]` is ṽ_i,
@@ -471,13 +464,7 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
         for j in 0..m {
             // w = (I - K) ṽ_j, so (I - K) v_j = s_j w; and the bound's next power if it
             // needs one.
-            if bound.done {
-                apply(h, scale, &basis[j], nc, true, &mut w, None);
-            } else {
-                let (u, next) = bound.power_vectors();
-                apply(h, scale, &basis[j], nc, true, &mut w, Some((u, next)));
-                bound.take_next();
-            }
+            product_and_power(p, &basis[j], &mut w, bound);
             iterations += 1;
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
             // (with the new norm and the next basis vector; `w` itself is left as it was, the
@@ -497,12 +484,7 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
             let mut next = (!last).then(&mut new_vector);
             let copy = next.as_deref_mut().map(|v| (v, &c[..]));
             let norm = remainder_norms(&w, &minus, &vs, nc, copy);
-            let mut col = vec![vec![0.0; j + 2]; nc];
-            for (i, (di, si)) in d.iter().zip(&s).enumerate() {
-                for k in 0..nc {
-                    col[k][i] = s[j][k] * si[k] * di[k];
-                }
-            }
+            let mut col = hessenberg_column(&d, &s, j, nc);
             let hn: Vec<f64> = (0..nc).map(|k| s[j][k] * norm[k]).collect();
             let rj = (0..nc)
                 .map(|k| {
@@ -522,18 +504,12 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
                 }
             };
             // v_{j+1} = (s_j w_new) / h_{j+1,j} = ṽ_{j+1} / (c ‖w_new‖).
+            len = (0..nc).map(|k| c[k] * norm[k]).collect();
             s.push(
                 (0..nc)
-                    .map(|k| {
-                        if hn[k] > 1e-300 {
-                            1.0 / (c[k] * norm[k])
-                        } else {
-                            0.0
-                        }
-                    })
+                    .map(|k| if hn[k] > 1e-300 { 1.0 / len[k] } else { 0.0 })
                     .collect(),
             );
-            len = (0..nc).map(|k| c[k] * norm[k]).collect();
             basis.push(next);
         }
         // x += V y.
@@ -542,6 +518,50 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
         add_columns_many(&mut x, &yi, &vs, nc);
         spare.append(&mut basis); // the next cycle's vectors (every entry is overwritten)
     }
+}
+
+/// `w = b - (I - K) x`, the true residual of `x` (in f64).
+fn true_residual<H: BounceRows + ?Sized>(p: &GmresProblem<H>, x: &[f64], w: &mut [f64]) {
+    apply(p.h, p.scale, x, p.nc, true, w, None);
+    for (ri, bi) in w.iter_mut().zip(p.b) {
+        *ri = bi - *ri;
+    }
+}
+
+/// `w = (I - K) v`, with the next power of the inverse's bound from the same pass over `H` while
+/// the bound needs one.
+fn product_and_power<H: BounceRows + ?Sized>(
+    p: &GmresProblem<H>,
+    v: &[f32],
+    w: &mut [f64],
+    bound: &mut InverseBound,
+) {
+    if bound.done {
+        apply(p.h, p.scale, v, p.nc, true, w, None);
+    } else {
+        let (u, next) = bound.power_vectors();
+        apply(p.h, p.scale, v, p.nc, true, w, Some((u, next)));
+        bound.take_next();
+    }
+}
+
+/// `1/β` per column (0 for a zero residual): the first basis vector's scale.
+fn reciprocals(beta: &[f64]) -> Vec<f64> {
+    beta.iter()
+        .map(|&bt| if bt > 0.0 { 1.0 / bt } else { 0.0 })
+        .collect()
+}
+
+/// Column `j` of every right-hand side's Hessenberg matrix, rows `0..=j` (row `j + 1`, the new
+/// norm, is left 0): `h_ij = s_j s_i d_i`, `[column][row]`.
+fn hessenberg_column(d: &[Vec<f64>], s: &[Vec<f64>], j: usize, nc: usize) -> Vec<Vec<f64>> {
+    let mut col = vec![vec![0.0; j + 2]; nc];
+    for (i, (di, si)) in d.iter().zip(s).enumerate() {
+        for k in 0..nc {
+            col[k][i] = s[j][k] * si[k] * di[k];
+        }
+    }
+    col
 }
 
 /// Per column, the factor of a cycle's target on its residual 2-norm: the target is each

@@ -29,53 +29,98 @@ fn sgn(m: i64) -> f64 {
 /// is exactly what `arg R_a` (or `arg R_b`) carries: the other phase multiplies `|R_b|` (or
 /// `|R_a|`) and is set to 0 when that vanishes. No gimbal problem, no `acos`.
 pub(super) fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
-    let (a_re, a_im, b_re, b_im) = (q.w, q.z, q.y, -q.x);
-    let (ra, rb) = (a_re.hypot(a_im), b_re.hypot(b_im));
-    let norm = ra.hypot(rb);
-    let (ra, rb) = (ra / norm, rb / norm);
-    // Every trigonometric quantity comes from (cos β/2, sin β/2) with full *relative*
-    // precision: (1 ± cos β)/2, sin β, and |cos β| only as 1 - t with t = 1 - |cos β| kept
-    // separately (see `legendre_q_table`). A float cos β near ±1 carries an absolute error
-    // ~1e-16, i.e. an angle error ~1e-16/sin β that a Legendre recurrence in cos β applies
-    // coherently while the other quantities use the exact angle: measured, that inconsistency
-    // raised the orthogonality error at small β to 5e-13.
-    let s2 = ra * ra + rb * rb;
-    let (cos2, sin2) = (ra * ra / s2, rb * rb / s2); // (1 + cos β)/2, (1 - cos β)/2
-    let sin_b = 2.0 * ra * rb / s2;
-    let (x_sign, x_t) = if cos2 >= sin2 {
-        (1.0, 2.0 * sin2)
-    } else {
-        (-1.0, 2.0 * cos2)
-    };
-    // Unit phases e^{i arg R_a}, e^{i arg R_b} (1 where the modulus vanishes), then
-    // e^{iα} = e^{i arg R_a} e^{i arg R_b}, e^{iγ} = e^{i arg R_a} e^{-i arg R_b}.
-    let unit = |re: f64, im: f64| {
-        let r = re.hypot(im);
-        if r > 0.0 {
-            (re / r, im / r)
-        } else {
-            (1.0, 0.0)
-        }
-    };
-    let (ua, ub) = (unit(a_re, a_im), unit(b_re, b_im));
-    let e_alpha = unit(ua.0 * ub.0 - ua.1 * ub.1, ua.1 * ub.0 + ua.0 * ub.1);
-    let e_gamma = unit(ua.0 * ub.0 + ua.1 * ub.1, ua.1 * ub.0 - ua.0 * ub.1);
-    let (cs_alpha, cs_gamma) = (multiples(e_alpha, bands), multiples(e_gamma, bands));
+    let angles = HalfAngles::of(q);
+    let (cs_alpha, cs_gamma) = (
+        multiples(angles.e_alpha, bands),
+        multiples(angles.e_gamma, bands),
+    );
+    // One extra degree: the H^{1,m}_l row reads H^{0,m}_{l+1}.
+    let q0 = h0_table(bands + 1, &angles);
+    let mut data = vec![0.0; block_offset(bands)];
+    data[0] = 1.0;
+    let mut h = Vec::new();
+    for l in 1..bands {
+        let w = 2 * l + 1;
+        h_wedge(l, &q0, &angles, &mut h);
+        let out = &mut data[block_offset(l)..][..w * w];
+        real_y_block(l, &h, out);
+        z_rotations(l, out, &cs_alpha, &cs_gamma);
+    }
+    data
+}
 
-    // H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
-    // Condon-Shortley phase) is the unit-normalised Legendre function Q_l^m(cos β) without that
-    // phase. It is recurred from an exact Q_0^0 = 1 rather than taken from the basis evaluator,
-    // whose 1/√(4π) normalisation would have to be divided out again: such fixed roundings,
-    // like inconsistent trigonometric inputs, bias every block's norm the same way, and a chain
-    // of rotations accumulates the bias (measured over 10^4 chained 17-band rotations: 6.8e-12
-    // with the evaluator and a float cos β, 1.1e-12 now).
-    // One extra degree: the H^{1,m}_l row reads H^{0,m}_{l+1}. Sectoral values ~sin^m β are not
-    // rescaled; they underflow only where they are negligible, for l below ~1900.
-    let nq = bands + 1;
-    let mut q0 = vec![0.0; nq * (nq + 1) / 2]; // Q_l^m at l(l+1)/2 + m
+/// The rotation's angles as the recursion needs them, from `(cos β/2, sin β/2)`.
+struct HalfAngles {
+    /// `(1 + cos β)/2`, `(1 - cos β)/2`.
+    cos2: f64,
+    sin2: f64,
+    sin_b: f64,
+    /// `|cos β| = 1 - x_t`, `x_sign` its sign.
+    x_sign: f64,
+    x_t: f64,
+    /// `e^{iα}`, `e^{iγ}`.
+    e_alpha: (f64, f64),
+    e_gamma: (f64, f64),
+}
+
+impl HalfAngles {
+    fn of(q: DQuat) -> Self {
+        let (a_re, a_im, b_re, b_im) = (q.w, q.z, q.y, -q.x);
+        let (ra, rb) = (a_re.hypot(a_im), b_re.hypot(b_im));
+        let norm = ra.hypot(rb);
+        let (ra, rb) = (ra / norm, rb / norm);
+        // Every trigonometric quantity comes from (cos β/2, sin β/2) with full *relative*
+        // precision: (1 ± cos β)/2, sin β, and |cos β| only as 1 - t with t = 1 - |cos β| kept
+        // separately (see `legendre_q_table`). A float cos β near ±1 carries an absolute error
+        // ~1e-16, i.e. an angle error ~1e-16/sin β that a Legendre recurrence in cos β applies
+        // coherently while the other quantities use the exact angle: measured, that
+        // inconsistency raised the orthogonality error at small β to 5e-13.
+        let s2 = ra * ra + rb * rb;
+        let (cos2, sin2) = (ra * ra / s2, rb * rb / s2); // (1 + cos β)/2, (1 - cos β)/2
+        let sin_b = 2.0 * ra * rb / s2;
+        let (x_sign, x_t) = if cos2 >= sin2 {
+            (1.0, 2.0 * sin2)
+        } else {
+            (-1.0, 2.0 * cos2)
+        };
+        // Unit phases e^{i arg R_a}, e^{i arg R_b} (1 where the modulus vanishes), then
+        // e^{iα} = e^{i arg R_a} e^{i arg R_b}, e^{iγ} = e^{i arg R_a} e^{-i arg R_b}.
+        let unit = |re: f64, im: f64| {
+            let r = re.hypot(im);
+            if r > 0.0 {
+                (re / r, im / r)
+            } else {
+                (1.0, 0.0)
+            }
+        };
+        let (ua, ub) = (unit(a_re, a_im), unit(b_re, b_im));
+        HalfAngles {
+            cos2,
+            sin2,
+            sin_b,
+            x_sign,
+            x_t,
+            e_alpha: unit(ua.0 * ub.0 - ua.1 * ub.1, ua.1 * ub.0 + ua.0 * ub.1),
+            e_gamma: unit(ua.0 * ub.0 + ua.1 * ub.1, ua.1 * ub.0 - ua.0 * ub.1),
+        }
+    }
+}
+
+/// `Q_l^m(cos β)` for `l < nq` at `l(l+1)/2 + m`.
+///
+/// H^{0,m}_l(β) = (-1)^m √((l-|m|)!/(l+|m|)!) P_l^{|m|}(cos β) (GD eq. 32, P with the
+/// Condon-Shortley phase) is the unit-normalised Legendre function Q_l^m(cos β) without that
+/// phase. It is recurred from an exact Q_0^0 = 1 rather than taken from the basis evaluator,
+/// whose 1/√(4π) normalisation would have to be divided out again: such fixed roundings,
+/// like inconsistent trigonometric inputs, bias every block's norm the same way, and a chain
+/// of rotations accumulates the bias (measured over 10^4 chained 17-band rotations: 6.8e-12
+/// with the evaluator and a float cos β, 1.1e-12 now). Sectoral values ~sin^m β are not
+/// rescaled; they underflow only where they are negligible, for l below ~1900.
+fn h0_table(nq: usize, angles: &HalfAngles) -> Vec<f64> {
+    let mut q0 = vec![0.0; nq * (nq + 1) / 2];
     let tri = |l: usize, m: usize| l * (l + 1) / 2 + m;
-    legendre_q_table(nq, sin_b, x_t, &mut q0);
-    if x_sign < 0.0 {
+    legendre_q_table(nq, angles.sin_b, angles.x_t, &mut q0);
+    if angles.x_sign < 0.0 {
         // Q_l^m(-x) = (-1)^{l+m} Q_l^m(x).
         for l in 0..nq {
             for m in 0..=l {
@@ -85,107 +130,119 @@ pub(super) fn wigner_blocks(bands: usize, q: DQuat) -> Vec<f64> {
             }
         }
     }
+    q0
+}
+
+/// `H^{m',m}_l(β)` of band `l` on the wedge `m >= |m'|` into `h` (`h[(m' + l) w + (m + l)]`,
+/// `w = 2l + 1`; zero elsewhere), by GD's recursion from the `H^{0,m}` of `q0`
+/// ([`h0_table`]).
+fn h_wedge(l: usize, q0: &[f64], angles: &HalfAngles, h: &mut Vec<f64>) {
+    let &HalfAngles {
+        cos2, sin2, sin_b, ..
+    } = angles;
+    let tri = |l: usize, m: usize| l * (l + 1) / 2 + m;
     let h0 = |l: i64, m: i64| q0[tri(l as usize, m as usize)];
-
-    let mut data = vec![0.0; block_offset(bands)];
-    data[0] = 1.0;
-    let mut h = Vec::new();
-    let mut dv = Vec::new();
-    let sqrt2 = std::f64::consts::SQRT_2;
-    for l in 1..bands {
-        let n = l as i64;
-        let w = 2 * l + 1;
-        // h[(m' + l) w + (m + l)] = H^{m',m}_l, filled on the wedge m >= |m'| only.
-        let at = |mp: i64, m: i64| ((mp + n) as usize) * w + (m + n) as usize;
-        h.clear();
-        h.resize(w * w, 0.0);
-        // GD eqs. 38-46 coefficients; d_l^m for m = -l..=l at dv[m + l] (d_l^l = 0).
-        let a = |n: i64, m: i64| {
-            (((n + m + 1) * (n - m + 1)) as f64 / ((2 * n + 1) * (2 * n + 3)) as f64).sqrt()
-        };
-        let b = |n: i64, m: i64| {
-            sgn(m) * (((n - m - 1) * (n - m)) as f64 / ((2 * n - 1) * (2 * n + 1)) as f64).sqrt()
-        };
-        dv.clear();
-        dv.extend((-n..=n).map(|m| 0.5 * sgn(m) * (((n - m) * (n + m + 1)) as f64).sqrt()));
-        let d = |m: i64| dv[(m + n) as usize];
-        // Step 1: the m' = 0 row.
-        for m in 0..=n {
-            h[at(0, m)] = h0(n, m);
-        }
-        // Step 2, GD eq. 41: the m' = 1 row from degree l+1.
-        let b0 = b(n + 1, 0);
-        for m in 1..=n {
-            h[at(1, m)] = (b(n + 1, -m - 1) * sin2 * h0(n + 1, m + 1)
-                - b(n + 1, m - 1) * cos2 * h0(n + 1, m - 1)
-                - a(n, m) * sin_b * h0(n + 1, m))
-                / b0;
-        }
-        // Step 3, GD eq. 50 upwards in m' (the wedge m >= m' >= 0); H^{m', l+1} = 0 (d(l) = 0).
-        for mp in 1..n {
-            let (dm1, div) = (d(mp - 1), d(mp));
-            for m in (mp + 1)..=n {
-                let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
-                h[at(mp + 1, m)] =
-                    (dm1 * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / div;
-            }
-        }
-        // Step 4, GD eq. 50 downwards in m' (the wedge m >= -m' > 0).
-        for mp in (-(n - 1)..=0).rev() {
-            let (d0, div) = (d(mp), d(mp - 1));
-            for m in (1 - mp)..=n {
-                let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
-                h[at(mp - 1, m)] = (d0 * h[at(mp + 1, m)] + d(m - 1) * h[at(mp, m - 1)] - up) / div;
-            }
-        }
-
-        // Real form of the y rotation. With y_lm = √2 Re Y_l^m, y_l,-m = √2 Im Y_l^m (m > 0) and
-        // Y_l^{-m} = (-1)^m conj(Y_l^m), a y rotation keeps cos-type (m >= 0) and sin-type
-        // (m < 0) functions apart; for m, m' > 0:
-        //   Y[m][m'] = d_{mm'} + (-1)^{m'} d_{m,-m'},  Y[-m][-m'] = d_{mm'} - (-1)^{m'} d_{m,-m'},
-        //   Y[m][0] = √2 d_{m0},  Y[0][m'] = √2 d_{0m'},  Y[0][0] = d_00.
-        // With d_{m'm} = ε_{m'} ε_{-m} H^{m',m} (GD eq. 7; ε_k = (-1)^k for k > 0, else 1) this is
-        //   Y[±m][±m'] = (-1)^m (H^{m,m'} ± H^{m,-m'}),  Y[m][0] = (-1)^m √2 H^{m,0},
-        //   Y[0][m'] = √2 H^{0,m'},
-        // and the symmetries H^{m',m} = H^{m,m'} = H^{-m',-m} (GD eq. 34) map every H needed
-        // into the wedge.
-        let wedge = |mp: i64, m: i64| h[at(mp, m)];
-        let out = &mut data[block_offset(l)..][..w * w];
-        out[at(0, 0)] = wedge(0, 0);
-        for m in 1..=n {
-            let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
-            out[at(m, 0)] = sign * sqrt2 * wedge(0, m);
-            out[at(0, m)] = sqrt2 * wedge(0, m);
-            for mp in 1..=n {
-                // H^{m,m'} and H^{m,-m'} = H^{-m,m'} = H^{-m',m}.
-                let (pp, pm) = if mp >= m {
-                    (wedge(m, mp), wedge(-m, mp))
-                } else {
-                    (wedge(mp, m), wedge(-mp, m))
-                };
-                out[at(m, mp)] = sign * (pp + pm);
-                out[at(-m, -mp)] = sign * (pp - pm);
-            }
-        }
-        // B = Z(α) Y Z(γ): Z mixes each (m, -m) pair by (cos mα, sin mα), see `from_z_cos_sin`.
-        for m in 1..=l {
-            let (c, s) = cs_alpha[m];
-            let (lo, hi) = out.split_at_mut((l + m) * w);
-            let (rp, rn) = (&mut hi[..w], &mut lo[(l - m) * w..][..w]);
-            for (p, q) in rp.iter_mut().zip(rn.iter_mut()) {
-                (*p, *q) = (c * *p - s * *q, s * *p + c * *q);
-            }
-        }
-        for row in out.chunks_exact_mut(w) {
-            for m in 1..=l {
-                let (c, s) = cs_gamma[m];
-                let (p, q) = (row[l + m], row[l - m]);
-                row[l + m] = c * p + s * q;
-                row[l - m] = c * q - s * p;
-            }
+    let n = l as i64;
+    let w = 2 * l + 1;
+    let at = |mp: i64, m: i64| ((mp + n) as usize) * w + (m + n) as usize;
+    h.clear();
+    h.resize(w * w, 0.0);
+    // GD eqs. 38-46 coefficients; d_l^m for m = -l..=l at dv[m + l] (d_l^l = 0).
+    let a = |n: i64, m: i64| {
+        (((n + m + 1) * (n - m + 1)) as f64 / ((2 * n + 1) * (2 * n + 3)) as f64).sqrt()
+    };
+    let b = |n: i64, m: i64| {
+        sgn(m) * (((n - m - 1) * (n - m)) as f64 / ((2 * n - 1) * (2 * n + 1)) as f64).sqrt()
+    };
+    let dv: Vec<f64> = (-n..=n)
+        .map(|m| 0.5 * sgn(m) * (((n - m) * (n + m + 1)) as f64).sqrt())
+        .collect();
+    let d = |m: i64| dv[(m + n) as usize];
+    // Step 1: the m' = 0 row.
+    for m in 0..=n {
+        h[at(0, m)] = h0(n, m);
+    }
+    // Step 2, GD eq. 41: the m' = 1 row from degree l+1.
+    let b0 = b(n + 1, 0);
+    for m in 1..=n {
+        h[at(1, m)] = (b(n + 1, -m - 1) * sin2 * h0(n + 1, m + 1)
+            - b(n + 1, m - 1) * cos2 * h0(n + 1, m - 1)
+            - a(n, m) * sin_b * h0(n + 1, m))
+            / b0;
+    }
+    // Step 3, GD eq. 50 upwards in m' (the wedge m >= m' >= 0); H^{m', l+1} = 0 (d(l) = 0).
+    for mp in 1..n {
+        let (dm1, div) = (d(mp - 1), d(mp));
+        for m in (mp + 1)..=n {
+            let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
+            h[at(mp + 1, m)] = (dm1 * h[at(mp - 1, m)] - d(m - 1) * h[at(mp, m - 1)] + up) / div;
         }
     }
-    data
+    // Step 4, GD eq. 50 downwards in m' (the wedge m >= -m' > 0).
+    for mp in (-(n - 1)..=0).rev() {
+        let (d0, div) = (d(mp), d(mp - 1));
+        for m in (1 - mp)..=n {
+            let up = if m < n { d(m) * h[at(mp, m + 1)] } else { 0.0 };
+            h[at(mp - 1, m)] = (d0 * h[at(mp + 1, m)] + d(m - 1) * h[at(mp, m - 1)] - up) / div;
+        }
+    }
+}
+
+/// The real form of band `l`'s y rotation into `out` (`w × w`) from its wedge `h` ([`h_wedge`]).
+fn real_y_block(l: usize, h: &[f64], out: &mut [f64]) {
+    let n = l as i64;
+    let w = 2 * l + 1;
+    let at = |mp: i64, m: i64| ((mp + n) as usize) * w + (m + n) as usize;
+    let sqrt2 = std::f64::consts::SQRT_2;
+    // Real form of the y rotation. With y_lm = √2 Re Y_l^m, y_l,-m = √2 Im Y_l^m (m > 0) and
+    // Y_l^{-m} = (-1)^m conj(Y_l^m), a y rotation keeps cos-type (m >= 0) and sin-type
+    // (m < 0) functions apart; for m, m' > 0:
+    //   Y[m][m'] = d_{mm'} + (-1)^{m'} d_{m,-m'},  Y[-m][-m'] = d_{mm'} - (-1)^{m'} d_{m,-m'},
+    //   Y[m][0] = √2 d_{m0},  Y[0][m'] = √2 d_{0m'},  Y[0][0] = d_00.
+    // With d_{m'm} = ε_{m'} ε_{-m} H^{m',m} (GD eq. 7; ε_k = (-1)^k for k > 0, else 1) this is
+    //   Y[±m][±m'] = (-1)^m (H^{m,m'} ± H^{m,-m'}),  Y[m][0] = (-1)^m √2 H^{m,0},
+    //   Y[0][m'] = √2 H^{0,m'},
+    // and the symmetries H^{m',m} = H^{m,m'} = H^{-m',-m} (GD eq. 34) map every H needed
+    // into the wedge.
+    let wedge = |mp: i64, m: i64| h[at(mp, m)];
+    out[at(0, 0)] = wedge(0, 0);
+    for m in 1..=n {
+        let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
+        out[at(m, 0)] = sign * sqrt2 * wedge(0, m);
+        out[at(0, m)] = sqrt2 * wedge(0, m);
+        for mp in 1..=n {
+            // H^{m,m'} and H^{m,-m'} = H^{-m,m'} = H^{-m',m}.
+            let (pp, pm) = if mp >= m {
+                (wedge(m, mp), wedge(-m, mp))
+            } else {
+                (wedge(mp, m), wedge(-mp, m))
+            };
+            out[at(m, mp)] = sign * (pp + pm);
+            out[at(-m, -mp)] = sign * (pp - pm);
+        }
+    }
+}
+
+/// `B = Z(α) Y Z(γ)` in place on band `l`'s block `out`: Z mixes each (m, -m) pair by
+/// (cos mα, sin mα), see `from_z_cos_sin`.
+fn z_rotations(l: usize, out: &mut [f64], cs_alpha: &[(f64, f64)], cs_gamma: &[(f64, f64)]) {
+    let w = 2 * l + 1;
+    for m in 1..=l {
+        let (c, s) = cs_alpha[m];
+        let (lo, hi) = out.split_at_mut((l + m) * w);
+        let (rp, rn) = (&mut hi[..w], &mut lo[(l - m) * w..][..w]);
+        for (p, q) in rp.iter_mut().zip(rn.iter_mut()) {
+            (*p, *q) = (c * *p - s * *q, s * *p + c * *q);
+        }
+    }
+    for row in out.chunks_exact_mut(w) {
+        for m in 1..=l {
+            let (c, s) = cs_gamma[m];
+            let (p, q) = (row[l + m], row[l - m]);
+            row[l + m] = c * p + s * q;
+            row[l - m] = c * q - s * p;
+        }
+    }
 }
 
 /// `(cos mα, sin mα)` for `m = 0..n` from the unit complex number `e = (cos α, sin α)`.

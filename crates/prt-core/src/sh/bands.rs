@@ -1,8 +1,9 @@
-//! `--bands auto`: the smallest band count whose truncation error meets a target for a probe.
+//! `--bands auto`: the smallest band count whose truncation error meets a target for a probe
+//! (a figure of the probe's SH, used by the bake; re-exported as `prt_core::bake::auto_bands`).
 //!
 //! Criterion: the relative L2 error of the *irradiance* (the unshadowed diffuse exit radiance, up
 //! to albedo/π) caused by truncating to `n` bands. Irradiance is the radiance convolved with the
-//! clamped cosine, `E_lm = A_l L_lm` ([`crate::bake::analytic::transfer::clamped_cosine_band`]), so by Parseval
+//! clamped cosine, `E_lm = A_l L_lm` ([`crate::sh::zonal::clamped_cosine_band`]), so by Parseval
 //!
 //! `err(n)² = Σ_{l>=n} A_l² Σ_m L_lm²  /  Σ_l A_l² Σ_m L_lm²`,
 //!
@@ -11,8 +12,7 @@
 //! lighting). The error is relative to the probe's own expansion: energy beyond the probe's bands
 //! is not seen, so project the probe to more bands than you expect to need.
 
-use crate::bake::analytic::transfer::clamped_cosine_band;
-use crate::bake::error::BakeError;
+use crate::sh::zonal::clamped_cosine_band;
 use crate::sh::{check_coeffs, ShError};
 use serde::{Deserialize, Serialize};
 
@@ -27,9 +27,9 @@ pub struct AutoBands {
 /// Smallest `n` with `err(n) <= target` (see the module docs). `channels` are the probe's
 /// colour channels (one or three coefficient vectors of equal length). A probe with no energy
 /// gets one band.
-pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, BakeError> {
+pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, ShError> {
     if !(target.is_finite() && target >= 0.0) {
-        return Err(BakeError::AutoBands {
+        return Err(ShError::AutoBands {
             reason: format!("target {target} must be finite and >= 0"),
         });
     }
@@ -65,7 +65,7 @@ pub fn auto_bands(channels: &[&[f64]], target: f64) -> Result<AutoBands, BakeErr
 
 /// `err(bands)` of the module docs for lighting `channels` (given to more bands than `bands`
 /// for the figure to see anything): the relative irradiance error of truncating to `bands`.
-pub fn truncation_error(channels: &[&[f64]], bands: usize) -> Result<f64, BakeError> {
+pub fn truncation_error(channels: &[&[f64]], bands: usize) -> Result<f64, ShError> {
     let energy = band_energy(channels)?;
     let total: f64 = energy.iter().sum();
     let tail: f64 = energy.iter().skip(bands).sum();
@@ -77,9 +77,9 @@ pub fn truncation_error(channels: &[&[f64]], bands: usize) -> Result<f64, BakeEr
 }
 
 /// Per band `l`: `A_l² Σ_m L_lm²` summed over the channels.
-fn band_energy(channels: &[&[f64]]) -> Result<Vec<f64>, BakeError> {
+fn band_energy(channels: &[&[f64]]) -> Result<Vec<f64>, ShError> {
     if channels.is_empty() {
-        return Err(BakeError::AutoBands {
+        return Err(ShError::AutoBands {
             reason: "no lighting channels".into(),
         });
     }
@@ -91,11 +91,10 @@ fn band_energy(channels: &[&[f64]]) -> Result<Vec<f64>, BakeError> {
                 what: "auto bands lighting channel",
                 expected: channels[0].len(),
                 got: ch.len(),
-            }
-            .into());
+            });
         }
         if let Some(x) = ch.iter().find(|x| !x.is_finite()) {
-            return Err(BakeError::AutoBands {
+            return Err(ShError::AutoBands {
                 reason: format!("lighting coefficient {x} is not finite"),
             });
         }
