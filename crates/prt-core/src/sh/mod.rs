@@ -19,7 +19,7 @@
 //! ([`Evaluator`], [`eval_basis_f64`]), [`legendre`] (`P_l`), [`quadrature`]. Expansions:
 //! [`expansion`] (reconstruction, inner products, energy), [`project`] (weighted samples),
 //! [`rotation`], [`zonal`] (lobes, convolution, irradiance), [`window`], [`sphere_min`],
-//! [`dering`]. Environment-map images are projected by [`crate::envmap`]. Every `*_rgb` twin is
+//! [`dering`], [`bands`] (the `--bands auto` truncation figure of a probe). Environment-map images are projected by [`crate::envmap`]. Every `*_rgb` twin is
 //! the scalar routine applied per channel (`rgb.rs`).
 //!
 //! Oracles used in the tests: Unsöld's theorem `Σ_m y_lm(ω)² = (2l+1)/4π`, the addition theorem

@@ -33,7 +33,7 @@ impl ErrorStats {
 /// coefficients of the point's largest channel, aggregated over the traced points.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ErrorParts {
-    /// Noise of the direct transfer (the standard error of phase 1, [`BakeReport::stderr`]).
+    /// Noise of the direct transfer (the standard error of phase 1, [`BakeReport::stderr`](crate::bake::BakeReport::stderr)).
     pub direct_noise: ErrorStats,
     /// Noise of the final transfer: the direct part and the bounce gather (1 sigma).
     pub noise: ErrorStats,
