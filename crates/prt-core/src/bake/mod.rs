@@ -119,7 +119,7 @@ pub use shard::{Shard, ShardError, ShardResult};
 pub use solve::{Method, SolveSettings, SolveStats};
 
 use crate::sh::Evaluator64;
-use crate::tracer::Tracer;
+use crate::tracer::{ray_offset, Tracer};
 use glam::{DVec3, Vec3};
 use pass::glossy::GlossyLight;
 use points::work::PointWork;
@@ -246,7 +246,7 @@ impl<'m> Bake<'m> {
 
     fn refinement(&self, tracer: &dyn Tracer) -> &gather::refine::Refinement {
         self.refinement
-            .get_or_init(|| self.build_refinement(tracer))
+            .get_or_init(|| gather::refine::Refiner::new(self, tracer).build())
     }
 
     /// The memory the bake is expected to need at the peak of each phase
@@ -481,6 +481,56 @@ impl<'m> Bake<'m> {
             glossy_seconds,
             total_seconds: t_start.elapsed().as_secs_f64(),
             direct_memory,
+        })
+    }
+
+    /// Triangle `t`'s vertex positions.
+    fn tri_positions(&self, t: usize) -> [Vec3; 3] {
+        let pos = self.mesh.positions();
+        self.mesh.indices()[t].map(|i| Vec3::from_array(pos[i as usize]))
+    }
+
+    /// A surface point of triangle `t` at barycentrics `b` as a hidden point: position, offset
+    /// origin, interpolated shading normal and albedo. `None` for a degenerate triangle.
+    pub(crate) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<gather::mesh::HiddenPoint> {
+        let p = self.tri_positions(t);
+        let g = (p[1] - p[0]).cross(p[2] - p[0]).as_dvec3();
+        let gl = g.length();
+        if !(gl > 0.0 && gl.is_finite()) {
+            return None;
+        }
+        let cp = self.points.corner_points[t];
+        let mut n = DVec3::ZERO;
+        let mut albedo = [0.0; 3];
+        for k in 0..3 {
+            let q = cp[k] as usize;
+            n += b[k] * self.points.normal[q].unwrap_or(g / gl);
+            for (a, qa) in albedo.iter_mut().zip(self.points.albedo[q]) {
+                *a += b[k] * qa;
+            }
+        }
+        let n = if n.length() > 1e-12 {
+            n.normalize()
+        } else {
+            g / gl
+        };
+        let g = if g.dot(n) < 0.0 { -g / gl } else { g / gl };
+        // The ray origin moves 1e-4 of the way to the centroid: a point on the triangle's edge
+        // (a midpoint, a pilot hit) may lie on a crease, where an offset along this triangle's
+        // normal alone can leave the origin outside the neighbour's plane and leak light.
+        let e = 1e-4;
+        let inner = b.map(|x| (1.0 - e) * x + e / 3.0);
+        let pos = ray_offset::hit_point(&p, inner[1] as f32, inner[2] as f32);
+        Some(gather::mesh::HiddenPoint {
+            triangle: t as u32,
+            bary: b,
+            origin: ray_offset::offset_ray_origin_scaled(
+                pos,
+                g.as_vec3(),
+                ray_offset::triangle_scale(&p),
+            ),
+            normal: n,
+            albedo,
         })
     }
 

@@ -28,10 +28,9 @@
 //! samples are seeded by point (or probe) id, results are collected in order and the splits
 //! decided sequentially.
 
-use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, HiddenPoint, Node, NONE};
+use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, Node, NONE};
 use crate::bake::settings::RefineSettings;
 use crate::bake::{sampling, Bake};
-use crate::tracer::ray_offset::{hit_point, offset_ray_origin_scaled, triangle_scale};
 use crate::tracer::{Ray, Tracer};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -172,71 +171,36 @@ fn cosine_rays(
         .collect()
 }
 
-impl Bake<'_> {
-    /// Triangle `t`'s vertex positions.
-    fn tri_positions(&self, t: usize) -> [Vec3; 3] {
-        let pos = self.mesh.positions();
-        self.mesh.indices()[t].map(|i| Vec3::from_array(pos[i as usize]))
-    }
+/// The gather mesh's construction (see the module docs) for one bake and the tracer it runs
+/// with.
+pub(crate) struct Refiner<'a> {
+    bake: &'a Bake<'a>,
+    tracer: &'a dyn Tracer,
+}
 
-    /// A surface point of triangle `t` at barycentrics `b` as a hidden point: position, offset
-    /// origin, interpolated shading normal and albedo. `None` for a degenerate triangle.
-    pub(crate) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<HiddenPoint> {
-        let p = self.tri_positions(t);
-        let g = (p[1] - p[0]).cross(p[2] - p[0]).as_dvec3();
-        let gl = g.length();
-        if !(gl > 0.0 && gl.is_finite()) {
-            return None;
-        }
-        let cp = self.points.corner_points[t];
-        let mut n = DVec3::ZERO;
-        let mut albedo = [0.0; 3];
-        for k in 0..3 {
-            let q = cp[k] as usize;
-            n += b[k] * self.points.normal[q].unwrap_or(g / gl);
-            for (a, qa) in albedo.iter_mut().zip(self.points.albedo[q]) {
-                *a += b[k] * qa;
-            }
-        }
-        let n = if n.length() > 1e-12 {
-            n.normalize()
-        } else {
-            g / gl
-        };
-        let g = if g.dot(n) < 0.0 { -g / gl } else { g / gl };
-        // The ray origin moves 1e-4 of the way to the centroid: a point on the triangle's edge
-        // (a midpoint, a pilot hit) may lie on a crease, where an offset along this triangle's
-        // normal alone can leave the origin outside the neighbour's plane and leak light.
-        let e = 1e-4;
-        let inner = b.map(|x| (1.0 - e) * x + e / 3.0);
-        let pos = hit_point(&p, inner[1] as f32, inner[2] as f32);
-        Some(HiddenPoint {
-            triangle: t as u32,
-            bary: b,
-            origin: offset_ray_origin_scaled(pos, g.as_vec3(), triangle_scale(&p)),
-            normal: n,
-            albedo,
-        })
+impl<'a> Refiner<'a> {
+    pub(crate) fn new(bake: &'a Bake<'a>, tracer: &'a dyn Tracer) -> Self {
+        Refiner { bake, tracer }
     }
 
     /// Builds the gather mesh (see the module docs). Empty when refinement is off, the bake does
     /// not interreflect or no pilot ray needs it.
-    pub(crate) fn build_refinement(&self, tracer: &dyn Tracer) -> Refinement {
+    pub(crate) fn build(&self) -> Refinement {
         let phase = crate::bake::memory::PhasePeak::start();
-        let mut r = self.build_refinement_unmeasured(tracer);
+        let mut r = self.build_unmeasured();
         r.peak_memory = phase.end();
         r
     }
 
-    fn build_refinement_unmeasured(&self, tracer: &dyn Tracer) -> Refinement {
+    fn build_unmeasured(&self) -> Refinement {
         let t0 = Instant::now();
-        let rs = self.settings.refine;
+        let rs = self.bake.settings.refine;
         let mut summary = RefineSummary {
-            enabled: rs.enabled && self.interreflects(),
-            hidden_samples: self.hidden_samples(),
+            enabled: rs.enabled && self.bake.interreflects(),
+            hidden_samples: self.bake.hidden_samples(),
             ..Default::default()
         };
-        if !self.interreflects() {
+        if !self.bake.interreflects() {
             return Refinement {
                 summary,
                 ..Default::default()
@@ -246,7 +210,7 @@ impl Bake<'_> {
             point_r,
             mut by_tri,
             pilot_offsets,
-        } = self.pilot(tracer, &mut summary);
+        } = self.pilot(&mut summary);
         let pilot_hits: Vec<(u32, f32, f32)> = by_tri.iter().map(|h| (h.tri, h.u, h.v)).collect();
         let error_probes = self.error_probes(&by_tri);
         if !rs.enabled {
@@ -262,7 +226,7 @@ impl Bake<'_> {
         }
         by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
         let candidates = self.candidates(&by_tri, &mut summary);
-        let mut mesh = self.grow(tracer, &candidates, point_r, &mut summary);
+        let mut mesh = self.grow(&candidates, point_r, &mut summary);
         summary.hidden_points = mesh.hidden.len();
         if mesh.hidden.is_empty() {
             mesh = GatherMesh::default();
@@ -280,25 +244,25 @@ impl Bake<'_> {
 
     /// Pilot: where each traced point's bounce rays land (on triangles that transport light),
     /// and its harmonic-mean distance.
-    fn pilot(&self, tracer: &dyn Tracer, summary: &mut RefineSummary) -> Pilot {
-        let s = &self.settings;
-        let np = self.points.len();
-        let ntri = self.mesh.indices().len();
+    fn pilot(&self, summary: &mut RefineSummary) -> Pilot {
+        let s = &self.bake.settings;
+        let np = self.bake.points.len();
+        let ntri = self.bake.mesh.indices().len();
         let transports = |t: usize| {
-            self.points.corner_points[t]
+            self.bake.points.corner_points[t]
                 .iter()
-                .any(|&q| self.points.albedo[q as usize].iter().any(|&a| a > 0.0))
+                .any(|&q| self.bake.points.albedo[q as usize].iter().any(|&a| a > 0.0))
         };
         let pilot: Vec<(f64, Vec<Probe>)> = (0..np)
             .into_par_iter()
             .map(|p| {
-                let (Some(n), true) = (self.points.normal[p], self.work.traced[p]) else {
+                let (Some(n), true) = (self.bake.points.normal[p], self.bake.work.traced[p]) else {
                     return (f64::INFINITY, Vec::new());
                 };
                 let seeds =
                     sampling::scramble_seeds(s.seed, p as u32, 0, sampling::Stream::RefinePilot);
-                let rays = cosine_rays(s.strategy, seeds, self.origin(p), n, PILOT_RAYS);
-                let (r, hits) = harmonic_mean(tracer, &rays);
+                let rays = cosine_rays(s.strategy, seeds, self.bake.origin(p), n, PILOT_RAYS);
+                let (r, hits) = harmonic_mean(self.tracer, &rays);
                 let probes = hits
                     .iter()
                     .flatten()
@@ -313,7 +277,7 @@ impl Bake<'_> {
                 (r, probes)
             })
             .collect();
-        let pilot_rays = self.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS;
+        let pilot_rays = self.bake.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS;
         summary.rays += pilot_rays as u64;
         let pilot_hit_count: usize = pilot.iter().map(|(_, h)| h.len()).sum();
         summary.pilot_hit_fraction = pilot_hit_count as f64 / pilot_rays.max(1) as f64;
@@ -334,8 +298,8 @@ impl Bake<'_> {
     /// Error probes, every k-th pilot hit of `hits` (in point order): a quarter of the traced
     /// points, but their final gathers at most ~5% of the bake's diffuse rays, and at least 1024.
     fn error_probes(&self, hits: &[Probe]) -> Vec<(u32, f32, f32)> {
-        let traced = self.work.traced.iter().filter(|&&t| t).count();
-        let (_, samples) = self.settings.samples_bounds();
+        let traced = self.bake.work.traced.iter().filter(|&&t| t).count();
+        let (_, samples) = self.bake.settings.samples_bounds();
         let probes = (traced / 4)
             .min(traced * samples / (20 * ERROR_SAMPLES))
             .max(1024);
@@ -350,17 +314,17 @@ impl Bake<'_> {
     /// not degenerate) and up to [`MAX_PROBES`] of their pilot hits, from the pilot hits sorted
     /// by triangle.
     fn candidates(&self, by_tri: &[Probe], summary: &mut RefineSummary) -> Vec<(u32, Vec<Probe>)> {
-        let rs = self.settings.refine;
+        let rs = self.bake.settings.refine;
         let mut candidates: Vec<(u32, Vec<Probe>)> = Vec::new();
         for group in by_tri.chunk_by(|a, b| a.tri == b.tri) {
             summary.receiving_triangles += 1;
             let t = group[0].tri as usize;
-            let l = longest(self.tri_positions(t).map(|p| p.as_dvec3()));
+            let l = longest(self.bake.tri_positions(t).map(|p| p.as_dvec3()));
             let closest = group
                 .iter()
                 .map(|h| h.t as f64)
                 .fold(f64::INFINITY, f64::min);
-            if l > rs.edge_ratio * closest && self.surface_point(t, [1.0 / 3.0; 3]).is_some() {
+            if l > rs.edge_ratio * closest && self.bake.surface_point(t, [1.0 / 3.0; 3]).is_some() {
                 let k = group.len().min(MAX_PROBES);
                 let chosen = (0..k).map(|i| group[i * group.len() / k]).collect();
                 candidates.push((group[0].tri, chosen));
@@ -375,17 +339,16 @@ impl Bake<'_> {
     /// corners', `point_r` for the solve points), within the depth and hidden-point budgets.
     fn grow(
         &self,
-        tracer: &dyn Tracer,
         candidates: &[(u32, Vec<Probe>)],
         mut point_r: Vec<f64>,
         summary: &mut RefineSummary,
     ) -> GatherMesh {
-        let s = &self.settings;
+        let s = &self.bake.settings;
         let rs = s.refine;
-        let np = self.points.len();
-        let ntri = self.mesh.indices().len();
-        let (probes, probe_r) = self.probe_distances(tracer, candidates, summary);
-        let traced = self.work.traced.iter().filter(|&&t| t).count();
+        let np = self.bake.points.len();
+        let ntri = self.bake.mesh.indices().len();
+        let (probes, probe_r) = self.probe_distances(candidates, summary);
+        let traced = self.bake.work.traced.iter().filter(|&&t| t).count();
         let budget = (traced / 2).max(1024);
         let mut grown = Growing {
             mesh: GatherMesh {
@@ -395,7 +358,7 @@ impl Bake<'_> {
             midpoint: HashMap::new(),
             refined: vec![false; ntri],
         };
-        let mut open = grown.roots(self, candidates, &probes);
+        let mut open = grown.roots(self.bake, candidates, &probes);
         while !open.is_empty() {
             let mut next = Vec::new();
             let first_new = grown.mesh.hidden.len();
@@ -407,7 +370,10 @@ impl Bake<'_> {
                     .map(|&(i, _)| probe_r[i])
                     .chain(corners.iter().map(|&q| point_r[q as usize]))
                     .fold(f64::INFINITY, f64::min);
-                let p = self.tri_positions(o.tri as usize).map(|p| p.as_dvec3());
+                let p = self
+                    .bake
+                    .tri_positions(o.tri as usize)
+                    .map(|p| p.as_dvec3());
                 let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
                 let l = longest(o.bc.map(at));
                 // (r may be infinite: nothing seen; l <= inf then keeps the node a leaf.)
@@ -419,7 +385,7 @@ impl Bake<'_> {
                     continue;
                 }
                 summary.depth = summary.depth.max(o.depth + 1);
-                next.extend(grown.split(self, o));
+                next.extend(grown.split(self.bake, o));
             }
             // Distances at the new hidden points.
             let new_r: Vec<f64> = grown.mesh.hidden[first_new..]
@@ -430,7 +396,7 @@ impl Bake<'_> {
                     let seeds =
                         sampling::scramble_seeds(s.seed, id, 0, sampling::Stream::RefinePilot);
                     let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
-                    harmonic_mean(tracer, &rays).0
+                    harmonic_mean(self.tracer, &rays).0
                 })
                 .collect();
             summary.rays += (new_r.len() * DISTANCE_RAYS) as u64;
@@ -445,11 +411,10 @@ impl Bake<'_> {
     /// distance seen from each.
     fn probe_distances(
         &self,
-        tracer: &dyn Tracer,
         candidates: &[(u32, Vec<Probe>)],
         summary: &mut RefineSummary,
     ) -> (Vec<(u32, [f64; 3])>, Vec<f64>) {
-        let s = &self.settings;
+        let s = &self.bake.settings;
         let probes: Vec<(u32, [f64; 3])> = candidates
             .iter()
             .flat_map(|(t, ps)| {
@@ -461,13 +426,13 @@ impl Bake<'_> {
             .par_iter()
             .enumerate()
             .map(|(i, &(t, b))| {
-                let Some(h) = self.surface_point(t as usize, b) else {
+                let Some(h) = self.bake.surface_point(t as usize, b) else {
                     return f64::INFINITY;
                 };
                 let seeds =
                     sampling::scramble_seeds(s.seed, i as u32, 0, sampling::Stream::RefineProbe);
                 let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
-                harmonic_mean(tracer, &rays).0
+                harmonic_mean(self.tracer, &rays).0
             })
             .collect();
         summary.rays += (probes.len() * DISTANCE_RAYS) as u64;
