@@ -43,9 +43,11 @@
 //! - `points/`: [`mesh`] (the mesh and its bake points), `work.rs` (which points trace what),
 //!   `origins.rs` (ray offsets), `morton.rs` (the solve's point order).
 //! - [`sampling`]: Sobol points, warps, the sample [`sampling::Stream`]s, replicates.
-//! - `pass/`: one file per per-point pass (direct, glossy, surface), each owning its result type.
+//! - `pass/`: one file per per-point pass (direct, glossy, surface), each owning its result type
+//!   and its pass type (`DirectPass`, `GlossyPass`, `SurfacePass`), all over the one
+//!   `PassContext` (bake, tracer, SH evaluator, gather mesh) of `pass/mod.rs`.
 //! - `gather/`: bounce hits (`hit.rs`, `bary.rs`), the gather mesh (`mesh.rs`) and its
-//!   [`refine`]ment.
+//!   [`refine`]ment (built by its `Refiner`).
 //! - `bounce/`: the bounce operator over the hits and its Morton-ordered block form.
 //! - [`solve`]: GMRES / Jacobi on `I - diag(ρ) H`, its columns, the inverse's bound.
 //! - `estimate/`: the error's parts (`parts.rs`: noise, discretisation, solve, total) and the
