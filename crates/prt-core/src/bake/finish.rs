@@ -11,14 +11,14 @@
 //! so the result does not depend on the thread count.
 
 use crate::bake::bounce::hits::{BounceHits, MortonHits};
-use crate::bake::estimate::discretisation;
-use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
-use crate::bake::gather::mesh::GatherMesh;
-use crate::bake::gather::refine::RefineSummary;
+use crate::bake::estimate::discretisation::{self, DiscretisationStats, GatherBias};
+use crate::bake::estimate::parts::{ErrorArrays, ErrorParts, ErrorStats};
+use crate::bake::gather::refine::{RefineSummary, Refinement};
 use crate::bake::memory::{self, PhaseMemory};
 use crate::bake::pass::direct::PointDirect;
-use crate::bake::pass::glossy::GlossyLight;
-use crate::bake::pass::glossy::PointGlossy;
+use crate::bake::pass::glossy::{GlossyLight, GlossyPass, PointGlossy};
+use crate::bake::pass::surface::{SurfacePass, SurfaceTransfer};
+use crate::bake::pass::PassContext;
 use crate::bake::plan::BouncePlan;
 use crate::bake::progress::{tick, Progress};
 use crate::bake::report::{BakeReport, Timings, TracerSummary};
@@ -40,9 +40,42 @@ struct ShardSeconds {
     total: f64,
 }
 
+/// The shards' results in point order, and what the shards measured.
+struct Collected {
+    results: Vec<PointDirect>,
+    /// Empty unless the shards computed the glossy matrices.
+    shard_glossy: Vec<PointGlossy>,
+    /// The largest shard's phase-1 peak.
+    direct_memory: u64,
+    shard_seconds: ShardSeconds,
+}
+
+/// What phase 2 did.
+struct Solved {
+    /// The direct transfer with albedo, when the solve replaced it by the interreflected one.
+    direct: Option<Vec<f64>>,
+    stats: Option<SolveStats>,
+    /// Bound on every coefficient's error from stopping the solve (0 for fixed bounce counts).
+    error: f64,
+    seconds: f64,
+    /// The phase's memory peak (0 when nothing was solved).
+    memory: u64,
+}
+
+/// The transfer's noise and the gather's bias, `[point][channel][coefficient]` each.
+struct Estimates {
+    noise: Vec<f64>,
+    bias: Vec<f64>,
+    stats: DiscretisationStats,
+    gather_bias: GatherBias,
+    seconds: f64,
+    /// The phase's memory peak.
+    memory: u64,
+}
+
 /// The glossy matrices of every point, and what computing them cost.
 #[derive(Debug, Clone)]
-struct GlossyPass {
+struct GlossyMatrices {
     /// `[point][channel][row][column]`.
     matrices: Vec<f64>,
     /// Standard error of every entry, same layout.
@@ -85,146 +118,66 @@ impl Bake<'_> {
         let nc = nb * nb;
         let gather = &refinement.mesh;
         let real = self.points.len();
-        let np = real + gather.hidden.len();
         let ev = Evaluator64::new(nb)?;
+        let cx = PassContext::new(self, tracer, &ev, gather);
         let channels = self.plan.channels;
-        for part in &shards {
-            part.check(np, nc, glossy_len, self.mesh.indices().len())?;
-        }
-        let direct_memory = shards.iter().map(|r| r.direct_memory).max().unwrap_or(0);
-        let shard_seconds = shards
-            .iter()
-            .fold(ShardSeconds::default(), |a, r| ShardSeconds {
-                direct: a.direct + r.direct_seconds,
-                glossy: a.glossy + r.glossy_seconds,
-                total: a.total + r.total_seconds,
-            });
-        let (mut results, shard_glossy) = shard::assemble(shards, np)?;
+        let collected = self.collect(shards, glossy_len, gather.hidden.len())?;
+        let (mut results, shard_glossy) = (collected.results, collected.shard_glossy);
+        let shard_seconds = collected.shard_seconds;
 
         let albedo = |p: usize| self.site(gather, p).albedo;
         let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
 
-        // Phase 2: interreflection.
+        // Phase 2: interreflection, then the transfer's errors.
+        let interreflects = self.interreflects();
+        let (solved, estimates) =
+            self.solve_and_estimate(&cx, refinement, &results, &mut transfer, &stderr);
         let mut memory = PhaseMemory {
             refine: refinement.peak_memory,
-            direct: direct_memory,
+            direct: collected.direct_memory,
+            solve: solved.memory,
+            error: estimates.memory,
             ..Default::default()
         };
-        let phase = memory::PhasePeak::start();
-        let t2 = Instant::now();
-        let bounce = BounceHits {
-            results: &results,
-            gather,
-            corner_points: &self.points.corner_points,
-        };
-        let interreflects = self.interreflects();
-        let (mut direct, solver_stats) = if interreflects {
-            // Filled block by block from the solves' right-hand sides (the same values as a
-            // copy of `transfer`): until a block is written back its pages are not touched,
-            // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
-            let mut direct = vec![0.0; transfer.len()];
-            let stats = self.interreflect(&bounce, &mut transfer, &mut direct, &albedo, &stderr);
-            (Some(direct), stats)
-        } else {
-            (None, None)
-        };
-        let solve_seconds = t2.elapsed().as_secs_f64();
-        // What stopping the solve may leave, on every coefficient; fixed bounce counts compute
-        // exactly the bounces asked for.
-        let solve_error = match self.plan.bounces {
-            BouncePlan::Fixed { .. } => 0.0,
-            _ => solver_stats.and_then(|s| s.error_bound).unwrap_or(0.0),
-        };
-        if interreflects {
-            memory.solve = phase.end();
-        }
-
-        // What the transfer gets wrong: noise (direct and gathered), gather discretisation.
-        let phase = memory::PhasePeak::start();
-        let t_err = Instant::now();
-        let reps = self.settings.replicates;
-        let mut noise = discretisation::noise(
-            &bounce,
-            &albedo,
-            interreflects,
-            &transfer,
-            channels,
-            nc,
-            reps,
-        );
-        let (mut bias, disc_stats, gather_bias) = if interreflects {
-            self.discretisation(tracer, &ev, refinement, &bounce, &transfer, channels)
-        } else {
-            (
-                vec![0.0; np * channels * nc],
-                Default::default(),
-                Default::default(),
-            )
-        };
-        let error_seconds = t_err.elapsed().as_secs_f64();
-        memory.error = phase.end();
+        let (mut direct, solver_stats, solve_error) = (solved.direct, solved.stats, solved.error);
+        let (mut noise, mut bias) = (estimates.noise, estimates.bias);
+        let (disc_stats, gather_bias) = (estimates.stats, estimates.gather_bias);
         for r in &mut results {
             r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
         }
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
 
         // Surface points (texels): a final gather over the solved transfer of every solve point.
-        let phase = memory::PhasePeak::start();
-        let surface = (!self.surface_points.is_empty()).then(|| {
-            self.surface_pass(
-                tracer,
-                &ev,
-                gather,
-                &transfer,
-                &gather_bias,
-                interreflects,
-                solve_error,
-                &self.surface_points,
-            )
-        });
-        drop(gather_bias);
-        if surface.is_some() {
-            memory.surface = phase.end();
-        }
+        let (surface, surface_memory) =
+            self.surface_phase(cx, &transfer, gather_bias, interreflects, solve_error);
+        memory.surface = surface_memory;
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
-        let phase = memory::PhasePeak::start();
         let t3 = Instant::now();
         let glossy = self.settings.glossy.then(|| {
-            self.glossy_pass(
-                tracer,
-                &ev,
-                gather,
-                &results[..real],
-                shard_glossy,
-                &transfer,
-                progress,
-            )
+            let phase = memory::PhasePeak::start();
+            let g = self.glossy_pass(&cx, &results[..real], shard_glossy, &transfer, progress);
+            memory.glossy = phase.end();
+            g
         });
         let glossy_seconds = shard_seconds.glossy + t3.elapsed().as_secs_f64();
-        if glossy.is_some() {
-            memory.glossy = phase.end();
-        }
 
         // The output holds the bake points only (hidden gather points come after them).
         let per_point = channels * nc;
-        transfer.truncate(real * per_point);
-        if let Some(d) = direct.as_mut() {
-            d.truncate(real * per_point);
+        for v in [&mut transfer, &mut noise, &mut bias]
+            .into_iter()
+            .chain(direct.as_mut())
+        {
+            v.truncate(real * per_point);
         }
         stderr.truncate(real * nc);
-        noise.truncate(real * per_point);
-        bias.truncate(real * per_point);
         results.truncate(real);
 
-        let (tr, all) = glossy
-            .as_ref()
-            .map_or((0.0, 0.0), |g| (g.tracer_seconds, g.seconds));
         let timings = Timings {
             plan: self.plan_seconds,
             direct: shard_seconds.direct,
-            solve: solve_seconds,
-            error: error_seconds,
+            solve: solved.seconds,
+            error: estimates.seconds,
             refine: refinement.seconds,
             glossy: glossy_seconds,
             surface: surface.as_ref().map_or(0.0, |s| s.summary.seconds),
@@ -232,19 +185,9 @@ impl Bake<'_> {
                 + refinement.seconds
                 + shard_seconds.total
                 + t_start.elapsed().as_secs_f64(),
-            tracer_fraction: {
-                let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
-                let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;
-                if all > 0.0 {
-                    tr / all
-                } else {
-                    0.0
-                }
-            },
+            tracer_fraction: tracer_fraction(&results, glossy.as_ref()),
         };
-        let errors = ErrorParts::of(&noise, &bias, &stderr, channels, nc, solve_error, |p| {
-            self.work.traced[p]
-        });
+        let errors = self.errors(&noise, &bias, &stderr, solve_error);
         let mut report = self.report(
             tracer,
             &results,
@@ -254,13 +197,9 @@ impl Bake<'_> {
             timings,
         );
         report.errors = errors;
-        report.refinement = refinement.summary.clone();
-        report.error_probes = disc_stats.probes;
-        report.rays_refinement = refinement.summary.rays + disc_stats.rays;
-        report.rays_hidden = hidden_rays;
         report.memory = memory.with_peak();
         report.surface = surface.as_ref().map(|s| s.summary);
-        report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
+        Self::add_gathers(&mut report, refinement, disc_stats, hidden_rays);
         let (glossy, glossy_stderr, glossy_channels) = match glossy {
             Some(g) => {
                 let l = Layout::matrices(nb, g.channels);
@@ -287,6 +226,187 @@ impl Bake<'_> {
             plan: self.plan.clone(),
             report,
         })
+    }
+
+    /// The final gather at the surface points (texels), if any, and its memory peak (0 without).
+    fn surface_phase(
+        &self,
+        cx: PassContext,
+        transfer: &[f64],
+        gather_bias: GatherBias,
+        interreflects: bool,
+        solve_error: f64,
+    ) -> (Option<SurfaceTransfer>, u64) {
+        if self.surface_points.is_empty() {
+            return (None, 0);
+        }
+        let phase = memory::PhasePeak::start();
+        let surface = SurfacePass::new(cx, transfer, &gather_bias, interreflects, solve_error)
+            .run(&self.surface_points);
+        drop(gather_bias);
+        (Some(surface), phase.end())
+    }
+
+    /// Adds to `report` the refinement, the error probes and the hidden points, and their rays
+    /// (with the surface gather's, `report.surface` set before).
+    fn add_gathers(
+        report: &mut BakeReport,
+        refinement: &Refinement,
+        disc_stats: DiscretisationStats,
+        hidden_rays: u64,
+    ) {
+        report.refinement = refinement.summary.clone();
+        report.error_probes = disc_stats.probes;
+        report.rays_refinement = refinement.summary.rays + disc_stats.rays;
+        report.rays_hidden = hidden_rays;
+        report.rays += report.rays_refinement + hidden_rays + report.surface.map_or(0, |s| s.rays);
+    }
+
+    /// The shards' per-point results in point order, checked against the bake (`hidden` gather
+    /// points after the bake points, `glossy_len` glossy entries per point), with what the
+    /// shards measured.
+    fn collect(
+        &self,
+        shards: Vec<ShardResult>,
+        glossy_len: usize,
+        hidden: usize,
+    ) -> Result<Collected, BakeError> {
+        let np = self.points.len() + hidden;
+        let nc = self.plan.coefficients;
+        for part in &shards {
+            part.check(np, nc, glossy_len, self.mesh.indices().len())?;
+        }
+        let direct_memory = shards.iter().map(|r| r.direct_memory).max().unwrap_or(0);
+        let shard_seconds = shards
+            .iter()
+            .fold(ShardSeconds::default(), |a, r| ShardSeconds {
+                direct: a.direct + r.direct_seconds,
+                glossy: a.glossy + r.glossy_seconds,
+                total: a.total + r.total_seconds,
+            });
+        let (results, shard_glossy) = shard::assemble(shards, np)?;
+        Ok(Collected {
+            results,
+            shard_glossy,
+            direct_memory,
+            shard_seconds,
+        })
+    }
+
+    /// Phase 2 over the bounce operator of `results` (`transfer` becomes the solved transfer),
+    /// then what the transfer gets wrong: noise (direct and gathered), gather discretisation.
+    fn solve_and_estimate(
+        &self,
+        cx: &PassContext,
+        refinement: &Refinement,
+        results: &[PointDirect],
+        transfer: &mut [f64],
+        stderr: &[f64],
+    ) -> (Solved, Estimates) {
+        let bounce = BounceHits {
+            results,
+            gather: cx.gather,
+            corner_points: &self.points.corner_points,
+        };
+        let albedo = |p: usize| self.site(cx.gather, p).albedo;
+        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr);
+        let estimates = self.error_phase(cx, refinement, &bounce, transfer);
+        (solved, estimates)
+    }
+
+    /// Phase 2 when the bake interreflects: `transfer` (direct, with albedo) becomes the solved
+    /// transfer, and the direct transfer is kept beside it.
+    fn solve_phase(
+        &self,
+        bounce: &BounceHits,
+        transfer: &mut [f64],
+        albedo: &dyn Fn(usize) -> [f64; 3],
+        stderr: &[f64],
+    ) -> Solved {
+        let phase = memory::PhasePeak::start();
+        let t2 = Instant::now();
+        let interreflects = self.interreflects();
+        let (direct, stats) = if interreflects {
+            // Filled block by block from the solves' right-hand sides (the same values as a
+            // copy of `transfer`): until a block is written back its pages are not touched,
+            // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
+            let mut direct = vec![0.0; transfer.len()];
+            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr);
+            (Some(direct), stats)
+        } else {
+            (None, None)
+        };
+        let seconds = t2.elapsed().as_secs_f64();
+        // What stopping the solve may leave, on every coefficient; fixed bounce counts compute
+        // exactly the bounces asked for.
+        let error = match self.plan.bounces {
+            BouncePlan::Fixed { .. } => 0.0,
+            _ => stats.and_then(|s| s.error_bound).unwrap_or(0.0),
+        };
+        let memory = if interreflects { phase.end() } else { 0 };
+        Solved {
+            direct,
+            stats,
+            error,
+            seconds,
+            memory,
+        }
+    }
+
+    /// The noise of every solve point's transfer and, when interreflected, the gather's bias
+    /// measured at the error probes of `refinement` (see `estimate/discretisation.rs`).
+    fn error_phase(
+        &self,
+        cx: &PassContext,
+        refinement: &Refinement,
+        bounce: &BounceHits,
+        transfer: &[f64],
+    ) -> Estimates {
+        let phase = memory::PhasePeak::start();
+        let t_err = Instant::now();
+        let channels = self.plan.channels;
+        let nc = self.plan.coefficients;
+        let interreflects = self.interreflects();
+        let albedo = |p: usize| self.site(cx.gather, p).albedo;
+        let noise = discretisation::noise(
+            bounce,
+            &albedo,
+            interreflects,
+            transfer,
+            channels,
+            nc,
+            self.settings.replicates,
+        );
+        let (bias, stats, gather_bias) = if interreflects {
+            discretisation::discretisation(cx, refinement, bounce, transfer)
+        } else {
+            (
+                vec![0.0; bounce.results.len() * channels * nc],
+                Default::default(),
+                Default::default(),
+            )
+        };
+        Estimates {
+            noise,
+            bias,
+            stats,
+            gather_bias,
+            seconds: t_err.elapsed().as_secs_f64(),
+            memory: phase.end(),
+        }
+    }
+
+    /// The error parts of the bake points' transfer (see [`ErrorParts`]).
+    fn errors(&self, noise: &[f64], bias: &[f64], stderr: &[f64], solve_error: f64) -> ErrorParts {
+        let arrays = ErrorArrays {
+            noise,
+            bias,
+            stderr,
+            channels: self.plan.channels,
+            nc: self.plan.coefficients,
+            solve_error,
+        };
+        ErrorParts::of(&arrays, |p| self.work.traced[p])
     }
 
     /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard
@@ -390,17 +510,14 @@ impl Bake<'_> {
 
     /// The glossy matrices of every bake point: the shards' when they computed them, else traced
     /// here against the (solved) `transfer` gathered on `gather`.
-    #[allow(clippy::too_many_arguments)]
     fn glossy_pass(
         &self,
-        tracer: &dyn Tracer,
-        ev: &Evaluator64,
-        gather: &GatherMesh,
+        cx: &PassContext,
         results: &[PointDirect],
         shard_glossy: Vec<PointGlossy>,
         transfer: &[f64],
         progress: &(dyn Fn(Progress) + Sync),
-    ) -> GlossyPass {
+    ) -> GlossyMatrices {
         let np = results.len();
         let nc = self.plan.coefficients;
         let light = if self.interreflects() {
@@ -412,6 +529,7 @@ impl Bake<'_> {
             GlossyLight::Shadowed
         };
         let channels = light.channels();
+        let pass = GlossyPass { cx: *cx, light };
         let len = channels * nc * nc;
         // Written in place, point by point: the matrices are the largest output (n⁴ entries per
         // point and channel), so no per-point copy of them is ever held beside the result.
@@ -438,7 +556,7 @@ impl Bake<'_> {
                 .enumerate()
                 .map(|(p, (m, se))| {
                     let t = Instant::now();
-                    let mut r = self.glossy_point(tracer, ev, gather, p, results[p].samples, light);
+                    let mut r = pass.point(p, results[p].samples);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", np);
                     copy(&r, m, se)
@@ -446,7 +564,7 @@ impl Bake<'_> {
                 .collect()
         };
         drop(shard_glossy);
-        let mut pass = GlossyPass {
+        let mut out = GlossyMatrices {
             matrices,
             std_error,
             channels,
@@ -456,16 +574,16 @@ impl Bake<'_> {
             seconds: 0.0,
         };
         for r in &per {
-            pass.rays += r.0;
-            pass.tracer_seconds += r.1;
-            pass.seconds += r.2;
+            out.rays += r.0;
+            out.tracer_seconds += r.1;
+            out.seconds += r.2;
         }
-        pass.stats = ErrorStats::of(
+        out.stats = ErrorStats::of(
             (0..np)
                 .filter(|&p| self.work.traced_glossy[p])
                 .map(|p| per[p].3),
         );
-        pass
+        out
     }
 
     /// The report of a finished bake.
@@ -474,7 +592,7 @@ impl Bake<'_> {
         tracer: &dyn Tracer,
         results: &[PointDirect],
         stderr: &[f64],
-        glossy: Option<&GlossyPass>,
+        glossy: Option<&GlossyMatrices>,
         solver: Option<SolveStats>,
         timings: Timings,
     ) -> BakeReport {
@@ -523,5 +641,18 @@ impl Bake<'_> {
             memory: PhaseMemory::default(),
             surface: None,
         }
+    }
+}
+
+/// The share of the points' thread seconds spent in tracer calls (phase 1, and phase 3 when
+/// traced here).
+fn tracer_fraction(results: &[PointDirect], glossy: Option<&GlossyMatrices>) -> f64 {
+    let (tr, all) = glossy.map_or((0.0, 0.0), |g| (g.tracer_seconds, g.seconds));
+    let tr: f64 = results.iter().map(|r| r.tracer_seconds).sum::<f64>() + tr;
+    let all: f64 = results.iter().map(|r| r.seconds).sum::<f64>() + all;
+    if all > 0.0 {
+        tr / all
+    } else {
+        0.0
     }
 }

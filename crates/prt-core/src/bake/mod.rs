@@ -43,9 +43,11 @@
 //! - `points/`: [`mesh`] (the mesh and its bake points), `work.rs` (which points trace what),
 //!   `origins.rs` (ray offsets), `morton.rs` (the solve's point order).
 //! - [`sampling`]: Sobol points, warps, the sample [`sampling::Stream`]s, replicates.
-//! - `pass/`: one file per per-point pass (direct, glossy, surface), each owning its result type.
+//! - `pass/`: one file per per-point pass (direct, glossy, surface), each owning its result type
+//!   and its pass type (`DirectPass`, `GlossyPass`, `SurfacePass`), all over the one
+//!   `PassContext` (bake, tracer, SH evaluator, gather mesh) of `pass/mod.rs`.
 //! - `gather/`: bounce hits (`hit.rs`, `bary.rs`), the gather mesh (`mesh.rs`) and its
-//!   [`refine`]ment.
+//!   [`refine`]ment (built by its `Refiner`).
 //! - `bounce/`: the bounce operator over the hits and its Morton-ordered block form.
 //! - [`solve`]: GMRES / Jacobi on `I - diag(ρ) H`, its columns, the inverse's bound.
 //! - `estimate/`: the error's parts (`parts.rs`: noise, discretisation, solve, total) and the
@@ -53,7 +55,7 @@
 //! - Top level: `settings.rs` ([`BakeSettings`]), [`plan`] ([`BakePlan`]), `report.rs`
 //!   ([`BakeReport`]), `output.rs` ([`BakeOutput`]), `error.rs` ([`BakeError`]), [`shard`],
 //!   [`memory`], `progress.rs` ([`Progress`]), `finish.rs` (the solve and the output assembly),
-//!   [`bands`] (`--bands auto`), [`analytic`] (scenes and transfer integrals with closed forms).
+//!   [`analytic`] (scenes and transfer integrals with closed forms).
 
 //! # Example
 //! ```
@@ -78,7 +80,6 @@
 //! reductions are sequential. The output is bit-identical whatever the rayon thread count.
 
 pub mod analytic;
-pub mod bands;
 mod bounce;
 mod error;
 mod estimate;
@@ -96,8 +97,9 @@ mod settings;
 pub mod shard;
 pub mod solve;
 
+/// `--bands auto` is a figure of the probe (`sh/bands.rs`), re-exported for the bake's callers.
+pub use crate::sh::bands::{auto_bands, truncation_error, AutoBands};
 pub use analytic::{scenes as analytic_scenes, transfer};
-pub use bands::{auto_bands, truncation_error, AutoBands};
 pub use error::{BakeError, MeshError, NormalAt};
 pub use estimate::parts::{ErrorParts, ErrorStats};
 pub use gather::hit::PackedHit;
@@ -119,7 +121,7 @@ pub use shard::{Shard, ShardError, ShardResult};
 pub use solve::{Method, SolveSettings, SolveStats};
 
 use crate::sh::Evaluator64;
-use crate::tracer::Tracer;
+use crate::tracer::{ray_offset, Tracer};
 use glam::{DVec3, Vec3};
 use pass::glossy::GlossyLight;
 use points::work::PointWork;
@@ -246,7 +248,7 @@ impl<'m> Bake<'m> {
 
     fn refinement(&self, tracer: &dyn Tracer) -> &gather::refine::Refinement {
         self.refinement
-            .get_or_init(|| self.build_refinement(tracer))
+            .get_or_init(|| gather::refine::Refiner::new(self, tracer).build())
     }
 
     /// The memory the bake is expected to need at the peak of each phase
@@ -413,7 +415,6 @@ impl<'m> Bake<'m> {
         let t_start = Instant::now();
         let nb = self.settings.bands;
         let np = self.points.len() + gather.hidden.len();
-        let ntri = self.mesh.indices().len();
         let ev = Evaluator64::new(nb)?;
         let interreflect = self.interreflects();
         let mine: Vec<usize> = shard.points(np).collect();
@@ -424,11 +425,16 @@ impl<'m> Bake<'m> {
         // Traced in Morton order of the points (see `morton.rs`), kept in point order.
         let traversal =
             points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
+        let cx = pass::PassContext::new(self, tracer, &ev, gather);
+        let pass = pass::direct::DirectPass {
+            cx,
+            record_hits: interreflect,
+        };
         let traced: Vec<(usize, PointDirect)> = traversal
             .par_iter()
             .map(|&i| {
                 let t = Instant::now();
-                let mut r = self.direct_point(tracer, &ev, gather, mine[i], interreflect, ntri);
+                let mut r = pass.point(mine[i]);
                 r.seconds = t.elapsed().as_secs_f64();
                 tick(progress, &done, "direct", mine.len());
                 (i, r)
@@ -446,13 +452,16 @@ impl<'m> Bake<'m> {
         let mut glossy = Vec::new();
         if with_glossy && self.shard_glossy_len() > 0 {
             let done = AtomicUsize::new(0);
+            let pass = pass::glossy::GlossyPass {
+                cx,
+                light: GlossyLight::Shadowed,
+            };
             glossy = mine
                 .par_iter()
                 .zip(&direct)
                 .map(|(&p, d)| {
                     let t = Instant::now();
-                    let mut r =
-                        self.glossy_point(tracer, &ev, gather, p, d.samples, GlossyLight::Shadowed);
+                    let mut r = pass.point(p, d.samples);
                     r.seconds = t.elapsed().as_secs_f64();
                     tick(progress, &done, "glossy", mine.len());
                     r
@@ -474,6 +483,56 @@ impl<'m> Bake<'m> {
             glossy_seconds,
             total_seconds: t_start.elapsed().as_secs_f64(),
             direct_memory,
+        })
+    }
+
+    /// Triangle `t`'s vertex positions.
+    fn tri_positions(&self, t: usize) -> [Vec3; 3] {
+        let pos = self.mesh.positions();
+        self.mesh.indices()[t].map(|i| Vec3::from_array(pos[i as usize]))
+    }
+
+    /// A surface point of triangle `t` at barycentrics `b` as a hidden point: position, offset
+    /// origin, interpolated shading normal and albedo. `None` for a degenerate triangle.
+    pub(crate) fn surface_point(&self, t: usize, b: [f64; 3]) -> Option<gather::mesh::HiddenPoint> {
+        let p = self.tri_positions(t);
+        let g = (p[1] - p[0]).cross(p[2] - p[0]).as_dvec3();
+        let gl = g.length();
+        if !(gl > 0.0 && gl.is_finite()) {
+            return None;
+        }
+        let cp = self.points.corner_points[t];
+        let mut n = DVec3::ZERO;
+        let mut albedo = [0.0; 3];
+        for k in 0..3 {
+            let q = cp[k] as usize;
+            n += b[k] * self.points.normal[q].unwrap_or(g / gl);
+            for (a, qa) in albedo.iter_mut().zip(self.points.albedo[q]) {
+                *a += b[k] * qa;
+            }
+        }
+        let n = if n.length() > 1e-12 {
+            n.normalize()
+        } else {
+            g / gl
+        };
+        let g = if g.dot(n) < 0.0 { -g / gl } else { g / gl };
+        // The ray origin moves 1e-4 of the way to the centroid: a point on the triangle's edge
+        // (a midpoint, a pilot hit) may lie on a crease, where an offset along this triangle's
+        // normal alone can leave the origin outside the neighbour's plane and leak light.
+        let e = 1e-4;
+        let inner = b.map(|x| (1.0 - e) * x + e / 3.0);
+        let pos = ray_offset::hit_point(&p, inner[1] as f32, inner[2] as f32);
+        Some(gather::mesh::HiddenPoint {
+            triangle: t as u32,
+            bary: b,
+            origin: ray_offset::offset_ray_origin_scaled(
+                pos,
+                g.as_vec3(),
+                ray_offset::triangle_scale(&p),
+            ),
+            normal: n,
+            albedo,
         })
     }
 

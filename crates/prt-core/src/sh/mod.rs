@@ -19,7 +19,7 @@
 //! ([`Evaluator`], [`eval_basis_f64`]), [`legendre`] (`P_l`), [`quadrature`]. Expansions:
 //! [`expansion`] (reconstruction, inner products, energy), [`project`] (weighted samples),
 //! [`rotation`], [`zonal`] (lobes, convolution, irradiance), [`window`], [`sphere_min`],
-//! [`dering`]. Environment-map images are projected by [`crate::envmap`]. Every `*_rgb` twin is
+//! [`dering`], [`bands`] (the `--bands auto` truncation figure of a probe). Environment-map images are projected by [`crate::envmap`]. Every `*_rgb` twin is
 //! the scalar routine applied per channel (`rgb.rs`).
 //!
 //! Oracles used in the tests: Unsöld's theorem `Σ_m y_lm(ω)² = (2l+1)/4π`, the addition theorem
@@ -27,6 +27,7 @@
 //! mpmath-generated reference values.
 
 pub mod assoc_legendre;
+pub mod bands;
 pub mod dering;
 mod eval;
 pub mod expansion;
@@ -76,6 +77,9 @@ pub enum ShError {
     /// Any other invalid argument, described.
     #[error("{0}")]
     Invalid(String),
+    /// The lighting or the target given to [`auto_bands`](crate::sh::bands::auto_bands).
+    #[error("auto bands: {reason}")]
+    AutoBands { reason: String },
 }
 
 /// Number of coefficients for `bands` bands: `bands²`.
