@@ -200,14 +200,7 @@ impl Bake<'_> {
         report.memory = memory.with_peak();
         report.surface = surface.as_ref().map(|s| s.summary);
         Self::add_gathers(&mut report, refinement, disc_stats, hidden_rays);
-        let (glossy, glossy_stderr, glossy_channels) = match glossy {
-            Some(g) => {
-                let l = Layout::matrices(nb, g.channels);
-                let m = Transfer::new(l, g.matrices)?;
-                (Some(m), Some(Transfer::new(l, g.std_error)?), g.channels)
-            }
-            None => (None, None, 1),
-        };
+        let (glossy, glossy_stderr, glossy_channels) = glossy_output(nb, glossy)?;
         let vectors = Layout::vectors(nb, channels);
         Ok(BakeOutput {
             bands: nb,
@@ -643,6 +636,22 @@ impl Bake<'_> {
         }
     }
 }
+
+/// The glossy matrices and their standard errors as [`Transfer`]s, and their channels (1
+/// without glossy).
+fn glossy_output(bands: usize, glossy: Option<GlossyMatrices>) -> Result<GlossyParts, BakeError> {
+    Ok(match glossy {
+        Some(g) => {
+            let l = Layout::matrices(bands, g.channels);
+            let m = Transfer::new(l, g.matrices)?;
+            (Some(m), Some(Transfer::new(l, g.std_error)?), g.channels)
+        }
+        None => (None, None, 1),
+    })
+}
+
+/// Glossy matrices, their standard errors, their channels.
+type GlossyParts = (Option<Transfer<f64>>, Option<Transfer<f64>>, usize);
 
 /// The share of the points' thread seconds spent in tracer calls (phase 1, and phase 3 when
 /// traced here).
