@@ -78,6 +78,7 @@ pub mod layer_files;
 mod layer_model;
 mod layer_tree;
 pub mod material;
+mod mesh_primvars;
 pub mod primvars;
 pub mod prior_bake;
 pub mod prt_read;

@@ -4,13 +4,14 @@
 //! the UV primvar with their interpolations, and the bound material (`super::material`). Called by [`super::read_scene`] after
 //! [`super::guard`]'s checks, under [`crate::guarded`].
 
-use super::attr::{ints, metadata_token, primvar2, primvar3, value, vec3s, Fault};
+use super::attr::{ints, value, vec3s, Fault};
 use super::material::{read_material, read_subsets, SubsetContext};
+use super::mesh_primvars::{read_display_color, read_normals, read_uv, MeshShape, NormalFrame};
 use super::xform::world_transform;
-use super::{MeshAlbedo, MeshNormals, MeshUv, Scene, SourceMesh};
+use super::{MaterialAlbedo, Scene, SourceMesh, SubsetMaterial};
 use crate::mesh::triangulate::triangulate;
 use crate::IoError;
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DMat4, DVec3};
 use openusd::{sdf, usd};
 use std::path::Path;
 
@@ -118,6 +119,8 @@ fn composed_files(stage: &usd::Stage, path: &Path) -> Vec<std::path::PathBuf> {
     files
 }
 
+/// Reads one `Mesh` prim: its checked topology, its points in stage space, the triangulation,
+/// the normals, colour and UV primvars, and the bound material and subsets.
 fn read_usd_mesh(
     stage: &usd::Stage,
     prim: &usd::Prim,
@@ -126,6 +129,60 @@ fn read_usd_mesh(
     warnings: &mut Vec<String>,
 ) -> Result<SourceMesh, Fault> {
     let pname = prim.path().as_str().to_string();
+    let topo = read_topology(prim)?;
+    let world = world_transform(stage, prim.path())?;
+    let positions = stage_positions(&topo.points, world)?;
+    // Left-handed meshes wind clockwise: the bake only needs consistent normals (it uses the
+    // authored or area-weighted ones), but keep triangle winding counter-clockwise in stage space.
+    let left = metadata_uniform(prim, "orientation").as_deref() == Some("leftHanded");
+    let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+    let (triangles, triangle_corners) =
+        triangulate_checked(&positions, &topo, left != mirrored, &pname, warnings)?;
+    let shape = MeshShape {
+        points: topo.points.len(),
+        counts: &topo.counts,
+        corners: topo.indices.len(),
+    };
+    let frame = NormalFrame {
+        matrix: DMat3::from_mat4(world).inverse().transpose(),
+        left,
+    };
+    let normals = read_normals(prim, &pname, &shape, &frame, warnings)?;
+    let albedo = read_display_color(prim, &pname, &shape, warnings)?;
+    let (uv, uv_name) = read_uv(prim, &pname, uv_primvar, &shape, warnings)?;
+    let (material, subsets) =
+        read_bound_materials(stage, prim, &pname, &shape, root_dir, warnings)?;
+    let Topology {
+        counts, indices, ..
+    } = topo;
+    Ok(SourceMesh {
+        path: pname,
+        positions,
+        face_vertex_counts: counts,
+        face_vertex_indices: indices,
+        triangles,
+        triangle_corners,
+        normals,
+        albedo,
+        instance_proxy: false,
+        uv,
+        uv_name,
+        material,
+        subsets,
+    })
+}
+
+/// A mesh's authored points and faces, checked against each other.
+struct Topology {
+    points: Vec<[f64; 3]>,
+    counts: Vec<u32>,
+    indices: Vec<u32>,
+}
+
+/// Reads `points`, `faceVertexCounts` and `faceVertexIndices` and checks them: finite points
+/// within the u32 index range, counts that are not negative and sum to the index count, and
+/// indices within the points.
+fn read_topology(prim: &usd::Prim) -> Result<Topology, Fault> {
     let points =
         value(prim, "points")?.ok_or_else(|| Fault::Data("the mesh has no points".into()))?;
     let points = vec3s(points, "points")?;
@@ -173,9 +230,15 @@ fn read_usd_mesh(
             "faceVertexIndices[{k}] = {i} is out of range (0..{np})"
         )));
     }
-    let world = world_transform(stage, prim.path())?;
-    let normal_m = DMat3::from_mat4(world).inverse().transpose();
-    let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+    Ok(Topology {
+        points,
+        counts: counts.iter().map(|&c| c as u32).collect(),
+        indices: fvi.iter().map(|&i| i as u32).collect(),
+    })
+}
+
+/// The points in stage space (f32), refused if the prim's transform made one non-finite.
+fn stage_positions(points: &[[f64; 3]], world: DMat4) -> Result<Vec<[f32; 3]>, Fault> {
     let positions: Vec<[f32; 3]> = points
         .iter()
         .map(|p| world.transform_point3(DVec3::from(*p)).as_vec3().to_array())
@@ -189,13 +252,24 @@ fn read_usd_mesh(
             "point {i} is not finite after the prim's transform: {p:?}"
         )));
     }
-    let counts: Vec<u32> = counts.iter().map(|&c| c as u32).collect();
-    let fvi: Vec<u32> = fvi.iter().map(|&i| i as u32).collect();
-    // Left-handed meshes wind clockwise: the bake only needs consistent normals (it uses the
-    // authored or area-weighted ones), but keep triangle winding counter-clockwise in stage space.
-    let left = metadata_uniform(prim, "orientation").as_deref() == Some("leftHanded");
-    let flip = left != mirrored;
-    let (triangles, triangle_corners, skipped) = triangulate(&positions, &counts, &fvi, flip);
+    Ok(positions)
+}
+
+/// Triangles as point indices, and the same triangles as face-vertex (corner) indices.
+type Triangulation = (Vec<[u32; 3]>, Vec<[u32; 3]>);
+
+/// The triangles (point indices) and their face-vertex corners, `flip` reversing the winding;
+/// faces under 3 vertices are skipped with a warning, and a mesh left without triangles, too
+/// large an extent or degenerate triangles is refused.
+fn triangulate_checked(
+    positions: &[[f32; 3]],
+    topo: &Topology,
+    flip: bool,
+    pname: &str,
+    warnings: &mut Vec<String>,
+) -> Result<Triangulation, Fault> {
+    let (triangles, triangle_corners, skipped) =
+        triangulate(positions, &topo.counts, &topo.indices, flip);
     if skipped > 0 {
         warnings.push(format!(
             "{pname}: {skipped} faces with fewer than 3 vertices skipped"
@@ -206,135 +280,29 @@ fn read_usd_mesh(
             "the mesh has no faces with 3 or more vertices".into(),
         ));
     }
-    crate::mesh::check_extent(&positions).map_err(Fault::Data)?;
-    crate::mesh::check_triangles(&positions, &triangles).map_err(Fault::Data)?;
-    let nf = counts.len();
-    let nc = fvi.len();
+    crate::mesh::check_extent(positions).map_err(Fault::Data)?;
+    crate::mesh::check_triangles(positions, &triangles).map_err(Fault::Data)?;
+    Ok((triangles, triangle_corners))
+}
 
-    // Normals.
-    let normals_src = match primvar3(prim, "primvars:normals")? {
-        Some(x) => Some(("primvars:normals", x)),
-        None => primvar3(prim, "normals")?.map(|(v, i)| {
-            // `normals` is not a primvar: its fallback interpolation is vertex.
-            let i = metadata_token(prim, "normals", "interpolation")
-                .map(|_| i)
-                .unwrap_or_else(|| "vertex".into());
-            ("normals", (v, i))
-        }),
-    };
-    let xf_n = |n: &[f64; 3]| -> [f32; 3] {
-        let v = normal_m * DVec3::from(*n);
-        let v = if left { -v } else { v };
-        v.as_vec3().to_array()
-    };
-    let mut normals = MeshNormals::None;
-    if let Some((name, (vals, interp))) = normals_src {
-        let n = vals.len();
-        normals = match (interp.as_str(), n) {
-            ("vertex" | "varying", n) if n == np => {
-                MeshNormals::Vertex(vals.iter().map(xf_n).collect())
-            }
-            ("faceVarying", n) if n == nc => MeshNormals::Corner(vals.iter().map(xf_n).collect()),
-            ("uniform", n) if n == nf => {
-                let mut c = Vec::with_capacity(nc);
-                for (f, &k) in counts.iter().enumerate() {
-                    c.extend(std::iter::repeat_n(xf_n(&vals[f]), k as usize));
-                }
-                MeshNormals::Corner(c)
-            }
-            _ => {
-                warnings.push(format!(
-                    "{pname}: {name} has {n} values with interpolation {interp} ({np} points, {nf} faces, {nc} face-vertices): ignored, normals computed"
-                ));
-                MeshNormals::None
-            }
-        };
-        let bad = match &normals {
-            MeshNormals::Vertex(v) | MeshNormals::Corner(v) => v
-                .iter()
-                .any(|n| n.iter().any(|c| !c.is_finite()) || n.iter().all(|&c| c == 0.0)),
-            MeshNormals::None => false,
-        };
-        if bad {
-            warnings.push(format!(
-                "{pname}: {name} has zero or non-finite normals: ignored, normals computed"
-            ));
-            normals = MeshNormals::None;
-        }
-    }
-
-    // displayColor.
-    let mut albedo = MeshAlbedo::None;
-    if let Some((vals, interp)) = primvar3(prim, "primvars:displayColor")? {
-        if let Some((i, c)) = vals
-            .iter()
-            .enumerate()
-            .find(|(_, c)| c.iter().any(|x| !x.is_finite()))
-        {
-            return Err(Fault::Data(format!(
-                "primvars:displayColor value {i} = {c:?} is not finite: colours must be finite"
-            )));
-        }
-        let mut clamped = 0usize;
-        let vals: Vec<[f64; 3]> = vals
-            .iter()
-            .map(|c| {
-                c.map(|x| {
-                    let y = x.clamp(0.0, 1.0);
-                    clamped += (y != x) as usize;
-                    y
-                })
-            })
-            .collect();
-        if clamped > 0 {
-            warnings.push(format!(
-                "{pname}: {clamped} displayColor channels clamped to [0, 1]"
-            ));
-        }
-        let n = vals.len();
-        albedo = match (interp.as_str(), n) {
-            ("constant", 1..) => MeshAlbedo::Constant(vals[0]),
-            ("uniform", n) if n == nf => MeshAlbedo::Face(vals),
-            ("vertex" | "varying", n) if n == np => MeshAlbedo::Vertex(vals),
-            ("faceVarying", n) if n == nc => {
-                let mut out = Vec::with_capacity(nf);
-                let mut o = 0usize;
-                for &k in &counts {
-                    let k = k as usize;
-                    let mut s = [0.0; 3];
-                    for c in &vals[o..o + k] {
-                        for j in 0..3 {
-                            s[j] += c[j];
-                        }
-                    }
-                    out.push(if k > 0 {
-                        s.map(|x| (x / k as f64).clamp(0.0, 1.0))
-                    } else {
-                        [0.0; 3]
-                    });
-                    o += k;
-                }
-                MeshAlbedo::Face(out)
-            }
-            _ => {
-                warnings.push(format!(
-                    "{pname}: primvars:displayColor has {n} values with interpolation {interp}: ignored, --albedo used"
-                ));
-                MeshAlbedo::None
-            }
-        };
-    }
-    let (uv, uv_name) = read_uv(prim, &pname, uv_primvar, (np, nf, nc), warnings)?;
-    // The material's UV set is read by the same rules (it may differ from `uv_primvar`); its
-    // warnings are collected apart so that the closure does not hold `warnings`.
+/// The mesh's bound material and its `GeomSubset`s' materials (`super::material`).
+fn read_bound_materials(
+    stage: &usd::Stage,
+    prim: &usd::Prim,
+    pname: &str,
+    shape: &MeshShape,
+    root_dir: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<(Option<MaterialAlbedo>, Vec<SubsetMaterial>), Fault> {
+    // The material's UV set is read by the same rules (it may differ from the bake's UV set);
+    // its warnings are collected apart so that the closure does not hold `warnings`.
     let mut uv_warnings: Vec<String> = Vec::new();
-    let mut material_uv =
-        |name: &str| Ok(read_uv(prim, &pname, name, (np, nf, nc), &mut uv_warnings)?.0);
+    let mut material_uv = |name: &str| Ok(read_uv(prim, pname, name, shape, &mut uv_warnings)?.0);
     let material = read_material(stage, prim, root_dir, &mut material_uv, warnings)?;
     let cx = SubsetContext {
         stage,
         mesh: prim,
-        faces: nf,
+        faces: shape.faces(),
         root_dir,
     };
     let subsets = read_subsets(&cx, &mut material_uv, warnings)?;
@@ -344,74 +312,7 @@ fn read_usd_mesh(
             warnings.push(w);
         }
     }
-    Ok(SourceMesh {
-        path: pname,
-        positions,
-        face_vertex_counts: counts,
-        face_vertex_indices: fvi,
-        triangles,
-        triangle_corners,
-        normals,
-        albedo,
-        instance_proxy: false,
-        uv,
-        uv_name,
-        material,
-        subsets,
-    })
-}
-
-/// The UV primvar `name` (a leading `primvars:` tolerated; empty: none) of a mesh with
-/// `(points, faces, face-vertices)` counts, and the name read (module docs of [`super`]).
-fn read_uv(
-    prim: &usd::Prim,
-    pname: &str,
-    name: &str,
-    (np, nf, nc): (usize, usize, usize),
-    warnings: &mut Vec<String>,
-) -> Result<(MeshUv, String), Fault> {
-    let name = name.strip_prefix("primvars:").unwrap_or(name);
-    if name.is_empty() {
-        return Ok((MeshUv::None, String::new()));
-    }
-    let attr = format!("primvars:{name}");
-    let Some((vals, interp)) = primvar2(prim, &attr)? else {
-        return Ok((MeshUv::None, String::new()));
-    };
-    let (expected, per) = match interp.as_str() {
-        "vertex" | "varying" => (np, "point"),
-        "faceVarying" => (nc, "face-vertex"),
-        _ => {
-            warnings.push(format!(
-                "{pname}: {attr} has interpolation {interp} ({} values, {nf} faces): texture \
-                 coordinates must vary over the surface (vertex, varying or faceVarying): ignored",
-                vals.len()
-            ));
-            return Ok((MeshUv::None, String::new()));
-        }
-    };
-    if vals.len() != expected {
-        return Err(Fault::Data(format!(
-            "{attr} (interpolation {interp}) has {} values, expected {expected} (one per {per})",
-            vals.len()
-        )));
-    }
-    let uvs: Vec<[f32; 2]> = vals.iter().map(|p| p.map(|c| c as f32)).collect();
-    if let Some((i, p)) = uvs
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
-    {
-        return Err(Fault::Data(format!(
-            "{attr}: the texture coordinate of {per} {i} is not finite: {p:?}"
-        )));
-    }
-    let uv = if per == "point" {
-        MeshUv::Vertex(uvs)
-    } else {
-        MeshUv::Corner(uvs)
-    };
-    Ok((uv, name.to_string()))
+    Ok((material, subsets))
 }
 
 fn metadata_uniform(prim: &usd::Prim, name: &str) -> Option<String> {
@@ -424,7 +325,7 @@ fn metadata_uniform(prim: &usd::Prim, name: &str) -> Option<String> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::read_scene;
+    use super::super::{read_scene, MeshAlbedo, MeshNormals, MeshUv};
     use super::*;
     use crate::mesh::triangulate::tests::{assert_tiles, ARROW, L_SHAPE};
 

@@ -133,144 +133,208 @@ fn read_texture(
     read_uv: &mut dyn FnMut(&str) -> Result<MeshUv, Fault>,
     warnings: &mut Vec<String>,
 ) -> Result<Result<MaterialTexture, String>, Fault> {
-    let tname = tex.as_str();
-    let id = shader_id(stage, tex)?;
-    if id.as_deref() != Some("UsdUVTexture") {
-        return Ok(Err(format!(
-            "diffuseColor connects to {tname} (info:id {}), not a UsdUVTexture",
-            id.as_deref().unwrap_or("unauthored")
-        )));
+    let t = TextureNode { stage, tex };
+    match t.read(output, root_dir, read_uv, warnings) {
+        Ok(x) => Ok(Ok(x)),
+        Err(NotRead::Unmodelled(why)) => Ok(Err(why)),
+        Err(NotRead::Fault(f)) => Err(f),
     }
-    let output = output.strip_prefix("outputs:").unwrap_or(output);
-    if !matches!(output, "rgb" | "r" | "g" | "b") {
-        return Ok(Err(format!(
-            "diffuseColor connects to {tname}.outputs:{output}, not rgb, r, g or b"
-        )));
+}
+
+/// Why a texture is not read: openusd failed (an error), or the network is not one this reader
+/// models (a warning, the material albedo not used). One type so that `?` carries both.
+enum NotRead {
+    Fault(Fault),
+    Unmodelled(String),
+}
+
+impl From<Fault> for NotRead {
+    fn from(f: Fault) -> Self {
+        NotRead::Fault(f)
     }
-    // inputs:file
-    let (file_attr, file) = match follow(stage, tex, "inputs:file")? {
-        Ok(Source::Value(at, Some(sdf::Value::AssetPath(a)))) if !a.is_empty() => (at, a),
-        Ok(Source::Value(..)) => return Ok(Err(format!("{tname}: no inputs:file asset"))),
-        Ok(Source::Output(..)) => {
-            return Ok(Err(format!(
-                "{tname}: inputs:file is connected to a shader output"
-            )))
+}
+
+impl From<String> for NotRead {
+    fn from(why: String) -> Self {
+        NotRead::Unmodelled(why)
+    }
+}
+
+/// A `UsdUVTexture` shader prim of the stage, read input by input.
+struct TextureNode<'a> {
+    stage: &'a usd::Stage,
+    tex: &'a sdf::Path,
+}
+
+impl TextureNode<'_> {
+    fn read(
+        &self,
+        output: &str,
+        root_dir: &Path,
+        read_uv: &mut dyn FnMut(&str) -> Result<MeshUv, Fault>,
+        warnings: &mut Vec<String>,
+    ) -> Result<MaterialTexture, NotRead> {
+        let output = self.output_channel(output)?;
+        let file = self.file(root_dir)?;
+        let uv_name = self.uv_primvar()?;
+        let uv = read_uv(&uv_name)?;
+        if uv == MeshUv::None {
+            return Err(format!(
+                "the texture's UV primvar primvars:{uv_name} is not read on the mesh"
+            )
+            .into());
         }
-        Err(why) => return Ok(Err(why)),
-    };
-    let file = resolve_asset(stage, file_attr, &file, root_dir)?;
-    // inputs:st -> UsdPrimvarReader_float2 -> inputs:varname
-    let reader = match follow(stage, tex, "inputs:st")? {
-        Ok(Source::Output(r, _)) => r,
-        Ok(Source::Value(..)) => {
-            return Ok(Err(format!(
-                "{tname}: inputs:st is not connected to a primvar reader"
-            )))
+        let wrap = self.wrap(warnings)?;
+        let color_space = self.color_space(warnings)?;
+        let scale = self.float4("inputs:scale", [1.0; 4])?;
+        let bias = self.float4("inputs:bias", [0.0; 4])?;
+        let fallback = self.float4("inputs:fallback", [0.0, 0.0, 0.0, 1.0])?;
+        Ok(MaterialTexture {
+            file,
+            uv_name,
+            uv,
+            wrap,
+            color_space,
+            scale,
+            bias,
+            fallback,
+            output: output.to_string(),
+        })
+    }
+
+    /// `output` (a leading `outputs:` tolerated) checked to be an rgb or single-channel output of
+    /// a `UsdUVTexture`.
+    fn output_channel<'o>(&self, output: &'o str) -> Result<&'o str, NotRead> {
+        let tname = self.tex.as_str();
+        let id = shader_id(self.stage, self.tex)?;
+        if id.as_deref() != Some("UsdUVTexture") {
+            return Err(format!(
+                "diffuseColor connects to {tname} (info:id {}), not a UsdUVTexture",
+                id.as_deref().unwrap_or("unauthored")
+            )
+            .into());
         }
-        Err(why) => return Ok(Err(why)),
-    };
-    let rid = shader_id(stage, &reader)?;
-    if rid.as_deref() != Some("UsdPrimvarReader_float2") {
-        return Ok(Err(format!(
-            "{tname}: inputs:st connects to {} (info:id {}), not a UsdPrimvarReader_float2",
-            reader.as_str(),
-            rid.as_deref().unwrap_or("unauthored")
-        )));
+        let output = output.strip_prefix("outputs:").unwrap_or(output);
+        if !matches!(output, "rgb" | "r" | "g" | "b") {
+            return Err(format!(
+                "diffuseColor connects to {tname}.outputs:{output}, not rgb, r, g or b"
+            )
+            .into());
+        }
+        Ok(output)
     }
-    let varname = match follow(stage, &reader, "inputs:varname")? {
-        Ok(Source::Value(_, Some(v))) => v
-            .clone()
-            .try_as_token()
-            .map(|t| t.as_str().to_string())
-            .or_else(|| v.try_as_string()),
-        Ok(_) => None,
-        Err(why) => return Ok(Err(why)),
-    };
-    let Some(varname) = varname.filter(|s| !s.is_empty()) else {
-        return Ok(Err(format!(
-            "{}: no inputs:varname string or token",
-            reader.as_str()
-        )));
-    };
-    let uv_name = varname
-        .strip_prefix("primvars:")
-        .unwrap_or(&varname)
-        .to_string();
-    let uv = read_uv(&uv_name)?;
-    if uv == MeshUv::None {
-        return Ok(Err(format!(
-            "the texture's UV primvar primvars:{uv_name} is not read on the mesh"
-        )));
+
+    /// The texture file `inputs:file` names, resolved ([`resolve_asset`]).
+    fn file(&self, root_dir: &Path) -> Result<PathBuf, NotRead> {
+        let tname = self.tex.as_str();
+        let (file_attr, file) = match follow(self.stage, self.tex, "inputs:file")?? {
+            Source::Value(at, Some(sdf::Value::AssetPath(a))) if !a.is_empty() => (at, a),
+            Source::Value(..) => return Err(format!("{tname}: no inputs:file asset").into()),
+            Source::Output(..) => {
+                return Err(format!("{tname}: inputs:file is connected to a shader output").into())
+            }
+        };
+        Ok(resolve_asset(self.stage, file_attr, &file, root_dir)?)
     }
-    // Wrap, colour space, scale, bias, fallback.
-    let token = |name: &str| -> Result<Option<String>, Fault> {
-        Ok(match follow(stage, tex, name)? {
-            Ok(Source::Value(_, Some(v))) => v
-                .clone()
-                .try_as_token()
-                .map(|t| t.as_str().to_string())
-                .or_else(|| v.try_as_string()),
+
+    /// The UV primvar's name (without `primvars:`): `inputs:st` → `UsdPrimvarReader_float2` →
+    /// `inputs:varname`.
+    fn uv_primvar(&self) -> Result<String, NotRead> {
+        let tname = self.tex.as_str();
+        let reader = match follow(self.stage, self.tex, "inputs:st")?? {
+            Source::Output(r, _) => r,
+            Source::Value(..) => {
+                return Err(
+                    format!("{tname}: inputs:st is not connected to a primvar reader").into(),
+                )
+            }
+        };
+        let rid = shader_id(self.stage, &reader)?;
+        if rid.as_deref() != Some("UsdPrimvarReader_float2") {
+            return Err(format!(
+                "{tname}: inputs:st connects to {} (info:id {}), not a UsdPrimvarReader_float2",
+                reader.as_str(),
+                rid.as_deref().unwrap_or("unauthored")
+            )
+            .into());
+        }
+        let varname = match follow(self.stage, &reader, "inputs:varname")?? {
+            Source::Value(_, Some(v)) => string_or_token(v),
+            _ => None,
+        };
+        let Some(varname) = varname.filter(|s| !s.is_empty()) else {
+            return Err(format!("{}: no inputs:varname string or token", reader.as_str()).into());
+        };
+        Ok(varname
+            .strip_prefix("primvars:")
+            .unwrap_or(&varname)
+            .to_string())
+    }
+
+    /// A string or token input's value (`None`: unauthored, connected or another type).
+    fn token(&self, name: &str) -> Result<Option<String>, Fault> {
+        Ok(match follow(self.stage, self.tex, name)? {
+            Ok(Source::Value(_, Some(v))) => string_or_token(v),
             _ => None,
         })
-    };
-    let mut wrap = [Wrap::Repeat; 2];
-    for (w, name) in wrap.iter_mut().zip(["inputs:wrapS", "inputs:wrapT"]) {
-        if let Some(t) = token(name)? {
-            match Wrap::from_token(&t) {
-                Some(x) => *w = x,
-                None => warnings.push(format!(
-                    "{tname}: {name} = \"{t}\" is not repeat, clamp, black, mirror or \
-                     useMetadata: repeat used"
-                )),
+    }
+
+    /// `inputs:wrapS` and `inputs:wrapT`; an unknown token warns and repeats.
+    fn wrap(&self, warnings: &mut Vec<String>) -> Result<[Wrap; 2], Fault> {
+        let mut wrap = [Wrap::Repeat; 2];
+        for (w, name) in wrap.iter_mut().zip(["inputs:wrapS", "inputs:wrapT"]) {
+            if let Some(t) = self.token(name)? {
+                match Wrap::from_token(&t) {
+                    Some(x) => *w = x,
+                    None => warnings.push(format!(
+                        "{}: {name} = \"{t}\" is not repeat, clamp, black, mirror or \
+                         useMetadata: repeat used",
+                        self.tex.as_str()
+                    )),
+                }
             }
         }
+        Ok(wrap)
     }
-    let mut color_space = ColorSpace::Auto;
-    if let Some(t) = token("inputs:sourceColorSpace")? {
-        match ColorSpace::from_token(&t) {
-            Some(c) => color_space = c,
-            None => warnings.push(format!(
-                "{tname}: inputs:sourceColorSpace = \"{t}\" is not auto, raw or sRGB: auto used"
-            )),
-        }
+
+    /// `inputs:sourceColorSpace`; an unknown token warns and is auto.
+    fn color_space(&self, warnings: &mut Vec<String>) -> Result<ColorSpace, Fault> {
+        let Some(t) = self.token("inputs:sourceColorSpace")? else {
+            return Ok(ColorSpace::Auto);
+        };
+        Ok(ColorSpace::from_token(&t).unwrap_or_else(|| {
+            warnings.push(format!(
+                "{}: inputs:sourceColorSpace = \"{t}\" is not auto, raw or sRGB: auto used",
+                self.tex.as_str()
+            ));
+            ColorSpace::Auto
+        }))
     }
-    let float4 = |name: &str, fallback: [f64; 4]| -> Result<Result<[f64; 4], String>, Fault> {
-        Ok(match follow(stage, tex, name)? {
-            Ok(Source::Value(_, None)) | Ok(Source::Output(..)) => Ok(fallback),
-            Ok(Source::Value(at, Some(v))) => match vec4(&v) {
+
+    /// A float4 input (scale, bias, fallback): `fallback` when unauthored or connected; a value
+    /// that is not a finite float4 is not modelled.
+    fn float4(&self, name: &str, fallback: [f64; 4]) -> Result<[f64; 4], NotRead> {
+        match follow(self.stage, self.tex, name)?? {
+            Source::Value(_, None) | Source::Output(..) => Ok(fallback),
+            Source::Value(at, Some(v)) => match vec4(&v) {
                 Some(x) if x.iter().all(|c| c.is_finite()) => Ok(x),
                 _ => Err(format!(
                     "{}: expected a finite float4, found {}",
                     at.as_str(),
                     crate::usd::attr::value_kind(&v)
-                )),
+                )
+                .into()),
             },
-            Err(why) => Err(why),
-        })
-    };
-    let scale = match float4("inputs:scale", [1.0; 4])? {
-        Ok(x) => x,
-        Err(why) => return Ok(Err(why)),
-    };
-    let bias = match float4("inputs:bias", [0.0; 4])? {
-        Ok(x) => x,
-        Err(why) => return Ok(Err(why)),
-    };
-    let fallback = match float4("inputs:fallback", [0.0, 0.0, 0.0, 1.0])? {
-        Ok(x) => x,
-        Err(why) => return Ok(Err(why)),
-    };
-    Ok(Ok(MaterialTexture {
-        file,
-        uv_name,
-        uv,
-        wrap,
-        color_space,
-        scale,
-        bias,
-        fallback,
-        output: output.to_string(),
-    }))
+        }
+    }
+}
+
+/// A token's or a string's text.
+fn string_or_token(v: sdf::Value) -> Option<String> {
+    v.clone()
+        .try_as_token()
+        .map(|t| t.as_str().to_string())
+        .or_else(|| v.try_as_string())
 }
 
 /// The file an asset value of the attribute at `attr` names (module docs: "Texture files"):

@@ -304,57 +304,61 @@ impl CrateFile {
         Ok(())
     }
 
+    /// The value's representation in a field: small values inlined in it, others written at
+    /// the current position with the representation pointing there (type in bits 48..).
     fn value(&mut self, v: &Value) -> Result<u64, String> {
-        let inline =
-            |ty: u64, payload: u64| -> Result<u64, String> { Ok(INLINED | ty << 48 | payload) };
-        let heap = |ty: u64, at: u64| ty << 48 | at;
-        let text = |s: &str| -> Result<(), String> {
-            if s.contains('\0') {
-                return Err(format!("{s:?} contains a NUL character"));
-            }
-            Ok(())
-        };
+        let inline = |ty: u64, payload: u64| INLINED | ty << 48 | payload;
         let at = self.pos();
-        match v {
+        let heap = |ty: u64| ty << 48 | at;
+        Ok(match v {
             Value::Bool(b) => inline(BOOL, *b as u64),
             Value::Blocked => inline(VALUE_BLOCK, 0),
             Value::Int(x) => inline(INT, *x as u32 as u64),
             Value::Specifier(s) => inline(SPECIFIER, *s as u64),
             Value::Variability(s) => inline(VARIABILITY, *s as u64),
-            Value::Token(s) => {
-                text(s)?;
-                inline(TOKEN, self.token(s) as u64)
-            }
-            Value::String(s) => {
-                text(s)?;
-                inline(STRING, self.string(s) as u64)
-            }
+            Value::Token(s) => inline(TOKEN, self.token(no_nul(s)?) as u64),
+            Value::String(s) => inline(STRING, self.string(no_nul(s)?) as u64),
+            Value::Asset(s) => inline(ASSET_PATH, self.token(no_nul(s)?) as u64),
             Value::Int64(x) => {
                 self.put(&x.to_le_bytes());
-                Ok(heap(INT64, at))
+                heap(INT64)
             }
             Value::Double(x) => {
                 if !x.is_finite() {
                     return Err(format!("non-finite value {x}"));
                 }
                 self.put(&x.to_le_bytes());
-                Ok(heap(DOUBLE, at))
+                heap(DOUBLE)
+            }
+            Value::Int2(v) => {
+                for x in v {
+                    self.put(&x.to_le_bytes());
+                }
+                heap(VEC2I)
             }
             Value::TokenVector(v) => {
-                let ix = v
-                    .iter()
-                    .map(|s| text(s).map(|()| self.token(s)))
-                    .collect::<Result<Vec<_>, _>>()?;
+                let ix = self.tokens(v)?;
                 self.put_indices(&ix);
-                Ok(heap(TOKEN_VECTOR, at))
+                heap(TOKEN_VECTOR)
             }
             Value::StringVector(v) => {
                 let ix = v
                     .iter()
-                    .map(|s| text(s).map(|()| self.string(s)))
+                    .map(|s| no_nul(s).map(|s| self.string(s)))
                     .collect::<Result<Vec<_>, _>>()?;
                 self.put_indices(&ix);
-                Ok(heap(STRING_VECTOR, at))
+                heap(STRING_VECTOR)
+            }
+            Value::PrependedTokens(v) => {
+                let ix = self.tokens(v)?;
+                self.put(&[LIST_OP_HAS_PREPENDED]);
+                self.put_indices(&ix);
+                heap(TOKEN_LIST_OP)
+            }
+            Value::ExplicitPaths(v) => {
+                self.put(&[LIST_OP_EXPLICIT | LIST_OP_HAS_EXPLICIT]);
+                self.put_indices(v);
+                heap(PATH_LIST_OP)
             }
             Value::IdentityLayerOffsets(n) => {
                 self.put_u64(*n as u64);
@@ -362,88 +366,82 @@ impl CrateFile {
                     self.put(&0f64.to_le_bytes());
                     self.put(&1f64.to_le_bytes());
                 }
-                Ok(heap(LAYER_OFFSET_VECTOR, at))
+                heap(LAYER_OFFSET_VECTOR)
             }
             Value::Dictionary(entries) => {
-                self.put_u64(entries.len() as u64);
-                for (k, v) in entries {
-                    text(k)?;
-                    let key = self.string(k);
-                    self.put(&key.to_le_bytes());
-                    let slot = self.pos();
-                    self.put(&0i64.to_le_bytes());
-                    let rep = self.value(v).map_err(|e| format!("{k}: {e}"))?;
-                    let rep_at = self.pos();
-                    self.put_u64(rep);
-                    let off = (rep_at - slot) as i64;
-                    self.out[slot as usize..slot as usize + 8].copy_from_slice(&off.to_le_bytes());
-                }
-                Ok(heap(DICTIONARY, at))
-            }
-            Value::Asset(s) => {
-                text(s)?;
-                inline(ASSET_PATH, self.token(s) as u64)
-            }
-            Value::Int2(v) => {
-                for x in v {
-                    self.put(&x.to_le_bytes());
-                }
-                Ok(heap(VEC2I, at))
-            }
-            Value::Float2s(v) => {
-                if v.len() % 2 != 0 {
-                    return Err(format!("{} values are not whole pairs", v.len()));
-                }
-                self.put_u64(v.len() as u64 / 2);
-                self.put_floats(v, 2)?;
-                Ok(ARRAY | heap(VEC2F, at))
-            }
-            Value::PrependedTokens(v) => {
-                let ix = v
-                    .iter()
-                    .map(|s| text(s).map(|()| self.token(s)))
-                    .collect::<Result<Vec<_>, _>>()?;
-                self.put(&[LIST_OP_HAS_PREPENDED]);
-                self.put_indices(&ix);
-                Ok(heap(TOKEN_LIST_OP, at))
-            }
-            Value::ExplicitPaths(v) => {
-                self.put(&[LIST_OP_EXPLICIT | LIST_OP_HAS_EXPLICIT]);
-                self.put_indices(v);
-                Ok(heap(PATH_LIST_OP, at))
+                self.put_dictionary(entries)?;
+                heap(DICTIONARY)
             }
             Value::Floats(v) => {
-                self.put_u64(v.len() as u64);
-                self.put_floats(v, 1)?;
-                Ok(ARRAY | heap(FLOAT, at))
+                self.put_float_array(v, 1, "values")?;
+                ARRAY | heap(FLOAT)
+            }
+            Value::Float2s(v) => {
+                self.put_float_array(v, 2, "pairs")?;
+                ARRAY | heap(VEC2F)
             }
             Value::Float3s(v) => {
-                if v.len() % 3 != 0 {
-                    return Err(format!("{} values are not whole triples", v.len()));
-                }
-                self.put_u64(v.len() as u64 / 3);
-                self.put_floats(v, 3)?;
-                Ok(ARRAY | heap(VEC3F, at))
+                self.put_float_array(v, 3, "triples")?;
+                ARRAY | heap(VEC3F)
             }
-            Value::Ints(v) => {
-                let ints = v
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &x)| {
-                        i32::try_from(x).map_err(|_| format!("element {i}: {x} exceeds int"))
-                    })
-                    .collect::<Result<Vec<i32>, _>>()?;
-                self.put_u64(ints.len() as u64);
-                if ints.len() >= MIN_COMPRESSED_INTS {
-                    self.put_ints(&ints)?;
-                    Ok(ARRAY | COMPRESSED | heap(INT, at))
-                } else {
-                    for x in ints {
-                        self.put(&x.to_le_bytes());
-                    }
-                    Ok(ARRAY | heap(INT, at))
-                }
+            Value::Ints(v) => match self.put_int_array(v)? {
+                true => ARRAY | COMPRESSED | heap(INT),
+                false => ARRAY | heap(INT),
+            },
+        })
+    }
+
+    /// The tokens' indices, each checked for NUL characters and interned.
+    fn tokens(&mut self, v: &[&str]) -> Result<Vec<u32>, String> {
+        v.iter().map(|s| no_nul(s).map(|s| self.token(s))).collect()
+    }
+
+    /// A dictionary: its entry count, then per entry the key's string index, an `i64` offset
+    /// from that slot to the value's representation, the value's payload and its
+    /// representation (the offset is patched once the payload's size is known).
+    fn put_dictionary(&mut self, entries: &[(&str, Value)]) -> Result<(), String> {
+        self.put_u64(entries.len() as u64);
+        for (k, v) in entries {
+            let key = self.string(no_nul(k)?);
+            self.put(&key.to_le_bytes());
+            let slot = self.pos();
+            self.put(&0i64.to_le_bytes());
+            let rep = self.value(v).map_err(|e| format!("{k}: {e}"))?;
+            let rep_at = self.pos();
+            self.put_u64(rep);
+            let off = (rep_at - slot) as i64;
+            self.out[slot as usize..slot as usize + 8].copy_from_slice(&off.to_le_bytes());
+        }
+        Ok(())
+    }
+
+    /// A float array of `width`-wide elements (`unit` names them in the error when the floats
+    /// do not fill whole elements): the element count, then the floats.
+    fn put_float_array(&mut self, v: &[f32], width: usize, unit: &str) -> Result<(), String> {
+        if v.len() % width != 0 {
+            return Err(format!("{} values are not whole {unit}", v.len()));
+        }
+        self.put_u64((v.len() / width) as u64);
+        self.put_floats(v, width)
+    }
+
+    /// An `int[]`: the count, then the values, integer-coded when there are enough of them to
+    /// gain from it (then `true`: the representation is marked compressed).
+    fn put_int_array(&mut self, v: &[u32]) -> Result<bool, String> {
+        let ints = v
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| i32::try_from(x).map_err(|_| format!("element {i}: {x} exceeds int")))
+            .collect::<Result<Vec<i32>, _>>()?;
+        self.put_u64(ints.len() as u64);
+        if ints.len() >= MIN_COMPRESSED_INTS {
+            self.put_ints(&ints)?;
+            Ok(true)
+        } else {
+            for x in ints {
+                self.put(&x.to_le_bytes());
             }
+            Ok(false)
         }
     }
 
@@ -560,4 +558,12 @@ impl CrateFile {
         self.out[16..24].copy_from_slice(&toc_at.to_le_bytes());
         Ok(self.out)
     }
+}
+
+/// `s`, refused if it holds a NUL character (the crate file's strings are NUL-terminated).
+fn no_nul(s: &str) -> Result<&str, String> {
+    if s.contains('\0') {
+        return Err(format!("{s:?} contains a NUL character"));
+    }
+    Ok(s)
 }

@@ -15,10 +15,12 @@ use crate::error::CliError;
 use crate::job::read_bake_mesh;
 use crate::log;
 use crate::probe::read_latlong_sh;
-use prt_core::bake::{Bake, BakeSettings, SampleCount, TransferKind};
+use prt_core::bake::{
+    Bake, BakeMesh, BakeOutput, BakeSettings, SampleCount, Strategy, TransferKind,
+};
 use prt_core::tracer::ObvhsTracer;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// A reference file.
@@ -65,7 +67,6 @@ fn parse(s: &str) -> Result<(TransferKind, PathBuf), CliError> {
 
 /// The sweep against every `--reference-radiance`.
 pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
-    let say = log::info;
     let Some(probe) = &a.probe else {
         return Err(CliError::Usage(
             "--reference-radiance needs --probe (the light the reference was rendered under)"
@@ -92,98 +93,178 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     )?;
     let mesh = read_bake_mesh(&a.asset, a.albedo.0)?;
     let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
-    // The first bake point of each vertex (one per vertex unless the asset splits it): the points
-    // depend on the mesh alone, so every run shares them.
+    let sweep = Sweep {
+        a,
+        mesh: &mesh,
+        tracer: &tracer,
+        light: &light,
+        point_of: first_points(&mesh),
+    };
+    let mut runs = Vec::new();
+    let mut floor = None;
+    for (kind, file) in &refs {
+        let r = read_reference(file, &mesh, a)?;
+        floor = floor.or(r.noise);
+        for &(strategy, name) in &strategies {
+            for &n in &a.samples_list {
+                runs.push(sweep.bake(*kind, &r, (strategy, name), n)?);
+            }
+        }
+    }
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "tool": "prtbake",
+        "version": env!("CARGO_PKG_VERSION"),
+        "format": "prtbake-converge-external-json-1",
+        "asset": a.asset.display().to_string(),
+        "probe": probe.display().to_string(),
+        "bands": a.bands,
+        "references": a.reference_radiance,
+        "reference_noise": floor,
+        "runs": runs,
+    }))
+    .map_err(|e| CliError::Internal(e.to_string()))?;
+    let title = format!(
+        "prtbake converge vs an independent renderer: {} triangles, {} bands",
+        mesh.indices().len(),
+        a.bands
+    );
+    let png = plot::plot(
+        &title,
+        "exit radiance error / mean, RMS over vertices",
+        &plot_lines(&runs),
+        floor.map(|f| (f, "reference's own noise")),
+    )
+    .map_err(CliError::Internal)?;
+    write_all(&paths, runs_csv(&runs).as_bytes(), json.as_bytes(), &png)
+}
+
+/// The first bake point of each vertex (one per vertex unless the asset splits it): the points
+/// depend on the mesh alone, so every run shares them.
+fn first_points(mesh: &BakeMesh) -> Vec<u32> {
     let mut point_of = vec![u32::MAX; mesh.positions().len()];
     for (p, &v) in mesh.bake_points().vertex.iter().enumerate().rev() {
         point_of[v as usize] = p as u32;
     }
-    let mut runs = Vec::new();
-    let mut floor = None;
-    for (kind, file) in &refs {
-        let text = std::fs::read(file).map_err(|e| prt_io::IoError::input(file, e))?;
-        let r: ReferenceFile = serde_json::from_slice(&text)
-            .map_err(|e| CliError::data(file, format!("not a reference radiance file: {e}")))?;
-        if r.vertices.len() != r.radiance.len() || r.vertices.is_empty() {
-            return Err(CliError::data(
-                file,
-                format!(
-                    "{} vertices but {} radiance values (need as many, at least one)",
-                    r.vertices.len(),
-                    r.radiance.len()
-                ),
-            ));
-        }
-        if let Some(v) = r
-            .vertices
-            .iter()
-            .find(|&&v| v as usize >= mesh.positions().len())
-        {
-            return Err(CliError::data(
-                file,
-                format!(
-                    "vertex {v} is not in {} ({} vertices)",
-                    a.asset.display(),
-                    mesh.positions().len()
-                ),
-            ));
-        }
-        if r.radiance.iter().flatten().any(|x| !x.is_finite()) {
-            return Err(CliError::data(file, "a radiance value is not finite"));
-        }
-        floor = floor.or(r.noise);
-        let mean_ref = r.radiance.iter().flatten().sum::<f64>() / (3 * r.radiance.len()) as f64;
-        for &(strategy, name) in &strategies {
-            for &n in &a.samples_list {
-                let s = BakeSettings {
-                    bands: a.bands,
-                    kind: *kind,
-                    samples: SampleCount::Fixed(n),
-                    strategy,
-                    seed: a.seed,
-                    ..BakeSettings::default()
-                };
-                let t = Instant::now();
-                let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
-                let out = job
-                    .run(&tracer)
-                    .map_err(|e| CliError::Internal(e.to_string()))?;
-                let seconds = t.elapsed().as_secs_f64();
-                let (mut m, mut rep) = (Vec::new(), Vec::new());
-                for (&v, rad) in r.vertices.iter().zip(&r.radiance) {
-                    let p = point_of[v as usize] as usize;
-                    let got = out.exit_radiance_rgb(p, &light);
-                    let e = out.exit_radiance_error(p, &light);
-                    m.push((0..3).map(|k| (got[k] - rad[k]).abs()).sum::<f64>() / 3.0 / mean_ref);
-                    rep.push(e.iter().sum::<f64>() / 3.0 / mean_ref);
-                }
-                let rms =
-                    |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
-                let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
-                let run = ExternalRun {
-                    kind: *kind,
-                    strategy: name,
-                    samples: n,
-                    seconds,
-                    rays: out.report.rays,
-                    hidden_points: out.report.refinement.hidden_points,
-                    measured_rms: rms(&m),
-                    measured_max: max(&m),
-                    reported_rms: rms(&rep),
-                    reported_max: max(&rep),
-                };
-                say(&format!(
-                    "{kind:?} {name} {n} samples: {seconds:.3} s, error RMS {:.3e} (reported {:.3e}), max {:.3e}",
-                    run.measured_rms, run.reported_rms, run.measured_max
-                ));
-                runs.push(run);
-            }
-        }
+    point_of
+}
+
+/// Reads a reference file and checks it against the mesh: as many radiance values as vertices
+/// (at least one), vertices of the mesh, finite radiance.
+fn read_reference(
+    file: &Path,
+    mesh: &BakeMesh,
+    a: &ConvergeArgs,
+) -> Result<ReferenceFile, CliError> {
+    let text = std::fs::read(file).map_err(|e| prt_io::IoError::input(file, e))?;
+    let r: ReferenceFile = serde_json::from_slice(&text)
+        .map_err(|e| CliError::data(file, format!("not a reference radiance file: {e}")))?;
+    if r.vertices.len() != r.radiance.len() || r.vertices.is_empty() {
+        return Err(CliError::data(
+            file,
+            format!(
+                "{} vertices but {} radiance values (need as many, at least one)",
+                r.vertices.len(),
+                r.radiance.len()
+            ),
+        ));
     }
+    if let Some(v) = r
+        .vertices
+        .iter()
+        .find(|&&v| v as usize >= mesh.positions().len())
+    {
+        return Err(CliError::data(
+            file,
+            format!(
+                "vertex {v} is not in {} ({} vertices)",
+                a.asset.display(),
+                mesh.positions().len()
+            ),
+        ));
+    }
+    if r.radiance.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(CliError::data(file, "a radiance value is not finite"));
+    }
+    Ok(r)
+}
+
+/// What every run of the sweep shares: the arguments, the mesh and its tracer, the probe's SH
+/// light and each vertex's bake point.
+struct Sweep<'a> {
+    a: &'a ConvergeArgs,
+    mesh: &'a BakeMesh,
+    tracer: &'a ObvhsTracer,
+    light: &'a [[f64; 3]],
+    point_of: Vec<u32>,
+}
+
+impl Sweep<'_> {
+    /// One bake of `kind` with `n` samples and the named strategy, measured against `r`.
+    fn bake(
+        &self,
+        kind: TransferKind,
+        r: &ReferenceFile,
+        (strategy, name): (Strategy, &'static str),
+        n: usize,
+    ) -> Result<ExternalRun, CliError> {
+        let s = BakeSettings {
+            bands: self.a.bands,
+            kind,
+            samples: SampleCount::Fixed(n),
+            strategy,
+            seed: self.a.seed,
+            ..BakeSettings::default()
+        };
+        let t = Instant::now();
+        let job = Bake::new(self.mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
+        let out = job
+            .run(self.tracer)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        let seconds = t.elapsed().as_secs_f64();
+        let (m, rep) = self.errors(&out, r);
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        let run = ExternalRun {
+            kind,
+            strategy: name,
+            samples: n,
+            seconds,
+            rays: out.report.rays,
+            hidden_points: out.report.refinement.hidden_points,
+            measured_rms: rms(&m),
+            measured_max: max(&m),
+            reported_rms: rms(&rep),
+            reported_max: max(&rep),
+        };
+        log::info(&format!(
+            "{kind:?} {name} {n} samples: {seconds:.3} s, error RMS {:.3e} (reported {:.3e}), max {:.3e}",
+            run.measured_rms, run.reported_rms, run.measured_max
+        ));
+        Ok(run)
+    }
+
+    /// Per reference vertex, the measured and the reported error (module docs), relative to
+    /// the mean reference radiance.
+    fn errors(&self, out: &BakeOutput, r: &ReferenceFile) -> (Vec<f64>, Vec<f64>) {
+        let mean_ref = r.radiance.iter().flatten().sum::<f64>() / (3 * r.radiance.len()) as f64;
+        let (mut m, mut rep) = (Vec::new(), Vec::new());
+        for (&v, rad) in r.vertices.iter().zip(&r.radiance) {
+            let p = self.point_of[v as usize] as usize;
+            let got = out.exit_radiance_rgb(p, self.light);
+            let e = out.exit_radiance_error(p, self.light);
+            m.push((0..3).map(|k| (got[k] - rad[k]).abs()).sum::<f64>() / 3.0 / mean_ref);
+            rep.push(e.iter().sum::<f64>() / 3.0 / mean_ref);
+        }
+        (m, rep)
+    }
+}
+
+/// The runs as CSV, one line each.
+fn runs_csv(runs: &[ExternalRun]) -> String {
     let mut csv = String::from(
         "kind,strategy,samples,seconds,rays,hidden_points,measured_rms,measured_max,reported_rms,reported_max\n",
     );
-    for r in &runs {
+    for r in runs {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
             format!("{:?}", r.kind).to_lowercase(),
@@ -198,22 +279,14 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
             r.reported_max
         ));
     }
-    let json = serde_json::to_string_pretty(&serde_json::json!({
-        "tool": "prtbake",
-        "version": env!("CARGO_PKG_VERSION"),
-        "format": "prtbake-converge-external-json-1",
-        "asset": a.asset.display().to_string(),
-        "probe": probe.display().to_string(),
-        "bands": a.bands,
-        "references": a.reference_radiance,
-        "reference_noise": floor,
-        "runs": runs,
-    }))
-    .map_err(|e| CliError::Internal(e.to_string()))?;
+    csv
+}
+
+/// One plot line per (kind, strategy), in the order the runs came, error against time.
+fn plot_lines(runs: &[ExternalRun]) -> Vec<plot::Line> {
     let mut keys: Vec<(TransferKind, &str)> = runs.iter().map(|r| (r.kind, r.strategy)).collect();
     keys.dedup();
-    let lines: Vec<plot::Line> = keys
-        .iter()
+    keys.iter()
         .map(|&(kind, strategy)| {
             let rs: Vec<&ExternalRun> = runs
                 .iter()
@@ -226,18 +299,5 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
                 reported_label: "reported".into(),
             }
         })
-        .collect();
-    let title = format!(
-        "prtbake converge vs an independent renderer: {} triangles, {} bands",
-        mesh.indices().len(),
-        a.bands
-    );
-    let png = plot::plot(
-        &title,
-        "exit radiance error / mean, RMS over vertices",
-        &lines,
-        floor.map(|f| (f, "reference's own noise")),
-    )
-    .map_err(CliError::Internal)?;
-    write_all(&paths, csv.as_bytes(), json.as_bytes(), &png)
+        .collect()
 }

@@ -170,7 +170,88 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
     if !a.reference_radiance.is_empty() {
         return external::run(a);
     }
-    let say = log::info;
+    let strategies = check_sweep(a)?;
+    // Outputs are written at the end (atomically); check the folder before any work.
+    let paths = ["csv", "json", "png"].map(|e| with_ext(&a.output, e));
+    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !p.is_dir() {
+            return Err(CliError::output(
+                &a.output,
+                format!("folder {} does not exist", p.display()),
+            ));
+        }
+    }
+    let light = a
+        .probe
+        .as_ref()
+        .map(|p| read_latlong_sh(p, a.probe_args.convention, a.probe_args.bad_pixels, a.bands))
+        .transpose()?;
+    let mesh = read_bake_mesh(&a.asset, a.albedo.0)?;
+    let t = Instant::now();
+    let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
+    let tracer_build_seconds = t.elapsed().as_secs_f64();
+    let baker = Baker {
+        mesh: &mesh,
+        tracer: &tracer,
+        base: BakeSettings {
+            bands: a.bands,
+            kind: a.transfer.kind(),
+            seed: a.seed,
+            ..BakeSettings::default()
+        },
+    };
+
+    let ref_seed = a.seed.wrapping_add(REFERENCE_SEED_OFFSET);
+    log::info(&format!(
+        "reference: {} samples per point (sobol, seed {ref_seed})",
+        a.reference_samples
+    ));
+    let (reference, ref_seconds) = baker.bake(a.reference_samples, Strategy::Sobol, ref_seed)?;
+    let against = Against {
+        ref_exit: light.as_ref().map(|l| exit_radiance(&reference, l)),
+        reference: &reference,
+        light: light.as_deref(),
+    };
+    let mut runs = Vec::new();
+    for &(strategy, name) in &strategies {
+        for &n in &a.samples_list {
+            let (out, seconds) = baker.bake(n, strategy, a.seed)?;
+            runs.push(against.measure(&out, seconds, name, n));
+        }
+    }
+
+    let summary = Summary {
+        tool: "prtbake",
+        version: env!("CARGO_PKG_VERSION"),
+        format: "prtbake-converge-json-1",
+        asset: a.asset.display().to_string(),
+        probe: a.probe.as_ref().map(|p| p.display().to_string()),
+        bands: a.bands,
+        settings: &baker.base,
+        points: reference.points.len(),
+        tracer: tracer.name(),
+        tracer_build_seconds,
+        reference: Reference {
+            samples: a.reference_samples,
+            strategy: "sobol",
+            seed: ref_seed,
+            seconds: ref_seconds,
+            rays: reference.report.rays,
+            stderr_rms: reference.report.stderr.rms,
+            stderr_max: reference.report.stderr.max,
+        },
+        runs: &runs,
+    };
+    let json =
+        serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
+    let png = plot_runs(&runs, &mesh, a.bands, reference.report.stderr.rms)
+        .map_err(CliError::Internal)?;
+    write_all(&paths, csv(&runs).as_bytes(), json.as_bytes(), &png)
+}
+
+/// The sweep's arguments checked before any work: sample counts of at least 2, a reference of
+/// at least twice the largest, some strategies (returned), bands in 1..=32.
+fn check_sweep(a: &ConvergeArgs) -> Result<Vec<(Strategy, &'static str)>, CliError> {
     if a.samples_list.is_empty() || a.samples_list.iter().any(|&n| n < 2) {
         return Err(CliError::Usage(
             "--samples-list: counts must be at least 2".into(),
@@ -196,114 +277,74 @@ pub fn run(a: &ConvergeArgs) -> Result<(), CliError> {
             a.bands
         )));
     }
-    // Outputs are written at the end (atomically); check the folder before any work.
-    let paths = ["csv", "json", "png"].map(|e| with_ext(&a.output, e));
-    if let Some(p) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !p.is_dir() {
-            return Err(CliError::output(
-                &a.output,
-                format!("folder {} does not exist", p.display()),
-            ));
-        }
-    }
-    let albedo = a.albedo.0;
-    let light = a
-        .probe
-        .as_ref()
-        .map(|p| read_latlong_sh(p, a.probe_args.convention, a.probe_args.bad_pixels, a.bands))
-        .transpose()?;
-    let mesh = read_bake_mesh(&a.asset, albedo)?;
-    let t = Instant::now();
-    let tracer = ObvhsTracer::build(mesh.triangles()).map_err(|e| CliError::data(&a.asset, e))?;
-    let tracer_build_seconds = t.elapsed().as_secs_f64();
-    let base = BakeSettings {
-        bands: a.bands,
-        kind: a.transfer.kind(),
-        seed: a.seed,
-        ..BakeSettings::default()
-    };
-    let bake =
-        |samples: usize, strategy: Strategy, seed: u64| -> Result<(BakeOutput, f64), CliError> {
-            let s = BakeSettings {
-                samples: SampleCount::Fixed(samples),
-                strategy,
-                seed,
-                ..base.clone()
-            };
-            let t = Instant::now();
-            let job = Bake::new(&mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
-            let out = job
-                .run(&tracer)
-                .map_err(|e| CliError::Internal(e.to_string()))?;
-            Ok((out, t.elapsed().as_secs_f64()))
+    Ok(strategies)
+}
+
+/// Bakes the one mesh with settings that differ only in samples, strategy and seed.
+struct Baker<'a> {
+    mesh: &'a BakeMesh,
+    tracer: &'a ObvhsTracer,
+    base: BakeSettings,
+}
+
+impl Baker<'_> {
+    /// The bake and its wall time.
+    fn bake(
+        &self,
+        samples: usize,
+        strategy: Strategy,
+        seed: u64,
+    ) -> Result<(BakeOutput, f64), CliError> {
+        let s = BakeSettings {
+            samples: SampleCount::Fixed(samples),
+            strategy,
+            seed,
+            ..self.base.clone()
         };
-
-    let ref_seed = a.seed.wrapping_add(REFERENCE_SEED_OFFSET);
-    say(&format!(
-        "reference: {} samples per point (sobol, seed {ref_seed})",
-        a.reference_samples
-    ));
-    let (reference, ref_seconds) = bake(a.reference_samples, Strategy::Sobol, ref_seed)?;
-    let ref_exit = light.as_ref().map(|l| exit_radiance(&reference, l));
-    let stride = reference.channels * reference.coefficients();
-
-    let mut runs = Vec::new();
-    for &(strategy, name) in &strategies {
-        for &n in &a.samples_list {
-            let (out, seconds) = bake(n, strategy, a.seed)?;
-            let (transfer_rms, transfer_max) =
-                point_errors(&out.transfer, &reference.transfer, stride);
-            let exit = light
-                .as_ref()
-                .zip(ref_exit.as_ref())
-                .map(|(l, r)| point_errors(&exit_radiance(&out, l), r, 3));
-            let run = Run {
-                strategy: name,
-                samples: out.report.samples_max.max(n),
-                seconds,
-                rays: out.report.rays,
-                transfer_rms,
-                transfer_max,
-                exit_rms: exit.map(|e| e.0),
-                exit_max: exit.map(|e| e.1),
-                reported_stderr_rms: out.report.stderr.rms,
-                reported_stderr_max: out.report.stderr.max,
-            };
-            say(&format!(
-                "{name:>6} {n:>7} samples: {seconds:.3} s, transfer error RMS {transfer_rms:.3e} (reported stderr {:.3e})",
-                run.reported_stderr_rms
-            ));
-            runs.push(run);
-        }
+        let t = Instant::now();
+        let job = Bake::new(self.mesh, s).map_err(|e| CliError::Usage(e.to_string()))?;
+        let out = job
+            .run(self.tracer)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        Ok((out, t.elapsed().as_secs_f64()))
     }
+}
 
-    let summary = Summary {
-        tool: "prtbake",
-        version: env!("CARGO_PKG_VERSION"),
-        format: "prtbake-converge-json-1",
-        asset: a.asset.display().to_string(),
-        probe: a.probe.as_ref().map(|p| p.display().to_string()),
-        bands: a.bands,
-        settings: &base,
-        points: reference.points.len(),
-        tracer: tracer.name(),
-        tracer_build_seconds,
-        reference: Reference {
-            samples: a.reference_samples,
-            strategy: "sobol",
-            seed: ref_seed,
-            seconds: ref_seconds,
-            rays: reference.report.rays,
-            stderr_rms: reference.report.stderr.rms,
-            stderr_max: reference.report.stderr.max,
-        },
-        runs: &runs,
-    };
-    let json =
-        serde_json::to_string_pretty(&summary).map_err(|e| CliError::Internal(e.to_string()))?;
-    let png = plot_runs(&runs, &mesh, a.bands, reference.report.stderr.rms)
-        .map_err(CliError::Internal)?;
-    write_all(&paths, csv(&runs).as_bytes(), json.as_bytes(), &png)
+/// What a run is measured against: the reference bake, and with a probe its exit radiance.
+struct Against<'a> {
+    reference: &'a BakeOutput,
+    light: Option<&'a [[f64; 3]]>,
+    ref_exit: Option<Vec<f64>>,
+}
+
+impl Against<'_> {
+    /// The run's transfer (and exit radiance) errors against the reference, logged.
+    fn measure(&self, out: &BakeOutput, seconds: f64, name: &'static str, n: usize) -> Run {
+        let stride = self.reference.channels * self.reference.coefficients();
+        let (transfer_rms, transfer_max) =
+            point_errors(&out.transfer, &self.reference.transfer, stride);
+        let exit = self
+            .light
+            .zip(self.ref_exit.as_ref())
+            .map(|(l, r)| point_errors(&exit_radiance(out, l), r, 3));
+        let run = Run {
+            strategy: name,
+            samples: out.report.samples_max.max(n),
+            seconds,
+            rays: out.report.rays,
+            transfer_rms,
+            transfer_max,
+            exit_rms: exit.map(|e| e.0),
+            exit_max: exit.map(|e| e.1),
+            reported_stderr_rms: out.report.stderr.rms,
+            reported_stderr_max: out.report.stderr.max,
+        };
+        log::info(&format!(
+            "{name:>6} {n:>7} samples: {seconds:.3} s, transfer error RMS {transfer_rms:.3e} (reported stderr {:.3e})",
+            run.reported_stderr_rms
+        ));
+        run
+    }
 }
 
 /// Writes the CSV, JSON and PNG to `paths` (each atomically; all three were produced before any
