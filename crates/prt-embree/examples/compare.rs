@@ -499,7 +499,16 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
     Ok(())
 }
 
-fn main() {
+/// The command line: `[--rays N] [--out DIR] [MESH...]`.
+struct Options {
+    nrays: usize,
+    out: PathBuf,
+    meshes: Vec<PathBuf>,
+    /// No meshes given: the cow and the armadillo, and the armadillo subdivided.
+    default: bool,
+}
+
+fn parse_args() -> Options {
     let mut args = std::env::args().skip(1);
     let mut nrays = 500_000usize;
     let mut out = PathBuf::from("docs/tracer-compare");
@@ -518,9 +527,22 @@ fn main() {
             "tools/.cache/meshes/armadillo.off".into(),
         ];
     }
-    type Loaded = (String, Vec<[f32; 3]>, Vec<[u32; 3]>);
+    Options {
+        nrays,
+        out,
+        meshes,
+        default,
+    }
+}
+
+/// A mesh read: its name, positions and triangles.
+type Loaded = (String, Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// The meshes that can be read (others skipped with a note); by default also the armadillo
+/// subdivided twice, for a scene 16 times larger.
+fn load_meshes(o: &Options) -> Vec<Loaded> {
     let mut loaded: Vec<Loaded> = Vec::new();
-    for m in &meshes {
+    for m in &o.meshes {
         match prt_io::mesh::read_mesh(m) {
             Ok(d) => loaded.push((
                 m.file_name().unwrap().to_string_lossy().into(),
@@ -533,7 +555,7 @@ fn main() {
             ),
         }
     }
-    if default {
+    if o.default {
         if let Some((_, p, i)) = loaded
             .iter()
             .find(|(n, _, _)| n == "armadillo.off")
@@ -543,14 +565,12 @@ fn main() {
             loaded.push(("armadillo.off x16 (2 midpoint 4-1 splits)".into(), p, i));
         }
     }
-    let rows: Vec<MeshRow> = loaded
-        .iter()
-        .flat_map(|(n, p, i)| {
-            [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, nrays, k))
-        })
-        .collect();
-    // Bakes: error against time on the first mesh (several sample counts), one count on the
-    // second. Same settings and seed for both tracers: identical samples.
+    loaded
+}
+
+/// Bakes: error against time on the first mesh (several sample counts), one count on the
+/// second. Same settings and seed for both tracers: identical samples.
+fn all_bakes(loaded: &[Loaded]) -> Vec<BakeRow> {
     let mut bakes = Vec::new();
     for (k, (n, p, i)) in loaded.iter().take(2).enumerate() {
         let mesh = BakeMesh::from_parts(p.clone(), i.clone(), Normals::Computed, Albedo::grey(0.8))
@@ -562,7 +582,11 @@ fn main() {
         };
         bakes.extend(bake_rows(n, &mesh, samples));
     }
-    std::fs::create_dir_all(&out).unwrap();
+    bakes
+}
+
+/// The machine the figures ran on: CPU model, logical CPUs and Embree version.
+fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -571,11 +595,72 @@ fn main() {
                 .map(|l| l.split(':').nth(1).unwrap().trim().to_string())
         })
         .unwrap_or_default();
-    let machine = format!(
+    format!(
         "{cpu}, {} logical CPUs (shared with other jobs), Embree {}",
         std::thread::available_parallelism().map_or(0, |n| n.get()),
         prt_embree::Device::new().map(|d| d.version()).unwrap_or(0)
-    );
+    )
+}
+
+/// What the Markdown report names: the machine, the command and the rays per set.
+struct Provenance<'a> {
+    machine: &'a str,
+    command: &'a str,
+    nrays: usize,
+}
+
+/// The Markdown report: the tracer table, then the bake table.
+fn markdown(pv: &Provenance, rows: &[MeshRow], bakes: &[BakeRow]) -> String {
+    let Provenance {
+        machine,
+        command,
+        nrays,
+    } = pv;
+    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
+    md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
+    md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in rows {
+        md += &format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.1} / {:.1} / {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} | {:.1e} |\n",
+            r.mesh, r.kernel, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
+            r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.occlusion_raw_rtc_occluded1,
+            100.0 * r.embree_vs_raw, 100.0 * r.embree_vs_raw_spread[0], 100.0 * r.embree_vs_raw_spread[1], 100.0 * r.embree_vs_raw_spread[2],
+            r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion, r.hit_not_identical_closest
+        );
+    }
+    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n`embree`: the watertight kernel (default); `embree-triangles`: Embree's triangles.\n\n| mesh | samples | tracer | wall [s] | CPU [s] | rays | Mrays/CPU-s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for b in bakes {
+        md += &format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
+            b.mesh,
+            b.samples,
+            b.tracer,
+            b.wall_s,
+            b.cpu_s,
+            b.rays,
+            b.mrays_per_s,
+            b.stderr_rms,
+            b.stderr_max,
+            b.diff_rms,
+            b.diff_max
+        );
+    }
+    md
+}
+
+fn main() {
+    let o = parse_args();
+    let loaded = load_meshes(&o);
+    let rows: Vec<MeshRow> = loaded
+        .iter()
+        .flat_map(|(n, p, i)| {
+            [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, o.nrays, k))
+        })
+        .collect();
+    let bakes = all_bakes(&loaded);
+    let out = &o.out;
+    std::fs::create_dir_all(out).unwrap();
+    let machine = machine();
     #[derive(Serialize)]
     struct All<'a> {
         machine: &'a str,
@@ -592,35 +677,15 @@ fn main() {
     })
     .unwrap();
     std::fs::write(out.join("compare.json"), json).unwrap();
-    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
-    md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
-    md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-    for r in &rows {
-        md += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.1} / {:.1} / {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} | {:.1e} |\n",
-            r.mesh, r.kernel, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
-            r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.occlusion_raw_rtc_occluded1,
-            100.0 * r.embree_vs_raw, 100.0 * r.embree_vs_raw_spread[0], 100.0 * r.embree_vs_raw_spread[1], 100.0 * r.embree_vs_raw_spread[2],
-            r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion, r.hit_not_identical_closest
-        );
-    }
-    md += "\n## Bake (4 bands, interreflected, albedo 0.8, rayon on all cores)\n\n`embree`: the watertight kernel (default); `embree-triangles`: Embree's triangles.\n\n| mesh | samples | tracer | wall [s] | CPU [s] | rays | Mrays/CPU-s | stderr RMS | stderr max | diff to obvhs RMS | diff max |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
-    for b in &bakes {
-        md += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} |\n",
-            b.mesh,
-            b.samples,
-            b.tracer,
-            b.wall_s,
-            b.cpu_s,
-            b.rays,
-            b.mrays_per_s,
-            b.stderr_rms,
-            b.stderr_max,
-            b.diff_rms,
-            b.diff_max
-        );
-    }
+    let md = markdown(
+        &Provenance {
+            machine: &machine,
+            command,
+            nrays: o.nrays,
+        },
+        &rows,
+        &bakes,
+    );
     std::fs::write(out.join("compare.md"), &md).unwrap();
     if let Some((n, _, _)) = loaded.first() {
         if let Err(e) = plot(&out.join("error_vs_time.png"), &bakes, n) {

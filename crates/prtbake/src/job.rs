@@ -190,7 +190,6 @@ fn build_tracer(
 /// Reads the probe and the scene, builds the tracer and the settings of the bake `a` describes
 /// (relative paths under `base` when given).
 pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
-    let say = |s: &str| log::info(s);
     // `--albedo` overrides the asset's albedo; without it each prim's material or displayColor
     // decides, the default where it has neither.
     let (albedo, choice) = match a.albedo {
@@ -199,87 +198,13 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     };
     let asset_path = resolve(base, &a.asset);
     let probe_path = resolve(base, &a.probe);
-
     // Probe first: it decides the band count.
-    let pa = &a.probe_args;
-    let mut img = probe::read_layout(&probe_path, pa.layout)?;
-    let pixels = sanitize(&probe_path, &mut img, pa.bad_pixels())?;
-    let (bands, probe_sh, band_truncation) = probe_bands(a, &probe_path, |n| {
-        probe::project_layout(&probe_path, n, &img, pa.layout, pa.convention()).map(|r| r.0)
-    })?;
-    if pixels.non_finite + pixels.negative > 0 {
-        say(&format!(
-            "probe: {} non-finite and {} negative texel channels set to 0",
-            pixels.non_finite, pixels.negative
-        ));
-    }
-
+    let probe = read_bake_probe(a, &probe_path)?;
     // Scene (every mesh merged: they shadow each other) and tracer.
-    if a.prim.is_some() && asset_path.is_file() && !usd::is_usd_path(&asset_path) {
-        return Err(
-            prt_io::IoError::input(&asset_path, "--prim applies to USD assets only").into(),
-        );
-    }
-    let scene_in = usd::read_scene_with(
-        &asset_path,
-        &usd::ReadOptions {
-            prim: a.prim.clone(),
-            // UVs only for a texture bake: a vertex bake does not fail on a UV set it never uses.
-            uv_primvar: if a.texture_size.is_some() {
-                a.uv.clone()
-            } else {
-                String::new()
-            },
-        },
-    )?;
-    for w in &scene_in.warnings {
-        log::warning(&asset_path, w);
-    }
-    say(&format!(
-        "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
-        a.asset.display(),
-        scene_in.meshes.len(),
-        scene_in.up_axis,
-        scene_in.meters_per_unit
-    ));
-    let (mesh, spans, sources) =
-        asset::merge_with(&scene_in, albedo, choice).map_err(|e| match e {
-            asset::MergeError::Texture(e) => CliError::Io(e),
-            asset::MergeError::Bake(e) => CliError::data(&asset_path, e),
-        })?;
-    for (m, src) in scene_in.meshes.iter().zip(&sources) {
-        log::event(
-            "albedo",
-            &format!("albedo: {}: {src}", m.path),
-            serde_json::json!({ "prim": m.path, "albedo": src }),
-        );
-    }
+    let scene_in = read_asset(a, &asset_path)?;
+    let (mesh, spans) = merge_scene(&scene_in, albedo, choice, &asset_path)?;
     let tracer = build_tracer(a.tracer, &mesh, &asset_path)?;
-
-    let samples = match (a.samples, a.target_error) {
-        (_, Some(t)) => SampleCount::Adaptive {
-            target: t,
-            min: 64,
-            max: a.max_samples,
-        },
-        (Some(n), None) => SampleCount::Fixed(n),
-        (None, None) => SampleCount::Fixed(256),
-    };
-    let mut settings = BakeSettings {
-        bands,
-        kind: a.transfer.kind(),
-        glossy: a.glossy,
-        samples,
-        bounces: a.bounces,
-        seed: a.seed,
-        ..BakeSettings::default()
-    };
-    a.solver_tolerance.apply(&mut settings.solver);
-    settings.refine = bake::RefineSettings {
-        enabled: a.gather_refine == GatherRefineArg::Auto,
-        edge_ratio: a.gather_edge_ratio,
-        max_depth: a.gather_max_depth,
-    };
+    let settings = bake_settings(a, probe.bands);
     // A texture bake: its memory checked before any texel is allocated, then its texels.
     let (texels, texture_budget) = match a.texture_size {
         None => (None, None),
@@ -305,10 +230,10 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         }
     };
     Ok(Prepared {
-        bands,
-        probe_sh,
-        band_truncation,
-        pixels,
+        bands: probe.bands,
+        probe_sh: probe.sh,
+        band_truncation: probe.band_truncation,
+        pixels: probe.pixels,
         scene_in,
         spans,
         mesh,
@@ -319,6 +244,121 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
         asset_path,
         probe_path,
     })
+}
+
+/// The probe as the bake uses it: its SH projection to the band count it decided.
+struct BakeProbe {
+    bands: usize,
+    sh: Vec<[f64; 3]>,
+    band_truncation: f64,
+    pixels: PixelReport,
+}
+
+/// Reads and sanitizes the probe and projects it to the band count (`--bands`, or the one
+/// `auto` picks), saying how many texel channels were set to 0.
+fn read_bake_probe(a: &BakeArgs, probe_path: &Path) -> Result<BakeProbe, CliError> {
+    let pa = &a.probe_args;
+    let mut img = probe::read_layout(probe_path, pa.layout)?;
+    let pixels = sanitize(probe_path, &mut img, pa.bad_pixels())?;
+    let (bands, sh, band_truncation) = probe_bands(a, probe_path, |n| {
+        probe::project_layout(probe_path, n, &img, pa.layout, pa.convention()).map(|r| r.0)
+    })?;
+    if pixels.non_finite + pixels.negative > 0 {
+        log::info(&format!(
+            "probe: {} non-finite and {} negative texel channels set to 0",
+            pixels.non_finite, pixels.negative
+        ));
+    }
+    Ok(BakeProbe {
+        bands,
+        sh,
+        band_truncation,
+        pixels,
+    })
+}
+
+/// Reads the asset's scene (`--prim`; the UV set only for a texture bake), logging its warnings
+/// and what it holds.
+fn read_asset(a: &BakeArgs, asset_path: &Path) -> Result<usd::Scene, CliError> {
+    if a.prim.is_some() && asset_path.is_file() && !usd::is_usd_path(asset_path) {
+        return Err(prt_io::IoError::input(asset_path, "--prim applies to USD assets only").into());
+    }
+    let scene_in = usd::read_scene_with(
+        asset_path,
+        &usd::ReadOptions {
+            prim: a.prim.clone(),
+            // UVs only for a texture bake: a vertex bake does not fail on a UV set it never uses.
+            uv_primvar: if a.texture_size.is_some() {
+                a.uv.clone()
+            } else {
+                String::new()
+            },
+        },
+    )?;
+    for w in &scene_in.warnings {
+        log::warning(asset_path, w);
+    }
+    log::info(&format!(
+        "{}: {} mesh(es), upAxis {}, metersPerUnit {} (kept: points stay in stage space)",
+        a.asset.display(),
+        scene_in.meshes.len(),
+        scene_in.up_axis,
+        scene_in.meters_per_unit
+    ));
+    Ok(scene_in)
+}
+
+/// The scene's meshes merged into the bake mesh, with each prim's span of it; logs where each
+/// prim's albedo came from.
+fn merge_scene(
+    scene_in: &usd::Scene,
+    albedo: [f64; 3],
+    choice: asset::AlbedoChoice,
+    asset_path: &Path,
+) -> Result<(BakeMesh, Vec<asset::Span>), CliError> {
+    let (mesh, spans, sources) =
+        asset::merge_with(scene_in, albedo, choice).map_err(|e| match e {
+            asset::MergeError::Texture(e) => CliError::Io(e),
+            asset::MergeError::Bake(e) => CliError::data(asset_path, e),
+        })?;
+    for (m, src) in scene_in.meshes.iter().zip(&sources) {
+        log::event(
+            "albedo",
+            &format!("albedo: {}: {src}", m.path),
+            serde_json::json!({ "prim": m.path, "albedo": src }),
+        );
+    }
+    Ok((mesh, spans))
+}
+
+/// The bake's settings from the arguments: sample count (fixed, or adaptive to
+/// `--target-error`), transfer kind, bounces, solver and gather refinement.
+fn bake_settings(a: &BakeArgs, bands: usize) -> BakeSettings {
+    let samples = match (a.samples, a.target_error) {
+        (_, Some(t)) => SampleCount::Adaptive {
+            target: t,
+            min: 64,
+            max: a.max_samples,
+        },
+        (Some(n), None) => SampleCount::Fixed(n),
+        (None, None) => SampleCount::Fixed(256),
+    };
+    let mut settings = BakeSettings {
+        bands,
+        kind: a.transfer.kind(),
+        glossy: a.glossy,
+        samples,
+        bounces: a.bounces,
+        seed: a.seed,
+        ..BakeSettings::default()
+    };
+    a.solver_tolerance.apply(&mut settings.solver);
+    settings.refine = bake::RefineSettings {
+        enabled: a.gather_refine == GatherRefineArg::Auto,
+        edge_ratio: a.gather_edge_ratio,
+        max_depth: a.gather_max_depth,
+    };
+    settings
 }
 
 /// Whether prim `k` gets no texels: its transfer goes nowhere (an instance proxy in an override

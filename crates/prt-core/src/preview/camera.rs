@@ -10,6 +10,24 @@ pub enum Up {
     Z,
 }
 
+/// Where the eye sits about the framed box's centre: the up axis, azimuth and elevation
+/// (degrees), and a factor on the auto-framed distance.
+#[derive(Debug, Clone, Copy)]
+pub struct Orbit {
+    pub up: Up,
+    pub azimuth: f64,
+    pub elevation: f64,
+    pub distance: f64,
+}
+
+/// The picture the camera takes: vertical field of view (degrees) and size in pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct Lens {
+    pub fov_deg: f64,
+    pub width: usize,
+    pub height: usize,
+}
+
 /// A perspective camera.
 #[derive(Debug, Clone, Copy)]
 pub struct Camera {
@@ -25,19 +43,19 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// Camera at azimuth `az`, elevation `el` (degrees) looking at the centre of `bounds`,
-    /// auto-framed (module docs), the distance scaled by `dist`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn framed(
-        bounds: ([f64; 3], [f64; 3]),
-        up: Up,
-        az: f64,
-        el: f64,
-        dist: f64,
-        fov_deg: f64,
-        width: usize,
-        height: usize,
-    ) -> Camera {
+    /// Camera on `orbit` looking at the centre of `bounds`, auto-framed (module docs) for `lens`.
+    pub fn framed(bounds: ([f64; 3], [f64; 3]), orbit: Orbit, lens: Lens) -> Camera {
+        let Orbit {
+            up,
+            azimuth: az,
+            elevation: el,
+            distance: dist,
+        } = orbit;
+        let Lens {
+            fov_deg,
+            width,
+            height,
+        } = lens;
         let (lo, hi) = (DVec3::from(bounds.0), DVec3::from(bounds.1));
         let c = 0.5 * (lo + hi);
         let (h1, h2, u) = match up {
@@ -100,7 +118,20 @@ mod tests {
         // Every corner projects inside [-1, 1]² and at least one lies on the 5% margin.
         let bounds = ([-1.0, -0.3, -0.2], [1.0, 0.3, 0.6]);
         for up in [Up::Y, Up::Z] {
-            let cam = Camera::framed(bounds, up, 35.0, 25.0, 1.0, 30.0, 64, 48);
+            let cam = Camera::framed(
+                bounds,
+                Orbit {
+                    up,
+                    azimuth: 35.0,
+                    elevation: 25.0,
+                    distance: 1.0,
+                },
+                Lens {
+                    fov_deg: 30.0,
+                    width: 64,
+                    height: 48,
+                },
+            );
             let mut edge: f64 = 0.0;
             for k in 0..8 {
                 let p = DVec3::new(

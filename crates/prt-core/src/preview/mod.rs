@@ -62,9 +62,9 @@ mod panel;
 mod shade;
 
 pub use baked::{Baked, TexelTransfer};
-pub use camera::{Camera, Up};
+pub use camera::{Camera, Lens, Orbit, Up};
 pub use light::{glossy_at, light, Lit};
-pub use panel::{bilinear_latlong, render, Background, Panel};
+pub use panel::{bilinear_latlong, render, Background, Look, Panel};
 pub use shade::{primary, shade, Quantity, Sample};
 
 #[cfg(test)]
@@ -140,7 +140,20 @@ mod tests {
             indices: &b.triangles,
         })
         .unwrap();
-        let cam = Camera::framed(b.bounds(), Up::Z, 30.0, 20.0, 1.0, 30.0, 40, 30);
+        let cam = Camera::framed(
+            b.bounds(),
+            Orbit {
+                up: Up::Z,
+                azimuth: 30.0,
+                elevation: 20.0,
+                distance: 1.0,
+            },
+            Lens {
+                fov_deg: 30.0,
+                width: 40,
+                height: 30,
+            },
+        );
         let lit = light(&b, &constant_light(bands, l), s).unwrap();
         let cap = zonal::cap_zh(bands, PI / 2.0).unwrap();
         let g = zonal::zh_to_band_factors(&zonal::normalized_phong_zh(bands, s).unwrap());
@@ -244,7 +257,20 @@ mod tests {
             indices: &b.triangles,
         })
         .unwrap();
-        let cam = Camera::framed(b.bounds(), Up::Z, 20.0, 60.0, 1.0, 30.0, 48, 40);
+        let cam = Camera::framed(
+            b.bounds(),
+            Orbit {
+                up: Up::Z,
+                azimuth: 20.0,
+                elevation: 60.0,
+                distance: 1.0,
+            },
+            Lens {
+                fov_deg: 30.0,
+                width: 48,
+                height: 40,
+            },
+        );
         let l0 = (4.0 * PI).sqrt();
         let lit = light(&b, &constant_light(1, 1.0), 8.0).unwrap();
         let ev = Evaluator64::new(1).unwrap();
@@ -295,21 +321,30 @@ mod tests {
             indices: &b.triangles,
         })
         .unwrap();
-        let cam = Camera::framed(b.bounds(), Up::Z, 0.0, 0.0, 1.0, 30.0, 32, 32);
+        let cam = Camera::framed(
+            b.bounds(),
+            Orbit {
+                up: Up::Z,
+                azimuth: 0.0,
+                elevation: 0.0,
+                distance: 1.0,
+            },
+            Lens {
+                fov_deg: 30.0,
+                width: 32,
+                height: 32,
+            },
+        );
         let lit = light(&b, &constant_light(bands, l), 8.0).unwrap();
-        let p = render(
-            &b,
-            &tracer,
-            &cam,
-            &lit,
-            Quantity::Exit {
+        let look = Look {
+            lit: &lit,
+            quantity: Quantity::Exit {
                 diffuse: true,
                 glossy: None,
             },
-            &Background::Constant([l as f32; 3]),
-            1,
-        )
-        .unwrap();
+            background: &Background::Constant([l as f32; 3]),
+        };
+        let p = render(&b, &tracer, &cam, &look, 1).unwrap();
         let obj: Vec<_> = p
             .rgb
             .iter()

@@ -74,17 +74,27 @@ pub struct Panel {
     pub alpha: Vec<f32>,
 }
 
+/// What a panel shows of a bake: the light it is lit by, the quantity drawn and what is seen
+/// where no surface is hit.
+pub struct Look<'a> {
+    pub lit: &'a Lit,
+    pub quantity: Quantity,
+    pub background: &'a Background<'a>,
+}
+
 /// Renders one panel (`aa x aa` samples per pixel, rows in parallel).
-#[allow(clippy::too_many_arguments)]
 pub fn render(
     b: &Baked,
     tracer: &dyn Tracer,
     cam: &Camera,
-    lit: &Lit,
-    q: Quantity,
-    bg: &Background,
+    look: &Look,
     aa: usize,
 ) -> Result<Panel, ShError> {
+    let Look {
+        lit,
+        quantity: q,
+        background: bg,
+    } = *look;
     let (w, h) = (cam.width, cam.height);
     let bands = lit.bands.max(match bg {
         Background::Sh(l) => sh::bands_of_len(l.len()).unwrap_or(1),

@@ -19,6 +19,7 @@ use crate::draw::image::Rgb8;
 use crate::error::CliError;
 use crate::log;
 use clap::{Args, Subcommand};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use prt_core::sh::{self, zonal};
 use std::f64::consts::PI;
@@ -101,6 +102,12 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Samples of `θ` over [0, π] for every curve.
+const SAMPLES: usize = 361;
+
+/// A drawing area of the figure's bitmap.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
 /// The kernel figure: `f(θ)` on the left, polar `r = |f(θ)|` on the right.
 fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
     if bands.is_empty()
@@ -113,39 +120,67 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
         )));
     }
     register_font().map_err(CliError::Internal)?;
-    const SAMPLES: usize = 361;
-    let theta: Vec<f64> = (0..SAMPLES)
-        .map(|i| PI * i as f64 / (SAMPLES - 1) as f64)
-        .collect();
-    let mut curves = Vec::new();
-    for &n in bands {
-        let zh = zonal::clamped_cosine_zh(n);
-        let v = theta
-            .iter()
-            .map(|t| zonal::eval_zonal(&zh, t.cos().clamp(-1.0, 1.0)))
-            .collect::<Result<Vec<f64>, _>>()
-            .map_err(|e| CliError::Internal(e.to_string()))?;
-        curves.push((n, v));
-    }
-    let exact: Vec<f64> = theta.iter().map(|t| t.cos().max(0.0)).collect();
-    let (lo, hi) = curves
-        .iter()
-        .flat_map(|(_, v)| v.iter())
-        .fold((0.0f64, 1.0f64), |(a, b), &x| (a.min(x), b.max(x)));
-
+    let k = KernelCurves::new(bands)?;
     let (w, h) = (1300u32, 600u32);
     let mut img = Rgb8::filled(w as usize, h as usize, [255; 3]);
     {
         let root = BitMapBackend::with_buffer(&mut img.data, (w, h)).into_drawing_area();
         let (left, right) = root.split_horizontally(700);
-        let name = |n: usize| format!("{n} bands (l <= {})", n - 1);
+        k.draw_against_theta(&left)?;
+        k.draw_polar(&right)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(img)
+}
 
-        let mut c = ChartBuilder::on(&left)
+/// The exact kernel and its truncated expansions sampled over `θ`, and the expansions' range.
+struct KernelCurves {
+    theta: Vec<f64>,
+    exact: Vec<f64>,
+    /// (band count, values at `theta`), in the order of `--bands`.
+    curves: Vec<(usize, Vec<f64>)>,
+    lo: f64,
+    hi: f64,
+}
+
+impl KernelCurves {
+    fn new(bands: &[usize]) -> Result<Self, CliError> {
+        let theta: Vec<f64> = (0..SAMPLES)
+            .map(|i| PI * i as f64 / (SAMPLES - 1) as f64)
+            .collect();
+        let mut curves = Vec::new();
+        for &n in bands {
+            let zh = zonal::clamped_cosine_zh(n);
+            let v = theta
+                .iter()
+                .map(|t| zonal::eval_zonal(&zh, t.cos().clamp(-1.0, 1.0)))
+                .collect::<Result<Vec<f64>, _>>()
+                .map_err(|e| CliError::Internal(e.to_string()))?;
+            curves.push((n, v));
+        }
+        let exact: Vec<f64> = theta.iter().map(|t| t.cos().max(0.0)).collect();
+        let (lo, hi) = curves
+            .iter()
+            .flat_map(|(_, v)| v.iter())
+            .fold((0.0f64, 1.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        Ok(KernelCurves {
+            theta,
+            exact,
+            curves,
+            lo,
+            hi,
+        })
+    }
+
+    /// The left chart: every curve against `θ` in degrees, with a legend.
+    fn draw_against_theta(&self, left: &Area) -> Result<(), CliError> {
+        let name = |n: usize| format!("{n} bands (l <= {})", n - 1);
+        let mut c = ChartBuilder::on(left)
             .caption("max(cos theta, 0) and its SH approximations", (FAMILY, 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0f64..180f64, (lo - 0.05)..(hi + 0.05))
+            .build_cartesian_2d(0f64..180f64, (self.lo - 0.05)..(self.hi + 0.05))
             .map_err(plot_err)?;
         c.configure_mesh()
             .x_desc("theta (degrees from the normal)")
@@ -154,20 +189,20 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(plot_err)?;
-        let deg = |i: usize| theta[i].to_degrees();
+        let deg = |i: usize| self.theta[i].to_degrees();
         c.draw_series(LineSeries::new(
             (0..SAMPLES).map(|i| (deg(i), 0.0)),
             RGBColor(120, 120, 120),
         ))
         .map_err(plot_err)?;
         c.draw_series(LineSeries::new(
-            (0..SAMPLES).map(|i| (deg(i), exact[i])),
+            (0..SAMPLES).map(|i| (deg(i), self.exact[i])),
             BLACK.stroke_width(3),
         ))
         .map_err(plot_err)?
         .label("max(cos theta, 0)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3)));
-        for (k, (n, v)) in curves.iter().enumerate() {
+        for (k, (n, v)) in self.curves.iter().enumerate() {
             let col = COLOURS[k];
             c.draw_series(LineSeries::new(
                 (0..SAMPLES).map(|i| (deg(i), v[i])),
@@ -183,10 +218,13 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .background_style(WHITE.mix(0.9))
             .draw()
             .map_err(plot_err)?;
+        Ok(())
+    }
 
-        // Polar plot: the kernel's axis points up; r = |f(θ)| at angle θ from it, mirrored to
-        // both sides. Equal scales on both axes: the x range follows from the plotting area's
-        // pixel size, which without a chart caption is the area less margins and label areas.
+    /// The right chart, polar: the kernel's axis points up; r = |f(θ)| at angle θ from it,
+    /// mirrored to both sides. Equal scales on both axes: the x range follows from the plotting
+    /// area's pixel size, which without a chart caption is the area less margins and label areas.
+    fn draw_polar(&self, right: &Area) -> Result<(), CliError> {
         let right = right.margin(8, 0, 0, 0);
         let right = right
             .titled("polar: r = |f(theta)|, dashed where f < 0", (FAMILY, 22))
@@ -194,7 +232,7 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
         let (rw, rh) = right.dim_in_pixel();
         let (margin, xl, yl) = (12u32, 30u32, 40u32);
         let (pw, ph) = ((rw - 2 * margin - yl) as f64, (rh - 2 * margin - xl) as f64);
-        let (y0, y1) = (-0.14, hi.max(1.0) + 0.06);
+        let (y0, y1) = (-0.14, self.hi.max(1.0) + 0.06);
         let xr = 0.5 * (y1 - y0) * pw / ph;
         let mut p = ChartBuilder::on(&right)
             .margin(margin)
@@ -207,32 +245,15 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(plot_err)?;
-        let polar = |v: &[f64]| -> Vec<(f64, f64, bool)> {
-            // θ from -π to π (the left half mirrors the right), every 4th sample: thick lines
-            // through pixel-dense points come out ragged.
-            const STEP: usize = 2;
-            let half = (SAMPLES - 1) / STEP;
-            (0..=2 * half)
-                .map(|j| {
-                    let (i, s) = if j < half {
-                        ((half - j) * STEP, -1.0)
-                    } else {
-                        ((j - half) * STEP, 1.0)
-                    };
-                    let r = v[i].abs();
-                    (s * r * theta[i].sin(), r * theta[i].cos(), v[i] < 0.0)
-                })
-                .collect()
-        };
-        let exact_polar = polar(&exact);
+        let exact_polar = self.polar(&self.exact);
         p.draw_series(LineSeries::new(
             exact_polar.iter().map(|q| (q.0, q.1)),
             BLACK.stroke_width(3),
         ))
         .map_err(plot_err)?;
-        for (k, (_, v)) in curves.iter().enumerate() {
+        for (k, (_, v)) in self.curves.iter().enumerate() {
             let col = COLOURS[k].stroke_width(2);
-            let pts = polar(v);
+            let pts = self.polar(v);
             // Runs of one sign, each sharing its end point with the next so the curve is unbroken.
             let mut start = 0;
             while start + 1 < pts.len() {
@@ -251,9 +272,31 @@ fn kernel(bands: &[usize]) -> Result<Rgb8, CliError> {
                 start = end;
             }
         }
-        root.present().map_err(plot_err)?;
+        Ok(())
     }
-    Ok(img)
+
+    /// The curve `v` as polar points `(x, y, negative)`.
+    fn polar(&self, v: &[f64]) -> Vec<(f64, f64, bool)> {
+        // θ from -π to π (the left half mirrors the right), every 2nd sample: thick lines
+        // through pixel-dense points come out ragged.
+        const STEP: usize = 2;
+        let half = (SAMPLES - 1) / STEP;
+        (0..=2 * half)
+            .map(|j| {
+                let (i, s) = if j < half {
+                    ((half - j) * STEP, -1.0)
+                } else {
+                    ((j - half) * STEP, 1.0)
+                };
+                let r = v[i].abs();
+                (
+                    s * r * self.theta[i].sin(),
+                    r * self.theta[i].cos(),
+                    v[i] < 0.0,
+                )
+            })
+            .collect()
+    }
 }
 
 /// Orthographic view of the basis surfaces: camera direction (towards the viewer) at azimuth

@@ -34,7 +34,7 @@ use crate::log;
 use crate::probe::{project_layout, read_layout};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
-use prt_core::preview::{self, Background, Camera, Quantity, Up};
+use prt_core::preview::{self, Background, Camera, Lens, Look, Orbit, Quantity, Up};
 use prt_core::sh::ShRotation;
 use prt_core::tracer::{ObvhsTracer, Triangles};
 use prt_io::output::write_atomic;
@@ -333,7 +333,20 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
             indices: &b.triangles,
         })
         .map_err(|e| CliError::data(&input.path, e))?;
-        let cam = Camera::framed(b.bounds(), up, az, el, dist, a.fov, a.width, a.height);
+        let cam = Camera::framed(
+            b.bounds(),
+            Orbit {
+                up,
+                azimuth: az,
+                elevation: el,
+                distance: dist,
+            },
+            Lens {
+                fov_deg: a.fov,
+                width: a.width,
+                height: a.height,
+            },
+        );
         let nc = b.bands * b.bands;
         let lit = preview::light(b, &light[..nc], a.glossy_exponent)
             .map_err(|e| CliError::data(&input.path, e))?;
@@ -361,7 +374,12 @@ pub fn run(a: &RenderArgs) -> Result<(), CliError> {
                 glossy: glossy.then_some(a.specular),
             },
         };
-        let panel = preview::render(b, &tracer, &cam, &lit, q, &background, a.aa)
+        let look = Look {
+            lit: &lit,
+            quantity: q,
+            background: &background,
+        };
+        let panel = preview::render(b, &tracer, &cam, &look, a.aa)
             .map_err(|e| CliError::Internal(e.to_string()))?;
         let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
         let (lo, hi) = panel
