@@ -1,6 +1,9 @@
-//! Writing named f32 planes as one OpenEXR image (module conventions in [`super`]).
+//! Writing named f32 planes as one OpenEXR image (module conventions in [`super`]): the one
+//! OpenEXR encoder of the workspace ([`encode_planes`]), used by the texture writers here and by
+//! the CLI's pictures (`prtbake render` and `project` EXR outputs), which differ only in the
+//! [`ExrOptions`] they pass.
 //!
-//! The file is one scanline part (`Blocks::ScanLines`, increasing line order, so row 0 is the
+//! A texture file is one scanline part (`Blocks::ScanLines`, increasing line order, so row 0 is the
 //! first scanline and the top of the image), every channel 32-bit float, ZIP compression (zlib
 //! over blocks of 16 scanlines, lossless: a reader gets back the exact f32 bits). The data
 //! window and display window are both `(0, 0)-(width-1, height-1)`.
@@ -9,15 +12,49 @@
 //! [`crate::output::Transaction`] stages) and then written with [`write_atomic`] (temporary file
 //! in the target's folder, fsync, rename), so a reader never sees a partial texture.
 //!
+//! (A picture is the same but in 64x64 tiles, line order unspecified: [`ExrOptions::PICTURE`].)
+//!
 //! Refused before anything is written, each with an [`IoError::Output`] naming the file: an empty
 //! image, no channel, an empty, duplicate, non-ASCII or over-long (255 bytes) channel name, a
 //! plane whose length is not `width * height`, and a NaN or infinite value (named by channel and
 //! texel: OpenEXR could store it, but a texture of transfer coefficients or colours with one is a
-//! bug upstream, and a renderer would spread it by filtering).
+//! bug upstream, and a renderer would spread it by filtering; a picture keeps what was rendered).
 
 use crate::output::write_atomic;
 use crate::IoError;
 use std::path::Path;
+
+/// How the encoder lays out the file and what it refuses: what differs between its writers on
+/// purpose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExrOptions {
+    pub blocks: ExrBlocks,
+    /// Refuse a NaN or infinite value (module docs).
+    pub finite_only: bool,
+}
+
+/// The blocks an image is stored in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExrBlocks {
+    /// Scanlines in increasing order: row 0 is the first scanline (the texture conventions).
+    ScanLines,
+    /// 64x64 tiles, line order unspecified: the exr crate's lossless preset, with which the
+    /// CLI's pictures have always been written (kept so that their bytes do not change).
+    Tiles64,
+}
+
+impl ExrOptions {
+    /// Textures: scanlines, finite values only.
+    pub const TEXTURE: ExrOptions = ExrOptions {
+        blocks: ExrBlocks::ScanLines,
+        finite_only: true,
+    };
+    /// The CLI's pictures: tiles, any value.
+    pub const PICTURE: ExrOptions = ExrOptions {
+        blocks: ExrBlocks::Tiles64,
+        finite_only: false,
+    };
+}
 
 /// Longest channel name OpenEXR accepts (with the long-names flag, which the encoder sets when a
 /// name exceeds 31 bytes).
@@ -91,21 +128,26 @@ pub fn encode_exr(
     height: usize,
     channels: Vec<(&str, Vec<f32>)>,
 ) -> Result<Vec<u8>, IoError> {
+    encode_planes(width, height, channels, ExrOptions::TEXTURE)
+        .map_err(|why| IoError::output(path, why))
+}
+
+/// The OpenEXR encoder: checks `channels` (name, plane; module docs) and encodes them as a
+/// `width x height` image laid out as `options` say, every channel 32-bit float, ZIP
+/// compression. Errors say why without naming a file (the caller knows it).
+pub fn encode_planes(
+    width: usize,
+    height: usize,
+    channels: Vec<(&str, Vec<f32>)>,
+    options: ExrOptions,
+) -> Result<Vec<u8>, String> {
     use ::exr::prelude::*;
     let texels = width
         .checked_mul(height)
         .filter(|&n| n > 0 && width <= i32::MAX as usize && height <= i32::MAX as usize)
-        .ok_or_else(|| {
-            IoError::output(
-                path,
-                format!("cannot write a {width}x{height} OpenEXR image"),
-            )
-        })?;
+        .ok_or_else(|| format!("cannot write a {width}x{height} OpenEXR image"))?;
     if channels.is_empty() {
-        return Err(IoError::output(
-            path,
-            "an OpenEXR image needs at least one channel",
-        ));
+        return Err("an OpenEXR image needs at least one channel".into());
     }
     let names: Vec<&str> = channels.iter().map(|c| c.0).collect();
     let mut list = SmallVec::new();
@@ -114,48 +156,45 @@ pub fn encode_exr(
             || name.len() > MAX_NAME_BYTES
             || !name.bytes().all(|b| (0x20..0x7f).contains(&b))
         {
-            return Err(IoError::output(
-                path,
-                format!(
-                    "channel name {name:?} is not 1 to {MAX_NAME_BYTES} printable ASCII characters"
-                ),
+            return Err(format!(
+                "channel name {name:?} is not 1 to {MAX_NAME_BYTES} printable ASCII characters"
             ));
         }
         if names[..k].contains(&name) {
-            return Err(IoError::output(
-                path,
-                format!("channel '{name}' is given twice"),
-            ));
+            return Err(format!("channel '{name}' is given twice"));
         }
         if values.len() != texels {
-            return Err(IoError::output(
-                path,
-                format!(
-                    "channel '{name}' has {} values, expected {width} x {height} = {texels}",
-                    values.len()
-                ),
+            return Err(format!(
+                "channel '{name}' has {} values, expected {width} x {height} = {texels}",
+                values.len()
             ));
         }
-        if let Some(t) = values.iter().position(|v| !v.is_finite()) {
-            return Err(IoError::output(
-                path,
-                format!(
-                    "channel '{name}' texel ({}, {}) (column, row from the top) is {}: OpenEXR textures must be finite",
-                    t % width,
-                    t / width,
-                    values[t]
-                ),
+        let non_finite = options
+            .finite_only
+            .then(|| values.iter().position(|v| !v.is_finite()))
+            .flatten();
+        if let Some(t) = non_finite {
+            return Err(format!(
+                "channel '{name}' texel ({}, {}) (column, row from the top) is {}: OpenEXR textures must be finite",
+                t % width,
+                t / width,
+                values[t]
             ));
         }
         // Checked above: printable ASCII, so the conversion cannot fail.
-        let text = Text::new_or_none(name)
-            .ok_or_else(|| IoError::output(path, format!("channel name {name:?}")))?;
+        let text = Text::new_or_none(name).ok_or_else(|| format!("channel name {name:?}"))?;
         list.push(AnyChannel::new(text, FlatSamples::F32(values)));
     }
-    let encoding = Encoding {
-        compression: Compression::ZIP16,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
+    let encoding = match options.blocks {
+        ExrBlocks::ScanLines => Encoding {
+            compression: Compression::ZIP16,
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        },
+        ExrBlocks::Tiles64 => Encoding {
+            compression: Compression::ZIP16,
+            ..Encoding::FAST_LOSSLESS
+        },
     };
     let layer = Layer::new(
         (width, height),
@@ -168,7 +207,7 @@ pub fn encode_exr(
     image
         .write()
         .to_buffered(&mut bytes)
-        .map_err(|e| IoError::output(path, format!("OpenEXR encoder: {e}")))?;
+        .map_err(|e| format!("OpenEXR encoder: {e}"))?;
     Ok(bytes.into_inner())
 }
 

@@ -31,5 +31,8 @@ pub mod image;
 pub mod transfer_files;
 
 pub use exr_read::{read_exr_channels, read_exr_channels_bytes, ExrChannels};
-pub use exr_write::{encode_exr, encode_rgba_exr, write_exr, write_exr_owned, write_rgba_exr};
+pub use exr_write::{
+    encode_exr, encode_planes, encode_rgba_exr, write_exr, write_exr_owned, write_rgba_exr,
+    ExrBlocks, ExrOptions,
+};
 pub use image::{read_texture_bytes, read_texture_image, ColorSpace, TextureImage, Wrap};

@@ -7,6 +7,7 @@
 use crate::draw::image::Rgb8;
 use crate::error::CliError;
 use prt_io::output::write_atomic;
+use prt_io::texture::{encode_planes, ExrOptions};
 use std::path::Path;
 
 /// PNG bytes (8-bit RGB, sRGB chunk) of `img`.
@@ -35,30 +36,18 @@ pub fn write_png(path: &Path, img: &Rgb8) -> Result<(), CliError> {
 }
 
 /// OpenEXR bytes of an RGB float image (`width x height`, row 0 on top), 32-bit float channels,
-/// lossless ZIP-16 compression so the values round-trip bit for bit.
+/// lossless ZIP-16 compression so the values round-trip bit for bit (the one encoder,
+/// [`prt_io::texture::encode_planes`], with the pictures' options).
 pub fn encode_exr(width: usize, height: usize, pixels: &[[f32; 3]]) -> Result<Vec<u8>, String> {
-    use exr::prelude::*;
     if pixels.len() != width * height {
         return Err(format!(
             "{} pixels for a {width}x{height} image",
             pixels.len()
         ));
     }
-    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-        let c = pixels[p.1 * width + p.0];
-        (c[0], c[1], c[2])
-    });
-    let enc = Encoding {
-        compression: Compression::ZIP16,
-        ..Encoding::FAST_LOSSLESS
-    };
-    let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
-    let mut buf = std::io::Cursor::new(Vec::new());
-    exr::prelude::Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut buf)
-        .map_err(|e| e.to_string())?;
-    Ok(buf.into_inner())
+    let plane = |k: usize| pixels.iter().map(|c| c[k]).collect::<Vec<f32>>();
+    let channels = vec![("R", plane(0)), ("G", plane(1)), ("B", plane(2))];
+    encode_planes(width, height, channels, ExrOptions::PICTURE)
 }
 
 /// Writes an RGB float image as OpenEXR, atomically.
@@ -73,33 +62,25 @@ pub fn write_exr(
     Ok(write_atomic(path, &bytes)?)
 }
 
-/// OpenEXR bytes of RGBA float pixels (`rgb` and coverage `alpha`), lossless ZIP.
+/// OpenEXR bytes of RGBA float pixels (`rgb` and coverage `alpha`), lossless ZIP (as
+/// [`encode_exr`]).
 pub fn encode_exr_rgba(
     width: usize,
     height: usize,
     rgb: &[[f32; 3]],
     alpha: &[f32],
 ) -> Result<Vec<u8>, String> {
-    use exr::prelude::*;
     if rgb.len() != width * height || alpha.len() != rgb.len() {
         return Err(format!("{} pixels for a {width}x{height} image", rgb.len()));
     }
-    let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
-        let i = p.1 * width + p.0;
-        let c = rgb[i];
-        (c[0], c[1], c[2], alpha[i])
-    });
-    let enc = Encoding {
-        compression: Compression::ZIP16,
-        ..Encoding::FAST_LOSSLESS
-    };
-    let layer = Layer::new((width, height), LayerAttributes::default(), enc, channels);
-    let mut buf = std::io::Cursor::new(Vec::new());
-    exr::prelude::Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut buf)
-        .map_err(|e| e.to_string())?;
-    Ok(buf.into_inner())
+    let plane = |k: usize| rgb.iter().map(|c| c[k]).collect::<Vec<f32>>();
+    let channels = vec![
+        ("R", plane(0)),
+        ("G", plane(1)),
+        ("B", plane(2)),
+        ("A", alpha.to_vec()),
+    ];
+    encode_planes(width, height, channels, ExrOptions::PICTURE)
 }
 
 /// PNG bytes of packed 8-bit RGB `data` (`width x height`) without colour-space chunk and with
