@@ -293,6 +293,9 @@ fn read_asset(a: &BakeArgs, asset_path: &Path) -> Result<usd::Scene, CliError> {
             } else {
                 String::new()
             },
+            // A USD output replaces what an earlier bake authored in the asset
+            // (`outputs::prior_bake`): read it from the stage opened here, not a second time.
+            prior_bake: usd::is_usd_path(&a.output),
         },
     )?;
     for w in &scene_in.warnings {

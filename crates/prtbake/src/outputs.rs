@@ -21,7 +21,7 @@ use prt_io::asset;
 use prt_io::output::{check_distinct, Committed, Role, Transaction};
 use prt_io::texture::transfer_files;
 use prt_io::usd::primvars::Interpolation;
-use prt_io::usd::prior_bake::{read_prior_bake, PriorBake};
+use prt_io::usd::prior_bake::PriorBake;
 use prt_io::usd::write as usd_write;
 use prt_io::usd::MeshUv;
 use serde::Serialize;
@@ -440,7 +440,8 @@ fn prior_bake(prep: &Prepared, usd_out: bool) -> Result<PriorBake, CliError> {
     if !usd_out || !prep.scene_in.is_usd {
         return Ok(PriorBake::default());
     }
-    let prior = read_prior_bake(&prep.asset_path)?;
+    // Read with the scene, from the same stage (`job::prepare`: the output is USD).
+    let prior = prep.scene_in.prior_bake.clone();
     if !prior.is_empty() {
         let by = prior
             .version

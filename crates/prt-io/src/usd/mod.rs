@@ -222,6 +222,9 @@ pub struct ReadOptions {
     /// The UV primvar of USD meshes, without the `primvars:` prefix (`st`); empty reads none.
     /// OBJ and PLY have one UV set each, read whatever this says.
     pub uv_primvar: String,
+    /// Also read what an earlier bake authored in the stage ([`Scene::prior_bake`]), from the
+    /// stage this read opens: a rebake's layer needs it, and the stage is then opened once.
+    pub prior_bake: bool,
 }
 
 impl Default for ReadOptions {
@@ -229,6 +232,7 @@ impl Default for ReadOptions {
         ReadOptions {
             prim: None,
             uv_primvar: "st".into(),
+            prior_bake: false,
         }
     }
 }
@@ -249,6 +253,9 @@ pub struct Scene {
     /// The files the scene was read from: the asset and, for USD, every layer file the stage
     /// composes (an output must never overwrite one of them).
     pub layers: Vec<std::path::PathBuf>,
+    /// With [`ReadOptions::prior_bake`], for USD: what an earlier bake authored in the whole
+    /// composed stage (not only the `prim` subtree; [`prior_bake`]). Else empty.
+    pub prior_bake: prior_bake::PriorBake,
 }
 
 /// File extensions read as USD.
@@ -282,7 +289,7 @@ pub fn read_scene_with(path: &Path, opts: &ReadOptions) -> Result<Scene, IoError
             guard::check_usda_text(&head).map_err(|m| IoError::input(path, m))?;
         }
         return crate::guarded(path, "USD reader (openusd 0.6.0)", || {
-            read::read_usd(path, prim, &opts.uv_primvar)
+            read::read_usd(path, opts)
         });
     }
     if prim.is_some() {
@@ -300,6 +307,7 @@ pub fn read_scene_with(path: &Path, opts: &ReadOptions) -> Result<Scene, IoError
         default_prim: Some("Root".into()),
         warnings: Vec::new(),
         layers: vec![path.to_path_buf()],
+        prior_bake: prior_bake::PriorBake::default(),
     })
 }
 

@@ -105,7 +105,9 @@ pub fn read_prior_bake(path: &Path) -> Result<PriorBake, IoError> {
     })
 }
 
-fn read_stage(stage: &usd::Stage) -> Result<PriorBake, String> {
+/// The earlier bake's opinions in an open stage (module docs); errors without the file name.
+/// [`super::read_scene_with`] calls it on the stage it read (`ReadOptions::prior_bake`).
+pub(super) fn read_stage(stage: &usd::Stage) -> Result<PriorBake, String> {
     let mut paths = Vec::new();
     stage
         .traverse(usd::PrimPredicate::DEFAULT, |p| paths.push(p.clone()))

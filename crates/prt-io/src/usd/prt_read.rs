@@ -253,6 +253,7 @@ fn texture_uvs(
                         let opts = ReadOptions {
                             prim: None,
                             uv_primvar: b.uv_primvar.clone(),
+                            prior_bake: false,
                         };
                         let s = read_scene_with(geometry, &opts).map_err(|e| e.to_string());
                         rereads.push((b.uv_primvar.clone(), s));

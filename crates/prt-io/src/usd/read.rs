@@ -7,22 +7,21 @@
 use super::attr::{ints, value, vec3s, Fault};
 use super::material::{read_material, read_subsets, SubsetContext};
 use super::mesh_primvars::{read_display_color, read_normals, read_uv, MeshShape, NormalFrame};
+use super::prior_bake::{read_stage, PriorBake};
 use super::xform::world_transform;
-use super::{MaterialAlbedo, Scene, SourceMesh, SubsetMaterial};
+use super::{MaterialAlbedo, ReadOptions, Scene, SourceMesh, SubsetMaterial};
 use crate::mesh::triangulate::triangulate;
 use crate::IoError;
 use glam::{DMat3, DMat4, DVec3};
 use openusd::{sdf, usd};
 use std::path::Path;
 
-/// Reads every selected `Mesh` prim of the USD stage at `path` (`prim`: a prim path selecting a
-/// subtree; else the default prim's, else the whole stage), with the UV primvar `uv_primvar`
-/// (without `primvars:`; empty: none).
-pub(super) fn read_usd(
-    path: &Path,
-    prim: Option<&str>,
-    uv_primvar: &str,
-) -> Result<Scene, IoError> {
+/// Reads every selected `Mesh` prim of the USD stage at `path` (`opts.prim`: a prim path
+/// selecting a subtree; else the default prim's, else the whole stage), with the UV primvar
+/// `opts.uv_primvar` (without `primvars:`; empty: none), and with `opts.prior_bake` what an
+/// earlier bake authored in the stage.
+pub(super) fn read_usd(path: &Path, opts: &ReadOptions) -> Result<Scene, IoError> {
+    let (prim, uv_primvar) = (opts.prim.as_deref(), opts.uv_primvar.as_str());
     let lossy = path.to_string_lossy();
     let stage = usd::Stage::open(&lossy).map_err(|e| {
         IoError::input(
@@ -75,6 +74,7 @@ pub(super) fn read_usd(
         default_prim,
         warnings: Vec::new(),
         layers: Vec::new(),
+        prior_bake: PriorBake::default(),
     };
     for p in paths {
         let prim = stage.prim(p.clone());
@@ -101,6 +101,10 @@ pub(super) fn read_usd(
         return Err(IoError::data(path, format!("no Mesh prim{under}")));
     }
     scene.layers = composed_files(&stage, path);
+    // After the layer files: the prior bake's traversal must not add to what the meshes loaded.
+    if opts.prior_bake {
+        scene.prior_bake = read_stage(&stage).map_err(|e| IoError::input(path, e))?;
+    }
     Ok(scene)
 }
 
@@ -443,6 +447,7 @@ def Mesh "Outside"
             &super::super::ReadOptions {
                 prim: None,
                 uv_primvar: uv_primvar.into(),
+                prior_bake: false,
             },
         )
     }
