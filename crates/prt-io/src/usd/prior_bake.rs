@@ -91,8 +91,9 @@ impl PriorBake {
     }
 }
 
-/// Reads the earlier bake's opinions in the composed stage at `path` (a USD file; module docs).
-/// Errors are input errors naming the file (the stage was already read once by the bake).
+/// Reads the earlier bake's opinions in the composed stage at `path` (a USD file; module docs),
+/// opening the stage. Errors are input errors naming the file. A bake reads them with its scene
+/// instead, from the stage it opens once ([`super::ReadOptions::prior_bake`]).
 pub fn read_prior_bake(path: &Path) -> Result<PriorBake, IoError> {
     crate::guarded(path, "USD reader (openusd 0.6.0)", || {
         let stage = usd::Stage::open(&path.to_string_lossy()).map_err(|e| {
