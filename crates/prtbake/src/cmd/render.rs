@@ -34,7 +34,7 @@ use crate::log;
 use crate::probe::{project_layout, read_layout};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
-use prt_core::preview::{self, Background, Camera, Quantity, Up};
+use prt_core::preview::{self, Background, Camera, Lens, Look, Orbit, Quantity, Up};
 use prt_core::sh::ShRotation;
 use prt_core::tracer::{ObvhsTracer, Triangles};
 use prt_io::output::write_atomic;
@@ -391,12 +391,28 @@ impl PanelContext<'_> {
         })
         .map_err(|e| CliError::data(&input.path, e))?;
         let (az, el, dist) = self.camera;
-        let cam = Camera::framed(b.bounds(), self.up, az, el, dist, a.fov, a.width, a.height);
+        let orbit = Orbit {
+            up: self.up,
+            azimuth: az,
+            elevation: el,
+            distance: dist,
+        };
+        let lens = Lens {
+            fov_deg: a.fov,
+            width: a.width,
+            height: a.height,
+        };
+        let cam = Camera::framed(b.bounds(), orbit, lens);
         let nc = b.transfer.coefficients();
         let lit = preview::light(b, &self.light[..nc], a.glossy_exponent)
             .map_err(|e| CliError::data(&input.path, e))?;
         let q = self.quantity(input)?;
-        let panel = preview::render(b, &tracer, &cam, &lit, q, &self.background, a.aa)
+        let look = Look {
+            lit: &lit,
+            quantity: q,
+            background: &self.background,
+        };
+        let panel = preview::render(b, &tracer, &cam, &look, a.aa)
             .map_err(|e| CliError::Internal(e.to_string()))?;
         let cover = panel.alpha.iter().map(|&x| x as f64).sum::<f64>() / panel.alpha.len() as f64;
         let (lo, hi) = panel
