@@ -35,7 +35,7 @@ pub struct BakeOutput {
     pub glossy_stderr: Option<Transfer<f64>>,
     /// Channels of the glossy matrices: 1, or 3 for interreflected RGB.
     pub glossy_channels: usize,
-    /// Transfer at the bake's surface points (texels), in their order ([`Bake::with_surface_points`]).
+    /// Transfer at the bake's surface points (texels), in their order ([`Bake::with_surface_points`](crate::bake::Bake::with_surface_points)).
     pub surface: Option<crate::bake::SurfaceTransfer>,
     pub plan: BakePlan,
     pub report: BakeReport,

@@ -1,5 +1,5 @@
-//! What a bake will do ([`BakePlan`], decided before any ray is traced) and what it did
-//! ([`BakeReport`]). Both serialise to JSON (serde) and print as text.
+//! What a bake will do ([`BakePlan`], decided before any ray is traced; what it did is the
+//! [`BakeReport`](crate::bake::BakeReport)). Serialises to JSON (serde) and prints as text.
 
 use crate::bake::points::mesh::{BakeMesh, BakePoints};
 use crate::bake::points::work::PointWork;

@@ -12,7 +12,7 @@
 //!   top**), row-major storage. `s = (x + ½)/W` and `t = (y + ½)/H` are the texel centre's
 //!   normalised coordinates, `t` growing downwards. Directions returned are unit length; directions
 //!   taken may have any non-zero finite length (zero or non-finite is
-//!   [`ShError::BadDirection`](crate::sh::ShError::BadDirection)).
+//!   [`crate::sh::ShError::BadDirection`]).
 //! - **Texel -> direction and solid angle.** Every layout maps a texel to the direction through its
 //!   centre and knows the exact solid angle `Ω` the texel covers (closed forms for lat-long, cube
 //!   and mirror ball, Gauss-Legendre for the angular map); the texels of a layout sum to `4π`.

@@ -39,7 +39,7 @@ pub const fn tri_index(l: usize, m: usize) -> usize {
 ///
 /// Pass `sin θ >= 0` computed from geometry (for example the angle of an image row), not as
 /// `√(1 - cos² θ)`, which loses all relative precision near the poles. The pair need not be
-/// normalised exactly; it is used as given. Same table and recurrence as [`Evaluator64`].
+/// normalised exactly; it is used as given. Same table and recurrence as [`Evaluator64`](crate::sh::Evaluator64).
 pub fn normalized_legendre(
     bands: usize,
     cos_theta: f64,

@@ -65,7 +65,7 @@ pub struct SphereMinFinder {
 /// Cached partial sums are kept below this many f64 (128 MiB, reached at 101 bands scalar or
 /// 70 bands RGB); above, the grid is re-evaluated at every search step (`O(N n²)` instead of `O(N n)`).
 pub const MAX_PARTIALS: usize = 1 << 24;
-/// Largest band count [`SphereMinFinder`] (and so [`sphere_min`], [`dering`]) accepts.
+/// Largest band count [`SphereMinFinder`] (and so [`sphere_min`], [`dering`](crate::sh::dering)) accepts.
 pub const MAX_MIN_BANDS: usize = 256;
 /// Candidates refined per channel.
 const CANDIDATES: usize = 12;

@@ -7,7 +7,7 @@
 //! along a Morton curve of their centroids (stable sort, so the order depends on the input only),
 //! cut into runs of [`CHUNK`], and a complete binary tree of bounding boxes is built over the runs
 //! in that fixed order, with no heuristics. A run is skipped only when the ray misses a box that
-//! contains it grown by more than the kernel's rounding error (see [`BruteForceTracer::trace`]),
+//! contains it grown by more than the kernel's rounding error (see `BruteForceTracer::trace`),
 //! so a cull can never reject a hit the kernel would report. Ties in `t` go to the lowest
 //! triangle id whatever the visiting order, as in every backend.
 

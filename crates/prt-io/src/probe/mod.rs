@@ -1,7 +1,7 @@
 //! Light probes: the image type, the size limit, the bad-pixel policy, and reading by format.
 //!
 //! [`read_probe`] dispatches by format: with the `oiio` feature every format OpenImageIO reads goes
-//! through [`oiio`] (the only module of the crate with `unsafe`); without it OpenEXR goes through
+//! through `oiio` (the only module of the crate with `unsafe`); without it OpenEXR goes through
 //! [`exr`] (the pure-Rust `exr` crate, DWAB included) and Radiance `.hdr` through [`hdr`] (pure
 //! Rust). The format readers depend on this module's [`Image`] and [`MAX_TEXELS`] and nothing
 //! else of it; this module calls them. [`read_cube_faces`] reads a cube map stored as six files.

@@ -11,7 +11,7 @@
 //!   `attr` (typed attribute values and primvars) and [`material`] (the bound material's
 //!   albedo, and its sampling).
 //! - [`primvars`]: the output contract (primvar names, layouts, customData) that engines read.
-//! - [`write`]: the transfer primvars (and, for per-texel bakes, the transfer material of
+//! - [`write`](mod@write): the transfer primvars (and, for per-texel bakes, the transfer material of
 //!   `shading`) as a `.usda` layer, [`usdc`]: the same layer as a binary
 //!   `.usdc` crate file; [`layer_files`]: the texture files an earlier prtbake layer names;
 //!   [`prt_read`]: such a layer read back, with [`prt_texture`], the

@@ -16,7 +16,7 @@
 //! is computable, and `‖(I - K)⁻¹‖ <= (Σ_{j<m} ‖K^j‖) / (1 - ‖K^m‖)` for any `m` with
 //! `‖K^m‖ < 1`; we take the best `m <= 32`, stopping once no later `m` can improve it by more
 //! than 2x (`K 1` is the row sums; each further power costs a sparse product, which GMRES runs
-//! in the same pass as its first products: [`InverseBound`]). This stays
+//! in the same pass as its first products: `InverseBound`, `inverse_bound.rs`). This stays
 //! finite where single rows sum to 1 (a point that sees only geometry) as long as light escapes
 //! within a few bounces.
 //!
