@@ -622,47 +622,16 @@ fn bad_inputs_exit_3_or_4_naming_the_file_and_write_nothing() {
     std::fs::write(sc.p("junk.exr"), "not an exr").unwrap();
     check(&usd, &sc.p("junk.exr"), 3, "junk.exr");
     // Usage errors are 2, and an output folder that does not exist is 5.
-    let r = PRTBAKE
-        .cmd()
-        .args([
-            "render",
-            s(&usd),
-            "--probe",
-            s(&probe),
-            "-o",
-            s(&sc.p("x.jpg")),
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(r.status.code(), Some(2));
-    let r = PRTBAKE
-        .cmd()
-        .args([
-            "render",
-            s(&usd),
-            "--probe",
-            s(&probe),
-            "-o",
-            s(&sc.p("no/x.png")),
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(r.status.code(), Some(5));
-    let r = PRTBAKE
-        .cmd()
-        .args([
-            "render",
-            s(&usd),
-            "--probe",
-            s(&probe),
-            "-o",
-            s(&sc.p("x.png")),
-            "--rotate-light",
-            "q:9",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(r.status.code(), Some(2));
+    let render = |out: &str, extra: &[&str]| {
+        let mut args = vec!["render", s(&usd), "--probe", s(&probe), "-o"];
+        let out = sc.p(out);
+        args.push(s(&out));
+        args.extend_from_slice(extra);
+        PRTBAKE.code(&args)
+    };
+    assert_eq!(render("x.jpg", &[]), Some(2));
+    assert_eq!(render("no/x.png", &[]), Some(5));
+    assert_eq!(render("x.png", &["--rotate-light", "q:9"]), Some(2));
     assert!(!sc.p("x.png").exists());
 }
 

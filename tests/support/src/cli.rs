@@ -29,6 +29,15 @@ impl Bin {
         Command::new(self.path)
     }
 
+    /// Runs the binary with `args` and returns its exit code (None: killed by a signal), after
+    /// asserting that nothing panicked.
+    pub fn code<S: AsRef<OsStr> + std::fmt::Debug>(&self, args: &[S]) -> Option<i32> {
+        let o = self.cmd().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        o.status.code()
+    }
+
     /// Runs the binary with `args` and asserts that it exits with `code`, that stderr contains
     /// `needle`, and that nothing panicked.
     pub fn fails_with<S: AsRef<OsStr> + std::fmt::Debug>(
