@@ -251,7 +251,7 @@ def _mitsuba():
 
 def offset_directions(meshes, mesh, vertices):
     """Per vertex of `meshes[mesh]`: the unit direction the bake moves its ray origin along (prt-core
-    `bake/ray_origins.rs`), and whether the vertex lies on a crease (coincides with vertices of other
+    `bake/points/origins.rs`), and whether the vertex lies on a crease (coincides with vertices of other
     faces). The direction is the sum of the distinct unit geometric normals of the triangles at the
     vertex's position (all meshes), or the vertex normal where the sum disagrees with it. Returns
     (directions (len(vertices), 3), crease flags)."""
