@@ -4,44 +4,8 @@
 mod bake_common;
 
 use bake_common::*;
-use prt_core::bake::analytic_scenes::{self, polygon_form_factor};
+use prt_core::bake::analytic_scenes;
 use prt_core::bake::*;
-
-/// Exact escape fraction of every point of `analytic_scenes::open_sphere`: the form factor to the
-/// rim polygon (Lambert), or `(1 + n_z)/2` on the rim itself (everything above the rim plane).
-fn open_sphere_oracle(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>) {
-    let pos = mesh.positions();
-    let rim_z = pos.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
-    let mut rim: Vec<[f64; 3]> = pos
-        .iter()
-        .filter(|p| p[2] == rim_z)
-        .map(|p| p.map(|x| x as f64))
-        .collect();
-    rim.sort_by(|a, b| a[1].atan2(a[0]).partial_cmp(&b[1].atan2(b[0])).unwrap());
-    // Vertex areas: a third of the adjacent triangle areas (the hit distribution over points).
-    let mut area = vec![0.0; pos.len()];
-    for t in mesh.indices() {
-        let [a, b, c] = t.map(|i| glam::DVec3::from_array(pos[i as usize].map(|x| x as f64)));
-        let ar = (b - a).cross(c - a).length() / 2.0;
-        for &i in t {
-            area[i as usize] += ar / 3.0;
-        }
-    }
-    let mut f = Vec::new();
-    let mut w = Vec::new();
-    for p in 0..pts.len() {
-        let v = pts.vertex[p] as usize;
-        let n = pts.normal[p].unwrap().to_array();
-        let x = pos[v].map(|x| x as f64);
-        f.push(if pos[v][2] == rim_z {
-            (1.0 + n[2]) / 2.0
-        } else {
-            polygon_form_factor(x, n, &rim).abs()
-        });
-        w.push(area[v]);
-    }
-    (f, w)
-}
 
 /// Area-weighted mean and its standard error (independent per-point errors).
 fn weighted_mean(v: &[f64], sigma: &[f64], w: &[f64]) -> (f64, f64) {
@@ -87,7 +51,7 @@ fn open_sphere_stiff_interreflection() {
     assert!(st.converged && st.iterations <= 20, "{st:?}");
     let b = |f: f64| rho * f / (1.0 - rho * (1.0 - f));
     let np = out.points.len();
-    let (fi, wi) = open_sphere_oracle(&mesh, &out.points);
+    let (fi, wi) = analytic_scenes::open_sphere_escape(&mesh, &out.points);
     let (fbar, _) = weighted_mean(&fi, &vec![0.0; np], &wi);
     // (1) Sampling: the bake's escape fractions match the exact ones within 3 reported sigma.
     let direct = out.direct.as_ref().unwrap();

@@ -4,7 +4,8 @@
 //!
 //! Each returns a validated [`BakeMesh`]; the closed-form answers are given with each scene.
 
-use crate::bake::points::mesh::{Albedo, BakeMesh, Normals};
+use crate::bake::points::mesh::{Albedo, BakeMesh, BakePoints, Normals};
+use glam::DVec3;
 use std::f64::consts::PI;
 
 fn f32x3(v: [f64; 3]) -> [f32; 3] {
@@ -146,6 +147,45 @@ pub fn well(r: f64, h: f64, segments: usize, rows: usize, rho: f64) -> BakeMesh 
         }
     }
     BakeMesh::from_parts(pos, idx, Normals::PerVertex(nrm), Albedo::grey(rho)).expect("valid")
+}
+
+/// Exact escape fraction of every point of [`open_sphere`]: the form factor to the
+/// rim polygon (Lambert), or `(1 + n_z)/2` on the rim itself (everything above the rim plane).
+/// Returns the escape fractions and each point's vertex area (a third of its triangles').
+pub fn open_sphere_escape(mesh: &BakeMesh, pts: &BakePoints) -> (Vec<f64>, Vec<f64>) {
+    let pos = mesh.positions();
+    let rim_z = pos.iter().map(|p| p[2]).fold(f32::MIN, f32::max);
+    let mut rim: Vec<[f64; 3]> = pos
+        .iter()
+        .filter(|p| p[2] == rim_z)
+        .map(|p| p.map(|x| x as f64))
+        .collect();
+    rim.sort_by(|a, b| a[1].atan2(a[0]).partial_cmp(&b[1].atan2(b[0])).unwrap());
+    // Vertex areas: a third of the adjacent triangle areas (the hit distribution over points).
+    let mut area = vec![0.0; pos.len()];
+    for t in mesh.indices() {
+        let [a, b, c] = t.map(|i| DVec3::from_array(pos[i as usize].map(|x| x as f64)));
+        let ar = (b - a).cross(c - a).length() / 2.0;
+        for &i in t {
+            area[i as usize] += ar / 3.0;
+        }
+    }
+    let mut f = Vec::new();
+    let mut w = Vec::new();
+    for p in 0..pts.len() {
+        let v = pts.vertex[p] as usize;
+        let n = pts.normal[p]
+            .expect("open_sphere has vertex normals")
+            .to_array();
+        let x = pos[v].map(|x| x as f64);
+        f.push(if pos[v][2] == rim_z {
+            (1.0 + n[2]) / 2.0
+        } else {
+            polygon_form_factor(x, n, &rim).abs()
+        });
+        w.push(area[v]);
+    }
+    (f, w)
 }
 
 /// Cosine-weighted fraction of the hemisphere of `n` at `p` covered by the planar polygon
