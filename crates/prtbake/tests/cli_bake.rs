@@ -402,11 +402,14 @@ fn converge_against_an_external_reference() {
     let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 3, "{csv}");
     assert_eq!(rows[0][6], "measured_rms");
+    assert_eq!(rows[0][10], "coverage_2sigma");
     for row in &rows[1..] {
         assert_eq!(row[0], "shadowed");
         let measured: f64 = row[6].parse().unwrap();
         let reported: f64 = row[8].parse().unwrap();
         assert!(measured < 1e-4 && reported == 0.0, "{row:?}");
+        let coverage: f64 = row[10].parse().unwrap();
+        assert!((0.0..=1.0).contains(&coverage), "{row:?}");
     }
     assert!(d.path().join("ext.png").is_file() && d.path().join("ext.json").is_file());
     // A reference that does not parse, or names a vertex the mesh lacks: exit 4, naming it.

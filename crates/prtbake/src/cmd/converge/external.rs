@@ -47,6 +47,10 @@ pub struct ExternalRun {
     /// The bake's reported relative error, RMS and max over the same vertices.
     pub reported_rms: f64,
     pub reported_max: f64,
+    /// Share of the reference's vertices where twice the reported error covers the measured one
+    /// (a Gaussian 1-sigma estimate covers 95%; the measured error includes the reference's own
+    /// noise).
+    pub coverage_2sigma: f64,
 }
 
 /// Parses `KIND=FILE`.
@@ -235,10 +239,11 @@ impl Sweep<'_> {
             measured_max: max(&m),
             reported_rms: rms(&rep),
             reported_max: max(&rep),
+            coverage_2sigma: coverage(&m, &rep, 2.0),
         };
         log::info(&format!(
-            "{kind:?} {name} {n} samples: {seconds:.3} s, error RMS {:.3e} (reported {:.3e}), max {:.3e}",
-            run.measured_rms, run.reported_rms, run.measured_max
+            "{kind:?} {name} {n} samples: {seconds:.3} s, error RMS {:.3e} (reported {:.3e}), max {:.3e}, covered at 2 sigma {:.1}%",
+            run.measured_rms, run.reported_rms, run.measured_max, 100.0 * run.coverage_2sigma
         ));
         Ok(run)
     }
@@ -259,14 +264,27 @@ impl Sweep<'_> {
     }
 }
 
+/// Share of the points where `k` times the reported error covers the measured one (1 with no
+/// points).
+fn coverage(measured: &[f64], reported: &[f64], k: f64) -> f64 {
+    if measured.is_empty() {
+        return 1.0;
+    }
+    let covered = measured
+        .iter()
+        .zip(reported)
+        .filter(|(m, r)| **m <= k * **r);
+    covered.count() as f64 / measured.len() as f64
+}
+
 /// The runs as CSV, one line each.
 fn runs_csv(runs: &[ExternalRun]) -> String {
     let mut csv = String::from(
-        "kind,strategy,samples,seconds,rays,hidden_points,measured_rms,measured_max,reported_rms,reported_max\n",
+        "kind,strategy,samples,seconds,rays,hidden_points,measured_rms,measured_max,reported_rms,reported_max,coverage_2sigma\n",
     );
     for r in runs {
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
             format!("{:?}", r.kind).to_lowercase(),
             r.strategy,
             r.samples,
@@ -276,7 +294,8 @@ fn runs_csv(runs: &[ExternalRun]) -> String {
             r.measured_rms,
             r.measured_max,
             r.reported_rms,
-            r.reported_max
+            r.reported_max,
+            r.coverage_2sigma
         ));
     }
     csv
@@ -300,4 +319,19 @@ fn plot_lines(runs: &[ExternalRun]) -> Vec<plot::Line> {
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coverage_counts_the_points_within_k_reported_errors() {
+        // 1 <= 2·1, 2 > 2·0.5, 3 <= 2·1.5 (the bound itself counts), 0 <= 2·0.
+        assert_eq!(
+            coverage(&[1.0, 2.0, 3.0, 0.0], &[1.0, 0.5, 1.5, 0.0], 2.0),
+            0.75
+        );
+        assert_eq!(coverage(&[], &[], 2.0), 1.0);
+    }
 }
