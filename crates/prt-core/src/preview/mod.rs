@@ -15,7 +15,7 @@
 //!   interpolating the per-element dot products (linearity), which is what is computed: one
 //!   dot product per element, not per pixel.
 //! - **glossy** (when the bake wrote `primvars:prt:transferMatrix`): the transferred incident
-//!   radiance `L_in = M L'` (row = incident-radiance coefficient), interpolated the same way, convolved with
+//!   radiance `L_in = M L'` (row = output coefficient), interpolated the same way, convolved with
 //!   the normalised Phong lobe `g(t) = (s+1)/(2π) max(t, 0)^s` (ZH band factors `G_l`,
 //!   [`crate::sh::zonal::normalized_phong_zh`], `s` the glossy exponent) and evaluated at the
 //!   reflection direction `r = 2 (n·v) n - v` (`v` towards the eye, `n` the interpolated shading

@@ -1,7 +1,7 @@
 //! Transfer data with its layout ([`Transfer`]): per point (a bake point, a USD element, a
 //! texel) and per colour channel, a transfer vector of `n²` SH coefficients or a transfer matrix
-//! of `n² x n²` entries for `n` bands (row-major, `L_in = M L`: row = coefficient of the
-//! transferred incident radiance, column = coefficient of the source lighting).
+//! of `n² x n²` entries for `n` bands (row-major, `L_in = M L`: row = output coefficient of
+//! the transferred radiance, column = input coefficient of the lighting).
 //!
 //! In memory the layout is always `[point][channel][value]`: a point's channel is one
 //! contiguous vector (or matrix), which is what dot products with lighting read. USD stores
