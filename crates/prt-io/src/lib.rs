@@ -31,6 +31,7 @@
 
 pub mod asset;
 pub mod asset_texels;
+mod finite;
 pub mod mesh;
 pub mod output;
 pub mod probe;

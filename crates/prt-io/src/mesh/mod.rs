@@ -21,6 +21,7 @@ pub mod off;
 pub mod ply;
 pub mod triangulate;
 
+use crate::finite::first_non_finite;
 use crate::IoError;
 use std::path::Path;
 
@@ -159,12 +160,7 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
             m.indices.len()
         ));
     }
-    if let Some((i, p)) = m
-        .positions
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
-    {
+    if let Some((i, p)) = first_non_finite(&m.positions) {
         return Err(format!("vertex {i} has a non-finite coordinate {p:?}"));
     }
     check_extent(&m.positions)?;
@@ -178,7 +174,7 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
         return Err(format!("triangle {f} {t:?} indexes past the {n} vertices"));
     }
     if let Some(cn) = &m.corner_normals {
-        if let Some(i) = cn.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+        if let Some((i, _)) = first_non_finite(cn) {
             return Err(format!("face corner {i} has a non-finite normal"));
         }
     }
@@ -190,11 +186,10 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
                 m.indices.len()
             ));
         }
-        if let Some(i) = uv.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+        if let Some((i, t)) = first_non_finite(uv) {
             return Err(format!(
-                "face corner {i} (triangle {}) has a non-finite texture coordinate {:?}",
-                i / 3,
-                uv[i]
+                "face corner {i} (triangle {}) has a non-finite texture coordinate {t:?}",
+                i / 3
             ));
         }
     }
@@ -206,10 +201,9 @@ pub fn validate(m: &MeshData) -> Result<(), String> {
                 m.positions.len()
             ));
         }
-        if let Some(i) = uv.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+        if let Some((i, t)) = first_non_finite(uv) {
             return Err(format!(
-                "vertex {i} has a non-finite texture coordinate {:?}",
-                uv[i]
+                "vertex {i} has a non-finite texture coordinate {t:?}"
             ));
         }
     }

@@ -4,6 +4,7 @@
 
 use super::attr::{metadata_token, primvar2, primvar3, Fault, Primvar3};
 use super::{MeshAlbedo, MeshNormals, MeshUv};
+use crate::finite::first_non_finite;
 use glam::{DMat3, DVec3};
 use openusd::usd;
 
@@ -112,11 +113,7 @@ pub(super) fn read_display_color(
     let Some((vals, interp)) = primvar3(prim, "primvars:displayColor")? else {
         return Ok(MeshAlbedo::None);
     };
-    if let Some((i, c)) = vals
-        .iter()
-        .enumerate()
-        .find(|(_, c)| c.iter().any(|x| !x.is_finite()))
-    {
+    if let Some((i, c)) = first_non_finite(&vals) {
         return Err(Fault::Data(format!(
             "primvars:displayColor value {i} = {c:?} is not finite: colours must be finite"
         )));
@@ -218,11 +215,7 @@ pub(super) fn read_uv(
         )));
     }
     let uvs: Vec<[f32; 2]> = vals.iter().map(|p| p.map(|c| c as f32)).collect();
-    if let Some((i, p)) = uvs
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
-    {
+    if let Some((i, p)) = first_non_finite(&uvs) {
         return Err(Fault::Data(format!(
             "{attr}: the texture coordinate of {per} {i} is not finite: {p:?}"
         )));

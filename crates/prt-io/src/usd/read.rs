@@ -10,6 +10,7 @@ use super::mesh_primvars::{read_display_color, read_normals, read_uv, MeshShape,
 use super::prior_bake::{read_stage, PriorBake};
 use super::xform::world_transform;
 use super::{MaterialAlbedo, ReadOptions, Scene, SourceMesh, SubsetMaterial};
+use crate::finite::first_non_finite;
 use crate::mesh::triangulate::triangulate;
 use crate::IoError;
 use glam::{DMat3, DMat4, DVec3};
@@ -190,11 +191,7 @@ fn read_topology(prim: &usd::Prim) -> Result<Topology, Fault> {
     let points =
         value(prim, "points")?.ok_or_else(|| Fault::Data("the mesh has no points".into()))?;
     let points = vec3s(points, "points")?;
-    if let Some((i, p)) = points
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
-    {
+    if let Some((i, p)) = first_non_finite(&points) {
         return Err(Fault::Data(format!("point {i} is not finite: {p:?}")));
     }
     let counts = ints(
@@ -247,11 +244,7 @@ fn stage_positions(points: &[[f64; 3]], world: DMat4) -> Result<Vec<[f32; 3]>, F
         .iter()
         .map(|p| world.transform_point3(DVec3::from(*p)).as_vec3().to_array())
         .collect();
-    if let Some((i, p)) = positions
-        .iter()
-        .enumerate()
-        .find(|(_, p)| p.iter().any(|c| !c.is_finite()))
-    {
+    if let Some((i, p)) = first_non_finite(&positions) {
         return Err(Fault::Data(format!(
             "point {i} is not finite after the prim's transform: {p:?}"
         )));
