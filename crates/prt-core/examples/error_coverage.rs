@@ -22,10 +22,13 @@ const SQRT_4PI: f64 = 3.544_907_701_811_032;
 const RHO: f64 = 0.995;
 
 fn main() {
-    let counts: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("sample counts are whole numbers"))
-        .collect();
+    let counts: Vec<usize> = match std::env::args().skip(1).map(|a| a.parse()).collect() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error_coverage: sample counts are whole numbers ({e})");
+            std::process::exit(2);
+        }
+    };
     let counts = if counts.is_empty() { vec![256] } else { counts };
     let (mesh, f_cap) = open_sphere(200, 104, 4, RHO);
     let tracer = ObvhsTracer::build(mesh.triangles()).expect("the sphere builds");
