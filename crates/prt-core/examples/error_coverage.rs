@@ -9,10 +9,12 @@
 //! `B(x) = ρ f_x + ρ (1 - f) B̄`, with `B̄ = ρ f / (1 - ρ (1 - f))`.
 //!
 //! Prints, per sample count: the RMS of the measured and of the reported (1σ) exit-radiance
-//! error, their correlation, and the share of points where twice the reported error covers the
-//! measured one (a Gaussian estimate covers 95%).
+//! error, their correlation, the share of points where twice the reported error covers the
+//! measured one (a Gaussian estimate covers 95%), and the mean signed error (the part common to
+//! every point, which the interreflection carries from wall to wall).
 //!
-//! `cargo run --release -p prt-core --example error_coverage [SAMPLES...]` (default 256).
+//! `cargo run --release -p prt-core --example error_coverage [SAMPLES...]` (default 256);
+//! `SMALL=1` bakes the same opening on a 5001-point sphere, `SEED=N` another seed (default 0).
 
 use prt_core::bake::analytic_scenes::{open_sphere, open_sphere_escape};
 use prt_core::bake::{Bake, BakeSettings, RefineSettings, SampleCount};
@@ -30,16 +32,26 @@ fn main() {
         }
     };
     let counts = if counts.is_empty() { vec![256] } else { counts };
-    let (mesh, f_cap) = open_sphere(200, 104, 4, RHO);
+    // The same opening on a coarser sphere (5001 points, as `tests/error_coverage.rs`).
+    let (mesh, f_cap) = if std::env::var_os("SMALL").is_some() {
+        open_sphere(100, 52, 2, RHO)
+    } else {
+        open_sphere(200, 104, 4, RHO)
+    };
+    let seed = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     let tracer = ObvhsTracer::build(mesh.triangles()).expect("the sphere builds");
     println!(
         "open sphere: {} triangles, opening {f_cap:.5} of the sphere",
         mesh.indices().len()
     );
-    println!("samples  points  rms_measured  rms_reported  ratio  correlation  coverage_2sigma");
+    println!("samples  points  rms_measured  rms_reported  ratio  correlation  coverage_2sigma  mean_signed");
     for samples in counts {
         let settings = BakeSettings {
             bands: 1,
+            seed,
             samples: SampleCount::Fixed(samples),
             refine: RefineSettings {
                 enabled: false,
@@ -58,18 +70,21 @@ fn main() {
             .map(|p| {
                 let exact = RHO * f[p] + RHO * (1.0 - fbar) * wall;
                 let got = out.exit_radiance_rgb(p, &light)[0];
-                ((got - exact).abs(), out.exit_radiance_error(p, &light)[0])
+                (got - exact, out.exit_radiance_error(p, &light)[0])
             })
             .unzip();
+        let common = measured.iter().sum::<f64>() / measured.len() as f64;
+        let measured: Vec<f64> = measured.iter().map(|e| e.abs()).collect();
         let s = Stats::of(&measured, &reported);
         println!(
-            "{samples:7}  {:6}  {:12.3e}  {:12.3e}  {:5.2}  {:11.2}  {:14.1}%",
+            "{samples:7}  {:6}  {:12.3e}  {:12.3e}  {:5.2}  {:11.2}  {:14.1}%  {:11.2e}",
             measured.len(),
             s.rms_measured,
             s.rms_reported,
             s.rms_reported / s.rms_measured,
             s.correlation,
-            100.0 * s.coverage
+            100.0 * s.coverage,
+            common
         );
     }
 }

@@ -217,8 +217,10 @@ impl AssetTexels {
         Ok(TexelPlanes { names, values })
     }
 
-    /// The glossy matrices of prim entry `k` as planes (channel names [`glossy_channel`]), with
-    /// `gutter` texels of gutter; `None` when the bake has no glossy matrices.
+    /// The glossy matrices of prim entry `k` as planes (channel names [`glossy_channel`]) and
+    /// their noise ([`ERROR_CHANNEL`]: the Frobenius norm of the 1-sigma noise of the largest
+    /// channel's matrix), with `gutter` texels of gutter; `None` when the bake has no glossy
+    /// matrices.
     pub fn glossy_planes(
         &self,
         k: usize,
@@ -229,14 +231,18 @@ impl AssetTexels {
             return Ok(None);
         };
         let (nc, gc) = (glossy.coefficients(), glossy.channels());
-        let values = self.dilated(k, glossy.layout().stride(), gutter, |sp, v| {
-            v.copy_from_slice(glossy.point(sp));
+        // Per texel: every entry of every matrix, then the noise (the planes' order).
+        let stride = glossy.layout().stride();
+        let values = self.dilated(k, stride + 1, gutter, |sp, v| {
+            v[..stride].copy_from_slice(glossy.point(sp));
+            v[stride] = surface.glossy_error(sp) as f32;
         })?;
-        let names = (0..gc)
+        let mut names: Vec<String> = (0..gc)
             .flat_map(|c| {
                 (0..nc).flat_map(move |row| (0..nc).map(move |col| glossy_channel(row, col, c, gc)))
             })
             .collect();
+        names.push(ERROR_CHANNEL.into());
         Ok(Some(TexelPlanes { names, values }))
     }
 

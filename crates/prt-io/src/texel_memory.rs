@@ -17,11 +17,12 @@
 //! - **Kept** through the bake: the surface points (`N` [`SurfacePoint`]s, the bake's), the
 //!   texel indices (`4N`) and masks (`T` per prim).
 //! - **Bake** (the final gather at the texels): what is kept, the output (`f32` transfer, noise
-//!   and bias, `3 × channels × n²` per texel, and `glossy × n²·n²` glossy), and one block of
-//!   `f64` estimates.
+//!   and bias, `3 × channels × n²` per texel, and `2 × glossy × n²·n²` glossy matrices and their
+//!   noise), and the larger of one block of `f64` estimates and the noise pooling (a copy of
+//!   the noise, and [`POOL_SITE_BYTES`] of sites and grid per texel).
 //! - **Writing** (per prim, after the bake has dropped its points): the output, the indices and
 //!   masks, and the largest of: the planes (`P = 4T × (channels n² + 2)`, dilated one at a time:
-//!   the gutter's mask and fronts) and the glossy planes (`G = 4T × glossy n²·n²`) next to them,
+//!   the gutter's mask and fronts) and the glossy planes (`G = 4T × (glossy n²·n² + 1)`) next to them,
 //!   each RGBA shading file (4 planes copied and encoded), the transfer file (the planes and
 //!   their encoding, at most the raw size: `2P + G`), the glossy file (`2G`).
 //!
@@ -35,6 +36,10 @@ use prt_core::texture::coverage::CANDIDATE_BYTES;
 use prt_core::texture::{CoverageBound, Texel};
 use serde::{Deserialize, Serialize};
 use std::mem::size_of;
+
+/// Bytes per texel of the noise pool's sites (`Option<(Vec3, Vec3)>`) and grid index (a `u32`
+/// in a hashed cell's list, with the lists' slack).
+pub const POOL_SITE_BYTES: u64 = 28 + 8;
 
 /// What decides a texture bake's memory besides its coverage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,14 +121,17 @@ impl TextureMemory {
             setup = setup.max(before + gather.max(reduce).max(convert));
             before += kept_of(p);
         }
-        let output = n * 4 * (3 * len + gl);
-        let block = SURFACE_BLOCK as u64 * (8 * (3 * len + gl) + 4 * 24);
-        let bake = kept + output + block;
+        // Glossy matrices and their noise.
+        let output = n * 4 * (3 * len + 2 * gl);
+        let block = SURFACE_BLOCK as u64 * (8 * (3 * len + 2 * gl) + 4 * 24);
+        // Pooling the noise: a copy of it (diffuse and glossy), the sites and the grid's index.
+        let pool = n * (4 * (len + gl) + POOL_SITE_BYTES);
+        let bake = kept + output + block.max(pool);
         let index_masks = kept - n * point;
         let largest = prims.iter().map(|p| p.covered).max().unwrap_or(0);
         let plane = 4 * tex;
         let planes = plane * (len + 2);
-        let glossy = plane * gl;
+        let glossy = plane * if gl > 0 { gl + 1 } else { 0 };
         // The gutter's mask, front and next front (texel indices, 8 bytes each).
         let gutter = tex + 16 * largest;
         let write = [

@@ -182,7 +182,8 @@ def assert_bounds(e, scene):
 def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, *extra):
     """Ratio of the bake's measured exit radiance error to the error it reports, at the scene's
     vertices: RMS over vertices of |bake - reference| (mean over RGB) over RMS of
-    `exit_radiance_error` (mean over RGB). A faithful 1-sigma estimate gives about 1.
+    `exit_radiance_error` (mean over RGB). A faithful 1-sigma estimate gives about 1. Asserts
+    the coverage at 2 sigma point by point.
 
     Bakes at `samples` (ERROR_SAMPLES: low, so that the bake's error dominates the reference's
     noise); the bake's JSON is read before Mitsuba renders anything, so a bake without the field
@@ -194,10 +195,15 @@ def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, 
     measured = np.abs(got - ref).mean(axis=1)
     rms = lambda x: float(np.sqrt(np.mean(x * x)))
     ratio = rms(measured) / rms(reported)
+    coverage = float(np.mean(measured <= 2 * reported))
     scale = ref.mean()
     flags = "".join(f" {a}" for a in extra)
     print(f"{kind}, {describe(scene)}, {samples} samples{flags}: error RMS measured "
-          f"{rms(measured) / scale:.2%}, reported {rms(reported) / scale:.2%}, ratio {ratio:.2f}")
+          f"{rms(measured) / scale:.2%}, reported {rms(reported) / scale:.2%}, ratio {ratio:.2f}, "
+          f"coverage at 2 sigma {coverage:.0%}")
+    # Point by point: twice the reported 1-sigma error covers the measured error at 90% of the
+    # vertices (a Gaussian estimate covers 95%; 22 of 24 vertices).
+    assert coverage >= 0.9, coverage
     return ratio
 
 

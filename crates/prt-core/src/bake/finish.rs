@@ -13,6 +13,8 @@
 use crate::bake::bounce::hits::{BounceHits, MortonHits};
 use crate::bake::estimate::discretisation::{self, DiscretisationStats, GatherBias};
 use crate::bake::estimate::parts::{ErrorArrays, ErrorParts, ErrorStats};
+use crate::bake::estimate::pooling::{self, NoisePool};
+use crate::bake::estimate::propagated::Propagation;
 use crate::bake::gather::refine::{RefineSummary, Refinement};
 use crate::bake::memory::{self, PhaseMemory};
 use crate::bake::pass::direct::PointDirect;
@@ -65,6 +67,9 @@ struct Solved {
 /// The transfer's noise and the gather's bias, `[point][channel][coefficient]` each.
 struct Estimates {
     noise: Vec<f64>,
+    /// The variance of the noise every solve point gathers from the others, included in
+    /// `noise` (`estimate/propagated.rs`; empty without interreflection).
+    gathered: Vec<f64>,
     bias: Vec<f64>,
     stats: DiscretisationStats,
     gather_bias: GatherBias,
@@ -141,6 +146,10 @@ impl Bake<'_> {
         };
         let (mut direct, solver_stats, solve_error) = (solved.direct, solved.stats, solved.error);
         let (mut noise, mut bias) = (estimates.noise, estimates.bias);
+        let gathered_noise = estimates.gathered;
+        // The direct noise pooled as the transfer's is (`error_phase`).
+        self.noise_pool(&self.work.traced, &results)
+            .apply(&mut stderr[..real * nc], nc);
         let (disc_stats, gather_bias) = (estimates.stats, estimates.gather_bias);
         for r in &mut results {
             r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
@@ -148,8 +157,14 @@ impl Bake<'_> {
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
 
         // Surface points (texels): a final gather over the solved transfer of every solve point.
-        let (surface, surface_memory) =
-            self.surface_phase(cx, &transfer, gather_bias, interreflects, solve_error);
+        let (surface, surface_memory) = self.surface_phase(
+            cx,
+            &transfer,
+            (gather_bias, &gathered_noise),
+            interreflects,
+            solve_error,
+        );
+        drop(gathered_noise);
         memory.surface = surface_memory;
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
@@ -226,7 +241,7 @@ impl Bake<'_> {
         &self,
         cx: PassContext,
         transfer: &[f64],
-        gather_bias: GatherBias,
+        (gather_bias, gathered_noise): (GatherBias, &[f64]),
         interreflects: bool,
         solve_error: f64,
     ) -> (Option<SurfaceTransfer>, u64) {
@@ -235,6 +250,7 @@ impl Bake<'_> {
         }
         let phase = memory::PhasePeak::start();
         let surface = SurfacePass::new(cx, transfer, &gather_bias, interreflects, solve_error)
+            .with_gathered_noise(gathered_noise)
             .run(&self.surface_points);
         drop(gather_bias);
         (Some(surface), phase.end())
@@ -361,7 +377,7 @@ impl Bake<'_> {
         let nc = self.plan.coefficients;
         let interreflects = self.interreflects();
         let albedo = |p: usize| self.site(cx.gather, p).albedo;
-        let noise = discretisation::noise(
+        let mut noise = discretisation::noise(
             bounce,
             &albedo,
             interreflects,
@@ -370,6 +386,35 @@ impl Bake<'_> {
             nc,
             self.settings.replicates,
         );
+        // The bake points' own noise pooled over their neighbours (`estimate/pooling.rs`),
+        // then the noise they gather from the others (`estimate/propagated.rs`).
+        let real = self.points.len();
+        let len = channels * nc;
+        self.noise_pool(&self.work.traced, bounce.results)
+            .apply(&mut noise[..real * len], len);
+        let mut gathered = Vec::new();
+        if interreflects {
+            let position = |p: usize| self.site(cx.gather, p).origin;
+            let traced = |p: usize| p < real && self.work.traced[p];
+            let propagation = Propagation {
+                hits: bounce,
+                position: &position,
+                albedo: &albedo,
+                channels,
+                nc,
+                traced: &traced,
+                solver: self.settings.solver,
+                fixed_bounces: match self.plan.bounces {
+                    BouncePlan::Fixed { bounces } => Some(bounces),
+                    _ => None,
+                },
+                seed: self.settings.seed,
+            };
+            gathered = propagation.variance(&noise);
+            for (n, g) in noise.iter_mut().zip(&gathered) {
+                *n = (*n * *n + g).sqrt();
+            }
+        }
         let (bias, stats, gather_bias) = if interreflects {
             discretisation::discretisation(cx, refinement, bounce, transfer)
         } else {
@@ -381,12 +426,41 @@ impl Bake<'_> {
         };
         Estimates {
             noise,
+            gathered,
             bias,
             stats,
             gather_bias,
             seconds: t_err.elapsed().as_secs_f64(),
             memory: phase.end(),
         }
+    }
+
+    /// The noise pools of the bake points `p` with `active[p]` (see `estimate/pooling.rs`),
+    /// given their phase-1 `results`.
+    fn noise_pool(&self, active: &[bool], results: &[PointDirect]) -> NoisePool {
+        let pos = self.mesh.positions();
+        let sites = (0..self.points.len())
+            .map(|p| {
+                let n = self.points.normal[p].filter(|_| active[p])?;
+                let x = pos[self.points.vertex[p] as usize];
+                Some((glam::Vec3::from_array(x), n.as_vec3()))
+            })
+            .collect();
+        // The cosine-weighted estimate of the unit-albedo DC coefficient is `Y00` times the
+        // share of samples that left the scene.
+        let y00 = 0.5 / std::f64::consts::PI.sqrt();
+        let receives = (0..self.points.len())
+            .map(|p| {
+                let r = &results[p];
+                let n = r.samples as u64;
+                let e = r
+                    .transfer
+                    .first()
+                    .map_or(0.0, |t| (t / y00).clamp(0.0, 1.0));
+                pooling::rare((e * n as f64).round() as u64, n, self.settings.replicates)
+            })
+            .collect();
+        NoisePool::new(sites, receives, self.mesh.area())
     }
 
     /// The error parts of the bake points' transfer (see [`ErrorParts`]).
@@ -528,17 +602,16 @@ impl Bake<'_> {
         // point and channel), so no per-point copy of them is ever held beside the result.
         let mut matrices = vec![0.0; np * len];
         let mut std_error = vec![0.0; np * len];
-        // Per point: rays, tracer seconds, seconds, Frobenius norm of the standard error.
+        // Per point: rays, tracer seconds, seconds.
         let copy = |r: &PointGlossy, m: &mut [f64], se: &mut [f64]| {
             m.copy_from_slice(&r.matrices);
             se.copy_from_slice(&r.std_error);
-            let frobenius = r.std_error.iter().map(|x| x * x).sum::<f64>().sqrt();
-            (r.rays, r.tracer_seconds, r.seconds, frobenius)
+            (r.rays, r.tracer_seconds, r.seconds)
         };
         let chunks = matrices
             .par_chunks_mut(len.max(1))
             .zip(std_error.par_chunks_mut(len.max(1)));
-        let per: Vec<(u64, f64, f64, f64)> = if !shard_glossy.is_empty() {
+        let per: Vec<(u64, f64, f64)> = if !shard_glossy.is_empty() {
             chunks
                 .zip(shard_glossy.par_iter())
                 .map(|((m, se), r)| copy(r, m, se))
@@ -557,11 +630,23 @@ impl Bake<'_> {
                 .collect()
         };
         drop(shard_glossy);
+        // Pooled as the diffuse noise is (a small bright source in the lobe is a rare event).
+        self.noise_pool(&self.work.traced_glossy, results)
+            .apply(&mut std_error, len);
+        let frobenius = |p: usize| {
+            let se = &std_error[p * len..(p + 1) * len];
+            se.iter().map(|x| x * x).sum::<f64>().sqrt()
+        };
+        let stats = ErrorStats::of(
+            (0..np)
+                .filter(|&p| self.work.traced_glossy[p])
+                .map(frobenius),
+        );
         let mut out = GlossyMatrices {
             matrices,
             std_error,
             channels,
-            stats: ErrorStats::default(),
+            stats,
             rays: 0,
             tracer_seconds: 0.0,
             seconds: 0.0,
@@ -571,11 +656,6 @@ impl Bake<'_> {
             out.tracer_seconds += r.1;
             out.seconds += r.2;
         }
-        out.stats = ErrorStats::of(
-            (0..np)
-                .filter(|&p| self.work.traced_glossy[p])
-                .map(|p| per[p].3),
-        );
         out
     }
 

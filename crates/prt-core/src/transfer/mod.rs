@@ -192,6 +192,12 @@ impl<T: Value> Transfer<T> {
         self.layout
     }
 
+    /// The values in place, `[point][channel][value]` (their number, hence the layout, is
+    /// fixed).
+    pub fn values_mut(&mut self) -> &mut [T] {
+        &mut self.values
+    }
+
     pub fn bands(&self) -> usize {
         self.layout.bands
     }

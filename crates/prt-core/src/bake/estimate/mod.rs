@@ -3,3 +3,5 @@
 
 pub(crate) mod discretisation;
 pub(crate) mod parts;
+pub(crate) mod pooling;
+pub(crate) mod propagated;

@@ -155,6 +155,8 @@ pub(crate) struct DirectSampler<'a> {
     /// Hits `(triangle, u, v)` of every sample so far per replicate, in sample order (with
     /// `record_hits`).
     pub hits: Vec<Vec<(u32, f32, f32)>>,
+    /// Samples so far that left the scene (all replicates).
+    pub escaped: u64,
     rays: u64,
     tracer_seconds: f64,
     y: Vec<f64>,
@@ -183,6 +185,7 @@ impl<'a> DirectSampler<'a> {
             record_hits,
             ntri,
             hits: vec![Vec::new(); reps],
+            escaped: 0,
             rays: 0,
             tracer_seconds: 0.0,
             y: vec![0.0; ev.len()],
@@ -220,7 +223,10 @@ impl<'a> DirectSampler<'a> {
             self.tracer_seconds += clock.elapsed().as_secs_f64();
             for (d, h) in self.dirs.iter().zip(&self.closest) {
                 match h {
-                    None => accumulate(self.ev, *d, &mut self.y, acc),
+                    None => {
+                        accumulate(self.ev, *d, &mut self.y, acc);
+                        self.escaped += 1;
+                    }
                     Some(h) if (h.tri as usize) < self.ntri => {
                         self.hits[rep].push((h.tri, h.u, h.v));
                     }
@@ -235,6 +241,7 @@ impl<'a> DirectSampler<'a> {
             for (d, &o) in self.dirs.iter().zip(&self.occluded) {
                 if !o {
                     accumulate(self.ev, *d, &mut self.y, acc);
+                    self.escaped += 1;
                 }
             }
         }

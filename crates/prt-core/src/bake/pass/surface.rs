@@ -30,9 +30,10 @@
 
 use crate::bake::estimate::discretisation::GatherBias;
 use crate::bake::estimate::parts::{ErrorParts, ErrorStats};
+use crate::bake::estimate::pooling::{self, NoisePool};
 use crate::bake::gather::mesh::HiddenPoint;
 use crate::bake::pass::direct::DirectSampler;
-use crate::bake::pass::glossy::{GlossyLight, GlossyPass, GlossySite};
+use crate::bake::pass::glossy::{GlossyLight, GlossyPass, GlossySite, PointGlossy};
 use crate::bake::pass::PassContext;
 use crate::bake::sampling::replicates::replicate_mean;
 use crate::bake::settings::{SampleCount, TransferKind};
@@ -71,6 +72,9 @@ pub struct SurfaceTransfer {
     /// ([`crate::bake::BakeOutput::glossy`]): traced from the point with its own samples, gathering
     /// the solved transfer at hits when interreflected.
     pub glossy: Option<Transfer<f32>>,
+    /// 1-sigma noise of every glossy entry, same layout as `glossy` (pooled as the diffuse
+    /// noise is, `estimate/pooling.rs`).
+    pub glossy_noise: Option<Transfer<f32>>,
     /// Matrices per point (1, or the transfer's channels when interreflected).
     pub glossy_channels: usize,
     /// Points whose triangle has no area (their transfer is zero).
@@ -87,6 +91,10 @@ pub struct SurfaceSummary {
     /// The surface points' transfer error and its parts (as the bake points' in the report):
     /// norms over the coefficients, largest channel, over the points with transfer.
     pub errors: ErrorParts,
+    /// Frobenius norm of the glossy matrices' noise (largest channel), over the points with
+    /// transfer; absent without glossy.
+    #[serde(default)]
+    pub glossy_noise: Option<ErrorStats>,
 }
 
 impl SurfaceTransfer {
@@ -122,13 +130,24 @@ impl SurfaceTransfer {
         )
     }
 
-    /// Error statistics over the points whose transfer is not zero (degenerate or black points
-    /// estimate nothing).
+    /// Frobenius norm of the noise of point `p`'s glossy matrix of the largest channel (0
+    /// without glossy).
+    pub fn glossy_error(&self, p: usize) -> f64 {
+        self.glossy_noise.as_ref().map_or(0.0, |g| {
+            let n2 = g.coefficients() * g.coefficients();
+            crate::bake::estimate::parts::worst_channel_norm(&[&g[..]], g.channels(), n2, p)
+        })
+    }
+
+    /// True where the point's transfer is not zero (degenerate or black points estimate
+    /// nothing).
+    fn estimated(&self, p: usize) -> bool {
+        self.transfer.point(p).iter().any(|&x| x != 0.0)
+    }
+
+    /// Error statistics over the points whose transfer is not zero.
     fn error_parts(&self) -> ErrorParts {
-        let pts = || {
-            (0..self.transfer.points())
-                .filter(|&p| self.transfer.point(p).iter().any(|&x| x != 0.0))
-        };
+        let pts = || (0..self.transfer.points()).filter(|&p| self.estimated(p));
         let stats =
             |parts: &[&[f32]]| ErrorStats::of(pts().map(|p| self.worst_channel_norm(p, parts)));
         ErrorParts {
@@ -148,8 +167,13 @@ struct PointEstimate {
     bias: Vec<f64>,
     /// `[channel][row][column]`, empty without glossy.
     glossy: Vec<f64>,
+    /// Standard error of every glossy entry, same layout.
+    glossy_noise: Vec<f64>,
     rays: u64,
     degenerate: bool,
+    /// Its samples may have missed a rare event (`estimate/pooling.rs`): it takes the pooled
+    /// noise.
+    rare: bool,
 }
 
 /// The final gather at surface points: the context, the solved transfer of all solve points
@@ -161,6 +185,9 @@ pub(crate) struct SurfacePass<'a> {
     gather_bias: &'a GatherBias,
     interreflects: bool,
     solve_error: f64,
+    /// The variance of the noise the bake points gather from each other,
+    /// `[solve point][channel][coefficient]` (empty without interreflection).
+    gathered_noise: &'a [f64],
 }
 
 impl<'a> SurfacePass<'a> {
@@ -177,6 +204,41 @@ impl<'a> SurfacePass<'a> {
             gather_bias,
             interreflects,
             solve_error,
+            gathered_noise: &[],
+        }
+    }
+
+    /// The variance of the noise the bake points gather (`estimate/propagated.rs`): a surface
+    /// point gathers it too, interpolated from its triangle's corners and rescaled to its own
+    /// albedo (the variance holds the gathering point's albedo squared).
+    pub(crate) fn with_gathered_noise(mut self, gathered: &'a [f64]) -> Self {
+        self.gathered_noise = gathered;
+        self
+    }
+
+    /// Adds to `noise` (`[channel][coefficient]`, with albedo) the gathered noise at `sp`
+    /// for albedo `albedo`.
+    fn add_gathered_noise(&self, sp: &SurfacePoint, albedo: [f64; 3], noise: &mut [f64]) {
+        if self.gathered_noise.is_empty() {
+            return;
+        }
+        let bake = self.cx.bake;
+        let nc = self.cx.ev.len();
+        let len = bake.plan.channels * nc;
+        let corners = bake.points.corner_points[sp.triangle as usize];
+        for (c, chunk) in noise.chunks_exact_mut(nc).enumerate() {
+            for (k, &q) in corners.iter().enumerate() {
+                let rho = bake.points.albedo[q as usize][c];
+                if rho <= 0.0 || sp.bary[k] == 0.0 {
+                    continue;
+                }
+                let w = sp.bary[k] * (albedo[c] / rho).powi(2);
+                let g = &self.gathered_noise[q as usize * len + c * nc..][..nc];
+                for (n, gi) in chunk.iter_mut().zip(g) {
+                    // Accumulated as variance; made a deviation again below.
+                    *n += w * gi;
+                }
+            }
         }
     }
 
@@ -207,6 +269,11 @@ impl<'a> SurfacePass<'a> {
             glossy_channels: glossy.light.channels(),
             ..Default::default()
         };
+        out.glossy_noise = out
+            .glossy
+            .as_ref()
+            .map(|g| Transfer::with_capacity(g.layout(), n));
+        let mut receives = Vec::with_capacity(n);
         // In blocks, so that the f64 estimates of only one block are alive at a time next to
         // the f32 output (a texture holds millions of points).
         for (b, block) in points.chunks(SURFACE_BLOCK).enumerate() {
@@ -217,16 +284,20 @@ impl<'a> SurfacePass<'a> {
                     let i = b * SURFACE_BLOCK + j;
                     let mut e = self.point_transfer(i, sp);
                     if bake.settings.glossy {
-                        let (m, rays) = self.point_glossy(&glossy, i, sp);
-                        e.glossy = m;
-                        e.rays += rays;
+                        let g = self.point_glossy(&glossy, i, sp);
+                        (e.glossy, e.glossy_noise) = (g.matrices, g.std_error);
+                        e.rays += g.rays;
                     }
                     e
                 })
                 .collect();
             for e in est {
+                receives.push(e.rare);
                 if let Some(gl) = out.glossy.as_mut() {
                     gl.push_point(e.glossy.iter().map(|&x| x as f32));
+                }
+                if let Some(gl) = out.glossy_noise.as_mut() {
+                    gl.push_point(e.glossy_noise.iter().map(|&x| x as f32));
                 }
                 out.transfer
                     .push_point(e.transfer.iter().map(|&x| x as f32));
@@ -236,10 +307,36 @@ impl<'a> SurfacePass<'a> {
                 out.degenerate += usize::from(e.degenerate);
             }
         }
+        self.pool_noise(points, receives, &mut out);
         out.summary.points = points.len();
         out.summary.errors = out.error_parts();
+        out.summary.glossy_noise = out.glossy_noise.as_ref().map(|_| {
+            let pts = (0..out.transfer.points()).filter(|&p| out.estimated(p));
+            ErrorStats::of(pts.map(|p| out.glossy_error(p)))
+        });
         out.summary.seconds = t0.elapsed().as_secs_f64();
         out
+    }
+
+    /// Pools the noise of the points that estimated something over their neighbours, as the
+    /// bake points' is (`estimate/pooling.rs`).
+    fn pool_noise(&self, points: &[SurfacePoint], receives: Vec<bool>, out: &mut SurfaceTransfer) {
+        let bake = self.cx.bake;
+        let sites = points
+            .par_iter()
+            .enumerate()
+            .map(|(p, sp)| {
+                let h = bake.surface_point(sp.triangle as usize, sp.bary)?;
+                out.estimated(p).then(|| (h.origin, h.normal.as_vec3()))
+            })
+            .collect();
+        let pool = NoisePool::new(sites, receives, bake.mesh.area());
+        let len = out.noise.layout().stride();
+        pool.apply(out.noise.values_mut(), len);
+        if let Some(g) = out.glossy_noise.as_mut() {
+            let len = g.layout().stride();
+            pool.apply(g.values_mut(), len);
+        }
     }
 
     /// Zero transfer, noise and bias for one point.
@@ -250,8 +347,10 @@ impl<'a> SurfacePass<'a> {
             noise: vec![0.0; len],
             bias: vec![0.0; len],
             glossy: Vec::new(),
+            glossy_noise: Vec::new(),
             rays: 0,
             degenerate,
+            rare: false,
         }
     }
 
@@ -298,13 +397,20 @@ impl<'a> SurfacePass<'a> {
         scale(&mut t);
         scale(&mut noise);
         scale(&mut bias);
+        if !self.gathered_noise.is_empty() {
+            noise.iter_mut().for_each(|n| *n *= *n);
+            self.add_gathered_noise(sp, albedo, &mut noise);
+            noise.iter_mut().for_each(|n| *n = n.sqrt());
+        }
         PointEstimate {
             transfer: t,
             noise,
             bias,
             glossy: Vec::new(),
+            glossy_noise: Vec::new(),
             rays: (gathered.m * gathered.reps) as u64,
             degenerate: false,
+            rare: gathered.rare,
         }
     }
 
@@ -407,7 +513,9 @@ impl<'a> SurfacePass<'a> {
             start = m;
             m *= 2;
         }
+        let samples = (m * reps) as u64;
         Gathered {
+            rare: pooling::rare(sampler.escaped, samples, reps),
             acc,
             bias,
             m,
@@ -416,21 +524,20 @@ impl<'a> SurfacePass<'a> {
         }
     }
 
-    /// The glossy matrices at surface point `sp` (number `index`) and the rays they took: the
+    /// The glossy matrices at surface point `sp` (number `index`), their noise and rays: the
     /// bake points' estimator (`pass/glossy.rs`) from the point's own origin and shading normal,
     /// with the bake's most samples. Zero at a point on a triangle without area.
-    fn point_glossy(
-        &self,
-        glossy: &GlossyPass,
-        index: usize,
-        sp: &SurfacePoint,
-    ) -> (Vec<f64>, u64) {
+    fn point_glossy(&self, glossy: &GlossyPass, index: usize, sp: &SurfacePoint) -> PointGlossy {
         let bake = self.cx.bake;
         let len = glossy.light.channels() * self.cx.ev.len() * self.cx.ev.len();
         let Some(site) = bake.surface_point(sp.triangle as usize, sp.bary) else {
-            return (vec![0.0; len], 0);
+            return PointGlossy {
+                matrices: vec![0.0; len],
+                std_error: vec![0.0; len],
+                ..Default::default()
+            };
         };
-        let r = glossy.at(
+        glossy.at(
             GlossySite {
                 origin: site.origin,
                 normal: Some(site.normal),
@@ -439,8 +546,7 @@ impl<'a> SurfacePass<'a> {
                 stream: sampling::Stream::SurfaceGlossy,
             },
             0,
-        );
-        (r.matrices, r.rays)
+        )
     }
 }
 
@@ -448,6 +554,8 @@ impl<'a> SurfacePass<'a> {
 /// samples' sums, the gathered bias summed over all samples, and `m` samples per replicate.
 struct Gathered {
     acc: Vec<f64>,
+    /// Fewer than two samples per replicate left the scene, or hit it (`pooling::rare`).
+    rare: bool,
     bias: Vec<f64>,
     m: usize,
     reps: usize,

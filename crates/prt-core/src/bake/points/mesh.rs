@@ -211,6 +211,17 @@ impl BakeMesh {
         &self.albedo
     }
 
+    /// The surface's area: the sum of its triangles' areas.
+    pub fn area(&self) -> f64 {
+        self.indices
+            .iter()
+            .map(|tri| {
+                let [a, b, c] = tri.map(|i| dvec(self.positions[i as usize]));
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
+
     /// The triangles in the form tracers are built from.
     pub fn triangles(&self) -> crate::tracer::Triangles<'_> {
         crate::tracer::Triangles {
