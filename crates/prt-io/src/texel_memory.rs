@@ -256,9 +256,10 @@ mod tests {
         };
         let t = 1024u64 * 1024;
         let m = TextureMemory::of(&square(1024, 1), &l);
-        assert_eq!(m.output, t * 4 * (27 + 81));
-        // The glossy file: the 81 glossy planes and their encoding.
-        assert_eq!(m.writing, 5 * t + m.output + 2 * 4 * t * 81);
+        // Transfer, noise, bias; the glossy matrices and their noise.
+        assert_eq!(m.output, t * 4 * (27 + 2 * 81));
+        // The glossy file: the 81 glossy planes, its error plane, and their encoding.
+        assert_eq!(m.writing, 5 * t + m.output + 2 * 4 * t * 82);
         assert_eq!(m.dominant(), "writing the textures");
     }
 }

@@ -495,7 +495,10 @@ fn glossy_texture_bakes_write_every_matrix_entry_per_texel() {
     let glossy = texture_name(dir.path(), "out.World.Floor.glossy");
     assert!(text.contains(&format!("asset inputs:glossy = @./{glossy}@")));
     let g = read_exr_channels(&texture(dir.path(), "out.World.Floor.glossy")).unwrap();
-    assert_eq!(g.channels.len(), 16, "n⁴ entries for 2 bands");
+    assert_eq!(g.channels.len(), 17, "n⁴ entries for 2 bands and the noise");
+    let err = channel(&g, "error");
+    // The noise of 1024 samples per texel: positive, well below the entries' scale (M00 ≈ 1/2).
+    assert!(err.iter().all(|&e| e > 0.0 && e < 0.05), "{err:?}");
     // The corner texel (0, 0) at (-0.875, 0.875) barely sees the card: M00 = (2π - Ω)/4π with
     // Ω < 0.02 sr, so within 1e-2 of the unoccluded 1/2 (4096 uniform samples per texel).
     let m00 = f64::from(channel(&g, "glossy.0.0")[0]);
