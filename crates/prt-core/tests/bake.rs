@@ -248,7 +248,10 @@ fn well_bottom_sees_sin2_alpha() {
         "well: visible {vis} sigma {sigma:e} polygon {fpoly} sin2 {sin2} rays {}",
         out.report.rays
     );
-    assert!(sigma > 0.0 && sigma < 1e-3, "sigma {sigma}");
+    // Randomised QMC: well below the binomial sqrt(0.2 · 0.8 / 4096) = 6.25e-3 of independent
+    // samples. (The reported noise is pooled with the bottom points of similar visibility,
+    // `bake/estimate/pooling.rs`.)
+    assert!(sigma > 0.0 && sigma < 2e-3, "sigma {sigma}");
     assert!(
         (vis - fpoly).abs() <= 3.0 * sigma,
         "{vis} vs polygon {fpoly} (3 sigma = {})",

@@ -439,28 +439,30 @@ impl Bake<'_> {
     /// given their phase-1 `results`.
     fn noise_pool(&self, active: &[bool], results: &[PointDirect]) -> NoisePool {
         let pos = self.mesh.positions();
-        let sites = (0..self.points.len())
-            .map(|p| {
-                let n = self.points.normal[p].filter(|_| active[p])?;
-                let x = pos[self.points.vertex[p] as usize];
-                Some((glam::Vec3::from_array(x), n.as_vec3()))
-            })
-            .collect();
         // The cosine-weighted estimate of the unit-albedo DC coefficient is `Y00` times the
         // share of samples that left the scene.
         let y00 = 0.5 / std::f64::consts::PI.sqrt();
-        let receives = (0..self.points.len())
+        let escape = |p: usize| {
+            let r: &PointDirect = &results[p];
+            r.transfer
+                .first()
+                .map_or(0.0, |t| (t / y00).clamp(0.0, 1.0))
+        };
+        let sites = (0..self.points.len())
             .map(|p| {
-                let r = &results[p];
-                let n = r.samples as u64;
-                let e = r
-                    .transfer
-                    .first()
-                    .map_or(0.0, |t| (t / y00).clamp(0.0, 1.0));
-                pooling::rare((e * n as f64).round() as u64, n, self.settings.replicates)
+                let n = self.points.normal[p].filter(|_| active[p])?;
+                let x = glam::Vec3::from_array(pos[self.points.vertex[p] as usize]);
+                Some((x, n.as_vec3(), escape(p) as f32))
             })
             .collect();
-        NoisePool::new(sites, receives, self.mesh.area())
+        let rare = (0..self.points.len())
+            .map(|p| {
+                let n = results[p].samples as u64;
+                let escaped = (escape(p) * n as f64).round() as u64;
+                pooling::rare(escaped, n, self.settings.replicates)
+            })
+            .collect();
+        NoisePool::new(sites, rare, self.mesh.area())
     }
 
     /// The error parts of the bake points' transfer (see [`ErrorParts`]).

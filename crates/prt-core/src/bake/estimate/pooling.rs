@@ -14,19 +14,20 @@
 //! # What
 //! The variance itself is smooth over a surface where the visibility changes smoothly, even where
 //! its per-point estimate is not. So each point's variance is also estimated from its `K`
-//! nearest points that face the same way (normals within 60°; [`POOL_POINTS`] including itself):
+//! nearest points that face the same way and see about as much of the outside (normals within
+//! 60°, escape fractions within 0.05; [`POOL_POINTS`] including itself):
 //! `σ̂²_pool(p) = (1/K) Σ_{q∈N(p)} σ̂²_q` per channel and coefficient. The mean of unbiased
-//! estimates is unbiased for the neighbourhood's mean variance, and it counts the rare event at
+//! estimates is unbiased for the neighbourhood's mean variance, and it counts a rare event at
 //! the rate it happens over `K N` samples instead of `N`.
 //!
-//! Only the points whose own estimate can have missed a rare event take it ([`rare`]): those
-//! whose samples split into the two visibility classes (left the scene, hit it) with fewer than
-//! `2R` in the smaller class, under two per replicate on average. Their reported noise is
-//! `σ̂ = sqrt(max(σ̂²_own, σ̂²_pool))`: the pool never hides a point's own measured spread (at a
-//! shadow edge a point's variance can exceed its neighbours'). The other points keep their own:
-//! where both classes are well sampled, randomised QMC over a smooth visibility boundary gives a
-//! legitimately small spread (the bottom of a well) that the neighbours need not share (the
-//! well's foot). Every point lends to the pools.
+//! - A point whose own estimate can have missed a rare event ([`rare`]: its samples split into
+//!   the two visibility classes, left the scene and hit it, with fewer than `2R` in the smaller
+//!   class, under two per replicate) reports `σ̂ = sqrt(max(σ̂²_own, σ̂²_pool))`: the pool never
+//!   hides its own measured spread.
+//! - Any other point reports `σ̂_pool`: the same variance with `K` times the degrees of freedom
+//!   (with `R = 8` replicates alone, twice the estimate covers 91% of Gaussian errors, Student's
+//!   `t_7`, not 95%). The visibility test keeps the pool to points of the same variance: the
+//!   bottom of a well does not pool with the foot of its wall.
 //!
 //! Neighbours come from a uniform grid with cells of the size `K` points cover on average
 //! (`sqrt(K S / N)` for `N` points over area `S`), searched ring by ring. Deterministic: the
@@ -43,12 +44,18 @@ pub const POOL_POINTS: usize = 32;
 /// see different light.
 const MIN_COSINE: f32 = 0.5;
 
+/// Neighbours must see about as much of the scene's outside (escape fractions within 0.05): the
+/// variance of a visibility estimate follows the visible fraction, so a point at the bottom of a
+/// well does not pool with the foot of its wall.
+const MAX_ESCAPE_DIFFERENCE: f32 = 0.05;
+
 /// Rings of grid cells searched at most around a point's cell.
 const MAX_RING: i64 = 3;
 
-/// A point's position and unit normal, or `None` for a point that is not pooled (untraced,
-/// degenerate): it neither lends nor receives. `f32`: a texture bake pools millions of texels.
-pub(crate) type PoolSite = Option<(Vec3, Vec3)>;
+/// A point's position, unit normal and escape fraction (the share of its cosine-weighted samples
+/// that left the scene), or `None` for a point that is not pooled (untraced, degenerate): it
+/// neither lends nor receives. `f32`: a texture bake pools millions of texels.
+pub(crate) type PoolSite = Option<(Vec3, Vec3, f32)>;
 
 /// The pools of a set of points: their sites hashed into a grid, and which points take the
 /// pooled estimate. Neighbours are found when the pool is applied (nothing per point is stored
@@ -57,7 +64,7 @@ pub(crate) struct NoisePool {
     sites: Vec<PoolSite>,
     grid: Grid,
     /// Points whose own estimate may have missed a rare event ([`rare`]); every site lends.
-    receives: Vec<bool>,
+    rare: Vec<bool>,
 }
 
 /// True when a point's `samples` split into the two visibility classes (left the scene, hit
@@ -73,29 +80,23 @@ pub(crate) fn rare(escaped: u64, samples: u64, replicates: usize) -> bool {
 
 impl NoisePool {
     /// The pools of `sites` spread over a surface of area `area` (for the grid's cell size);
-    /// the points with `receives` take the pooled estimate.
-    pub(crate) fn new(sites: Vec<PoolSite>, receives: Vec<bool>, area: f64) -> NoisePool {
+    /// `rare[p]`: point `p`'s samples may have missed a rare event.
+    pub(crate) fn new(sites: Vec<PoolSite>, rare: Vec<bool>, area: f64) -> NoisePool {
         let active = sites.iter().filter(|s| s.is_some()).count();
         let cell = (POOL_POINTS as f64 * area / active.max(1) as f64).sqrt() as f32;
         let grid = Grid::new(&sites, cell);
-        NoisePool {
-            sites,
-            grid,
-            receives,
-        }
+        NoisePool { sites, grid, rare }
     }
 
-    /// Replaces every entry of `sigma` (`len` standard deviations per point) by
-    /// `sqrt(max(σ², mean of σ² over the point's pool))` (see the module docs).
+    /// Replaces every entry of `sigma` (`len` standard deviations per point) by the root of the
+    /// mean of `σ²` over the point's pool, or of the larger of that and its own `σ²` where the
+    /// point is rare (see the module docs).
     pub(crate) fn apply<T: PoolValue>(&self, sigma: &mut [T], len: usize) {
         if len == 0 {
             return;
         }
         let own: Vec<T> = sigma.to_vec();
         sigma.par_chunks_mut(len).enumerate().for_each(|(p, out)| {
-            if !self.receives[p] {
-                return;
-            }
             let pool = self.grid.neighbours(&self.sites, p);
             if pool.len() < 2 {
                 return;
@@ -106,7 +107,12 @@ impl NoisePool {
                     .iter()
                     .map(|&q| own[q as usize * len + i].to_f64().powi(2))
                     .sum::<f64>();
-                *o = T::from_f64(o.to_f64().max(mean.sqrt()));
+                let pooled = mean.sqrt();
+                *o = T::from_f64(if self.rare[p] {
+                    o.to_f64().max(pooled)
+                } else {
+                    pooled
+                });
             }
         });
     }
@@ -151,7 +157,7 @@ impl Grid {
         };
         let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
         for (i, s) in sites.iter().enumerate() {
-            if let Some((x, _)) = s {
+            if let Some((x, ..)) = s {
                 cells.entry(key(*x, cell)).or_default().push(i as u32);
             }
         }
@@ -162,15 +168,15 @@ impl Grid {
     /// until a ring's inner distance exceeds the `POOL_POINTS`-th candidate's; empty for an
     /// inactive site.
     fn neighbours(&self, sites: &[PoolSite], p: usize) -> Vec<u32> {
-        let Some((x, n)) = sites[p] else {
+        let Some((x, n, e)) = sites[p] else {
             return Vec::new();
         };
         let c = key(x, self.cell);
         let mut found: Vec<(f32, u32)> = Vec::new();
         for ring in 0..=MAX_RING {
             self.visit_ring(c, ring, |q| {
-                if let Some((y, m)) = sites[q as usize] {
-                    if n.dot(m) >= MIN_COSINE {
+                if let Some((y, m, f)) = sites[q as usize] {
+                    if n.dot(m) >= MIN_COSINE && (e - f).abs() <= MAX_ESCAPE_DIFFERENCE {
                         found.push((x.distance_squared(y), q));
                     }
                 }
@@ -218,7 +224,7 @@ mod tests {
     /// A flat grid of `n x n` points with unit spacing, facing +z.
     fn plane(n: usize) -> Vec<PoolSite> {
         (0..n * n)
-            .map(|i| Some((Vec3::new((i % n) as f32, (i / n) as f32, 0.0), Vec3::Z)))
+            .map(|i| Some((Vec3::new((i % n) as f32, (i / n) as f32, 0.0), Vec3::Z, 0.5)))
             .collect()
     }
 
@@ -226,13 +232,15 @@ mod tests {
     fn neighbours_are_the_nearest_points_facing_alike() {
         let mut sites = plane(20);
         // A point facing away, right next to the centre: never a neighbour, and it pools alone.
-        sites.push(Some((Vec3::new(10.0, 10.0, 0.1), -Vec3::Z)));
-        let pool = NoisePool::new(sites.clone(), vec![true; 401], 400.0);
+        sites.push(Some((Vec3::new(10.0, 10.0, 0.1), -Vec3::Z, 0.5)));
+        // Next to the centre too, facing alike, but seeing more of the outside.
+        sites.push(Some((Vec3::new(10.0, 10.0, 0.2), Vec3::Z, 0.6)));
+        let pool = NoisePool::new(sites.clone(), vec![true; 402], 400.0);
         let centre = 10 * 20 + 10;
         let nb = pool.grid.neighbours(&sites, centre);
         assert_eq!(nb.len(), POOL_POINTS);
         assert_eq!(nb[0] as usize, centre);
-        assert!(!nb.contains(&400));
+        assert!(!nb.contains(&400) && !nb.contains(&401));
         // The 32 nearest of a unit lattice: the 29 within squared distance 9, and 3 of the 8
         // at squared distance 10 (ties broken by index).
         let far = nb
@@ -271,6 +279,21 @@ mod tests {
         }
     }
 
+    /// Points that sampled both visibility classes well take the mean of their pool: the same
+    /// variance estimated with 32 times the degrees of freedom.
+    #[test]
+    fn ordinary_points_take_the_mean_of_their_pool() {
+        let sites = plane(20);
+        // σ² alternates 1 and 3 by column: every pool holds about as many of each, mean 2.
+        let mut sigma: Vec<f64> = (0..400)
+            .map(|i| if i % 2 == 0 { 1.0 } else { 3f64.sqrt() })
+            .collect();
+        NoisePool::new(sites, vec![false; 400], 400.0).apply(&mut sigma, 1);
+        for (i, s) in sigma.iter().enumerate() {
+            assert!((1.75..=2.25).contains(&(s * s)), "{i}: {}", s * s);
+        }
+    }
+
     #[test]
     fn rare_means_fewer_than_two_events_of_either_class_per_replicate() {
         assert!(rare(0, 256, 8) && rare(15, 256, 8) && rare(241, 256, 8) && rare(256, 256, 8));
@@ -283,12 +306,8 @@ mod tests {
         sites[0] = None;
         let mut sigma = vec![1.0f32; 100];
         sigma[0] = 100.0;
-        let mut receives = vec![true; 100];
-        receives[1] = false;
-        sigma[1] = 0.5;
-        NoisePool::new(sites, receives, 100.0).apply(&mut sigma, 1);
+        NoisePool::new(sites, vec![true; 100], 100.0).apply(&mut sigma, 1);
         assert_eq!(sigma[0], 100.0);
-        assert_eq!(sigma[1], 0.5); // it lends but keeps its own
-        assert!(sigma[2..].iter().all(|&s| s == 1.0));
+        assert!(sigma[1..].iter().all(|&s| s == 1.0));
     }
 }

@@ -171,9 +171,9 @@ struct PointEstimate {
     glossy_noise: Vec<f64>,
     rays: u64,
     degenerate: bool,
-    /// Its samples may have missed a rare event (`estimate/pooling.rs`): it takes the pooled
-    /// noise.
-    rare: bool,
+    /// Samples taken and those that left the scene (`estimate/pooling.rs`).
+    samples: u64,
+    escaped: u64,
 }
 
 /// The final gather at surface points: the context, the solved transfer of all solve points
@@ -273,7 +273,8 @@ impl<'a> SurfacePass<'a> {
             .glossy
             .as_ref()
             .map(|g| Transfer::with_capacity(g.layout(), n));
-        let mut receives = Vec::with_capacity(n);
+        let (mut rare, mut escapes) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let reps = bake.settings.replicates;
         // In blocks, so that the f64 estimates of only one block are alive at a time next to
         // the f32 output (a texture holds millions of points).
         for (b, block) in points.chunks(SURFACE_BLOCK).enumerate() {
@@ -292,7 +293,9 @@ impl<'a> SurfacePass<'a> {
                 })
                 .collect();
             for e in est {
-                receives.push(e.rare);
+                let escape = e.escaped as f64 / e.samples.max(1) as f64;
+                rare.push(pooling::rare(e.escaped, e.samples, reps));
+                escapes.push(escape as f32);
                 if let Some(gl) = out.glossy.as_mut() {
                     gl.push_point(e.glossy.iter().map(|&x| x as f32));
                 }
@@ -307,7 +310,7 @@ impl<'a> SurfacePass<'a> {
                 out.degenerate += usize::from(e.degenerate);
             }
         }
-        self.pool_noise(points, receives, &mut out);
+        self.pool_noise(points, (rare, escapes), &mut out);
         out.summary.points = points.len();
         out.summary.errors = out.error_parts();
         out.summary.glossy_noise = out.glossy_noise.as_ref().map(|_| {
@@ -320,17 +323,23 @@ impl<'a> SurfacePass<'a> {
 
     /// Pools the noise of the points that estimated something over their neighbours, as the
     /// bake points' is (`estimate/pooling.rs`).
-    fn pool_noise(&self, points: &[SurfacePoint], receives: Vec<bool>, out: &mut SurfaceTransfer) {
+    fn pool_noise(
+        &self,
+        points: &[SurfacePoint],
+        (rare, escapes): (Vec<bool>, Vec<f32>),
+        out: &mut SurfaceTransfer,
+    ) {
         let bake = self.cx.bake;
         let sites = points
             .par_iter()
             .enumerate()
             .map(|(p, sp)| {
                 let h = bake.surface_point(sp.triangle as usize, sp.bary)?;
-                out.estimated(p).then(|| (h.origin, h.normal.as_vec3()))
+                out.estimated(p)
+                    .then(|| (h.origin, h.normal.as_vec3(), escapes[p]))
             })
             .collect();
-        let pool = NoisePool::new(sites, receives, bake.mesh.area());
+        let pool = NoisePool::new(sites, rare, bake.mesh.area());
         let len = out.noise.layout().stride();
         pool.apply(out.noise.values_mut(), len);
         if let Some(g) = out.glossy_noise.as_mut() {
@@ -350,7 +359,8 @@ impl<'a> SurfacePass<'a> {
             glossy_noise: Vec::new(),
             rays: 0,
             degenerate,
-            rare: false,
+            samples: 0,
+            escaped: 0,
         }
     }
 
@@ -410,7 +420,8 @@ impl<'a> SurfacePass<'a> {
             glossy_noise: Vec::new(),
             rays: (gathered.m * gathered.reps) as u64,
             degenerate: false,
-            rare: gathered.rare,
+            samples: (gathered.m * gathered.reps) as u64,
+            escaped: gathered.escaped,
         }
     }
 
@@ -513,9 +524,8 @@ impl<'a> SurfacePass<'a> {
             start = m;
             m *= 2;
         }
-        let samples = (m * reps) as u64;
         Gathered {
-            rare: pooling::rare(sampler.escaped, samples, reps),
+            escaped: sampler.escaped,
             acc,
             bias,
             m,
@@ -554,8 +564,8 @@ impl<'a> SurfacePass<'a> {
 /// samples' sums, the gathered bias summed over all samples, and `m` samples per replicate.
 struct Gathered {
     acc: Vec<f64>,
-    /// Fewer than two samples per replicate left the scene, or hit it (`pooling::rare`).
-    rare: bool,
+    /// Samples that left the scene.
+    escaped: u64,
     bias: Vec<f64>,
     m: usize,
     reps: usize,
