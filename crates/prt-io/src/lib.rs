@@ -14,6 +14,8 @@
 //! - [`asset_texels`]: a texture bake's texels (the bake's surface points) from every prim's UV
 //!   set, and the baked texels back as per-prim planes with gutters; [`texel_memory`] what a
 //!   texture bake holds in memory, from the UV triangles alone (checked before the texels).
+//! - [`gltf`]: glTF 2.0 export of baked transfer (`_PRT_T*` attributes, `extras.prtbake`) and
+//!   its reader; [`viewer`]: the self-contained WebGL2 page of `prtbake view`.
 //! - [`output`]: atomic file output (temporary file, fsync, rename).
 //! - [`texture`]: texture images: named f32 channels to OpenEXR ([`texture::write_exr`]) and back
 //!   ([`texture::read_exr_channels`]), and albedo textures (EXR, PNG, OpenImageIO) read in a
@@ -32,6 +34,7 @@
 pub mod asset;
 pub mod asset_texels;
 mod finite;
+pub mod gltf;
 pub mod mesh;
 pub mod output;
 pub mod probe;

@@ -70,6 +70,9 @@ struct BakeFile<'a> {
 pub enum OutputKind {
     Usd,
     Json,
+    /// glTF 2.0 (`.glb`, `.gltf`): the meshes with the transfer as `_PRT_T*` attributes
+    /// ([`prt_io::gltf`]).
+    Gltf,
     /// A `--shard` result (`.prtshard`).
     Shard,
 }
@@ -82,6 +85,7 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
     let kind = match ext.as_str() {
         "usda" | "usdc" | "usd" => Some(OutputKind::Usd),
         "json" => Some(OutputKind::Json),
+        "glb" | "gltf" => Some(OutputKind::Gltf),
         "prtshard" => Some(OutputKind::Shard),
         _ => None,
     };
@@ -93,6 +97,7 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
                 .map(|k| match k {
                     OutputKind::Usd => ".usda, .usdc, .usd",
                     OutputKind::Json => ".json",
+                    OutputKind::Gltf => ".glb, .gltf",
                     OutputKind::Shard => ".prtshard",
                 })
                 .collect();
@@ -110,10 +115,14 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
 /// that a merge refuses what the bake refuses, with the same exit code.
 pub fn check_request(a: &BakeArgs, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
     let kind = output_kind(&a.output, allowed)?;
-    if a.texture_size.is_some() && kind == OutputKind::Json {
+    if a.texture_size.is_some() && matches!(kind, OutputKind::Json | OutputKind::Gltf) {
         return Err(CliError::Usage(
             "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
         ));
+    }
+    if let (OutputKind::Gltf, crate::args::BandsArg::Fixed(n)) = (kind, a.bands) {
+        prt_io::gltf::check_bands(n)
+            .map_err(|m| CliError::Usage(format!("-o {}: {m}", a.output.display())))?;
     }
     if kind == OutputKind::Usd {
         check_recordable(a)?;
@@ -206,7 +215,11 @@ pub fn write_outputs(
         serde_json::json!({ "report": &out.report }),
     );
     let (bands, probe_sh) = (prep.bands, &prep.probe_sh);
-    let usd_out = output_kind(&a.output, &[OutputKind::Usd, OutputKind::Json])? == OutputKind::Usd;
+    let out_kind = output_kind(
+        &a.output,
+        &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf],
+    )?;
+    let usd_out = out_kind == OutputKind::Usd;
 
     // The exit radiance the probe gives each point (RGB), and the per-point error figure.
     let exit_radiance = (0..out.points.len())
@@ -281,6 +294,8 @@ pub fn write_outputs(
     }
     if usd_out {
         stage_usd(&mut tx, &Run { a, prep, out }, replaces)?;
+    } else if out_kind == OutputKind::Gltf {
+        stage_gltf(&mut tx, &Run { a, prep, out })?;
     } else {
         let text = serde_json::to_vec(&file).map_err(|e| CliError::Internal(e.to_string()))?;
         tx.stage(&a.output, &text)?;
@@ -410,14 +425,9 @@ fn stage_usd(tx: &mut Transaction, run: &Run<'_>, replaces: PriorBake) -> Result
     if let Some(texels) = &prep.texels {
         stage_textures(tx, run, texels, out_dir, &mut prims)?;
     }
-    let kind = match out.plan.kind {
-        TransferKind::Unshadowed => "unshadowed",
-        TransferKind::Shadowed => "shadowed",
-        TransferKind::Interreflected => "interreflected",
-    };
     let meta = usd_write::TransferMeta {
         bands: out.bands,
-        kind: kind.into(),
+        kind: kind_name(out.plan.kind).into(),
     };
     // `.usd` may hold either form; it is written binary, like `.usdc`.
     let bytes = if prt_io::lowercase_extension(&a.output) == "usda" {
@@ -431,6 +441,46 @@ fn stage_usd(tx: &mut Transaction, run: &Run<'_>, replaces: PriorBake) -> Result
     }
     tx.stage(&a.output, &bytes)?;
     Ok(())
+}
+
+/// Stages the glTF export of the bake (every prim, split where its transfer is faceVarying).
+fn stage_gltf(tx: &mut Transaction, run: &Run<'_>) -> Result<(), CliError> {
+    let Run { a, prep, out } = *run;
+    prt_io::gltf::check_bands(out.bands).map_err(|m| CliError::data(&a.output, m))?;
+    if out.glossy.is_some() {
+        log::warning(
+            &a.output,
+            "the glossy transfer matrices are not exported to glTF (the diffuse transfer is)",
+        );
+    }
+    let prims = asset::split(&prep.scene_in, &prep.spans, out, true);
+    let info = prt_io::gltf::ExportInfo {
+        bands: out.bands,
+        kind: kind_name(out.plan.kind),
+        basis: BASIS,
+        frame: FRAME,
+        probe: &a.probe.display().to_string(),
+        probe_sh: &prep.probe_sh,
+        generator: env!("CARGO_PKG_VERSION"),
+    };
+    let asset = prt_io::gltf::from_bake(&prep.scene_in, &prims, &info);
+    let bytes = if prt_io::lowercase_extension(&a.output) == "gltf" {
+        prt_io::gltf::to_gltf(&asset).map(String::into_bytes)
+    } else {
+        prt_io::gltf::to_glb(&asset)
+    }
+    .map_err(|m| CliError::output(&a.output, m))?;
+    tx.stage(&a.output, &bytes)?;
+    Ok(())
+}
+
+/// The USD contract's name of a transfer kind.
+fn kind_name(k: TransferKind) -> &'static str {
+    match k {
+        TransferKind::Unshadowed => "unshadowed",
+        TransferKind::Shadowed => "shadowed",
+        TransferKind::Interreflected => "interreflected",
+    }
 }
 
 /// A rebake: what an earlier bake authored in the USD asset (`prt_io::usd::prior_bake`), which

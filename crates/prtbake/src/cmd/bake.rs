@@ -16,7 +16,7 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     let allowed: &[OutputKind] = if a.shard.is_some() {
         &[OutputKind::Shard]
     } else {
-        &[OutputKind::Usd, OutputKind::Json]
+        &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf]
     };
     outputs::check_request(a, allowed)?;
     outputs::check_overlap(a, &outputs::given_inputs(a))?;

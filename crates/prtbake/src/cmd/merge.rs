@@ -83,7 +83,7 @@ fn complete_set(files: &[(PathBuf, Header, ShardResult)]) -> Result<Header, CliE
 
 /// `prtbake merge`.
 pub fn run(m: &MergeArgs) -> Result<(), CliError> {
-    outputs::output_kind(&m.output, &[OutputKind::Usd, OutputKind::Json])?;
+    outputs::output_kind(&m.output, &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf])?;
     let mut files: Vec<(PathBuf, Header, ShardResult)> = Vec::with_capacity(m.shards.len());
     for p in &m.shards {
         let (h, r) = shard::read(p)?;
@@ -102,7 +102,7 @@ pub fn run(m: &MergeArgs) -> Result<(), CliError> {
         CliError::data(&first, format!("recorded bake arguments do not parse: {e}"))
     })?;
     // What the bake of these arguments refuses, the merge refuses, before any work.
-    outputs::check_request(&a, &[OutputKind::Usd, OutputKind::Json])?;
+    outputs::check_request(&a, &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf])?;
     let mut prep = job::prepare(&a, Some(&h0.cwd))?;
     let read = prep.read_files();
     let mut inputs = outputs::read_inputs(&prep, &read);
