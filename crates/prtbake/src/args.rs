@@ -377,7 +377,7 @@ pub struct BakeArgs {
     /// into it as a Material (docs/texture-bakes.md).
     #[arg(long, value_name = "W[xH]", value_parser = parse_texture_size)]
     pub texture_size: Option<TextureSize>,
-    /// UV set of a texture bake: the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY
+    /// UV set of a texture bake (and TEXCOORD_0 of a glTF export): the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY
     /// `s,t` / `u,v` are read as `st`).
     #[arg(long, default_value = "st")]
     pub uv: String,

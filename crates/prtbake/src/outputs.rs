@@ -116,9 +116,10 @@ pub fn output_kind(output: &Path, allowed: &[OutputKind]) -> Result<OutputKind, 
 pub fn check_request(a: &BakeArgs, allowed: &[OutputKind]) -> Result<OutputKind, CliError> {
     let kind = output_kind(&a.output, allowed)?;
     if a.texture_size.is_some() && matches!(kind, OutputKind::Json | OutputKind::Gltf) {
-        return Err(CliError::Usage(
-            "--texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd".into(),
-        ));
+        return Err(CliError::Usage(format!(
+            "-o {}: --texture-size writes OpenEXR textures wired into a USD output: -o must be .usda, .usdc or .usd",
+            a.output.display()
+        )));
     }
     if let (OutputKind::Gltf, crate::args::BandsArg::Fixed(n)) = (kind, a.bands) {
         prt_io::gltf::check_bands(n)
