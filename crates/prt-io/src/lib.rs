@@ -41,6 +41,7 @@ pub mod probe;
 pub mod texel_memory;
 pub mod texture;
 pub mod usd;
+pub mod viewer;
 
 use std::path::{Path, PathBuf};
 

@@ -1,5 +1,6 @@
 //! `prtbake`: the pipeline step. Subcommands: `project` (SH projection of a light probe), `bake`
-//! (per-vertex transfer of a mesh), `render` (relit previews of a bake), `plot` (pictures of the SH kernel and basis), `demo` (the main
+//! (per-vertex transfer of a mesh), `render` (relit previews of a bake), `view` (the
+//! bake relit in a browser page), `plot` (pictures of the SH kernel and basis), `demo` (the main
 //! job on embedded defaults).
 //!
 //! This file is the command line only: the top-level flags, the subcommand table, the dispatch,
@@ -20,6 +21,7 @@ mod outputs;
 mod probe;
 mod shard;
 mod texture_memory;
+mod view_args;
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};
@@ -64,6 +66,7 @@ enum Cmd {
     BenchBake(cmd::bench::BenchArgs),
     Demo(cmd::demo::DemoArgs),
     Render(cmd::render::RenderArgs),
+    View(cmd::view::ViewArgs),
 }
 
 fn main() {
@@ -166,6 +169,7 @@ fn run(cmd: Cmd) -> Result<(), CliError> {
         Cmd::BenchBake(a) => cmd::bench::run(&a),
         Cmd::Demo(a) => demo(&a),
         Cmd::Render(a) => cmd::render::run(&a),
+        Cmd::View(a) => cmd::view::run(&a),
     }
 }
 

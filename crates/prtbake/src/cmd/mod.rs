@@ -10,3 +10,4 @@ pub mod merge;
 pub mod plot;
 pub mod project;
 pub mod render;
+pub mod view;

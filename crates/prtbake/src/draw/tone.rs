@@ -89,6 +89,18 @@ impl ToneMap {
         }
     }
 
+    /// The exposure of a probe's pictures: keyed on its mean luminance over the sphere, from the
+    /// texels of a lat-long probe, else from its SH `sh` (`c_00 / √(4π)` in luminance).
+    pub fn for_probe(latlong: bool, img: &prt_io::probe::Image, sh: &[[f64; 3]]) -> ToneMap {
+        if latlong {
+            ToneMap::from_latlong(&img.pixels, img.width, img.height)
+        } else {
+            ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
+                luminance(sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
+            )
+        }
+    }
+
     /// The 8-bit sRGB colour of a linear RGB value (negative lobes in magenta).
     pub fn map(&self, c: [f32; 3]) -> [u8; 3] {
         let curve = |x: f64| 1.0 - (-self.exposure * x.max(0.0)).exp();
