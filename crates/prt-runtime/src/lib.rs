@@ -5,6 +5,7 @@
 //! conventions are docs/runtime.md's.
 
 pub mod basis;
+pub mod mtlx;
 pub mod rotation;
 pub mod shader;
 
@@ -13,4 +14,8 @@ pub mod shipped {
     pub const GLSL: &str = include_str!("../shaders/prt_runtime.glsl");
     pub const HLSL: &str = include_str!("../shaders/prt_runtime.hlsl");
     pub const WGSL: &str = include_str!("../shaders/prt_runtime.wgsl");
+    /// The MaterialX library ([`crate::mtlx`]).
+    pub const MTLX: &str = include_str!("../mtlx/prt_transfer.mtlx");
+    /// Its path under the crate folder.
+    pub const MTLX_PATH: &str = "mtlx/prt_transfer.mtlx";
 }
