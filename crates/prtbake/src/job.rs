@@ -290,8 +290,10 @@ fn read_asset(a: &BakeArgs, asset_path: &Path) -> Result<usd::Scene, CliError> {
             // UVs only for a texture bake and a glTF export (TEXCOORD_0): a vertex bake does not
             // fail on a UV set it never uses.
             uv_primvar: if a.texture_size.is_some()
-                || matches!(prt_io::lowercase_extension(&a.output).as_str(), "glb" | "gltf")
-            {
+                || matches!(
+                    prt_io::lowercase_extension(&a.output).as_str(),
+                    "glb" | "gltf"
+                ) {
                 a.uv.clone()
             } else {
                 String::new()

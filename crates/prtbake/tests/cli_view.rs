@@ -23,7 +23,15 @@ fn bake(dir: &Path, out: &str, bands: &str) -> PathBuf {
     let o = dir.join(out);
     ok(PRTBAKE
         .cmd()
-        .args(["-q", "bake", s(&mesh), "--probe", s(&probe()), "--convention", "blender"])
+        .args([
+            "-q",
+            "bake",
+            s(&mesh),
+            "--probe",
+            s(&probe()),
+            "--convention",
+            "blender",
+        ])
         .args(["--bands", bands, "--samples", "16", "-o", s(&o)])
         .output()
         .unwrap());
@@ -31,21 +39,42 @@ fn bake(dir: &Path, out: &str, bands: &str) -> PathBuf {
 }
 
 fn view_args<'a>(baked: &'a Path, probe: &'a Path, out: &'a Path) -> Vec<&'a str> {
-    vec!["view", s(baked), "--probe", s(probe), "--convention", "blender", "-o", s(out)]
+    vec![
+        "view",
+        s(baked),
+        "--probe",
+        s(probe),
+        "--convention",
+        "blender",
+        "-o",
+        s(out),
+    ]
 }
 
 #[test]
 fn view_writes_one_self_contained_page_from_usd_json_and_glb() {
     let d = tempfile::tempdir().unwrap();
-    for (out, ext) in [("b.usda", "usda"), ("b.json", "json"), ("b.glb", "glb"), ("b.gltf", "gltf")] {
+    for (out, ext) in [
+        ("b.usda", "usda"),
+        ("b.json", "json"),
+        ("b.glb", "glb"),
+        ("b.gltf", "gltf"),
+    ] {
         let baked = bake(d.path(), out, "3");
         let dir = d.path().join(format!("view_{ext}"));
-        ok(PRTBAKE.cmd().args(view_args(&baked, &probe(), &dir)).output().unwrap());
+        ok(PRTBAKE
+            .cmd()
+            .args(view_args(&baked, &probe(), &dir))
+            .output()
+            .unwrap());
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
         // No request at view time: no URL, the data inline.
         assert!(!html.contains("http:") && !html.contains("https:") && !html.contains("src="));
-        assert!(html.contains("\"glb\":\"Z2xURg"), "the GLB (magic glTF) inline");
+        assert!(
+            html.contains("\"glb\":\"Z2xURg"),
+            "the GLB (magic glTF) inline"
+        );
     }
 }
 
@@ -60,11 +89,19 @@ fn bad_inputs_are_refused_naming_the_file_and_nothing_is_written() {
         "#usda 1.0\ndef Mesh \"M\"\n{\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n}\n",
     )
     .unwrap();
-    PRTBAKE.fails_with(&view_args(&plain, &probe(), &out), 4, "plain.usda: no Mesh prim carries primvars:prt:transfer");
+    PRTBAKE.fails_with(
+        &view_args(&plain, &probe(), &out),
+        4,
+        "plain.usda: no Mesh prim carries primvars:prt:transfer",
+    );
     // A glTF without prtbake's transfer.
     let gltf = d.path().join("plain.gltf");
     std::fs::write(&gltf, r#"{"asset":{"version":"2.0"},"meshes":[]}"#).unwrap();
-    PRTBAKE.fails_with(&view_args(&gltf, &probe(), &out), 4, "plain.gltf: no baked transfer");
+    PRTBAKE.fails_with(
+        &view_args(&gltf, &probe(), &out),
+        4,
+        "plain.gltf: no baked transfer",
+    );
     // Five bands: more than the runtime's four.
     let five = bake(d.path(), "five.usda", "5");
     PRTBAKE.fails_with(&view_args(&five, &probe(), &out), 4, "five.usda: 5 bands");
@@ -74,15 +111,32 @@ fn bad_inputs_are_refused_naming_the_file_and_nothing_is_written() {
     PRTBAKE.fails_with(&view_args(&three, &missing, &out), 3, "nope.exr");
     let bad = d.path().join("bad.glb");
     std::fs::write(&bad, b"glTF\x02\0\0\0\x10\0\0\0").unwrap();
-    PRTBAKE.fails_with(&view_args(&bad, &probe(), &out), 3, "bad.glb: truncated GLB");
+    PRTBAKE.fails_with(
+        &view_args(&bad, &probe(), &out),
+        3,
+        "bad.glb: truncated GLB",
+    );
     assert!(!out.exists(), "a refused view writes nothing");
     // -o names a file, not a folder.
-    PRTBAKE.fails_with(&view_args(&three, &probe(), &plain), 5, "plain.usda: cannot write: -o must be a folder");
+    PRTBAKE.fails_with(
+        &view_args(&three, &probe(), &plain),
+        5,
+        "plain.usda: cannot write: -o must be a folder",
+    );
     // The glTF export refuses a band count the runtime does not take, before the bake.
     let mesh = d.path().join("sphere.off");
     let glb = d.path().join("five.glb");
     PRTBAKE.fails_with(
-        &["bake", s(&mesh), "--probe", s(&probe()), "--bands", "5", "-o", s(&glb)],
+        &[
+            "bake",
+            s(&mesh),
+            "--probe",
+            s(&probe()),
+            "--bands",
+            "5",
+            "-o",
+            s(&glb),
+        ],
         2,
         "five.glb: 5 bands",
     );

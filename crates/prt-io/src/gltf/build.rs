@@ -31,7 +31,11 @@ pub fn from_corners(c: &CornerMesh<'_>) -> GltfMesh {
     let triangles = (0..c.triangles.len())
         .map(|t| {
             std::array::from_fn(|k| {
-                let (p, e, n) = (c.triangles[t][k], c.corner_elem[t][k], c.corner_normals[t][k]);
+                let (p, e, n) = (
+                    c.triangles[t][k],
+                    c.corner_elem[t][k],
+                    c.corner_normals[t][k],
+                );
                 let key = [p, e, n[0].to_bits(), n[1].to_bits(), n[2].to_bits()];
                 v.get(key, || Corner {
                     position: c.positions[p as usize],
@@ -214,7 +218,12 @@ pub fn from_bake(
         bands: info.bands,
         channels,
         kind: info.kind.to_string(),
-        up_axis: if scene.up_axis.eq_ignore_ascii_case("z") { "Z" } else { "Y" }.to_string(),
+        up_axis: if scene.up_axis.eq_ignore_ascii_case("z") {
+            "Z"
+        } else {
+            "Y"
+        }
+        .to_string(),
         basis: info.basis.to_string(),
         frame: info.frame.to_string(),
         probe: info.probe.to_string(),

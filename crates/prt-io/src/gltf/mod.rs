@@ -27,8 +27,8 @@ mod write;
 
 pub use build::{from_bake, from_corners, from_prim, CornerMesh, ExportInfo};
 pub use read::read_gltf;
-pub use write::{to_glb, to_gltf};
 pub(crate) use write::base64;
+pub use write::{to_glb, to_gltf};
 
 /// `extras.prtbake.format`.
 pub const FORMAT: &str = "prtbake-gltf-1";

@@ -15,7 +15,8 @@ pub fn read_gltf(path: &Path) -> Result<GltfAsset, IoError> {
     let (doc, bin) = if bytes.starts_with(b"glTF") {
         glb_chunks(&bytes).map_err(input)?
     } else {
-        let doc: Value = serde_json::from_slice(&bytes).map_err(|e| input(format!("neither a GLB nor glTF JSON: {e}")))?;
+        let doc: Value = serde_json::from_slice(&bytes)
+            .map_err(|e| input(format!("neither a GLB nor glTF JSON: {e}")))?;
         let uri = doc["buffers"][0]["uri"].as_str().unwrap_or("");
         let bin = match uri.strip_prefix("data:application/octet-stream;base64,") {
             Some(b64) => decode_base64(b64).ok_or_else(|| input("buffer 0: bad base64 data URI".into()))?,
@@ -24,13 +25,21 @@ pub fn read_gltf(path: &Path) -> Result<GltfAsset, IoError> {
         };
         (doc, bin)
     };
-    asset(&doc, &bin).map_err(|(data, m)| if data { IoError::data(path, m) } else { input(m) })
+    asset(&doc, &bin).map_err(|(data, m)| {
+        if data {
+            IoError::data(path, m)
+        } else {
+            input(m)
+        }
+    })
 }
 
 /// The JSON and BIN chunks of a GLB.
 fn glb_chunks(b: &[u8]) -> Result<(Value, Vec<u8>), String> {
     let u32_at = |o: usize| -> Result<usize, String> {
-        b.get(o..o + 4).map(|s| u32::from_le_bytes(s.try_into().unwrap()) as usize).ok_or_else(|| "truncated GLB".to_string())
+        b.get(o..o + 4)
+            .map(|s| u32::from_le_bytes(s.try_into().unwrap()) as usize)
+            .ok_or_else(|| "truncated GLB".to_string())
     };
     if u32_at(4)? != 2 {
         return Err("GLB version is not 2".into());
@@ -44,7 +53,9 @@ fn glb_chunks(b: &[u8]) -> Result<(Value, Vec<u8>), String> {
     let o = 20 + jlen;
     let bin = if o + 8 <= b.len() {
         let blen = u32_at(o)?;
-        b.get(o + 8..o + 8 + blen).ok_or("truncated GLB BIN chunk")?.to_vec()
+        b.get(o + 8..o + 8 + blen)
+            .ok_or("truncated GLB BIN chunk")?
+            .to_vec()
     } else {
         Vec::new()
     };
@@ -63,14 +74,22 @@ fn asset(doc: &Value, bin: &[u8]) -> Result<GltfAsset, Fault> {
     if ex["format"].as_str() != Some(FORMAT) {
         return Err(data(format!("extras.prtbake.format is not {FORMAT}")));
     }
-    let uint = |k: &str| ex[k].as_u64().map(|x| x as usize).ok_or_else(|| data(format!("extras.prtbake.{k} missing or not a count")));
+    let uint = |k: &str| {
+        ex[k]
+            .as_u64()
+            .map(|x| x as usize)
+            .ok_or_else(|| data(format!("extras.prtbake.{k} missing or not a count")))
+    };
     let text = |k: &str| ex[k].as_str().unwrap_or("").to_string();
     let (bands, channels) = (uint("bands")?, uint("channels")?);
     check_bands(bands).map_err(data)?;
     if channels != 1 && channels != 3 {
-        return Err(data(format!("extras.prtbake.channels is {channels}, not 1 or 3")));
+        return Err(data(format!(
+            "extras.prtbake.channels is {channels}, not 1 or 3"
+        )));
     }
-    let probe_sh: Vec<[f64; 3]> = serde_json::from_value(ex["probeSh"].clone()).map_err(|e| data(format!("extras.prtbake.probeSh: {e}")))?;
+    let probe_sh: Vec<[f64; 3]> = serde_json::from_value(ex["probeSh"].clone())
+        .map_err(|e| data(format!("extras.prtbake.probeSh: {e}")))?;
     let mut a = GltfAsset {
         meshes: Vec::new(),
         bands,
@@ -85,7 +104,8 @@ fn asset(doc: &Value, bin: &[u8]) -> Result<GltfAsset, Fault> {
     };
     let acc = Accessors { doc, bin };
     for (i, m) in doc["meshes"].as_array().into_iter().flatten().enumerate() {
-        a.meshes.push(mesh(&a, &acc, m).map_err(|(d, e)| (d, format!("mesh {i}: {e}")))?);
+        a.meshes
+            .push(mesh(&a, &acc, m).map_err(|(d, e)| (d, format!("mesh {i}: {e}")))?);
     }
     if a.meshes.is_empty() {
         return Err(data("no meshes".into()));
@@ -97,14 +117,21 @@ fn mesh(a: &GltfAsset, acc: &Accessors, m: &Value) -> Result<GltfMesh, Fault> {
     let p = &m["primitives"][0];
     let attrs = &p["attributes"];
     let get = |name: &str, width: usize| -> Result<Vec<f32>, Fault> {
-        let i = attrs[name].as_u64().ok_or_else(|| (true, format!("no attribute {name}")))?;
+        let i = attrs[name]
+            .as_u64()
+            .ok_or_else(|| (true, format!("no attribute {name}")))?;
         acc.floats(i as usize, width)
     };
     let positions = chunks3(&get("POSITION", 3)?);
     let nv = positions.len();
     let normals = chunks3(&get("NORMAL", 3)?);
     let uv = match attrs.get("TEXCOORD_0") {
-        Some(_) => Some(get("TEXCOORD_0", 2)?.chunks_exact(2).map(|c| [c[0], c[1]]).collect()),
+        Some(_) => Some(
+            get("TEXCOORD_0", 2)?
+                .chunks_exact(2)
+                .map(|c| [c[0], c[1]])
+                .collect(),
+        ),
         None => None,
     };
     let (nc, ch, k) = (a.coefficients(), a.channels, a.vec4s());
@@ -125,9 +152,16 @@ fn mesh(a: &GltfAsset, acc: &Accessors, m: &Value) -> Result<GltfMesh, Fault> {
         Some(_) => Some(get(ERROR_ATTRIBUTE, 1)?),
         None => None,
     };
-    let idx = acc.indices(p["indices"].as_u64().ok_or((true, "no indices".to_string()))? as usize)?;
+    let idx = acc.indices(
+        p["indices"]
+            .as_u64()
+            .ok_or((true, "no indices".to_string()))? as usize,
+    )?;
     if idx.len() % 3 != 0 || idx.iter().any(|&i| i as usize >= nv) || normals.len() != nv {
-        return Err((true, "indices out of range or attributes of different lengths".into()));
+        return Err((
+            true,
+            "indices out of range or attributes of different lengths".into(),
+        ));
     }
     Ok(GltfMesh {
         name: m["name"].as_str().unwrap_or("").to_string(),
@@ -137,7 +171,10 @@ fn mesh(a: &GltfAsset, acc: &Accessors, m: &Value) -> Result<GltfMesh, Fault> {
         triangles: idx.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
         transfer,
         error,
-        interpolation: m["extras"]["prtbake"]["interpolation"].as_str().unwrap_or("vertex").to_string(),
+        interpolation: m["extras"]["prtbake"]["interpolation"]
+            .as_str()
+            .unwrap_or("vertex")
+            .to_string(),
     })
 }
 
@@ -157,12 +194,25 @@ impl Accessors<'_> {
         let bad = |m: &str| (false, format!("accessor {i}: {m}"));
         let a = &self.doc["accessors"][i];
         let count = a["count"].as_u64().ok_or_else(|| bad("no count"))? as usize;
-        let ty = a["componentType"].as_u64().ok_or_else(|| bad("no componentType"))?;
-        let v = &self.doc["bufferViews"][a["bufferView"].as_u64().ok_or_else(|| bad("no bufferView"))? as usize];
-        let off = v["byteOffset"].as_u64().unwrap_or(0) as usize + a["byteOffset"].as_u64().unwrap_or(0) as usize;
+        let ty = a["componentType"]
+            .as_u64()
+            .ok_or_else(|| bad("no componentType"))?;
+        let v = &self.doc["bufferViews"][a["bufferView"]
+            .as_u64()
+            .ok_or_else(|| bad("no bufferView"))?
+            as usize];
+        let off = v["byteOffset"].as_u64().unwrap_or(0) as usize
+            + a["byteOffset"].as_u64().unwrap_or(0) as usize;
         let stride = v["byteStride"].as_u64().map(|s| s as usize).unwrap_or(elem);
-        let end = if count == 0 { off } else { off + stride * (count - 1) + elem };
-        let data = self.bin.get(off..end).ok_or_else(|| bad("outside the buffer"))?;
+        let end = if count == 0 {
+            off
+        } else {
+            off + stride * (count - 1) + elem
+        };
+        let data = self
+            .bin
+            .get(off..end)
+            .ok_or_else(|| bad("outside the buffer"))?;
         Ok((count, ty, data, stride))
     }
 
@@ -186,11 +236,18 @@ impl Accessors<'_> {
     }
 
     fn indices(&self, i: usize) -> Result<Vec<u32>, Fault> {
-        let ty = self.doc["accessors"][i]["componentType"].as_u64().unwrap_or(0);
+        let ty = self.doc["accessors"][i]["componentType"]
+            .as_u64()
+            .unwrap_or(0);
         let size = match ty {
             5123 => 2,
             5125 => 4,
-            _ => return Err((false, format!("accessor {i}: indices are neither u16 nor u32"))),
+            _ => {
+                return Err((
+                    false,
+                    format!("accessor {i}: indices are neither u16 nor u32"),
+                ))
+            }
         };
         let (count, _, data, stride) = self.raw(i, size)?;
         Ok((0..count)

@@ -12,7 +12,12 @@ const UNSIGNED_INT: u32 = 5125;
 const ARRAY_BUFFER: u32 = 34962;
 const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 /// The root node's rotation for a Z-up stage: `(x, y, z) -> (x, z, -y)`.
-const Z_UP_TO_Y_UP: [f64; 4] = [-std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f64::consts::FRAC_1_SQRT_2];
+const Z_UP_TO_Y_UP: [f64; 4] = [
+    -std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+];
 
 /// The binary GLB of `a`.
 pub fn to_glb(a: &GltfAsset) -> Result<Vec<u8>, String> {
@@ -89,7 +94,10 @@ impl Buffer {
     fn indices(&mut self, tris: &[[u32; 3]], vertices: usize) -> usize {
         let flat = tris.iter().flatten();
         let (bytes, ty): (Vec<u8>, u32) = if vertices <= 65535 {
-            (flat.flat_map(|&i| (i as u16).to_le_bytes()).collect(), UNSIGNED_SHORT)
+            (
+                flat.flat_map(|&i| (i as u16).to_le_bytes()).collect(),
+                UNSIGNED_SHORT,
+            )
         } else {
             (flat.flat_map(|&i| i.to_le_bytes()).collect(), UNSIGNED_INT)
         };
@@ -117,17 +125,26 @@ fn document(a: &GltfAsset, embed: Option<()>) -> Result<(Value, Vec<u8>), String
         b.bin.push(0);
     }
     let nodes: Vec<Value> = std::iter::once({
-        let mut root = json!({ "name": "prtbake", "children": (1..=meshes.len()).collect::<Vec<_>>() });
+        let mut root =
+            json!({ "name": "prtbake", "children": (1..=meshes.len()).collect::<Vec<_>>() });
         if a.up_axis.eq_ignore_ascii_case("z") {
             root["rotation"] = json!(Z_UP_TO_Y_UP);
         }
         root
     })
-    .chain(a.meshes.iter().enumerate().map(|(i, m)| json!({ "name": m.name, "mesh": i })))
+    .chain(
+        a.meshes
+            .iter()
+            .enumerate()
+            .map(|(i, m)| json!({ "name": m.name, "mesh": i })),
+    )
     .collect();
     let mut buffer = json!({ "byteLength": b.bin.len() });
     if embed.is_some() {
-        buffer["uri"] = json!(format!("data:application/octet-stream;base64,{}", base64(&b.bin)));
+        buffer["uri"] = json!(format!(
+            "data:application/octet-stream;base64,{}",
+            base64(&b.bin)
+        ));
     }
     let doc = json!({
         "asset": { "version": "2.0", "generator": format!("prtbake {}", a.generator) },
@@ -146,7 +163,11 @@ fn document(a: &GltfAsset, embed: Option<()>) -> Result<(Value, Vec<u8>), String
 /// `extras.prtbake` (module docs of [`super`]).
 fn extras(a: &GltfAsset) -> Value {
     let names: Vec<Vec<String>> = (0..a.channels)
-        .map(|c| (0..a.vec4s()).map(|j| attribute_name(j, c, a.channels)).collect())
+        .map(|c| {
+            (0..a.vec4s())
+                .map(|j| attribute_name(j, c, a.channels))
+                .collect()
+        })
         .collect();
     json!({
         "format": FORMAT,
@@ -173,11 +194,20 @@ fn mesh(a: &GltfAsset, m: &GltfMesh, b: &mut Buffer) -> Result<Value, String> {
     }
     let flat3 = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
     let mut attrs = serde_json::Map::new();
-    attrs.insert("POSITION".into(), json!(b.floats(&flat3(&m.positions), "VEC3", 3, true)));
-    attrs.insert("NORMAL".into(), json!(b.floats(&flat3(&m.normals), "VEC3", 3, false)));
+    attrs.insert(
+        "POSITION".into(),
+        json!(b.floats(&flat3(&m.positions), "VEC3", 3, true)),
+    );
+    attrs.insert(
+        "NORMAL".into(),
+        json!(b.floats(&flat3(&m.normals), "VEC3", 3, false)),
+    );
     if let Some(uv) = &m.uv {
         let flat: Vec<f32> = uv.iter().flatten().copied().collect();
-        attrs.insert("TEXCOORD_0".into(), json!(b.floats(&flat, "VEC2", 2, false)));
+        attrs.insert(
+            "TEXCOORD_0".into(),
+            json!(b.floats(&flat, "VEC2", 2, false)),
+        );
     }
     for c in 0..ch {
         for j in 0..a.vec4s() {
@@ -186,11 +216,17 @@ fn mesh(a: &GltfAsset, m: &GltfMesh, b: &mut Buffer) -> Result<Value, String> {
                 let t = &m.transfer[(x * ch + c) * nc..(x * ch + c + 1) * nc];
                 v.extend((0..4).map(|k| t.get(4 * j + k).copied().unwrap_or(0.0)));
             }
-            attrs.insert(attribute_name(j, c, ch), json!(b.floats(&v, "VEC4", 4, false)));
+            attrs.insert(
+                attribute_name(j, c, ch),
+                json!(b.floats(&v, "VEC4", 4, false)),
+            );
         }
     }
     if let Some(e) = &m.error {
-        attrs.insert(ERROR_ATTRIBUTE.into(), json!(b.floats(e, "SCALAR", 1, false)));
+        attrs.insert(
+            ERROR_ATTRIBUTE.into(),
+            json!(b.floats(e, "SCALAR", 1, false)),
+        );
     }
     let indices = b.indices(&m.triangles, nv);
     Ok(json!({
@@ -205,7 +241,9 @@ pub(crate) fn base64(bytes: &[u8]) -> String {
     const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
         for k in 0..4 {
             if k <= c.len() {
                 s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
@@ -217,13 +255,20 @@ pub(crate) fn base64(bytes: &[u8]) -> String {
     s
 }
 
-
 #[cfg(test)]
 mod tests {
     #[test]
     fn base64_matches_rfc4648_vectors() {
         // RFC 4648 section 10 test vectors.
-        for (i, o) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE="), ("foobar", "Zm9vYmFy")] {
+        for (i, o) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
             assert_eq!(super::base64(i.as_bytes()), o);
         }
     }

@@ -62,7 +62,9 @@ pub fn page_html(asset: &GltfAsset, s: &PageSettings) -> Result<String, String> 
         "fov": s.fov_deg,
     });
     // `</` cannot close the JSON block: JSON allows `<\/`.
-    let data = serde_json::to_string(&data).map_err(|e| e.to_string())?.replace("</", "<\\/");
+    let data = serde_json::to_string(&data)
+        .map_err(|e| e.to_string())?
+        .replace("</", "<\\/");
     Ok(TEMPLATE
         .replace("__TITLE__", &html_escape(&s.title))
         .replace("__WIDTH__", &s.width.to_string())
@@ -72,5 +74,8 @@ pub fn page_html(asset: &GltfAsset, s: &PageSettings) -> Result<String, String> 
 }
 
 fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }

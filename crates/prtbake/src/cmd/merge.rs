@@ -83,7 +83,10 @@ fn complete_set(files: &[(PathBuf, Header, ShardResult)]) -> Result<Header, CliE
 
 /// `prtbake merge`.
 pub fn run(m: &MergeArgs) -> Result<(), CliError> {
-    outputs::output_kind(&m.output, &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf])?;
+    outputs::output_kind(
+        &m.output,
+        &[OutputKind::Usd, OutputKind::Json, OutputKind::Gltf],
+    )?;
     let mut files: Vec<(PathBuf, Header, ShardResult)> = Vec::with_capacity(m.shards.len());
     for p in &m.shards {
         let (h, r) = shard::read(p)?;

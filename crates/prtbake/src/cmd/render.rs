@@ -569,4 +569,3 @@ fn write_outputs(a: &RenderArgs, c: &Composed) -> Result<(), CliError> {
 
 /// Grey behind the error heat map.
 const BACKGROUND_GREY: u8 = 40;
-

@@ -41,7 +41,11 @@ pub struct ViewArgs {
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
     /// The initial light rotation, as `render --rotate-light` (repeatable, in order).
-    #[arg(long = "rotate-light", value_name = "AXIS:DEG", allow_hyphen_values = true)]
+    #[arg(
+        long = "rotate-light",
+        value_name = "AXIS:DEG",
+        allow_hyphen_values = true
+    )]
     pub rotate_light: Vec<String>,
     /// Camera azimuth and elevation in degrees, and distance factor, as `render --camera`.
     #[arg(long, value_name = "AZ,EL[,DIST]", allow_hyphen_values = true)]
@@ -95,7 +99,11 @@ pub fn run(a: &ViewArgs) -> Result<(), CliError> {
         asset.probe = a.probe.display().to_string();
     }
     let settings = prt_io::viewer::PageSettings {
-        title: a.baked.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+        title: a
+            .baked
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         light_sh: light,
         rotate_light: a.rotate_light.clone(),
         exposure: tone.exposure * 2f64.powf(a.exposure),
@@ -140,17 +148,26 @@ fn check_args(a: &ViewArgs) -> Result<(), CliError> {
         )));
     }
     if !(a.fov > 0.0 && a.fov < 170.0) {
-        return Err(CliError::Usage(format!("--fov {}: must be in (0, 170) degrees", a.fov)));
+        return Err(CliError::Usage(format!(
+            "--fov {}: must be in (0, 170) degrees",
+            a.fov
+        )));
     }
     if !a.exposure.is_finite() {
         return Err(CliError::Usage("--exposure must be finite".into()));
     }
     if a.output.exists() && !a.output.is_dir() {
-        return Err(CliError::output(&a.output, "-o must be a folder (DIR/index.html is written)"));
+        return Err(CliError::output(
+            &a.output,
+            "-o must be a folder (DIR/index.html is written)",
+        ));
     }
     let parent = prt_io::output::target_dir(&a.output);
     if !parent.is_dir() {
-        return Err(CliError::output(&a.output, format!("the parent folder {} does not exist", parent.display())));
+        return Err(CliError::output(
+            &a.output,
+            format!("the parent folder {} does not exist", parent.display()),
+        ));
     }
     Ok(())
 }
@@ -160,7 +177,11 @@ fn read_baked(path: &Path) -> Result<(GltfAsset, Up, Vec<String>), CliError> {
     let ext = prt_io::lowercase_extension(path);
     if ext == "glb" || ext == "gltf" {
         let asset = gltf::read_gltf(path)?;
-        let up = if asset.up_axis.eq_ignore_ascii_case("z") { Up::Z } else { Up::Y };
+        let up = if asset.up_axis.eq_ignore_ascii_case("z") {
+            Up::Z
+        } else {
+            Up::Y
+        };
         return Ok((asset, up, Vec::new()));
     }
     let input = BakedInput::read_with(path, TransferSource::Primvars)?;

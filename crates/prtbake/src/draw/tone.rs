@@ -95,9 +95,8 @@ impl ToneMap {
         if latlong {
             ToneMap::from_latlong(&img.pixels, img.width, img.height)
         } else {
-            ToneMap::from_latlong(&[[0.0; 3]], 1, 1).with_key(
-                luminance(sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt(),
-            )
+            ToneMap::from_latlong(&[[0.0; 3]], 1, 1)
+                .with_key(luminance(sh[0].map(|c| c as f32)) / (4.0 * std::f64::consts::PI).sqrt())
         }
     }
 
