@@ -4,7 +4,8 @@
 //   node tests/node/render_page.mjs SPEC.json
 // SPEC: {"page": "DIR/index.html", "shots": [{"width", "height", "camera": [az, el, dist],
 //        "rotateLight": ["x:-90", ...], "out": "shot.f32", "depth": "shot_depth.f32" (optional),
-//        "png": "shot.png" (optional)}]}
+//        "png": "shot.png" (optional), "materialx": {"vertex", "pixel", "uniforms", "light"} and
+//        "materialxOut": "mtlx.f32" (optional: MaterialX's generated ESSL drawn by the page)}]}
 // Each `out` gets width*height RGBA float32 values (little endian, row 0 on top), `depth` the
 // same layout with the depth along the view direction in R and coverage in A; stdout gets
 // one JSON line per shot ({out, width, height, float, webgl}).
@@ -60,6 +61,7 @@ try {
     const r = await page.evaluate((s) => window.prtbake.renderLinear(s), shot);
     writeFileSync(shot.out, Buffer.from(r.rgba, "base64"));
     if (shot.depth) writeFileSync(shot.depth, Buffer.from(r.depth, "base64"));
+    if (shot.materialxOut) writeFileSync(shot.materialxOut, Buffer.from(r.materialx, "base64"));
     if (shot.png) await (await page.$("#view")).screenshot({ path: shot.png });
     console.log(JSON.stringify({ out: shot.out, width: r.width, height: r.height, float: r.float, webgl }));
   }

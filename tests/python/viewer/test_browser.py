@@ -2,7 +2,10 @@
 SwiftShader, driven by puppeteer-core: tests/node/render_page.mjs) draws the page of a bake at two
 light rotations, and the linear radiance it reads back from a float render target matches
 `prtbake render --exr` of the same camera, rotation and `--aa` (the page draws at aa x the size and
-averages each aa x aa block: its samples are the sub-pixel centres render traces).
+averages each aa x aa block: its samples are the sub-pixel centres render traces). The page also
+draws MaterialX's generated ESSL of the shipped graph (crates/prt-runtime/mtlx, MaterialX PyPI
+codegen: mtlx_shader.py) on the same samples: the same bounds against render, and equal to the
+page's own shader within 1e-5.
 
 The measure, over the object's pixels: per pixel the largest channel difference relative to the
 pixel's largest reference channel (floored at 5 % of the object's mean, so that a black or
@@ -26,6 +29,7 @@ import OpenEXR
 import pytest
 
 from conftest import COW, PROBE, bake, node_tool, run
+from mtlx_shader import essl
 
 W, H, AA = 480, 360, 4
 CAMERA = [35.0, 20.0, 1.0]
@@ -79,9 +83,12 @@ def test_viewer_page_in_chromium_matches_prtbake_render(tmp_path, case):
     run("view", baked, "--probe", PROBE, "--convention", "blender", "-o", page_dir,
         "--camera", ",".join(map(str, CAMERA)), "--width", W, "--height", H)
     shots = []
+    bands, rgb = (3, False) if case == "grey3-usda" else (4, True)
+    materialx = essl(rgb, bands)
     for k, rot in enumerate(ROTATIONS):
         shots.append({"width": W, "height": H, "camera": CAMERA, "rotateLight": rot, "aa": AA,
-                      "out": str(tmp_path / f"page{k}.f32"), "depth": str(tmp_path / f"depth{k}.f32")})
+                      "out": str(tmp_path / f"page{k}.f32"), "depth": str(tmp_path / f"depth{k}.f32"),
+                      "materialx": materialx, "materialxOut": str(tmp_path / f"mtlx{k}.f32")})
         rot_args = [a for r in rot for a in ("--rotate-light", r)]
         run("render", ref_input, "--probe", PROBE, "--convention", "blender", "-o", tmp_path / f"ref{k}.png",
             "--exr", tmp_path / f"ref{k}.exr", "--aa", AA, "--no-labels", "--width", W, "--height", H,
@@ -109,6 +116,17 @@ def test_viewer_page_in_chromium_matches_prtbake_render(tmp_path, case):
         dcov = np.abs(ref[..., 3] - got[..., 3]).sum()
         assert dcov < 0.001 * cov.sum(), dcov
         assert rel[obj].mean() <= 0.005 and rel[obj].max() <= 0.02
+        # MaterialX's generated ESSL of the shipped graph, drawn by the same page: the same bounds
+        # against render, and the same picture as the page's own shader (the same rasterised
+        # samples, f32 sums in another order: 1e-5 of the level).
+        mtlx = np.fromfile(shots[k]["materialxOut"], dtype="<f4").reshape(H, W, 4)
+        rel_mx = np.abs(mtlx[..., :3] - ref[..., :3]).max(-1) / np.maximum(level, 0.05 * level[obj].mean())
+        own = np.abs(mtlx[..., :3] - got[..., :3]).max(-1) / np.maximum(level, 0.05 * level[obj].mean())
+        print(f"{case} rotate-light {' '.join(rot)}: MaterialX ESSL vs render: mean {rel_mx[obj].mean():.3e} "
+              f"max {rel_mx[obj].max():.3e}; vs the page's shader: max {own[cov].max():.3e}")
+        assert np.array_equal(mtlx[..., 3], got[..., 3])
+        assert rel_mx[obj].mean() <= 0.005 and rel_mx[obj].max() <= 0.02
+        assert own[cov].max() <= 1e-5
         # The picture is lit: the light rotation changes it (else the test would not test it).
         if k == 1:
             prev = np.fromfile(shots[0]["out"], dtype="<f4").reshape(H, W, 4)

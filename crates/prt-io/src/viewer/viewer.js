@@ -273,36 +273,53 @@ class Viewer {
     this.mode = 1;
   }
 
+  // The mesh's GLB attributes as GL buffers, and its vertex array for the built-in program.
   upload(m) {
     const gl = this.gl;
-    const vao = gl.createVertexArray();
-    gl.bindVertexArray(vao);
-    const bind = (name, attr, size) => {
-      const loc = gl.getAttribLocation(this.prog, name);
-      if (loc < 0) return;
-      const data = m.attrs[attr];
-      if (!data) {
-        gl.disableVertexAttribArray(loc);
-        gl.vertexAttrib4f(loc, 0, 0, 0, 0);
-        return;
-      }
+    const nv = m.attrs.POSITION.length / 3;
+    const buffers = {};
+    for (const [name, data] of Object.entries(m.attrs)) {
       const buf = gl.createBuffer();
       gl.bindBuffer(gl.ARRAY_BUFFER, buf);
       gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
-      gl.enableVertexAttribArray(loc);
-      gl.vertexAttribPointer(loc, size, gl.FLOAT, false, 0, 0);
-    };
-    bind("aPos", "POSITION", 3);
-    const names = this.ex.attributes.transfer;
-    ["aT", "aG", "aB"].forEach((prefix, c) => {
-      for (let j = 0; j < 4; j++) bind(prefix + j, (names[c] || [])[j], 4);
-    });
-    bind("aErr", this.ex.attributes.error, 1);
+      buffers[name] = { buf, size: data.length / nv };
+    }
     const ibo = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibo);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, m.indices, gl.STATIC_DRAW);
+    const mesh = { buffers, ibo, count: m.count, type: m.indices instanceof Uint32Array ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT };
+    const names = this.ex.attributes.transfer;
+    const own = { aPos: "POSITION", aErr: this.ex.attributes.error };
+    ["aT", "aG", "aB"].forEach((prefix, c) => {
+      for (let j = 0; j < 4; j++) own[prefix + j] = (names[c] || [])[j];
+    });
+    mesh.vao = this.vertexArray(this.prog, mesh, (a) => own[a]);
+    return mesh;
+  }
+
+  // A vertex array binding every active attribute of `prog` to the glTF attribute `source(name)`
+  // names (an attribute the mesh lacks reads the constant 0).
+  vertexArray(prog, mesh, source) {
+    const gl = this.gl;
+    const vao = gl.createVertexArray();
+    gl.bindVertexArray(vao);
+    const n = gl.getProgramParameter(prog, gl.ACTIVE_ATTRIBUTES);
+    for (let i = 0; i < n; i++) {
+      const name = gl.getActiveAttrib(prog, i).name;
+      const loc = gl.getAttribLocation(prog, name);
+      const b = mesh.buffers[source(name)];
+      if (!b) {
+        gl.disableVertexAttribArray(loc);
+        gl.vertexAttrib4f(loc, 0, 0, 0, 0);
+        continue;
+      }
+      gl.bindBuffer(gl.ARRAY_BUFFER, b.buf);
+      gl.enableVertexAttribArray(loc);
+      gl.vertexAttribPointer(loc, b.size, gl.FLOAT, false, 0, 0);
+    }
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, mesh.ibo);
     gl.bindVertexArray(null);
-    return { vao, count: m.count, type: m.indices instanceof Uint32Array ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT };
+    return vao;
   }
 
   // The rotated light packed as uL (channel-major vec4s, zero past bands^2).
@@ -342,12 +359,61 @@ class Viewer {
     return cam;
   }
 
-  // Linear radiance and coverage of `width x height` pixels, row 0 on top (prtbake render's EXR
+  // Linear radiance and coverage of `w x h` pixels, row 0 on top (prtbake render's EXR
   // layout), from a float render target (RGBA32F) where the browser has one, else 8-bit; `mode`
   // 3 draws the depth along the view direction instead (in R). `aa` is `render --aa`: the
   // picture is drawn at aa x the size and each aa x aa block averaged, so the samples sit at the
   // sub-pixel centres (i + 0.5) / aa that render traces; A is then the coverage.
   renderLinear(w, h, camera, mode = 0, aa = 1) {
+    return this.readBack(w, h, aa, (W, H) => this.draw(W, H, mode, camera));
+  }
+
+  // The same with MaterialX's generated ESSL of the prtbake graph (`m`: {vertex, pixel,
+  // uniforms: {name: value}, light: the prefix of the light inputs' uniforms}): its
+  // `i_geomprop_prt_transfer{V|R|G|B}k` inputs read `_PRT_T{k}` / `_PRT_T{k}_{R|G|B}`, its light
+  // inputs the rotated light, and its pixel output is read back as the exit radiance.
+  renderMaterialX(w, h, camera, m, aa = 1) {
+    const gl = this.gl;
+    const prog = gl.createProgram();
+    gl.attachShader(prog, compile(gl, gl.VERTEX_SHADER, m.vertex));
+    gl.attachShader(prog, compile(gl, gl.FRAGMENT_SHADER, m.pixel));
+    gl.linkProgram(prog);
+    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
+    const source = (a) => {
+      if (a === "i_position") return "POSITION";
+      if (a === "i_normal") return "NORMAL";
+      const g = /^i_geomprop_prt_transfer([VRGB])(\d+)$/.exec(a);
+      if (!g) throw new Error(`MaterialX vertex input ${a}: not a prtbake vector primvar`);
+      return g[1] === "V" ? `_PRT_T${g[2]}` : `_PRT_T${g[2]}_${g[1]}`;
+    };
+    const vaos = this.meshes.map((mesh) => this.vertexArray(prog, mesh, source));
+    const light = rotateSh(this.bands, this.data.lightSh, this.rotation);
+    return this.readBack(w, h, aa, (W, H) => {
+      const d = this.data;
+      const cam = framedCamera(d.bounds, d.up, camera.az, camera.el, camera.dist, d.fov, W, H);
+      gl.viewport(0, 0, W, H);
+      gl.clearColor(0, 0, 0, 0);
+      gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+      gl.enable(gl.DEPTH_TEST);
+      gl.disable(gl.CULL_FACE);
+      gl.useProgram(prog);
+      const loc = (n) => gl.getUniformLocation(prog, n);
+      gl.uniformMatrix4fv(loc("u_worldMatrix"), false, new Float32Array([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]));
+      gl.uniformMatrix4fv(loc("u_viewProjectionMatrix"), false, viewProj(cam));
+      for (const [name, v] of Object.entries(m.uniforms || {})) {
+        if (typeof v === "number") gl.uniform1f(loc(name), v);
+        else if (v.length === 3) gl.uniform3fv(loc(name), v);
+      }
+      for (let i = 0; i < light.length; i++) gl.uniform3fv(loc(`${m.light}${i}`), light[i]);
+      vaos.forEach((vao, k) => {
+        gl.bindVertexArray(vao);
+        gl.drawElements(gl.TRIANGLES, this.meshes[k].count, this.meshes[k].type, 0);
+      });
+      gl.bindVertexArray(null);
+    });
+  }
+
+  readBack(w, h, aa, drawAt) {
     const gl = this.gl;
     const [width, height] = [w * aa, h * aa];
     const fb = gl.createFramebuffer();
@@ -361,7 +427,7 @@ class Viewer {
     gl.renderbufferStorage(gl.RENDERBUFFER, gl.DEPTH_COMPONENT32F, width, height);
     gl.framebufferRenderbuffer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, gl.RENDERBUFFER, depth);
     if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) throw new Error("incomplete framebuffer");
-    this.draw(width, height, mode, camera);
+    drawAt(width, height);
     let px;
     if (this.floatTargets) {
       px = new Float32Array(width * height * 4);
@@ -434,7 +500,8 @@ function main() {
   document.getElementById("reset").addEventListener("click", () => { v.rotation = parseRotations(DATA.rotateLight || [], DATA.up); rot.value = (DATA.rotateLight || []).join(" "); redraw(); });
   rot.value = (DATA.rotateLight || []).join(" ");
   redraw();
-  // For scripts (tests/node/render_page.mjs): the same drawing at any size and light rotation.
+  // For scripts (tests/node/render_page.mjs): the same drawing at any size and light rotation,
+  // and optionally MaterialX's generated ESSL of the graph (`materialx`, see renderMaterialX).
   window.prtbake = {
     ready: true,
     floatTargets: v.floatTargets,
@@ -444,6 +511,7 @@ function main() {
       const c = { az: cam[0], el: cam[1], dist: cam[2] };
       const r = v.renderLinear(opts.width, opts.height, c, 0, opts.aa || 1);
       const depth = v.renderLinear(opts.width, opts.height, c, 3, opts.aa || 1);
+      const mtlx = opts.materialx ? v.renderMaterialX(opts.width, opts.height, c, opts.materialx, opts.aa || 1) : null;
       redraw();
       const b64 = (f) => {
         const bytes = new Uint8Array(f.buffer);
@@ -451,7 +519,8 @@ function main() {
         for (let i = 0; i < bytes.length; i += 0x8000) s += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
         return btoa(s);
       };
-      return { width: r.width, height: r.height, float: r.float, rgba: b64(r.rgba), depth: b64(depth.rgba) };
+      return { width: r.width, height: r.height, float: r.float, rgba: b64(r.rgba), depth: b64(depth.rgba),
+        materialx: mtlx && b64(mtlx.rgba) };
     },
   };
 }
