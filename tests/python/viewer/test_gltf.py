@@ -178,3 +178,12 @@ def test_unsupported_requests_are_refused_before_the_bake(tmp_path, extra, code)
             "-o", out, *extra, check=False)
     assert r.returncode == code, r.stderr
     assert "cow.glb" in r.stderr and not out.exists()
+
+
+def test_a_merged_farm_bake_writes_the_same_glb(tmp_path):
+    args = ["--bands", "3", "--samples", "32"]
+    for i in range(2):
+        bake(COW, tmp_path / f"s{i}.prtshard", "--shard", f"{i}/2", *args)
+    run("merge", tmp_path / "s0.prtshard", tmp_path / "s1.prtshard", "-o", tmp_path / "merged.glb")
+    bake(COW, tmp_path / "direct.glb", *args)
+    assert (tmp_path / "merged.glb").read_bytes() == (tmp_path / "direct.glb").read_bytes()
