@@ -312,8 +312,9 @@ pub struct BakeArgs {
     pub probe: PathBuf,
     #[command(flatten)]
     pub probe_args: ProbeArgs,
-    /// Output file, by extension: .usda (USD primvars as text), .usdc or .usd (binary USD) or
-    /// .json (written atomically).
+    /// Output file, by extension: .usda (USD primvars as text), .usdc or .usd (binary USD),
+    /// .json, or .glb/.gltf (glTF 2.0, the transfer as _PRT_T* attributes, 1-4 bands; written
+    /// atomically).
     #[arg(short, long)]
     pub output: PathBuf,
     /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe
