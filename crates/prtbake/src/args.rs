@@ -312,8 +312,9 @@ pub struct BakeArgs {
     pub probe: PathBuf,
     #[command(flatten)]
     pub probe_args: ProbeArgs,
-    /// Output file, by extension: .usda (USD primvars as text), .usdc or .usd (binary USD) or
-    /// .json (written atomically).
+    /// Output file, by extension: .usda (USD primvars as text), .usdc or .usd (binary USD),
+    /// .json, or .glb/.gltf (glTF 2.0, the transfer as _PRT_T* attributes, 1-4 bands; written
+    /// atomically).
     #[arg(short, long)]
     pub output: PathBuf,
     /// SH bands, or `auto`: the smallest count whose irradiance truncation error for this probe
@@ -377,7 +378,7 @@ pub struct BakeArgs {
     /// into it as a Material (docs/texture-bakes.md).
     #[arg(long, value_name = "W[xH]", value_parser = parse_texture_size)]
     pub texture_size: Option<TextureSize>,
-    /// UV set of a texture bake: the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY
+    /// UV set of a texture bake (and TEXCOORD_0 of a glTF export): the primvar name (`st` reads `primvars:st`; OBJ `vt` and PLY
     /// `s,t` / `u,v` are read as `st`).
     #[arg(long, default_value = "st")]
     pub uv: String,
