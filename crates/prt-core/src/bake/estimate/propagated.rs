@@ -55,6 +55,12 @@ impl Propagation<'_> {
         let len = channels * nc;
         let np = self.hits.results.len();
         let mut out = vec![0.0; np * len];
+        // A variance estimate with `PROBES` degrees of freedom is uncertain by ~35%: a solve to
+        // 1e-3 of the right-hand side adds nothing to that.
+        let settings = SolveSettings {
+            tolerance: self.solver.tolerance.max(1e-3),
+            ..self.solver
+        };
         let mut ranked = MortonHits::new(self.hits, self.position);
         ranked.locate_all(self.solver.located_memory);
         for c in 0..channels {
@@ -76,14 +82,7 @@ impl Propagation<'_> {
                 })
                 .collect();
             let zr = ranked.gather_rows(PROBES, |p| &z[p * PROBES..(p + 1) * PROBES]);
-            let (x, _) = solve::solve(
-                &ranked,
-                &scale,
-                &zr,
-                PROBES,
-                &self.solver,
-                self.fixed_bounces,
-            );
+            let (x, _) = solve::solve(&ranked, &scale, &zr, PROBES, &settings, self.fixed_bounces);
             out.par_chunks_mut(len).enumerate().for_each(|(p, o)| {
                 let (xp, zp) = (
                     ranked.point_row(&x, PROBES, p),
