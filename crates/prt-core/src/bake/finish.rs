@@ -146,25 +146,16 @@ impl Bake<'_> {
         };
         let (mut direct, solver_stats, solve_error) = (solved.direct, solved.stats, solved.error);
         let (mut noise, mut bias) = (estimates.noise, estimates.bias);
-        let gathered_noise = estimates.gathered;
-        // The direct noise pooled as the transfer's is (`error_phase`).
-        self.noise_pool(&self.work.traced, &results)
-            .apply(&mut stderr[..real * nc], nc);
-        let (disc_stats, gather_bias) = (estimates.stats, estimates.gather_bias);
+        let disc_stats = estimates.stats;
+        let gather = (estimates.gather_bias, estimates.gathered);
         for r in &mut results {
             r.hits = Vec::new(); // the bounce hits are done with; free them before phase 3
         }
         let hidden_rays: u64 = results[real..].iter().map(|r| r.rays).sum();
 
         // Surface points (texels): a final gather over the solved transfer of every solve point.
-        let (surface, surface_memory) = self.surface_phase(
-            cx,
-            &transfer,
-            (gather_bias, &gathered_noise),
-            interreflects,
-            solve_error,
-        );
-        drop(gathered_noise);
+        let (surface, surface_memory) =
+            self.surface_phase(cx, &transfer, gather, interreflects, solve_error);
         memory.surface = surface_memory;
 
         // Phase 3: glossy matrices (already computed by the shards unless interreflected).
@@ -241,7 +232,7 @@ impl Bake<'_> {
         &self,
         cx: PassContext,
         transfer: &[f64],
-        (gather_bias, gathered_noise): (GatherBias, &[f64]),
+        (gather_bias, gathered_noise): (GatherBias, Vec<f64>),
         interreflects: bool,
         solve_error: f64,
     ) -> (Option<SurfaceTransfer>, u64) {
@@ -250,7 +241,7 @@ impl Bake<'_> {
         }
         let phase = memory::PhasePeak::start();
         let surface = SurfacePass::new(cx, transfer, &gather_bias, interreflects, solve_error)
-            .with_gathered_noise(gathered_noise)
+            .with_gathered_noise(&gathered_noise)
             .run(&self.surface_points);
         drop(gather_bias);
         (Some(surface), phase.end())
@@ -479,7 +470,7 @@ impl Bake<'_> {
     }
 
     /// The direct transfer scaled by albedo, `[point][channel][coefficient]`, and its standard
-    /// error scaled by each point's largest albedo channel, `[point][coefficient]`.
+    /// error scaled by each point's largest albedo channel and pooled, `[point][coefficient]`.
     fn direct_with_albedo(
         &self,
         results: &[PointDirect],
@@ -503,6 +494,10 @@ impl Bake<'_> {
                 stderr[p * nc + i] = amax * r.std_error.get(i).copied().unwrap_or(0.0);
             }
         }
+        // Pooled as the transfer's noise is (`error_phase`).
+        let real = self.points.len();
+        self.noise_pool(&self.work.traced, results)
+            .apply(&mut stderr[..real * nc], nc);
         (transfer, stderr)
     }
 
