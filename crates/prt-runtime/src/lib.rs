@@ -5,6 +5,7 @@
 //! conventions are docs/runtime.md's.
 
 pub mod basis;
+pub mod engines;
 pub mod mtlx;
 pub mod rotation;
 pub mod shader;

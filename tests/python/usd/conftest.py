@@ -65,6 +65,7 @@ def check_primvars(stage, bands, glossy=False):
         assert err and str(err.GetTypeName()) == "float[]" and err.GetElementSize() == 1
         assert err.GetInterpolation() == interp and len(err.Get()) == elements
         out = {"transfer": t, "interp": interp, "error": err.Get()}
+        check_vector_primvars(api, t, bands, interp, elements)
         m = api.GetPrimvar("prt:transferMatrix")
         assert bool(m) == glossy
         if glossy:
@@ -74,6 +75,35 @@ def check_primvars(stage, bands, glossy=False):
         found[str(prim.GetPath())] = out
     assert found, "no mesh carries primvars:prt:transfer"
     return found
+
+
+def check_vector_primvars(api, t, bands, interp, elements):
+    """The vector primvars (docs/usd-contract.md): float4[] primvars:prt_transferV<k> (grey) or
+    prt_transferR|G|B<k> (RGB), coefficients 4k..4k+3 zero-padded, equal (exactly: the same
+    f32s) to primvars:prt:transfer, with its interpolation and elementSize 1; no others."""
+    import numpy as np
+    n2 = bands * bands
+    rgb = len(t) > 0 and hasattr(t[0], "__len__")
+    tt = np.asarray(t, dtype=np.float32).reshape(elements, n2, 3 if rgb else 1)
+    k_max = (n2 + 3) // 4
+    names = [f"prt_transfer{c}{k}" for c in ("RGB" if rgb else "V") for k in range(k_max)]
+    have = sorted(p.GetPrimvarName() for p in api.GetPrimvars()
+                  if p.GetPrimvarName().startswith("prt_transfer"))
+    assert have == sorted(names)
+    for name in names:
+        c = "VRGB".index(name[12]) - 1 if rgb else 0
+        k = int(name[13:])
+        pv = api.GetPrimvar(name)
+        assert str(pv.GetTypeName()) == "float4[]" and pv.GetElementSize() == 1, name
+        assert pv.GetInterpolation() == interp, name
+        v = np.asarray(pv.Get(), dtype=np.float32)
+        assert v.shape == (elements, 4), name
+        want = np.zeros((elements, 4), dtype=np.float32)
+        part = tt[:, 4 * k:4 * k + 4, c]
+        want[:, :part.shape[1]] = part
+        assert np.array_equal(v, want), name
+        cd = pv.GetAttr().GetCustomData()
+        assert cd["bands"] == bands and cd["channels"] == ("rgb" if rgb else "grey"), name
 
 
 @pytest.fixture(params=["usda", "usdc"])

@@ -169,13 +169,17 @@ pub(super) fn any_flat(node: &Node, prims: &[PrimTransfer]) -> bool {
         || node.children.iter().any(|(_, c)| any_flat(c, prims))
 }
 
-/// One transfer primvar of a prim, as both writers write it: `float[]` (1 channel) or
-/// `float3[]` (3), `element_size` values (or RGB triples) per element, in the USD element
-/// layout ([`prt_core::transfer::Transfer::to_usd`]).
+/// One transfer primvar of a prim, as both writers write it: `float[]` (1 channel), `float3[]`
+/// (3) or `float4[]` (4: the vector primvars of [`super::vector_primvars`]), `element_size`
+/// values (or tuples) per element, in the USD element layout
+/// ([`prt_core::transfer::Transfer::to_usd`]).
 pub(super) struct Primvar {
-    pub(super) name: &'static str,
+    pub(super) name: String,
     pub(super) values: Vec<f32>,
+    /// Tuple width: 1, 3 or 4.
     pub(super) channels: usize,
+    /// The transfer is RGB (`customData.channels`).
+    pub(super) rgb: bool,
     pub(super) element_size: usize,
     /// `customData.quantity`.
     pub(super) quantity: &'static str,
@@ -183,16 +187,16 @@ pub(super) struct Primvar {
 
 impl Primvar {
     pub(super) fn type_name(&self) -> &'static str {
-        if self.channels == 3 {
-            "float3[]"
-        } else {
-            "float[]"
+        match self.channels {
+            3 => "float3[]",
+            4 => "float4[]",
+            _ => "float[]",
         }
     }
 
     /// `customData.channels`.
     pub(super) fn channel_names(&self) -> &'static str {
-        if self.channels == 3 {
+        if self.rgb {
             "rgb"
         } else {
             "grey"
@@ -202,8 +206,8 @@ impl Primvar {
     /// Errors on a channel count other than 1 or 3 and on values that do not fill whole
     /// elements (or, with geometry, not exactly one per point or face-vertex).
     pub(super) fn check(&self, p: &PrimTransfer) -> Result<(), String> {
-        let (name, ch, elem) = (self.name, self.channels, self.element_size);
-        if ch != 1 && ch != 3 {
+        let (name, ch, elem) = (&self.name, self.channels, self.element_size);
+        if ![1, 3, 4].contains(&ch) {
             return Err(format!("{}: {name}: {ch} channels", p.path));
         }
         let n = self.values.len();
@@ -257,30 +261,38 @@ fn elements(p: &PrimTransfer) -> Option<usize> {
 /// The transfer primvars of `p` in the order they are written (`nc` = bands²).
 pub(super) fn primvars(p: &PrimTransfer, nc: usize) -> Vec<Primvar> {
     let pv = &p.primvars;
+    let transfer = pv.transfer.to_usd();
+    let rgb = pv.transfer.channels() == 3;
+    // Written after the contract's first three (whose order readers may rely on).
+    let vectors = super::vector_primvars::vector_primvars(&transfer, rgb, nc);
     let mut v = vec![Primvar {
-        name: TRANSFER,
-        values: pv.transfer.to_usd(),
+        name: TRANSFER.into(),
+        values: transfer,
         channels: pv.transfer.channels(),
+        rgb,
         element_size: nc,
         quantity: "diffuse transfer vector",
     }];
     if let Some(m) = &pv.matrix {
         v.push(Primvar {
-            name: TRANSFER_MATRIX,
+            name: TRANSFER_MATRIX.into(),
             values: m.to_usd(),
             channels: m.channels(),
+            rgb: m.channels() == 3,
             element_size: nc * nc,
             quantity: "glossy transfer matrix, row-major (out x in)",
         });
     }
     if let Some(e) = &pv.error {
         v.push(Primvar {
-            name: TRANSFER_ERROR,
+            name: TRANSFER_ERROR.into(),
             values: e.clone(),
             channels: 1,
+            rgb: false,
             element_size: 1,
             quantity: "standard error of the diffuse transfer (L2 over coefficients)",
         });
     }
+    v.extend(vectors);
     v
 }

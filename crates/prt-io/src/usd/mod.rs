@@ -90,6 +90,7 @@ mod supersede;
 pub mod transfer_primvars;
 mod usda_text;
 pub mod usdc;
+mod vector_primvars;
 pub mod write;
 mod xform;
 

@@ -5,7 +5,8 @@
 //!
 //! Read, per prim, the opinions of the output contract ([`super::primvars`]) that a consumer of
 //! the composed stage sees:
-//! - on any prim, every attribute named `primvars:prt:*` (their `:indices` included) with a
+//! - on any prim, every attribute named `primvars:prt:*` or `primvars:prt_transfer*` (their
+//!   `:indices` included) with a
 //!   value, and `rel material:binding:prtbake` with targets;
 //! - every prim named `PrtBakeMaterials` (the material scope, which the contract reserves) and
 //!   every prim under it (materials, the UV reader, texture readers, Transfer shaders), marked
@@ -27,6 +28,9 @@ use std::path::Path;
 
 /// The attribute prefix of every transfer primvar of the contract.
 pub const PRT_PRIMVAR_PREFIX: &str = "primvars:prt:";
+/// The attribute prefix of the vector primvars (`primvars:prt_transferV0`, ...; outside the
+/// `prt:` namespace because MaterialX makes identifiers of their names: `usd/vector_primvars.rs`).
+pub const PRT_VECTOR_PRIMVAR_PREFIX: &str = "primvars:prt_transfer";
 
 /// One earlier opinion: an attribute or a relationship of a prim.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -153,7 +157,9 @@ fn prim_props(prim: &usd::Prim, shading: bool) -> Result<Vec<PriorProp>, String>
     let mut out = Vec::new();
     for a in prim.attributes().map_err(msg)? {
         let name = name_of(a.path());
-        if !shading && !name.starts_with(PRT_PRIMVAR_PREFIX) {
+        let ours =
+            name.starts_with(PRT_PRIMVAR_PREFIX) || name.starts_with(PRT_VECTOR_PRIMVAR_PREFIX);
+        if !shading && !ours {
             continue;
         }
         let value = !matches!(

@@ -114,6 +114,11 @@ pub(super) fn floats3(v: &[f32]) -> Result<String, String> {
     tuples(v, 3)
 }
 
+/// `float4[]` arrays: quadruples, flattened.
+pub(super) fn floats4(v: &[f32]) -> Result<String, String> {
+    tuples(v, 4)
+}
+
 /// `float2[]`-like arrays (`texCoord2f[]`): pairs, flattened.
 pub(super) fn floats2(v: &[f32]) -> Result<String, String> {
     tuples(v, 2)

@@ -23,7 +23,7 @@ pub use super::layer_model::{
 use super::layer_tree::layer_tree;
 use super::primvars::{BASIS, FRAME};
 use super::shade_model::{binding_rel, Prop, ShadePrim, Shading, Val};
-use super::usda_text::{asset, double, floats, floats2, floats3, ints, quote, vec3s};
+use super::usda_text::{asset, double, floats, floats2, floats3, floats4, ints, quote, vec3s};
 use crate::IoError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -262,12 +262,12 @@ fn write_prim(
     }
     for pv in primvars(p, nc) {
         pv.check(p)?;
-        let body = if pv.channels == 3 {
-            floats3(&pv.values)
-        } else {
-            floats(&pv.values)
+        let body = match pv.channels {
+            3 => floats3(&pv.values),
+            4 => floats4(&pv.values),
+            _ => floats(&pv.values),
         }
-        .map_err(|e| ctx(pv.name, e))?;
+        .map_err(|e| ctx(&pv.name, e))?;
         writeln!(
             s,
             "{pad}{} {} = {body} (\n{pad}    customData = {{\n\

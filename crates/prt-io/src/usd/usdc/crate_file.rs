@@ -11,7 +11,8 @@
 //! - **Value rep** (`u64`): bit 63 array, bit 62 inlined, bit 61 compressed, bits 48..56 the
 //!   type, bits 0..48 the payload: the value itself when inlined (bool, `i32`, token index,
 //!   string index, specifier, variability), else the file offset of its data. Out-of-line data:
-//!   `i64`/`f64` as 8 bytes; arrays (`float[]` 8, `float3[]` 24 (`Vec3f`), `int[]` 3) as a `u64`
+//!   `i64`/`f64` as 8 bytes; arrays (`float[]` 8, `float3[]` 24 (`Vec3f`), `float4[]` 28 (`Vec4f`), `int[]` 3; a single `Vec3f` as its
+//!   three floats) as a `u64`
 //!   element count then the elements (from version 0.7.0 on, array counts are 64-bit);
 //!   compressed `int[]` (16 elements or more here) as the count, then a `u64` byte size and the
 //!   integer-coded, LZ4-framed elements ([`super::coding`]); `TfTokenVector` (41) and the string
@@ -62,6 +63,7 @@ const ASSET_PATH: u64 = 12;
 const VEC2F: u64 = 20;
 const VEC2I: u64 = 22;
 const VEC3F: u64 = 24;
+const VEC4F: u64 = 28;
 const DICTIONARY: u64 = 31;
 const TOKEN_LIST_OP: u64 = 32;
 const PATH_LIST_OP: u64 = 34;
@@ -115,6 +117,10 @@ pub(super) enum Value<'a> {
     Floats(&'a [f32]),
     /// `float3[]` (and `point3f[]`, `normal3f[]`): RGB or xyz triples, flattened.
     Float3s(&'a [f32]),
+    /// `float4[]`: quadruples, flattened.
+    Float4s(&'a [f32]),
+    /// `color3f` (a single `Vec3f`).
+    Vec3f([f32; 3]),
     /// `int[]`.
     Ints(&'a [u32]),
     /// `asset`.
@@ -383,6 +389,14 @@ impl CrateFile {
             Value::Float3s(v) => {
                 self.put_float_array(v, 3, "triples")?;
                 ARRAY | heap(VEC3F)
+            }
+            Value::Float4s(v) => {
+                self.put_float_array(v, 4, "quadruples")?;
+                ARRAY | heap(VEC4F)
+            }
+            Value::Vec3f(v) => {
+                self.put_floats(v, 3)?;
+                heap(VEC3F)
             }
             Value::Ints(v) => match self.put_int_array(v)? {
                 true => ARRAY | COMPRESSED | heap(INT),

@@ -351,12 +351,12 @@ fn attributes<'a>(
                 Value::Token(p.primvars.interpolation.token()),
             ),
         ];
-        let value = if pv.channels == 3 {
-            Value::Float3s(&pv.values)
-        } else {
-            Value::Floats(&pv.values)
+        let value = match pv.channels {
+            3 => Value::Float3s(&pv.values),
+            4 => Value::Float4s(&pv.values),
+            _ => Value::Floats(&pv.values),
         };
-        v.push((pv.name.into(), pv.type_name(), varying, value, more));
+        v.push((pv.name.clone(), pv.type_name(), varying, value, more));
     }
     if p.geometry.is_some() {
         let scheme = Value::Token("none");
