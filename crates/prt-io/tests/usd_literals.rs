@@ -26,6 +26,7 @@ fn meta() -> TransferMeta {
     TransferMeta {
         bands: 1,
         kind: "shadowed".into(),
+        light: None,
     }
 }
 

@@ -57,6 +57,7 @@ fn override_layer_text() {
         &TransferMeta {
             bands: 1,
             kind: "shadowed".into(),
+            light: None,
         },
     )
     .unwrap();
@@ -100,6 +101,7 @@ fn flattened_stage_and_errors() {
     let meta = TransferMeta {
         bands: 1,
         kind: "unshadowed".into(),
+        light: None,
     };
     let t = to_usda(&layer(None), std::slice::from_ref(&p), &meta).unwrap();
     assert!(
@@ -178,6 +180,7 @@ fn tri(uv: Option<&str>) -> Geometry {
 const META: TransferMeta = TransferMeta {
     bands: 1,
     kind: String::new(),
+    light: None,
 };
 
 /// The override layer: the material under an `over` of the default prim, the binding with

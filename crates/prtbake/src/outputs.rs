@@ -415,10 +415,16 @@ fn stage_usd(tx: &mut Transaction, run: &Run<'_>, replaces: PriorBake) -> Result
         TransferKind::Shadowed => "shadowed",
         TransferKind::Interreflected => "interreflected",
     };
+    // The mtlx render context is lit by the probe's SH (prt_io::usd::shading_mtlx).
+    let light: Vec<[f32; 3]> = prep.probe_sh.iter().map(|c| c.map(|x| x as f32)).collect();
     let meta = usd_write::TransferMeta {
         bands: out.bands,
         kind: kind.into(),
+        light: Some(light),
     };
+    if prt_io::usd::shading_mtlx::writes_mtlx(&meta) {
+        prt_io::usd::shading_mtlx::stage_mtlx_library(tx, out_dir)?;
+    }
     // `.usd` may hold either form; it is written binary, like `.usdc`.
     let bytes = if prt_io::lowercase_extension(&a.output) == "usda" {
         usd_write::to_usda(&layer, &prims, &meta).map(String::into_bytes)

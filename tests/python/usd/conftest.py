@@ -27,12 +27,23 @@ def bake(asset, out, *extra, check=True):
     return r
 
 
+def mtlx_unknown_to_usd_core(e):
+    """usd-core from PyPI is built without UsdMtlx: it knows neither the `mtlx` source type of
+    the layer's MaterialX shaders nor MaterialX's ND_* ids (tests/python/runtime checks those
+    with the MaterialX package)."""
+    m = e.GetMessage()
+    return ((e.GetName() == "MissingSourceTypeInRegistry" and "sourceType 'mtlx'" in m)
+            or (e.GetName() == "MissingShaderIdInRegistry" and "ND_surface_unlit" in m))
+
+
 def validation_errors(stage):
-    """Errors (not warnings) reported by every registered UsdValidation validator."""
+    """Errors (not warnings) reported by every registered UsdValidation validator, but for
+    the MaterialX shaders usd-core cannot know (mtlx_unknown_to_usd_core)."""
     reg = UsdValidation.ValidationRegistry()
     ctx = UsdValidation.ValidationContext(reg.GetOrLoadAllValidators())
     errs = ctx.Validate(stage)
-    return [e for e in errs if e.GetType() == UsdValidation.ValidationErrorType.Error]
+    return [e for e in errs if e.GetType() == UsdValidation.ValidationErrorType.Error
+            and not mtlx_unknown_to_usd_core(e)]
 
 
 def check_primvars(stage, bands, glossy=False):

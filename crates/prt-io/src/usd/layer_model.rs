@@ -91,6 +91,10 @@ pub struct TransferMeta {
     pub bands: usize,
     /// `unshadowed`, `shadowed` or `interreflected`.
     pub kind: String,
+    /// The baked probe's RGB SH at `bands` (`bands²` coefficients): with it, every baked prim
+    /// gets a material with a `mtlx` render context lit by it (`usd/shading_mtlx.rs`, band
+    /// counts 1 to 4); `None` writes no such material.
+    pub light: Option<Vec<[f32; 3]>>,
 }
 
 /// A prim of the output layer: the baked prim it carries, if any, and its children by name.

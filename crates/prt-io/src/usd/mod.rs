@@ -86,6 +86,7 @@ pub mod prt_texture;
 mod read;
 mod shade_model;
 mod shading;
+pub mod shading_mtlx;
 mod supersede;
 pub mod transfer_primvars;
 mod usda_text;

@@ -508,6 +508,7 @@ def Xform "World"
         let meta = TransferMeta {
             bands: 2,
             kind: "shadowed".into(),
+            light: None,
         };
         usd_write::write_usda(
             &out,
@@ -567,6 +568,7 @@ def Xform "World"
         let meta = TransferMeta {
             bands: 2,
             kind: "shadowed".into(),
+            light: None,
         };
         let textured = PrimTransfer {
             texture: Some(usd_write::TextureBinding {
@@ -623,6 +625,7 @@ def Xform "World"
         let meta = TransferMeta {
             bands: 2,
             kind: "shadowed".into(),
+            light: None,
         };
         let textured = |uv: &str| PrimTransfer {
             texture: Some(usd_write::TextureBinding {
@@ -701,6 +704,7 @@ def Xform "World"
         let meta = TransferMeta {
             bands: 2,
             kind: "interreflected".into(),
+            light: None,
         };
         usd_write::write_usda(
             &out,

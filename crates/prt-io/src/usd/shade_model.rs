@@ -17,6 +17,8 @@ pub(super) enum Val {
     Asset(String),
     Int(i32),
     Int2([i32; 2]),
+    /// `color3f`.
+    Color3([f32; 3]),
     /// A value block (`= None`): hides a weaker layer's value ([`super::supersede`]).
     Block,
 }

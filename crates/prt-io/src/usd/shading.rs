@@ -15,6 +15,7 @@ use super::primvars::{
     TRANSFER_SHADER_DEFINITION_FILE, TRANSFER_SHADER_ID,
 };
 use super::shade_model::{prop, Prop, ShadePrim, Shading, Val};
+use super::shading_mtlx::{mtlx_light, mtlx_shaders};
 use super::usda_text::{check_asset_path, valid_identifier};
 
 /// The prim tree of the layer ([`prim_tree`]) with the `PrtBakeMaterials` scope inserted where
@@ -30,7 +31,8 @@ pub(super) fn new_tree(
         materials: Vec::new(),
         bindings: vec![None; prims.len()],
     };
-    if prims.iter().all(|p| p.texture.is_none()) {
+    let light = mtlx_light(meta);
+    if light.is_none() && prims.iter().all(|p| p.texture.is_none()) {
         return Ok((root, shading));
     }
     // Under the default prim (created as `over` in an override layer, where the asset defines
@@ -72,8 +74,11 @@ pub(super) fn new_tree(
 
     let mut names: Vec<String> = Vec::new();
     for (i, p) in prims.iter().enumerate() {
-        let Some(b) = &p.texture else { continue };
-        check_binding(p, b)?;
+        if let Some(b) = &p.texture {
+            check_binding(p, b)?;
+        } else if light.is_none() {
+            continue;
+        }
         let leaf = p.path.rsplit('/').next().unwrap_or_default();
         let base = format!("{MATERIAL_PREFIX}{leaf}");
         let mut name = base.clone();
@@ -84,7 +89,23 @@ pub(super) fn new_tree(
         }
         names.push(name.clone());
         let path = format!("{scope_path}/{name}");
-        shading.materials.push(material(&name, &path, b, meta)?);
+        let mut m = match &p.texture {
+            Some(b) => material(&name, &path, b, meta)?,
+            None => ShadePrim {
+                name: name.clone(),
+                type_name: "Material",
+                inactive: false,
+                props: Vec::new(),
+                children: Vec::new(),
+            },
+        };
+        if let Some(l) = light {
+            let rgb = p.primvars.channels() == 3;
+            let (shaders, output) = mtlx_shaders(&path, l, meta, rgb, p.texture.as_ref());
+            m.children.extend(shaders);
+            m.props.push(output);
+        }
+        shading.materials.push(m);
         shading.bindings[i] = Some(path);
     }
     Ok((root, shading))

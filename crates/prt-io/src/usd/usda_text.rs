@@ -114,6 +114,12 @@ pub(super) fn floats3(v: &[f32]) -> Result<String, String> {
     tuples(v, 3)
 }
 
+/// A `color3f` value: `(r, g, b)`.
+pub(super) fn color3(c: &[f32; 3]) -> Result<String, String> {
+    let t = tuples(c, 3)?;
+    Ok(t[1..t.len() - 1].to_string())
+}
+
 /// `float4[]` arrays: quadruples, flattened.
 pub(super) fn floats4(v: &[f32]) -> Result<String, String> {
     tuples(v, 4)

@@ -23,7 +23,9 @@ pub use super::layer_model::{
 use super::layer_tree::layer_tree;
 use super::primvars::{BASIS, FRAME};
 use super::shade_model::{binding_rel, Prop, ShadePrim, Shading, Val};
-use super::usda_text::{asset, double, floats, floats2, floats3, floats4, ints, quote, vec3s};
+use super::usda_text::{
+    asset, color3, double, floats, floats2, floats3, floats4, ints, quote, vec3s,
+};
 use crate::IoError;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -205,6 +207,7 @@ fn prop_lines(s: &mut String, a: &Prop, pad: &str) -> Result<(), String> {
         Some(Val::Asset(x)) => writeln!(s, "{decl} = {}", asset(x)?),
         Some(Val::Int(x)) => writeln!(s, "{decl} = {x}"),
         Some(Val::Int2([x, y])) => writeln!(s, "{decl} = ({x}, {y})"),
+        Some(Val::Color3(c)) => writeln!(s, "{decl} = {}", color3(c)?),
         Some(Val::Block) => writeln!(s, "{decl} = None"),
         None if a.connect.is_none() && !a.disconnect => writeln!(s, "{decl}"),
         None => Ok(()),

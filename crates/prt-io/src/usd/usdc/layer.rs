@@ -278,6 +278,7 @@ fn prop_spec(f: &mut CrateFile, path: u32, a: &Prop) -> Result<(), String> {
         Some(Val::Asset(x)) => fields.push(("default", Value::Asset(x))),
         Some(Val::Int(x)) => fields.push(("default", Value::Int(*x))),
         Some(Val::Int2(x)) => fields.push(("default", Value::Int2(*x))),
+        Some(Val::Color3(x)) => fields.push(("default", Value::Vec3f(*x))),
         Some(Val::Block) => fields.push(("default", Value::Blocked)),
         None => {}
     }

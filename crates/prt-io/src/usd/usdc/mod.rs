@@ -79,6 +79,7 @@ mod tests {
         TransferMeta {
             bands: 2,
             kind: "interreflected".into(),
+            light: None,
         }
     }
 
@@ -424,6 +425,7 @@ mod tests {
         let m = TransferMeta {
             bands: 4,
             kind: "interreflected".into(),
+            light: None,
         };
         let d = tempfile::tempdir().unwrap();
         let t = std::time::Instant::now();
