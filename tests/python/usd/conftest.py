@@ -149,6 +149,10 @@ def layer_contents(path):
         if p.IsAbsoluteRootPath():
             return
         spec = layer.GetObjectAtPath(p)
+        if spec is None and p.IsTargetPath():
+            # A relationship target or connection path: no spec of its own (the property's
+            # targetPaths / connectionPaths carry it).
+            return
         fields = {k: _plain(spec.GetInfo(k)) for k in spec.ListInfoKeys()}
         if p.IsPrimPath():
             fields["primChildren"] = [c.name for c in spec.nameChildren]

@@ -169,7 +169,7 @@ def test_grey_texture_rebake_of_an_rgb_texture_bake_shows_only_the_new_network(t
 def test_override_on_override_rebake_composes_to_the_second_bake_only(tmp_path, fmt):
     """A glossy 4-band texture bake as an override layer, rebaked (override of the override) at
     3 bands per vertex: the composed stage equals a fresh 3-band bake of the asset: no old
-    matrix, no old material, no prtbake binding."""
+    matrix, no old texture material (only the mtlx context of the new per-vertex bake)."""
     src = scene(tmp_path)
     first = tmp_path / f"first.{fmt}"
     bake(src, first, "--bands", "4", "--glossy", "--samples", "16", "--texture-size", "16")
@@ -180,5 +180,8 @@ def test_override_on_override_rebake_composes_to_the_second_bake_only(tmp_path, 
     got, assets = prt_view(Usd.Stage.Open(str(second)))
     want, _ = prt_view(Usd.Stage.Open(str(fresh)))
     assert got == want
-    assert assets == []
-    assert sorted(want) == sorted(MESHES)
+    # The only file the rebake names is the MaterialX library of its mtlx render context,
+    # beside the layer (no texture of the first bake).
+    assert {os.path.realpath(a.resolvedPath) for a in assets} == {
+        os.path.realpath(tmp_path / "prt_transfer.mtlx")}
+    assert sorted(k for k in want if "/PrtBakeMaterials" not in k) == sorted(MESHES)

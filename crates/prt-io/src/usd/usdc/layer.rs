@@ -240,13 +240,15 @@ fn shade_prim(f: &mut CrateFile, parent: u32, sp: &ShadePrim) -> Result<(), Stri
             ("typeName", Value::Token(sp.type_name)),
         ]
     };
-    if !sp.props.is_empty() {
-        let names = sp.props.iter().map(|a| a.name.as_str()).collect();
-        fields.push(("properties", Value::TokenVector(names)));
-    }
+    // Children before properties: the order usd-core's text reader gives a prim with both
+    // (a Material's outputs and its shaders), so both forms traverse alike.
     if !sp.children.is_empty() {
         let names = sp.children.iter().map(|c| c.name.as_str()).collect();
         fields.push(("primChildren", Value::TokenVector(names)));
+    }
+    if !sp.props.is_empty() {
+        let names = sp.props.iter().map(|a| a.name.as_str()).collect();
+        fields.push(("properties", Value::TokenVector(names)));
     }
     let ctx = |e: String| format!("{}: {e}", sp.name);
     f.add_spec(path, SpecType::Prim, fields).map_err(ctx)?;
