@@ -29,6 +29,11 @@
 //! (per channel for `float3[]`); with a glossy matrix M the exit radiance coefficients are
 //! `M L` (then evaluate the BRDF-convolved result in the view direction).
 //!
+//! **Vector primvars**: the transfer again as `float4[]` `primvars:prt_transferV<k>` (grey) or
+//! `prt_transferR|G|B<k>` (RGB), coefficients `4k..4k+3` zero-padded, elementSize 1, the same
+//! interpolation (`usd/vector_primvars.rs`). Every baked prim's material also has a `mtlx` render
+//! context (`usd/shading_mtlx.rs`).
+//!
 //! **customData** on each primvar: `int bands`, `string basis = "real orthonormal SH,
 //! Condon-Shortley phase, index l(l+1)+m"`, `string kind` (`unshadowed`, `shadowed`,
 //! `interreflected`), `string frame = "asset space, z polar axis"` (stage space after the prim's
