@@ -249,3 +249,72 @@ fn bad_inputs_give_clear_errors_and_exit_codes() {
         "--bands",
     );
 }
+
+/// `--format threejs|unity`: the engine layouts of the same coefficients (three.js: the odd-m
+/// coefficients 1, 3, 5, 7 negated, exactly; Unity: `SHAr.w = p0 - p6` etc., checked by the
+/// `ShadeSH9` identity at the pole, where only `SHA.z`, `SHA.w` and `SHB.z` count:
+/// `ShadeSH9(+z) = E(+z)/π = L00 y00 + (2/3) L10 y10(+z) + (1/4) L20 y20(+z)`); other band
+/// counts are a usage error before the probe is read.
+#[test]
+fn engine_formats() {
+    let p = asset("probes/courtyard.exr");
+    let run = |fmt: &str| {
+        json_stdout(
+            &PRTBAKE
+                .cmd()
+                .arg("project")
+                .arg(&p)
+                .args([
+                    "--bands",
+                    "3",
+                    "--convention",
+                    "blender",
+                    "--json",
+                    "--format",
+                    fmt,
+                ])
+                .output()
+                .unwrap(),
+        )
+    };
+    let v = run("threejs");
+    let three = &v["engine"]["threejs"]["SphericalHarmonics3.coefficients"];
+    for i in 0..9 {
+        let sign = if [1, 3, 5, 7].contains(&i) { -1.0 } else { 1.0 };
+        for (k, c) in rgb(&v, i).iter().enumerate() {
+            assert_eq!(three[i][k].as_f64().unwrap(), sign * c, "coefficient {i}");
+        }
+    }
+    let v = run("unity");
+    let u = &v["engine"]["unity"];
+    let pi = std::f64::consts::PI;
+    let (y00, y10, y20) = (
+        0.5 / pi.sqrt(),
+        (3.0 / (4.0 * pi)).sqrt(),
+        (5.0 / pi).sqrt() / 2.0,
+    );
+    for (k, name) in ["r", "g", "b"].iter().enumerate() {
+        let a = &u[format!("unity_SHA{name}")];
+        let b = &u[format!("unity_SHB{name}")];
+        let at_pole = a[2].as_f64().unwrap() + a[3].as_f64().unwrap() + b[2].as_f64().unwrap();
+        let (l00, l10, l20) = (rgb(&v, 0)[k], rgb(&v, 2)[k], rgb(&v, 6)[k]);
+        let want = l00 * y00 + 2.0 / 3.0 * l10 * y10 + 0.25 * l20 * y20;
+        assert!(
+            (at_pole - want).abs() < 1e-12 * want.abs().max(1.0),
+            "{at_pole} vs {want}"
+        );
+    }
+    let o = PRTBAKE
+        .cmd()
+        .arg("project")
+        .arg("/nonexistent.exr")
+        .args(["--bands", "4", "--format", "unity"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("3 bands") && err.contains("--bands 4"),
+        "{err}"
+    );
+}

@@ -9,17 +9,15 @@ reads the layer's own texture files through the UV reader."""
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import MaterialX as mx
 import numpy as np
 import pytest
 
-from conftest import MTLX_LIBRARY, ROOT
+from rt_common import MTLX_LIBRARY, ROOT
 from mtlx_eval import evaluate
 
-sys.path.insert(0, str(ROOT / "tests/python/usd"))
 from pxr import Usd, UsdGeom, UsdShade  # noqa: E402
 
 COW = ROOT / "tests/fixtures/assets/meshes/cow.off"

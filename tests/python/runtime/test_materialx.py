@@ -14,7 +14,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMsl as mx_msl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 
-from conftest import glslang
+from rt_common import glslang, prt_library, stdlib  # noqa: F401 (fixtures)
 from mtlx_essl import fix_geomprop_varyings
 from mtlx_eval import evaluate
 
@@ -63,7 +63,7 @@ def material_doc(stdlib, path, colour, bands):
     return doc, mat
 
 
-from conftest import MTLX_LIBRARY as MTLX_PATH  # noqa: E402
+from rt_common import MTLX_LIBRARY as MTLX_PATH  # noqa: E402
 
 
 @pytest.mark.parametrize("path,colour,bands", VARIANTS)

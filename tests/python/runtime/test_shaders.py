@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from conftest import SHADERS, glslang
+from rt_common import SHADERS, glslang
 
 GLSL_MAIN = """
 layout(location = 0) out vec4 o_color;

@@ -90,6 +90,22 @@ pub struct ProjectArgs {
     /// Width in pixels of each --reconstruct-all panel (height: half of it).
     #[arg(long, default_value_t = 256, value_name = "PIXELS")]
     pub panel_width: usize,
+    /// Also give the coefficients in an engine's layout (docs/runtime.md): `threejs`
+    /// (SphericalHarmonics3.coefficients) or `unity` (unity_SHAr..unity_SHC), 3 bands of
+    /// radiance; `raw` (default) is prtbake's own.
+    #[arg(long, value_enum, default_value = "raw")]
+    pub format: EngineFormat,
+    /// Mirror the light through x = 0 first (Unity's importers negate x of right-handed assets).
+    #[arg(long)]
+    pub mirror_x: bool,
+}
+
+/// `--format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EngineFormat {
+    Raw,
+    Threejs,
+    Unity,
 }
 
 #[derive(Serialize)]
@@ -131,13 +147,17 @@ struct ProjectResult {
     seconds: f64,
     coefficients: Vec<Coefficient>,
     band_energy: Vec<[f64; 3]>,
+    /// `--format threejs|unity`: the coefficients in that engine's layout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    engine: Option<serde_json::Value>,
 }
 
 /// `prtbake project`.
 pub fn run(a: &ProjectArgs) -> Result<(), CliError> {
     check_picture_args(a)?;
     let mut img = read_layout(&a.probe, a.probe_args.layout)?;
-    let res = project_image(&a.probe, &mut img, a)?;
+    let mut res = project_image(&a.probe, &mut img, a)?;
+    res.engine = engine_layout(a, &res)?;
     emit(&res, log::json(), a.output.as_deref())?;
     write_pictures(a, &img, &res)
 }
@@ -202,6 +222,7 @@ fn project_image(path: &Path, img: &mut Image, a: &ProjectArgs) -> Result<Projec
         seconds: t0.elapsed().as_secs_f64(),
         coefficients,
         band_energy,
+        engine: None,
     })
 }
 
@@ -264,7 +285,44 @@ fn window_coeffs(
 pub const STRIP_BANDS: std::ops::RangeInclusive<usize> = 1..=6;
 
 /// The picture options make sense together (checked before any work is done).
+/// The coefficients in `--format`'s layout (`prt_runtime::engines`), `--mirror-x` applied.
+fn engine_layout(
+    a: &ProjectArgs,
+    res: &ProjectResult,
+) -> Result<Option<serde_json::Value>, CliError> {
+    use prt_runtime::engines::{mirror_x, to_threejs, to_unity};
+    let mut light: Vec<[f64; 3]> = res.coefficients.iter().map(|c| c.rgb).collect();
+    if a.mirror_x {
+        light = mirror_x(&light);
+    }
+    let bad = |e: prt_runtime::engines::ConvertError| CliError::Internal(e.to_string());
+    Ok(match a.format {
+        EngineFormat::Raw if a.mirror_x => Some(serde_json::json!({ "raw": light })),
+        EngineFormat::Raw => None,
+        EngineFormat::Threejs => Some(serde_json::json!({
+            "threejs": { "SphericalHarmonics3.coefficients": to_threejs(&light).map_err(bad)? }
+        })),
+        EngineFormat::Unity => {
+            let u = to_unity(&light).map_err(bad)?;
+            Some(serde_json::json!({ "unity": {
+                "unity_SHAr": u.sh_a[0], "unity_SHAg": u.sh_a[1], "unity_SHAb": u.sh_a[2],
+                "unity_SHBr": u.sh_b[0], "unity_SHBg": u.sh_b[1], "unity_SHBb": u.sh_b[2],
+                "unity_SHC": u.sh_c,
+            }}))
+        }
+    })
+}
+
 fn check_picture_args(a: &ProjectArgs) -> Result<(), CliError> {
+    if a.format != EngineFormat::Raw && (a.bands != 3 || a.irradiance) {
+        return Err(CliError::Usage(format!(
+            "--format {:?}: engines take 3 bands of radiance (--bands 3, no --irradiance); got --bands {}{}",
+            a.format,
+            a.bands,
+            if a.irradiance { " --irradiance" } else { "" }
+        )
+        .to_lowercase()));
+    }
     let any = a.reconstruct.is_some() || a.png.is_some() || a.reconstruct_all.is_some();
     if any && a.probe_args.layout != Layout::Latlong {
         return Err(CliError::Usage(
@@ -437,6 +495,9 @@ fn emit(res: &ProjectResult, json: bool, out: Option<&Path>) -> Result<(), CliEr
     println!("per-band energy (sum over m of c_lm^2):");
     for (l, e) in res.band_energy.iter().enumerate() {
         println!("{:>5} {:>14.6e} {:>14.6e} {:>14.6e}", l, e[0], e[1], e[2]);
+    }
+    if let Some(e) = &res.engine {
+        println!("{e}");
     }
     println!("projected in {:.3} s", res.seconds);
     Ok(())

@@ -1,4 +1,6 @@
-"""Shared helpers of the run-time tests: the shipped MaterialX library and shader files."""
+"""Shared helpers of the run-time tests (a module of its own, not conftest: tests/python/usd has
+its conftest, and one pytest run may collect both folders): the shipped MaterialX library and
+shader files, glslang."""
 from pathlib import Path
 
 import shutil
