@@ -39,8 +39,8 @@ pub fn writes_mtlx(meta: &TransferMeta) -> bool {
     mtlx_light(meta).is_some()
 }
 
-/// Stages the shipped MaterialX library beside the layer in `dir` (its bytes are fixed, so an
-/// existing copy is left as it is). Returns its path.
+/// Stages the shipped MaterialX library beside the layer in `dir`, committed with the layer (its
+/// bytes are fixed per prtbake version). Returns its path.
 pub fn stage_mtlx_library(tx: &mut Transaction, dir: &std::path::Path) -> Result<PathBuf, IoError> {
     let path = dir.join(MTLX_LIBRARY_FILE);
     tx.stage(&path, prt_runtime::shipped::MTLX.as_bytes())?;
