@@ -62,7 +62,9 @@ fn off_to_flattened_usda() {
         .count();
     assert_eq!(n, 16, "{line}");
     assert!(t.contains("interpolation = \"vertex\""));
-    assert!(!t.contains("inf") && !t.contains("NaN"));
+    // No non-finite number (the shaders' `info:*` attribute names aside).
+    let values: String = t.lines().filter(|l| !l.contains("info:")).collect();
+    assert!(!values.contains("inf") && !values.contains("NaN"));
 }
 
 /// `.usdc` and `.usd` are written as binary crate files holding the same mesh.

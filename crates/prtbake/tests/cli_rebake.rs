@@ -124,16 +124,31 @@ fn rebake_of_a_flattened_glossy_bake_reads_as_the_new_bake_only() {
             assert_eq!(
                 n,
                 [
+                    // The first bake's mtlx material binding and 4-band vector primvars too.
+                    "material:binding:prtbake",
                     "primvars:prt:transfer",
                     "primvars:prt:transferError",
-                    "primvars:prt:transferMatrix"
+                    "primvars:prt:transferMatrix",
+                    "primvars:prt_transferV0",
+                    "primvars:prt_transferV1",
+                    "primvars:prt_transferV2",
+                    "primvars:prt_transferV3"
                 ],
                 "{prim}"
             );
         }
         let rep: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
-        assert_eq!(rep["replaced"]["count"], 6, "{}", rep["replaced"]);
+        // Per mesh its 8 names above, and the first bake's mtlx material: the material (prim
+        // and output), MtlxSurface (prim, id, emission) and MtlxTransfer (prim, 4 info
+        // attributes, 16 lights); plus the scope.
+        let per_prim = 8 + 2 + 3 + (1 + 4 + 16);
+        assert_eq!(
+            rep["replaced"]["count"],
+            2 * per_prim + 1,
+            "{}",
+            rep["replaced"]
+        );
 
         let png = d.path().join(format!("render_{ext}.png"));
         ok(PRTBAKE

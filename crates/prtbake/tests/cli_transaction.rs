@@ -141,9 +141,10 @@ fn a_fault_at_any_step_leaves_the_previous_bake_or_the_complete_new_one() {
         (d.path(), &previous, "a previous bake"),
         (fresh_dir.path(), &fresh, "no bake"),
     ];
-    // The run's files: the layer, the report, the shader definition, two files per prim.
+    // The run's files: the layer, the report, the shader definition, the MaterialX library, two
+    // files per prim.
     let outputs = new_state.len() - fresh.len();
-    assert_eq!(outputs, 7, "{:?}", new_state.keys());
+    assert_eq!(outputs, 8, "{:?}", new_state.keys());
     for (dir, start, from) in starts {
         let mut completed = 0;
         // Signals that came before the commit (the previous state stays) and during it.

@@ -89,6 +89,9 @@ pub(super) fn read_binding(
     }
     let shader = match follow(stage, &mat, RENDER_CONTEXT_OUTPUT)? {
         Ok(Source::Output(s, _)) => s,
+        // No prtbake context: a per-vertex bake's material (only the mtlx context,
+        // `usd/shading_mtlx.rs`) binds no textures.
+        Ok(Source::Value(_, None)) => return Ok(Ok(None)),
         Ok(Source::Value(..)) => {
             return bad(format!(
                 "{RENDER_CONTEXT_OUTPUT} is not connected to a shader"
