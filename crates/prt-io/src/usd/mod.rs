@@ -86,10 +86,12 @@ pub mod prt_texture;
 mod read;
 mod shade_model;
 mod shading;
+pub mod shading_mtlx;
 mod supersede;
 pub mod transfer_primvars;
 mod usda_text;
 pub mod usdc;
+mod vector_primvars;
 pub mod write;
 mod xform;
 

@@ -240,13 +240,15 @@ fn shade_prim(f: &mut CrateFile, parent: u32, sp: &ShadePrim) -> Result<(), Stri
             ("typeName", Value::Token(sp.type_name)),
         ]
     };
-    if !sp.props.is_empty() {
-        let names = sp.props.iter().map(|a| a.name.as_str()).collect();
-        fields.push(("properties", Value::TokenVector(names)));
-    }
+    // Children before properties: the order usd-core's text reader gives a prim with both
+    // (a Material's outputs and its shaders), so both forms traverse alike.
     if !sp.children.is_empty() {
         let names = sp.children.iter().map(|c| c.name.as_str()).collect();
         fields.push(("primChildren", Value::TokenVector(names)));
+    }
+    if !sp.props.is_empty() {
+        let names = sp.props.iter().map(|a| a.name.as_str()).collect();
+        fields.push(("properties", Value::TokenVector(names)));
     }
     let ctx = |e: String| format!("{}: {e}", sp.name);
     f.add_spec(path, SpecType::Prim, fields).map_err(ctx)?;
@@ -278,6 +280,7 @@ fn prop_spec(f: &mut CrateFile, path: u32, a: &Prop) -> Result<(), String> {
         Some(Val::Asset(x)) => fields.push(("default", Value::Asset(x))),
         Some(Val::Int(x)) => fields.push(("default", Value::Int(*x))),
         Some(Val::Int2(x)) => fields.push(("default", Value::Int2(*x))),
+        Some(Val::Color3(x)) => fields.push(("default", Value::Vec3f(*x))),
         Some(Val::Block) => fields.push(("default", Value::Blocked)),
         None => {}
     }
@@ -351,12 +354,12 @@ fn attributes<'a>(
                 Value::Token(p.primvars.interpolation.token()),
             ),
         ];
-        let value = if pv.channels == 3 {
-            Value::Float3s(&pv.values)
-        } else {
-            Value::Floats(&pv.values)
+        let value = match pv.channels {
+            3 => Value::Float3s(&pv.values),
+            4 => Value::Float4s(&pv.values),
+            _ => Value::Floats(&pv.values),
         };
-        v.push((pv.name.into(), pv.type_name(), varying, value, more));
+        v.push((pv.name.clone(), pv.type_name(), varying, value, more));
     }
     if p.geometry.is_some() {
         let scheme = Value::Token("none");
