@@ -41,6 +41,43 @@ pub fn init(json: bool, quiet: bool) {
     let _ = MODE.set(Mode { json, quiet });
 }
 
+/// A log line handed to the [`set_sink`] receiver instead of stderr: `level`, `event`,
+/// `message` and the fields of the JSON line.
+#[derive(Debug, Clone)]
+pub struct Record {
+    pub level: &'static str,
+    pub event: String,
+    pub message: String,
+    pub fields: Value,
+}
+
+type Sink = Box<dyn Fn(Record) + Send + Sync>;
+
+static SINK: OnceLock<Sink> = OnceLock::new();
+
+/// Sends every later log line to `sink` instead of stderr (an embedder's logging: the Python
+/// module forwards them to Python's `logging`); set once, later calls are ignored. Progress
+/// bars are not drawn then.
+pub fn set_sink(sink: impl Fn(Record) + Send + Sync + 'static) {
+    let _ = SINK.set(Box::new(sink));
+}
+
+/// Hands the line to the sink if one is set; true if it did.
+fn to_sink(level: &'static str, event: &str, message: &str, fields: &Value) -> bool {
+    match SINK.get() {
+        Some(s) => {
+            s(Record {
+                level,
+                event: event.to_string(),
+                message: message.to_string(),
+                fields: fields.clone(),
+            });
+            true
+        }
+        None => false,
+    }
+}
+
 /// `--json` was given.
 pub fn json() -> bool {
     mode().json
@@ -68,7 +105,7 @@ pub fn line(level: &str, event: &str, message: &str, fields: Value) -> String {
 /// An info line with extra fields (JSON only; the text line is `message`).
 pub fn event(event: &str, message: &str, fields: Value) {
     let m = mode();
-    if m.quiet {
+    if m.quiet || to_sink("info", event, message, &fields) {
         return;
     }
     if m.json {
@@ -86,7 +123,8 @@ pub fn info(message: &str) {
 /// A warning about a file.
 pub fn warning(file: &Path, message: &str) {
     let m = mode();
-    if m.quiet {
+    let fields = json!({ "file": file.display().to_string() });
+    if m.quiet || to_sink("warning", "warning", &format!("{}: {message}", file.display()), &fields) {
         return;
     }
     if m.json {
@@ -96,7 +134,7 @@ pub fn warning(file: &Path, message: &str) {
                 "warning",
                 "warning",
                 message,
-                json!({ "file": file.display().to_string() })
+                fields
             )
         );
     } else {
@@ -112,6 +150,9 @@ pub fn wrote(file: &Path, stdout: bool) {
         return;
     }
     let msg = format!("wrote {}", file.display());
+    if to_sink("info", "wrote", &msg, &json!({ "file": file.display().to_string() })) {
+        return;
+    }
     if m.json {
         eprintln!(
             "{}",
@@ -154,7 +195,8 @@ impl Progress {
     /// `unit` names what is counted ("points").
     pub fn new(unit: &str) -> Self {
         let m = mode();
-        let bar = (!m.json && !m.quiet && std::io::stderr().is_terminal()).then(|| {
+        let drawn = !m.json && !m.quiet && SINK.get().is_none() && std::io::stderr().is_terminal();
+        let bar = drawn.then(|| {
             let b = indicatif::ProgressBar::new(0);
             b.set_style(
                 indicatif::ProgressStyle::with_template(&format!(

@@ -8,18 +8,12 @@
 //! ([`outputs`]), probe reading ([`probe`]) and pictures ([`draw`]); no subcommand calls another.
 #![forbid(unsafe_code)]
 
-mod args;
-mod baked;
 mod cmd;
 mod draw;
-mod error;
-mod fault;
-mod job;
-mod log;
-mod outputs;
-mod probe;
-mod shard;
-mod texture_memory;
+
+// The shared modules live in the library (`lib.rs`); imported here so that `crate::args` & co.
+// name them for the subcommands.
+use prtbake::{args, baked, error, job, log, outputs, probe, shard};
 
 use clap::{Parser, Subcommand};
 use error::{exit, CliError};

@@ -9,6 +9,7 @@ use crate::job::{self, Prepared};
 use crate::log;
 use crate::outputs::{self, OutputKind};
 use crate::shard::{self, BakeRecord};
+use prtbake::session;
 use prt_core::bake::{self, Bake};
 
 /// `prtbake bake`.
@@ -26,33 +27,30 @@ pub fn run(a: &BakeArgs) -> Result<(), CliError> {
     let mut prep = job::prepare(a, None)?;
     let read = prep.read_files();
     outputs::check_overlap(a, &outputs::read_inputs(&prep, &read))?;
-    let points = prep.take_surface_points();
-    let (job, _) = job::plan(a, &prep, points, a.shard)?;
     let bar = job::progress_log();
     let progress = |p: bake::Progress| bar.set(p.phase, p.done, p.total);
-    if let Some(sh) = a.shard {
-        let part = job
-            .run_shard(prep.tracer.as_ref(), sh, &progress)
-            .map_err(|e| CliError::Internal(e.to_string()))?;
+    let Some(sh) = a.shard else {
+        // The whole bake: the library's, as the Python module runs it.
+        let out = session::run(a, &mut prep, &progress)?;
         bar.finish();
-        let header = shard::Header::new(record(a, &prep, &job)?, &part);
-        shard::write(&a.output, &header, &part)?;
-        log::info(&format!(
-            "shard {sh}: {} of {} points in {:.2} s",
-            part.direct.len(),
-            part.points,
-            part.total_seconds
-        ));
-        log::wrote(&a.output, false);
-        return Ok(());
-    }
-    let out = job
-        .run_with_progress(prep.tracer.as_ref(), &progress)
+        return outputs::write_outputs(a, &prep, &out);
+    };
+    let points = prep.take_surface_points();
+    let (job, _) = job::plan(a, &prep, points, a.shard)?;
+    let part = job
+        .run_shard(prep.tracer.as_ref(), sh, &progress)
         .map_err(|e| CliError::Internal(e.to_string()))?;
     bar.finish();
-    // The bake's own data (a texture's surface points) is not needed to write.
-    drop(job);
-    outputs::write_outputs(a, &prep, &out)
+    let header = shard::Header::new(record(a, &prep, &job)?, &part);
+    shard::write(&a.output, &header, &part)?;
+    log::info(&format!(
+        "shard {sh}: {} of {} points in {:.2} s",
+        part.direct.len(),
+        part.points,
+        part.total_seconds
+    ));
+    log::wrote(&a.output, false);
+    Ok(())
 }
 
 /// What the shard file records about the bake `a` (read as `prep`, planned as `job`).
