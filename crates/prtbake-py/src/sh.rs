@@ -6,7 +6,10 @@
 
 use crate::errors;
 use numpy::ndarray::{Array1, Array2};
-use numpy::{PyUntypedArrayMethods, IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray2, PyReadonlyArrayDyn};
+use numpy::{
+    IntoPyArray, PyArray1, PyArrayDyn, PyReadonlyArray2, PyReadonlyArrayDyn, PyReadwriteArray2,
+    PyUntypedArrayMethods,
+};
 use prt_core::sh::{self, expansion, window::Window, zonal, Evaluator, ShRotation};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -59,36 +62,53 @@ fn rows<'a, T: numpy::Element + bytemuck::Pod>(
 }
 
 /// The basis at every direction, `(N, n²)` in the dtype of `dirs`, evaluated with the GIL
-/// released (parallel over directions, bit-identical to one at a time).
+/// released (parallel over directions, bit-identical to one at a time), into `out` when given
+/// (C-contiguous, same dtype and shape: no allocation) or a new array.
 fn eval_typed<'py, T>(
     py: Python<'py>,
     dirs: PyReadonlyArray2<'py, T>,
     bands: usize,
-) -> PyResult<Bound<'py, PyArray2<T>>>
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>>
 where
     T: numpy::Element + bytemuck::Pod + prt_core::sh::Real + Send + Sync,
 {
     let ev = Evaluator::<T>::new(bands).map_err(errors::sh)?;
     let d = rows("dirs", &dirs)?;
     let nc = ev.len();
-    let mut out = vec![T::zeroed(); d.len() * nc];
-    py.detach(|| ev.eval_batch(d, &mut out)).map_err(errors::sh)?;
-    let arr = Array2::from_shape_vec((d.len(), nc), out)
+    if let Some(o) = out {
+        let mut w = o
+            .extract::<PyReadwriteArray2<'py, T>>()
+            .map_err(|_| errors::dtype("out", "a writeable array of the dtype of dirs", o))?;
+        if w.shape() != [d.len(), nc] {
+            return Err(errors::shape("out", "(N, bands²)", w.shape()));
+        }
+        let buf = w
+            .as_slice_mut()
+            .map_err(|_| PyValueError::new_err("out: not C-contiguous"))?;
+        py.detach(|| ev.eval_batch(d, buf)).map_err(errors::sh)?;
+        return Ok(o.clone());
+    }
+    let mut buf = vec![T::zeroed(); d.len() * nc];
+    py.detach(|| ev.eval_batch(d, &mut buf)).map_err(errors::sh)?;
+    let arr = Array2::from_shape_vec((d.len(), nc), buf)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    Ok(arr.into_pyarray(py).into_any())
 }
 
 #[pyfunction]
+#[pyo3(signature = (dirs, bands, out=None))]
 pub fn sh_eval<'py>(
     py: Python<'py>,
     dirs: &Bound<'py, PyAny>,
     bands: usize,
+    out: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     if let Ok(d) = dirs.extract::<PyReadonlyArray2<'py, f64>>() {
-        return Ok(eval_typed(py, d, bands)?.into_any());
+        return eval_typed(py, d, bands, out.as_ref());
     }
     if let Ok(d) = dirs.extract::<PyReadonlyArray2<'py, f32>>() {
-        return Ok(eval_typed(py, d, bands)?.into_any());
+        return eval_typed(py, d, bands, out.as_ref());
     }
     Err(errors::dtype(
         "dirs",

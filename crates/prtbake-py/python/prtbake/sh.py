@@ -55,19 +55,21 @@ def _coeffs(name: str, c) -> np.ndarray:
     return arr
 
 
-def eval(dirs, bands: int) -> np.ndarray:  # noqa: A001 - the issue's name
+def eval(dirs, bands: int, out: Optional[np.ndarray] = None) -> np.ndarray:  # noqa: A001
     """The SH basis at every direction: ``(N, 3)`` float32 or float64 → ``(N, bands²)`` of the
     same dtype, row ``k`` holding ``y_i(dirs[k] / |dirs[k]|)`` for ``i = l(l+1)+m``.
 
     float32 and float64 C-contiguous input is read in place (no copy); other float layouts are
     made contiguous first. Any other dtype is a TypeError naming ``dirs``; ``bands`` from 1 up.
+    ``out``: a C-contiguous ``(N, bands²)`` array of the same dtype to fill (and return) instead
+    of a new one, e.g. one buffer reused over blocks of a large batch.
     """
     arr = np.asarray(dirs)
     if arr.dtype not in (np.float32, np.float64):
         raise TypeError(f"dirs: expected a float32 or float64 array of shape (N, 3), got dtype {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"dirs: expected shape (N, 3), got {arr.shape}")
-    return _prtbake.sh_eval(np.ascontiguousarray(arr), int(bands))
+    return _prtbake.sh_eval(np.ascontiguousarray(arr), int(bands), out)
 
 
 def project(dirs, weights, values, bands: int) -> np.ndarray:
