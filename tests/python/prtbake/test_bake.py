@@ -67,8 +67,13 @@ def test_write_equals_cli_bytes(tmp_path, case):
         np.testing.assert_array_equal(np.array(pv.Get(), dtype=np.float32).reshape(t.shape[0], 9, -1),
                                       t.transpose(0, 2, 1))
         assert pv.GetInterpolation() == prim.interpolation
-        if prim.transfer_matrix is not None:
-            assert prim.transfer_matrix.shape == (t.shape[0], 1, 9, 9)
+        m = prim.transfer_matrix
+        mv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(path)).GetPrimvar("prt:transferMatrix")
+        assert (m is not None) == bool(mv)
+        if m is not None:
+            e, g = m.shape[:2]
+            usd = np.array(mv.Get(), dtype=np.float32).reshape(e, 81, g).transpose(0, 2, 1)
+            np.testing.assert_array_equal(usd.reshape(m.shape), m)
 
 
 def test_report_and_plan_are_the_cli_report(tmp_path):
@@ -173,12 +178,16 @@ def test_threads_do_not_change_the_result():
         np.testing.assert_array_equal(a.points[k], b.points[k])
 
 
-def test_progress_and_logs_reach_python(caplog):
-    seen, records = [], []
+def test_progress_and_logs_reach_python(caplog, tmp_path):
+    seen, records, written = [], [], []
     with caplog.at_level(logging.INFO, logger="prtbake"):
-        prtbake.bake(str(COW), str(PROBE), **PY_BASE, progress=lambda *p: seen.append(p), log=records.append)
-    assert seen and all(d <= t for _, d, t in seen)
-    assert {"plan", "report"} <= {r["event"] for r in records}
+        res = prtbake.bake(str(COW), str(PROBE), **PY_BASE, progress=lambda *p: seen.append(p), log=records.append)
+    assert seen and all(0 < d <= t for _, d, t in seen)
+    assert {"plan", "refine", "memory"} <= {r["event"] for r in records}
+    # The report is logged when the outputs are written, as the CLI logs it before writing.
+    res.write(tmp_path / "out.json", log=written.append)
+    assert [r["event"] for r in written if r["event"] in ("report", "wrote")] == ["report", "wrote"]
+    assert written[-1]["file"] == str(tmp_path / "out.json")
     plan = [r for r in caplog.records if getattr(r, "prtbake", {}).get("event") == "plan"]
     assert plan and "plan" in plan[0].prtbake
 
@@ -188,7 +197,7 @@ def test_bad_input_raises_python_exceptions(tmp_path):
         prtbake.bake(str(tmp_path / "missing.usda"), str(PROBE))
     assert isinstance(e.value, prtbake.BakeError) and e.value.exit_code == 3
     # The CLI's message, word for word.
-    r = cli("bake", tmp_path / "missing.usda", "--probe", PROBE, "-o", tmp_path / "x.usda", check=False)
+    r = cli("bake", tmp_path / "missing.usda", "--probe", PROBE, "-o", tmp_path / "x.json", check=False)
     assert r.returncode == 3 and str(e.value) in r.stderr
     broken = tmp_path / "broken.off"
     broken.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n")

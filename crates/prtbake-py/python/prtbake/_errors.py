@@ -18,6 +18,10 @@ class BakeError(Exception):
     exit_code: int = 1
     file: Optional[str] = None
 
+    def __str__(self) -> str:
+        # The CLI's message as is (OSError's "[Errno ...]" form would hide it).
+        return str(self.args[0]) if self.args else ""
+
 
 class InternalError(BakeError):
     """A bug (exit code 1): please report."""

@@ -16,6 +16,7 @@ the Rust code without a further copy; large batches run in parallel with the GIL
 
 from __future__ import annotations
 
+import math
 from typing import Optional, Tuple
 
 import numpy as np
@@ -52,6 +53,9 @@ def _coeffs(name: str, c) -> np.ndarray:
     arr = _float_array(name, c, (1, 2), "(n²,) or (n², 3)")
     if arr.ndim == 2 and arr.shape[1] != 3:
         raise ValueError(f"{name}: expected shape (n²,) or (n², 3), got {arr.shape}")
+    n = arr.shape[0]
+    if n == 0 or math.isqrt(n) ** 2 != n:
+        raise ValueError(f"{name}: {n} coefficients, not a square n² (n bands)")
     return arr
 
 
