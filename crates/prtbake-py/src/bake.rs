@@ -29,7 +29,12 @@ struct BakeCli {
 }
 
 /// Parses `argv` (the asset, then the flags of `prtbake bake` without `-o`) with `output`.
-fn parse(py: Python<'_>, argv: &[String], output: &str, report: Option<&str>) -> PyResult<BakeArgs> {
+fn parse(
+    py: Python<'_>,
+    argv: &[String],
+    output: &str,
+    report: Option<&str>,
+) -> PyResult<BakeArgs> {
     let mut full: Vec<String> = argv.to_vec();
     full.extend(["-o".into(), output.into()]);
     if let Some(r) = report {
@@ -38,7 +43,10 @@ fn parse(py: Python<'_>, argv: &[String], output: &str, report: Option<&str>) ->
     BakeCli::try_parse_from(full).map(|c| c.a).map_err(|e| {
         let text = e.to_string();
         let first = text.lines().next().unwrap_or("bad settings");
-        errors::cli(py, CliError::Usage(first.trim_start_matches("error: ").to_string()))
+        errors::cli(
+            py,
+            CliError::Usage(first.trim_start_matches("error: ").to_string()),
+        )
     })
 }
 
@@ -108,12 +116,15 @@ fn to_array<'py, T: numpy::Element>(
     values: Vec<T>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let nc = l.coefficients();
-    let shape_err = |e: numpy::ndarray::ShapeError| pyo3::exceptions::PyValueError::new_err(e.to_string());
+    let shape_err =
+        |e: numpy::ndarray::ShapeError| pyo3::exceptions::PyValueError::new_err(e.to_string());
     Ok(match l.shape {
-        prt_core::transfer::Shape::Vectors => Array3::from_shape_vec((points, l.channels, nc), values)
-            .map_err(shape_err)?
-            .into_pyarray(py)
-            .into_any(),
+        prt_core::transfer::Shape::Vectors => {
+            Array3::from_shape_vec((points, l.channels, nc), values)
+                .map_err(shape_err)?
+                .into_pyarray(py)
+                .into_any()
+        }
         prt_core::transfer::Shape::Matrices => {
             Array4::from_shape_vec((points, l.channels, nc, nc), values)
                 .map_err(shape_err)?
@@ -150,7 +161,12 @@ impl BakeResult {
         log: Option<Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let text = |p: &PathBuf| p.to_string_lossy().into_owned();
-        let a = parse(py, &self.argv, &text(&path), report.as_ref().map(text).as_deref())?;
+        let a = parse(
+            py,
+            &self.argv,
+            &text(&path),
+            report.as_ref().map(text).as_deref(),
+        )?;
         run::install();
         let r = py.detach(|| session::write(&a, &self.prep, &self.out));
         run::drain(py, log.as_ref())?;
@@ -206,7 +222,11 @@ impl BakeResult {
         d.set_item("transfer", transfer_array(py, &o.transfer)?)?;
         d.set_item("noise", transfer_array(py, &o.noise)?)?;
         d.set_item("bias", transfer_array(py, &o.bias)?)?;
-        let glossy = o.glossy.as_ref().map(|g| transfer_array(py, g)).transpose()?;
+        let glossy = o
+            .glossy
+            .as_ref()
+            .map(|g| transfer_array(py, g))
+            .transpose()?;
         d.set_item("glossy", glossy)?;
         let err: Vec<f64> = (0..n).map(|p| o.transfer_error(p)).collect();
         d.set_item("transfer_error", Array1::from_vec(err).into_pyarray(py))?;
@@ -217,7 +237,10 @@ impl BakeResult {
                 .into_pyarray(py))
         };
         d.set_item("exit_radiance", rgb(&|p| o.exit_radiance_rgb(p, sh))?)?;
-        d.set_item("exit_radiance_error", rgb(&|p| o.exit_radiance_error(p, sh))?)?;
+        d.set_item(
+            "exit_radiance_error",
+            rgb(&|p| o.exit_radiance_error(p, sh))?,
+        )?;
         Ok(d)
     }
 
@@ -226,20 +249,31 @@ impl BakeResult {
     /// `transfer_matrix` `(elements, channels, n², n²)` or None, `transfer_error` `(elements,)`
     /// or None, and for a texture bake `texels` (plane names and `(planes, height, width)`).
     fn prim_arrays<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        let prims = prt_io::asset::split(&self.prep.scene_in, &self.prep.spans, &self.out, self.flatten);
+        let prims = prt_io::asset::split(
+            &self.prep.scene_in,
+            &self.prep.spans,
+            &self.out,
+            self.flatten,
+        );
         let mut list = Vec::with_capacity(prims.len());
         for p in prims {
             let d = PyDict::new(py);
             d.set_item("path", &p.path)?;
             d.set_item("interpolation", p.primvars.interpolation.token())?;
             let t = p.primvars.transfer;
-            d.set_item("transfer", to_array(py, t.layout(), t.points(), t.into_values())?)?;
+            d.set_item(
+                "transfer",
+                to_array(py, t.layout(), t.points(), t.into_values())?,
+            )?;
             let m = match p.primvars.matrix {
                 Some(m) => Some(to_array(py, m.layout(), m.points(), m.into_values())?),
                 None => None,
             };
             d.set_item("transfer_matrix", m)?;
-            d.set_item("transfer_error", p.primvars.error.map(|e| e.into_pyarray(py)))?;
+            d.set_item(
+                "transfer_error",
+                p.primvars.error.map(|e| e.into_pyarray(py)),
+            )?;
             d.set_item("texels", self.texels_of(py, &p.path)?)?;
             list.push(d);
         }

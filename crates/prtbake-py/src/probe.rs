@@ -5,7 +5,7 @@
 use crate::errors;
 use clap::Parser;
 use numpy::ndarray::{Array2, Array3};
-use numpy::{PyUntypedArrayMethods, IntoPyArray, PyArray2, PyArray3, PyReadonlyArray3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
 use prt_core::bake;
 use prt_core::sh::expansion;
 use prt_io::probe::{sanitize, Image, PixelReport};
@@ -37,7 +37,10 @@ fn parse(py: Python<'_>, argv: &[String]) -> PyResult<ProbeArgs> {
     ProbeCli::try_parse_from(argv).map(|c| c.p).map_err(|e| {
         let text = e.to_string();
         let first = text.lines().next().unwrap_or("bad probe settings");
-        errors::cli(py, CliError::Usage(first.trim_start_matches("error: ").to_string()))
+        errors::cli(
+            py,
+            CliError::Usage(first.trim_start_matches("error: ").to_string()),
+        )
     })
 }
 
@@ -105,9 +108,13 @@ impl ProbeImage {
     /// The SH projection at `bands` bands, `(n², 3)` float64 (the CLI's `project`).
     fn sh<'py>(&self, py: Python<'py>, bands: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
         if bands == 0 || bands > 64 {
-            return Err(PyValueError::new_err(format!("bands: {bands} is not in 1..=64")));
+            return Err(PyValueError::new_err(format!(
+                "bands: {bands} is not in 1..=64"
+            )));
         }
-        let c = py.detach(|| self.project(bands)).map_err(|e| errors::cli(py, e))?;
+        let c = py
+            .detach(|| self.project(bands))
+            .map_err(|e| errors::cli(py, e))?;
         let v: Vec<f64> = c.iter().flatten().copied().collect();
         Ok(Array2::from_shape_vec((c.len(), 3), v)
             .map_err(|e| PyValueError::new_err(e.to_string()))?
@@ -131,9 +138,11 @@ impl ProbeImage {
     /// The sanitised image, `(height, width, 3)` float32.
     fn image<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let flat: Vec<f32> = self.img.pixels.iter().flatten().copied().collect();
-        Ok(Array3::from_shape_vec((self.img.height, self.img.width, 3), flat)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
-            .into_pyarray(py))
+        Ok(
+            Array3::from_shape_vec((self.img.height, self.img.width, 3), flat)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?
+                .into_pyarray(py),
+        )
     }
 
     /// Texel channels the bad-pixel policy changed: `(non_finite, negative)`.

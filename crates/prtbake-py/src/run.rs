@@ -103,10 +103,18 @@ pub struct Callbacks<'a, 'py> {
 }
 
 /// One poll of the waiting thread: logs, progress, signals.
-fn poll(py: Python<'_>, cb: &Callbacks<'_, '_>, ctl: &Control, last: &mut (usize, usize)) -> PyResult<()> {
+fn poll(
+    py: Python<'_>,
+    cb: &Callbacks<'_, '_>,
+    ctl: &Control,
+    last: &mut (usize, usize),
+) -> PyResult<()> {
     drain(py, cb.log)?;
     if let Some(p) = cb.progress {
-        let now = (ctl.done.load(Ordering::Relaxed), ctl.total.load(Ordering::Relaxed));
+        let now = (
+            ctl.done.load(Ordering::Relaxed),
+            ctl.total.load(Ordering::Relaxed),
+        );
         if now != *last && now.1 > 0 {
             *last = now;
             let phase = *ctl.phase.lock().unwrap_or_else(|e| e.into_inner());
@@ -141,9 +149,7 @@ pub fn run<T: Send>(
     let mut raised: Option<PyErr> = None;
     let outcome = std::thread::scope(|s| {
         let worker = s.spawn(|| {
-            let job = || {
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&ctl)))
-            };
+            let job = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&ctl)));
             let r = match &pool {
                 Some(p) => p.install(job),
                 None => job(),

@@ -90,7 +90,8 @@ where
         return Ok(o.clone());
     }
     let mut buf = vec![T::zeroed(); d.len() * nc];
-    py.detach(|| ev.eval_batch(d, &mut buf)).map_err(errors::sh)?;
+    py.detach(|| ev.eval_batch(d, &mut buf))
+        .map_err(errors::sh)?;
     let arr = Array2::from_shape_vec((d.len(), nc), buf)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(arr.into_pyarray(py).into_any())

@@ -124,19 +124,18 @@ pub fn info(message: &str) {
 pub fn warning(file: &Path, message: &str) {
     let m = mode();
     let fields = json!({ "file": file.display().to_string() });
-    if m.quiet || to_sink("warning", "warning", &format!("{}: {message}", file.display()), &fields) {
+    if m.quiet
+        || to_sink(
+            "warning",
+            "warning",
+            &format!("{}: {message}", file.display()),
+            &fields,
+        )
+    {
         return;
     }
     if m.json {
-        eprintln!(
-            "{}",
-            line(
-                "warning",
-                "warning",
-                message,
-                fields
-            )
-        );
+        eprintln!("{}", line("warning", "warning", message, fields));
     } else {
         eprintln!("{}: warning: {message}", file.display());
     }
@@ -150,7 +149,12 @@ pub fn wrote(file: &Path, stdout: bool) {
         return;
     }
     let msg = format!("wrote {}", file.display());
-    if to_sink("info", "wrote", &msg, &json!({ "file": file.display().to_string() })) {
+    if to_sink(
+        "info",
+        "wrote",
+        &msg,
+        &json!({ "file": file.display().to_string() }),
+    ) {
         return;
     }
     if m.json {

@@ -9,8 +9,8 @@ use crate::job::{self, Prepared};
 use crate::log;
 use crate::outputs::{self, OutputKind};
 use crate::shard::{self, BakeRecord};
-use prtbake::session;
 use prt_core::bake::{self, Bake};
+use prtbake::session;
 
 /// `prtbake bake`.
 pub fn run(a: &BakeArgs) -> Result<(), CliError> {
