@@ -204,6 +204,13 @@ def test_bad_input_raises_python_exceptions(tmp_path):
     with pytest.raises(prtbake.InputError) as e:
         prtbake.bake(str(broken), str(PROBE))
     assert not isinstance(e.value, FileNotFoundError) and "broken.off" in str(e.value)
+    nan = tmp_path / "nan.off"
+    nan.write_text("OFF\n3 1 0\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(ValueError) as e:
+        prtbake.bake(str(nan), str(PROBE))
+    assert isinstance(e.value, prtbake.DataError) and e.value.exit_code == 4
+    r = cli("bake", nan, "--probe", PROBE, "-o", tmp_path / "nan.json", check=False)
+    assert r.returncode == 4 and f"prtbake: error: {e.value}" in r.stderr
     with pytest.raises(ValueError, match="--samples"):
         prtbake.bake(str(COW), str(PROBE), samples="many")
     with pytest.raises(prtbake.UsageError, match="no-such-setting"):
