@@ -40,14 +40,9 @@ fn parse(
     if let Some(r) = report {
         full.extend(["--report".into(), r.into()]);
     }
-    BakeCli::try_parse_from(full).map(|c| c.a).map_err(|e| {
-        let text = e.to_string();
-        let first = text.lines().next().unwrap_or("bad settings");
-        errors::cli(
-            py,
-            CliError::Usage(first.trim_start_matches("error: ").to_string()),
-        )
-    })
+    BakeCli::try_parse_from(full)
+        .map(|c| c.a)
+        .map_err(|e| errors::clap(py, e))
 }
 
 /// A finished bake: what was read and decided, and the result.

@@ -35,6 +35,16 @@ pub fn cli(py: Python<'_>, e: CliError) -> PyErr {
     make(py, kind, &e.to_string(), e.exit_code(), file)
 }
 
+/// A settings error of the CLI's parser: a `UsageError` with its first line (clap's message).
+pub fn clap(py: Python<'_>, e: clap::Error) -> PyErr {
+    let text = e.to_string();
+    let first = text.lines().next().unwrap_or("bad settings");
+    cli(
+        py,
+        CliError::Usage(first.trim_start_matches("error: ").to_string()),
+    )
+}
+
 /// A prt-io error (probe reading) as [`cli`] maps it.
 pub fn io(py: Python<'_>, e: prt_io::IoError) -> PyErr {
     cli(py, CliError::Io(e))

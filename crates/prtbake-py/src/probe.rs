@@ -34,14 +34,9 @@ pub struct ProbeImage {
 }
 
 fn parse(py: Python<'_>, argv: &[String]) -> PyResult<ProbeArgs> {
-    ProbeCli::try_parse_from(argv).map(|c| c.p).map_err(|e| {
-        let text = e.to_string();
-        let first = text.lines().next().unwrap_or("bad probe settings");
-        errors::cli(
-            py,
-            CliError::Usage(first.trim_start_matches("error: ").to_string()),
-        )
-    })
+    ProbeCli::try_parse_from(argv)
+        .map(|c| c.p)
+        .map_err(|e| errors::clap(py, e))
 }
 
 /// Reads the probe at `path` (`argv`: `--layout`, `--convention`, `--bad-pixels` as the CLI
