@@ -268,7 +268,16 @@ pub(super) fn primvars(p: &PrimTransfer, nc: usize) -> Vec<Primvar> {
     let transfer = pv.transfer.to_usd();
     let rgb = pv.transfer.channels() == 3;
     // Written after the contract's first three (whose order readers may rely on).
-    let vectors = super::vector_primvars::vector_primvars(&transfer, rgb, nc);
+    let vectors = super::vector_primvars::vector_primvars(&transfer, rgb, nc)
+        .into_iter()
+        .map(|v| Primvar {
+            name: v.name,
+            values: v.values,
+            channels: 4,
+            rgb,
+            element_size: 1,
+            quantity: super::vector_primvars::VECTOR_QUANTITY,
+        });
     let mut v = vec![Primvar {
         name: TRANSFER.into(),
         values: transfer,

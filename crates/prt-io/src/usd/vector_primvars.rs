@@ -7,11 +7,15 @@
 //! since MaterialX code generators make shader identifiers of them). Always written with the
 //! transfer (the contract in docs/usd-contract.md).
 
-use super::layer_model::Primvar;
+/// One vector primvar: its name and `float4` values.
+pub(super) struct VectorPrimvar {
+    pub name: String,
+    pub values: Vec<f32>,
+}
 
 /// The vector primvars of the transfer `usd` (the USD element layout: per element `nc`
 /// values, or `nc` RGB triples when `rgb`).
-pub(super) fn vector_primvars(usd: &[f32], rgb: bool, nc: usize) -> Vec<Primvar> {
+pub(super) fn vector_primvars(usd: &[f32], rgb: bool, nc: usize) -> Vec<VectorPrimvar> {
     let ch = if rgb { 3 } else { 1 };
     let elements = usd.len() / (nc * ch).max(1);
     let k_max = prt_runtime::mtlx::vectors(nc.isqrt());
@@ -27,16 +31,12 @@ pub(super) fn vector_primvars(usd: &[f32], rgb: bool, nc: usize) -> Vec<Primvar>
                     }
                 }
             }
-            out.push(Primvar {
+            out.push(VectorPrimvar {
                 name: format!(
                     "primvars:{}",
                     prt_runtime::mtlx::vector_primvar(rgb.then_some(c), k)
                 ),
                 values,
-                channels: 4,
-                rgb,
-                element_size: 1,
-                quantity: VECTOR_QUANTITY,
             });
         }
     }
@@ -44,5 +44,5 @@ pub(super) fn vector_primvars(usd: &[f32], rgb: bool, nc: usize) -> Vec<Primvar>
 }
 
 /// `customData.quantity` of a vector primvar.
-const VECTOR_QUANTITY: &str =
+pub(super) const VECTOR_QUANTITY: &str =
     "diffuse transfer coefficients 4k..4k+3 of primvars:prt:transfer (k in the name; one colour channel for RGB), zero past the last";
