@@ -5,6 +5,7 @@
 //! while it ran, including what earlier phases still hold.
 
 use crate::bake::bounce::hits::located_hits_bytes;
+use crate::bake::estimate::propagated::PROBES;
 use crate::bake::solve::SOLVE_BLOCK;
 use serde::{Deserialize, Serialize};
 
@@ -177,7 +178,20 @@ impl MemoryEstimate {
         } else {
             0.0
         };
-        let error = arrays(7.0);
+        // The error estimate: its arrays, the pooling's copy of the noise and the gathered
+        // variance (`estimate/pooling.rs`, `estimate/propagated.rs`), and when interreflected
+        // the probes' solve: right-hand sides (and in row order), solution and work vector,
+        // its Krylov basis, the Morton-ordered operator and the located hits.
+        let probes = PROBES as f64;
+        let probe_solve = if m.interreflects {
+            (f(m.restart + 1) * np * probes * 4.0).min(f(m.krylov_memory))
+                + 4.0 * np * probes * 8.0
+                + morton
+                + located
+        } else {
+            0.0
+        };
+        let error = arrays(9.0) + probe_solve;
         let glossy_len = f(m.glossy_channels) * nc * nc;
         // Matrices and their standard errors in f64.
         let glossy = if m.glossy_channels > 0 {
