@@ -216,12 +216,9 @@ impl<'a> SurfacePass<'a> {
         self
     }
 
-    /// Adds to `noise` (`[channel][coefficient]`, with albedo) the gathered noise at `sp`
-    /// for albedo `albedo`.
+    /// Adds to `noise` (`[channel][coefficient]` variances, with albedo) the gathered noise at
+    /// `sp` for albedo `albedo` (called only with gathered noise).
     fn add_gathered_noise(&self, sp: &SurfacePoint, albedo: [f64; 3], noise: &mut [f64]) {
-        if self.gathered_noise.is_empty() {
-            return;
-        }
         let bake = self.cx.bake;
         let nc = self.cx.ev.len();
         let len = bake.plan.channels * nc;
