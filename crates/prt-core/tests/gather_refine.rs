@@ -202,3 +202,105 @@ fn located_hits_solve_to_the_same_bits_as_hits_located_per_product() {
         assert_eq!(bits(&a.stderr), bits(&b.stderr), "{bands} bands");
     }
 }
+
+/// Adaptive sampling to `target`, starting from the edge ratio `edge_ratio`, with `rounds`
+/// deepening rounds of the refinement (`bake/target.rs`).
+fn target_settings(target: f64, edge_ratio: f64, rounds: u32) -> BakeSettings {
+    BakeSettings {
+        samples: SampleCount::Adaptive {
+            target,
+            min: 512,
+            max: 1024,
+        },
+        refine: RefineSettings {
+            edge_ratio,
+            deepen_rounds: rounds,
+            ..Default::default()
+        },
+        ..settings(0, 2, true)
+    }
+}
+
+#[test]
+fn a_target_on_the_total_deepens_the_refinement_where_discretisation_misses_it() {
+    // Started from a refinement 16x too coarse (edge ratio 8), the coarse floor's discretisation
+    // is the larger part of the error where the target is missed; each round halves the edge
+    // ratio, so the bake's distance to the finely tessellated floor must fall (the oracle of the
+    // first test), and the reason it stops must be what its last round's figures say.
+    let coarse = scene(1);
+    let pts = lower_points(&coarse);
+    let reference = bake(&scene(32), settings(1024, 1, true));
+    let target = 0.02;
+    let flat = bake(&coarse, target_settings(target, 8.0, 0));
+    let deep = bake(&coarse, target_settings(target, 8.0, 3));
+    assert!(flat.report.target.is_none());
+    let t = deep.report.target.clone().expect("rounds ran");
+    for (k, r) in t.rounds.iter().enumerate() {
+        eprintln!("round {k}: {r:?}");
+        assert_eq!(r.edge_ratio, 8.0 / 2f64.powi(k as i32));
+    }
+    eprintln!("stopped: {:?}", t.stopped);
+    let first = t.rounds[0];
+    let last = *t.rounds.last().unwrap();
+    assert!(
+        first.missing_discretisation_rms > first.missing_noise_rms,
+        "{first:?}"
+    );
+    assert!(t.rounds.len() >= 2, "{t:?}");
+    assert!(last.hidden_points > first.hidden_points, "{t:?}");
+    let (on, off) = (
+        mean_difference(&deep, &reference, &pts),
+        mean_difference(&flat, &reference, &pts),
+    );
+    eprintln!("mean difference to the fine floor: deepened {on:.4}, not {off:.4}");
+    assert!(on < 0.7 * off, "deepened {on}, not {off}");
+    match t.stopped {
+        TargetStop::Met => assert_eq!(last.missing, 0),
+        TargetStop::Noise => {
+            assert!(last.missing_noise_rms >= last.missing_discretisation_rms)
+        }
+        TargetStop::Rounds => assert_eq!(t.rounds.len(), 4),
+        TargetStop::NoDeeper | TargetStop::NoGain => {}
+    }
+    // The output is the last round's: its reported total error is what the round judged.
+    assert!((deep.report.errors.total.max - last.total_max).abs() <= 1e-12 * last.total_max);
+}
+
+#[test]
+fn deepened_bakes_are_identical_across_shards() {
+    // A farm's merge deepens as a single-machine bake does (the rounds run in the finish).
+    let coarse = scene(1);
+    let tracer = ObvhsTracer::build(coarse.triangles()).unwrap();
+    let s = target_settings(0.02, 8.0, 2);
+    let whole = Bake::new(&coarse, s.clone()).unwrap().run(&tracer).unwrap();
+    assert!(whole.report.target.as_ref().unwrap().rounds.len() >= 2);
+    let parts: Vec<ShardResult> = (0..2)
+        .map(|i| {
+            Bake::new(&coarse, s.clone())
+                .unwrap()
+                .run_shard(&tracer, Shard::new(i, 2).unwrap(), &|_| {})
+                .unwrap()
+        })
+        .collect();
+    let merged = Bake::new(&coarse, s)
+        .unwrap()
+        .finish(&tracer, parts, &|_| {})
+        .unwrap();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&whole.transfer), bits(&merged.transfer));
+    assert_eq!(bits(&whole.bias), bits(&merged.bias));
+    assert_eq!(
+        whole.report.target,
+        merged.report.target.map(|mut t| {
+            // Wall seconds differ between runs; everything else is the same.
+            for (r, w) in t
+                .rounds
+                .iter_mut()
+                .zip(&whole.report.target.as_ref().unwrap().rounds)
+            {
+                r.seconds = w.seconds;
+            }
+            t
+        })
+    );
+}

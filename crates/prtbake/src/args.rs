@@ -366,6 +366,12 @@ pub struct BakeArgs {
     /// Levels of gather refinement at most (each halves the edges; 0..=16).
     #[arg(long, default_value_t = 7)]
     pub gather_max_depth: u32,
+    /// With --target-error: rounds at most that deepen the gather refinement (each halves the
+    /// edge ratio and doubles the hidden-point budget) where the gather's discretisation, not
+    /// noise, is the larger part of the error missing the target; the bake says why it stopped.
+    /// 0: none.
+    #[arg(long, default_value_t = 3)]
+    pub refine_rounds: u32,
     #[arg(long, value_enum, default_value = "obvhs")]
     pub tracer: TracerArg,
     /// Refuse (exit 4, before the bake's rays) a bake the plan expects to need more memory than
@@ -449,6 +455,7 @@ impl BakeArgs {
             gather_refine,
             gather_edge_ratio,
             gather_max_depth,
+            refine_rounds,
             tracer,
             max_memory: _,
             texture_size,
@@ -488,6 +495,7 @@ impl BakeArgs {
         opt("--gather-refine", name(gather_refine));
         opt("--gather-edge-ratio", gather_edge_ratio.to_string());
         opt("--gather-max-depth", gather_max_depth.to_string());
+        opt("--refine-rounds", refine_rounds.to_string());
         opt("--tracer", name(tracer));
         if let Some(t) = texture_size {
             opt("--texture-size", t.to_string());

@@ -365,6 +365,12 @@ fn bake_settings(a: &BakeArgs, bands: usize) -> BakeSettings {
         enabled: a.gather_refine == GatherRefineArg::Auto,
         edge_ratio: a.gather_edge_ratio,
         max_depth: a.gather_max_depth,
+        deepen_rounds: if a.target_error.is_some() {
+            a.refine_rounds
+        } else {
+            0
+        },
+        ..bake::RefineSettings::default()
     };
     settings
 }

@@ -246,8 +246,9 @@ pub fn write_outputs(
         log::warning(
             &prep.asset_path,
             &format!(
-                "total transfer error max {:.3e} exceeds --target-error {t:.3e}: noise max {:.3e} (more --max-samples), gather discretisation max {:.3e} (lower --gather-edge-ratio), solve bound {:.3e} per coefficient (lower --solver-tolerance)",
-                e.total.max, e.noise.max, e.discretisation.max, e.solve
+                "total transfer error max {:.3e} exceeds --target-error {t:.3e}: noise max {:.3e} (more --max-samples), gather discretisation max {:.3e} (lower --gather-edge-ratio, more --refine-rounds), solve bound {:.3e} per coefficient (lower --solver-tolerance){}",
+                e.total.max, e.noise.max, e.discretisation.max, e.solve,
+                out.report.target.as_ref().map_or(String::new(), |s| format!("; refinement rounds stopped: {}", s.stopped.describe()))
             ),
         );
     }

@@ -522,3 +522,56 @@ fn a_tight_memory_limit_solves_on_the_fly_to_the_same_transfer() {
         assert_eq!(bits(&a), bits(&b), "{key}");
     }
 }
+
+#[test]
+fn target_error_deepens_the_refinement_and_says_why_it_stopped() {
+    // The sphere over a two-triangle floor, refined 16x too coarsely (edge ratio 8): the floor's
+    // discretisation misses the target where noise does not, so the bake deepens the refinement
+    // (halving the edge ratio each round) and reports the rounds and why they stopped; with
+    // `--refine-rounds 0` it only samples adaptively.
+    let d = tempfile::tempdir().unwrap();
+    let probe = white_probe(d.path());
+    let mesh = asset("meshes/sphere_over_coarse_floor.usda");
+    let run = |rounds: &str| {
+        let o = d.path().join(format!("o{rounds}.json"));
+        let r = bake_cmd(&mesh, &probe)
+            .args(["--bands", "3", "--transfer", "interreflected"])
+            .args(["--target-error", "0.05", "--max-samples", "1024"])
+            .args(["--gather-edge-ratio", "8", "--refine-rounds", rounds, "-o"])
+            .arg(&o)
+            .output()
+            .unwrap();
+        (
+            json_file(&r, &o),
+            String::from_utf8_lossy(&r.stderr).to_string(),
+        )
+    };
+    let (v, log) = run("3");
+    let t = &v["report"]["target"];
+    let rounds = t["rounds"].as_array().expect("target rounds in the report");
+    assert!(rounds.len() >= 2, "{t}");
+    for (k, r) in rounds.iter().enumerate() {
+        assert_eq!(
+            r["edge_ratio"].as_f64(),
+            Some(8.0 / f64::powi(2.0, k as i32)),
+            "{t}"
+        );
+    }
+    let first = &rounds[0];
+    assert!(first["missing"].as_u64().unwrap() > 0, "{t}");
+    assert!(
+        first["missing_discretisation_rms"].as_f64() > first["missing_noise_rms"].as_f64(),
+        "{t}"
+    );
+    let stopped = t["stopped"].as_str().unwrap();
+    assert!(["met", "noise", "rounds", "no-deeper", "no-gain"].contains(&stopped));
+    assert!(log.contains("stopped: "), "{log}");
+    let last = rounds.last().unwrap();
+    let total_max = v["report"]["errors"]["total"]["max"].as_f64().unwrap();
+    assert!((total_max - last["total_max"].as_f64().unwrap()).abs() <= 1e-12 * total_max);
+    if stopped == "met" {
+        assert!(total_max <= 0.05, "{t}");
+    }
+    let (v0, _) = run("0");
+    assert!(v0["report"]["target"].is_null());
+}

@@ -16,83 +16,78 @@ use crate::bake::estimate::parts::{ErrorArrays, ErrorParts, ErrorStats};
 use crate::bake::estimate::pooling::{self, NoisePool};
 use crate::bake::estimate::propagated::Propagation;
 use crate::bake::gather::refine::{RefineSummary, Refinement};
+use crate::bake::glossy_phase::{glossy_output, GlossyMatrices};
 use crate::bake::memory::{self, PhaseMemory};
 use crate::bake::pass::direct::PointDirect;
-use crate::bake::pass::glossy::{GlossyLight, GlossyPass, PointGlossy};
+use crate::bake::pass::glossy::PointGlossy;
 use crate::bake::pass::surface::{SurfacePass, SurfaceTransfer};
 use crate::bake::pass::PassContext;
 use crate::bake::plan::BouncePlan;
-use crate::bake::progress::{tick, Progress};
+use crate::bake::progress::Progress;
 use crate::bake::report::{BakeReport, Timings, TracerSummary};
 use crate::bake::shard::{self, ShardResult};
 use crate::bake::solve::{self, SolveStats, SOLVE_BLOCK};
+use crate::bake::target_summary::TargetSummary;
 use crate::bake::{Bake, BakeError, BakeOutput};
 use crate::sh::Evaluator64;
 use crate::tracer::Tracer;
 use crate::transfer::{Layout, Transfer};
 use rayon::prelude::*;
-use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 
 /// Wall seconds of the shards, summed.
 #[derive(Debug, Clone, Copy, Default)]
-struct ShardSeconds {
-    direct: f64,
-    glossy: f64,
-    total: f64,
+pub(super) struct ShardSeconds {
+    pub(super) direct: f64,
+    pub(super) glossy: f64,
+    pub(super) total: f64,
 }
 
 /// The shards' results in point order, and what the shards measured.
-struct Collected {
-    results: Vec<PointDirect>,
+pub(super) struct Collected {
+    pub(super) results: Vec<PointDirect>,
     /// Empty unless the shards computed the glossy matrices.
-    shard_glossy: Vec<PointGlossy>,
+    pub(super) shard_glossy: Vec<PointGlossy>,
     /// The largest shard's phase-1 peak.
-    direct_memory: u64,
-    shard_seconds: ShardSeconds,
+    pub(super) direct_memory: u64,
+    pub(super) shard_seconds: ShardSeconds,
+}
+
+/// The bake after phase 2 ([`Bake::phase_two`]): every solve point's results, the solved
+/// transfer and its errors.
+pub(super) struct PhaseTwo {
+    pub(super) collected: Collected,
+    /// `[point][channel][coefficient]`, solve points.
+    pub(super) transfer: Vec<f64>,
+    pub(super) stderr: Vec<f64>,
+    pub(super) solved: Solved,
+    pub(super) estimates: Estimates,
 }
 
 /// What phase 2 did.
-struct Solved {
+pub(super) struct Solved {
     /// The direct transfer with albedo, when the solve replaced it by the interreflected one.
-    direct: Option<Vec<f64>>,
-    stats: Option<SolveStats>,
+    pub(super) direct: Option<Vec<f64>>,
+    pub(super) stats: Option<SolveStats>,
     /// Bound on every coefficient's error from stopping the solve (0 for fixed bounce counts).
-    error: f64,
-    seconds: f64,
+    pub(super) error: f64,
+    pub(super) seconds: f64,
     /// The phase's memory peak (0 when nothing was solved).
-    memory: u64,
+    pub(super) memory: u64,
 }
 
 /// The transfer's noise and the gather's bias, `[point][channel][coefficient]` each.
-struct Estimates {
-    noise: Vec<f64>,
+pub(super) struct Estimates {
+    pub(super) noise: Vec<f64>,
     /// The variance of the noise every solve point gathers from the others, included in
     /// `noise` (`estimate/propagated.rs`; empty without interreflection).
-    gathered: Vec<f64>,
-    bias: Vec<f64>,
-    stats: DiscretisationStats,
-    gather_bias: GatherBias,
-    seconds: f64,
+    pub(super) gathered: Vec<f64>,
+    pub(super) bias: Vec<f64>,
+    pub(super) stats: DiscretisationStats,
+    pub(super) gather_bias: GatherBias,
+    pub(super) seconds: f64,
     /// The phase's memory peak.
-    memory: u64,
-}
-
-/// The glossy matrices of every point, and what computing them cost.
-#[derive(Debug, Clone)]
-struct GlossyMatrices {
-    /// `[point][channel][row][column]`.
-    matrices: Vec<f64>,
-    /// Standard error of every entry, same layout.
-    std_error: Vec<f64>,
-    /// Matrices per point.
-    channels: usize,
-    /// Frobenius norms of the traced points' standard errors.
-    stats: ErrorStats,
-    rays: u64,
-    /// Thread seconds in tracer calls and in the whole pass.
-    tracer_seconds: f64,
-    seconds: f64,
+    pub(super) memory: u64,
 }
 
 impl Bake<'_> {
@@ -109,7 +104,9 @@ impl Bake<'_> {
     }
 
     /// [`Bake::finish`] of shards that carry `glossy_len` glossy entries per point (0: the
-    /// glossy matrices are traced here, as [`Bake::run`] does to write them in place).
+    /// glossy matrices are traced here, as [`Bake::run`] does to write them in place). With a
+    /// target error and deepening rounds, the gather refinement deepens until the total error
+    /// meets the target (`target.rs`) before the output is made.
     pub(super) fn finish_parts(
         &self,
         tracer: &dyn Tracer,
@@ -117,8 +114,53 @@ impl Bake<'_> {
         progress: &(dyn Fn(Progress) + Sync),
         glossy_len: usize,
     ) -> Result<BakeOutput, BakeError> {
-        let refinement = self.refinement(tracer); // timed apart (`Timings::refine`)
+        self.refinement(tracer); // timed apart (`Timings::refine`)
         let t_start = Instant::now();
+        let solved = self.phase_two(tracer, shards, glossy_len)?;
+        match self.deepening() {
+            Some(d) => self.deepen(tracer, solved, progress, (t_start, d)),
+            None => self.output_stage(tracer, solved, progress, t_start, None),
+        }
+    }
+
+    /// The shards' results collected, the direct transfer with albedo, the interreflection
+    /// solve and the transfer's errors.
+    pub(super) fn phase_two(
+        &self,
+        tracer: &dyn Tracer,
+        shards: Vec<ShardResult>,
+        glossy_len: usize,
+    ) -> Result<PhaseTwo, BakeError> {
+        let refinement = self.refinement(tracer);
+        let gather = &refinement.mesh;
+        let ev = Evaluator64::new(self.settings.bands)?;
+        let cx = PassContext::new(self, tracer, &ev, gather);
+        let collected = self.collect(shards, glossy_len, gather.hidden.len())?;
+        let albedo = |p: usize| self.site(gather, p).albedo;
+        let (mut transfer, stderr) = self.direct_with_albedo(&collected.results, &albedo);
+        let (solved, estimates) =
+            self.solve_and_estimate(&cx, refinement, &collected.results, &mut transfer, &stderr);
+        Ok(PhaseTwo {
+            collected,
+            transfer,
+            stderr,
+            solved,
+            estimates,
+        })
+    }
+
+    /// The rest of the bake from phase 2 (`two`): the surface points' gather, the glossy
+    /// matrices that need the solved transfer, and the output with its report (`target`: what
+    /// the deepening rounds did, if they ran).
+    pub(super) fn output_stage(
+        &self,
+        tracer: &dyn Tracer,
+        two: PhaseTwo,
+        progress: &(dyn Fn(Progress) + Sync),
+        t_start: Instant,
+        target: Option<TargetSummary>,
+    ) -> Result<BakeOutput, BakeError> {
+        let refinement = self.refinement(tracer);
         let nb = self.settings.bands;
         let nc = nb * nb;
         let gather = &refinement.mesh;
@@ -126,17 +168,16 @@ impl Bake<'_> {
         let ev = Evaluator64::new(nb)?;
         let cx = PassContext::new(self, tracer, &ev, gather);
         let channels = self.plan.channels;
-        let collected = self.collect(shards, glossy_len, gather.hidden.len())?;
+        let PhaseTwo {
+            collected,
+            mut transfer,
+            mut stderr,
+            solved,
+            estimates,
+        } = two;
         let (mut results, shard_glossy) = (collected.results, collected.shard_glossy);
         let shard_seconds = collected.shard_seconds;
-
-        let albedo = |p: usize| self.site(gather, p).albedo;
-        let (mut transfer, mut stderr) = self.direct_with_albedo(&results, &albedo);
-
-        // Phase 2: interreflection, then the transfer's errors.
         let interreflects = self.interreflects();
-        let (solved, estimates) =
-            self.solve_and_estimate(&cx, refinement, &results, &mut transfer, &stderr);
         let mut memory = PhaseMemory {
             refine: refinement.peak_memory,
             direct: collected.direct_memory,
@@ -206,6 +247,7 @@ impl Bake<'_> {
         report.memory = memory.with_peak();
         report.surface = surface.as_ref().map(|s| s.summary);
         Self::add_gathers(&mut report, refinement, disc_stats, hidden_rays);
+        report.target = target;
         let (glossy, glossy_stderr, glossy_channels) = glossy_output(nb, glossy)?;
         let vectors = Layout::vectors(nb, channels);
         Ok(BakeOutput {
@@ -428,7 +470,7 @@ impl Bake<'_> {
 
     /// The noise pools of the bake points `p` with `active[p]` (see `estimate/pooling.rs`),
     /// given their phase-1 `results`.
-    fn noise_pool(&self, active: &[bool], results: &[PointDirect]) -> NoisePool {
+    pub(super) fn noise_pool(&self, active: &[bool], results: &[PointDirect]) -> NoisePool {
         let pos = self.mesh.positions();
         // The cosine-weighted estimate of the unit-albedo DC coefficient is `Y00` times the
         // share of samples that left the scene.
@@ -572,90 +614,6 @@ impl Bake<'_> {
         agg
     }
 
-    /// The glossy matrices of every bake point: the shards' when they computed them, else traced
-    /// here against the (solved) `transfer` gathered on `gather`.
-    fn glossy_pass(
-        &self,
-        cx: &PassContext,
-        results: &[PointDirect],
-        shard_glossy: Vec<PointGlossy>,
-        transfer: &[f64],
-        progress: &(dyn Fn(Progress) + Sync),
-    ) -> GlossyMatrices {
-        let np = results.len();
-        let nc = self.plan.coefficients;
-        let light = if self.interreflects() {
-            GlossyLight::Interreflected {
-                transfer,
-                channels: self.plan.channels,
-            }
-        } else {
-            GlossyLight::Shadowed
-        };
-        let channels = light.channels();
-        let pass = GlossyPass { cx: *cx, light };
-        let len = channels * nc * nc;
-        // Written in place, point by point: the matrices are the largest output (n⁴ entries per
-        // point and channel), so no per-point copy of them is ever held beside the result.
-        let mut matrices = vec![0.0; np * len];
-        let mut std_error = vec![0.0; np * len];
-        // Per point: rays, tracer seconds, seconds.
-        let copy = |r: &PointGlossy, m: &mut [f64], se: &mut [f64]| {
-            m.copy_from_slice(&r.matrices);
-            se.copy_from_slice(&r.std_error);
-            (r.rays, r.tracer_seconds, r.seconds)
-        };
-        let chunks = matrices
-            .par_chunks_mut(len.max(1))
-            .zip(std_error.par_chunks_mut(len.max(1)));
-        let per: Vec<(u64, f64, f64)> = if !shard_glossy.is_empty() {
-            chunks
-                .zip(shard_glossy.par_iter())
-                .map(|((m, se), r)| copy(r, m, se))
-                .collect()
-        } else {
-            let done = AtomicUsize::new(0);
-            chunks
-                .enumerate()
-                .map(|(p, (m, se))| {
-                    let t = Instant::now();
-                    let mut r = pass.point(p, results[p].samples);
-                    r.seconds = t.elapsed().as_secs_f64();
-                    tick(progress, &done, "glossy", np);
-                    copy(&r, m, se)
-                })
-                .collect()
-        };
-        drop(shard_glossy);
-        // Pooled as the diffuse noise is (a small bright source in the lobe is a rare event).
-        self.noise_pool(&self.work.traced_glossy, results)
-            .apply(&mut std_error, len);
-        let frobenius = |p: usize| {
-            let se = &std_error[p * len..(p + 1) * len];
-            se.iter().map(|x| x * x).sum::<f64>().sqrt()
-        };
-        let stats = ErrorStats::of(
-            (0..np)
-                .filter(|&p| self.work.traced_glossy[p])
-                .map(frobenius),
-        );
-        let mut out = GlossyMatrices {
-            matrices,
-            std_error,
-            channels,
-            stats,
-            rays: 0,
-            tracer_seconds: 0.0,
-            seconds: 0.0,
-        };
-        for r in &per {
-            out.rays += r.0;
-            out.tracer_seconds += r.1;
-            out.seconds += r.2;
-        }
-        out
-    }
-
     /// The report of a finished bake.
     fn report(
         &self,
@@ -710,25 +668,10 @@ impl Bake<'_> {
             rays_hidden: 0,
             memory: PhaseMemory::default(),
             surface: None,
+            target: None,
         }
     }
 }
-
-/// The glossy matrices and their standard errors as [`Transfer`]s, and their channels (1
-/// without glossy).
-fn glossy_output(bands: usize, glossy: Option<GlossyMatrices>) -> Result<GlossyParts, BakeError> {
-    Ok(match glossy {
-        Some(g) => {
-            let l = Layout::matrices(bands, g.channels);
-            let m = Transfer::new(l, g.matrices)?;
-            (Some(m), Some(Transfer::new(l, g.std_error)?), g.channels)
-        }
-        None => (None, None, 1),
-    })
-}
-
-/// Glossy matrices, their standard errors, their channels.
-type GlossyParts = (Option<Transfer<f64>>, Option<Transfer<f64>>, usize);
 
 /// The share of the points' thread seconds spent in tracer calls (phase 1, and phase 3 when
 /// traced here).

@@ -85,6 +85,7 @@ mod error;
 mod estimate;
 mod finish;
 mod gather;
+mod glossy_phase;
 pub mod memory;
 mod output;
 mod pass;
@@ -96,6 +97,8 @@ pub mod sampling;
 mod settings;
 pub mod shard;
 pub mod solve;
+mod target;
+mod target_summary;
 
 /// `--bands auto` is a figure of the probe (`sh/bands.rs`), re-exported for the bake's callers.
 pub use crate::sh::bands::{auto_bands, truncation_error, AutoBands};
@@ -119,6 +122,7 @@ pub use sampling::Strategy;
 pub use settings::{BakeSettings, Bounces, RefineSettings, SampleCount, TransferKind};
 pub use shard::{Shard, ShardError, ShardResult};
 pub use solve::{Method, SolveSettings, SolveStats};
+pub use target_summary::{TargetRound, TargetStop, TargetSummary};
 
 use crate::sh::Evaluator64;
 use crate::tracer::{ray_offset, Tracer};
@@ -252,8 +256,8 @@ impl<'m> Bake<'m> {
     }
 
     /// The memory the bake is expected to need at the peak of each phase
-    /// ([`MemoryEstimate`]), with the bounce hits predicted by the refinement's pilot (16 rays
-    /// per point, run here if [`Bake::refine`] has not run yet; none without interreflection).
+    /// ([`MemoryEstimate`]), with the bounce hits predicted by the refinement's pilot (4 to 16
+    /// rays per point, run here if [`Bake::refine`] has not run yet; none without interreflection).
     pub fn memory_estimate(&self, tracer: &dyn Tracer) -> MemoryEstimate {
         let r = self.refinement(tracer);
         let hidden = r.mesh.hidden.len();
@@ -416,34 +420,11 @@ impl<'m> Bake<'m> {
         let nb = self.settings.bands;
         let np = self.points.len() + gather.hidden.len();
         let ev = Evaluator64::new(nb)?;
-        let interreflect = self.interreflects();
         let mine: Vec<usize> = shard.points(np).collect();
 
         // Phase 1: direct transfer for unit albedo, and hits.
         let phase = memory::PhasePeak::start();
-        let done = AtomicUsize::new(0);
-        // Traced in Morton order of the points (see `morton.rs`), kept in point order.
-        let traversal =
-            points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
-        let cx = pass::PassContext::new(self, tracer, &ev, gather);
-        let pass = pass::direct::DirectPass {
-            cx,
-            record_hits: interreflect,
-        };
-        let traced: Vec<(usize, PointDirect)> = traversal
-            .par_iter()
-            .map(|&i| {
-                let t = Instant::now();
-                let mut r = pass.point(mine[i]);
-                r.seconds = t.elapsed().as_secs_f64();
-                tick(progress, &done, "direct", mine.len());
-                (i, r)
-            })
-            .collect();
-        let mut direct = vec![PointDirect::default(); mine.len()];
-        for (i, r) in traced {
-            direct[i] = r;
-        }
+        let direct = self.trace_direct(tracer, &ev, &mine, progress);
         let direct_seconds = t_start.elapsed().as_secs_f64();
         let direct_memory = phase.end();
 
@@ -453,7 +434,7 @@ impl<'m> Bake<'m> {
         if with_glossy && self.shard_glossy_len() > 0 {
             let done = AtomicUsize::new(0);
             let pass = pass::glossy::GlossyPass {
-                cx,
+                cx: pass::PassContext::new(self, tracer, &ev, gather),
                 light: GlossyLight::Shadowed,
             };
             glossy = mine
@@ -484,6 +465,42 @@ impl<'m> Bake<'m> {
             total_seconds: t_start.elapsed().as_secs_f64(),
             direct_memory,
         })
+    }
+
+    /// Phase 1 of the solve points `mine`: their direct transfer for unit albedo (and bounce
+    /// hits when the bake interreflects), in the order of `mine`, traced in Morton order of the
+    /// points (see `morton.rs`).
+    pub(crate) fn trace_direct(
+        &self,
+        tracer: &dyn Tracer,
+        ev: &Evaluator64,
+        mine: &[usize],
+        progress: &(dyn Fn(Progress) + Sync),
+    ) -> Vec<PointDirect> {
+        let gather = &self.refinement(tracer).mesh;
+        let done = AtomicUsize::new(0);
+        let traversal =
+            points::morton::morton_order(mine.len(), |i| self.site(gather, mine[i]).origin);
+        let cx = pass::PassContext::new(self, tracer, ev, gather);
+        let pass = pass::direct::DirectPass {
+            cx,
+            record_hits: self.interreflects(),
+        };
+        let traced: Vec<(usize, PointDirect)> = traversal
+            .par_iter()
+            .map(|&i| {
+                let t = Instant::now();
+                let mut r = pass.point(mine[i]);
+                r.seconds = t.elapsed().as_secs_f64();
+                tick(progress, &done, "direct", mine.len());
+                (i, r)
+            })
+            .collect();
+        let mut direct = vec![PointDirect::default(); mine.len()];
+        for (i, r) in traced {
+            direct[i] = r;
+        }
+        direct
     }
 
     /// Triangle `t`'s vertex positions.

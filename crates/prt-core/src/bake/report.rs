@@ -84,6 +84,10 @@ pub struct BakeReport {
     /// The final gather at surface points (texels), if the bake had any.
     #[serde(default)]
     pub surface: Option<crate::bake::pass::surface::SurfaceSummary>,
+    /// The rounds that deepened the gather refinement towards a target error, if they ran
+    /// (see `bake/target.rs`).
+    #[serde(default)]
+    pub target: Option<crate::bake::target_summary::TargetSummary>,
 }
 
 impl BakeReport {
@@ -163,6 +167,17 @@ impl fmt::Display for BakeReport {
                 "  gather refinement: {} triangles, {} hidden points, depth {}, {} pilot/probe rays, {:.3} s",
                 r.refined_triangles, r.hidden_points, r.depth, self.rays_refinement, self.timings.refine
             )?;
+        }
+        if let Some(t) = &self.target {
+            writeln!(f, "  {}", t.note())?;
+            for (k, r) in t.rounds.iter().enumerate() {
+                writeln!(
+                    f,
+                    "    round {k}: edge ratio {}, {} hidden points; {} points miss the target (total max {:.3e}; there noise RMS {:.3e}, discretisation RMS {:.3e}); {:.3} s",
+                    r.edge_ratio, r.hidden_points, r.missing, r.total_max, r.missing_noise_rms,
+                    r.missing_discretisation_rms, r.seconds
+                )?;
+            }
         }
         Ok(())
     }

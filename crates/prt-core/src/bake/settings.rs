@@ -149,6 +149,15 @@ impl BakeSettings {
                 format!("gather refinement depth {} is more than 16", r.max_depth),
             );
         }
+        if !(r.hidden_budget.is_finite() && r.hidden_budget >= 0.0) {
+            return bad(
+                "refine",
+                format!(
+                    "gather refinement budget {} hidden points per traced point must be >= 0 and finite",
+                    r.hidden_budget
+                ),
+            );
+        }
         if !(self.plane_tolerance.is_finite() && self.plane_tolerance >= 0.0) {
             return bad(
                 "plane_tolerance",
@@ -186,6 +195,18 @@ pub struct RefineSettings {
     pub edge_ratio: f64,
     /// Levels of midpoint subdivision at most (each halves the edges).
     pub max_depth: u32,
+    /// Hidden gather points at most, per traced bake point (at least 1024 in all).
+    #[serde(default = "default_hidden_budget")]
+    pub hidden_budget: f64,
+    /// With a target error (adaptive samples), rounds at most that deepen the refinement where
+    /// the gather's discretisation is the larger part of the error missing the target
+    /// (`bake/target.rs`); 0: none.
+    #[serde(default)]
+    pub deepen_rounds: u32,
+}
+
+fn default_hidden_budget() -> f64 {
+    0.5
 }
 
 impl Default for RefineSettings {
@@ -194,6 +215,8 @@ impl Default for RefineSettings {
             enabled: true,
             edge_ratio: 0.5,
             max_depth: 7,
+            hidden_budget: default_hidden_budget(),
+            deepen_rounds: 0,
         }
     }
 }

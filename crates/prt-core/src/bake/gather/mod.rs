@@ -3,6 +3,7 @@
 //! receiver needs it), `refine` (which triangles to subdivide, decided by a pilot).
 
 pub(crate) mod bary;
+pub(crate) mod grow;
 pub(crate) mod hit;
 pub(crate) mod mesh;
 pub mod refine;

@@ -13,37 +13,48 @@
 //! # Probes: where bounces land
 //! The corners of a big triangle may see nothing the triangle's interior sees (the corners of a
 //! floor far from the object standing on it), so the distances are also measured where bounce
-//! rays actually land: a *pilot* of [`PILOT_RAYS`] cosine-weighted rays from every traced point
-//! (the distribution of its bounce rays) gives hit points; at up to [`MAX_PROBES`] of them per
+//! rays actually land: a *pilot* of cosine-weighted rays from every traced point (the
+//! distribution of its bounce rays) gives hit points; at up to [`MAX_PROBES`] of them per
 //! triangle the harmonic-mean distance is measured with [`DISTANCE_RAYS`] rays. Only triangles
 //! that could need refinement are probed: those whose longest edge exceeds `edge_ratio` times the
 //! shortest pilot ray that reached them (the receiving surface is closer than the triangle is
-//! long). On a dense mesh that is almost none, so a bake that needs nothing pays for the pilot
-//! alone (about `PILOT_RAYS` rays per point).
+//! long).
+//!
+//! # What a dense mesh pays
+//! A point traces [`PILOT_FIRST`] pilot rays, and the rest of its [`PILOT_RAYS`] only when one of
+//! them lands close enough to make its triangle a candidate: on a dense mesh most points' first
+//! answer is that their bounces land on triangles small enough, and more rays would not change
+//! it. Distances are then measured lazily (`gather/grow.rs`): a node stops measuring at the first
+//! distance that splits it, and nothing is measured for nodes the depth limit or the budget stops.
+//! On the 104k-vertex armadillo at 256 samples this cut the refinement's rays from 5.9 M to
+//! 1.5 M (docs/performance.md).
 //!
 //! Splits go level by level over all triangles, at most `max_depth` levels, and stop adding
-//! hidden points at the budget (`max(points traced / 2, 1024)`: with an eighth of the samples
-//! each, at most ~6% more rays than the bake points trace, or a fixed small amount on tiny
-//! scenes); the plan says when the budget stopped a refinement. Everything is deterministic:
-//! samples are seeded by point (or probe) id, results are collected in order and the splits
-//! decided sequentially.
+//! hidden points at the budget (`max(hidden_budget × points traced, 1024)`, by default half the
+//! traced points: with an eighth of the samples each, at most ~6% more rays than the bake points
+//! trace, or a fixed small amount on tiny scenes); the plan says when the budget stopped a
+//! refinement. A target on the total error deepens the refinement round by round
+//! (`bake/target.rs`). Everything is deterministic: samples are seeded by point (or probe) id,
+//! results are collected in order and the splits decided in order.
 
-use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, Node, NONE};
+pub use crate::bake::gather::grow::DISTANCE_RAYS;
+use crate::bake::gather::grow::{
+    cosine_rays, grow, harmonic_mean, longest, Candidate, GrowContext,
+};
+use crate::bake::gather::mesh::GatherMesh;
 use crate::bake::settings::RefineSettings;
 use crate::bake::{sampling, Bake};
-use crate::tracer::{Ray, Tracer};
-use glam::{DVec3, Vec3};
+use crate::tracer::{Hit, Tracer};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::time::Instant;
 
 /// Samples of the final gather at each error probe (the discretisation estimate's).
 pub const ERROR_SAMPLES: usize = 256;
-/// Pilot rays per traced point.
+/// Pilot rays per traced point at most.
 pub const PILOT_RAYS: usize = 16;
-/// Rays per harmonic-mean distance measurement (probes and hidden points).
-pub const DISTANCE_RAYS: usize = 32;
+/// Pilot rays of a point whose first answer is clear (see [`Refiner::pilot`]).
+pub const PILOT_FIRST: usize = 4;
 /// Probes per candidate triangle at most.
 pub const MAX_PROBES: usize = 8;
 
@@ -125,52 +136,6 @@ struct Probe {
     t: f32,
 }
 
-/// A node being refined.
-struct Open {
-    tri: u32,
-    node: u32,
-    depth: u32,
-    /// Original-triangle barycentrics of its corners.
-    bc: [[f64; 3]; 3],
-    /// Indices of the traced probes inside it, with their barycentrics in the node.
-    probes: Vec<(usize, [f64; 3])>,
-}
-
-/// Harmonic mean of the distances of `rays` (escaping rays count as infinitely far): `∞` when
-/// every ray escapes.
-fn harmonic_mean(tracer: &dyn Tracer, rays: &[Ray]) -> (f64, Vec<Option<crate::tracer::Hit>>) {
-    let mut hits = vec![None; rays.len()];
-    tracer.intersect_batch(rays, &mut hits);
-    let inv: f64 = hits
-        .iter()
-        .flatten()
-        .map(|h| 1.0 / (h.t as f64).max(1e-30))
-        .sum();
-    let r = if inv > 0.0 {
-        rays.len() as f64 / inv
-    } else {
-        f64::INFINITY
-    };
-    (r, hits)
-}
-
-/// `n` cosine-weighted rays from `origin` around `normal`, scrambled by `seeds`.
-fn cosine_rays(
-    strategy: sampling::Strategy,
-    seeds: [u32; 2],
-    origin: Vec3,
-    normal: DVec3,
-    n: usize,
-) -> Vec<Ray> {
-    let (t, b) = normal.any_orthonormal_pair();
-    (0..n)
-        .map(|i| {
-            let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));
-            Ray::new(origin, (t * l.x + b * l.y + normal * l.z).as_vec3())
-        })
-        .collect()
-}
-
 /// The gather mesh's construction (see the module docs) for one bake and the tracer it runs
 /// with.
 pub(crate) struct Refiner<'a> {
@@ -226,7 +191,17 @@ impl<'a> Refiner<'a> {
         }
         by_tri.sort_by_key(|h| h.tri); // stable: point order within a triangle
         let candidates = self.candidates(&by_tri, &mut summary);
-        let mut mesh = self.grow(&candidates, point_r, &mut summary);
+        let traced = self.bake.work.traced.iter().filter(|&&t| t).count();
+        let cx = GrowContext {
+            bake: self.bake,
+            tracer: self.tracer,
+            budget: ((traced as f64 * rs.hidden_budget) as usize).max(1024),
+        };
+        let (mut mesh, grown) = grow(&cx, &candidates, point_r);
+        summary.rays += grown.rays;
+        summary.depth = grown.depth;
+        summary.budget_reached = grown.budget_reached;
+        summary.refined_triangles = grown.refined_triangles;
         summary.hidden_points = mesh.hidden.len();
         if mesh.hidden.is_empty() {
             mesh = GatherMesh::default();
@@ -243,55 +218,94 @@ impl<'a> Refiner<'a> {
     }
 
     /// Pilot: where each traced point's bounce rays land (on triangles that transport light),
-    /// and its harmonic-mean distance.
+    /// and its harmonic-mean distance. A point traces [`PILOT_FIRST`] rays, and the rest of its
+    /// [`PILOT_RAYS`] only when one of them lands close enough to make a candidate (a triangle
+    /// longer than `edge_ratio` times the hit's distance): on a dense mesh most points' first
+    /// answer is that their bounces land on triangles small enough, and their other rays would
+    /// not change it. The extra rays continue the same sequence, so a point that traces them
+    /// all has the pilot it would have with [`PILOT_RAYS`] from the start.
     fn pilot(&self, summary: &mut RefineSummary) -> Pilot {
-        let s = &self.bake.settings;
         let np = self.bake.points.len();
+        let rs = self.bake.settings.refine;
+        // Longest edge per triangle, for the candidate test (none when refinement is off:
+        // the pilot only feeds the error estimate then).
+        let edge: Vec<f64> = if rs.enabled {
+            (0..self.bake.mesh.indices().len())
+                .into_par_iter()
+                .map(|t| longest(self.bake.tri_positions(t).map(|p| p.as_dvec3())))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let pilot: Vec<PointPilot> = (0..np)
+            .into_par_iter()
+            .map(|p| self.point_pilot(p, &edge))
+            .collect();
+        let pilot_rays: usize = pilot.iter().map(|q| q.rays).sum();
+        summary.rays += pilot_rays as u64;
+        let pilot_hit_count: usize = pilot.iter().map(|q| q.hits.len()).sum();
+        summary.pilot_hit_fraction = pilot_hit_count as f64 / pilot_rays.max(1) as f64;
+        let point_r: Vec<f64> = pilot.iter().map(|q| q.r).collect();
+        let mut pilot_offsets = Vec::with_capacity(np + 1);
+        pilot_offsets.push(0u32);
+        for q in &pilot {
+            pilot_offsets.push(pilot_offsets[pilot_offsets.len() - 1] + q.hits.len() as u32);
+        }
+        let by_tri: Vec<Probe> = pilot.into_iter().flat_map(|q| q.hits).collect();
+        Pilot {
+            point_r,
+            by_tri,
+            pilot_offsets,
+        }
+    }
+
+    /// Point `p`'s pilot (see [`Refiner::pilot`]), `edge` the longest edge of every triangle.
+    fn point_pilot(&self, p: usize, edge: &[f64]) -> PointPilot {
+        let s = &self.bake.settings;
         let ntri = self.bake.mesh.indices().len();
+        let (Some(n), true) = (self.bake.points.normal[p], self.bake.work.traced[p]) else {
+            return PointPilot {
+                r: f64::INFINITY,
+                hits: Vec::new(),
+                rays: 0,
+            };
+        };
         let transports = |t: usize| {
             self.bake.points.corner_points[t]
                 .iter()
                 .any(|&q| self.bake.points.albedo[q as usize].iter().any(|&a| a > 0.0))
         };
-        let pilot: Vec<(f64, Vec<Probe>)> = (0..np)
-            .into_par_iter()
-            .map(|p| {
-                let (Some(n), true) = (self.bake.points.normal[p], self.bake.work.traced[p]) else {
-                    return (f64::INFINITY, Vec::new());
-                };
-                let seeds =
-                    sampling::scramble_seeds(s.seed, p as u32, 0, sampling::Stream::RefinePilot);
-                let rays = cosine_rays(s.strategy, seeds, self.bake.origin(p), n, PILOT_RAYS);
-                let (r, hits) = harmonic_mean(self.tracer, &rays);
-                let probes = hits
-                    .iter()
-                    .flatten()
-                    .filter(|h| (h.tri as usize) < ntri && transports(h.tri as usize))
-                    .map(|h| Probe {
-                        tri: h.tri,
-                        u: h.u,
-                        v: h.v,
-                        t: h.t,
-                    })
-                    .collect();
-                (r, probes)
-            })
-            .collect();
-        let pilot_rays = self.bake.work.traced.iter().filter(|&&t| t).count() * PILOT_RAYS;
-        summary.rays += pilot_rays as u64;
-        let pilot_hit_count: usize = pilot.iter().map(|(_, h)| h.len()).sum();
-        summary.pilot_hit_fraction = pilot_hit_count as f64 / pilot_rays.max(1) as f64;
-        let point_r: Vec<f64> = pilot.iter().map(|(r, _)| *r).collect();
-        let mut pilot_offsets = Vec::with_capacity(np + 1);
-        pilot_offsets.push(0u32);
-        for (_, h) in &pilot {
-            pilot_offsets.push(pilot_offsets[pilot_offsets.len() - 1] + h.len() as u32);
-        }
-        let by_tri: Vec<Probe> = pilot.into_iter().flat_map(|(_, h)| h).collect();
-        Pilot {
-            point_r,
-            by_tri,
-            pilot_offsets,
+        let seeds = sampling::scramble_seeds(s.seed, p as u32, 0, sampling::Stream::RefinePilot);
+        let rays = cosine_rays(s.strategy, seeds, self.bake.origin(p), n, PILOT_RAYS);
+        let mut hits = vec![None; PILOT_RAYS];
+        self.tracer
+            .intersect_batch(&rays[..PILOT_FIRST], &mut hits[..PILOT_FIRST]);
+        let close = |h: &Hit| {
+            edge.get(h.tri as usize)
+                .is_some_and(|&l| l > s.refine.edge_ratio * h.t as f64)
+        };
+        let traced = if hits[..PILOT_FIRST].iter().flatten().any(close) {
+            self.tracer
+                .intersect_batch(&rays[PILOT_FIRST..], &mut hits[PILOT_FIRST..]);
+            PILOT_RAYS
+        } else {
+            PILOT_FIRST
+        };
+        let hits = &hits[..traced];
+        PointPilot {
+            r: harmonic_mean(hits),
+            hits: hits
+                .iter()
+                .flatten()
+                .filter(|h| (h.tri as usize) < ntri && transports(h.tri as usize))
+                .map(|h| Probe {
+                    tri: h.tri,
+                    u: h.u,
+                    v: h.v,
+                    t: h.t,
+                })
+                .collect(),
+            rays: traced,
         }
     }
 
@@ -313,9 +327,9 @@ impl<'a> Refiner<'a> {
     /// Candidate triangles (longer than `edge_ratio` times the closest pilot hit's distance,
     /// not degenerate) and up to [`MAX_PROBES`] of their pilot hits, from the pilot hits sorted
     /// by triangle.
-    fn candidates(&self, by_tri: &[Probe], summary: &mut RefineSummary) -> Vec<(u32, Vec<Probe>)> {
+    fn candidates(&self, by_tri: &[Probe], summary: &mut RefineSummary) -> Vec<Candidate> {
         let rs = self.bake.settings.refine;
-        let mut candidates: Vec<(u32, Vec<Probe>)> = Vec::new();
+        let mut candidates: Vec<Candidate> = Vec::new();
         for group in by_tri.chunk_by(|a, b| a.tri == b.tri) {
             summary.receiving_triangles += 1;
             let t = group[0].tri as usize;
@@ -326,118 +340,29 @@ impl<'a> Refiner<'a> {
                 .fold(f64::INFINITY, f64::min);
             if l > rs.edge_ratio * closest && self.bake.surface_point(t, [1.0 / 3.0; 3]).is_some() {
                 let k = group.len().min(MAX_PROBES);
-                let chosen = (0..k).map(|i| group[i * group.len() / k]).collect();
-                candidates.push((group[0].tri, chosen));
+                let probes = (0..k)
+                    .map(|i| {
+                        let h = group[i * group.len() / k];
+                        crate::bake::gather::bary::bary(h.u, h.v)
+                    })
+                    .collect();
+                candidates.push(Candidate {
+                    tri: group[0].tri,
+                    probes,
+                });
             }
         }
         summary.candidate_triangles = candidates.len();
         candidates
     }
+}
 
-    /// The gather mesh over `candidates`, split level by level while a node's longest edge is
-    /// more than `edge_ratio` times the closest distance seen from it (its probes' and its
-    /// corners', `point_r` for the solve points), within the depth and hidden-point budgets.
-    fn grow(
-        &self,
-        candidates: &[(u32, Vec<Probe>)],
-        mut point_r: Vec<f64>,
-        summary: &mut RefineSummary,
-    ) -> GatherMesh {
-        let s = &self.bake.settings;
-        let rs = s.refine;
-        let np = self.bake.points.len();
-        let ntri = self.bake.mesh.indices().len();
-        let (probes, probe_r) = self.probe_distances(candidates, summary);
-        let traced = self.bake.work.traced.iter().filter(|&&t| t).count();
-        let budget = (traced / 2).max(1024);
-        let mut grown = Growing {
-            mesh: GatherMesh {
-                root: vec![NONE; ntri],
-                ..Default::default()
-            },
-            midpoint: HashMap::new(),
-            refined: vec![false; ntri],
-        };
-        let mut open = grown.roots(self.bake, candidates, &probes);
-        while !open.is_empty() {
-            let mut next = Vec::new();
-            let first_new = grown.mesh.hidden.len();
-            for o in open {
-                let corners = grown.mesh.nodes[o.node as usize].corners;
-                let r = o
-                    .probes
-                    .iter()
-                    .map(|&(i, _)| probe_r[i])
-                    .chain(corners.iter().map(|&q| point_r[q as usize]))
-                    .fold(f64::INFINITY, f64::min);
-                let p = self
-                    .bake
-                    .tri_positions(o.tri as usize)
-                    .map(|p| p.as_dvec3());
-                let at = |b: [f64; 3]| p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
-                let l = longest(o.bc.map(at));
-                // (r may be infinite: nothing seen; l <= inf then keeps the node a leaf.)
-                if l <= rs.edge_ratio * r || o.depth >= rs.max_depth {
-                    continue;
-                }
-                if grown.mesh.hidden.len() + 3 > budget {
-                    summary.budget_reached = true;
-                    continue;
-                }
-                summary.depth = summary.depth.max(o.depth + 1);
-                next.extend(grown.split(self.bake, o));
-            }
-            // Distances at the new hidden points.
-            let new_r: Vec<f64> = grown.mesh.hidden[first_new..]
-                .par_iter()
-                .enumerate()
-                .map(|(k, h)| {
-                    let id = (np + first_new + k) as u32;
-                    let seeds =
-                        sampling::scramble_seeds(s.seed, id, 0, sampling::Stream::RefinePilot);
-                    let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
-                    harmonic_mean(self.tracer, &rays).0
-                })
-                .collect();
-            summary.rays += (new_r.len() * DISTANCE_RAYS) as u64;
-            point_r.extend(new_r);
-            open = next;
-        }
-        summary.refined_triangles = grown.refined.iter().filter(|&&r| r).count();
-        grown.mesh
-    }
-
-    /// The candidates' probes `(triangle, barycentrics)` in order, and the harmonic-mean
-    /// distance seen from each.
-    fn probe_distances(
-        &self,
-        candidates: &[(u32, Vec<Probe>)],
-        summary: &mut RefineSummary,
-    ) -> (Vec<(u32, [f64; 3])>, Vec<f64>) {
-        let s = &self.bake.settings;
-        let probes: Vec<(u32, [f64; 3])> = candidates
-            .iter()
-            .flat_map(|(t, ps)| {
-                ps.iter()
-                    .map(|h| (*t, crate::bake::gather::bary::bary(h.u, h.v)))
-            })
-            .collect();
-        let probe_r: Vec<f64> = probes
-            .par_iter()
-            .enumerate()
-            .map(|(i, &(t, b))| {
-                let Some(h) = self.bake.surface_point(t as usize, b) else {
-                    return f64::INFINITY;
-                };
-                let seeds =
-                    sampling::scramble_seeds(s.seed, i as u32, 0, sampling::Stream::RefineProbe);
-                let rays = cosine_rays(s.strategy, seeds, h.origin, h.normal, DISTANCE_RAYS);
-                harmonic_mean(self.tracer, &rays).0
-            })
-            .collect();
-        summary.rays += (probes.len() * DISTANCE_RAYS) as u64;
-        (probes, probe_r)
-    }
+/// One point's pilot: its harmonic-mean distance, its hits on triangles that transport light,
+/// and the rays it traced.
+struct PointPilot {
+    r: f64,
+    hits: Vec<Probe>,
+    rays: usize,
 }
 
 /// The pilot's result: per bake point its harmonic-mean distance, all pilot hits in point
@@ -446,118 +371,4 @@ struct Pilot {
     point_r: Vec<f64>,
     by_tri: Vec<Probe>,
     pilot_offsets: Vec<u32>,
-}
-
-/// The longest edge of a triangle.
-fn longest(p: [DVec3; 3]) -> f64 {
-    (p[1] - p[0])
-        .length()
-        .max((p[2] - p[1]).length())
-        .max((p[0] - p[2]).length())
-}
-
-/// The gather mesh as it grows level by level.
-struct Growing {
-    mesh: GatherMesh,
-    /// The hidden point of every edge midpoint made so far, by triangle and quantised
-    /// barycentrics (neighbouring nodes share it).
-    midpoint: HashMap<(u32, u32, u32), u32>,
-    /// Per triangle: split at least once.
-    refined: Vec<bool>,
-}
-
-impl Growing {
-    /// A root node per candidate triangle, open, with its probes (numbered as in `probes`).
-    fn roots(
-        &mut self,
-        bake: &Bake,
-        candidates: &[(u32, Vec<Probe>)],
-        probes: &[(u32, [f64; 3])],
-    ) -> Vec<Open> {
-        let ident = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        let mut open: Vec<Open> = Vec::new();
-        let mut next_probe = 0;
-        for (t, ps) in candidates {
-            self.mesh.root[*t as usize] = self.mesh.nodes.len() as u32;
-            self.mesh.nodes.push(Node {
-                corners: bake.points.corner_points[*t as usize],
-                children: NONE,
-            });
-            let idx = (next_probe..next_probe + ps.len())
-                .map(|i| (i, probes[i].1))
-                .collect();
-            next_probe += ps.len();
-            open.push(Open {
-                tri: *t,
-                node: self.mesh.nodes.len() as u32 - 1,
-                depth: 0,
-                bc: ident,
-                probes: idx,
-            });
-        }
-        open
-    }
-
-    /// Splits node `o` into four at its edge midpoints (hidden points, made once per edge) and
-    /// hands its probes to the children: the children, open.
-    fn split(&mut self, bake: &Bake, o: Open) -> Vec<Open> {
-        let np = bake.points.len();
-        let key_scale = (1u64 << 24) as f64;
-        let corners = self.mesh.nodes[o.node as usize].corners;
-        let [b0, b1, b2] = o.bc;
-        let mid = |a: [f64; 3], b: [f64; 3]| {
-            [
-                0.5 * (a[0] + b[0]),
-                0.5 * (a[1] + b[1]),
-                0.5 * (a[2] + b[2]),
-            ]
-        };
-        let mb = [mid(b0, b1), mid(b1, b2), mid(b2, b0)];
-        let mut m = [0u32; 3];
-        for (k, b) in mb.iter().enumerate() {
-            let key = (
-                o.tri,
-                (b[1] * key_scale).round() as u32,
-                (b[2] * key_scale).round() as u32,
-            );
-            let mesh = &mut self.mesh;
-            m[k] = *self.midpoint.entry(key).or_insert_with(|| {
-                let h = bake
-                    .surface_point(o.tri as usize, *b)
-                    .expect("candidates are not degenerate");
-                mesh.hidden.push(h);
-                (np + mesh.hidden.len() - 1) as u32
-            });
-        }
-        self.refined[o.tri as usize] = true;
-        let first = self.mesh.nodes.len() as u32;
-        self.mesh.nodes[o.node as usize].children = first;
-        let cc = children_corners(corners, m);
-        let cb = [
-            [b0, mb[0], mb[2]],
-            [mb[0], b1, mb[1]],
-            [mb[2], mb[1], b2],
-            [mb[1], mb[2], mb[0]],
-        ];
-        let mut kids: Vec<Open> = (0..4)
-            .map(|k| Open {
-                tri: o.tri,
-                node: first + k as u32,
-                depth: o.depth + 1,
-                bc: cb[k],
-                probes: Vec::new(),
-            })
-            .collect();
-        for c in cc {
-            self.mesh.nodes.push(Node {
-                corners: c,
-                children: NONE,
-            });
-        }
-        for (i, b) in o.probes {
-            let (k, c) = child_of(b);
-            kids[k].probes.push((i, c));
-        }
-        kids
-    }
 }
