@@ -5,8 +5,9 @@
 //! # Lazy distances
 //! A node splits as soon as *one* of its distances is short enough (`L > edge_ratio · R`), so the
 //! distances are measured only until the answer is known: first what is measured already (bake
-//! corners carry theirs from the pilot), then the node's probes one at a time, then its hidden
-//! corners, stopping at the first that splits it. Nodes at the depth limit, and every node once
+//! corners carry theirs from the pilot), then the node's probes one at a time, stopping at the
+//! first that splits it, then its hidden corners (each measured once, for all the nodes that
+//! share it). Nodes at the depth limit, and every node once
 //! the hidden-point budget is spent, measure nothing; nodes are decided in order, a chunk at a
 //! time, so none is measured far past the budget. Each distance is seeded by its probe or point
 //! id, so the mesh is the one measuring every distance would give, whatever the thread count
@@ -163,19 +164,9 @@ pub(crate) fn grow(
                 break;
             }
             let chunk: Vec<Open> = rest.by_ref().take(DECIDE_CHUNK).collect();
-            let decisions: Vec<Decision> = chunk
-                .par_iter()
-                .map(|o| decide(cx, o, &grown, &dist, &probes))
-                .collect();
-            for (o, d) in chunk.into_iter().zip(decisions) {
-                summary.rays += ((d.probes.len() + d.points.len()) * DISTANCE_RAYS) as u64;
-                for (i, r) in d.probes {
-                    dist.probe[i] = r;
-                }
-                for (q, r) in d.points {
-                    dist.point[q as usize] = r;
-                }
-                if !d.split {
+            let splits = decide_chunk(cx, &chunk, &grown, &mut dist, &probes, &mut summary);
+            for (o, split) in chunk.into_iter().zip(splits) {
+                if !split {
                     continue;
                 }
                 if grown.mesh.hidden.len() + 3 > cx.budget {
@@ -216,42 +207,75 @@ fn known_split(cx: &GrowContext, o: &Open, grown: &Growing, dist: &Distances) ->
         .any(|r| l > rs.edge_ratio * r)
 }
 
-/// What [`decide`] found for a node, and the distances it measured: `(probe, r)` and
-/// `(hidden point, r)`.
-struct Decision {
-    split: bool,
-    probes: Vec<(usize, f64)>,
-    points: Vec<(u32, f64)>,
+/// Whether each node of `chunk` splits (see [`decide`]), with the distances measured for it
+/// recorded in `dist`: first what is known and the nodes' own probes (each probe is in one node),
+/// then, for the nodes still undecided, their hidden corners not measured yet, each once (the
+/// chunk's nodes share them).
+fn decide_chunk(
+    cx: &GrowContext,
+    chunk: &[Open],
+    grown: &Growing,
+    dist: &mut Distances,
+    probes: &[(u32, [f64; 3])],
+    summary: &mut GrowStats,
+) -> Vec<bool> {
+    let first: Vec<(Option<bool>, Vec<(usize, f64)>)> = chunk
+        .par_iter()
+        .map(|o| decide(cx, o, grown, dist, probes))
+        .collect();
+    let mut need: Vec<u32> = Vec::new();
+    for (o, (split, measured)) in chunk.iter().zip(&first) {
+        summary.rays += (measured.len() * DISTANCE_RAYS) as u64;
+        for &(i, r) in measured {
+            dist.probe[i] = r;
+        }
+        if split.is_none() {
+            let corners = grown.mesh.nodes[o.node as usize].corners;
+            need.extend(corners.iter().filter(|&&q| dist.point[q as usize].is_nan()));
+        }
+    }
+    need.sort_unstable();
+    need.dedup();
+    let np = cx.bake.points.len();
+    let r: Vec<f64> = need
+        .par_iter()
+        .map(|&q| {
+            let h = &grown.mesh.hidden[q as usize - np];
+            distance(cx, sampling::Stream::RefinePilot, q, h.origin, h.normal)
+        })
+        .collect();
+    summary.rays += (need.len() * DISTANCE_RAYS) as u64;
+    for (q, r) in need.into_iter().zip(r) {
+        dist.point[q as usize] = r;
+    }
+    chunk
+        .iter()
+        .zip(first)
+        .map(|(o, (split, _))| split.unwrap_or_else(|| known_split(cx, o, grown, dist)))
+        .collect()
 }
 
 /// Whether node `o` splits: its longest edge exceeds `edge_ratio` times a distance seen from a
 /// corner or a probe. What is measured already is looked at first, then the probes not measured
-/// yet in turn, then the hidden corners not measured yet, stopping at the first that splits it.
-/// (A hidden corner shared by nodes of one chunk may be measured by each of them, to the same
-/// value: its rays are seeded by its id.)
+/// yet in turn, stopping at the first that splits it; `None` when only its hidden corners not
+/// measured yet can tell. With the probe distances it measured.
 fn decide(
     cx: &GrowContext,
     o: &Open,
     grown: &Growing,
     dist: &Distances,
     probes: &[(u32, [f64; 3])],
-) -> Decision {
+) -> (Option<bool>, Vec<(usize, f64)>) {
     let rs = cx.bake.settings.refine;
-    let mut d = Decision {
-        split: false,
-        probes: Vec::new(),
-        points: Vec::new(),
-    };
+    let mut measured = Vec::new();
     if o.depth >= rs.max_depth {
-        return d;
+        return (Some(false), measured);
+    }
+    if known_split(cx, o, grown, dist) {
+        return (Some(true), measured);
     }
     // (r may be infinite: nothing seen; l > inf is false and keeps the node a leaf.)
     let l = node_edge(cx.bake, o);
-    let splits = |r: f64| l > rs.edge_ratio * r;
-    if known_split(cx, o, grown, dist) {
-        d.split = true;
-        return d;
-    }
     for &(i, _) in o.probes.iter().filter(|&&(i, _)| dist.probe[i].is_nan()) {
         let (t, b) = probes[i];
         let r = match cx.bake.surface_point(t as usize, b) {
@@ -264,24 +288,14 @@ fn decide(
             ),
             None => f64::INFINITY,
         };
-        d.probes.push((i, r));
-        if splits(r) {
-            d.split = true;
-            return d;
+        measured.push((i, r));
+        if l > rs.edge_ratio * r {
+            return (Some(true), measured);
         }
     }
-    let np = cx.bake.points.len();
     let corners = grown.mesh.nodes[o.node as usize].corners;
-    for &q in corners.iter().filter(|&&q| dist.point[q as usize].is_nan()) {
-        let h = &grown.mesh.hidden[q as usize - np];
-        let r = distance(cx, sampling::Stream::RefinePilot, q, h.origin, h.normal);
-        d.points.push((q, r));
-        if splits(r) {
-            d.split = true;
-            return d;
-        }
-    }
-    d
+    let unknown = corners.iter().any(|&q| dist.point[q as usize].is_nan());
+    (if unknown { None } else { Some(false) }, measured)
 }
 
 /// The gather mesh as it grows level by level.
