@@ -27,7 +27,7 @@
 //! it. Distances are then measured lazily (`gather/grow.rs`): a node stops measuring at the first
 //! distance that splits it, and nothing is measured for nodes the depth limit or the budget stops.
 //! On the 104k-vertex armadillo at 256 samples this cut the refinement's rays from 5.9 M to
-//! 1.5 M (docs/performance.md).
+//! 1.2 M (docs/performance.md).
 //!
 //! Splits go level by level over all triangles, at most `max_depth` levels, and stop adding
 //! hidden points at the budget (`max(hidden_budget × points traced, 1024)`, by default half the
