@@ -371,3 +371,30 @@ fn pure_rust_hdr_reader_agrees_with_oiio_bit_for_bit() {
         );
     }
 }
+
+/// What the DWAB texels of [`exr_through_oiio_matches_exr_crate`] do to a bake: the probe's SH
+/// differs between the two decoders in the 5th or 6th digit (measured: studio.exr coefficient 0,
+/// R, 1.0872386 through OIIO and 1.0872435 through the exr crate: the figures a release wheel
+/// without `oiio` and the test-profile CLI with it gave, so the cargo profile is not the cause),
+/// so a build with `oiio` and one without it bake a DWAB probe differently. Asserted: the SH of the
+/// two decodings agree to 1e-5 relative to coefficient 0 (374 texels of 524288, each within 0.5%).
+#[test]
+fn dwab_decoders_shift_the_probe_sh_in_the_fifth_digit() {
+    use prt_core::envmap::{project_latlong, LatLongConvention};
+    let p = root().join("tests/fixtures/assets/probes/studio.exr");
+    let a = oiio::read(&p).unwrap().0;
+    let b = read_exr(&p).unwrap();
+    let sh = |px: &[[f32; 3]]| {
+        project_latlong(3, px, a.width, a.height, LatLongConvention::OpenExrYUp).unwrap()
+    };
+    let (sa, sb) = (sh(&a.pixels), sh(&b.pixels));
+    eprintln!("studio.exr c0: oiio {:?}, exr crate {:?}", sa[0], sb[0]);
+    for (x, y) in sa.iter().zip(&sb) {
+        for k in 0..3 {
+            assert!(
+                (x[k] - y[k]).abs() <= 1e-5 * sa[0][k].abs(),
+                "{x:?} vs {y:?}"
+            );
+        }
+    }
+}

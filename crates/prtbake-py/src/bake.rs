@@ -3,10 +3,11 @@
 //! CLI's output code, so the files are the bytes `prtbake bake` writes.
 
 use crate::errors;
+use crate::probe::ProbeImage;
 use crate::run::{self, Callbacks, Outcome};
 use clap::Parser;
 use numpy::ndarray::{Array1, Array2, Array3, Array4};
-use numpy::{IntoPyArray, PyArray2};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use prt_core::bake::BakeOutput;
 use prt_core::transfer::Transfer;
 use prtbake::args::BakeArgs;
@@ -54,15 +55,24 @@ pub struct BakeResult {
     out: BakeOutput,
 }
 
+/// Bakes `argv` (the asset and the flags of `prtbake bake`); with `probe`, that probe (already
+/// read, its SH turned by `rotation` if given) instead of reading `--probe` again.
 #[pyfunction]
-#[pyo3(signature = (argv, progress=None, log=None, threads=None))]
+#[pyo3(signature = (argv, progress=None, log=None, threads=None, probe=None, rotation=None))]
 pub fn bake(
     py: Python<'_>,
     argv: Vec<String>,
     progress: Option<Bound<'_, PyAny>>,
     log: Option<Bound<'_, PyAny>>,
     threads: Option<usize>,
+    probe: Option<PyRef<'_, ProbeImage>>,
+    rotation: Option<PyReadonlyArray2<'_, f64>>,
 ) -> PyResult<BakeResult> {
+    let rotation = match rotation {
+        Some(m) => Some(crate::sh::matrix3("rotation", &m)?),
+        None => None,
+    };
+    let given = probe.as_ref().map(|p| p.given(rotation));
     let a = parse(py, &argv, PLANNED_OUTPUT, None)?;
     if a.shard.is_some() {
         let m = "shard: a bake from Python is whole; farm shards are the CLI's (`prtbake bake --shard`)";
@@ -74,7 +84,7 @@ pub fn bake(
         threads,
     };
     let (prep, out) = run::run(py, &cb, errors::cli, |ctl| {
-        let mut prep = match job::prepare(&a, None) {
+        let mut prep = match job::prepare_with(&a, None, given.as_ref()) {
             Ok(p) => p,
             Err(e) => return Outcome::Failed(e),
         };

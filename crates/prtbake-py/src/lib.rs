@@ -22,5 +22,15 @@ fn _prtbake(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bake::bake, m)?)?;
     m.add_class::<bake::BakeResult>()?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    // The cargo features of this build: a CLI compared with it must have the same (`oiio`
+    // decodes some DWAB texels differently from the exr crate, docs/python.md).
+    let features: Vec<&str> = [
+        ("embree", cfg!(feature = "embree")),
+        ("oiio", cfg!(feature = "oiio")),
+    ]
+    .into_iter()
+    .filter_map(|(n, on)| on.then_some(n))
+    .collect();
+    m.add("FEATURES", features)?;
     Ok(())
 }

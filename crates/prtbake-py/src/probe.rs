@@ -96,6 +96,15 @@ impl ProbeImage {
     fn path(&self) -> &Path {
         &self.path
     }
+
+    /// This probe for `prtbake::job::prepare_with`, its SH turned by `rotation` if given.
+    pub fn given(&self, rotation: Option<[[f64; 3]; 3]>) -> prtbake::job::GivenProbe<'_> {
+        prtbake::job::GivenProbe {
+            img: &self.img,
+            pixels: self.pixels,
+            rotation,
+        }
+    }
 }
 
 #[pymethods]

@@ -170,11 +170,7 @@ pub fn sh_rotate<'py>(
     coeffs: PyReadonlyArrayDyn<'py, f64>,
     matrix: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let m = matrix.as_array();
-    if m.shape() != [3, 3] {
-        return Err(errors::shape("matrix", "(3, 3)", m.shape()));
-    }
-    let mat: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| m[[i, j]]));
+    let mat = matrix3("matrix", &matrix)?;
     let mut c = Coeffs::read("coeffs", &coeffs)?;
     let bands = match &c {
         Coeffs::Scalar(v) => sh::bands_of_len(v.len()),
@@ -188,6 +184,15 @@ pub fn sh_rotate<'py>(
     }
     .map_err(errors::sh)?;
     c.into_py(py)
+}
+
+/// A `(3, 3)` float64 array as a matrix (`name` in the error).
+pub fn matrix3(name: &str, matrix: &PyReadonlyArray2<'_, f64>) -> PyResult<[[f64; 3]; 3]> {
+    let m = matrix.as_array();
+    if m.shape() != [3, 3] {
+        return Err(errors::shape(name, "(3, 3)", m.shape()));
+    }
+    Ok(std::array::from_fn(|i| std::array::from_fn(|j| m[[i, j]])))
 }
 
 #[pyfunction]

@@ -187,9 +187,27 @@ fn build_tracer(
     })
 }
 
+/// A probe read before the bake (the Python module's `prtbake.Probe`, from a file or an array):
+/// its sanitised image in the layout of `a.probe_args`, what the bad-pixel policy changed, and a
+/// rotation `R` of its SH (`L'(R d) = L(d)`), if any. `--probe` names it in messages and the report.
+pub struct GivenProbe<'a> {
+    pub img: &'a prt_io::probe::Image,
+    pub pixels: PixelReport,
+    pub rotation: Option<[[f64; 3]; 3]>,
+}
+
 /// Reads the probe and the scene, builds the tracer and the settings of the bake `a` describes
 /// (relative paths under `base` when given).
 pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> {
+    prepare_with(a, base, None)
+}
+
+/// As [`prepare`], with the probe `given` instead of read from `--probe`.
+pub fn prepare_with(
+    a: &BakeArgs,
+    base: Option<&Path>,
+    given: Option<&GivenProbe<'_>>,
+) -> Result<Prepared, CliError> {
     // `--albedo` overrides the asset's albedo; without it each prim's material or displayColor
     // decides, the default where it has neither.
     let (albedo, choice) = match a.albedo {
@@ -199,7 +217,10 @@ pub fn prepare(a: &BakeArgs, base: Option<&Path>) -> Result<Prepared, CliError> 
     let asset_path = resolve(base, &a.asset);
     let probe_path = resolve(base, &a.probe);
     // Probe first: it decides the band count.
-    let probe = read_bake_probe(a, &probe_path)?;
+    let probe = match given {
+        Some(g) => bake_probe(a, &probe_path, g.img, g.pixels, g.rotation)?,
+        None => read_bake_probe(a, &probe_path)?,
+    };
     // Scene (every mesh merged: they shadow each other) and tracer.
     let scene_in = read_asset(a, &asset_path)?;
     let (mesh, spans) = merge_scene(&scene_in, albedo, choice, &asset_path)?;
@@ -260,8 +281,24 @@ fn read_bake_probe(a: &BakeArgs, probe_path: &Path) -> Result<BakeProbe, CliErro
     let pa = &a.probe_args;
     let mut img = probe::read_layout(probe_path, pa.layout)?;
     let pixels = sanitize(probe_path, &mut img, pa.bad_pixels())?;
+    bake_probe(a, probe_path, &img, pixels, None)
+}
+
+/// The [`BakeProbe`] of a read and sanitised probe image, its SH turned by `rotation` if given.
+fn bake_probe(
+    a: &BakeArgs,
+    probe_path: &Path,
+    img: &prt_io::probe::Image,
+    pixels: PixelReport,
+    rotation: Option<[[f64; 3]; 3]>,
+) -> Result<BakeProbe, CliError> {
+    let pa = &a.probe_args;
     let (bands, sh, band_truncation) = probe_bands(a, probe_path, |n| {
-        probe::project_layout(probe_path, n, &img, pa.layout, pa.convention()).map(|r| r.0)
+        let mut c = probe::project_layout(probe_path, n, img, pa.layout, pa.convention())?.0;
+        if let Some(r) = &rotation {
+            probe::rotate(probe_path, r, &mut c)?;
+        }
+        Ok(c)
     })?;
     if pixels.non_finite + pixels.negative > 0 {
         log::info(&format!(

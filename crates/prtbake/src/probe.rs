@@ -92,6 +92,16 @@ pub fn project_layout(
     })
 }
 
+/// Turns projected coefficients `c` by the rotation `r` (`L'(R d) = L(d)`): `prtbake.Probe.rotated`.
+pub fn rotate(path: &Path, r: &[[f64; 3]; 3], c: &mut [[f64; 3]]) -> Result<(), CliError> {
+    let sh_err = |e: sh::ShError| CliError::data(path, e);
+    let bands = sh::bands_of_len(c.len())
+        .ok_or_else(|| CliError::Internal(format!("{} SH coefficients", c.len())))?;
+    sh::ShRotation::new(bands, r)
+        .and_then(|rot| rot.apply_rgb_in_place(c))
+        .map_err(sh_err)
+}
+
 /// The cube-map storage of a single image, from its shape.
 fn cube_layout(path: &Path, w: usize, h: usize) -> Result<(CubeConvention, usize), CliError> {
     if w * 2 == h * 3 && w % 3 == 0 {

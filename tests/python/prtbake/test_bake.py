@@ -13,7 +13,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 import prtbake
-from conftest import COW, PROBE, SPHERE_FLOOR, cli
+from conftest import COW, PROBE, SPHERE_FLOOR, cli, icosphere
 
 BASE = ["--convention", "blender", "--bands", "3", "--samples", "32", "--seed", "5"]
 PY_BASE = dict(convention="blender", bands=3, samples=32, seed=5)
@@ -89,17 +89,6 @@ def test_report_and_plan_are_the_cli_report(tmp_path):
     assert res.plan == a["plan"]
     assert res.band_truncation == a["band_truncation"]
     assert res.probe_sh.shape == (9, 3)
-
-
-def icosphere():
-    t = (1 + 5 ** 0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
-                  [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=np.float64)
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int32)
-    return v, f
 
 
 def test_mesh_arrays_unshadowed_closed_form():

@@ -10,10 +10,11 @@ from ._errors import (BakeError, DataError, InputError, InternalError, MissingFi
                       UsageError)
 from ._mesh import Mesh
 from ._probe import BAD_PIXELS, CONVENTIONS, LAYOUTS, Probe
+from ._prtbake import FEATURES
 from ._prtbake import VERSION as __version__
 
 __all__ = [
     "sh", "bake", "BakeResult", "PrimResult", "Mesh", "Probe", "LAYOUTS", "CONVENTIONS", "BAD_PIXELS",
     "BakeError", "UsageError", "InputError", "MissingFileError", "DataError", "OutputError",
-    "InternalError", "__version__",
+    "InternalError", "FEATURES", "__version__",
 ]

@@ -73,20 +73,19 @@ def _asset_path(asset, settings: dict):
     raise TypeError(f"asset: expected a path, a pxr.Usd.Stage or prtbake.Mesh arrays, got {type(asset).__name__}")
 
 
-def _probe_flags(probe, layout, convention, bad_pixels) -> List[str]:
+def _probe_flags(probe, layout, convention, bad_pixels):
+    """The probe flags of the bake and, for a :class:`Probe`, its read image and rotation (the
+    bake uses them instead of reading a file again)."""
     if probe is None:
-        raise UsageError("probe: a bake needs a probe (a path or a prtbake.Probe loaded from a file)")
+        raise UsageError("probe: a bake needs a probe (a path or a prtbake.Probe)")
     if isinstance(probe, Probe):
-        if probe.path is None:
-            raise UsageError("probe: bake() reads the probe from its file: give a path or a Probe.load() probe "
-                             "(not an array or a rotated probe)")
         if layout or convention or bad_pixels:
             raise UsageError("probe: layout/convention/bad_pixels are the Probe's own; load it with them")
-        return ["--probe", probe.path] + probe._flags
+        return ["--probe", probe.file] + probe._flags, probe._image, probe._rotation
     flags = ["--probe", os.fspath(probe)]
     for k, v in (("layout", layout), ("convention", convention), ("bad_pixels", bad_pixels)):
         flags += _flag(k, v)
-    return flags
+    return flags, None, None
 
 
 class PrimResult:
@@ -195,7 +194,8 @@ def bake(asset, probe=None, *, progress: Optional[Callable[[str, int, int], Any]
     as a temporary layer and default to ``flatten=True`` (a self-contained output stage).
 
     ``probe``: a path (with ``layout``, ``convention``, ``bad_pixels`` as the CLI's flags) or a
-    :class:`prtbake.Probe` from ``Probe.load``.
+    :class:`prtbake.Probe` (loaded, from an array, or rotated: baked as read, its SH turned by its
+    rotation; the report names its file, ``<array>`` for an array).
 
     ``settings``: every flag of ``prtbake bake`` by its name with ``_`` for ``-``
     (``transfer="shadowed"``, ``bands=4`` or ``"auto"``, ``samples=256``, ``glossy=True``,
@@ -213,8 +213,9 @@ def bake(asset, probe=None, *, progress: Optional[Callable[[str, int, int], Any]
     """
     settings = dict(settings)
     path, scratch = _asset_path(asset, settings)
-    argv = [path] + _probe_flags(probe, layout, convention, bad_pixels)
+    flags, image, rotation = _probe_flags(probe, layout, convention, bad_pixels)
+    argv = [path] + flags
     for k, v in settings.items():
         argv += _flag(k, v)
-    inner = _prtbake.bake(argv, progress, log, threads)
+    inner = _prtbake.bake(argv, progress, log, threads, image, rotation)
     return BakeResult(inner, scratch)

@@ -28,12 +28,15 @@ class Mesh:
     * ``faces`` ``(F, k)`` integer vertex indices, ``k >= 3`` (polygons are triangulated as the
       bake triangulates USD faces: a fan);
     * ``normals`` ``(N, 3)`` per-vertex normals, optional (else the bake's area-weighted ones);
-    * ``albedo`` ``(3,)`` for the whole mesh or ``(N, 3)`` per vertex in [0, 1], optional
-      (else the bake's default 0.8 grey, or ``albedo=`` of :func:`bake`);
+    * ``albedo`` in [0, 1], optional (else the bake's default 0.8 grey, or ``albedo=`` of
+      :func:`bake`): ``(3,)`` for the whole mesh, ``(N, 3)`` per vertex or ``(F, 3)`` per face
+      (USD ``vertex`` and ``uniform`` displayColor); ``albedo_interpolation`` (``"vertex"`` or
+      ``"uniform"``) says which where ``N == F``;
     * ``name`` the prim's name under ``/World``.
     """
 
-    def __init__(self, points, faces, normals=None, albedo=None, name: str = "mesh"):
+    def __init__(self, points, faces, normals=None, albedo=None, name: str = "mesh",
+                 albedo_interpolation: Optional[str] = None):
         self.points = _floats("points", points, "(N, 3)", 3)
         f = np.asarray(faces)
         if f.dtype.kind not in "iu":
@@ -49,16 +52,29 @@ class Mesh:
         if self.normals is not None and self.normals.shape[0] != n:
             raise ValueError(f"normals: {self.normals.shape[0]} rows for {n} points")
         self.albedo = None
+        self.albedo_interpolation = "vertex"
+        if albedo_interpolation not in (None, "vertex", "uniform"):
+            raise ValueError(f"albedo_interpolation: {albedo_interpolation!r} is not 'vertex' or 'uniform'")
         if albedo is not None:
             a = np.asarray(albedo, dtype=np.float64)
+            nf = f.shape[0]
             if a.shape == (3,):
                 a = np.broadcast_to(a, (n, 3))
-            a = _floats("albedo", a, "(3,) or (N, 3)", 3)
-            if a.shape[0] != n:
-                raise ValueError(f"albedo: {a.shape[0]} rows for {n} points")
+                albedo_interpolation = "vertex"
+            a = _floats("albedo", a, "(3,), (N, 3) or (F, 3)", 3)
+            if albedo_interpolation is None:
+                if n == nf:
+                    raise ValueError(f"albedo: {n} rows fit both the points and the faces: "
+                                     "give albedo_interpolation='vertex' or 'uniform'")
+                albedo_interpolation = "uniform" if a.shape[0] == nf else "vertex"
+            want = nf if albedo_interpolation == "uniform" else n
+            if a.shape[0] != want:
+                raise ValueError(f"albedo: {a.shape[0]} rows for {n} points and {nf} faces "
+                                 f"({albedo_interpolation})")
             if (a < 0).any() or (a > 1).any():
                 raise ValueError("albedo: values outside [0, 1]")
             self.albedo = a
+            self.albedo_interpolation = albedo_interpolation
         if not str(name).isidentifier():
             raise ValueError(f"name: {name!r} is not a USD prim name")
         self.name = str(name)
@@ -88,7 +104,7 @@ def to_usda(meshes: Sequence[Mesh], up_axis: str = "Y") -> str:
                     "        )"]
         if m.albedo is not None:
             out += [f"        color3f[] primvars:displayColor = [{_vec3(m.albedo)}] (",
-                    '            interpolation = "vertex"', "        )"]
+                    f'            interpolation = "{m.albedo_interpolation}"', "        )"]
         out += ["    }"]
     out += ["}", ""]
     return "\n".join(out)
@@ -96,7 +112,8 @@ def to_usda(meshes: Sequence[Mesh], up_axis: str = "Y") -> str:
 
 def from_mapping(d) -> Mesh:
     """A :class:`Mesh` from a dict with the same keys."""
-    return Mesh(d["points"], d["faces"], d.get("normals"), d.get("albedo"), d.get("name", "mesh"))
+    return Mesh(d["points"], d["faces"], d.get("normals"), d.get("albedo"), d.get("name", "mesh"),
+                d.get("albedo_interpolation"))
 
 
 def coerce(asset) -> Optional[list]:

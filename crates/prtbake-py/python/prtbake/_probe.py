@@ -76,7 +76,7 @@ class Probe:
 
     def rotated(self, matrix) -> "Probe":
         """This probe turned by the 3x3 rotation ``matrix`` (``L'(R d) = L(d)``), composed with
-        any earlier rotation. A rotated probe has no file: ``bake`` needs a file's probe."""
+        any earlier rotation; :func:`prtbake.bake` bakes it turned."""
         m = np.asarray(matrix, dtype=np.float64)
         if m.shape != (3, 3):
             raise ValueError(f"matrix: expected shape (3, 3), got {m.shape}")
@@ -87,6 +87,11 @@ class Probe:
     def image(self) -> np.ndarray:
         """The sanitised image, ``(height, width, 3)`` float32 (a copy)."""
         return self._image.image()
+
+    @property
+    def file(self) -> str:
+        """The file read, or ``<array>`` for an image given as an array (rotated or not)."""
+        return self._image.file
 
     @property
     def path(self) -> Optional[str]:

@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 
 VERSION: str
+#: The cargo features of the build ("embree", "oiio").
+FEATURES: List[str]
 
 def sh_eval(dirs: npt.NDArray[Any], bands: int, out: Optional[npt.NDArray[Any]] = None) -> npt.NDArray[Any]: ...
 def sh_project(dirs: npt.NDArray[np.float64], weights: npt.NDArray[np.float64],
@@ -44,4 +46,5 @@ class BakeResult:
     def prim_arrays(self) -> List[Dict[str, Any]]: ...
 
 def bake(argv: List[str], progress: Optional[Callable[[str, int, int], Any]] = None,
-         log: Optional[Callable[[Dict[str, Any]], Any]] = None, threads: Optional[int] = None) -> BakeResult: ...
+         log: Optional[Callable[[Dict[str, Any]], Any]] = None, threads: Optional[int] = None,
+         probe: Optional[ProbeImage] = None, rotation: Optional[npt.NDArray[np.float64]] = None) -> BakeResult: ...
