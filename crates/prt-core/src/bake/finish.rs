@@ -136,7 +136,7 @@ impl Bake<'_> {
         // Phase 2: interreflection, then the transfer's errors.
         let interreflects = self.interreflects();
         let (solved, estimates) =
-            self.solve_and_estimate(&cx, refinement, &results, &mut transfer, &stderr);
+            self.solve_and_estimate(&cx, refinement, &results, &mut transfer, &stderr, progress);
         let mut memory = PhaseMemory {
             refine: refinement.peak_memory,
             direct: collected.direct_memory,
@@ -302,6 +302,7 @@ impl Bake<'_> {
         results: &[PointDirect],
         transfer: &mut [f64],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> (Solved, Estimates) {
         let bounce = BounceHits {
             results,
@@ -309,7 +310,7 @@ impl Bake<'_> {
             corner_points: &self.points.corner_points,
         };
         let albedo = |p: usize| self.site(cx.gather, p).albedo;
-        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr);
+        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr, progress);
         let estimates = self.error_phase(cx, refinement, &bounce, transfer);
         (solved, estimates)
     }
@@ -322,6 +323,7 @@ impl Bake<'_> {
         transfer: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Solved {
         let phase = memory::PhasePeak::start();
         let t2 = Instant::now();
@@ -331,7 +333,7 @@ impl Bake<'_> {
             // copy of `transfer`): until a block is written back its pages are not touched,
             // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
             let mut direct = vec![0.0; transfer.len()];
-            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr);
+            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr, progress);
             (Some(direct), stats)
         } else {
             (None, None)
@@ -511,6 +513,7 @@ impl Bake<'_> {
         direct: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Option<SolveStats> {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
@@ -553,7 +556,8 @@ impl Bake<'_> {
                         settings.tolerance = settings.tolerance.max(f * noise / bmax);
                     }
                 }
-                let (x, st) = solve::solve(&ranked, &scale, &b, w, &settings, fixed);
+                let (x, st) =
+                    solve::solve_with_progress(&ranked, &scale, &b, w, &settings, fixed, progress);
                 let o = c * nc + start;
                 (transfer.par_chunks_mut(channels * nc))
                     .zip(direct.par_chunks_mut(channels * nc))

@@ -71,6 +71,7 @@ pub(crate) mod inverse_bound;
 pub(crate) mod line_aligned;
 pub(crate) mod rows;
 
+use crate::bake::progress::Progress;
 use crate::bake::solve::columns::{
     add_columns_many, column_dots_many, column_norms, remainder_norms, scaled_to_f32,
 };
@@ -266,6 +267,22 @@ pub fn solve<H: BounceRows + ?Sized>(
     settings: &SolveSettings,
     fixed_bounces: Option<usize>,
 ) -> (Vec<f64>, SolveStats) {
+    solve_with_progress(h, scale, b, ncols, settings, fixed_bounces, &|_| {})
+}
+
+/// As [`solve`], calling `progress` after every iteration (a product with `K`), phase
+/// `"solve"`, `done` the iterations so far of `total` (the cap: `max_iterations`, or the fixed
+/// bounce count). A bake's progress callback is where its caller can cancel it (the Python
+/// module unwinds from it on Ctrl-C), so the solve stays cancellable between iterations.
+pub fn solve_with_progress<H: BounceRows + ?Sized>(
+    h: &H,
+    scale: &[f64],
+    b: &[f64],
+    ncols: usize,
+    settings: &SolveSettings,
+    fixed_bounces: Option<usize>,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> (Vec<f64>, SolveStats) {
     let np = h.rows();
     assert_eq!(b.len(), np * ncols);
     // K 1, the scaled row sums (in parallel: a row sum is a random read on a big mesh). A
@@ -279,8 +296,10 @@ pub fn solve<H: BounceRows + ?Sized>(
     let tol = settings.tolerance * bmax;
     let mut bound = InverseBound::new(k1, 32);
     let (x, iterations, converged, tail, residual) = match (fixed_bounces, settings.method) {
-        (Some(n), _) => jacobi(h, scale, b, ncols, 0.0, n),
-        (None, Method::Jacobi) => jacobi(h, scale, b, ncols, tol, settings.max_iterations),
+        (Some(n), _) => jacobi(h, scale, b, ncols, (0.0, n), progress),
+        (None, Method::Jacobi) => {
+            jacobi(h, scale, b, ncols, (tol, settings.max_iterations), progress)
+        }
         (None, Method::Gmres) => {
             let problem = GmresProblem {
                 h,
@@ -289,6 +308,7 @@ pub fn solve<H: BounceRows + ?Sized>(
                 nc: ncols,
                 tol,
                 settings,
+                progress,
             };
             let r = gmres(&problem, &mut bound);
             (r.x, r.iterations, r.converged, None, Some(r.residual))
@@ -326,13 +346,14 @@ pub fn solve<H: BounceRows + ?Sized>(
 
 /// Plain bounces. Returns `(x, bounces, converged, tail estimate, None)` (no residual: the
 /// caller computes it).
+/// `(tol, max_bounces)`: stop once the tail estimate is below `tol`, or after `max_bounces`.
 fn jacobi<H: BounceRows + ?Sized>(
     h: &H,
     scale: &[f64],
     b: &[f64],
     ncols: usize,
-    tol: f64,
-    max_bounces: usize,
+    (tol, max_bounces): (f64, usize),
+    progress: &(dyn Fn(Progress) + Sync),
 ) -> (Vec<f64>, usize, bool, Option<f64>, Option<f64>) {
     let mut x = b.to_vec();
     let mut u = b.to_vec();
@@ -344,6 +365,11 @@ fn jacobi<H: BounceRows + ?Sized>(
         apply(h, scale, &u, ncols, false, &mut next, None);
         std::mem::swap(&mut u, &mut next);
         k += 1;
+        progress(Progress {
+            phase: "solve",
+            done: k,
+            total: max_bounces,
+        });
         let norm = u.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
         for (xi, ui) in x.iter_mut().zip(&u) {
             *xi += ui;
@@ -382,6 +408,8 @@ struct GmresProblem<'a, H: ?Sized> {
     nc: usize,
     tol: f64,
     settings: &'a SolveSettings,
+    /// Called after every iteration ([`solve_with_progress`]).
+    progress: &'a (dyn Fn(Progress) + Sync),
 }
 
 /// What [`gmres`] returns.
@@ -466,6 +494,11 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
             // needs one.
             product_and_power(p, &basis[j], &mut w, bound);
             iterations += 1;
+            (p.progress)(Progress {
+                phase: "solve",
+                done: iterations,
+                total: settings.max_iterations,
+            });
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
             // (with the new norm and the next basis vector; `w` itself is left as it was, the
             // remainder is only needed as that vector) in a second; modified Gram-Schmidt

@@ -156,3 +156,47 @@ fn gmres_error_is_within_its_rigorous_bound_against_a_dense_solve() {
     assert!(err <= bound + 1e-12, "{err:e} > {bound:e}");
     assert!(bound <= 1e-6 * bmax, "{bound:e}");
 }
+
+/// `solve_with_progress` reports every iteration, so a caller cancelling from its progress
+/// callback (the Python module on Ctrl-C) is heard within one product: GMRES, Jacobi to a
+/// tolerance and fixed bounces each tick exactly `iterations` times, counting 1, 2, ... of
+/// their cap; and a callback that unwinds at iteration 3 stops the solve there.
+#[test]
+fn the_solve_reports_every_iteration_and_stops_when_its_progress_unwinds() {
+    use std::sync::Mutex;
+    let (np, rho, f) = (200, 0.99, 0.01);
+    let h = uniform(np, f);
+    let (scale, b) = (vec![rho; np], vec![rho * f; np]);
+    let jacobi = SolveSettings {
+        method: Method::Jacobi,
+        ..Default::default()
+    };
+    let cases = [
+        (SolveSettings::default(), None),
+        (jacobi, None),
+        (SolveSettings::default(), Some(40)),
+    ];
+    for (settings, fixed) in cases {
+        let ticks = Mutex::new(Vec::new());
+        let (_, st) = solve_with_progress(&h, &scale, &b, 1, &settings, fixed, &|p| {
+            ticks.lock().unwrap().push(p)
+        });
+        let ticks = ticks.into_inner().unwrap();
+        let cap = fixed.unwrap_or(settings.max_iterations);
+        assert_eq!(ticks.len(), st.iterations, "{settings:?} {fixed:?}");
+        for (k, p) in ticks.iter().enumerate() {
+            assert_eq!((p.phase, p.done, p.total), ("solve", k + 1, cap));
+        }
+    }
+    let seen = std::sync::atomic::AtomicUsize::new(0);
+    let r = std::panic::catch_unwind(|| {
+        solve_with_progress(&h, &scale, &b, 1, &jacobi, Some(40), &|p| {
+            seen.store(p.done, std::sync::atomic::Ordering::Relaxed);
+            if p.done == 3 {
+                std::panic::panic_any("cancelled");
+            }
+        })
+    });
+    assert!(r.is_err());
+    assert_eq!(seen.into_inner(), 3);
+}
