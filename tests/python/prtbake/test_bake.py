@@ -254,3 +254,34 @@ def test_interrupt_mid_bake_raises_keyboard_interrupt_and_writes_nothing(tmp_pat
     res = prtbake.bake(str(COW), str(PROBE), bands=2, samples=8)
     res.write(tmp_path / "after.json")
     assert (tmp_path / "after.json").is_file()
+
+
+def test_interrupt_during_the_interreflection_solve_raises_promptly(tmp_path):
+    """SIGINT while the interreflection solve iterates (50000 fixed bounces after a short direct
+    pass: tens of seconds of products): the solve reports each iteration, where the cancellation
+    is polled, so KeyboardInterrupt comes mid-solve, before the last bounce, and nothing is
+    written."""
+    in_solve, seen = threading.Event(), []
+
+    def progress(phase, done, total):
+        seen.append((phase, done, total))
+        if phase == "solve":
+            in_solve.set()
+
+    def ctrl_c():
+        if in_solve.wait(120):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    t = threading.Thread(target=ctrl_c)
+    t.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            prtbake.bake(str(COW), str(PROBE), transfer="interreflected", bounces=50000, bands=2, samples=16,
+                         threads=1, progress=progress)
+    finally:
+        in_solve.set()
+        t.join()
+    solve = [s for s in seen if s[0] == "solve"]
+    assert solve, f"the solve reported no progress: {seen}"
+    assert solve[-1][1] < solve[-1][2] == 50000, "the solve ended before the interrupt"
+    assert list(tmp_path.iterdir()) == []

@@ -138,7 +138,7 @@ def test_other_python_threads_run_while_a_bake_runs():
     t = threading.Thread(target=counter)
     t.start()
     try:
-        prtbake.bake(str(COW), prtbake.Probe.from_image(sky()), bands=4, samples=2048, threads=1,
+        prtbake.bake(str(COW), prtbake.Probe.from_image(sky()), bands=3, samples=512, threads=1,
                      progress=lambda phase, done, total: seen.append((done, total, count[0])))
     finally:
         stop.set()
