@@ -311,7 +311,7 @@ impl Bake<'_> {
         };
         let albedo = |p: usize| self.site(cx.gather, p).albedo;
         let solved = self.solve_phase(&bounce, transfer, &albedo, stderr, progress);
-        let estimates = self.error_phase(cx, refinement, &bounce, transfer);
+        let estimates = self.error_phase(cx, refinement, &bounce, transfer, progress);
         (solved, estimates)
     }
 
@@ -363,6 +363,7 @@ impl Bake<'_> {
         refinement: &Refinement,
         bounce: &BounceHits,
         transfer: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Estimates {
         let phase = memory::PhasePeak::start();
         let t_err = Instant::now();
@@ -402,6 +403,7 @@ impl Bake<'_> {
                     _ => None,
                 },
                 seed: self.settings.seed,
+                progress,
             };
             gathered = propagation.variance(&noise);
             for (n, g) in noise.iter_mut().zip(&gathered) {

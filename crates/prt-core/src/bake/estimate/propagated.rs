@@ -26,6 +26,7 @@
 //! one per coefficient.
 
 use crate::bake::bounce::hits::{BounceHits, MortonHits};
+use crate::bake::progress::Progress;
 use crate::bake::solve::{self, SolveSettings};
 use rayon::prelude::*;
 
@@ -45,6 +46,9 @@ pub(crate) struct Propagation<'a> {
     pub solver: SolveSettings,
     pub fixed_bounces: Option<usize>,
     pub seed: u64,
+    /// The bake's progress: every iteration of the probes' solves reports to it (phase
+    /// `"solve"`), where the bake can be cancelled.
+    pub progress: &'a (dyn Fn(Progress) + Sync),
 }
 
 impl Propagation<'_> {
@@ -82,7 +86,16 @@ impl Propagation<'_> {
                 })
                 .collect();
             let zr = ranked.gather_rows(PROBES, |p| &z[p * PROBES..(p + 1) * PROBES]);
-            let (x, _) = solve::solve(&ranked, &scale, &zr, PROBES, &settings, self.fixed_bounces);
+            let fixed = self.fixed_bounces;
+            let (x, _) = solve::solve_with_progress(
+                &ranked,
+                &scale,
+                &zr,
+                PROBES,
+                &settings,
+                fixed,
+                self.progress,
+            );
             out.par_chunks_mut(len).enumerate().for_each(|(p, o)| {
                 let (xp, zp) = (
                     ranked.point_row(&x, PROBES, p),
