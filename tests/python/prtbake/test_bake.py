@@ -13,7 +13,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 import prtbake
-from conftest import COW, PROBE, SPHERE_FLOOR, cli
+from conftest import COW, PROBE, SPHERE_FLOOR, cli, icosphere
 
 BASE = ["--convention", "blender", "--bands", "3", "--samples", "32", "--seed", "5"]
 PY_BASE = dict(convention="blender", bands=3, samples=32, seed=5)
@@ -89,17 +89,6 @@ def test_report_and_plan_are_the_cli_report(tmp_path):
     assert res.plan == a["plan"]
     assert res.band_truncation == a["band_truncation"]
     assert res.probe_sh.shape == (9, 3)
-
-
-def icosphere():
-    t = (1 + 5 ** 0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
-                  [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=np.float64)
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int32)
-    return v, f
 
 
 def test_mesh_arrays_unshadowed_closed_form():
@@ -265,3 +254,34 @@ def test_interrupt_mid_bake_raises_keyboard_interrupt_and_writes_nothing(tmp_pat
     res = prtbake.bake(str(COW), str(PROBE), bands=2, samples=8)
     res.write(tmp_path / "after.json")
     assert (tmp_path / "after.json").is_file()
+
+
+def test_interrupt_during_the_interreflection_solve_raises_promptly(tmp_path):
+    """SIGINT while the interreflection solve iterates (50000 fixed bounces after a short direct
+    pass: tens of seconds of products): the solve reports each iteration, where the cancellation
+    is polled, so KeyboardInterrupt comes mid-solve, before the last bounce, and nothing is
+    written."""
+    in_solve, seen = threading.Event(), []
+
+    def progress(phase, done, total):
+        seen.append((phase, done, total))
+        if phase == "solve":
+            in_solve.set()
+
+    def ctrl_c():
+        if in_solve.wait(120):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    t = threading.Thread(target=ctrl_c)
+    t.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            prtbake.bake(str(COW), str(PROBE), transfer="interreflected", bounces=50000, bands=2, samples=16,
+                         threads=1, progress=progress)
+    finally:
+        in_solve.set()
+        t.join()
+    solve = [s for s in seen if s[0] == "solve"]
+    assert solve, f"the solve reported no progress: {seen}"
+    assert solve[-1][1] < solve[-1][2] == 50000, "the solve ended before the interrupt"
+    assert list(tmp_path.iterdir()) == []

@@ -116,7 +116,7 @@ impl Bake<'_> {
     ) -> Result<BakeOutput, BakeError> {
         self.refinement(tracer); // timed apart (`Timings::refine`)
         let t_start = Instant::now();
-        let solved = self.phase_two(tracer, shards, glossy_len)?;
+        let solved = self.phase_two(tracer, shards, glossy_len, progress)?;
         match self.deepening() {
             Some(d) => self.deepen(tracer, solved, progress, (t_start, d)),
             None => self.output_stage(tracer, solved, progress, t_start, None),
@@ -130,6 +130,7 @@ impl Bake<'_> {
         tracer: &dyn Tracer,
         shards: Vec<ShardResult>,
         glossy_len: usize,
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Result<PhaseTwo, BakeError> {
         let refinement = self.refinement(tracer);
         let gather = &refinement.mesh;
@@ -138,8 +139,14 @@ impl Bake<'_> {
         let collected = self.collect(shards, glossy_len, gather.hidden.len())?;
         let albedo = |p: usize| self.site(gather, p).albedo;
         let (mut transfer, stderr) = self.direct_with_albedo(&collected.results, &albedo);
-        let (solved, estimates) =
-            self.solve_and_estimate(&cx, refinement, &collected.results, &mut transfer, &stderr);
+        let (solved, estimates) = self.solve_and_estimate(
+            &cx,
+            refinement,
+            &collected.results,
+            &mut transfer,
+            &stderr,
+            progress,
+        );
         Ok(PhaseTwo {
             collected,
             transfer,
@@ -344,6 +351,7 @@ impl Bake<'_> {
         results: &[PointDirect],
         transfer: &mut [f64],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> (Solved, Estimates) {
         let bounce = BounceHits {
             results,
@@ -351,8 +359,8 @@ impl Bake<'_> {
             corner_points: &self.points.corner_points,
         };
         let albedo = |p: usize| self.site(cx.gather, p).albedo;
-        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr);
-        let estimates = self.error_phase(cx, refinement, &bounce, transfer);
+        let solved = self.solve_phase(&bounce, transfer, &albedo, stderr, progress);
+        let estimates = self.error_phase(cx, refinement, &bounce, transfer, progress);
         (solved, estimates)
     }
 
@@ -364,6 +372,7 @@ impl Bake<'_> {
         transfer: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Solved {
         let phase = memory::PhasePeak::start();
         let t2 = Instant::now();
@@ -373,7 +382,7 @@ impl Bake<'_> {
             // copy of `transfer`): until a block is written back its pages are not touched,
             // so a one-block solve (grey, up to 4 bands) does not hold the copy beside them.
             let mut direct = vec![0.0; transfer.len()];
-            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr);
+            let stats = self.interreflect(bounce, transfer, &mut direct, albedo, stderr, progress);
             (Some(direct), stats)
         } else {
             (None, None)
@@ -403,6 +412,7 @@ impl Bake<'_> {
         refinement: &Refinement,
         bounce: &BounceHits,
         transfer: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Estimates {
         let phase = memory::PhasePeak::start();
         let t_err = Instant::now();
@@ -442,6 +452,7 @@ impl Bake<'_> {
                     _ => None,
                 },
                 seed: self.settings.seed,
+                progress,
             };
             gathered = propagation.variance(&noise);
             for (n, g) in noise.iter_mut().zip(&gathered) {
@@ -553,6 +564,7 @@ impl Bake<'_> {
         direct: &mut [f64],
         albedo: &dyn Fn(usize) -> [f64; 3],
         stderr: &[f64],
+        progress: &(dyn Fn(Progress) + Sync),
     ) -> Option<SolveStats> {
         let nc = self.plan.coefficients;
         let channels = self.plan.channels;
@@ -595,7 +607,8 @@ impl Bake<'_> {
                         settings.tolerance = settings.tolerance.max(f * noise / bmax);
                     }
                 }
-                let (x, st) = solve::solve(&ranked, &scale, &b, w, &settings, fixed);
+                let (x, st) =
+                    solve::solve_with_progress(&ranked, &scale, &b, w, &settings, fixed, progress);
                 let o = c * nc + start;
                 (transfer.par_chunks_mut(channels * nc))
                     .zip(direct.par_chunks_mut(channels * nc))

@@ -80,7 +80,7 @@ impl<'m> Bake<'m> {
                 break;
             }
             let part = deeper.retrace_hidden(tracer, two, progress)?;
-            two = deeper.phase_two(tracer, vec![part], 0)?;
+            two = deeper.phase_two(tracer, vec![part], 0, progress)?;
             deepest = Some(deeper);
         }
         let bake = deepest.as_ref().unwrap_or(self);
