@@ -7,11 +7,11 @@
 //! distances are measured only until the answer is known: first what is measured already (bake
 //! corners carry theirs from the pilot), then the node's probes one at a time, stopping at the
 //! first that splits it, then its hidden corners (each measured once, for all the nodes that
-//! share it). Nodes at the depth limit, and every node once
-//! the hidden-point budget is spent, measure nothing; nodes are decided in order, a chunk at a
-//! time, so none is measured far past the budget. Each distance is seeded by its probe or point
-//! id, so the mesh is the one measuring every distance would give, whatever the thread count
-//! and chunking; only the rays not needed for the answer are left out.
+//! share it). Nodes at the depth limit, and every node once the hidden-point budget is spent,
+//! measure nothing; nodes are decided in order, a chunk at a time, so none is measured far past
+//! the budget. Each distance is seeded by its probe or point id, so the mesh is the one measuring
+//! every distance would give, whatever the thread count and chunking; only the rays not needed
+//! for the answer are left out.
 
 use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, Node, NONE};
 use crate::bake::{sampling, Bake};
