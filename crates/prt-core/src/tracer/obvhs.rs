@@ -46,6 +46,8 @@ use super::validation::{triangle_vertices, validate_triangles};
 use super::watertight::WatertightRay;
 use super::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
 
+mod packet;
+
 /// obvhs's fixed lower bound on a node's entry distance (`cwbvh/node.rs`, `EPSILON`).
 const OBVHS_NODE_TMIN: f32 = 1.0e-4;
 /// Where that bound should land, as a fraction of the scene's magnitude.
@@ -265,6 +267,26 @@ impl Tracer for ObvhsTracer {
             }
         });
         hit
+    }
+
+    /// Packet traversal ([`packet`]): per ray the same hits as [`ObvhsTracer::intersect`].
+    fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "intersect_batch: rays and out differ in length"
+        );
+        self.intersect_packets(rays, out);
+    }
+
+    /// Packet traversal ([`packet`]): per ray the same answer as [`ObvhsTracer::occluded`].
+    fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "occluded_batch: rays and out differ in length"
+        );
+        self.occluded_packets(rays, out);
     }
 }
 

@@ -1,0 +1,328 @@
+//! Packet traversal of the obvhs CWBVH for a batch of rays (a bake point's hemisphere: one
+//! origin, many directions).
+//!
+//! The batch is split by direction octant (obvhs orders a node's children by octant, so one
+//! octant per packet keeps every ray's visiting order) into packets of up to [`LANES`] rays, and
+//! each packet walks the tree once. Per node the work shared by the packet is done once: the
+//! child boxes' quantised planes are converted to f32 and put in entry/exit order for the octant
+//! (obvhs's comment calls this conversion the most expensive part of its node test), and the
+//! child slots are decoded. Then each active ray runs obvhs's own slab test against the 8 children
+//! (8-wide arrays, auto-vectorised), which yields one ray mask per child; children no ray hits
+//! are culled for the whole packet, occluded rays leave the active mask at once, and traversal
+//! ends when no ray is left.
+//!
+//! Bit-identical to the single-ray path ([`ObvhsTracer::intersect`], [`ObvhsTracer::occluded`])
+//! by construction, not by tolerance:
+//! - the slab test is obvhs's `intersect_ray_simd` operation for operation (`x * a + b` as a
+//!   multiply then an add, `_mm_max_ps`/`_mm_min_ps` selects, the fixed `EPSILON` entry bound,
+//!   the same rescaled ray from `obvhs_ray`), so each ray keeps or culls exactly the children it
+//!   would alone;
+//! - per ray the nodes are visited in obvhs's order (leaf primitives of a node before its inner
+//!   children, inner children in octant priority, depth first), and each child box is tested when
+//!   its parent is opened with the ray's bound at that moment, as obvhs does; so a closest-hit
+//!   ray shrinks its bound after the same triangles and culls the same boxes;
+//! - triangles are tested with the same watertight kernel, bound and tie-break.
+//!
+//! A ray's result therefore does not depend on which rays share its packet, on the batch size or
+//! on the thread count.
+
+use ::obvhs::cwbvh::CwBvh;
+use glam::Vec3;
+
+use super::{ObvhsTracer, OBVHS_NODE_TMIN};
+use crate::tracer::watertight::WatertightRay;
+use crate::tracer::{Hit, Ray};
+
+/// Rays per packet (one bit each of a `u64` mask).
+pub(super) const LANES: usize = 64;
+
+/// Stack entries: a depth below 32 (checked at build) times at most 8 children per level.
+const STACK: usize = 8 * 32;
+
+/// What the packet looks for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Query {
+    /// Closest hit per ray.
+    Closest,
+    /// Any hit per ray (occlusion): a ray leaves the packet at its first hit.
+    Any,
+}
+
+/// Up to [`LANES`] traceable rays of one octant, in obvhs's parameterisation.
+struct Packet {
+    n: usize,
+    /// Index of the lane's ray in the batch.
+    idx: [u32; LANES],
+    org: [[f32; 3]; LANES],
+    /// obvhs's `inv_direction` (`s / d`, clamped).
+    inv: [[f32; 3]; LANES],
+    /// obvhs's node bound `tmax'`: the ray's `tmax s`, then the best hit's `t s`.
+    tmax: [f32; LANES],
+    s: [f32; LANES],
+    wr: [Option<WatertightRay>; LANES],
+    /// Closest hit so far (with [`Query::Closest`]).
+    best: [Option<Hit>; LANES],
+}
+
+impl Packet {
+    fn new() -> Self {
+        Packet {
+            n: 0,
+            idx: [0; LANES],
+            org: [[0.0; 3]; LANES],
+            inv: [[0.0; 3]; LANES],
+            tmax: [0.0; LANES],
+            s: [0.0; LANES],
+            wr: [None; LANES],
+            best: [None; LANES],
+        }
+    }
+}
+
+/// Octant of a direction as obvhs codes it (`ray_get_octant_inv4`, one byte): bit 2 for
+/// `x >= 0`, bit 1 for `y >= 0`, bit 0 for `z >= 0`, after `-0.0` became `+0.0`.
+#[inline]
+fn octant_inv(d: Vec3) -> u32 {
+    let d = d + Vec3::ZERO;
+    (u32::from(d.x >= 0.0) << 2) | (u32::from(d.y >= 0.0) << 1) | u32::from(d.z >= 0.0)
+}
+
+impl ObvhsTracer {
+    /// Closest hits of a batch through packets (equal to [`ObvhsTracer::intersect`] per ray).
+    pub(super) fn intersect_packets(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
+        out.fill(None);
+        self.for_packets(rays, Query::Closest, |pk, _| {
+            for l in 0..pk.n {
+                out[pk.idx[l] as usize] = pk.best[l];
+            }
+        });
+    }
+
+    /// Occlusion of a batch through packets (equal to [`ObvhsTracer::occluded`] per ray).
+    pub(super) fn occluded_packets(&self, rays: &[Ray], out: &mut [bool]) {
+        out.fill(false);
+        self.for_packets(rays, Query::Any, |pk, hit| {
+            for l in 0..pk.n {
+                out[pk.idx[l] as usize] = hit & (1 << l) != 0;
+            }
+        });
+    }
+
+    /// Packs the traceable rays by octant (in batch order within one), traces each packet and
+    /// hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's fill.
+    fn for_packets(&self, rays: &[Ray], q: Query, mut done: impl FnMut(&Packet, u64)) {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return;
+        };
+        let mut pk = Packet::new();
+        for oct in 0..8u32 {
+            for (i, r) in rays.iter().enumerate() {
+                if octant_inv(r.dir) != oct {
+                    continue;
+                }
+                let Some(wr) = WatertightRay::new(r) else {
+                    continue;
+                };
+                let o = self.obvhs_ray(r);
+                let l = pk.n;
+                pk.idx[l] = i as u32;
+                pk.org[l] = o.ray.origin.to_array();
+                pk.inv[l] = o.ray.inv_direction.to_array();
+                pk.tmax[l] = o.ray.tmax;
+                pk.s[l] = o.s;
+                pk.wr[l] = Some(wr);
+                pk.best[l] = None;
+                pk.n += 1;
+                if pk.n == LANES {
+                    let hit = self.traverse(bvh, &mut pk, oct, q);
+                    done(&pk, hit);
+                    pk.n = 0;
+                }
+            }
+            if pk.n > 0 {
+                let hit = self.traverse(bvh, &mut pk, oct, q);
+                done(&pk, hit);
+                pk.n = 0;
+            }
+        }
+    }
+
+    /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
+    /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
+    fn traverse(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+        let all = if pk.n == LANES {
+            u64::MAX
+        } else {
+            (1u64 << pk.n) - 1
+        };
+        let oct_inv4 = oct * 0x0101_0101;
+        // Rays still looking (Any: not yet occluded).
+        let mut alive = all;
+        let mut hit = 0u64;
+        let mut stack = [(0u32, 0u64); STACK];
+        stack[0] = (0, all);
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, m) = stack[sp];
+            let m = m & alive;
+            if m == 0 {
+                continue;
+            }
+            let node = &bvh.nodes[ni as usize];
+            let cm = child_masks(node, pk, m, oct);
+            let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+            // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
+            for (c, &lanes) in cm.iter().enumerate() {
+                if lanes == 0 || is_inner(node.child_meta[c]) {
+                    continue;
+                }
+                let prims = byte(child_bits8, c) << byte(bit_index8, c);
+                let mut bits = prims & 0x00ff_ffff;
+                while bits != 0 {
+                    let k = node.primitive_base_idx + (31 - bits.leading_zeros());
+                    bits &= !(1 << (31 - bits.leading_zeros()));
+                    let mut lm = lanes & alive;
+                    while lm != 0 {
+                        let l = lm.trailing_zeros() as usize;
+                        lm &= lm - 1;
+                        if self.test_triangle(pk, l, k as usize, q) {
+                            hit |= 1 << l;
+                            if q == Query::Any {
+                                alive &= !(1 << l);
+                            }
+                        }
+                    }
+                }
+            }
+            if alive == 0 {
+                break;
+            }
+            // Inner children in obvhs's priority (highest bit index first): push lowest first.
+            let mut inner = [(0u32, 0u32, 0u64); 8];
+            let mut ni_count = 0;
+            for (c, &lanes) in cm.iter().enumerate() {
+                if lanes != 0 && is_inner(node.child_meta[c]) {
+                    let bit = byte(bit_index8, c);
+                    let slot = (bit - 24) ^ oct;
+                    let rel = (node.imask as u32 & !(u32::MAX << slot)).count_ones();
+                    inner[ni_count] = (bit, node.child_base_idx + rel, lanes);
+                    ni_count += 1;
+                }
+            }
+            let inner = &mut inner[..ni_count];
+            inner.sort_unstable_by_key(|e| e.0);
+            for &(_, child, lanes) in inner.iter() {
+                stack[sp] = (child, lanes);
+                sp += 1;
+            }
+        }
+        hit
+    }
+
+    /// The single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] for
+    /// lane `l` and triangle `k` (BVH order): true on a hit (Any) or a new best (Closest).
+    #[inline(always)]
+    fn test_triangle(&self, pk: &mut Packet, l: usize, k: usize, q: Query) -> bool {
+        let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
+        match q {
+            Query::Any => wr.intersect(&self.tris[k], wr.tmax).is_some(),
+            Query::Closest => {
+                let best = pk.best[l];
+                let tmax = best.map_or(wr.tmax, |b| b.t);
+                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else {
+                    return false;
+                };
+                let id = self.ids[k];
+                if best.is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
+                    pk.best[l] = Some(Hit { tri: id, t, u, v });
+                    // obvhs's bound after the callback returns `t s` (below or at its tmax').
+                    pk.tmax[l] = t * pk.s[l];
+                    return true;
+                }
+                false
+            }
+        }
+    }
+}
+
+/// obvhs's inner-child test on a slot's metadata (`get_child_and_index_bits`: slot codes 24..32).
+#[inline(always)]
+fn is_inner(meta: u8) -> bool {
+    meta & 0b1_1000 == 0b1_1000
+}
+
+/// Byte `b` of `x`.
+#[inline(always)]
+fn byte(x: u64, b: usize) -> u32 {
+    ((x >> (b * 8)) as u32) & 0xff
+}
+
+/// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN).
+#[inline(always)]
+fn mm_max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+#[inline(always)]
+fn mm_min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// For each of the node's 8 child slots, the lanes of `m` whose ray hits the child box: obvhs's
+/// `intersect_ray_simd` per ray, with the octant's plane selection and the u8 -> f32
+/// conversion done once for the packet. Empty slots come out hit-or-not as in obvhs; their
+/// metadata makes them contribute nothing, and the callers skip them by `imask`/primitive bits.
+#[inline(always)]
+fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct: u32) -> [u64; 8] {
+    // oct bit set = component >= 0 (not negative): entry at the low plane.
+    let sel = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| -> ([f32; 8], [f32; 8]) {
+        let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
+        (a.map(|x| x as f32), b.map(|x| x as f32))
+    };
+    let (x0, x1) = sel(oct & 4 == 0, &node.child_min_x, &node.child_max_x);
+    let (y0, y1) = sel(oct & 2 == 0, &node.child_min_y, &node.child_max_y);
+    let (z0, z1) = sel(oct & 1 == 0, &node.child_min_z, &node.child_max_z);
+    let e = node.compute_extent();
+    let p = node.p;
+    let mut cm = [0u64; 8];
+    let mut lm = m;
+    while lm != 0 {
+        let l = lm.trailing_zeros() as usize;
+        lm &= lm - 1;
+        let (o, inv) = (pk.org[l], pk.inv[l]);
+        // obvhs: adj_ray_dir_inv = extent * inv_direction, adj_ray_origin = (p - origin) * inv.
+        let (dx, dy, dz) = (e.x * inv[0], e.y * inv[1], e.z * inv[2]);
+        let (ax, ay, az) = ((p.x - o[0]) * inv[0], (p.y - o[1]) * inv[1], (p.z - o[2]) * inv[2]);
+        let tmax_ray = pk.tmax[l];
+        let mut hitbits = 0u32;
+        let mut h = [false; 8];
+        for c in 0..8 {
+            let tmin_x = x0[c] * dx + ax;
+            let tmax_x = x1[c] * dx + ax;
+            let tmin_y = y0[c] * dy + ay;
+            let tmax_y = y1[c] * dy + ay;
+            let tmin_z = z0[c] * dz + az;
+            let tmax_z = z1[c] * dz + az;
+            let tmin = mm_max(mm_max(tmin_x, mm_max(tmin_y, tmin_z)), OBVHS_NODE_TMIN);
+            let tmax = mm_min(mm_min(tmax_x, mm_min(tmax_y, tmax_z)), tmax_ray);
+            h[c] = tmin <= tmax;
+        }
+        for (c, &b) in h.iter().enumerate() {
+            hitbits |= u32::from(b) << c;
+        }
+        while hitbits != 0 {
+            let c = hitbits.trailing_zeros() as usize;
+            hitbits &= hitbits - 1;
+            cm[c] |= 1 << l;
+        }
+    }
+    cm
+}
