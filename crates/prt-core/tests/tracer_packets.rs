@@ -71,7 +71,11 @@ fn point_batches_equal_single_rays_and_brute_force() {
                     assert_eq!(hb[i], hs[i], "closest, batch vs single: {:?}", rays[i]);
                     assert_eq!(ob[i], os[i], "occluded, batch vs single: {:?}", rays[i]);
                     assert_eq!(hb[i], hr[i], "closest, batch vs brute force: {:?}", rays[i]);
-                    assert_eq!(ob[i], or[i], "occluded, batch vs brute force: {:?}", rays[i]);
+                    assert_eq!(
+                        ob[i], or[i],
+                        "occluded, batch vs brute force: {:?}",
+                        rays[i]
+                    );
                 }
                 (rays.len(), hb.iter().flatten().count())
             })
@@ -139,7 +143,9 @@ fn answers_do_not_depend_on_grouping() {
     let m = bumpy();
     let tr = ObvhsTracer::build(m.tris()).unwrap();
     let mut rng = Rng::new(77);
-    let mut rays: Vec<Ray> = (0..20).flat_map(|_| point_batch(&m, 50, &mut rng)).collect();
+    let mut rays: Vec<Ray> = (0..20)
+        .flat_map(|_| point_batch(&m, 50, &mut rng))
+        .collect();
     for _ in 0..500 {
         let o = rng.unit() * rng.range(0.0, 3.0) as f32;
         let mut r = Ray::new(o, rng.unit() * rng.range(0.1, 4.0) as f32);
@@ -171,7 +177,11 @@ fn answers_do_not_depend_on_grouping() {
     for size in 1..=97 {
         let mut h = vec![None; rays.len()];
         let mut o = vec![false; rays.len()];
-        for ((r, hc), oc) in rays.chunks(size).zip(h.chunks_mut(size)).zip(o.chunks_mut(size)) {
+        for ((r, hc), oc) in rays
+            .chunks(size)
+            .zip(h.chunks_mut(size))
+            .zip(o.chunks_mut(size))
+        {
             tr.intersect_batch(r, hc);
             tr.occluded_batch(r, oc);
         }

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! tools/fetch_assets_meshes    # CGAL armadillo into tests/fixtures/fetched/meshes
-//! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [mesh.off|mesh.obj ...]
+//! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [--no-bake] [mesh.off|mesh.obj ...]
 //! ```
 //! Default meshes: tests/fixtures/assets/meshes/cow.off, tests/fixtures/fetched/meshes/armadillo.off
 //! and the armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here,
@@ -19,7 +19,11 @@
 //! - `closest`: incoherent, origins uniform in the mesh box grown by 20%, directions uniform on
 //!   the sphere (closest hit);
 //! - `occlusion`: bake-like, 32 cosine-distributed rays per surface point (random triangle,
-//!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of 32.
+//!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of 32; also
+//!   traced for closest hits (`points_*`, the interreflected bake's query). obvhs is timed one
+//!   ray at a time and through `*_batch` (its packet traversal, the bake's path).
+//!
+//! `--no-bake` skips the bake table (the tracer table alone).
 #![warn(clippy::undocumented_unsafe_blocks)]
 
 use embree3_sys as sys;
@@ -128,6 +132,12 @@ struct MeshRow {
     closest_embree: f64,
     closest_embree_stream: f64,
     occlusion_obvhs: f64,
+    /// obvhs through `occluded_batch` (packet traversal), batches of 32 (one point each).
+    occlusion_obvhs_batch: f64,
+    /// Closest hits on the occlusion rays: obvhs single, obvhs `intersect_batch`, Embree single.
+    points_closest_obvhs: f64,
+    points_closest_obvhs_batch: f64,
+    points_closest_embree: f64,
     occlusion_embree_single: f64,
     occlusion_embree_stream: f64,
     occlusion_embree_packet8: f64,
@@ -299,6 +309,23 @@ fn compare_mesh(
     // Occlusion.
     let (t, oo) = best_of(|| orays.iter().map(|r| o.occluded(r)).collect::<Vec<_>>());
     row.occlusion_obvhs = mrays(n, t);
+    let (t, ob) = best_of(|| batch_pass(&o, &orays));
+    row.occlusion_obvhs_batch = mrays(n, t);
+    assert_eq!(ob, oo, "obvhs packets vs single rays (occlusion)");
+    // Closest hits on the bake-like rays (the interreflected bake's query).
+    let (t, po) = best_of(|| orays.iter().map(|r| o.intersect(r)).collect::<Vec<_>>());
+    row.points_closest_obvhs = mrays(n, t);
+    let (t, pb) = best_of(|| {
+        let mut out: Vec<Option<Hit>> = vec![None; n];
+        for (r, h) in orays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+            o.intersect_batch(r, h);
+        }
+        out
+    });
+    row.points_closest_obvhs_batch = mrays(n, t);
+    assert_eq!(pb, po, "obvhs packets vs single rays (closest)");
+    let (t, _) = best_of(|| orays.iter().map(|r| e.intersect(r)).collect::<Vec<_>>());
+    row.points_closest_embree = mrays(n, t);
     // The bake's path: occluded_batch over batches of 32 through the trait object.
     e.set_batch_mode(BatchMode::Single);
     let (t, oe) = best_of(|| batch_pass(&e, &orays));
@@ -365,7 +392,7 @@ fn compare_mesh(
         .max(row.occlusion_embree_packet8)
         .max(row.occlusion_embree_packet16);
     row.embree_vs_raw = row.occlusion_embree_single / row.occlusion_raw_rtc_occluded1;
-    row.occlusion_speedup = best / row.occlusion_obvhs;
+    row.occlusion_speedup = best / row.occlusion_obvhs.max(row.occlusion_obvhs_batch);
     row.closest_speedup = row.closest_embree.max(row.closest_embree_stream) / row.closest_obvhs;
     row.hitmiss_diff_occlusion =
         oo.iter().zip(&oe).filter(|(a, b)| a != b).count() as f64 / n as f64;
@@ -499,9 +526,10 @@ fn plot(path: &Path, rows: &[BakeRow], mesh: &str) -> Result<(), Box<dyn std::er
     Ok(())
 }
 
-/// The command line: `[--rays N] [--out DIR] [MESH...]`.
+/// The command line: `[--rays N] [--out DIR] [--no-bake] [MESH...]`.
 struct Options {
     nrays: usize,
+    bake: bool,
     out: PathBuf,
     meshes: Vec<PathBuf>,
     /// No meshes given: the cow and the armadillo, and the armadillo subdivided.
@@ -513,8 +541,10 @@ fn parse_args() -> Options {
     let mut nrays = 500_000usize;
     let mut out = PathBuf::from("docs/tracer-compare");
     let mut meshes: Vec<PathBuf> = Vec::new();
+    let mut bake = true;
     while let Some(a) = args.next() {
         match a.as_str() {
+            "--no-bake" => bake = false,
             "--rays" => nrays = args.next().and_then(|s| s.parse().ok()).expect("--rays N"),
             "--out" => out = args.next().expect("--out DIR").into(),
             _ => meshes.push(a.into()),
@@ -529,6 +559,7 @@ fn parse_args() -> Options {
     }
     Options {
         nrays,
+        bake,
         out,
         meshes,
         default,
@@ -618,12 +649,12 @@ fn markdown(pv: &Provenance, rows: &[MeshRow], bakes: &[BakeRow]) -> String {
     } = pv;
     let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
     md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
-    md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs | occl. embree single / 1M / 8 / 16 | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs single / batch | occl. embree single / 1M / 8 / 16 | points closest obvhs single / batch / embree | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in rows {
         md += &format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.1} / {:.1} / {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} | {:.1e} |\n",
-            r.mesh, r.kernel, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs,
-            r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.occlusion_raw_rtc_occluded1,
+            "| {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2} / {:.2} / {:.2} / {:.2} | {:.2} / {:.2} / {:.2} | {:.2} | {:.1}% | {:.1} / {:.1} / {:.1}% | {:.2}x | {:.2}x | {:.1e} | {:.1e} | {:.1e} |\n",
+            r.mesh, r.kernel, r.triangles, r.build_s_obvhs, r.build_s_embree, r.closest_obvhs, r.closest_embree, r.closest_embree_stream, r.occlusion_obvhs, r.occlusion_obvhs_batch,
+            r.occlusion_embree_single, r.occlusion_embree_stream, r.occlusion_embree_packet8, r.occlusion_embree_packet16, r.points_closest_obvhs, r.points_closest_obvhs_batch, r.points_closest_embree, r.occlusion_raw_rtc_occluded1,
             100.0 * r.embree_vs_raw, 100.0 * r.embree_vs_raw_spread[0], 100.0 * r.embree_vs_raw_spread[1], 100.0 * r.embree_vs_raw_spread[2],
             r.occlusion_speedup, r.closest_speedup, r.hitmiss_diff_closest, r.hitmiss_diff_occlusion, r.hit_not_identical_closest
         );
@@ -657,7 +688,11 @@ fn main() {
             [Kernel::Watertight, Kernel::Embree].map(|k| compare_mesh(n, p, i, o.nrays, k))
         })
         .collect();
-    let bakes = all_bakes(&loaded);
+    let bakes = if o.bake {
+        all_bakes(&loaded)
+    } else {
+        Vec::new()
+    };
     let out = &o.out;
     std::fs::create_dir_all(out).unwrap();
     let machine = machine();

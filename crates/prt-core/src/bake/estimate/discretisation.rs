@@ -164,9 +164,12 @@ fn measure_probe(
     let mut sampler = DirectSampler::new(tracer, ev, site.origin, site.normal, true, ntri, reps);
     let mut x = vec![0.0; reps * len];
     let mut escaped = vec![0.0; nc];
-    for r in 0..reps {
-        let seeds =
-            sampling::scramble_seeds(s.seed, i as u32, r as u32, sampling::Stream::ErrorProbe);
+    let round: Vec<[u32; 2]> = (0..reps)
+        .map(|r| sampling::scramble_seeds(s.seed, i as u32, r as u32, sampling::Stream::ErrorProbe))
+        .collect();
+    // All replicates in one batch (the tracer's packets fill up).
+    sampler.trace_round(s.strategy, &round, 0..m);
+    for (r, &seeds) in round.iter().enumerate() {
         escaped.fill(0.0);
         sampler.add_samples(s.strategy, seeds, r, 0..m, &mut escaped);
         let xr = &mut x[r * len..(r + 1) * len];

@@ -103,12 +103,17 @@ impl DirectPass<'_> {
         let mut sampler = DirectSampler::new(tracer, ev, site.origin, n, record_hits, ntri, reps);
         let mut acc = vec![0.0; reps * nc];
         let mut start = 0usize;
+        let seeds: Vec<[u32; 2]> = (0..reps)
+            .map(|r| {
+                sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::Stream::Diffuse)
+            })
+            .collect();
         let (u, se) = loop {
-            for r in 0..reps {
-                let seeds =
-                    sampling::scramble_seeds(s.seed, p as u32, r as u32, sampling::Stream::Diffuse);
+            // All replicates' new samples in one batch (the tracer's packets fill up).
+            sampler.trace_round(s.strategy, &seeds, start..m);
+            for (r, &sd) in seeds.iter().enumerate() {
                 let a = &mut acc[r * nc..(r + 1) * nc];
-                sampler.add_samples(s.strategy, seeds, r, start..m, a);
+                sampler.add_samples(s.strategy, sd, r, start..m, a);
             }
             let (u, se) = replicate_mean(&acc, reps, nc, m);
             let done = match target {
@@ -164,6 +169,10 @@ pub(crate) struct DirectSampler<'a> {
     dirs: Vec<DVec3>,
     occluded: Vec<bool>,
     closest: Vec<Option<Hit>>,
+    /// What `dirs`/`batch` and the results hold: the seeds of each replicate traced together and
+    /// the sample range (see [`DirectSampler::trace_round`]).
+    round_seeds: Vec<[u32; 2]>,
+    round_range: std::ops::Range<usize>,
 }
 
 impl<'a> DirectSampler<'a> {
@@ -193,11 +202,51 @@ impl<'a> DirectSampler<'a> {
             dirs: Vec::new(),
             occluded: Vec::new(),
             closest: Vec::new(),
+            round_seeds: Vec::new(),
+            round_range: 0..0,
         }
     }
 
-    /// Traces samples `range` of replicate `rep` (below the `reps` of [`DirectSampler::new`]),
-    /// scrambled by `seeds`, and adds `y(ω)` of every unoccluded direction to `acc`.
+    /// Traces samples `range` of every replicate whose seeds `seeds` holds, in one tracer batch
+    /// (one origin, `seeds.len() * range.len()` directions: the tracer's packets fill up); the
+    /// following [`DirectSampler::add_samples`] calls with the same seeds and range consume the
+    /// results. Same rays, per-ray answers and accumulation order as tracing each replicate in
+    /// its own batch, so the bake does not change.
+    pub fn trace_round(
+        &mut self,
+        strategy: sampling::Strategy,
+        seeds: &[[u32; 2]],
+        range: std::ops::Range<usize>,
+    ) {
+        let [t, b, n] = self.frame;
+        self.dirs.clear();
+        self.batch.clear();
+        for &sd in seeds {
+            for i in range.clone() {
+                let l = sampling::cosine_hemisphere(strategy.point(i as u32, sd));
+                let d = t * l.x + b * l.y + n * l.z;
+                self.dirs.push(d);
+                self.batch.push(Ray::new(self.origin, d.as_vec3()));
+            }
+        }
+        self.rays += self.batch.len() as u64;
+        let clock = Instant::now();
+        if self.record_hits {
+            self.closest.resize(self.batch.len(), None);
+            self.tracer.intersect_batch(&self.batch, &mut self.closest);
+        } else {
+            self.occluded.resize(self.batch.len(), false);
+            self.tracer.occluded_batch(&self.batch, &mut self.occluded);
+        }
+        self.tracer_seconds += clock.elapsed().as_secs_f64();
+        self.round_seeds.clear();
+        self.round_seeds.extend_from_slice(seeds);
+        self.round_range = range;
+    }
+
+    /// Adds `y(ω)` of every unoccluded direction of samples `range` of replicate `rep` (below
+    /// the `reps` of [`DirectSampler::new`]), scrambled by `seeds`, to `acc`: from the last
+    /// [`DirectSampler::trace_round`] if it traced these, else traced now.
     pub fn add_samples(
         &mut self,
         strategy: sampling::Strategy,
@@ -206,22 +255,17 @@ impl<'a> DirectSampler<'a> {
         range: std::ops::Range<usize>,
         acc: &mut [f64],
     ) {
-        let [t, b, n] = self.frame;
-        self.dirs.clear();
-        self.batch.clear();
-        for i in range {
-            let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));
-            let d = t * l.x + b * l.y + n * l.z;
-            self.dirs.push(d);
-            self.batch.push(Ray::new(self.origin, d.as_vec3()));
-        }
-        self.rays += self.batch.len() as u64;
+        let k = match self.round_seeds.iter().position(|&sd| sd == seeds) {
+            Some(k) if self.round_range == range => k,
+            _ => {
+                self.trace_round(strategy, &[seeds], range.clone());
+                0
+            }
+        };
+        let len = range.len();
+        let dirs = &self.dirs[k * len..(k + 1) * len];
         if self.record_hits {
-            self.closest.resize(self.batch.len(), None);
-            let clock = Instant::now();
-            self.tracer.intersect_batch(&self.batch, &mut self.closest);
-            self.tracer_seconds += clock.elapsed().as_secs_f64();
-            for (d, h) in self.dirs.iter().zip(&self.closest) {
+            for (d, h) in dirs.iter().zip(&self.closest[k * len..(k + 1) * len]) {
                 match h {
                     None => {
                         accumulate(self.ev, *d, &mut self.y, acc);
@@ -234,11 +278,7 @@ impl<'a> DirectSampler<'a> {
                 }
             }
         } else {
-            self.occluded.resize(self.batch.len(), false);
-            let clock = Instant::now();
-            self.tracer.occluded_batch(&self.batch, &mut self.occluded);
-            self.tracer_seconds += clock.elapsed().as_secs_f64();
-            for (d, &o) in self.dirs.iter().zip(&self.occluded) {
+            for (d, &o) in dirs.iter().zip(&self.occluded[k * len..(k + 1) * len]) {
                 if !o {
                     accumulate(self.ev, *d, &mut self.y, acc);
                     self.escaped += 1;

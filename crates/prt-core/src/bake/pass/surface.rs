@@ -462,14 +462,15 @@ impl<'a> SurfacePass<'a> {
         let mut escaped = vec![0.0; nc];
         let mut tmp = vec![0.0; nc];
         let mut start = 0usize;
+        let round: Vec<[u32; 2]> = (0..reps)
+            .map(|r| {
+                sampling::scramble_seeds(s.seed, index as u32, r as u32, sampling::Stream::Surface)
+            })
+            .collect();
         loop {
-            for r in 0..reps {
-                let seeds = sampling::scramble_seeds(
-                    s.seed,
-                    index as u32,
-                    r as u32,
-                    sampling::Stream::Surface,
-                );
+            // All replicates' new samples in one batch (the tracer's packets fill up).
+            sampler.trace_round(s.strategy, &round, start..m);
+            for (r, &seeds) in round.iter().enumerate() {
                 escaped.fill(0.0);
                 let seen = sampler.hits[r].len();
                 sampler.add_samples(s.strategy, seeds, r, start..m, &mut escaped);

@@ -300,7 +300,11 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
         let (o, inv) = (pk.org[l], pk.inv[l]);
         // obvhs: adj_ray_dir_inv = extent * inv_direction, adj_ray_origin = (p - origin) * inv.
         let (dx, dy, dz) = (e.x * inv[0], e.y * inv[1], e.z * inv[2]);
-        let (ax, ay, az) = ((p.x - o[0]) * inv[0], (p.y - o[1]) * inv[1], (p.z - o[2]) * inv[2]);
+        let (ax, ay, az) = (
+            (p.x - o[0]) * inv[0],
+            (p.y - o[1]) * inv[1],
+            (p.z - o[2]) * inv[2],
+        );
         let tmax_ray = pk.tmax[l];
         let mut hitbits = 0u32;
         let mut h = [false; 8];
