@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! tools/fetch_assets_meshes    # CGAL armadillo into tests/fixtures/fetched/meshes
-//! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [--no-bake] [mesh.off|mesh.obj ...]
+//! cargo run --release -p prt-embree --example compare -- [--rays N] [--out DIR] [--no-bake] [--batch N] [mesh.off|mesh.obj ...]
 //! ```
 //! Default meshes: tests/fixtures/assets/meshes/cow.off, tests/fixtures/fetched/meshes/armadillo.off
 //! and the armadillo after two 4-1 midpoint splits (16x the triangles, > 500k; generated here,
@@ -18,8 +18,8 @@
 //! Ray sets, identical for both tracers:
 //! - `closest`: incoherent, origins uniform in the mesh box grown by 20%, directions uniform on
 //!   the sphere (closest hit);
-//! - `occlusion`: bake-like, 32 cosine-distributed rays per surface point (random triangle,
-//!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of 32; also
+//! - `occlusion`: bake-like, 32 (`--batch N`) cosine-distributed rays per surface point (random triangle,
+//!   random barycentrics, origin offset by `spawn_ray_from_triangle`), in batches of that size; also
 //!   traced for closest hits (`points_*`, the interreflected bake's query). obvhs is timed one
 //!   ray at a time and through `*_batch` (its packet traversal, the bake's path).
 //!
@@ -40,7 +40,13 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const BATCH: usize = 32;
+/// Rays per surface point of the occlusion set, traced as one batch (`--batch N`, default 32;
+/// the bake's batches are a point's samples of one round, all replicates).
+static BATCH: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+
+fn batch() -> usize {
+    *BATCH.get().unwrap_or(&32)
+}
 
 /// Uniform on the unit sphere: `z = 1 - 2 u1`, `φ = 2π u2`.
 fn sphere(g: &mut Rng) -> DVec3 {
@@ -214,7 +220,7 @@ fn occlusion_rays(tris: &Triangles, n: usize, g: &mut Rng) -> Vec<Ray> {
             (u, v) = (1.0 - u, 1.0 - v);
         }
         let nd = nrm.as_dvec3();
-        for _ in 0..BATCH {
+        for _ in 0..batch() {
             // Cosine-distributed about the normal: normalise(n + uniform sphere).
             let d = (nd + sphere(g)).normalize_or_zero();
             if let Some(r) = spawn_ray_from_triangle(&p, u, v, d.as_vec3()) {
@@ -243,10 +249,10 @@ fn to_rtc(r: &Ray) -> sys::RTCRay {
     }
 }
 
-/// The bake's occlusion path: `occluded_batch` over batches of [`BATCH`] through `&dyn Tracer`.
+/// The bake's occlusion path: `occluded_batch` over batches of [`batch()`] through `&dyn Tracer`.
 fn batch_pass(t: &dyn Tracer, rays: &[Ray]) -> Vec<bool> {
     let mut out = vec![false; rays.len()];
-    for (r, h) in rays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+    for (r, h) in rays.chunks(batch()).zip(out.chunks_mut(batch())) {
         t.occluded_batch(r, h);
     }
     out
@@ -286,7 +292,7 @@ fn compare_mesh(
     e.set_batch_mode(BatchMode::Stream);
     let (t, hs) = best_of(|| {
         let mut out: Vec<Option<Hit>> = vec![None; n];
-        for (r, h) in cr.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+        for (r, h) in cr.chunks(batch()).zip(out.chunks_mut(batch())) {
             e.intersect_batch(r, h);
         }
         out
@@ -317,7 +323,7 @@ fn compare_mesh(
     row.points_closest_obvhs = mrays(n, t);
     let (t, pb) = best_of(|| {
         let mut out: Vec<Option<Hit>> = vec![None; n];
-        for (r, h) in orays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+        for (r, h) in orays.chunks(batch()).zip(out.chunks_mut(batch())) {
             o.intersect_batch(r, h);
         }
         out
@@ -335,7 +341,7 @@ fn compare_mesh(
         let dt: &dyn Tracer = &e;
         let (t, ob) = best_of(|| {
             let mut out = vec![false; n];
-            for (r, h) in orays.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
+            for (r, h) in orays.chunks(batch()).zip(out.chunks_mut(batch())) {
                 dt.occluded_batch(r, h);
             }
             out
@@ -545,6 +551,10 @@ fn parse_args() -> Options {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--no-bake" => bake = false,
+            "--batch" => {
+                let b = args.next().and_then(|s| s.parse().ok()).expect("--batch N");
+                BATCH.set(b).expect("--batch given once");
+            }
             "--rays" => nrays = args.next().and_then(|s| s.parse().ok()).expect("--rays N"),
             "--out" => out = args.next().expect("--out DIR").into(),
             _ => meshes.push(a.into()),
@@ -647,7 +657,7 @@ fn markdown(pv: &Provenance, rows: &[MeshRow], bakes: &[BakeRow]) -> String {
         command,
         nrays,
     } = pv;
-    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n");
+    let mut md = format!("# Embree vs obvhs\n\nMachine: {machine}. Command: `{command}` ({nrays} rays per set, {} rays per point and batch).\nTracer figures: Mrays/s of thread CPU time, one thread, best of 5.\n\n", batch());
     md += "Kernel `watertight`: prt-core's watertight test in Embree user-geometry callbacks (the default); `embree`: Embree's robust triangles. Tracer/raw: the bake's path (`occluded_batch`, batches of 32, single rays) over a raw `rtcOccluded1` loop on the same scene and rays, best of 5 each, then min / median / max of 7 interleaved pairs.\n\n";
     md += "| mesh | kernel | triangles | build obvhs [s] | build embree [s] | closest obvhs | closest embree (1 / 1M) | occl. obvhs single / batch | occl. embree single / 1M / 8 / 16 | points closest obvhs single / batch / embree | raw rtcOccluded1 | Tracer/raw | Tracer/raw spread | embree/obvhs occl. | embree/obvhs closest | hit/miss diff closest | hit/miss diff occl. | hits not bit-identical |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in rows {
@@ -722,7 +732,7 @@ fn main() {
         &bakes,
     );
     std::fs::write(out.join("compare.md"), &md).unwrap();
-    if let Some((n, _, _)) = loaded.first() {
+    if let Some((n, _, _)) = loaded.first().filter(|_| !bakes.is_empty()) {
         if let Err(e) = plot(&out.join("error_vs_time.png"), &bakes, n) {
             eprintln!("plot: {e}");
         }
