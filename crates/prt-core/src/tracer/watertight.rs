@@ -143,6 +143,90 @@ impl WatertightRay {
     }
 }
 
+/// Eight rays prepared for [`intersect_lanes`]: the fields of eight [`WatertightRay`]s as arrays
+/// (structure of arrays, so the kernel runs lane-parallel).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WatertightLanes {
+    org: [[f32; 8]; 3],
+    k: [[u8; 8]; 3],
+    s: [[f32; 8]; 3],
+    tmin: [f32; 8],
+}
+
+impl WatertightLanes {
+    /// Puts `r` in lane `l`.
+    #[inline]
+    pub fn set(&mut self, l: usize, r: &WatertightRay) {
+        let o = r.org.to_array();
+        for a in 0..3 {
+            self.org[a][l] = o[a];
+        }
+        (self.k[0][l], self.k[1][l], self.k[2][l]) = (r.kx as u8, r.ky as u8, r.kz as u8);
+        (self.s[0][l], self.s[1][l], self.s[2][l]) = (r.sx, r.sy, r.sz);
+        self.tmin[l] = r.tmin;
+    }
+}
+
+/// Lane `i` of `v` by the lane's axis `k[i]`.
+#[inline(always)]
+fn pick(v: &[[f32; 8]; 3], k: &[u8; 8]) -> [f32; 8] {
+    std::array::from_fn(|i| match k[i] {
+        0 => v[0][i],
+        1 => v[1][i],
+        _ => v[2][i],
+    })
+}
+
+/// [`WatertightRay::intersect`] of the triangle `p` for eight rays at once, with bounds `tmax`:
+/// the same f32 operations in the same order per lane, so the same results. Returns the lanes
+/// that hit (bit `i`), their `(t, u, v)`, and the lanes whose f32 edge functions hit exactly 0:
+/// those need the f64 fallback, which the caller runs through [`WatertightRay::intersect`].
+#[inline(always)]
+pub fn intersect_lanes(
+    r: &WatertightLanes,
+    p: &[Vec3; 3],
+    tmax: &[f32; 8],
+) -> (u32, [[f32; 8]; 3], u32) {
+    // Vertices relative to each lane's origin.
+    let rel = |v: Vec3| -> [[f32; 8]; 3] {
+        let v = v.to_array();
+        std::array::from_fn(|a| std::array::from_fn(|i| v[a] - r.org[a][i]))
+    };
+    let (a, b, c) = (rel(p[0]), rel(p[1]), rel(p[2]));
+    let [kx, ky, kz] = &r.k;
+    let (az0, bz0, cz0) = (pick(&a, kz), pick(&b, kz), pick(&c, kz));
+    let (pax, pay) = (pick(&a, kx), pick(&a, ky));
+    let (pbx, pby) = (pick(&b, kx), pick(&b, ky));
+    let (pcx, pcy) = (pick(&c, kx), pick(&c, ky));
+    let [sx, sy, sz] = &r.s;
+    let mut hit = 0u32;
+    let mut zero = 0u32;
+    let mut out = [[0f32; 8]; 3];
+    for i in 0..8 {
+        let ax = pax[i] - sx[i] * az0[i];
+        let ay = pay[i] - sy[i] * az0[i];
+        let bx = pbx[i] - sx[i] * bz0[i];
+        let by = pby[i] - sy[i] * bz0[i];
+        let cx = pcx[i] - sx[i] * cz0[i];
+        let cy = pcy[i] - sy[i] * cz0[i];
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        zero |= u32::from(u == 0.0 || v == 0.0 || w == 0.0) << i;
+        let mixed = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+        let det = u + v + w;
+        let tz = u * (sz[i] * az0[i]) + v * (sz[i] * bz0[i]) + w * (sz[i] * cz0[i]);
+        let rcp = 1.0 / det;
+        let t = tz * rcp;
+        let ok = !mixed && det != 0.0 && t >= r.tmin[i] && t <= tmax[i];
+        hit |= u32::from(ok) << i;
+        out[0][i] = t;
+        out[1][i] = v * rcp;
+        out[2][i] = w * rcp;
+    }
+    (hit & !zero, out, zero)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -196,5 +280,53 @@ mod tests {
         assert!(WatertightRay::new(&r).is_none());
         r.tmin = f32::NAN;
         assert!(WatertightRay::new(&r).is_none());
+    }
+
+    #[test]
+    fn lanes_equal_single_rays() {
+        // Random rays against random triangles (and rays through their vertices, where the
+        // f64 fallback takes over): every lane's answer is the single ray's, bit for bit.
+        let mut g = 0x2545_f491_4f6c_dd1du64;
+        let mut f = move || {
+            g ^= g << 13;
+            g ^= g >> 7;
+            g ^= g << 17;
+            (g >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+        };
+        let (mut hits, mut zeros) = (0, 0);
+        for n in 0..4000 {
+            let p = [0, 1, 2].map(|_| Vec3::new(f(), f(), f()));
+            let mut lanes = WatertightLanes::default();
+            let mut rays = Vec::new();
+            for l in 0..8 {
+                let o = Vec3::new(f(), f(), f());
+                let d = if l == 0 && n % 2 == 0 {
+                    p[n % 3] - o
+                } else {
+                    Vec3::new(f(), f(), f())
+                };
+                let mut r = Ray::new(o, d);
+                r.tmin = if l % 3 == 0 { 0.5 } else { 0.0 };
+                let w = WatertightRay::new(&r).unwrap();
+                lanes.set(l, &w);
+                rays.push(w);
+            }
+            let tmax: [f32; 8] =
+                std::array::from_fn(|l| if l % 2 == 0 { f32::INFINITY } else { 1.5 });
+            let (hit, out, zero) = intersect_lanes(&lanes, &p, &tmax);
+            for (l, w) in rays.iter().enumerate() {
+                let single = w.intersect(&p, tmax[l]);
+                if zero & (1 << l) != 0 {
+                    zeros += 1;
+                    assert_eq!(hit & (1 << l), 0);
+                    continue;
+                }
+                let lane = (hit & (1 << l) != 0).then(|| (out[0][l], out[1][l], out[2][l]));
+                assert_eq!(lane.map(|x| x.0.to_bits()), single.map(|x| x.0.to_bits()));
+                assert_eq!(lane, single, "lane {l}");
+                hits += usize::from(single.is_some());
+            }
+        }
+        assert!(hits > 500 && zeros > 500, "{hits} hits, {zeros} fallbacks");
     }
 }
