@@ -30,7 +30,7 @@ use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
 use super::{ObvhsTracer, OBVHS_NODE_TMIN};
-use crate::tracer::watertight::{intersect_lanes, WatertightLanes, WatertightRay};
+use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
@@ -60,10 +60,6 @@ struct Packet {
     tmax: [f32; LANES],
     s: [f32; LANES],
     wr: [Option<WatertightRay>; LANES],
-    /// The same rays by blocks of 8 lanes, for the lane-parallel kernel.
-    lanes: [WatertightLanes; LANES / 8],
-    /// The kernel's bound per lane: the ray's `tmax`, then the best hit's `t` (Closest).
-    kmax: [f32; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
     best: [Option<Hit>; LANES],
 }
@@ -78,8 +74,6 @@ impl Packet {
             tmax: [0.0; LANES],
             s: [0.0; LANES],
             wr: [None; LANES],
-            lanes: [WatertightLanes::default(); LANES / 8],
-            kmax: [0.0; LANES],
             best: [None; LANES],
         }
     }
@@ -137,8 +131,6 @@ impl ObvhsTracer {
                 pk.tmax[l] = o.ray.tmax;
                 pk.s[l] = o.s;
                 pk.wr[l] = Some(wr);
-                pk.lanes[l / 8].set(l % 8, &wr);
-                pk.kmax[l] = wr.tmax;
                 pk.best[l] = None;
                 pk.n += 1;
                 if pk.n == LANES {
@@ -190,9 +182,16 @@ impl ObvhsTracer {
                 while bits != 0 {
                     let k = node.primitive_base_idx + (31 - bits.leading_zeros());
                     bits &= !(1 << (31 - bits.leading_zeros()));
-                    hit |= self.leaf_triangle(pk, lanes & alive, k as usize, q);
-                    if q == Query::Any {
-                        alive &= !hit;
+                    let mut lm = lanes & alive;
+                    while lm != 0 {
+                        let l = lm.trailing_zeros() as usize;
+                        lm &= lm - 1;
+                        if self.test_triangle(pk, l, k as usize, q) {
+                            hit |= 1 << l;
+                            if q == Query::Any {
+                                alive &= !(1 << l);
+                            }
+                        }
                     }
                 }
             }
@@ -221,63 +220,29 @@ impl ObvhsTracer {
         hit
     }
 
-    /// Triangle `k` (BVH order) for the lanes `lm`: by blocks of 8 lanes through the
-    /// lane-parallel kernel where a block has several lanes, else (and for the lanes the kernel
-    /// leaves to its f64 fallback) through the single-ray kernel; the same answers either way.
-    /// Returns the lanes that hit (Any) or found a new best (Closest).
+    /// The single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] for
+    /// lane `l` and triangle `k` (BVH order): true on a hit (Any) or a new best (Closest).
     #[inline(always)]
-    fn leaf_triangle(&self, pk: &mut Packet, lm: u64, k: usize, q: Query) -> u64 {
-        let mut out = 0u64;
-        for blk in 0..LANES / 8 {
-            let bm = ((lm >> (8 * blk)) & 0xff) as u32;
-            if bm == 0 {
-                continue;
-            }
-            let (mut single, mut lane_hits, mut tuv) = (bm, 0u32, [[0f32; 8]; 3]);
-            if bm.count_ones() > 1 {
-                let kmax: &[f32; 8] = pk.kmax[8 * blk..8 * blk + 8].try_into().expect("8 lanes");
-                let (h, o, zero) = intersect_lanes(&pk.lanes[blk], &self.tris[k], kmax);
-                (single, lane_hits, tuv) = (bm & zero, bm & h, o);
-            }
-            let mut bits = single;
-            while bits != 0 {
-                let j = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let l = 8 * blk + j;
-                let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
-                if let Some(hit) = wr.intersect(&self.tris[k], pk.kmax[l]) {
-                    out |= u64::from(self.accept(pk, l, k, q, hit)) << l;
+    fn test_triangle(&self, pk: &mut Packet, l: usize, k: usize, q: Query) -> bool {
+        let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
+        match q {
+            Query::Any => wr.intersect(&self.tris[k], wr.tmax).is_some(),
+            Query::Closest => {
+                let best = pk.best[l];
+                let tmax = best.map_or(wr.tmax, |b| b.t);
+                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else {
+                    return false;
+                };
+                let id = self.ids[k];
+                if best.is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
+                    pk.best[l] = Some(Hit { tri: id, t, u, v });
+                    // obvhs's bound after the callback returns `t s` (below or at its tmax').
+                    pk.tmax[l] = t * pk.s[l];
+                    return true;
                 }
-            }
-            let mut bits = lane_hits;
-            while bits != 0 {
-                let j = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let hit = (tuv[0][j], tuv[1][j], tuv[2][j]);
-                out |= u64::from(self.accept(pk, 8 * blk + j, k, q, hit)) << (8 * blk + j);
+                false
             }
         }
-        out
-    }
-
-    /// The single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] after
-    /// the kernel hit triangle `k` at `(t, u, v)` in lane `l`: true for Any, and for Closest when
-    /// the hit is the new best (then the bounds shrink as obvhs's do).
-    #[inline(always)]
-    fn accept(&self, pk: &mut Packet, l: usize, k: usize, q: Query, hit: (f32, f32, f32)) -> bool {
-        if q == Query::Any {
-            return true;
-        }
-        let (t, u, v) = hit;
-        let id = self.ids[k];
-        if pk.best[l].is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
-            pk.best[l] = Some(Hit { tri: id, t, u, v });
-            pk.kmax[l] = t;
-            // obvhs's bound after the callback returns `t s` (below or at its tmax').
-            pk.tmax[l] = t * pk.s[l];
-            return true;
-        }
-        false
     }
 }
 
