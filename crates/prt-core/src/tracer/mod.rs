@@ -19,7 +19,7 @@
 //!
 //! Modules: [`validation`] (which triangles a build keeps, geometric normals), [`ray_offset`]
 //! (hit points, origin offsets, spawned rays), [`watertight`] (the ray/triangle kernel),
-//! [`obvhs`] (the CWBVH backend), [`brute`] (the reference: every triangle, behind exact box
+//! [`obvhs`] (the CWBVH backend, with packet traversal for batches), [`brute`] (the reference: every triangle, behind exact box
 //! culling only).
 
 use glam::Vec3;
@@ -110,7 +110,8 @@ pub trait Tracer: Send + Sync {
     fn occluded(&self, ray: &Ray) -> bool;
 
     /// Closest hits of a batch (`out.len() == rays.len()`). Backends override this where packets
-    /// or streams pay.
+    /// or streams pay; an override must give every ray the answer [`Tracer::intersect`] gives it.
+    /// The bake passes one point's rays per call (one origin, a hemisphere of directions).
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
         assert_eq!(
             rays.len(),

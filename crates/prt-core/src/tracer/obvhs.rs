@@ -1,5 +1,6 @@
 //! [`Tracer`] on obvhs 0.4: a compressed wide BVH8 (CWBVH, Ylitie et al. 2017) built with PLOC,
-//! traversed by obvhs, with our own watertight triangle test ([`super::watertight`]).
+//! traversed by obvhs, with our own watertight triangle test ([`super::watertight`]). Batches take
+//! our packet traversal of the same tree (`obvhs/packet.rs`), bit-identical per ray.
 //!
 //! What this wrapper has to take care of (obvhs 0.4.0):
 //! - The traversal callback's id indexes `bvh.primitive_indices` (BVH order), not the input. We
@@ -269,7 +270,7 @@ impl Tracer for ObvhsTracer {
         hit
     }
 
-    /// Packet traversal ([`packet`]): per ray the same hits as [`ObvhsTracer::intersect`].
+    /// Packet traversal (`obvhs/packet.rs`): per ray the same hits as [`ObvhsTracer::intersect`].
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
         assert_eq!(
             rays.len(),
@@ -279,7 +280,7 @@ impl Tracer for ObvhsTracer {
         self.intersect_packets(rays, out);
     }
 
-    /// Packet traversal ([`packet`]): per ray the same answer as [`ObvhsTracer::occluded`].
+    /// Packet traversal (`obvhs/packet.rs`): per ray the same answer as [`ObvhsTracer::occluded`].
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
         assert_eq!(
             rays.len(),
