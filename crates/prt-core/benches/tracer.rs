@@ -6,7 +6,7 @@
 //!   about the geometric normal, outward side), one ray per point;
 //! - `points`: the bake's batches: [`PER_POINT`] such rays per surface point (one origin), traced
 //!   one at a time (`closest`, `occluded`) and as one batch per point (`*_batch`: obvhs's packet
-//!   traversal, the bake's path);
+//!   traversal, the bake's path; the other sets' batches of 64 mix origins and go ray by ray);
 //! - `random`: random origins in the bounding box, uniform directions.
 //!
 //! Run: `cargo bench -p prt-core --bench tracer`. Throughput is single-threaded; `*_par` runs the

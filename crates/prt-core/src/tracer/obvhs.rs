@@ -202,6 +202,13 @@ impl ObvhsTracer {
     }
 }
 
+/// True if every ray of the batch starts at the first one's origin (more than one ray). Packets
+/// pay for rays that share an origin; on incoherent batches (`cargo bench -p prt-core --bench
+/// tracer`, sets `surface` and `random`) they measured 0.6-0.9x single rays.
+fn shared_origin(rays: &[Ray]) -> bool {
+    rays.len() > 1 && rays.iter().all(|r| r.origin == rays[0].origin)
+}
+
 /// Depth of the CWBVH (root = 0): inner children of a node are stored contiguously from
 /// `child_base_idx`, one per set bit of `imask`.
 fn max_depth(bvh: &CwBvh) -> u32 {
@@ -270,24 +277,38 @@ impl Tracer for ObvhsTracer {
         hit
     }
 
-    /// Packet traversal (`obvhs/packet.rs`): per ray the same hits as [`ObvhsTracer::intersect`].
+    /// A batch with one origin (a bake point's rays) goes through the packet traversal
+    /// (`obvhs/packet.rs`), any other ray by ray: per ray the same hits as
+    /// [`ObvhsTracer::intersect`] either way.
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
         assert_eq!(
             rays.len(),
             out.len(),
             "intersect_batch: rays and out differ in length"
         );
-        self.intersect_packets(rays, out);
+        if shared_origin(rays) {
+            self.intersect_packets(rays, out);
+        } else {
+            for (r, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.intersect(r);
+            }
+        }
     }
 
-    /// Packet traversal (`obvhs/packet.rs`): per ray the same answer as [`ObvhsTracer::occluded`].
+    /// As [`Tracer::intersect_batch`], for occlusion.
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
         assert_eq!(
             rays.len(),
             out.len(),
             "occluded_batch: rays and out differ in length"
         );
-        self.occluded_packets(rays, out);
+        if shared_origin(rays) {
+            self.occluded_packets(rays, out);
+        } else {
+            for (r, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.occluded(r);
+            }
+        }
     }
 }
 
