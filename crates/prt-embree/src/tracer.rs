@@ -340,19 +340,32 @@ fn occluded1(scene: &Scene, ctx: &mut sys::RTCIntersectContext, ray: &Ray) -> bo
 #[repr(C, align(64))]
 struct ValidMask([i32; 16]);
 
-/// `rtcOccludedN` over a batch, packet by packet: `$n` lanes of `$ty`, lanes beyond the batch or
-/// holding untraceable rays masked off in `valid`.
+/// The batch's ray indices grouped by direction octant (stable within one), so that a packet's
+/// rays share their octant (as obvhs's packets do): Embree's packet traversal then orders every
+/// lane's children alike.
+fn octant_order(rays: &[Ray]) -> Vec<u32> {
+    let oct = |r: &Ray| {
+        let d = r.dir + glam::Vec3::ZERO;
+        (u8::from(d.x < 0.0) << 2) | (u8::from(d.y < 0.0) << 1) | u8::from(d.z < 0.0)
+    };
+    let mut order: Vec<u32> = (0..rays.len() as u32).collect();
+    order.sort_by_key(|&i| oct(&rays[i as usize]));
+    order
+}
+
+/// `rtcOccludedN` over a batch, packet by packet in octant order ([`octant_order`]): `$n` lanes of
+/// `$ty`, lanes beyond the batch or holding untraceable rays masked off in `valid`.
 macro_rules! occluded_packets {
     ($name:ident, $ty:ty, $n:expr, $call:path) => {
         fn $name(scene: &Scene, rays: &[Ray], out: &mut [bool]) {
             let mut ctx = sys::rtc_intersect_context();
             ctx.flags = sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-            for (rc, oc) in rays.chunks($n).zip(out.chunks_mut($n)) {
+            for ic in octant_order(rays).chunks($n) {
                 let mut p = <$ty>::default();
                 // Embree reads the mask with aligned SIMD loads: 32 bytes for 8 lanes, 64 for 16.
                 let mut valid = ValidMask([0i32; 16]);
                 let valid = &mut valid.0[..$n];
-                for (k, r) in rc.iter().enumerate() {
+                for (k, r) in ic.iter().map(|&i| &rays[i as usize]).enumerate() {
                     if !is_traceable(r) {
                         continue;
                     }
@@ -371,8 +384,8 @@ macro_rules! occluded_packets {
                 // SAFETY: the scene is committed and alive; `valid` has $n ints, 64-byte aligned,
                 // and `p` is a packet of $n lanes with the alignment its type carries (32 or 64).
                 unsafe { $call(valid.as_ptr(), scene.raw(), &mut ctx, &mut p) };
-                for (k, o) in oc.iter_mut().enumerate() {
-                    *o = valid[k] != 0 && p.tfar[k] == f32::NEG_INFINITY;
+                for (k, &i) in ic.iter().enumerate() {
+                    out[i as usize] = valid[k] != 0 && p.tfar[k] == f32::NEG_INFINITY;
                 }
             }
         }
