@@ -1,5 +1,6 @@
 //! [`Tracer`] on obvhs 0.4: a compressed wide BVH8 (CWBVH, Ylitie et al. 2017) built with PLOC,
-//! traversed by obvhs, with our own watertight triangle test ([`super::watertight`]).
+//! traversed by obvhs, with our own watertight triangle test ([`super::watertight`]). Batches take
+//! our packet traversal of the same tree (`obvhs/packet.rs`), bit-identical per ray.
 //!
 //! What this wrapper has to take care of (obvhs 0.4.0):
 //! - The traversal callback's id indexes `bvh.primitive_indices` (BVH order), not the input. We
@@ -45,6 +46,8 @@ use glam::{Vec3, Vec3A};
 use super::validation::{triangle_vertices, validate_triangles};
 use super::watertight::WatertightRay;
 use super::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
+
+mod packet;
 
 /// obvhs's fixed lower bound on a node's entry distance (`cwbvh/node.rs`, `EPSILON`).
 const OBVHS_NODE_TMIN: f32 = 1.0e-4;
@@ -199,6 +202,13 @@ impl ObvhsTracer {
     }
 }
 
+/// True if every ray of the batch starts at the first one's origin (more than one ray). Packets
+/// pay for rays that share an origin; on incoherent batches (`cargo bench -p prt-core --bench
+/// tracer`, sets `surface` and `random`) they measured 0.6-0.9x single rays.
+fn shared_origin(rays: &[Ray]) -> bool {
+    rays.len() > 1 && rays.iter().all(|r| r.origin == rays[0].origin)
+}
+
 /// Depth of the CWBVH (root = 0): inner children of a node are stored contiguously from
 /// `child_base_idx`, one per set bit of `imask`.
 fn max_depth(bvh: &CwBvh) -> u32 {
@@ -265,6 +275,40 @@ impl Tracer for ObvhsTracer {
             }
         });
         hit
+    }
+
+    /// A batch with one origin (a bake point's rays) goes through the packet traversal
+    /// (`obvhs/packet.rs`), any other ray by ray: per ray the same hits as
+    /// [`ObvhsTracer::intersect`] either way.
+    fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "intersect_batch: rays and out differ in length"
+        );
+        if shared_origin(rays) {
+            self.intersect_packets(rays, out);
+        } else {
+            for (r, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.intersect(r);
+            }
+        }
+    }
+
+    /// As [`Tracer::intersect_batch`], for occlusion.
+    fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "occluded_batch: rays and out differ in length"
+        );
+        if shared_origin(rays) {
+            self.occluded_packets(rays, out);
+        } else {
+            for (r, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.occluded(r);
+            }
+        }
     }
 }
 
