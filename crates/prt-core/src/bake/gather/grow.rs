@@ -207,6 +207,10 @@ fn known_split(cx: &GrowContext, o: &Open, grown: &Growing, dist: &Distances) ->
         .any(|r| l > rs.edge_ratio * r)
 }
 
+/// A node's answer from what is known and its probes (`None`: its hidden corners tell), and the
+/// probe distances measured for it.
+type FirstLook = (Option<bool>, Vec<(usize, f64)>);
+
 /// Whether each node of `chunk` splits (see [`decide`]), with the distances measured for it
 /// recorded in `dist`: first what is known and the nodes' own probes (each probe is in one node),
 /// then, for the nodes still undecided, their hidden corners not measured yet, each once (the
@@ -219,7 +223,7 @@ fn decide_chunk(
     probes: &[(u32, [f64; 3])],
     summary: &mut GrowStats,
 ) -> Vec<bool> {
-    let first: Vec<(Option<bool>, Vec<(usize, f64)>)> = chunk
+    let first: Vec<FirstLook> = chunk
         .par_iter()
         .map(|o| decide(cx, o, grown, dist, probes))
         .collect();
@@ -265,7 +269,7 @@ fn decide(
     grown: &Growing,
     dist: &Distances,
     probes: &[(u32, [f64; 3])],
-) -> (Option<bool>, Vec<(usize, f64)>) {
+) -> FirstLook {
     let rs = cx.bake.settings.refine;
     let mut measured = Vec::new();
     if o.depth >= rs.max_depth {
