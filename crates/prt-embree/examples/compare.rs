@@ -258,6 +258,49 @@ fn batch_pass(t: &dyn Tracer, rays: &[Ray]) -> Vec<bool> {
     out
 }
 
+/// The raw harness: the same occlusion rays, pre-converted, straight into `rtcOccluded1`, its
+/// rate and its spread against the tracer's single-ray path (`row`), checked against the
+/// tracer's answers `oe`.
+fn raw_harness(e: &mut EmbreeTracer, orays: &[Ray], oe: &[bool], row: &mut MeshRow) {
+    let n = orays.len();
+    let raw: Vec<sys::RTCRay> = orays.iter().map(to_rtc).collect();
+    let scene = e.raw_scene();
+    let raw_pass = || {
+        // The raw loop calls Embree directly: FTZ/DAZ as Embree asks, as the tracer does.
+        let _mode = FlushDenormals::enter();
+        let mut ctx = sys::rtc_intersect_context();
+        let mut hits = 0usize;
+        for r in &raw {
+            let mut q = *r;
+            // SAFETY: `scene` is the committed scene of `e`, alive for this loop; `ctx` and `q`
+            // are live locals (RTCRay is 16-byte aligned by its type).
+            unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut q) };
+            hits += (q.tfar == f32::NEG_INFINITY) as usize;
+        }
+        hits
+    };
+    let (t, raw_hits) = best_of(raw_pass);
+    row.occlusion_raw_rtc_occluded1 = mrays(n, t);
+    assert_eq!(
+        raw_hits,
+        oe.iter().filter(|x| **x).count(),
+        "raw harness vs tracer"
+    );
+    e.set_batch_mode(BatchMode::Single);
+    // Spread of the ratio: 7 interleaved pairs, so both see the same neighbours' load.
+    let mut ratios: Vec<f64> = (0..7)
+        .map(|_| {
+            let t0 = cpu_time(THREAD_CPU);
+            std::hint::black_box(batch_pass(e, orays));
+            let t1 = cpu_time(THREAD_CPU);
+            std::hint::black_box(raw_pass());
+            (cpu_time(THREAD_CPU) - t1) / (t1 - t0)
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    row.embree_vs_raw_spread = [ratios[0], ratios[3], ratios[6]];
+}
+
 fn compare_mesh(
     name: &str,
     p: &[[f32; 3]],
@@ -355,43 +398,7 @@ fn compare_mesh(
             _ => row.occlusion_embree_packet16 = v,
         }
     }
-    // Raw harness: the same rays, pre-converted, straight into rtcOccluded1.
-    let raw: Vec<sys::RTCRay> = orays.iter().map(to_rtc).collect();
-    let scene = e.raw_scene();
-    let raw_pass = || {
-        // The raw loop calls Embree directly: FTZ/DAZ as Embree asks, as the tracer does.
-        let _mode = FlushDenormals::enter();
-        let mut ctx = sys::rtc_intersect_context();
-        let mut hits = 0usize;
-        for r in &raw {
-            let mut q = *r;
-            // SAFETY: `scene` is the committed scene of `e`, alive for this loop; `ctx` and `q`
-            // are live locals (RTCRay is 16-byte aligned by its type).
-            unsafe { sys::rtcOccluded1(scene, &mut ctx, &mut q) };
-            hits += (q.tfar == f32::NEG_INFINITY) as usize;
-        }
-        hits
-    };
-    let (t, raw_hits) = best_of(raw_pass);
-    row.occlusion_raw_rtc_occluded1 = mrays(n, t);
-    assert_eq!(
-        raw_hits,
-        oe.iter().filter(|x| **x).count(),
-        "raw harness vs tracer"
-    );
-    e.set_batch_mode(BatchMode::Single);
-    // Spread of the ratio: 7 interleaved pairs, so both see the same neighbours' load.
-    let mut ratios: Vec<f64> = (0..7)
-        .map(|_| {
-            let t0 = cpu_time(THREAD_CPU);
-            std::hint::black_box(batch_pass(&e, &orays));
-            let t1 = cpu_time(THREAD_CPU);
-            std::hint::black_box(raw_pass());
-            (cpu_time(THREAD_CPU) - t1) / (t1 - t0)
-        })
-        .collect();
-    ratios.sort_by(f64::total_cmp);
-    row.embree_vs_raw_spread = [ratios[0], ratios[3], ratios[6]];
+    raw_harness(&mut e, &orays, &oe, &mut row);
     let best = row
         .occlusion_embree_single
         .max(row.occlusion_embree_stream)

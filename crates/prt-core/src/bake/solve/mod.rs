@@ -365,11 +365,7 @@ fn jacobi<H: BounceRows + ?Sized>(
         apply(h, scale, &u, ncols, false, &mut next, None);
         std::mem::swap(&mut u, &mut next);
         k += 1;
-        progress(Progress {
-            phase: "solve",
-            done: k,
-            total: max_bounces,
-        });
+        solve_tick(progress, k, max_bounces);
         let norm = u.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
         for (xi, ui) in x.iter_mut().zip(&u) {
             *xi += ui;
@@ -410,6 +406,15 @@ struct GmresProblem<'a, H: ?Sized> {
     settings: &'a SolveSettings,
     /// Called after every iteration ([`solve_with_progress`]).
     progress: &'a (dyn Fn(Progress) + Sync),
+}
+
+/// Reports iteration `done` of at most `total` to `progress` (phase `solve`).
+fn solve_tick(progress: &(dyn Fn(Progress) + Sync), done: usize, total: usize) {
+    progress(Progress {
+        phase: "solve",
+        done,
+        total,
+    });
 }
 
 /// What [`gmres`] returns.
@@ -494,11 +499,7 @@ fn gmres<H: BounceRows + ?Sized>(p: &GmresProblem<H>, bound: &mut InverseBound) 
             // needs one.
             product_and_power(p, &basis[j], &mut w, bound);
             iterations += 1;
-            (p.progress)(Progress {
-                phase: "solve",
-                done: iterations,
-                total: settings.max_iterations,
-            });
+            solve_tick(p.progress, iterations, settings.max_iterations);
             // Classical Gram-Schmidt: all projections from one pass over `w`, all subtractions
             // (with the new norm and the next basis vector; `w` itself is left as it was, the
             // remainder is only needed as that vector) in a second; modified Gram-Schmidt
