@@ -83,6 +83,11 @@ struct ObvhsRay {
     s: f32,
 }
 
+/// Batches of fewer rays go ray by ray even from one origin: a packet's per-node work for the
+/// whole packet does not pay for a few rays spread over the octants (measured on the 832k-triangle
+/// armadillo: the refinement's 4- and 16-ray batches traced 1.5x faster as single rays).
+const PACKET_MIN_RAYS: usize = 32;
+
 impl ObvhsTracer {
     /// Validates the triangles and builds the CWBVH (obvhs's `medium_build` preset).
     pub fn build(tris: Triangles) -> Result<Self, TracerError> {
@@ -286,7 +291,7 @@ impl Tracer for ObvhsTracer {
             out.len(),
             "intersect_batch: rays and out differ in length"
         );
-        if shared_origin(rays) {
+        if rays.len() >= PACKET_MIN_RAYS && shared_origin(rays) {
             self.intersect_packets(rays, out);
         } else {
             for (r, o) in rays.iter().zip(out.iter_mut()) {
@@ -302,7 +307,7 @@ impl Tracer for ObvhsTracer {
             out.len(),
             "occluded_batch: rays and out differ in length"
         );
-        if shared_origin(rays) {
+        if rays.len() >= PACKET_MIN_RAYS && shared_origin(rays) {
             self.occluded_packets(rays, out);
         } else {
             for (r, o) in rays.iter().zip(out.iter_mut()) {

@@ -237,10 +237,17 @@ impl<'a> Refiner<'a> {
         } else {
             Vec::new()
         };
-        let pilot: Vec<PointPilot> = (0..np)
-            .into_par_iter()
-            .map(|p| self.point_pilot(p, &edge))
+        // Traced in Morton order of the points, as the bake's rays are (neighbouring points'
+        // rays reach the same nodes of the BVH), kept in point order.
+        let order = crate::bake::points::morton::morton_order(np, |p| self.bake.origin(p));
+        let traced: Vec<(usize, PointPilot)> = order
+            .par_iter()
+            .map(|&p| (p, self.point_pilot(p, &edge)))
             .collect();
+        let mut pilot: Vec<PointPilot> = (0..np).map(|_| PointPilot::default()).collect();
+        for (p, q) in traced {
+            pilot[p] = q;
+        }
         let pilot_rays: usize = pilot.iter().map(|q| q.rays).sum();
         summary.rays += pilot_rays as u64;
         let pilot_hit_count: usize = pilot.iter().map(|q| q.hits.len()).sum();
@@ -359,6 +366,7 @@ impl<'a> Refiner<'a> {
 
 /// One point's pilot: its harmonic-mean distance, its hits on triangles that transport light,
 /// and the rays it traced.
+#[derive(Default)]
 struct PointPilot {
     r: f64,
     hits: Vec<Probe>,
