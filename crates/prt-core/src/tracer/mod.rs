@@ -113,25 +113,36 @@ pub trait Tracer: Send + Sync {
     /// or streams pay; an override must give every ray the answer [`Tracer::intersect`] gives it.
     /// The bake passes one point's rays per call (one origin, a hemisphere of directions).
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
-        assert_eq!(
-            rays.len(),
-            out.len(),
-            "intersect_batch: rays and out differ in length"
-        );
-        for (r, o) in rays.iter().zip(out.iter_mut()) {
-            *o = self.intersect(r);
-        }
+        intersect_each(self, rays, out);
     }
 
     /// Occlusion of a batch (`out.len() == rays.len()`).
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
-        assert_eq!(
-            rays.len(),
-            out.len(),
-            "occluded_batch: rays and out differ in length"
-        );
-        for (r, o) in rays.iter().zip(out.iter_mut()) {
-            *o = self.occluded(r);
-        }
+        occluded_each(self, rays, out);
+    }
+}
+
+/// [`Tracer::intersect_batch`] ray by ray (the trait's default, and a backend's path for batches
+/// it does not group).
+pub fn intersect_each<T: Tracer + ?Sized>(t: &T, rays: &[Ray], out: &mut [Option<Hit>]) {
+    assert_eq!(
+        rays.len(),
+        out.len(),
+        "intersect_batch: rays and out differ in length"
+    );
+    for (r, o) in rays.iter().zip(out.iter_mut()) {
+        *o = t.intersect(r);
+    }
+}
+
+/// [`Tracer::occluded_batch`] ray by ray (see [`intersect_each`]).
+pub fn occluded_each<T: Tracer + ?Sized>(t: &T, rays: &[Ray], out: &mut [bool]) {
+    assert_eq!(
+        rays.len(),
+        out.len(),
+        "occluded_batch: rays and out differ in length"
+    );
+    for (r, o) in rays.iter().zip(out.iter_mut()) {
+        *o = t.occluded(r);
     }
 }

@@ -286,33 +286,29 @@ impl Tracer for ObvhsTracer {
     /// (`obvhs/packet.rs`), any other ray by ray: per ray the same hits as
     /// [`ObvhsTracer::intersect`] either way.
     fn intersect_batch(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
-        assert_eq!(
-            rays.len(),
-            out.len(),
-            "intersect_batch: rays and out differ in length"
-        );
         if rays.len() >= PACKET_MIN_RAYS && shared_origin(rays) {
+            assert_eq!(
+                rays.len(),
+                out.len(),
+                "intersect_batch: rays and out differ in length"
+            );
             self.intersect_packets(rays, out);
         } else {
-            for (r, o) in rays.iter().zip(out.iter_mut()) {
-                *o = self.intersect(r);
-            }
+            super::intersect_each(self, rays, out);
         }
     }
 
     /// As [`Tracer::intersect_batch`], for occlusion.
     fn occluded_batch(&self, rays: &[Ray], out: &mut [bool]) {
-        assert_eq!(
-            rays.len(),
-            out.len(),
-            "occluded_batch: rays and out differ in length"
-        );
         if rays.len() >= PACKET_MIN_RAYS && shared_origin(rays) {
+            assert_eq!(
+                rays.len(),
+                out.len(),
+                "occluded_batch: rays and out differ in length"
+            );
             self.occluded_packets(rays, out);
         } else {
-            for (r, o) in rays.iter().zip(out.iter_mut()) {
-                *o = self.occluded(r);
-            }
+            super::occluded_each(self, rays, out);
         }
     }
 }
