@@ -9,19 +9,19 @@
 //! first that splits it, then its hidden corners (each measured once, for all the nodes that
 //! share it). Nodes at the depth limit, and every node once the hidden-point budget is spent,
 //! measure nothing; nodes are decided in order, a chunk at a time, so none is measured far past
-//! the budget. Each distance is seeded by its probe or point id, so the mesh is the one measuring
-//! every distance would give, whatever the thread count and chunking; only the rays not needed
-//! for the answer are left out.
+//! the budget. Distances are first measured with rays cut a little beyond the distance that
+//! would split the node asking, and uncut only where that bound cannot decide
+//! (`gather/distance.rs`). Each distance is seeded by its probe or point id, so the mesh is the
+//! one measuring every distance uncut would give, whatever the thread count and chunking; only
+//! the rays, and the parts of rays, not needed for the answer are left out.
 
+use crate::bake::gather::distance::{Bound, Meter, Verdict, Viewpoint, DISTANCE_RAYS};
 use crate::bake::gather::mesh::{child_of, children_corners, GatherMesh, Node, NONE};
 use crate::bake::{sampling, Bake};
-use crate::tracer::{Hit, Ray, Tracer};
-use glam::{DVec3, Vec3};
+use crate::tracer::Tracer;
+use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
-
-/// Rays per harmonic-mean distance measurement (probes and hidden points).
-pub const DISTANCE_RAYS: usize = 16;
 
 /// What growing the mesh did.
 #[derive(Debug, Clone, Copy, Default)]
@@ -49,53 +49,13 @@ pub(crate) struct GrowContext<'a> {
     pub budget: usize,
 }
 
-/// Harmonic mean of the distances of `hits` (escaping rays count as infinitely far): `∞` when
-/// every ray escapes.
-pub(crate) fn harmonic_mean(hits: &[Option<Hit>]) -> f64 {
-    let inv: f64 = hits
-        .iter()
-        .flatten()
-        .map(|h| 1.0 / (h.t as f64).max(1e-30))
-        .sum();
-    if inv > 0.0 {
-        hits.len() as f64 / inv
-    } else {
-        f64::INFINITY
+impl GrowContext<'_> {
+    fn meter(&self) -> Meter<'_> {
+        Meter {
+            bake: self.bake,
+            tracer: self.tracer,
+        }
     }
-}
-
-/// `n` cosine-weighted rays from `origin` around `normal`, scrambled by `seeds`.
-pub(crate) fn cosine_rays(
-    strategy: sampling::Strategy,
-    seeds: [u32; 2],
-    origin: Vec3,
-    normal: DVec3,
-    n: usize,
-) -> Vec<Ray> {
-    let (t, b) = normal.any_orthonormal_pair();
-    (0..n)
-        .map(|i| {
-            let l = sampling::cosine_hemisphere(strategy.point(i as u32, seeds));
-            Ray::new(origin, (t * l.x + b * l.y + normal * l.z).as_vec3())
-        })
-        .collect()
-}
-
-/// The harmonic-mean distance seen from `origin` over `normal` with [`DISTANCE_RAYS`] rays of
-/// the stream `stream`, id `id`.
-fn distance(
-    cx: &GrowContext,
-    stream: sampling::Stream,
-    id: u32,
-    origin: Vec3,
-    normal: DVec3,
-) -> f64 {
-    let s = &cx.bake.settings;
-    let seeds = sampling::scramble_seeds(s.seed, id, 0, stream);
-    let rays = cosine_rays(s.strategy, seeds, origin, normal, DISTANCE_RAYS);
-    let mut hits = vec![None; rays.len()];
-    cx.tracer.intersect_batch(&rays, &mut hits);
-    harmonic_mean(&hits)
 }
 
 /// The longest edge of a triangle.
@@ -120,11 +80,11 @@ struct Open {
 /// Nodes decided in parallel at a time.
 const DECIDE_CHUNK: usize = 4096;
 
-/// Distances measured so far: per solve point (bake points from the pilot, hidden points as
-/// needed) and per probe; NaN where not measured.
+/// Distances measured so far (`gather/distance.rs`): per solve point (bake points exact from
+/// the pilot, hidden points as needed) and per probe.
 struct Distances {
-    point: Vec<f64>,
-    probe: Vec<f64>,
+    point: Vec<Bound>,
+    probe: Vec<Bound>,
 }
 
 /// The gather mesh over `candidates` (see the module docs), with `point_r` the pilot's distance
@@ -141,8 +101,8 @@ pub(crate) fn grow(
         .flat_map(|c| c.probes.iter().map(|b| (c.tri, *b)))
         .collect();
     let mut dist = Distances {
-        point: point_r,
-        probe: vec![f64::NAN; probes.len()],
+        point: point_r.into_iter().map(Bound::exact).collect(),
+        probe: vec![Bound::UNMEASURED; probes.len()],
     };
     let mut grown = Growing {
         mesh: GatherMesh {
@@ -176,7 +136,7 @@ pub(crate) fn grow(
                 summary.depth = summary.depth.max(o.depth + 1);
                 next.extend(grown.split(cx.bake, o));
                 let solve_points = cx.bake.points.len() + grown.mesh.hidden.len();
-                dist.point.resize(solve_points, f64::NAN);
+                dist.point.resize(solve_points, Bound::UNMEASURED);
             }
         }
         open = next;
@@ -192,29 +152,49 @@ fn node_edge(bake: &Bake, o: &Open) -> f64 {
     longest(o.bc.map(at))
 }
 
-/// True if what is measured already splits node `o`.
-fn known_split(cx: &GrowContext, o: &Open, grown: &Growing, dist: &Distances) -> bool {
-    let rs = cx.bake.settings.refine;
-    if o.depth >= rs.max_depth {
-        return false;
-    }
-    let l = node_edge(cx.bake, o);
+/// What the distances measured so far at node `o`'s corners and probes say about splitting it
+/// (edge `l`): `Split` if one splits it, `Keep` if all keep it, else `Unknown`.
+fn known(cx: &GrowContext, o: &Open, l: f64, grown: &Growing, dist: &Distances) -> Verdict {
+    let k = cx.bake.settings.refine.edge_ratio;
     let corners = grown.mesh.nodes[o.node as usize].corners;
-    corners
+    let mut all_keep = true;
+    let bounds = corners
         .iter()
         .map(|&q| dist.point[q as usize])
-        .chain(o.probes.iter().map(|&(i, _)| dist.probe[i]))
-        .any(|r| l > rs.edge_ratio * r)
+        .chain(o.probes.iter().map(|&(i, _)| dist.probe[i]));
+    for b in bounds {
+        match b.verdict(l, k) {
+            Verdict::Split => return Verdict::Split,
+            Verdict::Keep => {}
+            Verdict::Unknown => all_keep = false,
+        }
+    }
+    if all_keep {
+        Verdict::Keep
+    } else {
+        Verdict::Unknown
+    }
 }
 
-/// A node's answer from what is known and its probes (`None`: its hidden corners tell), and the
-/// probe distances measured for it.
-type FirstLook = (Option<bool>, Vec<(usize, f64)>);
+/// True if what is measured already splits node `o`.
+fn known_split(cx: &GrowContext, o: &Open, grown: &Growing, dist: &Distances) -> bool {
+    o.depth < cx.bake.settings.refine.max_depth
+        && known(cx, o, node_edge(cx.bake, o), grown, dist) == Verdict::Split
+}
+
+/// A node's first look ([`decide`]): its answer from what is known and its probes (`None`: its
+/// hidden corners tell), the probe distances measured for it, and its longest edge.
+struct FirstLook {
+    split: Option<bool>,
+    measured: Vec<(usize, Bound)>,
+    edge: f64,
+}
 
 /// Whether each node of `chunk` splits (see [`decide`]), with the distances measured for it
 /// recorded in `dist`: first what is known and the nodes' own probes (each probe is in one node),
 /// then, for the nodes still undecided, their hidden corners not measured yet, each once (the
-/// chunk's nodes share them).
+/// chunk's nodes share them) with rays cut for the largest node asking, and last, uncut, the
+/// corners whose bound leaves a node undecided.
 fn decide_chunk(
     cx: &GrowContext,
     chunk: &[Open],
@@ -227,42 +207,87 @@ fn decide_chunk(
         .par_iter()
         .map(|o| decide(cx, o, grown, dist, probes))
         .collect();
-    let mut need: Vec<u32> = Vec::new();
-    for (o, (split, measured)) in chunk.iter().zip(&first) {
-        summary.rays += (measured.len() * DISTANCE_RAYS) as u64;
-        for &(i, r) in measured {
-            dist.probe[i] = r;
+    let k = cx.bake.settings.refine.edge_ratio;
+    // Hidden corners never measured, with the largest distance that splits a node asking.
+    let mut need: Vec<(u32, f64)> = Vec::new();
+    for (o, f) in chunk.iter().zip(&first) {
+        summary.rays += (f.measured.len() * DISTANCE_RAYS) as u64;
+        for &(i, b) in &f.measured {
+            dist.probe[i] = b;
         }
-        if split.is_none() {
+        if f.split.is_none() {
             let corners = grown.mesh.nodes[o.node as usize].corners;
-            need.extend(corners.iter().filter(|&&q| dist.point[q as usize].is_nan()));
+            let unmeasured = corners
+                .iter()
+                .filter(|&&q| !dist.point[q as usize].is_measured());
+            need.extend(unmeasured.map(|&q| (q, f.edge / k)));
         }
     }
-    need.sort_unstable();
-    need.dedup();
-    let np = cx.bake.points.len();
-    let r: Vec<f64> = need
-        .par_iter()
-        .map(|&q| {
-            let h = &grown.mesh.hidden[q as usize - np];
-            distance(cx, sampling::Stream::RefinePilot, q, h.origin, h.normal)
-        })
-        .collect();
-    summary.rays += (need.len() * DISTANCE_RAYS) as u64;
-    for (q, r) in need.into_iter().zip(r) {
-        dist.point[q as usize] = r;
+    need.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+    need.dedup_by_key(|e| e.0);
+    measure_corners(cx, grown, dist, &need, summary);
+    // Corners whose bound leaves a node undecided: uncut.
+    let mut exact: Vec<(u32, f64)> = Vec::new();
+    for (o, f) in chunk.iter().zip(&first) {
+        if f.split.is_some() || known(cx, o, f.edge, grown, dist) != Verdict::Unknown {
+            continue;
+        }
+        let corners = grown.mesh.nodes[o.node as usize].corners;
+        let open = corners
+            .iter()
+            .filter(|&&q| dist.point[q as usize].verdict(f.edge, k) == Verdict::Unknown);
+        exact.extend(open.map(|&q| (q, f64::NAN)));
     }
+    exact.sort_unstable_by_key(|e| e.0);
+    exact.dedup_by_key(|e| e.0);
+    measure_corners(cx, grown, dist, &exact, summary);
     chunk
         .iter()
         .zip(first)
-        .map(|(o, (split, _))| split.unwrap_or_else(|| known_split(cx, o, grown, dist)))
+        .map(|(o, f)| {
+            f.split
+                .unwrap_or_else(|| known(cx, o, f.edge, grown, dist) == Verdict::Split)
+        })
         .collect()
 }
 
+/// Measures the hidden corners `need` (point index, split distance; NaN: uncut) into `dist`.
+fn measure_corners(
+    cx: &GrowContext,
+    grown: &Growing,
+    dist: &mut Distances,
+    need: &[(u32, f64)],
+    summary: &mut GrowStats,
+) {
+    let np = cx.bake.points.len();
+    let meter = cx.meter();
+    let r: Vec<Bound> = need
+        .par_iter()
+        .map(|&(q, split_at)| {
+            let h = &grown.mesh.hidden[q as usize - np];
+            let at = Viewpoint {
+                stream: sampling::Stream::RefinePilot,
+                id: q,
+                origin: h.origin,
+                normal: h.normal,
+            };
+            if split_at.is_nan() {
+                meter.exact(&at)
+            } else {
+                meter.cut(&at, split_at)
+            }
+        })
+        .collect();
+    summary.rays += (need.len() * DISTANCE_RAYS) as u64;
+    for (&(q, _), b) in need.iter().zip(r) {
+        dist.point[q as usize] = b;
+    }
+}
+
 /// Whether node `o` splits: its longest edge exceeds `edge_ratio` times a distance seen from a
-/// corner or a probe. What is measured already is looked at first, then the probes not measured
-/// yet in turn, stopping at the first that splits it; `None` when only its hidden corners not
-/// measured yet can tell. With the probe distances it measured.
+/// corner or a probe. What is measured already is looked at first, then the probes not settled
+/// yet in turn (cut rays, then uncut where the cut ones cannot tell), stopping at the first that
+/// splits it; `None` when only its hidden corners can tell.
 fn decide(
     cx: &GrowContext,
     o: &Open,
@@ -271,35 +296,68 @@ fn decide(
     probes: &[(u32, [f64; 3])],
 ) -> FirstLook {
     let rs = cx.bake.settings.refine;
-    let mut measured = Vec::new();
+    let edge = node_edge(cx.bake, o);
+    let mut look = FirstLook {
+        split: Some(false),
+        measured: Vec::new(),
+        edge,
+    };
     if o.depth >= rs.max_depth {
-        return (Some(false), measured);
+        return look;
     }
-    if known_split(cx, o, grown, dist) {
-        return (Some(true), measured);
+    match known(cx, o, edge, grown, dist) {
+        Verdict::Split => {
+            look.split = Some(true);
+            return look;
+        }
+        Verdict::Keep => return look,
+        Verdict::Unknown => {}
     }
-    // (r may be infinite: nothing seen; l > inf is false and keeps the node a leaf.)
-    let l = node_edge(cx.bake, o);
-    for &(i, _) in o.probes.iter().filter(|&&(i, _)| dist.probe[i].is_nan()) {
+    let k = rs.edge_ratio;
+    let meter = cx.meter();
+    let open = o
+        .probes
+        .iter()
+        .filter(|&&(i, _)| dist.probe[i].verdict(edge, k) == Verdict::Unknown);
+    for &(i, _) in open {
         let (t, b) = probes[i];
-        let r = match cx.bake.surface_point(t as usize, b) {
-            Some(h) => distance(
-                cx,
-                sampling::Stream::RefineProbe,
-                i as u32,
-                h.origin,
-                h.normal,
-            ),
-            None => f64::INFINITY,
-        };
-        measured.push((i, r));
-        if l > rs.edge_ratio * r {
-            return (Some(true), measured);
+        // (An infinite distance, nothing seen, keeps the node a leaf.)
+        let mut r = dist.probe[i];
+        match cx.bake.surface_point(t as usize, b) {
+            Some(h) => {
+                let at = Viewpoint {
+                    stream: sampling::Stream::RefineProbe,
+                    id: i as u32,
+                    origin: h.origin,
+                    normal: h.normal,
+                };
+                if !r.is_measured() {
+                    r = meter.cut(&at, edge / k);
+                    look.measured.push((i, r));
+                }
+                if r.verdict(edge, k) == Verdict::Unknown {
+                    r = meter.exact(&at);
+                    look.measured.push((i, r));
+                }
+            }
+            None => {
+                r = Bound::exact(f64::INFINITY);
+                look.measured.push((i, r));
+            }
+        }
+        if r.verdict(edge, k) == Verdict::Split {
+            look.split = Some(true);
+            return look;
         }
     }
     let corners = grown.mesh.nodes[o.node as usize].corners;
-    let unknown = corners.iter().any(|&q| dist.point[q as usize].is_nan());
-    (if unknown { None } else { Some(false) }, measured)
+    if corners
+        .iter()
+        .any(|&q| dist.point[q as usize].verdict(edge, k) == Verdict::Unknown)
+    {
+        look.split = None;
+    }
+    look
 }
 
 /// The gather mesh as it grows level by level.

@@ -37,10 +37,9 @@
 //! (`bake/target.rs`). Everything is deterministic: samples are seeded by point (or probe) id,
 //! results are collected in order and the splits decided in order.
 
-pub use crate::bake::gather::grow::DISTANCE_RAYS;
-use crate::bake::gather::grow::{
-    cosine_rays, grow, harmonic_mean, longest, Candidate, GrowContext,
-};
+pub use crate::bake::gather::distance::DISTANCE_RAYS;
+use crate::bake::gather::distance::{cosine_rays, harmonic_mean};
+use crate::bake::gather::grow::{grow, longest, Candidate, GrowContext};
 use crate::bake::gather::mesh::GatherMesh;
 use crate::bake::settings::RefineSettings;
 use crate::bake::{sampling, Bake};
