@@ -35,7 +35,7 @@
 
 use glam::Vec3;
 use rayon::prelude::*;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 /// Points a pool averages over, the point itself included.
 pub const POOL_POINTS: usize = 32;
@@ -145,7 +145,16 @@ impl PoolValue for f32 {
 /// The active sites hashed into cubic cells of side `cell`.
 struct Grid {
     cell: f32,
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    /// Per occupied cell, its range of `members`.
+    cells: FxHashMap<[i64; 3], (u32, u32)>,
+    /// Site indices grouped by cell, in index order within one.
+    members: Vec<u32>,
+}
+
+/// The pool's order on candidates: nearer first, ties by index (a total order: every site is
+/// one candidate, so the nearest `POOL_POINTS` are one set, whatever order they were found in).
+fn nearer(a: &(f32, u32), b: &(f32, u32)) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
 }
 
 impl Grid {
@@ -155,13 +164,25 @@ impl Grid {
         } else {
             1.0
         };
-        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
-        for (i, s) in sites.iter().enumerate() {
-            if let Some((x, ..)) = s {
-                cells.entry(key(*x, cell)).or_default().push(i as u32);
-            }
+        let mut keyed: Vec<([i64; 3], u32)> = sites
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.map(|(x, ..)| (key(x, cell), i as u32)))
+            .collect();
+        keyed.par_sort_unstable();
+        let mut cells = FxHashMap::default();
+        let mut start = 0;
+        for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+            let end = start + run.len() as u32;
+            cells.insert(run[0].0, (start, end));
+            start = end;
         }
-        Grid { cell, cells }
+        let members = keyed.into_iter().map(|(_, i)| i).collect();
+        Grid {
+            cell,
+            cells,
+            members,
+        }
     }
 
     /// The `POOL_POINTS` nearest sites facing like site `p` (itself first), searched ring by ring
@@ -183,15 +204,17 @@ impl Grid {
             });
             if found.len() >= POOL_POINTS {
                 // Every site beyond this ring is at least `ring * cell` away.
-                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                let kth = found[POOL_POINTS - 1].0;
+                let kth = found.select_nth_unstable_by(POOL_POINTS - 1, nearer).1 .0;
                 if kth <= (ring as f32 * self.cell).powi(2) {
                     break;
                 }
             }
         }
-        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        found.truncate(POOL_POINTS);
+        if found.len() > POOL_POINTS {
+            found.select_nth_unstable_by(POOL_POINTS - 1, nearer);
+            found.truncate(POOL_POINTS);
+        }
+        found.sort_unstable_by(nearer);
         found.into_iter().map(|(_, q)| q).collect()
     }
 
@@ -199,13 +222,17 @@ impl Grid {
     fn visit_ring(&self, c: [i64; 3], ring: i64, mut f: impl FnMut(u32)) {
         for dx in -ring..=ring {
             for dy in -ring..=ring {
-                for dz in -ring..=ring {
-                    if dx.abs().max(dy.abs()).max(dz.abs()) != ring {
-                        continue;
+                // Inside the ring's shell only its two z faces; on its x or y faces every z.
+                let shell = dx.abs().max(dy.abs()) == ring;
+                let step = if shell || ring == 0 { 1 } else { 2 * ring };
+                let mut dz = -ring;
+                while dz <= ring {
+                    if let Some(&(a, b)) = self.cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                        self.members[a as usize..b as usize]
+                            .iter()
+                            .for_each(|&q| f(q));
                     }
-                    if let Some(v) = self.cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                        v.iter().for_each(|&q| f(q));
-                    }
+                    dz += step;
                 }
             }
         }
