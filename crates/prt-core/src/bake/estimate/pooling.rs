@@ -147,8 +147,18 @@ struct Grid {
     cell: f32,
     /// Per occupied cell, its range of `members`.
     cells: FxHashMap<[i64; 3], (u32, u32)>,
-    /// Site indices grouped by cell, in index order within one.
-    members: Vec<u32>,
+    /// The sites grouped by cell, in index order within one (copied: a search reads its cells
+    /// in sequence instead of jumping through `sites`).
+    members: Vec<Member>,
+}
+
+/// A site in the grid: position, normal, escape fraction and index.
+#[derive(Clone, Copy)]
+struct Member {
+    x: Vec3,
+    n: Vec3,
+    escape: f32,
+    index: u32,
 }
 
 /// The pool's order on candidates: nearer first, ties by index (a total order: every site is
@@ -170,6 +180,15 @@ impl Grid {
             .filter_map(|(i, s)| s.map(|(x, ..)| (key(x, cell), i as u32)))
             .collect();
         keyed.par_sort_unstable();
+        let member = |i: u32| {
+            let (x, n, escape) = sites[i as usize].expect("keyed sites are active");
+            Member {
+                x,
+                n,
+                escape,
+                index: i,
+            }
+        };
         let mut cells = FxHashMap::default();
         let mut start = 0;
         for run in keyed.chunk_by(|a, b| a.0 == b.0) {
@@ -177,7 +196,7 @@ impl Grid {
             cells.insert(run[0].0, (start, end));
             start = end;
         }
-        let members = keyed.into_iter().map(|(_, i)| i).collect();
+        let members = keyed.into_iter().map(|(_, i)| member(i)).collect();
         Grid {
             cell,
             cells,
@@ -196,10 +215,8 @@ impl Grid {
         let mut found: Vec<(f32, u32)> = Vec::new();
         for ring in 0..=MAX_RING {
             self.visit_ring(c, ring, |q| {
-                if let Some((y, m, f)) = sites[q as usize] {
-                    if n.dot(m) >= MIN_COSINE && (e - f).abs() <= MAX_ESCAPE_DIFFERENCE {
-                        found.push((x.distance_squared(y), q));
-                    }
+                if n.dot(q.n) >= MIN_COSINE && (e - q.escape).abs() <= MAX_ESCAPE_DIFFERENCE {
+                    found.push((x.distance_squared(q.x), q.index));
                 }
             });
             if found.len() >= POOL_POINTS {
@@ -219,7 +236,7 @@ impl Grid {
     }
 
     /// Calls `f` on every site in the cells at Chebyshev distance `ring` from cell `c`.
-    fn visit_ring(&self, c: [i64; 3], ring: i64, mut f: impl FnMut(u32)) {
+    fn visit_ring(&self, c: [i64; 3], ring: i64, mut f: impl FnMut(&Member)) {
         for dx in -ring..=ring {
             for dy in -ring..=ring {
                 // Inside the ring's shell only its two z faces; on its x or y faces every z.
@@ -228,9 +245,7 @@ impl Grid {
                 let mut dz = -ring;
                 while dz <= ring {
                     if let Some(&(a, b)) = self.cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
-                        self.members[a as usize..b as usize]
-                            .iter()
-                            .for_each(|&q| f(q));
+                        self.members[a as usize..b as usize].iter().for_each(&mut f);
                     }
                     dz += step;
                 }
