@@ -201,11 +201,28 @@ def reported_vs_measured(tmp_path, references, scene, kind, max_depth, samples, 
     print(f"{kind}, {describe(scene)}, {samples} samples{flags}: error RMS measured "
           f"{rms(measured) / scale:.2%}, reported {rms(reported) / scale:.2%}, ratio {ratio:.2f}, "
           f"coverage at 2 sigma {coverage:.0%}")
-    # Point by point: twice the reported 1-sigma error covers the measured error at 85% of the
-    # vertices (a Gaussian estimate covers 95%; 21 of 24). Measured: 90-100%, but 89.5% on the 8x8
-    # L-corner, whose reported RMS is 10% low at 64 samples (docs/accuracy.md).
+    # Point by point: twice the reported 1-sigma error covers the measured error at 85% of each
+    # scene's vertices (a Gaussian estimate covers 95%; 21 of 24), and at 90% of the suite's
+    # (test_reported_error_covers_90_percent_of_the_suites_vertices). Measured: 90-100% per scene
+    # (docs/accuracy.md).
+    _COVERAGE[(describe(scene), extra)] = (int(np.sum(measured <= 2 * reported)), len(measured))
     assert coverage >= 0.85, coverage
     return ratio
+
+
+# Per coverage case, (vertices covered at 2 sigma, vertices): filled by reported_vs_measured, read
+# by the suite-wide check.
+_COVERAGE = {}
+
+# The scenes whose reported error is checked (the tests below), with their extra bake flags.
+COVERAGE_CASES = [
+    (lambda: sphere_over_floor(32), ()),
+    (lambda: l_corner(8), ()),
+    (lambda: l_corner(1), ()),
+    (lambda: open_box(4), ()),
+    (lambda: open_box(1), ()),
+    (lambda: sphere_over_floor(1), ("--gather-refine", "off")),
+]
 
 
 # --- the harness ---------------------------------------------------------------------------------
@@ -342,3 +359,22 @@ def test_reported_error_on_a_two_triangle_floor_without_gather_refinement(tmp_pa
     ratio = reported_vs_measured(tmp_path, references, sphere_over_floor(1), "interreflected", 65,
                                  ERROR_SAMPLES, "--gather-refine", "off")
     assert 0.5 <= ratio <= 2, ratio
+
+
+def test_reported_error_covers_90_percent_of_the_suites_vertices(tmp_path_factory, references):
+    """Over all the scenes above, twice the reported 1-sigma error covers the measured error at 90%
+    or more of the vertices (a faithful Gaussian estimate covers 95%). Per scene the bound is 85%
+    (the small scenes have 8-24 vertices: one vertex is 4-12%); pooled over the 363 vertices one
+    is 0.3%. Measured: 334 of 363 (92%). Cases that did not run before this test (a -k selection)
+    are baked here."""
+    covered = total = 0
+    for make, extra in COVERAGE_CASES:
+        scene = make()
+        key = (describe(scene), extra)
+        if key not in _COVERAGE:
+            reported_vs_measured(tmp_path_factory.mktemp("coverage"), references, scene,
+                                 "interreflected", 65, ERROR_SAMPLES, *extra)
+        c, n = _COVERAGE[key]
+        covered, total = covered + c, total + n
+    print(f"coverage at 2 sigma over the suite: {covered} of {total} vertices")
+    assert covered >= 0.9 * total, (covered, total)
