@@ -11,7 +11,9 @@
 //! so the result does not depend on the thread count.
 
 use crate::bake::bounce::hits::{BounceHits, MortonHits};
-use crate::bake::estimate::discretisation::{self, DiscretisationStats, GatherBias};
+use crate::bake::estimate::discretisation::{
+    self, DiscretisationStats, GatherBias, ReplicateNoise,
+};
 use crate::bake::estimate::parts::{ErrorArrays, ErrorParts, ErrorStats};
 use crate::bake::estimate::pooling::{self, NoisePool};
 use crate::bake::estimate::propagated::Propagation;
@@ -420,15 +422,18 @@ impl Bake<'_> {
         let nc = self.plan.coefficients;
         let interreflects = self.interreflects();
         let albedo = |p: usize| self.site(cx.gather, p).albedo;
-        let mut noise = discretisation::noise(
-            bounce,
-            &albedo,
-            interreflects,
+        let position = |p: usize| self.site(cx.gather, p).origin;
+        let mut noise = ReplicateNoise {
+            hits: bounce,
+            albedo: &albedo,
+            position: &position,
+            bounced: interreflects,
             transfer,
             channels,
             nc,
-            self.settings.replicates,
-        );
+            reps: self.settings.replicates,
+        }
+        .noise();
         // The bake points' own noise pooled over their neighbours (`estimate/pooling.rs`),
         // then the noise they gather from the others (`estimate/propagated.rs`).
         let real = self.points.len();
@@ -437,7 +442,6 @@ impl Bake<'_> {
             .apply(&mut noise[..real * len], len);
         let mut gathered = Vec::new();
         if interreflects {
-            let position = |p: usize| self.site(cx.gather, p).origin;
             let traced = |p: usize| p < real && self.work.traced[p];
             let propagation = Propagation {
                 hits: bounce,

@@ -37,52 +37,84 @@ use crate::bake::solve::rows::BounceRows;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
-/// Per solve point, channel and coefficient: the 1-sigma noise of the transfer (see the module
-/// docs), `[point][channel][coefficient]`. `albedo(p)` is point `p`'s albedo; the bounce hits of
-/// `h` (by replicate, `hit_offsets`) count when `bounced`.
-pub(crate) fn noise(
-    h: &BounceHits,
-    albedo: &(dyn Fn(usize) -> [f64; 3] + Sync),
-    bounced: bool,
-    transfer: &[f64],
-    channels: usize,
-    nc: usize,
-    reps: usize,
-) -> Vec<f64> {
-    let len = channels * nc;
-    let mut out = vec![0.0; h.results.len() * len];
-    out.par_chunks_mut(len.max(1))
-        .enumerate()
-        .for_each(|(p, out)| {
-            let d = &h.results[p];
-            if d.replicate_deviation.len() != reps * nc {
-                return;
-            }
-            let q = d.replicate_scale as f64;
-            let a = albedo(p);
-            // X_r = ρ (D_r + R H_r T), all channels at once (`transfer` rows are `len` long),
-            // less the common ρ D, which leaves their spread unchanged: D_r - D is what is stored.
-            let mut x = vec![0.0; reps * len];
-            let mut gathered = vec![0.0; len];
-            for r in 0..reps {
-                let xr = &mut x[r * len..(r + 1) * len];
-                let dr = &d.replicate_deviation[r * nc..(r + 1) * nc];
-                if bounced && d.hit_offsets.len() == reps + 1 {
-                    let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
-                    h.gather_hits(p, &d.hits[s..e], transfer, len, &mut gathered);
-                }
-                for c in 0..channels {
-                    for i in 0..nc {
-                        let g = reps as f64 * gathered[c * nc + i];
-                        xr[c * nc + i] = a[c] * (q * dr[i] as f64 + g);
-                    }
-                }
-            }
-            let (_, se) = replicate_mean(&x, reps, len, 1);
-            out.copy_from_slice(&se);
-        });
-    out
+/// What the replicate noise ([`ReplicateNoise::noise`]) reads of the bake.
+pub(crate) struct ReplicateNoise<'a> {
+    /// The bounce hits (by replicate, `hit_offsets`), counted when `bounced`.
+    pub hits: &'a BounceHits<'a>,
+    pub albedo: &'a (dyn Fn(usize) -> [f64; 3] + Sync),
+    /// Each solve point's position: points are taken in Morton order of it.
+    pub position: &'a (dyn Fn(usize) -> glam::Vec3 + Sync),
+    pub bounced: bool,
+    /// The solved transfer, `[point][channel][coefficient]`.
+    pub transfer: &'a [f64],
+    pub channels: usize,
+    pub nc: usize,
+    pub reps: usize,
 }
+
+impl ReplicateNoise<'_> {
+    /// Per solve point, channel and coefficient: the 1-sigma noise of the transfer (see the
+    /// module docs), `[point][channel][coefficient]`. Points go in Morton order of their
+    /// positions: neighbours' bounces land on the same surfaces, so the transfer rows they
+    /// gather are read while still in cache (one gather of every hit: a solve iteration's work).
+    pub(crate) fn noise(&self) -> Vec<f64> {
+        let len = self.channels * self.nc;
+        let np = self.hits.results.len();
+        let mut out = vec![0.0; np * len];
+        if len == 0 {
+            return out;
+        }
+        let order = crate::bake::points::morton::morton_order(np, self.position);
+        // A batch at a time through a small buffer, then into place: no second full array.
+        let mut buf = vec![0.0; NOISE_BATCH.min(np) * len];
+        for batch in order.chunks(NOISE_BATCH) {
+            let buf = &mut buf[..batch.len() * len];
+            buf.par_chunks_mut(len)
+                .zip(batch.par_iter())
+                .for_each(|(o, &p)| self.point(p, o));
+            for (k, &p) in batch.iter().enumerate() {
+                out[p * len..(p + 1) * len].copy_from_slice(&buf[k * len..(k + 1) * len]);
+            }
+        }
+        out
+    }
+
+    /// Point `p`'s 1-sigma noise into `out` (`len` values; zero without replicates).
+    fn point(&self, p: usize, out: &mut [f64]) {
+        let (channels, nc, reps) = (self.channels, self.nc, self.reps);
+        let len = channels * nc;
+        let h = self.hits;
+        let d = &h.results[p];
+        out.fill(0.0);
+        if d.replicate_deviation.len() != reps * nc {
+            return;
+        }
+        let q = d.replicate_scale as f64;
+        let a = (self.albedo)(p);
+        // X_r = ρ (D_r + R H_r T), all channels at once (`transfer` rows are `len` long), less
+        // the common ρ D, which leaves their spread unchanged: D_r - D is what is stored.
+        let mut x = vec![0.0; reps * len];
+        let mut gathered = vec![0.0; len];
+        for r in 0..reps {
+            let xr = &mut x[r * len..(r + 1) * len];
+            let dr = &d.replicate_deviation[r * nc..(r + 1) * nc];
+            if self.bounced && d.hit_offsets.len() == reps + 1 {
+                let (s, e) = (d.hit_offsets[r] as usize, d.hit_offsets[r + 1] as usize);
+                h.gather_hits(p, &d.hits[s..e], self.transfer, len, &mut gathered);
+            }
+            for c in 0..channels {
+                for i in 0..nc {
+                    let g = reps as f64 * gathered[c * nc + i];
+                    xr[c * nc + i] = a[c] * (q * dr[i] as f64 + g);
+                }
+            }
+        }
+        out.copy_from_slice(&replicate_mean(&x, reps, len, 1).1);
+    }
+}
+
+/// Points per batch of [`ReplicateNoise::noise`].
+const NOISE_BATCH: usize = 1 << 16;
 
 /// What the discretisation estimate measured.
 #[derive(Debug, Clone, Copy, Default)]
