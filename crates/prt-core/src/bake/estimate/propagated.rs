@@ -3,7 +3,7 @@
 //!
 //! # Why
 //! The solved transfer is `T = (I - K)^{-1} ρ D` with `K = ρ H`. Each point's own replicate
-//! estimate ([`crate::bake::estimate::discretisation::noise`]) has the noise `ε_p` of its
+//! estimate ([`crate::bake::estimate::discretisation::ReplicateNoise`]) has the noise `ε_p` of its
 //! own samples given the others' transfer; the noise of `T` itself is `δT = (I - K)^{-1} ε`, so
 //! a point's error also holds `g_p = (M ε)_p` with `M = K (I - K)^{-1} = Σ_{k≥1} K^k`, the noise
 //! of what it gathers. The gather averages the noise of many points, which is small unless `K`
