@@ -164,8 +164,9 @@ impl fmt::Display for BakeReport {
         if r.hidden_points > 0 {
             writeln!(
                 f,
-                "  gather refinement: {} triangles, {} hidden points, depth {}, {} pilot/probe rays, {:.3} s",
-                r.refined_triangles, r.hidden_points, r.depth, self.rays_refinement, self.timings.refine
+                "  gather refinement: {} triangles, {} hidden points, depth {}, {} pilot/probe rays, {:.3} s ({} more rays for the error probes)",
+                r.refined_triangles, r.hidden_points, r.depth, r.rays, self.timings.refine,
+                self.rays_refinement.saturating_sub(r.rays)
             )?;
         }
         if let Some(t) = &self.target {
