@@ -207,11 +207,13 @@ impl ObvhsTracer {
     }
 }
 
-/// True if every ray of the batch starts at the first one's origin (more than one ray). Packets
-/// pay for rays that share an origin; on incoherent batches (`cargo bench -p prt-core --bench
+/// True if every ray of the batch starts at the first one's origin, bit for bit (`-0.0` is not
+/// `+0.0`: the packet's leaf test computes `p - origin` once for all its rays), and there is more
+/// than one ray. Packets pay for rays that share an origin; on incoherent batches (`cargo bench -p prt-core --bench
 /// tracer`, sets `surface` and `random`) they measured 0.6-0.9x single rays.
 fn shared_origin(rays: &[Ray]) -> bool {
-    rays.len() > 1 && rays.iter().all(|r| r.origin == rays[0].origin)
+    let bits = |r: &Ray| r.origin.to_array().map(f32::to_bits);
+    rays.len() > 1 && rays.iter().all(|r| bits(r) == bits(&rays[0]))
 }
 
 /// Depth of the CWBVH (root = 0): inner children of a node are stored contiguously from

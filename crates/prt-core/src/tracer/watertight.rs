@@ -17,6 +17,8 @@ use glam::Vec3;
 
 use super::Ray;
 
+pub(crate) mod lanes;
+
 /// Component of `v` by axis index (0, 1, 2).
 #[inline(always)]
 fn comp(v: Vec3, k: usize) -> f32 {
@@ -90,6 +92,18 @@ impl WatertightRay {
             tmin: ray.tmin.max(0.0),
             tmax: ray.tmax,
         })
+    }
+
+    /// The axis permutation `[kx, ky, kz]` (rays with equal ones share a [`lanes`] call).
+    #[inline(always)]
+    pub(crate) fn perm(&self) -> [usize; 3] {
+        [self.kx, self.ky, self.kz]
+    }
+
+    /// The shear and scale `[sx, sy, sz]`.
+    #[inline(always)]
+    pub(crate) fn shear(&self) -> [f32; 3] {
+        [self.sx, self.sy, self.sz]
     }
 
     /// Intersects the triangle `p` with the ray restricted to `[self.tmin, tmax]` (closed).

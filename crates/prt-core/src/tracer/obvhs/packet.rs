@@ -30,6 +30,7 @@ use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
 use super::{ObvhsTracer, OBVHS_NODE_TMIN};
+use crate::tracer::watertight::lanes::{intersect_lanes, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
@@ -62,6 +63,16 @@ struct Packet {
     wr: [Option<WatertightRay>; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
     best: [Option<Hit>; LANES],
+    /// Lanes by the kernel's axis permutation (`class_of`): the leaf test runs one per call.
+    class: [u64; 6],
+    /// The permutation of each class.
+    perm: [[usize; 3]; 6],
+}
+
+/// Index of a kernel permutation `[kx, ky, kz]`: `kz` and whether `kx, ky` were swapped.
+#[inline(always)]
+fn class_of(perm: [usize; 3]) -> usize {
+    2 * perm[2] + usize::from(perm[1] != (perm[0] + 1) % 3)
 }
 
 impl Packet {
@@ -75,6 +86,8 @@ impl Packet {
             s: [0.0; LANES],
             wr: [None; LANES],
             best: [None; LANES],
+            class: [0; 6],
+            perm: [[0; 3]; 6],
         }
     }
 }
@@ -132,17 +145,22 @@ impl ObvhsTracer {
                 pk.s[l] = o.s;
                 pk.wr[l] = Some(wr);
                 pk.best[l] = None;
+                let c = class_of(wr.perm());
+                pk.class[c] |= 1 << l;
+                pk.perm[c] = wr.perm();
                 pk.n += 1;
                 if pk.n == LANES {
                     let hit = self.traverse(bvh, &mut pk, oct, q);
                     done(&pk, hit);
                     pk.n = 0;
+                    pk.class = [0; 6];
                 }
             }
             if pk.n > 0 {
                 let hit = self.traverse(bvh, &mut pk, oct, q);
                 done(&pk, hit);
                 pk.n = 0;
+                pk.class = [0; 6];
             }
         }
     }
@@ -174,24 +192,21 @@ impl ObvhsTracer {
             let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
             // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
             for (c, &lanes) in cm.iter().enumerate() {
+                let lanes = lanes & alive;
                 if lanes == 0 || is_inner(node.child_meta[c]) {
                     continue;
                 }
-                let prims = byte(child_bits8, c) << byte(bit_index8, c);
-                let mut bits = prims & 0x00ff_ffff;
-                while bits != 0 {
-                    let k = node.primitive_base_idx + (31 - bits.leading_zeros());
-                    bits &= !(1 << (31 - bits.leading_zeros()));
-                    let mut lm = lanes & alive;
-                    while lm != 0 {
-                        let l = lm.trailing_zeros() as usize;
-                        lm &= lm - 1;
-                        if self.test_triangle(pk, l, k as usize, q) {
-                            hit |= 1 << l;
-                            if q == Query::Any {
-                                alive &= !(1 << l);
-                            }
-                        }
+                let prims = (byte(child_bits8, c) << byte(bit_index8, c)) & 0x00ff_ffff;
+                if prims != 0 {
+                    let leaf = Leaf {
+                        base: node.primitive_base_idx,
+                        prims,
+                        lanes,
+                    };
+                    let h = self.test_leaf(pk, &leaf, q);
+                    hit |= h;
+                    if q == Query::Any {
+                        alive &= !h;
                     }
                 }
             }
@@ -220,30 +235,123 @@ impl ObvhsTracer {
         hit
     }
 
-    /// The single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] for
-    /// lane `l` and triangle `k` (BVH order): true on a hit (Any) or a new best (Closest).
-    #[inline(always)]
-    fn test_triangle(&self, pk: &mut Packet, l: usize, k: usize, q: Query) -> bool {
-        let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
-        match q {
-            Query::Any => wr.intersect(&self.tris[k], wr.tmax).is_some(),
-            Query::Closest => {
-                let best = pk.best[l];
-                let tmax = best.map_or(wr.tmax, |b| b.t);
-                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else {
-                    return false;
-                };
-                let id = self.ids[k];
-                if best.is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
-                    pk.best[l] = Some(Hit { tri: id, t, u, v });
-                    // obvhs's bound after the callback returns `t s` (below or at its tmax').
-                    pk.tmax[l] = t * pk.s[l];
-                    return true;
+    /// Tests the leaf's triangles for its lanes, as the single-ray callbacks of
+    /// [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] do per ray: each lane sees the
+    /// triangles in obvhs's order (highest primitive bit first) with its bound at that moment.
+    /// Lanes go [`W`] at a time per permutation class through the lane kernel, the triangles'
+    /// origin-relative vertices computed once for the packet (its rays share the origin bit for
+    /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
+    fn test_leaf(&self, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
+        let mut ks = [0usize; 24];
+        let mut rel = [[[0.0f32; 3]; 3]; 24];
+        let mut nk = 0;
+        let mut bits = leaf.prims;
+        let o = Vec3::from(pk.org[0]);
+        while bits != 0 {
+            let j = 31 - bits.leading_zeros();
+            bits &= !(1 << j);
+            let k = (leaf.base + j) as usize;
+            ks[nk] = k;
+            // `p - org` as `WatertightRay::intersect` computes it.
+            rel[nk] = self.tris[k].map(|p| (p - o).to_array());
+            nk += 1;
+        }
+        let mut hit = 0u64;
+        for (cls, members) in pk.class.into_iter().enumerate() {
+            let mut m = leaf.lanes & members;
+            if m == 0 {
+                continue;
+            }
+            let mut st = [ShearTri::default(); 24];
+            for (s, r) in st.iter_mut().zip(&rel[..nk]) {
+                *s = ShearTri::new(r, pk.perm[cls]);
+            }
+            while m != 0 {
+                let mut ids = [0usize; W];
+                let mut n = 0;
+                let mut rl = RayLanes::empty();
+                while m != 0 && n < W {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
+                    rl.set(n, wr, pk.best[l].map_or(wr.tmax, |b| b.t));
+                    ids[n] = l;
+                    n += 1;
                 }
-                false
+                hit |= self.test_lanes(pk, &mut rl, &ids[..n], (&ks[..nk], &st[..nk]), q);
             }
         }
+        hit
     }
+
+    /// The leaf's triangles (`ks` in BVH order, `st` relative and permuted) against the lanes
+    /// `ids` packed into `rl`; updates the packet's best hits and bounds (Closest).
+    #[inline(always)]
+    fn test_lanes(
+        &self,
+        pk: &mut Packet,
+        rl: &mut RayLanes,
+        ids: &[usize],
+        (ks, st): (&[usize], &[ShearTri]),
+        q: Query,
+    ) -> u64 {
+        // Lanes still testing (Any: not yet occluded).
+        let mut live = (1u32 << ids.len()) - 1;
+        let mut hit = 0u64;
+        for (&k, s) in ks.iter().zip(st) {
+            let mut h = intersect_lanes(rl, s);
+            let mut found = h.hit & !h.redo & live;
+            let mut redo = h.redo & live;
+            while redo != 0 {
+                let i = redo.trailing_zeros() as usize;
+                redo &= redo - 1;
+                let wr = pk.wr[ids[i]].as_ref().expect("packed rays are traceable");
+                if let Some((t, u, v)) = wr.intersect(&self.tris[k], rl.tmax[i]) {
+                    found |= 1 << i;
+                    (h.t[i], h.u[i], h.v[i]) = (t, u, v);
+                }
+            }
+            while found != 0 {
+                let i = found.trailing_zeros() as usize;
+                found &= found - 1;
+                let l = ids[i];
+                match q {
+                    Query::Any => {
+                        hit |= 1 << l;
+                        live &= !(1 << i);
+                    }
+                    Query::Closest => {
+                        let (t, id) = (h.t[i], self.ids[k]);
+                        // Ties on t go to the smaller input id, as in the single-ray callback.
+                        if pk.best[l].is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
+                            pk.best[l] = Some(Hit {
+                                tri: id,
+                                t,
+                                u: h.u[i],
+                                v: h.v[i],
+                            });
+                            rl.tmax[i] = t;
+                            // obvhs's bound after the callback returns `t s`.
+                            pk.tmax[l] = t * pk.s[l];
+                            hit |= 1 << l;
+                        }
+                    }
+                }
+            }
+            if live == 0 {
+                break;
+            }
+        }
+        hit
+    }
+}
+
+/// A CWBVH leaf child: its primitive bits (obvhs's, relative to `base`) and the lanes that hit
+/// its box.
+struct Leaf {
+    base: u32,
+    prims: u32,
+    lanes: u64,
 }
 
 /// Transposes the 8x8 bit matrix whose row `i` is byte `i` and column `j` bit `j` (Hacker's
