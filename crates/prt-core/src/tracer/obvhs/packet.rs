@@ -150,14 +150,14 @@ impl ObvhsTracer {
                 pk.perm[c] = wr.perm();
                 pk.n += 1;
                 if pk.n == LANES {
-                    let hit = self.traverse(bvh, &mut pk, oct, q);
+                    let hit = self.traverse_simd(bvh, &mut pk, oct, q);
                     done(&pk, hit);
                     pk.n = 0;
                     pk.class = [0; 6];
                 }
             }
             if pk.n > 0 {
-                let hit = self.traverse(bvh, &mut pk, oct, q);
+                let hit = self.traverse_simd(bvh, &mut pk, oct, q);
                 done(&pk, hit);
                 pk.n = 0;
                 pk.class = [0; 6];
@@ -165,8 +165,37 @@ impl ObvhsTracer {
         }
     }
 
+    /// [`ObvhsTracer::traverse`] compiled for the CPU's instruction set, chosen at run time
+    /// (`pulp`: AVX2 where present, else SSE2). The lane loops then run 8 lanes per register
+    /// instead of 4; Rust never fuses a multiply and an add, so every instruction set gives the
+    /// same bits.
+    fn traverse_simd(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+        struct Op<'a> {
+            t: &'a ObvhsTracer,
+            bvh: &'a CwBvh,
+            pk: &'a mut Packet,
+            oct: u32,
+            q: Query,
+        }
+        impl pulp::WithSimd for Op<'_> {
+            type Output = u64;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
+                self.t.traverse(self.bvh, self.pk, self.oct, self.q)
+            }
+        }
+        pulp::Arch::new().dispatch(Op {
+            t: self,
+            bvh,
+            pk,
+            oct,
+            q,
+        })
+    }
+
     /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
+    #[inline(always)]
     fn traverse(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
         let all = if pk.n == LANES {
             u64::MAX
@@ -241,6 +270,7 @@ impl ObvhsTracer {
     /// Lanes go [`W`] at a time per permutation class through the lane kernel, the triangles'
     /// origin-relative vertices computed once for the packet (its rays share the origin bit for
     /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
+    #[inline(always)]
     fn test_leaf(&self, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
         let mut ks = [0usize; 24];
         let mut rel = [[[0.0f32; 3]; 3]; 24];
