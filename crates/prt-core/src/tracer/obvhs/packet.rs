@@ -384,18 +384,6 @@ struct Leaf {
     lanes: u64,
 }
 
-/// Transposes the 8x8 bit matrix whose row `i` is byte `i` and column `j` bit `j` (Hacker's
-/// Delight 7-3: three rounds of swapping off-diagonal blocks).
-#[inline(always)]
-fn transpose8(mut x: u64) -> u64 {
-    let t = (x ^ (x >> 7)) & 0x00AA_00AA_00AA_00AA;
-    x ^= t ^ (t << 7);
-    let t = (x ^ (x >> 14)) & 0x0000_CCCC_0000_CCCC;
-    x ^= t ^ (t << 14);
-    let t = (x ^ (x >> 28)) & 0x0000_0000_F0F0_F0F0;
-    x ^ t ^ (t << 28)
-}
-
 /// obvhs's inner-child test on a slot's metadata (`get_child_and_index_bits`: slot codes 24..32).
 #[inline(always)]
 fn is_inner(meta: u8) -> bool {
@@ -443,14 +431,15 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
     let e = node.compute_extent();
     let p = node.p;
     let mut cm = [0u64; 8];
-    // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
-    // transpose turns the block into one byte of lanes per child (no per-bit scatter).
+    // Lanes in blocks of 8. A lane's 8 child tests become one byte (0 or 1) per child of a
+    // `u64`, shifted by the lane's place in the block: OR-ed over the block, byte `c` holds the
+    // block's lanes that hit child `c` (an 8x8 bit transpose for free).
     for blk in 0..LANES / 8 {
         let mut lm = (m >> (8 * blk)) & 0xff;
         if lm == 0 {
             continue;
         }
-        let mut word = 0u64;
+        let mut t = 0u64;
         while lm != 0 {
             let j = lm.trailing_zeros() as usize;
             lm &= lm - 1;
@@ -464,7 +453,7 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
                 (p.z - o[2]) * inv[2],
             );
             let tmax_ray = pk.tmax[l];
-            let mut hb = 0u64;
+            let mut hit = [0u8; 8];
             for c in 0..8 {
                 let tmin_x = x0[c] * dx + ax;
                 let tmax_x = x1[c] * dx + ax;
@@ -474,42 +463,13 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
                 let tmax_z = z1[c] * dz + az;
                 let tmin = mm_max(mm_max(tmin_x, mm_max(tmin_y, tmin_z)), OBVHS_NODE_TMIN);
                 let tmax = mm_min(mm_min(tmax_x, mm_min(tmax_y, tmax_z)), tmax_ray);
-                hb |= u64::from(tmin <= tmax) << c;
+                hit[c] = u8::from(tmin <= tmax);
             }
-            word |= hb << (8 * j);
+            t |= u64::from_le_bytes(hit) << j;
         }
-        let t = transpose8(word);
         for (c, mask) in cm.iter_mut().enumerate() {
             *mask |= ((t >> (8 * c)) & 0xff) << (8 * blk);
         }
     }
     cm
-}
-
-#[cfg(test)]
-mod tests {
-    use super::transpose8;
-
-    #[test]
-    fn transpose8_transposes() {
-        // Against the definition, bit by bit, on a few patterns.
-        for x in [
-            1u64,
-            0x8000_0000_0000_0000,
-            0x0123_4567_89AB_CDEF,
-            u64::MAX,
-            0xF0E1_D2C3,
-        ] {
-            let t = transpose8(x);
-            for i in 0..8 {
-                for j in 0..8 {
-                    assert_eq!(
-                        (t >> (8 * j + i)) & 1,
-                        (x >> (8 * i + j)) & 1,
-                        "{x:#x} ({i}, {j})"
-                    );
-                }
-            }
-        }
-    }
 }
