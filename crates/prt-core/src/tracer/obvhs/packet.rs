@@ -283,7 +283,10 @@ impl ObvhsTracer {
             let k = (leaf.base + j) as usize;
             ks[nk] = k;
             // `p - org` as `WatertightRay::intersect` computes it.
-            rel[nk] = self.tris[k].map(|p| (p - o).to_array());
+            let p = &self.tris[k];
+            for (r, v) in rel[nk].iter_mut().zip(p) {
+                *r = (*v - o).to_array();
+            }
             nk += 1;
         }
         let mut hit = 0u64;
@@ -423,7 +426,13 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
     // oct bit set = component >= 0 (not negative): entry at the low plane.
     let sel = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| -> ([f32; 8], [f32; 8]) {
         let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
-        (a.map(|x| x as f32), b.map(|x| x as f32))
+        // Plain loops: `array::map` compiled to copies through the stack here.
+        let (mut fa, mut fb) = ([0.0f32; 8], [0.0f32; 8]);
+        for c in 0..8 {
+            fa[c] = a[c] as f32;
+            fb[c] = b[c] as f32;
+        }
+        (fa, fb)
     };
     let (x0, x1) = sel(oct & 4 == 0, &node.child_min_x, &node.child_max_x);
     let (y0, y1) = sel(oct & 2 == 0, &node.child_min_y, &node.child_max_y);

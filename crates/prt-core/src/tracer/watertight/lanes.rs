@@ -60,7 +60,11 @@ impl ShearTri {
     /// computes them) and the lanes' permutation.
     #[inline(always)]
     pub fn new(rel: &[[f32; 3]; 3], perm: [usize; 3]) -> Self {
-        ShearTri(rel.map(|v| perm.map(|k| v[k])))
+        let mut s = [[0.0f32; 3]; 3];
+        for (s, v) in s.iter_mut().zip(rel) {
+            *s = [v[perm[0]], v[perm[1]], v[perm[2]]];
+        }
+        ShearTri(s)
     }
 }
 
