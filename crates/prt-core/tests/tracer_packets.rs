@@ -198,3 +198,72 @@ fn answers_do_not_depend_on_grouping() {
         }
     }
 }
+
+/// The closed cube `[-1, 1]^3`, each face an `n x n` grid of quads split into two triangles
+/// along alternating diagonals: every vertex a dyadic point for `n` a power of two.
+fn grid_cube(n: u32) -> Mesh {
+    let mut positions = Vec::new();
+    let mut indices = Vec::new();
+    let h = 2.0 / n as f32;
+    for axis in 0..3 {
+        for side in [-1.0f32, 1.0] {
+            let base = positions.len() as u32;
+            for i in 0..=n {
+                for j in 0..=n {
+                    let mut p = [0.0f32; 3];
+                    p[axis] = side;
+                    p[(axis + 1) % 3] = -1.0 + h * i as f32;
+                    p[(axis + 2) % 3] = -1.0 + h * j as f32;
+                    positions.push(p);
+                }
+            }
+            let v = |i: u32, j: u32| base + i * (n + 1) + j;
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, c, d) = (v(i, j), v(i + 1, j), v(i + 1, j + 1), v(i, j + 1));
+                    if (i + j) % 2 == 0 {
+                        indices.extend([[a, b, c], [a, c, d]]);
+                    } else {
+                        indices.extend([[a, b, d], [b, c, d]]);
+                    }
+                }
+            }
+        }
+    }
+    Mesh { positions, indices }
+}
+
+#[test]
+fn exact_vertex_and_edge_hits_in_every_shear_class() {
+    // From dyadic origins inside a dyadic grid cube, one batch aimed exactly at every vertex and
+    // edge midpoint: directions in all six faces' axis permutations (the lane kernel's classes)
+    // and edge functions that come out exactly 0 (the lanes' scalar fallback). 0 escapes, and
+    // batch = single = brute force bit for bit.
+    let m = grid_cube(8);
+    let tr = ObvhsTracer::build(m.tris()).unwrap();
+    let brute = BruteForceTracer::build(m.tris());
+    let mut targets: Vec<Vec3> = m.positions.iter().map(|p| Vec3::from_array(*p)).collect();
+    for [a, b] in m.edges() {
+        targets.push((m.vertex(a) + m.vertex(b)) * 0.5);
+    }
+    for o in [
+        Vec3::ZERO,
+        Vec3::new(0.25, -0.5, 0.125),
+        Vec3::new(-0.75, 0.5, 0.5),
+    ] {
+        let rays: Vec<Ray> = targets.iter().map(|&p| Ray::new(o, p - o)).collect();
+        let (hb, ob) = batch(&tr, &rays);
+        let (hs, os) = singles(&tr, &rays);
+        let (hr, or) = singles(&brute, &rays);
+        assert_eq!(hb, hs, "closest, batch vs single (origin {o})");
+        assert_eq!(ob, os, "occluded, batch vs single (origin {o})");
+        assert_eq!(hb, hr, "closest, batch vs brute force (origin {o})");
+        assert_eq!(ob, or, "occluded, batch vs brute force (origin {o})");
+        assert!(ob.iter().all(|&x| x), "occlusion escapes from {o}");
+        for (h, r) in hb.iter().zip(&rays) {
+            // The hit is the target itself: t = 1 up to the kernel's rounding.
+            let h = h.unwrap_or_else(|| panic!("closest-hit escape: {r:?}"));
+            assert!((h.t - 1.0).abs() <= 1e-5, "{r:?}: t = {}", h.t);
+        }
+    }
+}
