@@ -12,6 +12,20 @@
 //! Hits on an edge or vertex count for every triangle touching it (the test is inclusive); the
 //! closest-hit query then breaks ties on `t` by the smaller triangle id, so every backend that uses
 //! this kernel reports the same triangle.
+//!
+//! Why watertight through vertices too, not only edges: every vertex is transformed into ray
+//! space once per ray (the same f32 operations whichever triangle it belongs to), and the sign of
+//! each 2D edge function of the transformed points is exact (rounding is monotone, so `fl(a b) -
+//! fl(c d)` never has the wrong sign, only a spurious 0, which the f64 fallback resolves). The
+//! ray is thus tested exactly against one planar arrangement of the transformed mesh, which a
+//! closed mesh covers without gaps. An edge function rounded in 3D (the Pluecker form
+//! `d . (a x b)` of Embree's robust triangles) is exactly antisymmetric between the two triangles
+//! of an edge, which closes edges, but its sign is not exact: around a vertex the radial edge
+//! functions are rounding noise and can be positive for every triangle of the fan, so a ray
+//! through the vertex hits none (`prt-embree`'s kernel docs: 3.4e-4 of vertex-aimed rays). That
+//! is why packets keep this kernel and share its per-origin work instead ([`lanes`]: a packet's
+//! rays share the origin-relative vertices; the lane form performs each lane's operations exactly
+//! as [`WatertightRay::intersect`] does, so its hits are bit-identical).
 
 use glam::Vec3;
 

@@ -11,6 +11,13 @@
 //! are culled for the whole packet, occluded rays leave the active mask at once, and traversal
 //! ends when no ray is left.
 //!
+//! A leaf's triangles are tested for its rays through the lane form of the watertight kernel
+//! ([`crate::tracer::watertight::lanes`]): the packet's rays share their origin bit for bit, so
+//! each triangle's origin-relative vertices are computed once per leaf, and the rays go 8 at a
+//! time per axis permutation of the kernel (a packet holds up to 6 classes), each lane with the
+//! scalar kernel's operations. The whole traversal is compiled for AVX2 and for SSE2 and chosen
+//! at run time (`pulp`), so the 8-wide loops take one register where the CPU has AVX2.
+//!
 //! Bit-identical to the single-ray path ([`ObvhsTracer::intersect`], [`ObvhsTracer::occluded`])
 //! by construction, not by tolerance:
 //! - the slab test is obvhs's `intersect_ray_simd` operation for operation (`x * a + b` as a
@@ -21,7 +28,10 @@
 //!   children, inner children in octant priority, depth first), and each child box is tested when
 //!   its parent is opened with the ray's bound at that moment, as obvhs does; so a closest-hit
 //!   ray shrinks its bound after the same triangles and culls the same boxes;
-//! - triangles are tested with the same watertight kernel, bound and tie-break.
+//! - triangles are tested with the same watertight kernel (lane by lane the same f32
+//!   operations; an exact-0 edge function takes the scalar kernel's f64 fallback), bound and
+//!   tie-break, per ray in obvhs's order of the leaf's triangles;
+//! - no FMA anywhere (Rust never contracts `a * b + c`), so the AVX2 and SSE2 builds agree.
 //!
 //! A ray's result therefore does not depend on which rays share its packet, on the batch size or
 //! on the thread count.
@@ -36,6 +46,9 @@ use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
 pub(super) const LANES: usize = 64;
+
+/// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
+const LEAF_PRIMS: usize = 3;
 
 /// Stack entries: a depth below 32 (checked at build) times at most 8 children per level.
 const STACK: usize = 8 * 32;
@@ -128,9 +141,10 @@ impl ObvhsTracer {
             return;
         };
         let mut pk = Packet::new();
+        let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
         for oct in 0..8u32 {
             for (i, r) in rays.iter().enumerate() {
-                if octant_inv(r.dir) != oct {
+                if u32::from(octs[i]) != oct {
                     continue;
                 }
                 let Some(wr) = WatertightRay::new(r) else {
@@ -183,6 +197,10 @@ impl ObvhsTracer {
             fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
                 self.t.traverse(self.bvh, self.pk, self.oct, self.q)
             }
+        }
+        #[cfg(test)]
+        if tests::BASELINE.get() {
+            return self.traverse(bvh, pk, oct, q);
         }
         pulp::Arch::new().dispatch(Op {
             t: self,
@@ -272,8 +290,8 @@ impl ObvhsTracer {
     /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
     #[inline(always)]
     fn test_leaf(&self, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
-        let mut ks = [0usize; 24];
-        let mut rel = [[[0.0f32; 3]; 3]; 24];
+        let mut ks = [0usize; LEAF_PRIMS];
+        let mut rel = [[[0.0f32; 3]; 3]; LEAF_PRIMS];
         let mut nk = 0;
         let mut bits = leaf.prims;
         let o = Vec3::from(pk.org[0]);
@@ -295,7 +313,7 @@ impl ObvhsTracer {
             if m == 0 {
                 continue;
             }
-            let mut st = [ShearTri::default(); 24];
+            let mut st = [ShearTri::default(); LEAF_PRIMS];
             for (s, r) in st.iter_mut().zip(&rel[..nk]) {
                 *s = ShearTri::new(r, pk.perm[cls]);
             }
@@ -481,4 +499,44 @@ fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct:
         }
     }
     cm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Trace packets with the baseline (SSE2) build instead of the run-time choice.
+        pub(super) static BASELINE: Cell<bool> = const { Cell::new(false) };
+    }
+
+    #[test]
+    fn instruction_sets_agree_bit_for_bit() {
+        // The dispatched build (AVX2 on most x86-64 machines) against the baseline one on point
+        // batches of a bumpy sphere: the same f32 operations, so identical hits.
+        let m = prt_test_support::mesh::icosphere_with(3, Vec3::ZERO, 1.0, &|u| {
+            1.0 + 0.3 * (9.0 * u.x).sin() * (7.0 * u.y + 0.5).sin()
+        });
+        let t = ObvhsTracer::build(m.tris()).unwrap();
+        let mut rng = prt_test_support::Rng::new(3);
+        let mut n_hits = 0;
+        for _ in 0..50 {
+            let o = rng.unit() * 0.5;
+            let rays: Vec<Ray> = (0..200).map(|_| Ray::new(o, rng.unit())).collect();
+            let run = |baseline: bool| {
+                BASELINE.set(baseline);
+                let mut h = vec![None; rays.len()];
+                let mut occ = vec![false; rays.len()];
+                t.intersect_packets(&rays, &mut h);
+                t.occluded_packets(&rays, &mut occ);
+                BASELINE.set(false);
+                (h, occ)
+            };
+            let (a, b) = (run(false), run(true));
+            assert_eq!(a, b);
+            n_hits += a.0.iter().flatten().count();
+        }
+        assert!(n_hits > 5000, "{n_hits} hits");
+    }
 }
