@@ -518,7 +518,11 @@ mod tests {
         let m = prt_test_support::mesh::icosphere_with(3, Vec3::ZERO, 1.0, &|u| {
             1.0 + 0.3 * (9.0 * u.x).sin() * (7.0 * u.y + 0.5).sin()
         });
-        let t = ObvhsTracer::build(m.tris()).unwrap();
+        let t = ObvhsTracer::build(crate::tracer::Triangles {
+            positions: &m.positions,
+            indices: &m.indices,
+        })
+        .unwrap();
         let mut rng = prt_test_support::Rng::new(3);
         let mut n_hits = 0;
         for _ in 0..50 {
