@@ -48,6 +48,7 @@ use super::watertight::WatertightRay;
 use super::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
 
 mod packet;
+mod slab;
 
 /// obvhs's fixed lower bound on a node's entry distance (`cwbvh/node.rs`, `EPSILON`).
 const OBVHS_NODE_TMIN: f32 = 1.0e-4;

@@ -39,13 +39,14 @@
 use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
-use super::{ObvhsTracer, OBVHS_NODE_TMIN};
+use super::slab::{child_masks, Baseline, SlabTest};
+use super::ObvhsTracer;
 use crate::tracer::watertight::lanes::{intersect_lanes, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
-pub(super) const LANES: usize = 64;
+pub(crate) const LANES: usize = 64;
 
 /// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
 const LEAF_PRIMS: usize = 3;
@@ -63,15 +64,15 @@ enum Query {
 }
 
 /// Up to [`LANES`] traceable rays of one octant, in obvhs's parameterisation.
-struct Packet {
+pub(super) struct Packet {
     n: usize,
     /// Index of the lane's ray in the batch.
     idx: [u32; LANES],
-    org: [[f32; 3]; LANES],
+    pub(super) org: [[f32; 3]; LANES],
     /// obvhs's `inv_direction` (`s / d`, clamped).
-    inv: [[f32; 3]; LANES],
+    pub(super) inv: [[f32; 3]; LANES],
     /// obvhs's node bound `tmax'`: the ray's `tmax s`, then the best hit's `t s`.
-    tmax: [f32; LANES],
+    pub(super) tmax: [f32; LANES],
     s: [f32; LANES],
     wr: [Option<WatertightRay>; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
@@ -180,41 +181,57 @@ impl ObvhsTracer {
     }
 
     /// [`ObvhsTracer::traverse`] compiled for the CPU's instruction set, chosen at run time
-    /// (`pulp`: AVX2 where present, else SSE2). The lane loops then run 8 lanes per register
-    /// instead of 4; Rust never fuses a multiply and an add, so every instruction set gives the
-    /// same bits.
+    /// through `pulp`: with AVX2 (x86-64-v3) the node test is the intrinsics build of
+    /// [`SlabTest`] and the lane loops take 8 lanes per register; else the baseline build. Rust
+    /// never fuses a multiply and an add, so both give the same bits.
     fn traverse_simd(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
-        struct Op<'a> {
-            t: &'a ObvhsTracer,
-            bvh: &'a CwBvh,
-            pk: &'a mut Packet,
-            oct: u32,
-            q: Query,
-        }
-        impl pulp::WithSimd for Op<'_> {
-            type Output = u64;
-            #[inline(always)]
-            fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
-                self.t.traverse(self.bvh, self.pk, self.oct, self.q)
-            }
-        }
         #[cfg(test)]
         if tests::BASELINE.get() {
-            return self.traverse(bvh, pk, oct, q);
+            return self.traverse(Baseline, bvh, pk, oct, q);
         }
-        pulp::Arch::new().dispatch(Op {
-            t: self,
-            bvh,
-            pk,
-            oct,
-            q,
-        })
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            struct Op<'a> {
+                v3: pulp::x86::V3,
+                t: &'a ObvhsTracer,
+                bvh: &'a CwBvh,
+                pk: &'a mut Packet,
+                oct: u32,
+                q: Query,
+            }
+            impl pulp::WithSimd for Op<'_> {
+                type Output = u64;
+                #[inline(always)]
+                fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
+                    self.t.traverse(self.v3, self.bvh, self.pk, self.oct, self.q)
+                }
+            }
+            return pulp::Simd::vectorize(
+                v3,
+                Op {
+                    v3,
+                    t: self,
+                    bvh,
+                    pk,
+                    oct,
+                    q,
+                },
+            );
+        }
+        self.traverse(Baseline, bvh, pk, oct, q)
     }
 
     /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
     #[inline(always)]
-    fn traverse(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+    fn traverse<S: SlabTest>(
+        &self,
+        simd: S,
+        bvh: &CwBvh,
+        pk: &mut Packet,
+        oct: u32,
+        q: Query,
+    ) -> u64 {
         let all = if pk.n == LANES {
             u64::MAX
         } else {
@@ -235,7 +252,7 @@ impl ObvhsTracer {
                 continue;
             }
             let node = &bvh.nodes[ni as usize];
-            let cm = child_masks(node, pk, m, oct);
+            let cm = child_masks(simd, node, pk, m, oct);
             let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
             // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
             for (c, &lanes) in cm.iter().enumerate() {
@@ -415,90 +432,6 @@ fn is_inner(meta: u8) -> bool {
 #[inline(always)]
 fn byte(x: u64, b: usize) -> u32 {
     ((x >> (b * 8)) as u32) & 0xff
-}
-
-/// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN).
-#[inline(always)]
-fn mm_max(a: f32, b: f32) -> f32 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-#[inline(always)]
-fn mm_min(a: f32, b: f32) -> f32 {
-    if a < b {
-        a
-    } else {
-        b
-    }
-}
-
-/// For each of the node's 8 child slots, the lanes of `m` whose ray hits the child box: obvhs's
-/// `intersect_ray_simd` per ray, with the octant's plane selection and the u8 -> f32
-/// conversion done once for the packet. Empty slots come out hit-or-not as in obvhs; their
-/// metadata makes them contribute nothing, and the callers skip them by `imask`/primitive bits.
-#[inline(always)]
-fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct: u32) -> [u64; 8] {
-    // oct bit set = component >= 0 (not negative): entry at the low plane.
-    let sel = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| -> ([f32; 8], [f32; 8]) {
-        let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
-        // Plain loops: `array::map` compiled to copies through the stack here.
-        let (mut fa, mut fb) = ([0.0f32; 8], [0.0f32; 8]);
-        for c in 0..8 {
-            fa[c] = a[c] as f32;
-            fb[c] = b[c] as f32;
-        }
-        (fa, fb)
-    };
-    let (x0, x1) = sel(oct & 4 == 0, &node.child_min_x, &node.child_max_x);
-    let (y0, y1) = sel(oct & 2 == 0, &node.child_min_y, &node.child_max_y);
-    let (z0, z1) = sel(oct & 1 == 0, &node.child_min_z, &node.child_max_z);
-    let e = node.compute_extent();
-    let p = node.p;
-    let mut cm = [0u64; 8];
-    // Lanes in blocks of 8. A lane's 8 child tests become one byte (0 or 1) per child of a
-    // `u64`, shifted by the lane's place in the block: OR-ed over the block, byte `c` holds the
-    // block's lanes that hit child `c` (an 8x8 bit transpose for free).
-    for blk in 0..LANES / 8 {
-        let mut lm = (m >> (8 * blk)) & 0xff;
-        if lm == 0 {
-            continue;
-        }
-        let mut t = 0u64;
-        while lm != 0 {
-            let j = lm.trailing_zeros() as usize;
-            lm &= lm - 1;
-            let l = 8 * blk + j;
-            let (o, inv) = (pk.org[l], pk.inv[l]);
-            // obvhs: adj_ray_dir_inv = extent * inv_direction, adj_ray_origin = (p - origin) * inv.
-            let (dx, dy, dz) = (e.x * inv[0], e.y * inv[1], e.z * inv[2]);
-            let (ax, ay, az) = (
-                (p.x - o[0]) * inv[0],
-                (p.y - o[1]) * inv[1],
-                (p.z - o[2]) * inv[2],
-            );
-            let tmax_ray = pk.tmax[l];
-            let mut hit = [0u8; 8];
-            for c in 0..8 {
-                let tmin_x = x0[c] * dx + ax;
-                let tmax_x = x1[c] * dx + ax;
-                let tmin_y = y0[c] * dy + ay;
-                let tmax_y = y1[c] * dy + ay;
-                let tmin_z = z0[c] * dz + az;
-                let tmax_z = z1[c] * dz + az;
-                let tmin = mm_max(mm_max(tmin_x, mm_max(tmin_y, tmin_z)), OBVHS_NODE_TMIN);
-                let tmax = mm_min(mm_min(tmax_x, mm_min(tmax_y, tmax_z)), tmax_ray);
-                hit[c] = u8::from(tmin <= tmax);
-            }
-            t |= u64::from_le_bytes(hit) << j;
-        }
-        for (c, mask) in cm.iter_mut().enumerate() {
-            *mask |= ((t >> (8 * c)) & 0xff) << (8 * blk);
-        }
-    }
-    cm
 }
 
 #[cfg(test)]
