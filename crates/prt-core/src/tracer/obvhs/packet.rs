@@ -39,14 +39,14 @@
 use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
-use super::slab::{child_masks, Baseline, SlabTest};
+use super::slab::{child_masks, Baseline, NodeLanes, SlabTest};
 use super::ObvhsTracer;
 use crate::tracer::watertight::lanes::{intersect_lanes, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
-pub(crate) const LANES: usize = 64;
+pub(super) const LANES: usize = 64;
 
 /// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
 const LEAF_PRIMS: usize = 3;
@@ -64,15 +64,15 @@ enum Query {
 }
 
 /// Up to [`LANES`] traceable rays of one octant, in obvhs's parameterisation.
-pub(super) struct Packet {
+struct Packet {
     n: usize,
     /// Index of the lane's ray in the batch.
     idx: [u32; LANES],
-    pub(super) org: [[f32; 3]; LANES],
+    org: [[f32; 3]; LANES],
     /// obvhs's `inv_direction` (`s / d`, clamped).
-    pub(super) inv: [[f32; 3]; LANES],
+    inv: [[f32; 3]; LANES],
     /// obvhs's node bound `tmax'`: the ray's `tmax s`, then the best hit's `t s`.
-    pub(super) tmax: [f32; LANES],
+    tmax: [f32; LANES],
     s: [f32; LANES],
     wr: [Option<WatertightRay>; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
@@ -203,7 +203,8 @@ impl ObvhsTracer {
                 type Output = u64;
                 #[inline(always)]
                 fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
-                    self.t.traverse(self.v3, self.bvh, self.pk, self.oct, self.q)
+                    self.t
+                        .traverse(self.v3, self.bvh, self.pk, self.oct, self.q)
                 }
             }
             return pulp::Simd::vectorize(
@@ -252,7 +253,12 @@ impl ObvhsTracer {
                 continue;
             }
             let node = &bvh.nodes[ni as usize];
-            let cm = child_masks(simd, node, pk, m, oct);
+            let lanes = NodeLanes {
+                org: &pk.org,
+                inv: &pk.inv,
+                tmax: &pk.tmax,
+            };
+            let cm = child_masks(simd, node, &lanes, m, oct);
             let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
             // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
             for (c, &lanes) in cm.iter().enumerate() {

@@ -11,8 +11,15 @@
 
 use ::obvhs::cwbvh::node::CwBvhNode;
 
-use super::packet::{Packet, LANES};
 use super::OBVHS_NODE_TMIN;
+
+/// The packet's rays as the node test reads them, lane `l` at index `l` (up to 64 lanes, one bit
+/// each of the lane masks): obvhs's ray origin, `inv_direction` and current bound `tmax'`.
+pub(super) struct NodeLanes<'a> {
+    pub org: &'a [[f32; 3]],
+    pub inv: &'a [[f32; 3]],
+    pub tmax: &'a [f32],
+}
 
 /// A node's child planes for one octant, in entry/exit order (`x0` entry, `x1` exit, ...), f32.
 pub(super) struct Planes {
@@ -89,9 +96,8 @@ impl SlabTest for pulp::x86::V3 {
         let v = |x: [f32; 8]| -> __m256 { pulp::cast(x) };
         let s = |x: f32| avx._mm256_set1_ps(x);
         // `q * d + a`: a multiply then an add, as obvhs (no FMA).
-        let t = |q: [f32; 8], d: f32, a: f32| {
-            avx._mm256_add_ps(avx._mm256_mul_ps(v(q), s(d)), s(a))
-        };
+        let t =
+            |q: [f32; 8], d: f32, a: f32| avx._mm256_add_ps(avx._mm256_mul_ps(v(q), s(d)), s(a));
         let ([dx, dy, dz], [ax, ay, az]) = (r.d, r.a);
         let (tmin_x, tmax_x) = (t(pl.x0, dx, ax), t(pl.x1, dx, ax));
         let (tmin_y, tmax_y) = (t(pl.y0, dy, ay), t(pl.y1, dy, ay));
@@ -126,7 +132,7 @@ fn transpose8(mut x: u64) -> u64 {
 pub(super) fn child_masks<S: SlabTest>(
     simd: S,
     node: &CwBvhNode,
-    pk: &Packet,
+    pk: &NodeLanes,
     m: u64,
     oct: u32,
 ) -> [u64; 8] {
@@ -157,7 +163,7 @@ pub(super) fn child_masks<S: SlabTest>(
     let mut cm = [0u64; 8];
     // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
     // transpose turns the block into one byte of lanes per child (no per-bit scatter).
-    for blk in 0..LANES / 8 {
+    for blk in 0..8 {
         let mut lm = (m >> (8 * blk)) & 0xff;
         if lm == 0 {
             continue;
@@ -248,7 +254,10 @@ mod tests {
                 a: [(); 3].map(|_| pick(&mut rng)),
                 tmax: pick(&mut rng).abs() * 4.0,
             };
-            let (a, b) = (Baseline.child_hits(&pl, r), pulp::Simd::vectorize(v3, V3Hits(&pl, r)));
+            let (a, b) = (
+                Baseline.child_hits(&pl, r),
+                pulp::Simd::vectorize(v3, V3Hits(&pl, r)),
+            );
             assert_eq!(a, b);
             ones += a.count_ones();
         }

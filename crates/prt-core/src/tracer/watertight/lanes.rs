@@ -131,10 +131,16 @@ mod tests {
     use crate::tracer::Ray;
     use glam::Vec3;
 
+    /// A hit's `(t, u, v)`.
+    type Tuv = (f32, f32, f32);
+
     /// Lane answers (with the scalar test for `redo` lanes, as callers do) for `rays`, which
     /// share the origin and permutation, against `p`.
-    fn lane_answers(rays: &[Ray], p: &[Vec3; 3]) -> (Vec<Option<(f32, f32, f32)>>, u32) {
-        let wr: Vec<WatertightRay> = rays.iter().map(|r| WatertightRay::new(r).unwrap()).collect();
+    fn lane_answers(rays: &[Ray], p: &[Vec3; 3]) -> (Vec<Option<Tuv>>, u32) {
+        let wr: Vec<WatertightRay> = rays
+            .iter()
+            .map(|r| WatertightRay::new(r).unwrap())
+            .collect();
         let mut rl = RayLanes::empty();
         for (i, w) in wr.iter().enumerate() {
             rl.set(i, w, w.tmax);
@@ -165,9 +171,8 @@ mod tests {
         let (mut hits, mut misses) = (0, 0);
         for _ in 0..4000 {
             let o = Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 - 1.0;
-            let p = [(); 3].map(|_| {
-                o + Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, 0.2 + rng.f32())
-            });
+            let p =
+                [(); 3].map(|_| o + Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, 0.2 + rng.f32()));
             let rays: Vec<Ray> = (0..W)
                 .map(|i| {
                     let d = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, 1.0);
