@@ -41,7 +41,7 @@ use glam::Vec3;
 
 use super::slab::{child_masks, Baseline, NodeLanes, SlabTest};
 use super::ObvhsTracer;
-use crate::tracer::watertight::lanes::{intersect_lanes, RayLanes, ShearTri, W};
+use crate::tracer::watertight::lanes::{LaneKernel, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
@@ -225,7 +225,7 @@ impl ObvhsTracer {
     /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
     #[inline(always)]
-    fn traverse<S: SlabTest>(
+    fn traverse<S: SlabTest + LaneKernel>(
         &self,
         simd: S,
         bvh: &CwBvh,
@@ -273,7 +273,7 @@ impl ObvhsTracer {
                         prims,
                         lanes,
                     };
-                    let h = self.test_leaf(pk, &leaf, q);
+                    let h = self.test_leaf(simd, pk, &leaf, q);
                     hit |= h;
                     if q == Query::Any {
                         alive &= !h;
@@ -312,7 +312,7 @@ impl ObvhsTracer {
     /// origin-relative vertices computed once for the packet (its rays share the origin bit for
     /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
     #[inline(always)]
-    fn test_leaf(&self, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
+    fn test_leaf<S: LaneKernel>(&self, simd: S, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
         let mut ks = [0usize; LEAF_PRIMS];
         let mut rel = [[[0.0f32; 3]; 3]; LEAF_PRIMS];
         let mut nk = 0;
@@ -352,7 +352,8 @@ impl ObvhsTracer {
                     ids[n] = l;
                     n += 1;
                 }
-                hit |= self.test_lanes(pk, &mut rl, &ids[..n], (&ks[..nk], &st[..nk]), q);
+                let tris = (&ks[..nk], &st[..nk]);
+                hit |= self.test_lanes(simd, pk, &mut rl, &ids[..n], tris, q);
             }
         }
         hit
@@ -361,8 +362,9 @@ impl ObvhsTracer {
     /// The leaf's triangles (`ks` in BVH order, `st` relative and permuted) against the lanes
     /// `ids` packed into `rl`; updates the packet's best hits and bounds (Closest).
     #[inline(always)]
-    fn test_lanes(
+    fn test_lanes<S: LaneKernel>(
         &self,
+        simd: S,
         pk: &mut Packet,
         rl: &mut RayLanes,
         ids: &[usize],
@@ -373,7 +375,7 @@ impl ObvhsTracer {
         let mut live = (1u32 << ids.len()) - 1;
         let mut hit = 0u64;
         for (&k, s) in ks.iter().zip(st) {
-            let mut h = intersect_lanes(rl, s);
+            let mut h = simd.lanes(rl, s);
             let mut found = h.hit & !h.redo & live;
             let mut redo = h.redo & live;
             while redo != 0 {

@@ -12,6 +12,7 @@
 use ::obvhs::cwbvh::node::CwBvhNode;
 
 use super::OBVHS_NODE_TMIN;
+use crate::tracer::watertight::lanes::{intersect_lanes, LaneHits, LaneKernel, RayLanes, ShearTri};
 
 /// The packet's rays as the node test reads them, lane `l` at index `l` (up to 64 lanes, one bit
 /// each of the lane masks): obvhs's ray origin, `inv_direction` and current bound `tmax'`.
@@ -48,6 +49,13 @@ pub(super) trait SlabTest: Copy {
 /// The plain-loop build (any x86-64; other targets).
 #[derive(Clone, Copy)]
 pub(super) struct Baseline;
+
+impl LaneKernel for Baseline {
+    #[inline(always)]
+    fn lanes(self, r: &RayLanes, tri: &ShearTri) -> LaneHits {
+        intersect_lanes(r, tri)
+    }
+}
 
 /// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN).
 #[inline(always)]

@@ -125,6 +125,71 @@ pub(crate) fn intersect_lanes(r: &RayLanes, tri: &ShearTri) -> LaneHits {
     }
 }
 
+/// The lane kernel as an operation of an instruction set: [`intersect_lanes`]'s loops, or the
+/// same arithmetic in AVX intrinsics.
+pub(crate) trait LaneKernel: Copy {
+    fn lanes(self, r: &RayLanes, tri: &ShearTri) -> LaneHits;
+}
+
+/// [`intersect_lanes`] with AVX intrinsics (x86-64-v3, through `pulp`'s safe wrappers): the same
+/// IEEE operations in the same order, the comparisons with Rust's NaN semantics (`!=` unordered,
+/// the others ordered), so every lane's bits equal the loop's.
+#[cfg(target_arch = "x86_64")]
+impl LaneKernel for pulp::x86::V3 {
+    #[inline(always)]
+    fn lanes(self, r: &RayLanes, tri: &ShearTri) -> LaneHits {
+        use core::arch::x86_64::{
+            __m256, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ,
+        };
+        let x = self.avx;
+        let v = |a: [f32; W]| -> __m256 { pulp::cast(a) };
+        let s = |a: f32| x._mm256_set1_ps(a);
+        let mul = |a, b| x._mm256_mul_ps(a, b);
+        let sub = |a, b| x._mm256_sub_ps(a, b);
+        let add = |a, b| x._mm256_add_ps(a, b);
+        let or = |a, b| x._mm256_or_ps(a, b);
+        let [[akx, aky, az0], [bkx, bky, bz0], [ckx, cky, cz0]] = tri.0;
+        let (sx, sy, sz) = (v(r.sx), v(r.sy), v(r.sz));
+        let ax = sub(s(akx), mul(sx, s(az0)));
+        let ay = sub(s(aky), mul(sy, s(az0)));
+        let bx = sub(s(bkx), mul(sx, s(bz0)));
+        let by = sub(s(bky), mul(sy, s(bz0)));
+        let cx = sub(s(ckx), mul(sx, s(cz0)));
+        let cy = sub(s(cky), mul(sy, s(cz0)));
+        let u = sub(mul(cx, by), mul(cy, bx));
+        let vv = sub(mul(ax, cy), mul(ay, cx));
+        let w = sub(mul(bx, ay), mul(by, ax));
+        let z = s(0.0);
+        let eq = |a| x._mm256_cmp_ps::<_CMP_EQ_OQ>(a, z);
+        let lt = |a| x._mm256_cmp_ps::<_CMP_LT_OQ>(a, z);
+        let gt = |a| x._mm256_cmp_ps::<_CMP_GT_OQ>(a, z);
+        let zero = or(or(eq(u), eq(vv)), eq(w));
+        let mixed = x._mm256_and_ps(or(or(lt(u), lt(vv)), lt(w)), or(or(gt(u), gt(vv)), gt(w)));
+        let det = add(add(u, vv), w);
+        let tz = add(
+            add(mul(u, mul(sz, s(az0))), mul(vv, mul(sz, s(bz0)))),
+            mul(w, mul(sz, s(cz0))),
+        );
+        let rcp = x._mm256_div_ps(s(1.0), det);
+        let t = mul(tz, rcp);
+        let in_range = x._mm256_and_ps(
+            x._mm256_cmp_ps::<_CMP_GE_OQ>(t, v(r.tmin)),
+            x._mm256_cmp_ps::<_CMP_LE_OQ>(t, v(r.tmax)),
+        );
+        let ok = x._mm256_andnot_ps(
+            mixed,
+            x._mm256_and_ps(x._mm256_cmp_ps::<_CMP_NEQ_UQ>(det, z), in_range),
+        );
+        LaneHits {
+            hit: x._mm256_movemask_ps(ok) as u32,
+            redo: x._mm256_movemask_ps(zero) as u32,
+            t: pulp::cast(t),
+            u: pulp::cast(mul(vv, rcp)),
+            v: pulp::cast(mul(w, rcp)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,6 +249,8 @@ mod tests {
                 })
                 .collect();
             let (got, _) = lane_answers(&rays, &p);
+            #[cfg(target_arch = "x86_64")]
+            assert_v3_equal(&rays, &p);
             for (r, g) in rays.iter().zip(&got) {
                 let w = WatertightRay::new(r).unwrap();
                 let want = w.intersect(&p, w.tmax);
@@ -218,6 +285,41 @@ mod tests {
                 let (t, u, v) = a.expect("inclusive hit");
                 assert_eq!((t.to_bits(), u, v), (want_t.to_bits(), x, y), "({x}, {y})");
             }
+        }
+    }
+
+    /// The AVX build of the lane kernel against the loops, field by field (where the CPU has
+    /// AVX2).
+    #[cfg(target_arch = "x86_64")]
+    fn assert_v3_equal(rays: &[Ray], p: &[Vec3; 3]) {
+        let Some(v3) = pulp::x86::V3::try_new() else {
+            return;
+        };
+        let wr: Vec<WatertightRay> = rays
+            .iter()
+            .map(|r| WatertightRay::new(r).unwrap())
+            .collect();
+        let mut rl = RayLanes::empty();
+        for (i, w) in wr.iter().enumerate() {
+            rl.set(i, w, w.tmax);
+        }
+        let rel = p.map(|v| (v - rays[0].origin).to_array());
+        let st = ShearTri::new(&rel, wr[0].perm());
+        let a = intersect_lanes(&rl, &st);
+        struct Op<'a>(pulp::x86::V3, &'a RayLanes, &'a ShearTri);
+        impl pulp::WithSimd for Op<'_> {
+            type Output = LaneHits;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> LaneHits {
+                self.0.lanes(self.1, self.2)
+            }
+        }
+        let b = pulp::Simd::vectorize(v3, Op(v3, &rl, &st));
+        assert_eq!((a.hit, a.redo), (b.hit, b.redo));
+        let bits = |x: [f32; W]| x.map(f32::to_bits);
+        for (m, (x, y)) in [(a.t, b.t), (a.u, b.u), (a.v, b.v)].into_iter().enumerate() {
+            // Compare where the loop's values are defined (every lane; NaN bits included).
+            assert_eq!(bits(x), bits(y), "field {m}");
         }
     }
 }
