@@ -11,6 +11,13 @@
 //! are culled for the whole packet, occluded rays leave the active mask at once, and traversal
 //! ends when no ray is left.
 //!
+//! A leaf's triangles are tested for its rays through the lane form of the watertight kernel
+//! ([`crate::tracer::watertight::lanes`]): the packet's rays share their origin bit for bit, so
+//! each triangle's origin-relative vertices are computed once per leaf, and the rays go 8 at a
+//! time per axis permutation of the kernel (a packet holds up to 6 classes), each lane with the
+//! scalar kernel's operations. The whole traversal is compiled for AVX2 and for SSE2 and chosen
+//! at run time (`pulp`), so the 8-wide loops take one register where the CPU has AVX2.
+//!
 //! Bit-identical to the single-ray path ([`ObvhsTracer::intersect`], [`ObvhsTracer::occluded`])
 //! by construction, not by tolerance:
 //! - the slab test is obvhs's `intersect_ray_simd` operation for operation (`x * a + b` as a
@@ -21,7 +28,10 @@
 //!   children, inner children in octant priority, depth first), and each child box is tested when
 //!   its parent is opened with the ray's bound at that moment, as obvhs does; so a closest-hit
 //!   ray shrinks its bound after the same triangles and culls the same boxes;
-//! - triangles are tested with the same watertight kernel, bound and tie-break.
+//! - triangles are tested with the same watertight kernel (lane by lane the same f32
+//!   operations; an exact-0 edge function takes the scalar kernel's f64 fallback), bound and
+//!   tie-break, per ray in obvhs's order of the leaf's triangles;
+//! - no FMA anywhere (Rust never contracts `a * b + c`), so the AVX2 and SSE2 builds agree.
 //!
 //! A ray's result therefore does not depend on which rays share its packet, on the batch size or
 //! on the thread count.
@@ -29,12 +39,17 @@
 use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
-use super::{ObvhsTracer, OBVHS_NODE_TMIN};
+use super::slab::{child_masks, Baseline, NodeLanes, SlabTest};
+use super::ObvhsTracer;
+use crate::tracer::watertight::lanes::{LaneKernel, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
 pub(super) const LANES: usize = 64;
+
+/// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
+const LEAF_PRIMS: usize = 3;
 
 /// Stack entries: a depth below 32 (checked at build) times at most 8 children per level.
 const STACK: usize = 8 * 32;
@@ -62,6 +77,16 @@ struct Packet {
     wr: [Option<WatertightRay>; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
     best: [Option<Hit>; LANES],
+    /// Lanes by the kernel's axis permutation (`class_of`): the leaf test runs one per call.
+    class: [u64; 6],
+    /// The permutation of each class.
+    perm: [[usize; 3]; 6],
+}
+
+/// Index of a kernel permutation `[kx, ky, kz]`: `kz` and whether `kx, ky` were swapped.
+#[inline(always)]
+fn class_of(perm: [usize; 3]) -> usize {
+    2 * perm[2] + usize::from(perm[1] != (perm[0] + 1) % 3)
 }
 
 impl Packet {
@@ -75,6 +100,8 @@ impl Packet {
             s: [0.0; LANES],
             wr: [None; LANES],
             best: [None; LANES],
+            class: [0; 6],
+            perm: [[0; 3]; 6],
         }
     }
 }
@@ -115,9 +142,10 @@ impl ObvhsTracer {
             return;
         };
         let mut pk = Packet::new();
+        let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
         for oct in 0..8u32 {
             for (i, r) in rays.iter().enumerate() {
-                if octant_inv(r.dir) != oct {
+                if u32::from(octs[i]) != oct {
                     continue;
                 }
                 let Some(wr) = WatertightRay::new(r) else {
@@ -132,24 +160,79 @@ impl ObvhsTracer {
                 pk.s[l] = o.s;
                 pk.wr[l] = Some(wr);
                 pk.best[l] = None;
+                let c = class_of(wr.perm());
+                pk.class[c] |= 1 << l;
+                pk.perm[c] = wr.perm();
                 pk.n += 1;
                 if pk.n == LANES {
-                    let hit = self.traverse(bvh, &mut pk, oct, q);
+                    let hit = self.traverse_simd(bvh, &mut pk, oct, q);
                     done(&pk, hit);
                     pk.n = 0;
+                    pk.class = [0; 6];
                 }
             }
             if pk.n > 0 {
-                let hit = self.traverse(bvh, &mut pk, oct, q);
+                let hit = self.traverse_simd(bvh, &mut pk, oct, q);
                 done(&pk, hit);
                 pk.n = 0;
+                pk.class = [0; 6];
             }
         }
     }
 
+    /// [`ObvhsTracer::traverse`] compiled for the CPU's instruction set, chosen at run time
+    /// through `pulp`: with AVX2 (x86-64-v3) the node test is the intrinsics build of
+    /// [`SlabTest`] and the lane loops take 8 lanes per register; else the baseline build. Rust
+    /// never fuses a multiply and an add, so both give the same bits.
+    fn traverse_simd(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+        #[cfg(test)]
+        if tests::BASELINE.get() {
+            return self.traverse(Baseline, bvh, pk, oct, q);
+        }
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            struct Op<'a> {
+                v3: pulp::x86::V3,
+                t: &'a ObvhsTracer,
+                bvh: &'a CwBvh,
+                pk: &'a mut Packet,
+                oct: u32,
+                q: Query,
+            }
+            impl pulp::WithSimd for Op<'_> {
+                type Output = u64;
+                #[inline(always)]
+                fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
+                    self.t
+                        .traverse(self.v3, self.bvh, self.pk, self.oct, self.q)
+                }
+            }
+            return pulp::Simd::vectorize(
+                v3,
+                Op {
+                    v3,
+                    t: self,
+                    bvh,
+                    pk,
+                    oct,
+                    q,
+                },
+            );
+        }
+        self.traverse(Baseline, bvh, pk, oct, q)
+    }
+
     /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
-    fn traverse(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+    #[inline(always)]
+    fn traverse<S: SlabTest + LaneKernel>(
+        &self,
+        simd: S,
+        bvh: &CwBvh,
+        pk: &mut Packet,
+        oct: u32,
+        q: Query,
+    ) -> u64 {
         let all = if pk.n == LANES {
             u64::MAX
         } else {
@@ -170,28 +253,30 @@ impl ObvhsTracer {
                 continue;
             }
             let node = &bvh.nodes[ni as usize];
-            let cm = child_masks(node, pk, m, oct);
+            let lanes = NodeLanes {
+                org: &pk.org,
+                inv: &pk.inv,
+                tmax: &pk.tmax,
+            };
+            let cm = child_masks(simd, node, &lanes, m, oct);
             let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
             // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
             for (c, &lanes) in cm.iter().enumerate() {
+                let lanes = lanes & alive;
                 if lanes == 0 || is_inner(node.child_meta[c]) {
                     continue;
                 }
-                let prims = byte(child_bits8, c) << byte(bit_index8, c);
-                let mut bits = prims & 0x00ff_ffff;
-                while bits != 0 {
-                    let k = node.primitive_base_idx + (31 - bits.leading_zeros());
-                    bits &= !(1 << (31 - bits.leading_zeros()));
-                    let mut lm = lanes & alive;
-                    while lm != 0 {
-                        let l = lm.trailing_zeros() as usize;
-                        lm &= lm - 1;
-                        if self.test_triangle(pk, l, k as usize, q) {
-                            hit |= 1 << l;
-                            if q == Query::Any {
-                                alive &= !(1 << l);
-                            }
-                        }
+                let prims = (byte(child_bits8, c) << byte(bit_index8, c)) & 0x00ff_ffff;
+                if prims != 0 {
+                    let leaf = Leaf {
+                        base: node.primitive_base_idx,
+                        prims,
+                        lanes,
+                    };
+                    let h = self.test_leaf(simd, pk, &leaf, q);
+                    hit |= h;
+                    if q == Query::Any {
+                        alive &= !h;
                     }
                 }
             }
@@ -220,42 +305,129 @@ impl ObvhsTracer {
         hit
     }
 
-    /// The single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] for
-    /// lane `l` and triangle `k` (BVH order): true on a hit (Any) or a new best (Closest).
+    /// Tests the leaf's triangles for its lanes, as the single-ray callbacks of
+    /// [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] do per ray: each lane sees the
+    /// triangles in obvhs's order (highest primitive bit first) with its bound at that moment.
+    /// Lanes go [`W`] at a time per permutation class through the lane kernel, the triangles'
+    /// origin-relative vertices computed once for the packet (its rays share the origin bit for
+    /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
     #[inline(always)]
-    fn test_triangle(&self, pk: &mut Packet, l: usize, k: usize, q: Query) -> bool {
-        let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
-        match q {
-            Query::Any => wr.intersect(&self.tris[k], wr.tmax).is_some(),
-            Query::Closest => {
-                let best = pk.best[l];
-                let tmax = best.map_or(wr.tmax, |b| b.t);
-                let Some((t, u, v)) = wr.intersect(&self.tris[k], tmax) else {
-                    return false;
-                };
-                let id = self.ids[k];
-                if best.is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
-                    pk.best[l] = Some(Hit { tri: id, t, u, v });
-                    // obvhs's bound after the callback returns `t s` (below or at its tmax').
-                    pk.tmax[l] = t * pk.s[l];
-                    return true;
+    fn test_leaf<S: LaneKernel>(&self, simd: S, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
+        let mut ks = [0usize; LEAF_PRIMS];
+        let mut rel = [[[0.0f32; 3]; 3]; LEAF_PRIMS];
+        let mut nk = 0;
+        let mut bits = leaf.prims;
+        let o = Vec3::from(pk.org[0]);
+        while bits != 0 {
+            let j = 31 - bits.leading_zeros();
+            bits &= !(1 << j);
+            let k = (leaf.base + j) as usize;
+            ks[nk] = k;
+            // `p - org` as `WatertightRay::intersect` computes it.
+            let p = &self.tris[k];
+            for (r, v) in rel[nk].iter_mut().zip(p) {
+                *r = (*v - o).to_array();
+            }
+            nk += 1;
+        }
+        let mut hit = 0u64;
+        for (cls, members) in pk.class.into_iter().enumerate() {
+            let mut m = leaf.lanes & members;
+            if m == 0 {
+                continue;
+            }
+            let mut st = [ShearTri::default(); LEAF_PRIMS];
+            for (s, r) in st.iter_mut().zip(&rel[..nk]) {
+                *s = ShearTri::new(r, pk.perm[cls]);
+            }
+            while m != 0 {
+                let mut ids = [0usize; W];
+                let mut n = 0;
+                let mut rl = RayLanes::empty();
+                while m != 0 && n < W {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
+                    rl.set(n, wr, pk.best[l].map_or(wr.tmax, |b| b.t));
+                    ids[n] = l;
+                    n += 1;
                 }
-                false
+                let tris = (&ks[..nk], &st[..nk]);
+                hit |= self.test_lanes(simd, pk, &mut rl, &ids[..n], tris, q);
             }
         }
+        hit
+    }
+
+    /// The leaf's triangles (`ks` in BVH order, `st` relative and permuted) against the lanes
+    /// `ids` packed into `rl`; updates the packet's best hits and bounds (Closest).
+    #[inline(always)]
+    fn test_lanes<S: LaneKernel>(
+        &self,
+        simd: S,
+        pk: &mut Packet,
+        rl: &mut RayLanes,
+        ids: &[usize],
+        (ks, st): (&[usize], &[ShearTri]),
+        q: Query,
+    ) -> u64 {
+        // Lanes still testing (Any: not yet occluded).
+        let mut live = (1u32 << ids.len()) - 1;
+        let mut hit = 0u64;
+        for (&k, s) in ks.iter().zip(st) {
+            let mut h = simd.lanes(rl, s);
+            let mut found = h.hit & !h.redo & live;
+            let mut redo = h.redo & live;
+            while redo != 0 {
+                let i = redo.trailing_zeros() as usize;
+                redo &= redo - 1;
+                let wr = pk.wr[ids[i]].as_ref().expect("packed rays are traceable");
+                if let Some((t, u, v)) = wr.intersect(&self.tris[k], rl.tmax[i]) {
+                    found |= 1 << i;
+                    (h.t[i], h.u[i], h.v[i]) = (t, u, v);
+                }
+            }
+            while found != 0 {
+                let i = found.trailing_zeros() as usize;
+                found &= found - 1;
+                let l = ids[i];
+                match q {
+                    Query::Any => {
+                        hit |= 1 << l;
+                        live &= !(1 << i);
+                    }
+                    Query::Closest => {
+                        let (t, id) = (h.t[i], self.ids[k]);
+                        // Ties on t go to the smaller input id, as in the single-ray callback.
+                        if pk.best[l].is_none_or(|b| t < b.t || (t == b.t && id < b.tri)) {
+                            pk.best[l] = Some(Hit {
+                                tri: id,
+                                t,
+                                u: h.u[i],
+                                v: h.v[i],
+                            });
+                            rl.tmax[i] = t;
+                            // obvhs's bound after the callback returns `t s`.
+                            pk.tmax[l] = t * pk.s[l];
+                            hit |= 1 << l;
+                        }
+                    }
+                }
+            }
+            if live == 0 {
+                break;
+            }
+        }
+        hit
     }
 }
 
-/// Transposes the 8x8 bit matrix whose row `i` is byte `i` and column `j` bit `j` (Hacker's
-/// Delight 7-3: three rounds of swapping off-diagonal blocks).
-#[inline(always)]
-fn transpose8(mut x: u64) -> u64 {
-    let t = (x ^ (x >> 7)) & 0x00AA_00AA_00AA_00AA;
-    x ^= t ^ (t << 7);
-    let t = (x ^ (x >> 14)) & 0x0000_CCCC_0000_CCCC;
-    x ^= t ^ (t << 14);
-    let t = (x ^ (x >> 28)) & 0x0000_0000_F0F0_F0F0;
-    x ^ t ^ (t << 28)
+/// A CWBVH leaf child: its primitive bits (obvhs's, relative to `base`) and the lanes that hit
+/// its box.
+struct Leaf {
+    base: u32,
+    prims: u32,
+    lanes: u64,
 }
 
 /// obvhs's inner-child test on a slot's metadata (`get_child_and_index_bits`: slot codes 24..32).
@@ -270,108 +442,46 @@ fn byte(x: u64, b: usize) -> u32 {
     ((x >> (b * 8)) as u32) & 0xff
 }
 
-/// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN).
-#[inline(always)]
-fn mm_max(a: f32, b: f32) -> f32 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-#[inline(always)]
-fn mm_min(a: f32, b: f32) -> f32 {
-    if a < b {
-        a
-    } else {
-        b
-    }
-}
-
-/// For each of the node's 8 child slots, the lanes of `m` whose ray hits the child box: obvhs's
-/// `intersect_ray_simd` per ray, with the octant's plane selection and the u8 -> f32
-/// conversion done once for the packet. Empty slots come out hit-or-not as in obvhs; their
-/// metadata makes them contribute nothing, and the callers skip them by `imask`/primitive bits.
-#[inline(always)]
-fn child_masks(node: &::obvhs::cwbvh::node::CwBvhNode, pk: &Packet, m: u64, oct: u32) -> [u64; 8] {
-    // oct bit set = component >= 0 (not negative): entry at the low plane.
-    let sel = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| -> ([f32; 8], [f32; 8]) {
-        let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
-        (a.map(|x| x as f32), b.map(|x| x as f32))
-    };
-    let (x0, x1) = sel(oct & 4 == 0, &node.child_min_x, &node.child_max_x);
-    let (y0, y1) = sel(oct & 2 == 0, &node.child_min_y, &node.child_max_y);
-    let (z0, z1) = sel(oct & 1 == 0, &node.child_min_z, &node.child_max_z);
-    let e = node.compute_extent();
-    let p = node.p;
-    let mut cm = [0u64; 8];
-    // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
-    // transpose turns the block into one byte of lanes per child (no per-bit scatter).
-    for blk in 0..LANES / 8 {
-        let mut lm = (m >> (8 * blk)) & 0xff;
-        if lm == 0 {
-            continue;
-        }
-        let mut word = 0u64;
-        while lm != 0 {
-            let j = lm.trailing_zeros() as usize;
-            lm &= lm - 1;
-            let l = 8 * blk + j;
-            let (o, inv) = (pk.org[l], pk.inv[l]);
-            // obvhs: adj_ray_dir_inv = extent * inv_direction, adj_ray_origin = (p - origin) * inv.
-            let (dx, dy, dz) = (e.x * inv[0], e.y * inv[1], e.z * inv[2]);
-            let (ax, ay, az) = (
-                (p.x - o[0]) * inv[0],
-                (p.y - o[1]) * inv[1],
-                (p.z - o[2]) * inv[2],
-            );
-            let tmax_ray = pk.tmax[l];
-            let mut hb = 0u64;
-            for c in 0..8 {
-                let tmin_x = x0[c] * dx + ax;
-                let tmax_x = x1[c] * dx + ax;
-                let tmin_y = y0[c] * dy + ay;
-                let tmax_y = y1[c] * dy + ay;
-                let tmin_z = z0[c] * dz + az;
-                let tmax_z = z1[c] * dz + az;
-                let tmin = mm_max(mm_max(tmin_x, mm_max(tmin_y, tmin_z)), OBVHS_NODE_TMIN);
-                let tmax = mm_min(mm_min(tmax_x, mm_min(tmax_y, tmax_z)), tmax_ray);
-                hb |= u64::from(tmin <= tmax) << c;
-            }
-            word |= hb << (8 * j);
-        }
-        let t = transpose8(word);
-        for (c, mask) in cm.iter_mut().enumerate() {
-            *mask |= ((t >> (8 * c)) & 0xff) << (8 * blk);
-        }
-    }
-    cm
-}
-
 #[cfg(test)]
 mod tests {
-    use super::transpose8;
+    use super::*;
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Trace packets with the baseline (SSE2) build instead of the run-time choice.
+        pub(super) static BASELINE: Cell<bool> = const { Cell::new(false) };
+    }
 
     #[test]
-    fn transpose8_transposes() {
-        // Against the definition, bit by bit, on a few patterns.
-        for x in [
-            1u64,
-            0x8000_0000_0000_0000,
-            0x0123_4567_89AB_CDEF,
-            u64::MAX,
-            0xF0E1_D2C3,
-        ] {
-            let t = transpose8(x);
-            for i in 0..8 {
-                for j in 0..8 {
-                    assert_eq!(
-                        (t >> (8 * j + i)) & 1,
-                        (x >> (8 * i + j)) & 1,
-                        "{x:#x} ({i}, {j})"
-                    );
-                }
-            }
+    fn instruction_sets_agree_bit_for_bit() {
+        // The dispatched build (AVX2 on most x86-64 machines) against the baseline one on point
+        // batches of a bumpy sphere: the same f32 operations, so identical hits.
+        let m = prt_test_support::mesh::icosphere_with(3, Vec3::ZERO, 1.0, &|u| {
+            1.0 + 0.3 * (9.0 * u.x).sin() * (7.0 * u.y + 0.5).sin()
+        });
+        let t = ObvhsTracer::build(crate::tracer::Triangles {
+            positions: &m.positions,
+            indices: &m.indices,
+        })
+        .unwrap();
+        let mut rng = prt_test_support::Rng::new(3);
+        let mut n_hits = 0;
+        for _ in 0..50 {
+            let o = rng.unit() * 0.5;
+            let rays: Vec<Ray> = (0..200).map(|_| Ray::new(o, rng.unit())).collect();
+            let run = |baseline: bool| {
+                BASELINE.set(baseline);
+                let mut h = vec![None; rays.len()];
+                let mut occ = vec![false; rays.len()];
+                t.intersect_packets(&rays, &mut h);
+                t.occluded_packets(&rays, &mut occ);
+                BASELINE.set(false);
+                (h, occ)
+            };
+            let (a, b) = (run(false), run(true));
+            assert_eq!(a, b);
+            n_hits += a.0.iter().flatten().count();
         }
+        assert!(n_hits > 5000, "{n_hits} hits");
     }
 }
