@@ -86,8 +86,10 @@ struct ObvhsRay {
 
 /// Batches of fewer rays go ray by ray even from one origin: a packet's per-node work for the
 /// whole packet does not pay for a few rays spread over the octants (measured on the 832k-triangle
-/// armadillo: the refinement's 4- and 16-ray batches traced 1.5x faster as single rays).
-const PACKET_MIN_RAYS: usize = 32;
+/// armadillo: the refinement's 4-ray pilot batches trace faster as single rays; its 16-ray
+/// distance batches, which took single rays at 1.5x the scalar packets' rate, are at least as fast
+/// in the AVX2 packets).
+const PACKET_MIN_RAYS: usize = 16;
 
 impl ObvhsTracer {
     /// Validates the triangles and builds the CWBVH (obvhs's `medium_build` preset).
