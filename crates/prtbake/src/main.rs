@@ -116,6 +116,9 @@ fn main() {
 /// run leaves neither a partial output nor a temporary file, and existing outputs unchanged.
 fn install_interrupt_handler() {
     let r = ctrlc::set_handler(|| {
+        // Hold stderr until the process is gone: no log line of the bake's threads (the plan's
+        // memory line, a progress line) can follow the `interrupted` line, which stays the last.
+        std::mem::forget(std::io::stderr().lock());
         let (aborted, lock) = prt_io::output::abort_in_flight();
         // The registry stays locked until the process is gone: no output can appear after this.
         std::mem::forget(lock);
