@@ -33,16 +33,21 @@ const MARGIN: f64 = 1e-5;
 /// Harmonic mean of the distances of `hits` (escaping rays count as infinitely far): `∞` when
 /// every ray escapes.
 pub(crate) fn harmonic_mean(hits: &[Option<Hit>]) -> f64 {
-    let inv: f64 = hits
-        .iter()
-        .flatten()
-        .map(|h| 1.0 / (h.t as f64).max(1e-30))
-        .sum();
+    let inv = inverse_sum(hits);
     if inv > 0.0 {
         hits.len() as f64 / inv
     } else {
         f64::INFINITY
     }
+}
+
+/// `Σ 1/t` over the rays of `hits` that hit (in order: a cut measurement whose rays all hit sums
+/// exactly as the uncut one).
+fn inverse_sum(hits: &[Option<Hit>]) -> f64 {
+    hits.iter()
+        .flatten()
+        .map(|h| 1.0 / (h.t as f64).max(1e-30))
+        .sum()
 }
 
 /// `n` cosine-weighted rays from `origin` around `normal`, scrambled by `seeds`.
@@ -163,11 +168,7 @@ impl Meter<'_> {
         }
         let mut hits = vec![None; rays.len()];
         self.tracer.intersect_batch(&rays, &mut hits);
-        let found: f64 = hits
-            .iter()
-            .flatten()
-            .map(|h| 1.0 / (h.t as f64).max(1e-30))
-            .sum();
+        let found = inverse_sum(&hits);
         let missed = hits.iter().filter(|h| h.is_none()).count() as f64;
         let n = hits.len() as f64;
         Bound {

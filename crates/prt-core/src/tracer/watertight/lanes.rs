@@ -201,7 +201,8 @@ mod tests {
 
     /// Lane answers (with the scalar test for `redo` lanes, as callers do) for `rays`, which
     /// share the origin and permutation, against `p`.
-    fn lane_answers(rays: &[Ray], p: &[Vec3; 3]) -> (Vec<Option<Tuv>>, u32) {
+    /// `rays` (sharing origin and permutation) as lanes, and `p` relative to their origin.
+    fn prepare(rays: &[Ray], p: &[Vec3; 3]) -> (Vec<WatertightRay>, RayLanes, ShearTri) {
         let wr: Vec<WatertightRay> = rays
             .iter()
             .map(|r| WatertightRay::new(r).unwrap())
@@ -210,9 +211,14 @@ mod tests {
         for (i, w) in wr.iter().enumerate() {
             rl.set(i, w, w.tmax);
         }
-        let o = rays[0].origin;
-        let rel = p.map(|v| (v - o).to_array());
-        let h = intersect_lanes(&rl, &ShearTri::new(&rel, wr[0].perm()));
+        let rel = p.map(|v| (v - rays[0].origin).to_array());
+        let st = ShearTri::new(&rel, wr[0].perm());
+        (wr, rl, st)
+    }
+
+    fn lane_answers(rays: &[Ray], p: &[Vec3; 3]) -> (Vec<Option<Tuv>>, u32) {
+        let (wr, rl, st) = prepare(rays, p);
+        let h = intersect_lanes(&rl, &st);
         let answers = (0..rays.len())
             .map(|i| {
                 if h.redo & (1 << i) != 0 {
@@ -295,16 +301,7 @@ mod tests {
         let Some(v3) = pulp::x86::V3::try_new() else {
             return;
         };
-        let wr: Vec<WatertightRay> = rays
-            .iter()
-            .map(|r| WatertightRay::new(r).unwrap())
-            .collect();
-        let mut rl = RayLanes::empty();
-        for (i, w) in wr.iter().enumerate() {
-            rl.set(i, w, w.tmax);
-        }
-        let rel = p.map(|v| (v - rays[0].origin).to_array());
-        let st = ShearTri::new(&rel, wr[0].perm());
+        let (_, rl, st) = prepare(rays, p);
         let a = intersect_lanes(&rl, &st);
         struct Op<'a>(pulp::x86::V3, &'a RayLanes, &'a ShearTri);
         impl pulp::WithSimd for Op<'_> {
