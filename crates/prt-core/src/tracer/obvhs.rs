@@ -49,6 +49,9 @@ use super::{BuildReport, Hit, Ray, Tracer, TracerError, Triangles};
 
 mod packet;
 mod slab;
+mod wide;
+
+use wide::WideBvh;
 
 /// obvhs's fixed lower bound on a node's entry distance (`cwbvh/node.rs`, `EPSILON`).
 const OBVHS_NODE_TMIN: f32 = 1.0e-4;
@@ -71,6 +74,8 @@ pub struct ObvhsTracer {
     tris: Vec<[Vec3; 3]>,
     /// Input triangle id of `tris[k]`.
     ids: Vec<u32>,
+    /// The tree in f32 for the packet traversal (empty with no BVH).
+    wide: WideBvh,
     report: BuildReport,
     /// `OBVHS_NODE_TMIN / (CUTOFF_REL * L)`, `L` the largest coordinate magnitude of the scene box.
     scale_base: f64,
@@ -120,6 +125,7 @@ impl ObvhsTracer {
                 bvh: None,
                 tris: Vec::new(),
                 ids: Vec::new(),
+                wide: WideBvh { nodes: Vec::new() },
                 report,
                 scale_base: 1.0,
                 build_time: start.elapsed(),
@@ -162,10 +168,12 @@ impl ObvhsTracer {
             .iter()
             .map(|&k| (verts[k as usize], valid[k as usize]))
             .unzip();
+        let wide = WideBvh::new(&bvh, &boxes);
         Ok(ObvhsTracer {
             bvh: Some(bvh),
             tris: tris_bvh,
             ids,
+            wide,
             report,
             scale_base: OBVHS_NODE_TMIN as f64 / (CUTOFF_REL * l as f64),
             build_time: start.elapsed(),

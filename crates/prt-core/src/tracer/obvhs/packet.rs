@@ -36,11 +36,11 @@
 //! A ray's result therefore does not depend on which rays share its packet, on the batch size or
 //! on the thread count.
 
-use ::obvhs::cwbvh::CwBvh;
 use glam::Vec3;
 
 use super::slab::{child_masks, Baseline, NodeLanes, SlabTest};
-use super::ObvhsTracer;
+use super::wide::{WideBvh, INNER};
+use super::{ObvhsTracer, TINY_DIR_REL};
 use crate::tracer::watertight::lanes::{LaneKernel, RayLanes, ShearTri, W};
 use crate::tracer::watertight::WatertightRay;
 use crate::tracer::{Hit, Ray};
@@ -63,17 +63,17 @@ enum Query {
     Any,
 }
 
-/// Up to [`LANES`] traceable rays of one octant, in obvhs's parameterisation.
+/// Up to [`LANES`] traceable rays of one octant from one origin.
 struct Packet {
     n: usize,
+    /// The rays' shared origin.
+    origin: [f32; 3],
     /// Index of the lane's ray in the batch.
     idx: [u32; LANES],
-    org: [[f32; 3]; LANES],
-    /// obvhs's `inv_direction` (`s / d`, clamped).
+    /// `1/d`, clamped ([`inv_dir`]).
     inv: [[f32; 3]; LANES],
-    /// obvhs's node bound `tmax'`: the ray's `tmax s`, then the best hit's `t s`.
+    /// The node test's bound: the ray's `tmax`, then its best hit's `t`.
     tmax: [f32; LANES],
-    s: [f32; LANES],
     wr: [Option<WatertightRay>; LANES],
     /// Closest hit so far (with [`Query::Closest`]).
     best: [Option<Hit>; LANES],
@@ -93,11 +93,10 @@ impl Packet {
     fn new() -> Self {
         Packet {
             n: 0,
+            origin: [0.0; 3],
             idx: [0; LANES],
-            org: [[0.0; 3]; LANES],
             inv: [[0.0; 3]; LANES],
             tmax: [0.0; LANES],
-            s: [0.0; LANES],
             wr: [None; LANES],
             best: [None; LANES],
             class: [0; 6],
@@ -112,6 +111,24 @@ impl Packet {
 fn octant_inv(d: Vec3) -> u32 {
     let d = d + Vec3::ZERO;
     (u32::from(d.x >= 0.0) << 2) | (u32::from(d.y >= 0.0) << 1) | u32::from(d.z >= 0.0)
+}
+
+/// `1/d` per component for the node test, finite and nonzero with the octant's signs: a
+/// component below `TINY_DIR_REL` of the largest (or 0, whose `-0.0` counts as `+0.0`, as in
+/// [`octant_inv`]) gets `±1/(TINY_DIR_REL max|d|)`, so no `0 * inf` arises (the slab test's
+/// module docs bound what that clamp changes).
+#[inline]
+pub(super) fn inv_dir(d: Vec3) -> [f32; 3] {
+    let d = d + Vec3::ZERO;
+    let cap = (1.0 / (TINY_DIR_REL * d.abs().max_element())).min(f32::MAX);
+    d.to_array().map(|c| {
+        let i = 1.0 / c;
+        if i.abs() <= cap {
+            i
+        } else {
+            cap.copysign(c)
+        }
+    })
 }
 
 impl ObvhsTracer {
@@ -138,10 +155,12 @@ impl ObvhsTracer {
     /// Packs the traceable rays by octant (in batch order within one), traces each packet and
     /// hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's fill.
     fn for_packets(&self, rays: &[Ray], q: Query, mut done: impl FnMut(&Packet, u64)) {
-        let Some(bvh) = self.bvh.as_ref() else {
+        let wide = &self.wide;
+        if wide.nodes.is_empty() || rays.is_empty() {
             return;
-        };
+        }
         let mut pk = Packet::new();
+        pk.origin = rays[0].origin.to_array();
         let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
         for oct in 0..8u32 {
             for (i, r) in rays.iter().enumerate() {
@@ -151,13 +170,10 @@ impl ObvhsTracer {
                 let Some(wr) = WatertightRay::new(r) else {
                     continue;
                 };
-                let o = self.obvhs_ray(r);
                 let l = pk.n;
                 pk.idx[l] = i as u32;
-                pk.org[l] = o.ray.origin.to_array();
-                pk.inv[l] = o.ray.inv_direction.to_array();
-                pk.tmax[l] = o.ray.tmax;
-                pk.s[l] = o.s;
+                pk.inv[l] = inv_dir(r.dir);
+                pk.tmax[l] = wr.tmax;
                 pk.wr[l] = Some(wr);
                 pk.best[l] = None;
                 let c = class_of(wr.perm());
@@ -165,14 +181,14 @@ impl ObvhsTracer {
                 pk.perm[c] = wr.perm();
                 pk.n += 1;
                 if pk.n == LANES {
-                    let hit = self.traverse_simd(bvh, &mut pk, oct, q);
+                    let hit = self.traverse_simd(wide, &mut pk, oct, q);
                     done(&pk, hit);
                     pk.n = 0;
                     pk.class = [0; 6];
                 }
             }
             if pk.n > 0 {
-                let hit = self.traverse_simd(bvh, &mut pk, oct, q);
+                let hit = self.traverse_simd(wide, &mut pk, oct, q);
                 done(&pk, hit);
                 pk.n = 0;
                 pk.class = [0; 6];
@@ -184,7 +200,7 @@ impl ObvhsTracer {
     /// through `pulp`: with AVX2 (x86-64-v3) the node test is the intrinsics build of
     /// [`SlabTest`] and the lane loops take 8 lanes per register; else the baseline build. Rust
     /// never fuses a multiply and an add, so both give the same bits.
-    fn traverse_simd(&self, bvh: &CwBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+    fn traverse_simd(&self, bvh: &WideBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
         #[cfg(test)]
         if tests::BASELINE.get() {
             return self.traverse(Baseline, bvh, pk, oct, q);
@@ -194,7 +210,7 @@ impl ObvhsTracer {
             struct Op<'a> {
                 v3: pulp::x86::V3,
                 t: &'a ObvhsTracer,
-                bvh: &'a CwBvh,
+                bvh: &'a WideBvh,
                 pk: &'a mut Packet,
                 oct: u32,
                 q: Query,
@@ -228,7 +244,7 @@ impl ObvhsTracer {
     fn traverse<S: SlabTest + LaneKernel>(
         &self,
         simd: S,
-        bvh: &CwBvh,
+        bvh: &WideBvh,
         pk: &mut Packet,
         oct: u32,
         q: Query,
@@ -238,7 +254,6 @@ impl ObvhsTracer {
         } else {
             (1u64 << pk.n) - 1
         };
-        let oct_inv4 = oct * 0x0101_0101;
         // Rays still looking (Any: not yet occluded).
         let mut alive = all;
         let mut hit = 0u64;
@@ -254,44 +269,38 @@ impl ObvhsTracer {
             }
             let node = &bvh.nodes[ni as usize];
             let lanes = NodeLanes {
-                org: &pk.org,
                 inv: &pk.inv,
                 tmax: &pk.tmax,
             };
-            let cm = child_masks(simd, node, &lanes, m, oct);
-            let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-            // Leaf primitives first (obvhs's order), each for the rays that hit its leaf.
+            let cm = child_masks(simd, node, pk.origin, &lanes, m, oct);
+            // Leaf primitives first, each leaf for the rays that hit its box.
             for (c, &lanes) in cm.iter().enumerate() {
-                let lanes = lanes & alive;
-                if lanes == 0 || is_inner(node.child_meta[c]) {
+                let (kind, lanes) = (node.kind[c], lanes & alive);
+                if lanes == 0 || kind == 0 || kind & INNER != 0 {
                     continue;
                 }
-                let prims = (byte(child_bits8, c) << byte(bit_index8, c)) & 0x00ff_ffff;
-                if prims != 0 {
-                    let leaf = Leaf {
-                        base: node.primitive_base_idx,
-                        prims,
-                        lanes,
-                    };
-                    let h = self.test_leaf(simd, pk, &leaf, q);
-                    hit |= h;
-                    if q == Query::Any {
-                        alive &= !h;
-                    }
+                let leaf = Leaf {
+                    start: node.child[c],
+                    count: u32::from(kind),
+                    lanes,
+                };
+                let h = self.test_leaf(simd, pk, &leaf, q);
+                hit |= h;
+                if q == Query::Any {
+                    alive &= !h;
                 }
             }
             if alive == 0 {
                 break;
             }
-            // Inner children in obvhs's priority (highest bit index first): push lowest first.
+            // Inner children near to far for the octant (obvhs's priority `slot ^ oct`, highest
+            // first): pushed lowest first. The order only decides how soon bounds shrink.
             let mut inner = [(0u32, 0u32, 0u64); 8];
             let mut ni_count = 0;
             for (c, &lanes) in cm.iter().enumerate() {
-                if lanes != 0 && is_inner(node.child_meta[c]) {
-                    let bit = byte(bit_index8, c);
-                    let slot = (bit - 24) ^ oct;
-                    let rel = (node.imask as u32 & !(u32::MAX << slot)).count_ones();
-                    inner[ni_count] = (bit, node.child_base_idx + rel, lanes);
+                let kind = node.kind[c];
+                if lanes != 0 && kind & INNER != 0 {
+                    inner[ni_count] = (u32::from(kind & 0b111) ^ oct, node.child[c], lanes);
                     ni_count += 1;
                 }
             }
@@ -316,12 +325,9 @@ impl ObvhsTracer {
         let mut ks = [0usize; LEAF_PRIMS];
         let mut rel = [[[0.0f32; 3]; 3]; LEAF_PRIMS];
         let mut nk = 0;
-        let mut bits = leaf.prims;
-        let o = Vec3::from(pk.org[0]);
-        while bits != 0 {
-            let j = 31 - bits.leading_zeros();
-            bits &= !(1 << j);
-            let k = (leaf.base + j) as usize;
+        let o = Vec3::from(pk.origin);
+        for k in leaf.start..leaf.start + leaf.count {
+            let k = k as usize;
             ks[nk] = k;
             // `p - org` as `WatertightRay::intersect` computes it.
             let p = &self.tris[k];
@@ -407,8 +413,7 @@ impl ObvhsTracer {
                                 v: h.v[i],
                             });
                             rl.tmax[i] = t;
-                            // obvhs's bound after the callback returns `t s`.
-                            pk.tmax[l] = t * pk.s[l];
+                            pk.tmax[l] = t;
                             hit |= 1 << l;
                         }
                     }
@@ -422,24 +427,11 @@ impl ObvhsTracer {
     }
 }
 
-/// A CWBVH leaf child: its primitive bits (obvhs's, relative to `base`) and the lanes that hit
-/// its box.
+/// A leaf child: its primitives `tris[start..start + count]` and the lanes that hit its box.
 struct Leaf {
-    base: u32,
-    prims: u32,
+    start: u32,
+    count: u32,
     lanes: u64,
-}
-
-/// obvhs's inner-child test on a slot's metadata (`get_child_and_index_bits`: slot codes 24..32).
-#[inline(always)]
-fn is_inner(meta: u8) -> bool {
-    meta & 0b1_1000 == 0b1_1000
-}
-
-/// Byte `b` of `x`.
-#[inline(always)]
-fn byte(x: u64, b: usize) -> u32 {
-    ((x >> (b * 8)) as u32) & 0xff
 }
 
 #[cfg(test)]

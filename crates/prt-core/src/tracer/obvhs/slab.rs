@@ -1,29 +1,40 @@
-//! The packet's node test: for each of a CWBVH node's 8 children, the packet's rays whose
-//! interval overlaps the child's box. Per ray it is obvhs's `intersect_ray_simd` operation for
-//! operation (see `packet.rs` for why that makes packets bit-identical to single rays), in two
+//! The packet's node test: for each of a node's 8 children, the packet's rays whose interval
+//! overlaps the child's box. The packet's rays share their origin `o`, so the child planes
+//! relative to it, `plane - o`, are computed once per node ([`RelPlanes`]); each ray then enters
+//! and leaves slab `a` at `(plane - o) * inv_a` (`inv = 1/d`), one multiply per plane. Two
 //! builds of the same arithmetic:
 //! - [`Baseline`]: plain 8-wide loops (SSE2, whatever LLVM makes of them);
 //! - `V3` (x86-64 with AVX2, chosen at run time through `pulp`, whose tokens make the
-//!   intrinsics safe to call): one 256-bit register per plane set, `vmaxps`/`vminps` (the
-//!   `_mm_max_ps`/`_mm_min_ps` semantics obvhs uses, second operand on NaN or equality) and one
-//!   `vmovmskps` for the 8 child bits. LLVM's own vectorisation of the loops came out as a mix
-//!   of scalar and 4-wide pieces with spills.
+//!   intrinsics safe to call): one 256-bit register per plane set and one `vmovmskps` for the 8
+//!   child bits.
+//!
+//! Conservative, so culling never loses a hit (the argument of Ize, "Robust BVH Ray Traversal",
+//! JCGT 2013): the computed `fl(fl(plane - o) * fl(1/d))` is within `3u` relative of the exact
+//! `(plane - o) / d` (`u = 2^-24`; a difference, a reciprocal and a product, each one rounding
+//! relative to its result). Entry planes are scaled by `1 - 2^-20` and exit planes by `1 + 2^-20`
+//! once per node (`16u`, plus that multiply's own rounding), so a computed entry is never
+//! later and a computed exit never earlier than the exact ones, whatever the origin's distance.
+//! The exceptions are clamped inverses of direction components below `1e-12` of the largest
+//! (finite products instead of `inf * 0`): their slabs are wrong only beyond `1e12` times the
+//! box's distance along the other axes, far outside any scene. Every value is finite or an
+//! infinity of an empty slot (`inv` is never 0 or NaN), so no NaN reaches the comparisons.
 
-use ::obvhs::cwbvh::node::CwBvhNode;
-
-use super::OBVHS_NODE_TMIN;
+use super::wide::WideNode;
 use crate::tracer::watertight::lanes::{intersect_lanes, LaneHits, LaneKernel, RayLanes, ShearTri};
 
+/// Entry planes are scaled by `1 - SLACK`, exit planes by `1 + SLACK` (see the module docs).
+const SLACK: f32 = 1.0 / (1u32 << 20) as f32;
+
 /// The packet's rays as the node test reads them, lane `l` at index `l` (up to 64 lanes, one bit
-/// each of the lane masks): obvhs's ray origin, `inv_direction` and current bound `tmax'`.
+/// each of the lane masks): `1/d` (clamped) and the current bound (`tmax`, then the best hit).
 pub(super) struct NodeLanes<'a> {
-    pub org: &'a [[f32; 3]],
     pub inv: &'a [[f32; 3]],
     pub tmax: &'a [f32],
 }
 
-/// A node's child planes for one octant, in entry/exit order (`x0` entry, `x1` exit, ...), f32.
-pub(super) struct Planes {
+/// A node's child planes for one octant minus the packet's origin, in entry/exit order (`x0`
+/// entry, `x1` exit, ...), widened by [`SLACK`].
+pub(super) struct RelPlanes {
     x0: [f32; 8],
     x1: [f32; 8],
     y0: [f32; 8],
@@ -32,18 +43,10 @@ pub(super) struct Planes {
     z1: [f32; 8],
 }
 
-/// One ray against one node, in obvhs's form: child plane `q` (quantised) is entered at
-/// `q d + a` per axis, and the interval is `[OBVHS_NODE_TMIN, tmax]`.
-#[derive(Clone, Copy)]
-pub(super) struct NodeRay {
-    d: [f32; 3],
-    a: [f32; 3],
-    tmax: f32,
-}
-
-/// The 8-child slab test of one ray: bit `c` set if the ray overlaps child `c`.
+/// The 8-child slab test of one ray (`inv`, bound `tmax`): bit `c` set if the ray overlaps
+/// child `c` somewhere in `[0, tmax]`.
 pub(super) trait SlabTest: Copy {
-    fn child_hits(self, pl: &Planes, r: NodeRay) -> u8;
+    fn child_hits(self, pl: &RelPlanes, inv: [f32; 3], tmax: f32) -> u8;
 }
 
 /// The plain-loop build (any x86-64; other targets).
@@ -57,7 +60,8 @@ impl LaneKernel for Baseline {
     }
 }
 
-/// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN).
+/// `_mm_max_ps(a, b)` / `_mm_min_ps(a, b)` lane semantics (the second operand on NaN or
+/// equality), so both builds agree even on inputs the module docs exclude.
 #[inline(always)]
 fn mm_max(a: f32, b: f32) -> f32 {
     if a > b {
@@ -77,19 +81,18 @@ fn mm_min(a: f32, b: f32) -> f32 {
 
 impl SlabTest for Baseline {
     #[inline(always)]
-    fn child_hits(self, pl: &Planes, r: NodeRay) -> u8 {
-        let ([dx, dy, dz], [ax, ay, az]) = (r.d, r.a);
+    fn child_hits(self, pl: &RelPlanes, [ix, iy, iz]: [f32; 3], tmax: f32) -> u8 {
         let mut hb = 0u8;
         for c in 0..8 {
-            let tmin_x = pl.x0[c] * dx + ax;
-            let tmax_x = pl.x1[c] * dx + ax;
-            let tmin_y = pl.y0[c] * dy + ay;
-            let tmax_y = pl.y1[c] * dy + ay;
-            let tmin_z = pl.z0[c] * dz + az;
-            let tmax_z = pl.z1[c] * dz + az;
-            let tmin = mm_max(mm_max(tmin_x, mm_max(tmin_y, tmin_z)), OBVHS_NODE_TMIN);
-            let tmax = mm_min(mm_min(tmax_x, mm_min(tmax_y, tmax_z)), r.tmax);
-            hb |= u8::from(tmin <= tmax) << c;
+            let t0 = mm_max(
+                mm_max(pl.x0[c] * ix, mm_max(pl.y0[c] * iy, pl.z0[c] * iz)),
+                0.0,
+            );
+            let t1 = mm_min(
+                mm_min(pl.x1[c] * ix, mm_min(pl.y1[c] * iy, pl.z1[c] * iz)),
+                tmax,
+            );
+            hb |= u8::from(t0 <= t1) << c;
         }
         hb
     }
@@ -98,25 +101,19 @@ impl SlabTest for Baseline {
 #[cfg(target_arch = "x86_64")]
 impl SlabTest for pulp::x86::V3 {
     #[inline(always)]
-    fn child_hits(self, pl: &Planes, r: NodeRay) -> u8 {
+    fn child_hits(self, pl: &RelPlanes, [ix, iy, iz]: [f32; 3], tmax: f32) -> u8 {
         use core::arch::x86_64::{__m256, _CMP_LE_OQ};
         let avx = self.avx;
         let v = |x: [f32; 8]| -> __m256 { pulp::cast(x) };
         let s = |x: f32| avx._mm256_set1_ps(x);
-        // `q * d + a`: a multiply then an add, as obvhs (no FMA).
-        let t =
-            |q: [f32; 8], d: f32, a: f32| avx._mm256_add_ps(avx._mm256_mul_ps(v(q), s(d)), s(a));
-        let ([dx, dy, dz], [ax, ay, az]) = (r.d, r.a);
-        let (tmin_x, tmax_x) = (t(pl.x0, dx, ax), t(pl.x1, dx, ax));
-        let (tmin_y, tmax_y) = (t(pl.y0, dy, ay), t(pl.y1, dy, ay));
-        let (tmin_z, tmax_z) = (t(pl.z0, dz, az), t(pl.z1, dz, az));
+        let t = |q: [f32; 8], i: f32| avx._mm256_mul_ps(v(q), s(i));
         let (max, min) = (
             |a, b| avx._mm256_max_ps(a, b),
             |a, b| avx._mm256_min_ps(a, b),
         );
-        let tmin = max(max(tmin_x, max(tmin_y, tmin_z)), s(OBVHS_NODE_TMIN));
-        let tmax = min(min(tmax_x, min(tmax_y, tmax_z)), s(r.tmax));
-        avx._mm256_movemask_ps(avx._mm256_cmp_ps::<_CMP_LE_OQ>(tmin, tmax)) as u8
+        let t0 = max(max(t(pl.x0, ix), max(t(pl.y0, iy), t(pl.z0, iz))), s(0.0));
+        let t1 = min(min(t(pl.x1, ix), min(t(pl.y1, iy), t(pl.z1, iz))), s(tmax));
+        avx._mm256_movemask_ps(avx._mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u8
     }
 }
 
@@ -132,42 +129,49 @@ fn transpose8(mut x: u64) -> u64 {
     x ^ t ^ (t << 28)
 }
 
-/// For each of the node's 8 child slots, the lanes of `m` whose ray hits the child box: obvhs's
-/// `intersect_ray_simd` per ray, with the octant's plane selection and the u8 -> f32
-/// conversion done once for the packet. Empty slots come out hit-or-not as in obvhs; their
-/// metadata makes them contribute nothing, and the callers skip them by `imask`/primitive bits.
+/// The node's planes for octant `oct` (bit 2: `x >= 0`, bit 1: `y`, bit 0: `z`) relative to the
+/// packet's origin `o`, entry planes shrunk and exit planes grown by [`SLACK`] towards and away
+/// from `o`.
 #[inline(always)]
-pub(super) fn child_masks<S: SlabTest>(
-    simd: S,
-    node: &CwBvhNode,
-    pk: &NodeLanes,
-    m: u64,
-    oct: u32,
-) -> [u64; 8] {
-    // oct bit set = component >= 0 (not negative): entry at the low plane.
-    let sel = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| -> ([f32; 8], [f32; 8]) {
-        let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
-        // Plain loops: `array::map` compiled to copies through the stack here.
-        let (mut fa, mut fb) = ([0.0f32; 8], [0.0f32; 8]);
+fn rel_planes(node: &WideNode, o: [f32; 3], oct: u32) -> RelPlanes {
+    let axis = |a: usize, positive: bool| -> ([f32; 8], [f32; 8]) {
+        let (near, far) = if positive {
+            (&node.lo[a], &node.hi[a])
+        } else {
+            (&node.hi[a], &node.lo[a])
+        };
+        let (mut n, mut f) = ([0.0f32; 8], [0.0f32; 8]);
         for c in 0..8 {
-            fa[c] = a[c] as f32;
-            fb[c] = b[c] as f32;
+            n[c] = (near[c] - o[a]) * (1.0 - SLACK);
+            f[c] = (far[c] - o[a]) * (1.0 + SLACK);
         }
-        (fa, fb)
+        (n, f)
     };
-    let (x0, x1) = sel(oct & 4 == 0, &node.child_min_x, &node.child_max_x);
-    let (y0, y1) = sel(oct & 2 == 0, &node.child_min_y, &node.child_max_y);
-    let (z0, z1) = sel(oct & 1 == 0, &node.child_min_z, &node.child_max_z);
-    let pl = Planes {
+    let (x0, x1) = axis(0, oct & 4 != 0);
+    let (y0, y1) = axis(1, oct & 2 != 0);
+    let (z0, z1) = axis(2, oct & 1 != 0);
+    RelPlanes {
         x0,
         x1,
         y0,
         y1,
         z0,
         z1,
-    };
-    let e = node.compute_extent();
-    let p = node.p;
+    }
+}
+
+/// For each of the node's 8 child slots, the lanes of `m` whose ray (from the packet's origin
+/// `o`, all in octant `oct`) overlaps the child box. Empty slots are never hit.
+#[inline(always)]
+pub(super) fn child_masks<S: SlabTest>(
+    simd: S,
+    node: &WideNode,
+    o: [f32; 3],
+    pk: &NodeLanes,
+    m: u64,
+    oct: u32,
+) -> [u64; 8] {
+    let pl = rel_planes(node, o, oct);
     let mut cm = [0u64; 8];
     // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
     // transpose turns the block into one byte of lanes per child (no per-bit scatter).
@@ -181,18 +185,7 @@ pub(super) fn child_masks<S: SlabTest>(
             let j = lm.trailing_zeros() as usize;
             lm &= lm - 1;
             let l = 8 * blk + j;
-            let (o, inv) = (pk.org[l], pk.inv[l]);
-            // obvhs: adj_ray_dir_inv = extent * inv_direction, adj_ray_origin = (p - origin) * inv.
-            let r = NodeRay {
-                d: [e.x * inv[0], e.y * inv[1], e.z * inv[2]],
-                a: [
-                    (p.x - o[0]) * inv[0],
-                    (p.y - o[1]) * inv[1],
-                    (p.z - o[2]) * inv[2],
-                ],
-                tmax: pk.tmax[l],
-            };
-            word |= u64::from(simd.child_hits(&pl, r)) << (8 * j);
+            word |= u64::from(simd.child_hits(&pl, pk.inv[l], pk.tmax[l])) << (8 * j);
         }
         let t = transpose8(word);
         for (c, mask) in cm.iter_mut().enumerate() {
@@ -229,27 +222,132 @@ mod tests {
         }
     }
 
+    /// A node whose slot `c` holds the box `b[c]` (`None`: empty).
+    fn node(b: &[Option<([f32; 3], [f32; 3])>; 8]) -> WideNode {
+        let mut n = WideNode {
+            lo: [[f32::INFINITY; 8]; 3],
+            hi: [[f32::NEG_INFINITY; 8]; 3],
+            child: [0; 8],
+            kind: [0; 8],
+        };
+        for (c, b) in b.iter().enumerate() {
+            if let Some((lo, hi)) = b {
+                for a in 0..3 {
+                    n.lo[a][c] = lo[a];
+                    n.hi[a][c] = hi[a];
+                }
+                n.kind[c] = 1;
+            }
+        }
+        n
+    }
+
+    /// `1/d` clamped as the packet does it.
+    fn inv_of(d: [f32; 3]) -> [f32; 3] {
+        super::super::packet::inv_dir(glam::Vec3::from(d))
+    }
+
+    #[test]
+    fn the_node_test_never_culls_a_box_the_exact_ray_crosses() {
+        // Boxes that just touch the ray (the exact f64 interval overlaps by nothing or a hair) from
+        // origins up to 1e4 box sizes away: the f32 test must keep every one (Ize's bound), and
+        // it must cull boxes the ray clearly misses, so the test cannot pass by keeping all.
+        let mut rng = prt_test_support::Rng::new(7);
+        let (mut kept, mut culled) = (0u32, 0u32);
+        for _ in 0..20_000 {
+            let far = [1.0f32, 1e2, 1e4][rng.below(3) as usize];
+            let o = [(); 3].map(|_| (rng.f32() * 2.0 - 1.0) * far);
+            let d = [(); 3].map(|_| rng.f32() * 2.0 - 1.0);
+            let tmax = f32::INFINITY;
+            // A point on the ray at t in (0.5, 1.5) times the distance scale, and boxes with it
+            // exactly on a face or corner (touching), or shifted off by 10% of their size.
+            let t = (0.5 + rng.f32()) * far.max(1.0);
+            let p = [0, 1, 2].map(|a| (o[a] as f64 + t as f64 * d[a] as f64) as f32);
+            let size = 0.01 * far;
+            let mut boxes = [None; 8];
+            for (c, b) in boxes.iter_mut().enumerate() {
+                // Slots 0..6: `p` in the closed box, mostly on a face, edge or corner. Slots 6, 7:
+                // the box 5 sizes off the ray's line, sideways (a clear miss).
+                let off = if c < 6 {
+                    [0.0f32; 3]
+                } else {
+                    let e = glam::Vec3::from(d).any_orthonormal_vector() * 5.0 * size;
+                    e.to_array()
+                };
+                let lo = [0, 1, 2].map(|a| {
+                    let r = match rng.below(3) {
+                        0 => 0.0,
+                        1 => 1.0,
+                        _ => rng.f32(),
+                    };
+                    p[a] + off[a] - r * size
+                });
+                *b = Some((lo, lo.map(|x| x + size)));
+            }
+            let n = node(&boxes);
+            let oct = (u32::from(d[0] >= 0.0) << 2)
+                | (u32::from(d[1] >= 0.0) << 1)
+                | u32::from(d[2] >= 0.0);
+            let hits = Baseline.child_hits(&rel_planes(&n, o, oct), inv_of(d), tmax);
+            for (c, b) in boxes.iter().enumerate() {
+                let (lo, hi) = b.unwrap();
+                if exact_overlap(o, d, lo, hi) {
+                    assert!(
+                        hits & (1 << c) != 0,
+                        "culled a crossed box: o {o:?} d {d:?} box {lo:?} {hi:?}"
+                    );
+                    kept += 1;
+                } else if hits & (1 << c) == 0 {
+                    culled += 1;
+                }
+            }
+        }
+        assert!(
+            kept > 30_000 && culled > 20_000,
+            "kept {kept}, culled {culled}"
+        );
+    }
+
+    /// Whether the ray `o + t d`, `t >= 0`, meets the closed box, in f64 from the f32 inputs
+    /// (exact enough: the cases are either touching by construction or 10% off).
+    fn exact_overlap(o: [f32; 3], d: [f32; 3], lo: [f32; 3], hi: [f32; 3]) -> bool {
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for a in 0..3 {
+            let (o, d, lo, hi) = (o[a] as f64, d[a] as f64, lo[a] as f64, hi[a] as f64);
+            if d == 0.0 {
+                if o < lo || o > hi {
+                    return false;
+                }
+                continue;
+            }
+            let (a0, a1) = ((lo - o) / d, (hi - o) / d);
+            t0 = t0.max(a0.min(a1));
+            t1 = t1.min(a0.max(a1));
+        }
+        t0 <= t1
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_slab_test_equals_the_baseline() {
-        // Random planes and rays, including NaN and infinite terms and equal entry/exit: the
-        // same child bits from both builds (skipped where the CPU has no AVX2).
+        // Random planes and rays, including infinite (empty-slot) planes and equal entry/exit:
+        // the same child bits from both builds (skipped where the CPU has no AVX2). About 3% of
+        // the bits are set (4561 of 160000 with this seed): both outcomes are exercised.
         let Some(v3) = pulp::x86::V3::try_new() else {
             return;
         };
         let mut rng = prt_test_support::Rng::new(11);
         let mut ones = 0u32;
         let pick = |rng: &mut prt_test_support::Rng| match rng.below(20) {
-            0 => f32::NAN,
-            1 => f32::INFINITY,
-            2 => -f32::INFINITY,
-            3 => 0.0,
-            4 => -0.0,
+            0 => f32::INFINITY,
+            1 => -f32::INFINITY,
+            2 => 0.0,
+            3 => -0.0,
             _ => rng.f32() * 4.0 - 2.0,
         };
         for _ in 0..20_000 {
-            let mut arr = || [(); 8].map(|_| rng.below(256) as f32);
-            let pl = Planes {
+            let mut arr = || [(); 8].map(|_| pick(&mut rng));
+            let pl = RelPlanes {
                 x0: arr(),
                 x1: arr(),
                 y0: arr(),
@@ -257,24 +355,21 @@ mod tests {
                 z0: arr(),
                 z1: arr(),
             };
-            let r = NodeRay {
-                d: [(); 3].map(|_| pick(&mut rng) * 0.01),
-                a: [(); 3].map(|_| pick(&mut rng)),
-                tmax: pick(&mut rng).abs() * 4.0,
-            };
+            let inv = [(); 3].map(|_| (rng.f32() * 2.0 - 1.0) * 100.0);
+            let tmax = rng.f32() * 4.0;
             let (a, b) = (
-                Baseline.child_hits(&pl, r),
-                pulp::Simd::vectorize(v3, V3Hits(&pl, r)),
+                Baseline.child_hits(&pl, inv, tmax),
+                pulp::Simd::vectorize(v3, V3Hits(&pl, inv, tmax)),
             );
             assert_eq!(a, b);
             ones += a.count_ones();
         }
-        assert!(ones > 10_000, "{ones}");
+        assert!(ones > 2_000, "{ones}");
     }
 
     /// `child_hits` inside a function compiled with the AVX2 features.
     #[cfg(target_arch = "x86_64")]
-    struct V3Hits<'a>(&'a Planes, NodeRay);
+    struct V3Hits<'a>(&'a RelPlanes, [f32; 3], f32);
 
     #[cfg(target_arch = "x86_64")]
     impl pulp::WithSimd for V3Hits<'_> {
@@ -283,7 +378,7 @@ mod tests {
         fn with_simd<S: pulp::Simd>(self, _: S) -> u8 {
             pulp::x86::V3::try_new()
                 .expect("checked by the caller")
-                .child_hits(self.0, self.1)
+                .child_hits(self.0, self.1, self.2)
         }
     }
 }
