@@ -63,7 +63,7 @@ enum Query {
     Any,
 }
 
-/// Up to [`LANES`] traceable rays of one octant from one origin.
+/// Up to [`LANES`] traceable rays from one origin.
 struct Packet {
     n: usize,
     /// The rays' shared origin.
@@ -161,10 +161,13 @@ impl ObvhsTracer {
         }
         let mut pk = Packet::new();
         pk.origin = rays[0].origin.to_array();
+        // Rays in octant order, so a batch of more than LANES rays packs neighbouring directions
+        // together; a packet may still span octants (the node test does not need one).
         let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
-        for oct in 0..8u32 {
+        let mut sum = Vec3::ZERO;
+        for oct in 0..8u8 {
             for (i, r) in rays.iter().enumerate() {
-                if u32::from(octs[i]) != oct {
+                if octs[i] != oct {
                     continue;
                 }
                 let Some(wr) = WatertightRay::new(r) else {
@@ -180,19 +183,17 @@ impl ObvhsTracer {
                 pk.class[c] |= 1 << l;
                 pk.perm[c] = wr.perm();
                 pk.n += 1;
+                sum += r.dir.normalize_or_zero();
                 if pk.n == LANES {
-                    let hit = self.traverse_simd(wide, &mut pk, oct, q);
+                    let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
                     done(&pk, hit);
-                    pk.n = 0;
-                    pk.class = [0; 6];
+                    (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
                 }
             }
-            if pk.n > 0 {
-                let hit = self.traverse_simd(wide, &mut pk, oct, q);
-                done(&pk, hit);
-                pk.n = 0;
-                pk.class = [0; 6];
-            }
+        }
+        if pk.n > 0 {
+            let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
+            done(&pk, hit);
         }
     }
 
@@ -238,7 +239,8 @@ impl ObvhsTracer {
         self.traverse(Baseline, bvh, pk, oct, q)
     }
 
-    /// Walks the tree once for the packet (all rays of octant `oct`); returns the mask of rays
+    /// Walks the tree once for the packet (children ordered for octant `oct`, that of the rays'
+    /// mean direction); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
     #[inline(always)]
     fn traverse<S: SlabTest + LaneKernel>(
@@ -272,7 +274,7 @@ impl ObvhsTracer {
                 inv: &pk.inv,
                 tmax: &pk.tmax,
             };
-            let cm = child_masks(simd, node, pk.origin, &lanes, m, oct);
+            let cm = child_masks(simd, node, pk.origin, &lanes, m);
             // Leaf primitives first, each leaf for the rays that hit its box.
             for (c, &lanes) in cm.iter().enumerate() {
                 let (kind, lanes) = (node.kind[c], lanes & alive);

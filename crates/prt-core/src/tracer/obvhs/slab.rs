@@ -1,23 +1,27 @@
 //! The packet's node test: for each of a node's 8 children, the packet's rays whose interval
 //! overlaps the child's box. The packet's rays share their origin `o`, so the child planes
-//! relative to it, `plane - o`, are computed once per node ([`RelPlanes`]); each ray then enters
-//! and leaves slab `a` at `(plane - o) * inv_a` (`inv = 1/d`), one multiply per plane. Two
-//! builds of the same arithmetic:
+//! relative to it, `plane - o`, are computed once per node ([`RelPlanes`]); each ray then meets
+//! the planes of axis `a` at `(plane - o) * inv_a` (`inv = 1/d`), one multiply per plane, and
+//! takes the smaller as its entry (rays of any octant share a packet). Two builds of the same
+//! arithmetic:
 //! - [`Baseline`]: plain 8-wide loops (SSE2, whatever LLVM makes of them);
 //! - `V3` (x86-64 with AVX2, chosen at run time through `pulp`, whose tokens make the
 //!   intrinsics safe to call): one 256-bit register per plane set and one `vmovmskps` for the 8
 //!   child bits.
 //!
 //! Conservative, so culling never loses a hit (the argument of Ize, "Robust BVH Ray Traversal",
-//! JCGT 2013): the computed `fl(fl(plane - o) * fl(1/d))` is within `3u` relative of the exact
+//! JCGT 2013): each computed `fl(fl(plane - o) * fl(1/d))` is within `3u` relative of the exact
 //! `(plane - o) / d` (`u = 2^-24`; a difference, a reciprocal and a product, each one rounding
-//! relative to its result). Entry planes are scaled by `1 - 2^-20` and exit planes by `1 + 2^-20`
-//! once per node (`16u`, plus that multiply's own rounding), so a computed entry is never
-//! later and a computed exit never earlier than the exact ones, whatever the origin's distance.
-//! The exceptions are clamped inverses of direction components below `1e-12` of the largest
-//! (finite products instead of `inf * 0`): their slabs are wrong only beyond `1e12` times the
-//! box's distance along the other axes, far outside any scene. Every value is finite or an
-//! infinity of an empty slot (`inv` is never 0 or NaN), so no NaN reaches the comparisons.
+//! relative to its result), and so are the max over the axes' entries and the min over their
+//! exits. The entry is then scaled by `1 - 2^-20` and the exit by `1 + 2^-20` (`16u`, plus that
+//! multiply's own rounding), so a positive computed entry is never later and a positive
+//! computed exit never earlier than the exact one, whatever the origin's distance (a negative
+//! entry is clamped to 0; a negative exit is exactly negative, the box behind the origin). The
+//! exceptions are clamped inverses of direction components below `1e-12` of the largest (finite
+//! products instead of `inf * 0`): their slabs are wrong only beyond `1e12` times the box's
+//! distance along the other axes, far outside any scene. Every value is finite or an infinity of
+//! an empty slot (both planes `+inf`: entry `+inf` or exit `-inf`, a miss for any ray; `inv` is
+//! never 0 or NaN), so no NaN reaches the comparisons.
 
 use super::wide::WideNode;
 use crate::tracer::watertight::lanes::{intersect_lanes, LaneHits, LaneKernel, RayLanes, ShearTri};
@@ -32,15 +36,14 @@ pub(super) struct NodeLanes<'a> {
     pub tmax: &'a [f32],
 }
 
-/// A node's child planes for one octant minus the packet's origin, in entry/exit order (`x0`
-/// entry, `x1` exit, ...), widened by [`SLACK`].
+/// A node's child planes minus the packet's origin (`lx` the low x planes, `hx` the high ...).
 pub(super) struct RelPlanes {
-    x0: [f32; 8],
-    x1: [f32; 8],
-    y0: [f32; 8],
-    y1: [f32; 8],
-    z0: [f32; 8],
-    z1: [f32; 8],
+    lx: [f32; 8],
+    hx: [f32; 8],
+    ly: [f32; 8],
+    hy: [f32; 8],
+    lz: [f32; 8],
+    hz: [f32; 8],
 }
 
 /// The 8-child slab test of one ray (`inv`, bound `tmax`): bit `c` set if the ray overlaps
@@ -84,14 +87,13 @@ impl SlabTest for Baseline {
     fn child_hits(self, pl: &RelPlanes, [ix, iy, iz]: [f32; 3], tmax: f32) -> u8 {
         let mut hb = 0u8;
         for c in 0..8 {
-            let t0 = mm_max(
-                mm_max(pl.x0[c] * ix, mm_max(pl.y0[c] * iy, pl.z0[c] * iz)),
-                0.0,
-            );
-            let t1 = mm_min(
-                mm_min(pl.x1[c] * ix, mm_min(pl.y1[c] * iy, pl.z1[c] * iz)),
-                tmax,
-            );
+            let (ax, bx) = (pl.lx[c] * ix, pl.hx[c] * ix);
+            let (ay, by) = (pl.ly[c] * iy, pl.hy[c] * iy);
+            let (az, bz) = (pl.lz[c] * iz, pl.hz[c] * iz);
+            let t0 = mm_max(mm_min(ax, bx), mm_max(mm_min(ay, by), mm_min(az, bz)));
+            let t1 = mm_min(mm_max(ax, bx), mm_min(mm_max(ay, by), mm_max(az, bz)));
+            let t0 = mm_max(t0 * (1.0 - SLACK), 0.0);
+            let t1 = mm_min(t1 * (1.0 + SLACK), tmax);
             hb |= u8::from(t0 <= t1) << c;
         }
         hb
@@ -106,13 +108,18 @@ impl SlabTest for pulp::x86::V3 {
         let avx = self.avx;
         let v = |x: [f32; 8]| -> __m256 { pulp::cast(x) };
         let s = |x: f32| avx._mm256_set1_ps(x);
-        let t = |q: [f32; 8], i: f32| avx._mm256_mul_ps(v(q), s(i));
+        let mul = |a, b| avx._mm256_mul_ps(a, b);
         let (max, min) = (
             |a, b| avx._mm256_max_ps(a, b),
             |a, b| avx._mm256_min_ps(a, b),
         );
-        let t0 = max(max(t(pl.x0, ix), max(t(pl.y0, iy), t(pl.z0, iz))), s(0.0));
-        let t1 = min(min(t(pl.x1, ix), min(t(pl.y1, iy), t(pl.z1, iz))), s(tmax));
+        let (ax, bx) = (mul(v(pl.lx), s(ix)), mul(v(pl.hx), s(ix)));
+        let (ay, by) = (mul(v(pl.ly), s(iy)), mul(v(pl.hy), s(iy)));
+        let (az, bz) = (mul(v(pl.lz), s(iz)), mul(v(pl.hz), s(iz)));
+        let t0 = max(min(ax, bx), max(min(ay, by), min(az, bz)));
+        let t1 = min(max(ax, bx), min(max(ay, by), max(az, bz)));
+        let t0 = max(mul(t0, s(1.0 - SLACK)), s(0.0));
+        let t1 = min(mul(t1, s(1.0 + SLACK)), s(tmax));
         avx._mm256_movemask_ps(avx._mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u8
     }
 }
@@ -129,39 +136,28 @@ fn transpose8(mut x: u64) -> u64 {
     x ^ t ^ (t << 28)
 }
 
-/// The node's planes for octant `oct` (bit 2: `x >= 0`, bit 1: `y`, bit 0: `z`) relative to the
-/// packet's origin `o`, entry planes shrunk and exit planes grown by [`SLACK`] towards and away
-/// from `o`.
+/// The node's planes relative to the packet's origin `o`.
 #[inline(always)]
-fn rel_planes(node: &WideNode, o: [f32; 3], oct: u32) -> RelPlanes {
-    let axis = |a: usize, positive: bool| -> ([f32; 8], [f32; 8]) {
-        let (near, far) = if positive {
-            (&node.lo[a], &node.hi[a])
-        } else {
-            (&node.hi[a], &node.lo[a])
-        };
-        let (mut n, mut f) = ([0.0f32; 8], [0.0f32; 8]);
+fn rel_planes(node: &WideNode, o: [f32; 3]) -> RelPlanes {
+    let rel = |p: &[f32; 8], a: usize| -> [f32; 8] {
+        let mut r = [0.0f32; 8];
         for c in 0..8 {
-            n[c] = (near[c] - o[a]) * (1.0 - SLACK);
-            f[c] = (far[c] - o[a]) * (1.0 + SLACK);
+            r[c] = p[c] - o[a];
         }
-        (n, f)
+        r
     };
-    let (x0, x1) = axis(0, oct & 4 != 0);
-    let (y0, y1) = axis(1, oct & 2 != 0);
-    let (z0, z1) = axis(2, oct & 1 != 0);
     RelPlanes {
-        x0,
-        x1,
-        y0,
-        y1,
-        z0,
-        z1,
+        lx: rel(&node.lo[0], 0),
+        hx: rel(&node.hi[0], 0),
+        ly: rel(&node.lo[1], 1),
+        hy: rel(&node.hi[1], 1),
+        lz: rel(&node.lo[2], 2),
+        hz: rel(&node.hi[2], 2),
     }
 }
 
 /// For each of the node's 8 child slots, the lanes of `m` whose ray (from the packet's origin
-/// `o`, all in octant `oct`) overlaps the child box. Empty slots are never hit.
+/// `o`) overlaps the child box. Empty slots are never hit.
 #[inline(always)]
 pub(super) fn child_masks<S: SlabTest>(
     simd: S,
@@ -169,9 +165,8 @@ pub(super) fn child_masks<S: SlabTest>(
     o: [f32; 3],
     pk: &NodeLanes,
     m: u64,
-    oct: u32,
 ) -> [u64; 8] {
-    let pl = rel_planes(node, o, oct);
+    let pl = rel_planes(node, o);
     let mut cm = [0u64; 8];
     // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
     // transpose turns the block into one byte of lanes per child (no per-bit scatter).
@@ -226,7 +221,7 @@ mod tests {
     fn node(b: &[Option<([f32; 3], [f32; 3])>; 8]) -> WideNode {
         let mut n = WideNode {
             lo: [[f32::INFINITY; 8]; 3],
-            hi: [[f32::NEG_INFINITY; 8]; 3],
+            hi: [[f32::INFINITY; 8]; 3],
             child: [0; 8],
             kind: [0; 8],
         };
@@ -285,10 +280,7 @@ mod tests {
                 *b = Some((lo, lo.map(|x| x + size)));
             }
             let n = node(&boxes);
-            let oct = (u32::from(d[0] >= 0.0) << 2)
-                | (u32::from(d[1] >= 0.0) << 1)
-                | u32::from(d[2] >= 0.0);
-            let hits = Baseline.child_hits(&rel_planes(&n, o, oct), inv_of(d), tmax);
+            let hits = Baseline.child_hits(&rel_planes(&n, o), inv_of(d), tmax);
             for (c, b) in boxes.iter().enumerate() {
                 let (lo, hi) = b.unwrap();
                 if exact_overlap(o, d, lo, hi) {
@@ -348,12 +340,12 @@ mod tests {
         for _ in 0..20_000 {
             let mut arr = || [(); 8].map(|_| pick(&mut rng));
             let pl = RelPlanes {
-                x0: arr(),
-                x1: arr(),
-                y0: arr(),
-                y1: arr(),
-                z0: arr(),
-                z1: arr(),
+                lx: arr(),
+                hx: arr(),
+                ly: arr(),
+                hy: arr(),
+                lz: arr(),
+                hz: arr(),
             };
             let inv = [(); 3].map(|_| (rng.f32() * 2.0 - 1.0) * 100.0);
             let tmax = rng.f32() * 4.0;

@@ -16,8 +16,8 @@ use ::obvhs::cwbvh::CwBvh;
 /// `slot ^ octant`, obvhs's near-to-far order).
 pub(super) const INNER: u8 = 0x10;
 
-/// One node: child `c`'s box is `lo[a][c] ..= hi[a][c]` on axis `a`; empty slots have
-/// `lo = +inf`, `hi = -inf`, which every ray misses.
+/// One node: child `c`'s box is `lo[a][c] ..= hi[a][c]` on axis `a`; empty slots have both
+/// planes at `+inf`, which every ray misses (see `slab.rs`).
 #[derive(Debug, Clone, PartialEq)]
 #[repr(C, align(64))]
 pub(super) struct WideNode {
@@ -32,7 +32,7 @@ pub(super) struct WideNode {
 impl WideNode {
     const EMPTY: WideNode = WideNode {
         lo: [[f32::INFINITY; 8]; 3],
-        hi: [[f32::NEG_INFINITY; 8]; 3],
+        hi: [[f32::INFINITY; 8]; 3],
         child: [0; 8],
         kind: [0; 8],
     };
