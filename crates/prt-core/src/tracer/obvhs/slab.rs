@@ -136,23 +136,24 @@ fn transpose8(mut x: u64) -> u64 {
     x ^ t ^ (t << 28)
 }
 
-/// The node's planes relative to the packet's origin `o`.
+/// The node's planes, decoded, relative to the packet's origin `o`.
 #[inline(always)]
 fn rel_planes(node: &WideNode, o: [f32; 3]) -> RelPlanes {
-    let rel = |p: &[f32; 8], a: usize| -> [f32; 8] {
+    let rel = |k: usize| -> [f32; 8] {
+        let a = k / 2;
         let mut r = [0.0f32; 8];
         for c in 0..8 {
-            r[c] = p[c] - o[a];
+            r[c] = node.decode(a, node.q[k][c]) - o[a];
         }
         r
     };
     RelPlanes {
-        lx: rel(&node.lo[0], 0),
-        hx: rel(&node.hi[0], 0),
-        ly: rel(&node.lo[1], 1),
-        hy: rel(&node.hi[1], 1),
-        lz: rel(&node.lo[2], 2),
-        hz: rel(&node.hi[2], 2),
+        lx: rel(0),
+        hx: rel(1),
+        ly: rel(2),
+        hy: rel(3),
+        lz: rel(4),
+        hz: rel(5),
     }
 }
 
@@ -217,24 +218,18 @@ mod tests {
         }
     }
 
-    /// A node whose slot `c` holds the box `b[c]` (`None`: empty).
-    fn node(b: &[Option<([f32; 3], [f32; 3])>; 8]) -> WideNode {
-        let mut n = WideNode {
-            lo: [[f32::INFINITY; 8]; 3],
-            hi: [[f32::INFINITY; 8]; 3],
-            child: [0; 8],
-            kind: [0; 8],
-        };
-        for (c, b) in b.iter().enumerate() {
-            if let Some((lo, hi)) = b {
-                for a in 0..3 {
-                    n.lo[a][c] = lo[a];
-                    n.hi[a][c] = hi[a];
-                }
-                n.kind[c] = 1;
-            }
+    /// The planes of the boxes `b` relative to `o`, as [`rel_planes`] gives them for decoded
+    /// planes equal to the boxes'.
+    fn rel_of(b: &[([f32; 3], [f32; 3]); 8], o: [f32; 3]) -> RelPlanes {
+        let set = |f: &dyn Fn(usize) -> f32| -> [f32; 8] { std::array::from_fn(f) };
+        RelPlanes {
+            lx: set(&|c| b[c].0[0] - o[0]),
+            hx: set(&|c| b[c].1[0] - o[0]),
+            ly: set(&|c| b[c].0[1] - o[1]),
+            hy: set(&|c| b[c].1[1] - o[1]),
+            lz: set(&|c| b[c].0[2] - o[2]),
+            hz: set(&|c| b[c].1[2] - o[2]),
         }
-        n
     }
 
     /// `1/d` clamped as the packet does it.
@@ -259,7 +254,7 @@ mod tests {
             let t = (0.5 + rng.f32()) * far.max(1.0);
             let p = [0, 1, 2].map(|a| (o[a] as f64 + t as f64 * d[a] as f64) as f32);
             let size = 0.01 * far;
-            let mut boxes = [None; 8];
+            let mut boxes = [([0.0f32; 3], [0.0f32; 3]); 8];
             for (c, b) in boxes.iter_mut().enumerate() {
                 // Slots 0..6: `p` in the closed box, mostly on a face, edge or corner. Slots 6, 7:
                 // the box 5 sizes off the ray's line, sideways (a clear miss).
@@ -277,12 +272,10 @@ mod tests {
                     };
                     p[a] + off[a] - r * size
                 });
-                *b = Some((lo, lo.map(|x| x + size)));
+                *b = (lo, lo.map(|x| x + size));
             }
-            let n = node(&boxes);
-            let hits = Baseline.child_hits(&rel_planes(&n, o), inv_of(d), tmax);
-            for (c, b) in boxes.iter().enumerate() {
-                let (lo, hi) = b.unwrap();
+            let hits = Baseline.child_hits(&rel_of(&boxes, o), inv_of(d), tmax);
+            for (c, &(lo, hi)) in boxes.iter().enumerate() {
                 if exact_overlap(o, d, lo, hi) {
                     assert!(
                         hits & (1 << c) != 0,
