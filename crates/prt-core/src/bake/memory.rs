@@ -140,8 +140,9 @@ impl MemoryEstimate {
         let np = f(m.solve_points);
         let len = f(m.channels) * nc;
         // Mesh, bake points, their offset frames and the BVH: measured ~170 bytes per triangle
-        // and ~120 per point with obvhs (Embree's BVH is of the same order).
-        let scene = 170.0 * f(m.triangles) + 120.0 * f(m.points) + 24.0 * f(m.vertices);
+        // and ~120 per point with obvhs (Embree's BVH is of the same order), plus the packet
+        // traversal's nodes (128 bytes per ~10 triangles: 85k nodes at 832k triangles).
+        let scene = 183.0 * f(m.triangles) + 120.0 * f(m.points) + 24.0 * f(m.vertices);
         // Per solve point: the phase-1 result (transfer and standard error in f64, replicate
         // deviations in 16 bits, offsets, vector headers and allocator overhead).
         let result =

@@ -1,15 +1,13 @@
-//! Packet traversal of the obvhs CWBVH for a batch of rays (a bake point's hemisphere: one
-//! origin, many directions).
+//! Packet traversal for a batch of rays with one origin (a bake point's hemisphere), over the
+//! CWBVH's topology in our node layout ([`super::wide`]).
 //!
-//! The batch is split by direction octant (obvhs orders a node's children by octant, so one
-//! octant per packet keeps every ray's visiting order) into packets of up to [`LANES`] rays, and
-//! each packet walks the tree once. Per node the work shared by the packet is done once: the
-//! child boxes' quantised planes are converted to f32 and put in entry/exit order for the octant
-//! (obvhs's comment calls this conversion the most expensive part of its node test), and the
-//! child slots are decoded. Then each active ray runs obvhs's own slab test against the 8 children
-//! (8-wide arrays, auto-vectorised), which yields one ray mask per child; children no ray hits
-//! are culled for the whole packet, occluded rays leave the active mask at once, and traversal
-//! ends when no ray is left.
+//! The rays go in packets of up to [`LANES`] (octant by octant; `for_packets` says which
+//! packets may span octants), and each packet walks the
+//! tree once. Per node the work shared by the packet is done once: the 8 child boxes' planes
+//! are decoded and taken relative to the shared origin. Then each active ray meets them with one
+//! multiply per plane ([`super::slab`], 8 children per AVX2 register), which yields one ray mask
+//! per child; children no ray enters are culled for the whole packet, occluded rays leave the
+//! active mask at once, and traversal ends when no ray is left.
 //!
 //! A leaf's triangles are tested for its rays through the lane form of the watertight kernel
 //! ([`crate::tracer::watertight::lanes`]): the packet's rays share their origin bit for bit, so
@@ -18,23 +16,20 @@
 //! scalar kernel's operations. The whole traversal is compiled for AVX2 and for SSE2 and chosen
 //! at run time (`pulp`), so the 8-wide loops take one register where the CPU has AVX2.
 //!
-//! Bit-identical to the single-ray path ([`ObvhsTracer::intersect`], [`ObvhsTracer::occluded`])
-//! by construction, not by tolerance:
-//! - the slab test is obvhs's `intersect_ray_simd` operation for operation (`x * a + b` as a
-//!   multiply then an add, `_mm_max_ps`/`_mm_min_ps` selects, the fixed `EPSILON` entry bound,
-//!   the same rescaled ray from `obvhs_ray`), so each ray keeps or culls exactly the children it
-//!   would alone;
-//! - per ray the nodes are visited in obvhs's order (leaf primitives of a node before its inner
-//!   children, inner children in octant priority, depth first), and each child box is tested when
-//!   its parent is opened with the ray's bound at that moment, as obvhs does; so a closest-hit
-//!   ray shrinks its bound after the same triangles and culls the same boxes;
-//! - triangles are tested with the same watertight kernel (lane by lane the same f32
-//!   operations; an exact-0 edge function takes the scalar kernel's f64 fallback), bound and
-//!   tie-break, per ray in obvhs's order of the leaf's triangles;
-//! - no FMA anywhere (Rust never contracts `a * b + c`), so the AVX2 and SSE2 builds agree.
+//! Equal to the single-ray path ([`ObvhsTracer::intersect`], [`ObvhsTracer::occluded`]) and to
+//! the brute-force tracer, bit for bit, because a ray's answer does not depend on the traversal:
+//! - the answer is a function of the set of triangles the watertight kernel accepts for the ray
+//!   (closest: the least `(t, id)`, the kernel's interval being closed so a tie is always seen;
+//!   any: whether the set is empty), and every lane computes the scalar kernel's bits (the same
+//!   f32 operations, no FMA; an exact-0 edge function takes the scalar kernel's f64 fallback);
+//! - culling never drops an accepted triangle: each decoded child box holds the padded boxes of
+//!   the triangles below it (checked at build), the slab test is conservative for any origin
+//!   (Ize's bound, `slab.rs`), and a box is culled on a ray's bound only when its entry lies
+//!   beyond the best `t` so far, which the triangle-box padding keeps below any hit inside;
+//! - the AVX2 and SSE2 builds perform the same IEEE operations, so they agree too.
 //!
-//! A ray's result therefore does not depend on which rays share its packet, on the batch size or
-//! on the thread count.
+//! A ray's result therefore does not depend on which rays share its packet, on the visiting
+//! order, on the batch size or on the thread count.
 
 use glam::Vec3;
 
@@ -47,6 +42,10 @@ use crate::tracer::{Hit, Ray};
 
 /// Rays per packet (one bit each of a `u64` mask).
 pub(super) const LANES: usize = 64;
+
+/// Packet size for small batches (the refinement's 16-ray distance batches): their packets are
+/// set up without the 64-lane arrays.
+const SMALL: usize = 16;
 
 /// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
 const LEAF_PRIMS: usize = 3;
@@ -64,19 +63,19 @@ enum Query {
 }
 
 /// Up to [`LANES`] traceable rays from one origin.
-struct Packet {
+struct Packet<const N: usize> {
     n: usize,
     /// The rays' shared origin.
     origin: [f32; 3],
     /// Index of the lane's ray in the batch.
-    idx: [u32; LANES],
+    idx: [u32; N],
     /// `1/d`, clamped ([`inv_dir`]).
-    inv: [[f32; 3]; LANES],
+    inv: [[f32; 3]; N],
     /// The node test's bound: the ray's `tmax`, then its best hit's `t`.
-    tmax: [f32; LANES],
-    wr: [Option<WatertightRay>; LANES],
+    tmax: [f32; N],
+    wr: [Option<WatertightRay>; N],
     /// Closest hit so far (with [`Query::Closest`]).
-    best: [Option<Hit>; LANES],
+    best: [Option<Hit>; N],
     /// Lanes by the kernel's axis permutation (`class_of`): the leaf test runs one per call.
     class: [u64; 6],
     /// The permutation of each class.
@@ -89,16 +88,16 @@ fn class_of(perm: [usize; 3]) -> usize {
     2 * perm[2] + usize::from(perm[1] != (perm[0] + 1) % 3)
 }
 
-impl Packet {
+impl<const N: usize> Packet<N> {
     fn new() -> Self {
         Packet {
             n: 0,
             origin: [0.0; 3],
-            idx: [0; LANES],
-            inv: [[0.0; 3]; LANES],
-            tmax: [0.0; LANES],
-            wr: [None; LANES],
-            best: [None; LANES],
+            idx: [0; N],
+            inv: [[0.0; 3]; N],
+            tmax: [0.0; N],
+            wr: [None; N],
+            best: [None; N],
             class: [0; 6],
             perm: [[0; 3]; 6],
         }
@@ -132,40 +131,69 @@ pub(super) fn inv_dir(d: Vec3) -> [f32; 3] {
 }
 
 impl ObvhsTracer {
-    /// Closest hits of a batch through packets (equal to [`ObvhsTracer::intersect`] per ray).
+    /// Closest hits of a batch from one origin through packets (equal to brute force per ray).
     pub(super) fn intersect_packets(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
         out.fill(None);
-        self.for_packets(rays, Query::Closest, |pk, _| {
+        if rays.len() <= SMALL {
+            self.intersect_in::<SMALL>(rays, out);
+        } else {
+            self.intersect_in::<LANES>(rays, out);
+        }
+    }
+
+    /// Occlusion of a batch from one origin through packets (equal to brute force per ray).
+    pub(super) fn occluded_packets(&self, rays: &[Ray], out: &mut [bool]) {
+        out.fill(false);
+        if rays.len() <= SMALL {
+            self.occluded_in::<SMALL>(rays, out);
+        } else {
+            self.occluded_in::<LANES>(rays, out);
+        }
+    }
+
+    fn intersect_in<const N: usize>(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
+        self.for_packets::<N>(rays, Query::Closest, |pk, _| {
             for l in 0..pk.n {
                 out[pk.idx[l] as usize] = pk.best[l];
             }
         });
     }
 
-    /// Occlusion of a batch through packets (equal to [`ObvhsTracer::occluded`] per ray).
-    pub(super) fn occluded_packets(&self, rays: &[Ray], out: &mut [bool]) {
-        out.fill(false);
-        self.for_packets(rays, Query::Any, |pk, hit| {
+    fn occluded_in<const N: usize>(&self, rays: &[Ray], out: &mut [bool]) {
+        self.for_packets::<N>(rays, Query::Any, |pk, hit| {
             for l in 0..pk.n {
                 out[pk.idx[l] as usize] = hit & (1 << l) != 0;
             }
         });
     }
 
-    /// Packs the traceable rays by octant (in batch order within one), traces each packet and
-    /// hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's fill.
-    fn for_packets(&self, rays: &[Ray], q: Query, mut done: impl FnMut(&Packet, u64)) {
+    /// Packs the traceable rays in octant order (batch order within one), traces each packet
+    /// and hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's
+    /// fill. Closest-hit packets hold one octant each, so every ray visits children near to far
+    /// and its bound shrinks early; any-hit packets may span octants: their rays stop at the
+    /// first hit in any order, and one packet for a small batch visits the nodes the octants
+    /// share once (measured on the 832k-triangle armadillo at 64 rays a point: 15-25% less time
+    /// for occlusion; closest hits in mixed packets took 1.4x as long on the 52k armadillo).
+    fn for_packets<const N: usize>(
+        &self,
+        rays: &[Ray],
+        q: Query,
+        mut done: impl FnMut(&Packet<N>, u64),
+    ) {
         let wide = &self.wide;
         if wide.nodes.is_empty() || rays.is_empty() {
             return;
         }
-        let mut pk = Packet::new();
+        let mut pk = Packet::<N>::new();
         pk.origin = rays[0].origin.to_array();
-        // Rays in octant order, so a batch of more than LANES rays packs neighbouring directions
-        // together; a packet may still span octants (the node test does not need one).
         let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
         let mut sum = Vec3::ZERO;
         for oct in 0..8u8 {
+            if q == Query::Closest && pk.n > 0 {
+                let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
+                done(&pk, hit);
+                (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
+            }
             for (i, r) in rays.iter().enumerate() {
                 if octs[i] != oct {
                     continue;
@@ -183,8 +211,8 @@ impl ObvhsTracer {
                 pk.class[c] |= 1 << l;
                 pk.perm[c] = wr.perm();
                 pk.n += 1;
-                sum += r.dir.normalize_or_zero();
-                if pk.n == LANES {
+                sum += r.dir;
+                if pk.n == N {
                     let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
                     done(&pk, hit);
                     (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
@@ -201,22 +229,28 @@ impl ObvhsTracer {
     /// through `pulp`: with AVX2 (x86-64-v3) the node test is the intrinsics build of
     /// [`SlabTest`] and the lane loops take 8 lanes per register; else the baseline build. Rust
     /// never fuses a multiply and an add, so both give the same bits.
-    fn traverse_simd(&self, bvh: &WideBvh, pk: &mut Packet, oct: u32, q: Query) -> u64 {
+    fn traverse_simd<const N: usize>(
+        &self,
+        bvh: &WideBvh,
+        pk: &mut Packet<N>,
+        oct: u32,
+        q: Query,
+    ) -> u64 {
         #[cfg(test)]
         if tests::BASELINE.get() {
             return self.traverse(Baseline, bvh, pk, oct, q);
         }
         #[cfg(target_arch = "x86_64")]
         if let Some(v3) = pulp::x86::V3::try_new() {
-            struct Op<'a> {
+            struct Op<'a, const N: usize> {
                 v3: pulp::x86::V3,
                 t: &'a ObvhsTracer,
                 bvh: &'a WideBvh,
-                pk: &'a mut Packet,
+                pk: &'a mut Packet<N>,
                 oct: u32,
                 q: Query,
             }
-            impl pulp::WithSimd for Op<'_> {
+            impl<const N: usize> pulp::WithSimd for Op<'_, N> {
                 type Output = u64;
                 #[inline(always)]
                 fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
@@ -243,15 +277,15 @@ impl ObvhsTracer {
     /// mean direction); returns the mask of rays
     /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
     #[inline(always)]
-    fn traverse<S: SlabTest + LaneKernel>(
+    fn traverse<S: SlabTest + LaneKernel, const N: usize>(
         &self,
         simd: S,
         bvh: &WideBvh,
-        pk: &mut Packet,
+        pk: &mut Packet<N>,
         oct: u32,
         q: Query,
     ) -> u64 {
-        let all = if pk.n == LANES {
+        let all = if pk.n == 64 {
             u64::MAX
         } else {
             (1u64 << pk.n) - 1
@@ -323,7 +357,13 @@ impl ObvhsTracer {
     /// origin-relative vertices computed once for the packet (its rays share the origin bit for
     /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).
     #[inline(always)]
-    fn test_leaf<S: LaneKernel>(&self, simd: S, pk: &mut Packet, leaf: &Leaf, q: Query) -> u64 {
+    fn test_leaf<S: LaneKernel, const N: usize>(
+        &self,
+        simd: S,
+        pk: &mut Packet<N>,
+        leaf: &Leaf,
+        q: Query,
+    ) -> u64 {
         let mut ks = [0usize; LEAF_PRIMS];
         let mut rel = [[[0.0f32; 3]; 3]; LEAF_PRIMS];
         let mut nk = 0;
@@ -370,10 +410,10 @@ impl ObvhsTracer {
     /// The leaf's triangles (`ks` in BVH order, `st` relative and permuted) against the lanes
     /// `ids` packed into `rl`; updates the packet's best hits and bounds (Closest).
     #[inline(always)]
-    fn test_lanes<S: LaneKernel>(
+    fn test_lanes<S: LaneKernel, const N: usize>(
         &self,
         simd: S,
-        pk: &mut Packet,
+        pk: &mut Packet<N>,
         rl: &mut RayLanes,
         ids: &[usize],
         (ks, st): (&[usize], &[ShearTri]),

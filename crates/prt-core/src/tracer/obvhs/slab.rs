@@ -142,8 +142,8 @@ fn rel_planes(node: &WideNode, o: [f32; 3]) -> RelPlanes {
     let rel = |k: usize| -> [f32; 8] {
         let a = k / 2;
         let mut r = [0.0f32; 8];
-        for c in 0..8 {
-            r[c] = node.decode(a, node.q[k][c]) - o[a];
+        for (r, &q) in r.iter_mut().zip(&node.q[k]) {
+            *r = node.decode(a, q) - o[a];
         }
         r
     };
