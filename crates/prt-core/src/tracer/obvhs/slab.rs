@@ -245,7 +245,7 @@ mod tests {
         let mut rng = prt_test_support::Rng::new(7);
         let (mut kept, mut culled) = (0u32, 0u32);
         for _ in 0..20_000 {
-            let far = [1.0f32, 1e2, 1e4][rng.below(3) as usize];
+            let far = [1.0f32, 1e2, 1e4][rng.below(3)];
             let o = [(); 3].map(|_| (rng.f32() * 2.0 - 1.0) * far);
             let d = [(); 3].map(|_| rng.f32() * 2.0 - 1.0);
             let tmax = f32::INFINITY;
