@@ -89,12 +89,13 @@ struct ObvhsRay {
     s: f32,
 }
 
-/// Batches of fewer rays go ray by ray even from one origin: a packet's per-node work for the
-/// whole packet does not pay for a few rays spread over the octants (measured on the 832k-triangle
-/// armadillo: the refinement's 4-ray pilot batches trace faster as single rays; its 16-ray
-/// distance batches, which took single rays at 1.5x the scalar packets' rate, are at least as fast
-/// in the AVX2 packets).
-const PACKET_MIN_RAYS: usize = 16;
+/// Batches of at least this many rays from one origin take packets. Small batches (the
+/// refinement's 4-ray pilots and 16-ray distances) go in one packet across octants, so a node's
+/// planes are decoded once for all of them: the 416k-vertex plan with its refinement took
+/// 4.4-5.0 s against 4.9-5.3 s with those batches ray by ray (`bake ... --max-memory 1M`, three
+/// alternating runs each). A single ray goes through obvhs's own traversal, which decodes the
+/// planes it needs per ray and measured ~2x faster than a 1-ray packet.
+const PACKET_MIN_RAYS: usize = 2;
 
 impl ObvhsTracer {
     /// Validates the triangles and builds the CWBVH (obvhs's `medium_build` preset).

@@ -169,11 +169,12 @@ impl ObvhsTracer {
 
     /// Packs the traceable rays in octant order (batch order within one), traces each packet
     /// and hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's
-    /// fill. Closest-hit packets hold one octant each, so every ray visits children near to far
-    /// and its bound shrinks early; any-hit packets may span octants: their rays stop at the
-    /// first hit in any order, and one packet for a small batch visits the nodes the octants
-    /// share once (measured on the 832k-triangle armadillo at 64 rays a point: 15-25% less time
-    /// for occlusion; closest hits in mixed packets took 1.4x as long on the 52k armadillo).
+    /// fill. Closest-hit packets of large batches hold one octant each, so every ray visits
+    /// children near to far and its bound shrinks early; any-hit packets, and packets of small
+    /// batches, may span octants: any-hit rays stop at the first hit in any order, and one packet
+    /// visits the nodes the octants share once (measured on the 832k-triangle armadillo at 64
+    /// rays a point: 15-25% less time for occlusion; closest hits of 256-ray batches in mixed
+    /// packets took 1.4x as long on the 52k armadillo).
     fn for_packets<const N: usize>(
         &self,
         rays: &[Ray],
@@ -189,7 +190,7 @@ impl ObvhsTracer {
         let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
         let mut sum = Vec3::ZERO;
         for oct in 0..8u8 {
-            if q == Query::Closest && pk.n > 0 {
+            if q == Query::Closest && N == LANES && pk.n > 0 {
                 let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
                 done(&pk, hit);
                 (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
