@@ -167,14 +167,16 @@ impl ObvhsTracer {
         });
     }
 
-    /// Packs the traceable rays in octant order (batch order within one), traces each packet
-    /// and hands it with its any-hit mask to `done`. Untraceable rays are left to the caller's
-    /// fill. Closest-hit packets of large batches hold one octant each, so every ray visits
-    /// children near to far and its bound shrinks early; any-hit packets, and packets of small
-    /// batches, may span octants: any-hit rays stop at the first hit in any order, and one packet
-    /// visits the nodes the octants share once (measured on the 832k-triangle armadillo at 64
-    /// rays a point: 15-25% less time for occlusion; closest hits of 256-ray batches in mixed
-    /// packets took 1.4x as long on the 52k armadillo).
+    /// Packs the traceable rays in octant order (batch order within one), so a batch of more
+    /// than a packet keeps nearby directions together; traces each packet and hands it with its
+    /// any-hit mask to `done`. Untraceable rays are left to the caller's fill. A packet may span
+    /// octants: the node test needs no common octant, the answers no visiting order, and one
+    /// packet visits the nodes its rays share once. Ordering the children by the packet's
+    /// nearest entry keeps closest hits near to far. Measured against one octant per packet
+    /// (children in obvhs's octant order), `bench-bake --transfer interreflected`, one thread,
+    /// tracer-time ratio to `embree-triangles` in the same process, two runs each: the 104k
+    /// armadillo at 64 samples 0.74 → 0.92-0.94, the 26k armadillo at 256 samples 0.80-0.82 →
+    /// 0.95-1.04, the cow at 1024 samples 0.90-1.03 → 1.00-1.19.
     fn for_packets<const N: usize>(
         &self,
         rays: &[Ray],
@@ -187,18 +189,13 @@ impl ObvhsTracer {
         }
         let mut pk = Packet::<N>::new();
         pk.origin = rays[0].origin.to_array();
-        let octs: Vec<u8> = rays.iter().map(|r| octant_inv(r.dir) as u8).collect();
-        let mut sum = Vec3::ZERO;
-        for oct in 0..8u8 {
-            if q == Query::Closest && N == LANES && pk.n > 0 {
-                let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
-                done(&pk, hit);
-                (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
-            }
-            for (i, r) in rays.iter().enumerate() {
-                if octs[i] != oct {
-                    continue;
-                }
+        for oct in 0..8 {
+            for r in rays
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| octant_inv(r.dir) == oct)
+            {
+                let (i, r) = r;
                 let Some(wr) = WatertightRay::new(r) else {
                     continue;
                 };
@@ -212,16 +209,15 @@ impl ObvhsTracer {
                 pk.class[c] |= 1 << l;
                 pk.perm[c] = wr.perm();
                 pk.n += 1;
-                sum += r.dir;
                 if pk.n == N {
-                    let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
+                    let hit = self.traverse_simd(wide, &mut pk, q);
                     done(&pk, hit);
-                    (pk.n, pk.class, sum) = (0, [0; 6], Vec3::ZERO);
+                    (pk.n, pk.class) = (0, [0; 6]);
                 }
             }
         }
         if pk.n > 0 {
-            let hit = self.traverse_simd(wide, &mut pk, octant_inv(sum), q);
+            let hit = self.traverse_simd(wide, &mut pk, q);
             done(&pk, hit);
         }
     }
@@ -230,16 +226,10 @@ impl ObvhsTracer {
     /// through `pulp`: with AVX2 (x86-64-v3) the node test is the intrinsics build of
     /// [`SlabTest`] and the lane loops take 8 lanes per register; else the baseline build. Rust
     /// never fuses a multiply and an add, so both give the same bits.
-    fn traverse_simd<const N: usize>(
-        &self,
-        bvh: &WideBvh,
-        pk: &mut Packet<N>,
-        oct: u32,
-        q: Query,
-    ) -> u64 {
+    fn traverse_simd<const N: usize>(&self, bvh: &WideBvh, pk: &mut Packet<N>, q: Query) -> u64 {
         #[cfg(test)]
         if tests::BASELINE.get() {
-            return self.traverse(Baseline, bvh, pk, oct, q);
+            return self.traverse(Baseline, bvh, pk, q);
         }
         #[cfg(target_arch = "x86_64")]
         if let Some(v3) = pulp::x86::V3::try_new() {
@@ -248,15 +238,13 @@ impl ObvhsTracer {
                 t: &'a ObvhsTracer,
                 bvh: &'a WideBvh,
                 pk: &'a mut Packet<N>,
-                oct: u32,
                 q: Query,
             }
             impl<const N: usize> pulp::WithSimd for Op<'_, N> {
                 type Output = u64;
                 #[inline(always)]
                 fn with_simd<S: pulp::Simd>(self, _: S) -> u64 {
-                    self.t
-                        .traverse(self.v3, self.bvh, self.pk, self.oct, self.q)
+                    self.t.traverse(self.v3, self.bvh, self.pk, self.q)
                 }
             }
             return pulp::Simd::vectorize(
@@ -266,24 +254,21 @@ impl ObvhsTracer {
                     t: self,
                     bvh,
                     pk,
-                    oct,
                     q,
                 },
             );
         }
-        self.traverse(Baseline, bvh, pk, oct, q)
+        self.traverse(Baseline, bvh, pk, q)
     }
 
-    /// Walks the tree once for the packet (children ordered for octant `oct`, that of the rays'
-    /// mean direction); returns the mask of rays
-    /// that hit something (with [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
+    /// Walks the tree once for the packet; returns the mask of rays that hit something (with
+    /// [`Query::Any`]; with [`Query::Closest`] the hits are in `best`).
     #[inline(always)]
     fn traverse<S: SlabTest + LaneKernel, const N: usize>(
         &self,
         simd: S,
         bvh: &WideBvh,
         pk: &mut Packet<N>,
-        oct: u32,
         q: Query,
     ) -> u64 {
         let all = if pk.n == 64 {
@@ -309,7 +294,7 @@ impl ObvhsTracer {
                 inv: &pk.inv,
                 tmax: &pk.tmax,
             };
-            let cm = child_masks(simd, node, pk.origin, &lanes, m);
+            let (cm, near) = child_masks(simd, node, pk.origin, &lanes, m);
             // Leaf primitives first, each leaf for the rays that hit its box.
             for (c, &lanes) in cm.iter().enumerate() {
                 let (kind, lanes) = (node.kind[c], lanes & alive);
@@ -330,19 +315,20 @@ impl ObvhsTracer {
             if alive == 0 {
                 break;
             }
-            // Inner children near to far for the octant (obvhs's priority `slot ^ oct`, highest
-            // first): pushed lowest first. The order only decides how soon bounds shrink.
+            // Inner children by the packet's nearest entry, the nearest on top of the stack, so
+            // closest-hit bounds shrink early (entries are >= 0, so their bits sort as numbers;
+            // ties by node index). The order only decides how soon bounds shrink, not any answer.
             let mut inner = [(0u32, 0u32, 0u64); 8];
             let mut ni_count = 0;
             for (c, &lanes) in cm.iter().enumerate() {
                 let kind = node.kind[c];
                 if lanes != 0 && kind & INNER != 0 {
-                    inner[ni_count] = (u32::from(kind & 0b111) ^ oct, node.child[c], lanes);
+                    inner[ni_count] = (near[c].to_bits(), node.child[c], lanes);
                     ni_count += 1;
                 }
             }
             let inner = &mut inner[..ni_count];
-            inner.sort_unstable_by_key(|e| e.0);
+            inner.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(b.1.cmp(&a.1)));
             for &(_, child, lanes) in inner.iter() {
                 stack[sp] = (child, lanes);
                 sp += 1;

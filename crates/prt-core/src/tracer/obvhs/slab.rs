@@ -47,9 +47,10 @@ pub(super) struct RelPlanes {
 }
 
 /// The 8-child slab test of one ray (`inv`, bound `tmax`): bit `c` set if the ray overlaps
-/// child `c` somewhere in `[0, tmax]`.
+/// child `c` somewhere in `[0, tmax]`. `near[c]` is lowered to the ray's entry into each child
+/// it overlaps (the packet's nearest entry orders the children; it does not change any answer).
 pub(super) trait SlabTest: Copy {
-    fn child_hits(self, pl: &RelPlanes, inv: [f32; 3], tmax: f32) -> u8;
+    fn child_hits(self, pl: &RelPlanes, inv: [f32; 3], tmax: f32, near: &mut [f32; 8]) -> u8;
 }
 
 /// The plain-loop build (any x86-64; other targets).
@@ -84,9 +85,10 @@ fn mm_min(a: f32, b: f32) -> f32 {
 
 impl SlabTest for Baseline {
     #[inline(always)]
-    fn child_hits(self, pl: &RelPlanes, [ix, iy, iz]: [f32; 3], tmax: f32) -> u8 {
+    fn child_hits(self, pl: &RelPlanes, inv: [f32; 3], tmax: f32, near: &mut [f32; 8]) -> u8 {
+        let [ix, iy, iz] = inv;
         let mut hb = 0u8;
-        for c in 0..8 {
+        for (c, near) in near.iter_mut().enumerate() {
             let (ax, bx) = (pl.lx[c] * ix, pl.hx[c] * ix);
             let (ay, by) = (pl.ly[c] * iy, pl.hy[c] * iy);
             let (az, bz) = (pl.lz[c] * iz, pl.hz[c] * iz);
@@ -94,7 +96,10 @@ impl SlabTest for Baseline {
             let t1 = mm_min(mm_max(ax, bx), mm_min(mm_max(ay, by), mm_max(az, bz)));
             let t0 = mm_max(t0 * (1.0 - SLACK), 0.0);
             let t1 = mm_min(t1 * (1.0 + SLACK), tmax);
-            hb |= u8::from(t0 <= t1) << c;
+            if t0 <= t1 {
+                hb |= 1 << c;
+                *near = mm_min(t0, *near);
+            }
         }
         hb
     }
@@ -103,8 +108,9 @@ impl SlabTest for Baseline {
 #[cfg(target_arch = "x86_64")]
 impl SlabTest for pulp::x86::V3 {
     #[inline(always)]
-    fn child_hits(self, pl: &RelPlanes, [ix, iy, iz]: [f32; 3], tmax: f32) -> u8 {
+    fn child_hits(self, pl: &RelPlanes, inv: [f32; 3], tmax: f32, near: &mut [f32; 8]) -> u8 {
         use core::arch::x86_64::{__m256, _CMP_LE_OQ};
+        let [ix, iy, iz] = inv;
         let avx = self.avx;
         let v = |x: [f32; 8]| -> __m256 { pulp::cast(x) };
         let s = |x: f32| avx._mm256_set1_ps(x);
@@ -120,7 +126,10 @@ impl SlabTest for pulp::x86::V3 {
         let t1 = min(max(ax, bx), min(max(ay, by), max(az, bz)));
         let t0 = max(mul(t0, s(1.0 - SLACK)), s(0.0));
         let t1 = min(mul(t1, s(1.0 + SLACK)), s(tmax));
-        avx._mm256_movemask_ps(avx._mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u8
+        let hit = avx._mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1);
+        let entry = avx._mm256_blendv_ps(s(f32::INFINITY), t0, hit);
+        *near = pulp::cast(min(entry, v(*near)));
+        avx._mm256_movemask_ps(hit) as u8
     }
 }
 
@@ -158,7 +167,8 @@ fn rel_planes(node: &WideNode, o: [f32; 3]) -> RelPlanes {
 }
 
 /// For each of the node's 8 child slots, the lanes of `m` whose ray (from the packet's origin
-/// `o`) overlaps the child box. Empty slots are never hit.
+/// `o`) overlaps the child box, and the nearest entry of those lanes (`+inf` if none). Empty
+/// slots are never hit.
 #[inline(always)]
 pub(super) fn child_masks<S: SlabTest>(
     simd: S,
@@ -166,9 +176,10 @@ pub(super) fn child_masks<S: SlabTest>(
     o: [f32; 3],
     pk: &NodeLanes,
     m: u64,
-) -> [u64; 8] {
+) -> ([u64; 8], [f32; 8]) {
     let pl = rel_planes(node, o);
     let mut cm = [0u64; 8];
+    let mut near = [f32::INFINITY; 8];
     // Lanes in blocks of 8: each lane's 8 child bits go to one byte of `word`, and an 8x8 bit
     // transpose turns the block into one byte of lanes per child (no per-bit scatter).
     for blk in 0..8 {
@@ -181,14 +192,15 @@ pub(super) fn child_masks<S: SlabTest>(
             let j = lm.trailing_zeros() as usize;
             lm &= lm - 1;
             let l = 8 * blk + j;
-            word |= u64::from(simd.child_hits(&pl, pk.inv[l], pk.tmax[l])) << (8 * j);
+            let hits = simd.child_hits(&pl, pk.inv[l], pk.tmax[l], &mut near);
+            word |= u64::from(hits) << (8 * j);
         }
         let t = transpose8(word);
         for (c, mask) in cm.iter_mut().enumerate() {
             *mask |= ((t >> (8 * c)) & 0xff) << (8 * blk);
         }
     }
-    cm
+    (cm, near)
 }
 
 #[cfg(test)]
@@ -274,7 +286,8 @@ mod tests {
                 });
                 *b = (lo, lo.map(|x| x + size));
             }
-            let hits = Baseline.child_hits(&rel_of(&boxes, o), inv_of(d), tmax);
+            let mut near = [f32::INFINITY; 8];
+            let hits = Baseline.child_hits(&rel_of(&boxes, o), inv_of(d), tmax, &mut near);
             for (c, &(lo, hi)) in boxes.iter().enumerate() {
                 if exact_overlap(o, d, lo, hi) {
                     assert!(
@@ -342,12 +355,12 @@ mod tests {
             };
             let inv = [(); 3].map(|_| (rng.f32() * 2.0 - 1.0) * 100.0);
             let tmax = rng.f32() * 4.0;
-            let (a, b) = (
-                Baseline.child_hits(&pl, inv, tmax),
-                pulp::Simd::vectorize(v3, V3Hits(&pl, inv, tmax)),
-            );
-            assert_eq!(a, b);
-            ones += a.count_ones();
+            let mut near = [f32::INFINITY; 8];
+            let a = (Baseline.child_hits(&pl, inv, tmax, &mut near), near);
+            let b = pulp::Simd::vectorize(v3, V3Hits(&pl, inv, tmax));
+            assert_eq!(a.0, b.0);
+            assert_eq!(a.1.map(f32::to_bits), b.1.map(f32::to_bits));
+            ones += a.0.count_ones();
         }
         assert!(ones > 2_000, "{ones}");
     }
@@ -358,12 +371,14 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     impl pulp::WithSimd for V3Hits<'_> {
-        type Output = u8;
+        type Output = (u8, [f32; 8]);
         #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _: S) -> u8 {
-            pulp::x86::V3::try_new()
+        fn with_simd<S: pulp::Simd>(self, _: S) -> (u8, [f32; 8]) {
+            let mut near = [f32::INFINITY; 8];
+            let h = pulp::x86::V3::try_new()
                 .expect("checked by the caller")
-                .child_hits(self.0, self.1, self.2)
+                .child_hits(self.0, self.1, self.2, &mut near);
+            (h, near)
         }
     }
 }

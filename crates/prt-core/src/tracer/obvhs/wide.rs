@@ -14,8 +14,7 @@
 use ::obvhs::aabb::Aabb;
 use ::obvhs::cwbvh::CwBvh;
 
-/// `kind` of an inner child: this bit plus its CWBVH slot (its traversal priority is
-/// `slot ^ octant`, obvhs's near-to-far order).
+/// `kind` of an inner child: this bit plus its CWBVH slot.
 pub(super) const INNER: u8 = 0x10;
 
 /// One node. Child `c`'s box on axis `a` runs from `decode(q[2a][c])` to `decode(q[2a+1][c])`,
