@@ -19,8 +19,8 @@
 //!
 //! Modules: [`validation`] (which triangles a build keeps, geometric normals), [`ray_offset`]
 //! (hit points, origin offsets, spawned rays), [`watertight`] (the ray/triangle kernel),
-//! [`obvhs`] (the CWBVH backend, with packet traversal for batches), [`brute`] (the reference: every triangle, behind exact box
-//! culling only).
+//! [`obvhs`] (the CWBVH backend, with packet traversal for batches from one origin), [`brute`]
+//! (the reference: every triangle, behind exact box culling only).
 
 use glam::Vec3;
 

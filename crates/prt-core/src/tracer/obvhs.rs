@@ -1,6 +1,8 @@
 //! [`Tracer`] on obvhs 0.4: a compressed wide BVH8 (CWBVH, Ylitie et al. 2017) built with PLOC,
-//! traversed by obvhs, with our own watertight triangle test ([`super::watertight`]). Batches take
-//! our packet traversal of the same tree (`obvhs/packet.rs`), bit-identical per ray.
+//! traversed by obvhs for single rays, with our own watertight triangle test
+//! ([`super::watertight`]). Batches from one origin take our packet traversal of the same tree's
+//! topology in our own node layout (`obvhs/packet.rs`, `obvhs/slab.rs`, `obvhs/wide.rs`), with
+//! the same hits bit for bit. What follows is about the single-ray path.
 //!
 //! What this wrapper has to take care of (obvhs 0.4.0):
 //! - The traversal callback's id indexes `bvh.primitive_indices` (BVH order), not the input. We

@@ -43,6 +43,12 @@ pub struct BenchArgs {
     /// Also write the output here (.usda, .usdc, .usd, .json) and time it; none by default.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Skip the untimed warm-up bake. By default the first tracer bakes once, untimed, before
+    /// the timed runs, so that no tracer pays the process's first-touch costs (the allocator's
+    /// per-thread arenas, page faults): at 2 threads the first of two tracers measured 10-25%
+    /// slower than the same tracer run second.
+    #[arg(long)]
+    pub no_warmup: bool,
     /// More `prtbake bake` flags, after `--` (e.g. `-- --glossy --gather-refine off`).
     #[arg(last = true)]
     pub bake_args: Vec<String>,
@@ -89,6 +95,14 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
             "no such file (the dense armadillos come from tools/fetch_assets_meshes and tools/densify_mesh)",
         )
         .into());
+    }
+    if let (false, Some(&first)) = (a.no_warmup, a.tracer.first()) {
+        let b = a.bake_args(first)?;
+        let mut prep = job::prepare(&b, None)?;
+        let points = prep.take_surface_points();
+        let (job, _) = job::plan(&b, &prep, points, None)?;
+        job.run(prep.tracer.as_ref())
+            .map_err(|e| CliError::Internal(e.to_string()))?;
     }
     let mut runs = Vec::new();
     for &tracer in &a.tracer {
