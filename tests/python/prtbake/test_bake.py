@@ -226,7 +226,17 @@ def test_bad_input_raises_python_exceptions(tmp_path):
         res.write(str(COW))
 
 
-def test_interrupt_mid_bake_raises_keyboard_interrupt_and_writes_nothing(tmp_path):
+@pytest.fixture
+def sigint_raises():
+    """Python's own SIGINT handler (KeyboardInterrupt) for the test: a runner started as a
+    background job of a non-interactive shell inherits SIGINT ignored, and Python then installs no
+    handler, so Ctrl-C would be lost however the module behaves."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_interrupt_mid_bake_raises_keyboard_interrupt_and_writes_nothing(tmp_path, sigint_raises):
     """SIGINT, as Ctrl-C sends it, once the bake's workers report progress: KeyboardInterrupt
     before the bake ends, nothing written, and the module bakes again afterwards."""
     started, seen = threading.Event(), []
@@ -256,7 +266,7 @@ def test_interrupt_mid_bake_raises_keyboard_interrupt_and_writes_nothing(tmp_pat
     assert (tmp_path / "after.json").is_file()
 
 
-def test_interrupt_during_the_interreflection_solve_raises_promptly(tmp_path):
+def test_interrupt_during_the_interreflection_solve_raises_promptly(tmp_path, sigint_raises):
     """SIGINT while the interreflection solve iterates (50000 fixed bounces after a short direct
     pass: tens of seconds of products): the solve reports each iteration, where the cancellation
     is polled, so KeyboardInterrupt comes mid-solve, before the last bounce, and nothing is

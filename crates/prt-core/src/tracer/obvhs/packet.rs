@@ -1,10 +1,10 @@
 //! Packet traversal for a batch of rays with one origin (a bake point's hemisphere), over the
 //! CWBVH's topology in our node layout ([`super::wide`]).
 //!
-//! The rays go in packets of up to [`LANES`] (octant by octant; `for_packets` says which
-//! packets may span octants), and each packet walks the
-//! tree once. Per node the work shared by the packet is done once: the 8 child boxes' planes
-//! are decoded and taken relative to the shared origin. Then each active ray meets them with one
+//! The rays go in packets of up to [`LANES`], filled in octant order but free to span octants
+//! (`for_packets` says why), and each packet walks the tree once. Per node the work shared by
+//! the packet is done once: the 8 child boxes' planes are decoded and taken relative to the
+//! shared origin. Then each active ray meets them with one
 //! multiply per plane ([`super::slab`], 8 children per AVX2 register), which yields one ray mask
 //! per child; children no ray enters are culled for the whole packet, occluded rays leave the
 //! active mask at once, and traversal ends when no ray is left.
@@ -43,8 +43,8 @@ use crate::tracer::{Hit, Ray};
 /// Rays per packet (one bit each of a `u64` mask).
 pub(super) const LANES: usize = 64;
 
-/// Packet size for small batches (the refinement's 16-ray distance batches): their packets are
-/// set up without the 64-lane arrays.
+/// Packet size for small batches (the refinement's 4-ray pilots and 16-ray distances): their
+/// packets are set up without the 64-lane arrays.
 const SMALL: usize = 16;
 
 /// Most primitives of one CWBVH leaf child (its 3 primitive bits in the node's `child_meta`).
@@ -62,7 +62,7 @@ enum Query {
     Any,
 }
 
-/// Up to [`LANES`] traceable rays from one origin.
+/// Up to `N` (at most [`LANES`]) traceable rays from one origin.
 struct Packet<const N: usize> {
     n: usize,
     /// The rays' shared origin.
@@ -190,12 +190,11 @@ impl ObvhsTracer {
         let mut pk = Packet::<N>::new();
         pk.origin = rays[0].origin.to_array();
         for oct in 0..8 {
-            for r in rays
+            let in_octant = rays
                 .iter()
                 .enumerate()
-                .filter(|(_, r)| octant_inv(r.dir) == oct)
-            {
-                let (i, r) = r;
+                .filter(|(_, r)| octant_inv(r.dir) == oct);
+            for (i, r) in in_octant {
                 let Some(wr) = WatertightRay::new(r) else {
                     continue;
                 };
@@ -337,9 +336,8 @@ impl ObvhsTracer {
         hit
     }
 
-    /// Tests the leaf's triangles for its lanes, as the single-ray callbacks of
-    /// [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] do per ray: each lane sees the
-    /// triangles in obvhs's order (highest primitive bit first) with its bound at that moment.
+    /// Tests the leaf's triangles for its lanes, each lane with its bound at that moment (the
+    /// single-ray callbacks of [`ObvhsTracer::intersect`] / [`ObvhsTracer::occluded`] per lane).
     /// Lanes go [`W`] at a time per permutation class through the lane kernel, the triangles'
     /// origin-relative vertices computed once for the packet (its rays share the origin bit for
     /// bit). Returns the lanes with a hit (Any) or a new best hit (Closest).

@@ -19,9 +19,10 @@
 //! entry is clamped to 0; a negative exit is exactly negative, the box behind the origin). The
 //! exceptions are clamped inverses of direction components below `1e-12` of the largest (finite
 //! products instead of `inf * 0`): their slabs are wrong only beyond `1e12` times the box's
-//! distance along the other axes, far outside any scene. Every value is finite or an infinity of
-//! an empty slot (both planes `+inf`: entry `+inf` or exit `-inf`, a miss for any ray; `inv` is
-//! never 0 or NaN), so no NaN reaches the comparisons.
+//! distance along the other axes, far outside any scene. Every value is finite (decoded planes
+//! of finite scenes; `inv` is never 0, infinite or NaN), so no NaN reaches the comparisons.
+//! Empty slots decode to the node's corner and their bits mean nothing: the traversal skips
+//! them by their `kind`.
 
 use super::wide::WideNode;
 use crate::tracer::watertight::lanes::{intersect_lanes, LaneHits, LaneKernel, RayLanes, ShearTri};
@@ -167,8 +168,8 @@ fn rel_planes(node: &WideNode, o: [f32; 3]) -> RelPlanes {
 }
 
 /// For each of the node's 8 child slots, the lanes of `m` whose ray (from the packet's origin
-/// `o`) overlaps the child box, and the nearest entry of those lanes (`+inf` if none). Empty
-/// slots are never hit.
+/// `o`) overlaps the child box, and the nearest entry of those lanes (`+inf` if none). The
+/// bits of empty slots mean nothing (the caller skips them by `kind`).
 #[inline(always)]
 pub(super) fn child_masks<S: SlabTest>(
     simd: S,

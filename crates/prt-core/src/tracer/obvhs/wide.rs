@@ -8,8 +8,8 @@
 //! per axis, and every quantised plane is decoded at build time exactly as the traversal decodes
 //! it (`q * e + p`, the product exact, one rounding) and moved outwards until the decoded box
 //! holds the child's box. The traversal decodes a node's planes once per packet, not per ray
-//! ([`super::slab`]), so the compact layout (half the bytes of f32 planes, which at 832k
-//! triangles measured slower for it: the traversal waits on memory) costs almost nothing.
+//! ([`super::slab`]), which makes the compact layout nearly free; it beat f32 planes (256-byte
+//! nodes) at 832k triangles, where the traversal mostly waits on memory.
 
 use ::obvhs::aabb::Aabb;
 use ::obvhs::cwbvh::CwBvh;
