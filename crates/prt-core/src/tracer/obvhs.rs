@@ -76,7 +76,7 @@ pub struct ObvhsTracer {
     tris: Vec<[Vec3; 3]>,
     /// Input triangle id of `tris[k]`.
     ids: Vec<u32>,
-    /// The tree in f32 for the packet traversal (empty with no BVH).
+    /// The tree in our node layout for the packet traversal (empty with no BVH).
     wide: WideBvh,
     report: BuildReport,
     /// `OBVHS_NODE_TMIN / (CUTOFF_REL * L)`, `L` the largest coordinate magnitude of the scene box.

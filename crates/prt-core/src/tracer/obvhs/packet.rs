@@ -381,7 +381,7 @@ impl ObvhsTracer {
                     let l = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let wr = pk.wr[l].as_ref().expect("packed rays are traceable");
-                    rl.set(n, wr, pk.best[l].map_or(wr.tmax, |b| b.t));
+                    rl.set(n, wr, pk.tmax[l]);
                     ids[n] = l;
                     n += 1;
                 }

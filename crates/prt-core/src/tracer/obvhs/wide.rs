@@ -14,7 +14,7 @@
 use ::obvhs::aabb::Aabb;
 use ::obvhs::cwbvh::CwBvh;
 
-/// `kind` of an inner child: this bit plus its CWBVH slot.
+/// `kind` of an inner child.
 pub(super) const INNER: u8 = 0x10;
 
 /// One node. Child `c`'s box on axis `a` runs from `decode(q[2a][c])` to `decode(q[2a+1][c])`,
@@ -31,7 +31,7 @@ pub(super) struct WideNode {
     pub q: [[u8; 8]; 6],
     /// Inner child: its node index. Leaf child: its first primitive (BVH order, `tris[k]`).
     pub child: [u32; 8],
-    /// 0: empty; 1..=3: a leaf of that many primitives; [`INNER`] `| slot`: an inner node.
+    /// 0: empty; 1..=3: a leaf of that many primitives; [`INNER`]: an inner node.
     pub kind: [u8; 8],
 }
 
@@ -83,7 +83,7 @@ fn fill(bvh: &CwBvh, boxes: &[Aabb], out: &mut [WideNode], i: usize) -> Aabb {
         let b = if meta & 0b1_1000 == 0b1_1000 {
             let j = node.child_node_index(c);
             wide.child[c] = j;
-            wide.kind[c] = INNER | (meta & 0b111);
+            wide.kind[c] = INNER;
             fill(bvh, boxes, out, j as usize)
         } else {
             let (start, count) = node.child_primitives(c);
